@@ -1,0 +1,88 @@
+"""``pointcog bench``: speed figures, every timing a median over repeated runs.
+
+By default the process and Mesa's llvmpipe rasteriser are pinned to one core
+(``--cores 1``), the setting the rendering target is stated for.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+
+def machine_info(cores_used: int) -> dict[str, Any]:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cores": os.cpu_count(), "cores_used": cores_used, "cpu": cpu, "python": platform.python_version()}
+
+
+def _pin(cores: int) -> int:
+    """Pin this process and llvmpipe to ``cores`` cores (before any GL context exists)."""
+    available = sorted(os.sched_getaffinity(0))
+    if cores <= 0 or cores >= len(available):
+        return len(available)
+    os.environ["LP_NUM_THREADS"] = str(cores)
+    os.sched_setaffinity(0, set(available[:cores]))
+    return cores
+
+
+def run_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[str, Any]:
+    cores_used = _pin(cores)
+    from sim.scene import load_scene
+    from sim.simulation import Simulation
+
+    scene = load_scene(scene_path)
+    build_ms = []
+    # Build twice: the first build pays for the EGL context and shader compilation.
+    for _ in range(3):
+        t0 = time.perf_counter()
+        sim = Simulation(scene)
+        build_ms.append((time.perf_counter() - t0) * 1e3)
+        if _ < 2:
+            sim.render()
+            sim.close()
+    try:
+        for _ in range(3):  # warm-up
+            sim.render(0)
+        frame_ms, bare_ms = [], []
+        stages: dict[str, list[float]] = {}
+        T = sim.robot.T_world_camera()
+        for i in range(frames):
+            t0 = time.perf_counter()
+            f = sim.render(i)
+            frame_ms.append((time.perf_counter() - t0) * 1e3)
+            for k, v in f.timings_ms.items():
+                stages.setdefault(k, []).append(v)
+            t0 = time.perf_counter()
+            sim.renderer.render_color_depth(T)
+            bare_ms.append((time.perf_counter() - t0) * 1e3)
+        triangles = sim.triangles
+    finally:
+        sim.close()
+    frame, bare = statistics.median(frame_ms), statistics.median(bare_ms)
+    return {
+        "machine": machine_info(cores_used),
+        "render": {
+            "scene": str(scene_path),
+            "frames": frames,
+            "width": scene.sensor.width,
+            "height": scene.sensor.height,
+            "frame_ms": round(frame, 3),
+            "bare_ms": round(bare, 3),
+            "ratio": round(frame / bare, 3),
+            "fps": round(1000.0 / frame, 2),
+            "triangles": triangles,
+            "build_ms": round(statistics.median(build_ms[1:]), 1),
+            "stage_ms": {k: round(statistics.median(v), 3) for k, v in stages.items()},
+        },
+    }

@@ -1,0 +1,425 @@
+"""Scene files: YAML descriptions of a robot, a person, floor objects, light and sensor.
+
+A scene is validated when it is built (from a file or a dict): every wrong key,
+wrong type, NaN, out-of-range value, unknown class or gesture, missing target
+and overlap is collected and reported together, each naming the file, the field
+and what is wrong, so that one edit fixes them all. See ``scenes/demo.yaml`` for
+a commented example of every field.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sim.render import Lighting
+
+SCHEMA_VERSION = 1
+ROBOT_RADIUS = 0.177  # Kobuki base, m
+HUMAN_RADIUS = 0.30  # footprint of a standing adult, m
+CLEARANCE = 0.05  # minimum free gap between footprints, m
+
+
+@dataclass(frozen=True)
+class Problem:
+    file: str
+    field: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.file}: {self.field}: {self.message}"
+
+
+class SceneError(ValueError):
+    """A scene is malformed; ``problems`` lists every (file, field, message)."""
+
+    def __init__(self, problems: list[Problem]) -> None:
+        self.problems = problems
+        super().__init__("\n".join(str(p) for p in problems))
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    profile: str = "kinect"
+    width: int = 640
+    height: int = 480
+    odometry_noise: bool = False
+
+
+@dataclass(frozen=True)
+class RoomSpec:
+    size: tuple[float, float] = (10.0, 10.0)
+    floor_color: tuple[float, float, float] = (0.55, 0.5, 0.45)
+    wall_color: tuple[float, float, float] = (0.85, 0.84, 0.8)
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    x: float = 0.0
+    y: float = 0.0
+    yaw_deg: float = 0.0
+    camera_pitch_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class HumanSpec:
+    """The person. Fields left None are drawn from the scene seed."""
+
+    x: float
+    y: float
+    gesture: str
+    target: str | None = None
+    yaw_deg: float | None = None  # None: face the target (or the robot when there is none)
+    hand: str | None = None
+    wrist_deviation_deg: tuple[float, float] = (0.0, 0.0)
+    elbow_flex_deg: float = 10.0
+    height: float | None = None
+    build: float | None = None
+    skin_color: tuple[float, float, float] | None = None
+    shirt_color: tuple[float, float, float] | None = None
+    trousers_color: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    id: str
+    class_name: str
+    x: float
+    y: float
+    yaw_deg: float = 0.0
+    scale: float = 1.0
+    color: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class Scene:
+    seed: int
+    human: HumanSpec
+    objects: tuple[ObjectSpec, ...]
+    robot: RobotSpec = RobotSpec()
+    sensor: SensorSpec = SensorSpec()
+    lighting: Lighting = Lighting()
+    room: RoomSpec = RoomSpec()
+    name: str = "scene"
+    source: str = "<dict>"  # where it was read from (not written out)
+    extra: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    def object(self, object_id: str) -> ObjectSpec:
+        for o in self.objects:
+            if o.id == object_id:
+                return o
+        raise KeyError(f"{self.source}: no object with id {object_id!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """A plain dict that :func:`parse_scene` reads back to an equal scene."""
+
+        def clean(d: dict[str, Any]) -> dict[str, Any]:
+            return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items() if v is not None}
+
+        objects = []
+        for o in self.objects:
+            d = clean(asdict(o))
+            d["class"] = d.pop("class_name")
+            objects.append(d)
+        return {
+            "version": SCHEMA_VERSION,
+            "name": self.name,
+            "seed": self.seed,
+            "sensor": clean(asdict(self.sensor)),
+            "lighting": clean(asdict(self.lighting)),
+            "room": clean(asdict(self.room)),
+            "robot": clean(asdict(self.robot)),
+            "human": clean(asdict(self.human)),
+            "objects": objects,
+        }
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+
+# --------------------------------------------------------------------------- loading
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys instead of silently keeping the last."""
+
+
+def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and validate a scene file; raises SceneError naming the file and fields."""
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SceneError([Problem(source, "<file>", f"cannot read: {exc.strerror or exc}")]) from exc
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)
+    except yaml.YAMLError as exc:
+        raise SceneError([Problem(source, "<yaml>", f"not valid YAML: {exc}".replace("\n", " "))]) from exc
+    return parse_scene(data, source=source)
+
+
+def save_scene(scene: Scene, path: str | Path) -> None:
+    Path(path).write_text(scene.to_yaml(), encoding="utf-8")
+
+
+class _Reader:
+    """Typed field access that records problems instead of stopping at the first."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.problems: list[Problem] = []
+
+    def fail(self, path: str, message: str) -> None:
+        self.problems.append(Problem(self.source, path, message))
+
+    def mapping(self, value: Any, path: str, allowed: tuple[str, ...]) -> dict[str, Any]:
+        if value is None:
+            return {}
+        if not isinstance(value, dict):
+            self.fail(path, f"must be a mapping, got {type(value).__name__}")
+            return {}
+        for key in value:
+            if key not in allowed:
+                self.fail(f"{path}.{key}" if path else str(key), f"unknown field (allowed: {', '.join(allowed)})")
+        return value
+
+    def number(self, d: dict, key: str, path: str, lo: float, hi: float, default: Any = ..., integer: bool = False) -> Any:
+        full = f"{path}.{key}" if path else key
+        if key not in d or d[key] is None:
+            if default is ...:
+                self.fail(full, "is required")
+                return None
+            return default
+        v = d[key]
+        kind = "an integer" if integer else "a number"
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
+            self.fail(full, f"must be {kind}, got {v!r}")
+            return default if default is not ... else None
+        if not math.isfinite(v):
+            self.fail(full, f"must be finite, got {v!r}")
+            return default if default is not ... else None
+        if not lo <= v <= hi:
+            self.fail(full, f"{v!r} is out of range [{lo}, {hi}]")
+            return default if default is not ... else None
+        return int(v) if integer else float(v)
+
+    def choice(self, d: dict, key: str, path: str, choices: tuple[str, ...] | None, default: Any = ...) -> Any:
+        full = f"{path}.{key}" if path else key
+        if key not in d or d[key] is None:
+            if default is ...:
+                self.fail(full, "is required")
+                return None
+            return default
+        v = d[key]
+        if not isinstance(v, str):
+            self.fail(full, f"must be a string, got {v!r}")
+            return default if default is not ... else None
+        if choices is not None and v not in choices:
+            self.fail(full, f"unknown value {v!r} (choose one of: {', '.join(choices)})")
+            return default if default is not ... else None
+        return v
+
+    def boolean(self, d: dict, key: str, path: str, default: bool) -> bool:
+        if key not in d:
+            return default
+        if not isinstance(d[key], bool):
+            self.fail(f"{path}.{key}", f"must be true or false, got {d[key]!r}")
+            return default
+        return d[key]
+
+    def vector(self, d: dict, key: str, path: str, n: int, lo: float, hi: float, default: Any = None) -> Any:
+        full = f"{path}.{key}"
+        if key not in d or d[key] is None:
+            return default
+        v = d[key]
+        if not isinstance(v, (list, tuple)) or len(v) != n:
+            self.fail(full, f"must be a list of {n} numbers, got {v!r}")
+            return default
+        out = []
+        for i, x in enumerate(v):
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                self.fail(f"{full}[{i}]", f"must be a number, got {x!r}")
+                return default
+            if not math.isfinite(x):
+                self.fail(f"{full}[{i}]", f"must be finite, got {x!r}")
+                return default
+            if not lo <= x <= hi:
+                self.fail(f"{full}[{i}]", f"{x!r} is out of range [{lo}, {hi}]")
+                return default
+            out.append(float(x))
+        return tuple(out)
+
+
+def _known_classes() -> tuple[tuple[str, ...], Any, Any]:
+    from sim import objects
+
+    return objects.CLASSES, objects.max_footprint_radius, objects.PYBULLET_PREFIX
+
+
+def _pybullet_data_exists(urdf: str) -> bool:
+    import pybullet_data
+
+    return (Path(pybullet_data.getDataPath()) / urdf).is_file()
+
+
+def parse_scene(data: Any, source: str = "<dict>") -> Scene:
+    """Validate a scene given as a dict (as YAML loads it); raises SceneError."""
+    from sim.human import GESTURES, POINTING_GESTURES
+    from sim.kinect import PROFILES
+
+    r = _Reader(source)
+    top = r.mapping(data, "", ("version", "name", "seed", "sensor", "lighting", "room", "robot", "human", "objects"))
+    if data is not None and not isinstance(data, dict):
+        raise SceneError(r.problems)
+    version = r.number(top, "version", "", 1, SCHEMA_VERSION, default=SCHEMA_VERSION, integer=True)
+    del version
+    name = r.choice(top, "name", "", None, default=Path(source).stem if source != "<dict>" else "scene")
+    seed = r.number(top, "seed", "", 0, 2**63 - 1, integer=True)
+
+    s = r.mapping(top.get("sensor"), "sensor", ("profile", "width", "height", "odometry_noise"))
+    sensor = SensorSpec(
+        profile=r.choice(s, "profile", "sensor", tuple(PROFILES), default="kinect"),
+        width=r.number(s, "width", "sensor", 32, 1920, default=640, integer=True),
+        height=r.number(s, "height", "sensor", 24, 1440, default=480, integer=True),
+        odometry_noise=r.boolean(s, "odometry_noise", "sensor", False),
+    )
+
+    lt = r.mapping(top.get("lighting"), "lighting", ("ambient", "sun_intensity", "sun_azimuth_deg", "sun_elevation_deg"))
+    lighting = Lighting(
+        ambient=r.number(lt, "ambient", "lighting", 0.0, 2.0, default=Lighting.ambient),
+        sun_intensity=r.number(lt, "sun_intensity", "lighting", 0.0, 20.0, default=Lighting.sun_intensity),
+        sun_azimuth_deg=r.number(lt, "sun_azimuth_deg", "lighting", -360.0, 360.0, default=Lighting.sun_azimuth_deg),
+        sun_elevation_deg=r.number(lt, "sun_elevation_deg", "lighting", 5.0, 90.0, default=Lighting.sun_elevation_deg),
+    )
+
+    rm = r.mapping(top.get("room"), "room", ("size", "floor_color", "wall_color"))
+    room = RoomSpec(
+        size=r.vector(rm, "size", "room", 2, 3.0, 40.0, default=RoomSpec.size),
+        floor_color=r.vector(rm, "floor_color", "room", 3, 0.0, 1.0, default=RoomSpec.floor_color),
+        wall_color=r.vector(rm, "wall_color", "room", 3, 0.0, 1.0, default=RoomSpec.wall_color),
+    )
+    half = (room.size[0] / 2.0, room.size[1] / 2.0)
+
+    rb = r.mapping(top.get("robot"), "robot", ("x", "y", "yaw_deg", "camera_pitch_deg"))
+    robot = RobotSpec(
+        x=r.number(rb, "x", "robot", -half[0], half[0], default=0.0),
+        y=r.number(rb, "y", "robot", -half[1], half[1], default=0.0),
+        yaw_deg=r.number(rb, "yaw_deg", "robot", -360.0, 360.0, default=0.0),
+        camera_pitch_deg=r.number(rb, "camera_pitch_deg", "robot", -30.0, 30.0, default=0.0),
+    )
+
+    classes, max_radius, prefix = _known_classes()
+    objects: list[ObjectSpec] = []
+    raw_objects = top.get("objects", [])
+    if raw_objects is None:
+        raw_objects = []
+    if not isinstance(raw_objects, list):
+        r.fail("objects", f"must be a list of objects, got {type(raw_objects).__name__}")
+        raw_objects = []
+    seen_ids: set[str] = set()
+    for i, raw in enumerate(raw_objects):
+        path = f"objects[{i}]"
+        o = r.mapping(raw, path, ("id", "class", "x", "y", "yaw_deg", "scale", "color"))
+        if not isinstance(raw, dict):
+            continue
+        oid = r.choice(o, "id", path, None)
+        if oid is not None:
+            if oid in seen_ids:
+                r.fail(f"{path}.id", f"duplicate object id {oid!r}")
+            seen_ids.add(oid)
+        cls = r.choice(o, "class", path, None)
+        if cls is not None and cls not in classes:
+            if cls.startswith(prefix):
+                if not _pybullet_data_exists(cls[len(prefix):]):
+                    r.fail(f"{path}.class", f"no file {cls[len(prefix):]!r} in pybullet_data")
+            else:
+                r.fail(f"{path}.class", f"unknown class {cls!r} (known: {', '.join(classes)}, or {prefix}<urdf in pybullet_data>)")
+                cls = None
+        spec = ObjectSpec(
+            id=oid if oid is not None else f"<objects[{i}]>",
+            class_name=cls if cls is not None else "",
+            x=r.number(o, "x", path, -half[0], half[0]),
+            y=r.number(o, "y", path, -half[1], half[1]),
+            yaw_deg=r.number(o, "yaw_deg", path, -360.0, 360.0, default=0.0),
+            scale=r.number(o, "scale", path, 0.3, 3.0, default=1.0),
+            color=r.vector(o, "color", path, 3, 0.0, 1.0),
+        )
+        objects.append(spec)
+
+    hm_raw = top.get("human")
+    hm = r.mapping(hm_raw, "human", tuple(f.name for f in HumanSpec.__dataclass_fields__.values()))
+    if hm_raw is None:
+        r.fail("human", "is required")
+    gesture = r.choice(hm, "gesture", "human", GESTURES, default="point")
+    target = r.choice(hm, "target", "human", None, default=None)
+    if target is not None and target not in seen_ids:
+        r.fail("human.target", f"no object with id {target!r} (ids: {', '.join(sorted(seen_ids)) or 'none'})")
+    if gesture in POINTING_GESTURES and target is None and hm_raw is not None:
+        r.fail("human.target", f"is required for the pointing gesture {gesture!r}")
+    human = HumanSpec(
+        x=r.number(hm, "x", "human", -half[0], half[0], default=0.0 if hm_raw is None else ...),
+        y=r.number(hm, "y", "human", -half[1], half[1], default=0.0 if hm_raw is None else ...),
+        gesture=gesture,
+        target=target,
+        yaw_deg=r.number(hm, "yaw_deg", "human", -360.0, 360.0, default=None),
+        hand=r.choice(hm, "hand", "human", ("right", "left"), default=None),
+        wrist_deviation_deg=r.vector(hm, "wrist_deviation_deg", "human", 2, -45.0, 45.0, default=(0.0, 0.0)),
+        elbow_flex_deg=r.number(hm, "elbow_flex_deg", "human", 0.0, 120.0, default=10.0),
+        height=r.number(hm, "height", "human", 1.4, 2.1, default=None),
+        build=r.number(hm, "build", "human", 0.75, 1.35, default=None),
+        skin_color=r.vector(hm, "skin_color", "human", 3, 0.0, 1.0),
+        shirt_color=r.vector(hm, "shirt_color", "human", 3, 0.0, 1.0),
+        trousers_color=r.vector(hm, "trousers_color", "human", 3, 0.0, 1.0),
+    )
+
+    _check_layout(r, robot, human, objects, room, max_radius, classes)
+    if r.problems:
+        raise SceneError(r.problems)
+    return Scene(
+        seed=seed, human=human, objects=tuple(objects), robot=robot, sensor=sensor,
+        lighting=lighting, room=room, name=name, source=source,
+    )
+
+
+def _check_layout(r: _Reader, robot: RobotSpec, human: HumanSpec, objects: list[ObjectSpec],
+                  room: RoomSpec, max_radius: Any, classes: tuple[str, ...]) -> None:
+    """Footprints must not overlap each other or leave the room."""
+    discs: list[tuple[str, str, float, float, float]] = []  # (field, label, x, y, radius)
+    if robot.x is not None and robot.y is not None:
+        discs.append(("robot", "the robot", robot.x, robot.y, ROBOT_RADIUS))
+    if human.x is not None and human.y is not None:
+        discs.append(("human", "the human", human.x, human.y, HUMAN_RADIUS))
+    for i, o in enumerate(objects):
+        if o.x is None or o.y is None or not o.class_name:
+            continue
+        radius = max_radius(o.class_name, o.scale) if o.class_name in classes else 0.3 * o.scale
+        discs.append((f"objects[{i}]", f"object {o.id!r}", o.x, o.y, radius))
+    hx, hy = room.size[0] / 2.0, room.size[1] / 2.0
+    for fld, label, x, y, rad in discs:
+        if abs(x) + rad > hx or abs(y) + rad > hy:
+            r.fail(fld, f"{label} at ({x:.2f}, {y:.2f}) with radius {rad:.2f} m reaches outside the {room.size[0]:g} x {room.size[1]:g} m room")
+    for a in range(len(discs)):
+        for b in range(a + 1, len(discs)):
+            fa, la, xa, ya, ra = discs[a]
+            fb, lb, xb, yb, rb = discs[b]
+            gap = math.hypot(xa - xb, ya - yb) - ra - rb
+            if gap < CLEARANCE:
+                r.fail(fb, f"{lb} overlaps {la}: footprints {ra:.2f} m and {rb:.2f} m, centres {math.hypot(xa - xb, ya - yb):.2f} m apart (need a {CLEARANCE:.2f} m gap)")

@@ -1,0 +1,251 @@
+"""A scene made real: PyBullet world, Turtlebot, person, floor objects, renderer, Kinect.
+
+``Simulation(scene)`` builds everything from the scene and its seed; ``render()``
+gives one Kinect frame with its ground truth. Every random choice comes from a
+named stream of the scene seed (``sim.rng.stream``), so the same scene gives the
+same bytes. Always ``close()`` (or use ``with``): it disconnects PyBullet and
+frees the renderer's GPU buffers.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+import scipy.ndimage
+import trimesh
+
+from pointcog.types import INSTANCE_IDS, OBJECT_ID_BASE, GroundTruth, Intrinsics, ObjectTruth, Ray, RGBDFrame, band_of
+from sim.human import POINTING_GESTURES, Human, HumanParams, HumanPose
+from sim.kinect import apply_color_model, apply_depth_model, get_profile
+from sim.objects import FloorObject, add_to_world, build_object, object_pose
+from sim.parts import VisualPart
+from sim.render import Renderer
+from sim.rng import stream
+from sim.robot import OdometryNoise, Turtlebot
+from sim.scene import Scene
+from sim.world import World
+
+WALL_HEIGHT = 2.6
+WALL_THICKNESS = 0.1
+
+
+@dataclass(frozen=True)
+class SimFrame:
+    """One simulated Kinect frame: what the robot sees, and what is true."""
+
+    frame: RGBDFrame  # noisy, as the pipeline gets it (T_world_camera from odometry)
+    truth: GroundTruth
+    mask: np.ndarray  # (H,W) uint16 instance ids, see pointcog.types.INSTANCE_IDS
+    clean_depth: np.ndarray  # (H,W) float32 exact depth before the sensor model
+    timings_ms: dict[str, float]
+
+
+class Simulation:
+    """Owns the world, the bodies and the renderer of one scene."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        self.seed = scene.seed
+        self.intrinsics = Intrinsics.kinect_v1(scene.sensor.width, scene.sensor.height)
+        self.profile = get_profile(scene.sensor.profile)
+        self.world = World()
+        self.renderer: Renderer | None = None
+        t0 = time.perf_counter()
+        try:
+            self._build()
+        except BaseException:
+            self.close()
+            raise
+        self.build_ms = (time.perf_counter() - t0) * 1e3
+
+    # ------------------------------------------------------------------ building
+    def _build(self) -> None:
+        sc = self.scene
+        self.renderer = Renderer(self.intrinsics, sc.lighting)
+        self._add_room()
+
+        noise = OdometryNoise.typical() if sc.sensor.odometry_noise else None
+        self.robot = Turtlebot(
+            self.world, sc.robot.x, sc.robot.y, math.radians(sc.robot.yaw_deg),
+            rng=stream(self.seed, "odometry"), odometry_noise=noise, camera_pitch_deg=sc.robot.camera_pitch_deg,
+        )
+        self._robot_keys: list[tuple[str, str]] = []
+        for i, (part, link) in enumerate(self.robot.visual_parts()):
+            key = f"robot/{i}/{part.name}"
+            self.renderer.add_part(key, part, INSTANCE_IDS["robot"])
+            self._robot_keys.append((key, link))
+
+        self.objects: dict[str, FloorObject] = {}
+        self.object_instance: dict[str, int] = {}
+        self.object_poses: dict[str, np.ndarray] = {}
+        self._object_boxes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for k, spec in enumerate(sc.objects):
+            obj = build_object(spec.class_name, stream(self.seed, "object", spec.id), spec.scale, spec.color, instance=spec.id)
+            yaw = math.radians(spec.yaw_deg)
+            add_to_world(self.world, spec.id, obj, spec.x, spec.y, yaw)
+            pose = object_pose(spec.x, spec.y, yaw)
+            iid = OBJECT_ID_BASE + k
+            for j, part in enumerate(obj.parts):
+                self.renderer.add_part(f"object/{spec.id}/{j}", part, iid, pose)
+            verts = np.concatenate([np.asarray(pt.mesh.vertices) for pt in obj.parts]) @ pose[:3, :3].T + pose[:3, 3]
+            self.objects[spec.id] = obj
+            self.object_instance[spec.id] = iid
+            self.object_poses[spec.id] = pose
+            self._object_boxes[spec.id] = (verts.min(axis=0), verts.max(axis=0))
+
+        hs = sc.human
+        overrides = {
+            k: v for k, v in {
+                "height": hs.height, "build": hs.build, "hand": hs.hand, "skin_color": hs.skin_color,
+                "shirt_color": hs.shirt_color, "trousers_color": hs.trousers_color,
+            }.items() if v is not None
+        }
+        self.human_params = HumanParams.sample(stream(self.seed, "human"), **overrides)
+        self.human = Human(self.human_params)
+        self.target_point: np.ndarray | None = None
+        if hs.target is not None:
+            lo, hi = self._object_boxes[hs.target]
+            self.target_point = (lo + hi) / 2.0
+        yaw = self._human_yaw()
+        self.human_yaw = yaw
+        self.human_pose: HumanPose = self.human.pose(
+            hs.x, hs.y, yaw, hs.gesture, target=self.target_point,
+            wrist_deviation_deg=tuple(hs.wrist_deviation_deg), elbow_flex_deg=hs.elbow_flex_deg,
+            rng=stream(self.seed, "human-pose"),
+        )
+        for part in self.human.parts:
+            vp = part.part
+            self.renderer.add_part(f"human/{vp.name}", vp, INSTANCE_IDS[vp.instance], self.human_pose.transforms[vp.name])
+        # The person is an obstacle for the robot: a static capsule on their footprint.
+        col = p.createCollisionShape(p.GEOM_CYLINDER, radius=self.human.footprint_radius,
+                                     height=self.human_params.height, physicsClientId=self.world.client)
+        body = p.createMultiBody(0, col, basePosition=[hs.x, hs.y, self.human_params.height / 2],
+                                 physicsClientId=self.world.client)
+        self.world.add_body("human", body)
+
+    def _human_yaw(self) -> float:
+        hs = self.scene.human
+        if hs.yaw_deg is not None:
+            return math.radians(hs.yaw_deg)
+        if self.target_point is not None:
+            return math.atan2(self.target_point[1] - hs.y, self.target_point[0] - hs.x)
+        return math.atan2(self.scene.robot.y - hs.y, self.scene.robot.x - hs.x)
+
+    def _add_room(self) -> None:
+        sc, r = self.scene, self.renderer
+        sx, sy = sc.room.size
+        floor = trimesh.creation.box(extents=(sx, sy, 0.02))
+        floor.apply_translation((0, 0, -0.01))
+        r.add_part("room/floor", VisualPart("floor", floor, sc.room.floor_color, "floor", roughness=0.9), INSTANCE_IDS["floor"])
+        t, h = WALL_THICKNESS, WALL_HEIGHT
+        walls = [((sx / 2 + t / 2, 0), (t, sy + 2 * t)), ((-sx / 2 - t / 2, 0), (t, sy + 2 * t)),
+                 ((0, sy / 2 + t / 2), (sx, t)), ((0, -sy / 2 - t / 2), (sx, t))]
+        for i, ((x, y), (ex, ey)) in enumerate(walls):
+            wall = trimesh.creation.box(extents=(ex, ey, h))
+            wall.apply_translation((x, y, h / 2))
+            r.add_part(f"room/wall{i}", VisualPart(f"wall{i}", wall, sc.room.wall_color, "wall", roughness=0.95), INSTANCE_IDS["wall"])
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[ex / 2, ey / 2, h / 2], physicsClientId=self.world.client)
+            self.world.add_body(f"wall{i}", p.createMultiBody(0, col, basePosition=[x, y, h / 2], physicsClientId=self.world.client))
+
+    # ------------------------------------------------------------------ frames
+    def render(self, frame_index: int = 0, stamp: float | None = None) -> SimFrame:
+        """One Kinect frame from the robot's current pose, with its ground truth."""
+        assert self.renderer is not None
+        timings: dict[str, float] = {}
+        t0 = time.perf_counter()
+        links = self.robot.link_poses()
+        for key, link in self._robot_keys:
+            self.renderer.set_pose(key, links[link])
+        T_true = self.robot.T_world_camera()
+        color, clean, mask = self.renderer.render(T_true)
+        t1 = time.perf_counter()
+        rng = stream(self.seed, "sensor", frame_index)
+        depth = apply_depth_model(clean, self.intrinsics, self.profile, rng)
+        rgb = apply_color_model(color, self.profile, rng)
+        t2 = time.perf_counter()
+        truth = self.ground_truth(mask, T_true, frame_index)
+        t3 = time.perf_counter()
+        timings.update(render=(t1 - t0) * 1e3, sensor=(t2 - t1) * 1e3, truth=(t3 - t2) * 1e3)
+        frame = RGBDFrame(rgb=rgb, depth=depth, intrinsics=self.intrinsics,
+                          T_world_camera=self.robot.T_world_camera(odometry=True),
+                          stamp=float(frame_index) / 30.0 if stamp is None else stamp)
+        return SimFrame(frame=frame, truth=truth, mask=mask, clean_depth=clean, timings_ms=timings)
+
+    def ground_truth(self, mask: np.ndarray, T_world_camera: np.ndarray, frame_index: int) -> GroundTruth:
+        """Boxes from the visible instance pixels, rays and poses from the models."""
+        slices = scipy.ndimage.find_objects(mask)
+        counts = np.bincount(mask.ravel())
+
+        def box(*ids: int) -> tuple[float, float, float, float] | None:
+            found = [slices[i - 1] for i in ids if i - 1 < len(slices) and slices[i - 1] is not None]
+            if not found:
+                return None
+            y0 = min(s[0].start for s in found)
+            y1 = max(s[0].stop for s in found)
+            x0 = min(s[1].start for s in found)
+            x1 = max(s[1].stop for s in found)
+            return (float(x0), float(y0), float(x1), float(y1))
+
+        hp, hs = self.human_pose, self.scene.human
+        T_camera_world = np.linalg.inv(T_world_camera)
+        ray_world = hp.ray
+        kp = hp.keypoints
+        eye, tip = kp["eye"], kp["index_tip"]
+        objects = []
+        for spec in self.scene.objects:
+            iid = self.object_instance[spec.id]
+            lo, hi = self._object_boxes[spec.id]
+            objects.append(ObjectTruth(
+                id=spec.id, class_name=spec.class_name, instance_id=iid, pose_world=self.object_poses[spec.id],
+                box_min_world=lo, box_max_world=hi, box_2d=box(iid),
+                visible_pixels=int(counts[iid]) if iid < len(counts) else 0,
+            ))
+        camera_centre = T_world_camera[:3, 3]
+        hand_distance = float(np.linalg.norm(kp["palm_center"] - camera_centre))
+        return GroundTruth(
+            seed=self.seed,
+            frame_index=frame_index,
+            gesture=hs.gesture,
+            is_pointing=hs.gesture in POINTING_GESTURES,
+            hand_side=self.human_params.hand,
+            hand_box=box(INSTANCE_IDS["hand"]),
+            human_box=box(INSTANCE_IDS["human"], INSTANCE_IDS["hand"], INSTANCE_IDS["other_hand"]),
+            ray_camera=None if ray_world is None else ray_world.transformed(T_camera_world),
+            ray_world=ray_world,
+            head_fingertip_world=Ray(eye, tip - eye),
+            elbow_wrist_world=Ray(kp["wrist"], kp["wrist"] - kp["elbow"]),
+            fingertip_world=tip,
+            target_id=hs.target,
+            objects=tuple(objects),
+            hand_distance=hand_distance,
+            band=band_of(hand_distance),
+            T_world_camera=T_world_camera,
+            sensor_profile=self.profile.name,
+            scene=self.scene.to_dict(),
+        )
+
+    # ------------------------------------------------------------------ motion and life cycle
+    def step(self, v: float, omega: float, dt: float = 1.0 / 30.0) -> bool:
+        """Drive the robot for one time step; False when it bumped into something."""
+        return self.robot.step(v, omega, dt)
+
+    @property
+    def triangles(self) -> int:
+        return 0 if self.renderer is None else self.renderer.triangles
+
+    def close(self) -> None:
+        """Free the renderer's buffers and disconnect PyBullet; safe to call twice."""
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
+        self.world.close()
+
+    def __enter__(self) -> "Simulation":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,57 @@
+"""Shared fixtures: seeded generators and simulations that always close."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+SCENES = REPO / "scenes"
+FIXTURES = Path(__file__).resolve().parent / "fixtures"
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261213)
+
+
+@pytest.fixture
+def scenes_dir() -> Path:
+    return SCENES
+
+
+@pytest.fixture
+def make_sim():
+    """Factory: make_sim(scene or path) -> Simulation, closed after the test whatever happens."""
+    from sim.scene import Scene, load_scene
+    from sim.simulation import Simulation
+
+    made: list[Simulation] = []
+
+    def factory(scene: "Scene | str | Path") -> Simulation:
+        if not isinstance(scene, Scene):
+            scene = load_scene(scene)
+        sim = Simulation(scene)
+        made.append(sim)
+        return sim
+
+    yield factory
+    for sim in made:
+        sim.close()
+
+
+@pytest.fixture(scope="module")
+def demo_frame():
+    """One rendered frame of scenes/demo.yaml (kinect profile), shared by a module's tests."""
+    from sim.scene import load_scene
+    from sim.simulation import Simulation
+
+    with Simulation(load_scene(SCENES / "demo.yaml")) as sim:
+        frame = sim.render()
+        yield sim, frame
