@@ -1,6 +1,9 @@
 """``pointcog bench``: speed figures, every timing a median over repeated runs.
 
-By default the process and Mesa's llvmpipe rasteriser are pinned to one core
+``render.bare_ms`` is a stock pyrender render (its default 4x MSAA, colour and
+depth) of a copy of the same scene; ``render.pass_ms`` is our own single pass
+(no MSAA, instance ids in alpha); ``render.frame_ms`` adds the Kinect model and
+the ground truth to that pass. By default the process and Mesa's llvmpipe rasteriser are pinned to one core
 (``--cores 1``), the setting the rendering target is stated for.
 """
 
@@ -38,6 +41,7 @@ def _pin(cores: int) -> int:
 
 def run_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[str, Any]:
     cores_used = _pin(cores)
+    from sim.render import reference_pyrender
     from sim.scene import load_scene
     from sim.simulation import Simulation
 
@@ -54,9 +58,13 @@ def run_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[str, A
     try:
         for _ in range(3):  # warm-up
             sim.render(0)
-        frame_ms, bare_ms = [], []
+        frame_ms, pass_ms, bare_ms = [], [], []
         stages: dict[str, list[float]] = {}
         T = sim.robot.T_world_camera()
+        stock = reference_pyrender(scene.sensor.width, scene.sensor.height)
+        stock_scene = sim.renderer.copy_scene(T)
+        for _ in range(3):
+            stock.render(stock_scene)
         for i in range(frames):
             t0 = time.perf_counter()
             f = sim.render(i)
@@ -64,12 +72,16 @@ def run_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[str, A
             for k, v in f.timings_ms.items():
                 stages.setdefault(k, []).append(v)
             t0 = time.perf_counter()
-            sim.renderer.render_color_depth(T)
+            sim.renderer.render(T)
+            pass_ms.append((time.perf_counter() - t0) * 1e3)
+            t0 = time.perf_counter()
+            stock.render(stock_scene)
             bare_ms.append((time.perf_counter() - t0) * 1e3)
+        stock.delete()
         triangles = sim.triangles
     finally:
         sim.close()
-    frame, bare = statistics.median(frame_ms), statistics.median(bare_ms)
+    frame, bare, one_pass = statistics.median(frame_ms), statistics.median(bare_ms), statistics.median(pass_ms)
     return {
         "machine": machine_info(cores_used),
         "render": {
@@ -80,6 +92,8 @@ def run_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[str, A
             "frame_ms": round(frame, 3),
             "bare_ms": round(bare, 3),
             "ratio": round(frame / bare, 3),
+            "pass_ms": round(one_pass, 3),
+            "overhead_vs_pass": round(frame / one_pass - 1.0, 3),
             "fps": round(1000.0 / frame, 2),
             "triangles": triangles,
             "build_ms": round(statistics.median(build_ms[1:]), 1),

@@ -78,7 +78,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(f"machine: {results['machine']['cpu']} ({results['machine']['cores_used']} of {results['machine']['cores']} cores)")
         print(f"scene {args.scene}: {r['triangles']} triangles, build {r['build_ms']:.0f} ms")
         print(f"kinect frame (render + sensor + truth): {r['frame_ms']:.1f} ms median -> {r['fps']:.1f} frames/s")
-        print(f"bare pyrender colour+depth render:      {r['bare_ms']:.1f} ms median")
+        print(f"our render pass (colour, depth, ids):   {r['pass_ms']:.1f} ms median (sensor + truth add {100 * r['overhead_vs_pass']:.0f}%)")
+        print(f"bare stock pyrender colour+depth:       {r['bare_ms']:.1f} ms median")
         print(f"ratio frame / bare: {r['ratio']:.2f}   (stages: " +
               ", ".join(f"{k} {v:.1f} ms" for k, v in r["stage_ms"].items()) + ")")
     return 0

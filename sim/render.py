@@ -5,11 +5,14 @@ there is one. ``PYOPENGL_PLATFORM`` must be set before OpenGL is first imported,
 so import this module before anything else that imports OpenGL.
 
 Meshes are uploaded once (:meth:`Renderer.add_part`); each frame only moves
-nodes. The colour/depth pass is multisampled (4x, as pyrender does); the
-instance pass is a second, flat, non-multisampled pass, so ids never blend at
-edges. One EGL context per image size is shared by all renderers of a process
-(contexts are expensive and Mesa does not always give their memory back); each
-renderer frees its own GPU buffers on close.
+nodes. One pass gives colour, metric depth and instance ids: multisampling is
+off (pyrender's default 4x MSAA costs 2.5x the time on llvmpipe and would blend
+ids at edges), and every part's instance id is written into the alpha channel
+(opaque materials write their base-colour alpha untouched), so the mask is
+exact and free. Ids therefore fit in 8 bits (0-255). One EGL context per image
+size is shared by all renderers of a process (contexts are expensive and Mesa
+does not always give their memory back); each renderer frees its own GPU
+buffers on close.
 """
 
 from __future__ import annotations
@@ -35,6 +38,41 @@ EGL_HINT = (
 CV_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
 
 
+_MSAA_SAMPLES = 0
+
+
+def _install_msaa_switch() -> None:
+    """Route pyrender's framebuffer allocation through ``_MSAA_SAMPLES`` (pyrender hard-codes 4)."""
+    import pyrender.renderer as prr
+
+    if getattr(prr.glRenderbufferStorageMultisample, "_pointcog", False):
+        return
+    original = prr.glRenderbufferStorageMultisample
+
+    def storage(target, samples, internal_format, width, height):  # noqa: ANN001
+        return original(target, _MSAA_SAMPLES, internal_format, width, height)
+
+    storage._pointcog = True  # type: ignore[attr-defined]
+    prr.glRenderbufferStorageMultisample = storage
+
+
+def reference_pyrender(width: int, height: int):  # -> pyrender.OffscreenRenderer
+    """A stock pyrender renderer (4x MSAA, its own context): the "bare render" that bench compares with."""
+    global _MSAA_SAMPLES
+    import pyrender
+
+    _install_msaa_switch()
+    renderer = pyrender.OffscreenRenderer(width, height)
+    scene = pyrender.Scene()
+    scene.add(pyrender.IntrinsicsCamera(1.0, 1.0, 0.0, 0.0))
+    _MSAA_SAMPLES, saved = 4, _MSAA_SAMPLES
+    try:
+        renderer.render(scene)  # allocates its framebuffers now, with pyrender's 4 samples
+    finally:
+        _MSAA_SAMPLES = saved
+    return renderer
+
+
 class RendererError(RuntimeError):
     """Rendering could not start or failed; the message says what to install or change."""
 
@@ -48,6 +86,7 @@ def _offscreen(width: int, height: int):  # -> pyrender.OffscreenRenderer
         try:
             import pyrender
 
+            _install_msaa_switch()
             _OFFSCREEN[key] = pyrender.OffscreenRenderer(width, height)
         except Exception as exc:  # ImportError, EGL errors, GL errors
             raise RendererError(f"could not start an offscreen EGL renderer ({type(exc).__name__}: {exc}); {EGL_HINT}") from exc
@@ -88,28 +127,36 @@ class Renderer:
         self.intrinsics = intrinsics
         self._offscreen = _offscreen(intrinsics.width, intrinsics.height)
         amb = float(lighting.ambient)
-        self.scene = pyrender.Scene(bg_color=np.array([0.0, 0.0, 0.0, 1.0]), ambient_light=np.array([amb, amb, amb]))
+        self.scene = pyrender.Scene(bg_color=np.array([0.0, 0.0, 0.0, 0.0]), ambient_light=np.array([amb, amb, amb]))
         self._camera = pyrender.IntrinsicsCamera(
             fx=intrinsics.fx, fy=intrinsics.fy, cx=intrinsics.cx, cy=intrinsics.cy, znear=znear, zfar=zfar
         )
         self._camera_node = self.scene.add(self._camera, pose=np.eye(4))
         sun = pyrender.DirectionalLight(color=np.ones(3), intensity=float(lighting.sun_intensity))
-        self.scene.add(sun, pose=lighting.sun_pose())
+        self._sun, self._sun_pose = sun, lighting.sun_pose()
+        self.scene.add(sun, pose=self._sun_pose)
         self._nodes: dict[str, object] = {}
-        self._seg_colors: dict[object, np.ndarray] = {}
+        self._parts: dict[str, tuple[VisualPart, int]] = {}
         self.triangles = 0
         self._closed = False
 
     def add_part(self, key: str, part: VisualPart, instance_id: int, pose: np.ndarray | None = None) -> None:
         """Upload one part's mesh under a unique ``key`` with its instance-mask id."""
-        pr = self._pyrender
         if key in self._nodes:
             raise ValueError(f"a part with key {key!r} is already in the renderer")
-        if not 0 <= instance_id < 65536:
-            raise ValueError(f"instance id {instance_id} of part {key!r} does not fit a 16-bit mask")
+        if not 0 < instance_id < 256:
+            raise ValueError(f"instance id {instance_id} of part {key!r} must be in 1..255 (it is stored in the alpha channel)")
+        node = self.scene.add(self._mesh(key, part, instance_id), pose=np.eye(4) if pose is None else pose, name=key)
+        self._nodes[key] = node
+        self._parts[key] = (part, instance_id)
+        self.triangles += len(part.mesh.faces)
+
+    def _mesh(self, key: str, part: VisualPart, instance_id: int):  # -> pyrender.Mesh
+        pr = self._pyrender
         rgb = np.clip(np.asarray(part.color, dtype=np.float64), 0.0, 1.0)
         material = pr.MetallicRoughnessMaterial(
-            baseColorFactor=np.array([*(rgb ** 2.2), 1.0]),  # sRGB -> linear; the shader re-applies gamma
+            # sRGB -> linear (the shader re-applies gamma); alpha carries the instance id
+            baseColorFactor=np.array([*(rgb ** 2.2), instance_id / 255.0]),
             metallicFactor=float(part.metallic),
             roughnessFactor=float(part.roughness),
             alphaMode="OPAQUE",
@@ -122,10 +169,17 @@ class Renderer:
             material=material,
             mode=pr.constants.GLTF.TRIANGLES,
         )
-        node = self.scene.add(pr.Mesh([primitive], name=key), pose=np.eye(4) if pose is None else pose, name=key)
-        self._nodes[key] = node
-        self._seg_colors[node] = np.array([instance_id & 255, instance_id >> 8, 0], dtype=np.uint8)
-        self.triangles += len(mesh.faces)
+        return pr.Mesh([primitive], name=key)
+
+    def copy_scene(self, T_world_camera: np.ndarray):  # -> pyrender.Scene
+        """A new pyrender scene with fresh meshes in the current poses (a scene's meshes belong to one context)."""
+        pr = self._pyrender
+        scene = pr.Scene(bg_color=self.scene.bg_color, ambient_light=self.scene.ambient_light)
+        for key, (part, instance_id) in self._parts.items():
+            scene.add(self._mesh(key, part, instance_id), pose=self.scene.get_pose(self._nodes[key]))
+        scene.add(self._camera, pose=np.asarray(T_world_camera, dtype=np.float64) @ CV_TO_GL)
+        scene.add(self._sun, pose=self._sun_pose)
+        return scene
 
     def set_pose(self, key: str, pose: np.ndarray) -> None:
         self.scene.set_pose(self._nodes[key], pose)
@@ -133,31 +187,17 @@ class Renderer:
     def keys(self) -> list[str]:
         return list(self._nodes)
 
-    def _place_camera(self, T_world_camera: np.ndarray) -> None:
-        self.scene.set_pose(self._camera_node, np.asarray(T_world_camera, dtype=np.float64) @ CV_TO_GL)
-
-    def render_color_depth(self, T_world_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Shaded sRGB image (H,W,3 uint8) and metric z-depth (H,W float32, 0 = nothing)."""
+    def render(self, T_world_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One pass: sRGB colour (H,W,3 uint8), metric z-depth (H,W float32, 0 = nothing)
+        and instance ids (H,W uint16, 0 = nothing) for a camera pose in the OpenCV optical frame."""
         self._check_open()
-        self._place_camera(T_world_camera)
+        self.scene.set_pose(self._camera_node, np.asarray(T_world_camera, dtype=np.float64) @ CV_TO_GL)
         try:
-            color, depth = self._offscreen.render(self.scene)
+            rgba, depth = self._offscreen.render(self.scene, flags=self._pyrender.RenderFlags.RGBA)
         except Exception as exc:
             raise RendererError(f"pyrender failed to render ({type(exc).__name__}: {exc}); {EGL_HINT}") from exc
-        return np.ascontiguousarray(color[:, :, :3]), np.asarray(depth, dtype=np.float32)
-
-    def render_instances(self, T_world_camera: np.ndarray) -> np.ndarray:
-        """Instance ids (H,W uint16) from a flat, non-multisampled pass; 0 where nothing was drawn."""
-        self._check_open()
-        self._place_camera(T_world_camera)
-        flags = self._pyrender.RenderFlags.SEG
-        seg, _ = self._offscreen.render(self.scene, flags=flags, seg_node_map=self._seg_colors)
-        return seg[:, :, 0].astype(np.uint16) | (seg[:, :, 1].astype(np.uint16) << 8)
-
-    def render(self, T_world_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Colour, depth and instance mask for one camera pose (OpenCV optical frame)."""
-        color, depth = self.render_color_depth(T_world_camera)
-        return color, depth, self.render_instances(T_world_camera)
+        ids = rgba[:, :, 3].astype(np.uint16)
+        return np.ascontiguousarray(rgba[:, :, :3]), np.asarray(depth, dtype=np.float32), ids
 
     def _check_open(self) -> None:
         if self._closed:
@@ -179,5 +219,5 @@ class Renderer:
                     primitive.delete()
                 known.discard(mesh)
         self._nodes.clear()
-        self._seg_colors.clear()
+        self._parts.clear()
         self.scene.clear()
