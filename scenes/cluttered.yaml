@@ -5,7 +5,7 @@ lighting: {ambient: 0.25, sun_intensity: 4.0, sun_azimuth_deg: -60, sun_elevatio
 human: {x: 2.6, y: 0.1, gesture: point, target: bucket, hand: left, wrist_deviation_deg: [-5.0, 10.0]}
 objects:
   - {id: bucket, class: bucket, x: 1.5, y: -0.7}
-  - {id: box, class: box, x: 1.0, y: -1.3, yaw_deg: 25}
+  - {id: box, class: box, x: 0.6, y: -1.6, yaw_deg: 25}
   - {id: ball, class: ball, x: 1.2, y: 0.1}
   - {id: bottle, class: bottle, x: 1.9, y: -0.1}
   - {id: cone, class: traffic_cone, x: 2.3, y: -1.4}

@@ -77,7 +77,6 @@ def run_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[str, A
             t0 = time.perf_counter()
             stock.render(stock_scene)
             bare_ms.append((time.perf_counter() - t0) * 1e3)
-        stock.delete()
         triangles = sim.triangles
     finally:
         sim.close()

@@ -22,8 +22,10 @@ import os
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+import trimesh  # noqa: E402
 
 from pointcog.types import Intrinsics  # noqa: E402
 from sim.parts import VisualPart  # noqa: E402
@@ -41,12 +43,30 @@ CV_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
 _MSAA_SAMPLES = 0
 
 
+def _sorted_mesh_nodes(self, scene):  # noqa: ANN001, ANN202  (replaces pyrender.Renderer._sorted_mesh_nodes)
+    """Opaque meshes near to far, ties broken by node name.
+
+    pyrender sorts far to near and breaks ties by set order, which changes from
+    run to run; where two surfaces meet (z-fighting) the first drawn wins, so the
+    order must be fixed for byte-identical frames. Near to far also lets the
+    depth test skip hidden fragments early.
+    """
+    cam = scene.get_pose(scene.main_camera_node)[:3, 3]
+    nodes = [n for n in scene.mesh_nodes if not n.mesh.is_transparent]
+    trans = [n for n in scene.mesh_nodes if n.mesh.is_transparent]
+    dist = {n: float(np.linalg.norm(scene.get_pose(n)[:3, 3] - cam)) for n in scene.mesh_nodes}
+    nodes.sort(key=lambda n: (dist[n], n.name or ""))
+    trans.sort(key=lambda n: (-dist[n], n.name or ""))
+    return nodes + trans
+
+
 def _install_msaa_switch() -> None:
-    """Route pyrender's framebuffer allocation through ``_MSAA_SAMPLES`` (pyrender hard-codes 4)."""
+    """Patch pyrender: framebuffers through ``_MSAA_SAMPLES`` (it hard-codes 4), deterministic draw order."""
     import pyrender.renderer as prr
 
     if getattr(prr.glRenderbufferStorageMultisample, "_pointcog", False):
         return
+    prr.Renderer._sorted_mesh_nodes = _sorted_mesh_nodes
     original = prr.glRenderbufferStorageMultisample
 
     def storage(target, samples, internal_format, width, height):  # noqa: ANN001
@@ -56,13 +76,40 @@ def _install_msaa_switch() -> None:
     prr.glRenderbufferStorageMultisample = storage
 
 
+SHADER_DIR = Path(__file__).resolve().parent / "shaders"
+
+
+def _fast_shader_cache_class():  # -> type
+    from pyrender.shader_program import ShaderProgramCache
+
+    class FastShaderCache(ShaderProgramCache):
+        """pyrender's shader cache with our cheaper ``mesh.frag`` for the forward pass."""
+
+        def get_program(self, vertex_shader, fragment_shader, geometry_shader=None, defines=None):  # noqa: ANN001
+            if fragment_shader == "mesh.frag":
+                fragment_shader = str(SHADER_DIR / "mesh.frag")  # an absolute path wins in os.path.join
+            return super().get_program(vertex_shader, fragment_shader, geometry_shader, defines)
+
+    return FastShaderCache
+
+
+def _FastShaderCache():  # noqa: N802
+    return _fast_shader_cache_class()()
+
+
+_REFERENCE: dict[tuple[int, int], object] = {}
+
+
 def reference_pyrender(width: int, height: int):  # -> pyrender.OffscreenRenderer
     """A stock pyrender renderer (4x MSAA, its own context): the "bare render" that bench compares with."""
     global _MSAA_SAMPLES
     import pyrender
 
+    if (width, height) in _REFERENCE:
+        return _REFERENCE[(width, height)]
     _install_msaa_switch()
     renderer = pyrender.OffscreenRenderer(width, height)
+    _REFERENCE[(width, height)] = renderer  # never deleted: pyrender's delete terminates the shared EGL display
     scene = pyrender.Scene()
     scene.add(pyrender.IntrinsicsCamera(1.0, 1.0, 0.0, 0.0))
     _MSAA_SAMPLES, saved = 4, _MSAA_SAMPLES
@@ -87,7 +134,9 @@ def _offscreen(width: int, height: int):  # -> pyrender.OffscreenRenderer
             import pyrender
 
             _install_msaa_switch()
-            _OFFSCREEN[key] = pyrender.OffscreenRenderer(width, height)
+            offscreen = pyrender.OffscreenRenderer(width, height)
+            offscreen._renderer._program_cache = _FastShaderCache()
+            _OFFSCREEN[key] = offscreen
         except Exception as exc:  # ImportError, EGL errors, GL errors
             raise RendererError(f"could not start an offscreen EGL renderer ({type(exc).__name__}: {exc}); {EGL_HINT}") from exc
     return _OFFSCREEN[key]
@@ -128,8 +177,12 @@ class Renderer:
         self._offscreen = _offscreen(intrinsics.width, intrinsics.height)
         amb = float(lighting.ambient)
         self.scene = pyrender.Scene(bg_color=np.array([0.0, 0.0, 0.0, 0.0]), ambient_light=np.array([amb, amb, amb]))
+        # OpenCV puts pixel centres at integer coordinates and rows downwards; OpenGL samples
+        # pixel centres at i + 0.5 with rows upwards. These principal points make pixel (u, v)
+        # see exactly the ray (u - cx) / fx, (v - cy) / fy of the OpenCV model.
         self._camera = pyrender.IntrinsicsCamera(
-            fx=intrinsics.fx, fy=intrinsics.fy, cx=intrinsics.cx, cy=intrinsics.cy, znear=znear, zfar=zfar
+            fx=intrinsics.fx, fy=intrinsics.fy, cx=intrinsics.cx + 0.5, cy=intrinsics.height - 0.5 - intrinsics.cy,
+            znear=znear, zfar=zfar,
         )
         self._camera_node = self.scene.add(self._camera, pose=np.eye(4))
         sun = pyrender.DirectionalLight(color=np.ones(3), intensity=float(lighting.sun_intensity))
@@ -137,6 +190,7 @@ class Renderer:
         self.scene.add(sun, pose=self._sun_pose)
         self._nodes: dict[str, object] = {}
         self._parts: dict[str, tuple[VisualPart, int]] = {}
+        self._groups: dict[str, list[str]] = {}
         self.triangles = 0
         self._closed = False
 
@@ -150,6 +204,56 @@ class Renderer:
         self._nodes[key] = node
         self._parts[key] = (part, instance_id)
         self.triangles += len(part.mesh.faces)
+
+    def add_merged(self, key: str, items: list[tuple[VisualPart, int, np.ndarray]], pose: np.ndarray | None = None) -> None:
+        """Upload rigidly attached parts as few meshes: one per (instance id, material).
+
+        ``items`` are (part, instance id, 4x4 pose of the part in the group frame).
+        Each draw call costs about 0.2 ms of Python in pyrender, so a 48-part person
+        drawn as 8 meshes saves several milliseconds a frame. Move the group with
+        :meth:`set_group_pose`; replace it with :meth:`remove_group` + ``add_merged``.
+        """
+        if key in self._groups:
+            raise ValueError(f"a group with key {key!r} is already in the renderer")
+        merged: dict[tuple, list[trimesh.Trimesh]] = {}
+        for part, instance_id, T in items:
+            material = (instance_id, tuple(float(c) for c in part.color), float(part.roughness), float(part.metallic), part.instance)
+            mesh = part.mesh.copy()
+            mesh.apply_transform(np.asarray(T, dtype=np.float64))
+            merged.setdefault(material, []).append(mesh)
+        keys = []
+        for j, ((instance_id, color, roughness, metallic, instance), meshes) in enumerate(sorted(merged.items(), key=lambda kv: kv[0][:4])):
+            sub = f"{key}#{j}"
+            mesh = meshes[0] if len(meshes) == 1 else trimesh.util.concatenate(meshes)
+            self.add_part(sub, VisualPart(sub, mesh, color, instance, roughness, metallic), instance_id, pose)
+            keys.append(sub)
+        self._groups[key] = keys
+
+    def set_group_pose(self, key: str, pose: np.ndarray) -> None:
+        for sub in self._groups[key]:
+            self.scene.set_pose(self._nodes[sub], pose)
+
+    def remove_group(self, key: str) -> None:
+        """Take a group out of the scene and free its GPU buffers."""
+        for sub in self._groups.pop(key):
+            node = self._nodes.pop(sub)
+            part, _ = self._parts.pop(sub)
+            self.triangles -= len(part.mesh.faces)
+            self._free([node.mesh])
+            self.scene.remove_node(node)
+
+    def _free(self, meshes: list) -> None:
+        """Delete meshes' GL buffers now (pyrender would only notice at the next render)."""
+        platform = getattr(self._offscreen, "_platform", None)
+        if platform is not None:
+            platform.make_current()
+        inner = getattr(self._offscreen, "_renderer", None)
+        known = getattr(inner, "_meshes", None)
+        for mesh in meshes:
+            if known is not None and mesh in known:
+                for primitive in mesh.primitives:
+                    primitive.delete()
+                known.discard(mesh)
 
     def _mesh(self, key: str, part: VisualPart, instance_id: int):  # -> pyrender.Mesh
         pr = self._pyrender
@@ -208,16 +312,8 @@ class Renderer:
         if self._closed:
             return
         self._closed = True
-        platform = getattr(self._offscreen, "_platform", None)
-        if platform is not None:
-            platform.make_current()
-        inner = getattr(self._offscreen, "_renderer", None)
-        known = getattr(inner, "_meshes", None)
-        for mesh in list(self.scene.meshes):
-            if known is not None and mesh in known:
-                for primitive in mesh.primitives:
-                    primitive.delete()
-                known.discard(mesh)
+        self._free(list(self.scene.meshes))
         self._nodes.clear()
         self._parts.clear()
+        self._groups.clear()
         self.scene.clear()

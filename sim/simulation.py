@@ -73,11 +73,12 @@ class Simulation:
             self.world, sc.robot.x, sc.robot.y, math.radians(sc.robot.yaw_deg),
             rng=stream(self.seed, "odometry"), odometry_noise=noise, camera_pitch_deg=sc.robot.camera_pitch_deg,
         )
-        self._robot_keys: list[tuple[str, str]] = []
-        for i, (part, link) in enumerate(self.robot.visual_parts()):
-            key = f"robot/{i}/{part.name}"
-            self.renderer.add_part(key, part, INSTANCE_IDS["robot"])
-            self._robot_keys.append((key, link))
+        # The robot's links are rigidly fixed to its base: one merged group moved by the base pose.
+        T_base_world = np.linalg.inv(self.robot.T_world_base())
+        links = self.robot.link_poses()
+        self.renderer.add_merged("robot", [
+            (part, INSTANCE_IDS["robot"], T_base_world @ links[link]) for part, link in self.robot.visual_parts()
+        ])
 
         self.objects: dict[str, FloorObject] = {}
         self.object_instance: dict[str, int] = {}
@@ -104,6 +105,7 @@ class Simulation:
                 "shirt_color": hs.shirt_color, "trousers_color": hs.trousers_color,
             }.items() if v is not None
         }
+        self._scene_dict = sc.to_dict()
         self.human_params = HumanParams.sample(stream(self.seed, "human"), **overrides)
         self.human = Human(self.human_params)
         self.target_point: np.ndarray | None = None
@@ -117,15 +119,21 @@ class Simulation:
             wrist_deviation_deg=tuple(hs.wrist_deviation_deg), elbow_flex_deg=hs.elbow_flex_deg,
             rng=stream(self.seed, "human-pose"),
         )
-        for part in self.human.parts:
-            vp = part.part
-            self.renderer.add_part(f"human/{vp.name}", vp, INSTANCE_IDS[vp.instance], self.human_pose.transforms[vp.name])
+        self._show_human()
         # The person is an obstacle for the robot: a static capsule on their footprint.
         col = p.createCollisionShape(p.GEOM_CYLINDER, radius=self.human.footprint_radius,
                                      height=self.human_params.height, physicsClientId=self.world.client)
         body = p.createMultiBody(0, col, basePosition=[hs.x, hs.y, self.human_params.height / 2],
                                  physicsClientId=self.world.client)
         self.world.add_body("human", body)
+
+    def _show_human(self) -> None:
+        """(Re)upload the person in its current pose, merged by material (the pose is static between calls)."""
+        if "human" in self.renderer._groups:
+            self.renderer.remove_group("human")
+        self.renderer.add_merged("human", [
+            (hp.part, INSTANCE_IDS[hp.part.instance], self.human_pose.transforms[hp.part.name]) for hp in self.human.parts
+        ])
 
     def _human_yaw(self) -> float:
         hs = self.scene.human
@@ -140,16 +148,20 @@ class Simulation:
         sx, sy = sc.room.size
         floor = trimesh.creation.box(extents=(sx, sy, 0.02))
         floor.apply_translation((0, 0, -0.01))
-        r.add_part("room/floor", VisualPart("floor", floor, sc.room.floor_color, "floor", roughness=0.9), INSTANCE_IDS["floor"])
+        room = [(VisualPart("floor", floor, sc.room.floor_color, "floor", roughness=0.9), INSTANCE_IDS["floor"], np.eye(4))]
         t, h = WALL_THICKNESS, WALL_HEIGHT
+        ceiling = trimesh.creation.box(extents=(sx + 2 * t, sy + 2 * t, t))
+        ceiling.apply_translation((0, 0, h + t / 2))
+        room.append((VisualPart("ceiling", ceiling, (0.93, 0.93, 0.92), "wall", roughness=0.95), INSTANCE_IDS["wall"], np.eye(4)))
         walls = [((sx / 2 + t / 2, 0), (t, sy + 2 * t)), ((-sx / 2 - t / 2, 0), (t, sy + 2 * t)),
                  ((0, sy / 2 + t / 2), (sx, t)), ((0, -sy / 2 - t / 2), (sx, t))]
         for i, ((x, y), (ex, ey)) in enumerate(walls):
             wall = trimesh.creation.box(extents=(ex, ey, h))
             wall.apply_translation((x, y, h / 2))
-            r.add_part(f"room/wall{i}", VisualPart(f"wall{i}", wall, sc.room.wall_color, "wall", roughness=0.95), INSTANCE_IDS["wall"])
+            room.append((VisualPart(f"wall{i}", wall, sc.room.wall_color, "wall", roughness=0.95), INSTANCE_IDS["wall"], np.eye(4)))
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[ex / 2, ey / 2, h / 2], physicsClientId=self.world.client)
             self.world.add_body(f"wall{i}", p.createMultiBody(0, col, basePosition=[x, y, h / 2], physicsClientId=self.world.client))
+        r.add_merged("room", room)
 
     # ------------------------------------------------------------------ frames
     def render(self, frame_index: int = 0, stamp: float | None = None) -> SimFrame:
@@ -157,9 +169,7 @@ class Simulation:
         assert self.renderer is not None
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        links = self.robot.link_poses()
-        for key, link in self._robot_keys:
-            self.renderer.set_pose(key, links[link])
+        self.renderer.set_group_pose("robot", self.robot.T_world_base())
         T_true = self.robot.T_world_camera()
         color, clean, mask = self.renderer.render(T_true)
         t1 = time.perf_counter()
@@ -225,7 +235,7 @@ class Simulation:
             band=band_of(hand_distance),
             T_world_camera=T_world_camera,
             sensor_profile=self.profile.name,
-            scene=self.scene.to_dict(),
+            scene=self._scene_dict,
         )
 
     # ------------------------------------------------------------------ motion and life cycle

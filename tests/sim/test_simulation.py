@@ -23,6 +23,14 @@ def _world_points(frame_depth, mask_sel, intrinsics, T):
     return pts @ T[:3, :3].T + T[:3, 3]
 
 
+def _camera_forward_offset() -> float:
+    from sim.robot import Turtlebot
+    from sim.world import World
+
+    with World() as world:
+        return float(Turtlebot(world, 0.0, 0.0, 0.0).T_base_camera[0, 3])
+
+
 def _wall_scene(distance: float, profile: str) -> Scene:
     """The robot faces the +x wall from `distance` metres (camera to wall); the person stands behind it."""
     half = 5.0
@@ -30,7 +38,7 @@ def _wall_scene(distance: float, profile: str) -> Scene:
         seed=11,
         human=HumanSpec(x=-3.0, y=0.0, gesture="relaxed", yaw_deg=0.0),
         objects=(),
-        robot=RobotSpec(x=half - distance, y=0.0, yaw_deg=0.0),
+        robot=RobotSpec(x=half - distance - _camera_forward_offset(), y=0.0, yaw_deg=0.0),
         sensor=SensorSpec(profile=profile),
         room=RoomSpec(size=(2 * half, 2 * half)),
     )
