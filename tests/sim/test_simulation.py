@@ -162,3 +162,55 @@ def test_create_render_close_cycles_do_not_leak(scenes_dir):
             rss.append(_rss_mb())
     assert rss[1] - rss[0] < 100, rss
     assert not any(p.isConnected(c) for c in clients)
+
+
+@pytest.mark.parametrize("name", ["demo", "close", "mid", "far", "cluttered"])
+def test_true_ray_passes_through_target_in_every_shipped_scene(make_sim, scenes_dir, name):
+    sim = make_sim(scenes_dir / f"{name}.yaml")
+    t = sim.render().truth
+    assert t.is_pointing and t.ray_world is not None
+    target = t.object(t.target_id)
+    centre = (target.box_min_world + target.box_max_world) / 2
+    assert t.ray_world.distance_to(centre[None])[0] < 0.02
+    # the ray leaves the fingertip towards the target, and the fingertip is on the hand
+    assert np.dot(centre - t.ray_world.origin, t.ray_world.direction) > 0
+    assert np.allclose(t.ray_world.origin, t.fingertip_world)
+
+
+def test_render_command_in_another_process_gives_the_same_bytes(tmp_path, make_sim, scenes_dir):
+    import subprocess
+    import sys
+
+    out = tmp_path / "cli"
+    subprocess.run([sys.executable, "-m", "sim.cli", "render", str(scenes_dir / "demo.yaml"), "--out", str(out)],
+                   check=True, capture_output=True)
+    assert {p.name for p in out.iterdir()} == {"rgb.png", "depth.png", "mask.png", "truth.json", "overlay.png"}
+    sim = make_sim(scenes_dir / "demo.yaml")
+    write_frame(tmp_path / "here", sim.render(), with_overlay=False)
+    assert _digest(out) == _digest(tmp_path / "here")
+
+
+def test_pybullet_data_object_in_a_scene_is_rendered_and_masked(make_sim, scenes_dir):
+    scene = load_scene(scenes_dir / "demo.yaml").to_dict()
+    scene["objects"].append({"id": "duck", "class": "pybullet:duck_vhacd.urdf", "x": 2.0, "y": 0.05, "scale": 1.0})
+    from sim.scene import parse_scene
+
+    sim = make_sim(parse_scene(scene, source="duck-scene"))
+    f = sim.render()
+    duck = f.truth.object("duck")
+    assert duck.visible_pixels > 200 and duck.box_max_world[2] > 0.05
+    assert abs(duck.box_min_world[2]) < 1e-6
+
+
+def test_missing_egl_gives_an_install_hint(monkeypatch):
+    import pyrender
+
+    from sim import render
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("eglInitialize failed")
+
+    monkeypatch.setattr(pyrender, "OffscreenRenderer", broken)
+    monkeypatch.setattr(render, "_OFFSCREEN", {})
+    with pytest.raises(render.RendererError, match="apt-get install -y libegl1 libegl-mesa0"):
+        render._offscreen(64, 48)
