@@ -10,6 +10,7 @@ hull of spheres, so the depth image of the hand is rounded like a real one.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -143,7 +144,7 @@ class Hand:
         [f"{f}_{j}" for f in FINGERS for j in ("mcp_flex", "mcp_spread", "pip", "dip")]
         + ["thumb_cmc_abd", "thumb_cmc_flex", "thumb_mcp", "thumb_ip"])
 
-    def __init__(self, side: int, scale: float = 1.0) -> None:
+    def __init__(self, side: int, scale: float = 1.0, _solve_shapes: bool = True) -> None:
         self.s = 1.0 if side >= 0 else -1.0
         self.scale = float(scale)
         k, s = self.scale, self.s
@@ -164,7 +165,9 @@ class Hand:
         self.meshes["thumb_1"] = capsule(L[0], r[0], r[1])
         self.meshes["thumb_2"] = capsule(L[1], r[1], r[2])
         self.meshes["thumb_3"] = capsule(L[2] - r[2], r[2], r[2] * 0.95)
-        self.shapes = self._gesture_shapes()
+        # Joint angles of the gestures do not depend on the scale (every length scales alike),
+        # so the thumb contacts are solved once per side and shared.
+        self.shapes = dict(_shapes_for_side(self.s)) if _solve_shapes else {}
 
     def _palm_mesh(self) -> trimesh.Trimesh:
         k, s = self.scale, self.s
@@ -246,3 +249,8 @@ class Hand:
                                       np.array([5.0, 40, 20, 20]))
         shapes["relaxed"] = HandShape(_RELAX, [8.0, 15, 10, 12])
         return shapes
+
+
+@functools.lru_cache(maxsize=2)
+def _shapes_for_side(s: float) -> dict[str, HandShape]:
+    return Hand(int(s), 1.0, _solve_shapes=False)._gesture_shapes()
