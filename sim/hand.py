@@ -17,6 +17,8 @@ import numpy as np
 import trimesh
 from scipy.optimize import least_squares
 
+from sim.transforms import rot_x, rot_y, rot_z, tf
+
 FINGERS: tuple[str, ...] = ("index", "middle", "ring", "little")
 
 # Adult hand at scale 1 (metres): MCP joint (x, y), phalanx lengths, proximal radius.
@@ -29,30 +31,6 @@ _THUMB_LEN = (0.040, 0.032, 0.027)
 _THUMB_RAD = (0.0125, 0.0105, 0.0095)
 _THUMB_BASE_DEG, _THUMB_TWIST_DEG = 35.0, 50.0
 _TAPER = (1.0, 0.92, 0.85)
-
-
-def rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def rot_y(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
-
-
-def rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-
-
-def tf(R: np.ndarray | None = None, t=(0.0, 0.0, 0.0)) -> np.ndarray:
-    """4x4 homogeneous transform from a rotation and a translation."""
-    T = np.eye(4)
-    if R is not None:
-        T[:3, :3] = R
-    T[:3, 3] = t
-    return T
 
 
 def loft(z, a, b, cx=None, cy=None, n: int = 16) -> trimesh.Trimesh:

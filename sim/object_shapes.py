@@ -19,6 +19,8 @@ from typing import Callable
 import numpy as np
 import trimesh
 
+from sim.transforms import rot_x, rot_y, rot_z, tf
+
 Color = tuple[float, float, float]
 
 
@@ -37,38 +39,14 @@ class Piece:
 # ----------------------------------------------------------------- helpers
 
 
-def _T(xyz: tuple[float, float, float] = (0.0, 0.0, 0.0), R: np.ndarray | None = None) -> np.ndarray:
-    """A 4x4 transform from a translation and an optional 3x3 rotation."""
-    T = np.eye(4)
-    if R is not None:
-        T[:3, :3] = R
-    T[:3, 3] = xyz
-    return T
-
-
-def _rz(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _rx(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _ry(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
 def _box(extents: tuple[float, float, float], center: tuple[float, float, float], R: np.ndarray | None = None) -> trimesh.Trimesh:
-    return trimesh.creation.box(extents=extents, transform=_T(center, R))
+    return trimesh.creation.box(extents=extents, transform=tf(R, center))
 
 
 def _cyl(r: float, z0: float, z1: float, xy: tuple[float, float] = (0.0, 0.0), sections: int = 20) -> trimesh.Trimesh:
     """Vertical cylinder from z0 to z1."""
     return trimesh.creation.cylinder(radius=r, height=z1 - z0, sections=sections,
-                                     transform=_T((xy[0], xy[1], 0.5 * (z0 + z1))))
+                                     transform=tf(None, (xy[0], xy[1], 0.5 * (z0 + z1))))
 
 
 def _rod(p0: np.ndarray, p1: np.ndarray, r: float, sections: int = 12) -> trimesh.Trimesh:
@@ -215,11 +193,11 @@ def office_chair(rng: np.random.Generator, k: float) -> list[Piece]:
     cr = 0.025 * k
     base, wheels = [], []
     for i in range(5):
-        R = _rz(2 * np.pi * i / 5)
+        R = rot_z(2 * np.pi * i / 5)
         base.append(_box((L, 0.045 * k, 0.035 * k), R @ [L / 2, 0, 2 * cr + 0.03 * k], R))
         base.append(_box((0.02 * k, 0.02 * k, 0.035 * k), R @ [L - 0.01 * k, 0, 2 * cr + 0.005 * k], R))
         wheels.append(trimesh.creation.cylinder(cr, 0.022 * k, sections=12,
-                                                transform=_T(R @ [L - 0.01 * k, 0, cr], R @ _rx(np.pi / 2) @ _rz(np.pi / 12))))
+                                                transform=tf(R @ rot_x(np.pi / 2) @ rot_z(np.pi / 12), R @ [L - 0.01 * k, 0, cr])))
     base.append(_cyl(0.045 * k, 2 * cr + 0.01 * k, 2 * cr + 0.07 * k))
     base.append(_cyl(0.03 * k, 2 * cr + 0.07 * k, hs - 0.08 * k, sections=16))
     base.append(_box((0.22 * k, 0.18 * k, 0.03 * k), (0.0, 0.0, hs - 0.085 * k)))
@@ -228,9 +206,9 @@ def office_chair(rng: np.random.Generator, k: float) -> list[Piece]:
     bx = -sd / 2 - 0.02 * k
     base.append(_box((0.03 * k, 0.06 * k, 0.03 * k), (-sd / 4 - 0.01 * k, 0.0, hs - 0.085 * k)))
     base.append(_box((0.03 * k, 0.06 * k, 0.25 * k), (bx, 0.0, hs - 0.085 * k + 0.11 * k)))
-    Rb = _ry(-tilt) @ np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # width->y, height->z
+    Rb = rot_y(-tilt) @ np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # width->y, height->z
     pad.append(_prism(_rounded_rect(bw, bh, 0.08 * k), -0.03 * k, 0.03 * k,
-                      _T((bx, 0.0, hs + 0.05 * k + bh / 2), Rb)))
+                      tf(Rb, (bx, 0.0, hs + 0.05 * k + bh / 2))))
     if arms:
         for sy in (-1, 1):
             y = sy * (sw / 2 - 0.02 * k)
@@ -258,7 +236,7 @@ def pipe(rng: np.random.Generator, k: float) -> list[Piece]:
     c = _color(rng, [(0.55, 0.56, 0.58), (0.9, 0.45, 0.1), (0.92, 0.92, 0.9), (0.1, 0.1, 0.1), (0.45, 0.25, 0.15)])
     n = 24
     m = _revolve(np.array([[ri, 0.0], [ro, 0.0], [ro, L], [ri, L]]), n)
-    m.apply_transform(_T((-L / 2, 0.0, 0.0), _ry(np.pi / 2) @ _rz(np.pi / n)))
+    m.apply_transform(tf(rot_y(np.pi / 2) @ rot_z(np.pi / n), (-L / 2, 0.0, 0.0)))
     return [Piece("pipe", [m], c, 0.6, main=True)]
 
 
@@ -297,7 +275,7 @@ def bucket(rng: np.random.Generator, k: float) -> list[Piece]:
     hz = h - 0.03 * k
     arc = np.c_[rt * np.cos(a), np.zeros_like(a), 0.9 * rt * np.sin(a)]
     handle = _tube(arc, 0.004 * k, np.array([0.0, 1.0, 0.0]), 8)
-    handle.apply_transform(_T((0.0, 0.0, hz), _rx(swing)))
+    handle.apply_transform(tf(rot_x(swing), (0.0, 0.0, hz)))
     return [Piece("bucket", [body], c, 0.5, main=True), Piece("handle", [handle], hc, 0.4, 0.8)]
 
 
@@ -316,8 +294,8 @@ def box(rng: np.random.Generator, k: float) -> list[Piece]:
              _box((w, t, h), (0.0, d / 2 - t / 2, h / 2)), _box((w, t, h), (0.0, -d / 2 + t / 2, h / 2)),
              _box((t, d - 2 * t, h), (w / 2 - t / 2, 0.0, h / 2)), _box((t, d - 2 * t, h), (-w / 2 + t / 2, 0.0, h / 2))]
     fl = d / 2  # regular slotted carton: every flap is half the depth
-    flaps = [((0.0, d / 2, h), _rx(-flap_a[0]), (w, t, fl)), ((0.0, -d / 2, h), _rx(flap_a[1]), (w, t, fl)),
-             ((w / 2, 0.0, h), _ry(flap_a[2]), (t, d, fl)), ((-w / 2, 0.0, h), _ry(-flap_a[3]), (t, d, fl))]
+    flaps = [((0.0, d / 2, h), rot_x(-flap_a[0]), (w, t, fl)), ((0.0, -d / 2, h), rot_x(flap_a[1]), (w, t, fl)),
+             ((w / 2, 0.0, h), rot_y(flap_a[2]), (t, d, fl)), ((-w / 2, 0.0, h), rot_y(-flap_a[3]), (t, d, fl))]
     walls += [_box(ext, np.asarray(hinge) + Rf @ [0.0, 0.0, fl / 2], Rf) for hinge, Rf, ext in flaps]
     return [Piece("box", walls, c, 0.9, main=True)]
 
@@ -347,9 +325,9 @@ def stool(rng: np.random.Generator, k: float) -> list[Piece]:
     rr = rb + (rt - rb) * zr / (hs - st)
     legs = []
     for i in range(n):
-        R = _rz(2 * np.pi * i / n)
-        legs.append(leg0.copy().apply_transform(_T(R=R)))
-        p0, p1 = R @ [rr, 0.0, zr], _rz(2 * np.pi / n) @ R @ [rr, 0.0, zr]
+        R = rot_z(2 * np.pi * i / n)
+        legs.append(leg0.copy().apply_transform(tf(R)))
+        p0, p1 = R @ [rr, 0.0, zr], rot_z(2 * np.pi / n) @ R @ [rr, 0.0, zr]
         legs.append(_rod(p0, p1, 0.7 * lr, 8))
     seat = [_cyl(rs, hs - st, hs, sections=24)]
     return [Piece("legs", legs, leg_c, 0.5 if metal else 0.7, 0.8 if metal else 0.0),

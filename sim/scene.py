@@ -201,41 +201,44 @@ class _Reader:
                 self.fail(f"{path}.{key}" if path else str(key), f"unknown field (allowed: {', '.join(allowed)})")
         return value
 
+    def _present(self, d: dict, key: str, full: str, default: Any) -> bool:
+        """Whether ``key`` was given; records "is required" when it was not and there is no default."""
+        if key in d and d[key] is not None:
+            return True
+        if default is ...:
+            self.fail(full, "is required")
+        return False
+
     def number(self, d: dict, key: str, path: str, lo: float, hi: float, default: Any = ..., integer: bool = False) -> Any:
         full = f"{path}.{key}" if path else key
-        if key not in d or d[key] is None:
-            if default is ...:
-                self.fail(full, "is required")
-                return None
-            return default
+        fallback = None if default is ... else default
+        if not self._present(d, key, full, default):
+            return fallback
         v = d[key]
         kind = "an integer" if integer else "a number"
         if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
             self.fail(full, f"must be {kind}, got {v!r}")
-            return default if default is not ... else None
-        if not math.isfinite(v):
+        elif not math.isfinite(v):
             self.fail(full, f"must be finite, got {v!r}")
-            return default if default is not ... else None
-        if not lo <= v <= hi:
+        elif not lo <= v <= hi:
             self.fail(full, f"{v!r} is out of range [{lo}, {hi}]")
-            return default if default is not ... else None
-        return int(v) if integer else float(v)
+        else:
+            return int(v) if integer else float(v)
+        return fallback
 
     def choice(self, d: dict, key: str, path: str, choices: tuple[str, ...] | None, default: Any = ...) -> Any:
         full = f"{path}.{key}" if path else key
-        if key not in d or d[key] is None:
-            if default is ...:
-                self.fail(full, "is required")
-                return None
-            return default
+        fallback = None if default is ... else default
+        if not self._present(d, key, full, default):
+            return fallback
         v = d[key]
         if not isinstance(v, str):
             self.fail(full, f"must be a string, got {v!r}")
-            return default if default is not ... else None
-        if choices is not None and v not in choices:
+        elif choices is not None and v not in choices:
             self.fail(full, f"unknown value {v!r} (choose one of: {', '.join(choices)})")
-            return default if default is not ... else None
-        return v
+        else:
+            return v
+        return fallback
 
     def boolean(self, d: dict, key: str, path: str, default: bool) -> bool:
         if key not in d:

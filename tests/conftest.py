@@ -27,6 +27,18 @@ def scenes_dir() -> Path:
 
 
 @pytest.fixture
+def world():
+    """A PyBullet world, closed after the test whatever happens."""
+    from sim.world import World
+
+    w = World()
+    try:
+        yield w
+    finally:
+        w.close()
+
+
+@pytest.fixture
 def make_sim():
     """Factory: make_sim(scene or path) -> Simulation, closed after the test whatever happens."""
     from sim.scene import Scene, load_scene

@@ -19,15 +19,6 @@ def built() -> dict[str, list[FloorObject]]:
     return {c: [build_object(c, np.random.default_rng(s), instance=f"{c}{s}") for s in SEEDS] for c in CLASSES}
 
 
-@pytest.fixture
-def world():
-    w = World()
-    try:
-        yield w
-    finally:
-        w.close()
-
-
 def _verts(o: FloorObject) -> np.ndarray:
     return np.vstack([pt.mesh.vertices for pt in o.parts])
 

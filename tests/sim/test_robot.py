@@ -13,15 +13,6 @@ from sim.robot import DriveLimits, OdometryNoise, Turtlebot
 from sim.world import World
 
 
-@pytest.fixture
-def world():
-    w = World()
-    try:
-        yield w
-    finally:
-        w.close()
-
-
 def _add_box(world: World, name: str, center, half_extents) -> int:
     shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half_extents, physicsClientId=world.client)
     body = p.createMultiBody(0, shape, basePosition=center, physicsClientId=world.client)
