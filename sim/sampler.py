@@ -1,0 +1,504 @@
+"""Seeded random scenes: a person gesturing at floor objects, seen by the robot from a chosen distance band.
+
+``sample_scene(seed, index, config)`` draws one valid :class:`~sim.scene.Scene`
+(room, light, person, objects, robot) from ``sim.rng.stream(seed, "scene", index, ...)``
+only, so a data set is reproducible scene by scene and in any order. The hand is
+placed in the requested distance band (Table 2.6) and in view *without
+rendering*: the person is posed exactly as :class:`sim.simulation.Simulation`
+poses them (same streams, same target point), the robot is put at the drawn
+distance from the palm and the palm is projected into the Kinect image.
+Everything the sampler draws is written into the scene, so its YAML file
+reproduces it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from pointcog.types import BANDS, Intrinsics, band_of
+from sim.human import GESTURES, POINTING_GESTURES, Human, HumanParams
+from sim.objects import CLASSES, build_object, max_footprint_radius, object_pose
+from sim.render import Lighting
+from sim.rng import stream
+from sim.robot import CAMERA_LINK, load_urdf_model
+from sim.scene import CLEARANCE, HUMAN_RADIUS, ROBOT_RADIUS, HumanSpec, ObjectSpec, RobotSpec, RoomSpec, Scene, SensorSpec
+
+Color = tuple[float, float, float]
+KINECT_RANGE = (0.5, 4.5)  # m, depth along the optical axis
+PITCH_RANGE = (-25.0, 5.0)  # deg, positive = looking down
+FACING_SHARE = 0.15  # scenes where the person faces the robot (and points towards it), on top of chance
+FACING_DEG = 25.0
+_LAYOUT_TRIES = 40  # person + target layouts per scene (each poses the person: ~20-30 ms)
+_ROBOT_TRIES = 80  # robot placements per layout (cheap)
+_BAND_MARGIN = 0.03  # m kept from the band edges
+_HIGH_HAND = ("open-palm", "wave", "ok")
+
+
+def _ordered(name: str, r: tuple[float, float], lo: float, hi: float) -> None:
+    if len(r) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in r):
+        raise ValueError(f"SamplerConfig.{name} must be two finite numbers, got {r!r}")
+    if not (lo <= r[0] <= r[1] <= hi):
+        raise ValueError(f"SamplerConfig.{name} must be an ordered range within [{lo}, {hi}], got {r!r}")
+
+
+def _colors(name: str, cs: tuple[Color, ...] | None) -> None:
+    if cs is None:
+        return
+    if len(cs) == 0:
+        raise ValueError(f"SamplerConfig.{name} must be None or a non-empty tuple of RGB colours")
+    for c in cs:
+        if len(c) != 3 or not all(isinstance(v, (int, float)) and 0.0 <= v <= 1.0 for v in c):
+            raise ValueError(f"SamplerConfig.{name}: colour {c!r} is not 3 values in [0, 1]")
+
+
+@dataclass(frozen=True)
+class SamplerConfig:
+    """What to randomise and within which ranges (a held-out set may use ranges training did not cover)."""
+
+    bands: tuple[str, ...] = ("close", "mid", "far")
+    band_weights: tuple[float, ...] | None = None  # None = equal; the thesis mix is (41, 169, 77)
+    pointing_ratio: float = 0.7
+    pointing_gestures: tuple[str, ...] = POINTING_GESTURES
+    other_gestures: tuple[str, ...] = ("open-palm", "fist", "thumbs-up", "ok", "wave", "relaxed")
+    min_objects: int = 1
+    max_objects: int = 8
+    classes: tuple[str, ...] = CLASSES
+    profile: str = "kinect"
+    skin_tones: tuple[Color, ...] | None = None  # None = the human model's own range
+    height_range: tuple[float, float] = (1.55, 1.95)
+    build_range: tuple[float, float] = (0.85, 1.2)
+    clothes_value_range: tuple[float, float] = (0.1, 0.95)  # HSV value of shirt and trousers
+    clothes_saturation_range: tuple[float, float] = (0.05, 0.8)
+    ambient_range: tuple[float, float] = (0.2, 0.6)
+    sun_intensity_range: tuple[float, float] = (1.5, 5.0)
+    wrist_deviation_max_deg: float = 20.0
+    elbow_flex_range: tuple[float, float] = (0.0, 30.0)
+    room_size_range: tuple[float, float] = (8.0, 12.0)
+    object_scale_range: tuple[float, float] = (0.85, 1.15)
+    target_distance_range: tuple[float, float] = (0.8, 2.5)  # person centre to target centre, m
+    floor_colors: tuple[Color, ...] | None = None  # None = random muted colours
+    wall_colors: tuple[Color, ...] | None = None
+    facing_share: float = FACING_SHARE
+
+    def __post_init__(self) -> None:
+        from sim.kinect import PROFILES
+
+        for f in ("bands", "pointing_gestures", "other_gestures", "classes"):
+            object.__setattr__(self, f, tuple(getattr(self, f)))
+        if not self.bands:
+            raise ValueError("SamplerConfig.bands must name at least one band")
+        for b in self.bands:
+            if b not in BANDS:
+                raise ValueError(f"SamplerConfig.bands: unknown band {b!r} (known: {', '.join(BANDS)})")
+        if self.band_weights is not None:
+            w = tuple(float(v) for v in self.band_weights)
+            if len(w) != len(self.bands) or any(not math.isfinite(v) or v < 0 for v in w) or sum(w) <= 0:
+                raise ValueError(f"SamplerConfig.band_weights {self.band_weights!r} must be {len(self.bands)} "
+                                 f"non-negative weights with a positive sum, one per band {self.bands}")
+            object.__setattr__(self, "band_weights", w)
+        for name in ("pointing_ratio", "facing_share"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
+                raise ValueError(f"SamplerConfig.{name} must be in [0, 1], got {v!r}")
+        for g in self.pointing_gestures:
+            if g not in POINTING_GESTURES:
+                raise ValueError(f"SamplerConfig.pointing_gestures: {g!r} is not a pointing gesture ({', '.join(POINTING_GESTURES)})")
+        for g in self.other_gestures:
+            if g not in GESTURES or g in POINTING_GESTURES:
+                raise ValueError(f"SamplerConfig.other_gestures: unknown non-pointing gesture {g!r} "
+                                 f"(known: {', '.join(g for g in GESTURES if g not in POINTING_GESTURES)})")
+        if self.pointing_ratio > 0 and not self.pointing_gestures:
+            raise ValueError("SamplerConfig.pointing_gestures is empty but pointing_ratio > 0")
+        if self.pointing_ratio < 1 and not self.other_gestures:
+            raise ValueError("SamplerConfig.other_gestures is empty but pointing_ratio < 1")
+        if not self.classes:
+            raise ValueError("SamplerConfig.classes must name at least one class")
+        for c in self.classes:
+            if c not in CLASSES:
+                raise ValueError(f"SamplerConfig.classes: unknown class {c!r} (known: {', '.join(CLASSES)})")
+        if not (isinstance(self.min_objects, int) and isinstance(self.max_objects, int)
+                and 0 <= self.min_objects <= self.max_objects <= 20):
+            raise ValueError(f"SamplerConfig needs 0 <= min_objects <= max_objects <= 20, got {self.min_objects}, {self.max_objects}")
+        if self.pointing_ratio > 0 and self.max_objects < 1:
+            raise ValueError("SamplerConfig.max_objects must be >= 1 when pointing gestures are drawn (they need a target)")
+        if self.profile not in PROFILES:
+            raise ValueError(f"SamplerConfig.profile: unknown profile {self.profile!r} (known: {', '.join(PROFILES)})")
+        _colors("skin_tones", self.skin_tones)
+        _colors("floor_colors", self.floor_colors)
+        _colors("wall_colors", self.wall_colors)
+        _ordered("height_range", self.height_range, 1.4, 2.1)
+        _ordered("build_range", self.build_range, 0.75, 1.35)
+        _ordered("clothes_value_range", self.clothes_value_range, 0.0, 1.0)
+        _ordered("clothes_saturation_range", self.clothes_saturation_range, 0.0, 1.0)
+        _ordered("ambient_range", self.ambient_range, 0.0, 2.0)
+        _ordered("sun_intensity_range", self.sun_intensity_range, 0.0, 20.0)
+        _ordered("elbow_flex_range", self.elbow_flex_range, 0.0, 120.0)
+        _ordered("room_size_range", self.room_size_range, 4.0, 40.0)
+        _ordered("object_scale_range", self.object_scale_range, 0.3, 3.0)
+        _ordered("target_distance_range", self.target_distance_range, 0.3, 10.0)
+        if not (isinstance(self.wrist_deviation_max_deg, (int, float)) and 0.0 <= self.wrist_deviation_max_deg <= 45.0):
+            raise ValueError(f"SamplerConfig.wrist_deviation_max_deg must be in [0, 45], got {self.wrist_deviation_max_deg!r}")
+
+    @classmethod
+    def thesis_mix(cls, **kw) -> "SamplerConfig":
+        """The thesis data set's band mix: 41 close, 169 mid, 77 far."""
+        kw.setdefault("bands", ("close", "mid", "far"))
+        kw.setdefault("band_weights", (41.0, 169.0, 77.0))
+        return cls(**kw)
+
+
+# --------------------------------------------------------------------------- geometry without rendering
+
+
+def _T_base_camera(pitch_deg: float) -> np.ndarray:
+    """Base -> optical frame, as :class:`sim.robot.Turtlebot` builds it (pitch about optical x, + = down)."""
+    c, s = math.cos(-math.radians(pitch_deg)), math.sin(-math.radians(pitch_deg))
+    R = np.eye(4)
+    R[1:3, 1:3] = [[c, -s], [s, c]]
+    return load_urdf_model().T_root_link[CAMERA_LINK] @ R
+
+
+def camera_pose(robot: RobotSpec) -> np.ndarray:
+    """World pose (4x4, OpenCV optical frame) of the Kinect of a robot standing at ``robot``."""
+    return object_pose(robot.x, robot.y, math.radians(robot.yaw_deg)) @ _T_base_camera(robot.camera_pitch_deg)
+
+
+@dataclass(frozen=True)
+class _Person:
+    """What the visibility test needs of a posed person: palm, body frame, torso and head sizes."""
+
+    palm: np.ndarray
+    T_body_world: np.ndarray
+    height: float
+    width: float  # k * build
+    head: np.ndarray
+    head_radius: float
+
+
+@lru_cache(maxsize=1024)
+def _target_cylinder(seed: int, spec: ObjectSpec) -> tuple[np.ndarray, float, float]:
+    """(3D box centre, footprint radius, height) of an object, as the simulator builds it."""
+    obj = build_object(spec.class_name, stream(seed, "object", spec.id), spec.scale, spec.color, instance=spec.id)
+    pose = object_pose(spec.x, spec.y, math.radians(spec.yaw_deg))
+    verts = np.concatenate([np.asarray(pt.mesh.vertices) for pt in obj.parts]) @ pose[:3, :3].T + pose[:3, 3]
+    return (verts.min(axis=0) + verts.max(axis=0)) / 2.0, obj.footprint_radius, obj.height
+
+
+@lru_cache(maxsize=1024)
+def _person(seed: int, hs: HumanSpec, target: ObjectSpec | None, robot_xy: tuple[float, float]) -> _Person:
+    """Pose the person exactly as :class:`sim.simulation.Simulation` does (same streams, same target point)."""
+    overrides = {k: v for k, v in {
+        "height": hs.height, "build": hs.build, "hand": hs.hand, "skin_color": hs.skin_color,
+        "shirt_color": hs.shirt_color, "trousers_color": hs.trousers_color}.items() if v is not None}
+    params = HumanParams.sample(stream(seed, "human"), **overrides)
+    human = Human(params)
+    tp = None if target is None else _target_cylinder(seed, target)[0]
+    if hs.yaw_deg is not None:
+        yaw = math.radians(hs.yaw_deg)
+    elif tp is not None:
+        yaw = math.atan2(tp[1] - hs.y, tp[0] - hs.x)
+    else:
+        yaw = math.atan2(robot_xy[1] - hs.y, robot_xy[0] - hs.x)
+    pose = human.pose(hs.x, hs.y, yaw, hs.gesture, target=tp, wrist_deviation_deg=tuple(hs.wrist_deviation_deg),
+                      elbow_flex_deg=hs.elbow_flex_deg, rng=stream(seed, "human-pose"))
+    T = np.linalg.inv(object_pose(hs.x, hs.y, yaw))
+    head = pose.keypoints["head"]
+    return _Person(pose.keypoints["palm_center"].copy(), T, params.height, human.k * params.build, head, 0.13 * human.k)
+
+
+def _person_of(scene: Scene) -> _Person:
+    hs = scene.human
+    target = None if hs.target is None else scene.object(hs.target)
+    # the robot's position only matters when the person faces it by default (no yaw, no target)
+    robot_xy = (scene.robot.x, scene.robot.y) if hs.yaw_deg is None and target is None else (0.0, 0.0)
+    return _person(scene.seed, hs, target, robot_xy)
+
+
+def _blockers(scene: Scene) -> np.ndarray:
+    """(N, 4) vertical cylinders (x, y, radius, height) that may hide the hand: the target as built, the
+    other objects conservatively (their class's largest footprint, unbounded height)."""
+    rows = []
+    for o in scene.objects:
+        if o.id == scene.human.target:
+            _, r, h = _target_cylinder(scene.seed, o)
+            rows.append((o.x, o.y, r, h))
+        else:
+            rows.append((o.x, o.y, max_footprint_radius(o.class_name, o.scale) + 0.02, np.inf))
+    return np.array(rows, dtype=float).reshape(-1, 4)
+
+
+def _visible(T_wc: np.ndarray, person: _Person, blockers: np.ndarray, intr: Intrinsics, margin_px: float) -> bool:
+    """The palm projects into the image (with a margin), lies within the Kinect range and is not hidden
+    behind the person's torso/head or an object (sightline tested at 48 points)."""
+    P = person.palm
+    pc = T_wc[:3, :3].T @ (P - T_wc[:3, 3])
+    if not KINECT_RANGE[0] <= pc[2] <= KINECT_RANGE[1]:
+        return False
+    u = intr.fx * pc[0] / pc[2] + intr.cx
+    v = intr.fy * pc[1] / pc[2] + intr.cy
+    if not (margin_px <= u <= intr.width - 1 - margin_px and margin_px <= v <= intr.height - 1 - margin_px):
+        return False
+    C = T_wc[:3, 3]
+    seg = np.linalg.norm(P - C)
+    t = np.linspace(0.0, 1.0 - min(0.5, 0.09 / max(seg, 1e-6)), 48)[:, None]  # stop short of the hand itself
+    pts = C + t * (P - C)
+    b = pts @ person.T_body_world[:3, :3].T + person.T_body_world[:3, 3]
+    w, H = person.width, person.height
+    torso = ((b[:, 0] / (0.13 * w)) ** 2 + (b[:, 1] / (0.21 * w)) ** 2 < 1.0) & (b[:, 2] < 0.87 * H)
+    head = np.linalg.norm(pts - person.head, axis=1) < person.head_radius
+    if torso.any() or head.any():
+        return False
+    if len(blockers):
+        d = np.hypot(pts[:, None, 0] - blockers[None, :, 0], pts[:, None, 1] - blockers[None, :, 1])
+        if ((d < blockers[None, :, 2]) & (pts[:, None, 2] < blockers[None, :, 3])).any():
+            return False
+    return True
+
+
+def predicted_hand_distance(scene: Scene) -> float:
+    """|palm centre - camera centre| in metres: what the simulator records as ``truth.hand_distance``."""
+    return float(np.linalg.norm(_person_of(scene).palm - camera_pose(scene.robot)[:3, 3]))
+
+
+def hand_in_view(scene: Scene, margin_px: int = 8) -> bool:
+    """Whether the gesturing palm is in the image (``margin_px`` inside), in range and not hidden."""
+    intr = Intrinsics.kinect_v1(scene.sensor.width, scene.sensor.height)
+    return _visible(camera_pose(scene.robot), _person_of(scene), _blockers(scene), intr, margin_px)
+
+
+# --------------------------------------------------------------------------- layout helpers
+
+
+def _free(x: float, y: float, r: float, discs: list[tuple[float, float, float]], half: tuple[float, float]) -> bool:
+    """Disc (x, y, r) inside the room and CLEARANCE (plus 1 cm for rounding) away from every disc."""
+    if abs(x) + r > half[0] - 0.01 or abs(y) + r > half[1] - 0.01:
+        return False
+    return all(math.hypot(x - a, y - b) - r - c >= CLEARANCE + 0.01 for a, b, c in discs)
+
+
+def _hsv(h: float, s: float, v: float) -> Color:
+    i, f = int(h * 6) % 6, h * 6 - int(h * 6)
+    p, q, t = v * (1 - s), v * (1 - s * f), v * (1 - s * (1 - f))
+    return [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)][i]
+
+
+def _r(c, nd: int = 4) -> tuple[float, ...]:
+    return tuple(round(float(v), nd) for v in c)
+
+
+def _mix(rng: np.random.Generator, palette: tuple[Color, ...]) -> Color:
+    """A colour between two neighbours of ``palette`` (the human model's own skin-tone scheme)."""
+    pal = np.asarray(palette, float)
+    if len(pal) == 1:
+        return tuple(pal[0])  # type: ignore[return-value]
+    t = rng.uniform(0, len(pal) - 1)
+    i = min(int(t), len(pal) - 2)
+    return tuple(np.clip(pal[i] + (t - i) * (pal[i + 1] - pal[i]), 0, 1))  # type: ignore[return-value]
+
+
+def _place_robot(rng: np.random.Generator, scene: Scene, person: _Person, band: str, facing: bool,
+                 discs: list[tuple[float, float, float]], blockers: np.ndarray, tries: int,
+                 margin_px: float = 8.0) -> RobotSpec | None:
+    """A robot pose whose camera sees the palm at a distance in ``band``: draw the distance and the robot's
+    bearing around the person, solve for the camera position on that bearing, aim at the palm."""
+    lo, hi = BANDS[band]
+    lo, hi = lo + _BAND_MARGIN, min(hi, KINECT_RANGE[1]) - _BAND_MARGIN
+    P = person.palm
+    T0 = _T_base_camera(0.0)
+    cam_z, cam_off = T0[2, 3], T0[:2, 3]
+    dz = P[2] - cam_z
+    hx, hy = scene.human.x, scene.human.y
+    heading = math.radians(scene.human.yaw_deg if scene.human.yaw_deg is not None else 0.0)
+    half = (scene.room.size[0] / 2, scene.room.size[1] / 2)
+    intr = Intrinsics.kinect_v1(scene.sensor.width, scene.sensor.height)
+    D = P[:2] - (hx, hy)
+    for _ in range(tries):
+        d = rng.uniform(lo, hi)
+        phi = math.radians(rng.uniform(-FACING_DEG, FACING_DEG) if facing else rng.uniform(-180.0, 180.0))
+        jitter_yaw, jitter_pitch = rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)
+        r2 = d * d - dz * dz
+        if r2 < 0.01:
+            continue
+        u = np.array([math.cos(heading + phi), math.sin(heading + phi)])
+        bu = float(u @ D)
+        disc = bu * bu - float(D @ D) + r2
+        if disc < 0:
+            continue
+        C = np.array([hx, hy]) + (bu + math.sqrt(disc)) * u
+        look = P[:2] - C
+        r = float(np.hypot(*look))
+        elev = math.degrees(math.atan2(dz, r))
+        # aim near the palm: up to 14 deg off in yaw, pitch within +-12 deg of the palm's elevation
+        # (+-19 deg where the pitch limits leave nothing closer: a high hand seen from close by)
+        yaw = math.atan2(look[1], look[0]) + math.radians(14.0 * jitter_yaw)
+        for window in (12.0, 19.0):
+            p_lo, p_hi = max(PITCH_RANGE[0], -elev - window), min(PITCH_RANGE[1], -elev + window)
+            if p_lo <= p_hi:
+                break
+        else:
+            continue
+        pitch = p_lo + (p_hi - p_lo) * (jitter_pitch + 1) / 2
+        c, s = math.cos(yaw), math.sin(yaw)
+        bx, by = C[0] - (c * cam_off[0] - s * cam_off[1]), C[1] - (s * cam_off[0] + c * cam_off[1])
+        robot = RobotSpec(x=round(float(bx), 4), y=round(float(by), 4), yaw_deg=round(math.degrees(math.atan2(s, c)), 3),
+                          camera_pitch_deg=round(float(pitch), 3))
+        if not _free(robot.x, robot.y, ROBOT_RADIUS, discs, half):
+            continue
+        T = camera_pose(robot)
+        if band_of(float(np.linalg.norm(P - T[:3, 3]))) != band:
+            continue
+        if _visible(T, person, blockers, intr, margin_px):
+            return robot
+    return None
+
+
+# --------------------------------------------------------------------------- the sampler
+
+
+def scene_seed(seed: int, index: int) -> int:
+    """The ``seed`` field of scene ``index`` of data set ``seed`` (human, object shapes, noise differ per scene)."""
+    return int(stream(seed, "scene", index, "seed").integers(0, 2**62))
+
+
+def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(), band: str | None = None) -> Scene:
+    """Scene ``index`` of data set ``seed``: valid, the hand in ``band`` (None: drawn from ``config``) and in view.
+
+    Deterministic in (seed, index, config, band); raises RuntimeError naming them if no layout is found.
+    """
+    cfg = config
+    rng = stream(seed, "scene", index, "draws")
+    weights = np.ones(len(cfg.bands)) if cfg.band_weights is None else np.asarray(cfg.band_weights, float)
+    drawn_band = cfg.bands[int(rng.choice(len(cfg.bands), p=weights / weights.sum()))]
+    if band is None:
+        band = drawn_band
+    elif band not in BANDS:
+        raise ValueError(f"sample_scene: unknown band {band!r} (known: {', '.join(BANDS)})")
+    pointing = bool(rng.uniform() < cfg.pointing_ratio)
+    facing = bool(rng.uniform() < cfg.facing_share)
+    sseed = scene_seed(seed, index)
+
+    # Appearance, light, room: drawn once, independent of the layout attempts.
+    height = round(float(rng.uniform(*cfg.height_range)), 4)
+    build = round(float(rng.uniform(*cfg.build_range)), 4)
+    hand = "right" if rng.uniform() < 0.8 else "left"
+    if cfg.skin_tones is None:
+        skin = _r(HumanParams.sample(stream(sseed, "human")).skin_color)
+    else:
+        skin = _r(_mix(rng, cfg.skin_tones))
+    shirt, trousers = (_r(_hsv(rng.uniform(), rng.uniform(*cfg.clothes_saturation_range), rng.uniform(*cfg.clothes_value_range)))
+                       for _ in range(2))
+    lighting = Lighting(ambient=round(float(rng.uniform(*cfg.ambient_range)), 4),
+                        sun_intensity=round(float(rng.uniform(*cfg.sun_intensity_range)), 4),
+                        sun_azimuth_deg=round(float(rng.uniform(-180, 180)), 3),
+                        sun_elevation_deg=round(float(rng.uniform(20, 80)), 3))
+    size = _r(rng.uniform(*cfg.room_size_range, size=2), 3)
+    floor = _r(cfg.floor_colors[rng.integers(len(cfg.floor_colors))] if cfg.floor_colors
+               else _hsv(rng.uniform(), rng.uniform(0.05, 0.4), rng.uniform(0.3, 0.75)))
+    wall = _r(cfg.wall_colors[rng.integers(len(cfg.wall_colors))] if cfg.wall_colors
+              else _hsv(rng.uniform(), rng.uniform(0.0, 0.15), rng.uniform(0.65, 0.95)))
+    room = RoomSpec(size=size, floor_color=floor, wall_color=wall)  # type: ignore[arg-type]
+    n_objects = int(rng.integers(cfg.min_objects, cfg.max_objects + 1))
+    if pointing:
+        n_objects = max(1, n_objects)
+    half = (size[0] / 2, size[1] / 2)
+    sensor = SensorSpec(profile=cfg.profile)
+
+    # From 0.5-1 m a hand held high (open palm, wave, OK sign) is above the view of a camera 0.5 m up that
+    # tilts at most 25 deg up: the close band draws the other non-pointing gestures and nearer targets.
+    others = cfg.other_gestures
+    t_range = cfg.target_distance_range
+    if band == "close":
+        others = tuple(g for g in others if g not in _HIGH_HAND) or others
+        t_range = (t_range[0], max(t_range[0], min(t_range[1], 1.8)))
+    for attempt in range(_LAYOUT_TRIES):
+        lr = stream(seed, "scene", index, "layout", attempt)
+        gesture = str(lr.choice(cfg.pointing_gestures if pointing else others))
+        m = HUMAN_RADIUS + 0.3
+        hx, hy = lr.uniform(-half[0] + m, half[0] - m), lr.uniform(-half[1] + m, half[1] - m)
+        heading = lr.uniform(-180.0, 180.0)
+        classes = [str(lr.choice(cfg.classes)) for _ in range(n_objects)]
+        scales = [round(float(lr.uniform(*cfg.object_scale_range)), 3) for _ in range(n_objects)]
+        discs = [(round(float(hx), 4), round(float(hy), 4), HUMAN_RADIUS)]
+        objects: list[ObjectSpec] = []
+        target = None
+        if pointing:  # the target stands in front of the person, within +-45 deg of their heading
+            rad = max_footprint_radius(classes[0], scales[0])
+            for _ in range(30):
+                dist = lr.uniform(*t_range)
+                bearing = math.radians(heading + lr.uniform(-45.0, 45.0))
+                tx, ty = round(float(hx + dist * math.cos(bearing)), 4), round(float(hy + dist * math.sin(bearing)), 4)
+                if _free(tx, ty, rad, discs, half):
+                    objects.append(ObjectSpec("obj0", classes[0], tx, ty, round(float(lr.uniform(-180, 180)), 3), scales[0]))
+                    discs.append((tx, ty, rad))
+                    target = "obj0"
+                    break
+            else:
+                continue
+        human = HumanSpec(
+            x=discs[0][0], y=discs[0][1], gesture=gesture, target=target, yaw_deg=round(float(heading), 3), hand=hand,
+            wrist_deviation_deg=_r(lr.uniform(-cfg.wrist_deviation_max_deg, cfg.wrist_deviation_max_deg, size=2), 3),  # type: ignore[arg-type]
+            elbow_flex_deg=round(float(lr.uniform(*cfg.elbow_flex_range)), 3), height=height, build=build,
+            skin_color=skin, shirt_color=shirt, trousers_color=trousers)  # type: ignore[arg-type]
+        scene = Scene(seed=sseed, human=human, objects=tuple(objects), robot=RobotSpec(), sensor=sensor,
+                      lighting=lighting, room=room, name=f"scene-{index:06d}")
+        person = _person_of(scene)
+        robot = _place_robot(lr, scene, person, band, facing, discs, _blockers(scene), _ROBOT_TRIES)
+        if robot is None:
+            continue
+        # The other objects: near the target (or the person), clear of everyone and of the camera's sightline.
+        discs.append((robot.x, robot.y, ROBOT_RADIUS))
+        C, P = camera_pose(robot)[:3, 3], person.palm
+        centre = (objects[0].x, objects[0].y) if objects else (hx, hy)
+        for k in range(len(objects), n_objects):
+            rad = max_footprint_radius(classes[k], scales[k])
+            for _ in range(40):
+                ox = round(float(centre[0] + lr.uniform(-2.5, 2.5)), 4)
+                oy = round(float(centre[1] + lr.uniform(-2.5, 2.5)), 4)
+                t = np.clip(((ox - C[0]) * (P[0] - C[0]) + (oy - C[1]) * (P[1] - C[1]))
+                            / max(1e-9, (P[0] - C[0]) ** 2 + (P[1] - C[1]) ** 2), 0.0, 1.0)
+                sight = math.hypot(ox - C[0] - t * (P[0] - C[0]), oy - C[1] - t * (P[1] - C[1]))
+                if sight > rad + 0.05 and _free(ox, oy, rad, discs, half):
+                    objects.append(ObjectSpec(f"obj{k}", classes[k], ox, oy, round(float(lr.uniform(-180, 180)), 3), scales[k]))
+                    discs.append((ox, oy, rad))
+                    break
+        if len(objects) < cfg.min_objects:
+            continue
+        return Scene(seed=sseed, human=human, objects=tuple(objects), robot=robot, sensor=sensor,
+                     lighting=lighting, room=room, name=f"scene-{index:06d}")
+    raise RuntimeError(f"sample_scene: no valid layout for seed={seed} index={index} band={band!r} "
+                       f"gesture={'pointing' if pointing else 'non-pointing'} after {_LAYOUT_TRIES} tries")
+
+
+def sample_views(scene: Scene, k: int, seed: int, band: str | None = None) -> tuple[RobotSpec, ...]:
+    """``k`` robot poses from which the hand is in ``band`` (None: the scene's own band) and in view.
+
+    The first is the scene's own robot pose when that qualifies (it does for sampled scenes and their
+    own band); the rest are drawn around the person, clear of the person and the objects. Deterministic.
+    """
+    if k < 1:
+        raise ValueError(f"sample_views: k must be >= 1, got {k}")
+    own = band_of(predicted_hand_distance(scene))
+    band = own if band is None else band
+    if band not in BANDS:
+        raise ValueError(f"sample_views: unknown band {band!r} (the scene's own hand distance is in no band)")
+    person = _person_of(scene)
+    blockers = _blockers(scene)
+    views: list[RobotSpec] = []
+    if own == band and hand_in_view(scene):
+        views.append(scene.robot)
+    discs = [(scene.human.x, scene.human.y, HUMAN_RADIUS)]
+    discs += [(o.x, o.y, max_footprint_radius(o.class_name, o.scale)) for o in scene.objects]
+    rng = stream(seed, "views", scene.seed, band)
+    for _ in range(200 * k):
+        if len(views) >= k:
+            break
+        robot = _place_robot(rng, scene, person, band, False, discs, blockers, 1)
+        if robot is not None:
+            views.append(robot)
+    if len(views) < k:
+        raise RuntimeError(f"sample_views: found only {len(views)} of {k} views in band {band!r} for scene {scene.name!r}")
+    return tuple(views)

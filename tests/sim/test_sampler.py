@@ -1,0 +1,157 @@
+"""The seeded scene sampler: determinism, validity, band and visibility of the hand (predicted and rendered), mixes."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pointcog.types import INSTANCE_IDS, band_of
+from sim.human import POINTING_GESTURES
+from sim.sampler import SamplerConfig, hand_in_view, predicted_hand_distance, sample_scene, sample_views, scene_seed
+from sim.scene import load_scene, parse_scene, save_scene
+
+N_MIX = 300
+
+
+@pytest.fixture(scope="module")
+def many():
+    """300 scenes of one data set with the default config (about 10 s)."""
+    return [sample_scene(42, i) for i in range(N_MIX)]
+
+
+def _facing(scene) -> bool:
+    """The person faces the robot: the robot within 30 deg of their heading."""
+    h, r = scene.human, scene.robot
+    a = math.atan2(r.y - h.y, r.x - h.x) - math.radians(h.yaw_deg)
+    return abs(math.atan2(math.sin(a), math.cos(a))) < math.radians(30.0)
+
+
+def test_deterministic_in_seed_and_index():
+    a, b = sample_scene(3, 17), sample_scene(3, 17)
+    assert a.to_dict() == b.to_dict()
+    assert sample_scene(3, 18).to_dict() != a.to_dict()
+    assert sample_scene(4, 17).to_dict() != a.to_dict()
+    assert a.name == "scene-000017"
+    assert a.seed == scene_seed(3, 17) != sample_scene(3, 18).seed
+    assert sample_scene(3, 17, band="far").to_dict() == sample_scene(3, 17, band="far").to_dict()
+
+
+def test_every_scene_valid_and_round_trips_yaml(many, tmp_path):
+    for i, sc in enumerate(many):
+        parse_scene(sc.to_dict())  # raises SceneError on any overlap / out-of-room / bad field
+        if i < 60:
+            path = tmp_path / f"{sc.name}.yaml"
+            save_scene(sc, path)
+            back = load_scene(path)
+            assert replace(back, source=sc.source) == sc
+        assert 1 <= len(sc.objects) <= 8
+        if sc.human.gesture in POINTING_GESTURES:
+            assert sc.human.target is not None
+        else:
+            assert sc.human.target is None
+        assert -25.0 <= sc.robot.camera_pitch_deg <= 5.0
+
+
+def test_predicted_band_matches_drawn_band_and_hand_visible(many):
+    for band in ("close", "mid", "far"):
+        for i in range(8):
+            sc = sample_scene(9, i, band=band)
+            assert band_of(predicted_hand_distance(sc)) == band
+            assert hand_in_view(sc)
+    for sc in many[:50]:
+        assert band_of(predicted_hand_distance(sc)) in ("close", "mid", "far")
+        assert hand_in_view(sc)
+
+
+def test_mix_pointing_facing_bands_hands(many):
+    pointing = np.mean([sc.human.gesture in POINTING_GESTURES for sc in many])
+    assert abs(pointing - 0.7) <= 0.06, pointing
+    facing = np.mean([_facing(sc) for sc in many])
+    assert facing > 0.05, facing
+    bands = [band_of(predicted_hand_distance(sc)) for sc in many]
+    for b in ("close", "mid", "far"):
+        assert 0.25 < bands.count(b) / N_MIX < 0.42, (b, bands.count(b))
+    left = np.mean([sc.human.hand == "left" for sc in many])
+    assert 0.12 < left < 0.28
+    gestures = {sc.human.gesture for sc in many}
+    assert {"point", "point-thumb-out", "relaxed", "fist"} <= gestures
+
+
+def test_thesis_mix_and_config_ranges():
+    cfg = SamplerConfig.thesis_mix(pointing_ratio=1.0, height_range=(1.6, 1.7), room_size_range=(9.0, 9.5),
+                                   skin_tones=((0.3, 0.2, 0.1),), floor_colors=((0.1, 0.2, 0.3),))
+    assert cfg.band_weights == (41.0, 169.0, 77.0)
+    scenes = [sample_scene(5, i, cfg) for i in range(40)]
+    assert all(sc.human.gesture in POINTING_GESTURES for sc in scenes)
+    assert all(1.6 <= sc.human.height <= 1.7 for sc in scenes)
+    assert all(9.0 <= s <= 9.5 for sc in scenes for s in sc.room.size)
+    assert all(sc.human.skin_color == (0.3, 0.2, 0.1) and sc.room.floor_color == (0.1, 0.2, 0.3) for sc in scenes)
+    bands = [band_of(predicted_hand_distance(sc)) for sc in scenes]
+    assert bands.count("mid") > bands.count("close")
+    only_far = SamplerConfig(bands=("far",), pointing_ratio=0.0, other_gestures=("wave",))
+    for i in range(5):
+        sc = sample_scene(1, i, only_far)
+        assert sc.human.gesture == "wave" and sc.human.target is None
+        assert band_of(predicted_hand_distance(sc)) == "far"
+
+
+@pytest.mark.parametrize("kw, name", [
+    ({"bands": ("close", "near")}, "near"),
+    ({"pointing_gestures": ("point", "fist")}, "fist"),
+    ({"other_gestures": ("salute",)}, "salute"),
+    ({"classes": ("chair", "sofa")}, "sofa"),
+    ({"profile": "kinect2"}, "kinect2"),
+    ({"pointing_ratio": 1.5}, "pointing_ratio"),
+    ({"min_objects": 5, "max_objects": 2}, "min_objects"),
+    ({"height_range": (1.9, 1.6)}, "height_range"),
+    ({"ambient_range": (0.6, 0.2)}, "ambient_range"),
+    ({"band_weights": (1.0, 2.0)}, "band_weights"),
+    ({"wrist_deviation_max_deg": 90.0}, "wrist_deviation_max_deg"),
+])
+def test_config_validation_names_the_bad_value(kw, name):
+    with pytest.raises(ValueError, match=name):
+        SamplerConfig(**kw)
+
+
+def test_sample_views_all_in_band_and_visible():
+    sc = sample_scene(11, 2, band="mid")
+    views = sample_views(sc, 5, seed=1)
+    assert len(views) == 5 and views[0] == sc.robot
+    assert len(set(views)) == 5
+    assert sample_views(sc, 5, seed=1) == views
+    for v in views:
+        moved = replace(sc, robot=v)
+        parse_scene(moved.to_dict())
+        assert band_of(predicted_hand_distance(moved)) == "mid"
+        assert hand_in_view(moved)
+    far = sample_views(sc, 3, seed=1, band="far")
+    assert all(band_of(predicted_hand_distance(replace(sc, robot=v))) == "far" for v in far)
+
+
+def test_rendered_truth_matches_prediction(make_sim):
+    """About 10 renders: the simulator's recorded hand distance is the predicted one, in band, hand in the image."""
+    scenes = [sample_scene(21, i, band=b) for b in ("close", "mid", "far") for i in range(3)]
+    for sc in scenes:
+        f = make_sim(sc).render()
+        want = predicted_hand_distance(sc)
+        assert f.truth.hand_distance == pytest.approx(want, abs=1e-9)
+        assert f.truth.band == band_of(want)
+        assert f.truth.hand_box is not None
+        assert (f.mask == INSTANCE_IDS["hand"]).sum() > 20
+
+
+def test_rendered_view_from_sample_views(make_sim):
+    sc = sample_scene(11, 2, band="close")
+    v = sample_views(sc, 3, seed=2)[2]
+    f = make_sim(replace(sc, robot=v)).render()
+    assert f.truth.band == "close"
+    assert (f.mask == INSTANCE_IDS["hand"]).sum() > 20
+
+
+def test_failure_names_seed_index_band():
+    cfg = SamplerConfig(room_size_range=(4.0, 4.0), pointing_ratio=1.0, target_distance_range=(6.0, 7.0))
+    with pytest.raises(RuntimeError, match=r"seed=3 index=4 band='far'"):
+        sample_scene(3, 4, cfg, band="far")
