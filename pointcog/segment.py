@@ -1,0 +1,403 @@
+"""3D segmentation on the organised RGB-D grid (thesis section 2.3.3).
+
+Density-based connected components in the sensor's spherical coordinates
+(pan phi, tilt psi, range rho) with the Eq. 2.2 distance
+
+    d(q, q') = dphi^2 / tau_phi^2 + dpsi^2 / tau_psi^2 + drho^2 / tau_rho^2
+
+and the Eq. 2.3 neighbourhood: q' is a neighbour of q when d <= tau_p1, or when
+tau_p1 < d <= tau_p2 and the HSV colours are closer than tau_hsv. A point with
+more than M1 neighbours is a core point; segments are the connected components of
+core points (core-core neighbour edges), border points join an adjacent core's
+segment, everything else is noise (label -1). DBSCAN semantics, as in the thesis.
+
+The search is vectorised over the grid: because tau_phi and tau_psi are a few
+pixels' worth of angle, every neighbour lies within a small window of pixel
+offsets; each offset is one shifted-array comparison (a loop over ~14 offsets,
+using the symmetry d(q, q') = d(q', q)), never a loop over pixels.
+
+Angles: ``angles="grid"`` (default) measures pan/tilt differences in units of the
+grid (pixel offset x delta, delta = 1/f the angular resolution at the optical
+centre), the equiangular-sensor model of the thesis ("known pan angle
+resolution"). ``angles="exact"`` uses phi = atan2(x, z), psi = atan2(y, hypot(x, z))
+per pixel; the two agree within a few percent in the middle of the image.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import scipy.sparse
+import scipy.sparse.csgraph
+
+from pointcog.stage import StageResult, Stopwatch
+from pointcog.types import Intrinsics, RGBDFrame
+
+Box = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class SegmentConfig:
+    """Table 2.2 defaults (thesis setting); change by making another config, never in place.
+
+    tau_phi_px / tau_psi_px: tau_phi = tau_phi_px x pan resolution (gamma_1 = 3), likewise tilt.
+    tau_rho: range normalisation (m). m1: a core point has MORE than m1 neighbours (itself
+    not counted). tau_p1 / tau_p2: strict / loose Eq. 2.2 thresholds. tau_hsv: L2 threshold
+    on HSV in [0, 1]^3 (hue difference taken around the circle). min_range / max_range:
+    the Kinect range outside which depth readings take no part (m).
+    angles: "grid" or "exact" (see module docstring).
+    min_segment_points: segments smaller than this are not reported as the hand segment.
+    size_weight / near_weight / near_power: hand score = size_weight * (n / n_max)
+    + near_weight * (rho_min / rho_med) ** near_power over the segments in the hand box:
+    large and close (section 2.3.3, last paragraph; the thesis gives no formula).
+    context_margin: the segmentation runs on the hand box grown by this share of its size on
+    every side, so that the segment's continuation outside the box (the forearm) is known
+    (HandSegment.arm_points); the hand segment itself is the part inside the box.
+    """
+
+    tau_phi_px: float = 3.0
+    tau_psi_px: float = 3.0
+    tau_rho: float = 0.05
+    m1: int = 10
+    tau_p1: float = 0.8
+    tau_p2: float = 1.1
+    tau_hsv: float = 0.5
+    min_range: float = 0.5
+    max_range: float = 5.0
+    angles: str = "grid"
+    min_segment_points: int = 3
+    size_weight: float = 1.0
+    near_weight: float = 1.0
+    near_power: float = 4.0
+    context_margin: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("tau_phi_px", "tau_psi_px", "tau_rho", "tau_p1", "tau_p2"):
+            if not (getattr(self, name) > 0):
+                raise ValueError(f"SegmentConfig.{name} must be > 0")
+        if self.tau_p2 < self.tau_p1:
+            raise ValueError("SegmentConfig.tau_p2 must be >= tau_p1")
+        if self.angles not in ("grid", "exact"):
+            raise ValueError(f"SegmentConfig.angles must be 'grid' or 'exact', got {self.angles!r}")
+
+
+THESIS = SegmentConfig()
+
+
+# --------------------------------------------------------------------------- grid helpers
+
+
+def _hsv01(rgb: np.ndarray) -> np.ndarray:
+    """(H,W,3) uint8 RGB -> float32 HSV with every channel in [0, 1) (OpenCV's full-range hue: 256 steps)."""
+    if rgb.size == 0:
+        return np.zeros(rgb.shape, dtype=np.float32)
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV_FULL).astype(np.float32)
+    hsv *= np.array([1.0 / 256.0, 1.0 / 255.0, 1.0 / 255.0], dtype=np.float32)
+    return hsv
+
+
+def _window(x0: int, y0: int, x1: int, y1: int, intr: Intrinsics, cfg: SegmentConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Pan/tilt (radians) of every pixel of the window, per ``cfg.angles``."""
+    u = np.arange(x0, x1, dtype=np.float64)
+    v = np.arange(y0, y1, dtype=np.float64)
+    if cfg.angles == "grid":
+        phi = np.broadcast_to(((u - intr.cx) / intr.fx)[None, :], (y1 - y0, x1 - x0))
+        psi = np.broadcast_to(((v - intr.cy) / intr.fy)[:, None], (y1 - y0, x1 - x0))
+        return phi, psi
+    xn = ((u - intr.cx) / intr.fx)[None, :]
+    yn = ((v - intr.cy) / intr.fy)[:, None]
+    phi = np.broadcast_to(np.arctan(xn), (y1 - y0, x1 - x0))
+    psi = np.arctan2(yn, np.sqrt(xn * xn + 1.0))
+    return phi, np.broadcast_to(psi, (y1 - y0, x1 - x0))
+
+
+def _offsets(cfg: SegmentConfig, step_u: float, step_v: float) -> list[tuple[int, int]]:
+    """Half of the pixel offsets (du, dv) whose angular part of Eq. 2.2 can be <= tau_p2.
+
+    step_u / step_v: the smallest angular step of one pixel, in units of the resolution delta
+    (1 for "grid"; below 1 off-centre for "exact"). Only one of (du, dv) / (-du, -dv) is listed.
+    """
+    ru = math.sqrt(cfg.tau_p2) * cfg.tau_phi_px / step_u
+    rv = math.sqrt(cfg.tau_p2) * cfg.tau_psi_px / step_v
+    out = []
+    for dv in range(0, int(math.floor(rv)) + 1):
+        for du in range(-int(math.floor(ru)), int(math.floor(ru)) + 1):
+            if dv == 0 and du <= 0:
+                continue
+            a = (du * step_u / cfg.tau_phi_px) ** 2 + (dv * step_v / cfg.tau_psi_px) ** 2
+            if a <= cfg.tau_p2 + 1e-9:
+                out.append((du, dv))
+    return out
+
+
+def _box_pixels(box: Box | None, h: int, w: int) -> tuple[int, int, int, int] | None:
+    """Integer window [x0, x1) x [y0, y1) covering a float xyxy box, clipped to the image; None if empty."""
+    if box is None:
+        return 0, 0, w, h
+    try:
+        bx0, by0, bx1, by1 = (float(b) for b in box)
+    except (TypeError, ValueError):
+        return None
+    if not all(math.isfinite(b) for b in (bx0, by0, bx1, by1)):
+        return None
+    x0, y0 = max(0, int(math.floor(min(bx0, bx1)))), max(0, int(math.floor(min(by0, by1))))
+    x1, y1 = min(w, int(math.ceil(max(bx0, bx1))) + 1), min(h, int(math.ceil(max(by0, by1))) + 1)
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return x0, y0, x1, y1
+
+
+# --------------------------------------------------------------------------- segmentation
+
+
+def segment_grid(
+    depth: np.ndarray,
+    rgb: np.ndarray,
+    intrinsics: Intrinsics,
+    config: SegmentConfig = THESIS,
+    region: Box | None = None,
+    mask: np.ndarray | None = None,
+) -> np.ndarray:
+    """Eq. 2.2/2.3 density-based segmentation of an organised RGB-D frame.
+
+    Returns (H,W) int32 labels 0..K-1 numbered by decreasing size, -1 for no segment (invalid
+    depth, outside ``region`` (xyxy pixels) or ``mask`` (True = takes part), noise).
+    Never raises on blank, NaN or inf depth: such pixels are invalid.
+    """
+    depth = np.asarray(depth)
+    h, w = depth.shape[:2]
+    labels_full = np.full((h, w), -1, dtype=np.int32)
+    win = _box_pixels(region, h, w)
+    if win is None or h == 0 or w == 0:
+        return labels_full
+    x0, y0, x1, y1 = win
+    cfg = config
+    z = np.asarray(depth[y0:y1, x0:x1], dtype=np.float32)
+    valid = np.isfinite(z) & (z > 0)
+    if mask is not None:
+        valid &= np.asarray(mask[y0:y1, x0:x1], dtype=bool)
+    z = np.where(valid, z, np.float32(0.0))
+    # rho = |p| = z * sqrt(1 + xn^2 + yn^2) for a pinhole camera.
+    xn = ((np.arange(x0, x1, dtype=np.float32) - np.float32(intrinsics.cx)) / np.float32(intrinsics.fx))[None, :]
+    yn = ((np.arange(y0, y1, dtype=np.float32) - np.float32(intrinsics.cy)) / np.float32(intrinsics.fy))[:, None]
+    rho = z * np.sqrt(np.float32(1.0) + xn * xn + yn * yn)
+    valid &= (rho >= cfg.min_range) & (rho <= cfg.max_range)
+    if valid.sum() < 2:
+        return labels_full
+    hh, ww = z.shape
+    # Invalid pixels get rho = NaN: every comparison with them is False, so no validity masks per offset.
+    rho_n = np.where(valid, rho / np.float32(cfg.tau_rho), np.float32(np.nan)).astype(np.float32)
+    hsv = _hsv01(np.ascontiguousarray(np.asarray(rgb[y0:y1, x0:x1], dtype=np.uint8)))
+
+    delta_u, delta_v = 1.0 / intrinsics.fx, 1.0 / intrinsics.fy
+    if cfg.angles == "grid":
+        step_u = step_v = 1.0
+        phi_n = psi_n = None
+    else:
+        phi, psi = _window(x0, y0, x1, y1, intrinsics, cfg)
+        phi_n = (phi / (cfg.tau_phi_px * delta_u)).astype(np.float32)
+        psi_n = (psi / (cfg.tau_psi_px * delta_v)).astype(np.float32)
+        step_u = float(np.min(np.abs(np.diff(phi, axis=1)))) / delta_u if ww > 1 else 1.0
+        step_v = float(np.min(np.abs(np.diff(psi, axis=0)))) / delta_v if hh > 1 else 1.0
+        step_u, step_v = max(step_u, 0.25), max(step_v, 0.25)
+    offsets = _offsets(cfg, step_u, step_v)
+
+    p1, p2, thsv2 = np.float32(cfg.tau_p1), np.float32(cfg.tau_p2), np.float32(cfg.tau_hsv**2)
+    count = np.zeros((hh, ww), dtype=np.int16)
+    adj: list[tuple[tuple[slice, slice], tuple[slice, slice], np.ndarray]] = []  # (A-slice, B-slice, neighbours)
+    for du, dv in offsets:
+        if abs(du) >= ww or dv >= hh:
+            continue
+        # A = pixel q at (v, u), B = q' at (v + dv, u + du).
+        ua0, ua1 = max(0, -du), ww - max(0, du)
+        sa = (slice(0, hh - dv), slice(ua0, ua1))
+        sb = (slice(dv, hh), slice(ua0 + du, ua1 + du))
+        dr = rho_n[sa] - rho_n[sb]
+        if phi_n is None:
+            # Angular part of Eq. 2.2 is a constant per offset: compare |drho| with thresholds.
+            c = (du / cfg.tau_phi_px) ** 2 + (dv / cfg.tau_psi_px) ** 2
+            np.abs(dr, out=dr)
+            t2 = np.float32(math.sqrt(max(cfg.tau_p2 - c, 0.0)))
+            if c <= cfg.tau_p1:
+                t1 = np.float32(math.sqrt(cfg.tau_p1 - c))
+                nb = dr <= t1
+                loose = (dr > t1) & (dr <= t2) if t2 > t1 else None
+            else:
+                nb = np.zeros(dr.shape, dtype=bool)
+                loose = dr <= t2
+        else:
+            dp = phi_n[sa] - phi_n[sb]
+            dt = psi_n[sa] - psi_n[sb]
+            d = dr * dr + dp * dp + dt * dt
+            nb = d <= p1
+            loose = (d > p1) & (d <= p2)
+        if loose is not None:
+            iv, iu = np.nonzero(loose)
+            if iv.size:
+                ha = hsv[iv + sa[0].start, iu + sa[1].start]
+                hb = hsv[iv + sb[0].start, iu + sb[1].start]
+                diff = np.abs(ha - hb)
+                diff[:, 0] = np.minimum(diff[:, 0], 1.0 - diff[:, 0])  # hue is an angle
+                close = np.einsum("ij,ij->i", diff, diff) <= thsv2
+                nb[iv[close], iu[close]] = True
+        if not nb.any():
+            continue
+        count[sa] += nb
+        count[sb] += nb
+        adj.append((sa, sb, nb))
+
+    core = valid & (count > cfg.m1)
+    n_core = int(core.sum())
+    if n_core == 0:
+        return labels_full
+    # Connected components over core-core edges. First collapse horizontal runs of core points
+    # joined by the (1, 0) offset (vectorised cumsum), then components of the much smaller run graph.
+    right = np.zeros((hh, ww), dtype=bool)  # right[v, u]: core (v, u) joined to core (v, u - 1)
+    edges = []
+    for sa, sb, nb in adj:
+        if sa[0].stop == hh and sb[1].start == sa[1].start + 1:  # the (1, 0) offset
+            right[sb] = nb & core[sa] & core[sb]
+    start = core & ~right
+    run = np.cumsum(start.ravel()).reshape(hh, ww).astype(np.int64) - 1
+    n_run = int(start.sum())
+    for sa, sb, nb in adj:
+        e = nb & core[sa] & core[sb]
+        if not e.any():
+            continue
+        ra, rb = run[sa][e], run[sb][e]
+        keep = ra != rb
+        if keep.size > 1:
+            keep[1:] &= (ra[1:] != ra[:-1]) | (rb[1:] != rb[:-1])  # drop repeats of the same run pair
+        edges.append((ra[keep], rb[keep]))
+    if edges:
+        r = np.concatenate([e[0] for e in edges])
+        c = np.concatenate([e[1] for e in edges])
+    else:
+        r = c = np.zeros(0, dtype=np.int64)
+    graph = scipy.sparse.coo_matrix((np.ones(r.size, dtype=np.int8), (r, c)), shape=(n_run, n_run)).tocsr()
+    n_comp, comp = scipy.sparse.csgraph.connected_components(graph, directed=True, connection="weak")
+    lab = np.full((hh, ww), -1, dtype=np.int32)
+    lab[core] = comp[run[core]].astype(np.int32)
+    # Border points: non-core neighbours of a core point take that core's segment (first found).
+    for sa, sb, nb in adj:
+        la, lb = lab[sa], lab[sb]  # views into lab
+        ca, cb = core[sa], core[sb]
+        m = nb & ~ca & cb & (la < 0)
+        la[m] = lb[m]
+        m = nb & ~cb & ca & (lb < 0)
+        lb[m] = la[m]
+    # Renumber by decreasing size so that label 0 is the largest segment.
+    sizes = np.bincount(lab[lab >= 0], minlength=n_comp)
+    order = np.argsort(-sizes, kind="stable")
+    remap = np.empty(n_comp, dtype=np.int32)
+    remap[order] = np.arange(n_comp, dtype=np.int32)
+    out = np.where(lab >= 0, remap[np.maximum(lab, 0)], -1).astype(np.int32)
+    labels_full[y0:y1, x0:x1] = out
+    return labels_full
+
+
+# --------------------------------------------------------------------------- hand segment
+
+
+def _backproject_window(z: np.ndarray, x0: int, y0: int, intr: Intrinsics) -> np.ndarray:
+    """(h,w,3) camera-frame points of a depth window whose top-left pixel is (x0, y0)."""
+    hh, ww = z.shape
+    u = (np.arange(x0, x0 + ww, dtype=np.float64) - intr.cx) / intr.fx
+    v = (np.arange(y0, y0 + hh, dtype=np.float64) - intr.cy) / intr.fy
+    return np.stack([u[None, :] * z, v[:, None] * z, z], axis=-1)
+
+
+@dataclass(frozen=True, kw_only=True)
+class HandSegment(StageResult):
+    """The 3D hand segment (camera optical frame) chosen in the hand box.
+
+    points (N,3) metres, pixels (N,2) int (u, v), labels: the (H,W) segment labels of the
+    hand-box window (-1 elsewhere), label: the chosen segment's label, box_3d: (2,3) min/max
+    corners of the segment's points, n_segments: how many segments the box held.
+    """
+
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    pixels: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int32))
+    labels: np.ndarray | None = None
+    label: int = -1
+    box_3d: np.ndarray | None = None
+    n_segments: int = 0
+    arm_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+
+def _fail(reason: str, ms: float = 0.0, labels: np.ndarray | None = None, n: int = 0) -> HandSegment:
+    return HandSegment(found=False, reason=reason, ms=ms, labels=labels, n_segments=n)
+
+
+def run(frame: RGBDFrame, hand_box: Box | None, config: SegmentConfig = THESIS) -> HandSegment:
+    """The hand segment: the segment in the hand box's 3D volume that is largest and closest.
+
+    Score per segment = size_weight * n / n_max + near_weight * rho_min / rho_median(segment),
+    rho_min being the nearest median range of any segment in the box; the best score wins.
+    Depth outside [min_range, max_range] takes no part. found=False (with a reason) for no
+    box, a box outside the image, a box without valid depth, or no segment.
+    """
+    with Stopwatch() as sw:
+        result = _run(frame, hand_box, config)
+    return HandSegment(**{**result.__dict__, "ms": sw.ms})
+
+
+def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegment:
+    if hand_box is None:
+        return _fail("no hand box")
+    h, w = frame.depth.shape
+    win = _box_pixels(hand_box, h, w)
+    if win is None:
+        return _fail(f"hand box {tuple(hand_box)} is outside the {w}x{h} image or malformed")
+    x0, y0, x1, y1 = win
+    z = frame.depth[y0:y1, x0:x1]
+    ok = np.isfinite(z) & (z >= cfg.min_range * 0.8) & (z <= cfg.max_range)
+    if not ok.any():
+        return _fail("no valid depth in the hand box")
+    if ok.sum() < cfg.m1 + 2:
+        return _fail(f"only {int(ok.sum())} valid depth pixels in the hand box")
+    mx = int(round(cfg.context_margin * (x1 - x0)))
+    my = int(round(cfg.context_margin * (y1 - y0)))
+    gx0, gy0, gx1, gy1 = max(0, x0 - mx), max(0, y0 - my), min(w, x1 + mx), min(h, y1 + my)
+    labels = segment_grid(frame.depth, frame.rgb, frame.intrinsics, cfg, region=(gx0, gy0, gx1 - 1, gy1 - 1))
+    sub = labels[y0:y1, x0:x1]
+    n_seg = int(sub.max()) + 1
+    if n_seg <= 0:
+        return _fail("no segment in the hand box (all noise)", labels=labels)
+    pts = _backproject_window(np.where(np.isfinite(z), z, 0).astype(np.float64), x0, y0, frame.intrinsics)
+    rho = np.linalg.norm(pts, axis=-1).ravel()
+    flat = sub.ravel()
+    keep = flat >= 0
+    sizes = np.bincount(flat[keep], minlength=n_seg).astype(np.float64)
+    present = np.flatnonzero(sizes > 0)
+    med = np.full(n_seg, np.inf)
+    order = np.argsort(flat[keep], kind="stable")
+    r_sorted, l_sorted = rho[keep][order], flat[keep][order]
+    starts = np.searchsorted(l_sorted, present)
+    ends = np.searchsorted(l_sorted, present, side="right")
+    for k, s0, s1 in zip(present, starts, ends):  # one median per segment present (a handful)
+        med[k] = np.median(r_sorted[s0:s1])
+    big = sizes >= cfg.min_segment_points
+    if not big.any():
+        return _fail(f"segments in the hand box have fewer than {cfg.min_segment_points} points", labels=labels, n=len(present))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        score = cfg.size_weight * sizes / sizes[big].max() + cfg.near_weight * (med[big].min() / med) ** cfg.near_power
+    score[~big] = -np.inf
+    best = int(np.argmax(score))
+    vs, us = np.nonzero(sub == best)
+    seg_pts = pts[vs, us].astype(np.float64)
+    pix = np.stack([us + x0, vs + y0], axis=1).astype(np.int32)
+    grown = labels[gy0:gy1, gx0:gx1] == best
+    grown[y0 - gy0:y1 - gy0, x0 - gx0:x1 - gx0] = False
+    gv, gu = np.nonzero(grown)
+    gz = frame.depth[gv + gy0, gu + gx0].astype(np.float64)
+    k = frame.intrinsics
+    arm = np.stack([(gu + gx0 - k.cx) / k.fx * gz, (gv + gy0 - k.cy) / k.fy * gz, gz], axis=1)
+    n_seg = len(present)
+    return HandSegment(
+        found=True, points=seg_pts, pixels=pix, labels=labels, label=best,
+        box_3d=np.stack([seg_pts.min(axis=0), seg_pts.max(axis=0)]), n_segments=n_seg, arm_points=arm,
+    )

@@ -1,0 +1,153 @@
+"""pointcog.segment: Eq. 2.2/2.3 density segmentation on the grid, and the hand segment."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pointcog import segment
+from pointcog.segment import SegmentConfig, segment_grid
+from pointcog.types import Intrinsics, RGBDFrame
+
+K = Intrinsics.kinect_v1(160, 120)
+
+
+def _frame(depth: np.ndarray, rgb: np.ndarray | None = None) -> RGBDFrame:
+    h, w = depth.shape
+    if rgb is None:
+        rgb = np.full((h, w, 3), 128, dtype=np.uint8)
+    return RGBDFrame(rgb, depth.astype(np.float32), Intrinsics.kinect_v1(w, h) if (h, w) != (120, 160) else K)
+
+
+def test_two_separated_boxes_give_two_segments(rng):
+    depth = np.zeros((120, 160), np.float32)
+    depth[20:60, 20:60] = 1.0 + rng.normal(0, 0.002, (40, 40))
+    depth[60:100, 90:140] = 1.6 + rng.normal(0, 0.002, (40, 50))
+    lab = segment_grid(depth, np.full((120, 160, 3), 100, np.uint8), K)
+    assert lab.max() == 1
+    a, b = lab[40, 40], lab[80, 110]
+    assert a >= 0 and b >= 0 and a != b
+    assert (lab[20:60, 20:60] == a).mean() > 0.99 and (lab[60:100, 90:140] == b).mean() > 0.99
+    assert (lab[depth == 0] == -1).all()
+    assert np.bincount(lab[lab >= 0])[0] == 2000  # label 0 is the largest
+
+
+def test_depth_step_splits_segments():
+    depth = np.full((120, 160), 1.0, np.float32)
+    depth[:, 80:] = 1.2  # 20 cm step: d >> tau_p2
+    lab = segment_grid(depth, np.zeros((120, 160, 3), np.uint8), K)
+    assert lab[60, 40] != lab[60, 120] and lab.max() == 1
+
+
+def _two_halves(step: float, colours: bool) -> np.ndarray:
+    depth = np.full((40, 40), 1.0, np.float32)
+    depth[:, 20:] += step
+    rgb = np.zeros((40, 40, 3), np.uint8)
+    rgb[:] = (200, 40, 40)
+    if colours:
+        rgb[:, 20:] = (20, 20, 20)  # HSV distance to the red: |(0, 0.8, 0.7)| > tau_hsv
+    kk = Intrinsics(fx=589.3, fy=589.3, cx=19.5, cy=19.5, width=40, height=40)
+    return segment_grid(depth, rgb, kk)
+
+
+def test_colour_matters_only_between_tau_p1_and_tau_p2():
+    # Equal depth: every grid neighbour within tau_p1 joins whatever its colour.
+    assert _two_halves(0.0, colours=True).max() == 0
+    # A 4.5 cm step puts horizontal neighbours at d = 1/9 + 0.9^2 = 0.92, in (tau_p1, tau_p2]:
+    # joined when the colours agree, split when they differ by more than tau_hsv.
+    assert _two_halves(0.045, colours=False).max() == 0
+    lab = _two_halves(0.045, colours=True)
+    assert lab.max() == 1 and lab[20, 5] != lab[20, 35]
+    # Beyond tau_p2 colour cannot join them.
+    assert _two_halves(0.06, colours=False).max() == 1
+
+
+def test_isolated_point_is_noise_and_core_needs_more_than_m1():
+    depth = np.zeros((120, 160), np.float32)
+    depth[60, 80] = 1.0  # alone
+    depth[10:30, 10:30] = 1.0
+    lab = segment_grid(depth, np.zeros((120, 160, 3), np.uint8), K)
+    assert lab[60, 80] == -1
+    assert lab[20, 20] == 0
+    # With M1 above the largest possible neighbour count nothing is a core point.
+    assert (segment_grid(depth, np.zeros((120, 160, 3), np.uint8), K, SegmentConfig(m1=40)) == -1).all()
+
+
+def test_region_and_mask_limit_the_segmentation():
+    depth = np.full((120, 160), 1.0, np.float32)
+    lab = segment_grid(depth, np.zeros((120, 160, 3), np.uint8), K, region=(10, 10, 49, 39))
+    assert (lab[10:40, 10:50] >= 0).all() and (lab[:10] == -1).all() and (lab[:, 50:] == -1).all()
+    mask = np.zeros((120, 160), bool)
+    mask[:, :40] = True
+    lab = segment_grid(depth, np.zeros((120, 160, 3), np.uint8), K, mask=mask)
+    assert (lab[:, 40:] == -1).all() and (lab[5:-5, 5:35] == 0).all()
+
+
+def test_range_limits():
+    depth = np.full((120, 160), 0.3, np.float32)
+    assert (segment_grid(depth, np.zeros((120, 160, 3), np.uint8), K) == -1).all()
+    depth[:] = 6.0
+    assert (segment_grid(depth, np.zeros((120, 160, 3), np.uint8), K) == -1).all()
+
+
+def test_exact_angles_agree_with_grid_near_the_centre(rng):
+    depth = np.zeros((120, 160), np.float32)
+    depth[30:90, 40:120] = 1.2 + rng.normal(0, 0.002, (60, 80))
+    a = segment_grid(depth, np.zeros((120, 160, 3), np.uint8), K)
+    b = segment_grid(depth, np.zeros((120, 160, 3), np.uint8), K, SegmentConfig(angles="exact"))
+    assert a.max() == b.max() == 0 and ((a >= 0) == (b >= 0)).mean() > 0.99
+
+
+@pytest.mark.parametrize("value", [0.0, np.nan, np.inf])
+def test_degenerate_depth_never_raises(value):
+    depth = np.full((120, 160), value, np.float32)
+    assert (segment_grid(depth, np.zeros((120, 160, 3), np.uint8), K) == -1).all()
+    r = segment.run(_frame(depth), (10, 10, 50, 50))
+    assert not r.found and r.reason
+
+
+def test_tiny_frames_and_boxes():
+    one = RGBDFrame(np.zeros((1, 1, 3), np.uint8), np.ones((1, 1), np.float32), Intrinsics.kinect_v1(1, 1))
+    assert (segment_grid(one.depth, one.rgb, one.intrinsics) == -1).all()
+    assert not segment.run(one, (0, 0, 0, 0)).found
+    f = _frame(np.full((120, 160), 1.0, np.float32))
+    for box in [(200, 200, 300, 300), (-50, -50, -10, -10), None, (np.nan, 0, 10, 10)]:
+        r = segment.run(f, box)
+        assert not r.found and r.reason
+    r = segment.run(f, (150, 100, 400, 400))  # at the border: clipped, still fine
+    assert r.found and (r.pixels[:, 0] >= 150).all()
+
+
+def test_hand_segment_prefers_the_near_object():
+    depth = np.full((120, 160), 2.5, np.float32)  # wall
+    depth[40:70, 60:90] = 1.0  # hand
+    r = segment.run(_frame(depth), (50, 30, 100, 80))
+    assert r.found and np.allclose(r.points[:, 2], 1.0) and len(r.points) == 900
+    assert r.box_3d.shape == (2, 3) and r.n_segments == 2
+
+
+@pytest.fixture(scope="module")
+def rendered():
+    from sim.scene import load_scene
+    from sim.simulation import Simulation
+
+    out = {}
+    for name in ("close", "mid"):
+        with Simulation(load_scene(f"scenes/{name}.yaml")) as s:
+            out[name] = s.render()
+    return out
+
+
+@pytest.mark.parametrize("name", ["close", "mid"])
+def test_rendered_hand_segment_lies_on_the_hand(rendered, name):
+    f = rendered[name]
+    r = segment.run(f.frame, f.truth.hand_box)
+    assert r.found
+    lab = f.mask[r.pixels[:, 1], r.pixels[:, 0]]
+    on_hand = (lab == 5).mean()
+    # The rest is the wrist/forearm the hand box also covers (human, id 4) and a few flying pixels.
+    assert on_hand > 0.85, on_hand
+    assert np.isin(lab, (4, 5)).mean() > 0.92
+    visible = (f.mask == 5) & (f.frame.depth > 0)
+    assert (lab == 5).sum() > 0.9 * visible.sum()  # and it holds nearly all of the hand
+    assert len(r.arm_points) > 0
