@@ -1,0 +1,275 @@
+"""Pointing direction from the 3D hand segment (thesis section 2.3.4), plus better methods.
+
+Methods (``DirectionConfig.method``):
+
+- ``"thesis"``: covariance of the hand segment, eigenvectors v0, v1, v2 (decreasing
+  eigenvalues). Along v1, between the two outermost planes holding data, N1 equidistant
+  planes (separation delta_v1 = extent / (N1 + 1), interior planes only); a point is in a
+  plane's neighbourhood when its distance is below delta_v1 / sigma1; the densest
+  neighbourhood is H1. The same along v2 inside H1 with N2, sigma2 gives H2, the pointing
+  part; the direction is the principal axis of H2.
+- ``"pca"``: the principal axis v0 of the whole hand segment.
+- ``"arm-axis"`` (ours): the segment continues out of the hand box into the wrist and
+  forearm (HandSegment.arm_points); the direction is from the centroid of those arm points
+  to the centroid of the hand segment. It uses a 20-40 cm baseline instead of a noisy
+  8 cm finger, and its sign comes from the arm (the finger is the end away from the arm),
+  not from the human centre. With fewer than ``min_arm_points`` arm points it falls back
+  to ``"tip-line"``: an iteratively reweighted (Tukey) line through the points within
+  ``finger_length`` of the outermost points along the signed v0.
+
+Sign (all methods, thesis rule): the end of the line is the pointing side when the vector
+from the hand centre to that end makes a positive dot product (angle below 90 deg) with the
+vector from the human centre to the hand centre. Without a human centre, the end that sticks
+out further from the hand centre (the finger) is taken.
+
+Origin: deterministic (the thesis picks a random H2 point): the pointing-part point
+furthest along the direction, i.e. the fingertip end.
+p1 / p2 (used by target selection, thesis Algorithm 1: "two outermost hand points in the
+pointing direction"): the projections onto the estimated line of the hand segment's
+outermost point along the direction (p1, the tip end) and its innermost point (p2, the
+wrist end); p1 - p2 is parallel to the direction and p1 is nearer the target.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pointcog.segment import HandSegment, _box_pixels
+from pointcog.stage import StageResult, Stopwatch
+from pointcog.types import Ray, RGBDFrame
+
+METHODS = ("thesis", "pca", "arm-axis")
+
+
+@dataclass(frozen=True)
+class DirectionConfig:
+    """Table 2.2 defaults for the thesis method (n1, sigma1, n2, sigma2); the rest is ours.
+
+    finger_length: how far behind the fingertip (m, along the rough axis) points count as the
+    pointing part for "tip-line". tip_share: share of the points, outermost along the axis,
+    averaged into the fingertip. irls_iters / irls_scale: Tukey IRLS line fit (scale in m).
+    min_points: fewer segment points than this -> found=False.
+    """
+
+    method: str = "thesis"  # one of METHODS, or "tip-line" (arm-axis's fallback, on its own)
+    n1: int = 3
+    sigma1: float = 2.0
+    n2: int = 2
+    sigma2: float = 2.0
+    finger_length: float = 0.08
+    tip_share: float = 0.03
+    irls_iters: int = 5
+    irls_scale: float = 0.015
+    min_points: int = 5
+    min_arm_points: int = 5
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS + ("tip-line",):
+            raise ValueError(f"DirectionConfig.method must be one of {METHODS}, got {self.method!r}")
+        if self.n1 < 1 or self.n2 < 1 or self.sigma1 <= 0 or self.sigma2 <= 0:
+            raise ValueError("DirectionConfig needs n1, n2 >= 1 and sigma1, sigma2 > 0")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PointingDirection(StageResult):
+    """The pointing ray (camera frame, direction away from the body) and the points behind it."""
+
+    ray: Ray | None = None
+    pointing_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    p1: np.ndarray | None = None
+    p2: np.ndarray | None = None
+    method: str = ""
+
+
+def human_center(frame: RGBDFrame, human_box, min_range: float = 0.5, max_range: float = 5.0) -> np.ndarray | None:
+    """3D human centre (camera frame): the human box's centre pixel back-projected at the
+    median valid depth of the box's central half (width and height), where the body is
+    rather than the background beside the arm. None when the box is outside the image or
+    holds no valid depth."""
+    if human_box is None:
+        return None
+    h, w = frame.depth.shape
+    win = _box_pixels(human_box, h, w)
+    if win is None:
+        return None
+    x0, y0, x1, y1 = win
+    qx, qy = (x1 - x0) // 4, (y1 - y0) // 4
+    z = frame.depth[y0 + qy:y1 - qy, x0 + qx:x1 - qx]
+    ok = np.isfinite(z) & (z >= min_range) & (z <= max_range)
+    if not ok.any():
+        z = frame.depth[y0:y1, x0:x1]
+        ok = np.isfinite(z) & (z >= min_range) & (z <= max_range)
+        if not ok.any():
+            return None
+    zc = float(np.median(z[ok]))
+    u, v = 0.5 * (x0 + x1 - 1), 0.5 * (y0 + y1 - 1)
+    k = frame.intrinsics
+    return np.array([(u - k.cx) / k.fx * zc, (v - k.cy) / k.fy * zc, zc])
+
+
+# --------------------------------------------------------------------------- geometry helpers
+
+
+def _axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centroid, eigenvalues (decreasing) and eigenvectors (columns v0, v1, v2) of the covariance."""
+    c = points.mean(axis=0)
+    q = points - c
+    cov = q.T @ q / max(len(points) - 1, 1)
+    vals, vecs = np.linalg.eigh(cov)
+    order = np.argsort(vals)[::-1]
+    return c, vals[order], vecs[:, order]
+
+
+def _densest_plane(points: np.ndarray, normal: np.ndarray, n: int, sigma: float) -> np.ndarray:
+    """Boolean mask of the densest of n equidistant planes (normal ``normal``) between the outermost ones."""
+    s = points @ normal
+    lo, hi = float(s.min()), float(s.max())
+    if hi - lo <= 0:
+        return np.ones(len(points), dtype=bool)
+    delta = (hi - lo) / (n + 1)
+    planes = lo + delta * np.arange(1, n + 1)
+    near = np.abs(s[None, :] - planes[:, None]) < delta / sigma
+    best = int(np.argmax(near.sum(axis=1)))
+    return near[best]
+
+
+def _principal(points: np.ndarray) -> np.ndarray | None:
+    if len(points) < 2:
+        return None
+    _, vals, vecs = _axes(points)
+    if not np.isfinite(vals).all() or vals[0] <= 1e-12:
+        return None
+    return vecs[:, 0]
+
+
+def _irls_line(points: np.ndarray, weights0: np.ndarray | None, iters: int, scale: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """Weighted PCA line (centre, unit direction) with Tukey biweights on the distance to the line."""
+    w = np.ones(len(points)) if weights0 is None else weights0.astype(float)
+    c = d = None
+    for _ in range(max(1, iters)):
+        if w.sum() <= 1e-9:
+            break
+        c = (w[:, None] * points).sum(axis=0) / w.sum()
+        q = points - c
+        cov = (w[:, None] * q).T @ q / w.sum()
+        vals, vecs = np.linalg.eigh(cov)
+        d = vecs[:, np.argmax(vals)]
+        r = np.linalg.norm(q - np.outer(q @ d, d), axis=1)
+        u = np.clip(r / (4.685 * scale), 0, 1)
+        w = (1 - u * u) ** 2 * (1.0 if weights0 is None else weights0)
+    if c is None or d is None:
+        return None
+    return c, d
+
+
+def _sign(direction: np.ndarray, points: np.ndarray, human: np.ndarray | None) -> np.ndarray:
+    """Orient ``direction`` by the thesis rule (module docstring)."""
+    c = points.mean(axis=0)
+    s = (points - c) @ direction
+    ends = (c + s.max() * direction, c + s.min() * direction)
+    if human is not None and np.all(np.isfinite(human)):
+        out = c - human
+        if np.linalg.norm(out) > 1e-9:
+            return direction if float((ends[0] - c) @ out) >= float((ends[1] - c) @ out) else -direction
+    return direction if s.max() >= -s.min() else -direction
+
+
+# --------------------------------------------------------------------------- methods
+
+
+def _thesis(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig) -> tuple[np.ndarray, np.ndarray] | None:
+    _, _, vecs = _axes(points)
+    h1 = points[_densest_plane(points, vecs[:, 1], cfg.n1, cfg.sigma1)]
+    h2 = h1[_densest_plane(h1, vecs[:, 2], cfg.n2, cfg.sigma2)] if len(h1) >= 2 else h1
+    part = h2 if len(h2) >= 3 else (h1 if len(h1) >= 3 else points)
+    d = _principal(part)
+    if d is None:
+        return None
+    return _sign(d, points, human), part
+
+
+def _pca(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig) -> tuple[np.ndarray, np.ndarray] | None:
+    d = _principal(points)
+    if d is None:
+        return None
+    return _sign(d, points, human), points
+
+
+def _tip_line(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig) -> tuple[np.ndarray, np.ndarray] | None:
+    a = _principal(points)
+    if a is None:
+        return None
+    a = _sign(a, points, human)
+    s = points @ a
+    k = max(1, int(math.ceil(cfg.tip_share * len(points))))
+    tip_s = float(np.mean(np.sort(s)[-k:]))
+    part_mask = s >= tip_s - cfg.finger_length
+    part = points[part_mask]
+    if len(part) < 3:
+        return a, points
+    fit = _irls_line(part, None, cfg.irls_iters, cfg.irls_scale)
+    if fit is None:
+        return a, points
+    d = fit[1]
+    d = d if float(d @ a) >= 0 else -d
+    return d, part
+
+
+def _arm_axis(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    if len(arm) >= cfg.min_arm_points:
+        d = points.mean(axis=0) - arm.mean(axis=0)
+        n = float(np.linalg.norm(d))
+        if n > 1e-6:
+            return d / n, points
+    return _tip_line(points, human, cfg)
+
+
+_IMPL = {"thesis": _thesis, "pca": _pca, "tip-line": _tip_line}
+
+
+def run(segment: HandSegment, human_center: np.ndarray | None, config: DirectionConfig = DirectionConfig()) -> PointingDirection:
+    """Pointing ray of a hand segment; found=False with a reason for a missing, tiny or degenerate segment."""
+    with Stopwatch() as sw:
+        res = _run(segment, human_center, config)
+    return PointingDirection(**{**res.__dict__, "ms": sw.ms})
+
+
+def _fail(reason: str, method: str) -> PointingDirection:
+    return PointingDirection(found=False, reason=reason, method=method)
+
+
+def _run(segment: HandSegment, human: np.ndarray | None, cfg: DirectionConfig) -> PointingDirection:
+    m = cfg.method
+    if segment is None or not segment.found:
+        return _fail("no hand segment" + (f" ({segment.reason})" if segment is not None and segment.reason else ""), m)
+    pts = np.asarray(segment.points, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) < max(cfg.min_points, 3):
+        return _fail(f"hand segment has {len(pts)} points, fewer than {max(cfg.min_points, 3)}", m)
+    if human is not None:
+        human = np.asarray(human, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(human)):
+            human = None
+    _, vals, _ = _axes(pts)
+    if not np.isfinite(vals).all() or vals[0] <= 1e-10:
+        return _fail("hand segment points are (nearly) all the same point", m)
+    if vals[1] <= 1e-9 * vals[0]:
+        return _fail("hand segment points are collinear: no hand geometry to read", m)
+    if m == "arm-axis":
+        arm = np.asarray(getattr(segment, "arm_points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
+        arm = arm[np.all(np.isfinite(arm), axis=1) & (arm[:, 2] > 0)]
+        out = _arm_axis(pts, human, cfg, arm)
+    else:
+        out = _IMPL[m](pts, human, cfg)
+    if out is None:
+        return _fail("no principal direction in the pointing part", m)
+    d, part = out
+    d = d / np.linalg.norm(d)
+    origin = part[int(np.argmax(part @ d))]
+    s = (pts - origin) @ d
+    p1 = origin + float(s.max()) * d
+    p2 = origin + float(s.min()) * d
+    return PointingDirection(found=True, ray=Ray(origin, d), pointing_points=part, p1=p1, p2=p2, method=m)

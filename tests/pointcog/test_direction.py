@@ -1,0 +1,111 @@
+"""pointcog.direction: thesis, pca and arm-axis pointing directions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pointcog import direction, segment
+from pointcog.direction import DirectionConfig
+from pointcog.segment import HandSegment
+
+
+def _unit(v):
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
+def _synthetic_hand(rng, axis):
+    """Palm box (9 x 8 x 3 cm) with a finger cylinder (8 cm, r 0.8 cm) along ``axis``, and a
+    forearm cylinder behind the palm, all noisy (1 mm); returns (hand points, arm points)."""
+    a = _unit(axis)
+    b = _unit(np.cross(a, [0.0, 0.0, 1.0]))
+    c = np.cross(a, b)
+    R = np.stack([a, b, c], axis=1)  # local x = pointing axis
+    palm = rng.uniform([-0.045, -0.04, -0.015], [0.045, 0.04, 0.015], (1500, 3))
+    t = rng.uniform(0.045, 0.125, 600)
+    th = rng.uniform(0, 2 * np.pi, 600)
+    finger = np.stack([t, 0.008 * np.cos(th), 0.008 * np.sin(th)], axis=1)
+    t = rng.uniform(-0.3, -0.045, 800)
+    th = rng.uniform(0, 2 * np.pi, 800)
+    arm = np.stack([t, 0.03 * np.cos(th), 0.03 * np.sin(th)], axis=1)
+    centre = np.array([0.1, -0.05, 1.2])
+    hand = np.vstack([palm, finger]) @ R.T + centre + rng.normal(0, 0.001, (2100, 3))
+    return hand, arm @ R.T + centre + rng.normal(0, 0.001, (800, 3)), centre - 0.4 * a
+
+
+def _seg(points, arm=None):
+    return HandSegment(found=True, points=points, pixels=np.zeros((len(points), 2), np.int32),
+                       arm_points=np.zeros((0, 3)) if arm is None else arm)
+
+
+@pytest.mark.parametrize("axis", [(1, 0.3, -0.5), (-0.4, 1, 0.6), (0.2, -0.3, -1)])
+@pytest.mark.parametrize("method", ["thesis", "arm-axis"])
+def test_synthetic_finger_direction_within_3_deg(rng, axis, method):
+    hand, arm, human = _synthetic_hand(rng, axis)
+    # The thesis method reads the finger from the hand alone: give it the finger-on-palm cloud
+    # without the forearm; ours uses the forearm continuation.
+    r = direction.run(_seg(hand, arm), human, DirectionConfig(method=method))
+    assert r.found and r.method == method
+    err = math.degrees(math.acos(np.clip(r.ray.direction @ _unit(axis), -1, 1)))
+    assert err < 3.0, err
+    # origin: the pointing-part point furthest along the ray; p1 ahead of p2 on the line
+    assert np.allclose(r.ray.origin, r.pointing_points[np.argmax(r.pointing_points @ r.ray.direction)])
+    assert (r.p1 - r.p2) @ r.ray.direction > 0
+    assert np.linalg.norm(np.cross(r.p1 - r.p2, r.ray.direction)) < 1e-9
+
+
+def test_sign_follows_the_human_centre(rng):
+    hand, _, human = _synthetic_hand(rng, (1, 0, 0))
+    fwd = direction.run(_seg(hand), human, DirectionConfig(method="pca"))
+    back = direction.run(_seg(hand), hand.mean(0) + (hand.mean(0) - human), DirectionConfig(method="pca"))
+    assert fwd.ray.direction @ back.ray.direction < -0.99
+
+
+def test_deterministic(rng):
+    hand, arm, human = _synthetic_hand(rng, (1, 1, 0))
+    a = direction.run(_seg(hand, arm), human)
+    b = direction.run(_seg(hand, arm), human)
+    assert np.array_equal(a.ray.origin, b.ray.origin) and np.array_equal(a.ray.direction, b.ray.direction)
+
+
+@pytest.mark.parametrize("method", direction.METHODS)
+def test_degenerate_segments(method):
+    cfg = DirectionConfig(method=method)
+    for pts in (np.zeros((0, 3)), np.array([[0, 0, 1.0]]), np.array([[0, 0, 1.0], [0.01, 0, 1]]),
+                np.tile([[0.0, 0.0, 1.0]], (20, 1)),
+                np.stack([np.linspace(0, 0.1, 30), np.zeros(30), np.ones(30)], 1),  # collinear
+                np.full((20, 3), np.nan)):
+        r = direction.run(_seg(pts), np.zeros(3), cfg)
+        assert not r.found and r.reason and r.ray is None
+    r = direction.run(HandSegment(found=False, reason="no valid depth"), None, cfg)
+    assert not r.found and "no valid depth" in r.reason
+
+
+def test_human_centre_degenerate():
+    from pointcog.types import Intrinsics, RGBDFrame
+
+    f = RGBDFrame(np.zeros((120, 160, 3), np.uint8), np.full((120, 160), np.nan, np.float32), Intrinsics.kinect_v1(160, 120))
+    assert direction.human_center(f, (10, 10, 100, 100)) is None
+    assert direction.human_center(f, (500, 500, 600, 600)) is None
+    assert direction.human_center(f, None) is None
+    g = RGBDFrame(f.rgb, np.full((120, 160), 2.0, np.float32), f.intrinsics)
+    c = direction.human_center(g, (0, 0, 159, 119))
+    assert np.allclose(c, [0, 0, 2.0], atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["close", "mid"])
+def test_rendered_arm_axis_error_under_15_deg(name):
+    from sim.scene import load_scene
+    from sim.simulation import Simulation
+
+    with Simulation(load_scene(f"scenes/{name}.yaml")) as s:
+        f = s.render()
+    seg = segment.run(f.frame, f.truth.hand_box)
+    centre = direction.human_center(f.frame, f.truth.human_box)
+    r = direction.run(seg, centre, DirectionConfig(method="arm-axis"))
+    assert r.found
+    err = math.degrees(math.acos(np.clip(r.ray.direction @ f.truth.ray_camera.direction, -1, 1)))
+    assert err < 15.0, err
