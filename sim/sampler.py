@@ -20,8 +20,9 @@ from functools import lru_cache
 import numpy as np
 
 from pointcog.types import BANDS, Intrinsics, band_of
-from sim.human import GESTURES, POINTING_GESTURES, Human, HumanParams
+from sim.human import GESTURES, POINTING_GESTURES, HumanParams
 from sim.objects import CLASSES, build_object, max_footprint_radius, object_pose
+from sim.person import pose_person
 from sim.render import Lighting
 from sim.rng import stream
 from sim.robot import CAMERA_LINK, load_urdf_model
@@ -190,24 +191,13 @@ def _target_cylinder(seed: int, spec: ObjectSpec) -> tuple[np.ndarray, float, fl
 
 @lru_cache(maxsize=1024)
 def _person(seed: int, hs: HumanSpec, target: ObjectSpec | None, robot_xy: tuple[float, float]) -> _Person:
-    """Pose the person exactly as :class:`sim.simulation.Simulation` does (same streams, same target point)."""
-    overrides = {k: v for k, v in {
-        "height": hs.height, "build": hs.build, "hand": hs.hand, "skin_color": hs.skin_color,
-        "shirt_color": hs.shirt_color, "trousers_color": hs.trousers_color}.items() if v is not None}
-    params = HumanParams.sample(stream(seed, "human"), **overrides)
-    human = Human(params)
+    """Pose the person through :func:`sim.person.pose_person`, as the simulator does (same target point)."""
     tp = None if target is None else _target_cylinder(seed, target)[0]
-    if hs.yaw_deg is not None:
-        yaw = math.radians(hs.yaw_deg)
-    elif tp is not None:
-        yaw = math.atan2(tp[1] - hs.y, tp[0] - hs.x)
-    else:
-        yaw = math.atan2(robot_xy[1] - hs.y, robot_xy[0] - hs.x)
-    pose = human.pose(hs.x, hs.y, yaw, hs.gesture, target=tp, wrist_deviation_deg=tuple(hs.wrist_deviation_deg),
-                      elbow_flex_deg=hs.elbow_flex_deg, rng=stream(seed, "human-pose"))
+    human, pose, yaw = pose_person(seed, hs, tp, robot_xy)
     T = np.linalg.inv(object_pose(hs.x, hs.y, yaw))
     head = pose.keypoints["head"]
-    return _Person(pose.keypoints["palm_center"].copy(), T, params.height, human.k * params.build, head, 0.13 * human.k)
+    return _Person(pose.keypoints["palm_center"].copy(), T, human.params.height, human.k * human.params.build, head,
+                   0.13 * human.k)
 
 
 def _person_of(scene: Scene) -> _Person:

@@ -19,10 +19,11 @@ import scipy.ndimage
 import trimesh
 
 from pointcog.types import INSTANCE_IDS, OBJECT_ID_BASE, GroundTruth, Intrinsics, ObjectTruth, Ray, RGBDFrame, band_of
-from sim.human import POINTING_GESTURES, Human, HumanParams, HumanPose
+from sim.human import POINTING_GESTURES, HumanPose
 from sim.kinect import apply_color_model, apply_depth_model, get_profile
 from sim.objects import FloorObject, add_to_world, build_object, object_pose
 from sim.parts import VisualPart
+from sim.person import pose_person
 from sim.render import Renderer
 from sim.rng import stream
 from sim.robot import OdometryNoise, Turtlebot
@@ -65,6 +66,7 @@ class Simulation:
     # ------------------------------------------------------------------ building
     def _build(self) -> None:
         sc = self.scene
+        self._scene_dict = sc.to_dict()
         self.renderer = Renderer(self.intrinsics, sc.lighting)
         self._add_room()
 
@@ -99,26 +101,12 @@ class Simulation:
             self._object_boxes[spec.id] = (verts.min(axis=0), verts.max(axis=0))
 
         hs = sc.human
-        overrides = {
-            k: v for k, v in {
-                "height": hs.height, "build": hs.build, "hand": hs.hand, "skin_color": hs.skin_color,
-                "shirt_color": hs.shirt_color, "trousers_color": hs.trousers_color,
-            }.items() if v is not None
-        }
-        self._scene_dict = sc.to_dict()
-        self.human_params = HumanParams.sample(stream(self.seed, "human"), **overrides)
-        self.human = Human(self.human_params)
         self.target_point: np.ndarray | None = None
         if hs.target is not None:
             lo, hi = self._object_boxes[hs.target]
             self.target_point = (lo + hi) / 2.0
-        yaw = self._human_yaw()
-        self.human_yaw = yaw
-        self.human_pose: HumanPose = self.human.pose(
-            hs.x, hs.y, yaw, hs.gesture, target=self.target_point,
-            wrist_deviation_deg=tuple(hs.wrist_deviation_deg), elbow_flex_deg=hs.elbow_flex_deg,
-            rng=stream(self.seed, "human-pose"),
-        )
+        self.human, self.human_pose, self.human_yaw = pose_person(self.seed, hs, self.target_point, (sc.robot.x, sc.robot.y))
+        self.human_params = self.human.params
         self._show_human()
         # The person is an obstacle for the robot: a static capsule on their footprint.
         col = p.createCollisionShape(p.GEOM_CYLINDER, radius=self.human.footprint_radius,
@@ -134,14 +122,6 @@ class Simulation:
         self.renderer.add_merged("human", [
             (hp.part, INSTANCE_IDS[hp.part.instance], self.human_pose.transforms[hp.part.name]) for hp in self.human.parts
         ])
-
-    def _human_yaw(self) -> float:
-        hs = self.scene.human
-        if hs.yaw_deg is not None:
-            return math.radians(hs.yaw_deg)
-        if self.target_point is not None:
-            return math.atan2(self.target_point[1] - hs.y, self.target_point[0] - hs.x)
-        return math.atan2(self.scene.robot.y - hs.y, self.scene.robot.x - hs.x)
 
     def _add_room(self) -> None:
         sc, r = self.scene, self.renderer
