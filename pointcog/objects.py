@@ -1,0 +1,461 @@
+"""Floor removal and candidate floor objects (thesis section 3.3, first paragraph).
+
+The thesis removes the ground plane and runs the section 2.3.3 segmentation on the
+rest: every remaining segment is a candidate object ("objects are located on the
+ground and separately from each other"). Here:
+
+1. Floor plane, in the camera optical frame as ``(a, b, c, d)`` with ``a x + b y + c z + d = 0``,
+   unit normal pointing up (towards the camera, so ``d`` is the camera height):
+   ``"ransac"`` fits planes with Open3D's RANSAC on a strided subsample of the lower image
+   half (a few thousand points) and keeps the first one that is roughly horizontal for a
+   camera with roll ~0 and a pitch in ``pitch_range_deg`` and that lies below the camera;
+   ``"odometry"`` maps the world plane z = 0 through ``frame.T_world_camera`` and checks it
+   against the data (refined by least squares on its inliers; RANSAC when it disagrees).
+2. Points are removed when they are floor (height <= floor_margin, or below the plane),
+   outside [min_range, max_range], or higher than ``max_height`` (ceiling, wall tops).
+3. The remaining pixels are segmented with :func:`pointcog.segment.segment_grid`.
+4. Segments are dropped when they are structure, not objects: wider than
+   ``max_extent`` along the floor (walls) or reaching within ``ceiling_margin`` of the
+   ``max_height`` cut (a wall or door cut by the height limit, something hung from the ceiling);
+   when they are the person or the hand (see :func:`_excluded`); or when they have
+   fewer than ``min_points`` points.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pointcog.segment import SegmentConfig, segment_grid
+from pointcog.stage import StageResult, Stopwatch
+from pointcog.types import RGBDFrame
+
+Box = tuple[float, float, float, float]
+FLOOR_METHODS = ("ransac", "odometry")
+
+
+@dataclass(frozen=True)
+class ObjectsConfig:
+    """Floor removal and object segmentation settings (metres, degrees).
+
+    floor_method: "ransac" or "odometry" (falls back to RANSAC without a pose or when the
+    pose's plane disagrees with the data); "ransac" falls back to the odometry plane when no
+    plausible plane is in the data (floor out of view) and the pose does not contradict the
+    data. ransac_distance: inlier distance of the plane fit.
+    downsample: pixel stride of the RANSAC subsample (lower image half). pitch_range_deg /
+    up_tolerance_deg: the floor normal must be within up_tolerance_deg of the "up" of a camera
+    with roll 0 and a pitch in pitch_range_deg (degrees, positive = tilted down, as in scene
+    files). camera_height_range: the plane must
+    lie this far below the camera. floor_margin: points up to this height above the plane are
+    floor. min_range / max_range: depth readings used (min_range also ignores the robot's own
+    body). max_height: points higher above the floor are ceiling / wall tops. max_extent: a
+    segment wider than this along the floor is a wall; so is one
+    whose (height span x extent) reaches wall_min_area m^2 and that is flat (RMS off its plane
+    below wall_flatness) and vertical (normal within wall_tilt_deg of horizontal): a wall piece
+    cut out by an occluder. ceiling_margin: a segment whose top is
+    within this of max_height is structure. min_points: smallest candidate. floor_touch /
+    exclude_fraction / exclude_height_ratio / reach: see :func:`_excluded`. odometry_agree_deg /
+    odometry_agree_m / odometry_min_inliers / odometry_below: how well the odometry plane must match the data.
+    """
+
+    floor_method: str = "ransac"
+    ransac_distance: float = 0.02
+    ransac_iterations: int = 200
+    ransac_max_planes: int = 3
+    downsample: int = 6
+    pitch_range_deg: tuple[float, float] = (-30.0, 30.0)
+    up_tolerance_deg: float = 15.0
+    camera_height_range: tuple[float, float] = (0.1, 2.5)
+    floor_margin: float = 0.015
+    min_range: float = 0.4
+    max_range: float = 4.5
+    max_height: float = 2.2
+    max_extent: float = 2.5
+    wall_min_area: float = 1.0
+    wall_flatness: float = 0.02
+    wall_tilt_deg: float = 15.0
+    ceiling_margin: float = 0.1
+    min_points: int = 30
+    floor_touch: float = 0.12
+    exclude_fraction: float = 0.5
+    exclude_height_ratio: float = 0.6
+    reach: float = 0.9
+    odometry_agree_deg: float = 5.0
+    odometry_agree_m: float = 0.05
+    odometry_min_inliers: float = 0.2
+    odometry_below: float = 0.02
+    segment: SegmentConfig = field(default_factory=SegmentConfig)
+
+    def __post_init__(self) -> None:
+        if self.floor_method not in FLOOR_METHODS:
+            raise ValueError(f"ObjectsConfig.floor_method must be one of {FLOOR_METHODS}, got {self.floor_method!r}")
+        if self.downsample < 1:
+            raise ValueError("ObjectsConfig.downsample must be >= 1")
+        if not (self.ransac_distance > 0 and self.max_range > self.min_range >= 0):
+            raise ValueError("ObjectsConfig: ransac_distance must be > 0 and max_range > min_range >= 0")
+
+
+@dataclass(frozen=True)
+class ObjectCandidate:
+    """One candidate floor object: a segment left after floor removal.
+
+    points (N,3) and centroid / box_min / box_max (axis-aligned box of the points) are in the
+    camera optical frame; pixels (N,2) int (u, v); height_min / height_max: lowest and highest
+    point above the floor plane (m); extent: horizontal size along the floor, the diagonal of the points' box in a floor frame (m).
+    """
+
+    label: int
+    points: np.ndarray
+    pixels: np.ndarray
+    centroid: np.ndarray
+    box_min: np.ndarray
+    box_max: np.ndarray
+    n_points: int
+    height_min: float = 0.0
+    height_max: float = 0.0
+    extent: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class FloorObjects(StageResult):
+    """Floor plane (a, b, c, d; camera frame, unit normal up), candidates and the (H,W) labels.
+
+    labels: segment label per pixel (-1 = floor / removed / noise), with the candidates'
+    labels; dropped segments are -1. floor_source: "ransac", "odometry" or "" (none found).
+    dropped: (label, why) for each segment that was not kept.
+    """
+
+    floor_plane: np.ndarray | None = None
+    candidates: tuple[ObjectCandidate, ...] = ()
+    labels: np.ndarray = field(default_factory=lambda: np.full((0, 0), -1, dtype=np.int32))
+    floor_source: str = ""
+    dropped: tuple[tuple[int, str], ...] = ()
+
+
+# --------------------------------------------------------------------------- floor plane
+
+
+def _up_ok(n: np.ndarray, cfg: ObjectsConfig) -> bool:
+    """Is unit normal n (camera frame, oriented up) within up_tolerance_deg of a plausible up?
+
+    For a camera pitched down by p with no roll, world up in the optical frame is
+    (0, -cos p, -sin p); n is compared with the nearest such vector for p in pitch_range_deg.
+    """
+    pitch = -math.degrees(math.atan2(n[2], -n[1]))
+    lo, hi = cfg.pitch_range_deg
+    p = math.radians(min(max(pitch, lo), hi))
+    up = np.array([0.0, -math.cos(p), -math.sin(p)])
+    return math.degrees(math.acos(float(np.clip(n @ up, -1.0, 1.0)))) <= cfg.up_tolerance_deg
+
+
+def _oriented(plane: np.ndarray) -> np.ndarray:
+    """Unit-normal plane oriented so that the camera origin is on its positive side (d > 0)."""
+    plane = np.asarray(plane, dtype=np.float64)
+    plane = plane / np.linalg.norm(plane[:3])
+    return -plane if plane[3] < 0 else plane
+
+
+def _plausible(plane: np.ndarray, cfg: ObjectsConfig) -> bool:
+    lo, hi = cfg.camera_height_range
+    return bool(np.all(np.isfinite(plane))) and lo <= plane[3] <= hi and _up_ok(plane[:3], cfg)
+
+
+def _lsq_plane(pts: np.ndarray) -> np.ndarray:
+    """Least-squares plane through (N,3) points (smallest principal axis), oriented d > 0."""
+    c = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - c, full_matrices=False)
+    n = vt[2]
+    return _oriented(np.append(n, -n @ c))
+
+
+def _subsample(points: np.ndarray, valid: np.ndarray, stride: int) -> np.ndarray:
+    """Strided subsample of the lower image half's valid points, (N,3) float64."""
+    h = points.shape[0]
+    sub = points[h // 2 :: stride, ::stride]
+    ok = valid[h // 2 :: stride, ::stride]
+    return sub[ok].astype(np.float64)
+
+
+def _ransac_floor(sample: np.ndarray, cfg: ObjectsConfig) -> np.ndarray | None:
+    """First roughly horizontal plane below the camera among up to ransac_max_planes RANSAC fits."""
+    if len(sample) < 50:
+        return None
+    import open3d as o3d  # imported here: only this step needs it
+
+    o3d.utility.random.seed(0)
+    rest = sample
+    for _ in range(cfg.ransac_max_planes):
+        if len(rest) < 50:
+            return None
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(rest))
+        model, inliers = pcd.segment_plane(cfg.ransac_distance, 3, cfg.ransac_iterations)
+        inliers = np.asarray(inliers, dtype=np.int64)
+        if len(inliers) < 3:
+            return None
+        plane = _oriented(np.asarray(model))
+        if _plausible(plane, cfg):
+            refined = _lsq_plane(rest[inliers])
+            return refined if _plausible(refined, cfg) else plane
+        keep = np.ones(len(rest), dtype=bool)
+        keep[inliers] = False
+        rest = rest[keep]
+    return None
+
+
+def _odometry_floor(T_world_camera: np.ndarray, sample: np.ndarray, cfg: ObjectsConfig, strict: bool) -> np.ndarray | None:
+    """World z = 0 in the camera frame, refined on the data; None if the data disagrees.
+
+    z_world = R[2] . p + t[2], so the plane is (R[2], t[2]). Points within odometry_agree_m of
+    it are refitted by least squares; the pose is trusted when at least odometry_min_inliers of
+    the subsample (and 50 points) support it and the refit moves it by less than
+    odometry_agree_deg / odometry_agree_m. strict=False (no plane found in the data: the floor is
+    out of view): with too little support the pose is used as it is unless more than
+    odometry_below of the points lie below the plane.
+    """
+    T = np.asarray(T_world_camera, dtype=np.float64)
+    plane = _oriented(np.append(T[2, :3], T[2, 3]))
+    if not _plausible(plane, cfg):
+        return None
+    hgt = sample @ plane[:3] + plane[3]
+    near = np.abs(hgt) <= cfg.odometry_agree_m
+    if near.sum() < max(50, cfg.odometry_min_inliers * len(sample)):
+        if strict:
+            return None
+        # The floor is (mostly) out of view: trust the pose unless the data contradicts it,
+        # i.e. unless more than odometry_below of the points lie well below the plane.
+        below = float(np.mean(hgt < -cfg.odometry_agree_m)) if len(sample) else 0.0
+        return plane if below <= cfg.odometry_below else None
+    refined = _lsq_plane(sample[near])
+    angle = math.degrees(math.acos(float(np.clip(refined[:3] @ plane[:3], -1.0, 1.0))))
+    if angle > cfg.odometry_agree_deg or abs(refined[3] - plane[3]) > cfg.odometry_agree_m:
+        return None
+    return refined
+
+
+def _floor(frame: RGBDFrame, sample: np.ndarray, cfg: ObjectsConfig) -> tuple[np.ndarray | None, str]:
+    """(plane, source). "odometry": the pose's plane if the data supports it, else RANSAC;
+    "ransac": RANSAC. Either way, when no plane is found in the data (floor out of view), the
+    pose's plane as it is, unless the data contradicts it."""
+    T = frame.T_world_camera
+    if cfg.floor_method == "odometry" and T is not None:
+        plane = _odometry_floor(T, sample, cfg, strict=True)
+        if plane is not None:
+            return plane, "odometry"
+    plane = _ransac_floor(sample, cfg)
+    if plane is not None:
+        return plane, "ransac"
+    plane = None if T is None else _odometry_floor(T, sample, cfg, strict=False)
+    return (plane, "odometry") if plane is not None else (None, "")
+
+
+# --------------------------------------------------------------------------- exclusion
+
+
+def _box_window(box: Box, h: int, w: int) -> tuple[int, int, int, int] | None:
+    try:
+        x0, y0, x1, y1 = (float(b) for b in box)
+    except (TypeError, ValueError):
+        return None
+    if not all(math.isfinite(b) for b in (x0, y0, x1, y1)):
+        return None
+    x0, x1 = sorted((x0, x1))
+    y0, y1 = sorted((y0, y1))
+    return max(0, math.floor(x0)), max(0, math.floor(y0)), min(w - 1, math.ceil(x1)), min(h - 1, math.ceil(y1))
+
+
+@dataclass
+class _Segment:
+    label: int
+    sel: np.ndarray  # flat pixel indices
+    pixels: np.ndarray
+    points: np.ndarray
+    hmin: float
+    hmax: float
+    extent: float
+    ground: np.ndarray  # centroid projected onto the floor plane (camera frame)
+
+
+def _excluded(segs: list[_Segment], boxes: list[tuple[int, int, int, int]], cfg: ObjectsConfig) -> set[int]:
+    """Indices of the segments that are the person or the hand rather than floor objects.
+
+    Per box (the human box, the hand box): a segment is "in" the box when at least
+    exclude_fraction of its pixels lie inside it. It may still be a floor object seen in front
+    of or behind the person when it stands on the floor (lowest point within floor_touch) and
+    its image height is below exclude_height_ratio of the box's. The largest in-box segment
+    that is not such an object is the body (or the hand); it goes, and so does every other
+    in-box segment that is not such an object and whose floor position lies within ``reach``
+    of the body's (arms, the other hand, a leg split off): a lamp standing beside the person
+    but well behind them stays.
+    """
+    out: set[int] = set()
+    for x0, y0, x1, y1 in boxes:
+        members = []
+        for k, sg in enumerate(segs):
+            u, v = sg.pixels[:, 0], sg.pixels[:, 1]
+            if ((u >= x0) & (u <= x1) & (v >= y0) & (v <= y1)).mean() < cfg.exclude_fraction:
+                continue
+            standing = sg.hmin <= cfg.floor_touch
+            small = (v.max() - v.min() + 1) < cfg.exclude_height_ratio * (y1 - y0 + 1)
+            if not (standing and small):
+                members.append(k)
+        if not members:
+            continue
+        body = max(members, key=lambda k: len(segs[k].sel))
+        for k in members:
+            if k == body or np.linalg.norm(segs[k].ground - segs[body].ground) <= cfg.reach:
+                out.add(k)
+    return out
+
+
+# --------------------------------------------------------------------------- stage
+
+
+def run(frame: RGBDFrame, config: ObjectsConfig = ObjectsConfig(), exclude: tuple[Box, ...] = ()) -> FloorObjects:
+    """Floor plane and candidate floor objects of one frame (thesis 3.3).
+
+    exclude: pixel boxes (xyxy) of things that are not objects, typically the human box and
+    the hand box from detection. Never raises on blank, NaN, inf or tiny frames: the result
+    then says found=False with a reason (also when no floor plane or no object is found).
+    """
+    with Stopwatch() as sw:
+        result = _run(frame, config, exclude)
+    return FloorObjects(**{**result.__dict__, "ms": sw.ms})
+
+
+def _run(frame: RGBDFrame, cfg: ObjectsConfig, exclude: tuple[Box, ...]) -> FloorObjects:
+    h, w = frame.depth.shape
+    empty = np.full((h, w), -1, dtype=np.int32)
+    depth = np.asarray(frame.depth, dtype=np.float32)
+    valid = np.isfinite(depth) & (depth >= cfg.min_range) & (depth <= cfg.max_range)
+    if int(valid.sum()) < cfg.min_points:
+        return FloorObjects(found=False, reason=f"only {int(valid.sum())} valid depth pixels in range", labels=empty)
+    depth = np.where(valid, depth, np.float32(0.0))
+    points = frame.intrinsics.backproject(depth)
+
+    sample = _subsample(points, valid, cfg.downsample)
+    plane, source = _floor(frame, sample, cfg)
+    if plane is None:
+        return FloorObjects(found=False, reason="no floor plane found", labels=empty)
+
+    height = (points @ plane[:3].astype(np.float32) + np.float32(plane[3])).astype(np.float32)
+    remaining = valid & (height > cfg.floor_margin) & (height <= cfg.max_height)
+    if int(remaining.sum()) < cfg.min_points:
+        return FloorObjects(found=False, reason="nothing above the floor", floor_plane=plane,
+                            labels=empty, floor_source=source)
+    labels = _segment_regions(depth, frame, remaining, cfg)
+
+    boxes = [b for b in (_box_window(x, h, w) for x in exclude) if b is not None]
+    flat = labels.ravel()
+    idx = np.flatnonzero(flat >= 0)
+    segs: list[_Segment] = []
+    dropped: list[tuple[int, str]] = []
+    if idx.size:
+        order = idx[np.argsort(flat[idx], kind="stable")]
+        labs = flat[order]
+        starts = np.flatnonzero(np.r_[True, labs[1:] != labs[:-1]])
+        ends = np.r_[starts[1:], labs.size]
+        pts_flat = points.reshape(-1, 3)
+        hgt_flat = height.ravel()
+        n = plane[:3]
+        e1 = np.array([1.0, 0.0, 0.0]) - n[0] * n  # camera x along the floor
+        e1 /= max(float(np.linalg.norm(e1)), 1e-9)
+        e2 = np.cross(n, e1)
+        for st, en in zip(starts, ends):
+            lab = int(labs[st])
+            sel = order[st:en]
+            if sel.size < cfg.min_points:
+                dropped.append((lab, "small"))
+                continue
+            pts = pts_flat[sel].astype(np.float64)
+            hg = hgt_flat[sel]
+            hmin, hmax = float(hg.min()), float(hg.max())
+            if hmax >= cfg.max_height - cfg.ceiling_margin:
+                dropped.append((lab, "structure (reaches the height limit)"))
+                continue
+            xy = pts @ np.stack([e1, e2], axis=1)
+            extent = float(np.hypot(*np.ptp(xy, axis=0)))
+            if extent > cfg.max_extent:
+                dropped.append((lab, "wall (wide)"))
+                continue
+            if (hmax - hmin) * extent >= cfg.wall_min_area and _vertical_plane(pts, n, cfg):
+                dropped.append((lab, "wall (large vertical plane)"))
+                continue
+            c = pts.mean(axis=0)
+            pix = np.stack([sel % w, sel // w], axis=1).astype(np.int32)
+            segs.append(_Segment(lab, sel, pix, pts, hmin, hmax, extent, c - (c @ n + plane[3]) * n))
+    gone = _excluded(segs, boxes, cfg) if boxes else set()
+    out = np.full(h * w, -1, dtype=np.int32)
+    candidates: list[ObjectCandidate] = []
+    for k, sg in enumerate(segs):
+        if k in gone:
+            dropped.append((sg.label, "person/hand (excluded box)"))
+            continue
+        out[sg.sel] = sg.label
+        candidates.append(ObjectCandidate(
+            label=sg.label, points=sg.points, pixels=sg.pixels, centroid=sg.points.mean(axis=0),
+            box_min=sg.points.min(axis=0), box_max=sg.points.max(axis=0), n_points=int(sg.sel.size),
+            height_min=sg.hmin, height_max=sg.hmax, extent=sg.extent,
+        ))
+    out = out.reshape(h, w)
+    if not candidates:
+        return FloorObjects(found=False, reason="no object above the floor", floor_plane=plane, labels=out,
+                            floor_source=source, dropped=tuple(dropped))
+    return FloorObjects(found=True, floor_plane=plane, candidates=tuple(candidates), labels=out,
+                        floor_source=source, dropped=tuple(dropped))
+
+
+def _vertical_plane(pts: np.ndarray, up: np.ndarray, cfg: ObjectsConfig) -> bool:
+    """Is this point set one flat vertical surface (RMS off its plane < wall_flatness, normal
+    within wall_tilt_deg of horizontal)?"""
+    sub = pts[:: max(1, len(pts) // 2000)]
+    c = sub - sub.mean(axis=0)
+    _, sv, vt = np.linalg.svd(c, full_matrices=False)
+    rms = float(sv[2] / math.sqrt(max(1, len(sub))))
+    tilt = math.degrees(math.asin(min(1.0, abs(float(vt[2] @ up)))))
+    return rms < cfg.wall_flatness and tilt <= cfg.wall_tilt_deg
+
+
+def _segment_regions(depth: np.ndarray, frame: RGBDFrame, remaining: np.ndarray, cfg: ObjectsConfig) -> np.ndarray:
+    """segment_grid over the remaining pixels, one call per separate region (same labels as one call).
+
+    Eq. 2.2 links pixels at most r = floor(sqrt(tau_p2) * tau_px) pixels apart. A pixel with at
+    most M1 other remaining pixels in its (2r+1)^2 window cannot be a core point; every segment
+    is core points linked within r plus border points within r of a core. So the "possible core"
+    pixels, dilated by r, split into connected regions that can never share a segment; each
+    region's bounding window is segmented alone with its own pixels as the mask. Same segments
+    as one call over the frame, but the floor speckle between objects is not scanned; labels
+    are renumbered to be unique over the frame.
+    """
+    import cv2
+
+    seg = cfg.segment
+    r = max(1, int(math.floor(math.sqrt(seg.tau_p2) * max(seg.tau_phi_px, seg.tau_psi_px))))
+    h, w = remaining.shape
+    m8 = remaining.astype(np.uint8)
+    count = cv2.boxFilter(m8.astype(np.float32), -1, (2 * r + 1, 2 * r + 1), normalize=False,
+                          borderType=cv2.BORDER_CONSTANT)
+    dense = (remaining & (count - 1.0 > seg.m1)).astype(np.uint8)
+    grown = cv2.dilate(dense, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
+    n, comp, stats, _ = cv2.connectedComponentsWithStats(grown, connectivity=8)
+    labels = np.full((h, w), -1, dtype=np.int32)
+    offset = 0
+    for k in range(1, n):
+        x, y, bw, bh = (int(v) for v in stats[k, :4])
+        win = (slice(y, y + bh), slice(x, x + bw))
+        mask_k = remaining[win] & (comp[win] == k)
+        if int(mask_k.sum()) < cfg.min_points:
+            continue
+        sub = segment_grid(depth[win], frame.rgb[win], _crop(frame, x, y, bw, bh), seg, mask=mask_k)
+        keep = sub >= 0
+        if keep.any():
+            labels[win][keep] = sub[keep] + offset
+            offset += int(sub.max()) + 1
+    return labels
+
+
+def _crop(frame: RGBDFrame, x: int, y: int, w: int, h: int):
+    """Intrinsics of the (x, y, w, h) window of the frame (principal point shifted)."""
+    i = frame.intrinsics
+    return type(i)(fx=i.fx, fy=i.fy, cx=i.cx - x, cy=i.cy - y, width=w, height=h)

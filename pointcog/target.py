@@ -1,0 +1,201 @@
+"""Pointed target object selection (thesis section 3.3, Algorithm 1) and two baselines.
+
+Thesis method ("thesis"): the search volume is the cone around the pointing ray (apex at
+the ray origin, axis the ray direction) with half-angle alpha1 = 15 deg; an object is in it
+when at least one of its points is. If no object is, the cone is widened to alpha2 = 30 deg.
+For each object i, with p1 the outermost hand point along the pointing direction (the
+fingertip end) and p2 the other end of the hand:
+
+- theta1(i): angle between the pointing direction and the line from p1 to the object,
+- theta2(i): likewise from p2,
+- d(i): the smallest distance of the object's points to the hand (the segment p2-p1),
+
+and the object with the lowest score wins, in the alpha1 set
+
+    s1(i) = d(i) sin^3(theta1(i)) sin^2(theta2(i) - theta1(i))          (Eq. 3.1)
+
+else in the alpha2 set
+
+    s2(i) = d(i) sin^3|theta1(i) - theta2(i)|                           (Eq. 3.2)
+
+"The line to the object" is the line to the object's centroid (the mean of its visible
+points). With the nearest point instead every object that the ray crosses would score 0
+and tie; the centroid keeps the score continuous and is what the angle baseline of the
+literature [41] uses. The cone test itself uses every point (the thesis's "at least one
+point"). Without p1 / p2, p1 = the ray origin and p2 = p1 - 0.05 m x direction (a 5 cm hand
+behind the fingertip, along the ray).
+
+Baselines: "angle" picks the smallest angle between the ray and the line from the ray
+origin to the centroid [41]; "distance" the smallest orthogonal distance from the centroid to
+the ray [51]. Both only consider objects whose centroid is within baseline_max_deg of the
+ray (90 deg: in front of the hand).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from pointcog.stage import StageResult, Stopwatch
+from pointcog.types import Ray
+
+METHODS = ("thesis", "angle", "distance")
+
+
+class HasPoints(Protocol):
+    points: np.ndarray  # (N,3) camera frame
+
+
+@dataclass(frozen=True)
+class TargetConfig:
+    """method: one of METHODS. alpha1_deg / alpha2_deg: cone half-angles (the thesis's apex
+    angles, compared with theta1 as in Algorithm 1). hand_length: p1 - p2 distance when they are
+    not given (m). baseline_max_deg: the baselines ignore objects whose centroid is further off
+    the ray than this."""
+
+    method: str = "thesis"
+    alpha1_deg: float = 15.0
+    alpha2_deg: float = 30.0
+    hand_length: float = 0.05
+    baseline_max_deg: float = 90.0
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"TargetConfig.method must be one of {METHODS}, got {self.method!r}")
+        if not (0 < self.alpha1_deg <= self.alpha2_deg < 90):
+            raise ValueError("TargetConfig needs 0 < alpha1_deg <= alpha2_deg < 90")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TargetSelection(StageResult):
+    """The selected candidate (index into the candidates passed in) and per-candidate figures.
+
+    scores: the score each candidate was ranked by (s1, s2, angle in radians, or distance in
+    metres, per method and cone), inf for candidates that were not ranked. cone: "alpha1" or
+    "alpha2" for the thesis method, None otherwise. min_angle_deg: angle of each candidate's
+    closest-to-the-axis point from the ray; theta1_deg / theta2_deg / distance: the Eq. 3.1
+    terms per candidate (nan for empty candidates).
+    """
+
+    index: int | None = None
+    scores: tuple[float, ...] = ()
+    cone: str | None = None
+    method: str = "thesis"
+    min_angle_deg: tuple[float, ...] = ()
+    theta1_deg: tuple[float, ...] = ()
+    theta2_deg: tuple[float, ...] = ()
+    distance: tuple[float, ...] = ()
+
+
+def run(
+    ray: Ray,
+    candidates: Sequence[HasPoints],
+    p1: np.ndarray | None = None,
+    p2: np.ndarray | None = None,
+    config: TargetConfig = TargetConfig(),
+) -> TargetSelection:
+    """Select the pointed candidate with ``config.method``; found=False (with a reason) when
+    there are no candidates or none qualifies (both cones empty, everything behind the hand)."""
+    with Stopwatch() as sw:
+        result = _run(ray, candidates, p1, p2, config)
+    return TargetSelection(**{**result.__dict__, "ms": sw.ms})
+
+
+def _point(p: np.ndarray | None) -> np.ndarray | None:
+    if p is None:
+        return None
+    a = np.asarray(p, dtype=np.float64).reshape(-1)
+    return a[:3] if a.size >= 3 and np.all(np.isfinite(a[:3])) else None
+
+
+def _angle(v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Angle (radians) between unit vector v and each row of w; pi/2 for zero rows."""
+    n = np.linalg.norm(w, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.where(n > 0, (w @ v) / n, 0.0)
+    return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of each (N,3) point to the segment a-b."""
+    ab = b - a
+    L2 = float(ab @ ab)
+    s = np.zeros(len(points)) if L2 == 0 else np.clip((points - a) @ ab / L2, 0.0, 1.0)
+    return np.linalg.norm(points - (a + s[:, None] * ab), axis=1)
+
+
+def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetConfig) -> TargetSelection:
+    method = cfg.method
+    k = len(candidates)
+    if k == 0:
+        return TargetSelection(found=False, reason="no candidate objects", method=method)
+    v = ray.direction
+    o = ray.origin
+    p1 = _point(p1_in)
+    p1 = o if p1 is None else p1
+    p2 = _point(p2_in)
+    p2 = p1 - cfg.hand_length * v if p2 is None or np.allclose(p2, p1) else p2
+
+    # Stack every candidate's finite points once; objects are runs of consecutive rows.
+    pts_list, sizes = [], np.zeros(k, dtype=np.int64)
+    for i, c in enumerate(candidates):
+        p = np.asarray(getattr(c, "points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
+        p = p[np.all(np.isfinite(p), axis=1)]
+        pts_list.append(p)
+        sizes[i] = len(p)
+    nonempty = sizes > 0
+    if not nonempty.any():
+        return TargetSelection(found=False, reason="candidates have no finite points", method=method)
+    P = np.concatenate(pts_list)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])[nonempty]
+    idx = np.flatnonzero(nonempty)
+
+    nan = np.full(k, np.nan)
+    centroid = np.full((k, 3), np.nan)
+    centroid[idx] = np.add.reduceat(P, starts, axis=0) / sizes[idx, None]
+    min_ang, theta1, theta2, dist = nan.copy(), nan.copy(), nan.copy(), nan.copy()
+    # Cone test over every point: the smallest angle of an object's points from the axis.
+    min_ang[idx] = np.minimum.reduceat(_angle(v, P - o), starts)
+    theta1[idx] = _angle(v, centroid[idx] - p1)
+    theta2[idx] = _angle(v, centroid[idx] - p2)
+    dist[idx] = np.minimum.reduceat(_segment_distance(P, p2, p1), starts)
+    figures = dict(
+        min_angle_deg=tuple(np.degrees(min_ang).tolist()), theta1_deg=tuple(np.degrees(theta1).tolist()),
+        theta2_deg=tuple(np.degrees(theta2).tolist()), distance=tuple(dist.tolist()),
+    )
+    scores = np.full(k, np.inf)
+    cone = None
+    if method == "thesis":
+        a1, a2 = math.radians(cfg.alpha1_deg), math.radians(cfg.alpha2_deg)
+        in1 = nonempty & (min_ang <= a1)
+        in2 = nonempty & (min_ang <= a2)
+        if in1.any():
+            cone, sel = "alpha1", in1
+            scores[sel] = dist[sel] * np.sin(theta1[sel]) ** 3 * np.sin(theta2[sel] - theta1[sel]) ** 2  # Eq. 3.1
+        elif in2.any():
+            cone, sel = "alpha2", in2
+            scores[sel] = dist[sel] * np.sin(np.abs(theta1[sel] - theta2[sel])) ** 3  # Eq. 3.2
+        else:
+            return TargetSelection(
+                found=False, method=method, scores=tuple(scores.tolist()), **figures,
+                reason=f"no object within {cfg.alpha2_deg:g} deg of the pointing ray "
+                       f"(closest {np.nanmin(np.degrees(min_ang)):.1f} deg)",
+            )
+    else:
+        ang0 = np.full(k, np.nan)
+        ang0[idx] = _angle(v, centroid[idx] - o)
+        sel = nonempty & (ang0 < math.radians(cfg.baseline_max_deg))
+        if not sel.any():
+            return TargetSelection(found=False, method=method, scores=tuple(scores.tolist()), **figures,
+                                   reason=f"no object centroid within {cfg.baseline_max_deg:g} deg of the ray (all behind the hand)")
+        if method == "angle":
+            scores[sel] = ang0[sel]
+        else:
+            w = centroid[sel] - o
+            scores[sel] = np.linalg.norm(w - np.outer(w @ v, v), axis=1)
+    best = int(np.argmin(scores))
+    return TargetSelection(found=True, index=best, scores=tuple(scores.tolist()), cone=cone, method=method, **figures)

@@ -1,0 +1,161 @@
+"""pointcog.target: Algorithm 1 cones and scores, the baselines, degenerate inputs, rendered frames."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pointcog import objects, target
+from pointcog.target import TargetConfig
+from pointcog.types import Ray
+
+
+class Blob:
+    """A candidate: a tight cluster of points (1 cm) around a centre."""
+
+    def __init__(self, centre, n: int = 50, radius: float = 0.01, seed: int = 0) -> None:
+        rng = np.random.default_rng(seed)
+        self.points = np.asarray(centre, float) + rng.uniform(-radius, radius, size=(n, 3))
+        self.centroid = self.points.mean(axis=0)
+
+
+RAY = Ray(np.zeros(3), np.array([0.0, 0.0, 1.0]))
+
+
+def at(angle_deg: float, dist: float, seed: int = 0) -> Blob:
+    """A blob ``dist`` from the origin, ``angle_deg`` off the +z ray (in the x-z plane)."""
+    a = math.radians(angle_deg)
+    return Blob([dist * math.sin(a), 0.0, dist * math.cos(a)], seed=seed)
+
+
+def pick(cands, method: str = "thesis", **kw) -> target.TargetSelection:
+    return target.run(RAY, cands, config=TargetConfig(method=method), **kw)
+
+
+def test_object_on_the_ray_is_selected() -> None:
+    sel = pick([at(25.0, 1.5), at(0.0, 2.0), at(-50.0, 1.0)])
+    assert sel.found and sel.index == 1 and sel.cone == "alpha1" and sel.method == "thesis"
+    assert len(sel.scores) == 3 and sel.scores[1] < 1e-6 and math.isinf(sel.scores[2])
+    assert sel.ms > 0
+
+
+def test_cones_widen_only_when_alpha1_is_empty() -> None:
+    off20, on5, off40 = at(20.0, 2.0), at(5.0, 2.5, seed=1), at(40.0, 1.5, seed=2)
+    sel = pick([off20, on5, off40])
+    assert sel.index == 1 and sel.cone == "alpha1"
+    sel = pick([off20, off40])
+    assert sel.found and sel.index == 0 and sel.cone == "alpha2"
+    sel = pick([off40])
+    assert not sel.found and sel.index is None and "30" in sel.reason
+    # alpha2 can be narrowed: then 20 deg is outside too
+    assert not target.run(RAY, [off20], config=TargetConfig(alpha1_deg=10, alpha2_deg=18)).found
+
+
+def test_one_point_inside_the_cone_is_enough() -> None:
+    # Centroid 20 deg off, but a tail of points reaches 10 deg: the object is in the alpha1 set.
+    body = at(20.0, 2.0).points
+    tail = np.array([[2.0 * math.sin(math.radians(10)), 0.0, 2.0 * math.cos(math.radians(10))]])
+    obj = Blob([0, 0, 0])
+    obj.points = np.vstack([body, tail])
+    sel = pick([obj, at(25.0, 1.0, seed=3)])
+    assert sel.cone == "alpha1" and sel.index == 0
+
+
+def test_thesis_prefers_the_object_in_the_way_over_a_near_one_off_to_the_side() -> None:
+    # Figure 3.3: a bottle near the hand with a small angle from the tip (8 deg) but a large
+    # theta1 - theta2 parallax, and the target further along (10 deg). The angle baseline
+    # takes the bottle; Eq. 3.1 takes the target.
+    bottle, goal = at(8.0, 0.35), at(10.0, 2.5, seed=4)
+    sel = pick([bottle, goal])
+    assert sel.found and sel.index == 1 and sel.cone == "alpha1"
+    th1, th2 = sel.theta1_deg, sel.theta2_deg
+    assert abs(th1[0] - th2[0]) > 5 * abs(th1[1] - th2[1])
+    assert pick([bottle, goal], "angle").index == 0
+
+
+def test_p1_p2_are_used_when_given() -> None:
+    bottle, goal = at(8.0, 0.35), at(10.0, 2.5, seed=4)
+    # p2 10 cm behind the tip instead of the default 5 cm: the same choice, larger parallax.
+    sel = pick([bottle, goal], p1=np.zeros(3), p2=np.array([0.0, 0.0, -0.1]))
+    base = pick([bottle, goal])
+    assert sel.index == 1 and sel.theta2_deg[0] < base.theta2_deg[0]
+    # NaN hand points fall back to the defaults
+    assert pick([bottle, goal], p1=np.full(3, np.nan), p2=None).index == 1
+
+
+def test_baselines_as_defined() -> None:
+    near_small_offset = Blob([0.1, 0.0, 0.5])  # angle 11.3 deg, orthogonal distance 0.10
+    far_small_angle = Blob([0.2, 0.0, 3.0], seed=5)  # angle 3.8 deg, orthogonal distance 0.20
+    behind = Blob([0.0, 0.01, -1.0], seed=6)  # on the line, but behind the hand
+    cands = [near_small_offset, far_small_angle, behind]
+    a = pick(cands, "angle")
+    d = pick(cands, "distance")
+    assert a.found and a.index == 1 and a.cone is None
+    assert d.found and d.index == 0
+    assert math.isclose(d.scores[0], 0.1, abs_tol=0.02) and math.isinf(d.scores[2])
+    assert math.isclose(math.degrees(a.scores[1]), 3.8, abs_tol=0.5)
+    assert not pick([behind], "distance").found and not pick([behind], "angle").found
+
+
+@pytest.mark.parametrize("method", target.METHODS)
+def test_degenerate_inputs(method: str) -> None:
+    assert not pick([], method).found
+    empty = Blob([0, 0, 1])
+    empty.points = np.zeros((0, 3))
+    nan = Blob([0, 0, 1])
+    nan.points = np.full((5, 3), np.nan)
+    sel = pick([empty, nan], method)
+    assert not sel.found and sel.reason
+    # behind the hand only
+    sel = pick([Blob([0.0, 0.0, -1.0]), Blob([0.3, 0.0, -2.0])], method)
+    assert not sel.found and sel.reason
+    # empty candidates beside a real one never win
+    sel = pick([empty, at(0.0, 2.0), nan], method)
+    assert sel.found and sel.index == 1
+
+
+def test_ray_parallel_to_the_floor_or_up_finds_nothing() -> None:
+    # Camera frame, y down: floor objects 0.3 m tall around 1.2 m ahead, hand 1.2 m above the floor.
+    floor_y = 1.2
+    cands = [Blob([x, floor_y - 0.15, z], seed=i) for i, (x, z) in enumerate([(0.0, 1.2), (0.4, 1.5), (-0.3, 1.0)])]
+    parallel = Ray(np.zeros(3), np.array([0.0, 0.0, 1.0]))
+    up = Ray(np.zeros(3), np.array([0.0, -1.0, 0.2]))
+    for ray in (parallel, up):
+        sel = target.run(ray, cands)
+        assert not sel.found and sel.index is None and "deg" in sel.reason
+    assert target.run(Ray(np.zeros(3), np.array([0.0, 1.0, 1.0])), cands).found  # aimed down at them
+
+
+def test_config_validation() -> None:
+    with pytest.raises(ValueError):
+        TargetConfig(method="nearest")
+    with pytest.raises(ValueError):
+        TargetConfig(alpha1_deg=40, alpha2_deg=30)
+
+
+# --------------------------------------------------------------------------- rendered frames
+
+
+@pytest.fixture(scope="module", params=["demo.yaml", "cluttered.yaml"])
+def rendered(request):
+    from sim.scene import load_scene
+    from sim.simulation import Simulation
+
+    from tests.conftest import SCENES
+
+    with Simulation(load_scene(SCENES / request.param)) as sim:
+        yield sim.render()
+
+
+def test_rendered_true_ray_selects_the_target(rendered) -> None:
+    f = rendered
+    t = f.truth
+    res = objects.run(f.frame, objects.ObjectsConfig(), (t.human_box, t.hand_box))
+    assert res.found, res.reason
+    sel = target.run(t.ray_camera, res.candidates)
+    assert sel.found, sel.reason
+    chosen = res.candidates[sel.index]
+    ids = f.mask[chosen.pixels[:, 1], chosen.pixels[:, 0]]
+    assert np.mean(ids == t.object(t.target_id).instance_id) > 0.5
