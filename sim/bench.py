@@ -39,7 +39,48 @@ def _pin(cores: int) -> int:
     return cores
 
 
-def run_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[str, Any]:
+def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345) -> dict[str, Any]:
+    """Dataset throughput at 640x480 with 1 and 2 workers, PNG writing included (median of ``repeats`` runs).
+
+    Each run is a whole ``generate`` (spawned workers' start-up included) into a fresh temporary folder.
+    Run in a child process so that this one's core pinning does not apply.
+    """
+    import shutil
+    import tempfile
+
+    from sim.dataset import DatasetSpec, generate
+
+    spec = DatasetSpec(scenes=scenes, seed=seed, shard_scenes=2)
+    out: dict[str, Any] = {"scenes": scenes, "views": spec.views, "repeats": repeats, "width": 640, "height": 480}
+    sizes = []
+    for workers in (1, 2):
+        fps = []
+        for _ in range(repeats):
+            tmp = Path(tempfile.mkdtemp(prefix="pointcog-bench-"))
+            try:
+                r = generate(spec, tmp / "ds", workers=workers, progress=False)
+                fps.append(r.frames / r.seconds)
+                sizes.append(sum(p.stat().st_size for p in (tmp / "ds").rglob("*") if p.is_file()) / r.frames)
+            finally:
+                shutil.rmtree(tmp, ignore_errors=True)
+        out[f"fps_workers_{workers}"] = round(statistics.median(fps), 2)
+        out[f"fps_workers_{workers}_runs"] = [round(f, 2) for f in fps]
+    out["bytes_per_frame"] = int(statistics.median(sizes))
+    return out
+
+
+def run_bench(scene_path: Path, frames: int = 40, cores: int = 1, only: str | None = None,
+              dataset_scenes: int = 24) -> dict[str, Any]:
+    results: dict[str, Any] = {}
+    if only in (None, "dataset"):
+        results["dataset"] = dataset_bench(dataset_scenes)
+        results["machine"] = machine_info(len(os.sched_getaffinity(0)))
+    if only in (None, "render"):
+        results.update(_render_bench(scene_path, frames, cores))
+    return results
+
+
+def _render_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[str, Any]:
     cores_used = _pin(cores)
     from sim.render import reference_pyrender
     from sim.scene import load_scene

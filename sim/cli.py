@@ -2,7 +2,9 @@
 
     pointcog render SCENE.yaml --out DIR     one frame: rgb.png depth.png mask.png truth.json overlay.png
     pointcog check-scene SCENE.yaml ...      validate scene files, report every problem
-    pointcog bench [--json]                  rendering figures (medians) for the demo scene
+    pointcog bench [--json] [--only render|dataset]   rendering and dataset figures (medians)
+    pointcog dataset --scenes N --seed S --out DIR [--views K] [--workers W] [--resume] [--backend ray]
+    pointcog dataset verify DIR [--json]      hashes, schema and per-frame consistency
 
 It lives in ``sim`` because it drives the simulator; ``pointcog`` never imports ``sim``.
 """
@@ -67,13 +69,57 @@ def _cmd_check_scene(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
+def _cmd_dataset(args: argparse.Namespace) -> int:
+    from sim.dataset import DatasetSpec, DatasetSpecError, generate, verify
+
+    if args.action:
+        if args.action[0] != "verify" or len(args.action) != 2:
+            print("usage: pointcog dataset verify DIR [--json]  |  pointcog dataset --scenes N --seed S --out DIR ...", file=sys.stderr)
+            return 2
+        report = verify(args.action[1])
+        if args.json:
+            print(json.dumps(report.to_dict(), indent=1, sort_keys=True))
+        else:
+            for p in report.problems:
+                print(f"{p['file']}: {p['problem']}")
+            print(f"{'ok' if report.ok else 'FAIL'}: {report.frames} frames, {len(report.problems)} problem(s)")
+        return 0 if report.ok else 1
+    if args.scenes is None or args.out is None:
+        print("pointcog dataset: --scenes and --out are required (or: pointcog dataset verify DIR)", file=sys.stderr)
+        return 2
+    try:
+        spec = DatasetSpec(scenes=args.scenes, seed=args.seed, bands=tuple(b.strip() for b in args.bands.split(",") if b.strip()),
+                           views=args.views, shard_scenes=args.shard_scenes, profile=args.profile)
+        result = generate(spec, args.out, workers=args.workers, resume=args.resume, backend=args.backend,
+                          ray_address=args.ray_address, progress=not args.quiet)
+    except DatasetSpecError as exc:
+        print(f"pointcog dataset: {exc}", file=sys.stderr)
+        return 2
+    summary = {"out": str(args.out), "frames": result.frames, "rendered_frames": result.rendered_frames,
+               "kept_shards": result.kept_shards, "rendered_shards": result.rendered_shards,
+               "bytes_written": result.bytes_written, "seconds": round(result.seconds, 3)}
+    if args.json:
+        print(json.dumps(summary, indent=1, sort_keys=True))
+    else:
+        print(f"wrote {args.out}: {result.frames} frames ({result.rendered_frames} rendered, {result.kept_shards} shard(s) kept) "
+              f"in {result.seconds:.1f} s")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from sim.bench import run_bench
 
-    results = run_bench(scene_path=Path(args.scene), frames=args.frames, cores=args.cores)
+    results = run_bench(scene_path=Path(args.scene), frames=args.frames, cores=args.cores, only=args.only,
+                        dataset_scenes=args.dataset_scenes)
     if args.json:
         print(json.dumps(results, indent=1, sort_keys=True))
-    else:
+        return 0
+    if "dataset" in results:
+        d = results["dataset"]
+        print(f"dataset ({d['width']}x{d['height']}, {d['scenes']} scenes, views {d['views']}, PNG writing included, "
+              f"median of {d['repeats']}): {d['fps_workers_1']:.1f} frames/s with 1 worker, "
+              f"{d['fps_workers_2']:.1f} with 2; {d['bytes_per_frame'] / 1e3:.0f} kB per frame")
+    if "render" in results:
         r = results["render"]
         print(f"machine: {results['machine']['cpu']} ({results['machine']['cores_used']} of {results['machine']['cores']} cores)")
         print(f"scene {args.scene}: {r['triangles']} triangles, build {r['build_ms']:.0f} ms")
@@ -105,7 +151,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scene", default=str(DEFAULT_SCENE))
     p.add_argument("--frames", type=int, default=40)
     p.add_argument("--cores", type=int, default=1, help="pin the process (and llvmpipe) to this many cores (0 = all)")
+    p.add_argument("--only", choices=("render", "dataset"), default=None, help="run one part of the bench")
+    p.add_argument("--dataset-scenes", type=int, default=24, help="scenes per dataset throughput run")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("dataset", help="write a labelled dataset (or: dataset verify DIR)",
+                       description="pointcog dataset --scenes N --seed S --out DIR [...]  |  pointcog dataset verify DIR [--json]")
+    p.add_argument("action", nargs="*", metavar="verify DIR", help="verify an existing dataset")
+    p.add_argument("--scenes", type=int, default=None, help="number of sampled scenes")
+    p.add_argument("--seed", type=int, default=0, help="dataset seed (every random choice derives from it)")
+    p.add_argument("--out", default=None, help="output folder")
+    p.add_argument("--bands", default="close,mid,far", help="comma-separated hand-distance bands, used in turn")
+    p.add_argument("--views", type=int, default=1, help="frames per scene, from different robot poses")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (spawned)")
+    p.add_argument("--resume", action="store_true", help="finish an interrupted run; shards failing their hashes are regenerated")
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: start a local one)")
+    p.add_argument("--shard-scenes", type=int, default=4, help="scenes per shard (part of the dataset's definition)")
+    p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit"), default="kinect", help="sensor profile")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the summary (or the verify report) as JSON")
+    p.set_defaults(func=_cmd_dataset)
     return parser
 
 

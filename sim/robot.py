@@ -186,6 +186,12 @@ def _mesh(spec: VisualSpec) -> trimesh.Trimesh:
     return mesh
 
 
+@lru_cache(maxsize=8)
+def _cached_meshes(path: str = str(URDF_PATH)) -> tuple[trimesh.Trimesh, ...]:
+    """Visual meshes of a URDF (its model is cached too): built once per process, shared read-only."""
+    return tuple(_mesh(spec) for spec in load_urdf_model(path).visuals)
+
+
 def _pose_matrix(x: float, y: float, yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     T = np.eye(4)
@@ -342,11 +348,13 @@ class Turtlebot:
         """(part, link name) for every URDF visual; meshes are in the link frame, built once."""
         if self._parts is None:
             parts = []
+            default = self.model is load_urdf_model()
+            meshes = _cached_meshes() if default else tuple(_mesh(spec) for spec in self.model.visuals)
             for i, spec in enumerate(self.model.visuals):
                 roughness, metallic = _SURFACE.get(spec.material, (0.8, 0.0))
                 part = VisualPart(
                     name=f"{self.name}/{spec.link}/{i}",
-                    mesh=_mesh(spec),
+                    mesh=meshes[i],
                     color=tuple(float(c) for c in spec.rgba[:3]),  # type: ignore[arg-type]
                     instance="robot",
                     roughness=roughness,

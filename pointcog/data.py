@@ -1,0 +1,258 @@
+"""Reading pointcog datasets: frames with their ground truth, filtered and split.
+
+A dataset folder (written by ``pointcog dataset``) holds, per frame ``NNNNNN``:
+``rgb/NNNNNN.png`` (8-bit RGB), ``depth/NNNNNN.png`` (16-bit millimetres, 0 = no
+reading), ``mask/NNNNNN.png`` (16-bit instance ids) and ``truth/NNNNNN.json``;
+at the root ``dataset.json`` (schema, seeds, sensor, classes, counts and a frame
+index), ``annotations.coco.json`` (COCO detection) and ``manifest.sha256``.
+
+This module owns the file-format constants so that the writer (``sim.dataset``)
+imports them from here; it never imports ``sim``: a user with real Kinect data
+in the same layout can read it with this module alone.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import cv2
+import numpy as np
+
+from pointcog.types import GroundTruth, Intrinsics, RGBDFrame
+
+#: Version of the on-disk layout; readers refuse other versions.
+SCHEMA_VERSION = 1
+FORMAT_NAME = "pointcog-dataset"
+DATASET_FILE = "dataset.json"
+COCO_FILE = "annotations.coco.json"
+MANIFEST_FILE = "manifest.sha256"
+SHARD_DIR = "shards"
+#: Folder and file extension of each per-frame file.
+FRAME_FILES: dict[str, str] = {"rgb": ".png", "depth": ".png", "mask": ".png", "truth": ".json"}
+#: COCO categories (id, name); boxes come from the visible pixels of the mask.
+COCO_CATEGORIES: tuple[tuple[int, str], ...] = ((1, "hand"), (2, "human"))
+#: Scene-level split fractions (train, val, test).
+SPLITS: tuple[tuple[str, float], ...] = (("train", 0.70), ("val", 0.15), ("test", 0.15))
+DEPTH_SCALE = 1000.0  # depth PNG units per metre
+
+
+class DatasetError(ValueError):
+    """A dataset file is missing, corrupt or of the wrong schema; names the file and the problem."""
+
+    def __init__(self, file: str | Path, problem: str) -> None:
+        self.file = str(file)
+        self.problem = problem
+        super().__init__(f"{self.file}: {problem}")
+
+
+def frame_name(index: int) -> str:
+    return f"{index:06d}"
+
+
+def frame_path(kind: str, index: int) -> str:
+    """Path of one frame file relative to the dataset root, e.g. ``rgb/000012.png``."""
+    return f"{kind}/{frame_name(index)}{FRAME_FILES[kind]}"
+
+
+def split_of(seed: int, scene_index: int) -> str:
+    """Split of a scene: a hash of (dataset seed, scene index), so all views of a scene share it."""
+    digest = hashlib.sha256(f"pointcog-split:{int(seed)}:{int(scene_index)}".encode()).digest()
+    u = int.from_bytes(digest[:8], "big") / 2.0**64
+    acc = 0.0
+    for name, fraction in SPLITS:
+        acc += fraction
+        if u < acc:
+            return name
+    return SPLITS[-1][0]
+
+
+def sha256_file(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def read_manifest(path: str | Path) -> dict[str, str]:
+    """``sha256sum``-style lines (``HASH  relative/path``) -> {path: hash}."""
+    entries: dict[str, str] = {}
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DatasetError(path, f"cannot read manifest: {exc}") from exc
+    for n, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        digest, sep, name = line.partition("  ")
+        if not sep or len(digest) != 64 or not name:
+            raise DatasetError(path, f"line {n} is not 'SHA256  path'")
+        entries[name] = digest
+    return entries
+
+
+def read_json(path: str | Path) -> Any:
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise DatasetError(path, "missing file") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DatasetError(path, f"cannot read: {exc}") from exc
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise DatasetError(path, f"not valid JSON (truncated or corrupt): {exc}") from exc
+
+
+def read_png(path: str | Path, channels: int, dtype: type, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """A PNG as stored (RGB order for 3 channels), checked for channels, dtype and (H, W)."""
+    path = Path(path)
+    try:
+        data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
+    except FileNotFoundError as exc:
+        raise DatasetError(path, "missing file") from exc
+    except OSError as exc:
+        raise DatasetError(path, f"cannot read: {exc}") from exc
+    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    if image is None:
+        raise DatasetError(path, "not a readable PNG (corrupt or truncated)")
+    got_channels = 1 if image.ndim == 2 else image.shape[2]
+    if got_channels != channels or image.dtype != np.dtype(dtype):
+        raise DatasetError(path, f"expected {channels} channel(s) of {np.dtype(dtype).name}, got {got_channels} of {image.dtype.name}")
+    if shape is not None and image.shape[:2] != tuple(shape):
+        raise DatasetError(path, f"expected {shape[1]}x{shape[0]} pixels, got {image.shape[1]}x{image.shape[0]}")
+    if channels == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+    return image
+
+
+def check_header(meta: Any, path: str | Path) -> None:
+    """Raise DatasetError unless ``meta`` is a dataset.json of this schema version."""
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+        raise DatasetError(path, f"not a {FORMAT_NAME} description (field 'format')")
+    if meta.get("schema_version") != SCHEMA_VERSION:
+        raise DatasetError(path, f"schema_version {meta.get('schema_version')!r} is not supported (this reader reads {SCHEMA_VERSION})")
+    for key in ("frames", "intrinsics", "seed"):
+        if key not in meta:
+            raise DatasetError(path, f"missing field {key!r}")
+
+
+@dataclass(frozen=True)
+class FrameInfo:
+    """One row of the frame index in dataset.json: enough to filter without opening files."""
+
+    index: int
+    scene_index: int
+    view: int
+    band: str | None
+    requested_band: str | None
+    gesture: str
+    is_pointing: bool
+    split: str
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "FrameInfo":
+        return cls(int(d["index"]), int(d["scene_index"]), int(d["view"]), d["band"], d.get("requested_band"),
+                   d["gesture"], bool(d["is_pointing"]), d["split"])
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One frame of a dataset: what the robot saw, the truth, the instance mask."""
+
+    index: int
+    info: FrameInfo
+    frame: RGBDFrame
+    truth: GroundTruth
+    mask: np.ndarray  # (H,W) uint16 instance ids
+
+
+class Dataset:
+    """A dataset folder, optionally filtered: ``len()``, indexing and iteration give Samples.
+
+    Filters: ``band`` and ``gesture`` (a name or a collection of names), ``is_pointing``
+    and ``split`` ("train", "val", "test"; scene-level, see :func:`split_of`).
+    """
+
+    def __init__(self, root: str | Path, *, band: str | tuple[str, ...] | None = None, gesture: str | tuple[str, ...] | None = None,
+                 is_pointing: bool | None = None, split: str | tuple[str, ...] | None = None) -> None:
+        self.root = Path(root)
+        path = self.root / DATASET_FILE
+        self.meta = read_json(path)
+        check_header(self.meta, path)
+        self.intrinsics = Intrinsics.from_dict(self.meta["intrinsics"])
+        try:
+            frames = [FrameInfo.from_dict(f) for f in self.meta["frames"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DatasetError(path, f"malformed frame index: {exc!r}") from exc
+
+        def wanted(value: Any, allowed: Any) -> bool:
+            if allowed is None:
+                return True
+            return value in ((allowed,) if isinstance(allowed, str) else tuple(allowed))
+
+        if split is not None:
+            known = {name for name, _ in SPLITS}
+            for s in (split,) if isinstance(split, str) else split:
+                if s not in known:
+                    raise ValueError(f"unknown split {s!r} (choose from {sorted(known)})")
+        self.frames: tuple[FrameInfo, ...] = tuple(
+            f for f in frames
+            if wanted(f.band, band) and wanted(f.gesture, gesture) and wanted(f.split, split)
+            and (is_pointing is None or f.is_pointing == is_pointing)
+        )
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def __getitem__(self, i: int) -> Sample:
+        if not -len(self.frames) <= i < len(self.frames):
+            raise IndexError(f"frame {i} out of range for a dataset of {len(self.frames)} frames")
+        return self.load(self.frames[i])
+
+    def __iter__(self) -> Iterator[Sample]:
+        for info in self.frames:
+            yield self.load(info)
+
+    def path(self, kind: str, index: int) -> Path:
+        return self.root / frame_path(kind, index)
+
+    def load(self, info: FrameInfo) -> Sample:
+        """Read and check one frame's four files; DatasetError names the file at fault."""
+        shape = (self.intrinsics.height, self.intrinsics.width)
+        rgb = read_png(self.path("rgb", info.index), 3, np.uint8, shape)
+        depth_mm = read_png(self.path("depth", info.index), 1, np.uint16, shape)
+        mask = read_png(self.path("mask", info.index), 1, np.uint16, shape)
+        tpath = self.path("truth", info.index)
+        data = read_json(tpath)
+        try:
+            truth = GroundTruth.from_dict(data)
+            T_odom = data.get("T_world_camera_odometry")
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise DatasetError(tpath, f"malformed ground truth: {exc!r}") from exc
+        if truth.frame_index != info.index:
+            raise DatasetError(tpath, f"frame_index {truth.frame_index} does not match the file name ({info.index})")
+        frame = RGBDFrame(
+            rgb=rgb, depth=depth_mm.astype(np.float32) / np.float32(DEPTH_SCALE), intrinsics=self.intrinsics,
+            T_world_camera=None if T_odom is None else np.array(T_odom, dtype=np.float64), stamp=float(data.get("stamp", 0.0)),
+        )
+        return Sample(info.index, info, frame, truth, mask)
+
+    def counts(self) -> dict[str, dict[str, int]]:
+        """Frames per band, gesture and split in this (filtered) view."""
+        out: dict[str, dict[str, int]] = {"band": {}, "gesture": {}, "split": {}}
+        for f in self.frames:
+            for key, value in (("band", str(f.band)), ("gesture", f.gesture), ("split", f.split)):
+                out[key][value] = out[key].get(value, 0) + 1
+        return out
+
+
+__all__ = [
+    "COCO_CATEGORIES", "COCO_FILE", "DATASET_FILE", "DEPTH_SCALE", "FRAME_FILES", "MANIFEST_FILE", "SCHEMA_VERSION",
+    "SHARD_DIR", "SPLITS", "Dataset", "DatasetError", "FrameInfo", "Sample", "frame_path", "read_json", "read_manifest",
+    "read_png", "sha256_file", "split_of",
+]

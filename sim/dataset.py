@@ -1,0 +1,566 @@
+"""``pointcog dataset``: labelled synthetic datasets, sharded, deterministic, resumable, verifiable.
+
+Scenes ``0..N-1`` come from the scene sampler (``sim.sampler.sample_scene(seed, i)``),
+each seen from ``views`` robot poses (``sample_views``); frame ``i * views + v`` is
+view ``v`` of scene ``i``. Scenes are grouped in shards of ``shard_scenes``; a shard
+is a pure function of (spec, shard index), rendered by any worker (in-process,
+spawned local processes or Ray tasks) and returned as file bytes, which the
+driver writes (temporary name, then rename) followed by the shard's manifest
+``shards/NNNN.sha256``, written last. The root files (dataset.json, COCO
+annotations, manifest.sha256) are built from the files on disk once every shard
+is complete, so an interrupted run resumed with ``resume=True`` (shards whose
+files fail their hashes are regenerated) ends with the same bytes as an
+uninterrupted one, whatever the worker count or the order shards finish in.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+import numpy as np
+
+from pointcog.data import (
+    COCO_CATEGORIES, COCO_FILE, DATASET_FILE, DEPTH_SCALE, FORMAT_NAME, FRAME_FILES, MANIFEST_FILE, SCHEMA_VERSION,
+    SHARD_DIR, SPLITS, frame_path, split_of,
+)
+from pointcog.types import BANDS, INSTANCE_IDS, OBJECT_ID_BASE
+
+GENERATOR = "pointcog-sim-dataset"
+GENERATOR_VERSION = "1"
+RUN_FILE = f"{SHARD_DIR}/run.json"
+#: (cv2.IMWRITE_PNG_COMPRESSION, cv2.IMWRITE_PNG_STRATEGY) per file kind, measured on noisy
+#: 640x480 Kinect frames: rgb level 1 + RLE (3) 13 ms / 400 KB (default level 3: 27 ms / 460 KB);
+#: depth level 1 + default strategy (0) 8 ms / 190 KB (level 3: 13 ms / 173 KB); mask 3 ms / 2 KB.
+PNG_LEVELS: dict[str, tuple[int, int]] = {"rgb": (1, 3), "depth": (1, 0), "mask": (1, 3)}
+
+
+class DatasetSpecError(ValueError):
+    """The arguments of a run are invalid, or disagree with the run being resumed."""
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    """Everything that determines a dataset's bytes (recorded in shards/run.json and dataset.json)."""
+
+    scenes: int
+    seed: int
+    bands: tuple[str, ...] = ("close", "mid", "far")
+    views: int = 1
+    shard_scenes: int = 4
+    profile: str = "kinect"
+
+    def __post_init__(self) -> None:
+        if self.scenes < 1:
+            raise DatasetSpecError(f"scenes must be >= 1, got {self.scenes}")
+        if self.seed < 0:
+            raise DatasetSpecError(f"seed must be >= 0, got {self.seed}")
+        if self.views < 1:
+            raise DatasetSpecError(f"views must be >= 1, got {self.views}")
+        if self.shard_scenes < 1:
+            raise DatasetSpecError(f"shard_scenes must be >= 1, got {self.shard_scenes}")
+        if not self.bands:
+            raise DatasetSpecError("bands must name at least one band")
+        for b in self.bands:
+            if b not in BANDS:
+                raise DatasetSpecError(f"unknown band {b!r} (choose from {', '.join(BANDS)})")
+
+    @property
+    def shards(self) -> int:
+        return math.ceil(self.scenes / self.shard_scenes)
+
+    @property
+    def frames(self) -> int:
+        return self.scenes * self.views
+
+    def shard_scene_range(self, shard: int) -> range:
+        return range(shard * self.shard_scenes, min((shard + 1) * self.shard_scenes, self.scenes))
+
+    def band_of_scene(self, scene_index: int) -> str:
+        """Requested band of a scene: the bands in turn, so every band gets its share."""
+        return self.bands[scene_index % len(self.bands)]
+
+    def views_seed(self, scene_index: int) -> int:
+        """Seed of a scene's extra robot poses, derived from (seed, scene index) only."""
+        digest = hashlib.sha256(f"pointcog-views:{self.seed}:{scene_index}".encode()).digest()
+        return int.from_bytes(digest[:4], "big")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["bands"] = list(self.bands)
+        d["generator"] = {"name": GENERATOR, "version": GENERATOR_VERSION}
+        d["png_compression"] = {k: {"level": v[0], "strategy": v[1]} for k, v in PNG_LEVELS.items()}
+        return d
+
+    def shard_paths(self, shard: int) -> list[str]:
+        return [frame_path(kind, i * self.views + v) for i in self.shard_scene_range(shard)
+                for v in range(self.views) for kind in FRAME_FILES]
+
+
+def shard_manifest_path(shard: int) -> str:
+    return f"{SHARD_DIR}/{shard:04d}.sha256"
+
+
+def sampler_config(spec: DatasetSpec) -> Any:
+    from sim.sampler import SamplerConfig
+
+    return SamplerConfig(bands=tuple(spec.bands), profile=spec.profile)
+
+
+def scene_of(spec: DatasetSpec, scene_index: int) -> Any:
+    """Scene ``scene_index`` of the dataset (deterministic in spec.seed and the index), in its requested band."""
+    from sim.sampler import sample_scene
+
+    return sample_scene(spec.seed, scene_index, sampler_config(spec), band=spec.band_of_scene(scene_index))
+
+
+def views_of(spec: DatasetSpec, scene: Any, scene_index: int) -> tuple[Any, ...]:
+    """The robot poses of a scene's frames; the first is the scene's own."""
+    if spec.views == 1:
+        return (scene.robot,)
+    from sim.sampler import sample_views
+
+    return tuple(sample_views(scene, spec.views, spec.views_seed(scene_index), band=spec.band_of_scene(scene_index)))
+
+
+# --------------------------------------------------------------------------- rendering one shard (any process)
+
+
+def _encode_png(image: np.ndarray, level: tuple[int, int]) -> bytes:
+    import cv2
+
+    if image.ndim == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    ok, buf = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, level[0], cv2.IMWRITE_PNG_STRATEGY, level[1]])
+    if not ok:
+        raise OSError("could not encode a PNG")
+    return buf.tobytes()
+
+
+def _json_bytes(data: Any) -> bytes:
+    return (json.dumps(data, sort_keys=True, indent=1) + "\n").encode()
+
+
+def _frame_files(spec: DatasetSpec, sim_frame: Any, index: int, scene_index: int, view: int, robot: Any) -> dict[str, bytes]:
+    from sim.frame_io import depth_to_mm
+
+    f, mask = sim_frame.frame, sim_frame.mask.astype(np.uint16)
+    counts = np.bincount(mask.ravel(), minlength=OBJECT_ID_BASE)
+    human_ids = [INSTANCE_IDS["human"], INSTANCE_IDS["hand"], INSTANCE_IDS["other_hand"]]
+    truth = sim_frame.truth.to_dict()
+    truth["intrinsics"] = f.intrinsics.to_dict()
+    truth["T_world_camera_odometry"] = np.round(f.T_world_camera, 6).tolist()
+    truth["stamp"] = round(float(f.stamp), 6)
+    truth["dataset"] = {
+        "seed": spec.seed, "scene_index": scene_index, "view": view, "requested_band": spec.band_of_scene(scene_index),
+        "split": split_of(spec.seed, scene_index), "robot": asdict(robot),
+        "areas": {"hand": int(counts[INSTANCE_IDS["hand"]]), "human": int(sum(int(counts[i]) for i in human_ids))},
+    }
+    return {
+        frame_path("rgb", index): _encode_png(f.rgb, PNG_LEVELS["rgb"]),
+        frame_path("depth", index): _encode_png(depth_to_mm(f.depth), PNG_LEVELS["depth"]),
+        frame_path("mask", index): _encode_png(mask, PNG_LEVELS["mask"]),
+        frame_path("truth", index): _json_bytes(truth),
+    }
+
+
+def render_shard(spec: DatasetSpec, shard: int, lp_threads: int | None = None) -> dict[str, bytes]:
+    """Every file of one shard as {relative path: bytes}: a pure function of (spec, shard)."""
+    if lp_threads is not None:  # llvmpipe reads this when the first GL context is made in this process
+        os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
+    from sim.simulation import Simulation
+
+    files: dict[str, bytes] = {}
+    for scene_index in spec.shard_scene_range(shard):
+        scene = scene_of(spec, scene_index)
+        views = views_of(spec, scene, scene_index)
+        sim = Simulation(scene)
+        try:
+            for v, robot in enumerate(views):
+                if v > 0:
+                    if robot.camera_pitch_deg != sim.scene.robot.camera_pitch_deg:
+                        sim.close()
+                        sim = Simulation(replace(scene, robot=robot))
+                    else:
+                        sim.robot.reset(robot.x, robot.y, math.radians(robot.yaw_deg))
+                index = scene_index * spec.views + v
+                files.update(_frame_files(spec, sim.render(index), index, scene_index, v, robot))
+        finally:
+            sim.close()
+    return files
+
+
+def _ray_render_shard(spec_dict: dict[str, Any], shard: int) -> tuple[int, dict[str, bytes]]:
+    return shard, render_shard(_spec_from_dict(spec_dict), shard, lp_threads=1)
+
+
+def _spec_from_dict(d: dict[str, Any]) -> DatasetSpec:
+    return DatasetSpec(scenes=int(d["scenes"]), seed=int(d["seed"]), bands=tuple(d["bands"]), views=int(d["views"]),
+                       shard_scenes=int(d["shard_scenes"]), profile=str(d["profile"]))
+
+
+# --------------------------------------------------------------------------- writing (driver process)
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write to a temporary name in the same folder, then rename: no half file under the real name."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "wb") as f:
+        f.write(data)
+    os.replace(tmp, path)
+
+
+def manifest_text(hashes: dict[str, str]) -> bytes:
+    return "".join(f"{hashes[p]}  {p}\n" for p in sorted(hashes)).encode()
+
+
+def write_shard(out: Path, shard: int, files: dict[str, bytes]) -> int:
+    """Write a shard's files, then its manifest (last: its presence means the shard is complete)."""
+    hashes = {}
+    for rel in sorted(files):
+        atomic_write(out / rel, files[rel])
+        hashes[rel] = sha256_bytes(files[rel])
+    atomic_write(out / shard_manifest_path(shard), manifest_text(hashes))
+    return sum(len(b) for b in files.values())
+
+
+def shard_is_complete(out: Path, spec: DatasetSpec, shard: int) -> bool:
+    """True when the shard's manifest lists exactly its files and every hash matches."""
+    from pointcog.data import DatasetError, read_manifest, sha256_file
+
+    try:
+        listed = read_manifest(out / shard_manifest_path(shard))
+    except DatasetError:
+        return False
+    if set(listed) != set(spec.shard_paths(shard)):
+        return False
+    for rel, digest in listed.items():
+        try:
+            if sha256_file(out / rel) != digest:
+                return False
+        except OSError:
+            return False
+    return True
+
+
+# --------------------------------------------------------------------------- backends
+
+
+def _run_local(spec: DatasetSpec, shards: list[int], workers: int) -> Iterator[tuple[int, dict[str, bytes]]]:
+    if workers <= 1:
+        for s in shards:
+            yield s, render_shard(spec, s)
+        return
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    lp = max(1, (os.cpu_count() or 1) // workers)
+    # spawn: an EGL context does not survive fork; each worker makes its own, once, for all its shards.
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pending = {pool.submit(render_shard, spec, s, lp): s for s in shards}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                s = pending.pop(fut)
+                yield s, fut.result()
+
+
+def _run_ray(spec: DatasetSpec, shards: list[int], workers: int, address: str | None) -> Iterator[tuple[int, dict[str, bytes]]]:
+    try:
+        import ray
+    except ImportError as exc:
+        raise DatasetSpecError("--backend ray needs the ray extra: pip install 'pointcog[ray]'") from exc
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        task = ray.remote(num_cpus=1, max_retries=2)(_ray_render_shard)
+        spec_dict = spec.to_dict()
+        pending = [task.remote(spec_dict, s) for s in shards]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                yield ray.get(ref)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+# --------------------------------------------------------------------------- the run
+
+
+class Progress:
+    """A plain-text progress bar on stderr: frames, frames/s and ETA."""
+
+    def __init__(self, total: int, stream: Any = None, width: int = 30) -> None:
+        self.total, self.done, self.width = total, 0, width
+        self.stream = sys.stderr if stream is None else stream
+        self.t0 = time.perf_counter()
+        self._last = 0.0
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+
+    def update(self, n: int) -> None:
+        self.done += n
+        now = time.perf_counter()
+        if self.done < self.total and now - self._last < (0.2 if self.tty else 2.0):
+            return
+        self._last = now
+        elapsed = max(now - self.t0, 1e-9)
+        fps = self.done / elapsed
+        eta = (self.total - self.done) / fps if fps > 0 else float("inf")
+        filled = int(self.width * self.done / max(self.total, 1))
+        eta_s = "--:--" if not math.isfinite(eta) else f"{int(eta) // 60:d}:{int(eta) % 60:02d}"
+        line = f"[{'#' * filled}{'.' * (self.width - filled)}] {self.done}/{self.total} frames  {fps:5.1f} frames/s  ETA {eta_s}"
+        self.stream.write(("\r" + line) if self.tty else (line + "\n"))
+        if self.tty and self.done >= self.total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+@dataclass(frozen=True)
+class RunResult:
+    frames: int
+    rendered_frames: int
+    kept_shards: int
+    rendered_shards: int
+    bytes_written: int
+    seconds: float
+
+
+def _clean_temporaries(out: Path) -> None:
+    for folder in [out, out / SHARD_DIR, *(out / k for k in FRAME_FILES)]:
+        if folder.is_dir():
+            for tmp in folder.glob(".*.tmp*"):
+                tmp.unlink(missing_ok=True)
+
+
+def generate(spec: DatasetSpec, out: str | Path, *, workers: int = 1, resume: bool = False, backend: str = "local",
+             ray_address: str | None = None, progress: bool = True,
+             on_shard: Callable[[int], None] | None = None) -> RunResult:
+    """Write (or finish, with ``resume``) the dataset of ``spec`` into ``out``."""
+    out = Path(out)
+    t0 = time.perf_counter()
+    run_path = out / RUN_FILE
+    wanted = _json_bytes(spec.to_dict())
+    if run_path.exists():
+        if not resume:
+            raise DatasetSpecError(f"{out} already holds a dataset run; pass --resume to finish or check it, or choose another folder")
+        try:
+            previous = json.loads(run_path.read_text())
+        except (OSError, ValueError):
+            previous = None
+        if previous != spec.to_dict():
+            diff = sorted(k for k in spec.to_dict() if not isinstance(previous, dict) or previous.get(k) != spec.to_dict()[k])
+            raise DatasetSpecError(f"{run_path}: the run being resumed was made with other settings ({', '.join(diff)}); "
+                                   "use the same arguments or another folder")
+    elif out.exists() and any(out.iterdir()) and not resume:
+        raise DatasetSpecError(f"{out} is not empty; choose an empty or new folder")
+    out.mkdir(parents=True, exist_ok=True)
+    _clean_temporaries(out)
+    (out / MANIFEST_FILE).unlink(missing_ok=True)  # the root manifest exists only for a finished dataset
+    atomic_write(run_path, wanted)
+
+    todo = [s for s in range(spec.shards) if not (resume and shard_is_complete(out, spec, s))]
+    kept = spec.shards - len(todo)
+    bar = Progress(sum(len(spec.shard_scene_range(s)) * spec.views for s in todo)) if progress and todo else None
+    written = 0
+    if backend == "local":
+        results = _run_local(spec, todo, workers)
+    elif backend == "ray":
+        results = _run_ray(spec, todo, workers, ray_address)
+    else:
+        raise DatasetSpecError(f"unknown backend {backend!r} (choose local or ray)")
+    for shard, files in results:
+        (out / shard_manifest_path(shard)).unlink(missing_ok=True)
+        written += write_shard(out, shard, files)
+        if bar is not None:
+            bar.update(len(spec.shard_scene_range(shard)) * spec.views)
+        if on_shard is not None:
+            on_shard(shard)
+    written += write_root_files(out, spec)
+    rendered = sum(len(spec.shard_scene_range(s)) for s in todo) * spec.views
+    return RunResult(spec.frames, rendered, kept, len(todo), written, time.perf_counter() - t0)
+
+
+def write_root_files(out: Path, spec: DatasetSpec) -> int:
+    """dataset.json and annotations.coco.json from the truth files on disk, then manifest.sha256 (last)."""
+    from pointcog.data import read_json, read_manifest
+
+    frames, images, annotations = [], [], []
+    counts: dict[str, dict[str, int]] = {"band": {}, "requested_band": {}, "gesture": {}, "split": {}, "pointing": {}}
+    intrinsics, object_classes = None, set()
+    for scene_index in range(spec.scenes):
+        for v in range(spec.views):
+            index = scene_index * spec.views + v
+            t = read_json(out / frame_path("truth", index))
+            ds = t["dataset"]
+            info = {"index": index, "scene_index": scene_index, "view": v, "band": t["band"], "requested_band": ds["requested_band"],
+                    "gesture": t["gesture"], "is_pointing": t["is_pointing"], "split": ds["split"]}
+            frames.append(info)
+            for key, value in (("band", str(t["band"])), ("requested_band", ds["requested_band"]), ("gesture", t["gesture"]),
+                               ("split", ds["split"]), ("pointing", "pointing" if t["is_pointing"] else "non-pointing")):
+                counts[key][value] = counts[key].get(value, 0) + 1
+            intrinsics = intrinsics or t["intrinsics"]
+            object_classes.update(o["class"] for o in t["objects"])
+            image_id = index + 1
+            images.append({"id": image_id, "file_name": frame_path("rgb", index), "width": t["intrinsics"]["width"],
+                           "height": t["intrinsics"]["height"], "frame_index": index, "band": t["band"], "split": ds["split"]})
+            for cat_id, name in COCO_CATEGORIES:
+                box = t[f"{name}_box"]
+                if box is None:
+                    continue
+                x0, y0, x1, y1 = box
+                annotations.append({"id": len(annotations) + 1, "image_id": image_id, "category_id": cat_id,
+                                    "bbox": [x0, y0, x1 - x0, y1 - y0], "area": ds["areas"][name], "iscrowd": 0})
+    from sim.objects import CLASSES
+
+    meta = {
+        "format": FORMAT_NAME, "schema_version": SCHEMA_VERSION,
+        "generator": {"name": GENERATOR, "version": GENERATOR_VERSION},
+        "seed": spec.seed, "spec": spec.to_dict(),
+        "seeds": {"scene": "sim.sampler.sample_scene(seed, scene_index, SamplerConfig(bands, profile), band=bands[scene_index % len(bands)])",
+                  "views": "sim.sampler.sample_views(scene, views, sha256('pointcog-views:{seed}:{scene_index}')[:4], band)",
+                  "sensor": "sim.rng.stream(scene.seed, 'sensor', frame_index)",
+                  "split": "sha256('pointcog-split:{seed}:{scene_index}')[:8] / 2**64 against the split fractions"},
+        "sampler_config": _plain(asdict(sampler_config(spec))),
+        "sensor": {"profile": spec.profile, "depth_unit": "mm", "depth_scale": DEPTH_SCALE, "depth_invalid": 0},
+        "intrinsics": intrinsics,
+        "classes": {"coco": [{"id": i, "name": n} for i, n in COCO_CATEGORIES], "objects": sorted(CLASSES),
+                    "objects_present": sorted(object_classes), "instance_ids": {**INSTANCE_IDS, "object_base": OBJECT_ID_BASE}},
+        "splits": {name: fraction for name, fraction in SPLITS},
+        "counts": {"frames": len(frames), "scenes": spec.scenes, **counts},
+        "frames": frames,
+    }
+    coco = {"info": {"description": f"pointcog synthetic dataset, seed {spec.seed}", "version": str(SCHEMA_VERSION)},
+            "images": images, "annotations": annotations,
+            "categories": [{"id": i, "name": n, "supercategory": "person"} for i, n in COCO_CATEGORIES]}
+    written = 0
+    hashes: dict[str, str] = {}
+    for s in range(spec.shards):
+        hashes.update(read_manifest(out / shard_manifest_path(s)))
+        hashes[shard_manifest_path(s)] = sha256_bytes((out / shard_manifest_path(s)).read_bytes())
+    hashes[RUN_FILE] = sha256_bytes((out / RUN_FILE).read_bytes())
+    for name, data in ((DATASET_FILE, _json_bytes(meta)), (COCO_FILE, _json_bytes(coco))):
+        atomic_write(out / name, data)
+        hashes[name] = sha256_bytes(data)
+        written += len(data)
+    text = manifest_text(hashes)
+    atomic_write(out / MANIFEST_FILE, text)
+    return written + len(text)
+
+
+def _plain(value: Any) -> Any:
+    """JSON-safe copy of a config (tuples -> lists, None stays)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return repr(value)
+
+
+# --------------------------------------------------------------------------- verify
+
+
+@dataclass(frozen=True)
+class VerifyReport:
+    """``dataset verify``: ok, number of frames checked, and every (file, problem) found."""
+
+    ok: bool
+    frames: int
+    problems: tuple[dict[str, str], ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"ok": self.ok, "frames": self.frames, "problems": list(self.problems)}
+
+
+def verify(root: str | Path) -> VerifyReport:
+    """Check hashes, schema, and that every frame's files exist and agree with each other."""
+    from pointcog.data import DatasetError, check_header, read_json, read_manifest, read_png, sha256_file
+    from pointcog.types import GroundTruth
+
+    root = Path(root)
+    problems: list[dict[str, str]] = []
+
+    def problem(rel: str, text: str) -> None:
+        problems.append({"file": rel, "problem": text})
+
+    try:
+        meta = read_json(root / DATASET_FILE)
+        check_header(meta, root / DATASET_FILE)
+    except DatasetError as exc:
+        problem(DATASET_FILE, exc.problem)
+        return VerifyReport(False, 0, tuple(problems))
+    try:
+        listed = read_manifest(root / MANIFEST_FILE)
+    except DatasetError as exc:
+        problem(MANIFEST_FILE, "missing file" if not (root / MANIFEST_FILE).exists() else exc.problem)
+        listed = {}
+    for rel in sorted(listed):
+        path = root / rel
+        if not path.is_file():
+            problem(rel, "missing file (listed in manifest.sha256)")
+        elif sha256_file(path) != listed[rel]:
+            problem(rel, "SHA-256 does not match manifest.sha256")
+    on_disk = {p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file()} - {MANIFEST_FILE}
+    for rel in sorted(on_disk - set(listed)) if listed else ():
+        problem(rel, "not listed in manifest.sha256")
+
+    ins = meta["intrinsics"]
+    shape = (int(ins["height"]), int(ins["width"]))
+    reserved = set(INSTANCE_IDS.values())
+    frames = meta["frames"]
+    for row in frames:
+        index = int(row["index"])
+        paths = {kind: frame_path(kind, index) for kind in FRAME_FILES}
+        got: dict[str, Any] = {}
+        for kind, channels, dtype in (("rgb", 3, np.uint8), ("depth", 1, np.uint16), ("mask", 1, np.uint16)):
+            try:
+                got[kind] = read_png(root / paths[kind], channels, dtype, shape)
+            except DatasetError as exc:
+                problem(paths[kind], exc.problem)
+        try:
+            data = read_json(root / paths["truth"])
+            truth = GroundTruth.from_dict(data)
+        except DatasetError as exc:
+            problem(paths["truth"], exc.problem)
+            continue
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            problem(paths["truth"], f"malformed ground truth: {exc!r}")
+            continue
+        if truth.frame_index != index:
+            problem(paths["truth"], f"frame_index {truth.frame_index} does not match the file name ({index})")
+        if data.get("intrinsics") != ins:
+            problem(paths["truth"], "intrinsics differ from dataset.json")
+        for key in ("band", "gesture", "is_pointing"):
+            if data.get(key) != row.get(key):
+                problem(paths["truth"], f"{key} {data.get(key)!r} differs from the dataset.json index ({row.get(key)!r})")
+        mask = got.get("mask")
+        if mask is not None:
+            counts = np.bincount(mask.ravel())
+            objects = {o.instance_id: o for o in truth.objects}
+            unknown = sorted(int(i) for i in np.flatnonzero(counts) if int(i) not in reserved and int(i) not in objects)
+            if unknown:
+                problem(paths["mask"], f"instance ids {unknown} are neither reserved nor objects of {paths['truth']}")
+            for iid, o in objects.items():
+                n = int(counts[iid]) if iid < len(counts) else 0
+                if n != o.visible_pixels:
+                    problem(paths["mask"], f"object {o.id!r} (id {iid}) has {n} pixels, {paths['truth']} says {o.visible_pixels}")
+    return VerifyReport(not problems, len(frames), tuple(problems))

@@ -1,0 +1,71 @@
+"""pointcog.data: the dataset reader (filters, splits, indexing) and its errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pointcog.data import SPLITS, Dataset, DatasetError, split_of
+from pointcog.types import GroundTruth, RGBDFrame
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory) -> Path:
+    from sim.dataset import DatasetSpec, generate  # writing needs the simulator; reading does not
+
+    out = tmp_path_factory.mktemp("data") / "ds"
+    generate(DatasetSpec(scenes=4, seed=21, views=2, shard_scenes=2), out, progress=False)
+    return out
+
+
+def test_samples_are_frames_with_truth(root: Path) -> None:
+    data = Dataset(root)
+    assert len(data) == 8
+    s = data[3]
+    assert isinstance(s.frame, RGBDFrame) and isinstance(s.truth, GroundTruth)
+    assert s.frame.rgb.shape == (480, 640, 3) and s.frame.depth.dtype == np.float32
+    assert s.mask.dtype == np.uint16 and s.truth.frame_index == s.index == 3
+    assert s.frame.T_world_camera is not None and data[-1].index == 7
+    assert [x.index for x in data] == list(range(8))
+    with pytest.raises(IndexError):
+        data[8]
+
+
+def test_filters(root: Path) -> None:
+    data = Dataset(root)
+    for band in ("close", "mid", "far"):
+        assert all(s.truth.band == band for s in Dataset(root, band=band))
+    pointing = Dataset(root, is_pointing=True)
+    assert all(s.truth.is_pointing for s in pointing)
+    assert len(pointing) + len(Dataset(root, is_pointing=False)) == len(data)
+    g = data.frames[0].gesture
+    assert {f.gesture for f in Dataset(root, gesture=g).frames} == {g}
+    assert sum(len(Dataset(root, split=name)) for name, _ in SPLITS) == len(data)
+    with pytest.raises(ValueError, match="unknown split"):
+        Dataset(root, split="training")
+
+
+def test_splits_by_scene() -> None:
+    names = [split_of(7, i) for i in range(3000)]
+    shares = {n: names.count(n) / len(names) for n, _ in SPLITS}
+    for name, fraction in SPLITS:
+        assert abs(shares[name] - fraction) < 0.03
+    assert names == [split_of(7, i) for i in range(3000)]
+
+
+def test_views_of_a_scene_share_a_split(root: Path) -> None:
+    by_scene: dict[int, set[str]] = {}
+    for f in Dataset(root).frames:
+        by_scene.setdefault(f.scene_index, set()).add(f.split)
+    assert all(len(s) == 1 for s in by_scene.values())
+
+
+def test_not_a_dataset(tmp_path: Path) -> None:
+    with pytest.raises(DatasetError, match="dataset.json: missing file"):
+        Dataset(tmp_path)
+    (tmp_path / "dataset.json").write_text(json.dumps({"format": "pointcog-dataset", "schema_version": 2}))
+    with pytest.raises(DatasetError, match="schema_version 2 is not supported"):
+        Dataset(tmp_path)

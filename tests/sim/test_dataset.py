@@ -1,0 +1,210 @@
+"""pointcog dataset: determinism across workers and backends, crash safety, verify, COCO and Open3D clients."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pointcog.types import BANDS
+from sim.dataset import DatasetSpec, generate, verify
+
+REPO = Path(__file__).resolve().parents[2]
+SPEC = DatasetSpec(scenes=6, seed=11, shard_scenes=2)
+CLI = [sys.executable, "-c", "import sys; from sim.cli import main; sys.exit(main())"]
+
+
+def _cli(*args: str, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, *args], cwd=REPO, capture_output=True, text=True, timeout=240, **kw)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """The uninterrupted, in-process (1 worker) dataset every other run is compared with."""
+    out = tmp_path_factory.mktemp("ref") / "ds"
+    generate(SPEC, out, workers=1, progress=False)
+    return out
+
+
+def _args(out: Path, *extra: str) -> list[str]:
+    return ["dataset", "--scenes", str(SPEC.scenes), "--seed", str(SPEC.seed), "--shard-scenes", str(SPEC.shard_scenes),
+            "--out", str(out), *extra]
+
+
+def test_layout_and_verify_ok(reference: Path) -> None:
+    meta = json.loads((reference / "dataset.json").read_text())
+    assert meta["schema_version"] == 1 and meta["seed"] == SPEC.seed
+    assert meta["intrinsics"]["width"] == 640 and meta["intrinsics"]["height"] == 480
+    assert meta["counts"]["frames"] == 6 and sum(meta["counts"]["band"].values()) == 6
+    for kind, ext in (("rgb", "png"), ("depth", "png"), ("mask", "png"), ("truth", "json")):
+        assert len(list((reference / kind).glob(f"*.{ext}"))) == 6
+    listed = [line.split("  ", 1)[1] for line in (reference / "manifest.sha256").read_text().splitlines()]
+    on_disk = sorted(p.relative_to(reference).as_posix() for p in reference.rglob("*") if p.is_file())
+    assert sorted(listed) == [p for p in on_disk if p != "manifest.sha256"]
+    report = verify(reference)
+    assert report.ok and report.frames == 6, report.problems
+
+
+def test_two_workers_same_bytes(reference: Path, tmp_path: Path) -> None:
+    r = _cli(*_args(tmp_path / "w2", "--workers", "2"))
+    assert r.returncode == 0, r.stderr
+    assert "frames/s" in r.stderr and "ETA" in r.stderr  # the progress bar
+    assert (tmp_path / "w2" / "manifest.sha256").read_bytes() == (reference / "manifest.sha256").read_bytes()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None,
+                    reason="ray is not installed (pip install 'pointcog[ray]')")
+def test_ray_backend_same_bytes(reference: Path, tmp_path: Path) -> None:
+    r = _cli(*_args(tmp_path / "ray", "--workers", "2", "--backend", "ray"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert (tmp_path / "ray" / "manifest.sha256").read_bytes() == (reference / "manifest.sha256").read_bytes()
+
+
+def test_sigkill_then_resume_and_repair(reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([*CLI, *_args(out)], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline and not (out / "shards" / "0000.sha256").exists():
+            time.sleep(0.05)
+        assert (out / "shards" / "0000.sha256").exists(), "no shard finished in time"
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert not (out / "manifest.sha256").exists()
+    assert _cli(*_args(out)).returncode == 2  # refuses to overwrite a run without --resume
+    r = _cli(*_args(out, "--resume", "--json"))
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["kept_shards"] >= 1
+    assert (out / "manifest.sha256").read_bytes() == (reference / "manifest.sha256").read_bytes()
+
+    # Corrupt one file of a finished shard: resume regenerates that shard, and only it.
+    victim = out / "depth" / "000003.png"
+    data = bytearray(victim.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    victim.write_bytes(bytes(data))
+    r = _cli(*_args(out, "--resume", "--json"))
+    summary = json.loads(r.stdout)
+    assert summary["rendered_shards"] == 1 and summary["kept_shards"] == 2
+    assert (out / "manifest.sha256").read_bytes() == (reference / "manifest.sha256").read_bytes()
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+@pytest.mark.parametrize("damage", ["corrupt_png", "truncated_json", "missing_file", "schema_version"])
+def test_verify_names_file_and_problem(reference: Path, tmp_path: Path, damage: str) -> None:
+    from pointcog.data import Dataset, DatasetError
+
+    ds = _copy(reference, tmp_path / damage)
+    if damage == "corrupt_png":
+        rel = "rgb/000002.png"
+        p = ds / rel
+        p.write_bytes(p.read_bytes()[:200] + b"\0" * 5000 + p.read_bytes()[5200:])
+        expect = "PNG"
+    elif damage == "truncated_json":
+        rel = "truth/000004.json"
+        p = ds / rel
+        p.write_bytes(p.read_bytes()[:300])
+        expect = "JSON"
+    elif damage == "missing_file":
+        rel = "mask/000001.png"
+        (ds / rel).unlink()
+        expect = "missing"
+    else:
+        rel = "dataset.json"
+        meta = json.loads((ds / rel).read_text())
+        meta["schema_version"] = 99
+        (ds / rel).write_text(json.dumps(meta))
+        expect = "schema_version"
+    r = _cli("dataset", "verify", str(ds), "--json")
+    assert r.returncode == 1
+    report = json.loads(r.stdout)
+    assert report["ok"] is False
+    mine = [p for p in report["problems"] if p["file"] == rel]
+    assert any(expect.lower() in p["problem"].lower() for p in mine), report["problems"]
+
+    with pytest.raises(DatasetError) as err:
+        data = Dataset(ds)
+        index = int(Path(rel).stem)
+        _ = data[index]
+    assert rel in str(err.value).replace(os.sep, "/") and expect.lower() in str(err.value).lower()
+
+
+def test_mask_disagreeing_with_truth_is_reported(reference: Path, tmp_path: Path) -> None:
+    import cv2
+
+    ds = _copy(reference, tmp_path / "mask")
+    m = cv2.imread(str(ds / "mask/000000.png"), cv2.IMREAD_UNCHANGED)
+    m[:10, :10] = 77
+    cv2.imwrite(str(ds / "mask/000000.png"), m)
+    problems = verify(ds).problems
+    assert any(p["file"] == "mask/000000.png" and "77" in p["problem"] for p in problems)
+    assert any(p["file"] == "mask/000000.png" and "SHA-256" in p["problem"] for p in problems)
+
+
+def test_hand_distance_in_requested_band(reference: Path) -> None:
+    for t in sorted((reference / "truth").glob("*.json")):
+        truth = json.loads(t.read_text())
+        band = truth["dataset"]["requested_band"]
+        lo, hi = BANDS[band]
+        assert truth["band"] == band and lo <= truth["hand_distance"] < hi, t.name
+
+
+def test_views_are_distinct_poses(tmp_path: Path) -> None:
+    spec = DatasetSpec(scenes=1, seed=5, views=2, shard_scenes=1)
+    generate(spec, tmp_path / "v", progress=False)
+    a, b = (json.loads((tmp_path / "v" / "truth" / f"00000{i}.json").read_text()) for i in (0, 1))
+    assert a["dataset"]["scene_index"] == b["dataset"]["scene_index"] == 0
+    assert a["dataset"]["split"] == b["dataset"]["split"]
+    assert not np.allclose(a["T_world_camera"], b["T_world_camera"])
+    assert a["band"] == b["band"] == "close"
+    assert verify(tmp_path / "v").ok
+
+
+def test_coco_loads_and_gt_as_detections_gives_ap_1(reference: Path) -> None:
+    pytest.importorskip("pycocotools", reason="pycocotools is in the dev extra")
+    from pycocotools.coco import COCO
+    from pycocotools.cocoeval import COCOeval
+
+    gt = COCO(str(reference / "annotations.coco.json"))
+    assert {c["name"] for c in gt.loadCats(gt.getCatIds())} == {"hand", "human"}
+    dets = [{"image_id": a["image_id"], "category_id": a["category_id"], "bbox": a["bbox"], "score": 1.0}
+            for a in gt.loadAnns(gt.getAnnIds())]
+    assert dets
+    ev = COCOeval(gt, gt.loadRes(dets), "bbox")
+    ev.evaluate()
+    ev.accumulate()
+    ev.summarize()
+    assert ev.stats[1] == pytest.approx(1.0)  # AP at IoU 0.5
+
+
+def test_open3d_cloud_matches_backprojection(reference: Path) -> None:
+    import open3d as o3d
+
+    from pointcog.data import Dataset
+
+    data = Dataset(reference)
+    k = data.intrinsics
+    color = o3d.io.read_image(str(reference / "rgb/000000.png"))
+    depth = o3d.io.read_image(str(reference / "depth/000000.png"))
+    rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(color, depth, depth_scale=1000.0, depth_trunc=100.0,
+                                                              convert_rgb_to_intensity=False)
+    pin = o3d.camera.PinholeCameraIntrinsic(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
+    cloud = np.asarray(o3d.geometry.PointCloud.create_from_rgbd_image(rgbd, pin).points)
+    sample = data[0]
+    ours = k.backproject(sample.frame.depth)[sample.frame.depth > 0]
+    assert len(cloud) == len(ours) > 1000
+    assert np.abs(cloud - ours).max() < 1e-3
