@@ -40,24 +40,24 @@ FLOOR_METHODS = ("ransac", "odometry")
 class ObjectsConfig:
     """Floor removal and object segmentation settings (metres, degrees).
 
-    floor_method: "ransac" or "odometry" (falls back to RANSAC without a pose or when the
-    pose's plane disagrees with the data); "ransac" falls back to the odometry plane when no
-    plausible plane is in the data (floor out of view) and the pose does not contradict the
-    data. ransac_distance: inlier distance of the plane fit.
-    downsample: pixel stride of the RANSAC subsample (lower image half). pitch_range_deg /
-    up_tolerance_deg: the floor normal must be within up_tolerance_deg of the "up" of a camera
-    with roll 0 and a pitch in pitch_range_deg (degrees, positive = tilted down, as in scene
-    files). camera_height_range: the plane must
-    lie this far below the camera. floor_margin: points up to this height above the plane are
-    floor. min_range / max_range: depth readings used (min_range also ignores the robot's own
-    body). max_height: points higher above the floor are ceiling / wall tops. max_extent: a
-    segment wider than this along the floor is a wall; so is one
-    whose (height span x extent) reaches wall_min_area m^2 and that is flat (RMS off its plane
-    below wall_flatness) and vertical (normal within wall_tilt_deg of horizontal): a wall piece
-    cut out by an occluder. ceiling_margin: a segment whose top is
-    within this of max_height is structure. min_points: smallest candidate. floor_touch /
+    floor_method: "odometry" uses the pose's plane when the data supports it, else RANSAC;
+    "ransac" fits the data. Both fall back to the pose's plane, unchecked but not contradicted,
+    when the data holds no plausible plane (floor out of view). ransac_distance / _iterations /
+    _max_planes: the Open3D fit (planes that are not floor-like are removed and the fit
+    repeated). downsample: pixel stride of the RANSAC subsample of the lower image half.
+    pitch_range_deg / up_tolerance_deg: the floor normal must be within up_tolerance_deg of the
+    "up" of a camera with roll 0 and a pitch in pitch_range_deg (positive = tilted down, as in
+    scene files). camera_height_range: how far below the camera the plane may lie.
+    floor_margin: points up to this height above the plane are floor. min_range / max_range:
+    depth readings used (min_range also drops the robot's own body). max_height: points higher
+    above the floor are ceiling / wall tops; ceiling_margin: a segment whose top comes within
+    this of max_height is structure. max_extent: a segment wider than this along the floor is a
+    wall; so is one whose height span x extent reaches wall_min_area (m^2) and that is flat (RMS
+    off its plane below wall_flatness) and vertical (normal within wall_tilt_deg of horizontal),
+    a wall piece cut out by an occluder. min_points: smallest candidate. floor_touch /
     exclude_fraction / exclude_height_ratio / reach: see :func:`_excluded`. odometry_agree_deg /
-    odometry_agree_m / odometry_min_inliers / odometry_below: how well the odometry plane must match the data.
+    odometry_agree_m / odometry_min_inliers / odometry_below: see :func:`_odometry_floor`.
+    segment: the Eq. 2.2/2.3 segmentation settings (thesis Table 2.2 defaults).
     """
 
     floor_method: str = "ransac"
@@ -277,12 +277,13 @@ class _Segment:
     ground: np.ndarray  # centroid projected onto the floor plane (camera frame)
 
 
-def _excluded(segs: list[_Segment], boxes: list[tuple[int, int, int, int]], cfg: ObjectsConfig) -> set[int]:
+def _excluded(segs: list[_Segment], boxes: list[tuple[int, int, int, int]], cfg: ObjectsConfig, rows: int) -> set[int]:
     """Indices of the segments that are the person or the hand rather than floor objects.
 
     Per box (the human box, the hand box): a segment is "in" the box when at least
     exclude_fraction of its pixels lie inside it. It may still be a floor object seen in front
-    of or behind the person when it stands on the floor (lowest point within floor_touch) and
+    of or behind the person when it stands on the floor (lowest point within floor_touch, or
+    cut by the bottom image edge) and
     its image height is below exclude_height_ratio of the box's. The largest in-box segment
     that is not such an object is the body (or the hand); it goes, and so does every other
     in-box segment that is not such an object and whose floor position lies within ``reach``
@@ -291,21 +292,27 @@ def _excluded(segs: list[_Segment], boxes: list[tuple[int, int, int, int]], cfg:
     """
     out: set[int] = set()
     for x0, y0, x1, y1 in boxes:
-        members = []
+        members, cut = [], {}
         for k, sg in enumerate(segs):
             u, v = sg.pixels[:, 0], sg.pixels[:, 1]
             if ((u >= x0) & (u <= x1) & (v >= y0) & (v <= y1)).mean() < cfg.exclude_fraction:
                 continue
-            standing = sg.hmin <= cfg.floor_touch
             small = (v.max() - v.min() + 1) < cfg.exclude_height_ratio * (y1 - y0 + 1)
-            if not (standing and small):
+            if not (sg.hmin <= cfg.floor_touch and small):
                 members.append(k)
+                cut[k] = small and v.max() >= rows - 2
         if not members:
             continue
         body = max(members, key=lambda k: len(segs[k].sel))
+        near = float(np.linalg.norm(segs[body].points.mean(axis=0)))
         for k in members:
-            if k == body or np.linalg.norm(segs[k].ground - segs[body].ground) <= cfg.reach:
-                out.add(k)
+            if k != body and np.linalg.norm(segs[k].ground - segs[body].ground) > cfg.reach:
+                continue
+            # A small segment cut by the bottom image edge well in front of the body is an object
+            # whose foot is out of view (a stool before the person), not a leg.
+            if k != body and cut[k] and np.linalg.norm(segs[k].points.mean(axis=0)) < near - cfg.reach / 3:
+                continue
+            out.add(k)
     return out
 
 
@@ -385,7 +392,7 @@ def _run(frame: RGBDFrame, cfg: ObjectsConfig, exclude: tuple[Box, ...]) -> Floo
             c = pts.mean(axis=0)
             pix = np.stack([sel % w, sel // w], axis=1).astype(np.int32)
             segs.append(_Segment(lab, sel, pix, pts, hmin, hmax, extent, c - (c @ n + plane[3]) * n))
-    gone = _excluded(segs, boxes, cfg) if boxes else set()
+    gone = _excluded(segs, boxes, cfg, h) if boxes else set()
     out = np.full(h * w, -1, dtype=np.int32)
     candidates: list[ObjectCandidate] = []
     for k, sg in enumerate(segs):
