@@ -56,6 +56,15 @@ class SegmentConfig:
     context_margin: the segmentation runs on the hand box grown by this share of its size on
     every side, so that the segment's continuation outside the box (the forearm) is known
     (HandSegment.arm_points); the hand segment itself is the part inside the box.
+    score: "thesis" (the size + nearness score above) or "ours": share of the largest size x
+    min(1, share of the segment's context-window points inside the box / inside_share) x
+    exp(-(median range - nearest median range of segments at least large_share of the largest)
+    / near_scale); on the direction benchmark it is no better than "thesis", which stays the default.
+    min_arm_points / arm_fallback_depth / arm_fallback_radius (ours, for "arm-axis"): when the
+    chosen segment continues into fewer than min_arm_points context pixels (the forearm is
+    often a segment of its own: sleeve edge, no depth at the wrist), the arm points are the
+    context ring's pixels within arm_fallback_depth (m) of the hand's median depth and within
+    arm_fallback_radius (m) of its centroid; 0 turns the fallback off.
     """
 
     tau_phi_px: float = 3.0
@@ -73,6 +82,13 @@ class SegmentConfig:
     near_weight: float = 1.0
     near_power: float = 4.0
     context_margin: float = 0.5
+    score: str = "thesis"
+    inside_share: float = 0.3
+    large_share: float = 0.25
+    near_scale: float = 0.15
+    min_arm_points: int = 30
+    arm_fallback_depth: float = 0.12
+    arm_fallback_radius: float = 0.35
 
     def __post_init__(self) -> None:
         for name in ("tau_phi_px", "tau_psi_px", "tau_rho", "tau_p1", "tau_p2"):
@@ -80,6 +96,8 @@ class SegmentConfig:
                 raise ValueError(f"SegmentConfig.{name} must be > 0")
         if self.tau_p2 < self.tau_p1:
             raise ValueError("SegmentConfig.tau_p2 must be >= tau_p1")
+        if self.score not in ("thesis", "ours"):
+            raise ValueError(f"SegmentConfig.score must be 'thesis' or 'ours', got {self.score!r}")
         if self.angles not in ("grid", "exact"):
             raise ValueError(f"SegmentConfig.angles must be 'grid' or 'exact', got {self.angles!r}")
 
@@ -383,8 +401,20 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
     big = sizes >= cfg.min_segment_points
     if not big.any():
         return _fail(f"segments in the hand box have fewer than {cfg.min_segment_points} points", labels=labels, n=len(present))
+    ctx = labels[gy0:gy1, gx0:gx1].ravel()
+    ctx_sizes = np.bincount(ctx[ctx >= 0], minlength=n_seg)[:n_seg].astype(np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
-        score = cfg.size_weight * sizes / sizes[big].max() + cfg.near_weight * (med[big].min() / med) ** cfg.near_power
+        if cfg.score == "thesis":
+            score = cfg.size_weight * sizes / sizes[big].max() + cfg.near_weight * (med[big].min() / med) ** cfg.near_power
+        else:
+            # ours: large inside the box, near (metric depth gap to the nearest large segment), and mostly
+            # inside the box (a segment that mostly lies outside it is the body, the wall or an arm
+            # passing through); the share inside counts only beyond the expected forearm continuation.
+            share = sizes / sizes[big].max()
+            inside = np.clip(sizes / np.maximum(ctx_sizes, 1.0) / cfg.inside_share, 0.0, 1.0)
+            large = big & (share >= cfg.large_share)
+            gap = np.maximum(med - med[large].min(), 0.0)
+            score = share * inside * np.exp(-gap / cfg.near_scale)
     score[~big] = -np.inf
     best = int(np.argmax(score))
     vs, us = np.nonzero(sub == best)
@@ -396,6 +426,20 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
     gz = frame.depth[gv + gy0, gu + gx0].astype(np.float64)
     k = frame.intrinsics
     arm = np.stack([(gu + gx0 - k.cx) / k.fx * gz, (gv + gy0 - k.cy) / k.fy * gz, gz], axis=1)
+    if len(arm) < cfg.min_arm_points and cfg.arm_fallback_depth > 0:
+        # The forearm is often a segment of its own (sleeve edge, missing depth at the wrist): take the
+        # context ring's valid pixels near the hand in depth and in 3D instead.
+        ring = np.ones((gy1 - gy0, gx1 - gx0), dtype=bool)
+        ring[y0 - gy0:y1 - gy0, x0 - gx0:x1 - gx0] = False
+        zr = frame.depth[gy0:gy1, gx0:gx1].astype(np.float64)
+        zh = float(np.median(seg_pts[:, 2]))
+        ok_r = ring & np.isfinite(zr) & (np.abs(zr - zh) < cfg.arm_fallback_depth)
+        rv, ru = np.nonzero(ok_r)
+        rz = zr[rv, ru]
+        cand = np.stack([(ru + gx0 - k.cx) / k.fx * rz, (rv + gy0 - k.cy) / k.fy * rz, rz], axis=1)
+        cand = cand[np.linalg.norm(cand - seg_pts.mean(axis=0), axis=1) < cfg.arm_fallback_radius]
+        if len(cand) >= cfg.min_arm_points:
+            arm = cand
     n_seg = len(present)
     return HandSegment(
         found=True, points=seg_pts, pixels=pix, labels=labels, label=best,
