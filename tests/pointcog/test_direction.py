@@ -96,8 +96,8 @@ def test_human_centre_degenerate():
     assert np.allclose(c, [0, 0, 2.0], atol=1e-6)
 
 
-@pytest.mark.parametrize("name", ["close", "mid"])
-def test_rendered_arm_axis_error_under_15_deg(name):
+@pytest.mark.parametrize("name", ["close", "mid", "far"])
+def test_rendered_arm_axis_error_under_12_deg(name):
     from sim.scene import load_scene
     from sim.simulation import Simulation
 
@@ -108,4 +108,13 @@ def test_rendered_arm_axis_error_under_15_deg(name):
     r = direction.run(seg, centre, DirectionConfig(method="arm-axis"))
     assert r.found
     err = math.degrees(math.acos(np.clip(r.ray.direction @ f.truth.ray_camera.direction, -1, 1)))
-    assert err < 15.0, err
+    assert err < 12.0, err
+
+
+def test_arm_axis_without_forearm_keeps_a_direction(rng):
+    """No arm points at all: arm-axis falls back to the tip line and still gives a finite unit ray."""
+    hand, _, human = _synthetic_hand(rng, (1, 0.2, -0.3))
+    r = direction.run(_seg(hand), human, DirectionConfig(method="arm-axis"))
+    assert r.found and np.isclose(np.linalg.norm(r.ray.direction), 1.0)
+    err = math.degrees(math.acos(np.clip(r.ray.direction @ _unit((1, 0.2, -0.3)), -1, 1)))
+    assert err < 10.0, err

@@ -151,3 +151,28 @@ def test_rendered_hand_segment_lies_on_the_hand(rendered, name):
     visible = (f.mask == 5) & (f.frame.depth > 0)
     assert (lab == 5).sum() > 0.9 * visible.sum()  # and it holds nearly all of the hand
     assert len(r.arm_points) > 0
+
+
+def test_arm_fallback_takes_the_separate_forearm():
+    """The forearm is its own segment (a 6 cm depth step at the wrist): the context ring's pixels near
+    the hand in depth become the arm points; with the fallback off there are none."""
+    depth = np.full((120, 160), 3.0, np.float32)  # wall
+    depth[50:62, 60:80] = 1.0  # hand, inside the box
+    depth[52:60, 80:100] = 1.06  # forearm, outside the box, a separate segment
+    box = (60, 48, 79, 64)
+    on = segment.run(_frame(depth), box)
+    off = segment.run(_frame(depth), box, SegmentConfig(arm_fallback_depth=0.0))
+    assert on.found and off.found
+    assert len(off.arm_points) == 0
+    assert len(on.arm_points) >= 30
+    assert np.all(on.arm_points[:, 0] > on.points[:, 0].max())  # all on the forearm side
+    assert np.allclose(on.arm_points[:, 2], 1.06, atol=1e-5)
+
+
+def test_ours_score_prefers_the_near_object_and_validates():
+    depth = np.full((120, 160), 2.5, np.float32)
+    depth[40:70, 60:90] = 1.0
+    r = segment.run(_frame(depth), (50, 30, 100, 80), SegmentConfig(score="ours"))
+    assert r.found and np.allclose(r.points[:, 2], 1.0)
+    with pytest.raises(ValueError):
+        SegmentConfig(score="biggest")
