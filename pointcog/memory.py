@@ -1,0 +1,445 @@
+"""The objects' memory: a class tree with nu-SVMs at its inner nodes (thesis 4.3.3-4.3.4).
+
+Classes are learned from N_s views (descriptor vectors) each, as one leaf (nu = 0.1)
+or as N_c = 3 sub-class leaves, the class's canonical views, found by Ward
+clustering of its views (nu = 0.05). The tree over all leaves is the single-linkage
+(SLINK) dendrogram of the leaves' mean feature vectors; every inner node holds a
+nu-SVM (``NuSVC(probability=True)``) choosing between its two children. Recognition
+walks down from the root to the child with the highest response while that response
+is at least tau_r (Eq. 4.7), else "unrecognised". In sub-class mode the walk stops at
+the first node whose leaves all belong to one class (its sub-class SVMs only split
+views of the same class, and their near-0.5 responses would otherwise reject it).
+
+Features: the descriptor goes through ``transform`` (sqrt by default: the DSA's
+squared norms become amplitudes, histograms get the Hellinger map), then each node
+standardises with the mean/std of its own training data, so a node whose children
+did not change keeps its classifier when a class is added (only changed nodes are
+retrained); the tree itself is built on features standardised with the statistics
+of all stored views.
+
+Addition beyond the thesis (``novelty="knn"``): an SVM over children always picks
+one, and with a single class in memory there is nothing to choose, so unknown
+objects would be recognised. At the leaf reached, the descriptor must also lie
+within the views of that leaf's class: its mean distance to the k nearest class
+views (globally standardised features) must not exceed ``novelty_factor`` times the
+``novelty_quantile`` of the same leave-one-out distance among the class's own views.
+``novelty="none"`` keeps the thesis rule alone.
+
+Files: ``save("m")`` writes ``m.json`` (version, config, classes, tree) and ``m.npz``
+(the views, no pickle); ``load`` checks both and retrains the classifiers
+deterministically (fixed ``random_state``); any problem raises
+:class:`MemoryFileError` naming the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import warnings
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.cluster.hierarchy import fcluster, linkage
+from scipy.spatial.distance import cdist
+from sklearn.svm import NuSVC
+
+from pointcog.stage import StageResult, Stopwatch
+
+FORMAT = "pointcog-objects-memory"
+VERSION = 1
+MODES = ("one-leaf", "sub-class")
+
+
+class MemoryFileError(ValueError):
+    """A memory file is missing, corrupt, truncated or inconsistent."""
+
+    def __init__(self, file: str | Path, problem: str) -> None:
+        self.file, self.problem = str(file), problem
+        super().__init__(f"{file}: {problem}")
+
+
+@dataclass(frozen=True)
+class MemoryConfig:
+    tau_r: float = 0.7  # Eq. 4.7
+    nu: float = 0.1  # one-leaf classes
+    nu_sub: float = 0.05  # sub-class leaves
+    n_sub: int = 3  # N_c
+    mode: str = "one-leaf"  # or "sub-class"
+    novelty: str = "knn"  # "knn" (addition, see module docstring) or "none" (thesis rule only)
+    novelty_k: int = 3
+    novelty_quantile: float = 0.9
+    novelty_factor: float = 2.0  # benchmarks/recognition_views.py: 1.5 rejects known views, 2.5 lets unknowns in
+    transform: str = "sqrt"  # "sqrt", "log" or "none", before standardisation
+    random_state: int = 0
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"MemoryConfig.mode must be one of {MODES}, got {self.mode!r}")
+        if self.novelty not in ("knn", "none"):
+            raise ValueError(f"MemoryConfig.novelty must be 'knn' or 'none', got {self.novelty!r}")
+        if self.transform not in ("sqrt", "log", "none"):
+            raise ValueError(f"MemoryConfig.transform must be 'sqrt', 'log' or 'none', got {self.transform!r}")
+        if not (0 < self.nu <= 1 and 0 < self.nu_sub <= 1 and 0 <= self.tau_r <= 1 and self.n_sub >= 1):
+            raise ValueError(f"MemoryConfig out of range: {self}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Recognition(StageResult):
+    class_id: int | None = None
+    name: str | None = None
+    confidence: float = 0.0  # the weakest classifier response on the path (1.0 with one leaf)
+    path: tuple[int, ...] = ()  # node ids from the root
+
+
+@dataclass(frozen=True)
+class ClassInfo:
+    id: int
+    name: str | None
+    n_views: int
+
+
+def _features(X: np.ndarray, transform: str) -> np.ndarray:
+    if transform == "sqrt":
+        return np.sqrt(np.maximum(X, 0.0))
+    if transform == "log":
+        return np.log(np.maximum(X, 0.0) + 1e-9)
+    return X
+
+
+class _Node:
+    """A trained inner node: node-local standardisation + a binary nu-SVM."""
+
+    def __init__(self, Xa: np.ndarray, Xb: np.ndarray, nu: float, seed: int) -> None:
+        X = np.vstack([Xa, Xb])
+        y = np.r_[np.zeros(len(Xa), int), np.ones(len(Xb), int)]
+        self.mean = X.mean(axis=0)
+        self.std = np.maximum(X.std(axis=0), 1e-9 + 1e-6 * np.abs(self.mean))
+        Z = (X - self.mean) / self.std
+        nu = min(nu, 0.9 * 2 * min(len(Xa), len(Xb)) / len(X))  # nu-SVM feasibility bound
+        for _ in range(8):
+            try:
+                with warnings.catch_warnings():  # sklearn 1.9 deprecates probability=True (the thesis's Platt responses)
+                    warnings.simplefilter("ignore", FutureWarning)
+                    self.svm = NuSVC(nu=nu, kernel="rbf", gamma="scale", probability=True,
+                                     random_state=seed).fit(Z, y)
+                break
+            except ValueError:  # infeasible in a Platt cross-validation fold: shrink nu
+                nu *= 0.5
+        else:
+            raise RuntimeError("nu-SVM training failed")
+
+    def proba(self, f: np.ndarray) -> np.ndarray:
+        return self.svm.predict_proba(((f - self.mean) / self.std)[None])[0]
+
+
+class ObjectsMemory:
+    """The robot's memory of object classes (thesis Figure 4.2)."""
+
+    def __init__(self, config: MemoryConfig = MemoryConfig()) -> None:
+        self.config = config
+        self._views: dict[int, np.ndarray] = {}  # class id -> (Ns, D) raw descriptors
+        self._names: dict[int, str | None] = {}
+        self._leaves: list[tuple[int, np.ndarray]] = []  # (class id, view indices)
+        self._children: dict[int, tuple[int, int]] = {}  # inner node id -> child ids
+        self._root: int | None = None
+        self._cache: dict[tuple, _Node] = {}  # children's leaf sets -> trained node
+        self._nodes: dict[int, _Node] = {}
+        self._pure: dict[int, int] = {}  # inner node -> its only class
+        self._next_id = 0
+        self.retrained = 0  # nodes trained by the last learn/load (for tests and benchmarks)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def dim(self) -> int | None:
+        return next(iter(self._views.values())).shape[1] if self._views else None
+
+    @property
+    def n_classes(self) -> int:
+        return len(self._views)
+
+    @property
+    def classes(self) -> tuple[ClassInfo, ...]:
+        return tuple(ClassInfo(c, self._names[c], len(v)) for c, v in self._views.items())
+
+    @property
+    def tree(self) -> dict[str, Any]:
+        """{"root", "nodes": [{"id", "children"}], "leaves": [{"id", "class_id", "name", "views"}]}."""
+        return {
+            "root": self._root,
+            "nodes": [{"id": n, "children": list(ch)} for n, ch in sorted(self._children.items())],
+            "leaves": [{"id": i, "class_id": c, "name": self._names[c], "views": v.tolist()}
+                       for i, (c, v) in enumerate(self._leaves)],
+        }
+
+    # ------------------------------------------------------------------ learning
+    def learn(self, descriptors: np.ndarray, name: str | None = None) -> int:
+        """Add a class from its (Ns, D) views; rebuild the tree, retrain changed nodes; return its id."""
+        X = np.asarray(descriptors, dtype=np.float64)
+        if X.ndim != 2 or len(X) < 2 or not np.all(np.isfinite(X)):
+            raise ValueError(f"learn needs an (Ns >= 2, D) finite array, got shape {X.shape}")
+        if self.dim is not None and X.shape[1] != self.dim:
+            raise ValueError(f"descriptor length {X.shape[1]} does not match the memory's {self.dim}")
+        cid = self._next_id
+        self._next_id += 1
+        self._views[cid], self._names[cid] = X, name
+        self._refresh_stats()
+        if self.config.mode == "sub-class" and len(X) > self.config.n_sub:
+            Z = self._standard(X)
+            labels = fcluster(linkage(Z, method="ward"), t=self.config.n_sub, criterion="maxclust")
+            for lab in np.unique(labels):
+                self._leaves.append((cid, np.flatnonzero(labels == lab)))
+        else:
+            self._leaves.append((cid, np.arange(len(X))))
+        self._build_tree()
+        self._train()
+        return cid
+
+    def _refresh_stats(self) -> None:
+        F = _features(np.vstack(list(self._views.values())), self.config.transform)
+        self._mean = F.mean(axis=0)
+        self._std = np.maximum(F.std(axis=0), 1e-9 + 1e-6 * np.abs(self._mean))
+        self._calibrate()
+
+    def _standard(self, X: np.ndarray) -> np.ndarray:
+        return (_features(X, self.config.transform) - self._mean) / self._std
+
+    def _calibrate(self) -> None:
+        """Per class: standardised views and the novelty threshold (leave-one-out kNN distance)."""
+        cfg = self.config
+        self._std_views: dict[int, np.ndarray] = {}
+        self._threshold: dict[int, float] = {}
+        for c, X in self._views.items():
+            Z = self._standard(X)
+            self._std_views[c] = Z
+            k = min(cfg.novelty_k, len(Z) - 1)
+            D = cdist(Z, Z)
+            np.fill_diagonal(D, np.inf)
+            loo = np.sort(D, axis=1)[:, :k].mean(axis=1)
+            self._threshold[c] = cfg.novelty_factor * float(np.quantile(loo, cfg.novelty_quantile))
+
+    def _build_tree(self) -> None:
+        """SLINK over the leaves' mean standardised features; scipy's node numbering (leaves 0..L-1)."""
+        L = len(self._leaves)
+        self._children = {}
+        if L == 1:
+            self._root = 0
+            return
+        reps = np.array([self._std_views[c][idx].mean(axis=0) for c, idx in self._leaves])
+        Z = linkage(reps, method="single")
+        for i, (a, b, _, _) in enumerate(Z):
+            self._children[L + i] = (int(a), int(b))
+        self._root = 2 * L - 2
+
+    def _leaf_sets(self, node: int) -> frozenset[int]:
+        if node not in self._children:
+            return frozenset([node])
+        a, b = self._children[node]
+        return self._leaf_sets(a) | self._leaf_sets(b)
+
+    def _train(self) -> None:
+        """(Re)train inner nodes; a node whose children hold the same leaves reuses its classifier."""
+        cfg = self.config
+        nu = cfg.nu_sub if cfg.mode == "sub-class" else cfg.nu
+        self._nodes, self.retrained = {}, 0
+        cache: dict[tuple, _Node] = {}
+        for node, (a, b) in self._children.items():
+            sa, sb = self._leaf_sets(a), self._leaf_sets(b)
+            key = (tuple(sorted(sa)), tuple(sorted(sb)), nu)
+            if key not in self._cache:
+                Xa = np.vstack([self._leaf_features(i) for i in sorted(sa)])
+                Xb = np.vstack([self._leaf_features(i) for i in sorted(sb)])
+                self._cache[key] = _Node(Xa, Xb, nu, cfg.random_state)
+                self.retrained += 1
+            cache[key] = self._nodes[node] = self._cache[key]
+        self._cache = cache
+        # a subtree whose leaves are all sub-classes of one class decides that class: the walk stops
+        # there (splitting a class's canonical views further cannot change the answer)
+        owners = {n: {self._leaves[i][0] for i in self._leaf_sets(n)} for n in self._children}
+        self._pure = {n: next(iter(c)) for n, c in owners.items() if len(c) == 1}
+
+    def _leaf_features(self, leaf: int) -> np.ndarray:
+        c, idx = self._leaves[leaf]
+        return _features(self._views[c][idx], self.config.transform)
+
+    # ------------------------------------------------------------------ recognition
+    def recognize(self, descriptor: np.ndarray) -> Recognition:
+        """Walk down from the root (Eq. 4.7), then the novelty test at the leaf; never raises."""
+        with Stopwatch() as sw:
+            out = self._recognize(np.asarray(descriptor, dtype=np.float64).ravel())
+        return dataclasses.replace(out, ms=sw.ms)
+
+    def _recognize(self, x: np.ndarray) -> Recognition:
+        if self._root is None:
+            return Recognition(found=False, reason="memory is empty")
+        if x.shape != (self.dim,) or not np.all(np.isfinite(x)):
+            return Recognition(found=False, reason=f"descriptor must be {self.dim} finite values, got {x.shape}")
+        f = _features(x, self.config.transform)
+        node, path, conf = self._root, [self._root], 1.0
+        while node in self._children and node not in self._pure:
+            p = self._nodes[node].proba(f)
+            best = int(np.argmax(p))
+            if p[best] < self.config.tau_r:
+                return Recognition(found=False, reason=f"unrecognised: best response {p[best]:.2f} < tau_r at node {node}",
+                                   confidence=float(p[best]), path=tuple(path))
+            conf = min(conf, float(p[best]))
+            node = self._children[node][best]
+            path.append(node)
+        cid = self._pure[node] if node in self._pure else self._leaves[node][0]
+        if self.config.novelty == "knn":
+            z = (f - self._mean) / self._std
+            Zc = self._std_views[cid]
+            k = min(self.config.novelty_k, len(Zc) - 1)
+            d = float(np.sort(np.sqrt(((Zc - z) ** 2).sum(axis=1)))[:max(k, 1)].mean())
+            if d > self._threshold[cid]:
+                return Recognition(found=False, reason=f"unrecognised: novel at leaf {node} (distance {d:.2f} > "
+                                   f"{self._threshold[cid]:.2f})", confidence=conf, path=tuple(path))
+        return Recognition(found=True, class_id=cid, name=self._names[cid], confidence=conf, path=tuple(path))
+
+    # ------------------------------------------------------------------ pictures
+    def to_dot(self) -> str:
+        lines = ["digraph memory {", "  node [shape=box];"]
+        for i, (c, idx) in enumerate(self._leaves):
+            lines.append(f'  n{i} [label="{self._names[c] or f"class {c}"} ({len(idx)})"];')
+        for n, (a, b) in sorted(self._children.items()):
+            lines += [f'  n{n} [shape=circle, label="{n}"];', f"  n{n} -> n{a};", f"  n{n} -> n{b};"]
+        return "\n".join(lines + ["}"])
+
+    def tree_svg(self, width: int = 640, height: int = 320) -> str:
+        """The tree as an SVG string (like the thesis's Figure 4.2): leaves along the bottom."""
+        if self._root is None:
+            return f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}"/>'
+        order = sorted(self._leaf_sets(self._root), key=lambda i: self._dfs(self._root).index(i))
+        L = len(order)
+        depth: dict[int, int] = {}
+
+        def level(n: int) -> int:
+            depth[n] = 0 if n not in self._children else 1 + max(level(c) for c in self._children[n])
+            return depth[n]
+
+        top = max(level(self._root), 1)
+        pos = {leaf: ((k + 0.5) * width / L, height - 30.0) for k, leaf in enumerate(order)}
+        for n in sorted(self._children, key=lambda n: depth[n]):
+            a, b = self._children[n]
+            pos[n] = ((pos[a][0] + pos[b][0]) / 2, height - 30.0 - depth[n] * (height - 60.0) / top)
+        out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-size="10">']
+        for n, (a, b) in self._children.items():
+            for c in (a, b):
+                out.append(f'<line x1="{pos[n][0]:.1f}" y1="{pos[n][1]:.1f}" x2="{pos[c][0]:.1f}" y2="{pos[c][1]:.1f}" stroke="black"/>')
+            out.append(f'<circle cx="{pos[n][0]:.1f}" cy="{pos[n][1]:.1f}" r="4" fill="gray"/>')
+        for leaf in order:
+            c = self._leaves[leaf][0]
+            label = (self._names[c] or f"class {c}").replace("&", "&amp;").replace("<", "&lt;")
+            x, y = pos[leaf]
+            out.append(f'<rect x="{x - 4:.1f}" y="{y - 4:.1f}" width="8" height="8" fill="steelblue"/>')
+            out.append(f'<text x="{x:.1f}" y="{y + 16:.1f}" text-anchor="middle">{label}</text>')
+        return "\n".join(out + ["</svg>"])
+
+    def _dfs(self, n: int) -> list[int]:
+        return [n] if n not in self._children else [m for c in self._children[n] for m in self._dfs(c)]
+
+    # ------------------------------------------------------------------ files
+    @staticmethod
+    def _paths(path: str | Path) -> tuple[Path, Path]:
+        p = Path(path)
+        base = p.with_suffix("") if p.suffix in (".json", ".npz") else p
+        return base.with_name(base.name + ".json"), base.with_name(base.name + ".npz")
+
+    def save(self, path: str | Path) -> None:
+        """Write ``<path>.json`` and ``<path>.npz`` (a .json/.npz suffix on ``path`` is dropped)."""
+        jpath, npath = self._paths(path)
+        doc = {
+            "format": FORMAT, "version": VERSION, "config": dataclasses.asdict(self.config),
+            "descriptor_length": self.dim, "next_id": self._next_id,
+            "classes": [{"id": c.id, "name": c.name, "n_views": c.n_views} for c in self.classes],
+            "tree": {k: v for k, v in self.tree.items()},
+        }
+        for leaf in doc["tree"]["leaves"]:
+            leaf.pop("name")
+        jpath.write_text(json.dumps(doc, indent=1))
+        with open(npath, "wb") as fh:
+            np.savez(fh, **{f"class_{c}": v for c, v in self._views.items()})
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ObjectsMemory":
+        """Read a memory written by :meth:`save`; raises MemoryFileError naming the bad file."""
+        jpath, npath = cls._paths(path)
+        try:
+            doc = json.loads(jpath.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise MemoryFileError(jpath, f"cannot read the memory description: {e}") from None
+        try:
+            return cls._from_doc(doc, jpath, npath)
+        except MemoryFileError:
+            raise
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
+            raise MemoryFileError(jpath, f"malformed memory description: {type(e).__name__}: {e}") from None
+
+    @classmethod
+    def _from_doc(cls, doc: Any, jpath: Path, npath: Path) -> "ObjectsMemory":
+        def bad(problem: str, file: Path = jpath) -> MemoryFileError:
+            return MemoryFileError(file, problem)
+
+        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+            raise bad(f"not a {FORMAT} file")
+        if doc.get("version") != VERSION:
+            raise bad(f"version {doc.get('version')!r} is not the supported version {VERSION}")
+        mem = cls(MemoryConfig(**doc["config"]))
+        dim = doc["descriptor_length"]
+        try:
+            with np.load(npath, allow_pickle=False) as z:
+                arrays = {k: np.asarray(z[k], dtype=np.float64) for k in z.files}
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as e:
+            raise bad(f"cannot read the stored views: {type(e).__name__}: {e}", npath) from None
+        for c in doc["classes"]:
+            cid, key = int(c["id"]), f"class_{int(c['id'])}"
+            if key not in arrays:
+                raise bad(f"class {cid} has no views ({key})", npath)
+            X = arrays[key]
+            if X.ndim != 2 or X.shape != (int(c["n_views"]), dim):
+                raise bad(f"{key} has shape {X.shape}, expected ({c['n_views']}, {dim}) (descriptor length {dim})", npath)
+            if not np.all(np.isfinite(X)):
+                raise bad(f"{key} holds non-finite values", npath)
+            mem._views[cid], mem._names[cid] = X, c["name"]
+        if not mem._views:
+            return mem
+        mem._next_id = max(int(doc["next_id"]), max(mem._views) + 1)
+        tree = doc["tree"]
+        covered: dict[int, set[int]] = {c: set() for c in mem._views}
+        for i, leaf in enumerate(tree["leaves"]):
+            if leaf["id"] != i:
+                raise bad(f"tree leaf {i} has id {leaf['id']}")
+            c = int(leaf["class_id"])
+            if c not in mem._views:
+                raise bad(f"tree leaf {i} references missing class {c}")
+            idx = np.asarray(leaf["views"], dtype=np.int64)
+            if idx.size == 0 or idx.min() < 0 or idx.max() >= len(mem._views[c]):
+                raise bad(f"tree leaf {i} references views outside class {c}'s {len(mem._views[c])}")
+            covered[c] |= set(idx.tolist())
+            mem._leaves.append((c, idx))
+        for c, s in covered.items():
+            if not s:
+                raise bad(f"class {c} has no leaf in the tree")
+        L = len(mem._leaves)
+        for node in tree["nodes"]:
+            a, b = (int(v) for v in node["children"])
+            mem._children[int(node["id"])] = (a, b)
+        root = int(tree["root"])
+        seen: list[int] = []
+        stack = [root]
+        while stack:
+            n = stack.pop()
+            seen.append(n)
+            if n in mem._children:
+                stack.extend(mem._children[n])
+            elif not 0 <= n < L:
+                raise bad(f"tree node {n} is neither an inner node nor a leaf")
+        if sorted(seen) != sorted(set(seen)) or sorted(n for n in seen if n < L) != list(range(L)) \
+                or len(seen) != L + len(mem._children):
+            raise bad("tree is not a single tree over all leaves")
+        mem._root = root
+        mem._refresh_stats()
+        mem._train()
+        return mem
