@@ -20,6 +20,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 import trimesh
+from scipy.spatial import ConvexHull
 
 from sim.object_shapes import BUILDERS, RADIUS_BOUND, Piece
 from sim.parts import VisualPart
@@ -62,7 +63,9 @@ def _finish(class_name: str, pieces: list[Piece], instance: str) -> FloorObject:
                                 roughness=pc.roughness, metallic=pc.metallic))
     verts = verts + shift
     verts[:, 2] = np.maximum(verts[:, 2], 0.0)  # exact zero floor despite rounding
-    hull = np.asarray(trimesh.convex.convex_hull(verts).vertices, dtype=float)
+    # The hull's points are all PyBullet needs (it builds the convex shape itself): qhull directly,
+    # without trimesh's mesh repair, is ~30x faster.
+    hull = np.ascontiguousarray(verts[np.sort(ConvexHull(verts).vertices)], dtype=float)
     bounds = np.array([verts.min(axis=0), verts.max(axis=0)])
     bounds[0, 2] = 0.0
     for arr in (hull, bounds):

@@ -9,6 +9,7 @@ the person through here, so the two can never disagree.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -40,7 +41,22 @@ def human_yaw(hs: HumanSpec, target_point: np.ndarray | None, robot_xy: tuple[fl
 
 def pose_person(seed: int, hs: HumanSpec, target_point: np.ndarray | None,
                 robot_xy: tuple[float, float]) -> tuple[Human, HumanPose, float]:
-    """Build and pose the scene's person: (human, pose, yaw)."""
+    """Build and pose the scene's person: (human, pose, yaw).
+
+    The last few results are kept: the sampler poses a scene's person to check the
+    band and visibility, and the simulator then asks for the very same person.
+    Callers must not modify what they get.
+    """
+    key = None if target_point is None else tuple(float(v) for v in target_point)
+    if hs.yaw_deg is not None or target_point is not None:
+        robot_xy = (0.0, 0.0)  # the robot's position only sets a default heading
+    return _pose_person(int(seed), hs, key, (float(robot_xy[0]), float(robot_xy[1])))
+
+
+@functools.lru_cache(maxsize=8)
+def _pose_person(seed: int, hs: HumanSpec, target: tuple[float, ...] | None,
+                 robot_xy: tuple[float, float]) -> tuple[Human, HumanPose, float]:
+    target_point = None if target is None else np.array(target)
     human = Human(human_params(seed, hs))
     yaw = human_yaw(hs, target_point, robot_xy)
     pose = human.pose(
