@@ -5,6 +5,7 @@
     pointcog bench [--json] [--only render|dataset]   rendering and dataset figures (medians)
     pointcog dataset --scenes N --seed S --out DIR [--views K] [--workers W] [--resume] [--backend ray]
     pointcog dataset verify DIR [--json]      hashes, schema and per-frame consistency
+    pointcog eval direction|target --data DIR [--json]   stages against ground truth (thesis tables)
 
 It lives in ``sim`` because it drives the simulator; ``pointcog`` never imports ``sim``.
 """
@@ -131,6 +132,62 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_direction_table(summary: dict) -> None:
+    print(f"pointing direction on {summary['n']} pointing frames (ground-truth boxes); thesis Table 2.7 layout")
+    print(f"{'method':34s} {'band':6s} {'n':>5s} {'mean':>7s} {'<10':>7s} {'<20':>7s} {'<30':>7s} {'fail':>5s}")
+
+    def row(name: str, band: str, e: dict) -> None:
+        mean = "-" if e["mean_deg"] is None else f"{e['mean_deg']:.2f}"
+        shares = ["-" if e[k] is None else f"{100 * e[k]:.1f}%" for k in ("under_10", "under_20", "under_30")]
+        print(f"{name:34s} {band:6s} {e['n']:5d} {mean:>7s} {shares[0]:>7s} {shares[1]:>7s} {shares[2]:>7s} {e['failures']:5d}")
+
+    for name, e in summary["methods"].items():
+        row(name, "all", e)
+        for band, b in e["bands"].items():
+            row("", band, b)
+    if "sweep" in summary:
+        print("thesis parameter sweep (Table 2.8), (N1, sigma1), (N2, sigma2):")
+        for name, e in summary["sweep"].items():
+            row(name, "all", e)
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from pointcog import evaluation
+    from pointcog.data import Dataset, DatasetError
+
+    try:
+        data = Dataset(args.data, is_pointing=True, split=args.split)
+    except (DatasetError, OSError) as exc:
+        print(f"pointcog eval: {exc}", file=sys.stderr)
+        return 2
+    samples = list(data)
+    if args.limit:
+        samples = samples[: args.limit]
+    if args.what == "direction":
+        methods = tuple(args.method) if args.method else None
+        summary, records = evaluation.eval_direction(samples, methods or evaluation.direction_stage.METHODS, sweep=args.sweep)
+        if args.failures:
+            by_index = {s.index: s for s in samples}
+            for m in summary["methods"]:
+                evaluation.write_direction_failures(by_index, records, m, Path(args.failures))
+        if args.json:
+            print(json.dumps(summary, indent=1, sort_keys=True))
+        else:
+            _print_direction_table(summary)
+        return 0
+    results = [evaluation.eval_target(samples, ray=r) for r in (("estimated", "truth") if args.ray == "both" else (args.ray,))]
+    if args.json:
+        print(json.dumps(results[0] if len(results) == 1 else {"runs": results}, indent=1, sort_keys=True))
+    else:
+        for res in results:
+            print(f"target selection with the {res['ray']} ray on {res['n']} pointing frames whose target is visible "
+                  f"({res['target_not_visible']} left out: target under {res['min_target_pixels']} px; "
+                  f"no ray: {res['no_ray']}, no candidates: {res['no_candidates']}); thesis Tables 3.1-3.2 layout")
+            for m, e in res["methods"].items():
+                print(f"  {m:10s} success {100 * (e['success'] or 0):.1f}%  (n = {e['n']})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pointcog", description="pointcog: a testbed for robots that learn objects from pointing")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -172,6 +229,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary (or the verify report) as JSON")
     p.set_defaults(func=_cmd_dataset)
+
+    p = sub.add_parser("eval", help="evaluate a stage on a dataset against its ground truth")
+    p.add_argument("what", choices=("direction", "target"))
+    p.add_argument("--data", required=True, help="a dataset folder from `pointcog dataset`")
+    p.add_argument("--split", default=None, choices=("train", "val", "test"), help="only this split (default: all)")
+    p.add_argument("--boxes", default="truth", choices=("truth",),
+                   help="hand/human boxes: ground truth (the detector is not part of this build yet)")
+    p.add_argument("--method", action="append", help="direction method(s) to compare (default: all)")
+    p.add_argument("--sweep", action="store_true", help="direction: add the thesis parameter sweep (Table 2.8)")
+    p.add_argument("--ray", default="both", choices=("estimated", "truth", "both"), help="target: which ray")
+    p.add_argument("--failures", default=None, help="direction: write overlays of the worst frames here")
+    p.add_argument("--limit", type=int, default=0, help="only the first N pointing frames")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_eval)
     return parser
 
 

@@ -1,0 +1,124 @@
+"""The perception chain: from one RGB-D frame to the pointed object.
+
+    hand/human boxes -> segment (2.3.3) -> direction (2.3.4) -> floor objects (3.3) -> target (Algorithm 1)
+
+``Pipeline(config).perceive(frame, hand_box, human_box)`` runs every stage and
+returns a :class:`Perception` holding each stage's result, the stage where
+nothing was found (if any) and the stage timings. Boxes come from the caller
+for now (ground truth in the evaluations); the detector stage plugs in here.
+Runs unchanged on frames from a real Kinect: nothing here imports ``sim``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pointcog import direction as direction_stage
+from pointcog import objects as objects_stage
+from pointcog import segment as segment_stage
+from pointcog import target as target_stage
+from pointcog.direction import DirectionConfig, PointingDirection
+from pointcog.objects import FloorObjects, ObjectCandidate, ObjectsConfig
+from pointcog.segment import HandSegment, SegmentConfig
+from pointcog.target import TargetConfig, TargetSelection
+from pointcog.types import Ray, RGBDFrame
+
+Box = tuple[float, float, float, float]
+
+#: Stage names in order; keys of ``Perception.timings_ms``.
+STAGES = ("segment", "direction", "objects", "target")
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """One config per stage. The default uses our best direction method; ``thesis()`` the thesis's."""
+
+    segment: SegmentConfig = SegmentConfig()
+    direction: DirectionConfig = DirectionConfig(method="arm-axis")
+    objects: ObjectsConfig = ObjectsConfig()
+    target: TargetConfig = TargetConfig()
+
+    @classmethod
+    def thesis(cls) -> "PipelineConfig":
+        """Every stage exactly as the thesis describes it (Table 2.2, Algorithm 1)."""
+        return cls(direction=DirectionConfig(method="thesis"))
+
+
+@dataclass(frozen=True)
+class Perception:
+    """What the pipeline made of one frame. ``stopped_at`` is None when a target was chosen."""
+
+    hand_box: Box | None
+    human_box: Box | None
+    segment: HandSegment | None = None
+    direction: PointingDirection | None = None
+    objects: FloorObjects | None = None
+    target: TargetSelection | None = None
+    stopped_at: str | None = None
+    reason: str = ""
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def found(self) -> bool:
+        return self.stopped_at is None
+
+    @property
+    def ray(self) -> Ray | None:
+        return None if self.direction is None else self.direction.ray
+
+    @property
+    def target_object(self) -> ObjectCandidate | None:
+        if self.target is None or not self.target.found or self.objects is None or self.target.index is None:
+            return None
+        return self.objects.candidates[self.target.index]
+
+    @property
+    def total_ms(self) -> float:
+        return float(sum(self.timings_ms.values()))
+
+
+def _valid_box(box: Box | None) -> bool:
+    return box is not None and len(box) == 4 and bool(np.all(np.isfinite(np.asarray(box, dtype=np.float64))))
+
+
+class Pipeline:
+    """Runs the stages of :data:`STAGES` with one :class:`PipelineConfig`."""
+
+    def __init__(self, config: PipelineConfig = PipelineConfig()) -> None:
+        self.config = config
+
+    def perceive(self, frame: RGBDFrame, hand_box: Box | None = None, human_box: Box | None = None) -> Perception:
+        """All stages on one frame; never raises on an empty, blank, NaN or tiny frame."""
+        cfg = self.config
+        timings: dict[str, float] = {}
+        base = {"hand_box": hand_box, "human_box": human_box, "timings_ms": timings}
+        if not _valid_box(hand_box):
+            return Perception(**base, stopped_at="segment",
+                              reason="no hand box: pass hand_box (and human_box), e.g. from a detector or ground truth")
+
+        seg = segment_stage.run(frame, hand_box, cfg.segment)
+        timings["segment"] = seg.ms
+        if not seg.found:
+            return Perception(**base, segment=seg, stopped_at="segment", reason=seg.reason)
+
+        centre = direction_stage.human_center(frame, human_box) if _valid_box(human_box) else None
+        ray = direction_stage.run(seg, centre, cfg.direction)
+        timings["direction"] = ray.ms
+        if not ray.found or ray.ray is None:
+            return Perception(**base, segment=seg, direction=ray, stopped_at="direction", reason=ray.reason)
+
+        exclude = tuple(b for b in (human_box, hand_box) if _valid_box(b))
+        objs = objects_stage.run(frame, cfg.objects, exclude=exclude)
+        timings["objects"] = objs.ms
+        if not objs.found or not objs.candidates:
+            return Perception(**base, segment=seg, direction=ray, objects=objs, stopped_at="objects",
+                              reason=objs.reason or "no candidate objects")
+
+        sel = target_stage.run(ray.ray, objs.candidates, ray.p1, ray.p2, cfg.target)
+        timings["target"] = sel.ms
+        if not sel.found:
+            return Perception(**base, segment=seg, direction=ray, objects=objs, target=sel,
+                              stopped_at="target", reason=sel.reason)
+        return Perception(**base, segment=seg, direction=ray, objects=objs, target=sel)

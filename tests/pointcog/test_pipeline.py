@@ -1,0 +1,74 @@
+"""The whole geometric chain on rendered frames, degenerate frames, and the evaluation figures."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from pointcog import evaluation
+from pointcog.pipeline import STAGES, Pipeline, PipelineConfig
+from pointcog.types import Intrinsics, RGBDFrame
+
+
+def _sample(sim, index=0):
+    f = sim.render(index)
+    return SimpleNamespace(index=index, frame=f.frame, truth=f.truth, mask=f.mask)
+
+
+@pytest.mark.parametrize("name", ["demo", "cluttered", "far"])
+def test_pipeline_with_truth_boxes_finds_the_true_target(make_sim, scenes_dir, name):
+    s = _sample(make_sim(scenes_dir / f"{name}.yaml"))
+    t = s.truth
+    for config in (PipelineConfig(), PipelineConfig.thesis()):
+        p = Pipeline(config).perceive(s.frame, t.hand_box, t.human_box)
+        if config.direction.method == "thesis" and not p.found:
+            continue  # the thesis direction may miss; ours must not
+        assert p.found, (name, p.stopped_at, p.reason)
+        assert set(p.timings_ms) == set(STAGES) and all(v >= 0 for v in p.timings_ms.values())
+        if config.direction.method != "thesis":
+            assert evaluation.chose_target(p.target_object, s.mask, t.object(t.target_id).instance_id), name
+            assert evaluation.angle_deg(p.ray.direction, t.ray_camera.direction) < 20
+
+
+def _frame(depth: np.ndarray, size=(64, 48)) -> RGBDFrame:
+    w, h = size
+    return RGBDFrame(np.zeros((h, w, 3), np.uint8), depth.astype(np.float32), Intrinsics.kinect_v1(w, h))
+
+
+@pytest.mark.parametrize("fill", [0.0, np.nan, np.inf, -np.inf])
+def test_degenerate_frames_stop_with_a_reason(fill):
+    frame = _frame(np.full((48, 64), fill))
+    p = Pipeline().perceive(frame, (10, 10, 30, 30), (0, 0, 64, 48))
+    assert not p.found and p.stopped_at == "segment" and p.reason
+
+
+def test_tiny_frame_no_box_and_box_outside_the_image():
+    one = RGBDFrame(np.zeros((1, 1, 3), np.uint8), np.ones((1, 1), np.float32), Intrinsics.kinect_v1(1, 1))
+    assert Pipeline().perceive(one, (0, 0, 1, 1)).stopped_at == "segment"
+    frame = _frame(np.full((48, 64), 1.5))
+    assert "no hand box" in Pipeline().perceive(frame).reason
+    assert Pipeline().perceive(frame, (200, 200, 260, 260)).stopped_at == "segment"
+    assert Pipeline().perceive(frame, (np.nan, 0, 5, 5)).stopped_at == "segment"
+
+
+def test_summary_figures_are_exact():
+    s = evaluation.summarize([5.0, 15.0, 25.0, 35.0, None])
+    assert s["n"] == 5 and s["failures"] == 1
+    assert s["mean_deg"] == pytest.approx(20.0) and s["median_deg"] == pytest.approx(20.0)
+    assert (s["under_10"], s["under_20"], s["under_30"]) == (0.2, 0.4, 0.6)
+    assert evaluation.angle_deg(np.array([1, 0, 0]), np.array([1, 1, 0])) == pytest.approx(45.0)
+
+
+def test_eval_direction_and_target_on_rendered_frames(make_sim, scenes_dir):
+    samples = [_sample(make_sim(scenes_dir / f"{n}.yaml"), i) for i, n in enumerate(("demo", "mid", "far"))]
+    summary, records = evaluation.eval_direction(samples, sweep=True)
+    assert summary["n"] == 3 and set(summary["methods"]) == {"thesis", "pca", "arm-axis"}
+    assert len(summary["sweep"]) == 3
+    ours = summary["methods"]["arm-axis"]
+    assert ours["failures"] == 0 and ours["mean_deg"] < 15 and ours["under_30"] == 1.0
+    assert sum(b["n"] for b in ours["bands"].values()) == 3
+    res = evaluation.eval_target(samples, ray="truth")
+    assert res["n"] + res["target_not_visible"] == 3
+    assert res["methods"]["thesis"]["success"] == 1.0
