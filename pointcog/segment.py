@@ -221,20 +221,22 @@ def segment_grid(
         step_u = float(np.min(np.abs(np.diff(phi, axis=1)))) / delta_u if ww > 1 else 1.0
         step_v = float(np.min(np.abs(np.diff(psi, axis=0)))) / delta_v if hh > 1 else 1.0
         step_u, step_v = max(step_u, 0.25), max(step_v, 0.25)
-    offsets = _offsets(cfg, step_u, step_v)
-
+    offsets = [(du, dv) for du, dv in _offsets(cfg, step_u, step_v) if abs(du) < ww and dv < hh]
+    if not offsets:
+        return labels_full
+    grid = _Grid(hh, ww, max(abs(du) for du, _ in offsets), max(dv for _, dv in offsets))
+    rho_f = grid.flat(rho_n, np.nan)
+    hsv_f = [grid.flat(hsv[..., c], 0.0) for c in range(3)]
+    ang_f = None if phi_n is None else (grid.flat(phi_n, 0.0), grid.flat(psi_n, 0.0))
+    n = grid.n
     p1, p2, thsv2 = np.float32(cfg.tau_p1), np.float32(cfg.tau_p2), np.float32(cfg.tau_hsv**2)
-    count = np.zeros((hh, ww), dtype=np.int16)
-    adj: list[tuple[tuple[slice, slice], tuple[slice, slice], np.ndarray]] = []  # (A-slice, B-slice, neighbours)
+    count = np.zeros(grid.size, dtype=np.uint8 if 2 * len(offsets) < 255 else np.int32)  # <= 2 x len(offsets)
+    dr = np.empty(n, dtype=np.float32)
+    adj: list[tuple[int, int, int, np.ndarray]] = []  # (du, dv, flat step k, neighbours of A = [0, n) at A + k)
     for du, dv in offsets:
-        if abs(du) >= ww or dv >= hh:
-            continue
-        # A = pixel q at (v, u), B = q' at (v + dv, u + du).
-        ua0, ua1 = max(0, -du), ww - max(0, du)
-        sa = (slice(0, hh - dv), slice(ua0, ua1))
-        sb = (slice(dv, hh), slice(ua0 + du, ua1 + du))
-        dr = rho_n[sa] - rho_n[sb]
-        if phi_n is None:
+        k = grid.step(du, dv)
+        np.subtract(rho_f[:n], rho_f[k:k + n], out=dr)
+        if ang_f is None:
             # Angular part of Eq. 2.2 is a constant per offset: compare |drho| with thresholds.
             c = (du / cfg.tau_phi_px) ** 2 + (dv / cfg.tau_psi_px) ** 2
             np.abs(dr, out=dr)
@@ -242,79 +244,157 @@ def segment_grid(
             if c <= cfg.tau_p1:
                 t1 = np.float32(math.sqrt(cfg.tau_p1 - c))
                 nb = dr <= t1
-                loose = (dr > t1) & (dr <= t2) if t2 > t1 else None
+                loose = ((dr > t1) & (dr <= t2)) if t2 > t1 else None
             else:
-                nb = np.zeros(dr.shape, dtype=bool)
+                nb = None
                 loose = dr <= t2
         else:
-            dp = phi_n[sa] - phi_n[sb]
-            dt = psi_n[sa] - psi_n[sb]
+            dp = ang_f[0][:n] - ang_f[0][k:k + n]
+            dt = ang_f[1][:n] - ang_f[1][k:k + n]
             d = dr * dr + dp * dp + dt * dt
             nb = d <= p1
             loose = (d > p1) & (d <= p2)
         if loose is not None:
-            iv, iu = np.nonzero(loose)
-            if iv.size:
-                ha = hsv[iv + sa[0].start, iu + sa[1].start]
-                hb = hsv[iv + sb[0].start, iu + sb[1].start]
-                diff = np.abs(ha - hb)
-                diff[:, 0] = np.minimum(diff[:, 0], 1.0 - diff[:, 0])  # hue is an angle
-                close = np.einsum("ij,ij->i", diff, diff) <= thsv2
-                nb[iv[close], iu[close]] = True
-        if not nb.any():
+            idx = np.flatnonzero(loose)
+            if idx.size * 4 > n:  # dense: the colour test on the whole shifted views
+                close = _hsv_close(hsv_f, slice(0, n), slice(k, k + n), thsv2)
+                close &= loose
+                nb = close if nb is None else (nb | close)
+            elif idx.size:
+                close = _hsv_close(hsv_f, idx, idx + k, thsv2)
+                if nb is None:
+                    nb = np.zeros(n, dtype=bool)
+                nb[idx[close]] = True
+        if nb is None or not nb.any():
             continue
-        count[sa] += nb
-        count[sb] += nb
-        adj.append((sa, sb, nb))
+        count[:n] += nb
+        count[k:k + n] += nb
+        adj.append((du, dv, k, nb))
 
-    core = valid & (count > cfg.m1)
-    n_core = int(core.sum())
+    core = count > cfg.m1  # only valid pixels have neighbours
+    n_core = int(np.count_nonzero(core))
     if n_core == 0:
         return labels_full
-    # Connected components over core-core edges. First collapse horizontal runs of core points
-    # joined by the (1, 0) offset (vectorised cumsum), then components of the much smaller run graph.
-    right = np.zeros((hh, ww), dtype=bool)  # right[v, u]: core (v, u) joined to core (v, u - 1)
-    edges = []
-    for sa, sb, nb in adj:
-        if sa[0].stop == hh and sb[1].start == sa[1].start + 1:  # the (1, 0) offset
-            right[sb] = nb & core[sa] & core[sb]
-    start = core & ~right
-    run = np.cumsum(start.ravel()).reshape(hh, ww).astype(np.int64) - 1
-    n_run = int(start.sum())
-    for sa, sb, nb in adj:
-        e = nb & core[sa] & core[sb]
-        if not e.any():
-            continue
-        ra, rb = run[sa][e], run[sb][e]
-        keep = ra != rb
-        if keep.size > 1:
-            keep[1:] &= (ra[1:] != ra[:-1]) | (rb[1:] != rb[:-1])  # drop repeats of the same run pair
-        edges.append((ra[keep], rb[keep]))
-    if edges:
-        r = np.concatenate([e[0] for e in edges])
-        c = np.concatenate([e[1] for e in edges])
-    else:
-        r = c = np.zeros(0, dtype=np.int64)
-    graph = scipy.sparse.coo_matrix((np.ones(r.size, dtype=np.int8), (r, c)), shape=(n_run, n_run)).tocsr()
-    n_comp, comp = scipy.sparse.csgraph.connected_components(graph, directed=True, connection="weak")
-    lab = np.full((hh, ww), -1, dtype=np.int32)
-    lab[core] = comp[run[core]].astype(np.int32)
-    # Border points: non-core neighbours of a core point take that core's segment (first found).
-    for sa, sb, nb in adj:
-        la, lb = lab[sa], lab[sb]  # views into lab
-        ca, cb = core[sa], core[sb]
-        m = nb & ~ca & cb & (la < 0)
-        la[m] = lb[m]
-        m = nb & ~cb & ca & (lb < 0)
-        lb[m] = la[m]
-    # Renumber by decreasing size so that label 0 is the largest segment.
+    lab_f = _components(grid, core, adj)
+    _borders(lab_f, core, adj, n)
+    lab = grid.window(lab_f)
+    # Renumber by decreasing size (ties: the segment whose first core pixel comes first in raster order).
+    n_comp = int(lab_f.max()) + 1
     sizes = np.bincount(lab[lab >= 0], minlength=n_comp)
-    order = np.argsort(-sizes, kind="stable")
+    first = np.full(n_comp, grid.size, dtype=np.int64)
+    core_idx = np.flatnonzero(core)
+    np.minimum.at(first, lab_f[core_idx], core_idx)
+    order = np.lexsort((first, -sizes))
     remap = np.empty(n_comp, dtype=np.int32)
     remap[order] = np.arange(n_comp, dtype=np.int32)
     out = np.where(lab >= 0, remap[np.maximum(lab, 0)], -1).astype(np.int32)
     labels_full[y0:y1, x0:x1] = out
     return labels_full
+
+
+class _Grid:
+    """The window as one flat array with pad columns on the right and pad rows below, so that every
+    pixel offset (du, dv) of the half-window is one flat step k = dv * stride + du > 0 and the pairs
+    (q, q') of that offset are the contiguous slices [0, n) and [k, k + n); pairs that leave the
+    window land on padding (NaN range, so they are never neighbours)."""
+
+    def __init__(self, hh: int, ww: int, pad_u: int, pad_v: int) -> None:
+        self.hh, self.ww = hh, ww
+        self.stride = ww + pad_u
+        self.n = hh * self.stride
+        self.size = (hh + pad_v + 1) * self.stride
+
+    def step(self, du: int, dv: int) -> int:
+        return dv * self.stride + du
+
+    def flat(self, a: np.ndarray, fill: float) -> np.ndarray:
+        out = np.full(self.size, fill, dtype=np.float32)
+        self.window(out)[...] = a
+        return out
+
+    def window(self, f: np.ndarray) -> np.ndarray:
+        return f[: self.n].reshape(self.hh, self.stride)[:, : self.ww]
+
+
+def _hsv_close(hsv_f: list[np.ndarray], ia, ib, thsv2: np.float32) -> np.ndarray:
+    """||c(q) - c(q')|| <= tau_hsv for the pixel pairs (ia, ib) (slices or index arrays), hue around
+    the circle; the same float32 arithmetic as the squared-L2 of the HSV difference."""
+    h = np.abs(hsv_f[0][ia] - hsv_f[0][ib])
+    np.minimum(h, np.float32(1.0) - h, out=h)
+    h *= h
+    s = hsv_f[1][ia] - hsv_f[1][ib]
+    s *= s
+    h += s
+    np.subtract(hsv_f[2][ia], hsv_f[2][ib], out=s)
+    s *= s
+    h += s
+    return h <= thsv2
+
+
+def _components(grid: _Grid, core: np.ndarray, adj: list) -> np.ndarray:
+    """Connected components of the core points over core-core neighbour edges: flat int32 labels
+    (-1 for non-core), numbered from 0.
+
+    The unit offsets (1, 0) and (0, 1) go into one 4-connected labelling of an image at twice the
+    resolution (pixel (2v, 2u) is grid point (v, u), the pixel between two points is set when they
+    are joined), which takes nearly all edges of a surface; the other offsets only add the few
+    edges between those first components, joined with a sparse connected-components pass."""
+    hh, ww, n = grid.hh, grid.ww, grid.n
+    up = np.zeros((2 * hh, 2 * ww), dtype=np.uint8)
+    core_w = grid.window(core)
+    up[0::2, 0::2] = core_w
+    edges = []
+    for du, dv, k, nb in adj:
+        e = nb & core[:n]
+        e &= core[k:k + n]
+        if (du, dv) == (1, 0):
+            up[0::2, 1::2] = grid.window(e)  # (v, u) joined to (v, u + 1)
+        elif (du, dv) == (0, 1):
+            up[1::2, 0::2] = grid.window(e)  # (v, u) joined to (v + 1, u)
+        else:
+            edges.append((k, e))
+    n_first, first = cv2.connectedComponents(up, connectivity=4, ltype=cv2.CV_32S)
+    comp = np.zeros(grid.size, dtype=np.int32)
+    grid.window(comp)[...] = first[0::2, 0::2]
+    ra, rb = [], []
+    for k, e in edges:
+        ca, cb = comp[:n], comp[k:k + n]
+        cross = e & (ca != cb)
+        i = np.flatnonzero(cross)
+        if i.size:
+            ra.append(ca[i])
+            rb.append(cb[i])
+    if ra:
+        r = np.concatenate(ra)
+        c = np.concatenate(rb)
+        graph = scipy.sparse.coo_matrix((np.ones(r.size, dtype=np.int8), (r, c)), shape=(n_first, n_first)).tocsr()
+        _, cc = scipy.sparse.csgraph.connected_components(graph, directed=True, connection="weak")
+        cc = cc.astype(np.int32)
+    else:
+        cc = np.arange(n_first, dtype=np.int32)
+    # First-pass label 0 is the background (non-core); the components are numbered 0.. in any order.
+    present = np.zeros(int(cc.max()) + 1, dtype=bool)
+    present[cc[1:]] = True
+    lut = (np.cumsum(present) - 1).astype(np.int32)[cc]
+    lut[0] = -1
+    return lut[comp]
+
+
+def _borders(lab: np.ndarray, core: np.ndarray, adj: list, n: int) -> None:
+    """Non-core neighbours of a core point take that core's segment: the first core neighbour in
+    offset order (for each offset, q takes q' before q' takes q), in place on the flat labels."""
+    free = ~core
+    for du, dv, k, nb in adj:
+        la, lb = lab[:n], lab[k:k + n]
+        ca, cb = core[:n], core[k:k + n]
+        m = nb & free[:n] & cb
+        if m.any():
+            m &= la < 0
+            la[m] = lb[m]
+        m = nb & free[k:k + n] & ca
+        if m.any():
+            m &= lb < 0
+            lb[m] = la[m]
 
 
 # --------------------------------------------------------------------------- hand segment

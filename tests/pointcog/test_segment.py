@@ -176,3 +176,117 @@ def test_ours_score_prefers_the_near_object_and_validates():
     assert r.found and np.allclose(r.points[:, 2], 1.0)
     with pytest.raises(ValueError):
         SegmentConfig(score="biggest")
+
+
+# --------------------------------------------------------------------------- reference implementation
+
+
+def _reference_segment(depth, rgb, kk: Intrinsics, cfg: SegmentConfig = SegmentConfig()) -> np.ndarray:
+    """Slow, obviously-correct Eq. 2.2/2.3 DBSCAN over every pixel pair of the window (grid angles):
+    neighbours, core = more than M1 neighbours, BFS over core-core edges in raster order of the seed,
+    border points take the first core neighbour in segment_grid's offset order, labels by size."""
+    h, w = depth.shape
+    z = depth.astype(np.float32)
+    valid = np.isfinite(z) & (z > 0)
+    z = np.where(valid, z, np.float32(0))
+    xn = ((np.arange(w, dtype=np.float32) - np.float32(kk.cx)) / np.float32(kk.fx))[None, :]
+    yn = ((np.arange(h, dtype=np.float32) - np.float32(kk.cy)) / np.float32(kk.fy))[:, None]
+    rho = z * np.sqrt(np.float32(1) + xn * xn + yn * yn)
+    valid &= (rho >= cfg.min_range) & (rho <= cfg.max_range)
+    rn = (rho / np.float32(cfg.tau_rho)).astype(np.float32)
+    hsv = segment._hsv01(np.ascontiguousarray(rgb))
+    offs = segment._offsets(cfg, 1.0, 1.0)
+
+    def neighbour(a, b, du, dv):
+        c = (du / cfg.tau_phi_px) ** 2 + (dv / cfg.tau_psi_px) ** 2
+        dr = np.float32(abs(rn[a] - rn[b]))
+        t2 = np.float32(np.sqrt(max(cfg.tau_p2 - c, 0.0)))
+        if c <= cfg.tau_p1 and dr <= np.float32(np.sqrt(cfg.tau_p1 - c)):
+            return True
+        if dr <= t2:
+            diff = np.abs(hsv[a] - hsv[b])
+            diff[0] = min(diff[0], np.float32(1) - diff[0])
+            return bool((diff[0] * diff[0] + diff[1] * diff[1]) + diff[2] * diff[2] <= np.float32(cfg.tau_hsv**2))
+        return False
+
+    nbrs = {p: [] for p in zip(*np.nonzero(valid))}  # p -> [(offset rank, direction, q)]
+    for (v, u) in nbrs:
+        for rank, (du, dv) in enumerate(offs):
+            q = (v + dv, u + du)
+            if q in nbrs and neighbour((v, u), q, du, dv):
+                nbrs[(v, u)].append((rank, 0, q))
+                nbrs[q].append((rank, 1, (v, u)))
+    core = {p for p, nb in nbrs.items() if len(nb) > cfg.m1}
+    lab = np.full((h, w), -1, np.int64)
+    k = 0
+    for p in sorted(core):
+        if lab[p] >= 0:
+            continue
+        lab[p] = k
+        stack = [p]
+        while stack:
+            for _, _, q in nbrs[stack.pop()]:
+                if q in core and lab[q] < 0:
+                    lab[q] = k
+                    stack.append(q)
+        k += 1
+    for p in nbrs:
+        if p not in core:
+            cands = sorted((r, d, q) for r, d, q in nbrs[p] if q in core)
+            if cands:
+                lab[p] = lab[cands[0][2]]
+    sizes = np.bincount(lab[lab >= 0], minlength=k)
+    remap = np.empty(k, np.int64)
+    remap[np.argsort(-sizes, kind="stable")] = np.arange(k)
+    return np.where(lab >= 0, remap[np.maximum(lab, 0)], -1)
+
+
+def _same_partition(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal up to a permutation of the labels (and -1 in the same places)."""
+    if not np.array_equal(a < 0, b < 0):
+        return False
+    m = a >= 0
+    pairs = np.unique(np.stack([a[m], b[m]]), axis=1)
+    return len(np.unique(pairs[0])) == len(np.unique(pairs[1])) == pairs.shape[1]
+
+
+def _busy_crop(rng, h=36, w=44):
+    """Three surfaces with depth steps around tau_p1/tau_p2, noise, holes, colour patches, speckle."""
+    v, u = np.mgrid[0:h, 0:w]
+    depth = (1.0 + 0.002 * u + rng.normal(0, 0.004, (h, w))).astype(np.float32)
+    depth[:, w // 2:] += 0.043  # joins only where the colours agree
+    depth[h // 2:, : w // 3] = 1.6 + rng.normal(0, 0.01, (h - h // 2, w // 3))
+    depth[rng.random((h, w)) < 0.08] = 0.0
+    depth[2:6, 2:6] = np.nan
+    rgb = np.full((h, w, 3), (200, 40, 40), np.uint8)
+    rgb[(u // 5 + v // 7) % 3 == 0] = (20, 20, 20)
+    rgb[rng.random((h, w)) < 0.1] = (40, 200, 60)
+    return depth, rgb
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_segment_grid_matches_the_reference_on_a_busy_crop(seed):
+    rng = np.random.default_rng(seed)
+    depth, rgb = _busy_crop(rng)
+    h, w = depth.shape
+    kk = Intrinsics(fx=589.3, fy=589.3, cx=w / 2 - 0.5, cy=h / 2 - 0.5, width=w, height=h)
+    for cfg in (SegmentConfig(), SegmentConfig(m1=6, tau_hsv=0.3)):
+        ref = _reference_segment(depth, rgb, kk, cfg)
+        got = segment_grid(depth, rgb, kk, cfg)
+        assert ref.max() >= 1  # several segments, noise and border points: a real test
+        assert _same_partition(ref, got)
+        assert np.array_equal(ref, got)  # same numbering too: by size, ties by the first core pixel
+
+
+def test_segment_grid_matches_the_reference_on_a_rendered_crop(rendered):
+    f = rendered["close"].frame
+    x0, y0, x1, y1 = (int(round(b)) for b in rendered["close"].truth.hand_box)
+    cx, cy = (x0 + x1) // 2, (y0 + y1) // 2
+    win = (slice(cy - 24, cy + 24), slice(cx - 30, cx + 30))
+    depth, rgb = f.depth[win], np.ascontiguousarray(f.rgb[win])
+    kk = Intrinsics(fx=f.intrinsics.fx, fy=f.intrinsics.fy, cx=f.intrinsics.cx - (cx - 30),
+                    cy=f.intrinsics.cy - (cy - 24), width=60, height=48)
+    ref = _reference_segment(depth, rgb, kk)
+    got = segment_grid(depth, rgb, kk)
+    assert (ref >= 0).sum() > 500
+    assert np.array_equal(ref, got)
