@@ -255,12 +255,13 @@ def segment_grid(
             nb = d <= p1
             loose = (d > p1) & (d <= p2)
         if loose is not None:
-            idx = np.flatnonzero(loose)
-            if idx.size * 4 > n:  # dense: the colour test on the whole shifted views
+            n_loose = int(np.count_nonzero(loose))
+            if n_loose * 4 > n:  # dense: the colour test on the whole shifted views
                 close = _hsv_close(hsv_f, slice(0, n), slice(k, k + n), thsv2)
                 close &= loose
                 nb = close if nb is None else (nb | close)
-            elif idx.size:
+            elif n_loose:
+                idx = np.flatnonzero(loose)
                 close = _hsv_close(hsv_f, idx, idx + k, thsv2)
                 if nb is None:
                     nb = np.zeros(n, dtype=bool)
@@ -277,17 +278,17 @@ def segment_grid(
         return labels_full
     lab_f = _components(grid, core, adj)
     _borders(lab_f, core, adj, n)
-    lab = grid.window(lab_f)
     # Renumber by decreasing size (ties: the segment whose first core pixel comes first in raster order).
     n_comp = int(lab_f.max()) + 1
-    sizes = np.bincount(lab[lab >= 0], minlength=n_comp)
+    sizes = np.bincount(lab_f + 1, minlength=n_comp + 1)[1:]
     first = np.full(n_comp, grid.size, dtype=np.int64)
     core_idx = np.flatnonzero(core)
     np.minimum.at(first, lab_f[core_idx], core_idx)
     order = np.lexsort((first, -sizes))
-    remap = np.empty(n_comp, dtype=np.int32)
-    remap[order] = np.arange(n_comp, dtype=np.int32)
-    out = np.where(lab >= 0, remap[np.maximum(lab, 0)], -1).astype(np.int32)
+    remap = np.empty(n_comp + 1, dtype=np.int32)
+    remap[0] = -1
+    remap[order + 1] = np.arange(n_comp, dtype=np.int32)
+    out = grid.window(remap[lab_f + 1])
     labels_full[y0:y1, x0:x1] = out
     return labels_full
 
@@ -333,33 +334,64 @@ def _hsv_close(hsv_f: list[np.ndarray], ia, ib, thsv2: np.float32) -> np.ndarray
 
 def _components(grid: _Grid, core: np.ndarray, adj: list) -> np.ndarray:
     """Connected components of the core points over core-core neighbour edges: flat int32 labels
-    (-1 for non-core), numbered from 0.
+    (-1 for non-core), numbered from 0 in no particular order.
 
-    The unit offsets (1, 0) and (0, 1) go into one 4-connected labelling of an image at twice the
-    resolution (pixel (2v, 2u) is grid point (v, u), the pixel between two points is set when they
-    are joined), which takes nearly all edges of a surface; the other offsets only add the few
-    edges between those first components, joined with a sparse connected-components pass."""
-    hh, ww, n = grid.hh, grid.ww, grid.n
-    up = np.zeros((2 * hh, 2 * ww), dtype=np.uint8)
-    core_w = grid.window(core)
-    up[0::2, 0::2] = core_w
+    First pass: "good" core points, those joined to each of their 4-adjacent core points by a
+    (1, 0) / (0, 1) neighbour edge; any two adjacent good points are joined, so a 4-connected
+    labelling of the good points (cv2) gives parts of true components (nearly whole surfaces).
+    The other core points are nodes of their own; every edge between two different first-pass
+    nodes then goes into a small sparse connected-components pass."""
+    n = grid.n
+    bad = np.zeros(grid.size, dtype=bool)
     edges = []
     for du, dv, k, nb in adj:
         e = nb & core[:n]
         e &= core[k:k + n]
-        if (du, dv) == (1, 0):
-            up[0::2, 1::2] = grid.window(e)  # (v, u) joined to (v, u + 1)
-        elif (du, dv) == (0, 1):
-            up[1::2, 0::2] = grid.window(e)  # (v, u) joined to (v + 1, u)
-        else:
-            edges.append((k, e))
-    n_first, first = cv2.connectedComponents(up, connectivity=4, ltype=cv2.CV_32S)
-    comp = np.zeros(grid.size, dtype=np.int32)
-    grid.window(comp)[...] = first[0::2, 0::2]
+        if (du, dv) in ((1, 0), (0, 1)):
+            miss = core[:n] & core[k:k + n]
+            miss &= ~e
+            bad[:n] |= miss
+            bad[k:k + n] |= miss
+        edges.append((k, e))
+    good = core & ~bad
+    n_first, first = cv2.connectedComponents(good.view(np.uint8).reshape(-1, grid.stride), connectivity=4,
+                                             ltype=cv2.CV_32S)
+    comp = first.reshape(-1)
+    lone = np.flatnonzero(core & bad)
+    comp[lone] = np.arange(n_first, n_first + lone.size, dtype=np.int32)
+    n_nodes = n_first + lone.size
+    # Hook each other core point onto the node of a point it is joined to that is already in a
+    # first-pass part (a union, so still exact); a few rounds reach the points two or three
+    # edges in. The remaining edges between different nodes are then few.
+    loose = np.zeros(grid.size, dtype=bool)
+    loose[lone] = True
+    todo = lone
+    for _ in range(3):
+        if todo.size == 0:
+            break
+        to = np.full(todo.size, -1, dtype=np.int32)
+        for k, e in edges:
+            j = todo + k
+            m = e[todo] & ~loose[j]
+            m &= to < 0
+            to[m] = comp[j[m]]
+            j = todo - k
+            ok = j >= 0
+            j = np.where(ok, j, 0)
+            m = ok & e[j] & ~loose[j]
+            m &= to < 0
+            to[m] = comp[j[m]]
+        hooked = to >= 0
+        if not hooked.any():
+            break
+        comp[todo[hooked]] = to[hooked]
+        loose[todo[hooked]] = False
+        todo = todo[~hooked]
     ra, rb = [], []
     for k, e in edges:
         ca, cb = comp[:n], comp[k:k + n]
-        cross = e & (ca != cb)
+        cross = ca != cb
+        cross &= e
         i = np.flatnonzero(cross)
         if i.size:
             ra.append(ca[i])
@@ -367,11 +399,11 @@ def _components(grid: _Grid, core: np.ndarray, adj: list) -> np.ndarray:
     if ra:
         r = np.concatenate(ra)
         c = np.concatenate(rb)
-        graph = scipy.sparse.coo_matrix((np.ones(r.size, dtype=np.int8), (r, c)), shape=(n_first, n_first)).tocsr()
-        _, cc = scipy.sparse.csgraph.connected_components(graph, directed=True, connection="weak")
+        graph = scipy.sparse.csr_matrix((np.ones(r.size, dtype=np.int8), (r, c)), shape=(n_nodes, n_nodes))
+        _, cc = scipy.sparse.csgraph.connected_components(graph, directed=False)
         cc = cc.astype(np.int32)
     else:
-        cc = np.arange(n_first, dtype=np.int32)
+        cc = np.arange(n_nodes, dtype=np.int32)
     # First-pass label 0 is the background (non-core); the components are numbered 0.. in any order.
     present = np.zeros(int(cc.max()) + 1, dtype=bool)
     present[cc[1:]] = True
@@ -382,19 +414,30 @@ def _components(grid: _Grid, core: np.ndarray, adj: list) -> np.ndarray:
 
 def _borders(lab: np.ndarray, core: np.ndarray, adj: list, n: int) -> None:
     """Non-core neighbours of a core point take that core's segment: the first core neighbour in
-    offset order (for each offset, q takes q' before q' takes q), in place on the flat labels."""
-    free = ~core
-    for du, dv, k, nb in adj:
-        la, lb = lab[:n], lab[k:k + n]
-        ca, cb = core[:n], core[k:k + n]
-        m = nb & free[:n] & cb
-        if m.any():
-            m &= la < 0
-            la[m] = lb[m]
-        m = nb & free[k:k + n] & ca
-        if m.any():
-            m &= lb < 0
-            lb[m] = la[m]
+    offset order (for each offset, q takes q' before q' takes q), in place on the flat labels.
+    Only the non-core points with a neighbour are visited (a sparse set: segment rims)."""
+    has = np.zeros(lab.size, dtype=bool)
+    for _, _, k, nb in adj:
+        has[:n] |= nb
+        has[k:k + n] |= nb
+    cand = np.flatnonzero(has & ~core)
+    if cand.size == 0:
+        return
+    got = np.full(cand.size, -1, dtype=np.int32)
+    in_a = cand < n  # the candidate can be the first point (q) of a pair ...
+    ia = np.where(in_a, cand, 0)
+    for _, _, k, nb in adj:
+        # q = candidate, q' = candidate + k
+        j = ia + k
+        m = in_a & nb[ia] & core[j] & (got < 0)
+        got[m] = lab[j[m]]
+        # q' = candidate, q = candidate - k
+        j = cand - k
+        ok = j >= 0
+        jj = np.where(ok, j, 0)
+        m = ok & nb[np.minimum(jj, n - 1)] & (jj < n) & core[jj] & (got < 0)
+        got[m] = lab[jj[m]]
+    lab[cand] = got
 
 
 # --------------------------------------------------------------------------- hand segment
