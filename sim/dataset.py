@@ -21,7 +21,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
@@ -34,12 +34,14 @@ from pointcog.data import (
 from pointcog.types import BANDS, INSTANCE_IDS, OBJECT_ID_BASE
 
 GENERATOR = "pointcog-sim-dataset"
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"  # 2: PNG filters fixed per file kind (PNG_LEVELS)
 RUN_FILE = f"{SHARD_DIR}/run.json"
-#: (cv2.IMWRITE_PNG_COMPRESSION, cv2.IMWRITE_PNG_STRATEGY) per file kind, measured on noisy
-#: 640x480 Kinect frames: rgb level 1 + RLE (3) 13 ms / 400 KB (default level 3: 27 ms / 460 KB);
-#: depth level 1 + default strategy (0) 8 ms / 190 KB (level 3: 13 ms / 173 KB); mask 3 ms / 2 KB.
-PNG_LEVELS: dict[str, tuple[int, int]] = {"rgb": (1, 3), "depth": (1, 0), "mask": (1, 3)}
+#: (zlib level, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_FILTER) per file kind, measured on noisy 640x480
+#: Kinect frames (one core): rgb level 1 + RLE (3) + Sub filter (16) 7-8 ms / 425 KB (libpng's adaptive choice
+#: among all filters, OpenCV's default: 16-26 ms / 408 KB); depth level 1 + default strategy + no filter (8)
+#: 3-4 ms / 93-113 KB (adaptive: 11-12 ms / 99-133 KB); mask level 1 + RLE + Up filter (32) 1-1.5 ms / 3-4 KB
+#: (adaptive: 3-5 ms / 2-3 KB). Filter values are cv2.IMWRITE_PNG_FILTER_NONE / _SUB / _UP.
+PNG_LEVELS: dict[str, tuple[int, int, int]] = {"rgb": (1, 3, 16), "depth": (1, 0, 8), "mask": (1, 3, 32)}
 
 
 class DatasetSpecError(ValueError):
@@ -96,7 +98,7 @@ class DatasetSpec:
         d = asdict(self)
         d["bands"] = list(self.bands)
         d["generator"] = {"name": GENERATOR, "version": GENERATOR_VERSION}
-        d["png_compression"] = {k: {"level": v[0], "strategy": v[1]} for k, v in PNG_LEVELS.items()}
+        d["png_compression"] = {k: {"level": v[0], "strategy": v[1], "filter": v[2]} for k, v in PNG_LEVELS.items()}
         return d
 
     def shard_paths(self, shard: int) -> list[str]:
@@ -133,12 +135,13 @@ def views_of(spec: DatasetSpec, scene: Any, scene_index: int) -> tuple[Any, ...]
 # --------------------------------------------------------------------------- rendering one shard (any process)
 
 
-def _encode_png(image: np.ndarray, level: tuple[int, int]) -> bytes:
+def _encode_png(image: np.ndarray, level: tuple[int, int, int]) -> bytes:
     import cv2
 
     if image.ndim == 3:
         image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    ok, buf = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, level[0], cv2.IMWRITE_PNG_STRATEGY, level[1]])
+    ok, buf = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, level[0], cv2.IMWRITE_PNG_STRATEGY, level[1],
+                                           cv2.IMWRITE_PNG_FILTER, level[2]])
     if not ok:
         raise OSError("could not encode a PNG")
     return buf.tobytes()
@@ -185,11 +188,7 @@ def render_shard(spec: DatasetSpec, shard: int, lp_threads: int | None = None) -
         try:
             for v, robot in enumerate(views):
                 if v > 0:
-                    if robot.camera_pitch_deg != sim.scene.robot.camera_pitch_deg:
-                        sim.close()
-                        sim = Simulation(replace(scene, robot=robot))
-                    else:
-                        sim.robot.reset(robot.x, robot.y, math.radians(robot.yaw_deg))
+                    sim.move_robot(robot)  # one build per scene: the same bytes as Simulation(replace(scene, robot=robot))
                 index = scene_index * spec.views + v
                 files.update(_frame_files(spec, sim.render(index), index, scene_index, v, robot))
         finally:

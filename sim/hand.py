@@ -38,6 +38,28 @@ def loft(z, a, b, cx=None, cy=None, n: int = 16) -> trimesh.Trimesh:
 
     The first and last rings must have zero size; they become single pole vertices.
     """
+    verts, faces = _loft_arrays(z, a, b, cx, cy, n)
+    return trimesh.Trimesh(verts, faces, process=False)
+
+
+@functools.lru_cache(maxsize=32)
+def _loft_faces(rings: int, n: int) -> np.ndarray:
+    """Faces of a loft with ``rings`` inner rings of ``n`` vertices between two poles (shared, read-only)."""
+    m = rings
+    k = np.arange(n)
+    k1 = (k + 1) % n
+    faces = [np.stack([np.zeros(n, int), 1 + k1, 1 + k], 1)]
+    for i in range(m - 1):
+        lo, hi = 1 + i * n, 1 + (i + 1) * n
+        faces += [np.stack([lo + k, lo + k1, hi + k1], 1), np.stack([lo + k, hi + k1, hi + k], 1)]
+    top, last = 1 + m * n, 1 + (m - 1) * n
+    faces.append(np.stack([np.full(n, top), last + k, last + k1], 1))
+    out = np.vstack(faces)
+    out.setflags(write=False)
+    return out
+
+
+def _loft_arrays(z, a, b, cx=None, cy=None, n: int = 16) -> tuple[np.ndarray, np.ndarray]:
     z, a, b = (np.asarray(v, dtype=np.float64) for v in (z, a, b))
     cx = np.zeros_like(z) if cx is None else np.asarray(cx, dtype=np.float64)
     cy = np.zeros_like(z) if cy is None else np.asarray(cy, dtype=np.float64)
@@ -46,17 +68,8 @@ def loft(z, a, b, cx=None, cy=None, n: int = 16) -> trimesh.Trimesh:
     rings = np.stack([cx[inner, None] + a[inner, None] * np.cos(th),
                       cy[inner, None] + b[inner, None] * np.sin(th),
                       np.broadcast_to(z[inner, None], (len(z) - 2, n))], axis=-1).reshape(-1, 3)
-    m = len(z) - 2
     verts = np.vstack([[cx[0], cy[0], z[0]], rings, [cx[-1], cy[-1], z[-1]]])
-    k = np.arange(n)
-    k1 = (k + 1) % n
-    faces = [np.stack([np.zeros(n, int), 1 + k1, 1 + k], 1)]
-    for i in range(m - 1):
-        lo, hi = 1 + i * n, 1 + (i + 1) * n
-        faces += [np.stack([lo + k, lo + k1, hi + k1], 1), np.stack([lo + k, hi + k1, hi + k], 1)]
-    top, last = len(verts) - 1, 1 + (m - 1) * n
-    faces.append(np.stack([np.full(n, top), last + k, last + k1], 1))
-    return trimesh.Trimesh(verts, np.vstack(faces), process=False)
+    return verts, _loft_faces(len(z) - 2, n)
 
 
 Z_TO_X = np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]])  # rot_y(90 deg): local z -> x
@@ -73,7 +86,8 @@ def capsule(length: float, r0: float, r1: float | None = None, n: int = 12, cap_
     al = np.linspace(0.0, np.pi / 2, cap_rings + 1)
     z = np.concatenate([-r0 * np.cos(al), length + r1 * np.sin(al)])
     r = np.concatenate([r0 * np.sin(al), r1 * np.cos(al)])
-    return along_x(loft(z, r, r, n=n))
+    verts, faces = _loft_arrays(z, r, r, n=n)
+    return trimesh.Trimesh(verts @ Z_TO_X.T, faces, process=False)
 
 
 def ellipsoid(a: float, b: float, c: float, n: int = 16, rings: int = 10) -> trimesh.Trimesh:
@@ -82,11 +96,52 @@ def ellipsoid(a: float, b: float, c: float, n: int = 16, rings: int = 10) -> tri
     return loft(-c * np.cos(t), a * np.sin(t), b * np.sin(t), n=n)
 
 
+@functools.lru_cache(maxsize=4)
+def _unit_icosphere(subdivisions: int) -> np.ndarray:
+    v = np.array(trimesh.creation.icosphere(subdivisions=subdivisions).vertices)
+    v.setflags(write=False)
+    return v
+
+
+def _sphere_points(centers, radii, subdivisions: int = 2) -> np.ndarray:
+    unit = _unit_icosphere(subdivisions)
+    return np.vstack([np.asarray(c) + r * unit for c, r in zip(centers, radii)])
+
+
 def sphere_hull(centers, radii, subdivisions: int = 2) -> trimesh.Trimesh:
     """Convex hull of spheres: a rounded blob such as the palm."""
-    unit = trimesh.creation.icosphere(subdivisions=subdivisions).vertices
-    pts = np.vstack([np.asarray(c) + r * unit for c, r in zip(centers, radii)])
-    return trimesh.convex.convex_hull(pts)
+    return trimesh.convex.convex_hull(_sphere_points(centers, radii, subdivisions))
+
+
+@functools.lru_cache(maxsize=2)
+def _palm_hull_template(s: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(indices into the sphere points, faces) of the palm hull of side ``s`` at scale 1; (None, None)
+    when the hull's vertices are not exactly some of the points (then every palm is hulled afresh)."""
+    c, r = [], []
+    for f in FINGERS:
+        x, y = _MCP[f]
+        c.append((x - 0.008, y * 1.06, 0.0))
+        r.append(_RAD[f] + 0.0015)
+    c += _PALM_EXTRA_CENTERS
+    r += _PALM_EXTRA_RADII
+    c = np.array(c) * 1.0
+    c[:, 1] *= s
+    pts = _sphere_points(c, np.array(r) * 1.0)
+    hull = trimesh.convex.convex_hull(pts)
+    where = {tuple(p): i for i, p in enumerate(pts)}
+    try:
+        idx = np.array([where[tuple(v)] for v in np.asarray(hull.vertices)])
+    except KeyError:
+        return None, None
+    faces = np.array(hull.faces)
+    idx.setflags(write=False)
+    faces.setflags(write=False)
+    return idx, faces
+
+
+_PALM_EXTRA_CENTERS = [(0.008, 0.019, -0.001), (0.008, -0.019, -0.001), (0.032, 0.027, -0.005), (0.036, -0.025, -0.003),
+                       (0.058, 0.026, -0.002), (0.060, -0.026, -0.002), (0.050, 0.0, -0.004)]
+_PALM_EXTRA_RADII = [0.0125, 0.0125, 0.0140, 0.0125, 0.0120, 0.0115, 0.0125]
 
 
 class HandShape:
@@ -154,12 +209,17 @@ class Hand:
             x, y = _MCP[f]
             c.append((x - 0.008, y * 1.06, 0.0))
             r.append(_RAD[f] + 0.0015)
-        c += [(0.008, 0.019, -0.001), (0.008, -0.019, -0.001), (0.032, 0.027, -0.005), (0.036, -0.025, -0.003),
-              (0.058, 0.026, -0.002), (0.060, -0.026, -0.002), (0.050, 0.0, -0.004)]
-        r += [0.0125, 0.0125, 0.0140, 0.0125, 0.0120, 0.0115, 0.0125]
+        c += _PALM_EXTRA_CENTERS
+        r += _PALM_EXTRA_RADII
         c = np.array(c) * k
         c[:, 1] *= s
-        return sphere_hull(c, np.array(r) * k)
+        r = np.array(r) * k
+        # The hull's faces do not depend on the scale: take them from the hull at scale 1 (cached per
+        # side) and only compute this scale's points (the same arithmetic as sphere_hull).
+        idx, faces = _palm_hull_template(s)
+        if idx is None:
+            return sphere_hull(c, r)
+        return trimesh.Trimesh(_sphere_points(c, r)[idx], faces, process=False)
 
     def fk(self, shape: HandShape) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """Part poses (4x4, hand frame) and points (tips, joints) of the hand in ``shape``."""

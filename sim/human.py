@@ -360,7 +360,16 @@ class Human:
         want = _unit(np.array([spec.palm[0], -ls * spec.palm[1], spec.palm[2]]))
         prons = np.radians(np.arange(-180.0, 180.0, 5.0))
         elbow, wrist = math.radians(spec.elbow_deg), tuple(math.radians(v) for v in spec.wrist_deg)
-        score = [float(want @ (Rs @ self._chain(side, elbow, pr, wrist, shape)[1]["palm_normal"])) for pr in prons]
+        # The palm normal of _chain(side, elbow, pron, wrist, shape) for every pronation at once:
+        # -(rot_y(-elbow) @ rot_x(pron) @ rot_y(wrist[0]) @ rot_z(s * wrist[1]))[:, 2].
+        s = 1.0 if side == "right" else -1.0
+        c, sn = np.cos(prons), np.sin(prons)
+        Rx = np.zeros((len(prons), 3, 3))
+        Rx[:, 0, 0] = 1.0
+        Rx[:, 1, 1], Rx[:, 1, 2], Rx[:, 2, 1], Rx[:, 2, 2] = c, -sn, sn, c
+        z = (rot_y(wrist[0]) @ rot_z(s * wrist[1]))[:, 2]
+        palm_normal = -(rot_y(-elbow) @ (Rx @ z)[..., None])[..., 0]  # (K, 3)
+        score = (palm_normal @ Rs.T) @ want
         return Rs, float(prons[int(np.argmax(score))]), elbow, wrist
 
     def pose(self, x: float, y: float, yaw: float, gesture: str, target: np.ndarray | None = None,

@@ -46,12 +46,24 @@ class FloorObject:
     triangles: int
 
 
+def _concatenate(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh:
+    """``trimesh.util.concatenate`` for plain meshes (vertices and faces, vertex normals where every
+    mesh holds some), without its visuals, attributes and metadata bookkeeping."""
+    sizes = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+    vertices = np.concatenate([np.asarray(m.vertices, dtype=np.float64) for m in meshes])
+    faces = np.concatenate([np.asarray(m.faces) + o for m, o in zip(meshes, sizes)])
+    normals = None
+    if any("vertex_normals" in m._cache for m in meshes):
+        normals = np.concatenate([m.vertex_normals for m in meshes])
+    return trimesh.Trimesh(vertices=vertices, faces=faces, vertex_normals=normals, process=False)
+
+
 def _finish(class_name: str, pieces: list[Piece], instance: str) -> FloorObject:
     """Merge same-material pieces, move to the object frame and compute the hull."""
     groups: dict[tuple, list[Piece]] = {}
     for pc in pieces:
         groups.setdefault((pc.color, pc.roughness, pc.metallic), []).append(pc)
-    merged = [(g[0], "+".join(x.name for x in g), trimesh.util.concatenate([m for x in g for m in x.meshes]))
+    merged = [(g[0], "+".join(x.name for x in g), _concatenate([m for x in g for m in x.meshes]))
               for g in groups.values()]
     verts = np.vstack([m.vertices for _, _, m in merged])
     lo, hi = verts.min(axis=0), verts.max(axis=0)

@@ -120,6 +120,114 @@ def reference_pyrender(width: int, height: int):  # -> pyrender.OffscreenRendere
     return renderer
 
 
+def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (n, 3) arrays (np.cross's arithmetic, without its axis handling)."""
+    out = np.empty_like(x)
+    out[:, 0] = x[:, 1] * y[:, 2] - x[:, 2] * y[:, 1]
+    out[:, 1] = x[:, 2] * y[:, 0] - x[:, 0] * y[:, 2]
+    out[:, 2] = x[:, 0] * y[:, 1] - x[:, 1] * y[:, 0]
+    return out
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Angle-weighted vertex normals, as trimesh's ``Trimesh.vertex_normals`` computes them
+    (degenerate faces skipped, zero-angle faces weighted 1 where a vertex has no other weight,
+    unreferenced vertices zero), with ``np.bincount`` instead of a sparse matrix and
+    trimesh's cache checks: about 10x faster on the small meshes of a scene."""
+    v = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    n = len(v)
+    if len(faces) == 0:
+        return np.zeros((n, 3))
+    a, b, c = v[faces[:, 0]], v[faces[:, 1]], v[faces[:, 2]]
+    cross = _cross(b - a, c - a)
+    norm = np.sqrt((cross * cross).sum(axis=1))
+    ok = norm > _UNIT_EPS  # trimesh.util.unitize's validity threshold
+    fn = cross / np.where(ok, norm, 1.0)[:, None]
+
+    def unit(x):  # noqa: ANN001, ANN202
+        length = np.sqrt((x * x).sum(axis=1))
+        return x / np.where(length > _UNIT_EPS, length, 1.0)[:, None] * (length > _UNIT_EPS)[:, None]
+
+    u, w, t = unit(b - a), unit(c - a), unit(c - b)
+    ang = np.zeros((len(faces), 3))
+    ang[:, 0] = np.arccos(np.clip((u * w).sum(axis=1), -1, 1))
+    ang[:, 1] = np.arccos(np.clip((-u * t).sum(axis=1), -1, 1))
+    ang[:, 2] = np.pi - ang[:, 0] - ang[:, 1]
+    ang[(ang < _MERGE_TOL).any(axis=1), :] = 0.0
+    if not ok.all():
+        faces, fn, ang = faces[ok], fn[ok], ang[ok]
+    flat = faces.ravel()
+    if not ang.all():
+        weight = np.bincount(flat, weights=ang.ravel(), minlength=n)
+        ang = np.where(weight[faces] > 0.0, ang, 1.0)
+    wts = ang.ravel()
+    rep = np.repeat(fn, 3, axis=0)
+    summed = np.stack([np.bincount(flat, weights=wts * rep[:, k], minlength=n) for k in range(3)], axis=1)
+    length = np.sqrt((summed * summed).sum(axis=1))
+    good = length > _UNIT_EPS
+    return np.where(good[:, None], summed / np.where(good, length, 1.0)[:, None], 0.0)
+
+
+def mesh_vertex_normals(mesh: trimesh.Trimesh) -> np.ndarray:
+    """A mesh's own vertex normals where it holds some (loaded or set), else :func:`vertex_normals`."""
+    if "vertex_normals" in mesh._cache:
+        return np.asarray(mesh.vertex_normals, dtype=np.float64)
+    return vertex_normals(mesh.vertices, mesh.faces)
+
+
+_UNIT_EPS = 1e-13  # trimesh.util.TOL_ZERO
+_MERGE_TOL = 1e-8
+
+
+def _moved_arrays(mesh: trimesh.Trimesh, T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(vertices, faces, vertex normals or None) of ``mesh`` moved by the 4x4 ``T``, as
+    ``mesh.copy().apply_transform(T)`` gives them (faces reversed by a reflection). The normals are
+    None unless the mesh holds its own (then moved through the adjugate, as trimesh does): the
+    caller computes them on the moved, merged arrays, as trimesh would on the merged mesh."""
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.faces)
+    normals = np.asarray(mesh.vertex_normals, dtype=np.float64) if "vertex_normals" in mesh._cache else None
+    if np.array_equal(T, _EYE4):
+        return vertices, faces, normals
+    M = T[:3, :3]
+    vertices = vertices @ M.T + T[:3, 3]
+    det = float(np.linalg.det(M))
+    if normals is not None:
+        normals = normals @ (det * np.linalg.inv(M))
+        length = np.sqrt((normals * normals).sum(axis=1))
+        normals = normals / np.where(length > 0, length, 1.0)[:, None]
+    if det < 0:
+        faces = faces[:, ::-1]
+    return vertices, faces, normals
+
+
+_EYE4 = np.eye(4)
+_EYE4.setflags(write=False)
+_NODE_POSES: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _node(pr, name: str, mesh, pose: np.ndarray):  # noqa: ANN001, ANN202  -> pyrender.Node
+    """``pyrender.Node(name=name, matrix=pose, mesh=mesh)`` in the same state (rotation, scale and
+    translation decomposed from ``pose``, matrix rebuilt from them on use), with the decomposition
+    (an eigen-solve, ~0.5 ms) kept for poses seen before, such as the identity."""
+    pose = np.asarray(pose, dtype=np.float64)
+    key = pose.tobytes()
+    trs = _NODE_POSES.get(key)
+    if trs is None:
+        probe = pr.Node(matrix=pose.copy())
+        trs = (probe.rotation, probe.scale, probe.translation)
+        for a in trs:
+            a.setflags(write=False)
+        if len(_NODE_POSES) > 256:
+            _NODE_POSES.clear()
+        _NODE_POSES[key] = trs
+    node = pr.Node(name=name, mesh=mesh)
+    node._rotation, node._scale, node._translation = trs
+    node._matrix = None
+    return node
+
+
 class RendererError(RuntimeError):
     """Rendering could not start or failed; the message says what to install or change."""
 
@@ -190,19 +298,27 @@ class Renderer:
         self.scene.add(sun, pose=self._sun_pose)
         self._nodes: dict[str, object] = {}
         self._parts: dict[str, tuple[VisualPart, int]] = {}
+        self._normals: dict[str, np.ndarray] = {}
         self._groups: dict[str, list[str]] = {}
         self.triangles = 0
         self._closed = False
 
-    def add_part(self, key: str, part: VisualPart, instance_id: int, pose: np.ndarray | None = None) -> None:
-        """Upload one part's mesh under a unique ``key`` with its instance-mask id."""
+    def add_part(self, key: str, part: VisualPart, instance_id: int, pose: np.ndarray | None = None,
+                 normals: np.ndarray | None = None) -> None:
+        """Upload one part's mesh under a unique ``key`` with its instance-mask id.
+
+        ``normals`` (per vertex) default to the mesh's own (trimesh's angle-weighted vertex normals).
+        """
         if key in self._nodes:
             raise ValueError(f"a part with key {key!r} is already in the renderer")
         if not 0 < instance_id < 256:
             raise ValueError(f"instance id {instance_id} of part {key!r} must be in 1..255 (it is stored in the alpha channel)")
-        node = self.scene.add(self._mesh(key, part, instance_id), pose=np.eye(4) if pose is None else pose, name=key)
+        node = _node(self._pyrender, key, self._mesh(key, part, instance_id, normals), _EYE4 if pose is None else pose)
+        self.scene.add_node(node)
         self._nodes[key] = node
         self._parts[key] = (part, instance_id)
+        if normals is not None:
+            self._normals[key] = normals
         self.triangles += len(part.mesh.faces)
 
     def add_merged(self, key: str, items: list[tuple[VisualPart, int, np.ndarray]], pose: np.ndarray | None = None) -> None:
@@ -212,20 +328,27 @@ class Renderer:
         Each draw call costs about 0.2 ms of Python in pyrender, so a 48-part person
         drawn as 8 meshes saves several milliseconds a frame. Move the group with
         :meth:`set_group_pose`; replace it with :meth:`remove_group` + ``add_merged``.
+        The merge works on plain arrays (each part's vertex normals moved with it, as
+        trimesh's ``apply_transform`` does), not on copies of trimesh objects.
         """
         if key in self._groups:
             raise ValueError(f"a group with key {key!r} is already in the renderer")
-        merged: dict[tuple, list[trimesh.Trimesh]] = {}
+        merged: dict[tuple, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
         for part, instance_id, T in items:
             material = (instance_id, tuple(float(c) for c in part.color), float(part.roughness), float(part.metallic), part.instance)
-            mesh = part.mesh.copy()
-            mesh.apply_transform(np.asarray(T, dtype=np.float64))
-            merged.setdefault(material, []).append(mesh)
+            merged.setdefault(material, []).append(_moved_arrays(part.mesh, np.asarray(T, dtype=np.float64)))
         keys = []
-        for j, ((instance_id, color, roughness, metallic, instance), meshes) in enumerate(sorted(merged.items(), key=lambda kv: kv[0][:4])):
+        for j, ((instance_id, color, roughness, metallic, instance), arrays) in enumerate(sorted(merged.items(), key=lambda kv: kv[0][:4])):
             sub = f"{key}#{j}"
-            mesh = meshes[0] if len(meshes) == 1 else trimesh.util.concatenate(meshes)
-            self.add_part(sub, VisualPart(sub, mesh, color, instance, roughness, metallic), instance_id, pose)
+            offsets = np.cumsum([0] + [len(v) for v, _, _ in arrays[:-1]])
+            vertices = np.concatenate([v for v, _, _ in arrays])
+            faces = np.concatenate([f + o for (_, f, _), o in zip(arrays, offsets)])
+            if all(n is None for _, _, n in arrays):  # no shared vertices between parts: one call for all
+                normals = vertex_normals(vertices, faces)
+            else:
+                normals = np.concatenate([vertex_normals(v, f) if n is None else n for v, f, n in arrays])
+            mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False, validate=False)
+            self.add_part(sub, VisualPart(sub, mesh, color, instance, roughness, metallic), instance_id, pose, normals=normals)
             keys.append(sub)
         self._groups[key] = keys
 
@@ -239,6 +362,7 @@ class Renderer:
             node = self._nodes.pop(sub)
             part, _ = self._parts.pop(sub)
             self.triangles -= len(part.mesh.faces)
+            self._normals.pop(sub, None)
             self._free([node.mesh])
             self.scene.remove_node(node)
 
@@ -255,7 +379,7 @@ class Renderer:
                     primitive.delete()
                 known.discard(mesh)
 
-    def _mesh(self, key: str, part: VisualPart, instance_id: int):  # -> pyrender.Mesh
+    def _mesh(self, key: str, part: VisualPart, instance_id: int, normals: np.ndarray | None = None):  # -> pyrender.Mesh
         pr = self._pyrender
         rgb = np.clip(np.asarray(part.color, dtype=np.float64), 0.0, 1.0)
         material = pr.MetallicRoughnessMaterial(
@@ -268,7 +392,7 @@ class Renderer:
         mesh = part.mesh
         primitive = pr.Primitive(
             positions=np.asarray(mesh.vertices, dtype=np.float32),
-            normals=np.asarray(mesh.vertex_normals, dtype=np.float32),
+            normals=np.asarray(mesh_vertex_normals(mesh) if normals is None else normals, dtype=np.float32),
             indices=np.asarray(mesh.faces, dtype=np.uint32),
             material=material,
             mode=pr.constants.GLTF.TRIANGLES,
@@ -280,7 +404,7 @@ class Renderer:
         pr = self._pyrender
         scene = pr.Scene(bg_color=self.scene.bg_color, ambient_light=self.scene.ambient_light)
         for key, (part, instance_id) in self._parts.items():
-            scene.add(self._mesh(key, part, instance_id), pose=self.scene.get_pose(self._nodes[key]))
+            scene.add(self._mesh(key, part, instance_id, self._normals.get(key)), pose=self.scene.get_pose(self._nodes[key]))
         scene.add(self._camera, pose=np.asarray(T_world_camera, dtype=np.float64) @ CV_TO_GL)
         scene.add(self._sun, pose=self._sun_pose)
         return scene
@@ -315,5 +439,6 @@ class Renderer:
         self._free(list(self.scene.meshes))
         self._nodes.clear()
         self._parts.clear()
+        self._normals.clear()
         self._groups.clear()
         self.scene.clear()

@@ -192,6 +192,17 @@ def _cached_meshes(path: str = str(URDF_PATH)) -> tuple[trimesh.Trimesh, ...]:
     return tuple(_mesh(spec) for spec in load_urdf_model(path).visuals)
 
 
+def camera_offset(camera_pitch_deg: float, model: UrdfModel | None = None) -> np.ndarray:
+    """Base -> Kinect optical frame (4x4): the URDF's camera link tilted ``camera_pitch_deg`` about the
+    optical x axis (= base -y; + looks down). The one place this offset is computed."""
+    model = load_urdf_model() if model is None else model
+    pitch = math.radians(camera_pitch_deg)
+    c, s = math.cos(-pitch), math.sin(-pitch)
+    R_pitch = np.eye(4)
+    R_pitch[1:3, 1:3] = [[c, -s], [s, c]]
+    return model.T_root_link[CAMERA_LINK] @ R_pitch
+
+
 def _pose_matrix(x: float, y: float, yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     T = np.eye(4)
@@ -243,22 +254,26 @@ class Turtlebot:
             raise ValueError("noisy odometry needs an rng, e.g. sim.rng.stream(seed, 'odometry')")
         if name in world.bodies:
             raise ValueError(f"a body named {name!r} already exists in this world")
-        pitch = math.radians(_real("camera_pitch_deg", camera_pitch_deg))
         self.world, self.name, self.limits, self.rng = world, name, limits, rng
-        self.camera_pitch_deg = float(camera_pitch_deg)
         self.model = load_urdf_model()
-        c, s = math.cos(-pitch), math.sin(-pitch)
-        R_pitch = np.eye(4)
-        R_pitch[1:3, 1:3] = [[c, -s], [s, c]]  # about optical x (= base -y): +pitch looks down
         self._T_base_link = {k: v.copy() for k, v in self.model.T_root_link.items()}
-        self._T_base_link[CAMERA_LINK] = self._T_base_link[CAMERA_LINK] @ R_pitch
-        self.T_base_camera: np.ndarray = self._T_base_link[CAMERA_LINK]
+        self.set_camera_pitch(camera_pitch_deg)
         self._parts: tuple[tuple[VisualPart, str], ...] | None = None
-        body = p.loadURDF(str(URDF_PATH), [0, 0, 0], useFixedBase=True, physicsClientId=world.client)
+        # Visual shapes are skipped: the renderer draws the robot from load_urdf_model (PyBullet's
+        # copies would only cost 6 ms per robot); collision shapes and links are unchanged.
+        body = p.loadURDF(str(URDF_PATH), [0, 0, 0], useFixedBase=True, flags=p.URDF_IGNORE_VISUAL_SHAPES,
+                          physicsClientId=world.client)
         world.add_body(name, body)
         self.reset(x, y, yaw)
 
     # ---- state -------------------------------------------------------------------
+    def set_camera_pitch(self, camera_pitch_deg: float) -> None:
+        """Tilt the optical frame ``camera_pitch_deg`` nose-down from the URDF's camera link (the meshes stay)."""
+        pitch_deg = _real("camera_pitch_deg", camera_pitch_deg)
+        self.camera_pitch_deg = pitch_deg
+        self._T_base_link[CAMERA_LINK] = camera_offset(pitch_deg, self.model)
+        self.T_base_camera: np.ndarray = self._T_base_link[CAMERA_LINK]
+
     def reset(self, x: float, y: float, yaw: float) -> None:
         """Teleport to (x, y, yaw) at rest; odometry restarts at the true pose (no collision check)."""
         x, y, yaw = _real("x", x), _real("y", y), _wrap(_real("yaw", yaw))

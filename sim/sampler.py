@@ -25,7 +25,7 @@ from sim.objects import CLASSES, build_object, max_footprint_radius, object_pose
 from sim.person import pose_person
 from sim.render import Lighting
 from sim.rng import stream
-from sim.robot import CAMERA_LINK, load_urdf_model
+from sim.robot import camera_offset
 from sim.scene import CLEARANCE, HUMAN_RADIUS, ROBOT_RADIUS, HumanSpec, ObjectSpec, RobotSpec, RoomSpec, Scene, SensorSpec
 
 Color = tuple[float, float, float]
@@ -157,10 +157,7 @@ class SamplerConfig:
 
 def _T_base_camera(pitch_deg: float) -> np.ndarray:
     """Base -> optical frame, as :class:`sim.robot.Turtlebot` builds it (pitch about optical x, + = down)."""
-    c, s = math.cos(-math.radians(pitch_deg)), math.sin(-math.radians(pitch_deg))
-    R = np.eye(4)
-    R[1:3, 1:3] = [[c, -s], [s, c]]
-    return load_urdf_model().T_root_link[CAMERA_LINK] @ R
+    return camera_offset(pitch_deg)
 
 
 def camera_pose(robot: RobotSpec) -> np.ndarray:

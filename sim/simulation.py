@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pybullet as p
@@ -27,7 +27,7 @@ from sim.person import pose_person
 from sim.render import Renderer
 from sim.rng import stream
 from sim.robot import OdometryNoise, Turtlebot
-from sim.scene import Scene
+from sim.scene import RobotSpec, Scene
 from sim.world import World
 
 WALL_HEIGHT = 2.6
@@ -219,6 +219,25 @@ class Simulation:
         )
 
     # ------------------------------------------------------------------ motion and life cycle
+    def move_robot(self, robot: RobotSpec) -> None:
+        """Put the robot at ``robot`` (pose and camera pitch) as if the scene had been built with it.
+
+        Frames rendered afterwards are byte-identical to those of ``Simulation(replace(scene, robot=robot))``
+        (odometry restarts at the new pose with a fresh "odometry" stream; a person who faces the robot
+        by default turns to face it again), at the cost of moving bodies instead of rebuilding them.
+        """
+        if self.renderer is None:
+            raise RuntimeError("this Simulation is closed")
+        self.scene = replace(self.scene, robot=robot)
+        self._scene_dict = self.scene.to_dict()
+        self.robot.set_camera_pitch(robot.camera_pitch_deg)
+        self.robot.rng = stream(self.seed, "odometry")
+        self.robot.reset(robot.x, robot.y, math.radians(robot.yaw_deg))
+        hs = self.scene.human
+        if hs.yaw_deg is None and hs.target is None:  # the heading follows the robot
+            self.human, self.human_pose, self.human_yaw = pose_person(self.seed, hs, None, (robot.x, robot.y))
+            self._show_human()
+
     def step(self, v: float, omega: float, dt: float = 1.0 / 30.0) -> bool:
         """Drive the robot for one time step; False when it bumped into something."""
         return self.robot.step(v, omega, dt)

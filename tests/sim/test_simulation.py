@@ -214,3 +214,34 @@ def test_missing_egl_gives_an_install_hint(monkeypatch):
     monkeypatch.setattr(render, "_OFFSCREEN", {})
     with pytest.raises(render.RendererError, match="apt-get install -y libegl1 libegl-mesa0"):
         render._offscreen(64, 48)
+
+
+def _frame_bytes(sim_frame) -> list[bytes]:
+    import json
+
+    f = sim_frame.frame
+    return [f.rgb.tobytes(), f.depth.tobytes(), sim_frame.mask.tobytes(), sim_frame.clean_depth.tobytes(),
+            np.asarray(f.T_world_camera).tobytes(), json.dumps(sim_frame.truth.to_dict(), sort_keys=True).encode()]
+
+
+@pytest.mark.parametrize("facing_robot", [False, True])
+def test_moved_robot_renders_the_same_bytes_as_a_fresh_simulation(make_sim, scenes_dir, facing_robot):
+    """Simulation.move_robot (views sharing one build) gives what a fresh Simulation at that pose gives."""
+    scene = load_scene(scenes_dir / "demo.yaml")
+    if facing_robot:  # a person with no target and no heading turns to the robot: must follow the move
+        scene = replace(scene, human=replace(scene.human, gesture="wave", target=None, yaw_deg=None))
+    r = scene.robot
+    others = [RobotSpec(x=r.x + 0.4, y=r.y - 0.3, yaw_deg=r.yaw_deg + 8.0, camera_pitch_deg=r.camera_pitch_deg),
+              RobotSpec(x=r.x - 0.3, y=r.y + 0.2, yaw_deg=r.yaw_deg - 5.0, camera_pitch_deg=r.camera_pitch_deg + 7.0)]
+    moved = make_sim(scene)
+    moved.step(0.2, 0.3)  # odometry state that move_robot must reset
+    for k, robot in enumerate(others):
+        moved.move_robot(robot)
+        got = _frame_bytes(moved.render(k + 1))
+        fresh = make_sim(replace(scene, robot=robot))
+        want = _frame_bytes(fresh.render(k + 1))
+        fresh.close()
+        assert got == want, k
+    moved.move_robot(r)  # and back
+    fresh = make_sim(scene)
+    assert _frame_bytes(moved.render(3)) == _frame_bytes(fresh.render(3))
