@@ -50,10 +50,7 @@ def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345) -> dict
 
     from sim.dataset import DatasetSpec, generate
 
-    spec = DatasetSpec(scenes=scenes, seed=seed, shard_scenes=2)
-    out: dict[str, Any] = {"scenes": scenes, "views": spec.views, "repeats": repeats, "width": 640, "height": 480}
-    sizes = []
-    for workers in (1, 2):
+    def runs(spec: DatasetSpec, workers: int, sizes: list[float]) -> list[float]:
         fps = []
         for _ in range(repeats):
             tmp = Path(tempfile.mkdtemp(prefix="pointcog-bench-"))
@@ -63,9 +60,23 @@ def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345) -> dict
                 sizes.append(sum(p.stat().st_size for p in (tmp / "ds").rglob("*") if p.is_file()) / r.frames)
             finally:
                 shutil.rmtree(tmp, ignore_errors=True)
+        return fps
+
+    spec = DatasetSpec(scenes=scenes, seed=seed, shard_scenes=2)
+    out: dict[str, Any] = {"scenes": scenes, "views": spec.views, "repeats": repeats, "width": 640, "height": 480}
+    sizes: list[float] = []
+    for workers in (1, 2):
+        fps = runs(spec, workers, sizes)
         out[f"fps_workers_{workers}"] = round(statistics.median(fps), 2)
         out[f"fps_workers_{workers}_runs"] = [round(f, 2) for f in fps]
     out["bytes_per_frame"] = int(statistics.median(sizes))
+    # The same number of frames as four views of a quarter of the scenes (one build per scene).
+    spec4 = DatasetSpec(scenes=max(1, scenes // 4), seed=seed, shard_scenes=1, views=4)
+    out["views4"] = {"scenes": spec4.scenes, "views": 4}
+    for workers in (1, 2):
+        fps = runs(spec4, workers, [])
+        out["views4"][f"fps_workers_{workers}"] = round(statistics.median(fps), 2)
+        out["views4"][f"fps_workers_{workers}_runs"] = [round(f, 2) for f in fps]
     return out
 
 

@@ -258,22 +258,46 @@ def shard_is_complete(out: Path, spec: DatasetSpec, shard: int) -> bool:
 
 
 def _run_local(spec: DatasetSpec, shards: list[int], workers: int) -> Iterator[tuple[int, dict[str, bytes]]]:
-    if workers <= 1:
+    """Render ``shards`` with ``workers`` processes: this one plus ``workers - 1`` spawned ones.
+
+    The driver renders too (it would otherwise sit idle waiting for results, and it skips one
+    process start-up: interpreter, imports, EGL context, shader compilation, about 1.5 s). Shards
+    are handed out on demand: the spawned workers take them from the front of the list, a couple
+    ahead each so they never wait, and the driver from the back, so nobody idles while work is left.
+    """
+    if workers <= 1 or len(shards) <= 1:
         for s in shards:
             yield s, render_shard(spec, s)
         return
     import multiprocessing
+    from collections import deque
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     lp = max(1, (os.cpu_count() or 1) // workers)
+    todo = deque(shards)
     # spawn: an EGL context does not survive fork; each worker makes its own, once, for all its shards.
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        pending = {pool.submit(render_shard, spec, s, lp): s for s in shards}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
+    with ProcessPoolExecutor(max_workers=workers - 1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pending: dict[Any, int] = {}
+
+        def top_up() -> None:
+            while todo and len(pending) < 2 * (workers - 1):
+                s = todo.popleft()
+                pending[pool.submit(render_shard, spec, s, lp)] = s
+
+        top_up()
+        while todo or pending:
+            for fut in [f for f in pending if f.done()]:
                 s = pending.pop(fut)
                 yield s, fut.result()
+            top_up()
+            if todo:
+                s = todo.pop()
+                yield s, render_shard(spec, s, lp)
+            elif pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    s = pending.pop(fut)
+                    yield s, fut.result()
 
 
 def _run_ray(spec: DatasetSpec, shards: list[int], workers: int, address: str | None) -> Iterator[tuple[int, dict[str, bytes]]]:

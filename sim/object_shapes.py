@@ -40,7 +40,32 @@ class Piece:
 
 
 def _box(extents: tuple[float, float, float], center: tuple[float, float, float], R: np.ndarray | None = None) -> trimesh.Trimesh:
-    return trimesh.creation.box(extents=extents, transform=tf(R, center))
+    return fast_box(extents, tf(R, center))
+
+
+_BOX_VERTICES = np.array(trimesh.creation.box().vertices) + 0.5  # the unit cube, corner at the origin
+_BOX_FACES = np.array(trimesh.creation.box().faces)
+_BOX_FACES_FLIPPED = np.ascontiguousarray(np.fliplr(_BOX_FACES))
+for _a in (_BOX_VERTICES, _BOX_FACES, _BOX_FACES_FLIPPED):
+    _a.setflags(write=False)
+
+
+def fast_box(extents, transform: np.ndarray | None = None) -> trimesh.Trimesh:
+    """``trimesh.creation.box(extents=extents, transform=transform)``: the same vertices and faces
+    (same arithmetic), without its face-normal, metadata and cache bookkeeping (5-10x faster)."""
+    from trimesh import transformations as tr
+
+    vertices = _BOX_VERTICES - 0.5
+    vertices *= np.asanyarray(extents, dtype=np.float64)
+    faces = _BOX_FACES
+    if transform is not None:
+        T = np.asanyarray(transform, dtype=np.float64)
+        if not trimesh.util.allclose(T, np.eye(4), 1e-8):
+            vertices = tr.transform_points(vertices, matrix=T)
+            rotated = not trimesh.util.allclose(T[:3, :3], np.eye(3), atol=1e-6)
+            if rotated and tr.flips_winding(T):
+                faces = _BOX_FACES_FLIPPED
+    return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
 def _cyl(r: float, z0: float, z1: float, xy: tuple[float, float] = (0.0, 0.0), sections: int = 20) -> trimesh.Trimesh:

@@ -16,11 +16,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pybullet as p
 import scipy.ndimage
-import trimesh
 
 from pointcog.types import INSTANCE_IDS, OBJECT_ID_BASE, GroundTruth, Intrinsics, ObjectTruth, Ray, RGBDFrame, band_of
 from sim.human import POINTING_GESTURES, HumanPose
 from sim.kinect import apply_color_model, apply_depth_model, get_profile
+from sim.object_shapes import fast_box
 from sim.objects import FloorObject, add_to_world, build_object, object_pose
 from sim.parts import VisualPart
 from sim.person import pose_person
@@ -29,6 +29,12 @@ from sim.rng import stream
 from sim.robot import OdometryNoise, Turtlebot
 from sim.scene import RobotSpec, Scene
 from sim.world import World
+
+def _translation(xyz: tuple[float, float, float]) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = xyz
+    return T
+
 
 WALL_HEIGHT = 2.6
 WALL_THICKNESS = 0.1
@@ -126,18 +132,15 @@ class Simulation:
     def _add_room(self) -> None:
         sc, r = self.scene, self.renderer
         sx, sy = sc.room.size
-        floor = trimesh.creation.box(extents=(sx, sy, 0.02))
-        floor.apply_translation((0, 0, -0.01))
+        floor = fast_box((sx, sy, 0.02), _translation((0, 0, -0.01)))
         room = [(VisualPart("floor", floor, sc.room.floor_color, "floor", roughness=0.9), INSTANCE_IDS["floor"], np.eye(4))]
         t, h = WALL_THICKNESS, WALL_HEIGHT
-        ceiling = trimesh.creation.box(extents=(sx + 2 * t, sy + 2 * t, t))
-        ceiling.apply_translation((0, 0, h + t / 2))
+        ceiling = fast_box((sx + 2 * t, sy + 2 * t, t), _translation((0, 0, h + t / 2)))
         room.append((VisualPart("ceiling", ceiling, (0.93, 0.93, 0.92), "wall", roughness=0.95), INSTANCE_IDS["wall"], np.eye(4)))
         walls = [((sx / 2 + t / 2, 0), (t, sy + 2 * t)), ((-sx / 2 - t / 2, 0), (t, sy + 2 * t)),
                  ((0, sy / 2 + t / 2), (sx, t)), ((0, -sy / 2 - t / 2), (sx, t))]
         for i, ((x, y), (ex, ey)) in enumerate(walls):
-            wall = trimesh.creation.box(extents=(ex, ey, h))
-            wall.apply_translation((x, y, h / 2))
+            wall = fast_box((ex, ey, h), _translation((x, y, h / 2)))
             room.append((VisualPart(f"wall{i}", wall, sc.room.wall_color, "wall", roughness=0.95), INSTANCE_IDS["wall"], np.eye(4)))
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[ex / 2, ey / 2, h / 2], physicsClientId=self.world.client)
             self.world.add_body(f"wall{i}", p.createMultiBody(0, col, basePosition=[x, y, h / 2], physicsClientId=self.world.client))
