@@ -179,20 +179,24 @@ def render_shard(spec: DatasetSpec, shard: int, lp_threads: int | None = None) -
     if lp_threads is not None:  # llvmpipe reads this when the first GL context is made in this process
         os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
     from sim.simulation import Simulation
+    from sim.world import World
 
     files: dict[str, bytes] = {}
-    for scene_index in spec.shard_scene_range(shard):
-        scene = scene_of(spec, scene_index)
-        views = views_of(spec, scene, scene_index)
-        sim = Simulation(scene)
-        try:
-            for v, robot in enumerate(views):
-                if v > 0:
-                    sim.move_robot(robot)  # one build per scene: the same bytes as Simulation(replace(scene, robot=robot))
-                index = scene_index * spec.views + v
-                files.update(_frame_files(spec, sim.render(index), index, scene_index, v, robot))
-        finally:
-            sim.close()
+    # One PyBullet client for the shard, reset between scenes (frames do not depend on it: PyBullet only
+    # holds collision bodies here); a client costs 15-30 ms to connect and disconnect.
+    with World() as world:
+        for scene_index in spec.shard_scene_range(shard):
+            scene = scene_of(spec, scene_index)
+            views = views_of(spec, scene, scene_index)
+            sim = Simulation(scene, world=world)
+            try:
+                for v, robot in enumerate(views):
+                    if v > 0:
+                        sim.move_robot(robot)  # one build per scene: the same bytes as Simulation(replace(scene, robot=robot))
+                    index = scene_index * spec.views + v
+                    files.update(_frame_files(spec, sim.render(index), index, scene_index, v, robot))
+            finally:
+                sim.close()
     return files
 
 

@@ -54,12 +54,19 @@ class SimFrame:
 class Simulation:
     """Owns the world, the bodies and the renderer of one scene."""
 
-    def __init__(self, scene: Scene) -> None:
+    def __init__(self, scene: Scene, world: World | None = None) -> None:
+        """``world``: an open World to build in (reset first, and reset again by ``close``, which then
+        leaves it connected for its owner to reuse); by default the simulation makes and owns its own."""
         self.scene = scene
         self.seed = scene.seed
         self.intrinsics = Intrinsics.kinect_v1(scene.sensor.width, scene.sensor.height)
         self.profile = get_profile(scene.sensor.profile)
-        self.world = World()
+        self._owns_world = world is None
+        if world is None:
+            world = World()
+        elif set(world.bodies) != {"floor"}:
+            world.reset()
+        self.world = world
         self.renderer: Renderer | None = None
         t0 = time.perf_counter()
         try:
@@ -254,7 +261,10 @@ class Simulation:
         if self.renderer is not None:
             self.renderer.close()
             self.renderer = None
-        self.world.close()
+        if self._owns_world:
+            self.world.close()
+        elif not self.world.closed and set(self.world.bodies) != {"floor"}:
+            self.world.reset()
 
     def __enter__(self) -> "Simulation":
         return self

@@ -18,12 +18,22 @@ class World:
         self._client: int | None = p.connect(p.DIRECT)
         if self._client < 0:
             raise RuntimeError("could not start a PyBullet DIRECT client")
-        self.time_step = time_step
-        p.setGravity(0, 0, gravity, physicsClientId=self._client)
-        p.setTimeStep(time_step, physicsClientId=self._client)
+        self.time_step, self.gravity = time_step, gravity
         self.bodies: dict[str, int] = {}
-        floor_shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=self._client)
-        self.add_body("floor", p.createMultiBody(0, floor_shape, physicsClientId=self._client))
+        self._setup()
+
+    def _setup(self) -> None:
+        p.setGravity(0, 0, self.gravity, physicsClientId=self.client)
+        p.setTimeStep(self.time_step, physicsClientId=self.client)
+        self.bodies = {}
+        floor_shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=self.client)
+        self.add_body("floor", p.createMultiBody(0, floor_shape, physicsClientId=self.client))
+
+    def reset(self) -> None:
+        """Remove every body and start again with just the floor, as a new World would be
+        (``resetSimulation``: about 1 ms, against 15-30 ms to connect and disconnect a client)."""
+        p.resetSimulation(physicsClientId=self.client)
+        self._setup()
 
     @property
     def client(self) -> int:

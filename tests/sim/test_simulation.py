@@ -245,3 +245,20 @@ def test_moved_robot_renders_the_same_bytes_as_a_fresh_simulation(make_sim, scen
     moved.move_robot(r)  # and back
     fresh = make_sim(scene)
     assert _frame_bytes(moved.render(3)) == _frame_bytes(fresh.render(3))
+
+
+def test_simulations_in_a_shared_world_match_fresh_ones(make_sim, scenes_dir):
+    """A World reused across scenes (as dataset shards do) is reset between them and changes no byte."""
+    from sim.simulation import Simulation
+    from sim.world import World
+
+    with World() as world:
+        for name in ("demo", "cluttered", "demo"):
+            scene = load_scene(scenes_dir / f"{name}.yaml")
+            sim = Simulation(scene, world=world)
+            got = _frame_bytes(sim.render(2))
+            assert sim.world is world and "robot" in world.bodies
+            sim.close()
+            sim.close()
+            assert not world.closed and set(world.bodies) == {"floor"}
+            assert got == _frame_bytes(make_sim(scene).render(2)), name
