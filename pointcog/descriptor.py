@@ -56,6 +56,12 @@ class DescriptorConfig:
     d2_max: float = 1.6  # metres: the d2 histogram covers [0, d2_max]
     height_bins: int = 8
     height_max: float = 1.2  # metres
+    # DSA addition (0 = the thesis's map): close holes in the deformation map this many times. A sparse
+    # cloud (a far object, a few hundred points) leaves cells of its visible surface empty, which Eq. 4.1
+    # sets to rho0 as if nothing were there; each pass gives an empty cell with at least ``fill_min`` of
+    # its 8 neighbours occupied the mean of those neighbours (pan wraps round).
+    fill: int = 0
+    fill_min: int = 4
 
     def __post_init__(self) -> None:
         if self.method not in DESCRIPTORS:
@@ -151,7 +157,35 @@ def deformation_map(points: np.ndarray, config: DescriptorConfig = DescriptorCon
     j = np.clip(((f2 + np.pi / 2) * (n_tilt / np.pi)).astype(np.int64), 0, n_tilt - 1)
     rmax = np.zeros(n_pan * n_tilt)
     np.maximum.at(rmax, i * n_tilt + j, r)
-    return config.rho0 + rmax.reshape(n_pan, n_tilt)
+    rmax = rmax.reshape(n_pan, n_tilt)
+    if config.fill > 0:
+        rmax = _fill_holes(rmax, config.fill, config.fill_min)
+    return config.rho0 + rmax
+
+
+def _fill_holes(rmax: np.ndarray, passes: int, need: int) -> np.ndarray:
+    """Empty cells (0) with >= ``need`` occupied 8-neighbours get their mean; pan (axis 0) wraps."""
+    r = rmax.copy()
+    for _ in range(passes):
+        occ = (r > 0).astype(np.float64)
+        pr = np.pad(r, ((1, 1), (0, 0)), mode="wrap")
+        po = np.pad(occ, ((1, 1), (0, 0)), mode="wrap")
+        pr = np.pad(pr, ((0, 0), (1, 1)))
+        po = np.pad(po, ((0, 0), (1, 1)))
+        P, T = r.shape
+        s = np.zeros_like(r)
+        n = np.zeros_like(r)
+        for di in (0, 1, 2):
+            for dj in (0, 1, 2):
+                if di == 1 and dj == 1:
+                    continue
+                s += pr[di:di + P, dj:dj + T]
+                n += po[di:di + P, dj:dj + T]
+        hole = (occ == 0) & (n >= need)
+        if not hole.any():
+            break
+        r[hole] = s[hole] / n[hole]
+    return r
 
 
 def coefficients(rho: np.ndarray, h1: int, h2: int) -> np.ndarray:

@@ -119,6 +119,7 @@ class _Node:
         self.std = np.maximum(X.std(axis=0), 1e-9 + 1e-6 * np.abs(self.mean))
         Z = (X - self.mean) / self.std
         nu = min(nu, 0.9 * 2 * min(len(Xa), len(Xb)) / len(X))  # nu-SVM feasibility bound
+        self.platt = True
         for _ in range(8):
             try:
                 with warnings.catch_warnings():  # sklearn 1.9 deprecates probability=True (the thesis's Platt responses)
@@ -128,11 +129,22 @@ class _Node:
                 break
             except ValueError:  # infeasible in a Platt cross-validation fold: shrink nu
                 nu *= 0.5
-        else:
-            raise RuntimeError("nu-SVM training failed")
+        else:  # too few views for Platt's internal cross-validation (e.g. 2 per side): a fixed sigmoid
+            self.platt = False
+            nu = min(0.5, 0.9 * 2 * min(len(Xa), len(Xb)) / len(X))
+            try:
+                self.svm = NuSVC(nu=nu, kernel="rbf", gamma="scale", random_state=seed).fit(Z, y)
+            except ValueError:  # the two sides cannot be told apart (identical views): no decision
+                self.svm = None
 
     def proba(self, f: np.ndarray) -> np.ndarray:
-        return self.svm.predict_proba(((f - self.mean) / self.std)[None])[0]
+        z = ((f - self.mean) / self.std)[None]
+        if self.svm is None:
+            return np.array([0.5, 0.5])
+        if self.platt:
+            return self.svm.predict_proba(z)[0]
+        p1 = 1.0 / (1.0 + np.exp(-2.0 * float(self.svm.decision_function(z)[0])))
+        return np.array([1.0 - p1, p1])
 
 
 class ObjectsMemory:
@@ -197,6 +209,32 @@ class ObjectsMemory:
         self._train()
         return cid
 
+    def add_views(self, class_id: int, descriptors: np.ndarray) -> None:
+        """Add (n, D) views to a learned class (a teacher's correction); a sub-class view joins the
+        sub-class leaf with the nearest mean; the tree is rebuilt and changed nodes retrained."""
+        X = np.asarray(descriptors, dtype=np.float64).reshape(-1, self.dim or -1)
+        if class_id not in self._views:
+            raise KeyError(f"no class {class_id} in memory")
+        if X.shape[1] != self.dim or not np.all(np.isfinite(X)):
+            raise ValueError(f"add_views needs finite (n, {self.dim}) descriptors, got shape {X.shape}")
+        old = self._views[class_id]
+        self._views[class_id] = np.vstack([old, X])
+        new_idx = np.arange(len(old), len(old) + len(X))
+        leaves = [k for k, (c, _) in enumerate(self._leaves) if c == class_id]
+        if len(leaves) == 1:
+            c, idx = self._leaves[leaves[0]]
+            self._leaves[leaves[0]] = (c, np.r_[idx, new_idx])
+        else:
+            Z = self._standard(X)
+            means = np.array([self._std_views[class_id][self._leaves[k][1]].mean(axis=0) for k in leaves])
+            near = np.argmin(cdist(Z, means), axis=1)
+            for j, k in enumerate(leaves):
+                c, idx = self._leaves[k]
+                self._leaves[k] = (c, np.r_[idx, new_idx[near == j]])
+        self._refresh_stats()
+        self._build_tree()
+        self._train()
+
     def _refresh_stats(self) -> None:
         F = _features(np.vstack(list(self._views.values())), self.config.transform)
         self._mean = F.mean(axis=0)
@@ -247,7 +285,8 @@ class ObjectsMemory:
         cache: dict[tuple, _Node] = {}
         for node, (a, b) in self._children.items():
             sa, sb = self._leaf_sets(a), self._leaf_sets(b)
-            key = (tuple(sorted(sa)), tuple(sorted(sb)), nu)
+            key = (tuple((i, len(self._leaves[i][1])) for i in sorted(sa)),
+                   tuple((i, len(self._leaves[i][1])) for i in sorted(sb)), nu)  # views added -> retrain
             if key not in self._cache:
                 Xa = np.vstack([self._leaf_features(i) for i in sorted(sa)])
                 Xb = np.vstack([self._leaf_features(i) for i in sorted(sb)])

@@ -6,6 +6,7 @@
     pointcog dataset --scenes N --seed S --out DIR [--views K] [--workers W] [--resume] [--backend ray]
     pointcog dataset verify DIR [--json]      hashes, schema and per-frame consistency
     pointcog eval direction|target --data DIR [--json]   stages against ground truth (thesis tables)
+    pointcog eval recognition [--suite N|DIR] [--json]   learn by orbit, recognise in new scenes (thesis Tables 4.1-4.4)
 
 It lives in ``sim`` because it drives the simulator; ``pointcog`` never imports ``sim``.
 """
@@ -151,7 +152,55 @@ def _print_direction_table(summary: dict) -> None:
             row(name, "all", e)
 
 
+def _cmd_eval_recognition(args: argparse.Namespace) -> int:
+    from pointcog.recognition_eval import format_tables
+    from sim.suite import build_suite, collect, evaluate_suite, load_suite, save_suite
+
+    spec = str(args.suite)
+    if spec.isdigit():
+        suite = build_suite(int(spec), seed=args.seed)
+    elif Path(spec).is_dir():
+        try:
+            suite = load_suite(spec)
+        except (OSError, ValueError, KeyError) as exc:
+            print(f"pointcog eval recognition: {exc}", file=sys.stderr)
+            return 2
+    else:
+        print(f"pointcog eval recognition: --suite must be a number of scenes per class or a suite folder, got {spec!r}",
+              file=sys.stderr)
+        return 2
+    if args.write_suite:
+        save_suite(suite, args.write_suite)
+    collected = collect(suite, cache=args.cache or None, n_views=args.views, progress=not args.json)
+    out = Path(args.out) if args.out else None
+    res = evaluate_suite(suite, collected, descriptors=tuple(args.descriptor or ("dsa", "d2")),
+                         modes=tuple(args.mode or ("one-leaf", "sub-class")), out=out,
+                         open_ended_threshold=args.threshold)
+    if out:
+        (out / "recognition.json").write_text(json.dumps(res, indent=1, sort_keys=True, default=float))
+    if args.json:
+        print(json.dumps(res, indent=1, sort_keys=True, default=float))
+        return 0
+    m = res["suite"]
+    print(f"recognition suite: {len(m['learned_classes'])} classes learned by orbit ({args.views} views), "
+          f"unknown classes {', '.join(m['unknown_classes'])}; episodes {m['episodes']}; "
+          f"target found correctly {m['target_found_correct']}")
+    for mode, by in res["modes"].items():
+        for method, r in by.items():
+            print(format_tables(r, f"== {mode} / {method}: validation {100 * (r['validation_acc'] or 0):.1f}%  "
+                                   f"recognition {100 * (r['recognition_acc'] or 0):.1f}%  unknown rejection "
+                                   f"{100 * (r['unknown_rejection'] or 0):.1f}%  cv3 {100 * (r['cv3_acc'] or 0):.1f}%  "
+                                   f"cross-instance {100 * (r['cross_instance_acc'] or 0):.1f}%  "
+                                   f"{r['per_object_ms']:.2f} ms/object, learn max {r['learn_ms_max']:.0f} ms"))
+    return 0
+
+
 def _cmd_eval(args: argparse.Namespace) -> int:
+    if args.what == "recognition":
+        return _cmd_eval_recognition(args)
+    if args.data is None:
+        print(f"pointcog eval {args.what}: --data is required", file=sys.stderr)
+        return 2
     from pointcog import evaluation
     from pointcog.data import Dataset, DatasetError
 
@@ -231,8 +280,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_dataset)
 
     p = sub.add_parser("eval", help="evaluate a stage on a dataset against its ground truth")
-    p.add_argument("what", choices=("direction", "target"))
-    p.add_argument("--data", required=True, help="a dataset folder from `pointcog dataset`")
+    p.add_argument("what", choices=("direction", "target", "recognition"))
+    p.add_argument("--data", default=None, help="a dataset folder from `pointcog dataset` (direction, target)")
+    p.add_argument("--suite", default="4", help="recognition: scenes per class (a generated suite) or a suite folder")
+    p.add_argument("--seed", type=int, default=0, help="recognition: seed of a generated suite")
+    p.add_argument("--views", type=int, default=20, help="recognition: N_s views collected by the orbit")
+    p.add_argument("--cache", default="/tmp/pointcog-cache/recognition", help="recognition: per-episode cache ('' = none)")
+    p.add_argument("--write-suite", default=None, help="recognition: also save the suite's scenes to this folder")
+    p.add_argument("--out", default=None, help="recognition: write recognition.json and the memory-tree SVGs here")
+    p.add_argument("--mode", action="append", choices=("one-leaf", "sub-class"), help="recognition: memory mode(s)")
+    p.add_argument("--descriptor", action="append", choices=("dsa", "d2"), help="recognition: descriptor(s)")
+    p.add_argument("--threshold", type=float, default=0.67, help="recognition: open-ended protocol threshold")
     p.add_argument("--split", default=None, choices=("train", "val", "test"), help="only this split (default: all)")
     p.add_argument("--boxes", default="truth", choices=("truth",),
                    help="hand/human boxes: ground truth (the detector is not part of this build yet)")

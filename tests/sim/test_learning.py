@@ -1,0 +1,82 @@
+"""Closed-loop learning by orbit: coverage, the target in every view, recognition afterwards."""
+
+from __future__ import annotations
+
+import math
+import os
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+import numpy as np
+import pytest
+
+from pointcog.memory import ObjectsMemory
+from sim.learning import (LearningConfig, Obstacle, angular_coverage_deg, learn_by_orbit, plan_orbit,
+                          recognition_episode)
+from sim.simulation import Simulation
+from sim.suite import Instance, make_scene
+
+CAN = Instance("trash_can", 123, 1.0)
+
+
+@pytest.fixture(scope="module")
+def learned():
+    mem = ObjectsMemory()
+    scene = make_scene(CAN, 5)
+    with Simulation(scene) as sim:
+        rec = learn_by_orbit(sim, mem, name="trash can", config=LearningConfig(n_views=20))
+    return mem, rec, scene
+
+
+def test_orbit_covers_half_the_object_and_every_view_holds_the_target(learned):
+    mem, rec, scene = learned
+    assert rec.target_found and rec.target_correct and rec.success and rec.learned, rec.reason
+    assert len(rec.views) >= 15 and rec.descriptors.shape[0] == len(rec.views)
+    assert rec.coverage_deg >= 180.0, rec.coverage_deg
+    for v in rec.views:  # the chosen candidate's pixels are mostly the target's instance id
+        assert v.purity >= 0.9 and v.coverage >= 0.5 and v.n_points > 500, (v.index, v.purity, v.coverage)
+    # viewpoints keep clear of the person and the other objects
+    for o in scene.objects[1:] + ():
+        for v in rec.views:
+            assert math.hypot(v.robot_pose[0] - o.x, v.robot_pose[1] - o.y) > 0.35
+    for v in rec.views:
+        assert math.hypot(v.robot_pose[0] - scene.human.x, v.robot_pose[1] - scene.human.y) > 0.45
+    # driven, not teleported: every control step moves at most v_max * dt (+ rounding)
+    P = np.array(rec.path)
+    assert len(P) > 100
+    assert np.hypot(*np.diff(P[:, :2], axis=0).T).max() <= LearningConfig().v_max * LearningConfig().dt + 1e-6
+    assert rec.class_id is not None and mem.n_classes == 1 and mem.classes[0].name == "trash can"
+
+
+def test_learned_object_is_recognised_from_a_new_viewpoint_in_a_new_scene(learned):
+    mem, _, scene = learned
+    other = make_scene(CAN, 99)
+    assert (other.robot.x, other.robot.y) != (scene.robot.x, scene.robot.y) and other.lighting != scene.lighting
+    with Simulation(other) as sim:
+        r = recognition_episode(sim, mem)
+    assert r.target_found and r.target_correct
+    assert r.recognition.found and r.recognition.name == "trash can", r.recognition
+
+
+def test_never_learned_object_is_unrecognised(learned):
+    mem, _, _ = learned
+    with Simulation(make_scene(Instance("office_chair", 77, 1.0), 11)) as sim:
+        r = recognition_episode(sim, mem)
+    assert r.target_found and r.target_correct
+    assert not r.recognition.found and "unrecognised" in r.recognition.reason
+
+
+def test_plan_avoids_a_blocked_sector_and_starts_near_the_robot():
+    cfg = LearningConfig(n_views=18)
+    person = Obstacle(0.0, 1.4, 0.35, "person")  # due north of the object, on the orbit
+    plan = plan_orbit((0.0, 0.0), (2.0, 0.0), (person,), 0.25, 0.6, 0.5, 0.0, 44.3, cfg)
+    assert len(plan.angles) == 18 and 1.0 <= plan.radius <= cfg.max_radius
+    assert 180.0 <= plan.arc_deg < 360.0
+    for i in range(18):
+        x, y = plan.waypoint(i)
+        assert math.hypot(x - person.x, y - person.y) > person.radius + 0.177 + cfg.clearance - 1e-9
+    # the first viewpoint is the free arc's end nearer the robot's bearing (east)
+    assert abs(math.degrees(plan.angles[0])) < 120.0
+    assert angular_coverage_deg([math.degrees(a) for a in plan.angles]) == pytest.approx(plan.arc_deg, abs=1e-6)
+    free = plan_orbit((0.0, 0.0), (2.0, 0.0), (), 0.25, 0.6, 0.5, 0.0, 44.3, cfg)
+    assert free.arc_deg == 360.0 and free.angles[0] == pytest.approx(0.0)
