@@ -28,6 +28,10 @@ Choices (the thesis leaves them open):
 distances between seeded random point pairs on absolute bins (size kept), a
 histogram of heights above the lowest point, and four yaw-invariant extents
 (height, the two horizontal principal spreads, the largest horizontal radius).
+
+``dsa+d2``: both vectors concatenated (an addition: on our recognition suite the two
+disagree on different objects, and unknown objects that look like a learned class to
+one descriptor rarely do to both; see ``pointcog eval recognition``).
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ import numpy as np
 
 from pointcog.stage import StageResult, Stopwatch
 
-DESCRIPTORS: tuple[str, ...] = ("dsa", "d2")
+DESCRIPTORS: tuple[str, ...] = ("dsa", "d2", "dsa+d2")
 
 
 @dataclass(frozen=True)
@@ -78,6 +82,8 @@ class DescriptorConfig:
         """Length of the vector this configuration produces."""
         if self.method == "dsa":
             return self.h1 * self.h2
+        if self.method == "dsa+d2":
+            return self.h1 * self.h2 + self.d2_bins + self.height_bins + 4
         return self.d2_bins + self.height_bins + 4
 
 
@@ -240,7 +246,12 @@ def run(points: np.ndarray, config: DescriptorConfig = DescriptorConfig(), up: n
         vec = None
         if p is not None:
             try:
-                vec = dsa(p, config, up) if config.method == "dsa" else d2(p, config, up)
+                if config.method == "dsa":
+                    vec = dsa(p, config, up)
+                elif config.method == "d2":
+                    vec = d2(p, config, up)
+                else:
+                    vec = np.concatenate([dsa(p, config, up), d2(p, config, up)])
             except ValueError as e:
                 reason = str(e)
     if vec is None:

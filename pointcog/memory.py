@@ -17,7 +17,9 @@ did not change keeps its classifier when a class is added (only changed nodes ar
 retrained); the tree itself is built on features standardised with the statistics
 of all stored views.
 
-Addition beyond the thesis (``novelty="knn"``): an SVM over children always picks
+Additions beyond the thesis: ``decision="knn"`` (``MemoryConfig.ours()``) picks the class
+nearest in its k nearest views instead of walking the tree, then applies the novelty test below.
+``novelty="knn"``: an SVM over children always picks
 one, and with a single class in memory there is nothing to choose, so unknown
 objects would be recognised. At the leaf reached, the descriptor must also lie
 within the views of that leaf's class: its mean distance to the k nearest class
@@ -74,6 +76,18 @@ class MemoryConfig:
     novelty_factor: float = 2.0  # benchmarks/recognition_views.py: 1.5 rejects known views, 2.5 lets unknowns in
     transform: str = "sqrt"  # "sqrt", "log" or "none", before standardisation
     random_state: int = 0
+    # "tree": the thesis's walk down the SVM tree (Eq. 4.7), then the novelty test at the leaf.
+    # "knn" (addition): the class with the smallest mean distance from its novelty_k nearest views
+    # (globally standardised features), accepted when that distance passes the class's novelty test;
+    # the tree is still built (and drawn) but not asked.
+    decision: str = "tree"
+
+    @classmethod
+    def ours(cls, **kw) -> "MemoryConfig":
+        """Our best setting on the recognition suite: nearest-class decision, looser novelty factor."""
+        kw.setdefault("decision", "knn")
+        kw.setdefault("novelty_factor", 3.0)
+        return cls(**kw)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -82,6 +96,10 @@ class MemoryConfig:
             raise ValueError(f"MemoryConfig.novelty must be 'knn' or 'none', got {self.novelty!r}")
         if self.transform not in ("sqrt", "log", "none"):
             raise ValueError(f"MemoryConfig.transform must be 'sqrt', 'log' or 'none', got {self.transform!r}")
+        if self.decision not in ("tree", "knn"):
+            raise ValueError(f"MemoryConfig.decision must be 'tree' or 'knn', got {self.decision!r}")
+        if self.decision == "knn" and self.novelty != "knn":
+            raise ValueError("MemoryConfig.decision='knn' needs novelty='knn'")
         if not (0 < self.nu <= 1 and 0 < self.nu_sub <= 1 and 0 <= self.tau_r <= 1 and self.n_sub >= 1):
             raise ValueError(f"MemoryConfig out of range: {self}")
 
@@ -316,6 +334,20 @@ class ObjectsMemory:
         if x.shape != (self.dim,) or not np.all(np.isfinite(x)):
             return Recognition(found=False, reason=f"descriptor must be {self.dim} finite values, got {x.shape}")
         f = _features(x, self.config.transform)
+        if self.config.decision == "knn":
+            z = (f - self._mean) / self._std
+            best, best_d = None, np.inf
+            for c, Zc in self._std_views.items():
+                k = max(1, min(self.config.novelty_k, len(Zc) - 1))
+                d = float(np.sort(np.sqrt(((Zc - z) ** 2).sum(axis=1)))[:k].mean())
+                if d < best_d:
+                    best, best_d = c, d
+            if best_d > self._threshold[best]:
+                return Recognition(found=False, reason=f"unrecognised: novel (nearest class {best}, distance {best_d:.2f} > "
+                                   f"{self._threshold[best]:.2f})", confidence=0.0)
+            leaf = next(i for i, (c, _) in enumerate(self._leaves) if c == best)
+            return Recognition(found=True, class_id=best, name=self._names[best],
+                               confidence=float(1.0 - best_d / max(self._threshold[best], 1e-12)), path=(leaf,))
         node, path, conf = self._root, [self._root], 1.0
         while node in self._children and node not in self._pure:
             p = self._nodes[node].proba(f)

@@ -173,9 +173,9 @@ def _cmd_eval_recognition(args: argparse.Namespace) -> int:
         save_suite(suite, args.write_suite)
     collected = collect(suite, cache=args.cache or None, n_views=args.views, progress=not args.json)
     out = Path(args.out) if args.out else None
-    res = evaluate_suite(suite, collected, descriptors=tuple(args.descriptor or ("dsa", "d2")),
+    res = evaluate_suite(suite, collected, descriptors=tuple(args.descriptor or ("dsa", "d2", "dsa+d2")),
                          modes=tuple(args.mode or ("one-leaf", "sub-class")), out=out,
-                         open_ended_threshold=args.threshold)
+                         memories=tuple(args.memory or ("thesis", "ours")), open_ended_threshold=args.threshold)
     if out:
         (out / "recognition.json").write_text(json.dumps(res, indent=1, sort_keys=True, default=float))
     if args.json:
@@ -185,13 +185,24 @@ def _cmd_eval_recognition(args: argparse.Namespace) -> int:
     print(f"recognition suite: {len(m['learned_classes'])} classes learned by orbit ({args.views} views), "
           f"unknown classes {', '.join(m['unknown_classes'])}; episodes {m['episodes']}; "
           f"target found correctly {m['target_found_correct']}")
-    for mode, by in res["modes"].items():
-        for method, r in by.items():
-            print(format_tables(r, f"== {mode} / {method}: validation {100 * (r['validation_acc'] or 0):.1f}%  "
-                                   f"recognition {100 * (r['recognition_acc'] or 0):.1f}%  unknown rejection "
-                                   f"{100 * (r['unknown_rejection'] or 0):.1f}%  cv3 {100 * (r['cv3_acc'] or 0):.1f}%  "
-                                   f"cross-instance {100 * (r['cross_instance_acc'] or 0):.1f}%  "
-                                   f"{r['per_object_ms']:.2f} ms/object, learn max {r['learn_ms_max']:.0f} ms"))
+    pct = lambda v: "-" if v is None else f"{100 * v:.1f}%"  # noqa: E731
+    rows = []
+    for mem_name, mres in res["memories"].items():
+        for mode, by in mres["modes"].items():
+            for method, r in by.items():
+                print(format_tables(r, f"== memory {mem_name}, {mode}, {method}"))
+                oe = r["open_ended"]
+                rows.append(f"{mem_name:7s} {mode:9s} {method:7s} {pct(r['validation_acc']):>7s} {pct(r['recognition_acc']):>7s} "
+                            f"{pct(r['recognition_found_acc']):>7s} {pct(r['cross_instance_acc']):>7s} "
+                            f"{pct(r['unknown_rejection']):>7s} {pct(r['cv3_acc']):>7s} {oe['classes_learned']:>3d}/"
+                            f"{pct(oe['global_acc']):<6s} {r['per_object_ms']:6.2f} {r['learn_ms_max']:6.0f}")
+    print("\nsummary (recognition: same instance in new scenes; found: the pointed object found correctly; "
+          "cross: new instances; open-ended: classes learned / global accuracy)")
+    print(f"{'memory':7s} {'mode':9s} {'desc':7s} {'valid':>7s} {'recog':>7s} {'found':>7s} {'cross':>7s} {'unknown':>7s} "
+          f"{'cv3':>7s} {'open-ended':>10s} {'ms/obj':>6s} {'learn':>6s}")
+    print("\n".join(rows))
+    if out:
+        print(f"memory trees and recognition.json in {out}")
     return 0
 
 
@@ -282,14 +293,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("eval", help="evaluate a stage on a dataset against its ground truth")
     p.add_argument("what", choices=("direction", "target", "recognition"))
     p.add_argument("--data", default=None, help="a dataset folder from `pointcog dataset` (direction, target)")
-    p.add_argument("--suite", default="4", help="recognition: scenes per class (a generated suite) or a suite folder")
+    p.add_argument("--suite", default="6", help="recognition: scenes per class (a generated suite) or a suite folder")
     p.add_argument("--seed", type=int, default=0, help="recognition: seed of a generated suite")
     p.add_argument("--views", type=int, default=20, help="recognition: N_s views collected by the orbit")
     p.add_argument("--cache", default="/tmp/pointcog-cache/recognition", help="recognition: per-episode cache ('' = none)")
     p.add_argument("--write-suite", default=None, help="recognition: also save the suite's scenes to this folder")
     p.add_argument("--out", default=None, help="recognition: write recognition.json and the memory-tree SVGs here")
     p.add_argument("--mode", action="append", choices=("one-leaf", "sub-class"), help="recognition: memory mode(s)")
-    p.add_argument("--descriptor", action="append", choices=("dsa", "d2"), help="recognition: descriptor(s)")
+    p.add_argument("--descriptor", action="append", choices=("dsa", "d2", "dsa+d2"), help="recognition: descriptor(s)")
+    p.add_argument("--memory", action="append", choices=("thesis", "ours"),
+                   help="recognition: memory setting(s): the thesis's tree walk, or MemoryConfig.ours()")
     p.add_argument("--threshold", type=float, default=0.67, help="recognition: open-ended protocol threshold")
     p.add_argument("--split", default=None, choices=("train", "val", "test"), help="only this split (default: all)")
     p.add_argument("--boxes", default="truth", choices=("truth",),

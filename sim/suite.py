@@ -16,6 +16,7 @@ scenes per never-learned class. :func:`collect` runs them (cached per episode).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -308,16 +309,37 @@ def suite_dict(suite: Suite) -> dict:
 
 
 # --------------------------------------------------------------------------- the evaluation
-def evaluate_suite(suite: Suite, collected: list[Collected], descriptors: tuple[str, ...] = ("dsa", "d2"),
-                   modes: tuple[str, ...] = ("one-leaf", "sub-class"), memory_config=None,
+def evaluate_suite(suite: Suite, collected: list[Collected], descriptors: tuple[str, ...] = ("dsa", "d2", "dsa+d2"),
+                   modes: tuple[str, ...] = ("one-leaf", "sub-class"), memories: tuple[str, ...] = ("thesis", "ours"),
                    descriptor_configs: dict | None = None, out: str | Path | None = None,
                    open_ended_threshold: float = 0.67) -> dict:
-    """Chapter 4's tables per mode and descriptor (``modes.<mode>.<descriptor>.*``); trees written to ``out``."""
-    from pointcog import recognition_eval as rev
-    from pointcog.descriptor import DescriptorConfig
+    """Chapter 4's tables per memory, mode and descriptor; trees written to ``out``.
+
+    ``modes.<mode>.<descriptor>.*``: the thesis's memory (``MemoryConfig()``: tree walk with tau_r,
+    kNN novelty); ``memories.<name>.modes.<mode>.<descriptor>.*`` for every memory in ``memories``
+    (``"ours"``: ``MemoryConfig.ours()``).
+    """
     from pointcog.memory import MemoryConfig
 
-    base = memory_config or MemoryConfig()
+    configs = {"thesis": MemoryConfig(), "ours": MemoryConfig.ours()}
+    results: dict = {}
+    for name in memories:
+        r = _evaluate_memory(suite, collected, descriptors, modes, configs[name], descriptor_configs,
+                             out if name == memories[0] else None, open_ended_threshold)
+        if not results:
+            results = {"suite": r["suite"], "modes": {}, "memories": {}}
+        results["memories"][name] = {"modes": r["modes"], "config": dataclasses.asdict(configs[name])}
+        if name == "thesis":
+            results["modes"] = r["modes"]
+    if not results["modes"] and results["memories"]:
+        results["modes"] = next(iter(results["memories"].values()))["modes"]
+    return results
+
+
+def _evaluate_memory(suite, collected, descriptors, modes, base, descriptor_configs, out, open_ended_threshold) -> dict:
+    from pointcog import recognition_eval as rev
+    from pointcog.descriptor import DescriptorConfig
+
     learn_eps = [c for c in collected if c.episode.role == "learn"]
     results: dict = {"modes": {}, "suite": {
         "learned_classes": [c.episode.class_name for c in learn_eps], "unknown_classes": list(suite.unknown),

@@ -96,3 +96,20 @@ def test_deterministic_and_fast_on_a_large_cloud():
         np.testing.assert_array_equal(a.vector, b.vector)
         ms = min(descriptor.run(big, cfg, up=UP).ms for _ in range(5))
         assert ms < 5.0
+
+
+def test_hole_filling_makes_a_sparse_cloud_look_like_a_dense_one():
+    from pointcog.descriptor import deformation_map
+
+    rng = np.random.default_rng(3)
+    def cyl(n):
+        a, z = rng.uniform(-np.pi, np.pi, n), rng.uniform(0, 0.6, n)
+        return np.c_[0.2 * np.cos(a), 0.2 * np.sin(a), z]
+    dense, sparse = cyl(20000), cyl(600)
+    base = DescriptorConfig()
+    filled = DescriptorConfig(fill=2)
+    gap = lambda cfg: np.abs(deformation_map(dense, cfg) - deformation_map(sparse, cfg)).mean()
+    assert gap(filled) < 0.7 * gap(base)  # measured: 0.065 vs 0.108 m mean cell difference
+    both = DescriptorConfig(method="dsa+d2")
+    v = descriptor.run(dense, both).vector
+    assert v.shape == (both.length,) and np.allclose(v[:64], descriptor.run(dense).vector)

@@ -132,3 +132,27 @@ def test_corrupt_and_truncated_files(learned, tmp_path):
         ObjectsMemory.load(tmp_path / "m")
     with pytest.raises(MemoryFileError, match="nothing.json"):
         ObjectsMemory.load(tmp_path / "nothing")
+
+
+def test_ours_nearest_class_decision_recognises_rejects_and_survives_a_file(tmp_path):
+    train, test = _classes(0), _classes(1, n=10)
+    mem = ObjectsMemory(MemoryConfig.ours())
+    assert mem.config.decision == "knn"
+    ids = [mem.learn(X, name=f"c{i}") for i, X in enumerate(train)]
+    for cid, X in zip(ids, test):
+        assert np.mean([(r := mem.recognize(x)).found and r.class_id == cid for x in X]) >= 0.9
+    out = mem.recognize(np.full(D, 9.0))
+    assert not out.found and "novel" in out.reason
+    mem.save(tmp_path / "m")
+    back = ObjectsMemory.load(tmp_path / "m")
+    assert back.config == mem.config
+    assert [back.recognize(x).class_id for x in test[1]] == [mem.recognize(x).class_id for x in test[1]]
+    with pytest.raises(ValueError):
+        MemoryConfig(decision="knn", novelty="none")
+
+
+def test_two_view_classes_train_without_platt():
+    mem = ObjectsMemory()
+    a, b = _classes(0, n=2)[:2]
+    ia, ib = mem.learn(a, name="a"), mem.learn(b, name="b")
+    assert mem.recognize(a[0]).class_id == ia and mem.recognize(b[1]).class_id == ib
