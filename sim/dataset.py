@@ -21,7 +21,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
@@ -58,8 +58,13 @@ class DatasetSpec:
     views: int = 1
     shard_scenes: int = 4
     profile: str = "kinect"
+    sampler: str = "default"  # a name in sim.sampler.SAMPLER_PRESETS
 
     def __post_init__(self) -> None:
+        from sim.sampler import SAMPLER_PRESETS
+
+        if self.sampler not in SAMPLER_PRESETS:
+            raise DatasetSpecError(f"unknown sampler preset {self.sampler!r} (choose from {', '.join(SAMPLER_PRESETS)})")
         if self.scenes < 1:
             raise DatasetSpecError(f"scenes must be >= 1, got {self.scenes}")
         if self.seed < 0:
@@ -111,9 +116,9 @@ def shard_manifest_path(shard: int) -> str:
 
 
 def sampler_config(spec: DatasetSpec) -> Any:
-    from sim.sampler import SamplerConfig
+    from sim.sampler import SAMPLER_PRESETS
 
-    return SamplerConfig(bands=tuple(spec.bands), profile=spec.profile)
+    return replace(SAMPLER_PRESETS[spec.sampler], bands=tuple(spec.bands), profile=spec.profile)
 
 
 def scene_of(spec: DatasetSpec, scene_index: int) -> Any:
@@ -206,7 +211,7 @@ def _ray_render_shard(spec_dict: dict[str, Any], shard: int) -> tuple[int, dict[
 
 def _spec_from_dict(d: dict[str, Any]) -> DatasetSpec:
     return DatasetSpec(scenes=int(d["scenes"]), seed=int(d["seed"]), bands=tuple(d["bands"]), views=int(d["views"]),
-                       shard_scenes=int(d["shard_scenes"]), profile=str(d["profile"]))
+                       shard_scenes=int(d["shard_scenes"]), profile=str(d["profile"]), sampler=str(d.get("sampler", "default")))
 
 
 # --------------------------------------------------------------------------- writing (driver process)
@@ -461,7 +466,7 @@ def write_root_files(out: Path, spec: DatasetSpec) -> int:
         "format": FORMAT_NAME, "schema_version": SCHEMA_VERSION,
         "generator": {"name": GENERATOR, "version": GENERATOR_VERSION},
         "seed": spec.seed, "spec": spec.to_dict(),
-        "seeds": {"scene": "sim.sampler.sample_scene(seed, scene_index, SamplerConfig(bands, profile), band=bands[scene_index % len(bands)])",
+        "seeds": {"scene": "sim.sampler.sample_scene(seed, scene_index, SAMPLER_PRESETS[sampler] with bands and profile, band=bands[scene_index % len(bands)])",
                   "views": "sim.sampler.sample_views(scene, views, sha256('pointcog-views:{seed}:{scene_index}')[:4], band)",
                   "sensor": "sim.rng.stream(scene.seed, 'sensor', frame_index)",
                   "split": "sha256('pointcog-split:{seed}:{scene_index}')[:8] / 2**64 against the split fractions"},

@@ -16,10 +16,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Callable
 
 import numpy as np
 
 from pointcog.types import BANDS, Intrinsics, band_of
+from sim.human import _SKIN as _HUMAN_SKIN
 from sim.human import GESTURES, POINTING_GESTURES, HumanParams
 from sim.objects import CLASSES, build_object, max_footprint_radius, object_pose
 from sim.person import pose_person
@@ -84,6 +86,7 @@ class SamplerConfig:
     floor_colors: tuple[Color, ...] | None = None  # None = random muted colours
     wall_colors: tuple[Color, ...] | None = None
     facing_share: float = FACING_SHARE
+    target_in_view: bool = True  # pointing scenes: the robot also sees the pointed object (where it can)
 
     def __post_init__(self) -> None:
         from sim.kinect import PROFILES
@@ -218,10 +221,12 @@ def _blockers(scene: Scene) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(-1, 4)
 
 
-def _visible(T_wc: np.ndarray, person: _Person, blockers: np.ndarray, intr: Intrinsics, margin_px: float) -> bool:
-    """The palm projects into the image (with a margin), lies within the Kinect range and is not hidden
-    behind the person's torso/head or an object (sightline tested at 48 points)."""
-    P = person.palm
+def _visible(T_wc: np.ndarray, person: _Person, blockers: np.ndarray, intr: Intrinsics, margin_px: float,
+             point: np.ndarray | None = None, short: float = 0.09) -> bool:
+    """A point (default: the palm) projects into the image (with a margin), lies within the Kinect range
+    and is not hidden behind the person's torso/head or an object (sightline tested at 48 points,
+    stopping ``short`` metres before the point itself)."""
+    P = person.palm if point is None else point
     pc = T_wc[:3, :3].T @ (P - T_wc[:3, 3])
     if not KINECT_RANGE[0] <= pc[2] <= KINECT_RANGE[1]:
         return False
@@ -231,7 +236,7 @@ def _visible(T_wc: np.ndarray, person: _Person, blockers: np.ndarray, intr: Intr
         return False
     C = T_wc[:3, 3]
     seg = np.linalg.norm(P - C)
-    t = np.linspace(0.0, 1.0 - min(0.5, 0.09 / max(seg, 1e-6)), 48)[:, None]  # stop short of the hand itself
+    t = np.linspace(0.0, 1.0 - min(0.5, short / max(seg, 1e-6)), 48)[:, None]  # stop short of the point itself
     pts = C + t * (P - C)
     b = pts @ person.T_body_world[:3, :3].T + person.T_body_world[:3, 3]
     w, H = person.width, person.height
@@ -244,6 +249,19 @@ def _visible(T_wc: np.ndarray, person: _Person, blockers: np.ndarray, intr: Intr
         if ((d < blockers[None, :, 2]) & (pts[:, None, 2] < blockers[None, :, 3])).any():
             return False
     return True
+
+
+def target_in_view(scene: Scene, robot: RobotSpec | None = None, margin_px: int = 16) -> bool:
+    """Whether the pointed object's 3D box centre is in the image, in range and not hidden by the
+    person or another object (True when the scene has no target)."""
+    if scene.human.target is None:
+        return True
+    k = [o.id for o in scene.objects].index(scene.human.target)
+    centre, radius, _ = _target_cylinder(scene.seed, scene.objects[k])
+    blockers = np.delete(_blockers(scene), k, axis=0)
+    intr = Intrinsics.kinect_v1(scene.sensor.width, scene.sensor.height)
+    T = camera_pose(scene.robot if robot is None else robot)
+    return _visible(T, _person_of(scene), blockers, intr, margin_px, point=centre, short=radius)
 
 
 def predicted_hand_distance(scene: Scene) -> float:
@@ -289,9 +307,10 @@ def _mix(rng: np.random.Generator, palette: tuple[Color, ...]) -> Color:
 
 def _place_robot(rng: np.random.Generator, scene: Scene, person: _Person, band: str, facing: bool,
                  discs: list[tuple[float, float, float]], blockers: np.ndarray, tries: int,
-                 margin_px: float = 8.0) -> RobotSpec | None:
+                 margin_px: float = 8.0, also: Callable[[RobotSpec], bool] | None = None) -> RobotSpec | None:
     """A robot pose whose camera sees the palm at a distance in ``band``: draw the distance and the robot's
-    bearing around the person, solve for the camera position on that bearing, aim at the palm."""
+    bearing around the person, solve for the camera position on that bearing, aim at the palm.
+    ``also``: a further test the pose must pass (e.g. the target in view)."""
     lo, hi = BANDS[band]
     lo, hi = lo + _BAND_MARGIN, min(hi, KINECT_RANGE[1]) - _BAND_MARGIN
     P = person.palm
@@ -338,9 +357,49 @@ def _place_robot(rng: np.random.Generator, scene: Scene, person: _Person, band: 
         T = camera_pose(robot)
         if band_of(float(np.linalg.norm(P - T[:3, 3]))) != band:
             continue
-        if _visible(T, person, blockers, intr, margin_px):
+        if _visible(T, person, blockers, intr, margin_px) and (also is None or also(robot)):
             return robot
     return None
+
+
+def _sight_distance(C: np.ndarray, Q: np.ndarray, x: float, y: float) -> float:
+    """Floor-plane distance of (x, y) from the sightline segment camera C -> point Q."""
+    dx, dy = Q[0] - C[0], Q[1] - C[1]
+    t = np.clip(((x - C[0]) * dx + (y - C[1]) * dy) / max(1e-9, dx * dx + dy * dy), 0.0, 1.0)
+    return math.hypot(x - C[0] - t * dx, y - C[1] - t * dy)
+
+
+# --------------------------------------------------------------------------- presets
+
+#: The human model's skin tones, light to dark (samples mix two neighbours).
+SKIN_TONES: tuple[Color, ...] = tuple(tuple(float(v) for v in row) for row in _HUMAN_SKIN)  # type: ignore[misc]
+#: Object classes, gestures kept out of the "train" preset (the held-out set has them).
+HELD_OUT_CLASSES = ("lamp", "bottle", "tire")
+HELD_OUT_GESTURES = ("point-thumb-out", "ok")
+
+
+def _presets() -> dict[str, SamplerConfig]:
+    train = SamplerConfig(
+        skin_tones=SKIN_TONES[:5], height_range=(1.6, 1.9), build_range=(0.9, 1.15),
+        clothes_value_range=(0.2, 0.85), clothes_saturation_range=(0.1, 0.65),
+        ambient_range=(0.25, 0.5), sun_intensity_range=(2.0, 4.5),
+        classes=tuple(c for c in CLASSES if c not in HELD_OUT_CLASSES),
+        pointing_gestures=tuple(g for g in POINTING_GESTURES if g not in HELD_OUT_GESTURES),
+        other_gestures=tuple(g for g in SamplerConfig().other_gestures if g not in HELD_OUT_GESTURES),
+    )
+    held_out = SamplerConfig(
+        skin_tones=SKIN_TONES[4:], height_range=(1.5, 2.0), build_range=(0.8, 1.3),
+        clothes_value_range=(0.05, 0.98), clothes_saturation_range=(0.0, 0.95),
+        ambient_range=(0.15, 0.7), sun_intensity_range=(1.0, 6.0),
+    )
+    return {"default": SamplerConfig(), "train": train, "held-out": held_out}
+
+
+#: Named sampler settings for ``pointcog dataset --sampler NAME``. "train" narrows every
+#: randomisation range and keeps out 3 object classes and 2 gesture variants; "held-out"
+#: covers what "train" did not (darker skin tones, wider body sizes, clothes and light, all
+#: classes and gestures), for measuring generalisation rather than memorisation.
+SAMPLER_PRESETS: dict[str, SamplerConfig] = _presets()
 
 
 # --------------------------------------------------------------------------- the sampler
@@ -433,21 +492,24 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
         scene = Scene(seed=sseed, human=human, objects=tuple(objects), robot=RobotSpec(), sensor=sensor,
                       lighting=lighting, room=room, name=f"scene-{index:06d}")
         person = _person_of(scene)
-        robot = _place_robot(lr, scene, person, band, facing, discs, _blockers(scene), _ROBOT_TRIES)
+        # The target in view too, where the geometry allows: a close-band hand is high in a view tilted
+        # up, where the floor is mostly out of sight, so after half the tries the hand alone will do.
+        need_target = target is not None and cfg.target_in_view and attempt < _LAYOUT_TRIES // 2
+        also = (lambda rb, sc=scene: target_in_view(sc, rb)) if need_target else None
+        robot = _place_robot(lr, scene, person, band, facing, discs, _blockers(scene), _ROBOT_TRIES, also=also)
         if robot is None:
             continue
         # The other objects: near the target (or the person), clear of everyone and of the camera's sightline.
         discs.append((robot.x, robot.y, ROBOT_RADIUS))
         C, P = camera_pose(robot)[:3, 3], person.palm
+        sightlines = [P] + ([np.array([objects[0].x, objects[0].y])] if target is not None else [])
         centre = (objects[0].x, objects[0].y) if objects else (hx, hy)
         for k in range(len(objects), n_objects):
             rad = max_footprint_radius(classes[k], scales[k])
             for _ in range(40):
                 ox = round(float(centre[0] + lr.uniform(-2.5, 2.5)), 4)
                 oy = round(float(centre[1] + lr.uniform(-2.5, 2.5)), 4)
-                t = np.clip(((ox - C[0]) * (P[0] - C[0]) + (oy - C[1]) * (P[1] - C[1]))
-                            / max(1e-9, (P[0] - C[0]) ** 2 + (P[1] - C[1]) ** 2), 0.0, 1.0)
-                sight = math.hypot(ox - C[0] - t * (P[0] - C[0]), oy - C[1] - t * (P[1] - C[1]))
+                sight = min(_sight_distance(C, Q, ox, oy) for Q in sightlines)
                 if sight > rad + 0.05 and _free(ox, oy, rad, discs, half):
                     objects.append(ObjectSpec(f"obj{k}", classes[k], ox, oy, round(float(lr.uniform(-180, 180)), 3), scales[k]))
                     discs.append((ox, oy, rad))
@@ -480,10 +542,11 @@ def sample_views(scene: Scene, k: int, seed: int, band: str | None = None) -> tu
     discs = [(scene.human.x, scene.human.y, HUMAN_RADIUS)]
     discs += [(o.x, o.y, max_footprint_radius(o.class_name, o.scale)) for o in scene.objects]
     rng = stream(seed, "views", scene.seed, band)
+    also = (lambda rb: target_in_view(scene, rb)) if scene.human.target is not None else None
     for _ in range(200 * k):
         if len(views) >= k:
             break
-        robot = _place_robot(rng, scene, person, band, False, discs, blockers, 1)
+        robot = _place_robot(rng, scene, person, band, False, discs, blockers, 1, also=also)
         if robot is not None:
             views.append(robot)
     if len(views) < k:

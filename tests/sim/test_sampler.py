@@ -155,3 +155,37 @@ def test_failure_names_seed_index_band():
     cfg = SamplerConfig(room_size_range=(4.0, 4.0), pointing_ratio=1.0, target_distance_range=(6.0, 7.0))
     with pytest.raises(RuntimeError, match=r"seed=3 index=4 band='far'"):
         sample_scene(3, 4, cfg, band="far")
+
+
+def test_pointing_scenes_show_their_target_where_the_geometry_allows():
+    from sim.sampler import predicted_hand_distance, target_in_view
+
+    seen = {"close": [], "mid": [], "far": []}
+    for i in range(45):
+        sc = sample_scene(17, i, SamplerConfig(pointing_ratio=1.0))
+        seen[band_of(predicted_hand_distance(sc))].append(target_in_view(sc))
+    assert all(seen["mid"]) and all(seen["far"]) and len(seen["mid"]) > 5 and len(seen["far"]) > 5
+    assert np.mean(seen["close"]) > 0.5  # a close hand is high in an upward view: best effort
+
+
+def test_rendered_targets_are_visible(make_sim):
+    for i in range(3):
+        sc = sample_scene(23, i, SamplerConfig(pointing_ratio=1.0), band="mid")
+        truth = make_sim(sc).render().truth
+        assert truth.object(truth.target_id).visible_pixels > 200
+
+
+def test_presets_keep_out_classes_gestures_and_ranges():
+    from sim.sampler import HELD_OUT_CLASSES, HELD_OUT_GESTURES, SAMPLER_PRESETS, SKIN_TONES
+
+    train, held = SAMPLER_PRESETS["train"], SAMPLER_PRESETS["held-out"]
+    assert not set(train.classes) & set(HELD_OUT_CLASSES) and set(HELD_OUT_CLASSES) <= set(held.classes)
+    assert not set(train.pointing_gestures + train.other_gestures) & set(HELD_OUT_GESTURES)
+    assert set(HELD_OUT_GESTURES) <= set(held.pointing_gestures + held.other_gestures)
+    assert held.height_range[0] < train.height_range[0] and held.height_range[1] > train.height_range[1]
+    assert held.ambient_range[0] < train.ambient_range[0] and held.ambient_range[1] > train.ambient_range[1]
+    lum = lambda c: float(np.mean(c))  # noqa: E731
+    darkest_train = min(lum(c) for c in train.skin_tones)
+    scenes = [sample_scene(5, i, held) for i in range(20)]
+    assert sum(lum(s.human.skin_color) < darkest_train for s in scenes) >= 10
+    assert min(lum(c) for c in held.skin_tones) == min(lum(c) for c in SKIN_TONES)
