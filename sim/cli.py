@@ -91,7 +91,7 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
         return 2
     try:
         spec = DatasetSpec(scenes=args.scenes, seed=args.seed, bands=tuple(b.strip() for b in args.bands.split(",") if b.strip()),
-                           views=args.views, shard_scenes=args.shard_scenes, profile=args.profile)
+                           views=args.views, shard_scenes=args.shard_scenes, profile=args.profile, sampler=args.sampler)
         result = generate(spec, args.out, workers=args.workers, resume=args.resume, backend=args.backend,
                           ray_address=args.ray_address, progress=not args.quiet)
     except DatasetSpecError as exc:
@@ -324,3 +324,5 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+    p.add_argument("--sampler", choices=("default", "train", "held-out"), default="default",
+                   help="randomisation preset (sim.sampler.SAMPLER_PRESETS): train narrows the ranges, held-out covers the rest")
