@@ -32,6 +32,7 @@ from pointcog.data import (
     SHARD_DIR, SPLITS, frame_path, split_of,
 )
 from pointcog.types import BANDS, INSTANCE_IDS, OBJECT_ID_BASE
+from sim.frame_io import atomic_write
 
 GENERATOR = "pointcog-sim-dataset"
 GENERATOR_VERSION = "2"  # 2: PNG filters fixed per file kind (PNG_LEVELS)
@@ -219,15 +220,6 @@ def _spec_from_dict(d: dict[str, Any]) -> DatasetSpec:
 
 def sha256_bytes(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
-
-
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write to a temporary name in the same folder, then rename: no half file under the real name."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-    os.replace(tmp, path)
 
 
 def manifest_text(hashes: dict[str, str]) -> bytes:

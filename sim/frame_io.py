@@ -32,7 +32,9 @@ def depth_from_mm(depth_mm: np.ndarray) -> np.ndarray:
     return np.asarray(depth_mm, dtype=np.float32) / np.float32(1000.0)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write to a temporary name in the same folder, then rename: no half file under the real name."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     tmp.write_bytes(data)
     os.replace(tmp, path)
@@ -46,11 +48,11 @@ def write_png(path: str | Path, image: np.ndarray) -> None:
     ok, buf = cv2.imencode(".png", image)
     if not ok:
         raise OSError(f"could not encode {path} as PNG")
-    _atomic_write(Path(path), buf.tobytes())
+    atomic_write(Path(path), buf.tobytes())
 
 
 def write_json(path: str | Path, data: Any) -> None:
-    _atomic_write(Path(path), (json.dumps(data, sort_keys=True, indent=1) + "\n").encode())
+    atomic_write(Path(path), (json.dumps(data, sort_keys=True, indent=1) + "\n").encode())
 
 
 def overlay(rgb: np.ndarray, truth: GroundTruth, mask: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
@@ -113,4 +115,4 @@ def write_frame(out_dir: str | Path, sim_frame: Any, with_overlay: bool = True) 
     return paths
 
 
-__all__ = ["INSTANCE_IDS", "depth_from_mm", "depth_to_mm", "overlay", "write_frame", "write_json", "write_png"]
+__all__ = ["INSTANCE_IDS", "atomic_write", "depth_from_mm", "depth_to_mm", "overlay", "write_frame", "write_json", "write_png"]
