@@ -303,6 +303,41 @@ def plan_orbit(centre_xy, robot_xy, obstacles: tuple[Obstacle, ...], object_radi
                      object_height=float(object_height), arc_start=_wrap(a0), approach=tuple(_wrap(a) for a in approach))
 
 
+def _clear(p, q, obstacles: tuple[Obstacle, ...], centre: np.ndarray, object_radius: float, cfg: LearningConfig) -> bool:
+    """The robot can drive straight from p to q: the segment keeps clear of the object and the obstacles."""
+    p, q = np.asarray(p, float), np.asarray(q, float)
+    if _seg_dist(centre, p, q) < object_radius + ROBOT_RADIUS + cfg.clearance:
+        return False
+    for o in obstacles:
+        c, need = np.array([o.x, o.y]), o.radius + ROBOT_RADIUS + 0.5 * cfg.clearance
+        if np.linalg.norm(p - c) < need:  # already that close (a bump marker): moving away must stay possible
+            continue
+        if _seg_dist(c, p, q) < need:
+            return False
+    return True
+
+
+def _route(centre: np.ndarray, start, a: float, R: float, plan: OrbitPlan, obstacles: tuple[Obstacle, ...],
+           cfg: LearningConfig) -> list[tuple[float, float]] | None:
+    """Waypoints from ``start`` to the viewpoint at bearing ``a``, radius ``R``: straight when clear, else along a
+    circle about the object (radius R, then wider, then narrower) in 15-degree steps; None when nothing is clear."""
+    goal = (centre[0] + R * math.cos(a), centre[1] + R * math.sin(a))
+    if _clear(start, goal, obstacles, centre, plan.object_radius, cfg):
+        return [goal]
+    b = math.atan2(start[1] - centre[1], start[0] - centre[0])
+    for rr in (R, R + 0.5, R + 0.9, R - 0.3):
+        if rr - plan.object_radius < ROBOT_RADIUS + cfg.clearance:
+            continue
+        for sweep in (_wrap(a - b), _wrap(a - b) - math.copysign(2 * math.pi, _wrap(a - b))):  # short way, long way
+            n = max(1, int(abs(sweep) / math.radians(15.0)))
+            pts = [(centre[0] + rr * math.cos(b + sweep * k / n), centre[1] + rr * math.sin(b + sweep * k / n))
+                   for k in range(n + 1)] + [goal]
+            path = [tuple(start)] + pts
+            if all(_clear(path[k], path[k + 1], obstacles, centre, plan.object_radius, cfg) for k in range(len(path) - 1)):
+                return pts
+    return None
+
+
 # --------------------------------------------------------------------------- driving
 class _Driver:
     """Differential-drive moves on odometry: rotate in place, drive straight, face a point."""
@@ -328,15 +363,24 @@ class _Driver:
             self._step(0.0, 0.0)
 
     def rotate_to(self, yaw: float) -> bool:
+        """Turn in place the short way; when that bumps (the Kinect is not round), the long way round."""
+        if self._rotate(yaw, long_way=False):
+            return True
+        return self._rotate(yaw, long_way=True)
+
+    def _rotate(self, yaw: float, long_way: bool) -> bool:
         cfg = self.cfg
         for _ in range(cfg.max_steps_per_move):
             err = _wrap(yaw - self.sim.robot.odometry[2])
             if abs(err) < math.radians(cfg.face_tol_deg) and abs(self.sim.robot.velocity[1]) < 0.3:
                 break
+            if long_way and abs(err) > math.radians(20.0):
+                err = err - math.copysign(2 * math.pi, err)
             w = float(np.clip(2.5 * err, -cfg.omega_max, cfg.omega_max))
             if abs(w) < 0.15:
                 w = math.copysign(0.15, err)
             if not self._step(0.0, w):
+                self.stop()
                 return False
         self.stop()
         return True
@@ -530,16 +574,17 @@ def learn_by_orbit(sim: Simulation, memory: ObjectsMemory | None = None, name: s
             continue
         a = angles[i]
         ok = True
-        # off the circle after a bump, or the straight line would cut the object: go round along the circle
-        x, y, _ = sim.robot.odometry
-        b = math.atan2(y - plan.centre[1], x - plan.centre[0])
-        if _seg_dist(np.asarray(plan.centre), np.array([x, y]), np.array([plan.centre[0] + plan.radius * math.cos(a),
-                     plan.centre[1] + plan.radius * math.sin(a)])) < plan.object_radius + ROBOT_RADIUS + cfg.clearance:
-            n_via = int(abs(_wrap(a - b)) / math.radians(15.0))
-            for k in range(1, n_via + 1):
-                v_a = b + _wrap(a - b) * k / (n_via + 1)
-                if not drv.drive_to((plan.centre[0] + plan.radius * math.cos(v_a), plan.centre[1] + plan.radius * math.sin(v_a))):
-                    drv.back_off()
+        # the straight line to the viewpoint must keep clear of the object and of every obstacle seen so
+        # far; else go round along a circle (the orbit's, or a wider/narrower one) whose points are free
+        route = _route(np.asarray(plan.centre), sim.robot.odometry[:2], a, R, plan, tuple(known), cfg)
+        if route is None:
+            rec.skipped.append(i)
+            rec.blocked.append(i)
+            continue
+        for via in route:
+            if not drv.drive_to(via):
+                drv.back_off()
+                break
         ok = drv.drive_to((plan.centre[0] + R * math.cos(a), plan.centre[1] + R * math.sin(a)))
         if ok:
             centre = np.mean(chosen, axis=0)
