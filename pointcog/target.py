@@ -25,6 +25,14 @@ literature [41] uses. The cone test itself uses every point (the thesis's "at le
 point"). Without p1 / p2, p1 = the ray origin and p2 = p1 - 0.05 m x direction (a 5 cm hand
 behind the fingertip, along the ray).
 
+Ours ("ray-likelihood"): the estimated ray is uncertain, and its lateral error grows with
+the distance along it (a direction error of about 10 degrees; the hand's position is known to
+a few centimetres). Each object point at distance s along the ray and d from it has the
+Gaussian log-likelihood -(d / sigma(s))^2 / 2 - log sigma(s), sigma(s) = sigma0 + s tan(beta);
+an object scores its best point, and the most likely object wins. Unlike a cone, nothing is
+cut off; unlike the orthogonal distance, an object far along the ray needs to be closer to it,
+and the normalisation makes the first object on the ray win over one behind it.
+
 Baselines: "angle" picks the smallest angle between the ray and the line from the ray
 origin to the centroid [41]; "distance" the smallest orthogonal distance from the centroid to
 the ray [51]. Both only consider objects whose centroid is within baseline_max_deg of the
@@ -43,7 +51,7 @@ import numpy as np
 from pointcog.stage import StageResult, Stopwatch
 from pointcog.types import Ray
 
-METHODS = ("thesis", "angle", "distance")
+METHODS = ("thesis", "angle", "distance", "ray-likelihood")
 
 
 class HasPoints(Protocol):
@@ -62,12 +70,16 @@ class TargetConfig:
     alpha2_deg: float = 30.0
     hand_length: float = 0.05
     baseline_max_deg: float = 90.0
+    sigma0: float = 0.05  # ray-likelihood: lateral uncertainty at the hand (m)
+    beta_deg: float = 10.0  # ray-likelihood: angular uncertainty of the direction
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"TargetConfig.method must be one of {METHODS}, got {self.method!r}")
         if not (0 < self.alpha1_deg <= self.alpha2_deg < 90):
             raise ValueError("TargetConfig needs 0 < alpha1_deg <= alpha2_deg < 90")
+        if not (self.sigma0 > 0 and 0 <= self.beta_deg < 90):
+            raise ValueError("TargetConfig needs sigma0 > 0 and 0 <= beta_deg < 90")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -185,6 +197,17 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
                 reason=f"no object within {cfg.alpha2_deg:g} deg of the pointing ray "
                        f"(closest {np.nanmin(np.degrees(min_ang)):.1f} deg)",
             )
+    elif method == "ray-likelihood":
+        q = P - o
+        along = q @ v
+        lateral = np.linalg.norm(q - along[:, None] * v, axis=1)
+        sigma = cfg.sigma0 + np.maximum(along, 0.0) * math.tan(math.radians(cfg.beta_deg))
+        nll = 0.5 * (lateral / sigma) ** 2 + np.log(sigma)
+        nll[along <= 0] = np.inf  # behind the hand
+        scores[idx] = np.minimum.reduceat(nll, starts)
+        if not np.isfinite(scores).any():
+            return TargetSelection(found=False, method=method, scores=tuple(scores.tolist()), **figures,
+                                   reason="every object is behind the hand")
     else:
         ang0 = np.full(k, np.nan)
         ang0[idx] = _angle(v, centroid[idx] - o)

@@ -159,3 +159,28 @@ def test_rendered_true_ray_selects_the_target(rendered) -> None:
     chosen = res.candidates[sel.index]
     ids = f.mask[chosen.pixels[:, 1], chosen.pixels[:, 0]]
     assert np.mean(ids == t.object(t.target_id).instance_id) > 0.5
+
+
+def test_ray_likelihood_prefers_the_object_on_the_ray_and_the_first_one_along_it() -> None:
+    # on the ray at 2 m beats 12 deg off at 1.5 m (0.31 m lateral, 2.2 sigma)
+    sel = pick([at(12.0, 1.5), at(0.0, 2.0)], "ray-likelihood")
+    assert sel.found and sel.index == 1
+    # two objects both on the ray: the nearer one (its sigma is smaller) wins
+    sel = pick([at(0.0, 3.0), at(0.0, 1.2)], "ray-likelihood")
+    assert sel.index == 1
+    # the tolerance grows with range: 0.3 m off the ray is 2.1 sigma at 0.5 m (sigma 0.14 m) but only
+    # 0.5 sigma at 3 m (sigma 0.58 m), so the far object wins; at 0.1 m off, the near one does
+    assert pick([Blob([0.3, 0.0, 0.5]), Blob([0.3, 0.0, 3.0])], "ray-likelihood").index == 1
+    assert pick([Blob([0.1, 0.0, 0.5]), Blob([0.1, 0.0, 3.0])], "ray-likelihood").index == 0
+    # exact figures: the score is the best point's -log-likelihood
+    one = Blob([0.0, 0.0, 1.0], n=1, radius=0.0)
+    sel = pick([one], "ray-likelihood")
+    sigma = 0.05 + 1.0 * math.tan(math.radians(10.0))
+    assert sel.scores[0] == pytest.approx(math.log(sigma))
+
+
+def test_ray_likelihood_ignores_objects_behind_the_hand() -> None:
+    sel = pick([Blob([0.0, 0.0, -1.0]), Blob([0.0, 0.0, -2.0])], "ray-likelihood")
+    assert not sel.found and "behind" in sel.reason
+    with pytest.raises(ValueError):
+        TargetConfig(method="ray-likelihood", sigma0=0.0)
