@@ -383,5 +383,32 @@ def _evaluate_memory(suite, collected, descriptors, modes, base, descriptor_conf
                 f = out / f"memory_tree_{mode}_{method}.svg"
                 f.write_text(svg)
                 res["tree_file"] = str(f)
+                res["tree_png"] = str(svg_to_png(svg, f.with_suffix(".png")))
             results["modes"].setdefault(mode, {})[method] = res
     return results
+
+
+def svg_to_png(svg: str, path: str | Path, scale: float = 1.5) -> Path:
+    """Draw the simple SVG of :meth:`ObjectsMemory.tree_svg` (lines, circles, rects, text) with cv2."""
+    import re
+
+    import cv2
+
+    m = re.search(r'width="(\d+)" height="(\d+)"', svg)
+    w, h = (int(m.group(1)), int(m.group(2))) if m else (640, 320)
+    img = np.full((int(h * scale), int(w * scale), 3), 255, np.uint8)
+    S = lambda v: int(round(float(v) * scale))  # noqa: E731
+    for x1, y1, x2, y2 in re.findall(r'<line x1="([\d.]+)" y1="([\d.]+)" x2="([\d.]+)" y2="([\d.]+)"', svg):
+        cv2.line(img, (S(x1), S(y1)), (S(x2), S(y2)), (0, 0, 0), 1, cv2.LINE_AA)
+    for cx, cy in re.findall(r'<circle cx="([\d.]+)" cy="([\d.]+)"', svg):
+        cv2.circle(img, (S(cx), S(cy)), S(4), (128, 128, 128), -1, cv2.LINE_AA)
+    for x, y, rw, rh in re.findall(r'<rect x="([\d.-]+)" y="([\d.-]+)" width="([\d.]+)" height="([\d.]+)"', svg):
+        cv2.rectangle(img, (S(x), S(y)), (S(float(x) + float(rw)), S(float(y) + float(rh))), (180, 130, 70), -1)
+    for k, (x, y, text) in enumerate(re.findall(r'<text x="([\d.]+)" y="([\d.]+)"[^>]*>([^<]*)</text>', svg)):
+        text = text.replace("&lt;", "<").replace("&amp;", "&")
+        (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.35 * scale, 1)
+        yy = S(y) + (k % 2) * S(11)  # alternate rows so neighbouring labels do not overlap
+        cv2.putText(img, text, (S(x) - tw // 2, yy), cv2.FONT_HERSHEY_SIMPLEX, 0.35 * scale, (0, 0, 0), 1, cv2.LINE_AA)
+    path = Path(path)
+    cv2.imwrite(str(path), img)
+    return path

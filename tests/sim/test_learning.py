@@ -80,3 +80,32 @@ def test_plan_avoids_a_blocked_sector_and_starts_near_the_robot():
     assert angular_coverage_deg([math.degrees(a) for a in plan.angles]) == pytest.approx(plan.arc_deg, abs=1e-6)
     free = plan_orbit((0.0, 0.0), (2.0, 0.0), (), 0.25, 0.6, 0.5, 0.0, 44.3, cfg)
     assert free.arc_deg == 360.0 and free.angles[0] == pytest.approx(0.0)
+
+
+def test_eval_recognition_on_a_tiny_saved_suite(tmp_path, capsys):
+    import json
+
+    from sim.cli import main
+    from sim.suite import build_suite, load_suite, save_suite
+
+    suite = build_suite(1, seed=3, known=("trash_can", "ball"), unknown=("tire",), n_cross=1)
+    assert [e.role for e in suite.episodes] == ["learn", "recognise", "cross"] * 2 + ["unknown"]
+    save_suite(suite, tmp_path / "suite")
+    back = load_suite(tmp_path / "suite")
+    assert [e.scene.to_dict() for e in back.episodes] == [e.scene.to_dict() for e in suite.episodes]
+    args = ["eval", "recognition", "--suite", str(tmp_path / "suite"), "--views", "18", "--cache", str(tmp_path / "cache"),
+            "--out", str(tmp_path / "out"), "--json"]
+    assert main(args) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert set(res["suite"]["learning"]) == {"trash_can", "ball"}
+    assert all(v["views"] >= 15 for v in res["suite"]["learning"].values())
+    for mem in ("thesis", "ours"):
+        for mode in ("one-leaf", "sub-class"):
+            for d in ("dsa", "d2", "dsa+d2"):
+                r = res["memories"][mem]["modes"][mode][d]
+                for key in ("validation_acc", "recognition_acc", "unknown_rejection", "cv3_acc", "per_class"):
+                    assert key in r
+    r = res["modes"]["one-leaf"]["dsa"]
+    assert r["tables"]["4.3"]["Overall"]["n"] == 3 and r["validation_acc"] >= 0.9
+    assert (tmp_path / "out" / "memory_tree_one-leaf_dsa.png").stat().st_size > 1000
+    assert main(args) == 0  # second run from the cache
