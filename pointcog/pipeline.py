@@ -33,17 +33,18 @@ STAGES = ("segment", "direction", "objects", "target")
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """One config per stage. The default uses our best direction method; ``thesis()`` the thesis's."""
+    """One config per stage. The default uses our best methods (direction "arm-axis", target
+    "ray-likelihood"); ``thesis()`` the thesis's."""
 
     segment: SegmentConfig = SegmentConfig()
     direction: DirectionConfig = DirectionConfig(method="arm-axis")
     objects: ObjectsConfig = ObjectsConfig()
-    target: TargetConfig = TargetConfig()
+    target: TargetConfig = TargetConfig(method="ray-likelihood")
 
     @classmethod
     def thesis(cls) -> "PipelineConfig":
         """Every stage exactly as the thesis describes it (Table 2.2, Algorithm 1)."""
-        return cls(direction=DirectionConfig(method="thesis"))
+        return cls(direction=DirectionConfig(method="thesis"), target=TargetConfig(method="thesis"))
 
 
 @dataclass(frozen=True)
