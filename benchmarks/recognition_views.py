@@ -151,21 +151,26 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, default=Path("/tmp/mem10/views"))
     ap.add_argument("--render-only", action="store_true")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--per-class", action="store_true")
     args = ap.parse_args()
     views = load_views(args.cache)
     if args.render_only:
         return
-    results: dict = {"modes": {}}
-    for mode in ("one-leaf", "sub-class"):
-        for method in descriptor.DESCRIPTORS:
-            res = evaluate(views, method, mode)
-            results["modes"].setdefault(mode, {})[method] = res
-            print(f"{mode:9s} {method:4s}  validation {res['validation_acc']:.3f}  recognition {res['recognition_acc']:.3f}  "
-                  f"unknown rejection {res['unknown_rejection']:.3f}  | descriptor {res['descriptor_ms_median']:.2f} ms  "
-                  f"recognise {res['recognize_ms_median']:.2f} ms  learn max {res['learn_ms_max']:.0f} ms  "
-                  f"leaves {res['leaves']}")
-            for cls, d in res["per_class"].items():
-                print(f"      {cls:13s} " + "  ".join(f"{k} {v:.2f}" for k, v in d.items()))
+    results: dict = {"modes": {}, "memories": {}}
+    for mem_name, mem_kw in (("thesis", {}), ("ours", {"decision": "knn", "novelty_factor": 3.0})):
+        for mode in ("one-leaf", "sub-class"):
+            for method in descriptor.DESCRIPTORS:
+                res = evaluate(views, method, mode, mem_kw)
+                results["memories"].setdefault(mem_name, {}).setdefault(mode, {})[method] = res
+                if mem_name == "thesis":
+                    results["modes"].setdefault(mode, {})[method] = res
+                print(f"{mem_name:6s} {mode:9s} {method:6s}  validation {res['validation_acc']:.3f}  recognition {res['recognition_acc']:.3f}  "
+                      f"unknown rejection {res['unknown_rejection']:.3f}  | descriptor {res['descriptor_ms_median']:.2f} ms  "
+                      f"recognise {res['recognize_ms_median']:.2f} ms  learn max {res['learn_ms_max']:.0f} ms  "
+                      f"leaves {res['leaves']}")
+                if args.per_class:
+                    for cls, d in res["per_class"].items():
+                        print(f"      {cls:13s} " + "  ".join(f"{k} {v:.2f}" for k, v in d.items()))
     if args.json:
         print(json.dumps(results, indent=1))
 
