@@ -251,7 +251,13 @@ class Collected:
 
 
 def _key(e: Episode, extra: dict) -> str:
-    doc = json.dumps({"v": COLLECT_VERSION if e.role != "learn" else LEARN_VERSION, "role": e.role, "scene": e.scene.to_dict(), **extra}, sort_keys=True, default=str)
+    """Cache key: the episode's scene and role, the collector versions and the perception settings used."""
+    from pointcog.pipeline import PipelineConfig
+    from sim.learning import LearningConfig
+
+    settings = repr(PipelineConfig()) + (repr(LearningConfig()) if e.role == "learn" else "")
+    doc = json.dumps({"v": COLLECT_VERSION if e.role != "learn" else LEARN_VERSION, "role": e.role, "scene": e.scene.to_dict(),
+                      "settings": hashlib.sha1(settings.encode()).hexdigest(), **extra}, sort_keys=True, default=str)
     return hashlib.sha1(doc.encode()).hexdigest()[:16]
 
 
