@@ -542,11 +542,13 @@ def sample_views(scene: Scene, k: int, seed: int, band: str | None = None) -> tu
     discs = [(scene.human.x, scene.human.y, HUMAN_RADIUS)]
     discs += [(o.x, o.y, max_footprint_radius(o.class_name, o.scale)) for o in scene.objects]
     rng = stream(seed, "views", scene.seed, band)
+    # Poses that also see the pointed object first (half the tries), then any pose that sees the hand.
     also = (lambda rb: target_in_view(scene, rb)) if scene.human.target is not None else None
-    for _ in range(200 * k):
+    for attempt in range(200 * k):
         if len(views) >= k:
             break
-        robot = _place_robot(rng, scene, person, band, False, discs, blockers, 1, also=also)
+        robot = _place_robot(rng, scene, person, band, False, discs, blockers, 1,
+                             also=also if attempt < 100 * k else None)
         if robot is not None:
             views.append(robot)
     if len(views) < k:
