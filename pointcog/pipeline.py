@@ -12,6 +12,7 @@ Runs unchanged on frames from a real Kinect: nothing here imports ``sim``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -87,13 +88,21 @@ def _valid_box(box: Box | None) -> bool:
 class Pipeline:
     """Runs the stages of :data:`STAGES` with one :class:`PipelineConfig`."""
 
-    def __init__(self, config: PipelineConfig = PipelineConfig()) -> None:
+    def __init__(self, config: PipelineConfig = PipelineConfig(), detector: Any = None) -> None:
         self.config = config
+        #: Optional hand/human detector (``pointcog.detect.Detector``), used when perceive() gets no hand box.
+        self.detector = detector
 
     def perceive(self, frame: RGBDFrame, hand_box: Box | None = None, human_box: Box | None = None) -> Perception:
         """All stages on one frame; never raises on an empty, blank, NaN or tiny frame."""
         cfg = self.config
         timings: dict[str, float] = {}
+        if hand_box is None and self.detector is not None:
+            det = self.detector.run(frame.rgb)
+            timings["detect"] = det.ms
+            hand_box = det.best("hand")
+            if human_box is None:
+                human_box = det.best("human")
         base = {"hand_box": hand_box, "human_box": human_box, "timings_ms": timings}
         if not _valid_box(hand_box):
             return Perception(**base, stopped_at="segment",

@@ -212,6 +212,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     if args.data is None:
         print(f"pointcog eval {args.what}: --data is required", file=sys.stderr)
         return 2
+    if args.what in ("detect", "gesture"):
+        return _cmd_eval_models(args)
     from pointcog import evaluation
     from pointcog.data import Dataset, DatasetError
 
@@ -245,6 +247,92 @@ def _cmd_eval(args: argparse.Namespace) -> int:
                   f"no ray: {res['no_ray']}, no candidates: {res['no_candidates']}); thesis Tables 3.1-3.2 layout")
             for m, e in res["methods"].items():
                 print(f"  {m:10s} success {100 * (e['success'] or 0):.1f}%  (n = {e['n']})")
+    return 0
+
+
+def _cmd_eval_models(args: argparse.Namespace) -> int:
+    """pointcog eval detect|gesture: the ONNX models against a dataset's ground truth."""
+    from pointcog.data import Dataset, DatasetError
+    from pointcog.models import ModelError
+
+    try:
+        data = Dataset(args.data, split=args.split)
+        if args.what == "detect":
+            from pointcog.detect import Detector, evaluate
+
+            model = Detector.load(args.models, threads=args.threads)
+        else:
+            from pointcog.gesture import GestureClassifier
+            from pointcog.gesture import evaluate as evaluate_gesture
+
+            model = GestureClassifier.load(args.models, threads=args.threads)
+    except (DatasetError, ModelError, OSError) as exc:
+        print(f"pointcog eval: {exc}", file=sys.stderr)
+        return 2
+    samples = (s for i, s in enumerate(data) if not args.limit or i < args.limit)
+    if args.what == "detect":
+        res = evaluate(samples, model)
+        if args.json:
+            print(json.dumps(res, indent=1, sort_keys=True))
+            return 0
+        pct = lambda v: "-" if v is None else f"{100 * v:.1f}%"  # noqa: E731
+        print(f"detection on {res['n_frames']} frames of {args.data}: COCO AP at IoU 0.5 (pycocotools)")
+        print(f"  {'band':6s} {'n':>5s} {'hand':>7s} {'human':>7s}")
+        print(f"  {'all':6s} {res['n_frames']:5d} {pct(res['ap50']['hand']):>7s} {pct(res['ap50']['human']):>7s}")
+        for band, e in res["ap50_by_band"].items():
+            print(f"  {band:6s} {e['n']:5d} {pct(e['hand']):>7s} {pct(e['human']):>7s}")
+        print(f"  {res['ms_per_frame']:.2f} ms per frame (median, p90 {res['ms_p90']:.2f}; {res['threads']} onnxruntime thread(s))")
+        return 0
+    res = evaluate_gesture(samples, model)
+    if args.json:
+        print(json.dumps(res, indent=1, sort_keys=True))
+        return 0
+    print(f"pointing gesture classification on ground-truth hand boxes of {args.data}; thesis Table 2.5 layout")
+    print(f"{'Data':12s} {'# Pointing':>11s} {'Accuracy':>9s} {'# Non-Pointing':>15s} {'Accuracy':>9s} {'# Total':>8s} {'Accuracy':>9s}")
+    names = {"train": "Training", "val": "Validation", "test": "Test"}
+    f = lambda v: "-" if v is None else f"{100 * v:.1f}%"  # noqa: E731
+    for split, e in res["splits"].items():
+        print(f"{names[split]:12s} {e['n_pointing']:11d} {f(e['pointing_acc']):>9s} {e['n_non_pointing']:15d} "
+              f"{f(e['non_pointing_acc']):>9s} {e['n']:8d} {f(e['total_acc']):>9s}")
+    if res["ms_per_crop"] is not None:
+        print(f"{res['ms_per_crop']:.3f} ms per crop (median, crop + onnxruntime, {args.threads} thread(s))")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    """pointcog train detector|gesture: torch on the CPU, ONNX out, manifest.json updated."""
+    import time
+
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        print("pointcog train: needs torch: pip install 'pointcog[train]' (torch==2.13.0, onnxscript)", file=sys.stderr)
+        return 2
+    from pointcog import models
+
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    if args.what == "detector":
+        from pointcog.train.detector import train
+
+        info = train(args.data, str(out), epochs=args.epochs or 14, seed=args.seed, only=args.only, threads=args.threads,
+                     init=args.init, lr=args.lr or 4e-3)
+    else:
+        from pointcog.train.gesture import train as train_gesture
+
+        info = {"gesture": train_gesture(args.data, str(out), epochs=args.epochs or 40, seed=args.seed, threads=args.threads,
+                                         lr=args.lr or 3e-3, init=args.init)}
+    cmd = f"pointcog train {args.what} --data {args.data} --out {args.out} --seed {args.seed}"
+    cmd += (f" --epochs {args.epochs}" if args.epochs else "") + (f" --only {args.only}" if args.only else "")
+    cmd += (f" --init {args.init}" if args.init else "") + (f" --lr {args.lr}" if args.lr else "")
+    entries = {}
+    for name, meta in info.items():
+        e = models.entry(name, out / models.MODELS[name][0])
+        e["training"] = {**meta, "command": cmd}
+        entries[name] = e
+    models.update_manifest(out, {"models": entries})
+    print(f"trained {', '.join(info)} in {time.perf_counter() - t0:.0f} s; wrote {', '.join(e['file'] for e in entries.values())} "
+          f"and {out / models.MANIFEST}")
     return 0
 
 
@@ -291,7 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_dataset)
 
     p = sub.add_parser("eval", help="evaluate a stage on a dataset against its ground truth")
-    p.add_argument("what", choices=("direction", "target", "recognition"))
+    p.add_argument("what", choices=("direction", "target", "recognition", "detect", "gesture"))
     p.add_argument("--data", default=None, help="a dataset folder from `pointcog dataset` (direction, target)")
     p.add_argument("--suite", default="6", help="recognition: scenes per class (a generated suite) or a suite folder")
     p.add_argument("--seed", type=int, default=0, help="recognition: seed of a generated suite")
@@ -314,6 +402,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limit", type=int, default=0, help="only the first N pointing frames")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_eval)
+    p.add_argument("--threads", type=int, default=1, help="detect/gesture: onnxruntime intra-op threads")
+    p.add_argument("--models", default=None, help="detect/gesture: model folder (default: assets/models)")
+
+    p = sub.add_parser("train", help="train the detector or the gesture classifier (needs the train extra: torch)")
+    p.add_argument("what", choices=("detector", "gesture"))
+    p.add_argument("--data", required=True, help="a dataset folder from `pointcog dataset` (its train split is used)")
+    p.add_argument("--out", default=str(REPO_ROOT / "assets" / "models"), help="model folder (manifest.json is updated)")
+    p.add_argument("--epochs", type=int, default=None, help="epochs (default: detector 14, gesture 25)")
+    p.add_argument("--seed", type=int, default=0, help="seed of weights, data order and augmentation")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--only", choices=("human", "hand"), default=None, help="detector: train one of its two nets")
+    p.set_defaults(func=_cmd_train)
+    p.add_argument("--init", default=None, help="warm start from the .pt weights in this folder")
+    p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: detector 4e-3, gesture 3e-3)")
     return parser
 
 

@@ -1,0 +1,108 @@
+"""Latency of the shipped detector and gesture classifier on one onnxruntime thread (prints, asserts nothing).
+
+Per 640x480 frame: the whole ``Detector.run`` (resize, human net, crops, hand net, decoding) and each net
+alone; per hand crop: ``GestureClassifier.run``. Frames come from a dataset folder (``--data``) or are
+rendered from scenes/*.yaml. Medians over ``--repeats`` passes, pinned to one core where the OS allows.
+
+    .venv/bin/python benchmarks/detect_bench.py [--data DIR] [--frames 50] [--threads 1] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+import numpy as np  # noqa: E402
+
+
+def frames_and_boxes(data: str | None, n: int):
+    if data:
+        from pointcog.data import Dataset
+
+        ds = Dataset(data)
+        out = []
+        for i in range(min(n, len(ds))):
+            s = ds[i]
+            out.append((s.frame.rgb, s.truth.hand_box))
+        return out
+    from sim.scene import load_scene
+    from sim.simulation import Simulation
+
+    out = []
+    for p in sorted((REPO / "scenes").glob("*.yaml")):
+        with Simulation(load_scene(p)) as sim:
+            f = sim.render()
+            out.append((f.frame.rgb, f.truth.hand_box))
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", default=None)
+    ap.add_argument("--frames", type=int, default=50)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    if args.threads == 1 and hasattr(os, "sched_setaffinity"):
+        try:
+            os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+        except OSError:
+            pass
+    from pointcog import detect as D
+    from pointcog import models
+    from pointcog.gesture import GestureClassifier
+
+    det = D.Detector.load(threads=args.threads)
+    ges = GestureClassifier.load(threads=args.threads)
+    items = frames_and_boxes(args.data, args.frames)
+    for rgb, _ in items[:3]:
+        det.run(rgb)
+    frame_ms, human_ms, hand_ms, crop_ms = [], [], [], []
+    hx = np.zeros((1, 3, D.HAND_INPUT, D.HAND_INPUT), np.float32)
+    for _ in range(args.repeats):
+        for rgb, box in items:
+            frame_ms.append(det.run(rgb).ms)
+            x = D.human_input(rgb)
+            t = time.perf_counter()
+            det.human.run(None, {"input": x})
+            human_ms.append((time.perf_counter() - t) * 1e3)
+            t = time.perf_counter()
+            det.hand.run(None, {"input": hx})
+            hand_ms.append((time.perf_counter() - t) * 1e3)
+            if box is not None:
+                t = time.perf_counter()
+                ges.run(rgb, box)
+                crop_ms.append((time.perf_counter() - t) * 1e3)
+    manifest = models.load_manifest()
+    res = {
+        "threads": args.threads, "frames": len(items), "repeats": args.repeats,
+        "detector_ms_per_frame": float(np.median(frame_ms)), "detector_ms_p90": float(np.percentile(frame_ms, 90)),
+        "human_net_ms": float(np.median(human_ms)), "hand_net_ms_per_crop": float(np.median(hand_ms)),
+        "gesture_ms_per_crop": float(np.median(crop_ms)) if crop_ms else None,
+        "model_bytes": {k: v["bytes"] for k, v in manifest["models"].items()},
+        "cpu": next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                     if ln.startswith("model name")), "?") if Path("/proc/cpuinfo").exists() else "?",
+    }
+    if args.json:
+        print(json.dumps(res, indent=1, sort_keys=True))
+    else:
+        print(f"{res['cpu']}, {args.threads} onnxruntime thread(s), {len(items)} frames x {args.repeats}")
+        print(f"detector: {res['detector_ms_per_frame']:.2f} ms per 640x480 frame (median; p90 {res['detector_ms_p90']:.2f})"
+              f"  = human net {res['human_net_ms']:.2f} ms + hand net {res['hand_net_ms_per_crop']:.2f} ms per crop + pre/post")
+        if res["gesture_ms_per_crop"] is not None:
+            print(f"gesture: {res['gesture_ms_per_crop']:.3f} ms per hand crop (median, crop + net)")
+        print("models: " + ", ".join(f"{k} {v / 1e3:.0f} kB" for k, v in res["model_bytes"].items()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,376 @@
+"""Hand and human detection from the RGB image (thesis 2.3.1), two tiny CenterNets run with onnxruntime.
+
+Architecture, and why. The thesis uses YOLOv4 on a 416x416 input. On one CPU core
+and a 15 ms budget that is out of reach, and at 416 px a hand 4.5 m away (about 12
+pixels wide in the 640x480 Kinect image) shrinks to 8 pixels, too small for a
+stride-32 head. A person, on the other hand, is large at every distance. So the
+detector is a cascade of two small fully-convolutional CenterNet-style networks
+(heatmap of object centres + sub-cell offset + log box size, 3x3 max-pool peak
+picking instead of NMS), both built from depthwise-separable convolutions with a
+small top-down path back to stride 4:
+
+1. ``human`` net: the whole frame downscaled 4x to 160x120 (padded to 160x128),
+   output stride 4 (40x32 cells), one class; stride-32 context for large,
+   often cut-off, bodies.
+2. ``hand`` net: for each detected human, a square crop around the human's box
+   (padded, so an extended arm stays inside) resampled to 192x192, output stride 4
+   (48x48 cells), one class: the gesturing hand. The crop is never smaller than
+   96 source pixels, so far people are seen at (or above) native resolution: a
+   12-pixel hand stays 10-20 pixels wide, 3-5 heatmap cells. If no human is
+   found, the hand net runs once on the whole frame (a 640x640 square) so a hand
+   seen without its body (very close range) is still found.
+
+Only the gesturing hand is labelled in training; the other hand is a negative, so
+when both are visible the gesturing one scores higher. Both nets together hold
+under 0.2 M parameters (well under 1 MB of ONNX) and take a few milliseconds per
+frame on one thread. The ONNX sessions are created once per :class:`Detector`
+(``threads`` sets onnxruntime's intra-op thread count). Blank, black, 1x1 or
+NaN images give an empty :class:`Detections` with a reason, never an exception.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pointcog.stage import StageResult, Stopwatch
+
+Box = tuple[float, float, float, float]
+CLASSES = ("hand", "human")
+
+HUMAN_INPUT = (160, 128)  # (W, H) of the human net; the 640x480 frame is scaled to 160x120 and padded
+HUMAN_SCALE = 4.0  # frame pixels per human-net input pixel
+HAND_INPUT = 192  # side of the hand net's square input
+STRIDE = 4  # output stride of both nets
+CROP_PAD = 0.12  # crop margin around a human box, as a fraction of its longer side, each side
+MIN_CROP = 96.0  # smallest crop side in frame pixels (never upsample more than 2x)
+MEAN = np.array([0.45, 0.45, 0.45], np.float32)
+STD = np.array([0.25, 0.25, 0.25], np.float32)
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Thresholds and limits. ``score_threshold`` gates what :meth:`Detector.run` returns
+    (evaluations lower it to draw the whole precision-recall curve)."""
+
+    human_threshold: float = 0.25
+    hand_threshold: float = 0.3
+    max_humans: int = 2
+    max_hands: int = 3
+    nms_iou: float = 0.5
+    #: A hand box lying mostly (this share of its area) inside a larger hand box is a part of it (a fingertip
+    #: peak): it is dropped and the larger box keeps the higher score. 0 turns this off.
+    part_inside: float = 0.0  # measured: 0.7 fixes split fingertips at close range but costs mid/far AP
+    threads: int = 1
+
+
+@dataclass(frozen=True, kw_only=True)
+class Detections(StageResult):
+    """Boxes (N,4) xyxy frame pixels, scores (N,) and class names, best first within each class."""
+
+    boxes: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), np.float32))
+    scores: np.ndarray = field(default_factory=lambda: np.zeros((0,), np.float32))
+    classes: tuple[str, ...] = ()
+
+    def of(self, cls: str) -> tuple[np.ndarray, np.ndarray]:
+        """(boxes, scores) of one class, best first."""
+        idx = [i for i, c in enumerate(self.classes) if c == cls]
+        idx.sort(key=lambda i: -float(self.scores[i]))
+        return self.boxes[idx].reshape(-1, 4), self.scores[idx]
+
+    def best(self, cls: str) -> Box | None:
+        """The highest-scoring box of ``cls`` ("hand" or "human"), or None."""
+        boxes, _ = self.of(cls)
+        return None if len(boxes) == 0 else tuple(float(v) for v in boxes[0])  # type: ignore[return-value]
+
+    def best_score(self, cls: str) -> float:
+        _, scores = self.of(cls)
+        return 0.0 if len(scores) == 0 else float(scores[0])
+
+
+def _empty(reason: str, ms: float = 0.0) -> Detections:
+    return Detections(found=False, reason=reason, ms=ms)
+
+
+# --------------------------------------------------------------------------- geometry shared with training
+
+
+def human_input(rgb: np.ndarray) -> np.ndarray:
+    """(1,3,128,160) float32 network input from a 640x480 RGB frame (other sizes are scaled to 640 wide)."""
+    h, w = rgb.shape[:2]
+    s = HUMAN_INPUT[0] / w
+    small = cv2.resize(rgb, (HUMAN_INPUT[0], max(1, min(HUMAN_INPUT[1], round(h * s)))), interpolation=cv2.INTER_AREA)
+    canvas = np.zeros((HUMAN_INPUT[1], HUMAN_INPUT[0], 3), np.uint8)
+    canvas[: small.shape[0]] = small
+    return normalise(canvas)[None]
+
+
+def normalise(img: np.ndarray) -> np.ndarray:
+    """HxWx3 uint8 RGB -> 3xHxW float32, as the nets were trained."""
+    x = (img.astype(np.float32) / 255.0 - MEAN) / STD
+    return np.ascontiguousarray(x.transpose(2, 0, 1))
+
+
+def crop_square(box: Box, image_w: int = 640, image_h: int = 480) -> tuple[float, float, float]:
+    """The hand net's crop around a human box: (x0, y0, side) in frame pixels."""
+    x0, y0, x1, y1 = (float(v) for v in box)
+    side = max(x1 - x0, y1 - y0) * (1.0 + 2.0 * CROP_PAD)
+    side = max(side, MIN_CROP)
+    cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+    return cx - side / 2.0, cy - side / 2.0, side
+
+
+def whole_frame_square(image_w: int, image_h: int) -> tuple[float, float, float]:
+    side = float(max(image_w, image_h))
+    return (image_w - side) / 2.0, (image_h - side) / 2.0, side
+
+
+def warp_crop(rgb: np.ndarray, x0: float, y0: float, side: float, size: int = HAND_INPUT) -> np.ndarray:
+    """The square (x0, y0, side) of ``rgb`` resampled to size x size (black outside the image)."""
+    s = size / side
+    M = np.array([[s, 0.0, -x0 * s], [0.0, s, -y0 * s]], np.float32)
+    interp = cv2.INTER_AREA if s < 1.0 else cv2.INTER_LINEAR
+    return cv2.warpAffine(rgb, M, (size, size), flags=interp, borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
+
+
+def decode(out: np.ndarray, threshold: float, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """CenterNet output (5,H,W): [heat, off_x, off_y, log_w, log_h] -> boxes (n,4) in input pixels, scores (n,)."""
+    heat = np.ascontiguousarray(out[0], dtype=np.float32)
+    peaks = (heat >= cv2.dilate(heat, np.ones((3, 3), np.uint8))) & (heat >= threshold)
+    ys, xs = np.nonzero(peaks)
+    if len(ys) == 0:
+        return np.zeros((0, 4), np.float32), np.zeros((0,), np.float32)
+    scores = heat[ys, xs]
+    order = np.argsort(-scores)[:k]
+    ys, xs, scores = ys[order], xs[order], scores[order]
+    cx = (xs + out[1, ys, xs]) * STRIDE
+    cy = (ys + out[2, ys, xs]) * STRIDE
+    w = np.exp(np.clip(out[3, ys, xs], -3.0, 7.0))
+    h = np.exp(np.clip(out[4, ys, xs], -3.0, 7.0))
+    boxes = np.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], axis=1).astype(np.float32)
+    return boxes, scores.astype(np.float32)
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU of every box in a (n,4) with every box in b (m,4)."""
+    a, b = np.asarray(a, np.float64).reshape(-1, 4), np.asarray(b, np.float64).reshape(-1, 4)
+    x0 = np.maximum(a[:, None, 0], b[None, :, 0])
+    y0 = np.maximum(a[:, None, 1], b[None, :, 1])
+    x1 = np.minimum(a[:, None, 2], b[None, :, 2])
+    y1 = np.minimum(a[:, None, 3], b[None, :, 3])
+    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
+    area = lambda r: (r[:, 2] - r[:, 0]) * (r[:, 3] - r[:, 1])  # noqa: E731
+    return inter / np.maximum(area(a)[:, None] + area(b)[None, :] - inter, 1e-9)
+
+
+def nms(boxes: np.ndarray, scores: np.ndarray, thr: float) -> list[int]:
+    order = list(np.argsort(-scores))
+    keep: list[int] = []
+    while order:
+        i = order.pop(0)
+        keep.append(i)
+        if order:
+            ious = iou(boxes[i], boxes[order])[0]
+            order = [j for j, v in zip(order, ious) if v < thr]
+    return keep
+
+
+def merge_parts(boxes: np.ndarray, scores: np.ndarray, inside: float, score_ratio: float = 0.8,
+                area_ratio: float = 0.35) -> tuple[np.ndarray, np.ndarray]:
+    """Drop boxes lying mostly inside a box at least 1/area_ratio times larger whose score is at least
+    score_ratio of theirs (the larger one takes the higher score); best first."""
+    area = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
+    scores = scores.copy()
+    alive = np.ones(len(boxes), bool)
+    for j in np.argsort(area):  # smallest first
+        for i in range(len(boxes)):
+            if i == j or not alive[i] or area[j] > area_ratio * area[i] or scores[i] < score_ratio * scores[j]:
+                continue
+            ix = max(0.0, min(boxes[i, 2], boxes[j, 2]) - max(boxes[i, 0], boxes[j, 0]))
+            iy = max(0.0, min(boxes[i, 3], boxes[j, 3]) - max(boxes[i, 1], boxes[j, 1]))
+            if ix * iy >= inside * max(area[j], 1e-9):
+                scores[i] = max(scores[i], scores[j])
+                alive[j] = False
+                break
+    order = [k for k in np.argsort(-scores) if alive[k]]
+    return boxes[order].reshape(-1, 4), scores[order]
+
+
+def _clip(boxes: np.ndarray, w: int, h: int) -> np.ndarray:
+    boxes = boxes.copy()
+    boxes[:, [0, 2]] = np.clip(boxes[:, [0, 2]], 0, w)
+    boxes[:, [1, 3]] = np.clip(boxes[:, [1, 3]], 0, h)
+    return boxes
+
+
+def frame_problem(rgb: object) -> str:
+    """Why an image cannot be searched ('' when it can)."""
+    if not isinstance(rgb, np.ndarray):
+        return "no image"
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        return f"not an HxWx3 RGB image (shape {rgb.shape})"
+    if rgb.shape[0] < 16 or rgb.shape[1] < 16:
+        return f"image too small ({rgb.shape[1]}x{rgb.shape[0]})"
+    if rgb.dtype != np.uint8 and not np.all(np.isfinite(rgb)):
+        return "image has NaN or infinite values"
+    if int(rgb.max()) - int(rgb.min()) < 4 if rgb.dtype == np.uint8 else float(np.ptp(rgb)) < 4:
+        return "blank image (no contrast)"
+    return ""
+
+
+class Detector:
+    """The two ONNX nets with their sessions (created once). ``Detector.load()`` reads the shipped models."""
+
+    def __init__(self, human_session: object, hand_session: object, config: DetectorConfig = DetectorConfig()) -> None:
+        self.human = human_session
+        self.hand = hand_session
+        self.config = config
+        self._human_in = human_session.get_inputs()[0].name  # type: ignore[attr-defined]
+        self._hand_in = hand_session.get_inputs()[0].name  # type: ignore[attr-defined]
+
+    @classmethod
+    def load(cls, models_dir: str | Path | None = None, config: DetectorConfig = DetectorConfig(),
+             threads: int | None = None) -> "Detector":
+        from pointcog import models
+
+        n = config.threads if threads is None else int(threads)
+        if threads is not None:
+            from dataclasses import replace
+
+            config = replace(config, threads=n)
+        return cls(models.session("human", models_dir, threads=n), models.session("hand", models_dir, threads=n), config)
+
+    def run(self, rgb: np.ndarray, config: DetectorConfig | None = None) -> Detections:
+        """Humans, then the gesturing hand inside each human's crop; never raises on a bad image."""
+        cfg = config or self.config
+        with Stopwatch() as sw:
+            problem = frame_problem(rgb)
+            if problem:
+                return _empty(problem)
+            if rgb.dtype != np.uint8:
+                rgb = np.clip(rgb, 0, 255).astype(np.uint8)
+            rgb = np.ascontiguousarray(rgb)
+            H, W = rgb.shape[:2]
+            scale = W / HUMAN_INPUT[0]
+            out = self.human.run(None, {self._human_in: human_input(rgb)})[0][0]  # type: ignore[attr-defined]
+            hb, hs = decode(out, cfg.human_threshold, cfg.max_humans)
+            hb = _clip(hb * scale, W, H)
+            keep = nms(hb, hs, cfg.nms_iou) if len(hb) else []
+            hb, hs = hb[keep].reshape(-1, 4), hs[keep]
+            squares = [crop_square(tuple(b), W, H) for b in hb] or [whole_frame_square(W, H)]
+            batch = np.stack([normalise(warp_crop(rgb, *sq)) for sq in squares])
+            hand_out = self.hand.run(None, {self._hand_in: batch})[0]  # type: ignore[attr-defined]
+            boxes, scores = [], []
+            for sq, o in zip(squares, hand_out):
+                b, s = decode(o, cfg.hand_threshold, cfg.max_hands)
+                f = sq[2] / HAND_INPUT
+                boxes.append(b * f + np.array([sq[0], sq[1], sq[0], sq[1]], np.float32))
+                scores.append(s)
+            ab = np.concatenate(boxes) if boxes else np.zeros((0, 4), np.float32)
+            ab = _clip(ab.reshape(-1, 4), W, H)
+            asc = np.concatenate(scores) if scores else np.zeros((0,), np.float32)
+            valid = (ab[:, 2] - ab[:, 0] >= 1) & (ab[:, 3] - ab[:, 1] >= 1)
+            ab, asc = ab[valid], asc[valid]
+            keep = nms(ab, asc, cfg.nms_iou) if len(ab) else []
+            ab, asc = ab[keep].reshape(-1, 4), asc[keep]
+            if cfg.part_inside > 0 and len(ab) > 1:
+                ab, asc = merge_parts(ab, asc, cfg.part_inside)
+            ab, asc = ab[: cfg.max_hands], asc[: cfg.max_hands]
+        boxes_all = np.concatenate([ab, hb]).astype(np.float32).reshape(-1, 4)
+        scores_all = np.concatenate([asc, hs]).astype(np.float32)
+        classes = ("hand",) * len(ab) + ("human",) * len(hb)
+        reason = "" if len(ab) else ("no hand found" if len(hb) else "no human or hand found")
+        return Detections(found=bool(len(ab)), reason=reason, ms=sw.ms, boxes=boxes_all, scores=scores_all, classes=classes)
+
+    __call__ = run
+
+
+def run(frame: object, detector: Detector | None = None) -> Detections:
+    """Detect on an RGBDFrame (or an RGB array) with ``detector`` (default: the shipped models, loaded once)."""
+    global _DEFAULT
+    rgb = getattr(frame, "rgb", frame)
+    if detector is None:
+        if _DEFAULT is None:
+            _DEFAULT = Detector.load()
+        detector = _DEFAULT
+    return detector.run(rgb)  # type: ignore[arg-type]
+
+
+_DEFAULT: Detector | None = None
+
+__all__ = ["CLASSES", "Detections", "Detector", "DetectorConfig", "crop_square", "decode", "human_input", "iou", "normalise",
+           "run", "warp_crop", "whole_frame_square"]
+
+
+# --------------------------------------------------------------------------- evaluation (pointcog eval detect)
+
+
+def evaluate(samples, detector: Detector, log=None) -> dict:
+    """COCO-style AP at IoU 0.5 (pycocotools) per class and, for hands, per distance band; median ms per frame.
+
+    ``samples`` are :class:`pointcog.data.Sample`; ground truth = their truth boxes. The detector runs with
+    low thresholds so that the whole precision-recall curve is measured.
+    """
+    import contextlib
+    import io
+    from dataclasses import replace
+
+    from pycocotools.coco import COCO
+    from pycocotools.cocoeval import COCOeval
+
+    cfg = replace(detector.config, human_threshold=0.05, hand_threshold=0.02)
+    images, anns, dets, ms, bands = [], [], [], [], {}
+    cat = {"hand": 1, "human": 2}
+    for n, s in enumerate(samples):
+        h, w = s.frame.rgb.shape[:2]
+        images.append({"id": int(s.index), "width": int(w), "height": int(h)})
+        bands.setdefault(str(s.truth.band), []).append(int(s.index))
+        for name, box in (("hand", s.truth.hand_box), ("human", s.truth.human_box)):
+            if box is not None:
+                x0, y0, x1, y1 = (float(v) for v in box)
+                anns.append({"id": len(anns) + 1, "image_id": int(s.index), "category_id": cat[name], "iscrowd": 0,
+                             "bbox": [x0, y0, x1 - x0, y1 - y0], "area": (x1 - x0) * (y1 - y0)})
+        r = detector.run(s.frame.rgb, cfg)
+        ms.append(r.ms)
+        for b, sc, c in zip(r.boxes, r.scores, r.classes):
+            dets.append({"image_id": int(s.index), "category_id": cat[c], "score": float(sc),
+                         "bbox": [float(b[0]), float(b[1]), float(b[2] - b[0]), float(b[3] - b[1])]})
+        if log is not None and (n + 1) % 100 == 0:
+            log(f"  {n + 1} frames")
+    gt = COCO()
+    gt.dataset = {"images": images, "annotations": anns, "categories": [{"id": 1, "name": "hand"}, {"id": 2, "name": "human"}]}
+    with contextlib.redirect_stdout(io.StringIO()):
+        gt.createIndex()
+        dt = gt.loadRes(dets) if dets else None
+
+    def ap50(cat_id: int, img_ids: list[int]) -> float | None:
+        if not any(a["category_id"] == cat_id and a["image_id"] in set(img_ids) for a in anns):
+            return None
+        if dt is None:
+            return 0.0
+        with contextlib.redirect_stdout(io.StringIO()):
+            E = COCOeval(gt, dt, "bbox")
+            E.params.catIds = [cat_id]
+            E.params.imgIds = img_ids
+            E.params.iouThrs = np.array([0.5])
+            E.params.areaRng = [[0, 1e10]]
+            E.params.areaRngLbl = ["all"]
+            E.params.maxDets = [100]
+            E.evaluate()
+            E.accumulate()
+        p = E.eval["precision"][0, :, 0, 0, 0]
+        p = p[p > -1]
+        return float(p.mean()) if len(p) else 0.0
+
+    all_ids = [im["id"] for im in images]
+    return {
+        "ap50": {"hand": ap50(1, all_ids), "human": ap50(2, all_ids)},
+        "ap50_by_band": {b: {"hand": ap50(1, ids), "human": ap50(2, ids), "n": len(ids)} for b, ids in sorted(bands.items())},
+        "ms_per_frame": float(np.median(ms)) if ms else None,
+        "ms_p90": float(np.percentile(ms, 90)) if ms else None,
+        "n_frames": len(images),
+        "threads": detector.config.threads,
+    }

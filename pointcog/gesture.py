@@ -1,0 +1,146 @@
+"""Pointing / non-pointing classification of the hand crop (thesis 2.3.2), a small CNN run with onnxruntime.
+
+The thesis classifies the detected hand region with a small CNN with a normalisation
+layer (Figure 2.3), trained with cross-entropy (Eq. 2.1). Ours: a square crop centred
+on the hand box (side 1.6x its longer edge, at least 16 pixels, so the wrist is in view) resampled to 64x64,
+a 3x3 conv stem and four depthwise-separable stages with batch normalisation, global
+average pooling and one logistic output = P(pointing), averaged over the crop and its
+mirror image (trained with flips; +0.5-1 point of accuracy). About 60 k parameters,
+well under a millisecond per crop on one thread.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pointcog.detect import normalise, warp_crop
+from pointcog.stage import StageResult, Stopwatch
+
+Box = tuple[float, float, float, float]
+INPUT = 64
+CROP_SCALE = 1.6
+MIN_SIDE = 16.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class GestureResult(StageResult):
+    """``p_pointing`` in [0, 1]; ``is_pointing`` is p_pointing >= the classifier's threshold."""
+
+    p_pointing: float = 0.0
+    is_pointing: bool = False
+
+
+def hand_square(hand_box: Box) -> tuple[float, float, float]:
+    x0, y0, x1, y1 = (float(v) for v in hand_box)
+    side = max(MIN_SIDE, CROP_SCALE * max(x1 - x0, y1 - y0))
+    return (x0 + x1) / 2 - side / 2, (y0 + y1) / 2 - side / 2, side
+
+
+def hand_crop(rgb: np.ndarray, hand_box: Box) -> np.ndarray:
+    """The classifier's 64x64 RGB input for one hand box."""
+    return warp_crop(rgb, *hand_square(hand_box), size=INPUT)
+
+
+def _box_problem(rgb: object, hand_box: object) -> str:
+    if not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3 or min(rgb.shape[:2]) < 2:
+        return "no usable RGB image"
+    if hand_box is None:
+        return "no hand box"
+    try:
+        b = np.asarray(hand_box, dtype=np.float64).reshape(4)
+    except (TypeError, ValueError):
+        return "hand box is not 4 numbers"
+    if not np.all(np.isfinite(b)) or b[2] - b[0] < 1 or b[3] - b[1] < 1:
+        return "hand box is empty or not finite"
+    if b[2] <= 0 or b[3] <= 0 or b[0] >= rgb.shape[1] or b[1] >= rgb.shape[0]:
+        return "hand box lies outside the image"
+    if rgb.dtype != np.uint8 and not np.all(np.isfinite(rgb)):
+        return "image has NaN or infinite values"
+    return ""
+
+
+class GestureClassifier:
+    """The ONNX classifier with its session (created once); ``GestureClassifier.load()`` reads the shipped model."""
+
+    def __init__(self, session: object, threshold: float = 0.5, flip: bool = True) -> None:
+        self.session = session
+        self.threshold = float(threshold)
+        self.flip = bool(flip)  # average P(pointing) over the crop and its mirror image (training used both)
+        self._in = session.get_inputs()[0].name  # type: ignore[attr-defined]
+
+    @classmethod
+    def load(cls, models_dir: str | Path | None = None, threads: int = 1, threshold: float = 0.5,
+             flip: bool = True) -> "GestureClassifier":
+        from pointcog import models
+
+        return cls(models.session("gesture", models_dir, threads=threads), threshold, flip)
+
+    def probabilities(self, rgb: np.ndarray, boxes: list[Box]) -> np.ndarray:
+        """P(pointing) for several hand boxes of one image, in one batch."""
+        if not boxes:
+            return np.zeros((0,), np.float32)
+        crops = [hand_crop(rgb, b) for b in boxes]
+        if self.flip:
+            crops += [c[:, ::-1] for c in crops]
+        batch = np.stack([normalise(c) for c in crops])
+        p = self.session.run(None, {self._in: batch})[0].reshape(-1)  # type: ignore[attr-defined]
+        return (p[: len(boxes)] + p[len(boxes):]) / 2 if self.flip else p
+
+    def run(self, frame: object, hand_box: Box | None) -> GestureResult:
+        rgb = getattr(frame, "rgb", frame)
+        with Stopwatch() as sw:
+            problem = _box_problem(rgb, hand_box)
+            if problem:
+                return GestureResult(found=False, reason=problem)
+            if rgb.dtype != np.uint8:  # type: ignore[union-attr]
+                rgb = np.clip(rgb, 0, 255).astype(np.uint8)  # type: ignore[union-attr]
+            p = float(self.probabilities(rgb, [hand_box])[0])  # type: ignore[arg-type, list-item]
+        return GestureResult(found=True, ms=sw.ms, p_pointing=p, is_pointing=p >= self.threshold)
+
+
+_DEFAULT: GestureClassifier | None = None
+
+
+def run(frame: object, hand_box: Box | None, classifier: GestureClassifier | None = None) -> GestureResult:
+    """Classify the hand in ``hand_box`` of ``frame`` (an RGBDFrame or an RGB array); default: the shipped model."""
+    global _DEFAULT
+    if classifier is None:
+        if _DEFAULT is None:
+            _DEFAULT = GestureClassifier.load()
+        classifier = _DEFAULT
+    return classifier.run(frame, hand_box)
+
+
+__all__ = ["GestureClassifier", "GestureResult", "hand_crop", "hand_square", "run"]
+
+
+def evaluate(samples, classifier: GestureClassifier) -> dict:
+    """Thesis Table 2.5: pointing / non-pointing / total accuracy per split, on ground-truth hand boxes."""
+    import time
+
+    acc: dict[str, dict[str, list[bool]]] = {}
+    ms: list[float] = []
+    for s in samples:
+        if s.truth.hand_box is None:
+            continue
+        t0 = time.perf_counter()
+        r = classifier.run(s.frame, s.truth.hand_box)
+        ms.append((time.perf_counter() - t0) * 1e3)
+        d = acc.setdefault(s.info.split, {"p": [], "n": []})
+        d["p" if s.truth.is_pointing else "n"].append(r.is_pointing == s.truth.is_pointing)
+
+    def frac(v: list[bool]) -> float | None:
+        return None if not v else float(np.mean(v))
+
+    splits = {}
+    for name in ("train", "val", "test"):
+        if name in acc:
+            d = acc[name]
+            splits[name] = {"pointing_acc": frac(d["p"]), "n_pointing": len(d["p"]), "non_pointing_acc": frac(d["n"]),
+                            "n_non_pointing": len(d["n"]), "total_acc": frac(d["p"] + d["n"]), "n": len(d["p"]) + len(d["n"])}
+    allv = [v for d in acc.values() for v in d["p"] + d["n"]]
+    return {"splits": splits, "all": {"total_acc": frac(allv), "n": len(allv)},
+            "ms_per_crop": float(np.median(ms)) if ms else None}

@@ -1,0 +1,129 @@
+"""Shared training helpers: a light frame loader (RGB + boxes only), seeded augmentation, CenterNet targets."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pointcog.data import DATASET_FILE, check_header, frame_path, read_json, read_png
+
+
+@dataclass
+class Frames:
+    rgb: list[np.ndarray]
+    hand: list[tuple[float, float, float, float] | None]
+    human: list[tuple[float, float, float, float] | None]
+    pointing: list[bool]
+    gesture: list[str]
+    band: list[str | None]
+    split: list[str]
+    index: list[int]
+
+
+def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: int = 0) -> Frames:
+    """RGB images and truth boxes of a dataset folder (no depth, no mask: quicker to read)."""
+    if "," in str(root):  # several folders, joined in order
+        parts = [load_frames(r, splits, limit) for r in str(root).split(",") if r]
+        out = Frames([], [], [], [], [], [], [], [])
+        for p in parts:
+            for k in out.__dataclass_fields__:
+                getattr(out, k).extend(getattr(p, k))
+        return out
+    root = Path(root)
+    if (root / DATASET_FILE).exists():
+        meta = read_json(root / DATASET_FILE)
+        check_header(meta, root / DATASET_FILE)
+        index = meta["frames"]
+    else:  # an unfinished run: the frames its finished shards hold (every frame file is written per shard)
+        index = []
+        for p in sorted((root / "truth").glob("*.json")):
+            if (root / "rgb" / (p.stem + ".png")).exists():
+                index.append({"index": int(p.stem), "split": read_json(p)["dataset"]["split"]})
+    out = Frames([], [], [], [], [], [], [], [])
+    for f in index:
+        if splits is not None and f["split"] not in splits:
+            continue
+        t = read_json(root / frame_path("truth", f["index"]))
+        out.rgb.append(read_png(root / frame_path("rgb", f["index"]), 3, np.uint8))
+        out.hand.append(None if t["hand_box"] is None else tuple(t["hand_box"]))
+        out.human.append(None if t["human_box"] is None else tuple(t["human_box"]))
+        out.pointing.append(bool(t["is_pointing"]))
+        out.gesture.append(t["gesture"])
+        out.band.append(t["band"])
+        out.split.append(f["split"])
+        out.index.append(int(f["index"]))
+        if limit and len(out.rgb) >= limit:
+            break
+    return out
+
+
+def colour_jitter(img: np.ndarray, rng: np.random.Generator, strength: float = 1.0) -> np.ndarray:
+    """Heavy photometric jitter on a uint8 RGB image: gain, contrast, per-channel gain, saturation, gamma, blur, noise."""
+    x = img.astype(np.float32) / 255.0
+    if rng.uniform() < 0.2:
+        k = int(rng.choice([3, 5]))
+        x = cv2.GaussianBlur(x, (k, k), 0)
+    gray = x.mean(axis=2, keepdims=True)
+    sat = rng.uniform(1 - 0.7 * strength, 1 + 0.5 * strength) if rng.uniform() > 0.05 else 0.0
+    x = gray + (x - gray) * sat
+    x = x * rng.uniform(1 - 0.25 * strength, 1 + 0.25 * strength, size=3).astype(np.float32)
+    m = x.mean()
+    x = (x - m) * rng.uniform(1 - 0.4 * strength, 1 + 0.4 * strength) + m
+    x = x * rng.uniform(1 - 0.5 * strength, 1 + 0.6 * strength)
+    x = np.clip(x, 0, 1) ** rng.uniform(1 - 0.3 * strength, 1 + 0.4 * strength)
+    x = x + rng.normal(0, rng.uniform(0, 0.03 * strength), size=x.shape).astype(np.float32)
+    return (np.clip(x, 0, 1) * 255).astype(np.uint8)
+
+
+def warp(img: np.ndarray, M: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    interp = cv2.INTER_AREA if abs(M[0, 0]) < 1 else cv2.INTER_LINEAR
+    return cv2.warpAffine(img, M.astype(np.float32), size, flags=interp, borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
+
+
+def map_box(box, M: np.ndarray):
+    x0, y0, x1, y1 = box
+    pts = np.array([[x0, y0, 1], [x1, y1, 1]], np.float64) @ M.T
+    return (min(pts[0, 0], pts[1, 0]), min(pts[0, 1], pts[1, 1]), max(pts[0, 0], pts[1, 0]), max(pts[0, 1], pts[1, 1]))
+
+
+def centernet_target(boxes: list, out_w: int, out_h: int, stride: int, in_w: int, in_h: int, min_sigma: float = 0.8):
+    """Heatmap (1,H,W), regression (4,H,W) [off_x, off_y, log_w, log_h] and its mask (1,H,W) for boxes in input pixels."""
+    heat = np.zeros((1, out_h, out_w), np.float32)
+    reg = np.zeros((4, out_h, out_w), np.float32)
+    mask = np.zeros((1, out_h, out_w), np.float32)
+    ys, xs = np.mgrid[0:out_h, 0:out_w].astype(np.float32)
+    for b in boxes:
+        x0, y0, x1, y1 = (max(0.0, b[0]), max(0.0, b[1]), min(in_w, b[2]), min(in_h, b[3]))
+        w, h = x1 - x0, y1 - y0
+        if w < 2 or h < 2:
+            continue
+        cx, cy = (x0 + x1) / 2 / stride, (y0 + y1) / 2 / stride
+        ix, iy = int(cx), int(cy)
+        if not (0 <= ix < out_w and 0 <= iy < out_h):
+            continue
+        sx, sy = max(min_sigma, w / stride / 6), max(min_sigma, h / stride / 6)
+        g = np.exp(-((xs - ix) ** 2 / (2 * sx * sx) + (ys - iy) ** 2 / (2 * sy * sy)))
+        heat[0] = np.maximum(heat[0], g)
+        heat[0, iy, ix] = 1.0
+        reg[:, iy, ix] = (cx - ix, cy - iy, math.log(w), math.log(h))
+        mask[0, iy, ix] = 1.0
+    return heat, reg, mask
+
+
+def centernet_loss(pred, heat, reg, mask):
+    """Penalty-reduced focal loss on the heatmap + L1 on offsets and log sizes at the centres."""
+    import torch
+
+    p = pred[:, :1].clamp(1e-4, 1 - 1e-4)
+    pos = heat.eq(1).float()
+    neg = 1 - pos
+    pos_loss = torch.log(p) * (1 - p) ** 2 * pos
+    neg_loss = torch.log(1 - p) * p ** 2 * (1 - heat) ** 4 * neg
+    n = pos.sum().clamp(min=1.0)
+    focal = -(pos_loss.sum() + neg_loss.sum()) / n
+    l1 = (torch.abs(pred[:, 1:] - reg) * mask).sum() / n
+    return focal + l1, focal.detach(), l1.detach()

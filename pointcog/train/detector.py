@@ -1,0 +1,152 @@
+"""Training the two detector nets (``pointcog train detector``): the human net on the downscaled frame,
+the hand net on crops around (jittered ground-truth) human boxes. CPU torch, seeded, exports ONNX."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pointcog import detect as D
+from pointcog.train.common import Frames, centernet_loss, centernet_target, colour_jitter, load_frames, map_box, warp
+
+HUMAN_WIDTHS = (16, 32, 64, 128)
+HAND_WIDTHS = (16, 32, 64, 112)
+JITTER = 0.75  # strength of the photometric jitter
+HAND_TRAIN = 128  # the hand net is fully convolutional: it trains on 128x128 windows of its 192x192 crop
+
+
+def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool):
+    img = fr.rgb[i]
+    H, W = img.shape[:2]
+    z = rng.uniform(0.8, 1.3) if augment else 1.0
+    s = D.HUMAN_INPUT[0] / W * z
+    # frame point p -> s*p + t; keep the frame roughly in view
+    tx = rng.uniform(min(0, D.HUMAN_INPUT[0] - W * s), max(0, D.HUMAN_INPUT[0] - W * s)) if augment else 0.0
+    ty = rng.uniform(min(0, 120 - H * s), max(0, 120 - H * s)) if augment else 0.0
+    flip = augment and rng.uniform() < 0.5
+    M = np.array([[s, 0, tx], [0, s, ty]], np.float64)
+    if flip:
+        M = np.array([[-1, 0, D.HUMAN_INPUT[0]], [0, 1, 0]], np.float64) @ np.vstack([M, [0, 0, 1]])
+    x = warp(img, M, D.HUMAN_INPUT)
+    x[120:] = 0
+    if augment:
+        x = colour_jitter(x, rng, JITTER)
+    boxes = [] if fr.human[i] is None else [map_box(fr.human[i], M)]
+    heat, reg, mask = centernet_target(boxes, D.HUMAN_INPUT[0] // 4, D.HUMAN_INPUT[1] // 4, 4, D.HUMAN_INPUT[0], 120)
+    return D.normalise(x), heat, reg, mask
+
+
+def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool):
+    img = fr.rgb[i]
+    H, W = img.shape[:2]
+    hb = fr.human[i]
+    u = rng.uniform() if augment else 1.0
+    if hb is None or u < 0.08:
+        x0, y0, side = D.whole_frame_square(W, H)
+    elif u < 0.16:
+        side = rng.uniform(96, 400)
+        x0, y0 = rng.uniform(-side / 4, W - side * 0.75), rng.uniform(-side / 4, H - side * 0.75)
+    else:
+        b = np.array(hb, np.float64)
+        if augment:  # detector-like noise on the human box
+            w, h = b[2] - b[0], b[3] - b[1]
+            b = b + rng.normal(0, 0.05, 4) * np.array([w, h, w, h])
+        x0, y0, side = D.crop_square(tuple(b), W, H)
+        if augment:
+            side *= rng.uniform(0.9, 1.12)
+    s = D.HAND_INPUT / side
+    M = np.array([[s, 0, -x0 * s], [0, s, -y0 * s]], np.float64)
+    if augment and rng.uniform() < 0.5:
+        M = np.array([[-1, 0, D.HAND_INPUT], [0, 1, 0]], np.float64) @ np.vstack([M, [0, 0, 1]])
+    size = D.HAND_INPUT
+    if augment:  # a HAND_TRAIN window of the crop, holding the hand's centre when there is one
+        size, slack = HAND_TRAIN, D.HAND_INPUT - HAND_TRAIN
+        lo, hi = 0.0, float(slack)
+        if fr.hand[i] is not None:
+            hbx = map_box(fr.hand[i], M)
+            cx, cy = (hbx[0] + hbx[2]) / 2, (hbx[1] + hbx[3]) / 2
+            ox = rng.uniform(*sorted((np.clip(cx - size + 16, 0, slack), np.clip(cx - 16, 0, slack))))
+            oy = rng.uniform(*sorted((np.clip(cy - size + 16, 0, slack), np.clip(cy - 16, 0, slack))))
+        else:
+            ox, oy = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        M = M.copy()
+        M[:, 2] -= np.round(np.array([ox, oy]) / 4) * 4  # whole cells keep the stride grid
+    x = warp(img, M, (size, size))
+    if augment:
+        x = colour_jitter(x, rng, JITTER)
+    boxes = [] if fr.hand[i] is None else [map_box(fr.hand[i], M)]
+    n = size // 4
+    heat, reg, mask = centernet_target(boxes, n, n, 4, size, size)
+    return D.normalise(x), heat, reg, mask
+
+
+def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, batch: int = 32, lr: float = 4e-3,
+              threads: int = 1, init: str | None = None, log=print) -> dict:
+    import torch
+
+    from pointcog.train.nets import CenterNet, export_onnx
+
+    torch.manual_seed(seed)
+    torch.set_num_threads(threads)
+    if kind == "human":
+        net = CenterNet(HUMAN_WIDTHS, deep=True, size_prior=60.0)
+        sample, shape = human_sample, (1, 3, D.HUMAN_INPUT[1], D.HUMAN_INPUT[0])
+    else:
+        net = CenterNet(HAND_WIDTHS, deep=False, size_prior=20.0)
+        sample, shape = hand_sample, (1, 3, D.HAND_INPUT, D.HAND_INPUT)
+    if init:  # warm start from an earlier run's weights (same architecture)
+        net.load_state_dict(torch.load(str(Path(init) / f"{kind}.pt"), weights_only=True))
+        log(f"[{kind}] warm start from {init}/{kind}.pt")
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
+    n = len(fr.rgb)
+    steps = epochs * ((n + batch - 1) // batch)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    for ep in range(epochs):
+        net.train()
+        order = rng.permutation(n)
+        tot = foc = l1s = 0.0
+        for b0 in range(0, n, batch):
+            items = [sample(fr, int(i), rng, True) for i in order[b0:b0 + batch]]
+            x, heat, reg, mask = (torch.from_numpy(np.stack(v)) for v in zip(*items))
+            loss, f, l = centernet_loss(net(x), heat, reg, mask)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            tot += float(loss.detach()) * len(items)
+            foc += float(f) * len(items)
+            l1s += float(l) * len(items)
+        log(f"[{kind}] epoch {ep + 1}/{epochs} loss {tot / n:.4f} (focal {foc / n:.4f}, l1 {l1s / n:.4f}) "
+            f"{time.perf_counter() - t0:.0f} s")
+        if ep + 1 < epochs and ep + 1 >= epochs // 2:  # a usable checkpoint should the run be stopped
+            net.eval()
+            out_path.parent.mkdir(parents=True, exist_ok=True)
+            torch.save(net.state_dict(), str(out_path.with_suffix(f".epoch{ep + 1}.pt")))
+    net.eval()
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    export_onnx(net, torch.zeros(shape), str(out_path))
+    torch.save(net.state_dict(), str(out_path.with_suffix(".pt")))
+    return {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "frames": n, "init": init, "seconds": round(time.perf_counter() - t0, 1),
+            "params": int(sum(p.numel() for p in net.parameters()))}
+
+
+def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None = None, threads: int = 1,
+          limit: int = 0, init: str | None = None, lr: float = 4e-3, log=print) -> dict:
+    """Train the human and hand nets on the train split of ``data`` (comma-separated folders are joined);
+    write human.onnx and hand.onnx into ``out``."""
+    fr = load_frames(data, ("train",), limit=limit)
+    log(f"loaded {len(fr.rgb)} training frames from {data}")
+    outd = Path(out)
+    info = {}
+    for kind in ("human", "hand"):
+        if only and kind != only:
+            continue
+        info[kind] = train_net(kind, fr, outd / f"{kind}.onnx", epochs, seed + (0 if kind == "human" else 1), threads=threads,
+                               init=init, lr=lr, log=log)
+        (outd / f"{kind}.train.json").write_text(json.dumps({**info[kind], "data": str(data)}, indent=1))
+    return info

@@ -1,0 +1,137 @@
+"""The shipped hand/human detector: manifest checks, rendered frames, empty rooms, degenerate images, ONNX export."""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pointcog import models
+from pointcog.detect import Detections, Detector, crop_square, iou
+from pointcog.models import ModelError
+
+
+@pytest.fixture(scope="module")
+def detector() -> Detector:
+    return Detector.load(threads=1)
+
+
+def test_shipped_models_match_the_manifest():
+    manifest = models.load_manifest()
+    for name in ("human", "hand", "gesture"):
+        path = models.check(name)
+        entry = manifest["models"][name]
+        assert models.sha256_file(path) == entry["sha256"]
+        assert path.stat().st_size == entry["bytes"]
+    total = sum(manifest["models"][n]["bytes"] for n in ("human", "hand", "gesture"))
+    assert total <= 10 * 1024 * 1024
+
+
+def test_missing_or_corrupt_model_names_the_file_and_the_rebuild(tmp_path):
+    src = models.models_dir()
+    for f in src.glob("*.onnx"):
+        shutil.copy(f, tmp_path / f.name)
+    shutil.copy(src / models.MANIFEST, tmp_path / models.MANIFEST)
+    Detector.load(tmp_path)  # a faithful copy loads
+    hand = tmp_path / "hand.onnx"
+    data = bytearray(hand.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    hand.write_bytes(bytes(data))
+    with pytest.raises(ModelError) as err:
+        Detector.load(tmp_path)
+    assert "hand.onnx" in str(err.value) and "pointcog train detector" in str(err.value)
+    hand.unlink()
+    with pytest.raises(ModelError) as err:
+        Detector.load(tmp_path)
+    assert "hand.onnx" in str(err.value) and "missing" in str(err.value) and "pointcog train detector" in str(err.value)
+    (tmp_path / "gesture.onnx").write_bytes(b"not a model")
+    with pytest.raises(ModelError, match="gesture.onnx"):
+        models.session("gesture", tmp_path)
+
+
+@pytest.mark.parametrize("name", ["close", "mid", "far", "demo"])
+def test_detector_finds_the_hand_on_rendered_frames(make_sim, scenes_dir, detector, name):
+    f = make_sim(scenes_dir / f"{name}.yaml").render()
+    t = f.truth
+    assert t.hand_box is not None
+    det = detector.run(f.frame.rgb)
+    assert det.found and det.ms > 0, det.reason
+    hand = det.best("hand")
+    assert hand is not None and iou(np.array(hand), np.array(t.hand_box))[0, 0] >= 0.5, (name, hand, t.hand_box)
+    human = det.best("human")
+    assert human is not None and iou(np.array(human), np.array(t.human_box))[0, 0] >= 0.5, (name, human, t.human_box)
+    assert det.boxes.shape == (len(det.classes), 4) and det.scores.shape == (len(det.classes),)
+    assert set(det.classes) <= {"hand", "human"}
+
+
+def test_empty_room_gives_no_hand(make_sim, scenes_dir, detector):
+    from sim.scene import load_scene
+
+    for name in ("demo", "mid"):
+        scene = load_scene(scenes_dir / f"{name}.yaml")
+        scene = replace(scene, robot=replace(scene.robot, yaw_deg=scene.robot.yaw_deg + 180.0))  # the person is behind
+        f = make_sim(scene).render()
+        assert f.truth.hand_box is None and f.truth.human_box is None
+        det = detector.run(f.frame.rgb)
+        assert det.best("hand") is None and not det.found, (name, det.boxes, det.scores)
+
+
+@pytest.mark.parametrize("image", [
+    np.zeros((480, 640, 3), np.uint8),
+    np.full((480, 640, 3), 255, np.uint8),
+    np.full((480, 640, 3), 128, np.uint8),
+    np.zeros((1, 1, 3), np.uint8),
+    np.zeros((0, 0, 3), np.uint8),
+    np.full((480, 640, 3), np.nan, np.float32),
+    np.zeros((480, 640), np.uint8),
+    None,
+])
+def test_degenerate_images_give_an_empty_result(detector, image):
+    det = detector.run(image)
+    assert isinstance(det, Detections)
+    assert not det.found and det.reason and len(det.boxes) == 0 and det.best("hand") is None and det.best("human") is None
+
+
+def test_detections_best_and_crop_geometry():
+    d = Detections(found=True, boxes=np.array([[0, 0, 10, 10], [5, 5, 20, 20], [0, 0, 100, 200]], np.float32),
+                   scores=np.array([0.4, 0.9, 0.8], np.float32), classes=("hand", "hand", "human"))
+    assert d.best("hand") == (5.0, 5.0, 20.0, 20.0) and d.best("human") == (0.0, 0.0, 100.0, 200.0)
+    assert d.best_score("hand") == pytest.approx(0.9)
+    x0, y0, side = crop_square((300, 200, 340, 300))
+    assert side >= 96 and x0 <= 300 and y0 <= 200 and x0 + side >= 340 and y0 + side >= 300
+
+
+def test_pipeline_takes_the_boxes_from_the_detector(make_sim, scenes_dir, detector):
+    from pointcog.pipeline import Pipeline
+
+    f = make_sim(scenes_dir / "demo.yaml").render()
+    p = Pipeline(detector=detector).perceive(f.frame)
+    assert "detect" in p.timings_ms and p.hand_box is not None
+    assert iou(np.array(p.hand_box), np.array(f.truth.hand_box))[0, 0] >= 0.5
+    assert p.segment is not None and p.segment.found
+
+
+def test_onnx_export_round_trip(tmp_path):
+    torch = pytest.importorskip("torch")
+    import onnxruntime as ort
+
+    from pointcog.train.detector import HAND_WIDTHS, HUMAN_WIDTHS
+    from pointcog.train.nets import CenterNet, export_onnx
+
+    torch.manual_seed(0)
+    for net, shape in ((CenterNet(HUMAN_WIDTHS, deep=True), (1, 3, 128, 160)), (CenterNet(HAND_WIDTHS), (2, 3, 192, 192))):
+        for m in net.modules():  # non-trivial batch-norm statistics
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_mean.uniform_(-0.2, 0.2)
+                m.running_var.uniform_(0.5, 1.5)
+        net.eval()
+        x = torch.from_numpy(np.random.default_rng(1).normal(size=shape).astype(np.float32))
+        path = tmp_path / "net.onnx"
+        export_onnx(net, x[:1], str(path))
+        assert not list(tmp_path.glob("*.data"))  # one self-contained file
+        with torch.no_grad():
+            want = net(x).numpy()
+        got = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"input": x.numpy()})[0]
+        np.testing.assert_allclose(got, want, atol=1e-4, rtol=0)
