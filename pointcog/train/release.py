@@ -24,6 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--held-out", required=True)
     ap.add_argument("--out", default="assets/models")
     ap.add_argument("--datasets-json", default=None, help="a JSON file describing how the datasets were made")
+    ap.add_argument("--training-json", default=None, help="a JSON file describing the training runs (warm-start chains)")
     args = ap.parse_args(argv)
 
     from pointcog import models
@@ -44,6 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     manifest = {"models": entries}
     if args.datasets_json:
         manifest["datasets"] = json.loads(Path(args.datasets_json).read_text())
+    if args.training_json:
+        manifest["training"] = json.loads(Path(args.training_json).read_text())
     (out / models.MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
 
     det = Detector.load(out, threads=1)
