@@ -374,6 +374,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: start a local one)")
     p.add_argument("--shard-scenes", type=int, default=4, help="scenes per shard (part of the dataset's definition)")
     p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit"), default="kinect", help="sensor profile")
+    p.add_argument("--sampler", choices=("default", "train", "held-out"), default="default",
+                   help="randomisation preset (sim.sampler.SAMPLER_PRESETS): train narrows the ranges, held-out covers the rest")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary (or the verify report) as JSON")
     p.set_defaults(func=_cmd_dataset)
@@ -413,9 +415,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of weights, data order and augmentation")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--only", choices=("human", "hand"), default=None, help="detector: train one of its two nets")
-    p.set_defaults(func=_cmd_train)
     p.add_argument("--init", default=None, help="warm start from the .pt weights in this folder")
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: detector 4e-3, gesture 3e-3)")
+    p.set_defaults(func=_cmd_train)
     return parser
 
 
@@ -426,5 +428,3 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-    p.add_argument("--sampler", choices=("default", "train", "held-out"), default="default",
-                   help="randomisation preset (sim.sampler.SAMPLER_PRESETS): train narrows the ranges, held-out covers the rest")
