@@ -1,7 +1,7 @@
-"""Training and held-out datasets with sampler configs of our own (training-time code; may import ``sim``).
+"""Training and held-out datasets for the shipped detector and gesture models (lives in ``sim``: pointcog never imports sim).
 
-    python -m pointcog.train.datagen --preset train --scenes 500 --views 3 --seed 1301 --out DIR
-    python -m pointcog.train.datagen --preset held-out --scenes 200 --views 3 --seed 7707 --out DIR
+    python -m sim.datagen --preset train --scenes 500 --views 3 --seed 1301 --out DIR
+    python -m sim.datagen --preset held-out --scenes 200 --views 3 --seed 7707 --out DIR
 
 Writes an ordinary ``pointcog dataset`` folder (sim.dataset.generate, one process),
 only with the scene sampler's config replaced by one of :data:`PRESETS`; the config
@@ -45,7 +45,7 @@ def presets() -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pointcog.train.datagen")
+    ap = argparse.ArgumentParser(prog="python -m sim.datagen")
     ap.add_argument("--preset", required=True, choices=("train", "held-out"))
     ap.add_argument("--scenes", type=int, required=True)
     ap.add_argument("--seed", type=int, required=True)
