@@ -15,6 +15,7 @@ import json
 import os
 from pathlib import Path
 from typing import Any
+from pointcog.data import sha256_file
 
 MANIFEST = "manifest.json"
 #: Model name -> (file, the command that rebuilds it).
@@ -42,14 +43,6 @@ def models_dir(path: str | Path | None = None) -> Path:
     if env:
         return Path(env)
     return Path(__file__).resolve().parent.parent / "assets" / "models"
-
-
-def sha256_file(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def load_manifest(path: str | Path | None = None) -> dict[str, Any]:

@@ -373,32 +373,37 @@ def _sight_distance(C: np.ndarray, Q: np.ndarray, x: float, y: float) -> float:
 
 #: The human model's skin tones, light to dark (samples mix two neighbours).
 SKIN_TONES: tuple[Color, ...] = tuple(tuple(float(v) for v in row) for row in _HUMAN_SKIN)  # type: ignore[misc]
-#: Object classes, gestures kept out of the "train" preset (the held-out set has them).
-HELD_OUT_CLASSES = ("lamp", "bottle", "tire")
-HELD_OUT_GESTURES = ("point-thumb-out", "ok")
+#: What the "train" preset keeps out and the "held-out" preset has: the darkest and olive skin
+#: tones, four object classes and the "ok" gesture.
+HELD_OUT_SKIN: tuple[Color, ...] = ((0.29, 0.18, 0.12), (0.45, 0.33, 0.20), (0.70, 0.58, 0.36), (0.80, 0.62, 0.45))
+HELD_OUT_CLASSES = ("traffic_cone", "lamp", "bottle", "tire")
+HELD_OUT_GESTURES = ("ok",)
 
 
 def _presets() -> dict[str, SamplerConfig]:
+    """The shipped detector and gesture models were trained on "train" and measured on "held-out"
+    (assets/models/manifest.json); keep these definitions, or those figures stop being reproducible."""
     train = SamplerConfig(
-        skin_tones=SKIN_TONES[:5], height_range=(1.6, 1.9), build_range=(0.9, 1.15),
-        clothes_value_range=(0.2, 0.85), clothes_saturation_range=(0.1, 0.65),
-        ambient_range=(0.25, 0.5), sun_intensity_range=(2.0, 4.5),
-        classes=tuple(c for c in CLASSES if c not in HELD_OUT_CLASSES),
-        pointing_gestures=tuple(g for g in POINTING_GESTURES if g not in HELD_OUT_GESTURES),
-        other_gestures=tuple(g for g in SamplerConfig().other_gestures if g not in HELD_OUT_GESTURES),
+        skin_tones=SKIN_TONES[:6], height_range=(1.6, 1.95), build_range=(0.85, 1.15),
+        clothes_value_range=(0.1, 0.8), clothes_saturation_range=(0.05, 0.6),
+        ambient_range=(0.25, 0.6), sun_intensity_range=(1.5, 5.0),
+        other_gestures=("open-palm", "fist", "thumbs-up", "wave", "relaxed"),
+        classes=("chair", "office_chair", "trash_can", "pipe", "demijohn", "bucket", "box", "ball", "stool"),
     )
     held_out = SamplerConfig(
-        skin_tones=SKIN_TONES[4:], height_range=(1.5, 2.0), build_range=(0.8, 1.3),
-        clothes_value_range=(0.05, 0.98), clothes_saturation_range=(0.0, 0.95),
-        ambient_range=(0.15, 0.7), sun_intensity_range=(1.0, 6.0),
+        skin_tones=HELD_OUT_SKIN, height_range=(1.45, 1.6), build_range=(1.15, 1.3),
+        clothes_value_range=(0.8, 0.98), clothes_saturation_range=(0.6, 0.95),
+        ambient_range=(0.1, 0.25), sun_intensity_range=(5.0, 8.0),
+        other_gestures=("open-palm", "fist", "thumbs-up", "ok", "wave", "relaxed"),
+        classes=HELD_OUT_CLASSES + ("box", "ball"),
     )
     return {"default": SamplerConfig(), "train": train, "held-out": held_out}
 
 
-#: Named sampler settings for ``pointcog dataset --sampler NAME``. "train" narrows every
-#: randomisation range and keeps out 3 object classes and 2 gesture variants; "held-out"
-#: covers what "train" did not (darker skin tones, wider body sizes, clothes and light, all
-#: classes and gestures), for measuring generalisation rather than memorisation.
+#: Named sampler settings for ``pointcog dataset --sampler NAME``. "train" narrows the
+#: randomisation and keeps out 4 object classes, the darkest/olive skin tones and the "ok"
+#: gesture; "held-out" draws from outside the train ranges (skin, body size, clothes, light) and
+#: has the kept-out classes and gesture, to measure generalisation rather than memorisation.
 SAMPLER_PRESETS: dict[str, SamplerConfig] = _presets()
 
 

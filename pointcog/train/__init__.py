@@ -1,8 +1,8 @@
 """Training code for the shipped ONNX models (needs the ``train`` extra: torch==2.13.0, onnxscript).
 
 Nothing at run time imports this package: ``pointcog.detect``, ``pointcog.gesture`` and
-``pointcog.models`` only need onnxruntime. ``datagen`` makes the training / held-out
-datasets (it drives ``sim``), ``detector`` and ``gesture`` train and export the nets
+``pointcog.models`` only need onnxruntime. The training / held-out datasets come from
+``pointcog dataset --sampler train|held-out``; ``detector`` and ``gesture`` train and export the nets
 (``pointcog train detector|gesture``), ``release`` copies them into assets/models and
 writes manifest.json with the figures measured on the held-out set.
 """

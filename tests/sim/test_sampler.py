@@ -176,16 +176,17 @@ def test_rendered_targets_are_visible(make_sim):
 
 
 def test_presets_keep_out_classes_gestures_and_ranges():
-    from sim.sampler import HELD_OUT_CLASSES, HELD_OUT_GESTURES, SAMPLER_PRESETS, SKIN_TONES
+    from sim.sampler import HELD_OUT_CLASSES, HELD_OUT_GESTURES, HELD_OUT_SKIN, SAMPLER_PRESETS
 
     train, held = SAMPLER_PRESETS["train"], SAMPLER_PRESETS["held-out"]
     assert not set(train.classes) & set(HELD_OUT_CLASSES) and set(HELD_OUT_CLASSES) <= set(held.classes)
     assert not set(train.pointing_gestures + train.other_gestures) & set(HELD_OUT_GESTURES)
     assert set(HELD_OUT_GESTURES) <= set(held.pointing_gestures + held.other_gestures)
-    assert held.height_range[0] < train.height_range[0] and held.height_range[1] > train.height_range[1]
-    assert held.ambient_range[0] < train.ambient_range[0] and held.ambient_range[1] > train.ambient_range[1]
-    lum = lambda c: float(np.mean(c))  # noqa: E731
-    darkest_train = min(lum(c) for c in train.skin_tones)
-    scenes = [sample_scene(5, i, held) for i in range(20)]
-    assert sum(lum(s.human.skin_color) < darkest_train for s in scenes) >= 10
-    assert min(lum(c) for c in held.skin_tones) == min(lum(c) for c in SKIN_TONES)
+    # held-out ranges lie outside the train ranges
+    assert held.height_range[1] <= train.height_range[0] and held.build_range[0] >= train.build_range[1]
+    assert held.ambient_range[1] <= train.ambient_range[0] and held.sun_intensity_range[0] >= train.sun_intensity_range[1]
+    assert held.clothes_value_range[0] >= train.clothes_value_range[1]
+    assert not set(HELD_OUT_SKIN) & set(train.skin_tones)
+    scenes = [sample_scene(5, i, held) for i in range(12)]
+    assert all(held.height_range[0] <= s.human.height <= held.height_range[1] for s in scenes)
+    assert all(o.class_name in held.classes for s in scenes for o in s.objects)
