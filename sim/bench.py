@@ -88,7 +88,51 @@ def run_bench(scene_path: Path, frames: int = 40, cores: int = 1, only: str | No
         results["machine"] = machine_info(len(os.sched_getaffinity(0)))
     if only in (None, "render"):
         results.update(_render_bench(scene_path, frames, cores))
+    if only in (None, "pipeline"):
+        if only == "pipeline":
+            results["machine"] = machine_info(_pin(cores))
+        results["pipeline"] = _pipeline_bench(scene_path.parent)
     return results
+
+
+def _pipeline_bench(scenes_dir: Path, repeats: int = 7) -> dict[str, Any]:
+    """Median stage times of the perception chain on one Kinect frame of each shipped scene.
+
+    detect/gesture run the shipped ONNX models; segment .. target run ``Pipeline`` with
+    ground-truth boxes (so a detector miss does not skip the later stages); descriptor is the
+    DSA descriptor of the chosen target's points. ``total_ms`` is the sum of the stage medians.
+    """
+    import numpy as np
+
+    from pointcog import descriptor
+    from pointcog.detect import Detector
+    from pointcog.gesture import GestureClassifier
+    from pointcog.pipeline import Pipeline
+    from sim.scene import load_scene
+    from sim.simulation import Simulation
+
+    frames = []
+    for name in ("demo", "close", "mid", "far", "cluttered"):
+        with Simulation(load_scene(scenes_dir / f"{name}.yaml")) as sim:
+            frames.append(sim.render())
+    detector, gesture, pipeline = Detector.load(threads=1), GestureClassifier.load(threads=1), Pipeline()
+    stages: dict[str, list[float]] = {}
+    for f in frames:
+        t = f.truth
+        for _ in range(repeats):
+            stages.setdefault("detect", []).append(detector.run(f.frame.rgb).ms)
+            stages.setdefault("gesture", []).append(gesture.run(f.frame, t.hand_box).ms)
+            p = pipeline.perceive(f.frame, t.hand_box, t.human_box)
+            for k, v in p.timings_ms.items():
+                stages.setdefault(k, []).append(v)
+            if p.target_object is not None:
+                T = f.frame.T_world_camera
+                pts = np.asarray(p.target_object.points) @ T[:3, :3].T + T[:3, 3]
+                stages.setdefault("descriptor", []).append(descriptor.run(pts, up=np.array([0.0, 0.0, 1.0])).ms)
+    stage_ms = {k: round(statistics.median(v), 3) for k, v in stages.items()}
+    return {"frames": len(frames), "repeats": repeats, "stage_ms": stage_ms,
+            "total_ms": round(sum(stage_ms.values()), 3),
+            "geometry_ms": round(sum(stage_ms.get(k, 0.0) for k in ("segment", "direction", "objects", "target")), 3)}
 
 
 def _render_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[str, Any]:

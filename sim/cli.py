@@ -2,7 +2,7 @@
 
     pointcog render SCENE.yaml --out DIR     one frame: rgb.png depth.png mask.png truth.json overlay.png
     pointcog check-scene SCENE.yaml ...      validate scene files, report every problem
-    pointcog bench [--json] [--only render|dataset]   rendering and dataset figures (medians)
+    pointcog bench [--json] [--only render|dataset|pipeline]   rendering, dataset and pipeline figures (medians)
     pointcog dataset --scenes N --seed S --out DIR [--views K] [--workers W] [--resume] [--backend ray]
     pointcog dataset verify DIR [--json]      hashes, schema and per-frame consistency
     pointcog eval direction|target --data DIR [--json]   stages against ground truth (thesis tables)
@@ -130,6 +130,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(f"bare stock pyrender colour+depth:       {r['bare_ms']:.1f} ms median")
         print(f"ratio frame / bare: {r['ratio']:.2f}   (stages: " +
               ", ".join(f"{k} {v:.1f} ms" for k, v in r["stage_ms"].items()) + ")")
+    if "pipeline" in results:
+        pl = results["pipeline"]
+        print(f"pipeline on {pl['frames']} scene frames (medians): " + ", ".join(f"{k} {v:.1f} ms" for k, v in pl["stage_ms"].items())
+              + f"; geometry chain {pl['geometry_ms']:.1f} ms, total {pl['total_ms']:.1f} ms")
     return 0
 
 
@@ -356,7 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scene", default=str(DEFAULT_SCENE))
     p.add_argument("--frames", type=int, default=40)
     p.add_argument("--cores", type=int, default=1, help="pin the process (and llvmpipe) to this many cores (0 = all)")
-    p.add_argument("--only", choices=("render", "dataset"), default=None, help="run one part of the bench")
+    p.add_argument("--only", choices=("render", "dataset", "pipeline"), default=None, help="run one part of the bench")
     p.add_argument("--dataset-scenes", type=int, default=24, help="scenes per dataset throughput run")
     p.set_defaults(func=_cmd_bench)
 

@@ -1,0 +1,26 @@
+"""`pointcog bench --json` gives the keys DESIGN.md promises (figures, not timing assertions)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+
+def test_bench_pipeline_json_keys(scenes_dir):
+    out = subprocess.run([sys.executable, "-m", "sim.cli", "bench", "--only", "pipeline", "--json"],
+                         capture_output=True, text=True, check=True)
+    data = json.loads(out.stdout)
+    stages = data["pipeline"]["stage_ms"]
+    assert {"detect", "gesture", "segment", "direction", "objects", "target", "descriptor"} <= set(stages)
+    assert all(v > 0 for v in stages.values())
+    assert data["pipeline"]["total_ms"] >= data["pipeline"]["geometry_ms"] > 0
+    assert data["machine"]["cores_used"] >= 1
+
+
+def test_bench_render_json_keys():
+    out = subprocess.run([sys.executable, "-m", "sim.cli", "bench", "--only", "render", "--frames", "3", "--json"],
+                         capture_output=True, text=True, check=True)
+    r = json.loads(out.stdout)["render"]
+    for key in ("frame_ms", "bare_ms", "pass_ms", "triangles", "build_ms", "ratio", "fps"):
+        assert r[key] > 0, key
