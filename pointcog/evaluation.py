@@ -79,6 +79,20 @@ def _pointing(samples: Iterable[Any]) -> Iterable[Any]:
             yield s
 
 
+def _segment_with_truth_boxes(s: Any, segment_config: SegmentConfig) -> tuple[Any, np.ndarray | None]:
+    """The hand segment and the human centre of a sample, from its ground-truth boxes."""
+    t = s.truth
+    seg = segment_stage.run(s.frame, t.hand_box, segment_config)
+    centre = direction_stage.human_center(s.frame, t.human_box) if t.human_box is not None else None
+    return seg, centre
+
+
+def _direction(seg: Any, centre: np.ndarray | None, cfg: DirectionConfig) -> Ray | None:
+    """The estimated ray, or None when the segment or the direction found nothing."""
+    est = direction_stage.run(seg, centre, cfg) if seg.found else None
+    return None if est is None else est.ray
+
+
 def direction_records(samples: Iterable[Any], methods: Sequence[str], segment_config: SegmentConfig = SegmentConfig(),
                       configs: dict[str, DirectionConfig] | None = None) -> list[DirectionRecord]:
     """Segment each pointing frame once (ground-truth boxes), then every method's direction error."""
@@ -86,12 +100,11 @@ def direction_records(samples: Iterable[Any], methods: Sequence[str], segment_co
     records = []
     for s in _pointing(samples):
         t = s.truth
-        seg = segment_stage.run(s.frame, t.hand_box, segment_config)
-        centre = direction_stage.human_center(s.frame, t.human_box) if t.human_box is not None else None
+        seg, centre = _segment_with_truth_boxes(s, segment_config)
         errors: dict[str, float | None] = {}
         for name, cfg in configs.items():
-            est = direction_stage.run(seg, centre, cfg) if seg.found else None
-            errors[name] = None if est is None or est.ray is None else angle_deg(est.ray.direction, t.ray_camera.direction)
+            ray = _direction(seg, centre, cfg)
+            errors[name] = None if ray is None else angle_deg(ray.direction, t.ray_camera.direction)
         records.append(DirectionRecord(int(getattr(s, "index", t.frame_index)), t.band, errors))
     return records
 
@@ -159,8 +172,7 @@ def eval_target(samples: Iterable[Any], ray: str = "estimated", methods: Sequenc
         if ray == "truth":
             r, p1, p2 = t.ray_camera, t.ray_camera.origin, None
         else:
-            seg = segment_stage.run(s.frame, t.hand_box, segment_config)
-            centre = direction_stage.human_center(s.frame, t.human_box) if t.human_box is not None else None
+            seg, centre = _segment_with_truth_boxes(s, segment_config)
             est = direction_stage.run(seg, centre, DirectionConfig(method=direction_method)) if seg.found else None
             if est is None or est.ray is None:
                 no_ray += 1
@@ -215,11 +227,9 @@ def write_direction_failures(samples_by_index: dict[int, Any], records: Sequence
         x0, y0, x1, y1 = (int(round(v)) for v in t.hand_box)
         cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), (0, 220, 0), 1)
         draw_ray(img, t.ray_camera, s.frame.intrinsics, (255, 40, 40))
-        seg = segment_stage.run(s.frame, t.hand_box)
-        centre = direction_stage.human_center(s.frame, t.human_box) if t.human_box is not None else None
-        est = direction_stage.run(seg, centre, DirectionConfig(method=method)) if seg.found else None
-        if est is not None and est.ray is not None:
-            draw_ray(img, est.ray, s.frame.intrinsics, (40, 120, 255))
+        ray = _direction(*_segment_with_truth_boxes(s, SegmentConfig()), DirectionConfig(method=method))
+        if ray is not None:
+            draw_ray(img, ray, s.frame.intrinsics, (40, 120, 255))
         err = r.errors[method]
         label = f"{method}: {'no estimate' if err is None else f'{err:.1f} deg'}  band {r.band}"
         cv2.putText(img, label, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 2, cv2.LINE_AA)

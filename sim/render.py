@@ -412,8 +412,8 @@ class Renderer:
     def set_pose(self, key: str, pose: np.ndarray) -> None:
         self.scene.set_pose(self._nodes[key], pose)
 
-    def keys(self) -> list[str]:
-        return list(self._nodes)
+    def has_group(self, key: str) -> bool:
+        return key in self._groups
 
     def render(self, T_world_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One pass: sRGB colour (H,W,3 uint8), metric z-depth (H,W float32, 0 = nothing)

@@ -130,7 +130,7 @@ class Simulation:
 
     def _show_human(self) -> None:
         """(Re)upload the person in its current pose, merged by material (the pose is static between calls)."""
-        if "human" in self.renderer._groups:
+        if self.renderer.has_group("human"):
             self.renderer.remove_group("human")
         self.renderer.add_merged("human", [
             (hp.part, INSTANCE_IDS[hp.part.instance], self.human_pose.transforms[hp.part.name]) for hp in self.human.parts
