@@ -27,12 +27,19 @@ N_s views of it by driving an orbit around it, then learns the class.
 :func:`recognition_episode` is the other half of the loop: perceive one frame, take the
 selected target's cloud and ask the memory. Both return typed records; the ground truth
 is used only to fill the records' check fields (purity, true angles, ``target_correct``).
+
+Hand and human boxes: ``boxes="truth"`` (the default) takes them from the ground truth;
+``boxes="detector"`` from the pipeline's detector (``Pipeline(detector=...)``, by default the
+shipped :class:`pointcog.detect.Detector`), for the first frame and for the person boxes left
+out of every orbit view's segmentation. ``learn_by_orbit(start=(frame, perception))`` reuses a
+frame already perceived (the closed loop of :mod:`sim.episode` asks its memory first).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -421,8 +428,47 @@ class _Driver:
 
 
 # --------------------------------------------------------------------------- perception helpers
+BOXES = ("truth", "detector")
+
+
 def _boxes(sf: SimFrame) -> tuple:
     return tuple(b for b in (sf.truth.human_box, sf.truth.hand_box) if b is not None)
+
+
+_DETECTOR_PIPELINE: Pipeline | None = None
+
+
+def default_pipeline(boxes: str = "truth") -> Pipeline:
+    """``Pipeline()``; for ``boxes="detector"`` one with the shipped detector (loaded once per process)."""
+    global _DETECTOR_PIPELINE
+    if boxes not in BOXES:
+        raise ValueError(f"boxes must be one of {BOXES}, got {boxes!r}")
+    if boxes == "truth":
+        return Pipeline()
+    if _DETECTOR_PIPELINE is None:
+        from pointcog.detect import Detector
+
+        _DETECTOR_PIPELINE = Pipeline(detector=Detector.load(threads=1))
+    return _DETECTOR_PIPELINE
+
+
+def perceive(pipeline: Pipeline, sf: SimFrame, boxes: str = "truth") -> Perception:
+    """The pipeline on one frame, with ground-truth boxes or with the pipeline's detector."""
+    if boxes == "truth":
+        return pipeline.perceive(sf.frame, sf.truth.hand_box, sf.truth.human_box)
+    if boxes != "detector":
+        raise ValueError(f"boxes must be one of {BOXES}, got {boxes!r}")
+    if pipeline.detector is None:
+        raise ValueError("boxes='detector' needs a Pipeline with a detector (Pipeline(detector=Detector.load()))")
+    return pipeline.perceive(sf.frame)
+
+
+def view_boxes(sf: SimFrame, pipeline: Pipeline, boxes: str = "truth") -> tuple:
+    """Person and hand boxes to leave out of a view's floor-object segmentation."""
+    if boxes == "truth" or pipeline.detector is None:
+        return _boxes(sf)
+    det = pipeline.detector.run(sf.frame.rgb)
+    return tuple(tuple(float(v) for v in b) for b in det.boxes)
 
 
 def candidate_purity(sf: SimFrame, cand: ObjectCandidate, object_id: str | None) -> tuple[float, float]:
@@ -465,12 +511,14 @@ def target_cloud(sf: SimFrame, perception: Perception, purity_min: float = 0.5,
 
 # --------------------------------------------------------------------------- episodes
 def recognition_episode(sim: Simulation, memory: ObjectsMemory | None = None, pipeline: Pipeline | None = None,
-                        descriptor_config: DescriptorConfig = DescriptorConfig(), frame_index: int = 0) -> RecognitionRecord:
+                        descriptor_config: DescriptorConfig = DescriptorConfig(), frame_index: int = 0,
+                        boxes: str = "truth") -> RecognitionRecord:
     """One frame: perceive, take the target's cloud, ask the memory (when given)."""
+    pipeline = pipeline or default_pipeline(boxes)
     t0 = time.perf_counter()
     sf = sim.render(frame_index)
     t1 = time.perf_counter()
-    per = (pipeline or Pipeline()).perceive(sf.frame, sf.truth.hand_box, sf.truth.human_box)
+    per = perceive(pipeline, sf, boxes)
     t2 = time.perf_counter()
     pts, correct = target_cloud(sf, per)
     ms = {"render": (t1 - t0) * 1e3, "perceive": (t2 - t1) * 1e3}
@@ -487,14 +535,22 @@ def recognition_episode(sim: Simulation, memory: ObjectsMemory | None = None, pi
 
 def learn_by_orbit(sim: Simulation, memory: ObjectsMemory | None = None, name: str | None = None,
                    pipeline: Pipeline | None = None, descriptor_config: DescriptorConfig = DescriptorConfig(),
-                   config: LearningConfig = LearningConfig(), force: bool = False, first_frame: int = 0) -> LearningRecord:
-    """The learning mode of the closed loop (module docstring); ``force`` learns even when recognised."""
+                   config: LearningConfig = LearningConfig(), force: bool = False, first_frame: int = 0,
+                   boxes: str = "truth", start: tuple[SimFrame, Perception] | None = None,
+                   on_view: Callable[[SimFrame], None] | None = None) -> LearningRecord:
+    """The learning mode of the closed loop (module docstring); ``force`` learns even when recognised;
+    ``start``: the first frame (rendered as ``first_frame``) and its perception, when already made;
+    ``on_view``: called with every frame rendered at a viewpoint (a recorder, a viewer)."""
     cfg = config
+    pipeline = pipeline or default_pipeline(boxes)
     ms: dict[str, float] = {}
     t0 = time.perf_counter()
-    sf = sim.render(first_frame)
-    per = (pipeline or Pipeline()).perceive(sf.frame, sf.truth.hand_box, sf.truth.human_box)
-    ms["perceive"] = (time.perf_counter() - t0) * 1e3
+    if start is None:
+        sf = sim.render(first_frame)
+        per = perceive(pipeline, sf, boxes)
+        ms["perceive"] = (time.perf_counter() - t0) * 1e3
+    else:
+        sf, per = start
     cand = per.target_object
     if cand is None:
         return LearningRecord(False, False, reason=f"no target: {per.reason}", ms=ms)
@@ -530,7 +586,7 @@ def learn_by_orbit(sim: Simulation, memory: ObjectsMemory | None = None, name: s
     track = allp[:, :2].mean(axis=0)
     obj_r = max(0.12, 1.15 * float(np.percentile(np.linalg.norm(allp[:, :2] - track, axis=1), 95)))
     obstacles = [Obstacle(float(cx[0]), float(cx[1]), r, "object") for _, cx, r in others]
-    hc = human_center(sf.frame, sf.truth.human_box) if sf.truth.human_box is not None else None
+    hc = human_center(sf.frame, per.human_box) if per.human_box is not None else None
     if hc is not None:
         h = to_world(hc[None], T)[0]
         obstacles.append(Obstacle(float(h[0]), float(h[1]), cfg.person_radius, "person"))
@@ -599,7 +655,9 @@ def learn_by_orbit(sim: Simulation, memory: ObjectsMemory | None = None, name: s
             continue
         t = time.perf_counter()
         view = sim.render(first_frame + 1 + i)
-        objs = objects_stage.run(view.frame, cfg.objects, exclude=_boxes(view))
+        if on_view is not None:
+            on_view(view)
+        objs = objects_stage.run(view.frame, cfg.objects, exclude=view_boxes(view, pipeline, boxes))
         Tv = view.frame.T_world_camera
         best, best_d, best_w = None, math.inf, None
         centre = np.mean(chosen, axis=0)
