@@ -1,0 +1,167 @@
+"""What both pointcog environments share: the simulation they own, observations, actions, rendering.
+
+An environment owns at most one :class:`sim.simulation.Simulation` at a time (the scene of
+the current episode or round) and closes it on ``reset``, on a new round and on ``close``.
+Observations are the robot's sensors only (``rgb``, ``depth``, ``odometry``, ``camera_pose``);
+ground truth goes into ``info`` for evaluation and never into the observation.
+
+Base motion is a discrete (v, omega) command held for one control period (``control_period``
+seconds, the robot's kinematic model stepped at 30 Hz with its velocity and acceleration
+limits): level k of ``MOTION_LEVELS`` times ``v_max`` / ``omega_max``. Discrete levels, like
+Habitat's move/turn actions, keep the action space one that every RL library accepts
+(MultiDiscrete), and a base that is commanded in steps is what a turtlebot's teleop does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from pointcog.types import Intrinsics
+from sim.frame_io import overlay
+from sim.scene import Scene
+from sim.simulation import SimFrame, Simulation
+
+#: Command levels as fractions of v_max / omega_max; index 2 is "stand still".
+MOTION_LEVELS = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
+STILL = 2
+PHYSICS_DT = 1.0 / 30.0
+#: Depth observations are clipped to this range (metres); 0 = no reading, as in RGBDFrame.
+DEPTH_MAX = 10.0
+#: Bound of the pose observations (metres): far larger than any room.
+POSE_MAX = 1.0e4
+
+
+def check_resolution(width: int, height: int) -> tuple[int, int]:
+    for name, v, lo in (("width", width, 32), ("height", height, 24)):
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or not lo <= v <= 1280:
+            raise ValueError(f"{name}={v!r}: give an integer from {lo} to 1280 (e.g. 320x240 or 640x480)")
+    return int(width), int(height)
+
+
+def validate_integer_action(action: Any, nvec: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    """The action as int64 entries, or a ValueError naming the entry and the allowed range."""
+    try:
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"action {action!r} is not a sequence of {len(nvec)} integers {names}") from exc
+    if a.shape != (len(nvec),):
+        raise ValueError(f"action has {a.size} entries; give {len(nvec)}: {', '.join(names)}")
+    for k, (v, n, name) in enumerate(zip(a, nvec, names)):
+        if not math.isfinite(v):
+            raise ValueError(f"action[{k}] ({name}) is {v}; give an integer in [0, {n - 1}]")
+        if v != round(v) or not 0 <= v < n:
+            raise ValueError(f"action[{k}] ({name}) = {v:g} is out of range; give an integer in [0, {n - 1}]")
+    return a.astype(np.int64)
+
+
+class SimulatedRobotEnv(gym.Env):
+    """Base class: owns the simulation, builds observations, renders overlays, validates settings."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(self, width: int = 640, height: int = 480, control_period: float = 0.5, v_max: float = 0.4,
+                 omega_max: float = 1.2, render_mode: str | None = None, profile: str = "kinect") -> None:
+        self.width, self.height = check_resolution(width, height)
+        for name, v in (("control_period", control_period), ("v_max", v_max), ("omega_max", omega_max)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}={v!r}: give a positive number")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r}: use None or one of {self.metadata['render_modes']}")
+        self.control_period = float(control_period)
+        self.substeps = max(1, int(round(control_period / PHYSICS_DT)))
+        self.v_max, self.omega_max = float(v_max), float(omega_max)
+        self.render_mode = render_mode
+        self.profile = profile
+        self.intrinsics = Intrinsics.kinect_v1(self.width, self.height)
+        self.observation_space = spaces.Dict({
+            "rgb": spaces.Box(0, 255, (self.height, self.width, 3), np.uint8),
+            "depth": spaces.Box(0.0, DEPTH_MAX, (self.height, self.width), np.float32),
+            # (x, y, yaw) the robot believes it is at (wheel odometry; metres, radians)
+            "odometry": spaces.Box(-POSE_MAX, POSE_MAX, (3,), np.float32),
+            # camera pose in the odometry frame (4x4), what pointcog.RGBDFrame.T_world_camera holds
+            "camera_pose": spaces.Box(-POSE_MAX, POSE_MAX, (4, 4), np.float32),
+        })
+        self._sim: Simulation | None = None
+        self._frame: SimFrame | None = None
+        self._frame_index = 0
+        self._closed = False
+
+    # ------------------------------------------------------------------ simulation
+    def _scene_for_env(self, scene: Scene) -> Scene:
+        """The scene at this env's resolution and sensor profile."""
+        return replace(scene, sensor=replace(scene.sensor, width=self.width, height=self.height, profile=self.profile))
+
+    def _load(self, scene: Scene) -> None:
+        """Close the current simulation and build ``scene``'s."""
+        self._close_sim()
+        self._sim = Simulation(self._scene_for_env(scene))
+
+    def _close_sim(self) -> None:
+        if self._sim is not None:
+            self._sim.close()
+            self._sim = None
+        self._frame = None
+
+    def _drive(self, v_level: int, w_level: int) -> bool:
+        """Hold one motion command for a control period; False when the robot bumped into something."""
+        assert self._sim is not None
+        v = float(MOTION_LEVELS[v_level]) * self.v_max
+        w = float(MOTION_LEVELS[w_level]) * self.omega_max
+        ok = True
+        for _ in range(self.substeps):
+            ok = self._sim.step(v, w, PHYSICS_DT) and ok
+        return ok
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        assert self._sim is not None
+        self._frame = self._sim.render(self._frame_index)
+        self._frame_index += 1
+        f = self._frame.frame
+        depth = np.nan_to_num(f.depth, nan=0.0, posinf=0.0, neginf=0.0)
+        return {
+            "rgb": np.ascontiguousarray(f.rgb, dtype=np.uint8),
+            "depth": np.clip(depth, 0.0, DEPTH_MAX).astype(np.float32),
+            "odometry": np.asarray(self._sim.robot.odometry, dtype=np.float32),
+            "camera_pose": np.asarray(f.T_world_camera, dtype=np.float32),
+        }
+
+    @property
+    def sim_frame(self) -> SimFrame | None:
+        """The last rendered frame with its ground truth (for evaluation and reports, not for policies)."""
+        return self._frame
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError(f"{type(self).__name__} is closed; make a new one with gymnasium.make")
+
+    # ------------------------------------------------------------------ gymnasium API
+    def render(self) -> np.ndarray | None:
+        """The robot's view with the ground-truth boxes, ray and target outline, and the episode status."""
+        if self.render_mode is None:
+            return None
+        if self._frame is None:
+            return np.zeros((self.height, self.width, 3), dtype=np.uint8)
+        sf = self._frame
+        img = overlay(sf.frame.rgb, sf.truth, sf.mask, sf.frame.intrinsics)
+        import cv2
+
+        for k, line in enumerate(self._status_lines()):
+            y = 18 + 18 * k
+            cv2.putText(img, line, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 2, cv2.LINE_AA)
+            cv2.putText(img, line, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+        return img
+
+    def _status_lines(self) -> list[str]:
+        return []
+
+    def close(self) -> None:
+        """Free the simulation (PyBullet client, renderer); safe to call twice."""
+        self._close_sim()
+        self._closed = True
+        super().close()

@@ -1,0 +1,123 @@
+"""``pointcog/PointingDirection-v0``: say where the person points.
+
+Each episode is one scene of :func:`sim.sampler.sample_scene` (the thesis's distance bands,
+any heading of the person, 1-8 floor objects), always with a pointing gesture. The robot
+may move for up to ``max_steps`` steps to get a better view, then answers with the 3D
+pointing direction in its current camera frame (OpenCV optical frame: x right, y down,
+z forward).
+
+Action: ``Box(-1, 1, (5,))`` = (v, omega, dx, dy, dz).
+  * v, omega: base command as fractions of ``v_max`` (0.4 m/s) and ``omega_max`` (1.2 rad/s),
+    held for ``control_period`` (0.5 s);
+  * (dx, dy, dz): the answer. While its norm is below ``answer_norm`` (0.5) it means "no
+    answer yet" and the robot only moves; at or above, it is the answer (normalised) and
+    the episode terminates.
+Reward on the answer: cos of the angle between the answer and the true pointing
+direction (1 is exact, 0 is 90 degrees off); -0.01 per step; -0.1 per bump; no answer
+within ``max_steps`` truncates the episode with -1. ``info["angle_error_deg"]`` holds the
+answer's error.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from sim.envs.base import SimulatedRobotEnv
+from sim.sampler import SAMPLER_PRESETS, SamplerConfig, sample_scene
+
+ACTION_NAMES = ("v", "omega", "dx", "dy", "dz")
+
+
+class PointingDirectionEnv(SimulatedRobotEnv):
+    """Estimate the pointing ray from the robot's view: see the module docstring."""
+
+    def __init__(self, max_steps: int = 10, answer_norm: float = 0.5, sampler: str = "default", width: int = 640,
+                 height: int = 480, control_period: float = 0.5, render_mode: str | None = None,
+                 profile: str = "kinect") -> None:
+        super().__init__(width, height, control_period, render_mode=render_mode, profile=profile)
+        if not isinstance(max_steps, int) or max_steps < 1:
+            raise ValueError(f"max_steps={max_steps!r}: give an integer >= 1")
+        if not 0.0 < answer_norm <= 1.0:
+            raise ValueError(f"answer_norm={answer_norm!r}: give a number in (0, 1]")
+        if sampler not in SAMPLER_PRESETS:
+            raise ValueError(f"sampler={sampler!r}: use one of {', '.join(SAMPLER_PRESETS)}")
+        base: SamplerConfig = SAMPLER_PRESETS[sampler]
+        # pointing scenes only, in the thesis's band mix
+        from dataclasses import replace
+
+        self.sampler = replace(base, pointing_ratio=1.0, band_weights=(41.0, 169.0, 77.0), profile=profile)
+        self.max_steps, self.answer_norm = max_steps, float(answer_norm)
+        self.action_space = spaces.Box(-1.0, 1.0, (5,), np.float32)
+        self._steps = 0
+        self._last_error: float | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        self._check_open()
+        super().reset(seed=seed)
+        self.episode_seed = int(self.np_random.integers(0, 2**31)) if seed is None else int(seed)
+        self.scene = sample_scene(self.episode_seed, 0, self.sampler)
+        self._load(self.scene)
+        self._steps, self._frame_index, self._last_error = 0, 0, None
+        obs = self._observe()
+        return obs, self._info(episode_seed=self.episode_seed)
+
+    def _info(self, **extra: Any) -> dict[str, Any]:
+        t = self._frame.truth
+        info = {"step": self._steps, "band": t.band, "hand_distance": t.hand_distance, "target_id": t.target_id,
+                "true_direction_camera": None if t.ray_camera is None else tuple(float(x) for x in t.ray_camera.direction)}
+        info.update(extra)
+        return info
+
+    def step(self, action: Any):
+        self._check_open()
+        if self._sim is None:
+            raise RuntimeError("call reset() before step()")
+        try:
+            a = np.asarray(action, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"action {action!r} is not 5 numbers {ACTION_NAMES}") from exc
+        if a.shape != (5,):
+            raise ValueError(f"action has {a.size} entries; give 5: {', '.join(ACTION_NAMES)}")
+        for k, v in enumerate(a):
+            if not math.isfinite(v):
+                raise ValueError(f"action[{k}] ({ACTION_NAMES[k]}) is {v}; give a number in [-1, 1]")
+            if abs(v) > 1.0 + 1e-6:
+                raise ValueError(f"action[{k}] ({ACTION_NAMES[k]}) = {v:g} is out of range [-1, 1]")
+        truth_before = self._frame.truth
+        d = a[2:]
+        n = float(np.linalg.norm(d))
+        self._steps += 1
+        if n >= self.answer_norm:
+            true = truth_before.ray_camera.direction
+            cos = float(np.clip(np.dot(d / n, true), -1.0, 1.0))
+            self._last_error = math.degrees(math.acos(cos))
+            info = self._info(angle_error_deg=self._last_error, answered=True, bumped=False)
+            return {k: v.copy() for k, v in self._last_obs.items()}, cos - 0.01, True, False, info
+        reward = -0.01
+        bumped = False
+        if a[0] != 0.0 or a[1] != 0.0:
+            ok = True
+            for _ in range(self.substeps):
+                ok = self._sim.step(float(a[0]) * self.v_max, float(a[1]) * self.omega_max) and ok
+            bumped = not ok
+            reward -= 0.1 if bumped else 0.0
+        obs = self._observe()
+        truncated = self._steps >= self.max_steps
+        if truncated:
+            reward -= 1.0
+        return obs, reward, False, truncated, self._info(answered=False, bumped=bumped)
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        self._last_obs = super()._observe()
+        return self._last_obs
+
+    def _status_lines(self) -> list[str]:
+        t = self._frame.truth
+        line = f"step {self._steps}/{self.max_steps}  hand {t.hand_distance:.2f} m ({t.band})"
+        if self._last_error is not None:
+            line += f"  answer off by {self._last_error:.1f} deg"
+        return [line]
