@@ -7,6 +7,7 @@
     pointcog dataset verify DIR [--json]      hashes, schema and per-frame consistency
     pointcog eval direction|target --data DIR [--json]   stages against ground truth (thesis tables)
     pointcog eval recognition [--suite N|DIR] [--json]   learn by orbit, recognise in new scenes (thesis Tables 4.1-4.4)
+    pointcog run SCENE.yaml|DIR [--episodes N] [--out DIR]   closed-loop episodes: JSON records and report.html
 
 It lives in ``sim`` because it drives the simulator; ``pointcog`` never imports ``sim``.
 """
@@ -105,6 +106,24 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     else:
         print(f"wrote {args.out}: {result.frames} frames ({result.rendered_frames} rendered, {result.kept_shards} shard(s) kept) "
               f"in {result.seconds:.1f} s")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    """pointcog run: the closed loop on scene files (sim.episode), report in --out."""
+    from sim.episode import RunConfig, RunError, run_session
+
+    try:
+        summary = run_session(args.scenes, args.out, RunConfig(boxes=args.boxes, seed=args.seed, n_views=args.views),
+                              episodes=args.episodes, record=args.record)
+    except RunError as exc:
+        print(f"pointcog run: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(summary, indent=1, sort_keys=True))
+    ep = summary["decisions"]["episode"]
+    print(f"{summary['episodes']} episode(s), {ep['right']} right, {ep['wrong']} wrong, in {summary['timings']['total_s']:.0f} s; "
+          f"report: {summary['report']}" + (f"; Rerun recording: {args.record}" if args.record else ""), file=sys.stderr)
     return 0
 
 
@@ -410,6 +429,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_eval)
     p.add_argument("--threads", type=int, default=1, help="detect/gesture: onnxruntime intra-op threads")
     p.add_argument("--models", default=None, help="detect/gesture: model folder (default: assets/models)")
+
+    p = sub.add_parser("run", help="closed-loop episodes from scene files: JSON records and an HTML report")
+    p.add_argument("scenes", help="a scene file (repeated --episodes times) or a folder of scene files (a session, sorted)")
+    p.add_argument("--episodes", type=int, default=None, help="number of episodes (default: 1 per scene file)")
+    p.add_argument("--out", default="out/run", help="output folder (default out/run)")
+    p.add_argument("--seed", type=int, default=None, help="replace every scene's seed")
+    p.add_argument("--boxes", choices=("detector", "truth"), default="detector",
+                   help="hand/human boxes: the shipped detector (default) or the ground truth")
+    p.add_argument("--views", type=int, default=20, help="N_s views collected by a learning orbit")
+    p.add_argument("--record", default=None, metavar="FILE.rrd", help="also write a Rerun recording (pip install 'pointcog[rerun]')")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("train", help="train the detector or the gesture classifier (needs the train extra: torch)")
     p.add_argument("what", choices=("detector", "gesture"))

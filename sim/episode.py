@@ -1,0 +1,422 @@
+"""Headless scenario runs of the closed loop (DESIGN.md "Closed loop"): ``pointcog run``.
+
+A *session* is a list of episodes that share one objects' memory
+(:class:`pointcog.memory.ObjectsMemory` with ``MemoryConfig.ours()``), so an object learned
+in one episode can be recognised in a later one. Every episode:
+
+1. builds the scene's :class:`sim.simulation.Simulation` afresh (the robot at the scene's
+   pose) and renders the first frame (frame index ``frame_stride * (k - 1)`` for episode k,
+   so a repeated scene gets fresh sensor noise);
+2. perceives it (:class:`pointcog.pipeline.Pipeline`; hand and human boxes from the shipped
+   detector, or ``boxes="truth"``), classifies the gesture (:mod:`pointcog.gesture`);
+3. not pointing: the answer is ``not-pointing``; no target: ``no-target``;
+4. else the selected target's cloud gives a descriptor and the memory is asked:
+   recognised: the answer is ``recognised`` with the class name; not recognised: ``new``,
+   and the robot learns it by orbit (:func:`sim.learning.learn_by_orbit`).
+
+The ground truth is used for two things only: the name the person "says" when the robot
+learns (the target's class name, like a teacher naming the object) and the checks of each
+decision (pointing, target, new, class), which never feed back into the loop.
+
+Episodes of :func:`episodes_from`: a folder gives its ``*.yaml`` scene files in sorted order;
+one scene file is repeated ``--episodes N`` times (default 1), so the second run of the demo
+scene recognises what the first learned. With ``n`` for a folder, episode k uses scene
+``(k - 1) mod len(files)``. ``seed`` replaces every scene's seed.
+
+Records (:class:`Episode`) are JSON-able dicts; timings are kept apart (``timings_ms``), so the
+same scenes and seed give byte-identical records once those are dropped.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pointcog import descriptor as descriptor_stage
+from pointcog.descriptor import DescriptorConfig
+from pointcog.memory import MemoryConfig, ObjectsMemory, Recognition
+from pointcog.objects import FLOOR_METHODS
+from pointcog.pipeline import Perception, Pipeline
+from pointcog.types import Ray
+from sim.learning import (BOXES, UP, LearningConfig, LearningRecord, candidate_purity, default_pipeline, learn_by_orbit,
+                          perceive, target_cloud, to_world)
+from sim.scene import Scene, SceneError, load_scene
+from sim.simulation import SimFrame, Simulation
+
+ANSWERS = ("recognised", "new", "no-target", "not-pointing")
+PATH_STRIDE = 4  # keep every 4th control step of the orbit path in the records
+
+
+class RunError(ValueError):
+    """A scene path or a run option that cannot be used; the message names the file or option."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """How a session runs. boxes: "detector" (the shipped models) or "truth" (ground-truth boxes);
+    seed: replaces every scene's seed (None keeps them); n_views: N_s views of an orbit;
+    frame_stride: frame-index offset between episodes (sensor-noise streams); descriptor: method."""
+
+    boxes: str = "detector"
+    seed: int | None = None
+    n_views: int = 20
+    frame_stride: int = 1000
+    descriptor: str = "dsa+d2"
+    gesture: bool = True  # classify the gesture; False trusts that the person points
+    # floor plane of the objects stage: "odometry" (the robot's pose, checked against the data) is
+    # reproducible; Open3D's multi-threaded RANSAC ("ransac") is not bit-for-bit from run to run
+    floor: str = "odometry"
+
+    def __post_init__(self) -> None:
+        if self.boxes not in BOXES:
+            raise RunError(f"--boxes must be one of {', '.join(BOXES)}, got {self.boxes!r}")
+        if self.floor not in FLOOR_METHODS:
+            raise RunError(f"floor must be one of {', '.join(FLOOR_METHODS)}, got {self.floor!r}")
+        if not 2 <= self.n_views <= 200:
+            raise RunError(f"n_views must be in [2, 200], got {self.n_views}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"boxes": self.boxes, "seed": self.seed, "n_views": self.n_views, "frame_stride": self.frame_stride,
+                "descriptor": self.descriptor, "gesture": self.gesture, "floor": self.floor, "memory": "ours"}
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    index: int  # from 1
+    scene: Scene
+    path: str  # the scene file as given
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One episode's JSON record (no timings), its timings and the first frame's overlay (RGB)."""
+
+    index: int
+    record: dict[str, Any]
+    timings_ms: dict[str, float]
+    overlay: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+    def to_json(self) -> dict[str, Any]:
+        return {**self.record, "timings_ms": {k: round(v, 3) for k, v in self.timings_ms.items()}}
+
+
+# --------------------------------------------------------------------------- episodes from paths
+def episodes_from(path: str | Path, episodes: int | None = None, seed: int | None = None) -> list[EpisodeSpec]:
+    """The session's episodes (module docstring); every scene is validated before anything runs."""
+    p = Path(path)
+    if episodes is not None and episodes < 1:
+        raise RunError(f"--episodes must be at least 1, got {episodes}")
+    if p.is_dir():
+        files = sorted(f for f in p.iterdir() if f.suffix in (".yaml", ".yml") and f.is_file())
+        if not files:
+            raise RunError(f"{p}: no scene files (*.yaml) in this folder")
+    elif p.is_file():
+        files = [p]
+    else:
+        raise RunError(f"{p}: no such scene file or folder")
+    scenes = []
+    for f in files:
+        try:
+            scenes.append(load_scene(f))
+        except SceneError as exc:
+            raise RunError(f"malformed scene {f}:\n" + "\n".join(f"  {q}" for q in exc.problems)) from exc
+    if seed is not None:
+        scenes = [replace(s, seed=int(seed)) for s in scenes]
+    n = episodes if episodes is not None else len(files)
+    return [EpisodeSpec(k + 1, scenes[k % len(scenes)], str(files[k % len(files)])) for k in range(n)]
+
+
+# --------------------------------------------------------------------------- JSON helpers
+def _r(x: Any, nd: int = 4) -> Any:
+    """Plain, rounded JSON values from numpy arrays, tuples and floats."""
+    if x is None or isinstance(x, (bool, str, int)):
+        return x
+    if isinstance(x, (float, np.floating)):
+        v = float(x)
+        return round(v, nd) if math.isfinite(v) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, dict):
+        return {str(k): _r(v, nd) for k, v in x.items()}
+    return [_r(v, nd) for v in (x.tolist() if isinstance(x, np.ndarray) else x)]
+
+
+def _ray(ray: Ray | None) -> dict[str, Any] | None:
+    return None if ray is None else {"origin": _r(ray.origin), "direction": _r(ray.direction)}
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    c = float(np.dot(a, b) / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-12))
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+def _recognition(r: Recognition | None) -> dict[str, Any] | None:
+    if r is None:
+        return None
+    return {"found": r.found, "reason": r.reason, "class_id": r.class_id, "name": r.name,
+            "confidence": _r(r.confidence), "path": list(r.path)}
+
+
+def _stages(per: Perception, sf: SimFrame) -> dict[str, Any]:
+    """Every perception stage's result, without timings."""
+    T = sf.frame.T_world_camera
+    out: dict[str, Any] = {"boxes": {"hand": _r(per.hand_box, 2), "human": _r(per.human_box, 2)}}
+    if per.segment is not None:
+        out["segment"] = {"found": per.segment.found, "reason": per.segment.reason, "n_points": len(per.segment.points),
+                          "n_segments": per.segment.n_segments}
+    if per.direction is not None:
+        d = per.direction
+        out["direction"] = {"found": d.found, "reason": d.reason, "method": d.method, "ray_camera": _ray(d.ray),
+                            "ray_world": _ray(d.ray.transformed(T)) if d.ray is not None and T is not None else None}
+    if per.objects is not None:
+        cands = []
+        for i, c in enumerate(per.objects.candidates):
+            w = to_world(c.points, T) if T is not None else c.points
+            u, v = c.pixels[:, 0], c.pixels[:, 1]
+            cands.append({"index": i, "n_points": int(c.n_points), "centroid_world": _r(w.mean(axis=0), 3),
+                          "height": _r(float(w[:, 2].max()), 3),
+                          "box_2d": _r([u.min(), v.min(), u.max(), v.max()], 1) if len(u) else None})
+        out["objects"] = {"found": per.objects.found, "reason": per.objects.reason,
+                          "floor_source": per.objects.floor_source, "candidates": cands}
+    if per.target is not None:
+        t = per.target
+        out["target"] = {"found": t.found, "reason": t.reason, "method": t.method, "index": t.index, "cone": t.cone,
+                         "scores": _r(t.scores), "min_angle_deg": _r(t.min_angle_deg, 2)}
+    out["stopped_at"], out["reason"] = per.stopped_at, per.reason
+    return out
+
+
+def _truth(sf: SimFrame, scene: Scene) -> dict[str, Any]:
+    t = sf.truth
+    target = next((o for o in t.objects if o.id == t.target_id), None)
+    objs = []
+    for o in t.objects:
+        lo, hi = np.asarray(o.box_min_world), np.asarray(o.box_max_world)
+        c = (lo + hi) / 2
+        objs.append({"id": o.id, "class": o.class_name, "centre": _r(c, 3), "radius": _r(float(max(hi[:2] - lo[:2]) / 2), 3),
+                     "height": _r(float(hi[2]), 3), "visible_pixels": o.visible_pixels, "box_2d": _r(o.box_2d, 1)})
+    return {"gesture": t.gesture, "is_pointing": t.is_pointing, "target_id": t.target_id,
+            "target_class": None if target is None else target.class_name,
+            "ray_camera": _ray(t.ray_camera), "ray_world": _ray(t.ray_world), "hand_box": _r(t.hand_box, 1),
+            "human_box": _r(t.human_box, 1), "hand_distance": _r(t.hand_distance, 3), "band": t.band,
+            "objects": objs, "person": _r([scene.human.x, scene.human.y], 3),
+            "robot_start": _r([scene.robot.x, scene.robot.y, math.radians(scene.robot.yaw_deg)], 4),
+            "room": _r(scene.room.size, 3)}
+
+
+def _learning(rec: LearningRecord) -> dict[str, Any]:
+    plan = None
+    if rec.plan is not None:
+        p = rec.plan
+        plan = {"centre": _r(p.centre, 3), "radius": _r(p.radius, 3), "arc_deg": _r(p.arc_deg, 1),
+                "n_viewpoints": len(p.angles), "viewpoints": [_r(p.waypoint(i), 3) for i in range(len(p.angles))],
+                "object_radius": _r(p.object_radius, 3), "object_height": _r(p.object_height, 3),
+                "obstacles": [{"x": _r(o.x, 3), "y": _r(o.y, 3), "radius": _r(o.radius, 3), "kind": o.kind} for o in p.obstacles]}
+    pur = [v.purity for v in rec.views]
+    views = {"n": len(rec.views), "coverage_deg": _r(rec.coverage_deg, 1), "angles_deg": _r(rec.angles_deg, 1),
+             "odometry": [_r(v.odometry, 3) for v in rec.views], "n_points": [v.n_points for v in rec.views],
+             "purity_mean": _r(float(np.mean(pur)) if pur else None, 3), "purity_min": _r(min(pur) if pur else None, 3)}
+    return {"plan": plan, "views": views, "skipped": list(rec.skipped), "blocked": list(rec.blocked), "bumps": rec.bumps,
+            "drive_s": _r(rec.drive_s, 2), "class_id": rec.class_id, "learned": rec.learned, "success": rec.success,
+            "reason": rec.reason, "path_truth": [_r(q, 3) for q in rec.path[::PATH_STRIDE]],
+            "path_odometry": [_r(q, 3) for q in rec.odometry_path[::PATH_STRIDE]]}
+
+
+# --------------------------------------------------------------------------- the session
+class Session:
+    """Runs episodes one after the other with one memory (see the module docstring)."""
+
+    def __init__(self, config: RunConfig = RunConfig(), memory: ObjectsMemory | None = None,
+                 recorder: Any = None, overlays: bool = True) -> None:
+        self.config = config
+        self.memory = memory if memory is not None else ObjectsMemory(MemoryConfig.ours())
+        self.recorder = recorder
+        self.overlays = overlays
+        base = default_pipeline(config.boxes)
+        objects = replace(base.config.objects, floor_method=config.floor)
+        self.pipeline = Pipeline(replace(base.config, objects=objects), detector=base.detector)
+        self.descriptor_config = DescriptorConfig(method=config.descriptor)
+        self.learning_config = LearningConfig(n_views=config.n_views, objects=objects)
+        self._gesture = None
+        if config.gesture:
+            from pointcog.gesture import GestureClassifier
+
+            self._gesture = GestureClassifier.load(threads=1)
+
+    def run(self, spec: EpisodeSpec) -> Episode:
+        cfg, mem = self.config, self.memory
+        timings: dict[str, float] = {}
+        t_start = time.perf_counter()
+        first = cfg.frame_stride * (spec.index - 1)
+        known_before = [c.name for c in mem.classes]
+        with Simulation(spec.scene) as sim:
+            timings["build"] = (time.perf_counter() - t_start) * 1e3
+            t = time.perf_counter()
+            sf = sim.render(first)
+            timings["render"] = (time.perf_counter() - t) * 1e3
+            per = perceive(self.pipeline, sf, cfg.boxes)
+            timings.update({k: float(v) for k, v in per.timings_ms.items()})
+            truth = _truth(sf, spec.scene)
+            record: dict[str, Any] = {
+                "episode": spec.index, "scene": {"file": spec.path, "name": spec.scene.name, "seed": spec.scene.seed},
+                "seed": spec.scene.seed, "first_frame": first, "config": cfg.to_dict(), "stages": _stages(per, sf)}
+            # gesture: is the person pointing?
+            pointing = True
+            if self._gesture is not None:
+                g = self._gesture.run(sf.frame, per.hand_box)
+                timings["gesture"] = g.ms
+                record["stages"]["gesture"] = {"found": g.found, "reason": g.reason, "p_pointing": _r(g.p_pointing),
+                                               "is_pointing": g.is_pointing}
+                pointing = g.is_pointing if g.found else per.hand_box is not None
+            cand = per.target_object
+            answer, name, rec, learning = "no-target", None, None, None
+            purity = 0.0
+            if cand is not None:
+                purity, _ = candidate_purity(sf, cand, sf.truth.target_id)
+            if not pointing:
+                answer = "not-pointing"
+            elif cand is not None:
+                pts, _ = target_cloud(sf, per)
+                d = descriptor_stage.run(pts, self.descriptor_config, up=UP)
+                timings["descriptor"] = d.ms
+                record["stages"]["descriptor"] = {"found": d.found, "reason": d.reason, "method": d.method,
+                                                  "n_points": int(len(pts))}
+                if not d.found:
+                    rec = Recognition(found=False, reason=f"no descriptor: {d.reason}")
+                elif mem.n_classes:
+                    rec = mem.recognize(d.vector)
+                    timings["recognize"] = rec.ms
+                else:
+                    rec = Recognition(found=False, reason="memory is empty")
+                record["stages"]["recognition"] = _recognition(rec)
+                if rec.found:
+                    answer, name = "recognised", rec.name
+                else:
+                    answer = "new"
+                    label = truth["target_class"]  # what the person says when the robot asks
+                    on_view = None if self.recorder is None else (lambda v: self.recorder.view(spec.index, v))
+                    t = time.perf_counter()
+                    lr = learn_by_orbit(sim, mem, name=label, pipeline=self.pipeline, descriptor_config=self.descriptor_config,
+                                        config=self.learning_config, force=True, first_frame=first, boxes=cfg.boxes,
+                                        start=(sf, per), on_view=on_view)
+                    timings["learn_total"] = (time.perf_counter() - t) * 1e3
+                    timings.update({f"learn_{k}": float(v) for k, v in lr.ms.items()})
+                    learning = _learning(lr)
+                    learning["label"] = label
+                    record["stages"]["learning"] = learning
+                    if self.recorder is not None:
+                        self.recorder.path(spec.index, lr.path, lr.odometry_path)
+            record["decision"] = {"pointing": pointing, "target_index": None if cand is None else per.target.index,
+                                  "answer": answer, "class": name,
+                                  "learned_as": None if learning is None or not learning["learned"] else learning["label"]}
+            record["truth"] = truth
+            record["checks"] = _checks(record, truth, known_before, purity, per)
+            record["memory"] = {"classes_before": known_before, "classes_after": [c.name for c in mem.classes]}
+            overlay = None
+            if self.overlays:
+                from sim.report import draw_overlay
+
+                overlay = draw_overlay(sf, per, record)
+            if self.recorder is not None:
+                self.recorder.episode(spec.index, sf, per, record)
+        timings["episode"] = (time.perf_counter() - t_start) * 1e3
+        return Episode(spec.index, record, timings, overlay)
+
+
+def _checks(record: dict[str, Any], truth: dict[str, Any], known_before: list[str | None], purity: float,
+            per: Perception) -> dict[str, Any]:
+    """Whether each decision was right (None where the decision was not made)."""
+    dec = record["decision"]
+    answer = dec["answer"]
+    c: dict[str, Any] = {"pointing_correct": dec["pointing"] == truth["is_pointing"]}
+    est, tr = per.ray, truth["ray_camera"]
+    c["ray_error_deg"] = _r(angle_deg(est.direction, np.asarray(tr["direction"])), 2) if est is not None and tr else None
+    c["target_purity"] = _r(purity, 3)
+    asked = answer in ("recognised", "new")
+    c["target_correct"] = (bool(truth["target_id"]) and purity >= 0.5) if asked or dec["target_index"] is not None else None
+    known = truth["target_class"] is not None and truth["target_class"] in known_before
+    c["target_known"] = known
+    c["new_correct"] = (answer == "new") == (not known) if asked else None
+    c["class_correct"] = (dec["class"] == truth["target_class"]) if answer == "recognised" else None
+    lr = record["stages"].get("learning")
+    c["learned"] = None if lr is None else bool(lr["success"])
+    if truth["is_pointing"]:
+        ok = bool(c["pointing_correct"] and c["target_correct"] and c["new_correct"])
+        ok = ok and (c["class_correct"] is not False) and (c["learned"] is not False)
+    else:
+        ok = answer == "not-pointing"
+    c["episode_correct"] = ok
+    return c
+
+
+# --------------------------------------------------------------------------- summary
+DECISIONS = (("pointing", "pointing_correct"), ("target", "target_correct"), ("new", "new_correct"),
+             ("class", "class_correct"), ("learned", "learned"), ("episode", "episode_correct"))
+
+
+def summarise(episodes: list[Episode], config: RunConfig, memory: ObjectsMemory, source: str) -> dict[str, Any]:
+    """summary.json: decision counts, answers, memory; medians of the stage timings under "timings"."""
+    dec = {}
+    for name, key in DECISIONS:
+        vals = [e.record["checks"][key] for e in episodes if e.record["checks"][key] is not None]
+        dec[name] = {"right": sum(bool(v) for v in vals), "wrong": sum(not v for v in vals)}
+    stages: dict[str, list[float]] = {}
+    for e in episodes:
+        for k, v in e.timings_ms.items():
+            stages.setdefault(k, []).append(v)
+    rows = [{"episode": e.index, "scene": e.record["scene"]["file"], "answer": e.record["decision"]["answer"],
+             "class": e.record["decision"]["class"], "learned_as": e.record["decision"]["learned_as"],
+             "truth_class": e.record["truth"]["target_class"], "correct": e.record["checks"]["episode_correct"]}
+            for e in episodes]
+    return {"source": source, "config": config.to_dict(), "episodes": len(episodes), "decisions": dec, "answers": rows,
+            "memory": {"classes": [{"id": c.id, "name": c.name, "n_views": c.n_views} for c in memory.classes]},
+            "timings": {"median_ms": {k: round(float(np.median(v)), 3) for k, v in sorted(stages.items())},
+                        "total_s": round(sum(e.timings_ms.get("episode", 0.0) for e in episodes) / 1e3, 3)}}
+
+
+def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig(), episodes: int | None = None,
+                record: str | Path | None = None, log: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """``pointcog run``: every episode, then ``out/episodes/NNN.json``, ``summary.json``, ``report.html``."""
+    import json
+
+    from sim.report import write_report
+
+    log = log or (lambda m: print(m, file=sys.stderr, flush=True))
+    specs = episodes_from(path, episodes, config.seed)
+    recorder = None
+    if record is not None:
+        from sim.rerun_log import RerunRecorder
+
+        recorder = RerunRecorder(record)
+    out = Path(out)
+    (out / "episodes").mkdir(parents=True, exist_ok=True)
+    session = Session(config, recorder=recorder)
+    done: list[Episode] = []
+    try:
+        for spec in specs:
+            log(f"[{spec.index}/{len(specs)}] {spec.path} (seed {spec.scene.seed}) ...")
+            ep = session.run(spec)
+            done.append(ep)
+            (out / "episodes" / f"{spec.index:03d}.json").write_text(json.dumps(ep.to_json(), indent=1, sort_keys=True) + "\n")
+            d, c = ep.record["decision"], ep.record["checks"]
+            what = {"recognised": f"recognised {d['class']}", "new": f"new -> learned {d['learned_as']}" if d["learned_as"]
+                    else "new, learning failed"}.get(d["answer"], d["answer"])
+            log(f"      {what}; truth {ep.record['truth']['target_class']}; "
+                f"{'right' if c['episode_correct'] else 'WRONG'} ({ep.timings_ms['episode'] / 1e3:.1f} s)")
+    finally:
+        if recorder is not None:
+            recorder.close()
+    summary = summarise(done, config, session.memory, str(path))
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
+    session.memory.save(out / "memory")
+    summary["report"] = str(write_report(out, done, session.memory, summary))
+    return summary
