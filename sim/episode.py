@@ -314,7 +314,7 @@ class Session:
                     learning["label"] = label
                     record["stages"]["learning"] = learning
                     if self.recorder is not None:
-                        self.recorder.path(spec.index, lr.path, lr.odometry_path)
+                        self.recorder.robot_path(spec.index, lr.path, lr.odometry_path)
             record["decision"] = {"pointing": pointing, "target_index": None if cand is None else per.target.index,
                                   "answer": answer, "class": name,
                                   "learned_as": None if learning is None or not learning["learned"] else learning["label"]}

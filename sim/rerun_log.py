@@ -1,6 +1,6 @@
 """``pointcog run --record FILE.rrd``: the episodes for the Rerun viewer (rerun-sdk, optional extra).
 
-Per episode ``k`` under ``ep{k:03d}/``: the first frame's camera (pinhole + pose from odometry)
+Per episode ``k`` under ``world/ep{k:03d}/`` (z up): the first frame's camera (pinhole + pose from odometry)
 with its RGB and depth images, the point cloud in the world (odometry) frame, the estimated
 ray (red) and the true ray (green), the floor-object candidates and the chosen one, the
 robot's path (ground truth and odometry) and, while learning, every orbit view's RGB-D and
@@ -57,8 +57,11 @@ class RerunRecorder:
         h, w = f.depth.shape
         rec.log(f"{base}/camera", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
         rec.log(f"{base}/camera", rr.Pinhole(image_from_camera=f.K, width=w, height=h))
-        rec.log(f"{base}/camera/rgb", rr.Image(f.rgb))
-        rec.log(f"{base}/camera/depth", rr.DepthImage(f.depth, meter=1.0))
+        img = rr.Image(f.rgb)
+        if hasattr(img, "compress"):  # JPEG: a tenth of the raw bytes
+            img = img.compress(jpeg_quality=90)
+        rec.log(f"{base}/camera/rgb", img)
+        rec.log(f"{base}/camera/depth", rr.DepthImage(np.round(f.depth * 1000.0).astype(np.uint16), meter=1000.0))
         s = self.stride
         pts = f.intrinsics.backproject(f.depth)[::s, ::s].reshape(-1, 3)
         col = f.rgb[::s, ::s].reshape(-1, 3)
@@ -69,7 +72,7 @@ class RerunRecorder:
     def episode(self, index: int, sf: SimFrame, per: Perception, record: dict[str, Any]) -> None:
         """The first frame and what the robot made of it."""
         rr, rec = self.rr, self.rec
-        base = f"ep{index:03d}"
+        base = f"world/ep{index:03d}"
         self._time()
         self._camera(base, sf)
         T = sf.frame.T_world_camera if sf.frame.T_world_camera is not None else np.eye(4)
@@ -94,9 +97,9 @@ class RerunRecorder:
     def view(self, index: int, sf: SimFrame) -> None:
         """One orbit view (learning mode)."""
         self._time()
-        self._camera(f"ep{index:03d}/orbit", sf)
+        self._camera(f"world/ep{index:03d}/orbit", sf)
 
-    def path(self, index: int, truth: list, odometry: list) -> None:
+    def robot_path(self, index: int, truth: list, odometry: list) -> None:
         rr, rec = self.rr, self.rec
         strips, cols = [], []
         for p, col in ((truth, (30, 95, 190)), (odometry, (160, 64, 192))):
@@ -105,7 +108,7 @@ class RerunRecorder:
                 strips.append(np.c_[a[:, :2], np.full(len(a), 0.01)])
                 cols.append(col)
         if strips:
-            rec.log(f"ep{index:03d}/robot_path", rr.LineStrips3D(strips, colors=cols), static=True)
+            rec.log(f"world/ep{index:03d}/robot_path", rr.LineStrips3D(strips, colors=cols), static=True)
 
     def close(self) -> None:
         if self.rec is not None:
