@@ -12,7 +12,9 @@ in one episode can be recognised in a later one. Every episode:
 3. not pointing: the answer is ``not-pointing``; no target: ``no-target``;
 4. else the selected target's cloud gives a descriptor and the memory is asked:
    recognised: the answer is ``recognised`` with the class name; not recognised: ``new``,
-   and the robot learns it by orbit (:func:`sim.learning.learn_by_orbit`).
+   and the robot collects views by orbit (:func:`sim.learning.learn_by_orbit`) and learns
+   them as a class under the name the person gives; a name the memory already holds (a
+   wrong "new") adds the views to that class instead (``learning.merged``).
 
 The ground truth is used for two things only: the name the person "says" when the robot
 learns (the target's class name, like a teacher naming the object) and the checks of each
@@ -252,6 +254,20 @@ class Session:
 
             self._gesture = GestureClassifier.load(threads=1)
 
+    def _learn(self, lr: LearningRecord, label: str | None) -> bool:
+        """Put the orbit's views in memory: a new class, or (when the person names a class the memory
+        already holds, after a wrong "new") more views of that class; True for the latter."""
+        if lr.descriptors is None or len(lr.descriptors) < 2:
+            return False
+        known = next((c.id for c in self.memory.classes if label is not None and c.name == label), None)
+        if known is None:
+            lr.class_id = self.memory.learn(lr.descriptors, name=label)
+        else:
+            self.memory.add_views(known, lr.descriptors)
+            lr.class_id = known
+        lr.learned = True
+        return known is not None
+
     def run(self, spec: EpisodeSpec) -> Episode:
         cfg, mem = self.config, self.memory
         timings: dict[str, float] = {}
@@ -305,17 +321,20 @@ class Session:
                     label = truth["target_class"]  # what the person says when the robot asks
                     on_view = None if self.recorder is None else (lambda v: self.recorder.view(spec.index, v))
                     t = time.perf_counter()
-                    lr = learn_by_orbit(sim, mem, name=label, pipeline=self.pipeline, descriptor_config=self.descriptor_config,
-                                        config=self.learning_config, force=True, first_frame=first, boxes=cfg.boxes,
+                    lr = learn_by_orbit(sim, None, name=label, pipeline=self.pipeline, descriptor_config=self.descriptor_config,
+                                        config=self.learning_config, first_frame=first, boxes=cfg.boxes,
                                         start=(sf, per), on_view=on_view)
-                    timings["learn_total"] = (time.perf_counter() - t) * 1e3
                     timings.update({f"learn_{k}": float(v) for k, v in lr.ms.items()})
+                    t_mem = time.perf_counter()
+                    merged = self._learn(lr, label)
+                    timings["learn_memory"] = (time.perf_counter() - t_mem) * 1e3
+                    timings["learn_total"] = (time.perf_counter() - t) * 1e3
                     learning = _learning(lr)
-                    learning["label"] = label
+                    learning["label"], learning["merged"] = label, merged
                     record["stages"]["learning"] = learning
                     if self.recorder is not None:
                         self.recorder.robot_path(spec.index, lr.path, lr.odometry_path)
-            record["decision"] = {"pointing": pointing, "target_index": None if cand is None else per.target.index,
+            record["decision"] = {"pointing": pointing, "target_index": None if cand is None or not pointing else per.target.index,
                                   "answer": answer, "class": name,
                                   "learned_as": None if learning is None or not learning["learned"] else learning["label"]}
             record["truth"] = truth
@@ -342,18 +361,22 @@ def _checks(record: dict[str, Any], truth: dict[str, Any], known_before: list[st
     c["ray_error_deg"] = _r(angle_deg(est.direction, np.asarray(tr["direction"])), 2) if est is not None and tr else None
     c["target_purity"] = _r(purity, 3)
     asked = answer in ("recognised", "new")
-    c["target_correct"] = (bool(truth["target_id"]) and purity >= 0.5) if asked or dec["target_index"] is not None else None
+    c["target_correct"] = (bool(truth["target_id"]) and purity >= 0.5) if asked else None
     known = truth["target_class"] is not None and truth["target_class"] in known_before
     c["target_known"] = known
     c["new_correct"] = (answer == "new") == (not known) if asked else None
     c["class_correct"] = (dec["class"] == truth["target_class"]) if answer == "recognised" else None
     lr = record["stages"].get("learning")
     c["learned"] = None if lr is None else bool(lr["success"])
-    if truth["is_pointing"]:
+    target = next((o for o in truth["objects"] if o["id"] == truth["target_id"]), None)
+    c["target_visible"] = target is not None and target["visible_pixels"] > 0
+    if not truth["is_pointing"]:
+        ok = answer == "not-pointing"
+    elif not c["target_visible"]:  # pointed at something out of view: nothing to select
+        ok = answer == "no-target"
+    else:
         ok = bool(c["pointing_correct"] and c["target_correct"] and c["new_correct"])
         ok = ok and (c["class_correct"] is not False) and (c["learned"] is not False)
-    else:
-        ok = answer == "not-pointing"
     c["episode_correct"] = ok
     return c
 

@@ -116,3 +116,15 @@ def test_record_writes_a_rerun_file(tmp_path):
     rrd = tmp_path / "run.rrd"
     assert main(["run", str(SCENES / "demo.yaml"), "--out", str(tmp_path), "--record", str(rrd), "--views", "4"]) == 0
     assert rrd.stat().st_size > 10_000
+
+
+def test_a_person_who_does_not_point_gets_no_answer(tmp_path):
+    from sim.episode import RunConfig, Session
+
+    scene = tmp_path / "wave.yaml"
+    scene.write_text("\n".join(line.replace("gesture: point ", "gesture: wave ") for line in
+                               (SCENES / "demo.yaml").read_text().splitlines() if not line.strip().startswith("target:")))
+    ep = Session(RunConfig(), overlays=False).run(episodes_from(scene)[0])
+    assert ep.record["stages"]["gesture"]["is_pointing"] is False
+    assert ep.record["decision"]["answer"] == "not-pointing" and ep.record["decision"]["target_index"] is None
+    assert ep.record["checks"]["episode_correct"] and ep.record["checks"]["target_correct"] is None
