@@ -180,30 +180,51 @@ def _frame_files(spec: DatasetSpec, sim_frame: Any, index: int, scene_index: int
     }
 
 
+def render_scene(spec: DatasetSpec, scene_index: int, world: Any) -> dict[str, bytes]:
+    """Every file of one scene's frames as {relative path: bytes}, built in the open ``world`` (which
+    frames do not depend on: PyBullet only holds collision bodies here, and it is reset between scenes)."""
+    from sim.simulation import Simulation
+
+    files: dict[str, bytes] = {}
+    scene = scene_of(spec, scene_index)
+    views = views_of(spec, scene, scene_index)
+    sim = Simulation(scene, world=world)
+    try:
+        for v, robot in enumerate(views):
+            if v > 0:
+                sim.move_robot(robot)  # one build per scene: the same bytes as Simulation(replace(scene, robot=robot))
+            index = scene_index * spec.views + v
+            files.update(_frame_files(spec, sim.render(index), index, scene_index, v, robot))
+    finally:
+        sim.close()
+    return files
+
+
 def render_shard(spec: DatasetSpec, shard: int, lp_threads: int | None = None) -> dict[str, bytes]:
     """Every file of one shard as {relative path: bytes}: a pure function of (spec, shard)."""
     if lp_threads is not None:  # llvmpipe reads this when the first GL context is made in this process
         os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
-    from sim.simulation import Simulation
     from sim.world import World
 
     files: dict[str, bytes] = {}
-    # One PyBullet client for the shard, reset between scenes (frames do not depend on it: PyBullet only
-    # holds collision bodies here); a client costs 15-30 ms to connect and disconnect.
+    # One PyBullet client for the shard, reset between scenes; a client costs 15-30 ms to connect and disconnect.
     with World() as world:
         for scene_index in spec.shard_scene_range(shard):
-            scene = scene_of(spec, scene_index)
-            views = views_of(spec, scene, scene_index)
-            sim = Simulation(scene, world=world)
-            try:
-                for v, robot in enumerate(views):
-                    if v > 0:
-                        sim.move_robot(robot)  # one build per scene: the same bytes as Simulation(replace(scene, robot=robot))
-                    index = scene_index * spec.views + v
-                    files.update(_frame_files(spec, sim.render(index), index, scene_index, v, robot))
-            finally:
-                sim.close()
+            files.update(render_scene(spec, scene_index, world))
     return files
+
+
+_WORKER_WORLD: list[Any] = []  # [(pid, World)]: a forked worker's PyBullet client, kept for all its scenes
+
+
+def _worker_render_scene(spec: DatasetSpec, scene_index: int, lp_threads: int) -> tuple[int, dict[str, bytes]]:
+    """A forked worker's task: one scene, in this process's own World (made on first use)."""
+    os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
+    from sim.world import World
+
+    if not _WORKER_WORLD or _WORKER_WORLD[0][0] != os.getpid() or _WORKER_WORLD[0][1].closed:
+        _WORKER_WORLD[:] = [(os.getpid(), World())]
+    return scene_index, render_scene(spec, scene_index, _WORKER_WORLD[0][1])
 
 
 def _ray_render_shard(spec_dict: dict[str, Any], shard: int) -> tuple[int, dict[str, bytes]]:
@@ -258,8 +279,67 @@ def shard_is_complete(out: Path, spec: DatasetSpec, shard: int) -> bool:
 # --------------------------------------------------------------------------- backends
 
 
+def _preload() -> None:
+    """Import what rendering a shard needs and fill the pure caches every scene uses (the hands' solved
+    gesture shapes), so forked workers start with them: about 0.6 s of each worker's start-up. Makes no
+    GL context (pyrender and PyOpenGL are imported, EGL is not initialised)."""
+    import cv2  # noqa: F401
+
+    import sim.render  # before OpenGL: it sets PYOPENGL_PLATFORM
+    import sim.sampler  # noqa: F401
+    import sim.simulation  # noqa: F401
+    import sim.world  # noqa: F401
+    from sim.hand import _shapes_for_side
+
+    sim.render.import_pyrender()
+    for side in (1.0, -1.0):
+        _shapes_for_side(side)
+
+
+def _can_fork() -> bool:
+    """True where workers can be forked: this process has made no EGL context (a context does not
+    survive ``fork``), and the platform forks."""
+    import multiprocessing
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return False
+    render = sys.modules.get("sim.render")
+    return render is None or not render.has_gl_context()
+
+
+def _run_forked(spec: DatasetSpec, shards: list[int], workers: int) -> Iterator[tuple[int, dict[str, bytes]]]:
+    """Render ``shards`` in ``workers`` forked processes while this one writes.
+
+    A forked worker starts with this process's imports and caches (:func:`_preload`; a spawned worker
+    spends 1.4 s importing) and makes its own EGL context; this process makes none, so its next run can
+    fork again. Work is handed out one scene at a time, in order (a scene takes 50-400 ms, mostly
+    the sampler's layout search, so whole shards would leave one worker finishing alone), and a
+    shard is passed on as soon as all its scenes are in.
+    """
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    _preload()
+    lp = max(1, (os.cpu_count() or 1) // workers)
+    missing = {s: len(spec.shard_scene_range(s)) for s in shards}
+    got: dict[int, dict[str, bytes]] = {s: {} for s in shards}
+    shard_of = {i: s for s in shards for i in spec.shard_scene_range(s)}
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        pending = {pool.submit(_worker_render_scene, spec, i, lp) for i in sorted(shard_of)}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                scene_index, files = fut.result()
+                s = shard_of[scene_index]
+                got[s].update(files)
+                missing[s] -= 1
+                if missing[s] == 0:
+                    yield s, got.pop(s)
+
+
 def _run_local(spec: DatasetSpec, shards: list[int], workers: int) -> Iterator[tuple[int, dict[str, bytes]]]:
-    """Render ``shards`` with ``workers`` processes: this one plus ``workers - 1`` spawned ones.
+    """Render ``shards`` with ``workers`` processes: forked ones (:func:`_run_forked`) where this process
+    has no GL context, else this one plus ``workers - 1`` spawned ones.
 
     The driver renders too (it would otherwise sit idle waiting for results, and it skips one
     process start-up: interpreter, imports, EGL context, shader compilation, about 1.5 s). Shards
@@ -269,6 +349,9 @@ def _run_local(spec: DatasetSpec, shards: list[int], workers: int) -> Iterator[t
     if workers <= 1 or len(shards) <= 1:
         for s in shards:
             yield s, render_shard(spec, s)
+        return
+    if _can_fork():
+        yield from _run_forked(spec, shards, workers)
         return
     import multiprocessing
     from collections import deque

@@ -39,11 +39,20 @@ class FloorObject:
 
     class_name: str
     parts: tuple[VisualPart, ...]
-    collision_vertices: np.ndarray  # (N, 3) convex-hull vertices
+    points: np.ndarray  # (N, 3) every vertex (z clamped to >= 0): the convex hull is taken from them
     footprint_radius: float  # contains every vertex's xy distance from the origin
     height: float
     bounds: np.ndarray  # (2, 3)
     triangles: int
+
+    @functools.cached_property
+    def collision_vertices(self) -> np.ndarray:
+        """(M, 3) convex-hull vertices, computed on first use (1-2 ms: the scene sampler, which only
+        needs an object's size, never asks). The hull's points are all PyBullet needs (it builds the
+        convex shape itself): qhull directly, without trimesh's mesh repair, is ~30x faster."""
+        hull = np.ascontiguousarray(self.points[np.sort(ConvexHull(self.points).vertices)], dtype=float)
+        hull.setflags(write=False)
+        return hull
 
 
 def _concatenate(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh:
@@ -75,14 +84,11 @@ def _finish(class_name: str, pieces: list[Piece], instance: str) -> FloorObject:
                                 roughness=pc.roughness, metallic=pc.metallic))
     verts = verts + shift
     verts[:, 2] = np.maximum(verts[:, 2], 0.0)  # exact zero floor despite rounding
-    # The hull's points are all PyBullet needs (it builds the convex shape itself): qhull directly,
-    # without trimesh's mesh repair, is ~30x faster.
-    hull = np.ascontiguousarray(verts[np.sort(ConvexHull(verts).vertices)], dtype=float)
     bounds = np.array([verts.min(axis=0), verts.max(axis=0)])
     bounds[0, 2] = 0.0
-    for arr in (hull, bounds):
+    for arr in (verts, bounds):
         arr.setflags(write=False)
-    return FloorObject(class_name=class_name, parts=tuple(parts), collision_vertices=hull,
+    return FloorObject(class_name=class_name, parts=tuple(parts), points=verts,
                        footprint_radius=float(np.sqrt((verts[:, :2] ** 2).sum(axis=1)).max()),
                        height=float(bounds[1, 2]), bounds=bounds,
                        triangles=int(sum(len(pt.mesh.faces) for pt in parts)))
@@ -114,11 +120,32 @@ def build_object(class_name: str, rng: np.random.Generator, scale: float = 1.0,
     return _finish(class_name, pieces, instance)
 
 
+def scene_object(seed: int, object_id: str, class_name: str, scale: float = 1.0,
+                 color: tuple[float, float, float] | None = None) -> FloorObject:
+    """The object ``object_id`` of a scene with seed ``seed``: ``build_object`` with the scene's
+    ``stream(seed, "object", object_id)``, as the simulator and the scene sampler both build it.
+
+    The last results are kept (the sampler builds the target to check its visibility and the simulator
+    then builds the same object; a multi-view dataset rebuilds nothing); callers must not modify them."""
+    return _scene_object(int(seed), str(object_id), str(class_name), float(scale),
+                         None if color is None else tuple(float(c) for c in color))
+
+
+@functools.lru_cache(maxsize=64)
+def _scene_object(seed: int, object_id: str, class_name: str, scale: float,
+                  color: tuple[float, ...] | None) -> FloorObject:
+    from sim.rng import stream
+
+    return build_object(class_name, stream(seed, "object", object_id), scale, color, instance=object_id)
+
+
 def _recolor(obj: FloorObject, color: tuple[float, float, float]) -> FloorObject:
     c = tuple(float(v) for v in np.clip(color, 0.0, 1.0))
     parts = tuple(VisualPart(pt.name, pt.mesh, c, pt.instance, pt.roughness, pt.metallic) for pt in obj.parts)
-    return FloorObject(obj.class_name, parts, obj.collision_vertices, obj.footprint_radius, obj.height,
-                       obj.bounds, obj.triangles)
+    out = FloorObject(obj.class_name, parts, obj.points, obj.footprint_radius, obj.height, obj.bounds, obj.triangles)
+    if "collision_vertices" in obj.__dict__:
+        out.__dict__["collision_vertices"] = obj.collision_vertices
+    return out
 
 
 def max_footprint_radius(class_name: str, scale: float = 1.0) -> float:

@@ -54,10 +54,17 @@ def pose_person(seed: int, hs: HumanSpec, target_point: np.ndarray | None,
 
 
 @functools.lru_cache(maxsize=8)
+def _human(params: HumanParams) -> Human:
+    """The person's meshes depend on the parameters only: the sampler's layout attempts for one scene
+    (a different place, heading, gesture each) and the simulator then share one build (6-9 ms)."""
+    return Human(params)
+
+
+@functools.lru_cache(maxsize=8)
 def _pose_person(seed: int, hs: HumanSpec, target: tuple[float, ...] | None,
                  robot_xy: tuple[float, float]) -> tuple[Human, HumanPose, float]:
     target_point = None if target is None else np.array(target)
-    human = Human(human_params(seed, hs))
+    human = _human(human_params(seed, hs))
     yaw = human_yaw(hs, target_point, robot_xy)
     pose = human.pose(
         hs.x, hs.y, yaw, hs.gesture, target=target_point,

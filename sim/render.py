@@ -18,6 +18,8 @@ buffers on close.
 from __future__ import annotations
 
 import os
+import sys
+import types
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
@@ -235,6 +237,38 @@ class RendererError(RuntimeError):
 _OFFSCREEN: dict[tuple[int, int], object] = {}
 
 
+def _read_single_sample_framebuffer(self, scene, flags):  # noqa: ANN001, ANN202  (a pyrender.Renderer method)
+    """pyrender's ``_read_main_framebuffer`` for our single-sample pass, with the same results.
+
+    With 0 samples the "multisample" buffers the pass draws into are plain ones, so they are read
+    directly (pyrender first blits them into a second pair: two full-frame copies); depth is
+    linearised with pyrender's float32 arithmetic on the whole image (it gathers and scatters the
+    finite pixels through boolean indexing), far-plane pixels set to 0 afterwards. 8-12 ms a frame less.
+    """
+    import pyrender.renderer as prr
+
+    if _MSAA_SAMPLES != 0 or flags & prr.RenderFlags.DEPTH_ONLY or not flags & prr.RenderFlags.RGBA or sys.platform == "darwin":
+        return prr.Renderer._read_main_framebuffer(self, scene, flags)
+    width, height = self._main_fb_dims[0], self._main_fb_dims[1]
+    prr.glBindFramebuffer(prr.GL_READ_FRAMEBUFFER, self._main_fb_ms)
+    raw = np.frombuffer(prr.glReadPixels(0, 0, width, height, prr.GL_DEPTH_COMPONENT, prr.GL_FLOAT), dtype=np.float32)
+    raw = raw.reshape((height, width))[::-1]
+    far = raw == 1.0
+    depth = 2.0 * raw - 1.0  # float32, as pyrender computes it
+    z_near = scene.main_camera_node.camera.znear
+    z_far = scene.main_camera_node.camera.zfar
+    if z_far is None:
+        np.subtract(1.0, depth, out=depth)
+        np.divide(2 * z_near, depth, out=depth)
+    else:
+        np.multiply(depth, z_far - z_near, out=depth)
+        np.subtract(z_far + z_near, depth, out=depth)
+        np.divide(2.0 * z_near * z_far, depth, out=depth)
+    depth[far] = 0.0
+    color = np.frombuffer(prr.glReadPixels(0, 0, width, height, prr.GL_RGBA, prr.GL_UNSIGNED_BYTE), dtype=np.uint8)
+    return color.reshape((height, width, 4))[::-1], depth
+
+
 def _offscreen(width: int, height: int):  # -> pyrender.OffscreenRenderer
     key = (width, height)
     if key not in _OFFSCREEN:
@@ -244,10 +278,23 @@ def _offscreen(width: int, height: int):  # -> pyrender.OffscreenRenderer
             _install_msaa_switch()
             offscreen = pyrender.OffscreenRenderer(width, height)
             offscreen._renderer._program_cache = _FastShaderCache()
+            offscreen._renderer._read_main_framebuffer = types.MethodType(_read_single_sample_framebuffer, offscreen._renderer)
             _OFFSCREEN[key] = offscreen
         except Exception as exc:  # ImportError, EGL errors, GL errors
             raise RendererError(f"could not start an offscreen EGL renderer ({type(exc).__name__}: {exc}); {EGL_HINT}") from exc
     return _OFFSCREEN[key]
+
+
+def import_pyrender() -> None:
+    """Import pyrender and PyOpenGL's GL (0.2 s) without initialising EGL: a process that will fork
+    renderers does it once, before forking."""
+    import OpenGL.GL  # noqa: F401
+    import pyrender  # noqa: F401
+
+
+def has_gl_context() -> bool:
+    """Whether this process has made an EGL context (which a forked child could not use)."""
+    return bool(_OFFSCREEN or _REFERENCE) or "pyrender.platforms.egl" in sys.modules
 
 
 @dataclass(frozen=True)

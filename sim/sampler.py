@@ -23,7 +23,7 @@ import numpy as np
 from pointcog.types import BANDS, Intrinsics, band_of
 from sim.human import _SKIN as _HUMAN_SKIN
 from sim.human import GESTURES, POINTING_GESTURES, HumanParams
-from sim.objects import CLASSES, build_object, max_footprint_radius, object_pose
+from sim.objects import CLASSES, max_footprint_radius, object_pose, scene_object
 from sim.person import pose_person
 from sim.render import Lighting
 from sim.rng import stream
@@ -183,7 +183,7 @@ class _Person:
 @lru_cache(maxsize=1024)
 def _target_cylinder(seed: int, spec: ObjectSpec) -> tuple[np.ndarray, float, float]:
     """(3D box centre, footprint radius, height) of an object, as the simulator builds it."""
-    obj = build_object(spec.class_name, stream(seed, "object", spec.id), spec.scale, spec.color, instance=spec.id)
+    obj = scene_object(seed, spec.id, spec.class_name, spec.scale, spec.color)
     pose = object_pose(spec.x, spec.y, math.radians(spec.yaw_deg))
     verts = np.concatenate([np.asarray(pt.mesh.vertices) for pt in obj.parts]) @ pose[:3, :3].T + pose[:3, 3]
     return (verts.min(axis=0) + verts.max(axis=0)) / 2.0, obj.footprint_radius, obj.height

@@ -21,7 +21,7 @@ from pointcog.types import INSTANCE_IDS, OBJECT_ID_BASE, GroundTruth, Intrinsics
 from sim.human import POINTING_GESTURES, HumanPose
 from sim.kinect import apply_color_model, apply_depth_model, get_profile
 from sim.object_shapes import fast_box
-from sim.objects import FloorObject, add_to_world, build_object, object_pose
+from sim.objects import FloorObject, add_to_world, object_pose, scene_object
 from sim.parts import VisualPart
 from sim.person import pose_person
 from sim.render import Renderer
@@ -100,7 +100,7 @@ class Simulation:
         self.object_poses: dict[str, np.ndarray] = {}
         self._object_boxes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for k, spec in enumerate(sc.objects):
-            obj = build_object(spec.class_name, stream(self.seed, "object", spec.id), spec.scale, spec.color, instance=spec.id)
+            obj = scene_object(self.seed, spec.id, spec.class_name, spec.scale, spec.color)
             yaw = math.radians(spec.yaw_deg)
             add_to_world(self.world, spec.id, obj, spec.x, spec.y, yaw)
             pose = object_pose(spec.x, spec.y, yaw)
