@@ -195,6 +195,9 @@ th{background:#eee}.ok{color:#080}.bad{color:#c00;font-weight:bold}.ep{border-to
 pre{font-size:11px;max-height:400px;overflow:auto;background:#f6f6f6;padding:6px}.legend{font-size:12px;color:#555}"""
 
 
+STAGE_ORDER = ("build", "render", "detect", "gesture", "segment", "direction", "objects", "target", "descriptor", "recognize")
+
+
 def _mark(v: Any) -> str:
     if v is None:
         return "-"
@@ -232,8 +235,10 @@ def write_report(out: str | Path, episodes: list, memory: Any, summary: dict[str
     parts += ["<h2>Episodes</h2>", _table(["#", "scene", "answer", "class", "learned as", "true class", "pointing", "target",
                                            "new", "class", "orbit views", "ray error (deg)", "episode", "s"], rows)]
     med = summary["timings"]["median_ms"]
-    parts += ["<h2>Stage timings (median over episodes, ms)</h2>",
-              _table(["stage", "ms"], [[esc(k), f"{v:.1f}"] for k, v in med.items()])]
+    order = {k: i for i, k in enumerate(STAGE_ORDER)}
+    keys = sorted(med, key=lambda k: (order.get(k, len(order) if k.startswith("learn_") else len(order) + 1), k))
+    parts += ["<h2>Stage timings (ms, median over the episodes that ran the stage)</h2>",
+              _table(["stage", "ms"], [[esc(k), f"{med[k]:.1f}"] for k in keys])]
     parts += ["<h2>Learned memory</h2>",
               _table(["class id", "name", "views"], [[c.id, esc(str(c.name)), c.n_views] for c in memory.classes]),
               memory.tree_svg()]
