@@ -39,44 +39,68 @@ def _pin(cores: int) -> int:
     return cores
 
 
-def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345) -> dict[str, Any]:
-    """Dataset throughput at 640x480 with 1 and 2 workers, PNG writing included (median of ``repeats`` runs).
-
-    Each run is a whole ``generate`` (spawned workers' start-up included) into a fresh temporary folder.
-    Run in a child process so that this one's core pinning does not apply.
-    """
+def _dataset_runs(spec_kwargs: dict[str, Any], workers: int, repeats: int) -> dict[str, list[float]]:
+    """``repeats`` whole ``generate`` runs of one spec into fresh temporary folders: frames/s and bytes/frame."""
     import shutil
     import tempfile
 
     from sim.dataset import DatasetSpec, generate
 
-    def runs(spec: DatasetSpec, workers: int, sizes: list[float]) -> list[float]:
-        fps = []
-        for _ in range(repeats):
-            tmp = Path(tempfile.mkdtemp(prefix="pointcog-bench-"))
-            try:
-                r = generate(spec, tmp / "ds", workers=workers, progress=False)
-                fps.append(r.frames / r.seconds)
-                sizes.append(sum(p.stat().st_size for p in (tmp / "ds").rglob("*") if p.is_file()) / r.frames)
-            finally:
-                shutil.rmtree(tmp, ignore_errors=True)
-        return fps
+    spec = DatasetSpec(**spec_kwargs)
+    fps, sizes = [], []
+    for _ in range(repeats):
+        tmp = Path(tempfile.mkdtemp(prefix="pointcog-bench-"))
+        try:
+            r = generate(spec, tmp / "ds", workers=workers, progress=False)
+            fps.append(r.frames / r.seconds)
+            sizes.append(sum(p.stat().st_size for p in (tmp / "ds").rglob("*") if p.is_file()) / r.frames)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return {"fps": fps, "sizes": sizes}
 
-    spec = DatasetSpec(scenes=scenes, seed=seed, shard_scenes=2)
-    out: dict[str, Any] = {"scenes": scenes, "views": spec.views, "repeats": repeats, "width": 640, "height": 480}
+
+def _dataset_runs_in_child(spec_kwargs: dict[str, Any], workers: int, repeats: int) -> dict[str, list[float]]:
+    """:func:`_dataset_runs` in a fresh interpreter, as ``pointcog dataset`` runs: a process that has
+    rendered nothing yet (so its workers can be forked) and whose core pinning is its own."""
+    import json
+    import subprocess
+    import sys
+
+    code = ("import json, sys; from sim.bench import _dataset_runs; "
+            f"print('@@' + json.dumps(_dataset_runs({spec_kwargs!r}, {workers}, {repeats})))")
+    root = Path(__file__).resolve().parent.parent
+    done = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=False)
+    lines = [ln for ln in done.stdout.splitlines() if ln.startswith("@@")]
+    if done.returncode != 0 or not lines:
+        raise RuntimeError(f"dataset bench child failed ({done.returncode}): {done.stderr[-2000:]}")
+    return json.loads(lines[-1][2:])
+
+
+def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345) -> dict[str, Any]:
+    """Dataset throughput at 640x480 with 1 and 2 workers, PNG writing included (median of ``repeats`` runs).
+
+    Each run is a whole ``generate`` (workers' start-up included) into a fresh temporary folder. Each
+    worker count runs in its own fresh interpreter (imports done, nothing rendered yet: as
+    ``pointcog dataset`` starts), whose first run also pays the driver's EGL context; the median of the
+    repeats is reported, every run listed.
+    """
+    spec = {"scenes": scenes, "seed": seed, "shard_scenes": 2}
+    out: dict[str, Any] = {"scenes": scenes, "views": 1, "repeats": repeats, "width": 640, "height": 480,
+                           "method": "each worker count in a fresh process, median of the repeats"}
     sizes: list[float] = []
     for workers in (1, 2):
-        fps = runs(spec, workers, sizes)
-        out[f"fps_workers_{workers}"] = round(statistics.median(fps), 2)
-        out[f"fps_workers_{workers}_runs"] = [round(f, 2) for f in fps]
+        r = _dataset_runs_in_child(spec, workers, repeats)
+        out[f"fps_workers_{workers}"] = round(statistics.median(r["fps"]), 2)
+        out[f"fps_workers_{workers}_runs"] = [round(f, 2) for f in r["fps"]]
+        sizes += r["sizes"]
     out["bytes_per_frame"] = int(statistics.median(sizes))
     # The same number of frames as four views of a quarter of the scenes (one build per scene).
-    spec4 = DatasetSpec(scenes=max(1, scenes // 4), seed=seed, shard_scenes=1, views=4)
-    out["views4"] = {"scenes": spec4.scenes, "views": 4}
+    spec4 = {"scenes": max(1, scenes // 4), "seed": seed, "shard_scenes": 1, "views": 4}
+    out["views4"] = {"scenes": spec4["scenes"], "views": 4}
     for workers in (1, 2):
-        fps = runs(spec4, workers, [])
-        out["views4"][f"fps_workers_{workers}"] = round(statistics.median(fps), 2)
-        out["views4"][f"fps_workers_{workers}_runs"] = [round(f, 2) for f in fps]
+        r = _dataset_runs_in_child(spec4, workers, repeats)
+        out["views4"][f"fps_workers_{workers}"] = round(statistics.median(r["fps"]), 2)
+        out["views4"][f"fps_workers_{workers}_runs"] = [round(f, 2) for f in r["fps"]]
     return out
 
 

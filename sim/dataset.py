@@ -157,7 +157,10 @@ def _json_bytes(data: Any) -> bytes:
     return (json.dumps(data, sort_keys=True, indent=1) + "\n").encode()
 
 
-def _frame_files(spec: DatasetSpec, sim_frame: Any, index: int, scene_index: int, view: int, robot: Any) -> dict[str, bytes]:
+def _frame_files(spec: DatasetSpec, sim_frame: Any, index: int, scene_index: int, view: int, robot: Any,
+                 encoder: Any = None) -> dict[str, Any]:
+    """A frame's files as {relative path: bytes}; with ``encoder`` (a thread pool) the PNGs are futures
+    of their bytes, encoded while the caller goes on (OpenCV's encoder releases the GIL)."""
     from sim.frame_io import depth_to_mm
 
     f, mask = sim_frame.frame, sim_frame.mask.astype(np.uint16)
@@ -172,17 +175,19 @@ def _frame_files(spec: DatasetSpec, sim_frame: Any, index: int, scene_index: int
         "split": split_of(spec.seed, scene_index), "robot": asdict(robot),
         "areas": {"hand": int(counts[INSTANCE_IDS["hand"]]), "human": int(sum(int(counts[i]) for i in human_ids))},
     }
-    return {
-        frame_path("rgb", index): _encode_png(f.rgb, PNG_LEVELS["rgb"]),
-        frame_path("depth", index): _encode_png(depth_to_mm(f.depth), PNG_LEVELS["depth"]),
-        frame_path("mask", index): _encode_png(mask, PNG_LEVELS["mask"]),
-        frame_path("truth", index): _json_bytes(truth),
-    }
+    images = {"rgb": f.rgb, "depth": depth_to_mm(f.depth), "mask": mask}
+    if encoder is None:
+        files: dict[str, Any] = {frame_path(k, index): _encode_png(im, PNG_LEVELS[k]) for k, im in images.items()}
+    else:
+        files = {frame_path(k, index): encoder.submit(_encode_png, im, PNG_LEVELS[k]) for k, im in images.items()}
+    files[frame_path("truth", index)] = _json_bytes(truth)
+    return files
 
 
-def render_scene(spec: DatasetSpec, scene_index: int, world: Any) -> dict[str, bytes]:
+def render_scene(spec: DatasetSpec, scene_index: int, world: Any, encoder: Any = None) -> dict[str, Any]:
     """Every file of one scene's frames as {relative path: bytes}, built in the open ``world`` (which
-    frames do not depend on: PyBullet only holds collision bodies here, and it is reset between scenes)."""
+    frames do not depend on: PyBullet only holds collision bodies here, and it is reset between scenes);
+    with ``encoder``, PNGs come as futures (see :func:`_frame_files`)."""
     from sim.simulation import Simulation
 
     files: dict[str, bytes] = {}
@@ -194,7 +199,7 @@ def render_scene(spec: DatasetSpec, scene_index: int, world: Any) -> dict[str, b
             if v > 0:
                 sim.move_robot(robot)  # one build per scene: the same bytes as Simulation(replace(scene, robot=robot))
             index = scene_index * spec.views + v
-            files.update(_frame_files(spec, sim.render(index), index, scene_index, v, robot))
+            files.update(_frame_files(spec, sim.render(index), index, scene_index, v, robot, encoder))
     finally:
         sim.close()
     return files
@@ -202,16 +207,37 @@ def render_scene(spec: DatasetSpec, scene_index: int, world: Any) -> dict[str, b
 
 def render_shard(spec: DatasetSpec, shard: int, lp_threads: int | None = None) -> dict[str, bytes]:
     """Every file of one shard as {relative path: bytes}: a pure function of (spec, shard)."""
+    return _resolved(_shard_files(spec, shard, lp_threads))
+
+
+def _shard_files(spec: DatasetSpec, shard: int, lp_threads: int | None = None, encoder: Any = None) -> dict[str, Any]:
+    """:func:`render_shard` whose PNGs are futures of ``encoder`` where one is given."""
     if lp_threads is not None:  # llvmpipe reads this when the first GL context is made in this process
         os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
     from sim.world import World
 
-    files: dict[str, bytes] = {}
+    files: dict[str, Any] = {}
     # One PyBullet client for the shard, reset between scenes; a client costs 15-30 ms to connect and disconnect.
     with World() as world:
         for scene_index in spec.shard_scene_range(shard):
-            files.update(render_scene(spec, scene_index, world))
+            files.update(render_scene(spec, scene_index, world, encoder))
     return files
+
+
+def _resolved(files: dict[str, Any]) -> dict[str, bytes]:
+    return {k: v if isinstance(v, bytes) else v.result() for k, v in files.items()}
+
+
+_ENCODER: list[Any] = []  # [(pid, ThreadPoolExecutor)]
+
+
+def _png_encoder() -> Any:
+    """This process's PNG encoding thread (made on first use; a forked child makes its own)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    if not _ENCODER or _ENCODER[0][0] != os.getpid():
+        _ENCODER[:] = [(os.getpid(), ThreadPoolExecutor(max_workers=1, thread_name_prefix="pointcog-png"))]
+    return _ENCODER[0][1]
 
 
 _WORKER_WORLD: list[Any] = []  # [(pid, World)]: a forked worker's PyBullet client, kept for all its scenes
@@ -341,14 +367,23 @@ def _run_local(spec: DatasetSpec, shards: list[int], workers: int) -> Iterator[t
     """Render ``shards`` with ``workers`` processes: forked ones (:func:`_run_forked`) where this process
     has no GL context, else this one plus ``workers - 1`` spawned ones.
 
-    The driver renders too (it would otherwise sit idle waiting for results, and it skips one
+    In the spawned case the driver renders too (it would otherwise sit idle waiting for results, and it skips one
     process start-up: interpreter, imports, EGL context, shader compilation, about 1.5 s). Shards
     are handed out on demand: the spawned workers take them from the front of the list, a couple
     ahead each so they never wait, and the driver from the back, so nobody idles while work is left.
     """
     if workers <= 1 or len(shards) <= 1:
+        # With a core to spare, PNGs are encoded on a second thread while the next scenes are sampled,
+        # built and rendered; a shard is passed on once the next one is rendered.
+        encoder = _png_encoder() if (os.cpu_count() or 1) > 1 else None
+        previous = None
         for s in shards:
-            yield s, render_shard(spec, s)
+            files = _shard_files(spec, s, encoder=encoder)
+            if previous is not None:
+                yield previous[0], _resolved(previous[1])
+            previous = (s, files)
+        if previous is not None:
+            yield previous[0], _resolved(previous[1])
         return
     if _can_fork():
         yield from _run_forked(spec, shards, workers)

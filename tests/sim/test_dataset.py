@@ -60,6 +60,16 @@ def test_two_workers_same_bytes(reference: Path, tmp_path: Path) -> None:
     assert (tmp_path / "w2" / "manifest.sha256").read_bytes() == (reference / "manifest.sha256").read_bytes()
 
 
+def test_two_spawned_workers_same_bytes(reference: Path, tmp_path: Path) -> None:
+    """This process has rendered (the reference), so its workers cannot be forked (the CLI run above forks
+    them): they are spawned, and the driver renders too. Same bytes."""
+    from sim.dataset import _can_fork
+
+    assert not _can_fork()
+    generate(SPEC, tmp_path / "spawned", workers=2, progress=False)
+    assert (tmp_path / "spawned" / "manifest.sha256").read_bytes() == (reference / "manifest.sha256").read_bytes()
+
+
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None,
                     reason="ray is not installed (pip install 'pointcog[ray]')")
 def test_ray_backend_same_bytes(reference: Path, tmp_path: Path) -> None:
