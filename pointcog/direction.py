@@ -41,7 +41,7 @@ from pointcog.segment import HandSegment, _box_pixels
 from pointcog.stage import StageResult, Stopwatch
 from pointcog.types import Ray, RGBDFrame
 
-METHODS = ("thesis", "pca", "arm-axis")
+METHODS = ("thesis", "pca", "arm-axis", "finger")
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,16 @@ class DirectionConfig:
     irls_scale: float = 0.015
     min_points: int = 5
     min_arm_points: int = 5
+    finger_search: float = 0.05
+    finger_min: float = 0.025
+    finger_radius: float = 0.012
+    finger_cone_deg: float = 60.0
+    finger_candidates: int = 96
+    finger_refine: int = 2
+    finger_check: float = 0.035
+    finger_ring: float = 2.5
+    finger_max_ring: float = 0.5
+    finger_gate_deg: float = 35.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS + ("tip-line",):
@@ -227,6 +237,54 @@ def _arm_axis(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig
     return _tip_line(points, human, cfg)
 
 
+def _finger(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    rough = _arm_axis(points, human, cfg, arm)
+    if rough is None:
+        return None
+    a = rough[0] / np.linalg.norm(rough[0])
+    s = points @ a
+    k = max(3, int(math.ceil(cfg.tip_share * len(points))))
+    tip = points[np.argpartition(s, len(s) - k)[-k:]].mean(axis=0)
+    q = points - tip
+    dist = np.linalg.norm(q, axis=1)
+    near = q[dist <= cfg.finger_search]
+    cand = q[(dist >= cfg.finger_min) & (dist <= cfg.finger_search)]
+    if len(cand) == 0:
+        return rough
+    dirs = -cand / np.linalg.norm(cand, axis=1, keepdims=True)
+    dirs = dirs[dirs @ a > math.cos(math.radians(cfg.finger_cone_deg))]
+    if len(dirs) == 0:
+        return rough
+    if len(dirs) > cfg.finger_candidates:
+        dirs = dirs[np.linspace(0, len(dirs) - 1, cfg.finger_candidates).astype(np.int64)]
+    r2 = cfg.finger_radius ** 2
+    sq = (near * near).sum(axis=1)
+
+    def cylinder(t: np.ndarray, lat2: np.ndarray, length: float, rad2: float) -> np.ndarray:
+        return (t > -0.005) & (t < length) & (lat2 < rad2)
+
+    t = -(near @ dirs.T)  # (n, m): how far behind the tip, along each candidate line
+    d = dirs[int(np.argmax(cylinder(t, sq[:, None] - t * t, cfg.finger_search, r2).sum(axis=0)))]
+    for _ in range(cfg.finger_refine):
+        tt = -(near @ d)
+        sel = cylinder(tt, sq - tt * tt, cfg.finger_search, r2)
+        if sel.sum() < 5:
+            break
+        nd = _principal(near[sel])
+        if nd is None:
+            break
+        d = nd if float(nd @ a) >= 0 else -nd
+    tt = -(near @ d)
+    lat2 = sq - tt * tt
+    inner = int(cylinder(tt, lat2, cfg.finger_check, r2).sum())
+    ring = int((cylinder(tt, lat2, cfg.finger_check, (cfg.finger_ring ** 2) * r2) & (lat2 >= r2)).sum())
+    angle = math.degrees(math.acos(float(np.clip(d @ a, -1.0, 1.0))))
+    if inner < 5 or ring > cfg.finger_max_ring * inner or angle > cfg.finger_gate_deg:
+        return rough
+    part = near[cylinder(tt, lat2, cfg.finger_search, r2)] + tip
+    return d, part
+
+
 _IMPL = {"thesis": _thesis, "pca": _pca, "tip-line": _tip_line}
 
 
@@ -258,10 +316,10 @@ def _run(segment: HandSegment, human: np.ndarray | None, cfg: DirectionConfig) -
         return _fail("hand segment points are (nearly) all the same point", m)
     if vals[1] <= 1e-9 * vals[0]:
         return _fail("hand segment points are collinear: no hand geometry to read", m)
-    if m == "arm-axis":
+    if m in ("arm-axis", "finger"):
         arm = np.asarray(getattr(segment, "arm_points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
         arm = arm[np.all(np.isfinite(arm), axis=1) & (arm[:, 2] > 0)]
-        out = _arm_axis(pts, human, cfg, arm)
+        out = (_arm_axis if m == "arm-axis" else _finger)(pts, human, cfg, arm)
     else:
         out = _IMPL[m](pts, human, cfg)
     if out is None:

@@ -31,13 +31,21 @@ from pointcog import segment as segment_stage
 from pointcog import target as target_stage
 from pointcog.direction import DirectionConfig
 from pointcog.objects import ObjectsConfig
-from pointcog.segment import SegmentConfig
+from pointcog.segment import OURS, THESIS, SegmentConfig
 from pointcog.target import TargetConfig
 from pointcog.types import BANDS, Intrinsics, Ray
 
 THRESHOLDS_DEG = (10, 20, 30)
 #: Table 2.8's parameter sets, read as ((N1, sigma1), (N2, sigma2)); the first is Table 2.2's default.
 SWEEP = (((3, 2.0), (2, 2.0)), ((4, 3.0), (2, 2.0)), ((4, 3.0), (3, 3.0)))
+#: The hand segmentation each direction method runs on by default: the thesis's (Table 2.2, its
+#: size + nearness choice) for the thesis method and the PCA baseline, ours for ours.
+SEGMENT_FOR_METHOD = {"thesis": THESIS, "pca": THESIS, "tip-line": THESIS, "arm-axis": OURS, "finger": OURS}
+
+
+def segment_config_for(method: str) -> SegmentConfig:
+    """The default hand segmentation of a direction method (SEGMENT_FOR_METHOD; THESIS if unknown)."""
+    return SEGMENT_FOR_METHOD.get(method, THESIS)
 
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
@@ -93,17 +101,21 @@ def _direction(seg: Any, centre: np.ndarray | None, cfg: DirectionConfig) -> Ray
     return None if est is None else est.ray
 
 
-def direction_records(samples: Iterable[Any], methods: Sequence[str], segment_config: SegmentConfig = SegmentConfig(),
+def direction_records(samples: Iterable[Any], methods: Sequence[str], segment_config: SegmentConfig | None = None,
                       configs: dict[str, DirectionConfig] | None = None) -> list[DirectionRecord]:
-    """Segment each pointing frame once (ground-truth boxes), then every method's direction error."""
+    """Segment each pointing frame once per segmentation in use (ground-truth boxes), then every
+    method's direction error. segment_config None: each method's own (:func:`segment_config_for`)."""
     configs = configs if configs is not None else {m: DirectionConfig(method=m) for m in methods}
+    seg_cfg = {name: segment_config or segment_config_for(cfg.method) for name, cfg in configs.items()}
     records = []
     for s in _pointing(samples):
         t = s.truth
-        seg, centre = _segment_with_truth_boxes(s, segment_config)
+        done: dict[SegmentConfig, tuple[Any, np.ndarray | None]] = {}
         errors: dict[str, float | None] = {}
         for name, cfg in configs.items():
-            ray = _direction(seg, centre, cfg)
+            if seg_cfg[name] not in done:
+                done[seg_cfg[name]] = _segment_with_truth_boxes(s, seg_cfg[name])
+            ray = _direction(*done[seg_cfg[name]], cfg)
             errors[name] = None if ray is None else angle_deg(ray.direction, t.ray_camera.direction)
         records.append(DirectionRecord(int(getattr(s, "index", t.frame_index)), t.band, errors))
     return records
@@ -121,7 +133,7 @@ def summarize_directions(records: Sequence[DirectionRecord]) -> dict[str, Any]:
 
 
 def eval_direction(samples: Iterable[Any], methods: Sequence[str] = direction_stage.METHODS, sweep: bool = False,
-                   segment_config: SegmentConfig = SegmentConfig()) -> tuple[dict[str, Any], list[DirectionRecord]]:
+                   segment_config: SegmentConfig | None = None) -> tuple[dict[str, Any], list[DirectionRecord]]:
     """Every method side by side (Table 2.7), plus the thesis parameter sweep (Table 2.8) when asked."""
     configs = {m: DirectionConfig(method=m) for m in methods}
     if sweep:
@@ -147,8 +159,8 @@ def chose_target(candidate: Any, mask: np.ndarray, target_instance: int) -> bool
 
 
 def eval_target(samples: Iterable[Any], ray: str = "estimated", methods: Sequence[str] = target_stage.METHODS,
-                direction_method: str = "arm-axis", objects_config: ObjectsConfig = ObjectsConfig(),
-                segment_config: SegmentConfig = SegmentConfig(), min_target_pixels: int = 200) -> dict[str, Any]:
+                direction_method: str = "finger", objects_config: ObjectsConfig = ObjectsConfig(),
+                segment_config: SegmentConfig | None = None, min_target_pixels: int = 200) -> dict[str, Any]:
     """Success per target method (Tables 3.1-3.2) with the ``estimated`` or the ``truth`` ray.
 
     Frames whose target shows fewer than ``min_target_pixels`` pixels cannot be
@@ -158,6 +170,7 @@ def eval_target(samples: Iterable[Any], ray: str = "estimated", methods: Sequenc
     """
     if ray not in ("estimated", "truth"):
         raise ValueError(f"ray must be 'estimated' or 'truth', got {ray!r}")
+    segment_config = segment_config or segment_config_for(direction_method)
     wins = {m: 0 for m in methods}
     n = 0
     no_ray = no_candidates = not_visible = 0
@@ -227,7 +240,7 @@ def write_direction_failures(samples_by_index: dict[int, Any], records: Sequence
         x0, y0, x1, y1 = (int(round(v)) for v in t.hand_box)
         cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), (0, 220, 0), 1)
         draw_ray(img, t.ray_camera, s.frame.intrinsics, (255, 40, 40))
-        ray = _direction(*_segment_with_truth_boxes(s, SegmentConfig()), DirectionConfig(method=method))
+        ray = _direction(*_segment_with_truth_boxes(s, segment_config_for(method)), DirectionConfig(method=method))
         if ray is not None:
             draw_ray(img, ray, s.frame.intrinsics, (40, 120, 255))
         err = r.errors[method]
@@ -240,5 +253,5 @@ def write_direction_failures(samples_by_index: dict[int, Any], records: Sequence
     return paths
 
 
-__all__ = ["SWEEP", "THRESHOLDS_DEG", "DirectionRecord", "angle_deg", "chose_target", "direction_records",
+__all__ = ["SEGMENT_FOR_METHOD", "SWEEP", "THRESHOLDS_DEG", "segment_config_for", "DirectionRecord", "angle_deg", "chose_target", "direction_records",
            "draw_ray", "eval_direction", "eval_target", "summarize", "summarize_directions", "write_direction_failures"]

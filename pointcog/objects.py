@@ -26,11 +26,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
+import scipy.ndimage
 
 from pointcog.segment import SegmentConfig, segment_grid
 from pointcog.stage import StageResult, Stopwatch
-from pointcog.types import RGBDFrame
+from pointcog.types import Intrinsics, RGBDFrame
 
 Box = tuple[float, float, float, float]
 FLOOR_METHODS = ("ransac", "odometry")
@@ -170,12 +172,21 @@ def _lsq_plane(pts: np.ndarray) -> np.ndarray:
     return _oriented(np.append(n, -n @ c))
 
 
-def _subsample(points: np.ndarray, valid: np.ndarray, stride: int) -> np.ndarray:
+def _rays(intrinsics: Intrinsics, h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised image coordinates (x/z per column, y/z per row), float32."""
+    xn = (np.arange(w, dtype=np.float32) - np.float32(intrinsics.cx)) / np.float32(intrinsics.fx)
+    yn = (np.arange(h, dtype=np.float32) - np.float32(intrinsics.cy)) / np.float32(intrinsics.fy)
+    return xn, yn
+
+
+def _subsample(depth: np.ndarray, valid: np.ndarray, xn: np.ndarray, yn: np.ndarray, stride: int) -> np.ndarray:
     """Strided subsample of the lower image half's valid points, (N,3) float64."""
-    h = points.shape[0]
-    sub = points[h // 2 :: stride, ::stride]
+    h = depth.shape[0]
+    z = depth[h // 2 :: stride, ::stride]
     ok = valid[h // 2 :: stride, ::stride]
-    return sub[ok].astype(np.float64)
+    vs, us = np.nonzero(ok)
+    zz = z[vs, us]
+    return np.stack([xn[::stride][us] * zz, yn[h // 2 :: stride][vs] * zz, zz], axis=1).astype(np.float64)
 
 
 def _ransac_floor(sample: np.ndarray, cfg: ObjectsConfig) -> np.ndarray | None:
@@ -265,19 +276,28 @@ def _box_window(box: Box, h: int, w: int) -> tuple[int, int, int, int] | None:
     return max(0, math.floor(x0)), max(0, math.floor(y0)), min(w - 1, math.ceil(x1)), min(h - 1, math.ceil(y1))
 
 
-@dataclass
-class _Segment:
-    label: int
-    sel: np.ndarray  # flat pixel indices
+@dataclass(frozen=True)
+class _Segments:
+    """The kept segments of a frame as arrays (one row per segment) over their pixels sorted by
+    segment: segment i owns rows starts[i]:ends[i] of pixels (M,2) (u, v) and points (M,3)."""
+
+    labels: np.ndarray
+    starts: np.ndarray
+    ends: np.ndarray
     pixels: np.ndarray
     points: np.ndarray
-    hmin: float
-    hmax: float
-    extent: float
+    hmin: np.ndarray
+    hmax: np.ndarray
+    extent: np.ndarray
+    centroid: np.ndarray
     ground: np.ndarray  # centroid projected onto the floor plane (camera frame)
 
+    @property
+    def sizes(self) -> np.ndarray:
+        return self.ends - self.starts
 
-def _excluded(segs: list[_Segment], boxes: list[tuple[int, int, int, int]], cfg: ObjectsConfig, rows: int) -> set[int]:
+
+def _excluded(segs: _Segments, boxes: list[tuple[int, int, int, int]], cfg: ObjectsConfig, rows: int) -> set[int]:
     """Indices of the segments that are the person or the hand rather than floor objects.
 
     Per box (the human box, the hand box): a segment is "in" the box when at least
@@ -291,28 +311,32 @@ def _excluded(segs: list[_Segment], boxes: list[tuple[int, int, int, int]], cfg:
     but well behind them stays.
     """
     out: set[int] = set()
+    if len(segs.starts) == 0:
+        return out
+    u, v = segs.pixels[:, 0], segs.pixels[:, 1]
+    st = segs.starts
+    sizes = segs.sizes
+    vmin = np.minimum.reduceat(v, st)
+    vmax = np.maximum.reduceat(v, st)
+    dist = np.linalg.norm(segs.centroid, axis=1)
     for x0, y0, x1, y1 in boxes:
-        members, cut = [], {}
-        for k, sg in enumerate(segs):
-            u, v = sg.pixels[:, 0], sg.pixels[:, 1]
-            if ((u >= x0) & (u <= x1) & (v >= y0) & (v <= y1)).mean() < cfg.exclude_fraction:
-                continue
-            small = (v.max() - v.min() + 1) < cfg.exclude_height_ratio * (y1 - y0 + 1)
-            if not (sg.hmin <= cfg.floor_touch and small):
-                members.append(k)
-                cut[k] = small and v.max() >= rows - 2
-        if not members:
+        inside = ((u >= x0) & (u <= x1) & (v >= y0) & (v <= y1)).astype(np.int64)
+        frac = np.add.reduceat(inside, st) / sizes
+        small = (vmax - vmin + 1) < cfg.exclude_height_ratio * (y1 - y0 + 1)
+        member = (frac >= cfg.exclude_fraction) & ~((segs.hmin <= cfg.floor_touch) & small)
+        if not member.any():
             continue
-        body = max(members, key=lambda k: len(segs[k].sel))
-        near = float(np.linalg.norm(segs[body].points.mean(axis=0)))
-        for k in members:
-            if k != body and np.linalg.norm(segs[k].ground - segs[body].ground) > cfg.reach:
-                continue
-            # A small segment cut by the bottom image edge well in front of the body is an object
-            # whose foot is out of view (a stool before the person), not a leg.
-            if k != body and cut[k] and np.linalg.norm(segs[k].points.mean(axis=0)) < near - cfg.reach / 3:
-                continue
-            out.add(k)
+        cut = small & (vmax >= rows - 2)
+        ids = np.flatnonzero(member)
+        body = int(ids[np.argmax(sizes[ids])])  # the first of the largest, as max() over a list
+        near = float(dist[body])
+        far_off = np.linalg.norm(segs.ground - segs.ground[body], axis=1) > cfg.reach
+        # A small segment cut by the bottom image edge well in front of the body is an object
+        # whose foot is out of view (a stool before the person), not a leg.
+        stool = cut & (dist < near - cfg.reach / 3)
+        keep = member & ~far_off & ~stool
+        keep[body] = True
+        out.update(int(k) for k in np.flatnonzero(keep))
     return out
 
 
@@ -339,71 +363,40 @@ def _run(frame: RGBDFrame, cfg: ObjectsConfig, exclude: tuple[Box, ...]) -> Floo
     if int(valid.sum()) < cfg.min_points:
         return FloorObjects(found=False, reason=f"only {int(valid.sum())} valid depth pixels in range", labels=empty)
     depth = np.where(valid, depth, np.float32(0.0))
-    points = frame.intrinsics.backproject(depth)
+    xn, yn = _rays(frame.intrinsics, h, w)
 
-    sample = _subsample(points, valid, cfg.downsample)
+    sample = _subsample(depth, valid, xn, yn, cfg.downsample)
     plane, source = _floor(frame, sample, cfg)
     if plane is None:
         return FloorObjects(found=False, reason="no floor plane found", labels=empty)
 
-    height = (points @ plane[:3].astype(np.float32) + np.float32(plane[3])).astype(np.float32)
+    # Height above the plane, n . (xn z, yn z, z) + d, without the (H,W,3) point image.
+    a, b, c = (np.float32(x) for x in plane[:3])
+    height = depth * ((a * xn)[None, :] + (b * yn + c)[:, None]) + np.float32(plane[3])
     remaining = valid & (height > cfg.floor_margin) & (height <= cfg.max_height)
     if int(remaining.sum()) < cfg.min_points:
         return FloorObjects(found=False, reason="nothing above the floor", floor_plane=plane,
                             labels=empty, floor_source=source)
-    labels = _segment_regions(depth, frame, remaining, cfg)
+    labels = _segment_regions(depth, frame.rgb, frame.intrinsics, remaining, cfg.segment, cfg.min_points)
 
     boxes = [b for b in (_box_window(x, h, w) for x in exclude) if b is not None]
-    flat = labels.ravel()
-    idx = np.flatnonzero(flat >= 0)
-    segs: list[_Segment] = []
-    dropped: list[tuple[int, str]] = []
-    if idx.size:
-        order = idx[np.argsort(flat[idx], kind="stable")]
-        labs = flat[order]
-        starts = np.flatnonzero(np.r_[True, labs[1:] != labs[:-1]])
-        ends = np.r_[starts[1:], labs.size]
-        pts_flat = points.reshape(-1, 3)
-        hgt_flat = height.ravel()
-        n = plane[:3]
-        e1 = np.array([1.0, 0.0, 0.0]) - n[0] * n  # camera x along the floor
-        e1 /= max(float(np.linalg.norm(e1)), 1e-9)
-        e2 = np.cross(n, e1)
-        for st, en in zip(starts, ends):
-            lab = int(labs[st])
-            sel = order[st:en]
-            if sel.size < cfg.min_points:
-                dropped.append((lab, "small"))
-                continue
-            pts = pts_flat[sel].astype(np.float64)
-            hg = hgt_flat[sel]
-            hmin, hmax = float(hg.min()), float(hg.max())
-            if hmax >= cfg.max_height - cfg.ceiling_margin:
-                dropped.append((lab, "structure (reaches the height limit)"))
-                continue
-            xy = pts @ np.stack([e1, e2], axis=1)
-            extent = float(np.hypot(*np.ptp(xy, axis=0)))
-            if extent > cfg.max_extent:
-                dropped.append((lab, "wall (wide)"))
-                continue
-            if (hmax - hmin) * extent >= cfg.wall_min_area and _vertical_plane(pts, n, cfg):
-                dropped.append((lab, "wall (large vertical plane)"))
-                continue
-            c = pts.mean(axis=0)
-            pix = np.stack([sel % w, sel // w], axis=1).astype(np.int32)
-            segs.append(_Segment(lab, sel, pix, pts, hmin, hmax, extent, c - (c @ n + plane[3]) * n))
+    segs, dropped = _measure(labels, depth, xn, yn, height, plane, cfg)
     gone = _excluded(segs, boxes, cfg, h) if boxes else set()
     out = np.full(h * w, -1, dtype=np.int32)
     candidates: list[ObjectCandidate] = []
-    for k, sg in enumerate(segs):
+    for k in range(len(segs.starts)):
+        lab = int(segs.labels[k])
         if k in gone:
-            dropped.append((sg.label, "person/hand (excluded box)"))
+            dropped.append((lab, "person/hand (excluded box)"))
             continue
-        out[sg.sel] = sg.label
+        st, en = int(segs.starts[k]), int(segs.ends[k])
+        pix = segs.pixels[st:en]
+        pts = segs.points[st:en]
+        out[pix[:, 1] * w + pix[:, 0]] = lab
         candidates.append(ObjectCandidate(
-            label=sg.label, points=sg.points, pixels=sg.pixels, centroid=sg.points.mean(axis=0),
-            box_min=sg.points.min(axis=0), box_max=sg.points.max(axis=0), n_points=int(sg.sel.size),
-            height_min=sg.hmin, height_max=sg.hmax, extent=sg.extent,
+            label=lab, points=pts, pixels=pix, centroid=segs.centroid[k],
+            box_min=pts.min(axis=0), box_max=pts.max(axis=0), n_points=en - st,
+            height_min=float(segs.hmin[k]), height_max=float(segs.hmax[k]), extent=float(segs.extent[k]),
         ))
     out = out.reshape(h, w)
     if not candidates:
@@ -411,6 +404,68 @@ def _run(frame: RGBDFrame, cfg: ObjectsConfig, exclude: tuple[Box, ...]) -> Floo
                             floor_source=source, dropped=tuple(dropped))
     return FloorObjects(found=True, floor_plane=plane, candidates=tuple(candidates), labels=out,
                         floor_source=source, dropped=tuple(dropped))
+
+
+def _measure(labels: np.ndarray, depth: np.ndarray, xn: np.ndarray, yn: np.ndarray, height: np.ndarray,
+             plane: np.ndarray, cfg: ObjectsConfig) -> tuple[_Segments, list[tuple[int, str]]]:
+    """Per-segment sizes, heights, floor extents and centroids in one pass over the labelled pixels
+    (sorted by label, then per-segment reductions); drops the small ones, structure and walls."""
+    h, w = labels.shape
+    flat = labels.ravel()
+    idx = np.flatnonzero(flat >= 0)
+    dropped: list[tuple[int, str]] = []
+    empty = _Segments(*(np.zeros(0, np.int64),) * 3, np.zeros((0, 2), np.int32), np.zeros((0, 3)),
+                      *(np.zeros(0),) * 3, np.zeros((0, 3)), np.zeros((0, 3)))
+    if idx.size == 0:
+        return empty, dropped
+    labs = flat[idx]
+    # Labels are small: a 16-bit stable sort is a radix sort.
+    key = labs.astype(np.int16) if int(labs.max()) < 32767 else labs
+    order = idx[np.argsort(key, kind="stable")]
+    labs = flat[order]
+    starts = np.flatnonzero(np.r_[True, labs[1:] != labs[:-1]])
+    ends = np.r_[starts[1:], labs.size]
+    sizes = ends - starts
+    vs, us = np.divmod(order, w)
+    z = depth.ravel()[order]
+    # The same float32 products as Intrinsics.backproject, then float64.
+    P = np.stack([xn[us] * z, yn[vs] * z, z], axis=1).astype(np.float64)
+    H = height.ravel()[order]
+    n = plane[:3]
+    e1 = np.array([1.0, 0.0, 0.0]) - n[0] * n  # camera x along the floor
+    e1 /= max(float(np.linalg.norm(e1)), 1e-9)
+    e2 = np.cross(n, e1)
+    XY = P @ np.stack([e1, e2], axis=1)
+    hmin = np.minimum.reduceat(H, starts).astype(np.float64)
+    hmax = np.maximum.reduceat(H, starts).astype(np.float64)
+    span = np.maximum.reduceat(XY, starts) - np.minimum.reduceat(XY, starts)
+    extent = np.hypot(span[:, 0], span[:, 1])
+    keep = np.ones(len(starts), dtype=bool)
+    for k in range(len(starts)):
+        lab = int(labs[starts[k]])
+        if sizes[k] < cfg.min_points:
+            why = "small"
+        elif hmax[k] >= cfg.max_height - cfg.ceiling_margin:
+            why = "structure (reaches the height limit)"
+        elif extent[k] > cfg.max_extent:
+            why = "wall (wide)"
+        elif (hmax[k] - hmin[k]) * extent[k] >= cfg.wall_min_area and _vertical_plane(P[starts[k]:ends[k]], n, cfg):
+            why = "wall (large vertical plane)"
+        else:
+            continue
+        keep[k] = False
+        dropped.append((lab, why))
+    if not keep.any():
+        return empty, dropped
+    rows = np.concatenate([np.arange(a, b) for a, b in zip(starts[keep], ends[keep])])
+    sizes_k = sizes[keep]
+    new_starts = np.r_[0, np.cumsum(sizes_k)[:-1]]
+    P = P[rows]
+    pixels = np.stack([us[rows], vs[rows]], axis=1).astype(np.int32)
+    centroid = np.add.reduceat(P, new_starts, axis=0) / sizes_k[:, None]
+    ground = centroid - (centroid @ n + plane[3])[:, None] * n
+    return _Segments(labels=labs[starts[keep]], starts=new_starts, ends=new_starts + sizes_k, pixels=pixels, points=P,
+                     hmin=hmin[keep], hmax=hmax[keep], extent=extent[keep], centroid=centroid, ground=ground), dropped
 
 
 def _vertical_plane(pts: np.ndarray, up: np.ndarray, cfg: ObjectsConfig) -> bool:
@@ -424,7 +479,8 @@ def _vertical_plane(pts: np.ndarray, up: np.ndarray, cfg: ObjectsConfig) -> bool
     return rms < cfg.wall_flatness and tilt <= cfg.wall_tilt_deg
 
 
-def _segment_regions(depth: np.ndarray, frame: RGBDFrame, remaining: np.ndarray, cfg: ObjectsConfig) -> np.ndarray:
+def _segment_regions(depth: np.ndarray, rgb: np.ndarray, intrinsics: Intrinsics, remaining: np.ndarray,
+                     seg: SegmentConfig, min_points: int) -> np.ndarray:
     """segment_grid over the remaining pixels, one call per separate region (same labels as one call).
 
     Eq. 2.2 links pixels at most r = floor(sqrt(tau_p2) * tau_px) pixels apart. A pixel with at
@@ -435,26 +491,25 @@ def _segment_regions(depth: np.ndarray, frame: RGBDFrame, remaining: np.ndarray,
     as one call over the frame, but the floor speckle between objects is not scanned; labels
     are renumbered to be unique over the frame.
     """
-    import cv2
-
-    seg = cfg.segment
     r = max(1, int(math.floor(math.sqrt(seg.tau_p2) * max(seg.tau_phi_px, seg.tau_psi_px))))
     h, w = remaining.shape
-    m8 = remaining.astype(np.uint8)
-    count = cv2.boxFilter(m8.astype(np.float32), -1, (2 * r + 1, 2 * r + 1), normalize=False,
+    count = cv2.boxFilter(remaining.astype(np.float32), -1, (2 * r + 1, 2 * r + 1), normalize=False,
                           borderType=cv2.BORDER_CONSTANT)
     dense = (remaining & (count - 1.0 > seg.m1)).astype(np.uint8)
     grown = cv2.dilate(dense, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
-    n, comp, stats, _ = cv2.connectedComponentsWithStats(grown, connectivity=8)
+    # connectedComponents + find_objects: the same windows as connectedComponentsWithStats, several times faster.
+    _, comp = cv2.connectedComponents(grown, connectivity=8, ltype=cv2.CV_32S)
     labels = np.full((h, w), -1, dtype=np.int32)
     offset = 0
-    for k in range(1, n):
-        x, y, bw, bh = (int(v) for v in stats[k, :4])
-        win = (slice(y, y + bh), slice(x, x + bw))
-        mask_k = remaining[win] & (comp[win] == k)
-        if int(mask_k.sum()) < cfg.min_points:
+    for k, win in enumerate(scipy.ndimage.find_objects(comp), start=1):
+        if win is None:
             continue
-        sub = segment_grid(depth[win], frame.rgb[win], _crop(frame, x, y, bw, bh), seg, mask=mask_k)
+        mask_k = remaining[win] & (comp[win] == k)
+        if int(np.count_nonzero(mask_k)) < min_points:
+            continue
+        y, x = win[0].start, win[1].start
+        bh, bw = mask_k.shape
+        sub = segment_grid(depth[win], rgb[win], _crop(intrinsics, x, y, bw, bh), seg, mask=mask_k)
         keep = sub >= 0
         if keep.any():
             labels[win][keep] = sub[keep] + offset
@@ -462,7 +517,6 @@ def _segment_regions(depth: np.ndarray, frame: RGBDFrame, remaining: np.ndarray,
     return labels
 
 
-def _crop(frame: RGBDFrame, x: int, y: int, w: int, h: int):
-    """Intrinsics of the (x, y, w, h) window of the frame (principal point shifted)."""
-    i = frame.intrinsics
+def _crop(i: Intrinsics, x: int, y: int, w: int, h: int) -> Intrinsics:
+    """Intrinsics of the (x, y, w, h) window (principal point shifted)."""
     return type(i)(fx=i.fx, fy=i.fy, cx=i.cx - x, cy=i.cy - y, width=w, height=h)

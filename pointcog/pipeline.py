@@ -22,7 +22,7 @@ from pointcog import segment as segment_stage
 from pointcog import target as target_stage
 from pointcog.direction import DirectionConfig, PointingDirection
 from pointcog.objects import FloorObjects, ObjectCandidate, ObjectsConfig
-from pointcog.segment import HandSegment, SegmentConfig
+from pointcog.segment import OURS, THESIS, HandSegment, SegmentConfig
 from pointcog.target import TargetConfig, TargetSelection
 from pointcog.types import Ray, RGBDFrame
 
@@ -34,18 +34,18 @@ STAGES = ("segment", "direction", "objects", "target")
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """One config per stage. The default uses our best methods (direction "arm-axis", target
-    "ray-likelihood"); ``thesis()`` the thesis's."""
+    """One config per stage. The default uses our best methods (hand segment choice "ours",
+    direction "finger", target "ray-likelihood"); ``thesis()`` the thesis's."""
 
-    segment: SegmentConfig = SegmentConfig()
-    direction: DirectionConfig = DirectionConfig(method="arm-axis")
+    segment: SegmentConfig = OURS
+    direction: DirectionConfig = DirectionConfig(method="finger")
     objects: ObjectsConfig = ObjectsConfig()
     target: TargetConfig = TargetConfig(method="ray-likelihood")
 
     @classmethod
     def thesis(cls) -> "PipelineConfig":
         """Every stage exactly as the thesis describes it (Table 2.2, Algorithm 1)."""
-        return cls(direction=DirectionConfig(method="thesis"), target=TargetConfig(method="thesis"))
+        return cls(segment=THESIS, direction=DirectionConfig(method="thesis"), target=TargetConfig(method="thesis"))
 
 
 @dataclass(frozen=True)

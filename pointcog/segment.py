@@ -56,10 +56,18 @@ class SegmentConfig:
     context_margin: the segmentation runs on the hand box grown by this share of its size on
     every side, so that the segment's continuation outside the box (the forearm) is known
     (HandSegment.arm_points); the hand segment itself is the part inside the box.
-    score: "thesis" (the size + nearness score above) or "ours": share of the largest size x
-    min(1, share of the segment's context-window points inside the box / inside_share) x
-    exp(-(median range - nearest median range of segments at least large_share of the largest)
-    / near_scale); on the direction benchmark it is no better than "thesis", which stays the default.
+    score: "thesis" (the size + nearness score above) or "ours": (size_weight * n / n_max +
+    near_weight * (rho_min / rho_med) ** ours_near_power) x min(1, inside / inside_share) **
+    inside_power, inside being the share of the segment's context-window pixels that lie inside the
+    hand box. The hand fills its box and leaves it only through the wrist; the other arm, the torso
+    or a wall seen through the box continue well beyond it, and the milder nearness term stops an
+    arm in front of the hand from winning by being closer (dev set, ground-truth boxes: wrong
+    segment in 3 of 341 pointing frames instead of 12).
+    join_gap (ours; 0 = off, the thesis): smaller segments of the box within this 3D distance (m)
+    of the chosen one join it (a finger split off the fist by a depth step, see _join_parts).
+    arm_join_gap (ours; 0 = off): when the chosen segment does not continue out of the box, the arm
+    points are the context-ring pixels of the nearest other segment within this 3D gap (m) of the
+    hand (the forearm cut off at the wrist), before the depth fallback below.
     min_arm_points / arm_fallback_depth / arm_fallback_radius (ours, for "arm-axis"): when the
     chosen segment continues into fewer than min_arm_points context pixels (the forearm is
     often a segment of its own: sleeve edge, no depth at the wrist), the arm points are the
@@ -83,9 +91,11 @@ class SegmentConfig:
     near_power: float = 4.0
     context_margin: float = 0.5
     score: str = "thesis"
-    inside_share: float = 0.3
-    large_share: float = 0.25
-    near_scale: float = 0.15
+    inside_share: float = 0.7
+    inside_power: float = 2.0
+    ours_near_power: float = 1.0
+    join_gap: float = 0.0
+    arm_join_gap: float = 0.0
     min_arm_points: int = 30
     arm_fallback_depth: float = 0.12
     arm_fallback_radius: float = 0.35
@@ -103,6 +113,8 @@ class SegmentConfig:
 
 
 THESIS = SegmentConfig()
+#: Our hand segment choice (score "ours"); the pipeline's default.
+OURS = SegmentConfig(score="ours", join_gap=0.06, arm_join_gap=0.1)
 
 
 # --------------------------------------------------------------------------- grid helpers
@@ -469,6 +481,70 @@ class HandSegment(StageResult):
     arm_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
+def _join_parts(sub: np.ndarray, chosen: np.ndarray, pts: np.ndarray, sizes: np.ndarray, cfg: SegmentConfig,
+                fx: float) -> np.ndarray:
+    """The chosen segment plus the smaller segments of the box that come within cfg.join_gap (m, 3D) of it.
+
+    A finger that points away from the camera leaves the fist with a depth step larger than
+    tau_rho and becomes a segment of its own, touching the fist in the image; without it the hand
+    segment has no finger. Up to two rounds (a finger split in two). Candidates are the segments
+    inside a join_gap-wide image band around the current part; the 3D test is a KD-tree query.
+    """
+    import scipy.spatial
+
+    out = chosen.copy()
+    zc = float(np.median(pts[out][:, 2]))
+    r = max(2, int(math.ceil(cfg.join_gap * fx / max(zc, 1e-3))))
+    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    limit = sizes[sub[chosen][0]] if chosen.any() else 0
+    for _ in range(2):
+        band = cv2.dilate(out.view(np.uint8), ker).astype(bool) & ~out & (sub >= 0)
+        cand = [c for c in np.unique(sub[band]) if sizes[c] <= limit]
+        if not cand:
+            break
+        tree = scipy.spatial.cKDTree(pts[out & cv2.dilate(band.view(np.uint8), ker).astype(bool)])
+        grew = False
+        for c in cand:
+            part = sub == c
+            d, _ = tree.query(pts[part & band], k=1, distance_upper_bound=cfg.join_gap)
+            if np.isfinite(d).any():
+                out |= part
+                grew = True
+        if not grew:
+            break
+    return out
+
+
+def _arm_segment(frame: RGBDFrame, labels: np.ndarray, ctx: tuple[int, int, int, int], box: tuple[int, int, int, int],
+                 best: int, hand: np.ndarray, arm: np.ndarray, cfg: SegmentConfig) -> np.ndarray:
+    """The forearm as the context-ring part of another segment that comes within arm_join_gap (m, 3D)
+    of the hand (the nearest such segment with at least min_arm_points ring pixels); ``arm`` if none."""
+    import scipy.spatial
+
+    gx0, gy0, gx1, gy1 = ctx
+    x0, y0, x1, y1 = box
+    lab = labels[gy0:gy1, gx0:gx1].copy()
+    lab[y0 - gy0:y1 - gy0, x0 - gx0:x1 - gx0] = -1
+    lab[lab == best] = -1
+    rv, ru = np.nonzero(lab >= 0)
+    if rv.size < cfg.min_arm_points:
+        return arm
+    z = frame.depth[rv + gy0, ru + gx0].astype(np.float64)
+    k = frame.intrinsics
+    ring = np.stack([(ru + gx0 - k.cx) / k.fx * z, (rv + gy0 - k.cy) / k.fy * z, z], axis=1)
+    ids = lab[rv, ru]
+    d, _ = scipy.spatial.cKDTree(hand).query(ring, k=1, distance_upper_bound=cfg.arm_join_gap)
+    near = np.isfinite(d)
+    if not near.any():
+        return arm
+    best_id, best_d = None, np.inf
+    for c in np.unique(ids[near]):
+        m = ids == c
+        if m.sum() >= cfg.min_arm_points and float(d[m].min()) < best_d:
+            best_id, best_d = c, float(d[m].min())
+    return arm if best_id is None else ring[ids == best_id]
+
+
 def _fail(reason: str, ms: float = 0.0, labels: np.ndarray | None = None, n: int = 0) -> HandSegment:
     return HandSegment(found=False, reason=reason, ms=ms, labels=labels, n_segments=n)
 
@@ -530,17 +606,15 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
         if cfg.score == "thesis":
             score = cfg.size_weight * sizes / sizes[big].max() + cfg.near_weight * (med[big].min() / med) ** cfg.near_power
         else:
-            # ours: large inside the box, near (metric depth gap to the nearest large segment), and mostly
-            # inside the box (a segment that mostly lies outside it is the body, the wall or an arm
-            # passing through); the share inside counts only beyond the expected forearm continuation.
-            share = sizes / sizes[big].max()
             inside = np.clip(sizes / np.maximum(ctx_sizes, 1.0) / cfg.inside_share, 0.0, 1.0)
-            large = big & (share >= cfg.large_share)
-            gap = np.maximum(med - med[large].min(), 0.0)
-            score = share * inside * np.exp(-gap / cfg.near_scale)
+            near = (med[big].min() / med) ** cfg.ours_near_power
+            score = (cfg.size_weight * sizes / sizes[big].max() + cfg.near_weight * near) * inside ** cfg.inside_power
     score[~big] = -np.inf
     best = int(np.argmax(score))
-    vs, us = np.nonzero(sub == best)
+    chosen = sub == best
+    if cfg.join_gap > 0 and n_seg > 1:
+        chosen = _join_parts(sub, chosen, pts, sizes, cfg, frame.intrinsics.fx)
+    vs, us = np.nonzero(chosen)
     seg_pts = pts[vs, us].astype(np.float64)
     pix = np.stack([us + x0, vs + y0], axis=1).astype(np.int32)
     grown = labels[gy0:gy1, gx0:gx1] == best
@@ -549,6 +623,8 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
     gz = frame.depth[gv + gy0, gu + gx0].astype(np.float64)
     k = frame.intrinsics
     arm = np.stack([(gu + gx0 - k.cx) / k.fx * gz, (gv + gy0 - k.cy) / k.fy * gz, gz], axis=1)
+    if len(arm) < cfg.min_arm_points and cfg.arm_join_gap > 0:
+        arm = _arm_segment(frame, labels, (gx0, gy0, gx1, gy1), (x0, y0, x1, y1), best, seg_pts, arm, cfg)
     if len(arm) < cfg.min_arm_points and cfg.arm_fallback_depth > 0:
         # The forearm is often a segment of its own (sleeve edge, missing depth at the wrist): take the
         # context ring's valid pixels near the hand in depth and in 3D instead.

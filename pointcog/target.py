@@ -132,14 +132,6 @@ def _angle(v: np.ndarray, w: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(c, -1.0, 1.0))
 
 
-def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance of each (N,3) point to the segment a-b."""
-    ab = b - a
-    L2 = float(ab @ ab)
-    s = np.zeros(len(points)) if L2 == 0 else np.clip((points - a) @ ab / L2, 0.0, 1.0)
-    return np.linalg.norm(points - (a + s[:, None] * ab), axis=1)
-
-
 def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetConfig) -> TargetSelection:
     method = cfg.method
     k = len(candidates)
@@ -153,28 +145,43 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
     p2 = p1 - cfg.hand_length * v if p2 is None or np.allclose(p2, p1) else p2
 
     # Stack every candidate's finite points once; objects are runs of consecutive rows.
-    pts_list, sizes = [], np.zeros(k, dtype=np.int64)
-    for i, c in enumerate(candidates):
-        p = np.asarray(getattr(c, "points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
-        p = p[np.all(np.isfinite(p), axis=1)]
-        pts_list.append(p)
-        sizes[i] = len(p)
+    pts_list = [np.asarray(getattr(c, "points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3) for c in candidates]
+    sizes = np.array([len(p) for p in pts_list], dtype=np.int64)
+    P = np.concatenate(pts_list) if sizes.sum() else np.zeros((0, 3))
+    finite = np.isfinite(P).all(axis=1)
+    if not finite.all():  # drop non-finite rows, keeping each candidate's run
+        sizes = np.bincount(np.repeat(np.arange(k), sizes)[finite], minlength=k).astype(np.int64)
+        P = P[finite]
     nonempty = sizes > 0
     if not nonempty.any():
         return TargetSelection(found=False, reason="candidates have no finite points", method=method)
-    P = np.concatenate(pts_list)
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])[nonempty]
     idx = np.flatnonzero(nonempty)
+
+    # Per point, from one (N,3) x (3,3) product: distance along the ray, lateral distance (and so
+    # the angle from the axis) and the distance to the hand segment p2-p1.
+    q = P - o
+    ab = p1 - p2
+    b0 = o - p2
+    proj = q @ np.stack([v, ab, b0], axis=1)
+    qq = np.einsum("ij,ij->i", q, q)
+    along = proj[:, 0]
+    lateral = np.sqrt(np.maximum(qq - along * along, 0.0))
+    L2 = float(ab @ ab)
+    w_ab = proj[:, 1] + float(b0 @ ab)  # (P - p2) . ab
+    seg_s = np.zeros(len(P)) if L2 == 0 else np.clip(w_ab / L2, 0.0, 1.0)
+    ww = qq + 2.0 * proj[:, 2] + float(b0 @ b0)  # |P - p2|^2
+    seg_d = np.sqrt(np.maximum(ww - 2.0 * seg_s * w_ab + seg_s * seg_s * L2, 0.0))
 
     nan = np.full(k, np.nan)
     centroid = np.full((k, 3), np.nan)
     centroid[idx] = np.add.reduceat(P, starts, axis=0) / sizes[idx, None]
     min_ang, theta1, theta2, dist = nan.copy(), nan.copy(), nan.copy(), nan.copy()
     # Cone test over every point: the smallest angle of an object's points from the axis.
-    min_ang[idx] = np.minimum.reduceat(_angle(v, P - o), starts)
+    min_ang[idx] = np.minimum.reduceat(np.arctan2(lateral, along), starts)
     theta1[idx] = _angle(v, centroid[idx] - p1)
     theta2[idx] = _angle(v, centroid[idx] - p2)
-    dist[idx] = np.minimum.reduceat(_segment_distance(P, p2, p1), starts)
+    dist[idx] = np.minimum.reduceat(seg_d, starts)
     figures = dict(
         min_angle_deg=tuple(np.degrees(min_ang).tolist()), theta1_deg=tuple(np.degrees(theta1).tolist()),
         theta2_deg=tuple(np.degrees(theta2).tolist()), distance=tuple(dist.tolist()),
@@ -198,9 +205,6 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
                        f"(closest {np.nanmin(np.degrees(min_ang)):.1f} deg)",
             )
     elif method == "ray-likelihood":
-        q = P - o
-        along = q @ v
-        lateral = np.linalg.norm(q - along[:, None] * v, axis=1)
         sigma = cfg.sigma0 + np.maximum(along, 0.0) * math.tan(math.radians(cfg.beta_deg))
         nll = 0.5 * (lateral / sigma) ** 2 + np.log(sigma)
         nll[along <= 0] = np.inf  # behind the hand

@@ -42,7 +42,7 @@ def _seg(points, arm=None):
 
 
 @pytest.mark.parametrize("axis", [(1, 0.3, -0.5), (-0.4, 1, 0.6), (0.2, -0.3, -1)])
-@pytest.mark.parametrize("method", ["thesis", "arm-axis"])
+@pytest.mark.parametrize("method", ["thesis", "arm-axis", "finger"])
 def test_synthetic_finger_direction_within_3_deg(rng, axis, method):
     hand, arm, human = _synthetic_hand(rng, axis)
     # The thesis method reads the finger from the hand alone: give it the finger-on-palm cloud
@@ -55,6 +55,45 @@ def test_synthetic_finger_direction_within_3_deg(rng, axis, method):
     assert np.allclose(r.ray.origin, r.pointing_points[np.argmax(r.pointing_points @ r.ray.direction)])
     assert (r.p1 - r.p2) @ r.ray.direction > 0
     assert np.linalg.norm(np.cross(r.p1 - r.p2, r.ray.direction)) < 1e-9
+
+
+def _bent_hand(rng, axis, bend_deg):
+    """Forearm + fist along ``axis``; the finger (7 cm, r 0.8 cm) leaves the fist bent by bend_deg
+    (wrist deviation): the finger direction is not the arm's. Returns (hand, arm, finger axis)."""
+    a = _unit(axis)
+    b = _unit(np.cross(a, [0.0, 0.0, 1.0]))
+    c = np.cross(a, b)
+    f = math.cos(math.radians(bend_deg)) * a + math.sin(math.radians(bend_deg)) * b
+    g = np.cross(f, c)
+    fist = rng.uniform([-0.04, -0.04, -0.02], [0.04, 0.04, 0.02], (1500, 3)) @ np.stack([a, b, c])
+    t = rng.uniform(0.0, 0.07, 500)
+    th = rng.uniform(0, 2 * np.pi, 500)
+    tip0 = 0.04 * a + 0.02 * b
+    finger = tip0 + t[:, None] * f + 0.008 * (np.cos(th)[:, None] * g + np.sin(th)[:, None] * c)
+    t = rng.uniform(-0.3, -0.045, 800)
+    th = rng.uniform(0, 2 * np.pi, 800)
+    arm = t[:, None] * a + 0.03 * (np.cos(th)[:, None] * b + np.sin(th)[:, None] * c)
+    centre = np.array([0.1, -0.05, 1.2])
+    noise = lambda n: rng.normal(0, 0.001, (n, 3))  # noqa: E731
+    return np.vstack([fist, finger]) + centre + noise(2000), arm + centre + noise(800), f
+
+
+@pytest.mark.parametrize("axis", [(1, 0.3, -0.5), (0.2, -0.3, -1)])
+def test_finger_follows_a_bent_finger_where_the_arm_axis_cannot(rng, axis):
+    hand, arm, f = _bent_hand(rng, axis, 20.0)
+    err = {}
+    for m in ("arm-axis", "finger"):
+        r = direction.run(_seg(hand, arm), None, DirectionConfig(method=m))
+        err[m] = math.degrees(math.acos(np.clip(r.ray.direction @ f, -1, 1)))
+    assert err["finger"] < 3.0 and err["arm-axis"] > 8.0, err
+
+
+def test_finger_falls_back_to_the_arm_axis_without_a_finger(rng):
+    hand, arm, _ = _bent_hand(rng, (1, 0.3, -0.5), 20.0)
+    fist = hand[:1500]  # no finger: the tip search finds no thin line
+    a = direction.run(_seg(fist, arm), None, DirectionConfig(method="arm-axis"))
+    f = direction.run(_seg(fist, arm), None, DirectionConfig(method="finger"))
+    assert f.found and np.allclose(a.ray.direction, f.ray.direction)
 
 
 def test_sign_follows_the_human_centre(rng):

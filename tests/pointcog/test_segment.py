@@ -290,3 +290,43 @@ def test_segment_grid_matches_the_reference_on_a_rendered_crop(rendered):
     got = segment_grid(depth, rgb, kk)
     assert (ref >= 0).sum() > 500
     assert np.array_equal(ref, got)
+
+
+def test_ours_prefers_the_hand_over_an_arm_passing_in_front():
+    # A hand (1.5 m) filling its box, and a nearer bar (1.2 m, the other arm) crossing the box and
+    # running far beyond it: the thesis's nearness picks the bar, ours the hand.
+    depth = np.full((120, 160), 3.0, np.float32)
+    depth[40:80, 60:100] = 1.5
+    depth[50:64, 0:160] = 1.2
+    box = (60, 40, 99, 79)
+    thesis = segment.run(_frame(depth), box)
+    ours = segment.run(_frame(depth), box, segment.OURS)
+    assert np.allclose(thesis.points[:, 2], 1.2, atol=1e-5)
+    assert np.allclose(ours.points[:, 2], 1.5, atol=1e-5)
+
+
+def test_ours_joins_a_finger_split_off_by_a_depth_step():
+    # Fist at 1.0 m; a finger below it 5.5 cm further away (a depth step beyond tau_rho): two segments.
+    depth = np.full((120, 160), 3.0, np.float32)
+    depth[40:70, 60:90] = 1.0
+    depth[70:90, 72:78] = 1.055
+    box = (60, 40, 89, 89)
+    thesis = segment.run(_frame(depth), box)
+    ours = segment.run(_frame(depth), box, segment.OURS)
+    assert thesis.found and ours.found
+    assert np.allclose(thesis.points[:, 2], 1.0, atol=1e-5)
+    assert len(ours.points) == len(thesis.points) + 20 * 6
+    far_off = depth.copy()
+    far_off[70:90, 72:78] = 1.2  # 20 cm behind: not the same hand
+    assert len(segment.run(_frame(far_off), box, segment.OURS).points) == len(thesis.points)
+
+
+def test_ours_takes_the_forearm_from_a_neighbouring_segment():
+    depth = np.full((120, 160), 3.0, np.float32)
+    depth[50:62, 60:80] = 1.0  # hand, inside the box
+    depth[52:60, 80:100] = 1.07  # forearm: 7 cm step at the wrist, beyond the depth fallback's reach
+    box = (60, 48, 79, 64)
+    off = segment.run(_frame(depth), box, SegmentConfig(arm_fallback_depth=0.05))
+    on = segment.run(_frame(depth), box, SegmentConfig(arm_fallback_depth=0.05, arm_join_gap=0.1))
+    assert len(off.arm_points) == 0
+    assert len(on.arm_points) >= 30 and np.allclose(on.arm_points[:, 2], 1.07, atol=1e-5)
