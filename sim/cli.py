@@ -130,8 +130,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from sim.bench import run_bench
 
-    results = run_bench(scene_path=Path(args.scene), frames=args.frames, cores=args.cores, only=args.only,
-                        dataset_scenes=args.dataset_scenes)
+    results = {} if args.only == "env" else run_bench(scene_path=Path(args.scene), frames=args.frames, cores=args.cores,
+                                                      only=args.only, dataset_scenes=args.dataset_scenes)
+    if args.only in (None, "env"):
+        from sim.bench import _pin, machine_info
+        from sim.bench_env import env_bench
+
+        if args.only == "env":
+            results["machine"] = machine_info(_pin(args.cores))
+        results["env"] = env_bench(args.env_resets)
     if args.json:
         print(json.dumps(results, indent=1, sort_keys=True))
         return 0
@@ -153,6 +160,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         pl = results["pipeline"]
         print(f"pipeline on {pl['frames']} scene frames (medians): " + ", ".join(f"{k} {v:.1f} ms" for k, v in pl["stage_ms"].items())
               + f"; geometry chain {pl['geometry_ms']:.1f} ms, total {pl['total_ms']:.1f} ms")
+    if "env" in results:
+        e, m = results["env"], results["env"]["memory"]
+        print(f"env PointAndLearn-v0 (on {results['machine']['cores_used']} core(s)): {e['steps_per_s_320']:.1f} steps/s at 320x240, "
+              f"{e['steps_per_s_640']:.1f} at 640x480; {m['resets']} resets: resident memory +{m['reset_rss_growth_mb']:.1f} MB "
+              f"({m['reset_ms_median']:.0f} ms per reset)")
     return 0
 
 
@@ -379,7 +391,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scene", default=str(DEFAULT_SCENE))
     p.add_argument("--frames", type=int, default=40)
     p.add_argument("--cores", type=int, default=1, help="pin the process (and llvmpipe) to this many cores (0 = all)")
-    p.add_argument("--only", choices=("render", "dataset", "pipeline"), default=None, help="run one part of the bench")
+    p.add_argument("--only", choices=("render", "dataset", "pipeline", "env"), default=None, help="run one part of the bench")
+    p.add_argument("--env-resets", type=int, default=1000, help="resets in the env memory check")
     p.add_argument("--dataset-scenes", type=int, default=24, help="scenes per dataset throughput run")
     p.set_defaults(func=_cmd_bench)
 

@@ -75,7 +75,7 @@ class BaselineConfig:
     step_reserve: int = 3
     learning: LearningConfig = LearningConfig(n_views=10)
     memory: MemoryConfig = field(default_factory=MemoryConfig.ours)
-    descriptor: DescriptorConfig = DescriptorConfig()
+    descriptor: DescriptorConfig = DescriptorConfig(method="dsa+d2")
 
 
 @dataclass
