@@ -346,10 +346,11 @@ def _run_forked(spec: DatasetSpec, shards: list[int], workers: int) -> Iterator[
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     _preload()
-    lp = max(1, (os.cpu_count() or 1) // workers)
     missing = {s: len(spec.shard_scene_range(s)) for s in shards}
     got: dict[int, dict[str, bytes]] = {s: {} for s in shards}
     shard_of = {i: s for s in shards for i in spec.shard_scene_range(s)}
+    workers = min(workers, len(shard_of))
+    lp = max(1, (os.cpu_count() or 1) // workers)
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
         pending = {pool.submit(_worker_render_scene, spec, i, lp) for i in sorted(shard_of)}
         while pending:
