@@ -42,7 +42,8 @@ FLOOR_METHODS = ("ransac", "odometry")
 class ObjectsConfig:
     """Floor removal and object segmentation settings (metres, degrees).
 
-    floor_method: "odometry" uses the pose's plane when the data supports it, else RANSAC;
+    floor_method (default "odometry": the camera height and tilt from the pose, no RANSAC when the
+    data agrees): "odometry" uses the pose's plane when the data supports it, else RANSAC;
     "ransac" fits the data. Both fall back to the pose's plane, unchecked but not contradicted,
     when the data holds no plausible plane (floor out of view). ransac_distance / _iterations /
     _max_planes: the Open3D fit (planes that are not floor-like are removed and the fit
@@ -62,7 +63,7 @@ class ObjectsConfig:
     segment: the Eq. 2.2/2.3 segmentation settings (thesis Table 2.2 defaults).
     """
 
-    floor_method: str = "ransac"
+    floor_method: str = "odometry"
     ransac_distance: float = 0.02
     ransac_iterations: int = 200
     ransac_max_planes: int = 3
@@ -279,7 +280,8 @@ def _box_window(box: Box, h: int, w: int) -> tuple[int, int, int, int] | None:
 @dataclass(frozen=True)
 class _Segments:
     """The kept segments of a frame as arrays (one row per segment) over their pixels sorted by
-    segment: segment i owns rows starts[i]:ends[i] of pixels (M,2) (u, v) and points (M,3)."""
+    segment: segment i owns rows starts[i]:ends[i] of pixels (M,2) (u, v) and points (M,3); the rows
+    of dropped segments lie between them."""
 
     labels: np.ndarray
     starts: np.ndarray
@@ -314,14 +316,18 @@ def _excluded(segs: _Segments, boxes: list[tuple[int, int, int, int]], cfg: Obje
     if len(segs.starts) == 0:
         return out
     u, v = segs.pixels[:, 0], segs.pixels[:, 1]
-    st = segs.starts
+    st, en = segs.starts, segs.ends
     sizes = segs.sizes
-    vmin = np.minimum.reduceat(v, st)
-    vmax = np.maximum.reduceat(v, st)
+    # The runs need not be contiguous: reduceat over (start, end) pairs, keeping every other result.
+    bounds = np.stack([st, en], axis=1).ravel()
+    if bounds[-1] == len(v):
+        bounds = bounds[:-1]
+    vmin = np.minimum.reduceat(v, bounds)[::2]
+    vmax = np.maximum.reduceat(v, bounds)[::2]
     dist = np.linalg.norm(segs.centroid, axis=1)
     for x0, y0, x1, y1 in boxes:
         inside = ((u >= x0) & (u <= x1) & (v >= y0) & (v <= y1)).astype(np.int64)
-        frac = np.add.reduceat(inside, st) / sizes
+        frac = np.add.reduceat(inside, bounds)[::2] / sizes
         small = (vmax - vmin + 1) < cfg.exclude_height_ratio * (y1 - y0 + 1)
         member = (frac >= cfg.exclude_fraction) & ~((segs.hmin <= cfg.floor_touch) & small)
         if not member.any():
@@ -457,14 +463,11 @@ def _measure(labels: np.ndarray, depth: np.ndarray, xn: np.ndarray, yn: np.ndarr
         dropped.append((lab, why))
     if not keep.any():
         return empty, dropped
-    rows = np.concatenate([np.arange(a, b) for a, b in zip(starts[keep], ends[keep])])
-    sizes_k = sizes[keep]
-    new_starts = np.r_[0, np.cumsum(sizes_k)[:-1]]
-    P = P[rows]
-    pixels = np.stack([us[rows], vs[rows]], axis=1).astype(np.int32)
-    centroid = np.add.reduceat(P, new_starts, axis=0) / sizes_k[:, None]
+    # Kept segments stay views into the sorted arrays (no second gather).
+    pixels = np.stack([us, vs], axis=1).astype(np.int32)
+    centroid = np.add.reduceat(P, starts, axis=0)[keep] / sizes[keep, None]
     ground = centroid - (centroid @ n + plane[3])[:, None] * n
-    return _Segments(labels=labs[starts[keep]], starts=new_starts, ends=new_starts + sizes_k, pixels=pixels, points=P,
+    return _Segments(labels=labs[starts[keep]], starts=starts[keep], ends=ends[keep], pixels=pixels, points=P,
                      hmin=hmin[keep], hmax=hmax[keep], extent=extent[keep], centroid=centroid, ground=ground), dropped
 
 

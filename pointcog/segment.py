@@ -256,7 +256,11 @@ def segment_grid(
             if c <= cfg.tau_p1:
                 t1 = np.float32(math.sqrt(cfg.tau_p1 - c))
                 nb = dr <= t1
-                loose = ((dr > t1) & (dr <= t2)) if t2 > t1 else None
+                if t2 > t1:  # the band t1 < |drho| <= t2: nb is a subset of |drho| <= t2
+                    loose = dr <= t2
+                    loose ^= nb
+                else:
+                    loose = None
             else:
                 nb = None
                 loose = dr <= t2
