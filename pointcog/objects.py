@@ -496,9 +496,12 @@ def _segment_regions(depth: np.ndarray, rgb: np.ndarray, intrinsics: Intrinsics,
     """
     r = max(1, int(math.floor(math.sqrt(seg.tau_p2) * max(seg.tau_phi_px, seg.tau_psi_px))))
     h, w = remaining.shape
-    count = cv2.boxFilter(remaining.astype(np.float32), -1, (2 * r + 1, 2 * r + 1), normalize=False,
-                          borderType=cv2.BORDER_CONSTANT)
-    dense = (remaining & (count - 1.0 > seg.m1)).astype(np.uint8)
+    m8 = remaining.view(np.uint8) if remaining.dtype == bool else remaining.astype(np.uint8)
+    if (2 * r + 1) ** 2 < 256:  # the window count fits in uint8
+        count = cv2.boxFilter(m8, -1, (2 * r + 1, 2 * r + 1), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    else:
+        count = cv2.boxFilter(m8, cv2.CV_32F, (2 * r + 1, 2 * r + 1), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    dense = (remaining & (count > seg.m1 + 1)).astype(np.uint8)
     grown = cv2.dilate(dense, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
     # connectedComponents + find_objects: the same windows as connectedComponentsWithStats, several times faster.
     _, comp = cv2.connectedComponents(grown, connectivity=8, ltype=cv2.CV_32S)

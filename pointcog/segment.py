@@ -356,19 +356,17 @@ def _components(grid: _Grid, core: np.ndarray, adj: list) -> np.ndarray:
     (1, 0) / (0, 1) neighbour edge; any two adjacent good points are joined, so a 4-connected
     labelling of the good points (cv2) gives parts of true components (nearly whole surfaces).
     The other core points are nodes of their own; every edge between two different first-pass
-    nodes then goes into a small sparse connected-components pass."""
+    nodes then goes into a small sparse connected-components pass. Edge tests on the sparse sets
+    (the other core points, the neighbour pairs whose nodes differ) are gathers.
+    """
     n = grid.n
     bad = np.zeros(grid.size, dtype=bool)
-    edges = []
     for du, dv, k, nb in adj:
-        e = nb & core[:n]
-        e &= core[k:k + n]
         if (du, dv) in ((1, 0), (0, 1)):
             miss = core[:n] & core[k:k + n]
-            miss &= ~e
+            miss &= ~nb
             bad[:n] |= miss
             bad[k:k + n] |= miss
-        edges.append((k, e))
     good = core & ~bad
     n_first, first = cv2.connectedComponents(good.view(np.uint8).reshape(-1, grid.stride), connectivity=4,
                                              ltype=cv2.CV_32S)
@@ -386,15 +384,15 @@ def _components(grid: _Grid, core: np.ndarray, adj: list) -> np.ndarray:
         if todo.size == 0:
             break
         to = np.full(todo.size, -1, dtype=np.int32)
-        for k, e in edges:
-            j = todo + k
-            m = e[todo] & ~loose[j]
+        for _, _, k, nb in adj:
+            j = todo + k  # todo < n: core points lie in the window
+            m = nb[todo] & core[j] & ~loose[j]
             m &= to < 0
             to[m] = comp[j[m]]
             j = todo - k
             ok = j >= 0
             j = np.where(ok, j, 0)
-            m = ok & e[j] & ~loose[j]
+            m = ok & nb[j] & core[j] & ~loose[j]
             m &= to < 0
             to[m] = comp[j[m]]
         hooked = to >= 0
@@ -404,14 +402,16 @@ def _components(grid: _Grid, core: np.ndarray, adj: list) -> np.ndarray:
         loose[todo[hooked]] = False
         todo = todo[~hooked]
     ra, rb = [], []
-    for k, e in edges:
+    for _, _, k, nb in adj:
         ca, cb = comp[:n], comp[k:k + n]
         cross = ca != cb
-        cross &= e
-        i = np.flatnonzero(cross)
+        cross &= nb
+        i = np.flatnonzero(cross)  # includes core / non-core pairs (node 0): dropped next
         if i.size:
-            ra.append(ca[i])
-            rb.append(cb[i])
+            i = i[core[i] & core[i + k]]
+            if i.size:
+                ra.append(ca[i])
+                rb.append(cb[i])
     if ra:
         r = np.concatenate(ra)
         c = np.concatenate(rb)
