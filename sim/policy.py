@@ -64,7 +64,10 @@ class BaselineConfig:
     reach: waypoint tolerance (m); face_tol_deg: heading tolerance when facing the object;
     turn_first_deg: a waypoint further off the heading than this is turned to before driving.
     gate: largest distance (m) between a view's candidate and the tracked position.
-    step_reserve: steps kept back from the round's limit to answer in time."""
+    step_reserve: steps kept back from the round's limit to answer in time.
+    accept_confidence: a first-frame recognition at least this confident is answered at once; a
+    weaker one (or none) starts the orbit, and after ``verify_views`` views (the first frame's
+    included) a label that ``verify_votes`` of them recognise is answered instead of learning on."""
 
     n_views: int = 10
     perceive_tries: int = 4
@@ -73,6 +76,9 @@ class BaselineConfig:
     turn_first_deg: float = 25.0
     gate: float = 0.45
     step_reserve: int = 3
+    accept_confidence: float = 0.45
+    verify_views: int = 4
+    verify_votes: int = 3
     learning: LearningConfig = LearningConfig(n_views=10)
     memory: MemoryConfig = field(default_factory=MemoryConfig.ours)
     descriptor: DescriptorConfig = DescriptorConfig(method="dsa+d2")
@@ -91,6 +97,7 @@ class _Orbit:
     tries: int = 0
     detours: int = 0
     last_v: float = 0.0
+    verified: int | None = None  # a class most early views are recognised as
     known: list[Obstacle] = field(default_factory=list)
 
 
@@ -119,6 +126,8 @@ class PointAndLearnBaseline:
     def reset(self) -> None:
         """A new episode: the robot forgets everything."""
         self.memory = ObjectsMemory(self.config.memory)
+        self._labels = 0  # "new" answers so far: the env's labels
+        self._label_of: dict[int, int] = {}  # memory class id -> label
         self._orbit: _Orbit | None = None
         self._tries = 0
         self._round_steps = 0
@@ -157,16 +166,15 @@ class PointAndLearnBaseline:
             if self._tries < cfg.perceive_tries:
                 return self._action()  # look again: a new frame, new sensor noise
             self.log.append({"decision": "new", "why": f"nothing found ({per.stopped_at}: {per.reason})"})
-            return self._action(answer=NEW)
+            return self._answer_new()
         T = frame.T_world_camera
         whole = object_cloud(per.objects.candidates, per.target.index, T)
         t0 = time.perf_counter()
         d = descriptor_stage.run(whole, cfg.descriptor, up=UP)
         rec = self.memory.recognize(d.vector) if d.found and self.memory.n_classes else None
         self._time("recognize", t0)
-        if rec is not None and rec.found:
-            self.log.append({"decision": "class", "label": rec.class_id, "why": f"recognised ({rec.confidence:.2f})"})
-            return self._action(answer=2 + int(rec.class_id))
+        if rec is not None and rec.found and rec.confidence >= cfg.accept_confidence:
+            return self._answer_class(int(rec.class_id), f"recognised ({rec.confidence:.2f})")
         # learning mode: plan the orbit
         others = []
         tc, tr = _disc(whole)
@@ -194,6 +202,33 @@ class PointAndLearnBaseline:
                          "orbit_radius": plan.radius, "arc_deg": plan.arc_deg, "viewpoints": len(plan.angles)})
         return self._drive(obs, False)
 
+    def _answer_class(self, class_id: int, why: str) -> np.ndarray:
+        label = self._label_of[class_id]
+        if self.log and self.log[-1]["decision"] == "learn" and self._orbit is not None:
+            self.log[-1].update(decision="class", label=label, why=why, views=len(self._orbit.clouds))
+        else:
+            self.log.append({"decision": "class", "label": label, "why": why})
+        self._orbit = None
+        return self._action(answer=2 + label)
+
+    def _answer_new(self) -> np.ndarray:
+        self._labels += 1
+        return self._action(answer=NEW)
+
+    def _verify(self) -> int | None:
+        """The class that most of the views so far are recognised as, when enough agree."""
+        o, cfg = self._orbit, self.config
+        votes: dict[int, int] = {}
+        for c in o.clouds:
+            d = descriptor_stage.run(c, cfg.descriptor, up=UP)
+            r = self.memory.recognize(d.vector) if d.found else None
+            if r is not None and r.found:
+                votes[int(r.class_id)] = votes.get(int(r.class_id), 0) + 1
+        if not votes:
+            return None
+        cid, n = max(votes.items(), key=lambda kv: kv[1])
+        return cid if n >= cfg.verify_votes else None
+
     def _perceive_with_detector(self, frame: RGBDFrame):
         det = self.detector.run(frame.rgb)
         self.ms.setdefault("detect", []).append(det.ms)
@@ -206,10 +241,11 @@ class PointAndLearnBaseline:
         X = [descriptor_stage.run(c, self.config.descriptor, up=UP) for c in o.clouds]
         X = np.array([d.vector for d in X if d.found])
         if len(X) >= 1:
-            self.memory.learn(X if len(X) >= 2 else np.vstack([X, X]))
+            cid = self.memory.learn(X if len(X) >= 2 else np.vstack([X, X]))
+            self._label_of[int(cid)] = self._labels
         self.log[-1].update(views=len(o.clouds), bumps=o.bumps, waypoints_done=o.k)
         self._orbit = None
-        return self._action(answer=NEW)
+        return self._answer_new()
 
     def _drive(self, obs: dict[str, np.ndarray], bumped: bool) -> np.ndarray:
         cfg, o = self.config, self._orbit
@@ -251,6 +287,8 @@ class PointAndLearnBaseline:
                 if abs(e) > math.radians(cfg.face_tol_deg):
                     return self._command(w=_level(e / (self.omega_max * self.period)))
                 self._capture(obs)
+                if o.verified is not None:
+                    return self._answer_class(o.verified, f"{self.config.verify_votes}+ of {self.config.verify_views} views recognised")
             o.k, o.tries, o.detours = o.k + 1, 0, 0
         return self._finish()
 
@@ -321,6 +359,8 @@ class PointAndLearnBaseline:
             return
         cloud = object_cloud(objs.candidates, best, T)
         o.clouds.append(cloud.astype(np.float32))
+        if self.memory.n_classes and len(o.clouds) == self.config.verify_views:
+            o.verified = self._verify()
         o.track = 0.7 * o.track + 0.3 * cloud[:, :2].mean(axis=0)
 
 
