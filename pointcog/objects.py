@@ -365,10 +365,10 @@ def _run(frame: RGBDFrame, cfg: ObjectsConfig, exclude: tuple[Box, ...]) -> Floo
     h, w = frame.depth.shape
     empty = np.full((h, w), -1, dtype=np.int32)
     depth = np.asarray(frame.depth, dtype=np.float32)
-    valid = np.isfinite(depth) & (depth >= cfg.min_range) & (depth <= cfg.max_range)
-    if int(valid.sum()) < cfg.min_points:
-        return FloorObjects(found=False, reason=f"only {int(valid.sum())} valid depth pixels in range", labels=empty)
-    depth = np.where(valid, depth, np.float32(0.0))
+    valid = (depth >= cfg.min_range) & (depth <= cfg.max_range)  # False for NaN and inf too
+    n_valid = int(np.count_nonzero(valid))
+    if n_valid < cfg.min_points:
+        return FloorObjects(found=False, reason=f"only {n_valid} valid depth pixels in range", labels=empty)
     xn, yn = _rays(frame.intrinsics, h, w)
 
     sample = _subsample(depth, valid, xn, yn, cfg.downsample)
@@ -378,9 +378,10 @@ def _run(frame: RGBDFrame, cfg: ObjectsConfig, exclude: tuple[Box, ...]) -> Floo
 
     # Height above the plane, n . (xn z, yn z, z) + d, without the (H,W,3) point image.
     a, b, c = (np.float32(x) for x in plane[:3])
-    height = depth * ((a * xn)[None, :] + (b * yn + c)[:, None]) + np.float32(plane[3])
+    with np.errstate(invalid="ignore", over="ignore"):  # invalid depth: any height, masked by valid
+        height = depth * ((a * xn)[None, :] + (b * yn + c)[:, None]) + np.float32(plane[3])
     remaining = valid & (height > cfg.floor_margin) & (height <= cfg.max_height)
-    if int(remaining.sum()) < cfg.min_points:
+    if int(np.count_nonzero(remaining)) < cfg.min_points:
         return FloorObjects(found=False, reason="nothing above the floor", floor_plane=plane,
                             labels=empty, floor_source=source)
     labels = _segment_regions(depth, frame.rgb, frame.intrinsics, remaining, cfg.segment, cfg.min_points)
