@@ -96,6 +96,16 @@ def test_finger_falls_back_to_the_arm_axis_without_a_finger(rng):
     assert f.found and np.allclose(a.ray.direction, f.ray.direction)
 
 
+def test_finger_at_the_other_end_when_the_arm_is_a_few_stray_points(rng):
+    hand, _, f = _bent_hand(rng, (1, 0.3, -0.5), 10.0)
+    tip = hand[np.argmax(hand @ f)]
+    stray = tip + 0.02 * f + rng.normal(0, 0.003, (8, 3))  # 8 pixels just past the fingertip
+    on = direction.run(_seg(hand, stray), None, DirectionConfig(method="finger"))
+    off = direction.run(_seg(hand, stray), None, DirectionConfig(method="finger", finger_other_end=0.0))
+    err = lambda r: math.degrees(math.acos(np.clip(r.ray.direction @ f, -1, 1)))  # noqa: E731
+    assert err(on) < 5.0 and err(off) > 90.0, (err(on), err(off))
+
+
 def test_sign_follows_the_human_centre(rng):
     hand, _, human = _synthetic_hand(rng, (1, 0, 0))
     fwd = direction.run(_seg(hand), human, DirectionConfig(method="pca"))
