@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 import os
+import tempfile
 from dataclasses import dataclass
 
 import numpy as np
@@ -166,6 +167,26 @@ def object_pose(x: float, y: float, yaw: float) -> np.ndarray:
     return T
 
 
+def hull_shape(client: int, vertices: np.ndarray) -> int:
+    """A PyBullet convex collision shape of ``vertices``, read from a temporary OBJ file.
+
+    ``createCollisionShape(GEOM_MESH, vertices=...)`` leaks (about 60 kB a shape of a few hundred
+    points, never freed, not even by disconnecting: 115 MB over 2000 shapes); a shape loaded from
+    a file does not. The file holds the hull's points and faces at full float precision, so the
+    shape is the same convex hull.
+    """
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = ConvexHull(v).simplices + 1
+    rows = [f"v {x!r} {y!r} {z!r}" for x, y, z in v.tolist()] + [f"f {a} {b} {c}" for a, b, c in faces.tolist()]
+    fd, path = tempfile.mkstemp(prefix="pointcog-hull-", suffix=".obj")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write("\n".join(rows) + "\n")
+        return p.createCollisionShape(p.GEOM_MESH, fileName=path, physicsClientId=client)
+    finally:
+        os.unlink(path)
+
+
 def add_to_world(world: World, name: str, obj: FloorObject, x: float, y: float, yaw: float,
                  mass: float = 2.0) -> int:
     """Add ``obj`` as a convex PyBullet body resting on the floor; returns the body id.
@@ -174,7 +195,7 @@ def add_to_world(world: World, name: str, obj: FloorObject, x: float, y: float, 
     :func:`object_pose` until the body moves (and the object cannot topple).
     """
     cid = world.client
-    shape = p.createCollisionShape(p.GEOM_MESH, vertices=obj.collision_vertices.tolist(), physicsClientId=cid)
+    shape = hull_shape(cid, obj.collision_vertices)
     quat = p.getQuaternionFromEuler([0.0, 0.0, float(yaw)], physicsClientId=cid)
     body = p.createMultiBody(baseMass=float(mass), baseCollisionShapeIndex=shape,
                              basePosition=[float(x), float(y), 0.0], baseOrientation=quat, physicsClientId=cid)
