@@ -24,3 +24,12 @@ def test_bench_render_json_keys():
     r = json.loads(out.stdout)["render"]
     for key in ("frame_ms", "bare_ms", "pass_ms", "triangles", "build_ms", "ratio", "fps"):
         assert r[key] > 0, key
+
+
+def test_bench_env_json_keys():
+    out = subprocess.run([sys.executable, "-m", "sim.cli", "bench", "--only", "env", "--env-resets", "25", "--json"],
+                         capture_output=True, text=True, check=True)
+    e = json.loads(out.stdout)["env"]
+    assert e["steps_per_s_320"] > 0 and e["steps_per_s_640"] > 0
+    assert e["memory"]["resets"] == 25 and e["memory"]["reset_ms_median"] > 0
+    assert "reset_rss_growth_mb" in e
