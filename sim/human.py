@@ -294,15 +294,22 @@ class Human:
         """Total triangle count of all parts."""
         return int(sum(len(hp.part.mesh.faces) for hp in self.parts))
 
-    def _chain(self, side: str, elbow: float, pron: float, wrist: tuple[float, float], shape: HandShape):
-        """Arm chain with the shoulder rotation at identity: frames relative to the upper-arm frame."""
+    def _chain(self, side: str, elbow: float, pron: float, wrist: tuple[float, float], shape: HandShape,
+               fk: tuple[dict[str, np.ndarray], dict[str, np.ndarray]] | None = None, frames: bool = True):
+        """Arm chain with the shoulder rotation at identity: frames relative to the upper-arm frame.
+
+        ``fk``: ``self.hands[side].fk(shape)`` where the caller has it already (it does not depend on
+        the arm angles); ``frames=False`` skips the part frames (None is returned for them)."""
         s = 1.0 if side == "right" else -1.0
         Tf = tf(rot_y(-elbow), (self.upper_len, 0, 0)) @ tf(np.array([[1.0, 0, 0], [0, math.cos(pron), -math.sin(pron)],
                                                                         [0, math.sin(pron), math.cos(pron)]]))
         Th = Tf @ tf(rot_y(wrist[0]) @ rot_z(s * wrist[1]), (self.fore_len, 0, 0))
-        poses, pts = self.hands[side].fk(shape)
-        frames = {"upper_arm": np.eye(4), "forearm": Tf}
-        frames.update({hp: Th @ poses[hp] for hp in _HAND_PARTS})
+        poses, pts = self.hands[side].fk(shape) if fk is None else fk
+        if frames:
+            frames = {"upper_arm": np.eye(4), "forearm": Tf}
+            frames.update({hp: Th @ poses[hp] for hp in _HAND_PARTS})
+        else:
+            frames = None
         P = {n: Th[:3, :3] @ v + Th[:3, 3] for n, v in pts.items() if not n.endswith("_dir")}
         P["index_dir"] = Th[:3, :3] @ pts["index_dir"]
         P["palm_normal"] = -Th[:3, 2]
@@ -310,8 +317,10 @@ class Human:
         P["elbow"], P["wrist"] = Tf[:3, 3].copy(), Th[:3, 3].copy()
         return frames, P
 
-    def _solve_point(self, side: str, target_b: np.ndarray, elbow: float, wrist, shape: HandShape):
+    def _solve_point(self, side: str, target_b: np.ndarray, elbow: float, wrist, shape: HandShape, fk=None):
         """Shoulder rotation (3x3, body frame) and pronation that put ``target_b`` on the index line."""
+        if fk is None:
+            fk = self.hands[side].fk(shape)
         S = self.shoulder[side]
         D = target_b - S
         dist, d = float(np.linalg.norm(D)), _unit(D)
@@ -320,27 +329,29 @@ class Human:
         best = (np.inf, None, None)
         H = self.params.height
         w = self.k * self.params.build
+        roll = _rodrigues(d, rolls)  # (K,3,3), the same for every pronation
+        down = _unit(np.array([0.0, 0, -1]) - 0.7 * lat)
+        g0 = np.array([0.0, 0, -1]) + 0.6 * lat
+        f = np.linspace(0, 1, 8)[None, :, None]
         for pron_deg in (0.0, 20.0, 40.0, 60.0, 80.0):
             pron = math.radians(pron_deg) * (1.0 if side == "right" else -1.0)
-            frames, P = self._chain(side, elbow, pron, wrist, shape)
+            _, P = self._chain(side, elbow, pron, wrist, shape, fk, frames=False)
             p0, a = P["index_tip"], P["index_dir"]
             pa = float(p0 @ a)
             disc = pa * pa - float(p0 @ p0) + dist * dist
             t = -pa + math.sqrt(max(disc, 0.0))
             R0 = _align(_unit(p0 + t * a), d)
-            Rs = _rodrigues(d, rolls) @ R0  # (K,3,3)
+            Rs = roll @ R0  # (K,3,3)
             E, W, F = (Rs @ P[n] for n in ("elbow", "wrist", "index_tip"))
             N, Th = Rs @ P["palm_normal"], Rs @ P["thumb_side"]
             u = _unit(W)
             v = E - (E * u).sum(1, keepdims=True) * u
-            g = np.array([0.0, 0, -1]) + 0.6 * lat
-            g = _unit(g - (u @ g)[:, None] * u)
+            g = _unit(g0 - (u @ g0)[:, None] * u)
             cost = -(v * g).sum(1) / (np.linalg.norm(v, axis=1) + 1e-3)
-            cost -= N @ _unit(np.array([0.0, 0, -1]) - 0.7 * lat)
+            cost -= N @ down
             cost -= 0.4 * (Th @ [0.0, 0, 1])
             cost += 0.2 * abs(pron_deg - 30.0) / 90.0
             # Forearm and hand must stay out of the torso (an elliptic cylinder around the trunk).
-            f = np.linspace(0, 1, 8)[None, :, None]
             seg = np.concatenate([E[:, None] + f * (W - E)[:, None], W[:, None] + f * (F - W)[:, None]], 1) + S
             inside = 1 - (seg[..., 0] / (0.13 * w)) ** 2 - (seg[..., 1] / (0.20 * w)) ** 2
             inside = np.where((seg[..., 2] > 0.45 * H) & (seg[..., 2] < 0.86 * H), np.clip(inside, 0, None), 0)
@@ -402,13 +413,14 @@ class Human:
             active = side == self.params.hand
             g = gesture if active else "relaxed"
             shape = self.hands[side].shapes[g].jittered(rng)
+            fk = self.hands[side].fk(shape)
             if active and pointing:
                 elbow = math.radians(elbow_flex_deg)
                 wrist = tuple(math.radians(v) for v in wrist_deviation_deg)
-                Rs, pron = self._solve_point(side, tgt_b, elbow, wrist, shape)
+                Rs, pron = self._solve_point(side, tgt_b, elbow, wrist, shape, fk)
             else:
                 Rs, pron, elbow, wrist = self._spec_rotation(side, _ARMS[g], shape)
-            frames, P = self._chain(side, elbow, pron, wrist, shape)
+            frames, P = self._chain(side, elbow, pron, wrist, shape, fk)
             Ts = Wb @ tf(Rs, self.shoulder[side])
             for n, T in frames.items():
                 out[f"{side}_{n}"] = Ts @ T

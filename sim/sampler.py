@@ -158,9 +158,13 @@ class SamplerConfig:
 # --------------------------------------------------------------------------- geometry without rendering
 
 
+@lru_cache(maxsize=4096)
 def _T_base_camera(pitch_deg: float) -> np.ndarray:
-    """Base -> optical frame, as :class:`sim.robot.Turtlebot` builds it (pitch about optical x, + = down)."""
-    return camera_offset(pitch_deg)
+    """Base -> optical frame, as :class:`sim.robot.Turtlebot` builds it (pitch about optical x, + = down);
+    kept per pitch (read-only): the robot placement asks for the same few pitches many times."""
+    T = camera_offset(pitch_deg)
+    T.setflags(write=False)
+    return T
 
 
 def camera_pose(robot: RobotSpec) -> np.ndarray:
@@ -221,6 +225,10 @@ def _blockers(scene: Scene) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(-1, 4)
 
 
+_STEPS48 = np.arange(48, dtype=np.float64)[:, None]
+_STEPS48.setflags(write=False)
+
+
 def _visible(T_wc: np.ndarray, person: _Person, blockers: np.ndarray, intr: Intrinsics, margin_px: float,
              point: np.ndarray | None = None, short: float = 0.09) -> bool:
     """A point (default: the palm) projects into the image (with a margin), lies within the Kinect range
@@ -236,7 +244,10 @@ def _visible(T_wc: np.ndarray, person: _Person, blockers: np.ndarray, intr: Intr
         return False
     C = T_wc[:3, 3]
     seg = np.linalg.norm(P - C)
-    t = np.linspace(0.0, 1.0 - min(0.5, short / max(seg, 1e-6)), 48)[:, None]  # stop short of the point itself
+    # np.linspace(0, stop, 48)[:, None] (its arithmetic: arange * (stop / 47), the last one exactly stop)
+    stop = 1.0 - min(0.5, short / max(seg, 1e-6))  # stop short of the point itself
+    t = _STEPS48 * (stop / 47)
+    t[-1] = stop
     pts = C + t * (P - C)
     b = pts @ person.T_body_world[:3, :3].T + person.T_body_world[:3, 3]
     w, H = person.width, person.height
@@ -254,14 +265,20 @@ def _visible(T_wc: np.ndarray, person: _Person, blockers: np.ndarray, intr: Intr
 def target_in_view(scene: Scene, robot: RobotSpec | None = None, margin_px: int = 16) -> bool:
     """Whether the pointed object's 3D box centre is in the image, in range and not hidden by the
     person or another object (True when the scene has no target)."""
+    return _target_view_test(scene, margin_px)(scene.robot if robot is None else robot)
+
+
+def _target_view_test(scene: Scene, margin_px: int = 16) -> Callable[[RobotSpec], bool]:
+    """``lambda robot: target_in_view(scene, robot, margin_px)``, with what does not depend on the
+    robot (target, blockers, person, intrinsics) worked out once: the robot placement asks per try."""
     if scene.human.target is None:
-        return True
+        return lambda robot: True
     k = [o.id for o in scene.objects].index(scene.human.target)
     centre, radius, _ = _target_cylinder(scene.seed, scene.objects[k])
     blockers = np.delete(_blockers(scene), k, axis=0)
     intr = Intrinsics.kinect_v1(scene.sensor.width, scene.sensor.height)
-    T = camera_pose(scene.robot if robot is None else robot)
-    return _visible(T, _person_of(scene), blockers, intr, margin_px, point=centre, short=radius)
+    person = _person_of(scene)
+    return lambda robot: _visible(camera_pose(robot), person, blockers, intr, margin_px, point=centre, short=radius)
 
 
 def predicted_hand_distance(scene: Scene) -> float:
@@ -500,7 +517,7 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
         # The target in view too, where the geometry allows: a close-band hand is high in a view tilted
         # up, where the floor is mostly out of sight, so after half the tries the hand alone will do.
         need_target = target is not None and cfg.target_in_view and attempt < _LAYOUT_TRIES // 2
-        also = (lambda rb, sc=scene: target_in_view(sc, rb)) if need_target else None
+        also = _target_view_test(scene) if need_target else None
         robot = _place_robot(lr, scene, person, band, facing, discs, _blockers(scene), _ROBOT_TRIES, also=also)
         if robot is None:
             continue
@@ -548,7 +565,7 @@ def sample_views(scene: Scene, k: int, seed: int, band: str | None = None) -> tu
     discs += [(o.x, o.y, max_footprint_radius(o.class_name, o.scale)) for o in scene.objects]
     rng = stream(seed, "views", scene.seed, band)
     # Poses that also see the pointed object first (half the tries), then any pose that sees the hand.
-    also = (lambda rb: target_in_view(scene, rb)) if scene.human.target is not None else None
+    also = _target_view_test(scene) if scene.human.target is not None else None
     for attempt in range(200 * k):
         if len(views) >= k:
             break
