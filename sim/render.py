@@ -149,7 +149,10 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
     def unit(x):  # noqa: ANN001, ANN202
         length = np.sqrt((x * x).sum(axis=1))
-        return x / np.where(length > _UNIT_EPS, length, 1.0)[:, None] * (length > _UNIT_EPS)[:, None]
+        long = length > _UNIT_EPS
+        if long.all():  # the usual case: no zero-length edge (the mask's multiply by 1.0 is exact)
+            return x / length[:, None]
+        return x / np.where(long, length, 1.0)[:, None] * long[:, None]
 
     u, w, t = unit(b - a), unit(c - a), unit(c - b)
     ang = np.zeros((len(faces), 3))
@@ -163,9 +166,8 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     if not ang.all():
         weight = np.bincount(flat, weights=ang.ravel(), minlength=n)
         ang = np.where(weight[faces] > 0.0, ang, 1.0)
-    wts = ang.ravel()
-    rep = np.repeat(fn, 3, axis=0)
-    summed = np.stack([np.bincount(flat, weights=wts * rep[:, k], minlength=n) for k in range(3)], axis=1)
+    weighted = (ang[:, :, None] * fn[:, None, :]).reshape(-1, 3)  # = ang.ravel() * np.repeat(fn, 3, axis=0)
+    summed = np.stack([np.bincount(flat, weights=weighted[:, k], minlength=n) for k in range(3)], axis=1)
     length = np.sqrt((summed * summed).sum(axis=1))
     good = length > _UNIT_EPS
     return np.where(good[:, None], summed / np.where(good, length, 1.0)[:, None], 0.0)
