@@ -32,6 +32,24 @@ Methods (``DirectionConfig.method``):
   Otherwise (the finger hidden behind the fist or foreshortened, or missing from the depth) the
   arm axis is the answer. Dev sets (ground-truth boxes): close 2.5, mid 3.5, far 9 deg mean
   where the finger is found; the far band mostly falls back to the arm axis.
+- ``"finger+"`` (ours): ``"finger"`` plus the colour image where the depth shows no finger (the
+  far band mostly: the finger is 2-3 px wide, its depth is noise or missing). Skin is the hand
+  segment's colour (chromaticity and log brightness within ``image_colour`` robust scales) in the
+  hand box grown by ``image_grow``, not more than ``image_depth_gate`` behind the hand, connected
+  to the segment's pixels. The same tip-and-cylinder search as above runs on those pixels in 2D
+  (lengths turned into pixels at the tip's depth), with the same thinness test
+  (``image_max_ring``); the arm axis is then turned into the plane through the camera centre and
+  the finger's image line (its component across that plane dropped), when that turns it by at most
+  ``image_gate_deg`` and the arm axis is not (nearly) along the line of sight
+  (``image_foreshortening``). The depth keeps the out-of-image-plane part. Dev sets (seeds 404,
+  606, 707, ground-truth boxes): mean 8.54 -> 8.41 deg; a thin image finger is found in ~1/6 of
+  the frames that fall back to the arm axis (mid and close hands show the finger over the palm).
+  Also: with a weak arm, both ends of the principal axis are tried for a thin finger too (a few
+  stray arm pixels give an axis across the hand), and a depth finger found with a strong arm is
+  averaged with the arm axis, the finger's weight 1 / (1 + (z / ``finger_blend_depth``) **
+  ``finger_blend_power``) at the hand's depth z (the finger's depth noise grows as z^2, the arm
+  axis's wrist-deviation error does not). Without a colour image (HandSegment.rgb None) only the
+  colour step is skipped.
 
 Sign (all methods but arm-axis and finger, thesis rule): the end of the line is the pointing side when the vector
 from the hand centre to that end makes a positive dot product (angle below 90 deg) with the
@@ -51,13 +69,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from pointcog.segment import HandSegment, _box_pixels
 from pointcog.stage import StageResult, Stopwatch
 from pointcog.types import Ray, RGBDFrame
 
-METHODS = ("thesis", "pca", "arm-axis", "finger")
+METHODS = ("thesis", "pca", "arm-axis", "finger", "finger+")
 
 
 @dataclass(frozen=True)
@@ -94,6 +113,20 @@ class DirectionConfig:
     finger_gate_deg: float = 35.0
     finger_other_end: float = 0.2
     finger_other_end_arm: int = 30
+    finger_blend_depth: float = 2.75
+    finger_blend_power: float = 4.0
+    image_grow: float = 0.1
+    image_colour: float = 2.5
+    image_depth_gate: float = 0.1
+    image_min: float = 0.02
+    image_search: float = 0.06
+    image_radius: float = 0.008
+    image_min_radius_px: float = 0.9
+    image_cone_deg: float = 50.0
+    image_ring: float = 2.5
+    image_max_ring: float = 0.7
+    image_foreshortening: float = 0.3
+    image_gate_deg: float = 25.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS + ("tip-line",):
@@ -301,7 +334,8 @@ def _finger_line(points: np.ndarray, a: np.ndarray, cfg: DirectionConfig) -> tup
     return d, near[cylinder(tt, lat2, cfg.finger_search, r2)] + tip, ring / inner
 
 
-def _finger(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+def _finger(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
+            pca_ends: bool = False) -> tuple[np.ndarray, np.ndarray] | None:
     rough = _arm_axis(points, human, cfg, arm)
     if rough is None:
         return None
@@ -310,10 +344,136 @@ def _finger(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, 
     if found is None and cfg.finger_other_end > 0 and len(arm) < cfg.finger_other_end_arm:
         # No finger at the end away from the "arm": the arm may be at the wrong end (a few stray
         # pixels outside the box, the other arm); a clearly thin finger at the other end wins.
-        other = _finger_line(points, -a, cfg)
-        if other is not None and other[2] <= cfg.finger_other_end:
-            found = other
+        # pca_ends ("finger+"): a few stray arm pixels may also give an axis across the hand, so both
+        # ends of the hand's principal axis are tried too; the thinnest finger wins.
+        ends = [-a]
+        if pca_ends:
+            v0 = _principal(points)
+            if v0 is not None:
+                ends += [v0, -v0]
+        for e in ends:
+            other = _finger_line(points, e, cfg)
+            if other is not None and other[2] <= cfg.finger_other_end and (found is None or other[2] < found[2]):
+                found = other
     return rough if found is None else found[:2]
+
+
+def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: DirectionConfig) -> np.ndarray | None:
+    """The 3D direction ``a`` turned into the plane of the finger seen in the colour image (method
+    "finger+", module docstring), or None when the image shows no thin finger or a correction beyond
+    ``image_gate_deg``. Lengths in m are turned into pixels at the fingertip's depth."""
+    rgb, dep, k, box = seg.rgb, seg.depth, seg.intrinsics, seg.box
+    pix = np.asarray(seg.pixels)
+    if rgb is None or dep is None or k is None or box is None or len(pix) != len(pts):
+        return None
+    s = pts @ a
+    n_tip = max(3, int(math.ceil(cfg.tip_share * len(pts))))
+    tip3 = pts[np.argpartition(s, len(s) - n_tip)[-n_tip:]].mean(axis=0)
+    if tip3[2] <= 1e-3:
+        return None
+    h, w = dep.shape
+    x0, y0, x1, y1 = box
+    mx, my = int(cfg.image_grow * (x1 - x0)) + 1, int(cfg.image_grow * (y1 - y0)) + 1
+    bx0, by0, bx1, by1 = max(0, x0 - mx), max(0, y0 - my), min(w, x1 + mx), min(h, y1 + my)
+    c = rgb[by0:by1, bx0:bx1].astype(np.float32)
+    z = dep[by0:by1, bx0:bx1]
+    tot = c.sum(axis=-1) + 1.0
+    feat = np.stack([c[..., 0] / tot, c[..., 1] / tot, np.log(tot)], axis=-1)
+    pu, pv = pix[:, 0] - bx0, pix[:, 1] - by0
+    inside = (pu >= 0) & (pu < bx1 - bx0) & (pv >= 0) & (pv < by1 - by0)
+    if inside.sum() < 5:
+        return None
+    pu, pv = pu[inside], pv[inside]
+    # Skin: the hand segment's colour (chromaticity and log brightness, robust scale), not far behind the hand.
+    f = feat[pv, pu]
+    med = np.median(f, axis=0)
+    scale = np.median(np.abs(f - med), axis=0) * 1.4826 + np.array([0.004, 0.004, 0.05], dtype=np.float32)
+    zh = float(np.median(pts[:, 2]))
+    skin = (np.abs((feat - med) / scale).max(axis=-1) < cfg.image_colour) & ~((z > 0) & (z > zh + cfg.image_depth_gate))
+    skin[pv, pu] = True
+    _, lab = cv2.connectedComponents(skin.view(np.uint8), connectivity=8)
+    lv, lu = np.nonzero(lab == np.bincount(lab[pv, pu]).argmax())
+    q = np.stack([lu + bx0, lv + by0], axis=1).astype(np.float64)
+
+    def project(p: np.ndarray) -> np.ndarray:
+        return np.array([p[0] / p[2] * k.fx + k.cx, p[1] / p[2] * k.fy + k.cy])
+
+    ppm = k.fx / float(tip3[2])  # pixels per metre at the tip
+    e2 = project(tip3 + 0.05 * a) - project(tip3) if tip3[2] + 0.05 * a[2] > 1e-3 else np.zeros(2)
+    if np.linalg.norm(e2) < cfg.image_foreshortening * 0.05 * ppm:
+        return None  # the finger points (nearly) along the line of sight: the image says little
+    g = e2 / np.linalg.norm(e2)
+    sp = q @ g
+    tip = q[sp >= sp.max() - 1.0].mean(axis=0)
+    q = q - tip
+    dist = np.linalg.norm(q, axis=1)
+    dmin, dmax = cfg.image_min * ppm, cfg.image_search * ppm
+    rad = max(cfg.image_min_radius_px, cfg.image_radius * ppm)
+    cand = q[(dist >= dmin) & (dist <= dmax)]
+    if len(cand) == 0:
+        return None
+    dirs = -cand / np.linalg.norm(cand, axis=1, keepdims=True)
+    dirs = dirs[dirs @ g > math.cos(math.radians(cfg.image_cone_deg))]
+    if len(dirs) == 0:
+        return None
+    if len(dirs) > cfg.finger_candidates:
+        dirs = dirs[np.linspace(0, len(dirs) - 1, cfg.finger_candidates).astype(np.int64)]
+    near = q[dist <= dmax]
+    t = -(near @ dirs.T)
+    lat = np.abs(near @ np.stack([-dirs[:, 1], dirs[:, 0]], axis=1).T)
+    d = dirs[int(np.argmax(((t > -0.5) & (t < dmax) & (lat < rad)).sum(axis=0)))]
+    for _ in range(cfg.finger_refine):
+        tt, ll = -(near @ d), np.abs(near @ np.array([-d[1], d[0]]))
+        sel = (tt > -0.5) & (tt < dmax) & (ll < rad)
+        if sel.sum() < 3:
+            break
+        vals, vecs = np.linalg.eigh(np.cov(near[sel].T))
+        nd = vecs[:, int(np.argmax(vals))]
+        d = nd if float(nd @ d) >= 0 else -nd
+    tt, ll = -(near @ d), np.abs(near @ np.array([-d[1], d[0]]))
+    check = (tt > -0.5) & (tt < dmin + 0.5 * (dmax - dmin))
+    inner, ring = int((check & (ll < rad)).sum()), int((check & (ll >= rad) & (ll < cfg.image_ring * rad)).sum())
+    if inner < 3 or ring > cfg.image_max_ring * inner:
+        return None
+    # The viewing plane through the image finger line; a's component across it is dropped.
+    p = np.array([(tip[0] - k.cx) / k.fx, (tip[1] - k.cy) / k.fy, 1.0])
+    normal = np.cross(p, p + np.array([d[0] / k.fx, d[1] / k.fy, 0.0]))
+    nn = float(np.linalg.norm(normal))
+    if nn <= 1e-12:
+        return None
+    normal /= nn
+    out = a - float(a @ normal) * normal
+    no = float(np.linalg.norm(out))
+    if no <= 1e-6:
+        return None
+    out /= no
+    if math.degrees(math.acos(float(np.clip(out @ a, -1.0, 1.0)))) > cfg.image_gate_deg:
+        return None
+    return out
+
+
+def _finger_plus(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
+                 seg: HandSegment) -> tuple[np.ndarray, np.ndarray] | None:
+    rough = _arm_axis(points, human, cfg, arm)
+    if rough is None:
+        return None
+    out = _finger(points, human, cfg, arm, pca_ends=True)
+    if out is None:
+        return None
+    if not np.array_equal(out[0], rough[0]):
+        # The depth finger was found. Far away its depth is noisy (Kinect: error ~ z^2) while the arm
+        # axis's error (wrist deviation) is not: their mean, weighted by depth, beats either.
+        a = rough[0] / np.linalg.norm(rough[0])
+        f = out[0] / np.linalg.norm(out[0])
+        zh = float(np.median(points[:, 2]))
+        if cfg.finger_blend_depth > 0 and len(arm) >= cfg.finger_other_end_arm and float(f @ a) > 0:
+            wf = 1.0 / (1.0 + (zh / cfg.finger_blend_depth) ** cfg.finger_blend_power)
+            d = wf * f + (1.0 - wf) * a
+            return d / np.linalg.norm(d), out[1]
+        return out
+    a = rough[0] / np.linalg.norm(rough[0])
+    fixed = _finger_image(seg, points, a, cfg)
+    return rough if fixed is None else (fixed, rough[1])
 
 
 _IMPL = {"thesis": _thesis, "pca": _pca, "tip-line": _tip_line}
@@ -347,10 +507,14 @@ def _run(segment: HandSegment, human: np.ndarray | None, cfg: DirectionConfig) -
         return _fail("hand segment points are (nearly) all the same point", m)
     if vals[1] <= 1e-9 * vals[0]:
         return _fail("hand segment points are collinear: no hand geometry to read", m)
-    if m in ("arm-axis", "finger"):
+    if m in ("arm-axis", "finger", "finger+"):
         arm = np.asarray(getattr(segment, "arm_points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
         arm = arm[np.all(np.isfinite(arm), axis=1) & (arm[:, 2] > 0)]
-        out = (_arm_axis if m == "arm-axis" else _finger)(pts, human, cfg, arm)
+        if m == "finger+":
+            out = (_finger_plus(pts, human, cfg, arm, segment) if len(pts) == len(segment.points)
+                   else _finger(pts, human, cfg, arm, pca_ends=True))
+        else:
+            out = (_arm_axis if m == "arm-axis" else _finger)(pts, human, cfg, arm)
     else:
         out = _IMPL[m](pts, human, cfg)
     if out is None:

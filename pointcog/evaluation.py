@@ -40,7 +40,8 @@ THRESHOLDS_DEG = (10, 20, 30)
 SWEEP = (((3, 2.0), (2, 2.0)), ((4, 3.0), (2, 2.0)), ((4, 3.0), (3, 3.0)))
 #: The hand segmentation each direction method runs on by default: the thesis's (Table 2.2, its
 #: size + nearness choice) for the thesis method and the PCA baseline, ours for ours.
-SEGMENT_FOR_METHOD = {"thesis": THESIS, "pca": THESIS, "tip-line": THESIS, "arm-axis": OURS, "finger": OURS}
+SEGMENT_FOR_METHOD = {"thesis": THESIS, "pca": THESIS, "tip-line": THESIS, "arm-axis": OURS, "finger": OURS,
+                      "finger+": OURS}
 
 
 def segment_config_for(method: str) -> SegmentConfig:

@@ -483,6 +483,12 @@ class HandSegment(StageResult):
     box_3d: np.ndarray | None = None
     n_segments: int = 0
     arm_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    #: For the colour-image finger of direction "finger+": the frame's rgb (H,W,3) and depth (H,W)
+    #: (references, no copy), its intrinsics and the hand box in pixels (x0, y0, x1, y1).
+    rgb: np.ndarray | None = None
+    depth: np.ndarray | None = None
+    intrinsics: Intrinsics | None = None
+    box: tuple[int, int, int, int] | None = None
 
 
 def _join_parts(sub: np.ndarray, chosen: np.ndarray, pts: np.ndarray, sizes: np.ndarray, cfg: SegmentConfig,
@@ -647,4 +653,5 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
     return HandSegment(
         found=True, points=seg_pts, pixels=pix, labels=labels, label=best,
         box_3d=np.stack([seg_pts.min(axis=0), seg_pts.max(axis=0)]), n_segments=n_seg, arm_points=arm,
+        rgb=frame.rgb, depth=frame.depth, intrinsics=frame.intrinsics, box=(x0, y0, x1, y1),
     )

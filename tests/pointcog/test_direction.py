@@ -167,3 +167,49 @@ def test_arm_axis_without_forearm_keeps_a_direction(rng):
     assert r.found and np.isclose(np.linalg.norm(r.ray.direction), 1.0)
     err = math.degrees(math.acos(np.clip(r.ray.direction @ _unit((1, 0.2, -0.3)), -1, 1)))
     assert err < 10.0, err
+
+
+def _image_hand(in_plane_deg: float):
+    """A flat hand 2 m in front of the camera: palm (9 x 8 cm) with depth, an 8 cm finger along +x seen
+    only in the colour image (no depth, as in the Kinect's far band), and a forearm whose axis is turned
+    ``in_plane_deg`` in the image plane away from the finger (wrist deviation)."""
+    from pointcog.types import Intrinsics
+
+    k = Intrinsics.kinect_v1(640, 480)
+    z = 2.0
+    v, u = np.mgrid[0:480, 0:640]
+    x, y = (u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z
+    palm = (np.abs(x) <= 0.045) & (np.abs(y) <= 0.04)
+    finger = (x > 0.045) & (x <= 0.125) & (np.abs(y) <= 0.008)
+    rgb = np.full((480, 640, 3), (90, 140, 200), np.uint8)
+    rgb[palm | finger] = (200, 150, 110)
+    depth = np.where(palm, z, 0.0).astype(np.float32)
+    pv, pu = np.nonzero(palm)
+    pts = np.stack([x[pv, pu], y[pv, pu], np.full(len(pv), z)], axis=1)
+    a = np.array([math.cos(math.radians(in_plane_deg)), math.sin(math.radians(in_plane_deg)), 0.0])
+    t = np.linspace(0.06, 0.3, 200)
+    arm = -t[:, None] * a + np.array([0.0, 0.0, z])
+    hv, hu = np.nonzero(palm | finger)
+    box = (int(hu.min()), int(hv.min()), int(hu.max()) + 1, int(hv.max()) + 1)
+    seg = HandSegment(found=True, points=pts, pixels=np.stack([pu, pv], axis=1).astype(np.int32), arm_points=arm,
+                      rgb=rgb, depth=depth, intrinsics=k, box=box)
+    return seg, np.array([0.0, 0.3, z + 0.3])
+
+
+def test_finger_plus_turns_the_arm_axis_onto_the_finger_seen_in_colour():
+    seg, human = _image_hand(18.0)
+    truth = np.array([1.0, 0.0, 0.0])
+    e = {}
+    for m in ("finger", "finger+"):
+        r = direction.run(seg, human, DirectionConfig(method=m))
+        assert r.found and np.isclose(np.linalg.norm(r.ray.direction), 1.0)
+        e[m] = math.degrees(math.acos(np.clip(r.ray.direction @ truth, -1, 1)))
+    assert e["finger"] > 12.0, e  # the depth has no finger: the arm axis
+    assert e["finger+"] < 4.0, e
+
+
+def test_finger_plus_without_colour_is_finger(rng):
+    hand, arm, human = _synthetic_hand(rng, (1, 0.3, -0.5))
+    a = direction.run(_seg(hand, arm[:3]), human, DirectionConfig(method="finger"))
+    b = direction.run(_seg(hand, arm[:3]), human, DirectionConfig(method="finger+"))
+    assert np.allclose(a.ray.direction, b.ray.direction)
