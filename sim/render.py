@@ -208,6 +208,49 @@ def _moved_arrays(mesh: trimesh.Trimesh, T: np.ndarray) -> tuple[np.ndarray, np.
 
 _EYE4 = np.eye(4)
 _EYE4.setflags(write=False)
+#: Merged arrays of groups made of shared meshes (the robot's, built once per process): keyed by the
+#: meshes' identities (the entries hold the meshes, so an id cannot be reused) and the poses' bytes.
+_MERGED: dict[tuple, tuple[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+
+
+def _shared_mesh_ids() -> frozenset[int]:
+    from sim.robot import _cached_meshes
+
+    meshes = _cached_meshes()
+    if _SHARED[0] is not meshes:
+        _SHARED[:] = [meshes, frozenset(id(m) for m in meshes)]
+    return _SHARED[1]
+
+
+_SHARED: list = [None, frozenset()]
+
+
+def _merged_arrays(members: list[tuple[trimesh.Trimesh, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices, faces, vertex normals) of meshes moved by their poses and merged, as :meth:`Renderer.add_merged`
+    uploads them. A group of the robot's meshes (built once per process and shared read-only by every
+    scene, ``sim.robot._cached_meshes``) keeps its result for the next scene (read-only arrays):
+    merging them and their normals is 3-5 ms a scene."""
+    shared = all(id(m) in _shared_mesh_ids() for m, _ in members)
+    if shared:
+        key = tuple((id(m), T.tobytes()) for m, T in members)
+        hit = _MERGED.get(key)
+        if hit is not None:
+            return hit[1]
+    arrays = [_moved_arrays(m, T) for m, T in members]
+    offsets = np.cumsum([0] + [len(v) for v, _, _ in arrays[:-1]])
+    vertices = np.concatenate([v for v, _, _ in arrays])
+    faces = np.concatenate([f + o for (_, f, _), o in zip(arrays, offsets)])
+    if all(n is None for _, _, n in arrays):  # no shared vertices between parts: one call for all
+        normals = vertex_normals(vertices, faces)
+    else:
+        normals = np.concatenate([vertex_normals(v, f) if n is None else n for v, f, n in arrays])
+    if shared:
+        for a in (vertices, faces, normals):
+            a.setflags(write=False)
+        if len(_MERGED) >= 16:
+            _MERGED.clear()
+        _MERGED[key] = (tuple(m for m, _ in members), (vertices, faces, normals))
+    return vertices, faces, normals
 _NODE_POSES: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
@@ -382,20 +425,14 @@ class Renderer:
         """
         if key in self._groups:
             raise ValueError(f"a group with key {key!r} is already in the renderer")
-        merged: dict[tuple, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+        groups: dict[tuple, list[tuple[trimesh.Trimesh, np.ndarray]]] = {}
         for part, instance_id, T in items:
             material = (instance_id, tuple(float(c) for c in part.color), float(part.roughness), float(part.metallic), part.instance)
-            merged.setdefault(material, []).append(_moved_arrays(part.mesh, np.asarray(T, dtype=np.float64)))
+            groups.setdefault(material, []).append((part.mesh, np.asarray(T, dtype=np.float64)))
         keys = []
-        for j, ((instance_id, color, roughness, metallic, instance), arrays) in enumerate(sorted(merged.items(), key=lambda kv: kv[0][:4])):
+        for j, ((instance_id, color, roughness, metallic, instance), members) in enumerate(sorted(groups.items(), key=lambda kv: kv[0][:4])):
             sub = f"{key}#{j}"
-            offsets = np.cumsum([0] + [len(v) for v, _, _ in arrays[:-1]])
-            vertices = np.concatenate([v for v, _, _ in arrays])
-            faces = np.concatenate([f + o for (_, f, _), o in zip(arrays, offsets)])
-            if all(n is None for _, _, n in arrays):  # no shared vertices between parts: one call for all
-                normals = vertex_normals(vertices, faces)
-            else:
-                normals = np.concatenate([vertex_normals(v, f) if n is None else n for v, f, n in arrays])
+            vertices, faces, normals = _merged_arrays(members)
             mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False, validate=False)
             self.add_part(sub, VisualPart(sub, mesh, color, instance, roughness, metallic), instance_id, pose, normals=normals)
             keys.append(sub)
