@@ -60,7 +60,8 @@ def _disc(w: np.ndarray) -> tuple[np.ndarray, float]:
 @dataclass(frozen=True)
 class BaselineConfig:
     """n_views: viewpoints of the orbit (the thesis uses 18-28; fewer keep episodes short).
-    perceive_tries: frames to try when nothing is found before answering "new" anyway.
+    perceive_tries: frames to try when nothing is found before answering "new" anyway; every other
+    try the robot turns to the detected person or steps towards them (until ``approach_until`` m).
     reach: waypoint tolerance (m); face_tol_deg: heading tolerance when facing the object;
     turn_first_deg: a waypoint further off the heading than this is turned to before driving.
     gate: largest distance (m) between a view's candidate and the tracked position.
@@ -70,7 +71,8 @@ class BaselineConfig:
     included) a label that ``verify_votes`` of them recognise is answered instead of learning on."""
 
     n_views: int = 10
-    perceive_tries: int = 4
+    perceive_tries: int = 8
+    approach_until: float = 1.8
     reach: float = 0.15
     face_tol_deg: float = 9.0
     turn_first_deg: float = 25.0
@@ -164,7 +166,7 @@ class PointAndLearnBaseline:
         if cand is None:
             self._tries += 1
             if self._tries < cfg.perceive_tries:
-                return self._action()  # look again: a new frame, new sensor noise
+                return self._look_again(frame, per.human_box)
             self.log.append({"decision": "new", "why": f"nothing found ({per.stopped_at}: {per.reason})"})
             return self._answer_new()
         T = frame.T_world_camera
@@ -201,6 +203,19 @@ class PointAndLearnBaseline:
         self.log.append({"decision": "learn", "why": (rec.reason if rec is not None else "memory is empty"),
                          "orbit_radius": plan.radius, "arc_deg": plan.arc_deg, "viewpoints": len(plan.angles)})
         return self._drive(obs, False)
+
+    def _look_again(self, frame: RGBDFrame, human_box) -> np.ndarray:
+        """Nothing found: every other try, turn to the person (when detected) or step closer, for a bigger hand."""
+        if self._tries % 2 == 1 or human_box is None:
+            return self._action()  # a new frame, new sensor noise
+        u = 0.5 * (human_box[0] + human_box[2])
+        e = -math.atan((u - self.intrinsics.cx) / self.intrinsics.fx)  # pixels right of centre: turn right
+        if abs(e) > math.radians(8.0):
+            return self._action(w=_level(e / (self.omega_max * self.period)))
+        c = human_center(frame, human_box)
+        if c is not None and c[2] > self.config.approach_until:
+            return self._action(v=_level(0.5))
+        return self._action()
 
     def _answer_class(self, class_id: int, why: str) -> np.ndarray:
         label = self._label_of[class_id]
