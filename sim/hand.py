@@ -80,6 +80,12 @@ def along_x(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     return trimesh.Trimesh(mesh.vertices @ Z_TO_X.T, mesh.faces, process=False)
 
 
+def loft_along_x(z, a, b, cx=None, cy=None, n: int = 16) -> trimesh.Trimesh:
+    """``along_x(loft(z, a, b, cx, cy, n))`` without the intermediate mesh."""
+    verts, faces = _loft_arrays(z, a, b, cx, cy, n)
+    return trimesh.Trimesh(verts @ Z_TO_X.T, faces, process=False)
+
+
 def capsule(length: float, r0: float, r1: float | None = None, n: int = 12, cap_rings: int = 3) -> trimesh.Trimesh:
     """Tapered capsule along +x: segment 0..length, hemispherical caps of radius r0 and r1 beyond it."""
     r1 = r0 if r1 is None else r1
@@ -170,6 +176,21 @@ _CURL = np.tile([82.0, 0.0, 98.0, 55.0], (4, 1)) + np.array([[0, 2, 0, 0], [0, 0
 _RELAX = np.array([[14.0, 4, 20, 10], [20, 0, 28, 12], [26, -4, 32, 14], [32, -8, 36, 16]])
 
 
+@functools.lru_cache(maxsize=4)
+def _segment_meshes(k: float) -> tuple[tuple[str, trimesh.Trimesh], ...]:
+    """The finger and thumb segment capsules of a hand at scale ``k`` (as ``Hand`` sizes them): they do
+    not depend on the side, so a person's two hands share them (read-only; 15 meshes, ~1 ms)."""
+    out = []
+    for f in FINGERS:
+        L, r = tuple(v * k for v in _LEN[f]), tuple(_RAD[f] * k * t for t in _TAPER)
+        out += [(f"{f}_1", capsule(L[0], r[0], r[1])), (f"{f}_2", capsule(L[1], r[1], r[2])),
+                (f"{f}_3", capsule(L[2] - r[2], r[2], r[2] * 0.95))]
+    L, r = tuple(v * k for v in _THUMB_LEN), tuple(v * k for v in _THUMB_RAD)
+    out += [("thumb_1", capsule(L[0], r[0], r[1])), ("thumb_2", capsule(L[1], r[1], r[2])),
+            ("thumb_3", capsule(L[2] - r[2], r[2], r[2] * 0.95))]
+    return tuple(out)
+
+
 class Hand:
     """Geometry and forward kinematics of one articulated hand (20 DOF: 4 per finger, 4 thumb)."""
 
@@ -189,15 +210,7 @@ class Hand:
         self.cmc = np.array([_THUMB_CMC[0], s * _THUMB_CMC[1], _THUMB_CMC[2]]) * k
         self.palm_center = np.array([0.050 * k, 0.0, 0.0])
         self.meshes: dict[str, trimesh.Trimesh] = {"palm": self._palm_mesh()}
-        for f in FINGERS:
-            L, r = self.lengths[f], self.radii[f]
-            self.meshes[f"{f}_1"] = capsule(L[0], r[0], r[1])
-            self.meshes[f"{f}_2"] = capsule(L[1], r[1], r[2])
-            self.meshes[f"{f}_3"] = capsule(L[2] - r[2], r[2], r[2] * 0.95)
-        L, r = self.thumb_len, self.thumb_rad
-        self.meshes["thumb_1"] = capsule(L[0], r[0], r[1])
-        self.meshes["thumb_2"] = capsule(L[1], r[1], r[2])
-        self.meshes["thumb_3"] = capsule(L[2] - r[2], r[2], r[2] * 0.95)
+        self.meshes.update(_segment_meshes(self.scale))
         # Joint angles of the gestures do not depend on the scale (every length scales alike),
         # so the thumb contacts are solved once per side and shared.
         self.shapes = dict(_shapes_for_side(self.s)) if _solve_shapes else {}

@@ -22,7 +22,7 @@ import numpy as np
 import trimesh
 
 from pointcog.types import Ray
-from sim.hand import Hand, HandShape, along_x, capsule, ellipsoid, loft, rot_y, rot_z, tf
+from sim.hand import Hand, HandShape, along_x, capsule, ellipsoid, loft, loft_along_x, rot_y, rot_z, tf
 from sim.parts import VisualPart
 
 GESTURES: tuple[str, ...] = ("point", "point-thumb-out", "open-palm", "fist", "thumbs-up", "ok", "wave", "relaxed")
@@ -214,11 +214,11 @@ class Human:
             for name, a, b, prof in (("thigh", hip, knee, self._thigh_profile()), ("shin", knee, ankle, self._shin_profile())):
                 d = _unit(b - a)
                 R = _align(np.array([1.0, 0, 0]), d)
-                add(f"{side}_{name}", along_x(loft(*prof)), p.trousers_color, side, name, T=tf(R, a))
+                add(f"{side}_{name}", loft_along_x(*prof), p.trousers_color, side, name, T=tf(R, a))
             add(f"{side}_foot", self._foot_mesh(), p.shoe_color, side, "foot", T=tf(None, (0.0, ankle[1], 0.0)))
             inst = "hand" if side == p.hand else "other_hand"
-            add(f"{side}_upper_arm", along_x(loft(*self._upper_arm_profile())), shirt, side, "upper_arm")
-            add(f"{side}_forearm", along_x(loft(*self._forearm_profile())), skin if p.short_sleeves else shirt,
+            add(f"{side}_upper_arm", loft_along_x(*self._upper_arm_profile()), shirt, side, "upper_arm")
+            add(f"{side}_forearm", loft_along_x(*self._forearm_profile()), skin if p.short_sleeves else shirt,
                 side, "forearm")
             for hp in _HAND_PARTS:
                 add(f"{side}_{hp}", self.hands[side].meshes[hp], skin, side, "hand", inst)

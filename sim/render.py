@@ -173,9 +173,15 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.where(good[:, None], summed / np.where(good, length, 1.0)[:, None], 0.0)
 
 
+def _holds_vertex_normals(mesh: trimesh.Trimesh) -> bool:
+    """``"vertex_normals" in mesh._cache``, without hashing the mesh's arrays (trimesh's cache check) when
+    the cache has no normals at all (the usual case): its check can only drop entries, never add one."""
+    return "vertex_normals" in mesh._cache.cache and "vertex_normals" in mesh._cache
+
+
 def mesh_vertex_normals(mesh: trimesh.Trimesh) -> np.ndarray:
     """A mesh's own vertex normals where it holds some (loaded or set), else :func:`vertex_normals`."""
-    if "vertex_normals" in mesh._cache:
+    if _holds_vertex_normals(mesh):
         return np.asarray(mesh.vertex_normals, dtype=np.float64)
     return vertex_normals(mesh.vertices, mesh.faces)
 
@@ -191,7 +197,7 @@ def _moved_arrays(mesh: trimesh.Trimesh, T: np.ndarray) -> tuple[np.ndarray, np.
     caller computes them on the moved, merged arrays, as trimesh would on the merged mesh."""
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     faces = np.asarray(mesh.faces)
-    normals = np.asarray(mesh.vertex_normals, dtype=np.float64) if "vertex_normals" in mesh._cache else None
+    normals = np.asarray(mesh.vertex_normals, dtype=np.float64) if _holds_vertex_normals(mesh) else None
     if np.array_equal(T, _EYE4):
         return vertices, faces, normals
     M = T[:3, :3]
