@@ -68,15 +68,86 @@ def fast_box(extents, transform: np.ndarray | None = None) -> trimesh.Trimesh:
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
+def fast_revolve(linestring, sections: int, transform: np.ndarray | None = None,
+                 metadata: dict | None = None) -> trimesh.Trimesh:
+    """``trimesh.creation.revolve(linestring, sections=sections, transform=transform, metadata=metadata)``
+    (a full revolution, processed): the same vertices, faces and metadata, by the same arithmetic. trimesh's
+    vertex merge of the processed mesh (``grouping.merge_vertices``) is done here on the plain arrays,
+    with the same rounding and ``unique_rows``, instead of through the mesh's cache bookkeeping (~3x faster).
+    Falls back to trimesh where its strict checks are on or the arrays are not all finite."""
+    from trimesh import grouping, triangles, util
+    from trimesh import transformations as tr
+    from trimesh.constants import tol
+
+    if tol.strict:
+        return trimesh.creation.revolve(linestring, sections=sections, transform=transform, metadata=metadata)
+    linestring = np.asanyarray(linestring, dtype=np.float64)
+    if len(linestring.shape) != 2 or linestring.shape[1] != 2:
+        raise ValueError("linestring must be 2D!")
+    # --- trimesh.creation.revolve, angle None (closed), cap False
+    angle = np.pi * 2.0
+    sections += 1
+    theta = np.linspace(0, angle, sections)
+    points = np.column_stack((np.cos(theta), np.sin(theta)))
+    per = len(linestring)
+    radius = linestring[:, 0]
+    height = linestring[:, 1]
+    vertices = np.column_stack(
+        (np.tile(points, (1, per)).reshape((-1, 2)) * np.tile(radius, len(points)).reshape((-1, 1)),
+         np.tile(height, len(points))))
+    vertices = vertices[:-per]
+    slices = len(theta) - 1
+    quad = np.array([0, per, 1, 1, per, per + 1])
+    single = np.tile(quad, per - 1).reshape((-1, 3))
+    single += np.tile(np.arange(per - 1), (2, 1)).T.reshape((-1, 1))
+    single = single[triangles.area(vertices[single]) > tol.merge]
+    offset = np.tile(np.arange(slices) * per, (len(single), 1)).T.reshape((-1, 1))
+    stacked = np.tile(single.ravel(), slices).reshape((-1, 3))
+    faces = (stacked + offset) % len(vertices)
+    if transform is not None:
+        vertices = tr.transform_points(vertices, transform)
+        if tr.flips_winding(transform):
+            faces = np.ascontiguousarray(np.fliplr(faces))
+    faces = np.asarray(faces, dtype=np.int64)
+    if len(vertices) == 0 or len(faces) == 0 or not np.isfinite(vertices).all():
+        return trimesh.Trimesh(vertices=vertices, faces=faces, metadata=metadata)
+    # --- Trimesh(...).process(): no infinite values to remove; merge_vertices (no texture, no normals)
+    referenced = np.zeros(len(vertices), dtype=bool)
+    referenced[faces] = True
+    rounded = (vertices * (10 ** util.decimal_to_digits(tol.merge))).round().astype(np.int64)
+    u, i = grouping.unique_rows(rounded[referenced], keep_order=True)
+    inverse = np.zeros(len(vertices), dtype=np.int64)
+    inverse[referenced] = i
+    mask = np.nonzero(referenced)[0][u]
+    if len(mask):  # update_vertices
+        faces = inverse[faces.reshape(-1)].reshape((-1, 3))
+        vertices = vertices[mask]
+    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False, metadata=metadata)
+    mesh.metadata["processed"] = True
+    return mesh
+
+
+def fast_cylinder(radius: float, height: float | None = None, sections: int | None = None,
+                  segment: np.ndarray | None = None, transform: np.ndarray | None = None) -> trimesh.Trimesh:
+    """``trimesh.creation.cylinder(radius, height, sections, segment, transform)`` through :func:`fast_revolve`."""
+    if segment is not None:
+        transform, height = trimesh.creation._segment_to_cylinder(segment=segment)
+    if height is None:
+        raise ValueError("either `height` or `segment` must be passed!")
+    half = abs(float(height)) / 2.0
+    linestring = [[0, -half], [radius, -half], [radius, half], [0, half]]
+    metadata = {"shape": "cylinder", "height": height, "radius": radius}
+    return fast_revolve(linestring, sections=sections, transform=transform, metadata=metadata)
+
+
 def _cyl(r: float, z0: float, z1: float, xy: tuple[float, float] = (0.0, 0.0), sections: int = 20) -> trimesh.Trimesh:
     """Vertical cylinder from z0 to z1."""
-    return trimesh.creation.cylinder(radius=r, height=z1 - z0, sections=sections,
-                                     transform=tf(None, (xy[0], xy[1], 0.5 * (z0 + z1))))
+    return fast_cylinder(radius=r, height=z1 - z0, sections=sections, transform=tf(None, (xy[0], xy[1], 0.5 * (z0 + z1))))
 
 
 def _rod(p0: np.ndarray, p1: np.ndarray, r: float, sections: int = 12) -> trimesh.Trimesh:
     """Cylinder between two points (legs, bars)."""
-    return trimesh.creation.cylinder(radius=r, segment=np.array([p0, p1], dtype=float), sections=sections)
+    return fast_cylinder(radius=r, segment=np.array([p0, p1], dtype=float), sections=sections)
 
 
 def _revolve(profile: np.ndarray, sections: int = 24) -> trimesh.Trimesh:
@@ -84,7 +155,7 @@ def _revolve(profile: np.ndarray, sections: int = 24) -> trimesh.Trimesh:
     profile = np.asarray(profile, dtype=float)
     if profile[0, 0] > 0 and not np.allclose(profile[0], profile[-1]):
         profile = np.vstack([profile, profile[:1]])  # a ring section: close the loop
-    m = trimesh.creation.revolve(profile, sections=sections)
+    m = fast_revolve(profile, sections=sections)
     if m.volume < 0:
         m.invert()
     return m
@@ -221,8 +292,8 @@ def office_chair(rng: np.random.Generator, k: float) -> list[Piece]:
         R = rot_z(2 * np.pi * i / 5)
         base.append(_box((L, 0.045 * k, 0.035 * k), R @ [L / 2, 0, 2 * cr + 0.03 * k], R))
         base.append(_box((0.02 * k, 0.02 * k, 0.035 * k), R @ [L - 0.01 * k, 0, 2 * cr + 0.005 * k], R))
-        wheels.append(trimesh.creation.cylinder(cr, 0.022 * k, sections=12,
-                                                transform=tf(R @ rot_x(np.pi / 2) @ rot_z(np.pi / 12), R @ [L - 0.01 * k, 0, cr])))
+        wheels.append(fast_cylinder(cr, 0.022 * k, sections=12,
+                                     transform=tf(R @ rot_x(np.pi / 2) @ rot_z(np.pi / 12), R @ [L - 0.01 * k, 0, cr])))
     base.append(_cyl(0.045 * k, 2 * cr + 0.01 * k, 2 * cr + 0.07 * k))
     base.append(_cyl(0.03 * k, 2 * cr + 0.07 * k, hs - 0.08 * k, sections=16))
     base.append(_box((0.22 * k, 0.18 * k, 0.03 * k), (0.0, 0.0, hs - 0.085 * k)))
