@@ -339,6 +339,7 @@ def _place_robot(rng: np.random.Generator, scene: Scene, person: _Person, band: 
     half = (scene.room.size[0] / 2, scene.room.size[1] / 2)
     intr = Intrinsics.kinect_v1(scene.sensor.width, scene.sensor.height)
     D = P[:2] - (hx, hy)
+    DD, H0 = float(D @ D), np.array([hx, hy])  # the same for every try
     for _ in range(tries):
         d = rng.uniform(lo, hi)
         phi = math.radians(rng.uniform(-FACING_DEG, FACING_DEG) if facing else rng.uniform(-180.0, 180.0))
@@ -348,10 +349,10 @@ def _place_robot(rng: np.random.Generator, scene: Scene, person: _Person, band: 
             continue
         u = np.array([math.cos(heading + phi), math.sin(heading + phi)])
         bu = float(u @ D)
-        disc = bu * bu - float(D @ D) + r2
+        disc = bu * bu - DD + r2
         if disc < 0:
             continue
-        C = np.array([hx, hy]) + (bu + math.sqrt(disc)) * u
+        C = H0 + (bu + math.sqrt(disc)) * u
         look = P[:2] - C
         r = float(np.hypot(*look))
         elev = math.degrees(math.atan2(dz, r))
