@@ -16,7 +16,7 @@ Methods (``DirectionConfig.method``):
   not from the human centre. With fewer than ``min_arm_points`` arm points it falls back
   to ``"tip-line"``: an iteratively reweighted (Tukey) line through the points within
   ``finger_length`` of the outermost points along the signed v0.
-- ``"finger"`` (ours, the best): the index finger itself. The arm axis above gives the rough
+- ``"finger"`` (ours): the index finger itself. The arm axis above gives the rough
   direction and the sign; the fingertip is the mean of the outermost ``tip_share`` of the hand
   points along it. Every line from the tip through a hand point ``finger_min`` to
   ``finger_search`` metres behind it (within ``finger_cone_deg`` of the arm axis, at most
@@ -32,7 +32,7 @@ Methods (``DirectionConfig.method``):
   Otherwise (the finger hidden behind the fist or foreshortened, or missing from the depth) the
   arm axis is the answer. Dev sets (ground-truth boxes): close 2.5, mid 3.5, far 9 deg mean
   where the finger is found; the far band mostly falls back to the arm axis.
-- ``"finger+"`` (ours): ``"finger"`` plus the colour image where the depth shows no finger (the
+- ``"finger+"`` (ours, the best; the pipeline's default): ``"finger"`` plus the colour image where the depth shows no finger (the
   far band mostly: the finger is 2-3 px wide, its depth is noise or missing). Skin is the hand
   segment's colour (chromaticity and log brightness within ``image_colour`` robust scales) in the
   hand box grown by ``image_grow``, not more than ``image_depth_gate`` behind the hand, connected
@@ -41,10 +41,12 @@ Methods (``DirectionConfig.method``):
   (``image_max_ring``); the arm axis is then turned into the plane through the camera centre and
   the finger's image line (its component across that plane dropped), when that turns it by at most
   ``image_gate_deg`` and the arm axis is not (nearly) along the line of sight
-  (``image_foreshortening``). The depth keeps the out-of-image-plane part. Dev sets (seeds 404,
-  606, 707, ground-truth boxes): mean 8.54 -> 8.41 deg; a thin image finger is found in ~1/6 of
-  the frames that fall back to the arm axis (mid and close hands show the finger over the palm).
-  Also: with a weak arm, both ends of the principal axis are tried for a thin finger too (a few
+  (``image_foreshortening``). The depth keeps the out-of-image-plane part; a thin image finger is
+  found in ~1/4 of the frames that fall back to the arm axis (mid and close hands show the finger
+  over the palm). Dev sets (seeds 404, 606, 707, ground-truth boxes), mean "finger" -> "finger+":
+  8.54 -> 7.51 deg (close 6.32 -> 5.47, mid 7.91 -> 6.92, far 12.64 -> 11.31).
+  Also: the finger may leave the arm axis by up to ``plus_gate_deg`` (45: wrist deviation up to
+  20 deg each way plus the arm axis's own error, which aims at the hand's centroid); with a weak arm, both ends of the principal axis are tried for a thin finger too (a few
   stray arm pixels give an axis across the hand), and a depth finger found with a strong arm is
   averaged with the arm axis, the finger's weight 1 / (1 + (z / ``finger_blend_depth``) **
   ``finger_blend_power``) at the hand's depth z (the finger's depth noise grows as z^2, the arm
@@ -67,7 +69,7 @@ wrist end); p1 - p2 is parallel to the direction and p1 is nearer the target.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -113,6 +115,7 @@ class DirectionConfig:
     finger_gate_deg: float = 35.0
     finger_other_end: float = 0.2
     finger_other_end_arm: int = 30
+    plus_gate_deg: float = 45.0
     finger_blend_depth: float = 2.75
     finger_blend_power: float = 4.0
     image_grow: float = 0.1
@@ -419,6 +422,8 @@ def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: Directi
     if len(dirs) > cfg.finger_candidates:
         dirs = dirs[np.linspace(0, len(dirs) - 1, cfg.finger_candidates).astype(np.int64)]
     near = q[dist <= dmax]
+    if len(near) > 1500:  # a close hand: every k-th pixel is plenty
+        near = near[:: int(math.ceil(len(near) / 1500))]
     t = -(near @ dirs.T)
     lat = np.abs(near @ np.stack([-dirs[:, 1], dirs[:, 0]], axis=1).T)
     d = dirs[int(np.argmax(((t > -0.5) & (t < dmax) & (lat < rad)).sum(axis=0)))]
@@ -457,7 +462,7 @@ def _finger_plus(points: np.ndarray, human: np.ndarray | None, cfg: DirectionCon
     rough = _arm_axis(points, human, cfg, arm)
     if rough is None:
         return None
-    out = _finger(points, human, cfg, arm, pca_ends=True)
+    out = _finger(points, human, replace(cfg, finger_gate_deg=cfg.plus_gate_deg), arm, pca_ends=True)
     if out is None:
         return None
     if not np.array_equal(out[0], rough[0]):

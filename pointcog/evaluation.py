@@ -160,7 +160,7 @@ def chose_target(candidate: Any, mask: np.ndarray, target_instance: int) -> bool
 
 
 def eval_target(samples: Iterable[Any], ray: str = "estimated", methods: Sequence[str] = target_stage.METHODS,
-                direction_method: str = "finger", objects_config: ObjectsConfig = ObjectsConfig(),
+                direction_method: str = "finger+", objects_config: ObjectsConfig = ObjectsConfig(),
                 segment_config: SegmentConfig | None = None, min_target_pixels: int = 200) -> dict[str, Any]:
     """Success per target method (Tables 3.1-3.2) with the ``estimated`` or the ``truth`` ray.
 

@@ -35,10 +35,10 @@ STAGES = ("segment", "direction", "objects", "target")
 @dataclass(frozen=True)
 class PipelineConfig:
     """One config per stage. The default uses our best methods (hand segment choice "ours",
-    direction "finger", target "ray-likelihood"); ``thesis()`` the thesis's."""
+    direction "finger+", target "ray-likelihood"); ``thesis()`` the thesis's."""
 
     segment: SegmentConfig = OURS
-    direction: DirectionConfig = DirectionConfig(method="finger")
+    direction: DirectionConfig = DirectionConfig(method="finger+")
     objects: ObjectsConfig = ObjectsConfig()
     target: TargetConfig = TargetConfig(method="ray-likelihood")
 
