@@ -220,9 +220,10 @@ _MERGED: dict[tuple, tuple[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]]] = 
 
 
 def _shared_mesh_ids() -> frozenset[int]:
-    from sim.robot import _cached_meshes
-
-    meshes = _cached_meshes()
+    robot = sys.modules.get("sim.robot")  # not loaded: there are no robot meshes (and no import here)
+    if robot is None:
+        return frozenset()
+    meshes = robot._cached_meshes()
     if _SHARED[0] is not meshes:
         _SHARED[:] = [meshes, frozenset(id(m) for m in meshes)]
     return _SHARED[1]
