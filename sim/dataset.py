@@ -185,15 +185,15 @@ def _frame_files(spec: DatasetSpec, sim_frame: Any, index: int, scene_index: int
 
 
 def render_scene(spec: DatasetSpec, scene_index: int, world: Any, encoder: Any = None) -> dict[str, Any]:
-    """Every file of one scene's frames as {relative path: bytes}, built in the open ``world`` (which
-    frames do not depend on: PyBullet only holds collision bodies here, and it is reset between scenes);
+    """Every file of one scene's frames as {relative path: bytes}, built in the open ``world`` without
+    collision bodies (frames do not depend on them and the robot is placed, never driven);
     with ``encoder``, PNGs come as futures (see :func:`_frame_files`)."""
     from sim.simulation import Simulation
 
     files: dict[str, bytes] = {}
     scene = scene_of(spec, scene_index)
     views = views_of(spec, scene, scene_index)
-    sim = Simulation(scene, world=world)
+    sim = Simulation(scene, world=world, collisions=False)
     try:
         for v, robot in enumerate(views):
             if v > 0:

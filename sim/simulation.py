@@ -54,10 +54,13 @@ class SimFrame:
 class Simulation:
     """Owns the world, the bodies and the renderer of one scene."""
 
-    def __init__(self, scene: Scene, world: World | None = None) -> None:
+    def __init__(self, scene: Scene, world: World | None = None, collisions: bool = True) -> None:
         """``world``: an open World to build in (reset first, and reset again by ``close``, which then
-        leaves it connected for its owner to reuse); by default the simulation makes and owns its own."""
+        leaves it connected for its owner to reuse); by default the simulation makes and owns its own.
+        ``collisions=False`` leaves out the collision bodies of the objects, the person and the walls
+        (the frames do not depend on them; only driving does): for renderers that never move the robot."""
         self.scene = scene
+        self.collisions = collisions
         self.seed = scene.seed
         self.intrinsics = Intrinsics.kinect_v1(scene.sensor.width, scene.sensor.height)
         self.profile = get_profile(scene.sensor.profile)
@@ -102,7 +105,8 @@ class Simulation:
         for k, spec in enumerate(sc.objects):
             obj = scene_object(self.seed, spec.id, spec.class_name, spec.scale, spec.color)
             yaw = math.radians(spec.yaw_deg)
-            add_to_world(self.world, spec.id, obj, spec.x, spec.y, yaw)
+            if self.collisions:
+                add_to_world(self.world, spec.id, obj, spec.x, spec.y, yaw)
             pose = object_pose(spec.x, spec.y, yaw)
             iid = OBJECT_ID_BASE + k
             for j, part in enumerate(obj.parts):
@@ -121,6 +125,8 @@ class Simulation:
         self.human, self.human_pose, self.human_yaw = pose_person(self.seed, hs, self.target_point, (sc.robot.x, sc.robot.y))
         self.human_params = self.human.params
         self._show_human()
+        if not self.collisions:
+            return
         # The person is an obstacle for the robot: a static capsule on their footprint.
         col = p.createCollisionShape(p.GEOM_CYLINDER, radius=self.human.footprint_radius,
                                      height=self.human_params.height, physicsClientId=self.world.client)
@@ -149,6 +155,8 @@ class Simulation:
         for i, ((x, y), (ex, ey)) in enumerate(walls):
             wall = fast_box((ex, ey, h), _translation((x, y, h / 2)))
             room.append((VisualPart(f"wall{i}", wall, sc.room.wall_color, "wall", roughness=0.95), INSTANCE_IDS["wall"], np.eye(4)))
+            if not self.collisions:
+                continue
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[ex / 2, ey / 2, h / 2], physicsClientId=self.world.client)
             self.world.add_body(f"wall{i}", p.createMultiBody(0, col, basePosition=[x, y, h / 2], physicsClientId=self.world.client))
         r.add_merged("room", room)
@@ -250,6 +258,9 @@ class Simulation:
 
     def step(self, v: float, omega: float, dt: float = 1.0 / 30.0) -> bool:
         """Drive the robot for one time step; False when it bumped into something."""
+        if not self.collisions:
+            raise RuntimeError("this Simulation was built with collisions=False (for rendering only); build it with "
+                               "collisions=True to drive the robot")
         return self.robot.step(v, omega, dt)
 
     @property
