@@ -67,7 +67,7 @@ def main() -> int:
     for rgb, _ in items[:3]:
         det.run(rgb)
     frame_ms, human_ms, hand_ms, crop_ms = [], [], [], []
-    hx = np.zeros((1, 3, D.HAND_INPUT, D.HAND_INPUT), np.float32)
+    hx = np.zeros((1, 3, det.hand_size, det.hand_size), np.float32)
     for _ in range(args.repeats):
         for rgb, box in items:
             frame_ms.append(det.run(rgb).ms)

@@ -13,17 +13,32 @@ small top-down path back to stride 4:
    output stride 4 (40x32 cells), one class; stride-32 context for large,
    often cut-off, bodies.
 2. ``hand`` net: for each detected human, a square crop around the human's box
-   (padded, so an extended arm stays inside) resampled to 192x192, output stride 4
-   (48x48 cells), one class: the gesturing hand. The crop is never smaller than
-   96 source pixels, so far people are seen at (or above) native resolution: a
-   12-pixel hand stays 10-20 pixels wide, 3-5 heatmap cells. If no human is
+   (padded, so an extended arm stays inside) resampled to the hand net's input
+   side (256x256 for the shipped net, read from its ONNX file; 192 before),
+   output stride 4 (64x64 cells), one class: the gesturing hand. The crop is never
+   smaller than 96 source pixels, so far people are seen at about native
+   resolution (a full-body person 4.5 m away is about 240 px tall, a 300 px crop):
+   a 12-pixel hand stays 10-12 pixels wide, about 3 heatmap cells. If no human is
    found, the hand net runs once on the whole frame (a 640x640 square) so a hand
    seen without its body (very close range) is still found.
 
+Decoding (measured on a validation split, then on the held-out set). Both nets also
+see their input mirrored, in the same onnxruntime call, and the heatmaps and box
+sizes are averaged (``flip_*``); a box's centre and size are the heat-weighted
+average of the regressions in the 3x3 cells around its peak (``box_window``), not
+the peak cell's alone, which is what fixes most boxes that were found but missed
+IoU 0.5; a hand's score is weighted by the score of the human whose crop it came
+from (``hand_human_weight``). On the held-out set these took the previous nets
+from 0.82 to 0.86 hand AP50 (far band 0.78 to 0.82) and human AP50 from 0.966 to
+0.975; the 256-pixel hand net trained on more far-band data adds the rest (0.89,
+far 0.88). Most remaining misses are hands in front of the torso whose box takes
+in the forearm, and hands seen from behind the body.
+
 Only the gesturing hand is labelled in training; the other hand is a negative, so
-when both are visible the gesturing one scores higher. Both nets together hold
-under 0.2 M parameters (well under 1 MB of ONNX) and take a few milliseconds per
-frame on one thread. The ONNX sessions are created once per :class:`Detector`
+when both are visible the gesturing one scores higher (with the "relaxed" gesture
+both arms hang alike and the label is a coin toss). Both nets together hold about
+0.2 M parameters (under 1 MB of ONNX) and take about 4 ms per frame on one thread,
+mirrored passes included. The ONNX sessions are created once per :class:`Detector`
 (``threads`` sets onnxruntime's intra-op thread count). Blank, black, 1x1 or
 NaN images give an empty :class:`Detections` with a reason, never an exception.
 """
@@ -43,7 +58,7 @@ CLASSES = ("hand", "human")
 
 HUMAN_INPUT = (160, 128)  # (W, H) of the human net; the 640x480 frame is scaled to 160x120 and padded
 HUMAN_SCALE = 4.0  # frame pixels per human-net input pixel
-HAND_INPUT = 192  # side of the hand net's square input
+HAND_INPUT = 192  # default side of the hand net's square input (a model's own input size, read from its ONNX file, wins)
 STRIDE = 4  # output stride of both nets
 CROP_PAD = 0.12  # crop margin around a human box, as a fraction of its longer side, each side
 MIN_CROP = 96.0  # smallest crop side in frame pixels (never upsample more than 2x)
@@ -64,6 +79,19 @@ class DetectorConfig:
     #: A hand box lying mostly (this share of its area) inside a larger hand box is a part of it (a fingertip
     #: peak): it is dropped and the larger box keeps the higher score. 0 turns this off.
     part_inside: float = 0.0  # measured: 0.7 fixes split fingertips at close range but costs mid/far AP
+    #: Test-time mirroring: each net also sees its input flipped left-right (in the same batch), heatmaps and
+    #: box sizes are averaged with the mirrored output (both nets were trained with flips).
+    flip_human: bool = True
+    flip_hand: bool = True
+    #: Box decoding: centre and size averaged over the cells within this radius of a peak, weighted by
+    #: heat ** box_power (0: the peak cell's own regression, as in CenterNet).
+    box_window: int = 1
+    box_power: float = 2.0
+    #: A human's score is multiplied by (1 - w + w * the hand net's peak heat in its crop): a person has a
+    #: hand, a lamp or a coat stand that looks like a body does not (0 turns this off).
+    human_hand_weight: float = 0.0
+    #: A hand's score is multiplied by (1 - w + w * the score of the human whose crop it was found in) (0: off).
+    hand_human_weight: float = 0.5
     threads: int = 1
 
 
@@ -136,8 +164,13 @@ def warp_crop(rgb: np.ndarray, x0: float, y0: float, side: float, size: int = HA
     return cv2.warpAffine(rgb, M, (size, size), flags=interp, borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
 
 
-def decode(out: np.ndarray, threshold: float, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """CenterNet output (5,H,W): [heat, off_x, off_y, log_w, log_h] -> boxes (n,4) in input pixels, scores (n,)."""
+def decode(out: np.ndarray, threshold: float, k: int, window: int = 0, power: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    """CenterNet output (5,H,W): [heat, off_x, off_y, log_w, log_h] -> boxes (n,4) in input pixels, scores (n,).
+
+    Peaks are the 3x3 local maxima of the heatmap. ``window`` > 0: each peak's centre and log size are
+    the average over the (2 window + 1)^2 cells around it, weighted by heat ** ``power`` (each cell
+    votes with its own offset and size), instead of the peak cell's alone: less noisy boxes for small hands.
+    """
     heat = np.ascontiguousarray(out[0], dtype=np.float32)
     peaks = (heat >= cv2.dilate(heat, np.ones((3, 3), np.uint8))) & (heat >= threshold)
     ys, xs = np.nonzero(peaks)
@@ -146,12 +179,37 @@ def decode(out: np.ndarray, threshold: float, k: int) -> tuple[np.ndarray, np.nd
     scores = heat[ys, xs]
     order = np.argsort(-scores)[:k]
     ys, xs, scores = ys[order], xs[order], scores[order]
-    cx = (xs + out[1, ys, xs]) * STRIDE
-    cy = (ys + out[2, ys, xs]) * STRIDE
-    w = np.exp(np.clip(out[3, ys, xs], -3.0, 7.0))
-    h = np.exp(np.clip(out[4, ys, xs], -3.0, 7.0))
+    if window > 0:
+        H, W = heat.shape
+        d = np.arange(-window, window + 1)
+        gy = np.clip(ys[:, None, None] + d[None, :, None], 0, H - 1)  # (n, 2w+1, 1)
+        gx = np.clip(xs[:, None, None] + d[None, None, :], 0, W - 1)  # (n, 1, 2w+1)
+        inside = ((ys[:, None, None] + d[None, :, None] >= 0) & (ys[:, None, None] + d[None, :, None] < H)
+                  & (xs[:, None, None] + d[None, None, :] >= 0) & (xs[:, None, None] + d[None, None, :] < W))
+        wgt = heat[gy, gx].astype(np.float64) ** power * inside
+        wgt /= np.maximum(wgt.sum(axis=(1, 2), keepdims=True), 1e-12)
+        avg = lambda m: (m * wgt).sum(axis=(1, 2))  # noqa: E731
+        cx = avg(gx + out[1][gy, gx]) * STRIDE
+        cy = avg(gy + out[2][gy, gx]) * STRIDE
+        w = np.exp(avg(np.clip(out[3][gy, gx], -3.0, 7.0)))
+        h = np.exp(avg(np.clip(out[4][gy, gx], -3.0, 7.0)))
+    else:
+        cx = (xs + out[1, ys, xs]) * STRIDE
+        cy = (ys + out[2, ys, xs]) * STRIDE
+        w = np.exp(np.clip(out[3, ys, xs], -3.0, 7.0))
+        h = np.exp(np.clip(out[4, ys, xs], -3.0, 7.0))
     boxes = np.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], axis=1).astype(np.float32)
     return boxes, scores.astype(np.float32)
+
+
+def flip_average(out: np.ndarray, n: int) -> np.ndarray:
+    """Outputs (2n,5,H,W) of n inputs followed by their mirror images -> (n,5,H,W): heat and log sizes
+    averaged with the mirrored maps flipped back; offsets from the unmirrored pass (the stride grid is
+    symmetric when the input width is a multiple of the stride)."""
+    a, b = out[:n], out[n:, :, :, ::-1]
+    res = a.copy()
+    res[:, [0, 3, 4]] = (a[:, [0, 3, 4]] + b[:, [0, 3, 4]]) / 2
+    return res
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -230,6 +288,9 @@ class Detector:
         self.config = config
         self._human_in = human_session.get_inputs()[0].name  # type: ignore[attr-defined]
         self._hand_in = hand_session.get_inputs()[0].name  # type: ignore[attr-defined]
+        side = hand_session.get_inputs()[0].shape[-1]  # type: ignore[attr-defined]
+        #: side of the hand net's square input: the crop resolution it was trained for
+        self.hand_size = int(side) if isinstance(side, int) and side > 0 else HAND_INPUT
 
     @classmethod
     def load(cls, models_dir: str | Path | None = None, config: DetectorConfig = DetectorConfig(),
@@ -255,18 +316,34 @@ class Detector:
             rgb = np.ascontiguousarray(rgb)
             H, W = rgb.shape[:2]
             scale = W / HUMAN_INPUT[0]
-            out = self.human.run(None, {self._human_in: human_input(rgb)})[0][0]  # type: ignore[attr-defined]
-            hb, hs = decode(out, cfg.human_threshold, cfg.max_humans)
+            x = human_input(rgb)
+            if cfg.flip_human:
+                x = np.concatenate([x, x[:, :, :, ::-1]])
+            out = self.human.run(None, {self._human_in: np.ascontiguousarray(x)})[0]  # type: ignore[attr-defined]
+            out = flip_average(out, 1)[0] if cfg.flip_human else out[0]
+            hb, hs = decode(out, cfg.human_threshold, cfg.max_humans, cfg.box_window, cfg.box_power)
             hb = _clip(hb * scale, W, H)
             keep = nms(hb, hs, cfg.nms_iou) if len(hb) else []
             hb, hs = hb[keep].reshape(-1, 4), hs[keep]
             squares = [crop_square(tuple(b), W, H) for b in hb] or [whole_frame_square(W, H)]
-            batch = np.stack([normalise(warp_crop(rgb, *sq)) for sq in squares])
+            batch = np.stack([normalise(warp_crop(rgb, *sq, size=self.hand_size)) for sq in squares])
+            if cfg.flip_hand:
+                batch = np.ascontiguousarray(np.concatenate([batch, batch[:, :, :, ::-1]]))
             hand_out = self.hand.run(None, {self._hand_in: batch})[0]  # type: ignore[attr-defined]
+            if cfg.flip_hand:
+                hand_out = flip_average(hand_out, len(squares))
+            crop_human = hs.copy() if len(hb) else np.ones(1, np.float32)  # the human score behind each crop
+            if cfg.human_hand_weight > 0 and len(hb):
+                peak = hand_out[: len(hb), 0].reshape(len(hb), -1).max(axis=1)
+                hs = (hs * (1.0 - cfg.human_hand_weight + cfg.human_hand_weight * peak)).astype(np.float32)
+                order = np.argsort(-hs, kind="stable")
+                hb, hs = hb[order], hs[order]
             boxes, scores = [], []
-            for sq, o in zip(squares, hand_out):
-                b, s = decode(o, cfg.hand_threshold, cfg.max_hands)
-                f = sq[2] / HAND_INPUT
+            for sq, o, u in zip(squares, hand_out, crop_human):
+                b, s = decode(o, cfg.hand_threshold, cfg.max_hands, cfg.box_window, cfg.box_power)
+                if cfg.hand_human_weight > 0:
+                    s = (s * (1.0 - cfg.hand_human_weight + cfg.hand_human_weight * float(u))).astype(np.float32)
+                f = sq[2] / self.hand_size
                 boxes.append(b * f + np.array([sq[0], sq[1], sq[0], sq[1]], np.float32))
                 scores.append(s)
             ab = np.concatenate(boxes) if boxes else np.zeros((0, 4), np.float32)

@@ -351,7 +351,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         from pointcog.train.detector import train
 
         info = train(args.data, str(out), epochs=args.epochs or 14, seed=args.seed, only=args.only, threads=args.threads,
-                     init=args.init, lr=args.lr or 4e-3)
+                     init=args.init, lr=args.lr or 4e-3, hand_input=args.hand_input, hand_window=args.hand_window,
+                     sat_max=args.sat_max, hue_deg=args.hue_deg)
     else:
         from pointcog.train.gesture import train as train_gesture
 
@@ -360,6 +361,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
     cmd = f"pointcog train {args.what} --data {args.data} --out {args.out} --seed {args.seed}"
     cmd += (f" --epochs {args.epochs}" if args.epochs else "") + (f" --only {args.only}" if args.only else "")
     cmd += (f" --init {args.init}" if args.init else "") + (f" --lr {args.lr}" if args.lr else "")
+    if args.what == "detector" and args.only != "human":
+        cmd += f" --hand-input {args.hand_input} --hand-window {args.hand_window}"
+        cmd += (f" --sat-max {args.sat_max}" if args.sat_max else "") + (f" --hue-deg {args.hue_deg}" if args.hue_deg else "")
     entries = {}
     for name, meta in info.items():
         e = models.entry(name, out / models.MODELS[name][0])
@@ -465,6 +469,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", choices=("human", "hand"), default=None, help="detector: train one of its two nets")
     p.add_argument("--init", default=None, help="warm start from the .pt weights in this folder")
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: detector 4e-3, gesture 3e-3)")
+    p.add_argument("--hand-input", type=int, default=192, help="detector: side of the hand net's crop in pixels (default 192)")
+    p.add_argument("--hand-window", type=int, default=128, help="detector: side of the hand net's training windows (default 128)")
+    p.add_argument("--sat-max", type=float, default=None, help="detector: top of the hand net's saturation jitter (default 1 + 0.5 x 0.75)")
+    p.add_argument("--hue-deg", type=float, default=0.0, help="detector: hand net's hue jitter, degrees either way (default 0: none)")
     p.set_defaults(func=_cmd_train)
     return parser
 

@@ -61,15 +61,31 @@ def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: 
     return out
 
 
-def colour_jitter(img: np.ndarray, rng: np.random.Generator, strength: float = 1.0) -> np.ndarray:
-    """Heavy photometric jitter on a uint8 RGB image: gain, contrast, per-channel gain, saturation, gamma, blur, noise."""
+def hue_rotation(deg: float) -> np.ndarray:
+    """3x3 matrix rotating RGB colours by ``deg`` about the grey axis (a hue shift that keeps the grey level)."""
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    k = 1.0 / 3.0
+    r3 = math.sqrt(k)
+    return np.array([[c + (1 - c) * k, k * (1 - c) - r3 * s, k * (1 - c) + r3 * s],
+                     [k * (1 - c) + r3 * s, c + k * (1 - c), k * (1 - c) - r3 * s],
+                     [k * (1 - c) - r3 * s, k * (1 - c) + r3 * s, c + k * (1 - c)]], np.float32)
+
+
+def colour_jitter(img: np.ndarray, rng: np.random.Generator, strength: float = 1.0, sat_max: float | None = None,
+                  hue_deg: float = 0.0) -> np.ndarray:
+    """Heavy photometric jitter on a uint8 RGB image: gain, contrast, per-channel gain, saturation, gamma, blur, noise.
+
+    ``sat_max`` replaces the top of the saturation factor's range (1 + 0.5 strength); ``hue_deg`` > 0 adds a hue
+    rotation of up to that many degrees either way (both off: the original jitter, draw for draw)."""
     x = img.astype(np.float32) / 255.0
     if rng.uniform() < 0.2:
         k = int(rng.choice([3, 5]))
         x = cv2.GaussianBlur(x, (k, k), 0)
     gray = x.mean(axis=2, keepdims=True)
-    sat = rng.uniform(1 - 0.7 * strength, 1 + 0.5 * strength) if rng.uniform() > 0.05 else 0.0
+    sat = rng.uniform(1 - 0.7 * strength, 1 + 0.5 * strength if sat_max is None else sat_max) if rng.uniform() > 0.05 else 0.0
     x = gray + (x - gray) * sat
+    if hue_deg > 0:
+        x = x @ hue_rotation(float(rng.uniform(-hue_deg, hue_deg))).T
     x = x * rng.uniform(1 - 0.25 * strength, 1 + 0.25 * strength, size=3).astype(np.float32)
     m = x.mean()
     x = (x - m) * rng.uniform(1 - 0.4 * strength, 1 + 0.4 * strength) + m

@@ -15,7 +15,10 @@ from pointcog.train.common import Frames, centernet_loss, centernet_target, colo
 HUMAN_WIDTHS = (16, 32, 64, 128)
 HAND_WIDTHS = (16, 32, 64, 112)
 JITTER = 0.75  # strength of the photometric jitter
-HAND_TRAIN = 128  # the hand net is fully convolutional: it trains on 128x128 windows of its 192x192 crop
+#: Extra photometric range of the hand net's training (``--sat-max``, ``--hue-deg``; None/0: the original jitter)
+HAND_SAT_MAX: float | None = None
+HAND_HUE_DEG = 0.0
+HAND_TRAIN = 128  # the hand net is fully convolutional: it trains on HAND_TRAIN-square windows of its crop
 
 
 def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool):
@@ -39,7 +42,10 @@ def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool):
     return D.normalise(x), heat, reg, mask
 
 
-def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool):
+def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, side_in: int = D.HAND_INPUT,
+                window: int = HAND_TRAIN, sat_max: float | None = None, hue_deg: float = 0.0):
+    """One hand-net sample: the crop around the (jittered) human box at ``side_in`` pixels, in training a
+    ``window``-square part of it holding the hand's centre."""
     img = fr.rgb[i]
     H, W = img.shape[:2]
     hb = fr.human[i]
@@ -57,13 +63,13 @@ def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool):
         x0, y0, side = D.crop_square(tuple(b), W, H)
         if augment:
             side *= rng.uniform(0.9, 1.12)
-    s = D.HAND_INPUT / side
+    s = side_in / side
     M = np.array([[s, 0, -x0 * s], [0, s, -y0 * s]], np.float64)
     if augment and rng.uniform() < 0.5:
-        M = np.array([[-1, 0, D.HAND_INPUT], [0, 1, 0]], np.float64) @ np.vstack([M, [0, 0, 1]])
-    size = D.HAND_INPUT
-    if augment:  # a HAND_TRAIN window of the crop, holding the hand's centre when there is one
-        size, slack = HAND_TRAIN, D.HAND_INPUT - HAND_TRAIN
+        M = np.array([[-1, 0, side_in], [0, 1, 0]], np.float64) @ np.vstack([M, [0, 0, 1]])
+    size = side_in
+    if augment:  # a window of the crop, holding the hand's centre when there is one
+        size, slack = window, side_in - window
         lo, hi = 0.0, float(slack)
         if fr.hand[i] is not None:
             hbx = map_box(fr.hand[i], M)
@@ -76,7 +82,7 @@ def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool):
         M[:, 2] -= np.round(np.array([ox, oy]) / 4) * 4  # whole cells keep the stride grid
     x = warp(img, M, (size, size))
     if augment:
-        x = colour_jitter(x, rng, JITTER)
+        x = colour_jitter(x, rng, JITTER, sat_max=sat_max, hue_deg=hue_deg)
     boxes = [] if fr.hand[i] is None else [map_box(fr.hand[i], M)]
     n = size // 4
     heat, reg, mask = centernet_target(boxes, n, n, 4, size, size)
@@ -84,7 +90,11 @@ def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool):
 
 
 def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, batch: int = 32, lr: float = 4e-3,
-              threads: int = 1, init: str | None = None, log=print) -> dict:
+              threads: int = 1, init: str | None = None, hand_input: int = D.HAND_INPUT, hand_window: int = HAND_TRAIN,
+              sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG, log=print) -> dict:
+    """``hand_input``: side of the hand net's crop (exported as its fixed input size, which the detector reads back)."""
+    import functools
+
     import torch
 
     from pointcog.train.nets import CenterNet, export_onnx
@@ -96,7 +106,9 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
         sample, shape = human_sample, (1, 3, D.HUMAN_INPUT[1], D.HUMAN_INPUT[0])
     else:
         net = CenterNet(HAND_WIDTHS, deep=False, size_prior=20.0)
-        sample, shape = hand_sample, (1, 3, D.HAND_INPUT, D.HAND_INPUT)
+        sample = functools.partial(hand_sample, side_in=hand_input, window=min(hand_window, hand_input), sat_max=sat_max,
+                                   hue_deg=hue_deg)
+        shape = (1, 3, hand_input, hand_input)
     if init:  # warm start from an earlier run's weights (same architecture)
         net.load_state_dict(torch.load(str(Path(init) / f"{kind}.pt"), weights_only=True))
         log(f"[{kind}] warm start from {init}/{kind}.pt")
@@ -131,12 +143,17 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     out_path.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(net, torch.zeros(shape), str(out_path))
     torch.save(net.state_dict(), str(out_path.with_suffix(".pt")))
-    return {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "frames": n, "init": init, "seconds": round(time.perf_counter() - t0, 1),
+    info = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "frames": n, "init": init, "seconds": round(time.perf_counter() - t0, 1),
             "params": int(sum(p.numel() for p in net.parameters()))}
+    if kind == "hand":
+        info.update(input=hand_input, window=min(hand_window, hand_input), sat_max=sat_max, hue_deg=hue_deg)
+    return info
 
 
 def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None = None, threads: int = 1,
-          limit: int = 0, init: str | None = None, lr: float = 4e-3, log=print) -> dict:
+          limit: int = 0, init: str | None = None, lr: float = 4e-3, hand_input: int = D.HAND_INPUT,
+          hand_window: int = HAND_TRAIN, sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG,
+          log=print) -> dict:
     """Train the human and hand nets on the train split of ``data`` (comma-separated folders are joined);
     write human.onnx and hand.onnx into ``out``."""
     fr = load_frames(data, ("train",), limit=limit)
@@ -147,6 +164,7 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
         if only and kind != only:
             continue
         info[kind] = train_net(kind, fr, outd / f"{kind}.onnx", epochs, seed + (0 if kind == "human" else 1), threads=threads,
-                               init=init, lr=lr, log=log)
+                               init=init, lr=lr, hand_input=hand_input, hand_window=hand_window,
+                               sat_max=sat_max, hue_deg=hue_deg, log=log)
         (outd / f"{kind}.train.json").write_text(json.dumps({**info[kind], "data": str(data)}, indent=1))
     return info

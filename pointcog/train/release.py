@@ -25,6 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="assets/models")
     ap.add_argument("--datasets-json", default=None, help="a JSON file describing how the datasets were made")
     ap.add_argument("--training-json", default=None, help="a JSON file describing the training runs (warm-start chains)")
+    ap.add_argument("--extra-json", default=None, help="a JSON object of further top-level entries (architecture, latency, ...)")
     args = ap.parse_args(argv)
 
     from pointcog import models
@@ -47,6 +48,9 @@ def main(argv: list[str] | None = None) -> int:
         manifest["datasets"] = json.loads(Path(args.datasets_json).read_text())
     if args.training_json:
         manifest["training"] = json.loads(Path(args.training_json).read_text())
+    if args.extra_json:
+        extra = json.loads(Path(args.extra_json).read_text())
+        manifest.update({k: v for k, v in extra.items() if k not in ("models", "metrics", "total_bytes")})
     (out / models.MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
 
     det = Detector.load(out, threads=1)

@@ -135,3 +135,26 @@ def test_onnx_export_round_trip(tmp_path):
             want = net(x).numpy()
         got = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"input": x.numpy()})[0]
         np.testing.assert_allclose(got, want, atol=1e-4, rtol=0)
+
+
+def test_hand_crop_size_comes_from_the_model(detector):
+    side = detector.hand.get_inputs()[0].shape[-1]
+    assert detector.hand_size == side and models.load_manifest()["models"]["hand"]["training"].get("input", 192) == side
+
+
+def test_decoding_window_and_mirror_average():
+    from pointcog.detect import decode, flip_average
+
+    out = np.zeros((5, 16, 16), np.float32)
+    out[0, 6, 5], out[0, 6, 4], out[0, 5, 5] = 0.9, 0.5, 0.4  # one peak with a shoulder
+    out[1:3] = 0.5
+    out[3], out[4] = np.log(12.0), np.log(20.0)  # every cell votes for the same box
+    b0, s0 = decode(out, 0.3, 3, window=0)
+    b1, s1 = decode(out, 0.3, 3, window=1, power=2.0)
+    assert len(b0) == len(b1) == 1 and s0[0] == s1[0] == pytest.approx(0.9)
+    np.testing.assert_allclose(b0[0], [(5.5) * 4 - 6, 6.5 * 4 - 10, 5.5 * 4 + 6, 6.5 * 4 + 10], atol=1e-5)
+    assert b1[0, 2] - b1[0, 0] == pytest.approx(12.0, abs=1e-4) and b1[0, 3] - b1[0, 1] == pytest.approx(20.0, abs=1e-4)
+    assert b1[0, 0] < b0[0, 0] and b1[0, 1] < b0[0, 1]  # pulled towards the shoulder cells (left, above)
+    assert decode(out, 0.95, 3, window=1)[0].shape == (0, 4)
+    pair = np.stack([out, out[:, :, ::-1]])  # an input and its mirror image give the same maps back
+    np.testing.assert_allclose(flip_average(pair, 1)[0], out, atol=1e-6)
