@@ -292,6 +292,20 @@ def _arm_axis(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig
     return _tip_line(points, human, cfg)
 
 
+def _candidate_directions(cand: np.ndarray, axis: np.ndarray, cone_deg: float, n_max: int) -> np.ndarray | None:
+    """Unit directions from the tip back to each candidate offset (tip-relative) that lie within
+    ``cone_deg`` of ``axis``, at most ``n_max`` picked evenly; None when there are none (3D or 2D)."""
+    if len(cand) == 0:
+        return None
+    dirs = -cand / np.linalg.norm(cand, axis=1, keepdims=True)
+    dirs = dirs[dirs @ axis > math.cos(math.radians(cone_deg))]
+    if len(dirs) == 0:
+        return None
+    if len(dirs) > n_max:
+        dirs = dirs[np.linspace(0, len(dirs) - 1, n_max).astype(np.int64)]
+    return dirs
+
+
 def _finger_line(points: np.ndarray, a: np.ndarray, cfg: DirectionConfig) -> tuple[np.ndarray, np.ndarray, float] | None:
     """The finger from the tip at the ``a`` end of the hand (module docstring): (direction, its
     inlier points, ring / inside share), or None when no thin line within the gate leaves the tip."""
@@ -301,15 +315,10 @@ def _finger_line(points: np.ndarray, a: np.ndarray, cfg: DirectionConfig) -> tup
     q = points - tip
     dist = np.linalg.norm(q, axis=1)
     near = q[dist <= cfg.finger_search]
-    cand = q[(dist >= cfg.finger_min) & (dist <= cfg.finger_search)]
-    if len(cand) == 0:
+    dirs = _candidate_directions(q[(dist >= cfg.finger_min) & (dist <= cfg.finger_search)], a, cfg.finger_cone_deg,
+                                 cfg.finger_candidates)
+    if dirs is None:
         return None
-    dirs = -cand / np.linalg.norm(cand, axis=1, keepdims=True)
-    dirs = dirs[dirs @ a > math.cos(math.radians(cfg.finger_cone_deg))]
-    if len(dirs) == 0:
-        return None
-    if len(dirs) > cfg.finger_candidates:
-        dirs = dirs[np.linspace(0, len(dirs) - 1, cfg.finger_candidates).astype(np.int64)]
     r2 = cfg.finger_radius ** 2
     sq = (near * near).sum(axis=1)
 
@@ -412,15 +421,9 @@ def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: Directi
     dist = np.linalg.norm(q, axis=1)
     dmin, dmax = cfg.image_min * ppm, cfg.image_search * ppm
     rad = max(cfg.image_min_radius_px, cfg.image_radius * ppm)
-    cand = q[(dist >= dmin) & (dist <= dmax)]
-    if len(cand) == 0:
+    dirs = _candidate_directions(q[(dist >= dmin) & (dist <= dmax)], g, cfg.image_cone_deg, cfg.finger_candidates)
+    if dirs is None:
         return None
-    dirs = -cand / np.linalg.norm(cand, axis=1, keepdims=True)
-    dirs = dirs[dirs @ g > math.cos(math.radians(cfg.image_cone_deg))]
-    if len(dirs) == 0:
-        return None
-    if len(dirs) > cfg.finger_candidates:
-        dirs = dirs[np.linspace(0, len(dirs) - 1, cfg.finger_candidates).astype(np.int64)]
     near = q[dist <= dmax]
     if len(near) > 1500:  # a close hand: every k-th pixel is plenty
         near = near[:: int(math.ceil(len(near) / 1500))]
