@@ -7,12 +7,15 @@ pointing; it reads ``info["bumped"]`` as its bumper):
 1. perceive: the shipped detector gives the hand and human boxes, :class:`pointcog.Pipeline`
    the pointing ray and the selected floor object; its cloud (with its pieces, in the
    odometry frame) gives a descriptor that the robot's :class:`pointcog.memory.ObjectsMemory`
-   (empty at the start of an episode) recognises: answer that label;
-2. not recognised: plan an orbit around the object (:func:`sim.learning.plan_orbit`: the
+   (empty at the start of an episode) recognises with confidence >= 0.45: answer that label.
+   Nothing found: look again, turning to the detected person and stepping closer every other
+   frame, for up to 8 frames;
+2. otherwise: plan an orbit around the object (:func:`sim.learning.plan_orbit`: the
    other objects and the person are obstacles), drive the viewpoints with the env's discrete
    (v, omega) levels, face the object at each, segment it (:func:`pointcog.objects.run`, the
-   candidate nearest the tracked position), then learn the views as a new class and answer
-   "new" (labels and memory class ids agree: both count the "new" answers).
+   candidate nearest the tracked position). After 4 views (the first frame's included), when 3
+   are recognised as one class, answer that class; else drive on, learn the views as a new
+   class and answer "new" (the env's labels count the "new" answers; memory class ids map to them).
 
 :class:`PointingDirectionBaseline` answers ``pointcog/PointingDirection-v0`` with the
 pipeline's ray. :func:`run_baseline` runs either on a list of episode seeds.
