@@ -115,7 +115,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     try:
         summary = run_session(args.scenes, args.out, RunConfig(boxes=args.boxes, seed=args.seed, n_views=args.views),
-                              episodes=args.episodes, record=args.record)
+                              episodes=args.episodes, record=args.record, memory=args.memory)
     except RunError as exc:
         print(f"pointcog run: {exc}", file=sys.stderr)
         return 2
@@ -456,6 +456,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="hand/human boxes: the shipped detector (default) or the ground truth")
     p.add_argument("--views", type=int, default=20, help="N_s views collected by a learning orbit")
     p.add_argument("--record", default=None, metavar="FILE.rrd", help="also write a Rerun recording (pip install 'pointcog[rerun]')")
+    p.add_argument("--memory", default=None, metavar="MEMORY.json",
+                   help="start from the memory a previous run saved (its out/memory.json) instead of an empty one")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=_cmd_run)
 

@@ -407,14 +407,26 @@ def summarise(episodes: list[Episode], config: RunConfig, memory: ObjectsMemory,
 
 
 def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig(), episodes: int | None = None,
-                record: str | Path | None = None, log: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """``pointcog run``: every episode, then ``out/episodes/NNN.json``, ``summary.json``, ``report.html``."""
+                record: str | Path | None = None, log: Callable[[str], None] | None = None,
+                memory: str | Path | None = None) -> dict[str, Any]:
+    """``pointcog run``: every episode, then ``out/episodes/NNN.json``, ``summary.json``, ``report.html``.
+
+    ``memory``: start from a memory a run saved (``<out>/memory.json`` with its ``.npz``) instead of an
+    empty one: the robot then recognises what it learned in that run."""
     import json
+
+    from pointcog.memory import MemoryFileError
 
     from sim.report import write_report
 
     log = log or (lambda m: print(m, file=sys.stderr, flush=True))
     specs = episodes_from(path, episodes, config.seed)
+    start = None
+    if memory is not None:
+        try:
+            start = ObjectsMemory.load(memory)
+        except MemoryFileError as exc:
+            raise RunError(f"--memory: {exc} (give the memory.json a previous `pointcog run` wrote)") from None
     recorder = None
     if record is not None:
         from sim.rerun_log import RerunRecorder
@@ -422,7 +434,7 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
         recorder = RerunRecorder(record)
     out = Path(out)
     (out / "episodes").mkdir(parents=True, exist_ok=True)
-    session = Session(config, recorder=recorder)
+    session = Session(config, memory=start, recorder=recorder)
     done: list[Episode] = []
     try:
         for spec in specs:

@@ -62,6 +62,19 @@ def test_demo_decisions_match_the_ground_truth(demo):
     assert [c["name"] for c in s["memory"]["classes"]] == ["trash_can"]
 
 
+def test_a_saved_memory_starts_the_next_run(demo, tmp_path, capsys):
+    # the demo run's memory knows the can: a new run from it recognises the can at once
+    assert main(["run", str(SCENES / "demo.yaml"), "--out", str(tmp_path / "a"), "--memory", str(demo / "memory.json")]) == 0
+    ep = _load(tmp_path / "a", "episodes/001.json")
+    assert ep["decision"]["answer"] == "recognised" and ep["decision"]["class"] == "trash_can"
+    assert ep["checks"]["episode_correct"] and ep["memory"]["classes_before"] == ["trash_can"]
+    (tmp_path / "bad.json").write_text("{not json")
+    assert main(["run", str(SCENES / "demo.yaml"), "--out", str(tmp_path / "b"), "--memory", str(tmp_path / "bad.json")]) == 2
+    err = capsys.readouterr().err
+    assert "--memory" in err and "bad.json" in err
+    assert not (tmp_path / "b").exists()  # nothing written on a bad memory
+
+
 def test_same_scene_and_seed_give_identical_records_apart_from_timings(demo, tmp_path):
     assert main(["run", str(SCENES / "demo.yaml"), "--out", str(tmp_path)]) == 0
     assert _no_timings(_load(tmp_path, "episodes/001.json")) == _no_timings(_load(demo, "episodes/001.json"))
