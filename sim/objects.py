@@ -47,13 +47,24 @@ class FloorObject:
     triangles: int
 
     @functools.cached_property
-    def collision_vertices(self) -> np.ndarray:
-        """(M, 3) convex-hull vertices, computed on first use (1-2 ms: the scene sampler, which only
-        needs an object's size, never asks). The hull's points are all PyBullet needs (it builds the
-        convex shape itself): qhull directly, without trimesh's mesh repair, is ~30x faster."""
-        hull = np.ascontiguousarray(self.points[np.sort(ConvexHull(self.points).vertices)], dtype=float)
+    def collision_hull(self) -> tuple[np.ndarray, np.ndarray]:
+        """(M, 3) convex-hull vertices and (F, 3) triangle indices into them, computed on first use
+        (1-2 ms: the scene sampler, which only needs an object's size, never asks); qhull directly,
+        without trimesh's mesh repair, is ~30x faster."""
+        qh = ConvexHull(self.points)
+        order = np.sort(qh.vertices)
+        hull = np.ascontiguousarray(self.points[order], dtype=float)
+        index = np.full(len(self.points), -1, dtype=np.int64)
+        index[order] = np.arange(len(order))
+        faces = index[qh.simplices]
         hull.setflags(write=False)
-        return hull
+        faces.setflags(write=False)
+        return hull, faces
+
+    @property
+    def collision_vertices(self) -> np.ndarray:
+        """(M, 3) convex-hull vertices (see :attr:`collision_hull`)."""
+        return self.collision_hull[0]
 
 
 def _concatenate(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh:
@@ -144,8 +155,8 @@ def _recolor(obj: FloorObject, color: tuple[float, float, float]) -> FloorObject
     c = tuple(float(v) for v in np.clip(color, 0.0, 1.0))
     parts = tuple(VisualPart(pt.name, pt.mesh, c, pt.instance, pt.roughness, pt.metallic) for pt in obj.parts)
     out = FloorObject(obj.class_name, parts, obj.points, obj.footprint_radius, obj.height, obj.bounds, obj.triangles)
-    if "collision_vertices" in obj.__dict__:
-        out.__dict__["collision_vertices"] = obj.collision_vertices
+    if "collision_hull" in obj.__dict__:
+        out.__dict__["collision_hull"] = obj.collision_hull
     return out
 
 
@@ -167,16 +178,17 @@ def object_pose(x: float, y: float, yaw: float) -> np.ndarray:
     return T
 
 
-def hull_shape(client: int, vertices: np.ndarray) -> int:
-    """A PyBullet convex collision shape of ``vertices``, read from a temporary OBJ file.
+def hull_shape(client: int, vertices: np.ndarray, faces: np.ndarray) -> int:
+    """A PyBullet convex collision shape of the hull (``vertices``, triangle ``faces``), read from a
+    temporary OBJ file (PyBullet's OBJ reader needs the faces).
 
     ``createCollisionShape(GEOM_MESH, vertices=...)`` leaks (about 60 kB a shape of a few hundred
     points, never freed, not even by disconnecting: 115 MB over 2000 shapes); a shape loaded from
-    a file does not. The file holds the hull's points and faces at full float precision, so the
-    shape is the same convex hull.
+    a file does not. The file holds the hull's points at full float precision, so the shape is the
+    same convex hull.
     """
     v = np.ascontiguousarray(vertices, dtype=np.float64)
-    faces = ConvexHull(v).simplices + 1
+    faces = np.asarray(faces) + 1
     rows = [f"v {x!r} {y!r} {z!r}" for x, y, z in v.tolist()] + [f"f {a} {b} {c}" for a, b, c in faces.tolist()]
     fd, path = tempfile.mkstemp(prefix="pointcog-hull-", suffix=".obj")
     try:
@@ -195,7 +207,7 @@ def add_to_world(world: World, name: str, obj: FloorObject, x: float, y: float, 
     :func:`object_pose` until the body moves (and the object cannot topple).
     """
     cid = world.client
-    shape = hull_shape(cid, obj.collision_vertices)
+    shape = hull_shape(cid, *obj.collision_hull)
     quat = p.getQuaternionFromEuler([0.0, 0.0, float(yaw)], physicsClientId=cid)
     body = p.createMultiBody(baseMass=float(mass), baseCollisionShapeIndex=shape,
                              basePosition=[float(x), float(y), 0.0], baseOrientation=quat, physicsClientId=cid)
