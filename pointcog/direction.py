@@ -74,7 +74,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from pointcog.segment import HandSegment, _box_pixels
+from pointcog.segment import HandSegment, box_pixels
 from pointcog.stage import StageResult, Stopwatch
 from pointcog.types import Ray, RGBDFrame
 
@@ -157,7 +157,7 @@ def human_center(frame: RGBDFrame, human_box, min_range: float = 0.5, max_range:
     if human_box is None:
         return None
     h, w = frame.depth.shape
-    win = _box_pixels(human_box, h, w)
+    win = box_pixels(human_box, h, w)
     if win is None:
         return None
     x0, y0, x1, y1 = win

@@ -30,7 +30,7 @@ import cv2
 import numpy as np
 import scipy.ndimage
 
-from pointcog.segment import SegmentConfig, segment_grid
+from pointcog.segment import SegmentConfig, box_pixels, segment_grid
 from pointcog.stage import StageResult, Stopwatch
 from pointcog.types import Intrinsics, RGBDFrame
 
@@ -265,16 +265,11 @@ def _floor(frame: RGBDFrame, sample: np.ndarray, cfg: ObjectsConfig) -> tuple[np
 # --------------------------------------------------------------------------- exclusion
 
 
-def _box_window(box: Box, h: int, w: int) -> tuple[int, int, int, int] | None:
-    try:
-        x0, y0, x1, y1 = (float(b) for b in box)
-    except (TypeError, ValueError):
-        return None
-    if not all(math.isfinite(b) for b in (x0, y0, x1, y1)):
-        return None
-    x0, x1 = sorted((x0, x1))
-    y0, y1 = sorted((y0, y1))
-    return max(0, math.floor(x0)), max(0, math.floor(y0)), min(w - 1, math.ceil(x1)), min(h - 1, math.ceil(y1))
+def _box_window(box: Box | None, h: int, w: int) -> tuple[int, int, int, int] | None:
+    """Inclusive pixel window (x0, y0, x1, y1) of an xyxy box (:func:`pointcog.segment.box_pixels`,
+    whose window is half-open); None for no box, a malformed one or one outside the image."""
+    win = None if box is None else box_pixels(box, h, w)
+    return None if win is None else (win[0], win[1], win[2] - 1, win[3] - 1)
 
 
 @dataclass(frozen=True)

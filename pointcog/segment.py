@@ -163,7 +163,7 @@ def _offsets(cfg: SegmentConfig, step_u: float, step_v: float) -> list[tuple[int
     return out
 
 
-def _box_pixels(box: Box | None, h: int, w: int) -> tuple[int, int, int, int] | None:
+def box_pixels(box: Box | None, h: int, w: int) -> tuple[int, int, int, int] | None:
     """Integer window [x0, x1) x [y0, y1) covering a float xyxy box, clipped to the image; None if empty."""
     if box is None:
         return 0, 0, w, h
@@ -200,7 +200,7 @@ def segment_grid(
     depth = np.asarray(depth)
     h, w = depth.shape[:2]
     labels_full = np.full((h, w), -1, dtype=np.int32)
-    win = _box_pixels(region, h, w)
+    win = box_pixels(region, h, w)
     if win is None or h == 0 or w == 0:
         return labels_full
     x0, y0, x1, y1 = win
@@ -576,7 +576,7 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
     if hand_box is None:
         return _fail("no hand box")
     h, w = frame.depth.shape
-    win = _box_pixels(hand_box, h, w)
+    win = box_pixels(hand_box, h, w)
     if win is None:
         return _fail(f"hand box {tuple(hand_box)} is outside the {w}x{h} image or malformed")
     x0, y0, x1, y1 = win
