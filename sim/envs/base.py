@@ -108,11 +108,11 @@ class SimulatedRobotEnv(gym.Env):
             self._sim = None
         self._frame = None
 
-    def _drive(self, v_level: int, w_level: int) -> bool:
-        """Hold one motion command for a control period; False when the robot bumped into something."""
+    def _drive(self, v_fraction: float, w_fraction: float) -> bool:
+        """Hold (v, omega) = fractions of (v_max, omega_max) for a control period; False when the
+        robot bumped into something."""
         assert self._sim is not None
-        v = float(MOTION_LEVELS[v_level]) * self.v_max
-        w = float(MOTION_LEVELS[w_level]) * self.omega_max
+        v, w = float(v_fraction) * self.v_max, float(w_fraction) * self.omega_max
         ok = True
         for _ in range(self.substeps):
             ok = self._sim.step(v, w, PHYSICS_DT) and ok

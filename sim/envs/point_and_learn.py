@@ -155,7 +155,7 @@ class PointAndLearnEnv(SimulatedRobotEnv):
         reward = -0.005
         bumped = False
         if v != STILL or w != STILL:
-            bumped = not self._drive(v, w)
+            bumped = not self._drive(MOTION_LEVELS[v], MOTION_LEVELS[w])
             reward -= 0.1 if bumped else 0.0
         self._round_step += 1
         rd = self._rounds[self._round]
@@ -169,15 +169,11 @@ class PointAndLearnEnv(SimulatedRobotEnv):
             info_extra["decision"] = decision
             if self._round + 1 >= self.n_rounds:
                 info = self._info(**info_extra)
-                return self._observe_final(), float(reward), True, False, info
+                return self._observe(), float(reward), True, False, info  # the view after the last answer
             obs = self._start_round(self._round + 1)
         else:
             obs = self._observe()
         return obs, float(reward), False, False, self._info(**info_extra)
-
-    def _observe_final(self) -> dict[str, np.ndarray]:
-        """The last observation of the episode: the robot's view after its final answer."""
-        return self._observe()
 
     def _judge(self, answer: int, rd: Round) -> tuple[dict[str, Any], float]:
         is_new = rd.class_name not in self._labels

@@ -21,6 +21,7 @@ answer's error.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -47,8 +48,6 @@ class PointingDirectionEnv(SimulatedRobotEnv):
             raise ValueError(f"sampler={sampler!r}: use one of {', '.join(SAMPLER_PRESETS)}")
         base: SamplerConfig = SAMPLER_PRESETS[sampler]
         # pointing scenes only, in the thesis's band mix
-        from dataclasses import replace
-
         self.sampler = replace(base, pointing_ratio=1.0, band_weights=(41.0, 169.0, 77.0), profile=profile)
         self.max_steps, self.answer_norm = max_steps, float(answer_norm)
         self.action_space = spaces.Box(-1.0, 1.0, (5,), np.float32)
@@ -100,10 +99,7 @@ class PointingDirectionEnv(SimulatedRobotEnv):
         reward = -0.01
         bumped = False
         if a[0] != 0.0 or a[1] != 0.0:
-            ok = True
-            for _ in range(self.substeps):
-                ok = self._sim.step(float(a[0]) * self.v_max, float(a[1]) * self.omega_max) and ok
-            bumped = not ok
+            bumped = not self._drive(a[0], a[1])
             reward -= 0.1 if bumped else 0.0
         obs = self._observe()
         truncated = self._steps >= self.max_steps
