@@ -112,12 +112,15 @@ class PointAndLearnBaseline:
     def __init__(self, intrinsics: Intrinsics, config: BaselineConfig = BaselineConfig(), detector: Any = None,
                  pipeline: Pipeline | None = None, control_period: float = 0.5, v_max: float = 0.4,
                  omega_max: float = 1.2, max_round_steps: int = 200) -> None:
-        if detector is None:
-            from pointcog.detect import Detector
+        self.intrinsics, self.config = intrinsics, config
+        pipeline = pipeline or Pipeline()
+        if pipeline.detector is None:  # the pipeline's own detector path gives the hand and human boxes
+            if detector is None:
+                from pointcog.detect import Detector
 
-            detector = Detector.load(threads=1)
-        self.intrinsics, self.config, self.detector = intrinsics, config, detector
-        self.pipeline = pipeline or Pipeline()
+                detector = Detector.load(threads=1)
+            pipeline = Pipeline(pipeline.config, detector)
+        self.pipeline = pipeline
         self.period, self.v_max, self.omega_max = control_period, v_max, omega_max
         self.max_round_steps = max_round_steps
         self.reset()
@@ -163,8 +166,10 @@ class PointAndLearnBaseline:
         cfg = self.config
         frame = self._frame(obs)
         t0 = time.perf_counter()
-        per = self.pipeline.perceive(frame) if self.pipeline.detector is not None else self._perceive_with_detector(frame)
+        per = self.pipeline.perceive(frame)
         self._time("perceive", t0)
+        if "detect" in per.timings_ms:
+            self.ms.setdefault("detect", []).append(per.timings_ms["detect"])
         cand = per.target_object
         if cand is None:
             self._tries += 1
@@ -246,11 +251,6 @@ class PointAndLearnBaseline:
             return None
         cid, n = max(votes.items(), key=lambda kv: kv[1])
         return cid if n >= cfg.verify_votes else None
-
-    def _perceive_with_detector(self, frame: RGBDFrame):
-        det = self.detector.run(frame.rgb)
-        self.ms.setdefault("detect", []).append(det.ms)
-        return self.pipeline.perceive(frame, det.best("hand"), det.best("human"))
 
     def _finish(self) -> np.ndarray:
         """Learn the collected views as a new class and say so."""
