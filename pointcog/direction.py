@@ -51,7 +51,11 @@ Methods (``DirectionConfig.method``):
   averaged with the arm axis, the finger's weight 1 / (1 + (z / ``finger_blend_depth``) **
   ``finger_blend_power``) at the hand's depth z (the finger's depth noise grows as z^2, the arm
   axis's wrist-deviation error does not). Without a colour image (HandSegment.rgb None) only the
-  colour step is skipped.
+  colour step is skipped. Last, the answer is turned towards the camera by ``tilt_bias_deg`` +
+  ``tilt_bias_z2`` * z^2 degrees, its image direction kept (:func:`_untilt`): the depth sees the front
+  surface of a tapering finger and hand, and at range the thin parts' edge pixels read far, so every
+  depth-based line tilted away from the camera on the dev sets (by ~1.5 deg close and mid, ~3-4 deg
+  far; 7.51 -> 7.17 deg mean).
 
 Sign (all methods but arm-axis and finger, thesis rule): the end of the line is the pointing side when the vector
 from the hand centre to that end makes a positive dot product (angle below 90 deg) with the
@@ -130,6 +134,8 @@ class DirectionConfig:
     image_max_ring: float = 0.7
     image_foreshortening: float = 0.3
     image_gate_deg: float = 25.0
+    tilt_bias_deg: float = 1.25
+    tilt_bias_z2: float = 0.2
 
     def __post_init__(self) -> None:
         if self.method not in METHODS + ("tip-line",):
@@ -460,8 +466,33 @@ def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: Directi
     return out
 
 
+def _untilt(d: np.ndarray, points: np.ndarray, cfg: DirectionConfig) -> np.ndarray:
+    """``d`` turned towards the camera by tilt_bias_deg + tilt_bias_z2 * z^2 degrees (z: the hand's median
+    depth, m), in the plane through ``d`` and the line of sight to the hand's centroid (the image
+    direction is kept). The depth sees the front surface of a tapering finger and hand, and at range
+    the thin parts' edge pixels read far: lines fitted to them tilt away from the camera (dev sets:
+    ~1.5 deg close and mid, ~3-4 deg far)."""
+    delta = math.radians(cfg.tilt_bias_deg + cfg.tilt_bias_z2 * float(np.median(points[:, 2])) ** 2)
+    if delta == 0.0:
+        return d
+    c = points.mean(axis=0)
+    v = c / np.linalg.norm(c)
+    d = d / np.linalg.norm(d)
+    w = d - float(d @ v) * v
+    nw = float(np.linalg.norm(w))
+    if nw <= 1e-6:
+        return d  # along the line of sight: no image direction to keep
+    th = max(math.asin(float(np.clip(d @ v, -1.0, 1.0))) - delta, -0.5 * math.pi)
+    return math.cos(th) * (w / nw) + math.sin(th) * v
+
+
 def _finger_plus(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
                  seg: HandSegment) -> tuple[np.ndarray, np.ndarray] | None:
+    return _finger_plus_raw(points, human, cfg, arm, seg)
+
+
+def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
+                     seg: HandSegment) -> tuple[np.ndarray, np.ndarray] | None:
     rough = _arm_axis(points, human, cfg, arm)
     if rough is None:
         return None
@@ -521,6 +552,7 @@ def _run(segment: HandSegment, human: np.ndarray | None, cfg: DirectionConfig) -
         if m == "finger+":
             out = (_finger_plus(pts, human, cfg, arm, segment) if len(pts) == len(segment.points)
                    else _finger(pts, human, cfg, arm, pca_ends=True))
+            out = None if out is None else (_untilt(out[0], pts, cfg), out[1])
         else:
             out = (_arm_axis if m == "arm-axis" else _finger)(pts, human, cfg, arm)
     else:

@@ -211,5 +211,29 @@ def test_finger_plus_turns_the_arm_axis_onto_the_finger_seen_in_colour():
 def test_finger_plus_without_colour_is_finger(rng):
     hand, arm, human = _synthetic_hand(rng, (1, 0.3, -0.5))
     a = direction.run(_seg(hand, arm[:3]), human, DirectionConfig(method="finger"))
-    b = direction.run(_seg(hand, arm[:3]), human, DirectionConfig(method="finger+"))
+    b = direction.run(_seg(hand, arm[:3]), human, DirectionConfig(method="finger+", tilt_bias_deg=0.0, tilt_bias_z2=0.0))
     assert np.allclose(a.ray.direction, b.ray.direction)
+    # with the tilt-bias correction on: the same line turned towards the camera by 1.25 + 0.2 z^2 deg
+    c = direction.run(_seg(hand, arm[:3]), human, DirectionConfig(method="finger+"))
+    assert np.allclose(c.ray.direction, direction._untilt(a.ray.direction, hand, DirectionConfig()))
+
+
+@pytest.mark.parametrize("tilt_deg", [-60.0, -10.0, 0.0, 25.0, 80.0])
+def test_untilt_turns_towards_the_camera_keeping_the_image_direction(tilt_deg):
+    """A hand 3 m straight ahead (line of sight +z): a direction at ``tilt_deg`` out of the image plane
+    (positive: away from the camera) comes back at tilt_deg - (1.25 + 0.2 * 9) = tilt_deg - 3.05 deg,
+    its image direction (x, y) unchanged; 0 bias leaves it as it was."""
+    rng = np.random.default_rng(3)
+    pts = rng.normal(0, 0.02, (200, 3)) * [1, 1, 0] + [0, 0, 3.0]
+    az = math.radians(35.0)
+    t = math.radians(tilt_deg)
+    d = np.array([math.cos(t) * math.cos(az), math.cos(t) * math.sin(az), math.sin(t)])
+    out = direction._untilt(d, pts, DirectionConfig())
+    c = pts.mean(axis=0) / np.linalg.norm(pts.mean(axis=0))
+    assert np.isclose(np.linalg.norm(out), 1.0)
+    assert math.degrees(math.asin(out @ c)) == pytest.approx(tilt_deg - 3.05, abs=0.05)
+    assert math.degrees(math.atan2(out[1], out[0])) == pytest.approx(35.0, abs=0.1)
+    same = direction._untilt(d, pts, DirectionConfig(tilt_bias_deg=0.0, tilt_bias_z2=0.0))
+    assert np.allclose(same, d)
+    # straight at the camera stays there (no image direction to keep)
+    assert np.allclose(direction._untilt(-c, pts, DirectionConfig()), -c)
