@@ -55,7 +55,10 @@ Methods (``DirectionConfig.method``):
   ``tilt_bias_z2`` * z^2 degrees, its image direction kept (:func:`_untilt`): the depth sees the front
   surface of a tapering finger and hand, and at range the thin parts' edge pixels read far, so every
   depth-based line tilted away from the camera on the dev sets (by ~1.5 deg close and mid, ~3-4 deg
-  far; 7.51 -> 7.17 deg mean).
+  far; 7.51 -> 7.17 deg mean). Before that, with a weak arm (fewer than ``finger_other_end_arm``
+  points, so that the end is a guess) the answer is flipped when in the image it points from the
+  fingertip back into the skin connected to the segment (:func:`_skin_sign`): a hand whose depth holds
+  only the finger still shows its fist in colour (7.17 -> 6.93).
 
 Sign (all methods but arm-axis and finger, thesis rule): the end of the line is the pointing side when the vector
 from the hand centre to that end makes a positive dot product (angle below 90 deg) with the
@@ -135,6 +138,8 @@ class DirectionConfig:
     image_foreshortening: float = 0.3
     image_gate_deg: float = 25.0
     tilt_bias_deg: float = 1.25
+    skin_sign_min: float = 0.03
+    skin_sign_cos: float = -0.5
     tilt_bias_z2: float = 0.2
 
     def __post_init__(self) -> None:
@@ -376,18 +381,13 @@ def _finger(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, 
     return rough if found is None else found[:2]
 
 
-def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: DirectionConfig) -> np.ndarray | None:
-    """The 3D direction ``a`` turned into the plane of the finger seen in the colour image (method
-    "finger+", module docstring), or None when the image shows no thin finger or a correction beyond
-    ``image_gate_deg``. Lengths in m are turned into pixels at the fingertip's depth."""
+def _skin_pixels(seg: HandSegment, pts: np.ndarray, cfg: DirectionConfig) -> np.ndarray | None:
+    """(n, 2) pixel coordinates (u, v) of the skin connected to the hand segment's pixels in the hand box
+    grown by ``image_grow`` (module docstring, "finger+"); None without a colour image or when fewer than
+    5 segment pixels lie in the box."""
     rgb, dep, k, box = seg.rgb, seg.depth, seg.intrinsics, seg.box
     pix = np.asarray(seg.pixels)
     if rgb is None or dep is None or k is None or box is None or len(pix) != len(pts):
-        return None
-    s = pts @ a
-    n_tip = max(3, int(math.ceil(cfg.tip_share * len(pts))))
-    tip3 = pts[np.argpartition(s, len(s) - n_tip)[-n_tip:]].mean(axis=0)
-    if tip3[2] <= 1e-3:
         return None
     h, w = dep.shape
     x0, y0, x1, y1 = box
@@ -411,7 +411,24 @@ def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: Directi
     skin[pv, pu] = True
     _, lab = cv2.connectedComponents(skin.view(np.uint8), connectivity=8)
     lv, lu = np.nonzero(lab == np.bincount(lab[pv, pu]).argmax())
-    q = np.stack([lu + bx0, lv + by0], axis=1).astype(np.float64)
+    return np.stack([lu + bx0, lv + by0], axis=1).astype(np.float64)
+
+
+def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: DirectionConfig,
+                  skin: np.ndarray | None = None) -> np.ndarray | None:
+    """The 3D direction ``a`` turned into the plane of the finger seen in the colour image (method
+    "finger+", module docstring), or None when the image shows no thin finger or a correction beyond
+    ``image_gate_deg``. Lengths in m are turned into pixels at the fingertip's depth. ``skin``: the
+    :func:`_skin_pixels` of the segment when already computed."""
+    k = seg.intrinsics
+    s = pts @ a
+    n_tip = max(3, int(math.ceil(cfg.tip_share * len(pts))))
+    tip3 = pts[np.argpartition(s, len(s) - n_tip)[-n_tip:]].mean(axis=0)
+    if tip3[2] <= 1e-3:
+        return None
+    q = _skin_pixels(seg, pts, cfg) if skin is None else skin
+    if q is None:
+        return None
 
     def project(p: np.ndarray) -> np.ndarray:
         return np.array([p[0] / p[2] * k.fx + k.cx, p[1] / p[2] * k.fy + k.cy])
@@ -486,9 +503,35 @@ def _untilt(d: np.ndarray, points: np.ndarray, cfg: DirectionConfig) -> np.ndarr
     return math.cos(th) * (w / nw) + math.sin(th) * v
 
 
+def _skin_sign(d: np.ndarray, part: np.ndarray, points: np.ndarray, seg: HandSegment, cfg: DirectionConfig) -> np.ndarray:
+    """``d`` or ``-d``: flipped when, in the image, it points from the fingertip (the pointing part's
+    outermost point along ``d``) back into the hand's skin (their centroid more than ``skin_sign_min``
+    m behind the tip, at a cosine below ``skin_sign_cos``): with a weak arm the end is a guess, and a
+    hand whose depth holds only the finger (projector shadow, dark skin) still shows its fist in colour."""
+    k = seg.intrinsics
+    q = _skin_pixels(seg, points, cfg)
+    if q is None or k is None:
+        return d
+    tip = part[int(np.argmax(part @ d))]
+    ahead = tip + 0.05 * d
+    if tip[2] <= 1e-3 or ahead[2] <= 1e-3:
+        return d
+    t2 = np.array([tip[0] / tip[2] * k.fx + k.cx, tip[1] / tip[2] * k.fy + k.cy])
+    e2 = np.array([ahead[0] / ahead[2] * k.fx + k.cx, ahead[1] / ahead[2] * k.fy + k.cy]) - t2
+    g = t2 - q.mean(axis=0)
+    ppm = k.fx / float(tip[2])
+    ne, ng = float(np.linalg.norm(e2)), float(np.linalg.norm(g))
+    if ng < cfg.skin_sign_min * ppm or ne < cfg.image_foreshortening * 0.05 * ppm:
+        return d
+    return -d if float(e2 @ g) / (ne * ng) < cfg.skin_sign_cos else d
+
+
 def _finger_plus(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
                  seg: HandSegment) -> tuple[np.ndarray, np.ndarray] | None:
-    return _finger_plus_raw(points, human, cfg, arm, seg)
+    out = _finger_plus_raw(points, human, cfg, arm, seg)
+    if out is None or cfg.skin_sign_min <= 0 or len(arm) >= cfg.finger_other_end_arm:
+        return out
+    return _skin_sign(out[0] / np.linalg.norm(out[0]), out[1], points, seg, cfg), out[1]
 
 
 def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,

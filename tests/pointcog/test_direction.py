@@ -237,3 +237,41 @@ def test_untilt_turns_towards_the_camera_keeping_the_image_direction(tilt_deg):
     assert np.allclose(same, d)
     # straight at the camera stays there (no image direction to keep)
     assert np.allclose(direction._untilt(-c, pts, DirectionConfig()), -c)
+
+
+def _finger_only_depth_hand():
+    """A hand 2 m away whose depth holds only its finger (8 cm along +x, as behind a projector shadow or
+    on dark skin): palm (12 x 8 cm, x in [-7.5, 4.5] cm) seen in colour only, no arm points, and a human
+    centre on the finger's side, so that the thesis sign rule picks the wrong end (-x)."""
+    from pointcog.types import Intrinsics
+
+    k = Intrinsics.kinect_v1(640, 480)
+    z = 2.0
+    v, u = np.mgrid[0:480, 0:640]
+    x, y = (u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z
+    palm = (x >= -0.075) & (x <= 0.045) & (np.abs(y) <= 0.04)
+    finger = (x > 0.045) & (x <= 0.125) & (np.abs(y) <= 0.008)
+    rgb = np.full((480, 640, 3), (90, 140, 200), np.uint8)
+    rgb[palm | finger] = (200, 150, 110)
+    depth = np.where(finger, z, 0.0).astype(np.float32)
+    fv, fu = np.nonzero(finger)
+    pts = np.stack([x[fv, fu], y[fv, fu], np.full(len(fv), z)], axis=1)
+    pts[:, 2] += 0.002 * np.cos(7 * np.arange(len(fv)))  # a little depth texture (not collinear)
+    hv, hu = np.nonzero(palm | finger)
+    box = (int(hu.min()), int(hv.min()), int(hu.max()) + 1, int(hv.max()) + 1)
+    seg = HandSegment(found=True, points=pts, pixels=np.stack([fu, fv], axis=1).astype(np.int32),
+                      arm_points=np.zeros((0, 3)), rgb=rgb, depth=depth, intrinsics=k, box=box)
+    return seg, np.array([0.6, 0.0, z])
+
+
+def test_finger_plus_signs_a_weak_arm_hand_by_its_skin():
+    seg, human = _finger_only_depth_hand()
+    truth = np.array([1.0, 0.0, 0.0])
+    err = lambda r: math.degrees(math.acos(np.clip(r.ray.direction @ truth, -1, 1)))
+    off = direction.run(seg, human, DirectionConfig(method="finger+", skin_sign_min=0.0))
+    assert off.found and err(off) > 170.0  # the human centre's end: backwards
+    on = direction.run(seg, human, DirectionConfig(method="finger+"))
+    assert on.found and err(on) < 2.5, err(on)  # flipped: away from the fist; 2.05 deg is the tilt-bias turn
+    # the check itself: backwards (into the palm) is flipped, forwards is kept
+    assert direction._skin_sign(-truth, seg.points, seg.points, seg, DirectionConfig()) @ truth > 0.99
+    assert direction._skin_sign(truth, seg.points, seg.points, seg, DirectionConfig()) @ truth > 0.99
