@@ -43,7 +43,13 @@ Methods (``DirectionConfig.method``):
   ``image_gate_deg`` and the arm axis is not (nearly) along the line of sight
   (``image_foreshortening``). The depth keeps the out-of-image-plane part; a thin image finger is
   found in ~1/4 of the frames that fall back to the arm axis (mid and close hands show the finger
-  over the palm). Dev sets (seeds 404, 606, 707, ground-truth boxes), mean "finger" -> "finger+":
+  over the palm). When no thin finger shows either and the hand is nearer than ``hand_line_depth``
+  (close and mid bands), the same turn uses the image line from the skin's centroid to its tip (the
+  mean of the outermost ``hand_line_share`` of the skin pixels along the arm axis's image direction;
+  at most ``hand_line_gate_deg``): a finger pointing largely along the line of sight is too short in
+  the image for the thin-finger test but still pulls the hand's tip its way (dev sets 6.93 -> 6.63 deg
+  mean; close 4.32 -> 3.66, mid 6.59 -> 6.34; at range the tip is a few noisy pixels and it does not
+  pay). Dev sets (seeds 404, 606, 707, ground-truth boxes), mean "finger" -> "finger+":
   8.54 -> 7.51 deg (close 6.32 -> 5.47, mid 7.91 -> 6.92, far 12.64 -> 11.31).
   Also: the finger may leave the arm axis by up to ``plus_gate_deg`` (45: wrist deviation up to
   20 deg each way plus the arm axis's own error, which aims at the hand's centroid); with a weak arm, both ends of the principal axis are tried for a thin finger too (a few
@@ -137,6 +143,9 @@ class DirectionConfig:
     image_max_ring: float = 0.7
     image_foreshortening: float = 0.3
     image_gate_deg: float = 25.0
+    hand_line_depth: float = 1.7
+    hand_line_share: float = 0.01
+    hand_line_gate_deg: float = 30.0
     tilt_bias_deg: float = 1.25
     skin_sign_min: float = 0.03
     skin_sign_cos: float = -0.5
@@ -467,20 +476,7 @@ def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: Directi
     if inner < 3 or ring > cfg.image_max_ring * inner:
         return None
     # The viewing plane through the image finger line; a's component across it is dropped.
-    p = np.array([(tip[0] - k.cx) / k.fx, (tip[1] - k.cy) / k.fy, 1.0])
-    normal = np.cross(p, p + np.array([d[0] / k.fx, d[1] / k.fy, 0.0]))
-    nn = float(np.linalg.norm(normal))
-    if nn <= 1e-12:
-        return None
-    normal /= nn
-    out = a - float(a @ normal) * normal
-    no = float(np.linalg.norm(out))
-    if no <= 1e-6:
-        return None
-    out /= no
-    if math.degrees(math.acos(float(np.clip(out @ a, -1.0, 1.0)))) > cfg.image_gate_deg:
-        return None
-    return out
+    return _into_view_plane(a, tip, d, k, cfg.image_gate_deg)
 
 
 def _untilt(d: np.ndarray, points: np.ndarray, cfg: DirectionConfig) -> np.ndarray:
@@ -526,6 +522,45 @@ def _skin_sign(d: np.ndarray, part: np.ndarray, points: np.ndarray, seg: HandSeg
     return -d if float(e2 @ g) / (ne * ng) < cfg.skin_sign_cos else d
 
 
+def _into_view_plane(a: np.ndarray, p2: np.ndarray, d2: np.ndarray, k, gate_deg: float) -> np.ndarray | None:
+    """``a`` with its component across the plane through the camera centre and the image line (pixel
+    ``p2``, image direction ``d2``) dropped; None when that turns it by more than ``gate_deg``."""
+    p = np.array([(p2[0] - k.cx) / k.fx, (p2[1] - k.cy) / k.fy, 1.0])
+    normal = np.cross(p, p + np.array([d2[0] / k.fx, d2[1] / k.fy, 0.0]))
+    nn = float(np.linalg.norm(normal))
+    if nn <= 1e-12:
+        return None
+    normal /= nn
+    out = a - float(a @ normal) * normal
+    no = float(np.linalg.norm(out))
+    if no <= 1e-6:
+        return None
+    out /= no
+    if math.degrees(math.acos(float(np.clip(out @ a, -1.0, 1.0)))) > gate_deg:
+        return None
+    return out
+
+
+def _hand_line(seg: HandSegment, a: np.ndarray, skin: np.ndarray, cfg: DirectionConfig) -> np.ndarray | None:
+    """``a`` turned into the plane of the image line from the skin's centroid to its tip (the mean of
+    the outermost ``hand_line_share`` of the skin pixels along ``a``'s image direction): a finger
+    pointing largely along the line of sight is too short in the image for the thin-finger test, but
+    still pulls the hand's tip its way."""
+    k = seg.intrinsics
+    if k is None or len(skin) < 10:
+        return None
+    g = np.array([a[0] * k.fx, a[1] * k.fy])  # image direction of a (at the image centre; fine for a sign)
+    if float(np.linalg.norm(g)) <= 1e-9:
+        return None
+    sp = skin @ g
+    n = max(3, int(math.ceil(cfg.hand_line_share * len(skin))))
+    tip = skin[np.argpartition(sp, len(sp) - n)[-n:]].mean(axis=0)
+    d2 = tip - skin.mean(axis=0)
+    if float(np.linalg.norm(d2)) < 2.0:
+        return None
+    return _into_view_plane(a, tip, d2, k, cfg.hand_line_gate_deg)
+
+
 def _finger_plus(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
                  seg: HandSegment) -> tuple[np.ndarray, np.ndarray] | None:
     out = _finger_plus_raw(points, human, cfg, arm, seg)
@@ -554,7 +589,12 @@ def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: Directio
             return d / np.linalg.norm(d), out[1]
         return out
     a = rough[0] / np.linalg.norm(rough[0])
-    fixed = _finger_image(seg, points, a, cfg)
+    skin = _skin_pixels(seg, points, cfg)
+    if skin is None:
+        return rough
+    fixed = _finger_image(seg, points, a, cfg, skin)
+    if fixed is None and 0 < float(np.median(points[:, 2])) < cfg.hand_line_depth:
+        fixed = _hand_line(seg, a, skin, cfg)
     return rough if fixed is None else (fixed, rough[1])
 
 

@@ -275,3 +275,54 @@ def test_finger_plus_signs_a_weak_arm_hand_by_its_skin():
     # the check itself: backwards (into the palm) is flipped, forwards is kept
     assert direction._skin_sign(-truth, seg.points, seg.points, seg, DirectionConfig()) @ truth > 0.99
     assert direction._skin_sign(truth, seg.points, seg.points, seg, DirectionConfig()) @ truth > 0.99
+
+
+def _foreshortened_hand(arm_turn_deg: float):
+    """A hand 1.2 m away whose finger points 60 deg away from the camera, seen in colour as a short stub
+    (8 cm * cos 60 = 4 cm beyond the palm, 3 cm wide, a rounded end: too thick for the thin-finger tests) at the end of a palm disc
+    (r 4 cm) that has depth; the forearm leaves the palm opposite the finger in the image, turned
+    ``arm_turn_deg`` in the image from it (wrist deviation), with the finger's tilt. Finger along +x in
+    the image; returns (segment, human centre, true direction)."""
+    from pointcog.types import Intrinsics
+
+    k = Intrinsics.kinect_v1(640, 480)
+    z = 1.2
+    v, u = np.mgrid[0:480, 0:640]
+    x, y = (u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z
+    palm = x * x + y * y <= 0.04 ** 2
+    stub = ((x > 0.0) & (x <= 0.08) & (np.abs(y) <= 0.015)) | ((x - 0.08) ** 2 + y * y <= 0.015 ** 2)
+    rgb = np.full((480, 640, 3), (90, 140, 200), np.uint8)
+    rgb[palm | stub] = (200, 150, 110)
+    depth = np.where(palm, z, 0.0).astype(np.float32)
+    pv, pu = np.nonzero(palm)
+    pts = np.stack([x[pv, pu], y[pv, pu], np.full(len(pv), z)], axis=1)
+    pts[:, 2] += 0.004 * (pts[:, 0] ** 2 + pts[:, 1] ** 2) / 0.04 ** 2  # a rounded palm
+    t60 = math.radians(60.0)
+    truth = np.array([math.cos(t60), 0.0, math.sin(t60)])
+    turn = math.radians(arm_turn_deg)
+    a = np.array([math.cos(t60) * math.cos(turn), math.cos(t60) * math.sin(turn), math.sin(t60)])
+    s = np.linspace(0.07, 0.3, 200)
+    arm = -s[:, None] * a + np.array([0.0, 0.0, z])
+    hv, hu = np.nonzero(palm | stub)
+    box = (int(hu.min()), int(hv.min()), int(hu.max()) + 1, int(hv.max()) + 1)
+    seg = HandSegment(found=True, points=pts, pixels=np.stack([pu, pv], axis=1).astype(np.int32), arm_points=arm,
+                      rgb=rgb, depth=depth, intrinsics=k, box=box)
+    return seg, np.array([0.0, 0.3, z + 0.3]), truth
+
+
+def test_finger_plus_turns_a_foreshortened_finger_onto_the_hand_line():
+    seg, human, truth = _foreshortened_hand(15.0)
+    err = lambda r: math.degrees(math.acos(np.clip(r.ray.direction @ truth, -1, 1)))
+    plain = direction.run(seg, human, DirectionConfig(method="finger"))
+    assert plain.found and err(plain) > 6.0  # the arm axis: the wrist deviation (7.4 deg at this tilt)
+    off = direction.run(seg, human, DirectionConfig(method="finger+", hand_line_depth=0.0, tilt_bias_deg=0.0,
+                                                    tilt_bias_z2=0.0))
+    assert np.allclose(off.ray.direction, plain.ray.direction)  # no thin finger in colour either
+    on = direction.run(seg, human, DirectionConfig(method="finger+", tilt_bias_deg=0.0, tilt_bias_z2=0.0))
+    # the image line from the skin's centroid to its tip: off by the tip's offset on the rounded end
+    # (the outermost pixels along the arm's image direction, 15 deg off: ~2.7 deg in the image)
+    assert on.found and err(on) < 2.0, err(on)
+    # beyond hand_line_depth the hand line is not used
+    far = direction.run(seg, human, DirectionConfig(method="finger+", hand_line_depth=1.0, tilt_bias_deg=0.0,
+                                                    tilt_bias_z2=0.0))
+    assert np.allclose(far.ray.direction, plain.ray.direction)
