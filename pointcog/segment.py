@@ -73,6 +73,13 @@ class SegmentConfig:
     often a segment of its own: sleeve edge, no depth at the wrist), the arm points are the
     context ring's pixels within arm_fallback_depth (m) of the hand's median depth and within
     arm_fallback_radius (m) of its centroid; 0 turns the fallback off.
+    through_resultant / through_inside / through_min_share (ours; 0 = off, the thesis): when the chosen
+    segment leaves the box on every side (the mean unit vector from its in-box pixels' centroid to its
+    context-ring pixels is shorter than through_resultant: the other arm crossing in front of the hand,
+    or the body behind it, not a hand leaving through the wrist), the best-scoring other segment with
+    at least through_inside of its context pixels inside the box and at least through_min_share of the
+    chosen one's size is taken instead (dev sets 404/606/707, ground-truth boxes: 3 of 742 pointing
+    frames change, direction "finger+" 128.6 -> 10.0, 44.3 -> 37.5, 15.5 -> 11.7 deg).
     """
 
     tau_phi_px: float = 3.0
@@ -99,6 +106,9 @@ class SegmentConfig:
     min_arm_points: int = 30
     arm_fallback_depth: float = 0.12
     arm_fallback_radius: float = 0.35
+    through_resultant: float = 0.0
+    through_inside: float = 0.9
+    through_min_share: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("tau_phi_px", "tau_psi_px", "tau_rho", "tau_p1", "tau_p2"):
@@ -114,7 +124,7 @@ class SegmentConfig:
 
 THESIS = SegmentConfig()
 #: Our hand segment choice (score "ours"); the pipeline's default.
-OURS = SegmentConfig(score="ours", join_gap=0.06, arm_join_gap=0.1)
+OURS = SegmentConfig(score="ours", join_gap=0.06, arm_join_gap=0.1, through_resultant=0.45)
 
 
 # --------------------------------------------------------------------------- grid helpers
@@ -555,6 +565,31 @@ def _arm_segment(frame: RGBDFrame, labels: np.ndarray, ctx: tuple[int, int, int,
     return arm if best_id is None else ring[ids == best_id]
 
 
+def _not_through(ctx: np.ndarray, box: tuple[int, int, int, int], best: int, score: np.ndarray, sizes: np.ndarray,
+                 ctx_sizes: np.ndarray, cfg: SegmentConfig) -> int:
+    """``best``, or the best-scoring segment that lies (nearly) all inside the box when ``best`` continues
+    out of the box on every side (the mean unit vector from its in-box centroid to its context-ring
+    pixels shorter than cfg.through_resultant): the other arm in front of the hand or the body behind it,
+    not a hand that leaves its box through the wrist."""
+    x0, y0, x1, y1 = box
+    v, u = np.nonzero(ctx == best)
+    inb = (u >= x0) & (u < x1) & (v >= y0) & (v < y1)
+    if inb.sum() == 0 or (~inb).sum() < cfg.min_arm_points:
+        return best
+    c = np.array([u[inb].mean(), v[inb].mean()])
+    q = np.stack([u[~inb], v[~inb]], axis=1) - c
+    q = q / np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-9)
+    if float(np.linalg.norm(q.mean(axis=0))) >= cfg.through_resultant:
+        return best
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inside = sizes / np.maximum(ctx_sizes, 1.0)
+    ok = np.isfinite(score) & (inside >= cfg.through_inside) & (sizes >= cfg.through_min_share * sizes[best])
+    ok[best] = False
+    if not ok.any():
+        return best
+    return int(np.flatnonzero(ok)[np.argmax(score[ok])])
+
+
 def _fail(reason: str, ms: float = 0.0, labels: np.ndarray | None = None, n: int = 0) -> HandSegment:
     return HandSegment(found=False, reason=reason, ms=ms, labels=labels, n_segments=n)
 
@@ -621,6 +656,9 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
             score = (cfg.size_weight * sizes / sizes[big].max() + cfg.near_weight * near) * inside ** cfg.inside_power
     score[~big] = -np.inf
     best = int(np.argmax(score))
+    if cfg.through_resultant > 0:
+        best = _not_through(labels[gy0:gy1, gx0:gx1], (x0 - gx0, y0 - gy0, x1 - gx0, y1 - gy0), best, score, sizes,
+                            ctx_sizes, cfg)
     chosen = sub == best
     if cfg.join_gap > 0 and n_seg > 1:
         chosen = _join_parts(sub, chosen, pts, sizes, cfg, frame.intrinsics.fx)

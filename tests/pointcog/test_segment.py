@@ -330,3 +330,26 @@ def test_ours_takes_the_forearm_from_a_neighbouring_segment():
     on = segment.run(_frame(depth), box, SegmentConfig(arm_fallback_depth=0.05, arm_join_gap=0.1))
     assert len(off.arm_points) == 0
     assert len(on.arm_points) >= 30 and np.allclose(on.arm_points[:, 2], 1.07, atol=1e-5)
+
+
+def test_ours_drops_an_arm_passing_through_the_box_for_the_hand_behind_it():
+    # The other arm (1.2 m, 24 px wide) runs through the box top to bottom and beyond, in front of a
+    # small hand (1.5 m) seen on both sides of it: the size + nearness score picks the arm (inside
+    # share 0.5, continuing out on both sides: mean unit vector to its ring pixels ~0); through_resultant
+    # then takes the best segment lying wholly inside the box, the hand's larger visible part.
+    depth = np.full((120, 160), 3.0, np.float32)
+    depth[50:66, 60:100] = 1.5
+    depth[:, 70:94] = 1.2
+    box = (60, 40, 99, 79)
+    plain = segment.run(_frame(depth), box, SegmentConfig(score="ours", join_gap=0.06, arm_join_gap=0.1))
+    ours = segment.run(_frame(depth), box, segment.OURS)
+    assert segment.OURS.through_resultant > 0 and SegmentConfig().through_resultant == 0  # the thesis: off
+    assert np.allclose(plain.points[:, 2], 1.2, atol=1e-5)
+    assert np.allclose(ours.points[:, 2], 1.5, atol=1e-5)
+    assert len(ours.points) == 10 * 16 and np.all(ours.pixels[:, 0] < 70)  # the left part (10 x 16 px)
+    # an arm that ends in the box (a forearm entering from one side) is kept
+    one_side = depth.copy()
+    one_side[76:, 70:94] = 3.0
+    kept = segment.run(_frame(one_side), box, segment.OURS)
+    assert np.allclose(kept.points[:, 2], 1.2, atol=1e-5)
+    assert np.all(kept.arm_points[:, 1] < 0)  # its arm leaves upwards
