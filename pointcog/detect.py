@@ -1,4 +1,4 @@
-"""Hand and human detection from the RGB image (thesis 2.3.1), two tiny CenterNets run with onnxruntime.
+"""Hand and human detection from the RGB image (thesis 2.3.1): two tiny CenterNets and a box refiner, run with onnxruntime.
 
 Architecture, and why. The thesis uses YOLOv4 on a 416x416 input. On one CPU core
 and a 15 ms budget that is out of reach, and at 416 px a hand 4.5 m away (about 12
@@ -26,19 +26,28 @@ Decoding (measured on a validation split, then on the held-out set). Both nets a
 see their input mirrored, in the same onnxruntime call, and the heatmaps and box
 sizes are averaged (``flip_*``); a box's centre and size are the heat-weighted
 average of the regressions in the 3x3 cells around its peak (``box_window``), not
-the peak cell's alone, which is what fixes most boxes that were found but missed
-IoU 0.5; a hand's score is weighted by the score of the human whose crop it came
-from (``hand_human_weight``). On the held-out set these took the previous nets
-from 0.82 to 0.86 hand AP50 (far band 0.78 to 0.82) and human AP50 from 0.966 to
-0.975; the 256-pixel hand net trained on more far-band data adds the rest (0.89,
-far 0.88). Most remaining misses are hands in front of the torso whose box takes
-in the forearm, and hands seen from behind the body.
+the peak cell's alone; a hand's score is weighted by the score of the human whose
+crop it came from (``hand_human_weight``).
+
+3. ``hand_refine`` net (second stage, optional: used when the models folder lists
+   it): each hand candidate is looked at again on a square of twice its longer side
+   (at least 24 px) resampled to 64x64, so a far 12-pixel hand is magnified ~2.7x
+   and a close one is seen whole with its surroundings. It outputs P(this is the
+   gesturing hand) and corrections of the four box edges (in crop units), averaged
+   with its mirrored crop; the box takes the correction and the score becomes
+   score^(1-w) * P^w (``refine_weight``), then boxes are suppressed again. Why: the
+   one-shot hand net finds nearly every hand, but most of its remaining errors are
+   boxes in the right place with the wrong extent and confident boxes on the other
+   hand or skin-coloured clutter, which a look at the candidate's own scale fixes
+   better than a bigger first stage would (Cascade R-CNN's idea on a CPU budget,
+   about 0.5 ms for three candidates). Trained by ``pointcog train refiner`` on the
+   first stage's own candidates plus jittered truth boxes (:mod:`pointcog.train.refine`).
 
 Only the gesturing hand is labelled in training; the other hand is a negative, so
 when both are visible the gesturing one scores higher (with the "relaxed" gesture
-both arms hang alike and the label is a coin toss). Both nets together hold about
-0.2 M parameters (under 1 MB of ONNX) and take about 4 ms per frame on one thread,
-mirrored passes included. The ONNX sessions are created once per :class:`Detector`
+both arms hang alike and the label is a coin toss). The three nets together hold
+about 0.33 M parameters (about 1.5 MB of ONNX) and take about 5 ms per frame on one
+thread, mirrored passes included. The ONNX sessions are created once per :class:`Detector`
 (``threads`` sets onnxruntime's intra-op thread count). Blank, black, 1x1 or
 NaN images give an empty :class:`Detections` with a reason, never an exception.
 """
@@ -62,6 +71,10 @@ HAND_INPUT = 192  # default side of the hand net's square input (a model's own i
 STRIDE = 4  # output stride of both nets
 CROP_PAD = 0.12  # crop margin around a human box, as a fraction of its longer side, each side
 MIN_CROP = 96.0  # smallest crop side in frame pixels (never upsample more than 2x)
+REFINE_INPUT = 64  # side of the box refiner's square input
+REFINE_SCALE = 2.0  # the refiner's crop: this many times a candidate box's longer side, centred on it
+REFINE_MIN = 24.0  # smallest refiner crop side in frame pixels
+REFINE_GAIN = 4.0  # the refiner regresses (truth - candidate) edges in crop units times this
 MEAN = np.array([0.45, 0.45, 0.45], np.float32)
 STD = np.array([0.25, 0.25, 0.25], np.float32)
 
@@ -92,6 +105,11 @@ class DetectorConfig:
     human_hand_weight: float = 0.0
     #: A hand's score is multiplied by (1 - w + w * the score of the human whose crop it was found in) (0: off).
     hand_human_weight: float = 0.5
+    #: Second stage (``hand_refine`` model, when the models folder has one): each hand candidate's box is
+    #: replaced by the refiner's regression and its score becomes score ** (1 - w) * P(hand) ** w (0: off).
+    refine_weight: float = 0.3  # chosen on validation splits (0.3 > 0.5 > 0.7 > 1; held-out-sampler dev sets agree)
+    #: How far the box moves towards the refiner's regression (1: all the way, 0: the box is kept).
+    refine_box: float = 1.0
     threads: int = 1
 
 
@@ -162,6 +180,31 @@ def warp_crop(rgb: np.ndarray, x0: float, y0: float, side: float, size: int = HA
     M = np.array([[s, 0.0, -x0 * s], [0.0, s, -y0 * s]], np.float32)
     interp = cv2.INTER_AREA if s < 1.0 else cv2.INTER_LINEAR
     return cv2.warpAffine(rgb, M, (size, size), flags=interp, borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
+
+
+def refine_square(box: Box) -> tuple[float, float, float]:
+    """The box refiner's crop around a candidate hand box: (x0, y0, side) in frame pixels."""
+    x0, y0, x1, y1 = (float(v) for v in box)
+    side = max(REFINE_MIN, REFINE_SCALE * max(x1 - x0, y1 - y0))
+    return (x0 + x1) / 2 - side / 2, (y0 + y1) / 2 - side / 2, side
+
+
+def to_crop(box: Box | np.ndarray, square: tuple[float, float, float]) -> np.ndarray:
+    """A frame box in the crop's unit coordinates (0..1 across the square)."""
+    x0, y0, side = square
+    return (np.asarray(box, np.float64).reshape(4) - np.array([x0, y0, x0, y0])) / side
+
+
+def refine_outputs(out: np.ndarray, n: int, flip: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Refiner outputs (n or 2n, 5) [logit, d_x0, d_y0, d_x1, d_y1] -> (P(hand) (n,), edge deltas (n,4) in
+    crop units); with ``flip`` the second n rows are the mirrored crops (their x deltas mirrored back)."""
+    out = np.asarray(out, np.float64).reshape(-1, 5)
+    logit, d = out[:n, 0], out[:n, 1:] / REFINE_GAIN
+    if flip:
+        m = out[n:2 * n, 1:] / REFINE_GAIN
+        d = (d + np.stack([-m[:, 2], m[:, 1], -m[:, 0], m[:, 3]], axis=1)) / 2
+        logit = (logit + out[n:2 * n, 0]) / 2
+    return 1.0 / (1.0 + np.exp(-logit)), d
 
 
 def decode(out: np.ndarray, threshold: float, k: int, window: int = 0, power: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
@@ -282,9 +325,12 @@ def frame_problem(rgb: object) -> str:
 class Detector:
     """The two ONNX nets with their sessions (created once). ``Detector.load()`` reads the shipped models."""
 
-    def __init__(self, human_session: object, hand_session: object, config: DetectorConfig = DetectorConfig()) -> None:
+    def __init__(self, human_session: object, hand_session: object, config: DetectorConfig = DetectorConfig(),
+                 refine_session: object | None = None) -> None:
         self.human = human_session
         self.hand = hand_session
+        self.refine = refine_session
+        self._refine_in = refine_session.get_inputs()[0].name if refine_session is not None else ""  # type: ignore[attr-defined]
         self.config = config
         self._human_in = human_session.get_inputs()[0].name  # type: ignore[attr-defined]
         self._hand_in = hand_session.get_inputs()[0].name  # type: ignore[attr-defined]
@@ -302,7 +348,24 @@ class Detector:
             from dataclasses import replace
 
             config = replace(config, threads=n)
-        return cls(models.session("human", models_dir, threads=n), models.session("hand", models_dir, threads=n), config)
+        refine = models.session("hand_refine", models_dir, threads=n) if models.listed("hand_refine", models_dir) else None
+        return cls(models.session("human", models_dir, threads=n), models.session("hand", models_dir, threads=n), config, refine)
+
+    def refine_hands(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray,
+                     cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
+        """The second stage on candidate hand boxes (n,4): regressed boxes and fused scores."""
+        if self.refine is None or cfg.refine_weight <= 0 or len(boxes) == 0:
+            return boxes, scores
+        squares = [refine_square(tuple(b)) for b in boxes]
+        crops = [warp_crop(rgb, *sq, size=REFINE_INPUT) for sq in squares]
+        crops += [c[:, ::-1] for c in crops]
+        batch = np.stack([normalise(c) for c in crops])
+        p, d = refine_outputs(self.refine.run(None, {self._refine_in: batch})[0], len(boxes), True)  # type: ignore[attr-defined]
+        sq = np.array(squares, np.float64)
+        moved = boxes + cfg.refine_box * d * sq[:, 2:3]
+        w = cfg.refine_weight
+        fused = np.power(np.maximum(scores, 1e-9), 1.0 - w) * np.power(np.maximum(p, 1e-9), w)
+        return moved.astype(np.float32), fused.astype(np.float32)
 
     def run(self, rgb: np.ndarray, config: DetectorConfig | None = None) -> Detections:
         """Humans, then the gesturing hand inside each human's crop; never raises on a bad image."""
@@ -353,6 +416,13 @@ class Detector:
             ab, asc = ab[valid], asc[valid]
             keep = nms(ab, asc, cfg.nms_iou) if len(ab) else []
             ab, asc = ab[keep].reshape(-1, 4), asc[keep]
+            if self.refine is not None and cfg.refine_weight > 0 and len(ab):
+                ab, asc = self.refine_hands(rgb, ab, asc, cfg)
+                ab = _clip(ab, W, H)
+                good = (ab[:, 2] - ab[:, 0] >= 1) & (ab[:, 3] - ab[:, 1] >= 1)
+                ab, asc = ab[good], asc[good]
+                keep = nms(ab, asc, cfg.nms_iou) if len(ab) else []
+                ab, asc = ab[keep].reshape(-1, 4), asc[keep]
             if cfg.part_inside > 0 and len(ab) > 1:
                 ab, asc = merge_parts(ab, asc, cfg.part_inside)
             ab, asc = ab[: cfg.max_hands], asc[: cfg.max_hands]
@@ -379,7 +449,7 @@ def run(frame: object, detector: Detector | None = None) -> Detections:
 _DEFAULT: Detector | None = None
 
 __all__ = ["CLASSES", "Detections", "Detector", "DetectorConfig", "crop_square", "decode", "human_input", "iou", "normalise",
-           "run", "warp_crop", "whole_frame_square"]
+           "refine_outputs", "refine_square", "run", "to_crop", "warp_crop", "whole_frame_square"]
 
 
 # --------------------------------------------------------------------------- evaluation (pointcog eval detect)

@@ -23,6 +23,7 @@ MODELS: dict[str, tuple[str, str]] = {
     "human": ("human.onnx", "pointcog train detector --data DIR --out assets/models"),
     "hand": ("hand.onnx", "pointcog train detector --data DIR --out assets/models"),
     "gesture": ("gesture.onnx", "pointcog train gesture --data DIR --out assets/models"),
+    "hand_refine": ("hand_refine.onnx", "pointcog train refiner --data DIR --out assets/models"),
 }
 
 
@@ -81,6 +82,14 @@ def check(name: str, path: str | Path | None = None) -> Path:
     return file
 
 
+def listed(name: str, path: str | Path | None = None) -> bool:
+    """Whether the manifest of the models folder lists model ``name`` (optional models, e.g. the hand refiner)."""
+    try:
+        return name in load_manifest(path)["models"]
+    except ModelError:
+        return False
+
+
 def session(name: str, path: str | Path | None = None, threads: int = 1) -> Any:
     """An onnxruntime CPU session for model ``name`` (checked first), with ``threads`` intra-op threads."""
     import onnxruntime as ort
@@ -123,4 +132,4 @@ def update_manifest(path: str | Path, updates: dict[str, Any]) -> Path:
     return p
 
 
-__all__ = ["MANIFEST", "MODELS", "ModelError", "check", "entry", "load_manifest", "models_dir", "session", "update_manifest"]
+__all__ = ["MANIFEST", "MODELS", "ModelError", "check", "listed", "entry", "load_manifest", "models_dir", "session", "update_manifest"]

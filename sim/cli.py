@@ -335,7 +335,7 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    """pointcog train detector|gesture: torch on the CPU, ONNX out, manifest.json updated."""
+    """pointcog train detector|refiner|gesture: torch on the CPU, ONNX out, manifest.json updated."""
     import time
 
     try:
@@ -353,6 +353,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
         info = train(args.data, str(out), epochs=args.epochs or 14, seed=args.seed, only=args.only, threads=args.threads,
                      init=args.init, lr=args.lr or 4e-3, hand_input=args.hand_input, hand_window=args.hand_window,
                      sat_max=args.sat_max, hue_deg=args.hue_deg)
+    elif args.what == "refiner":
+        from pointcog.train.refine import train as train_refiner
+
+        info = {"hand_refine": train_refiner(args.data, str(out), epochs=args.epochs or 12, seed=args.seed, threads=args.threads,
+                                             lr=args.lr or 3e-3, models_dir=args.models)}
     else:
         from pointcog.train.gesture import train as train_gesture
 
@@ -361,6 +366,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     cmd = f"pointcog train {args.what} --data {args.data} --out {args.out} --seed {args.seed}"
     cmd += (f" --epochs {args.epochs}" if args.epochs else "") + (f" --only {args.only}" if args.only else "")
     cmd += (f" --init {args.init}" if args.init else "") + (f" --lr {args.lr}" if args.lr else "")
+    cmd += f" --models {args.models}" if args.what == "refiner" and args.models else ""
     if args.what == "detector" and args.only != "human":
         cmd += f" --hand-input {args.hand_input} --hand-window {args.hand_window}"
         cmd += (f" --sat-max {args.sat_max}" if args.sat_max else "") + (f" --hue-deg {args.hue_deg}" if args.hue_deg else "")
@@ -461,11 +467,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=_cmd_run)
 
-    p = sub.add_parser("train", help="train the detector or the gesture classifier (needs the train extra: torch)")
-    p.add_argument("what", choices=("detector", "gesture"))
+    p = sub.add_parser("train", help="train the detector, its hand box refiner or the gesture classifier (needs the train extra: torch)")
+    p.add_argument("what", choices=("detector", "refiner", "gesture"))
     p.add_argument("--data", required=True, help="a dataset folder from `pointcog dataset` (its train split is used)")
     p.add_argument("--out", default=str(REPO_ROOT / "assets" / "models"), help="model folder (manifest.json is updated)")
-    p.add_argument("--epochs", type=int, default=None, help="epochs (default: detector 14, gesture 25)")
+    p.add_argument("--epochs", type=int, default=None, help="epochs (default: detector 14, refiner 12, gesture 40)")
     p.add_argument("--seed", type=int, default=0, help="seed of weights, data order and augmentation")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--only", choices=("human", "hand"), default=None, help="detector: train one of its two nets")
@@ -475,6 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hand-window", type=int, default=128, help="detector: side of the hand net's training windows (default 128)")
     p.add_argument("--sat-max", type=float, default=None, help="detector: top of the hand net's saturation jitter (default 1 + 0.5 x 0.75)")
     p.add_argument("--hue-deg", type=float, default=0.0, help="detector: hand net's hue jitter, degrees either way (default 0: none)")
+    p.add_argument("--models", default=None, help="refiner: the detector whose candidates it learns to correct (default: the shipped one)")
     p.set_defaults(func=_cmd_train)
     return parser
 

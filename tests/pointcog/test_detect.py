@@ -158,3 +158,88 @@ def test_decoding_window_and_mirror_average():
     assert decode(out, 0.95, 3, window=1)[0].shape == (0, 4)
     pair = np.stack([out, out[:, :, ::-1]])  # an input and its mirror image give the same maps back
     np.testing.assert_allclose(flip_average(pair, 1)[0], out, atol=1e-6)
+
+
+class _FixedSession:
+    """An onnxruntime-like session that returns fixed refiner outputs (one row per input crop)."""
+
+    def __init__(self, rows: np.ndarray) -> None:
+        self.rows = np.asarray(rows, np.float32)
+        self.seen: list[tuple[int, ...]] = []
+
+    def get_inputs(self):
+        return [type("I", (), {"name": "input", "shape": ["batch", 3, 64, 64]})()]
+
+    def run(self, _names, feeds):
+        self.seen.append(feeds["input"].shape)
+        return [self.rows[: feeds["input"].shape[0]]]
+
+
+def test_refiner_moves_boxes_in_crop_units_and_fuses_scores():
+    from pointcog.detect import REFINE_GAIN, DetectorConfig, refine_outputs, refine_square, to_crop
+
+    box = (100.0, 50.0, 120.0, 90.0)  # 20 x 40: crop side 2 x 40 = 80, centred on the box
+    sq = refine_square(box)
+    assert sq == (70.0, 30.0, 80.0)
+    np.testing.assert_allclose(to_crop(box, sq), [0.375, 0.25, 0.625, 0.75])
+    assert refine_square((10, 10, 12, 13))[2] == 24.0  # never below REFINE_MIN
+    truth = np.array([96.0, 46.0, 124.0, 86.0])
+    d = (to_crop(truth, sq) - to_crop(box, sq)) * REFINE_GAIN
+    mirrored = [-d[2], d[1], -d[0], d[3]]  # what a mirror-consistent net says about the mirrored crop
+    rows = np.array([[2.0, *d], [0.0, *mirrored]])
+    p, delta = refine_outputs(rows, 1, flip=True)
+    assert p[0] == pytest.approx(1 / (1 + np.exp(-1.0)))  # logits averaged: (2 + 0) / 2
+    np.testing.assert_allclose(np.array(box) + delta[0] * sq[2], truth, atol=1e-9)
+    det = Detector.__new__(Detector)
+    det.refine, det._refine_in = _FixedSession(rows[[0, 0, 1, 1]]), "input"
+    boxes = np.array([box, (300.0, 200.0, 310.0, 212.0)], np.float32)
+    # rows for crops [a, b, mirror a, mirror b]: both candidates get the same correction in crop units
+    moved, fused = det.refine_hands(np.zeros((480, 640, 3), np.uint8), boxes, np.array([0.64, 0.25], np.float32),
+                                    DetectorConfig(refine_weight=0.5))
+    assert det.refine.seen == [(4, 3, 64, 64)]  # one batch: the crops and their mirror images
+    np.testing.assert_allclose(moved[0], truth, atol=1e-4)
+    assert fused[0] == pytest.approx(np.sqrt(0.64 * p[0]), rel=1e-5) and fused[1] == pytest.approx(np.sqrt(0.25 * p[0]), rel=1e-5)
+    same, kept = det.refine_hands(np.zeros((480, 640, 3), np.uint8), boxes, np.array([0.64, 0.25], np.float32),
+                                  DetectorConfig(refine_weight=0.0))
+    assert same is boxes and kept[0] == pytest.approx(0.64)
+
+
+def test_a_models_folder_without_the_refiner_runs_one_stage(tmp_path, make_sim, scenes_dir, detector):
+    import json
+
+    src = models.models_dir()
+    for f in src.glob("*.onnx"):
+        shutil.copy(f, tmp_path / f.name)
+    manifest = json.loads((src / models.MANIFEST).read_text())
+    manifest["models"].pop("hand_refine", None)
+    (tmp_path / models.MANIFEST).write_text(json.dumps(manifest))
+    one_stage = Detector.load(tmp_path)
+    assert one_stage.refine is None
+    f = make_sim(scenes_dir / "mid.yaml").render()
+    a = one_stage.run(f.frame.rgb)
+    b = detector.run(f.frame.rgb, replace(detector.config, refine_weight=0.0))
+    np.testing.assert_array_equal(a.boxes, b.boxes)
+    np.testing.assert_array_equal(a.scores, b.scores)
+
+
+def test_refiner_export_round_trip(tmp_path):
+    torch = pytest.importorskip("torch")
+    import onnxruntime as ort
+
+    from pointcog.train.nets import RefineNet, export_onnx
+    from pointcog.train.refine import WIDTHS
+
+    torch.manual_seed(0)
+    net = RefineNet(WIDTHS)
+    for m in net.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.running_mean.uniform_(-0.2, 0.2)
+            m.running_var.uniform_(0.5, 1.5)
+    net.eval()
+    x = torch.from_numpy(np.random.default_rng(2).normal(size=(3, 3, 64, 64)).astype(np.float32))
+    export_onnx(net, x[:1], str(tmp_path / "r.onnx"))
+    with torch.no_grad():
+        want = net(x).numpy()
+    got = ort.InferenceSession(str(tmp_path / "r.onnx"), providers=["CPUExecutionProvider"]).run(None, {"input": x.numpy()})[0]
+    assert got.shape == (3, 5)
+    np.testing.assert_allclose(got, want, atol=1e-4, rtol=0)

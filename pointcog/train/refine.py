@@ -1,0 +1,170 @@
+"""Training the hand box refiner (``pointcog train refiner``): the detector's second stage.
+
+Why a second stage. The one-shot hand net finds nearly every hand (96 % of held-out hands have a candidate
+with IoU >= 0.3) but about a third of its misses are boxes in the right place with the wrong extent (the
+forearm taken in, a fingertip left out), and its score cannot tell the gesturing hand from the other hand or
+a skin-coloured patch well. The refiner looks again at each candidate at a resolution set by the candidate
+itself (a square of twice its longer side, resampled to 64x64, so a 12-pixel far hand is magnified 2.7x)
+and outputs P(this is the gesturing hand) and the four box edges' corrections (Cascade R-CNN's idea, on a
+CPU budget: a 64x64 crop through a small depthwise-separable CNN, ~0.1 ms).
+
+Training samples (seeded): on each training frame, the shipped detector's own candidates (low threshold,
+so the false ones the refiner must reject are the detector's real mistakes), each also jittered, plus
+jittered ground-truth boxes (centre shifts, independent log-scale on width and height, small and large,
+and long boxes that take in the forearm). Label: IoU with the gesturing hand's box >= ``POSITIVE_IOU``; regression
+target: the truth box's edges minus the candidate's, in crop units (positives whose truth lies in the
+crop only). Online augmentation: mirroring (edges mirrored) and photometric jitter with hue rotation.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pointcog import detect as D
+from pointcog.train.common import Frames, colour_jitter, load_frames
+
+WIDTHS = (16, 32, 64, 96)
+POSITIVE_IOU = 0.2  # a candidate overlapping the gesturing hand this much is "the hand" (the box is then regressed)
+#: Jittered truth boxes per frame with a hand: (centre shift, log-scale) standard deviations, in box sizes;
+#: small ones like the detector's usual error, large ones like its misses (a fingertip, half a hand)
+GT_JITTERS = ((0.12, 0.2), (0.12, 0.2), (0.3, 0.4), (0.3, 0.4))
+PROPOSAL_JITTERS = 1  # jittered copies of each detector candidate
+COLOUR = dict(strength=0.75, sat_max=2.0, hue_deg=12.0)  # photometric jitter (pointcog.train.common.colour_jitter)
+
+
+def _jitter(box: np.ndarray, rng: np.random.Generator, shift: float, scale: float) -> np.ndarray:
+    x0, y0, x1, y1 = box
+    w, h = max(x1 - x0, 1.0), max(y1 - y0, 1.0)
+    cx, cy = (x0 + x1) / 2 + rng.normal(0, shift) * w, (y0 + y1) / 2 + rng.normal(0, shift) * h
+    w, h = w * np.exp(rng.normal(0, scale)), h * np.exp(rng.normal(0, scale))
+    return np.array([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2])
+
+
+def _forearm_box(box: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The truth box stretched along one side (a box that took in the forearm or a sleeve)."""
+    b = box.copy()
+    w, h = b[2] - b[0], b[3] - b[1]
+    side = int(rng.integers(4))
+    grow = rng.uniform(0.4, 1.5) * (w if side in (0, 2) else h)
+    b[side] += -grow if side < 2 else grow
+    return b
+
+
+def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.Generator) -> list[np.ndarray]:
+    """Candidate boxes of frame ``i``: the detector's (and jittered copies) plus jittered truth boxes."""
+    from dataclasses import replace
+
+    out: list[np.ndarray] = []
+    if detector is not None:
+        cfg = replace(detector.config, hand_threshold=0.05, max_hands=5, refine_weight=0.0)
+        boxes, _ = detector.run(fr.rgb[i], cfg).of("hand")
+        for b in boxes:
+            out.append(np.asarray(b, np.float64))
+            out += [_jitter(np.asarray(b, np.float64), rng, 0.1, 0.15) for _ in range(PROPOSAL_JITTERS)]
+    if fr.hand[i] is not None:
+        t = np.asarray(fr.hand[i], np.float64)
+        out += [_jitter(t, rng, shift, scale) for shift, scale in GT_JITTERS]
+        out.append(_forearm_box(t, rng))
+    return [b for b in out if b[2] - b[0] >= 2 and b[3] - b[1] >= 2]
+
+
+def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed: int) -> dict[str, np.ndarray]:
+    """Crops (N,64,64,3) uint8, labels (N,), regression targets (N,4) and their mask (N,) for frames ``idx``."""
+    rng = np.random.default_rng(seed)
+    crops, labels, targets, reg = [], [], [], []
+    for i in idx:
+        truth = None if fr.hand[i] is None else np.asarray(fr.hand[i], np.float64)
+        for b in candidates(fr, i, detector, rng):
+            sq = D.refine_square(tuple(b))
+            crops.append(D.warp_crop(fr.rgb[i], *sq, size=D.REFINE_INPUT))
+            o = 0.0 if truth is None else float(D.iou(b, truth)[0, 0])
+            labels.append(o >= POSITIVE_IOU)
+            if truth is not None:
+                tc, bc = D.to_crop(truth, sq), D.to_crop(b, sq)
+                targets.append((tc - bc) * D.REFINE_GAIN)
+                reg.append(o >= POSITIVE_IOU and -0.25 <= tc.min() and tc.max() <= 1.25)
+            else:
+                targets.append(np.zeros(4))
+                reg.append(False)
+    return {"x": np.stack(crops), "y": np.array(labels, np.float32), "t": np.array(targets, np.float32),
+            "m": np.array(reg, np.float32)}
+
+
+def _augment(x: np.ndarray, t: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    if rng.uniform() < 0.5:
+        x = x[:, ::-1]
+        t = np.array([-t[2], t[1], -t[0], t[3]], np.float32)
+    return colour_jitter(np.ascontiguousarray(x), rng, **COLOUR), t
+
+
+def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1, batch: int = 128, lr: float = 3e-3,
+          models_dir: str | None = None, log=print) -> dict:
+    """Train on the train split of ``data`` (comma-separated folders are joined) with candidates from the
+    detector in ``models_dir`` (default: the shipped one); write hand_refine.onnx into ``out``."""
+    import torch
+
+    from pointcog import models
+    from pointcog.train.nets import RefineNet, export_onnx
+
+    t_all = time.perf_counter()
+    fr = load_frames(data, ("train", "val"))
+    det = D.Detector.load(models_dir, threads=threads)
+    det_sha = {k: models.load_manifest(models_dir)["models"][k]["sha256"] for k in ("human", "hand")}
+    tr = [i for i in range(len(fr.rgb)) if fr.split[i] == "train"]
+    va = [i for i in range(len(fr.rgb)) if fr.split[i] == "val"]
+    S = build_samples(fr, tr, det, seed)
+    V = build_samples(fr, va, det, seed + 1)
+    n = len(S["y"])
+    log(f"refiner: {len(tr)} training frames -> {n} candidates ({int(S['y'].sum())} positive), "
+        f"{len(V['y'])} validation candidates; {time.perf_counter() - t_all:.0f} s")
+    del fr
+    torch.manual_seed(seed)
+    torch.set_num_threads(threads)
+    net = RefineNet(WIDTHS)
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
+    steps = epochs * ((n + batch - 1) // batch)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
+    rng = np.random.default_rng(seed + 2)
+    bce = torch.nn.BCEWithLogitsLoss()
+    xv = torch.from_numpy(np.stack([D.normalise(c) for c in V["x"]]))
+    t0 = time.perf_counter()
+    for ep in range(epochs):
+        net.train()
+        order = rng.permutation(n)
+        tot = 0.0
+        for b0 in range(0, n, batch):
+            idx = order[b0:b0 + batch]
+            pairs = [_augment(S["x"][j], S["t"][j], rng) for j in idx]
+            x = torch.from_numpy(np.stack([D.normalise(p[0]) for p in pairs]))
+            tt = torch.from_numpy(np.stack([p[1] for p in pairs]))
+            y, m = torch.from_numpy(S["y"][idx]), torch.from_numpy(S["m"][idx])
+            o = net(x)
+            reg = (torch.nn.functional.smooth_l1_loss(o[:, 1:], tt, reduction="none", beta=0.1).sum(1) * m).sum() / m.sum().clamp(min=1)
+            loss = bce(o[:, 0], y) + reg
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            tot += float(loss.detach()) * len(idx)
+        net.eval()
+        with torch.no_grad():
+            ov = torch.cat([net(xv[k:k + 512]) for k in range(0, len(xv), 512)]).numpy()
+        acc = float(((ov[:, 0] > 0) == (V["y"] > 0.5)).mean())
+        mv = V["m"] > 0
+        err = float(np.abs(ov[mv, 1:] - V["t"][mv]).mean() / D.REFINE_GAIN) if mv.any() else float("nan")
+        log(f"[refiner] epoch {ep + 1}/{epochs} loss {tot / n:.4f} val acc {100 * acc:.1f}% val edge error {err:.4f} "
+            f"(crop units) {time.perf_counter() - t0:.0f} s")
+    outp = Path(out) / "hand_refine.onnx"
+    outp.parent.mkdir(parents=True, exist_ok=True)
+    export_onnx(net, torch.zeros(1, 3, D.REFINE_INPUT, D.REFINE_INPUT), str(outp))
+    torch.save(net.state_dict(), str(outp.with_suffix(".pt")))
+    info = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "candidates": n, "frames": len(tr),
+            "positives": int(S["y"].sum()), "seconds": round(time.perf_counter() - t_all, 1),
+            "params": int(sum(p.numel() for p in net.parameters())), "data": str(data), "detector_sha256": det_sha,
+            "val_accuracy": round(acc, 4), "val_edge_error": round(err, 4)}
+    (Path(out) / "hand_refine.train.json").write_text(json.dumps(info, indent=1))
+    return info
