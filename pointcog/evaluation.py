@@ -88,12 +88,26 @@ def _pointing(samples: Iterable[Any]) -> Iterable[Any]:
             yield s
 
 
+def sample_boxes(s: Any, detector: Any = None) -> tuple[Any, Any]:
+    """(hand box, human box) of a sample: its ground truth, or with ``detector`` (a
+    :class:`pointcog.detect.Detector`) the best detected boxes as the pipeline takes them (None: nothing found)."""
+    if detector is None:
+        return s.truth.hand_box, s.truth.human_box
+    det = detector.run(s.frame.rgb)
+    return det.best("hand"), det.best("human")
+
+
+def _segment_with_boxes(s: Any, segment_config: SegmentConfig, boxes: tuple[Any, Any]) -> tuple[Any, np.ndarray | None]:
+    """The hand segment and the human centre of a sample, from (hand box, human box)."""
+    hand_box, human_box = boxes
+    seg = segment_stage.run(s.frame, hand_box, segment_config)
+    centre = direction_stage.human_center(s.frame, human_box) if human_box is not None else None
+    return seg, centre
+
+
 def _segment_with_truth_boxes(s: Any, segment_config: SegmentConfig) -> tuple[Any, np.ndarray | None]:
     """The hand segment and the human centre of a sample, from its ground-truth boxes."""
-    t = s.truth
-    seg = segment_stage.run(s.frame, t.hand_box, segment_config)
-    centre = direction_stage.human_center(s.frame, t.human_box) if t.human_box is not None else None
-    return seg, centre
+    return _segment_with_boxes(s, segment_config, sample_boxes(s))
 
 
 def _direction(seg: Any, centre: np.ndarray | None, cfg: DirectionConfig) -> Ray | None:
@@ -103,9 +117,10 @@ def _direction(seg: Any, centre: np.ndarray | None, cfg: DirectionConfig) -> Ray
 
 
 def direction_records(samples: Iterable[Any], methods: Sequence[str], segment_config: SegmentConfig | None = None,
-                      configs: dict[str, DirectionConfig] | None = None) -> list[DirectionRecord]:
-    """Segment each pointing frame once per segmentation in use (ground-truth boxes), then every
-    method's direction error. segment_config None: each method's own (:func:`segment_config_for`)."""
+                      configs: dict[str, DirectionConfig] | None = None, detector: Any = None) -> list[DirectionRecord]:
+    """Segment each pointing frame once per segmentation in use (ground-truth boxes, or the boxes of
+    ``detector``: a frame where it finds no hand has no estimate), then every method's direction error.
+    segment_config None: each method's own (:func:`segment_config_for`)."""
     configs = configs if configs is not None else {m: DirectionConfig(method=m) for m in methods}
     seg_cfg = {name: segment_config or segment_config_for(cfg.method) for name, cfg in configs.items()}
     records = []
@@ -113,9 +128,10 @@ def direction_records(samples: Iterable[Any], methods: Sequence[str], segment_co
         t = s.truth
         done: dict[SegmentConfig, tuple[Any, np.ndarray | None]] = {}
         errors: dict[str, float | None] = {}
+        boxes = sample_boxes(s, detector)
         for name, cfg in configs.items():
             if seg_cfg[name] not in done:
-                done[seg_cfg[name]] = _segment_with_truth_boxes(s, seg_cfg[name])
+                done[seg_cfg[name]] = _segment_with_boxes(s, seg_cfg[name], boxes)
             ray = _direction(*done[seg_cfg[name]], cfg)
             errors[name] = None if ray is None else angle_deg(ray.direction, t.ray_camera.direction)
         records.append(DirectionRecord(int(getattr(s, "index", t.frame_index)), t.band, errors))
@@ -134,15 +150,18 @@ def summarize_directions(records: Sequence[DirectionRecord]) -> dict[str, Any]:
 
 
 def eval_direction(samples: Iterable[Any], methods: Sequence[str] = direction_stage.METHODS, sweep: bool = False,
-                   segment_config: SegmentConfig | None = None) -> tuple[dict[str, Any], list[DirectionRecord]]:
-    """Every method side by side (Table 2.7), plus the thesis parameter sweep (Table 2.8) when asked."""
+                   segment_config: SegmentConfig | None = None,
+                   detector: Any = None) -> tuple[dict[str, Any], list[DirectionRecord]]:
+    """Every method side by side (Table 2.7), plus the thesis parameter sweep (Table 2.8) when asked;
+    hand and human boxes from the ground truth, or from ``detector``."""
     configs = {m: DirectionConfig(method=m) for m in methods}
     if sweep:
         for (n1, s1), (n2, s2) in SWEEP:
             configs[f"thesis(N1={n1},s1={s1:g};N2={n2},s2={s2:g})"] = DirectionConfig(
                 method="thesis", n1=n1, sigma1=s1, n2=n2, sigma2=s2)
-    records = direction_records(samples, methods, segment_config, configs)
+    records = direction_records(samples, methods, segment_config, configs, detector=detector)
     summary = summarize_directions(records)
+    summary["boxes"] = "truth" if detector is None else "detector"
     if sweep:
         summary["sweep"] = {k: summary["methods"].pop(k) for k in list(summary["methods"]) if k.startswith("thesis(")}
     return summary, records
@@ -161,8 +180,11 @@ def chose_target(candidate: Any, mask: np.ndarray, target_instance: int) -> bool
 
 def eval_target(samples: Iterable[Any], ray: str = "estimated", methods: Sequence[str] = target_stage.METHODS,
                 direction_method: str = "finger+", objects_config: ObjectsConfig = ObjectsConfig(),
-                segment_config: SegmentConfig | None = None, min_target_pixels: int = 200) -> dict[str, Any]:
-    """Success per target method (Tables 3.1-3.2) with the ``estimated`` or the ``truth`` ray.
+                segment_config: SegmentConfig | None = None, min_target_pixels: int = 200,
+                detector: Any = None) -> dict[str, Any]:
+    """Success per target method (Tables 3.1-3.2) with the ``estimated`` or the ``truth`` ray; the hand and
+    human boxes (for the estimated ray and for leaving the person out of the objects) are the ground truth's,
+    or with ``detector`` the detected ones (no hand found: counted in ``no_ray``).
 
     Frames whose target shows fewer than ``min_target_pixels`` pixels cannot be
     judged from the robot's view and are left out (counted in ``target_not_visible``,
@@ -183,16 +205,17 @@ def eval_target(samples: Iterable[Any], ray: str = "estimated", methods: Sequenc
             continue
         n += 1
         target_iid = target.instance_id
+        boxes = sample_boxes(s, detector)
         if ray == "truth":
             r, p1, p2 = t.ray_camera, t.ray_camera.origin, None
         else:
-            seg, centre = _segment_with_truth_boxes(s, segment_config)
+            seg, centre = _segment_with_boxes(s, segment_config, boxes)
             est = direction_stage.run(seg, centre, DirectionConfig(method=direction_method)) if seg.found else None
             if est is None or est.ray is None:
                 no_ray += 1
                 continue
             r, p1, p2 = est.ray, est.p1, est.p2
-        exclude = tuple(b for b in (t.human_box, t.hand_box) if b is not None)
+        exclude = tuple(b for b in (boxes[1], boxes[0]) if b is not None)
         objs = objects_stage.run(s.frame, objects_config, exclude=exclude)
         if not objs.candidates:
             no_candidates += 1
@@ -203,6 +226,7 @@ def eval_target(samples: Iterable[Any], ray: str = "estimated", methods: Sequenc
                 wins[m] += 1
     return {
         "ray": ray,
+        "boxes": "truth" if detector is None else "detector",
         "direction_method": direction_method if ray == "estimated" else None,
         "n": n,
         "target_not_visible": not_visible,

@@ -5,7 +5,7 @@
     pointcog bench [--json] [--only render|dataset|pipeline]   rendering, dataset and pipeline figures (medians)
     pointcog dataset --scenes N --seed S --out DIR [--views K] [--workers W] [--resume] [--backend ray]
     pointcog dataset verify DIR [--json]      hashes, schema and per-frame consistency
-    pointcog eval direction|target --data DIR [--json]   stages against ground truth (thesis tables)
+    pointcog eval direction|target --data DIR [--boxes truth|detector] [--json]   stages against ground truth (thesis tables)
     pointcog eval recognition [--suite N|DIR] [--json]   learn by orbit, recognise in new scenes (thesis Tables 4.1-4.4)
     pointcog run SCENE.yaml|DIR [--episodes N] [--out DIR]   closed-loop episodes: JSON records and report.html
 
@@ -169,7 +169,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _print_direction_table(summary: dict) -> None:
-    print(f"pointing direction on {summary['n']} pointing frames (ground-truth boxes); thesis Table 2.7 layout")
+    boxes = "detected boxes" if summary.get("boxes") == "detector" else "ground-truth boxes"
+    print(f"pointing direction on {summary['n']} pointing frames ({boxes}); thesis Table 2.7 layout")
     print(f"{'method':34s} {'band':6s} {'n':>5s} {'mean':>7s} {'<10':>7s} {'<20':>7s} {'<30':>7s} {'fail':>5s}")
 
     def row(name: str, band: str, e: dict) -> None:
@@ -260,9 +261,20 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     samples = list(data)
     if args.limit:
         samples = samples[: args.limit]
+    detector = None
+    if args.boxes == "detector":
+        from pointcog.detect import Detector
+        from pointcog.models import ModelError
+
+        try:
+            detector = Detector.load(args.models, threads=args.threads)
+        except ModelError as exc:
+            print(f"pointcog eval: {exc}", file=sys.stderr)
+            return 2
     if args.what == "direction":
         methods = tuple(args.method) if args.method else None
-        summary, records = evaluation.eval_direction(samples, methods or evaluation.direction_stage.METHODS, sweep=args.sweep)
+        summary, records = evaluation.eval_direction(samples, methods or evaluation.direction_stage.METHODS, sweep=args.sweep,
+                                                     detector=detector)
         if args.failures:
             by_index = {s.index: s for s in samples}
             for m in summary["methods"]:
@@ -272,12 +284,13 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         else:
             _print_direction_table(summary)
         return 0
-    results = [evaluation.eval_target(samples, ray=r) for r in (("estimated", "truth") if args.ray == "both" else (args.ray,))]
+    results = [evaluation.eval_target(samples, ray=r, detector=detector)
+               for r in (("estimated", "truth") if args.ray == "both" else (args.ray,))]
     if args.json:
         print(json.dumps(results[0] if len(results) == 1 else {"runs": results}, indent=1, sort_keys=True))
     else:
         for res in results:
-            print(f"target selection with the {res['ray']} ray on {res['n']} pointing frames whose target is visible "
+            print(f"target selection with the {res['ray']} ray ({res['boxes']} boxes) on {res['n']} pointing frames whose target is visible "
                   f"({res['target_not_visible']} left out: target under {res['min_target_pixels']} px; "
                   f"no ray: {res['no_ray']}, no candidates: {res['no_candidates']}); thesis Tables 3.1-3.2 layout")
             for m, e in res["methods"].items():
@@ -441,8 +454,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="recognition: memory setting(s): the thesis's tree walk, or MemoryConfig.ours()")
     p.add_argument("--threshold", type=float, default=0.67, help="recognition: open-ended protocol threshold")
     p.add_argument("--split", default=None, choices=("train", "val", "test"), help="only this split (default: all)")
-    p.add_argument("--boxes", default="truth", choices=("truth",),
-                   help="hand/human boxes: ground truth (the detector is not part of this build yet)")
+    p.add_argument("--boxes", default="truth", choices=("truth", "detector"),
+                   help="direction, target: hand/human boxes from the ground truth (isolates the later stages) or from the shipped detector")
     p.add_argument("--method", action="append", help="direction method(s) to compare (default: all)")
     p.add_argument("--sweep", action="store_true", help="direction: add the thesis parameter sweep (Table 2.8)")
     p.add_argument("--ray", default="both", choices=("estimated", "truth", "both"), help="target: which ray")
@@ -450,8 +463,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limit", type=int, default=0, help="only the first N pointing frames")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_eval)
-    p.add_argument("--threads", type=int, default=1, help="detect/gesture: onnxruntime intra-op threads")
-    p.add_argument("--models", default=None, help="detect/gesture: model folder (default: assets/models)")
+    p.add_argument("--threads", type=int, default=1, help="detect/gesture (and --boxes detector): onnxruntime intra-op threads")
+    p.add_argument("--models", default=None, help="detect/gesture (and --boxes detector): model folder (default: assets/models)")
 
     p = sub.add_parser("run", help="closed-loop episodes from scene files: JSON records and an HTML report")
     p.add_argument("scenes", help="a scene file (repeated --episodes times) or a folder of scene files (a session, sorted)")

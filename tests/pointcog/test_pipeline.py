@@ -84,3 +84,23 @@ def test_each_direction_method_has_its_segmentation():
     from pointcog.pipeline import PipelineConfig
     assert PipelineConfig().segment is segment.OURS and PipelineConfig().direction.method == "finger+"
     assert PipelineConfig.thesis().segment is segment.THESIS
+
+
+def test_eval_with_detected_boxes(make_sim, scenes_dir):
+    from pointcog.detect import Detections, Detector
+
+    samples = [_sample(make_sim(scenes_dir / f"{n}.yaml"), i) for i, n in enumerate(("demo", "mid"))]
+    truth, _ = evaluation.eval_direction(samples, methods=("finger+",))
+    detected, _ = evaluation.eval_direction(samples, methods=("finger+",), detector=Detector.load(threads=1))
+    assert truth["boxes"] == "truth" and detected["boxes"] == "detector"
+    got = detected["methods"]["finger+"]
+    assert got["failures"] == 0 and got["mean_deg"] < 15 and got["under_30"] == 1.0
+
+    class NoHands:
+        def run(self, rgb):
+            return Detections(found=False, reason="no human or hand found")
+
+    blind, _ = evaluation.eval_direction(samples, methods=("finger+",), detector=NoHands())
+    assert blind["methods"]["finger+"]["failures"] == 2 and blind["methods"]["finger+"]["under_30"] == 0.0
+    res = evaluation.eval_target(samples, ray="estimated", detector=NoHands())
+    assert res["boxes"] == "detector" and res["no_ray"] == res["n"] and res["methods"]["ray-likelihood"]["success"] in (0.0, None)
