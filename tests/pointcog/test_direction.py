@@ -326,3 +326,37 @@ def test_finger_plus_turns_a_foreshortened_finger_onto_the_hand_line():
     far = direction.run(seg, human, DirectionConfig(method="finger+", hand_line_depth=1.0, tilt_bias_deg=0.0,
                                                     tilt_bias_z2=0.0))
     assert np.allclose(far.ray.direction, plain.ray.direction)
+
+
+def _noisy_depth_finger_hand(seed: int, z: float = 1.4, sigma: float = 0.006):
+    """Palm (9 x 8 cm) and an 8 cm finger along +x, both with depth (axial noise ``sigma``, seeded) and the
+    same skin colour, a forearm along -x: the depth finger is found, its image direction a little off."""
+    from pointcog.types import Intrinsics
+
+    k = Intrinsics.kinect_v1(640, 480)
+    v, u = np.mgrid[0:480, 0:640]
+    x, y = (u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z
+    hand = ((np.abs(x) <= 0.045) & (np.abs(y) <= 0.04)) | ((x > 0.045) & (x <= 0.125) & (np.abs(y) <= 0.008))
+    rgb = np.full((480, 640, 3), (90, 140, 200), np.uint8)
+    rgb[hand] = (200, 150, 110)
+    depth = np.where(hand, z + np.random.default_rng(seed).normal(0, sigma, hand.shape), 0.0).astype(np.float32)
+    pv, pu = np.nonzero(hand)
+    zz = depth[pv, pu].astype(np.float64)
+    pts = np.stack([(pu - k.cx) / k.fx * zz, (pv - k.cy) / k.fy * zz, zz], axis=1)
+    arm = -np.linspace(0.06, 0.3, 200)[:, None] * np.array([1.0, 0.0, 0.0]) + np.array([0.0, 0.0, z])
+    box = (int(pu.min()), int(pv.min()), int(pu.max()) + 1, int(pv.max()) + 1)
+    return HandSegment(found=True, points=pts, pixels=np.stack([pu, pv], axis=1).astype(np.int32), arm_points=arm,
+                       rgb=rgb, depth=depth, intrinsics=k, box=box)
+
+
+def test_finger_plus_refines_the_depth_finger_with_the_colour_finger_line():
+    seg = _noisy_depth_finger_hand(3)
+    truth = np.array([1.0, 0.0, 0.0])
+    base = dict(method="finger+", tilt_bias_deg=0.0, tilt_bias_z2=0.0)
+    off = direction.run(seg, None, DirectionConfig(**base, image_refine_gate_deg=0.0)).ray.direction
+    on = direction.run(seg, None, DirectionConfig(**base)).ray.direction
+    in_image = lambda d: abs(math.degrees(math.atan2(d[1], d[0])))  # the finger lies along +x in the image
+    err = lambda d: math.degrees(math.acos(np.clip(d @ truth, -1, 1)))
+    assert in_image(off) > 0.5  # the noisy depth line: ~0.96 deg off in the image
+    assert in_image(on) < 0.05  # onto the colour finger's line; only the depth's tilt error is left
+    assert err(on) < err(off) and err(on) < 0.5, (err(on), err(off))
