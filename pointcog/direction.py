@@ -48,8 +48,9 @@ Methods (``DirectionConfig.method``):
   mean of the outermost ``hand_line_share`` of the skin pixels along the arm axis's image direction;
   at most ``hand_line_gate_deg``): a finger pointing largely along the line of sight is too short in
   the image for the thin-finger test but still pulls the hand's tip its way (dev sets 6.93 -> 6.63 deg
-  mean; close 4.32 -> 3.66, mid 6.59 -> 6.34; at range the tip is a few noisy pixels and it does not
-  pay). Dev sets (seeds 404, 606, 707, ground-truth boxes), mean "finger" -> "finger+":
+  mean; close 4.32 -> 3.66, mid 6.59 -> 6.34). At range the skin's tip is a few noisy pixels and the
+  hand line alone is no better than the arm axis: there the answer is their mean, the hand line weighted
+  ``hand_line_far_weight`` (far 10.76 -> 10.57). Dev sets (seeds 404, 606, 707, ground-truth boxes), mean "finger" -> "finger+":
   8.54 -> 7.51 deg (close 6.32 -> 5.47, mid 7.91 -> 6.92, far 12.64 -> 11.31).
   Also: the finger may leave the arm axis by up to ``plus_gate_deg`` (45: wrist deviation up to
   20 deg each way plus the arm axis's own error, which aims at the hand's centroid); with a weak arm, both ends of the principal axis are tried for a thin finger too (a few
@@ -151,6 +152,7 @@ class DirectionConfig:
     hand_line_depth: float = 1.7
     hand_line_share: float = 0.01
     hand_line_gate_deg: float = 30.0
+    hand_line_far_weight: float = 0.5
     image_refine_gate_deg: float = 15.0
     tilt_bias_deg: float = 1.25
     skin_sign_min: float = 0.03
@@ -604,8 +606,14 @@ def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: Directio
     if skin is None:
         return rough
     fixed = _finger_image(seg, points, a, cfg, skin)
-    if fixed is None and 0 < float(np.median(points[:, 2])) < cfg.hand_line_depth:
+    zh = float(np.median(points[:, 2]))
+    if fixed is None and 0 < zh < cfg.hand_line_depth:
         fixed = _hand_line(seg, a, skin, cfg)
+    elif fixed is None and cfg.hand_line_far_weight > 0:
+        far = _hand_line(seg, a, skin, cfg)
+        if far is not None:
+            fixed = (1 - cfg.hand_line_far_weight) * a + cfg.hand_line_far_weight * far
+            fixed /= np.linalg.norm(fixed)
     return rough if fixed is None else (fixed, rough[1])
 
 

@@ -277,8 +277,8 @@ def test_finger_plus_signs_a_weak_arm_hand_by_its_skin():
     assert direction._skin_sign(truth, seg.points, seg.points, seg, DirectionConfig()) @ truth > 0.99
 
 
-def _foreshortened_hand(arm_turn_deg: float):
-    """A hand 1.2 m away whose finger points 60 deg away from the camera, seen in colour as a short stub
+def _foreshortened_hand(arm_turn_deg: float, z: float = 1.2):
+    """A hand ``z`` m away whose finger points 60 deg away from the camera, seen in colour as a short stub
     (8 cm * cos 60 = 4 cm beyond the palm, 3 cm wide, a rounded end: too thick for the thin-finger tests) at the end of a palm disc
     (r 4 cm) that has depth; the forearm leaves the palm opposite the finger in the image, turned
     ``arm_turn_deg`` in the image from it (wrist deviation), with the finger's tilt. Finger along +x in
@@ -286,7 +286,6 @@ def _foreshortened_hand(arm_turn_deg: float):
     from pointcog.types import Intrinsics
 
     k = Intrinsics.kinect_v1(640, 480)
-    z = 1.2
     v, u = np.mgrid[0:480, 0:640]
     x, y = (u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z
     palm = x * x + y * y <= 0.04 ** 2
@@ -315,16 +314,16 @@ def test_finger_plus_turns_a_foreshortened_finger_onto_the_hand_line():
     err = lambda r: math.degrees(math.acos(np.clip(r.ray.direction @ truth, -1, 1)))
     plain = direction.run(seg, human, DirectionConfig(method="finger"))
     assert plain.found and err(plain) > 6.0  # the arm axis: the wrist deviation (7.4 deg at this tilt)
-    off = direction.run(seg, human, DirectionConfig(method="finger+", hand_line_depth=0.0, tilt_bias_deg=0.0,
-                                                    tilt_bias_z2=0.0))
+    off = direction.run(seg, human, DirectionConfig(method="finger+", hand_line_depth=0.0, hand_line_far_weight=0.0,
+                                                    tilt_bias_deg=0.0, tilt_bias_z2=0.0))
     assert np.allclose(off.ray.direction, plain.ray.direction)  # no thin finger in colour either
     on = direction.run(seg, human, DirectionConfig(method="finger+", tilt_bias_deg=0.0, tilt_bias_z2=0.0))
     # the image line from the skin's centroid to its tip: off by the tip's offset on the rounded end
     # (the outermost pixels along the arm's image direction, 15 deg off: ~2.7 deg in the image)
     assert on.found and err(on) < 2.0, err(on)
-    # beyond hand_line_depth the hand line is not used
-    far = direction.run(seg, human, DirectionConfig(method="finger+", hand_line_depth=1.0, tilt_bias_deg=0.0,
-                                                    tilt_bias_z2=0.0))
+    # beyond hand_line_depth the hand line only counts with hand_line_far_weight
+    far = direction.run(seg, human, DirectionConfig(method="finger+", hand_line_depth=1.0, hand_line_far_weight=0.0,
+                                                    tilt_bias_deg=0.0, tilt_bias_z2=0.0))
     assert np.allclose(far.ray.direction, plain.ray.direction)
 
 
@@ -360,3 +359,15 @@ def test_finger_plus_refines_the_depth_finger_with_the_colour_finger_line():
     assert in_image(off) > 0.5  # the noisy depth line: ~0.96 deg off in the image
     assert in_image(on) < 0.05  # onto the colour finger's line; only the depth's tilt error is left
     assert err(on) < err(off) and err(on) < 0.5, (err(on), err(off))
+
+
+def test_finger_plus_averages_the_hand_line_with_the_arm_axis_at_range():
+    seg, human, truth = _foreshortened_hand(15.0, z=3.0)
+    err = lambda r: math.degrees(math.acos(np.clip(r.ray.direction @ truth, -1, 1)))
+    base = dict(method="finger+", tilt_bias_deg=0.0, tilt_bias_z2=0.0)
+    plain = direction.run(seg, human, DirectionConfig(method="finger"))
+    off = direction.run(seg, human, DirectionConfig(**base, hand_line_far_weight=0.0))
+    assert np.allclose(off.ray.direction, plain.ray.direction)  # beyond hand_line_depth: the arm axis
+    on = direction.run(seg, human, DirectionConfig(**base))
+    # half-way between the arm axis (7.4 deg off) and the hand line (~1.5 deg off)
+    assert 0.3 * err(plain) < err(on) < 0.7 * err(plain), (err(on), err(plain))
