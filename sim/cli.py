@@ -347,6 +347,16 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
     return 0
 
 
+def _gain_range(text: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--skin-gain wants LO,HI (two numbers), got {text!r}") from None
+    if not (0 < lo <= hi < float("inf")):
+        raise argparse.ArgumentTypeError(f"--skin-gain wants 0 < LO <= HI, got {text!r}")
+    return lo, hi
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     """pointcog train detector|refiner|gesture: torch on the CPU, ONNX out, manifest.json updated."""
     import time
@@ -365,12 +375,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
         info = train(args.data, str(out), epochs=args.epochs or 14, seed=args.seed, only=args.only, threads=args.threads,
                      init=args.init, lr=args.lr or 4e-3, hand_input=args.hand_input, hand_window=args.hand_window,
-                     sat_max=args.sat_max, hue_deg=args.hue_deg)
+                     sat_max=args.sat_max, hue_deg=args.hue_deg, skin=args.skin_gain)
     elif args.what == "refiner":
         from pointcog.train.refine import train as train_refiner
 
         info = {"hand_refine": train_refiner(args.data, str(out), epochs=args.epochs or 12, seed=args.seed, threads=args.threads,
-                                             lr=args.lr or 3e-3, models_dir=args.models)}
+                                             lr=args.lr or 3e-3, models_dir=args.models, skin=args.skin_gain)}
     else:
         from pointcog.train.gesture import train as train_gesture
 
@@ -383,6 +393,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.what == "detector" and args.only != "human":
         cmd += f" --hand-input {args.hand_input} --hand-window {args.hand_window}"
         cmd += (f" --sat-max {args.sat_max}" if args.sat_max else "") + (f" --hue-deg {args.hue_deg}" if args.hue_deg else "")
+    if args.what in ("detector", "refiner") and args.skin_gain:
+        cmd += f" --skin-gain {args.skin_gain[0]:g},{args.skin_gain[1]:g}"
     entries = {}
     for name, meta in info.items():
         e = models.entry(name, out / models.MODELS[name][0])
@@ -495,6 +507,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sat-max", type=float, default=None, help="detector: top of the hand net's saturation jitter (default 1 + 0.5 x 0.75)")
     p.add_argument("--hue-deg", type=float, default=0.0, help="detector: hand net's hue jitter, degrees either way (default 0: none)")
     p.add_argument("--models", default=None, help="refiner: the detector whose candidates it learns to correct (default: the shipped one)")
+    p.add_argument("--skin-gain", type=_gain_range, default=None, metavar="LO,HI",
+                   help="detector (hand net), refiner: half the samples see the hands' pixels times a gain in [LO, HI] (reads the masks)")
     p.set_defaults(func=_cmd_train)
     return parser
 

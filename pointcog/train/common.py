@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -22,12 +22,34 @@ class Frames:
     band: list[str | None]
     split: list[str]
     index: list[int]
+    #: (H,W) bool masks of the person's skin (see :func:`skin_pixels`), when loaded with ``masks=True``
+    hand_mask: list[np.ndarray] = field(default_factory=list)
 
 
-def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: int = 0) -> Frames:
-    """RGB images and truth boxes of a dataset folder (no depth, no mask: quicker to read)."""
+HAND_IDS = (5, 6)  # the gesturing and the other hand in the instance masks (sim.simulation.INSTANCE_IDS)
+PERSON_ID = 4
+
+
+def skin_pixels(rgb: np.ndarray, ids: np.ndarray, chroma_tol: float = 0.035) -> np.ndarray:
+    """The person's skin: both hands (instance ids 5, 6) and the person's pixels (id 4: body, arms, face) whose
+    chromaticity (r, g, b) / (r + g + b) lies within ``chroma_tol`` of the hands' median (bare arms, face)."""
+    hands = np.isin(ids, HAND_IDS)
+    if not hands.any():
+        return hands
+    px = rgb[hands].astype(np.float32) + 1.0
+    ref = np.median(px / px.sum(axis=1, keepdims=True), axis=0)
+    body = ids == PERSON_ID
+    q = rgb[body].astype(np.float32) + 1.0
+    near = np.abs(q / q.sum(axis=1, keepdims=True) - ref).max(axis=1) < chroma_tol
+    out = hands.copy()
+    out[body] = near
+    return out
+
+
+def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: int = 0, masks: bool = False) -> Frames:
+    """RGB images and truth boxes of a dataset folder (no depth; the hands' masks only with ``masks``)."""
     if "," in str(root):  # several folders, joined in order
-        parts = [load_frames(r, splits, limit) for r in str(root).split(",") if r]
+        parts = [load_frames(r, splits, limit, masks) for r in str(root).split(",") if r]
         out = Frames([], [], [], [], [], [], [], [])
         for p in parts:
             for k in out.__dataclass_fields__:
@@ -56,6 +78,8 @@ def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: 
         out.band.append(t["band"])
         out.split.append(f["split"])
         out.index.append(int(f["index"]))
+        if masks:
+            out.hand_mask.append(skin_pixels(out.rgb[-1], read_png(root / frame_path("mask", f["index"]), 1, np.uint16)))
         if limit and len(out.rgb) >= limit:
             break
     return out
@@ -93,6 +117,19 @@ def colour_jitter(img: np.ndarray, rng: np.random.Generator, strength: float = 1
     x = np.clip(x, 0, 1) ** rng.uniform(1 - 0.3 * strength, 1 + 0.4 * strength)
     x = x + rng.normal(0, rng.uniform(0, 0.03 * strength), size=x.shape).astype(np.float32)
     return (np.clip(x, 0, 1) * 255).astype(np.uint8)
+
+
+def skin_gain(img: np.ndarray, hand_mask: np.ndarray | None, rng: np.random.Generator,
+              gain: tuple[float, float] | None, p: float = 0.5) -> np.ndarray:
+    """With probability ``p``, the skin pixels (``hand_mask``, :func:`skin_pixels`) times one gain drawn from ``gain``
+    (and +-5 % per channel): skin tones beyond the training palette's, darker or lighter, on the same shapes.
+    Draws nothing when ``gain`` is None."""
+    if gain is None or hand_mask is None or rng.uniform() >= p:
+        return img
+    g = rng.uniform(*gain) * rng.uniform(0.95, 1.05, size=3)
+    out = img.copy()
+    out[hand_mask] = np.clip(out[hand_mask].astype(np.float32) * g, 0, 255).astype(np.uint8)
+    return out
 
 
 def warp(img: np.ndarray, M: np.ndarray, size: tuple[int, int]) -> np.ndarray:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from pointcog import detect as D
-from pointcog.train.common import Frames, centernet_loss, centernet_target, colour_jitter, load_frames, map_box, warp
+from pointcog.train.common import Frames, centernet_loss, centernet_target, colour_jitter, load_frames, map_box, skin_gain, warp
 
 HUMAN_WIDTHS = (16, 32, 64, 128)
 HAND_WIDTHS = (16, 32, 64, 112)
@@ -43,10 +43,13 @@ def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool):
 
 
 def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, side_in: int = D.HAND_INPUT,
-                window: int = HAND_TRAIN, sat_max: float | None = None, hue_deg: float = 0.0):
+                window: int = HAND_TRAIN, sat_max: float | None = None, hue_deg: float = 0.0,
+                skin: tuple[float, float] | None = None):
     """One hand-net sample: the crop around the (jittered) human box at ``side_in`` pixels, in training a
-    ``window``-square part of it holding the hand's centre."""
+    ``window``-square part of it holding the hand's centre; ``skin``: the hands' gain range (needs masks)."""
     img = fr.rgb[i]
+    if augment and skin is not None:
+        img = skin_gain(img, fr.hand_mask[i], rng, skin)
     H, W = img.shape[:2]
     hb = fr.human[i]
     u = rng.uniform() if augment else 1.0
@@ -91,7 +94,8 @@ def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sid
 
 def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, batch: int = 32, lr: float = 4e-3,
               threads: int = 1, init: str | None = None, hand_input: int = D.HAND_INPUT, hand_window: int = HAND_TRAIN,
-              sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG, log=print) -> dict:
+              sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG, skin: tuple[float, float] | None = None,
+              log=print) -> dict:
     """``hand_input``: side of the hand net's crop (exported as its fixed input size, which the detector reads back)."""
     import functools
 
@@ -107,7 +111,7 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     else:
         net = CenterNet(HAND_WIDTHS, deep=False, size_prior=20.0)
         sample = functools.partial(hand_sample, side_in=hand_input, window=min(hand_window, hand_input), sat_max=sat_max,
-                                   hue_deg=hue_deg)
+                                   hue_deg=hue_deg, skin=skin)
         shape = (1, 3, hand_input, hand_input)
     if init:  # warm start from an earlier run's weights (same architecture)
         net.load_state_dict(torch.load(str(Path(init) / f"{kind}.pt"), weights_only=True))
@@ -147,16 +151,19 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
             "params": int(sum(p.numel() for p in net.parameters()))}
     if kind == "hand":
         info.update(input=hand_input, window=min(hand_window, hand_input), sat_max=sat_max, hue_deg=hue_deg)
+        if skin is not None:
+            info["skin_gain"] = list(skin)
     return info
 
 
 def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None = None, threads: int = 1,
           limit: int = 0, init: str | None = None, lr: float = 4e-3, hand_input: int = D.HAND_INPUT,
           hand_window: int = HAND_TRAIN, sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG,
-          log=print) -> dict:
+          skin: tuple[float, float] | None = None, log=print) -> dict:
     """Train the human and hand nets on the train split of ``data`` (comma-separated folders are joined);
-    write human.onnx and hand.onnx into ``out``."""
-    fr = load_frames(data, ("train",), limit=limit)
+    write human.onnx and hand.onnx into ``out``. ``skin``: the hand net also sees the hands' pixels times a
+    gain from this range (half the samples; reads the instance masks)."""
+    fr = load_frames(data, ("train",), limit=limit, masks=skin is not None and only != "human")
     log(f"loaded {len(fr.rgb)} training frames from {data}")
     outd = Path(out)
     info = {}
@@ -165,6 +172,6 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
             continue
         info[kind] = train_net(kind, fr, outd / f"{kind}.onnx", epochs, seed + (0 if kind == "human" else 1), threads=threads,
                                init=init, lr=lr, hand_input=hand_input, hand_window=hand_window,
-                               sat_max=sat_max, hue_deg=hue_deg, log=log)
+                               sat_max=sat_max, hue_deg=hue_deg, skin=skin if kind == "hand" else None, log=log)
         (outd / f"{kind}.train.json").write_text(json.dumps({**info[kind], "data": str(data)}, indent=1))
     return info

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from pointcog import detect as D
-from pointcog.train.common import Frames, colour_jitter, load_frames
+from pointcog.train.common import Frames, colour_jitter, load_frames, skin_gain
 
 WIDTHS = (16, 32, 64, 96)
 POSITIVE_IOU = 0.2  # a candidate overlapping the gesturing hand this much is "the hand" (the box is then regressed)
@@ -73,14 +73,17 @@ def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.G
 
 
 def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed: int) -> dict[str, np.ndarray]:
-    """Crops (N,64,64,3) uint8, labels (N,), regression targets (N,4) and their mask (N,) for frames ``idx``."""
+    """Crops (N,64,64,3) uint8, labels (N,), regression targets (N,4) and their mask (N,) for frames ``idx``
+    (and the hands' pixels in each crop (N,64,64) when the frames carry hand masks)."""
     rng = np.random.default_rng(seed)
-    crops, labels, targets, reg = [], [], [], []
+    crops, labels, targets, reg, hands = [], [], [], [], []
     for i in idx:
         truth = None if fr.hand[i] is None else np.asarray(fr.hand[i], np.float64)
         for b in candidates(fr, i, detector, rng):
             sq = D.refine_square(tuple(b))
             crops.append(D.warp_crop(fr.rgb[i], *sq, size=D.REFINE_INPUT))
+            if fr.hand_mask:
+                hands.append(_mask_crop(fr.hand_mask[i], sq))
             o = 0.0 if truth is None else float(D.iou(b, truth)[0, 0])
             labels.append(o >= POSITIVE_IOU)
             if truth is not None:
@@ -90,11 +93,24 @@ def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed:
             else:
                 targets.append(np.zeros(4))
                 reg.append(False)
-    return {"x": np.stack(crops), "y": np.array(labels, np.float32), "t": np.array(targets, np.float32),
-            "m": np.array(reg, np.float32)}
+    out = {"x": np.stack(crops), "y": np.array(labels, np.float32), "t": np.array(targets, np.float32),
+           "m": np.array(reg, np.float32)}
+    if hands:
+        out["hands"] = np.stack(hands)
+    return out
 
 
-def _augment(x: np.ndarray, t: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def _mask_crop(mask: np.ndarray, sq: tuple[float, float, float]) -> np.ndarray:
+    import cv2
+
+    s = D.REFINE_INPUT / sq[2]
+    M = np.array([[s, 0.0, -sq[0] * s], [0.0, s, -sq[1] * s]], np.float32)
+    return cv2.warpAffine(mask.astype(np.uint8), M, (D.REFINE_INPUT, D.REFINE_INPUT), flags=cv2.INTER_NEAREST) > 0
+
+
+def _augment(x: np.ndarray, t: np.ndarray, rng: np.random.Generator, hands: np.ndarray | None = None,
+             skin: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    x = skin_gain(x, hands, rng, skin)
     if rng.uniform() < 0.5:
         x = x[:, ::-1]
         t = np.array([-t[2], t[1], -t[0], t[3]], np.float32)
@@ -102,16 +118,17 @@ def _augment(x: np.ndarray, t: np.ndarray, rng: np.random.Generator) -> tuple[np
 
 
 def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1, batch: int = 128, lr: float = 3e-3,
-          models_dir: str | None = None, log=print) -> dict:
+          models_dir: str | None = None, skin: tuple[float, float] | None = None, log=print) -> dict:
     """Train on the train split of ``data`` (comma-separated folders are joined) with candidates from the
-    detector in ``models_dir`` (default: the shipped one); write hand_refine.onnx into ``out``."""
+    detector in ``models_dir`` (default: the shipped one); write hand_refine.onnx into ``out``. ``skin``: half
+    the crops see the hands' pixels times a gain from this range (reads the instance masks)."""
     import torch
 
     from pointcog import models
     from pointcog.train.nets import RefineNet, export_onnx
 
     t_all = time.perf_counter()
-    fr = load_frames(data, ("train", "val"))
+    fr = load_frames(data, ("train", "val"), masks=skin is not None)
     det = D.Detector.load(models_dir, threads=threads)
     det_sha = {k: models.load_manifest(models_dir)["models"][k]["sha256"] for k in ("human", "hand")}
     tr = [i for i in range(len(fr.rgb)) if fr.split[i] == "train"]
@@ -138,7 +155,7 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
         tot = 0.0
         for b0 in range(0, n, batch):
             idx = order[b0:b0 + batch]
-            pairs = [_augment(S["x"][j], S["t"][j], rng) for j in idx]
+            pairs = [_augment(S["x"][j], S["t"][j], rng, S["hands"][j] if skin else None, skin) for j in idx]
             x = torch.from_numpy(np.stack([D.normalise(p[0]) for p in pairs]))
             tt = torch.from_numpy(np.stack([p[1] for p in pairs]))
             y, m = torch.from_numpy(S["y"][idx]), torch.from_numpy(S["m"][idx])
@@ -165,6 +182,6 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     info = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "candidates": n, "frames": len(tr),
             "positives": int(S["y"].sum()), "seconds": round(time.perf_counter() - t_all, 1),
             "params": int(sum(p.numel() for p in net.parameters())), "data": str(data), "detector_sha256": det_sha,
-            "val_accuracy": round(acc, 4), "val_edge_error": round(err, 4)}
+            "val_accuracy": round(acc, 4), "val_edge_error": round(err, 4), "skin_gain": None if skin is None else list(skin)}
     (Path(out) / "hand_refine.train.json").write_text(json.dumps(info, indent=1))
     return info

@@ -243,3 +243,26 @@ def test_refiner_export_round_trip(tmp_path):
     got = ort.InferenceSession(str(tmp_path / "r.onnx"), providers=["CPUExecutionProvider"]).run(None, {"input": x.numpy()})[0]
     assert got.shape == (3, 5)
     np.testing.assert_allclose(got, want, atol=1e-4, rtol=0)
+
+
+def test_skin_augmentation_changes_only_the_persons_skin():
+    from pointcog.train.common import skin_gain, skin_pixels
+
+    rgb = np.zeros((40, 60, 3), np.uint8)
+    ids = np.zeros((40, 60), np.uint16)
+    rgb[:] = (90, 90, 90)  # grey floor
+    ids[:, 30:] = 4
+    rgb[:, 30:45] = (200, 150, 110)  # bare arm: skin-coloured part of the person
+    rgb[:, 45:] = (40, 90, 200)  # blue shirt
+    ids[10:20, 20:30], rgb[10:20, 20:30] = 5, (180, 135, 99)  # the hand: same chromaticity, darker (shading)
+    ids[30:35, 0:5], rgb[30:35, 0:5] = 6, (200, 150, 110)  # the other hand
+    skin = skin_pixels(rgb, ids)
+    assert skin[10:20, 20:30].all() and skin[30:35, 0:5].all() and skin[:, 30:45].all()
+    assert not skin[:, 45:].any() and not skin[:10, :30].any()  # shirt and floor are not skin
+    rng = np.random.default_rng(3)
+    out = skin_gain(rgb, skin, rng, (0.5, 0.5), p=1.0)
+    assert np.array_equal(out[~skin], rgb[~skin])
+    ratio = out[skin].astype(float) / rgb[skin]
+    assert 0.45 <= ratio.min() and ratio.max() <= 0.55
+    assert skin_gain(rgb, skin, rng, None) is rgb  # off: nothing drawn, nothing changed
+    assert not skin_pixels(rgb, np.zeros_like(ids)).any()  # no hands, no skin reference
