@@ -43,15 +43,16 @@ Methods (``DirectionConfig.method``):
   ``image_gate_deg`` and the arm axis is not (nearly) along the line of sight
   (``image_foreshortening``). The depth keeps the out-of-image-plane part; a thin image finger is
   found in ~1/4 of the frames that fall back to the arm axis (mid and close hands show the finger
-  over the palm). When no thin finger shows either and the hand is nearer than ``hand_line_depth``
-  (close and mid bands), the same turn uses the image line from the skin's centroid to its tip (the
-  mean of the outermost ``hand_line_share`` of the skin pixels along the arm axis's image direction;
-  at most ``hand_line_gate_deg``): a finger pointing largely along the line of sight is too short in
-  the image for the thin-finger test but still pulls the hand's tip its way (dev sets 6.93 -> 6.63 deg
-  mean; close 4.32 -> 3.66, mid 6.59 -> 6.34). At range the skin's tip is a few noisy pixels and the
-  hand line alone is no better than the arm axis: there the answer is their mean, the hand line weighted
-  ``hand_line_far_weight`` (far 10.76 -> 10.57). Dev sets (seeds 404, 606, 707, ground-truth boxes), mean "finger" -> "finger+":
-  8.54 -> 7.51 deg (close 6.32 -> 5.47, mid 7.91 -> 6.92, far 12.64 -> 11.31).
+  over the palm). When no thin finger shows either, the same turn uses the image line from the
+  skin's centroid to its tip (the mean of the outermost ``hand_line_share`` of the skin pixels along
+  the arm axis's image direction; at most ``hand_line_gate_deg``), the result averaged with the arm
+  axis, the hand line weighted 1 / (1 + (z / ``hand_line_depth``) ** ``hand_line_power``) at the
+  hand's depth z: a finger pointing largely along the line of sight is too short in the image for
+  the thin-finger test but still pulls the hand's tip its way, and at range the tip is a few noisy
+  pixels (dev sets, all else as it is: 6.65 -> 6.24 deg mean; close 4.17 -> 3.49, mid 6.16 -> 5.79,
+  far 10.76 -> 10.58). Dev sets (seeds 404, 606, 707, ground-truth boxes), mean "finger" -> "finger+":
+  8.60 -> 6.24 deg (close 6.32 -> 3.49, mid 8.03 -> 5.79, far 12.64 -> 10.58); before the colour
+  steps and corrections described here and below were added, "finger+" had 7.51.
   Also: the finger may leave the arm axis by up to ``plus_gate_deg`` (45: wrist deviation up to
   20 deg each way plus the arm axis's own error, which aims at the hand's centroid); with a weak arm, both ends of the principal axis are tried for a thin finger too (a few
   stray arm pixels give an axis across the hand), and a depth finger found with a strong arm is
@@ -60,17 +61,19 @@ Methods (``DirectionConfig.method``):
   axis's wrist-deviation error does not). A depth finger's direction (blended or not) is then turned
   into the plane of the colour image's thin finger line found from its tip, where there is one and the
   turn is at most ``image_refine_gate_deg`` (the depth line mixes the finger's width and edge pixels
-  with its axis; the colour line is the finger's own; dev sets 6.46 -> 6.33 deg mean, every set and
-  band better; a larger gate let a far hand's colour line pull one rendered test frame 19 deg off).
-  Without a colour image (HandSegment.rgb None) only the
-  colour step is skipped. Last, the answer is turned towards the camera by ``tilt_bias_deg`` +
+  with its axis; the colour line is the finger's own; dev sets, all else as it is, 6.37 -> 6.24 deg
+  mean, every set and band better; a larger gate let a far hand's colour line pull one rendered test
+  frame 19 deg off).
+  Without a colour image (HandSegment.rgb None) the colour steps (image finger, hand line,
+  refinement, skin sign) are skipped. Last, the answer is turned towards the camera by ``tilt_bias_deg`` +
   ``tilt_bias_z2`` * z^2 degrees, its image direction kept (:func:`_untilt`): the depth sees the front
   surface of a tapering finger and hand, and at range the thin parts' edge pixels read far, so every
   depth-based line tilted away from the camera on the dev sets (by ~1.5 deg close and mid, ~3-4 deg
-  far; 7.51 -> 7.17 deg mean). Before that, with a weak arm (fewer than ``finger_other_end_arm``
+  far; with everything else as it is, 6.60 -> 6.24 deg mean). Before that, with a weak arm (fewer than ``finger_other_end_arm``
   points, so that the end is a guess) the answer is flipped when in the image it points from the
   fingertip back into the skin connected to the segment (:func:`_skin_sign`): a hand whose depth holds
-  only the finger still shows its fist in colour (7.17 -> 6.93).
+  only the finger still shows its fist in colour (6.70 -> 6.24; a handful of frames, each flipped
+  back from 100-170 deg).
 
 Sign (all methods but arm-axis and finger, thesis rule): the end of the line is the pointing side when the vector
 from the hand centre to that end makes a positive dot product (angle below 90 deg) with the
@@ -109,6 +112,8 @@ class DirectionConfig:
     averaged into the fingertip. irls_iters / irls_scale: Tukey IRLS line fit (scale in m).
     min_points: fewer segment points than this -> found=False. finger_*: the "finger" method
     (module docstring; lengths in m, angles in degrees), set on the dev sets (seeds 404, 606).
+    plus_*, image_*, hand_line_*, skin_sign_*, tilt_bias_*: "finger+" only (module docstring), set on
+    the dev sets (seeds 404, 606, 707).
     """
 
     method: str = "thesis"  # one of METHODS, or "tip-line" (arm-axis's fallback, on its own)
@@ -149,10 +154,10 @@ class DirectionConfig:
     image_max_ring: float = 0.7
     image_foreshortening: float = 0.3
     image_gate_deg: float = 25.0
-    hand_line_depth: float = 1.7
+    hand_line_depth: float = 2.5
     hand_line_share: float = 0.01
     hand_line_gate_deg: float = 30.0
-    hand_line_far_weight: float = 0.5
+    hand_line_power: float = 2.0
     image_refine_gate_deg: float = 15.0
     tilt_bias_deg: float = 1.25
     skin_sign_min: float = 0.03
@@ -607,12 +612,11 @@ def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: Directio
         return rough
     fixed = _finger_image(seg, points, a, cfg, skin)
     zh = float(np.median(points[:, 2]))
-    if fixed is None and 0 < zh < cfg.hand_line_depth:
-        fixed = _hand_line(seg, a, skin, cfg)
-    elif fixed is None and cfg.hand_line_far_weight > 0:
-        far = _hand_line(seg, a, skin, cfg)
-        if far is not None:
-            fixed = (1 - cfg.hand_line_far_weight) * a + cfg.hand_line_far_weight * far
+    if fixed is None and cfg.hand_line_depth > 0:
+        line = _hand_line(seg, a, skin, cfg)
+        if line is not None:
+            wl = 1.0 / (1.0 + (zh / cfg.hand_line_depth) ** cfg.hand_line_power)
+            fixed = (1 - wl) * a + wl * line
             fixed /= np.linalg.norm(fixed)
     return rough if fixed is None else (fixed, rough[1])
 

@@ -309,22 +309,24 @@ def _foreshortened_hand(arm_turn_deg: float, z: float = 1.2):
     return seg, np.array([0.0, 0.3, z + 0.3]), truth
 
 
-def test_finger_plus_turns_a_foreshortened_finger_onto_the_hand_line():
-    seg, human, truth = _foreshortened_hand(15.0)
+@pytest.mark.parametrize("z", [1.2, 3.0])
+def test_finger_plus_turns_a_foreshortened_finger_towards_the_hand_line(z):
+    seg, human, truth = _foreshortened_hand(15.0, z=z)
     err = lambda r: math.degrees(math.acos(np.clip(r.ray.direction @ truth, -1, 1)))
+    base = dict(method="finger+", tilt_bias_deg=0.0, tilt_bias_z2=0.0)
     plain = direction.run(seg, human, DirectionConfig(method="finger"))
     assert plain.found and err(plain) > 6.0  # the arm axis: the wrist deviation (7.4 deg at this tilt)
-    off = direction.run(seg, human, DirectionConfig(method="finger+", hand_line_depth=0.0, hand_line_far_weight=0.0,
-                                                    tilt_bias_deg=0.0, tilt_bias_z2=0.0))
+    off = direction.run(seg, human, DirectionConfig(**base, hand_line_depth=0.0))
     assert np.allclose(off.ray.direction, plain.ray.direction)  # no thin finger in colour either
-    on = direction.run(seg, human, DirectionConfig(method="finger+", tilt_bias_deg=0.0, tilt_bias_z2=0.0))
-    # the image line from the skin's centroid to its tip: off by the tip's offset on the rounded end
-    # (the outermost pixels along the arm's image direction, 15 deg off: ~2.7 deg in the image)
-    assert on.found and err(on) < 2.0, err(on)
-    # beyond hand_line_depth the hand line only counts with hand_line_far_weight
-    far = direction.run(seg, human, DirectionConfig(method="finger+", hand_line_depth=1.0, hand_line_far_weight=0.0,
-                                                    tilt_bias_deg=0.0, tilt_bias_z2=0.0))
-    assert np.allclose(far.ray.direction, plain.ray.direction)
+    # the hand line on its own (weight ~1 at this depth): the image line from the skin's centroid to its
+    # tip, off by the tip's offset on the rounded end (outermost pixels along the arm's image direction,
+    # 15 deg off: ~2.7 deg in the image)
+    line = direction.run(seg, human, DirectionConfig(**base, hand_line_depth=100.0))
+    assert err(line) < 2.0, err(line)
+    # by default the two are mixed, the hand line weighted 1 / (1 + (z / 2.5)^2): 0.81 at 1.2 m, 0.41 at 3 m
+    on = direction.run(seg, human, DirectionConfig(**base))
+    w = 1.0 / (1.0 + (z / 2.5) ** 2)
+    assert err(on) == pytest.approx((1 - w) * err(plain) + w * err(line), abs=0.3)
 
 
 def _noisy_depth_finger_hand(seed: int, z: float = 1.4, sigma: float = 0.006):
@@ -359,15 +361,3 @@ def test_finger_plus_refines_the_depth_finger_with_the_colour_finger_line():
     assert in_image(off) > 0.5  # the noisy depth line: ~0.96 deg off in the image
     assert in_image(on) < 0.05  # onto the colour finger's line; only the depth's tilt error is left
     assert err(on) < err(off) and err(on) < 0.5, (err(on), err(off))
-
-
-def test_finger_plus_averages_the_hand_line_with_the_arm_axis_at_range():
-    seg, human, truth = _foreshortened_hand(15.0, z=3.0)
-    err = lambda r: math.degrees(math.acos(np.clip(r.ray.direction @ truth, -1, 1)))
-    base = dict(method="finger+", tilt_bias_deg=0.0, tilt_bias_z2=0.0)
-    plain = direction.run(seg, human, DirectionConfig(method="finger"))
-    off = direction.run(seg, human, DirectionConfig(**base, hand_line_far_weight=0.0))
-    assert np.allclose(off.ray.direction, plain.ray.direction)  # beyond hand_line_depth: the arm axis
-    on = direction.run(seg, human, DirectionConfig(**base))
-    # half-way between the arm axis (7.4 deg off) and the hand line (~1.5 deg off)
-    assert 0.3 * err(plain) < err(on) < 0.7 * err(plain), (err(on), err(plain))
