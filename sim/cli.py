@@ -392,6 +392,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     cmd += f" --models {args.models}" if args.what == "refiner" and args.models else ""
     if args.what == "detector" and args.only != "human":
         cmd += f" --hand-input {args.hand_input} --hand-window {args.hand_window}"
+    if args.what == "detector":
         cmd += (f" --sat-max {args.sat_max}" if args.sat_max else "") + (f" --hue-deg {args.hue_deg}" if args.hue_deg else "")
     if args.what in ("detector", "refiner") and args.skin_gain:
         cmd += f" --skin-gain {args.skin_gain[0]:g},{args.skin_gain[1]:g}"
@@ -504,11 +505,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: detector 4e-3, gesture 3e-3)")
     p.add_argument("--hand-input", type=int, default=192, help="detector: side of the hand net's crop in pixels (default 192)")
     p.add_argument("--hand-window", type=int, default=128, help="detector: side of the hand net's training windows (default 128)")
-    p.add_argument("--sat-max", type=float, default=None, help="detector: top of the hand net's saturation jitter (default 1 + 0.5 x 0.75)")
-    p.add_argument("--hue-deg", type=float, default=0.0, help="detector: hand net's hue jitter, degrees either way (default 0: none)")
+    p.add_argument("--sat-max", type=float, default=None, help="detector: top of the saturation jitter (default 1 + 0.5 x 0.75)")
+    p.add_argument("--hue-deg", type=float, default=0.0, help="detector: hue jitter, degrees either way (default 0: none)")
     p.add_argument("--models", default=None, help="refiner: the detector whose candidates it learns to correct (default: the shipped one)")
     p.add_argument("--skin-gain", type=_gain_range, default=None, metavar="LO,HI",
-                   help="detector (hand net), refiner: half the samples see the hands' pixels times a gain in [LO, HI] (reads the masks)")
+                   help="detector, refiner: half the samples see the person's skin times a gain in [LO, HI] (reads the masks)")
     p.set_defaults(func=_cmd_train)
     return parser
 

@@ -21,8 +21,12 @@ HAND_HUE_DEG = 0.0
 HAND_TRAIN = 128  # the hand net is fully convolutional: it trains on HAND_TRAIN-square windows of its crop
 
 
-def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool):
+def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sat_max: float | None = None,
+                 hue_deg: float = 0.0, skin: tuple[float, float] | None = None):
+    """One human-net sample: the frame scaled (and in training shifted, zoomed, mirrored) to the net's input."""
     img = fr.rgb[i]
+    if augment and skin is not None:
+        img = skin_gain(img, fr.hand_mask[i], rng, skin)
     H, W = img.shape[:2]
     z = rng.uniform(0.8, 1.3) if augment else 1.0
     s = D.HUMAN_INPUT[0] / W * z
@@ -36,7 +40,7 @@ def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool):
     x = warp(img, M, D.HUMAN_INPUT)
     x[120:] = 0
     if augment:
-        x = colour_jitter(x, rng, JITTER)
+        x = colour_jitter(x, rng, JITTER, sat_max=sat_max, hue_deg=hue_deg)
     boxes = [] if fr.human[i] is None else [map_box(fr.human[i], M)]
     heat, reg, mask = centernet_target(boxes, D.HUMAN_INPUT[0] // 4, D.HUMAN_INPUT[1] // 4, 4, D.HUMAN_INPUT[0], 120)
     return D.normalise(x), heat, reg, mask
@@ -107,7 +111,8 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     torch.set_num_threads(threads)
     if kind == "human":
         net = CenterNet(HUMAN_WIDTHS, deep=True, size_prior=60.0)
-        sample, shape = human_sample, (1, 3, D.HUMAN_INPUT[1], D.HUMAN_INPUT[0])
+        sample = functools.partial(human_sample, sat_max=sat_max, hue_deg=hue_deg, skin=skin)
+        shape = (1, 3, D.HUMAN_INPUT[1], D.HUMAN_INPUT[0])
     else:
         net = CenterNet(HAND_WIDTHS, deep=False, size_prior=20.0)
         sample = functools.partial(hand_sample, side_in=hand_input, window=min(hand_window, hand_input), sat_max=sat_max,
@@ -149,10 +154,11 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     torch.save(net.state_dict(), str(out_path.with_suffix(".pt")))
     info = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "frames": n, "init": init, "seconds": round(time.perf_counter() - t0, 1),
             "params": int(sum(p.numel() for p in net.parameters()))}
+    info.update(sat_max=sat_max, hue_deg=hue_deg)
     if kind == "hand":
-        info.update(input=hand_input, window=min(hand_window, hand_input), sat_max=sat_max, hue_deg=hue_deg)
-        if skin is not None:
-            info["skin_gain"] = list(skin)
+        info.update(input=hand_input, window=min(hand_window, hand_input))
+    if skin is not None:
+        info["skin_gain"] = list(skin)
     return info
 
 
@@ -161,9 +167,9 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
           hand_window: int = HAND_TRAIN, sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG,
           skin: tuple[float, float] | None = None, log=print) -> dict:
     """Train the human and hand nets on the train split of ``data`` (comma-separated folders are joined);
-    write human.onnx and hand.onnx into ``out``. ``skin``: the hand net also sees the hands' pixels times a
-    gain from this range (half the samples; reads the instance masks)."""
-    fr = load_frames(data, ("train",), limit=limit, masks=skin is not None and only != "human")
+    write human.onnx and hand.onnx into ``out``. ``sat_max``, ``hue_deg``: wider photometric jitter; ``skin``:
+    half the samples see the person's skin times a gain from this range (reads the instance masks)."""
+    fr = load_frames(data, ("train",), limit=limit, masks=skin is not None)
     log(f"loaded {len(fr.rgb)} training frames from {data}")
     outd = Path(out)
     info = {}
@@ -172,6 +178,6 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
             continue
         info[kind] = train_net(kind, fr, outd / f"{kind}.onnx", epochs, seed + (0 if kind == "human" else 1), threads=threads,
                                init=init, lr=lr, hand_input=hand_input, hand_window=hand_window,
-                               sat_max=sat_max, hue_deg=hue_deg, skin=skin if kind == "hand" else None, log=log)
+                               sat_max=sat_max, hue_deg=hue_deg, skin=skin, log=log)
         (outd / f"{kind}.train.json").write_text(json.dumps({**info[kind], "data": str(data)}, indent=1))
     return info
