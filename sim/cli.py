@@ -390,6 +390,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     cmd += (f" --epochs {args.epochs}" if args.epochs else "") + (f" --only {args.only}" if args.only else "")
     cmd += (f" --init {args.init}" if args.init else "") + (f" --lr {args.lr}" if args.lr else "")
     cmd += f" --models {args.models}" if args.what == "refiner" and args.models else ""
+    cmd += f" --threads {args.threads}" if args.threads != 1 else ""
     if args.what == "detector" and args.only != "human":
         cmd += f" --hand-input {args.hand_input} --hand-window {args.hand_window}"
     if args.what == "detector":
