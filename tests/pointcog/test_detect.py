@@ -20,12 +20,12 @@ def detector() -> Detector:
 
 def test_shipped_models_match_the_manifest():
     manifest = models.load_manifest()
-    for name in ("human", "hand", "gesture"):
+    for name in ("human", "hand", "hand_refine", "gesture"):
         path = models.check(name)
         entry = manifest["models"][name]
         assert models.sha256_file(path) == entry["sha256"]
         assert path.stat().st_size == entry["bytes"]
-    total = sum(manifest["models"][n]["bytes"] for n in ("human", "hand", "gesture"))
+    total = sum(e["bytes"] for e in manifest["models"].values())
     assert total <= 10 * 1024 * 1024
 
 
