@@ -77,12 +77,12 @@ class RefineNet(nn.Module):
     """Candidate crop (3x64x64) -> [logit P(hand), four edge corrections]: the GestureNet trunk to stride 16,
     then the whole 4x4 map (not pooled: where the hand's edges lie is the answer) through two linear layers."""
 
-    def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96)) -> None:
+    def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96), side: int = 64) -> None:
         super().__init__()
         w1, w2, w3, w4 = widths
         self.features = nn.Sequential(conv_bn(3, w1, 2), dws(w1, w2, 2), dws(w2, w2), dws(w2, w3, 2), dws(w3, w3),
                                       dws(w3, w4, 2), dws(w4, w4))
-        self.fc = nn.Sequential(nn.Linear(w4 * 16, 64), nn.ReLU(inplace=True), nn.Linear(64, 5))
+        self.fc = nn.Sequential(nn.Linear(w4 * (side // 16) ** 2, 64), nn.ReLU(inplace=True), nn.Linear(64, 5))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.fc(torch.flatten(self.features(x), 1))

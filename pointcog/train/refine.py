@@ -141,7 +141,7 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     del fr
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
-    net = RefineNet(WIDTHS)
+    net = RefineNet(WIDTHS, side=D.REFINE_INPUT)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     steps = epochs * ((n + batch - 1) // batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
