@@ -40,8 +40,9 @@ crop it came from (``hand_human_weight``).
    boxes in the right place with the wrong extent and confident boxes on the other
    hand or skin-coloured clutter, which a look at the candidate's own scale fixes
    better than a bigger first stage would (Cascade R-CNN's idea on a CPU budget,
-   about 0.5 ms for three candidates). Trained by ``pointcog train refiner`` on the
-   first stage's own candidates plus jittered truth boxes (:mod:`pointcog.train.refine`).
+   about 0.4 ms a frame). Trained by ``pointcog train refiner`` on the first stage's
+   own candidates plus jittered truth boxes (:mod:`pointcog.train.refine`). Held-out
+   hand AP50 0.892 -> 0.910 (far band 0.884 -> 0.914), in distribution 0.950 -> 0.973.
 
 Only the gesturing hand is labelled in training; the other hand is a negative, so
 when both are visible the gesturing one scores higher (with the "relaxed" gesture
