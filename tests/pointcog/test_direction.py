@@ -169,31 +169,44 @@ def test_arm_axis_without_forearm_keeps_a_direction(rng):
     assert err < 10.0, err
 
 
+def _image_grid(z: float):
+    """The Kinect's 640x480 intrinsics and every pixel's metric (x, y) on the plane at depth ``z``."""
+    from pointcog.types import Intrinsics
+
+    k = Intrinsics.kinect_v1(640, 480)
+    v, u = np.mgrid[0:480, 0:640]
+    return k, (u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z
+
+
+def _flat_segment(k, x, y, z: float, skin: np.ndarray, with_depth: np.ndarray, arm: np.ndarray, dz=None) -> HandSegment:
+    """A hand segment on the plane at depth ``z``: ``skin`` pixels coloured as skin on a blue background, the
+    ``with_depth`` pixels (a part of them) in the depth image and the 3D points (their depth plus ``dz(points)``,
+    when given); its box is the skin's."""
+    rgb = np.full((480, 640, 3), (90, 140, 200), np.uint8)
+    rgb[skin] = (200, 150, 110)
+    depth = np.where(with_depth, z, 0.0).astype(np.float32)
+    pv, pu = np.nonzero(with_depth)
+    pts = np.stack([x[pv, pu], y[pv, pu], np.full(len(pv), z)], axis=1)
+    if dz is not None:
+        pts[:, 2] += dz(pts)
+    hv, hu = np.nonzero(skin)
+    box = (int(hu.min()), int(hv.min()), int(hu.max()) + 1, int(hv.max()) + 1)
+    return HandSegment(found=True, points=pts, pixels=np.stack([pu, pv], axis=1).astype(np.int32), arm_points=arm,
+                       rgb=rgb, depth=depth, intrinsics=k, box=box)
+
+
 def _image_hand(in_plane_deg: float):
     """A flat hand 2 m in front of the camera: palm (9 x 8 cm) with depth, an 8 cm finger along +x seen
     only in the colour image (no depth, as in the Kinect's far band), and a forearm whose axis is turned
     ``in_plane_deg`` in the image plane away from the finger (wrist deviation)."""
-    from pointcog.types import Intrinsics
-
-    k = Intrinsics.kinect_v1(640, 480)
     z = 2.0
-    v, u = np.mgrid[0:480, 0:640]
-    x, y = (u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z
+    k, x, y = _image_grid(z)
     palm = (np.abs(x) <= 0.045) & (np.abs(y) <= 0.04)
     finger = (x > 0.045) & (x <= 0.125) & (np.abs(y) <= 0.008)
-    rgb = np.full((480, 640, 3), (90, 140, 200), np.uint8)
-    rgb[palm | finger] = (200, 150, 110)
-    depth = np.where(palm, z, 0.0).astype(np.float32)
-    pv, pu = np.nonzero(palm)
-    pts = np.stack([x[pv, pu], y[pv, pu], np.full(len(pv), z)], axis=1)
     a = np.array([math.cos(math.radians(in_plane_deg)), math.sin(math.radians(in_plane_deg)), 0.0])
     t = np.linspace(0.06, 0.3, 200)
     arm = -t[:, None] * a + np.array([0.0, 0.0, z])
-    hv, hu = np.nonzero(palm | finger)
-    box = (int(hu.min()), int(hv.min()), int(hu.max()) + 1, int(hv.max()) + 1)
-    seg = HandSegment(found=True, points=pts, pixels=np.stack([pu, pv], axis=1).astype(np.int32), arm_points=arm,
-                      rgb=rgb, depth=depth, intrinsics=k, box=box)
-    return seg, np.array([0.0, 0.3, z + 0.3])
+    return _flat_segment(k, x, y, z, palm | finger, palm, arm), np.array([0.0, 0.3, z + 0.3])
 
 
 def test_finger_plus_turns_the_arm_axis_onto_the_finger_seen_in_colour():
@@ -243,24 +256,12 @@ def _finger_only_depth_hand():
     """A hand 2 m away whose depth holds only its finger (8 cm along +x, as behind a projector shadow or
     on dark skin): palm (12 x 8 cm, x in [-7.5, 4.5] cm) seen in colour only, no arm points, and a human
     centre on the finger's side, so that the thesis sign rule picks the wrong end (-x)."""
-    from pointcog.types import Intrinsics
-
-    k = Intrinsics.kinect_v1(640, 480)
     z = 2.0
-    v, u = np.mgrid[0:480, 0:640]
-    x, y = (u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z
+    k, x, y = _image_grid(z)
     palm = (x >= -0.075) & (x <= 0.045) & (np.abs(y) <= 0.04)
     finger = (x > 0.045) & (x <= 0.125) & (np.abs(y) <= 0.008)
-    rgb = np.full((480, 640, 3), (90, 140, 200), np.uint8)
-    rgb[palm | finger] = (200, 150, 110)
-    depth = np.where(finger, z, 0.0).astype(np.float32)
-    fv, fu = np.nonzero(finger)
-    pts = np.stack([x[fv, fu], y[fv, fu], np.full(len(fv), z)], axis=1)
-    pts[:, 2] += 0.002 * np.cos(7 * np.arange(len(fv)))  # a little depth texture (not collinear)
-    hv, hu = np.nonzero(palm | finger)
-    box = (int(hu.min()), int(hv.min()), int(hu.max()) + 1, int(hv.max()) + 1)
-    seg = HandSegment(found=True, points=pts, pixels=np.stack([fu, fv], axis=1).astype(np.int32),
-                      arm_points=np.zeros((0, 3)), rgb=rgb, depth=depth, intrinsics=k, box=box)
+    texture = lambda p: 0.002 * np.cos(7 * np.arange(len(p)))  # noqa: E731  a little depth texture (not collinear)
+    seg = _flat_segment(k, x, y, z, palm | finger, finger, np.zeros((0, 3)), dz=texture)
     return seg, np.array([0.6, 0.0, z])
 
 
@@ -283,30 +284,17 @@ def _foreshortened_hand(arm_turn_deg: float, z: float = 1.2):
     (r 4 cm) that has depth; the forearm leaves the palm opposite the finger in the image, turned
     ``arm_turn_deg`` in the image from it (wrist deviation), with the finger's tilt. Finger along +x in
     the image; returns (segment, human centre, true direction)."""
-    from pointcog.types import Intrinsics
-
-    k = Intrinsics.kinect_v1(640, 480)
-    v, u = np.mgrid[0:480, 0:640]
-    x, y = (u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z
+    k, x, y = _image_grid(z)
     palm = x * x + y * y <= 0.04 ** 2
     stub = ((x > 0.0) & (x <= 0.08) & (np.abs(y) <= 0.015)) | ((x - 0.08) ** 2 + y * y <= 0.015 ** 2)
-    rgb = np.full((480, 640, 3), (90, 140, 200), np.uint8)
-    rgb[palm | stub] = (200, 150, 110)
-    depth = np.where(palm, z, 0.0).astype(np.float32)
-    pv, pu = np.nonzero(palm)
-    pts = np.stack([x[pv, pu], y[pv, pu], np.full(len(pv), z)], axis=1)
-    pts[:, 2] += 0.004 * (pts[:, 0] ** 2 + pts[:, 1] ** 2) / 0.04 ** 2  # a rounded palm
+    rounded = lambda p: 0.004 * (p[:, 0] ** 2 + p[:, 1] ** 2) / 0.04 ** 2  # noqa: E731  a rounded palm
     t60 = math.radians(60.0)
     truth = np.array([math.cos(t60), 0.0, math.sin(t60)])
     turn = math.radians(arm_turn_deg)
     a = np.array([math.cos(t60) * math.cos(turn), math.cos(t60) * math.sin(turn), math.sin(t60)])
     s = np.linspace(0.07, 0.3, 200)
     arm = -s[:, None] * a + np.array([0.0, 0.0, z])
-    hv, hu = np.nonzero(palm | stub)
-    box = (int(hu.min()), int(hv.min()), int(hu.max()) + 1, int(hv.max()) + 1)
-    seg = HandSegment(found=True, points=pts, pixels=np.stack([pu, pv], axis=1).astype(np.int32), arm_points=arm,
-                      rgb=rgb, depth=depth, intrinsics=k, box=box)
-    return seg, np.array([0.0, 0.3, z + 0.3]), truth
+    return _flat_segment(k, x, y, z, palm | stub, palm, arm, dz=rounded), np.array([0.0, 0.3, z + 0.3]), truth
 
 
 @pytest.mark.parametrize("z", [1.2, 3.0])
@@ -332,11 +320,7 @@ def test_finger_plus_turns_a_foreshortened_finger_towards_the_hand_line(z):
 def _noisy_depth_finger_hand(seed: int, z: float = 1.4, sigma: float = 0.006):
     """Palm (9 x 8 cm) and an 8 cm finger along +x, both with depth (axial noise ``sigma``, seeded) and the
     same skin colour, a forearm along -x: the depth finger is found, its image direction a little off."""
-    from pointcog.types import Intrinsics
-
-    k = Intrinsics.kinect_v1(640, 480)
-    v, u = np.mgrid[0:480, 0:640]
-    x, y = (u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z
+    k, x, y = _image_grid(z)
     hand = ((np.abs(x) <= 0.045) & (np.abs(y) <= 0.04)) | ((x > 0.045) & (x <= 0.125) & (np.abs(y) <= 0.008))
     rgb = np.full((480, 640, 3), (90, 140, 200), np.uint8)
     rgb[hand] = (200, 150, 110)
