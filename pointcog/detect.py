@@ -175,11 +175,12 @@ def whole_frame_square(image_w: int, image_h: int) -> tuple[float, float, float]
     return (image_w - side) / 2.0, (image_h - side) / 2.0, side
 
 
-def warp_crop(rgb: np.ndarray, x0: float, y0: float, side: float, size: int = HAND_INPUT) -> np.ndarray:
-    """The square (x0, y0, side) of ``rgb`` resampled to size x size (black outside the image)."""
+def warp_crop(rgb: np.ndarray, x0: float, y0: float, side: float, size: int = HAND_INPUT, nearest: bool = False) -> np.ndarray:
+    """The square (x0, y0, side) of ``rgb`` resampled to size x size (black outside the image); ``nearest``
+    for label images (masks)."""
     s = size / side
     M = np.array([[s, 0.0, -x0 * s], [0.0, s, -y0 * s]], np.float32)
-    interp = cv2.INTER_AREA if s < 1.0 else cv2.INTER_LINEAR
+    interp = cv2.INTER_NEAREST if nearest else (cv2.INTER_AREA if s < 1.0 else cv2.INTER_LINEAR)
     return cv2.warpAffine(rgb, M, (size, size), flags=interp, borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
 
 
@@ -196,14 +197,20 @@ def to_crop(box: Box | np.ndarray, square: tuple[float, float, float]) -> np.nda
     return (np.asarray(box, np.float64).reshape(4) - np.array([x0, y0, x0, y0])) / side
 
 
+def mirror_edges(d: np.ndarray) -> np.ndarray:
+    """Edge deltas (..., 4) [d_x0, d_y0, d_x1, d_y1] of a left-right mirrored crop, seen in the unmirrored one
+    (and back: the map is its own inverse)."""
+    d = np.asarray(d)
+    return np.stack([-d[..., 2], d[..., 1], -d[..., 0], d[..., 3]], axis=-1)
+
+
 def refine_outputs(out: np.ndarray, n: int, flip: bool) -> tuple[np.ndarray, np.ndarray]:
     """Refiner outputs (n or 2n, 5) [logit, d_x0, d_y0, d_x1, d_y1] -> (P(hand) (n,), edge deltas (n,4) in
     crop units); with ``flip`` the second n rows are the mirrored crops (their x deltas mirrored back)."""
     out = np.asarray(out, np.float64).reshape(-1, 5)
     logit, d = out[:n, 0], out[:n, 1:] / REFINE_GAIN
     if flip:
-        m = out[n:2 * n, 1:] / REFINE_GAIN
-        d = (d + np.stack([-m[:, 2], m[:, 1], -m[:, 0], m[:, 3]], axis=1)) / 2
+        d = (d + mirror_edges(out[n:2 * n, 1:] / REFINE_GAIN)) / 2
         logit = (logit + out[n:2 * n, 0]) / 2
     return 1.0 / (1.0 + np.exp(-logit)), d
 
@@ -306,6 +313,15 @@ def _clip(boxes: np.ndarray, w: int, h: int) -> np.ndarray:
     boxes[:, [0, 2]] = np.clip(boxes[:, [0, 2]], 0, w)
     boxes[:, [1, 3]] = np.clip(boxes[:, [1, 3]], 0, h)
     return boxes
+
+
+def _clip_and_suppress(boxes: np.ndarray, scores: np.ndarray, w: int, h: int, nms_iou: float) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes clipped to the image, those under a pixel wide or high dropped, then NMS (best first)."""
+    boxes = _clip(boxes.reshape(-1, 4), w, h)
+    valid = (boxes[:, 2] - boxes[:, 0] >= 1) & (boxes[:, 3] - boxes[:, 1] >= 1)
+    boxes, scores = boxes[valid], scores[valid]
+    keep = nms(boxes, scores, nms_iou) if len(boxes) else []
+    return boxes[keep].reshape(-1, 4), scores[keep]
 
 
 def frame_problem(rgb: object) -> str:
@@ -411,19 +427,10 @@ class Detector:
                 boxes.append(b * f + np.array([sq[0], sq[1], sq[0], sq[1]], np.float32))
                 scores.append(s)
             ab = np.concatenate(boxes) if boxes else np.zeros((0, 4), np.float32)
-            ab = _clip(ab.reshape(-1, 4), W, H)
             asc = np.concatenate(scores) if scores else np.zeros((0,), np.float32)
-            valid = (ab[:, 2] - ab[:, 0] >= 1) & (ab[:, 3] - ab[:, 1] >= 1)
-            ab, asc = ab[valid], asc[valid]
-            keep = nms(ab, asc, cfg.nms_iou) if len(ab) else []
-            ab, asc = ab[keep].reshape(-1, 4), asc[keep]
+            ab, asc = _clip_and_suppress(ab, asc, W, H, cfg.nms_iou)
             if self.refine is not None and cfg.refine_weight > 0 and len(ab):
-                ab, asc = self.refine_hands(rgb, ab, asc, cfg)
-                ab = _clip(ab, W, H)
-                good = (ab[:, 2] - ab[:, 0] >= 1) & (ab[:, 3] - ab[:, 1] >= 1)
-                ab, asc = ab[good], asc[good]
-                keep = nms(ab, asc, cfg.nms_iou) if len(ab) else []
-                ab, asc = ab[keep].reshape(-1, 4), asc[keep]
+                ab, asc = _clip_and_suppress(*self.refine_hands(rgb, ab, asc, cfg), W, H, cfg.nms_iou)
             if cfg.part_inside > 0 and len(ab) > 1:
                 ab, asc = merge_parts(ab, asc, cfg.part_inside)
             ab, asc = ab[: cfg.max_hands], asc[: cfg.max_hands]
@@ -450,7 +457,7 @@ def run(frame: object, detector: Detector | None = None) -> Detections:
 _DEFAULT: Detector | None = None
 
 __all__ = ["CLASSES", "Detections", "Detector", "DetectorConfig", "crop_square", "decode", "human_input", "iou", "normalise",
-           "refine_outputs", "refine_square", "run", "to_crop", "warp_crop", "whole_frame_square"]
+           "mirror_edges", "refine_outputs", "refine_square", "run", "to_crop", "warp_crop", "whole_frame_square"]
 
 
 # --------------------------------------------------------------------------- evaluation (pointcog eval detect)

@@ -105,11 +105,6 @@ def _segment_with_boxes(s: Any, segment_config: SegmentConfig, boxes: tuple[Any,
     return seg, centre
 
 
-def _segment_with_truth_boxes(s: Any, segment_config: SegmentConfig) -> tuple[Any, np.ndarray | None]:
-    """The hand segment and the human centre of a sample, from its ground-truth boxes."""
-    return _segment_with_boxes(s, segment_config, sample_boxes(s))
-
-
 def _direction(seg: Any, centre: np.ndarray | None, cfg: DirectionConfig) -> Ray | None:
     """The estimated ray, or None when the segment or the direction found nothing."""
     est = direction_stage.run(seg, centre, cfg) if seg.found else None
@@ -265,7 +260,7 @@ def write_direction_failures(samples_by_index: dict[int, Any], records: Sequence
         x0, y0, x1, y1 = (int(round(v)) for v in t.hand_box)
         cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), (0, 220, 0), 1)
         draw_ray(img, t.ray_camera, s.frame.intrinsics, (255, 40, 40))
-        ray = _direction(*_segment_with_truth_boxes(s, segment_config_for(method)), DirectionConfig(method=method))
+        ray = _direction(*_segment_with_boxes(s, segment_config_for(method), sample_boxes(s)), DirectionConfig(method=method))
         if ray is not None:
             draw_ray(img, ray, s.frame.intrinsics, (40, 120, 255))
         err = r.errors[method]

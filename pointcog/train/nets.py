@@ -54,17 +54,22 @@ class CenterNet(nn.Module):
         return torch.cat([torch.sigmoid(o[:, :1]), o[:, 1:]], dim=1)
 
 
+def crop_trunk(widths: tuple[int, ...]) -> nn.Sequential:
+    """The small-crop encoder of GestureNet and RefineNet: conv stem, four depthwise-separable stages, stride 16."""
+    w1, w2, w3, w4 = widths
+    return nn.Sequential(conv_bn(3, w1, 2), dws(w1, w2, 2), dws(w2, w2), dws(w2, w3, 2), dws(w3, w3), dws(w3, w4, 2),
+                         dws(w4, w4))
+
+
 class GestureNet(nn.Module):
     """Hand crop (3x64x64) -> P(pointing): conv stem, four depthwise-separable stages with BN, global pooling."""
 
     def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96)) -> None:
         super().__init__()
-        w1, w2, w3, w4 = widths
-        self.features = nn.Sequential(conv_bn(3, w1, 2), dws(w1, w2, 2), dws(w2, w2), dws(w2, w3, 2), dws(w3, w3),
-                                      dws(w3, w4, 2), dws(w4, w4))
+        self.features = crop_trunk(widths)
         self.pool = nn.AdaptiveAvgPool2d(1)
         self.drop = nn.Dropout(0.2)
-        self.fc = nn.Linear(w4, 1)
+        self.fc = nn.Linear(widths[-1], 1)
 
     def logits(self, x: torch.Tensor) -> torch.Tensor:
         return self.fc(self.drop(torch.flatten(self.pool(self.features(x)), 1)))
@@ -79,10 +84,8 @@ class RefineNet(nn.Module):
 
     def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96), side: int = 64) -> None:
         super().__init__()
-        w1, w2, w3, w4 = widths
-        self.features = nn.Sequential(conv_bn(3, w1, 2), dws(w1, w2, 2), dws(w2, w2), dws(w2, w3, 2), dws(w3, w3),
-                                      dws(w3, w4, 2), dws(w4, w4))
-        self.fc = nn.Sequential(nn.Linear(w4 * (side // 16) ** 2, 64), nn.ReLU(inplace=True), nn.Linear(64, 5))
+        self.features = crop_trunk(widths)
+        self.fc = nn.Sequential(nn.Linear(widths[-1] * (side // 16) ** 2, 64), nn.ReLU(inplace=True), nn.Linear(64, 5))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.fc(torch.flatten(self.features(x), 1))

@@ -83,7 +83,7 @@ def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed:
             sq = D.refine_square(tuple(b))
             crops.append(D.warp_crop(fr.rgb[i], *sq, size=D.REFINE_INPUT))
             if fr.hand_mask:
-                hands.append(_mask_crop(fr.hand_mask[i], sq))
+                hands.append(D.warp_crop(fr.hand_mask[i].astype(np.uint8), *sq, size=D.REFINE_INPUT, nearest=True) > 0)
             o = 0.0 if truth is None else float(D.iou(b, truth)[0, 0])
             labels.append(o >= POSITIVE_IOU)
             if truth is not None:
@@ -100,20 +100,12 @@ def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed:
     return out
 
 
-def _mask_crop(mask: np.ndarray, sq: tuple[float, float, float]) -> np.ndarray:
-    import cv2
-
-    s = D.REFINE_INPUT / sq[2]
-    M = np.array([[s, 0.0, -sq[0] * s], [0.0, s, -sq[1] * s]], np.float32)
-    return cv2.warpAffine(mask.astype(np.uint8), M, (D.REFINE_INPUT, D.REFINE_INPUT), flags=cv2.INTER_NEAREST) > 0
-
-
 def _augment(x: np.ndarray, t: np.ndarray, rng: np.random.Generator, hands: np.ndarray | None = None,
              skin: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
     x = skin_gain(x, hands, rng, skin)
     if rng.uniform() < 0.5:
         x = x[:, ::-1]
-        t = np.array([-t[2], t[1], -t[0], t[3]], np.float32)
+        t = D.mirror_edges(t).astype(np.float32)
     return colour_jitter(np.ascontiguousarray(x), rng, **COLOUR), t
 
 
