@@ -437,32 +437,25 @@ def _skin_pixels(seg: HandSegment, pts: np.ndarray, cfg: DirectionConfig) -> np.
 
 
 def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: DirectionConfig,
-                  skin: np.ndarray | None = None) -> np.ndarray | None:
+                  skin: np.ndarray) -> np.ndarray | None:
     """The 3D direction ``a`` turned into the plane of the finger seen in the colour image (method
     "finger+", module docstring), or None when the image shows no thin finger or a correction beyond
     ``image_gate_deg``. Lengths in m are turned into pixels at the fingertip's depth. ``skin``: the
-    :func:`_skin_pixels` of the segment when already computed."""
+    :func:`_skin_pixels` of the segment."""
     k = seg.intrinsics
     s = pts @ a
     n_tip = max(3, int(math.ceil(cfg.tip_share * len(pts))))
     tip3 = pts[np.argpartition(s, len(s) - n_tip)[-n_tip:]].mean(axis=0)
     if tip3[2] <= 1e-3:
         return None
-    q = _skin_pixels(seg, pts, cfg) if skin is None else skin
-    if q is None:
-        return None
-
-    def project(p: np.ndarray) -> np.ndarray:
-        return np.array([p[0] / p[2] * k.fx + k.cx, p[1] / p[2] * k.fy + k.cy])
-
     ppm = k.fx / float(tip3[2])  # pixels per metre at the tip
-    e2 = project(tip3 + 0.05 * a) - project(tip3) if tip3[2] + 0.05 * a[2] > 1e-3 else np.zeros(2)
+    e2 = np.diff(k.project(np.stack([tip3, tip3 + 0.05 * a])), axis=0)[0] if tip3[2] + 0.05 * a[2] > 1e-3 else np.zeros(2)
     if np.linalg.norm(e2) < cfg.image_foreshortening * 0.05 * ppm:
         return None  # the finger points (nearly) along the line of sight: the image says little
     g = e2 / np.linalg.norm(e2)
-    sp = q @ g
-    tip = q[sp >= sp.max() - 1.0].mean(axis=0)
-    q = q - tip
+    sp = skin @ g
+    tip = skin[sp >= sp.max() - 1.0].mean(axis=0)
+    q = skin - tip
     dist = np.linalg.norm(q, axis=1)
     dmin, dmax = cfg.image_min * ppm, cfg.image_search * ppm
     rad = max(cfg.image_min_radius_px, cfg.image_radius * ppm)
@@ -512,22 +505,22 @@ def _untilt(d: np.ndarray, points: np.ndarray, cfg: DirectionConfig) -> np.ndarr
     return math.cos(th) * (w / nw) + math.sin(th) * v
 
 
-def _skin_sign(d: np.ndarray, part: np.ndarray, points: np.ndarray, seg: HandSegment, cfg: DirectionConfig) -> np.ndarray:
+def _skin_sign(d: np.ndarray, part: np.ndarray, skin: np.ndarray | None, seg: HandSegment, cfg: DirectionConfig) -> np.ndarray:
     """``d`` or ``-d``: flipped when, in the image, it points from the fingertip (the pointing part's
-    outermost point along ``d``) back into the hand's skin (their centroid more than ``skin_sign_min``
-    m behind the tip, at a cosine below ``skin_sign_cos``): with a weak arm the end is a guess, and a
-    hand whose depth holds only the finger (projector shadow, dark skin) still shows its fist in colour."""
+    outermost point along ``d``) back into the hand's skin (``skin``: :func:`_skin_pixels`; their centroid
+    more than ``skin_sign_min`` m behind the tip, at a cosine below ``skin_sign_cos``): with a weak arm the
+    end is a guess, and a hand whose depth holds only the finger (projector shadow, dark skin) still shows
+    its fist in colour."""
     k = seg.intrinsics
-    q = _skin_pixels(seg, points, cfg)
-    if q is None or k is None:
+    if skin is None or k is None:
         return d
     tip = part[int(np.argmax(part @ d))]
     ahead = tip + 0.05 * d
     if tip[2] <= 1e-3 or ahead[2] <= 1e-3:
         return d
-    t2 = np.array([tip[0] / tip[2] * k.fx + k.cx, tip[1] / tip[2] * k.fy + k.cy])
-    e2 = np.array([ahead[0] / ahead[2] * k.fx + k.cx, ahead[1] / ahead[2] * k.fy + k.cy]) - t2
-    g = t2 - q.mean(axis=0)
+    t2, a2 = k.project(np.stack([tip, ahead]))
+    e2 = a2 - t2
+    g = t2 - skin.mean(axis=0)
     ppm = k.fx / float(tip[2])
     ne, ng = float(np.linalg.norm(e2)), float(np.linalg.norm(g))
     if ng < cfg.skin_sign_min * ppm or ne < cfg.image_foreshortening * 0.05 * ppm:
@@ -576,14 +569,15 @@ def _hand_line(seg: HandSegment, a: np.ndarray, skin: np.ndarray, cfg: Direction
 
 def _finger_plus(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
                  seg: HandSegment) -> tuple[np.ndarray, np.ndarray] | None:
-    out = _finger_plus_raw(points, human, cfg, arm, seg)
+    skin = _skin_pixels(seg, points, cfg)  # once: the colour steps below all look at the same skin
+    out = _finger_plus_raw(points, human, cfg, arm, seg, skin)
     if out is None or cfg.skin_sign_min <= 0 or len(arm) >= cfg.finger_other_end_arm:
         return out
-    return _skin_sign(out[0] / np.linalg.norm(out[0]), out[1], points, seg, cfg), out[1]
+    return _skin_sign(out[0] / np.linalg.norm(out[0]), out[1], skin, seg, cfg), out[1]
 
 
 def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
-                     seg: HandSegment) -> tuple[np.ndarray, np.ndarray] | None:
+                     seg: HandSegment, skin: np.ndarray | None) -> tuple[np.ndarray, np.ndarray] | None:
     rough = _arm_axis(points, human, cfg, arm)
     if rough is None:
         return None
@@ -600,14 +594,13 @@ def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: Directio
             wf = 1.0 / (1.0 + (zh / cfg.finger_blend_depth) ** cfg.finger_blend_power)
             f = wf * f + (1.0 - wf) * a
             f = f / np.linalg.norm(f)
-        if cfg.image_refine_gate_deg > 0:
+        if cfg.image_refine_gate_deg > 0 and skin is not None:
             # The colour image's finger line, where it shows a thin one, refines the depth finger's image direction.
-            fixed = _finger_image(seg, points, f, replace(cfg, image_gate_deg=cfg.image_refine_gate_deg))
+            fixed = _finger_image(seg, points, f, replace(cfg, image_gate_deg=cfg.image_refine_gate_deg), skin)
             if fixed is not None:
                 f = fixed
         return f, out[1]
     a = rough[0] / np.linalg.norm(rough[0])
-    skin = _skin_pixels(seg, points, cfg)
     if skin is None:
         return rough
     fixed = _finger_image(seg, points, a, cfg, skin)

@@ -274,8 +274,9 @@ def test_finger_plus_signs_a_weak_arm_hand_by_its_skin():
     on = direction.run(seg, human, DirectionConfig(method="finger+"))
     assert on.found and err(on) < 2.5, err(on)  # flipped: away from the fist; 2.05 deg is the tilt-bias turn
     # the check itself: backwards (into the palm) is flipped, forwards is kept
-    assert direction._skin_sign(-truth, seg.points, seg.points, seg, DirectionConfig()) @ truth > 0.99
-    assert direction._skin_sign(truth, seg.points, seg.points, seg, DirectionConfig()) @ truth > 0.99
+    skin = direction._skin_pixels(seg, seg.points, DirectionConfig())
+    assert direction._skin_sign(-truth, seg.points, skin, seg, DirectionConfig()) @ truth > 0.99
+    assert direction._skin_sign(truth, seg.points, skin, seg, DirectionConfig()) @ truth > 0.99
 
 
 def _foreshortened_hand(arm_turn_deg: float, z: float = 1.2):
