@@ -502,7 +502,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of weights, data order and augmentation")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--only", choices=("human", "hand"), default=None, help="detector: train one of its two nets")
-    p.add_argument("--init", default=None, help="warm start from the .pt weights in this folder")
+    p.add_argument("--init", default=None, help="warm start from this folder: its .pt weights (an earlier run) or, for the detector nets, its .onnx models (e.g. assets/models; BatchNorms then stay frozen)")
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: detector 4e-3, gesture 3e-3)")
     p.add_argument("--hand-input", type=int, default=192, help="detector: side of the hand net's crop in pixels (default 192)")
     p.add_argument("--hand-window", type=int, default=128, help="detector: side of the hand net's training windows (default 128)")

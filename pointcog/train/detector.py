@@ -105,7 +105,7 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
 
     import torch
 
-    from pointcog.train.nets import CenterNet, export_onnx
+    from pointcog.train.nets import CenterNet, export_onnx, freeze_batchnorm, warm_start
 
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
@@ -118,9 +118,7 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
         sample = functools.partial(hand_sample, side_in=hand_input, window=min(hand_window, hand_input), sat_max=sat_max,
                                    hue_deg=hue_deg, skin=skin)
         shape = (1, 3, hand_input, hand_input)
-    if init:  # warm start from an earlier run's weights (same architecture)
-        net.load_state_dict(torch.load(str(Path(init) / f"{kind}.pt"), weights_only=True))
-        log(f"[{kind}] warm start from {init}/{kind}.pt")
+    frozen_bn = warm_start(net, init, kind, torch.zeros(shape), log) if init else False
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     n = len(fr.rgb)
     steps = epochs * ((n + batch - 1) // batch)
@@ -129,6 +127,8 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     t0 = time.perf_counter()
     for ep in range(epochs):
         net.train()
+        if frozen_bn:
+            freeze_batchnorm(net)
         order = rng.permutation(n)
         tot = foc = l1s = 0.0
         for b0 in range(0, n, batch):

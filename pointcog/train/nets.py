@@ -97,3 +97,93 @@ def export_onnx(model: nn.Module, example: torch.Tensor, path: str, dynamic_batc
     axes = {"input": {0: "batch"}, "output": {0: "batch"}} if dynamic_batch else None
     torch.onnx.export(model, example, path, input_names=["input"], output_names=["output"], opset_version=17,
                       dynamic_axes=axes, dynamo=False)
+
+
+def load_onnx_weights(net: nn.Module, onnx_path: str, example: torch.Tensor, atol: float = 1e-4) -> nn.Module:
+    """Warm start ``net`` from one of its own ONNX exports (the shipped models carry no .pt files).
+
+    The exporter folds every BatchNorm into the conv before it, so each conv takes the folded weight and
+    bias and its BatchNorm becomes the identity (mean 0, var 1 - eps, scale 1, shift 0). Such a net must be
+    fine-tuned with its BatchNorms frozen (:func:`freeze_batchnorm`): batch statistics would undo the
+    folding. Convs are matched to the graph's Conv nodes in execution order, by shape; the imported net is
+    checked against onnxruntime on ``example`` and a mismatch raises.
+    """
+    import onnx
+    from onnx import numpy_helper
+
+    model = onnx.load(onnx_path)
+    init = {i.name: numpy_helper.to_array(i) for i in model.graph.initializer}
+    convs = [n for n in model.graph.node if n.op_type == "Conv"]
+    gemms = [n for n in model.graph.node if n.op_type == "Gemm"]
+    mods = list(net.modules())
+    torch_convs = [m for m in mods if isinstance(m, nn.Conv2d)]
+    torch_linears = [m for m in mods if isinstance(m, nn.Linear)]
+    if len(convs) != len(torch_convs) or len(gemms) != len(torch_linears):
+        raise ValueError(f"{onnx_path}: {len(convs)} Conv / {len(gemms)} Gemm nodes, the net has "
+                         f"{len(torch_convs)} / {len(torch_linears)}: not an export of this architecture")
+    following_bn: dict[int, nn.BatchNorm2d] = {}
+    for a, b in zip(mods, mods[1:]):
+        if isinstance(a, nn.Conv2d) and isinstance(b, nn.BatchNorm2d):
+            following_bn[id(a)] = b
+    with torch.no_grad():
+        for node, conv in zip(convs, torch_convs):
+            w = init[node.input[1]]
+            if tuple(w.shape) != tuple(conv.weight.shape):
+                raise ValueError(f"{onnx_path}: conv {node.name} has weights {w.shape}, the net expects {tuple(conv.weight.shape)}")
+            conv.weight.copy_(torch.from_numpy(w.copy()))
+            bias = torch.from_numpy(init[node.input[2]].copy()) if len(node.input) > 2 else None
+            bn = following_bn.get(id(conv))
+            if bn is not None:
+                bn.running_mean.zero_()
+                bn.running_var.fill_(1.0 - bn.eps)
+                bn.weight.fill_(1.0)
+                bn.bias.copy_(bias if bias is not None else torch.zeros_like(bn.bias))
+            elif bias is not None:
+                conv.bias.copy_(bias)
+        for node, lin in zip(gemms, torch_linears):
+            w = init[node.input[1]]
+            trans_b = next((a.i for a in node.attribute if a.name == "transB"), 0)
+            lin.weight.copy_(torch.from_numpy((w if trans_b else w.T).copy()))
+            lin.bias.copy_(torch.from_numpy(init[node.input[2]].copy()))
+    check_against_onnx(net, onnx_path, example, atol)
+    return net
+
+
+def check_against_onnx(net: nn.Module, onnx_path: str, example: torch.Tensor, atol: float = 1e-4) -> None:
+    """Raise unless ``net`` (in eval mode) and onnxruntime on ``onnx_path`` agree on ``example`` to ``atol``."""
+    import numpy as np
+    import onnxruntime as ort
+
+    net.eval()
+    with torch.no_grad():
+        ours = net(example).numpy()
+    sess = ort.InferenceSession(onnx_path, providers=["CPUExecutionProvider"])
+    theirs = sess.run(None, {sess.get_inputs()[0].name: example.numpy()})[0]
+    err = float(np.max(np.abs(ours - theirs)))
+    if err > atol:
+        raise ValueError(f"{onnx_path}: the imported weights differ from onnxruntime's output by {err:.2e} (> {atol})")
+
+
+def freeze_batchnorm(net: nn.Module) -> None:
+    """Put every BatchNorm in eval mode (fixed statistics; scale and shift stay trainable): call after each
+    ``net.train()`` of a net warm-started from ONNX."""
+    for m in net.modules():
+        if isinstance(m, nn.BatchNorm2d):
+            m.eval()
+
+
+def warm_start(net: nn.Module, folder: str, name: str, example: torch.Tensor, log=print) -> bool:
+    """Load ``folder/name.pt`` (an earlier run's weights) or else ``folder/name.onnx`` (a shipped model, e.g.
+    ``assets/models``); returns True when the BatchNorms must stay frozen (the ONNX case)."""
+    from pathlib import Path
+
+    pt, onnx_file = Path(folder) / f"{name}.pt", Path(folder) / f"{name}.onnx"
+    if pt.exists():
+        net.load_state_dict(torch.load(str(pt), weights_only=True))
+        log(f"[{name}] warm start from {pt}")
+        return False
+    if onnx_file.exists():
+        load_onnx_weights(net, str(onnx_file), example)
+        log(f"[{name}] warm start from {onnx_file} (folded BatchNorms, kept frozen)")
+        return True
+    raise FileNotFoundError(f"--init {folder}: neither {pt.name} nor {onnx_file.name} is there")

@@ -137,6 +137,41 @@ def test_onnx_export_round_trip(tmp_path):
         np.testing.assert_allclose(got, want, atol=1e-4, rtol=0)
 
 
+def test_warm_start_from_onnx_reproduces_the_export(tmp_path):
+    """A net exported with folded BatchNorms, imported into a fresh net, gives the export's output; with its
+    BatchNorms frozen a training-mode forward pass still does (batch statistics would undo the folding)."""
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("onnx")
+
+    from pointcog.train.detector import HAND_WIDTHS
+    from pointcog.train.nets import CenterNet, RefineNet, export_onnx, freeze_batchnorm, warm_start
+
+    torch.manual_seed(3)
+    for make, shape in ((lambda: CenterNet(HAND_WIDTHS), (2, 3, 96, 96)), (RefineNet, (3, 3, 64, 64))):
+        src = make()
+        for m in src.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_mean.uniform_(-0.2, 0.2)
+                m.running_var.uniform_(0.5, 1.5)
+                m.weight.data.uniform_(0.5, 1.5)
+                m.bias.data.uniform_(-0.1, 0.1)
+        src.eval()
+        x = torch.from_numpy(np.random.default_rng(4).normal(size=shape).astype(np.float32))
+        export_onnx(src, x[:1], str(tmp_path / "net.onnx"))
+        with torch.no_grad():
+            want = src(x).numpy()
+        dst = make()
+        assert warm_start(dst, str(tmp_path), "net", x, log=lambda _: None) is True
+        dst.train()
+        freeze_batchnorm(dst)
+        with torch.no_grad():
+            np.testing.assert_allclose(dst(x).numpy(), want, atol=1e-4, rtol=0)
+    with pytest.raises(ValueError, match="net.onnx"):  # another architecture's export is refused by name
+        warm_start(CenterNet((8, 16, 32, 48)), str(tmp_path), "net", torch.zeros(1, 3, 64, 64), log=lambda _: None)
+    with pytest.raises(FileNotFoundError, match="missing.pt"):
+        warm_start(RefineNet(), str(tmp_path), "missing", torch.zeros(1, 3, 64, 64), log=lambda _: None)
+
+
 def test_hand_crop_size_comes_from_the_model(detector):
     side = detector.hand.get_inputs()[0].shape[-1]
     assert detector.hand_size == side and models.load_manifest()["models"]["hand"]["training"].get("input", 192) == side
