@@ -76,6 +76,8 @@ REFINE_INPUT = 64  # side of the box refiner's square input
 REFINE_SCALE = 2.0  # the refiner's crop: this many times a candidate box's longer side, centred on it
 REFINE_MIN = 24.0  # smallest refiner crop side in frame pixels
 REFINE_GAIN = 4.0  # the refiner regresses (truth - candidate) edges in crop units times this
+HUMAN_REFINE_SCALE = 1.3  # the human refiner's crop: this many times a candidate's longer side (a body fills it)
+HUMAN_REFINE_MIN = 48.0
 MEAN = np.array([0.45, 0.45, 0.45], np.float32)
 STD = np.array([0.25, 0.25, 0.25], np.float32)
 
@@ -111,6 +113,10 @@ class DetectorConfig:
     refine_weight: float = 0.3  # chosen on validation splits (0.3 > 0.5 > 0.7 > 1; held-out-sampler dev sets agree)
     #: How far the box moves towards the refiner's regression (1: all the way, 0: the box is kept).
     refine_box: float = 1.0
+    #: Second stage for humans (``human_refine`` model, when listed): the same on each human candidate, before
+    #: the hand crops are cut from the human boxes; ``human_candidates`` are refined, ``max_humans`` kept.
+    human_refine_weight: float = 0.5
+    human_candidates: int = 4
     threads: int = 1
 
 
@@ -184,10 +190,10 @@ def warp_crop(rgb: np.ndarray, x0: float, y0: float, side: float, size: int = HA
     return cv2.warpAffine(rgb, M, (size, size), flags=interp, borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
 
 
-def refine_square(box: Box) -> tuple[float, float, float]:
-    """The box refiner's crop around a candidate hand box: (x0, y0, side) in frame pixels."""
+def refine_square(box: Box, scale: float = REFINE_SCALE, min_side: float = REFINE_MIN) -> tuple[float, float, float]:
+    """A box refiner's crop around a candidate box: (x0, y0, side) in frame pixels (defaults: the hand's)."""
     x0, y0, x1, y1 = (float(v) for v in box)
-    side = max(REFINE_MIN, REFINE_SCALE * max(x1 - x0, y1 - y0))
+    side = max(min_side, scale * max(x1 - x0, y1 - y0))
     return (x0 + x1) / 2 - side / 2, (y0 + y1) / 2 - side / 2, side
 
 
@@ -213,6 +219,23 @@ def refine_outputs(out: np.ndarray, n: int, flip: bool) -> tuple[np.ndarray, np.
         d = (d + mirror_edges(out[n:2 * n, 1:] / REFINE_GAIN)) / 2
         logit = (logit + out[n:2 * n, 0]) / 2
     return 1.0 / (1.0 + np.exp(-logit)), d
+
+
+def refine_boxes(session: object, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, weight: float, box_gain: float,
+                 scale: float, min_side: float) -> tuple[np.ndarray, np.ndarray]:
+    """A refiner net on candidate boxes (n,4): each box's square (``scale`` x its longer side, at least
+    ``min_side``) and its mirror image in one batch; boxes moved by ``box_gain`` x the regressed edge deltas,
+    scores fused as score ** (1 - weight) * P ** weight."""
+    squares = [refine_square(tuple(b), scale, min_side) for b in boxes]
+    crops = [warp_crop(rgb, *sq, size=REFINE_INPUT) for sq in squares]
+    crops += [c[:, ::-1] for c in crops]
+    batch = np.stack([normalise(c) for c in crops])
+    name = session.get_inputs()[0].name  # type: ignore[attr-defined]
+    p, d = refine_outputs(session.run(None, {name: batch})[0], len(boxes), True)  # type: ignore[attr-defined]
+    sq = np.array(squares, np.float64)
+    moved = boxes + box_gain * d * sq[:, 2:3]
+    fused = np.power(np.maximum(scores, 1e-9), 1.0 - weight) * np.power(np.maximum(p, 1e-9), weight)
+    return moved.astype(np.float32), fused.astype(np.float32)
 
 
 def decode(out: np.ndarray, threshold: float, k: int, window: int = 0, power: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
@@ -343,11 +366,11 @@ class Detector:
     """The two ONNX nets with their sessions (created once). ``Detector.load()`` reads the shipped models."""
 
     def __init__(self, human_session: object, hand_session: object, config: DetectorConfig = DetectorConfig(),
-                 refine_session: object | None = None) -> None:
+                 refine_session: object | None = None, human_refine_session: object | None = None) -> None:
         self.human = human_session
         self.hand = hand_session
         self.refine = refine_session
-        self._refine_in = refine_session.get_inputs()[0].name if refine_session is not None else ""  # type: ignore[attr-defined]
+        self.human_refine = human_refine_session
         self.config = config
         self._human_in = human_session.get_inputs()[0].name  # type: ignore[attr-defined]
         self._hand_in = hand_session.get_inputs()[0].name  # type: ignore[attr-defined]
@@ -365,24 +388,25 @@ class Detector:
             from dataclasses import replace
 
             config = replace(config, threads=n)
-        refine = models.session("hand_refine", models_dir, threads=n) if models.listed("hand_refine", models_dir) else None
-        return cls(models.session("human", models_dir, threads=n), models.session("hand", models_dir, threads=n), config, refine)
+        optional = {k: models.session(k, models_dir, threads=n) if models.listed(k, models_dir) else None
+                    for k in ("hand_refine", "human_refine")}
+        return cls(models.session("human", models_dir, threads=n), models.session("hand", models_dir, threads=n), config,
+                   optional["hand_refine"], optional["human_refine"])
 
     def refine_hands(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray,
                      cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
         """The second stage on candidate hand boxes (n,4): regressed boxes and fused scores."""
         if self.refine is None or cfg.refine_weight <= 0 or len(boxes) == 0:
             return boxes, scores
-        squares = [refine_square(tuple(b)) for b in boxes]
-        crops = [warp_crop(rgb, *sq, size=REFINE_INPUT) for sq in squares]
-        crops += [c[:, ::-1] for c in crops]
-        batch = np.stack([normalise(c) for c in crops])
-        p, d = refine_outputs(self.refine.run(None, {self._refine_in: batch})[0], len(boxes), True)  # type: ignore[attr-defined]
-        sq = np.array(squares, np.float64)
-        moved = boxes + cfg.refine_box * d * sq[:, 2:3]
-        w = cfg.refine_weight
-        fused = np.power(np.maximum(scores, 1e-9), 1.0 - w) * np.power(np.maximum(p, 1e-9), w)
-        return moved.astype(np.float32), fused.astype(np.float32)
+        return refine_boxes(self.refine, rgb, boxes, scores, cfg.refine_weight, cfg.refine_box, REFINE_SCALE, REFINE_MIN)
+
+    def refine_humans(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray,
+                      cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
+        """The second stage on candidate human boxes (n,4): regressed boxes and fused scores."""
+        if self.human_refine is None or cfg.human_refine_weight <= 0 or len(boxes) == 0:
+            return boxes, scores
+        return refine_boxes(self.human_refine, rgb, boxes, scores, cfg.human_refine_weight, 1.0, HUMAN_REFINE_SCALE,
+                            HUMAN_REFINE_MIN)
 
     def run(self, rgb: np.ndarray, config: DetectorConfig | None = None) -> Detections:
         """Humans, then the gesturing hand inside each human's crop; never raises on a bad image."""
@@ -401,10 +425,13 @@ class Detector:
                 x = np.concatenate([x, x[:, :, :, ::-1]])
             out = self.human.run(None, {self._human_in: np.ascontiguousarray(x)})[0]  # type: ignore[attr-defined]
             out = flip_average(out, 1)[0] if cfg.flip_human else out[0]
-            hb, hs = decode(out, cfg.human_threshold, cfg.max_humans, cfg.box_window, cfg.box_power)
-            hb = _clip(hb * scale, W, H)
-            keep = nms(hb, hs, cfg.nms_iou) if len(hb) else []
-            hb, hs = hb[keep].reshape(-1, 4), hs[keep]
+            refine_humans = self.human_refine is not None and cfg.human_refine_weight > 0
+            k = max(cfg.max_humans, cfg.human_candidates) if refine_humans else cfg.max_humans
+            hb, hs = decode(out, cfg.human_threshold, k, cfg.box_window, cfg.box_power)
+            hb, hs = _clip_and_suppress(hb * scale, hs, W, H, cfg.nms_iou)
+            if refine_humans and len(hb):
+                hb, hs = _clip_and_suppress(*self.refine_humans(rgb, hb, hs, cfg), W, H, cfg.nms_iou)
+            hb, hs = hb[: cfg.max_humans], hs[: cfg.max_humans]
             squares = [crop_square(tuple(b), W, H) for b in hb] or [whole_frame_square(W, H)]
             batch = np.stack([normalise(warp_crop(rgb, *sq, size=self.hand_size)) for sq in squares])
             if cfg.flip_hand:

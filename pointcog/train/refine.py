@@ -1,4 +1,4 @@
-"""Training the hand box refiner (``pointcog train refiner``): the detector's second stage.
+"""Training the box refiners (``pointcog train refiner [--kind hand|human]``): the detector's second stages.
 
 Why a second stage. The one-shot hand net finds nearly every hand (96 % of held-out hands have a candidate
 with IoU >= 0.3) but about a third of its misses are boxes in the right place with the wrong extent (the
@@ -14,6 +14,11 @@ jittered ground-truth boxes (centre shifts, independent log-scale on width and h
 and long boxes that take in the forearm). Label: IoU with the gesturing hand's box >= ``POSITIVE_IOU``; regression
 target: the truth box's edges minus the candidate's, in crop units (positives whose truth lies in the
 crop only). Online augmentation: mirroring (edges mirrored) and photometric jitter with hue rotation.
+
+The human refiner (``--kind human``) is the same net and recipe on the human net's candidates, on a square of
+1.3x the candidate's longer side: the first stage sees the frame at 160x120, where a lamp or a coat stand
+looks like a standing body and a person cut off by the image border gets a box of the wrong extent
+(measured on the held-out-sampler dev sets: most human misses are these). Label: IoU >= 0.4 with the human.
 """
 
 from __future__ import annotations
@@ -28,7 +33,9 @@ from pointcog import detect as D
 from pointcog.train.common import Frames, colour_jitter, load_frames, skin_gain
 
 WIDTHS = (16, 32, 64, 96)
-POSITIVE_IOU = 0.2  # a candidate overlapping the gesturing hand this much is "the hand" (the box is then regressed)
+POSITIVE_IOU = {"hand": 0.2, "human": 0.4}  # a candidate overlapping the truth this much is positive (and regressed)
+#: Each kind's crop: (scale x the candidate's longer side, smallest side in frame pixels)
+SQUARE = {"hand": (D.REFINE_SCALE, D.REFINE_MIN), "human": (D.HUMAN_REFINE_SCALE, D.HUMAN_REFINE_MIN)}
 #: Jittered truth boxes per frame with a hand: (centre shift, log-scale) standard deviations, in box sizes;
 #: small ones like the detector's usual error, large ones like its misses (a fingertip, half a hand)
 GT_JITTERS = ((0.12, 0.2), (0.12, 0.2), (0.3, 0.4), (0.3, 0.4))
@@ -54,42 +61,54 @@ def _forearm_box(box: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return b
 
 
-def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.Generator) -> list[np.ndarray]:
+def truth_box(fr: Frames, i: int, kind: str):
+    return fr.hand[i] if kind == "hand" else fr.human[i]
+
+
+def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.Generator,
+               kind: str = "hand") -> list[np.ndarray]:
     """Candidate boxes of frame ``i``: the detector's (and jittered copies) plus jittered truth boxes."""
     from dataclasses import replace
 
     out: list[np.ndarray] = []
     if detector is not None:
-        cfg = replace(detector.config, hand_threshold=0.05, max_hands=5, refine_weight=0.0)
-        boxes, _ = detector.run(fr.rgb[i], cfg).of("hand")
+        if kind == "hand":  # the hands as the deployed first stage finds them (humans refined, if it does that)
+            cfg = replace(detector.config, hand_threshold=0.05, max_hands=5, refine_weight=0.0)
+        else:
+            cfg = replace(detector.config, human_threshold=0.05, max_humans=6, human_refine_weight=0.0)
+        boxes, _ = detector.run(fr.rgb[i], cfg).of(kind)
         for b in boxes:
             out.append(np.asarray(b, np.float64))
             out += [_jitter(np.asarray(b, np.float64), rng, 0.1, 0.15) for _ in range(PROPOSAL_JITTERS)]
-    if fr.hand[i] is not None:
-        t = np.asarray(fr.hand[i], np.float64)
+    t = truth_box(fr, i, kind)
+    if t is not None:
+        t = np.asarray(t, np.float64)
         out += [_jitter(t, rng, shift, scale) for shift, scale in GT_JITTERS]
-        out.append(_forearm_box(t, rng))
+        out.append(_forearm_box(t, rng))  # a human box that took in a neighbouring object
     return [b for b in out if b[2] - b[0] >= 2 and b[3] - b[1] >= 2]
 
 
-def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed: int) -> dict[str, np.ndarray]:
+def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed: int,
+                  kind: str = "hand") -> dict[str, np.ndarray]:
     """Crops (N,64,64,3) uint8, labels (N,), regression targets (N,4) and their mask (N,) for frames ``idx``
     (and the hands' pixels in each crop (N,64,64) when the frames carry hand masks)."""
     rng = np.random.default_rng(seed)
     crops, labels, targets, reg, hands = [], [], [], [], []
+    positive = POSITIVE_IOU[kind]
     for i in idx:
-        truth = None if fr.hand[i] is None else np.asarray(fr.hand[i], np.float64)
-        for b in candidates(fr, i, detector, rng):
-            sq = D.refine_square(tuple(b))
+        t = truth_box(fr, i, kind)
+        truth = None if t is None else np.asarray(t, np.float64)
+        for b in candidates(fr, i, detector, rng, kind):
+            sq = D.refine_square(tuple(b), *SQUARE[kind])
             crops.append(D.warp_crop(fr.rgb[i], *sq, size=D.REFINE_INPUT))
             if fr.hand_mask:
                 hands.append(D.warp_crop(fr.hand_mask[i].astype(np.uint8), *sq, size=D.REFINE_INPUT, nearest=True) > 0)
             o = 0.0 if truth is None else float(D.iou(b, truth)[0, 0])
-            labels.append(o >= POSITIVE_IOU)
+            labels.append(o >= positive)
             if truth is not None:
                 tc, bc = D.to_crop(truth, sq), D.to_crop(b, sq)
                 targets.append((tc - bc) * D.REFINE_GAIN)
-                reg.append(o >= POSITIVE_IOU and -0.25 <= tc.min() and tc.max() <= 1.25)
+                reg.append(o >= positive and -0.25 <= tc.min() and tc.max() <= 1.25)
             else:
                 targets.append(np.zeros(4))
                 reg.append(False)
@@ -110,9 +129,9 @@ def _augment(x: np.ndarray, t: np.ndarray, rng: np.random.Generator, hands: np.n
 
 
 def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1, batch: int = 128, lr: float = 3e-3,
-          models_dir: str | None = None, skin: tuple[float, float] | None = None, log=print) -> dict:
+          models_dir: str | None = None, skin: tuple[float, float] | None = None, kind: str = "hand", log=print) -> dict:
     """Train on the train split of ``data`` (comma-separated folders are joined) with candidates from the
-    detector in ``models_dir`` (default: the shipped one); write hand_refine.onnx into ``out``. ``skin``: half
+    detector in ``models_dir`` (default: the shipped one); write {kind}_refine.onnx into ``out``. ``skin``: half
     the crops see the hands' pixels times a gain from this range (reads the instance masks)."""
     import torch
 
@@ -125,10 +144,10 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     det_sha = {k: models.load_manifest(models_dir)["models"][k]["sha256"] for k in ("human", "hand")}
     tr = [i for i in range(len(fr.rgb)) if fr.split[i] == "train"]
     va = [i for i in range(len(fr.rgb)) if fr.split[i] == "val"]
-    S = build_samples(fr, tr, det, seed)
-    V = build_samples(fr, va, det, seed + 1)
+    S = build_samples(fr, tr, det, seed, kind)
+    V = build_samples(fr, va, det, seed + 1, kind)
     n = len(S["y"])
-    log(f"refiner: {len(tr)} training frames -> {n} candidates ({int(S['y'].sum())} positive), "
+    log(f"{kind} refiner: {len(tr)} training frames -> {n} candidates ({int(S['y'].sum())} positive), "
         f"{len(V['y'])} validation candidates; {time.perf_counter() - t_all:.0f} s")
     del fr
     torch.manual_seed(seed)
@@ -165,9 +184,9 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
         acc = float(((ov[:, 0] > 0) == (V["y"] > 0.5)).mean())
         mv = V["m"] > 0
         err = float(np.abs(ov[mv, 1:] - V["t"][mv]).mean() / D.REFINE_GAIN) if mv.any() else float("nan")
-        log(f"[refiner] epoch {ep + 1}/{epochs} loss {tot / n:.4f} val acc {100 * acc:.1f}% val edge error {err:.4f} "
+        log(f"[{kind} refiner] epoch {ep + 1}/{epochs} loss {tot / n:.4f} val acc {100 * acc:.1f}% val edge error {err:.4f} "
             f"(crop units) {time.perf_counter() - t0:.0f} s")
-    outp = Path(out) / "hand_refine.onnx"
+    outp = Path(out) / f"{kind}_refine.onnx"
     outp.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(net, torch.zeros(1, 3, D.REFINE_INPUT, D.REFINE_INPUT), str(outp))
     torch.save(net.state_dict(), str(outp.with_suffix(".pt")))
@@ -175,5 +194,5 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
             "positives": int(S["y"].sum()), "seconds": round(time.perf_counter() - t_all, 1),
             "params": int(sum(p.numel() for p in net.parameters())), "data": str(data), "detector_sha256": det_sha,
             "val_accuracy": round(acc, 4), "val_edge_error": round(err, 4), "skin_gain": None if skin is None else list(skin)}
-    (Path(out) / "hand_refine.train.json").write_text(json.dumps(info, indent=1))
+    (Path(out) / f"{kind}_refine.train.json").write_text(json.dumps(info, indent=1))
     return info

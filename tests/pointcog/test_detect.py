@@ -226,7 +226,7 @@ def test_refiner_moves_boxes_in_crop_units_and_fuses_scores():
     assert p[0] == pytest.approx(1 / (1 + np.exp(-1.0)))  # logits averaged: (2 + 0) / 2
     np.testing.assert_allclose(np.array(box) + delta[0] * sq[2], truth, atol=1e-9)
     det = Detector.__new__(Detector)
-    det.refine, det._refine_in = _FixedSession(rows[[0, 0, 1, 1]]), "input"
+    det.refine = _FixedSession(rows[[0, 0, 1, 1]])
     boxes = np.array([box, (300.0, 200.0, 310.0, 212.0)], np.float32)
     # rows for crops [a, b, mirror a, mirror b]: both candidates get the same correction in crop units
     moved, fused = det.refine_hands(np.zeros((480, 640, 3), np.uint8), boxes, np.array([0.64, 0.25], np.float32),
@@ -239,6 +239,27 @@ def test_refiner_moves_boxes_in_crop_units_and_fuses_scores():
     assert same is boxes and kept[0] == pytest.approx(0.64)
 
 
+def test_human_refiner_crops_the_body_and_moves_its_box():
+    from pointcog.detect import HUMAN_REFINE_SCALE, REFINE_GAIN, DetectorConfig, refine_square, to_crop
+
+    box = np.array([100.0, 50.0, 200.0, 350.0])  # 100 x 300: crop side 1.3 x 300 = 390, centred on the box
+    sq = refine_square(tuple(box), HUMAN_REFINE_SCALE, 48.0)
+    np.testing.assert_allclose(sq, (-45.0, 5.0, 390.0))
+    truth = np.array([90.0, 40.0, 215.0, 380.0])
+    d = (to_crop(truth, sq) - to_crop(box, sq)) * REFINE_GAIN
+    rows = np.array([[-1.0, *d], [-1.0, -d[2], d[1], -d[0], d[3]]])  # P = sigmoid(-1) from both crops
+    det = Detector.__new__(Detector)
+    det.human_refine = _FixedSession(rows)
+    moved, fused = det.refine_humans(np.zeros((480, 640, 3), np.uint8), box[None].astype(np.float32),
+                                     np.array([0.81], np.float32), DetectorConfig(human_refine_weight=0.5))
+    assert det.human_refine.seen == [(2, 3, 64, 64)]
+    np.testing.assert_allclose(moved[0], truth, atol=1e-3)
+    assert fused[0] == pytest.approx(np.sqrt(0.81 / (1 + np.e)), rel=1e-5)  # a low P pulls the score down
+    same, kept = det.refine_humans(np.zeros((480, 640, 3), np.uint8), box[None].astype(np.float32),
+                                   np.array([0.81], np.float32), DetectorConfig(human_refine_weight=0.0))
+    assert kept[0] == pytest.approx(0.81) and np.array_equal(same[0], box)
+
+
 def test_a_models_folder_without_the_refiner_runs_one_stage(tmp_path, make_sim, scenes_dir, detector):
     import json
 
@@ -247,12 +268,13 @@ def test_a_models_folder_without_the_refiner_runs_one_stage(tmp_path, make_sim, 
         shutil.copy(f, tmp_path / f.name)
     manifest = json.loads((src / models.MANIFEST).read_text())
     manifest["models"].pop("hand_refine", None)
+    manifest["models"].pop("human_refine", None)
     (tmp_path / models.MANIFEST).write_text(json.dumps(manifest))
     one_stage = Detector.load(tmp_path)
-    assert one_stage.refine is None
+    assert one_stage.refine is None and one_stage.human_refine is None
     f = make_sim(scenes_dir / "mid.yaml").render()
     a = one_stage.run(f.frame.rgb)
-    b = detector.run(f.frame.rgb, replace(detector.config, refine_weight=0.0))
+    b = detector.run(f.frame.rgb, replace(detector.config, refine_weight=0.0, human_refine_weight=0.0))
     np.testing.assert_array_equal(a.boxes, b.boxes)
     np.testing.assert_array_equal(a.scores, b.scores)
 
