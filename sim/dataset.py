@@ -1,7 +1,8 @@
 """``pointcog dataset``: labelled synthetic datasets, sharded, deterministic, resumable, verifiable.
 
 Scenes ``0..N-1`` come from the scene sampler (``sim.sampler.sample_scene(seed, i)``),
-each seen from ``views`` robot poses (``sample_views``); frame ``i * views + v`` is
+each seen from ``views`` robot poses (``sample_views``; a scene without them is redrawn with
+``sample_scene(seed, i, retry=r)``, r up to ``SCENE_RETRIES``); frame ``i * views + v`` is
 view ``v`` of scene ``i``. Scenes are grouped in shards of ``shard_scenes``; a shard
 is a pure function of (spec, shard index), rendered by any worker (in-process,
 spawned local processes or Ray tasks) and returned as file bytes, which the
@@ -43,6 +44,9 @@ RUN_FILE = f"{SHARD_DIR}/run.json"
 #: 3-4 ms / 93-113 KB (adaptive: 11-12 ms / 99-133 KB); mask level 1 + RLE + Up filter (32) 1-1.5 ms / 3-4 KB
 #: (adaptive: 3-5 ms / 2-3 KB). Filter values are cv2.IMWRITE_PNG_FILTER_NONE / _SUB / _UP.
 PNG_LEVELS: dict[str, tuple[int, int, int]] = {"rgb": (1, 3, 16), "depth": (1, 0, 8), "mask": (1, 3, 32)}
+#: Draws of a scene (``sample_scene(..., retry=0..SCENE_RETRIES)``) tried before a scene whose views cannot be
+#: found fails the run; retry 0 is the original scene, so datasets that never retry keep their bytes.
+SCENE_RETRIES = 8
 
 
 class DatasetSpecError(ValueError):
@@ -122,11 +126,11 @@ def sampler_config(spec: DatasetSpec) -> Any:
     return replace(SAMPLER_PRESETS[spec.sampler], bands=tuple(spec.bands), profile=spec.profile)
 
 
-def scene_of(spec: DatasetSpec, scene_index: int) -> Any:
-    """Scene ``scene_index`` of the dataset (deterministic in spec.seed and the index), in its requested band."""
+def scene_of(spec: DatasetSpec, scene_index: int, retry: int = 0) -> Any:
+    """Scene ``scene_index`` of the dataset (deterministic in spec.seed, the index and the retry), in its requested band."""
     from sim.sampler import sample_scene
 
-    return sample_scene(spec.seed, scene_index, sampler_config(spec), band=spec.band_of_scene(scene_index))
+    return sample_scene(spec.seed, scene_index, sampler_config(spec), band=spec.band_of_scene(scene_index), retry=retry)
 
 
 def views_of(spec: DatasetSpec, scene: Any, scene_index: int) -> tuple[Any, ...]:
@@ -136,6 +140,22 @@ def views_of(spec: DatasetSpec, scene: Any, scene_index: int) -> tuple[Any, ...]
     from sim.sampler import sample_views
 
     return tuple(sample_views(scene, spec.views, spec.views_seed(scene_index), band=spec.band_of_scene(scene_index)))
+
+
+def scene_and_views(spec: DatasetSpec, scene_index: int) -> tuple[Any, tuple[Any, ...], int]:
+    """(scene, its robot poses, retry) of scene ``scene_index``: the first draw whose views are found,
+    retry 0 first, then up to :data:`SCENE_RETRIES` redraws; raises RuntimeError naming the scene if none has them."""
+    from sim.sampler import NoViewsError
+
+    for retry in range(SCENE_RETRIES + 1):
+        scene = scene_of(spec, scene_index, retry)
+        try:
+            return scene, views_of(spec, scene, scene_index), retry
+        except NoViewsError as err:
+            last = err
+    raise RuntimeError(f"dataset seed={spec.seed}: scene {scene_index} has no {spec.views} views in band "
+                       f"{spec.band_of_scene(scene_index)!r} in {SCENE_RETRIES + 1} draws (retry 0..{SCENE_RETRIES}); "
+                       f"last: {last}") from last
 
 
 # --------------------------------------------------------------------------- rendering one shard (any process)
@@ -158,9 +178,10 @@ def _json_bytes(data: Any) -> bytes:
 
 
 def _frame_files(spec: DatasetSpec, sim_frame: Any, index: int, scene_index: int, view: int, robot: Any,
-                 encoder: Any = None) -> dict[str, Any]:
+                 encoder: Any = None, retry: int = 0) -> dict[str, Any]:
     """A frame's files as {relative path: bytes}; with ``encoder`` (a thread pool) the PNGs are futures
-    of their bytes, encoded while the caller goes on (OpenCV's encoder releases the GIL)."""
+    of their bytes, encoded while the caller goes on (OpenCV's encoder releases the GIL). A redrawn
+    scene's truth names its ``scene_retry`` (absent for retry 0, so those files keep their bytes)."""
     from sim.frame_io import depth_to_mm
 
     f, mask = sim_frame.frame, sim_frame.mask.astype(np.uint16)
@@ -175,6 +196,8 @@ def _frame_files(spec: DatasetSpec, sim_frame: Any, index: int, scene_index: int
         "split": split_of(spec.seed, scene_index), "robot": asdict(robot),
         "areas": {"hand": int(counts[INSTANCE_IDS["hand"]]), "human": int(sum(int(counts[i]) for i in human_ids))},
     }
+    if retry:
+        truth["dataset"]["scene_retry"] = retry
     images = {"rgb": f.rgb, "depth": depth_to_mm(f.depth), "mask": mask}
     if encoder is None:
         files: dict[str, Any] = {frame_path(k, index): _encode_png(im, PNG_LEVELS[k]) for k, im in images.items()}
@@ -191,15 +214,14 @@ def render_scene(spec: DatasetSpec, scene_index: int, world: Any, encoder: Any =
     from sim.simulation import Simulation
 
     files: dict[str, bytes] = {}
-    scene = scene_of(spec, scene_index)
-    views = views_of(spec, scene, scene_index)
+    scene, views, retry = scene_and_views(spec, scene_index)
     sim = Simulation(scene, world=world, collisions=False)
     try:
         for v, robot in enumerate(views):
             if v > 0:
                 sim.move_robot(robot)  # one build per scene: the same bytes as Simulation(replace(scene, robot=robot))
             index = scene_index * spec.views + v
-            files.update(_frame_files(spec, sim.render(index), index, scene_index, v, robot, encoder))
+            files.update(_frame_files(spec, sim.render(index), index, scene_index, v, robot, encoder, retry))
     finally:
         sim.close()
     return files
@@ -548,11 +570,14 @@ def write_root_files(out: Path, spec: DatasetSpec) -> int:
     frames, images, annotations = [], [], []
     counts: dict[str, dict[str, int]] = {"band": {}, "requested_band": {}, "gesture": {}, "split": {}, "pointing": {}}
     intrinsics, object_classes = None, set()
+    retries: dict[str, int] = {}  # scene index -> retry, for redrawn scenes (see scene_and_views)
     for scene_index in range(spec.scenes):
         for v in range(spec.views):
             index = scene_index * spec.views + v
             t = read_json(out / frame_path("truth", index))
             ds = t["dataset"]
+            if v == 0 and ds.get("scene_retry"):
+                retries[str(scene_index)] = ds["scene_retry"]
             info = {"index": index, "scene_index": scene_index, "view": v, "band": t["band"], "requested_band": ds["requested_band"],
                     "gesture": t["gesture"], "is_pointing": t["is_pointing"], "split": ds["split"]}
             frames.append(info)
@@ -577,10 +602,13 @@ def write_root_files(out: Path, spec: DatasetSpec) -> int:
         "format": FORMAT_NAME, "schema_version": SCHEMA_VERSION,
         "generator": {"name": GENERATOR, "version": GENERATOR_VERSION},
         "seed": spec.seed, "spec": spec.to_dict(),
-        "seeds": {"scene": "sim.sampler.sample_scene(seed, scene_index, SAMPLER_PRESETS[sampler] with bands and profile, band=bands[scene_index % len(bands)])",
+        "seeds": {"scene": "sim.sampler.sample_scene(seed, scene_index, SAMPLER_PRESETS[sampler] with bands and profile, band=bands[scene_index % len(bands)]"
+                           + (", retry=scene_retries.get(scene_index, 0))" if retries else ")"),
                   "views": "sim.sampler.sample_views(scene, views, sha256('pointcog-views:{seed}:{scene_index}')[:4], band)",
                   "sensor": "sim.rng.stream(scene.seed, 'sensor', frame_index)",
-                  "split": "sha256('pointcog-split:{seed}:{scene_index}')[:8] / 2**64 against the split fractions"},
+                  "split": "sha256('pointcog-split:{seed}:{scene_index}')[:8] / 2**64 against the split fractions",
+                  # only where a scene was redrawn, so datasets without redraws keep their bytes
+                  **({"scene_retries": retries} if retries else {})},
         "sampler_config": _plain(asdict(sampler_config(spec))),
         "sensor": {"profile": spec.profile, "depth_unit": "mm", "depth_scale": DEPTH_SCALE, "depth_invalid": 0},
         "intrinsics": intrinsics,

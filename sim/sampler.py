@@ -428,18 +428,33 @@ SAMPLER_PRESETS: dict[str, SamplerConfig] = _presets()
 # --------------------------------------------------------------------------- the sampler
 
 
-def scene_seed(seed: int, index: int) -> int:
+class NoViewsError(RuntimeError):
+    """:func:`sample_views` found fewer poses than asked for (a redrawn scene may have them)."""
+
+
+def _scene_key(index: int, retry: int) -> tuple[str | int, ...]:
+    """Stream names of scene ``index``, draw ``retry``: retry 0 keeps the original names (and so its scenes)."""
+    if retry < 0:
+        raise ValueError(f"retry must be >= 0, got {retry}")
+    return ("scene", index) if retry == 0 else ("scene", index, "retry", retry)
+
+
+def scene_seed(seed: int, index: int, retry: int = 0) -> int:
     """The ``seed`` field of scene ``index`` of data set ``seed`` (human, object shapes, noise differ per scene)."""
-    return int(stream(seed, "scene", index, "seed").integers(0, 2**62))
+    return int(stream(seed, *_scene_key(index, retry), "seed").integers(0, 2**62))
 
 
-def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(), band: str | None = None) -> Scene:
+def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(), band: str | None = None,
+                 retry: int = 0) -> Scene:
     """Scene ``index`` of data set ``seed``: valid, the hand in ``band`` (None: drawn from ``config``) and in view.
 
-    Deterministic in (seed, index, config, band); raises RuntimeError naming them if no layout is found.
+    ``retry`` > 0 draws a different scene for the same slot (its own streams and ``seed`` field), for
+    callers whose scene was unusable; retry 0 is the original scene. Deterministic in (seed, index,
+    config, band, retry); raises RuntimeError naming them if no layout is found.
     """
     cfg = config
-    rng = stream(seed, "scene", index, "draws")
+    key = _scene_key(index, retry)
+    rng = stream(seed, *key, "draws")
     weights = np.ones(len(cfg.bands)) if cfg.band_weights is None else np.asarray(cfg.band_weights, float)
     drawn_band = cfg.bands[int(rng.choice(len(cfg.bands), p=weights / weights.sum()))]
     if band is None:
@@ -448,7 +463,7 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
         raise ValueError(f"sample_scene: unknown band {band!r} (known: {', '.join(BANDS)})")
     pointing = bool(rng.uniform() < cfg.pointing_ratio)
     facing = bool(rng.uniform() < cfg.facing_share)
-    sseed = scene_seed(seed, index)
+    sseed = scene_seed(seed, index, retry)
 
     # Appearance, light, room: drawn once, independent of the layout attempts.
     height = round(float(rng.uniform(*cfg.height_range)), 4)
@@ -484,7 +499,7 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
         others = tuple(g for g in others if g not in _HIGH_HAND) or others
         t_range = (t_range[0], max(t_range[0], min(t_range[1], 1.8)))
     for attempt in range(_LAYOUT_TRIES):
-        lr = stream(seed, "scene", index, "layout", attempt)
+        lr = stream(seed, *key, "layout", attempt)
         gesture = str(lr.choice(cfg.pointing_gestures if pointing else others))
         m = HUMAN_RADIUS + 0.3
         hx, hy = lr.uniform(-half[0] + m, half[0] - m), lr.uniform(-half[1] + m, half[1] - m)
@@ -541,7 +556,7 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
             continue
         return Scene(seed=sseed, human=human, objects=tuple(objects), robot=robot, sensor=sensor,
                      lighting=lighting, room=room, name=f"scene-{index:06d}")
-    raise RuntimeError(f"sample_scene: no valid layout for seed={seed} index={index} band={band!r} "
+    raise RuntimeError(f"sample_scene: no valid layout for seed={seed} index={index} band={band!r} retry={retry} "
                        f"gesture={'pointing' if pointing else 'non-pointing'} after {_LAYOUT_TRIES} tries")
 
 
@@ -549,7 +564,8 @@ def sample_views(scene: Scene, k: int, seed: int, band: str | None = None) -> tu
     """``k`` robot poses from which the hand is in ``band`` (None: the scene's own band) and in view.
 
     The first is the scene's own robot pose when that qualifies (it does for sampled scenes and their
-    own band); the rest are drawn around the person, clear of the person and the objects. Deterministic.
+    own band); the rest are drawn around the person, clear of the person and the objects. Deterministic;
+    raises :class:`NoViewsError` if fewer than ``k`` are found.
     """
     if k < 1:
         raise ValueError(f"sample_views: k must be >= 1, got {k}")
@@ -575,5 +591,5 @@ def sample_views(scene: Scene, k: int, seed: int, band: str | None = None) -> tu
         if robot is not None:
             views.append(robot)
     if len(views) < k:
-        raise RuntimeError(f"sample_views: found only {len(views)} of {k} views in band {band!r} for scene {scene.name!r}")
+        raise NoViewsError(f"sample_views: found only {len(views)} of {k} views in band {band!r} for scene {scene.name!r}")
     return tuple(views)

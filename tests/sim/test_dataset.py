@@ -184,6 +184,51 @@ def test_views_are_distinct_poses(tmp_path: Path) -> None:
     assert verify(tmp_path / "v").ok
 
 
+def _views_fail_for(monkeypatch, failing) -> None:
+    """sample_views raises NoViewsError for scenes whose seed is in ``failing`` (None: for every scene)."""
+    import sim.sampler as sampler
+
+    real = sampler.sample_views
+
+    def flaky(scene, k, seed, band=None):
+        if failing is None or scene.seed in failing:
+            raise sampler.NoViewsError(f"sample_views: found only 1 of {k} views in band {band!r} for scene {scene.name!r}")
+        return real(scene, k, seed, band)
+
+    monkeypatch.setattr(sampler, "sample_views", flaky)
+
+
+def test_scene_without_views_is_redrawn(monkeypatch, tmp_path: Path) -> None:
+    from sim.dataset import SCENE_RETRIES, scene_and_views, scene_of
+    from sim.sampler import scene_seed
+
+    spec = DatasetSpec(scenes=1, seed=5, views=2, shard_scenes=1)
+    plain = scene_of(spec, 0)
+    assert scene_of(spec, 0, retry=0).to_dict() == plain.to_dict()
+    _views_fail_for(monkeypatch, {plain.seed})
+    scene, views, retry = scene_and_views(spec, 0)
+    assert retry == 1 and len(views) == 2 and scene.seed == scene_seed(5, 0, 1) != plain.seed
+    generate(spec, tmp_path / "r", progress=False)
+    truths = [json.loads((tmp_path / "r" / "truth" / f"00000{i}.json").read_text()) for i in (0, 1)]
+    assert [t["dataset"]["scene_retry"] for t in truths] == [1, 1] and truths[0]["seed"] == scene.seed
+    assert [t["band"] for t in truths] == ["close", "close"]
+    meta = json.loads((tmp_path / "r" / "dataset.json").read_text())
+    assert meta["seeds"]["scene_retries"] == {"0": 1} and "retry=" in meta["seeds"]["scene"]
+    assert verify(tmp_path / "r").ok
+
+    _views_fail_for(monkeypatch, None)
+    with pytest.raises(RuntimeError, match=rf"seed=5: scene 0 has no 2 views in band 'close' in {SCENE_RETRIES + 1} draws"):
+        scene_and_views(spec, 0)
+
+
+def test_seed_1606_scene_162_gets_its_views_on_a_redraw() -> None:
+    """The reported failure (``--sampler train --views 2 --seed 1606``: 1 of 2 close views for scene 162)."""
+    from sim.dataset import scene_and_views
+
+    scene, views, retry = scene_and_views(DatasetSpec(scenes=400, seed=1606, views=2, sampler="train"), 162)
+    assert retry == 1 and len(views) == 2 and scene.name == "scene-000162"
+
+
 def test_coco_loads_and_gt_as_detections_gives_ap_1(reference: Path) -> None:
     pytest.importorskip("pycocotools", reason="pycocotools is in the dev extra")
     from pycocotools.coco import COCO

@@ -39,6 +39,18 @@ def test_deterministic_in_seed_and_index():
     assert sample_scene(3, 17, band="far").to_dict() == sample_scene(3, 17, band="far").to_dict()
 
 
+def test_retry_zero_is_the_plain_scene_and_retries_redraw():
+    plain = sample_scene(3, 17, band="close")
+    assert sample_scene(3, 17, band="close", retry=0).to_dict() == plain.to_dict()
+    assert scene_seed(3, 17, retry=0) == scene_seed(3, 17) == plain.seed
+    again = sample_scene(3, 17, band="close", retry=1)
+    assert again.to_dict() == sample_scene(3, 17, band="close", retry=1).to_dict()
+    assert again.seed == scene_seed(3, 17, 1) != plain.seed and again.name == plain.name
+    assert again.seed != sample_scene(3, 17, band="close", retry=2).seed
+    with pytest.raises(ValueError):
+        sample_scene(3, 17, retry=-1)
+
+
 def test_every_scene_valid_and_round_trips_yaml(many, tmp_path):
     for i, sc in enumerate(many):
         parse_scene(sc.to_dict())  # raises SceneError on any overlap / out-of-room / bad field
