@@ -172,6 +172,12 @@ def freeze_batchnorm(net: nn.Module) -> None:
             m.eval()
 
 
+def _folded(net: nn.Module) -> bool:
+    """Whether every BatchNorm holds the identity statistics :func:`load_onnx_weights` gives them."""
+    bns = [m for m in net.modules() if isinstance(m, nn.BatchNorm2d)]
+    return bool(bns) and all(bool((m.running_mean == 0).all()) and bool((m.running_var == 1.0 - m.eps).all()) for m in bns)
+
+
 def warm_start(net: nn.Module, folder: str, name: str, example: torch.Tensor, log=print) -> bool:
     """Load ``folder/name.pt`` (an earlier run's weights) or else ``folder/name.onnx`` (a shipped model, e.g.
     ``assets/models``); returns True when the BatchNorms must stay frozen (the ONNX case)."""
@@ -180,8 +186,9 @@ def warm_start(net: nn.Module, folder: str, name: str, example: torch.Tensor, lo
     pt, onnx_file = Path(folder) / f"{name}.pt", Path(folder) / f"{name}.onnx"
     if pt.exists():
         net.load_state_dict(torch.load(str(pt), weights_only=True))
-        log(f"[{name}] warm start from {pt}")
-        return False
+        frozen = _folded(net)  # weights that came from an ONNX import stay folded
+        log(f"[{name}] warm start from {pt}" + (" (folded BatchNorms, kept frozen)" if frozen else ""))
+        return frozen
     if onnx_file.exists():
         load_onnx_weights(net, str(onnx_file), example)
         log(f"[{name}] warm start from {onnx_file} (folded BatchNorms, kept frozen)")

@@ -166,6 +166,10 @@ def test_warm_start_from_onnx_reproduces_the_export(tmp_path):
         freeze_batchnorm(dst)
         with torch.no_grad():
             np.testing.assert_allclose(dst(x).numpy(), want, atol=1e-4, rtol=0)
+        torch.save(dst.state_dict(), str(tmp_path / "tuned.pt"))  # a fine-tuned run's weights stay folded
+        assert warm_start(make(), str(tmp_path), "tuned", x, log=lambda _: None) is True
+    torch.save(src.state_dict(), str(tmp_path / "plain.pt"))  # an ordinary run's weights train as usual
+    assert warm_start(RefineNet(), str(tmp_path), "plain", x, log=lambda _: None) is False
     with pytest.raises(ValueError, match="net.onnx"):  # another architecture's export is refused by name
         warm_start(CenterNet((8, 16, 32, 48)), str(tmp_path), "net", torch.zeros(1, 3, 64, 64), log=lambda _: None)
     with pytest.raises(FileNotFoundError, match="missing.pt"):
