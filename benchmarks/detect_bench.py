@@ -1,7 +1,7 @@
 """Latency of the shipped detector and gesture classifier on one onnxruntime thread (prints, asserts nothing).
 
 Per 640x480 frame: the whole ``Detector.run`` (resize, human net, crops, hand net, decoding, the box
-refiner when shipped), the same without the refiner, and each net alone; per hand crop:
+refiners when shipped), the same without the refiners (one stage), and each net alone; per hand crop:
 ``GestureClassifier.run``. Frames come from a dataset folder (``--data``) or are rendered from scenes/*.yaml. Medians over ``--repeats`` passes, pinned to one core where the OS allows.
 
     .venv/bin/python benchmarks/detect_bench.py [--data DIR] [--frames 50] [--threads 1] [--json]
@@ -66,12 +66,13 @@ def main() -> int:
     items = frames_and_boxes(args.data, args.frames)
     for rgb, _ in items[:3]:
         det.run(rgb)
-    frame_ms, one_stage_ms, human_ms, hand_ms, refine_ms, crop_ms = [], [], [], [], [], []
+    frame_ms, one_stage_ms, human_ms, hand_ms, refine_ms, human_refine_ms, crop_ms = [], [], [], [], [], [], []
     hx = np.zeros((1, 3, det.hand_size, det.hand_size), np.float32)
     rx = np.zeros((6, 3, D.REFINE_INPUT, D.REFINE_INPUT), np.float32)  # three candidates and their mirror images
+    ux = np.zeros((8, 3, D.REFINE_INPUT, D.REFINE_INPUT), np.float32)  # four human candidates and their mirror images
     from dataclasses import replace
 
-    one_stage = replace(det.config, refine_weight=0.0)
+    one_stage = replace(det.config, refine_weight=0.0, human_refine_weight=0.0)
     for _ in range(args.repeats):
         for rgb, box in items:
             frame_ms.append(det.run(rgb).ms)
@@ -80,6 +81,10 @@ def main() -> int:
                 t = time.perf_counter()
                 det.refine.run(None, {"input": rx})
                 refine_ms.append((time.perf_counter() - t) * 1e3)
+            if det.human_refine is not None:
+                t = time.perf_counter()
+                det.human_refine.run(None, {"input": ux})
+                human_refine_ms.append((time.perf_counter() - t) * 1e3)
             x = D.human_input(rgb)
             t = time.perf_counter()
             det.human.run(None, {"input": x})
@@ -98,6 +103,7 @@ def main() -> int:
         "detector_one_stage_ms_per_frame": float(np.median(one_stage_ms)),
         "human_net_ms": float(np.median(human_ms)), "hand_net_ms_per_crop": float(np.median(hand_ms)),
         "refine_net_ms_3_candidates": float(np.median(refine_ms)) if refine_ms else None,
+        "human_refine_net_ms_4_candidates": float(np.median(human_refine_ms)) if human_refine_ms else None,
         "gesture_ms_per_crop": float(np.median(crop_ms)) if crop_ms else None,
         "model_bytes": {k: v["bytes"] for k, v in manifest["models"].items()},
         "cpu": next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
@@ -109,9 +115,11 @@ def main() -> int:
         print(f"{res['cpu']}, {args.threads} onnxruntime thread(s), {len(items)} frames x {args.repeats}")
         print(f"detector: {res['detector_ms_per_frame']:.2f} ms per 640x480 frame (median; p90 {res['detector_ms_p90']:.2f})"
               f"  = human net {res['human_net_ms']:.2f} ms + hand net {res['hand_net_ms_per_crop']:.2f} ms per crop + pre/post")
-        print(f"  without the box refiner: {res['detector_one_stage_ms_per_frame']:.2f} ms"
-              + (f"; refiner net {res['refine_net_ms_3_candidates']:.2f} ms for 3 candidates (x2 mirrored)"
-                 if res["refine_net_ms_3_candidates"] is not None else " (no refiner shipped)"))
+        print(f"  without the box refiners: {res['detector_one_stage_ms_per_frame']:.2f} ms"
+              + (f"; hand refiner net {res['refine_net_ms_3_candidates']:.2f} ms for 3 candidates (x2 mirrored)"
+                 if res["refine_net_ms_3_candidates"] is not None else " (no hand refiner shipped)")
+              + (f"; human refiner net {res['human_refine_net_ms_4_candidates']:.2f} ms for 4 candidates (x2 mirrored)"
+                 if res["human_refine_net_ms_4_candidates"] is not None else ""))
         if res["gesture_ms_per_crop"] is not None:
             print(f"gesture: {res['gesture_ms_per_crop']:.3f} ms per hand crop (median, crop + net)")
         print("models: " + ", ".join(f"{k} {v / 1e3:.0f} kB" for k, v in res["model_bytes"].items()))

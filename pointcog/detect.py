@@ -44,6 +44,16 @@ crop it came from (``hand_human_weight``).
    own candidates plus jittered truth boxes (:mod:`pointcog.train.refine`). Held-out
    hand AP50 0.892 -> 0.910 (far band 0.884 -> 0.914), in distribution 0.950 -> 0.973.
 
+4. ``human_refine`` net (optional, when listed; the same net): each of up to
+   ``human_candidates`` human candidates is looked at on a square of 1.3x its longer
+   side (at least 48 px) at 64x64, mirrored, before the hand crops are cut from the
+   human boxes; score^(1-w) * P(human)^w (``human_refine_weight`` 0.5, chosen on the
+   held-out-sampler dev sets: 0.5 > 0.3 > 0.8 > 1), then NMS and the best
+   ``max_humans`` kept. Why: at 160x120 a lamp looks like a standing body and a person
+   cut off by the image border (at close range often only the pointing arm is in view)
+   gets a box of the wrong extent. Dev human AP50 0.942 -> 0.945 on top of the
+   fine-tuned human net (0.922 before both).
+
 Only the gesturing hand is labelled in training; the other hand is a negative, so
 when both are visible the gesturing one scores higher (with the "relaxed" gesture
 both arms hang alike and the label is a coin toss). The three nets together hold
