@@ -24,8 +24,6 @@ class Frames:
     index: list[int]
     #: (H,W) bool masks of the person's skin (see :func:`skin_pixels`), when loaded with ``masks=True``
     hand_mask: list[np.ndarray] = field(default_factory=list)
-    #: the visible objects' image boxes per frame (negatives for the human refiner)
-    objects: list[list[tuple[float, float, float, float]]] = field(default_factory=list)
 
 
 HAND_IDS = (5, 6)  # the gesturing and the other hand in the instance masks (sim.simulation.INSTANCE_IDS)
@@ -80,7 +78,6 @@ def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: 
         out.band.append(t["band"])
         out.split.append(f["split"])
         out.index.append(int(f["index"]))
-        out.objects.append([tuple(o["box_2d"]) for o in t.get("objects", []) if o.get("box_2d") is not None])
         if masks:
             out.hand_mask.append(skin_pixels(out.rgb[-1], read_png(root / frame_path("mask", f["index"]), 1, np.uint16)))
         if limit and len(out.rgb) >= limit:

@@ -40,10 +40,6 @@ SQUARE = {"hand": (D.REFINE_SCALE, D.REFINE_MIN), "human": (D.HUMAN_REFINE_SCALE
 #: small ones like the detector's usual error, large ones like its misses (a fingertip, half a hand)
 GT_JITTERS = ((0.12, 0.2), (0.12, 0.2), (0.3, 0.4), (0.3, 0.4))
 PROPOSAL_JITTERS = 1  # jittered copies of each detector candidate
-#: The human refiner also sees each visible object's box and a jittered copy (labelled by their IoU with the
-#: person, so nearly always negatives): the first stage rarely fires on the training objects, but a refiner
-#: that never saw an object crop has not learnt that a tall object is not a body.
-OBJECT_NEGATIVES = {"hand": False, "human": True}
 COLOUR = dict(strength=0.75, sat_max=2.0, hue_deg=12.0)  # photometric jitter (pointcog.train.common.colour_jitter)
 
 
@@ -89,10 +85,6 @@ def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.G
         t = np.asarray(t, np.float64)
         out += [_jitter(t, rng, shift, scale) for shift, scale in GT_JITTERS]
         out.append(_forearm_box(t, rng))  # a human box that took in a neighbouring object
-    if OBJECT_NEGATIVES[kind] and fr.objects:
-        for o in fr.objects[i]:
-            ob = np.asarray(o, np.float64)
-            out += [ob, _jitter(ob, rng, 0.1, 0.15)]
     return [b for b in out if b[2] - b[0] >= 2 and b[3] - b[1] >= 2]
 
 

@@ -327,18 +327,3 @@ def test_skin_augmentation_changes_only_the_persons_skin():
     assert 0.45 <= ratio.min() and ratio.max() <= 0.55
     assert skin_gain(rgb, skin, rng, None) is rgb  # off: nothing drawn, nothing changed
     assert not skin_pixels(rgb, np.zeros_like(ids)).any()  # no hands, no skin reference
-
-
-def test_refiner_samples_for_humans_include_the_objects_as_negatives():
-    from pointcog.train.common import Frames
-    from pointcog.train.refine import GT_JITTERS, build_samples
-
-    human, hand, obj = (100.0, 40.0, 200.0, 400.0), (180.0, 150.0, 205.0, 175.0), (400.0, 100.0, 480.0, 420.0)
-    fr = Frames(rgb=[np.zeros((480, 640, 3), np.uint8)], hand=[hand], human=[human], pointing=[True], gesture=["point"],
-                band=["mid"], split=["train"], index=[0], objects=[[obj]])
-    people = build_samples(fr, [0], None, seed=5, kind="human")
-    hands = build_samples(fr, [0], None, seed=5, kind="hand")
-    n_truth = len(GT_JITTERS) + 1  # jittered truth boxes and one stretched box
-    assert people["x"].shape == (n_truth + 2, 64, 64, 3) and hands["x"].shape[0] == n_truth
-    assert people["y"][-2:].tolist() == [0.0, 0.0] and people["m"][-2:].tolist() == [0.0, 0.0]  # the object: negative, not regressed
-    assert people["y"][0] == 1.0  # a small jitter of the person's own box is positive
