@@ -56,9 +56,10 @@ crop it came from (``hand_human_weight``).
 
 Only the gesturing hand is labelled in training; the other hand is a negative, so
 when both are visible the gesturing one scores higher (with the "relaxed" gesture
-both arms hang alike and the label is a coin toss). The three nets together hold
-about 0.33 M parameters (about 1.5 MB of ONNX) and take about 5 ms per frame on one
-thread, mirrored passes included. The ONNX sessions are created once per :class:`Detector`
+both arms hang alike and the label is a coin toss). The four nets together hold
+about 0.45 M parameters (about 1.85 MB of ONNX) and take 14.5 ms per frame on one
+thread of a shared Xeon core, mirrored passes included (without the human refiner:
+14.0 ms there, 4.2 ms on an AMD EPYC core). The ONNX sessions are created once per :class:`Detector`
 (``threads`` sets onnxruntime's intra-op thread count). Blank, black, 1x1 or
 NaN images give an empty :class:`Detections` with a reason, never an exception.
 """
@@ -88,6 +89,8 @@ REFINE_MIN = 24.0  # smallest refiner crop side in frame pixels
 REFINE_GAIN = 4.0  # the refiner regresses (truth - candidate) edges in crop units times this
 HUMAN_REFINE_SCALE = 1.3  # the human refiner's crop: this many times a candidate's longer side (a body fills it)
 HUMAN_REFINE_MIN = 48.0
+#: Each refiner's crop, (scale x a candidate's longer side, smallest side in frame pixels): run time and training
+REFINE_SQUARES = {"hand": (REFINE_SCALE, REFINE_MIN), "human": (HUMAN_REFINE_SCALE, HUMAN_REFINE_MIN)}
 MEAN = np.array([0.45, 0.45, 0.45], np.float32)
 STD = np.array([0.25, 0.25, 0.25], np.float32)
 
@@ -408,15 +411,14 @@ class Detector:
         """The second stage on candidate hand boxes (n,4): regressed boxes and fused scores."""
         if self.refine is None or cfg.refine_weight <= 0 or len(boxes) == 0:
             return boxes, scores
-        return refine_boxes(self.refine, rgb, boxes, scores, cfg.refine_weight, cfg.refine_box, REFINE_SCALE, REFINE_MIN)
+        return refine_boxes(self.refine, rgb, boxes, scores, cfg.refine_weight, cfg.refine_box, *REFINE_SQUARES["hand"])
 
     def refine_humans(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray,
                       cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
         """The second stage on candidate human boxes (n,4): regressed boxes and fused scores."""
         if self.human_refine is None or cfg.human_refine_weight <= 0 or len(boxes) == 0:
             return boxes, scores
-        return refine_boxes(self.human_refine, rgb, boxes, scores, cfg.human_refine_weight, 1.0, HUMAN_REFINE_SCALE,
-                            HUMAN_REFINE_MIN)
+        return refine_boxes(self.human_refine, rgb, boxes, scores, cfg.human_refine_weight, 1.0, *REFINE_SQUARES["human"])
 
     def run(self, rgb: np.ndarray, config: DetectorConfig | None = None) -> Detections:
         """Humans, then the gesturing hand inside each human's crop; never raises on a bad image."""
@@ -435,11 +437,11 @@ class Detector:
                 x = np.concatenate([x, x[:, :, :, ::-1]])
             out = self.human.run(None, {self._human_in: np.ascontiguousarray(x)})[0]  # type: ignore[attr-defined]
             out = flip_average(out, 1)[0] if cfg.flip_human else out[0]
-            refine_humans = self.human_refine is not None and cfg.human_refine_weight > 0
-            k = max(cfg.max_humans, cfg.human_candidates) if refine_humans else cfg.max_humans
+            two_stage_humans = self.human_refine is not None and cfg.human_refine_weight > 0
+            k = max(cfg.max_humans, cfg.human_candidates) if two_stage_humans else cfg.max_humans
             hb, hs = decode(out, cfg.human_threshold, k, cfg.box_window, cfg.box_power)
             hb, hs = _clip_and_suppress(hb * scale, hs, W, H, cfg.nms_iou)
-            if refine_humans and len(hb):
+            if two_stage_humans and len(hb):
                 hb, hs = _clip_and_suppress(*self.refine_humans(rgb, hb, hs, cfg), W, H, cfg.nms_iou)
             hb, hs = hb[: cfg.max_humans], hs[: cfg.max_humans]
             squares = [crop_square(tuple(b), W, H) for b in hb] or [whole_frame_square(W, H)]

@@ -34,8 +34,6 @@ from pointcog.train.common import Frames, colour_jitter, load_frames, skin_gain
 
 WIDTHS = (16, 32, 64, 96)
 POSITIVE_IOU = {"hand": 0.2, "human": 0.4}  # a candidate overlapping the truth this much is positive (and regressed)
-#: Each kind's crop: (scale x the candidate's longer side, smallest side in frame pixels)
-SQUARE = {"hand": (D.REFINE_SCALE, D.REFINE_MIN), "human": (D.HUMAN_REFINE_SCALE, D.HUMAN_REFINE_MIN)}
 #: Jittered truth boxes per frame with a hand: (centre shift, log-scale) standard deviations, in box sizes;
 #: small ones like the detector's usual error, large ones like its misses (a fingertip, half a hand)
 GT_JITTERS = ((0.12, 0.2), (0.12, 0.2), (0.3, 0.4), (0.3, 0.4))
@@ -61,7 +59,8 @@ def _forearm_box(box: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return b
 
 
-def truth_box(fr: Frames, i: int, kind: str):
+def truth_box(fr: Frames, i: int, kind: str) -> tuple[float, float, float, float] | None:
+    """Frame ``i``'s truth box of the refiner's ``kind`` (the gesturing hand's or the person's)."""
     return fr.hand[i] if kind == "hand" else fr.human[i]
 
 
@@ -84,7 +83,7 @@ def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.G
     if t is not None:
         t = np.asarray(t, np.float64)
         out += [_jitter(t, rng, shift, scale) for shift, scale in GT_JITTERS]
-        out.append(_forearm_box(t, rng))  # a human box that took in a neighbouring object
+        out.append(_forearm_box(t, rng))  # hand: the forearm taken in; human: a neighbouring object taken in
     return [b for b in out if b[2] - b[0] >= 2 and b[3] - b[1] >= 2]
 
 
@@ -99,7 +98,7 @@ def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed:
         t = truth_box(fr, i, kind)
         truth = None if t is None else np.asarray(t, np.float64)
         for b in candidates(fr, i, detector, rng, kind):
-            sq = D.refine_square(tuple(b), *SQUARE[kind])
+            sq = D.refine_square(tuple(b), *D.REFINE_SQUARES[kind])
             crops.append(D.warp_crop(fr.rgb[i], *sq, size=D.REFINE_INPUT))
             if fr.hand_mask:
                 hands.append(D.warp_crop(fr.hand_mask[i].astype(np.uint8), *sq, size=D.REFINE_INPUT, nearest=True) > 0)
