@@ -23,11 +23,16 @@ import pybullet_data
 import trimesh
 from scipy.spatial import ConvexHull
 
+from sim import distractors
 from sim.object_shapes import BUILDERS, RADIUS_BOUND, Piece
 from sim.parts import VisualPart
 from sim.world import World
 
 CLASSES: tuple[str, ...] = tuple(BUILDERS)
+#: Clutter that scenes may hold besides the floor objects (never a target, never learned): see sim.distractors.
+DISTRACTORS: tuple[str, ...] = distractors.DISTRACTORS
+_BUILDERS = {**BUILDERS, **distractors.BUILDERS}
+_RADIUS_BOUND = {**RADIUS_BOUND, **distractors.RADIUS_BOUND}
 PYBULLET_PREFIX = "pybullet:"
 
 # pybullet_data models authored with y up: rotate them upright (x by +90 deg).
@@ -118,12 +123,12 @@ def build_object(class_name: str, rng: np.random.Generator, scale: float = 1.0,
         if color is not None:
             obj = _recolor(obj, color)
         return obj
-    if class_name not in BUILDERS:
+    if class_name not in _BUILDERS:
         raise ValueError(f"unknown object class {class_name!r}; classes: {', '.join(CLASSES)} "
-                         f"(or {PYBULLET_PREFIX}<urdf in pybullet_data>)")
+                         f"(or a distractor: {', '.join(DISTRACTORS)}; or {PYBULLET_PREFIX}<urdf in pybullet_data>)")
     if not scale > 0:
         raise ValueError(f"scale must be positive, got {scale!r}")
-    pieces = BUILDERS[class_name](rng, float(scale))
+    pieces = _BUILDERS[class_name](rng, float(scale))
     if color is not None:
         c = tuple(float(v) for v in np.clip(color, 0.0, 1.0))
         for pc in pieces:
@@ -164,9 +169,10 @@ def max_footprint_radius(class_name: str, scale: float = 1.0) -> float:
     """Upper bound of ``footprint_radius`` over every variation of a class."""
     if class_name.startswith(PYBULLET_PREFIX):
         return build_pybullet_data_object(class_name[len(PYBULLET_PREFIX):], scale).footprint_radius
-    if class_name not in RADIUS_BOUND:
-        raise ValueError(f"unknown object class {class_name!r}; classes: {', '.join(CLASSES)}")
-    return RADIUS_BOUND[class_name] * float(scale)
+    if class_name not in _RADIUS_BOUND:
+        raise ValueError(f"unknown object class {class_name!r}; classes: {', '.join(CLASSES)} "
+                         f"(or a distractor: {', '.join(DISTRACTORS)})")
+    return _RADIUS_BOUND[class_name] * float(scale)
 
 
 def object_pose(x: float, y: float, yaw: float) -> np.ndarray:

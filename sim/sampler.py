@@ -14,7 +14,7 @@ reproduces it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Callable
 
@@ -23,7 +23,7 @@ import numpy as np
 from pointcog.types import BANDS, Intrinsics, band_of
 from sim.human import _SKIN as _HUMAN_SKIN
 from sim.human import GESTURES, POINTING_GESTURES, HumanParams
-from sim.objects import CLASSES, max_footprint_radius, object_pose, scene_object
+from sim.objects import CLASSES, DISTRACTORS, max_footprint_radius, object_pose, scene_object
 from sim.person import pose_person
 from sim.render import Lighting
 from sim.rng import stream
@@ -87,11 +87,13 @@ class SamplerConfig:
     wall_colors: tuple[Color, ...] | None = None
     facing_share: float = FACING_SHARE
     target_in_view: bool = True  # pointing scenes: the robot also sees the pointed object (where it can)
+    distractors: tuple[str, ...] = ()  # clutter kinds (sim.objects.DISTRACTORS) to place in the robot's view
+    distractor_range: tuple[int, int] = (0, 0)  # how many per scene (never targets; drawn from their own stream)
 
     def __post_init__(self) -> None:
         from sim.kinect import PROFILES
 
-        for f in ("bands", "pointing_gestures", "other_gestures", "classes"):
+        for f in ("bands", "pointing_gestures", "other_gestures", "classes", "distractors"):
             object.__setattr__(self, f, tuple(getattr(self, f)))
         if not self.bands:
             raise ValueError("SamplerConfig.bands must name at least one band")
@@ -124,6 +126,15 @@ class SamplerConfig:
         for c in self.classes:
             if c not in CLASSES:
                 raise ValueError(f"SamplerConfig.classes: unknown class {c!r} (known: {', '.join(CLASSES)})")
+        for c in self.distractors:
+            if c not in DISTRACTORS:
+                raise ValueError(f"SamplerConfig.distractors: unknown distractor {c!r} (known: {', '.join(DISTRACTORS)})")
+        dr = self.distractor_range
+        if not (len(dr) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in dr) and 0 <= dr[0] <= dr[1] <= 10):
+            raise ValueError(f"SamplerConfig.distractor_range must be two integers 0 <= lo <= hi <= 10, got {dr!r}")
+        object.__setattr__(self, "distractor_range", (int(dr[0]), int(dr[1])))
+        if dr[1] > 0 and not self.distractors:
+            raise ValueError("SamplerConfig.distractor_range asks for distractors but SamplerConfig.distractors is empty")
         if not (isinstance(self.min_objects, int) and isinstance(self.max_objects, int)
                 and 0 <= self.min_objects <= self.max_objects <= 20):
             raise ValueError(f"SamplerConfig needs 0 <= min_objects <= max_objects <= 20, got {self.min_objects}, {self.max_objects}")
@@ -415,7 +426,9 @@ def _presets() -> dict[str, SamplerConfig]:
         other_gestures=("open-palm", "fist", "thumbs-up", "ok", "wave", "relaxed"),
         classes=HELD_OUT_CLASSES + ("box", "ball"),
     )
-    return {"default": SamplerConfig(), "train": train, "held-out": held_out}
+    # "train" with 1-4 distractors in view: tall clutter (no held-out class) as negatives for the detector
+    train_clutter = replace(train, distractors=DISTRACTORS, distractor_range=(1, 4))
+    return {"default": SamplerConfig(), "train": train, "train-clutter": train_clutter, "held-out": held_out}
 
 
 #: Named sampler settings for ``pointcog dataset --sampler NAME``. "train" narrows the
@@ -554,10 +567,42 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
                     break
         if len(objects) < cfg.min_objects:
             continue
+        if cfg.distractor_range[1] > 0:
+            objects += _place_distractors(stream(seed, *key, "distractors", attempt), cfg, robot, sightlines, discs, half)
         return Scene(seed=sseed, human=human, objects=tuple(objects), robot=robot, sensor=sensor,
                      lighting=lighting, room=room, name=f"scene-{index:06d}")
     raise RuntimeError(f"sample_scene: no valid layout for seed={seed} index={index} band={band!r} retry={retry} "
                        f"gesture={'pointing' if pointing else 'non-pointing'} after {_LAYOUT_TRIES} tries")
+
+
+_DISTRACTOR_FOV_DEG = 28.0  # half the Kinect's horizontal field of view, less a little
+_DISTRACTOR_DISTANCE = (0.7, 4.5)  # m from the camera, along the floor
+
+
+def _place_distractors(rng: np.random.Generator, cfg: SamplerConfig, robot: RobotSpec, sightlines: list[np.ndarray],
+                       discs: list[tuple[float, float, float]], half: tuple[float, float]) -> list[ObjectSpec]:
+    """``cfg.distractor_range`` clutter objects on the floor in the robot's field of view, clear of
+    everyone, of the other objects and of the sightlines to the palm (and the target); one may be
+    left out where no free spot is found in 40 tries. ``discs`` is extended."""
+    T = camera_pose(robot)
+    C = T[:3, 3]
+    heading = math.atan2(T[1, 2], T[0, 2])  # the optical axis on the floor
+    out: list[ObjectSpec] = []
+    n = int(rng.integers(cfg.distractor_range[0], cfg.distractor_range[1] + 1))
+    for j in range(n):
+        cls = str(rng.choice(cfg.distractors))
+        scale = round(float(rng.uniform(*cfg.object_scale_range)), 3)
+        rad = max_footprint_radius(cls, scale)
+        for _ in range(40):
+            d = rng.uniform(*_DISTRACTOR_DISTANCE)
+            a = heading + math.radians(rng.uniform(-_DISTRACTOR_FOV_DEG, _DISTRACTOR_FOV_DEG))
+            ox, oy = round(float(C[0] + d * math.cos(a)), 4), round(float(C[1] + d * math.sin(a)), 4)
+            if (min(_sight_distance(C, Q, ox, oy) for Q in sightlines) > rad + 0.05
+                    and _free(ox, oy, rad, discs, half)):
+                out.append(ObjectSpec(f"clutter{j}", cls, ox, oy, round(float(rng.uniform(-180, 180)), 3), scale))
+                discs.append((ox, oy, rad))
+                break
+    return out
 
 
 def sample_views(scene: Scene, k: int, seed: int, band: str | None = None) -> tuple[RobotSpec, ...]:

@@ -274,7 +274,7 @@ class _Reader:
 def _known_classes() -> tuple[tuple[str, ...], Any, Any]:
     from sim import objects
 
-    return objects.CLASSES, objects.max_footprint_radius, objects.PYBULLET_PREFIX
+    return objects.CLASSES + objects.DISTRACTORS, objects.max_footprint_radius, objects.PYBULLET_PREFIX
 
 
 def _pybullet_data_exists(urdf: str) -> bool:
