@@ -120,6 +120,16 @@ def shard_manifest_path(shard: int) -> str:
     return f"{SHARD_DIR}/{shard:04d}.sha256"
 
 
+def _sampler_record(config: Any) -> dict[str, Any]:
+    """The sampler config as dataset.json records it; the distractor fields only where distractors are
+    drawn, so data sets without them keep the bytes they had before distractors existed."""
+    out = _plain(asdict(config))
+    if not config.distractor_range[1]:
+        out.pop("distractors", None)
+        out.pop("distractor_range", None)
+    return out
+
+
 def sampler_config(spec: DatasetSpec) -> Any:
     from sim.sampler import SAMPLER_PRESETS
 
@@ -609,7 +619,7 @@ def write_root_files(out: Path, spec: DatasetSpec) -> int:
                   "split": "sha256('pointcog-split:{seed}:{scene_index}')[:8] / 2**64 against the split fractions",
                   # only where a scene was redrawn, so datasets without redraws keep their bytes
                   **({"scene_retries": retries} if retries else {})},
-        "sampler_config": _plain(asdict(sampler_config(spec))),
+        "sampler_config": _sampler_record(sampler_config(spec)),
         "sensor": {"profile": spec.profile, "depth_unit": "mm", "depth_scale": DEPTH_SCALE, "depth_invalid": 0},
         "intrinsics": intrinsics,
         "classes": {"coco": [{"id": i, "name": n} for i, n in COCO_CATEGORIES], "objects": sorted(CLASSES),
