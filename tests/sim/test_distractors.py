@@ -106,3 +106,13 @@ def test_rendered_clutter_is_seen(make_sim):
         truth = make_sim(sc).render().truth
         seen += sum(o.visible_pixels > 100 for o in truth.objects if o.class_name in DISTRACTORS)
     assert seen >= 2
+
+
+def test_dataset_records_distractors_only_where_drawn():
+    from sim.dataset import DatasetSpec, _sampler_record, sampler_config
+
+    plain = _sampler_record(sampler_config(DatasetSpec(scenes=1, seed=1, sampler="train")))
+    clutter = _sampler_record(sampler_config(DatasetSpec(scenes=1, seed=1, sampler="train-clutter")))
+    assert "distractors" not in plain and "distractor_range" not in plain  # older data sets keep their bytes
+    assert clutter["distractors"] == list(DISTRACTORS) and clutter["distractor_range"] == [1, 4]
+    assert {k: v for k, v in clutter.items() if not k.startswith("distractor")} == plain
