@@ -22,19 +22,22 @@ HAND_TRAIN = 128  # the hand net is fully convolutional: it trains on HAND_TRAIN
 
 
 def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sat_max: float | None = None,
-                 hue_deg: float = 0.0, skin: tuple[float, float] | None = None):
-    """One human-net sample: the frame scaled (and in training shifted, zoomed, mirrored) to the net's input."""
+                 hue_deg: float = 0.0, skin: tuple[float, float] | None = None, aspect: float = 0.0):
+    """One human-net sample: the frame scaled (and in training shifted, zoomed, mirrored) to the net's input;
+    ``aspect`` > 0: the width is also scaled by exp(U(-aspect, aspect)) (people of other builds, wider or
+    slimmer than the sampler's; 0 draws nothing, so earlier runs reproduce)."""
     img = fr.rgb[i]
     if augment and skin is not None:
         img = skin_gain(img, fr.hand_mask[i], rng, skin)
     H, W = img.shape[:2]
     z = rng.uniform(0.8, 1.3) if augment else 1.0
     s = D.HUMAN_INPUT[0] / W * z
-    # frame point p -> s*p + t; keep the frame roughly in view
-    tx = rng.uniform(min(0, D.HUMAN_INPUT[0] - W * s), max(0, D.HUMAN_INPUT[0] - W * s)) if augment else 0.0
+    sx = s * float(np.exp(rng.uniform(-aspect, aspect))) if augment and aspect > 0 else s
+    # frame point p -> (sx*x, s*y) + t; keep the frame roughly in view
+    tx = rng.uniform(min(0, D.HUMAN_INPUT[0] - W * sx), max(0, D.HUMAN_INPUT[0] - W * sx)) if augment else 0.0
     ty = rng.uniform(min(0, 120 - H * s), max(0, 120 - H * s)) if augment else 0.0
     flip = augment and rng.uniform() < 0.5
-    M = np.array([[s, 0, tx], [0, s, ty]], np.float64)
+    M = np.array([[sx, 0, tx], [0, s, ty]], np.float64)
     if flip:
         M = np.array([[-1, 0, D.HUMAN_INPUT[0]], [0, 1, 0]], np.float64) @ np.vstack([M, [0, 0, 1]])
     x = warp(img, M, D.HUMAN_INPUT)
@@ -99,8 +102,9 @@ def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sid
 def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, batch: int = 32, lr: float = 4e-3,
               threads: int = 1, init: str | None = None, hand_input: int = D.HAND_INPUT, hand_window: int = HAND_TRAIN,
               sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG, skin: tuple[float, float] | None = None,
-              log=print) -> dict:
-    """``hand_input``: side of the hand net's crop (exported as its fixed input size, which the detector reads back)."""
+              aspect: float = 0.0, log=print) -> dict:
+    """``hand_input``: side of the hand net's crop (exported as its fixed input size, which the detector reads back);
+    ``aspect``: the human net's width jitter (:func:`human_sample`)."""
     import functools
 
     import torch
@@ -111,7 +115,7 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     torch.set_num_threads(threads)
     if kind == "human":
         net = CenterNet(HUMAN_WIDTHS, deep=True, size_prior=60.0)
-        sample = functools.partial(human_sample, sat_max=sat_max, hue_deg=hue_deg, skin=skin)
+        sample = functools.partial(human_sample, sat_max=sat_max, hue_deg=hue_deg, skin=skin, aspect=aspect)
         shape = (1, 3, D.HUMAN_INPUT[1], D.HUMAN_INPUT[0])
     else:
         net = CenterNet(HAND_WIDTHS, deep=False, size_prior=20.0)
@@ -159,16 +163,19 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
         info.update(input=hand_input, window=min(hand_window, hand_input))
     if skin is not None:
         info["skin_gain"] = list(skin)
+    if kind == "human" and aspect:
+        info["aspect"] = aspect
     return info
 
 
 def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None = None, threads: int = 1,
           limit: int = 0, init: str | None = None, lr: float = 4e-3, hand_input: int = D.HAND_INPUT,
           hand_window: int = HAND_TRAIN, sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG,
-          skin: tuple[float, float] | None = None, log=print) -> dict:
+          skin: tuple[float, float] | None = None, aspect: float = 0.0, log=print) -> dict:
     """Train the human and hand nets on the train split of ``data`` (comma-separated folders are joined);
     write human.onnx and hand.onnx into ``out``. ``sat_max``, ``hue_deg``: wider photometric jitter; ``skin``:
-    half the samples see the person's skin times a gain from this range (reads the instance masks)."""
+    half the samples see the person's skin times a gain from this range (reads the instance masks); ``aspect``:
+    the human net's width jitter."""
     fr = load_frames(data, ("train",), limit=limit, masks=skin is not None)
     log(f"loaded {len(fr.rgb)} training frames from {data}")
     outd = Path(out)
@@ -178,6 +185,6 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
             continue
         info[kind] = train_net(kind, fr, outd / f"{kind}.onnx", epochs, seed + (0 if kind == "human" else 1), threads=threads,
                                init=init, lr=lr, hand_input=hand_input, hand_window=hand_window,
-                               sat_max=sat_max, hue_deg=hue_deg, skin=skin, log=log)
+                               sat_max=sat_max, hue_deg=hue_deg, skin=skin, aspect=aspect, log=log)
         (outd / f"{kind}.train.json").write_text(json.dumps({**info[kind], "data": str(data)}, indent=1))
     return info

@@ -327,3 +327,34 @@ def test_skin_augmentation_changes_only_the_persons_skin():
     assert 0.45 <= ratio.min() and ratio.max() <= 0.55
     assert skin_gain(rgb, skin, rng, None) is rgb  # off: nothing drawn, nothing changed
     assert not skin_pixels(rgb, np.zeros_like(ids)).any()  # no hands, no skin reference
+
+
+def _one_frame(human_box):
+    from pointcog.train.common import Frames
+
+    rgb = np.full((480, 640, 3), 90, np.uint8)
+    return Frames(rgb=[rgb], hand=[None], human=[human_box], pointing=[False], gesture=["relaxed"], band=["mid"],
+                  split=["train"], index=[0])
+
+
+def test_human_width_jitter_scales_only_the_width():
+    """--aspect: the frame's width (and the human box's) is scaled by exp(U(-a, a)), its height is not; off (0) draws
+    nothing from the generator, so a run without it reproduces the earlier ones sample for sample."""
+    from pointcog.train.detector import human_sample
+
+    fr = _one_frame((300.0, 200.0, 340.0, 300.0))  # 40 x 100 px, well inside the net's input after any zoom
+
+    def aspect_ratio(sample):  # box w/h from the regression target at the heatmap's peak, over the frame's 0.4
+        heat, reg = sample[1][0], sample[2]
+        y, x = np.unravel_index(np.argmax(heat), heat.shape)
+        return float(np.exp(reg[2, y, x] - reg[3, y, x])) / 0.4
+
+    plain = [aspect_ratio(human_sample(fr, 0, np.random.default_rng(seed), True)) for seed in range(40)]
+    wide = np.array([aspect_ratio(human_sample(fr, 0, np.random.default_rng(seed), True, aspect=0.3)) for seed in range(40)])
+    np.testing.assert_allclose(plain, 1.0, atol=1e-4)
+    assert wide.min() >= np.exp(-0.3) - 1e-4 and wide.max() <= np.exp(0.3) + 1e-4
+    assert wide.min() < 0.85 and wide.max() > 1.15  # both wider and slimmer people are drawn
+    a, b = np.random.default_rng(5), np.random.default_rng(5)
+    human_sample(fr, 0, a, True)
+    human_sample(fr, 0, b, True, aspect=0.0)
+    assert a.uniform() == b.uniform()  # off: the same draws as before the option existed
