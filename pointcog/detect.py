@@ -52,14 +52,18 @@ crop it came from (``hand_human_weight``).
    ``max_humans`` kept. Why: at 160x120 a lamp looks like a standing body and a person
    cut off by the image border (at close range often only the pointing arm is in view)
    gets a box of the wrong extent. Dev human AP50 0.942 -> 0.945 on top of the
-   fine-tuned human net (0.922 before both).
+   fine-tuned human net (0.922 before both). The human net was then fine-tuned with
+   tall clutter in view (``--sampler train-clutter``: posts, columns, coat racks,
+   plants and stacks, :mod:`sim.distractors`), hard negatives for the body-like
+   shapes it confused with people: dev human AP50 0.945 -> 0.961.
 
 Only the gesturing hand is labelled in training; the other hand is a negative, so
 when both are visible the gesturing one scores higher (with the "relaxed" gesture
 both arms hang alike and the label is a coin toss). The four nets together hold
 about 0.45 M parameters (about 1.85 MB of ONNX) and take 14.5 ms per frame on one
 thread of a shared Xeon core, mirrored passes included (without the human refiner:
-14.0 ms there, 4.2 ms on an AMD EPYC core). The ONNX sessions are created once per :class:`Detector`
+14.0 ms there, 4.2 ms on an AMD EPYC core; a slower 2.0 GHz Xeon VM gave 22-30 ms,
+see the manifest's ``latency``). The ONNX sessions are created once per :class:`Detector`
 (``threads`` sets onnxruntime's intra-op thread count). Blank, black, 1x1 or
 NaN images give an empty :class:`Detections` with a reason, never an exception.
 """
