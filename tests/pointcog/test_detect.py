@@ -354,7 +354,24 @@ def test_human_width_jitter_scales_only_the_width():
     np.testing.assert_allclose(plain, 1.0, atol=1e-4)
     assert wide.min() >= np.exp(-0.3) - 1e-4 and wide.max() <= np.exp(0.3) + 1e-4
     assert wide.min() < 0.85 and wide.max() > 1.15  # both wider and slimmer people are drawn
-    a, b = np.random.default_rng(5), np.random.default_rng(5)
-    human_sample(fr, 0, a, True)
-    human_sample(fr, 0, b, True, aspect=0.0)
-    assert a.uniform() == b.uniform()  # off: the same draws as before the option existed
+
+    class Recording:  # forwards to a Generator, recording each call's name and positional arguments
+        def __init__(self, seed):
+            self.rng, self.calls = np.random.default_rng(seed), []
+
+        def __getattr__(self, name):
+            def call(*args, **kwargs):
+                self.calls.append((name, args))
+                return getattr(self.rng, name)(*args, **kwargs)
+            return call
+
+    def geometry_draws(aspect):  # the draws before the mirror coin (the first argument-less uniform)
+        rec = Recording(5)
+        human_sample(fr, 0, rec, True, aspect=aspect)
+        end = rec.calls.index(("uniform", ()))
+        return rec.calls[:end]
+
+    off, on = geometry_draws(0.0), geometry_draws(0.3)
+    # off: zoom, x shift, y shift, as before the option existed; on: the width factor is drawn right after the zoom
+    assert [c[0] for c in off] == ["uniform"] * 3 and off[0] == ("uniform", (0.8, 1.3))
+    assert len(on) == 4 and on[0] == off[0] and on[1] == ("uniform", (-0.3, 0.3))
