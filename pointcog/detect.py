@@ -170,18 +170,45 @@ def _empty(reason: str, ms: float = 0.0) -> Detections:
 
 def human_input(rgb: np.ndarray) -> np.ndarray:
     """(1,3,128,160) float32 network input from a 640x480 RGB frame (other sizes are scaled to 640 wide)."""
+    return normalise(human_canvas(rgb))[None]
+
+
+def human_canvas(rgb: np.ndarray) -> np.ndarray:
+    """The human net's 160x128 uint8 RGB input: the frame scaled to 160 wide (area filter), padded below."""
     h, w = rgb.shape[:2]
     s = HUMAN_INPUT[0] / w
     small = cv2.resize(rgb, (HUMAN_INPUT[0], max(1, min(HUMAN_INPUT[1], round(h * s)))), interpolation=cv2.INTER_AREA)
     canvas = np.zeros((HUMAN_INPUT[1], HUMAN_INPUT[0], 3), np.uint8)
     canvas[: small.shape[0]] = small
-    return normalise(canvas)[None]
+    return canvas
+
+
+#: per channel, uint8 value -> normalised float32: the same arithmetic as :func:`normalise`'s float path, same bits
+_NORMALISED = np.ascontiguousarray(((np.arange(256, dtype=np.float32)[:, None] / 255.0 - MEAN) / STD).T)
 
 
 def normalise(img: np.ndarray) -> np.ndarray:
-    """HxWx3 uint8 RGB -> 3xHxW float32, as the nets were trained."""
+    """HxWx3 RGB -> 3xHxW float32, as the nets were trained ((x / 255 - MEAN) / STD)."""
+    if img.dtype == np.uint8 and img.ndim == 3:
+        return mirrored_batch([img], False)[0]
     x = (img.astype(np.float32) / 255.0 - MEAN) / STD
     return np.ascontiguousarray(x.transpose(2, 0, 1))
+
+
+def mirrored_batch(crops: list[np.ndarray], flip: bool) -> np.ndarray:
+    """Net input (n, 3, H, W) float32 from n uint8 HxWx3 crops of one size, with ``flip`` followed by their
+    n mirror images (2n). Each channel plane goes through a 256-entry lookup table (``cv2.LUT``) straight
+    into the output and is mirrored there by ``cv2.flip``: the same bits as :func:`normalise`'s arithmetic,
+    about 2.5x faster than it plus a numpy flip (benchmarks/detect_bench.py)."""
+    n = len(crops)
+    h, w = crops[0].shape[:2]
+    out = np.empty((2 * n if flip else n, 3, h, w), np.float32)
+    for i, crop in enumerate(crops):
+        for ch, plane in enumerate(cv2.split(np.ascontiguousarray(crop))):
+            cv2.LUT(plane, _NORMALISED[ch], dst=out[i, ch])
+            if flip:
+                cv2.flip(out[i, ch], 1, dst=out[n + i, ch])
+    return out
 
 
 def crop_square(box: Box, image_w: int = 640, image_h: int = 480) -> tuple[float, float, float]:
@@ -244,9 +271,7 @@ def refine_boxes(session: object, rgb: np.ndarray, boxes: np.ndarray, scores: np
     ``min_side``) and its mirror image in one batch; boxes moved by ``box_gain`` x the regressed edge deltas,
     scores fused as score ** (1 - weight) * P ** weight."""
     squares = [refine_square(tuple(b), scale, min_side) for b in boxes]
-    crops = [warp_crop(rgb, *sq, size=REFINE_INPUT) for sq in squares]
-    crops += [c[:, ::-1] for c in crops]
-    batch = np.stack([normalise(c) for c in crops])
+    batch = mirrored_batch([warp_crop(rgb, *sq, size=REFINE_INPUT) for sq in squares], True)
     name = session.get_inputs()[0].name  # type: ignore[attr-defined]
     p, d = refine_outputs(session.run(None, {name: batch})[0], len(boxes), True)  # type: ignore[attr-defined]
     sq = np.array(squares, np.float64)
@@ -273,17 +298,17 @@ def decode(out: np.ndarray, threshold: float, k: int, window: int = 0, power: fl
     if window > 0:
         H, W = heat.shape
         d = np.arange(-window, window + 1)
-        gy = np.clip(ys[:, None, None] + d[None, :, None], 0, H - 1)  # (n, 2w+1, 1)
-        gx = np.clip(xs[:, None, None] + d[None, None, :], 0, W - 1)  # (n, 1, 2w+1)
-        inside = ((ys[:, None, None] + d[None, :, None] >= 0) & (ys[:, None, None] + d[None, :, None] < H)
-                  & (xs[:, None, None] + d[None, None, :] >= 0) & (xs[:, None, None] + d[None, None, :] < W))
-        wgt = heat[gy, gx].astype(np.float64) ** power * inside
+        ry, rx = ys[:, None, None] + d[None, :, None], xs[:, None, None] + d[None, None, :]  # (n, 2w+1, 1), (n, 1, 2w+1)
+        gy, gx = np.clip(ry, 0, H - 1), np.clip(rx, 0, W - 1)
+        patch = out[:, gy, gx].astype(np.float64)  # (5, n, 2w+1, 2w+1): every map at once
+        inside = (ry >= 0) & (ry < H) & (rx >= 0) & (rx < W)
+        wgt = patch[0] ** power * inside
         wgt /= np.maximum(wgt.sum(axis=(1, 2), keepdims=True), 1e-12)
-        avg = lambda m: (m * wgt).sum(axis=(1, 2))  # noqa: E731
-        cx = avg(gx + out[1][gy, gx]) * STRIDE
-        cy = avg(gy + out[2][gy, gx]) * STRIDE
-        w = np.exp(avg(np.clip(out[3][gy, gx], -3.0, 7.0)))
-        h = np.exp(avg(np.clip(out[4][gy, gx], -3.0, 7.0)))
+        patch[1] += gx
+        patch[2] += gy
+        patch[3:] = np.clip(patch[3:], -3.0, 7.0)
+        cx, cy, lw, lh = (patch[1:] * wgt).sum(axis=(2, 3))
+        cx, cy, w, h = cx * STRIDE, cy * STRIDE, np.exp(lw), np.exp(lh)
     else:
         cx = (xs + out[1, ys, xs]) * STRIDE
         cy = (ys + out[2, ys, xs]) * STRIDE
@@ -299,7 +324,8 @@ def flip_average(out: np.ndarray, n: int) -> np.ndarray:
     symmetric when the input width is a multiple of the stride)."""
     a, b = out[:n], out[n:, :, :, ::-1]
     res = a.copy()
-    res[:, [0, 3, 4]] = (a[:, [0, 3, 4]] + b[:, [0, 3, 4]]) / 2
+    for c in (0, 3, 4):
+        res[:, c] = (a[:, c] + b[:, c]) / 2
     return res
 
 
@@ -349,10 +375,7 @@ def merge_parts(boxes: np.ndarray, scores: np.ndarray, inside: float, score_rati
 
 
 def _clip(boxes: np.ndarray, w: int, h: int) -> np.ndarray:
-    boxes = boxes.copy()
-    boxes[:, [0, 2]] = np.clip(boxes[:, [0, 2]], 0, w)
-    boxes[:, [1, 3]] = np.clip(boxes[:, [1, 3]], 0, h)
-    return boxes
+    return np.minimum(np.maximum(boxes, 0), np.array([w, h, w, h], boxes.dtype))
 
 
 def _clip_and_suppress(boxes: np.ndarray, scores: np.ndarray, w: int, h: int, nms_iou: float) -> tuple[np.ndarray, np.ndarray]:
@@ -436,10 +459,8 @@ class Detector:
             rgb = np.ascontiguousarray(rgb)
             H, W = rgb.shape[:2]
             scale = W / HUMAN_INPUT[0]
-            x = human_input(rgb)
-            if cfg.flip_human:
-                x = np.concatenate([x, x[:, :, :, ::-1]])
-            out = self.human.run(None, {self._human_in: np.ascontiguousarray(x)})[0]  # type: ignore[attr-defined]
+            x = mirrored_batch([human_canvas(rgb)], cfg.flip_human)
+            out = self.human.run(None, {self._human_in: x})[0]  # type: ignore[attr-defined]
             out = flip_average(out, 1)[0] if cfg.flip_human else out[0]
             two_stage_humans = self.human_refine is not None and cfg.human_refine_weight > 0
             k = max(cfg.max_humans, cfg.human_candidates) if two_stage_humans else cfg.max_humans
@@ -449,9 +470,7 @@ class Detector:
                 hb, hs = _clip_and_suppress(*self.refine_humans(rgb, hb, hs, cfg), W, H, cfg.nms_iou)
             hb, hs = hb[: cfg.max_humans], hs[: cfg.max_humans]
             squares = [crop_square(tuple(b), W, H) for b in hb] or [whole_frame_square(W, H)]
-            batch = np.stack([normalise(warp_crop(rgb, *sq, size=self.hand_size)) for sq in squares])
-            if cfg.flip_hand:
-                batch = np.ascontiguousarray(np.concatenate([batch, batch[:, :, :, ::-1]]))
+            batch = mirrored_batch([warp_crop(rgb, *sq, size=self.hand_size) for sq in squares], cfg.flip_hand)
             hand_out = self.hand.run(None, {self._hand_in: batch})[0]  # type: ignore[attr-defined]
             if cfg.flip_hand:
                 hand_out = flip_average(hand_out, len(squares))

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pointcog.detect import normalise, warp_crop
+from pointcog.detect import mirrored_batch, warp_crop
 from pointcog.stage import StageResult, Stopwatch
 
 Box = tuple[float, float, float, float]
@@ -82,10 +82,7 @@ class GestureClassifier:
         """P(pointing) for several hand boxes of one image, in one batch."""
         if not boxes:
             return np.zeros((0,), np.float32)
-        crops = [hand_crop(rgb, b) for b in boxes]
-        if self.flip:
-            crops += [c[:, ::-1] for c in crops]
-        batch = np.stack([normalise(c) for c in crops])
+        batch = mirrored_batch([hand_crop(rgb, b) for b in boxes], self.flip)
         p = self.session.run(None, {self._in: batch})[0].reshape(-1)  # type: ignore[attr-defined]
         return (p[: len(boxes)] + p[len(boxes):]) / 2 if self.flip else p
 

@@ -199,6 +199,24 @@ def test_decoding_window_and_mirror_average():
     np.testing.assert_allclose(flip_average(pair, 1)[0], out, atol=1e-6)
 
 
+def test_lookup_table_input_has_the_bits_of_the_arithmetic_and_mirrors_exactly():
+    from pointcog.detect import MEAN, STD, mirrored_batch, normalise
+
+    rng = np.random.default_rng(3)
+    crops = [rng.integers(0, 256, (24, 20, 3), dtype=np.uint8) for _ in range(2)]
+    crops[0][0, 0] = (0, 128, 255)  # both ends of the table and the middle
+    arithmetic = [((c.astype(np.float32) / 255.0 - MEAN) / STD).transpose(2, 0, 1) for c in crops]
+    batch = mirrored_batch(crops, True)
+    assert batch.shape == (4, 3, 24, 20) and batch.dtype == np.float32 and batch.flags.c_contiguous
+    for i, a in enumerate(arithmetic):
+        np.testing.assert_array_equal(batch[i], a)  # the same bits, not just close
+        np.testing.assert_array_equal(batch[2 + i], a[:, :, ::-1])  # crop i mirrored left-right
+    np.testing.assert_array_equal(mirrored_batch(crops, False), batch[:2])
+    np.testing.assert_array_equal(normalise(crops[1]), arithmetic[1])
+    np.testing.assert_array_equal(normalise(crops[1].astype(np.float32)), arithmetic[1])  # the float path
+    np.testing.assert_allclose(normalise(crops[0])[:, 0, 0], [-0.45 / 0.25, (128 / 255 - 0.45) / 0.25, 0.55 / 0.25], rtol=1e-6)
+
+
 class _FixedSession:
     """An onnxruntime-like session that returns fixed refiner outputs (one row per input crop)."""
 
