@@ -17,9 +17,13 @@ def dws(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
 
 
 class CenterNet(nn.Module):
-    """Encoder to stride 16 (or 32), top-down path back to stride 4, head: [sigmoid heat, off_x, off_y, log_w, log_h]."""
+    """Encoder to stride 16 (or 32), top-down path back to stride 4, head: [sigmoid heat, off_x, off_y, log_w, log_h].
 
-    def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96), deep: bool = False, size_prior: float = 30.0) -> None:
+    ``head``: "conv", a full 3x3 conv before the 1x1 output (at stride 4 on a 256 crop that conv is half the
+    hand net's multiply-adds), or "dws", a depthwise 3x3 + pointwise 1x1 in its place (about a ninth of its cost)."""
+
+    def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96), deep: bool = False, size_prior: float = 30.0,
+                 head: str = "conv") -> None:
         super().__init__()
         w1, w2, w3, w4 = widths
         self.stem = conv_bn(3, w1, 2)  # /2
@@ -35,7 +39,14 @@ class CenterNet(nn.Module):
         self.lat8 = nn.Conv2d(w3, w2, 1)
         self.fuse4 = dws(w2, w2)
         self.up = nn.Upsample(scale_factor=2, mode="nearest")
-        self.head = nn.Sequential(nn.Conv2d(w2, w2, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(w2, 5, 1))
+        if head == "conv":
+            self.head = nn.Sequential(nn.Conv2d(w2, w2, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(w2, 5, 1))
+        elif head == "dws":
+            self.head = nn.Sequential(nn.Conv2d(w2, w2, 3, 1, 1, groups=w2), nn.ReLU(inplace=True), nn.Conv2d(w2, w2, 1),
+                                      nn.ReLU(inplace=True), nn.Conv2d(w2, 5, 1))
+        else:
+            raise ValueError(f"CenterNet head must be 'conv' or 'dws', not {head!r}")
+        self.head_kind = head
         with torch.no_grad():
             b = self.head[-1].bias
             b.zero_()
@@ -172,6 +183,22 @@ def freeze_batchnorm(net: nn.Module) -> None:
             m.eval()
 
 
+def _like(net: nn.Module, head: str) -> "CenterNet":
+    """A CenterNet of ``net``'s widths and depth with another head."""
+    widths = (net.stem[0].out_channels, net.s4[0][3].out_channels, net.s8[0][3].out_channels, net.s16[0][3].out_channels)
+    return CenterNet(widths, deep=net.deep, head=head)
+
+
+def _conv_count(net: nn.Module, head: str) -> int:
+    return sum(isinstance(m, nn.Conv2d) for m in _like(net, head).modules())
+
+
+def _onnx_conv_count(path: str) -> int:
+    import onnx
+
+    return sum(n.op_type == "Conv" for n in onnx.load(path).graph.node)
+
+
 def _folded(net: nn.Module) -> bool:
     """Whether every BatchNorm holds the identity statistics :func:`load_onnx_weights` gives them."""
     bns = [m for m in net.modules() if isinstance(m, nn.BatchNorm2d)]
@@ -180,10 +207,23 @@ def _folded(net: nn.Module) -> bool:
 
 def warm_start(net: nn.Module, folder: str, name: str, example: torch.Tensor, log=print) -> bool:
     """Load ``folder/name.pt`` (an earlier run's weights) or else ``folder/name.onnx`` (a shipped model, e.g.
-    ``assets/models``); returns True when the BatchNorms must stay frozen (the ONNX case)."""
+    ``assets/models``); returns True when the BatchNorms must stay frozen (the ONNX case). A :class:`CenterNet`
+    with a "dws" head can start from a "conv"-head ONNX: everything but the head is imported, the new head
+    keeps its fresh weights except the 1x1 output layer, which takes the old one's (same shape)."""
     from pathlib import Path
 
     pt, onnx_file = Path(folder) / f"{name}.pt", Path(folder) / f"{name}.onnx"
+    if not pt.exists() and onnx_file.exists() and getattr(net, "head_kind", "conv") != "conv" \
+            and _onnx_conv_count(str(onnx_file)) == _conv_count(net, "conv"):
+        old = _like(net, "conv")
+        load_onnx_weights(old, str(onnx_file), example)
+        state = {k: v for k, v in old.state_dict().items() if not k.startswith("head.")}
+        state.update({k.replace("head.2.", f"head.{len(net.head) - 1}."): v for k, v in old.state_dict().items()
+                      if k.startswith("head.2.")})
+        missing = net.load_state_dict(state, strict=False).missing_keys
+        log(f"[{name}] warm start from {onnx_file} but the head ({net.head_kind}: fresh {', '.join(missing)}); "
+            "folded BatchNorms, kept frozen")
+        return True
     if pt.exists():
         net.load_state_dict(torch.load(str(pt), weights_only=True))
         frozen = _folded(net)  # weights that came from an ONNX import stay folded

@@ -176,6 +176,46 @@ def test_warm_start_from_onnx_reproduces_the_export(tmp_path):
         warm_start(RefineNet(), str(tmp_path), "missing", torch.zeros(1, 3, 64, 64), log=lambda _: None)
 
 
+def test_light_head_starts_from_a_full_head_export_but_its_head(tmp_path):
+    """A "dws"-head hand net warm-started from a "conv"-head export: the encoder and top-down path are the
+    export's (same features), the output 1x1 layer is the old one's, the new depthwise and pointwise layers
+    are fresh; it exports and round-trips like the other nets and costs a fraction of the full head."""
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("onnx")
+    import onnxruntime as ort
+
+    from pointcog.train.detector import HAND_WIDTHS
+    from pointcog.train.nets import CenterNet, export_onnx, warm_start
+
+    torch.manual_seed(5)
+    src = CenterNet(HAND_WIDTHS)
+    for m in src.modules():  # trained-like statistics, so the export folds real numbers into each conv
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.running_mean.uniform_(-0.2, 0.2)
+            m.running_var.uniform_(0.5, 1.5)
+            m.bias.data.uniform_(-0.1, 0.1)
+    src.eval()
+    x = torch.from_numpy(np.random.default_rng(6).normal(size=(2, 3, 96, 96)).astype(np.float32))
+    export_onnx(src, x[:1], str(tmp_path / "hand.onnx"))
+    dst = CenterNet(HAND_WIDTHS, head="dws")
+    fresh = [p.detach().clone() for p in dst.head[0].parameters()]
+    assert warm_start(dst, str(tmp_path), "hand", x, log=lambda _: None) is True
+    dst.eval()
+    with torch.no_grad():
+        feats = lambda n: n.fuse4(n.s4(n.stem(x)) + n.up(n.lat8(n.fuse8(n.s8(n.s4(n.stem(x))) + n.up(n.lat16(n.s16(n.s8(n.s4(n.stem(x))))))))))  # noqa: E731
+        np.testing.assert_allclose(feats(dst).numpy(), feats(src).numpy(), atol=1e-4, rtol=0)
+    np.testing.assert_array_equal(dst.head[4].weight.detach().numpy(), src.head[2].weight.detach().numpy())
+    assert all(torch.equal(a, b) for a, b in zip(fresh, dst.head[0].parameters()))  # untouched by the import
+    macs = lambda n: sum(m.weight.numel() for m in n.head if isinstance(m, torch.nn.Conv2d))  # noqa: E731
+    assert macs(dst) < macs(src) / 5
+    export_onnx(dst, x[:1], str(tmp_path / "light.onnx"))
+    got = ort.InferenceSession(str(tmp_path / "light.onnx"), providers=["CPUExecutionProvider"]).run(None, {"input": x.numpy()})[0]
+    with torch.no_grad():
+        np.testing.assert_allclose(got, dst(x).numpy(), atol=1e-4, rtol=0)
+    with pytest.raises(ValueError, match="'conv' or 'dws'"):
+        CenterNet(HAND_WIDTHS, head="wide")
+
+
 def test_hand_crop_size_comes_from_the_model(detector):
     side = detector.hand.get_inputs()[0].shape[-1]
     assert detector.hand_size == side and models.load_manifest()["models"]["hand"]["training"].get("input", 192) == side
