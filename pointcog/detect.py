@@ -15,7 +15,10 @@ small top-down path back to stride 4:
 2. ``hand`` net: for each detected human, a square crop around the human's box
    (padded, so an extended arm stays inside) resampled to the hand net's input
    side (256x256 for the shipped net, read from its ONNX file; 192 before),
-   output stride 4 (64x64 cells), one class: the gesturing hand. The crop is never
+   output stride 4 (64x64 cells), one class: the gesturing hand. Its head is a depthwise
+   3x3 + pointwise conv (``--hand-head dws``; a full 3x3 conv at 64x64 cells was half the
+   net's multiply-adds): 0.75x the net's time, dev hand AP50 0.9234 vs 0.9241 (3,600
+   frames, a difference well inside the sets' noise). The crop is never
    smaller than 96 source pixels, so far people are seen at about native
    resolution (a full-body person 4.5 m away is about 240 px tall, a 300 px crop):
    a 12-pixel hand stays 10-12 pixels wide, about 3 heatmap cells. If no human is
@@ -60,11 +63,15 @@ crop it came from (``hand_human_weight``).
 Only the gesturing hand is labelled in training; the other hand is a negative, so
 when both are visible the gesturing one scores higher (with the "relaxed" gesture
 both arms hang alike and the label is a coin toss). The four nets together hold
-about 0.45 M parameters (about 1.85 MB of ONNX) and take 14.5 ms per frame on one
-thread of a shared Xeon core, mirrored passes included (without the human refiner:
-14.0 ms there, 4.2 ms on an AMD EPYC core; a slower 2.0 GHz Xeon VM gave 22-30 ms,
-see the manifest's ``latency``). The ONNX sessions are created once per :class:`Detector`
-(``threads`` sets onnxruntime's intra-op thread count). Blank, black, 1x1 or
+about 0.45 M parameters (about 1.8 MB of ONNX) and take 12.5-13 ms per frame on one
+thread of a 2.0 GHz Xeon VM core, mirrored passes included (the previous release's
+nets and pre-processing: 17.9 ms there, measured in the same run; session 4's Xeon
+gave 14.5 ms for those, an AMD EPYC core 4.2 ms; see the manifest's ``latency``).
+About a third of a frame's time is outside the nets: inputs are normalised through a
+256-entry lookup table per channel (``cv2.LUT`` into the batch, mirrored by
+``cv2.flip``), bit-identical to the arithmetic and 2.5x faster than it. The ONNX
+sessions are created once per :class:`Detector` (``threads`` sets onnxruntime's
+intra-op thread count). Blank, black, 1x1 or
 NaN images give an empty :class:`Detections` with a reason, never an exception.
 """
 
