@@ -11,11 +11,8 @@ speed-up of the pre- and post-processing should not change a single detection.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -23,19 +20,6 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
-
-
-def baseline_module(rev: str):
-    """pointcog/detect.py at git revision ``rev``, imported as a separate module."""
-    src = subprocess.run(["git", "-C", str(REPO), "show", f"{rev}:pointcog/detect.py"], check=True,
-                         capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp()) / "detect_baseline.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("detect_baseline", path)
-    mod = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
-    sys.modules["detect_baseline"] = mod  # dataclasses look their module up there
-    spec.loader.exec_module(mod)  # type: ignore[union-attr]
-    return mod
 
 
 def main() -> int:
@@ -51,9 +35,10 @@ def main() -> int:
         except OSError:
             pass
     from benchmarks.detect_bench import frames_and_boxes
+    from benchmarks.revision import module_at
     from pointcog import detect as after
 
-    before = baseline_module(args.baseline)
+    before = module_at(args.baseline, "pointcog/detect.py")
     new = after.Detector.load(threads=1)
     old = before.Detector(new.human, new.hand, before.DetectorConfig(), new.refine, new.human_refine)
     images = [rgb for rgb, _ in frames_and_boxes(args.data, args.frames)]

@@ -12,11 +12,8 @@ frames) and its labels are checked to be identical. Time it on one core:
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -26,6 +23,7 @@ sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
 
+from benchmarks.revision import module_at  # noqa: E402
 from pointcog import objects, segment  # noqa: E402
 
 SCENES = ("close", "mid", "far", "cluttered", "demo")
@@ -37,18 +35,6 @@ def _render(name: str):
 
     with Simulation(load_scene(str(REPO / "scenes" / f"{name}.yaml"))) as s:
         return s.render()
-
-
-def _baseline(rev: str):
-    src = subprocess.run(["git", "-C", str(REPO), "show", f"{rev}:pointcog/segment.py"], check=True,
-                         capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp()) / "segment_baseline.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("segment_baseline", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["segment_baseline"] = mod
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _median_ms(fn, repeat: int):
@@ -91,7 +77,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=9)
     ap.add_argument("--scenes", nargs="*", default=list(SCENES))
     args = ap.parse_args()
-    base = _baseline(args.baseline) if args.baseline else None
+    base = module_at(args.baseline, "pointcog/segment.py") if args.baseline else None
     impls = [("new", segment)] + ([(f"base {args.baseline}", base)] if base else [])
     print(f"{'scene':10s} {'band':5s} {'box px':>7s} | " + " | ".join(
         f"{n:>14s}: hand  objects  grid" for n, _ in impls) + " | same")
