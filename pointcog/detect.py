@@ -206,7 +206,7 @@ def mirrored_batch(crops: list[np.ndarray], flip: bool) -> np.ndarray:
     """Net input (n, 3, H, W) float32 from n uint8 HxWx3 crops of one size, with ``flip`` followed by their
     n mirror images (2n). Each channel plane goes through a 256-entry lookup table (``cv2.LUT``) straight
     into the output and is mirrored there by ``cv2.flip``: the same bits as :func:`normalise`'s arithmetic,
-    about 2.5x faster than it plus a numpy flip (benchmarks/detect_bench.py)."""
+    about 2.5x faster than it plus a numpy flip (Detector.run as a whole: benchmarks/detect_ab.py)."""
     n = len(crops)
     h, w = crops[0].shape[:2]
     out = np.empty((2 * n if flip else n, 3, h, w), np.float32)

@@ -189,10 +189,6 @@ def _like(net: nn.Module, head: str) -> "CenterNet":
     return CenterNet(widths, deep=net.deep, head=head)
 
 
-def _conv_count(net: nn.Module, head: str) -> int:
-    return sum(isinstance(m, nn.Conv2d) for m in _like(net, head).modules())
-
-
 def _onnx_conv_count(path: str) -> int:
     import onnx
 
@@ -214,8 +210,8 @@ def warm_start(net: nn.Module, folder: str, name: str, example: torch.Tensor, lo
 
     pt, onnx_file = Path(folder) / f"{name}.pt", Path(folder) / f"{name}.onnx"
     if not pt.exists() and onnx_file.exists() and getattr(net, "head_kind", "conv") != "conv" \
-            and _onnx_conv_count(str(onnx_file)) == _conv_count(net, "conv"):
-        old = _like(net, "conv")
+            and _onnx_conv_count(str(onnx_file)) != sum(isinstance(m, nn.Conv2d) for m in net.modules()):
+        old = _like(net, "conv")  # not an export of this net: a full-head one (load_onnx_weights checks, by name)
         load_onnx_weights(old, str(onnx_file), example)
         state = {k: v for k, v in old.state_dict().items() if not k.startswith("head.")}
         state.update({k.replace("head.2.", f"head.{len(net.head) - 1}."): v for k, v in old.state_dict().items()
