@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from sim.distractors import CLUTTER_KINDS
 from sim.objects import CLASSES, DISTRACTORS, build_object, max_footprint_radius
 from sim.sampler import SAMPLER_PRESETS, SamplerConfig, _sight_distance, camera_pose, sample_scene
 from sim.scene import parse_scene
@@ -23,8 +24,9 @@ def built():
 def test_distractors_are_not_floor_classes_nor_held_out_shapes():
     from sim.sampler import HELD_OUT_CLASSES
 
-    assert len(DISTRACTORS) == 5 and not set(DISTRACTORS) & set(CLASSES)
+    assert len(DISTRACTORS) == 6 and not set(DISTRACTORS) & set(CLASSES)
     assert not set(DISTRACTORS) & set(HELD_OUT_CLASSES)
+    assert "distractor_shade" in DISTRACTORS and "distractor_shade" not in CLUTTER_KINDS
 
 
 @pytest.mark.parametrize("cls", DISTRACTORS)
@@ -79,7 +81,7 @@ def test_clutter_preset_is_train_plus_distractors_and_keeps_the_layout():
         k = len(a.objects)
         assert b.objects[:k] == a.objects
         extra = b.objects[k:]
-        assert len(extra) <= 4 and all(o.class_name in DISTRACTORS and o.id.startswith("clutter") for o in extra)
+        assert len(extra) <= 4 and all(o.class_name in CLUTTER_KINDS and o.id.startswith("clutter") for o in extra)
         assert b.human.target is None or not b.human.target.startswith("clutter")
         T = camera_pose(b.robot)
         C = T[:3, 3]
@@ -99,6 +101,29 @@ def test_clutter_preset_is_train_plus_distractors_and_keeps_the_layout():
     assert n_placed >= 12  # 1-4 drawn per scene, the room rarely leaves no spot
 
 
+def test_shades_preset_is_train_plus_floor_lights():
+    train, shades = SAMPLER_PRESETS["train"], SAMPLER_PRESETS["train-shades"]
+    assert replace(shades, distractors=(), distractor_range=(0, 0)) == train
+    assert shades.distractors == ("distractor_shade",) and shades.distractor_range == (1, 3)
+    drawn = [o for i in range(12) for o in sample_scene(18, i, shades).objects if o.id.startswith("clutter")]
+    assert len(drawn) >= 12 and {o.class_name for o in drawn} == {"distractor_shade"}
+    assert SAMPLER_PRESETS["train-clutter"].distractors == CLUTTER_KINDS  # its data sets keep their bytes
+
+
+def test_shade_is_a_pole_carrying_a_shade_above_head_height_often():
+    tops, shades = [], 0
+    for s in SEEDS:
+        o = build_object("distractor_shade", np.random.default_rng(s))
+        names = [pt.name.split("/")[-1] for pt in o.parts]
+        assert names == ["pole", "shade"]
+        shade = o.parts[1].mesh
+        pole_top = o.parts[0].mesh.vertices[:, 2].max()
+        assert shade.vertices[:, 2].max() >= pole_top - 1e-9  # the shade sits on the pole's end
+        shades += 1
+        tops.append(o.height)
+    assert shades == len(SEEDS) and min(tops) >= 0.9 and sum(t > 1.5 for t in tops) >= len(SEEDS) // 3
+
+
 def test_rendered_clutter_is_seen(make_sim):
     seen = 0
     for i in range(3):
@@ -114,5 +139,5 @@ def test_dataset_records_distractors_only_where_drawn():
     plain = _sampler_record(sampler_config(DatasetSpec(scenes=1, seed=1, sampler="train")))
     clutter = _sampler_record(sampler_config(DatasetSpec(scenes=1, seed=1, sampler="train-clutter")))
     assert "distractors" not in plain and "distractor_range" not in plain  # older data sets keep their bytes
-    assert clutter["distractors"] == list(DISTRACTORS) and clutter["distractor_range"] == [1, 4]
+    assert clutter["distractors"] == list(CLUTTER_KINDS) and clutter["distractor_range"] == [1, 4]
     assert {k: v for k, v in clutter.items() if not k.startswith("distractor")} == plain
