@@ -18,7 +18,9 @@ small top-down path back to stride 4:
    output stride 4 (64x64 cells), one class: the gesturing hand. Its head is a depthwise
    3x3 + pointwise conv (``--hand-head dws``; a full 3x3 conv at 64x64 cells was half the
    net's multiply-adds): 0.75x the net's time, dev hand AP50 0.9234 vs 0.9241 (3,600
-   frames, a difference well inside the sets' noise). The crop is never
+   frames, a difference well inside the sets' noise); fine-tuned in session 8 on the ten
+   training folders, floor lights included: dev hand AP50 0.925 -> 0.933 behind the same
+   human stage (2,000 held-out frames: 0.927 -> 0.928). The crop is never
    smaller than 96 source pixels, so far people are seen at about native
    resolution (a full-body person 4.5 m away is about 240 px tall, a 300 px crop):
    a 12-pixel hand stays 10-12 pixels wide, about 3 heatmap cells. If no human is
@@ -58,7 +60,13 @@ crop it came from (``hand_human_weight``).
    fine-tuned human net (0.922 before both). The human net was then fine-tuned with
    tall clutter in view (``--sampler train-clutter``: posts, columns, coat racks,
    plants and stacks, :mod:`sim.distractors`), hard negatives for the body-like
-   shapes it confused with people: dev human AP50 0.945 -> 0.961.
+   shapes it confused with people: dev human AP50 0.945 -> 0.961. Then (session 8)
+   with floor lights in view (``--sampler train-shades``: a pole and a shade in any
+   colour, the shape family of the held-out lamp, whose own model stays out of
+   training), the human refiner retrained on the new net's candidates: on the
+   2,000-frame held-out set human AP50 0.961 -> 0.975 (its 41 % of frames with a lamp
+   in view 0.909 -> 0.945, the others 0.989 either way), dev 0.963 -> 0.975
+   (``benchmarks/ap_in_view.py`` prints the split).
 
 Only the gesturing hand is labelled in training; the other hand is a negative, so
 when both are visible the gesturing one scores higher (with the "relaxed" gesture
