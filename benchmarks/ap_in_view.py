@@ -22,13 +22,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
 def samples(dirs: list[str], cls: str, min_pixels: int, in_view: bool):
-    """The frames of ``dirs`` where ``cls`` is (or is not) in view, with ids unique across folders."""
-    from pointcog.data import Dataset
+    """The frames of ``dirs`` where ``cls`` is (or is not) in view, with ids unique across folders. Which side a
+    frame is on comes from its truth file alone, so each pass decodes only its own frames' images."""
+    from pointcog.data import Dataset, read_json
+    from pointcog.types import GroundTruth
 
     for k, d in enumerate(dirs):
-        for s in Dataset(d):
-            seen = any(o.class_name == cls and o.visible_pixels >= min_pixels for o in s.truth.objects)
-            if seen == in_view:
+        ds = Dataset(d)
+        for info in ds.frames:
+            objects = GroundTruth.from_dict(read_json(ds.path("truth", info.index))).objects
+            if any(o.class_name == cls and o.visible_pixels >= min_pixels for o in objects) == in_view:
+                s = ds.load(info)
                 yield types.SimpleNamespace(index=k * 100000 + int(s.index), frame=s.frame, truth=s.truth)
 
 
