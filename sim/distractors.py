@@ -157,7 +157,7 @@ def stack(rng: np.random.Generator, k: float) -> list[Piece]:
 
 
 def shade(rng: np.random.Generator, k: float) -> list[Piece]:
-    """A floor light: a thin pole (0.9-2.0 m) on a base carrying a shade whose top is 0-0.35 m above the
+    """A floor light: a thin pole (0.9-2.0 m) on a base carrying a shade whose top is up to 0.36 m above the
     pole's end: an open frustum (cone, drum or uplight bowl), a dome open at the bottom, or a closed globe."""
     base, zb = _base(rng, k)
     h, r = k * _u(rng, 0.9, 2.0), k * _u(rng, 0.008, 0.03)
@@ -198,5 +198,7 @@ RADIUS_BOUND: dict[str, float] = {PREFIX + n: float(np.sqrt(2.0) * r) + 0.005 fo
 
 #: The distractor kinds, as scene class names.
 DISTRACTORS: tuple[str, ...] = tuple(BUILDERS)
+#: The floor light, drawn only by the "train-shades" preset.
+SHADE = PREFIX + "shade"
 #: The kinds the "train-clutter" preset draws from (all but ``shade``, which came later: its data keeps its bytes).
-CLUTTER_KINDS: tuple[str, ...] = tuple(c for c in DISTRACTORS if c != PREFIX + "shade")
+CLUTTER_KINDS: tuple[str, ...] = tuple(c for c in DISTRACTORS if c != SHADE)

@@ -21,9 +21,9 @@ from typing import Callable
 import numpy as np
 
 from pointcog.types import BANDS, Intrinsics, band_of
+from sim.distractors import CLUTTER_KINDS, SHADE
 from sim.human import _SKIN as _HUMAN_SKIN
 from sim.human import GESTURES, POINTING_GESTURES, HumanParams
-from sim.distractors import CLUTTER_KINDS, PREFIX
 from sim.objects import CLASSES, DISTRACTORS, max_footprint_radius, object_pose, scene_object
 from sim.person import pose_person
 from sim.render import Lighting
@@ -431,7 +431,7 @@ def _presets() -> dict[str, SamplerConfig]:
     train_clutter = replace(train, distractors=CLUTTER_KINDS, distractor_range=(1, 4))
     # "train" with 1-3 floor lights (a pole and a shade in any colour: sim.distractors.shade) in view: the
     # shape family of the held-out lamp, which the human net took for a person (the lamp class stays held out)
-    train_shades = replace(train, distractors=(PREFIX + "shade",), distractor_range=(1, 3))
+    train_shades = replace(train, distractors=(SHADE,), distractor_range=(1, 3))
     return {"default": SamplerConfig(), "train": train, "train-clutter": train_clutter, "train-shades": train_shades,
             "held-out": held_out}
 

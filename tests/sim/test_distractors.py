@@ -111,7 +111,7 @@ def test_shades_preset_is_train_plus_floor_lights():
 
 
 def test_shade_is_a_pole_carrying_a_shade_above_head_height_often():
-    tops, shades = [], 0
+    tops = []
     for s in SEEDS:
         o = build_object("distractor_shade", np.random.default_rng(s))
         names = [pt.name.split("/")[-1] for pt in o.parts]
@@ -119,9 +119,8 @@ def test_shade_is_a_pole_carrying_a_shade_above_head_height_often():
         shade = o.parts[1].mesh
         pole_top = o.parts[0].mesh.vertices[:, 2].max()
         assert shade.vertices[:, 2].max() >= pole_top - 1e-9  # the shade sits on the pole's end
-        shades += 1
         tops.append(o.height)
-    assert shades == len(SEEDS) and min(tops) >= 0.9 and sum(t > 1.5 for t in tops) >= len(SEEDS) // 3
+    assert len(tops) == len(SEEDS) and min(tops) >= 0.9 and sum(t > 1.5 for t in tops) >= len(SEEDS) // 3
 
 
 def test_rendered_clutter_is_seen(make_sim):
