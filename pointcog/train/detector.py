@@ -102,10 +102,10 @@ def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sid
 def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, batch: int = 32, lr: float = 4e-3,
               threads: int = 1, init: str | None = None, hand_input: int = D.HAND_INPUT, hand_window: int = HAND_TRAIN,
               sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG, skin: tuple[float, float] | None = None,
-              aspect: float = 0.0, hand_head: str = "conv", log=print) -> dict:
+              aspect: float = 0.0, hand_head: str = "conv", hand_deep: bool = False, log=print) -> dict:
     """``hand_input``: side of the hand net's crop (exported as its fixed input size, which the detector reads back);
-    ``aspect``: the human net's width jitter (:func:`human_sample`); ``hand_head``: the hand net's head
-    (:class:`~pointcog.train.nets.CenterNet`)."""
+    ``aspect``: the human net's width jitter (:func:`human_sample`); ``hand_head``: the hand net's head and
+    ``hand_deep``: whether it has the stride-32 context branch (:class:`~pointcog.train.nets.CenterNet`)."""
     import functools
 
     import torch
@@ -119,7 +119,7 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
         sample = functools.partial(human_sample, sat_max=sat_max, hue_deg=hue_deg, skin=skin, aspect=aspect)
         shape = (1, 3, D.HUMAN_INPUT[1], D.HUMAN_INPUT[0])
     else:
-        net = CenterNet(HAND_WIDTHS, deep=False, size_prior=20.0, head=hand_head)
+        net = CenterNet(HAND_WIDTHS, deep=hand_deep, size_prior=20.0, head=hand_head)
         sample = functools.partial(hand_sample, side_in=hand_input, window=min(hand_window, hand_input), sat_max=sat_max,
                                    hue_deg=hue_deg, skin=skin)
         shape = (1, 3, hand_input, hand_input)
@@ -164,6 +164,8 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
         info.update(input=hand_input, window=min(hand_window, hand_input))
         if hand_head != "conv":
             info["head"] = hand_head
+        if hand_deep:
+            info["deep"] = True
     if skin is not None:
         info["skin_gain"] = list(skin)
     if kind == "human" and aspect:
@@ -174,7 +176,8 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
 def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None = None, threads: int = 1,
           limit: int = 0, init: str | None = None, lr: float = 4e-3, hand_input: int = D.HAND_INPUT,
           hand_window: int = HAND_TRAIN, sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG,
-          skin: tuple[float, float] | None = None, aspect: float = 0.0, hand_head: str = "conv", log=print) -> dict:
+          skin: tuple[float, float] | None = None, aspect: float = 0.0, hand_head: str = "conv", hand_deep: bool = False,
+          log=print) -> dict:
     """Train the human and hand nets on the train split of ``data`` (comma-separated folders are joined);
     write human.onnx and hand.onnx into ``out``. ``sat_max``, ``hue_deg``: wider photometric jitter; ``skin``:
     half the samples see the person's skin times a gain from this range (reads the instance masks); ``aspect``:
@@ -188,6 +191,7 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
             continue
         info[kind] = train_net(kind, fr, outd / f"{kind}.onnx", epochs, seed + (0 if kind == "human" else 1), threads=threads,
                                init=init, lr=lr, hand_input=hand_input, hand_window=hand_window,
-                               sat_max=sat_max, hue_deg=hue_deg, skin=skin, aspect=aspect, hand_head=hand_head, log=log)
+                               sat_max=sat_max, hue_deg=hue_deg, skin=skin, aspect=aspect, hand_head=hand_head,
+                               hand_deep=hand_deep, log=log)
         (outd / f"{kind}.train.json").write_text(json.dumps({**info[kind], "data": str(data)}, indent=1))
     return info

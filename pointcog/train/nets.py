@@ -183,10 +183,14 @@ def freeze_batchnorm(net: nn.Module) -> None:
             m.eval()
 
 
-def _like(net: nn.Module, head: str) -> "CenterNet":
-    """A CenterNet of ``net``'s widths and depth with another head."""
+def _like(net: nn.Module, head: str, deep: bool | None = None) -> "CenterNet":
+    """A CenterNet of ``net``'s widths with another head (and, given ``deep``, another depth)."""
     widths = (net.stem[0].out_channels, net.s4[0][3].out_channels, net.s8[0][3].out_channels, net.s16[0][3].out_channels)
-    return CenterNet(widths, deep=net.deep, head=head)
+    return CenterNet(widths, deep=net.deep if deep is None else deep, head=head)
+
+
+def _conv_count(net: nn.Module) -> int:
+    return sum(isinstance(m, nn.Conv2d) for m in net.modules())
 
 
 def _onnx_conv_count(path: str) -> int:
@@ -201,24 +205,48 @@ def _folded(net: nn.Module) -> bool:
     return bool(bns) and all(bool((m.running_mean == 0).all()) and bool((m.running_var == 1.0 - m.eps).all()) for m in bns)
 
 
+def _grow_from_onnx(net: "CenterNet", onnx_file: str, example: torch.Tensor, name: str, log=print) -> None:
+    """Warm start a CenterNet from the export of a smaller one: the same widths with a "conv" head and/or
+    without the stride-32 context (``deep``). Everything the two share is imported; a new "dws" head keeps
+    its fresh layers but the 1x1 output layer, which takes the old one's; a new stride-32 branch starts with
+    its lateral 1x1 at zero, so, with the same head, the grown net computes exactly what the export did."""
+    n_onnx = _onnx_conv_count(onnx_file)
+    olds = [_like(net, head, deep) for deep in dict.fromkeys((net.deep, False)) for head in dict.fromkeys((net.head_kind, "conv"))]
+    old = next((o for o in olds if _conv_count(o) == n_onnx), None)
+    if old is None:
+        raise ValueError(f"{onnx_file}: {n_onnx} Conv nodes, not an export of this net or of a smaller one it can grow from")
+    load_onnx_weights(old, onnx_file, example)  # checks the import against onnxruntime
+    state = old.state_dict()
+    if old.head_kind != net.head_kind:
+        state = {k: v for k, v in state.items() if not k.startswith("head.")}
+        state.update({k.replace(f"head.{len(old.head) - 1}.", f"head.{len(net.head) - 1}."): v
+                      for k, v in old.state_dict().items() if k.startswith(f"head.{len(old.head) - 1}.")})
+    missing = net.load_state_dict(state, strict=False).missing_keys
+    if net.deep and not old.deep:
+        with torch.no_grad():
+            net.lat32.weight.zero_()
+            net.lat32.bias.zero_()
+        for m in net.s32.modules():  # the identity statistics of the folded rest, so freezing keeps them
+            if isinstance(m, nn.BatchNorm2d):
+                m.running_var.fill_(1.0 - m.eps)
+    grown = sorted({k.rsplit(".", 2)[0] if k.startswith("s32") else k.rsplit(".", 1)[0] for k in missing})
+    log(f"[{name}] warm start from {onnx_file} (head {old.head_kind}, deep {old.deep}) grown to head {net.head_kind}, "
+        f"deep {net.deep}: fresh {', '.join(grown)}; folded BatchNorms, kept frozen")
+    if old.head_kind == net.head_kind:
+        check_against_onnx(net, onnx_file, example)
+
+
 def warm_start(net: nn.Module, folder: str, name: str, example: torch.Tensor, log=print) -> bool:
     """Load ``folder/name.pt`` (an earlier run's weights) or else ``folder/name.onnx`` (a shipped model, e.g.
     ``assets/models``); returns True when the BatchNorms must stay frozen (the ONNX case). A :class:`CenterNet`
-    with a "dws" head can start from a "conv"-head ONNX: everything but the head is imported, the new head
-    keeps its fresh weights except the 1x1 output layer, which takes the old one's (same shape)."""
+    can start from the export of a smaller one, a "conv"-head or a not-``deep`` net of its widths
+    (:func:`_grow_from_onnx`)."""
     from pathlib import Path
 
     pt, onnx_file = Path(folder) / f"{name}.pt", Path(folder) / f"{name}.onnx"
-    if not pt.exists() and onnx_file.exists() and getattr(net, "head_kind", "conv") != "conv" \
-            and _onnx_conv_count(str(onnx_file)) != sum(isinstance(m, nn.Conv2d) for m in net.modules()):
-        old = _like(net, "conv")  # not an export of this net: a full-head one (load_onnx_weights checks, by name)
-        load_onnx_weights(old, str(onnx_file), example)
-        state = {k: v for k, v in old.state_dict().items() if not k.startswith("head.")}
-        state.update({k.replace("head.2.", f"head.{len(net.head) - 1}."): v for k, v in old.state_dict().items()
-                      if k.startswith("head.2.")})
-        missing = net.load_state_dict(state, strict=False).missing_keys
-        log(f"[{name}] warm start from {onnx_file} but the head ({net.head_kind}: fresh {', '.join(missing)}); "
-            "folded BatchNorms, kept frozen")
+    if not pt.exists() and onnx_file.exists() and isinstance(net, CenterNet) \
+            and _onnx_conv_count(str(onnx_file)) != _conv_count(net):
+        _grow_from_onnx(net, str(onnx_file), example, name, log)
         return True
     if pt.exists():
         net.load_state_dict(torch.load(str(pt), weights_only=True))

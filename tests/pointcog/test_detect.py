@@ -433,3 +433,43 @@ def test_human_width_jitter_scales_only_the_width():
     # off: zoom, x shift, y shift, as before the option existed; on: the width factor is drawn right after the zoom
     assert [c[0] for c in off] == ["uniform"] * 3 and off[0] == ("uniform", (0.8, 1.3))
     assert len(on) == 4 and on[0] == off[0] and on[1] == ("uniform", (-0.3, 0.3))
+
+
+def test_deep_hand_net_grows_from_a_shallow_export_with_the_same_output(tmp_path):
+    """A hand net given the stride-32 context branch, warm-started from the export of one without it: every
+    shared layer is imported and the new branch enters at zero, so before training it computes what the
+    export does (checked against onnxruntime); the branch's own layers are there to train."""
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("onnx")
+
+    from pointcog.train.detector import HAND_WIDTHS
+    from pointcog.train.nets import CenterNet, export_onnx, freeze_batchnorm, warm_start
+
+    torch.manual_seed(7)
+    src = CenterNet(HAND_WIDTHS, head="dws")
+    for m in src.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.running_mean.uniform_(-0.2, 0.2)
+            m.running_var.uniform_(0.5, 1.5)
+            m.bias.data.uniform_(-0.1, 0.1)
+    src.eval()
+    x = torch.from_numpy(np.random.default_rng(8).normal(size=(2, 3, 96, 96)).astype(np.float32))
+    export_onnx(src, x[:1], str(tmp_path / "hand.onnx"))
+    with torch.no_grad():
+        want = src(x).numpy()
+    dst = CenterNet(HAND_WIDTHS, deep=True, head="dws")
+    logs = []
+    assert warm_start(dst, str(tmp_path), "hand", x, log=logs.append) is True
+    assert "fresh" in logs[0] and "s32" in logs[0] and "lat32" in logs[0]
+    dst.train()
+    freeze_batchnorm(dst)
+    with torch.no_grad():
+        np.testing.assert_allclose(dst(x).numpy(), want, atol=1e-4, rtol=0)
+        assert float(dst.lat32.weight.abs().sum()) == 0.0
+    out = dst(x)  # the zero lateral still passes gradient to itself, so the branch can learn
+    out[:, 0].sum().backward()
+    assert float(dst.lat32.weight.grad.abs().sum()) > 0
+    torch.save(dst.state_dict(), str(tmp_path / "grown.pt"))  # its weights stay folded for the next fine-tune
+    assert warm_start(CenterNet(HAND_WIDTHS, deep=True, head="dws"), str(tmp_path), "grown", x, log=lambda _: None) is True
+    with pytest.raises(ValueError, match="hand.onnx"):  # other widths cannot grow from it
+        warm_start(CenterNet((8, 16, 32, 48), deep=True), str(tmp_path), "hand", torch.zeros(1, 3, 64, 64), log=lambda _: None)
