@@ -376,7 +376,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         info = train(args.data, str(out), epochs=args.epochs or 14, seed=args.seed, only=args.only, threads=args.threads,
                      init=args.init, lr=args.lr or 4e-3, hand_input=args.hand_input, hand_window=args.hand_window,
                      sat_max=args.sat_max, hue_deg=args.hue_deg, skin=args.skin_gain, aspect=args.aspect,
-                     hand_head=args.hand_head, hand_deep=args.hand_deep)
+                     hand_head=args.hand_head, hand_deep=args.hand_deep,
+                     clothes_skin=args.clothes_skin)
     elif args.what == "refiner":
         from pointcog.train.refine import train as train_refiner
 
@@ -398,6 +399,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         cmd += f" --hand-input {args.hand_input} --hand-window {args.hand_window}"
         cmd += f" --hand-head {args.hand_head}" if args.hand_head != "conv" else ""
         cmd += " --hand-deep" if args.hand_deep else ""
+        cmd += f" --clothes-skin {args.clothes_skin:g}" if args.clothes_skin else ""
     if args.what == "detector":
         cmd += (f" --sat-max {args.sat_max}" if args.sat_max else "") + (f" --hue-deg {args.hue_deg}" if args.hue_deg else "")
         cmd += f" --aspect {args.aspect:g}" if args.aspect and args.only != "hand" else ""
@@ -516,6 +518,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hand-window", type=int, default=128, help="detector: side of the hand net's training windows (default 128)")
     p.add_argument("--hand-head", choices=("conv", "dws"), default="conv",
                    help="detector: the hand net's head, a full 3x3 conv (default) or depthwise-separable (faster)")
+    p.add_argument("--clothes-skin", type=float, default=0.0,
+                   help="detector: share of the hand net's samples whose clothes take the skin's colour (default 0: none)")
     p.add_argument("--hand-deep", action="store_true",
                    help="detector: give the hand net a stride-32 context branch (with --init from a net without one, "
                         "the branch starts at zero: the same output until trained)")

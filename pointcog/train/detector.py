@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from pointcog import detect as D
-from pointcog.train.common import Frames, centernet_loss, centernet_target, colour_jitter, load_frames, map_box, skin_gain, warp
+from pointcog.train.common import (Frames, centernet_loss, centernet_target, clothes_as_skin, colour_jitter, load_frames, map_box,
+                                   skin_gain, warp)
 
 HUMAN_WIDTHS = (16, 32, 64, 128)
 HAND_WIDTHS = (16, 32, 64, 112)
@@ -51,12 +52,15 @@ def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sa
 
 def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, side_in: int = D.HAND_INPUT,
                 window: int = HAND_TRAIN, sat_max: float | None = None, hue_deg: float = 0.0,
-                skin: tuple[float, float] | None = None):
+                skin: tuple[float, float] | None = None, clothes_skin: float = 0.0):
     """One hand-net sample: the crop around the (jittered) human box at ``side_in`` pixels, in training a
-    ``window``-square part of it holding the hand's centre; ``skin``: the hands' gain range (needs masks)."""
+    ``window``-square part of it holding the hand's centre; ``skin``: the hands' gain range (needs masks);
+    ``clothes_skin``: the share of samples whose clothes take the skin's colour (:func:`clothes_as_skin`, needs masks)."""
     img = fr.rgb[i]
     if augment and skin is not None:
         img = skin_gain(img, fr.hand_mask[i], rng, skin)
+    if augment and clothes_skin > 0:
+        img = clothes_as_skin(img, fr.hand_mask[i], fr.clothes_mask[i], rng, clothes_skin)
     H, W = img.shape[:2]
     hb = fr.human[i]
     u = rng.uniform() if augment else 1.0
@@ -102,7 +106,8 @@ def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sid
 def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, batch: int = 32, lr: float = 4e-3,
               threads: int = 1, init: str | None = None, hand_input: int = D.HAND_INPUT, hand_window: int = HAND_TRAIN,
               sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG, skin: tuple[float, float] | None = None,
-              aspect: float = 0.0, hand_head: str = "conv", hand_deep: bool = False, log=print) -> dict:
+              aspect: float = 0.0, hand_head: str = "conv", hand_deep: bool = False, clothes_skin: float = 0.0,
+              log=print) -> dict:
     """``hand_input``: side of the hand net's crop (exported as its fixed input size, which the detector reads back);
     ``aspect``: the human net's width jitter (:func:`human_sample`); ``hand_head``: the hand net's head and
     ``hand_deep``: whether it has the stride-32 context branch (:class:`~pointcog.train.nets.CenterNet`)."""
@@ -121,7 +126,7 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     else:
         net = CenterNet(HAND_WIDTHS, deep=hand_deep, size_prior=20.0, head=hand_head)
         sample = functools.partial(hand_sample, side_in=hand_input, window=min(hand_window, hand_input), sat_max=sat_max,
-                                   hue_deg=hue_deg, skin=skin)
+                                   hue_deg=hue_deg, skin=skin, clothes_skin=clothes_skin)
         shape = (1, 3, hand_input, hand_input)
     frozen_bn = warm_start(net, init, kind, torch.zeros(shape), log) if init else False
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
@@ -166,6 +171,8 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
             info["head"] = hand_head
         if hand_deep:
             info["deep"] = True
+        if clothes_skin:
+            info["clothes_skin"] = clothes_skin
     if skin is not None:
         info["skin_gain"] = list(skin)
     if kind == "human" and aspect:
@@ -177,12 +184,12 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
           limit: int = 0, init: str | None = None, lr: float = 4e-3, hand_input: int = D.HAND_INPUT,
           hand_window: int = HAND_TRAIN, sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG,
           skin: tuple[float, float] | None = None, aspect: float = 0.0, hand_head: str = "conv", hand_deep: bool = False,
-          log=print) -> dict:
+          clothes_skin: float = 0.0, log=print) -> dict:
     """Train the human and hand nets on the train split of ``data`` (comma-separated folders are joined);
     write human.onnx and hand.onnx into ``out``. ``sat_max``, ``hue_deg``: wider photometric jitter; ``skin``:
     half the samples see the person's skin times a gain from this range (reads the instance masks); ``aspect``:
     the human net's width jitter."""
-    fr = load_frames(data, ("train",), limit=limit, masks=skin is not None)
+    fr = load_frames(data, ("train",), limit=limit, masks=skin is not None or (clothes_skin > 0 and only != "human"))
     log(f"loaded {len(fr.rgb)} training frames from {data}")
     outd = Path(out)
     info = {}
@@ -192,6 +199,6 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
         info[kind] = train_net(kind, fr, outd / f"{kind}.onnx", epochs, seed + (0 if kind == "human" else 1), threads=threads,
                                init=init, lr=lr, hand_input=hand_input, hand_window=hand_window,
                                sat_max=sat_max, hue_deg=hue_deg, skin=skin, aspect=aspect, hand_head=hand_head,
-                               hand_deep=hand_deep, log=log)
+                               hand_deep=hand_deep, clothes_skin=clothes_skin, log=log)
         (outd / f"{kind}.train.json").write_text(json.dumps({**info[kind], "data": str(data)}, indent=1))
     return info

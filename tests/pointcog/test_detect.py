@@ -387,6 +387,30 @@ def test_skin_augmentation_changes_only_the_persons_skin():
     assert not skin_pixels(rgb, np.zeros_like(ids)).any()  # no hands, no skin reference
 
 
+def test_clothes_take_the_skins_colour_and_keep_their_shading():
+    from pointcog.train.common import clothes_as_skin, skin_pixels
+
+    rgb = np.full((40, 60, 3), 90, np.uint8)  # grey floor
+    ids = np.zeros((40, 60), np.uint16)
+    ids[:, 30:] = 4
+    rgb[:, 30:45] = (200, 150, 110)  # bare arm
+    rgb[:20, 45:], rgb[20:, 45:] = (40, 90, 200), (20, 45, 100)  # a blue shirt, lit and in shadow
+    ids[10:20, 20:30], rgb[10:20, 20:30] = 5, (200, 150, 110)  # the hand
+    skin = skin_pixels(rgb, ids)
+    clothes = (ids == 4) & ~skin
+    assert clothes[:, 45:].all() and not clothes[:, :45].any()
+    rng = np.random.default_rng(5)
+    out = clothes_as_skin(rgb, skin, clothes, rng, p=1.0)
+    assert np.array_equal(out[~clothes], rgb[~clothes])  # floor, hand and arm untouched
+    chroma = lambda px: px.astype(float) / px.astype(float).sum(axis=-1, keepdims=True)  # noqa: E731
+    skin_chroma = chroma(rgb[skin]).mean(axis=0)
+    assert np.abs(chroma(out[clothes]) - skin_chroma).max() < 0.03  # the shirt now has the skin's hue
+    lit, shade = out[:20, 45:].astype(float).mean(), out[20:, 45:].astype(float).mean()
+    assert 1.8 < lit / shade < 2.2  # its shading kept: the lit part stays twice as bright
+    assert clothes_as_skin(rgb, skin, clothes, rng, p=0.0) is rgb  # off: nothing drawn, nothing changed
+    assert clothes_as_skin(rgb, np.zeros_like(skin), clothes, rng, p=1.0) is rgb  # no skin: no reference colour
+
+
 def _one_frame(human_box):
     from pointcog.train.common import Frames
 
