@@ -176,6 +176,27 @@ def test_warm_start_from_onnx_reproduces_the_export(tmp_path):
         warm_start(RefineNet(), str(tmp_path), "missing", torch.zeros(1, 3, 64, 64), log=lambda _: None)
 
 
+def _exported_hand_net(tmp_path, seed: int, head: str):
+    """A hand CenterNet with trained-like BatchNorm statistics (so the export folds real numbers into each
+    conv), exported to tmp_path/hand.onnx; returns it and a (2,3,96,96) input."""
+    import torch
+
+    from pointcog.train.detector import HAND_WIDTHS
+    from pointcog.train.nets import CenterNet, export_onnx
+
+    torch.manual_seed(seed)
+    src = CenterNet(HAND_WIDTHS, head=head)
+    for m in src.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.running_mean.uniform_(-0.2, 0.2)
+            m.running_var.uniform_(0.5, 1.5)
+            m.bias.data.uniform_(-0.1, 0.1)
+    src.eval()
+    x = torch.from_numpy(np.random.default_rng(seed + 1).normal(size=(2, 3, 96, 96)).astype(np.float32))
+    export_onnx(src, x[:1], str(tmp_path / "hand.onnx"))
+    return src, x
+
+
 def test_light_head_starts_from_a_full_head_export_but_its_head(tmp_path):
     """A "dws"-head hand net warm-started from a "conv"-head export: the encoder and top-down path are the
     export's (same features), the output 1x1 layer is the old one's, the new depthwise and pointwise layers
@@ -187,16 +208,7 @@ def test_light_head_starts_from_a_full_head_export_but_its_head(tmp_path):
     from pointcog.train.detector import HAND_WIDTHS
     from pointcog.train.nets import CenterNet, export_onnx, warm_start
 
-    torch.manual_seed(5)
-    src = CenterNet(HAND_WIDTHS)
-    for m in src.modules():  # trained-like statistics, so the export folds real numbers into each conv
-        if isinstance(m, torch.nn.BatchNorm2d):
-            m.running_mean.uniform_(-0.2, 0.2)
-            m.running_var.uniform_(0.5, 1.5)
-            m.bias.data.uniform_(-0.1, 0.1)
-    src.eval()
-    x = torch.from_numpy(np.random.default_rng(6).normal(size=(2, 3, 96, 96)).astype(np.float32))
-    export_onnx(src, x[:1], str(tmp_path / "hand.onnx"))
+    src, x = _exported_hand_net(tmp_path, seed=5, head="conv")
     dst = CenterNet(HAND_WIDTHS, head="dws")
     fresh = [p.detach().clone() for p in dst.head[0].parameters()]
     assert warm_start(dst, str(tmp_path), "hand", x, log=lambda _: None) is True
@@ -467,18 +479,9 @@ def test_deep_hand_net_grows_from_a_shallow_export_with_the_same_output(tmp_path
     pytest.importorskip("onnx")
 
     from pointcog.train.detector import HAND_WIDTHS
-    from pointcog.train.nets import CenterNet, export_onnx, freeze_batchnorm, warm_start
+    from pointcog.train.nets import CenterNet, freeze_batchnorm, warm_start
 
-    torch.manual_seed(7)
-    src = CenterNet(HAND_WIDTHS, head="dws")
-    for m in src.modules():
-        if isinstance(m, torch.nn.BatchNorm2d):
-            m.running_mean.uniform_(-0.2, 0.2)
-            m.running_var.uniform_(0.5, 1.5)
-            m.bias.data.uniform_(-0.1, 0.1)
-    src.eval()
-    x = torch.from_numpy(np.random.default_rng(8).normal(size=(2, 3, 96, 96)).astype(np.float32))
-    export_onnx(src, x[:1], str(tmp_path / "hand.onnx"))
+    src, x = _exported_hand_net(tmp_path, seed=7, head="dws")
     with torch.no_grad():
         want = src(x).numpy()
     dst = CenterNet(HAND_WIDTHS, deep=True, head="dws")
