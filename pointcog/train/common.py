@@ -24,7 +24,7 @@ class Frames:
     index: list[int]
     #: (H,W) bool masks of the person's skin (see :func:`skin_pixels`), when loaded with ``masks=True``
     hand_mask: list[np.ndarray] = field(default_factory=list)
-    #: (H,W) bool masks of the person's other pixels (clothes, hair), when loaded with ``masks=True``
+    #: (H,W) bool masks of the person's other pixels (clothes, hair), when loaded with ``clothes=True``
     clothes_mask: list[np.ndarray] = field(default_factory=list)
 
 
@@ -48,10 +48,13 @@ def skin_pixels(rgb: np.ndarray, ids: np.ndarray, chroma_tol: float = 0.035) -> 
     return out
 
 
-def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: int = 0, masks: bool = False) -> Frames:
-    """RGB images and truth boxes of a dataset folder (no depth; the hands' masks only with ``masks``)."""
+def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: int = 0, masks: bool = False,
+                clothes: bool = False) -> Frames:
+    """RGB images and truth boxes of a dataset folder (no depth; the skin masks only with ``masks``, the clothes
+    masks, which imply them, only with ``clothes``)."""
+    masks = masks or clothes
     if "," in str(root):  # several folders, joined in order
-        parts = [load_frames(r, splits, limit, masks) for r in str(root).split(",") if r]
+        parts = [load_frames(r, splits, limit, masks, clothes) for r in str(root).split(",") if r]
         out = Frames([], [], [], [], [], [], [], [])
         for p in parts:
             for k in out.__dataclass_fields__:
@@ -83,7 +86,8 @@ def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: 
         if masks:
             ids = read_png(root / frame_path("mask", f["index"]), 1, np.uint16)
             out.hand_mask.append(skin_pixels(out.rgb[-1], ids))
-            out.clothes_mask.append((ids == PERSON_ID) & ~out.hand_mask[-1])
+            if clothes:
+                out.clothes_mask.append((ids == PERSON_ID) & ~out.hand_mask[-1])
         if limit and len(out.rgb) >= limit:
             break
     return out

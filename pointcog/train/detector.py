@@ -189,7 +189,7 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
     write human.onnx and hand.onnx into ``out``. ``sat_max``, ``hue_deg``: wider photometric jitter; ``skin``:
     half the samples see the person's skin times a gain from this range (reads the instance masks); ``aspect``:
     the human net's width jitter."""
-    fr = load_frames(data, ("train",), limit=limit, masks=skin is not None or (clothes_skin > 0 and only != "human"))
+    fr = load_frames(data, ("train",), limit=limit, masks=skin is not None, clothes=clothes_skin > 0 and only != "human")
     log(f"loaded {len(fr.rgb)} training frames from {data}")
     outd = Path(out)
     info = {}

@@ -218,9 +218,8 @@ def _grow_from_onnx(net: "CenterNet", onnx_file: str, example: torch.Tensor, nam
     load_onnx_weights(old, onnx_file, example)  # checks the import against onnxruntime
     state = old.state_dict()
     if old.head_kind != net.head_kind:
-        state = {k: v for k, v in state.items() if not k.startswith("head.")}
-        state.update({k.replace(f"head.{len(old.head) - 1}.", f"head.{len(net.head) - 1}."): v
-                      for k, v in old.state_dict().items() if k.startswith(f"head.{len(old.head) - 1}.")})
+        out_old, out_new = f"head.{len(old.head) - 1}.", f"head.{len(net.head) - 1}."
+        state = {k.replace(out_old, out_new): v for k, v in state.items() if not k.startswith("head.") or k.startswith(out_old)}
     missing = net.load_state_dict(state, strict=False).missing_keys
     if net.deep and not old.deep:
         with torch.no_grad():
