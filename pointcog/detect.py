@@ -92,6 +92,7 @@ import cv2
 import numpy as np
 
 from pointcog.stage import StageResult, Stopwatch
+from pointcog.types import INSTANCE_IDS
 
 Box = tuple[float, float, float, float]
 CLASSES = ("hand", "human")
@@ -145,6 +146,9 @@ class DetectorConfig:
     refine_weight: float = 0.3  # chosen on validation splits (0.3 > 0.5 > 0.7 > 1; held-out-sampler dev sets agree)
     #: How far the box moves towards the refiner's regression (1: all the way, 0: the box is kept).
     refine_box: float = 1.0
+    #: Times the refiner looks again at the box it moved (Cascade R-CNN's iteration): scores are fused on the
+    #: first look only; each later look only moves the box.
+    refine_passes: int = 1
     #: Second stage for humans (``human_refine`` model, when listed): the same on each human candidate, before
     #: the hand crops are cut from the human boxes; ``human_candidates`` are refined, ``max_humans`` kept.
     human_refine_weight: float = 0.5
@@ -453,7 +457,11 @@ class Detector:
         """The second stage on candidate hand boxes (n,4): regressed boxes and fused scores."""
         if self.refine is None or cfg.refine_weight <= 0 or len(boxes) == 0:
             return boxes, scores
-        return refine_boxes(self.refine, rgb, boxes, scores, cfg.refine_weight, cfg.refine_box, *REFINE_SQUARES["hand"])
+        boxes, scores = refine_boxes(self.refine, rgb, boxes, scores, cfg.refine_weight, cfg.refine_box,
+                                     *REFINE_SQUARES["hand"])
+        for _ in range(cfg.refine_passes - 1):
+            boxes, _unused = refine_boxes(self.refine, rgb, boxes, scores, 0.0, cfg.refine_box, *REFINE_SQUARES["hand"])
+        return boxes, scores
 
     def refine_humans(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray,
                       cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -540,51 +548,129 @@ __all__ = ["CLASSES", "Detections", "Detector", "DetectorConfig", "crop_square",
 # --------------------------------------------------------------------------- evaluation (pointcog eval detect)
 
 
-def evaluate(samples, detector: Detector, log=None) -> dict:
+def mask_box(mask: np.ndarray | None, instance_id: int) -> Box | None:
+    """xyxy box (pixel edges, like the truth boxes) of the pixels of ``instance_id`` in an instance mask, or None."""
+    if mask is None:
+        return None
+    rows = np.flatnonzero((mask == instance_id).any(axis=1))
+    if len(rows) == 0:
+        return None
+    cols = np.flatnonzero((mask[rows[0]:rows[-1] + 1] == instance_id).any(axis=0))
+    return (float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1))
+
+
+#: Hand boxes per frame the evaluation keeps (the run-time default keeps 3). COCO's protocol counts up to 100
+#: per image; 10 is where the curve stops growing: held-out (seed 9119) hand AP50 0.9284 with 3, 0.9327 with
+#: 6 or 10 or 20 (recall at IoU 0.5 0.946 -> 0.952).
+EVAL_MAX_HANDS = 10
+
+
+def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HANDS) -> dict:
     """COCO-style AP at IoU 0.5 (pycocotools) per class and, for hands, per distance band; median ms per frame.
 
     ``samples`` are :class:`pointcog.data.Sample`; ground truth = their truth boxes. The detector runs with
-    low thresholds so that the whole precision-recall curve is measured.
+    low thresholds and up to ``max_hands`` hand boxes per frame so that the whole precision-recall curve is
+    measured (the time per frame is therefore that of the evaluation settings, above the run-time default's).
+
+    ``ap50`` is strict: only the gesturing hand is a hand, so a box on the person's other hand counts as a false
+    positive. ``ap50_other_hand_ignored`` also reads the other hand's visible pixels from the instance mask and
+    makes them a COCO ignore region (``iscrowd``): a box on it counts neither for nor against. That is how COCO
+    treats a real object left unlabelled, and it matters most where the "gesturing" hand is a label coin toss
+    (the relaxed gesture: both arms hang alike). Both are reported; the issue's targets are read on ``ap50``.
     """
-    import contextlib
-    import io
     from dataclasses import replace
 
-    from pycocotools.coco import COCO
-    from pycocotools.cocoeval import COCOeval
-
-    cfg = replace(detector.config, human_threshold=0.05, hand_threshold=0.02)
-    images, anns, dets, ms, bands = [], [], [], [], {}
+    cfg = replace(detector.config, human_threshold=0.05, hand_threshold=0.02, max_hands=max_hands)
+    images, anns, others, dets, ms, bands = [], [], [], [], [], {}
     cat = {"hand": 1, "human": 2}
+
+    def ann(image_id: int, category: int, box, crowd: int) -> dict:
+        x0, y0, x1, y1 = (float(v) for v in box)
+        return {"image_id": image_id, "category_id": category, "iscrowd": crowd, "bbox": [x0, y0, x1 - x0, y1 - y0],
+                "area": (x1 - x0) * (y1 - y0)}
+
     for n, s in enumerate(samples):
         h, w = s.frame.rgb.shape[:2]
-        images.append({"id": int(s.index), "width": int(w), "height": int(h)})
-        bands.setdefault(str(s.truth.band), []).append(int(s.index))
+        image_id = int(s.index)
+        images.append({"id": image_id, "width": int(w), "height": int(h)})
+        bands.setdefault(str(s.truth.band), []).append(image_id)
         for name, box in (("hand", s.truth.hand_box), ("human", s.truth.human_box)):
             if box is not None:
-                x0, y0, x1, y1 = (float(v) for v in box)
-                anns.append({"id": len(anns) + 1, "image_id": int(s.index), "category_id": cat[name], "iscrowd": 0,
-                             "bbox": [x0, y0, x1 - x0, y1 - y0], "area": (x1 - x0) * (y1 - y0)})
+                anns.append(ann(image_id, cat[name], box, 0))
+        other = mask_box(getattr(s, "mask", None), INSTANCE_IDS["other_hand"])
+        if other is not None:
+            others.append(ann(image_id, cat["hand"], other, 1))
         r = detector.run(s.frame.rgb, cfg)
         ms.append(r.ms)
         for b, sc, c in zip(r.boxes, r.scores, r.classes):
-            dets.append({"image_id": int(s.index), "category_id": cat[c], "score": float(sc),
+            dets.append({"image_id": image_id, "category_id": cat[c], "score": float(sc),
                          "bbox": [float(b[0]), float(b[1]), float(b[2] - b[0]), float(b[3] - b[1])]})
         if log is not None and (n + 1) % 100 == 0:
             log(f"  {n + 1} frames")
-    gt = COCO()
-    gt.dataset = {"images": images, "annotations": anns, "categories": [{"id": 1, "name": "hand"}, {"id": 2, "name": "human"}]}
-    with contextlib.redirect_stdout(io.StringIO()):
-        gt.createIndex()
-        dt = gt.loadRes(dets) if dets else None
+    strict = _Coco50(images, anns, dets)
+    ignored = _Coco50(images, anns + others, dets)
+    all_ids = [im["id"] for im in images]
+    return {
+        "ap50": {"hand": strict.ap50(1, all_ids), "human": strict.ap50(2, all_ids)},
+        "ap50_by_band": {b: {"hand": strict.ap50(1, ids), "human": strict.ap50(2, ids), "n": len(ids)}
+                         for b, ids in sorted(bands.items())},
+        "recall50": {"hand": strict.recall50(1, all_ids), "human": strict.recall50(2, all_ids)},
+        "ap50_other_hand_ignored": {"hand": ignored.ap50(1, all_ids),
+                                    **{b: ignored.ap50(1, ids) for b, ids in sorted(bands.items())}},
+        "frames_with_other_hand": len(others),
+        "ms_per_frame": float(np.median(ms)) if ms else None,
+        "ms_p90": float(np.percentile(ms, 90)) if ms else None,
+        "n_frames": len(images),
+        "threads": detector.config.threads,
+    }
 
-    def ap50(cat_id: int, img_ids: list[int]) -> float | None:
-        if not any(a["category_id"] == cat_id and a["image_id"] in set(img_ids) for a in anns):
-            return None
-        if dt is None:
-            return 0.0
+
+class _Coco50:
+    """pycocotools AP at IoU 0.5 over given images (one area range, 100 detections per image)."""
+
+    def __init__(self, images: list[dict], anns: list[dict], dets: list[dict]) -> None:
+        import contextlib
+        import io
+
+        from pycocotools.coco import COCO
+
+        self.anns = [{**a, "id": i + 1} for i, a in enumerate(anns)]
+        self._cache: dict[tuple, tuple[float | None, float | None]] = {}
+        self.gt = COCO()
+        self.gt.dataset = {"images": images, "annotations": self.anns,
+                           "categories": [{"id": 1, "name": "hand"}, {"id": 2, "name": "human"}]}
         with contextlib.redirect_stdout(io.StringIO()):
-            E = COCOeval(gt, dt, "bbox")
+            self.gt.createIndex()
+            self.dt = self.gt.loadRes(dets) if dets else None
+
+    def ap50(self, cat_id: int, img_ids: list[int]) -> float | None:
+        """None when no (non-ignored) object of ``cat_id`` is in ``img_ids``; 0.0 when nothing was detected."""
+        return self.evaluate(cat_id, img_ids)[0]
+
+    def recall50(self, cat_id: int, img_ids: list[int]) -> float | None:
+        """The share of objects matched by any box at IoU 0.5: the ceiling of AP50."""
+        return self.evaluate(cat_id, img_ids)[1]
+
+    def evaluate(self, cat_id: int, img_ids: list[int]) -> tuple[float | None, float | None]:
+        """(AP50, recall at IoU 0.5) of one category over ``img_ids``, cached."""
+        key = (cat_id, tuple(img_ids))
+        if key not in self._cache:
+            self._cache[key] = self._evaluate(cat_id, img_ids)
+        return self._cache[key]
+
+    def _evaluate(self, cat_id: int, img_ids: list[int]) -> tuple[float | None, float | None]:
+        import contextlib
+        import io
+
+        from pycocotools.cocoeval import COCOeval
+
+        ids = set(img_ids)
+        if not any(a["category_id"] == cat_id and not a["iscrowd"] and a["image_id"] in ids for a in self.anns):
+            return None, None
+        if self.dt is None:
+            return 0.0, 0.0
+        with contextlib.redirect_stdout(io.StringIO()):
+            E = COCOeval(self.gt, self.dt, "bbox")
             E.params.catIds = [cat_id]
             E.params.imgIds = img_ids
             E.params.iouThrs = np.array([0.5])
@@ -595,14 +681,4 @@ def evaluate(samples, detector: Detector, log=None) -> dict:
             E.accumulate()
         p = E.eval["precision"][0, :, 0, 0, 0]
         p = p[p > -1]
-        return float(p.mean()) if len(p) else 0.0
-
-    all_ids = [im["id"] for im in images]
-    return {
-        "ap50": {"hand": ap50(1, all_ids), "human": ap50(2, all_ids)},
-        "ap50_by_band": {b: {"hand": ap50(1, ids), "human": ap50(2, ids), "n": len(ids)} for b, ids in sorted(bands.items())},
-        "ms_per_frame": float(np.median(ms)) if ms else None,
-        "ms_p90": float(np.percentile(ms, 90)) if ms else None,
-        "n_frames": len(images),
-        "threads": detector.config.threads,
-    }
+        return (float(p.mean()) if len(p) else 0.0), max(float(E.eval["recall"][0, 0, 0, 0]), 0.0)

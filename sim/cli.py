@@ -325,10 +325,16 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
             return 0
         pct = lambda v: "-" if v is None else f"{100 * v:.1f}%"  # noqa: E731
         print(f"detection on {res['n_frames']} frames of {args.data}: COCO AP at IoU 0.5 (pycocotools)")
-        print(f"  {'band':6s} {'n':>5s} {'hand':>7s} {'human':>7s}")
-        print(f"  {'all':6s} {res['n_frames']:5d} {pct(res['ap50']['hand']):>7s} {pct(res['ap50']['human']):>7s}")
+        ignored = res["ap50_other_hand_ignored"]
+        print(f"  {'band':6s} {'n':>5s} {'hand':>7s} {'human':>7s} {'hand*':>7s}")
+        print(f"  {'all':6s} {res['n_frames']:5d} {pct(res['ap50']['hand']):>7s} {pct(res['ap50']['human']):>7s} "
+              f"{pct(ignored['hand']):>7s}")
         for band, e in res["ap50_by_band"].items():
-            print(f"  {band:6s} {e['n']:5d} {pct(e['hand']):>7s} {pct(e['human']):>7s}")
+            print(f"  {band:6s} {e['n']:5d} {pct(e['hand']):>7s} {pct(e['human']):>7s} {pct(ignored.get(band)):>7s}")
+        print(f"  recall at IoU 0.5 (any box, the ceiling of AP50): hand {pct(res['recall50']['hand'])}, "
+              f"human {pct(res['recall50']['human'])}")
+        print(f"  hand*: the person's other hand (visible in {res['frames_with_other_hand']} frames) is an ignore region, "
+              "not a false positive")
         print(f"  {res['ms_per_frame']:.2f} ms per frame (median, p90 {res['ms_p90']:.2f}; {res['threads']} onnxruntime thread(s))")
         return 0
     res = evaluate_gesture(samples, model)

@@ -103,6 +103,63 @@ def test_detections_best_and_crop_geometry():
     assert side >= 96 and x0 <= 300 and y0 <= 200 and x0 + side >= 340 and y0 + side >= 300
 
 
+def test_mask_box_is_the_visible_pixels_edges():
+    from pointcog.detect import mask_box
+
+    mask = np.zeros((48, 64), np.uint16)
+    mask[10:20, 30:34] = 6
+    mask[5, 2] = 5
+    assert mask_box(mask, 6) == (30.0, 10.0, 34.0, 20.0)
+    assert mask_box(mask, 5) == (2.0, 5.0, 3.0, 6.0)
+    assert mask_box(mask, 7) is None and mask_box(None, 6) is None
+
+
+def test_evaluation_counts_the_other_hand_as_false_positive_or_ignores_it():
+    """Analytic AP: frame 0 has the gesturing hand at H and the other hand at O; the detector puts its best box on O.
+
+    Ranked hand boxes: O (0.9), H (0.8), H2 (0.7, frame 1), clutter C (0.6, frame 1). Strict: FP, TP, TP, FP, so
+    the interpolated precision is 2/3 at every recall level: AP 0.667. With O an ignore region: TP, TP, FP: AP 1.
+    """
+    pytest.importorskip("pycocotools", reason="pycocotools is in the dev extra")
+    from types import SimpleNamespace
+
+    from pointcog.detect import DetectorConfig, evaluate
+    from pointcog.types import INSTANCE_IDS
+
+    H, O, H2, C, P = (100, 100, 120, 124), (300, 200, 318, 222), (50, 60, 62, 74), (500, 400, 520, 420), (40, 20, 340, 460)
+    masks = [np.zeros((480, 640), np.uint16) for _ in range(2)]
+    masks[0][O[1]:O[3], O[0]:O[2]] = INSTANCE_IDS["other_hand"]
+    outputs = {0: [(O, 0.9, "hand"), (H, 0.8, "hand"), (P, 0.95, "human")], 1: [(H2, 0.7, "hand"), (C, 0.6, "hand")]}
+
+    class FakeDetector:
+        config = DetectorConfig()
+
+        def run(self, rgb, cfg):
+            rows = outputs[int(rgb[0, 0, 0])]
+            return Detections(found=True, boxes=np.array([r[0] for r in rows], np.float32), scores=np.array([r[1] for r in rows]),
+                              classes=tuple(r[2] for r in rows), ms=1.0)
+
+    samples = []
+    for i, (hand, human) in enumerate(((H, P), (H2, None))):
+        rgb = np.full((480, 640, 3), i, np.uint8)
+        truth = SimpleNamespace(hand_box=hand, human_box=human, band="far" if i else "close")
+        samples.append(SimpleNamespace(index=i, frame=SimpleNamespace(rgb=rgb), truth=truth, mask=masks[i]))
+    res = evaluate(samples, FakeDetector())
+    assert res["ap50"]["hand"] == pytest.approx(2 / 3, abs=1e-6)
+    assert res["ap50_other_hand_ignored"]["hand"] == pytest.approx(1.0)
+    assert res["ap50"]["human"] == pytest.approx(1.0)
+    assert res["ap50_by_band"]["close"]["hand"] == pytest.approx(0.5, abs=0.01)  # FP first, then the TP
+    assert res["ap50_other_hand_ignored"]["close"] == pytest.approx(1.0)
+    assert res["ap50_other_hand_ignored"]["far"] == pytest.approx(1.0)  # no other hand there: the same as strict
+    assert res["ap50_by_band"]["far"]["human"] is None and res["frames_with_other_hand"] == 1
+    assert res["recall50"] == {"hand": 1.0, "human": 1.0}
+    outputs[1] = [(C, 0.6, "hand")]  # frame 1's hand is never found: recall 1/2 caps AP (FP O, TP H; then nothing)
+    res = evaluate(samples, FakeDetector())
+    assert res["recall50"]["hand"] == pytest.approx(0.5)
+    assert res["ap50"]["hand"] == pytest.approx(51 / 101 * 0.5, abs=1e-6)
+    assert res["ap50_other_hand_ignored"]["hand"] == pytest.approx(51 / 101, abs=1e-6)
+
+
 def test_pipeline_takes_the_boxes_from_the_detector(make_sim, scenes_dir, detector):
     from pointcog.pipeline import Pipeline
 
