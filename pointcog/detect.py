@@ -146,9 +146,6 @@ class DetectorConfig:
     refine_weight: float = 0.3  # chosen on validation splits (0.3 > 0.5 > 0.7 > 1; held-out-sampler dev sets agree)
     #: How far the box moves towards the refiner's regression (1: all the way, 0: the box is kept).
     refine_box: float = 1.0
-    #: Times the refiner looks again at the box it moved (Cascade R-CNN's iteration): scores are fused on the
-    #: first look only; each later look only moves the box.
-    refine_passes: int = 1
     #: Second stage for humans (``human_refine`` model, when listed): the same on each human candidate, before
     #: the hand crops are cut from the human boxes; ``human_candidates`` are refined, ``max_humans`` kept.
     human_refine_weight: float = 0.5
@@ -457,11 +454,7 @@ class Detector:
         """The second stage on candidate hand boxes (n,4): regressed boxes and fused scores."""
         if self.refine is None or cfg.refine_weight <= 0 or len(boxes) == 0:
             return boxes, scores
-        boxes, scores = refine_boxes(self.refine, rgb, boxes, scores, cfg.refine_weight, cfg.refine_box,
-                                     *REFINE_SQUARES["hand"])
-        for _ in range(cfg.refine_passes - 1):
-            boxes, _unused = refine_boxes(self.refine, rgb, boxes, scores, 0.0, cfg.refine_box, *REFINE_SQUARES["hand"])
-        return boxes, scores
+        return refine_boxes(self.refine, rgb, boxes, scores, cfg.refine_weight, cfg.refine_box, *REFINE_SQUARES["hand"])
 
     def refine_humans(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray,
                       cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
