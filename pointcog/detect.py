@@ -66,7 +66,12 @@ crop it came from (``hand_human_weight``).
    training), the human refiner retrained on the new net's candidates: on the
    2,000-frame held-out set human AP50 0.961 -> 0.975 (its 41 % of frames with a lamp
    in view 0.909 -> 0.945, the others 0.989 either way), dev 0.963 -> 0.975
-   (``benchmarks/ap_in_view.py`` prints the split).
+   (``benchmarks/ap_in_view.py`` prints the split). Session 10: the human net and
+   refiner retrained with far-band floor lights added to the close-band ones, and the
+   hand refiner (until then session 3's, trained on that session's hand net) retrained
+   on the current hand net's candidates over the same 14 folders: 2,000 held-out
+   frames, hand AP50 0.933 -> 0.944 (far band 0.920 -> 0.937), human 0.975 -> 0.978
+   (dev 2,400 frames: hand 0.935 -> 0.938, human 0.974 -> 0.977).
 
 Only the gesturing hand is labelled in training; the other hand is a negative, so
 when both are visible the gesturing one scores higher (with the "relaxed" gesture
