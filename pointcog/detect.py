@@ -129,7 +129,10 @@ class DetectorConfig:
     hand_threshold: float = 0.3
     max_humans: int = 2
     max_hands: int = 3
-    nms_iou: float = 0.5
+    #: Boxes of a class overlapping a better one more than this are dropped. Chosen on the dev sets (2,400
+    #: frames, session 10's models): 0.5 / 0.6 / 0.7 / 0.8 give human AP50 0.977 / 0.985 / 0.985 / 0.975 and
+    #: hand 0.938 / 0.940 / 0.938 / 0.936: at 0.5 a right body box was often suppressed by a wrong-extent one.
+    nms_iou: float = 0.6
     #: A hand box lying mostly (this share of its area) inside a larger hand box is a part of it (a fingertip
     #: peak): it is dropped and the larger box keeps the higher score. 0 turns this off.
     part_inside: float = 0.0  # measured: 0.7 fixes split fingertips at close range but costs mid/far AP
