@@ -22,7 +22,6 @@ import json
 import os
 import sys
 from collections import Counter, defaultdict
-from dataclasses import replace
 from pathlib import Path
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
@@ -63,10 +62,10 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from pointcog.data import Dataset
-    from pointcog.detect import Detector
+    from pointcog.detect import Detector, eval_config
 
     det = Detector.load(args.models, threads=1)
-    cfg = replace(det.config, human_threshold=0.05, hand_threshold=0.02)  # as pointcog eval detect
+    cfg = eval_config(det.config)  # as pointcog eval detect
     table: dict[str, Counter] = defaultdict(Counter)
     dirs = [d for d in args.data.split(",") if d]
     for d in dirs:

@@ -566,6 +566,13 @@ def mask_box(mask: np.ndarray | None, instance_id: int) -> Box | None:
 EVAL_MAX_HANDS = 10
 
 
+def eval_config(config: DetectorConfig, max_hands: int = EVAL_MAX_HANDS) -> DetectorConfig:
+    """The evaluation's settings: thresholds low enough to draw the whole precision-recall curve, ``max_hands``."""
+    from dataclasses import replace
+
+    return replace(config, human_threshold=0.05, hand_threshold=0.02, max_hands=max_hands)
+
+
 def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HANDS) -> dict:
     """COCO-style AP at IoU 0.5 (pycocotools) per class and, for hands, per distance band; median ms per frame.
 
@@ -579,9 +586,7 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
     treats a real object left unlabelled, and it matters most where the "gesturing" hand is a label coin toss
     (the relaxed gesture: both arms hang alike). Both are reported; the issue's targets are read on ``ap50``.
     """
-    from dataclasses import replace
-
-    cfg = replace(detector.config, human_threshold=0.05, hand_threshold=0.02, max_hands=max_hands)
+    cfg = eval_config(detector.config, max_hands)
     images, anns, others, dets, ms, bands = [], [], [], [], [], {}
     cat = {"hand": 1, "human": 2}
 
@@ -611,13 +616,14 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
     strict = _Coco50(images, anns, dets)
     ignored = _Coco50(images, anns + others, dets)
     all_ids = [im["id"] for im in images]
+    (hand_ap, hand_recall), (human_ap, human_recall) = strict.ap_recall50(1, all_ids), strict.ap_recall50(2, all_ids)
     return {
-        "ap50": {"hand": strict.ap50(1, all_ids), "human": strict.ap50(2, all_ids)},
-        "ap50_by_band": {b: {"hand": strict.ap50(1, ids), "human": strict.ap50(2, ids), "n": len(ids)}
+        "ap50": {"hand": hand_ap, "human": human_ap},
+        "ap50_by_band": {b: {"hand": strict.ap_recall50(1, ids)[0], "human": strict.ap_recall50(2, ids)[0], "n": len(ids)}
                          for b, ids in sorted(bands.items())},
-        "recall50": {"hand": strict.recall50(1, all_ids), "human": strict.recall50(2, all_ids)},
-        "ap50_other_hand_ignored": {"hand": ignored.ap50(1, all_ids),
-                                    **{b: ignored.ap50(1, ids) for b, ids in sorted(bands.items())}},
+        "recall50": {"hand": hand_recall, "human": human_recall},
+        "ap50_other_hand_ignored": {"hand": ignored.ap_recall50(1, all_ids)[0],
+                                    **{b: ignored.ap_recall50(1, ids)[0] for b, ids in sorted(bands.items())}},
         "frames_with_other_hand": len(others),
         "ms_per_frame": float(np.median(ms)) if ms else None,
         "ms_p90": float(np.percentile(ms, 90)) if ms else None,
@@ -636,7 +642,6 @@ class _Coco50:
         from pycocotools.coco import COCO
 
         self.anns = [{**a, "id": i + 1} for i, a in enumerate(anns)]
-        self._cache: dict[tuple, tuple[float | None, float | None]] = {}
         self.gt = COCO()
         self.gt.dataset = {"images": images, "annotations": self.anns,
                            "categories": [{"id": 1, "name": "hand"}, {"id": 2, "name": "human"}]}
@@ -644,22 +649,9 @@ class _Coco50:
             self.gt.createIndex()
             self.dt = self.gt.loadRes(dets) if dets else None
 
-    def ap50(self, cat_id: int, img_ids: list[int]) -> float | None:
-        """None when no (non-ignored) object of ``cat_id`` is in ``img_ids``; 0.0 when nothing was detected."""
-        return self.evaluate(cat_id, img_ids)[0]
-
-    def recall50(self, cat_id: int, img_ids: list[int]) -> float | None:
-        """The share of objects matched by any box at IoU 0.5: the ceiling of AP50."""
-        return self.evaluate(cat_id, img_ids)[1]
-
-    def evaluate(self, cat_id: int, img_ids: list[int]) -> tuple[float | None, float | None]:
-        """(AP50, recall at IoU 0.5) of one category over ``img_ids``, cached."""
-        key = (cat_id, tuple(img_ids))
-        if key not in self._cache:
-            self._cache[key] = self._evaluate(cat_id, img_ids)
-        return self._cache[key]
-
-    def _evaluate(self, cat_id: int, img_ids: list[int]) -> tuple[float | None, float | None]:
+    def ap_recall50(self, cat_id: int, img_ids: list[int]) -> tuple[float | None, float | None]:
+        """(AP50, recall at IoU 0.5: the share of objects any box matches, the ceiling of AP50) of one category
+        over ``img_ids``; (None, None) when no non-ignored object of it is there, (0, 0) when nothing was detected."""
         import contextlib
         import io
 
