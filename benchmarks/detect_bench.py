@@ -68,8 +68,10 @@ def main() -> int:
         det.run(rgb)
     frame_ms, one_stage_ms, human_ms, hand_ms, refine_ms, human_refine_ms, crop_ms = [], [], [], [], [], [], []
     hx = np.zeros((1, 3, det.hand_size, det.hand_size), np.float32)
-    rx = np.zeros((6, 3, D.REFINE_INPUT, D.REFINE_INPUT), np.float32)  # three candidates and their mirror images
-    ux = np.zeros((8, 3, D.REFINE_INPUT, D.REFINE_INPUT), np.float32)  # four human candidates and their mirror images
+    rs = D.input_side(det.refine, D.REFINE_INPUT) if det.refine is not None else D.REFINE_INPUT
+    us = D.input_side(det.human_refine, D.REFINE_INPUT) if det.human_refine is not None else D.REFINE_INPUT
+    rx = np.zeros((6, 3, rs, rs), np.float32)  # three candidates and their mirror images
+    ux = np.zeros((8, 3, us, us), np.float32)  # four human candidates and their mirror images
     from dataclasses import replace
 
     one_stage = replace(det.config, refine_weight=0.0, human_refine_weight=0.0)

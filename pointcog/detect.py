@@ -108,7 +108,7 @@ HAND_INPUT = 192  # default side of the hand net's square input (a model's own i
 STRIDE = 4  # output stride of both nets
 CROP_PAD = 0.12  # crop margin around a human box, as a fraction of its longer side, each side
 MIN_CROP = 96.0  # smallest crop side in frame pixels (never upsample more than 2x)
-REFINE_INPUT = 64  # side of the box refiner's square input
+REFINE_INPUT = 64  # default side of a box refiner's square input (a model's own input size, read from its ONNX file, wins)
 REFINE_SCALE = 2.0  # the refiner's crop: this many times a candidate box's longer side, centred on it
 REFINE_MIN = 24.0  # smallest refiner crop side in frame pixels
 REFINE_GAIN = 4.0  # the refiner regresses (truth - candidate) edges in crop units times this
@@ -289,13 +289,20 @@ def refine_outputs(out: np.ndarray, n: int, flip: bool) -> tuple[np.ndarray, np.
     return 1.0 / (1.0 + np.exp(-logit)), d
 
 
+def input_side(session: object, default: int) -> int:
+    """Side of a net's square input as its ONNX file declares it (``default`` when the file leaves it open)."""
+    side = session.get_inputs()[0].shape[-1]  # type: ignore[attr-defined]
+    return int(side) if isinstance(side, int) and side > 0 else default
+
+
 def refine_boxes(session: object, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, weight: float, box_gain: float,
                  scale: float, min_side: float) -> tuple[np.ndarray, np.ndarray]:
     """A refiner net on candidate boxes (n,4): each box's square (``scale`` x its longer side, at least
-    ``min_side``) and its mirror image in one batch; boxes moved by ``box_gain`` x the regressed edge deltas,
-    scores fused as score ** (1 - weight) * P ** weight."""
+    ``min_side``, resampled to the net's input side) and its mirror image in one batch; boxes moved by
+    ``box_gain`` x the regressed edge deltas, scores fused as score ** (1 - weight) * P ** weight."""
     squares = [refine_square(tuple(b), scale, min_side) for b in boxes]
-    batch = mirrored_batch([warp_crop(rgb, *sq, size=REFINE_INPUT) for sq in squares], True)
+    size = input_side(session, REFINE_INPUT)
+    batch = mirrored_batch([warp_crop(rgb, *sq, size=size) for sq in squares], True)
     name = session.get_inputs()[0].name  # type: ignore[attr-defined]
     p, d = refine_outputs(session.run(None, {name: batch})[0], len(boxes), True)  # type: ignore[attr-defined]
     sq = np.array(squares, np.float64)
@@ -438,9 +445,8 @@ class Detector:
         self.config = config
         self._human_in = human_session.get_inputs()[0].name  # type: ignore[attr-defined]
         self._hand_in = hand_session.get_inputs()[0].name  # type: ignore[attr-defined]
-        side = hand_session.get_inputs()[0].shape[-1]  # type: ignore[attr-defined]
         #: side of the hand net's square input: the crop resolution it was trained for
-        self.hand_size = int(side) if isinstance(side, int) and side > 0 else HAND_INPUT
+        self.hand_size = input_side(hand_session, HAND_INPUT)
 
     @classmethod
     def load(cls, models_dir: str | Path | None = None, config: DetectorConfig = DetectorConfig(),
@@ -543,7 +549,7 @@ def run(frame: object, detector: Detector | None = None) -> Detections:
 _DEFAULT: Detector | None = None
 
 __all__ = ["CLASSES", "Detections", "Detector", "DetectorConfig", "crop_square", "decode", "human_input", "iou", "normalise",
-           "mirror_edges", "refine_outputs", "refine_square", "run", "to_crop", "warp_crop", "whole_frame_square"]
+           "input_side", "mirror_edges", "refine_outputs", "refine_square", "run", "to_crop", "warp_crop", "whole_frame_square"]
 
 
 # --------------------------------------------------------------------------- evaluation (pointcog eval detect)

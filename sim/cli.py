@@ -389,7 +389,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
         info = {f"{args.kind}_refine": train_refiner(args.data, str(out), epochs=args.epochs or 12, seed=args.seed,
                                                      threads=args.threads, lr=args.lr or 3e-3, models_dir=args.models,
-                                                     skin=args.skin_gain, kind=args.kind)}
+                                                     skin=args.skin_gain, kind=args.kind,
+                                                     side=args.refine_input)}
     else:
         from pointcog.train.gesture import train as train_gesture
 
@@ -400,6 +401,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     cmd += (f" --init {args.init}" if args.init else "") + (f" --lr {args.lr}" if args.lr else "")
     cmd += f" --models {args.models}" if args.what == "refiner" and args.models else ""
     cmd += f" --kind {args.kind}" if args.what == "refiner" and args.kind != "hand" else ""
+    cmd += f" --refine-input {args.refine_input}" if args.what == "refiner" and args.refine_input != 64 else ""
     cmd += f" --threads {args.threads}" if args.threads != 1 else ""
     if args.what == "detector" and args.only != "human":
         cmd += f" --hand-input {args.hand_input} --hand-window {args.hand_window}"
@@ -535,6 +537,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hue-deg", type=float, default=0.0, help="detector: hue jitter, degrees either way (default 0: none)")
     p.add_argument("--models", default=None, help="refiner: the detector whose candidates it learns to correct (default: the shipped one)")
     p.add_argument("--kind", choices=("hand", "human"), default="hand", help="refiner: which boxes it refines (default: hand)")
+    p.add_argument("--refine-input", type=int, default=64,
+                   help="refiner: side of its square input in pixels, a multiple of 16 (default 64)")
     p.add_argument("--skin-gain", type=_gain_range, default=None, metavar="LO,HI",
                    help="detector, refiner: half the samples see the person's skin times a gain in [LO, HI] (reads the masks)")
     p.set_defaults(func=_cmd_train)

@@ -90,8 +90,9 @@ class GestureNet(nn.Module):
 
 
 class RefineNet(nn.Module):
-    """Candidate crop (3x64x64) -> [logit P(hand), four edge corrections]: the GestureNet trunk to stride 16,
-    then the whole 4x4 map (not pooled: where the hand's edges lie is the answer) through two linear layers."""
+    """Candidate crop (3 x side x side, 64 by default) -> [logit P(hand), four edge corrections]: the GestureNet
+    trunk to stride 16, then the whole (side/16)^2 map (not pooled: where the hand's edges lie is the answer)
+    through two linear layers."""
 
     def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96), side: int = 64) -> None:
         super().__init__()

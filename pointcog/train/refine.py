@@ -88,9 +88,9 @@ def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.G
 
 
 def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed: int,
-                  kind: str = "hand") -> dict[str, np.ndarray]:
-    """Crops (N,64,64,3) uint8, labels (N,), regression targets (N,4) and their mask (N,) for frames ``idx``
-    (and the hands' pixels in each crop (N,64,64) when the frames carry hand masks)."""
+                  kind: str = "hand", side: int = D.REFINE_INPUT) -> dict[str, np.ndarray]:
+    """Crops (N,side,side,3) uint8, labels (N,), regression targets (N,4) and their mask (N,) for frames ``idx``
+    (and the hands' pixels in each crop (N,side,side) when the frames carry hand masks)."""
     rng = np.random.default_rng(seed)
     crops, labels, targets, reg, hands = [], [], [], [], []
     positive = POSITIVE_IOU[kind]
@@ -99,9 +99,9 @@ def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed:
         truth = None if t is None else np.asarray(t, np.float64)
         for b in candidates(fr, i, detector, rng, kind):
             sq = D.refine_square(tuple(b), *D.REFINE_SQUARES[kind])
-            crops.append(D.warp_crop(fr.rgb[i], *sq, size=D.REFINE_INPUT))
+            crops.append(D.warp_crop(fr.rgb[i], *sq, size=side))
             if fr.hand_mask:
-                hands.append(D.warp_crop(fr.hand_mask[i].astype(np.uint8), *sq, size=D.REFINE_INPUT, nearest=True) > 0)
+                hands.append(D.warp_crop(fr.hand_mask[i].astype(np.uint8), *sq, size=side, nearest=True) > 0)
             o = 0.0 if truth is None else float(D.iou(b, truth)[0, 0])
             labels.append(o >= positive)
             if truth is not None:
@@ -128,10 +128,14 @@ def _augment(x: np.ndarray, t: np.ndarray, rng: np.random.Generator, hands: np.n
 
 
 def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1, batch: int = 128, lr: float = 3e-3,
-          models_dir: str | None = None, skin: tuple[float, float] | None = None, kind: str = "hand", log=print) -> dict:
+          models_dir: str | None = None, skin: tuple[float, float] | None = None, kind: str = "hand",
+          side: int = D.REFINE_INPUT, log=print) -> dict:
     """Train on the train split of ``data`` (comma-separated folders are joined) with candidates from the
     detector in ``models_dir`` (default: the shipped one); write {kind}_refine.onnx into ``out``. ``skin``: half
-    the crops see the hands' pixels times a gain from this range (reads the instance masks)."""
+    the crops see the hands' pixels times a gain from this range (reads the instance masks). ``side``: the
+    net's input, a multiple of 16 (the crop is resampled to side x side; run time reads it from the file)."""
+    if side < 32 or side % 16:
+        raise ValueError(f"refiner input side {side}: use a multiple of 16, at least 32 (default {D.REFINE_INPUT})")
     import torch
 
     from pointcog import models
@@ -143,15 +147,15 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     det_sha = {k: models.load_manifest(models_dir)["models"][k]["sha256"] for k in ("human", "hand")}
     tr = [i for i in range(len(fr.rgb)) if fr.split[i] == "train"]
     va = [i for i in range(len(fr.rgb)) if fr.split[i] == "val"]
-    S = build_samples(fr, tr, det, seed, kind)
-    V = build_samples(fr, va, det, seed + 1, kind)
+    S = build_samples(fr, tr, det, seed, kind, side)
+    V = build_samples(fr, va, det, seed + 1, kind, side)
     n = len(S["y"])
     log(f"{kind} refiner: {len(tr)} training frames -> {n} candidates ({int(S['y'].sum())} positive), "
         f"{len(V['y'])} validation candidates; {time.perf_counter() - t_all:.0f} s")
     del fr
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
-    net = RefineNet(WIDTHS, side=D.REFINE_INPUT)
+    net = RefineNet(WIDTHS, side=side)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     steps = epochs * ((n + batch - 1) // batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
@@ -187,10 +191,10 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
             f"(crop units) {time.perf_counter() - t0:.0f} s")
     outp = Path(out) / f"{kind}_refine.onnx"
     outp.parent.mkdir(parents=True, exist_ok=True)
-    export_onnx(net, torch.zeros(1, 3, D.REFINE_INPUT, D.REFINE_INPUT), str(outp))
+    export_onnx(net, torch.zeros(1, 3, side, side), str(outp))
     torch.save(net.state_dict(), str(outp.with_suffix(".pt")))
     info = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "candidates": n, "frames": len(tr),
-            "positives": int(S["y"].sum()), "seconds": round(time.perf_counter() - t_all, 1),
+            "positives": int(S["y"].sum()), "input": side, "seconds": round(time.perf_counter() - t_all, 1),
             "params": int(sum(p.numel() for p in net.parameters())), "data": str(data), "detector_sha256": det_sha,
             "val_accuracy": round(acc, 4), "val_edge_error": round(err, 4), "skin_gain": None if skin is None else list(skin)}
     (Path(out) / f"{kind}_refine.train.json").write_text(json.dumps(info, indent=1))

@@ -329,12 +329,13 @@ def test_lookup_table_input_has_the_bits_of_the_arithmetic_and_mirrors_exactly()
 class _FixedSession:
     """An onnxruntime-like session that returns fixed refiner outputs (one row per input crop)."""
 
-    def __init__(self, rows: np.ndarray) -> None:
+    def __init__(self, rows: np.ndarray, side: int = 64) -> None:
         self.rows = np.asarray(rows, np.float32)
+        self.side = side
         self.seen: list[tuple[int, ...]] = []
 
     def get_inputs(self):
-        return [type("I", (), {"name": "input", "shape": ["batch", 3, 64, 64]})()]
+        return [type("I", (), {"name": "input", "shape": ["batch", 3, self.side, self.side]})()]
 
     def run(self, _names, feeds):
         self.seen.append(feeds["input"].shape)
@@ -368,6 +369,30 @@ def test_refiner_moves_boxes_in_crop_units_and_fuses_scores():
     same, kept = det.refine_hands(np.zeros((480, 640, 3), np.uint8), boxes, np.array([0.64, 0.25], np.float32),
                                   DetectorConfig(refine_weight=0.0))
     assert same is boxes and kept[0] == pytest.approx(0.64)
+
+
+def test_refiner_crops_at_the_input_side_its_model_declares():
+    from pointcog.detect import DetectorConfig, input_side
+
+    box = np.array([[100.0, 50.0, 120.0, 90.0]], np.float32)
+    rows = np.zeros((2, 5), np.float32)  # no correction, P = 0.5
+    for side in (64, 96):
+        det = Detector.__new__(Detector)
+        det.refine = _FixedSession(rows, side)
+        moved, _ = det.refine_hands(np.zeros((480, 640, 3), np.uint8), box, np.array([0.5], np.float32), DetectorConfig())
+        assert det.refine.seen == [(2, 3, side, side)] and input_side(det.refine, 64) == side
+        np.testing.assert_allclose(moved, box)
+    open_side = _FixedSession(rows, 64)
+    open_side.get_inputs = lambda: [type("I", (), {"name": "input", "shape": ["batch", 3, "h", "w"]})()]
+    assert input_side(open_side, 64) == 64  # a file that leaves the side open: the default
+
+
+def test_refiner_training_refuses_an_input_side_it_cannot_use():
+    from pointcog.train.refine import train
+
+    for side in (40, 16):
+        with pytest.raises(ValueError, match=f"refiner input side {side}: use a multiple of 16"):
+            train("/nonexistent", "/nonexistent", side=side)
 
 
 def test_human_refiner_crops_the_body_and_moves_its_box():
