@@ -36,8 +36,9 @@ crop it came from (``hand_human_weight``).
 
 3. ``hand_refine`` net (second stage, optional: used when the models folder lists
    it): each hand candidate is looked at again on a square of twice its longer side
-   (at least 24 px) resampled to 64x64, so a far 12-pixel hand is magnified ~2.7x
-   and a close one is seen whole with its surroundings. It outputs P(this is the
+   (at least 24 px) resampled to the net's input side (96x96 since session 11, 64x64
+   before; read from the ONNX file), so a far 12-pixel hand is magnified 4x and a
+   close one is seen whole with its surroundings. It outputs P(this is the
    gesturing hand) and corrections of the four box edges (in crop units), averaged
    with its mirrored crop; the box takes the correction and the score becomes
    score^(1-w) * P^w (``refine_weight``), then boxes are suppressed again. Why: the
@@ -71,12 +72,16 @@ crop it came from (``hand_human_weight``).
    hand refiner (until then session 3's, trained on that session's hand net) retrained
    on the current hand net's candidates over the same 14 folders: 2,000 held-out
    frames, hand AP50 0.933 -> 0.944 (far band 0.920 -> 0.937), human 0.975 -> 0.978
-   (dev 2,400 frames: hand 0.935 -> 0.938, human 0.974 -> 0.977).
+   (dev 2,400 frames: hand 0.935 -> 0.938, human 0.974 -> 0.977). Session 11: the hand
+   refiner's input 64x64 -> 96x96 (``--refine-input 96``, same recipe; its misses had
+   been boxes of the wrong extent in both directions, no bias): 2,000 held-out frames,
+   hand AP50 0.945 -> 0.950 (far band 0.937 -> 0.950, recall at IoU 0.5 0.961 -> 0.965),
+   dev 0.940 -> 0.949, in distribution 0.955 -> 0.958; +0.26 ms a frame.
 
 Only the gesturing hand is labelled in training; the other hand is a negative, so
 when both are visible the gesturing one scores higher (with the "relaxed" gesture
-both arms hang alike and the label is a coin toss). The four nets together hold
-about 0.45 M parameters (about 1.8 MB of ONNX) and take 12.5-13 ms per frame on one
+both arms hang alike and the label is a coin toss). The four detector nets together hold
+about 0.6 M parameters (about 2.3 MB of ONNX) and take 12.5-13 ms per frame on one
 thread of a 2.0 GHz Xeon VM core, mirrored passes included (the previous release's
 nets and pre-processing: 17.9 ms there, measured in the same run; session 4's Xeon
 gave 14.5 ms for those, an AMD EPYC core 4.2 ms; see the manifest's ``latency``).

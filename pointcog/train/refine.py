@@ -4,9 +4,10 @@ Why a second stage. The one-shot hand net finds nearly every hand (96 % of held-
 with IoU >= 0.3) but about a third of its misses are boxes in the right place with the wrong extent (the
 forearm taken in, a fingertip left out), and its score cannot tell the gesturing hand from the other hand or
 a skin-coloured patch well. The refiner looks again at each candidate at a resolution set by the candidate
-itself (a square of twice its longer side, resampled to 64x64, so a 12-pixel far hand is magnified 2.7x)
-and outputs P(this is the gesturing hand) and the four box edges' corrections (Cascade R-CNN's idea, on a
-CPU budget: a 64x64 crop through a small depthwise-separable CNN, ~0.1 ms).
+itself (a square of twice its longer side, resampled to ``--refine-input`` pixels a side: 64 by default,
+96 for the shipped hand refiner, so a 12-pixel far hand is magnified 4x) and outputs P(this is the gesturing
+hand) and the four box edges' corrections (Cascade R-CNN's idea, on a CPU budget: the crop through a small
+depthwise-separable CNN, ~0.1-0.2 ms a candidate).
 
 Training samples (seeded): on each training frame, the shipped detector's own candidates (low threshold,
 so the false ones the refiner must reject are the detector's real mistakes), each also jittered, plus
