@@ -390,7 +390,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         info = {f"{args.kind}_refine": train_refiner(args.data, str(out), epochs=args.epochs or 12, seed=args.seed,
                                                      threads=args.threads, lr=args.lr or 3e-3, models_dir=args.models,
                                                      skin=args.skin_gain, kind=args.kind,
-                                                     side=args.refine_input)}
+                                                     side=args.refine_input, init=args.init)}
     else:
         from pointcog.train.gesture import train as train_gesture
 

@@ -130,13 +130,16 @@ def _augment(x: np.ndarray, t: np.ndarray, rng: np.random.Generator, hands: np.n
 
 def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1, batch: int = 128, lr: float = 3e-3,
           models_dir: str | None = None, skin: tuple[float, float] | None = None, kind: str = "hand",
-          side: int = D.REFINE_INPUT, log=print) -> dict:
+          side: int = D.REFINE_INPUT, init: str | None = None, log=print) -> dict:
     """Train on the train split of ``data`` (comma-separated folders are joined) with candidates from the
     detector in ``models_dir`` (default: the shipped one); write {kind}_refine.onnx into ``out``. ``skin``: half
     the crops see the hands' pixels times a gain from this range (reads the instance masks). ``side``: the
-    net's input, a multiple of 16 (the crop is resampled to side x side; run time reads it from the file)."""
+    net's input, a multiple of 16 (the crop is resampled to side x side; run time reads it from the file).
+    ``init``: a folder holding an earlier run's {kind}_refine.pt of the same side to start from."""
     if side < 32 or side % 16:
         raise ValueError(f"refiner input side {side}: use a multiple of 16, at least 32 (default {D.REFINE_INPUT})")
+    if init and not (Path(init) / f"{kind}_refine.pt").exists():
+        raise FileNotFoundError(f"--init {init}: no {kind}_refine.pt there (a folder written by pointcog train refiner)")
     import torch
 
     from pointcog import models
@@ -157,6 +160,8 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
     net = RefineNet(WIDTHS, side=side)
+    if init:
+        net.load_state_dict(torch.load(str(Path(init) / f"{kind}_refine.pt"), map_location="cpu"))
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     steps = epochs * ((n + batch - 1) // batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
@@ -195,7 +200,7 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     export_onnx(net, torch.zeros(1, 3, side, side), str(outp))
     torch.save(net.state_dict(), str(outp.with_suffix(".pt")))
     info = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "candidates": n, "frames": len(tr),
-            "positives": int(S["y"].sum()), "input": side, "seconds": round(time.perf_counter() - t_all, 1),
+            "positives": int(S["y"].sum()), "input": side, "init": init, "seconds": round(time.perf_counter() - t_all, 1),
             "params": int(sum(p.numel() for p in net.parameters())), "data": str(data), "detector_sha256": det_sha,
             "val_accuracy": round(acc, 4), "val_edge_error": round(err, 4), "skin_gain": None if skin is None else list(skin)}
     (Path(out) / f"{kind}_refine.train.json").write_text(json.dumps(info, indent=1))

@@ -395,6 +395,13 @@ def test_refiner_training_refuses_an_input_side_it_cannot_use():
             train("/nonexistent", "/nonexistent", side=side)
 
 
+def test_refiner_training_names_a_missing_warm_start(tmp_path):
+    from pointcog.train.refine import train
+
+    with pytest.raises(FileNotFoundError, match=f"--init {tmp_path}: no human_refine.pt there"):
+        train("/nonexistent", "/nonexistent", kind="human", init=str(tmp_path))
+
+
 def test_human_refiner_crops_the_body_and_moves_its_box():
     from pointcog.detect import HUMAN_REFINE_SCALE, REFINE_GAIN, DetectorConfig, refine_square, to_crop
 
