@@ -52,7 +52,7 @@ crop it came from (``hand_human_weight``).
 
 4. ``human_refine`` net (optional, when listed; the same net): each of up to
    ``human_candidates`` human candidates is looked at on a square of 1.3x its longer
-   side (at least 48 px) at 64x64, mirrored, before the hand crops are cut from the
+   side (at least 48 px) at 96x96 (64x64 until session 10), mirrored, before the hand crops are cut from the
    human boxes; score^(1-w) * P(human)^w (``human_refine_weight`` 0.5, chosen on the
    held-out-sampler dev sets: 0.5 > 0.3 > 0.8 > 1), then NMS and the best
    ``max_humans`` kept. Why: at 160x120 a lamp looks like a standing body and a person
@@ -76,7 +76,12 @@ crop it came from (``hand_human_weight``).
    refiner's input 64x64 -> 96x96 (``--refine-input 96``, same recipe; its misses had
    been boxes of the wrong extent in both directions, no bias): 2,000 held-out frames,
    hand AP50 0.945 -> 0.950 (far band 0.937 -> 0.950, recall at IoU 0.5 0.961 -> 0.965),
-   dev 0.940 -> 0.949, in distribution 0.955 -> 0.958; +0.26 ms a frame.
+   dev 0.940 -> 0.949, in distribution 0.955 -> 0.958. Then the human refiner at 96x96
+   too, and the hand refiner fine-tuned 3 epochs on the new human stage's candidates (a
+   new human stage alone cost the old hand refiner 0.008 in distribution: the hand crops
+   are cut from the human boxes, so the two are trained as a pair): held-out human AP50
+   0.978 -> 0.988, hand 0.950, far 0.948; dev human 0.985 -> 0.987, hand 0.949; 12.0 ->
+   12.7 ms a frame for both refiners at 96x96.
 
 Only the gesturing hand is labelled in training; the other hand is a negative, so
 when both are visible the gesturing one scores higher (with the "relaxed" gesture
