@@ -143,7 +143,7 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     import torch
 
     from pointcog import models
-    from pointcog.train.nets import RefineNet, export_onnx
+    from pointcog.train.nets import RefineNet, export_onnx, freeze_batchnorm, warm_start
 
     t_all = time.perf_counter()
     fr = load_frames(data, ("train", "val"), masks=skin is not None)
@@ -160,8 +160,7 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
     net = RefineNet(WIDTHS, side=side)
-    if init:
-        net.load_state_dict(torch.load(str(Path(init) / f"{kind}_refine.pt"), map_location="cpu"))
+    frozen_bn = warm_start(net, init, f"{kind}_refine", torch.zeros(1, 3, side, side), log) if init else False
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     steps = epochs * ((n + batch - 1) // batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
@@ -171,6 +170,8 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     t0 = time.perf_counter()
     for ep in range(epochs):
         net.train()
+        if frozen_bn:
+            freeze_batchnorm(net)
         order = rng.permutation(n)
         tot = 0.0
         for b0 in range(0, n, batch):
