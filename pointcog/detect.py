@@ -81,7 +81,14 @@ crop it came from (``hand_human_weight``).
    new human stage alone cost the old hand refiner 0.008 in distribution: the hand crops
    are cut from the human boxes, so the two are trained as a pair): held-out human AP50
    0.978 -> 0.988, hand 0.950, far 0.948; dev human 0.985 -> 0.987, hand 0.949; 12.0 ->
-   12.7 ms a frame for both refiners at 96x96.
+   12.7 ms a frame for both refiners at 96x96. Session 12: the hand refiner runs twice
+   (``refine_passes`` 2): the second pass cuts its square around where the first moved
+   the box and moves it half its own regression (``refine_step`` 0.5), iterative
+   regression for the boxes the first pass left off by more than it could see (most
+   remaining misses were at IoU 0.3-0.5 with the truth, 59 % of them too large);
+   the score keeps the first pass's P. Chosen on dev (0.9489 -> 0.9509), then held out:
+   2,000 frames 0.9500 -> 0.9536 (far 0.948 -> 0.957), 400 frames 0.948 -> 0.950;
+   12.75 -> 13.84 ms a frame.
 
 Only the gesturing hand is labelled in training; the other hand is a negative, so
 when both are visible the gesturing one scores higher (with the "relaxed" gesture
@@ -164,11 +171,22 @@ class DetectorConfig:
     refine_weight: float = 0.3  # chosen on validation splits (0.3 > 0.5 > 0.7 > 1; held-out-sampler dev sets agree)
     #: How far the box moves towards the refiner's regression (1: all the way, 0: the box is kept).
     refine_box: float = 1.0
+    #: Hand refiner passes: after the first, each box is re-cropped where it moved to and moved again by
+    #: ``refine_step`` x the new regression. Chosen on the dev sets (2,400 frames, session 11's models):
+    #: hand AP50 one pass 0.9489; two passes at step 0.3 / 0.5 / 0.7 / 1.0: 0.9496 / 0.9509 / 0.9493 / 0.9484;
+    #: three at 0.5: 0.9504. One more refiner batch a frame.
+    refine_passes: int = 2
+    refine_step: float = 0.5
     #: Second stage for humans (``human_refine`` model, when listed): the same on each human candidate, before
     #: the hand crops are cut from the human boxes; ``human_candidates`` are refined, ``max_humans`` kept.
     human_refine_weight: float = 0.5
     human_candidates: int = 4
     threads: int = 1
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.refine_passes, int) or self.refine_passes < 1:
+            raise ValueError(f"DetectorConfig.refine_passes = {self.refine_passes!r}: use a whole number, at least 1 "
+                             "(1: one refiner pass; turn the refiner off with refine_weight=0)")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -306,17 +324,23 @@ def input_side(session: object, default: int) -> int:
 
 
 def refine_boxes(session: object, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, weight: float, box_gain: float,
-                 scale: float, min_side: float) -> tuple[np.ndarray, np.ndarray]:
+                 scale: float, min_side: float, passes: int = 1, step: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
     """A refiner net on candidate boxes (n,4): each box's square (``scale`` x its longer side, at least
     ``min_side``, resampled to the net's input side) and its mirror image in one batch; boxes moved by
-    ``box_gain`` x the regressed edge deltas, scores fused as score ** (1 - weight) * P ** weight."""
-    squares = [refine_square(tuple(b), scale, min_side) for b in boxes]
+    ``box_gain`` x the regressed edge deltas, scores fused as score ** (1 - weight) * P ** weight.
+
+    ``passes`` > 1: the net runs again on squares re-cut around the moved boxes, and each later pass moves
+    them ``step`` x its own deltas (iterative regression: a box that was far off is seen centred the second
+    time); the score keeps the first pass's P, the one the weight was chosen for."""
     size = input_side(session, REFINE_INPUT)
-    batch = mirrored_batch([warp_crop(rgb, *sq, size=size) for sq in squares], True)
     name = session.get_inputs()[0].name  # type: ignore[attr-defined]
-    p, d = refine_outputs(session.run(None, {name: batch})[0], len(boxes), True)  # type: ignore[attr-defined]
-    sq = np.array(squares, np.float64)
-    moved = boxes + box_gain * d * sq[:, 2:3]
+    moved = np.asarray(boxes, np.float64)
+    for k in range(passes):
+        sq = np.array([refine_square(tuple(b), scale, min_side) for b in moved], np.float64).reshape(-1, 3)
+        batch = mirrored_batch([warp_crop(rgb, *s, size=size) for s in sq], True)
+        pk, d = refine_outputs(session.run(None, {name: batch})[0], len(moved), True)  # type: ignore[attr-defined]
+        p = pk if k == 0 else p
+        moved = moved + (box_gain if k == 0 else step) * d * sq[:, 2:3]
     fused = np.power(np.maximum(scores, 1e-9), 1.0 - weight) * np.power(np.maximum(p, 1e-9), weight)
     return moved.astype(np.float32), fused.astype(np.float32)
 
@@ -478,7 +502,8 @@ class Detector:
         """The second stage on candidate hand boxes (n,4): regressed boxes and fused scores."""
         if self.refine is None or cfg.refine_weight <= 0 or len(boxes) == 0:
             return boxes, scores
-        return refine_boxes(self.refine, rgb, boxes, scores, cfg.refine_weight, cfg.refine_box, *REFINE_SQUARES["hand"])
+        return refine_boxes(self.refine, rgb, boxes, scores, cfg.refine_weight, cfg.refine_box, *REFINE_SQUARES["hand"],
+                            passes=cfg.refine_passes, step=cfg.refine_step)
 
     def refine_humans(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray,
                       cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:

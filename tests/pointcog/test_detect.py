@@ -362,7 +362,7 @@ def test_refiner_moves_boxes_in_crop_units_and_fuses_scores():
     boxes = np.array([box, (300.0, 200.0, 310.0, 212.0)], np.float32)
     # rows for crops [a, b, mirror a, mirror b]: both candidates get the same correction in crop units
     moved, fused = det.refine_hands(np.zeros((480, 640, 3), np.uint8), boxes, np.array([0.64, 0.25], np.float32),
-                                    DetectorConfig(refine_weight=0.5))
+                                    DetectorConfig(refine_weight=0.5, refine_passes=1))
     assert det.refine.seen == [(4, 3, 64, 64)]  # one batch: the crops and their mirror images
     np.testing.assert_allclose(moved[0], truth, atol=1e-4)
     assert fused[0] == pytest.approx(np.sqrt(0.64 * p[0]), rel=1e-5) and fused[1] == pytest.approx(np.sqrt(0.25 * p[0]), rel=1e-5)
@@ -379,12 +379,49 @@ def test_refiner_crops_at_the_input_side_its_model_declares():
     for side in (64, 96):
         det = Detector.__new__(Detector)
         det.refine = _FixedSession(rows, side)
-        moved, _ = det.refine_hands(np.zeros((480, 640, 3), np.uint8), box, np.array([0.5], np.float32), DetectorConfig())
+        moved, _ = det.refine_hands(np.zeros((480, 640, 3), np.uint8), box, np.array([0.5], np.float32),
+                                    DetectorConfig(refine_passes=1))
         assert det.refine.seen == [(2, 3, side, side)] and input_side(det.refine, 64) == side
         np.testing.assert_allclose(moved, box)
     open_side = _FixedSession(rows, 64)
     open_side.get_inputs = lambda: [type("I", (), {"name": "input", "shape": ["batch", 3, "h", "w"]})()]
     assert input_side(open_side, 64) == 64  # a file that leaves the side open: the default
+
+
+class _PassSession(_FixedSession):
+    """A refiner stand-in whose k-th call returns the k-th set of rows."""
+
+    def __init__(self, passes: list[np.ndarray]) -> None:
+        super().__init__(passes[0])
+        self.passes = [np.asarray(r, np.float32) for r in passes]
+
+    def run(self, _names, feeds):
+        self.seen.append(feeds["input"].shape)
+        return [self.passes[len(self.seen) - 1]]
+
+
+def test_a_second_refiner_pass_recrops_at_the_moved_box_and_takes_half_its_step():
+    from pointcog.detect import REFINE_GAIN, DetectorConfig, refine_outputs, refine_square
+
+    box = np.array([[100.0, 50.0, 120.0, 90.0]], np.float32)  # crop side 80
+    first = np.array([[2.0, -0.2, -0.2, 0.2, 0.2]] * 2)  # each edge 0.05 crop units out: 4 px -> 28 x 48, side 96
+    first[1, 1:] = [-0.2, -0.2, 0.2, 0.2]  # the mirrored crop agrees (symmetric growth)
+    second = np.array([[-3.0, 0.4, 0.0, 0.0, 0.0]] * 2)  # the re-cut crop says: left edge 0.1 crop units in
+    second[1, 1:] = [0.0, 0.0, -0.4, 0.0]  # mirrored: the right edge of the mirror image, 0.1 in
+    det = Detector.__new__(Detector)
+    det.refine = _PassSession([first, second])
+    moved, fused = det.refine_hands(np.zeros((480, 640, 3), np.uint8), box, np.array([0.64], np.float32),
+                                    DetectorConfig(refine_weight=0.5, refine_passes=2, refine_step=0.5))
+    assert det.refine.seen == [(2, 3, 64, 64), (2, 3, 64, 64)]
+    after_one = np.array([96.0, 46.0, 124.0, 94.0])
+    side_two = refine_square(tuple(after_one))[2]
+    assert side_two == 96.0  # the second crop is cut around the moved box, not the first one
+    np.testing.assert_allclose(moved[0], after_one + 0.5 * np.array([0.1, 0, 0, 0]) * side_two, atol=1e-4)
+    p_first, _ = refine_outputs(first, 1, True)
+    assert fused[0] == pytest.approx(np.sqrt(0.64 * p_first[0]), rel=1e-5)  # the score keeps the first pass's P
+    assert REFINE_GAIN == 4.0  # the rows above are written in crop units x 4
+    with pytest.raises(ValueError, match="refine_passes = 0"):
+        DetectorConfig(refine_passes=0)
 
 
 def test_refiner_training_refuses_an_input_side_it_cannot_use():
