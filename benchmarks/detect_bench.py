@@ -105,6 +105,7 @@ def main() -> int:
         "detector_one_stage_ms_per_frame": float(np.median(one_stage_ms)),
         "human_net_ms": float(np.median(human_ms)), "hand_net_ms_per_crop": float(np.median(hand_ms)),
         "refine_net_ms_3_candidates": float(np.median(refine_ms)) if refine_ms else None,
+        "refine_passes": det.config.refine_passes,  # a frame runs the hand refiner this many times
         "human_refine_net_ms_4_candidates": float(np.median(human_refine_ms)) if human_refine_ms else None,
         "gesture_ms_per_crop": float(np.median(crop_ms)) if crop_ms else None,
         "model_bytes": {k: v["bytes"] for k, v in manifest["models"].items()},
@@ -118,7 +119,8 @@ def main() -> int:
         print(f"detector: {res['detector_ms_per_frame']:.2f} ms per 640x480 frame (median; p90 {res['detector_ms_p90']:.2f})"
               f"  = human net {res['human_net_ms']:.2f} ms + hand net {res['hand_net_ms_per_crop']:.2f} ms per crop + pre/post")
         print(f"  without the box refiners: {res['detector_one_stage_ms_per_frame']:.2f} ms"
-              + (f"; hand refiner net {res['refine_net_ms_3_candidates']:.2f} ms for 3 candidates (x2 mirrored)"
+              + (f"; hand refiner net {res['refine_net_ms_3_candidates']:.2f} ms for 3 candidates (x2 mirrored),"
+                 f" {res['refine_passes']} pass(es) a frame"
                  if res["refine_net_ms_3_candidates"] is not None else " (no hand refiner shipped)")
               + (f"; human refiner net {res['human_refine_net_ms_4_candidates']:.2f} ms for 4 candidates (x2 mirrored)"
                  if res["human_refine_net_ms_4_candidates"] is not None else ""))
