@@ -94,7 +94,8 @@ Only the gesturing hand is labelled in training; the other hand is a negative, s
 when both are visible the gesturing one scores higher (with the "relaxed" gesture
 both arms hang alike and the label is a coin toss). The four detector nets together hold
 about 0.6 M parameters (about 2.3 MB of ONNX) and take 12.5-13 ms per frame on one
-thread of a 2.0 GHz Xeon VM core, mirrored passes included (the previous release's
+thread of a 2.0 GHz Xeon VM core, mirrored passes included (13.8 ms on session 12's
+AMD EPYC core with the second hand refiner pass, 12.75 ms without it; the previous release's
 nets and pre-processing: 17.9 ms there, measured in the same run; session 4's Xeon
 gave 14.5 ms for those, an AMD EPYC core 4.2 ms; see the manifest's ``latency``).
 About a third of a frame's time is outside the nets: inputs are normalised through a
