@@ -335,15 +335,18 @@ def refine_boxes(session: object, rgb: np.ndarray, boxes: np.ndarray, scores: np
     time); the score keeps the first pass's P, the one the weight was chosen for."""
     size = input_side(session, REFINE_INPUT)
     name = session.get_inputs()[0].name  # type: ignore[attr-defined]
-    moved = np.asarray(boxes, np.float64)
-    probs = []
-    for k in range(passes):
-        sq = np.array([refine_square(tuple(b), scale, min_side) for b in moved], np.float64).reshape(-1, 3)
+
+    def look(b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """P and the edge deltas in frame pixels for boxes ``b``, from the squares cut around them."""
+        sq = np.array([refine_square(tuple(x), scale, min_side) for x in b], np.float64).reshape(-1, 3)
         batch = mirrored_batch([warp_crop(rgb, *s, size=size) for s in sq], True)
-        pk, d = refine_outputs(session.run(None, {name: batch})[0], len(moved), True)  # type: ignore[attr-defined]
-        probs.append(pk)
-        moved = moved + (box_gain if k == 0 else step) * d * sq[:, 2:3]
-    p = probs[0]
+        p, d = refine_outputs(session.run(None, {name: batch})[0], len(b), True)  # type: ignore[attr-defined]
+        return p, d * sq[:, 2:3]
+
+    p, d = look(np.asarray(boxes, np.float64))
+    moved = boxes + box_gain * d
+    for _ in range(passes - 1):
+        moved = moved + step * look(moved)[1]
     fused = np.power(np.maximum(scores, 1e-9), 1.0 - weight) * np.power(np.maximum(p, 1e-9), weight)
     return moved.astype(np.float32), fused.astype(np.float32)
 
