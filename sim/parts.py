@@ -8,17 +8,20 @@ once; only poses change between frames.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+import numpy as np
 import trimesh
 
 
 @dataclass(frozen=True)
 class VisualPart:
-    """A rigid, single-coloured mesh.
+    """A rigid mesh, single-coloured or coloured per vertex.
 
     ``color`` is sRGB in [0, 1]; ``instance`` is the instance-mask group the part
     belongs to (a name from ``pointcog.types.INSTANCE_IDS`` or an object id).
+    ``vertex_colors`` (V, 3) sRGB in [0, 1], where given, multiplies ``color``
+    per vertex (skin tones, clothes patterns); it takes no part in equality.
     """
 
     name: str
@@ -27,3 +30,4 @@ class VisualPart:
     instance: str
     roughness: float = 0.8
     metallic: float = 0.0
+    vertex_colors: np.ndarray | None = field(default=None, compare=False)

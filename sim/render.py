@@ -434,6 +434,8 @@ class Renderer:
             raise ValueError(f"a group with key {key!r} is already in the renderer")
         groups: dict[tuple, list[tuple[trimesh.Trimesh, np.ndarray]]] = {}
         for part, instance_id, T in items:
+            if part.vertex_colors is not None:
+                raise ValueError(f"part {part.name!r} has vertex colours: upload it with add_part, add_merged merges by flat colour")
             material = (instance_id, tuple(float(c) for c in part.color), float(part.roughness), float(part.metallic), part.instance)
             groups.setdefault(material, []).append((part.mesh, np.asarray(T, dtype=np.float64)))
         keys = []
@@ -483,9 +485,15 @@ class Renderer:
             alphaMode="OPAQUE",
         )
         mesh = part.mesh
+        colors = None
+        if part.vertex_colors is not None:  # sRGB -> linear, as the base colour; alpha stays the material's
+            colors = (np.clip(np.asarray(part.vertex_colors, dtype=np.float32), 0.0, 1.0) ** 2.2).astype(np.float32)
+            if colors.shape != (len(mesh.vertices), 3):
+                raise ValueError(f"part {key!r}: vertex_colors has shape {colors.shape}, expected ({len(mesh.vertices)}, 3)")
         primitive = pr.Primitive(
             positions=np.asarray(mesh.vertices, dtype=np.float32),
             normals=np.asarray(mesh_vertex_normals(mesh) if normals is None else normals, dtype=np.float32),
+            color_0=colors,
             indices=np.asarray(mesh.faces, dtype=np.uint32),
             material=material,
             mode=pr.constants.GLTF.TRIANGLES,
