@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up pointcog on a fresh Debian/Ubuntu machine: EGL/Mesa for headless
 # rendering, libusb for open3d, a virtual environment in .venv, the package
-# (editable) with its test tools. Safe to run again.
+# (editable) with its test tools and, where it installs, the realism extra. Safe to run again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -25,4 +25,9 @@ fi
 .venv/bin/python -m pip install -q -e ".[dev]" 2>&1 | grep -v "^WARNING: Location" || true
 .venv/bin/python -c "import pointcog, sim, pyrender, pybullet, open3d, onnxruntime, gymnasium, sklearn" \
     || { echo "setup: the environment is incomplete (see the pip messages above)"; exit 1; }
+# The realism benchmark's extra (mediapipe, pointcog eval realism); optional: where it cannot be installed
+# (no wheel for this Python or machine) setup goes on and its tests skip, saying so.
+.venv/bin/python -m pip install -q -e ".[dev,realism]" 2>&1 | grep -v "^WARNING: Location" || true
+.venv/bin/python -c "import mediapipe" 2>/dev/null \
+    || echo "setup: the realism extra (mediapipe==0.10.14) did not install; pointcog eval realism and its tests will skip"
 echo "setup: ready (.venv)"

@@ -7,6 +7,7 @@
     pointcog dataset verify DIR [--json]      hashes, schema and per-frame consistency
     pointcog eval direction|target --data DIR [--boxes truth|detector] [--json]   stages against ground truth (thesis tables)
     pointcog eval recognition [--suite N|DIR] [--json]   learn by orbit, recognise in new scenes (thesis Tables 4.1-4.4)
+    pointcog eval realism --data DIR [--json]   MediaPipe Hands/Pose on the frames (extra `realism`)
     pointcog run SCENE.yaml|DIR [--episodes N] [--out DIR]   closed-loop episodes: JSON records and report.html
 
 It lives in ``sim`` because it drives the simulator; ``pointcog`` never imports ``sim``.
@@ -250,6 +251,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         return 2
     if args.what in ("detect", "gesture"):
         return _cmd_eval_models(args)
+    if args.what == "realism":
+        return _cmd_eval_realism(args)
     from pointcog import evaluation
     from pointcog.data import Dataset, DatasetError
 
@@ -353,6 +356,23 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_eval_realism(args: argparse.Namespace) -> int:
+    """pointcog eval realism: MediaPipe's bundled Hands and Pose on a dataset (pointcog.realism; extra `realism`)."""
+    from pointcog import realism
+    from pointcog.data import Dataset, DatasetError
+
+    try:
+        data = Dataset(args.data, split=args.split)
+        models = realism.MediaPipeModels()
+    except (DatasetError, OSError, realism.RealismUnavailable) as exc:
+        print(f"pointcog eval realism: {exc}", file=sys.stderr)
+        return 2
+    with models:
+        report, _ = realism.evaluate((s for i, s in enumerate(data) if not args.limit or i < args.limit), models)
+    print(json.dumps(report.to_dict(), indent=1, sort_keys=True) if args.json else realism.format_report(report, args.data))
+    return 0
+
+
 def _gain_range(text: str) -> tuple[float, float]:
     try:
         lo, hi = (float(v) for v in text.split(","))
@@ -424,6 +444,21 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export_body(args: argparse.Namespace) -> int:
+    """pointcog export-body: rebuild the body rig asset from Anny (the bodies extra) and its manifest entry."""
+    from sim.body import export
+
+    try:
+        entry = export.export(Path(args.out), args.topology, samples=args.samples, seed=args.seed)
+    except ImportError as exc:
+        print(f"pointcog export-body: {exc}", file=sys.stderr)
+        return 2
+    manifest = export.write_manifest(Path(args.out), [entry])
+    print(f"wrote {Path(args.out) / entry['file']} ({entry['bytes'] / 1e6:.1f} MB, {entry['vertices']} vertices, "
+          f"shape rank {entry['shape_rank']}) and {manifest}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pointcog", description="pointcog: a testbed for robots that learn objects from pointing")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -472,7 +507,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_dataset)
 
     p = sub.add_parser("eval", help="evaluate a stage on a dataset against its ground truth")
-    p.add_argument("what", choices=("direction", "target", "recognition", "detect", "gesture"))
+    p.add_argument("what", choices=("direction", "target", "recognition", "detect", "gesture", "realism"))
     p.add_argument("--data", default=None, help="a dataset folder from `pointcog dataset` (direction, target)")
     p.add_argument("--suite", default="6", help="recognition: scenes per class (a generated suite) or a suite folder")
     p.add_argument("--seed", type=int, default=0, help="recognition: seed of a generated suite")
@@ -542,6 +577,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--skin-gain", type=_gain_range, default=None, metavar="LO,HI",
                    help="detector, refiner: half the samples see the person's skin times a gain in [LO, HI] (reads the masks)")
     p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("export-body", help="rebuild the body rig asset from Anny (needs the bodies extra: anny, torch)")
+    p.add_argument("--topology", default="anny", help="one of Anny's MakeHuman topologies: anny, notoes, notoes_collapse10pc")
+    p.add_argument("--samples", type=int, default=1500, help="adults sampled to find the rest-shape basis (default 1500)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="assets/bodies", help="folder of the asset and its manifest.json (default assets/bodies)")
+    p.set_defaults(func=_cmd_export_body)
     return parser
 
 

@@ -1,0 +1,415 @@
+"""Realism benchmark: do detectors trained on real people see the simulated person?
+
+``pointcog eval realism --data DIR [--json]`` runs MediaPipe 0.10.14's bundled Hands and Pose models (the
+optional extra ``realism``: ``pip install 'pointcog[realism]'``) on a dataset's frames and compares them with
+the ground truth (issue 20, part 5). Nothing is downloaded: Hands (``model_complexity=1``) and Pose
+(``model_complexity=1``, the "full" landmark model) ship inside the mediapipe wheel; Pose's lite and heavy
+models would be fetched from the web at construction, so they are refused.
+
+What it measures, per frame (:class:`FrameRealism`) and summed up (:class:`RealismReport`):
+
+* hands: a true hand is the gesturing hand's truth box (``GroundTruth.hand_box``, frames without one are
+  left out); MediaPipe Hands *finds* it when one of its hands' landmark boxes (min/max of the 21 landmarks,
+  clipped to the image) has IoU >= :data:`HAND_IOU` with it. Shares per distance band and overall.
+* pose: among frames with the head in view (:func:`head_in_view`: the eye of the truth,
+  ``head_fingertip_world.origin``, projects inside the image onto a pixel the instance mask gives to the
+  person, id 4), the share where MediaPipe Pose finds the person: a pose whose landmark box, clipped to the
+  image, has IoU >= :data:`POSE_IOU` with the true human box (``pose_any`` counts any pose at all).
+* direction: on pointing frames whose hand was found, MediaPipe's own landmark pointing direction, the
+  index finger's MCP (landmark 5) to its tip (8), each lifted to 3D with the frame's depth (the median of
+  the valid readings in a (2 x :data:`LIFT_HALF` + 1)^2 window, :func:`lift`), in the camera frame, against
+  the true ray's direction (``ray_camera``): mean and median angle error per band, and how many frames it
+  could estimate (a baseline for ``pointcog eval direction``).
+
+JSON (:meth:`RealismReport.to_dict`, ``--json``), keys:
+
+``frames`` frames measured; ``mediapipe`` its version; ``config`` the thresholds (``hand_iou``,
+``pose_iou``, ``lift_half``, ``hands_complexity``, ``pose_complexity``, ``min_detection_confidence``);
+``hands`` {band: {``found``, ``n``, ``share``}} for ``all``, ``close``, ``mid``, ``far``; ``pose``
+{``found``, ``n``, ``share``, ``any``} over head-in-view frames (``any``: frames with any pose);
+``head_in_view`` frames with the head in view; ``direction`` {band: {``n`` pointing frames with a true hand,
+``estimated``, ``mean_deg``, ``median_deg``, ``no_hand``, ``no_depth``, ``image_mean_deg``,
+``image_median_deg`` (the same angle in the image plane, without depth)}}; ``ms_per_frame`` median MediaPipe
+time (Hands + Pose). Shares and angles are null where their count is 0.
+
+This module never imports ``sim``; mediapipe is imported only when models are made (:func:`load_mediapipe`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from pointcog.types import BANDS, INSTANCE_IDS, GroundTruth, Intrinsics
+
+Box = tuple[float, float, float, float]
+
+MEDIAPIPE_VERSION = "0.10.14"
+INSTALL_HINT = (f"the realism benchmark needs MediaPipe {MEDIAPIPE_VERSION}: pip install 'pointcog[realism]' "
+                f"(or pip install mediapipe=={MEDIAPIPE_VERSION}); its Hands and Pose models ship inside the wheel")
+#: A MediaPipe hand matches the true hand at this IoU of its landmark box with the truth box (the
+#: landmark box spans joints, not the silhouette, so a looser match than COCO's 0.5).
+HAND_IOU = 0.2
+#: A MediaPipe pose matches the person at this IoU of its (image-clipped) landmark box with the human box.
+POSE_IOU = 0.2
+#: Half side of the depth window that lifts a landmark to 3D (5 x 5 pixels).
+LIFT_HALF = 2
+INDEX_MCP, INDEX_TIP = 5, 8
+PERSON_ID = INSTANCE_IDS["human"]
+#: Bundled model files the two solutions load at model_complexity 1 (checked before use, so that a
+#: broken install fails with a message instead of mediapipe fetching a file).
+BUNDLED_MODELS = (
+    "modules/palm_detection/palm_detection_full.tflite",
+    "modules/hand_landmark/hand_landmark_full.tflite",
+    "modules/pose_detection/pose_detection.tflite",
+    "modules/pose_landmark/pose_landmark_full.tflite",
+)
+REPORT_BANDS = ("all", *BANDS)
+
+
+class RealismUnavailable(RuntimeError):
+    """mediapipe is missing (or lacks its bundled models); the message says how to install it."""
+
+
+def load_mediapipe() -> Any:
+    """The mediapipe module, imported now; RealismUnavailable with the install line when it is missing."""
+    try:
+        os.environ.setdefault("GLOG_minloglevel", "2")  # mediapipe's C++ log lines on every graph start
+        warnings.filterwarnings("ignore", message="SymbolDatabase.GetPrototype", category=UserWarning)
+        import mediapipe as mp  # noqa: PLC0415 (optional extra, imported lazily)
+    except ImportError as exc:
+        raise RealismUnavailable(f"{INSTALL_HINT} ({exc})") from exc
+    root = Path(mp.__file__).resolve().parent
+    missing = [m for m in BUNDLED_MODELS if not (root / m).is_file()]
+    if missing:
+        raise RealismUnavailable(f"mediapipe at {root} lacks its bundled models {missing}; {INSTALL_HINT}")
+    return mp
+
+
+# --------------------------------------------------------------------------- pure geometry (no mediapipe)
+
+
+def box_iou(a: Box | None, b: Box | None) -> float:
+    """IoU of two xyxy boxes (0 when either is None or empty)."""
+    if a is None or b is None:
+        return 0.0
+    iw = min(a[2], b[2]) - max(a[0], b[0])
+    ih = min(a[3], b[3]) - max(a[1], b[1])
+    if iw <= 0 or ih <= 0:
+        return 0.0
+    inter = iw * ih
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return float(inter / union) if union > 0 else 0.0
+
+
+def landmark_box(points_px: np.ndarray, width: int, height: int) -> Box | None:
+    """xyxy box of (N,2) pixel landmarks clipped to a width x height image; None when nothing is left."""
+    p = np.asarray(points_px, dtype=np.float64).reshape(-1, 2)
+    x0, y0 = np.clip(p.min(axis=0), 0, (width, height))
+    x1, y1 = np.clip(p.max(axis=0), 0, (width, height))
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return (float(x0), float(y0), float(x1), float(y1))
+
+
+def head_pixel(truth: GroundTruth, intrinsics: Intrinsics) -> tuple[int, int] | None:
+    """(u, v) pixel of the truth's eye (``head_fingertip_world.origin``), or None if behind or outside the image."""
+    ray = truth.head_fingertip_world
+    if ray is None:
+        return None
+    T_camera_world = np.linalg.inv(np.asarray(truth.T_world_camera, dtype=np.float64))
+    p = T_camera_world[:3, :3] @ ray.origin + T_camera_world[:3, 3]
+    if not p[2] > 1e-6:
+        return None
+    u, v = intrinsics.project(p)[0]
+    iu, iv = int(round(float(u))), int(round(float(v)))  # pixel centres at integers (cx = (W - 1) / 2)
+    if not (0 <= iu < intrinsics.width and 0 <= iv < intrinsics.height):
+        return None
+    return iu, iv
+
+
+def head_in_view(truth: GroundTruth, mask: np.ndarray, intrinsics: Intrinsics) -> bool:
+    """The eye projects inside the image onto a pixel of the person (instance id 4): not hidden, not cut off."""
+    px = head_pixel(truth, intrinsics)
+    return px is not None and int(mask[px[1], px[0]]) == PERSON_ID
+
+
+def lift(points_px: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, half: int = LIFT_HALF) -> np.ndarray:
+    """(N,3) camera-frame points of (N,2) pixel landmarks: depth = median of the valid (> 0) readings in a
+    (2 half + 1)^2 window round the nearest pixel, back-projected through the landmark's own sub-pixel
+    position; rows are NaN where the window holds no reading or the landmark is outside the image."""
+    p = np.asarray(points_px, dtype=np.float64).reshape(-1, 2)
+    h, w = depth.shape
+    out = np.full((len(p), 3), np.nan)
+    for i, (u, v) in enumerate(p):
+        iu, iv = int(round(u)), int(round(v))
+        if not (0 <= iu < w and 0 <= iv < h):
+            continue
+        win = depth[max(iv - half, 0): iv + half + 1, max(iu - half, 0): iu + half + 1]
+        valid = win[win > 0]
+        if valid.size == 0:
+            continue
+        z = float(np.median(valid))
+        out[i] = ((u - intrinsics.cx) / intrinsics.fx * z, (v - intrinsics.cy) / intrinsics.fy * z, z)
+    return out
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle between two 3-vectors in degrees."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    c = float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+def image_angle_deg(mcp_px: np.ndarray, tip_px: np.ndarray, truth: GroundTruth, intrinsics: Intrinsics) -> float | None:
+    """Image-plane angle between MCP -> tip and the true ray projected from its origin (5 cm along it);
+    tells landmark errors from depth errors. None when the ray's points are behind the camera or coincide."""
+    r = truth.ray_camera
+    if r is None:
+        return None
+    ends = np.stack([r.origin, r.origin + 0.05 * r.direction])
+    if not np.all(ends[:, 2] > 1e-6):
+        return None
+    a, b = intrinsics.project(ends)
+    t, m = b - a, np.asarray(tip_px, np.float64) - np.asarray(mcp_px, np.float64)
+    if np.linalg.norm(t) < 1e-6 or np.linalg.norm(m) < 1e-6:
+        return None
+    return angle_deg(np.append(m, 0.0), np.append(t, 0.0))
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class FrameRealism:
+    """What MediaPipe made of one frame, against its truth."""
+
+    index: int
+    band: str | None
+    has_hand: bool  # the gesturing hand is visible (a truth box)
+    hand_found: bool
+    hand_iou: float  # best IoU of a MediaPipe hand with the truth box (0: none)
+    head_in_view: bool
+    pose_any: bool  # MediaPipe Pose returned a pose
+    pose_found: bool  # ... and it lies on the person (IoU >= POSE_IOU)
+    is_pointing: bool
+    direction_error_deg: float | None  # landmark direction vs the true ray; None when not estimated
+    image_error_deg: float | None  # the same in the image plane (MCP -> tip vs the projected true ray): no depth
+    direction_reason: str  # "" when estimated, else "not pointing", "no hand" or "no depth"
+    ms: float
+
+
+@dataclass(frozen=True)
+class Share:
+    """``found`` of ``n``."""
+
+    found: int
+    n: int
+
+    @property
+    def share(self) -> float | None:
+        return self.found / self.n if self.n else None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"found": self.found, "n": self.n, "share": self.share}
+
+
+@dataclass(frozen=True)
+class DirectionStats:
+    """Landmark pointing direction against the truth on ``n`` pointing frames with a true hand."""
+
+    n: int
+    errors_deg: tuple[float, ...]
+    no_hand: int
+    no_depth: int
+    image_errors_deg: tuple[float, ...] = ()
+
+    @property
+    def estimated(self) -> int:
+        return len(self.errors_deg)
+
+    def to_dict(self) -> dict[str, Any]:
+        e, i = np.asarray(self.errors_deg), np.asarray(self.image_errors_deg)
+        return {"n": self.n, "estimated": self.estimated, "no_hand": self.no_hand, "no_depth": self.no_depth,
+                "mean_deg": float(e.mean()) if e.size else None, "median_deg": float(np.median(e)) if e.size else None,
+                "image_mean_deg": float(i.mean()) if i.size else None,
+                "image_median_deg": float(np.median(i)) if i.size else None}
+
+
+@dataclass(frozen=True)
+class RealismReport:
+    """The benchmark's figures (see the module docstring for the JSON keys)."""
+
+    frames: int
+    hands: dict[str, Share]
+    pose: Share
+    pose_any: int
+    direction: dict[str, DirectionStats]
+    ms_per_frame: float | None
+    mediapipe: str
+    config: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "frames": self.frames, "mediapipe": self.mediapipe, "config": dict(self.config),
+            "hands": {k: v.to_dict() for k, v in self.hands.items()},
+            "pose": {**self.pose.to_dict(), "any": self.pose_any}, "head_in_view": self.pose.n,
+            "direction": {k: v.to_dict() for k, v in self.direction.items()},
+            "ms_per_frame": self.ms_per_frame,
+        }
+
+
+def summarise(frames: Iterable[FrameRealism], mediapipe: str = "", config: dict[str, Any] | None = None) -> RealismReport:
+    """Per-band shares and direction errors of measured frames."""
+    fr = list(frames)
+
+    def in_band(f: FrameRealism, band: str) -> bool:
+        return band == "all" or f.band == band
+
+    hands = {b: Share(sum(f.hand_found for f in fr if f.has_hand and in_band(f, b)),
+                      sum(f.has_hand for f in fr if in_band(f, b))) for b in REPORT_BANDS}
+    head = [f for f in fr if f.head_in_view]
+    direction = {}
+    for b in REPORT_BANDS:
+        rows = [f for f in fr if f.is_pointing and f.has_hand and in_band(f, b)]
+        direction[b] = DirectionStats(n=len(rows),
+                                      errors_deg=tuple(f.direction_error_deg for f in rows if f.direction_error_deg is not None),
+                                      no_hand=sum(f.direction_reason == "no hand" for f in rows),
+                                      no_depth=sum(f.direction_reason == "no depth" for f in rows),
+                                      image_errors_deg=tuple(f.image_error_deg for f in rows if f.image_error_deg is not None))
+    ms = [f.ms for f in fr]
+    return RealismReport(frames=len(fr), hands=hands, pose=Share(sum(f.pose_found for f in head), len(head)),
+                         pose_any=sum(f.pose_any for f in head), direction=direction,
+                         ms_per_frame=float(np.median(ms)) if ms else None, mediapipe=mediapipe, config=dict(config or {}))
+
+
+# --------------------------------------------------------------------------- MediaPipe
+
+
+@dataclass(frozen=True)
+class MediaPipeOutput:
+    """Landmarks in pixels: ``hands`` a tuple of (21,2) arrays; ``pose`` (33,2) or None."""
+
+    hands: tuple[np.ndarray, ...]
+    pose: np.ndarray | None
+    ms: float
+
+
+class MediaPipeModels:
+    """MediaPipe Hands and Pose in static-image mode (each frame on its own), made once; close() frees them."""
+
+    def __init__(self, min_detection_confidence: float = 0.5, max_hands: int = 2) -> None:
+        mp = load_mediapipe()
+        self.version = str(getattr(mp, "__version__", "?"))
+        self.config = {"hand_iou": HAND_IOU, "pose_iou": POSE_IOU, "lift_half": LIFT_HALF, "hands_complexity": 1,
+                       "pose_complexity": 1, "min_detection_confidence": min_detection_confidence, "max_hands": max_hands}
+        self._hands = mp.solutions.hands.Hands(static_image_mode=True, max_num_hands=max_hands, model_complexity=1,
+                                               min_detection_confidence=min_detection_confidence)
+        self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=False,
+                                            min_detection_confidence=min_detection_confidence)
+
+    def __call__(self, rgb: np.ndarray) -> MediaPipeOutput:
+        rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
+        h, w = rgb.shape[:2]
+        scale = np.array([w, h], np.float64)
+        t0 = time.perf_counter()
+        hr = self._hands.process(rgb)
+        pr = self._pose.process(rgb)
+        ms = 1e3 * (time.perf_counter() - t0)
+        hands = tuple(np.array([(p.x, p.y) for p in lm.landmark]) * scale for lm in (hr.multi_hand_landmarks or ()))
+        pose = None if pr.pose_landmarks is None else np.array([(p.x, p.y) for p in pr.pose_landmarks.landmark]) * scale
+        return MediaPipeOutput(hands=hands, pose=pose, ms=ms)
+
+    def close(self) -> None:
+        self._hands.close()
+        self._pose.close()
+
+    def __enter__(self) -> "MediaPipeModels":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def measure_frame(out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsics: Intrinsics, truth: GroundTruth,
+                  mask: np.ndarray) -> FrameRealism:
+    """Score MediaPipe's landmarks on one frame against its truth (pure: no mediapipe call)."""
+    w, h = intrinsics.width, intrinsics.height
+    true_hand = truth.hand_box
+    ious = [box_iou(landmark_box(lm, w, h), true_hand) for lm in out.hands]
+    best = int(np.argmax(ious)) if ious else -1
+    hand_iou = ious[best] if ious else 0.0
+    hand_found = true_hand is not None and hand_iou >= HAND_IOU
+    in_view = head_in_view(truth, mask, intrinsics)
+    pose_box = None if out.pose is None else landmark_box(out.pose, w, h)
+    pose_found = pose_box is not None and box_iou(pose_box, truth.human_box) >= POSE_IOU
+    error, image_error, reason = None, None, ""
+    if not (truth.is_pointing and truth.ray_camera is not None):
+        reason = "not pointing"
+    elif not hand_found:
+        reason = "no hand"
+    else:
+        image_error = image_angle_deg(out.hands[best][INDEX_MCP], out.hands[best][INDEX_TIP], truth, intrinsics)
+        mcp, tip = lift(out.hands[best][[INDEX_MCP, INDEX_TIP]], depth, intrinsics)
+        d = tip - mcp
+        if not np.all(np.isfinite(d)) or np.linalg.norm(d) < 1e-4:
+            reason = "no depth"
+        else:
+            error = angle_deg(d, truth.ray_camera.direction)
+    return FrameRealism(index=index, band=truth.band, has_hand=true_hand is not None, hand_found=hand_found,
+                        hand_iou=hand_iou, head_in_view=in_view, pose_any=out.pose is not None, pose_found=pose_found,
+                        is_pointing=truth.is_pointing, direction_error_deg=error, image_error_deg=image_error,
+                        direction_reason=reason, ms=out.ms)
+
+
+def evaluate(samples: Iterable[Any], models: MediaPipeModels | None = None) -> tuple[RealismReport, list[FrameRealism]]:
+    """Run the benchmark on samples (``pointcog.data.Sample`` or anything with ``index``, ``frame`` (an
+    RGBDFrame), ``truth`` and ``mask``); returns the report and the per-frame records."""
+    own = models is None
+    m = MediaPipeModels() if models is None else models
+    try:
+        records = []
+        for s in samples:
+            out = m(s.frame.rgb)
+            records.append(measure_frame(out, int(s.index), s.frame.depth, s.frame.intrinsics, s.truth, s.mask))
+    finally:
+        if own:
+            m.close()
+    return summarise(records, m.version, m.config), records
+
+
+def format_report(report: RealismReport, source: str = "") -> str:
+    """The report as a few lines of text (what ``pointcog eval realism`` prints)."""
+    pct = lambda s: "-" if s is None else f"{100 * s:.1f}%"  # noqa: E731
+    deg = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+    lines = [f"realism: MediaPipe {report.mediapipe} (bundled Hands and Pose) on {report.frames} frames"
+             + (f" of {source}" if source else "")]
+    lines.append(f"  {'band':6s} {'hands':>16s}   {'landmark direction (pointing frames with a true hand)':s}")
+    lines.append(f"  {'':6s} {'found / n':>16s}   {'n':>4s} {'estimated':>9s} {'mean':>6s} {'median':>6s} {'no hand':>7s} {'no depth':>8s} {'image':>6s}")
+    for b in REPORT_BANDS:
+        s, d = report.hands[b], report.direction[b].to_dict()
+        lines.append(f"  {b:6s} {f'{s.found}/{s.n}':>9s} {pct(s.share):>6s}   {d['n']:4d} {d['estimated']:9d} "
+                     f"{deg(d['mean_deg']):>6s} {deg(d['median_deg']):>6s} {d['no_hand']:7d} {d['no_depth']:8d} {deg(d['image_mean_deg']):>6s}")
+    p = report.pose
+    lines.append(f"  pose: found the person in {p.found}/{p.n} ({pct(p.share)}) frames with the head in view "
+                 f"(any pose: {report.pose_any})")
+    lines.append(f"  a hand is found at IoU >= {HAND_IOU} of its landmark box with the true hand box, the person at IoU >= "
+                 f"{POSE_IOU}; direction: index MCP -> tip lifted with depth, camera frame, degrees (image: mean angle in the image plane)")
+    if report.ms_per_frame is not None:
+        lines.append(f"  {report.ms_per_frame:.1f} ms per frame (median, Hands + Pose)")
+    return "\n".join(lines)
+
+
+__all__ = [
+    "HAND_IOU", "INSTALL_HINT", "LIFT_HALF", "MEDIAPIPE_VERSION", "POSE_IOU", "DirectionStats", "FrameRealism",
+    "MediaPipeModels", "MediaPipeOutput", "RealismReport", "RealismUnavailable", "Share", "angle_deg", "box_iou",
+    "evaluate", "format_report", "head_in_view", "head_pixel", "image_angle_deg", "landmark_box", "lift", "load_mediapipe",
+    "measure_frame", "summarise",
+]

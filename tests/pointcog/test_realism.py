@@ -1,0 +1,175 @@
+"""The realism benchmark's pure parts (no mediapipe needed): IoU, the head-in-view check, lifting with depth,
+scoring a frame, the summary and its JSON, the message when mediapipe is missing."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from pointcog import realism as R
+from pointcog.types import INSTANCE_IDS, GroundTruth, Intrinsics, Ray
+
+K = Intrinsics.kinect_v1()
+
+
+def _truth(*, eye=(0.0, 0.0, 2.0), hand_box=(300.0, 200.0, 340.0, 240.0), human_box=(250.0, 50.0, 400.0, 470.0),
+           ray: Ray | None = None, band: str | None = "mid", pointing: bool = True) -> GroundTruth:
+    """A camera at the world origin (world = camera frame) looking at an eye at ``eye``."""
+    eye = np.asarray(eye, float)
+    return GroundTruth(
+        seed=0, frame_index=0, gesture="point" if pointing else "fist", is_pointing=pointing, hand_side="right",
+        hand_box=hand_box, human_box=human_box, ray_camera=ray, ray_world=ray,
+        head_fingertip_world=Ray(eye, np.array([0.0, 0.3, -0.5])), elbow_wrist_world=None,
+        fingertip_world=np.zeros(3), target_id=None, objects=(), hand_distance=1.2, band=band,
+        T_world_camera=np.eye(4), sensor_profile="clean")
+
+
+def _pixel(p) -> tuple[float, float]:
+    u, v = K.project(np.asarray(p, float))[0]
+    return float(u), float(v)
+
+
+def test_box_iou():
+    assert R.box_iou((0, 0, 10, 10), (0, 0, 10, 10)) == pytest.approx(1.0)
+    assert R.box_iou((0, 0, 10, 10), (5, 0, 15, 10)) == pytest.approx(50 / 150)
+    assert R.box_iou((0, 0, 10, 10), (10, 0, 20, 10)) == 0.0
+    assert R.box_iou((0, 0, 10, 10), None) == 0.0
+    assert R.box_iou((0, 0, 0, 10), (0, 0, 0, 10)) == 0.0
+
+
+def test_landmark_box_is_clipped_to_the_image():
+    pts = np.array([[-20.0, 100.0], [50.0, 600.0], [30.0, 120.0]])
+    assert R.landmark_box(pts, 640, 480) == (0.0, 100.0, 50.0, 480.0)
+    assert R.landmark_box(np.array([[700.0, 10.0], [800.0, 20.0]]), 640, 480) is None
+
+
+def test_head_in_view_needs_the_person_at_the_eye_pixel():
+    truth = _truth(eye=(0.1, -0.2, 2.0))
+    u, v = _pixel((0.1, -0.2, 2.0))
+    assert R.head_pixel(truth, K) == (round(u), round(v))
+    mask = np.full((480, 640), INSTANCE_IDS["wall"], np.uint16)
+    assert not R.head_in_view(truth, mask, K)  # hidden behind something else
+    mask[round(v), round(u)] = INSTANCE_IDS["human"]
+    assert R.head_in_view(truth, mask, K)
+    mask[:] = INSTANCE_IDS["human"]
+    assert not R.head_in_view(_truth(eye=(0.0, 0.0, -1.0)), mask, K)  # behind the camera
+    assert not R.head_in_view(_truth(eye=(3.0, 0.0, 2.0)), mask, K)  # outside the frame
+
+
+def test_head_in_view_goes_through_T_world_camera():
+    T = np.eye(4)
+    T[:3, 3] = (1.0, 2.0, 0.0)  # the camera sits at (1, 2, 0) in the world, axes aligned
+    truth = GroundTruth(**{**_truth().__dict__, "T_world_camera": T,
+                           "head_fingertip_world": Ray(np.array([1.0, 2.0, 2.0]), np.array([0.0, 0.0, 1.0]))})
+    assert R.head_pixel(truth, K) == (round(K.cx), round(K.cy))
+
+
+def _plane_depth(normal, d) -> np.ndarray:
+    """Depth image of the plane n . p = d seen by K (every pixel's ray hits it)."""
+    u, v = np.meshgrid(np.arange(K.width), np.arange(K.height))
+    rays = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones_like(u, float)], axis=-1)
+    return (d / (rays @ np.asarray(normal, float))).astype(np.float32)
+
+
+def test_lift_puts_landmarks_on_an_analytic_plane():
+    n = np.array([0.2, -0.5, 1.0])
+    n /= np.linalg.norm(n)
+    depth = _plane_depth(n, 1.5)
+    px = np.array([[100.0, 80.0], [320.0, 240.0], [600.0, 400.0]])
+    pts = R.lift(px, depth, K)
+    assert np.allclose(pts @ n, 1.5, atol=2e-3)  # on the plane (the window median is the centre's depth to < 1 mm)
+    assert np.allclose(K.project(pts), px, atol=1e-6)  # on each landmark's own line of sight
+    # two points along a direction in the plane: the lifted direction is that direction
+    a, b = pts[0], pts[2]
+    d = R.lift(np.stack([_pixel(a), _pixel(b)]), depth, K)
+    assert R.angle_deg(d[1] - d[0], b - a) < 0.5
+
+
+def test_lift_takes_the_median_of_the_valid_readings_and_reports_holes():
+    depth = np.zeros((480, 640), np.float32)
+    depth[98:103, 198:203] = 2.0
+    depth[100, 200] = 9.0  # one outlier in the window
+    depth[98, 198] = 0.0  # and a hole: ignored
+    pts = R.lift(np.array([[200.0, 100.0], [400.0, 300.0], [-5.0, 10.0]]), depth, K)
+    assert pts[0, 2] == pytest.approx(2.0)
+    assert np.all(np.isnan(pts[1])) and np.all(np.isnan(pts[2]))
+
+
+def _hand(box) -> np.ndarray:
+    """21 landmarks spread over a box (index MCP and tip set by the caller)."""
+    x0, y0, x1, y1 = box
+    t = np.linspace(0, 1, 21)
+    return np.stack([x0 + (x1 - x0) * t, y0 + (y1 - y0) * t[::-1]], axis=1)
+
+
+def test_measure_frame_scores_hand_pose_and_direction():
+    depth = np.full((480, 640), 1.0, np.float32)  # a wall 1 m ahead: the finger lies in it
+    ray = Ray(np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
+    truth = _truth(eye=(0.0, -0.3, 1.0), ray=ray)
+    mask = np.full((480, 640), INSTANCE_IDS["human"], np.uint16)
+    hand = _hand((305.0, 205.0, 335.0, 235.0))  # IoU with the truth box 900 / 1600
+    hand[R.INDEX_MCP] = _pixel((0.0, 0.0, 1.0))
+    hand[R.INDEX_TIP] = _pixel((0.06, 0.0, 1.0))
+    far_hand = _hand((10.0, 10.0, 40.0, 40.0))
+    pose = np.array([[260.0, 60.0], [390.0, 460.0], [300.0, 700.0]])  # clipped at the bottom
+    out = R.MediaPipeOutput(hands=(far_hand, hand), pose=pose, ms=12.0)
+    f = R.measure_frame(out, 7, depth, K, truth, mask)
+    assert f.has_hand and f.hand_found and f.hand_iou == pytest.approx(900 / 1600, abs=0.02)
+    assert f.head_in_view and f.pose_any and f.pose_found
+    assert f.direction_reason == "" and f.direction_error_deg == pytest.approx(0.0, abs=0.5)
+    assert f.image_error_deg == pytest.approx(0.0, abs=0.5)
+
+    none = R.measure_frame(R.MediaPipeOutput(hands=(far_hand,), pose=None, ms=1.0), 8, depth, K, truth, mask)
+    assert not none.hand_found and not none.pose_found and none.direction_reason == "no hand"
+    holes = R.measure_frame(out, 9, np.zeros_like(depth), K, truth, mask)
+    assert holes.hand_found and holes.direction_reason == "no depth" and holes.direction_error_deg is None
+    still = R.measure_frame(out, 10, depth, K, _truth(pointing=False), mask)
+    assert still.direction_reason == "not pointing"
+    no_truth_hand = R.measure_frame(out, 11, depth, K, _truth(hand_box=None, ray=ray), mask)
+    assert not no_truth_hand.has_hand and not no_truth_hand.hand_found
+
+
+def _frame(band, found, head=True, pose=True, err=None, reason="not pointing", pointing=False, has_hand=True):
+    return R.FrameRealism(index=0, band=band, has_hand=has_hand, hand_found=found, hand_iou=0.5 if found else 0.0,
+                          head_in_view=head, pose_any=pose, pose_found=pose, is_pointing=pointing,
+                          direction_error_deg=err, image_error_deg=err, direction_reason=reason, ms=10.0)
+
+
+def test_summary_shares_per_band_and_json_keys():
+    frames = [_frame("close", True, err=10.0, reason="", pointing=True), _frame("close", False, reason="no hand", pointing=True),
+              _frame("mid", True, pose=False), _frame("far", False, head=False), _frame("far", False, has_hand=False),
+              _frame(None, True, err=30.0, reason="", pointing=True)]
+    rep = R.summarise(frames, "0.10.14", {"hand_iou": R.HAND_IOU})
+    assert rep.hands["all"].found == 3 and rep.hands["all"].n == 5
+    assert rep.hands["close"].share == pytest.approx(0.5) and rep.hands["far"].n == 1 and rep.hands["far"].share == 0.0
+    assert rep.pose.n == 5 and rep.pose.found == 4
+    d = rep.to_dict()
+    assert set(d) == {"frames", "mediapipe", "config", "hands", "pose", "head_in_view", "direction", "ms_per_frame"}
+    assert set(d["hands"]) == {"all", "close", "mid", "far"}
+    assert d["direction"]["all"] == {"n": 3, "estimated": 2, "no_hand": 1, "no_depth": 0, "mean_deg": 20.0, "median_deg": 20.0,
+                                     "image_mean_deg": 20.0, "image_median_deg": 20.0}
+    assert d["direction"]["mid"]["mean_deg"] is None and d["pose"]["any"] == 4
+    json.dumps(d)  # plain JSON
+    text = R.format_report(rep, "somewhere")
+    assert "close" in text and "4/5" in text
+    empty = R.summarise([]).to_dict()
+    assert empty["frames"] == 0 and empty["hands"]["all"]["share"] is None and empty["ms_per_frame"] is None
+
+
+def test_missing_mediapipe_says_how_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mediapipe", None)  # import mediapipe -> ImportError
+    with pytest.raises(R.RealismUnavailable, match=r"pip install 'pointcog\[realism\]'"):
+        R.load_mediapipe()
+    with pytest.raises(R.RealismUnavailable):
+        R.MediaPipeModels()
+
+
+def test_module_does_not_import_mediapipe_or_sim():
+    import subprocess
+
+    code = ("import sys, pointcog.realism; bad = [m for m in ('mediapipe', 'sim') if m in sys.modules]; "
+            "sys.exit(1 if bad else 0)")
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
