@@ -1,0 +1,94 @@
+"""The realism benchmark (pointcog eval realism) on frames rendered from the shipped scenes, with MediaPipe.
+
+Skipped only where mediapipe (the ``realism`` extra) cannot be installed. Issue 20's thresholds (Hands finds
+the pointing hand in the close and mid scenes, Pose finds the person wherever the head is in view) are
+asserted, and expected to fail until the new body model (issue 20, part 1) lands: today's mannequin hand is
+not found in scenes/mid.yaml.
+"""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from tests.conftest import SCENES
+
+pytest.importorskip("mediapipe", reason="the realism extra is not installed (pip install 'pointcog[realism]'; "
+                                        "scripts/setup.sh installs it where mediapipe has a wheel)")
+
+from pointcog import realism as R  # noqa: E402
+
+SHIPPED = ("close", "mid", "far", "cluttered", "demo", "session/01_learn", "session/02_recognise", "session/03_new")
+
+
+@pytest.fixture(scope="module")
+def measured():
+    """One frame of each shipped scene through MediaPipe: (report, records by scene name, truths)."""
+    from sim.scene import load_scene
+    from sim.simulation import Simulation
+
+    samples = []
+    for i, name in enumerate(SHIPPED):
+        with Simulation(load_scene(SCENES / f"{name}.yaml")) as sim:
+            f = sim.render(frame_index=i)
+        samples.append(SimpleNamespace(index=i, frame=f.frame, truth=f.truth, mask=f.mask))
+    with R.MediaPipeModels() as models:
+        report, records = R.evaluate(samples, models)
+    return report, dict(zip(SHIPPED, records)), {n: s.truth for n, s in zip(SHIPPED, samples)}
+
+
+def test_benchmark_runs_end_to_end_with_sane_numbers(measured):
+    report, records, truths = measured
+    assert report.frames == len(SHIPPED) and report.mediapipe == R.MEDIAPIPE_VERSION
+    d = report.to_dict()
+    json.dumps(d)
+    assert d["hands"]["all"]["n"] == sum(t.hand_box is not None for t in truths.values())
+    assert sum(d["hands"][b]["n"] for b in ("close", "mid", "far")) <= d["hands"]["all"]["n"]
+    for b in R.REPORT_BANDS:
+        s = d["hands"][b]["share"]
+        assert s is None or 0.0 <= s <= 1.0
+        e = d["direction"][b]
+        assert e["estimated"] + e["no_hand"] + e["no_depth"] == e["n"]
+        for k in ("mean_deg", "median_deg", "image_mean_deg"):
+            assert e[k] is None or 0.0 <= e[k] <= 180.0
+    assert 0 < d["head_in_view"] <= report.frames and 0 <= d["pose"]["found"] <= d["pose"]["any"] <= d["head_in_view"]
+    assert records["far"].head_in_view  # the far scene shows the whole person
+    assert 0 < report.ms_per_frame < 5000
+    for r in records.values():
+        assert r.hand_found == (r.has_hand and r.hand_iou >= R.HAND_IOU)
+        assert (r.direction_error_deg is None) == (r.direction_reason != "")
+
+
+def test_landmark_direction_where_the_hand_is_found(measured):
+    """Where MediaPipe finds the pointing hand its index finger lies along the true ray in the image (today:
+    close, 1.4 deg); the 3D angle carries the depth window's error at a thin fingertip and is only bounded."""
+    _, records, _ = measured
+    found = [r for r in records.values() if r.direction_error_deg is not None]
+    assert found, "MediaPipe found no pointing hand in any shipped scene"
+    assert np.median([r.image_error_deg for r in found]) < 20.0
+
+
+@pytest.mark.xfail(strict=False, reason="issue 20 part 1 (the Anny body model): today's mannequin hand is not found "
+                                        "by MediaPipe Hands in scenes/mid.yaml")
+def test_issue_20_thresholds_on_the_shipped_scenes(measured):
+    _, records, truths = measured
+    for name in ("close", "mid"):
+        assert records[name].hand_found, f"MediaPipe Hands misses the pointing hand in scenes/{name}.yaml"
+    missed = [n for n, r in records.items() if r.head_in_view and not r.pose_found]
+    assert not missed, f"MediaPipe Pose misses the person with the head in view in {missed}"
+
+
+def test_eval_realism_command_on_a_small_dataset(tmp_path, capsys):
+    from sim.cli import main
+    from sim.dataset import DatasetSpec, generate
+
+    generate(DatasetSpec(scenes=3, seed=5, bands=("close", "mid", "far")), tmp_path / "d", workers=1, progress=False)
+    assert main(["eval", "realism", "--data", str(tmp_path / "d"), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["frames"] == 3 and set(d["hands"]) == {"all", "close", "mid", "far"}
+    assert main(["eval", "realism", "--data", str(tmp_path / "d"), "--limit", "1"]) == 0
+    assert "realism: MediaPipe 0.10.14" in capsys.readouterr().out
+    assert main(["eval", "realism", "--data", str(tmp_path / "missing")]) == 2
