@@ -295,11 +295,13 @@ def summarise(frames: Iterable[FrameRealism], mediapipe: str = "", config: dict[
 
 @dataclass(frozen=True)
 class MediaPipeOutput:
-    """Landmarks in pixels: ``hands`` a tuple of (21,2) arrays; ``pose`` (33,2) or None."""
+    """Landmarks in pixels: ``hands`` a tuple of (21,2) arrays (``hand_scores``: their handedness scores, the
+    solution's own confidence); ``pose`` (33,2) or None."""
 
     hands: tuple[np.ndarray, ...]
     pose: np.ndarray | None
     ms: float
+    hand_scores: tuple[float, ...] = ()
 
 
 class MediaPipeModels:
@@ -325,7 +327,8 @@ class MediaPipeModels:
         ms = 1e3 * (time.perf_counter() - t0)
         hands = tuple(np.array([(p.x, p.y) for p in lm.landmark]) * scale for lm in (hr.multi_hand_landmarks or ()))
         pose = None if pr.pose_landmarks is None else np.array([(p.x, p.y) for p in pr.pose_landmarks.landmark]) * scale
-        return MediaPipeOutput(hands=hands, pose=pose, ms=ms)
+        scores = tuple(float(h.classification[0].score) for h in (hr.multi_handedness or ()))
+        return MediaPipeOutput(hands=hands, pose=pose, ms=ms, hand_scores=scores)
 
     def close(self) -> None:
         self._hands.close()

@@ -1,0 +1,205 @@
+"""Sim-to-real check: the shipped detector (and MediaPipe) on real photographs of people (prints, asserts nothing).
+
+The detector is meant to run on a real robot's camera, yet it has only ever seen the simulated person. This
+runs it on the real photographs that ship inside packages installable from PyPI, never trained on, never
+downloaded at run time, never committed here (each is read from its package):
+
+| photo | package | source and licence |
+| --- | --- | --- |
+| ``astronaut`` | scikit-image (``skimage.data.astronaut()``) | NASA portrait of Eileen Collins; public domain ("no known copyright restrictions", skimage's docstring) |
+| ``camera`` | scikit-image (``skimage.data.camera()``) | the cameraman by Lav Varshney; CC0 (skimage's docstring), grey, used as RGB |
+| ``grace_hopper`` | matplotlib (``mpl-data/sample_data/grace_hopper.jpg``) | US Navy official portrait of Grace Hopper, a work of the US government: public domain |
+
+(The mediapipe 0.10.14 wheel holds no test images.) Each photo is letterboxed into 640x480 (scaled to fit,
+mid-grey borders) at scale 1, and also shrunk to 1/2 and 1/4 of that in the middle of the grey frame, for
+people as far away as the mid and far bands. Reference boxes (hand-drawn here, in the photo's pixels, the
+whole visible person, and each clearly visible hand: the cameraman's two, none in the other two portraits,
+whose hands are cut off by the frame) are mapped the same way. A detection matches a reference person at IoU
+>= 0.5 and a hand at IoU >= 0.3 (the hand references are rough); MediaPipe's matches follow pointcog.realism
+(landmark boxes, IoU >= 0.2). The detector is run at its run-time thresholds (what it reports) and at the
+evaluation's low ones (how close the best box came).
+
+    pip install scikit-image 'pointcog[realism]'   # photos; MediaPipe (optional: without it the detector only)
+    .venv/bin/python benchmarks/real_photos.py [--save DIR] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+W, H = 640, 480
+SCALES = (1.0, 0.5, 0.25)
+PERSON_IOU, HAND_IOU = 0.5, 0.3
+#: Hand-drawn reference boxes, xyxy in each photo's own pixels.
+REFERENCE = {
+    "astronaut": {"people": [(20, 15, 365, 512)], "hands": []},
+    "camera": {"people": [(3, 65, 338, 512)], "hands": [(258, 165, 335, 245), (180, 195, 250, 255)]},
+    "grace_hopper": {"people": [(16, 19, 512, 600)], "hands": []},
+}
+SOURCES = {
+    "astronaut": "scikit-image skimage.data.astronaut(): NASA, public domain",
+    "camera": "scikit-image skimage.data.camera(): Lav Varshney, CC0",
+    "grace_hopper": "matplotlib sample_data/grace_hopper.jpg: US Navy, public domain",
+}
+
+
+def photos() -> dict[str, np.ndarray]:
+    """The RGB photos that the installed packages ship (a missing package is named and skipped)."""
+    out: dict[str, np.ndarray] = {}
+    try:
+        import skimage.data as sk
+
+        out["astronaut"] = np.ascontiguousarray(sk.astronaut()[..., :3])
+        out["camera"] = cv2.cvtColor(sk.camera(), cv2.COLOR_GRAY2RGB)
+    except ImportError:
+        print("real_photos: scikit-image is not installed (pip install scikit-image): astronaut and camera left out",
+              file=sys.stderr)
+    try:
+        import matplotlib
+
+        path = Path(matplotlib.get_data_path()) / "sample_data" / "grace_hopper.jpg"
+        img = cv2.imread(str(path))
+        if img is not None:
+            out["grace_hopper"] = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    except ImportError:
+        print("real_photos: matplotlib is not installed: grace_hopper left out", file=sys.stderr)
+    return out
+
+
+def letterbox(img: np.ndarray, scale: float) -> tuple[np.ndarray, float, float, float]:
+    """(640x480 RGB frame, factor, x offset, y offset): the photo fitted, times ``scale``, centred on grey."""
+    h, w = img.shape[:2]
+    f = min(W / w, H / h) * scale
+    nw, nh = max(1, round(w * f)), max(1, round(h * f))
+    x0, y0 = (W - nw) // 2, (H - nh) // 2
+    frame = np.full((H, W, 3), 128, np.uint8)
+    frame[y0:y0 + nh, x0:x0 + nw] = cv2.resize(img, (nw, nh), interpolation=cv2.INTER_AREA)
+    return frame, f, float(x0), float(y0)
+
+
+def mapped(box, f: float, x0: float, y0: float) -> tuple[float, float, float, float]:
+    return (box[0] * f + x0, box[1] * f + y0, box[2] * f + x0, box[3] * f + y0)
+
+
+def matches(refs, boxes, thr: float) -> int:
+    """How many reference boxes some box overlaps at IoU >= thr (each box used once, greedily)."""
+    from pointcog.realism import box_iou
+
+    used: set[int] = set()
+    n = 0
+    for r in refs:
+        ious = [(box_iou(r, tuple(b)), j) for j, b in enumerate(boxes) if j not in used]
+        best = max(ious, default=(0.0, -1))
+        if best[0] >= thr:
+            used.add(best[1])
+            n += 1
+    return n
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--save", default=None, help="write each letterboxed frame with the boxes drawn in here")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+
+    from pointcog.detect import Detector, eval_config
+    from pointcog import realism
+
+    detector = Detector.load()
+    low = eval_config(detector.config)
+    try:
+        mp_models: realism.MediaPipeModels | None = realism.MediaPipeModels()
+    except realism.RealismUnavailable as exc:
+        print(f"real_photos: MediaPipe left out: {exc}", file=sys.stderr)
+        mp_models = None
+    rows = []
+    for name, img in photos().items():
+        for scale in SCALES:
+            frame, f, x0, y0 = letterbox(img, scale)
+            people = [mapped(b, f, x0, y0) for b in REFERENCE[name]["people"]]
+            hands = [mapped(b, f, x0, y0) for b in REFERENCE[name]["hands"]]
+            det = detector.run(frame)
+            det_low = detector.run(frame, low)
+            hb, hs = det.of("human")
+            ab, asc = det.of("hand")
+            row = {
+                "photo": name, "scale": scale, "people": len(people), "hands": len(hands),
+                "detector": {"humans": [[*map(lambda v: round(float(v), 1), b), round(float(s), 3)] for b, s in zip(hb, hs)],
+                             "hands": [[*map(lambda v: round(float(v), 1), b), round(float(s), 3)] for b, s in zip(ab, asc)],
+                             "people_found": matches(people, hb, PERSON_IOU), "hands_found": matches(hands, ab, HAND_IOU),
+                             "false_hands": len(ab) - matches(hands, ab, HAND_IOU),
+                             "best_human_score": round(det_low.best_score("human"), 3),
+                             "best_hand_score": round(det_low.best_score("hand"), 3),
+                             "people_found_low": matches(people, det_low.of("human")[0], PERSON_IOU),
+                             "hands_found_low": matches(hands, det_low.of("hand")[0], HAND_IOU)},
+            }
+            if mp_models is not None:
+                out = mp_models(frame)
+                mp_hands = [realism.landmark_box(lm, W, H) for lm in out.hands]
+                mp_hands = [b for b in mp_hands if b is not None]
+                pose = None if out.pose is None else realism.landmark_box(out.pose, W, H)
+                row["mediapipe"] = {"hands": [[*map(lambda v: round(v, 1), b), round(s, 3)] for b, s in zip(mp_hands, out.hand_scores)],
+                                    "pose": None if pose is None else [round(v, 1) for v in pose],
+                                    "people_found": matches(people, [pose] if pose else [], realism.POSE_IOU),
+                                    "hands_found": matches(hands, mp_hands, realism.HAND_IOU)}
+            rows.append(row)
+            if args.save:
+                vis = cv2.cvtColor(frame, cv2.COLOR_RGB2BGR)
+                for b in people + hands:
+                    cv2.rectangle(vis, (int(b[0]), int(b[1])), (int(b[2]), int(b[3])), (0, 255, 0), 1)
+                for b, s in zip(hb, hs):
+                    cv2.rectangle(vis, (int(b[0]), int(b[1])), (int(b[2]), int(b[3])), (255, 0, 0), 2)
+                    cv2.putText(vis, f"human {s:.2f}", (int(b[0]) + 2, int(b[1]) + 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 0, 0), 1)
+                for b, s in zip(ab, asc):
+                    cv2.rectangle(vis, (int(b[0]), int(b[1])), (int(b[2]), int(b[3])), (0, 0, 255), 2)
+                    cv2.putText(vis, f"hand {s:.2f}", (int(b[0]) + 2, int(b[1]) + 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 255), 1)
+                for b in row.get("mediapipe", {}).get("hands", []):
+                    cv2.rectangle(vis, (int(b[0]), int(b[1])), (int(b[2]), int(b[3])), (0, 255, 255), 1)
+                Path(args.save).mkdir(parents=True, exist_ok=True)
+                cv2.imwrite(str(Path(args.save) / f"{name}_{scale:g}.png"), vis)
+    if mp_models is not None:
+        mp_models.close()
+
+    total = lambda key, sub: sum(r[sub][key] for r in rows if sub in r)  # noqa: E731
+    summary = {"frames": len(rows), "people": sum(r["people"] for r in rows), "hands": sum(r["hands"] for r in rows),
+               "detector": {k: total(k, "detector") for k in ("people_found", "hands_found", "false_hands", "people_found_low",
+                                                                   "hands_found_low")},
+               "mediapipe": {k: total(k, "mediapipe") for k in ("people_found", "hands_found")} if mp_models else None,
+               "sources": {n: SOURCES[n] for n in dict.fromkeys(r["photo"] for r in rows)}}
+    if args.json:
+        print(json.dumps({"summary": summary, "frames": rows}, indent=1))
+        return 0
+    print(f"real photographs letterboxed into {W}x{H} (scales {', '.join(f'{s:g}' for s in SCALES)}): "
+          f"{summary['people']} people, {summary['hands']} hands")
+    print(f"{'photo':13s} {'scale':>5s}  {'detector humans (score)':28s} {'hands':14s} {'best h/hand':>11s}  mediapipe")
+    for r in rows:
+        d = r["detector"]
+        hum = ", ".join(f"{b[4]:.2f}" for b in d["humans"]) or "-"
+        hnd = ", ".join(f"{b[4]:.2f}" for b in d["hands"]) or "-"
+        mp = r.get("mediapipe")
+        mps = "-" if mp is None else (f"pose {'yes' if mp['pose'] else 'no'} ({mp['people_found']}/{r['people']}), "
+                                      f"hands {len(mp['hands'])} ({mp['hands_found']}/{r['hands']})")
+        print(f"{r['photo']:13s} {r['scale']:5.2f}  {hum[:18]:18s} ({d['people_found']}/{r['people']})  "
+              f"{hnd[:8]:8s} ({d['hands_found']}/{r['hands']}) {d['best_human_score']:5.2f}/{d['best_hand_score']:.2f}  {mps}")
+    det = summary["detector"]
+    print(f"detector: {det['people_found']}/{summary['people']} people and {det['hands_found']}/{summary['hands']} hands at its "
+          f"run-time thresholds, with {det['false_hands']} hand boxes on no hand; {det['people_found_low']} and "
+          f"{det['hands_found_low']} among all boxes at the evaluation's low thresholds")
+    if summary["mediapipe"]:
+        m = summary["mediapipe"]
+        print(f"mediapipe: {m['people_found']}/{summary['people']} people (Pose), {m['hands_found']}/{summary['hands']} hands")
+    print("sources: " + "; ".join(summary["sources"].values()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
