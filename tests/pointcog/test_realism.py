@@ -173,3 +173,13 @@ def test_module_does_not_import_mediapipe_or_sim():
     code = ("import sys, pointcog.realism; bad = [m for m in ('mediapipe', 'sim') if m in sys.modules]; "
             "sys.exit(1 if bad else 0)")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_eval_realism_command_names_the_extra_when_mediapipe_is_missing(monkeypatch, capsys):
+    import pointcog.data
+    from sim.cli import main
+
+    monkeypatch.setitem(sys.modules, "mediapipe", None)
+    monkeypatch.setattr(pointcog.data, "Dataset", lambda *a, **k: [])
+    assert main(["eval", "realism", "--data", "anywhere"]) == 2
+    assert "pip install 'pointcog[realism]'" in capsys.readouterr().err
