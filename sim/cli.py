@@ -467,7 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene", help="scene file (YAML)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--seed", type=int, default=None, help="override the scene's seed")
-    p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit"), default=None, help="override the sensor profile")
+    p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit", "kinect-look"), default=None, help="override the sensor profile")
     p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("check-scene", help="validate scene files")
@@ -497,11 +497,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: start a local one)")
     p.add_argument("--shard-scenes", type=int, default=4, help="scenes per shard (part of the dataset's definition)")
-    p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit"), default="kinect", help="sensor profile")
-    p.add_argument("--sampler", choices=("default", "train", "train-clutter", "train-shades", "held-out"),
+    p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit", "kinect-look"), default="kinect", help="sensor profile")
+    p.add_argument("--sampler", choices=("default", "train", "train-clutter", "train-shades", "held-out", "realistic"),
                    default="default",
                    help="randomisation preset (sim.sampler.SAMPLER_PRESETS): train narrows the ranges, train-clutter adds "
-                        "1-4 tall distractors in view (sim.distractors), train-shades 1-3 floor lights, held-out covers the rest")
+                        "1-4 tall distractors in view (sim.distractors), train-shades 1-3 floor lights, held-out covers the rest, "
+                        "realistic is default with textured rooms, shadows, lamps and the camera's look")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary (or the verify report) as JSON")
     p.set_defaults(func=_cmd_dataset)

@@ -16,6 +16,11 @@ depth in this order, every step vectorised over the whole image:
 5. range cut: readings outside [min_range, max_range] are 0;
 6. optionally the thesis's 8-bit JPEG storage of depth.
 
+The colour camera (:func:`apply_color_model`) optionally has its own look, off in the
+shipped profiles but "kinect-look" (and settable per scene): a slight optical blur,
+vignetting, white balance and exposure (per-channel gains in linear light through one
+lookup table), then the sensor noise.
+
 Gaussian draws use inverse-CDF sampling: 16-bit uniform integers from the given
 generator index a table of the 65536 equiprobable N(0, 1) quantiles (rescaled to
 unit variance, tails cut at 4.3 sigma). That is about ten times faster than
@@ -46,6 +51,7 @@ __all__ = [
     "projector_shadow_mask",
     "apply_depth_model",
     "apply_color_model",
+    "apply_color_look",
     "LATERAL_THETA_MAX",
     "SHADOW_TOLERANCE_PX",
     "JPEG_QUALITY",
@@ -77,6 +83,13 @@ class SensorProfile:
     lateral_noise: bool = True
     eight_bit: bool = False  # depth stored through 8 bits as a JPEG (the thesis's recordings)
     rgb_noise_sigma: float = 2.0  # 8-bit levels
+    # The colour camera's look (the defaults change nothing): per-channel gains in linear light (the
+    # white balance's error), exposure in stops, Gaussian blur sigma in px, vignetting (the share of
+    # light lost in the image corners, falling off as r^2).
+    white_balance: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    exposure_ev: float = 0.0
+    blur_sigma: float = 0.0
+    vignette: float = 0.0
 
     def __post_init__(self) -> None:
         if not (self.min_range >= 0 and self.max_range > self.min_range):
@@ -87,6 +100,16 @@ class SensorProfile:
             raise ValueError(f"SensorProfile {self.name!r}: subpixel must be >= 0, got {self.subpixel}")
         if not (math.isfinite(self.rgb_noise_sigma) and self.rgb_noise_sigma >= 0):
             raise ValueError(f"SensorProfile {self.name!r}: rgb_noise_sigma must be >= 0, got {self.rgb_noise_sigma}")
+        wb = tuple(float(g) for g in self.white_balance)
+        if len(wb) != 3 or not all(math.isfinite(g) and 0 < g <= 8 for g in wb):
+            raise ValueError(f"SensorProfile {self.name!r}: white_balance must be 3 gains in (0, 8], got {self.white_balance!r}")
+        object.__setattr__(self, "white_balance", wb)
+        if not (math.isfinite(self.exposure_ev) and -4 <= self.exposure_ev <= 4):
+            raise ValueError(f"SensorProfile {self.name!r}: exposure_ev must be in [-4, 4], got {self.exposure_ev}")
+        if not (math.isfinite(self.blur_sigma) and 0 <= self.blur_sigma <= 5):
+            raise ValueError(f"SensorProfile {self.name!r}: blur_sigma must be in [0, 5] px, got {self.blur_sigma}")
+        if not (math.isfinite(self.vignette) and 0 <= self.vignette < 1):
+            raise ValueError(f"SensorProfile {self.name!r}: vignette must be in [0, 1), got {self.vignette}")
         if self.eight_bit and not math.isfinite(self.max_range):
             raise ValueError(f"SensorProfile {self.name!r}: eight_bit needs a finite max_range to scale by")
 
@@ -99,6 +122,10 @@ PROFILES: dict[str, SensorProfile] = {
     ),
     "kinect": SensorProfile("kinect"),
     "kinect-8bit": SensorProfile("kinect-8bit", eight_bit=True),
+    # The Kinect v1 colour camera's own look: its Bayer-demosaiced 640x480 is soft, a little dark in
+    # the corners, warm under indoor light with its auto white balance, and noisier than "kinect".
+    "kinect-look": SensorProfile("kinect-look", rgb_noise_sigma=3.0, white_balance=(1.06, 1.0, 0.9),
+                                 exposure_ev=0.0, blur_sigma=0.7, vignette=0.25),
 }
 
 
@@ -396,13 +423,60 @@ def apply_color_model(rgb: np.ndarray, profile: SensorProfile, rng: np.random.Ge
     are looked up from 8-bit uniforms (256 equiprobable quantiles; colour noise
     needs no finer tails) and applied with saturating adds, which is the clip.
     A zero sigma (the clean profile) returns an unchanged copy and draws nothing.
+    The profile's look (:func:`apply_color_look`) comes first; it draws nothing.
     """
     rgb = np.ascontiguousarray(rgb)
     if rgb.dtype != np.uint8:
         raise ValueError(f"rgb must be uint8, got {rgb.dtype}")
+    rgb = apply_color_look(rgb, profile)
     if profile.rgb_noise_sigma == 0:
         return rgb.copy()
     pos, neg = _rounded_noise_luts(float(profile.rgb_noise_sigma))
     u8 = np.frombuffer(rng.bytes(rgb.size), dtype=np.uint8).reshape(rgb.shape)
     out = cv2.add(rgb, cv2.LUT(u8, pos))
     return cv2.subtract(out, cv2.LUT(u8, neg))
+
+
+def has_color_look(profile: SensorProfile) -> bool:
+    """Whether the profile's colour look changes anything."""
+    return (profile.white_balance != (1.0, 1.0, 1.0) or profile.exposure_ev != 0 or profile.blur_sigma > 0
+            or profile.vignette > 0)
+
+
+@lru_cache(maxsize=32)
+def _gain_lut(gains: tuple[float, float, float], exposure_ev: float) -> np.ndarray:
+    """(1, 256, 3) uint8 LUT: sRGB level -> linear, times the channel's gain and 2^ev, back to sRGB."""
+    x = (np.arange(256, dtype=np.float64) / 255.0) ** 2.2
+    g = np.asarray(gains, dtype=np.float64) * 2.0 ** exposure_ev
+    out = np.rint(255.0 * np.clip(x[:, None] * g[None, :], 0.0, 1.0) ** (1 / 2.2))
+    lut = out.astype(np.uint8).reshape(1, 256, 3)
+    lut.setflags(write=False)
+    return lut
+
+
+@lru_cache(maxsize=8)
+def _vignette_map(h: int, w: int, strength: float) -> np.ndarray:
+    """(H, W, 3) uint8 gains (255 = 1): 1 - strength * (r / r_corner)^2."""
+    v = (np.arange(h, dtype=np.float64) - (h - 1) / 2.0)[:, None]
+    u = (np.arange(w, dtype=np.float64) - (w - 1) / 2.0)[None, :]
+    r2 = (u * u + v * v) / ((w - 1) ** 2 / 4.0 + (h - 1) ** 2 / 4.0)
+    g = np.rint(255.0 * (1.0 - strength * r2)).astype(np.uint8)
+    m = np.ascontiguousarray(np.repeat(g[:, :, None], 3, axis=2))
+    m.setflags(write=False)
+    return m
+
+
+def apply_color_look(rgb: np.ndarray, profile: SensorProfile) -> np.ndarray:
+    """The colour camera's look on a clean uint8 image: blur (the optics and demosaicing), vignetting,
+    then white balance and exposure (one per-channel table); the input itself where the profile has no
+    look. Deterministic (OpenCV's fixed-point paths), no random draws."""
+    if not has_color_look(profile):
+        return rgb
+    out = rgb
+    if profile.blur_sigma > 0:
+        out = cv2.GaussianBlur(out, (0, 0), float(profile.blur_sigma))
+    if profile.vignette > 0:
+        out = cv2.multiply(out, _vignette_map(out.shape[0], out.shape[1], float(profile.vignette)), scale=1.0 / 255.0)
+    if profile.white_balance != (1.0, 1.0, 1.0) or profile.exposure_ev != 0:
+        out = cv2.LUT(out, _gain_lut(profile.white_balance, float(profile.exposure_ev)))
+    return np.ascontiguousarray(out)

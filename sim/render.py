@@ -13,6 +13,13 @@ exact and free. Ids therefore fit in 8 bits (0-255). One EGL context per image
 size is shared by all renderers of a process (contexts are expensive and Mesa
 does not always give their memory back); each renderer frees its own GPU
 buffers on close.
+
+Optional looks, all off by default (a scene without them renders the bytes it always did, because the
+shader code they add is compiled only where its define is set): base-colour textures with UVs
+(:meth:`Renderer.add_part` ``uv``/``texture``), a solid-noise material variation (``variation``), point
+and spot lights (:meth:`Renderer.add_light`) and the sun's shadow (``Lighting.shadows``): a depth map of
+the shadow casters (the person and the objects, not the room or the moving robot) seen from the sun,
+fitted tightly around them and redrawn only when a caster changes, never per frame.
 """
 
 from __future__ import annotations
@@ -23,6 +30,8 @@ import types
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
+import itertools  # noqa: E402
+import math  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -85,11 +94,16 @@ def _fast_shader_cache_class():  # -> type
     from pyrender.shader_program import ShaderProgramCache
 
     class FastShaderCache(ShaderProgramCache):
-        """pyrender's shader cache with our cheaper ``mesh.frag`` for the forward pass."""
+        """pyrender's shader cache with our cheaper ``mesh.frag`` for the forward pass; ``extra`` holds
+        defines the current :class:`Renderer` adds to it (``POINTCOG_LAMPS`` where it has lamps)."""
+
+        extra: dict[str, int] = {}
 
         def get_program(self, vertex_shader, fragment_shader, geometry_shader=None, defines=None):  # noqa: ANN001
             if fragment_shader == "mesh.frag":
                 fragment_shader = str(SHADER_DIR / "mesh.frag")  # an absolute path wins in os.path.join
+                if self.extra:
+                    defines = {**(defines or {}), **self.extra}
             return super().get_program(vertex_shader, fragment_shader, geometry_shader, defines)
 
     return FastShaderCache
@@ -331,10 +345,138 @@ def _offscreen(width: int, height: int):  # -> pyrender.OffscreenRenderer
             offscreen = pyrender.OffscreenRenderer(width, height)
             offscreen._renderer._program_cache = _FastShaderCache()
             offscreen._renderer._read_main_framebuffer = types.MethodType(_read_single_sample_framebuffer, offscreen._renderer)
+            _install_shadow_cache(offscreen._renderer)
             _OFFSCREEN[key] = offscreen
         except Exception as exc:  # ImportError, EGL errors, GL errors
             raise RendererError(f"could not start an offscreen EGL renderer ({type(exc).__name__}: {exc}); {EGL_HINT}") from exc
     return _OFFSCREEN[key]
+
+
+SHADOW_MAP_SIZE = 1024  # texels per side of the sun's shadow map
+SHADOW_DEPTH_M = 40.0  # depth range of the shadow map (the shader's bias, 0.0005, is 2 cm of it)
+#: Groups that neither cast shadows nor invalidate the shadow map: the room (it receives them; its
+#: ceiling would shade everything) and the robot (it moves every frame; its own shadow is left out).
+NON_CASTERS = ("room", "robot")
+
+
+def _install_shadow_cache(inner) -> None:  # noqa: ANN001  (a pyrender.Renderer)
+    """Let a light carry its own shadow camera and draw its map only when out of date.
+
+    A light with a ``_pointcog_shadow`` = (V, P, token, caster node names) attribute gets that light
+    camera (instead of pyrender's whole-scene fit) and a shadow pass that draws only the casters, at the
+    map's own size, and is skipped while the map already holds ``token``'s casters. A map that pyrender
+    (re)uploads, as it does when another scene was drawn in between, is out of date again. Lights
+    without the attribute keep pyrender's behaviour.
+    """
+    import pyrender.renderer as prr
+    from OpenGL.GL import GL_CLAMP_TO_BORDER, GL_COMPARE_REF_TO_TEXTURE, GL_TEXTURE_COMPARE_FUNC, GL_TEXTURE_COMPARE_MODE
+
+    fresh: dict[object, object] = {}
+    original_update = inner._update_context
+    original_pass = inner._shadow_mapping_pass
+    original_matrices = inner._get_light_cam_matrices
+
+    def update_context(scene, flags):  # noqa: ANN001, ANN202
+        before = set(inner._shadow_textures)
+        original_update(scene, flags)
+        after = inner._shadow_textures
+        for t in before ^ after:
+            fresh.pop(t, None)
+
+    def light_matrices(scene, light_node, flags):  # noqa: ANN001, ANN202
+        info = getattr(light_node.light, "_pointcog_shadow", None)
+        return original_matrices(scene, light_node, flags) if info is None else (info[0], info[1])
+
+    def shadow_pass(scene, light_node, flags):  # noqa: ANN001, ANN202
+        light = light_node.light
+        info = getattr(light, "_pointcog_shadow", None)
+        if info is None:
+            return original_pass(scene, light_node, flags)
+        V, P, token, casters = info
+        tex = light.shadow_texture
+        if fresh.get(tex) == token:
+            return None
+        inner._configure_shadow_framebuffer()
+        prr.glBindFramebuffer(prr.GL_FRAMEBUFFER, inner._shadow_fb)
+        tex._bind()
+        tex._bind_as_depth_attachment()
+        prr.glActiveTexture(prr.GL_TEXTURE0)
+        tex._bind()
+        prr.glDrawBuffer(prr.GL_NONE)
+        prr.glReadBuffer(prr.GL_NONE)
+        # sampled with a hardware depth compare, bilinearly filtered (sampler2DShadow in mesh.frag)
+        prr.glTexParameteri(prr.GL_TEXTURE_2D, prr.GL_TEXTURE_MIN_FILTER, prr.GL_LINEAR)
+        prr.glTexParameteri(prr.GL_TEXTURE_2D, prr.GL_TEXTURE_MAG_FILTER, prr.GL_LINEAR)
+        prr.glTexParameteri(prr.GL_TEXTURE_2D, GL_TEXTURE_COMPARE_MODE, GL_COMPARE_REF_TO_TEXTURE)
+        prr.glTexParameteri(prr.GL_TEXTURE_2D, GL_TEXTURE_COMPARE_FUNC, prr.GL_LEQUAL)
+        prr.glTexParameteri(prr.GL_TEXTURE_2D, prr.GL_TEXTURE_WRAP_S, GL_CLAMP_TO_BORDER)  # border depth 1: lit
+        prr.glTexParameteri(prr.GL_TEXTURE_2D, prr.GL_TEXTURE_WRAP_T, GL_CLAMP_TO_BORDER)
+        prr.glClear(prr.GL_DEPTH_BUFFER_BIT)
+        prr.glViewport(0, 0, tex.width, tex.height)
+        prr.glEnable(prr.GL_DEPTH_TEST)
+        prr.glDepthMask(prr.GL_TRUE)
+        prr.glDepthFunc(prr.GL_LESS)
+        prr.glDepthRange(0.0, 1.0)
+        prr.glDisable(prr.GL_CULL_FACE)
+        prr.glDisable(prr.GL_BLEND)
+        program = None
+        for node in sorted((n for n in scene.mesh_nodes if n.name in casters), key=lambda n: n.name):
+            for primitive in node.mesh.primitives:
+                program = inner._get_primitive_program(primitive, flags, prr.ProgramFlags.NONE)
+                program._bind()
+                program.set_uniform("V", V)
+                program.set_uniform("P", P)
+                program.set_uniform("cam_pos", scene.get_pose(scene.main_camera_node)[:3, 3])
+                inner._bind_and_draw_primitive(primitive=primitive, pose=scene.get_pose(node), program=program,
+                                               flags=prr.RenderFlags.DEPTH_ONLY)
+                inner._reset_active_textures()
+        if program is not None:
+            program._unbind()
+        prr.glFlush()
+        fresh[tex] = token
+        return None
+
+    inner._update_context = update_context
+    inner._shadow_mapping_pass = shadow_pass
+    inner._get_light_cam_matrices = light_matrices
+
+
+def shadow_camera(light_pose: np.ndarray, lo: np.ndarray, hi: np.ndarray, margin: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """(V, P) of an orthographic light camera looking along a directional light (pose: +z towards
+    the light) that holds the world box ``lo``-``hi`` (the casters) and everything they shade on the
+    floor below: the light-space x/y fit the box (its shadows share those coordinates), the depth
+    range is :data:`SHADOW_DEPTH_M` from just above the box."""
+    R = np.asarray(light_pose, dtype=np.float64)[:3, :3]
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    centre = (lo + hi) / 2.0
+    q = (corners - centre) @ R  # light frame coordinates
+    x0, y0 = q[:, 0].min() - margin, q[:, 1].min() - margin
+    x1, y1 = q[:, 0].max() + margin, q[:, 1].max() + margin
+    top = q[:, 2].max() + margin
+    pose = np.eye(4)
+    pose[:3, :3] = R
+    pose[:3, 3] = centre + R[:, 2] * top
+    V = np.linalg.inv(pose)
+    n, f = 0.0, SHADOW_DEPTH_M
+    P = np.array([[2 / (x1 - x0), 0, 0, -(x1 + x0) / (x1 - x0)],
+                  [0, 2 / (y1 - y0), 0, -(y1 + y0) / (y1 - y0)],
+                  [0, 0, -2 / (f - n), -(f + n) / (f - n)],
+                  [0, 0, 0, 1.0]])
+    return V, P
+
+
+def kelvin_rgb(kelvin: float | None) -> np.ndarray:
+    """Linear RGB of a black body at ``kelvin`` (Tanner Helland's fit of the sRGB colours), scaled to
+    Rec. 709 luminance 1 so that an intensity keeps its brightness; None is white (1, 1, 1)."""
+    if kelvin is None:
+        return np.ones(3)
+    t = float(kelvin) / 100.0
+    r = 255.0 if t <= 66 else 329.698727446 * (t - 60) ** -0.1332047592
+    g = 99.4708025861 * math.log(t) - 161.1195681661 if t <= 66 else 288.1221695283 * (t - 60) ** -0.0755148492
+    b = 255.0 if t >= 66 else (0.0 if t <= 19 else 138.5177312231 * math.log(t - 10) - 305.0447927307)
+    srgb = np.clip(np.array([r, g, b]) / 255.0, 0.0, 1.0)
+    lin = srgb ** 2.2
+    return lin / float(lin @ np.array([0.2126, 0.7152, 0.0722]))
 
 
 def import_pyrender() -> None:
@@ -350,13 +492,39 @@ def has_gl_context() -> bool:
 
 
 @dataclass(frozen=True)
+class Lamp:
+    """A ceiling lamp at (x, y), hanging ``drop`` m below the ceiling: a point light, or with
+    ``cone_deg`` a spot light shining down with that half-angle. ``intensity`` is the irradiance it
+    gives the floor straight below (the sun's units); ``kelvin`` its colour temperature."""
+
+    x: float
+    y: float
+    intensity: float = 1.5
+    kelvin: float = 3000.0
+    cone_deg: float | None = None
+    drop: float = 0.1
+
+
+@dataclass(frozen=True)
 class Lighting:
-    """Ambient light and one sun (directional light), sRGB-ish intensities."""
+    """Ambient light and one sun (directional light), sRGB-ish intensities.
+
+    The rest is off by default: ``shadows`` (the sun casts the person's and the objects' shadows),
+    ``sun_kelvin`` (its colour temperature; None = white), a window (a wide spot light through the wall
+    towards ``window_azimuth_deg`` from the room centre, ``window_intensity`` = its irradiance at the
+    centre) and ceiling ``lamps``.
+    """
 
     ambient: float = 0.35
     sun_intensity: float = 3.0
     sun_azimuth_deg: float = 30.0
     sun_elevation_deg: float = 60.0
+    shadows: bool = False
+    sun_kelvin: float | None = None
+    window_intensity: float = 0.0
+    window_azimuth_deg: float = 0.0
+    window_kelvin: float = 6500.0
+    lamps: tuple[Lamp, ...] = ()
 
     def sun_pose(self) -> np.ndarray:
         """World pose of a directional light shining along its -z towards the scene."""
@@ -371,6 +539,9 @@ class Lighting:
         T = np.eye(4)
         T[:3, 0], T[:3, 1], T[:3, 2] = x, y, z
         return T
+
+
+_RENDERER_SERIAL = itertools.count(1)
 
 
 class Renderer:
@@ -392,9 +563,18 @@ class Renderer:
             znear=znear, zfar=zfar,
         )
         self._camera_node = self.scene.add(self._camera, pose=np.eye(4))
-        sun = pyrender.DirectionalLight(color=np.ones(3), intensity=float(lighting.sun_intensity))
+        sun = pyrender.DirectionalLight(color=kelvin_rgb(lighting.sun_kelvin), intensity=float(lighting.sun_intensity))
         self._sun, self._sun_pose = sun, lighting.sun_pose()
         self.scene.add(sun, pose=self._sun_pose)
+        self.shadows = bool(lighting.shadows)
+        if self.shadows:
+            sun._generate_shadow_texture(SHADOW_MAP_SIZE)
+        self._serial = next(_RENDERER_SERIAL)
+        self._caster_version = 0
+        self._shadow_token: tuple[int, int] | None = None
+        self._lights: dict[str, tuple[object, np.ndarray]] = {}
+        self._defines: dict[str, int] = {}  # extra shader defines: the lamps' counts
+        self._looks: dict[str, tuple[np.ndarray | None, np.ndarray | None, tuple[float, float] | None]] = {}
         self._nodes: dict[str, object] = {}
         self._parts: dict[str, tuple[VisualPart, int]] = {}
         self._normals: dict[str, np.ndarray] = {}
@@ -403,11 +583,25 @@ class Renderer:
         self._closed = False
 
     def add_part(self, key: str, part: VisualPart, instance_id: int, pose: np.ndarray | None = None,
-                 normals: np.ndarray | None = None) -> None:
+                 normals: np.ndarray | None = None, uv: np.ndarray | None = None, texture: np.ndarray | None = None,
+                 variation: tuple[float, float] | None = None) -> None:
         """Upload one part's mesh under a unique ``key`` with its instance-mask id.
 
         ``normals`` (per vertex) default to the mesh's own (trimesh's angle-weighted vertex normals).
+        ``texture`` (sRGB uint8 (H, W, 3), repeated) with ``uv`` ((V, 2) texture coordinates) replaces the
+        part's colour; ``variation`` = (amplitude, cells per metre) modulates its colour with solid value
+        noise of world position (a material's mottling), where there is no texture.
         """
+        if texture is not None:
+            texture = np.asarray(texture)
+            if uv is None or np.shape(uv) != (len(part.mesh.vertices), 2):
+                raise ValueError(f"part {key!r}: a texture needs uv of shape ({len(part.mesh.vertices)}, 2), got "
+                                 f"{None if uv is None else np.shape(uv)}")
+            if texture.dtype != np.uint8 or texture.ndim != 3 or texture.shape[2] != 3:
+                raise ValueError(f"part {key!r}: texture must be sRGB uint8 (H, W, 3), got {texture.dtype} {texture.shape}")
+        if texture is not None or variation is not None:
+            self._looks[key] = (None if uv is None else np.asarray(uv, dtype=np.float32), texture,
+                                None if variation is None else (float(variation[0]), float(variation[1])))
         if key in self._nodes:
             raise ValueError(f"a part with key {key!r} is already in the renderer")
         if not 0 < instance_id < 256:
@@ -419,6 +613,19 @@ class Renderer:
         if normals is not None:
             self._normals[key] = normals
         self.triangles += len(part.mesh.faces)
+        if not key.startswith(tuple(g + "#" for g in NON_CASTERS)):
+            self._caster_version += 1
+
+    def add_light(self, key: str, light, pose: np.ndarray) -> None:  # noqa: ANN001  (a pyrender light)
+        """Add a pyrender point or spot light (world pose, shining along its -z) under a unique ``key``."""
+        if key in self._lights:
+            raise ValueError(f"a light with key {key!r} is already in the renderer")
+        pose = np.asarray(pose, dtype=np.float64)
+        self.scene.add(light, pose=pose)
+        self._lights[key] = (light, pose)
+        spots = sum(isinstance(x, self._pyrender.SpotLight) for x, _ in self._lights.values())
+        points = sum(isinstance(x, self._pyrender.PointLight) for x, _ in self._lights.values())
+        self._defines = {"POINTCOG_LAMPS": 1, "POINTCOG_POINT_LIGHTS": points, "POINTCOG_SPOT_LIGHTS": spots}
 
     def add_merged(self, key: str, items: list[tuple[VisualPart, int, np.ndarray]], pose: np.ndarray | None = None) -> None:
         """Upload rigidly attached parts as few meshes: one per (instance id, material).
@@ -450,6 +657,8 @@ class Renderer:
     def set_group_pose(self, key: str, pose: np.ndarray) -> None:
         for sub in self._groups[key]:
             self.scene.set_pose(self._nodes[sub], pose)
+        if key not in NON_CASTERS:
+            self._caster_version += 1
 
     def remove_group(self, key: str) -> None:
         """Take a group out of the scene and free its GPU buffers."""
@@ -458,8 +667,11 @@ class Renderer:
             part, _ = self._parts.pop(sub)
             self.triangles -= len(part.mesh.faces)
             self._normals.pop(sub, None)
+            self._looks.pop(sub, None)
             self._free([node.mesh])
             self.scene.remove_node(node)
+        if key not in NON_CASTERS:
+            self._caster_version += 1
 
     def _free(self, meshes: list) -> None:
         """Delete meshes' GL buffers now (pyrender would only notice at the next render)."""
@@ -490,9 +702,22 @@ class Renderer:
             colors = (np.clip(np.asarray(part.vertex_colors, dtype=np.float32), 0.0, 1.0) ** 2.2).astype(np.float32)
             if colors.shape != (len(mesh.vertices), 3):
                 raise ValueError(f"part {key!r}: vertex_colors has shape {colors.shape}, expected ({len(mesh.vertices)}, 3)")
+        uv, uv1 = None, None
+        look = self._looks.get(key)
+        if look is not None:
+            uv, texture, variation = look
+            if texture is not None:
+                # the texture carries the colour: the factor keeps only the instance id (alpha)
+                material.baseColorFactor = np.array([1.0, 1.0, 1.0, instance_id / 255.0])
+                material.baseColorTexture = pr.Texture(source=texture, source_channels="RGB")
+            elif variation is not None:
+                uv = None
+                uv1 = np.tile(np.array(variation, dtype=np.float32), (len(mesh.vertices), 1))
         primitive = pr.Primitive(
             positions=np.asarray(mesh.vertices, dtype=np.float32),
             normals=np.asarray(mesh_vertex_normals(mesh) if normals is None else normals, dtype=np.float32),
+            texcoord_0=uv,
+            texcoord_1=uv1,
             color_0=colors,
             indices=np.asarray(mesh.faces, dtype=np.uint32),
             material=material,
@@ -507,7 +732,10 @@ class Renderer:
         for key, (part, instance_id) in self._parts.items():
             scene.add(self._mesh(key, part, instance_id, self._normals.get(key)), pose=self.scene.get_pose(self._nodes[key]))
         scene.add(self._camera, pose=np.asarray(T_world_camera, dtype=np.float64) @ CV_TO_GL)
-        scene.add(self._sun, pose=self._sun_pose)
+        # a fresh sun: ours may hold a shadow map of this context (stock pyrender draws no shadows by default)
+        scene.add(pr.DirectionalLight(color=self._sun.color, intensity=self._sun.intensity), pose=self._sun_pose)
+        for light, pose in self._lights.values():
+            scene.add(light, pose=pose)
         return scene
 
     def set_pose(self, key: str, pose: np.ndarray) -> None:
@@ -521,12 +749,39 @@ class Renderer:
         and instance ids (H,W uint16, 0 = nothing) for a camera pose in the OpenCV optical frame."""
         self._check_open()
         self.scene.set_pose(self._camera_node, np.asarray(T_world_camera, dtype=np.float64) @ CV_TO_GL)
+        flags = self._pyrender.RenderFlags.RGBA
+        if self.shadows:
+            self._fit_shadow()
+            flags |= self._pyrender.RenderFlags.SHADOWS_DIRECTIONAL
+        self._offscreen._renderer._program_cache.extra = self._defines
         try:
-            rgba, depth = self._offscreen.render(self.scene, flags=self._pyrender.RenderFlags.RGBA)
+            rgba, depth = self._offscreen.render(self.scene, flags=flags)
         except Exception as exc:
             raise RendererError(f"pyrender failed to render ({type(exc).__name__}: {exc}); {EGL_HINT}") from exc
         ids = rgba[:, :, 3].astype(np.uint16)
         return np.ascontiguousarray(rgba[:, :, :3]), np.asarray(depth, dtype=np.float32), ids
+
+    def _fit_shadow(self) -> None:
+        """Give the sun a light camera around the current casters, with a token that changes with them."""
+        token = (self._serial, self._caster_version)
+        if self._shadow_token == token:
+            return
+        self._shadow_token = token
+        prefixes = tuple(g + "#" for g in NON_CASTERS)
+        casters = {k for k in self._nodes if not k.startswith(prefixes)}
+        boxes = []
+        for k in casters:
+            v = np.asarray(self._parts[k][0].mesh.vertices, dtype=np.float64)
+            T = self.scene.get_pose(self._nodes[k])
+            w = v @ T[:3, :3].T + T[:3, 3]
+            boxes += [w.min(axis=0), w.max(axis=0)]
+        if boxes:
+            b = np.array(boxes)
+            lo, hi = b.min(axis=0), b.max(axis=0)
+        else:
+            lo, hi = np.array([-0.1, -0.1, 0.0]), np.array([0.1, 0.1, 0.1])
+        V, P = shadow_camera(self._sun_pose, lo, hi)
+        self._sun._pointcog_shadow = (V, P, token, frozenset(casters))
 
     def _check_open(self) -> None:
         if self._closed:
@@ -541,5 +796,7 @@ class Renderer:
         self._nodes.clear()
         self._parts.clear()
         self._normals.clear()
+        self._looks.clear()
+        self._lights.clear()
         self._groups.clear()
         self.scene.clear()

@@ -26,7 +26,7 @@ from sim.human import _SKIN as _HUMAN_SKIN
 from sim.human import GESTURES, POINTING_GESTURES, HumanParams
 from sim.objects import CLASSES, DISTRACTORS, max_footprint_radius, object_pose, scene_object
 from sim.person import pose_person
-from sim.render import Lighting
+from sim.render import Lamp, Lighting
 from sim.rng import stream
 from sim.robot import camera_offset
 from sim.scene import CLEARANCE, HUMAN_RADIUS, ROBOT_RADIUS, HumanSpec, ObjectSpec, RobotSpec, RoomSpec, Scene, SensorSpec
@@ -90,6 +90,7 @@ class SamplerConfig:
     target_in_view: bool = True  # pointing scenes: the robot also sees the pointed object (where it can)
     distractors: tuple[str, ...] = ()  # clutter kinds (sim.objects.DISTRACTORS) to place in the robot's view
     distractor_range: tuple[int, int] = (0, 0)  # how many per scene (never targets; drawn from their own stream)
+    look: bool = False  # the realistic look (textures, shadows, lamps, window, camera look): see _draw_look
 
     def __post_init__(self) -> None:
         from sim.kinect import PROFILES
@@ -156,6 +157,8 @@ class SamplerConfig:
         _ordered("room_size_range", self.room_size_range, 4.0, 40.0)
         _ordered("object_scale_range", self.object_scale_range, 0.3, 3.0)
         _ordered("target_distance_range", self.target_distance_range, 0.3, 10.0)
+        if not isinstance(self.look, bool):
+            raise ValueError(f"SamplerConfig.look must be True or False, got {self.look!r}")
         if not (isinstance(self.wrist_deviation_max_deg, (int, float)) and 0.0 <= self.wrist_deviation_max_deg <= 45.0):
             raise ValueError(f"SamplerConfig.wrist_deviation_max_deg must be in [0, 45], got {self.wrist_deviation_max_deg!r}")
 
@@ -432,14 +435,18 @@ def _presets() -> dict[str, SamplerConfig]:
     # "train" with 1-3 floor lights (a pole and a shade in any colour: sim.distractors.shade) in view: the
     # shape family of the held-out lamp, which the human net took for a person (the lamp class stays held out)
     train_shades = replace(train, distractors=(SHADE,), distractor_range=(1, 3))
+    # "default" with the realistic look: textured floors and walls, mottled objects, sun shadows, lamps,
+    # window light, colour temperatures and the Kinect colour camera's look (none of it in the shipped models' data)
+    realistic = replace(SamplerConfig(), look=True)
     return {"default": SamplerConfig(), "train": train, "train-clutter": train_clutter, "train-shades": train_shades,
-            "held-out": held_out}
+            "held-out": held_out, "realistic": realistic}
 
 
 #: Named sampler settings for ``pointcog dataset --sampler NAME``. "train" narrows the
 #: randomisation and keeps out 4 object classes, the darkest/olive skin tones and the "ok"
 #: gesture; "held-out" draws from outside the train ranges (skin, body size, clothes, light) and
 #: has the kept-out classes and gesture, to measure generalisation rather than memorisation.
+#: "realistic" is "default" with the realistic look (``SamplerConfig.look``).
 SAMPLER_PRESETS: dict[str, SamplerConfig] = _presets()
 
 
@@ -503,11 +510,13 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
     wall = _r(cfg.wall_colors[rng.integers(len(cfg.wall_colors))] if cfg.wall_colors
               else _hsv(rng.uniform(), rng.uniform(0.0, 0.15), rng.uniform(0.65, 0.95)))
     room = RoomSpec(size=size, floor_color=floor, wall_color=wall)  # type: ignore[arg-type]
+    sensor = SensorSpec(profile=cfg.profile)
+    if cfg.look:
+        room, lighting, sensor = _draw_look(stream(seed, *key, "look"), room, lighting, sensor)
     n_objects = int(rng.integers(cfg.min_objects, cfg.max_objects + 1))
     if pointing:
         n_objects = max(1, n_objects)
     half = (size[0] / 2, size[1] / 2)
-    sensor = SensorSpec(profile=cfg.profile)
 
     # From 0.5-1 m a hand held high (open palm, wave, OK sign) is above the view of a camera 0.5 m up that
     # tilts at most 25 deg up: the close band draws the other non-pointing gestures and nearer targets.
@@ -578,6 +587,44 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
                      lighting=lighting, room=room, name=f"scene-{index:06d}")
     raise RuntimeError(f"sample_scene: no valid layout for seed={seed} index={index} band={band!r} retry={retry} "
                        f"gesture={'pointing' if pointing else 'non-pointing'} after {_LAYOUT_TRIES} tries")
+
+
+# HSV ranges (hue as a share of the circle, saturation, value) of a textured floor's base colour, per kind
+_FLOOR_HSV = {"wood": ((0.05, 0.11), (0.35, 0.65), (0.3, 0.75)), "carpet": ((0.0, 1.0), (0.1, 0.45), (0.25, 0.65)),
+              "tiles": ((0.0, 1.0), (0.0, 0.2), (0.55, 0.92)), "concrete": ((0.05, 0.15), (0.0, 0.08), (0.45, 0.72))}
+
+
+def _draw_look(rng: np.random.Generator, room: RoomSpec, lighting: Lighting,
+               sensor: SensorSpec) -> tuple[RoomSpec, Lighting, SensorSpec]:
+    """The realistic look from its own stream: a floor texture (its colour from the kind's palette) and
+    a wall texture, the objects' material variation, sun shadows (85 % of scenes) and colour temperature,
+    0-2 ceiling lamps (point or spot), a window where there is at most one lamp (half of those scenes)
+    and the colour camera's white balance, exposure, blur, vignetting and noise. At most two lights besides
+    the sun, for the frame time."""
+    from sim.textures import FLOOR_TEXTURES, WALL_TEXTURES
+
+    def u(lo: float, hi: float, nd: int = 3) -> float:
+        return round(float(rng.uniform(lo, hi)), nd)
+
+    kind = str(rng.choice(FLOOR_TEXTURES))
+    hue, sat, val = _FLOOR_HSV[kind]
+    floor = _r(_hsv(rng.uniform(*hue), rng.uniform(*sat), rng.uniform(*val)))
+    room = replace(room, floor_color=floor, floor_texture=kind, wall_texture=str(rng.choice(WALL_TEXTURES)),
+                   object_variation=u(0.05, 0.25))
+    half = (room.size[0] / 2 - 0.5, room.size[1] / 2 - 0.5)
+    lamps = []
+    for _ in range(int(rng.integers(0, 3))):
+        spot = bool(rng.uniform() < 0.5)
+        lamps.append(Lamp(x=u(-half[0], half[0]), y=u(-half[1], half[1]), intensity=u(0.3, 1.5), kelvin=u(2700, 4000, 1),
+                          cone_deg=u(40, 70) if spot else None, drop=u(0.0, 0.6)))
+    window = len(lamps) <= 1 and bool(rng.uniform() < 0.5)
+    lighting = replace(lighting, shadows=bool(rng.uniform() < 0.85), sun_kelvin=u(4500, 6500, 1),
+                       window_intensity=u(0.3, 1.5) if window else 0.0,
+                       window_azimuth_deg=u(-180, 180) if window else 0.0,
+                       window_kelvin=u(6500, 9000, 1) if window else Lighting.window_kelvin, lamps=tuple(lamps))
+    sensor = replace(sensor, white_balance=_r(rng.uniform(0.88, 1.12, size=3)), exposure_ev=u(-0.5, 0.5),  # type: ignore[arg-type]
+                     blur_sigma=u(0.3, 1.0), vignette=u(0.05, 0.35), rgb_noise_sigma=u(1.5, 4.0))
+    return room, lighting, sensor
 
 
 _DISTRACTOR_FOV_DEG = 28.0  # half the Kinect's horizontal field of view, less a little

@@ -16,12 +16,13 @@ from typing import Any
 
 import yaml
 
-from sim.render import Lighting
+from sim.render import Lamp, Lighting
 
 SCHEMA_VERSION = 1
 ROBOT_RADIUS = 0.177  # Kobuki base, m
 HUMAN_RADIUS = 0.30  # footprint of a standing adult, m
 CLEARANCE = 0.05  # minimum free gap between footprints, m
+MAX_LAMPS = 3  # ceiling lamps a scene may have (pyrender takes 4 spot lights; the window is one)
 
 
 @dataclass(frozen=True)
@@ -44,17 +45,41 @@ class SceneError(ValueError):
 
 @dataclass(frozen=True)
 class SensorSpec:
+    """The sensor: a profile (sim.kinect.PROFILES) and, where set, the colour camera's look in place
+    of the profile's (None keeps it)."""
+
     profile: str = "kinect"
     width: int = 640
     height: int = 480
     odometry_noise: bool = False
+    white_balance: tuple[float, float, float] | None = None
+    exposure_ev: float | None = None
+    blur_sigma: float | None = None
+    vignette: float | None = None
+    rgb_noise_sigma: float | None = None
 
 
 @dataclass(frozen=True)
 class RoomSpec:
+    """The room. ``floor_texture``/``wall_texture`` (sim.textures kinds; None = flat colour) pattern the
+    surfaces around their colours; ``object_variation`` (0 = none) mottles the objects' materials."""
+
     size: tuple[float, float] = (10.0, 10.0)
     floor_color: tuple[float, float, float] = (0.55, 0.5, 0.45)
     wall_color: tuple[float, float, float] = (0.85, 0.84, 0.8)
+    floor_texture: str | None = None
+    wall_texture: str | None = None
+    object_variation: float = 0.0
+
+
+#: Fields added for the realistic look, written out only where they differ from these defaults, so
+#: scenes without them keep their exact dicts (and the truth files and manifests their bytes).
+_LOOK_DEFAULTS: dict[str, dict[str, Any]] = {
+    "sensor": {"white_balance": None, "exposure_ev": None, "blur_sigma": None, "vignette": None, "rgb_noise_sigma": None},
+    "room": {"floor_texture": None, "wall_texture": None, "object_variation": 0.0},
+    "lighting": {"shadows": False, "sun_kelvin": None, "window_intensity": 0.0, "window_azimuth_deg": 0.0,
+                 "window_kelvin": 6500.0, "lamps": ()},
+}
 
 
 @dataclass(frozen=True)
@@ -117,8 +142,10 @@ class Scene:
     def to_dict(self) -> dict[str, Any]:
         """A plain dict that :func:`parse_scene` reads back to an equal scene."""
 
-        def clean(d: dict[str, Any]) -> dict[str, Any]:
-            return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items() if v is not None}
+        def clean(d: dict[str, Any], section: str = "") -> dict[str, Any]:
+            defaults = _LOOK_DEFAULTS.get(section, {})
+            return {k: ([clean(x) if isinstance(x, dict) else x for x in v] if isinstance(v, tuple) else v)
+                    for k, v in d.items() if v is not None and not (k in defaults and v == defaults[k])}
 
         objects = []
         for o in self.objects:
@@ -129,9 +156,9 @@ class Scene:
             "version": SCHEMA_VERSION,
             "name": self.name,
             "seed": self.seed,
-            "sensor": clean(asdict(self.sensor)),
-            "lighting": clean(asdict(self.lighting)),
-            "room": clean(asdict(self.room)),
+            "sensor": clean(asdict(self.sensor), "sensor"),
+            "lighting": clean(asdict(self.lighting), "lighting"),
+            "room": clean(asdict(self.room), "room"),
             "robot": clean(asdict(self.robot)),
             "human": clean(asdict(self.human)),
             "objects": objects,
@@ -287,6 +314,7 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     """Validate a scene given as a dict (as YAML loads it); raises SceneError."""
     from sim.human import GESTURES, POINTING_GESTURES
     from sim.kinect import PROFILES
+    from sim.textures import FLOOR_TEXTURES, WALL_TEXTURES
 
     r = _Reader(source)
     top = r.mapping(data, "", ("version", "name", "seed", "sensor", "lighting", "room", "robot", "human", "objects"))
@@ -297,29 +325,66 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     name = r.choice(top, "name", "", None, default=Path(source).stem if source != "<dict>" else "scene")
     seed = r.number(top, "seed", "", 0, 2**63 - 1, integer=True)
 
-    s = r.mapping(top.get("sensor"), "sensor", ("profile", "width", "height", "odometry_noise"))
+    s = r.mapping(top.get("sensor"), "sensor", tuple(SensorSpec.__dataclass_fields__))
     sensor = SensorSpec(
         profile=r.choice(s, "profile", "sensor", tuple(PROFILES), default="kinect"),
         width=r.number(s, "width", "sensor", 32, 1920, default=640, integer=True),
         height=r.number(s, "height", "sensor", 24, 1440, default=480, integer=True),
         odometry_noise=r.boolean(s, "odometry_noise", "sensor", False),
+        white_balance=r.vector(s, "white_balance", "sensor", 3, 0.25, 4.0),
+        exposure_ev=r.number(s, "exposure_ev", "sensor", -3.0, 3.0, default=None),
+        blur_sigma=r.number(s, "blur_sigma", "sensor", 0.0, 3.0, default=None),
+        vignette=r.number(s, "vignette", "sensor", 0.0, 0.9, default=None),
+        rgb_noise_sigma=r.number(s, "rgb_noise_sigma", "sensor", 0.0, 20.0, default=None),
     )
 
-    lt = r.mapping(top.get("lighting"), "lighting", ("ambient", "sun_intensity", "sun_azimuth_deg", "sun_elevation_deg"))
+    rm = r.mapping(top.get("room"), "room", tuple(RoomSpec.__dataclass_fields__))
+    room = RoomSpec(
+        size=r.vector(rm, "size", "room", 2, 3.0, 40.0, default=RoomSpec.size),
+        floor_color=r.vector(rm, "floor_color", "room", 3, 0.0, 1.0, default=RoomSpec.floor_color),
+        wall_color=r.vector(rm, "wall_color", "room", 3, 0.0, 1.0, default=RoomSpec.wall_color),
+        floor_texture=r.choice(rm, "floor_texture", "room", FLOOR_TEXTURES, default=None),
+        wall_texture=r.choice(rm, "wall_texture", "room", WALL_TEXTURES, default=None),
+        object_variation=r.number(rm, "object_variation", "room", 0.0, 0.5, default=0.0),
+    )
+    half = (room.size[0] / 2.0, room.size[1] / 2.0)
+
+    lt = r.mapping(top.get("lighting"), "lighting", tuple(Lighting.__dataclass_fields__))
+    lamps = []
+    raw_lamps = lt.get("lamps") or []
+    if not isinstance(raw_lamps, list):
+        r.fail("lighting.lamps", f"must be a list of lamps, got {type(raw_lamps).__name__}")
+        raw_lamps = []
+    if len(raw_lamps) > MAX_LAMPS:
+        r.fail("lighting.lamps", f"at most {MAX_LAMPS} lamps, got {len(raw_lamps)}")
+        raw_lamps = []
+    for i, raw in enumerate(raw_lamps):
+        path = f"lighting.lamps[{i}]"
+        lp = r.mapping(raw, path, tuple(Lamp.__dataclass_fields__))
+        if not isinstance(raw, dict):
+            continue
+        lamp = Lamp(
+            x=r.number(lp, "x", path, -half[0], half[0]),
+            y=r.number(lp, "y", path, -half[1], half[1]),
+            intensity=r.number(lp, "intensity", path, 0.0, 20.0, default=Lamp.intensity),
+            kelvin=r.number(lp, "kelvin", path, 1500.0, 12000.0, default=Lamp.kelvin),
+            cone_deg=r.number(lp, "cone_deg", path, 5.0, 85.0, default=None),
+            drop=r.number(lp, "drop", path, 0.0, 1.5, default=Lamp.drop),
+        )
+        if lamp.x is not None and lamp.y is not None:
+            lamps.append(lamp)
     lighting = Lighting(
         ambient=r.number(lt, "ambient", "lighting", 0.0, 2.0, default=Lighting.ambient),
         sun_intensity=r.number(lt, "sun_intensity", "lighting", 0.0, 20.0, default=Lighting.sun_intensity),
         sun_azimuth_deg=r.number(lt, "sun_azimuth_deg", "lighting", -360.0, 360.0, default=Lighting.sun_azimuth_deg),
         sun_elevation_deg=r.number(lt, "sun_elevation_deg", "lighting", 5.0, 90.0, default=Lighting.sun_elevation_deg),
+        shadows=r.boolean(lt, "shadows", "lighting", False),
+        sun_kelvin=r.number(lt, "sun_kelvin", "lighting", 1500.0, 12000.0, default=None),
+        window_intensity=r.number(lt, "window_intensity", "lighting", 0.0, 20.0, default=Lighting.window_intensity),
+        window_azimuth_deg=r.number(lt, "window_azimuth_deg", "lighting", -360.0, 360.0, default=Lighting.window_azimuth_deg),
+        window_kelvin=r.number(lt, "window_kelvin", "lighting", 1500.0, 12000.0, default=Lighting.window_kelvin),
+        lamps=tuple(lamps),
     )
-
-    rm = r.mapping(top.get("room"), "room", ("size", "floor_color", "wall_color"))
-    room = RoomSpec(
-        size=r.vector(rm, "size", "room", 2, 3.0, 40.0, default=RoomSpec.size),
-        floor_color=r.vector(rm, "floor_color", "room", 3, 0.0, 1.0, default=RoomSpec.floor_color),
-        wall_color=r.vector(rm, "wall_color", "room", 3, 0.0, 1.0, default=RoomSpec.wall_color),
-    )
-    half = (room.size[0] / 2.0, room.size[1] / 2.0)
 
     rb = r.mapping(top.get("robot"), "robot", ("x", "y", "yaw_deg", "camera_pitch_deg"))
     robot = RobotSpec(

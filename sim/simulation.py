@@ -20,6 +20,7 @@ import scipy.ndimage
 from pointcog.types import INSTANCE_IDS, OBJECT_ID_BASE, GroundTruth, Intrinsics, ObjectTruth, Ray, RGBDFrame, band_of
 from sim.human import POINTING_GESTURES, HumanPose
 from sim.kinect import apply_color_model, apply_depth_model, get_profile
+from sim.looks import add_lights, object_variation, scene_profile, textured_room
 from sim.object_shapes import fast_box
 from sim.objects import FloorObject, add_to_world, object_pose, scene_object
 from sim.parts import VisualPart
@@ -63,7 +64,7 @@ class Simulation:
         self.collisions = collisions
         self.seed = scene.seed
         self.intrinsics = Intrinsics.kinect_v1(scene.sensor.width, scene.sensor.height)
-        self.profile = get_profile(scene.sensor.profile)
+        self.profile = scene_profile(get_profile(scene.sensor.profile), scene.sensor)
         self._owns_world = world is None
         if world is None:
             world = World()
@@ -109,8 +110,9 @@ class Simulation:
                 add_to_world(self.world, spec.id, obj, spec.x, spec.y, yaw)
             pose = object_pose(spec.x, spec.y, yaw)
             iid = OBJECT_ID_BASE + k
+            variation = object_variation(self.seed, spec.id, sc.room.object_variation)
             for j, part in enumerate(obj.parts):
-                self.renderer.add_part(f"object/{spec.id}/{j}", part, iid, pose)
+                self.renderer.add_part(f"object/{spec.id}/{j}", part, iid, pose, variation=variation)
             verts = np.concatenate([np.asarray(pt.mesh.vertices) for pt in obj.parts]) @ pose[:3, :3].T + pose[:3, 3]
             self.objects[spec.id] = obj
             self.object_instance[spec.id] = iid
@@ -159,7 +161,13 @@ class Simulation:
                 continue
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[ex / 2, ey / 2, h / 2], physicsClientId=self.world.client)
             self.world.add_body(f"wall{i}", p.createMultiBody(0, col, basePosition=[x, y, h / 2], physicsClientId=self.world.client))
+        textured = textured_room(self.seed, sc.room, room)
+        if textured:
+            room = [item for item in room if item[0].name not in textured.replaced]
+            for key, part, iid, uv, texture in textured.parts:
+                r.add_part(f"room#{key}", part, iid, uv=uv, texture=texture)
         r.add_merged("room", room)
+        add_lights(r, sc.lighting, sc.room.size, WALL_HEIGHT)
 
     # ------------------------------------------------------------------ frames
     def render(self, frame_index: int = 0, stamp: float | None = None) -> SimFrame:
