@@ -86,6 +86,9 @@ def load_mediapipe() -> Any:
         import mediapipe as mp  # noqa: PLC0415 (optional extra, imported lazily)
     except ImportError as exc:
         raise RealismUnavailable(f"{INSTALL_HINT} ({exc})") from exc
+    except Exception as exc:  # installed but broken, e.g. protobuf >= 5 (mediapipe 0.10.14 needs < 5; onnx >= 1.19 needs 6)
+        raise RealismUnavailable(f"mediapipe is installed but does not import ({type(exc).__name__}: {exc}); it needs "
+                                 f"protobuf < 5 (pip check names the conflict); {INSTALL_HINT}") from exc
     root = Path(mp.__file__).resolve().parent
     missing = [m for m in BUNDLED_MODELS if not (root / m).is_file()]
     if missing:

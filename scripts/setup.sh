@@ -26,8 +26,12 @@ fi
 .venv/bin/python -c "import pointcog, sim, pyrender, pybullet, open3d, onnxruntime, gymnasium, sklearn" \
     || { echo "setup: the environment is incomplete (see the pip messages above)"; exit 1; }
 # The realism benchmark's extra (mediapipe, pointcog eval realism); optional: where it cannot be installed
-# (no wheel for this Python or machine) setup goes on and its tests skip, saying so.
-.venv/bin/python -m pip install -q -e ".[dev,realism]" 2>&1 | grep -v "^WARNING: Location" || true
-.venv/bin/python -c "import mediapipe" 2>/dev/null \
-    || echo "setup: the realism extra (mediapipe==0.10.14) did not install; pointcog eval realism and its tests will skip"
+# (no wheel for this Python or machine) setup goes on and its tests skip, saying so. mediapipe 0.10.14 needs
+# protobuf < 5 and onnx >= 1.19 (the train extra) needs >= 6: where onnx is installed, its protobuf is held.
+hold=$(mktemp)
+.venv/bin/python -c "import onnx" 2>/dev/null && .venv/bin/python -m pip freeze 2>/dev/null | grep -i "^protobuf==" > "$hold" || true
+.venv/bin/python -m pip install -q -e ".[dev,realism]" -c "$hold" 2>&1 | grep -v "^WARNING: Location" || true
+rm -f "$hold"
+.venv/bin/python -c "import mediapipe.python.solutions.hands" 2>/dev/null \
+    || echo "setup: the realism extra (mediapipe==0.10.14) is not usable (not installed, or its protobuf < 5 clashes with onnx); pointcog eval realism and its tests will skip"
 echo "setup: ready (.venv)"

@@ -167,6 +167,22 @@ def test_missing_mediapipe_says_how_to_install(monkeypatch):
         R.MediaPipeModels()
 
 
+def test_broken_mediapipe_is_reported_not_raised(monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def fake(name, *a, **k):
+        if name == "mediapipe":
+            raise AttributeError("'FieldDescriptor' object has no attribute 'label'")  # protobuf 7 under mediapipe 0.10.14
+        return real_import(name, *a, **k)
+
+    monkeypatch.delitem(sys.modules, "mediapipe", raising=False)
+    monkeypatch.setattr(builtins, "__import__", fake)
+    with pytest.raises(R.RealismUnavailable, match="protobuf < 5"):
+        R.load_mediapipe()
+
+
 def test_module_does_not_import_mediapipe_or_sim():
     import subprocess
 

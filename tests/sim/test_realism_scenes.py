@@ -16,10 +16,13 @@ import pytest
 
 from tests.conftest import SCENES
 
-pytest.importorskip("mediapipe", reason="the realism extra is not installed (pip install 'pointcog[realism]'; "
-                                        "scripts/setup.sh installs it where mediapipe has a wheel)")
-
 from pointcog import realism as R  # noqa: E402
+
+try:
+    R.load_mediapipe()
+except R.RealismUnavailable as exc:  # not installed, or installed but broken (its protobuf < 5 pin)
+    pytest.skip(f"the realism extra is not usable here: {exc} (scripts/setup.sh installs it where it can)",
+                allow_module_level=True)
 
 SHIPPED = ("close", "mid", "far", "cluttered", "demo", "session/01_learn", "session/02_recognise", "session/03_new")
 
