@@ -121,7 +121,7 @@ def _concrete(rng: np.random.Generator, s: int) -> np.ndarray:
 def _paint(rng: np.random.Generator, s: int) -> np.ndarray:
     low = _fbm(rng, s, 2, 3)
     roller = _noise(rng, s, 128, 32)
-    shade = 0.98 + 0.05 * (low - 0.5) + 0.025 * (roller - 0.5)
+    shade = 0.98 + 0.1 * (low - 0.5) + 0.05 * (roller - 0.5)
     return shade
 
 

@@ -127,7 +127,7 @@ void main()
 #ifndef HAS_BASE_COLOR_TEX
     vec3 sp = frag_position * uv_1.y;
     float vn = 0.65 * value_noise(sp) + 0.35 * value_noise(sp * 2.7 + vec3(17.0));
-    base.rgb *= 1.0 + uv_1.x * (2.0 * vn - 1.0);
+    base.rgb *= max(1.0 + uv_1.x * (4.0 * vn - 2.0), 0.0);  // vn spreads about +-0.25 around 0.5
 #endif
 #endif
 #ifdef NORMAL_LOC
