@@ -498,11 +498,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: start a local one)")
     p.add_argument("--shard-scenes", type=int, default=4, help="scenes per shard (part of the dataset's definition)")
     p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit", "kinect-look"), default="kinect", help="sensor profile")
-    p.add_argument("--sampler", choices=("default", "train", "train-clutter", "train-shades", "held-out", "realistic"),
+    p.add_argument("--sampler", choices=("default", "train", "train-clutter", "train-shades", "held-out", "realistic", "people"),
                    default="default",
                    help="randomisation preset (sim.sampler.SAMPLER_PRESETS): train narrows the ranges, train-clutter adds "
                         "1-4 tall distractors in view (sim.distractors), train-shades 1-3 floor lights, held-out covers the rest, "
-                        "realistic is default with textured rooms, shadows, lamps and the camera's look")
+                        "realistic is default with textured rooms, shadows, lamps and the camera's look, people is realistic "
+                        "with the skinned Anny person")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary (or the verify report) as JSON")
     p.set_defaults(func=_cmd_dataset)

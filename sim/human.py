@@ -127,6 +127,7 @@ class HumanPose:
     index_direction: np.ndarray
     ray: Ray | None
     hand_points: np.ndarray
+    meshes: tuple[VisualPart, ...] = ()  # a skinned body's posed meshes (world frame); empty for rigid parts
 
 
 @dataclass(frozen=True)

@@ -11,12 +11,37 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from sim.human import Human, HumanParams, HumanPose
 from sim.rng import stream
 from sim.scene import HumanSpec
+
+
+def body_params(seed: int, hs: HumanSpec):  # -> sim.body.person.BodyParams
+    """The skinned person's body and looks: drawn from the seed, overridden by what the scene fixes."""
+    from sim.body.appearance import FITZPATRICK, Garment
+    from sim.body.person import BodyParams, phenotype_for_stature
+    from sim.body.rig import load_rig
+
+    params = BodyParams.sample(stream(seed, "human"))
+    look, ph = params.appearance, params.phenotype
+    if hs.skin_color is not None:  # the nearest tone on the Fitzpatrick scale
+        t = np.linspace(0, len(FITZPATRICK) - 1, 101)
+        i = np.minimum(t.astype(int), len(FITZPATRICK) - 2)
+        curve = FITZPATRICK[i] + (t - i)[:, None] * (FITZPATRICK[i + 1] - FITZPATRICK[i])
+        look = replace(look, skin_tone=float(t[np.argmin(np.linalg.norm(curve - hs.skin_color, axis=1))]))
+    if hs.shirt_color is not None:
+        look = replace(look, top_garment=Garment(tuple(hs.shirt_color)))
+    if hs.trousers_color is not None:
+        look = replace(look, bottom_garment=Garment(tuple(hs.trousers_color)))
+    if hs.build is not None:
+        ph = replace(ph, weight=float(np.clip((hs.build - 0.85) / 0.4, 0.0, 1.0)))
+    if hs.height is not None:
+        ph = phenotype_for_stature(load_rig(params.topology), ph, hs.height)
+    return replace(params, phenotype=ph, appearance=look, hand=hs.hand or params.hand)
 
 
 def human_params(seed: int, hs: HumanSpec) -> HumanParams:
@@ -64,11 +89,32 @@ def _human(params: HumanParams) -> Human:
 def _pose_person(seed: int, hs: HumanSpec, target: tuple[float, ...] | None,
                  robot_xy: tuple[float, float]) -> tuple[Human, HumanPose, float]:
     target_point = None if target is None else np.array(target)
+    if hs.body == "anny":
+        return _pose_anny(seed, hs, target_point, robot_xy)
     human = _human(human_params(seed, hs))
     yaw = human_yaw(hs, target_point, robot_xy)
     pose = human.pose(
         hs.x, hs.y, yaw, hs.gesture, target=target_point,
         wrist_deviation_deg=tuple(hs.wrist_deviation_deg), elbow_flex_deg=hs.elbow_flex_deg,
         rng=stream(seed, "human-pose"),
+    )
+    return human, pose, yaw
+
+
+@functools.lru_cache(maxsize=8)
+def _anny_human(params):  # BodyParams -> AnnyHuman
+    from sim.body.person import AnnyHuman
+
+    return AnnyHuman(params)
+
+
+def _pose_anny(seed: int, hs: HumanSpec, target_point: np.ndarray | None, robot_xy: tuple[float, float]):
+    human = _anny_human(body_params(seed, hs))
+    yaw = human_yaw(hs, target_point, robot_xy)
+    robot = np.array([robot_xy[0], robot_xy[1], 0.35])  # the Kinect's height: where a person looks without a target
+    pose = human.pose(
+        hs.x, hs.y, yaw, hs.gesture, target=target_point,
+        wrist_deviation_deg=tuple(hs.wrist_deviation_deg), elbow_flex_deg=hs.elbow_flex_deg,
+        rng=stream(seed, "human-pose"), look_at=robot,
     )
     return human, pose, yaw

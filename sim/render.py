@@ -654,6 +654,18 @@ class Renderer:
             keys.append(sub)
         self._groups[key] = keys
 
+    def add_skinned(self, key: str, items: list[tuple[VisualPart, int]]) -> None:
+        """Upload already-posed meshes (a skinned body) as one group, each with its own instance id;
+        their vertex normals are the meshes' own (computed on the whole body, so seams stay smooth)."""
+        if key in self._groups:
+            raise ValueError(f"a group with key {key!r} is already in the renderer")
+        keys = []
+        for j, (part, instance_id) in enumerate(items):
+            sub = f"{key}#{j}"
+            self.add_part(sub, part, instance_id)
+            keys.append(sub)
+        self._groups[key] = keys
+
     def set_group_pose(self, key: str, pose: np.ndarray) -> None:
         for sub in self._groups[key]:
             self.scene.set_pose(self._nodes[sub], pose)

@@ -91,6 +91,7 @@ class SamplerConfig:
     distractors: tuple[str, ...] = ()  # clutter kinds (sim.objects.DISTRACTORS) to place in the robot's view
     distractor_range: tuple[int, int] = (0, 0)  # how many per scene (never targets; drawn from their own stream)
     look: bool = False  # the realistic look (textures, shadows, lamps, window, camera look): see _draw_look
+    body: str = "mannequin"  # "anny": the skinned Anny person, whose shape, skin and clothes its own stream draws
 
     def __post_init__(self) -> None:
         from sim.kinect import PROFILES
@@ -157,6 +158,8 @@ class SamplerConfig:
         _ordered("room_size_range", self.room_size_range, 4.0, 40.0)
         _ordered("object_scale_range", self.object_scale_range, 0.3, 3.0)
         _ordered("target_distance_range", self.target_distance_range, 0.3, 10.0)
+        if self.body not in ("mannequin", "anny"):
+            raise ValueError(f"SamplerConfig.body must be 'mannequin' or 'anny', got {self.body!r}")
         if not isinstance(self.look, bool):
             raise ValueError(f"SamplerConfig.look must be True or False, got {self.look!r}")
         if not (isinstance(self.wrist_deviation_max_deg, (int, float)) and 0.0 <= self.wrist_deviation_max_deg <= 45.0):
@@ -438,15 +441,18 @@ def _presets() -> dict[str, SamplerConfig]:
     # "default" with the realistic look: textured floors and walls, mottled objects, sun shadows, lamps,
     # window light, colour temperatures and the Kinect colour camera's look (none of it in the shipped models' data)
     realistic = replace(SamplerConfig(), look=True)
+    # "realistic" with the skinned, dressed Anny person instead of the mannequin
+    people = replace(realistic, body="anny")
     return {"default": SamplerConfig(), "train": train, "train-clutter": train_clutter, "train-shades": train_shades,
-            "held-out": held_out, "realistic": realistic}
+            "held-out": held_out, "realistic": realistic, "people": people}
 
 
 #: Named sampler settings for ``pointcog dataset --sampler NAME``. "train" narrows the
 #: randomisation and keeps out 4 object classes, the darkest/olive skin tones and the "ok"
 #: gesture; "held-out" draws from outside the train ranges (skin, body size, clothes, light) and
 #: has the kept-out classes and gesture, to measure generalisation rather than memorisation.
-#: "realistic" is "default" with the realistic look (``SamplerConfig.look``).
+#: "realistic" is "default" with the realistic look (``SamplerConfig.look``); "people" is "realistic"
+#: with the skinned Anny person (``SamplerConfig.body``).
 SAMPLER_PRESETS: dict[str, SamplerConfig] = _presets()
 
 
@@ -554,6 +560,9 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
             wrist_deviation_deg=_r(lr.uniform(-cfg.wrist_deviation_max_deg, cfg.wrist_deviation_max_deg, size=2), 3),  # type: ignore[arg-type]
             elbow_flex_deg=round(float(lr.uniform(*cfg.elbow_flex_range)), 3), height=height, build=build,
             skin_color=skin, shirt_color=shirt, trousers_color=trousers)  # type: ignore[arg-type]
+        if cfg.body == "anny":  # the body's own sampler draws its shape, skin and clothes (patterns included)
+            human = replace(human, body="anny", height=None, build=None, skin_color=None, shirt_color=None,
+                            trousers_color=None)
         scene = Scene(seed=sseed, human=human, objects=tuple(objects), robot=RobotSpec(), sensor=sensor,
                       lighting=lighting, room=room, name=f"scene-{index:06d}")
         person = _person_of(scene)

@@ -90,6 +90,9 @@ class RobotSpec:
     camera_pitch_deg: float = 0.0
 
 
+BODIES = ("mannequin", "anny")
+
+
 @dataclass(frozen=True)
 class HumanSpec:
     """The person. Fields left None are drawn from the scene seed."""
@@ -107,6 +110,7 @@ class HumanSpec:
     skin_color: tuple[float, float, float] | None = None
     shirt_color: tuple[float, float, float] | None = None
     trousers_color: tuple[float, float, float] | None = None
+    body: str = "mannequin"  # "mannequin" (rigid parts) or "anny" (the skinned, dressed Anny body)
 
 
 @dataclass(frozen=True)
@@ -160,7 +164,7 @@ class Scene:
             "lighting": clean(asdict(self.lighting), "lighting"),
             "room": clean(asdict(self.room), "room"),
             "robot": clean(asdict(self.robot)),
-            "human": clean(asdict(self.human)),
+            "human": {k: v for k, v in clean(asdict(self.human)).items() if not (k == "body" and v == "mannequin")},
             "objects": objects,
         }
 
@@ -456,6 +460,7 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
         skin_color=r.vector(hm, "skin_color", "human", 3, 0.0, 1.0),
         shirt_color=r.vector(hm, "shirt_color", "human", 3, 0.0, 1.0),
         trousers_color=r.vector(hm, "trousers_color", "human", 3, 0.0, 1.0),
+        body=r.choice(hm, "body", "human", BODIES, default="mannequin"),
     )
 
     _check_layout(r, robot, human, objects, room, max_radius, classes)

@@ -140,6 +140,9 @@ class Simulation:
         """(Re)upload the person in its current pose, merged by material (the pose is static between calls)."""
         if self.renderer.has_group("human"):
             self.renderer.remove_group("human")
+        if self.human_pose.meshes:  # a skinned body: its posed meshes, one per instance group
+            self.renderer.add_skinned("human", [(part, INSTANCE_IDS[part.instance]) for part in self.human_pose.meshes])
+            return
         self.renderer.add_merged("human", [
             (hp.part, INSTANCE_IDS[hp.part.instance], self.human_pose.transforms[hp.part.name]) for hp in self.human.parts
         ])

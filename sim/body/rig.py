@@ -150,6 +150,12 @@ class BodyRig:
         weights = np.prod(phens[None, :] * mask + (1.0 - mask), axis=1)
         return weights @ self._a["phen_projection"]
 
+    def rest_points(self, ph: Phenotype, index: np.ndarray) -> np.ndarray:
+        """Rest positions of a few vertices only (cheap: for fitting a phenotype to a stature)."""
+        a = self._a
+        z = self.coefficients(ph) @ a["shape_map"].astype(np.float64) - a["shape_offset"]
+        return a["vertices_base"][index].astype(np.float64) + np.einsum("r,rvi->vi", z, a["shape_basis"][:, index])
+
     def rest(self, ph: Phenotype) -> RestBody:
         return _rest(self, ph)
 

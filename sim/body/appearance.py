@@ -1,0 +1,284 @@
+"""What the person looks like: skin, face details, hair and clothes on the Anny mesh, from the seed.
+
+Everything is per vertex of the rest mesh: a region label per vertex (face,
+scalp, eyes, lips, brows, hands, shirt, sleeves, trousers, shoes...), colours
+with smooth variation, and outward offsets where a garment or hair stands off
+the body (applied before skinning, so they move with it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.body.rig import BodyRig, RestBody
+
+Color = tuple[float, float, float]
+
+#: Skin tones across the Fitzpatrick range, I to VI (sRGB); samples interpolate between neighbours.
+FITZPATRICK = np.array([[0.96, 0.83, 0.74], [0.90, 0.72, 0.60], [0.80, 0.60, 0.46],
+                        [0.66, 0.46, 0.32], [0.47, 0.31, 0.21], [0.29, 0.18, 0.12]])
+HAIR_COLORS = np.array([[0.04, 0.03, 0.03], [0.16, 0.10, 0.06], [0.34, 0.22, 0.12], [0.62, 0.48, 0.30],
+                        [0.80, 0.68, 0.45], [0.50, 0.22, 0.10], [0.60, 0.60, 0.58]])
+EYE_COLORS = np.array([[0.25, 0.14, 0.07], [0.38, 0.25, 0.12], [0.30, 0.40, 0.22], [0.30, 0.42, 0.55]])
+HAIR_STYLES = ("bald", "buzz", "short", "medium", "long")
+TOPS = ("shirt", "jacket")
+BOTTOMS = ("trousers", "shorts", "skirt")
+PATTERNS = ("plain", "stripes", "checks", "melange")
+_HAIR_THICKNESS = {"bald": 0.0, "buzz": 0.002, "short": 0.008, "medium": 0.014, "long": 0.018}
+
+
+@dataclass(frozen=True)
+class Garment:
+    color: Color
+    pattern: str = "plain"
+    pattern_color: Color = (1.0, 1.0, 1.0)
+    pattern_scale: float = 0.04  # metres per stripe or check
+
+    def __post_init__(self) -> None:
+        if self.pattern not in PATTERNS:
+            raise ValueError(f"Garment.pattern must be one of {PATTERNS}, got {self.pattern!r}")
+        if not 0.01 <= self.pattern_scale <= 0.2:
+            raise ValueError(f"Garment.pattern_scale must be in [0.01, 0.2] m, got {self.pattern_scale}")
+
+
+@dataclass(frozen=True)
+class Appearance:
+    skin_tone: float = 2.0  # Fitzpatrick type - 1, 0 (I) to 5 (VI)
+    hair_style: str = "short"
+    hair_color: Color = (0.16, 0.10, 0.06)
+    eye_color: Color = (0.25, 0.14, 0.07)
+    top: str = "shirt"
+    long_sleeves: bool = False
+    top_garment: Garment = Garment((0.20, 0.35, 0.60))
+    bottom: str = "trousers"
+    bottom_garment: Garment = Garment((0.16, 0.22, 0.36))
+    shoe_color: Color = (0.06, 0.06, 0.06)
+    variation_seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.skin_tone <= len(FITZPATRICK) - 1:
+            raise ValueError(f"Appearance.skin_tone must be in [0, {len(FITZPATRICK) - 1}] (Fitzpatrick I-VI), got {self.skin_tone}")
+        for name, options in (("hair_style", HAIR_STYLES), ("top", TOPS), ("bottom", BOTTOMS)):
+            if getattr(self, name) not in options:
+                raise ValueError(f"Appearance.{name} must be one of {options}, got {getattr(self, name)!r}")
+
+    @property
+    def skin_color(self) -> Color:
+        t = self.skin_tone
+        i = min(int(t), len(FITZPATRICK) - 2)
+        return tuple(float(v) for v in FITZPATRICK[i] + (t - i) * (FITZPATRICK[i + 1] - FITZPATRICK[i]))  # type: ignore
+
+    @classmethod
+    def sample(cls, rng: np.random.Generator, **overrides) -> "Appearance":
+        """Every field drawn in a fixed order before ``overrides`` replace some."""
+        skin = float(rng.uniform(0.0, len(FITZPATRICK) - 1))
+        style = HAIR_STYLES[int(rng.choice(len(HAIR_STYLES), p=[0.12, 0.13, 0.35, 0.22, 0.18]))]
+        hair = tuple(np.clip(HAIR_COLORS[rng.integers(len(HAIR_COLORS))] * rng.uniform(0.85, 1.15), 0, 1).tolist())
+        eye = tuple(EYE_COLORS[rng.integers(len(EYE_COLORS))].tolist())
+        top = TOPS[int(rng.uniform() < 0.3)]
+        long_sleeves = bool(rng.uniform() < (0.9 if top == "jacket" else 0.4))
+        top_g = _garment(rng)
+        bottom = BOTTOMS[int(rng.choice(3, p=[0.65, 0.17, 0.18]))]
+        bottom_g = _garment(rng, dark=True)
+        shoes = tuple((np.array([[0.06, 0.06, 0.06], [0.85, 0.85, 0.83], [0.35, 0.22, 0.12], [0.20, 0.20, 0.25]])
+                       [rng.integers(4)]).tolist())
+        seed = int(rng.integers(2 ** 31))
+        a = cls(skin, style, hair, eye, top, long_sleeves, top_g, bottom, bottom_g, shoes, seed)  # type: ignore[arg-type]
+        return _replace(a, overrides)
+
+
+def _replace(a: Appearance, overrides: dict) -> Appearance:
+    from dataclasses import replace
+
+    return replace(a, **overrides) if overrides else a
+
+
+def _hsv(h: float, s: float, v: float) -> Color:
+    i, f = int(h * 6) % 6, h * 6 - int(h * 6)
+    p, q, t = v * (1 - s), v * (1 - s * f), v * (1 - s * (1 - f))
+    return [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)][i]
+
+
+def _garment(rng: np.random.Generator, dark: bool = False) -> Garment:
+    h, s, v = rng.uniform(0, 1), rng.uniform(0.05, 0.75), rng.uniform(0.12, 0.55) if dark else rng.uniform(0.2, 0.95)
+    pattern = PATTERNS[int(rng.choice(4, p=[0.55, 0.18, 0.12, 0.15] if not dark else [0.8, 0.05, 0.05, 0.1]))]
+    other = _hsv((h + rng.uniform(0.3, 0.7)) % 1.0, rng.uniform(0.0, 0.6), rng.uniform(0.2, 1.0))
+    return Garment(_hsv(h, s, v), pattern, other, float(rng.uniform(0.02, 0.07)))
+
+
+# ----- regions ------------------------------------------------------------------------------------
+REGIONS = ("skin", "scalp", "brow", "lips", "sclera", "iris", "pupil", "inner", "top", "sleeve", "bottom", "shoe")
+
+
+@dataclass(frozen=True)
+class Dressed:
+    """Per-vertex colours (V,3 sRGB), outward offsets (V,) and region ids (V,) of one person."""
+
+    colors: np.ndarray
+    offsets: np.ndarray
+    regions: np.ndarray
+
+
+def _vertex_region_labels(rig: BodyRig) -> np.ndarray:
+    """Anny's segmentation label of each vertex (a face's label spread to its corners; the last face wins,
+    which only matters on boundaries)."""
+    out = np.zeros(rig.n_vertices, dtype=np.int64)
+    out[rig.faces.ravel()] = np.repeat(rig.face_region.astype(np.int64), 3)
+    return out
+
+
+def _dominant_bone(rig: BodyRig) -> np.ndarray:
+    return rig.weight_bones[np.arange(rig.n_vertices), rig.weights.argmax(axis=1)]
+
+
+def _along(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Position of points along the segment a -> b (0 at a, 1 at b)."""
+    d = b - a
+    return (points - a) @ d / float(d @ d)
+
+
+def _smooth_noise(points: np.ndarray, seed: int, scale: float, n: int = 6) -> np.ndarray:
+    """Smooth 3D noise in about [-1, 1]: a sum of random plane waves of wavelength ~scale."""
+    rng = np.random.default_rng(seed)
+    k = rng.normal(size=(n, 3))
+    k *= (2 * math.pi / scale) / np.linalg.norm(k, axis=1, keepdims=True) * rng.uniform(0.6, 1.4, (n, 1))
+    phase = rng.uniform(0, 2 * math.pi, n)
+    return np.sin(points @ k.T + phase).sum(axis=1) / math.sqrt(n / 2)
+
+
+def _pattern(g: Garment, points: np.ndarray, seed: int) -> np.ndarray:
+    """(V,3) garment colour with its pattern, from rest positions (stripes run round the body)."""
+    base = np.tile(np.asarray(g.color), (len(points), 1))
+    other = np.asarray(g.pattern_color)
+    def band(u: np.ndarray) -> np.ndarray:  # a square wave with soft edges: per-vertex colour cannot hold a hard one
+        return np.clip(2.5 * np.sin(np.pi * u / g.pattern_scale), -1.0, 1.0) * 0.5 + 0.5
+
+    if g.pattern == "stripes":
+        w = band(points[:, 2])[:, None]
+        base = (1 - w) * base + w * other
+    elif g.pattern == "checks":
+        w = (band(points[:, 2]) * 0.5 + band(points[:, 0] + 0.5 * points[:, 1]) * 0.5)[:, None]
+        base = (1 - w) * base + w * (0.5 * base + 0.5 * other)
+    elif g.pattern == "melange":
+        base *= (1.0 + 0.12 * _smooth_noise(points, seed, 0.012, 10))[:, None]
+    return base
+
+
+def dress(rig: BodyRig, rest: RestBody, look: Appearance, hand: str) -> Dressed:
+    """Colours, offsets and regions of every vertex of ``rest`` for ``look``."""
+    V = rig.n_vertices
+    label = _vertex_region_labels(rig)
+    names = rig.region_names
+    bone = _dominant_bone(rig)
+    idx = rig.bone_index
+    P = rest.vertices
+    H = rest.heads
+    region = np.full(V, REGIONS.index("skin"))
+    is_label = {n: label == names.index(n) for n in names}
+    head = is_label["head"]
+    eye_r, eye_l = H[idx["eye.R"]], H[idx["eye.L"]]
+    eye_z, eye_y = float((eye_r[2] + eye_l[2]) / 2), float((eye_r[1] + eye_l[1]) / 2)
+    head_c = H[idx["head"]]
+    # Scalp: the head above the brow and behind the face, down to the nape.
+    forehead = P[:, 2] > eye_z + 0.035
+    back = (P[:, 1] > head_c[1] - 0.01) & (P[:, 2] > eye_z - (0.05 if look.hair_style in ("medium", "long") else 0.02))
+    ears = np.abs(P[:, 0]) > abs(eye_r[0]) + 0.035
+    scalp = head & (forehead | back) & ~(ears & (P[:, 2] < eye_z + 0.02))
+    region[scalp] = REGIONS.index("scalp")
+    brow = head & ~scalp & (P[:, 2] > eye_z + 0.012) & (P[:, 2] < eye_z + 0.028) & (P[:, 1] < eye_y + 0.02) \
+        & (np.abs(np.abs(P[:, 0]) - abs(eye_r[0])) < 0.022)
+    region[brow] = REGIONS.index("brow")
+    mouth = P[is_label["mouth_cavity"]].mean(axis=0) if is_label["mouth_cavity"].any() else head_c
+    front = P[head][:, 1].min()
+    lips = head & (np.abs(P[:, 0]) < 0.026) & (np.abs(P[:, 2] - mouth[2]) < 0.011) & (P[:, 1] < front + 0.03)
+    region[lips] = REGIONS.index("lips")
+    eyes = is_label["eye_front.L"] | is_label["eye_front.R"] | is_label["eye_back.L"] | is_label["eye_back.R"]
+    region[eyes] = REGIONS.index("sclera")
+    for side_eye, lab in ((eye_r, "R"), (eye_l, "L")):
+        m = is_label[f"eye_front.{lab}"] | is_label[f"eye_back.{lab}"]
+        if not m.any():
+            continue
+        apex = P[m][np.argmin(P[m][:, 1])]
+        dist = np.linalg.norm(P - apex, axis=1)
+        region[m & (dist < 0.0058)] = REGIONS.index("iris")
+        region[m & (dist < 0.0022)] = REGIONS.index("pupil")
+    inner = is_label["mouth_cavity"] | is_label["tongue"] | is_label["eye_cavity.L"] | is_label["eye_cavity.R"]
+    region[inner] = REGIONS.index("inner")
+    feet = is_label["foot.L"] | is_label["foot.R"]
+    region[feet] = REGIONS.index("shoe")
+    # Clothes, from where a vertex lies along its limb.
+    hands = is_label["hand.L"] | is_label["hand.R"]
+    body = ~(head | hands | feet | eyes | inner)
+    waist = float(H[idx["spine04"]][2] * 0.6 + H[idx["spine05"]][2] * 0.4)
+    neck_z = float(H[idx["neck01"]][2]) - 0.01
+    arm_bones = {s: {idx[f"{b}.{s}"] for b in ("upperarm01", "upperarm02", "lowerarm01", "lowerarm02")} for s in ("L", "R")}
+    arm = np.zeros(V, bool)
+    sleeve = np.zeros(V, bool)
+    for s in ("L", "R"):
+        on_arm = body & np.isin(bone, list(arm_bones[s]))
+        arm |= on_arm
+        S, E, W = H[idx[f"upperarm01.{s}"]], H[idx[f"lowerarm01.{s}"]], H[idx[f"wrist.{s}"]]
+        t_upper, t_fore = _along(P, S, E), _along(P, E, W)
+        if look.long_sleeves:
+            covered = (t_upper < 1.0) | (t_fore < 0.93)
+        else:
+            covered = t_upper < (0.55 if look.top == "shirt" else 0.7)
+        sleeve |= on_arm & covered
+    torso = body & ~arm & (P[:, 2] >= waist) & (P[:, 2] < neck_z)
+    legs = body & ~arm & (P[:, 2] < waist)
+    knee = {s: H[idx[f"lowerleg01.{s}"]] for s in ("L", "R")}
+    hip_z = float(H[idx["upperleg01.R"]][2])
+    knee_z = float((knee["L"][2] + knee["R"][2]) / 2)
+    if look.bottom == "trousers":
+        bottom = legs
+    elif look.bottom == "shorts":
+        bottom = legs & (P[:, 2] > knee_z + 0.35 * (hip_z - knee_z))
+    else:  # skirt: the hips and thighs to just above the knee (a shell lifted off the thighs below)
+        bottom = legs & (P[:, 2] > knee_z + 0.1 * (hip_z - knee_z))
+    region[torso] = REGIONS.index("top")
+    region[sleeve] = REGIONS.index("sleeve")
+    region[bottom] = REGIONS.index("bottom")
+    return _colour(rig, rest, look, region, waist, hip_z, knee_z, P)
+
+
+def _colour(rig: BodyRig, rest: RestBody, look: Appearance, region: np.ndarray, waist: float, hip_z: float,
+            knee_z: float, P: np.ndarray) -> Dressed:
+    V = len(P)
+    seed = look.variation_seed
+    skin = np.asarray(look.skin_color)
+    noise = _smooth_noise(P, seed, 0.09)
+    fine = _smooth_noise(P, seed + 1, 0.015, 8)
+    colors = skin[None, :] * (1.0 + 0.05 * noise + 0.025 * fine)[:, None]
+    redness = np.clip(_smooth_noise(P, seed + 2, 0.05), 0, None)[:, None] * np.array([0.03, -0.015, -0.02])
+    colors = colors + redness * (skin.mean() + 0.2)
+    r = {name: region == i for i, name in enumerate(REGIONS)}
+    hair = np.asarray(look.hair_color)
+    if look.hair_style == "bald":
+        colors[r["scalp"]] *= 0.97
+    else:
+        strands = 1.0 + 0.10 * _smooth_noise(P * [1, 1, 0.25], seed + 3, 0.006, 10)
+        colors[r["scalp"]] = hair[None, :] * strands[r["scalp"], None]
+    colors[r["brow"]] = 0.6 * hair + 0.4 * skin * 0.5
+    colors[r["lips"]] = skin * np.array([0.92, 0.70, 0.70])
+    colors[r["sclera"]] = (0.93, 0.92, 0.88)
+    colors[r["iris"]] = look.eye_color
+    colors[r["pupil"]] = (0.02, 0.02, 0.02)
+    colors[r["inner"]] = skin * np.array([0.55, 0.32, 0.32])
+    colors[r["shoe"]] = look.shoe_color
+    for name, g in (("top", look.top_garment), ("sleeve", look.top_garment), ("bottom", look.bottom_garment)):
+        m = r[name]
+        if m.any():
+            colors[m] = _pattern(g, P[m], seed + 4) * (1.0 + 0.03 * fine[m])[:, None]
+    offsets = np.zeros(V)
+    offsets[r["scalp"]] = _HAIR_THICKNESS[look.hair_style]
+    cloth = 0.012 if look.top == "jacket" else 0.004
+    offsets[r["top"] | r["sleeve"]] = cloth
+    offsets[r["bottom"]] = 0.005
+    if look.bottom == "skirt":  # the skirt flares: further off the body the lower it hangs
+        m = r["bottom"] & (P[:, 2] < hip_z)
+        offsets[m] = 0.006 + 0.06 * np.clip((hip_z - P[m, 2]) / (hip_z - knee_z), 0, 1)
+    offsets[r["shoe"]] = 0.006
+    return Dressed(np.clip(colors, 0.0, 1.0), offsets, region)
