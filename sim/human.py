@@ -23,7 +23,8 @@ import trimesh
 
 from pointcog.types import Ray
 from sim.hand import Hand, HandShape, along_x, capsule, ellipsoid, loft, loft_along_x, rot_y, rot_z, tf
-from sim.parts import VisualPart
+from sim.parts import VisualPart, hsv_to_rgb
+from sim.transforms import align, rodrigues, unit
 
 GESTURES: tuple[str, ...] = ("point", "point-thumb-out", "open-palm", "fist", "thumbs-up", "ok", "wave", "relaxed")
 POINTING_GESTURES: tuple[str, ...] = ("point", "point-thumb-out")
@@ -92,7 +93,7 @@ class HumanParams:
         build = float(rng.uniform(0.85, 1.2))
         skin = mix(_SKIN)
         hsv_h, hsv_s, hsv_v = rng.uniform(0, 1), rng.uniform(0.1, 0.8), rng.uniform(0.25, 0.95)
-        shirt = _hsv(hsv_h, hsv_s, hsv_v)
+        shirt = hsv_to_rgb(hsv_h, hsv_s, hsv_v)
         trousers = tuple(np.clip(_TROUSERS[rng.integers(len(_TROUSERS))] * rng.uniform(0.85, 1.15), 0, 1).tolist())
         shoes = tuple(_SHOES[rng.integers(len(_SHOES))].tolist())
         hair = tuple(np.clip(_HAIR[rng.integers(len(_HAIR))] * rng.uniform(0.85, 1.15), 0, 1).tolist())
@@ -101,12 +102,6 @@ class HumanParams:
         short = bool(rng.uniform() < 0.6)
         p = cls(height, build, skin, shirt, trousers, shoes, hair, stance, hand, short)  # type: ignore[arg-type]
         return replace(p, **overrides) if overrides else p
-
-
-def _hsv(h: float, s: float, v: float) -> Color:
-    i, f = int(h * 6) % 6, h * 6 - int(h * 6)
-    p, q, t = v * (1 - s), v * (1 - s * f), v * (1 - s * (1 - f))
-    return [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)][i]
 
 
 @dataclass(frozen=True)
@@ -152,27 +147,6 @@ _ARMS = {
 _HAND_PARTS = ("palm",) + tuple(f"{f}_{i}" for f in ("index", "middle", "ring", "little", "thumb") for i in (1, 2, 3))
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
-
-
-def _rodrigues(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """(K,3,3) rotations by ``angles`` about the unit ``axis``."""
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    s, c = np.sin(angles)[:, None, None], np.cos(angles)[:, None, None]
-    return np.eye(3) + s * K + (1 - c) * (K @ K)
-
-
-def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Smallest rotation taking unit vector a onto unit vector b."""
-    v, c = np.cross(a, b), float(a @ b)
-    if c < -1 + 1e-12:
-        axis = _unit(np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0]))
-        return _rodrigues(axis, np.array([np.pi]))[0]
-    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + K + K @ K / (1 + c)
-
-
 class Human:
     """A person made of smooth limbs; meshes are built once, :meth:`pose` only moves them."""
 
@@ -213,8 +187,8 @@ class Human:
             ankle = np.array([0.0, sy * p.stance / 2, self.ankle_z])
             knee = hip + (ankle - hip) * (self.hip_z - self.knee_z) / (self.hip_z - self.ankle_z)
             for name, a, b, prof in (("thigh", hip, knee, self._thigh_profile()), ("shin", knee, ankle, self._shin_profile())):
-                d = _unit(b - a)
-                R = _align(np.array([1.0, 0, 0]), d)
+                d = unit(b - a)
+                R = align(np.array([1.0, 0, 0]), d)
                 add(f"{side}_{name}", loft_along_x(*prof), p.trousers_color, side, name, T=tf(R, a))
             add(f"{side}_foot", self._foot_mesh(), p.shoe_color, side, "foot", T=tf(None, (0.0, ankle[1], 0.0)))
             inst = "hand" if side == p.hand else "other_hand"
@@ -324,14 +298,14 @@ class Human:
             fk = self.hands[side].fk(shape)
         S = self.shoulder[side]
         D = target_b - S
-        dist, d = float(np.linalg.norm(D)), _unit(D)
+        dist, d = float(np.linalg.norm(D)), unit(D)
         lat = np.array([0.0, -1.0 if side == "right" else 1.0, 0.0])
         rolls = np.radians(np.arange(0.0, 360.0, 4.0))
         best = (np.inf, None, None)
         H = self.params.height
         w = self.k * self.params.build
-        roll = _rodrigues(d, rolls)  # (K,3,3), the same for every pronation
-        down = _unit(np.array([0.0, 0, -1]) - 0.7 * lat)
+        roll = rodrigues(d, rolls)  # (K,3,3), the same for every pronation
+        down = unit(np.array([0.0, 0, -1]) - 0.7 * lat)
         g0 = np.array([0.0, 0, -1]) + 0.6 * lat
         f = np.linspace(0, 1, 8)[None, :, None]
         for pron_deg in (0.0, 20.0, 40.0, 60.0, 80.0):
@@ -341,13 +315,13 @@ class Human:
             pa = float(p0 @ a)
             disc = pa * pa - float(p0 @ p0) + dist * dist
             t = -pa + math.sqrt(max(disc, 0.0))
-            R0 = _align(_unit(p0 + t * a), d)
+            R0 = align(unit(p0 + t * a), d)
             Rs = roll @ R0  # (K,3,3)
             E, W, F = (Rs @ P[n] for n in ("elbow", "wrist", "index_tip"))
             N, Th = Rs @ P["palm_normal"], Rs @ P["thumb_side"]
-            u = _unit(W)
+            u = unit(W)
             v = E - (E * u).sum(1, keepdims=True) * u
-            g = _unit(g0 - (u @ g0)[:, None] * u)
+            g = unit(g0 - (u @ g0)[:, None] * u)
             cost = -(v * g).sum(1) / (np.linalg.norm(v, axis=1) + 1e-3)
             cost -= N @ down
             cost -= 0.4 * (Th @ [0.0, 0, 1])
@@ -365,11 +339,11 @@ class Human:
     def _spec_rotation(self, side: str, spec: _ArmSpec, shape: HandShape):
         """Shoulder rotation and pronation of a non-pointing arm pose."""
         ls = -1.0 if side == "right" else 1.0
-        u = _unit(np.array([spec.upper[0], spec.upper[1] * ls, spec.upper[2]]))
+        u = unit(np.array([spec.upper[0], spec.upper[1] * ls, spec.upper[2]]))
         h = np.asarray(spec.hint, dtype=np.float64)
-        zu = _unit(h - (h @ u) * u)
+        zu = unit(h - (h @ u) * u)
         Rs = np.stack([u, np.cross(zu, u), zu], 1)
-        want = _unit(np.array([spec.palm[0], -ls * spec.palm[1], spec.palm[2]]))
+        want = unit(np.array([spec.palm[0], -ls * spec.palm[1], spec.palm[2]]))
         prons = np.radians(np.arange(-180.0, 180.0, 5.0))
         elbow, wrist = math.radians(spec.elbow_deg), tuple(math.radians(v) for v in spec.wrist_deg)
         # The palm normal of _chain(side, elbow, pron, wrist, shape) for every pronation at once:

@@ -14,6 +14,13 @@ import numpy as np
 import trimesh
 
 
+def hsv_to_rgb(h: float, s: float, v: float) -> tuple[float, float, float]:
+    """An HSV colour (each in [0, 1]) as sRGB."""
+    i, f = int(h * 6) % 6, h * 6 - int(h * 6)
+    p, q, t = v * (1 - s), v * (1 - s * f), v * (1 - s * (1 - f))
+    return [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)][i]
+
+
 @dataclass(frozen=True)
 class VisualPart:
     """A rigid mesh, single-coloured or coloured per vertex.

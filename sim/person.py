@@ -22,17 +22,14 @@ from sim.scene import HumanSpec
 
 def body_params(seed: int, hs: HumanSpec):  # -> sim.body.person.BodyParams
     """The skinned person's body and looks: drawn from the seed, overridden by what the scene fixes."""
-    from sim.body.appearance import FITZPATRICK, Garment
+    from sim.body.appearance import Garment, nearest_skin_tone
     from sim.body.person import BodyParams, phenotype_for_stature
     from sim.body.rig import load_rig
 
     params = BodyParams.sample(stream(seed, "human"))
     look, ph = params.appearance, params.phenotype
     if hs.skin_color is not None:  # the nearest tone on the Fitzpatrick scale
-        t = np.linspace(0, len(FITZPATRICK) - 1, 101)
-        i = np.minimum(t.astype(int), len(FITZPATRICK) - 2)
-        curve = FITZPATRICK[i] + (t - i)[:, None] * (FITZPATRICK[i + 1] - FITZPATRICK[i])
-        look = replace(look, skin_tone=float(t[np.argmin(np.linalg.norm(curve - hs.skin_color, axis=1))]))
+        look = replace(look, skin_tone=nearest_skin_tone(hs.skin_color))
     if hs.shirt_color is not None:
         look = replace(look, top_garment=Garment(tuple(hs.shirt_color)))
     if hs.trousers_color is not None:

@@ -25,6 +25,7 @@ from sim.distractors import CLUTTER_KINDS, SHADE
 from sim.human import _SKIN as _HUMAN_SKIN
 from sim.human import GESTURES, POINTING_GESTURES, HumanParams
 from sim.objects import CLASSES, DISTRACTORS, max_footprint_radius, object_pose, scene_object
+from sim.parts import hsv_to_rgb
 from sim.person import pose_person
 from sim.render import Lamp, Lighting
 from sim.rng import stream
@@ -320,12 +321,6 @@ def _free(x: float, y: float, r: float, discs: list[tuple[float, float, float]],
     return all(math.hypot(x - a, y - b) - r - c >= CLEARANCE + 0.01 for a, b, c in discs)
 
 
-def _hsv(h: float, s: float, v: float) -> Color:
-    i, f = int(h * 6) % 6, h * 6 - int(h * 6)
-    p, q, t = v * (1 - s), v * (1 - s * f), v * (1 - s * (1 - f))
-    return [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)][i]
-
-
 def _r(c, nd: int = 4) -> tuple[float, ...]:
     return tuple(round(float(v), nd) for v in c)
 
@@ -504,7 +499,7 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
         skin = _r(HumanParams.sample(stream(sseed, "human")).skin_color)
     else:
         skin = _r(_mix(rng, cfg.skin_tones))
-    shirt, trousers = (_r(_hsv(rng.uniform(), rng.uniform(*cfg.clothes_saturation_range), rng.uniform(*cfg.clothes_value_range)))
+    shirt, trousers = (_r(hsv_to_rgb(rng.uniform(), rng.uniform(*cfg.clothes_saturation_range), rng.uniform(*cfg.clothes_value_range)))
                        for _ in range(2))
     lighting = Lighting(ambient=round(float(rng.uniform(*cfg.ambient_range)), 4),
                         sun_intensity=round(float(rng.uniform(*cfg.sun_intensity_range)), 4),
@@ -512,9 +507,9 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
                         sun_elevation_deg=round(float(rng.uniform(20, 80)), 3))
     size = _r(rng.uniform(*cfg.room_size_range, size=2), 3)
     floor = _r(cfg.floor_colors[rng.integers(len(cfg.floor_colors))] if cfg.floor_colors
-               else _hsv(rng.uniform(), rng.uniform(0.05, 0.4), rng.uniform(0.3, 0.75)))
+               else hsv_to_rgb(rng.uniform(), rng.uniform(0.05, 0.4), rng.uniform(0.3, 0.75)))
     wall = _r(cfg.wall_colors[rng.integers(len(cfg.wall_colors))] if cfg.wall_colors
-              else _hsv(rng.uniform(), rng.uniform(0.0, 0.15), rng.uniform(0.65, 0.95)))
+              else hsv_to_rgb(rng.uniform(), rng.uniform(0.0, 0.15), rng.uniform(0.65, 0.95)))
     room = RoomSpec(size=size, floor_color=floor, wall_color=wall)  # type: ignore[arg-type]
     sensor = SensorSpec(profile=cfg.profile)
     if cfg.look:
@@ -617,7 +612,7 @@ def _draw_look(rng: np.random.Generator, room: RoomSpec, lighting: Lighting,
 
     kind = str(rng.choice(FLOOR_TEXTURES))
     hue, sat, val = _FLOOR_HSV[kind]
-    floor = _r(_hsv(rng.uniform(*hue), rng.uniform(*sat), rng.uniform(*val)))
+    floor = _r(hsv_to_rgb(rng.uniform(*hue), rng.uniform(*sat), rng.uniform(*val)))
     room = replace(room, floor_color=floor, floor_texture=kind, wall_texture=str(rng.choice(WALL_TEXTURES)),
                    object_variation=u(0.05, 0.25))
     half = (room.size[0] / 2 - 0.5, room.size[1] / 2 - 0.5)

@@ -72,13 +72,14 @@ class RoomSpec:
     object_variation: float = 0.0
 
 
-#: Fields added for the realistic look, written out only where they differ from these defaults, so
-#: scenes without them keep their exact dicts (and the truth files and manifests their bytes).
-_LOOK_DEFAULTS: dict[str, dict[str, Any]] = {
+#: Fields added for the realistic look and the skinned body, written out only where they differ from
+#: these defaults, so scenes without them keep their exact dicts (and the truth files and manifests their bytes).
+_ADDED_DEFAULTS: dict[str, dict[str, Any]] = {
     "sensor": {"white_balance": None, "exposure_ev": None, "blur_sigma": None, "vignette": None, "rgb_noise_sigma": None},
     "room": {"floor_texture": None, "wall_texture": None, "object_variation": 0.0},
     "lighting": {"shadows": False, "sun_kelvin": None, "window_intensity": 0.0, "window_azimuth_deg": 0.0,
                  "window_kelvin": 6500.0, "lamps": ()},
+    "human": {"body": "mannequin"},
 }
 
 
@@ -147,7 +148,7 @@ class Scene:
         """A plain dict that :func:`parse_scene` reads back to an equal scene."""
 
         def clean(d: dict[str, Any], section: str = "") -> dict[str, Any]:
-            defaults = _LOOK_DEFAULTS.get(section, {})
+            defaults = _ADDED_DEFAULTS.get(section, {})
             return {k: ([clean(x) if isinstance(x, dict) else x for x in v] if isinstance(v, tuple) else v)
                     for k, v in d.items() if v is not None and not (k in defaults and v == defaults[k])}
 
@@ -164,7 +165,7 @@ class Scene:
             "lighting": clean(asdict(self.lighting), "lighting"),
             "room": clean(asdict(self.room), "room"),
             "robot": clean(asdict(self.robot)),
-            "human": {k: v for k, v in clean(asdict(self.human)).items() if not (k == "body" and v == "mannequin")},
+            "human": clean(asdict(self.human), "human"),
             "objects": objects,
         }
 

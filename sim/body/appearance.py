@@ -9,11 +9,12 @@ the body (applied before skinning, so they move with it).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from sim.body.rig import BodyRig, RestBody
+from sim.parts import hsv_to_rgb
 
 Color = tuple[float, float, float]
 
@@ -28,6 +29,19 @@ TOPS = ("shirt", "jacket")
 BOTTOMS = ("trousers", "shorts", "skirt")
 PATTERNS = ("plain", "stripes", "checks", "melange")
 _HAIR_THICKNESS = {"bald": 0.0, "buzz": 0.002, "short": 0.008, "medium": 0.014, "long": 0.018}
+
+
+def fitzpatrick_color(tones: np.ndarray) -> np.ndarray:
+    """(N,3) sRGB skin colours of tones on the scale (0 = type I ... 5 = type VI), between the anchors linearly."""
+    t = np.asarray(tones, dtype=np.float64)
+    i = np.minimum(t.astype(int), len(FITZPATRICK) - 2)
+    return FITZPATRICK[i] + (t - i)[:, None] * (FITZPATRICK[i + 1] - FITZPATRICK[i])
+
+
+def nearest_skin_tone(color) -> float:
+    """The tone (to 0.05 of a type) whose colour is nearest to an sRGB ``color``."""
+    t = np.linspace(0, len(FITZPATRICK) - 1, 101)
+    return float(t[np.argmin(np.linalg.norm(fitzpatrick_color(t) - np.asarray(color, dtype=np.float64), axis=1))])
 
 
 @dataclass(frozen=True)
@@ -67,9 +81,7 @@ class Appearance:
 
     @property
     def skin_color(self) -> Color:
-        t = self.skin_tone
-        i = min(int(t), len(FITZPATRICK) - 2)
-        return tuple(float(v) for v in FITZPATRICK[i] + (t - i) * (FITZPATRICK[i + 1] - FITZPATRICK[i]))  # type: ignore
+        return tuple(float(v) for v in fitzpatrick_color(np.array([self.skin_tone]))[0])  # type: ignore[return-value]
 
     @classmethod
     def sample(cls, rng: np.random.Generator, **overrides) -> "Appearance":
@@ -87,26 +99,14 @@ class Appearance:
                        [rng.integers(4)]).tolist())
         seed = int(rng.integers(2 ** 31))
         a = cls(skin, style, hair, eye, top, long_sleeves, top_g, bottom, bottom_g, shoes, seed)  # type: ignore[arg-type]
-        return _replace(a, overrides)
-
-
-def _replace(a: Appearance, overrides: dict) -> Appearance:
-    from dataclasses import replace
-
-    return replace(a, **overrides) if overrides else a
-
-
-def _hsv(h: float, s: float, v: float) -> Color:
-    i, f = int(h * 6) % 6, h * 6 - int(h * 6)
-    p, q, t = v * (1 - s), v * (1 - s * f), v * (1 - s * (1 - f))
-    return [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)][i]
+        return replace(a, **overrides) if overrides else a
 
 
 def _garment(rng: np.random.Generator, dark: bool = False) -> Garment:
     h, s, v = rng.uniform(0, 1), rng.uniform(0.05, 0.75), rng.uniform(0.12, 0.55) if dark else rng.uniform(0.2, 0.95)
     pattern = PATTERNS[int(rng.choice(4, p=[0.55, 0.18, 0.12, 0.15] if not dark else [0.8, 0.05, 0.05, 0.1]))]
-    other = _hsv((h + rng.uniform(0.3, 0.7)) % 1.0, rng.uniform(0.0, 0.6), rng.uniform(0.2, 1.0))
-    return Garment(_hsv(h, s, v), pattern, other, float(rng.uniform(0.02, 0.07)))
+    other = hsv_to_rgb((h + rng.uniform(0.3, 0.7)) % 1.0, rng.uniform(0.0, 0.6), rng.uniform(0.2, 1.0))
+    return Garment(hsv_to_rgb(h, s, v), pattern, other, float(rng.uniform(0.02, 0.07)))
 
 
 # ----- regions ------------------------------------------------------------------------------------
@@ -128,10 +128,6 @@ def _vertex_region_labels(rig: BodyRig) -> np.ndarray:
     out = np.zeros(rig.n_vertices, dtype=np.int64)
     out[rig.faces.ravel()] = np.repeat(rig.face_region.astype(np.int64), 3)
     return out
-
-
-def _dominant_bone(rig: BodyRig) -> np.ndarray:
-    return rig.weight_bones[np.arange(rig.n_vertices), rig.weights.argmax(axis=1)]
 
 
 def _along(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -167,12 +163,12 @@ def _pattern(g: Garment, points: np.ndarray, seed: int) -> np.ndarray:
     return base
 
 
-def dress(rig: BodyRig, rest: RestBody, look: Appearance, hand: str) -> Dressed:
+def dress(rig: BodyRig, rest: RestBody, look: Appearance) -> Dressed:
     """Colours, offsets and regions of every vertex of ``rest`` for ``look``."""
     V = rig.n_vertices
     label = _vertex_region_labels(rig)
     names = rig.region_names
-    bone = _dominant_bone(rig)
+    bone = rig.dominant_bone
     idx = rig.bone_index
     P = rest.vertices
     H = rest.heads
@@ -241,11 +237,10 @@ def dress(rig: BodyRig, rest: RestBody, look: Appearance, hand: str) -> Dressed:
     region[torso] = REGIONS.index("top")
     region[sleeve] = REGIONS.index("sleeve")
     region[bottom] = REGIONS.index("bottom")
-    return _colour(rig, rest, look, region, waist, hip_z, knee_z, P)
+    return _colour(look, region, hip_z, knee_z, P)
 
 
-def _colour(rig: BodyRig, rest: RestBody, look: Appearance, region: np.ndarray, waist: float, hip_z: float,
-            knee_z: float, P: np.ndarray) -> Dressed:
+def _colour(look: Appearance, region: np.ndarray, hip_z: float, knee_z: float, P: np.ndarray) -> Dressed:
     V = len(P)
     seed = look.variation_seed
     skin = np.asarray(look.skin_color)

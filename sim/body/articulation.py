@@ -11,11 +11,12 @@ takes; axes are taken in the rest frame and carried by the parent's rotation.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from sim.body.rig import BodyRig, RestBody
+from sim.hand import _RELAX, _SPREAD, HandShape
+from sim.transforms import align, rodrigues, unit
 
 FINGER_NUMBERS = {"index": 2, "middle": 3, "ring": 4, "little": 5}
 FORWARD = np.array([0.0, -1.0, 0.0])
@@ -23,25 +24,9 @@ UP = np.array([0.0, 0.0, 1.0])
 LEFT = np.array([1.0, 0.0, 0.0])
 
 
-def unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
-
-
 def rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rotation by ``angle`` (radians) about the unit ``axis`` (Rodrigues)."""
-    x, y, z = axis
-    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
-
-
-def align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Smallest rotation taking unit a onto unit b."""
-    v, c = np.cross(a, b), float(a @ b)
-    if c < -1 + 1e-12:
-        axis = unit(np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0]))
-        return rotation(axis, math.pi)
-    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + K + K @ K / (1 + c)
+    """Rotation by ``angle`` (radians) about the unit ``axis``."""
+    return rodrigues(axis, np.array([angle]))[0]
 
 
 def signed_angle(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> float:
@@ -51,48 +36,24 @@ def signed_angle(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> float:
     return math.atan2(float(np.cross(a, b) @ axis), float(a @ b))
 
 
-@dataclass(frozen=True)
-class HandShape:
-    """Joint angles (degrees) of one hand shape.
-
-    ``fingers`` (4, 4): per finger (index..little) MCP flexion, MCP spread (+ towards
-    the thumb), PIP, DIP; 0 is a straight finger in the plane of the palm. ``thumb``
-    (4,): CMC abduction (in the palm plane, away from the fingers), CMC flexion (across
-    the palm), MCP and IP flexion, relative to the rest thumb.
-    """
-
-    fingers: np.ndarray
-    thumb: np.ndarray
-
-    def jittered(self, rng: np.random.Generator | None, deg: float = 3.0) -> "HandShape":
-        """Small natural variations (the MCP of a straight finger barely moves)."""
-        if rng is None:
-            return self
-        f = self.fingers + rng.normal(0.0, deg, (4, 4)) * np.array([[0.3], [1], [1], [1]]) * [1, 0.3, 1, 1]
-        return HandShape(f, self.thumb + rng.normal(0.0, deg * 0.5, 4))
-
-
-def _shape(fingers, thumb) -> HandShape:
-    return HandShape(np.asarray(fingers, dtype=np.float64).reshape(4, 4), np.asarray(thumb, dtype=np.float64).reshape(4))
-
-
-_SPREAD = np.array([4.0, 0.0, -4.0, -9.0])
+# Hand shapes use sim.hand.HandShape's angles (fingers: MCP flexion, MCP spread, PIP, DIP; thumb: CMC
+# abduction, CMC flexion, MCP, IP), here absolute for the fingers (0: a straight finger in the palm's
+# plane) and relative to the rest thumb; the fist's curl is Anny's, the relaxed hand and spread the mannequin's.
 _CURL = np.tile([80.0, 0.0, 95.0, 50.0], (4, 1))
-_RELAX = np.array([[14.0, 4, 20, 10], [20, 0, 28, 12], [26, -4, 32, 14], [32, -8, 36, 16]])
 _POINT = np.vstack([[0.0, 0, 0, 0], _CURL[1:]])
 _OPEN = np.stack([np.zeros(4), _SPREAD * 1.6, np.zeros(4), np.zeros(4)], 1)
 _OK = np.vstack([[40.0, 0, 55, 35], np.stack([np.zeros(3), _SPREAD[1:] * 1.5, np.zeros(3), np.zeros(3)], 1)])
 
 #: The eight gestures on the Anny hand.
 HAND_SHAPES: dict[str, HandShape] = {
-    "point": _shape(_POINT, [-10.0, 35, 30, 25]),
-    "point-thumb-out": _shape(_POINT, [25.0, -5, 0, 5]),
-    "open-palm": _shape(_OPEN, [20.0, -5, 5, 5]),
-    "wave": _shape(_OPEN, [20.0, -5, 5, 5]),
-    "fist": _shape(_CURL, [-10.0, 45, 35, 30]),
-    "thumbs-up": _shape(_CURL, [30.0, -10, 0, 0]),
-    "ok": _shape(_OK, [-5.0, 40, 25, 30]),
-    "relaxed": _shape(_RELAX, [5.0, 10, 10, 12]),
+    "point": HandShape(_POINT, [-10.0, 35, 30, 25]),
+    "point-thumb-out": HandShape(_POINT, [25.0, -5, 0, 5]),
+    "open-palm": HandShape(_OPEN, [20.0, -5, 5, 5]),
+    "wave": HandShape(_OPEN, [20.0, -5, 5, 5]),
+    "fist": HandShape(_CURL, [-10.0, 45, 35, 30]),
+    "thumbs-up": HandShape(_CURL, [30.0, -10, 0, 0]),
+    "ok": HandShape(_OK, [-5.0, 40, 25, 30]),
+    "relaxed": HandShape(_RELAX, [5.0, 10, 10, 12]),
 }
 
 
@@ -128,8 +89,7 @@ class Skeleton:
     def _tip_vertex(self, side: str) -> int:
         """The index fingertip: the vertex of the distal phalanx that reaches furthest along it."""
         b = self.idx[f"finger2-3.{side}"]
-        dominant = self.rig.weight_bones[np.arange(self.rig.n_vertices), self.rig.weights.argmax(axis=1)]
-        cand = np.flatnonzero(dominant == b)
+        cand = np.flatnonzero(self.rig.dominant_bone == b)
         axis = unit(self.head(f"finger2-3.{side}") - self.head(f"finger2-2.{side}"))
         return int(cand[np.argmax((self.rest.vertices[cand] - self.head(f"finger2-3.{side}")) @ axis)])
 

@@ -17,20 +17,19 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import trimesh
 
 from pointcog.types import Ray
 from sim.body.appearance import Appearance, Dressed, dress
-from sim.body.articulation import HAND_SHAPES, LEFT, UP, Skeleton, align, rotation, unit
-from sim.body.rig import BodyRig, Phenotype, RestBody, load_rig
+from sim.body.articulation import HAND_SHAPES, UP, Skeleton, rotation
+from sim.body.rig import BodyRig, Phenotype, PosedBody, RestBody, load_rig
+from sim.human import GESTURES, POINTING_GESTURES, HumanPose
 from sim.parts import VisualPart
 from sim.render import vertex_normals
-
-GESTURES: tuple[str, ...] = ("point", "point-thumb-out", "open-palm", "fist", "thumbs-up", "ok", "wave", "relaxed")
-POINTING_GESTURES: tuple[str, ...] = ("point", "point-thumb-out")
+from sim.transforms import align, rodrigues, unit
 #: Anny's frame (z up, facing -y, left +x) to the body frame (x forward, y left, z up).
 ANNY_TO_BODY = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 _HEAD_CENTRE = np.array([0.0, 0.005, 0.09])  # the skull's centre from the head bone's head, Anny frame
@@ -46,7 +45,6 @@ class BodyParams:
     stance: float = 0.25  # distance between the ankles (m)
     weight_shift: float = 0.0  # hips moved sideways (m, + to the person's left)
     topology: str = "anny"
-    height: float = field(default=0.0, compare=False)  # stature (m), filled in from the phenotype
 
     def __post_init__(self) -> None:
         if self.hand not in ("right", "left"):
@@ -55,7 +53,11 @@ class BodyParams:
             raise ValueError(f"BodyParams.stance must be in [0.05, 0.6] m, got {self.stance}")
         if not -0.06 <= self.weight_shift <= 0.06:
             raise ValueError(f"BodyParams.weight_shift must be in [-0.06, 0.06] m, got {self.weight_shift}")
-        object.__setattr__(self, "height", stature(load_rig(self.topology), self.phenotype))
+
+    @property
+    def height(self) -> float:
+        """Stature (m), top of the head to the soles, of the phenotype's rest shape."""
+        return stature(load_rig(self.topology), self.phenotype)
 
     @property
     def build(self) -> float:
@@ -132,14 +134,18 @@ class AnnyHuman:
         self.skeleton = Skeleton(rig, self.rest)
         self.gesture_side = params.hand
         self.k = params.height / 1.75
-        self.dressed: Dressed = dress(rig, self.rest, params.appearance, params.hand)
+        self.dressed: Dressed = dress(rig, self.rest, params.appearance)
         normals = vertex_normals(self.rest.vertices, rig.faces)
         self._clothed = RestBody(self.rest.vertices + normals * self.dressed.offsets[:, None], self.rest.heads,
                                  self.rest.orientations)
         self._side = {"right": "R", "left": "L"}
         names = rig.region_names
         self._hand_faces = {s: rig.face_region == names.index(f"hand.{s}") for s in ("R", "L")}
-        arms = np.isin(rig.weight_bones[np.arange(rig.n_vertices), rig.weights.argmax(axis=1)],
+        self._distal = {}  # per side: the index's distal axis at rest and how far along it the fingertip reaches
+        for s in ("R", "L"):
+            origin, axis = self.skeleton.distal_axis(s)
+            self._distal[s] = (axis, float((self.rest.vertices[self.skeleton.tip_vertex[s]] - origin) @ axis))
+        arms = np.isin(rig.dominant_bone,
                        [rig.bone_index[b] for b in rig.bone_labels if b.startswith(("upperarm", "lowerarm", "wrist", "finger", "metacarpal"))])
         xy = self.rest.vertices[~arms, :2] - self.rest.heads[0, :2]
         # the trunk's reach (arms hang inside it or move around it) plus the stance beyond the rest legs
@@ -170,14 +176,15 @@ class AnnyHuman:
 
     # ----- the gesturing arm --------------------------------------------------------------------
     def _chain(self, L: np.ndarray, side: str, shift: np.ndarray) -> _Chain:
+        return self._chain_of(*self.rig.forward_kinematics(self.rest, L, shift), side)
+
+    def _chain_of(self, G: np.ndarray, heads: np.ndarray, side: str) -> _Chain:
+        """The chain from posed rotations and heads (:meth:`BodyRig.forward_kinematics`)."""
         sk = self.skeleton
-        G, heads = self.rig.forward_kinematics(self.rest, L, shift)
         i = sk.idx
         S = heads[i[f"upperarm01.{side}"]]
-        d_origin, d_axis = sk.distal_axis(side)
+        d_axis, extent = self._distal[side]
         b = i[f"finger2-3.{side}"]
-        tip_rest = self.rest.vertices[sk.tip_vertex[side]]
-        extent = float((tip_rest - d_origin) @ d_axis)
         tip = heads[b] + G[b] @ (d_axis * extent)
         w = i[f"wrist.{side}"]
         return _Chain(heads[i[f"lowerarm01.{side}"]] - S, heads[w] - S, tip - S, G[b] @ d_axis,
@@ -190,9 +197,7 @@ class AnnyHuman:
         D = target - S
         dist, d = float(np.linalg.norm(D)), unit(D)
         lat = np.array([-1.0 if side == "R" else 1.0, 0.0, 0.0])
-        rolls = np.radians(np.arange(0.0, 360.0, 4.0))
-        K = np.array([[0, -d[2], d[1]], [d[2], 0, -d[0]], [-d[1], d[0], 0]])
-        roll = np.eye(3) + np.sin(rolls)[:, None, None] * K + (1 - np.cos(rolls))[:, None, None] * (K @ K)
+        roll = rodrigues(d, np.radians(np.arange(0.0, 360.0, 4.0)))
         down = unit(np.array([0.0, 0, -1]) - 0.7 * lat)
         g0 = np.array([0.0, 0, -1]) + 0.6 * lat
         f = np.linspace(0, 1, 8)[None, :, None]
@@ -264,8 +269,6 @@ class AnnyHuman:
              wrist_deviation_deg: tuple[float, float] = (0.0, 0.0), elbow_flex_deg: float = 10.0,
              rng: np.random.Generator | None = None, look_at: np.ndarray | None = None):
         """Place the person at (x, y) facing ``yaw`` and make ``gesture`` with the gesturing hand."""
-        from sim.human import HumanPose
-
         if gesture not in GESTURES:
             raise ValueError(f"unknown gesture {gesture!r}; expected one of {GESTURES}")
         pointing = gesture in POINTING_GESTURES
@@ -296,20 +299,18 @@ class AnnyHuman:
             wrist = tuple(math.radians(v) for v in wrist_deviation_deg)
             L[sk.idx[f"upperarm01.{side}"]] = self._solve_point(L, side, to_anny(target), math.radians(elbow_flex_deg), wrist, shift)
         else:
-            self._arm_at_rest_like(L, side, "relaxed" if gesture == "relaxed" else gesture)
-        posed = rig.pose(self._clothed, L, shift)
-        return self._result(posed, M, side, other, pointing, HumanPose, L, shift)
+            self._arm_at_rest_like(L, side, gesture)
+        return self._result(rig.pose(self._clothed, L, shift), M, side, other, pointing)
 
-    def _result(self, posed, M, side, other, pointing, HumanPose, L, shift):
+    def _result(self, posed: PosedBody, M: np.ndarray, side: str, other: str, pointing: bool) -> HumanPose:
         sk, rig = self.skeleton, self.rig
         R, t = M[:3, :3], M[:3, 3]
         world = posed.vertices @ R.T + t
         heads = posed.heads @ R.T + t
         i = sk.idx
-        c = self._chain(L, side, shift)
+        c = self._chain_of(posed.rotations, posed.heads, side)
         S = heads[i[f"upperarm01.{side}"]]
-        S_anny = posed.heads[i[f"upperarm01.{side}"]]
-        tip = R @ (c.tip + S_anny) + t
+        tip = R @ (c.tip + posed.heads[i[f"upperarm01.{side}"]]) + t
         direction = R @ c.direction
         eye = (heads[i["eye.R"]] + heads[i["eye.L"]]) / 2
         hand_faces = rig.faces[self._hand_faces[side]]

@@ -112,6 +112,8 @@ class BodyRig:
         self.bone_index = {name: i for i, name in enumerate(self.bone_labels)}
         self.weights: np.ndarray = a["weights"].astype(np.float64)
         self.weight_bones: np.ndarray = a["weight_bones"].astype(np.int64)
+        #: the bone that weighs most on each vertex (part labels: fingertip, arms, clothes)
+        self.dominant_bone: np.ndarray = self.weight_bones[np.arange(len(self.weights)), self.weights.argmax(axis=1)]
         self.uv = a.get("uv")
         self.face_uv = a.get("face_uv")
         self.face_region = a.get("face_region")

@@ -35,7 +35,7 @@ def test_sampled_adults_have_adult_proportions(adults):
             palm = np.linalg.norm(sk.head(f"finger2-1.{s}") - sk.head(f"finger5-1.{s}"))
             # palm width: the hand's extent across the knuckles (within 5 mm of the MCP line, thumb left out)
             hand_v = np.unique(h.rig.faces[h._hand_faces[s]])
-            dominant = h.rig.weight_bones[hand_v, h.rig.weights[hand_v].argmax(axis=1)]
+            dominant = h.rig.dominant_bone[hand_v]
             thumb = np.isin(dominant, [sk.idx[f"finger1-{j}.{s}"] for j in (1, 2, 3)])
             p = v[hand_v[~thumb]] - sk.head(f"finger3-1.{s}")
             long_axis = unit(sk.head(f"finger3-1.{s}") - sk.head(f"wrist.{s}"))
