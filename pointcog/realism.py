@@ -1,6 +1,6 @@
 """Realism benchmark: do detectors trained on real people see the simulated person?
 
-``pointcog eval realism --data DIR [--json]`` runs MediaPipe 0.10.14's bundled Hands and Pose models (the
+``pointcog eval realism --data DIR [--json]`` runs MediaPipe 0.10.14's bundled Hands, Pose and Holistic models (the
 optional extra ``realism``: ``pip install 'pointcog[realism]'``) on a dataset's frames and compares them with
 the ground truth (issue 20, part 5). Nothing is downloaded: Hands (``model_complexity=1``) and Pose
 (``model_complexity=1``, the "full" landmark model) ship inside the mediapipe wheel; Pose's lite and heavy
@@ -15,6 +15,13 @@ What it measures, per frame (:class:`FrameRealism`) and summed up (:class:`Reali
   ``head_fingertip_world.origin``, projects inside the image onto a pixel the instance mask gives to the
   person, id 4), the share where MediaPipe Pose finds the person: a pose whose landmark box, clipped to the
   image, has IoU >= :data:`POSE_IOU` with the true human box (``pose_any`` counts any pose at all).
+* hands by size: the same shares per size of the true hand box (its longer side, :data:`SIZE_BINS` pixels),
+  and MediaPipe's own size response: of the true hands Hands finds at full size (not touching the image
+  edge), the share it still finds when the whole frame is shrunk by :data:`SHRINK_SCALES` into the middle of
+  a mid-grey 640x480 (the same hand, farther away). Where that response falls as fast as the per-size
+  shares, misses come from the palm detector's resolution (its input is 192x192), not from the look.
+* holistic: MediaPipe Holistic (its pose guides the hand crops, as MediaPipe does for whole bodies): the share
+  of true hands that its left or right hand landmarks match at the same IoU, per band.
 * direction: on pointing frames whose hand was found, MediaPipe's own landmark pointing direction, the
   index finger's MCP (landmark 5) to its tip (8), each lifted to 3D with the frame's depth (the median of
   the valid readings in a (2 x :data:`LIFT_HALF` + 1)^2 window, :func:`lift`), in the camera frame, against
@@ -27,10 +34,12 @@ JSON (:meth:`RealismReport.to_dict`, ``--json``), keys:
 ``pose_iou``, ``lift_half``, ``hands_complexity``, ``pose_complexity``, ``min_detection_confidence``);
 ``hands`` {band: {``found``, ``n``, ``share``}} for ``all``, ``close``, ``mid``, ``far``; ``pose``
 {``found``, ``n``, ``share``, ``any``} over head-in-view frames (``any``: frames with any pose);
-``head_in_view`` frames with the head in view; ``direction`` {band: {``n`` pointing frames with a true hand,
+``head_in_view`` frames with the head in view; ``hands_by_size`` {bin: {``found``, ``n``, ``share``}};
+``size_response`` {scale: {``found``, ``n``, ``share``}} (n: hands found at full size, off the edge);
+``holistic`` and ``hands_or_holistic`` {band: {``found``, ``n``, ``share``}}; ``direction`` {band: {``n`` pointing frames with a true hand,
 ``estimated``, ``mean_deg``, ``median_deg``, ``no_hand``, ``no_depth``, ``image_mean_deg``,
 ``image_median_deg`` (the same angle in the image plane, without depth)}}; ``ms_per_frame`` median MediaPipe
-time (Hands + Pose). Shares and angles are null where their count is 0.
+time (Hands + Pose + Holistic + the shrunk frames). Shares and angles are null where their count is 0.
 
 This module never imports ``sim``; mediapipe is imported only when models are made (:func:`load_mediapipe`).
 """
@@ -41,7 +50,7 @@ import math
 import os
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -53,7 +62,7 @@ Box = tuple[float, float, float, float]
 
 MEDIAPIPE_VERSION = "0.10.14"
 INSTALL_HINT = (f"the realism benchmark needs MediaPipe {MEDIAPIPE_VERSION}: pip install 'pointcog[realism]' "
-                f"(or pip install mediapipe=={MEDIAPIPE_VERSION}); its Hands and Pose models ship inside the wheel")
+                f"(or pip install mediapipe=={MEDIAPIPE_VERSION}); its Hands, Pose and Holistic models ship inside the wheel")
 #: A MediaPipe hand matches the true hand at this IoU of its landmark box with the truth box (the
 #: landmark box spans joints, not the silhouette, so a looser match than COCO's 0.5).
 HAND_IOU = 0.2
@@ -62,6 +71,13 @@ POSE_IOU = 0.2
 #: Half side of the depth window that lifts a landmark to 3D (5 x 5 pixels).
 LIFT_HALF = 2
 INDEX_MCP, INDEX_TIP = 5, 8
+#: Size bins of the true hand box's longer side, pixels: [lo, hi).
+SIZE_BINS: tuple[tuple[int, int], ...] = ((0, 32), (32, 48), (48, 64), (64, 96), (96, 10_000))
+#: Scales of the size response (the frame shrunk into the middle of a grey frame of the same size).
+SHRINK_SCALES: tuple[float, ...] = (0.75, 0.5)
+#: A hand box closer than this to the image edge is left out of the size response (shrinking moves the edge).
+EDGE_PX = 3
+GREY = 128
 PERSON_ID = INSTANCE_IDS["human"]
 #: Bundled model files the two solutions load at model_complexity 1 (checked before use, so that a
 #: broken install fails with a message instead of mediapipe fetching a file).
@@ -70,6 +86,8 @@ BUNDLED_MODELS = (
     "modules/hand_landmark/hand_landmark_full.tflite",
     "modules/pose_detection/pose_detection.tflite",
     "modules/pose_landmark/pose_landmark_full.tflite",
+    "modules/holistic_landmark/hand_recrop.tflite",
+    "modules/face_landmark/face_landmark.tflite",
 )
 REPORT_BANDS = ("all", *BANDS)
 
@@ -207,6 +225,9 @@ class FrameRealism:
     image_error_deg: float | None  # the same in the image plane (MCP -> tip vs the projected true ray): no depth
     direction_reason: str  # "" when estimated, else "not pointing", "no hand" or "no depth"
     ms: float
+    hand_side_px: float = 0.0  # the true hand box's longer side (0: no hand)
+    holistic_found: bool = False  # MediaPipe Holistic's hand landmarks match the true hand
+    shrunk_found: tuple[bool, ...] = ()  # per SHRINK_SCALES; empty unless found at full size, off the edge
 
 
 @dataclass(frozen=True)
@@ -258,11 +279,19 @@ class RealismReport:
     ms_per_frame: float | None
     mediapipe: str
     config: dict[str, Any] = field(default_factory=dict)
+    hands_by_size: dict[str, Share] = field(default_factory=dict)
+    size_response: dict[str, Share] = field(default_factory=dict)
+    holistic: dict[str, Share] = field(default_factory=dict)
+    either: dict[str, Share] = field(default_factory=dict)  # Hands or Holistic
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "frames": self.frames, "mediapipe": self.mediapipe, "config": dict(self.config),
             "hands": {k: v.to_dict() for k, v in self.hands.items()},
+            "hands_by_size": {k: v.to_dict() for k, v in self.hands_by_size.items()},
+            "size_response": {k: v.to_dict() for k, v in self.size_response.items()},
+            "holistic": {k: v.to_dict() for k, v in self.holistic.items()},
+            "hands_or_holistic": {k: v.to_dict() for k, v in self.either.items()},
             "pose": {**self.pose.to_dict(), "any": self.pose_any}, "head_in_view": self.pose.n,
             "direction": {k: v.to_dict() for k, v in self.direction.items()},
             "ms_per_frame": self.ms_per_frame,
@@ -288,9 +317,46 @@ def summarise(frames: Iterable[FrameRealism], mediapipe: str = "", config: dict[
                                       no_depth=sum(f.direction_reason == "no depth" for f in rows),
                                       image_errors_deg=tuple(f.image_error_deg for f in rows if f.image_error_deg is not None))
     ms = [f.ms for f in fr]
+    with_hand = [f for f in fr if f.has_hand]
+    by_size = {size_label(lo, hi): Share(sum(f.hand_found for f in with_hand if lo <= f.hand_side_px < hi),
+                                         sum(lo <= f.hand_side_px < hi for f in with_hand)) for lo, hi in SIZE_BINS}
+    shrunk = [f for f in with_hand if f.shrunk_found]
+    response = {f"{k:g}": Share(sum(f.shrunk_found[i] for f in shrunk), len(shrunk)) for i, k in enumerate(SHRINK_SCALES)}
+    holistic = {b: Share(sum(f.holistic_found for f in with_hand if in_band(f, b)), hands[b].n) for b in REPORT_BANDS}
+    either = {b: Share(sum(f.holistic_found or f.hand_found for f in with_hand if in_band(f, b)), hands[b].n)
+              for b in REPORT_BANDS}
     return RealismReport(frames=len(fr), hands=hands, pose=Share(sum(f.pose_found for f in head), len(head)),
                          pose_any=sum(f.pose_any for f in head), direction=direction,
-                         ms_per_frame=float(np.median(ms)) if ms else None, mediapipe=mediapipe, config=dict(config or {}))
+                         ms_per_frame=float(np.median(ms)) if ms else None, mediapipe=mediapipe, config=dict(config or {}),
+                         hands_by_size=by_size, size_response=response, holistic=holistic, either=either)
+
+
+def size_label(lo: int, hi: int) -> str:
+    """A size bin's name: "32-48", or ">=96" for the open top bin."""
+    return f">={lo}" if hi >= 10_000 else f"{lo}-{hi}"
+
+
+def shrink_frame(rgb: np.ndarray, scale: float) -> tuple[np.ndarray, tuple[float, float]]:
+    """The frame shrunk by ``scale`` (area interpolation) into the middle of a grey frame of its own size,
+    and the (x, y) offset that maps a shrunk pixel: p * scale + offset."""
+    import cv2
+
+    h, w = rgb.shape[:2]
+    sw, sh = max(1, round(w * scale)), max(1, round(h * scale))
+    small = cv2.resize(np.ascontiguousarray(rgb), (sw, sh), interpolation=cv2.INTER_AREA)
+    ox, oy = (w - sw) // 2, (h - sh) // 2
+    canvas = np.full_like(rgb, GREY)
+    canvas[oy:oy + sh, ox:ox + sw] = small
+    return canvas, (float(ox), float(oy))
+
+
+def shrink_box(box: Box, scale: float, offset: tuple[float, float]) -> Box:
+    return (box[0] * scale + offset[0], box[1] * scale + offset[1], box[2] * scale + offset[0], box[3] * scale + offset[1])
+
+
+def best_hand_iou(hands: Iterable[np.ndarray], box: Box | None, width: int, height: int) -> float:
+    """The best IoU of any hand's landmark box with ``box`` (0 when there is none)."""
+    return max((box_iou(landmark_box(lm, width, height), box) for lm in hands), default=0.0)
 
 
 # --------------------------------------------------------------------------- MediaPipe
@@ -305,10 +371,11 @@ class MediaPipeOutput:
     pose: np.ndarray | None
     ms: float
     hand_scores: tuple[float, ...] = ()
+    holistic_hands: tuple[np.ndarray, ...] = ()  # MediaPipe Holistic's left and right hands (those it found)
 
 
 class MediaPipeModels:
-    """MediaPipe Hands and Pose in static-image mode (each frame on its own), made once; close() frees them."""
+    """MediaPipe Hands, Pose and Holistic in static-image mode (each frame on its own), made once; close() frees them."""
 
     def __init__(self, min_detection_confidence: float = 0.5, max_hands: int = 2) -> None:
         mp = load_mediapipe()
@@ -319,6 +386,9 @@ class MediaPipeModels:
                                                min_detection_confidence=min_detection_confidence)
         self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=False,
                                             min_detection_confidence=min_detection_confidence)
+        self._holistic = mp.solutions.holistic.Holistic(static_image_mode=True, model_complexity=1,
+                                                        refine_face_landmarks=False,
+                                                        min_detection_confidence=min_detection_confidence)
 
     def __call__(self, rgb: np.ndarray) -> MediaPipeOutput:
         rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
@@ -327,15 +397,26 @@ class MediaPipeModels:
         t0 = time.perf_counter()
         hr = self._hands.process(rgb)
         pr = self._pose.process(rgb)
+        hol = self._holistic.process(rgb)
         ms = 1e3 * (time.perf_counter() - t0)
         hands = tuple(np.array([(p.x, p.y) for p in lm.landmark]) * scale for lm in (hr.multi_hand_landmarks or ()))
         pose = None if pr.pose_landmarks is None else np.array([(p.x, p.y) for p in pr.pose_landmarks.landmark]) * scale
         scores = tuple(float(h.classification[0].score) for h in (hr.multi_handedness or ()))
-        return MediaPipeOutput(hands=hands, pose=pose, ms=ms, hand_scores=scores)
+        holistic = tuple(np.array([(p.x, p.y) for p in lm.landmark]) * scale
+                         for lm in (hol.left_hand_landmarks, hol.right_hand_landmarks) if lm is not None)
+        return MediaPipeOutput(hands=hands, pose=pose, ms=ms, hand_scores=scores, holistic_hands=holistic)
+
+    def hands_only(self, rgb: np.ndarray) -> tuple[np.ndarray, ...]:
+        """MediaPipe Hands alone: the landmarks of the hands it finds, pixels."""
+        rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
+        scale = np.array([rgb.shape[1], rgb.shape[0]], np.float64)
+        hr = self._hands.process(rgb)
+        return tuple(np.array([(p.x, p.y) for p in lm.landmark]) * scale for lm in (hr.multi_hand_landmarks or ()))
 
     def close(self) -> None:
         self._hands.close()
         self._pose.close()
+        self._holistic.close()
 
     def __enter__(self) -> "MediaPipeModels":
         return self
@@ -345,8 +426,9 @@ class MediaPipeModels:
 
 
 def measure_frame(out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsics: Intrinsics, truth: GroundTruth,
-                  mask: np.ndarray) -> FrameRealism:
-    """Score MediaPipe's landmarks on one frame against its truth (pure: no mediapipe call)."""
+                  mask: np.ndarray, shrunk_found: tuple[bool, ...] = ()) -> FrameRealism:
+    """Score MediaPipe's landmarks on one frame against its truth (pure: no mediapipe call); ``shrunk_found``
+    is passed through (see :func:`size_response`)."""
     w, h = intrinsics.width, intrinsics.height
     true_hand = truth.hand_box
     ious = [box_iou(landmark_box(lm, w, h), true_hand) for lm in out.hands]
@@ -372,7 +454,27 @@ def measure_frame(out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsic
     return FrameRealism(index=index, band=truth.band, has_hand=true_hand is not None, hand_found=hand_found,
                         hand_iou=hand_iou, head_in_view=in_view, pose_any=out.pose is not None, pose_found=pose_found,
                         is_pointing=truth.is_pointing, direction_error_deg=error, image_error_deg=image_error,
-                        direction_reason=reason, ms=out.ms)
+                        direction_reason=reason, ms=out.ms, hand_side_px=hand_side(true_hand),
+                        holistic_found=true_hand is not None and best_hand_iou(out.holistic_hands, true_hand, w, h) >= HAND_IOU,
+                        shrunk_found=tuple(shrunk_found))
+
+
+def hand_side(box: Box | None) -> float:
+    return 0.0 if box is None else float(max(box[2] - box[0], box[3] - box[1]))
+
+
+def off_edge(box: Box, width: int, height: int) -> bool:
+    return min(box[0], box[1], width - 1 - box[2], height - 1 - box[3]) >= EDGE_PX
+
+
+def size_response(models: MediaPipeModels, rgb: np.ndarray, box: Box) -> tuple[bool, ...]:
+    """Whether Hands still finds the hand in ``box`` when the frame is shrunk by each of :data:`SHRINK_SCALES`."""
+    h, w = rgb.shape[:2]
+    out = []
+    for k in SHRINK_SCALES:
+        small, offset = shrink_frame(rgb, k)
+        out.append(best_hand_iou(models.hands_only(small), shrink_box(box, k, offset), w, h) >= HAND_IOU)
+    return tuple(out)
 
 
 def evaluate(samples: Iterable[Any], models: MediaPipeModels | None = None) -> tuple[RealismReport, list[FrameRealism]]:
@@ -384,7 +486,12 @@ def evaluate(samples: Iterable[Any], models: MediaPipeModels | None = None) -> t
         records = []
         for s in samples:
             out = m(s.frame.rgb)
-            records.append(measure_frame(out, int(s.index), s.frame.depth, s.frame.intrinsics, s.truth, s.mask))
+            box, (h, w) = s.truth.hand_box, s.frame.rgb.shape[:2]
+            full = box is not None and best_hand_iou(out.hands, box, w, h) >= HAND_IOU
+            t0 = time.perf_counter()
+            shrunk = size_response(m, s.frame.rgb, box) if full and off_edge(box, w, h) else ()
+            out = replace(out, ms=out.ms + 1e3 * (time.perf_counter() - t0))
+            records.append(measure_frame(out, int(s.index), s.frame.depth, s.frame.intrinsics, s.truth, s.mask, shrunk))
     finally:
         if own:
             m.close()
@@ -395,7 +502,7 @@ def format_report(report: RealismReport, source: str = "") -> str:
     """The report as a few lines of text (what ``pointcog eval realism`` prints)."""
     pct = lambda s: "-" if s is None else f"{100 * s:.1f}%"  # noqa: E731
     deg = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
-    lines = [f"realism: MediaPipe {report.mediapipe} (bundled Hands and Pose) on {report.frames} frames"
+    lines = [f"realism: MediaPipe {report.mediapipe} (bundled Hands, Pose and Holistic) on {report.frames} frames"
              + (f" of {source}" if source else "")]
     lines.append(f"  {'band':6s} {'hands':>16s}   {'landmark direction (pointing frames with a true hand)':s}")
     lines.append(f"  {'':6s} {'found / n':>16s}   {'n':>4s} {'estimated':>9s} {'mean':>6s} {'median':>6s} {'no hand':>7s} {'no depth':>8s} {'image':>6s}")
@@ -403,18 +510,32 @@ def format_report(report: RealismReport, source: str = "") -> str:
         s, d = report.hands[b], report.direction[b].to_dict()
         lines.append(f"  {b:6s} {f'{s.found}/{s.n}':>9s} {pct(s.share):>6s}   {d['n']:4d} {d['estimated']:9d} "
                      f"{deg(d['mean_deg']):>6s} {deg(d['median_deg']):>6s} {d['no_hand']:7d} {d['no_depth']:8d} {deg(d['image_mean_deg']):>6s}")
+    if report.hands_by_size:
+        lines.append("  hands by size of the true box (px): " + ", ".join(
+            f"{k} {v.found}/{v.n} {pct(v.share)}" for k, v in report.hands_by_size.items() if v.n))
+    if report.size_response:
+        n = next(iter(report.size_response.values())).n
+        lines.append(f"  size response: of {n} hands found at full size, still found with the frame shrunk to "
+                     + ", ".join(f"x{k}: {v.found} ({pct(v.share)})" for k, v in report.size_response.items()))
+    if report.holistic:
+        lines.append("  holistic (pose-guided hand crops): " + ", ".join(
+            f"{b} {v.found}/{v.n} {pct(v.share)}" for b, v in report.holistic.items()))
+    if report.either:
+        lines.append("  hands or holistic: " + ", ".join(f"{b} {v.found}/{v.n} {pct(v.share)}" for b, v in report.either.items()))
     p = report.pose
     lines.append(f"  pose: found the person in {p.found}/{p.n} ({pct(p.share)}) frames with the head in view "
                  f"(any pose: {report.pose_any})")
     lines.append(f"  a hand is found at IoU >= {HAND_IOU} of its landmark box with the true hand box, the person at IoU >= "
                  f"{POSE_IOU}; direction: index MCP -> tip lifted with depth, camera frame, degrees (image: mean angle in the image plane)")
     if report.ms_per_frame is not None:
-        lines.append(f"  {report.ms_per_frame:.1f} ms per frame (median, Hands + Pose)")
+        lines.append(f"  {report.ms_per_frame:.1f} ms per frame (median, Hands + Pose + Holistic + shrunk frames)")
     return "\n".join(lines)
 
 
 __all__ = [
-    "HAND_IOU", "INSTALL_HINT", "LIFT_HALF", "MEDIAPIPE_VERSION", "POSE_IOU", "DirectionStats", "FrameRealism",
+    "HAND_IOU", "INSTALL_HINT", "LIFT_HALF", "MEDIAPIPE_VERSION", "POSE_IOU", "SHRINK_SCALES", "SIZE_BINS",
+    "DirectionStats", "FrameRealism", "best_hand_iou", "hand_side", "off_edge", "shrink_box", "shrink_frame",
+    "size_label", "size_response",
     "MediaPipeModels", "MediaPipeOutput", "RealismReport", "RealismUnavailable", "Share", "angle_deg", "box_iou",
     "evaluate", "format_report", "head_in_view", "head_pixel", "image_angle_deg", "landmark_box", "lift", "load_mediapipe",
     "measure_frame", "summarise",

@@ -127,6 +127,8 @@ def _sampler_record(config: Any) -> dict[str, Any]:
     if not config.distractor_range[1]:
         out.pop("distractors", None)
         out.pop("distractor_range", None)
+    if config.body_ranges == "body":
+        out.pop("body_ranges", None)
     return out
 
 

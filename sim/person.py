@@ -37,7 +37,7 @@ def body_params(seed: int, hs: HumanSpec):  # -> sim.body.person.BodyParams
     if hs.build is not None:
         ph = replace(ph, weight=float(np.clip((hs.build - 0.85) / 0.4, 0.0, 1.0)))
     if hs.height is not None:
-        ph = phenotype_for_stature(load_rig(params.topology), ph, hs.height)
+        ph = phenotype_for_stature(load_rig(params.topology), ph, hs.height, free_gender=True)
     return replace(params, phenotype=ph, appearance=look, hand=hs.hand or params.hand)
 
 

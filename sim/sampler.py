@@ -93,6 +93,9 @@ class SamplerConfig:
     distractor_range: tuple[int, int] = (0, 0)  # how many per scene (never targets; drawn from their own stream)
     look: bool = False  # the realistic look (textures, shadows, lamps, window, camera look): see _draw_look
     body: str = "mannequin"  # "anny": the skinned Anny person, whose shape, skin and clothes its own stream draws
+    # with body "anny": "body" lets the body's own sampler draw stature, build and skin tone; "config" applies
+    # this config's height_range, build_range and skin_tones (nearest Fitzpatrick tone), as the train/held-out split needs
+    body_ranges: str = "body"
 
     def __post_init__(self) -> None:
         from sim.kinect import PROFILES
@@ -161,6 +164,8 @@ class SamplerConfig:
         _ordered("target_distance_range", self.target_distance_range, 0.3, 10.0)
         if self.body not in ("mannequin", "anny"):
             raise ValueError(f"SamplerConfig.body must be 'mannequin' or 'anny', got {self.body!r}")
+        if self.body_ranges not in ("body", "config"):
+            raise ValueError(f"SamplerConfig.body_ranges must be 'body' or 'config', got {self.body_ranges!r}")
         if not isinstance(self.look, bool):
             raise ValueError(f"SamplerConfig.look must be True or False, got {self.look!r}")
         if not (isinstance(self.wrist_deviation_max_deg, (int, float)) and 0.0 <= self.wrist_deviation_max_deg <= 45.0):
@@ -438,8 +443,15 @@ def _presets() -> dict[str, SamplerConfig]:
     realistic = replace(SamplerConfig(), look=True)
     # "realistic" with the skinned, dressed Anny person instead of the mannequin
     people = replace(realistic, body="anny")
+    # the train/held-out split on the new people: the same ranges (stature, build, skin tone; the body's own
+    # clothes) with the realistic look and the Anny body
+    def dressed(c: SamplerConfig) -> SamplerConfig:
+        return replace(c, look=True, body="anny", body_ranges="config")
+
     return {"default": SamplerConfig(), "train": train, "train-clutter": train_clutter, "train-shades": train_shades,
-            "held-out": held_out, "realistic": realistic, "people": people}
+            "held-out": held_out, "realistic": realistic, "people": people, "people-train": dressed(train),
+            "people-train-clutter": dressed(train_clutter), "people-train-shades": dressed(train_shades),
+            "people-held-out": dressed(held_out)}
 
 
 #: Named sampler settings for ``pointcog dataset --sampler NAME``. "train" narrows the
@@ -447,7 +459,8 @@ def _presets() -> dict[str, SamplerConfig]:
 #: gesture; "held-out" draws from outside the train ranges (skin, body size, clothes, light) and
 #: has the kept-out classes and gesture, to measure generalisation rather than memorisation.
 #: "realistic" is "default" with the realistic look (``SamplerConfig.look``); "people" is "realistic"
-#: with the skinned Anny person (``SamplerConfig.body``).
+#: with the skinned Anny person (``SamplerConfig.body``); "people-train", "people-train-clutter",
+#: "people-train-shades" and "people-held-out" are "train", "train-clutter", "train-shades" and "held-out" with both.
 SAMPLER_PRESETS: dict[str, SamplerConfig] = _presets()
 
 
@@ -555,9 +568,10 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
             wrist_deviation_deg=_r(lr.uniform(-cfg.wrist_deviation_max_deg, cfg.wrist_deviation_max_deg, size=2), 3),  # type: ignore[arg-type]
             elbow_flex_deg=round(float(lr.uniform(*cfg.elbow_flex_range)), 3), height=height, build=build,
             skin_color=skin, shirt_color=shirt, trousers_color=trousers)  # type: ignore[arg-type]
-        if cfg.body == "anny":  # the body's own sampler draws its shape, skin and clothes (patterns included)
-            human = replace(human, body="anny", height=None, build=None, skin_color=None, shirt_color=None,
-                            trousers_color=None)
+        if cfg.body == "anny":  # the body's own sampler draws its clothes (patterns included), and its shape and skin too
+            keep = cfg.body_ranges == "config"
+            human = replace(human, body="anny", height=height if keep else None, build=build if keep else None,
+                            skin_color=skin if keep else None, shirt_color=None, trousers_color=None)
         scene = Scene(seed=sseed, human=human, objects=tuple(objects), robot=RobotSpec(), sensor=sensor,
                       lighting=lighting, room=room, name=f"scene-{index:06d}")
         person = _person_of(scene)

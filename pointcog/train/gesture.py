@@ -46,7 +46,7 @@ def train(data: str, out: str, epochs: int = 25, seed: int = 0, threads: int = 1
           init: str | None = None, log=print) -> dict:
     import torch
 
-    from pointcog.train.nets import GestureNet, export_onnx
+    from pointcog.train.nets import GestureNet, export_onnx, freeze_batchnorm, warm_start
 
     fr = load_frames(data, ("train", "val"))
     keep = [i for i, h in enumerate(fr.hand) if h is not None]
@@ -57,8 +57,8 @@ def train(data: str, out: str, epochs: int = 25, seed: int = 0, threads: int = 1
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
     net = GestureNet(WIDTHS)
-    if init:  # warm start from an earlier run's weights
-        net.load_state_dict(torch.load(str(Path(init) / "gesture.pt"), weights_only=True))
+    # warm start from an earlier run's gesture.pt or a model folder's gesture.onnx (BatchNorms then frozen)
+    frozen_bn = warm_start(net, init, "gesture", torch.zeros(1, 3, G.INPUT, G.INPUT), log) if init else False
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     n_pos = int(sum(y[i] > 0.5 for i in tr))
     per_epoch = 2 * max(n_pos, len(tr) - n_pos) if 0 < n_pos < len(tr) else len(tr)  # class-balanced epochs
@@ -70,6 +70,8 @@ def train(data: str, out: str, epochs: int = 25, seed: int = 0, threads: int = 1
     t0 = time.perf_counter()
     for ep in range(epochs):
         net.train()
+        if frozen_bn:
+            freeze_batchnorm(net)
         # class-balanced epoch: every crop once, the rarer class drawn again until both are equally frequent
         pos = [i for i in tr if y[i] > 0.5]
         neg = [i for i in tr if y[i] <= 0.5]

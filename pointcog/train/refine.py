@@ -135,11 +135,13 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     detector in ``models_dir`` (default: the shipped one); write {kind}_refine.onnx into ``out``. ``skin``: half
     the crops see the hands' pixels times a gain from this range (reads the instance masks). ``side``: the
     net's input, a multiple of 16 (the crop is resampled to side x side; run time reads it from the file).
-    ``init``: a folder holding an earlier run's {kind}_refine.pt of the same side to start from."""
+    ``init``: a folder holding an earlier run's {kind}_refine.pt of the same side, or a model folder with its
+    {kind}_refine.onnx (e.g. assets/models; its BatchNorms then stay frozen), to start from."""
     if side < 32 or side % 16:
         raise ValueError(f"refiner input side {side}: use a multiple of 16, at least 32 (default {D.REFINE_INPUT})")
-    if init and not (Path(init) / f"{kind}_refine.pt").exists():
-        raise FileNotFoundError(f"--init {init}: no {kind}_refine.pt there (a folder written by pointcog train refiner)")
+    if init and not any((Path(init) / f"{kind}_refine.{ext}").exists() for ext in ("pt", "onnx")):
+        raise FileNotFoundError(f"--init {init}: no {kind}_refine.pt or {kind}_refine.onnx there "
+                                f"(a folder written by pointcog train refiner, or a model folder)")
     import torch
 
     from pointcog import models

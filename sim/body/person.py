@@ -97,11 +97,23 @@ def stature(rig: BodyRig, ph: Phenotype) -> float:
     return float(pts[0, 2] - pts[1, 2])
 
 
-def phenotype_for_stature(rig: BodyRig, ph: Phenotype, metres: float) -> Phenotype:
-    """``ph`` with its height parameter solved (bisection) so that the stature is ``metres``."""
-    lo, hi = replace(ph, height=0.0), replace(ph, height=1.0)
-    if not stature(rig, lo) - 1e-4 <= metres <= stature(rig, hi) + 1e-4:
-        raise ValueError(f"height {metres} m is out of reach for this body: {stature(rig, lo):.3f}-{stature(rig, hi):.3f} m")
+def _reaches(rig: BodyRig, ph: Phenotype, metres: float) -> bool:
+    return stature(rig, replace(ph, height=0.0)) - 1e-4 <= metres <= stature(rig, replace(ph, height=1.0)) + 1e-4
+
+
+def phenotype_for_stature(rig: BodyRig, ph: Phenotype, metres: float, free_gender: bool = False) -> Phenotype:
+    """``ph`` with its height parameter solved (bisection) so that the stature is ``metres``. With
+    ``free_gender`` (the gender was drawn, not fixed), a stature out of this body's reach moves the gender
+    the least step (of 1/32) towards female for a short stature or male for a tall one that reaches it."""
+    if not _reaches(rig, ph, metres) and free_gender:
+        toward = 1.0 if metres < stature(rig, replace(ph, height=0.0)) else 0.0
+        for g in np.linspace(ph.gender, toward, 33)[1:]:
+            if _reaches(rig, replace(ph, gender=float(g)), metres):
+                ph = replace(ph, gender=round(float(g), 9))
+                break
+    if not _reaches(rig, ph, metres):
+        lo, hi = stature(rig, replace(ph, height=0.0)), stature(rig, replace(ph, height=1.0))
+        raise ValueError(f"height {metres} m is out of reach for this body: {lo:.3f}-{hi:.3f} m")
     a, b = 0.0, 1.0
     for _ in range(40):
         m = (a + b) / 2

@@ -132,22 +132,32 @@ def test_measure_frame_scores_hand_pose_and_direction():
     assert not no_truth_hand.has_hand and not no_truth_hand.hand_found
 
 
-def _frame(band, found, head=True, pose=True, err=None, reason="not pointing", pointing=False, has_hand=True):
+def _frame(band, found, head=True, pose=True, err=None, reason="not pointing", pointing=False, has_hand=True,
+           side=50.0, holistic=False, shrunk=()):
     return R.FrameRealism(index=0, band=band, has_hand=has_hand, hand_found=found, hand_iou=0.5 if found else 0.0,
                           head_in_view=head, pose_any=pose, pose_found=pose, is_pointing=pointing,
-                          direction_error_deg=err, image_error_deg=err, direction_reason=reason, ms=10.0)
+                          direction_error_deg=err, image_error_deg=err, direction_reason=reason, ms=10.0,
+                          hand_side_px=side if has_hand else 0.0, holistic_found=holistic, shrunk_found=shrunk)
 
 
 def test_summary_shares_per_band_and_json_keys():
-    frames = [_frame("close", True, err=10.0, reason="", pointing=True), _frame("close", False, reason="no hand", pointing=True),
-              _frame("mid", True, pose=False), _frame("far", False, head=False), _frame("far", False, has_hand=False),
-              _frame(None, True, err=30.0, reason="", pointing=True)]
+    frames = [_frame("close", True, err=10.0, reason="", pointing=True, side=120.0, shrunk=(True, False)),
+              _frame("close", False, reason="no hand", pointing=True, side=100.0),
+              _frame("mid", True, pose=False, side=60.0, shrunk=(False, False)), _frame("far", False, head=False, side=20.0, holistic=True),
+              _frame("far", False, has_hand=False), _frame(None, True, err=30.0, reason="", pointing=True, side=33.0)]
     rep = R.summarise(frames, "0.10.14", {"hand_iou": R.HAND_IOU})
     assert rep.hands["all"].found == 3 and rep.hands["all"].n == 5
     assert rep.hands["close"].share == pytest.approx(0.5) and rep.hands["far"].n == 1 and rep.hands["far"].share == 0.0
     assert rep.pose.n == 5 and rep.pose.found == 4
     d = rep.to_dict()
-    assert set(d) == {"frames", "mediapipe", "config", "hands", "pose", "head_in_view", "direction", "ms_per_frame"}
+    assert set(d) == {"frames", "mediapipe", "config", "hands", "pose", "head_in_view", "direction", "ms_per_frame",
+                      "hands_by_size", "size_response", "holistic", "hands_or_holistic"}
+    assert list(d["hands_by_size"]) == ["0-32", "32-48", "48-64", "64-96", ">=96"]
+    assert {k: (v["found"], v["n"]) for k, v in d["hands_by_size"].items()} == {
+        "0-32": (0, 1), "32-48": (1, 1), "48-64": (1, 1), "64-96": (0, 0), ">=96": (1, 2)}
+    assert d["size_response"] == {"0.75": {"found": 1, "n": 2, "share": 0.5}, "0.5": {"found": 0, "n": 2, "share": 0.0}}
+    assert d["holistic"]["far"] == {"found": 1, "n": 1, "share": 1.0} and d["holistic"]["all"]["found"] == 1
+    assert d["hands_or_holistic"]["all"] == {"found": 4, "n": 5, "share": 0.8}
     assert set(d["hands"]) == {"all", "close", "mid", "far"}
     assert d["direction"]["all"] == {"n": 3, "estimated": 2, "no_hand": 1, "no_depth": 0, "mean_deg": 20.0, "median_deg": 20.0,
                                      "image_mean_deg": 20.0, "image_median_deg": 20.0}
@@ -157,6 +167,25 @@ def test_summary_shares_per_band_and_json_keys():
     assert "close" in text and "4/5" in text
     empty = R.summarise([]).to_dict()
     assert empty["frames"] == 0 and empty["hands"]["all"]["share"] is None and empty["ms_per_frame"] is None
+
+
+def test_shrunk_frame_and_box_map_the_same_pixels():
+    """The size response shrinks the frame into a grey one: a box drawn in the frame lands on the box the
+    mapping gives, at every scale, and the rest of the new frame is the grey border."""
+    rgb = np.zeros((480, 640, 3), np.uint8)
+    box = (200.0, 120.0, 280.0, 200.0)  # 80 px square, white
+    rgb[120:200, 200:280] = 255
+    for k in R.SHRINK_SCALES:
+        small, offset = R.shrink_frame(rgb, k)
+        assert small.shape == rgb.shape and small.dtype == np.uint8
+        x0, y0, x1, y1 = R.shrink_box(box, k, offset)
+        white = np.argwhere(small[..., 0] > 128)
+        assert white[:, 1].min() == pytest.approx(x0, abs=1) and white[:, 1].max() + 1 == pytest.approx(x1, abs=1)
+        assert white[:, 0].min() == pytest.approx(y0, abs=1) and white[:, 0].max() + 1 == pytest.approx(y1, abs=1)
+        assert (x1 - x0) == pytest.approx(80 * k)
+        assert np.all(small[0, 0] == R.GREY) and np.all(small[-1, -1] == R.GREY)
+    assert R.off_edge(box, 640, 480) and not R.off_edge((0.0, 10.0, 50.0, 60.0), 640, 480)
+    assert R.hand_side((10.0, 20.0, 40.0, 70.0)) == 50.0 and R.hand_side(None) == 0.0
 
 
 def test_missing_mediapipe_says_how_to_install(monkeypatch):

@@ -52,6 +52,44 @@ def test_a_requested_stature_is_reached():
     assert abs(stature(rig, ph) - 1.80) < 1e-6
     with pytest.raises(ValueError, match="out of reach"):
         phenotype_for_stature(rig, Phenotype(), 2.5)
+    # a male body cannot be 1.30 m; with the gender free (drawn, not fixed) the least move towards female can
+    male = Phenotype(gender=0.0)
+    with pytest.raises(ValueError, match="out of reach"):
+        phenotype_for_stature(rig, male, 1.30)
+    short = phenotype_for_stature(rig, male, 1.30, free_gender=True)
+    assert abs(stature(rig, short) - 1.30) < 1e-6 and 0.0 < short.gender <= 1.0
+    assert phenotype_for_stature(rig, male, 1.30, free_gender=True) == short  # deterministic
+    moved_less = replace(short, gender=short.gender - 1 / 32)
+    assert stature(rig, replace(moved_less, height=0.0)) > 1.30 + 1e-4  # one step less would not reach it
+    tall = phenotype_for_stature(rig, Phenotype(gender=1.0), 2.40, free_gender=True)
+    assert abs(stature(rig, tall) - 2.40) < 1e-6 and tall.gender < 1.0
+    assert phenotype_for_stature(rig, male, 1.80, free_gender=True).gender == 0.0  # reachable: gender kept
+
+
+def test_people_presets_keep_the_train_held_out_split_on_the_new_body():
+    """people-train / people-held-out apply their stature, build and skin ranges to the Anny body (the
+    'people' preset lets the body draw them): held-out people are shorter, heavier and darker."""
+    from sim.body.appearance import nearest_skin_tone
+    from sim.person import body_params
+    from sim.sampler import HELD_OUT_SKIN, SAMPLER_PRESETS, SamplerConfig, sample_scene
+
+    with pytest.raises(ValueError, match="body_ranges"):
+        SamplerConfig(body="anny", body_ranges="sampler")
+    for name, lo, hi in (("people-train", 1.6, 1.95), ("people-held-out", 1.45, 1.6)):
+        cfg = SAMPLER_PRESETS[name]
+        assert cfg.body == "anny" and cfg.look and cfg.body_ranges == "config"
+        for i in range(6):
+            hs = sample_scene(11, i, cfg).human
+            assert hs.body == "anny" and lo <= hs.height <= hi and hs.shirt_color is None
+            bp = body_params(sample_scene(11, i, cfg).seed, hs)
+            assert abs(bp.height - hs.height) < 1e-3, (bp.height, hs.height)
+            assert bp.appearance.skin_tone == nearest_skin_tone(hs.skin_color)
+            if name == "people-held-out":
+                assert bp.phenotype.weight >= 0.74  # build 1.15-1.3
+    held = {nearest_skin_tone(c) for c in HELD_OUT_SKIN}
+    assert nearest_skin_tone(sample_scene(11, 0, SAMPLER_PRESETS["people-held-out"]).human.skin_color) in held
+    free = sample_scene(11, 0, SAMPLER_PRESETS["people"]).human
+    assert free.height is None and free.skin_color is None and free.build is None
 
 
 def _finger_angles(h: AnnyHuman, pose_L: np.ndarray, side: str, num: int) -> np.ndarray:

@@ -60,8 +60,14 @@ def test_benchmark_runs_end_to_end_with_sane_numbers(measured):
     assert 0 < d["head_in_view"] <= report.frames and 0 <= d["pose"]["found"] <= d["pose"]["any"] <= d["head_in_view"]
     assert records["far"].head_in_view  # the far scene shows the whole person
     assert 0 < report.ms_per_frame < 5000
+    found_off_edge = [r for r in records.values() if r.hand_found and r.shrunk_found]
+    assert all(len(r.shrunk_found) == len(R.SHRINK_SCALES) for r in found_off_edge)
+    assert all(v["n"] == len(found_off_edge) for v in d["size_response"].values())
+    assert sum(v["n"] for v in d["hands_by_size"].values()) == d["hands"]["all"]["n"]
+    assert d["holistic"]["all"]["found"] <= d["hands_or_holistic"]["all"]["found"] <= d["hands"]["all"]["n"]
     for r in records.values():
         assert r.hand_found == (r.has_hand and r.hand_iou >= R.HAND_IOU)
+        assert not r.shrunk_found or r.hand_found
         assert (r.direction_error_deg is None) == (r.direction_reason != "")
 
 
