@@ -36,7 +36,8 @@ JSON (:meth:`RealismReport.to_dict`, ``--json``), keys:
 {``found``, ``n``, ``share``, ``any``} over head-in-view frames (``any``: frames with any pose);
 ``head_in_view`` frames with the head in view; ``hands_by_size`` {bin: {``found``, ``n``, ``share``}};
 ``size_response`` {scale: {``found``, ``n``, ``share``}} (n: hands found at full size, off the edge);
-``holistic`` and ``hands_or_holistic`` {band: {``found``, ``n``, ``share``}}; ``direction`` {band: {``n`` pointing frames with a true hand,
+``holistic`` and ``hands_or_holistic`` {band: {``found``, ``n``, ``share``}}; ``pose_whole_head`` {``found``,
+``n``, ``share``} over the frames whose whole head is in view (:func:`whole_head_in_view`); ``direction`` {band: {``n`` pointing frames with a true hand,
 ``estimated``, ``mean_deg``, ``median_deg``, ``no_hand``, ``no_depth``, ``image_mean_deg``,
 ``image_median_deg`` (the same angle in the image plane, without depth)}}; ``ms_per_frame`` median MediaPipe
 time (Hands + Pose + Holistic + the shrunk frames). Shares and angles are null where their count is 0.
@@ -156,6 +157,27 @@ def head_pixel(truth: GroundTruth, intrinsics: Intrinsics) -> tuple[int, int] | 
     return iu, iv
 
 
+#: The whole head: a ball of this radius (m) around a point this far (m) above the eye, world z up.
+HEAD_RADIUS, HEAD_ABOVE_EYE = 0.13, 0.03
+
+
+def whole_head_in_view(truth: GroundTruth, intrinsics: Intrinsics) -> bool:
+    """The whole head (a :data:`HEAD_RADIUS` ball round a point :data:`HEAD_ABOVE_EYE` above the eye) lies in
+    front of the camera and inside the image: its projected extreme points, up/down and left/right of the
+    view, are all inside. MediaPipe's pose detector finds a person by the face, so a head cut by the image
+    edge is a miss a real camera gives too; frames with only the eye in view are counted apart."""
+    ray = truth.head_fingertip_world
+    if ray is None:
+        return False
+    T_camera_world = np.linalg.inv(np.asarray(truth.T_world_camera, dtype=np.float64))
+    centre = T_camera_world[:3, :3] @ (np.asarray(ray.origin, float) + [0.0, 0.0, HEAD_ABOVE_EYE]) + T_camera_world[:3, 3]
+    if not centre[2] > HEAD_RADIUS:
+        return False
+    offsets = HEAD_RADIUS * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]], float)
+    uv = intrinsics.project(centre + offsets)
+    return bool(np.all((uv[:, 0] >= 0) & (uv[:, 0] <= intrinsics.width - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= intrinsics.height - 1)))
+
+
 def head_in_view(truth: GroundTruth, mask: np.ndarray, intrinsics: Intrinsics) -> bool:
     """The eye projects inside the image onto a pixel of the person (instance id 4): not hidden, not cut off."""
     px = head_pixel(truth, intrinsics)
@@ -226,6 +248,7 @@ class FrameRealism:
     direction_reason: str  # "" when estimated, else "not pointing", "no hand" or "no depth"
     ms: float
     hand_side_px: float = 0.0  # the true hand box's longer side (0: no hand)
+    whole_head: bool = False  # head_in_view and the whole head inside the image (whole_head_in_view)
     holistic_found: bool = False  # MediaPipe Holistic's hand landmarks match the true hand
     shrunk_found: tuple[bool, ...] = ()  # per SHRINK_SCALES; empty unless found at full size, off the edge
 
@@ -283,6 +306,7 @@ class RealismReport:
     size_response: dict[str, Share] = field(default_factory=dict)
     holistic: dict[str, Share] = field(default_factory=dict)
     either: dict[str, Share] = field(default_factory=dict)  # Hands or Holistic
+    pose_whole_head: Share = Share(0, 0)  # pose found, among the frames with the whole head in view
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -293,6 +317,7 @@ class RealismReport:
             "holistic": {k: v.to_dict() for k, v in self.holistic.items()},
             "hands_or_holistic": {k: v.to_dict() for k, v in self.either.items()},
             "pose": {**self.pose.to_dict(), "any": self.pose_any}, "head_in_view": self.pose.n,
+            "pose_whole_head": self.pose_whole_head.to_dict(),
             "direction": {k: v.to_dict() for k, v in self.direction.items()},
             "ms_per_frame": self.ms_per_frame,
         }
@@ -328,7 +353,8 @@ def summarise(frames: Iterable[FrameRealism], mediapipe: str = "", config: dict[
     return RealismReport(frames=len(fr), hands=hands, pose=Share(sum(f.pose_found for f in head), len(head)),
                          pose_any=sum(f.pose_any for f in head), direction=direction,
                          ms_per_frame=float(np.median(ms)) if ms else None, mediapipe=mediapipe, config=dict(config or {}),
-                         hands_by_size=by_size, size_response=response, holistic=holistic, either=either)
+                         hands_by_size=by_size, size_response=response, holistic=holistic, either=either,
+                         pose_whole_head=Share(sum(f.pose_found for f in head if f.whole_head), sum(f.whole_head for f in head)))
 
 
 def size_label(lo: int, hi: int) -> str:
@@ -455,6 +481,7 @@ def measure_frame(out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsic
                         hand_iou=hand_iou, head_in_view=in_view, pose_any=out.pose is not None, pose_found=pose_found,
                         is_pointing=truth.is_pointing, direction_error_deg=error, image_error_deg=image_error,
                         direction_reason=reason, ms=out.ms, hand_side_px=hand_side(true_hand),
+                        whole_head=in_view and whole_head_in_view(truth, intrinsics),
                         holistic_found=true_hand is not None and best_hand_iou(out.holistic_hands, true_hand, w, h) >= HAND_IOU,
                         shrunk_found=tuple(shrunk_found))
 
@@ -524,7 +551,8 @@ def format_report(report: RealismReport, source: str = "") -> str:
         lines.append("  hands or holistic: " + ", ".join(f"{b} {v.found}/{v.n} {pct(v.share)}" for b, v in report.either.items()))
     p = report.pose
     lines.append(f"  pose: found the person in {p.found}/{p.n} ({pct(p.share)}) frames with the head in view "
-                 f"(any pose: {report.pose_any})")
+                 f"(any pose: {report.pose_any}); with the whole head in view {report.pose_whole_head.found}/"
+                 f"{report.pose_whole_head.n} ({pct(report.pose_whole_head.share)})")
     lines.append(f"  a hand is found at IoU >= {HAND_IOU} of its landmark box with the true hand box, the person at IoU >= "
                  f"{POSE_IOU}; direction: index MCP -> tip lifted with depth, camera frame, degrees (image: mean angle in the image plane)")
     if report.ms_per_frame is not None:
@@ -535,7 +563,7 @@ def format_report(report: RealismReport, source: str = "") -> str:
 __all__ = [
     "HAND_IOU", "INSTALL_HINT", "LIFT_HALF", "MEDIAPIPE_VERSION", "POSE_IOU", "SHRINK_SCALES", "SIZE_BINS",
     "DirectionStats", "FrameRealism", "best_hand_iou", "hand_side", "off_edge", "shrink_box", "shrink_frame",
-    "size_label", "size_response",
+    "size_label", "size_response", "whole_head_in_view",
     "MediaPipeModels", "MediaPipeOutput", "RealismReport", "RealismUnavailable", "Share", "angle_deg", "box_iou",
     "evaluate", "format_report", "head_in_view", "head_pixel", "image_angle_deg", "landmark_box", "lift", "load_mediapipe",
     "measure_frame", "summarise",

@@ -151,7 +151,7 @@ def test_summary_shares_per_band_and_json_keys():
     assert rep.pose.n == 5 and rep.pose.found == 4
     d = rep.to_dict()
     assert set(d) == {"frames", "mediapipe", "config", "hands", "pose", "head_in_view", "direction", "ms_per_frame",
-                      "hands_by_size", "size_response", "holistic", "hands_or_holistic"}
+                      "hands_by_size", "size_response", "holistic", "hands_or_holistic", "pose_whole_head"}
     assert list(d["hands_by_size"]) == ["0-32", "32-48", "48-64", "64-96", ">=96"]
     assert {k: (v["found"], v["n"]) for k, v in d["hands_by_size"].items()} == {
         "0-32": (0, 1), "32-48": (1, 1), "48-64": (1, 1), "64-96": (0, 0), ">=96": (1, 2)}
@@ -167,6 +167,21 @@ def test_summary_shares_per_band_and_json_keys():
     assert "close" in text and "4/5" in text
     empty = R.summarise([]).to_dict()
     assert empty["frames"] == 0 and empty["hands"]["all"]["share"] is None and empty["ms_per_frame"] is None
+
+
+def test_whole_head_in_view_needs_the_head_ball_inside_the_image():
+    """World = camera frame here, so 'up' (world z) moves the head ball's centre away from the camera."""
+    assert R.whole_head_in_view(_truth(eye=(0.0, 0.0, 2.0)), K)
+    z = 2.0 + R.HEAD_ABOVE_EYE
+    # the ball's centre 20 px below the top edge: its top (0.13 m at 2 m is ~34 px) is cut off
+    y = (20.0 - K.cy) * z / K.fy
+    edge = _truth(eye=(0.0, y, 2.0))
+    assert not R.whole_head_in_view(edge, K)
+    mask = np.full((480, 640), INSTANCE_IDS["human"], np.uint16)
+    assert R.head_in_view(edge, mask, K)  # the eye alone is in view
+    y_in = (60.0 - K.cy) * z / K.fy  # 60 px from the top: the whole ball fits
+    assert R.whole_head_in_view(_truth(eye=(0.0, y_in, 2.0)), K)
+    assert not R.whole_head_in_view(_truth(eye=(0.0, 0.0, 0.05)), K)  # the camera inside the head
 
 
 def test_shrunk_frame_and_box_map_the_same_pixels():

@@ -65,9 +65,11 @@ def test_benchmark_runs_end_to_end_with_sane_numbers(measured):
     assert all(v["n"] == len(found_off_edge) for v in d["size_response"].values())
     assert sum(v["n"] for v in d["hands_by_size"].values()) == d["hands"]["all"]["n"]
     assert d["holistic"]["all"]["found"] <= d["hands_or_holistic"]["all"]["found"] <= d["hands"]["all"]["n"]
+    assert d["pose_whole_head"]["n"] <= d["head_in_view"]
     for r in records.values():
         assert r.hand_found == (r.has_hand and r.hand_iou >= R.HAND_IOU)
         assert not r.shrunk_found or r.hand_found
+        assert not r.whole_head or r.head_in_view
         assert (r.direction_error_deg is None) == (r.direction_reason != "")
 
 
