@@ -20,6 +20,9 @@ What it measures, per frame (:class:`FrameRealism`) and summed up (:class:`Reali
   edge), the share it still finds when the whole frame is shrunk by :data:`SHRINK_SCALES` into the middle of
   a mid-grey 640x480 (the same hand, farther away). Where that response falls as fast as the per-size
   shares, misses come from the palm detector's resolution (its input is 192x192), not from the look.
+* zoomed: the share of true hands Hands finds when the frame is magnified :data:`ZOOM` times about the true
+  hand (a window of 1/ZOOM of the frame, kept inside it, resampled to the full size): a diagnostic that takes
+  the palm detector's resolution out, so what it still misses is down to the look and the pose.
 * holistic: MediaPipe Holistic (its pose guides the hand crops, as MediaPipe does for whole bodies): the share
   of true hands that its left or right hand landmarks match at the same IoU, per band.
 * direction: on pointing frames whose hand was found, MediaPipe's own landmark pointing direction, the
@@ -36,11 +39,11 @@ JSON (:meth:`RealismReport.to_dict`, ``--json``), keys:
 {``found``, ``n``, ``share``, ``any``} over head-in-view frames (``any``: frames with any pose);
 ``head_in_view`` frames with the head in view; ``hands_by_size`` {bin: {``found``, ``n``, ``share``}};
 ``size_response`` {scale: {``found``, ``n``, ``share``}} (n: hands found at full size, off the edge);
-``holistic`` and ``hands_or_holistic`` {band: {``found``, ``n``, ``share``}}; ``pose_whole_head`` {``found``,
+``zoomed``, ``holistic`` and ``hands_or_holistic`` {band: {``found``, ``n``, ``share``}}; ``pose_whole_head`` {``found``,
 ``n``, ``share``} over the frames whose whole head is in view (:func:`whole_head_in_view`); ``direction`` {band: {``n`` pointing frames with a true hand,
 ``estimated``, ``mean_deg``, ``median_deg``, ``no_hand``, ``no_depth``, ``image_mean_deg``,
 ``image_median_deg`` (the same angle in the image plane, without depth)}}; ``ms_per_frame`` median MediaPipe
-time (Hands + Pose + Holistic + the shrunk frames). Shares and angles are null where their count is 0.
+time (Hands + Pose + Holistic + the shrunk and zoomed frames). Shares and angles are null where their count is 0.
 
 This module never imports ``sim``; mediapipe is imported only when models are made (:func:`load_mediapipe`).
 """
@@ -79,6 +82,8 @@ SHRINK_SCALES: tuple[float, ...] = (0.75, 0.5)
 #: A hand box closer than this to the image edge is left out of the size response (shrinking moves the edge).
 EDGE_PX = 3
 GREY = 128
+#: Magnification of the zoomed diagnostic.
+ZOOM = 3.0
 PERSON_ID = INSTANCE_IDS["human"]
 #: Bundled model files the two solutions load at model_complexity 1 (checked before use, so that a
 #: broken install fails with a message instead of mediapipe fetching a file).
@@ -251,6 +256,7 @@ class FrameRealism:
     whole_head: bool = False  # head_in_view and the whole head inside the image (whole_head_in_view)
     holistic_found: bool = False  # MediaPipe Holistic's hand landmarks match the true hand
     shrunk_found: tuple[bool, ...] = ()  # per SHRINK_SCALES; empty unless found at full size, off the edge
+    zoomed_found: bool = False  # Hands finds the true hand in the frame magnified ZOOM times about it
 
 
 @dataclass(frozen=True)
@@ -307,6 +313,7 @@ class RealismReport:
     holistic: dict[str, Share] = field(default_factory=dict)
     either: dict[str, Share] = field(default_factory=dict)  # Hands or Holistic
     pose_whole_head: Share = Share(0, 0)  # pose found, among the frames with the whole head in view
+    zoomed: dict[str, Share] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -314,6 +321,7 @@ class RealismReport:
             "hands": {k: v.to_dict() for k, v in self.hands.items()},
             "hands_by_size": {k: v.to_dict() for k, v in self.hands_by_size.items()},
             "size_response": {k: v.to_dict() for k, v in self.size_response.items()},
+            "zoomed": {k: v.to_dict() for k, v in self.zoomed.items()},
             "holistic": {k: v.to_dict() for k, v in self.holistic.items()},
             "hands_or_holistic": {k: v.to_dict() for k, v in self.either.items()},
             "pose": {**self.pose.to_dict(), "any": self.pose_any}, "head_in_view": self.pose.n,
@@ -354,6 +362,8 @@ def summarise(frames: Iterable[FrameRealism], mediapipe: str = "", config: dict[
                          pose_any=sum(f.pose_any for f in head), direction=direction,
                          ms_per_frame=float(np.median(ms)) if ms else None, mediapipe=mediapipe, config=dict(config or {}),
                          hands_by_size=by_size, size_response=response, holistic=holistic, either=either,
+                         zoomed={b: Share(sum(f.zoomed_found for f in with_hand if in_band(f, b)), hands[b].n)
+                                 for b in REPORT_BANDS},
                          pose_whole_head=Share(sum(f.pose_found for f in head if f.whole_head), sum(f.whole_head for f in head)))
 
 
@@ -378,6 +388,23 @@ def shrink_frame(rgb: np.ndarray, scale: float) -> tuple[np.ndarray, tuple[float
 
 def shrink_box(box: Box, scale: float, offset: tuple[float, float]) -> Box:
     return (box[0] * scale + offset[0], box[1] * scale + offset[1], box[2] * scale + offset[0], box[3] * scale + offset[1])
+
+
+def zoom_frame(rgb: np.ndarray, box: Box, zoom: float = ZOOM) -> tuple[np.ndarray, tuple[float, float]]:
+    """The frame magnified ``zoom`` times about the centre of ``box`` (the window kept inside the frame,
+    bilinear), and the window's (x, y) origin: a pixel p of the frame lands at (p - origin) * zoom."""
+    import cv2
+
+    h, w = rgb.shape[:2]
+    ww, wh = w / zoom, h / zoom
+    ox = float(np.clip((box[0] + box[2]) / 2 - ww / 2, 0.0, w - ww))
+    oy = float(np.clip((box[1] + box[3]) / 2 - wh / 2, 0.0, h - wh))
+    M = np.array([[zoom, 0.0, -ox * zoom], [0.0, zoom, -oy * zoom]], np.float32)
+    return cv2.warpAffine(np.ascontiguousarray(rgb), M, (w, h), flags=cv2.INTER_LINEAR), (ox, oy)
+
+
+def zoom_box(box: Box, origin: tuple[float, float], zoom: float = ZOOM) -> Box:
+    return ((box[0] - origin[0]) * zoom, (box[1] - origin[1]) * zoom, (box[2] - origin[0]) * zoom, (box[3] - origin[1]) * zoom)
 
 
 def best_hand_iou(hands: Iterable[np.ndarray], box: Box | None, width: int, height: int) -> float:
@@ -452,9 +479,9 @@ class MediaPipeModels:
 
 
 def measure_frame(out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsics: Intrinsics, truth: GroundTruth,
-                  mask: np.ndarray, shrunk_found: tuple[bool, ...] = ()) -> FrameRealism:
+                  mask: np.ndarray, shrunk_found: tuple[bool, ...] = (), zoomed_found: bool = False) -> FrameRealism:
     """Score MediaPipe's landmarks on one frame against its truth (pure: no mediapipe call); ``shrunk_found``
-    is passed through (see :func:`size_response`)."""
+    and ``zoomed_found`` are passed through (see :func:`size_response`, :func:`found_zoomed`)."""
     w, h = intrinsics.width, intrinsics.height
     true_hand = truth.hand_box
     ious = [box_iou(landmark_box(lm, w, h), true_hand) for lm in out.hands]
@@ -483,7 +510,7 @@ def measure_frame(out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsic
                         direction_reason=reason, ms=out.ms, hand_side_px=hand_side(true_hand),
                         whole_head=in_view and whole_head_in_view(truth, intrinsics),
                         holistic_found=true_hand is not None and best_hand_iou(out.holistic_hands, true_hand, w, h) >= HAND_IOU,
-                        shrunk_found=tuple(shrunk_found))
+                        shrunk_found=tuple(shrunk_found), zoomed_found=bool(zoomed_found and true_hand is not None))
 
 
 def hand_side(box: Box | None) -> float:
@@ -492,6 +519,13 @@ def hand_side(box: Box | None) -> float:
 
 def off_edge(box: Box, width: int, height: int) -> bool:
     return min(box[0], box[1], width - 1 - box[2], height - 1 - box[3]) >= EDGE_PX
+
+
+def found_zoomed(models: MediaPipeModels, rgb: np.ndarray, box: Box) -> bool:
+    """Whether Hands finds the hand in ``box`` in the frame magnified :data:`ZOOM` times about it."""
+    h, w = rgb.shape[:2]
+    big, origin = zoom_frame(rgb, box)
+    return best_hand_iou(models.hands_only(big), zoom_box(box, origin), w, h) >= HAND_IOU
 
 
 def size_response(models: MediaPipeModels, rgb: np.ndarray, box: Box) -> tuple[bool, ...]:
@@ -517,8 +551,9 @@ def evaluate(samples: Iterable[Any], models: MediaPipeModels | None = None) -> t
             full = box is not None and best_hand_iou(out.hands, box, w, h) >= HAND_IOU
             t0 = time.perf_counter()
             shrunk = size_response(m, s.frame.rgb, box) if full and off_edge(box, w, h) else ()
+            zoomed = box is not None and found_zoomed(m, s.frame.rgb, box)
             out = replace(out, ms=out.ms + 1e3 * (time.perf_counter() - t0))
-            records.append(measure_frame(out, int(s.index), s.frame.depth, s.frame.intrinsics, s.truth, s.mask, shrunk))
+            records.append(measure_frame(out, int(s.index), s.frame.depth, s.frame.intrinsics, s.truth, s.mask, shrunk, zoomed))
     finally:
         if own:
             m.close()
@@ -544,6 +579,9 @@ def format_report(report: RealismReport, source: str = "") -> str:
         n = next(iter(report.size_response.values())).n
         lines.append(f"  size response: of {n} hands found at full size, still found with the frame shrunk to "
                      + ", ".join(f"x{k}: {v.found} ({pct(v.share)})" for k, v in report.size_response.items()))
+    if report.zoomed:
+        lines.append(f"  zoomed x{ZOOM:g} about the true hand (no resolution limit; look and pose only): " + ", ".join(
+            f"{b} {v.found}/{v.n} {pct(v.share)}" for b, v in report.zoomed.items()))
     if report.holistic:
         lines.append("  holistic (pose-guided hand crops): " + ", ".join(
             f"{b} {v.found}/{v.n} {pct(v.share)}" for b, v in report.holistic.items()))
@@ -556,14 +594,14 @@ def format_report(report: RealismReport, source: str = "") -> str:
     lines.append(f"  a hand is found at IoU >= {HAND_IOU} of its landmark box with the true hand box, the person at IoU >= "
                  f"{POSE_IOU}; direction: index MCP -> tip lifted with depth, camera frame, degrees (image: mean angle in the image plane)")
     if report.ms_per_frame is not None:
-        lines.append(f"  {report.ms_per_frame:.1f} ms per frame (median, Hands + Pose + Holistic + shrunk frames)")
+        lines.append(f"  {report.ms_per_frame:.1f} ms per frame (median, Hands + Pose + Holistic + shrunk and zoomed frames)")
     return "\n".join(lines)
 
 
 __all__ = [
     "HAND_IOU", "INSTALL_HINT", "LIFT_HALF", "MEDIAPIPE_VERSION", "POSE_IOU", "SHRINK_SCALES", "SIZE_BINS",
     "DirectionStats", "FrameRealism", "best_hand_iou", "hand_side", "off_edge", "shrink_box", "shrink_frame",
-    "size_label", "size_response", "whole_head_in_view",
+    "size_label", "size_response", "whole_head_in_view", "ZOOM", "found_zoomed", "zoom_box", "zoom_frame",
     "MediaPipeModels", "MediaPipeOutput", "RealismReport", "RealismUnavailable", "Share", "angle_deg", "box_iou",
     "evaluate", "format_report", "head_in_view", "head_pixel", "image_angle_deg", "landmark_box", "lift", "load_mediapipe",
     "measure_frame", "summarise",

@@ -151,7 +151,7 @@ def test_summary_shares_per_band_and_json_keys():
     assert rep.pose.n == 5 and rep.pose.found == 4
     d = rep.to_dict()
     assert set(d) == {"frames", "mediapipe", "config", "hands", "pose", "head_in_view", "direction", "ms_per_frame",
-                      "hands_by_size", "size_response", "holistic", "hands_or_holistic", "pose_whole_head"}
+                      "hands_by_size", "size_response", "holistic", "hands_or_holistic", "pose_whole_head", "zoomed"}
     assert list(d["hands_by_size"]) == ["0-32", "32-48", "48-64", "64-96", ">=96"]
     assert {k: (v["found"], v["n"]) for k, v in d["hands_by_size"].items()} == {
         "0-32": (0, 1), "32-48": (1, 1), "48-64": (1, 1), "64-96": (0, 0), ">=96": (1, 2)}
@@ -199,6 +199,13 @@ def test_shrunk_frame_and_box_map_the_same_pixels():
         assert white[:, 0].min() == pytest.approx(y0, abs=1) and white[:, 0].max() + 1 == pytest.approx(y1, abs=1)
         assert (x1 - x0) == pytest.approx(80 * k)
         assert np.all(small[0, 0] == R.GREY) and np.all(small[-1, -1] == R.GREY)
+    big, origin = R.zoom_frame(rgb, box)
+    zx0, zy0, zx1, zy1 = R.zoom_box(box, origin)
+    white = np.argwhere(big[..., 0] > 128)
+    assert (zx1 - zx0) == pytest.approx(80 * R.ZOOM) and white[:, 1].min() == pytest.approx(zx0, abs=1.5)
+    assert white[:, 0].min() == pytest.approx(zy0, abs=1.5) and white[:, 0].max() + 1 == pytest.approx(zy1, abs=1.5)
+    corner, origin = R.zoom_frame(rgb, (0.0, 0.0, 20.0, 20.0))  # the window stays inside the frame
+    assert origin == (0.0, 0.0)
     assert R.off_edge(box, 640, 480) and not R.off_edge((0.0, 10.0, 50.0, 60.0), 640, 480)
     assert R.hand_side((10.0, 20.0, 40.0, 70.0)) == 50.0 and R.hand_side(None) == 0.0
 
