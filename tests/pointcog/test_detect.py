@@ -435,7 +435,7 @@ def test_refiner_training_refuses_an_input_side_it_cannot_use():
 def test_refiner_training_names_a_missing_warm_start(tmp_path):
     from pointcog.train.refine import train
 
-    with pytest.raises(FileNotFoundError, match=f"--init {tmp_path}: no human_refine.pt there"):
+    with pytest.raises(FileNotFoundError, match=f"--init {tmp_path}: no human_refine.pt or human_refine.onnx there"):
         train("/nonexistent", "/nonexistent", kind="human", init=str(tmp_path))
 
 
