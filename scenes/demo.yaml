@@ -54,9 +54,9 @@ human:
   elbow_flex_deg: 10.0     # (optional)
   # yaw_deg: 180           # (optional) facing direction; default: towards the target
   # height: 1.75           # (optional) 1.4-2.1 m; build, skin_color, shirt_color, trousers_color likewise
-  # body: anny             # (optional) mannequin (default: the rigid person the shipped models were trained on)
-  #                        # | anny: the skinned Anny body (assets/bodies), its shape, skin tone, hair and clothes
-  #                        # from the seed; height, build, skin_color, shirt_color, trousers_color override them
+  # body: anny             # (optional) anny (default): the skinned Anny body (assets/bodies), its shape, skin
+  #                        # tone, hair and clothes from the seed; height, build, skin_color, shirt_color,
+  #                        # trousers_color override them | mannequin: the rigid person of the first models
 
 objects:                   # floor objects; class from sim.objects.CLASSES or pybullet:<urdf>
   - {id: can, class: trash_can, x: 2.1, y: -0.6, yaw_deg: 0}

@@ -498,14 +498,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: start a local one)")
     p.add_argument("--shard-scenes", type=int, default=4, help="scenes per shard (part of the dataset's definition)")
     p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit", "kinect-look"), default="kinect", help="sensor profile")
-    p.add_argument("--sampler", choices=("default", "train", "train-clutter", "train-shades", "held-out", "realistic", "people",
-                                         "people-train", "people-train-clutter", "people-train-shades", "people-held-out"),
+    p.add_argument("--sampler", choices=("default", "people", "people-train", "people-train-clutter", "people-train-shades",
+                                         "people-held-out", "mannequin", "realistic", "train", "train-clutter", "train-shades",
+                                         "held-out"),
                    default="default",
-                   help="randomisation preset (sim.sampler.SAMPLER_PRESETS): train narrows the ranges, train-clutter adds "
-                        "1-4 tall distractors in view (sim.distractors), train-shades 1-3 floor lights, held-out covers the rest, "
-                        "realistic is default with textured rooms, shadows, lamps and the camera's look, people is realistic "
-                        "with the skinned Anny person; people-train, people-train-clutter, people-train-shades and "
-                        "people-held-out are those four presets with both")
+                   help="randomisation preset (sim.sampler.SAMPLER_PRESETS): default (alias people) draws the skinned Anny "
+                        "person in textured rooms with shadows, lamps and the camera's look; people-train narrows the ranges, "
+                        "people-train-clutter adds 1-4 tall distractors in view (sim.distractors), people-train-shades 1-3 "
+                        "floor lights, people-held-out covers the rest; mannequin, train, train-clutter, train-shades and "
+                        "held-out are the same with the rigid mannequin and no look (the first models' data), realistic "
+                        "the mannequin with the look")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary (or the verify report) as JSON")
     p.set_defaults(func=_cmd_dataset)

@@ -91,8 +91,8 @@ class SamplerConfig:
     target_in_view: bool = True  # pointing scenes: the robot also sees the pointed object (where it can)
     distractors: tuple[str, ...] = ()  # clutter kinds (sim.objects.DISTRACTORS) to place in the robot's view
     distractor_range: tuple[int, int] = (0, 0)  # how many per scene (never targets; drawn from their own stream)
-    look: bool = False  # the realistic look (textures, shadows, lamps, window, camera look): see _draw_look
-    body: str = "mannequin"  # "anny": the skinned Anny person, whose shape, skin and clothes its own stream draws
+    look: bool = True  # the realistic look (textures, shadows, lamps, window, camera look): see _draw_look
+    body: str = "anny"  # the skinned Anny person, whose shape, skin and clothes its own stream draws; or "mannequin"
     # with body "anny": "body" lets the body's own sampler draw stature, build and skin tone; "config" applies
     # this config's height_range, build_range and skin_tones (nearest Fitzpatrick tone), as the train/held-out split needs
     body_ranges: str = "body"
@@ -417,16 +417,18 @@ HELD_OUT_GESTURES = ("ok",)
 
 
 def _presets() -> dict[str, SamplerConfig]:
-    """The shipped detector and gesture models were trained on "train" and measured on "held-out"
-    (assets/models/manifest.json); keep these definitions, or those figures stop being reproducible."""
-    train = SamplerConfig(
+    """The first models were trained on "train" (the mannequin, no look) and measured on "held-out"; the
+    shipped ones on the "people-" presets (assets/models/manifest.json). Keep these definitions, or those
+    figures stop being reproducible."""
+    mannequin = SamplerConfig(body="mannequin", look=False)  # the default until the Anny body landed
+    train = replace(mannequin,
         skin_tones=SKIN_TONES[:6], height_range=(1.6, 1.95), build_range=(0.85, 1.15),
         clothes_value_range=(0.1, 0.8), clothes_saturation_range=(0.05, 0.6),
         ambient_range=(0.25, 0.6), sun_intensity_range=(1.5, 5.0),
         other_gestures=("open-palm", "fist", "thumbs-up", "wave", "relaxed"),
         classes=("chair", "office_chair", "trash_can", "pipe", "demijohn", "bucket", "box", "ball", "stool"),
     )
-    held_out = SamplerConfig(
+    held_out = replace(mannequin,
         skin_tones=HELD_OUT_SKIN, height_range=(1.45, 1.6), build_range=(1.15, 1.3),
         clothes_value_range=(0.8, 0.98), clothes_saturation_range=(0.6, 0.95),
         ambient_range=(0.1, 0.25), sun_intensity_range=(5.0, 8.0),
@@ -438,17 +440,17 @@ def _presets() -> dict[str, SamplerConfig]:
     # "train" with 1-3 floor lights (a pole and a shade in any colour: sim.distractors.shade) in view: the
     # shape family of the held-out lamp, which the human net took for a person (the lamp class stays held out)
     train_shades = replace(train, distractors=(SHADE,), distractor_range=(1, 3))
-    # "default" with the realistic look: textured floors and walls, mottled objects, sun shadows, lamps,
-    # window light, colour temperatures and the Kinect colour camera's look (none of it in the shipped models' data)
-    realistic = replace(SamplerConfig(), look=True)
-    # "realistic" with the skinned, dressed Anny person instead of the mannequin
-    people = replace(realistic, body="anny")
+    # the mannequin with the realistic look: textured floors and walls, mottled objects, sun shadows, lamps,
+    # window light, colour temperatures and the Kinect colour camera's look
+    realistic = replace(mannequin, look=True)
+    # the skinned, dressed Anny person in the realistic look: the default
+    people = SamplerConfig()
     # the train/held-out split on the new people: the same ranges (stature, build, skin tone; the body's own
     # clothes) with the realistic look and the Anny body
     def dressed(c: SamplerConfig) -> SamplerConfig:
         return replace(c, look=True, body="anny", body_ranges="config")
 
-    return {"default": SamplerConfig(), "train": train, "train-clutter": train_clutter, "train-shades": train_shades,
+    return {"default": SamplerConfig(), "mannequin": mannequin, "train": train, "train-clutter": train_clutter, "train-shades": train_shades,
             "held-out": held_out, "realistic": realistic, "people": people, "people-train": dressed(train),
             "people-train-clutter": dressed(train_clutter), "people-train-shades": dressed(train_shades),
             "people-held-out": dressed(held_out)}
@@ -458,9 +460,11 @@ def _presets() -> dict[str, SamplerConfig]:
 #: randomisation and keeps out 4 object classes, the darkest/olive skin tones and the "ok"
 #: gesture; "held-out" draws from outside the train ranges (skin, body size, clothes, light) and
 #: has the kept-out classes and gesture, to measure generalisation rather than memorisation.
-#: "realistic" is "default" with the realistic look (``SamplerConfig.look``); "people" is "realistic"
-#: with the skinned Anny person (``SamplerConfig.body``); "people-train", "people-train-clutter",
-#: "people-train-shades" and "people-held-out" are "train", "train-clutter", "train-shades" and "held-out" with both.
+#: "default" (and its alias "people") draws the skinned Anny person in the realistic look; "mannequin" is the
+#: default before the Anny body (the rigid mannequin, no look) and "realistic" the mannequin with the look.
+#: "train", "train-clutter", "train-shades" and "held-out" are the mannequin presets of the first models;
+#: "people-train", "people-train-clutter", "people-train-shades" and "people-held-out" the same with the Anny
+#: body and the look (the shipped models' data).
 SAMPLER_PRESETS: dict[str, SamplerConfig] = _presets()
 
 
@@ -567,10 +571,10 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
             x=discs[0][0], y=discs[0][1], gesture=gesture, target=target, yaw_deg=round(float(heading), 3), hand=hand,
             wrist_deviation_deg=_r(lr.uniform(-cfg.wrist_deviation_max_deg, cfg.wrist_deviation_max_deg, size=2), 3),  # type: ignore[arg-type]
             elbow_flex_deg=round(float(lr.uniform(*cfg.elbow_flex_range)), 3), height=height, build=build,
-            skin_color=skin, shirt_color=shirt, trousers_color=trousers)  # type: ignore[arg-type]
+            skin_color=skin, shirt_color=shirt, trousers_color=trousers, body=cfg.body)  # type: ignore[arg-type]
         if cfg.body == "anny":  # the body's own sampler draws its clothes (patterns included), and its shape and skin too
             keep = cfg.body_ranges == "config"
-            human = replace(human, body="anny", height=height if keep else None, build=build if keep else None,
+            human = replace(human, height=height if keep else None, build=build if keep else None,
                             skin_color=skin if keep else None, shirt_color=None, trousers_color=None)
         scene = Scene(seed=sseed, human=human, objects=tuple(objects), robot=RobotSpec(), sensor=sensor,
                       lighting=lighting, room=room, name=f"scene-{index:06d}")

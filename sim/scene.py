@@ -79,7 +79,7 @@ _ADDED_DEFAULTS: dict[str, dict[str, Any]] = {
     "room": {"floor_texture": None, "wall_texture": None, "object_variation": 0.0},
     "lighting": {"shadows": False, "sun_kelvin": None, "window_intensity": 0.0, "window_azimuth_deg": 0.0,
                  "window_kelvin": 6500.0, "lamps": ()},
-    "human": {"body": "mannequin"},
+    "human": {"body": "anny"},
 }
 
 
@@ -111,7 +111,7 @@ class HumanSpec:
     skin_color: tuple[float, float, float] | None = None
     shirt_color: tuple[float, float, float] | None = None
     trousers_color: tuple[float, float, float] | None = None
-    body: str = "mannequin"  # "mannequin" (rigid parts) or "anny" (the skinned, dressed Anny body)
+    body: str = "anny"  # "anny" (the skinned, dressed Anny body) or "mannequin" (the rigid parts of the first models)
 
 
 @dataclass(frozen=True)
@@ -461,7 +461,7 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
         skin_color=r.vector(hm, "skin_color", "human", 3, 0.0, 1.0),
         shirt_color=r.vector(hm, "shirt_color", "human", 3, 0.0, 1.0),
         trousers_color=r.vector(hm, "trousers_color", "human", 3, 0.0, 1.0),
-        body=r.choice(hm, "body", "human", BODIES, default="mannequin"),
+        body=r.choice(hm, "body", "human", BODIES, default="anny"),
     )
 
     _check_layout(r, robot, human, objects, room, max_radius, classes)

@@ -55,7 +55,7 @@ def test_default_fields_change_nothing():
     a, b = parse_scene(flat), parse_scene(explicit)
     assert a == b and a.to_dict() == b.to_dict()
     assert "floor_texture" not in a.to_dict()["room"] and "shadows" not in a.to_dict()["lighting"]
-    for preset in ("default", "train", "held-out"):
+    for preset in ("mannequin", "train", "held-out"):  # the presets without the look
         d = sample_scene(5, 0, SAMPLER_PRESETS[preset]).to_dict()
         assert set(d["room"]) == {"size", "floor_color", "wall_color"}
         assert set(d["lighting"]) == {"ambient", "sun_intensity", "sun_azimuth_deg", "sun_elevation_deg"}
@@ -222,7 +222,7 @@ def test_realistic_sampler_draws_the_look_from_its_seed():
     assert all(len(s.lighting.lamps) + (s.lighting.window_intensity > 0) <= 2 for s in scenes)
     for s in scenes:
         assert parse_scene(s.to_dict()) == s  # the YAML reproduces it
-    # the look has its own stream: the layout, person and light of "default" stay as they were
-    base = sample_scene(8, 0, SAMPLER_PRESETS["default"])
+    # the look has its own stream: the layout, person and light of "mannequin" (no look) stay as they were
+    base = sample_scene(8, 0, SAMPLER_PRESETS["mannequin"])
     assert (scenes[0].human, scenes[0].objects, scenes[0].robot) == (base.human, base.objects, base.robot)
     assert scenes[0].lighting.sun_azimuth_deg == base.lighting.sun_azimuth_deg

@@ -93,8 +93,10 @@ def test_mix_pointing_facing_bands_hands(many):
 
 
 def test_thesis_mix_and_config_ranges():
+    # the Anny body with the config's ranges; no look (the look's floor takes its colour from its texture)
     cfg = SamplerConfig.thesis_mix(pointing_ratio=1.0, height_range=(1.6, 1.7), room_size_range=(9.0, 9.5),
-                                   skin_tones=((0.3, 0.2, 0.1),), floor_colors=((0.1, 0.2, 0.3),))
+                                   skin_tones=((0.3, 0.2, 0.1),), floor_colors=((0.1, 0.2, 0.3),),
+                                   body_ranges="config", look=False)
     assert cfg.band_weights == (41.0, 169.0, 77.0)
     scenes = [sample_scene(5, i, cfg) for i in range(40)]
     assert all(sc.human.gesture in POINTING_GESTURES for sc in scenes)
