@@ -15,8 +15,10 @@ axis, which is chosen by a naturalness cost over candidate rolls.
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
+from typing import Callable
 
 import numpy as np
 import trimesh
@@ -122,7 +124,14 @@ class HumanPose:
     index_direction: np.ndarray
     ray: Ray | None
     hand_points: np.ndarray
-    meshes: tuple[VisualPart, ...] = ()  # a skinned body's posed meshes (world frame); empty for rigid parts
+    # a skinned body's posed meshes (world frame), built on first use: the sampler poses people for its
+    # visibility tests and never renders most of them; None for rigid parts
+    mesh_source: Callable[[], tuple[VisualPart, ...]] | None = field(default=None, repr=False, compare=False)
+
+    @functools.cached_property
+    def meshes(self) -> tuple[VisualPart, ...]:
+        """The posed meshes (empty for rigid parts)."""
+        return () if self.mesh_source is None else tuple(self.mesh_source())
 
 
 @dataclass(frozen=True)

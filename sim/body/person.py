@@ -336,7 +336,8 @@ class AnnyHuman:
             "other_wrist": heads[i[f"wrist.{other}"]],
         }
         ray = Ray(tip, direction) if pointing else None
-        return HumanPose({}, keypoints, direction / np.linalg.norm(direction), ray, world[hand_v], self._meshes(world))
+        return HumanPose({}, keypoints, direction / np.linalg.norm(direction), ray, world[hand_v],
+                         functools.partial(self._meshes, world))
 
     def _meshes(self, world: np.ndarray) -> tuple[VisualPart, ...]:
         """The posed body split into the instance groups: gesturing hand, other hand, the rest."""
