@@ -22,23 +22,29 @@ from sim.scene import HumanSpec
 
 def body_params(seed: int, hs: HumanSpec):  # -> sim.body.person.BodyParams
     """The skinned person's body and looks: drawn from the seed, overridden by what the scene fixes."""
+    return _body_params(int(seed), hs.skin_color, hs.shirt_color, hs.trousers_color, hs.build, hs.height, hs.hand)
+
+
+@functools.lru_cache(maxsize=64)
+def _body_params(seed: int, skin_color, shirt_color, trousers_color, build, height, hand):
+    """:func:`body_params` on the fields it reads, cached: the sampler poses one body at several places."""
     from sim.body.appearance import Garment, nearest_skin_tone
     from sim.body.person import BodyParams, phenotype_for_stature
     from sim.body.rig import load_rig
 
     params = BodyParams.sample(stream(seed, "human"))
     look, ph = params.appearance, params.phenotype
-    if hs.skin_color is not None:  # the nearest tone on the Fitzpatrick scale
-        look = replace(look, skin_tone=nearest_skin_tone(hs.skin_color))
-    if hs.shirt_color is not None:
-        look = replace(look, top_garment=Garment(tuple(hs.shirt_color)))
-    if hs.trousers_color is not None:
-        look = replace(look, bottom_garment=Garment(tuple(hs.trousers_color)))
-    if hs.build is not None:
-        ph = replace(ph, weight=float(np.clip((hs.build - 0.85) / 0.4, 0.0, 1.0)))
-    if hs.height is not None:
-        ph = phenotype_for_stature(load_rig(params.topology), ph, hs.height, free_gender=True)
-    return replace(params, phenotype=ph, appearance=look, hand=hs.hand or params.hand)
+    if skin_color is not None:  # the nearest tone on the Fitzpatrick scale
+        look = replace(look, skin_tone=nearest_skin_tone(skin_color))
+    if shirt_color is not None:
+        look = replace(look, top_garment=Garment(tuple(shirt_color)))
+    if trousers_color is not None:
+        look = replace(look, bottom_garment=Garment(tuple(trousers_color)))
+    if build is not None:
+        ph = replace(ph, weight=float(np.clip((build - 0.85) / 0.4, 0.0, 1.0)))
+    if height is not None:
+        ph = phenotype_for_stature(load_rig(params.topology), ph, height, free_gender=True)
+    return replace(params, phenotype=ph, appearance=look, hand=hand or params.hand)
 
 
 def human_params(seed: int, hs: HumanSpec) -> HumanParams:
