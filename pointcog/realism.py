@@ -60,6 +60,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from pointcog.detect import iou
 from pointcog.types import BANDS, INSTANCE_IDS, GroundTruth, Intrinsics
 
 Box = tuple[float, float, float, float]
@@ -124,16 +125,10 @@ def load_mediapipe() -> Any:
 
 
 def box_iou(a: Box | None, b: Box | None) -> float:
-    """IoU of two xyxy boxes (0 when either is None or empty)."""
+    """IoU of two xyxy boxes (0 when either is None or empty): :func:`pointcog.detect.iou` on one pair."""
     if a is None or b is None:
         return 0.0
-    iw = min(a[2], b[2]) - max(a[0], b[0])
-    ih = min(a[3], b[3]) - max(a[1], b[1])
-    if iw <= 0 or ih <= 0:
-        return 0.0
-    inter = iw * ih
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return float(inter / union) if union > 0 else 0.0
+    return float(iou(a, b)[0, 0])
 
 
 def landmark_box(points_px: np.ndarray, width: int, height: int) -> Box | None:
@@ -146,13 +141,18 @@ def landmark_box(points_px: np.ndarray, width: int, height: int) -> Box | None:
     return (float(x0), float(y0), float(x1), float(y1))
 
 
+def camera_point(truth: GroundTruth, world_point: np.ndarray) -> np.ndarray:
+    """A world point in the frame's camera frame (through the truth's ``T_world_camera``)."""
+    T_camera_world = np.linalg.inv(np.asarray(truth.T_world_camera, dtype=np.float64))
+    return T_camera_world[:3, :3] @ np.asarray(world_point, np.float64) + T_camera_world[:3, 3]
+
+
 def head_pixel(truth: GroundTruth, intrinsics: Intrinsics) -> tuple[int, int] | None:
     """(u, v) pixel of the truth's eye (``head_fingertip_world.origin``), or None if behind or outside the image."""
     ray = truth.head_fingertip_world
     if ray is None:
         return None
-    T_camera_world = np.linalg.inv(np.asarray(truth.T_world_camera, dtype=np.float64))
-    p = T_camera_world[:3, :3] @ ray.origin + T_camera_world[:3, 3]
+    p = camera_point(truth, ray.origin)
     if not p[2] > 1e-6:
         return None
     u, v = intrinsics.project(p)[0]
@@ -174,8 +174,7 @@ def whole_head_in_view(truth: GroundTruth, intrinsics: Intrinsics) -> bool:
     ray = truth.head_fingertip_world
     if ray is None:
         return False
-    T_camera_world = np.linalg.inv(np.asarray(truth.T_world_camera, dtype=np.float64))
-    centre = T_camera_world[:3, :3] @ (np.asarray(ray.origin, float) + [0.0, 0.0, HEAD_ABOVE_EYE]) + T_camera_world[:3, 3]
+    centre = camera_point(truth, np.asarray(ray.origin, float) + [0.0, 0.0, HEAD_ABOVE_EYE])
     if not centre[2] > HEAD_RADIUS:
         return False
     offsets = HEAD_RADIUS * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]], float)
@@ -338,8 +337,14 @@ def summarise(frames: Iterable[FrameRealism], mediapipe: str = "", config: dict[
     def in_band(f: FrameRealism, band: str) -> bool:
         return band == "all" or f.band == band
 
-    hands = {b: Share(sum(f.hand_found for f in fr if f.has_hand and in_band(f, b)),
-                      sum(f.has_hand for f in fr if in_band(f, b))) for b in REPORT_BANDS}
+    with_hand = [f for f in fr if f.has_hand]
+
+    def per_band(hit: Any) -> dict[str, Share]:
+        """The share of true hands per band for which ``hit(frame)`` holds."""
+        return {b: Share(sum(bool(hit(f)) for f in with_hand if in_band(f, b)), sum(in_band(f, b) for f in with_hand))
+                for b in REPORT_BANDS}
+
+    hands = per_band(lambda f: f.hand_found)
     head = [f for f in fr if f.head_in_view]
     direction = {}
     for b in REPORT_BANDS:
@@ -350,20 +355,15 @@ def summarise(frames: Iterable[FrameRealism], mediapipe: str = "", config: dict[
                                       no_depth=sum(f.direction_reason == "no depth" for f in rows),
                                       image_errors_deg=tuple(f.image_error_deg for f in rows if f.image_error_deg is not None))
     ms = [f.ms for f in fr]
-    with_hand = [f for f in fr if f.has_hand]
     by_size = {size_label(lo, hi): Share(sum(f.hand_found for f in with_hand if lo <= f.hand_side_px < hi),
                                          sum(lo <= f.hand_side_px < hi for f in with_hand)) for lo, hi in SIZE_BINS}
     shrunk = [f for f in with_hand if f.shrunk_found]
     response = {f"{k:g}": Share(sum(f.shrunk_found[i] for f in shrunk), len(shrunk)) for i, k in enumerate(SHRINK_SCALES)}
-    holistic = {b: Share(sum(f.holistic_found for f in with_hand if in_band(f, b)), hands[b].n) for b in REPORT_BANDS}
-    either = {b: Share(sum(f.holistic_found or f.hand_found for f in with_hand if in_band(f, b)), hands[b].n)
-              for b in REPORT_BANDS}
     return RealismReport(frames=len(fr), hands=hands, pose=Share(sum(f.pose_found for f in head), len(head)),
                          pose_any=sum(f.pose_any for f in head), direction=direction,
                          ms_per_frame=float(np.median(ms)) if ms else None, mediapipe=mediapipe, config=dict(config or {}),
-                         hands_by_size=by_size, size_response=response, holistic=holistic, either=either,
-                         zoomed={b: Share(sum(f.zoomed_found for f in with_hand if in_band(f, b)), hands[b].n)
-                                 for b in REPORT_BANDS},
+                         hands_by_size=by_size, size_response=response, holistic=per_band(lambda f: f.holistic_found),
+                         either=per_band(lambda f: f.holistic_found or f.hand_found), zoomed=per_band(lambda f: f.zoomed_found),
                          pose_whole_head=Share(sum(f.pose_found for f in head if f.whole_head), sum(f.whole_head for f in head)))
 
 
@@ -405,6 +405,11 @@ def zoom_frame(rgb: np.ndarray, box: Box, zoom: float = ZOOM) -> tuple[np.ndarra
 
 def zoom_box(box: Box, origin: tuple[float, float], zoom: float = ZOOM) -> Box:
     return ((box[0] - origin[0]) * zoom, (box[1] - origin[1]) * zoom, (box[2] - origin[0]) * zoom, (box[3] - origin[1]) * zoom)
+
+
+def _pixels(landmarks: Any, scale: np.ndarray) -> np.ndarray:
+    """A MediaPipe landmark list (normalised x, y) as (N,2) pixels."""
+    return np.array([(p.x, p.y) for p in landmarks.landmark]) * scale
 
 
 def best_hand_iou(hands: Iterable[np.ndarray], box: Box | None, width: int, height: int) -> float:
@@ -452,19 +457,17 @@ class MediaPipeModels:
         pr = self._pose.process(rgb)
         hol = self._holistic.process(rgb)
         ms = 1e3 * (time.perf_counter() - t0)
-        hands = tuple(np.array([(p.x, p.y) for p in lm.landmark]) * scale for lm in (hr.multi_hand_landmarks or ()))
-        pose = None if pr.pose_landmarks is None else np.array([(p.x, p.y) for p in pr.pose_landmarks.landmark]) * scale
+        hands = tuple(_pixels(lm, scale) for lm in (hr.multi_hand_landmarks or ()))
+        pose = None if pr.pose_landmarks is None else _pixels(pr.pose_landmarks, scale)
         scores = tuple(float(h.classification[0].score) for h in (hr.multi_handedness or ()))
-        holistic = tuple(np.array([(p.x, p.y) for p in lm.landmark]) * scale
-                         for lm in (hol.left_hand_landmarks, hol.right_hand_landmarks) if lm is not None)
+        holistic = tuple(_pixels(lm, scale) for lm in (hol.left_hand_landmarks, hol.right_hand_landmarks) if lm is not None)
         return MediaPipeOutput(hands=hands, pose=pose, ms=ms, hand_scores=scores, holistic_hands=holistic)
 
     def hands_only(self, rgb: np.ndarray) -> tuple[np.ndarray, ...]:
         """MediaPipe Hands alone: the landmarks of the hands it finds, pixels."""
         rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
         scale = np.array([rgb.shape[1], rgb.shape[0]], np.float64)
-        hr = self._hands.process(rgb)
-        return tuple(np.array([(p.x, p.y) for p in lm.landmark]) * scale for lm in (hr.multi_hand_landmarks or ()))
+        return tuple(_pixels(lm, scale) for lm in (self._hands.process(rgb).multi_hand_landmarks or ()))
 
     def close(self) -> None:
         self._hands.close()
@@ -479,9 +482,9 @@ class MediaPipeModels:
 
 
 def measure_frame(out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsics: Intrinsics, truth: GroundTruth,
-                  mask: np.ndarray, shrunk_found: tuple[bool, ...] = (), zoomed_found: bool = False) -> FrameRealism:
-    """Score MediaPipe's landmarks on one frame against its truth (pure: no mediapipe call); ``shrunk_found``
-    and ``zoomed_found`` are passed through (see :func:`size_response`, :func:`found_zoomed`)."""
+                  mask: np.ndarray) -> FrameRealism:
+    """Score MediaPipe's landmarks on one frame against its truth (pure: no mediapipe call; the shrunk and
+    zoomed frames' fields are :func:`evaluate`'s)."""
     w, h = intrinsics.width, intrinsics.height
     true_hand = truth.hand_box
     ious = [box_iou(landmark_box(lm, w, h), true_hand) for lm in out.hands]
@@ -509,8 +512,7 @@ def measure_frame(out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsic
                         is_pointing=truth.is_pointing, direction_error_deg=error, image_error_deg=image_error,
                         direction_reason=reason, ms=out.ms, hand_side_px=hand_side(true_hand),
                         whole_head=in_view and whole_head_in_view(truth, intrinsics),
-                        holistic_found=true_hand is not None and best_hand_iou(out.holistic_hands, true_hand, w, h) >= HAND_IOU,
-                        shrunk_found=tuple(shrunk_found), zoomed_found=bool(zoomed_found and true_hand is not None))
+                        holistic_found=true_hand is not None and best_hand_iou(out.holistic_hands, true_hand, w, h) >= HAND_IOU)
 
 
 def hand_side(box: Box | None) -> float:
@@ -547,13 +549,14 @@ def evaluate(samples: Iterable[Any], models: MediaPipeModels | None = None) -> t
         records = []
         for s in samples:
             out = m(s.frame.rgb)
+            rec = measure_frame(out, int(s.index), s.frame.depth, s.frame.intrinsics, s.truth, s.mask)
             box, (h, w) = s.truth.hand_box, s.frame.rgb.shape[:2]
-            full = box is not None and best_hand_iou(out.hands, box, w, h) >= HAND_IOU
-            t0 = time.perf_counter()
-            shrunk = size_response(m, s.frame.rgb, box) if full and off_edge(box, w, h) else ()
-            zoomed = box is not None and found_zoomed(m, s.frame.rgb, box)
-            out = replace(out, ms=out.ms + 1e3 * (time.perf_counter() - t0))
-            records.append(measure_frame(out, int(s.index), s.frame.depth, s.frame.intrinsics, s.truth, s.mask, shrunk, zoomed))
+            if box is not None:
+                t0 = time.perf_counter()
+                shrunk = size_response(m, s.frame.rgb, box) if rec.hand_found and off_edge(box, w, h) else ()
+                rec = replace(rec, shrunk_found=shrunk, zoomed_found=found_zoomed(m, s.frame.rgb, box),
+                              ms=rec.ms + 1e3 * (time.perf_counter() - t0))
+            records.append(rec)
     finally:
         if own:
             m.close()
@@ -579,14 +582,10 @@ def format_report(report: RealismReport, source: str = "") -> str:
         n = next(iter(report.size_response.values())).n
         lines.append(f"  size response: of {n} hands found at full size, still found with the frame shrunk to "
                      + ", ".join(f"x{k}: {v.found} ({pct(v.share)})" for k, v in report.size_response.items()))
-    if report.zoomed:
-        lines.append(f"  zoomed x{ZOOM:g} about the true hand (no resolution limit; look and pose only): " + ", ".join(
-            f"{b} {v.found}/{v.n} {pct(v.share)}" for b, v in report.zoomed.items()))
-    if report.holistic:
-        lines.append("  holistic (pose-guided hand crops): " + ", ".join(
-            f"{b} {v.found}/{v.n} {pct(v.share)}" for b, v in report.holistic.items()))
-    if report.either:
-        lines.append("  hands or holistic: " + ", ".join(f"{b} {v.found}/{v.n} {pct(v.share)}" for b, v in report.either.items()))
+    for label, shares in ((f"zoomed x{ZOOM:g} about the true hand (no resolution limit; look and pose only)", report.zoomed),
+                          ("holistic (pose-guided hand crops)", report.holistic), ("hands or holistic", report.either)):
+        if shares:
+            lines.append(f"  {label}: " + ", ".join(f"{b} {v.found}/{v.n} {pct(v.share)}" for b, v in shares.items()))
     p = report.pose
     lines.append(f"  pose: found the person in {p.found}/{p.n} ({pct(p.share)}) frames with the head in view "
                  f"(any pose: {report.pose_any}); with the whole head in view {report.pose_whole_head.found}/"
@@ -599,7 +598,7 @@ def format_report(report: RealismReport, source: str = "") -> str:
 
 
 __all__ = [
-    "HAND_IOU", "INSTALL_HINT", "LIFT_HALF", "MEDIAPIPE_VERSION", "POSE_IOU", "SHRINK_SCALES", "SIZE_BINS",
+    "HAND_IOU", "INSTALL_HINT", "camera_point", "LIFT_HALF", "MEDIAPIPE_VERSION", "POSE_IOU", "SHRINK_SCALES", "SIZE_BINS",
     "DirectionStats", "FrameRealism", "best_hand_iou", "hand_side", "off_edge", "shrink_box", "shrink_frame",
     "size_label", "size_response", "whole_head_in_view", "ZOOM", "found_zoomed", "zoom_box", "zoom_frame",
     "MediaPipeModels", "MediaPipeOutput", "RealismReport", "RealismUnavailable", "Share", "angle_deg", "box_iou",
