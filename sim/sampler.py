@@ -450,7 +450,7 @@ def _presets() -> dict[str, SamplerConfig]:
     def dressed(c: SamplerConfig) -> SamplerConfig:
         return replace(c, look=True, body="anny", body_ranges="config")
 
-    return {"default": SamplerConfig(), "mannequin": mannequin, "train": train, "train-clutter": train_clutter, "train-shades": train_shades,
+    return {"default": people, "mannequin": mannequin, "train": train, "train-clutter": train_clutter, "train-shades": train_shades,
             "held-out": held_out, "realistic": realistic, "people": people, "people-train": dressed(train),
             "people-train-clutter": dressed(train_clutter), "people-train-shades": dressed(train_shades),
             "people-held-out": dressed(held_out)}
