@@ -500,7 +500,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit", "kinect-look"), default="kinect", help="sensor profile")
     p.add_argument("--sampler", choices=("default", "people", "people-train", "people-train-clutter", "people-train-shades",
                                          "people-held-out", "mannequin", "realistic", "train", "train-clutter", "train-shades",
-                                         "held-out"),
+                                         "held-out", "thesis"),
                    default="default",
                    help="randomisation preset (sim.sampler.SAMPLER_PRESETS): default (alias people) draws the skinned Anny "
                         "person in textured rooms with shadows, lamps and the camera's look; people-train narrows the ranges, "

@@ -129,13 +129,20 @@ def _sampler_record(config: Any) -> dict[str, Any]:
         out.pop("distractor_range", None)
     if config.body_ranges == "body":
         out.pop("body_ranges", None)
+    from sim.sampler import FACING_DEG
+
+    if config.facing_deg == FACING_DEG:
+        out.pop("facing_deg", None)
     return out
 
 
 def sampler_config(spec: DatasetSpec) -> Any:
     from sim.sampler import SAMPLER_PRESETS
 
-    return replace(SAMPLER_PRESETS[spec.sampler], bands=tuple(spec.bands), profile=spec.profile)
+    preset = SAMPLER_PRESETS[spec.sampler]
+    # the scenes' bands come from spec.bands in turn; a preset's band weights only fit its own bands
+    weights = preset.band_weights if tuple(spec.bands) == preset.bands else None
+    return replace(preset, bands=tuple(spec.bands), band_weights=weights, profile=spec.profile)
 
 
 def scene_of(spec: DatasetSpec, scene_index: int, retry: int = 0) -> Any:

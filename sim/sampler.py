@@ -88,6 +88,7 @@ class SamplerConfig:
     floor_colors: tuple[Color, ...] | None = None  # None = random muted colours
     wall_colors: tuple[Color, ...] | None = None
     facing_share: float = FACING_SHARE
+    facing_deg: float = FACING_DEG  # a facing scene puts the robot within this angle of the person's heading
     target_in_view: bool = True  # pointing scenes: the robot also sees the pointed object (where it can)
     distractors: tuple[str, ...] = ()  # clutter kinds (sim.objects.DISTRACTORS) to place in the robot's view
     distractor_range: tuple[int, int] = (0, 0)  # how many per scene (never targets; drawn from their own stream)
@@ -168,6 +169,8 @@ class SamplerConfig:
             raise ValueError(f"SamplerConfig.body_ranges must be 'body' or 'config', got {self.body_ranges!r}")
         if not isinstance(self.look, bool):
             raise ValueError(f"SamplerConfig.look must be True or False, got {self.look!r}")
+        if not (isinstance(self.facing_deg, (int, float)) and 0.0 < self.facing_deg <= 180.0):
+            raise ValueError(f"SamplerConfig.facing_deg must be in (0, 180], got {self.facing_deg!r}")
         if not (isinstance(self.wrist_deviation_max_deg, (int, float)) and 0.0 <= self.wrist_deviation_max_deg <= 45.0):
             raise ValueError(f"SamplerConfig.wrist_deviation_max_deg must be in [0, 45], got {self.wrist_deviation_max_deg!r}")
 
@@ -342,10 +345,11 @@ def _mix(rng: np.random.Generator, palette: tuple[Color, ...]) -> Color:
 
 def _place_robot(rng: np.random.Generator, scene: Scene, person: _Person, band: str, facing: bool,
                  discs: list[tuple[float, float, float]], blockers: np.ndarray, tries: int,
-                 margin_px: float = 8.0, also: Callable[[RobotSpec], bool] | None = None) -> RobotSpec | None:
+                 margin_px: float = 8.0, also: Callable[[RobotSpec], bool] | None = None,
+                 facing_deg: float = FACING_DEG) -> RobotSpec | None:
     """A robot pose whose camera sees the palm at a distance in ``band``: draw the distance and the robot's
-    bearing around the person, solve for the camera position on that bearing, aim at the palm.
-    ``also``: a further test the pose must pass (e.g. the target in view)."""
+    bearing around the person (within ``facing_deg`` of their heading when ``facing``), solve for the camera
+    position on that bearing, aim at the palm. ``also``: a further test the pose must pass (e.g. the target in view)."""
     lo, hi = BANDS[band]
     lo, hi = lo + _BAND_MARGIN, min(hi, KINECT_RANGE[1]) - _BAND_MARGIN
     P = person.palm
@@ -360,7 +364,7 @@ def _place_robot(rng: np.random.Generator, scene: Scene, person: _Person, band: 
     DD, H0 = float(D @ D), np.array([hx, hy])  # the same for every try
     for _ in range(tries):
         d = rng.uniform(lo, hi)
-        phi = math.radians(rng.uniform(-FACING_DEG, FACING_DEG) if facing else rng.uniform(-180.0, 180.0))
+        phi = math.radians(rng.uniform(-facing_deg, facing_deg) if facing else rng.uniform(-180.0, 180.0))
         jitter_yaw, jitter_pitch = rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)
         r2 = d * d - dz * dz
         if r2 < 0.01:
@@ -450,7 +454,15 @@ def _presets() -> dict[str, SamplerConfig]:
     def dressed(c: SamplerConfig) -> SamplerConfig:
         return replace(c, look=True, body="anny", body_ranges="config")
 
-    return {"default": people, "mannequin": mannequin, "train": train, "train-clutter": train_clutter, "train-shades": train_shades,
+    # what the thesis recorded (section 2.4.3, Table 2.6): every frame a pointing hand ("point": a fist and the
+    # index finger; "point-thumb-out": the thumb to the side, section 2.3.4), the bands' ranges in the mix
+    # 41:169:77, users in front of the robot (section 2.3.2: facing it within 60 deg), the finger not always
+    # parallel to the arm (the default wrist deviation, up to 20 deg each way), the depth stored through 8-bit
+    # JPEGs ("kinect-8bit"); the skinned Anny person (the thesis's users were people) in the realistic look.
+    # `pointcog dataset` takes the profile and the band order from its own --profile and --bands (README).
+    thesis = SamplerConfig.thesis_mix(pointing_ratio=1.0, facing_share=1.0, facing_deg=60.0, profile="kinect-8bit")
+
+    return {"default": people, "thesis": thesis, "mannequin": mannequin, "train": train, "train-clutter": train_clutter, "train-shades": train_shades,
             "held-out": held_out, "realistic": realistic, "people": people, "people-train": dressed(train),
             "people-train-clutter": dressed(train_clutter), "people-train-shades": dressed(train_shades),
             "people-held-out": dressed(held_out)}
@@ -464,7 +476,8 @@ def _presets() -> dict[str, SamplerConfig]:
 #: default before the Anny body (the rigid mannequin, no look) and "realistic" the mannequin with the look.
 #: "train", "train-clutter", "train-shades" and "held-out" are the mannequin presets of the first models;
 #: "people-train", "people-train-clutter", "people-train-shades" and "people-held-out" the same with the Anny
-#: body and the look (the shipped models' data).
+#: body and the look (the shipped models' data). "thesis" follows the thesis's data set (section 2.4.3: bands and
+#: mix of Table 2.6, people facing the robot, wrist deviation, 8-bit depth; see _presets).
 SAMPLER_PRESETS: dict[str, SamplerConfig] = _presets()
 
 
@@ -583,7 +596,8 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
         # up, where the floor is mostly out of sight, so after half the tries the hand alone will do.
         need_target = target is not None and cfg.target_in_view and attempt < _LAYOUT_TRIES // 2
         also = _target_view_test(scene) if need_target else None
-        robot = _place_robot(lr, scene, person, band, facing, discs, _blockers(scene), _ROBOT_TRIES, also=also)
+        robot = _place_robot(lr, scene, person, band, facing, discs, _blockers(scene), _ROBOT_TRIES, also=also,
+                             facing_deg=cfg.facing_deg)
         if robot is None:
             continue
         # The other objects: near the target (or the person), clear of everyone and of the camera's sightline.
