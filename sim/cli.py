@@ -4,6 +4,7 @@
     pointcog check-scene SCENE.yaml ...      validate scene files, report every problem
     pointcog bench [--json] [--only render|dataset|pipeline]   rendering, dataset and pipeline figures (medians)
     pointcog dataset --scenes N --seed S --out DIR [--views K] [--workers W] [--resume] [--backend ray]
+    pointcog dataset --from-scenes DIR_OR_FILE... [--seeds S1,S2] [--views K] --out DIR   the same format from scene files
     pointcog dataset verify DIR [--json]      hashes, schema and per-frame consistency
     pointcog eval direction|target --data DIR [--boxes truth|detector] [--json]   stages against ground truth (thesis tables)
     pointcog eval recognition [--suite N|DIR] [--json]   learn by orbit, recognise in new scenes (thesis Tables 4.1-4.4)
@@ -19,6 +20,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_SCENE = REPO_ROOT / "scenes" / "demo.yaml"
@@ -88,17 +90,52 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
                 print(f"{p['file']}: {p['problem']}")
             print(f"{'ok' if report.ok else 'FAIL'}: {report.frames} frames, {len(report.problems)} problem(s)")
         return 0 if report.ok else 1
+    if args.from_scenes:
+        return _cmd_dataset_from_scenes(args)
     if args.scenes is None or args.out is None:
-        print("pointcog dataset: --scenes and --out are required (or: pointcog dataset verify DIR)", file=sys.stderr)
+        print("pointcog dataset: --scenes and --out are required (or: --from-scenes, or: pointcog dataset verify DIR)", file=sys.stderr)
         return 2
+    bands = tuple(b.strip() for b in (args.bands or "close,mid,far").split(",") if b.strip())
     try:
-        spec = DatasetSpec(scenes=args.scenes, seed=args.seed, bands=tuple(b.strip() for b in args.bands.split(",") if b.strip()),
-                           views=args.views, shard_scenes=args.shard_scenes, profile=args.profile, sampler=args.sampler)
+        spec = DatasetSpec(scenes=args.scenes, seed=args.seed or 0, bands=bands, views=args.views, shard_scenes=args.shard_scenes,
+                           profile=args.profile or "kinect", sampler=args.sampler)
         result = generate(spec, args.out, workers=args.workers, resume=args.resume, backend=args.backend,
                           ray_address=args.ray_address, progress=not args.quiet)
     except DatasetSpecError as exc:
         print(f"pointcog dataset: {exc}", file=sys.stderr)
         return 2
+    return _print_dataset_result(args, result)
+
+
+def _cmd_dataset_from_scenes(args: argparse.Namespace) -> int:
+    """pointcog dataset --from-scenes: a curated set from scene files (sim.scene_sets), the same format."""
+    from sim.dataset import DatasetSpecError
+    from sim.scene_sets import SceneSetSpec, generate_scene_set, read_scene_files
+
+    given = [flag for flag, value, default in (("--scenes", args.scenes, None), ("--seed", args.seed, None),
+                                               ("--bands", args.bands, None), ("--sampler", args.sampler, "default"))
+             if value != default]
+    if given or args.out is None:
+        why = f"{', '.join(given)} do(es) not apply (the scene files say it; use --seeds)" if given else "--out is required"
+        print(f"pointcog dataset --from-scenes: {why}", file=sys.stderr)
+        return 2
+    try:
+        seeds = tuple(int(s) for s in args.seeds.split(",") if s.strip()) if args.seeds else ()
+    except ValueError:
+        print(f"pointcog dataset --from-scenes: --seeds wants integers separated by commas, got {args.seeds!r}", file=sys.stderr)
+        return 2
+    try:
+        spec = SceneSetSpec(read_scene_files(args.from_scenes), seeds=seeds, views=args.views,
+                            shard_scenes=args.shard_scenes, profile=args.profile)
+        result = generate_scene_set(spec, args.out, workers=args.workers, resume=args.resume, backend=args.backend,
+                                    ray_address=args.ray_address, progress=not args.quiet)
+    except DatasetSpecError as exc:
+        print(f"pointcog dataset --from-scenes: {exc}", file=sys.stderr)
+        return 2
+    return _print_dataset_result(args, result)
+
+
+def _print_dataset_result(args: argparse.Namespace, result: Any) -> int:
     summary = {"out": str(args.out), "frames": result.frames, "rendered_frames": result.rendered_frames,
                "kept_shards": result.kept_shards, "rendered_shards": result.rendered_shards,
                "bytes_written": result.bytes_written, "seconds": round(result.seconds, 3)}
@@ -485,19 +522,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("dataset", help="write a labelled dataset (or: dataset verify DIR)",
-                       description="pointcog dataset --scenes N --seed S --out DIR [...]  |  pointcog dataset verify DIR [--json]")
+                       description="pointcog dataset --scenes N --seed S --out DIR [...]  |  pointcog dataset --from-scenes "
+                                   "DIR_OR_FILE... --seeds S1,S2 --views K --out DIR [...]  |  pointcog dataset verify DIR [--json]")
     p.add_argument("action", nargs="*", metavar="verify DIR", help="verify an existing dataset")
     p.add_argument("--scenes", type=int, default=None, help="number of sampled scenes")
-    p.add_argument("--seed", type=int, default=0, help="dataset seed (every random choice derives from it)")
+    p.add_argument("--seed", type=int, default=None, help="dataset seed (every random choice derives from it; default 0)")
+    p.add_argument("--from-scenes", nargs="+", default=None, metavar="DIR_OR_FILE",
+                   help="a curated set from scene files (a folder's *.yaml, sorted, or files) instead of the sampler "
+                        "(sim.scene_sets: view 0 the file's robot pose, further views jittered near it)")
+    p.add_argument("--seeds", default=None, help="--from-scenes: comma-separated seeds, each re-drawing what the files leave "
+                                                 "to their seed (person, clothes, object shapes, noise); default: the files' own")
     p.add_argument("--out", default=None, help="output folder")
-    p.add_argument("--bands", default="close,mid,far", help="comma-separated hand-distance bands, used in turn")
+    p.add_argument("--bands", default=None, help="comma-separated hand-distance bands, used in turn (default close,mid,far)")
     p.add_argument("--views", type=int, default=1, help="frames per scene, from different robot poses")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (spawned)")
     p.add_argument("--resume", action="store_true", help="finish an interrupted run; shards failing their hashes are regenerated")
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: start a local one)")
     p.add_argument("--shard-scenes", type=int, default=4, help="scenes per shard (part of the dataset's definition)")
-    p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit", "kinect-look"), default="kinect", help="sensor profile")
+    p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit", "kinect-look"), default=None,
+                   help="sensor profile (default kinect; --from-scenes: each scene's own)")
     p.add_argument("--sampler", choices=("default", "people", "people-train", "people-train-clutter", "people-train-shades",
                                          "people-held-out", "mannequin", "realistic", "train", "train-clutter", "train-shades",
                                          "held-out", "thesis"),

@@ -53,8 +53,34 @@ class DatasetSpecError(ValueError):
     """The arguments of a run are invalid, or disagree with the run being resumed."""
 
 
+class ShardLayout:
+    """Frames and shards of a spec with ``scenes``, ``views`` and ``shard_scenes``: frame ``i * views + v`` is
+    view ``v`` of scene ``i``; shard ``s`` holds scenes ``s * shard_scenes ..``. Shared by :class:`DatasetSpec`
+    and the scene-file sets of :mod:`sim.scene_sets`, which :func:`generate` writes alike through their
+    ``scene_and_views``, ``dataset_record``, ``root_meta`` and ``coco_description``."""
+
+    scenes: int
+    views: int
+    shard_scenes: int
+
+    @property
+    def shards(self) -> int:
+        return math.ceil(self.scenes / self.shard_scenes)
+
+    @property
+    def frames(self) -> int:
+        return self.scenes * self.views
+
+    def shard_scene_range(self, shard: int) -> range:
+        return range(shard * self.shard_scenes, min((shard + 1) * self.shard_scenes, self.scenes))
+
+    def shard_paths(self, shard: int) -> list[str]:
+        return [frame_path(kind, i * self.views + v) for i in self.shard_scene_range(shard)
+                for v in range(self.views) for kind in FRAME_FILES]
+
+
 @dataclass(frozen=True)
-class DatasetSpec:
+class DatasetSpec(ShardLayout):
     """Everything that determines a dataset's bytes (recorded in shards/run.json and dataset.json)."""
 
     scenes: int
@@ -84,17 +110,6 @@ class DatasetSpec:
             if b not in BANDS:
                 raise DatasetSpecError(f"unknown band {b!r} (choose from {', '.join(BANDS)})")
 
-    @property
-    def shards(self) -> int:
-        return math.ceil(self.scenes / self.shard_scenes)
-
-    @property
-    def frames(self) -> int:
-        return self.scenes * self.views
-
-    def shard_scene_range(self, shard: int) -> range:
-        return range(shard * self.shard_scenes, min((shard + 1) * self.shard_scenes, self.scenes))
-
     def band_of_scene(self, scene_index: int) -> str:
         """Requested band of a scene: the bands in turn, so every band gets its share."""
         return self.bands[scene_index % len(self.bands)]
@@ -111,9 +126,35 @@ class DatasetSpec:
         d["png_compression"] = {k: {"level": v[0], "strategy": v[1], "filter": v[2]} for k, v in PNG_LEVELS.items()}
         return d
 
-    def shard_paths(self, shard: int) -> list[str]:
-        return [frame_path(kind, i * self.views + v) for i in self.shard_scene_range(shard)
-                for v in range(self.views) for kind in FRAME_FILES]
+    def scene_and_views(self, scene_index: int) -> tuple[Any, tuple[Any, ...], int]:
+        return scene_and_views(self, scene_index)
+
+    def dataset_record(self, scene_index: int, view: int, robot: Any, retry: int = 0) -> dict[str, Any]:
+        """A frame's ``truth["dataset"]`` (the driver adds ``areas``); a redrawn scene's names its ``scene_retry``
+        (absent for retry 0, so those files keep their bytes)."""
+        record = {"seed": self.seed, "scene_index": scene_index, "view": view, "requested_band": self.band_of_scene(scene_index),
+                  "split": split_of(self.seed, scene_index), "robot": asdict(robot)}
+        if retry:
+            record["scene_retry"] = retry
+        return record
+
+    def root_meta(self, retries: dict[str, int]) -> dict[str, Any]:
+        """dataset.json's spec-specific fields: seed, seeds, sampler_config, sensor."""
+        return {
+            "seed": self.seed, "spec": self.to_dict(),
+            "seeds": {"scene": "sim.sampler.sample_scene(seed, scene_index, SAMPLER_PRESETS[sampler] with bands and profile, band=bands[scene_index % len(bands)]"
+                               + (", retry=scene_retries.get(scene_index, 0))" if retries else ")"),
+                      "views": "sim.sampler.sample_views(scene, views, sha256('pointcog-views:{seed}:{scene_index}')[:4], band)",
+                      "sensor": "sim.rng.stream(scene.seed, 'sensor', frame_index)",
+                      "split": "sha256('pointcog-split:{seed}:{scene_index}')[:8] / 2**64 against the split fractions",
+                      # only where a scene was redrawn, so datasets without redraws keep their bytes
+                      **({"scene_retries": retries} if retries else {})},
+            "sampler_config": _sampler_record(sampler_config(self)),
+            "sensor": {"profile": self.profile, "depth_unit": "mm", "depth_scale": DEPTH_SCALE, "depth_invalid": 0},
+        }
+
+    def coco_description(self) -> str:
+        return f"pointcog synthetic dataset, seed {self.seed}"
 
 
 def shard_manifest_path(shard: int) -> str:
@@ -196,11 +237,11 @@ def _json_bytes(data: Any) -> bytes:
     return (json.dumps(data, sort_keys=True, indent=1) + "\n").encode()
 
 
-def _frame_files(spec: DatasetSpec, sim_frame: Any, index: int, scene_index: int, view: int, robot: Any,
+def _frame_files(spec: ShardLayout, sim_frame: Any, index: int, scene_index: int, view: int, robot: Any,
                  encoder: Any = None, retry: int = 0) -> dict[str, Any]:
     """A frame's files as {relative path: bytes}; with ``encoder`` (a thread pool) the PNGs are futures
-    of their bytes, encoded while the caller goes on (OpenCV's encoder releases the GIL). A redrawn
-    scene's truth names its ``scene_retry`` (absent for retry 0, so those files keep their bytes)."""
+    of their bytes, encoded while the caller goes on (OpenCV's encoder releases the GIL). The truth's
+    ``dataset`` record comes from ``spec.dataset_record``, plus the instances' pixel areas."""
     from sim.frame_io import depth_to_mm
 
     f, mask = sim_frame.frame, sim_frame.mask.astype(np.uint16)
@@ -211,12 +252,9 @@ def _frame_files(spec: DatasetSpec, sim_frame: Any, index: int, scene_index: int
     truth["T_world_camera_odometry"] = np.round(f.T_world_camera, 6).tolist()
     truth["stamp"] = round(float(f.stamp), 6)
     truth["dataset"] = {
-        "seed": spec.seed, "scene_index": scene_index, "view": view, "requested_band": spec.band_of_scene(scene_index),
-        "split": split_of(spec.seed, scene_index), "robot": asdict(robot),
+        **spec.dataset_record(scene_index, view, robot, retry),
         "areas": {"hand": int(counts[INSTANCE_IDS["hand"]]), "human": int(sum(int(counts[i]) for i in human_ids))},
     }
-    if retry:
-        truth["dataset"]["scene_retry"] = retry
     images = {"rgb": f.rgb, "depth": depth_to_mm(f.depth), "mask": mask}
     if encoder is None:
         files: dict[str, Any] = {frame_path(k, index): _encode_png(im, PNG_LEVELS[k]) for k, im in images.items()}
@@ -226,14 +264,14 @@ def _frame_files(spec: DatasetSpec, sim_frame: Any, index: int, scene_index: int
     return files
 
 
-def render_scene(spec: DatasetSpec, scene_index: int, world: Any, encoder: Any = None) -> dict[str, Any]:
+def render_scene(spec: ShardLayout, scene_index: int, world: Any, encoder: Any = None) -> dict[str, Any]:
     """Every file of one scene's frames as {relative path: bytes}, built in the open ``world`` without
     collision bodies (frames do not depend on them and the robot is placed, never driven);
     with ``encoder``, PNGs come as futures (see :func:`_frame_files`)."""
     from sim.simulation import Simulation
 
     files: dict[str, bytes] = {}
-    scene, views, retry = scene_and_views(spec, scene_index)
+    scene, views, retry = spec.scene_and_views(scene_index)
     sim = Simulation(scene, world=world, collisions=False)
     try:
         for v, robot in enumerate(views):
@@ -246,12 +284,12 @@ def render_scene(spec: DatasetSpec, scene_index: int, world: Any, encoder: Any =
     return files
 
 
-def render_shard(spec: DatasetSpec, shard: int, lp_threads: int | None = None) -> dict[str, bytes]:
+def render_shard(spec: ShardLayout, shard: int, lp_threads: int | None = None) -> dict[str, bytes]:
     """Every file of one shard as {relative path: bytes}: a pure function of (spec, shard)."""
     return _resolved(_shard_files(spec, shard, lp_threads))
 
 
-def _shard_files(spec: DatasetSpec, shard: int, lp_threads: int | None = None, encoder: Any = None) -> dict[str, Any]:
+def _shard_files(spec: ShardLayout, shard: int, lp_threads: int | None = None, encoder: Any = None) -> dict[str, Any]:
     """:func:`render_shard` whose PNGs are futures of ``encoder`` where one is given."""
     if lp_threads is not None:  # llvmpipe reads this when the first GL context is made in this process
         os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
@@ -284,7 +322,7 @@ def _png_encoder() -> Any:
 _WORKER_WORLD: list[Any] = []  # [(pid, World)]: a forked worker's PyBullet client, kept for all its scenes
 
 
-def _worker_render_scene(spec: DatasetSpec, scene_index: int, lp_threads: int) -> tuple[int, dict[str, bytes]]:
+def _worker_render_scene(spec: ShardLayout, scene_index: int, lp_threads: int) -> tuple[int, dict[str, bytes]]:
     """A forked worker's task: one scene, in this process's own World (made on first use)."""
     os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
     from sim.world import World
@@ -294,13 +332,8 @@ def _worker_render_scene(spec: DatasetSpec, scene_index: int, lp_threads: int) -
     return scene_index, render_scene(spec, scene_index, _WORKER_WORLD[0][1])
 
 
-def _ray_render_shard(spec_dict: dict[str, Any], shard: int) -> tuple[int, dict[str, bytes]]:
-    return shard, render_shard(_spec_from_dict(spec_dict), shard, lp_threads=1)
-
-
-def _spec_from_dict(d: dict[str, Any]) -> DatasetSpec:
-    return DatasetSpec(scenes=int(d["scenes"]), seed=int(d["seed"]), bands=tuple(d["bands"]), views=int(d["views"]),
-                       shard_scenes=int(d["shard_scenes"]), profile=str(d["profile"]), sampler=str(d.get("sampler", "default")))
+def _ray_render_shard(spec: ShardLayout, shard: int) -> tuple[int, dict[str, bytes]]:
+    return shard, render_shard(spec, shard, lp_threads=1)
 
 
 # --------------------------------------------------------------------------- writing (driver process)
@@ -324,7 +357,7 @@ def write_shard(out: Path, shard: int, files: dict[str, bytes]) -> int:
     return sum(len(b) for b in files.values())
 
 
-def shard_is_complete(out: Path, spec: DatasetSpec, shard: int) -> bool:
+def shard_is_complete(out: Path, spec: ShardLayout, shard: int) -> bool:
     """True when the shard's manifest lists exactly its files and every hash matches."""
     from pointcog.data import DatasetError, read_manifest, sha256_file
 
@@ -374,7 +407,7 @@ def _can_fork() -> bool:
     return render is None or not render.has_gl_context()
 
 
-def _run_forked(spec: DatasetSpec, shards: list[int], workers: int) -> Iterator[tuple[int, dict[str, bytes]]]:
+def _run_forked(spec: ShardLayout, shards: list[int], workers: int) -> Iterator[tuple[int, dict[str, bytes]]]:
     """Render ``shards`` in ``workers`` forked processes while this one writes.
 
     A forked worker starts with this process's imports and caches (:func:`_preload`; a spawned worker
@@ -405,7 +438,7 @@ def _run_forked(spec: DatasetSpec, shards: list[int], workers: int) -> Iterator[
                     yield s, got.pop(s)
 
 
-def _run_local(spec: DatasetSpec, shards: list[int], workers: int) -> Iterator[tuple[int, dict[str, bytes]]]:
+def _run_local(spec: ShardLayout, shards: list[int], workers: int) -> Iterator[tuple[int, dict[str, bytes]]]:
     """Render ``shards`` with ``workers`` processes: forked ones (:func:`_run_forked`) where this process
     has no GL context, else this one plus ``workers - 1`` spawned ones.
 
@@ -461,7 +494,7 @@ def _run_local(spec: DatasetSpec, shards: list[int], workers: int) -> Iterator[t
                     yield s, fut.result()
 
 
-def _run_ray(spec: DatasetSpec, shards: list[int], workers: int, address: str | None) -> Iterator[tuple[int, dict[str, bytes]]]:
+def _run_ray(spec: ShardLayout, shards: list[int], workers: int, address: str | None) -> Iterator[tuple[int, dict[str, bytes]]]:
     try:
         import ray
     except ImportError as exc:
@@ -475,8 +508,7 @@ def _run_ray(spec: DatasetSpec, shards: list[int], workers: int, address: str | 
         started = True
     try:
         task = ray.remote(num_cpus=1, max_retries=2)(_ray_render_shard)
-        spec_dict = spec.to_dict()
-        pending = [task.remote(spec_dict, s) for s in shards]
+        pending = [task.remote(spec, s) for s in shards]
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
@@ -534,7 +566,7 @@ def _clean_temporaries(out: Path) -> None:
                 tmp.unlink(missing_ok=True)
 
 
-def generate(spec: DatasetSpec, out: str | Path, *, workers: int = 1, resume: bool = False, backend: str = "local",
+def generate(spec: ShardLayout, out: str | Path, *, workers: int = 1, resume: bool = False, backend: str = "local",
              ray_address: str | None = None, progress: bool = True,
              on_shard: Callable[[int], None] | None = None) -> RunResult:
     """Write (or finish, with ``resume``) the dataset of ``spec`` into ``out``."""
@@ -582,7 +614,7 @@ def generate(spec: DatasetSpec, out: str | Path, *, workers: int = 1, resume: bo
     return RunResult(spec.frames, rendered, kept, len(todo), written, time.perf_counter() - t0)
 
 
-def write_root_files(out: Path, spec: DatasetSpec) -> int:
+def write_root_files(out: Path, spec: ShardLayout) -> int:
     """dataset.json and annotations.coco.json from the truth files on disk, then manifest.sha256 (last)."""
     from pointcog.data import read_json, read_manifest
 
@@ -599,9 +631,13 @@ def write_root_files(out: Path, spec: DatasetSpec) -> int:
                 retries[str(scene_index)] = ds["scene_retry"]
             info = {"index": index, "scene_index": scene_index, "view": v, "band": t["band"], "requested_band": ds["requested_band"],
                     "gesture": t["gesture"], "is_pointing": t["is_pointing"], "split": ds["split"]}
+            if "scene_file" in ds:  # scene-file sets (sim.scene_sets): the file each frame comes from
+                info["scene_file"] = ds["scene_file"]
+                counts.setdefault("scene_file", {})
             frames.append(info)
-            for key, value in (("band", str(t["band"])), ("requested_band", ds["requested_band"]), ("gesture", t["gesture"]),
-                               ("split", ds["split"]), ("pointing", "pointing" if t["is_pointing"] else "non-pointing")):
+            for key, value in (("band", str(t["band"])), ("requested_band", str(ds["requested_band"])), ("gesture", t["gesture"]),
+                               ("split", ds["split"]), ("pointing", "pointing" if t["is_pointing"] else "non-pointing"),
+                               *((("scene_file", ds["scene_file"]),) if "scene_file" in ds else ())):
                 counts[key][value] = counts[key].get(value, 0) + 1
             intrinsics = intrinsics or t["intrinsics"]
             object_classes.update(o["class"] for o in t["objects"])
@@ -620,16 +656,7 @@ def write_root_files(out: Path, spec: DatasetSpec) -> int:
     meta = {
         "format": FORMAT_NAME, "schema_version": SCHEMA_VERSION,
         "generator": {"name": GENERATOR, "version": GENERATOR_VERSION},
-        "seed": spec.seed, "spec": spec.to_dict(),
-        "seeds": {"scene": "sim.sampler.sample_scene(seed, scene_index, SAMPLER_PRESETS[sampler] with bands and profile, band=bands[scene_index % len(bands)]"
-                           + (", retry=scene_retries.get(scene_index, 0))" if retries else ")"),
-                  "views": "sim.sampler.sample_views(scene, views, sha256('pointcog-views:{seed}:{scene_index}')[:4], band)",
-                  "sensor": "sim.rng.stream(scene.seed, 'sensor', frame_index)",
-                  "split": "sha256('pointcog-split:{seed}:{scene_index}')[:8] / 2**64 against the split fractions",
-                  # only where a scene was redrawn, so datasets without redraws keep their bytes
-                  **({"scene_retries": retries} if retries else {})},
-        "sampler_config": _sampler_record(sampler_config(spec)),
-        "sensor": {"profile": spec.profile, "depth_unit": "mm", "depth_scale": DEPTH_SCALE, "depth_invalid": 0},
+        **spec.root_meta(retries),
         "intrinsics": intrinsics,
         "classes": {"coco": [{"id": i, "name": n} for i, n in COCO_CATEGORIES], "objects": sorted(CLASSES),
                     "objects_present": sorted(object_classes), "instance_ids": {**INSTANCE_IDS, "object_base": OBJECT_ID_BASE}},
@@ -637,7 +664,7 @@ def write_root_files(out: Path, spec: DatasetSpec) -> int:
         "counts": {"frames": len(frames), "scenes": spec.scenes, **counts},
         "frames": frames,
     }
-    coco = {"info": {"description": f"pointcog synthetic dataset, seed {spec.seed}", "version": str(SCHEMA_VERSION)},
+    coco = {"info": {"description": spec.coco_description(), "version": str(SCHEMA_VERSION)},
             "images": images, "annotations": annotations,
             "categories": [{"id": i, "name": n, "supercategory": "person"} for i, n in COCO_CATEGORIES]}
     written = 0

@@ -199,8 +199,14 @@ def load_scene(path: str | Path) -> Scene:
     source = str(path)
     try:
         text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SceneError([Problem(source, "<file>", f"cannot read: {exc.strerror or exc}")]) from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        raise SceneError([Problem(source, "<file>", f"cannot read: {reason}")]) from exc
+    return loads_scene(text, source)
+
+
+def loads_scene(text: str, source: str = "<text>") -> Scene:
+    """A scene from the text of a scene file (``source`` names it in errors and is its default name)."""
     try:
         data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:

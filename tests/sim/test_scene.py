@@ -74,6 +74,9 @@ def test_missing_file_is_named(tmp_path):
 def test_shipped_scenes_are_valid(scenes_dir):
     paths = sorted(scenes_dir.glob("*.yaml"))
     assert {"demo.yaml", "close.yaml", "mid.yaml", "far.yaml", "cluttered.yaml"} <= {p.name for p in paths}
+    benchmarks = sorted((scenes_dir / "benchmarks").glob("*.yaml"))  # the curated hard cases (tests/test_from_scenes.py)
+    assert len(benchmarks) >= 8
+    paths += benchmarks
     for path in paths:
         load_scene(path)
 
