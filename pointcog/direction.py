@@ -2,12 +2,16 @@
 
 Methods (``DirectionConfig.method``):
 
-- ``"thesis"``: covariance of the hand segment, eigenvectors v0, v1, v2 (decreasing
-  eigenvalues). Along v1, between the two outermost planes holding data, N1 equidistant
-  planes (separation delta_v1 = extent / (N1 + 1), interior planes only); a point is in a
-  plane's neighbourhood when its distance is below delta_v1 / sigma1; the densest
-  neighbourhood is H1. The same along v2 inside H1 with N2, sigma2 gives H2, the pointing
-  part; the direction is the principal axis of H2.
+- ``"thesis"``: section 2.3.4 on the thesis's segment (pointcog.segment.THESIS), step by step in
+  :func:`_thesis`: covariance of the hand segment, eigenvectors v0, v1, v2 (decreasing eigenvalues).
+  Along v1, between the two outermost planes holding data, N1 equidistant planes (separation
+  delta_v1 = extent / (N1 + 1), interior planes only); a point is in a plane's neighbourhood when
+  its distance is below delta_v1 / sigma1; the densest neighbourhood is H1. The same along v2
+  inside H1 with N2, sigma2 gives H2, the pointing part; v_pd is the principal axis of H2, its
+  end chosen by the thesis's human-centre rule (below). Where the text allows more than one
+  reading, :class:`ThesisReading` (``DirectionConfig.thesis``) switches it; the default is the
+  text's reading, and where the text is silent the one Figures 2.6-2.7 support
+  (benchmarks/thesis_ablation.py measures every alternative).
 - ``"pca"``: the principal axis v0 of the whole hand segment.
 - ``"arm-axis"`` (ours): the segment continues out of the hand box into the wrist and
   forearm (HandSegment.arm_points); the direction is from the centroid of those arm points
@@ -92,6 +96,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -104,8 +109,51 @@ METHODS = ("thesis", "pca", "arm-axis", "finger", "finger+")
 
 
 @dataclass(frozen=True)
+class ThesisReading:
+    """How method "thesis" reads what section 2.3.4 leaves open (:func:`_thesis`); the defaults are the text's.
+
+    planes: where a search's N planes lie between the two outermost planes holding data: "interior" (N planes
+    strictly between them, delta = extent / (N + 1): Figure 2.6, "Planes Passing Through Hand") or "span"
+    (the two outermost planes among the N, delta = extent / (N - 1); N = 1: the middle plane).
+    width: "distance" (the text: a point is in a plane's neighbourhood when its distance to it is below
+    delta / sigma) or "slab" (the neighbourhood is a slab delta / sigma wide: distance below delta / (2 sigma)).
+    search: "sequential" (the text: the v2 planes are searched among H1's points, "considering now the set of
+    points H1") or "independent" (both searches on the whole segment, H2 the intersection of the two densest
+    neighbourhoods, as Figure 2.6's "intersection (blue points) of these neighborhoods" could be read).
+    axis: "principal" (the text: "the orientation of these points", H2's principal axis) or "offset" (from the
+    hand centre to H2's centroid: where the pointing part sits in the hand).
+    sign: which end of the line points: "human" (the text, "We used human detection": the end whose vector from
+    the hand centre makes a positive angle with the vector from the human centre to the hand centre), "part"
+    (the end towards H2 from the hand centre), "arm" (away from the forearm, HandSegment.arm_points; "human"
+    with fewer than ``min_arm_points``) or "extent" (the end where the segment reaches further from the hand
+    centre: the finger sticks out; the text's fallback without a human centre).
+    """
+
+    planes: Literal["interior", "span"] = "interior"
+    width: Literal["distance", "slab"] = "distance"
+    search: Literal["sequential", "independent"] = "sequential"
+    axis: Literal["principal", "offset"] = "principal"
+    sign: Literal["human", "part", "arm", "extent"] = "human"
+
+    def __post_init__(self) -> None:
+        for name, allowed in _THESIS_CHOICES.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"ThesisReading.{name} must be one of {allowed}, got {getattr(self, name)!r}")
+
+
+_THESIS_CHOICES: dict[str, tuple[str, ...]] = {"planes": ("interior", "span"), "width": ("distance", "slab"),
+                                              "search": ("sequential", "independent"), "axis": ("principal", "offset"),
+                                              "sign": ("human", "part", "arm", "extent")}
+
+
+@dataclass(frozen=True)
 class DirectionConfig:
     """Table 2.2 defaults for the thesis method (n1, sigma1, n2, sigma2); the rest is ours.
+
+    n1 = 3, n2 = 2 as Table 2.2 gives them. Table 2.8's caption orders its rows "(N2, sigma2), (N1, sigma1)",
+    which would make its first row (3,2),(2,2) N2 = 3, N1 = 2; but that row is Table 2.7's result with "the
+    parameter settings ... as given in Table 2.2", so the caption's order is read as a slip (the ablation runs
+    both). thesis: the readings of section 2.3.4 that the text leaves open (:class:`ThesisReading`).
 
     finger_length: how far behind the fingertip (m, along the rough axis) points count as the
     pointing part for "tip-line". tip_share: share of the points, outermost along the axis,
@@ -121,6 +169,7 @@ class DirectionConfig:
     sigma1: float = 2.0
     n2: int = 2
     sigma2: float = 2.0
+    thesis: ThesisReading = ThesisReading()
     finger_length: float = 0.08
     tip_share: float = 0.03
     irls_iters: int = 5
@@ -221,17 +270,30 @@ def _axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return c, vals[order], vecs[:, order]
 
 
-def _densest_plane(points: np.ndarray, normal: np.ndarray, n: int, sigma: float) -> np.ndarray:
-    """Boolean mask of the densest of n equidistant planes (normal ``normal``) between the outermost ones."""
-    s = points @ normal
+def _plane_offsets(s: np.ndarray, n: int, planes: str) -> tuple[np.ndarray, float]:
+    """Offsets along the normal of a search's n equidistant planes and their separation delta (ThesisReading.planes)."""
     lo, hi = float(s.min()), float(s.max())
-    if hi - lo <= 0:
-        return np.ones(len(points), dtype=bool)
+    if planes == "span":
+        if n == 1:
+            return np.array([0.5 * (lo + hi)]), hi - lo
+        delta = (hi - lo) / (n - 1)
+        return lo + delta * np.arange(n), delta
     delta = (hi - lo) / (n + 1)
-    planes = lo + delta * np.arange(1, n + 1)
-    near = np.abs(s[None, :] - planes[:, None]) < delta / sigma
-    best = int(np.argmax(near.sum(axis=1)))
-    return near[best]
+    return lo + delta * np.arange(1, n + 1), delta
+
+
+def _densest_plane(points: np.ndarray, normal: np.ndarray, n: int, sigma: float, planes: str = "interior",
+                   width: str = "distance") -> np.ndarray:
+    """Boolean mask of the neighbourhood of the densest of n equidistant planes (normal ``normal``) between the two
+    outermost planes holding data ("the plane with the largest neighborhood cardinality"; a tie goes to the first
+    along ``normal``). A point is in a plane's neighbourhood when its distance is below delta / sigma ("distance",
+    the text) or delta / (2 sigma) ("slab"); planes: ThesisReading.planes."""
+    s = points @ normal
+    if float(s.max() - s.min()) <= 0:
+        return np.ones(len(points), dtype=bool)
+    at, delta = _plane_offsets(s, n, planes)
+    near = np.abs(s[None, :] - at[:, None]) < (delta / sigma if width == "distance" else 0.5 * delta / sigma)
+    return near[int(np.argmax(near.sum(axis=1)))]
 
 
 def _principal(points: np.ndarray) -> np.ndarray | None:
@@ -264,7 +326,13 @@ def _irls_line(points: np.ndarray, weights0: np.ndarray | None, iters: int, scal
 
 
 def _sign(direction: np.ndarray, points: np.ndarray, human: np.ndarray | None) -> np.ndarray:
-    """Orient ``direction`` by the thesis rule (module docstring)."""
+    """Orient ``direction`` by the thesis rule (section 2.3.4, last paragraph: "If the vector from hand center to
+    one end of the line makes a positive angle with the vector from human center to hand center, then the
+    corresponding end of the line is taken as pointing side"). The hand centre is the segment's centroid, the
+    line's ends are its outermost points along ``direction``; of the two ends the one whose vector has the larger
+    component along (hand centre - human centre) is taken, which is the end with the positive one, and still an
+    answer where the line passes beside the hand centre and both (or neither) are positive. Without a human
+    centre: the end that sticks out further from the hand centre (the finger)."""
     c = points.mean(axis=0)
     s = (points - c) @ direction
     ends = (c + s.max() * direction, c + s.min() * direction)
@@ -278,15 +346,66 @@ def _sign(direction: np.ndarray, points: np.ndarray, human: np.ndarray | None) -
 # --------------------------------------------------------------------------- methods
 
 
-def _thesis(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig) -> tuple[np.ndarray, np.ndarray] | None:
+def _thesis(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
+            arm: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+    """Section 2.3.4 on the hand segment ``points``; (v_pd, H2). Each step, and what it reads (cfg.thesis):
+
+    1. Hand segment: the caller's (2.3.3; pointcog.segment.THESIS by default), every point of it, unweighted.
+    2. Covariance: "the covariance matrix Sigma is constructed" of the segment's 3D points (about their centroid);
+       v0, v1, v2 its eigenvectors by decreasing eigenvalue ("|lambda0| > |lambda1| > |lambda2|").
+    3. Planes normal to v1: N1 equidistant planes between "the two outermost planes in the v1 direction containing
+       hand segment data", the point set H1 the densest neighbourhood (:func:`_densest_plane`; reading.planes,
+       reading.width). Interior planes by default: Figure 2.6's planes pass through the hand.
+    4. Planes normal to v2 (the segment's v2): "the process is repeated for the v2 direction - considering now the
+       set of points H1", between H1's own outermost planes (reading.search). H2 with fewer than 3 points: H1,
+       then the whole segment, stand in (no pointing part to read).
+    5. v_pd: "The orientation of these points", H2's principal axis (reading.axis).
+    6. Sign: "We used human detection to solve this issue" (:func:`_sign`; reading.sign, :func:`_thesis_sign`).
+    7. o_pd: "selected randomly from H2"; :func:`run` takes, as for every method, the H2 point furthest along
+       v_pd: a point of H2 (the line is the same), deterministic, at the fingertip end where target selection's
+       Algorithm 1 ("two outermost hand points in the pointing direction") starts.
+    """
+    r = cfg.thesis
     _, _, vecs = _axes(points)
-    h1 = points[_densest_plane(points, vecs[:, 1], cfg.n1, cfg.sigma1)]
-    h2 = h1[_densest_plane(h1, vecs[:, 2], cfg.n2, cfg.sigma2)] if len(h1) >= 2 else h1
+    m1 = _densest_plane(points, vecs[:, 1], cfg.n1, cfg.sigma1, r.planes, r.width)
+    h1 = points[m1]
+    if r.search == "independent":
+        h2 = points[m1 & _densest_plane(points, vecs[:, 2], cfg.n2, cfg.sigma2, r.planes, r.width)]
+    else:
+        h2 = h1[_densest_plane(h1, vecs[:, 2], cfg.n2, cfg.sigma2, r.planes, r.width)] if len(h1) >= 2 else h1
     part = h2 if len(h2) >= 3 else (h1 if len(h1) >= 3 else points)
     d = _principal(part)
+    if r.axis == "offset":
+        off = part.mean(axis=0) - points.mean(axis=0)
+        d = off / np.linalg.norm(off) if np.linalg.norm(off) > 1e-9 else d
     if d is None:
         return None
-    return _sign(d, points, human), part
+    return _thesis_sign(d, points, part, human, arm, r.sign, cfg.min_arm_points), part
+
+
+def _thesis_sign(d: np.ndarray, points: np.ndarray, part: np.ndarray, human: np.ndarray | None,
+                 arm: np.ndarray | None, rule: str, min_arm: int) -> np.ndarray:
+    """``d`` or ``-d`` by ThesisReading.sign: "human" (the thesis, :func:`_sign`), "part" (towards H2's centroid from
+    the hand centre), "arm" (away from the arm points' centroid; "human" with fewer than ``min_arm``) or "extent"
+    (the end the segment reaches further along). A reference vector of (nearly) zero length falls back to "human"."""
+    c = points.mean(axis=0)
+    if rule == "extent":
+        return _sign(d, points, None)
+    if rule == "part":
+        ref = part.mean(axis=0) - c
+    elif rule == "arm" and arm is not None and len(arm) >= max(min_arm, 1):
+        ref = c - arm.mean(axis=0)
+    else:
+        return _sign(d, points, human)
+    if float(np.linalg.norm(ref)) <= 1e-9:
+        return _sign(d, points, human)
+    return d if float(d @ ref) >= 0 else -d
+
+
+def _segment_arm(segment: HandSegment) -> np.ndarray:
+    """The segment's finite arm points (in front of the camera), (n, 3)."""
+    arm = np.asarray(getattr(segment, "arm_points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
+    return arm[np.all(np.isfinite(arm), axis=1) & (arm[:, 2] > 0)]
 
 
 def _pca(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig) -> tuple[np.ndarray, np.ndarray] | None:
@@ -655,7 +774,7 @@ def _run(segment: HandSegment, human: np.ndarray | None, cfg: DirectionConfig) -
         else:
             out = (_arm_axis if m == "arm-axis" else _finger)(pts, human, cfg, arm)
     else:
-        out = _IMPL[m](pts, human, cfg)
+        out = _thesis(pts, human, cfg, _segment_arm(segment)) if m == "thesis" else _IMPL[m](pts, human, cfg)
     if out is None:
         return _fail("no principal direction in the pointing part", m)
     d, part = out

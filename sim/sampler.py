@@ -456,7 +456,7 @@ def _presets() -> dict[str, SamplerConfig]:
 
     # what the thesis recorded (section 2.4.3, Table 2.6): every frame a pointing hand ("point": a fist and the
     # index finger; "point-thumb-out": the thumb to the side, section 2.3.4), the bands' ranges in the mix
-    # 41:169:77, users in front of the robot (section 2.3.2: facing it within 60 deg), the finger not always
+    # 41:169:77, users in front of the robot as in section 2.3.2's recordings (facing it within 60 deg), the finger not always
     # parallel to the arm (the default wrist deviation, up to 20 deg each way), the depth stored through 8-bit
     # JPEGs ("kinect-8bit"); the skinned Anny person (the thesis's users were people) in the realistic look.
     # `pointcog dataset` takes the profile and the band order from its own --profile and --bands (README).
@@ -500,6 +500,12 @@ def scene_seed(seed: int, index: int, retry: int = 0) -> int:
     return int(stream(seed, *_scene_key(index, retry), "seed").integers(0, 2**62))
 
 
+def draw_band(rng: np.random.Generator, cfg: SamplerConfig) -> str:
+    """One band of ``cfg.bands`` by ``cfg.band_weights`` (None: equal), one draw of ``rng``."""
+    weights = np.ones(len(cfg.bands)) if cfg.band_weights is None else np.asarray(cfg.band_weights, float)
+    return cfg.bands[int(rng.choice(len(cfg.bands), p=weights / weights.sum()))]
+
+
 def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(), band: str | None = None,
                  retry: int = 0) -> Scene:
     """Scene ``index`` of data set ``seed``: valid, the hand in ``band`` (None: drawn from ``config``) and in view.
@@ -511,8 +517,7 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
     cfg = config
     key = _scene_key(index, retry)
     rng = stream(seed, *key, "draws")
-    weights = np.ones(len(cfg.bands)) if cfg.band_weights is None else np.asarray(cfg.band_weights, float)
-    drawn_band = cfg.bands[int(rng.choice(len(cfg.bands), p=weights / weights.sum()))]
+    drawn_band = draw_band(rng, cfg)
     if band is None:
         band = drawn_band
     elif band not in BANDS:
