@@ -86,6 +86,17 @@ def test_same_seeds_same_bytes_in_another_process_with_two_workers(tiny: Path, s
     assert r.returncode == 0 and json.loads(r.stdout)["rendered_shards"] == 0, r.stderr
 
 
+def test_spawned_workers_same_bytes(tiny: Path, scenes: Path, tmp_path: Path) -> None:
+    """This process has rendered (the reference), so its workers are spawned and get the spec pickled."""
+    from sim.dataset import _can_fork
+
+    assert not _can_fork()
+    out = tmp_path / "spawned"
+    generate_scene_set(SceneSetSpec(read_scene_files([scenes]), seeds=(1, 2), views=2, shard_scenes=2), out, workers=2,
+                       progress=False)
+    assert _manifest(out) == _manifest(tiny)
+
+
 def test_other_seeds_other_frames(tiny: Path, scenes: Path, tmp_path: Path) -> None:
     out = tmp_path / "s13"
     generate_scene_set(SceneSetSpec(read_scene_files([scenes]), seeds=(1, 3), views=2, shard_scenes=2), out, progress=False)
@@ -152,6 +163,9 @@ def test_spec_refuses_repeated_seeds_and_bad_views(scenes: Path) -> None:
         SceneSetSpec(files, seeds=(1, 1))
     with pytest.raises(SceneSetError, match="views must be >= 1"):
         SceneSetSpec(files, views=0)
+    assert SceneSetSpec(files, profile="clean").scene(1).sensor.profile == "clean"
+    assert SceneSetSpec(files).scene(1).sensor.profile == "kinect"  # the file's own
+    assert SceneSetSpec(files).scene(0).seed == 303 and SceneSetSpec(files, seeds=(4,)).scene(0).seed != 303
 
 
 def test_eval_commands_run_on_a_scene_set(tiny: Path, capsys) -> None:
