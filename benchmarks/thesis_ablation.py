@@ -11,7 +11,10 @@ direction method, from ``pointcog.evaluation.eval_direction`` (each method on it
   order and in its caption's order);
 - the hand segment: ours (pointcog.segment.OURS) instead of the thesis's, the true hand pixels (instance mask);
 - the depth: the same scenes stored with another sensor profile (``--profile-data NAME=DIR,...``);
-- the oracle sign on the true hand pixels: what the geometry can do at best.
+- the oracle sign on the true hand pixels: what the geometry can do at best;
+- the defaults split by where the finger points (towards the camera or across; steeper than 30 deg down or not),
+  and how often the sign rule would turn the TRUE direction backwards (it needs the pointing within 90 deg of
+  hand centre - human centre, which points up and out of the torso while a finger at a floor object points down).
 
 Every row also gives the mean over the estimates under 30 deg: Table 2.7's caption says "average accuracy for
 30 deg", and its 14.34 deg fits that mean of its own shares (27.8/66.6/87.1 %: 14.2 deg with the errors spread
@@ -54,7 +57,7 @@ class Row:
     name: str
     change: str
     segment: str = "thesis"  # "thesis", "ours" or "mask"
-    human: str = "box"  # "box" (the pipeline's human_center) or "mask" (the person's 3D centroid, true mask)
+    human: str = "box"  # "box" (the pipeline's human_center), "points" (box_points_centre) or "mask" (true mask)
     config: DirectionConfig = DirectionConfig(method="thesis")
     oracle_sign: bool = False
     data: str = ""  # "" = the main dataset; else a --profile-data name
@@ -74,6 +77,8 @@ def rows(profiles: tuple[str, ...]) -> list[Row]:
     for sign in ("part", "arm", "extent"):
         out.append(Row(f"sign={sign}", f"ThesisReading.sign={sign!r}", config=_reading(sign=sign)))
     out.append(Row("sign=oracle", "the truth's sign (the axis error alone)", oracle_sign=True))
+    out.append(Row("human=box-points", "human centre = the centroid of the human box's points within 0.3 m of its "
+                   "median depth (a human segment), not the box centre", human="points"))
     out.append(Row("human=mask-centroid", "human centre = the person's 3D centroid (true mask), not the box centre",
                    human="mask"))
     out.append(Row("planes=span", "ThesisReading.planes='span' (end planes included)", config=_reading(planes="span")))
@@ -93,6 +98,8 @@ def rows(profiles: tuple[str, ...]) -> list[Row]:
                    oracle_sign=True))
     for p in profiles:
         out.append(Row(f"depth={p}", f"the same scenes with the {p!r} sensor profile", data=p))
+        out.append(Row(f"depth={p}+sign=arm", f"the {p!r} profile and ThesisReading.sign='arm'", data=p,
+                       config=_reading(sign="arm")))
         out.append(Row(f"depth={p}+oracle", f"the {p!r} profile and the truth's sign", data=p, oracle_sign=True))
     return out
 
@@ -125,12 +132,30 @@ def mask_human_centre(s: Any) -> np.ndarray | None:
     return np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], axis=1).mean(axis=0)
 
 
+def box_points_centre(s: Any, slab: float = 0.3) -> np.ndarray | None:
+    """The centroid of the human box's 3D points within ``slab`` m of the depth the pipeline's human centre uses
+    (the median of the box's central half): the person's points rather than the box's centre pixel."""
+    c = direction_stage.human_center(s.frame, s.truth.human_box)
+    if c is None:
+        return None
+    h, w = s.frame.depth.shape
+    x0, y0, x1, y1 = segment_stage.box_pixels(s.truth.human_box, h, w)
+    z = s.frame.depth[y0:y1, x0:x1]
+    v, u = np.nonzero(np.isfinite(z) & (z > 0) & (np.abs(z - c[2]) < slab))
+    if len(v) < 10:
+        return c
+    k = s.frame.intrinsics
+    zz = z[v, u].astype(np.float64)
+    return np.stack([(u + x0 - k.cx) / k.fx * zz, (v + y0 - k.cy) / k.fy * zz, zz], axis=1).mean(axis=0)
+
+
 def _frame_errors(s: Any, table: list[Row]) -> dict[str, float | None]:
     """Every row's error on one sample (rows on other data are left out)."""
     t = s.truth
     segs: dict[str, HandSegment] = {"thesis": segment_stage.run(s.frame, t.hand_box, THESIS)}
     centres: dict[str, Callable[[], np.ndarray | None]] = {
-        "box": lambda: direction_stage.human_center(s.frame, t.human_box), "mask": lambda: mask_human_centre(s)}
+        "box": lambda: direction_stage.human_center(s.frame, t.human_box), "mask": lambda: mask_human_centre(s),
+        "points": lambda: box_points_centre(s)}
     got: dict[str, np.ndarray | None] = {}
     out: dict[str, float | None] = {}
     for r in table:
@@ -165,11 +190,39 @@ def _towards_camera(s: Any) -> bool:
     return float(np.asarray(r.direction, float) @ to_cam) > 0.5
 
 
+def _depression_deg(s: Any) -> float:
+    """How far the true pointing direction points below the horizontal (world frame, z up), degrees."""
+    d = np.asarray(s.truth.ray_world.direction, float)
+    return math.degrees(math.asin(float(np.clip(-d[2] / np.linalg.norm(d), -1, 1))))
+
+
+def _rule_wrong(s: Any) -> dict[str, bool | None]:
+    """Would the thesis's sign rule turn the TRUE direction backwards? (true direction . (hand centre - human
+    centre) < 0), with the box-centre human centre and with the person's centroid (true mask)."""
+    t = s.truth
+    seg = segment_stage.run(s.frame, t.hand_box, THESIS)
+    if not seg.found:
+        return {"box": None, "points": None, "mask": None}
+    c, d = seg.points.mean(axis=0), np.asarray(t.ray_camera.direction, float)
+    out: dict[str, bool | None] = {}
+    for name, h in (("box", direction_stage.human_center(s.frame, t.human_box)), ("points", box_points_centre(s)),
+                    ("mask", mask_human_centre(s))):
+        out[name] = None if h is None else bool(float(d @ (c - h)) < 0)
+    return out
+
+
+def _split(name: str, errors: list[float | None], bands: list[str | None], keep: list[bool]) -> tuple[str, dict[str, Any]]:
+    return name, _summary([e for e, k in zip(errors, keep) if k], [b for b, k in zip(bands, keep) if k])
+
+
 def ablate(samples: dict[str, list[Any]], table: list[Row]) -> dict[str, Any]:
-    """Each row's summary and its mean's change from the first row (same data)."""
+    """Each row's summary and its mean's change from the first row (same data), then the first row split by where
+    the finger points, and how often the sign rule would turn the true direction backwards."""
     per: dict[str, list[float | None]] = {r.name: [] for r in table}
     bands: dict[str, list[str | None]] = {}
     towards: list[bool] = []
+    steep: list[bool] = []
+    wrong: list[dict[str, bool | None]] = []
     for name, ss in samples.items():
         mine = [r for r in table if r.data == name]
         bands[name] = [s.truth.band for s in ss]
@@ -178,6 +231,8 @@ def ablate(samples: dict[str, list[Any]], table: list[Row]) -> dict[str, Any]:
                 per[k].append(v)
             if name == "":
                 towards.append(_towards_camera(s))
+                steep.append(_depression_deg(s) >= 30.0)
+                wrong.append(_rule_wrong(s))
     out: dict[str, Any] = {}
     base = None
     for r in table:
@@ -186,12 +241,23 @@ def ablate(samples: dict[str, list[Any]], table: list[Row]) -> dict[str, Any]:
         summ["change"] = r.change
         summ["delta_mean_deg"] = None if summ["mean_deg"] is None else round(summ["mean_deg"] - base, 3)
         out[r.name] = summ
-    first = per[table[0].name]
-    out["thesis, pointing towards the camera"] = _summary([e for e, t in zip(first, towards) if t],
-                                                          [b for b, t in zip(bands[""], towards) if t])
-    out["thesis, pointing across the view"] = _summary([e for e, t in zip(first, towards) if not t],
-                                                       [b for b, t in zip(bands[""], towards) if not t])
-    return out
+    first, b0 = per[table[0].name], bands[""]
+    for name, keep in (("thesis, towards the camera", towards), ("thesis, across the view", [not t for t in towards]),
+                       ("thesis, >= 30 deg downwards", steep), ("thesis, < 30 deg downwards", [not t for t in steep])):
+        k, v = _split(name, first, b0, keep)
+        out[k] = v
+    rule: dict[str, Any] = {}
+    for centre in ("box", "points", "mask"):
+        rule[centre] = {b: _share([w[centre] for w, bb in zip(wrong, b0) if bb == b]) for b in BANDS}
+        rule[centre]["all"] = _share([w[centre] for w in wrong])
+        rule[centre][">=30deg down"] = _share([w[centre] for w, st in zip(wrong, steep) if st])
+        rule[centre]["<30deg down"] = _share([w[centre] for w, st in zip(wrong, steep) if not st])
+    return {"rows": out, "sign_rule_on_the_true_direction": rule}
+
+
+def _share(flags: list[bool | None]) -> float | None:
+    got = [f for f in flags if f is not None]
+    return round(sum(got) / len(got), 4) if got else None
 
 
 def _pct(v: float | None) -> str:
@@ -215,11 +281,17 @@ def print_table(table27: dict[str, Any], ablation: dict[str, Any], n: int) -> No
           "'average accuracy for 30 deg'; back = share over 90 deg)")
     print(f"{'row':<28} {'mean':>6} {'delta':>6} {'mean<30':>7} {'<10':>5} {'<20':>5} {'<30':>5} {'back':>5} | " +
           " ".join(f"{b:>6}" for b in BANDS))
-    for name, e in ablation.items():
+    for name, e in ablation["rows"].items():
         delta = e.get("delta_mean_deg")
         print(f"{name:<28} {_deg(e['mean_deg'])} {_deg(delta) if delta is not None else '      '} "
               f"{_deg(e['mean_under_30_deg']):>7} {_pct(e['under_10'])} {_pct(e['under_20'])} {_pct(e['under_30'])} "
               f"{_pct(e['backwards'])} | " + " ".join(_deg(e["bands"][b]["mean_deg"]) for b in BANDS) + f"  (n={e['n']})")
+    print()
+    print("The thesis's sign rule applied to the TRUE direction: share of frames it turns backwards")
+    for centre, r in ablation["sign_rule_on_the_true_direction"].items():
+        what = {"box": "human box centre (the pipeline's)", "points": "human box's points (0.3 m slab)",
+                "mask": "person's centroid (true mask)"}[centre]
+        print(f"  {what:<34} " + "  ".join(f"{k} {_pct(v)}" for k, v in r.items()))
 
 
 def _methods() -> tuple[str, ...]:
