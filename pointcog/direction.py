@@ -126,7 +126,7 @@ class ThesisReading:
     the hand centre makes a positive angle with the vector from the human centre to the hand centre), "part"
     (the end towards H2 from the hand centre), "arm" (away from the forearm, HandSegment.arm_points; "human"
     with fewer than ``min_arm_points``) or "extent" (the end where the segment reaches further from the hand
-    centre: the finger sticks out; the text's fallback without a human centre).
+    centre: the finger sticks out; what "human" does without a human centre, which the text does not cover).
     """
 
     planes: Literal["interior", "span"] = "interior"
