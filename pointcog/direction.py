@@ -79,6 +79,15 @@ Methods (``DirectionConfig.method``):
   only the finger still shows its fist in colour (6.70 -> 6.24; a handful of frames, each flipped
   back from 100-170 deg).
 
+- ``"learned"`` (ours): a small network on two RGB-D views of the hand (fingers; hand, wrist and forearm)
+  from a virtual camera turned onto the hand box, giving a unit direction and a von Mises-Fisher
+  concentration (pointcog.direction_net; model ``direction.onnx``, trained by ``pointcog train direction``).
+- ``"fused"`` (ours): ``"learned"`` and ``"finger+"`` combined by their concentrations (the product of the
+  two vMF densities; the geometry's concentration per depth band and the gate past which the net stands
+  alone are fitted with the model).
+- ``"landmarks"`` (optional, the realism extra): MediaPipe Hands' index finger, MCP to tip, lifted with depth
+  (pointcog.realism.landmark_direction), the published landmark baseline; not in METHODS (run when asked).
+
 Sign (all methods but arm-axis and finger, thesis rule): the end of the line is the pointing side when the vector
 from the hand centre to that end makes a positive dot product (angle below 90 deg) with the
 vector from the human centre to the hand centre. Without a human centre, the end that sticks
@@ -105,7 +114,11 @@ from pointcog.segment import HandSegment, box_pixels
 from pointcog.stage import StageResult, Stopwatch
 from pointcog.types import Ray, RGBDFrame
 
-METHODS = ("thesis", "pca", "arm-axis", "finger", "finger+")
+METHODS = ("thesis", "pca", "arm-axis", "finger", "finger+", "learned", "fused")
+#: Methods that run the shipped direction net (pointcog.direction_net; model "direction").
+LEARNED = ("learned", "fused")
+#: Optional methods, run only when asked for: "landmarks" needs the realism extra (mediapipe).
+EXTRA_METHODS = ("landmarks",)
 
 
 @dataclass(frozen=True)
@@ -212,10 +225,14 @@ class DirectionConfig:
     skin_sign_min: float = 0.03
     skin_sign_cos: float = -0.5
     tilt_bias_z2: float = 0.2
+    #: "learned" / "fused": the models folder holding direction.onnx (None: the shipped one), and the angle
+    #: past which "fused" keeps the net's answer alone (None: the value fitted with the model).
+    models: str | None = None
+    fuse_gate_deg: float | None = None
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS + ("tip-line",):
-            raise ValueError(f"DirectionConfig.method must be one of {METHODS}, got {self.method!r}")
+        if self.method not in METHODS + EXTRA_METHODS + ("tip-line",):
+            raise ValueError(f"DirectionConfig.method must be one of {METHODS + EXTRA_METHODS}, got {self.method!r}")
         if self.n1 < 1 or self.n2 < 1 or self.sigma1 <= 0 or self.sigma2 <= 0:
             raise ValueError("DirectionConfig needs n1, n2 >= 1 and sigma1, sigma2 > 0")
 
@@ -736,6 +753,45 @@ def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: Directio
 _IMPL = {"thesis": _thesis, "pca": _pca, "tip-line": _tip_line}
 
 
+def _geometry(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, segment: HandSegment) -> np.ndarray | None:
+    """The "finger+" direction (the geometry that "fused" weighs against the net)."""
+    arm = np.asarray(getattr(segment, "arm_points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
+    arm = arm[np.all(np.isfinite(arm), axis=1) & (arm[:, 2] > 0)]
+    out = (_finger_plus(pts, human, cfg, arm, segment) if len(pts) == len(segment.points)
+           else _finger(pts, human, cfg, arm, pca_ends=True))
+    return None if out is None else _untilt(out[0], pts, cfg) / np.linalg.norm(out[0])
+
+
+def _landmarks(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
+               segment: HandSegment) -> tuple[np.ndarray, np.ndarray] | str:
+    """"landmarks": MediaPipe Hands' index finger, MCP -> tip, lifted with depth (pointcog.realism)."""
+    from pointcog import realism
+
+    if segment.rgb is None or segment.depth is None or segment.intrinsics is None or segment.box is None:
+        return "the landmark direction needs the frame's colour and depth images (HandSegment.rgb, depth, box)"
+    d, why = realism.landmark_direction(realism.shared_landmarker(), segment.rgb, segment.depth, segment.intrinsics,
+                                        segment.box)
+    return why if d is None else (d, pts)
+
+
+def _learned(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
+             segment: HandSegment) -> tuple[np.ndarray, np.ndarray] | str:
+    """"learned" / "fused" (pointcog.direction_net): the net on the views of the hand box, fused with the
+    geometry for "fused"; a reason string when the segment carries no images to look at."""
+    from pointcog import direction_net
+
+    if segment.rgb is None or segment.depth is None or segment.intrinsics is None or segment.box is None:
+        return "the learned direction needs the frame's colour and depth images (HandSegment.rgb, depth, box)"
+    net = direction_net.shared(cfg.models)
+    z_hand = float(np.median(pts[:, 2]))
+    d, kappa = net.predict(segment.rgb, segment.depth, segment.intrinsics, segment.box, z_hand)
+    if cfg.method == "fused":
+        geo = _geometry(pts, human, cfg, segment)
+        gate = cfg.fuse_gate_deg if cfg.fuse_gate_deg is not None else float(net.calibration.get("gate_deg", 30.0))
+        d = direction_net.fuse(d, kappa, geo, net.geometry_kappa(z_hand), gate)
+    return d, pts
+
+
 def run(segment: HandSegment, human_center: np.ndarray | None, config: DirectionConfig = DirectionConfig()) -> PointingDirection:
     """Pointing ray of a hand segment; found=False with a reason for a missing, tiny or degenerate segment."""
     with Stopwatch() as sw:
@@ -764,7 +820,11 @@ def _run(segment: HandSegment, human: np.ndarray | None, cfg: DirectionConfig) -
         return _fail("hand segment points are (nearly) all the same point", m)
     if vals[1] <= 1e-9 * vals[0]:
         return _fail("hand segment points are collinear: no hand geometry to read", m)
-    if m in ("arm-axis", "finger", "finger+"):
+    if m in LEARNED or m == "landmarks":
+        out = (_learned if m in LEARNED else _landmarks)(pts, human, cfg, segment)
+        if isinstance(out, str):
+            return _fail(out, m)
+    elif m in ("arm-axis", "finger", "finger+"):
         arm = np.asarray(getattr(segment, "arm_points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
         arm = arm[np.all(np.isfinite(arm), axis=1) & (arm[:, 2] > 0)]
         if m == "finger+":

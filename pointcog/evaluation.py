@@ -31,6 +31,7 @@ from pointcog import segment as segment_stage
 from pointcog import target as target_stage
 from pointcog.direction import DirectionConfig
 from pointcog.objects import ObjectsConfig
+from pointcog.pipeline import DEFAULT_DIRECTION
 from pointcog.segment import OURS, THESIS, SegmentConfig
 from pointcog.target import TargetConfig
 from pointcog.types import BANDS, Intrinsics, Ray
@@ -41,7 +42,7 @@ SWEEP = (((3, 2.0), (2, 2.0)), ((4, 3.0), (2, 2.0)), ((4, 3.0), (3, 3.0)))
 #: The hand segmentation each direction method runs on by default: the thesis's (Table 2.2, its
 #: size + nearness choice) for the thesis method and the PCA baseline, ours for ours.
 SEGMENT_FOR_METHOD = {"thesis": THESIS, "pca": THESIS, "tip-line": THESIS, "arm-axis": OURS, "finger": OURS,
-                      "finger+": OURS}
+                      "finger+": OURS, "learned": OURS, "fused": OURS}
 
 
 def segment_config_for(method: str) -> SegmentConfig:
@@ -174,7 +175,7 @@ def chose_target(candidate: Any, mask: np.ndarray, target_instance: int) -> bool
 
 
 def eval_target(samples: Iterable[Any], ray: str = "estimated", methods: Sequence[str] = target_stage.METHODS,
-                direction_method: str = "finger+", objects_config: ObjectsConfig = ObjectsConfig(),
+                direction_method: str | None = None, objects_config: ObjectsConfig = ObjectsConfig(),
                 segment_config: SegmentConfig | None = None, min_target_pixels: int = 200,
                 detector: Any = None) -> dict[str, Any]:
     """Success per target method (Tables 3.1-3.2) with the ``estimated`` or the ``truth`` ray; the hand and
@@ -188,6 +189,7 @@ def eval_target(samples: Iterable[Any], ray: str = "estimated", methods: Sequenc
     """
     if ray not in ("estimated", "truth"):
         raise ValueError(f"ray must be 'estimated' or 'truth', got {ray!r}")
+    direction_method = direction_method or DEFAULT_DIRECTION
     segment_config = segment_config or segment_config_for(direction_method)
     wins = {m: 0 for m in methods}
     n = 0

@@ -23,6 +23,7 @@ MODELS: dict[str, tuple[str, str]] = {
     "human": ("human.onnx", "pointcog train detector --data DIR --out assets/models"),
     "hand": ("hand.onnx", "pointcog train detector --data DIR --out assets/models"),
     "gesture": ("gesture.onnx", "pointcog train gesture --data DIR --out assets/models"),
+    "direction": ("direction.onnx", "pointcog train direction --data DIR[,DIR...] --out assets/models"),
     "hand_refine": ("hand_refine.onnx", "pointcog train refiner --data DIR --out assets/models"),
     "human_refine": ("human_refine.onnx", "pointcog train refiner --kind human --data DIR --out assets/models"),
 }

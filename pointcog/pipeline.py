@@ -28,6 +28,8 @@ from pointcog.types import Ray, RGBDFrame
 
 Box = tuple[float, float, float, float]
 
+#: The direction method of the default pipeline (and of ``eval target``'s estimated ray).
+DEFAULT_DIRECTION = "finger+"
 #: Stage names in order; keys of ``Perception.timings_ms``.
 STAGES = ("segment", "direction", "objects", "target")
 
@@ -38,7 +40,7 @@ class PipelineConfig:
     direction "finger+", target "ray-likelihood"); ``thesis()`` the thesis's."""
 
     segment: SegmentConfig = OURS
-    direction: DirectionConfig = DirectionConfig(method="finger+")
+    direction: DirectionConfig = DirectionConfig(method=DEFAULT_DIRECTION)
     objects: ObjectsConfig = ObjectsConfig()
     target: TargetConfig = TargetConfig(method="ray-likelihood")
 

@@ -481,6 +481,53 @@ class MediaPipeModels:
         self.close()
 
 
+class HandLandmarker:
+    """MediaPipe Hands alone, static-image mode (the "landmarks" direction method's model), made once."""
+
+    def __init__(self, min_detection_confidence: float = 0.5) -> None:
+        mp = load_mediapipe()
+        self._hands = mp.solutions.hands.Hands(static_image_mode=True, max_num_hands=2, model_complexity=1,
+                                               min_detection_confidence=min_detection_confidence)
+
+    def hands(self, rgb: np.ndarray) -> tuple[np.ndarray, ...]:
+        rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
+        scale = np.array([rgb.shape[1], rgb.shape[0]], np.float64)
+        return tuple(_pixels(lm, scale) for lm in (self._hands.process(rgb).multi_hand_landmarks or ()))
+
+
+def landmark_direction(landmarker: HandLandmarker, rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics,
+                       box: Box, zoom: float = ZOOM) -> tuple[np.ndarray | None, str]:
+    """The published-style landmark baseline: MediaPipe Hands on the frame magnified ``zoom`` times about the
+    hand box (the box is known, as for every direction method; 1 = the whole frame), the hand whose landmark
+    box matches the box best (IoU >= HAND_IOU), its index MCP -> tip lifted with depth (:func:`lift`). Returns
+    (unit direction in the camera frame, "") or (None, why not)."""
+    if zoom > 1.0:
+        big, origin = zoom_frame(rgb, box, zoom)
+        hands = [lm / zoom + np.asarray(origin) for lm in landmarker.hands(big)]
+    else:
+        hands = list(landmarker.hands(rgb))
+    w, h = intrinsics.width, intrinsics.height
+    ious = [box_iou(landmark_box(lm, w, h), box) for lm in hands]
+    if not ious or max(ious) < HAND_IOU:
+        return None, "MediaPipe Hands found no hand in the hand box"
+    mcp, tip = lift(hands[int(np.argmax(ious))][[INDEX_MCP, INDEX_TIP]], depth, intrinsics)
+    d = tip - mcp
+    if not np.all(np.isfinite(d)) or np.linalg.norm(d) < 1e-4:
+        return None, "no depth under the index finger's landmarks"
+    return d / np.linalg.norm(d), ""
+
+
+_LANDMARKER: HandLandmarker | None = None
+
+
+def shared_landmarker() -> HandLandmarker:
+    """One HandLandmarker per process (RealismUnavailable without mediapipe)."""
+    global _LANDMARKER
+    if _LANDMARKER is None:
+        _LANDMARKER = HandLandmarker()
+    return _LANDMARKER
+
+
 def measure_frame(out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsics: Intrinsics, truth: GroundTruth,
                   mask: np.ndarray) -> FrameRealism:
     """Score MediaPipe's landmarks on one frame against its truth (pure: no mediapipe call; the shrunk and
@@ -599,7 +646,7 @@ def format_report(report: RealismReport, source: str = "") -> str:
 
 __all__ = [
     "HAND_IOU", "INSTALL_HINT", "camera_point", "LIFT_HALF", "MEDIAPIPE_VERSION", "POSE_IOU", "SHRINK_SCALES", "SIZE_BINS",
-    "DirectionStats", "FrameRealism", "best_hand_iou", "hand_side", "off_edge", "shrink_box", "shrink_frame",
+    "DirectionStats", "FrameRealism", "HandLandmarker", "landmark_direction", "shared_landmarker", "best_hand_iou", "hand_side", "off_edge", "shrink_box", "shrink_frame",
     "size_label", "size_response", "whole_head_in_view", "ZOOM", "found_zoomed", "zoom_box", "zoom_frame",
     "MediaPipeModels", "MediaPipeOutput", "RealismReport", "RealismUnavailable", "Share", "angle_deg", "box_iou",
     "evaluate", "format_report", "head_in_view", "head_pixel", "image_angle_deg", "landmark_box", "lift", "load_mediapipe",

@@ -136,9 +136,12 @@ def _pipeline_bench(scenes_dir: Path, repeats: int = 7) -> dict[str, Any]:
     from sim.simulation import Simulation
 
     frames = []
+    stock_ms: list[float] = []
     for name in ("demo", "close", "mid", "far", "cluttered"):
         with Simulation(load_scene(scenes_dir / f"{name}.yaml")) as sim:
             frames.append(sim.render())
+            if name == "demo":
+                stock_ms = _stock_render_ms(sim, repeats)
     detector, gesture, pipeline = Detector.load(threads=1), GestureClassifier.load(threads=1), Pipeline()
     stages: dict[str, list[float]] = {}
     for f in frames:
@@ -154,9 +157,51 @@ def _pipeline_bench(scenes_dir: Path, repeats: int = 7) -> dict[str, Any]:
                 pts = np.asarray(p.target_object.points) @ T[:3, :3].T + T[:3, 3]
                 stages.setdefault("descriptor", []).append(descriptor.run(pts, up=np.array([0.0, 0.0, 1.0])).ms)
     stage_ms = {k: round(statistics.median(v), 3) for k, v in stages.items()}
+    geometry = round(sum(stage_ms.get(k, 0.0) for k in ("segment", "direction", "objects", "target")), 3)
+    stock = statistics.median(stock_ms)
     return {"frames": len(frames), "repeats": repeats, "stage_ms": stage_ms,
-            "total_ms": round(sum(stage_ms.values()), 3),
-            "geometry_ms": round(sum(stage_ms.get(k, 0.0) for k in ("segment", "direction", "objects", "target")), 3)}
+            "total_ms": round(sum(stage_ms.values()), 3), "geometry_ms": geometry,
+            "stock_render_ms": round(stock, 3), "geometry_vs_stock_render": round(geometry / stock, 3),
+            "direction_ms": _direction_method_ms(frames, repeats)}
+
+
+def _stock_render_ms(sim: Any, repeats: int) -> list[float]:
+    """Stock pyrender's render of the simulation's scene from its camera (the bench's reference)."""
+    from sim.render import reference_pyrender
+
+    stock = reference_pyrender(sim.scene.sensor.width, sim.scene.sensor.height)
+    stock_scene = sim.renderer.copy_scene(sim.robot.T_world_camera())
+    out = []
+    for i in range(repeats + 2):
+        t0 = time.perf_counter()
+        stock.render(stock_scene)
+        if i >= 2:  # two warm-up renders
+            out.append((time.perf_counter() - t0) * 1e3)
+    return out
+
+
+def _direction_method_ms(frames: list[Any], repeats: int) -> dict[str, float]:
+    """Median direction-stage time of each method on the frames' hand segments (true boxes), and of the
+    direction net alone (its two views and the onnxruntime call, one thread)."""
+    import numpy as np
+
+    from pointcog import direction, direction_net, segment
+
+    out: dict[str, list[float]] = {}
+    net = direction_net.shared()
+    for f in frames:
+        seg = segment.run(f.frame, f.truth.hand_box)
+        if not seg.found:
+            continue
+        centre = direction.human_center(f.frame, f.truth.human_box)
+        z = float(np.median(seg.points[:, 2]))
+        for _ in range(repeats):
+            for m in ("finger+", "learned", "fused"):
+                out.setdefault(m, []).append(direction.run(seg, centre, direction.DirectionConfig(method=m)).ms)
+            t0 = time.perf_counter()
+            net.predict(f.frame.rgb, f.frame.depth, f.frame.intrinsics, seg.box, z)
+            out.setdefault("net", []).append((time.perf_counter() - t0) * 1e3)
+    return {k: round(statistics.median(v), 3) for k, v in out.items()}
 
 
 def _render_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[str, Any]:

@@ -197,7 +197,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if "pipeline" in results:
         pl = results["pipeline"]
         print(f"pipeline on {pl['frames']} scene frames (medians): " + ", ".join(f"{k} {v:.1f} ms" for k, v in pl["stage_ms"].items())
-              + f"; geometry chain {pl['geometry_ms']:.1f} ms, total {pl['total_ms']:.1f} ms")
+              + f"; geometry chain {pl['geometry_ms']:.1f} ms, total {pl['total_ms']:.1f} ms; stock pyrender's render of the "
+              f"demo scene {pl['stock_render_ms']:.1f} ms (geometry chain / stock render {pl['geometry_vs_stock_render']:.2f})")
+        print("direction stage by method (ms, medians): " + ", ".join(f"{k} {v:.2f}" for k, v in pl["direction_ms"].items())
+              + " (net: the direction net's two views and its onnxruntime call, one thread)")
     if "env" in results:
         e, m = results["env"], results["env"]["memory"]
         print(f"env PointAndLearn-v0 (on {results['machine']['cores_used']} core(s)): {e['steps_per_s_320']:.1f} steps/s at 320x240, "
@@ -312,7 +315,13 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             print(f"pointcog eval: {exc}", file=sys.stderr)
             return 2
     if args.what == "direction":
-        methods = tuple(args.method) if args.method else None
+        methods = tuple(m for arg in args.method for m in arg.split(",") if m) if args.method else None
+        known = evaluation.direction_stage.METHODS + evaluation.direction_stage.EXTRA_METHODS
+        unknown = [m for m in methods or () if m not in known]
+        if unknown:
+            print(f"pointcog eval direction: unknown --method {', '.join(unknown)} (choose from {', '.join(known)})",
+                  file=sys.stderr)
+            return 2
         summary, records = evaluation.eval_direction(samples, methods or evaluation.direction_stage.METHODS, sweep=args.sweep,
                                                      detector=detector)
         if args.failures:
@@ -324,13 +333,15 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         else:
             _print_direction_table(summary)
         return 0
-    results = [evaluation.eval_target(samples, ray=r, detector=detector)
+    direction_method = args.method[0] if args.method else None
+    results = [evaluation.eval_target(samples, ray=r, detector=detector, direction_method=direction_method)
                for r in (("estimated", "truth") if args.ray == "both" else (args.ray,))]
     if args.json:
         print(json.dumps(results[0] if len(results) == 1 else {"runs": results}, indent=1, sort_keys=True))
     else:
         for res in results:
-            print(f"target selection with the {res['ray']} ray ({res['boxes']} boxes) on {res['n']} pointing frames whose target is visible "
+            how = f" of {res['direction_method']}" if res["direction_method"] else ""
+            print(f"target selection with the {res['ray']} ray{how} ({res['boxes']} boxes) on {res['n']} pointing frames whose target is visible "
                   f"({res['target_not_visible']} left out: target under {res['min_target_pixels']} px; "
                   f"no ray: {res['no_ray']}, no candidates: {res['no_candidates']}); thesis Tables 3.1-3.2 layout")
             for m, e in res["methods"].items():
@@ -421,7 +432,7 @@ def _gain_range(text: str) -> tuple[float, float]:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    """pointcog train detector|refiner|gesture: torch on the CPU, ONNX out, manifest.json updated."""
+    """pointcog train detector|refiner|gesture|direction: torch on the CPU, ONNX out, manifest.json updated."""
     import time
 
     try:
@@ -448,6 +459,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
                                                      threads=args.threads, lr=args.lr or 3e-3, models_dir=args.models,
                                                      skin=args.skin_gain, kind=args.kind,
                                                      side=args.refine_input, init=args.init)}
+    elif args.what == "direction":
+        from pointcog.train.direction import train as train_direction
+
+        info = {"direction": train_direction(args.data, str(out), epochs=args.epochs or 30, seed=args.seed, threads=args.threads,
+                                             lr=args.lr or 3e-3, variants=args.variants, calibration=args.calibration)}
     else:
         from pointcog.train.gesture import train as train_gesture
 
@@ -460,6 +476,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
     cmd += f" --kind {args.kind}" if args.what == "refiner" and args.kind != "hand" else ""
     cmd += f" --refine-input {args.refine_input}" if args.what == "refiner" and args.refine_input != 64 else ""
     cmd += f" --threads {args.threads}" if args.threads != 1 else ""
+    if args.what == "direction":
+        cmd += (f" --variants {args.variants}" if args.variants != 4 else "") + (
+            f" --calibration {args.calibration}" if args.calibration else "")
     if args.what == "detector" and args.only != "human":
         cmd += f" --hand-input {args.hand_input} --hand-window {args.hand_window}"
         cmd += f" --hand-head {args.hand_head}" if args.hand_head != "conv" else ""
@@ -473,7 +492,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
     entries = {}
     for name, meta in info.items():
         e = models.entry(name, out / models.MODELS[name][0])
+        calibration = meta.pop("calibration", None)
         e["training"] = {**meta, "command": cmd}
+        if calibration is not None:
+            e["calibration"] = calibration
         entries[name] = e
     models.update_manifest(out, {"models": entries})
     print(f"trained {', '.join(info)} in {time.perf_counter() - t0:.0f} s; wrote {', '.join(e['file'] for e in entries.values())} "
@@ -573,7 +595,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default=None, choices=("train", "val", "test"), help="only this split (default: all)")
     p.add_argument("--boxes", default="truth", choices=("truth", "detector"),
                    help="direction, target: hand/human boxes from the ground truth (isolates the later stages) or from the shipped detector")
-    p.add_argument("--method", action="append", help="direction method(s) to compare (default: all)")
+    p.add_argument("--method", action="append", help="direction method(s) to compare, repeated or comma-separated "
+                   "(default: all but the optional 'landmarks', which needs the realism extra)")
     p.add_argument("--sweep", action="store_true", help="direction: add the thesis parameter sweep (Table 2.8)")
     p.add_argument("--ray", default="both", choices=("estimated", "truth", "both"), help="target: which ray")
     p.add_argument("--failures", default=None, help="direction: write overlays of the worst frames here")
@@ -598,10 +621,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("train", help="train the detector, its hand box refiner or the gesture classifier (needs the train extra: torch)")
-    p.add_argument("what", choices=("detector", "refiner", "gesture"))
-    p.add_argument("--data", required=True, help="a dataset folder from `pointcog dataset` (its train split is used)")
+    p.add_argument("what", choices=("detector", "refiner", "gesture", "direction"))
+    p.add_argument("--data", required=True, help="a dataset folder from `pointcog dataset` (its train split is used); "
+                   "direction: several, comma-separated")
+    p.add_argument("--calibration", default=None, help="direction: dataset folder(s) on which the net's and the geometry's "
+                   "concentrations and the fusion gate are fitted (default: the val split of --data)")
+    p.add_argument("--variants", type=int, default=4, help="direction: jittered views per training frame (default 4)")
     p.add_argument("--out", default=str(REPO_ROOT / "assets" / "models"), help="model folder (manifest.json is updated)")
-    p.add_argument("--epochs", type=int, default=None, help="epochs (default: detector 14, refiner 12, gesture 40)")
+    p.add_argument("--epochs", type=int, default=None, help="epochs (default: detector 14, refiner 12, gesture 40, direction 30)")
     p.add_argument("--seed", type=int, default=0, help="seed of weights, data order and augmentation")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--only", choices=("human", "hand"), default=None, help="detector: train one of its two nets")

@@ -258,3 +258,30 @@ def warm_start(net: nn.Module, folder: str, name: str, example: torch.Tensor, lo
         log(f"[{name}] warm start from {onnx_file} (folded BatchNorms, kept frozen)")
         return True
     raise FileNotFoundError(f"--init {folder}: neither {pt.name} nor {onnx_file.name} is there")
+
+
+def view_trunk(cin: int, widths: tuple[int, ...]) -> nn.Sequential:
+    """One view's encoder for DirectionNet: conv stem, depthwise-separable stages to stride 16 (4x4 from 64)."""
+    w1, w2, w3, w4 = widths
+    return nn.Sequential(conv_bn(cin, w1, 2), dws(w1, w2, 2), dws(w2, w2), dws(w2, w3, 2), dws(w3, w3), dws(w3, w4, 2),
+                         dws(w4, w4), conv_bn(w4, 32, 1, 1))
+
+
+class DirectionNet(nn.Module):
+    """Two hand views (fine and context, 5 x 64 x 64 each, stacked as 10 channels) -> [direction (3), log kappa]:
+    one trunk per view, their 4x4 maps kept whole (where the finger lies is the answer), two linear layers."""
+
+    def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96), cin: int = 5) -> None:
+        super().__init__()
+        self.cin = cin
+        self.fine = view_trunk(cin, widths)
+        self.context = view_trunk(cin, widths)
+        self.head = nn.Sequential(nn.Linear(2 * 32 * 16, 128), nn.ReLU(inplace=True), nn.Linear(128, 4))
+        with torch.no_grad():
+            self.head[-1].bias.zero_()
+            self.head[-1].bias[3] = 2.0  # kappa e^2 ~ 7 at the start
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        f = torch.flatten(self.fine(x[:, : self.cin]), 1)
+        c = torch.flatten(self.context(x[:, self.cin:]), 1)
+        return self.head(torch.cat([f, c], dim=1))

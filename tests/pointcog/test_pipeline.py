@@ -64,9 +64,9 @@ def test_summary_figures_are_exact():
 def test_eval_direction_and_target_on_rendered_frames(make_sim, scenes_dir):
     samples = [_sample(make_sim(scenes_dir / f"{n}.yaml"), i) for i, n in enumerate(("demo", "mid", "far"))]
     summary, records = evaluation.eval_direction(samples, sweep=True)
-    assert summary["n"] == 3 and set(summary["methods"]) == {"thesis", "pca", "arm-axis", "finger", "finger+"}
+    assert summary["n"] == 3 and set(summary["methods"]) == {"thesis", "pca", "arm-axis", "finger", "finger+", "learned", "fused"}
     assert len(summary["sweep"]) == 3
-    for m in ("arm-axis", "finger", "finger+"):
+    for m in ("arm-axis", "finger", "finger+", "learned", "fused"):
         ours = summary["methods"][m]
         assert ours["failures"] == 0 and ours["mean_deg"] < 15 and ours["under_30"] == 1.0
         assert sum(b["n"] for b in ours["bands"].values()) == 3

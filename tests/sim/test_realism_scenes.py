@@ -117,3 +117,26 @@ def test_eval_realism_command_on_a_small_dataset(tmp_path, capsys):
     assert main(["eval", "realism", "--data", str(tmp_path / "d"), "--limit", "1"]) == 0
     assert "realism: MediaPipe 0.10.14" in capsys.readouterr().out
     assert main(["eval", "realism", "--data", str(tmp_path / "missing")]) == 2
+
+
+def test_landmarks_direction_method_on_the_shipped_scenes():
+    """Direction method "landmarks" (MediaPipe Hands magnified about the hand box, index MCP -> tip lifted with
+    depth): a unit ray wherever it finds the hand, a reason where it does not, and in at least one of the
+    close/mid/far scenes within 30 deg of the truth (the published landmark baselines sit near 28 deg)."""
+    from pointcog import direction, segment
+    from pointcog.direction import DirectionConfig
+    from sim.scene import load_scene
+    from sim.simulation import Simulation
+
+    errors = []
+    for name in ("close", "mid", "far"):
+        with Simulation(load_scene(SCENES / f"{name}.yaml")) as sim:
+            f = sim.render()
+        seg = segment.run(f.frame, f.truth.hand_box)
+        r = direction.run(seg, direction.human_center(f.frame, f.truth.human_box), DirectionConfig(method="landmarks"))
+        if r.found:
+            assert abs(np.linalg.norm(r.ray.direction) - 1) < 1e-9
+            errors.append(float(np.degrees(np.arccos(np.clip(r.ray.direction @ f.truth.ray_camera.direction, -1, 1)))))
+        else:
+            assert "MediaPipe" in r.reason or "depth" in r.reason
+    assert errors and min(errors) < 30.0, errors
