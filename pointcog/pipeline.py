@@ -29,7 +29,7 @@ from pointcog.types import Ray, RGBDFrame
 Box = tuple[float, float, float, float]
 
 #: The direction method of the default pipeline (and of ``eval target``'s estimated ray).
-DEFAULT_DIRECTION = "finger+"
+DEFAULT_DIRECTION = "fused"
 #: Stage names in order; keys of ``Perception.timings_ms``.
 STAGES = ("segment", "direction", "objects", "target")
 
@@ -37,7 +37,7 @@ STAGES = ("segment", "direction", "objects", "target")
 @dataclass(frozen=True)
 class PipelineConfig:
     """One config per stage. The default uses our best methods (hand segment choice "ours",
-    direction "finger+", target "ray-likelihood"); ``thesis()`` the thesis's."""
+    direction "fused", target "ray-likelihood"); ``thesis()`` the thesis's."""
 
     segment: SegmentConfig = OURS
     direction: DirectionConfig = DirectionConfig(method=DEFAULT_DIRECTION)

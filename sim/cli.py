@@ -98,13 +98,20 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     bands = tuple(b.strip() for b in (args.bands or "close,mid,far").split(",") if b.strip())
     try:
         spec = DatasetSpec(scenes=args.scenes, seed=args.seed or 0, bands=bands, views=args.views, shard_scenes=args.shard_scenes,
-                           profile=args.profile or "kinect", sampler=args.sampler)
+                           profile=args.profile or _preset_profile(args.sampler), sampler=args.sampler)
         result = generate(spec, args.out, workers=args.workers, resume=args.resume, backend=args.backend,
                           ray_address=args.ray_address, progress=not args.quiet)
     except DatasetSpecError as exc:
         print(f"pointcog dataset: {exc}", file=sys.stderr)
         return 2
     return _print_dataset_result(args, result)
+
+
+def _preset_profile(sampler: str) -> str:
+    """The sensor profile a sampler preset asks for ("thesis": kinect-8bit; the others: kinect)."""
+    from sim.sampler import SAMPLER_PRESETS
+
+    return SAMPLER_PRESETS[sampler].profile
 
 
 def _cmd_dataset_from_scenes(args: argparse.Namespace) -> int:
@@ -563,7 +570,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: start a local one)")
     p.add_argument("--shard-scenes", type=int, default=4, help="scenes per shard (part of the dataset's definition)")
     p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit", "kinect-look"), default=None,
-                   help="sensor profile (default kinect; --from-scenes: each scene's own)")
+                   help="sensor profile (default: the sampler preset's, kinect but for thesis's kinect-8bit; --from-scenes: each scene's own)")
     p.add_argument("--sampler", choices=("default", "people", "people-train", "people-train-clutter", "people-train-shades",
                                          "people-held-out", "mannequin", "realistic", "train", "train-clutter", "train-shades",
                                          "held-out", "thesis"),

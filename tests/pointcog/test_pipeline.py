@@ -82,7 +82,7 @@ def test_each_direction_method_has_its_segmentation():
     assert evaluation.segment_config_for("finger") is segment.OURS
     assert evaluation.segment_config_for("arm-axis") is segment.OURS
     from pointcog.pipeline import PipelineConfig
-    assert PipelineConfig().segment is segment.OURS and PipelineConfig().direction.method == "finger+"
+    assert PipelineConfig().segment is segment.OURS and PipelineConfig().direction.method == "fused"
     assert PipelineConfig.thesis().segment is segment.THESIS
 
 

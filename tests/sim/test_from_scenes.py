@@ -18,7 +18,7 @@ from sim.dataset import verify
 from sim.scene import load_scene
 from sim.scene_sets import SceneSetError, SceneSetSpec, generate_scene_set, read_scene_files
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 BENCH = REPO / "scenes" / "benchmarks"
 CLI = [sys.executable, "-c", "import sys; from sim.cli import main; sys.exit(main())"]
 SMALL = "sensor: {width: 160, height: 120}\n"
