@@ -123,10 +123,16 @@ class HumanPose:
     keypoints: dict[str, np.ndarray]
     index_direction: np.ndarray
     ray: Ray | None
-    hand_points: np.ndarray
+    # the gesturing hand's surface points (world frame), or what computes them on first use (a skinned body)
+    hand_source: np.ndarray | Callable[[], np.ndarray] = field(repr=False, compare=False)
     # a skinned body's posed meshes (world frame), built on first use: the sampler poses people for its
     # visibility tests and never renders most of them; None for rigid parts
     mesh_source: Callable[[], tuple[VisualPart, ...]] | None = field(default=None, repr=False, compare=False)
+
+    @functools.cached_property
+    def hand_points(self) -> np.ndarray:
+        """The gesturing hand's surface points (world frame)."""
+        return self.hand_source() if callable(self.hand_source) else self.hand_source
 
     @functools.cached_property
     def meshes(self) -> tuple[VisualPart, ...]:

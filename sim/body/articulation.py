@@ -11,6 +11,7 @@ takes; axes are taken in the rest frame and carried by the parent's rotation.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -27,6 +28,12 @@ LEFT = np.array([1.0, 0.0, 0.0])
 def rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation by ``angle`` (radians) about the unit ``axis``."""
     return rodrigues(axis, np.array([angle]))[0]
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """``a`` made read-only (a cached array handed to many callers)."""
+    a.setflags(write=False)
+    return a
 
 
 def signed_angle(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> float:
@@ -65,6 +72,13 @@ class Skeleton:
         self.idx = rig.bone_index
         self.heads = rest.heads
         self.tip_vertex = {side: self._tip_vertex(side) for side in ("R", "L")}
+        # Rest-geometry constants and joint rotations, worked out once per body: the sampler poses a
+        # person several times a scene with the same hand shapes and the same few pronation angles.
+        self._normal = {side: _frozen(self._palm_normal(side)) for side in ("R", "L")}
+        self._radial = {side: _frozen(self._radial_of(side)) for side in ("R", "L")}
+        self._arm_axes = {side: self._arm_axes_of(side) for side in ("R", "L")}
+        self._hands: dict[tuple[str, bytes, bytes], tuple[tuple[int, np.ndarray], ...]] = {}
+        self._turns: dict[tuple[str, str, float], np.ndarray] = {}
 
     def head(self, name: str) -> np.ndarray:
         return self.heads[self.idx[name]]
@@ -74,17 +88,41 @@ class Skeleton:
 
     # ----- hand geometry at rest ------------------------------------------------------------------
     def palm_normal(self, side: str) -> np.ndarray:
-        """Out of the palm (rest): -s (middle - wrist) x (index MCP - little MCP), s = +1 right, -1 left."""
+        """Out of the palm (rest): -s (middle - wrist) x (index MCP - little MCP), s = +1 right, -1 left (read-only)."""
+        return self._normal[side]
+
+    def radial(self, side: str) -> np.ndarray:
+        """Across the palm towards the thumb (rest), orthogonal to the palm normal (read-only)."""
+        return self._radial[side]
+
+    def _palm_normal(self, side: str) -> np.ndarray:
         s = 1.0 if side == "R" else -1.0
         W, M = self.head(f"wrist.{side}"), self.head(f"finger3-1.{side}")
         radial = self.head(f"finger2-1.{side}") - self.head(f"finger5-1.{side}")
         return unit(-s * np.cross(M - W, radial))
 
-    def radial(self, side: str) -> np.ndarray:
-        """Across the palm towards the thumb (rest), orthogonal to the palm normal."""
-        n = self.palm_normal(side)
+    def _radial_of(self, side: str) -> np.ndarray:
+        n = self._palm_normal(side)
         r = self.head(f"finger2-1.{side}") - self.head(f"finger5-1.{side}")
         return unit(r - (r @ n) * n)
+
+    def _arm_axes_of(self, side: str) -> dict[str, Any]:
+        """The rest arm's joint axes (:meth:`arm_rotations`): forearm, elbow axis and angle, the wrist's two axes."""
+        S, E, Wr = (self.head(f"{b}.{side}") for b in ("upperarm01", "lowerarm01", "wrist"))
+        u, f = unit(E - S), unit(Wr - E)
+        n, r = self.palm_normal(side), self.radial(side)
+        d = unit(self.head(f"finger3-1.{side}") - Wr)
+        return {"forearm": _frozen(f), "elbow": _frozen(unit(np.cross(u, f))),
+                "straight": math.acos(float(np.clip(u @ f, -1, 1))),
+                "deviation": _frozen(unit(np.cross(d, r))), "flexion": _frozen(unit(np.cross(d, n)))}
+
+    def _turn(self, side: str, axis: str, angle: float) -> np.ndarray:
+        """``rotation`` about one of the arm's rest axes (:meth:`_arm_axes_of`), kept per (axis, angle) (read-only)."""
+        key = (side, axis, angle)
+        R = self._turns.get(key)
+        if R is None:
+            R = self._turns[key] = _frozen(rotation(self._arm_axes[side][axis], angle))
+        return R
 
     def _tip_vertex(self, side: str) -> int:
         """The index fingertip: the vertex of the distal phalanx that reaches furthest along it."""
@@ -102,8 +140,20 @@ class Skeleton:
     # ----- joint rotations (axes from the rest geometry; a parent's rotation carries them) ------
     def hand_rotations(self, L: np.ndarray, side: str, shape: HandShape) -> None:
         """Set the finger and thumb joints of one hand for ``shape`` (absolute finger angles)."""
+        key = (side, shape.fingers.tobytes(), shape.thumb.tobytes())
+        rows = self._hands.get(key)
+        if rows is None:
+            out = np.zeros_like(L)
+            bones = self._hand_rotations(out, side, shape)
+            rows = self._hands[key] = tuple((b, _frozen(out[b].copy())) for b in bones)
+        for b, R in rows:
+            L[b] = R
+
+    def _hand_rotations(self, L: np.ndarray, side: str, shape: HandShape) -> list[int]:
+        """:meth:`hand_rotations` worked out: sets the joints in L, returns their bone indices."""
         n = self.palm_normal(side)
         s = 1.0 if side == "R" else -1.0
+        set_bones: list[int] = []
         for k, num in enumerate(FINGER_NUMBERS.values()):
             names = [f"metacarpal{num - 1}.{side}"] + [f"finger{num}-{j}.{side}" for j in (1, 2, 3)]
             pts = [self.head(b) for b in names]
@@ -116,27 +166,27 @@ class Skeleton:
                 if j == 0:  # MCP spread about the palm normal, + towards the thumb
                     R = rotation(n, -s * spread) @ R
                 L[self.idx[bone]] = R
+                set_bones.append(self.idx[bone])
         t_abd, t_flex, t_mcp, t_ip = np.radians(shape.thumb)
         names = [f"finger1-{j}.{side}" for j in (1, 2, 3)]
         along = unit(self.head(f"finger3-1.{side}") - self.head(f"wrist.{side}"))
         L[self.idx[names[0]]] = rotation(n, -s * t_abd) @ rotation(along, -s * t_flex)
+        set_bones.append(self.idx[names[0]])
         for bone, nxt, angle in ((names[1], names[2], t_mcp), (names[2], None, t_ip)):
             a = self.head(bone)
             b = self.head(nxt) if nxt else a + (a - self.head(names[1]))
             L[self.idx[bone]] = rotation(unit(np.cross(unit(b - a), n)), angle)
+            set_bones.append(self.idx[bone])
+        return set_bones
 
     def arm_rotations(self, L: np.ndarray, side: str, elbow: float, pron: float, wrist: tuple[float, float]) -> None:
         """Elbow flexion (radians from a straight arm), forearm pronation (split over the two forearm
         bones) and wrist flexion (+ towards the palm) and deviation (+ towards the thumb)."""
-        S, E, Wr = (self.head(f"{b}.{side}") for b in ("upperarm01", "lowerarm01", "wrist"))
-        u, f = unit(E - S), unit(Wr - E)
-        axis = unit(np.cross(u, f))
-        current = math.acos(float(np.clip(u @ f, -1, 1)))
-        L[self.idx[f"lowerarm01.{side}"]] = rotation(axis, elbow - current) @ rotation(f, pron / 2.0)
-        L[self.idx[f"lowerarm02.{side}"]] = rotation(f, pron / 2.0)
-        n, r = self.palm_normal(side), self.radial(side)
-        d = unit(self.head(f"finger3-1.{side}") - Wr)
-        L[self.idx[f"wrist.{side}"]] = rotation(unit(np.cross(d, r)), wrist[1]) @ rotation(unit(np.cross(d, n)), wrist[0])
+        turn = self._turn
+        twist = turn(side, "forearm", pron / 2.0)
+        L[self.idx[f"lowerarm01.{side}"]] = turn(side, "elbow", elbow - self._arm_axes[side]["straight"]) @ twist
+        L[self.idx[f"lowerarm02.{side}"]] = twist
+        L[self.idx[f"wrist.{side}"]] = turn(side, "deviation", wrist[1]) @ turn(side, "flexion", wrist[0])
 
     def head_rotations(self, L: np.ndarray, yaw: float, pitch: float) -> None:
         """Turn the head (yaw about up, then pitch down about the left axis), spread over the neck and head."""

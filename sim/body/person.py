@@ -24,12 +24,14 @@ import trimesh
 
 from pointcog.types import Ray
 from sim.body.appearance import Appearance, Dressed, dress
-from sim.body.articulation import HAND_SHAPES, UP, Skeleton, rotation
-from sim.body.rig import BodyRig, Phenotype, PosedBody, RestBody, load_rig
+from sim.body.articulation import HAND_SHAPES, UP, Skeleton, _frozen, rotation
+from sim.body.rig import BodyRig, Phenotype, RestBody, load_rig
 from sim.human import GESTURES, POINTING_GESTURES, HumanPose
 from sim.parts import VisualPart
 from sim.render import vertex_normals
 from sim.transforms import align, rodrigues, unit
+#: The arm joints that :meth:`AnnyHuman._arm_at_rest_like` sets (``{side}``: R or L).
+_ARM_JOINTS = ("upperarm01.{side}", "lowerarm01.{side}", "lowerarm02.{side}", "wrist.{side}")
 #: Anny's frame (z up, facing -y, left +x) to the body frame (x forward, y left, z up).
 ANNY_TO_BODY = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 _HEAD_CENTRE = np.array([0.0, 0.005, 0.09])  # the skull's centre from the head bone's head, Anny frame
@@ -84,6 +86,7 @@ class BodyParams:
         return replace(p, **overrides) if overrides else p
 
 
+@functools.lru_cache(maxsize=4)
 def _extreme_vertices(rig: BodyRig) -> tuple[int, int]:
     """(top of the head, lowest sole) vertex indices at Anny's default rest shape."""
     v = rig.rest(Phenotype()).vertices
@@ -165,10 +168,44 @@ class AnnyHuman:
         feet = np.isin(rig.face_region, [names.index("foot.L"), names.index("foot.R")])
         foot_v = np.unique(rig.faces[feet])
         self._sole_drop = float(self._clothed.vertices[foot_v, 2].min())  # lowest sole point, rest frame z
+        # What a pose computes that does not change between poses of this person (the sampler poses one
+        # person several times a scene): the legs, the arms' rest-like poses, the shoulder's position.
+        self._leg_pose: tuple[np.ndarray, np.ndarray, tuple[tuple[int, np.ndarray], ...]] | None = None
+        self._arm_poses: dict[tuple[str, str, bytes], tuple[tuple[int, np.ndarray], ...]] = {}
+        self._shoulders: dict[tuple[str, bytes, bytes], np.ndarray] = {}
+        self._chain_inputs = {s: self._bones_above(f"finger2-3.{s}", exclude=_ARM_JOINTS, side=s) for s in ("R", "L")}
+        self._shoulder_inputs = {s: self._bones_above(f"upperarm01.{s}", exclude=(), side=s, inclusive=False)
+                                 for s in ("R", "L")}
+        self._hand_vertices: dict[str, np.ndarray] = {}
+
+    def _bones_above(self, bone: str, exclude: tuple[str, ...], side: str, inclusive: bool = True) -> np.ndarray:
+        """Indices of ``bone`` (unless not ``inclusive``) and its ancestors, less the joints named in ``exclude``
+        (``{side}`` filled in): the local rotations a chain position depends on."""
+        rig = self.rig
+        skip = {rig.bone_index[name.format(side=side)] for name in exclude}
+        i = rig.bone_index[bone]
+        out = [i] if inclusive else []
+        while i > 0:
+            i = int(rig.bone_parents[i])
+            out.append(i)
+        return np.array(sorted(set(out) - skip), dtype=np.int64)
 
     # ----- placing ------------------------------------------------------------------------------
     def _legs(self, L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Stance and weight shift: (root translation, 4x4 Anny -> body transform)."""
+        """Stance and weight shift: sets the leg joints in ``L`` (a fresh :meth:`Skeleton.identity`) and
+        returns (root translation, 4x4 Anny -> body transform), both read-only; worked out once per person."""
+        if self._leg_pose is None:
+            work = self.skeleton.identity()
+            shift, A = self._solve_legs(work)
+            legs = [self.skeleton.idx[f"{b}.{s}"] for s in ("R", "L") for b in ("upperleg01", "foot")]
+            self._leg_pose = (_frozen(shift), _frozen(A), tuple((b, _frozen(work[b].copy())) for b in legs))
+        shift, A, rows = self._leg_pose
+        for b, R in rows:
+            L[b] = R
+        return shift, A
+
+    def _solve_legs(self, L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_legs` worked out on ``L``."""
         sk = self.skeleton
         shift = np.array([self.params.weight_shift, 0.0, 0.0])
         ankles = {s: sk.head(f"foot.{s}") for s in ("R", "L")}
@@ -205,7 +242,7 @@ class AnnyHuman:
     def _solve_point(self, L: np.ndarray, side: str, target: np.ndarray, elbow: float, wrist, shift) -> np.ndarray:
         """Shoulder rotation (Anny frame) putting ``target`` on the index's distal axis; sets the arm joints in L."""
         sk = self.skeleton
-        S = self.rig.forward_kinematics(self.rest, L, shift)[1][sk.idx[f"upperarm01.{side}"]]
+        S = self._shoulder(L, side, shift)
         D = target - S
         dist, d = float(np.linalg.norm(D)), unit(D)
         lat = np.array([-1.0 if side == "R" else 1.0, 0.0, 0.0])
@@ -243,8 +280,29 @@ class AnnyHuman:
         sk.arm_rotations(L, side, elbow, best[2], wrist)
         return best[1]
 
+    def _shoulder(self, L: np.ndarray, side: str, shift: np.ndarray) -> np.ndarray:
+        """The posed shoulder head (Anny frame): from the joints above it and the root translation, kept per those."""
+        key = (side, L[self._shoulder_inputs[side]].tobytes(), shift.tobytes())
+        S = self._shoulders.get(key)
+        if S is None:
+            S = self._shoulders[key] = _frozen(self.rig.forward_kinematics(self.rest, L, shift)[1][self.skeleton.idx[f"upperarm01.{side}"]])
+        return S
+
     def _arm_at_rest_like(self, L: np.ndarray, side: str, gesture: str) -> None:
-        """Non-pointing arms: the arm lowered along the body (relaxed) or raised for the hand gestures."""
+        """Non-pointing arms: the arm lowered along the body (relaxed) or raised for the hand gestures; kept per
+        (side, gesture, the joints the arm's chain hangs from and ends in: trunk, shoulder, hand)."""
+        key = (side, gesture, L[self._chain_inputs[side]].tobytes())
+        rows = self._arm_poses.get(key)
+        if rows is None:
+            work = L.copy()
+            self._solve_arm_at_rest_like(work, side, gesture)
+            joints = [self.skeleton.idx[name.format(side=side)] for name in _ARM_JOINTS]
+            rows = self._arm_poses[key] = tuple((b, _frozen(work[b].copy())) for b in joints)
+        for b, R in rows:
+            L[b] = R
+
+    def _solve_arm_at_rest_like(self, L: np.ndarray, side: str, gesture: str) -> None:
+        """:meth:`_arm_at_rest_like` worked out on ``L``."""
         sk = self.skeleton
         lat = np.array([-1.0 if side == "R" else 1.0, 0.0, 0.0])
         fwd = np.array([0.0, -1.0, 0.0])
@@ -312,32 +370,39 @@ class AnnyHuman:
             L[sk.idx[f"upperarm01.{side}"]] = self._solve_point(L, side, to_anny(target), math.radians(elbow_flex_deg), wrist, shift)
         else:
             self._arm_at_rest_like(L, side, gesture)
-        return self._result(rig.pose(self._clothed, L, shift), M, side, other, pointing)
+        return self._result(*rig.bones(self._clothed, L, shift), M, side, other, pointing)
 
-    def _result(self, posed: PosedBody, M: np.ndarray, side: str, other: str, pointing: bool) -> HumanPose:
-        sk, rig = self.skeleton, self.rig
+    def _result(self, G: np.ndarray, posed_heads: np.ndarray, T: np.ndarray, M: np.ndarray, side: str, other: str,
+                pointing: bool) -> HumanPose:
+        """The pose from the posed bones (:meth:`BodyRig.bones`); the skinned vertices (hand points, meshes)
+        are computed on first use, which the sampler's visibility tests never need."""
+        sk = self.skeleton
         R, t = M[:3, :3], M[:3, 3]
-        world = posed.vertices @ R.T + t
-        heads = posed.heads @ R.T + t
+        world = functools.cache(lambda: self.rig.skin(self._clothed.vertices, T) @ R.T + t)
+        heads = posed_heads @ R.T + t
         i = sk.idx
-        c = self._chain_of(posed.rotations, posed.heads, side)
+        c = self._chain_of(G, posed_heads, side)
         S = heads[i[f"upperarm01.{side}"]]
-        tip = R @ (c.tip + posed.heads[i[f"upperarm01.{side}"]]) + t
+        tip = R @ (c.tip + posed_heads[i[f"upperarm01.{side}"]]) + t
         direction = R @ c.direction
         eye = (heads[i["eye.R"]] + heads[i["eye.L"]]) / 2
-        hand_faces = rig.faces[self._hand_faces[side]]
-        hand_v = np.unique(hand_faces)
         mcp = heads[i[f"finger2-1.{side}"]]
         palm = (heads[i[f"wrist.{side}"]] + heads[i[f"finger3-1.{side}"]] + mcp + heads[i[f"finger5-1.{side}"]]) / 4
         keypoints = {
-            "head": heads[i["head"]] + R @ (posed.rotations[i["head"]] @ _HEAD_CENTRE), "eye": eye,
+            "head": heads[i["head"]] + R @ (G[i["head"]] @ _HEAD_CENTRE), "eye": eye,
             "neck": heads[i["neck01"]], "pelvis": heads[i["root"]], "shoulder": S, "elbow": heads[i[f"lowerarm01.{side}"]],
             "wrist": heads[i[f"wrist.{side}"]], "index_tip": tip, "index_base": mcp, "palm_center": palm,
             "other_wrist": heads[i[f"wrist.{other}"]],
         }
         ray = Ray(tip, direction) if pointing else None
-        return HumanPose({}, keypoints, direction / np.linalg.norm(direction), ray, world[hand_v],
-                         functools.partial(self._meshes, world))
+        return HumanPose({}, keypoints, direction / np.linalg.norm(direction), ray,
+                         lambda: world()[self._hand_vertex_index(side)], lambda: self._meshes(world()))
+
+    def _hand_vertex_index(self, side: str) -> np.ndarray:
+        """The vertices of one hand's faces (read-only, once per side)."""
+        if side not in self._hand_vertices:
+            self._hand_vertices[side] = _frozen(np.unique(self.rig.faces[self._hand_faces[side]]))
+        return self._hand_vertices[side]
 
     def _meshes(self, world: np.ndarray) -> tuple[VisualPart, ...]:
         """The posed body split into the instance groups: gesturing hand, other hand, the rest."""

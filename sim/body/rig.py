@@ -15,6 +15,7 @@ parameterisation takes, which is how the tests compare the two.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import zipfile
 from dataclasses import dataclass
@@ -31,6 +32,11 @@ _VARIATIONS: tuple[tuple[str, int], ...] = (
     ("proportions", 2), ("cupsize", 3), ("firmness", 3),
 )
 ADULT_AGE = (2.0 / 3.0, 1.0)
+#: Each variation's interpolation anchors (age from Anny's 'baby' -1/3); race is not interpolated.
+_ANCHORS: tuple[tuple[str, np.ndarray | None], ...] = tuple(
+    (name, None if name == "race" else np.linspace(-1.0 / 3.0, 1.0, n) if name == "age" else np.linspace(0.0, 1.0, n))
+    for name, n in _VARIATIONS)
+_RACE_MIX = np.full(3, 1.0 / 3.0)  # Anny's default: the three equally mixed
 _KEYS = ("vertices_base", "shape_map", "shape_offset", "shape_basis", "phen_mask", "phen_projection",
          "heads_template", "heads_blend", "orient_template", "orient_blend", "bone_parents", "bone_labels",
          "weights", "weight_bones", "faces")
@@ -81,11 +87,13 @@ class PosedBody:
 
 
 def _interpolation(value: float, anchors: np.ndarray) -> np.ndarray:
-    """Linear interpolation weights of ``value`` on increasing ``anchors`` (clamped), as Anny computes them."""
-    value = float(np.clip(value, anchors[0], anchors[-1]))
-    i = int(np.clip(np.searchsorted(anchors, value, side="left"), 1, len(anchors) - 1))
-    alpha = (value - anchors[i - 1]) / (anchors[i] - anchors[i - 1])
-    w = np.zeros(len(anchors))
+    """Linear interpolation weights of ``value`` on increasing ``anchors`` (clamped), as Anny computes them
+    (in Python floats: the same IEEE arithmetic as numpy's clip and searchsorted, without their call overhead)."""
+    points = anchors.tolist()
+    value = min(max(float(value), points[0]), points[-1])
+    i = min(max(bisect.bisect_left(points, value), 1), len(points) - 1)
+    alpha = (value - points[i - 1]) / (points[i] - points[i - 1])
+    w = np.zeros(len(points))
     w[i - 1], w[i] = 1.0 - alpha, alpha
     return w
 
@@ -120,6 +128,7 @@ class BodyRig:
         self.region_names: tuple[str, ...] = tuple(str(s) for s in a["region_names"]) if "region_names" in a else ()
         self.levels = _depth_levels(self.bone_parents)
         self.n_vertices = len(a["vertices_base"])
+        self._points: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
         self._check()
 
     def _check(self) -> None:
@@ -140,23 +149,50 @@ class BodyRig:
         """Anny's phenotype blendshape coefficients (its compact basis) for ``ph``."""
         values = {"gender": ph.gender, "age": ph.age, "muscle": ph.muscle, "weight": ph.weight, "height": ph.height,
                   "proportions": ph.proportions, "cupsize": 0.5, "firmness": 0.5}
-        parts = []
-        for name, n in _VARIATIONS:
-            if name == "race":
-                parts.append(np.full(3, 1.0 / 3.0))  # Anny's default: the three equally mixed
-                continue
-            anchors = np.linspace(-1.0 / 3.0, 1.0, n) if name == "age" else np.linspace(0.0, 1.0, n)
-            parts.append(_interpolation(values[name], anchors))
-        phens = np.concatenate(parts)
-        mask = self._a["phen_mask"].astype(np.float64)
-        weights = np.prod(phens[None, :] * mask + (1.0 - mask), axis=1)
+        phens = np.concatenate([_RACE_MIX if name == "race" else _interpolation(values[name], anchors)
+                                for name, anchors in _ANCHORS])
+        mask, keep = self._mask
+        weights = np.prod(phens[None, :] * mask + keep, axis=1)
         return weights @ self._a["phen_projection"]
 
     def rest_points(self, ph: Phenotype, index: np.ndarray) -> np.ndarray:
         """Rest positions of a few vertices only (cheap: for fitting a phenotype to a stature)."""
         a = self._a
-        z = self.coefficients(ph) @ a["shape_map"].astype(np.float64) - a["shape_offset"]
-        return a["vertices_base"][index].astype(np.float64) + np.einsum("r,rvi->vi", z, a["shape_basis"][:, index])
+        z = self.coefficients(ph) @ self._shape_map - a["shape_offset"]
+        base, basis = self._points_of(tuple(int(i) for i in np.asarray(index).ravel()))
+        return base + np.einsum("r,rvi->vi", z, basis)
+
+    @functools.cached_property
+    def _mask(self) -> tuple[np.ndarray, np.ndarray]:
+        """The phenotype mask as float64 and its complement (1 - mask), made once."""
+        mask = self._a["phen_mask"].astype(np.float64)
+        return mask, 1.0 - mask
+
+    @functools.cached_property
+    def _shape_map(self) -> np.ndarray:
+        return self._a["shape_map"].astype(np.float64)
+
+    @functools.cached_property
+    def _shape_basis(self) -> np.ndarray:
+        """The shape basis as a float64 (rank, 3V) matrix, cast once (the product casts it to float64 anyway)."""
+        basis = self._a["shape_basis"]
+        return basis.reshape(len(basis), -1).astype(np.float64)
+
+    @functools.cached_property
+    def _vertices_base(self) -> np.ndarray:
+        return self._a["vertices_base"].astype(np.float64)
+
+    def warm(self) -> None:
+        """Make the float64 copies :meth:`rest` uses now (before forking workers, so they share them)."""
+        _ = self._mask, self._shape_map, self._shape_basis, self._vertices_base
+
+    def _points_of(self, index: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """(base positions as float64, shape basis rows) of a few vertices, kept per index tuple."""
+        got = self._points.get(index)
+        if got is None:
+            a, ix = self._a, np.array(index, dtype=np.int64)
+            got = self._points[index] = (a["vertices_base"][ix].astype(np.float64), a["shape_basis"][:, ix])
+        return got
 
     def rest(self, ph: Phenotype) -> RestBody:
         return _rest(self, ph)
@@ -164,9 +200,8 @@ class BodyRig:
     def _rest(self, ph: Phenotype) -> RestBody:
         a = self._a
         c = self.coefficients(ph)
-        z = c @ a["shape_map"].astype(np.float64) - a["shape_offset"]
-        basis = a["shape_basis"]
-        vertices = a["vertices_base"].astype(np.float64) + (z @ basis.reshape(len(basis), -1)).reshape(-1, 3)
+        z = c @ self._shape_map - a["shape_offset"]
+        vertices = self._vertices_base + (z @ self._shape_basis).reshape(-1, 3)
         heads = a["heads_template"] + np.einsum("k,kbi->bi", c, a["heads_blend"])
         M = a["orient_template"] + np.einsum("k,kbij->bij", c, a["orient_blend"])
         return RestBody(vertices, heads, _special_procrustes(M))
@@ -174,6 +209,12 @@ class BodyRig:
     # ----- posing -------------------------------------------------------------------------------
     def pose(self, rest: RestBody, local: np.ndarray | None = None, root_translation=(0.0, 0.0, 0.0)) -> PosedBody:
         """Skin ``rest`` with per-bone world-axis rotations ``local`` (B,3,3; identity where None)."""
+        G, heads, T = self.bones(rest, local, root_translation)
+        return PosedBody(self.skin(rest.vertices, T), heads, G, T)
+
+    def bones(self, rest: RestBody, local: np.ndarray | None = None,
+              root_translation=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`pose` without the skinning: (G, posed heads, skinning transforms T)."""
         B = len(self.bone_labels)
         L = np.broadcast_to(np.eye(3), (B, 3, 3)) if local is None else np.asarray(local, dtype=np.float64)
         if L.shape != (B, 3, 3):
@@ -183,7 +224,7 @@ class BodyRig:
         T[:, :3, :3] = G
         T[:, :3, 3] = heads - np.einsum("bij,bj->bi", G, rest.heads)
         T[:, 3, 3] = 1.0
-        return PosedBody(self.skin(rest.vertices, T), heads, G, T)
+        return G, heads, T
 
     def forward_kinematics(self, rest: RestBody, L: np.ndarray, root_translation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(G, posed heads): rotations composed root to leaves, one batched product per depth level."""
