@@ -379,21 +379,30 @@ def shard_is_complete(out: Path, spec: ShardLayout, shard: int) -> bool:
 # --------------------------------------------------------------------------- backends
 
 
-def _preload() -> None:
+def _preload(spec: ShardLayout | None = None) -> None:
     """Import what rendering a shard needs and fill the pure caches every scene uses (the hands' solved
-    gesture shapes), so forked workers start with them: about 0.6 s of each worker's start-up. Makes no
-    GL context (pyrender and PyOpenGL are imported, EGL is not initialised)."""
+    gesture shapes; the Anny rig with its float64 shape basis and its topology's masks unless ``spec``
+    is a sampled set of mannequins), so forked workers start with them and share their memory. Makes
+    no GL context (pyrender and PyOpenGL are imported, EGL is not initialised)."""
     import cv2  # noqa: F401
 
     import sim.render  # before OpenGL: it sets PYOPENGL_PLATFORM
     import sim.sampler  # noqa: F401
     import sim.simulation  # noqa: F401
     import sim.world  # noqa: F401
+    from sim.body.appearance import _labels
+    from sim.body.person import _extreme_vertices, _topology
+    from sim.body.rig import load_rig
     from sim.hand import _shapes_for_side
 
     sim.render.import_pyrender()
     for side in (1.0, -1.0):
         _shapes_for_side(side)
+    if isinstance(spec, DatasetSpec) and sampler_config(spec).body != "anny":
+        return
+    rig = load_rig()
+    rig.warm()
+    _labels(rig), _topology(rig), _extreme_vertices(rig)
 
 
 def _can_fork() -> bool:
@@ -419,7 +428,7 @@ def _run_forked(spec: ShardLayout, shards: list[int], workers: int) -> Iterator[
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    _preload()
+    _preload(spec)
     missing = {s: len(spec.shard_scene_range(s)) for s in shards}
     got: dict[int, dict[str, bytes]] = {s: {} for s in shards}
     shard_of = {i: s for s in shards for i in spec.shard_scene_range(s)}

@@ -8,6 +8,7 @@ the body (applied before skinning, so they move with it).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -122,6 +123,36 @@ class Dressed:
     regions: np.ndarray
 
 
+@dataclass(frozen=True)
+class _Labels:
+    """A rig's per-vertex segmentation masks (by Anny's region name) and the arms' vertices per side:
+    the topology's part of :func:`dress`, the same for every person."""
+
+    is_label: dict[str, np.ndarray]
+    body: np.ndarray  # not head, hands, feet, eyes or mouth/eye cavities
+    on_arm: dict[str, np.ndarray]  # body vertices whose dominant bone is an upper or lower arm bone
+
+
+@functools.lru_cache(maxsize=4)
+def _labels(rig: BodyRig) -> _Labels:
+    label = _vertex_region_labels(rig)
+    names, idx = rig.region_names, rig.bone_index
+    is_label = {n: _frozen(label == names.index(n)) for n in names}
+    hands = is_label["hand.L"] | is_label["hand.R"]
+    feet = is_label["foot.L"] | is_label["foot.R"]
+    eyes = is_label["eye_front.L"] | is_label["eye_front.R"] | is_label["eye_back.L"] | is_label["eye_back.R"]
+    inner = is_label["mouth_cavity"] | is_label["tongue"] | is_label["eye_cavity.L"] | is_label["eye_cavity.R"]
+    body = _frozen(~(is_label["head"] | hands | feet | eyes | inner))
+    arm_bones = {s: {idx[f"{b}.{s}"] for b in ("upperarm01", "upperarm02", "lowerarm01", "lowerarm02")} for s in ("L", "R")}
+    on_arm = {s: _frozen(body & np.isin(rig.dominant_bone, list(arm_bones[s]))) for s in ("L", "R")}
+    return _Labels(is_label, body, on_arm)
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
 def _vertex_region_labels(rig: BodyRig) -> np.ndarray:
     """Anny's segmentation label of each vertex (a face's label spread to its corners; the last face wins,
     which only matters on boundaries)."""
@@ -166,14 +197,12 @@ def _pattern(g: Garment, points: np.ndarray, seed: int) -> np.ndarray:
 def dress(rig: BodyRig, rest: RestBody, look: Appearance) -> Dressed:
     """Colours, offsets and regions of every vertex of ``rest`` for ``look``."""
     V = rig.n_vertices
-    label = _vertex_region_labels(rig)
-    names = rig.region_names
-    bone = rig.dominant_bone
+    labels = _labels(rig)
     idx = rig.bone_index
     P = rest.vertices
     H = rest.heads
     region = np.full(V, REGIONS.index("skin"))
-    is_label = {n: label == names.index(n) for n in names}
+    is_label = labels.is_label
     head = is_label["head"]
     eye_r, eye_l = H[idx["eye.R"]], H[idx["eye.L"]]
     eye_z, eye_y = float((eye_r[2] + eye_l[2]) / 2), float((eye_r[1] + eye_l[1]) / 2)
@@ -206,15 +235,13 @@ def dress(rig: BodyRig, rest: RestBody, look: Appearance) -> Dressed:
     feet = is_label["foot.L"] | is_label["foot.R"]
     region[feet] = REGIONS.index("shoe")
     # Clothes, from where a vertex lies along its limb.
-    hands = is_label["hand.L"] | is_label["hand.R"]
-    body = ~(head | hands | feet | eyes | inner)
+    body = labels.body
     waist = float(H[idx["spine04"]][2] * 0.6 + H[idx["spine05"]][2] * 0.4)
     neck_z = float(H[idx["neck01"]][2]) - 0.01
-    arm_bones = {s: {idx[f"{b}.{s}"] for b in ("upperarm01", "upperarm02", "lowerarm01", "lowerarm02")} for s in ("L", "R")}
     arm = np.zeros(V, bool)
     sleeve = np.zeros(V, bool)
     for s in ("L", "R"):
-        on_arm = body & np.isin(bone, list(arm_bones[s]))
+        on_arm = labels.on_arm[s]
         arm |= on_arm
         S, E, W = H[idx[f"upperarm01.{s}"]], H[idx[f"lowerarm01.{s}"]], H[idx[f"wrist.{s}"]]
         t_upper, t_fore = _along(P, S, E), _along(P, E, W)

@@ -128,6 +128,38 @@ def phenotype_for_stature(rig: BodyRig, ph: Phenotype, metres: float, free_gende
 
 
 @dataclass(frozen=True)
+class _Topology:
+    """What a rig's mesh gives every person alike (read-only arrays): each hand's faces and vertices, the
+    vertices off the arms, the feet's vertices, and per gesturing side the instance groups of
+    :meth:`AnnyHuman._meshes` as (instance, vertices used, faces renumbered over them)."""
+
+    hand_faces: dict[str, np.ndarray]
+    hand_vertices: dict[str, np.ndarray]
+    not_arm: np.ndarray
+    foot_vertices: np.ndarray
+    groups: dict[str, tuple[tuple[str, np.ndarray, np.ndarray], ...]]
+
+
+@functools.lru_cache(maxsize=4)
+def _topology(rig: BodyRig) -> _Topology:
+    names = rig.region_names
+    hand_faces = {s: _frozen(rig.face_region == names.index(f"hand.{s}")) for s in ("R", "L")}
+    hand_vertices = {s: _frozen(np.unique(rig.faces[hand_faces[s]])) for s in ("R", "L")}
+    arms = np.isin(rig.dominant_bone,
+                   [rig.bone_index[b] for b in rig.bone_labels if b.startswith(("upperarm", "lowerarm", "wrist", "finger", "metacarpal"))])
+    feet = np.isin(rig.face_region, [names.index("foot.L"), names.index("foot.R")])
+    groups = {}
+    for side, other in (("R", "L"), ("L", "R")):
+        sel = (("hand", hand_faces[side]), ("other_hand", hand_faces[other]), ("human", ~(hand_faces[side] | hand_faces[other])))
+        out = []
+        for instance, faces_of in sel:
+            used, inverse = np.unique(rig.faces[faces_of], return_inverse=True)
+            out.append((instance, _frozen(used), _frozen(inverse.reshape(-1, 3))))
+        groups[side] = tuple(out)
+    return _Topology(hand_faces, hand_vertices, _frozen(~arms), _frozen(np.unique(rig.faces[feet])), groups)
+
+
+@dataclass(frozen=True)
 class _Chain:
     """The gesturing arm's rigid chain (shoulder rotation at identity), relative to the shoulder head."""
 
@@ -154,20 +186,16 @@ class AnnyHuman:
         self._clothed = RestBody(self.rest.vertices + normals * self.dressed.offsets[:, None], self.rest.heads,
                                  self.rest.orientations)
         self._side = {"right": "R", "left": "L"}
-        names = rig.region_names
-        self._hand_faces = {s: rig.face_region == names.index(f"hand.{s}") for s in ("R", "L")}
+        self._topology = topo = _topology(rig)
+        self._hand_faces = topo.hand_faces
         self._distal = {}  # per side: the index's distal axis at rest and how far along it the fingertip reaches
         for s in ("R", "L"):
             origin, axis = self.skeleton.distal_axis(s)
             self._distal[s] = (axis, float((self.rest.vertices[self.skeleton.tip_vertex[s]] - origin) @ axis))
-        arms = np.isin(rig.dominant_bone,
-                       [rig.bone_index[b] for b in rig.bone_labels if b.startswith(("upperarm", "lowerarm", "wrist", "finger", "metacarpal"))])
-        xy = self.rest.vertices[~arms, :2] - self.rest.heads[0, :2]
+        xy = self.rest.vertices[topo.not_arm, :2] - self.rest.heads[0, :2]
         # the trunk's reach (arms hang inside it or move around it) plus the stance beyond the rest legs
         self.footprint_radius: float = float(np.linalg.norm(xy, axis=1).max()) + 0.03
-        feet = np.isin(rig.face_region, [names.index("foot.L"), names.index("foot.R")])
-        foot_v = np.unique(rig.faces[feet])
-        self._sole_drop = float(self._clothed.vertices[foot_v, 2].min())  # lowest sole point, rest frame z
+        self._sole_drop = float(self._clothed.vertices[topo.foot_vertices, 2].min())  # lowest sole point, rest frame z
         # What a pose computes that does not change between poses of this person (the sampler poses one
         # person several times a scene): the legs, the arms' rest-like poses, the shoulder's position.
         self._leg_pose: tuple[np.ndarray, np.ndarray, tuple[tuple[int, np.ndarray], ...]] | None = None
@@ -176,7 +204,11 @@ class AnnyHuman:
         self._chain_inputs = {s: self._bones_above(f"finger2-3.{s}", exclude=_ARM_JOINTS, side=s) for s in ("R", "L")}
         self._shoulder_inputs = {s: self._bones_above(f"upperarm01.{s}", exclude=(), side=s, inclusive=False)
                                  for s in ("R", "L")}
-        self._hand_vertices: dict[str, np.ndarray] = {}
+        self._upper_inputs = {s: self._bones_above(f"lowerarm01.{s}", exclude=(), side=s, inclusive=False)
+                              for s in ("R", "L")}
+        self._forearm = {s: [int(b) for b in np.setdiff1d(self._bones_above(f"finger2-3.{s}", exclude=(), side=s),
+                                                          self._upper_inputs[s])] for s in ("R", "L")}
+        self._upper_arms: dict[tuple[str, bytes, bytes], tuple[np.ndarray, np.ndarray]] = {}
 
     def _bones_above(self, bone: str, exclude: tuple[str, ...], side: str, inclusive: bool = True) -> np.ndarray:
         """Indices of ``bone`` (unless not ``inclusive``) and its ancestors, less the joints named in ``exclude``
@@ -225,7 +257,26 @@ class AnnyHuman:
 
     # ----- the gesturing arm --------------------------------------------------------------------
     def _chain(self, L: np.ndarray, side: str, shift: np.ndarray) -> _Chain:
-        return self._chain_of(*self.rig.forward_kinematics(self.rest, L, shift), side)
+        """:meth:`_chain_of` from the posed arm alone: the bones down to the upper arm as :meth:`_upper_arm`
+        keeps them, then the forearm to the index's distal phalanx composed one bone at a time with the
+        products :meth:`BodyRig.forward_kinematics` applies to each depth level (on one-bone batches)."""
+        G, heads = self._upper_arm(L, side, shift)
+        rest_heads, parents = self.rest.heads, self.rig.bone_parents
+        for b in self._forearm[side]:
+            p = int(parents[b])
+            Gp = G[p][None]
+            G[b] = (Gp @ L[b][None])[0]
+            heads[b] = (heads[p][None] + np.einsum("bij,bj->bi", Gp, (rest_heads[b] - rest_heads[p])[None]))[0]
+        return self._chain_of(G, heads, side)
+
+    def _upper_arm(self, L: np.ndarray, side: str, shift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of (G, posed heads) of :meth:`BodyRig.forward_kinematics`, valid for the root to the upper
+        arm (the forearm's ancestors): kept per the joints and the root translation those depend on."""
+        key = (side, L[self._upper_inputs[side]].tobytes(), shift.tobytes())
+        got = self._upper_arms.get(key)
+        if got is None:
+            got = self._upper_arms[key] = self.rig.forward_kinematics(self.rest, L, shift)
+        return got[0].copy(), got[1].copy()
 
     def _chain_of(self, G: np.ndarray, heads: np.ndarray, side: str) -> _Chain:
         """The chain from posed rotations and heads (:meth:`BodyRig.forward_kinematics`)."""
@@ -399,24 +450,16 @@ class AnnyHuman:
                          lambda: world()[self._hand_vertex_index(side)], lambda: self._meshes(world()))
 
     def _hand_vertex_index(self, side: str) -> np.ndarray:
-        """The vertices of one hand's faces (read-only, once per side)."""
-        if side not in self._hand_vertices:
-            self._hand_vertices[side] = _frozen(np.unique(self.rig.faces[self._hand_faces[side]]))
-        return self._hand_vertices[side]
+        """The vertices of one hand's faces (read-only)."""
+        return self._topology.hand_vertices[side]
 
     def _meshes(self, world: np.ndarray) -> tuple[VisualPart, ...]:
         """The posed body split into the instance groups: gesturing hand, other hand, the rest."""
         rig = self.rig
         normals = vertex_normals(world, rig.faces)
-        side = self._side[self.params.hand]
-        other = "L" if side == "R" else "R"
-        groups = (("hand", self._hand_faces[side]), ("other_hand", self._hand_faces[other]),
-                  ("human", ~(self._hand_faces[side] | self._hand_faces[other])))
         out = []
-        for instance, sel in groups:
-            faces = rig.faces[sel]
-            used, inverse = np.unique(faces, return_inverse=True)
-            mesh = trimesh.Trimesh(world[used], inverse.reshape(-1, 3), vertex_normals=normals[used], process=False,
+        for instance, used, faces in self._topology.groups[self._side[self.params.hand]]:
+            mesh = trimesh.Trimesh(world[used], faces.copy(), vertex_normals=normals[used], process=False,
                                    validate=False)
             out.append(VisualPart(f"body/{instance}", mesh, (1.0, 1.0, 1.0), instance, roughness=0.75,
                                   vertex_colors=self.dressed.colors[used]))
