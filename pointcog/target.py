@@ -26,8 +26,8 @@ point"). Without p1 / p2, p1 = the ray origin and p2 = p1 - 0.05 m x direction (
 behind the fingertip, along the ray).
 
 Ours ("ray-likelihood"): the estimated ray is uncertain, and its lateral error grows with
-the distance along it (a direction error of about 10 degrees; the hand's position is known to
-a few centimetres). Each object point at distance s along the ray and d from it has the
+the distance along it (the default direction, "fused", errs by about 3 degrees, half of its
+errors under 2.8; the hand's position is known to a few centimetres). Each object point at distance s along the ray and d from it has the
 Gaussian log-likelihood -(d / sigma(s))^2 / 2 - log sigma(s), sigma(s) = sigma0 + s tan(beta);
 an object scores its best point, and the most likely object wins. Unlike a cone, nothing is
 cut off; unlike the orthogonal distance, an object far along the ray needs to be closer to it,
@@ -71,7 +71,7 @@ class TargetConfig:
     hand_length: float = 0.05
     baseline_max_deg: float = 90.0
     sigma0: float = 0.05  # ray-likelihood: lateral uncertainty at the hand (m)
-    beta_deg: float = 10.0  # ray-likelihood: angular uncertainty of the direction
+    beta_deg: float = 2.0  # ray-likelihood: angular uncertainty of the direction (the "fused" direction's)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:

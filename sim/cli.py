@@ -329,8 +329,14 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             print(f"pointcog eval direction: unknown --method {', '.join(unknown)} (choose from {', '.join(known)})",
                   file=sys.stderr)
             return 2
-        summary, records = evaluation.eval_direction(samples, methods or evaluation.direction_stage.METHODS, sweep=args.sweep,
-                                                     detector=detector)
+        from pointcog.models import ModelError
+
+        try:
+            summary, records = evaluation.eval_direction(samples, methods or evaluation.direction_stage.METHODS,
+                                                         sweep=args.sweep, detector=detector)
+        except ModelError as exc:
+            print(f"pointcog eval direction: {exc} (or leave out --method learned/fused)", file=sys.stderr)
+            return 2
         if args.failures:
             by_index = {s.index: s for s in samples}
             for m in summary["methods"]:
@@ -438,6 +444,34 @@ def _gain_range(text: str) -> tuple[float, float]:
     return lo, hi
 
 
+def _train_models(args: argparse.Namespace, out: Path) -> dict[str, Any]:
+    """Run the training ``args.what`` asks for; {model name: its training record}."""
+    if args.what == "detector":
+        from pointcog.train.detector import train
+
+        return train(args.data, str(out), epochs=args.epochs or 14, seed=args.seed, only=args.only, threads=args.threads,
+                     init=args.init, lr=args.lr or 4e-3, hand_input=args.hand_input, hand_window=args.hand_window,
+                     sat_max=args.sat_max, hue_deg=args.hue_deg, skin=args.skin_gain, aspect=args.aspect,
+                     hand_head=args.hand_head, hand_deep=args.hand_deep,
+                     clothes_skin=args.clothes_skin)
+    if args.what == "refiner":
+        from pointcog.train.refine import train as train_refiner
+
+        return {f"{args.kind}_refine": train_refiner(args.data, str(out), epochs=args.epochs or 12, seed=args.seed,
+                                                     threads=args.threads, lr=args.lr or 3e-3, models_dir=args.models,
+                                                     skin=args.skin_gain, kind=args.kind,
+                                                     side=args.refine_input, init=args.init)}
+    if args.what == "direction":
+        from pointcog.train.direction import train as train_direction
+
+        return {"direction": train_direction(args.data, str(out), epochs=args.epochs or 30, seed=args.seed, threads=args.threads,
+                                             lr=args.lr or 3e-3, variants=args.variants, calibration=args.calibration)}
+    from pointcog.train.gesture import train as train_gesture
+
+    return {"gesture": train_gesture(args.data, str(out), epochs=args.epochs or 40, seed=args.seed, threads=args.threads,
+                                     lr=args.lr or 3e-3, init=args.init)}
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     """pointcog train detector|refiner|gesture|direction: torch on the CPU, ONNX out, manifest.json updated."""
     import time
@@ -451,31 +485,13 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     t0 = time.perf_counter()
-    if args.what == "detector":
-        from pointcog.train.detector import train
+    from pointcog.data import DatasetError
 
-        info = train(args.data, str(out), epochs=args.epochs or 14, seed=args.seed, only=args.only, threads=args.threads,
-                     init=args.init, lr=args.lr or 4e-3, hand_input=args.hand_input, hand_window=args.hand_window,
-                     sat_max=args.sat_max, hue_deg=args.hue_deg, skin=args.skin_gain, aspect=args.aspect,
-                     hand_head=args.hand_head, hand_deep=args.hand_deep,
-                     clothes_skin=args.clothes_skin)
-    elif args.what == "refiner":
-        from pointcog.train.refine import train as train_refiner
-
-        info = {f"{args.kind}_refine": train_refiner(args.data, str(out), epochs=args.epochs or 12, seed=args.seed,
-                                                     threads=args.threads, lr=args.lr or 3e-3, models_dir=args.models,
-                                                     skin=args.skin_gain, kind=args.kind,
-                                                     side=args.refine_input, init=args.init)}
-    elif args.what == "direction":
-        from pointcog.train.direction import train as train_direction
-
-        info = {"direction": train_direction(args.data, str(out), epochs=args.epochs or 30, seed=args.seed, threads=args.threads,
-                                             lr=args.lr or 3e-3, variants=args.variants, calibration=args.calibration)}
-    else:
-        from pointcog.train.gesture import train as train_gesture
-
-        info = {"gesture": train_gesture(args.data, str(out), epochs=args.epochs or 40, seed=args.seed, threads=args.threads,
-                                         lr=args.lr or 3e-3, init=args.init)}
+    try:
+        info = _train_models(args, out)
+    except (DatasetError, OSError, ValueError) as exc:
+        print(f"pointcog train {args.what}: {exc}", file=sys.stderr)
+        return 2
     cmd = f"pointcog train {args.what} --data {args.data} --out {args.out} --seed {args.seed}"
     cmd += (f" --epochs {args.epochs}" if args.epochs else "") + (f" --only {args.only}" if args.only else "")
     cmd += (f" --init {args.init}" if args.init else "") + (f" --lr {args.lr}" if args.lr else "")

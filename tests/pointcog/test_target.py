@@ -168,14 +168,14 @@ def test_ray_likelihood_prefers_the_object_on_the_ray_and_the_first_one_along_it
     # two objects both on the ray: the nearer one (its sigma is smaller) wins
     sel = pick([at(0.0, 3.0), at(0.0, 1.2)], "ray-likelihood")
     assert sel.index == 1
-    # the tolerance grows with range: 0.3 m off the ray is 2.1 sigma at 0.5 m (sigma 0.14 m) but only
-    # 0.5 sigma at 3 m (sigma 0.58 m), so the far object wins; at 0.1 m off, the near one does
+    # the tolerance grows with range (default beta 2 deg): 0.3 m off the ray is 4.4 sigma at 0.5 m (sigma
+    # 0.067 m) but only 1.9 sigma at 3 m (sigma 0.155 m), so the far object wins; at 0.05 m off, the near one does
     assert pick([Blob([0.3, 0.0, 0.5]), Blob([0.3, 0.0, 3.0])], "ray-likelihood").index == 1
-    assert pick([Blob([0.1, 0.0, 0.5]), Blob([0.1, 0.0, 3.0])], "ray-likelihood").index == 0
+    assert pick([Blob([0.05, 0.0, 0.5]), Blob([0.05, 0.0, 3.0])], "ray-likelihood").index == 0
     # exact figures: the score is the best point's -log-likelihood
     one = Blob([0.0, 0.0, 1.0], n=1, radius=0.0)
     sel = pick([one], "ray-likelihood")
-    sigma = 0.05 + 1.0 * math.tan(math.radians(10.0))
+    sigma = 0.05 + 1.0 * math.tan(math.radians(TargetConfig().beta_deg))
     assert sel.scores[0] == pytest.approx(math.log(sigma))
 
 
