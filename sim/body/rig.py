@@ -285,7 +285,11 @@ def _load(path: Path) -> dict[str, np.ndarray]:
     return arrays
 
 
-@functools.lru_cache(maxsize=4)
 def load_rig(topology: str = DEFAULT_TOPOLOGY) -> BodyRig:
-    """The shipped rig of a topology, loaded once per process."""
+    """The shipped rig of a topology, loaded once per process (``load_rig()`` and ``load_rig("anny")`` are one)."""
+    return _load_rig(str(topology))
+
+
+@functools.lru_cache(maxsize=4)
+def _load_rig(topology: str) -> BodyRig:
     return BodyRig(ASSET_DIR / f"anny_{topology}.npz")
