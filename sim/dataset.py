@@ -323,11 +323,16 @@ _WORKER_WORLD: list[Any] = []  # [(pid, World)]: a forked worker's PyBullet clie
 
 
 def _worker_render_scene(spec: ShardLayout, scene_index: int, lp_threads: int) -> tuple[int, dict[str, bytes]]:
-    """A forked worker's task: one scene, in this process's own World (made on first use)."""
+    """A forked worker's task: one scene, in this process's own World (made on first use). llvmpipe and
+    OpenCV get ``lp_threads`` threads each (the worker's share of the cores), so the workers' thread pools
+    do not outnumber the cores; OpenCV's operations here split rows between threads, with the same results."""
     os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
     from sim.world import World
 
     if not _WORKER_WORLD or _WORKER_WORLD[0][0] != os.getpid() or _WORKER_WORLD[0][1].closed:
+        import cv2
+
+        cv2.setNumThreads(lp_threads)
         _WORKER_WORLD[:] = [(os.getpid(), World())]
     return scene_index, render_scene(spec, scene_index, _WORKER_WORLD[0][1])
 
