@@ -36,7 +36,7 @@ Methods (``DirectionConfig.method``):
   Otherwise (the finger hidden behind the fist or foreshortened, or missing from the depth) the
   arm axis is the answer. Dev sets (ground-truth boxes): close 2.5, mid 3.5, far 9 deg mean
   where the finger is found; the far band mostly falls back to the arm axis.
-- ``"finger+"`` (ours, the best; the pipeline's default): ``"finger"`` plus the colour image where the depth shows no finger (the
+- ``"finger+"`` (ours, the best geometric one): ``"finger"`` plus the colour image where the depth shows no finger (the
   far band mostly: the finger is 2-3 px wide, its depth is noise or missing). Skin is the hand
   segment's colour (chromaticity and log brightness within ``image_colour`` robust scales) in the
   hand box grown by ``image_grow``, not more than ``image_depth_gate`` behind the hand, connected
@@ -82,7 +82,7 @@ Methods (``DirectionConfig.method``):
 - ``"learned"`` (ours): a small network on two RGB-D views of the hand (fingers; hand, wrist and forearm)
   from a virtual camera turned onto the hand box, giving a unit direction and a von Mises-Fisher
   concentration (pointcog.direction_net; model ``direction.onnx``, trained by ``pointcog train direction``).
-- ``"fused"`` (ours): ``"learned"`` and ``"finger+"`` combined by their concentrations (the product of the
+- ``"fused"`` (ours, the best; the pipeline's default): ``"learned"`` and ``"finger+"`` combined by their concentrations (the product of the
   two vMF densities; the geometry's concentration per depth band and the gate past which the net stands
   alone are fitted with the model).
 - ``"landmarks"`` (optional, the realism extra): MediaPipe Hands' index finger, MCP to tip, lifted with depth
