@@ -76,13 +76,33 @@ def _dataset_runs_in_child(spec_kwargs: dict[str, Any], workers: int, repeats: i
     return json.loads(lines[-1][2:])
 
 
-def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345) -> dict[str, Any]:
+def _one_core_frame_fps(scene_path: Path, frames: int = 40) -> float:
+    """The Kinect frame rate on one core (``render.fps`` of ``pointcog bench --only render``), measured in a
+    fresh interpreter (the render bench pins its process to the core)."""
+    import json
+    import subprocess
+    import sys
+
+    code = ("import json; from pathlib import Path; from sim.bench import _render_bench; "
+            f"print('@@' + json.dumps(_render_bench(Path({str(scene_path)!r}), {frames}, 1)['render']['fps']))")
+    root = Path(__file__).resolve().parent.parent
+    done = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=False)
+    lines = [ln for ln in done.stdout.splitlines() if ln.startswith("@@")]
+    if done.returncode != 0 or not lines:
+        raise RuntimeError(f"render bench child failed ({done.returncode}): {done.stderr[-2000:]}")
+    return float(json.loads(lines[-1][2:]))
+
+
+def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345,
+                  scene_path: Path | None = None) -> dict[str, Any]:
     """Dataset throughput at 640x480 with 1 and 2 workers, PNG writing included (median of ``repeats`` runs).
 
     Each run is a whole ``generate`` (workers' start-up included) into a fresh temporary folder. Each
     worker count runs in its own fresh interpreter (imports done, nothing rendered yet: as
     ``pointcog dataset`` starts), whose first run also pays the driver's EGL context; the median of the
-    repeats is reported, every run listed.
+    repeats is reported, every run listed. ``efficiency`` is the frame rate with 2 workers over twice the
+    one-core Kinect frame rate of ``scene_path`` (default: the bench's scene, scenes/demo.yaml), measured
+    right after in the same conditions: the share of two cores' rendering rate that a data set gets.
     """
     spec = {"scenes": scenes, "seed": seed, "shard_scenes": 2}
     out: dict[str, Any] = {"scenes": scenes, "views": 1, "repeats": repeats, "width": 640, "height": 480,
@@ -101,6 +121,9 @@ def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345) -> dict
         r = _dataset_runs_in_child(spec4, workers, repeats)
         out["views4"][f"fps_workers_{workers}"] = round(statistics.median(r["fps"]), 2)
         out["views4"][f"fps_workers_{workers}_runs"] = [round(f, 2) for f in r["fps"]]
+    one_core = _one_core_frame_fps(scene_path or Path(__file__).resolve().parent.parent / "scenes" / "demo.yaml")
+    out["one_core_frame_fps"] = round(one_core, 2)
+    out["efficiency"] = round(out["fps_workers_2"] / (2.0 * one_core), 3)
     return out
 
 
