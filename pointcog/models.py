@@ -16,6 +16,7 @@ import os
 from pathlib import Path
 from typing import Any
 from pointcog.data import sha256_file
+from pointcog.resources import asset_path
 
 MANIFEST = "manifest.json"
 #: Model name -> (file, the command that rebuilds it).
@@ -45,7 +46,7 @@ def models_dir(path: str | Path | None = None) -> Path:
     env = os.environ.get("POINTCOG_MODELS")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parent.parent / "assets" / "models"
+    return asset_path("models")
 
 
 def load_manifest(path: str | Path | None = None) -> dict[str, Any]:

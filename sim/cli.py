@@ -10,6 +10,8 @@
     pointcog eval recognition [--suite N|DIR] [--json]   learn by orbit, recognise in new scenes (thesis Tables 4.1-4.4)
     pointcog eval realism --data DIR [--json]   MediaPipe Hands/Pose on the frames (extra `realism`)
     pointcog run SCENE.yaml|DIR [--episodes N] [--out DIR]   closed-loop episodes: JSON records and report.html
+    pointcog demo [--out DIR]                the shipped demo session (learn, recognise, a new object), no checkout needed
+    pointcog --version
 
 It lives in ``sim`` because it drives the simulator; ``pointcog`` never imports ``sim``.
 """
@@ -22,8 +24,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_SCENE = REPO_ROOT / "scenes" / "demo.yaml"
+from sim.resources import resource_path
+
+#: The shipped files (package data: they are found the same in a checkout and in an installed package).
+DEFAULT_SCENE = resource_path("scenes", "demo.yaml")
+DEMO_SESSION = resource_path("scenes", "session")
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
@@ -170,6 +175,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"{summary['episodes']} episode(s), {ep['right']} right, {ep['wrong']} wrong, in {summary['timings']['total_s']:.0f} s; "
           f"report: {summary['report']}" + (f"; Rerun recording: {args.record}" if args.record else ""), file=sys.stderr)
     return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    """pointcog demo: ``pointcog run`` on the shipped session (scenes/session, installed with the package)."""
+    run = build_parser().parse_args(["run", str(DEMO_SESSION), "--out", args.out] + (["--json"] if args.json else []))
+    return _cmd_run(run)  # run's own defaults: the shipped detector, 20 views, the scenes' seeds
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -543,6 +554,7 @@ def _cmd_export_body(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pointcog", description="pointcog: a testbed for robots that learn objects from pointing")
+    parser.add_argument("--version", action="version", version=f"pointcog {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("render", help="render one frame of a scene with its ground truth")
@@ -643,6 +655,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=_cmd_run)
 
+    p = sub.add_parser("demo", help="run the shipped demo session (as `pointcog run scenes/session`), from any folder")
+    p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    p.set_defaults(func=_cmd_demo)
+
     p = sub.add_parser("train", help="train the detector, its hand box refiner or the gesture classifier (needs the train extra: torch)")
     p.add_argument("what", choices=("detector", "refiner", "gesture", "direction"))
     p.add_argument("--data", required=True, help="a dataset folder from `pointcog dataset` (its train split is used); "
@@ -650,7 +667,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--calibration", default=None, help="direction: dataset folder(s) on which the net's and the geometry's "
                    "concentrations and the fusion gate are fitted (default: the val split of --data)")
     p.add_argument("--variants", type=int, default=4, help="direction: jittered views per training frame (default 4)")
-    p.add_argument("--out", default=str(REPO_ROOT / "assets" / "models"), help="model folder (manifest.json is updated)")
+    p.add_argument("--out", default=str(resource_path("models")), help="model folder (manifest.json is updated)")
     p.add_argument("--epochs", type=int, default=None, help="epochs (default: detector 14, refiner 12, gesture 40, direction 30)")
     p.add_argument("--seed", type=int, default=0, help="seed of weights, data order and augmentation")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
@@ -685,6 +702,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="assets/bodies", help="folder of the asset and its manifest.json (default assets/bodies)")
     p.set_defaults(func=_cmd_export_body)
     return parser
+
+
+def _version() -> str:
+    from sim import __version__
+
+    return __version__
 
 
 def main(argv: list[str] | None = None) -> int:

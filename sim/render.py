@@ -33,13 +33,13 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 import itertools  # noqa: E402
 import math  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
-from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
 
 from pointcog.types import Intrinsics  # noqa: E402
 from sim.parts import VisualPart  # noqa: E402
+from sim.resources import resource_path  # noqa: E402
 
 EGL_HINT = (
     "headless rendering needs EGL: on Debian/Ubuntu run "
@@ -87,7 +87,7 @@ def _install_msaa_switch() -> None:
     prr.glRenderbufferStorageMultisample = storage
 
 
-SHADER_DIR = Path(__file__).resolve().parent / "shaders"
+SHADER_DIR = resource_path("shaders")
 
 
 def _fast_shader_cache_class():  # -> type

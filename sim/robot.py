@@ -17,16 +17,16 @@ import numbers
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import pybullet as p
 import trimesh
 
 from sim.parts import VisualPart
+from sim.resources import resource_path
 from sim.world import World
 
-URDF_PATH = Path(__file__).resolve().parents[1] / "assets" / "robots" / "turtlebot2.urdf"
+URDF_PATH = resource_path("robots", "turtlebot2.urdf")
 CAMERA_LINK = "camera_optical"
 
 # Renderer surface properties by URDF material name (everything else: matte plastic).

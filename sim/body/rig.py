@@ -23,7 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-ASSET_DIR = Path(__file__).resolve().parents[2] / "assets" / "bodies"
+from sim.resources import resource_path
+
+ASSET_DIR = resource_path("bodies")
 DEFAULT_TOPOLOGY = "anny"
 
 #: Anny's phenotype variations, in the order of its blend-weight table's columns.
