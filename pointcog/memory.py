@@ -30,13 +30,18 @@ views (globally standardised features) must not exceed ``novelty_factor`` times 
 Files: ``save("m")`` writes ``m.json`` (version, config, classes, tree) and ``m.npz``
 (the views, no pickle); ``load`` checks both and retrains the classifiers
 deterministically (fixed ``random_state``); any problem raises
-:class:`MemoryFileError` naming the file.
+:class:`MemoryFileError` naming the file. Both files are read within bounds (regular files only,
+``MAX_JSON_BYTES``, ``MAX_NPZ_BYTES``; every stored array's declared size is checked against the
+description before it is inflated, so a zip bomb is refused unread); ``load(path, descriptor_length=D)``
+also refuses a memory of another descriptor length than the caller's.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
+import math
 import warnings
 import zipfile
 from dataclasses import dataclass
@@ -48,15 +53,20 @@ from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.spatial.distance import cdist
 from sklearn.svm import NuSVC
 
+from pointcog.files import MiB, read_limited
 from pointcog.stage import StageResult, Stopwatch
 
 FORMAT = "pointcog-objects-memory"
 VERSION = 1
 MODES = ("one-leaf", "sub-class")
+MAX_JSON_BYTES = 64 * MiB  # memory.json (the description: config, classes, tree)
+MAX_NPZ_BYTES = 512 * MiB  # memory.npz as stored, and all its arrays inflated together
+IN_PROCESS = "<memory>"  # MemoryFileError's file for a memory that was not loaded from a file
 
 
 class MemoryFileError(ValueError):
-    """A memory file is missing, corrupt, truncated or inconsistent."""
+    """A memory file is missing, corrupt, truncated or inconsistent, or views do not fit the memory
+    (``file`` is then the file it was loaded from, or ``<memory>``)."""
 
     def __init__(self, file: str | Path, problem: str) -> None:
         self.file, self.problem = str(file), problem
@@ -102,6 +112,17 @@ class MemoryConfig:
             raise ValueError("MemoryConfig.decision='knn' needs novelty='knn'")
         if not (0 < self.nu <= 1 and 0 < self.nu_sub <= 1 and 0 <= self.tau_r <= 1 and self.n_sub >= 1):
             raise ValueError(f"MemoryConfig out of range: {self}")
+        if isinstance(self.novelty_k, bool) or not isinstance(self.novelty_k, int) or self.novelty_k < 1:
+            raise ValueError(f"MemoryConfig.novelty_k must be an integer >= 1 (views averaged), got {self.novelty_k!r}")
+        for name in ("novelty_factor", "novelty_quantile"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"MemoryConfig.{name} must be a finite number, got {v!r}")
+        if self.novelty_factor <= 0:
+            raise ValueError(f"MemoryConfig.novelty_factor must be > 0 (a multiple of the class's own spread; "
+                             f"the default is 2.0), got {self.novelty_factor!r}")
+        if not 0 <= self.novelty_quantile <= 1:
+            raise ValueError(f"MemoryConfig.novelty_quantile must be in [0, 1], got {self.novelty_quantile!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -180,6 +201,7 @@ class ObjectsMemory:
         self._pure: dict[int, int] = {}  # inner node -> its only class
         self._next_id = 0
         self.retrained = 0  # nodes trained by the last learn/load (for tests and benchmarks)
+        self.source = IN_PROCESS  # the file it was loaded from, for errors
 
     # ------------------------------------------------------------------ properties
     @property
@@ -210,8 +232,7 @@ class ObjectsMemory:
         X = np.asarray(descriptors, dtype=np.float64)
         if X.ndim != 2 or len(X) < 2 or not np.all(np.isfinite(X)):
             raise ValueError(f"learn needs an (Ns >= 2, D) finite array, got shape {X.shape}")
-        if self.dim is not None and X.shape[1] != self.dim:
-            raise ValueError(f"descriptor length {X.shape[1]} does not match the memory's {self.dim}")
+        self._check_length(X.shape[1], "learn")
         cid = self._next_id
         self._next_id += 1
         self._views[cid], self._names[cid] = X, name
@@ -230,11 +251,16 @@ class ObjectsMemory:
     def add_views(self, class_id: int, descriptors: np.ndarray) -> None:
         """Add (n, D) views to a learned class (a teacher's correction); a sub-class view joins the
         sub-class leaf with the nearest mean; the tree is rebuilt and changed nodes retrained."""
-        X = np.asarray(descriptors, dtype=np.float64).reshape(-1, self.dim or -1)
         if class_id not in self._views:
             raise KeyError(f"no class {class_id} in memory")
-        if X.shape[1] != self.dim or not np.all(np.isfinite(X)):
-            raise ValueError(f"add_views needs finite (n, {self.dim}) descriptors, got shape {X.shape}")
+        X = np.asarray(descriptors, dtype=np.float64)
+        if X.ndim == 1:  # one view
+            X = X[None]
+        if X.ndim != 2 or len(X) == 0:
+            raise ValueError(f"add_views needs an (n, {self.dim}) array of views, got shape {X.shape}")
+        self._check_length(X.shape[1], "add_views")  # before anything is reshaped or stored
+        if not np.all(np.isfinite(X)):
+            raise ValueError(f"add_views needs finite (n, {self.dim}) descriptors, got non-finite values")
         old = self._views[class_id]
         self._views[class_id] = np.vstack([old, X])
         new_idx = np.arange(len(old), len(old) + len(X))
@@ -252,6 +278,12 @@ class ObjectsMemory:
         self._refresh_stats()
         self._build_tree()
         self._train()
+
+    def _check_length(self, n: int, what: str) -> None:
+        """MemoryFileError unless views of length ``n`` fit this memory."""
+        if self.dim is not None and n != self.dim:
+            raise MemoryFileError(self.source, f"{what}: descriptor length {n} does not match the memory's {self.dim}; "
+                                  "give views from the descriptor this memory was built with")
 
     def _refresh_stats(self) -> None:
         F = _features(np.vstack(list(self._views.values())), self.config.transform)
@@ -434,22 +466,29 @@ class ObjectsMemory:
             np.savez(fh, **{f"class_{c}": v for c, v in self._views.items()})
 
     @classmethod
-    def load(cls, path: str | Path) -> "ObjectsMemory":
-        """Read a memory written by :meth:`save`; raises MemoryFileError naming the bad file."""
+    def load(cls, path: str | Path, descriptor_length: int | None = None) -> "ObjectsMemory":
+        """Read a memory written by :meth:`save`; raises MemoryFileError naming the bad file.
+
+        ``descriptor_length``: the length of the caller's descriptors; a memory of another length
+        is refused (its views could never be compared with the caller's)."""
         jpath, npath = cls._paths(path)
         try:
-            doc = json.loads(jpath.read_text())
+            doc = json.loads(read_limited(jpath, MAX_JSON_BYTES).decode("utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
             raise MemoryFileError(jpath, f"cannot read the memory description: {e}") from None
+        except RecursionError:
+            raise MemoryFileError(jpath, "cannot read the memory description: nested too deeply") from None
         try:
-            return cls._from_doc(doc, jpath, npath)
+            mem = cls._from_doc(doc, jpath, npath, descriptor_length)
         except MemoryFileError:
             raise
-        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
-            raise MemoryFileError(jpath, f"malformed memory description: {type(e).__name__}: {e}") from None
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as e:
+            raise MemoryFileError(jpath, f"malformed memory description: {type(e).__name__}: {str(e)[:200]}") from None
+        mem.source = str(jpath)
+        return mem
 
     @classmethod
-    def _from_doc(cls, doc: Any, jpath: Path, npath: Path) -> "ObjectsMemory":
+    def _from_doc(cls, doc: Any, jpath: Path, npath: Path, expected_length: int | None = None) -> "ObjectsMemory":
         def bad(problem: str, file: Path = jpath) -> MemoryFileError:
             return MemoryFileError(file, problem)
 
@@ -457,20 +496,31 @@ class ObjectsMemory:
             raise bad(f"not a {FORMAT} file")
         if doc.get("version") != VERSION:
             raise bad(f"version {doc.get('version')!r} is not the supported version {VERSION}")
+        if not isinstance(doc.get("config"), dict):
+            raise bad("field 'config' must be a mapping of MemoryConfig fields")
         mem = cls(MemoryConfig(**doc["config"]))
         dim = doc["descriptor_length"]
-        try:
-            with np.load(npath, allow_pickle=False) as z:
-                arrays = {k: np.asarray(z[k], dtype=np.float64) for k in z.files}
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as e:
-            raise bad(f"cannot read the stored views: {type(e).__name__}: {e}", npath) from None
-        for c in doc["classes"]:
-            cid, key = int(c["id"]), f"class_{int(c['id'])}"
-            if key not in arrays:
-                raise bad(f"class {cid} has no views ({key})", npath)
+        classes = doc["classes"]
+        if not isinstance(classes, list) or not all(isinstance(c, dict) for c in classes):
+            raise bad("field 'classes' must be a list of {id, name, n_views}")
+        if classes and (isinstance(dim, bool) or not isinstance(dim, int) or dim < 1):
+            raise bad(f"descriptor_length must be a positive integer, got {str(dim)[:40]}")
+        if expected_length is not None and classes and dim != expected_length:
+            raise bad(f"the memory holds descriptors of length {dim}, this pipeline's are {expected_length} long; "
+                      "give a memory learned with the same descriptor")
+        shapes = {}
+        for c in classes:
+            cid, n = c["id"], c["n_views"]
+            for what, v in (("id", cid), ("n_views", n)):
+                if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**31:
+                    raise bad(f"class {what} must be an integer in [0, 2**31), got {str(v)[:40]}")
+            if c["name"] is not None and not isinstance(c["name"], str):
+                raise bad(f"class {cid}'s name must be a string or null, got {type(c['name']).__name__}")
+            shapes[f"class_{cid}"] = (n, dim)
+        arrays = _read_views(npath, shapes)
+        for c in classes:
+            cid, key = c["id"], f"class_{c['id']}"
             X = arrays[key]
-            if X.ndim != 2 or X.shape != (int(c["n_views"]), dim):
-                raise bad(f"{key} has shape {X.shape}, expected ({c['n_views']}, {dim}) (descriptor length {dim})", npath)
             if not np.all(np.isfinite(X)):
                 raise bad(f"{key} holds non-finite values", npath)
             mem._views[cid], mem._names[cid] = X, c["name"]
@@ -499,9 +549,13 @@ class ObjectsMemory:
             mem._children[int(node["id"])] = (a, b)
         root = int(tree["root"])
         seen: list[int] = []
+        visited: set[int] = set()
         stack = [root]
         while stack:
             n = stack.pop()
+            if n in visited:  # a node reached twice: a cycle or a shared subtree, never a tree
+                raise bad(f"tree is not a single tree over all leaves: node {n} is reached twice (a cycle?)")
+            visited.add(n)
             seen.append(n)
             if n in mem._children:
                 stack.extend(mem._children[n])
@@ -514,3 +568,47 @@ class ObjectsMemory:
         mem._refresh_stats()
         mem._train()
         return mem
+
+
+_NPY_HEADERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+
+
+def _read_views(npath: Path, shapes: dict[str, tuple[int, int]]) -> dict[str, np.ndarray]:
+    """The arrays ``shapes`` names from ``npath``, each checked (declared zip size and .npy header)
+    against its expected shape before its data is read; MemoryFileError naming the file otherwise."""
+    def bad(problem: str) -> MemoryFileError:
+        return MemoryFileError(npath, problem)
+
+    budget = sum(8 * n * d for n, d in shapes.values())
+    if budget > MAX_NPZ_BYTES:
+        raise bad(f"the description asks for {budget} bytes of views, over the {MAX_NPZ_BYTES} allowed")
+    try:
+        raw = read_limited(npath, MAX_NPZ_BYTES)
+        with zipfile.ZipFile(io.BytesIO(raw)) as z:
+            members = {i.filename: i for i in z.infolist()}
+            out = {}
+            for key, (n, d) in shapes.items():
+                info = members.get(key + ".npy")
+                if info is None:
+                    raise bad(f"class {key[len('class_'):]} has no views ({key})")
+                if info.file_size > 8 * n * d + 4096:  # the .npy header is under 4 kB
+                    raise bad(f"{key} inflates to {info.file_size} bytes; ({n}, {d}) float64 views take {8 * n * d}")
+                with z.open(info) as f:
+                    header = _NPY_HEADERS.get(np.lib.format.read_magic(f))
+                    if header is None:
+                        raise bad(f"{key} is not a .npy array of version 1.0 or 2.0")
+                    shape, fortran, dtype = header(f)
+                    if dtype.hasobject or dtype.kind not in "fiu" or dtype.itemsize > 8:
+                        raise bad(f"{key} holds {dtype}, not numbers (pickles are refused)")
+                    if shape != (n, d):
+                        raise bad(f"{key} has shape {shape}, expected ({n}, {d}) (descriptor length {d})")
+                    data = f.read(n * d * dtype.itemsize + 1)
+                if len(data) != n * d * dtype.itemsize:
+                    raise bad(f"{key} is truncated: {len(data)} of {n * d * dtype.itemsize} bytes")
+                X = np.frombuffer(data, dtype=dtype).reshape((n, d), order="F" if fortran else "C")
+                out[key] = X.astype(np.float64)
+    except MemoryFileError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError, RuntimeError) as e:
+        raise bad(f"cannot read the stored views: {type(e).__name__}: {str(e)[:200]}") from None
+    return out
