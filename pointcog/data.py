@@ -9,12 +9,17 @@ index), ``annotations.coco.json`` (COCO detection) and ``manifest.sha256``.
 This module owns the file-format constants so that the writer (``sim.dataset``)
 imports them from here; it never imports ``sim``: a user with real Kinect data
 in the same layout can read it with this module alone.
+
+Every file is read within bounds (:func:`pointcog.files.read_limited`): regular files only (a
+FIFO or a link to ``/dev/zero`` is a DatasetError, not a hang) and at most :func:`size_limit`
+bytes for its kind; a PNG's declared size is checked before it is decoded.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
@@ -22,6 +27,7 @@ from typing import Any, Iterator
 import cv2
 import numpy as np
 
+from pointcog.files import MiB, check_regular, read_limited
 from pointcog.types import GroundTruth, Intrinsics, RGBDFrame
 
 #: Version of the on-disk layout; readers refuse other versions.
@@ -38,6 +44,12 @@ COCO_CATEGORIES: tuple[tuple[int, str], ...] = ((1, "hand"), (2, "human"))
 #: Scene-level split fractions (train, val, test).
 SPLITS: tuple[tuple[str, float], ...] = (("train", 0.70), ("val", 0.15), ("test", 0.15))
 DEPTH_SCALE = 1000.0  # depth PNG units per metre
+#: Size limits (bytes) by file name, then by suffix: a frame PNG at the largest sensor (1920x1440,
+#: 16-bit) is under 17 MB; the index files grow with the frames (a few hundred bytes each).
+SIZE_LIMITS_BY_NAME: dict[str, int] = {DATASET_FILE: 1024 * MiB, COCO_FILE: 2048 * MiB, MANIFEST_FILE: 512 * MiB}
+SIZE_LIMITS_BY_SUFFIX: dict[str, int] = {".png": 64 * MiB, ".json": 64 * MiB}
+OTHER_FILE_LIMIT = 64 * MiB
+MAX_PNG_PIXELS = 1920 * 1440  # the largest sensor a scene may have
 
 
 class DatasetError(ValueError):
@@ -70,7 +82,15 @@ def split_of(seed: int, scene_index: int) -> str:
     return SPLITS[-1][0]
 
 
+def size_limit(path: str | Path) -> int:
+    """The most bytes a dataset file of this name may have."""
+    p = Path(path)
+    return SIZE_LIMITS_BY_NAME.get(p.name, SIZE_LIMITS_BY_SUFFIX.get(p.suffix, OTHER_FILE_LIMIT))
+
+
 def sha256_file(path: str | Path) -> str:
+    """SHA-256 of a regular file (OSError for a FIFO or a device: it would never end)."""
+    check_regular(path)
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -82,9 +102,9 @@ def read_manifest(path: str | Path) -> dict[str, str]:
     """``sha256sum``-style lines (``HASH  relative/path``) -> {path: hash}."""
     entries: dict[str, str] = {}
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = read_limited(path, size_limit(path)).decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise DatasetError(path, f"cannot read manifest: {exc}") from exc
+        raise DatasetError(path, f"cannot read manifest: {_reason(exc)}") from exc
     for n, line in enumerate(text.splitlines(), 1):
         if not line.strip():
             continue
@@ -95,29 +115,53 @@ def read_manifest(path: str | Path) -> dict[str, str]:
     return entries
 
 
+def _reason(exc: Exception) -> str:
+    return exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+
+
 def read_json(path: str | Path) -> Any:
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = read_limited(path, size_limit(path)).decode("utf-8")
     except FileNotFoundError as exc:
         raise DatasetError(path, "missing file") from exc
     except (OSError, UnicodeDecodeError) as exc:
-        raise DatasetError(path, f"cannot read: {exc}") from exc
+        raise DatasetError(path, f"cannot read: {_reason(exc)}") from exc
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise DatasetError(path, f"not valid JSON (truncated or corrupt): {exc}") from exc
+    except RecursionError as exc:
+        raise DatasetError(path, "not valid JSON for a dataset: nested too deeply") from exc
+
+
+def _png_size(data: np.ndarray) -> tuple[int, int] | None:
+    """(width, height) a PNG's IHDR declares, or None when the bytes do not start like a PNG."""
+    head = data[:24].tobytes()
+    if len(head) < 24 or head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
+        return None
+    return struct.unpack(">II", head[16:24])
 
 
 def read_png(path: str | Path, channels: int, dtype: type, shape: tuple[int, int] | None = None) -> np.ndarray:
     """A PNG as stored (RGB order for 3 channels), checked for channels, dtype and (H, W)."""
     path = Path(path)
     try:
-        data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
+        data = np.frombuffer(read_limited(path, size_limit(path)), dtype=np.uint8)
     except FileNotFoundError as exc:
         raise DatasetError(path, "missing file") from exc
     except OSError as exc:
-        raise DatasetError(path, f"cannot read: {exc}") from exc
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+        raise DatasetError(path, f"cannot read: {_reason(exc)}") from exc
+    declared = _png_size(data)
+    if declared is not None:  # refuse a decompression bomb before decoding it
+        w, h = declared
+        if shape is not None and (h, w) != tuple(shape):
+            raise DatasetError(path, f"expected {shape[1]}x{shape[0]} pixels, got {w}x{h}")
+        if w * h > MAX_PNG_PIXELS:
+            raise DatasetError(path, f"declares {w}x{h} pixels, more than the largest sensor's {MAX_PNG_PIXELS}")
+    try:
+        image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    except cv2.error:
+        image = None
     if image is None:
         raise DatasetError(path, "not a readable PNG (corrupt or truncated)")
     got_channels = 1 if image.ndim == 2 else image.shape[2]
@@ -139,6 +183,22 @@ def check_header(meta: Any, path: str | Path) -> None:
     for key in ("frames", "intrinsics", "seed"):
         if key not in meta:
             raise DatasetError(path, f"missing field {key!r}")
+    ins = meta["intrinsics"]
+    try:
+        Intrinsics.from_dict(ins)
+        size_ok = all(isinstance(ins[k], int) and not isinstance(ins[k], bool) and 1 <= ins[k] <= 1 << 16
+                      for k in ("width", "height"))
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
+        raise DatasetError(path, f"field 'intrinsics' must hold fx, fy, cx, cy, width, height (got {str(ins)[:120]}): "
+                                 f"{type(exc).__name__}: {exc}") from exc
+    if not size_ok:
+        raise DatasetError(path, f"intrinsics width and height must be whole numbers of pixels, got {str(ins)[:120]}")
+    frames = meta["frames"]
+    if not isinstance(frames, list) or not all(isinstance(f, dict) and "index" in f for f in frames):
+        raise DatasetError(path, f"field 'frames' must be a list of frame rows with an 'index', got {type(frames).__name__}")
+    for f in frames:
+        if isinstance(f["index"], bool) or not isinstance(f["index"], int) or not 0 <= f["index"] < 10**9:
+            raise DatasetError(path, f"frame index {str(f['index'])[:40]} must be an integer in [0, 10**9)")
 
 
 @dataclass(frozen=True)
