@@ -15,6 +15,7 @@ Habitat's move/turn actions, keep the action space one that every RL library acc
 from __future__ import annotations
 
 import math
+import reprlib
 from dataclasses import replace
 from typing import Any
 
@@ -44,12 +45,30 @@ def check_resolution(width: int, height: int) -> tuple[int, int]:
     return int(width), int(height)
 
 
+_NOT_NUMBERS = (str, bytes, bool, complex, np.bool_, np.complexfloating, np.str_, np.bytes_)
+
+
+def numeric_action(action: Any, n: int, names: tuple[str, ...], what: str) -> np.ndarray:
+    """The action's entries as float64, or a ValueError: strings, booleans and complex numbers are
+    refused (NumPy would turn "1", True and 1+0j into 1.0 without a word)."""
+    shown = reprlib.repr(action)
+    entries = action if isinstance(action, (list, tuple)) else [action]
+    bad = next((x for x in entries if isinstance(x, _NOT_NUMBERS)), None)
+    if bad is not None:
+        raise ValueError(f"action {shown}: entries must be {what}, got a {type(bad).__name__} "
+                         f"({reprlib.repr(bad)}); give {n}: {', '.join(names)}")
+    try:
+        arr = np.asarray(action)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"action {shown} is not a sequence of {n} {what} ({', '.join(names)})") from exc
+    if arr.dtype.kind not in "iuf":
+        raise ValueError(f"action {shown}: entries must be {what}, got an array of {arr.dtype}; give {n}: {', '.join(names)}")
+    return arr.astype(np.float64).reshape(-1)
+
+
 def validate_integer_action(action: Any, nvec: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     """The action as int64 entries, or a ValueError naming the entry and the allowed range."""
-    try:
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"action {action!r} is not a sequence of {len(nvec)} integers {names}") from exc
+    a = numeric_action(action, len(nvec), names, "integers")
     if a.shape != (len(nvec),):
         raise ValueError(f"action has {a.size} entries; give {len(nvec)}: {', '.join(names)}")
     for k, (v, n, name) in enumerate(zip(a, nvec, names)):
@@ -91,6 +110,7 @@ class SimulatedRobotEnv(gym.Env):
         self._frame: SimFrame | None = None
         self._frame_index = 0
         self._closed = False
+        self._ended = False  # the episode terminated or was truncated: step() waits for reset()
 
     # ------------------------------------------------------------------ simulation
     def _scene_for_env(self, scene: Scene) -> Scene:
@@ -139,6 +159,15 @@ class SimulatedRobotEnv(gym.Env):
     def _check_open(self) -> None:
         if self._closed:
             raise RuntimeError(f"{type(self).__name__} is closed; make a new one with gymnasium.make")
+
+    def _check_step(self) -> None:
+        """Before a step: the env is open, reset, and its episode has not ended."""
+        self._check_open()
+        if self._sim is None:
+            raise RuntimeError("call reset() before step()")
+        if self._ended:
+            raise RuntimeError(f"{type(self).__name__}: the episode has ended (terminated or truncated); "
+                               "call reset() before step()")
 
     # ------------------------------------------------------------------ gymnasium API
     def render(self) -> np.ndarray | None:

@@ -45,6 +45,7 @@ from sim.suite import Instance, make_scene
 
 NO_ANSWER, NEW = 0, 1
 ACTION_NAMES = ("v level", "omega level", "answer")
+MAX_DISTRACTORS = 10  # placed 1-2.4 m from the target; more would not fit beside it
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,10 @@ class PointAndLearnEnv(SimulatedRobotEnv):
             raise ValueError(f"max_classes={max_classes!r}: give an integer >= 1")
         if not isinstance(max_round_steps, int) or max_round_steps < 1:
             raise ValueError(f"max_round_steps={max_round_steps!r}: give an integer >= 1")
+        if isinstance(n_distractors, bool) or not isinstance(n_distractors, (int, np.integer)) \
+                or not 0 <= n_distractors <= MAX_DISTRACTORS:
+            raise ValueError(f"n_distractors={n_distractors!r}: give an integer from 0 to {MAX_DISTRACTORS} "
+                             "(the objects placed 1-2.4 m from the target besides it)")
         if not 0.0 <= p_repeat <= 1.0:
             raise ValueError(f"p_repeat={p_repeat!r}: give a probability in [0, 1]")
         unknown = [c for c in classes if c not in CLASSES]
@@ -144,13 +149,12 @@ class PointAndLearnEnv(SimulatedRobotEnv):
         self._rounds = plan_rounds(ep_seed, self.n_rounds, self.classes, self.p_repeat)
         self._labels, self._recognised, self._frame_index = [], set(), 0
         self._last = {}
+        self._ended = False
         obs = self._start_round(0)
         return obs, self._info(episode_seed=ep_seed, rounds=tuple(r.class_name for r in self._rounds))
 
     def step(self, action: Any):
-        self._check_open()
-        if self._sim is None:
-            raise RuntimeError("call reset() before step()")
+        self._check_step()
         v, w, answer = (int(x) for x in validate_integer_action(action, self.action_space.nvec, ACTION_NAMES))
         reward = -0.005
         bumped = False
@@ -169,6 +173,7 @@ class PointAndLearnEnv(SimulatedRobotEnv):
             info_extra["decision"] = decision
             if self._round + 1 >= self.n_rounds:
                 info = self._info(**info_extra)
+                self._ended = True
                 return self._observe(), float(reward), True, False, info  # the view after the last answer
             obs = self._start_round(self._round + 1)
         else:

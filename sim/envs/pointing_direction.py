@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sim.envs.base import SimulatedRobotEnv
+from sim.envs.base import SimulatedRobotEnv, numeric_action
 from sim.sampler import SAMPLER_PRESETS, SamplerConfig, sample_scene
 
 ACTION_NAMES = ("v", "omega", "dx", "dy", "dz")
@@ -61,6 +61,7 @@ class PointingDirectionEnv(SimulatedRobotEnv):
         self.scene = sample_scene(self.episode_seed, 0, self.sampler)
         self._load(self.scene)
         self._steps, self._frame_index, self._last_error = 0, 0, None
+        self._ended = False
         obs = self._observe()
         return obs, self._info(episode_seed=self.episode_seed)
 
@@ -72,13 +73,8 @@ class PointingDirectionEnv(SimulatedRobotEnv):
         return info
 
     def step(self, action: Any):
-        self._check_open()
-        if self._sim is None:
-            raise RuntimeError("call reset() before step()")
-        try:
-            a = np.asarray(action, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action {action!r} is not 5 numbers {ACTION_NAMES}") from exc
+        self._check_step()
+        a = numeric_action(action, 5, ACTION_NAMES, "numbers")
         if a.shape != (5,):
             raise ValueError(f"action has {a.size} entries; give 5: {', '.join(ACTION_NAMES)}")
         for k, v in enumerate(a):
@@ -95,6 +91,7 @@ class PointingDirectionEnv(SimulatedRobotEnv):
             cos = float(np.clip(np.dot(d / n, true), -1.0, 1.0))
             self._last_error = math.degrees(math.acos(cos))
             info = self._info(angle_error_deg=self._last_error, answered=True, bumped=False)
+            self._ended = True
             return {k: v.copy() for k, v in self._last_obs.items()}, cos - 0.01, True, False, info
         reward = -0.01
         bumped = False
@@ -105,6 +102,7 @@ class PointingDirectionEnv(SimulatedRobotEnv):
         truncated = self._steps >= self.max_steps
         if truncated:
             reward -= 1.0
+            self._ended = True
         return obs, reward, False, truncated, self._info(answered=False, bumped=bumped)
 
     def _observe(self) -> dict[str, np.ndarray]:
