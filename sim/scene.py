@@ -10,12 +10,15 @@ a commented example of every field.
 from __future__ import annotations
 
 import math
+import re
+import reprlib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from pointcog.files import MiB, read_limited
 from sim.render import Lamp, Lighting
 
 SCHEMA_VERSION = 1
@@ -23,6 +26,17 @@ ROBOT_RADIUS = 0.177  # Kobuki base, m
 HUMAN_RADIUS = 0.30  # footprint of a standing adult, m
 CLEARANCE = 0.05  # minimum free gap between footprints, m
 MAX_LAMPS = 3  # ceiling lamps a scene may have (pyrender takes 4 spot lights; the window is one)
+MAX_SCENE_BYTES = 1 * MiB  # a scene file (the shipped ones are under 4 kB)
+MAX_YAML_NODES = 20_000  # YAML nodes after alias expansion (an alias bomb expands to billions)
+MAX_YAML_DEPTH = 40  # nesting of YAML collections (a scene needs 4)
+
+_REPR = reprlib.Repr()
+_REPR.maxstring, _REPR.maxother, _REPR.maxlong, _REPR.maxlevel = 80, 80, 40, 3
+
+
+def _show(value: Any) -> str:
+    """A value for an error message: its repr, cut short (a message never formats an unbounded value)."""
+    return _REPR.repr(value)
 
 
 @dataclass(frozen=True)
@@ -142,7 +156,7 @@ class Scene:
         for o in self.objects:
             if o.id == object_id:
                 return o
-        raise KeyError(f"{self.source}: no object with id {object_id!r}")
+        raise KeyError(f"{self.source}: no object with id {_show(object_id)}")
 
     def to_dict(self) -> dict[str, Any]:
         """A plain dict that :func:`parse_scene` reads back to an equal scene."""
@@ -176,16 +190,80 @@ class Scene:
 # --------------------------------------------------------------------------- loading
 
 
+class _TooLarge(yaml.YAMLError):
+    """The YAML document expands past MAX_YAML_NODES, nests past MAX_YAML_DEPTH, or refers to itself."""
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
+
+
+def _check_expansion(root: yaml.Node) -> None:
+    """Raise _TooLarge unless the node graph, aliases expanded, stays within the limits (iterative:
+    a deep document must not exhaust the stack here)."""
+    size: dict[int, int] = {}
+    on_path: set[int] = set()
+    stack: list[tuple[yaml.Node, int, bool]] = [(root, 1, False)]
+    while stack:
+        node, depth, finished = stack.pop()
+        key = id(node)
+        if finished:
+            on_path.discard(key)
+            size[key] = min(MAX_YAML_NODES + 1, 1 + sum(size[id(c)] for c in _children(node)))
+            if size[key] > MAX_YAML_NODES:
+                raise _TooLarge(f"the document expands to more than {MAX_YAML_NODES} values (anchors and aliases "
+                                "repeat what they name); write the scene out without nested aliases")
+            continue
+        if key in size:
+            continue
+        if key in on_path:
+            raise _TooLarge("an alias refers to the collection that contains it (a recursive anchor)")
+        if depth > MAX_YAML_DEPTH:
+            raise _TooLarge(f"collections are nested more than {MAX_YAML_DEPTH} deep (a scene needs 4)")
+        on_path.add(key)
+        stack.append((node, depth, True))
+        stack.extend((c, depth + 1, False) for c in _children(node) if id(c) not in size)
+
+
+#: YAML 1.1's implicit int and float without base 60 ("1:30" would read as 90): such a value stays a string.
+_NO_BASE60 = {
+    "tag:yaml.org,2002:int": re.compile(r"^(?:[-+]?0b[0-1_]+|[-+]?0[0-7_]+|[-+]?(?:0|[1-9][0-9_]*)|[-+]?0x[0-9a-fA-F_]+)$"),
+    "tag:yaml.org,2002:float": re.compile(r"^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+][0-9]+)?|\.[0-9_]+(?:[eE][-+][0-9]+)?"
+                                          r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
+}
+
+
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate keys instead of silently keeping the last."""
+    """SafeLoader that refuses duplicate keys instead of silently keeping the last, bounds alias
+    expansion and nesting (:func:`_check_expansion`) and reads no base-60 numbers."""
+
+    yaml_implicit_resolvers = {ch: [(tag, _NO_BASE60.get(tag, rx)) for tag, rx in lst]
+                               for ch, lst in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+
+    def get_single_node(self) -> yaml.Node | None:
+        node = super().get_single_node()
+        if node is not None:
+            _check_expansion(node)
+        return node
 
 
 def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
     seen = set()
     for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":  # "<<: *base": merged keys may be overridden
+            continue
         key = loader.construct_object(key_node, deep=deep)
+        try:
+            hash(key)
+        except TypeError:
+            raise yaml.constructor.ConstructorError(None, None, f"a mapping key must be a plain value (a name), got a "
+                                                    f"{type(key).__name__}", key_node.start_mark) from None
         if key in seen:
-            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {_show(key)}", key_node.start_mark)
         seen.add(key)
     return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
 
@@ -198,7 +276,7 @@ def load_scene(path: str | Path) -> Scene:
     path = Path(path)
     source = str(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_limited(path, MAX_SCENE_BYTES).decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
         raise SceneError([Problem(source, "<file>", f"cannot read: {reason}")]) from exc
@@ -209,8 +287,12 @@ def loads_scene(text: str, source: str = "<text>") -> Scene:
     """A scene from the text of a scene file (``source`` names it in errors and is its default name)."""
     try:
         data = yaml.load(text, Loader=_UniqueKeyLoader)
+    except _TooLarge as exc:
+        raise SceneError([Problem(source, "<yaml>", str(exc))]) from None
     except yaml.YAMLError as exc:
-        raise SceneError([Problem(source, "<yaml>", f"not valid YAML: {exc}".replace("\n", " "))]) from exc
+        raise SceneError([Problem(source, "<yaml>", f"not valid YAML: {str(exc)[:500]}".replace("\n", " "))]) from exc
+    except RecursionError:
+        raise SceneError([Problem(source, "<yaml>", "collections are nested too deeply (a scene needs 4)")]) from None
     return parse_scene(data, source=source)
 
 
@@ -236,7 +318,8 @@ class _Reader:
             return {}
         for key in value:
             if key not in allowed:
-                self.fail(f"{path}.{key}" if path else str(key), f"unknown field (allowed: {', '.join(allowed)})")
+                name = key if isinstance(key, str) and _is_text(key) and len(key) <= 80 else _show(key)
+                self.fail(f"{path}.{name}" if path else str(name), f"unknown field (allowed: {', '.join(allowed)})")
         return value
 
     def _present(self, d: dict, key: str, full: str, default: Any) -> bool:
@@ -255,11 +338,11 @@ class _Reader:
         v = d[key]
         kind = "an integer" if integer else "a number"
         if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
-            self.fail(full, f"must be {kind}, got {v!r}")
-        elif not math.isfinite(v):
-            self.fail(full, f"must be finite, got {v!r}")
+            self.fail(full, f"must be {kind}, got {_show(v)}")
+        elif isinstance(v, float) and not math.isfinite(v):
+            self.fail(full, f"must be finite, got {_show(v)}")
         elif not lo <= v <= hi:
-            self.fail(full, f"{v!r} is out of range [{lo}, {hi}]")
+            self.fail(full, f"{_show(v)} is out of range [{lo}, {hi}]")
         else:
             return int(v) if integer else float(v)
         return fallback
@@ -271,9 +354,11 @@ class _Reader:
             return fallback
         v = d[key]
         if not isinstance(v, str):
-            self.fail(full, f"must be a string, got {v!r}")
+            self.fail(full, f"must be a string, got {_show(v)}")
+        elif not _is_text(v):
+            self.fail(full, f"must be printable Unicode text (no lone surrogates or control characters), got {_show(v)}")
         elif choices is not None and v not in choices:
-            self.fail(full, f"unknown value {v!r} (choose one of: {', '.join(choices)})")
+            self.fail(full, f"unknown value {_show(v)} (choose one of: {', '.join(choices)})")
         else:
             return v
         return fallback
@@ -282,7 +367,7 @@ class _Reader:
         if key not in d:
             return default
         if not isinstance(d[key], bool):
-            self.fail(f"{path}.{key}", f"must be true or false, got {d[key]!r}")
+            self.fail(f"{path}.{key}", f"must be true or false, got {_show(d[key])}")
             return default
         return d[key]
 
@@ -292,18 +377,18 @@ class _Reader:
             return default
         v = d[key]
         if not isinstance(v, (list, tuple)) or len(v) != n:
-            self.fail(full, f"must be a list of {n} numbers, got {v!r}")
+            self.fail(full, f"must be a list of {n} numbers, got {_show(v)}")
             return default
         out = []
         for i, x in enumerate(v):
             if isinstance(x, bool) or not isinstance(x, (int, float)):
-                self.fail(f"{full}[{i}]", f"must be a number, got {x!r}")
+                self.fail(f"{full}[{i}]", f"must be a number, got {_show(x)}")
                 return default
-            if not math.isfinite(x):
-                self.fail(f"{full}[{i}]", f"must be finite, got {x!r}")
+            if isinstance(x, float) and not math.isfinite(x):
+                self.fail(f"{full}[{i}]", f"must be finite, got {_show(x)}")
                 return default
             if not lo <= x <= hi:
-                self.fail(f"{full}[{i}]", f"{x!r} is out of range [{lo}, {hi}]")
+                self.fail(f"{full}[{i}]", f"{_show(x)} is out of range [{lo}, {hi}]")
                 return default
             out.append(float(x))
         return tuple(out)
@@ -315,10 +400,25 @@ def _known_classes() -> tuple[tuple[str, ...], Any, Any]:
     return objects.CLASSES + objects.DISTRACTORS, objects.max_footprint_radius, objects.PYBULLET_PREFIX
 
 
+def _is_text(s: str) -> bool:
+    """Printable text that can be written out as UTF-8 (no lone surrogates, no control characters)."""
+    try:
+        s.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return s.isprintable()
+
+
 def _pybullet_data_exists(urdf: str) -> bool:
+    """Whether ``urdf`` names a .urdf file inside pybullet_data (not a path that leaves it)."""
     import pybullet_data
 
-    return (Path(pybullet_data.getDataPath()) / urdf).is_file()
+    root = Path(pybullet_data.getDataPath()).resolve()
+    try:
+        path = (root / urdf).resolve()
+        return path.suffix == ".urdf" and path.is_relative_to(root) and path.is_file()
+    except (OSError, ValueError):  # a NUL byte, a loop of links
+        return False
 
 
 def parse_scene(data: Any, source: str = "<dict>") -> Scene:
@@ -422,15 +522,15 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
         oid = r.choice(o, "id", path, None)
         if oid is not None:
             if oid in seen_ids:
-                r.fail(f"{path}.id", f"duplicate object id {oid!r}")
+                r.fail(f"{path}.id", f"duplicate object id {_show(oid)}")
             seen_ids.add(oid)
         cls = r.choice(o, "class", path, None)
         if cls is not None and cls not in classes:
             if cls.startswith(prefix):
                 if not _pybullet_data_exists(cls[len(prefix):]):
-                    r.fail(f"{path}.class", f"no file {cls[len(prefix):]!r} in pybullet_data")
+                    r.fail(f"{path}.class", f"no file {_show(cls[len(prefix):])} in pybullet_data (give a .urdf path inside it)")
             else:
-                r.fail(f"{path}.class", f"unknown class {cls!r} (known: {', '.join(classes)}, or {prefix}<urdf in pybullet_data>)")
+                r.fail(f"{path}.class", f"unknown class {_show(cls)} (known: {', '.join(classes)}, or {prefix}<urdf in pybullet_data>)")
                 cls = None
         spec = ObjectSpec(
             id=oid if oid is not None else f"<objects[{i}]>",
@@ -450,9 +550,9 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     gesture = r.choice(hm, "gesture", "human", GESTURES, default="point")
     target = r.choice(hm, "target", "human", None, default=None)
     if target is not None and target not in seen_ids:
-        r.fail("human.target", f"no object with id {target!r} (ids: {', '.join(sorted(seen_ids)) or 'none'})")
+        r.fail("human.target", f"no object with id {_show(target)} (ids: {_show(sorted(seen_ids))[1:-1] or 'none'})")
     if gesture in POINTING_GESTURES and target is None and hm_raw is not None:
-        r.fail("human.target", f"is required for the pointing gesture {gesture!r}")
+        r.fail("human.target", f"is required for the pointing gesture {_show(gesture)}")
     human = HumanSpec(
         x=r.number(hm, "x", "human", -half[0], half[0], default=0.0 if hm_raw is None else ...),
         y=r.number(hm, "y", "human", -half[1], half[1], default=0.0 if hm_raw is None else ...),
@@ -491,7 +591,7 @@ def _check_layout(r: _Reader, robot: RobotSpec, human: HumanSpec, objects: list[
         if o.x is None or o.y is None or not o.class_name:
             continue
         radius = max_radius(o.class_name, o.scale) if o.class_name in classes else 0.3 * o.scale
-        discs.append((f"objects[{i}]", f"object {o.id!r}", o.x, o.y, radius))
+        discs.append((f"objects[{i}]", f"object {_show(o.id)}", o.x, o.y, radius))
     hx, hy = room.size[0] / 2.0, room.size[1] / 2.0
     for fld, label, x, y, rad in discs:
         if abs(x) + rad > hx or abs(y) + rad > hy:
