@@ -37,9 +37,9 @@ def read_limited(path: str | Path, limit: int) -> bytes:
             raise OSError(errno.EINVAL, f"not a regular file ({file_kind(st.st_mode)}); give a plain file", str(path))
         if st.st_size > limit:
             raise OSError(errno.EFBIG, f"{st.st_size} bytes, over the {limit} bytes allowed for this kind of file", str(path))
-        data = f.read(limit + 1)
-    if len(data) > limit:  # grew while being read
-        raise OSError(errno.EFBIG, f"over the {limit} bytes allowed for this kind of file", str(path))
+        data = f.read(st.st_size + 1)  # not limit + 1: read() allocates what it is asked for
+    if len(data) > st.st_size:  # grew while being read
+        raise OSError(errno.EAGAIN, "the file grew while it was read; read it again once it is written", str(path))
     return data
 
 
