@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.body.articulation import HAND_SHAPES, signed_angle, unit
+from sim.body.articulation import HAND_SHAPES, rotation, signed_angle, unit
 from sim.body.person import GESTURES, AnnyHuman, BodyParams, phenotype_for_stature, stature
 from sim.body.rig import Phenotype, load_rig
 
@@ -146,6 +146,40 @@ def test_every_gesture_poses_and_keeps_the_feet_on_the_floor(adults):
             assert np.all(np.isfinite(pose.keypoints[k]))
     wave = h.pose(0, 0, 0, "wave", rng=np.random.default_rng(0))
     assert wave.keypoints["wrist"][2] > wave.keypoints["elbow"][2]
+
+
+def _pose_bytes(pose) -> bytes:
+    parts = [pose.keypoints[k].tobytes() for k in sorted(pose.keypoints)] + [pose.hand_points.tobytes()]
+    return b"".join(parts + [np.asarray(m.mesh.vertices).tobytes() + np.asarray(m.mesh.vertex_normals).tobytes()
+                             for m in pose.meshes])
+
+
+def test_a_pose_has_the_same_bytes_from_a_fresh_person_and_after_other_poses():
+    """The per-person caches (legs, arms, hand shapes, joint rotations, the upper arm) change no result."""
+    params = BodyParams.sample(np.random.default_rng(11))
+    target = np.array([1.6, 0.5, 0.1])
+
+    def pose(h: AnnyHuman, gesture: str, x: float, elbow: float):
+        return h.pose(x, 0.2, 0.3, gesture, target=target, wrist_deviation_deg=(4.0, -6.0), elbow_flex_deg=elbow,
+                      rng=np.random.default_rng(5), look_at=np.array([2.0, 1.0, 0.35]))
+
+    warm = AnnyHuman(params)
+    for gesture, x, elbow in (("point", 0.0, 20.0), ("fist", 0.4, 10.0), ("point-thumb-out", -0.3, 5.0), ("wave", 0.1, 10.0)):
+        pose(warm, gesture, x, elbow)
+    for gesture in ("point", "open-palm"):
+        assert _pose_bytes(pose(warm, gesture, 0.2, 12.0)) == _pose_bytes(pose(AnnyHuman(params), gesture, 0.2, 12.0))
+
+
+def test_the_arm_chain_from_the_kept_upper_arm_equals_the_full_forward_kinematics(adults):
+    rng = np.random.default_rng(2)
+    h = adults[0]
+    for _ in range(40):
+        L = np.stack([rotation(unit(rng.normal(size=3)), rng.uniform(-1, 1)) for _ in h.rig.bone_labels])
+        shift = np.array([rng.uniform(-0.05, 0.05), 0.0, 0.0])
+        for side in ("R", "L"):
+            full, part = h._chain_of(*h.rig.forward_kinematics(h.rest, L, shift), side), h._chain(L, side, shift)
+            for field in ("elbow", "wrist", "tip", "direction", "palm_normal", "thumb_side"):
+                assert getattr(full, field).tobytes() == getattr(part, field).tobytes()
 
 
 SCENES = ["close", "mid", "far", "cluttered"]
