@@ -34,9 +34,13 @@ _REPR = reprlib.Repr()
 _REPR.maxstring, _REPR.maxother, _REPR.maxlong, _REPR.maxlevel = 80, 80, 40, 3
 
 
+SHOW_MAX = 120  # characters of a value shown in a message
+
+
 def _show(value: Any) -> str:
     """A value for an error message: its repr, cut short (a message never formats an unbounded value)."""
-    return _REPR.repr(value)
+    text = _REPR.repr(value)
+    return text if len(text) <= SHOW_MAX else text[:SHOW_MAX - 3] + "..."
 
 
 @dataclass(frozen=True)
