@@ -33,3 +33,16 @@ def test_bench_env_json_keys():
     assert e["steps_per_s_320"] > 0 and e["steps_per_s_640"] > 0
     assert e["memory"]["resets"] == 25 and e["memory"]["reset_ms_median"] > 0
     assert "reset_rss_growth_mb" in e
+
+
+def test_dataset_bench_reports_the_efficiency(monkeypatch, tmp_path):
+    """``efficiency`` is the 2-worker frame rate over twice the one-core Kinect frame rate (children faked)."""
+    import sim.bench as bench
+
+    fps = {1: [4.0, 5.0, 6.0], 2: [7.0, 8.0, 9.0]}
+    monkeypatch.setattr(bench, "_dataset_runs_in_child",
+                        lambda spec, workers, repeats: {"fps": fps[workers], "sizes": [500e3] * repeats})
+    monkeypatch.setattr(bench, "_one_core_frame_fps", lambda scene_path, frames=40: 20.0)
+    d = bench.dataset_bench(scenes=4, repeats=3, scene_path=tmp_path / "unused.yaml")
+    assert d["fps_workers_1"] == 5.0 and d["fps_workers_2"] == 8.0
+    assert d["one_core_frame_fps"] == 20.0 and d["efficiency"] == 0.2
