@@ -11,7 +11,8 @@ tmp=$(mktemp -d "${TMPDIR:-/tmp}/pointcog-wheel.XXXXXX")
 [ "${KEEP:-0}" = 1 ] && echo "wheel: keeping $tmp" || trap 'rm -rf "$tmp"' EXIT
 
 t0=$(date +%s)
-"$PY" -m build --no-isolation --outdir "$tmp/dist" . >"$tmp/build.log" 2>&1 \
+# Isolated, as a user's `python -m build` (it fetches pyproject's build requirements: .venv's setuptools may be older)
+"$PY" -m build --outdir "$tmp/dist" . >"$tmp/build.log" 2>&1 \
     || { tail -40 "$tmp/build.log"; echo "wheel: python -m build failed"; exit 1; }
 wheel=$(ls "$tmp"/dist/pointcog-*.whl)
 
