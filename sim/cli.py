@@ -169,6 +169,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except RunError as exc:
         print(f"pointcog run: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as exc:  # run_session wrote the partial summary and the memory
+        print(f"pointcog run: {exc or 'interrupted'}", file=sys.stderr)
+        return 130
     if args.json:
         print(json.dumps(summary, indent=1, sort_keys=True))
     ep = summary["decisions"]["episode"]
@@ -445,6 +448,17 @@ def _cmd_eval_realism(args: argparse.Namespace) -> int:
     return 0
 
 
+def _workers(text: str) -> int:
+    """--workers: a whole number of processes, at least 1."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"wants a whole number of worker processes, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"wants at least 1 worker process, got {n}")
+    return n
+
+
 def _gain_range(text: str) -> tuple[float, float]:
     try:
         lo, hi = (float(v) for v in text.split(","))
@@ -592,7 +606,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="output folder")
     p.add_argument("--bands", default=None, help="comma-separated hand-distance bands, used in turn (default close,mid,far)")
     p.add_argument("--views", type=int, default=1, help="frames per scene, from different robot poses")
-    p.add_argument("--workers", type=int, default=1, help="local worker processes (spawned)")
+    p.add_argument("--workers", type=_workers, default=1, help="local worker processes (spawned), at least 1")
     p.add_argument("--resume", action="store_true", help="finish an interrupted run; shards failing their hashes are regenerated")
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: start a local one)")

@@ -32,6 +32,7 @@ same scenes and seed give byte-identical records once those are dropped.
 from __future__ import annotations
 
 import math
+import re
 import sys
 import time
 from collections.abc import Callable
@@ -406,13 +407,37 @@ def summarise(episodes: list[Episode], config: RunConfig, memory: ObjectsMemory,
                         "total_s": round(sum(e.timings_ms.get("episode", 0.0) for e in episodes) / 1e3, 3)}}
 
 
+#: What a run writes in its --out (besides memory.json/.npz, rewritten at its end): an earlier run's are removed first.
+_EPISODE_FILE = re.compile(r"^\d{3,}(\.json|_overlay\.png)$")
+RUN_FILES = ("summary.json", "report.html")
+
+
+def clear_run_outputs(out: Path) -> list[str]:
+    """Remove an earlier run's outputs from ``out`` (its episode records and overlays, summary and report),
+    so none of them stands beside this run's; other files are left alone. Returns what was removed."""
+    removed = []
+    folder = out / "episodes"
+    for f in sorted(folder.iterdir()) if folder.is_dir() else ():
+        if _EPISODE_FILE.match(f.name) and (f.is_file() or f.is_symlink()):
+            f.unlink()
+            removed.append(f"episodes/{f.name}")
+    for name in RUN_FILES:
+        if (out / name).is_file() or (out / name).is_symlink():
+            (out / name).unlink()
+            removed.append(name)
+    return removed
+
+
 def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig(), episodes: int | None = None,
                 record: str | Path | None = None, log: Callable[[str], None] | None = None,
                 memory: str | Path | None = None) -> dict[str, Any]:
     """``pointcog run``: every episode, then ``out/episodes/NNN.json``, ``summary.json``, ``report.html``.
 
     ``memory``: start from a memory a run saved (``<out>/memory.json`` with its ``.npz``) instead of an
-    empty one: the robot then recognises what it learned in that run."""
+    empty one: the robot then recognises what it learned in that run. An earlier run's episode files,
+    summary and report in ``out`` are removed first (:func:`clear_run_outputs`). On Ctrl-C
+    (KeyboardInterrupt) the summary of the episodes done so far is written with ``"partial": true``,
+    with the memory learned so far, and the KeyboardInterrupt is raised again with a one-line message."""
     import json
 
     from pointcog.memory import MemoryFileError
@@ -424,7 +449,7 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
     start = None
     if memory is not None:
         try:
-            start = ObjectsMemory.load(memory)
+            start = ObjectsMemory.load(memory, descriptor_length=DescriptorConfig(method=config.descriptor).length)
         except MemoryFileError as exc:
             raise RunError(f"--memory: {exc} (give the memory.json a previous `pointcog run` wrote)") from None
     recorder = None
@@ -434,8 +459,12 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
         recorder = RerunRecorder(record)
     out = Path(out)
     (out / "episodes").mkdir(parents=True, exist_ok=True)
+    stale = clear_run_outputs(out)
+    if stale:
+        log(f"removed {len(stale)} file(s) of an earlier run in {out}")
     session = Session(config, memory=start, recorder=recorder)
     done: list[Episode] = []
+    interrupted = False
     try:
         for spec in specs:
             log(f"[{spec.index}/{len(specs)}] {spec.path} (seed {spec.scene.seed}) ...")
@@ -447,11 +476,17 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
                     else "new, learning failed"}.get(d["answer"], d["answer"])
             log(f"      {what}; truth {ep.record['truth']['target_class']}; "
                 f"{'right' if c['episode_correct'] else 'WRONG'} ({ep.timings_ms['episode'] / 1e3:.1f} s)")
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
         if recorder is not None:
             recorder.close()
     summary = summarise(done, config, session.memory, str(path))
+    summary["partial"] = interrupted
     (out / "summary.json").write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
     session.memory.save(out / "memory")
     summary["report"] = str(write_report(out, done, session.memory, summary))
+    if interrupted:
+        raise KeyboardInterrupt(f"interrupted after {len(done)} of {len(specs)} episode(s); the partial summary "
+                                f"(\"partial\": true), the memory learned so far and the report are in {out}")
     return summary

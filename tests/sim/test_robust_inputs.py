@@ -1,0 +1,289 @@
+"""Faulty inputs of issue 21 at the simulator's boundaries: scene files, the envs, `pointcog run`
+and `pointcog dataset` options.
+
+Each test reproduces one input that once hung, raised a traceback, was accepted or left a run's
+output dishonest, and checks that it is now refused with the project's own message (or handled)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from sim.scene import MAX_YAML_NODES, Scene, SceneError, load_scene, loads_scene
+
+FIXTURES = Path(__file__).resolve().parent.parent / "fixtures" / "scenes"
+GOOD = (FIXTURES / "good.yaml").read_text()
+
+
+def _with(text: str, key: str, value: str) -> str:
+    return re.sub(rf"(?m)^{key}:.*$", f"{key}: {value}", text)
+
+
+# --------------------------------------------------------------------------- scene files
+def alias_bomb(levels: int = 12) -> str:
+    lines = ['a0: &a0 ["lolololololololololololololol"]']
+    lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, levels)]
+    return "\n".join(lines) + f"\nseed: *a{levels - 1}\n"
+
+
+@pytest.mark.timeout(30)
+def test_a_yaml_alias_bomb_is_refused_quickly_with_a_short_message(tmp_path, capsys):
+    from sim.cli import main
+
+    text = alias_bomb()
+    assert len(text) < 3000  # 9**11 strings once expanded
+    (tmp_path / "bomb.yaml").write_text(text)
+    t = time.perf_counter()
+    assert main(["check-scene", str(tmp_path / "bomb.yaml")]) == 1
+    out = capsys.readouterr().out
+    assert time.perf_counter() - t < 5 and len(out) < 1000
+    assert f"more than {MAX_YAML_NODES} values" in out
+
+
+def test_unbounded_values_are_cut_short_in_messages():
+    # a few aliases short of a bomb (under the node limit) and a 100 kB string: messages stay short
+    small = alias_bomb(4) + "human: {x: 0, y: 0, gesture: idle}\n"
+    with pytest.raises(SceneError) as exc:
+        loads_scene(small)
+    seed = next(str(p) for p in exc.value.problems if p.field == "seed")
+    assert "must be an integer" in seed and len(seed) < 300
+    assert all(len(str(p)) < 300 for p in exc.value.problems)
+    with pytest.raises(SceneError) as exc:
+        loads_scene(_with(GOOD, "seed", "x" * 100_000))
+    assert len(str(exc.value)) < 300
+
+
+def test_recursive_anchors_and_deep_nesting_are_scene_errors():
+    with pytest.raises(SceneError, match="recursive anchor"):
+        loads_scene("seed: &a [1, *a]\n")
+    with pytest.raises(SceneError, match="nested"):
+        loads_scene("seed: " + "[" * 1000 + "]" * 1000)
+    with pytest.raises(SceneError, match="nested"):
+        loads_scene("seed: " + "[" * 100_000)
+
+
+def test_seed_1_30_is_not_read_as_base_60():
+    with pytest.raises(SceneError, match=r"seed: must be an integer, got '1:30'"):
+        loads_scene(_with(GOOD, "seed", "1:30"))
+    with pytest.raises(SceneError, match=r"robot.x: must be a number, got '1:30.5'"):
+        loads_scene(GOOD.replace("x: 0.0", "x: 1:30.5", 1))
+    assert loads_scene(_with(GOOD, "seed", "0x1F")).seed == 31  # the other YAML 1.1 integers stay
+
+
+@pytest.mark.parametrize("text, match", [
+    ("? [1, 2]\n: 3\nseed: 1\n", "a mapping key must be a plain value"),
+    (_with(GOOD, "seed", "9" * 400), r"seed: 9999.*is out of range"),
+    (GOOD + 'name: "\\udc80"\n', "must be printable Unicode text"),
+    (GOOD.replace("class: ball", 'class: "pybullet:/etc/passwd"'), "give a .urdf path inside it"),
+    (GOOD.replace("class: ball", 'class: "pybullet:a\\0.urdf"'), "must be printable Unicode text"),
+])
+def test_odd_values_are_problems_not_tracebacks(text, match):
+    with pytest.raises(SceneError, match=match):
+        loads_scene(text)
+
+
+def test_merge_keys_are_read():
+    text = "base: &b {x: 3.0, y: 0.3}\n"
+    scene_text = GOOD.replace("human: {x: 3.0, y: 0.3, gesture: point, target: can}",
+                              "human: {<<: *b, gesture: point, target: can}")
+    with pytest.raises(SceneError, match=r"base: unknown field"):  # merged, and the anchor's own key is still a field
+        loads_scene(text + scene_text)
+    assert loads_scene(GOOD.replace("human: {x: 3.0, y: 0.3,", "human: {<<: {x: 3.0, y: 0.3},")).human.x == 3.0
+
+
+@pytest.mark.timeout(30)
+def test_a_scene_that_is_a_fifo_or_dev_zero_does_not_block(tmp_path):
+    os.mkfifo(tmp_path / "fifo.yaml")
+    os.symlink("/dev/zero", tmp_path / "zero.yaml")
+    for name in ("fifo.yaml", "zero.yaml"):
+        with pytest.raises(SceneError, match="not a regular file"):
+            load_scene(tmp_path / name)
+
+
+_YAML_BITS = st.sampled_from(["&a ", "*a", "<<: *a", ": ", "- ", "[", "]", "{", "}", ",", "\n", "  ", "!!str ", "!!float ",
+                              "!!binary ", "? ", "'", '"', "#", "1:30", "0x", "9" * 30, ".nan", "-.inf", "~", "null",
+                              "\\udc80", "\udc80", "\x00", "pybullet:", "class", "id", "ball", "target", "x", "seed",
+                              "%YAML 1.1\n---\n", "|", ">", "é"])
+
+
+@st.composite
+def mutated_scene(draw) -> str:
+    text = GOOD
+    for _ in range(draw(st.integers(1, 4))):
+        i = draw(st.integers(0, len(text)))
+        j = min(len(text), i + draw(st.integers(0, 12)))
+        text = text[:i] + draw(st.one_of(_YAML_BITS, st.text(max_size=4))) + text[j:]
+    return text
+
+
+@settings(max_examples=50, deadline=2000, suppress_health_check=[HealthCheck.too_slow])
+@given(mutated_scene())
+def test_mutated_scenes_give_a_scene_or_a_scene_error(text):
+    try:
+        scene = loads_scene(text)
+    except SceneError as exc:
+        assert exc.problems and all(len(str(p)) < 1500 for p in exc.problems)
+    else:
+        assert isinstance(scene, Scene)
+
+
+# --------------------------------------------------------------------------- the envs
+SMALL = {"width": 64, "height": 48}
+
+
+@pytest.mark.parametrize("n", [10**6, -3, 2.5, True, "2"])
+def test_point_and_learn_refuses_distractor_counts_out_of_bounds(n):
+    from sim.envs.point_and_learn import MAX_DISTRACTORS, PointAndLearnEnv
+
+    with pytest.raises(ValueError, match=f"n_distractors=.*give an integer from 0 to {MAX_DISTRACTORS}"):
+        PointAndLearnEnv(n_distractors=n, **SMALL)
+
+
+@pytest.fixture(scope="module")
+def envs():
+    import gymnasium as gym
+
+    import sim.envs  # noqa: F401
+
+    made = {"learn": gym.make("pointcog/PointAndLearn-v0", n_rounds=1, **SMALL).unwrapped,
+            "direction": gym.make("pointcog/PointingDirection-v0", max_steps=2, **SMALL).unwrapped}
+    yield made
+    for env in made.values():
+        env.close()
+
+
+BAD_ACTIONS = {
+    "learn": [["2", "2", "0"], [True, True, False], np.array([True, False, True]), np.array([2 + 1j, 2, 0]), [2, 2j, 0],
+              "220", np.array(["2", "2", "0"])],
+    "direction": [["0", "0", "0", "0", "1"], [False, True, False, False, True], np.zeros(5, dtype=bool),
+                  np.array([0, 0, 0, 0, 1j]), "00001", [0, 0, 0, 0, np.bool_(True)]],
+}
+
+
+@pytest.mark.parametrize("which", ["learn", "direction"])
+def test_string_boolean_and_complex_actions_are_refused(envs, which):
+    env = envs[which]
+    env.reset(seed=3)
+    for action in BAD_ACTIONS[which]:
+        with pytest.raises(ValueError, match=r"entries must be (integers|numbers)"):
+            env.step(action)
+
+
+@pytest.mark.parametrize("which, answer", [("learn", [2, 2, 1]), ("direction", [0, 0, 0, 0, 1.0])])
+def test_a_step_after_the_episode_ended_is_refused_until_reset(envs, which, answer):
+    env = envs[which]
+    env.reset(seed=3)
+    _, _, terminated, truncated, _ = env.step(np.array(answer))
+    assert terminated and not truncated
+    with pytest.raises(RuntimeError, match="the episode has ended .* call reset"):
+        env.step(np.array(answer))
+    env.reset(seed=3)
+    env.step(np.array(answer))  # a new episode steps again
+
+
+def test_a_step_after_truncation_is_refused(envs):
+    env = envs["direction"]
+    env.reset(seed=3)
+    still = np.zeros(5)
+    assert not env.step(still)[3] and env.step(still)[3]  # max_steps=2
+    with pytest.raises(RuntimeError, match="the episode has ended"):
+        env.step(still)
+
+
+# --------------------------------------------------------------------------- pointcog run
+class _FakeSession:
+    """Stands in for sim.episode.Session: episodes without rendering; Ctrl-C at ``interrupt_at``."""
+
+    interrupt_at: int | None = None
+
+    def __init__(self, config, memory=None, recorder=None):
+        from pointcog.memory import MemoryConfig, ObjectsMemory
+
+        self.memory = memory if memory is not None else ObjectsMemory(MemoryConfig.ours())
+
+    def run(self, spec):
+        from sim.episode import DECISIONS, Episode
+
+        if spec.index == self.interrupt_at:
+            raise KeyboardInterrupt
+        if spec.index == 1:  # something learned before the interrupt
+            self.memory.learn(np.random.default_rng(0).random((4, 108)), "ball")
+        record = {"decision": {"answer": "no-target", "class": None, "learned_as": None},
+                  "checks": {k: True for _, k in DECISIONS}, "truth": {"target_class": None},
+                  "scene": {"file": spec.path}}
+        return Episode(spec.index, record, {"episode": 1.0})
+
+
+@pytest.fixture
+def fake_run(monkeypatch):
+    import sim.episode
+    import sim.report
+
+    monkeypatch.setattr(sim.episode, "Session", _FakeSession)
+    monkeypatch.setattr(sim.report, "write_report", lambda out, *a: Path(out) / "report.html")
+    monkeypatch.setattr(_FakeSession, "interrupt_at", None)
+    return sim.episode.run_session
+
+
+def test_a_run_into_an_earlier_longer_runs_folder_leaves_no_stale_episodes(fake_run, tmp_path):
+    scene = str(FIXTURES / "good.yaml")
+    fake_run(scene, tmp_path, episodes=5, log=lambda m: None)
+    (tmp_path / "episodes" / "004_overlay.png").write_bytes(b"png")
+    (tmp_path / "notes.txt").write_text("mine")
+    fake_run(scene, tmp_path, episodes=2, log=lambda m: None)
+    assert sorted(p.name for p in (tmp_path / "episodes").iterdir()) == ["001.json", "002.json"]
+    assert json.loads((tmp_path / "summary.json").read_text())["episodes"] == 2
+    assert (tmp_path / "notes.txt").read_text() == "mine"  # not the run's: left alone
+
+
+def test_ctrl_c_writes_a_partial_summary_and_the_memory_learned_so_far(fake_run, tmp_path):
+    from pointcog.memory import ObjectsMemory
+
+    _FakeSession.interrupt_at = 3
+    with pytest.raises(KeyboardInterrupt, match="interrupted after 2 of 5 episode"):
+        fake_run(str(FIXTURES / "good.yaml"), tmp_path, episodes=5, log=lambda m: None)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["partial"] is True and summary["episodes"] == 2
+    assert [c.name for c in ObjectsMemory.load(tmp_path / "memory").classes] == ["ball"]
+    _FakeSession.interrupt_at = None
+    assert fake_run(str(FIXTURES / "good.yaml"), tmp_path, episodes=1, log=lambda m: None)["partial"] is False
+
+
+def test_pointcog_run_exits_130_with_one_line_on_ctrl_c(fake_run, tmp_path, capsys):
+    from sim.cli import main
+
+    _FakeSession.interrupt_at = 2
+    assert main(["run", str(FIXTURES / "good.yaml"), "--episodes", "3", "--out", str(tmp_path)]) == 130
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("pointcog run:")]
+    assert len(err) == 1 and "partial" in err[0] and str(tmp_path) in err[0]
+
+
+def test_a_memory_of_another_descriptor_length_is_a_run_error(fake_run, tmp_path):
+    from pointcog.memory import MemoryConfig, ObjectsMemory
+    from sim.episode import RunError
+
+    m = ObjectsMemory(MemoryConfig.ours())
+    m.learn(np.random.default_rng(0).random((4, 5)), "a")
+    m.save(tmp_path / "m")
+    with pytest.raises(RunError, match="--memory: .*descriptors of length 5, this pipeline's are 108 long"):
+        fake_run(str(FIXTURES / "good.yaml"), tmp_path / "out", memory=tmp_path / "m.json", log=lambda m: None)
+
+
+# --------------------------------------------------------------------------- pointcog dataset
+@pytest.mark.parametrize("workers", ["0", "-4", "two"])
+def test_dataset_refuses_fewer_than_one_worker(workers, tmp_path, capsys):
+    from sim.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["dataset", "--scenes", "1", "--out", str(tmp_path / "d"), "--workers", workers])
+    assert exc.value.code == 2
+    assert "--workers" in capsys.readouterr().err
+    assert not (tmp_path / "d").exists()
