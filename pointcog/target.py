@@ -29,7 +29,10 @@ Ours ("ray-likelihood"): the estimated ray is uncertain, and its lateral error g
 the distance along it (the default direction, "fused", errs by about 3 degrees, half of its
 errors under 2.8; the hand's position is known to a few centimetres). Each object point at distance s along the ray and d from it has the
 Gaussian log-likelihood -(d / sigma(s))^2 / 2 - log sigma(s), sigma(s) = sigma0 + s tan(beta);
-an object scores its best point, and the most likely object wins. Unlike a cone, nothing is
+an object scores its best point, and the most likely object wins; when that object's nearest point is
+more than ``max_lateral_m`` (1 m) off the ray, nothing is chosen (on the dev sets, seeds 20 and 8808, right
+choices lie at most 0.75 m off; wrong ones up to 2.1 m: a wall fragment, or the object in front of a hidden
+target). Unlike a cone, nothing is
 cut off; unlike the orthogonal distance, an object far along the ray needs to be closer to it,
 and the normalisation makes the first object on the ray win over one behind it.
 
@@ -72,6 +75,9 @@ class TargetConfig:
     baseline_max_deg: float = 90.0
     sigma0: float = 0.05  # ray-likelihood: lateral uncertainty at the hand (m)
     beta_deg: float = 2.0  # ray-likelihood: angular uncertainty of the direction (the "fused" direction's)
+    #: ray-likelihood: no answer when the best object's nearest point is further than this from the ray (m;
+    #: None: always answer). The robot then says it cannot tell what was pointed at instead of guessing.
+    max_lateral_m: float | None = 1.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -80,6 +86,8 @@ class TargetConfig:
             raise ValueError("TargetConfig needs 0 < alpha1_deg <= alpha2_deg < 90")
         if not (self.sigma0 > 0 and 0 <= self.beta_deg < 90):
             raise ValueError("TargetConfig needs sigma0 > 0 and 0 <= beta_deg < 90")
+        if self.max_lateral_m is not None and not self.max_lateral_m > 0:
+            raise ValueError(f"TargetConfig.max_lateral_m must be > 0 or None, got {self.max_lateral_m!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -212,6 +220,13 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
         if not np.isfinite(scores).any():
             return TargetSelection(found=False, method=method, scores=tuple(scores.tolist()), **figures,
                                    reason="every object is behind the hand")
+        if cfg.max_lateral_m is not None:
+            best_point = np.minimum.reduceat(np.where(along > 0, lateral, np.inf), starts)
+            near = float(best_point[int(np.argmin(scores[idx]))])
+            if near > cfg.max_lateral_m:
+                return TargetSelection(found=False, method=method, scores=tuple(scores.tolist()), **figures,
+                                       reason=f"no object near the pointing ray: the likeliest is {near:.2f} m off it "
+                                              f"(more than {cfg.max_lateral_m:g} m)")
     else:
         ang0 = np.full(k, np.nan)
         ang0[idx] = _angle(v, centroid[idx] - o)

@@ -368,7 +368,8 @@ def _checks(record: dict[str, Any], truth: dict[str, Any], known_before: list[st
     c["new_correct"] = (answer == "new") == (not known) if asked else None
     c["class_correct"] = (dec["class"] == truth["target_class"]) if answer == "recognised" else None
     lr = record["stages"].get("learning")
-    c["learned"] = None if lr is None else bool(lr["success"])
+    # a class learned from another object than the one pointed at poisons the memory: a wrong learn
+    c["learned"] = None if lr is None else bool(lr["success"]) and c["target_correct"] is True
     target = next((o for o in truth["objects"] if o["id"] == truth["target_id"]), None)
     c["target_visible"] = target is not None and target["visible_pixels"] > 0
     if not truth["is_pointing"]:

@@ -184,3 +184,16 @@ def test_ray_likelihood_ignores_objects_behind_the_hand() -> None:
     assert not sel.found and "behind" in sel.reason
     with pytest.raises(ValueError):
         TargetConfig(method="ray-likelihood", sigma0=0.0)
+
+
+def test_ray_likelihood_says_nothing_when_no_object_is_near_the_ray() -> None:
+    """The likeliest object 1.2 m off the ray (40 deg at 1.8 m: the can in front of a hidden ball, a wall
+    fragment) is no answer; 0.9 m off it still is one; the gate names the distance and can be turned off."""
+    far_off = Blob([1.2, 0.0, 1.5])
+    sel = pick([far_off], "ray-likelihood")
+    assert not sel.found and "1.19 m off" in sel.reason and "1 m" in sel.reason  # the blob's nearest point
+    assert pick([Blob([0.9, 0.0, 3.0])], "ray-likelihood").found
+    loose = target.run(RAY, [far_off], config=TargetConfig(method="ray-likelihood", max_lateral_m=None))
+    assert loose.found and loose.index == 0
+    with pytest.raises(ValueError):
+        TargetConfig(method="ray-likelihood", max_lateral_m=0.0)

@@ -141,3 +141,21 @@ def test_a_person_who_does_not_point_gets_no_answer(tmp_path):
     assert ep.record["stages"]["gesture"]["is_pointing"] is False
     assert ep.record["decision"]["answer"] == "not-pointing" and ep.record["decision"]["target_index"] is None
     assert ep.record["checks"]["episode_correct"] and ep.record["checks"]["target_correct"] is None
+
+
+def test_a_class_learned_from_another_object_is_a_wrong_learn():
+    """The robot drove round the object in front of the pointed one and learned it: the learn succeeded as an
+    orbit, but it poisons the memory, so checks.learned is False (the summary counts it wrong)."""
+    from types import SimpleNamespace
+
+    from sim.episode import _checks
+
+    truth = {"is_pointing": True, "ray_camera": None, "target_id": "obj1", "target_class": "ball",
+             "objects": [{"id": "obj1", "visible_pixels": 300}]}
+    record = {"decision": {"answer": "new", "pointing": True, "class": None},
+              "stages": {"learning": {"success": True}}}
+    per = SimpleNamespace(ray=None)
+    wrong = _checks(record, truth, [], purity=0.03, per=per)
+    assert wrong["target_correct"] is False and wrong["learned"] is False and not wrong["episode_correct"]
+    right = _checks(record, truth, [], purity=0.9, per=per)
+    assert right["learned"] is True and right["episode_correct"]
