@@ -36,7 +36,7 @@ from pointcog.types import BANDS, INSTANCE_IDS, OBJECT_ID_BASE
 from sim.frame_io import atomic_write
 
 GENERATOR = "pointcog-sim-dataset"
-GENERATOR_VERSION = "2"  # 2: PNG filters fixed per file kind (PNG_LEVELS)
+GENERATOR_VERSION = "3"  # 2: PNG filters fixed per file kind (PNG_LEVELS); 3: Anny rest shapes summed without BLAS
 RUN_FILE = f"{SHARD_DIR}/run.json"
 #: (zlib level, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_FILTER) per file kind, measured on noisy 640x480
 #: Kinect frames (one core): rgb level 1 + RLE (3) + Sub filter (16) 7-8 ms / 425 KB (libpng's adaptive choice

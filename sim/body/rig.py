@@ -202,8 +202,10 @@ class BodyRig:
     def _rest(self, ph: Phenotype) -> RestBody:
         a = self._a
         c = self.coefficients(ph)
-        z = c @ self._shape_map - a["shape_offset"]
-        vertices = self._vertices_base + (z @ self._shape_basis).reshape(-1, 3)
+        # np.einsum's own loops, not BLAS: a BLAS product's sums depend on its thread count, and the same seed
+        # must give the same body on any machine
+        z = np.einsum("k,kn->n", c, self._shape_map) - a["shape_offset"]
+        vertices = self._vertices_base + np.einsum("k,kn->n", z, self._shape_basis).reshape(-1, 3)
         heads = a["heads_template"] + np.einsum("k,kbi->bi", c, a["heads_blend"])
         M = a["orient_template"] + np.einsum("k,kbij->bij", c, a["orient_blend"])
         return RestBody(vertices, heads, _special_procrustes(M))

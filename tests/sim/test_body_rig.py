@@ -105,3 +105,26 @@ def _anny_model(anny):
     if not _MODEL:
         _MODEL.append(anny.Anny(topology="anny", rig="anny"))
     return _MODEL[0]
+
+
+def test_rest_shapes_do_not_depend_on_the_blas_thread_count():
+    """The same phenotypes give the same rest bodies, bit for bit, with 1 and with 2 OpenBLAS threads (a BLAS
+    product's sums depend on its thread count; the same seed must give the same dataset on any machine)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import hashlib, numpy as np\n"
+            "from sim.body.rig import load_rig, Phenotype\n"
+            "rig = load_rig(); rng = np.random.default_rng(0); h = hashlib.sha256()\n"
+            "for _ in range(10):\n"
+            "    ph = Phenotype(gender=rng.uniform(), age=rng.uniform(0.67, 1), muscle=rng.uniform(), "
+            "weight=rng.uniform(), height=rng.uniform(), proportions=rng.uniform())\n"
+            "    r = rig._rest(ph); h.update(r.vertices.tobytes()); h.update(r.heads.tobytes())\n"
+            "print(h.hexdigest())\n")
+    digests = set()
+    for threads in ("1", "2"):
+        env = {**os.environ, "OPENBLAS_NUM_THREADS": threads, "OMP_NUM_THREADS": threads}
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        digests.add(out.stdout.strip().splitlines()[-1])
+    assert len(digests) == 1, digests
