@@ -322,6 +322,31 @@ def _png_encoder() -> Any:
 _WORKER_WORLD: list[Any] = []  # [(pid, World)]: a forked worker's PyBullet client, kept for all its scenes
 
 
+def die_with_parent(parent_pid: int) -> None:
+    """Pool initializer: end this worker when the driver ``parent_pid`` dies (kill -9 included), so a killed
+    `pointcog dataset` leaves no workers rendering on. Linux: the kernel's parent-death signal (prctl);
+    elsewhere, and as a second guard, a daemon thread that checks the parent once a second."""
+    import signal
+    import threading
+
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent_pid:  # the driver died before this line
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="pointcog-parent-watch", daemon=True).start()
+
+
 def _worker_render_scene(spec: ShardLayout, scene_index: int, lp_threads: int) -> tuple[int, dict[str, bytes]]:
     """A forked worker's task: one scene, in this process's own World (made on first use). llvmpipe and
     OpenCV get ``lp_threads`` threads each (the worker's share of the cores), so the workers' thread pools
@@ -439,7 +464,8 @@ def _run_forked(spec: ShardLayout, shards: list[int], workers: int) -> Iterator[
     shard_of = {i: s for s in shards for i in spec.shard_scene_range(s)}
     workers = min(workers, len(shard_of))
     lp = max(1, (os.cpu_count() or 1) // workers)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),
+                             initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
         pending = {pool.submit(_worker_render_scene, spec, i, lp) for i in sorted(shard_of)}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -484,7 +510,8 @@ def _run_local(spec: ShardLayout, shards: list[int], workers: int) -> Iterator[t
     lp = max(1, (os.cpu_count() or 1) // workers)
     todo = deque(shards)
     # spawn: an EGL context does not survive fork; each worker makes its own, once, for all its shards.
-    with ProcessPoolExecutor(max_workers=workers - 1, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=workers - 1, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
         pending: dict[Any, int] = {}
 
         def top_up() -> None:

@@ -9,6 +9,9 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -287,3 +290,50 @@ def test_dataset_refuses_fewer_than_one_worker(workers, tmp_path, capsys):
     assert exc.value.code == 2
     assert "--workers" in capsys.readouterr().err
     assert not (tmp_path / "d").exists()
+
+
+def _children(pid: int) -> list[int]:
+    """PIDs whose parent is ``pid`` (from /proc)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat = open(f"/proc/{d}/stat").read()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_dataset_workers_die_with_their_driver(tmp_path, sig):
+    """kill -9 or SIGTERM of `pointcog dataset --workers 2` leaves no worker rendering on (issue 21, orphans)."""
+    cmd = [sys.executable, "-c", "import sys; from sim.cli import main; sys.exit(main())", "dataset", "--scenes", "60",
+           "--views", "1", "--workers", "2", "--seed", "3", "--quiet", "--out", str(tmp_path / "d")]
+    driver = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 60
+        workers: list[int] = []
+        while time.time() < deadline and len(workers) < 2:
+            time.sleep(0.3)
+            workers = [p for p in _children(driver.pid) if _alive(p)]
+        assert len(workers) >= 2, "the driver never started its two workers"
+        os.kill(driver.pid, sig)
+        driver.wait(timeout=30)
+        deadline = time.time() + 15
+        while time.time() < deadline and any(_alive(p) for p in workers):
+            time.sleep(0.3)
+        assert not any(_alive(p) for p in workers), [p for p in workers if _alive(p)]
+    finally:
+        if driver.poll() is None:
+            driver.kill()
