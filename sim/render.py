@@ -114,6 +114,20 @@ def _FastShaderCache():  # noqa: N802
 
 
 _REFERENCE: dict[tuple[int, int], object] = {}
+#: The process that made this module's EGL contexts (a forked child inherits them, unusable).
+_GL_PID: int | None = None
+
+
+def _check_not_forked() -> None:
+    """RendererError in a process forked from one that had rendered: its EGL context does not survive fork
+    (a render there blocks in glReadPixels forever), so say how to start such workers instead."""
+    global _GL_PID
+    if _GL_PID is not None and _GL_PID != os.getpid():
+        raise RendererError(
+            f"this process (pid {os.getpid()}) was forked from one that had already rendered (pid {_GL_PID}); an EGL "
+            "context does not survive fork, so start worker processes with the 'spawn' or 'forkserver' method, e.g. "
+            "gymnasium.vector.AsyncVectorEnv(fns, context='spawn'), or make them before the parent renders")
+    _GL_PID = os.getpid()
 
 
 def reference_pyrender(width: int, height: int):  # -> pyrender.OffscreenRenderer
@@ -121,6 +135,7 @@ def reference_pyrender(width: int, height: int):  # -> pyrender.OffscreenRendere
     global _MSAA_SAMPLES
     import pyrender
 
+    _check_not_forked()
     if (width, height) in _REFERENCE:
         return _REFERENCE[(width, height)]
     _install_msaa_switch()
@@ -337,6 +352,7 @@ def _read_single_sample_framebuffer(self, scene, flags):  # noqa: ANN001, ANN202
 
 def _offscreen(width: int, height: int):  # -> pyrender.OffscreenRenderer
     key = (width, height)
+    _check_not_forked()
     if key not in _OFFSCREEN:
         try:
             import pyrender

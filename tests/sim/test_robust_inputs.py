@@ -337,3 +337,32 @@ def test_dataset_workers_die_with_their_driver(tmp_path, sig):
     finally:
         if driver.poll() is None:
             driver.kill()
+
+
+def _render_in_child(queue) -> None:  # noqa: ANN001
+    from sim import render
+
+    try:
+        render._offscreen(64, 48)
+        queue.put("rendered")
+    except render.RendererError as exc:
+        queue.put(str(exc))
+
+
+def test_a_process_forked_after_rendering_is_told_to_use_spawn(make_sim, scenes_dir):
+    """Forked after the parent rendered (the default start method of async vector envs on Linux), a worker used
+    to block in glReadPixels forever; now it gets a RendererError that says to use spawn or forkserver."""
+    import multiprocessing
+
+    make_sim(scenes_dir / "far.yaml").render()
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_render_in_child, args=(queue,))
+    child.start()
+    try:
+        message = queue.get(timeout=60)
+    finally:
+        child.join(timeout=10)
+        if child.is_alive():
+            child.kill()
+    assert "forked from one that had already rendered" in message and "spawn" in message, message
