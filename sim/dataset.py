@@ -16,6 +16,7 @@ uninterrupted one, whatever the worker count or the order shards finish in.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -38,6 +39,7 @@ from sim.frame_io import atomic_write
 GENERATOR = "pointcog-sim-dataset"
 GENERATOR_VERSION = "3"  # 2: PNG filters fixed per file kind (PNG_LEVELS); 3: Anny rest shapes summed without BLAS
 RUN_FILE = f"{SHARD_DIR}/run.json"
+WRITER_LOCK = "writer.lock"  # in SHARD_DIR while a run writes the folder (removed when it ends)
 #: (zlib level, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_FILTER) per file kind, measured on noisy 640x480
 #: Kinect frames (one core): rgb level 1 + RLE (3) + Sub filter (16) 7-8 ms / 425 KB (libpng's adaptive choice
 #: among all filters, OpenCV's default: 16-26 ms / 408 KB); depth level 1 + default strategy + no filter (8)
@@ -629,6 +631,44 @@ def generate(spec: ShardLayout, out: str | Path, *, workers: int = 1, resume: bo
     elif out.exists() and any(out.iterdir()) and not resume:
         raise DatasetSpecError(f"{out} is not empty; choose an empty or new folder")
     out.mkdir(parents=True, exist_ok=True)
+    with _writer_lock(out):
+        return _generate_locked(spec, out, wanted, workers, resume, backend, ray_address, progress, on_shard, t0)
+
+
+@contextlib.contextmanager
+def _writer_lock(out: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``out`` while writing it: a second `pointcog dataset` on the same folder (two
+    --resume runs, say) gets a DatasetSpecError naming the holder instead of writing over it."""
+    try:
+        import fcntl
+    except ImportError:  # no flock (Windows): no lock
+        yield
+        return
+    path = out / SHARD_DIR / WRITER_LOCK
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a+", encoding="utf-8") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            holder = f.read().strip() or "another process"
+            raise DatasetSpecError(f"{out} is being written by another pointcog dataset ({holder}); wait for it to end "
+                                   "or choose another folder") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"pid {os.getpid()}")
+        f.flush()
+        try:
+            yield
+        finally:
+            path.unlink(missing_ok=True)
+
+
+def _generate_locked(spec: ShardLayout, out: Path, wanted: bytes, workers: int, resume: bool, backend: str,
+                     ray_address: str | None, progress: bool, on_shard: Callable[[int], None] | None,
+                     t0: float) -> RunResult:
+    """generate()'s writing, under the folder's lock."""
+    run_path = out / RUN_FILE
     _clean_temporaries(out)
     (out / MANIFEST_FILE).unlink(missing_ok=True)  # the root manifest exists only for a finished dataset
     atomic_write(run_path, wanted)

@@ -366,3 +366,21 @@ def test_a_process_forked_after_rendering_is_told_to_use_spawn(make_sim, scenes_
         if child.is_alive():
             child.kill()
     assert "forked from one that had already rendered" in message and "spawn" in message, message
+
+
+def test_a_dataset_folder_being_written_is_locked(tmp_path):
+    """A second `pointcog dataset --resume` on a folder another run is writing gets a clear error and changes
+    nothing; the lock is gone when a run ends (verify passes)."""
+    from sim.dataset import DatasetSpec, DatasetSpecError, _writer_lock, generate, verify
+
+    out = tmp_path / "d"
+    spec = DatasetSpec(seed=4, scenes=1, views=1, sampler="mannequin")
+    generate(spec, out, progress=False)
+    assert not (out / "shards" / "writer.lock").exists() and verify(out).ok
+    before = (out / "manifest.sha256").read_bytes()
+    with _writer_lock(out):  # as a run in progress holds it
+        with pytest.raises(DatasetSpecError, match=r"being written by another pointcog dataset \(pid \d+\)"):
+            generate(spec, out, resume=True, progress=False)
+        assert (out / "manifest.sha256").read_bytes() == before
+    generate(spec, out, resume=True, progress=False)
+    assert not (out / "shards" / "writer.lock").exists() and verify(out).ok
