@@ -319,10 +319,10 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
     try:
         data = Dataset(args.data, is_pointing=True, split=args.split)
+        samples = list(data)
     except (DatasetError, OSError) as exc:
         print(f"pointcog eval: {exc}", file=sys.stderr)
         return 2
-    samples = list(data)
     if args.limit:
         samples = samples[: args.limit]
     detector = None
@@ -459,6 +459,28 @@ def _workers(text: str) -> int:
     return n
 
 
+def _seed(text: str) -> int:
+    """--seed: a whole number >= 0 (every random choice derives from it)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"wants a whole number >= 0, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"wants a whole number >= 0, got {n}")
+    return n
+
+
+def _positive(text: str) -> int:
+    """A count that must be at least 1 (--frames)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"wants a whole number >= 1, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"wants a whole number >= 1, got {n}")
+    return n
+
+
 def _gain_range(text: str) -> tuple[float, float]:
     try:
         lo, hi = (float(v) for v in text.split(","))
@@ -574,7 +596,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="render one frame of a scene with its ground truth")
     p.add_argument("scene", help="scene file (YAML)")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--seed", type=int, default=None, help="override the scene's seed")
+    p.add_argument("--seed", type=_seed, default=None, help="override the scene's seed")
     p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit", "kinect-look"), default=None, help="override the sensor profile")
     p.set_defaults(func=_cmd_render)
 
@@ -585,7 +607,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="measure rendering speed (medians)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--scene", default=str(DEFAULT_SCENE))
-    p.add_argument("--frames", type=int, default=40)
+    p.add_argument("--frames", type=_positive, default=40)
     p.add_argument("--cores", type=int, default=1, help="pin the process (and llvmpipe) to this many cores (0 = all)")
     p.add_argument("--only", choices=("render", "dataset", "pipeline", "env"), default=None, help="run one part of the bench")
     p.add_argument("--env-resets", type=int, default=1000, help="resets in the env memory check")
@@ -597,7 +619,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "DIR_OR_FILE... --seeds S1,S2 --views K --out DIR [...]  |  pointcog dataset verify DIR [--json]")
     p.add_argument("action", nargs="*", metavar="verify DIR", help="verify an existing dataset")
     p.add_argument("--scenes", type=int, default=None, help="number of sampled scenes")
-    p.add_argument("--seed", type=int, default=None, help="dataset seed (every random choice derives from it; default 0)")
+    p.add_argument("--seed", type=_seed, default=None, help="dataset seed (every random choice derives from it; default 0)")
     p.add_argument("--from-scenes", nargs="+", default=None, metavar="DIR_OR_FILE",
                    help="a curated set from scene files (a folder's *.yaml, sorted, or files) instead of the sampler "
                         "(sim.scene_sets: view 0 the file's robot pose, further views jittered near it)")
@@ -631,7 +653,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("what", choices=("direction", "target", "recognition", "detect", "gesture", "realism"))
     p.add_argument("--data", default=None, help="a dataset folder from `pointcog dataset` (direction, target)")
     p.add_argument("--suite", default="6", help="recognition: scenes per class (a generated suite) or a suite folder")
-    p.add_argument("--seed", type=int, default=0, help="recognition: seed of a generated suite")
+    p.add_argument("--seed", type=_seed, default=0, help="recognition: seed of a generated suite")
     p.add_argument("--views", type=int, default=20, help="recognition: N_s views collected by the orbit")
     p.add_argument("--cache", default="/tmp/pointcog-cache/recognition", help="recognition: per-episode cache ('' = none)")
     p.add_argument("--write-suite", default=None, help="recognition: also save the suite's scenes to this folder")
@@ -659,7 +681,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenes", help="a scene file (repeated --episodes times) or a folder of scene files (a session, sorted)")
     p.add_argument("--episodes", type=int, default=None, help="number of episodes (default: 1 per scene file)")
     p.add_argument("--out", default="out/run", help="output folder (default out/run)")
-    p.add_argument("--seed", type=int, default=None, help="replace every scene's seed")
+    p.add_argument("--seed", type=_seed, default=None, help="replace every scene's seed")
     p.add_argument("--boxes", choices=("detector", "truth"), default="detector",
                    help="hand/human boxes: the shipped detector (default) or the ground truth")
     p.add_argument("--views", type=int, default=20, help="N_s views collected by a learning orbit")
@@ -683,7 +705,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--variants", type=int, default=4, help="direction: jittered views per training frame (default 4)")
     p.add_argument("--out", default=str(resource_path("models")), help="model folder (manifest.json is updated)")
     p.add_argument("--epochs", type=int, default=None, help="epochs (default: detector 14, refiner 12, gesture 40, direction 30)")
-    p.add_argument("--seed", type=int, default=0, help="seed of weights, data order and augmentation")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of weights, data order and augmentation")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--only", choices=("human", "hand"), default=None, help="detector: train one of its two nets")
     p.add_argument("--init", default=None, help="warm start from this folder: its .pt weights (an earlier run) or, for the detector nets, its .onnx models (e.g. assets/models; BatchNorms then stay frozen)")
@@ -712,7 +734,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export-body", help="rebuild the body rig asset from Anny (needs the bodies extra: anny, torch)")
     p.add_argument("--topology", default="anny", help="one of Anny's MakeHuman topologies: anny, notoes, notoes_collapse10pc")
     p.add_argument("--samples", type=int, default=1500, help="adults sampled to find the rest-shape basis (default 1500)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--out", default="assets/bodies", help="folder of the asset and its manifest.json (default assets/bodies)")
     p.set_defaults(func=_cmd_export_body)
     return parser

@@ -384,3 +384,28 @@ def test_a_dataset_folder_being_written_is_locked(tmp_path):
         assert (out / "manifest.sha256").read_bytes() == before
     generate(spec, out, resume=True, progress=False)
     assert not (out / "shards" / "writer.lock").exists() and verify(out).ok
+
+
+@pytest.mark.parametrize("argv", [["render", "scenes/far.yaml", "--out", "OUT", "--seed", "-1"],
+                                  ["run", "scenes/far.yaml", "--out", "OUT", "--seed", "-1"],
+                                  ["bench", "--frames", "0"]])
+def test_negative_seeds_and_zero_frames_are_argument_errors(argv, tmp_path, capsys):
+    from sim.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main([str(tmp_path / "o") if a == "OUT" else a for a in argv])
+    assert exc.value.code == 2 and "wants a whole number" in capsys.readouterr().err
+
+
+def test_eval_direction_names_a_missing_truth_file(tmp_path, capsys):
+    from sim.cli import main
+    from sim.dataset import DatasetSpec, generate
+
+    out = tmp_path / "d"
+    generate(DatasetSpec(seed=4, scenes=2, views=1, sampler="mannequin"), out, progress=False)
+    meta = json.loads((out / "dataset.json").read_text())
+    first = next(f for f in meta["frames"] if f["is_pointing"])
+    (out / "truth" / f"{first['index']:06d}.json").unlink()
+    assert main(["eval", "direction", "--data", str(out), "--method", "finger+"]) == 2
+    err = capsys.readouterr().err
+    assert f"truth/{first['index']:06d}.json" in err and "missing" in err
