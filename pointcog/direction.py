@@ -753,13 +753,24 @@ def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: Directio
 _IMPL = {"thesis": _thesis, "pca": _pca, "tip-line": _tip_line}
 
 
-def _geometry(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, segment: HandSegment) -> np.ndarray | None:
-    """The "finger+" direction (the geometry that "fused" weighs against the net)."""
-    arm = np.asarray(getattr(segment, "arm_points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
-    arm = arm[np.all(np.isfinite(arm), axis=1) & (arm[:, 2] > 0)]
+def _finger_plus_untilted(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
+                          segment: HandSegment) -> tuple[np.ndarray, np.ndarray] | None:
+    """"finger+": the finger (with the colour steps when the segment's points are all finite), then untilted."""
+    arm = _segment_arm(segment)
     out = (_finger_plus(pts, human, cfg, arm, segment) if len(pts) == len(segment.points)
            else _finger(pts, human, cfg, arm, pca_ends=True))
-    return None if out is None else _untilt(out[0], pts, cfg) / np.linalg.norm(out[0])
+    return None if out is None else (_untilt(out[0], pts, cfg), out[1])
+
+
+def _geometry(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, segment: HandSegment) -> np.ndarray | None:
+    """The "finger+" direction, a unit vector (the geometry that "fused" weighs against the net)."""
+    out = _finger_plus_untilted(pts, human, cfg, segment)
+    return None if out is None else out[0] / np.linalg.norm(out[0])
+
+
+def _has_images(segment: HandSegment) -> bool:
+    """Whether the segment carries the frame's colour, depth, intrinsics and hand box (the image methods' input)."""
+    return not (segment.rgb is None or segment.depth is None or segment.intrinsics is None or segment.box is None)
 
 
 def _landmarks(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
@@ -767,7 +778,7 @@ def _landmarks(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
     """"landmarks": MediaPipe Hands' index finger, MCP -> tip, lifted with depth (pointcog.realism)."""
     from pointcog import realism
 
-    if segment.rgb is None or segment.depth is None or segment.intrinsics is None or segment.box is None:
+    if not _has_images(segment):
         return "the landmark direction needs the frame's colour and depth images (HandSegment.rgb, depth, box)"
     d, why = realism.landmark_direction(realism.shared_landmarker(), segment.rgb, segment.depth, segment.intrinsics,
                                         segment.box)
@@ -780,7 +791,7 @@ def _learned(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
     geometry for "fused"; a reason string when the segment carries no images to look at."""
     from pointcog import direction_net
 
-    if segment.rgb is None or segment.depth is None or segment.intrinsics is None or segment.box is None:
+    if not _has_images(segment):
         return "the learned direction needs the frame's colour and depth images (HandSegment.rgb, depth, box)"
     net = direction_net.shared(cfg.models)
     z_hand = float(np.median(pts[:, 2]))
@@ -824,15 +835,10 @@ def _run(segment: HandSegment, human: np.ndarray | None, cfg: DirectionConfig) -
         out = (_learned if m in LEARNED else _landmarks)(pts, human, cfg, segment)
         if isinstance(out, str):
             return _fail(out, m)
-    elif m in ("arm-axis", "finger", "finger+"):
-        arm = np.asarray(getattr(segment, "arm_points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
-        arm = arm[np.all(np.isfinite(arm), axis=1) & (arm[:, 2] > 0)]
-        if m == "finger+":
-            out = (_finger_plus(pts, human, cfg, arm, segment) if len(pts) == len(segment.points)
-                   else _finger(pts, human, cfg, arm, pca_ends=True))
-            out = None if out is None else (_untilt(out[0], pts, cfg), out[1])
-        else:
-            out = (_arm_axis if m == "arm-axis" else _finger)(pts, human, cfg, arm)
+    elif m == "finger+":
+        out = _finger_plus_untilted(pts, human, cfg, segment)
+    elif m in ("arm-axis", "finger"):
+        out = (_arm_axis if m == "arm-axis" else _finger)(pts, human, cfg, _segment_arm(segment))
     else:
         out = _thesis(pts, human, cfg, _segment_arm(segment)) if m == "thesis" else _IMPL[m](pts, human, cfg)
     if out is None:
