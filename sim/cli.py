@@ -22,7 +22,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from sim.resources import resource_path
 
@@ -448,37 +448,23 @@ def _cmd_eval_realism(args: argparse.Namespace) -> int:
     return 0
 
 
-def _workers(text: str) -> int:
-    """--workers: a whole number of processes, at least 1."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"wants a whole number of worker processes, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"wants at least 1 worker process, got {n}")
-    return n
+def _at_least(minimum: int, noun: str) -> Callable[[str], int]:
+    """An argparse type: ``noun`` (a whole number) no smaller than ``minimum``."""
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"wants {noun} >= {minimum}, got {text!r}") from None
+        if n < minimum:
+            raise argparse.ArgumentTypeError(f"wants {noun} >= {minimum}, got {n}")
+        return n
+
+    return parse
 
 
-def _seed(text: str) -> int:
-    """--seed: a whole number >= 0 (every random choice derives from it)."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"wants a whole number >= 0, got {text!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"wants a whole number >= 0, got {n}")
-    return n
-
-
-def _positive(text: str) -> int:
-    """A count that must be at least 1 (--frames)."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"wants a whole number >= 1, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"wants a whole number >= 1, got {n}")
-    return n
+_workers = _at_least(1, "a whole number of worker processes")  # --workers
+_seed = _at_least(0, "a whole number")  # --seed: every random choice derives from it
+_positive = _at_least(1, "a whole number")  # counts such as bench --frames
 
 
 def _gain_range(text: str) -> tuple[float, float]:
