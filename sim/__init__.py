@@ -8,15 +8,5 @@ import os as _os
 # that (``pointcog`` imports this package first); it changes no result (the thread count stays).
 _os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
 
+from pointcog import __version__  # noqa: E402  (after the environment line above: it loads numpy)
 
-def _version() -> str:
-    """The installed distribution's version (pyproject.toml's, the one place it is written; as pointcog's)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("pointcog")
-    except PackageNotFoundError:  # a checkout on sys.path, never installed
-        return "0+unknown"
-
-
-__version__ = _version()

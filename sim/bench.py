@@ -59,38 +59,34 @@ def _dataset_runs(spec_kwargs: dict[str, Any], workers: int, repeats: int) -> di
     return {"fps": fps, "sizes": sizes}
 
 
-def _dataset_runs_in_child(spec_kwargs: dict[str, Any], workers: int, repeats: int) -> dict[str, list[float]]:
-    """:func:`_dataset_runs` in a fresh interpreter, as ``pointcog dataset`` runs: a process that has
-    rendered nothing yet (so its workers can be forked) and whose core pinning is its own."""
+def _in_child(code: str, what: str) -> Any:
+    """Run ``code`` in a fresh interpreter (in the repository root) and return the JSON it prints after "@@"."""
     import json
     import subprocess
     import sys
 
-    code = ("import json, sys; from sim.bench import _dataset_runs; "
-            f"print('@@' + json.dumps(_dataset_runs({spec_kwargs!r}, {workers}, {repeats})))")
     root = Path(__file__).resolve().parent.parent
     done = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=False)
     lines = [ln for ln in done.stdout.splitlines() if ln.startswith("@@")]
     if done.returncode != 0 or not lines:
-        raise RuntimeError(f"dataset bench child failed ({done.returncode}): {done.stderr[-2000:]}")
+        raise RuntimeError(f"{what} child failed ({done.returncode}): {done.stderr[-2000:]}")
     return json.loads(lines[-1][2:])
+
+
+def _dataset_runs_in_child(spec_kwargs: dict[str, Any], workers: int, repeats: int) -> dict[str, list[float]]:
+    """:func:`_dataset_runs` in a fresh interpreter, as ``pointcog dataset`` runs: a process that has
+    rendered nothing yet (so its workers can be forked) and whose core pinning is its own."""
+    code = ("import json, sys; from sim.bench import _dataset_runs; "
+            f"print('@@' + json.dumps(_dataset_runs({spec_kwargs!r}, {workers}, {repeats})))")
+    return _in_child(code, "dataset bench")
 
 
 def _one_core_frame_fps(scene_path: Path, frames: int = 40) -> float:
     """The Kinect frame rate on one core (``render.fps`` of ``pointcog bench --only render``), measured in a
     fresh interpreter (the render bench pins its process to the core)."""
-    import json
-    import subprocess
-    import sys
-
     code = ("import json; from pathlib import Path; from sim.bench import _render_bench; "
             f"print('@@' + json.dumps(_render_bench(Path({str(scene_path)!r}), {frames}, 1)['render']['fps']))")
-    root = Path(__file__).resolve().parent.parent
-    done = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=False)
-    lines = [ln for ln in done.stdout.splitlines() if ln.startswith("@@")]
-    if done.returncode != 0 or not lines:
-        raise RuntimeError(f"render bench child failed ({done.returncode}): {done.stderr[-2000:]}")
-    return float(json.loads(lines[-1][2:]))
+    return float(_in_child(code, "render bench"))
 
 
 def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345,
