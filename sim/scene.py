@@ -297,6 +297,8 @@ def loads_scene(text: str, source: str = "<text>") -> Scene:
         raise SceneError([Problem(source, "<yaml>", f"not valid YAML: {str(exc)[:500]}".replace("\n", " "))]) from exc
     except RecursionError:
         raise SceneError([Problem(source, "<yaml>", "collections are nested too deeply (a scene needs 4)")]) from None
+    except (ValueError, IndexError, TypeError, OverflowError, AttributeError) as exc:  # a tag it cannot build: `!!float seed`
+        raise SceneError([Problem(source, "<yaml>", f"a tagged value cannot be read as its tag says: {_show(str(exc))}")]) from None
     return parse_scene(data, source=source)
 
 

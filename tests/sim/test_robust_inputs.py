@@ -409,3 +409,11 @@ def test_eval_direction_names_a_missing_truth_file(tmp_path, capsys):
     assert main(["eval", "direction", "--data", str(out), "--method", "finger+"]) == 2
     err = capsys.readouterr().err
     assert f"truth/{first['index']:06d}.json" in err and "missing" in err
+
+
+@pytest.mark.parametrize("text", ["seed: 3\nobjects:\n  - {id: can, class: trash_can,!!float : 2.0}\n", "seed: !!float seed\n",
+                                  "seed: !!int ''\n", "seed: !!timestamp x\n"])
+def test_a_tagged_value_yaml_cannot_build_is_a_scene_error(text):
+    """Explicit YAML tags on values they cannot build (found by the property test) are scene errors."""
+    with pytest.raises(SceneError, match="tagged value cannot be read"):
+        loads_scene(text)
