@@ -229,6 +229,7 @@ def _learning(rec: LearningRecord) -> dict[str, Any]:
              "odometry": [_r(v.odometry, 3) for v in rec.views], "n_points": [v.n_points for v in rec.views],
              "purity_mean": _r(float(np.mean(pur)) if pur else None, 3), "purity_min": _r(min(pur) if pur else None, 3)}
     return {"plan": plan, "views": views, "skipped": list(rec.skipped), "blocked": list(rec.blocked), "bumps": rec.bumps,
+            "bump_poses": [_r(q, 3) for q in rec.bump_poses],
             "drive_s": _r(rec.drive_s, 2), "class_id": rec.class_id, "learned": rec.learned, "success": rec.success,
             "reason": rec.reason, "path_truth": [_r(q, 3) for q in rec.path[::PATH_STRIDE]],
             "path_odometry": [_r(q, 3) for q in rec.odometry_path[::PATH_STRIDE]]}
