@@ -4,7 +4,7 @@ A dataset folder (written by ``pointcog dataset``) holds, per frame ``NNNNNN``:
 ``rgb/NNNNNN.png`` (8-bit RGB), ``depth/NNNNNN.png`` (16-bit millimetres, 0 = no
 reading), ``mask/NNNNNN.png`` (16-bit instance ids) and ``truth/NNNNNN.json``;
 at the root ``dataset.json`` (schema, seeds, sensor, classes, counts and a frame
-index), ``annotations.coco.json`` (COCO detection) and ``manifest.sha256``.
+index), ``annotations.coco.json`` (COCO instances: boxes and RLE masks) and ``manifest.sha256``.
 
 This module owns the file-format constants so that the writer (``sim.dataset``)
 imports them from here; it never imports ``sim``: a user with real Kinect data
@@ -22,13 +22,13 @@ import json
 import struct
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterator, overload
 
 import cv2
 import numpy as np
 
 from pointcog.files import MiB, check_regular, read_limited
-from pointcog.types import GroundTruth, Intrinsics, RGBDFrame
+from pointcog.types import BANDS, INSTANCE_IDS, GroundTruth, Intrinsics, RGBDFrame
 
 #: Version of the on-disk layout; readers refuse other versions.
 SCHEMA_VERSION = 1
@@ -39,8 +39,20 @@ MANIFEST_FILE = "manifest.sha256"
 SHARD_DIR = "shards"
 #: Folder and file extension of each per-frame file.
 FRAME_FILES: dict[str, str] = {"rgb": ".png", "depth": ".png", "mask": ".png", "truth": ".json"}
-#: COCO categories (id, name); boxes come from the visible pixels of the mask.
-COCO_CATEGORIES: tuple[tuple[int, str], ...] = ((1, "hand"), (2, "human"))
+#: The first COCO categories (id, name): the person's parts. The floor-object classes, ``distractor`` and
+#: ``other_object`` follow them; a dataset lists all of its categories in annotations.coco.json and in
+#: dataset.json's ``classes.coco``.
+COCO_CATEGORIES: tuple[tuple[int, str], ...] = ((1, "hand"), (2, "human"), (3, "other_hand"))
+#: Instance ids each person part's COCO mask is made of (the human is the body with both hands, as COCO's person).
+PART_IDS: dict[str, tuple[int, ...]] = {
+    "hand": (INSTANCE_IDS["hand"],),
+    "human": (INSTANCE_IDS["human"], INSTANCE_IDS["hand"], INSTANCE_IDS["other_hand"]),
+    "other_hand": (INSTANCE_IDS["other_hand"],),
+}
+#: Class-name prefix of distractors (clutter, never a target), all under one COCO category.
+DISTRACTOR_PREFIX = "distractor_"
+DISTRACTOR_CATEGORY = "distractor"
+OTHER_CATEGORY = "other_object"  # an object of no known class (a scene file's pybullet: object)
 #: Scene-level split fractions (train, val, test).
 SPLITS: tuple[tuple[str, float], ...] = (("train", 0.70), ("val", 0.15), ("test", 0.15))
 DEPTH_SCALE = 1000.0  # depth PNG units per metre
@@ -201,6 +213,33 @@ def check_header(meta: Any, path: str | Path) -> None:
             raise DatasetError(path, f"frame index {str(f['index'])[:40]} must be an integer in [0, 10**9)")
 
 
+def coco_category(class_name: str, object_classes: Any) -> str:
+    """The COCO category of an object's class: the class itself where it is one of ``object_classes``,
+    else ``distractor`` for a distractor and ``other_object`` for anything else."""
+    if class_name in object_classes:
+        return class_name
+    return DISTRACTOR_CATEGORY if class_name.startswith(DISTRACTOR_PREFIX) else OTHER_CATEGORY
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One instance a frame may show: its COCO category, the mask ids it is made of, its id and class."""
+
+    category: str
+    instance_ids: tuple[int, ...]
+    object_id: str
+    class_name: str
+    is_target: bool
+
+
+def frame_instances(objects: Any, target_id: str | None, object_classes: Any) -> list[Instance]:
+    """The person's parts, then ``objects`` (``(id, class, instance id)`` each) in order: every instance a
+    frame can have, visible or not (COCO annotations and :mod:`pointcog.torch_data` keep the visible ones)."""
+    out = [Instance(name, ids, name, name, False) for name, ids in PART_IDS.items()]
+    out += [Instance(coco_category(cls, object_classes), (int(iid),), oid, cls, oid == target_id) for oid, cls, iid in objects]
+    return out
+
+
 @dataclass(frozen=True)
 class FrameInfo:
     """One row of the frame index in dataset.json: enough to filter without opening files."""
@@ -232,10 +271,13 @@ class Sample:
 
 
 class Dataset:
-    """A dataset folder, optionally filtered: ``len()``, indexing and iteration give Samples.
+    """A dataset folder, optionally filtered: ``len()``, indexing, slicing and iteration give Samples.
 
     Filters: ``band`` and ``gesture`` (a name or a collection of names), ``is_pointing``
-    and ``split`` ("train", "val", "test"; scene-level, see :func:`split_of`).
+    and ``split`` ("train", "val", "test"; scene-level, see :func:`split_of`). A name no
+    frame of this kind can have is a ValueError listing the valid ones (bands: :data:`BANDS`;
+    gestures: dataset.json's ``classes.gestures``, else those of the frames). ``data[a:b]``
+    and :meth:`filter` give views of the same folder with fewer frames.
     """
 
     def __init__(self, root: str | Path, *, band: str | tuple[str, ...] | None = None, gesture: str | tuple[str, ...] | None = None,
@@ -246,30 +288,76 @@ class Dataset:
         check_header(self.meta, path)
         self.intrinsics = Intrinsics.from_dict(self.meta["intrinsics"])
         try:
-            frames = [FrameInfo.from_dict(f) for f in self.meta["frames"]]
+            frames = tuple(FrameInfo.from_dict(f) for f in self.meta["frames"])
         except (KeyError, TypeError, ValueError) as exc:
             raise DatasetError(path, f"malformed frame index: {exc!r}") from exc
+        self.frames: tuple[FrameInfo, ...] = frames
+        self._filters: dict[str, Any] = {}
+        view = self.filter(band=band, gesture=gesture, is_pointing=is_pointing, split=split)
+        self.frames, self._filters = view.frames, view._filters
 
-        def wanted(value: Any, allowed: Any) -> bool:
-            if allowed is None:
-                return True
-            return value in ((allowed,) if isinstance(allowed, str) else tuple(allowed))
+    @staticmethod
+    def _chosen(**filters: Any) -> dict[str, Any]:
+        return {k: v for k, v in filters.items() if v is not None}
 
-        if split is not None:
-            known = {name for name, _ in SPLITS}
-            for s in (split,) if isinstance(split, str) else split:
-                if s not in known:
-                    raise ValueError(f"unknown split {s!r} (choose from {sorted(known)})")
-        self.frames: tuple[FrameInfo, ...] = tuple(
-            f for f in frames
-            if wanted(f.band, band) and wanted(f.gesture, gesture) and wanted(f.split, split)
-            and (is_pointing is None or f.is_pointing == is_pointing)
-        )
+    def valid_names(self, field: str) -> tuple[str, ...]:
+        """The names the ``band``, ``gesture`` or ``split`` filter accepts."""
+        if field == "band":
+            return tuple(BANDS)
+        if field == "split":
+            return tuple(name for name, _ in SPLITS)
+        if field == "gesture":
+            listed = (self.meta.get("classes") or {}).get("gestures") if isinstance(self.meta.get("classes"), dict) else None
+            return tuple(listed) if listed else tuple(sorted({f.gesture for f in self.frames}))
+        raise ValueError(f"no names for field {field!r} (choose from band, gesture, split)")
+
+    def _names(self, field: str, value: str | tuple[str, ...] | list[str] | set[str]) -> tuple[str, ...]:
+        """A filter's names as a tuple, each checked against :meth:`valid_names`."""
+        names = (value,) if isinstance(value, str) else tuple(value)
+        valid = self.valid_names(field)
+        for name in names:
+            if name not in valid:
+                raise ValueError(f"unknown {field} {name!r} (choose from {', '.join(valid)})")
+        return names
+
+    def filter(self, *, band: str | tuple[str, ...] | None = None, gesture: str | tuple[str, ...] | None = None,
+               is_pointing: bool | None = None, split: str | tuple[str, ...] | None = None) -> "Dataset":
+        """A view of the frames of this one that pass every given filter (names checked, see the class)."""
+        if is_pointing is not None and not isinstance(is_pointing, (bool, np.bool_)):
+            raise ValueError(f"is_pointing must be True, False or None, got {is_pointing!r}")
+        checks = (("band", band), ("gesture", gesture), ("split", split))
+        wanted = {field: self._names(field, value) for field, value in checks if value is not None}
+        frames = tuple(f for f in self.frames
+                       if all(getattr(f, field) in names for field, names in wanted.items())
+                       and (is_pointing is None or f.is_pointing == bool(is_pointing)))
+        return self._view(frames, self._chosen(band=band, gesture=gesture, is_pointing=is_pointing, split=split))
+
+    def _view(self, frames: tuple[FrameInfo, ...], filters: dict[str, Any]) -> "Dataset":
+        """This dataset (same folder, meta and intrinsics) restricted to ``frames``."""
+        view = object.__new__(type(self))
+        view.root, view.meta, view.intrinsics, view.frames = self.root, self.meta, self.intrinsics, frames
+        view._filters = {**self._filters, **filters}
+        return view
+
+    def __repr__(self) -> str:
+        chosen = "".join(f", {k}={v!r}" if k != "slice" else f", slice={v}" for k, v in self._filters.items())
+        return f"Dataset({str(self.root)!r}, frames={len(self.frames)}{chosen})"
 
     def __len__(self) -> int:
         return len(self.frames)
 
-    def __getitem__(self, i: int) -> Sample:
+    @overload
+    def __getitem__(self, i: int) -> Sample: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> "Dataset": ...
+
+    def __getitem__(self, i: int | slice) -> "Sample | Dataset":
+        """Frame ``i`` of this view (negative counts from the end), or for a slice a view of those frames."""
+        if isinstance(i, slice):
+            return self._view(self.frames[i], {"slice": f"{self._filters.get('slice', '')}[{_slice_text(i)}]"})
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)):
+            raise TypeError(f"dataset indices are integers or slices, not {type(i).__name__}")
         if not -len(self.frames) <= i < len(self.frames):
             raise IndexError(f"frame {i} out of range for a dataset of {len(self.frames)} frames")
         return self.load(self.frames[i])
@@ -311,8 +399,14 @@ class Dataset:
         return out
 
 
+def _slice_text(s: slice) -> str:
+    """``a:b`` or ``a:b:c`` as written in Python."""
+    text = f"{'' if s.start is None else s.start}:{'' if s.stop is None else s.stop}"
+    return text if s.step is None else f"{text}:{s.step}"
+
+
 __all__ = [
     "COCO_CATEGORIES", "COCO_FILE", "DATASET_FILE", "DEPTH_SCALE", "FRAME_FILES", "MANIFEST_FILE", "SCHEMA_VERSION",
-    "SHARD_DIR", "SPLITS", "Dataset", "DatasetError", "FrameInfo", "Sample", "frame_path", "read_json", "read_manifest",
+    "SHARD_DIR", "SPLITS", "Dataset", "DatasetError", "FrameInfo", "Instance", "Sample", "coco_category", "frame_instances", "frame_path", "read_json", "read_manifest",
     "read_png", "sha256_file", "split_of",
 ]

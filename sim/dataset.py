@@ -30,7 +30,7 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from pointcog.data import (
-    COCO_CATEGORIES, COCO_FILE, DATASET_FILE, DEPTH_SCALE, FORMAT_NAME, FRAME_FILES, MANIFEST_FILE, SCHEMA_VERSION,
+    COCO_FILE, DATASET_FILE, DEPTH_SCALE, FORMAT_NAME, FRAME_FILES, MANIFEST_FILE, SCHEMA_VERSION,
     SHARD_DIR, SPLITS, frame_path, split_of,
 )
 from pointcog.types import BANDS, INSTANCE_IDS, OBJECT_ID_BASE
@@ -696,8 +696,13 @@ def _generate_locked(spec: ShardLayout, out: Path, wanted: bytes, workers: int, 
 
 
 def write_root_files(out: Path, spec: ShardLayout) -> int:
-    """dataset.json and annotations.coco.json from the truth files on disk, then manifest.sha256 (last)."""
-    from pointcog.data import read_json, read_manifest
+    """dataset.json and annotations.coco.json (:mod:`sim.coco`: every visible instance with its RLE mask) from
+    the truth and mask files on disk, then manifest.sha256 (last)."""
+    from pointcog.data import read_json, read_manifest, read_png
+    from sim import coco
+
+    categories = coco.categories()
+    category_ids = {c["name"]: c["id"] for c in categories}
 
     frames, images, annotations = [], [], []
     counts: dict[str, dict[str, int]] = {"band": {}, "requested_band": {}, "gesture": {}, "split": {}, "pointing": {}}
@@ -724,14 +729,11 @@ def write_root_files(out: Path, spec: ShardLayout) -> int:
             object_classes.update(o["class"] for o in t["objects"])
             image_id = index + 1
             images.append({"id": image_id, "file_name": frame_path("rgb", index), "width": t["intrinsics"]["width"],
-                           "height": t["intrinsics"]["height"], "frame_index": index, "band": t["band"], "split": ds["split"]})
-            for cat_id, name in COCO_CATEGORIES:
-                box = t[f"{name}_box"]
-                if box is None:
-                    continue
-                x0, y0, x1, y1 = box
-                annotations.append({"id": len(annotations) + 1, "image_id": image_id, "category_id": cat_id,
-                                    "bbox": [x0, y0, x1 - x0, y1 - y0], "area": ds["areas"][name], "iscrowd": 0})
+                           "height": t["intrinsics"]["height"], "frame_index": index, "band": t["band"], "split": ds["split"],
+                           "gesture": t["gesture"], "is_pointing": t["is_pointing"], "target_id": t.get("target_id")})
+            mask = read_png(out / frame_path("mask", index), 1, np.uint16, (images[-1]["height"], images[-1]["width"]))
+            annotations += coco.frame_annotations(mask, t, image_id, len(annotations) + 1, category_ids)
+    from sim.human import GESTURES
     from sim.objects import CLASSES
 
     meta = {
@@ -739,15 +741,16 @@ def write_root_files(out: Path, spec: ShardLayout) -> int:
         "generator": {"name": GENERATOR, "version": GENERATOR_VERSION},
         **spec.root_meta(retries),
         "intrinsics": intrinsics,
-        "classes": {"coco": [{"id": i, "name": n} for i, n in COCO_CATEGORIES], "objects": sorted(CLASSES),
-                    "objects_present": sorted(object_classes), "instance_ids": {**INSTANCE_IDS, "object_base": OBJECT_ID_BASE}},
+        "classes": {"coco": [{"id": c["id"], "name": c["name"]} for c in categories], "objects": sorted(CLASSES),
+                    "objects_present": sorted(object_classes), "instance_ids": {**INSTANCE_IDS, "object_base": OBJECT_ID_BASE},
+                    "gestures": list(GESTURES)},
         "splits": {name: fraction for name, fraction in SPLITS},
         "counts": {"frames": len(frames), "scenes": spec.scenes, **counts},
         "frames": frames,
     }
     coco = {"info": {"description": spec.coco_description(), "version": str(SCHEMA_VERSION)},
             "images": images, "annotations": annotations,
-            "categories": [{"id": i, "name": n, "supercategory": "person"} for i, n in COCO_CATEGORIES]}
+            "categories": categories}
     written = 0
     hashes: dict[str, str] = {}
     for s in range(spec.shards):

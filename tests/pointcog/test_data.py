@@ -48,6 +48,37 @@ def test_filters(root: Path) -> None:
         Dataset(root, split="training")
 
 
+@pytest.mark.parametrize("field, bad, valid", [("band", "near", "close, mid, far"), ("gesture", "pointing", "point, "),
+                                              ("split", "training", "train, val, test")])
+def test_unknown_names_are_errors_listing_the_valid_ones(root: Path, field: str, bad: str, valid: str) -> None:
+    with pytest.raises(ValueError, match=f"unknown {field} '{bad}' \\(choose from {valid}"):
+        Dataset(root, **{field: bad})
+    with pytest.raises(ValueError, match=f"unknown {field} '{bad}'"):
+        Dataset(root).filter(**{field: (bad,)})
+    with pytest.raises(ValueError, match="is_pointing must be True, False or None"):
+        Dataset(root, is_pointing="yes")
+
+
+def test_a_valid_gesture_no_frame_has_gives_an_empty_view(root: Path) -> None:
+    data = Dataset(root)
+    assert "ok" in data.valid_names("gesture") and "ok" not in {f.gesture for f in data.frames}
+    assert len(Dataset(root, gesture="ok")) == 0
+
+
+def test_slices_are_views_with_the_right_frames(root: Path) -> None:
+    data = Dataset(root)
+    part = data[2:7:2]
+    assert isinstance(part, Dataset) and [f.index for f in part.frames] == [2, 4, 6]
+    assert [s.index for s in part] == [2, 4, 6] and part[-1].index == 6 and len(data[5:]) == 3
+    assert [f.index for f in part[1:].frames] == [4, 6] and len(data[8:]) == 0
+    pointing = data.filter(is_pointing=True)
+    assert [f.index for f in pointing[:2].frames] == [f.index for f in data.frames if f.is_pointing][:2]
+    assert repr(part[1:]) == f"Dataset({str(root)!r}, frames=2, slice=[2:7:2][1:])"
+    assert repr(Dataset(root, band="close")) == f"Dataset({str(root)!r}, frames={len(Dataset(root, band='close'))}, band='close')"
+    with pytest.raises(TypeError, match="integers or slices"):
+        data["3"]
+
+
 def test_splits_by_scene() -> None:
     names = [split_of(7, i) for i in range(3000)]
     shares = {n: names.count(n) / len(names) for n, _ in SPLITS}

@@ -229,21 +229,73 @@ def test_seed_1606_scene_162_gets_its_views_on_a_redraw() -> None:
     assert retry == 1 and len(views) == 2 and scene.name == "scene-000162"
 
 
-def test_coco_loads_and_gt_as_detections_gives_ap_1(reference: Path) -> None:
+def _coco(reference: Path):
     pytest.importorskip("pycocotools", reason="pycocotools is in the dev extra")
     from pycocotools.coco import COCO
+
+    return COCO(str(reference / "annotations.coco.json"))
+
+
+@pytest.mark.parametrize("iou_type", ["bbox", "segm"])
+def test_coco_loads_and_gt_as_detections_gives_ap_1(reference: Path, iou_type: str) -> None:
     from pycocotools.cocoeval import COCOeval
 
-    gt = COCO(str(reference / "annotations.coco.json"))
-    assert {c["name"] for c in gt.loadCats(gt.getCatIds())} == {"hand", "human"}
-    dets = [{"image_id": a["image_id"], "category_id": a["category_id"], "bbox": a["bbox"], "score": 1.0}
-            for a in gt.loadAnns(gt.getAnnIds())]
+    gt = _coco(reference)
+    dets = [{"image_id": a["image_id"], "category_id": a["category_id"], "bbox": a["bbox"],
+             "segmentation": a["segmentation"], "score": 1.0} for a in gt.loadAnns(gt.getAnnIds())]
     assert dets
-    ev = COCOeval(gt, gt.loadRes(dets), "bbox")
+    if iou_type == "bbox":
+        for d in dets:
+            del d["segmentation"]
+    ev = COCOeval(gt, gt.loadRes(dets), iou_type)
     ev.evaluate()
     ev.accumulate()
     ev.summarize()
-    assert ev.stats[1] == pytest.approx(1.0)  # AP at IoU 0.5
+    assert ev.stats[0] == pytest.approx(1.0) and ev.stats[1] == pytest.approx(1.0)  # AP, AP at IoU 0.5
+
+
+def test_coco_masks_are_the_instance_masks_bit_for_bit(reference: Path) -> None:
+    """annToMask of every annotation is the frame's instance mask of its ids; every visible instance is
+    annotated, once, under its class; the pointed target is marked."""
+    from pointcog.data import Dataset
+    from sim.objects import CLASSES
+
+    gt = _coco(reference)
+    names = {c["id"]: c["name"] for c in gt.loadCats(gt.getCatIds())}
+    assert sorted(names.values()) == sorted(["hand", "human", "other_hand", *CLASSES, "distractor", "other_object"])
+    assert [names[i] for i in (1, 2)] == ["hand", "human"]
+    data, targets, objects = Dataset(reference), 0, 0
+    for sample in data:
+        anns = gt.loadAnns(gt.getAnnIds(imgIds=[sample.index + 1]))
+        ids = np.unique(sample.mask)
+        visible = {o.id: o for o in sample.truth.objects if o.visible_pixels}
+        expected = {"hand", "human", "other_hand"} & {n for n, i in (("hand", 5), ("other_hand", 6), ("human", 4)) if i in ids}
+        assert {a["object_id"] for a in anns} == expected | set(visible)
+        for a in anns:
+            m = np.isin(sample.mask, a["instance_ids"])
+            assert np.array_equal(gt.annToMask(a).astype(bool), m), (sample.index, a["object_id"])
+            assert a["area"] == int(m.sum()) and a["iscrowd"] == 0
+            ys, xs = np.nonzero(m)
+            assert a["bbox"] == [xs.min(), ys.min(), xs.max() + 1 - xs.min(), ys.max() + 1 - ys.min()]
+            if a["object_id"] in visible:
+                objects += 1
+                assert names[a["category_id"]] == a["class"] == visible[a["object_id"]].class_name
+                assert a["is_target"] == (a["object_id"] == sample.truth.target_id)
+                targets += a["is_target"]
+        human = next((a for a in anns if a["object_id"] == "human"), None)
+        if human is not None:
+            x0, y0, x1, y1 = sample.truth.human_box
+            assert human["bbox"] == [x0, y0, x1 - x0, y1 - y0] and set(human["instance_ids"]) == {4, 5, 6}
+    assert objects >= 6 and targets >= 1
+
+
+def test_coco_distractors_have_their_category(tmp_path: Path) -> None:
+    spec = DatasetSpec(scenes=2, seed=3, shard_scenes=1, sampler="train-clutter")
+    generate(spec, tmp_path / "c", progress=False)
+    coco = json.loads((tmp_path / "c" / "annotations.coco.json").read_text())
+    distractor = next(c["id"] for c in coco["categories"] if c["name"] == "distractor")
+    got = [a for a in coco["annotations"] if a["class"].startswith("distractor_")]
+    assert got and all(a["category_id"] == distractor and not a["is_target"] for a in got)
 
 
 def test_open3d_cloud_matches_backprojection(reference: Path) -> None:
