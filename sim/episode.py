@@ -47,9 +47,10 @@ from pointcog.descriptor import DescriptorConfig
 from pointcog.memory import MemoryConfig, ObjectsMemory, Recognition
 from pointcog.objects import FLOOR_METHODS
 from pointcog.pipeline import Perception, Pipeline
+from pointcog.records import perception_record
 from pointcog.types import Ray
 from sim.learning import (BOXES, UP, LearningConfig, LearningRecord, candidate_purity, default_pipeline, learn_by_orbit,
-                          perceive, target_cloud, to_world)
+                          perceive, target_cloud)
 from sim.scene import Scene, SceneError, load_scene
 from sim.simulation import SimFrame, Simulation
 
@@ -170,32 +171,8 @@ def _recognition(r: Recognition | None) -> dict[str, Any] | None:
 
 
 def _stages(per: Perception, sf: SimFrame) -> dict[str, Any]:
-    """Every perception stage's result, without timings."""
-    T = sf.frame.T_world_camera
-    out: dict[str, Any] = {"boxes": {"hand": _r(per.hand_box, 2), "human": _r(per.human_box, 2)}}
-    if per.segment is not None:
-        out["segment"] = {"found": per.segment.found, "reason": per.segment.reason, "n_points": len(per.segment.points),
-                          "n_segments": per.segment.n_segments}
-    if per.direction is not None:
-        d = per.direction
-        out["direction"] = {"found": d.found, "reason": d.reason, "method": d.method, "ray_camera": _ray(d.ray),
-                            "ray_world": _ray(d.ray.transformed(T)) if d.ray is not None and T is not None else None}
-    if per.objects is not None:
-        cands = []
-        for i, c in enumerate(per.objects.candidates):
-            w = to_world(c.points, T) if T is not None else c.points
-            u, v = c.pixels[:, 0], c.pixels[:, 1]
-            cands.append({"index": i, "n_points": int(c.n_points), "centroid_world": _r(w.mean(axis=0), 3),
-                          "height": _r(float(w[:, 2].max()), 3),
-                          "box_2d": _r([u.min(), v.min(), u.max(), v.max()], 1) if len(u) else None})
-        out["objects"] = {"found": per.objects.found, "reason": per.objects.reason,
-                          "floor_source": per.objects.floor_source, "candidates": cands}
-    if per.target is not None:
-        t = per.target
-        out["target"] = {"found": t.found, "reason": t.reason, "method": t.method, "index": t.index, "cone": t.cone,
-                         "scores": _r(t.scores), "min_angle_deg": _r(t.min_angle_deg, 2)}
-    out["stopped_at"], out["reason"] = per.stopped_at, per.reason
-    return out
+    """Every perception stage's result, without timings (the record ``pointcog perceive --bag`` writes too)."""
+    return perception_record(per, sf.frame.T_world_camera)
 
 
 def _truth(sf: SimFrame, scene: Scene) -> dict[str, Any]:
@@ -236,6 +213,38 @@ def _learning(rec: LearningRecord) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- the session
+class Observers:
+    """Hands a run's events to its observers (the Rerun recording, a ROS 2 bag, the live view); each observer
+    implements the events it wants, all optional: ``begin(index, spec, sim)`` (the episode's simulation is
+    built), ``perceived(index, sf, per)`` (the first frame and its perception), ``command(index, v, omega, dt,
+    ok)`` (every control step the robot drives), ``view(index, sf)`` (every orbit view), ``robot_path(index,
+    truth, odometry)``, ``episode(index, sf, per, record)`` (the episode's record) and ``close()``."""
+
+    def __init__(self, observers: list[Any]) -> None:
+        self.observers = [o for o in observers if o is not None]
+
+    def __getattr__(self, event: str) -> Callable[..., None]:
+        if event.startswith("_"):
+            raise AttributeError(event)
+        calls = [getattr(o, event) for o in self.__dict__.get("observers", []) if hasattr(o, event)]
+
+        def fan_out(*args: Any) -> None:
+            for call in calls:
+                call(*args)
+        return fan_out
+
+
+def _observe_steps(sim: Simulation, on_step: Callable[[float, float, float, bool], None]) -> None:
+    """Report every ``sim.step`` (the robot's control steps) to ``on_step(v, omega, dt, ok)``."""
+    step = sim.step
+
+    def observed(v: float, omega: float, dt: float = 1.0 / 30.0) -> bool:
+        ok = step(v, omega, dt)
+        on_step(v, omega, dt, ok)
+        return ok
+    sim.step = observed  # type: ignore[method-assign]
+
+
 class Session:
     """Runs episodes one after the other with one memory (see the module docstring)."""
 
@@ -243,7 +252,7 @@ class Session:
                  recorder: Any = None, overlays: bool = True) -> None:
         self.config = config
         self.memory = memory if memory is not None else ObjectsMemory(MemoryConfig.ours())
-        self.recorder = recorder
+        self.recorder = recorder if recorder is None or isinstance(recorder, Observers) else Observers([recorder])
         self.overlays = overlays
         base = default_pipeline(config.boxes)
         objects = replace(base.config.objects, floor_method=config.floor)
@@ -278,10 +287,15 @@ class Session:
         known_before = [c.name for c in mem.classes]
         with Simulation(spec.scene) as sim:
             timings["build"] = (time.perf_counter() - t_start) * 1e3
+            if self.recorder is not None:
+                self.recorder.begin(spec.index, spec, sim)
+                _observe_steps(sim, lambda v, w, dt, ok: self.recorder.command(spec.index, v, w, dt, ok))
             t = time.perf_counter()
             sf = sim.render(first)
             timings["render"] = (time.perf_counter() - t) * 1e3
             per = perceive(self.pipeline, sf, cfg.boxes)
+            if self.recorder is not None:
+                self.recorder.perceived(spec.index, sf, per)
             timings.update({k: float(v) for k, v in per.timings_ms.items()})
             truth = _truth(sf, spec.scene)
             record: dict[str, Any] = {
@@ -432,14 +446,15 @@ def clear_run_outputs(out: Path) -> list[str]:
 
 def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig(), episodes: int | None = None,
                 record: str | Path | None = None, log: Callable[[str], None] | None = None,
-                memory: str | Path | None = None) -> dict[str, Any]:
+                memory: str | Path | None = None, observers: list[Any] | None = None) -> dict[str, Any]:
     """``pointcog run``: every episode, then ``out/episodes/NNN.json``, ``summary.json``, ``report.html``.
 
     ``memory``: start from a memory a run saved (``<out>/memory.json`` with its ``.npz``) instead of an
     empty one: the robot then recognises what it learned in that run. An earlier run's episode files,
     summary and report in ``out`` are removed first (:func:`clear_run_outputs`). On Ctrl-C
     (KeyboardInterrupt) the summary of the episodes done so far is written with ``"partial": true``,
-    with the memory learned so far, and the KeyboardInterrupt is raised again with a one-line message."""
+    with the memory learned so far, and the KeyboardInterrupt is raised again with a one-line message.
+    ``observers``: more run observers (:class:`Observers`: a ROS 2 bag, the live view), closed at the end."""
     import json
 
     from pointcog.memory import MemoryFileError
@@ -459,6 +474,8 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
         from sim.rerun_log import RerunRecorder
 
         recorder = RerunRecorder(record)
+    if observers:
+        recorder = Observers([recorder, *observers])
     out = Path(out)
     (out / "episodes").mkdir(parents=True, exist_ok=True)
     stale = clear_run_outputs(out)
