@@ -165,10 +165,35 @@ def _recolor(obj: FloorObject, color: tuple[float, float, float]) -> FloorObject
     return out
 
 
+#: The smallest side a floor object may have, m: a flat mesh (``pybullet:plane.urdf``) has no convex hull to
+#: collide with and no inside to segment.
+MIN_SIDE_M = 0.01
+
+
+@functools.lru_cache(maxsize=64)
+def _pybullet_extent(urdf: str, scale: float) -> tuple[float, tuple[float, float, float]]:
+    """(footprint radius, (x, y, z) sides) of a pybullet_data URDF's mesh, built once per (urdf, scale)."""
+    obj = build_pybullet_data_object(urdf, scale)
+    sides = obj.bounds[1] - obj.bounds[0]
+    return obj.footprint_radius, (float(sides[0]), float(sides[1]), float(sides[2]))
+
+
+def pybullet_object_problem(urdf: str, scale: float = 1.0) -> str:
+    """Why the pybullet_data URDF ``urdf`` cannot be a floor object (no file, no visual mesh, flat), or ''."""
+    try:
+        _, sides = _pybullet_extent(urdf, float(scale))
+    except (ValueError, p.error) as exc:
+        return str(exc)
+    if min(sides) < MIN_SIDE_M:
+        return (f"{urdf!r} is flat ({sides[0]:.3f} x {sides[1]:.3f} x {sides[2]:.3f} m); a floor object needs "
+                f"every side >= {MIN_SIDE_M} m")
+    return ""
+
+
 def max_footprint_radius(class_name: str, scale: float = 1.0) -> float:
     """Upper bound of ``footprint_radius`` over every variation of a class."""
     if class_name.startswith(PYBULLET_PREFIX):
-        return build_pybullet_data_object(class_name[len(PYBULLET_PREFIX):], scale).footprint_radius
+        return _pybullet_extent(class_name[len(PYBULLET_PREFIX):], float(scale))[0]
     if class_name not in _RADIUS_BOUND:
         raise ValueError(f"unknown object class {class_name!r}; classes: {', '.join(CLASSES)} "
                          f"(or a distractor: {', '.join(DISTRACTORS)})")

@@ -19,12 +19,14 @@ from typing import Any
 import yaml
 
 from pointcog.files import MiB, read_limited
+from pointcog.types import OBJECT_ID_BASE
 from sim.render import Lamp, Lighting
 
 SCHEMA_VERSION = 1
 ROBOT_RADIUS = 0.177  # Kobuki base, m
 HUMAN_RADIUS = 0.30  # footprint of a standing adult, m
 CLEARANCE = 0.05  # minimum free gap between footprints, m
+MAX_OBJECTS = 256 - OBJECT_ID_BASE  # objects and distractors: their instance ids are OBJECT_ID_BASE + k, 8 bits
 MAX_LAMPS = 3  # ceiling lamps a scene may have (pyrender takes 4 spot lights; the window is one)
 MAX_SCENE_BYTES = 1 * MiB  # a scene file (the shipped ones are under 4 kB)
 MAX_YAML_NODES = 20_000  # YAML nodes after alias expansion (an alias bomb expands to billions)
@@ -415,6 +417,12 @@ def _is_text(s: str) -> bool:
     return s.isprintable()
 
 
+def _pybullet_object_problem(urdf: str) -> str:
+    from sim import objects
+
+    return objects.pybullet_object_problem(urdf)
+
+
 def _pybullet_data_exists(urdf: str) -> bool:
     """Whether ``urdf`` names a .urdf file inside pybullet_data (not a path that leaves it)."""
     import pybullet_data
@@ -533,8 +541,12 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
         cls = r.choice(o, "class", path, None)
         if cls is not None and cls not in classes:
             if cls.startswith(prefix):
-                if not _pybullet_data_exists(cls[len(prefix):]):
-                    r.fail(f"{path}.class", f"no file {_show(cls[len(prefix):])} in pybullet_data (give a .urdf path inside it)")
+                problem = "" if _pybullet_data_exists(cls[len(prefix):]) else \
+                    f"no file {_show(cls[len(prefix):])} in pybullet_data (give a .urdf path inside it)"
+                problem = problem or _pybullet_object_problem(cls[len(prefix):])
+                if problem:
+                    r.fail(f"{path}.class", problem)
+                    cls = None
             else:
                 r.fail(f"{path}.class", f"unknown class {_show(cls)} (known: {', '.join(classes)}, or {prefix}<urdf in pybullet_data>)")
                 cls = None
@@ -548,6 +560,9 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
             color=r.vector(o, "color", path, 3, 0.0, 1.0),
         )
         objects.append(spec)
+    if len(objects) > MAX_OBJECTS:
+        r.fail("objects", f"{len(objects)} objects; at most {MAX_OBJECTS} fit the instance mask (object ids "
+                          f"{OBJECT_ID_BASE}-255 of its 8 bits)")
 
     hm_raw = top.get("human")
     hm = r.mapping(hm_raw, "human", tuple(f.name for f in HumanSpec.__dataclass_fields__.values()))
@@ -596,7 +611,7 @@ def _check_layout(r: _Reader, robot: RobotSpec, human: HumanSpec, objects: list[
     for i, o in enumerate(objects):
         if o.x is None or o.y is None or not o.class_name:
             continue
-        radius = max_radius(o.class_name, o.scale) if o.class_name in classes else 0.3 * o.scale
+        radius = max_radius(o.class_name, o.scale)  # classes and pybullet_data meshes (checked before)
         discs.append((f"objects[{i}]", f"object {_show(o.id)}", o.x, o.y, radius))
     hx, hy = room.size[0] / 2.0, room.size[1] / 2.0
     for fld, label, x, y, rad in discs:

@@ -93,6 +93,35 @@ def test_odd_values_are_problems_not_tracebacks(text, match):
         loads_scene(text)
 
 
+def test_a_flat_pybullet_mesh_is_a_scene_error_not_a_qhull_traceback():
+    with pytest.raises(SceneError, match=r"objects\[\d\]\.class: 'plane.urdf' is flat \(200.000 x 200.000 x 0.000 m\)"):
+        loads_scene(GOOD.replace("class: ball", 'class: "pybullet:plane.urdf"'))
+
+
+def test_a_pybullet_mesh_is_placed_with_its_own_footprint():
+    """r2d2 (footprint radius 0.447 m) 0.65 m from the can (0.236 m) overlaps it; the 0.3 m once assumed for
+    every pybullet_data mesh would have let it through."""
+    from sim.objects import max_footprint_radius
+
+    assert max_footprint_radius("pybullet:r2d2.urdf") == pytest.approx(0.447, abs=0.002)
+    r2d2 = GOOD.replace("{id: ball, class: ball, x: 2.2, y: 0.8}", '{id: ball, class: "pybullet:r2d2.urdf", x: 2.0, y: 0.05}')
+    with pytest.raises(SceneError, match=r"object 'ball' overlaps object 'can': footprints 0.24 m and 0.45 m"):
+        loads_scene(r2d2)
+    assert loads_scene(r2d2.replace("y: 0.05}", "y: 0.2}")).objects[1].class_name == "pybullet:r2d2.urdf"
+
+
+def test_more_objects_than_instance_ids_is_a_scene_error():
+    from sim.scene import MAX_OBJECTS
+
+    assert MAX_OBJECTS == 246  # object ids 10..255 of the 8-bit instance mask
+    rows = [f"  - {{id: o{i}, class: ball, x: {-19 + (i % 30) * 1.25:.2f}, y: {-19 + (i // 30) * 1.25:.2f}}}"
+            for i in range(MAX_OBJECTS + 1)]
+    text = ("seed: 1\nroom: {size: [40.0, 40.0]}\nrobot: {x: 0.0, y: 0.0}\n"
+            "human: {x: 0.6, y: 0.6, gesture: wave}\nobjects:\n" + "\n".join(rows) + "\n")
+    with pytest.raises(SceneError, match=r"objects: 247 objects; at most 246 fit the instance mask"):
+        loads_scene(text)
+
+
 def test_merge_keys_are_read():
     text = "base: &b {x: 3.0, y: 0.3}\n"
     scene_text = GOOD.replace("human: {x: 3.0, y: 0.3, gesture: point, target: can}",
