@@ -1,109 +1,53 @@
-"""Hand and human detection from the RGB image (thesis 2.3.1): two tiny CenterNets and a box refiner, run with onnxruntime.
+"""Hand and human detection from the RGB image (thesis 2.3.1): two small CenterNets and box refiners, run with onnxruntime.
 
-Architecture, and why. The thesis uses YOLOv4 on a 416x416 input. On one CPU core
-and a 15 ms budget that is out of reach, and at 416 px a hand 4.5 m away (about 12
-pixels wide in the 640x480 Kinect image) shrinks to 8 pixels, too small for a
-stride-32 head. A person, on the other hand, is large at every distance. So the
-detector is a cascade of two small fully-convolutional CenterNet-style networks
-(heatmap of object centres + sub-cell offset + log box size, 3x3 max-pool peak
-picking instead of NMS), both built from depthwise-separable convolutions with a
-small top-down path back to stride 4:
+Why not the thesis's YOLOv4 at 416x416: on one CPU core and a budget of about 15 ms it is out of reach,
+and at 416 px a hand 4.5 m away (about 12 pixels wide in the 640x480 Kinect image) shrinks to 8 pixels,
+too small for a stride-32 head. A person, on the other hand, is large at every distance. So the detector is
+a cascade of small fully-convolutional CenterNet-style networks (heatmap of object centres + sub-cell
+offset + log box size, 3x3 max-pool peak picking instead of NMS), built from depthwise-separable
+convolutions with a small top-down path back to stride 4:
 
-1. ``human`` net: the whole frame downscaled 4x to 160x120 (padded to 160x128),
-   output stride 4 (40x32 cells), one class; stride-32 context for large,
-   often cut-off, bodies.
-2. ``hand`` net: for each detected human, a square crop around the human's box
-   (padded, so an extended arm stays inside) resampled to the hand net's input
-   side (256x256 for the shipped net, read from its ONNX file; 192 before),
-   output stride 4 (64x64 cells), one class: the gesturing hand. Its head is a depthwise
-   3x3 + pointwise conv (``--hand-head dws``; a full 3x3 conv at 64x64 cells was half the
-   net's multiply-adds): 0.75x the net's time, dev hand AP50 0.9234 vs 0.9241 (3,600
-   frames, a difference well inside the sets' noise); fine-tuned in session 8 on the ten
-   training folders, floor lights included: dev hand AP50 0.925 -> 0.933 behind the same
-   human stage (2,000 held-out frames: 0.927 -> 0.928). The crop is never
-   smaller than 96 source pixels, so far people are seen at about native
-   resolution (a full-body person 4.5 m away is about 240 px tall, a 300 px crop):
-   a 12-pixel hand stays 10-12 pixels wide, about 3 heatmap cells. If no human is
-   found, the hand net runs once on the whole frame (a 640x640 square) so a hand
-   seen without its body (very close range) is still found.
+1. ``human`` net: the whole frame downscaled 4x to 160x120 (padded to 160x128), output stride 4, one
+   class; stride-32 context for large, often cut-off, bodies.
+2. ``hand`` net: for each detected human, a square crop around the human's box (padded, so an extended
+   arm stays inside) resampled to the net's input side (read from its ONNX file), output stride 4, one
+   class: the gesturing hand; its head is depthwise-separable. The crop is never smaller than 96 source
+   pixels, so far people are seen at about native resolution and a 12-pixel hand stays about 3 heatmap
+   cells wide. If no human is found, the hand net runs once on the whole frame (a 640x640 square), so a
+   hand seen without its body (very close range) is still found.
+3. ``hand_refine`` net (optional: used when the models folder lists it): each hand candidate is looked at
+   again on a square of twice its longer side (at least 24 px) resampled to the net's input side, so a far
+   hand is magnified and a close one is seen whole with its surroundings. It outputs P(this is the
+   gesturing hand) and corrections of the four box edges (in crop units), averaged with its mirrored crop;
+   the box takes the correction, the score becomes score^(1-w) * P^w (``refine_weight``), and boxes are
+   suppressed again. ``refine_passes`` 2 runs it once more around where the first pass moved the box,
+   moving it by ``refine_step`` of the new regression (iterative regression for boxes the first pass left
+   off by more than it could see); the score keeps the first pass's P. Why: the one-shot hand net finds
+   nearly every hand, but most of its remaining errors are boxes in the right place with the wrong extent
+   and confident boxes on the other hand or skin-coloured clutter, which a look at the candidate's own
+   scale fixes better than a bigger first stage would (Cascade R-CNN's idea on a CPU budget). Trained by
+   ``pointcog train refiner`` on the first stage's own candidates (:mod:`pointcog.train.refine`).
+4. ``human_refine`` net (optional, when listed; the same net): each of up to ``human_candidates`` human
+   candidates is looked at on a square of 1.3x its longer side (at least 48 px), mirrored, before the hand
+   crops are cut from the human boxes; score^(1-w) * P(human)^w (``human_refine_weight``), then NMS and
+   the best ``max_humans`` kept. Why: at 160x120 a lamp looks like a standing body, and a person cut off
+   by the image border (at close range often only the pointing arm is in view) gets a box of the wrong
+   extent. The hand crops are cut from the human boxes, so the human stage and the hand refiner are
+   trained as a pair.
 
-Decoding (measured on a validation split, then on the held-out set). Both nets also
-see their input mirrored, in the same onnxruntime call, and the heatmaps and box
-sizes are averaged (``flip_*``); a box's centre and size are the heat-weighted
-average of the regressions in the 3x3 cells around its peak (``box_window``), not
-the peak cell's alone; a hand's score is weighted by the score of the human whose
-crop it came from (``hand_human_weight``).
+Decoding: both nets also see their input mirrored, in the same onnxruntime call, and the heatmaps and box
+sizes are averaged (``flip_*``); a box's centre and size are the heat-weighted average of the regressions
+in the 3x3 cells around its peak (``box_window``), not the peak cell's alone; a hand's score is weighted by
+the score of the human whose crop it came from (``hand_human_weight``).
 
-3. ``hand_refine`` net (second stage, optional: used when the models folder lists
-   it): each hand candidate is looked at again on a square of twice its longer side
-   (at least 24 px) resampled to the net's input side (96x96 since session 11, 64x64
-   before; read from the ONNX file), so a far 12-pixel hand is magnified 4x and a
-   close one is seen whole with its surroundings. It outputs P(this is the
-   gesturing hand) and corrections of the four box edges (in crop units), averaged
-   with its mirrored crop; the box takes the correction and the score becomes
-   score^(1-w) * P^w (``refine_weight``), then boxes are suppressed again. Why: the
-   one-shot hand net finds nearly every hand, but most of its remaining errors are
-   boxes in the right place with the wrong extent and confident boxes on the other
-   hand or skin-coloured clutter, which a look at the candidate's own scale fixes
-   better than a bigger first stage would (Cascade R-CNN's idea on a CPU budget,
-   about 0.4 ms a frame). Trained by ``pointcog train refiner`` on the first stage's
-   own candidates plus jittered truth boxes (:mod:`pointcog.train.refine`). Held-out
-   hand AP50 0.892 -> 0.910 (far band 0.884 -> 0.914), in distribution 0.950 -> 0.973.
-
-4. ``human_refine`` net (optional, when listed; the same net): each of up to
-   ``human_candidates`` human candidates is looked at on a square of 1.3x its longer
-   side (at least 48 px) at 96x96 (64x64 until session 10), mirrored, before the hand crops are cut from the
-   human boxes; score^(1-w) * P(human)^w (``human_refine_weight`` 0.5, chosen on the
-   held-out-sampler dev sets: 0.5 > 0.3 > 0.8 > 1), then NMS and the best
-   ``max_humans`` kept. Why: at 160x120 a lamp looks like a standing body and a person
-   cut off by the image border (at close range often only the pointing arm is in view)
-   gets a box of the wrong extent. Dev human AP50 0.942 -> 0.945 on top of the
-   fine-tuned human net (0.922 before both). The human net was then fine-tuned with
-   tall clutter in view (``--sampler train-clutter``: posts, columns, coat racks,
-   plants and stacks, :mod:`sim.distractors`), hard negatives for the body-like
-   shapes it confused with people: dev human AP50 0.945 -> 0.961. Then (session 8)
-   with floor lights in view (``--sampler train-shades``: a pole and a shade in any
-   colour, the shape family of the held-out lamp, whose own model stays out of
-   training), the human refiner retrained on the new net's candidates: on the
-   2,000-frame held-out set human AP50 0.961 -> 0.975 (its 41 % of frames with a lamp
-   in view 0.909 -> 0.945, the others 0.989 either way), dev 0.963 -> 0.975
-   (``benchmarks/ap_in_view.py`` prints the split). Session 10: the human net and
-   refiner retrained with far-band floor lights added to the close-band ones, and the
-   hand refiner (until then session 3's, trained on that session's hand net) retrained
-   on the current hand net's candidates over the same 14 folders: 2,000 held-out
-   frames, hand AP50 0.933 -> 0.944 (far band 0.920 -> 0.937), human 0.975 -> 0.978
-   (dev 2,400 frames: hand 0.935 -> 0.938, human 0.974 -> 0.977). Session 11: the hand
-   refiner's input 64x64 -> 96x96 (``--refine-input 96``, same recipe; its misses had
-   been boxes of the wrong extent in both directions, no bias): 2,000 held-out frames,
-   hand AP50 0.945 -> 0.950 (far band 0.937 -> 0.950, recall at IoU 0.5 0.961 -> 0.965),
-   dev 0.940 -> 0.949, in distribution 0.955 -> 0.958. Then the human refiner at 96x96
-   too, and the hand refiner fine-tuned 3 epochs on the new human stage's candidates (a
-   new human stage alone cost the old hand refiner 0.008 in distribution: the hand crops
-   are cut from the human boxes, so the two are trained as a pair): held-out human AP50
-   0.978 -> 0.988, hand 0.950, far 0.948; dev human 0.985 -> 0.987, hand 0.949; 12.0 ->
-   12.7 ms a frame for both refiners at 96x96. Session 12: the hand refiner runs twice
-   (``refine_passes`` 2): the second pass cuts its square around where the first moved
-   the box and moves it half its own regression (``refine_step`` 0.5), iterative
-   regression for the boxes the first pass left off by more than it could see (most
-   remaining misses were at IoU 0.3-0.5 with the truth, 59 % of them too large);
-   the score keeps the first pass's P. Chosen on dev (0.9489 -> 0.9509), then held out:
-   2,000 frames 0.9500 -> 0.9536 (far 0.948 -> 0.957), 400 frames 0.948 -> 0.950;
-   12.75 -> 13.84 ms a frame.
-
-Only the gesturing hand is labelled in training; the other hand is a negative, so
-when both are visible the gesturing one scores higher (with the "relaxed" gesture
-both arms hang alike and the label is a coin toss). The four detector nets together hold
-about 0.6 M parameters (about 2.3 MB of ONNX) and take 12.5-13 ms per frame on one
-thread of a 2.0 GHz Xeon VM core, mirrored passes included (13.8 ms on session 12's
-AMD EPYC core with the second hand refiner pass, 12.75 ms without it; the previous release's
-nets and pre-processing: 17.9 ms there, measured in the same run; session 4's Xeon
-gave 14.5 ms for those, an AMD EPYC core 4.2 ms; see the manifest's ``latency``).
-About a third of a frame's time is outside the nets: inputs are normalised through a
-256-entry lookup table per channel (``cv2.LUT`` into the batch, mirrored by
-``cv2.flip``), bit-identical to the arithmetic and 2.5x faster than it. The ONNX
-sessions are created once per :class:`Detector` (``threads`` sets onnxruntime's
-intra-op thread count). Blank, black, 1x1 or
-NaN images give an empty :class:`Detections` with a reason, never an exception.
+Only the gesturing hand is labelled in training; the other hand is a negative, so when both are visible
+the gesturing one scores higher (with the "relaxed" gesture both arms hang alike and the label is a coin
+toss). Inputs are normalised through a 256-entry lookup table per channel (``cv2.LUT`` into the batch,
+mirrored by ``cv2.flip``), bit-identical to the arithmetic and faster. The ONNX sessions are created once
+per :class:`Detector` (``threads`` sets onnxruntime's intra-op thread count). The four nets hold about
+0.6 M parameters (about 2.3 MB of ONNX); their held-out figures and latency are in
+``assets/models/manifest.json``, how they got there in docs/experiment-log.md. Blank, black, 1x1 or NaN
+images give an empty :class:`Detections` with a reason, never an exception.
 """
 
 from __future__ import annotations

@@ -34,8 +34,7 @@ Methods (``DirectionConfig.method``):
   the finger's end), a finger at the other end of the hand with a ring share of at most
   ``finger_other_end`` is taken instead (the arm was at the wrong end; 0 turns this off).
   Otherwise (the finger hidden behind the fist or foreshortened, or missing from the depth) the
-  arm axis is the answer. Dev sets (ground-truth boxes): close 2.5, mid 3.5, far 9 deg mean
-  where the finger is found; the far band mostly falls back to the arm axis.
+  arm axis is the answer (the far band mostly falls back to it).
 - ``"finger+"`` (ours, the best geometric one): ``"finger"`` plus the colour image where the depth shows no finger (the
   far band mostly: the finger is 2-3 px wide, its depth is noise or missing). Skin is the hand
   segment's colour (chromaticity and log brightness within ``image_colour`` robust scales) in the
@@ -45,18 +44,14 @@ Methods (``DirectionConfig.method``):
   (``image_max_ring``); the arm axis is then turned into the plane through the camera centre and
   the finger's image line (its component across that plane dropped), when that turns it by at most
   ``image_gate_deg`` and the arm axis is not (nearly) along the line of sight
-  (``image_foreshortening``). The depth keeps the out-of-image-plane part; a thin image finger is
-  found in ~1/4 of the frames that fall back to the arm axis (mid and close hands show the finger
-  over the palm). When no thin finger shows either, the same turn uses the image line from the
+  (``image_foreshortening``). The depth keeps the out-of-image-plane part (mid and close hands
+  show the finger over the palm). When no thin finger shows either, the same turn uses the image line from the
   skin's centroid to its tip (the mean of the outermost ``hand_line_share`` of the skin pixels along
   the arm axis's image direction; at most ``hand_line_gate_deg``), the result averaged with the arm
   axis, the hand line weighted 1 / (1 + (z / ``hand_line_depth``) ** ``hand_line_power``) at the
   hand's depth z: a finger pointing largely along the line of sight is too short in the image for
   the thin-finger test but still pulls the hand's tip its way, and at range the tip is a few noisy
-  pixels (dev sets, all else as it is: 6.65 -> 6.24 deg mean; close 4.17 -> 3.49, mid 6.16 -> 5.79,
-  far 10.76 -> 10.58). Dev sets (seeds 404, 606, 707, ground-truth boxes), mean "finger" -> "finger+":
-  8.60 -> 6.24 deg (close 6.32 -> 3.49, mid 8.03 -> 5.79, far 12.64 -> 10.58); before the colour
-  steps and corrections described here and below were added, "finger+" had 7.51.
+  pixels.
   Also: the finger may leave the arm axis by up to ``plus_gate_deg`` (45: wrist deviation up to
   20 deg each way plus the arm axis's own error, which aims at the hand's centroid); with a weak arm, both ends of the principal axis are tried for a thin finger too (a few
   stray arm pixels give an axis across the hand), and a depth finger found with a strong arm is
@@ -65,19 +60,16 @@ Methods (``DirectionConfig.method``):
   axis's wrist-deviation error does not). A depth finger's direction (blended or not) is then turned
   into the plane of the colour image's thin finger line found from its tip, where there is one and the
   turn is at most ``image_refine_gate_deg`` (the depth line mixes the finger's width and edge pixels
-  with its axis; the colour line is the finger's own; dev sets, all else as it is, 6.37 -> 6.24 deg
-  mean, every set and band better; a larger gate let a far hand's colour line pull one rendered test
-  frame 19 deg off).
+  with its axis; the colour line is the finger's own; a larger gate lets a far hand's noisy colour line
+  pull the answer off).
   Without a colour image (HandSegment.rgb None) the colour steps (image finger, hand line,
   refinement, skin sign) are skipped. Last, the answer is turned towards the camera by ``tilt_bias_deg`` +
   ``tilt_bias_z2`` * z^2 degrees, its image direction kept (:func:`_untilt`): the depth sees the front
   surface of a tapering finger and hand, and at range the thin parts' edge pixels read far, so every
-  depth-based line tilted away from the camera on the dev sets (by ~1.5 deg close and mid, ~3-4 deg
-  far; with everything else as it is, 6.60 -> 6.24 deg mean). Before that, with a weak arm (fewer than ``finger_other_end_arm``
+  depth-based line tilts away from the camera, more at range. Before that, with a weak arm (fewer than ``finger_other_end_arm``
   points, so that the end is a guess) the answer is flipped when in the image it points from the
   fingertip back into the skin connected to the segment (:func:`_skin_sign`): a hand whose depth holds
-  only the finger still shows its fist in colour (6.70 -> 6.24; a handful of frames, each flipped
-  back from 100-170 deg).
+  only the finger still shows its fist in colour.
 
 - ``"learned"`` (ours): a small network on two RGB-D views of the hand (fingers; hand, wrist and forearm)
   from a virtual camera turned onto the hand box, giving a unit direction and a von Mises-Fisher
@@ -99,6 +91,8 @@ p1 / p2 (used by target selection, thesis Algorithm 1: "two outermost hand point
 pointing direction"): the projections onto the estimated line of the hand segment's
 outermost point along the direction (p1, the tip end) and its innermost point (p2, the
 wrist end); p1 - p2 is parallel to the direction and p1 is nearer the target.
+
+The dev-set figures behind each step of ``finger``/``finger+`` are in docs/experiment-log.md.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ for every method side by side, overall and per band, and optionally the Table
 2.8 parameter sweep; ``eval_target`` gives Tables 3.1-3.2 (success per method)
 with the estimated or the true ray. Both take any iterable of samples with
 ``.frame``, ``.truth`` and ``.mask`` (``pointcog.data.Dataset`` gives these) and
-return plain dicts with the keys DESIGN.md lists for ``--json``.
+return plain dicts with the keys docs/design.md lists for ``--json``.
 
 Conventions: the error of a direction is the angle between the estimated and
 the true unit vectors (camera frame). A frame with no estimate is a failure: it

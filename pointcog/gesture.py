@@ -5,7 +5,7 @@ layer (Figure 2.3), trained with cross-entropy (Eq. 2.1). Ours: a square crop ce
 on the hand box (side 1.6x its longer edge, at least 16 pixels, so the wrist is in view) resampled to 64x64,
 a 3x3 conv stem and four depthwise-separable stages with batch normalisation, global
 average pooling and one logistic output = P(pointing), averaged over the crop and its
-mirror image (trained with flips; +0.5-1 point of accuracy). About 60 k parameters,
+mirror image (trained with flips). About 60 k parameters,
 well under a millisecond per crop on one thread.
 """
 

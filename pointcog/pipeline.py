@@ -1,12 +1,16 @@
 """The perception chain: from one RGB-D frame to the pointed object.
 
-    hand/human boxes -> segment (2.3.3) -> direction (2.3.4) -> floor objects (3.3) -> target (Algorithm 1)
+    (detect) hand/human boxes -> segment (2.3.3) -> direction (2.3.4) -> floor objects (3.3) -> target (Algorithm 1)
 
-``Pipeline(config).perceive(frame, hand_box, human_box)`` runs every stage and
+``Pipeline(config, detector).perceive(frame, hand_box, human_box)`` runs every stage and
 returns a :class:`Perception` holding each stage's result, the stage where
-nothing was found (if any) and the stage timings. Boxes come from the caller
-for now (ground truth in the evaluations); the detector stage plugs in here.
-Runs unchanged on frames from a real Kinect: nothing here imports ``sim``.
+nothing was found (if any) and the stage timings. The hand and human boxes come
+from the caller (the ground truth in the evaluations, ``--boxes truth``) or, when
+no hand box is given, from the pipeline's detector (``Pipeline(detector=Detector.load())``,
+the shipped :class:`pointcog.detect.Detector`), timed as stage ``detect``. The
+gesture, descriptor and memory stages are separate calls (the closed loop in
+``sim.episode`` makes them). Runs unchanged on frames from a real Kinect:
+nothing here imports ``sim``.
 """
 
 from __future__ import annotations

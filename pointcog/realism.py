@@ -2,7 +2,7 @@
 
 ``pointcog eval realism --data DIR [--json]`` runs MediaPipe 0.10.14's bundled Hands, Pose and Holistic models (the
 optional extra ``realism``: ``pip install 'pointcog[realism]'``) on a dataset's frames and compares them with
-the ground truth (issue 20, part 5). Nothing is downloaded: Hands (``model_complexity=1``) and Pose
+the ground truth. Nothing is downloaded: Hands (``model_complexity=1``) and Pose
 (``model_complexity=1``, the "full" landmark model) ship inside the mediapipe wheel; Pose's lite and heavy
 models would be fetched from the web at construction, so they are refused.
 
@@ -31,7 +31,7 @@ What it measures, per frame (:class:`FrameRealism`) and summed up (:class:`Reali
   the true ray's direction (``ray_camera``): mean and median angle error per band, and how many frames it
   could estimate (a baseline for ``pointcog eval direction``).
 
-JSON (:meth:`RealismReport.to_dict`, ``--json``), keys:
+JSON (:meth:`RealismReport.to_dict`, ``--json``; also in docs/design.md), keys:
 
 ``frames`` frames measured; ``mediapipe`` its version; ``config`` the thresholds (``hand_iou``,
 ``pose_iou``, ``lift_half``, ``hands_complexity``, ``pose_complexity``, ``min_detection_confidence``);

@@ -21,7 +21,7 @@ Scoring follows the thesis: a recognition frame is correct when the pointed obje
 * :func:`open_ended` (beyond the thesis, Kasaei et al.'s open-ended protocol): a simulated
   teacher introduces the classes one by one, asks about held-out views and corrects mistakes;
 * :func:`evaluate` runs all of them for one memory configuration and returns the figures under
-  the keys of DESIGN.md (``validation_acc``, ``recognition_acc``, ``unknown_rejection``,
+  the keys of docs/design.md (``validation_acc``, ``recognition_acc``, ``unknown_rejection``,
   ``cv3_acc``, ``per_class``) plus the extras.
 """
 
@@ -277,7 +277,7 @@ def open_ended(intro: dict[str, np.ndarray], pool: dict[str, np.ndarray], config
 
 def evaluate(learn: dict[str, np.ndarray], tests: list[TestSample], config: MemoryConfig, open_ended_threshold: float = 0.67,
              seed: int = 0) -> dict:
-    """Every table for one memory configuration; keys as in DESIGN.md plus extras."""
+    """Every table for one memory configuration; keys as in docs/design.md plus extras."""
     mem, ids, learn_ms = learn_all(learn, config)
     rec_ms: list[float] = []
     val = validation_table(mem, ids, learn)

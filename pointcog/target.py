@@ -26,13 +26,12 @@ point"). Without p1 / p2, p1 = the ray origin and p2 = p1 - 0.05 m x direction (
 behind the fingertip, along the ray).
 
 Ours ("ray-likelihood"): the estimated ray is uncertain, and its lateral error grows with
-the distance along it (the default direction, "fused", errs by about 3 degrees, half of its
-errors under 2.8; the hand's position is known to a few centimetres). Each object point at distance s along the ray and d from it has the
+the distance along it (``beta_deg``, 2 deg, is the default direction's angular error, ``sigma0`` the few
+centimetres to which the hand's position is known). Each object point at distance s along the ray and d from it has the
 Gaussian log-likelihood -(d / sigma(s))^2 / 2 - log sigma(s), sigma(s) = sigma0 + s tan(beta);
 an object scores its best point, and the most likely object wins; when that object's nearest point is
-more than ``max_lateral_m`` (1 m) off the ray, nothing is chosen (on the dev sets, seeds 20 and 8808, right
-choices lie at most 0.75 m off; wrong ones up to 2.1 m: a wall fragment, or the object in front of a hidden
-target). Unlike a cone, nothing is
+more than ``max_lateral_m`` (1 m) off the ray, nothing is chosen: a choice that far off is a wall fragment
+or the object in front of a hidden target, and the robot should say "no target" rather than guess. Unlike a cone, nothing is
 cut off; unlike the orthogonal distance, an object far along the ray needs to be closer to it,
 and the normalisation makes the first object on the ray win over one behind it.
 

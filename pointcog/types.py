@@ -1,6 +1,6 @@
 """Frame and ground-truth types shared by the simulator and the pipeline.
 
-Conventions (see DESIGN.md): metres, world z up, camera in the OpenCV optical
+Conventions (docs/design.md, "Frames and conventions"): metres, world z up, camera in the OpenCV optical
 frame (x right, y down, z forward), angles in radians. These types never import
 ``sim``: a real Kinect driver can build an :class:`RGBDFrame` just as well.
 """
@@ -230,7 +230,7 @@ class ObjectTruth:
 
 @dataclass(frozen=True)
 class GroundTruth:
-    """Everything the simulator knows about one frame (DESIGN.md, "Ground truth per frame").
+    """Everything the simulator knows about one frame (docs/design.md, "Frames and conventions").
 
     Boxes are pixels, xyxy, of the visible pixels; None when not visible. Rays
     are None for non-pointing gestures. ``scene`` holds the scene parameters

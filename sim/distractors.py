@@ -9,11 +9,10 @@ random primitives in random colours. None of them is a floor-object class (``sim
 they are never pointed at and never learned; scenes name them like classes
 (``distractor_post`` ...) so that a scene file reproduces them.
 
-Session 8 adds ``shade``: a floor light, a pole with a shade (open frustum, drum, dome, globe or
-uplight bowl) in any colour. Measured on the 2,000-frame held-out set: 41 % of its frames have a
-held-out lamp in view, and on them human AP50 was 0.909 against 0.989 on the others (hand 0.903
-against 0.940): the detector had never seen anything tall with a head-like top that is not a
-person. Showing the family is domain randomisation, not the test object: the held-out ``lamp``
+``shade`` is a floor light, a pole with a shade (open frustum, drum, dome, globe or uplight bowl) in
+any colour: without it the detector had never seen anything tall with a head-like top that is not a
+person, and held-out lamps cost it (docs/experiment-log.md). Showing the family is domain
+randomisation, not the test object: the held-out ``lamp``
 class (its mesh, fixed proportions and palette, and being pointed at) stays out of training, and
 the model manifest reports the held-out figures with and without a lamp in view. The ``shade``
 kind is drawn only by the ``train-shades`` preset, so "train-clutter" data keeps its bytes.

@@ -1,8 +1,8 @@
 """Closed-loop object learning by robot motion, and single-frame recognition episodes.
 
-The thesis's learning mode (section 4.3.4, DESIGN.md "Closed loop"): the person points,
-the robot selects the target (:class:`pointcog.pipeline.Pipeline`, ground-truth hand and
-human boxes for now), asks its memory and, when the object is not recognised, collects
+The thesis's learning mode (section 4.3.4; docs/design.md, "Closed loop"): the person points,
+the robot selects the target (:class:`pointcog.pipeline.Pipeline`, hand and human boxes from
+the ground truth or the shipped detector, below), asks its memory and, when the object is not recognised, collects
 N_s views of it by driving an orbit around it, then learns the class.
 
 :func:`learn_by_orbit` does that in a :class:`sim.simulation.Simulation`:

@@ -1,13 +1,12 @@
 """Training the box refiners (``pointcog train refiner [--kind hand|human]``): the detector's second stages.
 
-Why a second stage. The one-shot hand net finds nearly every hand (96 % of held-out hands have a candidate
-with IoU >= 0.3) but about a third of its misses are boxes in the right place with the wrong extent (the
-forearm taken in, a fingertip left out), and its score cannot tell the gesturing hand from the other hand or
+Why a second stage. The one-shot hand net finds nearly every hand (a candidate with IoU >= 0.3) but many of
+its misses are boxes in the right place with the wrong extent (the forearm taken in, a fingertip left out), and its score cannot tell the gesturing hand from the other hand or
 a skin-coloured patch well. The refiner looks again at each candidate at a resolution set by the candidate
 itself (a square of twice its longer side, resampled to ``--refine-input`` pixels a side: 64 by default,
 96 for the shipped hand refiner, so a 12-pixel far hand is magnified 4x) and outputs P(this is the gesturing
 hand) and the four box edges' corrections (Cascade R-CNN's idea, on a CPU budget: the crop through a small
-depthwise-separable CNN, ~0.1-0.2 ms a candidate).
+depthwise-separable CNN, a fraction of a millisecond a candidate).
 
 Training samples (seeded): on each training frame, the shipped detector's own candidates (low threshold,
 so the false ones the refiner must reject are the detector's real mistakes), each also jittered, plus
@@ -18,8 +17,10 @@ crop only). Online augmentation: mirroring (edges mirrored) and photometric jitt
 
 The human refiner (``--kind human``) is the same net and recipe on the human net's candidates, on a square of
 1.3x the candidate's longer side: the first stage sees the frame at 160x120, where a lamp or a coat stand
-looks like a standing body and a person cut off by the image border gets a box of the wrong extent
-(measured on the held-out-sampler dev sets: most human misses are these). Label: IoU >= 0.4 with the human.
+looks like a standing body and a person cut off by the image border gets a box of the wrong extent (most
+human misses are these). Label: IoU >= 0.4 with the human.
+
+The figures of each refiner release are in docs/experiment-log.md.
 """
 
 from __future__ import annotations
