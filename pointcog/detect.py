@@ -564,7 +564,7 @@ def eval_config(config: DetectorConfig, max_hands: int = EVAL_MAX_HANDS) -> Dete
     return replace(config, human_threshold=0.05, hand_threshold=0.02, max_hands=max_hands)
 
 
-def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HANDS) -> dict:
+def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HANDS, curves: bool = False) -> dict:
     """COCO-style AP at IoU 0.5 (pycocotools) per class and, for hands, per distance band; median ms per frame.
 
     ``samples`` are :class:`pointcog.data.Sample`; ground truth = their truth boxes. The detector runs with
@@ -576,6 +576,8 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
     makes them a COCO ignore region (``iscrowd``): a box on it counts neither for nor against. That is how COCO
     treats a real object left unlabelled, and it matters most where the "gesturing" hand is a label coin toss
     (the relaxed gesture: both arms hang alike). Both are reported; the issue's targets are read on ``ap50``.
+    ``curves``: also ``pr50``, the strict precision at COCO's 101 recall points per class, overall and per band
+    (for ``pointcog eval detect --plots``).
     """
     cfg = eval_config(detector.config, max_hands)
     images, anns, others, dets, ms, bands = [], [], [], [], [], {}
@@ -608,7 +610,11 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
     ignored = _Coco50(images, anns + others, dets)
     all_ids = [im["id"] for im in images]
     (hand_ap, hand_recall), (human_ap, human_recall) = strict.ap_recall50(1, all_ids), strict.ap_recall50(2, all_ids)
-    return {
+    extra = {}
+    if curves:
+        groups = {"all": all_ids, **dict(sorted(bands.items()))}
+        extra["pr50"] = {name: {g: strict.precision50(c, ids) for g, ids in groups.items()} for name, c in cat.items()}
+    return {**extra,
         "ap50": {"hand": hand_ap, "human": human_ap},
         "ap50_by_band": {b: {"hand": strict.ap_recall50(1, ids)[0], "human": strict.ap_recall50(2, ids)[0], "n": len(ids)}
                          for b, ids in sorted(bands.items())},
@@ -640,9 +646,19 @@ class _Coco50:
             self.gt.createIndex()
             self.dt = self.gt.loadRes(dets) if dets else None
 
-    def ap_recall50(self, cat_id: int, img_ids: list[int]) -> tuple[float | None, float | None]:
-        """(AP50, recall at IoU 0.5: the share of objects any box matches, the ceiling of AP50) of one category
-        over ``img_ids``; (None, None) when no non-ignored object of it is there, (0, 0) when nothing was detected."""
+    def precision50(self, cat_id: int, img_ids: list[int]) -> list[float] | None:
+        """Precision at COCO's 101 recall points (0, 0.01, .., 1; 0 past the highest recall reached) of one
+        category over ``img_ids``; None when no non-ignored object of it is there."""
+        E = self._evaluated(cat_id, img_ids)
+        if E is None:
+            return None
+        if E == "none detected":
+            return [0.0] * 101
+        return [round(max(float(v), 0.0), 4) for v in E.eval["precision"][0, :, 0, 0, 0]]
+
+    def _evaluated(self, cat_id: int, img_ids: list[int]):
+        """COCOeval at IoU 0.5 of one category over ``img_ids``, accumulated; None when no non-ignored object
+        of it is there, "none detected" when nothing was detected at all."""
         import contextlib
         import io
 
@@ -650,9 +666,9 @@ class _Coco50:
 
         ids = set(img_ids)
         if not any(a["category_id"] == cat_id and not a["iscrowd"] and a["image_id"] in ids for a in self.anns):
-            return None, None
+            return None
         if self.dt is None:
-            return 0.0, 0.0
+            return "none detected"
         with contextlib.redirect_stdout(io.StringIO()):
             E = COCOeval(self.gt, self.dt, "bbox")
             E.params.catIds = [cat_id]
@@ -663,6 +679,16 @@ class _Coco50:
             E.params.maxDets = [100]
             E.evaluate()
             E.accumulate()
+        return E
+
+    def ap_recall50(self, cat_id: int, img_ids: list[int]) -> tuple[float | None, float | None]:
+        """(AP50, recall at IoU 0.5: the share of objects any box matches, the ceiling of AP50) of one category
+        over ``img_ids``; (None, None) when no non-ignored object of it is there, (0, 0) when nothing was detected."""
+        E = self._evaluated(cat_id, img_ids)
+        if E is None:
+            return None, None
+        if E == "none detected":
+            return 0.0, 0.0
         p = E.eval["precision"][0, :, 0, 0, 0]
         p = p[p > -1]
         return (float(p.mean()) if len(p) else 0.0), max(float(E.eval["recall"][0, 0, 0, 0]), 0.0)

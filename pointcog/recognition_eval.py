@@ -183,6 +183,27 @@ def recognition_table(mem: ObjectsMemory, ids: dict[str, int], tests: list[TestS
     return out
 
 
+def confusion(mem: ObjectsMemory, ids: dict[str, int], tests: list[TestSample],
+              kinds: tuple[str, ...] = ("same", "unknown")) -> dict:
+    """Table 4.3's frames as a confusion matrix: rows the true class ("Unknown": never learned), columns the
+    memory's answer ("Unknown": not recognised; "no target": the pointed object was not found correctly)."""
+    names = {i: n for n, i in ids.items()}
+    truth = list(ids) + [UNKNOWN]
+    answers = truth + ["no target"]
+    counts = np.zeros((len(truth), len(answers)), dtype=int)
+    for s in tests:
+        if s.kind not in kinds:
+            continue
+        row = truth.index(s.label if s.label in ids else UNKNOWN)
+        if s.vector is None or not s.target_correct:
+            col = len(answers) - 1
+        else:
+            r = mem.recognize(s.vector)
+            col = answers.index(names.get(r.class_id, UNKNOWN) if r.found else UNKNOWN)
+        counts[row, col] += 1
+    return {"truth": truth, "answers": answers, "counts": counts.tolist()}
+
+
 def _known_acc(table: dict) -> float | None:
     n = sum(r["n"] for k, r in table.items() if k not in (UNKNOWN, "Overall"))
     c = sum(r["correct"] for k, r in table.items() if k not in (UNKNOWN, "Overall"))
@@ -310,6 +331,7 @@ def evaluate(learn: dict[str, np.ndarray], tests: list[TestSample], config: Memo
         "open_ended": oe,
         "per_class": per_class,
         "tables": {"4.1": cv, "4.2": val, "4.3": rec, "4.4": rec_found, "cross_instance": cross},
+        "confusion": confusion(mem, ids, tests),
         "learn_ms_max": float(max(learn_ms)) if learn_ms else None,
         "recognize_ms_median": float(np.median(rec_ms)) if rec_ms else None,
         "leaves": len(mem.tree["leaves"]),

@@ -250,7 +250,19 @@ def _print_direction_table(summary: dict) -> None:
             row(name, "all", e)
 
 
+def _write_plots(args: argparse.Namespace, draw: Any) -> None:
+    """--plots DIR: draw the figures (``draw(folder)``, pointcog.plots) and print their paths (after the tables)."""
+    if not args.plots:
+        return
+    paths = draw(Path(args.plots))
+    stream = sys.stderr if args.json else sys.stdout
+    print(f"plots: {len(paths)} file(s) in {args.plots}", file=stream)
+    for p in paths:
+        print(f"  {p}", file=stream)
+
+
 def _cmd_eval_recognition(args: argparse.Namespace) -> int:
+    from pointcog import plots
     from pointcog.recognition_eval import format_tables
     from sim.suite import build_suite, collect, evaluate_suite, load_suite, save_suite
 
@@ -278,6 +290,7 @@ def _cmd_eval_recognition(args: argparse.Namespace) -> int:
         (out / "recognition.json").write_text(json.dumps(res, indent=1, sort_keys=True, default=float))
     if args.json:
         print(json.dumps(res, indent=1, sort_keys=True, default=float))
+        _write_plots(args, lambda d: plots.recognition_figures(res, d))
         return 0
     m = res["suite"]
     print(f"recognition suite: {len(m['learned_classes'])} classes learned by orbit ({args.views} views), "
@@ -301,6 +314,7 @@ def _cmd_eval_recognition(args: argparse.Namespace) -> int:
     print("\n".join(rows))
     if out:
         print(f"memory trees and recognition.json in {out}")
+    _write_plots(args, lambda d: plots.recognition_figures(res, d))
     return 0
 
 
@@ -314,7 +328,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         return _cmd_eval_models(args)
     if args.what == "realism":
         return _cmd_eval_realism(args)
-    from pointcog import evaluation
+    from pointcog import evaluation, plots
     from pointcog.data import Dataset, DatasetError
 
     try:
@@ -359,6 +373,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             print(json.dumps(summary, indent=1, sort_keys=True))
         else:
             _print_direction_table(summary)
+        _write_plots(args, lambda d: plots.direction_figures(records, summary, d, evaluation.THRESHOLDS_DEG))
         return 0
     direction_method = args.method[0] if args.method else None
     results = [evaluation.eval_target(samples, ray=r, detector=detector, direction_method=direction_method)
@@ -373,6 +388,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
                   f"no ray: {res['no_ray']}, no candidates: {res['no_candidates']}); thesis Tables 3.1-3.2 layout")
             for m, e in res["methods"].items():
                 print(f"  {m:10s} success {100 * (e['success'] or 0):.1f}%  (n = {e['n']})")
+    _write_plots(args, lambda d: plots.target_figure(results, d))
     return 0
 
 
@@ -397,9 +413,13 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
         return 2
     samples = (s for i, s in enumerate(data) if not args.limit or i < args.limit)
     if args.what == "detect":
-        res = evaluate(samples, model)
+        from pointcog import plots
+
+        res = evaluate(samples, model, curves=bool(args.plots))
+        curves = {**res, "pr50": res.pop("pr50", None)}
         if args.json:
             print(json.dumps(res, indent=1, sort_keys=True))
+            _write_plots(args, lambda d: plots.detection_figure(curves, d))
             return 0
         pct = lambda v: "-" if v is None else f"{100 * v:.1f}%"  # noqa: E731
         print(f"detection on {res['n_frames']} frames of {args.data}: COCO AP at IoU 0.5 (pycocotools)")
@@ -414,6 +434,7 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
         print(f"  hand*: the person's other hand (visible in {res['frames_with_other_hand']} frames) is an ignore region, "
               "not a false positive")
         print(f"  {res['ms_per_frame']:.2f} ms per frame (median, p90 {res['ms_p90']:.2f}; {res['threads']} onnxruntime thread(s))")
+        _write_plots(args, lambda d: plots.detection_figure(curves, d))
         return 0
     res = evaluate_gesture(samples, model)
     if args.json:
@@ -659,6 +680,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--failures", default=None, help="direction: write overlays of the worst frames here")
     p.add_argument("--limit", type=int, default=0, help="only the first N pointing frames")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--plots", default=None, metavar="DIR", help="direction, target, detect, recognition: also write "
+                   "PNG and SVG figures (error distributions, success, precision-recall, confusion) to DIR")
     p.set_defaults(func=_cmd_eval)
     p.add_argument("--threads", type=int, default=1, help="detect/gesture (and --boxes detector): onnxruntime intra-op threads")
     p.add_argument("--models", default=None, help="detect/gesture (and --boxes detector): model folder (default: assets/models)")
