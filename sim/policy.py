@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -38,7 +38,7 @@ from pointcog.memory import MemoryConfig, ObjectsMemory
 from pointcog.pipeline import Pipeline
 from pointcog.recognition_eval import object_cloud
 from pointcog.types import Intrinsics, RGBDFrame
-from sim.envs.base import MOTION_LEVELS, STILL
+from sim.envs.base import MOTION_LEVELS, STILL, frame_from_observation
 from sim.envs.point_and_learn import NEW, NO_ANSWER
 from sim.learning import LearningConfig, Obstacle, OrbitPlan, plan_orbit
 from sim.scene import ROBOT_RADIUS
@@ -146,8 +146,7 @@ class PointAndLearnBaseline:
         self.ms.setdefault(name, []).append((time.perf_counter() - t0) * 1e3)
 
     def _frame(self, obs: dict[str, np.ndarray]) -> RGBDFrame:
-        return RGBDFrame(rgb=obs["rgb"], depth=obs["depth"], intrinsics=self.intrinsics,
-                         T_world_camera=np.asarray(obs["camera_pose"], dtype=np.float64))
+        return frame_from_observation(obs, self.intrinsics)
 
     # ------------------------------------------------------------------ acting
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
@@ -404,7 +403,7 @@ class PointingDirectionBaseline:
         from pointcog import direction as direction_stage
         from pointcog import segment as segment_stage
 
-        frame = RGBDFrame(rgb=obs["rgb"], depth=obs["depth"], intrinsics=self.intrinsics)
+        frame = replace(frame_from_observation(obs, self.intrinsics), T_world_camera=None)
         det = self.detector.run(frame.rgb)
         hand, human = det.best("hand"), det.best("human")
         self._tries += 1

@@ -3,7 +3,14 @@
 An environment owns at most one :class:`sim.simulation.Simulation` at a time (the scene of
 the current episode or round) and closes it on ``reset``, on a new round and on ``close``.
 Observations are the robot's sensors only (``rgb``, ``depth``, ``odometry``, ``camera_pose``);
-ground truth goes into ``info`` for evaluation and never into the observation.
+ground truth goes into ``info`` for evaluation and never into the observation. Their layout
+fits the RL libraries: images are (H, W, C) (``depth`` has its channel axis, (H, W, 1)),
+poses are flat vectors (``camera_pose`` is the 4x4 matrix row by row, 16 numbers). ``depth``
+is float32 metres by default (``depth_format="metres"``: what a Kinect driver gives and
+:func:`frame_from_observation` turns back into an RGBDFrame); ``depth_format="uint8"`` makes it
+an 8-bit image (0 = no reading, 1..255 = 0..DEPTH_MAX metres) that Stable-Baselines3's image
+check accepts and its CnnPolicy normalises. ``metadata["render_fps"]`` is the control rate
+(1 / ``control_period``), so recorded videos play in real time.
 
 Base motion is a discrete (v, omega) command held for one control period (``control_period``
 seconds, the robot's kinematic model stepped at 30 Hz with its velocity and acceleration
@@ -23,7 +30,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pointcog.types import Intrinsics
+from pointcog.types import Intrinsics, RGBDFrame
 from sim.frame_io import overlay
 from sim.scene import Scene
 from sim.simulation import SimFrame, Simulation
@@ -36,6 +43,25 @@ PHYSICS_DT = 1.0 / 30.0
 DEPTH_MAX = 10.0
 #: Bound of the pose observations (metres): far larger than any room.
 POSE_MAX = 1.0e4
+#: ``depth`` observation formats: float32 metres, or an 8-bit image of 0..DEPTH_MAX (0 = no reading).
+DEPTH_FORMATS: tuple[str, ...] = ("metres", "uint8")
+
+
+def depth_to_uint8(depth: np.ndarray) -> np.ndarray:
+    """Metres (0 = no reading) as 8-bit levels of DEPTH_MAX / 255 m; a reading never becomes 0 (no reading)."""
+    d = np.clip(np.nan_to_num(depth, nan=0.0, posinf=0.0, neginf=0.0), 0.0, DEPTH_MAX)
+    levels = np.rint(d * (255.0 / DEPTH_MAX))
+    return np.where(d > 0, np.maximum(levels, 1), 0).astype(np.uint8)
+
+
+def frame_from_observation(obs: dict[str, np.ndarray], intrinsics: Intrinsics) -> RGBDFrame:
+    """The RGBDFrame an observation holds (depth in metres, whichever its format; the camera pose as 4x4)."""
+    depth = np.asarray(obs["depth"])
+    depth = depth.reshape(depth.shape[:2])
+    if depth.dtype == np.uint8:
+        depth = depth.astype(np.float32) * np.float32(DEPTH_MAX / 255.0)
+    return RGBDFrame(rgb=obs["rgb"], depth=depth, intrinsics=intrinsics,
+                     T_world_camera=np.asarray(obs["camera_pose"], dtype=np.float64).reshape(4, 4))
 
 
 def check_resolution(width: int, height: int) -> tuple[int, int]:
@@ -82,17 +108,22 @@ def validate_integer_action(action: Any, nvec: np.ndarray, names: tuple[str, ...
 class SimulatedRobotEnv(gym.Env):
     """Base class: owns the simulation, builds observations, renders overlays, validates settings."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 2.0}  # an instance's: 1 / its control_period
 
     def __init__(self, width: int = 640, height: int = 480, control_period: float = 0.5, v_max: float = 0.4,
-                 omega_max: float = 1.2, render_mode: str | None = None, profile: str = "kinect") -> None:
+                 omega_max: float = 1.2, render_mode: str | None = None, profile: str = "kinect",
+                 depth_format: str = "metres") -> None:
         self.width, self.height = check_resolution(width, height)
+        if depth_format not in DEPTH_FORMATS:
+            raise ValueError(f"depth_format={depth_format!r}: use one of {', '.join(DEPTH_FORMATS)}")
+        self.depth_format = depth_format
         for name, v in (("control_period", control_period), ("v_max", v_max), ("omega_max", omega_max)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}={v!r}: give a positive number")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r}: use None or one of {self.metadata['render_modes']}")
         self.control_period = float(control_period)
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.control_period}
         self.substeps = max(1, int(round(control_period / PHYSICS_DT)))
         self.v_max, self.omega_max = float(v_max), float(omega_max)
         self.render_mode = render_mode
@@ -100,11 +131,12 @@ class SimulatedRobotEnv(gym.Env):
         self.intrinsics = Intrinsics.kinect_v1(self.width, self.height)
         self.observation_space = spaces.Dict({
             "rgb": spaces.Box(0, 255, (self.height, self.width, 3), np.uint8),
-            "depth": spaces.Box(0.0, DEPTH_MAX, (self.height, self.width), np.float32),
+            "depth": (spaces.Box(0.0, DEPTH_MAX, (self.height, self.width, 1), np.float32) if depth_format == "metres"
+                      else spaces.Box(0, 255, (self.height, self.width, 1), np.uint8)),
             # (x, y, yaw) the robot believes it is at (wheel odometry; metres, radians)
             "odometry": spaces.Box(-POSE_MAX, POSE_MAX, (3,), np.float32),
-            # camera pose in the odometry frame (4x4), what pointcog.RGBDFrame.T_world_camera holds
-            "camera_pose": spaces.Box(-POSE_MAX, POSE_MAX, (4, 4), np.float32),
+            # camera pose in the odometry frame (the 4x4 of pointcog.RGBDFrame.T_world_camera, row by row)
+            "camera_pose": spaces.Box(-POSE_MAX, POSE_MAX, (16,), np.float32),
         })
         self._sim: Simulation | None = None
         self._frame: SimFrame | None = None
@@ -143,12 +175,15 @@ class SimulatedRobotEnv(gym.Env):
         self._frame = self._sim.render(self._frame_index)
         self._frame_index += 1
         f = self._frame.frame
-        depth = np.nan_to_num(f.depth, nan=0.0, posinf=0.0, neginf=0.0)
+        if self.depth_format == "uint8":
+            depth = depth_to_uint8(f.depth)
+        else:
+            depth = np.clip(np.nan_to_num(f.depth, nan=0.0, posinf=0.0, neginf=0.0), 0.0, DEPTH_MAX).astype(np.float32)
         return {
             "rgb": np.ascontiguousarray(f.rgb, dtype=np.uint8),
-            "depth": np.clip(depth, 0.0, DEPTH_MAX).astype(np.float32),
+            "depth": depth[:, :, None],
             "odometry": np.asarray(self._sim.robot.odometry, dtype=np.float32),
-            "camera_pose": np.asarray(f.T_world_camera, dtype=np.float32),
+            "camera_pose": np.asarray(f.T_world_camera, dtype=np.float32).reshape(16),
         }
 
     @property

@@ -82,8 +82,9 @@ class PointAndLearnEnv(SimulatedRobotEnv):
     def __init__(self, n_rounds: int = 3, max_classes: int = 8, max_round_steps: int = 200, p_repeat: float = 0.5,
                  classes: tuple[str, ...] = CLASSES, n_distractors: int = 2, width: int = 640, height: int = 480,
                  control_period: float = 0.5, render_mode: str | None = None, profile: str = "kinect",
-                 odometry_noise: bool = True) -> None:
-        super().__init__(width, height, control_period, render_mode=render_mode, profile=profile)
+                 odometry_noise: bool = True, depth_format: str = "metres") -> None:
+        super().__init__(width, height, control_period, render_mode=render_mode, profile=profile,
+                         depth_format=depth_format)
         if not isinstance(n_rounds, int) or n_rounds < 1:
             raise ValueError(f"n_rounds={n_rounds!r}: give an integer >= 1")
         if not isinstance(max_classes, int) or max_classes < 1:

@@ -38,8 +38,9 @@ class PointingDirectionEnv(SimulatedRobotEnv):
 
     def __init__(self, max_steps: int = 10, answer_norm: float = 0.5, sampler: str = "default", width: int = 640,
                  height: int = 480, control_period: float = 0.5, render_mode: str | None = None,
-                 profile: str = "kinect") -> None:
-        super().__init__(width, height, control_period, render_mode=render_mode, profile=profile)
+                 profile: str = "kinect", depth_format: str = "metres") -> None:
+        super().__init__(width, height, control_period, render_mode=render_mode, profile=profile,
+                         depth_format=depth_format)
         if not isinstance(max_steps, int) or max_steps < 1:
             raise ValueError(f"max_steps={max_steps!r}: give an integer >= 1")
         if not 0.0 < answer_norm <= 1.0:

@@ -42,6 +42,54 @@ def test_check_env_and_render(env_id):
 
 
 @pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("depth_format", ["metres", "uint8"])
+def test_observations_fit_the_rl_stack(env_id, depth_format):
+    """Images (H, W, C) with depth's channel axis, flat poses, render_fps = the control rate, a TimeLimit."""
+    from sim.envs.base import DEPTH_MAX, frame_from_observation
+
+    env = gym.make(env_id, depth_format=depth_format, **SMALL)
+    try:
+        space = env.observation_space
+        assert space["depth"].shape == (48, 64, 1) and space["camera_pose"].shape == (16,) and space["odometry"].shape == (3,)
+        assert space["depth"].dtype == (np.float32 if depth_format == "metres" else np.uint8)
+        assert env.metadata["render_fps"] == 2.0 and env.spec.max_episode_steps == sim.envs.MAX_EPISODE_STEPS[env_id]
+        obs, _ = env.reset(seed=3)
+        assert space.contains(obs)
+        truth = env.unwrapped.sim_frame
+        frame = frame_from_observation(obs, env.unwrapped.intrinsics)
+        assert np.allclose(frame.T_world_camera, truth.frame.T_world_camera, atol=1e-4)
+        valid = truth.frame.depth > 0
+        step = 0.0 if depth_format == "metres" else DEPTH_MAX / 255 / 2 + 1e-6
+        assert np.abs(frame.depth - np.where(valid, np.minimum(truth.frame.depth, DEPTH_MAX), 0))[valid].max() <= step + 1e-6
+        assert np.array_equal(frame.depth > 0, valid)
+    finally:
+        env.close()
+    slow = gym.make(env_id, control_period=0.25, **SMALL)
+    assert slow.metadata["render_fps"] == 4.0
+    slow.close()
+    with pytest.raises(ValueError, match="depth_format='mm': use one of metres, uint8"):
+        gym.make(env_id, depth_format="mm", **SMALL)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_stable_baselines3_check_env_has_no_warnings(env_id):
+    """SB3's checker on the uint8-depth observation: every entry an image or a flat vector, no warning."""
+    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is an optional extra (pip install .[rl])")
+    import warnings
+
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make(env_id, depth_format="uint8", **SMALL)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            sb3_check_env(env, warn=True)
+        assert [str(w.message) for w in caught if "stable_baselines3" in w.filename] == []
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
 def test_bad_actions_raise_value_error(env_id):
     env = gym.make(env_id, **SMALL)
     try:
@@ -216,9 +264,11 @@ def test_vector_envs(mode):
 def test_stable_baselines3_ppo_trains_on_both_envs():
     sb3 = pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is an optional extra (pip install .[rl])")
     for env_id in IDS:
-        env = gym.make(env_id, **SMALL)
+        env = gym.make(env_id, depth_format="uint8", **SMALL)
         try:
             model = sb3.PPO("MultiInputPolicy", env, n_steps=16, batch_size=8, n_epochs=1, seed=0, verbose=0)
+            assert {k for k, v in model.policy.features_extractor.extractors.items()
+                    if type(v).__name__ == "NatureCNN"} == {"rgb", "depth"}  # both images go to CNNs
             model.learn(total_timesteps=32)
             obs, _ = env.reset(seed=0)
             action, _ = model.predict(obs, deterministic=True)
