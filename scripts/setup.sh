@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up pointcog on a fresh Debian/Ubuntu machine: EGL/Mesa for headless
 # rendering, libusb for open3d, a virtual environment in .venv, the package
-# (editable) with its test tools and, where it installs, the realism extra. Safe to run again.
+# (editable) with its test tools and, where they install, the realism, ros and live extras. Safe to run again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -34,4 +34,9 @@ hold=$(mktemp)
 rm -f "$hold"
 .venv/bin/python -c "import mediapipe.python.solutions.hands" 2>/dev/null \
     || echo "setup: the realism extra (mediapipe==0.10.14) is not usable (not installed, or its protobuf < 5 clashes with onnx); pointcog eval realism and its tests will skip"
+# ROS 2 bags and the live view (extras ros, live: rosbags, mcap, foxglove-sdk; pure Python or abi3 wheels, no
+# protobuf); where they cannot be installed setup goes on and their tests skip, saying so
+.venv/bin/python -m pip install -q -e ".[dev,ros,live]" 2>&1 | grep -v "^WARNING: Location" || true
+.venv/bin/python -c "import rosbags.rosbag2, mcap_ros2, foxglove" 2>/dev/null \
+    || echo "setup: the ros/live extras (rosbags, mcap, foxglove-sdk) are not usable; --bag, --live, perceive and their tests will skip"
 echo "setup: ready (.venv)"
