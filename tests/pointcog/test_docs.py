@@ -141,11 +141,10 @@ def _tracked_text_files() -> list[Path]:
 
 
 def test_nothing_links_the_design_notes_outside_the_repository():
-    offenders = []
-    for path in _tracked_text_files():
-        if path.is_file() and "shared/DESIGN.md" in path.read_text(errors="replace"):
-            offenders.append(str(path.relative_to(REPO)))
-    assert offenders == [], f"these files cite ../shared/DESIGN.md, which a clone lacks (use docs/design.md): {offenders}"
+    outside = "/".join(("..", "shared", "DESIGN.md"))  # spelt in pieces, so that this file is no offender
+    offenders = [str(p.relative_to(REPO)) for p in _tracked_text_files()
+                 if p.is_file() and outside[3:] in p.read_text(errors="replace")]
+    assert offenders == [], f"these files cite {outside}, which a clone lacks (use docs/design.md): {offenders}"
 
 
 def test_readme_layout_lists_every_module():
