@@ -390,6 +390,14 @@ class Dataset:
         )
         return Sample(info.index, info, frame, truth, mask)
 
+    def columns(self) -> dict[str, list[Any]]:
+        """This view as columns (one list per field, a row per frame): the frame index's fields and each
+        frame file's path, for column-oriented loaders (``datasets.Dataset.from_dict``, ``pandas.DataFrame``)."""
+        cols: dict[str, list[Any]] = {name: [getattr(f, name) for f in self.frames] for name in FrameInfo.__dataclass_fields__}
+        for kind in FRAME_FILES:
+            cols[kind] = [str(self.path(kind, f.index)) for f in self.frames]
+        return cols
+
     def counts(self) -> dict[str, dict[str, int]]:
         """Frames per band, gesture and split in this (filtered) view."""
         out: dict[str, dict[str, int]] = {"band": {}, "gesture": {}, "split": {}}

@@ -100,3 +100,20 @@ def test_not_a_dataset(tmp_path: Path) -> None:
     (tmp_path / "dataset.json").write_text(json.dumps({"format": "pointcog-dataset", "schema_version": 2}))
     with pytest.raises(DatasetError, match="schema_version 2 is not supported"):
         Dataset(tmp_path)
+
+
+def test_columns_load_in_hugging_face_datasets(root: Path) -> None:
+    """The README's recipe: columns of paths and fields, the PNGs read by datasets' Image feature."""
+    data = Dataset(root, split="train")
+    cols = data.columns()
+    assert cols["index"] == [f.index for f in data.frames] and cols["split"] == ["train"] * len(data)
+    assert cols["depth"][0] == str(root / "depth" / f"{data.frames[0].index:06d}.png")
+    hf_datasets = pytest.importorskip("datasets", reason="Hugging Face datasets is not installed (pip install datasets)")
+    hf = hf_datasets.Dataset.from_dict(cols)
+    for name in ("rgb", "depth", "mask"):
+        hf = hf.cast_column(name, hf_datasets.Image())
+    row, sample = hf[0], data[0]
+    assert np.array_equal(np.asarray(row["rgb"]), sample.frame.rgb)
+    assert np.array_equal(np.asarray(row["mask"]), sample.mask)
+    assert np.array_equal(np.asarray(row["depth"]).astype(np.float32) / 1000.0, sample.frame.depth)
+    assert row["gesture"] == sample.info.gesture and row["is_pointing"] == sample.info.is_pointing
