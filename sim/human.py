@@ -1,4 +1,7 @@
-"""Articulated, kinematic human that points at floor objects.
+"""The rigid mannequin: an articulated, kinematic human that points at floor objects.
+
+A scene's ``human.body: mannequin`` (the first models' person); the default person is the skinned
+Anny body of :mod:`sim.body`, which keeps this module's contract (``params``, ``pose()``, :class:`HumanPose`).
 
 Body frame: origin at the midpoint between the feet on the floor, x forward, y
 left, z up; the world pose is ``T(x, y, 0) Rz(yaw)``. Torso, head and legs are
