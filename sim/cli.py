@@ -10,6 +10,8 @@
     pointcog eval recognition [--suite N|DIR] [--json]   learn by orbit, recognise in new scenes (thesis Tables 4.1-4.4)
     pointcog eval realism --data DIR [--json]   MediaPipe Hands/Pose on the frames (extra `realism`)
     pointcog run SCENE.yaml|DIR [--episodes N] [--out DIR]   closed-loop episodes: JSON records and report.html
+    pointcog run ... --bag DIR [--live]      also a ROS 2 bag (MCAP) / a live Foxglove view (extras ros, live)
+    pointcog perceive --bag DIR --out DIR    the perception pipeline on a recorded ROS 2 bag
     pointcog demo [--out DIR]                the shipped demo session (learn, recognise, a new object), no checkout needed
     pointcog --version
 
@@ -164,8 +166,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from sim.episode import RunConfig, RunError, run_session
 
     try:
+        observers = []
+        if args.bag is not None or args.live:
+            from sim.bag_writer import ros_observer
+
+            observers.append(ros_observer(args.bag, args.live_port if args.live else None,
+                                          log=lambda m: print(m, file=sys.stderr, flush=True)))
         summary = run_session(args.scenes, args.out, RunConfig(boxes=args.boxes, seed=args.seed, n_views=args.views),
-                              episodes=args.episodes, record=args.record, memory=args.memory)
+                              episodes=args.episodes, record=args.record, memory=args.memory, observers=observers)
     except RunError as exc:
         print(f"pointcog run: {exc}", file=sys.stderr)
         return 2
@@ -176,7 +184,27 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=1, sort_keys=True))
     ep = summary["decisions"]["episode"]
     print(f"{summary['episodes']} episode(s), {ep['right']} right, {ep['wrong']} wrong, in {summary['timings']['total_s']:.0f} s; "
-          f"report: {summary['report']}" + (f"; Rerun recording: {args.record}" if args.record else ""), file=sys.stderr)
+          f"report: {summary['report']}" + (f"; Rerun recording: {args.record}" if args.record else "")
+          + (f"; ROS 2 bag: {args.bag}" if args.bag else ""), file=sys.stderr)
+    return 0
+
+
+def _cmd_perceive(args: argparse.Namespace) -> int:
+    """pointcog perceive --bag: the perception pipeline on a recorded ROS 2 bag (pointcog.bag; no sim)."""
+    from pointcog.bag import BagError, BagTopics, PerceiveConfig, perceive_bag
+
+    try:
+        config = PerceiveConfig(topics=BagTopics(args.color_topic, args.depth_topic, args.info_topic),
+                                fixed_frame=args.fixed_frame, max_dt_s=args.max_dt, limit=args.limit,
+                                gesture=not args.no_gesture, memory=args.memory)
+        summary = perceive_bag(args.bag, args.out, config, log=lambda m: print(m, file=sys.stderr, flush=True))
+    except BagError as exc:
+        print(f"pointcog perceive: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(summary, indent=1, sort_keys=True))
+    print(f"{summary['frames']} frame(s) perceived, answers {summary['answers']}, in {summary['timings']['total_s']:.1f} s; "
+          f"records in {args.out}/frames, summary {args.out}/summary.json", file=sys.stderr)
     return 0
 
 
@@ -697,8 +725,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", default=None, metavar="FILE.rrd", help="also write a Rerun recording (pip install 'pointcog[rerun]')")
     p.add_argument("--memory", default=None, metavar="MEMORY.json",
                    help="start from the memory a previous run saved (its out/memory.json) instead of an empty one")
+    p.add_argument("--bag", default=None, metavar="DIR",
+                   help="also write a ROS 2 bag (rosbag2 folder, MCAP storage; pip install 'pointcog[ros]')")
+    p.add_argument("--live", action="store_true", help="serve the bag's topics live over Foxglove's WebSocket "
+                   "(pip install 'pointcog[live]')")
+    p.add_argument("--live-port", type=int, default=8765, help="--live: the port (default 8765)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("perceive", help="the perception pipeline on a recorded ROS 2 bag's RGB-D frames (extra ros)")
+    p.add_argument("--bag", required=True, help="a rosbag2 folder, or a .mcap / .db3 file")
+    p.add_argument("--out", default="out/perceive", help="output folder (default out/perceive)")
+    p.add_argument("--color-topic", default=None, help="sensor_msgs/Image colour topic (default: found in the bag)")
+    p.add_argument("--depth-topic", default=None, help="sensor_msgs/Image depth topic, 16UC1 mm or 32FC1 m")
+    p.add_argument("--info-topic", default=None, help="sensor_msgs/CameraInfo topic of the colour camera")
+    p.add_argument("--fixed-frame", default="odom", help="TF frame the camera pose is taken in (default odom)")
+    p.add_argument("--max-dt", type=float, default=0.02, help="largest colour/depth stamp gap paired, s (default 0.02)")
+    p.add_argument("--limit", type=_at_least(0, "a whole number"), default=0, help="only the first N frames (0: all)")
+    p.add_argument("--memory", default=None, metavar="MEMORY.json", help="recognise the targets with a saved memory")
+    p.add_argument("--no-gesture", action="store_true", help="trust that the person points (no gesture classifier)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    p.set_defaults(func=_cmd_perceive)
 
     p = sub.add_parser("demo", help="run the shipped demo session (as `pointcog run scenes/session`), from any folder")
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
