@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Set up pointcog on a fresh Debian/Ubuntu machine: EGL/Mesa for headless
 # rendering, libusb for open3d, a virtual environment in .venv, the package
-# (editable) with its test tools and, where they install, the realism, ros and live extras. Safe to run again.
+# (editable) with its test tools and, where they install, the realism, ros, live and rerun extras and headless
+# Chromium (the report's browser test). Safe to run again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -39,4 +40,15 @@ rm -f "$hold"
 .venv/bin/python -m pip install -q -e ".[dev,ros,live]" 2>&1 | grep -v "^WARNING: Location" || true
 .venv/bin/python -c "import rosbags.rosbag2, mcap_ros2, foxglove" 2>/dev/null \
     || echo "setup: the ros/live extras (rosbags, mcap, foxglove-sdk) are not usable; --bag, --live, perceive and their tests will skip"
+# The Rerun recording's extra (pointcog run --record); optional: where it cannot be installed its tests skip.
+.venv/bin/python -m pip install -q -e ".[dev,rerun]" 2>&1 | grep -v "^WARNING: Location" || true
+.venv/bin/python -c "import rerun" 2>/dev/null \
+    || echo "setup: the rerun extra (rerun-sdk) is not installed; pointcog run --record and its tests will skip"
+# Headless Chromium for the report's browser test (tests/sim/test_report_browser.py); optional as well.
+if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then
+    echo "setup: installing chromium (the report's browser test)"
+    SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+    { $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends chromium >/dev/null; } \
+        || echo "setup: chromium could not be installed; the report's browser test will skip"
+fi
 echo "setup: ready (.venv)"
