@@ -26,6 +26,9 @@ fi
 .venv/bin/python -m pip install -q -e ".[dev]" 2>&1 | grep -v "^WARNING: Location" || true
 .venv/bin/python -c "import pointcog, sim, pyrender, pybullet, open3d, onnxruntime, gymnasium, sklearn" \
     || { echo "setup: the environment is incomplete (see the pip messages above)"; exit 1; }
+# Hugging Face datasets (the hf extra: tests/pointcog/test_data.py loads a dataset folder with it); optional.
+.venv/bin/python -m pip install -q -e ".[dev,hf]" 2>&1 | grep -v "^WARNING: Location" || true
+.venv/bin/python -c "import datasets" 2>/dev/null || echo "setup: the hf extra (datasets) is not installed; its test will skip"
 # The realism benchmark's extra (mediapipe, pointcog eval realism); optional: where it cannot be installed
 # (no wheel for this Python or machine) setup goes on and its tests skip, saying so. mediapipe 0.10.14 needs
 # protobuf < 5 and onnx >= 1.19 (the train extra) needs >= 6: where onnx is installed, its protobuf is held.
