@@ -53,6 +53,11 @@ TRUTH_TOPIC, PERCEPTION_TOPIC, DECISION_TOPIC = "/pointcog/truth", "/pointcog/pe
 IMAGE = "sensor_msgs/msg/Image"
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+#: Every topic ``pointcog run --bag`` writes (and ``--live`` serves), with its message type.
+TOPIC_TYPES = {COLOR_TOPIC: IMAGE, DEPTH_TOPIC: IMAGE, INFO_TOPIC: CAMERA_INFO, DEPTH_INFO_TOPIC: CAMERA_INFO,
+               TF_TOPIC: TF_MESSAGE, TF_STATIC_TOPIC: TF_MESSAGE, ODOM_TOPIC: "nav_msgs/msg/Odometry",
+               CMD_VEL_TOPIC: "geometry_msgs/msg/Twist", TRUTH_TOPIC: "visualization_msgs/msg/MarkerArray",
+               PERCEPTION_TOPIC: "visualization_msgs/msg/MarkerArray", DECISION_TOPIC: "std_msgs/msg/String"}
 #: camera_link (x forward, y left, z up) -> the optical frame (x right, y down, z forward): REP 103's rotation.
 T_LINK_OPTICAL = np.array([[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 

@@ -31,6 +31,8 @@ from pointcog import bag as rb
 from sim.frame_io import depth_to_mm
 
 EPISODE_GAP_S = 1.0
+EXPORT_PERIOD_S = 1.0  # export-bag: dataset frame k is stamped k seconds
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 RAY_LENGTH = 4.0  # metres drawn of a ray that does not reach the floor
 _GREEN, _RED, _YELLOW, _GREY, _CYAN, _ORANGE = ((0.2, 0.85, 0.3), (0.95, 0.2, 0.2), (1.0, 0.85, 0.0), (0.6, 0.6, 0.6),
                                                  (0.0, 0.8, 0.9), (1.0, 0.55, 0.0))
@@ -142,6 +144,26 @@ def _clear_all(frame: str, t_ns: int) -> Any:
     return m
 
 
+def truth_markers(truth: Any, t_ns: int) -> Any:
+    """The ground truth in the map frame: the true ray (green) and the objects' boxes (the target's yellow)."""
+    ms = [_clear_all(rb.MAP, t_ns)]
+    if truth.ray_world is not None:
+        ms += _ray_marker("true_ray", {"origin": truth.ray_world.origin, "direction": truth.ray_world.direction},
+                          rb.MAP, t_ns, _GREEN)
+    for k, o in enumerate(truth.objects):
+        target = o.id == truth.target_id
+        ms.append(_box_marker("objects", k, o.box_min_world, o.box_max_world, rb.MAP, t_ns, _YELLOW if target else _GREY,
+                              0.6 if target else 0.35))
+    return rb.msg(MARKER_ARRAY, markers=ms)
+
+
+def _images(rgb: np.ndarray, depth_mm: np.ndarray, intr: Any, t_ns: int) -> list[tuple[str, str, Any]]:
+    info = rb.camera_info_message(intr, t_ns)
+    return [(rb.COLOR_TOPIC, rb.IMAGE, rb.image_message(rgb, "rgb8", t_ns)),
+            (rb.DEPTH_TOPIC, rb.IMAGE, rb.image_message(depth_mm, "16UC1", t_ns)),
+            (rb.INFO_TOPIC, rb.CAMERA_INFO, info), (rb.DEPTH_INFO_TOPIC, rb.CAMERA_INFO, info)]
+
+
 class RosStream:
     """The run observer that publishes the episode as ROS 2 messages (module docstring)."""
 
@@ -182,11 +204,8 @@ class RosStream:
     def _frame(self, sf: Any) -> None:
         t, f = self.t_ns, sf.frame
         self._odometry()
-        self._send(rb.COLOR_TOPIC, rb.IMAGE, rb.image_message(f.rgb, "rgb8", t))
-        self._send(rb.DEPTH_TOPIC, rb.IMAGE, rb.image_message(depth_to_mm(f.depth), "16UC1", t))
-        info = rb.camera_info_message(f.intrinsics, t)
-        self._send(rb.INFO_TOPIC, rb.CAMERA_INFO, info)
-        self._send(rb.DEPTH_INFO_TOPIC, rb.CAMERA_INFO, info)
+        for topic, msgtype, m in _images(f.rgb, depth_to_mm(f.depth), f.intrinsics, t):
+            self._send(topic, msgtype, m)
         self.frames += 1
 
     # ---- run events
@@ -204,7 +223,7 @@ class RosStream:
         """The first frame, with the ground truth and what the pipeline made of it (markers)."""
         self.first_stamp_ns = self.t_ns
         self._frame(sf)
-        self._truth_markers(sf)
+        self._send(rb.TRUTH_TOPIC, MARKER_ARRAY, truth_markers(sf.truth, self.t_ns))
         self._perception_markers(sf, per)
 
     def command(self, index: int, v: float, omega: float, dt: float, ok: bool) -> None:
@@ -232,17 +251,6 @@ class RosStream:
             s.close()
 
     # ---- markers
-    def _truth_markers(self, sf: Any) -> None:
-        t, tr = self.t_ns, sf.truth
-        ms = [_clear_all(rb.MAP, t)]
-        if tr.ray_world is not None:
-            ms += _ray_marker("true_ray", {"origin": tr.ray_world.origin, "direction": tr.ray_world.direction}, rb.MAP, t, _GREEN)
-        for k, o in enumerate(tr.objects):
-            target = o.id == tr.target_id
-            ms.append(_box_marker("objects", k, o.box_min_world, o.box_max_world, rb.MAP, t, _YELLOW if target else _GREY,
-                                  0.6 if target else 0.35))
-        self._send(rb.TRUTH_TOPIC, "visualization_msgs/msg/MarkerArray", rb.msg("visualization_msgs/msg/MarkerArray", markers=ms))
-
     def _perception_markers(self, sf: Any, per: Any) -> None:
         t, T = self.t_ns, sf.frame.T_world_camera
         ms = [_clear_all(rb.ODOM, t)]
@@ -258,12 +266,13 @@ class RosStream:
                                       0.7 if i == chosen else 0.35))
                 if i == chosen:
                     ms.append(_text_marker("chosen", f"target {i}", np.r_[(lo[:2] + hi[:2]) / 2, hi[2] + 0.2], rb.ODOM, t))
-        self._send(rb.PERCEPTION_TOPIC, "visualization_msgs/msg/MarkerArray", rb.msg("visualization_msgs/msg/MarkerArray", markers=ms))
+        self._send(rb.PERCEPTION_TOPIC, MARKER_ARRAY, rb.msg(MARKER_ARRAY, markers=ms))
 
 
 def ros_observer(bag: str | Path | None = None, live_port: int | None = None,
-                 log: Any = None) -> RosStream | None:
-    """The run observer for ``--bag DIR`` and/or ``--live`` (a Foxglove server on ``live_port``); None for neither.
+                 log: Any = None, live_wait_s: float = 0.0) -> RosStream | None:
+    """The run observer for ``--bag DIR`` and/or ``--live`` (a Foxglove server on ``live_port``, waiting up to
+    ``live_wait_s`` for a client to subscribe before the run starts); None for neither.
     A missing extra is a :class:`sim.episode.RunError` naming the pip command."""
     from sim.episode import RunError
 
@@ -278,6 +287,8 @@ def ros_observer(bag: str | Path | None = None, live_port: int | None = None,
             sinks.append(live)
             if log is not None:
                 log(f"live view: open {live.url} in Foxglove (Open connection -> Foxglove WebSocket)")
+            if live_wait_s > 0 and not live.wait_for_client(live_wait_s) and log is not None:
+                log(f"live view: no client within {live_wait_s:.0f} s; running anyway")
     except rb.BagError as exc:
         for s in sinks:
             s.close()
@@ -289,6 +300,51 @@ def ros_observer(bag: str | Path | None = None, live_port: int | None = None,
     return RosStream(sinks) if sinks else None
 
 
+def export_dataset(dataset: str | Path, bag: str | Path, log: Any = None) -> dict[str, Any]:
+    """``pointcog export-bag DATASET BAG``: a dataset folder's frames as a bag, frame k stamped k seconds: the
+    images (the dataset's PNG pixels), camera infos, the truth markers and TF. The camera pitch differs between
+    frames, so base_link -> camera_link goes on ``/tf`` here (only camera_link -> the optical frame is static)."""
+    from pointcog.data import Dataset, DatasetError
+    from sim.episode import RunError
+    from sim.robot import camera_offset
+
+    try:
+        ds = Dataset(dataset)
+    except (DatasetError, OSError) as exc:
+        raise RunError(f"export-bag: {exc}") from None
+    try:
+        sink = BagSink(bag)
+    except rb.BagError as exc:
+        raise RunError(f"export-bag: {exc}") from None
+    ts = rb.typestore()
+
+    def send(topic: str, msgtype: str, m: Any, t: int) -> None:
+        sink.write(topic, msgtype, bytes(ts.serialize_cdr(m, msgtype)), t)
+
+    try:
+        send(rb.TF_STATIC_TOPIC, rb.TF_MESSAGE, rb.msg(rb.TF_MESSAGE, transforms=[
+            rb.transform_message(rb.CAMERA_LINK, rb.OPTICAL_FRAME, rb.T_LINK_OPTICAL, 0)]), 0)
+        for k, sample in enumerate(ds):
+            t = int(round(k * EXPORT_PERIOD_S * 1e9))
+            f, truth = sample.frame, sample.truth
+            pitch = float(((truth.scene or {}).get("robot") or {}).get("camera_pitch_deg", 0.0))
+            T_base_optical = camera_offset(pitch)
+            T_odom_optical = truth.T_world_camera if f.T_world_camera is None else f.T_world_camera
+            T_odom_base = T_odom_optical @ np.linalg.inv(T_base_optical)
+            T_map_odom = truth.T_world_camera @ np.linalg.inv(T_odom_optical)
+            send(rb.TF_TOPIC, rb.TF_MESSAGE, rb.msg(rb.TF_MESSAGE, transforms=[
+                rb.transform_message(rb.MAP, rb.ODOM, T_map_odom, t), rb.transform_message(rb.ODOM, rb.BASE_LINK, T_odom_base, t),
+                rb.transform_message(rb.BASE_LINK, rb.CAMERA_LINK, T_base_optical @ np.linalg.inv(rb.T_LINK_OPTICAL), t)]), t)
+            for topic, msgtype, m in _images(f.rgb, depth_to_mm(f.depth), f.intrinsics, t):
+                send(topic, msgtype, m, t)
+            send(rb.TRUTH_TOPIC, MARKER_ARRAY, truth_markers(truth, t), t)
+            if log is not None and (k + 1) % 100 == 0:
+                log(f"  {k + 1}/{len(ds)} frames")
+    finally:
+        sink.close()
+    return {"dataset": str(dataset), "bag": str(bag), "frames": len(ds)}
+
+
 def frame_count_and_bytes(path: str | Path) -> tuple[int, int]:
     """(number of colour frames, bytes on disk) of a bag folder this module wrote."""
     p = Path(path)
@@ -298,4 +354,4 @@ def frame_count_and_bytes(path: str | Path) -> tuple[int, int]:
     return n, size
 
 
-__all__ = ["BagSink", "RosStream", "ros_observer", "ray_points", "frame_count_and_bytes", "EPISODE_GAP_S"]
+__all__ = ["BagSink", "RosStream", "ros_observer", "export_dataset", "truth_markers", "ray_points", "frame_count_and_bytes", "EPISODE_GAP_S"]

@@ -12,6 +12,7 @@
     pointcog run SCENE.yaml|DIR [--episodes N] [--out DIR]   closed-loop episodes: JSON records and report.html
     pointcog run ... --bag DIR [--live]      also a ROS 2 bag (MCAP) / a live Foxglove view (extras ros, live)
     pointcog perceive --bag DIR --out DIR    the perception pipeline on a recorded ROS 2 bag
+    pointcog export-bag DATASET BAG          a dataset folder's frames as a ROS 2 bag
     pointcog demo [--out DIR]                the shipped demo session (learn, recognise, a new object), no checkout needed
     pointcog --version
 
@@ -171,7 +172,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             from sim.bag_writer import ros_observer
 
             observers.append(ros_observer(args.bag, args.live_port if args.live else None,
-                                          log=lambda m: print(m, file=sys.stderr, flush=True)))
+                                          log=lambda m: print(m, file=sys.stderr, flush=True), live_wait_s=args.live_wait))
         summary = run_session(args.scenes, args.out, RunConfig(boxes=args.boxes, seed=args.seed, n_views=args.views),
                               episodes=args.episodes, record=args.record, memory=args.memory, observers=observers)
     except RunError as exc:
@@ -186,6 +187,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"{summary['episodes']} episode(s), {ep['right']} right, {ep['wrong']} wrong, in {summary['timings']['total_s']:.0f} s; "
           f"report: {summary['report']}" + (f"; Rerun recording: {args.record}" if args.record else "")
           + (f"; ROS 2 bag: {args.bag}" if args.bag else ""), file=sys.stderr)
+    return 0
+
+
+def _cmd_export_bag(args: argparse.Namespace) -> int:
+    """pointcog export-bag DATASET BAG: a dataset folder's frames as a ROS 2 bag (sim.bag_writer)."""
+    from sim.bag_writer import export_dataset
+    from sim.episode import RunError
+
+    try:
+        result = export_dataset(args.dataset, args.bag, log=lambda m: print(m, file=sys.stderr, flush=True))
+    except RunError as exc:
+        print(f"pointcog export-bag: {exc}", file=sys.stderr)
+        return 2
+    print(f"{result['frames']} frame(s) of {args.dataset} in the ROS 2 bag {args.bag}", file=sys.stderr)
     return 0
 
 
@@ -729,9 +744,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write a ROS 2 bag (rosbag2 folder, MCAP storage; pip install 'pointcog[ros]')")
     p.add_argument("--live", action="store_true", help="serve the bag's topics live over Foxglove's WebSocket "
                    "(pip install 'pointcog[live]')")
-    p.add_argument("--live-port", type=int, default=8765, help="--live: the port (default 8765)")
+    p.add_argument("--live-port", type=int, default=8765, help="--live: the port (default 8765; 0: a free one)")
+    p.add_argument("--live-wait", type=float, default=0.0, metavar="S",
+                   help="--live: wait up to S seconds for Foxglove to connect before the run starts (default 0)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("export-bag", help="a dataset folder's frames as a ROS 2 bag (rosbag2, MCAP; extra ros)")
+    p.add_argument("dataset", help="a dataset folder (pointcog dataset --out DIR)")
+    p.add_argument("bag", help="the bag folder to write (must not exist, or be a bag an earlier export wrote)")
+    p.set_defaults(func=_cmd_export_bag)
 
     p = sub.add_parser("perceive", help="the perception pipeline on a recorded ROS 2 bag's RGB-D frames (extra ros)")
     p.add_argument("--bag", required=True, help="a rosbag2 folder, or a .mcap / .db3 file")

@@ -8,6 +8,7 @@ the bag. Messages are logged with the simulation clock's stamps.
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 from pointcog import bag as rb
@@ -26,19 +27,39 @@ def _foxglove() -> Any:
     return foxglove
 
 
+class _Listener:
+    """Sets ``event`` when a client subscribes to a channel."""
+
+    def __init__(self, event: threading.Event) -> None:
+        self.event = event
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        self.event.set()
+
+
 class LiveSink:
-    """A Foxglove WebSocket server (``port`` 0: a free one, see :attr:`port`) with one channel per topic."""
+    """A Foxglove WebSocket server (``port`` 0: a free one, see :attr:`port`) with one channel per topic, all of
+    :data:`pointcog.bag.TOPIC_TYPES` advertised at once (a client sees every topic before the run publishes)."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, name: str = "pointcog") -> None:
         from sim.episode import RunError
 
         self.fg = _foxglove()
         self.context = self.fg.Context()
+        self.subscribed = threading.Event()
+        listener = _Listener(self.subscribed)
         try:
-            self.server = self.fg.start_server(name=name, host=host, port=port, context=self.context)
+            self.server = self.fg.start_server(name=name, host=host, port=port, context=self.context,
+                                               server_listener=listener)
         except Exception as exc:  # the SDK raises its own error when the port is taken
             raise RunError(f"--live: cannot serve on {host}:{port}: {exc}") from None
         self.channels: dict[str, Any] = {}
+        for topic, msgtype in rb.TOPIC_TYPES.items():
+            self.channel(topic, msgtype)
+
+    def wait_for_client(self, timeout_s: float) -> bool:
+        """Block until a client subscribes to a channel (Foxglove connected), at most ``timeout_s``; True if one did."""
+        return self.subscribed.wait(timeout_s)
 
     @property
     def port(self) -> int:

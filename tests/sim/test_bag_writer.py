@@ -203,54 +203,108 @@ def test_a_bag_path_that_is_not_a_bag_is_refused(tmp_path):
     assert (tmp_path / "notes" / "keep.txt").read_text() == "mine"
 
 
-def _ws_messages(port: int, n: int) -> list[dict]:
-    """The first ``n`` text messages a Foxglove WebSocket server sends a new client (a minimal RFC 6455 client)."""
-    s = socket.create_connection(("127.0.0.1", port), timeout=10)
-    key = base64.b64encode(os.urandom(16)).decode()
-    s.sendall((f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-               f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
-               "Sec-WebSocket-Protocol: foxglove.sdk.v1, foxglove.websocket.v1\r\n\r\n").encode())
-    buf = b""
-    while b"\r\n\r\n" not in buf:
-        buf += s.recv(4096)
-    head, buf = buf.split(b"\r\n\r\n", 1)
-    assert head.startswith(b"HTTP/1.1 101")
+class _WsClient:
+    """A minimal RFC 6455 client of a Foxglove WebSocket server: text (JSON) and binary frames, masked sends."""
 
-    def need(k: int) -> None:
-        nonlocal buf
-        while len(buf) < k:
-            buf += s.recv(65536)
+    def __init__(self, port: int) -> None:
+        self.s = socket.create_connection(("127.0.0.1", port), timeout=10)
+        key = base64.b64encode(os.urandom(16)).decode()
+        self.s.sendall((f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                        f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+                        "Sec-WebSocket-Protocol: foxglove.sdk.v1, foxglove.websocket.v1\r\n\r\n").encode())
+        self.buf = b""
+        while b"\r\n\r\n" not in self.buf:
+            self.buf += self.s.recv(4096)
+        head, self.buf = self.buf.split(b"\r\n\r\n", 1)
+        assert head.startswith(b"HTTP/1.1 101")
 
-    out = []
-    while len(out) < n:
-        need(2)
-        size, off = buf[1] & 0x7F, 2
+    def _need(self, k: int) -> None:
+        while len(self.buf) < k:
+            self.buf += self.s.recv(65536)
+
+    def receive(self) -> tuple[int, bytes]:
+        """(opcode, payload) of the next frame: 1 text, 2 binary."""
+        self._need(2)
+        size, off = self.buf[1] & 0x7F, 2
         if size in (126, 127):
             off = 4 if size == 126 else 10
-            need(off)
-            size = struct.unpack(">H" if off == 4 else ">Q", buf[2:off])[0]
-        need(off + size)
-        if buf[0] & 0x0F == 1:  # a text frame
-            out.append(json.loads(buf[off:off + size]))
-        buf = buf[off + size:]
-    s.close()
-    return out
+            self._need(off)
+            size = struct.unpack(">H" if off == 4 else ">Q", self.buf[2:off])[0]
+        self._need(off + size)
+        op, data = self.buf[0] & 0x0F, self.buf[off:off + size]
+        self.buf = self.buf[off + size:]
+        return op, data
+
+    def send_json(self, obj: dict) -> None:
+        data, mask = json.dumps(obj).encode(), os.urandom(4)
+        assert len(data) < 126
+        self.s.sendall(bytes([0x81, 0x80 | len(data)]) + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(data)))
+
+    def close(self) -> None:
+        self.s.close()
 
 
-def test_the_live_view_advertises_the_bags_topics_with_their_ros2_schemas():
+def test_the_live_view_advertises_the_bags_topics_and_sends_their_cdr_messages():
     pytest.importorskip("foxglove", reason="the live extra (foxglove-sdk) is not installed: pip install 'pointcog[live]'")
     from sim.live import LiveSink
 
     sink = LiveSink(port=0)  # a free port
+    client = None
     try:
-        info = rb.camera_info_message(Intrinsics.kinect_v1(), 0)
-        sink.write(rb.INFO_TOPIC, rb.CAMERA_INFO, bytes(rb.typestore().serialize_cdr(info, rb.CAMERA_INFO)), 0)
-        server_info, advertise = _ws_messages(sink.port, 2)
+        client = _WsClient(sink.port)
+        server_info, advertise = (json.loads(client.receive()[1]) for _ in range(2))
+        assert server_info["op"] == "serverInfo" and server_info["name"] == "pointcog"
+        assert advertise["op"] == "advertise"
+        channels = {c["topic"]: c for c in advertise["channels"]}
+        assert {t: (c["encoding"], c["schemaName"], c["schemaEncoding"]) for t, c in channels.items()} == \
+            {t: ("cdr", ty, "ros2msg") for t, ty in rb.TOPIC_TYPES.items()}
+        info = channels[rb.INFO_TOPIC]
+        assert info["schema"] == rb.typestore().generate_msgdef(rb.CAMERA_INFO, ros_version=2)[0]
+        assert not sink.wait_for_client(0.01)
+        client.send_json({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": info["id"]}]})
+        assert sink.wait_for_client(10)
+        data = bytes(rb.typestore().serialize_cdr(rb.camera_info_message(Intrinsics.kinect_v1(), 0), rb.CAMERA_INFO))
+        sink.write(rb.INFO_TOPIC, rb.CAMERA_INFO, data, 123_456_789)
+        op, payload = client.receive()
+        while op != 2:
+            op, payload = client.receive()
+        # message data: opcode 1, subscription id, log time, the CDR bytes as written
+        assert payload[0] == 1 and struct.unpack("<IQ", payload[1:13]) == (7, 123_456_789) and payload[13:] == data
     finally:
+        if client is not None:
+            client.close()
         sink.close()
-    assert server_info["op"] == "serverInfo" and server_info["name"] == "pointcog"
-    assert advertise["op"] == "advertise"
-    ch, = advertise["channels"]
-    assert (ch["topic"], ch["encoding"], ch["schemaName"], ch["schemaEncoding"]) == \
-        (rb.INFO_TOPIC, "cdr", rb.CAMERA_INFO, "ros2msg")
-    assert ch["schema"] == rb.typestore().generate_msgdef(rb.CAMERA_INFO, ros_version=2)[0]
+
+
+def test_export_bag_writes_a_dataset_folders_frames_with_their_png_pixels_and_poses(tmp_path, capsys):
+    from pointcog.data import Dataset
+    from sim.cli import main
+    from sim.dataset import DatasetSpec, generate
+
+    generate(DatasetSpec(scenes=2, seed=11, shard_scenes=2), tmp_path / "ds", workers=1, progress=False)
+    assert main(["export-bag", str(tmp_path / "ds"), str(tmp_path / "bag")]) == 0
+    msgs = _read_all(tmp_path / "bag")
+    ds = Dataset(tmp_path / "ds")
+    assert len(msgs[rb.COLOR_TOPIC]) == len(msgs[rb.DEPTH_TOPIC]) == len(msgs[rb.TRUTH_TOPIC]) == len(ds) == 2
+    tf = rb.TfTree()
+    for topic in (rb.TF_TOPIC, rb.TF_STATIC_TOPIC):
+        for _, m in msgs[topic]:
+            for ts in m.transforms:
+                tf.add(ts)
+    for k, ((_, c), (_, d)) in enumerate(zip(msgs[rb.COLOR_TOPIC], msgs[rb.DEPTH_TOPIC])):
+        png_rgb = cv2.cvtColor(cv2.imread(str(ds.path("rgb", k)), cv2.IMREAD_UNCHANGED), cv2.COLOR_BGR2RGB)
+        png_mm = cv2.imread(str(ds.path("depth", k)), cv2.IMREAD_UNCHANGED)
+        assert rb.decode_color(c).tobytes() == png_rgb.tobytes()
+        assert rb.decode_depth_raw(d).tobytes() == png_mm.tobytes()
+        t = rb.stamp_ns(c.header.stamp)
+        assert t == k * 1_000_000_000
+        sample = ds[k]
+        # truth.json keeps poses to 6 decimals (not quite orthonormal); a quaternion is a rotation: 1e-6
+        np.testing.assert_allclose(tf.lookup(rb.MAP, rb.OPTICAL_FRAME, t), sample.truth.T_world_camera, atol=1e-6)
+        np.testing.assert_allclose(tf.lookup(rb.ODOM, rb.OPTICAL_FRAME, t), sample.frame.T_world_camera, atol=1e-6)
+        base = tf.lookup(rb.MAP, rb.BASE_LINK, t)
+        assert abs(base[2, 3]) < 1e-5 and abs(base[2, 2] - 1.0) < 1e-6  # base_link on the floor, upright
+    # a second export over the first replaces it; a folder that is not a bag is refused
+    assert main(["export-bag", str(tmp_path / "ds"), str(tmp_path / "bag")]) == 0
+    assert main(["export-bag", str(tmp_path / "ds"), str(tmp_path / "ds")]) == 2
+    assert "exists and is not a bag folder" in capsys.readouterr().err
