@@ -67,16 +67,19 @@ def _clear_bag_folder(path: Path) -> None:
 
 
 class BagSink:
-    """A rosbag2 folder (``metadata.yaml`` + ``<name>.mcap``), one connection per topic on its first message."""
+    """A rosbag2 folder (``metadata.yaml`` + ``<name>.mcap``), one connection per topic on its first message;
+    ``compress``: zstd-compressed MCAP chunks (what rosbag2's own MCAP plugin writes with its zstd presets)."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, compress: bool = False) -> None:
         rb._rosbags()
-        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 
         self.path = Path(path)
         _clear_bag_folder(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        if compress:
+            self.writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self.writer.open()
         self.connections: dict[str, Any] = {}
 
@@ -270,7 +273,7 @@ class RosStream:
 
 
 def ros_observer(bag: str | Path | None = None, live_port: int | None = None,
-                 log: Any = None, live_wait_s: float = 0.0) -> RosStream | None:
+                 log: Any = None, live_wait_s: float = 0.0, compress: bool = False) -> RosStream | None:
     """The run observer for ``--bag DIR`` and/or ``--live`` (a Foxglove server on ``live_port``, waiting up to
     ``live_wait_s`` for a client to subscribe before the run starts); None for neither.
     A missing extra is a :class:`sim.episode.RunError` naming the pip command."""
@@ -279,7 +282,7 @@ def ros_observer(bag: str | Path | None = None, live_port: int | None = None,
     sinks: list[Sink] = []
     try:
         if bag is not None:
-            sinks.append(BagSink(bag))
+            sinks.append(BagSink(bag, compress))
         if live_port is not None:
             from sim.live import LiveSink
 
@@ -300,7 +303,7 @@ def ros_observer(bag: str | Path | None = None, live_port: int | None = None,
     return RosStream(sinks) if sinks else None
 
 
-def export_dataset(dataset: str | Path, bag: str | Path, log: Any = None) -> dict[str, Any]:
+def export_dataset(dataset: str | Path, bag: str | Path, log: Any = None, compress: bool = False) -> dict[str, Any]:
     """``pointcog export-bag DATASET BAG``: a dataset folder's frames as a bag, frame k stamped k seconds: the
     images (the dataset's PNG pixels), camera infos, the truth markers and TF. The camera pitch differs between
     frames, so base_link -> camera_link goes on ``/tf`` here (only camera_link -> the optical frame is static)."""
@@ -313,7 +316,7 @@ def export_dataset(dataset: str | Path, bag: str | Path, log: Any = None) -> dic
     except (DatasetError, OSError) as exc:
         raise RunError(f"export-bag: {exc}") from None
     try:
-        sink = BagSink(bag)
+        sink = BagSink(bag, compress)
     except rb.BagError as exc:
         raise RunError(f"export-bag: {exc}") from None
     ts = rb.typestore()

@@ -172,7 +172,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             from sim.bag_writer import ros_observer
 
             observers.append(ros_observer(args.bag, args.live_port if args.live else None,
-                                          log=lambda m: print(m, file=sys.stderr, flush=True), live_wait_s=args.live_wait))
+                                          log=lambda m: print(m, file=sys.stderr, flush=True), live_wait_s=args.live_wait,
+                                          compress=args.bag_compress))
         summary = run_session(args.scenes, args.out, RunConfig(boxes=args.boxes, seed=args.seed, n_views=args.views),
                               episodes=args.episodes, record=args.record, memory=args.memory, observers=observers)
     except RunError as exc:
@@ -196,7 +197,8 @@ def _cmd_export_bag(args: argparse.Namespace) -> int:
     from sim.episode import RunError
 
     try:
-        result = export_dataset(args.dataset, args.bag, log=lambda m: print(m, file=sys.stderr, flush=True))
+        result = export_dataset(args.dataset, args.bag, log=lambda m: print(m, file=sys.stderr, flush=True),
+                                compress=args.compress)
     except RunError as exc:
         print(f"pointcog export-bag: {exc}", file=sys.stderr)
         return 2
@@ -742,6 +744,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start from the memory a previous run saved (its out/memory.json) instead of an empty one")
     p.add_argument("--bag", default=None, metavar="DIR",
                    help="also write a ROS 2 bag (rosbag2 folder, MCAP storage; pip install 'pointcog[ros]')")
+    p.add_argument("--bag-compress", action="store_true", help="--bag: zstd-compressed MCAP chunks (0.4x the size)")
     p.add_argument("--live", action="store_true", help="serve the bag's topics live over Foxglove's WebSocket "
                    "(pip install 'pointcog[live]')")
     p.add_argument("--live-port", type=int, default=8765, help="--live: the port (default 8765; 0: a free one)")
@@ -753,6 +756,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export-bag", help="a dataset folder's frames as a ROS 2 bag (rosbag2, MCAP; extra ros)")
     p.add_argument("dataset", help="a dataset folder (pointcog dataset --out DIR)")
     p.add_argument("bag", help="the bag folder to write (must not exist, or be a bag an earlier export wrote)")
+    p.add_argument("--compress", action="store_true", help="zstd-compressed MCAP chunks (0.4x the size)")
     p.set_defaults(func=_cmd_export_bag)
 
     p = sub.add_parser("perceive", help="the perception pipeline on a recorded ROS 2 bag's RGB-D frames (extra ros)")

@@ -304,7 +304,13 @@ def test_export_bag_writes_a_dataset_folders_frames_with_their_png_pixels_and_po
         np.testing.assert_allclose(tf.lookup(rb.ODOM, rb.OPTICAL_FRAME, t), sample.frame.T_world_camera, atol=1e-6)
         base = tf.lookup(rb.MAP, rb.BASE_LINK, t)
         assert abs(base[2, 3]) < 1e-5 and abs(base[2, 2] - 1.0) < 1e-6  # base_link on the floor, upright
-    # a second export over the first replaces it; a folder that is not a bag is refused
-    assert main(["export-bag", str(tmp_path / "ds"), str(tmp_path / "bag")]) == 0
+    # a second export over the first replaces it (here compressed: the same messages, fewer bytes); a folder
+    # that is not a bag is refused
+    size = sum(f.stat().st_size for f in (tmp_path / "bag").iterdir())
+    assert main(["export-bag", str(tmp_path / "ds"), str(tmp_path / "bag"), "--compress"]) == 0
+    again = _read_all(tmp_path / "bag")
+    assert [rb.decode_color(m).tobytes() for _, m in again[rb.COLOR_TOPIC]] == \
+        [rb.decode_color(m).tobytes() for _, m in msgs[rb.COLOR_TOPIC]]
+    assert sum(f.stat().st_size for f in (tmp_path / "bag").iterdir()) < 0.8 * size
     assert main(["export-bag", str(tmp_path / "ds"), str(tmp_path / "ds")]) == 2
     assert "exists and is not a bag folder" in capsys.readouterr().err
