@@ -98,39 +98,40 @@ def encode(binary: np.ndarray) -> dict[str, Any]:
 # --------------------------------------------------------------------------- a frame's annotations
 
 
-def _bbox(slices: list[Any], ids: tuple[int, ...]) -> list[float] | None:
-    found = [slices[i - 1] for i in ids if i - 1 < len(slices) and slices[i - 1] is not None]
-    if not found:
-        return None
-    y0, y1 = min(s[0].start for s in found), max(s[0].stop for s in found)
-    x0, x1 = min(s[1].start for s in found), max(s[1].stop for s in found)
-    return [float(x0), float(y0), float(x1 - x0), float(y1 - y0)]
+def run_extents(starts: np.ndarray, ends: np.ndarray, height: int) -> tuple[np.ndarray, ...]:
+    """(x0, y0, x1, y1) of each column-major run's pixels, inclusive: a run that goes on into the next
+    column covers that column's top and the previous one's bottom, so it spans every row."""
+    c0, r0 = np.divmod(starts, height)
+    c1, r1 = np.divmod(ends - 1, height)
+    wraps = c1 > c0
+    return c0, np.where(wraps, 0, r0), c1, np.where(wraps, height - 1, r1)
 
 
 def frame_annotations(mask: np.ndarray, truth: dict[str, Any], image_id: int, first_id: int,
                       category_ids: dict[str, int]) -> list[dict[str, Any]]:
     """The COCO annotations of one frame (ids from ``first_id``): its visible person parts, then its
     visible objects in the truth's order."""
-    import scipy.ndimage
-
-    mask = np.asarray(mask)
-    slices = scipy.ndimage.find_objects(mask.astype(np.int64)) if mask.any() else []
-    counts = np.bincount(mask.ravel())
-    runs = label_runs(mask)
     from sim.objects import CLASSES
 
+    mask = np.asarray(mask)
+    height, size = int(mask.shape[0]), int(mask.size)
+    labels, starts, ends = label_runs(mask)
+    x0, y0, x1, y1 = run_extents(starts, ends, height)
+    lengths = ends - starts
     objects = [(o["id"], o["class"], o["instance_id"]) for o in truth["objects"]]
     out = []
     for inst in frame_instances(objects, truth.get("target_id"), CLASSES):
         ids = inst.instance_ids
-        area = int(sum(int(counts[i]) for i in ids if i < len(counts)))
-        if not area:
+        sel = np.isin(labels, ids)
+        if not sel.any():
             continue
+        bx0, by0 = int(x0[sel].min()), int(y0[sel].min())
+        bbox = [float(bx0), float(by0), float(int(x1[sel].max()) + 1 - bx0), float(int(y1[sel].max()) + 1 - by0)]
         out.append({
             "id": first_id + len(out), "image_id": image_id, "category_id": category_ids[inst.category],
-            "bbox": _bbox(slices, ids), "area": area, "iscrowd": 0,
-            "segmentation": {"size": [int(mask.shape[0]), int(mask.shape[1])],
-                             "counts": rle_string(rle_counts(*runs, ids, mask.size))},
+            "bbox": bbox, "area": int(lengths[sel].sum()), "iscrowd": 0,
+            "segmentation": {"size": [height, int(mask.shape[1])],
+                             "counts": rle_string(rle_counts(labels, starts, ends, ids, size))},
             "instance_ids": list(ids), "object_id": inst.object_id, "class": inst.class_name, "is_target": inst.is_target,
         })
     return out

@@ -47,3 +47,21 @@ def test_categories_are_fixed_and_cover_every_class() -> None:
     assert {c["name"] for c in cats} == {"hand", "human", "other_hand", *CLASSES, "distractor", "other_object"}
     assert all(category_name(d) == "distractor" for d in DISTRACTORS)
     assert category_name("pybullet:duck_vhacd.urdf") == "other_object" and category_name("ball") == "ball"
+
+
+def test_boxes_and_areas_from_runs_that_wrap_columns() -> None:
+    """A run that goes on from one column's bottom into the next one's top spans every row of the box."""
+    from sim.coco import categories, frame_annotations
+
+    mask = np.zeros((5, 4), np.uint16)
+    mask[3:, 0] = 5  # the hand: rows 3-4 of column 0, then rows 0-1 of column 1 (one column-major run)
+    mask[:2, 1] = 5
+    mask[4, 3] = 4  # the body, bottom right
+    mask[2, 2] = 12
+    truth = {"objects": [{"id": "obj2", "class": "ball", "instance_id": 12}], "target_id": "obj2"}
+    cats = {c["name"]: c["id"] for c in categories()}
+    got = {a["object_id"]: a for a in frame_annotations(mask, truth, 7, 40, cats)}
+    assert {k: (a["bbox"], a["area"]) for k, a in got.items()} == {
+        "hand": ([0.0, 0.0, 2.0, 5.0], 4), "human": ([0.0, 0.0, 4.0, 5.0], 5), "obj2": ([2.0, 2.0, 1.0, 1.0], 1)}
+    assert [a["id"] for a in got.values()] == [40, 41, 42] and got["obj2"]["is_target"] and not got["hand"]["is_target"]
+    assert got["obj2"]["category_id"] == cats["ball"] and got["human"]["instance_ids"] == [4, 5, 6]
