@@ -169,7 +169,8 @@ def detection_figure(res: dict[str, Any], out: str | Path) -> list[Path]:
     classes = list(res["pr50"])
     fig, axes = plt.subplots(1, len(classes), figsize=(4.4 * len(classes), 3.8), squeeze=False)
     for ax, cls in zip(axes[0], classes):
-        for group, prec in res["pr50"][cls].items():
+        order = {"all": 0, "close": 1, "mid": 2, "far": 3}
+        for group, prec in sorted(res["pr50"][cls].items(), key=lambda kv: (order.get(kv[0], 9), kv[0])):
             if prec is None:
                 continue
             ap = float(np.mean(prec))

@@ -122,15 +122,16 @@ def _num(v: float) -> str:
 
 
 def bar_chart(rows: list[tuple[str, float | None, str]], unit: str, title: str, marks: tuple[float, ...] = (),
-              label_w: int = 150, width: int = 520) -> str:
+              label_w: int = 124, width: int = 440) -> str:
     """Horizontal bars, one per ``(label, value, colour)`` row (``None``: no bar, written "-"),
-    with dotted vertical lines at ``marks`` (e.g. the thesis's error thresholds)."""
-    row_h, top, plot_w = 20, 22, width - label_w - 60
+    with dotted vertical lines at ``marks`` (e.g. the thesis's error thresholds); the title is the
+    figure's caption (it wraps on a phone) and the SVG's label."""
+    row_h, top, plot_w = 20, 4, width - label_w - 60
     height = top + row_h * max(len(rows), 1) + 18
     vals = [v for _, v, _ in rows if v is not None]
     vmax = max(vals + list(marks) + [1e-9]) * 1.05
     x = lambda v: label_w + plot_w * v / vmax  # noqa: E731
-    el = [_svg_open(width, height, title), f'<text x="0" y="14" font-size="13" font-weight="600">{html.escape(title)}</text>']
+    el = [f'<figure class="chart"><figcaption>{html.escape(title)}</figcaption>', _svg_open(width, height, title, max_px=560)]
     for k, (name, v, col) in enumerate(rows):
         y = top + k * row_h
         el.append(f'<text x="{label_w - 6}" y="{y + 14}" font-size="12" text-anchor="end">{html.escape(name)}</text>')
@@ -145,7 +146,7 @@ def bar_chart(rows: list[tuple[str, float | None, str]], unit: str, title: str, 
         el.append(f'<line x1="{x(m):.1f}" y1="{top}" x2="{x(m):.1f}" y2="{bottom}" stroke="#666" stroke-dasharray="2 3"/>'
                   f'<text x="{x(m):.1f}" y="{bottom + 13}" font-size="10" text-anchor="middle">{m:g}</text>')
     el.append(f'<line x1="{label_w}" y1="{top}" x2="{label_w}" y2="{bottom}" stroke="#333"/>')
-    return "".join(el) + "</svg>"
+    return "".join(el) + "</svg></figure>"
 
 
 def timing_chart(median_ms: dict[str, float], machine: str) -> str:
@@ -339,7 +340,7 @@ th{background:#eee}.ok{color:#080}.bad{color:#c00;font-weight:bold}.ep{border-to
 .scroll{max-width:100%;overflow-x:auto}.row{display:flex;gap:12px;flex-wrap:wrap;align-items:flex-start}
 .row>*{flex:1 1 300px;min-width:0;max-width:100%}.charts{display:grid;grid-template-columns:repeat(auto-fit,minmax(min(100%,440px),1fr));gap:12px}
 img,svg{max-width:100%;height:auto}a.thumb img{border:1px solid #ccc;display:block}
-.legend{font-size:12px;color:#555}.sw{display:inline-block;width:12px;height:12px;margin:0 4px 0 10px;vertical-align:middle}
+.legend{font-size:12px;color:#555}figure.chart{margin:0}figcaption{font-weight:600;font-size:14px;margin:4px 0}.sw{display:inline-block;width:12px;height:12px;margin:0 4px 0 10px;vertical-align:middle}
 @media (max-width:640px){table.cards thead{display:none}table.cards,table.cards tbody,table.cards tr,table.cards td{display:block;width:100%}
 table.cards tr{border:1px solid #ccc;margin:8px 0}table.cards td{border:none;border-bottom:1px solid #eee;display:flex;justify-content:space-between;gap:8px}
 table.cards td::before{content:attr(data-label);font-weight:600;color:#555}}"""
