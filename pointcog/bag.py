@@ -353,8 +353,10 @@ class BagContents:
     tf: TfTree
 
 
-def _reader(path: Path) -> Any:
+def open_bag(path: str | Path) -> Any:
+    """rosbags' AnyReader on a bag (a rosbag2 folder, .mcap or .db3), with the standard typestore; use with ``with``."""
     _rosbags()
+    path = Path(path)
     from rosbags.highlevel import AnyReader
 
     if not path.exists():
@@ -365,7 +367,8 @@ def _reader(path: Path) -> Any:
         raise BagError(f"{path}: not a readable ROS bag: {exc}") from None
 
 
-def _pick(kind: str, given: str | None, images: dict[str, str], default: str, path: Path) -> str:
+def _pick(kind: str, given: str | None, images: dict[str, str], default: str, path: Path,
+          compressed_topics: tuple[str, ...] = ()) -> str:
     if given is not None:
         if given not in images:
             raise BagError(f"{path}: --{kind}-topic {given} is not a topic of this bag (image topics: "
@@ -376,8 +379,10 @@ def _pick(kind: str, given: str | None, images: dict[str, str], default: str, pa
     want = [t for t in images if ("depth" in t.lower()) == (kind == "depth")]
     if len(want) == 1:
         return want[0]
+    compressed = f"; perceive reads raw sensor_msgs/Image, not the compressed topics {', '.join(sorted(compressed_topics))}" \
+        if compressed_topics else ""
     raise BagError(f"{path}: cannot tell the {kind} topic ({'several' if want else 'no'} candidates among the image "
-                   f"topics {', '.join(sorted(images)) or 'none'}); give --{kind}-topic")
+                   f"topics {', '.join(sorted(images)) or 'none'}); give --{kind}-topic{compressed}")
 
 
 def _stamp_of(m: Any, log_ns: int) -> int:
@@ -388,7 +393,7 @@ def _stamp_of(m: Any, log_ns: int) -> int:
 def scan_bag(path: str | Path, topics: BagTopics = BagTopics(), max_dt_s: float = 0.02) -> BagContents:
     """First pass over the bag: topics, stamps, TF and camera info; colour/depth pairs by stamp."""
     path = Path(path)
-    with _reader(path) as r:
+    with open_bag(path) as r:
         info_by_topic: dict[str, dict[str, Any]] = {}
         for c in r.connections:
             e = info_by_topic.setdefault(c.topic, {"type": c.msgtype, "count": 0})
@@ -398,8 +403,9 @@ def scan_bag(path: str | Path, topics: BagTopics = BagTopics(), max_dt_s: float 
         for t, e in info_by_topic.items():
             if e["type"].endswith("/CompressedImage") and t in (topics.color, topics.depth):
                 raise BagError(f"{path}: {t} is {e['type']}; perceive reads raw sensor_msgs/Image topics")
-        color = _pick("color", topics.color, images, COLOR_TOPIC, path)
-        depth = _pick("depth", topics.depth, images, DEPTH_TOPIC, path)
+        compressed = tuple(t for t, e in info_by_topic.items() if e["type"].endswith("/CompressedImage"))
+        color = _pick("color", topics.color, images, COLOR_TOPIC, path, compressed)
+        depth = _pick("depth", topics.depth, images, DEPTH_TOPIC, path, compressed)
         if color == depth:
             raise BagError(f"{path}: colour and depth are the same topic ({color})")
         info = topics.info
@@ -474,7 +480,7 @@ def read_rgbd(contents: BagContents, fixed_frame: str = ODOM, limit: int | None 
     ready: dict[int, BagFrame] = {}
     nxt = 0
     path = Path(contents.path)
-    with _reader(path) as r:
+    with open_bag(path) as r:
         conns = [c for c in r.connections if c.topic in seq and c.msgtype == IMAGE]
         for conn, _, raw in r.messages(connections=conns):
             s = seq[conn.topic]

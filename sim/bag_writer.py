@@ -352,7 +352,7 @@ def frame_count_and_bytes(path: str | Path) -> tuple[int, int]:
     """(number of colour frames, bytes on disk) of a bag folder this module wrote."""
     p = Path(path)
     size = sum(f.stat().st_size for f in p.iterdir()) if p.is_dir() else p.stat().st_size
-    with rb._reader(p) as r:
+    with rb.open_bag(p) as r:
         n = sum(c.msgcount for c in r.connections if c.topic == rb.COLOR_TOPIC)
     return n, size
 

@@ -240,3 +240,28 @@ def test_perceive_needs_no_sim(tmp_path):
     assert rec["stamp_ns"] == 2 * SEC and rec["pose_from_tf"] is True
     assert rec["stages"]["stopped_at"] == "segment"
     assert (tmp_path / "out" / "report.md").read_text().count("| not-pointing |") == 2
+
+
+def test_a_bag_of_compressed_images_says_so(tmp_path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    ts = rb.typestore()
+    with Writer(tmp_path / "c", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection("/camera/rgb/image_raw/compressed", "sensor_msgs/msg/CompressedImage", typestore=ts)
+        m = rb.msg("sensor_msgs/msg/CompressedImage", header=rb.header(SEC, rb.OPTICAL_FRAME), format="jpeg",
+                   data=np.zeros(4, np.uint8))
+        w.write(conn, SEC, ts.serialize_cdr(m, "sensor_msgs/msg/CompressedImage"))
+    with pytest.raises(rb.BagError, match=r"cannot tell the color topic \(no candidates among the image topics none\); "
+                                          r"give --color-topic; perceive reads raw sensor_msgs/Image, not the compressed "
+                                          r"topics /camera/rgb/image_raw/compressed"):
+        rb.scan_bag(tmp_path / "c")
+    with pytest.raises(rb.BagError, match=r"/camera/rgb/image_raw/compressed is sensor_msgs/msg/CompressedImage"):
+        rb.scan_bag(tmp_path / "c", rb.BagTopics(color="/camera/rgb/image_raw/compressed"))
+
+
+def test_without_rosbags_perceive_says_how_to_install_it(tmp_path):
+    code = ("import sys; sys.modules['rosbags'] = None\n"
+            "from pointcog.bag import BagError, perceive_bag\n"
+            "try:\n    perceive_bag('x', 'y')\nexcept BagError as e:\n    print(e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.strip() == "ROS 2 bags need rosbags, which is not installed: pip install 'pointcog[ros]'"

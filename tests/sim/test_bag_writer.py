@@ -314,3 +314,16 @@ def test_export_bag_writes_a_dataset_folders_frames_with_their_png_pixels_and_po
     assert sum(f.stat().st_size for f in (tmp_path / "bag").iterdir()) < 0.8 * size
     assert main(["export-bag", str(tmp_path / "ds"), str(tmp_path / "ds")]) == 2
     assert "exists and is not a bag folder" in capsys.readouterr().err
+
+
+def test_perceive_command_line(run, tmp_path, capsys):
+    from sim.cli import main
+
+    _, bag, _, _ = run
+    assert main(["perceive", "--bag", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
+    assert "no such bag" in capsys.readouterr().err
+    assert main(["perceive", "--bag", str(bag), "--out", str(tmp_path / "o"), "--limit", "1", "--no-gesture",
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["frames"] == 1 and summary["pairs"] == 1 + N_VIEWS and summary["answers"] == {"target": 1}
+    assert sorted(p.name for p in (tmp_path / "o" / "frames").iterdir()) == ["000000.json"]
