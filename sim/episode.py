@@ -100,12 +100,13 @@ class EpisodeSpec:
 
 @dataclass(frozen=True)
 class Episode:
-    """One episode's JSON record (no timings), its timings and the first frame's overlay (RGB)."""
+    """One episode's JSON record (no timings), its timings, the first frame's overlay and the orbit views' crops (RGB)."""
 
     index: int
     record: dict[str, Any]
     timings_ms: dict[str, float]
     overlay: np.ndarray | None = field(default=None, compare=False, repr=False)
+    views: tuple[np.ndarray, ...] = field(default=(), compare=False, repr=False)  # the orbit's views (small RGB crops)
 
     def to_json(self) -> dict[str, Any]:
         return {**self.record, "timings_ms": {k: round(v, 3) for k, v in self.timings_ms.items()}}
@@ -311,6 +312,7 @@ class Session:
                 pointing = g.is_pointing if g.found else per.hand_box is not None
             cand = per.target_object
             answer, name, rec, learning = "no-target", None, None, None
+            views: tuple[np.ndarray, ...] = ()
             purity = 0.0
             if cand is not None:
                 purity, _ = candidate_purity(sf, cand, sf.truth.target_id)
@@ -335,7 +337,15 @@ class Session:
                 else:
                     answer = "new"
                     label = truth["target_class"]  # what the person says when the robot asks
-                    on_view = None if self.recorder is None else (lambda v: self.recorder.view(spec.index, v))
+                    crops: dict[int, np.ndarray] = {}
+
+                    def on_view(v: SimFrame) -> None:
+                        if self.overlays:
+                            from sim.report import view_crop
+
+                            crops[v.truth.frame_index] = view_crop(v)
+                        if self.recorder is not None:
+                            self.recorder.view(spec.index, v)
                     t = time.perf_counter()
                     lr = learn_by_orbit(sim, None, name=label, pipeline=self.pipeline, descriptor_config=self.descriptor_config,
                                         config=self.learning_config, first_frame=first, boxes=cfg.boxes,
@@ -348,6 +358,7 @@ class Session:
                     learning = _learning(lr)
                     learning["label"], learning["merged"] = label, merged
                     record["stages"]["learning"] = learning
+                    views = tuple(crops[v.frame_index] for v in lr.views if v.frame_index in crops)
                     if self.recorder is not None:
                         self.recorder.robot_path(spec.index, lr.path, lr.odometry_path)
             record["decision"] = {"pointing": pointing, "target_index": None if cand is None or not pointing else per.target.index,
@@ -364,7 +375,7 @@ class Session:
             if self.recorder is not None:
                 self.recorder.episode(spec.index, sf, per, record)
         timings["episode"] = (time.perf_counter() - t_start) * 1e3
-        return Episode(spec.index, record, timings, overlay)
+        return Episode(spec.index, record, timings, overlay, views)
 
 
 def _checks(record: dict[str, Any], truth: dict[str, Any], known_before: list[str | None], purity: float,

@@ -98,6 +98,20 @@ def png_bytes(rgb: np.ndarray) -> bytes:
     return buf.tobytes()
 
 
+def view_crop(sf: SimFrame, size: int = 96) -> np.ndarray:
+    """A ``size`` x ``size`` RGB crop of an orbit view around the pointed object (the whole frame where it is
+    out of view), for the report's strip of the views learned."""
+    rgb = sf.frame.rgb
+    h, w = rgb.shape[:2]
+    box = next((o.box_2d for o in sf.truth.objects if o.id == sf.truth.target_id and o.box_2d is not None), None)
+    if box is not None:
+        cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
+        half = min(max(box[2] - box[0], box[3] - box[1]) * 0.65 + 8, min(h, w) / 2)
+        x0, y0 = int(np.clip(cx - half, 0, w - 2 * half)), int(np.clip(cy - half, 0, h - 2 * half))
+        rgb = rgb[y0:y0 + int(2 * half), x0:x0 + int(2 * half)]
+    return cv2.resize(rgb, (size, size), interpolation=cv2.INTER_AREA)
+
+
 def jpeg_thumbnail(rgb: np.ndarray, width: int = 320, quality: int = 75) -> bytes:
     """A small JPEG of an RGB image (``width`` pixels wide), for the page; the full image stays a PNG file."""
     h, w = rgb.shape[:2]
@@ -340,7 +354,7 @@ th{background:#eee}.ok{color:#080}.bad{color:#c00;font-weight:bold}.ep{border-to
 .scroll{max-width:100%;overflow-x:auto}.row{display:flex;gap:12px;flex-wrap:wrap;align-items:flex-start}
 .row>*{flex:1 1 300px;min-width:0;max-width:100%}.charts{display:grid;grid-template-columns:repeat(auto-fit,minmax(min(100%,440px),1fr));gap:12px}
 img,svg{max-width:100%;height:auto}a.thumb img{border:1px solid #ccc;display:block}
-.legend{font-size:12px;color:#555}figure.chart{margin:0}figcaption{font-weight:600;font-size:14px;margin:4px 0}.sw{display:inline-block;width:12px;height:12px;margin:0 4px 0 10px;vertical-align:middle}
+.legend{font-size:12px;color:#555}figure.chart{margin:0}.views{display:flex;flex-wrap:wrap;gap:3px}.views img{border:1px solid #ccc}figcaption{font-weight:600;font-size:14px;margin:4px 0}.sw{display:inline-block;width:12px;height:12px;margin:0 4px 0 10px;vertical-align:middle}
 @media (max-width:640px){table.cards thead{display:none}table.cards,table.cards tbody,table.cards tr,table.cards td{display:block;width:100%}
 table.cards tr{border:1px solid #ccc;margin:8px 0}table.cards td{border:none;border-bottom:1px solid #eee;display:flex;justify-content:space-between;gap:8px}
 table.cards td::before{content:attr(data-label);font-weight:600;color:#555}}"""
@@ -466,9 +480,16 @@ def _episode_html(e: Any, out: Path, names: dict[int, str | None], decision: str
             f"{lr['bumps']} bumps, {lr['drive_s']} s driving; "
             f"{'learned as ' + esc(str(lr['label'])) if lr['learned'] else 'not learned: ' + esc(lr['reason'])}",
             " · ".join(links)]
+    strip = ""
+    if getattr(e, "views", ()):
+        imgs = "".join(f'<img class="view" alt="view {k + 1}" width="64" height="64" '
+                       f'src="data:image/jpeg;base64,{base64.b64encode(jpeg_thumbnail(v, 96, 70)).decode()}"/>'
+                       for k, v in enumerate(e.views))
+        learned = f"learned as {esc(str(lr['label']))}" if lr is not None and lr["learned"] else "not learned"
+        strip = f'<p class="legend">the {len(e.views)} views of the orbit ({learned}):</p><div class="views">{imgs}</div>'
     return (f'<section class="ep" id="ep{e.index}"><h3>Episode {e.index}: {esc(r["scene"]["file"])} (seed {r["seed"]})</h3>'
             f'<p>{"<br>".join(x for x in info if x)}</p><div class="row"><div>{img}{candidates_html(r)}</div>'
-            f"<div>{map_svg(r)}</div></div></section>")
+            f"<div>{map_svg(r)}</div></div>{strip}</section>")
 
 
 def _memory_html(memory: Any) -> str:

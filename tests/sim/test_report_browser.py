@@ -60,7 +60,8 @@ def test_report_loads_without_errors_and_fits_the_window(run, width):
     got, log = _load(run, width)
     assert got["width"] == width
     assert got["errors"] == [] and "Uncaught" not in log and ":CONSOLE(" not in log
-    assert len(got["images"]) == 2 and all(got["images"])  # both thumbnails decode
+    n_img = (run / "report.html").read_text().count("<img ")
+    assert len(got["images"]) == n_img >= 2 + 8 and all(got["images"])  # the thumbnails and the orbit's views decode
     assert got["scroll"] <= width  # no sideways scrolling
     assert got["charts"] == 3 and got["bars"] > 10  # timing, ray-error and target-angle charts with their bars
     assert got["maps"] >= 2  # a map per episode (and the distance bar of the recognition)
