@@ -218,7 +218,9 @@ def eval_target(samples: Iterable[Any], ray: str = "estimated", methods: Sequenc
             no_candidates += 1
             continue
         for m in methods:
-            sel = target_stage.run(r, objs.candidates, p1, p2, TargetConfig(method=m))
+            cfg = TargetConfig(method=m)
+            sel = target_stage.check_spot(target_stage.run(r, objs.candidates, p1, p2, cfg), r, objs.candidates,
+                                          objs.floor_plane, s.frame.depth, s.frame.intrinsics, cfg)
             if sel.found and sel.index is not None and chose_target(objs.candidates[sel.index], s.mask, target_iid):
                 wins[m] += 1
     return {

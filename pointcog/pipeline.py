@@ -133,6 +133,8 @@ class Pipeline:
                               reason=objs.reason or "no candidate objects")
 
         sel = target_stage.run(ray.ray, objs.candidates, ray.p1, ray.p2, cfg.target)
+        sel = target_stage.check_spot(sel, ray.ray, objs.candidates, objs.floor_plane, frame.depth, frame.intrinsics,
+                                      cfg.target)
         timings["target"] = sel.ms
         if not sel.found:
             return Perception(**base, segment=seg, direction=ray, objects=objs, target=sel,

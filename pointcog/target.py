@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -77,6 +77,11 @@ class TargetConfig:
     #: ray-likelihood: no answer when the best object's nearest point is further than this from the ray (m;
     #: None: always answer). The robot then says it cannot tell what was pointed at instead of guessing.
     max_lateral_m: float | None = 1.0
+    #: ray-likelihood, with the frame's depth and floor plane (:func:`spot_problem`): no answer when the spot where
+    #: the ray meets the floor is in view and the likeliest object is more than this off the ray (m): the ray
+    #: passes it by to floor the camera sees, so what was pointed at is not among the objects seen (hidden
+    #: behind one, or out of the data). None: no check.
+    spot_lateral_m: float | None = 0.35
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -87,6 +92,8 @@ class TargetConfig:
             raise ValueError("TargetConfig needs sigma0 > 0 and 0 <= beta_deg < 90")
         if self.max_lateral_m is not None and not self.max_lateral_m > 0:
             raise ValueError(f"TargetConfig.max_lateral_m must be > 0 or None, got {self.max_lateral_m!r}")
+        if self.spot_lateral_m is not None and not self.spot_lateral_m > 0:
+            raise ValueError(f"TargetConfig.spot_lateral_m must be > 0 or None, got {self.spot_lateral_m!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -240,3 +247,79 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
             scores[sel] = np.linalg.norm(w - np.outer(w @ v, v), axis=1)
     best = int(np.argmin(scores))
     return TargetSelection(found=True, index=best, scores=tuple(scores.tolist()), cone=cone, method=method, **figures)
+
+
+# --------------------------------------------------------------------------- the pointed spot hidden
+
+
+def floor_spot(ray: Ray, floor_plane: np.ndarray | None, max_range_m: float = 12.0) -> np.ndarray | None:
+    """Where ``ray`` meets the floor plane (a, b, c, d; camera frame, unit normal up), or None when it points
+    level or up, or meets it further than ``max_range_m``."""
+    if floor_plane is None:
+        return None
+    plane = np.asarray(floor_plane, dtype=np.float64).reshape(-1)
+    if plane.size != 4 or not np.all(np.isfinite(plane)):
+        return None
+    n, d = plane[:3], float(plane[3])
+    down = float(n @ ray.direction)
+    if down >= -1e-6:
+        return None
+    s = -(float(n @ ray.origin) + d) / down
+    return ray.origin + s * ray.direction if 0.0 < s <= max_range_m else None
+
+
+def _seen_depth(depth: np.ndarray, intrinsics: object, point: np.ndarray, half: int = 2) -> float | None:
+    """The median valid depth (m) of the (2 half + 1)^2 pixels around ``point``'s image, None out of view."""
+    if point[2] <= 0.1:
+        return None
+    k = intrinsics
+    u = int(round(k.fx * point[0] / point[2] + k.cx))  # type: ignore[attr-defined]
+    v = int(round(k.fy * point[1] / point[2] + k.cy))  # type: ignore[attr-defined]
+    h, w = depth.shape[:2]
+    if not (half <= u < w - half and half <= v < h - half):
+        return None
+    z = np.asarray(depth[v - half:v + half + 1, u - half:u + half + 1], dtype=np.float64)
+    z = z[np.isfinite(z) & (z > 0)]
+    return float(np.median(z)) if z.size else None
+
+
+def spot_problem(ray: Ray, chosen: HasPoints, floor_plane: np.ndarray | None, depth: np.ndarray, intrinsics: object,
+                 config: TargetConfig = TargetConfig(method="ray-likelihood")) -> str:
+    """Why the chosen object cannot be what was pointed at, judged from where the ray meets the floor; '' when it
+    can (or when that spot is out of view or has no depth, and nothing can be said).
+
+    With the spot in view the robot sees where the ray lands. If the chosen object is then more than
+    ``spot_lateral_m`` off the ray, the ray passes it by: the person pointed at something the camera does not
+    show as an object (a ball hidden behind the trash can that would otherwise be chosen), and the honest
+    answer is none."""
+    if config.spot_lateral_m is None:
+        return ""
+    spot = floor_spot(ray, floor_plane)
+    if spot is None or _seen_depth(depth, intrinsics, spot) is None:
+        return ""
+    pts = np.asarray(getattr(chosen, "points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
+    q = pts[np.isfinite(pts).all(axis=1)] - ray.origin
+    along = q @ ray.direction
+    q, along = q[along > 0], along[along > 0]
+    if not len(q):
+        return ""
+    lateral = float(np.sqrt(np.maximum(np.einsum("ij,ij->i", q, q) - along * along, 0.0)).min())
+    if lateral <= config.spot_lateral_m:
+        return ""
+    return (f"the ray meets the floor in view {float(np.linalg.norm(spot - ray.origin)):.2f} m from the hand, and the "
+            f"likeliest object is {lateral:.2f} m off it (more than {config.spot_lateral_m:g} m): what was pointed "
+            "at is not among the objects seen (it may be hidden behind one)")
+
+
+def check_spot(sel: TargetSelection, ray: Ray, candidates: Sequence[HasPoints], floor_plane: np.ndarray | None,
+               depth: np.ndarray, intrinsics: object, config: TargetConfig) -> TargetSelection:
+    """``sel`` with :func:`spot_problem` applied (ray-likelihood only): no answer, with the reason, when the ray
+    passes its choice by to floor in view; its time added."""
+    if not sel.found or sel.index is None or config.method != "ray-likelihood":
+        return sel
+    with Stopwatch() as sw:
+        problem = spot_problem(ray, candidates[sel.index], floor_plane, depth, intrinsics, config)
+    if problem:
+        return replace(sel, found=False, index=None, reason=problem, ms=sel.ms + sw.ms)
+    return replace(sel, ms=sel.ms + sw.ms)
+

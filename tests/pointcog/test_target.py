@@ -197,3 +197,71 @@ def test_ray_likelihood_says_nothing_when_no_object_is_near_the_ray() -> None:
     assert loose.found and loose.index == 0
     with pytest.raises(ValueError):
         TargetConfig(method="ray-likelihood", max_lateral_m=0.0)
+
+
+# --------------------------------------------------------------------------- where the ray meets the floor
+FLOOR = np.array([0.0, -1.0, 0.0, 0.5])  # camera frame (y down): the floor 0.5 m below the camera, normal up
+HAND = np.array([0.0, -0.5, 2.0])  # 1 m above the floor, 2 m ahead
+SPOT = np.array([0.4, 0.5, 3.0])  # on the floor
+FLOOR_RAY = Ray(HAND, (SPOT - HAND) / np.linalg.norm(SPOT - HAND))
+RAY_LIKELIHOOD = TargetConfig(method="ray-likelihood")
+
+
+def _k():
+    from pointcog.types import Intrinsics
+
+    return Intrinsics(fx=500.0, fy=500.0, cx=319.5, cy=239.5, width=640, height=480)
+
+
+def test_floor_spot_is_where_the_ray_meets_the_plane() -> None:
+    assert target.floor_spot(FLOOR_RAY, FLOOR) == pytest.approx(SPOT, abs=1e-9)
+    assert target.floor_spot(Ray(HAND, np.array([0.0, -0.6, 0.8])), FLOOR) is None  # pointing up
+    assert target.floor_spot(FLOOR_RAY, None) is None
+    assert target.floor_spot(FLOOR_RAY, FLOOR, max_range_m=1.0) is None  # 1.50 m along it
+
+
+def test_a_choice_the_ray_passes_by_to_floor_in_view_is_no_answer() -> None:
+    """The ray lands on floor the camera sees; an object 0.5 m beside that is not what was pointed at (the
+    trash can in front of a hidden ball); one on the ray is; without depth there, nothing can be said."""
+    depth = np.full((480, 640), 3.0, np.float32)
+    on_ray, beside = Blob(SPOT + [0.0, -0.05, 0.0]), Blob(SPOT + [-0.5, -0.05, 0.0])
+    assert target.spot_problem(FLOOR_RAY, on_ray, FLOOR, depth, _k()) == ""
+    problem = target.spot_problem(FLOOR_RAY, beside, FLOOR, depth, _k())
+    # |SPOT - HAND| = |(0.4, 1, 1)| = 1.47 m; the blob's centre is 0.47 m off the ray, its nearest point 0.46 m
+    assert "meets the floor in view 1.47 m from the hand" in problem and "0.46 m off it" in problem
+    assert target.spot_problem(FLOOR_RAY, beside, FLOOR, np.full_like(depth, np.nan), _k()) == ""
+    assert target.spot_problem(FLOOR_RAY, beside, FLOOR, depth, _k(), TargetConfig(method="ray-likelihood", spot_lateral_m=0.6)) == ""
+    assert target.spot_problem(FLOOR_RAY, beside, FLOOR, depth, _k(), TargetConfig(method="ray-likelihood", spot_lateral_m=None)) == ""
+    sel = target.run(FLOOR_RAY, [beside], config=RAY_LIKELIHOOD)
+    assert sel.found
+    checked = target.check_spot(sel, FLOOR_RAY, [beside], FLOOR, depth, _k(), RAY_LIKELIHOOD)
+    assert not checked.found and checked.index is None and checked.reason == problem and checked.ms >= sel.ms
+    thesis = TargetConfig(method="thesis")  # the thesis's method is left as the thesis had it
+    assert target.check_spot(sel, FLOOR_RAY, [beside], FLOOR, depth, _k(), thesis) is sel
+    with pytest.raises(ValueError, match="spot_lateral_m"):
+        TargetConfig(method="ray-likelihood", spot_lateral_m=0.0)
+
+
+HIDDEN_BALL = """seed: 1009
+robot: {x: 0.0, y: 0.0, yaw_deg: -10.5, camera_pitch_deg: -10.0}
+human: {x: 2.89, y: -1.71, gesture: point, target: ball}
+objects:
+  - {id: can, class: trash_can, x: 2.34, y: -0.43, yaw_deg: 221}
+  - {id: ball, class: ball, x: 2.93, y: -0.54, scale: 0.8}
+"""
+
+
+def test_the_robot_says_no_target_for_a_ball_hidden_behind_a_trash_can() -> None:
+    """Issue 21's case: the pointed ball is out of sight behind the can, which was chosen and learned as
+    "ball". The ray lands on floor in view beside the can: the pipeline now answers none, and says why."""
+    from pointcog.pipeline import Pipeline
+    from sim.scene import loads_scene
+    from sim.simulation import Simulation
+
+    with Simulation(loads_scene(HIDDEN_BALL)) as sim:
+        f = sim.render()
+    assert f.truth.object("ball").visible_pixels == 0
+    per = Pipeline().perceive(f.frame, f.truth.hand_box, f.truth.human_box)
+    assert per.direction is not None and per.direction.found
+    assert per.target_object is None and per.stopped_at == "target"
+    assert "not among the objects seen" in per.reason
