@@ -49,6 +49,9 @@ def top_box_outcome(boxes: np.ndarray, scores: np.ndarray, truth: tuple[float, f
 
 
 def shirt_group(scene_human: dict) -> str:
+    """The Anny person's clothes and skin come from the seed (the scene names no colours unless it sets them)."""
+    if scene_human.get("shirt_color") is None or scene_human.get("skin_color") is None:
+        return "shirt=from the seed"
     a = colorsys.rgb_to_hsv(*scene_human["shirt_color"])[0]
     b = colorsys.rgb_to_hsv(*scene_human["skin_color"])[0]
     return "shirt=skin hue" if min(abs(a - b), 1 - abs(a - b)) < NEAR_HUE else "shirt=other hue"
