@@ -26,9 +26,12 @@ fi
 .venv/bin/python -m pip install -q -e ".[dev]" 2>&1 | grep -v "^WARNING: Location" || true
 .venv/bin/python -c "import pointcog, sim, pyrender, pybullet, open3d, onnxruntime, gymnasium, sklearn" \
     || { echo "setup: the environment is incomplete (see the pip messages above)"; exit 1; }
-# Hugging Face datasets (the hf extra: tests/pointcog/test_data.py loads a dataset folder with it); optional.
-.venv/bin/python -m pip install -q -e ".[dev,hf]" 2>&1 | grep -v "^WARNING: Location" || true
-.venv/bin/python -c "import datasets" 2>/dev/null || echo "setup: the hf extra (datasets) is not installed; its test will skip"
+# Optional extras whose tests skip without them: hf (Hugging Face datasets reads a dataset folder,
+# tests/pointcog/test_data.py) and ray (dataset --backend ray, tests/sim/test_dataset.py); each where it installs.
+for extra in hf:datasets ray:ray; do
+    .venv/bin/python -m pip install -q -e ".[dev,${extra%%:*}]" 2>&1 | grep -v "^WARNING: Location" || true
+    .venv/bin/python -c "import ${extra##*:}" 2>/dev/null || echo "setup: the ${extra%%:*} extra is not installed; its tests will skip"
+done
 # The realism benchmark's extra (mediapipe, pointcog eval realism); optional: where it cannot be installed
 # (no wheel for this Python or machine) setup goes on and its tests skip, saying so. mediapipe 0.10.14 needs
 # protobuf < 5 and onnx >= 1.19 (the train extra) needs >= 6: where onnx is installed, its protobuf is held.
