@@ -16,7 +16,7 @@ nothing here imports ``sim``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -87,7 +87,8 @@ class Perception:
         return float(sum(self.timings_ms.values()))
 
 
-def _valid_box(box: Box | None) -> bool:
+def _valid_box(box: Box | None) -> TypeGuard[Box]:
+    """Four finite numbers (a box a stage can use)."""
     return box is not None and len(box) == 4 and bool(np.all(np.isfinite(np.asarray(box, dtype=np.float64))))
 
 
@@ -109,34 +110,35 @@ class Pipeline:
             hand_box = det.best("hand")
             if human_box is None:
                 human_box = det.best("human")
-        base = {"hand_box": hand_box, "human_box": human_box, "timings_ms": timings}
         if not _valid_box(hand_box):
-            return Perception(**base, stopped_at="segment",
+            return Perception(hand_box, human_box, timings_ms=timings, stopped_at="segment",
                               reason="no hand box: pass hand_box (and human_box), e.g. from a detector or ground truth")
 
         seg = segment_stage.run(frame, hand_box, cfg.segment)
         timings["segment"] = seg.ms
         if not seg.found:
-            return Perception(**base, segment=seg, stopped_at="segment", reason=seg.reason)
+            return Perception(hand_box, human_box, timings_ms=timings, segment=seg, stopped_at="segment",
+                              reason=seg.reason)
 
         centre = direction_stage.human_center(frame, human_box) if _valid_box(human_box) else None
         ray = direction_stage.run(seg, centre, cfg.direction)
         timings["direction"] = ray.ms
         if not ray.found or ray.ray is None:
-            return Perception(**base, segment=seg, direction=ray, stopped_at="direction", reason=ray.reason)
+            return Perception(hand_box, human_box, timings_ms=timings, segment=seg, direction=ray,
+                              stopped_at="direction", reason=ray.reason)
 
         exclude = tuple(b for b in (human_box, hand_box) if _valid_box(b))
         objs = objects_stage.run(frame, cfg.objects, exclude=exclude)
         timings["objects"] = objs.ms
         if not objs.found or not objs.candidates:
-            return Perception(**base, segment=seg, direction=ray, objects=objs, stopped_at="objects",
-                              reason=objs.reason or "no candidate objects")
+            return Perception(hand_box, human_box, timings_ms=timings, segment=seg, direction=ray, objects=objs,
+                              stopped_at="objects", reason=objs.reason or "no candidate objects")
 
         sel = target_stage.run(ray.ray, objs.candidates, ray.p1, ray.p2, cfg.target)
         sel = target_stage.check_spot(sel, ray.ray, objs.candidates, objs.floor_plane, frame.depth, frame.intrinsics,
                                       cfg.target)
         timings["target"] = sel.ms
         if not sel.found:
-            return Perception(**base, segment=seg, direction=ray, objects=objs, target=sel,
-                              stopped_at="target", reason=sel.reason)
-        return Perception(**base, segment=seg, direction=ray, objects=objs, target=sel)
+            return Perception(hand_box, human_box, timings_ms=timings, segment=seg, direction=ray, objects=objs,
+                              target=sel, stopped_at="target", reason=sel.reason)
+        return Perception(hand_box, human_box, timings_ms=timings, segment=seg, direction=ray, objects=objs, target=sel)

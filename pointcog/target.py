@@ -51,13 +51,17 @@ from typing import Protocol
 import numpy as np
 
 from pointcog.stage import StageResult, Stopwatch
-from pointcog.types import Ray
+from pointcog.types import Intrinsics, Ray
 
 METHODS = ("thesis", "angle", "distance", "ray-likelihood")
 
 
 class HasPoints(Protocol):
-    points: np.ndarray  # (N,3) camera frame
+    """Anything with an (N,3) cloud of camera-frame points (an ``ObjectCandidate``); read-only, so frozen
+    dataclasses match."""
+
+    @property
+    def points(self) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
@@ -128,7 +132,7 @@ def run(
     there are no candidates or none qualifies (both cones empty, everything behind the hand)."""
     with Stopwatch() as sw:
         result = _run(ray, candidates, p1, p2, config)
-    return TargetSelection(**{**result.__dict__, "ms": sw.ms})
+    return replace(result, ms=sw.ms)
 
 
 def _point(p: np.ndarray | None) -> np.ndarray | None:
@@ -196,12 +200,14 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
     theta1[idx] = _angle(v, centroid[idx] - p1)
     theta2[idx] = _angle(v, centroid[idx] - p2)
     dist[idx] = np.minimum.reduceat(seg_d, starts)
-    figures = dict(
+    # The per-candidate figures every answer carries; each return below is this with its outcome.
+    figures = TargetSelection(
+        found=False, method=method,
         min_angle_deg=tuple(np.degrees(min_ang).tolist()), theta1_deg=tuple(np.degrees(theta1).tolist()),
         theta2_deg=tuple(np.degrees(theta2).tolist()), distance=tuple(dist.tolist()),
     )
     scores = np.full(k, np.inf)
-    cone = None
+    cone: str | None = None
     if method == "thesis":
         a1, a2 = math.radians(cfg.alpha1_deg), math.radians(cfg.alpha2_deg)
         in1 = nonempty & (min_ang <= a1)
@@ -213,8 +219,8 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
             cone, sel = "alpha2", in2
             scores[sel] = dist[sel] * np.sin(np.abs(theta1[sel] - theta2[sel])) ** 3  # Eq. 3.2
         else:
-            return TargetSelection(
-                found=False, method=method, scores=tuple(scores.tolist()), **figures,
+            return replace(
+                figures, scores=tuple(scores.tolist()),
                 reason=f"no object within {cfg.alpha2_deg:g} deg of the pointing ray "
                        f"(closest {np.nanmin(np.degrees(min_ang)):.1f} deg)",
             )
@@ -224,29 +230,28 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
         nll[along <= 0] = np.inf  # behind the hand
         scores[idx] = np.minimum.reduceat(nll, starts)
         if not np.isfinite(scores).any():
-            return TargetSelection(found=False, method=method, scores=tuple(scores.tolist()), **figures,
-                                   reason="every object is behind the hand")
+            return replace(figures, scores=tuple(scores.tolist()), reason="every object is behind the hand")
         if cfg.max_lateral_m is not None:
             best_point = np.minimum.reduceat(np.where(along > 0, lateral, np.inf), starts)
             near = float(best_point[int(np.argmin(scores[idx]))])
             if near > cfg.max_lateral_m:
-                return TargetSelection(found=False, method=method, scores=tuple(scores.tolist()), **figures,
-                                       reason=f"no object near the pointing ray: the likeliest is {near:.2f} m off it "
-                                              f"(more than {cfg.max_lateral_m:g} m)")
+                return replace(figures, scores=tuple(scores.tolist()),
+                               reason=f"no object near the pointing ray: the likeliest is {near:.2f} m off it "
+                                      f"(more than {cfg.max_lateral_m:g} m)")
     else:
         ang0 = np.full(k, np.nan)
         ang0[idx] = _angle(v, centroid[idx] - o)
         sel = nonempty & (ang0 < math.radians(cfg.baseline_max_deg))
         if not sel.any():
-            return TargetSelection(found=False, method=method, scores=tuple(scores.tolist()), **figures,
-                                   reason=f"no object centroid within {cfg.baseline_max_deg:g} deg of the ray (all behind the hand)")
+            return replace(figures, scores=tuple(scores.tolist()),
+                           reason=f"no object centroid within {cfg.baseline_max_deg:g} deg of the ray (all behind the hand)")
         if method == "angle":
             scores[sel] = ang0[sel]
         else:
             w = centroid[sel] - o
             scores[sel] = np.linalg.norm(w - np.outer(w @ v, v), axis=1)
     best = int(np.argmin(scores))
-    return TargetSelection(found=True, index=best, scores=tuple(scores.tolist()), cone=cone, method=method, **figures)
+    return replace(figures, found=True, index=best, scores=tuple(scores.tolist()), cone=cone)
 
 
 # --------------------------------------------------------------------------- the pointed spot hidden
@@ -268,13 +273,13 @@ def floor_spot(ray: Ray, floor_plane: np.ndarray | None, max_range_m: float = 12
     return ray.origin + s * ray.direction if 0.0 < s <= max_range_m else None
 
 
-def _seen_depth(depth: np.ndarray, intrinsics: object, point: np.ndarray, half: int = 2) -> float | None:
+def _seen_depth(depth: np.ndarray, intrinsics: Intrinsics, point: np.ndarray, half: int = 2) -> float | None:
     """The median valid depth (m) of the (2 half + 1)^2 pixels around ``point``'s image, None out of view."""
     if point[2] <= 0.1:
         return None
     k = intrinsics
-    u = int(round(k.fx * point[0] / point[2] + k.cx))  # type: ignore[attr-defined]
-    v = int(round(k.fy * point[1] / point[2] + k.cy))  # type: ignore[attr-defined]
+    u = int(round(k.fx * point[0] / point[2] + k.cx))
+    v = int(round(k.fy * point[1] / point[2] + k.cy))
     h, w = depth.shape[:2]
     if not (half <= u < w - half and half <= v < h - half):
         return None
@@ -283,7 +288,7 @@ def _seen_depth(depth: np.ndarray, intrinsics: object, point: np.ndarray, half: 
     return float(np.median(z)) if z.size else None
 
 
-def spot_problem(ray: Ray, chosen: HasPoints, floor_plane: np.ndarray | None, depth: np.ndarray, intrinsics: object,
+def spot_problem(ray: Ray, chosen: HasPoints, floor_plane: np.ndarray | None, depth: np.ndarray, intrinsics: Intrinsics,
                  config: TargetConfig = TargetConfig(method="ray-likelihood")) -> str:
     """Why the chosen object cannot be what was pointed at, judged from where the ray meets the floor; '' when it
     can (or when that spot is out of view or has no depth, and nothing can be said).
@@ -312,7 +317,7 @@ def spot_problem(ray: Ray, chosen: HasPoints, floor_plane: np.ndarray | None, de
 
 
 def check_spot(sel: TargetSelection, ray: Ray, candidates: Sequence[HasPoints], floor_plane: np.ndarray | None,
-               depth: np.ndarray, intrinsics: object, config: TargetConfig) -> TargetSelection:
+               depth: np.ndarray, intrinsics: Intrinsics, config: TargetConfig) -> TargetSelection:
     """``sel`` with :func:`spot_problem` applied (ray-likelihood only): no answer, with the reason, when the ray
     passes its choice by to floor in view; its time added."""
     if not sel.found or sel.index is None or config.method != "ray-likelihood":
