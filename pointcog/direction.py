@@ -99,14 +99,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import cv2
 import numpy as np
 
 from pointcog.segment import HandSegment, box_pixels
 from pointcog.stage import StageResult, Stopwatch
-from pointcog.types import Ray, RGBDFrame
+from pointcog.types import Intrinsics, Ray, RGBDFrame
 
 METHODS = ("thesis", "pca", "arm-axis", "finger", "finger+", "learned", "fused")
 #: Methods that run the shipped direction net (pointcog.direction_net; model "direction").
@@ -573,6 +573,8 @@ def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: Directi
     ``image_gate_deg``. Lengths in m are turned into pixels at the fingertip's depth. ``skin``: the
     :func:`_skin_pixels` of the segment."""
     k = seg.intrinsics
+    if k is None:
+        return None
     s = pts @ a
     n_tip = max(3, int(math.ceil(cfg.tip_share * len(pts))))
     tip3 = pts[np.argpartition(s, len(s) - n_tip)[-n_tip:]].mean(axis=0)
@@ -762,9 +764,21 @@ def _geometry(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, s
     return None if out is None else out[0] / np.linalg.norm(out[0])
 
 
-def _has_images(segment: HandSegment) -> bool:
-    """Whether the segment carries the frame's colour, depth, intrinsics and hand box (the image methods' input)."""
-    return not (segment.rgb is None or segment.depth is None or segment.intrinsics is None or segment.box is None)
+class _Images(NamedTuple):
+    """The frame's colour, depth, intrinsics and hand box that a segment carries (the image methods' input)."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    intrinsics: Intrinsics
+    box: tuple[int, int, int, int]
+
+
+def _images(segment: HandSegment) -> _Images | None:
+    """The segment's :class:`_Images`, or None when it lacks any of them."""
+    rgb, depth, k, box = segment.rgb, segment.depth, segment.intrinsics, segment.box
+    if rgb is None or depth is None or k is None or box is None:
+        return None
+    return _Images(rgb, depth, k, box)
 
 
 def _landmarks(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
@@ -772,10 +786,11 @@ def _landmarks(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
     """"landmarks": MediaPipe Hands' index finger, MCP -> tip, lifted with depth (pointcog.realism)."""
     from pointcog import realism
 
-    if not _has_images(segment):
+    images = _images(segment)
+    if images is None:
         return "the landmark direction needs the frame's colour and depth images (HandSegment.rgb, depth, box)"
-    d, why = realism.landmark_direction(realism.shared_landmarker(), segment.rgb, segment.depth, segment.intrinsics,
-                                        segment.box)
+    d, why = realism.landmark_direction(realism.shared_landmarker(), images.rgb, images.depth, images.intrinsics,
+                                        images.box)
     return why if d is None else (d, pts)
 
 
@@ -785,11 +800,12 @@ def _learned(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
     geometry for "fused"; a reason string when the segment carries no images to look at."""
     from pointcog import direction_net
 
-    if not _has_images(segment):
+    images = _images(segment)
+    if images is None:
         return "the learned direction needs the frame's colour and depth images (HandSegment.rgb, depth, box)"
     net = direction_net.shared(cfg.models)
     z_hand = float(np.median(pts[:, 2]))
-    d, kappa = net.predict(segment.rgb, segment.depth, segment.intrinsics, segment.box, z_hand)
+    d, kappa = net.predict(images.rgb, images.depth, images.intrinsics, images.box, z_hand)
     if cfg.method == "fused":
         geo = _geometry(pts, human, cfg, segment)
         gate = cfg.fuse_gate_deg if cfg.fuse_gate_deg is not None else float(net.calibration.get("gate_deg", 30.0))
@@ -801,7 +817,7 @@ def run(segment: HandSegment, human_center: np.ndarray | None, config: Direction
     """Pointing ray of a hand segment; found=False with a reason for a missing, tiny or degenerate segment."""
     with Stopwatch() as sw:
         res = _run(segment, human_center, config)
-    return PointingDirection(**{**res.__dict__, "ms": sw.ms})
+    return replace(res, ms=sw.ms)
 
 
 def _fail(reason: str, method: str) -> PointingDirection:
@@ -825,10 +841,12 @@ def _run(segment: HandSegment, human: np.ndarray | None, cfg: DirectionConfig) -
         return _fail("hand segment points are (nearly) all the same point", m)
     if vals[1] <= 1e-9 * vals[0]:
         return _fail("hand segment points are collinear: no hand geometry to read", m)
+    out: tuple[np.ndarray, np.ndarray] | None
     if m in LEARNED or m == "landmarks":
-        out = (_learned if m in LEARNED else _landmarks)(pts, human, cfg, segment)
-        if isinstance(out, str):
-            return _fail(out, m)
+        answer = (_learned if m in LEARNED else _landmarks)(pts, human, cfg, segment)
+        if isinstance(answer, str):
+            return _fail(answer, m)
+        out = answer
     elif m == "finger+":
         out = _finger_plus_untilted(pts, human, cfg, segment)
     elif m in ("arm-axis", "finger"):
