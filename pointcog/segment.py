@@ -249,10 +249,10 @@ def segment_grid(
     grid = _Grid(hh, ww, max(abs(du) for du, _ in offsets), max(dv for _, dv in offsets))
     rho_f = grid.flat(rho_n, np.nan)
     hsv_f = [grid.flat(hsv[..., c], 0.0) for c in range(3)]
-    ang_f = None if phi_n is None else (grid.flat(phi_n, 0.0), grid.flat(psi_n, 0.0))
+    ang_f = None if phi_n is None or psi_n is None else (grid.flat(phi_n, 0.0), grid.flat(psi_n, 0.0))
     n = grid.n
     p1, p2, thsv2 = np.float32(cfg.tau_p1), np.float32(cfg.tau_p2), np.float32(cfg.tau_hsv**2)
-    count = np.zeros(grid.size, dtype=np.uint8 if 2 * len(offsets) < 255 else np.int32)  # <= 2 x len(offsets)
+    count: np.ndarray = np.zeros(grid.size, dtype=np.uint8 if 2 * len(offsets) < 255 else np.int32)  # <= 2 x len(offsets)
     dr = np.empty(n, dtype=np.float32)
     adj: list[tuple[int, int, int, np.ndarray]] = []  # (du, dv, flat step k, neighbours of A = [0, n) at A + k)
     for du, dv in offsets:
@@ -669,8 +669,8 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
     grown[y0 - gy0:y1 - gy0, x0 - gx0:x1 - gx0] = False
     gv, gu = np.nonzero(grown)
     gz = frame.depth[gv + gy0, gu + gx0].astype(np.float64)
-    k = frame.intrinsics
-    arm = np.stack([(gu + gx0 - k.cx) / k.fx * gz, (gv + gy0 - k.cy) / k.fy * gz, gz], axis=1)
+    cam = frame.intrinsics
+    arm = np.stack([(gu + gx0 - cam.cx) / cam.fx * gz, (gv + gy0 - cam.cy) / cam.fy * gz, gz], axis=1)
     if len(arm) < cfg.min_arm_points and cfg.arm_join_gap > 0:
         arm = _arm_segment(frame, labels, (gx0, gy0, gx1, gy1), (x0, y0, x1, y1), best, seg_pts, arm, cfg)
     if len(arm) < cfg.min_arm_points and cfg.arm_fallback_depth > 0:
@@ -683,7 +683,7 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
         ok_r = ring & np.isfinite(zr) & (np.abs(zr - zh) < cfg.arm_fallback_depth)
         rv, ru = np.nonzero(ok_r)
         rz = zr[rv, ru]
-        cand = np.stack([(ru + gx0 - k.cx) / k.fx * rz, (rv + gy0 - k.cy) / k.fy * rz, rz], axis=1)
+        cand = np.stack([(ru + gx0 - cam.cx) / cam.fx * rz, (rv + gy0 - cam.cy) / cam.fy * rz, rz], axis=1)
         cand = cand[np.linalg.norm(cand - seg_pts.mean(axis=0), axis=1) < cfg.arm_fallback_radius]
         if len(cand) >= cfg.min_arm_points:
             arm = cand
