@@ -32,11 +32,14 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from pointcog.types import Intrinsics, RGBDFrame
+
+if TYPE_CHECKING:
+    from pointcog.memory import ObjectsMemory
 
 INSTALL = "pip install 'pointcog[ros]'"
 
@@ -63,7 +66,7 @@ T_LINK_OPTICAL = np.array([[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1
 
 COLOR_ENCODINGS = {"rgb8": (3, None), "bgr8": (3, [2, 1, 0]), "rgba8": (4, [0, 1, 2]), "bgra8": (4, [2, 1, 0]),
                    "mono8": (1, None)}
-DEPTH_ENCODINGS = {"16UC1": np.dtype("<u2"), "mono16": np.dtype("<u2"), "32FC1": np.dtype("<f4")}
+DEPTH_ENCODINGS: dict[str, np.dtype] = {"16UC1": np.dtype("<u2"), "mono16": np.dtype("<u2"), "32FC1": np.dtype("<f4")}
 
 
 class BagError(ValueError):
@@ -416,7 +419,9 @@ def scan_bag(path: str | Path, topics: BagTopics = BagTopics(), max_dt_s: float 
             raise BagError(f"{path}: no sensor_msgs/CameraInfo {'on ' + info if info else 'topic'} (camera info "
                            f"topics: {', '.join(infos) or 'none'}); the intrinsics are needed to perceive, give --info-topic")
         stamps: dict[str, list[int]] = {color: [], depth: []}
-        frame_ids, shapes, disorder = set(), {}, {color: 0, depth: 0}
+        frame_ids: set[str] = set()
+        shapes: dict[str, tuple[int, int, str]] = {}
+        disorder = {color: 0, depth: 0}
         tf, cam_info = TfTree(), None
         want = [c for c in r.connections if c.topic in (color, depth, info, TF_TOPIC, TF_STATIC_TOPIC)
                 and c.msgtype in (IMAGE, CAMERA_INFO, TF_MESSAGE)]
@@ -575,24 +580,26 @@ class BagPerceiver:
         cand = per.target_object
         answer, name = ("not-pointing" if not pointing else "no-target" if cand is None else "target"), None
         if answer == "target" and self.memory is not None:
-            answer, name = self._recognise(per, frame, stages, timings)
-        decision = {"pointing": pointing, "target_index": None if cand is None or not pointing else per.target.index,
+            answer, name = self._recognise(self.memory, per, frame, stages, timings)
+        target_index = None if cand is None or not pointing or per.target is None else per.target.index
+        decision = {"pointing": pointing, "target_index": target_index,
                     "answer": answer, "class": name}
         record = {"index": bf.index, "stamp_ns": bf.color_stamp_ns, "depth_stamp_ns": bf.depth_stamp_ns,
                   "sync_dt_ms": round((bf.depth_stamp_ns - bf.color_stamp_ns) / 1e6, 3), "frame_id": bf.frame_id,
                   "pose_from_tf": frame.T_world_camera is not None, "stages": stages, "decision": decision}
         return record, timings
 
-    def _recognise(self, per: Any, frame: RGBDFrame, stages: dict[str, Any], timings: dict[str, float]) -> tuple[str, str | None]:
+    def _recognise(self, memory: ObjectsMemory, per: Any, frame: RGBDFrame, stages: dict[str, Any],
+                   timings: dict[str, float]) -> tuple[str, str | None]:
         from pointcog import descriptor as descriptor_stage
         from pointcog.recognition_eval import object_cloud
 
         pts = object_cloud(per.objects.candidates, per.target.index, frame.T_world_camera).astype(np.float32)
         d = descriptor_stage.run(pts, self.descriptor_config, up=np.array([0.0, 0.0, 1.0]))
         timings["descriptor"] = d.ms
-        if not d.found or not self.memory.n_classes:
+        if not d.found or d.vector is None or not memory.n_classes:
             return "new", None
-        rec = self.memory.recognize(d.vector)
+        rec = memory.recognize(d.vector)
         timings["recognize"] = rec.ms
         stages["recognition"] = {"found": rec.found, "reason": rec.reason, "class_id": rec.class_id, "name": rec.name}
         return ("recognised", rec.name) if rec.found else ("new", None)
@@ -612,7 +619,8 @@ def perceive_bag(path: str | Path, out: str | Path, config: PerceiveConfig = Per
     log(f"{path}: {len(contents.pairs)} colour/depth pairs ({contents.color} + {contents.depth}), "
         f"{len(contents.unmatched)} colour images without depth within {config.max_dt_s * 1e3:.0f} ms")
     perceiver = BagPerceiver(config)
-    rows, timings = [], {}
+    rows: list[dict[str, Any]] = []
+    timings: dict[str, list[float]] = {}
     t0 = time.perf_counter()
     for bf in read_rgbd(contents, config.fixed_frame, config.limit or None):
         rec, ms = perceiver.frame_record(bf)
