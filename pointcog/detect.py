@@ -57,6 +57,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pointcog.stage import StageResult, Stopwatch
 from pointcog.types import INSTANCE_IDS
@@ -283,7 +284,7 @@ def refine_boxes(session: object, rgb: np.ndarray, boxes: np.ndarray, scores: np
     def look(b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """P and the edge deltas in frame pixels for boxes ``b``, from the squares cut around them."""
         sq = np.array([refine_square(tuple(x), scale, min_side) for x in b], np.float64).reshape(-1, 3)
-        batch = mirrored_batch([warp_crop(rgb, *s, size=size) for s in sq], True)
+        batch = mirrored_batch([warp_crop(rgb, x0, y0, side, size=size) for x0, y0, side in sq], True)
         p, d = refine_outputs(session.run(None, {name: batch})[0], len(b), True)  # type: ignore[attr-defined]
         return p, d * sq[:, 2:3]
 
@@ -344,7 +345,7 @@ def flip_average(out: np.ndarray, n: int) -> np.ndarray:
     return res
 
 
-def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def iou(a: ArrayLike, b: ArrayLike) -> np.ndarray:
     """IoU of every box in a (n,4) with every box in b (m,4)."""
     a, b = np.asarray(a, np.float64).reshape(-1, 4), np.asarray(b, np.float64).reshape(-1, 4)
     x0 = np.maximum(a[:, None, 0], b[None, :, 0])
@@ -580,7 +581,8 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
     (for ``pointcog eval detect --plots``).
     """
     cfg = eval_config(detector.config, max_hands)
-    images, anns, others, dets, ms, bands = [], [], [], [], [], {}
+    images, anns, others, dets, ms = [], [], [], [], []
+    bands: dict[str, list[int]] = {}  # distance band -> its image ids
     cat = {"hand": 1, "human": 2}
 
     def ann(image_id: int, category: int, box, crowd: int) -> dict:

@@ -250,12 +250,17 @@ def draw_ray(image: np.ndarray, ray: Ray, intrinsics: Intrinsics, color: tuple[i
     cv2.polylines(image, [uv], False, color, 2, cv2.LINE_AA)
 
 
+def _error_or(error: float | None, missing: float) -> float:
+    """``error``, or ``missing`` for a frame the method gave no ray on (so it ranks among the worst)."""
+    return missing if error is None else error
+
+
 def write_direction_failures(samples_by_index: dict[int, Any], records: Sequence[DirectionRecord], method: str,
                              out: str | Path, worst: int = 12) -> list[Path]:
     """Overlays of the ``worst`` frames for ``method``: true ray red, estimated ray blue, hand box green."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    ranked = sorted(records, key=lambda r: -(r.errors[method] if r.errors[method] is not None else 360.0))[:worst]
+    ranked = sorted(records, key=lambda r: -_error_or(r.errors[method], 360.0))[:worst]
     paths = []
     for r in ranked:
         s = samples_by_index[r.index]

@@ -90,11 +90,12 @@ class GestureClassifier:
         rgb = getattr(frame, "rgb", frame)
         with Stopwatch() as sw:
             problem = _box_problem(rgb, hand_box)
-            if problem:
+            # (an empty problem means an RGB array and a box: the last two tests only say so to the type checker)
+            if problem or not isinstance(rgb, np.ndarray) or hand_box is None:
                 return GestureResult(found=False, reason=problem)
-            if rgb.dtype != np.uint8:  # type: ignore[union-attr]
-                rgb = np.clip(rgb, 0, 255).astype(np.uint8)  # type: ignore[union-attr]
-            p = float(self.probabilities(rgb, [hand_box])[0])  # type: ignore[arg-type, list-item]
+            if rgb.dtype != np.uint8:
+                rgb = np.clip(rgb, 0, 255).astype(np.uint8)
+            p = float(self.probabilities(rgb, [hand_box])[0])
         return GestureResult(found=True, ms=sw.ms, p_pointing=p, is_pointing=p >= self.threshold)
 
 

@@ -202,8 +202,8 @@ def _ransac_floor(sample: np.ndarray, cfg: ObjectsConfig) -> np.ndarray | None:
         if len(rest) < 50:
             return None
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(rest))
-        model, inliers = pcd.segment_plane(cfg.ransac_distance, 3, cfg.ransac_iterations)
-        inliers = np.asarray(inliers, dtype=np.int64)
+        model, found = pcd.segment_plane(cfg.ransac_distance, 3, cfg.ransac_iterations)
+        inliers = np.asarray(found, dtype=np.int64)
         if len(inliers) < 3:
             return None
         plane = _oriented(np.asarray(model))

@@ -199,7 +199,7 @@ def confusion(mem: ObjectsMemory, ids: dict[str, int], tests: list[TestSample],
             col = len(answers) - 1
         else:
             r = mem.recognize(s.vector)
-            col = answers.index(names.get(r.class_id, UNKNOWN) if r.found else UNKNOWN)
+            col = answers.index(names.get(r.class_id, UNKNOWN) if r.found and r.class_id is not None else UNKNOWN)
         counts[row, col] += 1
     return {"truth": truth, "answers": answers, "counts": counts.tolist()}
 

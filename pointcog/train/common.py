@@ -67,9 +67,9 @@ def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: 
         index = meta["frames"]
     else:  # an unfinished run: the frames its finished shards hold (every frame file is written per shard)
         index = []
-        for p in sorted((root / "truth").glob("*.json")):
-            if (root / "rgb" / (p.stem + ".png")).exists():
-                index.append({"index": int(p.stem), "split": read_json(p)["dataset"]["split"]})
+        for truth in sorted((root / "truth").glob("*.json")):
+            if (root / "rgb" / (truth.stem + ".png")).exists():
+                index.append({"index": int(truth.stem), "split": read_json(truth)["dataset"]["split"]})
     out = Frames([], [], [], [], [], [], [], [])
     for f in index:
         if splits is not None and f["split"] not in splits:
@@ -109,7 +109,7 @@ def colour_jitter(img: np.ndarray, rng: np.random.Generator, strength: float = 1
 
     ``sat_max`` replaces the top of the saturation factor's range (1 + 0.5 strength); ``hue_deg`` > 0 adds a hue
     rotation of up to that many degrees either way (both off: the original jitter, draw for draw)."""
-    x = img.astype(np.float32) / 255.0
+    x: np.ndarray = img.astype(np.float32) / 255.0
     if rng.uniform() < 0.2:
         k = int(rng.choice([3, 5]))
         x = cv2.GaussianBlur(x, (k, k), 0)

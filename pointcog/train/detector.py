@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -162,7 +163,7 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     out_path.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(net, torch.zeros(shape), str(out_path))
     torch.save(net.state_dict(), str(out_path.with_suffix(".pt")))
-    info = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "frames": n, "init": init, "seconds": round(time.perf_counter() - t0, 1),
+    info: dict[str, Any] = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "frames": n, "init": init, "seconds": round(time.perf_counter() - t0, 1),
             "params": int(sum(p.numel() for p in net.parameters()))}
     info.update(sat_max=sat_max, hue_deg=hue_deg)
     if kind == "hand":
@@ -192,7 +193,7 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
     fr = load_frames(data, ("train",), limit=limit, masks=skin is not None, clothes=clothes_skin > 0 and only != "human")
     log(f"loaded {len(fr.rgb)} training frames from {data}")
     outd = Path(out)
-    info = {}
+    info: dict[str, Any] = {}
     for kind in ("human", "hand"):
         if only and kind != only:
             continue

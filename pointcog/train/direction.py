@@ -202,10 +202,10 @@ def calibrate(net_dir: Path, dirs: list[str], split: str | None = None, log: Cal
             if not seg.found:
                 continue
             pts = np.asarray(seg.points, np.float64)
-            z = float(np.median(pts[:, 2]))
-            mu, k = net.predict(s.frame.rgb, s.frame.depth, s.frame.intrinsics, seg.box, z)
-            geo = D._geometry(pts, centre, D.DirectionConfig(method="finger+"), seg)
-            rows.append((z, t.ray_camera.direction, mu, k, geo))
+            z_hand = float(np.median(pts[:, 2]))
+            mu_i, k_i = net.predict(s.frame.rgb, s.frame.depth, s.frame.intrinsics, seg.box, z_hand)
+            geo_i = D._geometry(pts, centre, D.DirectionConfig(method="finger+"), seg)
+            rows.append((z_hand, t.ray_camera.direction, mu_i, k_i, geo_i))
     if not rows:
         raise ValueError(f"no pointing frames with a hand segment in {dirs} to calibrate on")
     z = np.array([r[0] for r in rows])

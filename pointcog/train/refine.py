@@ -81,9 +81,9 @@ def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.G
         for b in boxes:
             out.append(np.asarray(b, np.float64))
             out += [_jitter(np.asarray(b, np.float64), rng, 0.1, 0.15) for _ in range(PROPOSAL_JITTERS)]
-    t = truth_box(fr, i, kind)
-    if t is not None:
-        t = np.asarray(t, np.float64)
+    truth = truth_box(fr, i, kind)
+    if truth is not None:
+        t = np.asarray(truth, np.float64)
         out += [_jitter(t, rng, shift, scale) for shift, scale in GT_JITTERS]
         out.append(_forearm_box(t, rng))  # hand: the forearm taken in; human: a neighbouring object taken in
     return [b for b in out if b[2] - b[0] >= 2 and b[3] - b[1] >= 2]

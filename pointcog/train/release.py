@@ -15,6 +15,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
         for name, e in m["models"].items():
             shutil.copy(d / e["file"], out / e["file"])
             entries[name] = {**e, **models.entry(name, out / e["file"])}
-    manifest = {"models": entries}
+    manifest: dict[str, Any] = {"models": entries}
     if args.datasets_json:
         manifest["datasets"] = json.loads(Path(args.datasets_json).read_text())
     if args.training_json:
@@ -55,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
 
     det = Detector.load(out, threads=1)
     ges = GestureClassifier.load(out, threads=1)
-    metrics = {}
+    metrics: dict[str, dict[str, Any]] = {}
     for key, root, split in (("in_distribution_test_split", args.train_data, "test"), ("held_out", args.held_out, None)):
         t0 = time.perf_counter()
         metrics[key] = {"data": str(root), "split": split or "all",
