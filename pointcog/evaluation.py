@@ -30,6 +30,7 @@ from pointcog import objects as objects_stage
 from pointcog import segment as segment_stage
 from pointcog import target as target_stage
 from pointcog.direction import DirectionConfig
+from pointcog.files import atomic_write
 from pointcog.objects import ObjectsConfig
 from pointcog.pipeline import DEFAULT_DIRECTION
 from pointcog.segment import OURS, THESIS, SegmentConfig
@@ -277,7 +278,7 @@ def write_direction_failures(samples_by_index: dict[int, Any], records: Sequence
         cv2.putText(img, label, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 2, cv2.LINE_AA)
         cv2.putText(img, label, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
         path = out / f"{method}_{r.index:06d}.png"
-        cv2.imwrite(str(path), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+        atomic_write(path, cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))[1].tobytes())  # imwrite fails silently
         paths.append(path)
     return paths
 

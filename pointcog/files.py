@@ -5,13 +5,21 @@ would block a reader or feed it without end; :func:`read_limited` opens without 
 anything but a regular file and reads at most ``limit`` bytes. Its errors are ``OSError`` with a
 ``strerror`` that says what is wrong, so the callers' ``except OSError`` turn them into their own
 errors (``SceneError``, ``DatasetError``, ``MemoryFileError``) naming the file.
+
+Writing goes the other way: :func:`output_folder` checks an ``--out`` before any work is done (a file in
+its place, a read-only or unwritable folder), and :func:`atomic_write` writes a temporary name and
+renames it, removing the temporary when the write fails (a full disk), so no half file is left under a
+name a later run would take for complete. Their errors are ``OSError`` naming the path, which the
+command line prints as one line (:func:`os_error_line`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import stat
+import tempfile
 from pathlib import Path
 
 MiB = 1 << 20
@@ -50,4 +58,72 @@ def check_regular(path: str | Path) -> None:
         raise OSError(errno.EINVAL, f"not a regular file ({file_kind(st.st_mode)}); give a plain file", str(path))
 
 
-__all__ = ["MiB", "check_regular", "file_kind", "read_limited"]
+def output_folder(path: str | Path, option: str = "--out") -> Path:
+    """``path`` as a folder that exists and takes files (made with its parents if missing).
+
+    Raises OSError naming ``path`` when something other than a folder stands there, or when a file
+    cannot be made in it (read-only file system, no permission, disk full): a probe file is written
+    and removed, because permission bits do not tell (root passes them; a read-only mount does not)."""
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise OSError(errno.ENOTDIR, f"{option} is {_kind_of(folder)}, not a folder; give a folder (it is made if missing)",
+                      str(folder))
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".pointcog-probe", dir=folder)
+        try:
+            os.write(fd, b"probe")
+        finally:
+            os.close(fd)
+            os.unlink(probe)
+    except OSError as exc:
+        raise OSError(exc.errno, f"{option} cannot be written: {exc.strerror or exc}", str(folder)) from None
+    return folder
+
+
+def _kind_of(path: Path) -> str:
+    """What stands at ``path`` in words ("a file", "a FIFO", ...)."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return "not a folder"
+    return "a file" if stat.S_ISREG(mode) else file_kind(mode)
+
+
+def atomic_write(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to a temporary name in the same folder, then rename it to ``path``: a crash or a full disk
+    never leaves half a file under the real name, and a failed write removes its temporary.
+
+    Raises OSError naming ``path`` (``strerror`` says why) when the write fails."""
+    atomic_write_all({Path(path): data})
+
+
+def atomic_write_all(files: dict[Path, bytes]) -> None:
+    """Write several files as one: every temporary first, the renames only once all are written, so a full
+    disk leaves the earlier set (or none) and never a mix of new and old files. Raises OSError naming the
+    file that failed, after removing the temporaries."""
+    tmps = {path: path.with_name(f".{path.name}.tmp{os.getpid()}") for path in files}
+    current = next(iter(files), Path("."))
+    try:
+        for path, data in files.items():
+            current = path
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with open(tmps[path], "wb") as f:
+                f.write(data)
+        for path, tmp in tmps.items():
+            current = path
+            os.replace(tmp, path)
+    except OSError as exc:
+        for tmp in tmps.values():
+            with contextlib.suppress(OSError):  # the clean-up may fail on a broken file system too
+                tmp.unlink(missing_ok=True)
+        raise OSError(exc.errno, f"cannot be written: {exc.strerror or exc}", str(current)) from None
+
+
+def os_error_line(exc: OSError) -> str:
+    """One line for an OSError: ``PATH: what is wrong`` (the path when the error has one)."""
+    what = exc.strerror or str(exc)
+    return f"{exc.filename}: {what}" if exc.filename else what
+
+
+__all__ = ["MiB", "atomic_write", "atomic_write_all", "check_regular", "file_kind", "os_error_line", "output_folder", "read_limited"]

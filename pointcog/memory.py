@@ -53,7 +53,7 @@ from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.spatial.distance import cdist
 from sklearn.svm import NuSVC
 
-from pointcog.files import MiB, read_limited
+from pointcog.files import MiB, atomic_write_all, read_limited
 from pointcog.stage import StageResult, Stopwatch
 
 FORMAT = "pointcog-objects-memory"
@@ -451,7 +451,8 @@ class ObjectsMemory:
         return base.with_name(base.name + ".json"), base.with_name(base.name + ".npz")
 
     def save(self, path: str | Path) -> None:
-        """Write ``<path>.json`` and ``<path>.npz`` (a .json/.npz suffix on ``path`` is dropped)."""
+        """Write ``<path>.json`` and ``<path>.npz`` (a .json/.npz suffix on ``path`` is dropped), renamed into place
+        together once both are written (a full disk leaves the earlier memory whole, or none); OSError names the file."""
         jpath, npath = self._paths(path)
         doc = {
             "format": FORMAT, "version": VERSION, "config": dataclasses.asdict(self.config),
@@ -461,9 +462,9 @@ class ObjectsMemory:
         }
         for leaf in doc["tree"]["leaves"]:
             leaf.pop("name")
-        jpath.write_text(json.dumps(doc, indent=1))
-        with open(npath, "wb") as fh:
-            np.savez(fh, **{f"class_{c}": v for c, v in self._views.items()})
+        views = io.BytesIO()
+        np.savez(views, **{f"class_{c}": v for c, v in self._views.items()})
+        atomic_write_all({npath: views.getvalue(), jpath: json.dumps(doc, indent=1).encode()})
 
     @classmethod
     def load(cls, path: str | Path, descriptor_length: int | None = None) -> "ObjectsMemory":

@@ -35,6 +35,7 @@ DEMO_SESSION = resource_path("scenes", "session")
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
+    from pointcog.files import output_folder
     from sim.frame_io import write_frame
     from sim.scene import SceneError, load_scene
     from sim.simulation import Simulation
@@ -44,6 +45,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     except SceneError as exc:
         print(exc, file=sys.stderr)
         return 2
+    output_folder(args.out)  # before rendering: a file, a read-only or full folder is an OSError naming it (main)
     if args.seed is not None:
         from dataclasses import replace
 
@@ -109,10 +111,16 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
                            profile=args.profile or _preset_profile(args.sampler), sampler=args.sampler)
         result = generate(spec, args.out, workers=args.workers, resume=args.resume, backend=args.backend,
                           ray_address=args.ray_address, progress=not args.quiet)
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt(_DATASET_KEPT.format(out=args.out)) from None
     except DatasetSpecError as exc:
         print(f"pointcog dataset: {exc}", file=sys.stderr)
         return 2
     return _print_dataset_result(args, result)
+
+
+#: Ctrl-C during `pointcog dataset` (main prints it): every shard written so far is whole (its manifest last).
+_DATASET_KEPT = "interrupted; the shards finished so far are kept in {out}: the same command with --resume finishes it"
 
 
 def _preset_profile(sampler: str) -> str:
@@ -144,6 +152,8 @@ def _cmd_dataset_from_scenes(args: argparse.Namespace) -> int:
                             shard_scenes=args.shard_scenes, profile=args.profile)
         result = generate_scene_set(spec, args.out, workers=args.workers, resume=args.resume, backend=args.backend,
                                     ray_address=args.ray_address, progress=not args.quiet)
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt(_DATASET_KEPT.format(out=args.out)) from None
     except DatasetSpecError as exc:
         print(f"pointcog dataset --from-scenes: {exc}", file=sys.stderr)
         return 2
@@ -180,7 +190,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"pointcog run: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:  # run_session wrote the partial summary and the memory
-        print(f"pointcog run: {exc or 'interrupted'}", file=sys.stderr)
+        print(f"pointcog run: {str(exc) or 'interrupted'}", file=sys.stderr)
         return 130
     if args.json:
         print(json.dumps(summary, indent=1, sort_keys=True))
@@ -299,11 +309,30 @@ def _write_plots(args: argparse.Namespace, draw: Any) -> None:
     """--plots DIR: draw the figures (``draw(folder)``, pointcog.plots) and print their paths (after the tables)."""
     if not args.plots:
         return
-    paths = draw(Path(args.plots))
+    paths = _draw_whole(draw, Path(args.plots))
     stream = sys.stderr if args.json else sys.stdout
     print(f"plots: {len(paths)} file(s) in {args.plots}", file=stream)
     for p in paths:
         print(f"  {p}", file=stream)
+
+
+def _draw_whole(draw: Any, folder: Path) -> list[Path]:
+    """``draw(folder)``'s files, drawn in a temporary folder inside ``folder`` and moved in once all are written: a full
+    disk leaves no truncated figure, and the OSError names ``folder``."""
+    import shutil
+    import tempfile
+
+    tmp = Path(tempfile.mkdtemp(prefix=".plots-", dir=folder))
+    try:
+        drawn = draw(tmp)
+        paths = [folder / p.relative_to(tmp) for p in drawn]
+        for src, dst in zip(drawn, paths):
+            src.replace(dst)
+    except OSError as exc:
+        raise OSError(exc.errno, f"--plots cannot be written: {exc.strerror or exc}", str(folder)) from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return paths
 
 
 def _cmd_eval_recognition(args: argparse.Namespace) -> int:
@@ -332,7 +361,9 @@ def _cmd_eval_recognition(args: argparse.Namespace) -> int:
                          modes=tuple(args.mode or ("one-leaf", "sub-class")), out=out,
                          memories=tuple(args.memory or ("thesis", "ours")), open_ended_threshold=args.threshold)
     if out:
-        (out / "recognition.json").write_text(json.dumps(res, indent=1, sort_keys=True, default=float))
+        from pointcog.files import atomic_write
+
+        atomic_write(out / "recognition.json", json.dumps(res, indent=1, sort_keys=True, default=float).encode())
     if args.json:
         print(json.dumps(res, indent=1, sort_keys=True, default=float))
         _write_plots(args, lambda d: plots.recognition_figures(res, d))
@@ -363,7 +394,18 @@ def _cmd_eval_recognition(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_eval_outputs(args: argparse.Namespace) -> None:
+    """The folders eval writes (--out, --failures, --plots, --write-suite, --cache), checked before the work:
+    a file in their place or a read-only folder is an OSError naming it (main prints one line)."""
+    from pointcog.files import output_folder
+
+    for option in ("out", "failures", "plots", "write_suite", "cache"):
+        if getattr(args, option, None):
+            output_folder(getattr(args, option), "--" + option.replace("_", "-"))
+
+
 def _cmd_eval(args: argparse.Namespace) -> int:
+    _check_eval_outputs(args)
     if args.what == "recognition":
         return _cmd_eval_recognition(args)
     if args.data is None:
@@ -829,8 +871,20 @@ def _version() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command. Ctrl-C is one line and exit 130; a file that cannot be read or written (an --out that is a
+    file, read-only or full) is one line naming it and exit 2: never a traceback."""
     args = build_parser().parse_args(argv)
-    return int(args.func(args) or 0)
+    name = f"pointcog {args.command}" if getattr(args, "command", None) else "pointcog"
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt as exc:
+        print(f"{name}: {str(exc) or 'interrupted'}", file=sys.stderr)
+        return 130
+    except OSError as exc:
+        from pointcog.files import os_error_line
+
+        print(f"{name}: {os_error_line(exc)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -33,6 +33,7 @@ from pointcog.data import (
     COCO_FILE, DATASET_FILE, DEPTH_SCALE, FORMAT_NAME, FRAME_FILES, MANIFEST_FILE, SCHEMA_VERSION,
     SHARD_DIR, SPLITS, frame_path, split_of,
 )
+from pointcog.files import output_folder
 from pointcog.types import BANDS, INSTANCE_IDS, OBJECT_ID_BASE
 from sim.frame_io import atomic_write
 
@@ -339,6 +340,7 @@ def die_with_parent(parent_pid: int) -> None:
         pass
     if os.getppid() != parent_pid:  # the driver died before this line
         os._exit(1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the driver cancels the work
 
     def watch() -> None:
         while True:
@@ -469,15 +471,18 @@ def _run_forked(spec: ShardLayout, shards: list[int], workers: int) -> Iterator[
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),
                              initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
         pending = {pool.submit(_worker_render_scene, spec, i, lp) for i in sorted(shard_of)}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                scene_index, files = fut.result()
-                s = shard_of[scene_index]
-                got[s].update(files)
-                missing[s] -= 1
-                if missing[s] == 0:
-                    yield s, got.pop(s)
+        try:
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    scene_index, files = fut.result()
+                    s = shard_of[scene_index]
+                    got[s].update(files)
+                    missing[s] -= 1
+                    if missing[s] == 0:
+                        yield s, got.pop(s)
+        finally:  # Ctrl-C or a failed write: drop the queued scenes (the pool's exit would render them all first)
+            pool.shutdown(cancel_futures=True)
 
 
 def _run_local(spec: ShardLayout, shards: list[int], workers: int) -> Iterator[tuple[int, dict[str, bytes]]]:
@@ -522,19 +527,22 @@ def _run_local(spec: ShardLayout, shards: list[int], workers: int) -> Iterator[t
                 pending[pool.submit(render_shard, spec, s, lp)] = s
 
         top_up()
-        while todo or pending:
-            for fut in [f for f in pending if f.done()]:
-                s = pending.pop(fut)
-                yield s, fut.result()
-            top_up()
-            if todo:
-                s = todo.pop()
-                yield s, render_shard(spec, s, lp)
-            elif pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
+        try:
+            while todo or pending:
+                for fut in [f for f in pending if f.done()]:
                     s = pending.pop(fut)
                     yield s, fut.result()
+                top_up()
+                if todo:
+                    s = todo.pop()
+                    yield s, render_shard(spec, s, lp)
+                elif pending:
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        s = pending.pop(fut)
+                        yield s, fut.result()
+        finally:  # Ctrl-C or a failed write: drop the queued shards
+            pool.shutdown(cancel_futures=True)
 
 
 def _run_ray(spec: ShardLayout, shards: list[int], workers: int, address: str | None) -> Iterator[tuple[int, dict[str, bytes]]]:
@@ -628,9 +636,9 @@ def generate(spec: ShardLayout, out: str | Path, *, workers: int = 1, resume: bo
             diff = sorted(k for k in spec.to_dict() if not isinstance(previous, dict) or previous.get(k) != spec.to_dict()[k])
             raise DatasetSpecError(f"{run_path}: the run being resumed was made with other settings ({', '.join(diff)}); "
                                    "use the same arguments or another folder")
-    elif out.exists() and any(out.iterdir()) and not resume:
+    elif out.is_dir() and any(out.iterdir()) and not resume:
         raise DatasetSpecError(f"{out} is not empty; choose an empty or new folder")
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)  # a file there, a read-only or full folder: an OSError naming it, before any rendering
     with _writer_lock(out):
         return _generate_locked(spec, out, wanted, workers, resume, backend, ray_address, progress, on_shard, t0)
 

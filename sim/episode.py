@@ -468,6 +468,7 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
     ``observers``: more run observers (:class:`Observers`: a ROS 2 bag, the live view), closed at the end."""
     import json
 
+    from pointcog.files import atomic_write, output_folder
     from pointcog.memory import MemoryFileError
 
     from sim.report import write_report
@@ -487,8 +488,8 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
         recorder = RerunRecorder(record)
     if observers:
         recorder = Observers([recorder, *observers])
-    out = Path(out)
-    (out / "episodes").mkdir(parents=True, exist_ok=True)
+    out = output_folder(out)  # a file there, a read-only or full folder: OSError naming it, before any episode
+    (out / "episodes").mkdir(exist_ok=True)
     stale = clear_run_outputs(out)
     if stale:
         log(f"removed {len(stale)} file(s) of an earlier run in {out}")
@@ -500,7 +501,7 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
             log(f"[{spec.index}/{len(specs)}] {spec.path} (seed {spec.scene.seed}) ...")
             ep = session.run(spec)
             done.append(ep)
-            (out / "episodes" / f"{spec.index:03d}.json").write_text(json.dumps(ep.to_json(), indent=1, sort_keys=True) + "\n")
+            atomic_write(out / "episodes" / f"{spec.index:03d}.json", (json.dumps(ep.to_json(), indent=1, sort_keys=True) + "\n").encode())
             d, c = ep.record["decision"], ep.record["checks"]
             what = {"recognised": f"recognised {d['class']}", "new": f"new -> learned {d['learned_as']}" if d["learned_as"]
                     else "new, learning failed"}.get(d["answer"], d["answer"])
@@ -513,7 +514,7 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
             recorder.close()
     summary = summarise(done, config, session.memory, str(path))
     summary["partial"] = interrupted
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
+    atomic_write(out / "summary.json", (json.dumps(summary, indent=1, sort_keys=True) + "\n").encode())
     session.memory.save(out / "memory")
     summary["report"] = str(write_report(out, done, session.memory, summary))
     if interrupted:

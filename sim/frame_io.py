@@ -4,19 +4,20 @@ Files follow the Kinect/TUM convention that Open3D and OpenCV read directly:
 ``rgb.png`` (8-bit sRGB), ``depth.png`` (16-bit millimetres, 0 = no reading),
 ``mask.png`` (16-bit instance ids), ``truth.json`` (sorted keys, rounded floats,
 so equal frames give equal bytes). Files are written to a temporary name and
-renamed, so a crash never leaves half a file under the real name.
+renamed (:func:`pointcog.files.atomic_write`), so a crash or a full disk never leaves half a file
+under the real name, and a frame's files are renamed together once all are written.
 """
 
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 
+from pointcog.files import atomic_write, atomic_write_all, output_folder
 from pointcog.types import INSTANCE_IDS, GroundTruth, Intrinsics
 
 MAX_DEPTH_MM = 65535
@@ -32,27 +33,29 @@ def depth_from_mm(depth_mm: np.ndarray) -> np.ndarray:
     return np.asarray(depth_mm, dtype=np.float32) / np.float32(1000.0)
 
 
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write to a temporary name in the same folder, then rename: no half file under the real name."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
-def write_png(path: str | Path, image: np.ndarray) -> None:
-    """PNG written atomically; (H,W,3) arrays are taken as RGB."""
+def png_bytes(path: str | Path, image: np.ndarray) -> bytes:
+    """``image`` encoded as PNG; (H,W,3) arrays are taken as RGB. ``path`` names it in the error."""
     image = np.asarray(image)
     if image.ndim == 3:
         image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
     ok, buf = cv2.imencode(".png", image)
     if not ok:
         raise OSError(f"could not encode {path} as PNG")
-    atomic_write(Path(path), buf.tobytes())
+    return buf.tobytes()
+
+
+def json_bytes(data: Any) -> bytes:
+    """Sorted keys, one space of indent, a final newline: equal data give equal bytes."""
+    return (json.dumps(data, sort_keys=True, indent=1) + "\n").encode()
+
+
+def write_png(path: str | Path, image: np.ndarray) -> None:
+    """PNG written atomically; (H,W,3) arrays are taken as RGB."""
+    atomic_write(Path(path), png_bytes(path, image))
 
 
 def write_json(path: str | Path, data: Any) -> None:
-    atomic_write(Path(path), (json.dumps(data, sort_keys=True, indent=1) + "\n").encode())
+    atomic_write(Path(path), json_bytes(data))
 
 
 def overlay(rgb: np.ndarray, truth: GroundTruth, mask: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
@@ -96,23 +99,26 @@ def ray_polyline(truth: GroundTruth, intrinsics: Intrinsics, max_length: float =
 
 
 def write_frame(out_dir: str | Path, sim_frame: Any, with_overlay: bool = True) -> dict[str, Path]:
-    """Write one SimFrame's files into ``out_dir``; returns their paths."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    """Write one SimFrame's files into ``out_dir`` (made if missing); returns their paths.
+
+    The files are renamed into place together once all are written (:func:`atomic_write_all`): a full disk
+    leaves the folder's earlier frame whole, not a new rgb.png beside an old truth.json. Raises OSError
+    naming the folder or file that cannot be written."""
+    out = output_folder(out_dir)
     f = sim_frame.frame
-    paths = {name: out / f"{name}.png" for name in ("rgb", "depth", "mask")}
-    write_png(paths["rgb"], f.rgb)
-    write_png(paths["depth"], depth_to_mm(f.depth))
-    write_png(paths["mask"], sim_frame.mask.astype(np.uint16))
     truth = sim_frame.truth.to_dict()
     truth["intrinsics"] = f.intrinsics.to_dict()
     truth["T_world_camera_odometry"] = np.round(f.T_world_camera, 6).tolist()
-    paths["truth"] = out / "truth.json"
-    write_json(paths["truth"], truth)
+    images = {"rgb": f.rgb, "depth": depth_to_mm(f.depth), "mask": sim_frame.mask.astype(np.uint16)}
     if with_overlay:
-        paths["overlay"] = out / "overlay.png"
-        write_png(paths["overlay"], overlay(f.rgb, sim_frame.truth, sim_frame.mask, f.intrinsics))
-    return paths
+        images["overlay"] = overlay(f.rgb, sim_frame.truth, sim_frame.mask, f.intrinsics)
+    paths = {name: out / f"{name}.png" for name in images}
+    data = {paths[name]: png_bytes(paths[name], image) for name, image in images.items()}
+    paths["truth"] = out / "truth.json"
+    data[paths["truth"]] = json_bytes(truth)
+    atomic_write_all(data)
+    return {name: paths[name] for name in ("rgb", "depth", "mask", "truth", "overlay") if name in paths}
 
 
-__all__ = ["INSTANCE_IDS", "atomic_write", "depth_from_mm", "depth_to_mm", "overlay", "write_frame", "write_json", "write_png"]
+__all__ = ["INSTANCE_IDS", "atomic_write", "depth_from_mm", "depth_to_mm", "json_bytes", "overlay", "png_bytes", "write_frame",
+           "write_json", "write_png"]
