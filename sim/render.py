@@ -12,7 +12,8 @@ ids at edges), and every part's instance id is written into the alpha channel
 exact and free. Ids therefore fit in 8 bits (0-255). One EGL context per image
 size is shared by all renderers of a process (contexts are expensive and Mesa
 does not always give their memory back); each renderer frees its own GPU
-buffers on close.
+buffers on close. The forward pass leaves out meshes wholly outside the view and pyrender's repeated
+uniform calls whose value a program already holds; neither changes a pixel.
 
 Optional looks, all off by default (a scene without them renders the bytes it always did, because the
 shader code they add is compiled only where its define is set): base-colour textures with UVs
@@ -34,6 +35,7 @@ import itertools  # noqa: E402
 import math  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 
+import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
 
@@ -104,13 +106,69 @@ def _fast_shader_cache_class():  # -> type
                 fragment_shader = str(SHADER_DIR / "mesh.frag")  # an absolute path wins in os.path.join
                 if self.extra:
                     defines = {**(defines or {}), **self.extra}
-            return super().get_program(vertex_shader, fragment_shader, geometry_shader, defines)
+            program = super().get_program(vertex_shader, fragment_shader, geometry_shader, defines)
+            if "set_uniform" not in vars(program):
+                program.set_uniform = types.MethodType(_cached_set_uniform, program)
+            return program
 
     return FastShaderCache
 
 
 def _FastShaderCache():  # noqa: N802
     return _fast_shader_cache_class()()
+
+
+def _uniform_value(value, unsigned: bool):  # noqa: ANN001, ANN202
+    """(GL function, its arguments after the location) for a uniform value, as pyrender's
+    ``ShaderProgram.set_uniform`` chooses them (its dtype conversions and function table included)."""
+    import pyrender.shader_program as psp
+
+    if isinstance(value, np.ndarray):
+        if value.ndim == 1:
+            if np.issubdtype(value.dtype, np.unsignedinteger) or unsigned:
+                code, value = "u", value.astype(np.uint32)
+            elif np.issubdtype(value.dtype, np.integer):
+                code, value = "i", value.astype(np.int32)
+            else:
+                code, value = "f", value.astype(np.float32)
+            return psp.ShaderProgram._FUNC_MAP[(value.shape[0], code)], (1, value)
+        return psp.ShaderProgram._FUNC_MAP[(value.shape[0], value.shape[1])], (1, psp.GL_TRUE, value)
+    if isinstance(value, float):
+        return psp.glUniform1f, (value,)
+    if isinstance(value, int):
+        return (psp.glUniform1ui if unsigned else psp.glUniform1i), (value,)
+    raise ValueError("Invalid data type")
+
+
+def _cached_set_uniform(self, name: str, value, unsigned: bool = False) -> None:  # noqa: ANN001
+    """pyrender's ``ShaderProgram.set_uniform`` (the same GL call with the same value; errors and unknown
+    names ignored, as there), with each name's location looked up once per linked program and the call
+    left out where the uniform already holds that value: a program keeps its uniforms, and pyrender sets
+    the same camera, light and material values again for every draw (about 300 calls a frame)."""
+    import pyrender.shader_program as psp
+
+    cache = getattr(self, "_pointcog_uniforms", None)
+    if cache is None or cache[0] != self._program_id:
+        cache = (self._program_id, {}, {})
+        self._pointcog_uniforms = cache
+    program_id, locations, held = cache
+    try:
+        loc = locations.get(name)
+        if loc is None:
+            loc = locations[name] = psp.glGetUniformLocation(program_id, name)
+        if loc == -1:
+            return
+        if isinstance(value, np.ndarray):
+            key = (value.dtype.str, value.shape, value.tobytes(), unsigned)
+        else:
+            key = (type(value), value, unsigned)
+        if held.get(loc) == key:
+            return
+        function, args = _uniform_value(value, unsigned)
+        function(loc, *args)
+        held[loc] = key
+    except Exception:  # noqa: BLE001  (pyrender's set_uniform ignores every failure too)
+        return
 
 
 _REFERENCE: dict[tuple[int, int], object] = {}
@@ -311,6 +369,18 @@ def _node(pr, name: str, mesh, pose: np.ndarray):  # noqa: ANN001, ANN202  -> py
     return node
 
 
+def split_rgba(rgba: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(contiguous RGB uint8, alpha as uint16) of an (H, W, 4) uint8 image. The read-back frame is a
+    row-flipped view of GL's buffer: OpenCV's channel drop and flip on the buffer itself are ~5x faster
+    than numpy's strided copy of the view, with the same bytes."""
+    base = rgba[::-1]
+    if rgba.dtype != np.uint8 or rgba.ndim != 3 or rgba.shape[2] != 4 or not base.flags.c_contiguous:
+        return np.ascontiguousarray(rgba[:, :, :3]), rgba[:, :, 3].astype(np.uint16)
+    rgb = cv2.flip(cv2.cvtColor(base, cv2.COLOR_RGBA2RGB), 0)
+    ids = cv2.flip(cv2.extractChannel(base, 3), 0).astype(np.uint16)
+    return rgb, ids
+
+
 class RendererError(RuntimeError):
     """Rendering could not start or failed; the message says what to install or change."""
 
@@ -362,10 +432,64 @@ def _offscreen(width: int, height: int):  # -> pyrender.OffscreenRenderer
             offscreen._renderer._program_cache = _FastShaderCache()
             offscreen._renderer._read_main_framebuffer = types.MethodType(_read_single_sample_framebuffer, offscreen._renderer)
             _install_shadow_cache(offscreen._renderer)
+            _install_culling(offscreen._renderer)
             _OFFSCREEN[key] = offscreen
         except Exception as exc:  # ImportError, EGL errors, GL errors
             raise RendererError(f"could not start an offscreen EGL renderer ({type(exc).__name__}: {exc}); {EGL_HINT}") from exc
     return _OFFSCREEN[key]
+
+
+def _outside_view(corners: np.ndarray, PV: np.ndarray, pose: np.ndarray) -> bool:
+    """Whether a box (its 8 corners, homogeneous (8, 4)) moved by ``pose`` lies wholly outside one
+    plane of the clip volume of ``PV``: then every triangle inside it is clipped away whole, and leaving
+    its draw out changes no pixel. The margin (1e-4 of the clip coordinates) covers the GPU's float32
+    transform, so a box that only grazes a plane is drawn."""
+    c = corners @ (PV @ pose).T
+    w = c[:, 3:4]
+    planes = np.concatenate([w + c[:, :3], w - c[:, :3]], axis=1)  # >= 0 inside, per plane
+    tol = 1e-4 * (np.abs(c).max() + 1.0)
+    return bool((planes < -tol).all(axis=0).any())
+
+
+def _box_corners(mesh) -> np.ndarray:  # noqa: ANN001  (a pyrender.Mesh)
+    """(8, 4) homogeneous corners of the box around a mesh's vertex positions (model frame)."""
+    positions = np.concatenate([np.asarray(p.positions, dtype=np.float64).reshape(-1, 3) for p in mesh.primitives])
+    if len(positions) == 0:  # nothing to draw: a box that no plane excludes, so the draw stays as it was
+        return np.zeros((8, 4))
+    lo, hi = positions.min(axis=0), positions.max(axis=0)
+    return np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+
+
+def _install_culling(inner) -> None:  # noqa: ANN001  (a pyrender.Renderer)
+    """Leave out of the forward pass the meshes whose bounding box is outside the camera's view (the
+    robot's own body below the Kinect, objects behind it): each draw costs pyrender ~0.4 ms of Python
+    and llvmpipe its vertex work, and such a draw gives no fragment. The shadow pass draws all casters."""
+    original_pass = inner._forward_pass
+    state = {"on": False}
+
+    def box(mesh) -> np.ndarray:  # noqa: ANN001
+        corners = getattr(mesh, "_pointcog_corners", None)  # kept on the mesh: its vertices never change
+        if corners is None:
+            corners = mesh._pointcog_corners = _box_corners(mesh)
+        return corners
+
+    def sorted_nodes(scene):  # noqa: ANN001, ANN202
+        nodes = _sorted_mesh_nodes(inner, scene)
+        if not state["on"] or any(p.poses is not None for n in nodes for p in n.mesh.primitives):
+            return nodes  # instanced primitives reach beyond their mesh's bounds
+        V, P = inner._get_camera_matrices(scene)
+        PV = P @ V
+        return [n for n in nodes if not _outside_view(box(n.mesh), PV, scene.get_pose(n))]
+
+    def forward_pass(scene, flags, seg_node_map=None):  # noqa: ANN001, ANN202
+        state["on"] = True
+        try:
+            return original_pass(scene, flags, seg_node_map=seg_node_map)
+        finally:
+            state["on"] = False
+
+    inner._sorted_mesh_nodes = sorted_nodes
+    inner._forward_pass = forward_pass
 
 
 SHADOW_MAP_SIZE = 1024  # texels per side of the sun's shadow map
@@ -786,8 +910,8 @@ class Renderer:
             rgba, depth = self._offscreen.render(self.scene, flags=flags)
         except Exception as exc:
             raise RendererError(f"pyrender failed to render ({type(exc).__name__}: {exc}); {EGL_HINT}") from exc
-        ids = rgba[:, :, 3].astype(np.uint16)
-        return np.ascontiguousarray(rgba[:, :, :3]), np.asarray(depth, dtype=np.float32), ids
+        rgb, ids = split_rgba(rgba)
+        return rgb, np.asarray(depth, dtype=np.float32), ids
 
     def _fit_shadow(self) -> None:
         """Give the sun a light camera around the current casters, with a token that changes with them."""

@@ -41,3 +41,81 @@ def test_vertex_colours_multiply_the_base_colour_and_leave_the_instance_ids():
 def test_vertex_colours_of_the_wrong_shape_are_refused_by_name():
     with pytest.raises(ValueError, match="part 'quad': vertex_colors has shape"):
         _render(VisualPart("q", _quad(), (1.0, 1.0, 1.0), "human", vertex_colors=np.ones((3, 3))))
+
+
+def _box(centre: tuple[float, float, float], size: float = 0.5) -> trimesh.Trimesh:
+    return trimesh.creation.box(extents=(size, size, size), transform=trimesh.transformations.translation_matrix(centre))
+
+
+def _draws(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Counts pyrender's draw calls from now on (one entry per draw)."""
+    import pyrender.renderer as prr
+
+    calls: list[int] = []
+    original = prr.glDrawElementsInstanced
+
+    def counted(*args):  # noqa: ANN002, ANN202
+        calls.append(1)
+        return original(*args)
+
+    monkeypatch.setattr(prr, "glDrawElementsInstanced", counted)
+    return calls
+
+
+def test_a_part_behind_the_camera_is_not_drawn_and_changes_no_byte(monkeypatch: pytest.MonkeyPatch):
+    r = Renderer(Intrinsics.kinect_v1(160, 120))
+    try:
+        r.add_part("quad", VisualPart("q", _quad(), (0.6, 0.5, 0.4), "floor"), 3)
+        r.add_part("front", VisualPart("f", _box((0.3, 0.0, 1.0)), (0.2, 0.7, 0.2), "human"), 5)
+        before = r.render(np.eye(4))
+        r.add_part("behind", VisualPart("b", _box((0.0, 0.0, -1.0)), (0.9, 0.1, 0.1), "human"), 6)
+        r.add_part("left", VisualPart("l", _box((-30.0, 0.0, 2.0)), (0.9, 0.1, 0.1), "human"), 8)
+        draws = _draws(monkeypatch)
+        after = r.render(np.eye(4))
+    finally:
+        r.close()
+    assert len(draws) == 2  # the quad and the box in front; the two out of view are left out
+    assert 5 in after[2] and 3 in after[2]
+    for a, b in zip(before, after):
+        assert np.array_equal(a, b)
+
+
+def test_a_box_grazing_the_view_is_kept():
+    from sim.render import _box_corners, _outside_view
+
+    import pyrender
+
+    camera = pyrender.IntrinsicsCamera(100.0, 100.0, 80.0, 60.0, znear=0.05, zfar=30.0)
+    P = camera.get_projection_matrix(160, 120)
+    V = np.eye(4)  # GL camera at the origin looking down -z; the right edge of the view is x = 0.8 |z|
+    mesh = pyrender.Mesh.from_trimesh(_box((0.0, 0.0, 0.0), 0.2))
+    corners = _box_corners(mesh)
+    edge = 0.8 * 2.1  # the right edge of the view at the box's far face (z = -2.1)
+
+    def at(left: float) -> np.ndarray:  # the box with its left face at x = left
+        return trimesh.transformations.translation_matrix((left + 0.1, 0.0, -2.0))
+
+    assert not _outside_view(corners, P @ V, at(edge - 1e-3))  # a sliver in view
+    assert not _outside_view(corners, P @ V, at(edge + 1e-6))  # within float32 reach of the edge: kept
+    assert _outside_view(corners, P @ V, at(edge + 0.02))
+    assert _outside_view(corners, P @ V, trimesh.transformations.translation_matrix((0.0, 0.0, 1.0)))  # behind
+    assert not _outside_view(corners, P @ V, trimesh.transformations.translation_matrix((0.0, 0.0, -2.0)))
+
+
+def test_split_rgba_gives_numpy_s_bytes_for_flipped_views_and_plain_images():
+    from sim.render import split_rgba
+
+    raw = np.random.default_rng(3).integers(0, 256, (48, 64, 4), dtype=np.uint8)
+    for rgba in (raw[::-1], raw, raw[:, ::2]):
+        rgb, ids = split_rgba(rgba)
+        assert rgb.flags.c_contiguous and ids.dtype == np.uint16
+        assert np.array_equal(rgb, rgba[:, :, :3]) and np.array_equal(ids, rgba[:, :, 3])
+
+
+def test_materials_drawn_in_turn_by_two_renderers_keep_their_own_colours():
+    """The shared context's programs keep uniforms between draws; each draw still gets its own values."""
+    red, _ = _render(VisualPart("q", _quad(), (0.9, 0.1, 0.1), "human"))
+    blue, _ = _render(VisualPart("q", _quad(), (0.1, 0.1, 0.9), "human"))
+    red_again, _ = _render(VisualPart("q", _quad(), (0.9, 0.1, 0.1), "human"))
+    assert int(red[60, 80, 0]) - int(red[60, 80, 2]) > 80 and int(blue[60, 80, 2]) - int(blue[60, 80, 0]) > 80
+    assert np.array_equal(red, red_again)
