@@ -10,9 +10,11 @@ pointing; it reads ``info["bumped"]`` as its bumper):
    (empty at the start of an episode) recognises with confidence >= 0.45: answer that label.
    Nothing found: look again, turning to the detected person and stepping closer every other
    frame, for up to 8 frames;
-2. otherwise: plan an orbit around the object (:func:`sim.learning.plan_orbit`: the
-   other objects and the person are obstacles), drive the viewpoints with the env's discrete
-   (v, omega) levels, face the object at each, segment it (:func:`pointcog.objects.run`, the
+2. otherwise: plan an orbit around the object and follow it with the closed loop's geometry
+   (:mod:`sim.orbit`: :func:`sim.orbit.object_layout`, :func:`sim.orbit.plan_orbit` and the legs
+   of :class:`sim.orbit.OrbitFollower`, the other objects, the person, bumps and (when the policy
+   is given the room) the walls as obstacles), driving each leg with the env's discrete (v, omega)
+   levels; face the object at each viewpoint, segment it (:func:`pointcog.objects.run`, the
    candidate nearest the tracked position). After 4 views (the first frame's included), when 3
    are recognised as one class, answer that class; else drive on, learn the views as a new
    class and answer "new" (the env's labels count the "new" answers; memory class ids map to them).
@@ -40,24 +42,13 @@ from pointcog.recognition_eval import object_cloud
 from pointcog.types import Intrinsics, RGBDFrame
 from sim.envs.base import MOTION_LEVELS, STILL, frame_from_observation
 from sim.envs.point_and_learn import NEW, NO_ANSWER
-from sim.learning import LearningConfig, Obstacle, OrbitPlan, plan_orbit
-from sim.scene import ROBOT_RADIUS
-
-UP = np.array([0.0, 0.0, 1.0])
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+from sim.orbit import (UP, LearningConfig, Leg, OrbitFollower, RoomBounds, camera_pitch_deg, nearest_candidate,
+                       object_layout, plan_orbit, to_world, wrap)
 
 
 def _level(fraction: float) -> int:
     """Index of the motion level nearest ``fraction`` (clipped to [-1, 1])."""
     return int(np.argmin(np.abs(MOTION_LEVELS - float(np.clip(fraction, -1.0, 1.0)))))
-
-
-def _disc(w: np.ndarray) -> tuple[np.ndarray, float]:
-    cx = w[:, :2].mean(axis=0)
-    return cx, max(0.1, 1.3 * float(np.percentile(np.linalg.norm(w[:, :2] - cx, axis=1), 95)))
 
 
 @dataclass(frozen=True)
@@ -91,19 +82,20 @@ class BaselineConfig:
 
 @dataclass
 class _Orbit:
-    plan: OrbitPlan
-    waypoints: list[tuple[float, float, bool]]  # (x, y, capture a view here)
-    track: np.ndarray  # tracked object position (xy, odometry frame)
-    clouds: list[np.ndarray]
+    """The orbit in progress: the shared follower's legs, driven one discrete action at a time."""
+
+    follower: OrbitFollower
+    clouds: list[np.ndarray]  # the first frame's target, then one per view
     gate: float
-    k: int = 0
+    leg: Leg | None = None  # the leg being driven
+    at: int = 0  # index of the point of ``leg.path`` driven to
+    legs: int = 0  # legs done
+    replan: bool = False  # a bump: find a new path for the leg once backed off
     back_off: int = 0
     bumps: int = 0
     tries: int = 0
-    detours: int = 0
     last_v: float = 0.0
     verified: int | None = None  # a class most early views are recognised as
-    known: list[Obstacle] = field(default_factory=list)
 
 
 class PointAndLearnBaseline:
@@ -111,8 +103,9 @@ class PointAndLearnBaseline:
 
     def __init__(self, intrinsics: Intrinsics, config: BaselineConfig = BaselineConfig(), detector: Any = None,
                  pipeline: Pipeline | None = None, control_period: float = 0.5, v_max: float = 0.4,
-                 omega_max: float = 1.2, max_round_steps: int = 200) -> None:
-        self.intrinsics, self.config = intrinsics, config
+                 omega_max: float = 1.2, max_round_steps: int = 200, room: RoomBounds | None = None) -> None:
+        """``room``: the walls in the odometry frame, when the robot has that map (None: no walls known)."""
+        self.intrinsics, self.config, self.room = intrinsics, config, room
         pipeline = pipeline or Pipeline()
         if pipeline.detector is None:  # the pipeline's own detector path gives the hand and human boxes
             if detector is None:
@@ -184,32 +177,23 @@ class PointAndLearnBaseline:
         self._time("recognize", t0)
         if rec is not None and rec.found and rec.confidence >= cfg.accept_confidence:
             return self._answer_class(int(rec.class_id), f"recognised ({rec.confidence:.2f})")
-        # learning mode: plan the orbit
-        others = []
-        tc, tr = _disc(whole)
-        for c in per.objects.candidates:
-            if c is cand:
-                continue
-            w = np.asarray(c.points, np.float64) @ T[:3, :3].T + T[:3, 3]
-            cx, r = _disc(w)
-            if np.linalg.norm(cx - tc) > tr + r + 0.1:
-                others.append(Obstacle(float(cx[0]), float(cx[1]), r, "object"))
-        hc = human_center(frame, per.human_box) if per.human_box is not None else None
-        if hc is not None:
-            h = T[:3, :3] @ hc + T[:3, 3]
-            others.append(Obstacle(float(h[0]), float(h[1]), cfg.learning.person_radius, "person"))
-        obj_r = max(0.12, 1.15 * float(np.percentile(np.linalg.norm(whole[:, :2] - tc, axis=1), 95)))
-        obj_h = float(np.percentile(whole[:, 2], 99))
-        pitch = -math.degrees(math.asin(float(np.clip(T[2, 2], -1.0, 1.0))))  # camera z axis below the horizon
-        plan = plan_orbit(tc, obs["odometry"][:2], tuple(others), obj_r, obj_h, float(T[2, 3]), pitch,
-                          self.intrinsics.fov_deg[1], cfg.learning)
-        wps = [(plan.centre[0] + plan.radius * math.cos(a), plan.centre[1] + plan.radius * math.sin(a), False)
-               for a in plan.approach]
-        wps += [(*plan.waypoint(i), True) for i in range(len(plan.angles))]
-        self._orbit = _Orbit(plan, wps, tc.copy(), [whole.astype(np.float32)], max(cfg.gate, 1.5 * obj_r), known=list(others))
+        plan = self._plan(frame, per, obs["odometry"][:2])
+        gate = max(cfg.gate, cfg.learning.gate_factor * plan.object_radius)
+        self._orbit = _Orbit(OrbitFollower(plan, cfg.learning), [whole.astype(np.float32)], gate)
         self.log.append({"decision": "learn", "why": (rec.reason if rec is not None else "memory is empty"),
                          "orbit_radius": plan.radius, "arc_deg": plan.arc_deg, "viewpoints": len(plan.angles)})
         return self._drive(obs, False)
+
+    def _plan(self, frame: RGBDFrame, per: Any, robot_xy: np.ndarray) -> Any:
+        """The orbit around the perceived target (:func:`sim.orbit.plan_orbit`, the closed loop's planner)."""
+        T = frame.T_world_camera
+        cand = per.target_object
+        others = [to_world(c.points, T) for c in per.objects.candidates if c is not cand]
+        hc = human_center(frame, per.human_box) if per.human_box is not None else None
+        person = to_world(hc[None], T)[0, :2] if hc is not None else None
+        layout = object_layout(to_world(cand.points, T), others, person, self.config.learning)
+        return plan_orbit(layout.track, robot_xy, layout.obstacles, layout.radius, layout.height, float(T[2, 3]),
+                          camera_pitch_deg(T), self.intrinsics.fov_deg[1], self.config.learning, self.room)
 
     def _look_again(self, frame: RGBDFrame, human_box) -> np.ndarray:
         """Nothing found: every other try, turn to the person (when detected) or step closer, for a bigger hand."""
@@ -260,7 +244,7 @@ class PointAndLearnBaseline:
         if len(X) >= 1:
             cid = self.memory.learn(X if len(X) >= 2 else np.vstack([X, X]))
             self._label_of[int(cid)] = self._labels
-        self.log[-1].update(views=len(o.clouds), bumps=o.bumps, waypoints_done=o.k)
+        self.log[-1].update(views=len(o.clouds), bumps=o.bumps, waypoints_done=o.legs)
         self._orbit = None
         return self._answer_new()
 
@@ -268,46 +252,68 @@ class PointAndLearnBaseline:
         cfg, o = self.config, self._orbit
         assert o is not None
         x, y, yaw = (float(v) for v in obs["odometry"])
-        if bumped:  # something unseen right ahead (or behind): remember it, back off, try again
-            o.bumps += 1
-            o.tries += 1
-            ahead = 1.0 if o.last_v >= 0 else -1.0
-            o.known.append(Obstacle(x + ahead * (ROBOT_RADIUS + 0.15) * math.cos(yaw),
-                                    y + ahead * (ROBOT_RADIUS + 0.15) * math.sin(yaw), 0.15, "bump"))
-            o.back_off = 2
-            if o.tries > 2:
-                o.k, o.tries = o.k + 1, 0
+        if bumped:
+            self._bumped(o, x, y, yaw)
         if o.back_off:
             o.back_off -= 1
             return self._command(v=_level(-0.5 if o.last_v >= 0 else 0.5), reverse=True)
-        for _ in range(len(o.waypoints)):
-            if self._round_steps >= self.max_round_steps - cfg.step_reserve or o.k >= len(o.waypoints):
+        f = o.follower
+        for _ in range(4 * len(f.plan.angles) + len(f.plan.approach) + 8):
+            if self._round_steps >= self.max_round_steps - cfg.step_reserve:
                 return self._finish()
-            wx, wy, capture = o.waypoints[o.k]
-            if self._blocked(wx, wy, o):
-                o.k, o.tries = o.k + 1, 0
+            if o.leg is None:
+                o.leg, o.at, o.tries, o.replan = f.next_leg((x, y), len(o.clouds) - 1), 0, 0, False
+                if o.leg is None:
+                    return self._finish()
+            if o.replan:
+                self._replan(o, x, y)
                 continue
-            detour = self._detour(x, y, wx, wy, o)
-            if detour is not None and o.detours < 3:
-                o.waypoints.insert(o.k, (*detour, False))
-                o.detours += 1
-                continue
+            wx, wy = o.leg.path[o.at]
             dist = math.hypot(wx - x, wy - y)
             if dist > cfg.reach:
-                e = _wrap(math.atan2(wy - y, wx - x) - yaw)
-                w = _level(e / (self.omega_max * self.period))
-                if abs(e) > math.radians(cfg.turn_first_deg):
-                    return self._command(w=w)
-                return self._command(v=_level(dist / (self.v_max * self.period)), w=w)
-            if capture:
-                e = _wrap(math.atan2(o.track[1] - y, o.track[0] - x) - yaw)
+                return self._toward(wx - x, wy - y, yaw, dist)
+            if o.at < len(o.leg.path) - 1:
+                o.at += 1
+                continue
+            if o.leg.capture:
+                track = f.track
+                e = wrap(math.atan2(track[1] - y, track[0] - x) - yaw)
                 if abs(e) > math.radians(cfg.face_tol_deg):
                     return self._command(w=_level(e / (self.omega_max * self.period)))
-                self._capture(obs)
+                if not self._capture(obs):
+                    f.skip(o.leg)
                 if o.verified is not None:
-                    return self._answer_class(o.verified, f"{self.config.verify_votes}+ of {self.config.verify_views} views recognised")
-            o.k, o.tries, o.detours = o.k + 1, 0, 0
+                    return self._answer_class(o.verified, f"{cfg.verify_votes}+ of {cfg.verify_views} views recognised")
+            o.leg, o.legs = None, o.legs + 1
         return self._finish()
+
+    def _bumped(self, o: _Orbit, x: float, y: float, yaw: float) -> None:
+        """Something unseen right ahead (or behind): remember it, back off, then find a new path; the third
+        bump on one leg gives it up."""
+        o.bumps += 1
+        o.tries += 1
+        o.follower.bumped(x, y, yaw, 1.0 if o.last_v >= 0 else -1.0)
+        o.back_off = 2
+        if o.leg is not None and o.tries > 2:
+            o.follower.skip(o.leg)
+            o.leg, o.legs = None, o.legs + 1
+        else:
+            o.replan = o.leg is not None and o.leg.capture
+
+    def _replan(self, o: _Orbit, x: float, y: float) -> None:
+        """A new path from here to the leg's viewpoint past the obstacles known now (none: the leg is dropped)."""
+        assert o.leg is not None
+        o.replan = False
+        path = o.follower.reroute(o.leg.index, (x, y))
+        o.leg, o.at = (None, 0) if path is None else (Leg(o.leg.index, path, True), 0)
+
+    def _toward(self, dx: float, dy: float, yaw: float, dist: float) -> np.ndarray:
+        """The discrete command toward a point ``dist`` away: turn first when it lies far off the heading."""
+        e = wrap(math.atan2(dy, dx) - yaw)
+        w = _level(e / (self.omega_max * self.period))
+        if abs(e) > math.radians(self.config.turn_first_deg):
+            return self._command(w=w)
+        return self._command(v=_level(dist / (self.v_max * self.period)), w=w)
 
     def _command(self, v: int = STILL, w: int = STILL, reverse: bool = False) -> np.ndarray:
         o = self._orbit
@@ -315,39 +321,9 @@ class PointAndLearnBaseline:
             o.last_v = float(MOTION_LEVELS[v])
         return self._action(v, w)
 
-    @staticmethod
-    def _clearance(ob: Obstacle) -> float:
-        return ROBOT_RADIUS + ob.radius + 0.08
-
-    def _blocked(self, wx: float, wy: float, o: "_Orbit") -> bool:
-        return any(math.hypot(wx - ob.x, wy - ob.y) < self._clearance(ob) for ob in o.known)
-
-    def _detour(self, x: float, y: float, wx: float, wy: float, o: "_Orbit") -> tuple[float, float] | None:
-        """A point beside the first obstacle that the straight path to (wx, wy) would touch, or None."""
-        a, b = np.array([x, y]), np.array([wx, wy])
-        ab = b - a
-        L2 = float(ab @ ab)
-        if L2 < 1e-9:
-            return None
-        hits = []
-        for ob in o.known + [Obstacle(float(o.track[0]), float(o.track[1]), o.plan.object_radius, "target")]:
-            c = np.array([ob.x, ob.y])
-            t = float(np.clip((c - a) @ ab / L2, 0.0, 1.0))
-            q = a + t * ab
-            if np.linalg.norm(c - q) < self._clearance(ob) - 0.02 and np.linalg.norm(c - a) > self._clearance(ob) - 0.02:
-                hits.append((t, ob, q, c))
-        if not hits:
-            return None
-        t, ob, q, c = min(hits, key=lambda h: h[0])
-        n = q - c
-        if np.linalg.norm(n) < 1e-6:
-            n = np.array([-ab[1], ab[0]])
-        n = n / np.linalg.norm(n)
-        p = c + n * (self._clearance(ob) + 0.15)
-        return float(p[0]), float(p[1])
-
-    def _capture(self, obs: dict[str, np.ndarray]) -> None:
-        """Segment the object from here and keep its cloud (the candidate nearest the tracked position)."""
+    def _capture(self, obs: dict[str, np.ndarray]) -> bool:
+        """Segment the object from here and keep its cloud (the candidate nearest the tracked position,
+        within the gate); the other candidates become obstacles. False when the view missed it."""
         o = self._orbit
         assert o is not None
         frame = self._frame(obs)
@@ -357,28 +333,21 @@ class PointAndLearnBaseline:
         objs = objects_stage.run(frame, self.pipeline.config.objects)
         self._time("view", t0)
         if not objs.found or not objs.candidates:
-            return
+            return False
         T = frame.T_world_camera
-        best, best_d = None, math.inf
-        for k, c in enumerate(objs.candidates):
-            w = np.asarray(c.points, np.float64) @ T[:3, :3].T + T[:3, 3]
-            dd = float(np.linalg.norm(w[:, :2].mean(axis=0) - o.track))
-            if dd < best_d:
-                best, best_d = k, dd
-        for k, c in enumerate(objs.candidates):  # obstacles seen from here (new ones only)
-            if k == best and best_d <= o.gate:
-                continue
-            cx, r = _disc(np.asarray(c.points, np.float64) @ T[:3, :3].T + T[:3, 3])
-            if np.linalg.norm(cx - o.track) > o.plan.object_radius + r + 0.1 and \
-                    all(math.hypot(cx[0] - ob.x, cx[1] - ob.y) > max(0.3, ob.radius) for ob in o.known):
-                o.known.append(Obstacle(float(cx[0]), float(cx[1]), r, "object"))
-        if best is None or best_d > o.gate:
-            return
+        clouds = [to_world(c.points, T) for c in objs.candidates]
+        best, best_d = nearest_candidate(clouds, o.follower.track)
+        if best is not None and best_d > o.gate:
+            best = None
+        o.follower.saw(clouds, best)
+        if best is None:
+            return False
         cloud = object_cloud(objs.candidates, best, T)
         o.clouds.append(cloud.astype(np.float32))
+        o.follower.chose(cloud[:, :2].mean(axis=0))
         if self.memory.n_classes and len(o.clouds) == self.config.verify_views:
             o.verified = self._verify()
-        o.track = 0.7 * o.track + 0.3 * cloud[:, :2].mean(axis=0)
+        return True
 
 
 class PointingDirectionBaseline:

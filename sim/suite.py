@@ -35,7 +35,7 @@ KNOWN: tuple[str, ...] = CLASSES[:10]
 UNKNOWN: tuple[str, ...] = CLASSES[10:]
 ROLES = ("learn", "recognise", "cross", "unknown")
 COLLECT_VERSION = 4
-LEARN_VERSION = 10  # bump when sim.learning changes what an orbit collects
+LEARN_VERSION = 11  # bump when sim.learning changes what an orbit collects
 
 
 @dataclass(frozen=True)

@@ -11,8 +11,11 @@ import numpy as np
 import pytest
 
 from pointcog.memory import ObjectsMemory
+from pointcog.pipeline import Pipeline
 from sim.learning import (LearningConfig, Obstacle, angular_coverage_deg, learn_by_orbit, plan_orbit,
                           recognition_episode)
+from sim.orbit import RoomBounds, clear_path, route
+from sim.scene import ROBOT_RADIUS
 from sim.simulation import Simulation
 from sim.suite import Instance, make_scene
 
@@ -109,3 +112,52 @@ def test_eval_recognition_on_a_tiny_saved_suite(tmp_path, capsys):
     assert r["tables"]["4.3"]["Overall"]["n"] == 3 and r["validation_acc"] >= 0.9
     assert (tmp_path / "out" / "memory_tree_one-leaf_dsa.png").stat().st_size > 1000
     assert main(args) == 0  # second run from the cache
+
+
+def _inside(plan, room, margin):
+    return all(room.inside(np.array(plan.waypoint(i)), margin - 1e-3) for i in range(len(plan.angles)))
+
+
+def test_plan_keeps_every_viewpoint_inside_the_room_near_a_wall():
+    """An object 0.8 m from the east wall (x = 5): the free arc is the circle's part at least the robot's
+    radius plus the clearance from the wall, cos(a) <= (5 - margin - 4.2) / R, and nothing lies beyond it."""
+    cfg = LearningConfig(n_views=18)
+    room = RoomBounds.from_size((10.0, 10.0))
+    margin = ROBOT_RADIUS + cfg.clearance
+    plan = plan_orbit((4.2, 0.0), (3.0, 0.0), (), 0.25, 0.6, 0.5, 0.0, 44.3, cfg, room)
+    assert plan.room == room and len(plan.angles) == 18
+    assert _inside(plan, room, margin)
+    assert max(plan.waypoint(i)[0] for i in range(18)) <= 5.0 - margin + 1e-3
+    expect = 360.0 - 2.0 * math.degrees(math.acos((5.0 - margin - 4.2) / plan.radius))
+    assert plan.arc_deg == pytest.approx(expect, abs=4.0)  # the 2-degree sampling of the circle
+    # reachable: the robot drives from one viewpoint to the next along the arc inside the room
+    for i in range(17):
+        assert clear_path(plan.waypoint(i), plan.waypoint(i + 1), (), np.array(plan.centre), 0.25, cfg, room)
+    assert all(room.inside(np.array(plan.point(a)), margin - 1e-3) for a in plan.approach)
+    # without the room the same orbit would run through the wall
+    free = plan_orbit((4.2, 0.0), (3.0, 0.0), (), 0.25, 0.6, 0.5, 0.0, 44.3, cfg)
+    assert free.arc_deg == 360.0 and not _inside(free, room, margin)
+
+
+def test_close_scene_orbit_stays_in_the_room():
+    """scenes/close.yaml (the target out of view): every candidate is a fragment of the east wall; an
+    orbit about any of them keeps to the room's side of the wall, and its first viewpoint is reachable."""
+    from pathlib import Path
+
+    from sim.learning import perceive, plan
+    from sim.scene import load_scene
+
+    cfg = LearningConfig()
+    scene = load_scene(Path(__file__).resolve().parents[2] / "scenes" / "close.yaml")
+    room = RoomBounds.from_size(scene.room.size)
+    with Simulation(scene) as sim:
+        sf = sim.render(0)
+        per = perceive(Pipeline(), sf, "truth")
+        assert per.target_object is None and "no object near the pointing ray" in per.reason
+        assert len(per.objects.candidates) >= 3
+        for k in range(len(per.objects.candidates)):
+            p = plan(sim, sf, per, cfg, target=k)
+            assert p.centre[0] > 4.5 and p.room == room  # at the wall
+            assert p.angles and p.arc_deg <= 180.0 and _inside(p, room, ROBOT_RADIUS + cfg.clearance), (k, p.arc_deg)
+            path = route(sim.robot.odometry[:2], p.angles[0], p.radius, p, p.obstacles, cfg)
+            assert path is not None and all(room.inside(np.array(q), ROBOT_RADIUS) for q in path)
