@@ -54,13 +54,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike
 
 from pointcog.stage import StageResult, Stopwatch
-from pointcog.types import INSTANCE_IDS
+from pointcog.types import INSTANCE_IDS, RGBDFrame
+
+if TYPE_CHECKING:
+    from pointcog.models import OnnxSession
 
 Box = tuple[float, float, float, float]
 CLASSES = ("hand", "human")
@@ -152,7 +156,10 @@ class Detections(StageResult):
     def best(self, cls: str) -> Box | None:
         """The highest-scoring box of ``cls`` ("hand" or "human"), or None."""
         boxes, _ = self.of(cls)
-        return None if len(boxes) == 0 else tuple(float(v) for v in boxes[0])  # type: ignore[return-value]
+        if len(boxes) == 0:
+            return None
+        x0, y0, x1, y1 = (float(v) for v in boxes[0])
+        return x0, y0, x1, y1
 
     def best_score(self, cls: str) -> float:
         _, scores = self.of(cls)
@@ -263,13 +270,13 @@ def refine_outputs(out: np.ndarray, n: int, flip: bool) -> tuple[np.ndarray, np.
     return 1.0 / (1.0 + np.exp(-logit)), d
 
 
-def input_side(session: object, default: int) -> int:
+def input_side(session: OnnxSession, default: int) -> int:
     """Side of a net's square input as its ONNX file declares it (``default`` when the file leaves it open)."""
-    side = session.get_inputs()[0].shape[-1]  # type: ignore[attr-defined]
+    side = session.get_inputs()[0].shape[-1]
     return int(side) if isinstance(side, int) and side > 0 else default
 
 
-def refine_boxes(session: object, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, weight: float, box_gain: float,
+def refine_boxes(session: OnnxSession, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, weight: float, box_gain: float,
                  scale: float, min_side: float, passes: int = 1, step: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
     """A refiner net on candidate boxes (n,4): each box's square (``scale`` x its longer side, at least
     ``min_side``, resampled to the net's input side) and its mirror image in one batch; boxes moved by
@@ -279,13 +286,13 @@ def refine_boxes(session: object, rgb: np.ndarray, boxes: np.ndarray, scores: np
     them ``step`` x its own deltas (iterative regression: a box that was far off is seen centred the second
     time); the score keeps the first pass's P, the one the weight was chosen for."""
     size = input_side(session, REFINE_INPUT)
-    name = session.get_inputs()[0].name  # type: ignore[attr-defined]
+    name = session.get_inputs()[0].name
 
     def look(b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """P and the edge deltas in frame pixels for boxes ``b``, from the squares cut around them."""
         sq = np.array([refine_square(tuple(x), scale, min_side) for x in b], np.float64).reshape(-1, 3)
         batch = mirrored_batch([warp_crop(rgb, x0, y0, side, size=size) for x0, y0, side in sq], True)
-        p, d = refine_outputs(session.run(None, {name: batch})[0], len(b), True)  # type: ignore[attr-defined]
+        p, d = refine_outputs(session.run(None, {name: batch})[0], len(b), True)
         return p, d * sq[:, 2:3]
 
     p, d = look(np.asarray(boxes, np.float64))
@@ -421,15 +428,15 @@ def frame_problem(rgb: object) -> str:
 class Detector:
     """The two ONNX nets with their sessions (created once). ``Detector.load()`` reads the shipped models."""
 
-    def __init__(self, human_session: object, hand_session: object, config: DetectorConfig = DetectorConfig(),
-                 refine_session: object | None = None, human_refine_session: object | None = None) -> None:
+    def __init__(self, human_session: OnnxSession, hand_session: OnnxSession, config: DetectorConfig = DetectorConfig(),
+                 refine_session: OnnxSession | None = None, human_refine_session: OnnxSession | None = None) -> None:
         self.human = human_session
         self.hand = hand_session
         self.refine = refine_session
         self.human_refine = human_refine_session
         self.config = config
-        self._human_in = human_session.get_inputs()[0].name  # type: ignore[attr-defined]
-        self._hand_in = hand_session.get_inputs()[0].name  # type: ignore[attr-defined]
+        self._human_in = human_session.get_inputs()[0].name
+        self._hand_in = hand_session.get_inputs()[0].name
         #: side of the hand net's square input: the crop resolution it was trained for
         self.hand_size = input_side(hand_session, HAND_INPUT)
 
@@ -476,7 +483,7 @@ class Detector:
             H, W = rgb.shape[:2]
             scale = W / HUMAN_INPUT[0]
             x = mirrored_batch([human_canvas(rgb)], cfg.flip_human)
-            out = self.human.run(None, {self._human_in: x})[0]  # type: ignore[attr-defined]
+            out = self.human.run(None, {self._human_in: x})[0]
             out = flip_average(out, 1)[0] if cfg.flip_human else out[0]
             two_stage_humans = self.human_refine is not None and cfg.human_refine_weight > 0
             k = max(cfg.max_humans, cfg.human_candidates) if two_stage_humans else cfg.max_humans
@@ -487,7 +494,7 @@ class Detector:
             hb, hs = hb[: cfg.max_humans], hs[: cfg.max_humans]
             squares = [crop_square(tuple(b), W, H) for b in hb] or [whole_frame_square(W, H)]
             batch = mirrored_batch([warp_crop(rgb, *sq, size=self.hand_size) for sq in squares], cfg.flip_hand)
-            hand_out = self.hand.run(None, {self._hand_in: batch})[0]  # type: ignore[attr-defined]
+            hand_out = self.hand.run(None, {self._hand_in: batch})[0]
             if cfg.flip_hand:
                 hand_out = flip_average(hand_out, len(squares))
             crop_human = hs.copy() if len(hb) else np.ones(1, np.float32)  # the human score behind each crop
@@ -521,15 +528,15 @@ class Detector:
     __call__ = run
 
 
-def run(frame: object, detector: Detector | None = None) -> Detections:
+def run(frame: RGBDFrame | np.ndarray, detector: Detector | None = None) -> Detections:
     """Detect on an RGBDFrame (or an RGB array) with ``detector`` (default: the shipped models, loaded once)."""
     global _DEFAULT
-    rgb = getattr(frame, "rgb", frame)
+    rgb = frame.rgb if isinstance(frame, RGBDFrame) else frame
     if detector is None:
         if _DEFAULT is None:
             _DEFAULT = Detector.load()
         detector = _DEFAULT
-    return detector.run(rgb)  # type: ignore[arg-type]
+    return detector.run(rgb)
 
 
 _DEFAULT: Detector | None = None

@@ -22,12 +22,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
 
 from pointcog.types import Intrinsics
+
+if TYPE_CHECKING:
+    from pointcog.models import OnnxSession
 
 CROP = 64
 FINE_M = 0.32
@@ -155,7 +158,7 @@ def fuse(mu_net: np.ndarray, kappa_net: float, mu_geo: np.ndarray | None, kappa_
 class DirectionNet:
     """The ONNX direction net with its session and calibration; ``DirectionNet.load()`` reads the shipped one."""
 
-    def __init__(self, session: Any, calibration: dict[str, Any] | None = None) -> None:
+    def __init__(self, session: OnnxSession, calibration: dict[str, Any] | None = None) -> None:
         self.session = session
         self.calibration = dict(calibration or {})
         self._in = session.get_inputs()[0].name

@@ -13,11 +13,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pointcog.detect import mirrored_batch, warp_crop
 from pointcog.stage import StageResult, Stopwatch
+
+if TYPE_CHECKING:
+    from pointcog.models import OnnxSession
 
 Box = tuple[float, float, float, float]
 INPUT = 64
@@ -65,11 +69,11 @@ def _box_problem(rgb: object, hand_box: object) -> str:
 class GestureClassifier:
     """The ONNX classifier with its session (created once); ``GestureClassifier.load()`` reads the shipped model."""
 
-    def __init__(self, session: object, threshold: float = 0.5, flip: bool = True) -> None:
+    def __init__(self, session: OnnxSession, threshold: float = 0.5, flip: bool = True) -> None:
         self.session = session
         self.threshold = float(threshold)
         self.flip = bool(flip)  # average P(pointing) over the crop and its mirror image (training used both)
-        self._in = session.get_inputs()[0].name  # type: ignore[attr-defined]
+        self._in = session.get_inputs()[0].name
 
     @classmethod
     def load(cls, models_dir: str | Path | None = None, threads: int = 1, threshold: float = 0.5,
@@ -83,7 +87,7 @@ class GestureClassifier:
         if not boxes:
             return np.zeros((0,), np.float32)
         batch = mirrored_batch([hand_crop(rgb, b) for b in boxes], self.flip)
-        p = self.session.run(None, {self._in: batch})[0].reshape(-1)  # type: ignore[attr-defined]
+        p = self.session.run(None, {self._in: batch})[0].reshape(-1)
         return (p[: len(boxes)] + p[len(boxes):]) / 2 if self.flip else p
 
     def run(self, frame: object, hand_box: Box | None) -> GestureResult:

@@ -13,8 +13,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
+
+import numpy as np
 from pointcog.data import sha256_file
 from pointcog.resources import asset_path
 
@@ -93,7 +96,25 @@ def listed(name: str, path: str | Path | None = None) -> bool:
         return False
 
 
-def session(name: str, path: str | Path | None = None, threads: int = 1) -> Any:
+class OnnxInput(Protocol):
+    """One input of an ONNX session: its name and declared shape (a dimension left open is a name or None)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def shape(self) -> Sequence[int | str | None]: ...
+
+
+class OnnxSession(Protocol):
+    """What the stages use of an ``onnxruntime.InferenceSession`` (onnxruntime ships no type information)."""
+
+    def get_inputs(self) -> Sequence[OnnxInput]: ...
+
+    def run(self, output_names: list[str] | None, input_feed: dict[str, np.ndarray]) -> list[np.ndarray]: ...
+
+
+def session(name: str, path: str | Path | None = None, threads: int = 1) -> OnnxSession:
     """An onnxruntime CPU session for model ``name`` (checked first), with ``threads`` intra-op threads."""
     import onnxruntime as ort
 
@@ -135,4 +156,5 @@ def update_manifest(path: str | Path, updates: dict[str, Any]) -> Path:
     return p
 
 
-__all__ = ["MANIFEST", "MODELS", "ModelError", "check", "listed", "entry", "load_manifest", "models_dir", "session", "update_manifest"]
+__all__ = ["MANIFEST", "MODELS", "ModelError", "check", "listed", "entry", "load_manifest", "models_dir", "OnnxInput",
+           "OnnxSession", "session", "update_manifest"]

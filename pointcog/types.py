@@ -151,7 +151,8 @@ class RGBDFrame:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return self.depth.shape  # type: ignore[return-value]
+        h, w = self.depth.shape  # (H,W): checked on construction
+        return h, w
 
 
 @dataclass(frozen=True)
