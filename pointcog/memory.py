@@ -148,6 +148,20 @@ def _features(X: np.ndarray, transform: str) -> np.ndarray:
     return X
 
 
+def spread(X: np.ndarray, mean: np.ndarray) -> np.ndarray:
+    """Per-feature standard deviations of the rows ``X`` for standardising, none of them (numerically) zero.
+
+    A feature that never varied among the stored views (a pair-distance or height bin past every learned
+    object's size) would otherwise be divided by 1e-9: one descriptor with a value there (a larger object,
+    a stray point) lay 1e8-1e9 away from every class, whatever its other features said. Such a feature
+    gets the median spread of the features that did vary instead: a value there counts like a typical
+    feature's change, still far for an object outside the learned sizes."""
+    std = X.std(axis=0)
+    flat = std <= 1e-9 + 1e-6 * np.abs(mean)
+    typical = float(np.median(std[~flat])) if (~flat).any() else 1.0
+    return np.where(flat, max(typical, 1e-9), std)
+
+
 class _Node:
     """A trained inner node: node-local standardisation + a binary nu-SVM."""
 
@@ -155,7 +169,7 @@ class _Node:
         X = np.vstack([Xa, Xb])
         y = np.r_[np.zeros(len(Xa), int), np.ones(len(Xb), int)]
         self.mean = X.mean(axis=0)
-        self.std = np.maximum(X.std(axis=0), 1e-9 + 1e-6 * np.abs(self.mean))
+        self.std = spread(X, self.mean)
         Z = (X - self.mean) / self.std
         nu = min(nu, 0.9 * 2 * min(len(Xa), len(Xb)) / len(X))  # nu-SVM feasibility bound
         self.platt = True
@@ -288,7 +302,7 @@ class ObjectsMemory:
     def _refresh_stats(self) -> None:
         F = _features(np.vstack(list(self._views.values())), self.config.transform)
         self._mean = F.mean(axis=0)
-        self._std = np.maximum(F.std(axis=0), 1e-9 + 1e-6 * np.abs(self._mean))
+        self._std = spread(F, self._mean)
         self._calibrate()
 
     def _standard(self, X: np.ndarray) -> np.ndarray:

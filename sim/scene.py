@@ -402,6 +402,13 @@ class _Reader:
         return tuple(out)
 
 
+def _distractor_classes() -> tuple[str, ...]:
+    """The clutter classes (sim.distractors): placed in scenes, never pointed at or learned."""
+    from sim import objects
+
+    return objects.DISTRACTORS
+
+
 def _known_classes() -> tuple[tuple[str, ...], Any, Any]:
     from sim import objects
 
@@ -572,6 +579,10 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     target = r.choice(hm, "target", "human", None, default=None)
     if target is not None and target not in seen_ids:
         r.fail("human.target", f"no object with id {_show(target)} (ids: {_show(sorted(seen_ids))[1:-1] or 'none'})")
+    distractor = next((o.class_name for o in objects if o.id == target and o.class_name in _distractor_classes()), None)
+    if target is not None and distractor is not None:
+        r.fail("human.target", f"{_show(target)} is a distractor ({distractor}): distractors are clutter that is never "
+                               "pointed at or learned; point at an object of a learnable class")
     if gesture in POINTING_GESTURES and target is None and hm_raw is not None:
         r.fail("human.target", f"is required for the pointing gesture {_show(gesture)}")
     human = HumanSpec(

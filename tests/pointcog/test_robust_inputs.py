@@ -232,3 +232,64 @@ def test_a_copied_dataset_with_a_fifo_frame_fails_verify_cleanly(tmp_path):
     assert not report.ok
     assert "not a regular file (a FIFO)" in problems["rgb/000000.png"]
     assert "not a regular file (a character device)" in problems["depth/000000.png"]
+
+
+# --------------------------------------------------------------------------- absurd recognition distances
+def _box_cloud(rng: np.random.Generator, size: tuple[float, float, float], n: int = 600) -> np.ndarray:
+    """Seeded points on the sides and top of an axis-aligned box standing on the floor, 3 mm noise."""
+    sx, sy, sz = size
+    u = rng.random((n, 3))
+    side = rng.integers(0, 5, n)
+    p = np.c_[(u[:, 0] - 0.5) * sx, (u[:, 1] - 0.5) * sy, u[:, 2] * sz]
+    p[side == 0, 0], p[side == 1, 0] = -sx / 2, sx / 2
+    p[side == 2, 1], p[side == 3, 1] = -sy / 2, sy / 2
+    p[side == 4, 2] = sz
+    return p + rng.normal(0.0, 0.003, p.shape)
+
+
+@pytest.fixture(scope="module")
+def box_memory():
+    """A memory of two small box classes learned from real dsa+d2 descriptors (108 values)."""
+    from pointcog import descriptor
+
+    cfg = descriptor.DescriptorConfig(method="dsa+d2")
+    up = np.array([0.0, 0.0, 1.0])
+    rng = np.random.default_rng(7)
+
+    def describe(points: np.ndarray) -> np.ndarray:
+        return descriptor.run(points, cfg, up=up).vector
+
+    m = ObjectsMemory(MemoryConfig.ours())
+    m.learn(np.array([describe(_box_cloud(rng, (0.3, 0.3, 0.45))) for _ in range(12)]), "tall box")
+    m.learn(np.array([describe(_box_cloud(rng, (0.4, 0.25, 0.2))) for _ in range(12)]), "flat box")
+    return m, describe, rng
+
+
+def _distance(reason: str) -> float:
+    return float(reason.split("distance ")[1].split(" ")[0])
+
+
+def test_a_feature_no_stored_view_varied_in_does_not_give_absurd_distances(box_memory):
+    """A larger object has pair distances and heights in bins every learned view left empty; with those
+    features divided by 1e-9 it lay ~1e9 away (a recognition line once printed 679337912.97 against a
+    threshold of 28.76). Now it is novel at a distance of the order of the thresholds."""
+    m, describe, rng = box_memory
+    big = describe(_box_cloud(rng, (0.5, 0.5, 1.4)))
+    r = m.recognize(big)
+    assert not r.found and "novel" in r.reason
+    assert 30.0 < _distance(r.reason) < 2000.0, r.reason
+
+
+def test_one_pair_in_a_bin_no_stored_view_had_does_not_make_a_known_object_novel(box_memory):
+    """A new view of the tall box with one of its 4000 d2 pairs moved to a far distance bin that every stored
+    view left empty (a stray point's pair): that share alone once put the box ~1.6e7 away, novel."""
+    m, describe, rng = box_memory
+    view = describe(_box_cloud(rng, (0.3, 0.3, 0.45)))
+    assert m.recognize(view).name == "tall box"
+    stored = np.vstack([m._views[c] for c in m._views])
+    far_bin = 64 + 24  # pairs 1.2-1.25 m apart: beyond both boxes
+    assert not stored[:, far_bin].any()
+    view[far_bin] += 1 / 4000
+    view[far_bin - 20] -= 1 / 4000
+    r = m.recognize(view)
+    assert r.found and r.name == "tall box", r.reason

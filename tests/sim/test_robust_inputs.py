@@ -446,3 +446,29 @@ def test_a_tagged_value_yaml_cannot_build_is_a_scene_error(text):
     """Explicit YAML tags on values they cannot build (found by the property test) are scene errors."""
     with pytest.raises(SceneError, match="tagged value cannot be read"):
         loads_scene(text)
+
+
+def test_a_distractor_named_as_the_pointing_target_is_refused():
+    """Distractors are clutter, never pointed at or learned; a scene that named one as the target was accepted."""
+    from sim.objects import DISTRACTORS
+
+    assert "target: can" in GOOD
+    text = GOOD + f"  - {{id: clutter, class: {DISTRACTORS[0]}, x: 2.5, y: 1.5}}\n"
+    with pytest.raises(SceneError, match=rf"human.target: 'clutter' is a distractor \({DISTRACTORS[0]}\)"):
+        loads_scene(text.replace("target: can", "target: clutter"))
+    assert loads_scene(text).human.target == "can"  # clutter beside the target is fine
+
+
+def test_close_scene_with_its_target_out_of_view_answers_no_target(tmp_path):
+    """scenes/close.yaml points at a box the robot cannot see: once a wall fragment 76.7 deg off the ray was
+    chosen and learned; the robot now answers no-target and learns nothing. The gesture is taken as given
+    (``gesture=False``): this checks the target stage's answer, not the gesture classifier's."""
+    from sim.episode import RunConfig, run_session
+
+    scene = Path(__file__).resolve().parents[2] / "scenes" / "close.yaml"
+    summary = run_session(scene, tmp_path, RunConfig(boxes="truth", gesture=False), log=lambda m: None)
+    record = json.loads((tmp_path / "episodes" / "001.json").read_text())
+    assert record["truth"]["objects"][0]["visible_pixels"] == 0 and record["truth"]["target_id"] == "box"
+    assert record["decision"]["answer"] == "no-target" and record["checks"]["episode_correct"] is True
+    assert "no object near the pointing ray" in record["stages"]["reason"]
+    assert summary["memory"]["classes"] == []
