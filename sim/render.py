@@ -433,6 +433,7 @@ def _offscreen(width: int, height: int):  # -> pyrender.OffscreenRenderer
             offscreen._renderer._read_main_framebuffer = types.MethodType(_read_single_sample_framebuffer, offscreen._renderer)
             _install_shadow_cache(offscreen._renderer)
             _install_culling(offscreen._renderer)
+            _install_light_order(offscreen._renderer)
             _OFFSCREEN[key] = offscreen
         except Exception as exc:  # ImportError, EGL errors, GL errors
             raise RendererError(f"could not start an offscreen EGL renderer ({type(exc).__name__}: {exc}); {EGL_HINT}") from exc
@@ -458,6 +459,29 @@ def _box_corners(mesh) -> np.ndarray:  # noqa: ANN001  (a pyrender.Mesh)
         return np.zeros((8, 4))
     lo, hi = positions.min(axis=0), positions.max(axis=0)
     return np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+
+
+class _NamedLightOrder:
+    """A pyrender scene whose ``light_nodes`` come in name order (pyrender's is a set's, which changes from
+    run to run: with two lamps of one kind their shader slots, and so the order of the float sums, and
+    so a few pixels' last bit, changed between processes)."""
+
+    def __init__(self, scene) -> None:  # noqa: ANN001
+        self._scene = scene
+        self.light_nodes = sorted(scene.light_nodes, key=lambda n: n.name or "")
+
+    def __getattr__(self, name: str):  # noqa: ANN204
+        return getattr(self._scene, name)
+
+
+def _install_light_order(inner) -> None:  # noqa: ANN001  (a pyrender.Renderer)
+    """Bind the lights to their shader slots in name order (see :class:`_NamedLightOrder`)."""
+    original = inner._bind_lighting
+
+    def bind_lighting(scene, program, node, flags):  # noqa: ANN001, ANN202
+        return original(_NamedLightOrder(scene), program, node, flags)
+
+    inner._bind_lighting = bind_lighting
 
 
 def _install_culling(inner) -> None:  # noqa: ANN001  (a pyrender.Renderer)
@@ -705,7 +729,7 @@ class Renderer:
         self._camera_node = self.scene.add(self._camera, pose=np.eye(4))
         sun = pyrender.DirectionalLight(color=kelvin_rgb(lighting.sun_kelvin), intensity=float(lighting.sun_intensity))
         self._sun, self._sun_pose = sun, lighting.sun_pose()
-        self.scene.add(sun, pose=self._sun_pose)
+        self.scene.add(sun, name="sun", pose=self._sun_pose)
         self.shadows = bool(lighting.shadows)
         if self.shadows:
             sun._generate_shadow_texture(SHADOW_MAP_SIZE)
@@ -713,7 +737,7 @@ class Renderer:
         self._caster_version = 0
         self._shadow_token: tuple[int, int] | None = None
         self._lights: dict[str, tuple[object, np.ndarray]] = {}
-        self._defines: dict[str, int] = {}  # extra shader defines: the lamps' counts
+        self._defines: dict[str, int] = {"POINTCOG_SUNS": 1}  # extra shader defines: the lights' counts
         self._looks: dict[str, tuple[np.ndarray | None, np.ndarray | None, tuple[float, float] | None]] = {}
         self._nodes: dict[str, object] = {}
         self._parts: dict[str, tuple[VisualPart, int]] = {}
@@ -761,11 +785,13 @@ class Renderer:
         if key in self._lights:
             raise ValueError(f"a light with key {key!r} is already in the renderer")
         pose = np.asarray(pose, dtype=np.float64)
-        self.scene.add(light, pose=pose)
+        self.scene.add(light, name=f"light/{key}", pose=pose)
         self._lights[key] = (light, pose)
         spots = sum(isinstance(x, self._pyrender.SpotLight) for x, _ in self._lights.values())
         points = sum(isinstance(x, self._pyrender.PointLight) for x, _ in self._lights.values())
-        self._defines = {"POINTCOG_LAMPS": 1, "POINTCOG_POINT_LIGHTS": points, "POINTCOG_SPOT_LIGHTS": spots}
+        suns = 1 + sum(isinstance(x, self._pyrender.DirectionalLight) for x, _ in self._lights.values())
+        self._defines = {"POINTCOG_SUNS": suns, "POINTCOG_LAMPS": 1, "POINTCOG_POINT_LIGHTS": points,
+                         "POINTCOG_SPOT_LIGHTS": spots}
 
     def add_merged(self, key: str, items: list[tuple[VisualPart, int, np.ndarray]], pose: np.ndarray | None = None) -> None:
         """Upload rigidly attached parts as few meshes: one per (instance id, material).

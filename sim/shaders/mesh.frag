@@ -9,7 +9,9 @@
 // bytes): a base-colour texture (HAS_BASE_COLOR_TEX, rgb only), a solid-noise material variation
 // (TEXCOORD_1 without a texture: uv_1 = amplitude, cells per metre), a shadow map for the sun
 // (DIRECTIONAL_LIGHT_SHADOWS; one filtered depth compare), point and spot lights (POINTCOG_LAMPS, their counts
-// POINTCOG_POINT_LIGHTS and POINTCOG_SPOT_LIGHTS fixed at compile time: constant loops unroll).
+// POINTCOG_POINT_LIGHTS and POINTCOG_SPOT_LIGHTS fixed at compile time: constant loops unroll), and
+// the directional lights' count (POINTCOG_SUNS), whose loop then unrolls too (llvmpipe runs a loop over
+// a uniform count with per-lane masks: 40 % of the fragment cost with one sun).
 
 struct DirectionalLight {
     vec3 color;
@@ -141,7 +143,11 @@ void main()
     float ks = 0.04 + 0.5 * material.metallic_factor;
     vec3 diffuse = base.rgb * (1.0 - material.metallic_factor) * INV_PI;
     vec3 color = base.rgb * ambient_light;
+#ifdef POINTCOG_SUNS
+    for (int i = 0; i < POINTCOG_SUNS; i++) {  // the suns' count fixed at compile time: the loop unrolls
+#else
     for (int i = 0; i < n_directional_lights; i++) {
+#endif
         vec3 l = normalize(-directional_lights[i].direction);
         float nl = max(dot(n, l), 0.0);
         vec3 h = normalize(l + v);

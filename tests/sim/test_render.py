@@ -119,3 +119,38 @@ def test_materials_drawn_in_turn_by_two_renderers_keep_their_own_colours():
     red_again, _ = _render(VisualPart("q", _quad(), (0.9, 0.1, 0.1), "human"))
     assert int(red[60, 80, 0]) - int(red[60, 80, 2]) > 80 and int(blue[60, 80, 2]) - int(blue[60, 80, 0]) > 80
     assert np.array_equal(red, red_again)
+
+
+def test_lamps_take_their_shader_slots_in_name_order_whatever_the_set_order(monkeypatch: pytest.MonkeyPatch):
+    """pyrender keeps lights in a set; the slot a lamp gets (and so the order of the shader's sums) must not
+    follow the set's order, or two processes render a two-lamp room a few pixels apart."""
+    import pyrender
+
+    import sim.render
+    from sim.render import _NamedLightOrder
+
+    frames, slots = [], []
+
+    class Spy(_NamedLightOrder):  # records the order the lights are bound in, draw by draw
+        def __init__(self, scene) -> None:  # noqa: ANN001
+            super().__init__(scene)
+            slots[-1].append([n.name for n in self.light_nodes])
+
+    for reverse in (False, True):
+        r = Renderer(Intrinsics.kinect_v1(160, 120))
+        try:
+            r.add_part("quad", VisualPart("q", _quad(), (0.6, 0.5, 0.4), "floor"), 3)
+            for key, x, power in (("lamp0", 0.7, 0.37), ("lamp1", -0.4, 1.3)):
+                pose = np.eye(4)
+                pose[:3, 3] = (x, 0.1, 0.6)
+                r.add_light(key, pyrender.PointLight(color=np.array([1.0, 0.8, 0.6]), intensity=power), pose)
+            order = sorted(r.scene.light_nodes, key=lambda n: n.name, reverse=reverse)
+            with monkeypatch.context() as m:
+                m.setattr(pyrender.Scene, "light_nodes", property(lambda self: list(order)))
+                m.setattr(sim.render, "_NamedLightOrder", Spy)
+                slots.append([])
+                frames.append(r.render(np.eye(4))[0])
+        finally:
+            r.close()
+    assert slots[0] == slots[1] == [["light/lamp0", "light/lamp1", "sun"]]  # one draw, name order both times
+    assert np.array_equal(frames[0], frames[1])
