@@ -43,7 +43,7 @@ from pointcog import direction as direction_stage  # noqa: E402
 from pointcog import evaluation  # noqa: E402
 from pointcog import segment as segment_stage  # noqa: E402
 from pointcog.data import Dataset  # noqa: E402
-from pointcog.direction import DirectionConfig, ThesisReading  # noqa: E402
+from pointcog.direction import DirectionConfig, ThesisConfig, ThesisReading  # noqa: E402
 from pointcog.segment import OURS, THESIS, HandSegment  # noqa: E402
 from pointcog.types import BANDS, INSTANCE_IDS  # noqa: E402
 
@@ -64,11 +64,11 @@ class Row:
 
 
 def _reading(**kw: str) -> DirectionConfig:
-    return DirectionConfig(method="thesis", thesis=replace(ThesisReading(), **kw))
+    return DirectionConfig(method="thesis", thesis=ThesisConfig(reading=replace(ThesisReading(), **kw)))
 
 
 def _params(n1: int, s1: float, n2: int, s2: float) -> DirectionConfig:
-    return DirectionConfig(method="thesis", n1=n1, sigma1=s1, n2=n2, sigma2=s2)
+    return DirectionConfig(method="thesis", thesis=ThesisConfig(n1=n1, sigma1=s1, n2=n2, sigma2=s2))
 
 
 def rows(profiles: tuple[str, ...]) -> list[Row]:

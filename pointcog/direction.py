@@ -9,7 +9,7 @@ Methods (``DirectionConfig.method``):
   its distance is below delta_v1 / sigma1; the densest neighbourhood is H1. The same along v2
   inside H1 with N2, sigma2 gives H2, the pointing part; v_pd is the principal axis of H2, its
   end chosen by the thesis's human-centre rule (below). Where the text allows more than one
-  reading, :class:`ThesisReading` (``DirectionConfig.thesis``) switches it; the default is the
+  reading, :class:`ThesisReading` (``DirectionConfig.thesis.reading``) switches it; the default is the
   text's reading, and where the text is silent the one Figures 2.6-2.7 support
   (benchmarks/thesis_ablation.py measures every alternative).
 - ``"pca"``: the principal axis v0 of the whole hand segment.
@@ -19,54 +19,54 @@ Methods (``DirectionConfig.method``):
   8 cm finger, and its sign comes from the arm (the finger is the end away from the arm),
   not from the human centre. With fewer than ``min_arm_points`` arm points it falls back
   to ``"tip-line"``: an iteratively reweighted (Tukey) line through the points within
-  ``finger_length`` of the outermost points along the signed v0.
+  ``tip_line.length`` of the outermost points along the signed v0.
 - ``"finger"`` (ours): the index finger itself. The arm axis above gives the rough
   direction and the sign; the fingertip is the mean of the outermost ``tip_share`` of the hand
-  points along it. Every line from the tip through a hand point ``finger_min`` to
-  ``finger_search`` metres behind it (within ``finger_cone_deg`` of the arm axis, at most
-  ``finger_candidates`` of them) is scored by the hand points inside a cylinder of radius
-  ``finger_radius`` reaching ``finger_search`` behind the tip; the best line is refined by PCA
-  of its inliers (``finger_refine`` rounds). A finger is thin: over the first ``finger_check``
-  metres behind the tip, the ring from the radius out to ``finger_ring`` radii may hold at most
-  ``finger_max_ring`` times the points inside the cylinder (at least 5), and the finger may leave
-  the arm axis by at most ``finger_gate_deg`` (wrist deviation). When that fails and the arm is
-  weak (fewer than ``finger_other_end_arm`` points: often stray pixels just outside the box at
+  points along it. Every line from the tip through a hand point ``finger.search_min`` to
+  ``finger.search`` metres behind it (within ``finger.cone_deg`` of the arm axis, at most
+  ``finger.candidates`` of them) is scored by the hand points inside a cylinder of radius
+  ``finger.radius`` reaching ``finger.search`` behind the tip; the best line is refined by PCA
+  of its inliers (``finger.refine`` rounds). A finger is thin: over the first ``finger.check``
+  metres behind the tip, the ring from the radius out to ``finger.ring`` radii may hold at most
+  ``finger.max_ring`` times the points inside the cylinder (at least 5), and the finger may leave
+  the arm axis by at most ``finger.gate_deg`` (wrist deviation). When that fails and the arm is
+  weak (fewer than ``finger.other_end_arm`` points: often stray pixels just outside the box at
   the finger's end), a finger at the other end of the hand with a ring share of at most
-  ``finger_other_end`` is taken instead (the arm was at the wrong end; 0 turns this off).
+  ``finger.other_end`` is taken instead (the arm was at the wrong end; 0 turns this off).
   Otherwise (the finger hidden behind the fist or foreshortened, or missing from the depth) the
   arm axis is the answer (the far band mostly falls back to it).
 - ``"finger+"`` (ours, the best geometric one): ``"finger"`` plus the colour image where the depth shows no finger (the
   far band mostly: the finger is 2-3 px wide, its depth is noise or missing). Skin is the hand
-  segment's colour (chromaticity and log brightness within ``image_colour`` robust scales) in the
-  hand box grown by ``image_grow``, not more than ``image_depth_gate`` behind the hand, connected
+  segment's colour (chromaticity and log brightness within ``image.colour`` robust scales) in the
+  hand box grown by ``image.grow``, not more than ``image.depth_gate`` behind the hand, connected
   to the segment's pixels. The same tip-and-cylinder search as above runs on those pixels in 2D
   (lengths turned into pixels at the tip's depth), with the same thinness test
-  (``image_max_ring``); the arm axis is then turned into the plane through the camera centre and
+  (``image.max_ring``); the arm axis is then turned into the plane through the camera centre and
   the finger's image line (its component across that plane dropped), when that turns it by at most
-  ``image_gate_deg`` and the arm axis is not (nearly) along the line of sight
-  (``image_foreshortening``). The depth keeps the out-of-image-plane part (mid and close hands
+  ``image.gate_deg`` and the arm axis is not (nearly) along the line of sight
+  (``image.foreshortening``). The depth keeps the out-of-image-plane part (mid and close hands
   show the finger over the palm). When no thin finger shows either, the same turn uses the image line from the
-  skin's centroid to its tip (the mean of the outermost ``hand_line_share`` of the skin pixels along
-  the arm axis's image direction; at most ``hand_line_gate_deg``), the result averaged with the arm
-  axis, the hand line weighted 1 / (1 + (z / ``hand_line_depth``) ** ``hand_line_power``) at the
+  skin's centroid to its tip (the mean of the outermost ``plus.hand_line_share`` of the skin pixels along
+  the arm axis's image direction; at most ``plus.hand_line_gate_deg``), the result averaged with the arm
+  axis, the hand line weighted 1 / (1 + (z / ``plus.hand_line_depth``) ** ``plus.hand_line_power``) at the
   hand's depth z: a finger pointing largely along the line of sight is too short in the image for
   the thin-finger test but still pulls the hand's tip its way, and at range the tip is a few noisy
   pixels.
-  Also: the finger may leave the arm axis by up to ``plus_gate_deg`` (45: wrist deviation up to
+  Also: the finger may leave the arm axis by up to ``plus.gate_deg`` (45: wrist deviation up to
   20 deg each way plus the arm axis's own error, which aims at the hand's centroid); with a weak arm, both ends of the principal axis are tried for a thin finger too (a few
   stray arm pixels give an axis across the hand), and a depth finger found with a strong arm is
-  averaged with the arm axis, the finger's weight 1 / (1 + (z / ``finger_blend_depth``) **
-  ``finger_blend_power``) at the hand's depth z (the finger's depth noise grows as z^2, the arm
+  averaged with the arm axis, the finger's weight 1 / (1 + (z / ``plus.blend_depth``) **
+  ``plus.blend_power``) at the hand's depth z (the finger's depth noise grows as z^2, the arm
   axis's wrist-deviation error does not). A depth finger's direction (blended or not) is then turned
   into the plane of the colour image's thin finger line found from its tip, where there is one and the
-  turn is at most ``image_refine_gate_deg`` (the depth line mixes the finger's width and edge pixels
+  turn is at most ``image.refine_gate_deg`` (the depth line mixes the finger's width and edge pixels
   with its axis; the colour line is the finger's own; a larger gate lets a far hand's noisy colour line
   pull the answer off).
   Without a colour image (HandSegment.rgb None) the colour steps (image finger, hand line,
-  refinement, skin sign) are skipped. Last, the answer is turned towards the camera by ``tilt_bias_deg`` +
-  ``tilt_bias_z2`` * z^2 degrees, its image direction kept (:func:`_untilt`): the depth sees the front
+  refinement, skin sign) are skipped. Last, the answer is turned towards the camera by ``plus.tilt_bias_deg`` +
+  ``plus.tilt_bias_z2`` * z^2 degrees, its image direction kept (:func:`_untilt`): the depth sees the front
   surface of a tapering finger and hand, and at range the thin parts' edge pixels read far, so every
-  depth-based line tilts away from the camera, more at range. Before that, with a weak arm (fewer than ``finger_other_end_arm``
+  depth-based line tilts away from the camera, more at range. Before that, with a weak arm (fewer than ``finger.other_end_arm``
   points, so that the end is a guess) the answer is flipped when in the image it points from the
   fingertip back into the skin connected to the segment (:func:`_skin_sign`): a hand whose depth holds
   only the finger still shows its fist in colour.
@@ -154,81 +154,138 @@ _THESIS_CHOICES: dict[str, tuple[str, ...]] = {"planes": ("interior", "span"), "
 
 
 @dataclass(frozen=True)
-class DirectionConfig:
-    """Table 2.2 defaults for the thesis method (n1, sigma1, n2, sigma2); the rest is ours.
+class ThesisConfig:
+    """Method "thesis": Table 2.2's plane searches (n1 planes, sigma1 for the hand's main axis; n2, sigma2 for
+    the pointing part) and the readings of section 2.3.4 that the text leaves open (:class:`ThesisReading`).
 
     n1 = 3, n2 = 2 as Table 2.2 gives them. Table 2.8's caption orders its rows "(N2, sigma2), (N1, sigma1)",
     which would make its first row (3,2),(2,2) N2 = 3, N1 = 2; but that row is Table 2.7's result with "the
     parameter settings ... as given in Table 2.2", so the caption's order is read as a slip (the ablation runs
-    both). thesis: the readings of section 2.3.4 that the text leaves open (:class:`ThesisReading`).
+    both)."""
 
-    finger_length: how far behind the fingertip (m, along the rough axis) points count as the
-    pointing part for "tip-line". tip_share: share of the points, outermost along the axis,
-    averaged into the fingertip. irls_iters / irls_scale: Tukey IRLS line fit (scale in m).
-    min_points: fewer segment points than this -> found=False. finger_*: the "finger" method
-    (module docstring; lengths in m, angles in degrees), set on the dev sets (seeds 404, 606).
-    plus_*, image_*, hand_line_*, skin_sign_*, tilt_bias_*: "finger+" only (module docstring), set on
-    the dev sets (seeds 404, 606, 707).
-    """
-
-    method: str = "thesis"  # one of METHODS, or "tip-line" (arm-axis's fallback, on its own)
     n1: int = 3
     sigma1: float = 2.0
     n2: int = 2
     sigma2: float = 2.0
-    thesis: ThesisReading = ThesisReading()
-    finger_length: float = 0.08
-    tip_share: float = 0.03
+    reading: ThesisReading = ThesisReading()
+
+    def __post_init__(self) -> None:
+        if self.n1 < 1 or self.n2 < 1 or self.sigma1 <= 0 or self.sigma2 <= 0:
+            raise ValueError("ThesisConfig needs n1, n2 >= 1 and sigma1, sigma2 > 0")
+
+
+@dataclass(frozen=True)
+class TipLineConfig:
+    """Method "tip-line" (also the arm axis's fallback): points up to ``length`` m behind the fingertip (along
+    the rough axis) are the pointing part, fitted with a Tukey IRLS line (``irls_iters`` rounds, scale
+    ``irls_scale`` m)."""
+
+    length: float = 0.08
     irls_iters: int = 5
     irls_scale: float = 0.015
-    min_points: int = 5
-    min_arm_points: int = 5
-    finger_search: float = 0.05
-    finger_min: float = 0.025
-    finger_radius: float = 0.012
-    finger_cone_deg: float = 60.0
-    finger_candidates: int = 96
-    finger_refine: int = 2
-    finger_check: float = 0.035
-    finger_ring: float = 2.5
-    finger_max_ring: float = 0.5
-    finger_gate_deg: float = 35.0
-    finger_other_end: float = 0.2
-    finger_other_end_arm: int = 30
-    plus_gate_deg: float = 45.0
-    finger_blend_depth: float = 2.75
-    finger_blend_power: float = 4.0
-    image_grow: float = 0.1
-    image_colour: float = 2.5
-    image_depth_gate: float = 0.1
-    image_min: float = 0.02
-    image_search: float = 0.06
-    image_radius: float = 0.008
-    image_min_radius_px: float = 0.9
-    image_cone_deg: float = 50.0
-    image_ring: float = 2.5
-    image_max_ring: float = 0.7
-    image_foreshortening: float = 0.3
-    image_gate_deg: float = 25.0
+
+
+@dataclass(frozen=True)
+class FingerConfig:
+    """Method "finger", and the depth finger of "finger+": the tip-and-cylinder search, the thinness test and
+    the other end (the module docstring says what each does; lengths in m, angles in degrees), set on the dev
+    sets (seeds 404, 606)."""
+
+    search: float = 0.05
+    search_min: float = 0.025
+    radius: float = 0.012
+    cone_deg: float = 60.0
+    candidates: int = 96
+    refine: int = 2
+    check: float = 0.035
+    ring: float = 2.5
+    max_ring: float = 0.5
+    gate_deg: float = 35.0
+    other_end: float = 0.2
+    other_end_arm: int = 30
+
+
+@dataclass(frozen=True)
+class ImageFingerConfig:
+    """Method "finger+": the skin and the thin finger in the colour image, and the turn of a depth finger into
+    its plane (``refine_gate_deg``) (module docstring; lengths in m at the fingertip's depth, angles in degrees),
+    set on the dev sets (seeds 404, 606, 707)."""
+
+    grow: float = 0.1
+    colour: float = 2.5
+    depth_gate: float = 0.1
+    search_min: float = 0.02
+    search: float = 0.06
+    radius: float = 0.008
+    min_radius_px: float = 0.9
+    cone_deg: float = 50.0
+    ring: float = 2.5
+    max_ring: float = 0.7
+    foreshortening: float = 0.3
+    gate_deg: float = 25.0
+    refine_gate_deg: float = 15.0
+
+
+@dataclass(frozen=True)
+class FingerPlusConfig:
+    """Method "finger+" beyond the two fingers (module docstring), set on the dev sets (seeds 404, 606, 707):
+    the depth finger may leave the arm axis by ``gate_deg`` and is blended with it by depth
+    (``blend_depth``, ``blend_power``); the hand line (``hand_line_*``); the tilt correction towards the
+    camera (``tilt_bias_deg``, ``tilt_bias_z2``); the skin sign with a weak arm (``skin_sign_*``)."""
+
+    gate_deg: float = 45.0
+    blend_depth: float = 2.75
+    blend_power: float = 4.0
     hand_line_depth: float = 2.5
     hand_line_share: float = 0.01
     hand_line_gate_deg: float = 30.0
     hand_line_power: float = 2.0
-    image_refine_gate_deg: float = 15.0
     tilt_bias_deg: float = 1.25
+    tilt_bias_z2: float = 0.2
     skin_sign_min: float = 0.03
     skin_sign_cos: float = -0.5
-    tilt_bias_z2: float = 0.2
-    #: "learned" / "fused": the models folder holding direction.onnx (None: the shipped one), and the angle
-    #: past which "fused" keeps the net's answer alone (None: the value fitted with the model).
+
+
+@dataclass(frozen=True)
+class LearnedConfig:
+    """Methods "learned" and "fused": the models folder holding direction.onnx (None: the shipped one)."""
+
     models: str | None = None
-    fuse_gate_deg: float | None = None
+
+
+@dataclass(frozen=True)
+class FusedConfig:
+    """Method "fused": the angle between net and geometry past which the net's answer is kept alone (None: the
+    value fitted with the model)."""
+
+    gate_deg: float | None = None
+
+
+@dataclass(frozen=True)
+class DirectionConfig:
+    """The direction stage's method and each method's settings, one nested config per method (the thesis's
+    Table 2.2 defaults for "thesis"; the rest is ours).
+
+    min_points: fewer segment points than this -> found=False. min_arm_points: fewer forearm points than this
+    and the methods that read the arm do without it. tip_share: share of the points, outermost along the
+    axis, averaged into the fingertip ("tip-line", "finger", "finger+").
+    """
+
+    method: str = "thesis"  # one of METHODS, or "tip-line" (arm-axis's fallback, on its own)
+    min_points: int = 5
+    min_arm_points: int = 5
+    tip_share: float = 0.03
+    thesis: ThesisConfig = ThesisConfig()
+    tip_line: TipLineConfig = TipLineConfig()
+    finger: FingerConfig = FingerConfig()
+    plus: FingerPlusConfig = FingerPlusConfig()
+    image: ImageFingerConfig = ImageFingerConfig()
+    learned: LearnedConfig = LearnedConfig()
+    fused: FusedConfig = FusedConfig()
 
     def __post_init__(self) -> None:
         if self.method not in METHODS + EXTRA_METHODS + ("tip-line",):
             raise ValueError(f"DirectionConfig.method must be one of {METHODS + EXTRA_METHODS}, got {self.method!r}")
-        if self.n1 < 1 or self.n2 < 1 or self.sigma1 <= 0 or self.sigma2 <= 0:
-            raise ValueError("DirectionConfig needs n1, n2 >= 1 and sigma1, sigma2 > 0")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -359,7 +416,7 @@ def _sign(direction: np.ndarray, points: np.ndarray, human: np.ndarray | None) -
 
 def _thesis(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
             arm: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
-    """Section 2.3.4 on the hand segment ``points``; (v_pd, H2). Each step, and what it reads (cfg.thesis):
+    """Section 2.3.4 on the hand segment ``points``; (v_pd, H2). Each step, and what it reads (cfg.thesis.reading):
 
     1. Hand segment: the caller's (2.3.3; pointcog.segment.THESIS by default), every point of it, unweighted.
     2. Covariance: "the covariance matrix Sigma is constructed" of the segment's 3D points (about their centroid);
@@ -376,14 +433,14 @@ def _thesis(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
        v_pd: a point of H2 (the line is the same), deterministic, at the fingertip end where target selection's
        Algorithm 1 ("two outermost hand points in the pointing direction") starts.
     """
-    r = cfg.thesis
+    r = cfg.thesis.reading
     _, _, vecs = _axes(points)
-    m1 = _densest_plane(points, vecs[:, 1], cfg.n1, cfg.sigma1, r.planes, r.width)
+    m1 = _densest_plane(points, vecs[:, 1], cfg.thesis.n1, cfg.thesis.sigma1, r.planes, r.width)
     h1 = points[m1]
     if r.search == "independent":
-        h2 = points[m1 & _densest_plane(points, vecs[:, 2], cfg.n2, cfg.sigma2, r.planes, r.width)]
+        h2 = points[m1 & _densest_plane(points, vecs[:, 2], cfg.thesis.n2, cfg.thesis.sigma2, r.planes, r.width)]
     else:
-        h2 = h1[_densest_plane(h1, vecs[:, 2], cfg.n2, cfg.sigma2, r.planes, r.width)] if len(h1) >= 2 else h1
+        h2 = h1[_densest_plane(h1, vecs[:, 2], cfg.thesis.n2, cfg.thesis.sigma2, r.planes, r.width)] if len(h1) >= 2 else h1
     part = h2 if len(h2) >= 3 else (h1 if len(h1) >= 3 else points)
     d = _principal(part)
     if r.axis == "offset":
@@ -434,11 +491,11 @@ def _tip_line(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig
     s = points @ a
     k = max(1, int(math.ceil(cfg.tip_share * len(points))))
     tip_s = float(np.mean(np.sort(s)[-k:]))
-    part_mask = s >= tip_s - cfg.finger_length
+    part_mask = s >= tip_s - cfg.tip_line.length
     part = points[part_mask]
     if len(part) < 3:
         return a, points
-    fit = _irls_line(part, None, cfg.irls_iters, cfg.irls_scale)
+    fit = _irls_line(part, None, cfg.tip_line.irls_iters, cfg.tip_line.irls_scale)
     if fit is None:
         return a, points
     d = fit[1]
@@ -477,22 +534,22 @@ def _finger_line(points: np.ndarray, a: np.ndarray, cfg: DirectionConfig) -> tup
     tip = points[np.argpartition(s, len(s) - k)[-k:]].mean(axis=0)
     q = points - tip
     dist = np.linalg.norm(q, axis=1)
-    near = q[dist <= cfg.finger_search]
-    dirs = _candidate_directions(q[(dist >= cfg.finger_min) & (dist <= cfg.finger_search)], a, cfg.finger_cone_deg,
-                                 cfg.finger_candidates)
+    near = q[dist <= cfg.finger.search]
+    dirs = _candidate_directions(q[(dist >= cfg.finger.search_min) & (dist <= cfg.finger.search)], a, cfg.finger.cone_deg,
+                                 cfg.finger.candidates)
     if dirs is None:
         return None
-    r2 = cfg.finger_radius ** 2
+    r2 = cfg.finger.radius ** 2
     sq = (near * near).sum(axis=1)
 
     def cylinder(t: np.ndarray, lat2: np.ndarray, length: float, rad2: float) -> np.ndarray:
         return (t > -0.005) & (t < length) & (lat2 < rad2)
 
     t = -(near @ dirs.T)  # (n, m): how far behind the tip, along each candidate line
-    d = dirs[int(np.argmax(cylinder(t, sq[:, None] - t * t, cfg.finger_search, r2).sum(axis=0)))]
-    for _ in range(cfg.finger_refine):
+    d = dirs[int(np.argmax(cylinder(t, sq[:, None] - t * t, cfg.finger.search, r2).sum(axis=0)))]
+    for _ in range(cfg.finger.refine):
         tt = -(near @ d)
-        sel = cylinder(tt, sq - tt * tt, cfg.finger_search, r2)
+        sel = cylinder(tt, sq - tt * tt, cfg.finger.search, r2)
         if sel.sum() < 5:
             break
         nd = _principal(near[sel])
@@ -501,12 +558,12 @@ def _finger_line(points: np.ndarray, a: np.ndarray, cfg: DirectionConfig) -> tup
         d = nd if float(nd @ a) >= 0 else -nd
     tt = -(near @ d)
     lat2 = sq - tt * tt
-    inner = int(cylinder(tt, lat2, cfg.finger_check, r2).sum())
-    ring = int((cylinder(tt, lat2, cfg.finger_check, (cfg.finger_ring ** 2) * r2) & (lat2 >= r2)).sum())
+    inner = int(cylinder(tt, lat2, cfg.finger.check, r2).sum())
+    ring = int((cylinder(tt, lat2, cfg.finger.check, (cfg.finger.ring ** 2) * r2) & (lat2 >= r2)).sum())
     angle = math.degrees(math.acos(float(np.clip(d @ a, -1.0, 1.0))))
-    if inner < 5 or ring > cfg.finger_max_ring * inner or angle > cfg.finger_gate_deg:
+    if inner < 5 or ring > cfg.finger.max_ring * inner or angle > cfg.finger.gate_deg:
         return None
-    return d, near[cylinder(tt, lat2, cfg.finger_search, r2)] + tip, ring / inner
+    return d, near[cylinder(tt, lat2, cfg.finger.search, r2)] + tip, ring / inner
 
 
 def _finger(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
@@ -516,7 +573,7 @@ def _finger(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, 
         return None
     a = rough[0] / np.linalg.norm(rough[0])
     found = _finger_line(points, a, cfg)
-    if found is None and cfg.finger_other_end > 0 and len(arm) < cfg.finger_other_end_arm:
+    if found is None and cfg.finger.other_end > 0 and len(arm) < cfg.finger.other_end_arm:
         # No finger at the end away from the "arm": the arm may be at the wrong end (a few stray
         # pixels outside the box, the other arm); a clearly thin finger at the other end wins.
         # pca_ends ("finger+"): a few stray arm pixels may also give an axis across the hand, so both
@@ -528,14 +585,14 @@ def _finger(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, 
                 ends += [v0, -v0]
         for e in ends:
             other = _finger_line(points, e, cfg)
-            if other is not None and other[2] <= cfg.finger_other_end and (found is None or other[2] < found[2]):
+            if other is not None and other[2] <= cfg.finger.other_end and (found is None or other[2] < found[2]):
                 found = other
     return rough if found is None else found[:2]
 
 
 def _skin_pixels(seg: HandSegment, pts: np.ndarray, cfg: DirectionConfig) -> np.ndarray | None:
     """(n, 2) pixel coordinates (u, v) of the skin connected to the hand segment's pixels in the hand box
-    grown by ``image_grow`` (module docstring, "finger+"); None without a colour image or when fewer than
+    grown by ``image.grow`` (module docstring, "finger+"); None without a colour image or when fewer than
     5 segment pixels lie in the box."""
     rgb, dep, k, box = seg.rgb, seg.depth, seg.intrinsics, seg.box
     pix = np.asarray(seg.pixels)
@@ -543,7 +600,7 @@ def _skin_pixels(seg: HandSegment, pts: np.ndarray, cfg: DirectionConfig) -> np.
         return None
     h, w = dep.shape
     x0, y0, x1, y1 = box
-    mx, my = int(cfg.image_grow * (x1 - x0)) + 1, int(cfg.image_grow * (y1 - y0)) + 1
+    mx, my = int(cfg.image.grow * (x1 - x0)) + 1, int(cfg.image.grow * (y1 - y0)) + 1
     bx0, by0, bx1, by1 = max(0, x0 - mx), max(0, y0 - my), min(w, x1 + mx), min(h, y1 + my)
     c = rgb[by0:by1, bx0:bx1].astype(np.float32)
     z = dep[by0:by1, bx0:bx1]
@@ -559,7 +616,7 @@ def _skin_pixels(seg: HandSegment, pts: np.ndarray, cfg: DirectionConfig) -> np.
     med = np.median(f, axis=0)
     scale = np.median(np.abs(f - med), axis=0) * 1.4826 + np.array([0.004, 0.004, 0.05], dtype=np.float32)
     zh = float(np.median(pts[:, 2]))
-    skin = (np.abs((feat - med) / scale).max(axis=-1) < cfg.image_colour) & ~((z > 0) & (z > zh + cfg.image_depth_gate))
+    skin = (np.abs((feat - med) / scale).max(axis=-1) < cfg.image.colour) & ~((z > 0) & (z > zh + cfg.image.depth_gate))
     skin[pv, pu] = True
     _, lab = cv2.connectedComponents(skin.view(np.uint8), connectivity=8)
     lv, lu = np.nonzero(lab == np.bincount(lab[pv, pu]).argmax())
@@ -570,7 +627,7 @@ def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: Directi
                   skin: np.ndarray) -> np.ndarray | None:
     """The 3D direction ``a`` turned into the plane of the finger seen in the colour image (method
     "finger+", module docstring), or None when the image shows no thin finger or a correction beyond
-    ``image_gate_deg``. Lengths in m are turned into pixels at the fingertip's depth. ``skin``: the
+    ``image.gate_deg``. Lengths in m are turned into pixels at the fingertip's depth. ``skin``: the
     :func:`_skin_pixels` of the segment."""
     k = seg.intrinsics
     if k is None:
@@ -582,16 +639,16 @@ def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: Directi
         return None
     ppm = k.fx / float(tip3[2])  # pixels per metre at the tip
     e2 = np.diff(k.project(np.stack([tip3, tip3 + 0.05 * a])), axis=0)[0] if tip3[2] + 0.05 * a[2] > 1e-3 else np.zeros(2)
-    if np.linalg.norm(e2) < cfg.image_foreshortening * 0.05 * ppm:
+    if np.linalg.norm(e2) < cfg.image.foreshortening * 0.05 * ppm:
         return None  # the finger points (nearly) along the line of sight: the image says little
     g = e2 / np.linalg.norm(e2)
     sp = skin @ g
     tip = skin[sp >= sp.max() - 1.0].mean(axis=0)
     q = skin - tip
     dist = np.linalg.norm(q, axis=1)
-    dmin, dmax = cfg.image_min * ppm, cfg.image_search * ppm
-    rad = max(cfg.image_min_radius_px, cfg.image_radius * ppm)
-    dirs = _candidate_directions(q[(dist >= dmin) & (dist <= dmax)], g, cfg.image_cone_deg, cfg.finger_candidates)
+    dmin, dmax = cfg.image.search_min * ppm, cfg.image.search * ppm
+    rad = max(cfg.image.min_radius_px, cfg.image.radius * ppm)
+    dirs = _candidate_directions(q[(dist >= dmin) & (dist <= dmax)], g, cfg.image.cone_deg, cfg.finger.candidates)
     if dirs is None:
         return None
     near = q[dist <= dmax]
@@ -600,7 +657,7 @@ def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: Directi
     t = -(near @ dirs.T)
     lat = np.abs(near @ np.stack([-dirs[:, 1], dirs[:, 0]], axis=1).T)
     d = dirs[int(np.argmax(((t > -0.5) & (t < dmax) & (lat < rad)).sum(axis=0)))]
-    for _ in range(cfg.finger_refine):
+    for _ in range(cfg.finger.refine):
         tt, ll = -(near @ d), np.abs(near @ np.array([-d[1], d[0]]))
         sel = (tt > -0.5) & (tt < dmax) & (ll < rad)
         if sel.sum() < 3:
@@ -610,20 +667,20 @@ def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: Directi
         d = nd if float(nd @ d) >= 0 else -nd
     tt, ll = -(near @ d), np.abs(near @ np.array([-d[1], d[0]]))
     check = (tt > -0.5) & (tt < dmin + 0.5 * (dmax - dmin))
-    inner, ring = int((check & (ll < rad)).sum()), int((check & (ll >= rad) & (ll < cfg.image_ring * rad)).sum())
-    if inner < 3 or ring > cfg.image_max_ring * inner:
+    inner, ring = int((check & (ll < rad)).sum()), int((check & (ll >= rad) & (ll < cfg.image.ring * rad)).sum())
+    if inner < 3 or ring > cfg.image.max_ring * inner:
         return None
     # The viewing plane through the image finger line; a's component across it is dropped.
-    return _into_view_plane(a, tip, d, k, cfg.image_gate_deg)
+    return _into_view_plane(a, tip, d, k, cfg.image.gate_deg)
 
 
 def _untilt(d: np.ndarray, points: np.ndarray, cfg: DirectionConfig) -> np.ndarray:
-    """``d`` turned towards the camera by tilt_bias_deg + tilt_bias_z2 * z^2 degrees (z: the hand's median
+    """``d`` turned towards the camera by plus.tilt_bias_deg + plus.tilt_bias_z2 * z^2 degrees (z: the hand's median
     depth, m), in the plane through ``d`` and the line of sight to the hand's centroid (the image
     direction is kept). The depth sees the front surface of a tapering finger and hand, and at range
     the thin parts' edge pixels read far: lines fitted to them tilt away from the camera (dev sets:
     ~1.5 deg close and mid, ~3-4 deg far)."""
-    delta = math.radians(cfg.tilt_bias_deg + cfg.tilt_bias_z2 * float(np.median(points[:, 2])) ** 2)
+    delta = math.radians(cfg.plus.tilt_bias_deg + cfg.plus.tilt_bias_z2 * float(np.median(points[:, 2])) ** 2)
     if delta == 0.0:
         return d
     c = points.mean(axis=0)
@@ -640,7 +697,7 @@ def _untilt(d: np.ndarray, points: np.ndarray, cfg: DirectionConfig) -> np.ndarr
 def _skin_sign(d: np.ndarray, part: np.ndarray, skin: np.ndarray | None, seg: HandSegment, cfg: DirectionConfig) -> np.ndarray:
     """``d`` or ``-d``: flipped when, in the image, it points from the fingertip (the pointing part's
     outermost point along ``d``) back into the hand's skin (``skin``: :func:`_skin_pixels`; their centroid
-    more than ``skin_sign_min`` m behind the tip, at a cosine below ``skin_sign_cos``): with a weak arm the
+    more than ``plus.skin_sign_min`` m behind the tip, at a cosine below ``plus.skin_sign_cos``): with a weak arm the
     end is a guess, and a hand whose depth holds only the finger (projector shadow, dark skin) still shows
     its fist in colour."""
     k = seg.intrinsics
@@ -655,9 +712,9 @@ def _skin_sign(d: np.ndarray, part: np.ndarray, skin: np.ndarray | None, seg: Ha
     g = t2 - skin.mean(axis=0)
     ppm = k.fx / float(tip[2])
     ne, ng = float(np.linalg.norm(e2)), float(np.linalg.norm(g))
-    if ng < cfg.skin_sign_min * ppm or ne < cfg.image_foreshortening * 0.05 * ppm:
+    if ng < cfg.plus.skin_sign_min * ppm or ne < cfg.image.foreshortening * 0.05 * ppm:
         return d
-    return -d if float(e2 @ g) / (ne * ng) < cfg.skin_sign_cos else d
+    return -d if float(e2 @ g) / (ne * ng) < cfg.plus.skin_sign_cos else d
 
 
 def _into_view_plane(a: np.ndarray, p2: np.ndarray, d2: np.ndarray, k, gate_deg: float) -> np.ndarray | None:
@@ -681,7 +738,7 @@ def _into_view_plane(a: np.ndarray, p2: np.ndarray, d2: np.ndarray, k, gate_deg:
 
 def _hand_line(seg: HandSegment, a: np.ndarray, skin: np.ndarray, cfg: DirectionConfig) -> np.ndarray | None:
     """``a`` turned into the plane of the image line from the skin's centroid to its tip (the mean of
-    the outermost ``hand_line_share`` of the skin pixels along ``a``'s image direction): a finger
+    the outermost ``plus.hand_line_share`` of the skin pixels along ``a``'s image direction): a finger
     pointing largely along the line of sight is too short in the image for the thin-finger test, but
     still pulls the hand's tip its way."""
     k = seg.intrinsics
@@ -691,19 +748,19 @@ def _hand_line(seg: HandSegment, a: np.ndarray, skin: np.ndarray, cfg: Direction
     if float(np.linalg.norm(g)) <= 1e-9:
         return None
     sp = skin @ g
-    n = max(3, int(math.ceil(cfg.hand_line_share * len(skin))))
+    n = max(3, int(math.ceil(cfg.plus.hand_line_share * len(skin))))
     tip = skin[np.argpartition(sp, len(sp) - n)[-n:]].mean(axis=0)
     d2 = tip - skin.mean(axis=0)
     if float(np.linalg.norm(d2)) < 2.0:
         return None
-    return _into_view_plane(a, tip, d2, k, cfg.hand_line_gate_deg)
+    return _into_view_plane(a, tip, d2, k, cfg.plus.hand_line_gate_deg)
 
 
 def _finger_plus(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
                  seg: HandSegment) -> tuple[np.ndarray, np.ndarray] | None:
     skin = _skin_pixels(seg, points, cfg)  # once: the colour steps below all look at the same skin
     out = _finger_plus_raw(points, human, cfg, arm, seg, skin)
-    if out is None or cfg.skin_sign_min <= 0 or len(arm) >= cfg.finger_other_end_arm:
+    if out is None or cfg.plus.skin_sign_min <= 0 or len(arm) >= cfg.finger.other_end_arm:
         return out
     return _skin_sign(out[0] / np.linalg.norm(out[0]), out[1], skin, seg, cfg), out[1]
 
@@ -713,7 +770,7 @@ def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: Directio
     rough = _arm_axis(points, human, cfg, arm)
     if rough is None:
         return None
-    out = _finger(points, human, replace(cfg, finger_gate_deg=cfg.plus_gate_deg), arm, pca_ends=True)
+    out = _finger(points, human, replace(cfg, finger=replace(cfg.finger, gate_deg=cfg.plus.gate_deg)), arm, pca_ends=True)
     if out is None:
         return None
     if not np.array_equal(out[0], rough[0]):
@@ -722,13 +779,14 @@ def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: Directio
         a = rough[0] / np.linalg.norm(rough[0])
         f = out[0] / np.linalg.norm(out[0])
         zh = float(np.median(points[:, 2]))
-        if cfg.finger_blend_depth > 0 and len(arm) >= cfg.finger_other_end_arm and float(f @ a) > 0:
-            wf = 1.0 / (1.0 + (zh / cfg.finger_blend_depth) ** cfg.finger_blend_power)
+        if cfg.plus.blend_depth > 0 and len(arm) >= cfg.finger.other_end_arm and float(f @ a) > 0:
+            wf = 1.0 / (1.0 + (zh / cfg.plus.blend_depth) ** cfg.plus.blend_power)
             f = wf * f + (1.0 - wf) * a
             f = f / np.linalg.norm(f)
-        if cfg.image_refine_gate_deg > 0 and skin is not None:
+        if cfg.image.refine_gate_deg > 0 and skin is not None:
             # The colour image's finger line, where it shows a thin one, refines the depth finger's image direction.
-            fixed = _finger_image(seg, points, f, replace(cfg, image_gate_deg=cfg.image_refine_gate_deg), skin)
+            refine = replace(cfg, image=replace(cfg.image, gate_deg=cfg.image.refine_gate_deg))
+            fixed = _finger_image(seg, points, f, refine, skin)
             if fixed is not None:
                 f = fixed
         return f, out[1]
@@ -737,10 +795,10 @@ def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: Directio
         return rough
     fixed = _finger_image(seg, points, a, cfg, skin)
     zh = float(np.median(points[:, 2]))
-    if fixed is None and cfg.hand_line_depth > 0:
+    if fixed is None and cfg.plus.hand_line_depth > 0:
         line = _hand_line(seg, a, skin, cfg)
         if line is not None:
-            wl = 1.0 / (1.0 + (zh / cfg.hand_line_depth) ** cfg.hand_line_power)
+            wl = 1.0 / (1.0 + (zh / cfg.plus.hand_line_depth) ** cfg.plus.hand_line_power)
             fixed = (1 - wl) * a + wl * line
             fixed /= np.linalg.norm(fixed)
     return rough if fixed is None else (fixed, rough[1])
@@ -803,12 +861,12 @@ def _learned(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
     images = _images(segment)
     if images is None:
         return "the learned direction needs the frame's colour and depth images (HandSegment.rgb, depth, box)"
-    net = direction_net.shared(cfg.models)
+    net = direction_net.shared(cfg.learned.models)
     z_hand = float(np.median(pts[:, 2]))
     d, kappa = net.predict(images.rgb, images.depth, images.intrinsics, images.box, z_hand)
     if cfg.method == "fused":
         geo = _geometry(pts, human, cfg, segment)
-        gate = cfg.fuse_gate_deg if cfg.fuse_gate_deg is not None else float(net.calibration.get("gate_deg", 30.0))
+        gate = cfg.fused.gate_deg if cfg.fused.gate_deg is not None else float(net.calibration.get("gate_deg", 30.0))
         d = direction_net.fuse(d, kappa, geo, net.geometry_kappa(z_hand), gate)
     return d, pts
 

@@ -29,7 +29,7 @@ from pointcog import direction as direction_stage
 from pointcog import objects as objects_stage
 from pointcog import segment as segment_stage
 from pointcog import target as target_stage
-from pointcog.direction import DirectionConfig
+from pointcog.direction import DirectionConfig, ThesisConfig
 from pointcog.files import atomic_write
 from pointcog.objects import ObjectsConfig
 from pointcog.pipeline import DEFAULT_DIRECTION
@@ -155,7 +155,7 @@ def eval_direction(samples: Iterable[Any], methods: Sequence[str] = direction_st
     if sweep:
         for (n1, s1), (n2, s2) in SWEEP:
             configs[f"thesis(N1={n1},s1={s1:g};N2={n2},s2={s2:g})"] = DirectionConfig(
-                method="thesis", n1=n1, sigma1=s1, n2=n2, sigma2=s2)
+                method="thesis", thesis=ThesisConfig(n1=n1, sigma1=s1, n2=n2, sigma2=s2))
     records = direction_records(samples, methods, segment_config, configs, detector=detector)
     summary = summarize_directions(records)
     summary["boxes"] = "truth" if detector is None else "detector"

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from pointcog import direction, segment
-from pointcog.direction import DirectionConfig
+from pointcog.direction import DirectionConfig, FingerConfig, FingerPlusConfig, ImageFingerConfig
 from pointcog.segment import HandSegment
+
+#: "finger+" without the tilt correction towards the camera (the tests that measure the other steps alone)
+UNTILTED = FingerPlusConfig(tilt_bias_deg=0.0, tilt_bias_z2=0.0)
 
 
 def _unit(v):
@@ -101,7 +105,7 @@ def test_finger_at_the_other_end_when_the_arm_is_a_few_stray_points(rng):
     tip = hand[np.argmax(hand @ f)]
     stray = tip + 0.02 * f + rng.normal(0, 0.003, (8, 3))  # 8 pixels just past the fingertip
     on = direction.run(_seg(hand, stray), None, DirectionConfig(method="finger"))
-    off = direction.run(_seg(hand, stray), None, DirectionConfig(method="finger", finger_other_end=0.0))
+    off = direction.run(_seg(hand, stray), None, DirectionConfig(method="finger", finger=FingerConfig(other_end=0.0)))
     err = lambda r: math.degrees(math.acos(np.clip(r.ray.direction @ f, -1, 1)))  # noqa: E731
     assert err(on) < 5.0 and err(off) > 90.0, (err(on), err(off))
 
@@ -228,7 +232,7 @@ def test_finger_plus_turns_the_arm_axis_onto_the_finger_seen_in_colour():
 def test_finger_plus_without_colour_is_finger(rng):
     hand, arm, human = _synthetic_hand(rng, (1, 0.3, -0.5))
     a = direction.run(_seg(hand, arm[:3]), human, DirectionConfig(method="finger"))
-    b = direction.run(_seg(hand, arm[:3]), human, DirectionConfig(method="finger+", tilt_bias_deg=0.0, tilt_bias_z2=0.0))
+    b = direction.run(_seg(hand, arm[:3]), human, DirectionConfig(method="finger+", plus=UNTILTED))
     assert np.allclose(a.ray.direction, b.ray.direction)
     # with the tilt-bias correction on: the same line turned towards the camera by 1.25 + 0.2 z^2 deg
     c = direction.run(_seg(hand, arm[:3]), human, DirectionConfig(method="finger+"))
@@ -250,7 +254,7 @@ def test_untilt_turns_towards_the_camera_keeping_the_image_direction(tilt_deg):
     assert np.isclose(np.linalg.norm(out), 1.0)
     assert math.degrees(math.asin(out @ c)) == pytest.approx(tilt_deg - 3.05, abs=0.05)
     assert math.degrees(math.atan2(out[1], out[0])) == pytest.approx(35.0, abs=0.1)
-    same = direction._untilt(d, pts, DirectionConfig(tilt_bias_deg=0.0, tilt_bias_z2=0.0))
+    same = direction._untilt(d, pts, DirectionConfig(plus=UNTILTED))
     assert np.allclose(same, d)
     # straight at the camera stays there (no image direction to keep)
     assert np.allclose(direction._untilt(-c, pts, DirectionConfig()), -c)
@@ -273,7 +277,7 @@ def test_finger_plus_signs_a_weak_arm_hand_by_its_skin():
     seg, human = _finger_only_depth_hand()
     truth = np.array([1.0, 0.0, 0.0])
     err = lambda r: math.degrees(math.acos(np.clip(r.ray.direction @ truth, -1, 1)))
-    off = direction.run(seg, human, DirectionConfig(method="finger+", skin_sign_min=0.0))
+    off = direction.run(seg, human, DirectionConfig(method="finger+", plus=FingerPlusConfig(skin_sign_min=0.0)))
     assert off.found and err(off) > 170.0  # the human centre's end: backwards
     on = direction.run(seg, human, DirectionConfig(method="finger+"))
     assert on.found and err(on) < 2.5, err(on)  # flipped: away from the fist; 2.05 deg is the tilt-bias turn
@@ -306,18 +310,17 @@ def _foreshortened_hand(arm_turn_deg: float, z: float = 1.2):
 def test_finger_plus_turns_a_foreshortened_finger_towards_the_hand_line(z):
     seg, human, truth = _foreshortened_hand(15.0, z=z)
     err = lambda r: math.degrees(math.acos(np.clip(r.ray.direction @ truth, -1, 1)))
-    base = dict(method="finger+", tilt_bias_deg=0.0, tilt_bias_z2=0.0)
     plain = direction.run(seg, human, DirectionConfig(method="finger"))
     assert plain.found and err(plain) > 6.0  # the arm axis: the wrist deviation (7.4 deg at this tilt)
-    off = direction.run(seg, human, DirectionConfig(**base, hand_line_depth=0.0))
+    off = direction.run(seg, human, DirectionConfig(method="finger+", plus=replace(UNTILTED, hand_line_depth=0.0)))
     assert np.allclose(off.ray.direction, plain.ray.direction)  # no thin finger in colour either
     # the hand line on its own (weight ~1 at this depth): the image line from the skin's centroid to its
     # tip, off by the tip's offset on the rounded end (outermost pixels along the arm's image direction,
     # 15 deg off: ~2.7 deg in the image)
-    line = direction.run(seg, human, DirectionConfig(**base, hand_line_depth=100.0))
+    line = direction.run(seg, human, DirectionConfig(method="finger+", plus=replace(UNTILTED, hand_line_depth=100.0)))
     assert err(line) < 2.0, err(line)
     # by default the two are mixed, the hand line weighted 1 / (1 + (z / 2.5)^2): 0.81 at 1.2 m, 0.41 at 3 m
-    on = direction.run(seg, human, DirectionConfig(**base))
+    on = direction.run(seg, human, DirectionConfig(method="finger+", plus=UNTILTED))
     w = 1.0 / (1.0 + (z / 2.5) ** 2)
     assert err(on) == pytest.approx((1 - w) * err(plain) + w * err(line), abs=0.3)
 
@@ -342,9 +345,9 @@ def _noisy_depth_finger_hand(seed: int, z: float = 1.4, sigma: float = 0.006):
 def test_finger_plus_refines_the_depth_finger_with_the_colour_finger_line():
     seg = _noisy_depth_finger_hand(3)
     truth = np.array([1.0, 0.0, 0.0])
-    base = dict(method="finger+", tilt_bias_deg=0.0, tilt_bias_z2=0.0)
-    off = direction.run(seg, None, DirectionConfig(**base, image_refine_gate_deg=0.0)).ray.direction
-    on = direction.run(seg, None, DirectionConfig(**base)).ray.direction
+    untilted = DirectionConfig(method="finger+", plus=UNTILTED)
+    off = direction.run(seg, None, replace(untilted, image=ImageFingerConfig(refine_gate_deg=0.0))).ray.direction
+    on = direction.run(seg, None, untilted).ray.direction
     in_image = lambda d: abs(math.degrees(math.atan2(d[1], d[0])))  # the finger lies along +x in the image
     err = lambda d: math.degrees(math.acos(np.clip(d @ truth, -1, 1)))
     assert in_image(off) > 0.5  # the noisy depth line: ~0.96 deg off in the image

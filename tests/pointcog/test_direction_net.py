@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pointcog import direction, direction_net as N, segment
-from pointcog.direction import DirectionConfig
+from pointcog.direction import DirectionConfig, LearnedConfig
 from pointcog.types import Intrinsics
 
 K = Intrinsics(fx=589.3, fy=589.3, cx=319.5, cy=239.5, width=640, height=480)
@@ -126,7 +126,7 @@ def scene_frames():
 
 def _error(f, method: str, models: str | None = None) -> float:
     seg = segment.run(f.frame, f.truth.hand_box)
-    r = direction.run(seg, direction.human_center(f.frame, f.truth.human_box), DirectionConfig(method=method, models=models))
+    r = direction.run(seg, direction.human_center(f.frame, f.truth.human_box), DirectionConfig(method=method, learned=LearnedConfig(models=models)))
     assert r.found, r.reason
     assert np.linalg.norm(r.ray.direction) == pytest.approx(1.0, abs=1e-9)
     return _deg(r.ray.direction, f.truth.ray_camera.direction)
@@ -167,7 +167,7 @@ def test_one_epoch_on_a_tiny_set_loads_and_runs_through_the_pipeline(tmp_path, s
     assert info["views"] > 0 and info["calibration"]["geometry_kappa"]["kappa"]
     f = scene_frames[1]
     for method in ("learned", "fused"):
-        cfg = PipelineConfig(direction=DirectionConfig(method=method, models=str(tmp_path / "models")))
+        cfg = PipelineConfig(direction=DirectionConfig(method=method, learned=LearnedConfig(models=str(tmp_path / "models"))))
         p = Pipeline(cfg).perceive(f.frame, f.truth.hand_box, f.truth.human_box)
         assert p.direction is not None and p.direction.found and p.direction.method == method
         assert np.linalg.norm(p.ray.direction) == pytest.approx(1.0, abs=1e-9)

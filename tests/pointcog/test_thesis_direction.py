@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pointcog import direction
-from pointcog.direction import DirectionConfig, ThesisReading
+from pointcog.direction import DirectionConfig, ThesisConfig, ThesisReading
 from pointcog.segment import HandSegment
 
 # Local frame of the synthetic hand: x = the finger (pointing), y = across the knuckles, z = the fist's thickness.
@@ -69,7 +69,7 @@ def _deg(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def _cfg(**reading: str) -> DirectionConfig:
-    return DirectionConfig(method="thesis", thesis=ThesisReading(**reading))
+    return DirectionConfig(method="thesis", thesis=ThesisConfig(reading=ThesisReading(**reading)))
 
 
 @pytest.fixture(scope="module")
@@ -82,8 +82,9 @@ def hand() -> Hand:
 
 def test_defaults_are_the_texts_readings_and_table_2_2() -> None:
     cfg = DirectionConfig()
-    assert (cfg.method, cfg.n1, cfg.sigma1, cfg.n2, cfg.sigma2) == ("thesis", 3, 2.0, 2, 2.0)
-    assert cfg.thesis == ThesisReading("interior", "distance", "sequential", "principal", "human")
+    t = cfg.thesis
+    assert (cfg.method, t.n1, t.sigma1, t.n2, t.sigma2) == ("thesis", 3, 2.0, 2, 2.0)
+    assert t.reading == ThesisReading("interior", "distance", "sequential", "principal", "human")
 
 
 def test_a_reading_outside_its_choices_is_named() -> None:
