@@ -379,14 +379,15 @@ class Dataset:
         data = read_json(tpath)
         try:
             truth = GroundTruth.from_dict(data)
-            T_odom = data.get("T_world_camera_odometry")
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            raise DatasetError(tpath, f"malformed ground truth: {exc!r}") from exc
+            T_odom = _pose_or_none(data.get("T_world_camera_odometry"))
+            stamp = float(data.get("stamp", 0.0))
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
+            raise DatasetError(tpath, f"malformed ground truth: {str(exc)[:200]}") from exc
         if truth.frame_index != info.index:
             raise DatasetError(tpath, f"frame_index {truth.frame_index} does not match the file name ({info.index})")
         frame = RGBDFrame(
             rgb=rgb, depth=depth_mm.astype(np.float32) / np.float32(DEPTH_SCALE), intrinsics=self.intrinsics,
-            T_world_camera=None if T_odom is None else np.array(T_odom, dtype=np.float64), stamp=float(data.get("stamp", 0.0)),
+            T_world_camera=T_odom, stamp=stamp,
         )
         return Sample(info.index, info, frame, truth, mask)
 
@@ -405,6 +406,19 @@ class Dataset:
             for key, value in (("band", str(f.band)), ("gesture", f.gesture), ("split", f.split)):
                 out[key][value] = out[key].get(value, 0) + 1
         return out
+
+
+def _pose_or_none(value: Any) -> np.ndarray | None:
+    """A truth file's odometry pose as a finite 4x4 array (None stays None); ValueError otherwise."""
+    if value is None:
+        return None
+    try:
+        T = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        T = np.zeros(0)
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise ValueError(f"T_world_camera_odometry must be a finite 4x4 matrix, got {str(value)[:80]}")
+    return T
 
 
 def _slice_text(s: slice) -> str:

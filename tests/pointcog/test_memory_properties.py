@@ -4,12 +4,12 @@ within a time bound (Hypothesis's deadline) and a memory bound (tracemalloc's pe
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 import shutil
 import tempfile
 import tracemalloc
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -19,12 +19,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pointcog.memory import MemoryConfig, MemoryFileError, ObjectsMemory
+from tests.mutations import mutated_json
 
 PEAK_BYTES = 64 << 20  # the valid memory's load peaks under 1 MB
 
 
 @pytest.fixture(scope="module")
-def saved() -> tuple[Path, dict[str, Any]]:
+def saved() -> Iterator[tuple[Path, dict[str, Any]]]:
     """A folder holding a valid memory (three classes, one in sub-classes) and its description."""
     folder = Path(tempfile.mkdtemp(prefix="memory-props-"))
     rng = np.random.default_rng(3)
@@ -34,63 +35,6 @@ def saved() -> tuple[Path, dict[str, Any]]:
     m.save(folder / "memory")
     yield folder, json.loads((folder / "memory.json").read_text())
     shutil.rmtree(folder, ignore_errors=True)
-
-
-JSON_VALUES = st.recursive(
-    st.none() | st.booleans() | st.integers(-3, 40) | st.integers(-10**30, 10**30) | st.sampled_from([2**31, 2**63, -1])
-    | st.floats(allow_nan=True, allow_infinity=True) | st.text(max_size=12)
-    | st.sampled_from(["one-leaf", "sub-class", "knn", "tree", "none", "log", "pointcog-objects-memory"]),
-    lambda inner: st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
-    max_leaves=12,
-)
-
-
-def _paths(doc: Any, prefix: tuple = ()) -> list[tuple]:
-    """Every key/index path into ``doc``, the root included."""
-    out = [prefix]
-    if isinstance(doc, dict):
-        for k, v in doc.items():
-            out += _paths(v, prefix + (k,))
-    elif isinstance(doc, list):
-        for i, v in enumerate(doc):
-            out += _paths(v, prefix + (i,))
-    return out
-
-
-def _at(doc: Any, path: tuple) -> Any:
-    for k in path:
-        doc = doc[k]
-    return doc
-
-
-@st.composite
-def mutated_doc(draw, base: dict[str, Any]) -> str:
-    """The description with 1-4 edits: a value replaced, a key or element removed, an element repeated, a key
-    added; or its text cut, spliced or truncated."""
-    doc = copy.deepcopy(base)
-    for _ in range(draw(st.integers(1, 4))):
-        paths = _paths(doc)
-        path = draw(st.sampled_from(paths[1:] or paths))
-        parent, key = (_at(doc, path[:-1]), path[-1]) if path else (None, None)
-        op = draw(st.sampled_from(["replace", "remove", "repeat", "add"]))
-        if parent is None:
-            doc = draw(JSON_VALUES)
-        elif op == "replace":
-            parent[key] = draw(JSON_VALUES)
-        elif op == "remove":
-            del parent[key]
-        elif op == "repeat" and isinstance(parent, list):
-            parent.insert(key, copy.deepcopy(parent[key]))
-        elif isinstance(parent, dict):
-            parent[draw(st.text(max_size=8))] = draw(JSON_VALUES)
-        if not isinstance(doc, (dict, list)):
-            break
-    text = json.dumps(doc, indent=1)
-    if draw(st.booleans()):
-        return text
-    i = draw(st.integers(0, len(text)))
-    j = min(len(text), i + draw(st.integers(0, 40)))
-    return text[:i] + draw(st.text(max_size=6)) + text[j:]
 
 
 def _load_bounded(path: Path) -> tuple[ObjectsMemory | MemoryFileError, int]:
@@ -127,7 +71,7 @@ def test_the_unmutated_memory_loads_and_works(saved):
 @given(data=st.data())
 def test_mutated_memory_json_gives_a_working_memory_or_a_memory_file_error(saved, data):
     folder, base = saved
-    text = data.draw(mutated_doc(base))
+    text = data.draw(mutated_json(base))
     target = folder / "memory.json"
     try:
         target.write_text(text, encoding="utf-8", errors="surrogatepass")
