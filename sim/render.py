@@ -434,6 +434,7 @@ def _offscreen(width: int, height: int):  # -> pyrender.OffscreenRenderer
             _install_shadow_cache(offscreen._renderer)
             _install_culling(offscreen._renderer)
             _install_light_order(offscreen._renderer)
+            _install_program_memo(offscreen._renderer)
             _OFFSCREEN[key] = offscreen
         except Exception as exc:  # ImportError, EGL errors, GL errors
             raise RendererError(f"could not start an offscreen EGL renderer ({type(exc).__name__}: {exc}); {EGL_HINT}") from exc
@@ -482,6 +483,68 @@ def _install_light_order(inner) -> None:  # noqa: ANN001  (a pyrender.Renderer)
         return original(_NamedLightOrder(scene), program, node, flags)
 
     inner._bind_lighting = bind_lighting
+
+
+def _install_pose_cache(scene) -> None:  # noqa: ANN001  (a pyrender.Scene)
+    """Keep ``scene.get_pose``'s answer for a node hung directly from the world until its matrix is
+    replaced (``set_pose`` or a TRS setter gives the node a new matrix object): pyrender asks for the
+    same poses ~80 times a frame (each a graph-path lookup and a matrix product). Returns copies."""
+    original_get, original_set, original_remove, original_clear = (scene.get_pose, scene.set_pose, scene.remove_node,
+                                                                   scene.clear)
+    poses: dict[object, tuple[object, np.ndarray]] = {}
+
+    def get_pose(node):  # noqa: ANN001, ANN202
+        hit = poses.get(node)
+        if hit is not None and hit[0] is node._matrix and node in scene.nodes:
+            return hit[1].copy()
+        pose = original_get(node)
+        if len(scene._path_cache.get(node, ())) == 2 and node._matrix is not None:
+            if len(poses) > 4096:
+                poses.clear()
+            poses[node] = (node._matrix, pose.copy())
+        return pose
+
+    def set_pose(node, pose):  # noqa: ANN001, ANN202
+        poses.pop(node, None)
+        return original_set(node, pose)
+
+    def remove_node(node):  # noqa: ANN001, ANN202
+        poses.clear()  # the node and any below it
+        return original_remove(node)
+
+    def clear():  # noqa: ANN202
+        poses.clear()
+        return original_clear()
+
+    scene.get_pose, scene.set_pose, scene.remove_node, scene.clear = get_pose, set_pose, remove_node, clear
+
+
+def _install_program_memo(inner) -> None:  # noqa: ANN001  (a pyrender.Renderer)
+    """Keep each primitive's shader program (and the light limits, a GL query) instead of rebuilding its
+    defines and cache key for every draw: the same program pyrender would pick, while it stays linked."""
+    original_program = inner._get_primitive_program
+    original_limits = inner._compute_max_n_lights
+    limits: dict[int, list[int]] = {}
+
+    def max_n_lights(flags):  # noqa: ANN001, ANN202
+        hit = limits.get(int(flags))
+        if hit is None:
+            hit = limits[int(flags)] = original_limits(flags)
+        return list(hit)
+
+    def primitive_program(primitive, flags, program_flags):  # noqa: ANN001, ANN202
+        extra = getattr(inner._program_cache, "extra", None) or {}
+        key = (int(flags), int(program_flags), tuple(sorted(extra.items())))
+        memo = getattr(primitive, "_pointcog_programs", None)
+        if memo is None:
+            memo = primitive._pointcog_programs = {}
+        program = memo.get(key)
+        if program is None or not program._in_context():
+            program = memo[key] = original_program(primitive, flags, program_flags)
+        return program
+
+    inner._compute_max_n_lights = max_n_lights
+    inner._get_primitive_program = primitive_program
 
 
 def _install_culling(inner) -> None:  # noqa: ANN001  (a pyrender.Renderer)
@@ -719,6 +782,7 @@ class Renderer:
         self._offscreen = _offscreen(intrinsics.width, intrinsics.height)
         amb = float(lighting.ambient)
         self.scene = pyrender.Scene(bg_color=np.array([0.0, 0.0, 0.0, 0.0]), ambient_light=np.array([amb, amb, amb]))
+        _install_pose_cache(self.scene)
         # OpenCV puts pixel centres at integer coordinates and rows downwards; OpenGL samples
         # pixel centres at i + 0.5 with rows upwards. These principal points make pixel (u, v)
         # see exactly the ray (u - cx) / fx, (v - cy) / fy of the OpenCV model.
