@@ -6,6 +6,21 @@ import torch
 from torch import nn
 
 
+def _bias(layer: nn.Module) -> torch.Tensor:
+    """``layer``'s bias (every conv, linear and BatchNorm this code sets one of has it; torch types it optional)."""
+    b = getattr(layer, "bias", None)
+    if not isinstance(b, torch.Tensor):
+        raise ValueError(f"{type(layer).__name__} has no bias")
+    return b
+
+
+def _running_stats(bn: nn.BatchNorm2d) -> tuple[torch.Tensor, torch.Tensor]:
+    """A BatchNorm's running mean and variance (every BatchNorm here tracks them; torch types them optional)."""
+    if bn.running_mean is None or bn.running_var is None:
+        raise ValueError("a BatchNorm2d without running statistics (track_running_stats=False)")
+    return bn.running_mean, bn.running_var
+
+
 def conv_bn(cin: int, cout: int, stride: int = 1, k: int = 3) -> nn.Sequential:
     return nn.Sequential(nn.Conv2d(cin, cout, k, stride, k // 2, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
 
@@ -26,6 +41,7 @@ class CenterNet(nn.Module):
                  head: str = "conv") -> None:
         super().__init__()
         w1, w2, w3, w4 = widths
+        self.widths = (w1, w2, w3, w4)
         self.stem = conv_bn(3, w1, 2)  # /2
         self.s4 = nn.Sequential(dws(w1, w2, 2), dws(w2, w2))  # /4
         self.s8 = nn.Sequential(dws(w2, w3, 2), dws(w3, w3))  # /8
@@ -48,7 +64,7 @@ class CenterNet(nn.Module):
             raise ValueError(f"CenterNet head must be 'conv' or 'dws', not {head!r}")
         self.head_kind = head
         with torch.no_grad():
-            b = self.head[-1].bias
+            b = _bias(self.head[-1])
             b.zero_()
             b[0] = -4.0  # focal-loss prior
             b[3] = b[4] = float(torch.log(torch.tensor(size_prior)))
@@ -107,7 +123,7 @@ def export_onnx(model: nn.Module, example: torch.Tensor, path: str, dynamic_batc
     """Export with the TorchScript exporter (one self-contained .onnx file, no external .onnx.data)."""
     model.eval()
     axes = {"input": {0: "batch"}, "output": {0: "batch"}} if dynamic_batch else None
-    torch.onnx.export(model, example, path, input_names=["input"], output_names=["output"], opset_version=17,
+    torch.onnx.export(model, (example,), path, input_names=["input"], output_names=["output"], opset_version=17,
                       dynamic_axes=axes, dynamo=False)
 
 
@@ -146,12 +162,14 @@ def load_onnx_weights(net: nn.Module, onnx_path: str, example: torch.Tensor, ato
             bias = torch.from_numpy(init[node.input[2]].copy()) if len(node.input) > 2 else None
             bn = following_bn.get(id(conv))
             if bn is not None:
-                bn.running_mean.zero_()
-                bn.running_var.fill_(1.0 - bn.eps)
+                mean, var = _running_stats(bn)
+                mean.zero_()
+                var.fill_(1.0 - bn.eps)
                 bn.weight.fill_(1.0)
-                bn.bias.copy_(bias if bias is not None else torch.zeros_like(bn.bias))
+                bn_bias = _bias(bn)
+                bn_bias.copy_(bias if bias is not None else torch.zeros_like(bn_bias))
             elif bias is not None:
-                conv.bias.copy_(bias)
+                _bias(conv).copy_(bias)
         for node, lin in zip(gemms, torch_linears):
             w = init[node.input[1]]
             trans_b = next((a.i for a in node.attribute if a.name == "transB"), 0)
@@ -184,10 +202,9 @@ def freeze_batchnorm(net: nn.Module) -> None:
             m.eval()
 
 
-def _like(net: nn.Module, head: str, deep: bool | None = None) -> "CenterNet":
+def _like(net: CenterNet, head: str, deep: bool | None = None) -> CenterNet:
     """A CenterNet of ``net``'s widths with another head (and, given ``deep``, another depth)."""
-    widths = (net.stem[0].out_channels, net.s4[0][3].out_channels, net.s8[0][3].out_channels, net.s16[0][3].out_channels)
-    return CenterNet(widths, deep=net.deep if deep is None else deep, head=head)
+    return CenterNet(net.widths, deep=net.deep if deep is None else deep, head=head)
 
 
 def _conv_count(net: nn.Module) -> int:
@@ -203,7 +220,8 @@ def _onnx_conv_count(path: str) -> int:
 def _folded(net: nn.Module) -> bool:
     """Whether every BatchNorm holds the identity statistics :func:`load_onnx_weights` gives them."""
     bns = [m for m in net.modules() if isinstance(m, nn.BatchNorm2d)]
-    return bool(bns) and all(bool((m.running_mean == 0).all()) and bool((m.running_var == 1.0 - m.eps).all()) for m in bns)
+    return bool(bns) and all(bool((mean == 0).all()) and bool((var == 1.0 - m.eps).all())
+                             for m in bns for mean, var in [_running_stats(m)])
 
 
 def _grow_from_onnx(net: "CenterNet", onnx_file: str, example: torch.Tensor, name: str, log=print) -> None:
@@ -225,10 +243,10 @@ def _grow_from_onnx(net: "CenterNet", onnx_file: str, example: torch.Tensor, nam
     if net.deep and not old.deep:
         with torch.no_grad():
             net.lat32.weight.zero_()
-            net.lat32.bias.zero_()
+            _bias(net.lat32).zero_()
         for m in net.s32.modules():  # the identity statistics of the folded rest, so freezing keeps them
             if isinstance(m, nn.BatchNorm2d):
-                m.running_var.fill_(1.0 - m.eps)
+                _running_stats(m)[1].fill_(1.0 - m.eps)
     grown = sorted({k.rsplit(".", 2)[0] if k.startswith("s32") else k.rsplit(".", 1)[0] for k in missing})
     log(f"[{name}] warm start from {onnx_file} (head {old.head_kind}, deep {old.deep}) grown to head {net.head_kind}, "
         f"deep {net.deep}: fresh {', '.join(grown)}; folded BatchNorms, kept frozen")
@@ -278,8 +296,9 @@ class DirectionNet(nn.Module):
         self.context = view_trunk(cin, widths)
         self.head = nn.Sequential(nn.Linear(2 * 32 * 16, 128), nn.ReLU(inplace=True), nn.Linear(128, 4))
         with torch.no_grad():
-            self.head[-1].bias.zero_()
-            self.head[-1].bias[3] = 2.0  # kappa e^2 ~ 7 at the start
+            b = _bias(self.head[-1])
+            b.zero_()
+            b[3] = 2.0  # kappa e^2 ~ 7 at the start
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         f = torch.flatten(self.fine(x[:, : self.cin]), 1)
