@@ -74,12 +74,24 @@ def check_resolution(width: int, height: int) -> tuple[int, int]:
 _NOT_NUMBERS = (str, bytes, bool, complex, np.bool_, np.complexfloating, np.str_, np.bytes_)
 
 
+def _entries(action: Any, limit: int = 64) -> Any:
+    """The action's entries at any depth of nested lists and tuples (``[[2], [2], [True]]`` holds a boolean
+    NumPy would read as 1), the first ``limit`` of them (an action that long is refused for its size)."""
+    stack, seen = [action], 0
+    while stack and seen < limit:
+        x = stack.pop()
+        if isinstance(x, (list, tuple)):
+            stack.extend(reversed(x))
+        else:
+            seen += 1
+            yield x
+
+
 def numeric_action(action: Any, n: int, names: tuple[str, ...], what: str) -> np.ndarray:
     """The action's entries as float64, or a ValueError: strings, booleans and complex numbers are
     refused (NumPy would turn "1", True and 1+0j into 1.0 without a word)."""
     shown = reprlib.repr(action)
-    entries = action if isinstance(action, (list, tuple)) else [action]
-    bad = next((x for x in entries if isinstance(x, _NOT_NUMBERS)), None)
+    bad = next((x for x in _entries(action) if isinstance(x, _NOT_NUMBERS)), None)
     if bad is not None:
         raise ValueError(f"action {shown}: entries must be {what}, got a {type(bad).__name__} "
                          f"({reprlib.repr(bad)}); give {n}: {', '.join(names)}")
