@@ -3,9 +3,10 @@
 Pure functions over RGB-D frames; never imports the simulator (``sim``).
 """
 
+from pointcog.errors import PointcogError
 from pointcog.types import BANDS, GroundTruth, Intrinsics, ObjectTruth, Ray, RGBDFrame, band_of
 
-__all__ = ["BANDS", "GroundTruth", "Intrinsics", "ObjectTruth", "Ray", "RGBDFrame", "band_of"]
+__all__ = ["BANDS", "GroundTruth", "Intrinsics", "ObjectTruth", "PointcogError", "Ray", "RGBDFrame", "band_of"]
 
 
 def _version() -> str:

@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from pointcog.errors import PointcogError
 from pointcog.types import Intrinsics, RGBDFrame
 
 if TYPE_CHECKING:
@@ -69,7 +70,7 @@ COLOR_ENCODINGS = {"rgb8": (3, None), "bgr8": (3, [2, 1, 0]), "rgba8": (4, [0, 1
 DEPTH_ENCODINGS: dict[str, np.dtype] = {"16UC1": np.dtype("<u2"), "mono16": np.dtype("<u2"), "32FC1": np.dtype("<f4")}
 
 
-class BagError(ValueError):
+class BagError(PointcogError, ValueError):
     """A bag that cannot be read as RGB-D frames; the message names the bag, topic, field and value."""
 
 

@@ -27,6 +27,7 @@ from typing import Any, Iterator, overload
 import cv2
 import numpy as np
 
+from pointcog.errors import PointcogError
 from pointcog.files import MiB, check_regular, read_limited
 from pointcog.types import BANDS, INSTANCE_IDS, GroundTruth, Intrinsics, RGBDFrame
 
@@ -64,7 +65,7 @@ OTHER_FILE_LIMIT = 64 * MiB
 MAX_PNG_PIXELS = 1920 * 1440  # the largest sensor a scene may have
 
 
-class DatasetError(ValueError):
+class DatasetError(PointcogError, ValueError):
     """A dataset file is missing, corrupt or of the wrong schema; names the file and the problem."""
 
     def __init__(self, file: str | Path, problem: str) -> None:

@@ -53,6 +53,7 @@ from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.spatial.distance import cdist
 from sklearn.svm import NuSVC
 
+from pointcog.errors import PointcogError
 from pointcog.files import MiB, atomic_write_all, read_limited
 from pointcog.stage import StageResult, Stopwatch
 
@@ -64,7 +65,7 @@ MAX_NPZ_BYTES = 512 * MiB  # memory.npz as stored, and all its arrays inflated t
 IN_PROCESS = "<memory>"  # MemoryFileError's file for a memory that was not loaded from a file
 
 
-class MemoryFileError(ValueError):
+class MemoryFileError(PointcogError, ValueError):
     """A memory file is missing, corrupt, truncated or inconsistent, or views do not fit the memory
     (``file`` is then the file it was loaded from, or ``<memory>``)."""
 

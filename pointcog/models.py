@@ -19,6 +19,7 @@ from typing import Any, Protocol
 
 import numpy as np
 from pointcog.data import sha256_file
+from pointcog.errors import PointcogError
 from pointcog.resources import asset_path
 
 MANIFEST = "manifest.json"
@@ -33,7 +34,7 @@ MODELS: dict[str, tuple[str, str]] = {
 }
 
 
-class ModelError(RuntimeError):
+class ModelError(PointcogError, RuntimeError):
     """A model file is missing, corrupt or does not match the manifest; names the file and how to rebuild it."""
 
     def __init__(self, file: str | Path, problem: str, rebuild: str = "") -> None:

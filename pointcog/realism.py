@@ -61,6 +61,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from pointcog.detect import iou
+from pointcog.errors import PointcogError
 from pointcog.types import BANDS, INSTANCE_IDS, GroundTruth, Intrinsics
 
 Box = tuple[float, float, float, float]
@@ -99,7 +100,7 @@ BUNDLED_MODELS = (
 REPORT_BANDS = ("all", *BANDS)
 
 
-class RealismUnavailable(RuntimeError):
+class RealismUnavailable(PointcogError, RuntimeError):
     """mediapipe is missing (or lacks its bundled models); the message says how to install it."""
 
 

@@ -9,4 +9,6 @@ import os as _os
 _os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
 
 from pointcog import __version__  # noqa: E402  (after the environment line above: it loads numpy)
+from sim.errors import SimError  # noqa: E402
 
+__all__ = ["SimError", "__version__"]

@@ -35,6 +35,7 @@ from pointcog.data import (
 )
 from pointcog.files import output_folder
 from pointcog.types import BANDS, INSTANCE_IDS, OBJECT_ID_BASE
+from sim.errors import SimError
 from sim.frame_io import atomic_write
 
 GENERATOR = "pointcog-sim-dataset"
@@ -52,7 +53,7 @@ PNG_LEVELS: dict[str, tuple[int, int, int]] = {"rgb": (1, 3, 16), "depth": (1, 0
 SCENE_RETRIES = 8
 
 
-class DatasetSpecError(ValueError):
+class DatasetSpecError(SimError, ValueError):
     """The arguments of a run are invalid, or disagree with the run being resumed."""
 
 

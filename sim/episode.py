@@ -49,6 +49,7 @@ from pointcog.objects import FLOOR_METHODS
 from pointcog.pipeline import Perception, Pipeline
 from pointcog.records import perception_record
 from pointcog.types import Ray
+from sim.errors import SimError
 from sim.learning import (BOXES, UP, LearningConfig, LearningRecord, candidate_purity, default_pipeline, learn_by_orbit,
                           perceive, target_cloud)
 from sim.scene import Scene, SceneError, load_scene
@@ -58,7 +59,7 @@ ANSWERS = ("recognised", "new", "no-target", "not-pointing")
 PATH_STRIDE = 4  # keep every 4th control step of the orbit path in the records
 
 
-class RunError(ValueError):
+class RunError(SimError, ValueError):
     """A scene path or a run option that cannot be used; the message names the file or option."""
 
 

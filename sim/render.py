@@ -40,6 +40,7 @@ import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
 
 from pointcog.types import Intrinsics  # noqa: E402
+from sim.errors import SimError  # noqa: E402
 from sim.parts import VisualPart  # noqa: E402
 from sim.resources import resource_path  # noqa: E402
 
@@ -381,7 +382,7 @@ def split_rgba(rgba: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rgb, ids
 
 
-class RendererError(RuntimeError):
+class RendererError(SimError, RuntimeError):
     """Rendering could not start or failed; the message says what to install or change."""
 
 

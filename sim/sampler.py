@@ -22,6 +22,7 @@ import numpy as np
 
 from pointcog.types import BANDS, Intrinsics, band_of
 from sim.distractors import CLUTTER_KINDS, SHADE
+from sim.errors import SimError
 from sim.human import _SKIN as _HUMAN_SKIN
 from sim.human import GESTURES, POINTING_GESTURES, HumanParams
 from sim.objects import CLASSES, DISTRACTORS, max_footprint_radius, object_pose, scene_object
@@ -484,7 +485,7 @@ SAMPLER_PRESETS: dict[str, SamplerConfig] = _presets()
 # --------------------------------------------------------------------------- the sampler
 
 
-class NoViewsError(RuntimeError):
+class NoViewsError(SimError, RuntimeError):
     """:func:`sample_views` found fewer poses than asked for (a redrawn scene may have them)."""
 
 

@@ -20,6 +20,7 @@ import yaml
 
 from pointcog.files import MiB, read_limited
 from pointcog.types import OBJECT_ID_BASE
+from sim.errors import SimError
 from sim.render import Lamp, Lighting
 
 SCHEMA_VERSION = 1
@@ -55,7 +56,7 @@ class Problem:
         return f"{self.file}: {self.field}: {self.message}"
 
 
-class SceneError(ValueError):
+class SceneError(SimError, ValueError):
     """A scene is malformed; ``problems`` lists every (file, field, message)."""
 
     def __init__(self, problems: list[Problem]) -> None:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.errors import SimError
 from sim.resources import resource_path
 
 ASSET_DIR = resource_path("bodies")
@@ -44,7 +45,7 @@ _KEYS = ("vertices_base", "shape_map", "shape_offset", "shape_basis", "phen_mask
          "weights", "weight_bones", "faces")
 
 
-class BodyAssetError(RuntimeError):
+class BodyAssetError(SimError, RuntimeError):
     """The body asset is missing or malformed; the message names the file and what is wrong."""
 
 
