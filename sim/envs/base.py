@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import reprlib
+from collections.abc import Iterator
 from dataclasses import replace
 from typing import Any
 
@@ -74,7 +75,7 @@ def check_resolution(width: int, height: int) -> tuple[int, int]:
 _NOT_NUMBERS = (str, bytes, bool, complex, np.bool_, np.complexfloating, np.str_, np.bytes_)
 
 
-def _entries(action: Any, limit: int = 64) -> Any:
+def _entries(action: Any, limit: int = 64) -> Iterator[Any]:
     """The action's entries at any depth of nested lists and tuples (``[[2], [2], [True]]`` holds a boolean
     NumPy would read as 1), the first ``limit`` of them (an action that long is refused for its size)."""
     stack, seen = [action], 0
