@@ -13,6 +13,7 @@ import math
 import time
 from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 import pybullet as p
 import scipy.ndimage
@@ -35,6 +36,23 @@ def _translation(xyz: tuple[float, float, float]) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = xyz
     return T
+
+
+def _label_boxes_and_counts(mask: np.ndarray, first: int) -> tuple[list, np.ndarray]:
+    """``scipy.ndimage.find_objects(mask)`` and ``np.bincount(mask.ravel())`` for the labels >= ``first``
+    (the person, the hands, the objects), computed on the crop that holds all their pixels: the floor and
+    the walls fill most of a frame and need no box. Entries of smaller labels are None / 0."""
+    hot = mask >= first
+    if not hot.any():
+        return [], np.zeros(first, dtype=np.intp)
+    x, y, w, h = cv2.boundingRect(hot.view(np.uint8))
+    crop = mask[y:y + h, x:x + w]
+    slices = [None if s is None or i + 1 < first else
+              (slice(s[0].start + y, s[0].stop + y), slice(s[1].start + x, s[1].stop + x))
+              for i, s in enumerate(scipy.ndimage.find_objects(crop))]
+    counts = np.bincount(crop.ravel())
+    counts[:first] = 0
+    return slices, counts
 
 
 WALL_HEIGHT = 2.6
@@ -196,8 +214,7 @@ class Simulation:
 
     def ground_truth(self, mask: np.ndarray, T_world_camera: np.ndarray, frame_index: int) -> GroundTruth:
         """Boxes from the visible instance pixels, rays and poses from the models."""
-        slices = scipy.ndimage.find_objects(mask)
-        counts = np.bincount(mask.ravel())
+        slices, counts = _label_boxes_and_counts(mask, INSTANCE_IDS["human"])
 
         def box(*ids: int) -> tuple[float, float, float, float] | None:
             found = [slices[i - 1] for i in ids if i - 1 < len(slices) and slices[i - 1] is not None]

@@ -262,3 +262,24 @@ def test_simulations_in_a_shared_world_match_fresh_ones(make_sim, scenes_dir):
             sim.close()
             assert not world.closed and set(world.bodies) == {"floor"}
             assert got == _frame_bytes(make_sim(scene).render(2)), name
+
+
+def test_label_boxes_on_the_crop_equal_find_objects_and_bincount_for_the_person_and_objects():
+    import scipy.ndimage
+
+    from sim.simulation import _label_boxes_and_counts
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        mask = np.where(rng.random((48, 64)) < 0.5, 1, 2).astype(np.uint16)  # floor and wall everywhere
+        for _ in range(int(rng.integers(0, 6))):
+            label = int(rng.choice([3, 4, 5, 6, 10, 11, 40]))
+            y, x = int(rng.integers(0, 48)), int(rng.integers(0, 64))
+            mask[y:y + int(rng.integers(1, 10)), x:x + int(rng.integers(1, 10))] = label
+        want_slices, want_counts = scipy.ndimage.find_objects(mask), np.bincount(mask.ravel())
+        slices, counts = _label_boxes_and_counts(mask, 4)
+        for label in range(4, 48):
+            assert (slices[label - 1] if label <= len(slices) else None) == \
+                (want_slices[label - 1] if label <= len(want_slices) else None)
+            assert (counts[label] if label < len(counts) else 0) == (want_counts[label] if label < len(want_counts) else 0)
+    assert _label_boxes_and_counts(np.ones((4, 4), dtype=np.uint16), 4)[0] == []
