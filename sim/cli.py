@@ -27,6 +27,7 @@ import sys
 from pathlib import Path
 from typing import Any, Callable
 
+from pointcog.errors import PointcogError
 from sim.resources import resource_path
 
 #: The shipped files (package data: they are found the same in a checkout and in an installed package).
@@ -685,6 +686,8 @@ def _cmd_export_body(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pointcog", description="pointcog: a testbed for robots that learn objects from pointing")
     parser.add_argument("--version", action="version", version=f"pointcog {_version()}")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the traceback of an error on bad input (default: one line naming what to change)")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("render", help="render one frame of a scene with its ground truth")
@@ -872,7 +875,7 @@ def _version() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command. Ctrl-C is one line and exit 130; a file that cannot be read or written (an --out that is a
-    file, read-only or full) is one line naming it and exit 2: never a traceback."""
+    file, read-only or full) or any PointcogError is one line naming it and exit 2: a traceback only with --debug."""
     args = build_parser().parse_args(argv)
     name = f"pointcog {args.command}" if getattr(args, "command", None) else "pointcog"
     try:
@@ -881,9 +884,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name}: {str(exc) or 'interrupted'}", file=sys.stderr)
         return 130
     except OSError as exc:
+        if args.debug:
+            raise
         from pointcog.files import os_error_line
 
         print(f"{name}: {os_error_line(exc)}", file=sys.stderr)
+        return 2
+    except PointcogError as exc:  # every error of either package on bad input: one line, what to change
+        if args.debug:
+            raise
+        print(f"{name}: {exc}", file=sys.stderr)
         return 2
 
 
