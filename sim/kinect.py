@@ -329,8 +329,8 @@ def _gather_lateral(z: np.ndarray, intrinsics: Intrinsics, rng: np.random.Genera
     n8 = _normal_table_8bit()
     pad = int(np.rint(np.float32(lateral_sigma_px(np.float32(LATERAL_THETA_MAX))) * np.abs(n8).max())) + 1
     wp = w + 2 * pad
-    nu = cv2.LUT(np.frombuffer(rng.bytes(z.size), dtype=np.uint8).reshape(h, w), n8)
-    nv = cv2.LUT(np.frombuffer(rng.bytes(z.size), dtype=np.uint8).reshape(h, w), n8)
+    nu: np.ndarray = cv2.LUT(np.frombuffer(rng.bytes(z.size), dtype=np.uint8).reshape(h, w), n8)
+    nv: np.ndarray = cv2.LUT(np.frombuffer(rng.bytes(z.size), dtype=np.uint8).reshape(h, w), n8)
     nu *= sigma
     np.rint(nu, out=nu)
     nv *= sigma
@@ -359,7 +359,10 @@ def _store_8bit_jpeg(z: np.ndarray, max_range: float) -> np.ndarray:
     ok, buf = cv2.imencode(".jpg", v, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
     if not ok:
         raise RuntimeError("JPEG encoding of the 8-bit depth failed")
-    dec = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE).reshape(z.shape)
+    dec = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
+    if dec is None:
+        raise RuntimeError("JPEG decoding of the 8-bit depth failed")
+    dec = dec.reshape(z.shape)
     out = dec.astype(np.float32) * np.float32(max_range / 255.0)
     out[(dec < 1) | (z <= 0)] = 0.0
     return out

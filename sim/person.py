@@ -96,9 +96,10 @@ def _pose_person(seed: int, hs: HumanSpec, target: tuple[float, ...] | None,
         return _pose_anny(seed, hs, target_point, robot_xy)
     human = _human(human_params(seed, hs))
     yaw = human_yaw(hs, target_point, robot_xy)
+    deviation_x, deviation_y = hs.wrist_deviation_deg
     pose = human.pose(
         hs.x, hs.y, yaw, hs.gesture, target=target_point,
-        wrist_deviation_deg=tuple(hs.wrist_deviation_deg), elbow_flex_deg=hs.elbow_flex_deg,
+        wrist_deviation_deg=(deviation_x, deviation_y), elbow_flex_deg=hs.elbow_flex_deg,
         rng=stream(seed, "human-pose"),
     )
     return human, pose, yaw

@@ -45,7 +45,7 @@ class DriveLimits:
     def __post_init__(self) -> None:
         for name in ("max_v", "max_omega", "max_accel", "max_alpha"):
             value = getattr(self, name)
-            if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
+            if not (isinstance(value, numbers.Real) and math.isfinite(value) and float(value) > 0):
                 raise ValueError(f"DriveLimits.{name} must be a positive finite number, got {value!r}")
 
 
@@ -121,6 +121,15 @@ def _origin(elem: ET.Element | None) -> np.ndarray:
     return T
 
 
+def _joint_link(joint: ET.Element, end: str, path: str) -> str:
+    """The link named by a joint's ``<child link=...>`` or ``<parent link=...>``; ValueError naming the file without."""
+    elem = joint.find(end)
+    link = None if elem is None else elem.get("link")
+    if not link:
+        raise ValueError(f"{path}: joint {joint.get('name')!r} has no <{end} link=...>")
+    return link
+
+
 @lru_cache(maxsize=8)
 def load_urdf_model(path: str = str(URDF_PATH)) -> UrdfModel:
     """Parse link offsets and visuals of a URDF whose joints are all fixed."""
@@ -135,8 +144,7 @@ def load_urdf_model(path: str = str(URDF_PATH)) -> UrdfModel:
     for joint in robot.findall("joint"):
         if joint.get("type") != "fixed":
             raise ValueError(f"{path}: joint {joint.get('name')!r} is {joint.get('type')!r}; only fixed joints are supported")
-        child = joint.find("child").get("link")  # type: ignore[union-attr]
-        parent = joint.find("parent").get("link")  # type: ignore[union-attr]
+        child, parent = _joint_link(joint, "child", path), _joint_link(joint, "parent", path)
         parent_of[child] = (parent, _origin(joint.find("origin")))
     roots = [name for name in links if name not in parent_of]
     if len(roots) != 1:

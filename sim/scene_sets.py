@@ -84,7 +84,9 @@ def read_scene_files(paths: Sequence[str | Path]) -> tuple[SceneFile, ...]:
     named: list[tuple[str, Path]] = []
     for p in paths:
         named += _files_of(Path(p))
-    problems, seen, out = [], {}, []
+    problems: list[str] = []
+    seen: dict[str, Path] = {}
+    out: list[SceneFile] = []
     for rel, path in named:
         if rel in seen:
             raise SceneSetError(f"two scene files would be recorded as {rel!r}: {seen[rel]} and {path}; rename one")

@@ -89,7 +89,7 @@ def _wood(rng: np.random.Generator, s: int) -> np.ndarray:
 
 
 def _carpet(rng: np.random.Generator, s: int) -> np.ndarray:
-    fibre = rng.random((s, s), dtype=np.float32)
+    fibre: np.ndarray = rng.random((s, s), dtype=np.float32)
     fibre = cv2.GaussianBlur(np.pad(fibre, 4, mode="wrap"), (0, 0), 0.8)[4:-4, 4:-4]  # wrapped: seamless
     mottle = _fbm(rng, s, 4, 3)
     shade = 0.9 + 0.35 * (fibre - 0.5) + 0.12 * (mottle - 0.5)
