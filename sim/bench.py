@@ -4,7 +4,8 @@
 depth) of a copy of the same scene; ``render.pass_ms`` is our own single pass
 (no MSAA, instance ids in alpha); ``render.frame_ms`` adds the Kinect model and
 the ground truth to that pass. By default the process and Mesa's llvmpipe rasteriser are pinned to one core
-(``--cores 1``), the setting the rendering target is stated for.
+(``--cores 1``), the setting the rendering target is stated for. ``render.*_cpu*`` are the same medians
+in process CPU time (every thread of the process): the figures to compare on a core that other work shares.
 """
 
 from __future__ import annotations
@@ -242,7 +243,7 @@ def _render_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[st
     try:
         for _ in range(3):  # warm-up
             sim.render(0)
-        frame_ms, pass_ms, bare_ms = [], [], []
+        frame_ms, pass_ms, bare_ms, frame_cpu_ms, bare_cpu_ms = [], [], [], [], []
         stages: dict[str, list[float]] = {}
         T = sim.robot.T_world_camera()
         stock = reference_pyrender(scene.sensor.width, scene.sensor.height)
@@ -250,21 +251,24 @@ def _render_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[st
         for _ in range(3):
             stock.render(stock_scene)
         for i in range(frames):
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             f = sim.render(i)
             frame_ms.append((time.perf_counter() - t0) * 1e3)
+            frame_cpu_ms.append((time.process_time() - c0) * 1e3)
             for k, v in f.timings_ms.items():
                 stages.setdefault(k, []).append(v)
             t0 = time.perf_counter()
             sim.renderer.render(T)
             pass_ms.append((time.perf_counter() - t0) * 1e3)
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             stock.render(stock_scene)
             bare_ms.append((time.perf_counter() - t0) * 1e3)
+            bare_cpu_ms.append((time.process_time() - c0) * 1e3)
         triangles = sim.triangles
     finally:
         sim.close()
     frame, bare, one_pass = statistics.median(frame_ms), statistics.median(bare_ms), statistics.median(pass_ms)
+    frame_cpu, bare_cpu = statistics.median(frame_cpu_ms), statistics.median(bare_cpu_ms)
     return {
         "machine": machine_info(cores_used),
         "render": {
@@ -278,6 +282,12 @@ def _render_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[st
             "pass_ms": round(one_pass, 3),
             "overhead_vs_pass": round(frame / one_pass - 1.0, 3),
             "fps": round(1000.0 / frame, 2),
+            # CPU time of this process (all its threads, llvmpipe's included): on a core shared with other
+            # work the wall-clock figures above include the waits, these do not
+            "frame_cpu_ms": round(frame_cpu, 3),
+            "bare_cpu_ms": round(bare_cpu, 3),
+            "ratio_cpu": round(frame_cpu / bare_cpu, 3),
+            "fps_cpu": round(1000.0 / frame_cpu, 2),
             "triangles": triangles,
             "build_ms": round(statistics.median(build_ms[1:]), 1),
             "stage_ms": {k: round(statistics.median(v), 3) for k, v in stages.items()},

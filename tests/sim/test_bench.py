@@ -22,8 +22,10 @@ def test_bench_render_json_keys():
     out = subprocess.run([sys.executable, "-m", "sim.cli", "bench", "--only", "render", "--frames", "3", "--json"],
                          capture_output=True, text=True, check=True)
     r = json.loads(out.stdout)["render"]
-    for key in ("frame_ms", "bare_ms", "pass_ms", "triangles", "build_ms", "ratio", "fps"):
+    for key in ("frame_ms", "bare_ms", "pass_ms", "triangles", "build_ms", "ratio", "fps", "frame_cpu_ms", "bare_cpu_ms",
+                "ratio_cpu", "fps_cpu"):
         assert r[key] > 0, key
+    assert abs(r["ratio_cpu"] - r["frame_cpu_ms"] / r["bare_cpu_ms"]) < 1e-3
 
 
 def test_bench_env_json_keys():
