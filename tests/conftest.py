@@ -58,6 +58,26 @@ def make_sim():
         sim.close()
 
 
+@pytest.fixture
+def make_env():
+    """Factory: make_env(env_id, **kwargs) -> gym.make's env, closed after the test whatever happens (an env holds a
+    simulation and its rendering context)."""
+    import gymnasium as gym
+
+    import sim.envs  # noqa: F401  (registers the ids)
+
+    made: list = []
+
+    def factory(env_id: str, **kwargs):
+        env = gym.make(env_id, **kwargs)
+        made.append(env)
+        return env
+
+    yield factory
+    for env in made:
+        env.close()
+
+
 @pytest.fixture(scope="module")
 def demo_frame():
     """One rendered frame of scenes/demo.yaml (kinect profile), shared by a module's tests."""

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -54,12 +53,11 @@ def test_single_class_rejects_unknowns_and_thesis_rule_cannot():
     assert not ObjectsMemory().recognize(np.ones(D)).found  # empty memory
 
 
-def test_sub_class_mode_makes_three_leaves_and_learning_is_fast():
+def test_sub_class_mode_makes_three_leaves():
+    """(How long learning takes is `pointcog bench`'s business, not a test's.)"""
     train, test = _classes(0), _classes(1, n=10)
     mem = ObjectsMemory(MemoryConfig(mode="sub-class"))
-    t0 = time.perf_counter()
     ids = [mem.learn(X) for X in train]
-    assert (time.perf_counter() - t0) / 3 < 1.0
     leaves = mem.tree["leaves"]
     assert len(leaves) == 9
     for cid in ids:

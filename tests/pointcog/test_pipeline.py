@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from types import SimpleNamespace
 
 import numpy as np
@@ -21,15 +22,17 @@ def _sample(sim, index=0):
 def test_pipeline_with_truth_boxes_finds_the_true_target(make_sim, scenes_dir, name):
     s = _sample(make_sim(scenes_dir / f"{name}.yaml"))
     t = s.truth
-    for config in (PipelineConfig(), PipelineConfig.thesis()):
+    for config in (PipelineConfig(), PipelineConfig.thesis()):  # the thesis chain too (3.6-7.6 deg off here)
+        t0 = time.perf_counter()
         p = Pipeline(config).perceive(s.frame, t.hand_box, t.human_box)
-        if config.direction.method == "thesis" and not p.found:
-            continue  # the thesis direction may miss; ours must not
-        assert p.found, (name, p.stopped_at, p.reason)
-        assert set(p.timings_ms) == set(STAGES) and all(v >= 0 for v in p.timings_ms.values())
-        if config.direction.method != "thesis":
-            assert evaluation.chose_target(p.target_object, s.mask, t.object(t.target_id).instance_id), name
-            assert evaluation.angle_deg(p.ray.direction, t.ray_camera.direction) < 20
+        wall_ms = 1e3 * (time.perf_counter() - t0)
+        assert p.found, (name, config.direction.method, p.stopped_at, p.reason)
+        # every stage timed, in milliseconds, and the parts within the whole (a stage timed in seconds, or twice,
+        # or a stage missing from the record would break one of these)
+        assert set(p.timings_ms) == set(STAGES) and all(v > 0 for v in p.timings_ms.values())
+        assert sum(p.timings_ms.values()) <= wall_ms
+        assert evaluation.chose_target(p.target_object, s.mask, t.object(t.target_id).instance_id), name
+        assert evaluation.angle_deg(p.ray.direction, t.ray_camera.direction) < 20
 
 
 def _frame(depth: np.ndarray, size=(64, 48)) -> RGBDFrame:

@@ -43,65 +43,55 @@ def test_check_env_and_render(env_id):
 
 @pytest.mark.parametrize("env_id", IDS)
 @pytest.mark.parametrize("depth_format", ["metres", "uint8"])
-def test_observations_fit_the_rl_stack(env_id, depth_format):
+def test_observations_fit_the_rl_stack(env_id, depth_format, make_env):
     """Images (H, W, C) with depth's channel axis, flat poses, render_fps = the control rate, a TimeLimit."""
     from sim.envs.base import DEPTH_MAX, frame_from_observation
 
-    env = gym.make(env_id, depth_format=depth_format, **SMALL)
-    try:
-        space = env.observation_space
-        assert space["depth"].shape == (48, 64, 1) and space["camera_pose"].shape == (16,) and space["odometry"].shape == (3,)
-        assert space["depth"].dtype == (np.float32 if depth_format == "metres" else np.uint8)
-        assert env.metadata["render_fps"] == 2.0 and env.spec.max_episode_steps == sim.envs.MAX_EPISODE_STEPS[env_id]
-        obs, _ = env.reset(seed=3)
-        assert space.contains(obs)
-        truth = env.unwrapped.sim_frame
-        frame = frame_from_observation(obs, env.unwrapped.intrinsics)
-        assert np.allclose(frame.T_world_camera, truth.frame.T_world_camera, atol=1e-4)
-        valid = truth.frame.depth > 0
-        step = 0.0 if depth_format == "metres" else DEPTH_MAX / 255 / 2 + 1e-6
-        assert np.abs(frame.depth - np.where(valid, np.minimum(truth.frame.depth, DEPTH_MAX), 0))[valid].max() <= step + 1e-6
-        assert np.array_equal(frame.depth > 0, valid)
-    finally:
-        env.close()
-    slow = gym.make(env_id, control_period=0.25, **SMALL)
+    env = make_env(env_id, depth_format=depth_format, **SMALL)
+    space = env.observation_space
+    assert space["depth"].shape == (48, 64, 1) and space["camera_pose"].shape == (16,) and space["odometry"].shape == (3,)
+    assert space["depth"].dtype == (np.float32 if depth_format == "metres" else np.uint8)
+    assert env.metadata["render_fps"] == 2.0 and env.spec.max_episode_steps == sim.envs.MAX_EPISODE_STEPS[env_id]
+    obs, _ = env.reset(seed=3)
+    assert space.contains(obs)
+    truth = env.unwrapped.sim_frame
+    frame = frame_from_observation(obs, env.unwrapped.intrinsics)
+    assert np.allclose(frame.T_world_camera, truth.frame.T_world_camera, atol=1e-4)
+    valid = truth.frame.depth > 0
+    step = 0.0 if depth_format == "metres" else DEPTH_MAX / 255 / 2 + 1e-6
+    assert np.abs(frame.depth - np.where(valid, np.minimum(truth.frame.depth, DEPTH_MAX), 0))[valid].max() <= step + 1e-6
+    assert np.array_equal(frame.depth > 0, valid)
+    slow = make_env(env_id, control_period=0.25, **SMALL)
     assert slow.metadata["render_fps"] == 4.0
-    slow.close()
     with pytest.raises(ValueError, match="depth_format='mm': use one of metres, uint8"):
         gym.make(env_id, depth_format="mm", **SMALL)
 
 
 @pytest.mark.parametrize("env_id", IDS)
-def test_stable_baselines3_check_env_has_no_warnings(env_id):
+def test_stable_baselines3_check_env_has_no_warnings(env_id, make_env):
     """SB3's checker on the uint8-depth observation: every entry an image or a flat vector, no warning."""
     pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is an optional extra (pip install .[rl])")
     import warnings
 
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    env = gym.make(env_id, depth_format="uint8", **SMALL)
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            sb3_check_env(env, warn=True)
-        assert [str(w.message) for w in caught if "stable_baselines3" in w.filename] == []
-    finally:
-        env.close()
+    env = make_env(env_id, depth_format="uint8", **SMALL)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sb3_check_env(env, warn=True)
+    assert [str(w.message) for w in caught if "stable_baselines3" in w.filename] == []
 
 
 @pytest.mark.parametrize("env_id", IDS)
-def test_bad_actions_raise_value_error(env_id):
-    env = gym.make(env_id, **SMALL)
-    try:
-        env.reset(seed=1)
-        n = env.action_space.shape[0]
-        bad = [np.full(n, np.nan), np.full(n, 99), np.zeros(n + 1), "forward"]
-        for a in bad:
-            with pytest.raises(ValueError, match="action"):
-                env.unwrapped.step(a)
-        env.unwrapped.step(still(env_id))  # still usable afterwards
-    finally:
-        env.close()
+def test_bad_actions_raise_value_error(env_id, make_env):
+    env = make_env(env_id, **SMALL)
+    env.reset(seed=1)
+    n = env.action_space.shape[0]
+    bad = [np.full(n, np.nan), np.full(n, 99), np.zeros(n + 1), "forward"]
+    for a in bad:
+        with pytest.raises(ValueError, match="action"):
+            env.unwrapped.step(a)
+    env.unwrapped.step(still(env_id))  # still usable afterwards
 
 
 def test_bad_settings_name_the_setting():
@@ -133,78 +123,65 @@ def oracle_answer(info: dict) -> int:
     return 2 + list(info["labels"]).index(info["true_class"])
 
 
-def test_point_and_learn_rewards_follow_the_documented_design():
-    env = gym.make("pointcog/PointAndLearn-v0", n_rounds=3, **SMALL)
-    try:
-        obs, info = env.reset(seed=4)
-        rounds = info["rounds"]
-        total, decisions = 0.0, []
-        for r in range(3):
-            assert info["round"] == r and info["new_round"]
-            obs, rew, term, trunc, info = env.step([STILL, STILL, oracle_answer(info)])
-            decisions.append(info["decision"])
-            total += rew
-        assert term and not trunc
-        assert all(d["correct"] for d in decisions)
-        n_new = len(set(rounds))
-        n_rec = 3 - n_new
-        first_recs = len({c for i, c in enumerate(rounds) if c in rounds[:i]})
-        assert total == pytest.approx(0.5 * n_new + 1.0 * n_rec + 0.5 * first_recs - 3 * 0.005)
-        # wrong answers: "class 5" that does not exist, "new" for a class that has a label
-        env.reset(seed=4)
-        _, r0, *_ = env.step([STILL, STILL, 2 + 5])
-        assert r0 == pytest.approx(-1.005)
-    finally:
-        env.close()
+def test_point_and_learn_rewards_follow_the_documented_design(make_env):
+    env = make_env("pointcog/PointAndLearn-v0", n_rounds=3, **SMALL)
+    obs, info = env.reset(seed=4)
+    rounds = info["rounds"]
+    total, decisions = 0.0, []
+    for r in range(3):
+        assert info["round"] == r and info["new_round"]
+        obs, rew, term, trunc, info = env.step([STILL, STILL, oracle_answer(info)])
+        decisions.append(info["decision"])
+        total += rew
+    assert term and not trunc
+    assert all(d["correct"] for d in decisions)
+    n_new = len(set(rounds))
+    n_rec = 3 - n_new
+    first_recs = len({c for i, c in enumerate(rounds) if c in rounds[:i]})
+    assert total == pytest.approx(0.5 * n_new + 1.0 * n_rec + 0.5 * first_recs - 3 * 0.005)
+    # wrong answers: "class 5" that does not exist, "new" for a class that has a label
+    env.reset(seed=4)
+    _, r0, *_ = env.step([STILL, STILL, 2 + 5])
+    assert r0 == pytest.approx(-1.005)
 
 
-def test_point_and_learn_round_times_out():
-    env = gym.make("pointcog/PointAndLearn-v0", n_rounds=1, max_round_steps=2, **SMALL)
-    try:
-        env.reset(seed=2)
-        _, r1, t1, *_ = env.step([STILL, STILL, NO_ANSWER])
-        _, r2, t2, _, info = env.step([STILL, STILL, NO_ANSWER])
-        assert (t1, t2) == (False, True) and r1 == pytest.approx(-0.005) and r2 == pytest.approx(-1.005)
-        assert info["decision"]["kind"] == "timeout" and not info["decision"]["correct"]
-    finally:
-        env.close()
+def test_point_and_learn_round_times_out(make_env):
+    env = make_env("pointcog/PointAndLearn-v0", n_rounds=1, max_round_steps=2, **SMALL)
+    env.reset(seed=2)
+    _, r1, t1, *_ = env.step([STILL, STILL, NO_ANSWER])
+    _, r2, t2, _, info = env.step([STILL, STILL, NO_ANSWER])
+    assert (t1, t2) == (False, True) and r1 == pytest.approx(-0.005) and r2 == pytest.approx(-1.005)
+    assert info["decision"]["kind"] == "timeout" and not info["decision"]["correct"]
 
 
-def test_motion_levels_move_the_robot_by_the_kinematic_model():
-    env = gym.make("pointcog/PointAndLearn-v0", **SMALL)
-    try:
-        obs, info = env.reset(seed=5)
-        x0, y0, yaw0 = info["odometry_true"]
-        obs, *_, info = env.step([4, STILL, NO_ANSWER])  # full speed ahead for 0.5 s
-        x1, y1, yaw1 = info["odometry_true"]
-        d = np.hypot(x1 - x0, y1 - y0)
-        # 0.4 m/s reached after 0.4 s at 1 m/s^2: 0.08 m, then 0.1 s at 0.4 m/s: 0.12 m in all
-        assert d == pytest.approx(0.12, abs=0.01) and abs(yaw1 - yaw0) < 1e-6
-        obs, *_, info = env.step([STILL, 0, NO_ANSWER])  # turn right at full rate; the robot still rolls
-        assert info["odometry_true"][2] < yaw1 - 0.2
-    finally:
-        env.close()
+def test_motion_levels_move_the_robot_by_the_kinematic_model(make_env):
+    env = make_env("pointcog/PointAndLearn-v0", **SMALL)
+    obs, info = env.reset(seed=5)
+    x0, y0, yaw0 = info["odometry_true"]
+    obs, *_, info = env.step([4, STILL, NO_ANSWER])  # full speed ahead for 0.5 s
+    x1, y1, yaw1 = info["odometry_true"]
+    d = np.hypot(x1 - x0, y1 - y0)
+    # 0.4 m/s reached after 0.4 s at 1 m/s^2: 0.08 m, then 0.1 s at 0.4 m/s: 0.12 m in all
+    assert d == pytest.approx(0.12, abs=0.01) and abs(yaw1 - yaw0) < 1e-6
+    obs, *_, info = env.step([STILL, 0, NO_ANSWER])  # turn right at full rate; the robot still rolls
+    assert info["odometry_true"][2] < yaw1 - 0.2
 
 
-def test_pointing_direction_reward_is_the_cosine_of_the_error():
-    env = gym.make("pointcog/PointingDirection-v0", **SMALL)
-    try:
-        _, info = env.reset(seed=3)
-        true = np.array(info["true_direction_camera"])
-        _, r, term, trunc, info = env.step(np.r_[0.0, 0.0, true])
-        assert term and not trunc and r == pytest.approx(0.99) and info["angle_error_deg"] < 1e-3
-        _, info = env.reset(seed=3)
-        _, r, *_ = env.step(np.r_[0.0, 0.0, -true])
-        assert r == pytest.approx(-1.01)
-        # a small answer vector means "not yet"; max_steps of them truncate
-        env2 = gym.make("pointcog/PointingDirection-v0", max_steps=2, **SMALL)
-        env2.reset(seed=3)
-        _, _, t1, tr1, _ = env2.step(np.array([0, 0, 0.1, 0, 0], dtype=np.float32))
-        _, r2, t2, tr2, _ = env2.step(np.zeros(5, dtype=np.float32))
-        env2.close()
-        assert (t1, tr1, t2, tr2) == (False, False, False, True) and r2 == pytest.approx(-1.01)
-    finally:
-        env.close()
+def test_pointing_direction_reward_is_the_cosine_of_the_error(make_env):
+    env = make_env("pointcog/PointingDirection-v0", **SMALL)
+    _, info = env.reset(seed=3)
+    true = np.array(info["true_direction_camera"])
+    _, r, term, trunc, info = env.step(np.r_[0.0, 0.0, true])
+    assert term and not trunc and r == pytest.approx(0.99) and info["angle_error_deg"] < 1e-3
+    _, info = env.reset(seed=3)
+    _, r, *_ = env.step(np.r_[0.0, 0.0, -true])
+    assert r == pytest.approx(-1.01)
+    # a small answer vector means "not yet"; max_steps of them truncate
+    env2 = make_env("pointcog/PointingDirection-v0", max_steps=2, **SMALL)
+    env2.reset(seed=3)
+    _, _, t1, tr1, _ = env2.step(np.array([0, 0, 0.1, 0, 0], dtype=np.float32))
+    _, r2, t2, tr2, _ = env2.step(np.zeros(5, dtype=np.float32))
+    assert (t1, tr1, t2, tr2) == (False, False, False, True) and r2 == pytest.approx(-1.01)
 
 
 ACTIONS = [[4, 3, 0], [3, 1, 0], [2, 2, 1], [4, 2, 0], [1, 4, 2], [2, 2, 0]]
@@ -224,17 +201,13 @@ def rollout_digest(env, seed: int) -> str:
     return h.hexdigest()
 
 
-def test_same_seed_same_actions_same_bytes_also_after_another_episode_and_in_another_process():
-    a = gym.make("pointcog/PointAndLearn-v0", **SMALL)
-    b = gym.make("pointcog/PointAndLearn-v0", **SMALL)
-    try:
-        d1 = rollout_digest(a, 11)
-        rollout_digest(b, 99)  # an intervening episode
-        assert rollout_digest(b, 11) == d1
-        assert rollout_digest(a, 12) != d1
-    finally:
-        a.close()
-        b.close()
+def test_same_seed_same_actions_same_bytes_also_after_another_episode_and_in_another_process(make_env):
+    a = make_env("pointcog/PointAndLearn-v0", **SMALL)
+    b = make_env("pointcog/PointAndLearn-v0", **SMALL)
+    d1 = rollout_digest(a, 11)
+    rollout_digest(b, 99)  # an intervening episode
+    assert rollout_digest(b, 11) == d1
+    assert rollout_digest(a, 12) != d1
     code = textwrap.dedent(f"""
         import gymnasium as gym, sim.envs
         from tests.sim.test_envs import rollout_digest
@@ -278,14 +251,11 @@ def test_stable_baselines3_ppo_trains_on_both_envs():
 
 
 @pytest.mark.slow
-def test_baseline_policy_learns_then_recognises():
+def test_baseline_policy_learns_then_recognises(make_env):
     from sim.policy import run_baseline
 
-    env = gym.make("pointcog/PointAndLearn-v0", n_rounds=2, p_repeat=1.0)
-    try:
-        (res,) = run_baseline(env, [0])
-    finally:
-        env.close()
+    env = make_env("pointcog/PointAndLearn-v0", n_rounds=2, p_repeat=1.0)
+    (res,) = run_baseline(env, [0])
     kinds = [(d["kind"], d["correct"]) for d in res.decisions]
     assert kinds == [("new", True), ("class", True)], res.decisions
     assert res.log[0]["views"] >= 8
