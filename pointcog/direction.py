@@ -886,7 +886,7 @@ def _run(segment: HandSegment, human: np.ndarray | None, cfg: DirectionConfig) -
     m = cfg.method
     if segment is None or not segment.found:
         return _fail("no hand segment" + (f" ({segment.reason})" if segment is not None and segment.reason else ""), m)
-    pts = np.asarray(segment.points, dtype=np.float64).reshape(-1, 3)
+    pts: np.ndarray = np.asarray(segment.points, dtype=np.float64).reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if len(pts) < max(cfg.min_points, 3):
         return _fail(f"hand segment has {len(pts)} points, fewer than {max(cfg.min_points, 3)}", m)

@@ -314,7 +314,7 @@ def _excluded(segs: _Segments, boxes: list[tuple[int, int, int, int]], cfg: Obje
     st, en = segs.starts, segs.ends
     sizes = segs.sizes
     # The runs need not be contiguous: reduceat over (start, end) pairs, keeping every other result.
-    bounds = np.stack([st, en], axis=1).ravel()
+    bounds: np.ndarray = np.stack([st, en], axis=1).ravel()
     if bounds[-1] == len(v):
         bounds = bounds[:-1]
     vmin = np.minimum.reduceat(v, bounds)[::2]

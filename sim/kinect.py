@@ -38,6 +38,7 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.special import ndtri
 
 from pointcog.types import Intrinsics
@@ -144,7 +145,7 @@ def axial_sigma(z: np.ndarray) -> np.ndarray:
     return np.float32(0.0012) + np.float32(0.0019) * d * d
 
 
-def lateral_sigma_px(theta: np.ndarray) -> np.ndarray:
+def lateral_sigma_px(theta: ArrayLike) -> np.ndarray:
     """Kinect v1 lateral noise std in pixels at normal-to-ray angle theta (rad) (Nguyen et al. 2012).
 
     theta is clipped to [0, LATERAL_THETA_MAX] since the fit diverges at pi/2.
@@ -294,7 +295,7 @@ def _lateral_sigma_image(z: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     nz += z
     gu *= np.float32(intrinsics.fx)
     gv *= np.float32(intrinsics.fy)
-    norm = cv2.magnitude(cv2.magnitude(gu, gv), nz)
+    norm: np.ndarray = cv2.magnitude(cv2.magnitude(gu, gv), nz)
     norm *= _half_ray_norm(intrinsics, h, w)  # |n| |ray| / 2
     norm += np.float32(1e-30)
     cos = np.divide(z, norm, out=norm)
