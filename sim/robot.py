@@ -121,6 +121,16 @@ def _origin(elem: ET.Element | None) -> np.ndarray:
     return T
 
 
+def _rgba(color: ET.Element, path: str) -> tuple[float, float, float, float]:
+    """A URDF ``<color rgba="r g b a">`` as four floats; ValueError naming the file when it is not four numbers."""
+    values = color.get("rgba", "").split()
+    try:
+        r, g, b, a = (float(v) for v in values)
+    except ValueError:
+        raise ValueError(f"{path}: <color rgba={' '.join(values)!r}> is not four numbers") from None
+    return r, g, b, a
+
+
 def _joint_link(joint: ET.Element, end: str, path: str) -> str:
     """The link named by a joint's ``<child link=...>`` or ``<parent link=...>``; ValueError naming the file without."""
     elem = joint.find(end)
@@ -135,7 +145,7 @@ def load_urdf_model(path: str = str(URDF_PATH)) -> UrdfModel:
     """Parse link offsets and visuals of a URDF whose joints are all fixed."""
     robot = ET.parse(path).getroot()
     colors = {
-        m.get("name", ""): tuple(float(v) for v in c.get("rgba", "").split())
+        m.get("name", ""): _rgba(c, path)
         for m in robot.findall("material")
         if (c := m.find("color")) is not None
     }
@@ -177,8 +187,8 @@ def load_urdf_model(path: str = str(URDF_PATH)) -> UrdfModel:
             mat = vis.find("material")
             mat_name = "" if mat is None else mat.get("name", "")
             inline = None if mat is None else mat.find("color")
-            rgba = tuple(float(v) for v in inline.get("rgba", "").split()) if inline is not None else colors.get(mat_name, (0.5, 0.5, 0.5, 1.0))
-            visuals.append(VisualSpec(link.get("name", ""), shape.tag, size, _origin(vis.find("origin")), mat_name, rgba))  # type: ignore[arg-type]
+            rgba = _rgba(inline, path) if inline is not None else colors.get(mat_name, (0.5, 0.5, 0.5, 1.0))
+            visuals.append(VisualSpec(link.get("name", ""), shape.tag, size, _origin(vis.find("origin")), mat_name, rgba))
     return UrdfModel(roots[0], T_root_link, tuple(visuals))
 
 
@@ -330,8 +340,8 @@ class Turtlebot:
 
         v_m, w_m = v1, w1
         n = self.noise
-        if n.random:
-            n1, n2 = (float(z) for z in self.rng.standard_normal(2))  # type: ignore[union-attr]
+        if n.random and self.rng is not None:  # (a random noise always has its rng: __init__ checks)
+            n1, n2 = (float(z) for z in self.rng.standard_normal(2))
             v_m = v1 * (1.0 + n.v_sigma * n1)
             w_m = w1 + n.omega_sigma * abs(w1) * n2
         if n.drift_per_m:
@@ -378,7 +388,7 @@ class Turtlebot:
                 part = VisualPart(
                     name=f"{self.name}/{spec.link}/{i}",
                     mesh=meshes[i],
-                    color=tuple(float(c) for c in spec.rgba[:3]),  # type: ignore[arg-type]
+                    color=(float(spec.rgba[0]), float(spec.rgba[1]), float(spec.rgba[2])),
                     instance="robot",
                     roughness=roughness,
                     metallic=metallic,
