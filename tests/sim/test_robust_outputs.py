@@ -217,21 +217,18 @@ def test_ctrl_c_outside_run_is_one_line_and_exit_130(argv, patch, tmp_path, monk
     assert _one_line(capsys, f"pointcog {argv[0]}:") == f"pointcog {argv[0]}: interrupted"
 
 
-def _sigint_as_in_a_terminal() -> None:
-    """A child of a background job inherits SIGINT ignored (and Python then leaves it so); a terminal's is not."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 @pytest.mark.timeout(120)
 def test_ctrl_c_during_dataset_keeps_the_finished_shards_for_resume(tmp_path):
     """SIGINT to the process group, as Ctrl-C sends it, once the first shard is written (two forked workers):
     exit 130 with one line, no worker left, and --resume renders only the rest."""
     out = tmp_path / "d"
-    cmd = [sys.executable, "-c", "import sys; from sim.cli import main; sys.exit(main())", "dataset", "--scenes", "8",
+    # a child of a background job (CI) inherits SIGINT ignored and Python leaves it so; a terminal's is not
+    start = "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); from sim.cli import main; sys.exit(main())"
+    cmd = [sys.executable, "-c", start, "dataset", "--scenes", "8",
            "--shard-scenes", "2", "--views", "1", "--workers", "2", "--seed", "3", "--sampler", "mannequin", "--quiet",
            "--out", str(out)]
     driver = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                              start_new_session=True, preexec_fn=_sigint_as_in_a_terminal)
+                              start_new_session=True)
     try:
         deadline = time.time() + 90
         while time.time() < deadline and driver.poll() is None and not (out / "shards" / "0000.sha256").exists():
