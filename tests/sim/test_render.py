@@ -154,3 +154,22 @@ def test_lamps_take_their_shader_slots_in_name_order_whatever_the_set_order(monk
             r.close()
     assert slots[0] == slots[1] == [["light/lamp0", "light/lamp1", "sun"]]  # one draw, name order both times
     assert np.array_equal(frames[0], frames[1])
+
+
+@pytest.mark.parametrize("name", ["demo", "realistic"])
+def test_the_unrolled_sun_loop_gives_the_bytes_of_the_uniform_count_loop(scenes_dir, name):
+    """POINTCOG_SUNS only fixes the loop's count at compile time: frames must keep their bytes without it."""
+    from sim.scene import load_scene
+    from sim.simulation import Simulation
+
+    with Simulation(load_scene(scenes_dir / f"{name}.yaml"), collisions=False) as sim:
+        T = sim.robot.T_world_camera()
+        unrolled = sim.renderer.render(T)
+        defines = sim.renderer._defines
+        sim.renderer._defines = {k: v for k, v in defines.items() if k != "POINTCOG_SUNS"}
+        try:
+            looped = sim.renderer.render(T)
+        finally:
+            sim.renderer._defines = defines
+    for a, b in zip(unrolled, looped):
+        assert np.array_equal(a, b)
