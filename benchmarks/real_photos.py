@@ -111,8 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
 
-    from pointcog.detect import Detector, eval_config
     from pointcog import realism
+    from pointcog.detect import Detector, eval_config
 
     detector = Detector.load()
     low = eval_config(detector.config)

@@ -58,7 +58,7 @@ def direction_by_scene(data: Dataset, files: dict[int, str], methods: tuple[str,
 
 
 def table(gesture: dict[str, dict[str, Any]], direction: dict[str, dict[str, Any]], methods: tuple[str, ...]) -> str:
-    head = f"| scene file | frames | gesture acc. | " + " | ".join(f"{m} mean (<30)" for m in methods) + " |"
+    head = "| scene file | frames | gesture acc. | " + " | ".join(f"{m} mean (<30)" for m in methods) + " |"
     lines = [head, "|" + "---|" * (3 + len(methods))]
     for f in sorted(set(gesture) | set(direction)):
         g = gesture.get(f)

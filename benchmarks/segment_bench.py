@@ -88,7 +88,7 @@ def main() -> None:
         exclude = tuple(b for b in (t.human_box, hb) if b is not None)
         cells, labs = [], []
         for _, mod in impls:
-            hand_ms, hs = _median_ms(lambda: mod.run(fr, hb), args.repeat) if hb is not None else (float("nan"), None)
+            hand_ms, hs = _median_ms(lambda mod=mod, fr=fr, hb=hb: mod.run(fr, hb), args.repeat) if hb is not None else (float("nan"), None)
             obj_ms, grid_ms, ob = _objects_timed(fr, exclude, mod.segment_grid, args.repeat)
             cells.append(f"{'':14s}  {hand_ms:5.1f}  {obj_ms:7.1f}  {grid_ms:4.1f}")
             labs.append((None if hs is None else hs.labels, ob.labels))

@@ -34,7 +34,6 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 
 from pointcog import objects, target  # noqa: E402
-from pointcog.types import OBJECT_ID_BASE  # noqa: E402
 
 SHIPPED = ("demo", "close", "mid", "far", "cluttered")
 

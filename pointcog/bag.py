@@ -30,7 +30,7 @@ import math
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache, lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -98,7 +98,7 @@ def msg(typename: str, **fields: Any) -> Any:
     return typestore().types[typename](**{**_zeros(typename), **fields})
 
 
-@lru_cache(maxsize=None)
+@cache
 def _zeros(typename: str) -> dict[str, Any]:
     _, defs = typestore().fielddefs[typename]
     return {name: _zero(kind.name, spec) for name, (kind, spec) in defs}

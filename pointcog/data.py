@@ -20,9 +20,10 @@ from __future__ import annotations
 import hashlib
 import json
 import struct
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, overload
+from typing import Any, overload
 
 import cv2
 import numpy as np
@@ -255,7 +256,7 @@ class FrameInfo:
     split: str
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "FrameInfo":
+    def from_dict(cls, d: dict[str, Any]) -> FrameInfo:
         return cls(int(d["index"]), int(d["scene_index"]), int(d["view"]), d["band"], d.get("requested_band"),
                    d["gesture"], bool(d["is_pointing"]), d["split"])
 
@@ -322,7 +323,7 @@ class Dataset:
         return names
 
     def filter(self, *, band: str | tuple[str, ...] | None = None, gesture: str | tuple[str, ...] | None = None,
-               is_pointing: bool | None = None, split: str | tuple[str, ...] | None = None) -> "Dataset":
+               is_pointing: bool | None = None, split: str | tuple[str, ...] | None = None) -> Dataset:
         """A view of the frames of this one that pass every given filter (names checked, see the class)."""
         if is_pointing is not None and not isinstance(is_pointing, (bool, np.bool_)):
             raise ValueError(f"is_pointing must be True, False or None, got {is_pointing!r}")
@@ -333,7 +334,7 @@ class Dataset:
                        and (is_pointing is None or f.is_pointing == bool(is_pointing)))
         return self._view(frames, self._chosen(band=band, gesture=gesture, is_pointing=is_pointing, split=split))
 
-    def _view(self, frames: tuple[FrameInfo, ...], filters: dict[str, Any]) -> "Dataset":
+    def _view(self, frames: tuple[FrameInfo, ...], filters: dict[str, Any]) -> Dataset:
         """This dataset (same folder, meta and intrinsics) restricted to ``frames``."""
         view = object.__new__(type(self))
         view.root, view.meta, view.intrinsics, view.frames = self.root, self.meta, self.intrinsics, frames
@@ -351,9 +352,9 @@ class Dataset:
     def __getitem__(self, i: int) -> Sample: ...
 
     @overload
-    def __getitem__(self, i: slice) -> "Dataset": ...
+    def __getitem__(self, i: slice) -> Dataset: ...
 
-    def __getitem__(self, i: int | slice) -> "Sample | Dataset":
+    def __getitem__(self, i: int | slice) -> Sample | Dataset:
         """Frame ``i`` of this view (negative counts from the end), or for a slice a view of those frames."""
         if isinstance(i, slice):
             return self._view(self.frames[i], {"slice": f"{self._filters.get('slice', '')}[{_slice_text(i)}]"})

@@ -442,7 +442,7 @@ class Detector:
 
     @classmethod
     def load(cls, models_dir: str | Path | None = None, config: DetectorConfig = DetectorConfig(),
-             threads: int | None = None) -> "Detector":
+             threads: int | None = None) -> Detector:
         from pointcog import models
 
         n = config.threads if threads is None else int(threads)

@@ -164,7 +164,7 @@ class DirectionNet:
         self._in = session.get_inputs()[0].name
 
     @classmethod
-    def load(cls, models_dir: str | Path | None = None, threads: int = 1) -> "DirectionNet":
+    def load(cls, models_dir: str | Path | None = None, threads: int = 1) -> DirectionNet:
         from pointcog import models
 
         entry = models.load_manifest(models_dir)["models"].get("direction", {})

@@ -77,7 +77,7 @@ class GestureClassifier:
 
     @classmethod
     def load(cls, models_dir: str | Path | None = None, threads: int = 1, threshold: float = 0.5,
-             flip: bool = True) -> "GestureClassifier":
+             flip: bool = True) -> GestureClassifier:
         from pointcog import models
 
         return cls(models.session("gesture", models_dir, threads=threads), threshold, flip)

@@ -94,7 +94,7 @@ class MemoryConfig:
     decision: str = "tree"
 
     @classmethod
-    def ours(cls, **kw) -> "MemoryConfig":
+    def ours(cls, **kw) -> MemoryConfig:
         """Our best setting on the recognition suite: nearest-class decision, looser novelty factor."""
         kw.setdefault("decision", "knn")
         kw.setdefault("novelty_factor", 3.0)
@@ -482,7 +482,7 @@ class ObjectsMemory:
         atomic_write_all({npath: views.getvalue(), jpath: json.dumps(doc, indent=1).encode()})
 
     @classmethod
-    def load(cls, path: str | Path, descriptor_length: int | None = None) -> "ObjectsMemory":
+    def load(cls, path: str | Path, descriptor_length: int | None = None) -> ObjectsMemory:
         """Read a memory written by :meth:`save`; raises MemoryFileError naming the bad file.
 
         ``descriptor_length``: the length of the caller's descriptors; a memory of another length
@@ -504,7 +504,7 @@ class ObjectsMemory:
         return mem
 
     @classmethod
-    def _from_doc(cls, doc: Any, jpath: Path, npath: Path, expected_length: int | None = None) -> "ObjectsMemory":
+    def _from_doc(cls, doc: Any, jpath: Path, npath: Path, expected_length: int | None = None) -> ObjectsMemory:
         def bad(problem: str, file: Path = jpath) -> MemoryFileError:
             return MemoryFileError(file, problem)
 

@@ -10,7 +10,6 @@ another folder of models (with its own manifest).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from collections.abc import Sequence
@@ -18,6 +17,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+
 from pointcog.data import sha256_file
 from pointcog.errors import PointcogError
 from pointcog.resources import asset_path

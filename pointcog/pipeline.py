@@ -49,7 +49,7 @@ class PipelineConfig:
     target: TargetConfig = TargetConfig(method="ray-likelihood")
 
     @classmethod
-    def thesis(cls) -> "PipelineConfig":
+    def thesis(cls) -> PipelineConfig:
         """Every stage exactly as the thesis describes it (Table 2.2, Algorithm 1)."""
         return cls(segment=THESIS, direction=DirectionConfig(method="thesis"), target=TargetConfig(method="thesis"))
 

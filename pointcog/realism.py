@@ -54,9 +54,10 @@ import math
 import os
 import time
 import warnings
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -475,7 +476,7 @@ class MediaPipeModels:
         self._pose.close()
         self._holistic.close()
 
-    def __enter__(self) -> "MediaPipeModels":
+    def __enter__(self) -> MediaPipeModels:
         return self
 
     def __exit__(self, *exc: object) -> None:

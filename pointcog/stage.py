@@ -29,7 +29,7 @@ class Stopwatch:
         self.ms = 0.0
         self._t0 = 0.0
 
-    def __enter__(self) -> "Stopwatch":
+    def __enter__(self) -> Stopwatch:
         self._t0 = time.perf_counter()
         return self
 

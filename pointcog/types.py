@@ -65,7 +65,7 @@ class Intrinsics:
             raise ValueError(f"Intrinsics size must be positive, got {self.width}x{self.height}")
 
     @classmethod
-    def kinect_v1(cls, width: int = 640, height: int = 480) -> "Intrinsics":
+    def kinect_v1(cls, width: int = 640, height: int = 480) -> Intrinsics:
         """Kinect v1 colour camera: about 57 x 43 degrees field of view at 640x480.
 
         Square pixels with f = 589.3 px at 640 wide (57.0 deg horizontal, 44.3 vertical);
@@ -109,7 +109,7 @@ class Intrinsics:
         return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy, "width": self.width, "height": self.height}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Intrinsics":
+    def from_dict(cls, d: dict[str, Any]) -> Intrinsics:
         return cls(float(d["fx"]), float(d["fy"]), float(d["cx"]), float(d["cy"]), int(d["width"]), int(d["height"]))
 
 
@@ -171,7 +171,7 @@ class Ray:
         object.__setattr__(self, "origin", o)
         object.__setattr__(self, "direction", d / n)
 
-    def transformed(self, T: np.ndarray) -> "Ray":
+    def transformed(self, T: np.ndarray) -> Ray:
         """This ray expressed in another frame: T maps this frame's points to the other's."""
         T = np.asarray(T, dtype=np.float64)
         return Ray(T[:3, :3] @ self.origin + T[:3, 3], T[:3, :3] @ self.direction)
@@ -186,7 +186,7 @@ class Ray:
         return {"origin": _round(self.origin), "direction": _round(self.direction)}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any] | None) -> "Ray | None":
+    def from_dict(cls, d: dict[str, Any] | None) -> Ray | None:
         return None if d is None else cls(np.array(d["origin"]), np.array(d["direction"]))
 
 
@@ -216,7 +216,7 @@ class ObjectTruth:
         }
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "ObjectTruth":
+    def from_dict(cls, d: dict[str, Any]) -> ObjectTruth:
         return cls(
             id=d["id"],
             class_name=d["class"],
@@ -292,7 +292,7 @@ class GroundTruth:
         }
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "GroundTruth":
+    def from_dict(cls, d: dict[str, Any]) -> GroundTruth:
         return cls(
             seed=int(d["seed"]),
             frame_index=int(d["frame_index"]),

@@ -23,15 +23,25 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any
 
 import numpy as np
 
 from pointcog.data import (
-    COCO_FILE, DATASET_FILE, DEPTH_SCALE, FORMAT_NAME, FRAME_FILES, MANIFEST_FILE, SCHEMA_VERSION,
-    SHARD_DIR, SPLITS, frame_path, split_of,
+    COCO_FILE,
+    DATASET_FILE,
+    DEPTH_SCALE,
+    FORMAT_NAME,
+    FRAME_FILES,
+    MANIFEST_FILE,
+    SCHEMA_VERSION,
+    SHARD_DIR,
+    SPLITS,
+    frame_path,
+    split_of,
 )
 from pointcog.files import output_folder
 from pointcog.types import BANDS, INSTANCE_IDS, OBJECT_ID_BASE

@@ -50,8 +50,17 @@ from pointcog.pipeline import Perception, Pipeline
 from pointcog.records import perception_record
 from pointcog.types import Ray
 from sim.errors import SimError
-from sim.learning import (BOXES, UP, LearningConfig, LearningRecord, candidate_purity, default_pipeline, learn_by_orbit,
-                          perceive, target_cloud)
+from sim.learning import (
+    BOXES,
+    UP,
+    LearningConfig,
+    LearningRecord,
+    candidate_purity,
+    default_pipeline,
+    learn_by_orbit,
+    perceive,
+    target_cloud,
+)
 from sim.scene import Scene, SceneError, load_scene
 from sim.simulation import SimFrame, Simulation
 
@@ -471,7 +480,6 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
 
     from pointcog.files import atomic_write, output_folder
     from pointcog.memory import MemoryFileError
-
     from sim.report import write_report
 
     log = log or (lambda m: print(m, file=sys.stderr, flush=True))

@@ -162,7 +162,7 @@ class HandShape:
         self.fingers = np.asarray(fingers, dtype=np.float64).reshape(4, 4)
         self.thumb = np.asarray(thumb, dtype=np.float64).reshape(4)
 
-    def jittered(self, rng: np.random.Generator | None, deg: float = 3.0) -> "HandShape":
+    def jittered(self, rng: np.random.Generator | None, deg: float = 3.0) -> HandShape:
         """A copy with small natural curl variations (the index of a pointing hand stays nearly straight)."""
         if rng is None:
             return self

@@ -20,14 +20,14 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
-from typing import Callable
 
 import numpy as np
 import trimesh
 
 from pointcog.types import Ray
-from sim.hand import Hand, HandShape, along_x, capsule, ellipsoid, loft, loft_along_x, rot_y, rot_z, tf
+from sim.hand import Hand, HandShape, ellipsoid, loft, loft_along_x, rot_y, rot_z, tf
 from sim.parts import VisualPart, hsv_to_rgb
 from sim.transforms import align, rodrigues, unit
 
@@ -79,7 +79,7 @@ class HumanParams:
             object.__setattr__(self, f, _color(getattr(self, f)))
 
     @classmethod
-    def sample(cls, rng: np.random.Generator, **overrides) -> "HumanParams":
+    def sample(cls, rng: np.random.Generator, **overrides) -> HumanParams:
         """A random adult: height 1.55-1.95 m, build 0.85-1.2, skin tones light to dark.
 
         Every field is drawn (in a fixed order) before ``overrides`` replace some,

@@ -51,8 +51,23 @@ from pointcog.memory import ObjectsMemory, Recognition
 from pointcog.objects import ObjectCandidate
 from pointcog.pipeline import Perception, Pipeline
 from pointcog.recognition_eval import object_cloud
-from sim.orbit import (UP, LearningConfig, Leg, Obstacle, OrbitFollower, OrbitPlan, RoomBounds, angular_coverage_deg,
-                       camera_pitch_deg, min_orbit_radius, nearest_candidate, object_layout, plan_orbit, to_world, wrap)
+from sim.orbit import (
+    UP,
+    LearningConfig,
+    Leg,
+    Obstacle,
+    OrbitFollower,
+    OrbitPlan,
+    RoomBounds,
+    angular_coverage_deg,
+    camera_pitch_deg,
+    min_orbit_radius,
+    nearest_candidate,
+    object_layout,
+    plan_orbit,
+    to_world,
+    wrap,
+)
 from sim.simulation import SimFrame, Simulation
 
 __all__ = ["BOXES", "UP", "LearningConfig", "LearningRecord", "Obstacle", "OrbitPlan", "OrbitView", "RecognitionRecord",

@@ -13,8 +13,8 @@ size factor 1, derived from the upper ends of the sampling ranges below.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 import trimesh

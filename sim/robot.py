@@ -72,7 +72,7 @@ class OdometryNoise:
             raise ValueError(f"OdometryNoise sigmas must be >= 0, got {self.v_sigma}, {self.omega_sigma}")
 
     @classmethod
-    def typical(cls) -> "OdometryNoise":
+    def typical(cls) -> OdometryNoise:
         """A Kobuki-like error: 2 % speed, 5 % turn rate, 0.01 rad (0.6 deg) heading drift per metre."""
         return cls(v_sigma=0.02, omega_sigma=0.05, drift_per_m=0.01)
 

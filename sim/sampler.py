@@ -14,9 +14,9 @@ reproduces it.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from functools import lru_cache
-from typing import Callable
 
 import numpy as np
 
@@ -176,7 +176,7 @@ class SamplerConfig:
             raise ValueError(f"SamplerConfig.wrist_deviation_max_deg must be in [0, 45], got {self.wrist_deviation_max_deg!r}")
 
     @classmethod
-    def thesis_mix(cls, **kw) -> "SamplerConfig":
+    def thesis_mix(cls, **kw) -> SamplerConfig:
         """The thesis data set's band mix: 41 close, 169 mid, 77 far."""
         kw.setdefault("bands", ("close", "mid", "far"))
         kw.setdefault("band_weights", (41.0, 169.0, 77.0))

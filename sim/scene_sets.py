@@ -33,10 +33,11 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from sim.dataset import DEPTH_SCALE, GENERATOR, GENERATOR_VERSION, PNG_LEVELS, DatasetSpecError, ShardLayout
 from sim.scene import CLEARANCE, HUMAN_RADIUS, ROBOT_RADIUS, RobotSpec, Scene, SceneError, load_scene, loads_scene
@@ -166,8 +167,8 @@ class SceneSetSpec(ShardLayout):
             raise SceneSetError("scene(s) without their views:\n  " + "\n  ".join(problems))
 
     def dataset_record(self, scene_index: int, view: int, robot: RobotSpec, retry: int = 0) -> dict[str, Any]:
-        from sim.sampler import predicted_hand_distance
         from pointcog.types import band_of
+        from sim.sampler import predicted_hand_distance
 
         scene_file, seed = self.slot(scene_index)
         scene = self.scene(scene_index)
@@ -237,8 +238,8 @@ def _clear(scene: Scene, robot: RobotSpec) -> bool:
 
 def _what_it_sees(scene: Scene) -> tuple[str | None, bool, bool]:
     """(band of the hand, hand in view, target in view) from the scene's robot pose."""
-    from sim.sampler import hand_in_view, predicted_hand_distance, target_in_view
     from pointcog.types import band_of
+    from sim.sampler import hand_in_view, predicted_hand_distance, target_in_view
 
     return band_of(predicted_hand_distance(scene)), hand_in_view(scene), target_in_view(scene)
 

@@ -19,7 +19,7 @@ import pybullet as p
 import scipy.ndimage
 
 from pointcog.types import INSTANCE_IDS, OBJECT_ID_BASE, GroundTruth, Intrinsics, ObjectTruth, Ray, RGBDFrame, band_of
-from sim.human import POINTING_GESTURES, HumanPose
+from sim.human import POINTING_GESTURES
 from sim.kinect import apply_color_model, apply_depth_model, get_profile
 from sim.looks import add_lights, object_variation, scene_profile, textured_room
 from sim.object_shapes import fast_box
@@ -31,6 +31,7 @@ from sim.rng import stream
 from sim.robot import OdometryNoise, Turtlebot
 from sim.scene import RobotSpec, Scene
 from sim.world import World
+
 
 def _translation(xyz: tuple[float, float, float]) -> np.ndarray:
     T = np.eye(4)
@@ -305,7 +306,7 @@ class Simulation:
         elif not self.world.closed and set(self.world.bodies) != {"floor"}:
             self.world.reset()
 
-    def __enter__(self) -> "Simulation":
+    def __enter__(self) -> Simulation:
         return self
 
     def __exit__(self, *exc: object) -> None:

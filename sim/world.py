@@ -93,7 +93,7 @@ class World:
                 self._client = None
                 self.bodies = {}
 
-    def __enter__(self) -> "World":
+    def __enter__(self) -> World:
         return self
 
     def __exit__(self, *exc: object) -> None:

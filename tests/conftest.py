@@ -46,7 +46,7 @@ def make_sim():
 
     made: list[Simulation] = []
 
-    def factory(scene: "Scene | str | Path") -> Simulation:
+    def factory(scene: Scene | str | Path) -> Simulation:
         if not isinstance(scene, Scene):
             scene = load_scene(scene)
         sim = Simulation(scene)

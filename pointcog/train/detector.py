@@ -11,8 +11,17 @@ from typing import Any
 import numpy as np
 
 from pointcog import detect as D
-from pointcog.train.common import (Frames, centernet_loss, centernet_target, clothes_as_skin, colour_jitter, load_frames, map_box,
-                                   skin_gain, warp)
+from pointcog.train.common import (
+    Frames,
+    centernet_loss,
+    centernet_target,
+    clothes_as_skin,
+    colour_jitter,
+    load_frames,
+    map_box,
+    skin_gain,
+    warp,
+)
 
 HUMAN_WIDTHS = (16, 32, 64, 128)
 HAND_WIDTHS = (16, 32, 64, 112)
@@ -145,14 +154,14 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
         for b0 in range(0, n, batch):
             items = [sample(fr, int(i), rng, True) for i in order[b0:b0 + batch]]
             x, heat, reg, mask = (torch.from_numpy(np.stack(v)) for v in zip(*items))
-            loss, f, l = centernet_loss(net(x), heat, reg, mask)
+            loss, f, l1 = centernet_loss(net(x), heat, reg, mask)
             opt.zero_grad()
             loss.backward()
             opt.step()
             sched.step()
             tot += float(loss.detach()) * len(items)
             foc += float(f) * len(items)
-            l1s += float(l) * len(items)
+            l1s += float(l1) * len(items)
         log(f"[{kind}] epoch {ep + 1}/{epochs} loss {tot / n:.4f} (focal {foc / n:.4f}, l1 {l1s / n:.4f}) "
             f"{time.perf_counter() - t0:.0f} s")
         if ep + 1 < epochs and ep + 1 >= epochs // 2:  # a usable checkpoint should the run be stopped

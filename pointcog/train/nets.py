@@ -224,7 +224,7 @@ def _folded(net: nn.Module) -> bool:
                              for m in bns for mean, var in [_running_stats(m)])
 
 
-def _grow_from_onnx(net: "CenterNet", onnx_file: str, example: torch.Tensor, name: str, log=print) -> None:
+def _grow_from_onnx(net: CenterNet, onnx_file: str, example: torch.Tensor, name: str, log=print) -> None:
     """Warm start a CenterNet from the export of a smaller one: the same widths with a "conv" head and/or
     without the stride-32 context (``deep``). Everything the two share is imported; a new "dws" head keeps
     its fresh layers but the 1x1 output layer, which takes the old one's; a new stride-32 branch starts with

@@ -85,7 +85,7 @@ class Appearance:
         return tuple(float(v) for v in fitzpatrick_color(np.array([self.skin_tone]))[0])  # type: ignore[return-value]
 
     @classmethod
-    def sample(cls, rng: np.random.Generator, **overrides) -> "Appearance":
+    def sample(cls, rng: np.random.Generator, **overrides) -> Appearance:
         """Every field drawn in a fixed order before ``overrides`` replace some."""
         skin = float(rng.uniform(0.0, len(FITZPATRICK) - 1))
         style = HAIR_STYLES[int(rng.choice(len(HAIR_STYLES), p=[0.12, 0.13, 0.35, 0.22, 0.18]))]
@@ -222,7 +222,7 @@ def dress(rig: BodyRig, rest: RestBody, look: Appearance) -> Dressed:
     region[lips] = REGIONS.index("lips")
     eyes = is_label["eye_front.L"] | is_label["eye_front.R"] | is_label["eye_back.L"] | is_label["eye_back.R"]
     region[eyes] = REGIONS.index("sclera")
-    for side_eye, lab in ((eye_r, "R"), (eye_l, "L")):
+    for _eye, lab in ((eye_r, "R"), (eye_l, "L")):
         m = is_label[f"eye_front.{lab}"] | is_label[f"eye_back.{lab}"]
         if not m.any():
             continue

@@ -30,6 +30,7 @@ from sim.human import GESTURES, POINTING_GESTURES, HumanPose
 from sim.parts import VisualPart
 from sim.render import vertex_normals
 from sim.transforms import align, rodrigues, unit
+
 #: The arm joints that :meth:`AnnyHuman._arm_at_rest_like` sets (``{side}``: R or L).
 _ARM_JOINTS = ("upperarm01.{side}", "lowerarm01.{side}", "lowerarm02.{side}", "wrist.{side}")
 #: Anny's frame (z up, facing -y, left +x) to the body frame (x forward, y left, z up).
@@ -67,7 +68,7 @@ class BodyParams:
         return 0.85 + 0.35 * self.phenotype.weight + 0.1 * self.phenotype.muscle
 
     @classmethod
-    def sample(cls, rng: np.random.Generator, **overrides) -> "BodyParams":
+    def sample(cls, rng: np.random.Generator, **overrides) -> BodyParams:
         """A random adult; every field is drawn in a fixed order before ``overrides`` replace some."""
         gender = float(rng.uniform())
         ph = Phenotype(gender=gender, age=float(rng.uniform(2 / 3, 0.95)), muscle=float(rng.beta(2, 2)),

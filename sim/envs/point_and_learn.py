@@ -30,7 +30,6 @@ robot would hear as the person's "look at this").
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 

@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from pointcog import direction, direction_net as N, segment
+from pointcog import direction, segment
+from pointcog import direction_net as N
 from pointcog.direction import DirectionConfig, LearnedConfig
 from pointcog.types import Intrinsics
 

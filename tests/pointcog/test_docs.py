@@ -30,7 +30,7 @@ def _sections(text: str, level: str = "###") -> dict[str, str]:
     out: dict[str, str] = {}
     parts = re.split(rf"^({level} .*)$", text, flags=re.M)
     for heading, body in zip(parts[1::2], parts[2::2]):
-        out[heading[len(level) + 1:].strip()] = re.split(r"^#{1,%d} " % len(level), body, flags=re.M)[0]
+        out[heading[len(level) + 1:].strip()] = re.split(rf"^#{{1,{len(level)}}} ", body, flags=re.M)[0]
     return out
 
 

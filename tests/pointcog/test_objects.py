@@ -197,7 +197,6 @@ def _owner(mask: np.ndarray, cand) -> tuple[int, float]:
 def rendered(request):
     from sim.scene import load_scene
     from sim.simulation import Simulation
-
     from tests.conftest import SCENES
 
     with Simulation(load_scene(SCENES / request.param)) as sim:
@@ -215,7 +214,7 @@ def test_rendered_candidates(rendered, method: str) -> None:
     assert abs(res.floor_plane[3] - true_plane[3]) < 0.02
     owners = [_owner(f.mask, c) for c in res.candidates]
     not_objects = {INSTANCE_IDS[k] for k in ("floor", "wall", "robot", "human", "hand", "other_hand")}
-    for (oid, share), c in zip(owners, res.candidates):
+    for (oid, _share), c in zip(owners, res.candidates):
         assert oid not in not_objects, f"candidate {c.label} ({c.n_points} px) is mostly instance {oid}"
     for o in t.objects:
         if int((f.mask == o.instance_id).sum()) > 500:

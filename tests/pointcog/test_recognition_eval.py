@@ -6,9 +6,17 @@ import numpy as np
 import pytest
 
 from pointcog.memory import MemoryConfig, ObjectsMemory
+from pointcog.recognition_eval import (
+    UNKNOWN,
+    cross_validation,
+    evaluate,
+    format_tables,
+    learn_all,
+    open_ended,
+    recognition_table,
+    validation_table,
+)
 from pointcog.recognition_eval import TestSample as Sample
-from pointcog.recognition_eval import (UNKNOWN, cross_validation, evaluate, format_tables, learn_all,
-                                       open_ended, recognition_table, validation_table)
 
 D = 12
 

@@ -142,7 +142,6 @@ def test_config_validation() -> None:
 def rendered(request):
     from sim.scene import load_scene
     from sim.simulation import Simulation
-
     from tests.conftest import SCENES
 
     with Simulation(load_scene(SCENES / request.param)) as sim:

@@ -208,7 +208,7 @@ def test_same_seed_same_actions_same_bytes_also_after_another_episode_and_in_ano
     rollout_digest(b, 99)  # an intervening episode
     assert rollout_digest(b, 11) == d1
     assert rollout_digest(a, 12) != d1
-    code = textwrap.dedent(f"""
+    code = textwrap.dedent("""
         import gymnasium as gym, sim.envs
         from tests.sim.test_envs import rollout_digest
         env = gym.make("pointcog/PointAndLearn-v0", width=64, height=48)

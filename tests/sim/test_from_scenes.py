@@ -212,7 +212,7 @@ def test_benchmarks_cover_the_cases(benchmarks: dict) -> None:
 
 
 def test_benchmark_rays_pass_through_their_targets(benchmarks: dict) -> None:
-    for name, (scene, t) in benchmarks.items():
+    for name, (_scene, t) in benchmarks.items():
         if not t.is_pointing:
             assert t.ray_world is None and t.target_id is None, name
             continue

@@ -124,7 +124,7 @@ def test_hand_shapes_differ(humans):
 
 @pytest.mark.parametrize("gesture", GESTURES)
 def test_every_gesture_poses(humans, gesture):
-    for side, h in humans.items():
+    for _side, h in humans.items():
         target = np.array([2.0, 0.3, 0.0])
         pose = h.pose(0.5, 0.5, 0.3, gesture, target=target, rng=stream(1, "jitter"))
         assert (pose.ray is not None) == (gesture in POINTING_GESTURES)

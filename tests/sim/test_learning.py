@@ -12,8 +12,7 @@ import pytest
 
 from pointcog.memory import ObjectsMemory
 from pointcog.pipeline import Pipeline
-from sim.learning import (LearningConfig, Obstacle, angular_coverage_deg, learn_by_orbit, plan_orbit,
-                          recognition_episode)
+from sim.learning import LearningConfig, Obstacle, angular_coverage_deg, learn_by_orbit, plan_orbit, recognition_episode
 from sim.orbit import RoomBounds, clear_path, route
 from sim.scene import ROBOT_RADIUS
 from sim.simulation import Simulation

@@ -67,9 +67,9 @@ def test_textured_scene_is_byte_identical_twice_and_in_a_subprocess():
     rgb2, mask2, depth2, _ = _render(d)
     here = _digest(rgb, mask, depth)
     assert here == _digest(rgb2, mask2, depth2)
-    code = ("import sys, json, yaml, hashlib, numpy as np; sys.path.insert(0, %r)\n"
+    code = (f"import sys, json, yaml, hashlib, numpy as np; sys.path.insert(0, {str(ROOT)!r})\n"
             "from tests.sim.test_looks import _render, _digest\n"
-            "d = json.loads(sys.stdin.read()); rgb, mask, depth, _ = _render(d); print(_digest(rgb, mask, depth))") % str(ROOT)
+            "d = json.loads(sys.stdin.read()); rgb, mask, depth, _ = _render(d); print(_digest(rgb, mask, depth))")
     import json
 
     out = subprocess.run([sys.executable, "-c", code], input=json.dumps(d), capture_output=True, text=True, cwd=ROOT, check=True)

@@ -5,9 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.objects import (CLASSES, PYBULLET_PREFIX, FloorObject, add_to_world, build_object,
-                         build_pybullet_data_object, max_footprint_radius, object_pose)
-from sim.world import World
+from sim.objects import (
+    CLASSES,
+    PYBULLET_PREFIX,
+    FloorObject,
+    add_to_world,
+    build_object,
+    build_pybullet_data_object,
+    max_footprint_radius,
+    object_pose,
+)
 
 SEEDS = range(20)
 REQUIRED = ("chair", "office_chair", "trash_can", "pipe", "demijohn", "bucket", "box", "ball", "stool",

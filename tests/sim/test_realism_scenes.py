@@ -14,9 +14,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from tests.conftest import SCENES
-
 from pointcog import realism as R  # noqa: E402
+from tests.conftest import SCENES
 
 try:
     R.load_mediapipe()

@@ -81,9 +81,9 @@ def test_a_part_behind_the_camera_is_not_drawn_and_changes_no_byte(monkeypatch: 
 
 
 def test_a_box_grazing_the_view_is_kept():
-    from sim.render import _box_corners, _outside_view
-
     import pyrender
+
+    from sim.render import _box_corners, _outside_view
 
     camera = pyrender.IntrinsicsCamera(100.0, 100.0, 80.0, 60.0, znear=0.05, zfar=30.0)
     P = camera.get_projection_matrix(160, 120)
@@ -146,7 +146,7 @@ def test_lamps_take_their_shader_slots_in_name_order_whatever_the_set_order(monk
                 r.add_light(key, pyrender.PointLight(color=np.array([1.0, 0.8, 0.6]), intensity=power), pose)
             order = sorted(r.scene.light_nodes, key=lambda n: n.name, reverse=reverse)
             with monkeypatch.context() as m:
-                m.setattr(pyrender.Scene, "light_nodes", property(lambda self: list(order)))
+                m.setattr(pyrender.Scene, "light_nodes", property(lambda self, order=order: list(order)))
                 m.setattr(sim.render, "_NamedLightOrder", Spy)
                 slots.append([])
                 frames.append(r.render(np.eye(4))[0])

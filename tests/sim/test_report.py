@@ -156,7 +156,7 @@ def test_views_learned_are_a_strip_of_small_jpegs(run):
     ep1 = html[html.index('id="ep1"'):html.index('id="ep2"')]
     views = re.findall(r'<img class="view" [^>]*src="data:image/jpeg;base64,([A-Za-z0-9+/=]+)"', ep1)
     assert len(views) == rec["stages"]["learning"]["views"]["n"] == 8
-    assert f"the 8 views of the orbit (learned as trash_can)" in ep1
+    assert "the 8 views of the orbit (learned as trash_can)" in ep1
     for v in views:
         img = cv2.imdecode(np.frombuffer(base64.b64decode(v), np.uint8), cv2.IMREAD_COLOR)
         assert img.shape == (96, 96, 3) and len(base64.b64decode(v)) < 6000
