@@ -48,7 +48,8 @@ class LearningConfig:
     sight_margin: a sightline closer than this to an obstacle disc counts as blocked.
     gate: largest distance (xy) between a candidate's centroid and the tracked position
     (at least ``gate_factor`` x the object's radius). v_max / omega_max: drive limits;
-    dt: control period; reach / face_tol_deg: waypoint and heading tolerances.
+    dt: control period; reach / face_tol_deg: waypoint and heading tolerances. step_out: radius
+    offsets tried, in order, for a viewpoint that an obstacle seen on the way blocks.
     """
 
     n_views: int = 20
@@ -70,6 +71,7 @@ class LearningConfig:
     face_tol_deg: float = 1.5
     max_steps_per_move: int = 1500
     backoff_s: float = 0.6
+    step_out: tuple[float, ...] = (0.0, 0.3, 0.6, -0.2)
     objects: ObjectsConfig = ObjectsConfig()
 
     def __post_init__(self) -> None:
@@ -374,18 +376,20 @@ def clear_path(p, q, obstacles: tuple[Obstacle, ...], centre: np.ndarray, object
     return True
 
 
-def _around(start, a: float, R: float, plan: OrbitPlan, obstacles: tuple[Obstacle, ...],
-            cfg: LearningConfig) -> list[tuple[float, float]] | None:
-    """Straight to the viewpoint, else along a circle about the object (radius R, wider, narrower)."""
+def _around(start, a: float, R: float, plan: OrbitPlan, obstacles: tuple[Obstacle, ...], cfg: LearningConfig,
+            long_way: bool) -> list[tuple[float, float]] | None:
+    """Straight to the viewpoint, else along a circle about the object (radius R, wider, narrower), the
+    short way round (or with ``long_way`` the long way)."""
     centre = np.asarray(plan.centre, float)
     goal = plan.point(a, R)
     if clear_path(start, goal, obstacles, centre, plan.object_radius, cfg, plan.room):
         return [goal]
     b = math.atan2(start[1] - centre[1], start[0] - centre[0])
+    short = wrap(a - b)
     for rr in (R, R + 0.5, R + 0.9, R - 0.3):
         if rr - plan.object_radius < ROBOT_RADIUS + cfg.clearance:
             continue
-        for sweep in (wrap(a - b), wrap(a - b) - math.copysign(2 * math.pi, wrap(a - b))):  # short way, long way
+        for sweep in ((short - math.copysign(2 * math.pi, short),) if long_way else (short,)):
             n = max(1, int(abs(sweep) / math.radians(15.0)))
             pts = [plan.point(b + sweep * k / n, rr) for k in range(n + 1)] + [goal]
             path = [tuple(start)] + pts
@@ -439,9 +443,10 @@ def sidesteps(start, goal, obstacles: tuple[Obstacle, ...], plan: OrbitPlan,
 def route(start, a: float, R: float, plan: OrbitPlan, obstacles: tuple[Obstacle, ...],
           cfg: LearningConfig) -> list[tuple[float, float]] | None:
     """Waypoints from ``start`` to the viewpoint at bearing ``a``, radius ``R`` (the last one): straight when
-    clear, else along a circle about the object (radius R, then wider, then narrower) in 15-degree steps,
-    else first round the obstacle in the way (:func:`sidesteps`); None when nothing is clear."""
-    path = _around(start, a, R, plan, obstacles, cfg)
+    clear, else the short way along a circle about the object (radius R, then wider, then narrower) in
+    15-degree steps, else first round the obstacle in the way (:func:`sidesteps`), else the long way
+    round; None when nothing is clear."""
+    path = _around(start, a, R, plan, obstacles, cfg, long_way=False)
     if path is not None:
         return path
     centre = np.asarray(plan.centre, float)
@@ -450,18 +455,18 @@ def route(start, a: float, R: float, plan: OrbitPlan, obstacles: tuple[Obstacle,
         for k, p in enumerate(way):
             if not clear_path(prev, p, obstacles, centre, plan.object_radius, cfg, plan.room):
                 break
-            rest = _around(p, a, R, plan, obstacles, cfg)
+            rest = _around(p, a, R, plan, obstacles, cfg, long_way=False)
             if rest is not None:
                 return way[:k + 1] + rest
             prev = p
-    return None
+    return _around(start, a, R, plan, obstacles, cfg, long_way=True)
 
 
 def viewpoint_radius(plan: OrbitPlan, a: float, known: tuple[Obstacle, ...], cfg: LearningConfig) -> float | None:
     """The radius to take the viewpoint at bearing ``a`` from: the orbit's, else stepped out (or in) along the
     bearing when an obstacle seen on the way blocks it; None when every step is blocked."""
     centre = np.asarray(plan.centre, float)
-    for dr in (0.0, 0.3, 0.6, -0.2):
+    for dr in cfg.step_out:
         R = plan.radius + dr
         if R <= cfg.max_radius + 0.6 and free_mask(centre, R, np.array([a]), known, plan.object_radius, cfg,
                                                    plan.room)[0]:
@@ -488,12 +493,14 @@ class OrbitFollower:
     """The legs of an orbit, planned one at a time from where the robot stands (module docstring).
 
     ``way_back``: after the sweep, go back through the midpoints between the viewpoints until
-    ``plan``'s N_s views are collected. ``known``: the obstacles so far; ``chosen``: the floor
-    centroids of the views' target (the first one the plan's centre)."""
+    ``plan``'s N_s views are collected. ``track_weight``: None tracks the object at the mean of the
+    chosen centroids, a weight w at their running blend (each new one weighs w). ``known``: the
+    obstacles so far; ``chosen``: the floor centroids of the views' target (the first one the plan's centre)."""
 
     plan: OrbitPlan
     cfg: LearningConfig
     way_back: bool = True
+    track_weight: float | None = None
     known: list[Obstacle] = field(default_factory=list)
     chosen: list[np.ndarray] = field(default_factory=list)
     skipped: list[int] = field(default_factory=list)
@@ -515,8 +522,13 @@ class OrbitFollower:
 
     @property
     def track(self) -> np.ndarray:
-        """The tracked object position (xy): the mean of the chosen centroids."""
-        return np.mean(self.chosen, axis=0)
+        """The tracked object position (xy): the mean (or the running blend) of the chosen centroids."""
+        if self.track_weight is None:
+            return np.mean(self.chosen, axis=0)
+        t = self.chosen[0]
+        for c in self.chosen[1:]:
+            t = (1.0 - self.track_weight) * t + self.track_weight * c
+        return t
 
     def next_leg(self, start: tuple[float, float], views: int) -> Leg | None:
         """The next move from ``start`` with ``views`` views collected so far; None when the orbit is done."""

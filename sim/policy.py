@@ -58,7 +58,8 @@ class BaselineConfig:
     try the robot turns to the detected person or steps towards them (until ``approach_until`` m).
     reach: waypoint tolerance (m); face_tol_deg: heading tolerance when facing the object;
     turn_first_deg: a waypoint further off the heading than this is turned to before driving.
-    gate: largest distance (m) between a view's candidate and the tracked position.
+    gate: largest distance (m) between a view's candidate and the tracked position; track_weight: the
+    weight of each new view's centroid in the tracked position (:class:`sim.orbit.OrbitFollower`).
     step_reserve: steps kept back from the round's limit to answer in time.
     accept_confidence: a first-frame recognition at least this confident is answered at once; a
     weaker one (or none) starts the orbit, and after ``verify_views`` views (the first frame's
@@ -75,7 +76,8 @@ class BaselineConfig:
     accept_confidence: float = 0.45
     verify_views: int = 4
     verify_votes: int = 3
-    learning: LearningConfig = LearningConfig(n_views=10)
+    track_weight: float = 0.3
+    learning: LearningConfig = LearningConfig(n_views=10, step_out=(0.0,))  # a blocked viewpoint is skipped
     memory: MemoryConfig = field(default_factory=MemoryConfig.ours)
     descriptor: DescriptorConfig = DescriptorConfig(method="dsa+d2")
 
@@ -179,7 +181,9 @@ class PointAndLearnBaseline:
             return self._answer_class(int(rec.class_id), f"recognised ({rec.confidence:.2f})")
         plan = self._plan(frame, per, obs["odometry"][:2])
         gate = max(cfg.gate, cfg.learning.gate_factor * plan.object_radius)
-        self._orbit = _Orbit(OrbitFollower(plan, cfg.learning), [whole.astype(np.float32)], gate)
+        # a round has a step budget: no way back for skipped viewpoints; the track follows the latest views
+        follower = OrbitFollower(plan, cfg.learning, way_back=False, track_weight=cfg.track_weight)
+        self._orbit = _Orbit(follower, [whole.astype(np.float32)], gate)
         self.log.append({"decision": "learn", "why": (rec.reason if rec is not None else "memory is empty"),
                          "orbit_radius": plan.radius, "arc_deg": plan.arc_deg, "viewpoints": len(plan.angles)})
         return self._drive(obs, False)

@@ -160,3 +160,21 @@ def test_close_scene_orbit_stays_in_the_room():
             assert p.angles and p.arc_deg <= 180.0 and _inside(p, room, ROBOT_RADIUS + cfg.clearance), (k, p.arc_deg)
             path = route(sim.robot.odometry[:2], p.angles[0], p.radius, p, p.obstacles, cfg)
             assert path is not None and all(room.inside(np.array(q), ROBOT_RADIUS) for q in path)
+
+
+def test_route_goes_round_the_person_between_the_robot_and_its_viewpoint():
+    """The person stands on the straight way (and on the radial way onto the circle) from the robot to
+    the nearest viewpoint: the route steps round them, every segment clear of their disc."""
+    cfg = LearningConfig()
+    person = Obstacle(0.9, 0.0, cfg.person_radius, "person")
+    plan = plan_orbit((3.0, 0.0), (0.0, 0.0), (person,), 0.25, 0.6, 0.5, 0.0, 44.3, cfg)
+    a = math.pi  # the viewpoint due west of the object, (1.8, 0)
+    assert not clear_path((0.0, 0.0), plan.point(a), (person,), np.array(plan.centre), 0.25, cfg)
+    path = route((0.0, 0.0), a, plan.radius, plan, (person,), cfg)
+    assert path is not None and path[-1] == pytest.approx(plan.point(a))
+    pts = [(0.0, 0.0)] + path
+    need = person.radius + ROBOT_RADIUS + 0.5 * cfg.clearance
+    for p, q in zip(pts[:-1], pts[1:]):
+        p, q = np.array(p), np.array(q)
+        t = np.clip((np.array([0.9, 0.0]) - p) @ (q - p) / max((q - p) @ (q - p), 1e-12), 0.0, 1.0)
+        assert np.linalg.norm(p + t * (q - p) - np.array([0.9, 0.0])) >= need - 1e-9
