@@ -99,7 +99,7 @@ class RoomBounds:
     y_max: float
 
     @classmethod
-    def from_size(cls, size: tuple[float, float]) -> "RoomBounds":
+    def from_size(cls, size: tuple[float, float]) -> RoomBounds:
         """A room of ``size`` (x, y) centred on the origin, as :class:`sim.simulation.Simulation` builds it."""
         sx, sy = float(size[0]), float(size[1])
         if not (sx > 0 and sy > 0):
@@ -541,9 +541,9 @@ class OrbitFollower:
             self._next += 1
             if i >= len(self.plan.angles) and views >= self.cfg.n_views:
                 return None
-            path = self.reroute(i, start)
-            if path is not None:
-                return Leg(i, path, True)
+            legpath = self.reroute(i, start)
+            if legpath is not None:
+                return Leg(i, legpath, True)
         return None
 
     def reroute(self, i: int, start: tuple[float, float]) -> tuple[tuple[float, float], ...] | None:

@@ -42,8 +42,19 @@ from pointcog.recognition_eval import object_cloud
 from pointcog.types import Intrinsics, RGBDFrame
 from sim.envs.base import MOTION_LEVELS, STILL, frame_from_observation
 from sim.envs.point_and_learn import NEW, NO_ANSWER
-from sim.orbit import (UP, LearningConfig, Leg, OrbitFollower, RoomBounds, camera_pitch_deg, nearest_candidate,
-                       object_layout, plan_orbit, to_world, wrap)
+from sim.orbit import (
+    UP,
+    LearningConfig,
+    Leg,
+    OrbitFollower,
+    RoomBounds,
+    camera_pitch_deg,
+    nearest_candidate,
+    object_layout,
+    plan_orbit,
+    to_world,
+    wrap,
+)
 
 
 def _level(fraction: float) -> int:
@@ -121,7 +132,7 @@ class PointAndLearnBaseline:
         self.reset()
 
     @classmethod
-    def for_env(cls, env: Any, **kw: Any) -> "PointAndLearnBaseline":
+    def for_env(cls, env: Any, **kw: Any) -> PointAndLearnBaseline:
         u = env.unwrapped
         return cls(u.intrinsics, control_period=u.control_period, v_max=u.v_max, omega_max=u.omega_max,
                    max_round_steps=u.max_round_steps, **kw)
@@ -366,7 +377,7 @@ class PointingDirectionBaseline:
         self._tries = 0
 
     @classmethod
-    def for_env(cls, env: Any, **kw: Any) -> "PointingDirectionBaseline":
+    def for_env(cls, env: Any, **kw: Any) -> PointingDirectionBaseline:
         return cls(env.unwrapped.intrinsics, **kw)
 
     def reset(self) -> None:
