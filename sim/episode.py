@@ -47,8 +47,7 @@ from pointcog.descriptor import DescriptorConfig
 from pointcog.memory import MemoryConfig, ObjectsMemory, Recognition
 from pointcog.objects import FLOOR_METHODS
 from pointcog.pipeline import Perception, Pipeline
-from pointcog.records import perception_record
-from pointcog.types import Ray
+from pointcog.records import jsonable, perception_record, ray_record
 from sim.errors import SimError
 from sim.learning import (
     BOXES,
@@ -149,24 +148,8 @@ def episodes_from(path: str | Path, episodes: int | None = None, seed: int | Non
 
 
 # --------------------------------------------------------------------------- JSON helpers
-def _r(x: Any, nd: int = 4) -> Any:
-    """Plain, rounded JSON values from numpy arrays, tuples and floats."""
-    if x is None or isinstance(x, (bool, str, int)):
-        return x
-    if isinstance(x, (float, np.floating)):
-        v = float(x)
-        return round(v, nd) if math.isfinite(v) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    if isinstance(x, dict):
-        return {str(k): _r(v, nd) for k, v in x.items()}
-    return [_r(v, nd) for v in (x.tolist() if isinstance(x, np.ndarray) else x)]
-
-
-def _ray(ray: Ray | None) -> dict[str, Any] | None:
-    return None if ray is None else {"origin": _r(ray.origin), "direction": _r(ray.direction)}
+_r = jsonable  # the records' rounding (pointcog.records), shared with `pointcog perceive`
+_ray = ray_record
 
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
