@@ -205,9 +205,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_export_bag(args: argparse.Namespace) -> int:
     """pointcog export-bag DATASET BAG: a dataset folder's frames as a ROS 2 bag (sim.bag_writer)."""
+    from pointcog.files import output_folder
     from sim.bag_writer import export_dataset
     from sim.episode import RunError
 
+    output_folder(Path(args.bag).parent, "the bag's folder")  # the bag itself must not exist yet (rosbag2)
     try:
         result = export_dataset(args.dataset, args.bag, log=lambda m: print(m, file=sys.stderr, flush=True),
                                 compress=args.compress)
@@ -221,7 +223,9 @@ def _cmd_export_bag(args: argparse.Namespace) -> int:
 def _cmd_perceive(args: argparse.Namespace) -> int:
     """pointcog perceive --bag: the perception pipeline on a recorded ROS 2 bag (pointcog.bag; no sim)."""
     from pointcog.bag import BagError, BagTopics, PerceiveConfig, perceive_bag
+    from pointcog.files import output_folder
 
+    output_folder(args.out)  # before reading the bag: a file, a read-only or full folder is an OSError naming it (main)
     try:
         config = PerceiveConfig(topics=BagTopics(args.color_topic, args.depth_topic, args.info_topic),
                                 fixed_frame=args.fixed_frame, max_dt_s=args.max_dt, limit=args.limit,
@@ -619,6 +623,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
     """pointcog train detector|refiner|gesture|direction: torch on the CPU, ONNX out, manifest.json updated."""
     import time
 
+    from pointcog.files import output_folder
+
+    output_folder(args.out)  # before loading data or torch (main turns the OSError into one line)
     try:
         import torch  # noqa: F401
     except ImportError:
@@ -671,8 +678,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 def _cmd_export_body(args: argparse.Namespace) -> int:
     """pointcog export-body: rebuild the body rig asset from Anny (the bodies extra) and its manifest entry."""
+    from pointcog.files import output_folder
     from sim.body import export
 
+    output_folder(args.out)
     try:
         entry = export.export(Path(args.out), args.topology, samples=args.samples, seed=args.seed)
     except ImportError as exc:

@@ -122,6 +122,9 @@ COMMANDS = {
     "eval direction --failures": ["eval", "direction", "--data", "NOWHERE", "--failures", "OUT"],
     "eval target --plots": ["eval", "target", "--data", "NOWHERE", "--plots", "OUT"],
     "eval recognition --out": ["eval", "recognition", "--suite", "1", "--out", "OUT"],
+    "perceive": ["perceive", "--bag", "NOWHERE", "--out", "OUT"],
+    "train": ["train", "gesture", "--data", "NOWHERE", "--out", "OUT"],
+    "export-body": ["export-body", "--out", "OUT"],
 }
 
 
@@ -253,3 +256,15 @@ def test_ctrl_c_during_dataset_keeps_the_finished_shards_for_resume(tmp_path):
 
     report = verify(out)
     assert report.ok and report.frames == 8, report.problems
+
+
+def test_export_bag_into_a_folder_that_is_a_file_is_one_line_and_exit_2(tmp_path, capsys):
+    from sim.cli import main
+
+    target = tmp_path / "a_file"
+    target.write_text("mine")
+    assert main(["export-bag", "NOWHERE", str(target / "bag")]) == 2
+    line = _one_line(capsys, "pointcog export-bag:")
+    assert str(target) in line and "the bag's folder is a file, not a folder" in line
+    assert target.read_text() == "mine"
+
