@@ -2,7 +2,8 @@
 
 Per 640x480 frame: the whole ``Detector.run`` (resize, human net, crops, hand net, decoding, the box
 refiners when shipped), the same without the refiners (one stage), and each net alone; per hand crop:
-``GestureClassifier.run``. Frames come from a dataset folder (``--data``) or are rendered from scenes/*.yaml. Medians over ``--repeats`` passes, pinned to one core where the OS allows.
+``GestureClassifier.run``. Frames come from a dataset folder (``--data``) or are rendered from scenes/*.yaml.
+Medians over ``--repeats`` passes, pinned to one core where the OS allows.
 
     .venv/bin/python benchmarks/detect_bench.py [--data DIR] [--frames 50] [--threads 1] [--json]
 """

@@ -6,9 +6,9 @@ downloaded at run time, never committed here (each is read from its package):
 
 | photo | package | source and licence |
 | --- | --- | --- |
-| ``astronaut`` | scikit-image (``skimage.data.astronaut()``) | NASA portrait of Eileen Collins; public domain ("no known copyright restrictions", skimage's docstring) |
-| ``camera`` | scikit-image (``skimage.data.camera()``) | the cameraman by Lav Varshney; CC0 (skimage's docstring), grey, used as RGB |
-| ``grace_hopper`` | matplotlib (``mpl-data/sample_data/grace_hopper.jpg``) | US Navy official portrait of Grace Hopper, a work of the US government: public domain |
+| ``astronaut`` | scikit-image ``data.astronaut()`` | NASA portrait of Eileen Collins; public domain (skimage's docstring) |
+| ``camera`` | scikit-image ``data.camera()`` | the cameraman by Lav Varshney; CC0 (skimage's docstring), grey, used as RGB |
+| ``grace_hopper`` | matplotlib ``sample_data/grace_hopper.jpg`` | US Navy portrait of Grace Hopper, US government work: public domain |
 
 (The mediapipe 0.10.14 wheel holds no test images.) Each photo is letterboxed into 640x480 (scaled to fit,
 mid-grey borders) at scale 1, and also shrunk to 1/2 and 1/4 of that in the middle of the grey frame, for

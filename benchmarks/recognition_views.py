@@ -164,7 +164,8 @@ def main() -> None:
                 results["memories"].setdefault(mem_name, {}).setdefault(mode, {})[method] = res
                 if mem_name == "thesis":
                     results["modes"].setdefault(mode, {})[method] = res
-                print(f"{mem_name:6s} {mode:9s} {method:6s}  validation {res['validation_acc']:.3f}  recognition {res['recognition_acc']:.3f}  "
+                print(f"{mem_name:6s} {mode:9s} {method:6s}  validation {res['validation_acc']:.3f}  "
+                      f"recognition {res['recognition_acc']:.3f}  "
                       f"unknown rejection {res['unknown_rejection']:.3f}  | descriptor {res['descriptor_ms_median']:.2f} ms  "
                       f"recognise {res['recognize_ms_median']:.2f} ms  learn max {res['learn_ms_max']:.0f} ms  "
                       f"leaves {res['leaves']}")

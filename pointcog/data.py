@@ -431,6 +431,7 @@ def _slice_text(s: slice) -> str:
 
 __all__ = [
     "COCO_CATEGORIES", "COCO_FILE", "DATASET_FILE", "DEPTH_SCALE", "FRAME_FILES", "MANIFEST_FILE", "SCHEMA_VERSION",
-    "SHARD_DIR", "SPLITS", "Dataset", "DatasetError", "FrameInfo", "Instance", "Sample", "coco_category", "frame_instances", "frame_path", "read_json", "read_manifest",
+    "SHARD_DIR", "SPLITS", "Dataset", "DatasetError", "FrameInfo", "Instance", "Sample", "coco_category", "frame_instances",
+    "frame_path", "read_json", "read_manifest",
     "read_png", "sha256_file", "split_of",
 ]

@@ -53,7 +53,8 @@ Methods (``DirectionConfig.method``):
   the thin-finger test but still pulls the hand's tip its way, and at range the tip is a few noisy
   pixels.
   Also: the finger may leave the arm axis by up to ``plus.gate_deg`` (45: wrist deviation up to
-  20 deg each way plus the arm axis's own error, which aims at the hand's centroid); with a weak arm, both ends of the principal axis are tried for a thin finger too (a few
+  20 deg each way plus the arm axis's own error, which aims at the hand's centroid); with a weak arm, both ends of the
+  principal axis are tried for a thin finger too (a few
   stray arm pixels give an axis across the hand), and a depth finger found with a strong arm is
   averaged with the arm axis, the finger's weight 1 / (1 + (z / ``plus.blend_depth``) **
   ``plus.blend_power``) at the hand's depth z (the finger's depth noise grows as z^2, the arm

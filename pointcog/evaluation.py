@@ -283,5 +283,6 @@ def write_direction_failures(samples_by_index: dict[int, Any], records: Sequence
     return paths
 
 
-__all__ = ["SEGMENT_FOR_METHOD", "SWEEP", "THRESHOLDS_DEG", "segment_config_for", "DirectionRecord", "angle_deg", "chose_target", "direction_records",
+__all__ = ["SEGMENT_FOR_METHOD", "SWEEP", "THRESHOLDS_DEG", "segment_config_for", "DirectionRecord", "angle_deg", "chose_target",
+           "direction_records",
            "draw_ray", "eval_direction", "eval_target", "summarize", "summarize_directions", "write_direction_failures"]

@@ -84,7 +84,8 @@ def check(name: str, path: str | Path | None = None) -> Path:
         raise ModelError(file, f"size {size} bytes differs from the manifest's {entry['bytes']} (truncated or replaced)", rebuild)
     digest = sha256_file(file)
     if digest != entry.get("sha256"):
-        raise ModelError(file, f"sha256 {digest[:12]}... does not match the manifest's {str(entry.get('sha256'))[:12]}... (corrupt or replaced)",
+        raise ModelError(file, f"sha256 {digest[:12]}... does not match the manifest's {str(entry.get('sha256'))[:12]}... "
+                               "(corrupt or replaced)",
                          rebuild)
     return file
 

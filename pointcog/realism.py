@@ -40,7 +40,8 @@ JSON (:meth:`RealismReport.to_dict`, ``--json``; also in docs/design.md), keys:
 ``head_in_view`` frames with the head in view; ``hands_by_size`` {bin: {``found``, ``n``, ``share``}};
 ``size_response`` {scale: {``found``, ``n``, ``share``}} (n: hands found at full size, off the edge);
 ``zoomed``, ``holistic`` and ``hands_or_holistic`` {band: {``found``, ``n``, ``share``}}; ``pose_whole_head`` {``found``,
-``n``, ``share``} over the frames whose whole head is in view (:func:`whole_head_in_view`); ``direction`` {band: {``n`` pointing frames with a true hand,
+``n``, ``share``} over the frames whose whole head is in view (:func:`whole_head_in_view`); ``direction`` {band: {``n``
+pointing frames with a true hand,
 ``estimated``, ``mean_deg``, ``median_deg``, ``no_hand``, ``no_depth``, ``image_mean_deg``,
 ``image_median_deg`` (the same angle in the image plane, without depth)}}; ``ms_per_frame`` median MediaPipe
 time (Hands + Pose + Holistic + the shrunk and zoomed frames). Shares and angles are null where their count is 0.
@@ -619,11 +620,13 @@ def format_report(report: RealismReport, source: str = "") -> str:
     lines = [f"realism: MediaPipe {report.mediapipe} (bundled Hands, Pose and Holistic) on {report.frames} frames"
              + (f" of {source}" if source else "")]
     lines.append(f"  {'band':6s} {'hands':>16s}   {'landmark direction (pointing frames with a true hand)':s}")
-    lines.append(f"  {'':6s} {'found / n':>16s}   {'n':>4s} {'estimated':>9s} {'mean':>6s} {'median':>6s} {'no hand':>7s} {'no depth':>8s} {'image':>6s}")
+    lines.append(f"  {'':6s} {'found / n':>16s}   {'n':>4s} {'estimated':>9s} {'mean':>6s} {'median':>6s} "
+                 f"{'no hand':>7s} {'no depth':>8s} {'image':>6s}")
     for b in REPORT_BANDS:
         s, d = report.hands[b], report.direction[b].to_dict()
         lines.append(f"  {b:6s} {f'{s.found}/{s.n}':>9s} {pct(s.share):>6s}   {d['n']:4d} {d['estimated']:9d} "
-                     f"{deg(d['mean_deg']):>6s} {deg(d['median_deg']):>6s} {d['no_hand']:7d} {d['no_depth']:8d} {deg(d['image_mean_deg']):>6s}")
+                     f"{deg(d['mean_deg']):>6s} {deg(d['median_deg']):>6s} {d['no_hand']:7d} {d['no_depth']:8d} "
+                     f"{deg(d['image_mean_deg']):>6s}")
     if report.hands_by_size:
         lines.append("  hands by size of the true box (px): " + ", ".join(
             f"{k} {v.found}/{v.n} {pct(v.share)}" for k, v in report.hands_by_size.items() if v.n))
@@ -648,7 +651,8 @@ def format_report(report: RealismReport, source: str = "") -> str:
 
 __all__ = [
     "HAND_IOU", "INSTALL_HINT", "camera_point", "LIFT_HALF", "MEDIAPIPE_VERSION", "POSE_IOU", "SHRINK_SCALES", "SIZE_BINS",
-    "DirectionStats", "FrameRealism", "HandLandmarker", "landmark_direction", "shared_landmarker", "best_hand_iou", "hand_side", "off_edge", "shrink_box", "shrink_frame",
+    "DirectionStats", "FrameRealism", "HandLandmarker", "landmark_direction", "shared_landmarker", "best_hand_iou", "hand_side",
+    "off_edge", "shrink_box", "shrink_frame",
     "size_label", "size_response", "whole_head_in_view", "ZOOM", "found_zoomed", "zoom_box", "zoom_frame",
     "MediaPipeModels", "MediaPipeOutput", "RealismReport", "RealismUnavailable", "Share", "angle_deg", "box_iou",
     "evaluate", "format_report", "head_in_view", "head_pixel", "image_angle_deg", "landmark_box", "lift", "load_mediapipe",

@@ -357,4 +357,5 @@ def frame_count_and_bytes(path: str | Path) -> tuple[int, int]:
     return n, size
 
 
-__all__ = ["BagSink", "RosStream", "ros_observer", "export_dataset", "truth_markers", "ray_points", "frame_count_and_bytes", "EPISODE_GAP_S"]
+__all__ = ["BagSink", "RosStream", "ros_observer", "export_dataset", "truth_markers", "ray_points", "frame_count_and_bytes",
+           "EPISODE_GAP_S"]

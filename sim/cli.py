@@ -272,7 +272,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(f"machine: {results['machine']['cpu']} ({results['machine']['cores_used']} of {results['machine']['cores']} cores)")
         print(f"scene {args.scene}: {r['triangles']} triangles, build {r['build_ms']:.0f} ms")
         print(f"kinect frame (render + sensor + truth): {r['frame_ms']:.1f} ms median -> {r['fps']:.1f} frames/s")
-        print(f"our render pass (colour, depth, ids):   {r['pass_ms']:.1f} ms median (sensor + truth add {100 * r['overhead_vs_pass']:.0f}%)")
+        print(f"our render pass (colour, depth, ids):   {r['pass_ms']:.1f} ms median "
+              f"(sensor + truth add {100 * r['overhead_vs_pass']:.0f}%)")
         print(f"bare stock pyrender colour+depth:       {r['bare_ms']:.1f} ms median")
         print(f"ratio frame / bare: {r['ratio']:.2f}   (stages: " +
               ", ".join(f"{k} {v:.1f} ms" for k, v in r["stage_ms"].items()) + ")")
@@ -476,7 +477,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     else:
         for res in results:
             how = f" of {res['direction_method']}" if res["direction_method"] else ""
-            print(f"target selection with the {res['ray']} ray{how} ({res['boxes']} boxes) on {res['n']} pointing frames whose target is visible "
+            print(f"target selection with the {res['ray']} ray{how} ({res['boxes']} boxes) on {res['n']} pointing frames "
+                  "whose target is visible "
                   f"({res['target_not_visible']} left out: target under {res['min_target_pixels']} px; "
                   f"no ray: {res['no_ray']}, no candidates: {res['no_candidates']}); thesis Tables 3.1-3.2 layout")
             for m, e in res["methods"].items():
@@ -741,7 +743,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: start a local one)")
     p.add_argument("--shard-scenes", type=int, default=4, help="scenes per shard (part of the dataset's definition)")
     p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit", "kinect-look"), default=None,
-                   help="sensor profile (default: the sampler preset's, kinect but for thesis's kinect-8bit; --from-scenes: each scene's own)")
+                   help="sensor profile (default: the sampler preset's, kinect but for thesis's kinect-8bit; "
+                        "--from-scenes: each scene's own)")
     p.add_argument("--sampler", choices=("default", "people", "people-train", "people-train-clutter", "people-train-shades",
                                          "people-held-out", "mannequin", "realistic", "train", "train-clutter", "train-shades",
                                          "held-out", "thesis"),
@@ -772,7 +775,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threshold", type=float, default=0.67, help="recognition: open-ended protocol threshold")
     p.add_argument("--split", default=None, choices=("train", "val", "test"), help="only this split (default: all)")
     p.add_argument("--boxes", default="truth", choices=("truth", "detector"),
-                   help="direction, target: hand/human boxes from the ground truth (isolates the later stages) or from the shipped detector")
+                   help="direction, target: hand/human boxes from the ground truth (isolates the later stages) "
+                        "or from the shipped detector")
     p.add_argument("--method", action="append", help="direction method(s) to compare, repeated or comma-separated "
                    "(default: all but the optional 'landmarks', which needs the realism extra)")
     p.add_argument("--sweep", action="store_true", help="direction: add the thesis parameter sweep (Table 2.8)")
@@ -845,7 +849,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_seed, default=0, help="seed of weights, data order and augmentation")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--only", choices=("human", "hand"), default=None, help="detector: train one of its two nets")
-    p.add_argument("--init", default=None, help="warm start from this folder: its .pt weights (an earlier run) or, for the detector nets, its .onnx models (e.g. assets/models; BatchNorms then stay frozen)")
+    p.add_argument("--init", default=None,
+                   help="warm start from this folder: its .pt weights (an earlier run) or, for the detector nets, its .onnx "
+                        "models (e.g. assets/models; BatchNorms then stay frozen)")
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: detector 4e-3, gesture 3e-3)")
     p.add_argument("--hand-input", type=int, default=192, help="detector: side of the hand net's crop in pixels (default 192)")
     p.add_argument("--hand-window", type=int, default=128, help="detector: side of the hand net's training windows (default 128)")

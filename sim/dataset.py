@@ -156,7 +156,8 @@ class DatasetSpec(ShardLayout):
         """dataset.json's spec-specific fields: seed, seeds, sampler_config, sensor."""
         return {
             "seed": self.seed, "spec": self.to_dict(),
-            "seeds": {"scene": "sim.sampler.sample_scene(seed, scene_index, SAMPLER_PRESETS[sampler] with bands and profile, band=bands[scene_index % len(bands)]"
+            "seeds": {"scene": "sim.sampler.sample_scene(seed, scene_index, SAMPLER_PRESETS[sampler] with bands and profile, "
+                               "band=bands[scene_index % len(bands)]"
                                + (", retry=scene_retries.get(scene_index, 0))" if retries else ")"),
                       "views": "sim.sampler.sample_views(scene, views, sha256('pointcog-views:{seed}:{scene_index}')[:4], band)",
                       "sensor": "sim.rng.stream(scene.seed, 'sensor', frame_index)",

@@ -877,7 +877,8 @@ class Renderer:
             material = (instance_id, tuple(float(c) for c in part.color), float(part.roughness), float(part.metallic), part.instance)
             groups.setdefault(material, []).append((part.mesh, np.asarray(T, dtype=np.float64)))
         keys = []
-        for j, ((instance_id, color, roughness, metallic, instance), members) in enumerate(sorted(groups.items(), key=lambda kv: kv[0][:4])):
+        ordered = sorted(groups.items(), key=lambda kv: kv[0][:4])
+        for j, ((instance_id, color, roughness, metallic, instance), members) in enumerate(ordered):
             sub = f"{key}#{j}"
             vertices, faces, normals = _merged_arrays(members)
             mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False, validate=False)

@@ -179,7 +179,8 @@ def ray_error_chart(episodes: list) -> str:
     rows = []
     for e in episodes:
         v = e.record["checks"]["ray_error_deg"]
-        rows.append((f"episode {e.index}", v, "#c0392b" if v is not None and v >= 20 else "#e67e22" if v is not None and v >= 10 else "#27ae60"))
+        colour = "#c0392b" if v is not None and v >= 20 else "#e67e22" if v is not None and v >= 10 else "#27ae60"
+        rows.append((f"episode {e.index}", v, colour))
     return bar_chart(rows, "deg", "pointing-ray error (deg; thesis Table 2.7 thresholds 10/20/30)", marks=(10.0, 20.0, 30.0))
 
 
@@ -352,11 +353,16 @@ h1{font-size:1.4em}h2{font-size:1.2em;margin-top:1.4em}h3{font-size:1.05em}
 table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccc;padding:3px 8px;text-align:left;font-size:13px;overflow-wrap:normal}
 th{background:#eee}.ok{color:#080}.bad{color:#c00;font-weight:bold}.ep{border-top:2px solid #ccc;margin-top:18px;padding-top:8px}
 .scroll{max-width:100%;overflow-x:auto}.row{display:flex;gap:12px;flex-wrap:wrap;align-items:flex-start}
-.row>*{flex:1 1 300px;min-width:0;max-width:100%}.charts{display:grid;grid-template-columns:repeat(auto-fit,minmax(min(100%,440px),1fr));gap:12px}
+.row>*{flex:1 1 300px;min-width:0;max-width:100%}
+.charts{display:grid;grid-template-columns:repeat(auto-fit,minmax(min(100%,440px),1fr));gap:12px}
 img,svg{max-width:100%;height:auto}a.thumb img{border:1px solid #ccc;display:block}
-.legend{font-size:12px;color:#555}figure.chart{margin:0}.views{display:flex;flex-wrap:wrap;gap:3px}.views img{border:1px solid #ccc}figcaption{font-weight:600;font-size:14px;margin:4px 0}.sw{display:inline-block;width:12px;height:12px;margin:0 4px 0 10px;vertical-align:middle}
-@media (max-width:640px){table.cards thead{display:none}table.cards,table.cards tbody,table.cards tr,table.cards td{display:block;width:100%}
-table.cards tr{border:1px solid #ccc;margin:8px 0}table.cards td{border:none;border-bottom:1px solid #eee;display:flex;justify-content:space-between;gap:8px}
+.legend{font-size:12px;color:#555}figure.chart{margin:0}.views{display:flex;flex-wrap:wrap;gap:3px}.views img{border:1px solid #ccc}
+figcaption{font-weight:600;font-size:14px;margin:4px 0}
+.sw{display:inline-block;width:12px;height:12px;margin:0 4px 0 10px;vertical-align:middle}
+@media (max-width:640px){table.cards thead{display:none}
+table.cards,table.cards tbody,table.cards tr,table.cards td{display:block;width:100%}
+table.cards tr{border:1px solid #ccc;margin:8px 0}
+table.cards td{border:none;border-bottom:1px solid #eee;display:flex;justify-content:space-between;gap:8px}
 table.cards td::before{content:attr(data-label);font-weight:600;color:#555}}"""
 
 STAGE_ORDER = ("build", "render", "detect", "gesture", "segment", "direction", "objects", "target", "descriptor", "recognize")
@@ -404,9 +410,11 @@ def confusion_table(episodes: list) -> str:
         row[r["decision"]["answer"]] += 1
         row["right" if r["checks"]["episode_correct"] else "wrong"] += 1
     order = ("new object", "known object", "target out of view", "not pointing")
-    body = [[f"<b>{k}</b>"] + [str(rows[k][c]) for c in cols] + [f'<span class="ok">{rows[k]["right"]}</span>',
-                                                                   f'<span class="{"bad" if rows[k]["wrong"] else "ok"}">{rows[k]["wrong"]}</span>']
-            for k in order if k in rows]
+    def counts(k: str) -> list[str]:
+        wrong = rows[k]["wrong"]
+        return [f'<span class="ok">{rows[k]["right"]}</span>', f'<span class="{"bad" if wrong else "ok"}">{wrong}</span>']
+
+    body = [[f"<b>{k}</b>"] + [str(rows[k][c]) for c in cols] + counts(k) for k in order if k in rows]
     return _table(["truth \\ answer", "said new", "said recognised", "said no target", "said not pointing", "right", "wrong"],
                   body, cards=True)
 

@@ -463,7 +463,8 @@ def _presets() -> dict[str, SamplerConfig]:
     # `pointcog dataset` takes the profile and the band order from its own --profile and --bands (README).
     thesis = SamplerConfig.thesis_mix(pointing_ratio=1.0, facing_share=1.0, facing_deg=60.0, profile="kinect-8bit")
 
-    return {"default": people, "thesis": thesis, "mannequin": mannequin, "train": train, "train-clutter": train_clutter, "train-shades": train_shades,
+    return {"default": people, "thesis": thesis, "mannequin": mannequin, "train": train, "train-clutter": train_clutter,
+            "train-shades": train_shades,
             "held-out": held_out, "realistic": realistic, "people": people, "people-train": dressed(train),
             "people-train-clutter": dressed(train_clutter), "people-train-shades": dressed(train_shades),
             "people-held-out": dressed(held_out)}

@@ -628,11 +628,13 @@ def _check_layout(r: _Reader, robot: RobotSpec, human: HumanSpec, objects: list[
     hx, hy = room.size[0] / 2.0, room.size[1] / 2.0
     for fld, label, x, y, rad in discs:
         if abs(x) + rad > hx or abs(y) + rad > hy:
-            r.fail(fld, f"{label} at ({x:.2f}, {y:.2f}) with radius {rad:.2f} m reaches outside the {room.size[0]:g} x {room.size[1]:g} m room")
+            r.fail(fld, f"{label} at ({x:.2f}, {y:.2f}) with radius {rad:.2f} m reaches outside the "
+                        f"{room.size[0]:g} x {room.size[1]:g} m room")
     for a in range(len(discs)):
         for b in range(a + 1, len(discs)):
             fa, la, xa, ya, ra = discs[a]
             fb, lb, xb, yb, rb = discs[b]
             gap = math.hypot(xa - xb, ya - yb) - ra - rb
             if gap < CLEARANCE:
-                r.fail(fb, f"{lb} overlaps {la}: footprints {ra:.2f} m and {rb:.2f} m, centres {math.hypot(xa - xb, ya - yb):.2f} m apart (need a {CLEARANCE:.2f} m gap)")
+                r.fail(fb, f"{lb} overlaps {la}: footprints {ra:.2f} m and {rb:.2f} m, centres "
+                           f"{math.hypot(xa - xb, ya - yb):.2f} m apart (need a {CLEARANCE:.2f} m gap)")

@@ -172,7 +172,8 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     out_path.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(net, torch.zeros(shape), str(out_path))
     torch.save(net.state_dict(), str(out_path.with_suffix(".pt")))
-    info: dict[str, Any] = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "frames": n, "init": init, "seconds": round(time.perf_counter() - t0, 1),
+    info: dict[str, Any] = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "frames": n, "init": init,
+                            "seconds": round(time.perf_counter() - t0, 1),
             "params": int(sum(p.numel() for p in net.parameters()))}
     info.update(sat_max=sat_max, hue_deg=hue_deg)
     if kind == "hand":

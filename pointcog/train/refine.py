@@ -1,7 +1,8 @@
 """Training the box refiners (``pointcog train refiner [--kind hand|human]``): the detector's second stages.
 
 Why a second stage. The one-shot hand net finds nearly every hand (a candidate with IoU >= 0.3) but many of
-its misses are boxes in the right place with the wrong extent (the forearm taken in, a fingertip left out), and its score cannot tell the gesturing hand from the other hand or
+its misses are boxes in the right place with the wrong extent (the forearm taken in, a fingertip left out), and its score
+cannot tell the gesturing hand from the other hand or
 a skin-coloured patch well. The refiner looks again at each candidate at a resolution set by the candidate
 itself (a square of twice its longer side, resampled to ``--refine-input`` pixels a side: 64 by default,
 96 for the shipped hand refiner, so a 12-pixel far hand is magnified 4x) and outputs P(this is the gesturing

@@ -271,7 +271,10 @@ def test_light_head_starts_from_a_full_head_export_but_its_head(tmp_path):
     assert warm_start(dst, str(tmp_path), "hand", x, log=lambda _: None) is True
     dst.eval()
     with torch.no_grad():
-        feats = lambda n: n.fuse4(n.s4(n.stem(x)) + n.up(n.lat8(n.fuse8(n.s8(n.s4(n.stem(x))) + n.up(n.lat16(n.s16(n.s8(n.s4(n.stem(x))))))))))  # noqa: E731
+        def feats(n):
+            s4 = n.s4(n.stem(x))
+            s8 = n.s8(s4)
+            return n.fuse4(s4 + n.up(n.lat8(n.fuse8(s8 + n.up(n.lat16(n.s16(s8)))))))
         np.testing.assert_allclose(feats(dst).numpy(), feats(src).numpy(), atol=1e-4, rtol=0)
     np.testing.assert_array_equal(dst.head[4].weight.detach().numpy(), src.head[2].weight.detach().numpy())
     assert all(torch.equal(a, b) for a, b in zip(fresh, dst.head[0].parameters()))  # untouched by the import

@@ -127,7 +127,8 @@ def scene_frames():
 
 def _error(f, method: str, models: str | None = None) -> float:
     seg = segment.run(f.frame, f.truth.hand_box)
-    r = direction.run(seg, direction.human_center(f.frame, f.truth.human_box), DirectionConfig(method=method, learned=LearnedConfig(models=models)))
+    config = DirectionConfig(method=method, learned=LearnedConfig(models=models))
+    r = direction.run(seg, direction.human_center(f.frame, f.truth.human_box), config)
     assert r.found, r.reason
     assert np.linalg.norm(r.ray.direction) == pytest.approx(1.0, abs=1e-9)
     return _deg(r.ray.direction, f.truth.ray_camera.direction)

@@ -65,7 +65,7 @@ def test_verify_ok_and_read_by_dataset(tiny: Path, scenes: Path) -> None:
     digests = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in scenes.glob("*.yaml")}
     assert {f["file"]: f["sha256"] for f in meta["scene_files"]} == digests
     assert meta["counts"]["scene_file"] == {"a_point.yaml": 4, "b_wave.yaml": 4}
-    assert [f["scene_file"] for f in meta["frames"]] == ["a_point.yaml"] * 2 + ["b_wave.yaml"] * 2 + ["a_point.yaml"] * 2 + ["b_wave.yaml"] * 2
+    assert [f["scene_file"] for f in meta["frames"]] == (["a_point.yaml"] * 2 + ["b_wave.yaml"] * 2) * 2
     for s in data:
         ds = json.loads((tiny / "truth" / f"{s.index:06d}.json").read_text())["dataset"]
         assert ds["scene_sha256"] == digests[ds["scene_file"]] and ds["seed"] == (1 if s.index < 4 else 2)
