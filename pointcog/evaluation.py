@@ -218,10 +218,9 @@ def eval_target(samples: Iterable[Any], ray: str = "estimated", methods: Sequenc
         if not objs.candidates:
             no_candidates += 1
             continue
+        floor = target_stage.FloorView(objs.floor_plane, s.frame.depth, s.frame.intrinsics)
         for m in methods:
-            cfg = TargetConfig(method=m)
-            sel = target_stage.check_spot(target_stage.run(r, objs.candidates, p1, p2, cfg), r, objs.candidates,
-                                          objs.floor_plane, s.frame.depth, s.frame.intrinsics, cfg)
+            sel = target_stage.run(r, objs.candidates, p1, p2, TargetConfig(method=m), floor)
             if sel.found and sel.index is not None and chose_target(objs.candidates[sel.index], s.mask, target_iid):
                 wins[m] += 1
     return {

@@ -134,9 +134,8 @@ class Pipeline:
             return Perception(hand_box, human_box, timings_ms=timings, segment=seg, direction=ray, objects=objs,
                               stopped_at="objects", reason=objs.reason or "no candidate objects")
 
-        sel = target_stage.run(ray.ray, objs.candidates, ray.p1, ray.p2, cfg.target)
-        sel = target_stage.check_spot(sel, ray.ray, objs.candidates, objs.floor_plane, frame.depth, frame.intrinsics,
-                                      cfg.target)
+        floor = target_stage.FloorView(objs.floor_plane, frame.depth, frame.intrinsics)
+        sel = target_stage.run(ray.ray, objs.candidates, ray.p1, ray.p2, cfg.target, floor)
         timings["target"] = sel.ms
         if not sel.found:
             return Perception(hand_box, human_box, timings_ms=timings, segment=seg, direction=ray, objects=objs,

@@ -81,7 +81,7 @@ class TargetConfig:
     #: ray-likelihood: no answer when the best object's nearest point is further than this from the ray (m;
     #: None: always answer). The robot then says it cannot tell what was pointed at instead of guessing.
     max_lateral_m: float | None = 1.0
-    #: ray-likelihood, with the frame's depth and floor plane (:func:`spot_problem`): no answer when the spot where
+    #: ray-likelihood, given the frame's floor (:class:`FloorView`): no answer when the spot where
     #: the ray meets the floor is in view and the likeliest object is more than this off the ray (m): the ray
     #: passes it by to floor the camera sees, so what was pointed at is not among the objects seen (hidden
     #: behind one, or out of the data). None: no check.
@@ -121,17 +121,33 @@ class TargetSelection(StageResult):
     distance: tuple[float, ...] = ()
 
 
+@dataclass(frozen=True)
+class FloorView:
+    """What the target stage may see of the frame besides the candidates, to tell where the ray lands: the floor
+    plane (a, b, c, d; camera frame, unit normal up, None when none was found), the depth image (m) and its
+    intrinsics."""
+
+    plane: np.ndarray | None
+    depth: np.ndarray
+    intrinsics: Intrinsics
+
+
 def run(
     ray: Ray,
     candidates: Sequence[HasPoints],
     p1: np.ndarray | None = None,
     p2: np.ndarray | None = None,
     config: TargetConfig = TargetConfig(),
+    floor: FloorView | None = None,
 ) -> TargetSelection:
     """Select the pointed candidate with ``config.method``; found=False (with a reason) when
-    there are no candidates or none qualifies (both cones empty, everything behind the hand)."""
+    there are no candidates or none qualifies (both cones empty, everything behind the hand, or, for
+    ray-likelihood, the likeliest too far off the ray: ``max_lateral_m``, or ``spot_lateral_m`` when ``floor``
+    shows where the ray lands)."""
     with Stopwatch() as sw:
-        result = _run(ray, candidates, p1, p2, config)
+        checks_spot = config.method == "ray-likelihood" and config.spot_lateral_m is not None
+        spot = landing_spot(ray, floor) if floor is not None and checks_spot else None
+        result = _run(ray, candidates, p1, p2, config, spot)
     return replace(result, ms=sw.ms)
 
 
@@ -150,7 +166,8 @@ def _angle(v: np.ndarray, w: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(c, -1.0, 1.0))
 
 
-def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetConfig) -> TargetSelection:
+def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetConfig,
+         spot: np.ndarray | None = None) -> TargetSelection:
     method = cfg.method
     k = len(candidates)
     if k == 0:
@@ -231,13 +248,21 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
         scores[idx] = np.minimum.reduceat(nll, starts)
         if not np.isfinite(scores).any():
             return replace(figures, scores=tuple(scores.tolist()), reason="every object is behind the hand")
-        if cfg.max_lateral_m is not None:
+        if cfg.max_lateral_m is not None or spot is not None:
             best_point = np.minimum.reduceat(np.where(along > 0, lateral, np.inf), starts)
             near = float(best_point[int(np.argmin(scores[idx]))])
-            if near > cfg.max_lateral_m:
+            if cfg.max_lateral_m is not None and near > cfg.max_lateral_m:
                 return replace(figures, scores=tuple(scores.tolist()),
                                reason=f"no object near the pointing ray: the likeliest is {near:.2f} m off it "
                                       f"(more than {cfg.max_lateral_m:g} m)")
+            # The robot sees where the ray lands, and the ray passes its likeliest object by: what was pointed at
+            # is not among the objects seen (a ball hidden behind the trash can that would otherwise be chosen).
+            if spot is not None and cfg.spot_lateral_m is not None and near > cfg.spot_lateral_m:
+                return replace(figures, scores=tuple(scores.tolist()),
+                               reason=f"the ray meets the floor in view {float(np.linalg.norm(spot - o)):.2f} m from the "
+                                      f"hand, and the likeliest object is {near:.2f} m off it (more than "
+                                      f"{cfg.spot_lateral_m:g} m): what was pointed at is not among the objects seen "
+                                      "(it may be hidden behind one)")
     else:
         ang0 = np.full(k, np.nan)
         ang0[idx] = _angle(v, centroid[idx] - o)
@@ -288,43 +313,8 @@ def _seen_depth(depth: np.ndarray, intrinsics: Intrinsics, point: np.ndarray, ha
     return float(np.median(z)) if z.size else None
 
 
-def spot_problem(ray: Ray, chosen: HasPoints, floor_plane: np.ndarray | None, depth: np.ndarray, intrinsics: Intrinsics,
-                 config: TargetConfig = TargetConfig(method="ray-likelihood")) -> str:
-    """Why the chosen object cannot be what was pointed at, judged from where the ray meets the floor; '' when it
-    can (or when that spot is out of view or has no depth, and nothing can be said).
-
-    With the spot in view the robot sees where the ray lands. If the chosen object is then more than
-    ``spot_lateral_m`` off the ray, the ray passes it by: the person pointed at something the camera does not
-    show as an object (a ball hidden behind the trash can that would otherwise be chosen), and the honest
-    answer is none."""
-    if config.spot_lateral_m is None:
-        return ""
-    spot = floor_spot(ray, floor_plane)
-    if spot is None or _seen_depth(depth, intrinsics, spot) is None:
-        return ""
-    pts = np.asarray(getattr(chosen, "points", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
-    q = pts[np.isfinite(pts).all(axis=1)] - ray.origin
-    along = q @ ray.direction
-    q, along = q[along > 0], along[along > 0]
-    if not len(q):
-        return ""
-    lateral = float(np.sqrt(np.maximum(np.einsum("ij,ij->i", q, q) - along * along, 0.0)).min())
-    if lateral <= config.spot_lateral_m:
-        return ""
-    return (f"the ray meets the floor in view {float(np.linalg.norm(spot - ray.origin)):.2f} m from the hand, and the "
-            f"likeliest object is {lateral:.2f} m off it (more than {config.spot_lateral_m:g} m): what was pointed "
-            "at is not among the objects seen (it may be hidden behind one)")
-
-
-def check_spot(sel: TargetSelection, ray: Ray, candidates: Sequence[HasPoints], floor_plane: np.ndarray | None,
-               depth: np.ndarray, intrinsics: Intrinsics, config: TargetConfig) -> TargetSelection:
-    """``sel`` with :func:`spot_problem` applied (ray-likelihood only): no answer, with the reason, when the ray
-    passes its choice by to floor in view; its time added."""
-    if not sel.found or sel.index is None or config.method != "ray-likelihood":
-        return sel
-    with Stopwatch() as sw:
-        problem = spot_problem(ray, candidates[sel.index], floor_plane, depth, intrinsics, config)
-    if problem:
-        return replace(sel, found=False, index=None, reason=problem, ms=sel.ms + sw.ms)
-    return replace(sel, ms=sel.ms + sw.ms)
-
+def landing_spot(ray: Ray, floor: FloorView) -> np.ndarray | None:
+    """Where ``ray`` meets the floor when the camera sees that spot (in the image, with a depth reading), else
+    None: out of view, nothing can be said of what lies there."""
+    spot = floor_spot(ray, floor.plane)
+    return None if spot is None or _seen_depth(floor.depth, floor.intrinsics, spot) is None else spot

@@ -223,20 +223,27 @@ def test_a_choice_the_ray_passes_by_to_floor_in_view_is_no_answer() -> None:
     """The ray lands on floor the camera sees; an object 0.5 m beside that is not what was pointed at (the
     trash can in front of a hidden ball); one on the ray is; without depth there, nothing can be said."""
     depth = np.full((480, 640), 3.0, np.float32)
+    view = target.FloorView(FLOOR, depth, _k())
     on_ray, beside = Blob(SPOT + [0.0, -0.05, 0.0]), Blob(SPOT + [-0.5, -0.05, 0.0])
-    assert target.spot_problem(FLOOR_RAY, on_ray, FLOOR, depth, _k()) == ""
-    problem = target.spot_problem(FLOOR_RAY, beside, FLOOR, depth, _k())
+    assert target.landing_spot(FLOOR_RAY, view) == pytest.approx(SPOT, abs=1e-9)
+    assert target.run(FLOOR_RAY, [on_ray], config=RAY_LIKELIHOOD, floor=view).found
+    checked = target.run(FLOOR_RAY, [beside], config=RAY_LIKELIHOOD, floor=view)
+    problem = checked.reason
     # |SPOT - HAND| = |(0.4, 1, 1)| = 1.47 m; the blob's centre is 0.47 m off the ray, its nearest point 0.46 m
     assert "meets the floor in view 1.47 m from the hand" in problem and "0.46 m off it" in problem
-    assert target.spot_problem(FLOOR_RAY, beside, FLOOR, np.full_like(depth, np.nan), _k()) == ""
-    assert target.spot_problem(FLOOR_RAY, beside, FLOOR, depth, _k(), TargetConfig(method="ray-likelihood", spot_lateral_m=0.6)) == ""
-    assert target.spot_problem(FLOOR_RAY, beside, FLOOR, depth, _k(), TargetConfig(method="ray-likelihood", spot_lateral_m=None)) == ""
-    sel = target.run(FLOOR_RAY, [beside], config=RAY_LIKELIHOOD)
+    assert not checked.found and checked.index is None and checked.ms > 0 and len(checked.scores) == 1
+    no_depth = target.FloorView(FLOOR, np.full_like(depth, np.nan), _k())
+    assert target.landing_spot(FLOOR_RAY, no_depth) is None
+    assert target.run(FLOOR_RAY, [beside], config=RAY_LIKELIHOOD, floor=no_depth).found
+    for loose in (0.6, None):
+        assert target.run(FLOOR_RAY, [beside], config=TargetConfig(method="ray-likelihood", spot_lateral_m=loose),
+                          floor=view).found
+    sel = target.run(FLOOR_RAY, [beside], config=RAY_LIKELIHOOD)  # without the floor: no verdict on the spot
     assert sel.found
-    checked = target.check_spot(sel, FLOOR_RAY, [beside], FLOOR, depth, _k(), RAY_LIKELIHOOD)
-    assert not checked.found and checked.index is None and checked.reason == problem and checked.ms >= sel.ms
     thesis = TargetConfig(method="thesis")  # the thesis's method is left as the thesis had it
-    assert target.check_spot(sel, FLOOR_RAY, [beside], FLOOR, depth, _k(), thesis) is sel
+    with_floor = target.run(FLOOR_RAY, [beside], config=thesis, floor=view)
+    assert with_floor.found == target.run(FLOOR_RAY, [beside], config=thesis).found
+    assert with_floor.index == target.run(FLOOR_RAY, [beside], config=thesis).index
     with pytest.raises(ValueError, match="spot_lateral_m"):
         TargetConfig(method="ray-likelihood", spot_lateral_m=0.0)
 
