@@ -86,6 +86,11 @@ class TargetConfig:
     #: passes it by to floor the camera sees, so what was pointed at is not among the objects seen (hidden
     #: behind one, or out of the data). None: no check.
     spot_lateral_m: float | None = 0.35
+    #: ray-likelihood, given the floor: no answer when the ray's floor spot is in the image but something nearer
+    #: stands in front of it, the likeliest object lies wholly before that spot (its farthest point
+    #: :data:`SPOT_BEYOND_M` nearer) and more than this off the ray (m): the ray passes over it to a spot hidden
+    #: behind it. None: no check.
+    hidden_lateral_m: float | None = 0.15
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -98,6 +103,8 @@ class TargetConfig:
             raise ValueError(f"TargetConfig.max_lateral_m must be > 0 or None, got {self.max_lateral_m!r}")
         if self.spot_lateral_m is not None and not self.spot_lateral_m > 0:
             raise ValueError(f"TargetConfig.spot_lateral_m must be > 0 or None, got {self.spot_lateral_m!r}")
+        if self.hidden_lateral_m is not None and not self.hidden_lateral_m > 0:
+            raise ValueError(f"TargetConfig.hidden_lateral_m must be > 0 or None, got {self.hidden_lateral_m!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -132,6 +139,25 @@ class FloorView:
     intrinsics: Intrinsics
 
 
+#: The camera reads a floor spot as hidden when the depth it sees there is this much nearer than the spot (m).
+SPOT_HIDDEN_M = 0.2
+#: An object lies wholly before a floor spot when its farthest point is this much nearer than the spot (m).
+SPOT_BEYOND_M = 0.15
+
+
+@dataclass(frozen=True)
+class Landing:
+    """Where the ray meets the floor in the image (camera frame) and the depth the camera reads there (m)."""
+
+    spot: np.ndarray
+    seen_depth: float
+
+    @property
+    def hidden(self) -> bool:
+        """Something nearer than the spot stands in front of it."""
+        return self.seen_depth < float(self.spot[2]) - SPOT_HIDDEN_M
+
+
 def run(
     ray: Ray,
     candidates: Sequence[HasPoints],
@@ -143,11 +169,12 @@ def run(
     """Select the pointed candidate with ``config.method``; found=False (with a reason) when
     there are no candidates or none qualifies (both cones empty, everything behind the hand, or, for
     ray-likelihood, the likeliest too far off the ray: ``max_lateral_m``, or ``spot_lateral_m`` when ``floor``
-    shows where the ray lands)."""
+    shows where the ray lands, or ``hidden_lateral_m`` when that spot is hidden behind the likeliest)."""
     with Stopwatch() as sw:
-        checks_spot = config.method == "ray-likelihood" and config.spot_lateral_m is not None
-        spot = landing_spot(ray, floor) if floor is not None and checks_spot else None
-        result = _run(ray, candidates, p1, p2, config, spot)
+        checks_spot = config.method == "ray-likelihood" and (config.spot_lateral_m is not None
+                                                             or config.hidden_lateral_m is not None)
+        land = landing(ray, floor) if floor is not None and checks_spot else None
+        result = _run(ray, candidates, p1, p2, config, land)
     return replace(result, ms=sw.ms)
 
 
@@ -167,7 +194,7 @@ def _angle(v: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 
 def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetConfig,
-         spot: np.ndarray | None = None) -> TargetSelection:
+         land: Landing | None = None) -> TargetSelection:
     method = cfg.method
     k = len(candidates)
     if k == 0:
@@ -248,21 +275,21 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
         scores[idx] = np.minimum.reduceat(nll, starts)
         if not np.isfinite(scores).any():
             return replace(figures, scores=tuple(scores.tolist()), reason="every object is behind the hand")
-        if cfg.max_lateral_m is not None or spot is not None:
+        if cfg.max_lateral_m is not None or land is not None:
             best_point = np.minimum.reduceat(np.where(along > 0, lateral, np.inf), starts)
-            near = float(best_point[int(np.argmin(scores[idx]))])
+            likeliest = int(np.argmin(scores[idx]))
+            near = float(best_point[likeliest])
             if cfg.max_lateral_m is not None and near > cfg.max_lateral_m:
                 return replace(figures, scores=tuple(scores.tolist()),
                                reason=f"no object near the pointing ray: the likeliest is {near:.2f} m off it "
                                       f"(more than {cfg.max_lateral_m:g} m)")
             # The robot sees where the ray lands, and the ray passes its likeliest object by: what was pointed at
             # is not among the objects seen (a ball hidden behind the trash can that would otherwise be chosen).
-            if spot is not None and cfg.spot_lateral_m is not None and near > cfg.spot_lateral_m:
-                return replace(figures, scores=tuple(scores.tolist()),
-                               reason=f"the ray meets the floor in view {float(np.linalg.norm(spot - o)):.2f} m from the "
-                                      f"hand, and the likeliest object is {near:.2f} m off it (more than "
-                                      f"{cfg.spot_lateral_m:g} m): what was pointed at is not among the objects seen "
-                                      "(it may be hidden behind one)")
+            if land is not None:
+                far = float(np.maximum.reduceat(P[:, 2], starts)[likeliest])
+                problem = _spot_problem(cfg, land, near, far, float(np.linalg.norm(land.spot - o)))
+                if problem:
+                    return replace(figures, scores=tuple(scores.tolist()), reason=problem)
     else:
         ang0 = np.full(k, np.nan)
         ang0[idx] = _angle(v, centroid[idx] - o)
@@ -313,8 +340,33 @@ def _seen_depth(depth: np.ndarray, intrinsics: Intrinsics, point: np.ndarray, ha
     return float(np.median(z)) if z.size else None
 
 
-def landing_spot(ray: Ray, floor: FloorView) -> np.ndarray | None:
-    """Where ``ray`` meets the floor when the camera sees that spot (in the image, with a depth reading), else
-    None: out of view, nothing can be said of what lies there."""
+def landing(ray: Ray, floor: FloorView) -> Landing | None:
+    """Where ``ray`` meets the floor when that spot is in the image with a depth reading, and the depth read
+    there; None out of view: nothing can be said of what lies there."""
     spot = floor_spot(ray, floor.plane)
-    return None if spot is None or _seen_depth(floor.depth, floor.intrinsics, spot) is None else spot
+    seen = None if spot is None else _seen_depth(floor.depth, floor.intrinsics, spot)
+    return None if spot is None or seen is None else Landing(spot, seen)
+
+
+def landing_spot(ray: Ray, floor: FloorView) -> np.ndarray | None:
+    """The spot of :func:`landing` (None out of view)."""
+    got = landing(ray, floor)
+    return None if got is None else got.spot
+
+
+def _spot_problem(cfg: TargetConfig, land: Landing, near: float, far: float, spot_m: float) -> str:
+    """Why the likeliest object (``near`` m off the ray at its nearest point, ``far`` m deep at its farthest) is
+    not what was pointed at, given where the ray lands ``spot_m`` m from the hand; "" when nothing says so.
+    Seen floor: the ray passes the object by to it (a ball hidden behind the trash can that would otherwise be
+    chosen). A hidden spot: the ray passes over the object to floor behind it."""
+    if cfg.spot_lateral_m is not None and near > cfg.spot_lateral_m:
+        return (f"the ray meets the floor in view {spot_m:.2f} m from the hand, and the likeliest object is "
+                f"{near:.2f} m off it (more than {cfg.spot_lateral_m:g} m): what was pointed at is not among the "
+                "objects seen (it may be hidden behind one)")
+    depth = float(land.spot[2])
+    if (land.hidden and cfg.hidden_lateral_m is not None and near > cfg.hidden_lateral_m
+            and far < depth - SPOT_BEYOND_M):
+        return (f"the ray passes {near:.2f} m over the likeliest object (more than {cfg.hidden_lateral_m:g} m) and "
+                f"meets the floor {depth:.2f} m deep, behind it (its far side {far:.2f} m deep), where the camera "
+                f"sees {land.seen_depth:.2f} m: what was pointed at may be hidden behind it")
+    return ""

@@ -271,3 +271,38 @@ def test_the_robot_says_no_target_for_a_ball_hidden_behind_a_trash_can() -> None
     assert per.direction is not None and per.direction.found
     assert per.target_object is None and per.stopped_at == "target"
     assert "not among the objects seen" in per.reason
+
+
+def test_a_ray_passing_over_an_object_to_a_hidden_spot_behind_it_is_no_answer() -> None:
+    """The spot where the ray meets the floor is in the image, but the camera sees something 0.5 m nearer there
+    (the trash can); the likeliest object lies wholly before the spot, 0.2 m below the ray: the ray passes over it
+    to a ball hidden behind it. An object the ray meets, or one that reaches back to the spot, is still chosen."""
+    depth = np.full((480, 640), 3.0, np.float32)
+    k = _k()
+    u, v = int(round(k.fx * SPOT[0] / SPOT[2] + k.cx)), int(round(k.fy * SPOT[1] / SPOT[2] + k.cy))
+    depth[v - 3:v + 4, u - 3:u + 4] = 2.5
+    view = target.FloorView(FLOOR, depth, k)
+    land = target.landing(FLOOR_RAY, view)
+    assert land is not None and land.hidden and land.seen_depth == pytest.approx(2.5)
+    s = (2.6 - HAND[2]) / FLOOR_RAY.direction[2]  # the ray's point 2.6 m deep
+    on_ray = FLOOR_RAY.origin + s * FLOOR_RAY.direction
+    down = np.array([0.0, 1.0, 0.0]) - FLOOR_RAY.direction[1] * FLOOR_RAY.direction  # camera y is down
+    under = Blob(on_ray + 0.25 * down / np.linalg.norm(down))  # 0.25 m below the ray, square to it
+    far = float(under.points[:, 2].max())
+    sel = target.run(FLOOR_RAY, [under], config=RAY_LIKELIHOOD, floor=view)
+    assert not sel.found and "passes 0.2" in sel.reason and "m over the likeliest object" in sel.reason
+    assert f"3.00 m deep, behind it (its far side {far:.2f} m deep), where the camera sees 2.50 m" in sel.reason
+    assert 2.4 < far < 2.5
+    assert target.run(FLOOR_RAY, [Blob(on_ray)], config=RAY_LIKELIHOOD, floor=view).found  # on the ray
+    reaching = Blob(on_ray + 0.25 * down / np.linalg.norm(down))
+    reaching.points = np.concatenate([under.points, under.points + [0.0, 0.1, 0.45]])  # back to 2.9 m deep
+    w = reaching.points - FLOOR_RAY.origin
+    assert np.linalg.norm(w - np.outer(w @ FLOOR_RAY.direction, FLOOR_RAY.direction), axis=1).min() > RAY_LIKELIHOOD.hidden_lateral_m
+    assert target.run(FLOOR_RAY, [reaching], config=RAY_LIKELIHOOD, floor=view).found  # the spot may be its own
+    seen_floor = target.FloorView(FLOOR, np.full((480, 640), 3.0, np.float32), k)  # the spot itself in view
+    assert not target.landing(FLOOR_RAY, seen_floor).hidden
+    assert target.run(FLOOR_RAY, [under], config=RAY_LIKELIHOOD, floor=seen_floor).found
+    off = TargetConfig(method="ray-likelihood", hidden_lateral_m=None)
+    assert target.run(FLOOR_RAY, [under], config=off, floor=view).found
+    with pytest.raises(ValueError, match="hidden_lateral_m"):
+        TargetConfig(method="ray-likelihood", hidden_lateral_m=-1.0)
