@@ -4,7 +4,6 @@ Pure functions over RGB-D frames; never imports the simulator (``sim``).
 """
 
 from pointcog.errors import PointcogError
-from pointcog.types import BANDS, GroundTruth, Intrinsics, ObjectTruth, Ray, RGBDFrame, band_of
 
 __all__ = ["BANDS", "GroundTruth", "Intrinsics", "ObjectTruth", "PointcogError", "Ray", "RGBDFrame", "band_of"]
 
@@ -19,11 +18,18 @@ def _version() -> str:
         return "0+unknown"
 
 
-__version__ = _version()
+
+_TYPES = ("BANDS", "GroundTruth", "Intrinsics", "ObjectTruth", "Ray", "RGBDFrame", "band_of")
 
 
-def __getattr__(name: str):  # lazy: the pipeline pulls in open3d and scipy, the types do not
-    if name in ("Pipeline", "PipelineConfig", "Perception"):
+def __getattr__(name: str):  # lazy: importing the package (the command line's start) loads no numpy
+    if name == "__version__":
+        return _version()
+    if name in _TYPES:
+        from pointcog import types
+
+        return getattr(types, name)
+    if name in ("Pipeline", "PipelineConfig", "Perception"):  # open3d and scipy besides
         from pointcog import pipeline
 
         return getattr(pipeline, name)
