@@ -112,7 +112,7 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
         spec = DatasetSpec(scenes=args.scenes, seed=args.seed or 0, bands=bands, views=args.views, shard_scenes=args.shard_scenes,
                            profile=args.profile or _preset_profile(args.sampler), sampler=args.sampler)
         result = generate(spec, args.out, workers=args.workers, resume=args.resume, backend=args.backend,
-                          ray_address=args.ray_address, progress=not args.quiet)
+                          ray_address=args.ray_address, progress=not (args.quiet or args.json))
     except KeyboardInterrupt:
         raise KeyboardInterrupt(_DATASET_KEPT.format(out=args.out)) from None
     except DatasetSpecError as exc:
@@ -153,7 +153,7 @@ def _cmd_dataset_from_scenes(args: argparse.Namespace) -> int:
         spec = SceneSetSpec(read_scene_files(args.from_scenes), seeds=seeds, views=args.views,
                             shard_scenes=args.shard_scenes, profile=args.profile)
         result = generate_scene_set(spec, args.out, workers=args.workers, resume=args.resume, backend=args.backend,
-                                    ray_address=args.ray_address, progress=not args.quiet)
+                                    ray_address=args.ray_address, progress=not (args.quiet or args.json))
     except KeyboardInterrupt:
         raise KeyboardInterrupt(_DATASET_KEPT.format(out=args.out)) from None
     except DatasetSpecError as exc:
@@ -187,7 +187,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                                           log=lambda m: print(m, file=sys.stderr, flush=True), live_wait_s=args.live_wait,
                                           compress=args.bag_compress))
         summary = run_session(args.scenes, args.out, RunConfig(boxes=args.boxes, seed=args.seed, n_views=args.views),
-                              episodes=args.episodes, record=args.record, memory=args.memory, observers=observers)
+                              episodes=args.episodes, record=args.record, memory=args.memory, observers=observers,
+                              progress=not args.json)
     except RunError as exc:
         print(f"pointcog run: {exc}", file=sys.stderr)
         return 2
@@ -427,12 +428,10 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
     try:
         data = Dataset(args.data, is_pointing=True, split=args.split)
-        samples = list(data)
+        samples = list(_frames_bar(data[: args.limit] if args.limit else data, args, f"reading {args.data}"))
     except (DatasetError, OSError) as exc:
         print(f"pointcog eval: {exc}", file=sys.stderr)
         return 2
-    if args.limit:
-        samples = samples[: args.limit]
     detector = None
     if args.boxes == "detector":
         from pointcog.detect import Detector
@@ -454,7 +453,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         from pointcog.models import ModelError
 
         try:
-            summary, records = evaluation.eval_direction(samples, methods or evaluation.direction_stage.METHODS,
+            summary, records = evaluation.eval_direction(_frames_bar(samples, args), methods or evaluation.direction_stage.METHODS,
                                                          sweep=args.sweep, detector=detector)
         except ModelError as exc:
             print(f"pointcog eval direction: {exc} (or leave out --method learned/fused)", file=sys.stderr)
@@ -470,7 +469,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         _write_plots(args, lambda d: plots.direction_figures(records, summary, d, evaluation.THRESHOLDS_DEG))
         return 0
     direction_method = args.method[0] if args.method else None
-    results = [evaluation.eval_target(samples, ray=r, detector=detector, direction_method=direction_method)
+    results = [evaluation.eval_target(_frames_bar(samples, args, f"eval target ({r} ray)"), ray=r, detector=detector,
+                                      direction_method=direction_method)
                for r in (("estimated", "truth") if args.ray == "both" else (args.ray,))]
     if args.json:
         print(json.dumps(results[0] if len(results) == 1 else {"runs": results}, indent=1, sort_keys=True))
@@ -485,6 +485,14 @@ def _cmd_eval(args: argparse.Namespace) -> int:
                 print(f"  {m:10s} success {100 * (e['success'] or 0):.1f}%  (n = {e['n']})")
     _write_plots(args, lambda d: plots.target_figure(results, d))
     return 0
+
+
+def _frames_bar(frames: Any, args: argparse.Namespace, desc: str | None = None) -> Any:
+    """``frames`` (a dataset or a list of its samples) under a progress bar on stderr (a terminal only; none with
+    --json), named ``desc`` (default: the command)."""
+    from pointcog.console import progress_bar
+
+    return progress_bar(frames, desc=desc or f"eval {args.what}", unit=" frames", enabled=not args.json, leave=False)
 
 
 def _cmd_eval_models(args: argparse.Namespace) -> int:
@@ -506,7 +514,7 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
     except (DatasetError, ModelError, OSError) as exc:
         print(f"pointcog eval: {exc}", file=sys.stderr)
         return 2
-    samples = (s for i, s in enumerate(data) if not args.limit or i < args.limit)
+    samples = _frames_bar(data[: args.limit] if args.limit else data, args)
     if args.what == "detect":
         from pointcog import plots
 
@@ -559,7 +567,7 @@ def _cmd_eval_realism(args: argparse.Namespace) -> int:
         print(f"pointcog eval realism: {exc}", file=sys.stderr)
         return 2
     with models:
-        report, _ = realism.evaluate((s for i, s in enumerate(data) if not args.limit or i < args.limit), models)
+        report, _ = realism.evaluate(_frames_bar(data[: args.limit] if args.limit else data, args), models)
     print(json.dumps(report.to_dict(), indent=1, sort_keys=True) if args.json else realism.format_report(report, args.data))
     return 0
 
@@ -894,6 +902,9 @@ def main(argv: list[str] | None = None) -> int:
     file, read-only or full) or any PointcogError is one line naming it and exit 2: a traceback only with --debug."""
     args = build_parser().parse_args(argv)
     name = f"pointcog {args.command}" if getattr(args, "command", None) else "pointcog"
+    from pointcog.console import configure_logging
+
+    configure_logging(debug=args.debug, quiet=getattr(args, "quiet", False))  # library log lines: stderr
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt as exc:

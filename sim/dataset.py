@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import logging
 import math
 import os
 import sys
@@ -58,6 +59,9 @@ WRITER_LOCK = "writer.lock"  # in SHARD_DIR while a run writes the folder (remov
 #: 3-4 ms / 93-113 KB (adaptive: 11-12 ms / 99-133 KB); mask level 1 + RLE + Up filter (32) 1-1.5 ms / 3-4 KB
 #: (adaptive: 3-5 ms / 2-3 KB). Filter values are cv2.IMWRITE_PNG_FILTER_NONE / _SUB / _UP.
 PNG_LEVELS: dict[str, tuple[int, int, int]] = {"rgb": (1, 3, 16), "depth": (1, 0, 8), "mask": (1, 3, 32)}
+
+logger = logging.getLogger(__name__)
+
 #: Draws of a scene (``sample_scene(..., retry=0..SCENE_RETRIES)``) tried before a scene whose views cannot be
 #: found fails the run; retry 0 is the original scene, so datasets that never retry keep their bytes.
 SCENE_RETRIES = 8
@@ -584,32 +588,16 @@ def _run_ray(spec: ShardLayout, shards: list[int], workers: int, address: str | 
 # --------------------------------------------------------------------------- the run
 
 
-class Progress:
-    """A plain-text progress bar on stderr: frames, frames/s and ETA."""
+#: the dataset bar: frames done of all, frames/s and the time left
+FRAMES_BAR = "{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} frames  {rate_noinv_fmt}  ETA {remaining}"
 
-    def __init__(self, total: int, stream: Any = None, width: int = 30) -> None:
-        self.total, self.done, self.width = total, 0, width
-        self.stream = sys.stderr if stream is None else stream
-        self.t0 = time.perf_counter()
-        self._last = 0.0
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
 
-    def update(self, n: int) -> None:
-        self.done += n
-        now = time.perf_counter()
-        if self.done < self.total and now - self._last < (0.2 if self.tty else 2.0):
-            return
-        self._last = now
-        elapsed = max(now - self.t0, 1e-9)
-        fps = self.done / elapsed
-        eta = (self.total - self.done) / fps if fps > 0 else float("inf")
-        filled = int(self.width * self.done / max(self.total, 1))
-        eta_s = "--:--" if not math.isfinite(eta) else f"{int(eta) // 60:d}:{int(eta) % 60:02d}"
-        line = f"[{'#' * filled}{'.' * (self.width - filled)}] {self.done}/{self.total} frames  {fps:5.1f} frames/s  ETA {eta_s}"
-        self.stream.write(("\r" + line) if self.tty else (line + "\n"))
-        if self.tty and self.done >= self.total:
-            self.stream.write("\n")
-        self.stream.flush()
+def frames_bar(total: int, enabled: bool = True) -> Any:
+    """The run's progress bar on stderr (:func:`pointcog.console.progress_bar`: only on a terminal and when
+    ``enabled``): frames written of ``total``, frames/s and ETA."""
+    from pointcog.console import progress_bar
+
+    return progress_bar(total=total, desc="dataset", unit=" frames", enabled=enabled, bar_format=FRAMES_BAR)
 
 
 @dataclass(frozen=True)
@@ -695,7 +683,9 @@ def _generate_locked(spec: ShardLayout, out: Path, wanted: bytes, workers: int, 
 
     todo = [s for s in range(spec.shards) if not (resume and shard_is_complete(out, spec, s))]
     kept = spec.shards - len(todo)
-    bar = Progress(sum(len(spec.shard_scene_range(s)) * spec.views for s in todo)) if progress and todo else None
+    rendered = sum(len(spec.shard_scene_range(s)) for s in todo) * spec.views
+    if kept:
+        logger.info("%s: %d of %d shard(s) already complete, kept; rendering %d frame(s)", out, kept, spec.shards, rendered)
     written = 0
     if backend == "local":
         results = _run_local(spec, todo, workers)
@@ -703,15 +693,14 @@ def _generate_locked(spec: ShardLayout, out: Path, wanted: bytes, workers: int, 
         results = _run_ray(spec, todo, workers, ray_address)
     else:
         raise DatasetSpecError(f"unknown backend {backend!r} (choose local or ray)")
-    for shard, files in results:
-        (out / shard_manifest_path(shard)).unlink(missing_ok=True)
-        written += write_shard(out, shard, files)
-        if bar is not None:
+    with frames_bar(rendered, enabled=progress and bool(todo)) as bar:
+        for shard, files in results:
+            (out / shard_manifest_path(shard)).unlink(missing_ok=True)
+            written += write_shard(out, shard, files)
             bar.update(len(spec.shard_scene_range(shard)) * spec.views)
-        if on_shard is not None:
-            on_shard(shard)
+            if on_shard is not None:
+                on_shard(shard)
     written += write_root_files(out, spec)
-    rendered = sum(len(spec.shard_scene_range(s)) for s in todo) * spec.views
     return RunResult(spec.frames, rendered, kept, len(todo), written, time.perf_counter() - t0)
 
 

@@ -31,9 +31,9 @@ same scenes and seed give byte-identical records once those are dropped.
 
 from __future__ import annotations
 
+import logging
 import math
 import re
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -65,6 +65,8 @@ from sim.simulation import SimFrame, Simulation
 
 ANSWERS = ("recognised", "new", "no-target", "not-pointing")
 PATH_STRIDE = 4  # keep every 4th control step of the orbit path in the records
+
+logger = logging.getLogger(__name__)
 
 
 class RunError(SimError, ValueError):
@@ -450,7 +452,8 @@ def clear_run_outputs(out: Path) -> list[str]:
 
 def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig(), episodes: int | None = None,
                 record: str | Path | None = None, log: Callable[[str], None] | None = None,
-                memory: str | Path | None = None, observers: list[Any] | None = None) -> dict[str, Any]:
+                memory: str | Path | None = None, observers: list[Any] | None = None,
+                progress: bool = True) -> dict[str, Any]:
     """``pointcog run``: every episode, then ``out/episodes/NNN.json``, ``summary.json``, ``report.html``.
 
     ``memory``: start from a memory a run saved (``<out>/memory.json`` with its ``.npz``) instead of an
@@ -458,14 +461,17 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
     summary and report in ``out`` are removed first (:func:`clear_run_outputs`). On Ctrl-C
     (KeyboardInterrupt) the summary of the episodes done so far is written with ``"partial": true``,
     with the memory learned so far, and the KeyboardInterrupt is raised again with a one-line message.
-    ``observers``: more run observers (:class:`Observers`: a ROS 2 bag, the live view), closed at the end."""
+    ``observers``: more run observers (:class:`Observers`: a ROS 2 bag, the live view), closed at the end.
+    ``log``: where the per-episode lines go (default: this module's logger, INFO); ``progress``: a bar over
+    the episodes on stderr (:func:`pointcog.console.progress_bar`, only on a terminal)."""
     import json
 
+    from pointcog.console import progress_bar
     from pointcog.files import atomic_write, output_folder
     from pointcog.memory import MemoryFileError
     from sim.report import write_report
 
-    log = log or (lambda m: print(m, file=sys.stderr, flush=True))
+    log = log or logger.info
     specs = episodes_from(path, episodes, config.seed)
     start = None
     if memory is not None:
@@ -488,11 +494,13 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
     session = Session(config, memory=start, recorder=recorder)
     done: list[Episode] = []
     interrupted = False
+    bar = progress_bar(total=len(specs), desc="run", unit=" episodes", enabled=progress)
     try:
         for spec in specs:
             log(f"[{spec.index}/{len(specs)}] {spec.path} (seed {spec.scene.seed}) ...")
             ep = session.run(spec)
             done.append(ep)
+            bar.update(1)
             atomic_write(out / "episodes" / f"{spec.index:03d}.json", (json.dumps(ep.to_json(), indent=1, sort_keys=True) + "\n").encode())
             d, c = ep.record["decision"], ep.record["checks"]
             what = {"recognised": f"recognised {d['class']}", "new": f"new -> learned {d['learned_as']}" if d["learned_as"]
@@ -502,6 +510,7 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        bar.close()
         if recorder is not None:
             recorder.close()
     summary = summarise(done, config, session.memory, str(path))

@@ -25,6 +25,7 @@ pipeline's ray. :func:`run_baseline` runs either on a list of episode seeds.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -55,6 +56,8 @@ from sim.orbit import (
     to_world,
     wrap,
 )
+
+logger = logging.getLogger(__name__)
 
 
 def _level(fraction: float) -> int:
@@ -420,39 +423,38 @@ class EpisodeResult:
 
 
 def run_baseline(env: Any, seeds: list[int], policy: Any = None, progress: bool = False) -> list[EpisodeResult]:
-    """Run the baseline policy for the env's id on one episode per seed."""
+    """Run the baseline policy for the env's id on one episode per seed; ``progress``: a bar over the episodes
+    with the successes so far on stderr (:func:`pointcog.console.progress_bar`, only on a terminal)."""
+    from pointcog.console import progress_bar
     from sim.envs.point_and_learn import PointAndLearnEnv
 
     u = env.unwrapped
     if policy is None:
         policy = (PointAndLearnBaseline if isinstance(u, PointAndLearnEnv) else PointingDirectionBaseline).for_env(env)
-    out = []
-    for i, seed in enumerate(seeds):
-        t0 = time.perf_counter()
-        obs, info = env.reset(seed=int(seed))
-        policy.reset()
-        total, steps, decisions = 0.0, 0, []
-        while True:
-            obs, r, term, trunc, info = env.step(policy.act(obs, info))
-            total += r
-            steps += 1
-            if "decision" in info:
-                decisions.append(info["decision"])
-            if "angle_error_deg" in info:
-                decisions.append({"angle_error_deg": info["angle_error_deg"], "correct": info["angle_error_deg"] < 30.0,
-                                  "band": info["band"]})
-            if term or trunc:
-                break
-        res = EpisodeResult(int(seed), total, steps, decisions, time.perf_counter() - t0, list(getattr(policy, "log", [])))
-        out.append(res)
-        if progress:
-            import sys
-
-            ok = sum(r.success for r in out)
-            print(f"\r  episode {i + 1}/{len(seeds)}  success {ok}/{len(out)}  ({res.seconds:.1f} s, {steps} steps)",
-                  end="", file=sys.stderr, flush=True)
-    if progress:
-        import sys
-
-        print(file=sys.stderr)
+    out: list[EpisodeResult] = []
+    with progress_bar(seeds, desc="episodes", unit=" episodes", enabled=progress) as bar:
+        for seed in bar:
+            out.append(run_episode(env, policy, int(seed)))
+            bar.set_postfix_str(f"success {sum(r.success for r in out)}/{len(out)}", refresh=False)
+            logger.debug("episode seed %d: reward %.2f, %d steps, %.1f s", seed, out[-1].reward, out[-1].steps, out[-1].seconds)
     return out
+
+
+def run_episode(env: Any, policy: Any, seed: int) -> EpisodeResult:
+    """One episode of ``policy`` on ``env`` from ``env.reset(seed=seed)``."""
+    t0 = time.perf_counter()
+    obs, info = env.reset(seed=seed)
+    policy.reset()
+    total, steps, decisions = 0.0, 0, []
+    while True:
+        obs, r, term, trunc, info = env.step(policy.act(obs, info))
+        total += r
+        steps += 1
+        if "decision" in info:
+            decisions.append(info["decision"])
+        if "angle_error_deg" in info:
+            decisions.append({"angle_error_deg": info["angle_error_deg"], "correct": info["angle_error_deg"] < 30.0,
+                              "band": info["band"]})
+        if term or trunc:
+            break
+    return EpisodeResult(seed, total, steps, decisions, time.perf_counter() - t0, list(getattr(policy, "log", [])))

@@ -19,8 +19,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import logging
 import math
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -36,6 +36,8 @@ UNKNOWN: tuple[str, ...] = CLASSES[10:]
 ROLES = ("learn", "recognise", "cross", "unknown")
 COLLECT_VERSION = 4
 LEARN_VERSION = 11  # bump when sim.learning changes what an orbit collects
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -279,34 +281,40 @@ def collect_episode(e: Episode, n_views: int = 20) -> Collected:
 
 
 def collect(suite: Suite, cache: str | Path | None = None, n_views: int = 20, progress: bool = True) -> list[Collected]:
-    """Run every episode (cached per episode as .npz under ``cache``)."""
+    """Run every episode (cached per episode as .npz under ``cache``); ``progress``: a bar over the episodes on
+    stderr (:func:`pointcog.console.progress_bar`, only on a terminal)."""
+    from pointcog.console import progress_bar
+
     out = []
     t0 = time.perf_counter()
     cache = Path(cache) if cache else None
     if cache:
         cache.mkdir(parents=True, exist_ok=True)
-    for k, e in enumerate(suite.episodes):
-        f = cache / f"{_key(e, {'n_views': n_views if e.role == 'learn' else 0})}.npz" if cache else None
-        c = None
-        if f is not None and f.exists():
-            try:
-                with np.load(f, allow_pickle=False) as z:
-                    meta = json.loads(str(z["meta"]))
-                    c = Collected(e, [z[f"v{i}"] for i in range(meta["n"])], meta["found"], meta["correct"], meta["info"])
-            except (OSError, ValueError, KeyError):
-                c = None
-        if c is None:
-            c = collect_episode(e, n_views)
-            if f is not None:
-                meta = {"n": len(c.clouds), "found": c.target_found, "correct": c.target_correct, "info": c.info}
-                np.savez(f, meta=json.dumps(meta, default=float), **{f"v{i}": v for i, v in enumerate(c.clouds)})
-        out.append(c)
-        if progress:
-            print(f"\r[{k + 1}/{len(suite.episodes)}] {e.role:9s} {e.class_name:13s} "
-                  f"{time.perf_counter() - t0:6.1f} s", end="", file=sys.stderr, flush=True)
-    if progress:
-        print(file=sys.stderr)
+    with progress_bar(suite.episodes, desc="collect", unit=" episodes", enabled=progress) as episodes:
+        for e in episodes:
+            episodes.set_postfix_str(f"{e.role} {e.class_name}", refresh=False)
+            out.append(_collect_cached(e, cache, n_views))
+    logger.info("collected %d episode(s) in %.1f s%s", len(out), time.perf_counter() - t0, f" (cache {cache})" if cache else "")
     return out
+
+
+def _collect_cached(e: Episode, cache: Path | None, n_views: int) -> Collected:
+    """One episode's collection, read from ``cache`` when an earlier run left it there, else run and stored."""
+    f = cache / f"{_key(e, {'n_views': n_views if e.role == 'learn' else 0})}.npz" if cache else None
+    c = None
+    if f is not None and f.exists():
+        try:
+            with np.load(f, allow_pickle=False) as z:
+                meta = json.loads(str(z["meta"]))
+                c = Collected(e, [z[f"v{i}"] for i in range(meta["n"])], meta["found"], meta["correct"], meta["info"])
+        except (OSError, ValueError, KeyError):
+            c = None
+    if c is None:
+        c = collect_episode(e, n_views)
+        if f is not None:
+            meta = {"n": len(c.clouds), "found": c.target_found, "correct": c.target_correct, "info": c.info}
+            np.savez(f, meta=json.dumps(meta, default=float), **{f"v{i}": v for i, v in enumerate(c.clouds)})
+    return c
 
 
 def suite_dict(suite: Suite) -> dict:

@@ -4,13 +4,16 @@ the hand net on crops around (jittered ground-truth) human boxes. CPU torch, see
 from __future__ import annotations
 
 import json
+import logging
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from pointcog import detect as D
+from pointcog.console import progress_bar
 from pointcog.train.common import (
     Frames,
     centernet_loss,
@@ -30,6 +33,8 @@ JITTER = 0.75  # strength of the photometric jitter
 HAND_SAT_MAX: float | None = None
 HAND_HUE_DEG = 0.0
 HAND_TRAIN = 128  # the hand net is fully convolutional: it trains on HAND_TRAIN-square windows of its crop
+
+logger = logging.getLogger(__name__)
 
 
 def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sat_max: float | None = None,
@@ -117,7 +122,7 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
               threads: int = 1, init: str | None = None, hand_input: int = D.HAND_INPUT, hand_window: int = HAND_TRAIN,
               sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG, skin: tuple[float, float] | None = None,
               aspect: float = 0.0, hand_head: str = "conv", hand_deep: bool = False, clothes_skin: float = 0.0,
-              log=print) -> dict:
+              log: Callable[[str], None] = logger.info) -> dict:
     """``hand_input``: side of the hand net's crop (exported as its fixed input size, which the detector reads back);
     ``aspect``: the human net's width jitter (:func:`human_sample`); ``hand_head``: the hand net's head and
     ``hand_deep``: whether it has the stride-32 context branch (:class:`~pointcog.train.nets.CenterNet`)."""
@@ -145,29 +150,32 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    for ep in range(epochs):
-        net.train()
-        if frozen_bn:
-            freeze_batchnorm(net)
-        order = rng.permutation(n)
-        tot = foc = l1s = 0.0
-        for b0 in range(0, n, batch):
-            items = [sample(fr, int(i), rng, True) for i in order[b0:b0 + batch]]
-            x, heat, reg, mask = (torch.from_numpy(np.stack(v)) for v in zip(*items))
-            loss, f, l1 = centernet_loss(net(x), heat, reg, mask)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            sched.step()
-            tot += float(loss.detach()) * len(items)
-            foc += float(f) * len(items)
-            l1s += float(l1) * len(items)
-        log(f"[{kind}] epoch {ep + 1}/{epochs} loss {tot / n:.4f} (focal {foc / n:.4f}, l1 {l1s / n:.4f}) "
-            f"{time.perf_counter() - t0:.0f} s")
-        if ep + 1 < epochs and ep + 1 >= epochs // 2:  # a usable checkpoint should the run be stopped
-            net.eval()
-            out_path.parent.mkdir(parents=True, exist_ok=True)
-            torch.save(net.state_dict(), str(out_path.with_suffix(f".epoch{ep + 1}.pt")))
+    with progress_bar(total=steps, desc=f"train {kind}", unit=" batches", leave=False) as bar:
+        for ep in range(epochs):
+            net.train()
+            if frozen_bn:
+                freeze_batchnorm(net)
+            order = rng.permutation(n)
+            tot = foc = l1s = 0.0
+            for b0 in range(0, n, batch):
+                items = [sample(fr, int(i), rng, True) for i in order[b0:b0 + batch]]
+                x, heat, reg, mask = (torch.from_numpy(np.stack(v)) for v in zip(*items))
+                loss, f, l1 = centernet_loss(net(x), heat, reg, mask)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                sched.step()
+                tot += float(loss.detach()) * len(items)
+                foc += float(f) * len(items)
+                l1s += float(l1) * len(items)
+                bar.update(1)
+            bar.set_postfix_str(f"epoch {ep + 1}/{epochs} loss {tot / n:.4f}", refresh=False)
+            log(f"[{kind}] epoch {ep + 1}/{epochs} loss {tot / n:.4f} (focal {foc / n:.4f}, l1 {l1s / n:.4f}) "
+                f"{time.perf_counter() - t0:.0f} s")
+            if ep + 1 < epochs and ep + 1 >= epochs // 2:  # a usable checkpoint should the run be stopped
+                net.eval()
+                out_path.parent.mkdir(parents=True, exist_ok=True)
+                torch.save(net.state_dict(), str(out_path.with_suffix(f".epoch{ep + 1}.pt")))
     net.eval()
     out_path.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(net, torch.zeros(shape), str(out_path))
@@ -195,7 +203,7 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
           limit: int = 0, init: str | None = None, lr: float = 4e-3, hand_input: int = D.HAND_INPUT,
           hand_window: int = HAND_TRAIN, sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG,
           skin: tuple[float, float] | None = None, aspect: float = 0.0, hand_head: str = "conv", hand_deep: bool = False,
-          clothes_skin: float = 0.0, log=print) -> dict:
+          clothes_skin: float = 0.0, log: Callable[[str], None] = logger.info) -> dict:
     """Train the human and hand nets on the train split of ``data`` (comma-separated folders are joined);
     write human.onnx and hand.onnx into ``out``. ``sat_max``, ``hue_deg``: wider photometric jitter; ``skin``:
     half the samples see the person's skin times a gain from this range (reads the instance masks); ``aspect``:

@@ -11,6 +11,7 @@ mask; at run time it is the median depth of the hand segment.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 from collections.abc import Callable
@@ -21,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from pointcog import direction_net as N
+from pointcog.console import progress_bar
 from pointcog.data import Dataset
 
 HAND_ID = 5
@@ -29,6 +31,8 @@ Z_JITTER = 0.02
 ROLL_DEG = 12.0
 #: Depth band edges (m, hand depth) of the fitted concentrations.
 BAND_EDGES_M = (1.75, 3.0)
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -72,14 +76,14 @@ def frame_views(s: Any, rng: np.random.Generator | None, variants: int) -> tuple
 
 
 def collect(dirs: list[str], seed: int, variants: int, splits: tuple[str, ...] | None = None,
-            log: Callable[[str], None] = print) -> Views:
+            log: Callable[[str], None] = logger.info) -> Views:
     """The views of every pointing frame of ``dirs`` (jittered with ``variants`` > 0, else one plain view)."""
     rng = np.random.default_rng(seed) if variants > 0 else None
     xs, ys, src, zs, sp = [], [], [], [], []
     t0 = time.perf_counter()
     for d in dirs:
         data = Dataset(d, is_pointing=True, split=splits)
-        for s in data:
+        for s in progress_bar(data, desc=f"views of {d}", unit=" frames", leave=False):
             got = frame_views(s, rng, max(variants, 1))
             if got is None:
                 continue
@@ -136,7 +140,7 @@ def _angles(net: Any, x: np.ndarray, y: np.ndarray, batch: int = 256) -> tuple[n
 
 
 def fit(views: Views, val: Views | None, epochs: int, seed: int, threads: int, batch: int, lr: float,
-        widths: tuple[int, ...], log: Callable[[str], None] = print) -> tuple[Any, list[dict[str, float]]]:
+        widths: tuple[int, ...], log: Callable[[str], None] = logger.info) -> tuple[Any, list[dict[str, float]]]:
     import torch
 
     from pointcog.train.nets import DirectionNet
@@ -151,27 +155,30 @@ def fit(views: Views, val: Views | None, epochs: int, seed: int, threads: int, b
     rng = np.random.default_rng(seed)
     history = []
     t0 = time.perf_counter()
-    for ep in range(epochs):
-        net.train()
-        order = rng.permutation(len(views.x))
-        tot = 0.0
-        for b0 in range(0, len(order), batch):
-            idx = np.sort(order[b0:b0 + batch])
-            x, y = _augment(torch.from_numpy(views.x[idx].astype(np.float32)), torch.from_numpy(views.y[idx]), gen)
-            loss, _ = vmf_nll(net(x), y)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            sched.step()
-            tot += float(loss.detach()) * len(idx)
-        row = {"epoch": ep + 1, "loss": tot / max(len(order), 1), "seconds": time.perf_counter() - t0}
-        if val is not None and len(val.x):
-            err, _ = _angles(net, val.x, val.y)
-            row.update(val_mean_deg=float(err.mean()), val_median_deg=float(np.median(err)))
-        history.append(row)
-        log(f"[direction] epoch {ep + 1}/{epochs} loss {row['loss']:.3f}"
-            + (f" val mean {row['val_mean_deg']:.2f} deg median {row['val_median_deg']:.2f}" if "val_mean_deg" in row else "")
-            + f" {row['seconds']:.0f} s")
+    with progress_bar(total=steps, desc="train direction", unit=" batches", leave=False) as bar:
+        for ep in range(epochs):
+            net.train()
+            order = rng.permutation(len(views.x))
+            tot = 0.0
+            for b0 in range(0, len(order), batch):
+                idx = np.sort(order[b0:b0 + batch])
+                x, y = _augment(torch.from_numpy(views.x[idx].astype(np.float32)), torch.from_numpy(views.y[idx]), gen)
+                loss, _ = vmf_nll(net(x), y)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                sched.step()
+                tot += float(loss.detach()) * len(idx)
+                bar.update(1)
+            row = {"epoch": ep + 1, "loss": tot / max(len(order), 1), "seconds": time.perf_counter() - t0}
+            if val is not None and len(val.x):
+                err, _ = _angles(net, val.x, val.y)
+                row.update(val_mean_deg=float(err.mean()), val_median_deg=float(np.median(err)))
+            history.append(row)
+            bar.set_postfix_str(f"epoch {ep + 1}/{epochs} loss {row['loss']:.3f}", refresh=False)
+            log(f"[direction] epoch {ep + 1}/{epochs} loss {row['loss']:.3f}"
+                + (f" val mean {row['val_mean_deg']:.2f} deg median {row['val_median_deg']:.2f}" if "val_mean_deg" in row else "")
+                + f" {row['seconds']:.0f} s")
     net.eval()
     return net, history
 
@@ -186,7 +193,8 @@ def _band_table(z: np.ndarray, one_minus_cos: np.ndarray) -> dict[str, Any]:
     return {"edges_m": list(BAND_EDGES_M), "kappa": kappa}
 
 
-def calibrate(net_dir: Path, dirs: list[str], split: str | None = None, log: Callable[[str], None] = print) -> dict[str, Any]:
+def calibrate(net_dir: Path, dirs: list[str], split: str | None = None,
+              log: Callable[[str], None] = logger.info) -> dict[str, Any]:
     """Fit kappa_scale (the net's), the geometry's per-band kappa and the fusion gate on the pointing frames of
     ``dirs`` with true boxes, running the pipeline's own segmentation and direction code on them."""
     from pointcog import direction as D
@@ -195,7 +203,7 @@ def calibrate(net_dir: Path, dirs: list[str], split: str | None = None, log: Cal
     net = N.DirectionNet.load(net_dir)
     rows = []
     for d in dirs:
-        for s in Dataset(d, is_pointing=True, split=split):
+        for s in progress_bar(Dataset(d, is_pointing=True, split=split), desc=f"calibrate on {d}", unit=" frames", leave=False):
             t = s.truth
             if t.hand_box is None or t.ray_camera is None:
                 continue
@@ -241,7 +249,7 @@ def calibrate(net_dir: Path, dirs: list[str], split: str | None = None, log: Cal
 
 def train(data: str, out: str, epochs: int = 30, seed: int = 0, threads: int = 1, batch: int = 64, lr: float = 3e-3,
           variants: int = 4, calibration: str | None = None, widths: tuple[int, ...] = (16, 32, 64, 96),
-          log: Callable[[str], None] = print) -> dict[str, Any]:
+          log: Callable[[str], None] = logger.info) -> dict[str, Any]:
     """Train on the train and val splits of the comma-separated dataset folders ``data`` (the val split is
     watched), export ``out``/direction.onnx, calibrate on ``calibration`` (default: the val frames' datasets)."""
     import torch

@@ -4,16 +4,21 @@ jittered like a detector's boxes; seeded; binary cross-entropy (Eq. 2.1); export
 from __future__ import annotations
 
 import json
+import logging
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from pointcog import gesture as G
+from pointcog.console import progress_bar
 from pointcog.detect import normalise
 from pointcog.train.common import Frames, colour_jitter, load_frames, warp
 
 WIDTHS = (24, 48, 96, 128)
+
+logger = logging.getLogger(__name__)
 
 
 def crop_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool) -> np.ndarray:
@@ -43,7 +48,7 @@ def crop_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool) -> 
 
 
 def train(data: str, out: str, epochs: int = 25, seed: int = 0, threads: int = 1, batch: int = 64, lr: float = 3e-3,
-          init: str | None = None, log=print) -> dict:
+          init: str | None = None, log: Callable[[str], None] = logger.info) -> dict:
     import torch
 
     from pointcog.train.nets import GestureNet, export_onnx, freeze_batchnorm, warm_start
@@ -68,34 +73,37 @@ def train(data: str, out: str, epochs: int = 25, seed: int = 0, threads: int = 1
     lossf = torch.nn.BCEWithLogitsLoss()
     xv = torch.from_numpy(np.stack([crop_sample(fr, i, rng, False) for i in va])) if va else None
     t0 = time.perf_counter()
-    for ep in range(epochs):
-        net.train()
-        if frozen_bn:
-            freeze_batchnorm(net)
-        # class-balanced epoch: every crop once, the rarer class drawn again until both are equally frequent
-        pos = [i for i in tr if y[i] > 0.5]
-        neg = [i for i in tr if y[i] <= 0.5]
-        few, many = (pos, neg) if len(pos) < len(neg) else (neg, pos)
-        extra = list(rng.choice(few, size=len(many) - len(few), replace=True)) if few and len(many) > len(few) else []
-        order = rng.permutation(np.array(tr + extra))
-        tot = 0.0
-        for b0 in range(0, len(order), batch):
-            idx = order[b0:b0 + batch]
-            x = torch.from_numpy(np.stack([crop_sample(fr, int(i), rng, True) for i in idx]))
-            t = torch.from_numpy(y[idx])[:, None]
-            loss = lossf(net.logits(x), t)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            sched.step()
-            tot += float(loss.detach()) * len(idx)
-        msg = f"[gesture] epoch {ep + 1}/{epochs} loss {tot / len(order):.4f}"
-        if xv is not None:
-            net.eval()
-            with torch.no_grad():
-                acc = float(((net(xv)[:, 0].numpy() >= 0.5) == (y[va] > 0.5)).mean())
-            msg += f" val acc {100 * acc:.1f}%"
-        log(msg + f" {time.perf_counter() - t0:.0f} s")
+    with progress_bar(total=steps, desc="train gesture", unit=" batches", leave=False) as bar:
+        for ep in range(epochs):
+            net.train()
+            if frozen_bn:
+                freeze_batchnorm(net)
+            # class-balanced epoch: every crop once, the rarer class drawn again until both are equally frequent
+            pos = [i for i in tr if y[i] > 0.5]
+            neg = [i for i in tr if y[i] <= 0.5]
+            few, many = (pos, neg) if len(pos) < len(neg) else (neg, pos)
+            extra = list(rng.choice(few, size=len(many) - len(few), replace=True)) if few and len(many) > len(few) else []
+            order = rng.permutation(np.array(tr + extra))
+            tot = 0.0
+            for b0 in range(0, len(order), batch):
+                idx = order[b0:b0 + batch]
+                x = torch.from_numpy(np.stack([crop_sample(fr, int(i), rng, True) for i in idx]))
+                t = torch.from_numpy(y[idx])[:, None]
+                loss = lossf(net.logits(x), t)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                sched.step()
+                tot += float(loss.detach()) * len(idx)
+                bar.update(1)
+            msg = f"[gesture] epoch {ep + 1}/{epochs} loss {tot / len(order):.4f}"
+            if xv is not None:
+                net.eval()
+                with torch.no_grad():
+                    acc = float(((net(xv)[:, 0].numpy() >= 0.5) == (y[va] > 0.5)).mean())
+                msg += f" val acc {100 * acc:.1f}%"
+            bar.set_postfix_str(f"epoch {ep + 1}/{epochs} loss {tot / len(order):.4f}", refresh=False)
+            log(msg + f" {time.perf_counter() - t0:.0f} s")
     net.eval()
     outp = Path(out) / "gesture.onnx"
     outp.parent.mkdir(parents=True, exist_ok=True)

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import logging
+from collections.abc import Callable
+
 import torch
 from torch import nn
+
+logger = logging.getLogger(__name__)
 
 
 def _bias(layer: nn.Module) -> torch.Tensor:
@@ -224,7 +229,8 @@ def _folded(net: nn.Module) -> bool:
                              for m in bns for mean, var in [_running_stats(m)])
 
 
-def _grow_from_onnx(net: CenterNet, onnx_file: str, example: torch.Tensor, name: str, log=print) -> None:
+def _grow_from_onnx(net: CenterNet, onnx_file: str, example: torch.Tensor, name: str,
+                    log: Callable[[str], None] = logger.info) -> None:
     """Warm start a CenterNet from the export of a smaller one: the same widths with a "conv" head and/or
     without the stride-32 context (``deep``). Everything the two share is imported; a new "dws" head keeps
     its fresh layers but the 1x1 output layer, which takes the old one's; a new stride-32 branch starts with
@@ -254,7 +260,7 @@ def _grow_from_onnx(net: CenterNet, onnx_file: str, example: torch.Tensor, name:
         check_against_onnx(net, onnx_file, example)
 
 
-def warm_start(net: nn.Module, folder: str, name: str, example: torch.Tensor, log=print) -> bool:
+def warm_start(net: nn.Module, folder: str, name: str, example: torch.Tensor, log: Callable[[str], None] = logger.info) -> bool:
     """Load ``folder/name.pt`` (an earlier run's weights) or else ``folder/name.onnx`` (a shipped model, e.g.
     ``assets/models``); returns True when the BatchNorms must stay frozen (the ONNX case). A :class:`CenterNet`
     can start from the export of a smaller one, a "conv"-head or a not-``deep`` net of its widths

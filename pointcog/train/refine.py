@@ -27,12 +27,15 @@ The figures of each refiner release are in docs/experiment-log.md.
 from __future__ import annotations
 
 import json
+import logging
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from pointcog import detect as D
+from pointcog.console import progress_bar
 from pointcog.train.common import Frames, colour_jitter, load_frames, skin_gain
 
 WIDTHS = (16, 32, 64, 96)
@@ -42,6 +45,8 @@ POSITIVE_IOU = {"hand": 0.2, "human": 0.4}  # a candidate overlapping the truth 
 GT_JITTERS = ((0.12, 0.2), (0.12, 0.2), (0.3, 0.4), (0.3, 0.4))
 PROPOSAL_JITTERS = 1  # jittered copies of each detector candidate
 COLOUR = dict(strength=0.75, sat_max=2.0, hue_deg=12.0)  # photometric jitter (pointcog.train.common.colour_jitter)
+
+logger = logging.getLogger(__name__)
 
 
 def _jitter(box: np.ndarray, rng: np.random.Generator, shift: float, scale: float) -> np.ndarray:
@@ -97,7 +102,7 @@ def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed:
     rng = np.random.default_rng(seed)
     crops, labels, targets, reg, hands = [], [], [], [], []
     positive = POSITIVE_IOU[kind]
-    for i in idx:
+    for i in progress_bar(idx, desc=f"{kind} candidates", unit=" frames", leave=False):
         t = truth_box(fr, i, kind)
         truth = None if t is None else np.asarray(t, np.float64)
         for b in candidates(fr, i, detector, rng, kind):
@@ -132,7 +137,7 @@ def _augment(x: np.ndarray, t: np.ndarray, rng: np.random.Generator, hands: np.n
 
 def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1, batch: int = 128, lr: float = 3e-3,
           models_dir: str | None = None, skin: tuple[float, float] | None = None, kind: str = "hand",
-          side: int = D.REFINE_INPUT, init: str | None = None, log=print) -> dict:
+          side: int = D.REFINE_INPUT, init: str | None = None, log: Callable[[str], None] = logger.info) -> dict:
     """Train on the train split of ``data`` (comma-separated folders are joined) with candidates from the
     detector in ``models_dir`` (default: the shipped one); write {kind}_refine.onnx into ``out``. ``skin``: half
     the crops see the hands' pixels times a gain from this range (reads the instance masks). ``side``: the
@@ -172,34 +177,38 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     bce = torch.nn.BCEWithLogitsLoss()
     xv = torch.from_numpy(np.stack([D.normalise(c) for c in V["x"]]))
     t0 = time.perf_counter()
-    for ep in range(epochs):
-        net.train()
-        if frozen_bn:
-            freeze_batchnorm(net)
-        order = rng.permutation(n)
-        tot = 0.0
-        for b0 in range(0, n, batch):
-            idx = order[b0:b0 + batch]
-            pairs = [_augment(S["x"][j], S["t"][j], rng, S["hands"][j] if skin else None, skin) for j in idx]
-            x = torch.from_numpy(np.stack([D.normalise(p[0]) for p in pairs]))
-            tt = torch.from_numpy(np.stack([p[1] for p in pairs]))
-            y, m = torch.from_numpy(S["y"][idx]), torch.from_numpy(S["m"][idx])
-            o = net(x)
-            reg = (torch.nn.functional.smooth_l1_loss(o[:, 1:], tt, reduction="none", beta=0.1).sum(1) * m).sum() / m.sum().clamp(min=1)
-            loss = bce(o[:, 0], y) + reg
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            sched.step()
-            tot += float(loss.detach()) * len(idx)
-        net.eval()
-        with torch.no_grad():
-            ov = torch.cat([net(xv[k:k + 512]) for k in range(0, len(xv), 512)]).numpy()
-        acc = float(((ov[:, 0] > 0) == (V["y"] > 0.5)).mean())
-        mv = V["m"] > 0
-        err = float(np.abs(ov[mv, 1:] - V["t"][mv]).mean() / D.REFINE_GAIN) if mv.any() else float("nan")
-        log(f"[{kind} refiner] epoch {ep + 1}/{epochs} loss {tot / n:.4f} val acc {100 * acc:.1f}% val edge error {err:.4f} "
-            f"(crop units) {time.perf_counter() - t0:.0f} s")
+    with progress_bar(total=steps, desc=f"train {kind} refiner", unit=" batches", leave=False) as bar:
+        for ep in range(epochs):
+            net.train()
+            if frozen_bn:
+                freeze_batchnorm(net)
+            order = rng.permutation(n)
+            tot = 0.0
+            for b0 in range(0, n, batch):
+                idx = order[b0:b0 + batch]
+                pairs = [_augment(S["x"][j], S["t"][j], rng, S["hands"][j] if skin else None, skin) for j in idx]
+                x = torch.from_numpy(np.stack([D.normalise(p[0]) for p in pairs]))
+                tt = torch.from_numpy(np.stack([p[1] for p in pairs]))
+                y, m = torch.from_numpy(S["y"][idx]), torch.from_numpy(S["m"][idx])
+                o = net(x)
+                reg = ((torch.nn.functional.smooth_l1_loss(o[:, 1:], tt, reduction="none", beta=0.1).sum(1) * m).sum()
+                       / m.sum().clamp(min=1))
+                loss = bce(o[:, 0], y) + reg
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                sched.step()
+                tot += float(loss.detach()) * len(idx)
+                bar.update(1)
+            net.eval()
+            with torch.no_grad():
+                ov = torch.cat([net(xv[k:k + 512]) for k in range(0, len(xv), 512)]).numpy()
+            acc = float(((ov[:, 0] > 0) == (V["y"] > 0.5)).mean())
+            mv = V["m"] > 0
+            err = float(np.abs(ov[mv, 1:] - V["t"][mv]).mean() / D.REFINE_GAIN) if mv.any() else float("nan")
+            bar.set_postfix_str(f"epoch {ep + 1}/{epochs} loss {tot / n:.4f}", refresh=False)
+            log(f"[{kind} refiner] epoch {ep + 1}/{epochs} loss {tot / n:.4f} val acc {100 * acc:.1f}% val edge error {err:.4f} "
+                f"(crop units) {time.perf_counter() - t0:.0f} s")
     outp = Path(out) / f"{kind}_refine.onnx"
     outp.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(net, torch.zeros(1, 3, side, side), str(outp))

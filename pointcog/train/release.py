@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import shutil
 import sys
 import time
 from pathlib import Path
 from typing import Any
+
+logger = logging.getLogger(__name__)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,12 +33,14 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from pointcog import models
+    from pointcog.console import configure_logging, progress_bar
     from pointcog.data import Dataset
     from pointcog.detect import Detector
     from pointcog.detect import evaluate as eval_detect
     from pointcog.gesture import GestureClassifier
     from pointcog.gesture import evaluate as eval_gesture
 
+    configure_logging()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     entries = {}
@@ -60,10 +65,12 @@ def main(argv: list[str] | None = None) -> int:
     for key, root, split in (("in_distribution_test_split", args.train_data, "test"), ("held_out", args.held_out, None)):
         t0 = time.perf_counter()
         metrics[key] = {"data": str(root), "split": split or "all",
-                        "detect": eval_detect(Dataset(root, split=split), det),
-                        "gesture": eval_gesture(Dataset(root), ges) if split is None else eval_gesture(Dataset(root), ges)}
-        print(f"{key}: {json.dumps(metrics[key]['detect']['ap50'])} gesture {json.dumps(metrics[key]['gesture']['splits'])} "
-              f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+                        "detect": eval_detect(progress_bar(Dataset(root, split=split), desc=f"detect {key}", unit=" frames",
+                                                           leave=False), det),
+                        "gesture": eval_gesture(progress_bar(Dataset(root), desc=f"gesture {key}", unit=" frames", leave=False),
+                                                ges)}
+        logger.info("%s: %s gesture %s (%.0f s)", key, json.dumps(metrics[key]["detect"]["ap50"]),
+                    json.dumps(metrics[key]["gesture"]["splits"]), time.perf_counter() - t0)
     manifest["metrics"] = metrics
     manifest["total_bytes"] = sum(e["bytes"] for e in entries.values())
     (out / models.MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")

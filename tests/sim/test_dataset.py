@@ -56,7 +56,7 @@ def test_layout_and_verify_ok(reference: Path) -> None:
 def test_two_workers_same_bytes(reference: Path, tmp_path: Path) -> None:
     r = _cli(*_args(tmp_path / "w2", "--workers", "2"))
     assert r.returncode == 0, r.stderr
-    assert "frames/s" in r.stderr and "ETA" in r.stderr  # the progress bar
+    assert "frames/s" not in r.stderr and "ETA" not in r.stderr  # no progress bar: stderr is not a terminal
     assert (tmp_path / "w2" / "manifest.sha256").read_bytes() == (reference / "manifest.sha256").read_bytes()
 
 
