@@ -902,10 +902,10 @@ def main(argv: list[str] | None = None) -> int:
     file, read-only or full) or any PointcogError is one line naming it and exit 2: a traceback only with --debug."""
     args = build_parser().parse_args(argv)
     name = f"pointcog {args.command}" if getattr(args, "command", None) else "pointcog"
-    from pointcog.console import configure_logging
-
-    configure_logging(debug=args.debug, quiet=getattr(args, "quiet", False))  # library log lines: stderr
     try:
+        from pointcog.console import configure_logging
+
+        configure_logging(debug=args.debug, quiet=getattr(args, "quiet", False))  # the library's log lines: stderr
         return int(args.func(args) or 0)
     except KeyboardInterrupt as exc:
         print(f"{name}: {str(exc) or 'interrupted'}", file=sys.stderr)
