@@ -492,7 +492,7 @@ def _frames_bar(frames: Any, args: argparse.Namespace, desc: str | None = None) 
     --json), named ``desc`` (default: the command)."""
     from pointcog.console import progress_bar
 
-    return progress_bar(frames, desc=desc or f"eval {args.what}", unit=" frames", enabled=not args.json, leave=False)
+    return progress_bar(frames, desc=desc or f"eval {args.what}", unit="frame", enabled=not args.json, leave=False)
 
 
 def _cmd_eval_models(args: argparse.Namespace) -> int:

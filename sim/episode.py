@@ -494,7 +494,7 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
     session = Session(config, memory=start, recorder=recorder)
     done: list[Episode] = []
     interrupted = False
-    bar = progress_bar(total=len(specs), desc="run", unit=" episodes", enabled=progress)
+    bar = progress_bar(total=len(specs), desc="run", unit="episode", enabled=progress)
     try:
         for spec in specs:
             log(f"[{spec.index}/{len(specs)}] {spec.path} (seed {spec.scene.seed}) ...")

@@ -432,7 +432,7 @@ def run_baseline(env: Any, seeds: list[int], policy: Any = None, progress: bool 
     if policy is None:
         policy = (PointAndLearnBaseline if isinstance(u, PointAndLearnEnv) else PointingDirectionBaseline).for_env(env)
     out: list[EpisodeResult] = []
-    with progress_bar(seeds, desc="episodes", unit=" episodes", enabled=progress) as bar:
+    with progress_bar(seeds, desc="episodes", unit="episode", enabled=progress) as bar:
         for seed in bar:
             out.append(run_episode(env, policy, int(seed)))
             bar.set_postfix_str(f"success {sum(r.success for r in out)}/{len(out)}", refresh=False)

@@ -290,7 +290,7 @@ def collect(suite: Suite, cache: str | Path | None = None, n_views: int = 20, pr
     cache = Path(cache) if cache else None
     if cache:
         cache.mkdir(parents=True, exist_ok=True)
-    with progress_bar(suite.episodes, desc="collect", unit=" episodes", enabled=progress) as episodes:
+    with progress_bar(suite.episodes, desc="collect", unit="episode", enabled=progress) as episodes:
         for e in episodes:
             episodes.set_postfix_str(f"{e.role} {e.class_name}", refresh=False)
             out.append(_collect_cached(e, cache, n_views))

@@ -72,7 +72,7 @@ def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: 
             if (root / "rgb" / (truth.stem + ".png")).exists():
                 index.append({"index": int(truth.stem), "split": read_json(truth)["dataset"]["split"]})
     out = Frames([], [], [], [], [], [], [], [])
-    for f in progress_bar(index, desc=f"loading {root}", unit=" frames", leave=False):
+    for f in progress_bar(index, desc=f"loading {root}", unit="frame", leave=False):
         if splits is not None and f["split"] not in splits:
             continue
         t = read_json(root / frame_path("truth", f["index"]))

@@ -150,7 +150,7 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    with progress_bar(total=steps, desc=f"train {kind}", unit=" batches", leave=False) as bar:
+    with progress_bar(total=steps, desc=f"train {kind}", unit="batch", leave=False) as bar:
         for ep in range(epochs):
             net.train()
             if frozen_bn:

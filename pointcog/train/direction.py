@@ -83,7 +83,7 @@ def collect(dirs: list[str], seed: int, variants: int, splits: tuple[str, ...] |
     t0 = time.perf_counter()
     for d in dirs:
         data = Dataset(d, is_pointing=True, split=splits)
-        for s in progress_bar(data, desc=f"views of {d}", unit=" frames", leave=False):
+        for s in progress_bar(data, desc=f"views of {d}", unit="frame", leave=False):
             got = frame_views(s, rng, max(variants, 1))
             if got is None:
                 continue
@@ -155,7 +155,7 @@ def fit(views: Views, val: Views | None, epochs: int, seed: int, threads: int, b
     rng = np.random.default_rng(seed)
     history = []
     t0 = time.perf_counter()
-    with progress_bar(total=steps, desc="train direction", unit=" batches", leave=False) as bar:
+    with progress_bar(total=steps, desc="train direction", unit="batch", leave=False) as bar:
         for ep in range(epochs):
             net.train()
             order = rng.permutation(len(views.x))
@@ -203,7 +203,7 @@ def calibrate(net_dir: Path, dirs: list[str], split: str | None = None,
     net = N.DirectionNet.load(net_dir)
     rows = []
     for d in dirs:
-        for s in progress_bar(Dataset(d, is_pointing=True, split=split), desc=f"calibrate on {d}", unit=" frames", leave=False):
+        for s in progress_bar(Dataset(d, is_pointing=True, split=split), desc=f"calibrate on {d}", unit="frame", leave=False):
             t = s.truth
             if t.hand_box is None or t.ray_camera is None:
                 continue

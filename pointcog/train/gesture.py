@@ -73,7 +73,7 @@ def train(data: str, out: str, epochs: int = 25, seed: int = 0, threads: int = 1
     lossf = torch.nn.BCEWithLogitsLoss()
     xv = torch.from_numpy(np.stack([crop_sample(fr, i, rng, False) for i in va])) if va else None
     t0 = time.perf_counter()
-    with progress_bar(total=steps, desc="train gesture", unit=" batches", leave=False) as bar:
+    with progress_bar(total=steps, desc="train gesture", unit="batch", leave=False) as bar:
         for ep in range(epochs):
             net.train()
             if frozen_bn:

@@ -102,7 +102,7 @@ def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed:
     rng = np.random.default_rng(seed)
     crops, labels, targets, reg, hands = [], [], [], [], []
     positive = POSITIVE_IOU[kind]
-    for i in progress_bar(idx, desc=f"{kind} candidates", unit=" frames", leave=False):
+    for i in progress_bar(idx, desc=f"{kind} candidates", unit="frame", leave=False):
         t = truth_box(fr, i, kind)
         truth = None if t is None else np.asarray(t, np.float64)
         for b in candidates(fr, i, detector, rng, kind):
@@ -177,7 +177,7 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     bce = torch.nn.BCEWithLogitsLoss()
     xv = torch.from_numpy(np.stack([D.normalise(c) for c in V["x"]]))
     t0 = time.perf_counter()
-    with progress_bar(total=steps, desc=f"train {kind} refiner", unit=" batches", leave=False) as bar:
+    with progress_bar(total=steps, desc=f"train {kind} refiner", unit="batch", leave=False) as bar:
         for ep in range(epochs):
             net.train()
             if frozen_bn:
