@@ -39,7 +39,7 @@ def samples(dirs: list[str], cls: str, min_pixels: int, in_view: bool):
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", required=True, help="dataset folders, comma-separated")
-    ap.add_argument("--class", dest="cls", default="lamp", help="object class name (sim.objects.CLASSES or a distractor)")
+    ap.add_argument("--class", dest="cls", default="lamp", help="object class name (sim.world.objects.CLASSES or a distractor)")
     ap.add_argument("--min-pixels", type=int, default=50, help="visible pixels for the class to count as in view")
     ap.add_argument("--models", default=None, help="models folder (default: the shipped one)")
     ap.add_argument("--json", action="store_true")

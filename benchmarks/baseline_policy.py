@@ -1,4 +1,4 @@
-"""Success of the baseline policy (the pointcog pipeline, sim.policy) on a held-out episode suite.
+"""Success of the baseline policy (the pointcog pipeline, sim.envs.policy) on a held-out episode suite.
 
 PointAndLearn-v0 episodes with seeds ``--first`` .. ``--first + --episodes - 1`` (default
 5000-5029: the baseline was developed on seeds below 1000, so these are held out). An
@@ -35,7 +35,7 @@ def main() -> int:
     import gymnasium as gym
 
     import sim.envs  # noqa: F401
-    from sim.policy import run_baseline
+    from sim.envs.policy import run_baseline
 
     env = gym.make("pointcog/PointAndLearn-v0", n_rounds=args.rounds, width=args.width, height=args.width * 3 // 4)
     try:

@@ -34,8 +34,8 @@ def frames_and_boxes(data: str | None, n: int):
             s = ds[i]
             out.append((s.frame.rgb, s.truth.hand_box))
         return out
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.world.simulation import Simulation
 
     out = []
     for p in sorted((REPO / "scenes").glob("*.yaml")):

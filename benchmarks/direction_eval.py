@@ -1,10 +1,10 @@
 """Pointing-direction benchmark: every pointcog.direction method against the simulator's truth.
 
 Evaluation set: per distance band, scenes drawn with
-``sim.sampler.sample_scene(seed, index, SamplerConfig.thesis_mix(pointing_ratio=1.0), band=band)``
+``sim.scene.sampler.sample_scene(seed, index, SamplerConfig.thesis_mix(pointing_ratio=1.0), band=band)``
 (kinect sensor profile, random person, wrist deviation, lighting, room) until the band holds
 its count: 14:56:26 close:mid:far by default, the thesis data set's 41:169:77 (287 frames)
-with ``--full``. Each scene is rendered once by sim.simulation.Simulation and cached
+with ``--full``. Each scene is rendered once by sim.world.simulation.Simulation and cached
 (frame + truth) as ``<cache>/<seed>_<band>_<index>.npz`` so that re-running the methods is
 fast. The hand is segmented inside the TRUE hand box (truth.hand_box), the human centre
 comes from the TRUE human box; the error is the angle between each method's direction and
@@ -45,8 +45,8 @@ def _render_one(seed: int, band: str, index: int, cache: Path | None) -> dict | 
         if not bool(d["ok"]):
             return None
         return {k: d[k] for k in d.files}
-    from sim.sampler import SamplerConfig, sample_scene
-    from sim.simulation import Simulation
+    from sim.scene.sampler import SamplerConfig, sample_scene
+    from sim.world.simulation import Simulation
 
     try:
         scene = sample_scene(seed, index, SamplerConfig.thesis_mix(pointing_ratio=1.0), band=band)

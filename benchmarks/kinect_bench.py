@@ -12,8 +12,8 @@ import cv2
 import numpy as np
 
 from pointcog.types import Intrinsics
-from sim.kinect import PROFILES, apply_color_model, apply_depth_model
 from sim.rng import stream
+from sim.sensor.kinect import PROFILES, apply_color_model, apply_depth_model
 
 
 def scene(intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:

@@ -38,10 +38,10 @@ CAM_H = 0.5  # approximate Kinect height on the Turtlebot (m)
 
 def _render_views(cls: str, seed: int, scale: float, n: int, view_seed: int) -> list[np.ndarray]:
     """World-frame object clouds of one instance seen from ``n`` ring viewpoints."""
-    from sim.objects import build_object
     from sim.rng import stream
-    from sim.scene import parse_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import parse_scene
+    from sim.world.objects import build_object
+    from sim.world.simulation import Simulation
 
     height = build_object(cls, stream(seed, "object", "o"), scale).height
     rng = np.random.default_rng(view_seed)

@@ -1,4 +1,4 @@
-"""Per-scene-file tables of a ``pointcog dataset --from-scenes`` set (sim.scene_sets).
+"""Per-scene-file tables of a ``pointcog dataset --from-scenes`` set (sim.scene.sets).
 
 Each frame's scene file is read from dataset.json's frame index (``scene_file``). Per file: the gesture
 classifier's accuracy on the true hand boxes (as ``pointcog eval gesture``) and, for pointing frames, each

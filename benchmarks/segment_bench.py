@@ -30,8 +30,8 @@ SCENES = ("close", "mid", "far", "cluttered", "demo")
 
 
 def _render(name: str):
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.world.simulation import Simulation
 
     with Simulation(load_scene(str(REPO / "scenes" / f"{name}.yaml"))) as s:
         return s.render()

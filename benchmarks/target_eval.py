@@ -1,7 +1,7 @@
 """Target-selection benchmark: pointcog.objects + pointcog.target on rendered pointing frames.
 
 Frames: the shipped scenes (demo, close, mid, far, cluttered) plus --frames pointing scenes
-drawn by sim.sampler.sample_scene (seeded, all three bands, 1-8 objects, random people,
+drawn by sim.scene.sampler.sample_scene (seeded, all three bands, 1-8 objects, random people,
 light and rooms). Per frame: pointcog.objects.run with the TRUE human and hand boxes, then
 pointcog.target.run with the TRUE ray (truth.ray_camera; --ray estimated: the hand segment
 and pointing direction of pointcog.segment / pointcog.direction from the true hand and human
@@ -40,17 +40,17 @@ SHIPPED = ("demo", "close", "mid", "far", "cluttered")
 
 def scenes(n: int, seed: int):
     """(name, Scene) pairs: the shipped scenes, then n sampled pointing scenes."""
-    from sim.scene import load_scene
+    from sim.scene.spec import load_scene
 
     for name in SHIPPED:
         yield name, load_scene(REPO / "scenes" / f"{name}.yaml")
     try:
-        from sim.sampler import SamplerConfig, sample_scene
+        from sim.scene.sampler import SamplerConfig, sample_scene
 
         cfg = SamplerConfig(pointing_ratio=1.0)
         sample_scene(seed, 0, cfg)
     except Exception as e:  # the sampler is missing or broken: perturb the shipped scenes instead
-        print(f"  sim.sampler unavailable ({type(e).__name__}: {e}); perturbing shipped scenes", file=sys.stderr)
+        print(f"  sim.scene.sampler unavailable ({type(e).__name__}: {e}); perturbing shipped scenes", file=sys.stderr)
         yield from perturbed(n, seed)
         return
     for i in range(n):
@@ -62,7 +62,7 @@ def scenes(n: int, seed: int):
 
 def perturbed(n: int, seed: int):
     """n copies of the shipped scenes with a new seed, person moved, target and hand redrawn."""
-    from sim.scene import SceneError, load_scene, parse_scene
+    from sim.scene.spec import SceneError, load_scene, parse_scene
 
     rng = np.random.default_rng(seed)
     bases = [load_scene(REPO / "scenes" / f"{name}.yaml").to_dict() for name in SHIPPED if name != "close"]
@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--verbose", action="store_true", help="one line per frame")
     args = ap.parse_args(argv)
 
-    from sim.simulation import Simulation
+    from sim.world.simulation import Simulation
 
     ocfg = objects.ObjectsConfig(floor_method=args.floor)
     wins = {m: 0 for m in target.METHODS}

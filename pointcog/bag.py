@@ -1,6 +1,6 @@
 """ROS 2 bags: the standard messages, and ``pointcog perceive --bag``, the pipeline on a recording.
 
-Writing (:mod:`sim.bag_writer`, the simulator's side) and reading share the message helpers here, all on
+Writing (:mod:`sim.data.bag`, the simulator's side) and reading share the message helpers here, all on
 `rosbags <https://gitlab.com/ternaris/rosbags>`_' typestore of ROS 2 Humble's message definitions (extra
 ``ros``); nothing here imports ``sim``, so :func:`perceive_bag` runs unchanged on a real robot's recording.
 

@@ -6,7 +6,7 @@ reading), ``mask/NNNNNN.png`` (16-bit instance ids) and ``truth/NNNNNN.json``;
 at the root ``dataset.json`` (schema, seeds, sensor, classes, counts and a frame
 index), ``annotations.coco.json`` (COCO instances: boxes and RLE masks) and ``manifest.sha256``.
 
-This module owns the file-format constants so that the writer (``sim.dataset``)
+This module owns the file-format constants so that the writer (``sim.data.dataset``)
 imports them from here; it never imports ``sim``: a user with real Kinect data
 in the same layout can read it with this module alone.
 

@@ -9,7 +9,7 @@ from the caller (the ground truth in the evaluations, ``--boxes truth``) or, whe
 no hand box is given, from the pipeline's detector (``Pipeline(detector=Detector.load())``,
 the shipped :class:`pointcog.detect.Detector`), timed as stage ``detect``. The
 gesture, descriptor and memory stages are separate calls (the closed loop in
-``sim.episode`` makes them). Runs unchanged on frames from a real Kinect:
+``sim.loop.episode`` makes them). Runs unchanged on frames from a real Kinect:
 nothing here imports ``sim``.
 """
 

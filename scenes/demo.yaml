@@ -58,7 +58,7 @@ human:
   #                        # tone, hair and clothes from the seed; height, build, skin_color, shirt_color,
   #                        # trousers_color override them | mannequin: the rigid person of the first models
 
-objects:                   # floor objects; class from sim.objects.CLASSES or pybullet:<urdf>
+objects:                   # floor objects; class from sim.world.objects.CLASSES or pybullet:<urdf>
   - {id: can, class: trash_can, x: 2.1, y: -0.6, yaw_deg: 0}
   - {id: chair, class: chair, x: 3.4, y: -1.2, yaw_deg: 120}
   - {id: ball, class: ball, x: 1.9, y: 0.55, color: [0.9, 0.2, 0.15]}

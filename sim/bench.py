@@ -45,7 +45,7 @@ def _dataset_runs(spec_kwargs: dict[str, Any], workers: int, repeats: int) -> di
     import shutil
     import tempfile
 
-    from sim.dataset import DatasetSpec, generate
+    from sim.data.dataset import DatasetSpec, generate
 
     spec = DatasetSpec(**spec_kwargs)
     fps, sizes = [], []
@@ -152,8 +152,8 @@ def _pipeline_bench(scenes_dir: Path, repeats: int = 7) -> dict[str, Any]:
     from pointcog.detect import Detector
     from pointcog.gesture import GestureClassifier
     from pointcog.pipeline import Pipeline
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.world.simulation import Simulation
 
     frames = []
     stock_ms: list[float] = []
@@ -187,7 +187,7 @@ def _pipeline_bench(scenes_dir: Path, repeats: int = 7) -> dict[str, Any]:
 
 def _stock_render_ms(sim: Any, repeats: int) -> list[float]:
     """Stock pyrender's render of the simulation's scene from its camera (the bench's reference)."""
-    from sim.render import reference_pyrender
+    from sim.sensor.render import reference_pyrender
 
     stock = reference_pyrender(sim.scene.sensor.width, sim.scene.sensor.height)
     stock_scene = sim.renderer.copy_scene(sim.robot.T_world_camera())
@@ -226,9 +226,9 @@ def _direction_method_ms(frames: list[Any], repeats: int) -> dict[str, float]:
 
 def _render_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[str, Any]:
     cores_used = _pin(cores)
-    from sim.render import reference_pyrender
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.sensor.render import reference_pyrender
+    from sim.world.simulation import Simulation
 
     scene = load_scene(scene_path)
     build_ms = []

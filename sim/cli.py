@@ -38,9 +38,9 @@ DEMO_SESSION = resource_path("scenes", "session")
 
 def _cmd_render(args: argparse.Namespace) -> int:
     from pointcog.files import output_folder
-    from sim.frame_io import write_frame
-    from sim.scene import SceneError, load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import SceneError, load_scene
+    from sim.sensor.frame_io import write_frame
+    from sim.world.simulation import Simulation
 
     try:
         scene = load_scene(args.scene)
@@ -55,7 +55,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     if args.profile is not None:
         from dataclasses import replace
 
-        from sim.scene import SensorSpec
+        from sim.scene.spec import SensorSpec
 
         s = scene.sensor
         scene = replace(scene, sensor=SensorSpec(args.profile, s.width, s.height, s.odometry_noise))
@@ -71,7 +71,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_check_scene(args: argparse.Namespace) -> int:
-    from sim.scene import SceneError, load_scene
+    from sim.scene.spec import SceneError, load_scene
 
     bad = 0
     for path in args.scenes:
@@ -88,7 +88,7 @@ def _cmd_check_scene(args: argparse.Namespace) -> int:
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
-    from sim.dataset import DatasetSpec, DatasetSpecError, generate, verify
+    from sim.data.dataset import DatasetSpec, DatasetSpecError, generate, verify
 
     if args.action:
         if args.action[0] != "verify" or len(args.action) != 2:
@@ -127,15 +127,15 @@ _DATASET_KEPT = "interrupted; the shards finished so far are kept in {out}: the 
 
 def _preset_profile(sampler: str) -> str:
     """The sensor profile a sampler preset asks for ("thesis": kinect-8bit; the others: kinect)."""
-    from sim.sampler import SAMPLER_PRESETS
+    from sim.scene.sampler import SAMPLER_PRESETS
 
     return SAMPLER_PRESETS[sampler].profile
 
 
 def _cmd_dataset_from_scenes(args: argparse.Namespace) -> int:
-    """pointcog dataset --from-scenes: a curated set from scene files (sim.scene_sets), the same format."""
-    from sim.dataset import DatasetSpecError
-    from sim.scene_sets import SceneSetSpec, generate_scene_set, read_scene_files
+    """pointcog dataset --from-scenes: a curated set from scene files (sim.scene.sets), the same format."""
+    from sim.data.dataset import DatasetSpecError
+    from sim.scene.sets import SceneSetSpec, generate_scene_set, read_scene_files
 
     given = [flag for flag, value, default in (("--scenes", args.scenes, None), ("--seed", args.seed, None),
                                                ("--bands", args.bands, None), ("--sampler", args.sampler, "default"))
@@ -175,13 +175,13 @@ def _print_dataset_result(args: argparse.Namespace, result: Any) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    """pointcog run: the closed loop on scene files (sim.episode), report in --out."""
-    from sim.episode import RunConfig, RunError, run_session
+    """pointcog run: the closed loop on scene files (sim.loop.episode), report in --out."""
+    from sim.loop.episode import RunConfig, RunError, run_session
 
     try:
         observers = []
         if args.bag is not None or args.live:
-            from sim.bag_writer import ros_observer
+            from sim.data.bag import ros_observer
 
             observers.append(ros_observer(args.bag, args.live_port if args.live else None,
                                           log=lambda m: print(m, file=sys.stderr, flush=True), live_wait_s=args.live_wait,
@@ -205,10 +205,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_bag(args: argparse.Namespace) -> int:
-    """pointcog export-bag DATASET BAG: a dataset folder's frames as a ROS 2 bag (sim.bag_writer)."""
+    """pointcog export-bag DATASET BAG: a dataset folder's frames as a ROS 2 bag (sim.data.bag)."""
     from pointcog.files import output_folder
-    from sim.bag_writer import export_dataset
-    from sim.episode import RunError
+    from sim.data.bag import export_dataset
+    from sim.loop.episode import RunError
 
     output_folder(Path(args.bag).parent, "the bag's folder")  # the bag itself must not exist yet (rosbag2)
     try:
@@ -255,7 +255,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                                                       only=args.only, dataset_scenes=args.dataset_scenes)
     if args.only in (None, "env"):
         from sim.bench import _pin, machine_info
-        from sim.bench_env import env_bench
+        from sim.envs.bench_env import env_bench
 
         if args.only == "env":
             results["machine"] = machine_info(_pin(args.cores))
@@ -346,7 +346,7 @@ def _draw_whole(draw: Any, folder: Path) -> list[Path]:
 def _cmd_eval_recognition(args: argparse.Namespace) -> int:
     from pointcog import plots
     from pointcog.recognition_eval import format_tables
-    from sim.suite import build_suite, collect, evaluate_suite, load_suite, save_suite
+    from sim.eval.suite import build_suite, collect, evaluate_suite, load_suite, save_suite
 
     spec = str(args.suite)
     if spec.isdigit():
@@ -739,7 +739,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_seed, default=None, help="dataset seed (every random choice derives from it; default 0)")
     p.add_argument("--from-scenes", nargs="+", default=None, metavar="DIR_OR_FILE",
                    help="a curated set from scene files (a folder's *.yaml, sorted, or files) instead of the sampler "
-                        "(sim.scene_sets: view 0 the file's robot pose, further views jittered near it)")
+                        "(sim.scene.sets: view 0 the file's robot pose, further views jittered near it)")
     p.add_argument("--seeds", default=None, help="--from-scenes: comma-separated seeds, each re-drawing what the files leave "
                                                  "to their seed (person, clothes, object shapes, noise); default: the files' own")
     p.add_argument("--out", default=None, help="output folder")
@@ -757,9 +757,9 @@ def build_parser() -> argparse.ArgumentParser:
                                          "people-held-out", "mannequin", "realistic", "train", "train-clutter", "train-shades",
                                          "held-out", "thesis"),
                    default="default",
-                   help="randomisation preset (sim.sampler.SAMPLER_PRESETS): default (alias people) draws the skinned Anny "
+                   help="randomisation preset (sim.scene.sampler.SAMPLER_PRESETS): default (alias people) draws the skinned Anny "
                         "person in textured rooms with shadows, lamps and the camera's look; people-train narrows the ranges, "
-                        "people-train-clutter adds 1-4 tall distractors in view (sim.distractors), people-train-shades 1-3 "
+                        "people-train-clutter adds 1-4 tall distractors in view (sim.world.distractors), people-train-shades 1-3 "
                         "floor lights, people-held-out covers the rest; mannequin, train, train-clutter, train-shades and "
                         "held-out are the same with the rigid mannequin and no look (the first models' data), realistic "
                         "the mannequin with the look")

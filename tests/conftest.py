@@ -29,7 +29,7 @@ def scenes_dir() -> Path:
 @pytest.fixture
 def world():
     """A PyBullet world, closed after the test whatever happens."""
-    from sim.world import World
+    from sim.world.physics import World
 
     w = World()
     try:
@@ -41,8 +41,8 @@ def world():
 @pytest.fixture
 def make_sim():
     """Factory: make_sim(scene or path) -> Simulation, closed after the test whatever happens."""
-    from sim.scene import Scene, load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import Scene, load_scene
+    from sim.world.simulation import Simulation
 
     made: list[Simulation] = []
 
@@ -81,8 +81,8 @@ def make_env():
 @pytest.fixture(scope="module")
 def demo_frame():
     """One rendered frame of scenes/demo.yaml (kinect profile), shared by a module's tests."""
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.world.simulation import Simulation
 
     with Simulation(load_scene(SCENES / "demo.yaml")) as sim:
         frame = sim.render()

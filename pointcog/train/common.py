@@ -29,7 +29,7 @@ class Frames:
     clothes_mask: list[np.ndarray] = field(default_factory=list)
 
 
-HAND_IDS = (5, 6)  # the gesturing and the other hand in the instance masks (sim.simulation.INSTANCE_IDS)
+HAND_IDS = (5, 6)  # the gesturing and the other hand in the instance masks (sim.world.simulation.INSTANCE_IDS)
 PERSON_ID = 4
 
 

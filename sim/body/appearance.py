@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sim.body.rig import BodyRig, RestBody
-from sim.parts import hsv_to_rgb
+from sim.world.parts import hsv_to_rgb
 
 Color = tuple[float, float, float]
 

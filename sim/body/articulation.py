@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from sim.body.hand import _RELAX, _SPREAD, HandShape
 from sim.body.rig import BodyRig, RestBody
-from sim.hand import _RELAX, _SPREAD, HandShape
 from sim.transforms import align, rodrigues, unit
 
 FINGER_NUMBERS = {"index": 2, "middle": 3, "ring": 4, "little": 5}
@@ -43,7 +43,7 @@ def signed_angle(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> float:
     return math.atan2(float(np.cross(a, b) @ axis), float(a @ b))
 
 
-# Hand shapes use sim.hand.HandShape's angles (fingers: MCP flexion, MCP spread, PIP, DIP; thumb: CMC
+# Hand shapes use sim.body.hand.HandShape's angles (fingers: MCP flexion, MCP spread, PIP, DIP; thumb: CMC
 # abduction, CMC flexion, MCP, IP), here absolute for the fingers (0: a straight finger in the palm's
 # plane) and relative to the rest thumb; the fist's curl is Anny's, the relaxed hand and spread the mannequin's.
 _CURL = np.tile([80.0, 0.0, 95.0, 50.0], (4, 1))

@@ -1,7 +1,7 @@
 """The skinned person: an Anny body, dressed, posed for a gesture and aimed at a target.
 
-Same contract as :class:`sim.human.Human` (``params``, ``footprint_radius``,
-``pose()`` giving a :class:`sim.human.HumanPose` with the same keypoints and
+Same contract as :class:`sim.body.mannequin.Human` (``params``, ``footprint_radius``,
+``pose()`` giving a :class:`sim.body.mannequin.HumanPose` with the same keypoints and
 ray), but the pose carries the posed meshes themselves (``HumanPose.meshes``,
 world frame, coloured per vertex) instead of rigid part transforms.
 
@@ -25,11 +25,11 @@ import trimesh
 from pointcog.types import Ray
 from sim.body.appearance import Appearance, Dressed, dress
 from sim.body.articulation import HAND_SHAPES, UP, Skeleton, _frozen, rotation
+from sim.body.mannequin import GESTURES, POINTING_GESTURES, HumanPose
 from sim.body.rig import BodyRig, Phenotype, RestBody, load_rig
-from sim.human import GESTURES, POINTING_GESTURES, HumanPose
-from sim.parts import VisualPart
-from sim.render import vertex_normals
+from sim.sensor.render import vertex_normals
 from sim.transforms import align, rodrigues, unit
+from sim.world.parts import VisualPart
 
 #: The arm joints that :meth:`AnnyHuman._arm_at_rest_like` sets (``{side}``: R or L).
 _ARM_JOINTS = ("upperarm01.{side}", "lowerarm01.{side}", "lowerarm02.{side}", "wrist.{side}")

@@ -1,6 +1,6 @@
 """What both pointcog environments share: the simulation they own, observations, actions, rendering.
 
-An environment owns at most one :class:`sim.simulation.Simulation` at a time (the scene of
+An environment owns at most one :class:`sim.world.simulation.Simulation` at a time (the scene of
 the current episode or round) and closes it on ``reset``, on a new round and on ``close``.
 Observations are the robot's sensors only (``rgb``, ``depth``, ``odometry``, ``camera_pose``);
 ground truth goes into ``info`` for evaluation and never into the observation. Their layout
@@ -32,9 +32,9 @@ import numpy as np
 from gymnasium import spaces
 
 from pointcog.types import Intrinsics, RGBDFrame
-from sim.frame_io import overlay
-from sim.scene import Scene
-from sim.simulation import SimFrame, Simulation
+from sim.scene.spec import Scene
+from sim.sensor.frame_io import overlay
+from sim.world.simulation import SimFrame, Simulation
 
 #: Command levels as fractions of v_max / omega_max; index 2 is "stand still".
 MOTION_LEVELS = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])

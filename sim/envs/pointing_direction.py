@@ -1,6 +1,6 @@
 """``pointcog/PointingDirection-v0``: say where the person points.
 
-Each episode is one scene of :func:`sim.sampler.sample_scene` (the thesis's distance bands,
+Each episode is one scene of :func:`sim.scene.sampler.sample_scene` (the thesis's distance bands,
 any heading of the person, 1-8 floor objects), always with a pointing gesture. The robot
 may move for up to ``max_steps`` steps to get a better view, then answers with the 3D
 pointing direction in its current camera frame (OpenCV optical frame: x right, y down,
@@ -28,7 +28,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sim.envs.base import SimulatedRobotEnv, numeric_action
-from sim.sampler import SAMPLER_PRESETS, SamplerConfig, sample_scene
+from sim.scene.sampler import SAMPLER_PRESETS, SamplerConfig, sample_scene
 
 ACTION_NAMES = ("v", "omega", "dx", "dy", "dz")
 

@@ -14,7 +14,7 @@ from pointcog.types import GroundTruth, RGBDFrame
 
 @pytest.fixture(scope="module")
 def root(tmp_path_factory) -> Path:
-    from sim.dataset import DatasetSpec, generate  # writing needs the simulator; reading does not
+    from sim.data.dataset import DatasetSpec, generate  # writing needs the simulator; reading does not
 
     out = tmp_path_factory.mktemp("data") / "ds"
     generate(DatasetSpec(scenes=4, seed=21, views=2, shard_scenes=2), out, progress=False)

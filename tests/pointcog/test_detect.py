@@ -67,7 +67,7 @@ def test_detector_finds_the_hand_on_rendered_frames(make_sim, scenes_dir, detect
 
 
 def test_empty_room_gives_no_hand(make_sim, scenes_dir, detector):
-    from sim.scene import load_scene
+    from sim.scene.spec import load_scene
 
     for name in ("demo", "mid"):
         scene = load_scene(scenes_dir / f"{name}.yaml")

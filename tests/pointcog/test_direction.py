@@ -155,8 +155,8 @@ def test_rendered_direction_error_under_12_deg(name, method):
     """The geometric methods on the shipped scenes. In the close scene the Anny person points across the
     body with a dark sleeve before dark trousers, and the forearm the arm axis needs is hardly in the hand
     box (arm-axis 39.9 deg there, finger 6.1, finger+ 8.6): the finger methods are measured instead."""
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.world.simulation import Simulation
 
     with Simulation(load_scene(f"scenes/{name}.yaml")) as s:
         f = s.render()

@@ -110,8 +110,8 @@ def test_band_kappa():
 
 
 def _scene_frames():
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.world.simulation import Simulation
 
     out = []
     for name in ("close", "mid", "far"):
@@ -161,7 +161,7 @@ def test_learned_without_images_says_why():
 def test_one_epoch_on_a_tiny_set_loads_and_runs_through_the_pipeline(tmp_path, scene_frames):
     from pointcog.pipeline import Pipeline, PipelineConfig
     from pointcog.train.direction import train
-    from sim.dataset import DatasetSpec, generate
+    from sim.data.dataset import DatasetSpec, generate
 
     data = tmp_path / "data"
     generate(DatasetSpec(seed=5, scenes=8, views=1), data)

@@ -15,7 +15,7 @@ from pointcog.errors import PointcogError
 from sim.errors import SimError
 
 #: modules that need an optional extra to import
-OPTIONAL = ("pointcog.torch_data", "pointcog.train", "sim.live", "sim.bag_writer", "sim.rerun_log", "pointcog.plots")
+OPTIONAL = ("pointcog.torch_data", "pointcog.train", "sim.loop.live", "sim.data.bag", "sim.loop.rerun_log", "pointcog.plots")
 
 
 def _own_exceptions(package) -> dict[str, type]:
@@ -41,13 +41,13 @@ def test_every_pointcog_error_is_a_pointcog_error() -> None:
 
 def test_every_sim_error_is_a_sim_error() -> None:
     errors = _own_exceptions(sim)
-    assert {"sim.scene.SceneError", "sim.episode.RunError", "sim.dataset.DatasetSpecError"} <= set(errors)
+    assert {"sim.scene.spec.SceneError", "sim.loop.episode.RunError", "sim.data.dataset.DatasetSpecError"} <= set(errors)
     assert [n for n, e in errors.items() if not issubclass(e, SimError)] == []
     assert issubclass(SimError, PointcogError)
 
 
-@pytest.mark.parametrize("cls, builtin", [("sim.scene.SceneError", ValueError), ("pointcog.models.ModelError", RuntimeError),
-                                          ("pointcog.data.DatasetError", ValueError), ("sim.episode.RunError", ValueError)])
+@pytest.mark.parametrize("cls, builtin", [("sim.scene.spec.SceneError", ValueError), ("pointcog.models.ModelError", RuntimeError),
+                                          ("pointcog.data.DatasetError", ValueError), ("sim.loop.episode.RunError", ValueError)])
 def test_the_specific_errors_keep_their_builtin_base(cls, builtin) -> None:
     mod, name = cls.rsplit(".", 1)
     assert issubclass(getattr(importlib.import_module(mod), name), builtin)

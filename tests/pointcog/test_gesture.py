@@ -24,7 +24,7 @@ def test_shipped_gesture_model_matches_the_manifest():
 @pytest.mark.parametrize("name,gesture", [("demo", None), ("mid", None), ("close", None), ("demo", "fist"), ("mid", "open-palm"),
                                           ("close", "relaxed")])
 def test_classifier_on_rendered_hands(make_sim, scenes_dir, classifier, name, gesture):
-    from sim.scene import load_scene
+    from sim.scene.spec import load_scene
 
     scene = load_scene(scenes_dir / f"{name}.yaml")
     if gesture is not None:

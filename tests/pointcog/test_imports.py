@@ -86,7 +86,7 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
 
 def test_no_import_cycles() -> None:
     graph = import_graph()
-    assert len(graph) > 60 and "sim.episode" in graph
+    assert len(graph) > 60 and "sim.loop.episode" in graph
     assert cycles(graph) == []
 
 

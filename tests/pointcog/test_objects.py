@@ -195,8 +195,8 @@ def _owner(mask: np.ndarray, cand) -> tuple[int, float]:
 
 @pytest.fixture(scope="module", params=["demo.yaml", "cluttered.yaml"])
 def rendered(request):
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.world.simulation import Simulation
     from tests.conftest import SCENES
 
     with Simulation(load_scene(SCENES / request.param)) as sim:

@@ -159,7 +159,7 @@ def test_recognition_confusion_matrix_counts_and_figure(tmp_path):
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory) -> Path:
     """The close, mid and far scenes at 160x120, one seed, two views: 6 pointing frames, one band each pair."""
-    from sim.scene_sets import SceneSetSpec, generate_scene_set, read_scene_files
+    from sim.scene.sets import SceneSetSpec, generate_scene_set, read_scene_files
 
     src = tmp_path_factory.mktemp("scenes")
     for name in ("close", "mid", "far"):

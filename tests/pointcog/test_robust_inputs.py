@@ -215,9 +215,9 @@ def test_a_malformed_dataset_json_is_a_dataset_error(tmp_path, edit, match):
 
 
 def test_a_copied_dataset_with_a_fifo_frame_fails_verify_cleanly(tmp_path):
-    """verify (sim.dataset) reads through pointcog.data: a FIFO frame is a problem, not a hang."""
+    """verify (sim.data.dataset) reads through pointcog.data: a FIFO frame is a problem, not a hang."""
     pytest.importorskip("pyrender")
-    from sim.dataset import verify
+    from sim.data.dataset import verify
 
     meta = {"format": "pointcog-dataset", "schema_version": 1, "seed": 0, "frames": [{"index": 0}],
             "intrinsics": {"fx": 1.0, "fy": 1.0, "cx": 1.0, "cy": 1.0, "width": 64, "height": 48}}

@@ -128,8 +128,8 @@ def test_hand_segment_prefers_the_near_object():
 
 @pytest.fixture(scope="module")
 def rendered():
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.world.simulation import Simulation
 
     out = {}
     for name in ("close", "mid"):

@@ -140,8 +140,8 @@ def test_config_validation() -> None:
 
 @pytest.fixture(scope="module", params=["demo.yaml", "cluttered.yaml"])
 def rendered(request):
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.world.simulation import Simulation
     from tests.conftest import SCENES
 
     with Simulation(load_scene(SCENES / request.param)) as sim:
@@ -261,8 +261,8 @@ def test_the_robot_says_no_target_for_a_ball_hidden_behind_a_trash_can() -> None
     """Issue 21's case: the pointed ball is out of sight behind the can, which was chosen and learned as
     "ball". The ray lands on floor in view beside the can: the pipeline now answers none, and says why."""
     from pointcog.pipeline import Pipeline
-    from sim.scene import loads_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import loads_scene
+    from sim.world.simulation import Simulation
 
     with Simulation(loads_scene(HIDDEN_BALL)) as sim:
         f = sim.render()

@@ -1,5 +1,5 @@
 """The thesis method's documented choices (pointcog.direction._thesis, ThesisReading), each on a synthetic point
-cloud with a known answer, and the ``thesis`` sampler preset (sim.sampler)."""
+cloud with a known answer, and the ``thesis`` sampler preset (sim.scene.sampler)."""
 
 from __future__ import annotations
 
@@ -259,7 +259,7 @@ def test_the_default_reading_is_the_method_as_it_was() -> None:
 
 def test_thesis_preset_says_what_the_thesis_recorded() -> None:
     from pointcog.types import BANDS
-    from sim.sampler import SAMPLER_PRESETS
+    from sim.scene.sampler import SAMPLER_PRESETS
 
     p = SAMPLER_PRESETS["thesis"]
     assert p.bands == ("close", "mid", "far") and p.band_weights == (41.0, 169.0, 77.0)
@@ -270,7 +270,7 @@ def test_thesis_preset_says_what_the_thesis_recorded() -> None:
 
 def test_thesis_preset_draws_the_band_mix() -> None:
     from sim.rng import stream
-    from sim.sampler import SAMPLER_PRESETS, draw_band
+    from sim.scene.sampler import SAMPLER_PRESETS, draw_band
 
     p = SAMPLER_PRESETS["thesis"]
     drawn = [draw_band(stream(2600, "test", i), p) for i in range(2870)]
@@ -280,7 +280,7 @@ def test_thesis_preset_draws_the_band_mix() -> None:
 
 def test_thesis_preset_scenes_face_the_robot_with_the_hand_in_its_band() -> None:
     from pointcog.types import band_of
-    from sim.sampler import SAMPLER_PRESETS, camera_pose, predicted_hand_distance, sample_scene
+    from sim.scene.sampler import SAMPLER_PRESETS, camera_pose, predicted_hand_distance, sample_scene
 
     for i, band in enumerate(("close", "mid", "far")):
         scene = sample_scene(2600, i, SAMPLER_PRESETS["thesis"], band=band)

@@ -14,7 +14,7 @@ from pointcog.torch_data import category_ids, sample_arrays
 
 @pytest.fixture(scope="module")
 def root(tmp_path_factory) -> Path:
-    from sim.dataset import DatasetSpec, generate
+    from sim.data.dataset import DatasetSpec, generate
 
     out = tmp_path_factory.mktemp("torchdata") / "ds"
     generate(DatasetSpec(scenes=4, seed=21, shard_scenes=2), out, progress=False)

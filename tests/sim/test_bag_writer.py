@@ -1,4 +1,4 @@
-"""pointcog run --bag / --live (sim.bag_writer, sim.live): a learning episode's ROS 2 bag read back with rosbags
+"""pointcog run --bag / --live (sim.data.bag, sim.loop.live): a learning episode's ROS 2 bag read back with rosbags
 and with the mcap reader, its images against the frames' PNG bytes, its TF chain, and perceive on it."""
 
 from __future__ import annotations
@@ -19,10 +19,10 @@ pytest.importorskip("rosbags", reason="the ros extra (rosbags) is not installed:
 
 from pointcog import bag as rb  # noqa: E402
 from pointcog.types import Intrinsics  # noqa: E402
-from sim.bag_writer import BagSink, RosStream, ros_observer  # noqa: E402
-from sim.episode import RunConfig, RunError, run_session  # noqa: E402
-from sim.frame_io import depth_from_mm, depth_to_mm, write_png  # noqa: E402
+from sim.data.bag import BagSink, RosStream, ros_observer  # noqa: E402
+from sim.loop.episode import RunConfig, RunError, run_session  # noqa: E402
 from sim.resources import resource_path  # noqa: E402
+from sim.sensor.frame_io import depth_from_mm, depth_to_mm, write_png  # noqa: E402
 
 N_VIEWS = 3
 DT_NS = 50_000_000  # the orbit's control period (LearningConfig.dt)
@@ -169,7 +169,7 @@ def test_perceive_on_the_bag_gives_the_runs_decision(run, tmp_path):
     from pointcog.pipeline import Pipeline
     from pointcog.records import perception_record
     from pointcog.types import RGBDFrame
-    from sim.learning import default_pipeline
+    from sim.loop.learning import default_pipeline
 
     _, bag, record, cap = run
     summary = rb.perceive_bag(bag, tmp_path, rb.PerceiveConfig())
@@ -246,7 +246,7 @@ class _WsClient:
 
 def test_the_live_view_advertises_the_bags_topics_and_sends_their_cdr_messages():
     pytest.importorskip("foxglove", reason="the live extra (foxglove-sdk) is not installed: pip install 'pointcog[live]'")
-    from sim.live import LiveSink
+    from sim.loop.live import LiveSink
 
     sink = LiveSink(port=0)  # a free port
     client = None
@@ -279,7 +279,7 @@ def test_the_live_view_advertises_the_bags_topics_and_sends_their_cdr_messages()
 def test_export_bag_writes_a_dataset_folders_frames_with_their_png_pixels_and_poses(tmp_path, capsys):
     from pointcog.data import Dataset
     from sim.cli import main
-    from sim.dataset import DatasetSpec, generate
+    from sim.data.dataset import DatasetSpec, generate
 
     generate(DatasetSpec(scenes=2, seed=11, shard_scenes=2), tmp_path / "ds", workers=1, progress=False)
     assert main(["export-bag", str(tmp_path / "ds"), str(tmp_path / "bag")]) == 0

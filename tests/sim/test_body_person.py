@@ -69,8 +69,8 @@ def test_people_presets_keep_the_train_held_out_split_on_the_new_body():
     """people-train / people-held-out apply their stature, build and skin ranges to the Anny body (the
     'people' preset lets the body draw them): held-out people are shorter, heavier and darker."""
     from sim.body.appearance import nearest_skin_tone
-    from sim.person import body_params
-    from sim.sampler import HELD_OUT_SKIN, SAMPLER_PRESETS, SamplerConfig, sample_scene
+    from sim.body.posing import body_params
+    from sim.scene.sampler import HELD_OUT_SKIN, SAMPLER_PRESETS, SamplerConfig, sample_scene
 
     with pytest.raises(ValueError, match="body_ranges"):
         SamplerConfig(body="anny", body_ranges="sampler")
@@ -196,7 +196,7 @@ def _anny_scene(name: str, tmp_path: Path) -> Path:
 
 @pytest.mark.parametrize("name", SCENES)
 def test_true_ray_passes_within_2cm_of_the_target_in_the_shipped_scenes(make_sim, tmp_path, name):
-    from sim.scene import load_scene
+    from sim.scene.spec import load_scene
 
     scene = load_scene(_anny_scene(name, tmp_path))
     sim = make_sim(scene)
@@ -212,7 +212,7 @@ def test_true_ray_passes_within_2cm_of_the_target_in_the_shipped_scenes(make_sim
 
 def test_same_seed_same_bytes_across_processes_and_no_torch(tmp_path):
     scene = _anny_scene("mid", tmp_path)
-    code = ("import sys, hashlib; from sim.scene import load_scene; from sim.simulation import Simulation\n"
+    code = ("import sys, hashlib; from sim.scene.spec import load_scene; from sim.world.simulation import Simulation\n"
             f"s = Simulation(load_scene({str(scene)!r}), collisions=False); f = s.render(); s.close()\n"
             "print(hashlib.sha256(f.frame.rgb.tobytes() + f.frame.depth.tobytes() + f.mask.tobytes()).hexdigest())\n"
             "print('torch' in sys.modules, 'anny' in sys.modules)\n")

@@ -1,11 +1,11 @@
-"""sim.coco: the numpy COCO RLE encoder gives pycocotools' bytes, and the categories are fixed."""
+"""sim.data.coco: the numpy COCO RLE encoder gives pycocotools' bytes, and the categories are fixed."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from sim.coco import categories, category_name, encode, label_runs, rle_counts
+from sim.data.coco import categories, category_name, encode, label_runs, rle_counts
 
 
 def test_rle_equals_pycocotools_bit_for_bit() -> None:
@@ -39,7 +39,7 @@ def test_union_of_ids_is_one_mask() -> None:
 
 
 def test_categories_are_fixed_and_cover_every_class() -> None:
-    from sim.objects import CLASSES, DISTRACTORS
+    from sim.world.objects import CLASSES, DISTRACTORS
 
     cats = categories()
     assert [c["id"] for c in cats] == list(range(1, len(cats) + 1))
@@ -51,7 +51,7 @@ def test_categories_are_fixed_and_cover_every_class() -> None:
 
 def test_boxes_and_areas_from_runs_that_wrap_columns() -> None:
     """A run that goes on from one column's bottom into the next one's top spans every row of the box."""
-    from sim.coco import categories, frame_annotations
+    from sim.data.coco import categories, frame_annotations
 
     mask = np.zeros((5, 4), np.uint16)
     mask[3:, 0] = 5  # the hand: rows 3-4 of column 0, then rows 0-1 of column 1 (one column-major run)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from pointcog.types import BANDS
-from sim.dataset import DatasetSpec, generate, verify
+from sim.data.dataset import DatasetSpec, generate, verify
 
 REPO = Path(__file__).resolve().parents[2]
 SPEC = DatasetSpec(scenes=6, seed=11, shard_scenes=2)
@@ -63,7 +63,7 @@ def test_two_workers_same_bytes(reference: Path, tmp_path: Path) -> None:
 def test_two_spawned_workers_same_bytes(reference: Path, tmp_path: Path) -> None:
     """This process has rendered (the reference), so its workers cannot be forked (the CLI run above forks
     them): they are spawned, and the driver renders too. Same bytes."""
-    from sim.dataset import _can_fork
+    from sim.data.dataset import _can_fork
 
     assert not _can_fork()
     generate(SPEC, tmp_path / "spawned", workers=2, progress=False)
@@ -186,7 +186,7 @@ def test_views_are_distinct_poses(tmp_path: Path) -> None:
 
 def _views_fail_for(monkeypatch, failing) -> None:
     """sample_views raises NoViewsError for scenes whose seed is in ``failing`` (None: for every scene)."""
-    import sim.sampler as sampler
+    import sim.scene.sampler as sampler
 
     real = sampler.sample_views
 
@@ -199,8 +199,8 @@ def _views_fail_for(monkeypatch, failing) -> None:
 
 
 def test_scene_without_views_is_redrawn(monkeypatch, tmp_path: Path) -> None:
-    from sim.dataset import SCENE_RETRIES, scene_and_views, scene_of
-    from sim.sampler import scene_seed
+    from sim.data.dataset import SCENE_RETRIES, scene_and_views, scene_of
+    from sim.scene.sampler import scene_seed
 
     spec = DatasetSpec(scenes=1, seed=5, views=2, shard_scenes=1)
     plain = scene_of(spec, 0)
@@ -223,7 +223,7 @@ def test_scene_without_views_is_redrawn(monkeypatch, tmp_path: Path) -> None:
 
 def test_seed_1606_scene_162_gets_its_views_on_a_redraw() -> None:
     """The reported failure (``--sampler train --views 2 --seed 1606``: 1 of 2 close views for scene 162)."""
-    from sim.dataset import scene_and_views
+    from sim.data.dataset import scene_and_views
 
     scene, views, retry = scene_and_views(DatasetSpec(scenes=400, seed=1606, views=2, sampler="train"), 162)
     assert retry == 1 and len(views) == 2 and scene.name == "scene-000162"
@@ -258,7 +258,7 @@ def test_coco_masks_are_the_instance_masks_bit_for_bit(reference: Path) -> None:
     """annToMask of every annotation is the frame's instance mask of its ids; every visible instance is
     annotated, once, under its class; the pointed target is marked."""
     from pointcog.data import Dataset
-    from sim.objects import CLASSES
+    from sim.world.objects import CLASSES
 
     gt = _coco(reference)
     names = {c["id"]: c["name"] for c in gt.loadCats(gt.getCatIds())}

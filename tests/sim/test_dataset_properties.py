@@ -26,7 +26,7 @@ FILES = ("dataset.json", "truth/000000.json", "rgb/000000.png", "depth/000001.pn
 @pytest.fixture(scope="module")
 def dataset() -> Iterator[tuple[Path, dict[str, bytes]]]:
     """A valid two-frame dataset (one mannequin scene, two views) and the bytes of the files mutated."""
-    from sim.dataset import DatasetSpec, generate
+    from sim.data.dataset import DatasetSpec, generate
 
     root = Path(tempfile.mkdtemp(prefix="dataset-props-")) / "d"
     generate(DatasetSpec(seed=4, scenes=1, views=2, sampler="mannequin"), root, progress=False)
@@ -58,7 +58,7 @@ def mutation(draw, originals: dict[str, bytes]) -> tuple[str, bytes]:
 @settings(max_examples=50, deadline=5000, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_a_mutated_dataset_file_gives_the_frames_or_a_dataset_error_and_fails_verify(dataset, data):
-    from sim.dataset import verify
+    from sim.data.dataset import verify
 
     root, originals = dataset
     rel, new = data.draw(mutation(originals))

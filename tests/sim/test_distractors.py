@@ -8,10 +8,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sim.distractors import CLUTTER_KINDS
-from sim.objects import CLASSES, DISTRACTORS, build_object, max_footprint_radius
-from sim.sampler import SAMPLER_PRESETS, SamplerConfig, _sight_distance, camera_pose, sample_scene
-from sim.scene import parse_scene
+from sim.scene.sampler import SAMPLER_PRESETS, SamplerConfig, _sight_distance, camera_pose, sample_scene
+from sim.scene.spec import parse_scene
+from sim.world.distractors import CLUTTER_KINDS
+from sim.world.objects import CLASSES, DISTRACTORS, build_object, max_footprint_radius
 
 SEEDS = range(40)
 
@@ -22,7 +22,7 @@ def built():
 
 
 def test_distractors_are_not_floor_classes_nor_held_out_shapes():
-    from sim.sampler import HELD_OUT_CLASSES
+    from sim.scene.sampler import HELD_OUT_CLASSES
 
     assert len(DISTRACTORS) == 6 and not set(DISTRACTORS) & set(CLASSES)
     assert not set(DISTRACTORS) & set(HELD_OUT_CLASSES)
@@ -86,7 +86,7 @@ def test_clutter_preset_is_train_plus_distractors_and_keeps_the_layout():
         T = camera_pose(b.robot)
         C = T[:3, 3]
         heading = math.atan2(T[1, 2], T[0, 2])
-        from sim.sampler import _person_of
+        from sim.scene.sampler import _person_of
 
         palm = _person_of(b).palm
         for o in extra:
@@ -133,7 +133,7 @@ def test_rendered_clutter_is_seen(make_sim):
 
 
 def test_dataset_records_distractors_only_where_drawn():
-    from sim.dataset import DatasetSpec, _sampler_record, sampler_config
+    from sim.data.dataset import DatasetSpec, _sampler_record, sampler_config
 
     plain = _sampler_record(sampler_config(DatasetSpec(scenes=1, seed=1, sampler="train")))
     clutter = _sampler_record(sampler_config(DatasetSpec(scenes=1, seed=1, sampler="train-clutter")))

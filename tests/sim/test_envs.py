@@ -16,7 +16,7 @@ from gymnasium.utils.env_checker import check_env
 import sim.envs
 from sim.envs.base import STILL
 from sim.envs.point_and_learn import NEW, NO_ANSWER, plan_rounds
-from sim.objects import CLASSES
+from sim.world.objects import CLASSES
 
 SMALL = {"width": 64, "height": 48}
 IDS = sorted(sim.envs.ENV_IDS)
@@ -252,7 +252,7 @@ def test_stable_baselines3_ppo_trains_on_both_envs():
 
 @pytest.mark.slow
 def test_baseline_policy_learns_then_recognises(make_env):
-    from sim.policy import run_baseline
+    from sim.envs.policy import run_baseline
 
     env = make_env("pointcog/PointAndLearn-v0", n_rounds=2, p_repeat=1.0)
     (res,) = run_baseline(env, [0])

@@ -10,7 +10,7 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 import pytest
 
 from sim.cli import main
-from sim.episode import RunError, episodes_from
+from sim.loop.episode import RunError, episodes_from
 from tests.conftest import SCENES
 
 
@@ -132,7 +132,7 @@ def test_record_writes_a_rerun_file(tmp_path):
 
 
 def test_a_person_who_does_not_point_gets_no_answer(tmp_path):
-    from sim.episode import RunConfig, Session
+    from sim.loop.episode import RunConfig, Session
 
     scene = tmp_path / "wave.yaml"
     scene.write_text("\n".join(line.replace("gesture: point ", "gesture: wave ") for line in
@@ -148,7 +148,7 @@ def test_a_class_learned_from_another_object_is_a_wrong_learn():
     orbit, but it poisons the memory, so checks.learned is False (the summary counts it wrong)."""
     from types import SimpleNamespace
 
-    from sim.episode import _checks
+    from sim.loop.episode import _checks
 
     truth = {"is_pointing": True, "ray_camera": None, "target_id": "obj1", "target_class": "ball",
              "objects": [{"id": "obj1", "visible_pixels": 300}]}

@@ -1,4 +1,4 @@
-"""pointcog dataset --from-scenes: the dataset format from scene files (sim.scene_sets), and scenes/benchmarks."""
+"""pointcog dataset --from-scenes: the dataset format from scene files (sim.scene.sets), and scenes/benchmarks."""
 
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from pointcog.data import Dataset
-from sim.dataset import verify
-from sim.scene import load_scene
-from sim.scene_sets import SceneSetError, SceneSetSpec, generate_scene_set, read_scene_files
+from sim.data.dataset import verify
+from sim.scene.sets import SceneSetError, SceneSetSpec, generate_scene_set, read_scene_files
+from sim.scene.spec import load_scene
 
 REPO = Path(__file__).resolve().parents[2]
 BENCH = REPO / "scenes" / "benchmarks"
@@ -88,7 +88,7 @@ def test_same_seeds_same_bytes_in_another_process_with_two_workers(tiny: Path, s
 
 def test_spawned_workers_same_bytes(tiny: Path, scenes: Path, tmp_path: Path) -> None:
     """This process has rendered (the reference), so its workers are spawned and get the spec pickled."""
-    from sim.dataset import _can_fork
+    from sim.data.dataset import _can_fork
 
     assert not _can_fork()
     out = tmp_path / "spawned"
@@ -146,7 +146,7 @@ def test_missing_or_empty_scene_source_is_named(case: str, tmp_path: Path, capsy
 
 
 def test_scene_without_views_fails_before_writing(monkeypatch, scenes: Path, tmp_path: Path) -> None:
-    import sim.scene_sets as scene_sets
+    import sim.scene.sets as scene_sets
 
     monkeypatch.setattr(scene_sets, "VIEW_TRIES", 0)
     scene_sets._views.cache_clear()
@@ -186,7 +186,7 @@ CASES = ("toward_robot", "left_hand", "wrist_30deg", "eight_objects", "hand_4_4m
 
 
 def _truth(scene):
-    from sim.simulation import Simulation
+    from sim.world.simulation import Simulation
 
     small = replace(scene, sensor=replace(scene.sensor, width=160, height=120))
     with Simulation(small, collisions=False) as sim:

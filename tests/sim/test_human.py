@@ -8,8 +8,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sim.hand import FINGERS, Hand
-from sim.human import GESTURES, POINTING_GESTURES, Human, HumanParams
+from sim.body.hand import FINGERS, Hand
+from sim.body.mannequin import GESTURES, POINTING_GESTURES, Human, HumanParams
 from sim.rng import stream
 
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from pointcog.types import Intrinsics
-from sim.kinect import (
+from sim.rng import stream
+from sim.sensor.kinect import (
     PROFILES,
     apply_color_model,
     apply_depth_model,
@@ -17,7 +18,6 @@ from sim.kinect import (
     lateral_sigma_px,
     projector_shadow_mask,
 )
-from sim.rng import stream
 
 INTR = Intrinsics.kinect_v1()
 H, W = INTR.height, INTR.width

@@ -12,11 +12,11 @@ import pytest
 
 from pointcog.memory import ObjectsMemory
 from pointcog.pipeline import Pipeline
-from sim.learning import LearningConfig, Obstacle, angular_coverage_deg, learn_by_orbit, plan_orbit, recognition_episode
-from sim.orbit import RoomBounds, clear_path, route
-from sim.scene import ROBOT_RADIUS
-from sim.simulation import Simulation
-from sim.suite import Instance, make_scene
+from sim.eval.suite import Instance, make_scene
+from sim.loop.learning import LearningConfig, Obstacle, angular_coverage_deg, learn_by_orbit, plan_orbit, recognition_episode
+from sim.loop.orbit import RoomBounds, clear_path, route
+from sim.scene.spec import ROBOT_RADIUS
+from sim.world.simulation import Simulation
 
 CAN = Instance("trash_can", 123, 1.0)
 
@@ -88,7 +88,7 @@ def test_eval_recognition_on_a_tiny_saved_suite(tmp_path, capsys):
     import json
 
     from sim.cli import main
-    from sim.suite import build_suite, load_suite, save_suite
+    from sim.eval.suite import build_suite, load_suite, save_suite
 
     suite = build_suite(1, seed=3, known=("trash_can", "ball"), unknown=("tire",), n_cross=1)
     assert [e.role for e in suite.episodes] == ["learn", "recognise", "cross"] * 2 + ["unknown"]
@@ -143,8 +143,8 @@ def test_close_scene_orbit_stays_in_the_room():
     orbit about any of them keeps to the room's side of the wall, and its first viewpoint is reachable."""
     from pathlib import Path
 
-    from sim.learning import perceive, plan
-    from sim.scene import load_scene
+    from sim.loop.learning import perceive, plan
+    from sim.scene.spec import load_scene
 
     cfg = LearningConfig()
     scene = load_scene(Path(__file__).resolve().parents[2] / "scenes" / "close.yaml")

@@ -13,11 +13,11 @@ import pytest
 import yaml
 
 from pointcog.types import INSTANCE_IDS
-from sim.kinect import PROFILES, SensorProfile, apply_color_look, apply_color_model
-from sim.sampler import SAMPLER_PRESETS, sample_scene
-from sim.scene import SceneError, load_scene, parse_scene
-from sim.simulation import Simulation
-from sim.textures import FLOOR_TEXTURES, WALL_TEXTURES, make_texture
+from sim.scene.sampler import SAMPLER_PRESETS, sample_scene
+from sim.scene.spec import SceneError, load_scene, parse_scene
+from sim.sensor.kinect import PROFILES, SensorProfile, apply_color_look, apply_color_model
+from sim.sensor.textures import FLOOR_TEXTURES, WALL_TEXTURES, make_texture
+from sim.world.simulation import Simulation
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.objects import (
+from sim.world.objects import (
     CLASSES,
     PYBULLET_PREFIX,
     FloorObject,

@@ -50,7 +50,7 @@ def test_bar_only_on_a_terminal_and_when_enabled(monkeypatch: pytest.MonkeyPatch
 
 
 def test_dataset_bar_shows_frames_rate_and_eta(monkeypatch: pytest.MonkeyPatch) -> None:
-    from sim.dataset import frames_bar
+    from sim.data.dataset import frames_bar
 
     monkeypatch.setattr(sys, "stderr", _Terminal())
     with frames_bar(12) as bar:

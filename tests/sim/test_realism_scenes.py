@@ -29,8 +29,8 @@ SHIPPED = ("close", "mid", "far", "cluttered", "demo", "session/01_learn", "sess
 @pytest.fixture(scope="module")
 def measured():
     """One frame of each shipped scene through MediaPipe: (report, records by scene name, truths)."""
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.world.simulation import Simulation
 
     samples = []
     for i, name in enumerate(SHIPPED):
@@ -107,7 +107,7 @@ def test_issue_20_thresholds_on_the_shipped_scenes(measured):
 
 def test_eval_realism_command_on_a_small_dataset(tmp_path, capsys):
     from sim.cli import main
-    from sim.dataset import DatasetSpec, generate
+    from sim.data.dataset import DatasetSpec, generate
 
     generate(DatasetSpec(scenes=3, seed=5, bands=("close", "mid", "far")), tmp_path / "d", workers=1, progress=False)
     assert main(["eval", "realism", "--data", str(tmp_path / "d"), "--json"]) == 0
@@ -124,8 +124,8 @@ def test_landmarks_direction_method_on_the_shipped_scenes():
     close/mid/far scenes within 30 deg of the truth (the published landmark baselines sit near 28 deg)."""
     from pointcog import direction, segment
     from pointcog.direction import DirectionConfig
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.world.simulation import Simulation
 
     errors = []
     for name in ("close", "mid", "far"):

@@ -7,8 +7,8 @@ import pytest
 import trimesh
 
 from pointcog.types import Intrinsics
-from sim.parts import VisualPart
-from sim.render import Renderer
+from sim.sensor.render import Renderer
+from sim.world.parts import VisualPart
 
 
 def _quad(z: float = 2.0) -> trimesh.Trimesh:
@@ -83,7 +83,7 @@ def test_a_part_behind_the_camera_is_not_drawn_and_changes_no_byte(monkeypatch: 
 def test_a_box_grazing_the_view_is_kept():
     import pyrender
 
-    from sim.render import _box_corners, _outside_view
+    from sim.sensor.render import _box_corners, _outside_view
 
     camera = pyrender.IntrinsicsCamera(100.0, 100.0, 80.0, 60.0, znear=0.05, zfar=30.0)
     P = camera.get_projection_matrix(160, 120)
@@ -103,7 +103,7 @@ def test_a_box_grazing_the_view_is_kept():
 
 
 def test_split_rgba_gives_numpy_s_bytes_for_flipped_views_and_plain_images():
-    from sim.render import split_rgba
+    from sim.sensor.render import split_rgba
 
     raw = np.random.default_rng(3).integers(0, 256, (48, 64, 4), dtype=np.uint8)
     for rgba in (raw[::-1], raw, raw[:, ::2]):
@@ -126,8 +126,8 @@ def test_lamps_take_their_shader_slots_in_name_order_whatever_the_set_order(monk
     follow the set's order, or two processes render a two-lamp room a few pixels apart."""
     import pyrender
 
-    import sim.render
-    from sim.render import _NamedLightOrder
+    import sim.sensor.render
+    from sim.sensor.render import _NamedLightOrder
 
     frames, slots = [], []
 
@@ -147,7 +147,7 @@ def test_lamps_take_their_shader_slots_in_name_order_whatever_the_set_order(monk
             order = sorted(r.scene.light_nodes, key=lambda n: n.name, reverse=reverse)
             with monkeypatch.context() as m:
                 m.setattr(pyrender.Scene, "light_nodes", property(lambda self, order=order: list(order)))
-                m.setattr(sim.render, "_NamedLightOrder", Spy)
+                m.setattr(sim.sensor.render, "_NamedLightOrder", Spy)
                 slots.append([])
                 frames.append(r.render(np.eye(4))[0])
         finally:
@@ -159,8 +159,8 @@ def test_lamps_take_their_shader_slots_in_name_order_whatever_the_set_order(monk
 @pytest.mark.parametrize("name", ["demo", "realistic"])
 def test_the_unrolled_sun_loop_gives_the_bytes_of_the_uniform_count_loop(scenes_dir, name):
     """POINTCOG_SUNS only fixes the loop's count at compile time: frames must keep their bytes without it."""
-    from sim.scene import load_scene
-    from sim.simulation import Simulation
+    from sim.scene.spec import load_scene
+    from sim.world.simulation import Simulation
 
     with Simulation(load_scene(scenes_dir / f"{name}.yaml"), collisions=False) as sim:
         T = sim.robot.T_world_camera()

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from sim.cli import main
-from sim.report import CSS, map_svg, recognition_html
+from sim.loop.report import CSS, map_svg, recognition_html
 from tests.conftest import SCENES
 
 PHONE_PX = 390

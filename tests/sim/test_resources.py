@@ -33,9 +33,11 @@ def test_the_resolver_finds_every_kind_of_shipped_file():
 
 
 def test_the_modules_use_the_resolver():
-    from sim import cli, render, robot
+    from sim import cli
     from sim.body import rig
     from sim.resources import resource_path
+    from sim.sensor import render
+    from sim.world import robot
 
     assert robot.URDF_PATH == resource_path("robots", "turtlebot2.urdf")
     assert rig.ASSET_DIR == resource_path("bodies")

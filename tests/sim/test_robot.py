@@ -9,8 +9,8 @@ import pybullet as p
 import pytest
 
 from sim.rng import stream
-from sim.robot import DriveLimits, OdometryNoise, Turtlebot
-from sim.world import World
+from sim.world.physics import World
+from sim.world.robot import DriveLimits, OdometryNoise, Turtlebot
 
 
 def _add_box(world: World, name: str, center, half_extents) -> int:

@@ -20,7 +20,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sim.scene import MAX_YAML_NODES, Scene, SceneError, load_scene, loads_scene
+from sim.scene.spec import MAX_YAML_NODES, Scene, SceneError, load_scene, loads_scene
 
 FIXTURES = Path(__file__).resolve().parent.parent / "fixtures" / "scenes"
 GOOD = (FIXTURES / "good.yaml").read_text()
@@ -101,7 +101,7 @@ def test_a_flat_pybullet_mesh_is_a_scene_error_not_a_qhull_traceback():
 def test_a_pybullet_mesh_is_placed_with_its_own_footprint():
     """r2d2 (footprint radius 0.447 m) 0.65 m from the can (0.236 m) overlaps it; the 0.3 m once assumed for
     every pybullet_data mesh would have let it through."""
-    from sim.objects import max_footprint_radius
+    from sim.world.objects import max_footprint_radius
 
     assert max_footprint_radius("pybullet:r2d2.urdf") == pytest.approx(0.447, abs=0.002)
     r2d2 = GOOD.replace("{id: ball, class: ball, x: 2.2, y: 0.8}", '{id: ball, class: "pybullet:r2d2.urdf", x: 2.0, y: 0.05}')
@@ -111,7 +111,7 @@ def test_a_pybullet_mesh_is_placed_with_its_own_footprint():
 
 
 def test_more_objects_than_instance_ids_is_a_scene_error():
-    from sim.scene import MAX_OBJECTS
+    from sim.scene.spec import MAX_OBJECTS
 
     assert MAX_OBJECTS == 246  # object ids 10..255 of the 8-bit instance mask
     rows = [f"  - {{id: o{i}, class: ball, x: {-19 + (i % 30) * 1.25:.2f}, y: {-19 + (i // 30) * 1.25:.2f}}}"
@@ -232,7 +232,7 @@ def test_a_step_after_truncation_is_refused(envs):
 
 # --------------------------------------------------------------------------- pointcog run
 class _FakeSession:
-    """Stands in for sim.episode.Session: episodes without rendering; Ctrl-C at ``interrupt_at``."""
+    """Stands in for sim.loop.episode.Session: episodes without rendering; Ctrl-C at ``interrupt_at``."""
 
     interrupt_at: int | None = None
 
@@ -242,7 +242,7 @@ class _FakeSession:
         self.memory = memory if memory is not None else ObjectsMemory(MemoryConfig.ours())
 
     def run(self, spec):
-        from sim.episode import DECISIONS, Episode
+        from sim.loop.episode import DECISIONS, Episode
 
         if spec.index == self.interrupt_at:
             raise KeyboardInterrupt
@@ -256,13 +256,13 @@ class _FakeSession:
 
 @pytest.fixture
 def fake_run(monkeypatch):
-    import sim.episode
-    import sim.report
+    import sim.loop.episode
+    import sim.loop.report
 
-    monkeypatch.setattr(sim.episode, "Session", _FakeSession)
-    monkeypatch.setattr(sim.report, "write_report", lambda out, *a: Path(out) / "report.html")
+    monkeypatch.setattr(sim.loop.episode, "Session", _FakeSession)
+    monkeypatch.setattr(sim.loop.report, "write_report", lambda out, *a: Path(out) / "report.html")
     monkeypatch.setattr(_FakeSession, "interrupt_at", None)
-    return sim.episode.run_session
+    return sim.loop.episode.run_session
 
 
 def test_a_run_into_an_earlier_longer_runs_folder_leaves_no_stale_episodes(fake_run, tmp_path):
@@ -300,7 +300,7 @@ def test_pointcog_run_exits_130_with_one_line_on_ctrl_c(fake_run, tmp_path, caps
 
 def test_a_memory_of_another_descriptor_length_is_a_run_error(fake_run, tmp_path):
     from pointcog.memory import MemoryConfig, ObjectsMemory
-    from sim.episode import RunError
+    from sim.loop.episode import RunError
 
     m = ObjectsMemory(MemoryConfig.ours())
     m.learn(np.random.default_rng(0).random((4, 5)), "a")
@@ -369,7 +369,7 @@ def test_dataset_workers_die_with_their_driver(tmp_path, sig):
 
 
 def _render_in_child(queue) -> None:  # noqa: ANN001
-    from sim import render
+    from sim.sensor import render
 
     try:
         render._offscreen(64, 48)
@@ -400,7 +400,7 @@ def test_a_process_forked_after_rendering_is_told_to_use_spawn(make_sim, scenes_
 def test_a_dataset_folder_being_written_is_locked(tmp_path):
     """A second `pointcog dataset --resume` on a folder another run is writing gets a clear error and changes
     nothing; the lock is gone when a run ends (verify passes)."""
-    from sim.dataset import DatasetSpec, DatasetSpecError, _writer_lock, generate, verify
+    from sim.data.dataset import DatasetSpec, DatasetSpecError, _writer_lock, generate, verify
 
     out = tmp_path / "d"
     spec = DatasetSpec(seed=4, scenes=1, views=1, sampler="mannequin")
@@ -428,7 +428,7 @@ def test_negative_seeds_and_zero_frames_are_argument_errors(argv, tmp_path, caps
 
 def test_eval_direction_names_a_missing_truth_file(tmp_path, capsys):
     from sim.cli import main
-    from sim.dataset import DatasetSpec, generate
+    from sim.data.dataset import DatasetSpec, generate
 
     out = tmp_path / "d"
     generate(DatasetSpec(seed=4, scenes=2, views=1, sampler="mannequin"), out, progress=False)
@@ -450,7 +450,7 @@ def test_a_tagged_value_yaml_cannot_build_is_a_scene_error(text):
 
 def test_a_distractor_named_as_the_pointing_target_is_refused():
     """Distractors are clutter, never pointed at or learned; a scene that named one as the target was accepted."""
-    from sim.objects import DISTRACTORS
+    from sim.world.objects import DISTRACTORS
 
     assert "target: can" in GOOD
     text = GOOD + f"  - {{id: clutter, class: {DISTRACTORS[0]}, x: 2.5, y: 1.5}}\n"
@@ -463,7 +463,7 @@ def test_close_scene_with_its_target_out_of_view_answers_no_target(tmp_path):
     """scenes/close.yaml points at a box the robot cannot see: once a wall fragment 76.7 deg off the ray was
     chosen and learned; the robot now answers no-target and learns nothing. The gesture is taken as given
     (``gesture=False``): this checks the target stage's answer, not the gesture classifier's."""
-    from sim.episode import RunConfig, run_session
+    from sim.loop.episode import RunConfig, run_session
 
     scene = Path(__file__).resolve().parents[2] / "scenes" / "close.yaml"
     summary = run_session(scene, tmp_path, RunConfig(boxes="truth", gesture=False), log=lambda m: None)

@@ -77,7 +77,7 @@ def test_a_full_disk_leaves_the_earlier_files_whole_and_no_temporaries(tmp_path,
 
 
 def test_a_frame_is_written_whole_or_not_at_all(demo_frame, tmp_path, monkeypatch):
-    from sim.frame_io import write_frame
+    from sim.sensor.frame_io import write_frame
 
     _, frame = demo_frame
     paths = write_frame(tmp_path, frame)
@@ -185,11 +185,11 @@ def test_render_on_a_full_disk_is_one_line_and_leaves_no_half_frame(tmpfs, capsy
 
 
 def test_a_run_on_a_full_disk_is_one_line_and_its_episode_is_not_half_written(tmp_path, monkeypatch, capsys):
-    import sim.episode
+    import sim.loop.episode
     from sim.cli import main
     from tests.sim.test_robust_inputs import _FakeSession
 
-    monkeypatch.setattr(sim.episode, "Session", _FakeSession)
+    monkeypatch.setattr(sim.loop.episode, "Session", _FakeSession)
     monkeypatch.setattr(_FakeSession, "interrupt_at", None)
     _fail_on(monkeypatch, "002.json")
     assert main(["run", str(GOOD_SCENE), "--episodes", "3", "--out", str(tmp_path)]) == 2
@@ -200,8 +200,8 @@ def test_a_run_on_a_full_disk_is_one_line_and_its_episode_is_not_half_written(tm
 
 
 @pytest.mark.parametrize("argv, patch", [
-    (["check-scene", str(GOOD_SCENE)], "sim.scene.load_scene"),
-    (["render", str(GOOD_SCENE), "--out", "OUT"], "sim.scene.load_scene"),
+    (["check-scene", str(GOOD_SCENE)], "sim.scene.spec.load_scene"),
+    (["render", str(GOOD_SCENE), "--out", "OUT"], "sim.scene.spec.load_scene"),
     (["eval", "direction", "--data", "OUT"], "pointcog.data.Dataset"),
     (["bench", "--only", "render"], "sim.bench.run_bench"),
 ])
@@ -252,7 +252,7 @@ def test_ctrl_c_during_dataset_keeps_the_finished_shards_for_resume(tmp_path):
     resume = cmd[3:] + ["--resume"]
     resume[resume.index("--workers") + 1] = "1"  # not part of the dataset's definition
     assert main(resume) == 0
-    from sim.dataset import verify
+    from sim.data.dataset import verify
 
     report = verify(out)
     assert report.ok and report.frames == 8, report.problems

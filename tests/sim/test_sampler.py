@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from pointcog.types import INSTANCE_IDS, band_of
-from sim.human import POINTING_GESTURES
-from sim.sampler import SamplerConfig, hand_in_view, predicted_hand_distance, sample_scene, sample_views, scene_seed
-from sim.scene import load_scene, parse_scene, save_scene
+from sim.body.mannequin import POINTING_GESTURES
+from sim.scene.sampler import SamplerConfig, hand_in_view, predicted_hand_distance, sample_scene, sample_views, scene_seed
+from sim.scene.spec import load_scene, parse_scene, save_scene
 
 N_MIX = 300
 
@@ -172,7 +172,7 @@ def test_failure_names_seed_index_band():
 
 
 def test_pointing_scenes_show_their_target_where_the_geometry_allows():
-    from sim.sampler import predicted_hand_distance, target_in_view
+    from sim.scene.sampler import predicted_hand_distance, target_in_view
 
     seen = {"close": [], "mid": [], "far": []}
     for i in range(45):
@@ -190,7 +190,7 @@ def test_rendered_targets_are_visible(make_sim):
 
 
 def test_presets_keep_out_classes_gestures_and_ranges():
-    from sim.sampler import HELD_OUT_CLASSES, HELD_OUT_GESTURES, HELD_OUT_SKIN, SAMPLER_PRESETS
+    from sim.scene.sampler import HELD_OUT_CLASSES, HELD_OUT_GESTURES, HELD_OUT_SKIN, SAMPLER_PRESETS
 
     train, held = SAMPLER_PRESETS["train"], SAMPLER_PRESETS["held-out"]
     assert not set(train.classes) & set(HELD_OUT_CLASSES) and set(HELD_OUT_CLASSES) <= set(held.classes)

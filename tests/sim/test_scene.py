@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from sim.scene import SceneError, load_scene, parse_scene
+from sim.scene.spec import SceneError, load_scene, parse_scene
 
 BAD = Path(__file__).resolve().parent.parent / "fixtures" / "scenes"
 

@@ -13,9 +13,9 @@ import pybullet as p
 import pytest
 
 from pointcog.types import INSTANCE_IDS
-from sim.frame_io import write_frame
-from sim.kinect import axial_sigma
-from sim.scene import HumanSpec, RobotSpec, RoomSpec, Scene, SensorSpec, load_scene
+from sim.scene.spec import HumanSpec, RobotSpec, RoomSpec, Scene, SensorSpec, load_scene
+from sim.sensor.frame_io import write_frame
+from sim.sensor.kinect import axial_sigma
 
 
 def _world_points(frame_depth, mask_sel, intrinsics, T):
@@ -24,8 +24,8 @@ def _world_points(frame_depth, mask_sel, intrinsics, T):
 
 
 def _camera_forward_offset() -> float:
-    from sim.robot import Turtlebot
-    from sim.world import World
+    from sim.world.physics import World
+    from sim.world.robot import Turtlebot
 
     with World() as world:
         return float(Turtlebot(world, 0.0, 0.0, 0.0).T_base_camera[0, 3])
@@ -146,7 +146,7 @@ def _rss_mb() -> float:
 
 @pytest.mark.slow
 def test_create_render_close_cycles_do_not_leak(scenes_dir):
-    from sim.simulation import Simulation
+    from sim.world.simulation import Simulation
 
     scene = load_scene(scenes_dir / "demo.yaml")
     clients = []
@@ -193,7 +193,7 @@ def test_render_command_in_another_process_gives_the_same_bytes(tmp_path, make_s
 def test_pybullet_data_object_in_a_scene_is_rendered_and_masked(make_sim, scenes_dir):
     scene = load_scene(scenes_dir / "demo.yaml").to_dict()
     scene["objects"].append({"id": "duck", "class": "pybullet:duck_vhacd.urdf", "x": 2.0, "y": 0.05, "scale": 1.0})
-    from sim.scene import parse_scene
+    from sim.scene.spec import parse_scene
 
     sim = make_sim(parse_scene(scene, source="duck-scene"))
     f = sim.render()
@@ -205,7 +205,7 @@ def test_pybullet_data_object_in_a_scene_is_rendered_and_masked(make_sim, scenes
 def test_missing_egl_gives_an_install_hint(monkeypatch):
     import pyrender
 
-    from sim import render
+    from sim.sensor import render
 
     def broken(*args, **kwargs):
         raise RuntimeError("eglInitialize failed")
@@ -249,8 +249,8 @@ def test_moved_robot_renders_the_same_bytes_as_a_fresh_simulation(make_sim, scen
 
 def test_simulations_in_a_shared_world_match_fresh_ones(make_sim, scenes_dir):
     """A World reused across scenes (as dataset shards do) is reset between them and changes no byte."""
-    from sim.simulation import Simulation
-    from sim.world import World
+    from sim.world.physics import World
+    from sim.world.simulation import Simulation
 
     with World() as world:
         for name in ("demo", "cluttered", "demo"):
@@ -267,7 +267,7 @@ def test_simulations_in_a_shared_world_match_fresh_ones(make_sim, scenes_dir):
 def test_label_boxes_on_the_crop_equal_find_objects_and_bincount_for_the_person_and_objects():
     import scipy.ndimage
 
-    from sim.simulation import _label_boxes_and_counts
+    from sim.world.simulation import _label_boxes_and_counts
 
     rng = np.random.default_rng(0)
     for _ in range(200):

@@ -2,7 +2,7 @@
 
 The person in the scene points at these objects and the robot learns their
 classes from 3D shape, so each class has a distinctive geometry (see
-:mod:`sim.object_shapes`) with per-instance variation of proportions, size and
+:mod:`sim.world.object_shapes`) with per-instance variation of proportions, size and
 colour drawn from a caller-supplied generator. A :class:`FloorObject` holds the
 render meshes (``VisualPart``) in the object frame -- origin on the floor under
 the centre of the footprint, z up -- plus a convex hull for PyBullet.
@@ -23,13 +23,13 @@ import pybullet_data
 import trimesh
 from scipy.spatial import ConvexHull
 
-from sim import distractors
-from sim.object_shapes import BUILDERS, RADIUS_BOUND, Piece
-from sim.parts import VisualPart
-from sim.world import World
+from sim.world import distractors
+from sim.world.object_shapes import BUILDERS, RADIUS_BOUND, Piece
+from sim.world.parts import VisualPart
+from sim.world.physics import World
 
 CLASSES: tuple[str, ...] = tuple(BUILDERS)
-#: Clutter that scenes may hold besides the floor objects (never a target, never learned): see sim.distractors.
+#: Clutter that scenes may hold besides the floor objects (never a target, never learned): see sim.world.distractors.
 DISTRACTORS: tuple[str, ...] = distractors.DISTRACTORS
 _BUILDERS = {**BUILDERS, **distractors.BUILDERS}
 _RADIUS_BOUND = {**RADIUS_BOUND, **distractors.RADIUS_BOUND}

@@ -1,8 +1,8 @@
 """The orbit around a pointed object: planning its viewpoints and following them.
 
-One geometry for both robots that learn by orbit, the closed loop (:func:`sim.learning.learn_by_orbit`,
-continuous (v, omega) on :class:`sim.simulation.Simulation`) and the env policy
-(:class:`sim.policy.PointAndLearnBaseline`, the env's discrete actions):
+One geometry for both robots that learn by orbit, the closed loop (:func:`sim.loop.learning.learn_by_orbit`,
+continuous (v, omega) on :class:`sim.world.simulation.Simulation`) and the env policy
+(:class:`sim.envs.policy.PointAndLearnBaseline`, the env's discrete actions):
 
 * :func:`object_layout`: the target's floor disc, its pieces (candidates whose discs overlap it) and
   the obstacle discs (the other candidates, the person), in the odometry frame;
@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pointcog.objects import ObjectsConfig
-from sim.scene import HUMAN_RADIUS, ROBOT_RADIUS
+from sim.scene.spec import HUMAN_RADIUS, ROBOT_RADIUS
 
 UP = np.array([0.0, 0.0, 1.0])
 BUMP_RADIUS = 0.15  # the disc an unseen obstacle met by the bumper is remembered as
@@ -100,7 +100,7 @@ class RoomBounds:
 
     @classmethod
     def from_size(cls, size: tuple[float, float]) -> RoomBounds:
-        """A room of ``size`` (x, y) centred on the origin, as :class:`sim.simulation.Simulation` builds it."""
+        """A room of ``size`` (x, y) centred on the origin, as :class:`sim.world.simulation.Simulation` builds it."""
         sx, sy = float(size[0]), float(size[1])
         if not (sx > 0 and sy > 0):
             raise ValueError(f"room size must be positive, got {size}")

@@ -21,7 +21,7 @@ import yaml
 from pointcog.files import MiB, read_limited
 from pointcog.types import OBJECT_ID_BASE
 from sim.errors import SimError
-from sim.render import Lamp, Lighting
+from sim.sensor.render import Lamp, Lighting
 
 SCHEMA_VERSION = 1
 ROBOT_RADIUS = 0.177  # Kobuki base, m
@@ -66,7 +66,7 @@ class SceneError(SimError, ValueError):
 
 @dataclass(frozen=True)
 class SensorSpec:
-    """The sensor: a profile (sim.kinect.PROFILES) and, where set, the colour camera's look in place
+    """The sensor: a profile (sim.sensor.kinect.PROFILES) and, where set, the colour camera's look in place
     of the profile's (None keeps it)."""
 
     profile: str = "kinect"
@@ -82,7 +82,7 @@ class SensorSpec:
 
 @dataclass(frozen=True)
 class RoomSpec:
-    """The room. ``floor_texture``/``wall_texture`` (sim.textures kinds; None = flat colour) pattern the
+    """The room. ``floor_texture``/``wall_texture`` (sim.sensor.textures kinds; None = flat colour) pattern the
     surfaces around their colours; ``object_variation`` (0 = none) mottles the objects' materials."""
 
     size: tuple[float, float] = (10.0, 10.0)
@@ -404,14 +404,14 @@ class _Reader:
 
 
 def _distractor_classes() -> tuple[str, ...]:
-    """The clutter classes (sim.distractors): placed in scenes, never pointed at or learned."""
-    from sim import objects
+    """The clutter classes (sim.world.distractors): placed in scenes, never pointed at or learned."""
+    from sim.world import objects
 
     return objects.DISTRACTORS
 
 
 def _known_classes() -> tuple[tuple[str, ...], Any, Any]:
-    from sim import objects
+    from sim.world import objects
 
     return objects.CLASSES + objects.DISTRACTORS, objects.max_footprint_radius, objects.PYBULLET_PREFIX
 
@@ -426,7 +426,7 @@ def _is_text(s: str) -> bool:
 
 
 def _pybullet_object_problem(urdf: str) -> str:
-    from sim import objects
+    from sim.world import objects
 
     return objects.pybullet_object_problem(urdf)
 
@@ -445,9 +445,9 @@ def _pybullet_data_exists(urdf: str) -> bool:
 
 def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     """Validate a scene given as a dict (as YAML loads it); raises SceneError."""
-    from sim.human import GESTURES, POINTING_GESTURES
-    from sim.kinect import PROFILES
-    from sim.textures import FLOOR_TEXTURES, WALL_TEXTURES
+    from sim.body.mannequin import GESTURES, POINTING_GESTURES
+    from sim.sensor.kinect import PROFILES
+    from sim.sensor.textures import FLOOR_TEXTURES, WALL_TEXTURES
 
     r = _Reader(source)
     top = r.mapping(data, "", ("version", "name", "seed", "sensor", "lighting", "room", "robot", "human", "objects"))

@@ -26,7 +26,7 @@ import numpy as np
 
 from pointcog.pipeline import Perception
 from pointcog.types import INSTANCE_IDS, OBJECT_ID_BASE
-from sim.simulation import SimFrame
+from sim.world.simulation import SimFrame
 
 INSTALL = "pip install 'pointcog[rerun]'"
 # colours, RGB
@@ -39,7 +39,7 @@ PERSON_HEIGHT = 1.75  # m, the drawn box of the person
 
 
 def _import_rerun() -> Any:
-    from sim.episode import RunError
+    from sim.loop.episode import RunError
 
     try:
         import rerun as rr
@@ -246,7 +246,7 @@ class RerunRecorder:
         if strips:
             rec.log(f"{base}/rays", rr.LineStrips3D(strips, colors=cols, labels=labels))
 
-    # ------------------------------------------------------------------ the calls of sim.episode
+    # ------------------------------------------------------------------ the calls of sim.loop.episode
     def episode(self, index: int, sf: SimFrame, per: Perception, record: dict[str, Any]) -> None:
         """The pointing frame and what the robot made of it, at its place before the orbit's views."""
         rr, rec = self.rr, self.rec

@@ -41,8 +41,8 @@ import trimesh  # noqa: E402
 
 from pointcog.types import Intrinsics  # noqa: E402
 from sim.errors import SimError  # noqa: E402
-from sim.parts import VisualPart  # noqa: E402
 from sim.resources import resource_path  # noqa: E402
+from sim.world.parts import VisualPart  # noqa: E402
 
 EGL_HINT = (
     "headless rendering needs EGL: on Debian/Ubuntu run "
@@ -308,7 +308,7 @@ _MERGED: dict[tuple, tuple[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]]] = 
 
 
 def _shared_mesh_ids() -> frozenset[int]:
-    robot = sys.modules.get("sim.robot")  # not loaded: there are no robot meshes (and no import here)
+    robot = sys.modules.get("sim.world.robot")  # not loaded: there are no robot meshes (and no import here)
     if robot is None:
         return frozenset()
     meshes = robot._cached_meshes()
@@ -323,7 +323,7 @@ _SHARED: list = [None, frozenset()]
 def _merged_arrays(members: list[tuple[trimesh.Trimesh, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(vertices, faces, vertex normals) of meshes moved by their poses and merged, as :meth:`Renderer.add_merged`
     uploads them. A group of the robot's meshes (built once per process and shared read-only by every
-    scene, ``sim.robot._cached_meshes``) keeps its result for the next scene (read-only arrays):
+    scene, ``sim.world.robot._cached_meshes``) keeps its result for the next scene (read-only arrays):
     merging them and their normals is 3-5 ms a scene."""
     shared = all(id(m) in _shared_mesh_ids() for m, _ in members)
     if shared:

@@ -1,6 +1,6 @@
 """``pointcog dataset``: labelled synthetic datasets, sharded, deterministic, resumable, verifiable.
 
-Scenes ``0..N-1`` come from the scene sampler (``sim.sampler.sample_scene(seed, i)``),
+Scenes ``0..N-1`` come from the scene sampler (``sim.scene.sampler.sample_scene(seed, i)``),
 each seen from ``views`` robot poses (``sample_views``; a scene without them is redrawn with
 ``sample_scene(seed, i, retry=r)``, r up to ``SCENE_RETRIES``); frame ``i * views + v`` is
 view ``v`` of scene ``i``. Scenes are grouped in shards of ``shard_scenes``; a shard
@@ -47,7 +47,7 @@ from pointcog.data import (
 from pointcog.files import output_folder
 from pointcog.types import BANDS, INSTANCE_IDS, OBJECT_ID_BASE
 from sim.errors import SimError
-from sim.frame_io import atomic_write
+from sim.sensor.frame_io import atomic_write
 
 GENERATOR = "pointcog-sim-dataset"
 GENERATOR_VERSION = "3"  # 2: PNG filters fixed per file kind (PNG_LEVELS); 3: Anny rest shapes summed without BLAS
@@ -74,7 +74,7 @@ class DatasetSpecError(SimError, ValueError):
 class ShardLayout:
     """Frames and shards of a spec with ``scenes``, ``views`` and ``shard_scenes``: frame ``i * views + v`` is
     view ``v`` of scene ``i``; shard ``s`` holds scenes ``s * shard_scenes ..``. Shared by :class:`DatasetSpec`
-    and the scene-file sets of :mod:`sim.scene_sets`, which :func:`generate` writes alike through their
+    and the scene-file sets of :mod:`sim.scene.sets`, which :func:`generate` writes alike through their
     ``scene_and_views``, ``dataset_record``, ``root_meta`` and ``coco_description``."""
 
     scenes: int
@@ -107,10 +107,10 @@ class DatasetSpec(ShardLayout):
     views: int = 1
     shard_scenes: int = 4
     profile: str = "kinect"
-    sampler: str = "default"  # a name in sim.sampler.SAMPLER_PRESETS
+    sampler: str = "default"  # a name in sim.scene.sampler.SAMPLER_PRESETS
 
     def __post_init__(self) -> None:
-        from sim.sampler import SAMPLER_PRESETS
+        from sim.scene.sampler import SAMPLER_PRESETS
 
         if self.sampler not in SAMPLER_PRESETS:
             raise DatasetSpecError(f"unknown sampler preset {self.sampler!r} (choose from {', '.join(SAMPLER_PRESETS)})")
@@ -160,10 +160,10 @@ class DatasetSpec(ShardLayout):
         """dataset.json's spec-specific fields: seed, seeds, sampler_config, sensor."""
         return {
             "seed": self.seed, "spec": self.to_dict(),
-            "seeds": {"scene": "sim.sampler.sample_scene(seed, scene_index, SAMPLER_PRESETS[sampler] with bands and profile, "
+            "seeds": {"scene": "sim.scene.sampler.sample_scene(seed, scene_index, SAMPLER_PRESETS[sampler] with bands and profile, "
                                "band=bands[scene_index % len(bands)]"
                                + (", retry=scene_retries.get(scene_index, 0))" if retries else ")"),
-                      "views": "sim.sampler.sample_views(scene, views, sha256('pointcog-views:{seed}:{scene_index}')[:4], band)",
+                      "views": "sim.scene.sampler.sample_views(scene, views, sha256('pointcog-views:{seed}:{scene_index}')[:4], band)",
                       "sensor": "sim.rng.stream(scene.seed, 'sensor', frame_index)",
                       "split": "sha256('pointcog-split:{seed}:{scene_index}')[:8] / 2**64 against the split fractions",
                       # only where a scene was redrawn, so datasets without redraws keep their bytes
@@ -189,7 +189,7 @@ def _sampler_record(config: Any) -> dict[str, Any]:
         out.pop("distractor_range", None)
     if config.body_ranges == "body":
         out.pop("body_ranges", None)
-    from sim.sampler import FACING_DEG
+    from sim.scene.sampler import FACING_DEG
 
     if config.facing_deg == FACING_DEG:
         out.pop("facing_deg", None)
@@ -197,7 +197,7 @@ def _sampler_record(config: Any) -> dict[str, Any]:
 
 
 def sampler_config(spec: DatasetSpec) -> Any:
-    from sim.sampler import SAMPLER_PRESETS
+    from sim.scene.sampler import SAMPLER_PRESETS
 
     preset = SAMPLER_PRESETS[spec.sampler]
     # the scenes' bands come from spec.bands in turn; a preset's band weights only fit its own bands
@@ -207,7 +207,7 @@ def sampler_config(spec: DatasetSpec) -> Any:
 
 def scene_of(spec: DatasetSpec, scene_index: int, retry: int = 0) -> Any:
     """Scene ``scene_index`` of the dataset (deterministic in spec.seed, the index and the retry), in its requested band."""
-    from sim.sampler import sample_scene
+    from sim.scene.sampler import sample_scene
 
     return sample_scene(spec.seed, scene_index, sampler_config(spec), band=spec.band_of_scene(scene_index), retry=retry)
 
@@ -216,7 +216,7 @@ def views_of(spec: DatasetSpec, scene: Any, scene_index: int) -> tuple[Any, ...]
     """The robot poses of a scene's frames; the first is the scene's own."""
     if spec.views == 1:
         return (scene.robot,)
-    from sim.sampler import sample_views
+    from sim.scene.sampler import sample_views
 
     return tuple(sample_views(scene, spec.views, spec.views_seed(scene_index), band=spec.band_of_scene(scene_index)))
 
@@ -224,7 +224,7 @@ def views_of(spec: DatasetSpec, scene: Any, scene_index: int) -> tuple[Any, ...]
 def scene_and_views(spec: DatasetSpec, scene_index: int) -> tuple[Any, tuple[Any, ...], int]:
     """(scene, its robot poses, retry) of scene ``scene_index``: the first draw whose views are found,
     retry 0 first, then up to :data:`SCENE_RETRIES` redraws; raises RuntimeError naming the scene if none has them."""
-    from sim.sampler import NoViewsError
+    from sim.scene.sampler import NoViewsError
 
     for retry in range(SCENE_RETRIES + 1):
         scene = scene_of(spec, scene_index, retry)
@@ -261,7 +261,7 @@ def _frame_files(spec: ShardLayout, sim_frame: Any, index: int, scene_index: int
     """A frame's files as {relative path: bytes}; with ``encoder`` (a thread pool) the PNGs are futures
     of their bytes, encoded while the caller goes on (OpenCV's encoder releases the GIL). The truth's
     ``dataset`` record comes from ``spec.dataset_record``, plus the instances' pixel areas."""
-    from sim.frame_io import depth_to_mm
+    from sim.sensor.frame_io import depth_to_mm
 
     f, mask = sim_frame.frame, sim_frame.mask.astype(np.uint16)
     counts = np.bincount(mask.ravel(), minlength=OBJECT_ID_BASE)
@@ -287,7 +287,7 @@ def render_scene(spec: ShardLayout, scene_index: int, world: Any, encoder: Any =
     """Every file of one scene's frames as {relative path: bytes}, built in the open ``world`` without
     collision bodies (frames do not depend on them and the robot is placed, never driven);
     with ``encoder``, PNGs come as futures (see :func:`_frame_files`)."""
-    from sim.simulation import Simulation
+    from sim.world.simulation import Simulation
 
     files: dict[str, bytes] = {}
     scene, views, retry = spec.scene_and_views(scene_index)
@@ -312,7 +312,7 @@ def _shard_files(spec: ShardLayout, shard: int, lp_threads: int | None = None, e
     """:func:`render_shard` whose PNGs are futures of ``encoder`` where one is given."""
     if lp_threads is not None:  # llvmpipe reads this when the first GL context is made in this process
         os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
-    from sim.world import World
+    from sim.world.physics import World
 
     files: dict[str, Any] = {}
     # One PyBullet client for the shard, reset between scenes; a client costs 15-30 ms to connect and disconnect.
@@ -372,7 +372,7 @@ def _worker_render_scene(spec: ShardLayout, scene_index: int, lp_threads: int) -
     OpenCV get ``lp_threads`` threads each (the worker's share of the cores), so the workers' thread pools
     do not outnumber the cores; OpenCV's operations here split rows between threads, with the same results."""
     os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
-    from sim.world import World
+    from sim.world.physics import World
 
     if not _WORKER_WORLD or _WORKER_WORLD[0][0] != os.getpid() or _WORKER_WORLD[0][1].closed:
         import cv2
@@ -436,16 +436,16 @@ def _preload(spec: ShardLayout | None = None) -> None:
     no GL context (pyrender and PyOpenGL are imported, EGL is not initialised)."""
     import cv2  # noqa: F401
 
-    import sim.render  # before OpenGL: it sets PYOPENGL_PLATFORM
-    import sim.sampler  # noqa: F401
-    import sim.simulation  # noqa: F401
-    import sim.world  # noqa: F401
+    import sim.scene.sampler  # noqa: F401
+    import sim.sensor.render  # before OpenGL: it sets PYOPENGL_PLATFORM
+    import sim.world.physics  # noqa: F401
+    import sim.world.simulation  # noqa: F401
     from sim.body.appearance import _labels
+    from sim.body.hand import _shapes_for_side
     from sim.body.person import _extreme_vertices, _topology
     from sim.body.rig import load_rig
-    from sim.hand import _shapes_for_side
 
-    sim.render.import_pyrender()
+    sim.sensor.render.import_pyrender()
     for side in (1.0, -1.0):
         _shapes_for_side(side)
     if isinstance(spec, DatasetSpec) and sampler_config(spec).body != "anny":
@@ -462,7 +462,7 @@ def _can_fork() -> bool:
 
     if "fork" not in multiprocessing.get_all_start_methods():
         return False
-    render = sys.modules.get("sim.render")
+    render = sys.modules.get("sim.sensor.render")
     return render is None or not render.has_gl_context()
 
 
@@ -705,10 +705,10 @@ def _generate_locked(spec: ShardLayout, out: Path, wanted: bytes, workers: int, 
 
 
 def write_root_files(out: Path, spec: ShardLayout) -> int:
-    """dataset.json and annotations.coco.json (:mod:`sim.coco`: every visible instance with its RLE mask) from
+    """dataset.json and annotations.coco.json (:mod:`sim.data.coco`: every visible instance with its RLE mask) from
     the truth and mask files on disk, then manifest.sha256 (last)."""
     from pointcog.data import read_json, read_manifest, read_png
-    from sim import coco
+    from sim.data import coco
 
     categories = coco.categories()
     category_ids = {c["name"]: c["id"] for c in categories}
@@ -726,7 +726,7 @@ def write_root_files(out: Path, spec: ShardLayout) -> int:
                 retries[str(scene_index)] = ds["scene_retry"]
             info = {"index": index, "scene_index": scene_index, "view": v, "band": t["band"], "requested_band": ds["requested_band"],
                     "gesture": t["gesture"], "is_pointing": t["is_pointing"], "split": ds["split"]}
-            if "scene_file" in ds:  # scene-file sets (sim.scene_sets): the file each frame comes from
+            if "scene_file" in ds:  # scene-file sets (sim.scene.sets): the file each frame comes from
                 info["scene_file"] = ds["scene_file"]
                 counts.setdefault("scene_file", {})
             frames.append(info)
@@ -742,8 +742,8 @@ def write_root_files(out: Path, spec: ShardLayout) -> int:
                            "gesture": t["gesture"], "is_pointing": t["is_pointing"], "target_id": t.get("target_id")})
             mask = read_png(out / frame_path("mask", index), 1, np.uint16, (images[-1]["height"], images[-1]["width"]))
             annotations += coco.frame_annotations(mask, t, image_id, len(annotations) + 1, category_ids)
-    from sim.human import GESTURES
-    from sim.objects import CLASSES
+    from sim.body.mannequin import GESTURES
+    from sim.world.objects import CLASSES
 
     meta = {
         "format": FORMAT_NAME, "schema_version": SCHEMA_VERSION,

@@ -9,7 +9,7 @@ yaw) is drawn from the layout seed and written into the scene, so the scenes dif
 :func:`make_scene` lays out one pointing scene: the target, the person beside it
 pointing at it, the robot 2-2.8 m away seeing both the hand and the whole target, and a
 few distractor objects clear of both sightlines. :func:`build_suite` makes the episode
-list: per learned class one learning scene (the orbit of :mod:`sim.learning`) and
+list: per learned class one learning scene (the orbit of :mod:`sim.loop.learning`) and
 ``n`` recognition scenes of the same instance, ``n_cross`` of new instances, and ``n``
 scenes per never-learned class. :func:`collect` runs them (cached per episode).
 """
@@ -27,15 +27,15 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.objects import CLASSES, max_footprint_radius
 from sim.rng import stream
-from sim.scene import CLEARANCE, HUMAN_RADIUS, ROBOT_RADIUS, Scene, load_scene, parse_scene, save_scene
+from sim.scene.spec import CLEARANCE, HUMAN_RADIUS, ROBOT_RADIUS, Scene, load_scene, parse_scene, save_scene
+from sim.world.objects import CLASSES, max_footprint_radius
 
 KNOWN: tuple[str, ...] = CLASSES[:10]
 UNKNOWN: tuple[str, ...] = CLASSES[10:]
 ROLES = ("learn", "recognise", "cross", "unknown")
 COLLECT_VERSION = 4
-LEARN_VERSION = 11  # bump when sim.learning changes what an orbit collects
+LEARN_VERSION = 11  # bump when sim.loop.learning changes what an orbit collects
 
 logger = logging.getLogger(__name__)
 
@@ -53,8 +53,8 @@ class Instance:
 
 def _target_geometry(inst: Instance, yaw_deg: float) -> tuple[float, float, float]:
     """(footprint radius, height, box centre height) of the instance as built."""
-    from sim.sampler import _target_cylinder
-    from sim.scene import ObjectSpec
+    from sim.scene.sampler import _target_cylinder
+    from sim.scene.spec import ObjectSpec
 
     c, r, h = _target_cylinder(inst.seed, ObjectSpec("target", inst.class_name, 0.0, 0.0, yaw_deg, inst.scale))
     return r, h, float(c[2])
@@ -82,8 +82,8 @@ def _seg_dist(p, a, b) -> float:
 def make_scene(inst: Instance, layout_seed: int, n_distractors: int = 2, distractor_classes: tuple[str, ...] = CLASSES,
                profile: str = "kinect", odometry_noise: bool = True, name: str = "scene") -> Scene:
     """A pointing scene showing ``inst`` as ``"target"`` (module docstring); deterministic in its arguments."""
-    from sim.human import HumanParams
-    from sim.sampler import _person_of, camera_pose, hand_in_view
+    from sim.body.mannequin import HumanParams
+    from sim.scene.sampler import _person_of, camera_pose, hand_in_view
 
     rng = stream(layout_seed, "recognition-scene")
     for attempt in range(200):
@@ -255,7 +255,7 @@ class Collected:
 def _key(e: Episode, extra: dict) -> str:
     """Cache key: the episode's scene and role, the collector versions and the perception settings used."""
     from pointcog.pipeline import PipelineConfig
-    from sim.learning import LearningConfig
+    from sim.loop.learning import LearningConfig
 
     settings = repr(PipelineConfig()) + (repr(LearningConfig()) if e.role == "learn" else "")
     doc = json.dumps({"v": COLLECT_VERSION if e.role != "learn" else LEARN_VERSION, "role": e.role, "scene": e.scene.to_dict(),
@@ -264,8 +264,8 @@ def _key(e: Episode, extra: dict) -> str:
 
 
 def collect_episode(e: Episode, n_views: int = 20) -> Collected:
-    from sim.learning import LearningConfig, learn_by_orbit, recognition_episode
-    from sim.simulation import Simulation
+    from sim.loop.learning import LearningConfig, learn_by_orbit, recognition_episode
+    from sim.world.simulation import Simulation
 
     with Simulation(e.scene) as sim:
         if e.role == "learn":

@@ -11,8 +11,8 @@ pointing; it reads ``info["bumped"]`` as its bumper):
    Nothing found: look again, turning to the detected person and stepping closer every other
    frame, for up to 8 frames;
 2. otherwise: plan an orbit around the object and follow it with the closed loop's geometry
-   (:mod:`sim.orbit`: :func:`sim.orbit.object_layout`, :func:`sim.orbit.plan_orbit` and the legs
-   of :class:`sim.orbit.OrbitFollower`, the other objects, the person, bumps and (when the policy
+   (:mod:`sim.loop.orbit`: :func:`sim.loop.orbit.object_layout`, :func:`sim.loop.orbit.plan_orbit` and the legs
+   of :class:`sim.loop.orbit.OrbitFollower`, the other objects, the person, bumps and (when the policy
    is given the room) the walls as obstacles), driving each leg with the env's discrete (v, omega)
    levels; face the object at each viewpoint, segment it (:func:`pointcog.objects.run`, the
    candidate nearest the tracked position). After 4 views (the first frame's included), when 3
@@ -43,7 +43,7 @@ from pointcog.recognition_eval import object_cloud
 from pointcog.types import Intrinsics, RGBDFrame
 from sim.envs.base import MOTION_LEVELS, STILL, frame_from_observation
 from sim.envs.point_and_learn import NEW, NO_ANSWER
-from sim.orbit import (
+from sim.loop.orbit import (
     UP,
     LearningConfig,
     Leg,
@@ -73,7 +73,7 @@ class BaselineConfig:
     reach: waypoint tolerance (m); face_tol_deg: heading tolerance when facing the object;
     turn_first_deg: a waypoint further off the heading than this is turned to before driving.
     gate: largest distance (m) between a view's candidate and the tracked position; track_weight: the
-    weight of each new view's centroid in the tracked position (:class:`sim.orbit.OrbitFollower`).
+    weight of each new view's centroid in the tracked position (:class:`sim.loop.orbit.OrbitFollower`).
     step_reserve: steps kept back from the round's limit to answer in time.
     accept_confidence: a first-frame recognition at least this confident is answered at once; a
     weaker one (or none) starts the orbit, and after ``verify_views`` views (the first frame's
@@ -203,7 +203,7 @@ class PointAndLearnBaseline:
         return self._drive(obs, False)
 
     def _plan(self, frame: RGBDFrame, per: Any, robot_xy: np.ndarray) -> Any:
-        """The orbit around the perceived target (:func:`sim.orbit.plan_orbit`, the closed loop's planner)."""
+        """The orbit around the perceived target (:func:`sim.loop.orbit.plan_orbit`, the closed loop's planner)."""
         T = frame.T_world_camera
         cand = per.target_object
         others = [to_world(c.points, T) for c in per.objects.candidates if c is not cand]

@@ -1,10 +1,10 @@
 """Seeded random scenes: a person gesturing at floor objects, seen by the robot from a chosen distance band.
 
-``sample_scene(seed, index, config)`` draws one valid :class:`~sim.scene.Scene`
+``sample_scene(seed, index, config)`` draws one valid :class:`~sim.scene.spec.Scene`
 (room, light, person, objects, robot) from ``sim.rng.stream(seed, "scene", index, ...)``
 only, so a data set is reproducible scene by scene and in any order. The hand is
 placed in the requested distance band (Table 2.6) and in view *without
-rendering*: the person is posed exactly as :class:`sim.simulation.Simulation`
+rendering*: the person is posed exactly as :class:`sim.world.simulation.Simulation`
 poses them (same streams, same target point), the robot is put at the drawn
 distance from the palm and the palm is projected into the Kinect image.
 Everything the sampler draws is written into the scene, so its YAML file
@@ -21,17 +21,17 @@ from functools import lru_cache
 import numpy as np
 
 from pointcog.types import BANDS, Intrinsics, band_of
-from sim.distractors import CLUTTER_KINDS, SHADE
+from sim.body.mannequin import _SKIN as _HUMAN_SKIN
+from sim.body.mannequin import GESTURES, POINTING_GESTURES, HumanParams
+from sim.body.posing import pose_person
 from sim.errors import SimError
-from sim.human import _SKIN as _HUMAN_SKIN
-from sim.human import GESTURES, POINTING_GESTURES, HumanParams
-from sim.objects import CLASSES, DISTRACTORS, max_footprint_radius, object_pose, scene_object
-from sim.parts import hsv_to_rgb
-from sim.person import pose_person
-from sim.render import Lamp, Lighting
 from sim.rng import stream
-from sim.robot import camera_offset
-from sim.scene import CLEARANCE, HUMAN_RADIUS, ROBOT_RADIUS, HumanSpec, ObjectSpec, RobotSpec, RoomSpec, Scene, SensorSpec
+from sim.scene.spec import CLEARANCE, HUMAN_RADIUS, ROBOT_RADIUS, HumanSpec, ObjectSpec, RobotSpec, RoomSpec, Scene, SensorSpec
+from sim.sensor.render import Lamp, Lighting
+from sim.world.distractors import CLUTTER_KINDS, SHADE
+from sim.world.objects import CLASSES, DISTRACTORS, max_footprint_radius, object_pose, scene_object
+from sim.world.parts import hsv_to_rgb
+from sim.world.robot import camera_offset
 
 Color = tuple[float, float, float]
 KINECT_RANGE = (0.5, 4.5)  # m, depth along the optical axis
@@ -91,7 +91,7 @@ class SamplerConfig:
     facing_share: float = FACING_SHARE
     facing_deg: float = FACING_DEG  # a facing scene puts the robot within this angle of the person's heading
     target_in_view: bool = True  # pointing scenes: the robot also sees the pointed object (where it can)
-    distractors: tuple[str, ...] = ()  # clutter kinds (sim.objects.DISTRACTORS) to place in the robot's view
+    distractors: tuple[str, ...] = ()  # clutter kinds (sim.world.objects.DISTRACTORS) to place in the robot's view
     distractor_range: tuple[int, int] = (0, 0)  # how many per scene (never targets; drawn from their own stream)
     look: bool = True  # the realistic look (textures, shadows, lamps, window, camera look): see _draw_look
     body: str = "anny"  # the skinned Anny person, whose shape, skin and clothes its own stream draws; or "mannequin"
@@ -100,7 +100,7 @@ class SamplerConfig:
     body_ranges: str = "body"
 
     def __post_init__(self) -> None:
-        from sim.kinect import PROFILES
+        from sim.sensor.kinect import PROFILES
 
         for f in ("bands", "pointing_gestures", "other_gestures", "classes", "distractors"):
             object.__setattr__(self, f, tuple(getattr(self, f)))
@@ -188,7 +188,7 @@ class SamplerConfig:
 
 @lru_cache(maxsize=4096)
 def _T_base_camera(pitch_deg: float) -> np.ndarray:
-    """Base -> optical frame, as :class:`sim.robot.Turtlebot` builds it (pitch about optical x, + = down);
+    """Base -> optical frame, as :class:`sim.world.robot.Turtlebot` builds it (pitch about optical x, + = down);
     kept per pitch (read-only): the robot placement asks for the same few pitches many times."""
     T = camera_offset(pitch_deg)
     T.setflags(write=False)
@@ -223,7 +223,7 @@ def _target_cylinder(seed: int, spec: ObjectSpec) -> tuple[np.ndarray, float, fl
 
 @lru_cache(maxsize=1024)
 def _person(seed: int, hs: HumanSpec, target: ObjectSpec | None, robot_xy: tuple[float, float]) -> _Person:
-    """Pose the person through :func:`sim.person.pose_person`, as the simulator does (same target point)."""
+    """Pose the person through :func:`sim.body.posing.pose_person`, as the simulator does (same target point)."""
     tp = None if target is None else _target_cylinder(seed, target)[0]
     human, pose, yaw = pose_person(seed, hs, tp, robot_xy)
     T = np.linalg.inv(object_pose(hs.x, hs.y, yaw))
@@ -442,7 +442,7 @@ def _presets() -> dict[str, SamplerConfig]:
     )
     # "train" with 1-4 distractors in view: tall clutter (no held-out class) as negatives for the detector
     train_clutter = replace(train, distractors=CLUTTER_KINDS, distractor_range=(1, 4))
-    # "train" with 1-3 floor lights (a pole and a shade in any colour: sim.distractors.shade) in view: the
+    # "train" with 1-3 floor lights (a pole and a shade in any colour: sim.world.distractors.shade) in view: the
     # shape family of the held-out lamp, which the human net took for a person (the lamp class stays held out)
     train_shades = replace(train, distractors=(SHADE,), distractor_range=(1, 3))
     # the mannequin with the realistic look: textured floors and walls, mottled objects, sun shadows, lamps,
@@ -644,7 +644,7 @@ def _draw_look(rng: np.random.Generator, room: RoomSpec, lighting: Lighting,
     0-2 ceiling lamps (point or spot), a window where there is at most one lamp (half of those scenes)
     and the colour camera's white balance, exposure, blur, vignetting and noise. At most two lights besides
     the sun, for the frame time."""
-    from sim.textures import FLOOR_TEXTURES, WALL_TEXTURES
+    from sim.sensor.textures import FLOOR_TEXTURES, WALL_TEXTURES
 
     def u(lo: float, hi: float, nd: int = 3) -> float:
         return round(float(rng.uniform(lo, hi)), nd)

@@ -2,7 +2,7 @@
 
 Physics and collision queries run in PyBullet (DIRECT mode, never a GUI); every
 call passes this client's id, bodies are registered by name, and ``close`` is
-idempotent. Rendering is not done here (see ``sim.render``).
+idempotent. Rendering is not done here (see ``sim.sensor.render``).
 """
 
 from __future__ import annotations

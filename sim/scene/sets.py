@@ -1,6 +1,6 @@
 """``pointcog dataset --from-scenes``: curated evaluation sets from hand-written scene files.
 
-The same dataset format as the random sampler's (:mod:`sim.dataset` writes both: shards, resume,
+The same dataset format as the random sampler's (:mod:`sim.data.dataset` writes both: shards, resume,
 workers, verify), so every ``pointcog eval`` command reads it unchanged. What differs:
 
 - **Scenes.** Slot ``i`` is scene file ``i % F`` (``F`` files, in the order given; a folder's
@@ -26,7 +26,7 @@ workers, verify), so every ``pointcog eval`` command reads it unchanged. What di
   frame is in the ``test`` split: a curated set is for evaluation.
 - **Errors.** Bad files (YAML, unknown field, bad value, missing file, a folder with no scene files)
   and scenes whose views cannot be found are reported, every file with its problems, before anything
-  is written (:class:`SceneSetError`, a :class:`sim.dataset.DatasetSpecError`).
+  is written (:class:`SceneSetError`, a :class:`sim.data.dataset.DatasetSpecError`).
 """
 
 from __future__ import annotations
@@ -39,8 +39,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from sim.dataset import DEPTH_SCALE, GENERATOR, GENERATOR_VERSION, PNG_LEVELS, DatasetSpecError, ShardLayout
-from sim.scene import CLEARANCE, HUMAN_RADIUS, ROBOT_RADIUS, RobotSpec, Scene, SceneError, load_scene, loads_scene
+from sim.data.dataset import DEPTH_SCALE, GENERATOR, GENERATOR_VERSION, PNG_LEVELS, DatasetSpecError, ShardLayout
+from sim.scene.spec import CLEARANCE, HUMAN_RADIUS, ROBOT_RADIUS, RobotSpec, Scene, SceneError, load_scene, loads_scene
 
 SCENE_SUFFIXES = (".yaml", ".yml")
 SPLIT = "test"
@@ -49,7 +49,7 @@ VIEW_DISTANCE = 0.03  # ... its distance from the person scaled by 1 +- this
 VIEW_YAW_DEG = 3.0  # ... its heading jittered by up to this
 VIEW_PITCH_DEG = 2.0  # ... and the camera pitch
 VIEW_TRIES = 200  # poses tried per further view before the scene fails
-PITCH_LIMITS = (-30.0, 30.0)  # what a scene file allows (sim.scene)
+PITCH_LIMITS = (-30.0, 30.0)  # what a scene file allows (sim.scene.spec)
 
 
 class SceneSetError(DatasetSpecError):
@@ -78,7 +78,7 @@ def _files_of(path: Path) -> list[tuple[str, Path]]:
 
 
 def read_scene_files(paths: Sequence[str | Path]) -> tuple[SceneFile, ...]:
-    """Every scene file the arguments name, each validated by :func:`sim.scene.load_scene`; raises
+    """Every scene file the arguments name, each validated by :func:`sim.scene.spec.load_scene`; raises
     :class:`SceneSetError` listing every bad file with its problems (nothing is written before)."""
     if not paths:
         raise SceneSetError("--from-scenes needs at least one scene file or folder")
@@ -121,7 +121,7 @@ class SceneSetSpec(ShardLayout):
     profile: str | None = None  # None: each scene's own sensor profile
 
     def __post_init__(self) -> None:
-        from sim.kinect import PROFILES
+        from sim.sensor.kinect import PROFILES
 
         if not self.files:
             raise SceneSetError("a scene set needs at least one scene file")
@@ -168,7 +168,7 @@ class SceneSetSpec(ShardLayout):
 
     def dataset_record(self, scene_index: int, view: int, robot: RobotSpec, retry: int = 0) -> dict[str, Any]:
         from pointcog.types import band_of
-        from sim.sampler import predicted_hand_distance
+        from sim.scene.sampler import predicted_hand_distance
 
         scene_file, seed = self.slot(scene_index)
         scene = self.scene(scene_index)
@@ -186,7 +186,7 @@ class SceneSetSpec(ShardLayout):
             "seeds": {"values": list(self.seeds) or None,
                       "scene": "slot i: scene_files[i % F] with seed sha256('pointcog-scene-set:{seeds[i // F]}:{file seed}')[:8] >> 2 "
                                "(no seeds: the file's own)",
-                      "views": "view 0 the file's robot pose; then sim.scene_sets.nearby_views(scene, views, scene.seed)",
+                      "views": "view 0 the file's robot pose; then sim.scene.sets.nearby_views(scene, views, scene.seed)",
                       "sensor": "sim.rng.stream(scene.seed, 'sensor', frame_index)",
                       "split": f"every frame is {SPLIT!r} (a curated evaluation set)"},
             "sensor": {"profile": profiles[0] if len(profiles) == 1 else profiles, "depth_unit": "mm",
@@ -226,7 +226,7 @@ def _views(scene_file: SceneFile, seed: int | None, profile: str | None, k: int)
 
 def _clear(scene: Scene, robot: RobotSpec) -> bool:
     """The robot's footprint inside the room and CLEARANCE away from the person's and every object's."""
-    from sim.objects import max_footprint_radius
+    from sim.world.objects import max_footprint_radius
 
     hx, hy = scene.room.size[0] / 2.0, scene.room.size[1] / 2.0
     if abs(robot.x) + ROBOT_RADIUS > hx or abs(robot.y) + ROBOT_RADIUS > hy:
@@ -239,7 +239,7 @@ def _clear(scene: Scene, robot: RobotSpec) -> bool:
 def _what_it_sees(scene: Scene) -> tuple[str | None, bool, bool]:
     """(band of the hand, hand in view, target in view) from the scene's robot pose."""
     from pointcog.types import band_of
-    from sim.sampler import hand_in_view, predicted_hand_distance, target_in_view
+    from sim.scene.sampler import hand_in_view, predicted_hand_distance, target_in_view
 
     return band_of(predicted_hand_distance(scene)), hand_in_view(scene), target_in_view(scene)
 
@@ -286,9 +286,9 @@ def nearby_views(scene: Scene, k: int, seed: int) -> tuple[RobotSpec, ...]:
 
 
 def generate_scene_set(spec: SceneSetSpec, out: str | Path, **kw: Any) -> Any:
-    """:func:`sim.dataset.generate` for a scene set, once every scene's views are found (nothing is
+    """:func:`sim.data.dataset.generate` for a scene set, once every scene's views are found (nothing is
     written for a set that would fail on them); keywords as there (workers, resume, backend, progress)."""
-    from sim.dataset import generate
+    from sim.data.dataset import generate
 
     spec.check_views()
     return generate(spec, out, **kw)

@@ -4,7 +4,7 @@ A *session* is a list of episodes that share one objects' memory
 (:class:`pointcog.memory.ObjectsMemory` with ``MemoryConfig.ours()``), so an object learned
 in one episode can be recognised in a later one. Every episode:
 
-1. builds the scene's :class:`sim.simulation.Simulation` afresh (the robot at the scene's
+1. builds the scene's :class:`sim.world.simulation.Simulation` afresh (the robot at the scene's
    pose) and renders the first frame (frame index ``frame_stride * (k - 1)`` for episode k,
    so a repeated scene gets fresh sensor noise);
 2. perceives it (:class:`pointcog.pipeline.Pipeline`; hand and human boxes from the shipped
@@ -12,7 +12,7 @@ in one episode can be recognised in a later one. Every episode:
 3. not pointing: the answer is ``not-pointing``; no target: ``no-target``;
 4. else the selected target's cloud gives a descriptor and the memory is asked:
    recognised: the answer is ``recognised`` with the class name; not recognised: ``new``,
-   and the robot collects views by orbit (:func:`sim.learning.learn_by_orbit`) and learns
+   and the robot collects views by orbit (:func:`sim.loop.learning.learn_by_orbit`) and learns
    them as a class under the name the person gives; a name the memory already holds (a
    wrong "new") adds the views to that class instead (``learning.merged``).
 
@@ -49,7 +49,7 @@ from pointcog.objects import FLOOR_METHODS
 from pointcog.pipeline import Perception, Pipeline
 from pointcog.records import jsonable, perception_record, ray_record
 from sim.errors import SimError
-from sim.learning import (
+from sim.loop.learning import (
     BOXES,
     UP,
     LearningConfig,
@@ -60,8 +60,8 @@ from sim.learning import (
     perceive,
     target_cloud,
 )
-from sim.scene import Scene, SceneError, load_scene
-from sim.simulation import SimFrame, Simulation
+from sim.scene.spec import Scene, SceneError, load_scene
+from sim.world.simulation import SimFrame, Simulation
 
 ANSWERS = ("recognised", "new", "no-target", "not-pointing")
 PATH_STRIDE = 4  # keep every 4th control step of the orbit path in the records
@@ -336,7 +336,7 @@ class Session:
 
                     def on_view(v: SimFrame) -> None:
                         if self.overlays:
-                            from sim.report import view_crop
+                            from sim.loop.report import view_crop
 
                             crops[v.truth.frame_index] = view_crop(v)
                         if self.recorder is not None:
@@ -364,7 +364,7 @@ class Session:
             record["memory"] = {"classes_before": known_before, "classes_after": [c.name for c in mem.classes]}
             overlay = None
             if self.overlays:
-                from sim.report import draw_overlay
+                from sim.loop.report import draw_overlay
 
                 overlay = draw_overlay(sf, per, record)
             if self.recorder is not None:
@@ -469,7 +469,7 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
     from pointcog.console import progress_bar
     from pointcog.files import atomic_write, output_folder
     from pointcog.memory import MemoryFileError
-    from sim.report import write_report
+    from sim.loop.report import write_report
 
     log = log or logger.info
     specs = episodes_from(path, episodes, config.seed)
@@ -481,7 +481,7 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
             raise RunError(f"--memory: {exc} (give the memory.json a previous `pointcog run` wrote)") from None
     recorder = None
     if record is not None:
-        from sim.rerun_log import RerunRecorder
+        from sim.loop.rerun_log import RerunRecorder
 
         recorder = RerunRecorder(record)
     if observers:

@@ -7,7 +7,7 @@ Body frame: origin at the midpoint between the feet on the floor, x forward, y
 left, z up; the world pose is ``T(x, y, 0) Rz(yaw)``. Torso, head and legs are
 static in the body frame; each arm is a chain shoulder (3 DOF) -> elbow (flexion)
 -> fixed forearm pronation -> wrist (flexion, radial/ulnar deviation) -> hand
-(:mod:`sim.hand`). Arm segment frames have x along the bone; with the shoulder
+(:mod:`sim.body.hand`). Arm segment frames have x along the bone; with the shoulder
 rotation at identity the arm points straight forward, palm down.
 
 Pointing is solved exactly: with elbow, pronation and wrist fixed the chain
@@ -27,9 +27,9 @@ import numpy as np
 import trimesh
 
 from pointcog.types import Ray
-from sim.hand import Hand, HandShape, ellipsoid, loft, loft_along_x, rot_y, rot_z, tf
-from sim.parts import VisualPart, hsv_to_rgb
+from sim.body.hand import Hand, HandShape, ellipsoid, loft, loft_along_x, rot_y, rot_z, tf
 from sim.transforms import align, rodrigues, unit
+from sim.world.parts import VisualPart, hsv_to_rgb
 
 GESTURES: tuple[str, ...] = ("point", "point-thumb-out", "open-palm", "fist", "thumbs-up", "ok", "wave", "relaxed")
 POINTING_GESTURES: tuple[str, ...] = ("point", "point-thumb-out")

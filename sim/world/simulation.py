@@ -19,18 +19,18 @@ import pybullet as p
 import scipy.ndimage
 
 from pointcog.types import INSTANCE_IDS, OBJECT_ID_BASE, GroundTruth, Intrinsics, ObjectTruth, Ray, RGBDFrame, band_of
-from sim.human import POINTING_GESTURES
-from sim.kinect import apply_color_model, apply_depth_model, get_profile
-from sim.looks import add_lights, object_variation, scene_profile, textured_room
-from sim.object_shapes import fast_box
-from sim.objects import FloorObject, add_to_world, object_pose, scene_object
-from sim.parts import VisualPart
-from sim.person import pose_person
-from sim.render import Renderer
+from sim.body.mannequin import POINTING_GESTURES
+from sim.body.posing import pose_person
 from sim.rng import stream
-from sim.robot import OdometryNoise, Turtlebot
-from sim.scene import RobotSpec, Scene
-from sim.world import World
+from sim.scene.spec import RobotSpec, Scene
+from sim.sensor.kinect import apply_color_model, apply_depth_model, get_profile
+from sim.sensor.looks import add_lights, object_variation, scene_profile, textured_room
+from sim.sensor.render import Renderer
+from sim.world.object_shapes import fast_box
+from sim.world.objects import FloorObject, add_to_world, object_pose, scene_object
+from sim.world.parts import VisualPart
+from sim.world.physics import World
+from sim.world.robot import OdometryNoise, Turtlebot
 
 
 def _translation(xyz: tuple[float, float, float]) -> np.ndarray:

@@ -24,7 +24,7 @@ from pointcog.data import COCO_CATEGORIES, DISTRACTOR_CATEGORY, OTHER_CATEGORY, 
 
 def categories() -> list[dict[str, Any]]:
     """The COCO category list: the person's parts, every floor-object class (sorted), distractor, other_object."""
-    from sim.objects import CLASSES
+    from sim.world.objects import CLASSES
 
     cats = [{"id": i, "name": n, "supercategory": "person"} for i, n in COCO_CATEGORIES]
     for name in sorted(CLASSES):
@@ -36,7 +36,7 @@ def categories() -> list[dict[str, Any]]:
 
 def category_name(class_name: str) -> str:
     """The category of a truth object's class: the class itself, ``distractor`` or ``other_object``."""
-    from sim.objects import CLASSES
+    from sim.world.objects import CLASSES
 
     return coco_category(class_name, CLASSES)
 
@@ -111,7 +111,7 @@ def frame_annotations(mask: np.ndarray, truth: dict[str, Any], image_id: int, fi
                       category_ids: dict[str, int]) -> list[dict[str, Any]]:
     """The COCO annotations of one frame (ids from ``first_id``): its visible person parts, then its
     visible objects in the truth's order."""
-    from sim.objects import CLASSES
+    from sim.world.objects import CLASSES
 
     mask = np.asarray(mask)
     height, size = int(mask.shape[0]), int(mask.size)

@@ -1,6 +1,6 @@
 """``pointcog run --live``: the run's ROS 2 messages served over Foxglove's WebSocket protocol (extra ``live``).
 
-:class:`LiveSink` is a sink of :class:`sim.bag_writer.RosStream`: every topic of the bag becomes a channel
+:class:`LiveSink` is a sink of :class:`sim.data.bag.RosStream`: every topic of the bag becomes a channel
 with the message's ROS 2 definition as its schema (``ros2msg``) and its CDR bytes as messages, so Foxglove
 (``ws://HOST:PORT``, "Open connection" -> "Foxglove WebSocket") shows the same topics, frames and types as
 the bag. Messages are logged with the simulation clock's stamps.
@@ -18,7 +18,7 @@ DEFAULT_PORT = 8765
 
 
 def _foxglove() -> Any:
-    from sim.episode import RunError
+    from sim.loop.episode import RunError
 
     try:
         import foxglove
@@ -42,7 +42,7 @@ class LiveSink:
     :data:`pointcog.bag.TOPIC_TYPES` advertised at once (a client sees every topic before the run publishes)."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, name: str = "pointcog") -> None:
-        from sim.episode import RunError
+        from sim.loop.episode import RunError
 
         self.fg = _foxglove()
         self.context = self.fg.Context()

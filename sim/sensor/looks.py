@@ -1,4 +1,4 @@
-"""The optional looks of a scene, put together for :class:`sim.simulation.Simulation`: the room's
+"""The optional looks of a scene, put together for :class:`sim.world.simulation.Simulation`: the room's
 textured floor and walls, its lamps and window light, the objects' material variation and the
 colour camera's settings from the scene's sensor fields.
 
@@ -16,11 +16,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 import trimesh
 
-from sim.kinect import SensorProfile
-from sim.parts import VisualPart
-from sim.render import Lighting, Renderer, kelvin_rgb
 from sim.rng import stream
-from sim.textures import make_texture, period
+from sim.sensor.kinect import SensorProfile
+from sim.sensor.render import Lighting, Renderer, kelvin_rgb
+from sim.sensor.textures import make_texture, period
+from sim.world.parts import VisualPart
 
 #: Variation frequencies (noise cells per metre) an object's material is drawn from.
 VARIATION_CELLS = (3.0, 14.0)
@@ -46,7 +46,7 @@ def _merge(items: list[tuple[VisualPart, int, np.ndarray]]) -> trimesh.Trimesh:
 
 
 def textured_room(seed: int, room, items: list[tuple[VisualPart, int, np.ndarray]]) -> TexturedRoom:  # noqa: ANN001
-    """Textured floor and walls for ``room`` (a :class:`sim.scene.RoomSpec`), built from the flat room
+    """Textured floor and walls for ``room`` (a :class:`sim.scene.spec.RoomSpec`), built from the flat room
     ``items`` (part, instance id, pose) that :meth:`Simulation._add_room` makes: the same meshes, with
     UVs by planar projection (the floor's x, y; a wall's run along it and z) in texture repeats.
     The textures come from ``stream(seed, "look", "floor"|"wall")``."""
@@ -127,7 +127,7 @@ def add_lights(renderer: Renderer, lighting: Lighting, room_size: tuple[float, f
 _LOOK_FIELDS = ("white_balance", "exposure_ev", "blur_sigma", "vignette", "rgb_noise_sigma")
 
 
-def scene_profile(profile: SensorProfile, sensor) -> SensorProfile:  # noqa: ANN001  (a sim.scene.SensorSpec)
+def scene_profile(profile: SensorProfile, sensor) -> SensorProfile:  # noqa: ANN001  (a sim.scene.spec.SensorSpec)
     """``profile`` with the colour-camera fields the scene's sensor sets (None keeps the profile's)."""
     changes = {f: getattr(sensor, f) for f in _LOOK_FIELDS if getattr(sensor, f, None) is not None}
     return replace(profile, **changes) if changes else profile

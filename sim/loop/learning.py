@@ -5,14 +5,14 @@ the robot selects the target (:class:`pointcog.pipeline.Pipeline`, hand and huma
 the ground truth or the shipped detector, below), asks its memory and, when the object is not recognised, collects
 N_s views of it by driving an orbit around it, then learns the class.
 
-:func:`learn_by_orbit` does that in a :class:`sim.simulation.Simulation`, in named steps:
+:func:`learn_by_orbit` does that in a :class:`sim.world.simulation.Simulation`, in named steps:
 
 1. :func:`plan`: the target candidate (moved to the odometry frame with ``frame.T_world_camera``),
    its pieces, the other candidates and the person (the human box's centre,
    :func:`pointcog.direction.human_center`) give the object's disc and the obstacles
-   (:func:`sim.orbit.object_layout`); :func:`sim.orbit.plan_orbit` plans the viewpoints inside the
-   room's walls (the geometry is :mod:`sim.orbit`'s, shared with the env policy of :mod:`sim.policy`);
-2. :func:`drive_leg`: the robot drives each leg of the :class:`sim.orbit.OrbitFollower` with
+   (:func:`sim.loop.orbit.object_layout`); :func:`sim.loop.orbit.plan_orbit` plans the viewpoints inside the
+   room's walls (the geometry is :mod:`sim.loop.orbit`'s, shared with the env policy of :mod:`sim.envs.policy`);
+2. :func:`drive_leg`: the robot drives each leg of the :class:`sim.loop.orbit.OrbitFollower` with
    (v, omega) commands through ``Simulation.step`` (rotate toward the next waypoint, drive, rotate
    to face the tracked position), steering on its odometry; a bump (``step`` returning False)
    skips that viewpoint after a short reverse and is remembered as an obstacle;
@@ -31,7 +31,7 @@ Hand and human boxes: ``boxes="truth"`` (the default) takes them from the ground
 ``boxes="detector"`` from the pipeline's detector (``Pipeline(detector=...)``, by default the
 shipped :class:`pointcog.detect.Detector`), for the first frame and for the person boxes left
 out of every orbit view's segmentation. ``learn_by_orbit(start=(frame, perception))`` reuses a
-frame already perceived (the closed loop of :mod:`sim.episode` asks its memory first).
+frame already perceived (the closed loop of :mod:`sim.loop.episode` asks its memory first).
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ from pointcog.memory import ObjectsMemory, Recognition
 from pointcog.objects import ObjectCandidate
 from pointcog.pipeline import Perception, Pipeline
 from pointcog.recognition_eval import object_cloud
-from sim.orbit import (
+from sim.loop.orbit import (
     UP,
     LearningConfig,
     Leg,
@@ -68,7 +68,7 @@ from sim.orbit import (
     to_world,
     wrap,
 )
-from sim.simulation import SimFrame, Simulation
+from sim.world.simulation import SimFrame, Simulation
 
 __all__ = ["BOXES", "UP", "LearningConfig", "LearningRecord", "Obstacle", "OrbitPlan", "OrbitView", "RecognitionRecord",
            "angular_coverage_deg", "candidate_purity", "default_pipeline", "learn_by_orbit", "min_orbit_radius",

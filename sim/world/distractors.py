@@ -5,7 +5,7 @@ measures generalisation. Its nine classes are all low and compact, so a detector
 never learns that a tall, thin, upright thing in the middle of the room is *not* a person: on
 held-out frames a floor lamp outscores the arm of a person seen from close by. Distractors teach
 that without showing the held-out classes: posts, columns, coat racks, plants and stacks built from
-random primitives in random colours. None of them is a floor-object class (``sim.objects.CLASSES``):
+random primitives in random colours. None of them is a floor-object class (``sim.world.objects.CLASSES``):
 they are never pointed at and never learned; scenes name them like classes
 (``distractor_post`` ...) so that a scene file reproduces them.
 
@@ -26,8 +26,8 @@ import colorsys
 import numpy as np
 import trimesh
 
-from sim.object_shapes import Piece, _box, _cyl, _revolve, _rod, _u
 from sim.transforms import rot_z
+from sim.world.object_shapes import Piece, _box, _cyl, _revolve, _rod, _u
 
 Color = tuple[float, float, float]
 

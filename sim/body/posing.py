@@ -15,9 +15,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from sim.human import Human, HumanParams, HumanPose
+from sim.body.mannequin import Human, HumanParams, HumanPose
 from sim.rng import stream
-from sim.scene import HumanSpec
+from sim.scene.spec import HumanSpec
 
 
 def body_params(seed: int, hs: HumanSpec):  # -> sim.body.person.BodyParams

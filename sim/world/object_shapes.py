@@ -1,4 +1,4 @@
-"""Mesh builders for the floor object classes (used by :mod:`sim.objects`).
+"""Mesh builders for the floor object classes (used by :mod:`sim.world.objects`).
 
 Each builder takes a seeded ``numpy.random.Generator`` and a size factor and
 returns a list of :class:`Piece` (a named, single-coloured group of meshes).
@@ -247,7 +247,7 @@ FABRIC = [(0.12, 0.12, 0.13), (0.35, 0.36, 0.38), (0.15, 0.25, 0.55), (0.6, 0.12
 PLASTIC = [(0.8, 0.1, 0.1), (0.1, 0.3, 0.75), (0.95, 0.8, 0.1), (0.1, 0.55, 0.2), (0.9, 0.9, 0.88), (0.1, 0.1, 0.1)]
 
 # ---------------------------------------------------------------- builders
-# Frames: z up from the floor, roughly centred in x, y (sim.objects re-centres).
+# Frames: z up from the floor, roughly centred in x, y (sim.world.objects re-centres).
 
 
 def chair(rng: np.random.Generator, k: float) -> list[Piece]:

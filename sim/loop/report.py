@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 from pointcog.pipeline import Perception
-from sim.simulation import SimFrame
+from sim.world.simulation import SimFrame
 
 # colours, RGB
 EST = (230, 40, 40)

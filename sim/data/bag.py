@@ -1,14 +1,14 @@
 """``pointcog run --bag DIR`` (and ``--live``): what the robot saw and did, as ROS 2 messages.
 
-:class:`RosStream` is a run observer (:class:`sim.episode.Observers`): it turns the run's events into the
+:class:`RosStream` is a run observer (:class:`sim.loop.episode.Observers`): it turns the run's events into the
 standard messages of :mod:`pointcog.bag` and hands them, serialised as CDR, to its sinks: a
 :class:`BagSink` (a rosbag2 folder with MCAP storage, written by rosbags) and/or the live view
-(:class:`sim.live.LiveSink`). Per episode, on the simulation clock (each control step of the orbit
+(:class:`sim.loop.live.LiveSink`). Per episode, on the simulation clock (each control step of the orbit
 advances it by its ``dt``; episodes follow one another ``EPISODE_GAP_S`` apart):
 
 * ``/tf_static`` (base_link -> camera_link -> camera_rgb_optical_frame, the scene's camera pitch);
 * every rendered frame (the first and each orbit view): colour (``rgb8``), depth (``16UC1`` mm, the
-  :func:`sim.frame_io.depth_to_mm` of the frame, so equal to the frame's depth PNG), both camera infos,
+  :func:`sim.sensor.frame_io.depth_to_mm` of the frame, so equal to the frame's depth PNG), both camera infos,
   ``/tf`` (map -> odom: the true pose against odometry; odom -> base_link: odometry) and ``/odom``;
 * every control step: ``/cmd_vel`` (``geometry_msgs/Twist``), then ``/odom`` and ``/tf`` after it;
 * after the first frame's perception: ``/pointcog/truth`` (map frame: the true ray, the objects' boxes,
@@ -28,7 +28,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from pointcog import bag as rb
-from sim.frame_io import depth_to_mm
+from sim.sensor.frame_io import depth_to_mm
 
 EPISODE_GAP_S = 1.0
 EXPORT_PERIOD_S = 1.0  # export-bag: dataset frame k is stamped k seconds
@@ -57,7 +57,7 @@ def _clear_bag_folder(path: Path) -> None:
     """Remove an earlier rosbag2 folder at ``path`` (metadata.yaml and .mcap files only); anything else is an error."""
     if not path.exists():
         return
-    from sim.episode import RunError
+    from sim.loop.episode import RunError
 
     if path.is_dir() and (path / "metadata.yaml").is_file() and all(
             f.name == "metadata.yaml" or f.suffix == ".mcap" for f in path.iterdir()):
@@ -276,15 +276,15 @@ def ros_observer(bag: str | Path | None = None, live_port: int | None = None,
                  log: Any = None, live_wait_s: float = 0.0, compress: bool = False) -> RosStream | None:
     """The run observer for ``--bag DIR`` and/or ``--live`` (a Foxglove server on ``live_port``, waiting up to
     ``live_wait_s`` for a client to subscribe before the run starts); None for neither.
-    A missing extra is a :class:`sim.episode.RunError` naming the pip command."""
-    from sim.episode import RunError
+    A missing extra is a :class:`sim.loop.episode.RunError` naming the pip command."""
+    from sim.loop.episode import RunError
 
     sinks: list[Sink] = []
     try:
         if bag is not None:
             sinks.append(BagSink(bag, compress))
         if live_port is not None:
-            from sim.live import LiveSink
+            from sim.loop.live import LiveSink
 
             live = LiveSink(port=live_port)
             sinks.append(live)
@@ -308,8 +308,8 @@ def export_dataset(dataset: str | Path, bag: str | Path, log: Any = None, compre
     images (the dataset's PNG pixels), camera infos, the truth markers and TF. The camera pitch differs between
     frames, so base_link -> camera_link goes on ``/tf`` here (only camera_link -> the optical frame is static)."""
     from pointcog.data import Dataset, DatasetError
-    from sim.episode import RunError
-    from sim.robot import camera_offset
+    from sim.loop.episode import RunError
+    from sim.world.robot import camera_offset
 
     try:
         ds = Dataset(dataset)

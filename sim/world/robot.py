@@ -22,9 +22,9 @@ import numpy as np
 import pybullet as p
 import trimesh
 
-from sim.parts import VisualPart
 from sim.resources import resource_path
-from sim.world import World
+from sim.world.parts import VisualPart
+from sim.world.physics import World
 
 URDF_PATH = resource_path("robots", "turtlebot2.urdf")
 CAMERA_LINK = "camera_optical"

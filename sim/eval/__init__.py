@@ -1,0 +1,1 @@
+"""Evaluation suites: generated scene suites for the recognition figures."""

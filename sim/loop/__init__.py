@@ -1,0 +1,1 @@
+"""The closed loop: interaction episodes, learning by orbiting an object, reports, Rerun and live views."""
