@@ -593,7 +593,7 @@ class BagPerceiver:
     def _recognise(self, memory: ObjectsMemory, per: Any, frame: RGBDFrame, stages: dict[str, Any],
                    timings: dict[str, float]) -> tuple[str, str | None]:
         from pointcog import descriptor as descriptor_stage
-        from pointcog.recognition_eval import object_cloud
+        from pointcog.objects import object_cloud
 
         pts = object_cloud(per.objects.candidates, per.target.index, frame.T_world_camera).astype(np.float32)
         d = descriptor_stage.run(pts, self.descriptor_config, up=np.array([0.0, 0.0, 1.0]))

@@ -19,6 +19,9 @@ ground and separately from each other"). Here:
    ``max_height`` cut (a wall or door cut by the height limit, something hung from the ceiling);
    when they are the person or the hand (see :func:`_excluded`); or when they have
    fewer than ``min_points`` points.
+
+:func:`object_cloud` gives the chosen candidate's points in the world frame, with the pieces the
+segmentation cut it into: what the robot learns or recognises (the closed loop, the env policy, bags).
 """
 
 from __future__ import annotations
@@ -522,3 +525,76 @@ def _segment_regions(depth: np.ndarray, rgb: np.ndarray, intrinsics: Intrinsics,
 def _crop(i: Intrinsics, x: int, y: int, w: int, h: int) -> Intrinsics:
     """Intrinsics of the (x, y, w, h) window (principal point shifted)."""
     return type(i)(fx=i.fx, fy=i.fy, cx=i.cx - x, cy=i.cy - y, width=w, height=h)
+
+
+# --------------------------------------------------------------------------- the chosen object's cloud
+
+
+def _disc(w: np.ndarray) -> tuple[np.ndarray, float]:
+    cx = w[:, :2].mean(axis=0)
+    return cx, float(np.percentile(np.linalg.norm(w[:, :2] - cx, axis=1), 95)) if len(w) else 0.0
+
+
+def object_cloud(candidates, index: int, T_world_camera: np.ndarray | None, merge: bool = True,
+                 touch: float = 0.05, contain: float = 0.8) -> np.ndarray:
+    """The selected candidate's points in the world (odometry) frame, z up, with its pieces.
+
+    The segmentation sometimes cuts one object into several candidates (far away, with noisy depth:
+    a bucket's inside and outside, a stool's seat and legs; the thesis's Figure 4.3 shows the
+    opposite). With ``merge`` another candidate is a piece of the selected object when
+
+    * either's floor centroid lies inside the other's floor disc (95th-percentile radius), or
+    * their 3D points come closer than ``touch``, or
+    * the smaller one's image box lies (``contain`` of its area) inside the larger one's and its
+      floor centroid is within the larger one's disc + 0.1 m (a piece seen through or under it);
+
+    merged pieces grow the object, and the test repeats (pieces of pieces). Separate floor objects
+    stand apart (in our scenes by >= 0.15 m), so they stay out.
+    """
+    T = np.eye(4) if T_world_camera is None else np.asarray(T_world_camera, float)
+
+    def world(c) -> np.ndarray:
+        return np.asarray(c.points, np.float64) @ T[:3, :3].T + T[:3, 3]
+
+    base = world(candidates[index])
+    if not merge:
+        return base
+    from scipy.spatial import cKDTree
+
+    def bbox(c) -> np.ndarray:
+        px = np.asarray(c.pixels)
+        return np.r_[px.min(axis=0), px.max(axis=0) + 1].astype(float) if len(px) else np.zeros(4)
+
+    def inside(a: np.ndarray, b: np.ndarray) -> float:
+        """Share of box a's area inside box b."""
+        w = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+        h = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+        return w * h / max((a[2] - a[0]) * (a[3] - a[1]), 1.0)
+
+    pieces = {j: world(c) for j, c in enumerate(candidates) if j != index and len(c.points)}
+    boxes = {j: bbox(candidates[j]) for j in pieces}
+    parts, box0 = [base], bbox(candidates[index])
+    for _ in range(3):
+        grown = False
+        whole = np.vstack(parts)
+        c0, r0 = _disc(whole)
+        tree = cKDTree(whole[:: max(1, len(whole) // 3000)])
+        for j in list(pieces):
+            w = pieces[j]
+            cj, rj = _disc(w)
+            dist = float(np.linalg.norm(cj - c0))
+            join = dist < max(r0, rj)
+            if not join and dist < r0 + rj + touch + 0.3:
+                d, _ = tree.query(w[:: max(1, len(w) // 500)], distance_upper_bound=touch)
+                join = bool(np.isfinite(d).any())
+            if not join and dist < max(r0, rj) + 0.1:
+                small, large = (boxes[j], box0) if len(w) <= len(whole) else (box0, boxes[j])
+                join = inside(small, large) >= contain
+            if join:
+                parts.append(w)
+                box0 = np.r_[np.minimum(box0[:2], boxes[j][:2]), np.maximum(box0[2:], boxes[j][2:])]
+                del pieces[j]
+                grown = True
+        if not grown:
+            break
+    return np.vstack(parts)

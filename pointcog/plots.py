@@ -208,7 +208,7 @@ def confusion_figure(conf: dict[str, Any], title: str, out: str | Path, name: st
 
 
 def recognition_figures(res: dict[str, Any], out: str | Path) -> list[Path]:
-    """A confusion matrix per memory, mode and descriptor of ``sim.eval.suite.evaluate_suite``'s result."""
+    """A confusion matrix per memory, mode and descriptor of ``sim.eval.recognition.evaluate_suite``'s result."""
     paths: list[Path] = []
     for mem, mres in res["memories"].items():
         for mode, by in mres["modes"].items():

@@ -346,7 +346,8 @@ def _draw_whole(draw: Any, folder: Path) -> list[Path]:
 def _cmd_eval_recognition(args: argparse.Namespace) -> int:
     from pointcog import plots
     from pointcog.recognition_eval import format_tables
-    from sim.eval.suite import build_suite, collect, evaluate_suite, load_suite, save_suite
+    from sim.eval.recognition import collect, evaluate_suite
+    from sim.scene.recognition import build_suite, load_suite, save_suite
 
     spec = str(args.suite)
     if spec.isdigit():

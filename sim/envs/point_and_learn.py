@@ -2,7 +2,7 @@
 
 An episode is a session of ``n_rounds`` rounds in the life of one robot, which starts it
 knowing no class. In each round a person points at an object on the floor (a scene of
-:func:`sim.eval.suite.make_scene`: the object, two distractors, the person beside it, the robot
+:func:`sim.scene.recognition.make_scene`: the object, two distractors, the person beside it, the robot
 2-2.8 m away seeing both the hand and the object). Round 0 shows a class never seen; each
 later round shows, with probability ``p_repeat``, the same instance of a class already
 shown (in a new room and layout), else a new class; the last round is a repeat when none
@@ -37,8 +37,8 @@ import numpy as np
 from gymnasium import spaces
 
 from sim.envs.base import MOTION_LEVELS, STILL, SimulatedRobotEnv, validate_integer_action
-from sim.eval.suite import Instance, make_scene
 from sim.rng import stream
+from sim.scene.recognition import Instance, make_scene
 from sim.scene.spec import Scene
 from sim.world.objects import CLASSES
 

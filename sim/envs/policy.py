@@ -38,8 +38,8 @@ from pointcog import objects as objects_stage
 from pointcog.descriptor import DescriptorConfig
 from pointcog.direction import human_center
 from pointcog.memory import MemoryConfig, ObjectsMemory
+from pointcog.objects import object_cloud
 from pointcog.pipeline import Pipeline
-from pointcog.recognition_eval import object_cloud
 from pointcog.types import Intrinsics, RGBDFrame
 from sim.envs.base import MOTION_LEVELS, STILL, frame_from_observation
 from sim.envs.point_and_learn import NEW, NO_ANSWER

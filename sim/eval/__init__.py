@@ -1,1 +1,1 @@
-"""Evaluation suites: generated scene suites for the recognition figures."""
+"""Evaluations that run the closed loop: the recognition suite's episodes and their scores."""

@@ -48,9 +48,8 @@ from pointcog import objects as objects_stage
 from pointcog.descriptor import DescriptorConfig
 from pointcog.direction import human_center
 from pointcog.memory import ObjectsMemory, Recognition
-from pointcog.objects import ObjectCandidate
+from pointcog.objects import ObjectCandidate, object_cloud
 from pointcog.pipeline import Perception, Pipeline
-from pointcog.recognition_eval import object_cloud
 from sim.loop.orbit import (
     UP,
     LearningConfig,
@@ -293,7 +292,7 @@ def _describe(clouds: list[np.ndarray], dcfg: DescriptorConfig) -> tuple[np.ndar
 def target_cloud(sf: SimFrame, perception: Perception, purity_min: float = 0.5,
                  merge: bool = True) -> tuple[np.ndarray | None, bool]:
     """The selected target's points in the odometry frame (with its pieces, see
-    :func:`pointcog.recognition_eval.object_cloud`) and whether it is the pointed object (ground truth)."""
+    :func:`pointcog.objects.object_cloud`) and whether it is the pointed object (ground truth)."""
     cand = perception.target_object
     if cand is None:
         return None, False

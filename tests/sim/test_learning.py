@@ -12,9 +12,9 @@ import pytest
 
 from pointcog.memory import ObjectsMemory
 from pointcog.pipeline import Pipeline
-from sim.eval.suite import Instance, make_scene
 from sim.loop.learning import LearningConfig, Obstacle, angular_coverage_deg, learn_by_orbit, plan_orbit, recognition_episode
 from sim.loop.orbit import RoomBounds, clear_path, route
+from sim.scene.recognition import Instance, make_scene
 from sim.scene.spec import ROBOT_RADIUS
 from sim.world.simulation import Simulation
 
@@ -88,7 +88,7 @@ def test_eval_recognition_on_a_tiny_saved_suite(tmp_path, capsys):
     import json
 
     from sim.cli import main
-    from sim.eval.suite import build_suite, load_suite, save_suite
+    from sim.scene.recognition import build_suite, load_suite, save_suite
 
     suite = build_suite(1, seed=3, known=("trash_can", "ball"), unknown=("tire",), n_cross=1)
     assert [e.role for e in suite.episodes] == ["learn", "recognise", "cross"] * 2 + ["unknown"]
