@@ -276,101 +276,126 @@ class Session:
         return known is not None
 
     def run(self, spec: EpisodeSpec) -> Episode:
-        cfg, mem = self.config, self.memory
-        timings: dict[str, float] = {}
+        """One episode: see, tell whether the person points, then recognise the pointed object or learn it."""
         t_start = time.perf_counter()
-        first = cfg.frame_stride * (spec.index - 1)
-        known_before = [c.name for c in mem.classes]
+        first = self.config.frame_stride * (spec.index - 1)
+        known_before = [c.name for c in self.memory.classes]
+        timings: dict[str, float] = {}
         with Simulation(spec.scene) as sim:
             timings["build"] = (time.perf_counter() - t_start) * 1e3
-            if self.recorder is not None:
-                self.recorder.begin(spec.index, spec, sim)
-                _observe_steps(sim, lambda v, w, dt, ok: self.recorder.command(spec.index, v, w, dt, ok))
-            t = time.perf_counter()
-            sf = sim.render(first)
-            timings["render"] = (time.perf_counter() - t) * 1e3
-            per = perceive(self.pipeline, sf, cfg.boxes)
-            if self.recorder is not None:
-                self.recorder.perceived(spec.index, sf, per)
-            timings.update({k: float(v) for k, v in per.timings_ms.items()})
+            self._begin(spec, sim)
+            sf, per, record = self._observe(spec, sim, first, timings)
             truth = _truth(sf, spec.scene)
-            record: dict[str, Any] = {
-                "episode": spec.index, "scene": {"file": spec.path, "name": spec.scene.name, "seed": spec.scene.seed},
-                "seed": spec.scene.seed, "first_frame": first, "config": cfg.to_dict(), "stages": _stages(per, sf)}
-            # gesture: is the person pointing?
-            pointing = True
-            if self._gesture is not None:
-                g = self._gesture.run(sf.frame, per.hand_box)
-                timings["gesture"] = g.ms
-                record["stages"]["gesture"] = {"found": g.found, "reason": g.reason, "p_pointing": _r(g.p_pointing),
-                                               "is_pointing": g.is_pointing}
-                pointing = g.is_pointing if g.found else per.hand_box is not None
+            pointing = self._is_pointing(sf, per, record, timings)
             cand = per.target_object
-            answer, name, rec, learning = "no-target", None, None, None
-            views: tuple[np.ndarray, ...] = ()
-            purity = 0.0
-            if cand is not None:
-                purity, _ = candidate_purity(sf, cand, sf.truth.target_id)
+            purity = 0.0 if cand is None else candidate_purity(sf, cand, sf.truth.target_id)[0]
+            answer, name, learning, views = "no-target", None, None, ()
             if not pointing:
                 answer = "not-pointing"
             elif cand is not None:
-                pts, _ = target_cloud(sf, per)
-                d = descriptor_stage.run(pts, self.descriptor_config, up=UP)
-                timings["descriptor"] = d.ms
-                record["stages"]["descriptor"] = {"found": d.found, "reason": d.reason, "method": d.method,
-                                                  "n_points": int(len(pts))}
-                if not d.found:
-                    rec = Recognition(found=False, reason=f"no descriptor: {d.reason}")
-                elif mem.n_classes:
-                    rec = mem.recognize(d.vector)
-                    timings["recognize"] = rec.ms
-                else:
-                    rec = Recognition(found=False, reason="memory is empty")
-                record["stages"]["recognition"] = _recognition(rec)
+                rec = self._recognise(sf, per, record, timings)
                 if rec.found:
                     answer, name = "recognised", rec.name
                 else:
                     answer = "new"
-                    label = truth["target_class"]  # what the person says when the robot asks
-                    crops: dict[int, np.ndarray] = {}
-
-                    def on_view(v: SimFrame) -> None:
-                        if self.overlays:
-                            from sim.loop.report import view_crop
-
-                            crops[v.truth.frame_index] = view_crop(v)
-                        if self.recorder is not None:
-                            self.recorder.view(spec.index, v)
-                    t = time.perf_counter()
-                    lr = learn_by_orbit(sim, None, name=label, pipeline=self.pipeline, descriptor_config=self.descriptor_config,
-                                        config=self.learning_config, first_frame=first, boxes=cfg.boxes,
-                                        start=(sf, per), on_view=on_view)
-                    timings.update({f"learn_{k}": float(v) for k, v in lr.ms.items()})
-                    t_mem = time.perf_counter()
-                    merged = self._learn(lr, label)
-                    timings["learn_memory"] = (time.perf_counter() - t_mem) * 1e3
-                    timings["learn_total"] = (time.perf_counter() - t) * 1e3
-                    learning = _learning(lr)
-                    learning["label"], learning["merged"] = label, merged
-                    record["stages"]["learning"] = learning
-                    views = tuple(crops[v.frame_index] for v in lr.views if v.frame_index in crops)
-                    if self.recorder is not None:
-                        self.recorder.robot_path(spec.index, lr.path, lr.odometry_path)
+                    learning, views = self._learn_new(spec, sim, sf, per, first, truth["target_class"], record, timings)
             record["decision"] = {"pointing": pointing, "target_index": None if cand is None or not pointing else per.target.index,
                                   "answer": answer, "class": name,
                                   "learned_as": None if learning is None or not learning["learned"] else learning["label"]}
             record["truth"] = truth
             record["checks"] = _checks(record, truth, known_before, purity, per)
-            record["memory"] = {"classes_before": known_before, "classes_after": [c.name for c in mem.classes]}
-            overlay = None
-            if self.overlays:
-                from sim.loop.report import draw_overlay
-
-                overlay = draw_overlay(sf, per, record)
-            if self.recorder is not None:
-                self.recorder.episode(spec.index, sf, per, record)
+            record["memory"] = {"classes_before": known_before, "classes_after": [c.name for c in self.memory.classes]}
+            overlay = self._finish(spec, sf, per, record)
         timings["episode"] = (time.perf_counter() - t_start) * 1e3
         return Episode(spec.index, record, timings, overlay, views)
+
+    def _begin(self, spec: EpisodeSpec, sim: Simulation) -> None:
+        """Tell the observers an episode starts, and have them see every drive command."""
+        if self.recorder is not None:
+            self.recorder.begin(spec.index, spec, sim)
+            _observe_steps(sim, lambda v, w, dt, ok: self.recorder.command(spec.index, v, w, dt, ok))
+
+    def _observe(self, spec: EpisodeSpec, sim: Simulation, first: int,
+                 timings: dict[str, float]) -> tuple[SimFrame, Perception, dict[str, Any]]:
+        """The first frame and what the pipeline makes of it; the episode's record begun."""
+        t = time.perf_counter()
+        sf = sim.render(first)
+        timings["render"] = (time.perf_counter() - t) * 1e3
+        per = perceive(self.pipeline, sf, self.config.boxes)
+        if self.recorder is not None:
+            self.recorder.perceived(spec.index, sf, per)
+        timings.update({k: float(v) for k, v in per.timings_ms.items()})
+        record: dict[str, Any] = {
+            "episode": spec.index, "scene": {"file": spec.path, "name": spec.scene.name, "seed": spec.scene.seed},
+            "seed": spec.scene.seed, "first_frame": first, "config": self.config.to_dict(), "stages": _stages(per, sf)}
+        return sf, per, record
+
+    def _is_pointing(self, sf: SimFrame, per: Perception, record: dict[str, Any], timings: dict[str, float]) -> bool:
+        """The gesture classifier's verdict on the hand (without the classifier: every found hand points)."""
+        if self._gesture is None:
+            return True
+        g = self._gesture.run(sf.frame, per.hand_box)
+        timings["gesture"] = g.ms
+        record["stages"]["gesture"] = {"found": g.found, "reason": g.reason, "p_pointing": _r(g.p_pointing),
+                                       "is_pointing": g.is_pointing}
+        return g.is_pointing if g.found else per.hand_box is not None
+
+    def _recognise(self, sf: SimFrame, per: Perception, record: dict[str, Any], timings: dict[str, float]) -> Recognition:
+        """The pointed object's descriptor, looked up in the memory."""
+        pts, _ = target_cloud(sf, per)
+        d = descriptor_stage.run(pts, self.descriptor_config, up=UP)
+        timings["descriptor"] = d.ms
+        record["stages"]["descriptor"] = {"found": d.found, "reason": d.reason, "method": d.method, "n_points": int(len(pts))}
+        if not d.found:
+            rec = Recognition(found=False, reason=f"no descriptor: {d.reason}")
+        elif self.memory.n_classes:
+            rec = self.memory.recognize(d.vector)
+            timings["recognize"] = rec.ms
+        else:
+            rec = Recognition(found=False, reason="memory is empty")
+        record["stages"]["recognition"] = _recognition(rec)
+        return rec
+
+    def _learn_new(self, spec: EpisodeSpec, sim: Simulation, sf: SimFrame, per: Perception, first: int, label: str | None,
+                   record: dict[str, Any], timings: dict[str, float]) -> tuple[dict[str, Any], tuple[np.ndarray, ...]]:
+        """A new object: orbit it and learn its views under the name the person gives when asked (the true class);
+        its learning record and the views' crops for the report."""
+        crops: dict[int, np.ndarray] = {}
+
+        def on_view(v: SimFrame) -> None:
+            if self.overlays:
+                from sim.loop.report import view_crop
+
+                crops[v.truth.frame_index] = view_crop(v)
+            if self.recorder is not None:
+                self.recorder.view(spec.index, v)
+
+        t = time.perf_counter()
+        lr = learn_by_orbit(sim, None, name=label, pipeline=self.pipeline, descriptor_config=self.descriptor_config,
+                            config=self.learning_config, first_frame=first, boxes=self.config.boxes,
+                            start=(sf, per), on_view=on_view)
+        timings.update({f"learn_{k}": float(v) for k, v in lr.ms.items()})
+        t_mem = time.perf_counter()
+        merged = self._learn(lr, label)
+        timings["learn_memory"] = (time.perf_counter() - t_mem) * 1e3
+        timings["learn_total"] = (time.perf_counter() - t) * 1e3
+        learning = _learning(lr)
+        learning["label"], learning["merged"] = label, merged
+        record["stages"]["learning"] = learning
+        if self.recorder is not None:
+            self.recorder.robot_path(spec.index, lr.path, lr.odometry_path)
+        return learning, tuple(crops[v.frame_index] for v in lr.views if v.frame_index in crops)
+
+    def _finish(self, spec: EpisodeSpec, sf: SimFrame, per: Perception, record: dict[str, Any]) -> np.ndarray | None:
+        """The episode's overlay picture (when asked for) and the observers' last word."""
+        overlay = None
+        if self.overlays:
+            from sim.loop.report import draw_overlay
+
+            overlay = draw_overlay(sf, per, record)
+        if self.recorder is not None:
+            self.recorder.episode(spec.index, sf, per, record)
+        return overlay
 
 
 def _checks(record: dict[str, Any], truth: dict[str, Any], known_before: list[str | None], purity: float,
