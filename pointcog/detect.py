@@ -100,9 +100,6 @@ class DetectorConfig:
     #: frames, session 10's models): 0.5 / 0.6 / 0.7 / 0.8 give human AP50 0.977 / 0.985 / 0.985 / 0.975 and
     #: hand 0.938 / 0.940 / 0.938 / 0.936: at 0.5 a right body box was often suppressed by a wrong-extent one.
     nms_iou: float = 0.6
-    #: A hand box lying mostly (this share of its area) inside a larger hand box is a part of it (a fingertip
-    #: peak): it is dropped and the larger box keeps the higher score. 0 turns this off.
-    part_inside: float = 0.0  # measured: 0.7 fixes split fingertips at close range but costs mid/far AP
     #: Test-time mirroring: each net also sees its input flipped left-right (in the same batch), heatmaps and
     #: box sizes are averaged with the mirrored output (both nets were trained with flips).
     flip_human: bool = True
@@ -111,9 +108,6 @@ class DetectorConfig:
     #: heat ** box_power (0: the peak cell's own regression, as in CenterNet).
     box_window: int = 1
     box_power: float = 2.0
-    #: A human's score is multiplied by (1 - w + w * the hand net's peak heat in its crop): a person has a
-    #: hand, a lamp or a coat stand that looks like a body does not (0 turns this off).
-    human_hand_weight: float = 0.0
     #: A hand's score is multiplied by (1 - w + w * the score of the human whose crop it was found in) (0: off).
     hand_human_weight: float = 0.5
     #: Second stage (``hand_refine`` model, when the models folder has one): each hand candidate's box is
@@ -376,27 +370,6 @@ def nms(boxes: np.ndarray, scores: np.ndarray, thr: float) -> list[int]:
     return keep
 
 
-def merge_parts(boxes: np.ndarray, scores: np.ndarray, inside: float, score_ratio: float = 0.8,
-                area_ratio: float = 0.35) -> tuple[np.ndarray, np.ndarray]:
-    """Drop boxes lying mostly inside a box at least 1/area_ratio times larger whose score is at least
-    score_ratio of theirs (the larger one takes the higher score); best first."""
-    area = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
-    scores = scores.copy()
-    alive = np.ones(len(boxes), bool)
-    for j in np.argsort(area):  # smallest first
-        for i in range(len(boxes)):
-            if i == j or not alive[i] or area[j] > area_ratio * area[i] or scores[i] < score_ratio * scores[j]:
-                continue
-            ix = max(0.0, min(boxes[i, 2], boxes[j, 2]) - max(boxes[i, 0], boxes[j, 0]))
-            iy = max(0.0, min(boxes[i, 3], boxes[j, 3]) - max(boxes[i, 1], boxes[j, 1]))
-            if ix * iy >= inside * max(area[j], 1e-9):
-                scores[i] = max(scores[i], scores[j])
-                alive[j] = False
-                break
-    order = [k for k in np.argsort(-scores) if alive[k]]
-    return boxes[order].reshape(-1, 4), scores[order]
-
-
 def _clip(boxes: np.ndarray, w: int, h: int) -> np.ndarray:
     return np.minimum(np.maximum(boxes, 0), np.array([w, h, w, h], boxes.dtype))
 
@@ -498,11 +471,6 @@ class Detector:
             if cfg.flip_hand:
                 hand_out = flip_average(hand_out, len(squares))
             crop_human = hs.copy() if len(hb) else np.ones(1, np.float32)  # the human score behind each crop
-            if cfg.human_hand_weight > 0 and len(hb):
-                peak = hand_out[: len(hb), 0].reshape(len(hb), -1).max(axis=1)
-                hs = (hs * (1.0 - cfg.human_hand_weight + cfg.human_hand_weight * peak)).astype(np.float32)
-                order = np.argsort(-hs, kind="stable")
-                hb, hs = hb[order], hs[order]
             boxes, scores = [], []
             for sq, o, u in zip(squares, hand_out, crop_human):
                 b, s = decode(o, cfg.hand_threshold, cfg.max_hands, cfg.box_window, cfg.box_power)
@@ -516,8 +484,6 @@ class Detector:
             ab, asc = _clip_and_suppress(ab, asc, W, H, cfg.nms_iou)
             if self.refine is not None and cfg.refine_weight > 0 and len(ab):
                 ab, asc = _clip_and_suppress(*self.refine_hands(rgb, ab, asc, cfg), W, H, cfg.nms_iou)
-            if cfg.part_inside > 0 and len(ab) > 1:
-                ab, asc = merge_parts(ab, asc, cfg.part_inside)
             ab, asc = ab[: cfg.max_hands], asc[: cfg.max_hands]
         boxes_all = np.concatenate([ab, hb]).astype(np.float32).reshape(-1, 4)
         scores_all = np.concatenate([asc, hs]).astype(np.float32)
