@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -30,6 +31,10 @@ from typing import Any
 
 from pointcog.errors import PointcogError
 from sim.resources import resource_path
+
+#: Messages of the library's long jobs (bags, the live view) on stderr: through logging, which main() sets up
+#: (pointcog.console), so a progress bar being drawn is redrawn below them.
+_log = logging.getLogger(__name__).info
 
 #: The shipped files (package data: they are found the same in a checkout and in an installed package).
 DEFAULT_SCENE = resource_path("scenes", "demo.yaml")
@@ -184,7 +189,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             from sim.bag_writer import ros_observer
 
             observers.append(ros_observer(args.bag, args.live_port if args.live else None,
-                                          log=lambda m: print(m, file=sys.stderr, flush=True), live_wait_s=args.live_wait,
+                                          log=_log, live_wait_s=args.live_wait,
                                           compress=args.bag_compress))
         summary = run_session(args.scenes, args.out, RunConfig(boxes=args.boxes, seed=args.seed, n_views=args.views),
                               episodes=args.episodes, record=args.record, memory=args.memory, observers=observers,
@@ -212,7 +217,7 @@ def _cmd_export_bag(args: argparse.Namespace) -> int:
 
     output_folder(Path(args.bag).parent, "the bag's folder")  # the bag itself must not exist yet (rosbag2)
     try:
-        result = export_dataset(args.dataset, args.bag, log=lambda m: print(m, file=sys.stderr, flush=True),
+        result = export_dataset(args.dataset, args.bag, log=_log,
                                 compress=args.compress)
     except RunError as exc:
         print(f"pointcog export-bag: {exc}", file=sys.stderr)
@@ -231,7 +236,7 @@ def _cmd_perceive(args: argparse.Namespace) -> int:
         config = PerceiveConfig(topics=BagTopics(args.color_topic, args.depth_topic, args.info_topic),
                                 fixed_frame=args.fixed_frame, max_dt_s=args.max_dt, limit=args.limit,
                                 gesture=not args.no_gesture, memory=args.memory)
-        summary = perceive_bag(args.bag, args.out, config, log=lambda m: print(m, file=sys.stderr, flush=True))
+        summary = perceive_bag(args.bag, args.out, config, log=_log)
     except BagError as exc:
         print(f"pointcog perceive: {exc}", file=sys.stderr)
         return 2
