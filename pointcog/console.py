@@ -5,28 +5,33 @@ Library code logs with :mod:`logging` (``logging.getLogger(__name__)``) and draw
 a terminal (tqdm's ``disable=None``) and its caller passes ``enabled=True`` (the command line passes false
 for ``--quiet`` and ``--json``), so piped or redirected output holds no bar lines and stdout never does;
 ``TQDM_DISABLE=1`` in the environment turns every bar off. Log lines are written through ``tqdm.write`` so
-that a bar being drawn is cleared first and redrawn under them.
+that a bar being drawn is cleared first and redrawn under them. tqdm is imported with the first bar (its
+import reads package metadata, which a command's start-up should not pay for).
 """
 
 from __future__ import annotations
 
+import functools
 import io
 import logging
 import sys
 from collections.abc import Iterable
 from typing import Any
 
-from tqdm import tqdm
-
 #: the packages whose loggers :func:`configure_logging` sets up
 PACKAGES = ("pointcog", "sim")
 
 
-class _Bar(tqdm):
+@functools.cache
+def _bar_class() -> Any:
     """tqdm without its monitor thread (it only re-times stalled bars; a thread would also be running when the
     dataset forks its workers)."""
+    from tqdm import tqdm
 
-    monitor_interval = 0
+    class Bar(tqdm):
+        monitor_interval = 0
+
+    return Bar
 
 
 def progress_bar(iterable: Iterable[Any] | None = None, *, total: int | None = None, desc: str | None = None,
@@ -34,7 +39,7 @@ def progress_bar(iterable: Iterable[Any] | None = None, *, total: int | None = N
     """A tqdm bar on stderr over ``iterable`` (or updated by hand with ``.update(n)``), shown only on a terminal
     and when ``enabled``; ``options`` go to tqdm (``bar_format``, ``postfix``, ...). Use it as a context manager
     or close it, so the line is finished."""
-    return _Bar(iterable, total=total, desc=desc, unit=unit, disable=None if enabled else True, file=sys.stderr,
+    return _bar_class()(iterable, total=total, desc=desc, unit=unit, disable=None if enabled else True, file=sys.stderr,
                 leave=leave, **_size(sys.stderr), **options)
 
 
@@ -64,12 +69,18 @@ class _Formatter(logging.Formatter):
 
 
 class ConsoleHandler(logging.Handler):
-    """Writes each record to the current ``sys.stderr`` through ``tqdm.write`` (a bar in progress is redrawn
-    below the line); the stream is looked up per record, so a replaced stderr (a test's capture) is followed."""
+    """Writes each record to the current ``sys.stderr``, through ``tqdm.write`` once a bar has been made (a bar
+    in progress is redrawn below the line); the stream is looked up per record, so a replaced stderr (a test's
+    capture) is followed."""
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
-            tqdm.write(self.format(record), file=sys.stderr)
+            line = self.format(record)
+            if _bar_class.cache_info().currsize:
+                _bar_class().write(line, file=sys.stderr)
+            else:
+                sys.stderr.write(line + "\n")
+                sys.stderr.flush()
         except Exception:  # logging's contract: a failing handler reports and goes on
             self.handleError(record)
 
