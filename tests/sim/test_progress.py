@@ -148,3 +148,12 @@ def test_resume_logs_kept_shards_on_stderr_json_on_stdout(terminal_runs: dict, c
     summary = json.loads(stdout)
     assert summary["kept_shards"] == 1 and summary["rendered_frames"] == 0
     assert f"{folder}: 1 of 1 shard(s) already complete, kept; rendering 0 frame(s)" in stderr, stderr
+
+
+def test_logging_set_up_without_importing_tqdm() -> None:
+    """A command's start-up (sim.cli, configure_logging, a log line) does not import tqdm: its import reads
+    package metadata; the first bar imports it."""
+    code = ("import sys, logging, sim.cli; from pointcog.console import configure_logging; configure_logging(); "
+            "logging.getLogger('sim.x').info('a line'); print('tqdm' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
+    assert r.stdout.strip() == "False" and r.stderr.endswith("a line\n"), (r.stdout, r.stderr)
