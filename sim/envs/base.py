@@ -12,6 +12,10 @@ an 8-bit image (0 = no reading, 1..255 = 0..DEPTH_MAX metres) that Stable-Baseli
 check accepts and its CnnPolicy normalises. ``metadata["render_fps"]`` is the control rate
 (1 / ``control_period``), so recorded videos play in real time.
 
+:class:`LevelCache` keeps the first view of a scene (its observation and SimFrame) by seed, bounded in
+bytes, for envs whose training episodes repeat a fixed set of scenes (Procgen's ``num_levels``): a reset
+to a cached scene renders nothing and builds no simulation until the robot first moves.
+
 Base motion is a discrete (v, omega) command held for one control period (``control_period``
 seconds, the robot's kinematic model stepped at 30 Hz with its velocity and acceleration
 limits): level k of ``MOTION_LEVELS`` times ``v_max`` / ``omega_max``. Discrete levels, like
@@ -23,8 +27,9 @@ from __future__ import annotations
 
 import math
 import reprlib
+from collections import OrderedDict
 from collections.abc import Iterator
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import gymnasium as gym
@@ -46,6 +51,67 @@ DEPTH_MAX = 10.0
 POSE_MAX = 1.0e4
 #: ``depth`` observation formats: float32 metres, or an 8-bit image of 0..DEPTH_MAX (0 = no reading).
 DEPTH_FORMATS: tuple[str, ...] = ("metres", "uint8")
+
+
+#: Default bound of a LevelCache (bytes of the arrays it holds).
+LEVEL_CACHE_BYTES = 512 * 2**20
+
+
+@dataclass(frozen=True)
+class CachedLevel:
+    """A scene's first view: what reset returns (the observation) and what the env keeps (scene, SimFrame)."""
+
+    scene: Scene
+    frame: SimFrame
+    obs: dict[str, np.ndarray]
+
+    @property
+    def nbytes(self) -> int:
+        f = self.frame
+        arrays = [*self.obs.values(), f.frame.rgb, f.frame.depth, f.mask, f.clean_depth]
+        return int(sum(np.asarray(a).nbytes for a in arrays))
+
+
+class LevelCache:
+    """First views of scenes by seed, least recently used dropped first beyond ``max_bytes``.
+
+    The arrays are stored read-only and handed out as copies, so a caller that writes into an
+    observation cannot change what a later reset of the same scene returns.
+    """
+
+    def __init__(self, max_bytes: int = LEVEL_CACHE_BYTES) -> None:
+        if not isinstance(max_bytes, int) or max_bytes < 0:
+            raise ValueError(f"max_bytes={max_bytes!r}: give an integer >= 0")
+        self.max_bytes = max_bytes
+        self._entries: OrderedDict[int, CachedLevel] = OrderedDict()
+        self.nbytes = 0
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def __contains__(self, seed: object) -> bool:
+        return seed in self._entries
+
+    def get(self, seed: int) -> CachedLevel | None:
+        entry = self._entries.get(seed)
+        if entry is not None:
+            self._entries.move_to_end(seed)
+        return entry
+
+    def put(self, seed: int, entry: CachedLevel) -> None:
+        """Keep ``entry`` for ``seed`` (an entry larger than the whole bound is not kept)."""
+        for a in entry.obs.values():
+            a.flags.writeable = False
+        if seed in self._entries:
+            self.nbytes -= self._entries.pop(seed).nbytes
+        size = entry.nbytes
+        if size > self.max_bytes:
+            return
+        self._entries[seed] = entry
+        self.nbytes += size
+        while self.nbytes > self.max_bytes:
+            _, old = self._entries.popitem(last=False)
+            self.nbytes -= old.nbytes
 
 
 def depth_to_uint8(depth: np.ndarray) -> np.ndarray:
@@ -211,7 +277,7 @@ class SimulatedRobotEnv(gym.Env):
     def _check_step(self) -> None:
         """Before a step: the env is open, reset, and its episode has not ended."""
         self._check_open()
-        if self._sim is None:
+        if self._frame is None:
             raise RuntimeError("call reset() before step()")
         if self._ended:
             raise RuntimeError(f"{type(self).__name__}: the episode has ended (terminated or truncated); "

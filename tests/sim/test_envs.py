@@ -259,3 +259,80 @@ def test_baseline_policy_learns_then_recognises(make_env):
     kinds = [(d["kind"], d["correct"]) for d in res.decisions]
     assert kinds == [("new", True), ("class", True)], res.decisions
     assert res.log[0]["views"] >= 8
+
+
+PD = "pointcog/PointingDirection-v0"
+#: move, wait ("not yet"), turn, then answer: every path of a PointingDirection step
+PD_ACTIONS = [[1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.1, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.6, 0.8]]
+
+
+def pd_digest(env, seed: int, actions=PD_ACTIONS) -> str:
+    """Hash of a PointingDirection episode's observations, rewards and info (``level`` left out)."""
+    h = hashlib.sha256()
+    obs, info = env.reset(seed=seed)
+    for a in actions:
+        for k in sorted(obs):
+            h.update(obs[k].tobytes())
+        h.update(json.dumps({k: v for k, v in info.items() if k != "level"}, sort_keys=True, default=str).encode())
+        obs, r, term, trunc, info = env.step(np.asarray(a, dtype=np.float32))
+        h.update(repr((r, term, trunc)).encode())
+        if term or trunc:
+            break
+    return h.hexdigest()
+
+
+def test_levels_repeat_a_fixed_set_of_scenes_with_the_same_bytes(make_env):
+    """Unseeded resets draw from the N training seeds; a cached first view (then moving, waiting, answering)
+    gives the bytes a freshly built scene gives; explicit held-out seeds play their own scene."""
+    plain = make_env(PD, **SMALL)
+    env = make_env(PD, levels=2, start_level=10, **SMALL)
+    check_env(env.unwrapped)
+    _, info = env.reset(seed=900000)
+    assert info["episode_seed"] == 900000 and info["level"] is None
+    seeds = []
+    for _ in range(6):
+        _, info = env.reset()
+        seeds.append(info["episode_seed"])
+        assert info["level"] == info["episode_seed"] - 10
+    assert set(seeds) == {10, 11}
+    cache = env.unwrapped._cache
+    assert 10 in cache and 11 in cache and 900000 in cache
+    for s in (10, 11, 900000):  # every one a cached reset now
+        assert pd_digest(env, s) == pd_digest(plain, s)
+    obs, _ = env.reset(seed=10)
+    obs["rgb"][:] = 0  # the caller's copy: the cache keeps its own
+    assert env.reset(seed=10)[0]["rgb"].any()
+    assert np.array_equal(env.reset(seed=11)[0]["depth"], plain.reset(seed=11)[0]["depth"])
+    # the cache without levels (an evaluation that replays its seeds), and no cache
+    replay = make_env(PD, level_cache_bytes=2**20, **SMALL)
+    replay.reset(seed=11)
+    assert 11 in replay.unwrapped._cache and pd_digest(replay, 11) == pd_digest(plain, 11)
+    assert plain.unwrapped._cache is None and make_env(PD, levels=2, level_cache_bytes=0, **SMALL).unwrapped._cache is None
+
+
+def test_level_settings_are_checked():
+    for kw, name in (({"levels": 0}, "levels"), ({"levels": 2.5}, "levels"), ({"levels": 3, "start_level": -1}, "start_level"),
+                     ({"levels": 3, "level_cache_bytes": -1}, "level_cache_bytes")):
+        with pytest.raises(ValueError, match=name):
+            gym.make(PD, **kw, **SMALL)
+
+
+def test_level_cache_drops_the_least_recently_used_beyond_its_bound():
+    from types import SimpleNamespace
+
+    from sim.envs.base import CachedLevel, LevelCache
+
+    def entry(n: int) -> CachedLevel:
+        arrays = SimpleNamespace(rgb=np.zeros(0), depth=np.zeros(0))
+        frame = SimpleNamespace(frame=arrays, mask=np.zeros(0), clean_depth=np.zeros(0))
+        return CachedLevel(scene=None, frame=frame, obs={"rgb": np.zeros(n, np.uint8)})
+
+    cache = LevelCache(max_bytes=250)
+    for seed in (1, 2):
+        cache.put(seed, entry(100))
+    cache.get(1)  # 1 is now the most recently used
+    cache.put(3, entry(100))
+    assert 1 in cache and 3 in cache and 2 not in cache and cache.nbytes == 200
+    cache.put(4, entry(300))  # larger than the bound: not kept, nothing dropped
+    assert len(cache) == 2 and 4 not in cache
+    assert not cache.get(1).obs["rgb"].flags.writeable
