@@ -1,9 +1,12 @@
 """What the person looks like: skin, face details, hair and clothes on the Anny mesh, from the seed.
 
 Everything is per vertex of the rest mesh: a region label per vertex (face,
-scalp, eyes, lips, brows, hands, shirt, sleeves, trousers, shoes...), colours
+scalp, eyes, lips, brows, nails, shirt, sleeves, trousers, shoes...), colours
 with smooth variation, and outward offsets where a garment or hair stands off
-the body (applied before skinning, so they move with it).
+the body (applied before skinning, so they move with it). Hands get what makes
+real ones look like hands (:func:`hand_map`): palms and finger pads lighter and
+pinker than the backs (they hold far less melanin), lighter fingernails on the
+backs of the finger tips, and darker creases across the finger joints.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from sim.body.rig import BodyRig, RestBody
+from sim.body.rig import BodyRig, Phenotype, RestBody
 from sim.parts import hsv_to_rgb
 
 Color = tuple[float, float, float]
@@ -111,7 +114,7 @@ def _garment(rng: np.random.Generator, dark: bool = False) -> Garment:
 
 
 # ----- regions ------------------------------------------------------------------------------------
-REGIONS = ("skin", "scalp", "brow", "lips", "sclera", "iris", "pupil", "inner", "top", "sleeve", "bottom", "shoe")
+REGIONS = ("skin", "scalp", "brow", "lips", "sclera", "iris", "pupil", "inner", "top", "sleeve", "bottom", "shoe", "nail")
 
 
 @dataclass(frozen=True)
@@ -125,12 +128,14 @@ class Dressed:
 
 @dataclass(frozen=True)
 class _Labels:
-    """A rig's per-vertex segmentation masks (by Anny's region name) and the arms' vertices per side:
-    the topology's part of :func:`dress`, the same for every person."""
+    """A rig's per-vertex segmentation masks (by Anny's region name), the arms' vertices per side and the
+    hands' map (from Anny's default body: it follows the mesh, not the shape): the topology's part of
+    :func:`dress`, the same for every person."""
 
     is_label: dict[str, np.ndarray]
     body: np.ndarray  # not head, hands, feet, eyes or mouth/eye cavities
-    on_arm: dict[str, np.ndarray]  # body vertices whose dominant bone is an upper or lower arm bone
+    on_arm: dict[str, np.ndarray]  # body vertices whose dominant bone is an upper or lower arm bone or the wrist
+    hands: HandMap
 
 
 @functools.lru_cache(maxsize=4)
@@ -143,14 +148,150 @@ def _labels(rig: BodyRig) -> _Labels:
     eyes = is_label["eye_front.L"] | is_label["eye_front.R"] | is_label["eye_back.L"] | is_label["eye_back.R"]
     inner = is_label["mouth_cavity"] | is_label["tongue"] | is_label["eye_cavity.L"] | is_label["eye_cavity.R"]
     body = _frozen(~(is_label["head"] | hands | feet | eyes | inner))
-    arm_bones = {s: {idx[f"{b}.{s}"] for b in ("upperarm01", "upperarm02", "lowerarm01", "lowerarm02")} for s in ("L", "R")}
+    # the wrist bone too: a few body vertices at the wrist weigh most on it (left out, they took the shirt's colour)
+    arm_bones = {s: {idx[f"{b}.{s}"] for b in ("upperarm01", "upperarm02", "lowerarm01", "lowerarm02", "wrist")}
+                 for s in ("L", "R")}
     on_arm = {s: _frozen(body & np.isin(rig.dominant_bone, list(arm_bones[s]))) for s in ("L", "R")}
-    return _Labels(is_label, body, on_arm)
+    return _Labels(is_label, body, on_arm, hand_map(rig, rig.rest(Phenotype()), hands))
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a
+
+
+# ----- hands --------------------------------------------------------------------------------------
+#: The finger joints whose creases show (bone whose head is the joint): MCP, PIP and DIP of each finger and the
+#: thumb's MCP and IP.
+_CREASE_JOINTS = tuple(f"finger{k}-{j}" for k in (2, 3, 4, 5) for j in (1, 2, 3)) + ("finger1-2", "finger1-3")
+_DISTAL = tuple(f"finger{k}-3" for k in (1, 2, 3, 4, 5))
+
+
+@dataclass(frozen=True)
+class HandMap:
+    """Where each vertex lies on its hand (zeros off the hands), from the rest mesh: ``palmar`` +1 on the palm
+    and the finger pads, -1 on the back of the hand and fingers (the cosine of the vertex's direction from its
+    bone's axis with the palm normal, taken square to that axis); ``crease`` 1 on the finger joints' lines,
+    falling to 0 within :data:`CREASE_HALF_WIDTH`; ``nail`` the fingernail weight (1 on the nail plate, 0
+    off it, soft at its edges); ``tip`` how far along a finger tip's distal phalanx (0 at the last joint, 1 at
+    the tip); ``blend`` how much of the hands' look a vertex takes: 1 on the hand, falling to 0 over
+    :data:`WRIST_BLEND` of the forearm (no seam at the wrist; ``palmar`` is set there too)."""
+
+    hand: np.ndarray  # (V,) bool
+    blend: np.ndarray
+    palmar: np.ndarray
+    crease: np.ndarray
+    nail: np.ndarray
+    tip: np.ndarray
+
+
+WRIST_BLEND = (-0.05, 0.0)  # m along the wrist-to-middle-MCP axis from the wrist: the hands' look fades in
+CREASE_HALF_WIDTH = 0.003  # m, half the width of a crease's dark band
+NAIL_PALMAR = -0.45  # palmar below this (the back of the tip) is nail, from NAIL_TIP along the distal phalanx
+NAIL_TIP = 0.35
+
+
+def _smoothstep(x: np.ndarray, a: float, b: float) -> np.ndarray:
+    t = np.clip((x - a) / (b - a), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def _palm_normal(heads: np.ndarray, idx: dict[str, int], side: str) -> np.ndarray:
+    """Out of the palm at rest: -s (middle MCP - wrist) x (index MCP - little MCP), s = +1 right, -1 left."""
+    s = 1.0 if side == "R" else -1.0
+    w, m = heads[idx[f"wrist.{side}"]], heads[idx[f"finger3-1.{side}"]]
+    n = -s * np.cross(m - w, heads[idx[f"finger2-1.{side}"]] - heads[idx[f"finger5-1.{side}"]])
+    return n / np.linalg.norm(n)
+
+
+def _bone_axis(rig: BodyRig, heads: np.ndarray, b: int, side: str) -> np.ndarray:
+    """Unit axis of bone ``b`` of a hand: to its child's head; a finger tip along its parent's direction; the
+    wrist (and forearm end) towards the middle finger's MCP."""
+    name = rig.bone_labels[b].split(".")[0]
+    idx = rig.bone_index
+    if name in ("wrist", "lowerarm02"):
+        d = heads[idx[f"finger3-1.{side}"]] - heads[idx[f"wrist.{side}"]]
+    elif name in _DISTAL:
+        d = heads[b] - heads[rig.bone_parents[b]]
+    else:
+        d = heads[np.flatnonzero(rig.bone_parents == b)].mean(axis=0) - heads[b]
+    return d / np.linalg.norm(d)
+
+
+def hand_map(rig: BodyRig, rest: RestBody, hands: np.ndarray) -> HandMap:
+    """The :class:`HandMap` of the vertices in the mask ``hands`` (both hands), from ``rest``'s geometry."""
+    V = rig.n_vertices
+    palmar, crease, nail, tip, blend = (np.zeros(V) for _ in range(5))
+    P, H, idx = rest.vertices, rest.heads, rig.bone_index
+    for side in ("R", "L"):
+        n = _palm_normal(H, idx, side)
+        on_side = hands & np.isin(rig.dominant_bone, [i for name, i in idx.items() if name.endswith(f".{side}")])
+        wrist = H[idx[f"wrist.{side}"]]
+        along = (P - wrist) @ _bone_axis(rig, H, idx[f"wrist.{side}"], side)
+        near = on_side | (np.isin(rig.dominant_bone, [idx[f"lowerarm02.{side}"], idx[f"wrist.{side}"]]) & (along > WRIST_BLEND[0]))
+        blend[near] = _smoothstep(along[near], *WRIST_BLEND)
+        for b in np.unique(rig.dominant_bone[near]):
+            m = np.flatnonzero(near & (rig.dominant_bone == b))
+            axis = _bone_axis(rig, H, int(b), side)
+            pad = n - (n @ axis) * axis
+            o = P[m] - H[b]
+            t = o @ axis
+            across = o - t[:, None] * axis
+            palmar[m] = across @ (pad / np.linalg.norm(pad)) / np.maximum(np.linalg.norm(across, axis=1), 1e-9)
+            name = rig.bone_labels[b].split(".")[0]
+            if name in _DISTAL and on_side[m].all():
+                tip[m] = np.clip(t / max(float(t.max()), 1e-9), 0.0, 1.0)
+                nail[m] = _smoothstep(-palmar[m], -NAIL_PALMAR - 0.15, -NAIL_PALMAR + 0.1) \
+                    * _smoothstep(tip[m], NAIL_TIP - 0.1, NAIL_TIP + 0.05) * (1.0 - _smoothstep(tip[m], 0.93, 1.0))
+        for joint in _CREASE_JOINTS:
+            j = idx[f"{joint}.{side}"]
+            axis = _bone_axis(rig, H, j, side)
+            near = on_side & np.isin(rig.dominant_bone, [j, rig.bone_parents[j]])
+            d = np.abs((P[near] - H[j]) @ axis)
+            crease[near] = np.maximum(crease[near], 1.0 - _smoothstep(d, 0.0, CREASE_HALF_WIDTH))
+    out = HandMap(hands, blend, palmar, crease, nail, tip)
+    for a in (out.hand, out.blend, out.palmar, out.crease, out.nail, out.tip):
+        _frozen(a)
+    return out
+
+
+def palm_colour(look: Appearance) -> np.ndarray:
+    """The palm's sRGB colour (before the skin's own variation): the skin of a much lighter tone (palms hold far
+    less melanin), pinker, with the hands' tint."""
+    light = fitzpatrick_color(np.array([PALM_TONE_SHARE * look.skin_tone]))[0]
+    return light * PALM_PINK * HAND_TINT
+
+
+PALM_TONE_SHARE = 0.5  # the palm's tone as a share of the back's
+PALM_PINK = np.array([1.03, 0.90, 0.88])
+HAND_TINT = np.array([1.0, 0.89, 0.85])  # hands are redder than the face and the body (blood, sun)
+PAD_TINT = np.array([1.0, 0.93, 0.92])  # the finger pads redder still
+NAIL_COLOUR = np.array([0.93, 0.83, 0.80])  # a nail's plate over its bed, mixed into the palm colour
+NAIL_EDGE = np.array([0.95, 0.92, 0.87])  # the free edge, lighter
+
+
+def _hand_colours(look: Appearance, hm: HandMap, colors: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """``colors`` with the hands' palms, pads, creases and nails (the hand vertices' skin colour replaced)."""
+    h = hm.blend > 0
+    out = colors.copy()
+    skin = colors[h]
+    palm = palm_colour(look)
+    b = hm.blend[h][:, None]
+    mottle = 1.0 + 0.03 * b[:, 0] * _smooth_noise(P[h], look.variation_seed + 5, 0.01, 8)
+    w = b * _smoothstep(hm.palmar[h], -0.15, 0.45)[:, None]
+    tinted = skin * (1.0 - b + b * HAND_TINT)
+    c = (1.0 - w) * tinted + w * (palm * skin / np.asarray(look.skin_color))  # the skin's own variation kept
+    c *= 1.0 - (1.0 - PAD_TINT) * (w * _smoothstep(hm.tip[h], 0.3, 0.8)[:, None])
+    c *= mottle[:, None]
+    dark = 1.0 - hm.crease[h] * np.where(hm.palmar[h] > 0, 0.28, 0.16)  # flexion creases deeper than knuckle lines
+    c *= dark[:, None]
+    nw = hm.nail[h][:, None]
+    nail = 0.55 * palm + 0.45 * NAIL_COLOUR
+    edge = _smoothstep(hm.tip[h], 0.78, 0.92)[:, None]
+    nail = (1.0 - edge) * nail + edge * NAIL_EDGE
+    c = (1.0 - nw) * c + nw * nail
+    out[h] = c
+    return out
 
 
 def _vertex_region_labels(rig: BodyRig) -> np.ndarray:
@@ -234,6 +375,7 @@ def dress(rig: BodyRig, rest: RestBody, look: Appearance) -> Dressed:
     region[inner] = REGIONS.index("inner")
     feet = is_label["foot.L"] | is_label["foot.R"]
     region[feet] = REGIONS.index("shoe")
+    region[labels.hands.nail > 0.5] = REGIONS.index("nail")
     # Clothes, from where a vertex lies along its limb.
     body = labels.body
     waist = float(H[idx["spine04"]][2] * 0.6 + H[idx["spine05"]][2] * 0.4)
@@ -264,10 +406,10 @@ def dress(rig: BodyRig, rest: RestBody, look: Appearance) -> Dressed:
     region[torso] = REGIONS.index("top")
     region[sleeve] = REGIONS.index("sleeve")
     region[bottom] = REGIONS.index("bottom")
-    return _colour(look, region, hip_z, knee_z, P)
+    return _colour(look, region, hip_z, knee_z, P, labels.hands)
 
 
-def _colour(look: Appearance, region: np.ndarray, hip_z: float, knee_z: float, P: np.ndarray) -> Dressed:
+def _colour(look: Appearance, region: np.ndarray, hip_z: float, knee_z: float, P: np.ndarray, hands: HandMap) -> Dressed:
     V = len(P)
     seed = look.variation_seed
     skin = np.asarray(look.skin_color)
@@ -276,6 +418,7 @@ def _colour(look: Appearance, region: np.ndarray, hip_z: float, knee_z: float, P
     colors = skin[None, :] * (1.0 + 0.05 * noise + 0.025 * fine)[:, None]
     redness = np.clip(_smooth_noise(P, seed + 2, 0.05), 0, None)[:, None] * np.array([0.03, -0.015, -0.02])
     colors = colors + redness * (skin.mean() + 0.2)
+    colors = _hand_colours(look, hands, colors, P)
     r = {name: region == i for i, name in enumerate(REGIONS)}
     hair = np.asarray(look.hair_color)
     if look.hair_style == "bald":
