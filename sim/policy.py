@@ -12,8 +12,8 @@ pointing; it reads ``info["bumped"]`` as its bumper):
    frame, for up to 8 frames;
 2. otherwise: plan an orbit around the object and follow it with the closed loop's geometry
    (:mod:`sim.orbit`: :func:`sim.orbit.object_layout`, :func:`sim.orbit.plan_orbit` and the legs
-   of :class:`sim.orbit.OrbitFollower`, the other objects, the person, bumps and (when the policy
-   is given the room) the walls as obstacles), driving each leg with the env's discrete (v, omega)
+   of :class:`sim.orbit.OrbitFollower`, the other objects, the person, bumps and the walls (the
+   env's ``info["room"]``, or the room the policy is given) as obstacles), driving each leg with the env's discrete (v, omega)
    levels; face the object at each viewpoint, segment it (:func:`pointcog.objects.run`, the
    candidate nearest the tracked position). After 4 views (the first frame's included), when 3
    are recognised as one class, answer that class; else drive on, learn the views as a new
@@ -119,9 +119,12 @@ class PointAndLearnBaseline:
 
     def __init__(self, intrinsics: Intrinsics, config: BaselineConfig = BaselineConfig(), detector: Any = None,
                  pipeline: Pipeline | None = None, control_period: float = 0.5, v_max: float = 0.4,
-                 omega_max: float = 1.2, max_round_steps: int = 200, room: RoomBounds | None = None) -> None:
-        """``room``: the walls in the odometry frame, when the robot has that map (None: no walls known)."""
+                 omega_max: float = 1.2, max_round_steps: int = 200, room: RoomBounds | None = None,
+                 use_env_room: bool = True) -> None:
+        """``room``: the walls in the odometry frame, when the robot has that map (None: no walls known);
+        ``use_env_room``: take each round's walls from the env's ``info["room"]`` (the robot's map of the room)."""
         self.intrinsics, self.config, self.room = intrinsics, config, room
+        self.use_env_room = use_env_room
         pipeline = pipeline or Pipeline()
         if pipeline.detector is None:  # the pipeline's own detector path gives the hand and human boxes
             if detector is None:
@@ -161,6 +164,8 @@ class PointAndLearnBaseline:
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         if info.get("new_round", False):
             self._orbit, self._tries, self._round_steps = None, 0, 0
+            if self.use_env_room and info.get("room") is not None:
+                self.room = RoomBounds(*(float(v) for v in info["room"]))
         self._round_steps += 1
         if self._orbit is None:
             return self._perceive(obs)

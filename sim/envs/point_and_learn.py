@@ -24,8 +24,9 @@ Reward:
   * every step -0.005 (time), a bump into an obstacle -0.1.
 The episode terminates after the last round. ``info`` carries the ground truth (round, true
 class and target id, the labels so far, whether the answer was right) for evaluation;
-policies that want to be fair use only the observation (and ``info["new_round"]``, which a
-robot would hear as the person's "look at this").
+policies that want to be fair use only the observation, ``info["new_round"]`` (which a
+robot would hear as the person's "look at this") and ``info["room"]`` (the round's walls in the
+odometry frame, as x_min, y_min, x_max, y_max: the map a robot has of the room it works in).
 """
 
 from __future__ import annotations
@@ -135,9 +136,18 @@ class PointAndLearnEnv(SimulatedRobotEnv):
             "target_id": None if truth is None else truth.target_id,
             "labels": tuple(self._labels),
             "odometry_true": tuple(float(x) for x in self._sim.robot.pose) if self._sim is not None else None,
+            "room": self._room(),
         }
         info.update(extra)
         return info
+
+    def _room(self) -> tuple[float, float, float, float] | None:
+        """The round's room as the robot's map: its walls' inner faces (x_min, y_min, x_max, y_max) in the odometry
+        frame, which starts as the world frame (the room is centred on the origin)."""
+        if self._sim is None:
+            return None
+        sx, sy = (float(v) for v in self._sim.scene.room.size)
+        return (-sx / 2, -sy / 2, sx / 2, sy / 2)
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
