@@ -336,3 +336,23 @@ def test_level_cache_drops_the_least_recently_used_beyond_its_bound():
     cache.put(4, entry(300))  # larger than the bound: not kept, nothing dropped
     assert len(cache) == 2 and 4 not in cache
     assert not cache.get(1).obs["rgb"].flags.writeable
+
+
+def test_ppo_benchmark_writes_its_figures_seeds_and_curve(tmp_path, monkeypatch):
+    """benchmarks/ppo_pointing.py end to end on a tiny budget: result.json names every seed, the curve is an SVG."""
+    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is an optional extra (pip install .[rl])")
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "ppo_pointing.py"
+    spec = importlib.util.spec_from_file_location("ppo_pointing", path)
+    bench = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "ppo_pointing", bench)  # dataclasses look their module up there
+    spec.loader.exec_module(bench)
+    assert bench.main(["--out", str(tmp_path), "--steps", "32", "--levels", "2", "--eval", "1", "--eval-large", "0",
+                       "--const", "1", "--eval-every", "16", "--n-steps", "16", "--batch-size", "8"]) == 0
+    out = json.loads((tmp_path / "result.json").read_text())
+    assert out["seeds"]["train_levels"] == [0, 1] and out["seeds"]["heldout"] == [900000, 900000]
+    assert out["steps"] == 32 and [p["steps"] for p in out["curve"]] == [1, 16, 32]
+    assert {k: v["episodes"] for k, v in out["heldout"].items()} == {"ppo": 1, "random": 1, "blind_constant": 1}
+    assert (tmp_path / "learning_curve.svg").read_text().lstrip().startswith("<?xml")
