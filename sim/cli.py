@@ -614,9 +614,7 @@ def _train_models(args: argparse.Namespace, out: Path) -> dict[str, Any]:
 
         return train(args.data, str(out), epochs=args.epochs or 14, seed=args.seed, only=args.only, threads=args.threads,
                      init=args.init, lr=args.lr or 4e-3, hand_input=args.hand_input, hand_window=args.hand_window,
-                     sat_max=args.sat_max, hue_deg=args.hue_deg, skin=args.skin_gain, aspect=args.aspect,
-                     hand_head=args.hand_head, hand_deep=args.hand_deep,
-                     clothes_skin=args.clothes_skin)
+                     sat_max=args.sat_max, hue_deg=args.hue_deg, skin=args.skin_gain, hand_head=args.hand_head)
     if args.what == "refiner":
         from pointcog.train.refine import train as train_refiner
 
@@ -671,11 +669,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.what == "detector" and args.only != "human":
         cmd += f" --hand-input {args.hand_input} --hand-window {args.hand_window}"
         cmd += f" --hand-head {args.hand_head}" if args.hand_head != "conv" else ""
-        cmd += " --hand-deep" if args.hand_deep else ""
-        cmd += f" --clothes-skin {args.clothes_skin:g}" if args.clothes_skin else ""
     if args.what == "detector":
         cmd += (f" --sat-max {args.sat_max}" if args.sat_max else "") + (f" --hue-deg {args.hue_deg}" if args.hue_deg else "")
-        cmd += f" --aspect {args.aspect:g}" if args.aspect and args.only != "hand" else ""
     if args.what in ("detector", "refiner") and args.skin_gain:
         cmd += f" --skin-gain {args.skin_gain[0]:g},{args.skin_gain[1]:g}"
     entries = {}
@@ -871,14 +866,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hand-window", type=int, default=128, help="detector: side of the hand net's training windows (default 128)")
     p.add_argument("--hand-head", choices=("conv", "dws"), default="conv",
                    help="detector: the hand net's head, a full 3x3 conv (default) or depthwise-separable (faster)")
-    p.add_argument("--clothes-skin", type=float, default=0.0,
-                   help="detector: share of the hand net's samples whose clothes take the skin's colour (default 0: none)")
-    p.add_argument("--hand-deep", action="store_true",
-                   help="detector: give the hand net a stride-32 context branch (with --init from a net without one, "
-                        "the branch starts at zero: the same output until trained)")
     p.add_argument("--sat-max", type=float, default=None, help="detector: top of the saturation jitter (default 1 + 0.5 x 0.75)")
-    p.add_argument("--aspect", type=float, default=0.0,
-                   help="detector: the human net's width jitter, the frame's width scaled by exp(U(-A, A)) (default 0: none)")
     p.add_argument("--hue-deg", type=float, default=0.0, help="detector: hue jitter, degrees either way (default 0: none)")
     p.add_argument("--models", default=None, help="refiner: the detector whose candidates it learns to correct (default: the shipped one)")
     p.add_argument("--kind", choices=("hand", "human"), default="hand", help="refiner: which boxes it refines (default: hand)")

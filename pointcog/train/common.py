@@ -25,8 +25,6 @@ class Frames:
     index: list[int]
     #: (H,W) bool masks of the person's skin (see :func:`skin_pixels`), when loaded with ``masks=True``
     hand_mask: list[np.ndarray] = field(default_factory=list)
-    #: (H,W) bool masks of the person's other pixels (clothes, hair), when loaded with ``clothes=True``
-    clothes_mask: list[np.ndarray] = field(default_factory=list)
 
 
 HAND_IDS = (5, 6)  # the gesturing and the other hand in the instance masks (sim.world.simulation.INSTANCE_IDS)
@@ -49,13 +47,10 @@ def skin_pixels(rgb: np.ndarray, ids: np.ndarray, chroma_tol: float = 0.035) -> 
     return out
 
 
-def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: int = 0, masks: bool = False,
-                clothes: bool = False) -> Frames:
-    """RGB images and truth boxes of a dataset folder (no depth; the skin masks only with ``masks``, the clothes
-    masks, which imply them, only with ``clothes``)."""
-    masks = masks or clothes
+def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: int = 0, masks: bool = False) -> Frames:
+    """RGB images and truth boxes of a dataset folder (no depth; the skin masks only with ``masks``)."""
     if "," in str(root):  # several folders, joined in order
-        parts = [load_frames(r, splits, limit, masks, clothes) for r in str(root).split(",") if r]
+        parts = [load_frames(r, splits, limit, masks) for r in str(root).split(",") if r]
         out = Frames([], [], [], [], [], [], [], [])
         for p in parts:
             for k in out.__dataclass_fields__:
@@ -87,8 +82,6 @@ def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: 
         if masks:
             ids = read_png(root / frame_path("mask", f["index"]), 1, np.uint16)
             out.hand_mask.append(skin_pixels(out.rgb[-1], ids))
-            if clothes:
-                out.clothes_mask.append((ids == PERSON_ID) & ~out.hand_mask[-1])
         if limit and len(out.rgb) >= limit:
             break
     return out
@@ -138,24 +131,6 @@ def skin_gain(img: np.ndarray, hand_mask: np.ndarray | None, rng: np.random.Gene
     g = rng.uniform(*gain) * rng.uniform(0.95, 1.05, size=3)
     out = img.copy()
     out[hand_mask] = np.clip(out[hand_mask].astype(np.float32) * g, 0, 255).astype(np.uint8)
-    return out
-
-
-def clothes_as_skin(img: np.ndarray, skin_mask: np.ndarray | None, clothes_mask: np.ndarray | None,
-                    rng: np.random.Generator, p: float) -> np.ndarray:
-    """With probability ``p``, the person's clothes (``clothes_mask``) recoloured to the skin's chromaticity, each
-    pixel keeping its own grey level (the shading) times one gain in [0.7, 1.3] (and +-5 % per channel): a hand in
-    front of a shirt of its own colour, the detector's commonest miss, made common. Draws nothing when ``p`` <= 0;
-    an image without skin or clothes pixels comes back unchanged."""
-    if p <= 0 or skin_mask is None or clothes_mask is None or rng.uniform() >= p:
-        return img
-    if not skin_mask.any() or not clothes_mask.any():
-        return img
-    skin = img[skin_mask].astype(np.float32).mean(axis=0) + 1.0
-    tint = skin / skin.mean() * rng.uniform(0.7, 1.3) * rng.uniform(0.95, 1.05, size=3)
-    out = img.copy()
-    grey = img[clothes_mask].astype(np.float32).mean(axis=1, keepdims=True)
-    out[clothes_mask] = np.clip(grey * tint, 0, 255).astype(np.uint8)
     return out
 
 

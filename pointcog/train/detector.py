@@ -18,7 +18,6 @@ from pointcog.train.common import (
     Frames,
     centernet_loss,
     centernet_target,
-    clothes_as_skin,
     colour_jitter,
     load_frames,
     map_box,
@@ -38,17 +37,14 @@ logger = logging.getLogger(__name__)
 
 
 def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sat_max: float | None = None,
-                 hue_deg: float = 0.0, skin: tuple[float, float] | None = None, aspect: float = 0.0):
-    """One human-net sample: the frame scaled (and in training shifted, zoomed, mirrored) to the net's input;
-    ``aspect`` > 0: the width is also scaled by exp(U(-aspect, aspect)) (people of other builds, wider or
-    slimmer than the sampler's; 0 draws nothing, so earlier runs reproduce)."""
+                 hue_deg: float = 0.0, skin: tuple[float, float] | None = None):
+    """One human-net sample: the frame scaled (and in training shifted, zoomed, mirrored) to the net's input."""
     img = fr.rgb[i]
     if augment and skin is not None:
         img = skin_gain(img, fr.hand_mask[i], rng, skin)
     H, W = img.shape[:2]
     z = rng.uniform(0.8, 1.3) if augment else 1.0
-    s = D.HUMAN_INPUT[0] / W * z
-    sx = s * float(np.exp(rng.uniform(-aspect, aspect))) if augment and aspect > 0 else s
+    s = sx = D.HUMAN_INPUT[0] / W * z
     # frame point p -> (sx*x, s*y) + t; keep the frame roughly in view
     tx = rng.uniform(min(0, D.HUMAN_INPUT[0] - W * sx), max(0, D.HUMAN_INPUT[0] - W * sx)) if augment else 0.0
     ty = rng.uniform(min(0, 120 - H * s), max(0, 120 - H * s)) if augment else 0.0
@@ -67,15 +63,12 @@ def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sa
 
 def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, side_in: int = D.HAND_INPUT,
                 window: int = HAND_TRAIN, sat_max: float | None = None, hue_deg: float = 0.0,
-                skin: tuple[float, float] | None = None, clothes_skin: float = 0.0):
+                skin: tuple[float, float] | None = None):
     """One hand-net sample: the crop around the (jittered) human box at ``side_in`` pixels, in training a
-    ``window``-square part of it holding the hand's centre; ``skin``: the hands' gain range (needs masks);
-    ``clothes_skin``: the share of samples whose clothes take the skin's colour (:func:`clothes_as_skin`, needs masks)."""
+    ``window``-square part of it holding the hand's centre; ``skin``: the hands' gain range (needs masks)."""
     img = fr.rgb[i]
     if augment and skin is not None:
         img = skin_gain(img, fr.hand_mask[i], rng, skin)
-    if augment and clothes_skin > 0:
-        img = clothes_as_skin(img, fr.hand_mask[i], fr.clothes_mask[i], rng, clothes_skin)
     H, W = img.shape[:2]
     hb = fr.human[i]
     u = rng.uniform() if augment else 1.0
@@ -121,11 +114,9 @@ def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sid
 def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, batch: int = 32, lr: float = 4e-3,
               threads: int = 1, init: str | None = None, hand_input: int = D.HAND_INPUT, hand_window: int = HAND_TRAIN,
               sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG, skin: tuple[float, float] | None = None,
-              aspect: float = 0.0, hand_head: str = "conv", hand_deep: bool = False, clothes_skin: float = 0.0,
-              log: Callable[[str], None] = logger.info) -> dict:
+              hand_head: str = "conv", log: Callable[[str], None] = logger.info) -> dict:
     """``hand_input``: side of the hand net's crop (exported as its fixed input size, which the detector reads back);
-    ``aspect``: the human net's width jitter (:func:`human_sample`); ``hand_head``: the hand net's head and
-    ``hand_deep``: whether it has the stride-32 context branch (:class:`~pointcog.train.nets.CenterNet`)."""
+    ``hand_head``: the hand net's head (:class:`~pointcog.train.nets.CenterNet`)."""
     import functools
 
     import torch
@@ -136,12 +127,12 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     torch.set_num_threads(threads)
     if kind == "human":
         net = CenterNet(HUMAN_WIDTHS, deep=True, size_prior=60.0)
-        sample = functools.partial(human_sample, sat_max=sat_max, hue_deg=hue_deg, skin=skin, aspect=aspect)
+        sample = functools.partial(human_sample, sat_max=sat_max, hue_deg=hue_deg, skin=skin)
         shape = (1, 3, D.HUMAN_INPUT[1], D.HUMAN_INPUT[0])
     else:
-        net = CenterNet(HAND_WIDTHS, deep=hand_deep, size_prior=20.0, head=hand_head)
+        net = CenterNet(HAND_WIDTHS, size_prior=20.0, head=hand_head)
         sample = functools.partial(hand_sample, side_in=hand_input, window=min(hand_window, hand_input), sat_max=sat_max,
-                                   hue_deg=hue_deg, skin=skin, clothes_skin=clothes_skin)
+                                   hue_deg=hue_deg, skin=skin)
         shape = (1, 3, hand_input, hand_input)
     frozen_bn = warm_start(net, init, kind, torch.zeros(shape), log) if init else False
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
@@ -188,27 +179,20 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
         info.update(input=hand_input, window=min(hand_window, hand_input))
         if hand_head != "conv":
             info["head"] = hand_head
-        if hand_deep:
-            info["deep"] = True
-        if clothes_skin:
-            info["clothes_skin"] = clothes_skin
     if skin is not None:
         info["skin_gain"] = list(skin)
-    if kind == "human" and aspect:
-        info["aspect"] = aspect
     return info
 
 
 def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None = None, threads: int = 1,
           limit: int = 0, init: str | None = None, lr: float = 4e-3, hand_input: int = D.HAND_INPUT,
           hand_window: int = HAND_TRAIN, sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG,
-          skin: tuple[float, float] | None = None, aspect: float = 0.0, hand_head: str = "conv", hand_deep: bool = False,
-          clothes_skin: float = 0.0, log: Callable[[str], None] = logger.info) -> dict:
+          skin: tuple[float, float] | None = None, hand_head: str = "conv",
+          log: Callable[[str], None] = logger.info) -> dict:
     """Train the human and hand nets on the train split of ``data`` (comma-separated folders are joined);
     write human.onnx and hand.onnx into ``out``. ``sat_max``, ``hue_deg``: wider photometric jitter; ``skin``:
-    half the samples see the person's skin times a gain from this range (reads the instance masks); ``aspect``:
-    the human net's width jitter."""
-    fr = load_frames(data, ("train",), limit=limit, masks=skin is not None, clothes=clothes_skin > 0 and only != "human")
+    half the samples see the person's skin times a gain from this range (reads the instance masks)."""
+    fr = load_frames(data, ("train",), limit=limit, masks=skin is not None)
     log(f"loaded {len(fr.rgb)} training frames from {data}")
     outd = Path(out)
     info: dict[str, Any] = {}
@@ -217,7 +201,6 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
             continue
         info[kind] = train_net(kind, fr, outd / f"{kind}.onnx", epochs, seed + (0 if kind == "human" else 1), threads=threads,
                                init=init, lr=lr, hand_input=hand_input, hand_window=hand_window,
-                               sat_max=sat_max, hue_deg=hue_deg, skin=skin, aspect=aspect, hand_head=hand_head,
-                               hand_deep=hand_deep, clothes_skin=clothes_skin, log=log)
+                               sat_max=sat_max, hue_deg=hue_deg, skin=skin, hand_head=hand_head, log=log)
         (outd / f"{kind}.train.json").write_text(json.dumps({**info[kind], "data": str(data)}, indent=1))
     return info
