@@ -710,7 +710,22 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true",
                         help="show the traceback of an error on bad input (default: one line naming what to change)")
     sub = parser.add_subparsers(dest="command", required=True)
+    _add_render(sub)
+    _add_check_scene(sub)
+    _add_bench(sub)
+    _add_dataset(sub)
+    _add_eval(sub)
+    _add_run(sub)
+    _add_export_bag(sub)
+    _add_perceive(sub)
+    _add_demo(sub)
+    _add_train(sub)
+    _add_export_body(sub)
+    return parser
 
+
+def _add_render(sub: Any) -> None:
+    """``pointcog render``: its arguments."""
     p = sub.add_parser("render", help="render one frame of a scene with its ground truth")
     p.add_argument("scene", help="scene file (YAML)")
     p.add_argument("--out", required=True, help="output folder")
@@ -718,10 +733,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit", "kinect-look"), default=None, help="override the sensor profile")
     p.set_defaults(func=_cmd_render)
 
+
+def _add_check_scene(sub: Any) -> None:
+    """``pointcog check-scene``: its arguments."""
     p = sub.add_parser("check-scene", help="validate scene files")
     p.add_argument("scenes", nargs="+")
     p.set_defaults(func=_cmd_check_scene)
 
+
+def _add_bench(sub: Any) -> None:
+    """``pointcog bench``: its arguments."""
     p = sub.add_parser("bench", help="measure rendering speed (medians)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--scene", default=str(DEFAULT_SCENE))
@@ -732,6 +753,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dataset-scenes", type=int, default=24, help="scenes per dataset throughput run")
     p.set_defaults(func=_cmd_bench)
 
+
+def _add_dataset(sub: Any) -> None:
+    """``pointcog dataset``: its arguments."""
     p = sub.add_parser("dataset", help="write a labelled dataset (or: dataset verify DIR)",
                        description="pointcog dataset --scenes N --seed S --out DIR [...]  |  pointcog dataset --from-scenes "
                                    "DIR_OR_FILE... --seeds S1,S2 --views K --out DIR [...]  |  pointcog dataset verify DIR [--json]")
@@ -768,6 +792,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary (or the verify report) as JSON")
     p.set_defaults(func=_cmd_dataset)
 
+
+def _add_eval(sub: Any) -> None:
+    """``pointcog eval``: its arguments."""
     p = sub.add_parser("eval", help="evaluate a stage on a dataset against its ground truth")
     p.add_argument("what", choices=("direction", "target", "recognition", "detect", "gesture", "realism"))
     p.add_argument("--data", default=None, help="a dataset folder from `pointcog dataset` (direction, target)")
@@ -799,6 +826,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=1, help="detect/gesture (and --boxes detector): onnxruntime intra-op threads")
     p.add_argument("--models", default=None, help="detect/gesture (and --boxes detector): model folder (default: assets/models)")
 
+
+def _add_run(sub: Any) -> None:
+    """``pointcog run``: its arguments."""
     p = sub.add_parser("run", help="closed-loop episodes from scene files: JSON records and an HTML report")
     p.add_argument("scenes", help="a scene file (repeated --episodes times) or a folder of scene files (a session, sorted)")
     p.add_argument("--episodes", type=int, default=None, help="number of episodes (default: 1 per scene file)")
@@ -821,12 +851,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=_cmd_run)
 
+
+def _add_export_bag(sub: Any) -> None:
+    """``pointcog export-bag``: its arguments."""
     p = sub.add_parser("export-bag", help="a dataset folder's frames as a ROS 2 bag (rosbag2, MCAP; extra ros)")
     p.add_argument("dataset", help="a dataset folder (pointcog dataset --out DIR)")
     p.add_argument("bag", help="the bag folder to write (must not exist, or be a bag an earlier export wrote)")
     p.add_argument("--compress", action="store_true", help="zstd-compressed MCAP chunks (0.4x the size)")
     p.set_defaults(func=_cmd_export_bag)
 
+
+def _add_perceive(sub: Any) -> None:
+    """``pointcog perceive``: its arguments."""
     p = sub.add_parser("perceive", help="the perception pipeline on a recorded ROS 2 bag's RGB-D frames (extra ros)")
     p.add_argument("--bag", required=True, help="a rosbag2 folder, or a .mcap / .db3 file")
     p.add_argument("--out", default="out/perceive", help="output folder (default out/perceive)")
@@ -841,11 +877,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=_cmd_perceive)
 
+
+def _add_demo(sub: Any) -> None:
+    """``pointcog demo``: its arguments."""
     p = sub.add_parser("demo", help="run the shipped demo session (as `pointcog run scenes/session`), from any folder")
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=_cmd_demo)
 
+
+def _add_train(sub: Any) -> None:
+    """``pointcog train``: its arguments."""
     p = sub.add_parser("train", help="train the detector, its hand box refiner or the gesture classifier (needs the train extra: torch)")
     p.add_argument("what", choices=("detector", "refiner", "gesture", "direction"))
     p.add_argument("--data", required=True, help="a dataset folder from `pointcog dataset` (its train split is used); "
@@ -876,13 +918,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="detector, refiner: half the samples see the person's skin times a gain in [LO, HI] (reads the masks)")
     p.set_defaults(func=_cmd_train)
 
+
+def _add_export_body(sub: Any) -> None:
+    """``pointcog export-body``: its arguments."""
     p = sub.add_parser("export-body", help="rebuild the body rig asset from Anny (needs the bodies extra: anny, torch)")
     p.add_argument("--topology", default="anny", help="one of Anny's MakeHuman topologies: anny, notoes, notoes_collapse10pc")
     p.add_argument("--samples", type=int, default=1500, help="adults sampled to find the rest-shape basis (default 1500)")
     p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--out", default="assets/bodies", help="folder of the asset and its manifest.json (default assets/bodies)")
     p.set_defaults(func=_cmd_export_body)
-    return parser
 
 
 def _version() -> str:
