@@ -444,22 +444,36 @@ def _pybullet_data_exists(urdf: str) -> bool:
 
 
 def parse_scene(data: Any, source: str = "<dict>") -> Scene:
-    """Validate a scene given as a dict (as YAML loads it); raises SceneError."""
-    from sim.body.mannequin import GESTURES, POINTING_GESTURES
-    from sim.sensor.kinect import PROFILES
-    from sim.sensor.textures import FLOOR_TEXTURES, WALL_TEXTURES
-
+    """Validate a scene given as a dict (as YAML loads it); raises SceneError naming every problem found."""
     r = _Reader(source)
     top = r.mapping(data, "", ("version", "name", "seed", "sensor", "lighting", "room", "robot", "human", "objects"))
     if data is not None and not isinstance(data, dict):
         raise SceneError(r.problems)
-    version = r.number(top, "version", "", 1, SCHEMA_VERSION, default=SCHEMA_VERSION, integer=True)
-    del version
+    r.number(top, "version", "", 1, SCHEMA_VERSION, default=SCHEMA_VERSION, integer=True)
     name = r.choice(top, "name", "", None, default=Path(source).stem if source != "<dict>" else "scene")
     seed = r.number(top, "seed", "", 0, 2**63 - 1, integer=True)
+    sensor = _parse_sensor(r, top.get("sensor"))
+    room = _parse_room(r, top.get("room"))
+    half = (room.size[0] / 2.0, room.size[1] / 2.0)
+    lighting = _parse_lighting(r, top.get("lighting"), half)
+    robot = _parse_robot(r, top.get("robot"), half)
+    classes, max_radius, prefix = _known_classes()
+    objects, ids = _parse_objects(r, top.get("objects", []), half, classes, prefix)
+    human = _parse_human(r, top.get("human"), half, objects, ids)
+    _check_layout(r, robot, human, objects, room, max_radius, classes)
+    if r.problems:
+        raise SceneError(r.problems)
+    return Scene(
+        seed=seed, human=human, objects=tuple(objects), robot=robot, sensor=sensor,
+        lighting=lighting, room=room, name=name, source=source,
+    )
 
-    s = r.mapping(top.get("sensor"), "sensor", tuple(SensorSpec.__dataclass_fields__))
-    sensor = SensorSpec(
+
+def _parse_sensor(r: _Reader, raw: Any) -> SensorSpec:
+    from sim.sensor.kinect import PROFILES
+
+    s = r.mapping(raw, "sensor", tuple(SensorSpec.__dataclass_fields__))
+    return SensorSpec(
         profile=r.choice(s, "profile", "sensor", tuple(PROFILES), default="kinect"),
         width=r.number(s, "width", "sensor", 32, 1920, default=640, integer=True),
         height=r.number(s, "height", "sensor", 24, 1440, default=480, integer=True),
@@ -471,8 +485,12 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
         rgb_noise_sigma=r.number(s, "rgb_noise_sigma", "sensor", 0.0, 20.0, default=None),
     )
 
-    rm = r.mapping(top.get("room"), "room", tuple(RoomSpec.__dataclass_fields__))
-    room = RoomSpec(
+
+def _parse_room(r: _Reader, raw: Any) -> RoomSpec:
+    from sim.sensor.textures import FLOOR_TEXTURES, WALL_TEXTURES
+
+    rm = r.mapping(raw, "room", tuple(RoomSpec.__dataclass_fields__))
+    return RoomSpec(
         size=r.vector(rm, "size", "room", 2, 3.0, 40.0, default=RoomSpec.size),
         floor_color=r.vector(rm, "floor_color", "room", 3, 0.0, 1.0, default=RoomSpec.floor_color),
         wall_color=r.vector(rm, "wall_color", "room", 3, 0.0, 1.0, default=RoomSpec.wall_color),
@@ -480,17 +498,18 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
         wall_texture=r.choice(rm, "wall_texture", "room", WALL_TEXTURES, default=None),
         object_variation=r.number(rm, "object_variation", "room", 0.0, 0.5, default=0.0),
     )
-    half = (room.size[0] / 2.0, room.size[1] / 2.0)
 
-    lt = r.mapping(top.get("lighting"), "lighting", tuple(Lighting.__dataclass_fields__))
-    lamps = []
-    raw_lamps = lt.get("lamps") or []
+
+def _parse_lamps(r: _Reader, raw_lamps: Any, half: tuple[float, float]) -> tuple[Lamp, ...]:
+    """``lighting.lamps``: at most MAX_LAMPS, each inside the room."""
+    raw_lamps = raw_lamps or []
     if not isinstance(raw_lamps, list):
         r.fail("lighting.lamps", f"must be a list of lamps, got {type(raw_lamps).__name__}")
-        raw_lamps = []
+        return ()
     if len(raw_lamps) > MAX_LAMPS:
         r.fail("lighting.lamps", f"at most {MAX_LAMPS} lamps, got {len(raw_lamps)}")
-        raw_lamps = []
+        return ()
+    lamps = []
     for i, raw in enumerate(raw_lamps):
         path = f"lighting.lamps[{i}]"
         lp = r.mapping(raw, path, tuple(Lamp.__dataclass_fields__))
@@ -506,7 +525,13 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
         )
         if lamp.x is not None and lamp.y is not None:
             lamps.append(lamp)
-    lighting = Lighting(
+    return tuple(lamps)
+
+
+def _parse_lighting(r: _Reader, raw: Any, half: tuple[float, float]) -> Lighting:
+    lt = r.mapping(raw, "lighting", tuple(Lighting.__dataclass_fields__))
+    lamps = _parse_lamps(r, lt.get("lamps"), half)
+    return Lighting(
         ambient=r.number(lt, "ambient", "lighting", 0.0, 2.0, default=Lighting.ambient),
         sun_intensity=r.number(lt, "sun_intensity", "lighting", 0.0, 20.0, default=Lighting.sun_intensity),
         sun_azimuth_deg=r.number(lt, "sun_azimuth_deg", "lighting", -360.0, 360.0, default=Lighting.sun_azimuth_deg),
@@ -516,25 +541,29 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
         window_intensity=r.number(lt, "window_intensity", "lighting", 0.0, 20.0, default=Lighting.window_intensity),
         window_azimuth_deg=r.number(lt, "window_azimuth_deg", "lighting", -360.0, 360.0, default=Lighting.window_azimuth_deg),
         window_kelvin=r.number(lt, "window_kelvin", "lighting", 1500.0, 12000.0, default=Lighting.window_kelvin),
-        lamps=tuple(lamps),
+        lamps=lamps,
     )
 
-    rb = r.mapping(top.get("robot"), "robot", ("x", "y", "yaw_deg", "camera_pitch_deg"))
-    robot = RobotSpec(
+
+def _parse_robot(r: _Reader, raw: Any, half: tuple[float, float]) -> RobotSpec:
+    rb = r.mapping(raw, "robot", ("x", "y", "yaw_deg", "camera_pitch_deg"))
+    return RobotSpec(
         x=r.number(rb, "x", "robot", -half[0], half[0], default=0.0),
         y=r.number(rb, "y", "robot", -half[1], half[1], default=0.0),
         yaw_deg=r.number(rb, "yaw_deg", "robot", -360.0, 360.0, default=0.0),
         camera_pitch_deg=r.number(rb, "camera_pitch_deg", "robot", -30.0, 30.0, default=0.0),
     )
 
-    classes, max_radius, prefix = _known_classes()
-    objects: list[ObjectSpec] = []
-    raw_objects = top.get("objects", [])
+
+def _parse_objects(r: _Reader, raw_objects: Any, half: tuple[float, float], classes: tuple[str, ...],
+                   prefix: str) -> tuple[list[ObjectSpec], set[str]]:
+    """``objects``: each with a unique id and a known class, at most MAX_OBJECTS; with the ids given."""
     if raw_objects is None:
         raw_objects = []
     if not isinstance(raw_objects, list):
         r.fail("objects", f"must be a list of objects, got {type(raw_objects).__name__}")
         raw_objects = []
+    objects: list[ObjectSpec] = []
     seen_ids: set[str] = set()
     for i, raw in enumerate(raw_objects):
         path = f"objects[{i}]"
@@ -546,19 +575,8 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
             if oid in seen_ids:
                 r.fail(f"{path}.id", f"duplicate object id {_show(oid)}")
             seen_ids.add(oid)
-        cls = r.choice(o, "class", path, None)
-        if cls is not None and cls not in classes:
-            if cls.startswith(prefix):
-                problem = "" if _pybullet_data_exists(cls[len(prefix):]) else \
-                    f"no file {_show(cls[len(prefix):])} in pybullet_data (give a .urdf path inside it)"
-                problem = problem or _pybullet_object_problem(cls[len(prefix):])
-                if problem:
-                    r.fail(f"{path}.class", problem)
-                    cls = None
-            else:
-                r.fail(f"{path}.class", f"unknown class {_show(cls)} (known: {', '.join(classes)}, or {prefix}<urdf in pybullet_data>)")
-                cls = None
-        spec = ObjectSpec(
+        cls = _object_class(r, r.choice(o, "class", path, None), path, classes, prefix)
+        objects.append(ObjectSpec(
             id=oid if oid is not None else f"<objects[{i}]>",
             class_name=cls if cls is not None else "",
             x=r.number(o, "x", path, -half[0], half[0]),
@@ -566,13 +584,34 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
             yaw_deg=r.number(o, "yaw_deg", path, -360.0, 360.0, default=0.0),
             scale=r.number(o, "scale", path, 0.3, 3.0, default=1.0),
             color=r.vector(o, "color", path, 3, 0.0, 1.0),
-        )
-        objects.append(spec)
+        ))
     if len(objects) > MAX_OBJECTS:
         r.fail("objects", f"{len(objects)} objects; at most {MAX_OBJECTS} fit the instance mask (object ids "
                           f"{OBJECT_ID_BASE}-255 of its 8 bits)")
+    return objects, seen_ids
 
-    hm_raw = top.get("human")
+
+def _object_class(r: _Reader, cls: str | None, path: str, classes: tuple[str, ...], prefix: str) -> str | None:
+    """An object's class: one of ``classes`` or a URDF inside pybullet_data (``prefix`` + path); None when unknown."""
+    if cls is None or cls in classes:
+        return cls
+    if not cls.startswith(prefix):
+        r.fail(f"{path}.class", f"unknown class {_show(cls)} (known: {', '.join(classes)}, or {prefix}<urdf in pybullet_data>)")
+        return None
+    problem = "" if _pybullet_data_exists(cls[len(prefix):]) else \
+        f"no file {_show(cls[len(prefix):])} in pybullet_data (give a .urdf path inside it)"
+    problem = problem or _pybullet_object_problem(cls[len(prefix):])
+    if problem:
+        r.fail(f"{path}.class", problem)
+        return None
+    return cls
+
+
+def _parse_human(r: _Reader, hm_raw: Any, half: tuple[float, float], objects: list[ObjectSpec],
+                 seen_ids: set[str]) -> HumanSpec:
+    """``human``: required; a pointing gesture needs a target among the objects, never a distractor."""
+    from sim.body.mannequin import GESTURES, POINTING_GESTURES
+
     hm = r.mapping(hm_raw, "human", tuple(f.name for f in HumanSpec.__dataclass_fields__.values()))
     if hm_raw is None:
         r.fail("human", "is required")
@@ -586,7 +625,7 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
                                "pointed at or learned; point at an object of a learnable class")
     if gesture in POINTING_GESTURES and target is None and hm_raw is not None:
         r.fail("human.target", f"is required for the pointing gesture {_show(gesture)}")
-    human = HumanSpec(
+    return HumanSpec(
         x=r.number(hm, "x", "human", -half[0], half[0], default=0.0 if hm_raw is None else ...),
         y=r.number(hm, "y", "human", -half[1], half[1], default=0.0 if hm_raw is None else ...),
         gesture=gesture,
@@ -601,14 +640,6 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
         shirt_color=r.vector(hm, "shirt_color", "human", 3, 0.0, 1.0),
         trousers_color=r.vector(hm, "trousers_color", "human", 3, 0.0, 1.0),
         body=r.choice(hm, "body", "human", BODIES, default="anny"),
-    )
-
-    _check_layout(r, robot, human, objects, room, max_radius, classes)
-    if r.problems:
-        raise SceneError(r.problems)
-    return Scene(
-        seed=seed, human=human, objects=tuple(objects), robot=robot, sensor=sensor,
-        lighting=lighting, room=room, name=name, source=source,
     )
 
 
