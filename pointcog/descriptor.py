@@ -161,7 +161,7 @@ def deformation_map(points: np.ndarray, config: DescriptorConfig = DescriptorCon
     n_pan, n_tilt = config.grid
     i = np.clip(((f1 + np.pi) * (n_pan / (2 * np.pi))).astype(np.int64), 0, n_pan - 1)
     j = np.clip(((f2 + np.pi / 2) * (n_tilt / np.pi)).astype(np.int64), 0, n_tilt - 1)
-    rmax = np.zeros(n_pan * n_tilt)
+    rmax: np.ndarray = np.zeros(n_pan * n_tilt)
     np.maximum.at(rmax, i * n_tilt + j, r)
     rmax = rmax.reshape(n_pan, n_tilt)
     if config.fill > 0:

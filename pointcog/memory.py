@@ -389,6 +389,7 @@ class ObjectsMemory:
                 d = float(np.sort(np.sqrt(((Zc - z) ** 2).sum(axis=1)))[:k].mean())
                 if d < best_d:
                     best, best_d = c, d
+            assert best is not None  # a trained memory has views of every class, at finite distances
             if best_d > self._threshold[best]:
                 return Recognition(found=False, reason=f"unrecognised: novel (nearest class {best}, distance {best_d:.2f} > "
                                    f"{self._threshold[best]:.2f})", confidence=0.0)
@@ -429,7 +430,8 @@ class ObjectsMemory:
         """The tree as an SVG string (like the thesis's Figure 4.2): leaves along the bottom."""
         if self._root is None:
             return f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}"/>'
-        order = sorted(self._leaf_sets(self._root), key=lambda i: self._dfs(self._root).index(i))
+        root = self._root
+        order = sorted(self._leaf_sets(root), key=lambda i: self._dfs(root).index(i))
         L = len(order)
         depth: dict[int, int] = {}
 
@@ -469,7 +471,7 @@ class ObjectsMemory:
         """Write ``<path>.json`` and ``<path>.npz`` (a .json/.npz suffix on ``path`` is dropped), renamed into place
         together once both are written (a full disk leaves the earlier memory whole, or none); OSError names the file."""
         jpath, npath = self._paths(path)
-        doc = {
+        doc: dict[str, Any] = {
             "format": FORMAT, "version": VERSION, "config": dataclasses.asdict(self.config),
             "descriptor_length": self.dim, "next_id": self._next_id,
             "classes": [{"id": c.id, "name": c.name, "n_views": c.n_views} for c in self.classes],
@@ -478,7 +480,8 @@ class ObjectsMemory:
         for leaf in doc["tree"]["leaves"]:
             leaf.pop("name")
         views = io.BytesIO()
-        np.savez(views, **{f"class_{c}": v for c, v in self._views.items()})
+        arrays: dict[str, Any] = {f"class_{c}": v for c, v in self._views.items()}
+        np.savez(views, **arrays)
         atomic_write_all({npath: views.getvalue(), jpath: json.dumps(doc, indent=1).encode()})
 
     @classmethod

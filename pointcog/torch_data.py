@@ -69,7 +69,7 @@ def sample_arrays(sample: Sample, categories: dict[str, int]) -> dict[str, np.nd
     counts = np.bincount(mask.ravel())
     objects = [(o.id, o.class_name, o.instance_id) for o in sample.truth.objects]
     kept = [inst for inst in frame_instances(objects, sample.truth.target_id, _object_classes(categories))
-            if inst.category in categories and sum(int(counts[i]) for i in inst.instance_ids if i < len(counts))]
+            if inst.category in categories and sum(int(counts[i]) for i in inst.instance_ids if i < len(counts)) > 0]
     masks = np.stack([np.isin(mask, inst.instance_ids) for inst in kept]) if kept else np.zeros((0, h, w), bool)
     boxes = np.array([_xyxy(m) for m in masks], dtype=np.float32).reshape(-1, 4)
     ray = sample.truth.ray_camera

@@ -174,6 +174,7 @@ def _pipeline_bench(scenes_dir: Path, repeats: int = 7) -> dict[str, Any]:
                 stages.setdefault(k, []).append(v)
             if p.target_object is not None:
                 T = f.frame.T_world_camera
+                assert T is not None  # simulated frames carry the odometry pose
                 pts = np.asarray(p.target_object.points) @ T[:3, :3].T + T[:3, 3]
                 stages.setdefault("descriptor", []).append(descriptor.run(pts, up=np.array([0.0, 0.0, 1.0])).ms)
     stage_ms = {k: round(statistics.median(v), 3) for k, v in stages.items()}
@@ -213,6 +214,7 @@ def _direction_method_ms(frames: list[Any], repeats: int) -> dict[str, float]:
         seg = segment.run(f.frame, f.truth.hand_box)
         if not seg.found:
             continue
+        assert seg.box is not None  # a found segment has its box
         centre = direction.human_center(f.frame, f.truth.human_box)
         z = float(np.median(seg.points[:, 2]))
         for _ in range(repeats):
@@ -247,6 +249,7 @@ def _render_bench(scene_path: Path, frames: int = 40, cores: int = 1) -> dict[st
         stages: dict[str, list[float]] = {}
         T = sim.robot.T_world_camera()
         stock = reference_pyrender(scene.sensor.width, scene.sensor.height)
+        assert sim.renderer is not None  # open until the finally below
         stock_scene = sim.renderer.copy_scene(T)
         for _ in range(3):
             stock.render(stock_scene)

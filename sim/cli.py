@@ -511,12 +511,12 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
         if args.what == "detect":
             from pointcog.detect import Detector, evaluate
 
-            model = Detector.load(args.models, threads=args.threads)
+            detector = Detector.load(args.models, threads=args.threads)
         else:
             from pointcog.gesture import GestureClassifier
             from pointcog.gesture import evaluate as evaluate_gesture
 
-            model = GestureClassifier.load(args.models, threads=args.threads)
+            classifier = GestureClassifier.load(args.models, threads=args.threads)
     except (DatasetError, ModelError, OSError) as exc:
         print(f"pointcog eval: {exc}", file=sys.stderr)
         return 2
@@ -524,7 +524,7 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
     if args.what == "detect":
         from pointcog import plots
 
-        res = evaluate(samples, model, curves=bool(args.plots))
+        res = evaluate(samples, detector, curves=bool(args.plots))
         curves = {**res, "pr50": res.pop("pr50", None)}
         if args.json:
             print(json.dumps(res, indent=1, sort_keys=True))
@@ -545,7 +545,7 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
         print(f"  {res['ms_per_frame']:.2f} ms per frame (median, p90 {res['ms_p90']:.2f}; {res['threads']} onnxruntime thread(s))")
         _write_plots(args, lambda d: plots.detection_figure(curves, d))
         return 0
-    res = evaluate_gesture(samples, model)
+    res = evaluate_gesture(samples, classifier)
     if args.json:
         print(json.dumps(res, indent=1, sort_keys=True))
         return 0

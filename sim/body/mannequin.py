@@ -48,7 +48,7 @@ def _color(c) -> Color:
     t = tuple(float(v) for v in c)
     if len(t) != 3 or not all(0.0 <= v <= 1.0 for v in t):
         raise ValueError(f"colour must be 3 sRGB values in [0, 1], got {c!r}")
-    return t  # type: ignore[return-value]
+    return t
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ class HumanParams:
         def mix(palette: np.ndarray) -> Color:
             t = rng.uniform(0, len(palette) - 1)
             i = min(int(t), len(palette) - 2)
-            return tuple(np.clip(palette[i] + (t - i) * (palette[i + 1] - palette[i]), 0, 1).tolist())  # type: ignore
+            return tuple(np.clip(palette[i] + (t - i) * (palette[i + 1] - palette[i]), 0, 1).tolist())
 
         height = float(np.clip(rng.normal(1.72, 0.09), 1.55, 1.95))
         build = float(rng.uniform(0.85, 1.2))
@@ -105,7 +105,7 @@ class HumanParams:
         stance = float(rng.uniform(0.15, 0.40))
         hand = "right" if rng.uniform() < 0.8 else "left"
         short = bool(rng.uniform() < 0.6)
-        p = cls(height, build, skin, shirt, trousers, shoes, hair, stance, hand, short)  # type: ignore[arg-type]
+        p = cls(height, build, skin, shirt, trousers, shoes, hair, stance, hand, short)
         return replace(p, **overrides) if overrides else p
 
 
@@ -298,17 +298,16 @@ class Human:
                                                                         [0, math.sin(pron), math.cos(pron)]]))
         Th = Tf @ tf(rot_y(wrist[0]) @ rot_z(s * wrist[1]), (self.fore_len, 0, 0))
         poses, pts = self.hands[side].fk(shape) if fk is None else fk
+        part_frames: dict[str, np.ndarray] | None = None
         if frames:
-            frames = {"upper_arm": np.eye(4), "forearm": Tf}
-            frames.update({hp: Th @ poses[hp] for hp in _HAND_PARTS})
-        else:
-            frames = None
+            part_frames = {"upper_arm": np.eye(4), "forearm": Tf}
+            part_frames.update({hp: Th @ poses[hp] for hp in _HAND_PARTS})
         P = {n: Th[:3, :3] @ v + Th[:3, 3] for n, v in pts.items() if not n.endswith("_dir")}
         P["index_dir"] = Th[:3, :3] @ pts["index_dir"]
         P["palm_normal"] = -Th[:3, 2]
         P["thumb_side"] = s * Th[:3, 1]
         P["elbow"], P["wrist"] = Tf[:3, 3].copy(), Th[:3, 3].copy()
-        return frames, P
+        return part_frames, P
 
     def _solve_point(self, side: str, target_b: np.ndarray, elbow: float, wrist, shape: HandShape, fk=None):
         """Shoulder rotation (3x3, body frame) and pronation that put ``target_b`` on the index line."""
@@ -319,7 +318,7 @@ class Human:
         dist, d = float(np.linalg.norm(D)), unit(D)
         lat = np.array([0.0, -1.0 if side == "right" else 1.0, 0.0])
         rolls = np.radians(np.arange(0.0, 360.0, 4.0))
-        best = (np.inf, None, None)
+        best: tuple[float, np.ndarray | None, float | None] = (np.inf, None, None)
         H = self.params.height
         w = self.k * self.params.build
         roll = rodrigues(d, rolls)  # (K,3,3), the same for every pronation
@@ -409,7 +408,8 @@ class Human:
             fk = self.hands[side].fk(shape)
             if active and pointing:
                 elbow = math.radians(elbow_flex_deg)
-                wrist = tuple(math.radians(v) for v in wrist_deviation_deg)
+                wrist = (math.radians(wrist_deviation_deg[0]), math.radians(wrist_deviation_deg[1]))
+                assert tgt_b is not None  # a pointing gesture without a target was refused above
                 Rs, pron = self._solve_point(side, tgt_b, elbow, wrist, shape, fk)
             else:
                 Rs, pron, elbow, wrist = self._spec_rotation(side, _ARMS[g], shape)

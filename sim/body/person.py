@@ -144,11 +144,13 @@ class _Topology:
 @functools.lru_cache(maxsize=4)
 def _topology(rig: BodyRig) -> _Topology:
     names = rig.region_names
-    hand_faces = {s: _frozen(rig.face_region == names.index(f"hand.{s}")) for s in ("R", "L")}
+    face_region = rig.face_region
+    assert face_region is not None  # the shipped rigs carry Anny's segmentation (region_names above)
+    hand_faces = {s: _frozen(face_region == names.index(f"hand.{s}")) for s in ("R", "L")}
     hand_vertices = {s: _frozen(np.unique(rig.faces[hand_faces[s]])) for s in ("R", "L")}
     arms = np.isin(rig.dominant_bone,
                    [rig.bone_index[b] for b in rig.bone_labels if b.startswith(("upperarm", "lowerarm", "wrist", "finger", "metacarpal"))])
-    feet = np.isin(rig.face_region, [names.index("foot.L"), names.index("foot.R")])
+    feet = np.isin(face_region, [names.index("foot.L"), names.index("foot.R")])
     groups = {}
     for side, other in (("R", "L"), ("L", "R")):
         sel = (("hand", hand_faces[side]), ("other_hand", hand_faces[other]), ("human", ~(hand_faces[side] | hand_faces[other])))
@@ -304,7 +306,7 @@ class AnnyHuman:
         f = np.linspace(0, 1, 8)[None, :, None]
         w = self.params.build * self.k
         hip_z, shoulder_z = sk.head("upperleg01.R")[2] + 0.05, sk.head("neck01")[2]
-        best = (np.inf, None, 0.0)
+        best: tuple[float, np.ndarray | None, float] = (np.inf, None, 0.0)
         for pron_deg in (-40.0, -20.0, 0.0, 20.0, 40.0, 60.0, 80.0):
             pron = math.radians(pron_deg)
             sk.arm_rotations(L, side, elbow, pron, wrist)
@@ -330,6 +332,7 @@ class AnnyHuman:
             if cost[j] < best[0] - 1e-12:
                 best = (float(cost[j]), Rs[j], pron)
         sk.arm_rotations(L, side, elbow, best[2], wrist)
+        assert best[1] is not None  # the costs are finite: the first pronation's best roll is taken
         return best[1]
 
     def _shoulder(self, L: np.ndarray, side: str, shift: np.ndarray) -> np.ndarray:

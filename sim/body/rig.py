@@ -152,7 +152,7 @@ class BodyRig:
         """Anny's phenotype blendshape coefficients (its compact basis) for ``ph``."""
         values = {"gender": ph.gender, "age": ph.age, "muscle": ph.muscle, "weight": ph.weight, "height": ph.height,
                   "proportions": ph.proportions, "cupsize": 0.5, "firmness": 0.5}
-        phens = np.concatenate([_RACE_MIX if name == "race" else _interpolation(values[name], anchors)
+        phens = np.concatenate([_RACE_MIX if anchors is None else _interpolation(values[name], anchors)
                                 for name, anchors in _ANCHORS])
         mask, keep = self._mask
         weights = np.prod(phens[None, :] * mask + keep, axis=1)

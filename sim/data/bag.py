@@ -77,13 +77,14 @@ class BagSink:
         self.path = Path(path)
         _clear_bag_folder(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.writer: Writer | None = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         if compress:
             self.writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self.writer.open()
         self.connections: dict[str, Any] = {}
 
     def write(self, topic: str, msgtype: str, data: bytes, t_ns: int) -> None:
+        assert self.writer is not None  # not closed
         conn = self.connections.get(topic)
         if conn is None:
             conn = self.writer.add_connection(topic, msgtype, typestore=rb.typestore(),

@@ -119,7 +119,7 @@ def frame_annotations(mask: np.ndarray, truth: dict[str, Any], image_id: int, fi
     x0, y0, x1, y1 = run_extents(starts, ends, height)
     lengths = ends - starts
     objects = [(o["id"], o["class"], o["instance_id"]) for o in truth["objects"]]
-    out = []
+    out: list[dict[str, Any]] = []
     for inst in frame_instances(objects, truth.get("target_id"), CLASSES):
         ids = inst.instance_ids
         sel = np.isin(labels, ids)

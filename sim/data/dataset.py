@@ -96,6 +96,22 @@ class ShardLayout:
         return [frame_path(kind, i * self.views + v) for i in self.shard_scene_range(shard)
                 for v in range(self.views) for kind in FRAME_FILES]
 
+    # what each spec defines (see the subclasses)
+    def to_dict(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def scene_and_views(self, scene_index: int) -> tuple[Any, tuple[Any, ...], int]:
+        raise NotImplementedError
+
+    def dataset_record(self, scene_index: int, view: int, robot: Any, retry: int = 0) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def root_meta(self, retries: dict[str, int]) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def coco_description(self) -> str:
+        raise NotImplementedError
+
 
 @dataclass(frozen=True)
 class DatasetSpec(ShardLayout):
@@ -713,9 +729,12 @@ def write_root_files(out: Path, spec: ShardLayout) -> int:
     categories = coco.categories()
     category_ids = {c["name"]: c["id"] for c in categories}
 
-    frames, images, annotations = [], [], []
+    frames: list[dict[str, Any]] = []
+    images: list[dict[str, Any]] = []
+    annotations: list[dict[str, Any]] = []
     counts: dict[str, dict[str, int]] = {"band": {}, "requested_band": {}, "gesture": {}, "split": {}, "pointing": {}}
-    intrinsics, object_classes = None, set()
+    intrinsics = None
+    object_classes: set[str] = set()
     retries: dict[str, int] = {}  # scene index -> retry, for redrawn scenes (see scene_and_views)
     for scene_index in range(spec.scenes):
         for v in range(spec.views):
@@ -757,16 +776,16 @@ def write_root_files(out: Path, spec: ShardLayout) -> int:
         "counts": {"frames": len(frames), "scenes": spec.scenes, **counts},
         "frames": frames,
     }
-    coco = {"info": {"description": spec.coco_description(), "version": str(SCHEMA_VERSION)},
-            "images": images, "annotations": annotations,
-            "categories": categories}
+    coco_doc = {"info": {"description": spec.coco_description(), "version": str(SCHEMA_VERSION)},
+                "images": images, "annotations": annotations,
+                "categories": categories}
     written = 0
     hashes: dict[str, str] = {}
     for s in range(spec.shards):
         hashes.update(read_manifest(out / shard_manifest_path(s)))
         hashes[shard_manifest_path(s)] = sha256_bytes((out / shard_manifest_path(s)).read_bytes())
     hashes[RUN_FILE] = sha256_bytes((out / RUN_FILE).read_bytes())
-    for name, data in ((DATASET_FILE, _json_bytes(meta)), (COCO_FILE, _json_bytes(coco))):
+    for name, data in ((DATASET_FILE, _json_bytes(meta)), (COCO_FILE, _json_bytes(coco_doc))):
         atomic_write(out / name, data)
         hashes[name] = sha256_bytes(data)
         written += len(data)

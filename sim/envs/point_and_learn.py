@@ -61,7 +61,7 @@ def plan_rounds(seed: int, n_rounds: int, classes: tuple[str, ...], p_repeat: fl
     order = [str(c) for c in rng.permutation(np.array(classes))]
     shown: list[str] = []
     instances: dict[str, Instance] = {}
-    rounds = []
+    rounds: list[Round] = []
     for r in range(n_rounds):
         repeat = bool(shown) and (rng.random() < p_repeat or len(shown) == len(order)
                                   or (r == n_rounds - 1 and not any(x.repeat for x in rounds)))
@@ -103,7 +103,7 @@ class PointAndLearnEnv(SimulatedRobotEnv):
         self.n_rounds, self.max_classes, self.max_round_steps = n_rounds, max_classes, max_round_steps
         self.p_repeat, self.classes, self.n_distractors = float(p_repeat), tuple(classes), int(n_distractors)
         self.odometry_noise = bool(odometry_noise)
-        self.action_space = spaces.MultiDiscrete([len(MOTION_LEVELS), len(MOTION_LEVELS), 2 + max_classes])
+        self.action_space: spaces.MultiDiscrete = spaces.MultiDiscrete([len(MOTION_LEVELS), len(MOTION_LEVELS), 2 + max_classes])
         self._rounds: tuple[Round, ...] = ()
         self._labels: list[str] = []
         self._recognised: set[int] = set()
@@ -167,7 +167,7 @@ class PointAndLearnEnv(SimulatedRobotEnv):
         if answer != NO_ANSWER or self._round_step >= self.max_round_steps:
             decision, r = self._judge(answer, rd)
             reward += r
-        info_extra = {"bumped": bumped}
+        info_extra: dict[str, Any] = {"bumped": bumped}
         if decision is not None:
             self._last = decision
             info_extra["decision"] = decision

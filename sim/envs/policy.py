@@ -185,13 +185,15 @@ class PointAndLearnBaseline:
                 return self._look_again(frame, per.human_box)
             self.log.append({"decision": "new", "why": f"nothing found ({per.stopped_at}: {per.reason})"})
             return self._answer_new()
-        T = frame.T_world_camera
-        whole = object_cloud(per.objects.candidates, per.target.index, T)
+        T, objs, sel = frame.T_world_camera, per.objects, per.target
+        assert objs is not None and sel is not None and sel.index is not None  # a target object was selected
+        whole = object_cloud(objs.candidates, sel.index, T)
         t0 = time.perf_counter()
         d = descriptor_stage.run(whole, cfg.descriptor, up=UP)
-        rec = self.memory.recognize(d.vector) if d.found and self.memory.n_classes else None
+        rec = self.memory.recognize(d.vector) if d.vector is not None and self.memory.n_classes else None
         self._time("recognize", t0)
         if rec is not None and rec.found and rec.confidence >= cfg.accept_confidence:
+            assert rec.class_id is not None  # a found recognition names its class
             return self._answer_class(int(rec.class_id), f"recognised ({rec.confidence:.2f})")
         plan = self._plan(frame, per, obs["odometry"][:2])
         gate = max(cfg.gate, cfg.learning.gate_factor * plan.object_radius)
@@ -205,6 +207,7 @@ class PointAndLearnBaseline:
     def _plan(self, frame: RGBDFrame, per: Any, robot_xy: np.ndarray) -> Any:
         """The orbit around the perceived target (:func:`sim.loop.orbit.plan_orbit`, the closed loop's planner)."""
         T = frame.T_world_camera
+        assert T is not None  # an observation's frame carries the camera pose
         cand = per.target_object
         others = [to_world(c.points, T) for c in per.objects.candidates if c is not cand]
         hc = human_center(frame, per.human_box) if per.human_box is not None else None
@@ -242,11 +245,13 @@ class PointAndLearnBaseline:
     def _verify(self) -> int | None:
         """The class that most of the views so far are recognised as, when enough agree."""
         o, cfg = self._orbit, self.config
+        assert o is not None  # called while orbiting
         votes: dict[int, int] = {}
         for c in o.clouds:
             d = descriptor_stage.run(c, cfg.descriptor, up=UP)
-            r = self.memory.recognize(d.vector) if d.found else None
+            r = self.memory.recognize(d.vector) if d.vector is not None else None
             if r is not None and r.found:
+                assert r.class_id is not None  # a found recognition names its class
                 votes[int(r.class_id)] = votes.get(int(r.class_id), 0) + 1
         if not votes:
             return None
@@ -257,8 +262,8 @@ class PointAndLearnBaseline:
         """Learn the collected views as a new class and say so."""
         o = self._orbit
         assert o is not None
-        X = [descriptor_stage.run(c, self.config.descriptor, up=UP) for c in o.clouds]
-        X = np.array([d.vector for d in X if d.found])
+        ds = [descriptor_stage.run(c, self.config.descriptor, up=UP) for c in o.clouds]
+        X = np.array([d.vector for d in ds if d.found])
         if len(X) >= 1:
             cid = self.memory.learn(X if len(X) >= 2 else np.vstack([X, X]))
             self._label_of[int(cid)] = self._labels
@@ -353,6 +358,7 @@ class PointAndLearnBaseline:
         if not objs.found or not objs.candidates:
             return False
         T = frame.T_world_camera
+        assert T is not None  # an observation's frame carries the camera pose
         clouds = [to_world(c.points, T) for c in objs.candidates]
         best, best_d = nearest_candidate(clouds, o.follower.track)
         if best is not None and best_d > o.gate:

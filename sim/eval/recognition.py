@@ -14,6 +14,7 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -60,9 +61,9 @@ def collect_episode(e: Episode, n_views: int = 20) -> Collected:
                     "radius": r.plan.radius if r.plan else None, "arc_deg": r.plan.arc_deg if r.plan else None,
                     "drive_s": r.drive_s, "reason": r.reason}
             return Collected(e, r.clouds, r.target_found, r.target_correct, info)
-        r = recognition_episode(sim)
-        return Collected(e, [] if r.points_world is None else [r.points_world], r.target_found, r.target_correct,
-                         {"reason": r.reason})
+        rr = recognition_episode(sim)
+        return Collected(e, [] if rr.points_world is None else [rr.points_world], rr.target_found, rr.target_correct,
+                         {"reason": rr.reason})
 
 
 def collect(suite: Suite, cache: str | Path | None = None, n_views: int = 20, progress: bool = True) -> list[Collected]:
@@ -98,7 +99,8 @@ def _collect_cached(e: Episode, cache: Path | None, n_views: int) -> Collected:
         c = collect_episode(e, n_views)
         if f is not None:
             meta = {"n": len(c.clouds), "found": c.target_found, "correct": c.target_correct, "info": c.info}
-            np.savez(f, meta=json.dumps(meta, default=float), **{f"v{i}": v for i, v in enumerate(c.clouds)})
+            views: dict[str, Any] = {f"v{i}": v for i, v in enumerate(c.clouds)}
+            np.savez(f, meta=json.dumps(meta, default=float), **views)
     return c
 
 

@@ -289,6 +289,7 @@ class Session:
             pointing = self._is_pointing(sf, per, record, timings)
             cand = per.target_object
             purity = 0.0 if cand is None else candidate_purity(sf, cand, sf.truth.target_id)[0]
+            views: tuple[np.ndarray, ...]
             answer, name, learning, views = "no-target", None, None, ()
             if not pointing:
                 answer = "not-pointing"
@@ -299,7 +300,8 @@ class Session:
                 else:
                     answer = "new"
                     learning, views = self._learn_new(spec, sim, sf, per, first, truth["target_class"], record, timings)
-            record["decision"] = {"pointing": pointing, "target_index": None if cand is None or not pointing else per.target.index,
+            target_index = None if cand is None or not pointing or per.target is None else per.target.index
+            record["decision"] = {"pointing": pointing, "target_index": target_index,
                                   "answer": answer, "class": name,
                                   "learned_as": None if learning is None or not learning["learned"] else learning["label"]}
             record["truth"] = truth
@@ -311,9 +313,10 @@ class Session:
 
     def _begin(self, spec: EpisodeSpec, sim: Simulation) -> None:
         """Tell the observers an episode starts, and have them see every drive command."""
-        if self.recorder is not None:
-            self.recorder.begin(spec.index, spec, sim)
-            _observe_steps(sim, lambda v, w, dt, ok: self.recorder.command(spec.index, v, w, dt, ok))
+        recorder = self.recorder
+        if recorder is not None:
+            recorder.begin(spec.index, spec, sim)
+            _observe_steps(sim, lambda v, w, dt, ok: recorder.command(spec.index, v, w, dt, ok))
 
     def _observe(self, spec: EpisodeSpec, sim: Simulation, first: int,
                  timings: dict[str, float]) -> tuple[SimFrame, Perception, dict[str, Any]]:
@@ -343,10 +346,11 @@ class Session:
     def _recognise(self, sf: SimFrame, per: Perception, record: dict[str, Any], timings: dict[str, float]) -> Recognition:
         """The pointed object's descriptor, looked up in the memory."""
         pts, _ = target_cloud(sf, per)
+        assert pts is not None  # called with a target object
         d = descriptor_stage.run(pts, self.descriptor_config, up=UP)
         timings["descriptor"] = d.ms
         record["stages"]["descriptor"] = {"found": d.found, "reason": d.reason, "method": d.method, "n_points": int(len(pts))}
-        if not d.found:
+        if d.vector is None:
             rec = Recognition(found=False, reason=f"no descriptor: {d.reason}")
         elif self.memory.n_classes:
             rec = self.memory.recognize(d.vector)
@@ -504,7 +508,7 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
             start = ObjectsMemory.load(memory, descriptor_length=DescriptorConfig(method=config.descriptor).length)
         except MemoryFileError as exc:
             raise RunError(f"--memory: {exc} (give the memory.json a previous `pointcog run` wrote)") from None
-    recorder = None
+    recorder: Any = None
     if record is not None:
         from sim.loop.rerun_log import RerunRecorder
 

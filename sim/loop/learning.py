@@ -138,6 +138,11 @@ class RecognitionRecord:
 
 
 # --------------------------------------------------------------------------- driving
+def _floats(pose: tuple[float, float, float]) -> tuple[float, float, float]:
+    """(x, y, yaw) as plain floats."""
+    return float(pose[0]), float(pose[1]), float(pose[2])
+
+
 class _Driver:
     """Differential-drive moves on odometry: rotate in place, drive straight, face a point."""
 
@@ -147,11 +152,11 @@ class _Driver:
     def _step(self, v: float, w: float) -> bool:
         ok = self.sim.step(v, w, self.cfg.dt)
         self.rec.drive_s += self.cfg.dt
-        self.rec.path.append(tuple(float(x) for x in self.sim.robot.pose))
-        self.rec.odometry_path.append(tuple(float(x) for x in self.sim.robot.odometry))
+        self.rec.path.append(_floats(self.sim.robot.pose))
+        self.rec.odometry_path.append(_floats(self.sim.robot.odometry))
         if not ok:
             self.rec.bumps += 1
-            self.rec.bump_poses.append(tuple(float(x) for x in self.sim.robot.pose))
+            self.rec.bump_poses.append(_floats(self.sim.robot.pose))
         return ok
 
     def stop(self) -> None:
@@ -293,11 +298,12 @@ def target_cloud(sf: SimFrame, perception: Perception, purity_min: float = 0.5,
                  merge: bool = True) -> tuple[np.ndarray | None, bool]:
     """The selected target's points in the odometry frame (with its pieces, see
     :func:`pointcog.objects.object_cloud`) and whether it is the pointed object (ground truth)."""
-    cand = perception.target_object
+    cand, objs, sel = perception.target_object, perception.objects, perception.target
     if cand is None:
         return None, False
+    assert objs is not None and sel is not None and sel.index is not None  # a target object was selected
     pur, _ = candidate_purity(sf, cand, sf.truth.target_id)
-    pts = object_cloud(perception.objects.candidates, perception.target.index, sf.frame.T_world_camera, merge)
+    pts = object_cloud(objs.candidates, sel.index, sf.frame.T_world_camera, merge)
     return pts.astype(np.float32), pur >= purity_min
 
 
@@ -320,7 +326,7 @@ def recognition_episode(sim: Simulation, memory: ObjectsMemory | None = None, pi
     if memory is not None and memory.n_classes:
         d = descriptor_stage.run(pts, descriptor_config, up=UP)
         ms["descriptor"] = d.ms
-        rec = memory.recognize(d.vector) if d.found else Recognition(found=False, reason=d.reason)
+        rec = memory.recognize(d.vector) if d.vector is not None else Recognition(found=False, reason=d.reason)
         ms["recognize"] = rec.ms
     return RecognitionRecord(True, correct, pts, rec, ms=ms)
 
@@ -341,19 +347,27 @@ def recognise_first(memory: ObjectsMemory | None, sf: SimFrame, per: Perception,
     """The memory's answer for the first frame's target (its pieces merged), None without one."""
     if memory is None or not memory.n_classes:
         return None
-    T = sf.frame.T_world_camera
-    whole = object_cloud(per.objects.candidates, per.target.index, T) if cfg.merge_pieces else \
-        to_world(per.target_object.points, T)
+    T, cand, objs, sel = sf.frame.T_world_camera, per.target_object, per.objects, per.target
+    assert T is not None  # simulated frames carry the odometry pose
+    if cfg.merge_pieces:
+        assert objs is not None and sel is not None and sel.index is not None  # a target was selected
+        whole = object_cloud(objs.candidates, sel.index, T)
+    else:
+        assert cand is not None
+        whole = to_world(cand.points, T)
     d = descriptor_stage.run(whole, dcfg, up=UP)
-    return memory.recognize(d.vector) if d.found else None
+    return memory.recognize(d.vector) if d.vector is not None else None
 
 
 def plan(sim: Simulation, sf: SimFrame, per: Perception, cfg: LearningConfig, target: int | None = None) -> OrbitPlan:
     """The orbit around the first frame's target (or candidate ``target``): its disc and obstacles from
     the perception, the camera's height, pitch and field of view, the room's walls (the robot's map)."""
-    T = sf.frame.T_world_camera
-    cand = per.target_object if target is None else per.objects.candidates[target]
-    others = [to_world(c.points, T) for c in per.objects.candidates if c is not cand]
+    T, objs = sf.frame.T_world_camera, per.objects
+    assert T is not None  # simulated frames carry the odometry pose
+    assert objs is not None  # the objects stage ran (a target was selected)
+    cand = per.target_object if target is None else objs.candidates[target]
+    assert cand is not None
+    others = [to_world(c.points, T) for c in objs.candidates if c is not cand]
     hc = human_center(sf.frame, per.human_box) if per.human_box is not None else None
     person = to_world(hc[None], T)[0, :2] if hc is not None else None
     layout = object_layout(to_world(cand.points, T), others, person, cfg)
@@ -383,6 +397,7 @@ def capture_view(sim: Simulation, follower: OrbitFollower, leg: Leg, frame_index
         on_view(view)
     objs = objects_stage.run(view.frame, cfg.objects, exclude=view_boxes(view, pipeline, boxes))
     Tv = view.frame.T_world_camera
+    assert Tv is not None  # simulated frames carry the odometry pose
     clouds = [to_world(c.points, Tv) for c in objs.candidates]
     track = follower.track
     best, best_d = nearest_candidate(clouds, track)
@@ -401,14 +416,16 @@ def _orbit_view(sim: Simulation, view: SimFrame, index: int, frame_index: int, c
     """The view's record: bearings around the tracked and the true centre, poses, the cloud, the checks."""
     target_id = view.truth.target_id
     pur, cov = candidate_purity(view, cand, target_id)
-    cam = view.frame.T_world_camera[:3, 3]
+    T = view.frame.T_world_camera
+    assert T is not None  # simulated frames carry the odometry pose
+    cam = T[:3, 3]
     true_c = _object_centre(view, target_id) if target_id is not None else np.r_[track, 0.0]
     cam_true = view.truth.T_world_camera[:3, 3]
     return OrbitView(
         index=index, frame_index=frame_index,
         angle_deg=math.degrees(math.atan2(cam[1] - track[1], cam[0] - track[0])),
         true_angle_deg=math.degrees(math.atan2(cam_true[1] - true_c[1], cam_true[0] - true_c[0])),
-        robot_pose=tuple(float(x) for x in sim.robot.pose), odometry=tuple(float(x) for x in sim.robot.odometry),
+        robot_pose=_floats(sim.robot.pose), odometry=_floats(sim.robot.odometry),
         points_world=cloud.astype(np.float32), n_points=len(cloud), distance=distance, purity=pur, coverage=cov)
 
 

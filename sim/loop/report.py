@@ -60,7 +60,7 @@ def draw_overlay(sf: SimFrame, per: Perception, record: dict[str, Any]) -> np.nd
     K = sf.frame.K
     if per.objects is not None:
         for i, c in enumerate(per.objects.candidates):
-            m = np.zeros((h, w), np.uint8)
+            m: np.ndarray = np.zeros((h, w), np.uint8)
             m[np.clip(c.pixels[:, 1], 0, h - 1), np.clip(c.pixels[:, 0], 0, w - 1)] = 1
             m = cv2.dilate(m, np.ones((7, 7), np.uint8))
             if per.target is not None and per.target.index == i:
@@ -168,7 +168,7 @@ def timing_chart(median_ms: dict[str, float], machine: str) -> str:
     order = {k: i for i, k in enumerate(STAGE_ORDER)}
     keys = sorted((k for k in median_ms if k != "episode"),
                   key=lambda k: (order.get(k, len(order) if k.startswith("learn_") else len(order) + 1), k))
-    rows = [(k, median_ms[k], "#b46ad1" if k.startswith("learn_") else "#4a7fc1") for k in keys]
+    rows: list[tuple[str, float | None, str]] = [(k, median_ms[k], "#b46ad1" if k.startswith("learn_") else "#4a7fc1") for k in keys]
     total = median_ms.get("episode")
     title = "median ms per stage" + (f" (episode {total / 1e3:.1f} s)" if total is not None else "") + f" on {machine}"
     return bar_chart(rows, "ms", title)

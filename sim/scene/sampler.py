@@ -271,7 +271,7 @@ def _visible(T_wc: np.ndarray, person: _Person, blockers: np.ndarray, intr: Intr
     if not (margin_px <= u <= intr.width - 1 - margin_px and margin_px <= v <= intr.height - 1 - margin_px):
         return False
     C = T_wc[:3, 3]
-    seg = np.linalg.norm(P - C)
+    seg = float(np.linalg.norm(P - C))
     # np.linspace(0, stop, 48)[:, None] (its arithmetic: arange * (stop / 47), the last one exactly stop)
     stop = 1.0 - min(0.5, short / max(seg, 1e-6))  # stop short of the point itself
     t = _STEPS48 * (stop / 47)
@@ -334,14 +334,19 @@ def _r(c, nd: int = 4) -> tuple[float, ...]:
     return tuple(round(float(v), nd) for v in c)
 
 
+def _rgb(c, nd: int = 4) -> Color:
+    r, g, b = _r(c, nd)
+    return r, g, b
+
+
 def _mix(rng: np.random.Generator, palette: tuple[Color, ...]) -> Color:
     """A colour between two neighbours of ``palette`` (the human model's own skin-tone scheme)."""
     pal = np.asarray(palette, float)
     if len(pal) == 1:
-        return tuple(pal[0])  # type: ignore[return-value]
+        return tuple(pal[0])
     t = rng.uniform(0, len(pal) - 1)
     i = min(int(t), len(pal) - 2)
-    return tuple(np.clip(pal[i] + (t - i) * (pal[i + 1] - pal[i]), 0, 1))  # type: ignore[return-value]
+    return tuple(np.clip(pal[i] + (t - i) * (pal[i + 1] - pal[i]), 0, 1))
 
 
 def _place_robot(rng: np.random.Generator, scene: Scene, person: _Person, band: str, facing: bool,
@@ -533,10 +538,10 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
     build = round(float(rng.uniform(*cfg.build_range)), 4)
     hand = "right" if rng.uniform() < 0.8 else "left"
     if cfg.skin_tones is None:
-        skin = _r(HumanParams.sample(stream(sseed, "human")).skin_color)
+        skin = _rgb(HumanParams.sample(stream(sseed, "human")).skin_color)
     else:
-        skin = _r(_mix(rng, cfg.skin_tones))
-    shirt, trousers = (_r(hsv_to_rgb(rng.uniform(), rng.uniform(*cfg.clothes_saturation_range), rng.uniform(*cfg.clothes_value_range)))
+        skin = _rgb(_mix(rng, cfg.skin_tones))
+    shirt, trousers = (_rgb(hsv_to_rgb(rng.uniform(), rng.uniform(*cfg.clothes_saturation_range), rng.uniform(*cfg.clothes_value_range)))
                        for _ in range(2))
     lighting = Lighting(ambient=round(float(rng.uniform(*cfg.ambient_range)), 4),
                         sun_intensity=round(float(rng.uniform(*cfg.sun_intensity_range)), 4),
@@ -591,7 +596,7 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
             x=discs[0][0], y=discs[0][1], gesture=gesture, target=target, yaw_deg=round(float(heading), 3), hand=hand,
             wrist_deviation_deg=_r(lr.uniform(-cfg.wrist_deviation_max_deg, cfg.wrist_deviation_max_deg, size=2), 3),  # type: ignore[arg-type]
             elbow_flex_deg=round(float(lr.uniform(*cfg.elbow_flex_range)), 3), height=height, build=build,
-            skin_color=skin, shirt_color=shirt, trousers_color=trousers, body=cfg.body)  # type: ignore[arg-type]
+            skin_color=skin, shirt_color=shirt, trousers_color=trousers, body=cfg.body)
         if cfg.body == "anny":  # the body's own sampler draws its clothes (patterns included), and its shape and skin too
             keep = cfg.body_ranges == "config"
             human = replace(human, height=height if keep else None, build=build if keep else None,
@@ -651,7 +656,7 @@ def _draw_look(rng: np.random.Generator, room: RoomSpec, lighting: Lighting,
 
     kind = str(rng.choice(FLOOR_TEXTURES))
     hue, sat, val = _FLOOR_HSV[kind]
-    floor = _r(hsv_to_rgb(rng.uniform(*hue), rng.uniform(*sat), rng.uniform(*val)))
+    floor = _rgb(hsv_to_rgb(rng.uniform(*hue), rng.uniform(*sat), rng.uniform(*val)))
     room = replace(room, floor_color=floor, floor_texture=kind, wall_texture=str(rng.choice(WALL_TEXTURES)),
                    object_variation=u(0.05, 0.25))
     half = (room.size[0] / 2 - 0.5, room.size[1] / 2 - 0.5)
@@ -665,7 +670,7 @@ def _draw_look(rng: np.random.Generator, room: RoomSpec, lighting: Lighting,
                        window_intensity=u(0.3, 1.5) if window else 0.0,
                        window_azimuth_deg=u(-180, 180) if window else 0.0,
                        window_kelvin=u(6500, 9000, 1) if window else Lighting.window_kelvin, lamps=tuple(lamps))
-    sensor = replace(sensor, white_balance=_r(rng.uniform(0.88, 1.12, size=3)), exposure_ev=u(-0.5, 0.5),  # type: ignore[arg-type]
+    sensor = replace(sensor, white_balance=_rgb(rng.uniform(0.88, 1.12, size=3)), exposure_ev=u(-0.5, 0.5),
                      blur_sigma=u(0.3, 1.0), vignette=u(0.05, 0.35), rgb_noise_sigma=u(1.5, 4.0))
     return room, lighting, sensor
 

@@ -34,6 +34,7 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 import itertools  # noqa: E402
 import math  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
+from typing import Any  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
@@ -148,7 +149,7 @@ def _cached_set_uniform(self, name: str, value, unsigned: bool = False) -> None:
     the same camera, light and material values again for every draw (about 300 calls a frame)."""
     import pyrender.shader_program as psp
 
-    cache = getattr(self, "_pointcog_uniforms", None)
+    cache: tuple[int, dict[str, int], dict[int, tuple]] | None = getattr(self, "_pointcog_uniforms", None)
     if cache is None or cache[0] != self._program_id:
         cache = (self._program_id, {}, {})
         self._pointcog_uniforms = cache
@@ -159,6 +160,7 @@ def _cached_set_uniform(self, name: str, value, unsigned: bool = False) -> None:
             loc = locations[name] = psp.glGetUniformLocation(program_id, name)
         if loc == -1:
             return
+        key: tuple
         if isinstance(value, np.ndarray):
             key = (value.dtype.str, value.shape, value.tobytes(), unsigned)
         else:
@@ -804,7 +806,7 @@ class Renderer:
         self._lights: dict[str, tuple[object, np.ndarray]] = {}
         self._defines: dict[str, int] = {"POINTCOG_SUNS": 1}  # extra shader defines: the lights' counts
         self._looks: dict[str, tuple[np.ndarray | None, np.ndarray | None, tuple[float, float] | None]] = {}
-        self._nodes: dict[str, object] = {}
+        self._nodes: dict[str, Any] = {}  # pyrender nodes
         self._parts: dict[str, tuple[VisualPart, int]] = {}
         self._normals: dict[str, np.ndarray] = {}
         self._groups: dict[str, list[str]] = {}

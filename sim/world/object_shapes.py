@@ -137,6 +137,8 @@ def fast_cylinder(radius: float, height: float | None = None, sections: int | No
     half = abs(float(height)) / 2.0
     linestring = [[0, -half], [radius, -half], [radius, half], [0, half]]
     metadata = {"shape": "cylinder", "height": height, "radius": radius}
+    if sections is None:
+        sections = 32  # trimesh's default for a full revolution
     return fast_revolve(linestring, sections=sections, transform=transform, metadata=metadata)
 
 

@@ -16,6 +16,7 @@ import functools
 import os
 import tempfile
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import pybullet as p
@@ -145,19 +146,20 @@ def scene_object(seed: int, object_id: str, class_name: str, scale: float = 1.0,
     The last results are kept (the sampler builds the target to check its visibility and the simulator
     then builds the same object; a multi-view dataset rebuilds nothing); callers must not modify them."""
     return _scene_object(int(seed), str(object_id), str(class_name), float(scale),
-                         None if color is None else tuple(float(c) for c in color))
+                         None if color is None else (float(color[0]), float(color[1]), float(color[2])))
 
 
 @functools.lru_cache(maxsize=64)
 def _scene_object(seed: int, object_id: str, class_name: str, scale: float,
-                  color: tuple[float, ...] | None) -> FloorObject:
+                  color: tuple[float, float, float] | None) -> FloorObject:
     from sim.rng import stream
 
     return build_object(class_name, stream(seed, "object", object_id), scale, color, instance=object_id)
 
 
 def _recolor(obj: FloorObject, color: tuple[float, float, float]) -> FloorObject:
-    c = tuple(float(v) for v in np.clip(color, 0.0, 1.0))
+    r, g, b = (float(v) for v in np.clip(color, 0.0, 1.0))
+    c = (r, g, b)
     parts = tuple(VisualPart(pt.name, pt.mesh, c, pt.instance, pt.roughness, pt.metallic) for pt in obj.parts)
     out = FloorObject(obj.class_name, parts, obj.points, obj.footprint_radius, obj.height, obj.bounds, obj.triangles)
     if "collision_hull" in obj.__dict__:
@@ -253,7 +255,7 @@ def add_to_world(world: World, name: str, obj: FloorObject, x: float, y: float, 
 
 @functools.lru_cache(maxsize=16)
 def _load_mesh(path: str) -> trimesh.Trimesh:
-    return trimesh.load(path, force="mesh")
+    return cast(trimesh.Trimesh, trimesh.load(path, force="mesh"))  # force="mesh": always a Trimesh
 
 
 def _primitive(geom: int, dims: tuple[float, ...], mesh_file: str) -> trimesh.Trimesh | None:

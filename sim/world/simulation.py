@@ -157,6 +157,7 @@ class Simulation:
 
     def _show_human(self) -> None:
         """(Re)upload the person in its current pose, merged by material (the pose is static between calls)."""
+        assert self.renderer is not None
         if self.renderer.has_group("human"):
             self.renderer.remove_group("human")
         if self.human_pose.meshes:  # a skinned body: its posed meshes, one per instance group
@@ -167,6 +168,7 @@ class Simulation:
         ])
 
     def _add_room(self) -> None:
+        assert self.renderer is not None
         sc, r = self.scene, self.renderer
         sx, sy = sc.room.size
         floor = fast_box((sx, sy, 0.02), _translation((0, 0, -0.01)))
