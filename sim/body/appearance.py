@@ -102,7 +102,7 @@ class Appearance:
         shoes = tuple((np.array([[0.06, 0.06, 0.06], [0.85, 0.85, 0.83], [0.35, 0.22, 0.12], [0.20, 0.20, 0.25]])
                        [rng.integers(4)]).tolist())
         seed = int(rng.integers(2 ** 31))
-        a = cls(skin, style, hair, eye, top, long_sleeves, top_g, bottom, bottom_g, shoes, seed)  # type: ignore[arg-type]
+        a = cls(skin, style, hair, eye, top, long_sleeves, top_g, bottom, bottom_g, shoes, seed)
         return replace(a, **overrides) if overrides else a
 
 
@@ -297,6 +297,7 @@ def _hand_colours(look: Appearance, hm: HandMap, colors: np.ndarray, P: np.ndarr
 def _vertex_region_labels(rig: BodyRig) -> np.ndarray:
     """Anny's segmentation label of each vertex (a face's label spread to its corners; the last face wins,
     which only matters on boundaries)."""
+    assert rig.face_region is not None, "the rig asset has no face regions: rebuild it with pointcog export-body"
     out = np.zeros(rig.n_vertices, dtype=np.int64)
     out[rig.faces.ravel()] = np.repeat(rig.face_region.astype(np.int64), 3)
     return out

@@ -114,6 +114,7 @@ class PointingDirectionEnv(SimulatedRobotEnv):
         return obs
 
     def _info(self, **extra: Any) -> dict[str, Any]:
+        assert self._frame is not None, "reset() first"
         t = self._frame.truth
         info = {"step": self._steps, "band": t.band, "hand_distance": t.hand_distance, "target_id": t.target_id,
                 "true_direction_camera": None if t.ray_camera is None else tuple(float(x) for x in t.ray_camera.direction)}
@@ -130,11 +131,13 @@ class PointingDirectionEnv(SimulatedRobotEnv):
                 raise ValueError(f"action[{k}] ({ACTION_NAMES[k]}) is {v}; give a number in [-1, 1]")
             if abs(v) > 1.0 + 1e-6:
                 raise ValueError(f"action[{k}] ({ACTION_NAMES[k]}) = {v:g} is out of range [-1, 1]")
+        assert self._frame is not None  # _check_step: reset() has observed a frame
         truth_before = self._frame.truth
         d = a[2:]
         n = float(np.linalg.norm(d))
         self._steps += 1
         if n >= self.answer_norm:
+            assert truth_before.ray_camera is not None  # every episode's person points
             true = truth_before.ray_camera.direction
             cos = float(np.clip(np.dot(d / n, true), -1.0, 1.0))
             self._last_error = math.degrees(math.acos(cos))
@@ -162,6 +165,7 @@ class PointingDirectionEnv(SimulatedRobotEnv):
         return self._last_obs
 
     def _status_lines(self) -> list[str]:
+        assert self._frame is not None, "reset() first"
         t = self._frame.truth
         line = f"step {self._steps}/{self.max_steps}  hand {t.hand_distance:.2f} m ({t.band})"
         if self._last_error is not None:
