@@ -56,8 +56,11 @@ def main(argv: list[str] | None = None) -> int:
         out[key] = {"frames": r["n_frames"], "ap50": r["ap50"], "ap50_by_band": r["ap50_by_band"]}
         if not args.json:
             bands = " ".join(f"{b} {v['hand']:.3f}/{v['human']:.3f}" for b, v in r["ap50_by_band"].items())
-            print(f"{key:>16}: {r['n_frames']:5d} frames  hand {r['ap50']['hand']:.4f}  human {r['ap50']['human']:.4f}  "
-                  f"| hand/human by band: {bands}", flush=True)
+            print(
+                f"{key:>16}: {r['n_frames']:5d} frames  hand {r['ap50']['hand']:.4f}  human {r['ap50']['human']:.4f}  "
+                f"| hand/human by band: {bands}",
+                flush=True,
+            )
     if args.json:
         print(json.dumps({"data": dirs, "class": args.cls, "min_pixels": args.min_pixels, **out}, indent=1))
     return 0

@@ -47,7 +47,9 @@ def main() -> int:
     for d in decisions:
         by_kind.setdefault("new" if d["true_is_new"] else "recognise", []).append(bool(d["correct"]))
     summary = {
-        "episodes": len(res), "seeds": [args.first, args.first + args.episodes - 1], "rounds": args.rounds,
+        "episodes": len(res),
+        "seeds": [args.first, args.first + args.episodes - 1],
+        "rounds": args.rounds,
         "resolution": [args.width, args.width * 3 // 4],
         "episode_success": round(sum(r.success for r in res) / len(res), 4),
         "round_accuracy": round(sum(d["correct"] for d in decisions) / len(decisions), 4),
@@ -60,11 +62,13 @@ def main() -> int:
         summary["decisions"] = {r.seed: r.decisions for r in res}
         print(json.dumps(summary, indent=1, default=str))
     else:
-        print(f"baseline on {summary['episodes']} held-out episodes (seeds {args.first}-{args.first + args.episodes - 1}, "
-              f"{args.rounds} rounds, {args.width}x{args.width * 3 // 4}): episode success {summary['episode_success']:.1%}, "
-              f"rounds right {summary['round_accuracy']:.1%} ("
-              + ", ".join(f"{k} {v['right']:.1%} of {v['n']}" for k, v in summary["by_truth"].items())
-              + f"); median {summary['median_steps']} steps, {summary['median_episode_s']:.1f} s per episode")
+        print(
+            f"baseline on {summary['episodes']} held-out episodes (seeds {args.first}-{args.first + args.episodes - 1}, "
+            f"{args.rounds} rounds, {args.width}x{args.width * 3 // 4}): episode success {summary['episode_success']:.1%}, "
+            f"rounds right {summary['round_accuracy']:.1%} ("
+            + ", ".join(f"{k} {v['right']:.1%} of {v['n']}" for k, v in summary["by_truth"].items())
+            + f"); median {summary['median_steps']} steps, {summary['median_episode_s']:.1f} s per episode"
+        )
     return 0
 
 

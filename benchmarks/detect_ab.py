@@ -54,8 +54,10 @@ def main() -> int:
             if rep == 0:
                 differ += not (np.array_equal(a.boxes, b.boxes) and np.array_equal(a.scores, b.scores))
     mo, mn = float(np.median(t_old)) * 1e3, float(np.median(t_new)) * 1e3
-    print(f"{args.baseline}: {mo:.2f} ms   working tree: {mn:.2f} ms   ratio {mn / mo:.3f}   "
-          f"(medians of {len(t_old)} runs each, one thread; {differ} of {len(images)} frames with other detections)")
+    print(
+        f"{args.baseline}: {mo:.2f} ms   working tree: {mn:.2f} ms   ratio {mn / mo:.3f}   "
+        f"(medians of {len(t_old)} runs each, one thread; {differ} of {len(images)} frames with other detections)"
+    )
     return 0
 
 

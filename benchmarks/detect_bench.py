@@ -101,30 +101,47 @@ def main() -> int:
                 crop_ms.append((time.perf_counter() - t) * 1e3)
     manifest = models.load_manifest()
     res = {
-        "threads": args.threads, "frames": len(items), "repeats": args.repeats,
-        "detector_ms_per_frame": float(np.median(frame_ms)), "detector_ms_p90": float(np.percentile(frame_ms, 90)),
+        "threads": args.threads,
+        "frames": len(items),
+        "repeats": args.repeats,
+        "detector_ms_per_frame": float(np.median(frame_ms)),
+        "detector_ms_p90": float(np.percentile(frame_ms, 90)),
         "detector_one_stage_ms_per_frame": float(np.median(one_stage_ms)),
-        "human_net_ms": float(np.median(human_ms)), "hand_net_ms_per_crop": float(np.median(hand_ms)),
+        "human_net_ms": float(np.median(human_ms)),
+        "hand_net_ms_per_crop": float(np.median(hand_ms)),
         "refine_net_ms_3_candidates": float(np.median(refine_ms)) if refine_ms else None,
         "refine_passes": det.config.refine_passes,  # a frame runs the hand refiner this many times
         "human_refine_net_ms_4_candidates": float(np.median(human_refine_ms)) if human_refine_ms else None,
         "gesture_ms_per_crop": float(np.median(crop_ms)) if crop_ms else None,
         "model_bytes": {k: v["bytes"] for k, v in manifest["models"].items()},
-        "cpu": next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
-                     if ln.startswith("model name")), "?") if Path("/proc/cpuinfo").exists() else "?",
+        "cpu": next(
+            (ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines() if ln.startswith("model name")), "?"
+        )
+        if Path("/proc/cpuinfo").exists()
+        else "?",
     }
     if args.json:
         print(json.dumps(res, indent=1, sort_keys=True))
     else:
         print(f"{res['cpu']}, {args.threads} onnxruntime thread(s), {len(items)} frames x {args.repeats}")
-        print(f"detector: {res['detector_ms_per_frame']:.2f} ms per 640x480 frame (median; p90 {res['detector_ms_p90']:.2f})"
-              f"  = human net {res['human_net_ms']:.2f} ms + hand net {res['hand_net_ms_per_crop']:.2f} ms per crop + pre/post")
-        print(f"  without the box refiners: {res['detector_one_stage_ms_per_frame']:.2f} ms"
-              + (f"; hand refiner net {res['refine_net_ms_3_candidates']:.2f} ms for 3 candidates (x2 mirrored),"
-                 f" {res['refine_passes']} pass(es) a frame"
-                 if res["refine_net_ms_3_candidates"] is not None else " (no hand refiner shipped)")
-              + (f"; human refiner net {res['human_refine_net_ms_4_candidates']:.2f} ms for 4 candidates (x2 mirrored)"
-                 if res["human_refine_net_ms_4_candidates"] is not None else ""))
+        print(
+            f"detector: {res['detector_ms_per_frame']:.2f} ms per 640x480 frame (median; p90 {res['detector_ms_p90']:.2f})"
+            f"  = human net {res['human_net_ms']:.2f} ms + hand net {res['hand_net_ms_per_crop']:.2f} ms per crop + pre/post"
+        )
+        print(
+            f"  without the box refiners: {res['detector_one_stage_ms_per_frame']:.2f} ms"
+            + (
+                f"; hand refiner net {res['refine_net_ms_3_candidates']:.2f} ms for 3 candidates (x2 mirrored),"
+                f" {res['refine_passes']} pass(es) a frame"
+                if res["refine_net_ms_3_candidates"] is not None
+                else " (no hand refiner shipped)"
+            )
+            + (
+                f"; human refiner net {res['human_refine_net_ms_4_candidates']:.2f} ms for 4 candidates (x2 mirrored)"
+                if res["human_refine_net_ms_4_candidates"] is not None
+                else ""
+            )
+        )
         if res["gesture_ms_per_crop"] is not None:
             print(f"gesture: {res['gesture_ms_per_crop']:.3f} ms per hand crop (median, crop + net)")
         print("models: " + ", ".join(f"{k} {v / 1e3:.0f} kB" for k, v in res["model_bytes"].items()))

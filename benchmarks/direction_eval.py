@@ -58,12 +58,20 @@ def _render_one(seed: int, band: str, index: int, cache: Path | None) -> dict | 
             f = sim.render()
         t = f.truth
         if t.ray_camera is not None and t.hand_box is not None and t.human_box is not None:
-            rec = {"ok": np.bool_(True), "rgb": f.frame.rgb, "depth": f.frame.depth,
-                   "mask": f.mask.astype(np.uint16), "hand_box": np.asarray(t.hand_box, float),
-                   "human_box": np.asarray(t.human_box, float), "origin": np.asarray(t.ray_camera.origin, float),
-                   "dir": np.asarray(t.ray_camera.direction, float), "band": np.str_(t.band or band),
-                   "gesture": np.str_(t.gesture or ""), "index": np.int64(index),
-                   "hand_distance": np.float64(t.hand_distance if t.hand_distance is not None else np.nan)}
+            rec = {
+                "ok": np.bool_(True),
+                "rgb": f.frame.rgb,
+                "depth": f.frame.depth,
+                "mask": f.mask.astype(np.uint16),
+                "hand_box": np.asarray(t.hand_box, float),
+                "human_box": np.asarray(t.human_box, float),
+                "origin": np.asarray(t.ray_camera.origin, float),
+                "dir": np.asarray(t.ray_camera.direction, float),
+                "band": np.str_(t.band or band),
+                "gesture": np.str_(t.gesture or ""),
+                "index": np.int64(index),
+                "hand_distance": np.float64(t.hand_distance if t.hand_distance is not None else np.nan),
+            }
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(path, **(rec if rec is not None else {"ok": np.bool_(False)}))
@@ -88,13 +96,24 @@ def _stats(errors: list[float]) -> dict:
     e = np.asarray(errors, dtype=float)
     n = e.size
     if n == 0:
-        return {"n": 0, "mean_deg": math.nan, "median_deg": math.nan, "under_10": math.nan,
-                "under_20": math.nan, "under_30": math.nan, "failures": 0}
+        return {
+            "n": 0,
+            "mean_deg": math.nan,
+            "median_deg": math.nan,
+            "under_10": math.nan,
+            "under_20": math.nan,
+            "under_30": math.nan,
+            "failures": 0,
+        }
     filled = np.where(np.isfinite(e), e, 180.0)
     return {
-        "n": int(n), "mean_deg": float(filled.mean()), "median_deg": float(np.median(filled)),
-        "under_10": float((filled < 10).mean()), "under_20": float((filled < 20).mean()),
-        "under_30": float((filled < 30).mean()), "failures": int((~np.isfinite(e)).sum()),
+        "n": int(n),
+        "mean_deg": float(filled.mean()),
+        "median_deg": float(np.median(filled)),
+        "under_10": float((filled < 10).mean()),
+        "under_20": float((filled < 20).mean()),
+        "under_30": float((filled < 30).mean()),
+        "failures": int((~np.isfinite(e)).sum()),
     }
 
 
@@ -128,18 +147,23 @@ def evaluate(frames: list[dict], methods=direction.METHODS, seg_config: segment.
             row[m] = err
         per_frame.append(row)
     hf = np.asarray(hand_frac, float)
-    out = {"n": len(frames), "methods": {},
-           "segment_ms_median": float(np.median([x for v in seg_ms.values() for x in v])) if frames else math.nan,
-           "segment_ms_by_band": {b: float(np.median(v)) for b, v in seg_ms.items()},
-           "hand_share_mean": float(np.nanmean(hf)) if np.isfinite(hf).any() else math.nan,
-           "hand_share_below_half": int((np.nan_to_num(hf, nan=0.0) < 0.5).sum()),
-           "frames": per_frame}
+    out = {
+        "n": len(frames),
+        "methods": {},
+        "segment_ms_median": float(np.median([x for v in seg_ms.values() for x in v])) if frames else math.nan,
+        "segment_ms_by_band": {b: float(np.median(v)) for b, v in seg_ms.items()},
+        "hand_share_mean": float(np.nanmean(hf)) if np.isfinite(hf).any() else math.nan,
+        "hand_share_below_half": int((np.nan_to_num(hf, nan=0.0) < 0.5).sum()),
+        "frames": per_frame,
+    }
     for m in methods:
         allv = [x for v in errs[m].values() for x in v]
-        out["methods"][m] = {**_stats(allv),
-                             "direction_ms_median": float(np.median([x for v in dir_ms[m].values() for x in v])),
-                             "direction_ms_by_band": {b: float(np.median(v)) for b, v in dir_ms[m].items()},
-                             "bands": {b: _stats(errs[m][b]) for b in ("close", "mid", "far") if b in errs[m]}}
+        out["methods"][m] = {
+            **_stats(allv),
+            "direction_ms_median": float(np.median([x for v in dir_ms[m].values() for x in v])),
+            "direction_ms_by_band": {b: float(np.median(v)) for b, v in dir_ms[m].items()},
+            "bands": {b: _stats(errs[m][b]) for b in ("close", "mid", "far") if b in errs[m]},
+        }
     return out
 
 
@@ -181,18 +205,24 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     bands = {b: sum(str(f["band"]) == b for f in frames) for b in counts}
     print(f"{res['n']} frames (bands {bands}, seed {args.seed}), built in {build_s:.1f} s")
-    print(f"hand segment: median {res['segment_ms_median']:.2f} ms "
-          f"({', '.join(f'{b} {v:.2f}' for b, v in res['segment_ms_by_band'].items())}); "
-          f"mean share of segment points on the true hand {res['hand_share_mean']:.3f}, "
-          f"{res['hand_share_below_half']} frames below 0.5; "
-          f"full-frame segment_grid median {res['full_frame_segment_ms_median']:.1f} ms")
+    print(
+        f"hand segment: median {res['segment_ms_median']:.2f} ms "
+        f"({', '.join(f'{b} {v:.2f}' for b, v in res['segment_ms_by_band'].items())}); "
+        f"mean share of segment points on the true hand {res['hand_share_mean']:.3f}, "
+        f"{res['hand_share_below_half']} frames below 0.5; "
+        f"full-frame segment_grid median {res['full_frame_segment_ms_median']:.1f} ms"
+    )
     print(f"{'method':<10} {'band':<6} {'n':>4} {'mean':>7} {'median':>7} {'<10':>6} {'<20':>6} {'<30':>6} {'fail':>5}")
     for m, r in res["methods"].items():
         for b, s in [("all", r)] + list(r["bands"].items()):
-            print(f"{m:<10} {b:<6} {s['n']:>4} {s['mean_deg']:>7.2f} {s['median_deg']:>7.2f} "
-                  f"{s['under_10']:>6.1%} {s['under_20']:>6.1%} {s['under_30']:>6.1%} {s['failures']:>5}")
-        print(f"{m:<10} direction median {r['direction_ms_median']:.2f} ms "
-              f"({', '.join(f'{b} {v:.2f}' for b, v in r['direction_ms_by_band'].items())})")
+            print(
+                f"{m:<10} {b:<6} {s['n']:>4} {s['mean_deg']:>7.2f} {s['median_deg']:>7.2f} "
+                f"{s['under_10']:>6.1%} {s['under_20']:>6.1%} {s['under_30']:>6.1%} {s['failures']:>5}"
+            )
+        print(
+            f"{m:<10} direction median {r['direction_ms_median']:.2f} ms "
+            f"({', '.join(f'{b} {v:.2f}' for b, v in r['direction_ms_by_band'].items())})"
+        )
     return 0
 
 

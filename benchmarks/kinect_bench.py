@@ -51,8 +51,9 @@ def main() -> None:
         apply_depth_model(depth, intr, profile, rng)  # warm caches
         d = median_ms(lambda profile=profile, rng=rng: apply_depth_model(depth, intr, profile, rng))
         c = median_ms(lambda profile=profile, rng=rng: apply_color_model(rgb, profile, rng))
-        both = median_ms(lambda profile=profile, rng=rng: (apply_depth_model(depth, intr, profile, rng),
-                                                           apply_color_model(rgb, profile, rng)))
+        both = median_ms(
+            lambda profile=profile, rng=rng: (apply_depth_model(depth, intr, profile, rng), apply_color_model(rgb, profile, rng))
+        )
         print(f"{name:12s} depth {d:6.2f} ms  colour {c:6.2f} ms  depth+colour {both:6.2f} ms  (median of 30, 640x480, 1 core)")
 
 

@@ -81,9 +81,12 @@ def episode(env: Any, seed: int, act: Policy) -> tuple[float, float | None]:
 def score(env: Any, seeds: list[int], act: Policy) -> Score:
     results = [episode(env, s, act) for s in seeds]
     errors = [e for _, e in results if e is not None]
-    return Score(mean_reward=round(statistics.mean(r for r, _ in results), 4),
-                 mean_angle_error_deg=round(statistics.mean(errors), 2) if errors else None,
-                 answered=len(errors), episodes=len(results))
+    return Score(
+        mean_reward=round(statistics.mean(r for r, _ in results), 4),
+        mean_angle_error_deg=round(statistics.mean(errors), 2) if errors else None,
+        answered=len(errors),
+        episodes=len(results),
+    )
 
 
 def constant_direction(env: Any, seeds: list[int]) -> np.ndarray:
@@ -107,9 +110,14 @@ def small_cnn_class() -> type:
             channels = rgb.shape[0] + observation_space["depth"].shape[0]
             nn = torch.nn
             self.cnn = nn.Sequential(
-                nn.Conv2d(channels, 16, 5, stride=2, padding=2), nn.ReLU(),
-                nn.Conv2d(16, 32, 3, stride=2, padding=1), nn.ReLU(),
-                nn.Conv2d(32, 32, 3, stride=2, padding=1), nn.ReLU(), nn.Flatten())
+                nn.Conv2d(channels, 16, 5, stride=2, padding=2),
+                nn.ReLU(),
+                nn.Conv2d(16, 32, 3, stride=2, padding=1),
+                nn.ReLU(),
+                nn.Conv2d(32, 32, 3, stride=2, padding=1),
+                nn.ReLU(),
+                nn.Flatten(),
+            )
             with torch.no_grad():
                 n = self.cnn(torch.zeros(1, channels, *rgb.shape[1:])).shape[1]
             poses = observation_space["odometry"].shape[0] + observation_space["camera_pose"].shape[0]
@@ -149,9 +157,14 @@ def curve_callback(model_eval: Callable[[], tuple[float | None, float | None]], 
             t = time.perf_counter()
             held, train = model_eval()
             self.eval_s += time.perf_counter() - t
-            self.points.append(CurvePoint(steps=int(self.num_timesteps),
-                                          train_s=round(time.perf_counter() - self.t0 - self.eval_s, 1),
-                                          heldout_deg=held, train_levels_deg=train))
+            self.points.append(
+                CurvePoint(
+                    steps=int(self.num_timesteps),
+                    train_s=round(time.perf_counter() - self.t0 - self.eval_s, 1),
+                    heldout_deg=held,
+                    train_levels_deg=train,
+                )
+            )
             print(f"  {self.num_timesteps:7d} steps: held-out {held} deg, training levels {train} deg", flush=True)
 
     return Curve()
@@ -169,10 +182,15 @@ def plot(points: list[CurvePoint], const_deg: float | None, random_deg: float | 
     fig, ax = plt.subplots(figsize=(6, 3.4))
     x = [p.steps / 1000 for p in points]
     nan = float("nan")  # a point where the policy never answered is left out
-    ax.plot(x, [nan if p.heldout_deg is None else p.heldout_deg for p in points], "o-", ms=3,
-            label=f"PPO, {n_eval} held-out seeds")
-    ax.plot(x, [nan if p.train_levels_deg is None else p.train_levels_deg for p in points], "s--", ms=3, alpha=0.7,
-            label=f"PPO, {n_eval} training levels")
+    ax.plot(x, [nan if p.heldout_deg is None else p.heldout_deg for p in points], "o-", ms=3, label=f"PPO, {n_eval} held-out seeds")
+    ax.plot(
+        x,
+        [nan if p.train_levels_deg is None else p.train_levels_deg for p in points],
+        "s--",
+        ms=3,
+        alpha=0.7,
+        label=f"PPO, {n_eval} training levels",
+    )
     for value, name, style in ((const_deg, "blind constant", ":"), (random_deg, "random policy", "-.")):
         if value is not None:
             ax.axhline(value, color="grey", ls=style, label=f"{name} (held-out)")
@@ -218,10 +236,17 @@ def train(args: argparse.Namespace, env: Any, eval_env: Any) -> tuple[Any, Any, 
 
     held = list(range(EVAL_FIRST, EVAL_FIRST + args.eval))
     levels = list(range(args.start_level, args.start_level + min(args.eval, args.levels)))
-    model = PPO("MultiInputPolicy", env, n_steps=args.n_steps, batch_size=args.batch_size, n_epochs=args.n_epochs,
-                learning_rate=args.lr, seed=args.seed, verbose=0,
-                policy_kwargs={"features_extractor_class": small_cnn_class(), "log_std_init": args.log_std_init,
-                               "net_arch": [64]})
+    model = PPO(
+        "MultiInputPolicy",
+        env,
+        n_steps=args.n_steps,
+        batch_size=args.batch_size,
+        n_epochs=args.n_epochs,
+        learning_rate=args.lr,
+        seed=args.seed,
+        verbose=0,
+        policy_kwargs={"features_extractor_class": small_cnn_class(), "log_std_init": args.log_std_init, "net_arch": [64]},
+    )
 
     def now() -> tuple[float | None, float | None]:
         act = predictor(model)
@@ -250,29 +275,43 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     const = np.r_[0.0, 0.0, constant_direction(eval_env, const_seeds)]
     rng = np.random.default_rng(args.seed)
-    policies: dict[str, Policy] = {"ppo": predictor(model), "random": lambda o: rng.uniform(-1, 1, 5),
-                                   "blind_constant": lambda o: const}
+    policies: dict[str, Policy] = {"ppo": predictor(model), "random": lambda o: rng.uniform(-1, 1, 5), "blind_constant": lambda o: const}
     scores = {name: asdict(score(eval_env, held, act)) for name, act in policies.items()}
     large_scores = {name: asdict(score(eval_env, large, act)) for name, act in policies.items()} if large else None
     out = {
-        "env": "pointcog/PointingDirection-v0", "resolution": [args.width, args.height], "depth_format": "uint8",
+        "env": "pointcog/PointingDirection-v0",
+        "resolution": [args.width, args.height],
+        "depth_format": "uint8",
         "algorithm": "SB3 PPO MultiInputPolicy, SmallCnn features (rgb+depth 4 channels)",
         "settings": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
-        "steps": int(model.num_timesteps), "train_s": round(train_s, 1),
-        "steps_per_s": round(model.num_timesteps / train_s, 1), "torch_threads": torch.get_num_threads(),
-        "seeds": {"ppo": args.seed, "random_policy": args.seed,
-                  "train_levels": [args.start_level, args.start_level + args.levels - 1],
-                  "heldout": [held[0], held[-1]], "heldout_large": [large[0], large[-1]] if large else None,
-                  "blind_constant_from": [const_seeds[0], const_seeds[-1]]},
+        "steps": int(model.num_timesteps),
+        "train_s": round(train_s, 1),
+        "steps_per_s": round(model.num_timesteps / train_s, 1),
+        "torch_threads": torch.get_num_threads(),
+        "seeds": {
+            "ppo": args.seed,
+            "random_policy": args.seed,
+            "train_levels": [args.start_level, args.start_level + args.levels - 1],
+            "heldout": [held[0], held[-1]],
+            "heldout_large": [large[0], large[-1]] if large else None,
+            "blind_constant_from": [const_seeds[0], const_seeds[-1]],
+        },
         "blind_constant_direction": [round(float(x), 4) for x in const[2:]],
-        "heldout": scores, "heldout_large": large_scores, "final_eval_s": round(time.perf_counter() - t0, 1),
+        "heldout": scores,
+        "heldout_large": large_scores,
+        "final_eval_s": round(time.perf_counter() - t0, 1),
         "curve": [asdict(p) for p in curve.points],
     }
     env.close()
     eval_env.close()
     (args.out / "result.json").write_text(json.dumps(out, indent=1) + "\n")
-    plot(curve.points, scores["blind_constant"]["mean_angle_error_deg"], scores["random"]["mean_angle_error_deg"],
-         args.eval, args.out / "learning_curve.svg")
+    plot(
+        curve.points,
+        scores["blind_constant"]["mean_angle_error_deg"],
+        scores["random"]["mean_angle_error_deg"],
+        args.eval,
+        args.out / "learning_curve.svg",
+    )
     print(json.dumps({k: out[k] for k in ("steps", "train_s", "steps_per_s", "heldout", "heldout_large")}, indent=1))
     return 0
 

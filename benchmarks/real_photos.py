@@ -61,8 +61,7 @@ def photos() -> dict[str, np.ndarray]:
         out["astronaut"] = np.ascontiguousarray(sk.astronaut()[..., :3])
         out["camera"] = cv2.cvtColor(sk.camera(), cv2.COLOR_GRAY2RGB)
     except ImportError:
-        print("real_photos: scikit-image is not installed (pip install scikit-image): astronaut and camera left out",
-              file=sys.stderr)
+        print("real_photos: scikit-image is not installed (pip install scikit-image): astronaut and camera left out", file=sys.stderr)
     try:
         import matplotlib
 
@@ -82,7 +81,7 @@ def letterbox(img: np.ndarray, scale: float) -> tuple[np.ndarray, float, float, 
     nw, nh = max(1, round(w * f)), max(1, round(h * f))
     x0, y0 = (W - nw) // 2, (H - nh) // 2
     frame = np.full((H, W, 3), 128, np.uint8)
-    frame[y0:y0 + nh, x0:x0 + nw] = cv2.resize(img, (nw, nh), interpolation=cv2.INTER_AREA)
+    frame[y0 : y0 + nh, x0 : x0 + nw] = cv2.resize(img, (nw, nh), interpolation=cv2.INTER_AREA)
     return frame, f, float(x0), float(y0)
 
 
@@ -132,25 +131,33 @@ def main(argv: list[str] | None = None) -> int:
             hb, hs = det.of("human")
             ab, asc = det.of("hand")
             row = {
-                "photo": name, "scale": scale, "people": len(people), "hands": len(hands),
-                "detector": {"humans": [[*map(lambda v: round(float(v), 1), b), round(float(s), 3)] for b, s in zip(hb, hs)],
-                             "hands": [[*map(lambda v: round(float(v), 1), b), round(float(s), 3)] for b, s in zip(ab, asc)],
-                             "people_found": matches(people, hb, PERSON_IOU), "hands_found": matches(hands, ab, HAND_IOU),
-                             "false_hands": len(ab) - matches(hands, ab, HAND_IOU),
-                             "best_human_score": round(det_low.best_score("human"), 3),
-                             "best_hand_score": round(det_low.best_score("hand"), 3),
-                             "people_found_low": matches(people, det_low.of("human")[0], PERSON_IOU),
-                             "hands_found_low": matches(hands, det_low.of("hand")[0], HAND_IOU)},
+                "photo": name,
+                "scale": scale,
+                "people": len(people),
+                "hands": len(hands),
+                "detector": {
+                    "humans": [[*map(lambda v: round(float(v), 1), b), round(float(s), 3)] for b, s in zip(hb, hs)],
+                    "hands": [[*map(lambda v: round(float(v), 1), b), round(float(s), 3)] for b, s in zip(ab, asc)],
+                    "people_found": matches(people, hb, PERSON_IOU),
+                    "hands_found": matches(hands, ab, HAND_IOU),
+                    "false_hands": len(ab) - matches(hands, ab, HAND_IOU),
+                    "best_human_score": round(det_low.best_score("human"), 3),
+                    "best_hand_score": round(det_low.best_score("hand"), 3),
+                    "people_found_low": matches(people, det_low.of("human")[0], PERSON_IOU),
+                    "hands_found_low": matches(hands, det_low.of("hand")[0], HAND_IOU),
+                },
             }
             if mp_models is not None:
                 out = mp_models(frame)
                 mp_hands = [realism.landmark_box(lm, W, H) for lm in out.hands]
                 mp_hands = [b for b in mp_hands if b is not None]
                 pose = None if out.pose is None else realism.landmark_box(out.pose, W, H)
-                row["mediapipe"] = {"hands": [[*map(lambda v: round(v, 1), b), round(s, 3)] for b, s in zip(mp_hands, out.hand_scores)],
-                                    "pose": None if pose is None else [round(v, 1) for v in pose],
-                                    "people_found": matches(people, [pose] if pose else [], realism.POSE_IOU),
-                                    "hands_found": matches(hands, mp_hands, realism.HAND_IOU)}
+                row["mediapipe"] = {
+                    "hands": [[*map(lambda v: round(v, 1), b), round(s, 3)] for b, s in zip(mp_hands, out.hand_scores)],
+                    "pose": None if pose is None else [round(v, 1) for v in pose],
+                    "people_found": matches(people, [pose] if pose else [], realism.POSE_IOU),
+                    "hands_found": matches(hands, mp_hands, realism.HAND_IOU),
+                }
             rows.append(row)
             if args.save:
                 vis = cv2.cvtColor(frame, cv2.COLOR_RGB2BGR)
@@ -170,30 +177,47 @@ def main(argv: list[str] | None = None) -> int:
         mp_models.close()
 
     total = lambda key, sub: sum(r[sub][key] for r in rows if sub in r)  # noqa: E731
-    summary = {"frames": len(rows), "people": sum(r["people"] for r in rows), "hands": sum(r["hands"] for r in rows),
-               "detector": {k: total(k, "detector") for k in ("people_found", "hands_found", "false_hands", "people_found_low",
-                                                                   "hands_found_low")},
-               "mediapipe": {k: total(k, "mediapipe") for k in ("people_found", "hands_found")} if mp_models else None,
-               "sources": {n: SOURCES[n] for n in dict.fromkeys(r["photo"] for r in rows)}}
+    summary = {
+        "frames": len(rows),
+        "people": sum(r["people"] for r in rows),
+        "hands": sum(r["hands"] for r in rows),
+        "detector": {
+            k: total(k, "detector") for k in ("people_found", "hands_found", "false_hands", "people_found_low", "hands_found_low")
+        },
+        "mediapipe": {k: total(k, "mediapipe") for k in ("people_found", "hands_found")} if mp_models else None,
+        "sources": {n: SOURCES[n] for n in dict.fromkeys(r["photo"] for r in rows)},
+    }
     if args.json:
         print(json.dumps({"summary": summary, "frames": rows}, indent=1))
         return 0
-    print(f"real photographs letterboxed into {W}x{H} (scales {', '.join(f'{s:g}' for s in SCALES)}): "
-          f"{summary['people']} people, {summary['hands']} hands")
+    print(
+        f"real photographs letterboxed into {W}x{H} (scales {', '.join(f'{s:g}' for s in SCALES)}): "
+        f"{summary['people']} people, {summary['hands']} hands"
+    )
     print(f"{'photo':13s} {'scale':>5s}  {'detector humans (score)':28s} {'hands':14s} {'best h/hand':>11s}  mediapipe")
     for r in rows:
         d = r["detector"]
         hum = ", ".join(f"{b[4]:.2f}" for b in d["humans"]) or "-"
         hnd = ", ".join(f"{b[4]:.2f}" for b in d["hands"]) or "-"
         mp = r.get("mediapipe")
-        mps = "-" if mp is None else (f"pose {'yes' if mp['pose'] else 'no'} ({mp['people_found']}/{r['people']}), "
-                                      f"hands {len(mp['hands'])} ({mp['hands_found']}/{r['hands']})")
-        print(f"{r['photo']:13s} {r['scale']:5.2f}  {hum[:18]:18s} ({d['people_found']}/{r['people']})  "
-              f"{hnd[:8]:8s} ({d['hands_found']}/{r['hands']}) {d['best_human_score']:5.2f}/{d['best_hand_score']:.2f}  {mps}")
+        mps = (
+            "-"
+            if mp is None
+            else (
+                f"pose {'yes' if mp['pose'] else 'no'} ({mp['people_found']}/{r['people']}), "
+                f"hands {len(mp['hands'])} ({mp['hands_found']}/{r['hands']})"
+            )
+        )
+        print(
+            f"{r['photo']:13s} {r['scale']:5.2f}  {hum[:18]:18s} ({d['people_found']}/{r['people']})  "
+            f"{hnd[:8]:8s} ({d['hands_found']}/{r['hands']}) {d['best_human_score']:5.2f}/{d['best_hand_score']:.2f}  {mps}"
+        )
     det = summary["detector"]
-    print(f"detector: {det['people_found']}/{summary['people']} people and {det['hands_found']}/{summary['hands']} hands at its "
-          f"run-time thresholds, with {det['false_hands']} hand boxes on no hand; {det['people_found_low']} and "
-          f"{det['hands_found_low']} among all boxes at the evaluation's low thresholds")
+    print(
+        f"detector: {det['people_found']}/{summary['people']} people and {det['hands_found']}/{summary['hands']} hands at its "
+        f"run-time thresholds, with {det['false_hands']} hand boxes on no hand; {det['people_found_low']} and "
+        f"{det['hands_found_low']} among all boxes at the evaluation's low thresholds"
+    )
     if summary["mediapipe"]:
         m = summary["mediapipe"]
         print(f"mediapipe: {m['people_found']}/{summary['people']} people (Pose), {m['hands_found']}/{summary['hands']} hands")

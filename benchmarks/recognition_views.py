@@ -51,13 +51,19 @@ def _render_views(cls: str, seed: int, scale: float, n: int, view_seed: int) -> 
         theta = (phase + 2 * np.pi * k / n + rng.uniform(-0.1, 0.1)) % (2 * np.pi)
         radius = float(rng.uniform(1.2, 2.5))
         pitch = math.degrees(math.atan2(CAM_H - 0.5 * height, radius))  # positive pitches down
-        scene = parse_scene({
-            "seed": seed,
-            "robot": {"x": radius * math.cos(theta), "y": radius * math.sin(theta),
-                      "yaw_deg": math.degrees(theta) % 360.0 - 180.0, "camera_pitch_deg": float(np.clip(pitch, -30, 30))},
-            "human": {"x": -4.0, "y": -4.0, "gesture": "relaxed"},
-            "objects": [{"id": "o", "class": cls, "x": 0.0, "y": 0.0, "scale": scale}],
-        })
+        scene = parse_scene(
+            {
+                "seed": seed,
+                "robot": {
+                    "x": radius * math.cos(theta),
+                    "y": radius * math.sin(theta),
+                    "yaw_deg": math.degrees(theta) % 360.0 - 180.0,
+                    "camera_pitch_deg": float(np.clip(pitch, -30, 30)),
+                },
+                "human": {"x": -4.0, "y": -4.0, "gesture": "relaxed"},
+                "objects": [{"id": "o", "class": cls, "x": 0.0, "y": 0.0, "scale": scale}],
+            }
+        )
         with Simulation(scene) as sim:
             f = sim.render(k)
         iid = f.truth.object("o").instance_id
@@ -93,8 +99,10 @@ def load_views(cache: Path) -> list[tuple[str, str, list[np.ndarray]]]:
             t0 = time.perf_counter()
             clouds = _render_views(cls, seed, scale, n, vseed)
             np.savez(f, **{f"v{k}": c for k, c in enumerate(clouds)})
-            print(f"rendered {f.name}: {n} views, {np.median([len(c) for c in clouds]):.0f} points median, "
-                  f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
+            print(
+                f"rendered {f.name}: {n} views, {np.median([len(c) for c in clouds]):.0f} points median, {time.perf_counter() - t0:.1f} s",
+                file=sys.stderr,
+            )
         out.append((role, cls, clouds))
     return out
 
@@ -139,10 +147,14 @@ def evaluate(views, method: str, mode: str, mem_kw: dict | None = None) -> dict:
         return float(np.mean(v)) if v else float("nan")
 
     return {
-        "validation_acc": acc("train"), "recognition_acc": acc("test"), "unknown_rejection": acc("unknown"),
+        "validation_acc": acc("train"),
+        "recognition_acc": acc("test"),
+        "unknown_rejection": acc("unknown"),
         "per_class": {c: {k: round(float(np.mean(v)), 3) for k, v in d.items()} for c, d in per_class.items()},
-        "descriptor_ms_median": float(np.median(desc_ms)), "recognize_ms_median": float(np.median(rec_ms)),
-        "learn_ms_max": float(np.max(learn_ms)), "leaves": len(mem.tree["leaves"]),
+        "descriptor_ms_median": float(np.median(desc_ms)),
+        "recognize_ms_median": float(np.median(rec_ms)),
+        "learn_ms_max": float(np.max(learn_ms)),
+        "leaves": len(mem.tree["leaves"]),
     }
 
 
@@ -164,11 +176,13 @@ def main() -> None:
                 results["memories"].setdefault(mem_name, {}).setdefault(mode, {})[method] = res
                 if mem_name == "thesis":
                     results["modes"].setdefault(mode, {})[method] = res
-                print(f"{mem_name:6s} {mode:9s} {method:6s}  validation {res['validation_acc']:.3f}  "
-                      f"recognition {res['recognition_acc']:.3f}  "
-                      f"unknown rejection {res['unknown_rejection']:.3f}  | descriptor {res['descriptor_ms_median']:.2f} ms  "
-                      f"recognise {res['recognize_ms_median']:.2f} ms  learn max {res['learn_ms_max']:.0f} ms  "
-                      f"leaves {res['leaves']}")
+                print(
+                    f"{mem_name:6s} {mode:9s} {method:6s}  validation {res['validation_acc']:.3f}  "
+                    f"recognition {res['recognition_acc']:.3f}  "
+                    f"unknown rejection {res['unknown_rejection']:.3f}  | descriptor {res['descriptor_ms_median']:.2f} ms  "
+                    f"recognise {res['recognize_ms_median']:.2f} ms  learn max {res['learn_ms_max']:.0f} ms  "
+                    f"leaves {res['leaves']}"
+                )
                 if args.per_class:
                     for cls, d in res["per_class"].items():
                         print(f"      {cls:13s} " + "  ".join(f"{k} {v:.2f}" for k, v in d.items()))

@@ -65,8 +65,11 @@ def table(gesture: dict[str, dict[str, Any]], direction: dict[str, dict[str, Any
         cells = [f, str(g["n"]) if g else "-", f"{100 * g['accuracy']:.0f} %" if g else "-"]
         for m in methods:
             e = direction.get(f, {}).get(m)
-            cells.append("-" if e is None or e["mean_deg"] is None else
-                         f"{e['mean_deg']:.1f} ({100 * e['under_30']:.0f} %)" + (f" {e['failures']} fail" if e["failures"] else ""))
+            cells.append(
+                "-"
+                if e is None or e["mean_deg"] is None
+                else f"{e['mean_deg']:.1f} ({100 * e['under_30']:.0f} %)" + (f" {e['failures']} fail" if e["failures"] else "")
+            )
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -79,8 +79,7 @@ def main() -> None:
     args = ap.parse_args()
     base = module_at(args.baseline, "pointcog/segment.py") if args.baseline else None
     impls = [("new", segment)] + ([(f"base {args.baseline}", base)] if base else [])
-    print(f"{'scene':10s} {'band':5s} {'box px':>7s} | " + " | ".join(
-        f"{n:>14s}: hand  objects  grid" for n, _ in impls) + " | same")
+    print(f"{'scene':10s} {'band':5s} {'box px':>7s} | " + " | ".join(f"{n:>14s}: hand  objects  grid" for n, _ in impls) + " | same")
     for name in args.scenes:
         f = _render(name)
         fr, t = f.frame, f.truth
@@ -93,8 +92,7 @@ def main() -> None:
             cells.append(f"{'':14s}  {hand_ms:5.1f}  {obj_ms:7.1f}  {grid_ms:4.1f}")
             labs.append((None if hs is None else hs.labels, ob.labels))
         same = all(
-            (a[0] is None and b[0] is None or np.array_equal(a[0], b[0])) and np.array_equal(a[1], b[1])
-            for a, b in zip(labs, labs[1:])
+            (a[0] is None and b[0] is None or np.array_equal(a[0], b[0])) and np.array_equal(a[1], b[1]) for a, b in zip(labs, labs[1:])
         )
         box = "" if hb is None else f"{(hb[2] - hb[0]) * (hb[3] - hb[1]):.0f}"
         print(f"{name:10s} {str(t.band):5s} {box:>7s} | " + " | ".join(cells) + f" | {same if base else '-'}")

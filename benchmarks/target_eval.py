@@ -163,8 +163,14 @@ def main(argv: list[str] | None = None) -> dict:
                     line.append(f"{m}=none")
             wins[m] += ok
             if m == "thesis" and not ok:
-                failures.append({"frame": name, "target": tid, "candidates": len(res.candidates),
-                                 "reason": res.reason or (sel.reason if ray is not None else "no ray")})
+                failures.append(
+                    {
+                        "frame": name,
+                        "target": tid,
+                        "candidates": len(res.candidates),
+                        "reason": res.reason or (sel.reason if ray is not None else "no ray"),
+                    }
+                )
         if args.verbose:
             print(f"{name:>14} tgt={tid} cands={len(res.candidates):2d} obj={res.ms:5.1f}ms {' '.join(line)}")
     out = {
@@ -173,9 +179,11 @@ def main(argv: list[str] | None = None) -> dict:
         "skipped_target_hidden": skipped,
         "no_estimated_ray": no_ray,
         "methods": {m: {"success": wins[m] / max(1, n), "n": n} for m in target.METHODS},
-        "ms": {"objects_median": float(np.median(obj_ms)) if obj_ms else None,
-               "objects_p90": float(np.percentile(obj_ms, 90)) if obj_ms else None,
-               "target_median": float(np.median(tgt_ms)) if tgt_ms else None},
+        "ms": {
+            "objects_median": float(np.median(obj_ms)) if obj_ms else None,
+            "objects_p90": float(np.percentile(obj_ms, 90)) if obj_ms else None,
+            "target_median": float(np.median(tgt_ms)) if tgt_ms else None,
+        },
         "floor_method": args.floor,
         "failures": failures,
         "wall_s": time.perf_counter() - t_start,
@@ -188,8 +196,10 @@ def main(argv: list[str] | None = None) -> dict:
             print(f"  {m:>9}: success {100 * out['methods'][m]['success']:5.1f}%")
         ms = out["ms"]
         if obj_ms:
-            print(f"  objects.run median {ms['objects_median']:.1f} ms (p90 {ms['objects_p90']:.1f}), "
-                  f"target.run median {ms['target_median'] or 0:.2f} ms per frame")
+            print(
+                f"  objects.run median {ms['objects_median']:.1f} ms (p90 {ms['objects_p90']:.1f}), "
+                f"target.run median {ms['target_median'] or 0:.2f} ms per frame"
+            )
         for fl in failures:
             print(f"  thesis failure: {fl}")
     return out

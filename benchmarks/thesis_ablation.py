@@ -78,14 +78,23 @@ def rows(profiles: tuple[str, ...]) -> list[Row]:
     for sign in ("part", "arm", "extent"):
         out.append(Row(f"sign={sign}", f"ThesisReading.sign={sign!r}", config=_reading(sign=sign)))
     out.append(Row("sign=oracle", "the truth's sign (the axis error alone)", oracle_sign=True))
-    out.append(Row("human=box-points", "human centre = the centroid of the human box's points within 0.3 m of its "
-                   "median depth (a human segment), not the box centre", human="points"))
-    out.append(Row("human=mask-centroid", "human centre = the person's 3D centroid (true mask), not the box centre",
-                   human="mask"))
+    out.append(
+        Row(
+            "human=box-points",
+            "human centre = the centroid of the human box's points within 0.3 m of its median depth (a human segment), not the box centre",
+            human="points",
+        )
+    )
+    out.append(Row("human=mask-centroid", "human centre = the person's 3D centroid (true mask), not the box centre", human="mask"))
     out.append(Row("planes=span", "ThesisReading.planes='span' (end planes included)", config=_reading(planes="span")))
     out.append(Row("width=slab", "ThesisReading.width='slab' (|d| < delta / (2 sigma))", config=_reading(width="slab")))
-    out.append(Row("search=independent", "ThesisReading.search='independent' (H2 = both densest neighbourhoods)",
-                   config=_reading(search="independent")))
+    out.append(
+        Row(
+            "search=independent",
+            "ThesisReading.search='independent' (H2 = both densest neighbourhoods)",
+            config=_reading(search="independent"),
+        )
+    )
     out.append(Row("axis=offset", "ThesisReading.axis='offset' (hand centre -> H2 centroid)", config=_reading(axis="offset")))
     for (n1, s1), (n2, s2) in evaluation.SWEEP[1:]:
         out.append(Row(f"N1={n1},s1={s1:g};N2={n2},s2={s2:g}", "Table 2.8 row, Table 2.2's order", config=_params(n1, s1, n2, s2)))
@@ -93,14 +102,13 @@ def rows(profiles: tuple[str, ...]) -> list[Row]:
         out.append(Row(f"N1={b},s1={sb:g};N2={a},s2={sa:g}", "Table 2.8 row, the caption's order", config=_params(b, sb, a, sa)))
     out.append(Row("segment=ours", "pointcog.segment.OURS instead of THESIS", segment="ours"))
     out.append(Row("segment=mask", "the true hand pixels in the box (instance mask) instead of THESIS", segment="mask"))
-    out.append(Row("segment=mask+oracle", "true hand pixels and the truth's sign: the geometry's own error",
-                   segment="mask", oracle_sign=True))
-    out.append(Row("planes=span+oracle", "end planes included and the truth's sign", config=_reading(planes="span"),
-                   oracle_sign=True))
+    out.append(
+        Row("segment=mask+oracle", "true hand pixels and the truth's sign: the geometry's own error", segment="mask", oracle_sign=True)
+    )
+    out.append(Row("planes=span+oracle", "end planes included and the truth's sign", config=_reading(planes="span"), oracle_sign=True))
     for p in profiles:
         out.append(Row(f"depth={p}", f"the same scenes with the {p!r} sensor profile", data=p))
-        out.append(Row(f"depth={p}+sign=arm", f"the {p!r} profile and ThesisReading.sign='arm'", data=p,
-                       config=_reading(sign="arm")))
+        out.append(Row(f"depth={p}+sign=arm", f"the {p!r} profile and ThesisReading.sign='arm'", data=p, config=_reading(sign="arm")))
         out.append(Row(f"depth={p}+oracle", f"the {p!r} profile and the truth's sign", data=p, oracle_sign=True))
     return out
 
@@ -118,9 +126,16 @@ def mask_segment(s: Any, like: HandSegment) -> HandSegment:
     k = s.frame.intrinsics
     zz = z[v, u].astype(np.float64)
     pts = np.stack([(u + x0 - k.cx) / k.fx * zz, (v + y0 - k.cy) / k.fy * zz, zz], axis=1)
-    return HandSegment(found=True, points=pts, pixels=np.stack([u + x0, v + y0], axis=1).astype(np.int32),
-                       arm_points=like.arm_points, rgb=s.frame.rgb, depth=s.frame.depth, intrinsics=k,
-                       box=(x0, y0, x1, y1))
+    return HandSegment(
+        found=True,
+        points=pts,
+        pixels=np.stack([u + x0, v + y0], axis=1).astype(np.int32),
+        arm_points=like.arm_points,
+        rgb=s.frame.rgb,
+        depth=s.frame.depth,
+        intrinsics=k,
+        box=(x0, y0, x1, y1),
+    )
 
 
 def mask_human_centre(s: Any) -> np.ndarray | None:
@@ -155,14 +170,15 @@ def _frame_errors(s: Any, table: list[Row]) -> dict[str, float | None]:
     t = s.truth
     segs: dict[str, HandSegment] = {"thesis": segment_stage.run(s.frame, t.hand_box, THESIS)}
     centres: dict[str, Callable[[], np.ndarray | None]] = {
-        "box": lambda: direction_stage.human_center(s.frame, t.human_box), "mask": lambda: mask_human_centre(s),
-        "points": lambda: box_points_centre(s)}
+        "box": lambda: direction_stage.human_center(s.frame, t.human_box),
+        "mask": lambda: mask_human_centre(s),
+        "points": lambda: box_points_centre(s),
+    }
     got: dict[str, np.ndarray | None] = {}
     out: dict[str, float | None] = {}
     for r in table:
         if r.segment not in segs:
-            segs[r.segment] = (segment_stage.run(s.frame, t.hand_box, OURS) if r.segment == "ours"
-                               else mask_segment(s, segs["thesis"]))
+            segs[r.segment] = segment_stage.run(s.frame, t.hand_box, OURS) if r.segment == "ours" else mask_segment(s, segs["thesis"])
         if r.human not in got:
             got[r.human] = centres[r.human]()
         seg = segs[r.segment]
@@ -206,8 +222,11 @@ def _rule_wrong(s: Any) -> dict[str, bool | None]:
         return {"box": None, "points": None, "mask": None}
     c, d = seg.points.mean(axis=0), np.asarray(t.ray_camera.direction, float)
     out: dict[str, bool | None] = {}
-    for name, h in (("box", direction_stage.human_center(s.frame, t.human_box)), ("points", box_points_centre(s)),
-                    ("mask", mask_human_centre(s))):
+    for name, h in (
+        ("box", direction_stage.human_center(s.frame, t.human_box)),
+        ("points", box_points_centre(s)),
+        ("mask", mask_human_centre(s)),
+    ):
         out[name] = None if h is None else bool(float(d @ (c - h)) < 0)
     return out
 
@@ -243,8 +262,12 @@ def ablate(samples: dict[str, list[Any]], table: list[Row]) -> dict[str, Any]:
         summ["delta_mean_deg"] = None if summ["mean_deg"] is None else round(summ["mean_deg"] - base, 3)
         out[r.name] = summ
     first, b0 = per[table[0].name], bands[""]
-    for name, keep in (("thesis, towards the camera", towards), ("thesis, across the view", [not t for t in towards]),
-                       ("thesis, >= 30 deg downwards", steep), ("thesis, < 30 deg downwards", [not t for t in steep])):
+    for name, keep in (
+        ("thesis, towards the camera", towards),
+        ("thesis, across the view", [not t for t in towards]),
+        ("thesis, >= 30 deg downwards", steep),
+        ("thesis, < 30 deg downwards", [not t for t in steep]),
+    ):
         k, v = _split(name, first, b0, keep)
         out[k] = v
     rule: dict[str, Any] = {}
@@ -271,27 +294,36 @@ def _deg(v: float | None) -> str:
 
 def print_table(table27: dict[str, Any], ablation: dict[str, Any], n: int) -> None:
     print(f"Table 2.7 on {n} pointing frames (ground-truth boxes); thesis, real Kinect data: 14.34 deg, 27.8/66.6/87.1 %")
-    print(f"{'method':<10} {'mean':>6} {'<10':>5} {'<20':>5} {'<30':>5} {'fail':>4} | " +
-          " | ".join(f"{b:>4} mean <30" for b in BANDS))
+    print(f"{'method':<10} {'mean':>6} {'<10':>5} {'<20':>5} {'<30':>5} {'fail':>4} | " + " | ".join(f"{b:>4} mean <30" for b in BANDS))
     for m, e in table27["methods"].items():
         bands = " | ".join(f"{_deg(e['bands'][b]['mean_deg'])} {_pct(e['bands'][b]['under_30'])}" for b in BANDS)
-        print(f"{m:<10} {_deg(e['mean_deg'])} {_pct(e['under_10'])} {_pct(e['under_20'])} {_pct(e['under_30'])} "
-              f"{e['failures']:>4} | {bands}")
+        print(
+            f"{m:<10} {_deg(e['mean_deg'])} {_pct(e['under_10'])} {_pct(e['under_20'])} {_pct(e['under_30'])} {e['failures']:>4} | {bands}"
+        )
     print()
-    print("Ablations of 'thesis' (one change per row; mean<30 = mean of the errors under 30 deg, Table 2.7's "
-          "'average accuracy for 30 deg'; back = share over 90 deg)")
-    print(f"{'row':<28} {'mean':>6} {'delta':>6} {'mean<30':>7} {'<10':>5} {'<20':>5} {'<30':>5} {'back':>5} | " +
-          " ".join(f"{b:>6}" for b in BANDS))
+    print(
+        "Ablations of 'thesis' (one change per row; mean<30 = mean of the errors under 30 deg, Table 2.7's "
+        "'average accuracy for 30 deg'; back = share over 90 deg)"
+    )
+    print(
+        f"{'row':<28} {'mean':>6} {'delta':>6} {'mean<30':>7} {'<10':>5} {'<20':>5} {'<30':>5} {'back':>5} | "
+        + " ".join(f"{b:>6}" for b in BANDS)
+    )
     for name, e in ablation["rows"].items():
         delta = e.get("delta_mean_deg")
-        print(f"{name:<28} {_deg(e['mean_deg'])} {_deg(delta) if delta is not None else '      '} "
-              f"{_deg(e['mean_under_30_deg']):>7} {_pct(e['under_10'])} {_pct(e['under_20'])} {_pct(e['under_30'])} "
-              f"{_pct(e['backwards'])} | " + " ".join(_deg(e["bands"][b]["mean_deg"]) for b in BANDS) + f"  (n={e['n']})")
+        print(
+            f"{name:<28} {_deg(e['mean_deg'])} {_deg(delta) if delta is not None else '      '} "
+            f"{_deg(e['mean_under_30_deg']):>7} {_pct(e['under_10'])} {_pct(e['under_20'])} {_pct(e['under_30'])} "
+            f"{_pct(e['backwards'])} | " + " ".join(_deg(e["bands"][b]["mean_deg"]) for b in BANDS) + f"  (n={e['n']})"
+        )
     print()
     print("The thesis's sign rule applied to the TRUE direction: share of frames it turns backwards")
     for centre, r in ablation["sign_rule_on_the_true_direction"].items():
-        what = {"box": "human box centre (the pipeline's)", "points": "human box's points (0.3 m slab)",
-                "mask": "person's centroid (true mask)"}[centre]
+        what = {
+            "box": "human box centre (the pipeline's)",
+            "points": "human box's points (0.3 m slab)",
+            "mask": "person's centroid (true mask)",
+        }[centre]
         print(f"  {what:<34} " + "  ".join(f"{k} {_pct(v)}" for k, v in r.items()))
 
 
@@ -318,15 +350,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print the results as JSON")
     args = ap.parse_args(argv)
     extra = dict(kv.split("=", 1) for kv in args.profile_data.split(",") if kv.strip())
-    samples = {name: [s for s in Dataset(d, is_pointing=True) if s.truth.ray_camera is not None and s.truth.hand_box is not None]
-               for name, d in {"": args.data, **extra}.items()}
+    samples = {
+        name: [s for s in Dataset(d, is_pointing=True) if s.truth.ray_camera is not None and s.truth.hand_box is not None]
+        for name, d in {"": args.data, **extra}.items()
+    }
     if args.limit:
         samples = {k: v[: args.limit] for k, v in samples.items()}
     table27, _ = evaluation.eval_direction(samples[""], _methods())
     ablation = ablate(samples, rows(tuple(extra)))
     if args.json:
-        print(json.dumps({"data": args.data, "profile_data": extra, "table_2_7": table27, "ablation": ablation,
-                          "thesis_reported": THESIS_TABLE_2_7}, indent=1))
+        print(
+            json.dumps(
+                {"data": args.data, "profile_data": extra, "table_2_7": table27, "ablation": ablation, "thesis_reported": THESIS_TABLE_2_7},
+                indent=1,
+            )
+        )
     else:
         print_table(table27, ablation, len(samples[""]))
     return 0

@@ -18,7 +18,6 @@ def _version() -> str:
         return "0+unknown"
 
 
-
 _TYPES = ("BANDS", "GroundTruth", "Intrinsics", "ObjectTruth", "Ray", "RGBDFrame", "band_of")
 
 

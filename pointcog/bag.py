@@ -58,15 +58,23 @@ IMAGE = "sensor_msgs/msg/Image"
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 #: Every topic ``pointcog run --bag`` writes (and ``--live`` serves), with its message type.
-TOPIC_TYPES = {COLOR_TOPIC: IMAGE, DEPTH_TOPIC: IMAGE, INFO_TOPIC: CAMERA_INFO, DEPTH_INFO_TOPIC: CAMERA_INFO,
-               TF_TOPIC: TF_MESSAGE, TF_STATIC_TOPIC: TF_MESSAGE, ODOM_TOPIC: "nav_msgs/msg/Odometry",
-               CMD_VEL_TOPIC: "geometry_msgs/msg/Twist", TRUTH_TOPIC: "visualization_msgs/msg/MarkerArray",
-               PERCEPTION_TOPIC: "visualization_msgs/msg/MarkerArray", DECISION_TOPIC: "std_msgs/msg/String"}
+TOPIC_TYPES = {
+    COLOR_TOPIC: IMAGE,
+    DEPTH_TOPIC: IMAGE,
+    INFO_TOPIC: CAMERA_INFO,
+    DEPTH_INFO_TOPIC: CAMERA_INFO,
+    TF_TOPIC: TF_MESSAGE,
+    TF_STATIC_TOPIC: TF_MESSAGE,
+    ODOM_TOPIC: "nav_msgs/msg/Odometry",
+    CMD_VEL_TOPIC: "geometry_msgs/msg/Twist",
+    TRUTH_TOPIC: "visualization_msgs/msg/MarkerArray",
+    PERCEPTION_TOPIC: "visualization_msgs/msg/MarkerArray",
+    DECISION_TOPIC: "std_msgs/msg/String",
+}
 #: camera_link (x forward, y left, z up) -> the optical frame (x right, y down, z forward): REP 103's rotation.
 T_LINK_OPTICAL = np.array([[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 
-COLOR_ENCODINGS = {"rgb8": (3, None), "bgr8": (3, [2, 1, 0]), "rgba8": (4, [0, 1, 2]), "bgra8": (4, [2, 1, 0]),
-                   "mono8": (1, None)}
+COLOR_ENCODINGS = {"rgb8": (3, None), "bgr8": (3, [2, 1, 0]), "rgba8": (4, [0, 1, 2]), "bgra8": (4, [2, 1, 0]), "mono8": (1, None)}
 DEPTH_ENCODINGS: dict[str, np.dtype] = {"16UC1": np.dtype("<u2"), "mono16": np.dtype("<u2"), "32FC1": np.dtype("<f4")}
 
 
@@ -142,16 +150,26 @@ def image_message(array: np.ndarray, encoding: str, t_ns: int, frame_id: str = O
         raise ValueError(f"image_message: {encoding} needs {want.get(encoding)}, got {a.dtype} {a.shape}")
     h, w = a.shape[:2]
     data = np.frombuffer(a.astype(a.dtype.newbyteorder("<"), copy=False).tobytes(), np.uint8)
-    return msg(IMAGE, header=header(t_ns, frame_id), height=h, width=w, encoding=encoding, is_bigendian=0,
-               step=int(a.strides[0]), data=data)
+    return msg(
+        IMAGE, header=header(t_ns, frame_id), height=h, width=w, encoding=encoding, is_bigendian=0, step=int(a.strides[0]), data=data
+    )
 
 
 def camera_info_message(intr: Intrinsics, t_ns: int, frame_id: str = OPTICAL_FRAME) -> Any:
     """``sensor_msgs/CameraInfo``: plumb_bob with zero distortion (the simulated Kinect's are rectified)."""
     k = np.array([intr.fx, 0.0, intr.cx, 0.0, intr.fy, intr.cy, 0.0, 0.0, 1.0])
     p = np.array([intr.fx, 0.0, intr.cx, 0.0, 0.0, intr.fy, intr.cy, 0.0, 0.0, 0.0, 1.0, 0.0])
-    return msg(CAMERA_INFO, header=header(t_ns, frame_id), height=intr.height, width=intr.width,
-               distortion_model="plumb_bob", d=np.zeros(5), k=k, r=np.eye(3).ravel(), p=p)
+    return msg(
+        CAMERA_INFO,
+        header=header(t_ns, frame_id),
+        height=intr.height,
+        width=intr.width,
+        distortion_model="plumb_bob",
+        d=np.zeros(5),
+        k=k,
+        r=np.eye(3).ravel(),
+        p=p,
+    )
 
 
 def quaternion(R: np.ndarray) -> np.ndarray:
@@ -178,23 +196,32 @@ def quaternion(R: np.ndarray) -> np.ndarray:
 def rotation(q: Any) -> np.ndarray:
     """3x3 rotation of a ``geometry_msgs/Quaternion`` (normalised first)."""
     x, y, z, w = np.array([q.x, q.y, q.z, q.w], float) / max(math.sqrt(q.x**2 + q.y**2 + q.z**2 + q.w**2), 1e-300)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def pose_message(T: np.ndarray) -> Any:
     q = quaternion(T)
-    return msg("geometry_msgs/msg/Pose", position=msg("geometry_msgs/msg/Point", x=float(T[0, 3]), y=float(T[1, 3]), z=float(T[2, 3])),
-               orientation=msg("geometry_msgs/msg/Quaternion", x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
+    return msg(
+        "geometry_msgs/msg/Pose",
+        position=msg("geometry_msgs/msg/Point", x=float(T[0, 3]), y=float(T[1, 3]), z=float(T[2, 3])),
+        orientation=msg("geometry_msgs/msg/Quaternion", x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+    )
 
 
 def transform_message(parent: str, child: str, T: np.ndarray, t_ns: int) -> Any:
     """``geometry_msgs/TransformStamped``: the pose of ``child`` in ``parent`` (T = T_parent_child)."""
     q = quaternion(T)
-    tf = msg("geometry_msgs/msg/Transform",
-             translation=msg("geometry_msgs/msg/Vector3", x=float(T[0, 3]), y=float(T[1, 3]), z=float(T[2, 3])),
-             rotation=msg("geometry_msgs/msg/Quaternion", x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
+    tf = msg(
+        "geometry_msgs/msg/Transform",
+        translation=msg("geometry_msgs/msg/Vector3", x=float(T[0, 3]), y=float(T[1, 3]), z=float(T[2, 3])),
+        rotation=msg("geometry_msgs/msg/Quaternion", x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+    )
     return msg("geometry_msgs/msg/TransformStamped", header=header(t_ns, parent), child_frame_id=child, transform=tf)
 
 
@@ -214,8 +241,7 @@ def _rows(m: Any, topic: str, itemsize: int, channels: int) -> np.ndarray:
     row = w * channels * itemsize
     data = np.asarray(m.data, np.uint8)
     if h < 1 or w < 1 or step < row or len(data) < step * h:
-        raise BagError(f"{topic}: image of {h}x{w}, step {step}, has {len(data)} bytes (need step >= {row} and "
-                       f"step x height = {step * h})")
+        raise BagError(f"{topic}: image of {h}x{w}, step {step}, has {len(data)} bytes (need step >= {row} and step x height = {step * h})")
     return data[: step * h].reshape(h, step)[:, :row]
 
 
@@ -256,8 +282,7 @@ def intrinsics_of(info: Any, topic: str = INFO_TOPIC) -> Intrinsics:
     """Pinhole intrinsics of a ``sensor_msgs/CameraInfo`` (its K; the images are taken as rectified)."""
     k = np.asarray(info.k, float)
     try:
-        return Intrinsics(fx=float(k[0]), fy=float(k[4]), cx=float(k[2]), cy=float(k[5]),
-                          width=int(info.width), height=int(info.height))
+        return Intrinsics(fx=float(k[0]), fy=float(k[4]), cx=float(k[2]), cy=float(k[5]), width=int(info.width), height=int(info.height))
     except (ValueError, IndexError) as exc:
         raise BagError(f"{topic}: CameraInfo K={k.tolist()}, {info.width}x{info.height}: {exc}") from None
 
@@ -371,22 +396,27 @@ def open_bag(path: str | Path) -> Any:
         raise BagError(f"{path}: not a readable ROS bag: {exc}") from None
 
 
-def _pick(kind: str, given: str | None, images: dict[str, str], default: str, path: Path,
-          compressed_topics: tuple[str, ...] = ()) -> str:
+def _pick(kind: str, given: str | None, images: dict[str, str], default: str, path: Path, compressed_topics: tuple[str, ...] = ()) -> str:
     if given is not None:
         if given not in images:
-            raise BagError(f"{path}: --{kind}-topic {given} is not a topic of this bag (image topics: "
-                           f"{', '.join(sorted(images)) or 'none'})")
+            raise BagError(
+                f"{path}: --{kind}-topic {given} is not a topic of this bag (image topics: {', '.join(sorted(images)) or 'none'})"
+            )
         return given
     if default in images:
         return default
     want = [t for t in images if ("depth" in t.lower()) == (kind == "depth")]
     if len(want) == 1:
         return want[0]
-    compressed = f"; perceive reads raw sensor_msgs/Image, not the compressed topics {', '.join(sorted(compressed_topics))}" \
-        if compressed_topics else ""
-    raise BagError(f"{path}: cannot tell the {kind} topic ({'several' if want else 'no'} candidates among the image "
-                   f"topics {', '.join(sorted(images)) or 'none'}); give --{kind}-topic{compressed}")
+    compressed = (
+        f"; perceive reads raw sensor_msgs/Image, not the compressed topics {', '.join(sorted(compressed_topics))}"
+        if compressed_topics
+        else ""
+    )
+    raise BagError(
+        f"{path}: cannot tell the {kind} topic ({'several' if want else 'no'} candidates among the image "
+        f"topics {', '.join(sorted(images)) or 'none'}); give --{kind}-topic{compressed}"
+    )
 
 
 def _stamp_of(m: Any, log_ns: int) -> int:
@@ -417,15 +447,20 @@ def scan_bag(path: str | Path, topics: BagTopics = BagTopics(), max_dt_s: float 
             near = [t for t in infos if t.rsplit("/", 1)[0] == color.rsplit("/", 1)[0]]
             info = INFO_TOPIC if INFO_TOPIC in infos else (near[0] if near else (infos[0] if len(infos) == 1 else None))
         if info is None or info not in infos:
-            raise BagError(f"{path}: no sensor_msgs/CameraInfo {'on ' + info if info else 'topic'} (camera info "
-                           f"topics: {', '.join(infos) or 'none'}); the intrinsics are needed to perceive, give --info-topic")
+            raise BagError(
+                f"{path}: no sensor_msgs/CameraInfo {'on ' + info if info else 'topic'} (camera info "
+                f"topics: {', '.join(infos) or 'none'}); the intrinsics are needed to perceive, give --info-topic"
+            )
         stamps: dict[str, list[int]] = {color: [], depth: []}
         frame_ids: set[str] = set()
         shapes: dict[str, tuple[int, int, str]] = {}
         disorder = {color: 0, depth: 0}
         tf, cam_info = TfTree(), None
-        want = [c for c in r.connections if c.topic in (color, depth, info, TF_TOPIC, TF_STATIC_TOPIC)
-                and c.msgtype in (IMAGE, CAMERA_INFO, TF_MESSAGE)]
+        want = [
+            c
+            for c in r.connections
+            if c.topic in (color, depth, info, TF_TOPIC, TF_STATIC_TOPIC) and c.msgtype in (IMAGE, CAMERA_INFO, TF_MESSAGE)
+        ]
         for conn, log_ns, raw in r.messages(connections=want):
             m = r.deserialize(raw, conn.msgtype)
             if conn.topic in stamps:
@@ -450,12 +485,26 @@ def scan_bag(path: str | Path, topics: BagTopics = BagTopics(), max_dt_s: float 
     for t in (color, depth):
         h, w, enc = shapes[t]
         if (h, w) != (intr.height, intr.width):
-            raise BagError(f"{path}: {t} images are {w}x{h} ({enc}) but {info} says {intr.width}x{intr.height}; "
-                           f"depth must be registered to colour")
+            raise BagError(
+                f"{path}: {t} images are {w}x{h} ({enc}) but {info} says {intr.width}x{intr.height}; depth must be registered to colour"
+            )
     pairs, unmatched = _pair(stamps[color], stamps[depth], max_dt_s)
     frame_id = sorted(frame_ids)[0] if frame_ids else OPTICAL_FRAME
-    return BagContents(str(path), info_by_topic, color, depth, info, pairs, tuple(stamps[color]), tuple(stamps[depth]),
-                       unmatched, disorder, intr, frame_id, tf)
+    return BagContents(
+        str(path),
+        info_by_topic,
+        color,
+        depth,
+        info,
+        pairs,
+        tuple(stamps[color]),
+        tuple(stamps[depth]),
+        unmatched,
+        disorder,
+        intr,
+        frame_id,
+        tf,
+    )
 
 
 def _pair(color: list[int], depth: list[int], max_dt_s: float) -> tuple[tuple[tuple[int, int], ...], tuple[int, ...]]:
@@ -509,8 +558,7 @@ def read_rgbd(contents: BagContents, fixed_frame: str = ODOM, limit: int | None 
                 nxt += 1
 
 
-def _bag_frame(contents: BagContents, k: int, pair: tuple[int, int], rgb: np.ndarray, depth: np.ndarray,
-               fixed_frame: str) -> BagFrame:
+def _bag_frame(contents: BagContents, k: int, pair: tuple[int, int], rgb: np.ndarray, depth: np.ndarray, fixed_frame: str) -> BagFrame:
     cs, ds = contents.color_stamps[pair[0]], contents.depth_stamps[pair[1]]
     T = contents.tf.lookup(fixed_frame, contents.frame_id, cs)
     frame = RGBDFrame(rgb=rgb, depth=depth, intrinsics=contents.intrinsics, T_world_camera=T, stamp=cs / 1e9)
@@ -575,23 +623,29 @@ class BagPerceiver:
         if self.gesture is not None:
             g = self.gesture.run(frame, per.hand_box)
             timings["gesture"] = g.ms
-            stages["gesture"] = {"found": g.found, "reason": g.reason, "p_pointing": jsonable(g.p_pointing),
-                                 "is_pointing": g.is_pointing}
+            stages["gesture"] = {"found": g.found, "reason": g.reason, "p_pointing": jsonable(g.p_pointing), "is_pointing": g.is_pointing}
             pointing = g.is_pointing if g.found else per.hand_box is not None
         cand = per.target_object
         answer, name = ("not-pointing" if not pointing else "no-target" if cand is None else "target"), None
         if answer == "target" and self.memory is not None:
             answer, name = self._recognise(self.memory, per, frame, stages, timings)
         target_index = None if cand is None or not pointing or per.target is None else per.target.index
-        decision = {"pointing": pointing, "target_index": target_index,
-                    "answer": answer, "class": name}
-        record = {"index": bf.index, "stamp_ns": bf.color_stamp_ns, "depth_stamp_ns": bf.depth_stamp_ns,
-                  "sync_dt_ms": round((bf.depth_stamp_ns - bf.color_stamp_ns) / 1e6, 3), "frame_id": bf.frame_id,
-                  "pose_from_tf": frame.T_world_camera is not None, "stages": stages, "decision": decision}
+        decision = {"pointing": pointing, "target_index": target_index, "answer": answer, "class": name}
+        record = {
+            "index": bf.index,
+            "stamp_ns": bf.color_stamp_ns,
+            "depth_stamp_ns": bf.depth_stamp_ns,
+            "sync_dt_ms": round((bf.depth_stamp_ns - bf.color_stamp_ns) / 1e6, 3),
+            "frame_id": bf.frame_id,
+            "pose_from_tf": frame.T_world_camera is not None,
+            "stages": stages,
+            "decision": decision,
+        }
         return record, timings
 
-    def _recognise(self, memory: ObjectsMemory, per: Any, frame: RGBDFrame, stages: dict[str, Any],
-                   timings: dict[str, float]) -> tuple[str, str | None]:
+    def _recognise(
+        self, memory: ObjectsMemory, per: Any, frame: RGBDFrame, stages: dict[str, Any], timings: dict[str, float]
+    ) -> tuple[str, str | None]:
         from pointcog import descriptor as descriptor_stage
         from pointcog.objects import object_cloud
 
@@ -606,8 +660,9 @@ class BagPerceiver:
         return ("recognised", rec.name) if rec.found else ("new", None)
 
 
-def perceive_bag(path: str | Path, out: str | Path, config: PerceiveConfig = PerceiveConfig(),
-                 log: Callable[[str], None] | None = None) -> dict[str, Any]:
+def perceive_bag(
+    path: str | Path, out: str | Path, config: PerceiveConfig = PerceiveConfig(), log: Callable[[str], None] | None = None
+) -> dict[str, Any]:
     """``pointcog perceive --bag``: every paired frame's record in ``out/frames/NNNNNN.json``,
     ``out/summary.json`` (topics, pairing, answers, median timings) and ``out/report.md``; returns the summary."""
     log = log or (lambda m: None)
@@ -617,8 +672,10 @@ def perceive_bag(path: str | Path, out: str | Path, config: PerceiveConfig = Per
     frames_dir.mkdir(parents=True, exist_ok=True)
     for f in frames_dir.glob("[0-9]*.json"):
         f.unlink()
-    log(f"{path}: {len(contents.pairs)} colour/depth pairs ({contents.color} + {contents.depth}), "
-        f"{len(contents.unmatched)} colour images without depth within {config.max_dt_s * 1e3:.0f} ms")
+    log(
+        f"{path}: {len(contents.pairs)} colour/depth pairs ({contents.color} + {contents.depth}), "
+        f"{len(contents.unmatched)} colour images without depth within {config.max_dt_s * 1e3:.0f} ms"
+    )
     perceiver = BagPerceiver(config)
     rows: list[dict[str, Any]] = []
     timings: dict[str, list[float]] = {}
@@ -635,26 +692,45 @@ def perceive_bag(path: str | Path, out: str | Path, config: PerceiveConfig = Per
     return summary
 
 
-def _summary(c: BagContents, config: PerceiveConfig, rows: list[dict[str, Any]], timings: dict[str, list[float]],
-             seconds: float) -> dict[str, Any]:
+def _summary(
+    c: BagContents, config: PerceiveConfig, rows: list[dict[str, Any]], timings: dict[str, list[float]], seconds: float
+) -> dict[str, Any]:
     answers: dict[str, int] = {}
     for r in rows:
         answers[r["answer"]] = answers.get(r["answer"], 0) + 1
-    return {"bag": c.path, "topics": c.topics, "color_topic": c.color, "depth_topic": c.depth, "info_topic": c.info,
-            "frame_id": c.frame_id, "fixed_frame": config.fixed_frame, "intrinsics": c.intrinsics.to_dict(),
-            "pairs": len(c.pairs), "frames": len(rows), "unmatched_color": len(c.unmatched), "max_dt_s": config.max_dt_s,
-            "out_of_order": c.out_of_order, "answers": answers, "decisions": rows,
-            "timings": {"median_ms": {k: round(float(np.median(v)), 3) for k, v in sorted(timings.items())},
-                        "total_s": round(seconds, 3)}}
+    return {
+        "bag": c.path,
+        "topics": c.topics,
+        "color_topic": c.color,
+        "depth_topic": c.depth,
+        "info_topic": c.info,
+        "frame_id": c.frame_id,
+        "fixed_frame": config.fixed_frame,
+        "intrinsics": c.intrinsics.to_dict(),
+        "pairs": len(c.pairs),
+        "frames": len(rows),
+        "unmatched_color": len(c.unmatched),
+        "max_dt_s": config.max_dt_s,
+        "out_of_order": c.out_of_order,
+        "answers": answers,
+        "decisions": rows,
+        "timings": {"median_ms": {k: round(float(np.median(v)), 3) for k, v in sorted(timings.items())}, "total_s": round(seconds, 3)},
+    }
 
 
 def _report(s: dict[str, Any]) -> str:
-    lines = [f"# pointcog perceive: {s['bag']}", "",
-             f"{s['frames']} frames ({s['color_topic']} + {s['depth_topic']}, {s['info_topic']}); "
-             f"{s['unmatched_color']} colour images without depth within {s['max_dt_s'] * 1e3:.0f} ms; "
-             f"camera pose from TF in `{s['fixed_frame']}`; {s['timings']['total_s']:.1f} s", "",
-             "| frame | stamp (s) | pointing | target | answer | class |", "| --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        f"# pointcog perceive: {s['bag']}",
+        "",
+        f"{s['frames']} frames ({s['color_topic']} + {s['depth_topic']}, {s['info_topic']}); "
+        f"{s['unmatched_color']} colour images without depth within {s['max_dt_s'] * 1e3:.0f} ms; "
+        f"camera pose from TF in `{s['fixed_frame']}`; {s['timings']['total_s']:.1f} s",
+        "",
+        "| frame | stamp (s) | pointing | target | answer | class |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for r in s["decisions"]:
-        lines.append(f"| {r['index']} | {r['stamp_ns'] / 1e9:.3f} | {r['pointing']} | {r['target_index']} | "
-                     f"{r['answer']} | {r['class'] or ''} |")
+        lines.append(
+            f"| {r['index']} | {r['stamp_ns'] / 1e9:.3f} | {r['pointing']} | {r['target_index']} | {r['answer']} | {r['class'] or ''} |"
+        )
     return "\n".join(lines) + "\n"

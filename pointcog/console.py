@@ -34,13 +34,30 @@ def _bar_class() -> Any:
     return Bar
 
 
-def progress_bar(iterable: Iterable[Any] | None = None, *, total: int | None = None, desc: str | None = None,
-                 unit: str = "it", enabled: bool = True, leave: bool = True, **options: Any) -> Any:
+def progress_bar(
+    iterable: Iterable[Any] | None = None,
+    *,
+    total: int | None = None,
+    desc: str | None = None,
+    unit: str = "it",
+    enabled: bool = True,
+    leave: bool = True,
+    **options: Any,
+) -> Any:
     """A tqdm bar on stderr over ``iterable`` (or updated by hand with ``.update(n)``), shown only on a terminal
     and when ``enabled``; ``options`` go to tqdm (``bar_format``, ``postfix``, ...). Use it as a context manager
     or close it, so the line is finished."""
-    return _bar_class()(iterable, total=total, desc=desc, unit=unit, disable=None if enabled else True, file=sys.stderr,
-                leave=leave, **_size(sys.stderr), **options)
+    return _bar_class()(
+        iterable,
+        total=total,
+        desc=desc,
+        unit=unit,
+        disable=None if enabled else True,
+        file=sys.stderr,
+        leave=leave,
+        **_size(sys.stderr),
+        **options,
+    )
 
 
 def _size(stream: Any) -> dict[str, Any]:

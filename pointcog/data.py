@@ -200,11 +200,11 @@ def check_header(meta: Any, path: str | Path) -> None:
     ins = meta["intrinsics"]
     try:
         Intrinsics.from_dict(ins)
-        size_ok = all(isinstance(ins[k], int) and not isinstance(ins[k], bool) and 1 <= ins[k] <= 1 << 16
-                      for k in ("width", "height"))
+        size_ok = all(isinstance(ins[k], int) and not isinstance(ins[k], bool) and 1 <= ins[k] <= 1 << 16 for k in ("width", "height"))
     except (KeyError, TypeError, ValueError, OverflowError) as exc:
-        raise DatasetError(path, f"field 'intrinsics' must hold fx, fy, cx, cy, width, height (got {str(ins)[:120]}): "
-                                 f"{type(exc).__name__}: {exc}") from exc
+        raise DatasetError(
+            path, f"field 'intrinsics' must hold fx, fy, cx, cy, width, height (got {str(ins)[:120]}): {type(exc).__name__}: {exc}"
+        ) from exc
     if not size_ok:
         raise DatasetError(path, f"intrinsics width and height must be whole numbers of pixels, got {str(ins)[:120]}")
     frames = meta["frames"]
@@ -257,8 +257,16 @@ class FrameInfo:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> FrameInfo:
-        return cls(int(d["index"]), int(d["scene_index"]), int(d["view"]), d["band"], d.get("requested_band"),
-                   d["gesture"], bool(d["is_pointing"]), d["split"])
+        return cls(
+            int(d["index"]),
+            int(d["scene_index"]),
+            int(d["view"]),
+            d["band"],
+            d.get("requested_band"),
+            d["gesture"],
+            bool(d["is_pointing"]),
+            d["split"],
+        )
 
 
 @dataclass(frozen=True)
@@ -282,8 +290,15 @@ class Dataset:
     and :meth:`filter` give views of the same folder with fewer frames.
     """
 
-    def __init__(self, root: str | Path, *, band: str | tuple[str, ...] | None = None, gesture: str | tuple[str, ...] | None = None,
-                 is_pointing: bool | None = None, split: str | tuple[str, ...] | None = None) -> None:
+    def __init__(
+        self,
+        root: str | Path,
+        *,
+        band: str | tuple[str, ...] | None = None,
+        gesture: str | tuple[str, ...] | None = None,
+        is_pointing: bool | None = None,
+        split: str | tuple[str, ...] | None = None,
+    ) -> None:
         self.root = Path(root)
         path = self.root / DATASET_FILE
         self.meta = read_json(path)
@@ -322,16 +337,25 @@ class Dataset:
                 raise ValueError(f"unknown {field} {name!r} (choose from {', '.join(valid)})")
         return names
 
-    def filter(self, *, band: str | tuple[str, ...] | None = None, gesture: str | tuple[str, ...] | None = None,
-               is_pointing: bool | None = None, split: str | tuple[str, ...] | None = None) -> Dataset:
+    def filter(
+        self,
+        *,
+        band: str | tuple[str, ...] | None = None,
+        gesture: str | tuple[str, ...] | None = None,
+        is_pointing: bool | None = None,
+        split: str | tuple[str, ...] | None = None,
+    ) -> Dataset:
         """A view of the frames of this one that pass every given filter (names checked, see the class)."""
         if is_pointing is not None and not isinstance(is_pointing, (bool, np.bool_)):
             raise ValueError(f"is_pointing must be True, False or None, got {is_pointing!r}")
         checks = (("band", band), ("gesture", gesture), ("split", split))
         wanted = {field: self._names(field, value) for field, value in checks if value is not None}
-        frames = tuple(f for f in self.frames
-                       if all(getattr(f, field) in names for field, names in wanted.items())
-                       and (is_pointing is None or f.is_pointing == bool(is_pointing)))
+        frames = tuple(
+            f
+            for f in self.frames
+            if all(getattr(f, field) in names for field, names in wanted.items())
+            and (is_pointing is None or f.is_pointing == bool(is_pointing))
+        )
         return self._view(frames, self._chosen(band=band, gesture=gesture, is_pointing=is_pointing, split=split))
 
     def _view(self, frames: tuple[FrameInfo, ...], filters: dict[str, Any]) -> Dataset:
@@ -388,8 +412,11 @@ class Dataset:
         if truth.frame_index != info.index:
             raise DatasetError(tpath, f"frame_index {truth.frame_index} does not match the file name ({info.index})")
         frame = RGBDFrame(
-            rgb=rgb, depth=depth_mm.astype(np.float32) / np.float32(DEPTH_SCALE), intrinsics=self.intrinsics,
-            T_world_camera=T_odom, stamp=stamp,
+            rgb=rgb,
+            depth=depth_mm.astype(np.float32) / np.float32(DEPTH_SCALE),
+            intrinsics=self.intrinsics,
+            T_world_camera=T_odom,
+            stamp=stamp,
         )
         return Sample(info.index, info, frame, truth, mask)
 
@@ -430,8 +457,26 @@ def _slice_text(s: slice) -> str:
 
 
 __all__ = [
-    "COCO_CATEGORIES", "COCO_FILE", "DATASET_FILE", "DEPTH_SCALE", "FRAME_FILES", "MANIFEST_FILE", "SCHEMA_VERSION",
-    "SHARD_DIR", "SPLITS", "Dataset", "DatasetError", "FrameInfo", "Instance", "Sample", "coco_category", "frame_instances",
-    "frame_path", "read_json", "read_manifest",
-    "read_png", "sha256_file", "split_of",
+    "COCO_CATEGORIES",
+    "COCO_FILE",
+    "DATASET_FILE",
+    "DEPTH_SCALE",
+    "FRAME_FILES",
+    "MANIFEST_FILE",
+    "SCHEMA_VERSION",
+    "SHARD_DIR",
+    "SPLITS",
+    "Dataset",
+    "DatasetError",
+    "FrameInfo",
+    "Instance",
+    "Sample",
+    "coco_category",
+    "frame_instances",
+    "frame_path",
+    "read_json",
+    "read_manifest",
+    "read_png",
+    "sha256_file",
+    "split_of",
 ]

@@ -139,7 +139,6 @@ def _bases(n_pan: int, n_tilt: int, h1: int, h2: int) -> tuple[np.ndarray, ...]:
     return out
 
 
-
 def lambdas(h1: int, h2: int) -> np.ndarray:
     """The (H1, H2) weights of Eq. 4.3."""
     lam = np.ones((h1, h2))
@@ -150,8 +149,7 @@ def lambdas(h1: int, h2: int) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- DSA
-def deformation_map(points: np.ndarray, config: DescriptorConfig = DescriptorConfig(),
-                    up: np.ndarray | None = None) -> np.ndarray:
+def deformation_map(points: np.ndarray, config: DescriptorConfig = DescriptorConfig(), up: np.ndarray | None = None) -> np.ndarray:
     """rho_o on the (n_pan, n_tilt) grid of Eq. 4.1: rho0 + the largest radius per cell, rho0 where empty."""
     p = points - points.mean(axis=0)
     q = p @ _frame(up).T
@@ -185,8 +183,8 @@ def _fill_holes(rmax: np.ndarray, passes: int, need: int) -> np.ndarray:
             for dj in (0, 1, 2):
                 if di == 1 and dj == 1:
                     continue
-                s += pr[di:di + P, dj:dj + T]
-                n += po[di:di + P, dj:dj + T]
+                s += pr[di : di + P, dj : dj + T]
+                n += po[di : di + P, dj : dj + T]
         hole = (occ == 0) & (n >= need)
         if not hole.any():
             break
@@ -208,8 +206,7 @@ def reconstruct(z: np.ndarray, grid: tuple[int, int]) -> np.ndarray:
     w = 2.0 / np.pi**2 * (2 * np.pi / grid[0]) * (np.pi / grid[1])
     cp, sp = cp / w, sp / w
     zl = z * lambdas(h1, h2)[..., None]
-    return (cp.T @ zl[..., 0] @ ct.T + sp.T @ zl[..., 1] @ ct.T
-            + cp.T @ zl[..., 2] @ st.T + sp.T @ zl[..., 3] @ st.T)
+    return cp.T @ zl[..., 0] @ ct.T + sp.T @ zl[..., 1] @ ct.T + cp.T @ zl[..., 2] @ st.T + sp.T @ zl[..., 3] @ st.T
 
 
 def dsa(points: np.ndarray, config: DescriptorConfig = DescriptorConfig(), up: np.ndarray | None = None) -> np.ndarray:
@@ -228,8 +225,7 @@ def d2(points: np.ndarray, config: DescriptorConfig = DescriptorConfig(), up: np
     dist = np.linalg.norm(q[a] - q[b], axis=1)
     h_d2 = np.histogram(np.minimum(dist, config.d2_max * (1 - 1e-9)), bins=config.d2_bins, range=(0.0, config.d2_max))[0]
     z = q[:, 2] - q[:, 2].min()
-    h_z = np.histogram(np.minimum(z, config.height_max * (1 - 1e-9)), bins=config.height_bins,
-                       range=(0.0, config.height_max))[0]
+    h_z = np.histogram(np.minimum(z, config.height_max * (1 - 1e-9)), bins=config.height_bins, range=(0.0, config.height_max))[0]
     xy = q[:, :2] - q[:, :2].mean(axis=0)
     ev = np.sqrt(np.maximum(np.linalg.eigvalsh(np.cov(xy.T)), 0.0))[::-1]
     extents = np.array([z.max(), ev[0], ev[1], np.sqrt((xy**2).sum(axis=1)).max()])

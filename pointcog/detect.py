@@ -129,8 +129,10 @@ class DetectorConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.refine_passes, int) or self.refine_passes < 1:
-            raise ValueError(f"DetectorConfig.refine_passes = {self.refine_passes!r}: use a whole number, at least 1 "
-                             "(1: one refiner pass; turn the refiner off with refine_weight=0)")
+            raise ValueError(
+                f"DetectorConfig.refine_passes = {self.refine_passes!r}: use a whole number, at least 1 "
+                "(1: one refiner pass; turn the refiner off with refine_weight=0)"
+            )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -259,8 +261,8 @@ def refine_outputs(out: np.ndarray, n: int, flip: bool) -> tuple[np.ndarray, np.
     out = np.asarray(out, np.float64).reshape(-1, 5)
     logit, d = out[:n, 0], out[:n, 1:] / REFINE_GAIN
     if flip:
-        d = (d + mirror_edges(out[n:2 * n, 1:] / REFINE_GAIN)) / 2
-        logit = (logit + out[n:2 * n, 0]) / 2
+        d = (d + mirror_edges(out[n : 2 * n, 1:] / REFINE_GAIN)) / 2
+        logit = (logit + out[n : 2 * n, 0]) / 2
     return 1.0 / (1.0 + np.exp(-logit)), d
 
 
@@ -270,8 +272,18 @@ def input_side(session: OnnxSession, default: int) -> int:
     return int(side) if isinstance(side, int) and side > 0 else default
 
 
-def refine_boxes(session: OnnxSession, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, weight: float, box_gain: float,
-                 scale: float, min_side: float, passes: int = 1, step: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+def refine_boxes(
+    session: OnnxSession,
+    rgb: np.ndarray,
+    boxes: np.ndarray,
+    scores: np.ndarray,
+    weight: float,
+    box_gain: float,
+    scale: float,
+    min_side: float,
+    passes: int = 1,
+    step: float = 0.5,
+) -> tuple[np.ndarray, np.ndarray]:
     """A refiner net on candidate boxes (n,4): each box's square (``scale`` x its longer side, at least
     ``min_side``, resampled to the net's input side) and its mirror image in one batch; boxes moved by
     ``box_gain`` x the regressed edge deltas, scores fused as score ** (1 - weight) * P ** weight.
@@ -401,8 +413,14 @@ def frame_problem(rgb: object) -> str:
 class Detector:
     """The two ONNX nets with their sessions (created once). ``Detector.load()`` reads the shipped models."""
 
-    def __init__(self, human_session: OnnxSession, hand_session: OnnxSession, config: DetectorConfig = DetectorConfig(),
-                 refine_session: OnnxSession | None = None, human_refine_session: OnnxSession | None = None) -> None:
+    def __init__(
+        self,
+        human_session: OnnxSession,
+        hand_session: OnnxSession,
+        config: DetectorConfig = DetectorConfig(),
+        refine_session: OnnxSession | None = None,
+        human_refine_session: OnnxSession | None = None,
+    ) -> None:
         self.human = human_session
         self.hand = hand_session
         self.refine = refine_session
@@ -414,8 +432,7 @@ class Detector:
         self.hand_size = input_side(hand_session, HAND_INPUT)
 
     @classmethod
-    def load(cls, models_dir: str | Path | None = None, config: DetectorConfig = DetectorConfig(),
-             threads: int | None = None) -> Detector:
+    def load(cls, models_dir: str | Path | None = None, config: DetectorConfig = DetectorConfig(), threads: int | None = None) -> Detector:
         from pointcog import models
 
         n = config.threads if threads is None else int(threads)
@@ -423,21 +440,34 @@ class Detector:
             from dataclasses import replace
 
             config = replace(config, threads=n)
-        optional = {k: models.session(k, models_dir, threads=n) if models.listed(k, models_dir) else None
-                    for k in ("hand_refine", "human_refine")}
-        return cls(models.session("human", models_dir, threads=n), models.session("hand", models_dir, threads=n), config,
-                   optional["hand_refine"], optional["human_refine"])
+        optional = {
+            k: models.session(k, models_dir, threads=n) if models.listed(k, models_dir) else None for k in ("hand_refine", "human_refine")
+        }
+        return cls(
+            models.session("human", models_dir, threads=n),
+            models.session("hand", models_dir, threads=n),
+            config,
+            optional["hand_refine"],
+            optional["human_refine"],
+        )
 
-    def refine_hands(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray,
-                     cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
+    def refine_hands(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
         """The second stage on candidate hand boxes (n,4): regressed boxes and fused scores."""
         if self.refine is None or cfg.refine_weight <= 0 or len(boxes) == 0:
             return boxes, scores
-        return refine_boxes(self.refine, rgb, boxes, scores, cfg.refine_weight, cfg.refine_box, *REFINE_SQUARES["hand"],
-                            passes=cfg.refine_passes, step=cfg.refine_step)
+        return refine_boxes(
+            self.refine,
+            rgb,
+            boxes,
+            scores,
+            cfg.refine_weight,
+            cfg.refine_box,
+            *REFINE_SQUARES["hand"],
+            passes=cfg.refine_passes,
+            step=cfg.refine_step,
+        )
 
-    def refine_humans(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray,
-                      cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
+    def refine_humans(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
         """The second stage on candidate human boxes (n,4): regressed boxes and fused scores."""
         if self.human_refine is None or cfg.human_refine_weight <= 0 or len(boxes) == 0:
             return boxes, scores
@@ -507,8 +537,25 @@ def run(frame: RGBDFrame | np.ndarray, detector: Detector | None = None) -> Dete
 
 _DEFAULT: Detector | None = None
 
-__all__ = ["CLASSES", "Detections", "Detector", "DetectorConfig", "crop_square", "decode", "human_input", "iou", "normalise",
-           "input_side", "mirror_edges", "refine_outputs", "refine_square", "run", "to_crop", "warp_crop", "whole_frame_square"]
+__all__ = [
+    "CLASSES",
+    "Detections",
+    "Detector",
+    "DetectorConfig",
+    "crop_square",
+    "decode",
+    "human_input",
+    "iou",
+    "normalise",
+    "input_side",
+    "mirror_edges",
+    "refine_outputs",
+    "refine_square",
+    "run",
+    "to_crop",
+    "warp_crop",
+    "whole_frame_square",
+]
 
 
 # --------------------------------------------------------------------------- evaluation (pointcog eval detect)
@@ -521,7 +568,7 @@ def mask_box(mask: np.ndarray | None, instance_id: int) -> Box | None:
     rows = np.flatnonzero((mask == instance_id).any(axis=1))
     if len(rows) == 0:
         return None
-    cols = np.flatnonzero((mask[rows[0]:rows[-1] + 1] == instance_id).any(axis=0))
+    cols = np.flatnonzero((mask[rows[0] : rows[-1] + 1] == instance_id).any(axis=0))
     return (float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1))
 
 
@@ -560,8 +607,13 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
 
     def ann(image_id: int, category: int, box, crowd: int) -> dict:
         x0, y0, x1, y1 = (float(v) for v in box)
-        return {"image_id": image_id, "category_id": category, "iscrowd": crowd, "bbox": [x0, y0, x1 - x0, y1 - y0],
-                "area": (x1 - x0) * (y1 - y0)}
+        return {
+            "image_id": image_id,
+            "category_id": category,
+            "iscrowd": crowd,
+            "bbox": [x0, y0, x1 - x0, y1 - y0],
+            "area": (x1 - x0) * (y1 - y0),
+        }
 
     for n, s in enumerate(samples):
         h, w = s.frame.rgb.shape[:2]
@@ -577,8 +629,14 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
         r = detector.run(s.frame.rgb, cfg)
         ms.append(r.ms)
         for b, sc, c in zip(r.boxes, r.scores, r.classes):
-            dets.append({"image_id": image_id, "category_id": cat[c], "score": float(sc),
-                         "bbox": [float(b[0]), float(b[1]), float(b[2] - b[0]), float(b[3] - b[1])]})
+            dets.append(
+                {
+                    "image_id": image_id,
+                    "category_id": cat[c],
+                    "score": float(sc),
+                    "bbox": [float(b[0]), float(b[1]), float(b[2] - b[0]), float(b[3] - b[1])],
+                }
+            )
         if log is not None and (n + 1) % 100 == 0:
             log(f"  {n + 1} frames")
     strict = _Coco50(images, anns, dets)
@@ -589,13 +647,18 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
     if curves:
         groups = {"all": all_ids, **dict(sorted(bands.items()))}
         extra["pr50"] = {name: {g: strict.precision50(c, ids) for g, ids in groups.items()} for name, c in cat.items()}
-    return {**extra,
+    return {
+        **extra,
         "ap50": {"hand": hand_ap, "human": human_ap},
-        "ap50_by_band": {b: {"hand": strict.ap_recall50(1, ids)[0], "human": strict.ap_recall50(2, ids)[0], "n": len(ids)}
-                         for b, ids in sorted(bands.items())},
+        "ap50_by_band": {
+            b: {"hand": strict.ap_recall50(1, ids)[0], "human": strict.ap_recall50(2, ids)[0], "n": len(ids)}
+            for b, ids in sorted(bands.items())
+        },
         "recall50": {"hand": hand_recall, "human": human_recall},
-        "ap50_other_hand_ignored": {"hand": ignored.ap_recall50(1, all_ids)[0],
-                                    **{b: ignored.ap_recall50(1, ids)[0] for b, ids in sorted(bands.items())}},
+        "ap50_other_hand_ignored": {
+            "hand": ignored.ap_recall50(1, all_ids)[0],
+            **{b: ignored.ap_recall50(1, ids)[0] for b, ids in sorted(bands.items())},
+        },
         "frames_with_other_hand": len(others),
         "ms_per_frame": float(np.median(ms)) if ms else None,
         "ms_p90": float(np.percentile(ms, 90)) if ms else None,
@@ -615,8 +678,11 @@ class _Coco50:
 
         self.anns = [{**a, "id": i + 1} for i, a in enumerate(anns)]
         self.gt = COCO()
-        self.gt.dataset = {"images": images, "annotations": self.anns,
-                           "categories": [{"id": 1, "name": "hand"}, {"id": 2, "name": "human"}]}
+        self.gt.dataset = {
+            "images": images,
+            "annotations": self.anns,
+            "categories": [{"id": 1, "name": "hand"}, {"id": 2, "name": "human"}],
+        }
         with contextlib.redirect_stdout(io.StringIO()):
             self.gt.createIndex()
             self.dt = self.gt.loadRes(dets) if dets else None

@@ -149,9 +149,13 @@ class ThesisReading:
                 raise ValueError(f"ThesisReading.{name} must be one of {allowed}, got {getattr(self, name)!r}")
 
 
-_THESIS_CHOICES: dict[str, tuple[str, ...]] = {"planes": ("interior", "span"), "width": ("distance", "slab"),
-                                              "search": ("sequential", "independent"), "axis": ("principal", "offset"),
-                                              "sign": ("human", "part", "arm", "extent")}
+_THESIS_CHOICES: dict[str, tuple[str, ...]] = {
+    "planes": ("interior", "span"),
+    "width": ("distance", "slab"),
+    "search": ("sequential", "independent"),
+    "axis": ("principal", "offset"),
+    "sign": ("human", "part", "arm", "extent"),
+}
 
 
 @dataclass(frozen=True)
@@ -313,7 +317,7 @@ def human_center(frame: RGBDFrame, human_box, min_range: float = 0.5, max_range:
         return None
     x0, y0, x1, y1 = win
     qx, qy = (x1 - x0) // 4, (y1 - y0) // 4
-    z = frame.depth[y0 + qy:y1 - qy, x0 + qx:x1 - qx]
+    z = frame.depth[y0 + qy : y1 - qy, x0 + qx : x1 - qx]
     ok = np.isfinite(z) & (z >= min_range) & (z <= max_range)
     if not ok.any():
         z = frame.depth[y0:y1, x0:x1]
@@ -351,8 +355,9 @@ def _plane_offsets(s: np.ndarray, n: int, planes: str) -> tuple[np.ndarray, floa
     return lo + delta * np.arange(1, n + 1), delta
 
 
-def _densest_plane(points: np.ndarray, normal: np.ndarray, n: int, sigma: float, planes: str = "interior",
-                   width: str = "distance") -> np.ndarray:
+def _densest_plane(
+    points: np.ndarray, normal: np.ndarray, n: int, sigma: float, planes: str = "interior", width: str = "distance"
+) -> np.ndarray:
     """Boolean mask of the neighbourhood of the densest of n equidistant planes (normal ``normal``) between the two
     outermost planes holding data ("the plane with the largest neighborhood cardinality"; a tie goes to the first
     along ``normal``). A point is in a plane's neighbourhood when its distance is below delta / sigma ("distance",
@@ -415,8 +420,9 @@ def _sign(direction: np.ndarray, points: np.ndarray, human: np.ndarray | None) -
 # --------------------------------------------------------------------------- methods
 
 
-def _thesis(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
-            arm: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+def _thesis(
+    points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Section 2.3.4 on the hand segment ``points``; (v_pd, H2). Each step, and what it reads (cfg.thesis.reading):
 
     1. Hand segment: the caller's (2.3.3; pointcog.segment.THESIS by default), every point of it, unweighted.
@@ -452,8 +458,9 @@ def _thesis(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
     return _thesis_sign(d, points, part, human, arm, r.sign, cfg.min_arm_points), part
 
 
-def _thesis_sign(d: np.ndarray, points: np.ndarray, part: np.ndarray, human: np.ndarray | None,
-                 arm: np.ndarray | None, rule: str, min_arm: int) -> np.ndarray:
+def _thesis_sign(
+    d: np.ndarray, points: np.ndarray, part: np.ndarray, human: np.ndarray | None, arm: np.ndarray | None, rule: str, min_arm: int
+) -> np.ndarray:
     """``d`` or ``-d`` by ThesisReading.sign: "human" (the thesis, :func:`_sign`), "part" (towards H2's centroid from
     the hand centre), "arm" (away from the arm points' centroid; "human" with fewer than ``min_arm``) or "extent"
     (the end the segment reaches further along). A reference vector of (nearly) zero length falls back to "human"."""
@@ -536,11 +543,12 @@ def _finger_line(points: np.ndarray, a: np.ndarray, cfg: DirectionConfig) -> tup
     q = points - tip
     dist = np.linalg.norm(q, axis=1)
     near = q[dist <= cfg.finger.search]
-    dirs = _candidate_directions(q[(dist >= cfg.finger.search_min) & (dist <= cfg.finger.search)], a, cfg.finger.cone_deg,
-                                 cfg.finger.candidates)
+    dirs = _candidate_directions(
+        q[(dist >= cfg.finger.search_min) & (dist <= cfg.finger.search)], a, cfg.finger.cone_deg, cfg.finger.candidates
+    )
     if dirs is None:
         return None
-    r2 = cfg.finger.radius ** 2
+    r2 = cfg.finger.radius**2
     sq = (near * near).sum(axis=1)
 
     def cylinder(t: np.ndarray, lat2: np.ndarray, length: float, rad2: float) -> np.ndarray:
@@ -560,15 +568,16 @@ def _finger_line(points: np.ndarray, a: np.ndarray, cfg: DirectionConfig) -> tup
     tt = -(near @ d)
     lat2 = sq - tt * tt
     inner = int(cylinder(tt, lat2, cfg.finger.check, r2).sum())
-    ring = int((cylinder(tt, lat2, cfg.finger.check, (cfg.finger.ring ** 2) * r2) & (lat2 >= r2)).sum())
+    ring = int((cylinder(tt, lat2, cfg.finger.check, (cfg.finger.ring**2) * r2) & (lat2 >= r2)).sum())
     angle = math.degrees(math.acos(float(np.clip(d @ a, -1.0, 1.0))))
     if inner < 5 or ring > cfg.finger.max_ring * inner or angle > cfg.finger.gate_deg:
         return None
     return d, near[cylinder(tt, lat2, cfg.finger.search, r2)] + tip, ring / inner
 
 
-def _finger(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
-            pca_ends: bool = False) -> tuple[np.ndarray, np.ndarray] | None:
+def _finger(
+    points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray, pca_ends: bool = False
+) -> tuple[np.ndarray, np.ndarray] | None:
     rough = _arm_axis(points, human, cfg, arm)
     if rough is None:
         return None
@@ -624,8 +633,7 @@ def _skin_pixels(seg: HandSegment, pts: np.ndarray, cfg: DirectionConfig) -> np.
     return np.stack([lu + bx0, lv + by0], axis=1).astype(np.float64)
 
 
-def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: DirectionConfig,
-                  skin: np.ndarray) -> np.ndarray | None:
+def _finger_image(seg: HandSegment, pts: np.ndarray, a: np.ndarray, cfg: DirectionConfig, skin: np.ndarray) -> np.ndarray | None:
     """The 3D direction ``a`` turned into the plane of the finger seen in the colour image (method
     "finger+", module docstring), or None when the image shows no thin finger or a correction beyond
     ``image.gate_deg``. Lengths in m are turned into pixels at the fingertip's depth. ``skin``: the
@@ -757,8 +765,9 @@ def _hand_line(seg: HandSegment, a: np.ndarray, skin: np.ndarray, cfg: Direction
     return _into_view_plane(a, tip, d2, k, cfg.plus.hand_line_gate_deg)
 
 
-def _finger_plus(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
-                 seg: HandSegment) -> tuple[np.ndarray, np.ndarray] | None:
+def _finger_plus(
+    points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray, seg: HandSegment
+) -> tuple[np.ndarray, np.ndarray] | None:
     skin = _skin_pixels(seg, points, cfg)  # once: the colour steps below all look at the same skin
     out = _finger_plus_raw(points, human, cfg, arm, seg, skin)
     if out is None or cfg.plus.skin_sign_min <= 0 or len(arm) >= cfg.finger.other_end_arm:
@@ -766,8 +775,9 @@ def _finger_plus(points: np.ndarray, human: np.ndarray | None, cfg: DirectionCon
     return _skin_sign(out[0] / np.linalg.norm(out[0]), out[1], skin, seg, cfg), out[1]
 
 
-def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray,
-                     seg: HandSegment, skin: np.ndarray | None) -> tuple[np.ndarray, np.ndarray] | None:
+def _finger_plus_raw(
+    points: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, arm: np.ndarray, seg: HandSegment, skin: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray] | None:
     rough = _arm_axis(points, human, cfg, arm)
     if rough is None:
         return None
@@ -808,12 +818,12 @@ def _finger_plus_raw(points: np.ndarray, human: np.ndarray | None, cfg: Directio
 _IMPL = {"thesis": _thesis, "pca": _pca, "tip-line": _tip_line}
 
 
-def _finger_plus_untilted(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
-                          segment: HandSegment) -> tuple[np.ndarray, np.ndarray] | None:
-    """"finger+": the finger (with the colour steps when the segment's points are all finite), then untilted."""
+def _finger_plus_untilted(
+    pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, segment: HandSegment
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """ "finger+": the finger (with the colour steps when the segment's points are all finite), then untilted."""
     arm = _segment_arm(segment)
-    out = (_finger_plus(pts, human, cfg, arm, segment) if len(pts) == len(segment.points)
-           else _finger(pts, human, cfg, arm, pca_ends=True))
+    out = _finger_plus(pts, human, cfg, arm, segment) if len(pts) == len(segment.points) else _finger(pts, human, cfg, arm, pca_ends=True)
     return None if out is None else (_untilt(out[0], pts, cfg), out[1])
 
 
@@ -840,22 +850,21 @@ def _images(segment: HandSegment) -> _Images | None:
     return _Images(rgb, depth, k, box)
 
 
-def _landmarks(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
-               segment: HandSegment) -> tuple[np.ndarray, np.ndarray] | str:
-    """"landmarks": MediaPipe Hands' index finger, MCP -> tip, lifted with depth (pointcog.realism)."""
+def _landmarks(
+    pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, segment: HandSegment
+) -> tuple[np.ndarray, np.ndarray] | str:
+    """ "landmarks": MediaPipe Hands' index finger, MCP -> tip, lifted with depth (pointcog.realism)."""
     from pointcog import realism
 
     images = _images(segment)
     if images is None:
         return "the landmark direction needs the frame's colour and depth images (HandSegment.rgb, depth, box)"
-    d, why = realism.landmark_direction(realism.shared_landmarker(), images.rgb, images.depth, images.intrinsics,
-                                        images.box)
+    d, why = realism.landmark_direction(realism.shared_landmarker(), images.rgb, images.depth, images.intrinsics, images.box)
     return why if d is None else (d, pts)
 
 
-def _learned(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig,
-             segment: HandSegment) -> tuple[np.ndarray, np.ndarray] | str:
-    """"learned" / "fused" (pointcog.direction_net): the net on the views of the hand box, fused with the
+def _learned(pts: np.ndarray, human: np.ndarray | None, cfg: DirectionConfig, segment: HandSegment) -> tuple[np.ndarray, np.ndarray] | str:
+    """ "learned" / "fused" (pointcog.direction_net): the net on the views of the hand box, fused with the
     geometry for "fused"; a reason string when the segment carries no images to look at."""
     from pointcog import direction_net
 

@@ -83,8 +83,9 @@ def _view_homography(intrinsics: Intrinsics, view: HandView, side_m: float, roll
     return k @ view.R.T @ roll_m @ kv_inv, f
 
 
-def view_crop(rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, view: HandView, side_m: float,
-              roll: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def view_crop(
+    rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, view: HandView, side_m: float, roll: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """The view's (CROP, CROP, 3) uint8 colour and (CROP, CROP) float32 depth along the view's axis (m, 0 = none)."""
     h, f = _view_homography(intrinsics, view, side_m, roll)
     flags = cv2.WARP_INVERSE_MAP | cv2.INTER_LINEAR
@@ -95,8 +96,13 @@ def view_crop(rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, view: 
         colour = cv2.resize(fine, (CROP, CROP), interpolation=cv2.INTER_AREA)
     else:
         colour = cv2.warpPerspective(rgb, h, (CROP, CROP), flags=flags, borderMode=cv2.BORDER_CONSTANT)
-    z = cv2.warpPerspective(depth.astype(np.float32, copy=False), h, (CROP, CROP),
-                            flags=cv2.WARP_INVERSE_MAP | cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT)
+    z = cv2.warpPerspective(
+        depth.astype(np.float32, copy=False),
+        h,
+        (CROP, CROP),
+        flags=cv2.WARP_INVERSE_MAP | cv2.INTER_NEAREST,
+        borderMode=cv2.BORDER_CONSTANT,
+    )
     # depth along the view's axis: a crop pixel's camera ray r (z component 1 on the image) has view z 1 / r_z
     g = np.arange(CROP, dtype=np.float64)
     c = (CROP - 1) / 2.0
@@ -195,5 +201,22 @@ def shared(models_dir: str | Path | None = None) -> DirectionNet:
     return _LOADED[key]
 
 
-__all__ = ["CHANNELS", "CONTEXT_M", "CROP", "DirectionNet", "FINE_M", "HandView", "band_kappa", "crop_channels", "fuse",
-           "hand_view", "net_input", "shared", "to_camera", "to_view", "unit_and_kappa", "view_crop", "view_rotation"]
+__all__ = [
+    "CHANNELS",
+    "CONTEXT_M",
+    "CROP",
+    "DirectionNet",
+    "FINE_M",
+    "HandView",
+    "band_kappa",
+    "crop_channels",
+    "fuse",
+    "hand_view",
+    "net_input",
+    "shared",
+    "to_camera",
+    "to_view",
+    "unit_and_kappa",
+    "view_crop",
+    "view_rotation",
+]

@@ -42,8 +42,16 @@ THRESHOLDS_DEG = (10, 20, 30)
 SWEEP = (((3, 2.0), (2, 2.0)), ((4, 3.0), (2, 2.0)), ((4, 3.0), (3, 3.0)))
 #: The hand segmentation each direction method runs on by default: the thesis's (Table 2.2, its
 #: size + nearness choice) for the thesis method and the PCA baseline, ours for ours.
-SEGMENT_FOR_METHOD = {"thesis": THESIS, "pca": THESIS, "tip-line": THESIS, "arm-axis": OURS, "finger": OURS,
-                      "finger+": OURS, "learned": OURS, "fused": OURS}
+SEGMENT_FOR_METHOD = {
+    "thesis": THESIS,
+    "pca": THESIS,
+    "tip-line": THESIS,
+    "arm-axis": OURS,
+    "finger": OURS,
+    "finger+": OURS,
+    "learned": OURS,
+    "fused": OURS,
+}
 
 
 def segment_config_for(method: str) -> SegmentConfig:
@@ -113,8 +121,13 @@ def _direction(seg: Any, centre: np.ndarray | None, cfg: DirectionConfig) -> Ray
     return None if est is None else est.ray
 
 
-def direction_records(samples: Iterable[Any], methods: Sequence[str], segment_config: SegmentConfig | None = None,
-                      configs: dict[str, DirectionConfig] | None = None, detector: Any = None) -> list[DirectionRecord]:
+def direction_records(
+    samples: Iterable[Any],
+    methods: Sequence[str],
+    segment_config: SegmentConfig | None = None,
+    configs: dict[str, DirectionConfig] | None = None,
+    detector: Any = None,
+) -> list[DirectionRecord]:
     """Segment each pointing frame once per segmentation in use (ground-truth boxes, or the boxes of
     ``detector``: a frame where it finds no hand has no estimate), then every method's direction error.
     segment_config None: each method's own (:func:`segment_config_for`)."""
@@ -146,16 +159,21 @@ def summarize_directions(records: Sequence[DirectionRecord]) -> dict[str, Any]:
     return out
 
 
-def eval_direction(samples: Iterable[Any], methods: Sequence[str] = direction_stage.METHODS, sweep: bool = False,
-                   segment_config: SegmentConfig | None = None,
-                   detector: Any = None) -> tuple[dict[str, Any], list[DirectionRecord]]:
+def eval_direction(
+    samples: Iterable[Any],
+    methods: Sequence[str] = direction_stage.METHODS,
+    sweep: bool = False,
+    segment_config: SegmentConfig | None = None,
+    detector: Any = None,
+) -> tuple[dict[str, Any], list[DirectionRecord]]:
     """Every method side by side (Table 2.7), plus the thesis parameter sweep (Table 2.8) when asked;
     hand and human boxes from the ground truth, or from ``detector``."""
     configs = {m: DirectionConfig(method=m) for m in methods}
     if sweep:
         for (n1, s1), (n2, s2) in SWEEP:
             configs[f"thesis(N1={n1},s1={s1:g};N2={n2},s2={s2:g})"] = DirectionConfig(
-                method="thesis", thesis=ThesisConfig(n1=n1, sigma1=s1, n2=n2, sigma2=s2))
+                method="thesis", thesis=ThesisConfig(n1=n1, sigma1=s1, n2=n2, sigma2=s2)
+            )
     records = direction_records(samples, methods, segment_config, configs, detector=detector)
     summary = summarize_directions(records)
     summary["boxes"] = "truth" if detector is None else "detector"
@@ -175,10 +193,16 @@ def chose_target(candidate: Any, mask: np.ndarray, target_instance: int) -> bool
     return float((mask[px[:, 1], px[:, 0]] == target_instance).mean()) > 0.5
 
 
-def eval_target(samples: Iterable[Any], ray: str = "estimated", methods: Sequence[str] = target_stage.METHODS,
-                direction_method: str | None = None, objects_config: ObjectsConfig = ObjectsConfig(),
-                segment_config: SegmentConfig | None = None, min_target_pixels: int = 200,
-                detector: Any = None) -> dict[str, Any]:
+def eval_target(
+    samples: Iterable[Any],
+    ray: str = "estimated",
+    methods: Sequence[str] = target_stage.METHODS,
+    direction_method: str | None = None,
+    objects_config: ObjectsConfig = ObjectsConfig(),
+    segment_config: SegmentConfig | None = None,
+    min_target_pixels: int = 200,
+    detector: Any = None,
+) -> dict[str, Any]:
     """Success per target method (Tables 3.1-3.2) with the ``estimated`` or the ``truth`` ray; the hand and
     human boxes (for the estimated ray and for leaving the person out of the objects) are the ground truth's,
     or with ``detector`` the detected ones (no hand found: counted in ``no_ray``).
@@ -255,8 +279,9 @@ def _error_or(error: float | None, missing: float) -> float:
     return missing if error is None else error
 
 
-def write_direction_failures(samples_by_index: dict[int, Any], records: Sequence[DirectionRecord], method: str,
-                             out: str | Path, worst: int = 12) -> list[Path]:
+def write_direction_failures(
+    samples_by_index: dict[int, Any], records: Sequence[DirectionRecord], method: str, out: str | Path, worst: int = 12
+) -> list[Path]:
     """Overlays of the ``worst`` frames for ``method``: true ray red, estimated ray blue, hand box green."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -282,6 +307,19 @@ def write_direction_failures(samples_by_index: dict[int, Any], records: Sequence
     return paths
 
 
-__all__ = ["SEGMENT_FOR_METHOD", "SWEEP", "THRESHOLDS_DEG", "segment_config_for", "DirectionRecord", "angle_deg", "chose_target",
-           "direction_records",
-           "draw_ray", "eval_direction", "eval_target", "summarize", "summarize_directions", "write_direction_failures"]
+__all__ = [
+    "SEGMENT_FOR_METHOD",
+    "SWEEP",
+    "THRESHOLDS_DEG",
+    "segment_config_for",
+    "DirectionRecord",
+    "angle_deg",
+    "chose_target",
+    "direction_records",
+    "draw_ray",
+    "eval_direction",
+    "eval_target",
+    "summarize",
+    "summarize_directions",
+    "write_direction_failures",
+]

@@ -24,8 +24,13 @@ from pathlib import Path
 
 MiB = 1 << 20
 
-_KINDS = ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-          (stat.S_ISSOCK, "a socket"), (stat.S_ISDIR, "a folder"))
+_KINDS = (
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+    (stat.S_ISDIR, "a folder"),
+)
 
 
 def file_kind(mode: int) -> str:
@@ -66,8 +71,7 @@ def output_folder(path: str | Path, option: str = "--out") -> Path:
     and removed, because permission bits do not tell (root passes them; a read-only mount does not)."""
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
-        raise OSError(errno.ENOTDIR, f"{option} is {_kind_of(folder)}, not a folder; give a folder (it is made if missing)",
-                      str(folder))
+        raise OSError(errno.ENOTDIR, f"{option} is {_kind_of(folder)}, not a folder; give a folder (it is made if missing)", str(folder))
     try:
         folder.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(prefix=".pointcog-probe", dir=folder)

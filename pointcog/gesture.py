@@ -76,8 +76,7 @@ class GestureClassifier:
         self._in = session.get_inputs()[0].name
 
     @classmethod
-    def load(cls, models_dir: str | Path | None = None, threads: int = 1, threshold: float = 0.5,
-             flip: bool = True) -> GestureClassifier:
+    def load(cls, models_dir: str | Path | None = None, threads: int = 1, threshold: float = 0.5, flip: bool = True) -> GestureClassifier:
         from pointcog import models
 
         return cls(models.session("gesture", models_dir, threads=threads), threshold, flip)
@@ -88,7 +87,7 @@ class GestureClassifier:
             return np.zeros((0,), np.float32)
         batch = mirrored_batch([hand_crop(rgb, b) for b in boxes], self.flip)
         p = self.session.run(None, {self._in: batch})[0].reshape(-1)
-        return (p[: len(boxes)] + p[len(boxes):]) / 2 if self.flip else p
+        return (p[: len(boxes)] + p[len(boxes) :]) / 2 if self.flip else p
 
     def run(self, frame: object, hand_box: Box | None) -> GestureResult:
         rgb = getattr(frame, "rgb", frame)
@@ -141,8 +140,13 @@ def evaluate(samples, classifier: GestureClassifier) -> dict:
     for name in ("train", "val", "test"):
         if name in acc:
             d = acc[name]
-            splits[name] = {"pointing_acc": frac(d["p"]), "n_pointing": len(d["p"]), "non_pointing_acc": frac(d["n"]),
-                            "n_non_pointing": len(d["n"]), "total_acc": frac(d["p"] + d["n"]), "n": len(d["p"]) + len(d["n"])}
+            splits[name] = {
+                "pointing_acc": frac(d["p"]),
+                "n_pointing": len(d["p"]),
+                "non_pointing_acc": frac(d["n"]),
+                "n_non_pointing": len(d["n"]),
+                "total_acc": frac(d["p"] + d["n"]),
+                "n": len(d["p"]) + len(d["n"]),
+            }
     allv = [v for d in acc.values() for v in d["p"] + d["n"]]
-    return {"splits": splits, "all": {"total_acc": frac(allv), "n": len(allv)},
-            "ms_per_crop": float(np.median(ms)) if ms else None}
+    return {"splits": splits, "all": {"total_acc": frac(allv), "n": len(allv)}, "ms_per_crop": float(np.median(ms)) if ms else None}

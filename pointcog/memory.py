@@ -120,8 +120,10 @@ class MemoryConfig:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"MemoryConfig.{name} must be a finite number, got {v!r}")
         if self.novelty_factor <= 0:
-            raise ValueError(f"MemoryConfig.novelty_factor must be > 0 (a multiple of the class's own spread; "
-                             f"the default is 2.0), got {self.novelty_factor!r}")
+            raise ValueError(
+                f"MemoryConfig.novelty_factor must be > 0 (a multiple of the class's own spread; "
+                f"the default is 2.0), got {self.novelty_factor!r}"
+            )
         if not 0 <= self.novelty_quantile <= 1:
             raise ValueError(f"MemoryConfig.novelty_quantile must be in [0, 1], got {self.novelty_quantile!r}")
 
@@ -178,8 +180,7 @@ class _Node:
             try:
                 with warnings.catch_warnings():  # sklearn 1.9 deprecates probability=True (the thesis's Platt responses)
                     warnings.simplefilter("ignore", FutureWarning)
-                    self.svm = NuSVC(nu=nu, kernel="rbf", gamma="scale", probability=True,
-                                     random_state=seed).fit(Z, y)
+                    self.svm = NuSVC(nu=nu, kernel="rbf", gamma="scale", probability=True, random_state=seed).fit(Z, y)
                 break
             except ValueError:  # infeasible in a Platt cross-validation fold: shrink nu
                 nu *= 0.5
@@ -237,8 +238,7 @@ class ObjectsMemory:
         return {
             "root": self._root,
             "nodes": [{"id": n, "children": list(ch)} for n, ch in sorted(self._children.items())],
-            "leaves": [{"id": i, "class_id": c, "name": self._names[c], "views": v.tolist()}
-                       for i, (c, v) in enumerate(self._leaves)],
+            "leaves": [{"id": i, "class_id": c, "name": self._names[c], "views": v.tolist()} for i, (c, v) in enumerate(self._leaves)],
         }
 
     # ------------------------------------------------------------------ learning
@@ -297,8 +297,11 @@ class ObjectsMemory:
     def _check_length(self, n: int, what: str) -> None:
         """MemoryFileError unless views of length ``n`` fit this memory."""
         if self.dim is not None and n != self.dim:
-            raise MemoryFileError(self.source, f"{what}: descriptor length {n} does not match the memory's {self.dim}; "
-                                  "give views from the descriptor this memory was built with")
+            raise MemoryFileError(
+                self.source,
+                f"{what}: descriptor length {n} does not match the memory's {self.dim}; "
+                "give views from the descriptor this memory was built with",
+            )
 
     def _refresh_stats(self) -> None:
         F = _features(np.vstack(list(self._views.values())), self.config.transform)
@@ -350,8 +353,11 @@ class ObjectsMemory:
         cache: dict[tuple, _Node] = {}
         for node, (a, b) in self._children.items():
             sa, sb = self._leaf_sets(a), self._leaf_sets(b)
-            key = (tuple((i, len(self._leaves[i][1])) for i in sorted(sa)),
-                   tuple((i, len(self._leaves[i][1])) for i in sorted(sb)), nu)  # views added -> retrain
+            key = (
+                tuple((i, len(self._leaves[i][1])) for i in sorted(sa)),
+                tuple((i, len(self._leaves[i][1])) for i in sorted(sb)),
+                nu,
+            )  # views added -> retrain
             if key not in self._cache:
                 Xa = np.vstack([self._leaf_features(i) for i in sorted(sa)])
                 Xb = np.vstack([self._leaf_features(i) for i in sorted(sb)])
@@ -391,18 +397,30 @@ class ObjectsMemory:
                     best, best_d = c, d
             assert best is not None  # a trained memory has views of every class, at finite distances
             if best_d > self._threshold[best]:
-                return Recognition(found=False, reason=f"unrecognised: novel (nearest class {best}, distance {best_d:.2f} > "
-                                   f"{self._threshold[best]:.2f})", confidence=0.0)
+                return Recognition(
+                    found=False,
+                    reason=f"unrecognised: novel (nearest class {best}, distance {best_d:.2f} > {self._threshold[best]:.2f})",
+                    confidence=0.0,
+                )
             leaf = next(i for i, (c, _) in enumerate(self._leaves) if c == best)
-            return Recognition(found=True, class_id=best, name=self._names[best],
-                               confidence=float(1.0 - best_d / max(self._threshold[best], 1e-12)), path=(leaf,))
+            return Recognition(
+                found=True,
+                class_id=best,
+                name=self._names[best],
+                confidence=float(1.0 - best_d / max(self._threshold[best], 1e-12)),
+                path=(leaf,),
+            )
         node, path, conf = self._root, [self._root], 1.0
         while node in self._children and node not in self._pure:
             p = self._nodes[node].proba(f)
             best = int(np.argmax(p))
             if p[best] < self.config.tau_r:
-                return Recognition(found=False, reason=f"unrecognised: best response {p[best]:.2f} < tau_r at node {node}",
-                                   confidence=float(p[best]), path=tuple(path))
+                return Recognition(
+                    found=False,
+                    reason=f"unrecognised: best response {p[best]:.2f} < tau_r at node {node}",
+                    confidence=float(p[best]),
+                    path=tuple(path),
+                )
             conf = min(conf, float(p[best]))
             node = self._children[node][best]
             path.append(node)
@@ -411,10 +429,14 @@ class ObjectsMemory:
             z = (f - self._mean) / self._std
             Zc = self._std_views[cid]
             k = min(self.config.novelty_k, len(Zc) - 1)
-            d = float(np.sort(np.sqrt(((Zc - z) ** 2).sum(axis=1)))[:max(k, 1)].mean())
+            d = float(np.sort(np.sqrt(((Zc - z) ** 2).sum(axis=1)))[: max(k, 1)].mean())
             if d > self._threshold[cid]:
-                return Recognition(found=False, reason=f"unrecognised: novel at leaf {node} (distance {d:.2f} > "
-                                   f"{self._threshold[cid]:.2f})", confidence=conf, path=tuple(path))
+                return Recognition(
+                    found=False,
+                    reason=f"unrecognised: novel at leaf {node} (distance {d:.2f} > {self._threshold[cid]:.2f})",
+                    confidence=conf,
+                    path=tuple(path),
+                )
         return Recognition(found=True, class_id=cid, name=self._names[cid], confidence=conf, path=tuple(path))
 
     # ------------------------------------------------------------------ pictures
@@ -472,8 +494,11 @@ class ObjectsMemory:
         together once both are written (a full disk leaves the earlier memory whole, or none); OSError names the file."""
         jpath, npath = self._paths(path)
         doc: dict[str, Any] = {
-            "format": FORMAT, "version": VERSION, "config": dataclasses.asdict(self.config),
-            "descriptor_length": self.dim, "next_id": self._next_id,
+            "format": FORMAT,
+            "version": VERSION,
+            "config": dataclasses.asdict(self.config),
+            "descriptor_length": self.dim,
+            "next_id": self._next_id,
             "classes": [{"id": c.id, "name": c.name, "n_views": c.n_views} for c in self.classes],
             "tree": {k: v for k, v in self.tree.items()},
         }
@@ -525,8 +550,10 @@ class ObjectsMemory:
         if classes and (isinstance(dim, bool) or not isinstance(dim, int) or dim < 1):
             raise bad(f"descriptor_length must be a positive integer, got {str(dim)[:40]}")
         if expected_length is not None and classes and dim != expected_length:
-            raise bad(f"the memory holds descriptors of length {dim}, this pipeline's are {expected_length} long; "
-                      "give a memory learned with the same descriptor")
+            raise bad(
+                f"the memory holds descriptors of length {dim}, this pipeline's are {expected_length} long; "
+                "give a memory learned with the same descriptor"
+            )
         shapes = {}
         for c in classes:
             cid, n = c["id"], c["n_views"]
@@ -580,8 +607,7 @@ class ObjectsMemory:
                 stack.extend(mem._children[n])
             elif not 0 <= n < L:
                 raise bad(f"tree node {n} is neither an inner node nor a leaf")
-        if sorted(seen) != sorted(set(seen)) or sorted(n for n in seen if n < L) != list(range(L)) \
-                or len(seen) != L + len(mem._children):
+        if sorted(seen) != sorted(set(seen)) or sorted(n for n in seen if n < L) != list(range(L)) or len(seen) != L + len(mem._children):
             raise bad("tree is not a single tree over all leaves")
         mem._root = root
         mem._refresh_stats()
@@ -595,6 +621,7 @@ _NPY_HEADERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.form
 def _read_views(npath: Path, shapes: dict[str, tuple[int, int]]) -> dict[str, np.ndarray]:
     """The arrays ``shapes`` names from ``npath``, each checked (declared zip size and .npy header)
     against its expected shape before its data is read; MemoryFileError naming the file otherwise."""
+
     def bad(problem: str) -> MemoryFileError:
         return MemoryFileError(npath, problem)
 
@@ -609,7 +636,7 @@ def _read_views(npath: Path, shapes: dict[str, tuple[int, int]]) -> dict[str, np
             for key, (n, d) in shapes.items():
                 info = members.get(key + ".npy")
                 if info is None:
-                    raise bad(f"class {key[len('class_'):]} has no views ({key})")
+                    raise bad(f"class {key[len('class_') :]} has no views ({key})")
                 if info.file_size > 8 * n * d + 4096:  # the .npy header is under 4 kB
                     raise bad(f"{key} inflates to {info.file_size} bytes; ({n}, {d}) float64 views take {8 * n * d}")
                 with z.open(info) as f:

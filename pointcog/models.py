@@ -84,9 +84,9 @@ def check(name: str, path: str | Path | None = None) -> Path:
         raise ModelError(file, f"size {size} bytes differs from the manifest's {entry['bytes']} (truncated or replaced)", rebuild)
     digest = sha256_file(file)
     if digest != entry.get("sha256"):
-        raise ModelError(file, f"sha256 {digest[:12]}... does not match the manifest's {str(entry.get('sha256'))[:12]}... "
-                               "(corrupt or replaced)",
-                         rebuild)
+        raise ModelError(
+            file, f"sha256 {digest[:12]}... does not match the manifest's {str(entry.get('sha256'))[:12]}... (corrupt or replaced)", rebuild
+        )
     return file
 
 
@@ -158,5 +158,17 @@ def update_manifest(path: str | Path, updates: dict[str, Any]) -> Path:
     return p
 
 
-__all__ = ["MANIFEST", "MODELS", "ModelError", "check", "listed", "entry", "load_manifest", "models_dir", "OnnxInput",
-           "OnnxSession", "session", "update_manifest"]
+__all__ = [
+    "MANIFEST",
+    "MODELS",
+    "ModelError",
+    "check",
+    "listed",
+    "entry",
+    "load_manifest",
+    "models_dir",
+    "OnnxInput",
+    "OnnxSession",
+    "session",
+    "update_manifest",
+]

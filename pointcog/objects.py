@@ -380,8 +380,7 @@ def _run(frame: RGBDFrame, cfg: ObjectsConfig, exclude: tuple[Box, ...]) -> Floo
         height = depth * ((a * xn)[None, :] + (b * yn + c)[:, None]) + np.float32(plane[3])
     remaining = valid & (height > cfg.floor_margin) & (height <= cfg.max_height)
     if int(np.count_nonzero(remaining)) < cfg.min_points:
-        return FloorObjects(found=False, reason="nothing above the floor", floor_plane=plane,
-                            labels=empty, floor_source=source)
+        return FloorObjects(found=False, reason="nothing above the floor", floor_plane=plane, labels=empty, floor_source=source)
     labels = _segment_regions(depth, frame.rgb, frame.intrinsics, remaining, cfg.segment, cfg.min_points)
 
     boxes = [b for b in (_box_window(x, h, w) for x in exclude) if b is not None]
@@ -398,29 +397,42 @@ def _run(frame: RGBDFrame, cfg: ObjectsConfig, exclude: tuple[Box, ...]) -> Floo
         pix = segs.pixels[st:en]
         pts = segs.points[st:en]
         out[pix[:, 1] * w + pix[:, 0]] = lab
-        candidates.append(ObjectCandidate(
-            label=lab, points=pts, pixels=pix, centroid=segs.centroid[k],
-            box_min=pts.min(axis=0), box_max=pts.max(axis=0), n_points=en - st,
-            height_min=float(segs.hmin[k]), height_max=float(segs.hmax[k]), extent=float(segs.extent[k]),
-        ))
+        candidates.append(
+            ObjectCandidate(
+                label=lab,
+                points=pts,
+                pixels=pix,
+                centroid=segs.centroid[k],
+                box_min=pts.min(axis=0),
+                box_max=pts.max(axis=0),
+                n_points=en - st,
+                height_min=float(segs.hmin[k]),
+                height_max=float(segs.hmax[k]),
+                extent=float(segs.extent[k]),
+            )
+        )
     out = out.reshape(h, w)
     if not candidates:
-        return FloorObjects(found=False, reason="no object above the floor", floor_plane=plane, labels=out,
-                            floor_source=source, dropped=tuple(dropped))
-    return FloorObjects(found=True, floor_plane=plane, candidates=tuple(candidates), labels=out,
-                        floor_source=source, dropped=tuple(dropped))
+        return FloorObjects(
+            found=False, reason="no object above the floor", floor_plane=plane, labels=out, floor_source=source, dropped=tuple(dropped)
+        )
+    return FloorObjects(
+        found=True, floor_plane=plane, candidates=tuple(candidates), labels=out, floor_source=source, dropped=tuple(dropped)
+    )
 
 
-def _measure(labels: np.ndarray, depth: np.ndarray, xn: np.ndarray, yn: np.ndarray, height: np.ndarray,
-             plane: np.ndarray, cfg: ObjectsConfig) -> tuple[_Segments, list[tuple[int, str]]]:
+def _measure(
+    labels: np.ndarray, depth: np.ndarray, xn: np.ndarray, yn: np.ndarray, height: np.ndarray, plane: np.ndarray, cfg: ObjectsConfig
+) -> tuple[_Segments, list[tuple[int, str]]]:
     """Per-segment sizes, heights, floor extents and centroids in one pass over the labelled pixels
     (sorted by label, then per-segment reductions); drops the small ones, structure and walls."""
     h, w = labels.shape
     flat = labels.ravel()
     idx = np.flatnonzero(flat >= 0)
     dropped: list[tuple[int, str]] = []
-    empty = _Segments(*(np.zeros(0, np.int64),) * 3, np.zeros((0, 2), np.int32), np.zeros((0, 3)),
-                      *(np.zeros(0),) * 3, np.zeros((0, 3)), np.zeros((0, 3)))
+    empty = _Segments(
+        *(np.zeros(0, np.int64),) * 3, np.zeros((0, 2), np.int32), np.zeros((0, 3)), *(np.zeros(0),) * 3, np.zeros((0, 3)), np.zeros((0, 3))
+    )
     if idx.size == 0:
         return empty, dropped
     labs = flat[idx]
@@ -454,7 +466,7 @@ def _measure(labels: np.ndarray, depth: np.ndarray, xn: np.ndarray, yn: np.ndarr
             why = "structure (reaches the height limit)"
         elif extent[k] > cfg.max_extent:
             why = "wall (wide)"
-        elif (hmax[k] - hmin[k]) * extent[k] >= cfg.wall_min_area and _vertical_plane(P[starts[k]:ends[k]], n, cfg):
+        elif (hmax[k] - hmin[k]) * extent[k] >= cfg.wall_min_area and _vertical_plane(P[starts[k] : ends[k]], n, cfg):
             why = "wall (large vertical plane)"
         else:
             continue
@@ -466,8 +478,18 @@ def _measure(labels: np.ndarray, depth: np.ndarray, xn: np.ndarray, yn: np.ndarr
     pixels = np.stack([us, vs], axis=1).astype(np.int32)
     centroid = np.add.reduceat(P, starts, axis=0)[keep] / sizes[keep, None]
     ground = centroid - (centroid @ n + plane[3])[:, None] * n
-    return _Segments(labels=labs[starts[keep]], starts=starts[keep], ends=ends[keep], pixels=pixels, points=P,
-                     hmin=hmin[keep], hmax=hmax[keep], extent=extent[keep], centroid=centroid, ground=ground), dropped
+    return _Segments(
+        labels=labs[starts[keep]],
+        starts=starts[keep],
+        ends=ends[keep],
+        pixels=pixels,
+        points=P,
+        hmin=hmin[keep],
+        hmax=hmax[keep],
+        extent=extent[keep],
+        centroid=centroid,
+        ground=ground,
+    ), dropped
 
 
 def _vertical_plane(pts: np.ndarray, up: np.ndarray, cfg: ObjectsConfig) -> bool:
@@ -481,8 +503,9 @@ def _vertical_plane(pts: np.ndarray, up: np.ndarray, cfg: ObjectsConfig) -> bool
     return rms < cfg.wall_flatness and tilt <= cfg.wall_tilt_deg
 
 
-def _segment_regions(depth: np.ndarray, rgb: np.ndarray, intrinsics: Intrinsics, remaining: np.ndarray,
-                     seg: SegmentConfig, min_points: int) -> np.ndarray:
+def _segment_regions(
+    depth: np.ndarray, rgb: np.ndarray, intrinsics: Intrinsics, remaining: np.ndarray, seg: SegmentConfig, min_points: int
+) -> np.ndarray:
     """segment_grid over the remaining pixels, one call per separate region (same labels as one call).
 
     Eq. 2.2 links pixels at most r = floor(sqrt(tau_p2) * tau_px) pixels apart. A pixel with at
@@ -535,8 +558,9 @@ def _disc(w: np.ndarray) -> tuple[np.ndarray, float]:
     return cx, float(np.percentile(np.linalg.norm(w[:, :2] - cx, axis=1), 95)) if len(w) else 0.0
 
 
-def object_cloud(candidates, index: int, T_world_camera: np.ndarray | None, merge: bool = True,
-                 touch: float = 0.05, contain: float = 0.8) -> np.ndarray:
+def object_cloud(
+    candidates, index: int, T_world_camera: np.ndarray | None, merge: bool = True, touch: float = 0.05, contain: float = 0.8
+) -> np.ndarray:
     """The selected candidate's points in the world (odometry) frame, z up, with its pieces.
 
     The segmentation sometimes cuts one object into several candidates (far away, with noisy depth:

@@ -111,33 +111,55 @@ class Pipeline:
             if human_box is None:
                 human_box = det.best("human")
         if not _valid_box(hand_box):
-            return Perception(hand_box, human_box, timings_ms=timings, stopped_at="segment",
-                              reason="no hand box: pass hand_box (and human_box), e.g. from a detector or ground truth")
+            return Perception(
+                hand_box,
+                human_box,
+                timings_ms=timings,
+                stopped_at="segment",
+                reason="no hand box: pass hand_box (and human_box), e.g. from a detector or ground truth",
+            )
 
         seg = segment_stage.run(frame, hand_box, cfg.segment)
         timings["segment"] = seg.ms
         if not seg.found:
-            return Perception(hand_box, human_box, timings_ms=timings, segment=seg, stopped_at="segment",
-                              reason=seg.reason)
+            return Perception(hand_box, human_box, timings_ms=timings, segment=seg, stopped_at="segment", reason=seg.reason)
 
         centre = direction_stage.human_center(frame, human_box) if _valid_box(human_box) else None
         ray = direction_stage.run(seg, centre, cfg.direction)
         timings["direction"] = ray.ms
         if not ray.found or ray.ray is None:
-            return Perception(hand_box, human_box, timings_ms=timings, segment=seg, direction=ray,
-                              stopped_at="direction", reason=ray.reason)
+            return Perception(
+                hand_box, human_box, timings_ms=timings, segment=seg, direction=ray, stopped_at="direction", reason=ray.reason
+            )
 
         exclude = tuple(b for b in (human_box, hand_box) if _valid_box(b))
         objs = objects_stage.run(frame, cfg.objects, exclude=exclude)
         timings["objects"] = objs.ms
         if not objs.found or not objs.candidates:
-            return Perception(hand_box, human_box, timings_ms=timings, segment=seg, direction=ray, objects=objs,
-                              stopped_at="objects", reason=objs.reason or "no candidate objects")
+            return Perception(
+                hand_box,
+                human_box,
+                timings_ms=timings,
+                segment=seg,
+                direction=ray,
+                objects=objs,
+                stopped_at="objects",
+                reason=objs.reason or "no candidate objects",
+            )
 
         floor = target_stage.FloorView(objs.floor_plane, frame.depth, frame.intrinsics)
         sel = target_stage.run(ray.ray, objs.candidates, ray.p1, ray.p2, cfg.target, floor)
         timings["target"] = sel.ms
         if not sel.found:
-            return Perception(hand_box, human_box, timings_ms=timings, segment=seg, direction=ray, objects=objs,
-                              target=sel, stopped_at="target", reason=sel.reason)
+            return Perception(
+                hand_box,
+                human_box,
+                timings_ms=timings,
+                segment=seg,
+                direction=ray,
+                objects=objs,
+                target=sel,
+                stopped_at="target",
+                reason=sel.reason,
+            )
         return Perception(hand_box, human_box, timings_ms=timings, segment=seg, direction=ray, objects=objs, target=sel)

@@ -67,8 +67,10 @@ def _thresholds(ax: Any, thresholds: Sequence[float]) -> None:
 
 def _panels(records: Sequence[Any]) -> list[tuple[str, list[Any]]]:
     """("all", every record), then one (band, its records) per band that has any."""
-    bands = sorted({r.band for r in records if r.band is not None}, key=lambda b: ("close", "mid", "far").index(b)
-                   if b in ("close", "mid", "far") else 9)
+    bands = sorted(
+        {r.band for r in records if r.band is not None},
+        key=lambda b: ("close", "mid", "far").index(b) if b in ("close", "mid", "far") else 9,
+    )
     return [("all", list(records))] + [(b, [r for r in records if r.band == b]) for b in bands]
 
 
@@ -78,8 +80,9 @@ def _errors(records: Sequence[Any], method: str) -> tuple[np.ndarray, int]:
     return got, len(records)
 
 
-def direction_figures(records: Sequence[Any], summary: dict[str, Any], out: str | Path,
-                      thresholds: Sequence[float] = (10, 20, 30)) -> list[Path]:
+def direction_figures(
+    records: Sequence[Any], summary: dict[str, Any], out: str | Path, thresholds: Sequence[float] = (10, 20, 30)
+) -> list[Path]:
     """Histograms and cumulative curves of the direction errors per band and method; the sweep if it ran.
     ``records``: :class:`pointcog.evaluation.DirectionRecord`; ``summary``: ``eval_direction``'s."""
     plt, out = _plt(), Path(out)
@@ -99,8 +102,9 @@ def direction_figures(records: Sequence[Any], summary: dict[str, Any], out: str 
                 else:
                     x = np.sort(got)
                     y = np.arange(1, len(x) + 1) / max(n, 1)  # failures never reach: the curve tops out below 1
-                    (line,) = ax.step(np.r_[0.0, x, bins[-1]], np.r_[0.0, y, y[-1] if len(y) else 0.0], where="post",
-                                      linewidth=1.4, label=m)
+                    (line,) = ax.step(
+                        np.r_[0.0, x, bins[-1]], np.r_[0.0, y, y[-1] if len(y) else 0.0], where="post", linewidth=1.4, label=m
+                    )
                     line.set_gid(f"series-{_slug(m)}")
             _thresholds(ax, thresholds)
             ax.set_title(f"{band} ({len(recs)} frames)", fontsize=10)
@@ -108,8 +112,9 @@ def direction_figures(records: Sequence[Any], summary: dict[str, Any], out: str 
             ax.set_xlim(0, bins[-1])
         axes[0][0].set_ylabel("frames" if kind == "hist" else "share of frames under the error")
         axes[0][-1].legend(fontsize=8, loc="best")
-        fig.suptitle(f"pointing direction error ({summary.get('boxes', 'truth')} boxes); thesis Table 2.7 thresholds dotted",
-                     fontsize=11, y=1.04)
+        fig.suptitle(
+            f"pointing direction error ({summary.get('boxes', 'truth')} boxes); thesis Table 2.7 thresholds dotted", fontsize=11, y=1.04
+        )
         paths += _save(fig, out, f"direction_{kind}")
     if summary.get("sweep"):
         paths += _sweep_figure(summary["sweep"], thresholds, out)
@@ -128,8 +133,9 @@ def _sweep_figure(sweep: dict[str, Any], thresholds: Sequence[float], out: Path)
     a1.set_xlabel("mean error (deg)")
     w = 0.8 / len(thresholds)
     for i, t in enumerate(thresholds):
-        b = a2.barh(y + (i - (len(thresholds) - 1) / 2) * w, [100 * (sweep[k][f"under_{t}"] or 0.0) for k in names], height=w,
-                    label=f"< {t:g} deg")
+        b = a2.barh(
+            y + (i - (len(thresholds) - 1) / 2) * w, [100 * (sweep[k][f"under_{t}"] or 0.0) for k in names], height=w, label=f"< {t:g} deg"
+        )
         _gid_bars(b, f"under_{t:g}")
     a2.set_yticks(y, [""] * len(names))
     a2.set_xlabel("frames under the threshold (%)")
@@ -214,6 +220,10 @@ def recognition_figures(res: dict[str, Any], out: str | Path) -> list[Path]:
         for mode, by in mres["modes"].items():
             for method, r in by.items():
                 if "confusion" in r:
-                    paths += confusion_figure(r["confusion"], f"recognition in new scenes: memory {mem}, {mode}, {method}",
-                                              out, f"recognition_confusion_{_slug(mem)}_{_slug(mode)}_{_slug(method)}")
+                    paths += confusion_figure(
+                        r["confusion"],
+                        f"recognition in new scenes: memory {mem}, {mode}, {method}",
+                        out,
+                        f"recognition_confusion_{_slug(mem)}_{_slug(mode)}_{_slug(method)}",
+                    )
     return paths

@@ -69,8 +69,10 @@ from pointcog.types import BANDS, INSTANCE_IDS, GroundTruth, Intrinsics
 Box = tuple[float, float, float, float]
 
 MEDIAPIPE_VERSION = "0.10.14"
-INSTALL_HINT = (f"the realism benchmark needs MediaPipe {MEDIAPIPE_VERSION}: pip install 'pointcog[realism]' "
-                f"(or pip install mediapipe=={MEDIAPIPE_VERSION}); its Hands, Pose and Holistic models ship inside the wheel")
+INSTALL_HINT = (
+    f"the realism benchmark needs MediaPipe {MEDIAPIPE_VERSION}: pip install 'pointcog[realism]' "
+    f"(or pip install mediapipe=={MEDIAPIPE_VERSION}); its Hands, Pose and Holistic models ship inside the wheel"
+)
 #: A MediaPipe hand matches the true hand at this IoU of its landmark box with the truth box (the
 #: landmark box spans joints, not the silhouette, so a looser match than COCO's 0.5).
 HAND_IOU = 0.2
@@ -115,8 +117,10 @@ def load_mediapipe() -> Any:
     except ImportError as exc:
         raise RealismUnavailable(f"{INSTALL_HINT} ({exc})") from exc
     except Exception as exc:  # installed but broken, e.g. protobuf >= 5 (mediapipe 0.10.14 needs < 5; onnx >= 1.19 needs 6)
-        raise RealismUnavailable(f"mediapipe is installed but does not import ({type(exc).__name__}: {exc}); it needs "
-                                 f"protobuf < 5 (pip check names the conflict); {INSTALL_HINT}") from exc
+        raise RealismUnavailable(
+            f"mediapipe is installed but does not import ({type(exc).__name__}: {exc}); it needs "
+            f"protobuf < 5 (pip check names the conflict); {INSTALL_HINT}"
+        ) from exc
     root = Path(mp.__file__).resolve().parent
     missing = [m for m in BUNDLED_MODELS if not (root / m).is_file()]
     if missing:
@@ -202,7 +206,7 @@ def lift(points_px: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, half:
         iu, iv = int(round(u)), int(round(v))
         if not (0 <= iu < w and 0 <= iv < h):
             continue
-        win = depth[max(iv - half, 0): iv + half + 1, max(iu - half, 0): iu + half + 1]
+        win = depth[max(iv - half, 0) : iv + half + 1, max(iu - half, 0) : iu + half + 1]
         valid = win[win > 0]
         if valid.size == 0:
             continue
@@ -292,10 +296,16 @@ class DirectionStats:
 
     def to_dict(self) -> dict[str, Any]:
         e, i = np.asarray(self.errors_deg), np.asarray(self.image_errors_deg)
-        return {"n": self.n, "estimated": self.estimated, "no_hand": self.no_hand, "no_depth": self.no_depth,
-                "mean_deg": float(e.mean()) if e.size else None, "median_deg": float(np.median(e)) if e.size else None,
-                "image_mean_deg": float(i.mean()) if i.size else None,
-                "image_median_deg": float(np.median(i)) if i.size else None}
+        return {
+            "n": self.n,
+            "estimated": self.estimated,
+            "no_hand": self.no_hand,
+            "no_depth": self.no_depth,
+            "mean_deg": float(e.mean()) if e.size else None,
+            "median_deg": float(np.median(e)) if e.size else None,
+            "image_mean_deg": float(i.mean()) if i.size else None,
+            "image_median_deg": float(np.median(i)) if i.size else None,
+        }
 
 
 @dataclass(frozen=True)
@@ -319,14 +329,17 @@ class RealismReport:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "frames": self.frames, "mediapipe": self.mediapipe, "config": dict(self.config),
+            "frames": self.frames,
+            "mediapipe": self.mediapipe,
+            "config": dict(self.config),
             "hands": {k: v.to_dict() for k, v in self.hands.items()},
             "hands_by_size": {k: v.to_dict() for k, v in self.hands_by_size.items()},
             "size_response": {k: v.to_dict() for k, v in self.size_response.items()},
             "zoomed": {k: v.to_dict() for k, v in self.zoomed.items()},
             "holistic": {k: v.to_dict() for k, v in self.holistic.items()},
             "hands_or_holistic": {k: v.to_dict() for k, v in self.either.items()},
-            "pose": {**self.pose.to_dict(), "any": self.pose_any}, "head_in_view": self.pose.n,
+            "pose": {**self.pose.to_dict(), "any": self.pose_any},
+            "head_in_view": self.pose.n,
             "pose_whole_head": self.pose_whole_head.to_dict(),
             "direction": {k: v.to_dict() for k, v in self.direction.items()},
             "ms_per_frame": self.ms_per_frame,
@@ -344,30 +357,47 @@ def summarise(frames: Iterable[FrameRealism], mediapipe: str = "", config: dict[
 
     def per_band(hit: Any) -> dict[str, Share]:
         """The share of true hands per band for which ``hit(frame)`` holds."""
-        return {b: Share(sum(bool(hit(f)) for f in with_hand if in_band(f, b)), sum(in_band(f, b) for f in with_hand))
-                for b in REPORT_BANDS}
+        return {
+            b: Share(sum(bool(hit(f)) for f in with_hand if in_band(f, b)), sum(in_band(f, b) for f in with_hand)) for b in REPORT_BANDS
+        }
 
     hands = per_band(lambda f: f.hand_found)
     head = [f for f in fr if f.head_in_view]
     direction = {}
     for b in REPORT_BANDS:
         rows = [f for f in fr if f.is_pointing and f.has_hand and in_band(f, b)]
-        direction[b] = DirectionStats(n=len(rows),
-                                      errors_deg=tuple(f.direction_error_deg for f in rows if f.direction_error_deg is not None),
-                                      no_hand=sum(f.direction_reason == "no hand" for f in rows),
-                                      no_depth=sum(f.direction_reason == "no depth" for f in rows),
-                                      image_errors_deg=tuple(f.image_error_deg for f in rows if f.image_error_deg is not None))
+        direction[b] = DirectionStats(
+            n=len(rows),
+            errors_deg=tuple(f.direction_error_deg for f in rows if f.direction_error_deg is not None),
+            no_hand=sum(f.direction_reason == "no hand" for f in rows),
+            no_depth=sum(f.direction_reason == "no depth" for f in rows),
+            image_errors_deg=tuple(f.image_error_deg for f in rows if f.image_error_deg is not None),
+        )
     ms = [f.ms for f in fr]
-    by_size = {size_label(lo, hi): Share(sum(f.hand_found for f in with_hand if lo <= f.hand_side_px < hi),
-                                         sum(lo <= f.hand_side_px < hi for f in with_hand)) for lo, hi in SIZE_BINS}
+    by_size = {
+        size_label(lo, hi): Share(
+            sum(f.hand_found for f in with_hand if lo <= f.hand_side_px < hi), sum(lo <= f.hand_side_px < hi for f in with_hand)
+        )
+        for lo, hi in SIZE_BINS
+    }
     shrunk = [f for f in with_hand if f.shrunk_found]
     response = {f"{k:g}": Share(sum(f.shrunk_found[i] for f in shrunk), len(shrunk)) for i, k in enumerate(SHRINK_SCALES)}
-    return RealismReport(frames=len(fr), hands=hands, pose=Share(sum(f.pose_found for f in head), len(head)),
-                         pose_any=sum(f.pose_any for f in head), direction=direction,
-                         ms_per_frame=float(np.median(ms)) if ms else None, mediapipe=mediapipe, config=dict(config or {}),
-                         hands_by_size=by_size, size_response=response, holistic=per_band(lambda f: f.holistic_found),
-                         either=per_band(lambda f: f.holistic_found or f.hand_found), zoomed=per_band(lambda f: f.zoomed_found),
-                         pose_whole_head=Share(sum(f.pose_found for f in head if f.whole_head), sum(f.whole_head for f in head)))
+    return RealismReport(
+        frames=len(fr),
+        hands=hands,
+        pose=Share(sum(f.pose_found for f in head), len(head)),
+        pose_any=sum(f.pose_any for f in head),
+        direction=direction,
+        ms_per_frame=float(np.median(ms)) if ms else None,
+        mediapipe=mediapipe,
+        config=dict(config or {}),
+        hands_by_size=by_size,
+        size_response=response,
+        holistic=per_band(lambda f: f.holistic_found),
+        either=per_band(lambda f: f.holistic_found or f.hand_found),
+        zoomed=per_band(lambda f: f.zoomed_found),
+        pose_whole_head=Share(sum(f.pose_found for f in head if f.whole_head), sum(f.whole_head for f in head)),
+    )
 
 
 def size_label(lo: int, hi: int) -> str:
@@ -385,7 +415,7 @@ def shrink_frame(rgb: np.ndarray, scale: float) -> tuple[np.ndarray, tuple[float
     small = cv2.resize(np.ascontiguousarray(rgb), (sw, sh), interpolation=cv2.INTER_AREA)
     ox, oy = (w - sw) // 2, (h - sh) // 2
     canvas = np.full_like(rgb, GREY)
-    canvas[oy:oy + sh, ox:ox + sw] = small
+    canvas[oy : oy + sh, ox : ox + sw] = small
     return canvas, (float(ox), float(oy))
 
 
@@ -441,15 +471,24 @@ class MediaPipeModels:
     def __init__(self, min_detection_confidence: float = 0.5, max_hands: int = 2) -> None:
         mp = load_mediapipe()
         self.version = str(getattr(mp, "__version__", "?"))
-        self.config = {"hand_iou": HAND_IOU, "pose_iou": POSE_IOU, "lift_half": LIFT_HALF, "hands_complexity": 1,
-                       "pose_complexity": 1, "min_detection_confidence": min_detection_confidence, "max_hands": max_hands}
-        self._hands = mp.solutions.hands.Hands(static_image_mode=True, max_num_hands=max_hands, model_complexity=1,
-                                               min_detection_confidence=min_detection_confidence)
-        self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=False,
-                                            min_detection_confidence=min_detection_confidence)
-        self._holistic = mp.solutions.holistic.Holistic(static_image_mode=True, model_complexity=1,
-                                                        refine_face_landmarks=False,
-                                                        min_detection_confidence=min_detection_confidence)
+        self.config = {
+            "hand_iou": HAND_IOU,
+            "pose_iou": POSE_IOU,
+            "lift_half": LIFT_HALF,
+            "hands_complexity": 1,
+            "pose_complexity": 1,
+            "min_detection_confidence": min_detection_confidence,
+            "max_hands": max_hands,
+        }
+        self._hands = mp.solutions.hands.Hands(
+            static_image_mode=True, max_num_hands=max_hands, model_complexity=1, min_detection_confidence=min_detection_confidence
+        )
+        self._pose = mp.solutions.pose.Pose(
+            static_image_mode=True, model_complexity=1, enable_segmentation=False, min_detection_confidence=min_detection_confidence
+        )
+        self._holistic = mp.solutions.holistic.Holistic(
+            static_image_mode=True, model_complexity=1, refine_face_landmarks=False, min_detection_confidence=min_detection_confidence
+        )
 
     def __call__(self, rgb: np.ndarray) -> MediaPipeOutput:
         rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
@@ -489,8 +528,9 @@ class HandLandmarker:
 
     def __init__(self, min_detection_confidence: float = 0.5) -> None:
         mp = load_mediapipe()
-        self._hands = mp.solutions.hands.Hands(static_image_mode=True, max_num_hands=2, model_complexity=1,
-                                               min_detection_confidence=min_detection_confidence)
+        self._hands = mp.solutions.hands.Hands(
+            static_image_mode=True, max_num_hands=2, model_complexity=1, min_detection_confidence=min_detection_confidence
+        )
 
     def hands(self, rgb: np.ndarray) -> tuple[np.ndarray, ...]:
         rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
@@ -498,8 +538,9 @@ class HandLandmarker:
         return tuple(_pixels(lm, scale) for lm in (self._hands.process(rgb).multi_hand_landmarks or ()))
 
 
-def landmark_direction(landmarker: HandLandmarker, rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics,
-                       box: Box, zoom: float = ZOOM) -> tuple[np.ndarray | None, str]:
+def landmark_direction(
+    landmarker: HandLandmarker, rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, box: Box, zoom: float = ZOOM
+) -> tuple[np.ndarray | None, str]:
     """The published-style landmark baseline: MediaPipe Hands on the frame magnified ``zoom`` times about the
     hand box (the box is known, as for every direction method; 1 = the whole frame), the hand whose landmark
     box matches the box best (IoU >= HAND_IOU), its index MCP -> tip lifted with depth (:func:`lift`). Returns
@@ -531,8 +572,9 @@ def shared_landmarker() -> HandLandmarker:
     return _LANDMARKER
 
 
-def measure_frame(out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsics: Intrinsics, truth: GroundTruth,
-                  mask: np.ndarray) -> FrameRealism:
+def measure_frame(
+    out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsics: Intrinsics, truth: GroundTruth, mask: np.ndarray
+) -> FrameRealism:
     """Score MediaPipe's landmarks on one frame against its truth (pure: no mediapipe call; the shrunk and
     zoomed frames' fields are :func:`evaluate`'s)."""
     w, h = intrinsics.width, intrinsics.height
@@ -557,12 +599,24 @@ def measure_frame(out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsic
             reason = "no depth"
         else:
             error = angle_deg(d, truth.ray_camera.direction)
-    return FrameRealism(index=index, band=truth.band, has_hand=true_hand is not None, hand_found=hand_found,
-                        hand_iou=hand_iou, head_in_view=in_view, pose_any=out.pose is not None, pose_found=pose_found,
-                        is_pointing=truth.is_pointing, direction_error_deg=error, image_error_deg=image_error,
-                        direction_reason=reason, ms=out.ms, hand_side_px=hand_side(true_hand),
-                        whole_head=in_view and whole_head_in_view(truth, intrinsics),
-                        holistic_found=true_hand is not None and best_hand_iou(out.holistic_hands, true_hand, w, h) >= HAND_IOU)
+    return FrameRealism(
+        index=index,
+        band=truth.band,
+        has_hand=true_hand is not None,
+        hand_found=hand_found,
+        hand_iou=hand_iou,
+        head_in_view=in_view,
+        pose_any=out.pose is not None,
+        pose_found=pose_found,
+        is_pointing=truth.is_pointing,
+        direction_error_deg=error,
+        image_error_deg=image_error,
+        direction_reason=reason,
+        ms=out.ms,
+        hand_side_px=hand_side(true_hand),
+        whole_head=in_view and whole_head_in_view(truth, intrinsics),
+        holistic_found=true_hand is not None and best_hand_iou(out.holistic_hands, true_hand, w, h) >= HAND_IOU,
+    )
 
 
 def hand_side(box: Box | None) -> float:
@@ -604,8 +658,9 @@ def evaluate(samples: Iterable[Any], models: MediaPipeModels | None = None) -> t
             if box is not None:
                 t0 = time.perf_counter()
                 shrunk = size_response(m, s.frame.rgb, box) if rec.hand_found and off_edge(box, w, h) else ()
-                rec = replace(rec, shrunk_found=shrunk, zoomed_found=found_zoomed(m, s.frame.rgb, box),
-                              ms=rec.ms + 1e3 * (time.perf_counter() - t0))
+                rec = replace(
+                    rec, shrunk_found=shrunk, zoomed_found=found_zoomed(m, s.frame.rgb, box), ms=rec.ms + 1e3 * (time.perf_counter() - t0)
+                )
             records.append(rec)
     finally:
         if own:
@@ -617,44 +672,96 @@ def format_report(report: RealismReport, source: str = "") -> str:
     """The report as a few lines of text (what ``pointcog eval realism`` prints)."""
     pct = lambda s: "-" if s is None else f"{100 * s:.1f}%"  # noqa: E731
     deg = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
-    lines = [f"realism: MediaPipe {report.mediapipe} (bundled Hands, Pose and Holistic) on {report.frames} frames"
-             + (f" of {source}" if source else "")]
+    lines = [
+        f"realism: MediaPipe {report.mediapipe} (bundled Hands, Pose and Holistic) on {report.frames} frames"
+        + (f" of {source}" if source else "")
+    ]
     lines.append(f"  {'band':6s} {'hands':>16s}   {'landmark direction (pointing frames with a true hand)':s}")
-    lines.append(f"  {'':6s} {'found / n':>16s}   {'n':>4s} {'estimated':>9s} {'mean':>6s} {'median':>6s} "
-                 f"{'no hand':>7s} {'no depth':>8s} {'image':>6s}")
+    lines.append(
+        f"  {'':6s} {'found / n':>16s}   {'n':>4s} {'estimated':>9s} {'mean':>6s} {'median':>6s} "
+        f"{'no hand':>7s} {'no depth':>8s} {'image':>6s}"
+    )
     for b in REPORT_BANDS:
         s, d = report.hands[b], report.direction[b].to_dict()
-        lines.append(f"  {b:6s} {f'{s.found}/{s.n}':>9s} {pct(s.share):>6s}   {d['n']:4d} {d['estimated']:9d} "
-                     f"{deg(d['mean_deg']):>6s} {deg(d['median_deg']):>6s} {d['no_hand']:7d} {d['no_depth']:8d} "
-                     f"{deg(d['image_mean_deg']):>6s}")
+        lines.append(
+            f"  {b:6s} {f'{s.found}/{s.n}':>9s} {pct(s.share):>6s}   {d['n']:4d} {d['estimated']:9d} "
+            f"{deg(d['mean_deg']):>6s} {deg(d['median_deg']):>6s} {d['no_hand']:7d} {d['no_depth']:8d} "
+            f"{deg(d['image_mean_deg']):>6s}"
+        )
     if report.hands_by_size:
-        lines.append("  hands by size of the true box (px): " + ", ".join(
-            f"{k} {v.found}/{v.n} {pct(v.share)}" for k, v in report.hands_by_size.items() if v.n))
+        lines.append(
+            "  hands by size of the true box (px): "
+            + ", ".join(f"{k} {v.found}/{v.n} {pct(v.share)}" for k, v in report.hands_by_size.items() if v.n)
+        )
     if report.size_response:
         n = next(iter(report.size_response.values())).n
-        lines.append(f"  size response: of {n} hands found at full size, still found with the frame shrunk to "
-                     + ", ".join(f"x{k}: {v.found} ({pct(v.share)})" for k, v in report.size_response.items()))
-    for label, shares in ((f"zoomed x{ZOOM:g} about the true hand (no resolution limit; look and pose only)", report.zoomed),
-                          ("holistic (pose-guided hand crops)", report.holistic), ("hands or holistic", report.either)):
+        lines.append(
+            f"  size response: of {n} hands found at full size, still found with the frame shrunk to "
+            + ", ".join(f"x{k}: {v.found} ({pct(v.share)})" for k, v in report.size_response.items())
+        )
+    for label, shares in (
+        (f"zoomed x{ZOOM:g} about the true hand (no resolution limit; look and pose only)", report.zoomed),
+        ("holistic (pose-guided hand crops)", report.holistic),
+        ("hands or holistic", report.either),
+    ):
         if shares:
             lines.append(f"  {label}: " + ", ".join(f"{b} {v.found}/{v.n} {pct(v.share)}" for b, v in shares.items()))
     p = report.pose
-    lines.append(f"  pose: found the person in {p.found}/{p.n} ({pct(p.share)}) frames with the head in view "
-                 f"(any pose: {report.pose_any}); with the whole head in view {report.pose_whole_head.found}/"
-                 f"{report.pose_whole_head.n} ({pct(report.pose_whole_head.share)})")
-    lines.append(f"  a hand is found at IoU >= {HAND_IOU} of its landmark box with the true hand box, the person at IoU >= "
-                 f"{POSE_IOU}; direction: index MCP -> tip lifted with depth, camera frame, degrees (image: mean angle in the image plane)")
+    lines.append(
+        f"  pose: found the person in {p.found}/{p.n} ({pct(p.share)}) frames with the head in view "
+        f"(any pose: {report.pose_any}); with the whole head in view {report.pose_whole_head.found}/"
+        f"{report.pose_whole_head.n} ({pct(report.pose_whole_head.share)})"
+    )
+    lines.append(
+        f"  a hand is found at IoU >= {HAND_IOU} of its landmark box with the true hand box, the person at IoU >= "
+        f"{POSE_IOU}; direction: index MCP -> tip lifted with depth, camera frame, degrees (image: mean angle in the image plane)"
+    )
     if report.ms_per_frame is not None:
         lines.append(f"  {report.ms_per_frame:.1f} ms per frame (median, Hands + Pose + Holistic + shrunk and zoomed frames)")
     return "\n".join(lines)
 
 
 __all__ = [
-    "HAND_IOU", "INSTALL_HINT", "camera_point", "LIFT_HALF", "MEDIAPIPE_VERSION", "POSE_IOU", "SHRINK_SCALES", "SIZE_BINS",
-    "DirectionStats", "FrameRealism", "HandLandmarker", "landmark_direction", "shared_landmarker", "best_hand_iou", "hand_side",
-    "off_edge", "shrink_box", "shrink_frame",
-    "size_label", "size_response", "whole_head_in_view", "ZOOM", "found_zoomed", "zoom_box", "zoom_frame",
-    "MediaPipeModels", "MediaPipeOutput", "RealismReport", "RealismUnavailable", "Share", "angle_deg", "box_iou",
-    "evaluate", "format_report", "head_in_view", "head_pixel", "image_angle_deg", "landmark_box", "lift", "load_mediapipe",
-    "measure_frame", "summarise",
+    "HAND_IOU",
+    "INSTALL_HINT",
+    "camera_point",
+    "LIFT_HALF",
+    "MEDIAPIPE_VERSION",
+    "POSE_IOU",
+    "SHRINK_SCALES",
+    "SIZE_BINS",
+    "DirectionStats",
+    "FrameRealism",
+    "HandLandmarker",
+    "landmark_direction",
+    "shared_landmarker",
+    "best_hand_iou",
+    "hand_side",
+    "off_edge",
+    "shrink_box",
+    "shrink_frame",
+    "size_label",
+    "size_response",
+    "whole_head_in_view",
+    "ZOOM",
+    "found_zoomed",
+    "zoom_box",
+    "zoom_frame",
+    "MediaPipeModels",
+    "MediaPipeOutput",
+    "RealismReport",
+    "RealismUnavailable",
+    "Share",
+    "angle_deg",
+    "box_iou",
+    "evaluate",
+    "format_report",
+    "head_in_view",
+    "head_pixel",
+    "image_angle_deg",
+    "landmark_box",
+    "lift",
+    "load_mediapipe",
+    "measure_frame",
+    "summarise",
 ]

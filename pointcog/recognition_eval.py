@@ -95,8 +95,14 @@ def validation_table(mem: ObjectsMemory, ids: dict[str, int], learn: dict[str, n
     return rows
 
 
-def recognition_table(mem: ObjectsMemory, ids: dict[str, int], tests: list[TestSample], found_only: bool = False,
-                      kinds: tuple[str, ...] = ("same", "unknown"), rec_ms: list[float] | None = None) -> dict:
+def recognition_table(
+    mem: ObjectsMemory,
+    ids: dict[str, int],
+    tests: list[TestSample],
+    found_only: bool = False,
+    kinds: tuple[str, ...] = ("same", "unknown"),
+    rec_ms: list[float] | None = None,
+) -> dict:
     """Table 4.3 (or 4.4 with ``found_only``): per learned class, "Unknown" and "Overall"."""
     rows: dict[str, list[int]] = {name: [0, 0] for name in ids}
     rows[UNKNOWN] = [0, 0]
@@ -113,8 +119,7 @@ def recognition_table(mem: ObjectsMemory, ids: dict[str, int], tests: list[TestS
     return out
 
 
-def confusion(mem: ObjectsMemory, ids: dict[str, int], tests: list[TestSample],
-              kinds: tuple[str, ...] = ("same", "unknown")) -> dict:
+def confusion(mem: ObjectsMemory, ids: dict[str, int], tests: list[TestSample], kinds: tuple[str, ...] = ("same", "unknown")) -> dict:
     """Table 4.3's frames as a confusion matrix: rows the true class ("Unknown": never learned), columns the
     memory's answer ("Unknown": not recognised; "no target": the pointed object was not found correctly)."""
     names = {i: n for n, i in ids.items()}
@@ -171,8 +176,14 @@ def cross_validation(learn: dict[str, np.ndarray], tests: list[TestSample], conf
     return rows
 
 
-def open_ended(intro: dict[str, np.ndarray], pool: dict[str, np.ndarray], config: MemoryConfig, threshold: float = 0.67,
-               max_questions_per_class: int = 60, seed: int = 0) -> dict:
+def open_ended(
+    intro: dict[str, np.ndarray],
+    pool: dict[str, np.ndarray],
+    config: MemoryConfig,
+    threshold: float = 0.67,
+    max_questions_per_class: int = 60,
+    seed: int = 0,
+) -> dict:
     """Kasaei-style open-ended evaluation.
 
     The teacher introduces class after class (learning it from its ``intro`` views), then asks
@@ -216,18 +227,27 @@ def open_ended(intro: dict[str, np.ndarray], pool: dict[str, np.ndarray], config
                 mem.add_views(ids[true], x[None])
             if len(local) >= window and np.mean(local[-window:]) >= threshold:
                 passed = True
-        log.append({"class": name, "questions": len(local), "protocol_acc": float(np.mean(local[-window:])) if local else None,
-                    "passed": passed})
+        log.append(
+            {"class": name, "questions": len(local), "protocol_acc": float(np.mean(local[-window:])) if local else None, "passed": passed}
+        )
         if not passed:
             stopped = f"accuracy stayed below {threshold} after {max_questions_per_class} questions"
             break
     n_learned = sum(1 for e in log if e["passed"])
-    return {"classes_learned": n_learned, "classes_introduced": len(log), "global_acc": float(np.mean(answers)) if answers else None,
-            "questions": len(answers), "threshold": threshold, "stopped": stopped, "log": log}
+    return {
+        "classes_learned": n_learned,
+        "classes_introduced": len(log),
+        "global_acc": float(np.mean(answers)) if answers else None,
+        "questions": len(answers),
+        "threshold": threshold,
+        "stopped": stopped,
+        "log": log,
+    }
 
 
-def evaluate(learn: dict[str, np.ndarray], tests: list[TestSample], config: MemoryConfig, open_ended_threshold: float = 0.67,
-             seed: int = 0) -> dict:
+def evaluate(
+    learn: dict[str, np.ndarray], tests: list[TestSample], config: MemoryConfig, open_ended_threshold: float = 0.67, seed: int = 0
+) -> dict:
     """Every table for one memory configuration; keys as in docs/design.md plus extras."""
     mem, ids, learn_ms = learn_all(learn, config)
     rec_ms: list[float] = []
@@ -238,13 +258,23 @@ def evaluate(learn: dict[str, np.ndarray], tests: list[TestSample], config: Memo
     cross_found = recognition_table(mem, ids, tests, kinds=("new",), found_only=True)
     cv = cross_validation(learn, tests, config)
     # open-ended: introduce with the learning views, ask about every other frame of that class
-    pool = {name: np.asarray([s.vector for s in tests if s.label == name and s.vector is not None and s.target_correct]
-                             or np.zeros((0, np.asarray(X).shape[1]))) for name, X in learn.items()}
+    pool = {
+        name: np.asarray(
+            [s.vector for s in tests if s.label == name and s.vector is not None and s.target_correct]
+            or np.zeros((0, np.asarray(X).shape[1]))
+        )
+        for name, X in learn.items()
+    }
     oe = open_ended(learn, pool, config, threshold=open_ended_threshold, seed=seed)
     per_class = {}
     for name in learn:
-        per_class[name] = {"validation": val[name], "recognition": rec[name], "recognition_found": rec_found[name],
-                           "cross_instance": cross.get(name), "cv3_acc": cv[name]["acc"]}
+        per_class[name] = {
+            "validation": val[name],
+            "recognition": rec[name],
+            "recognition_found": rec_found[name],
+            "cross_instance": cross.get(name),
+            "cv3_acc": cv[name]["acc"],
+        }
     unk = rec.get(UNKNOWN, {"acc": None})
     unk_found = rec_found.get(UNKNOWN, {"acc": None})
     return {
@@ -276,9 +306,12 @@ def format_tables(res: dict, title: str = "") -> str:
     def acc(r):
         return "-" if r is None or r.get("acc") is None else f"{100 * r['acc']:.1f}"
 
-    for key, name in (("4.2", "Table 4.2 learning validation"), ("4.3", "Table 4.3 recognition in new scenes"),
-                      ("4.4", "Table 4.4 recognition, pointed object found correctly"),
-                      ("cross_instance", "extra: new instances of learned classes")):
+    for key, name in (
+        ("4.2", "Table 4.2 learning validation"),
+        ("4.3", "Table 4.3 recognition in new scenes"),
+        ("4.4", "Table 4.4 recognition, pointed object found correctly"),
+        ("cross_instance", "extra: new instances of learned classes"),
+    ):
         t = res["tables"][key]
         lines.append(f"  {name}")
         lines.append(f"    {'class':14s} {'# scenes':>8s} {'# correct':>9s} {'acc %':>6s}")
@@ -288,8 +321,10 @@ def format_tables(res: dict, title: str = "") -> str:
     for cls, r in res["tables"]["4.1"].items():
         lines.append(f"    {cls:14s} {acc(r):>6s}")
     oe = res["open_ended"]
-    lines.append(f"  open-ended: {oe['classes_learned']} classes learned of {oe['classes_introduced']} introduced, "
-                 f"global accuracy {100 * (oe['global_acc'] or 0):.1f}% over {oe['questions']} questions ({oe['stopped']})")
+    lines.append(
+        f"  open-ended: {oe['classes_learned']} classes learned of {oe['classes_introduced']} introduced, "
+        f"global accuracy {100 * (oe['global_acc'] or 0):.1f}% over {oe['questions']} questions ({oe['stopped']})"
+    )
     return "\n".join(lines)
 
 

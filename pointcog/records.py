@@ -47,25 +47,51 @@ def perception_record(per: Perception, T_world_camera: np.ndarray | None) -> dic
     T = T_world_camera
     out: dict[str, Any] = {"boxes": {"hand": jsonable(per.hand_box, 2), "human": jsonable(per.human_box, 2)}}
     if per.segment is not None:
-        out["segment"] = {"found": per.segment.found, "reason": per.segment.reason, "n_points": len(per.segment.points),
-                          "n_segments": per.segment.n_segments}
+        out["segment"] = {
+            "found": per.segment.found,
+            "reason": per.segment.reason,
+            "n_points": len(per.segment.points),
+            "n_segments": per.segment.n_segments,
+        }
     if per.direction is not None:
         d = per.direction
-        out["direction"] = {"found": d.found, "reason": d.reason, "method": d.method, "ray_camera": ray_record(d.ray),
-                            "ray_world": ray_record(d.ray.transformed(T)) if d.ray is not None and T is not None else None}
+        out["direction"] = {
+            "found": d.found,
+            "reason": d.reason,
+            "method": d.method,
+            "ray_camera": ray_record(d.ray),
+            "ray_world": ray_record(d.ray.transformed(T)) if d.ray is not None and T is not None else None,
+        }
     if per.objects is not None:
         cands = []
         for i, c in enumerate(per.objects.candidates):
             w = _world(c.points, T)
             u, v = c.pixels[:, 0], c.pixels[:, 1]
-            cands.append({"index": i, "n_points": int(c.n_points), "centroid_world": jsonable(w.mean(axis=0), 3),
-                          "height": jsonable(float(w[:, 2].max()), 3),
-                          "box_2d": jsonable([u.min(), v.min(), u.max(), v.max()], 1) if len(u) else None})
-        out["objects"] = {"found": per.objects.found, "reason": per.objects.reason,
-                          "floor_source": per.objects.floor_source, "candidates": cands}
+            cands.append(
+                {
+                    "index": i,
+                    "n_points": int(c.n_points),
+                    "centroid_world": jsonable(w.mean(axis=0), 3),
+                    "height": jsonable(float(w[:, 2].max()), 3),
+                    "box_2d": jsonable([u.min(), v.min(), u.max(), v.max()], 1) if len(u) else None,
+                }
+            )
+        out["objects"] = {
+            "found": per.objects.found,
+            "reason": per.objects.reason,
+            "floor_source": per.objects.floor_source,
+            "candidates": cands,
+        }
     if per.target is not None:
         t = per.target
-        out["target"] = {"found": t.found, "reason": t.reason, "method": t.method, "index": t.index, "cone": t.cone,
-                         "scores": jsonable(t.scores), "min_angle_deg": jsonable(t.min_angle_deg, 2)}
+        out["target"] = {
+            "found": t.found,
+            "reason": t.reason,
+            "method": t.method,
+            "index": t.index,
+            "cone": t.cone,
+            "scores": jsonable(t.scores),
+            "min_angle_deg": jsonable(t.min_angle_deg, 2),
+        }
     out["stopped_at"], out["reason"] = per.stopped_at, per.reason
     return out

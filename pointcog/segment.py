@@ -257,7 +257,7 @@ def segment_grid(
     adj: list[tuple[int, int, int, np.ndarray]] = []  # (du, dv, flat step k, neighbours of A = [0, n) at A + k)
     for du, dv in offsets:
         k = grid.step(du, dv)
-        np.subtract(rho_f[:n], rho_f[k:k + n], out=dr)
+        np.subtract(rho_f[:n], rho_f[k : k + n], out=dr)
         if ang_f is None:
             # Angular part of Eq. 2.2 is a constant per offset: compare |drho| with thresholds.
             c = (du / cfg.tau_phi_px) ** 2 + (dv / cfg.tau_psi_px) ** 2
@@ -275,8 +275,8 @@ def segment_grid(
                 nb = None
                 loose = dr <= t2
         else:
-            dp = ang_f[0][:n] - ang_f[0][k:k + n]
-            dt = ang_f[1][:n] - ang_f[1][k:k + n]
+            dp = ang_f[0][:n] - ang_f[0][k : k + n]
+            dt = ang_f[1][:n] - ang_f[1][k : k + n]
             d = dr * dr + dp * dp + dt * dt
             nb = d <= p1
             loose = (d > p1) & (d <= p2)
@@ -295,7 +295,7 @@ def segment_grid(
         if nb is None or not nb.any():
             continue
         count[:n] += nb
-        count[k:k + n] += nb
+        count[k : k + n] += nb
         adj.append((du, dv, k, nb))
 
     core = count > cfg.m1  # only valid pixels have neighbours
@@ -373,13 +373,12 @@ def _components(grid: _Grid, core: np.ndarray, adj: list) -> np.ndarray:
     bad = np.zeros(grid.size, dtype=bool)
     for du, dv, k, nb in adj:
         if (du, dv) in ((1, 0), (0, 1)):
-            miss = core[:n] & core[k:k + n]
+            miss = core[:n] & core[k : k + n]
             miss &= ~nb
             bad[:n] |= miss
-            bad[k:k + n] |= miss
+            bad[k : k + n] |= miss
     good = core & ~bad
-    n_first, first = cv2.connectedComponents(good.view(np.uint8).reshape(-1, grid.stride), connectivity=4,
-                                             ltype=cv2.CV_32S)
+    n_first, first = cv2.connectedComponents(good.view(np.uint8).reshape(-1, grid.stride), connectivity=4, ltype=cv2.CV_32S)
     comp = first.reshape(-1)
     lone = np.flatnonzero(core & bad)
     comp[lone] = np.arange(n_first, n_first + lone.size, dtype=np.int32)
@@ -413,7 +412,7 @@ def _components(grid: _Grid, core: np.ndarray, adj: list) -> np.ndarray:
         todo = todo[~hooked]
     ra, rb = [], []
     for _, _, k, nb in adj:
-        ca, cb = comp[:n], comp[k:k + n]
+        ca, cb = comp[:n], comp[k : k + n]
         cross = ca != cb
         cross &= nb
         i = np.flatnonzero(cross)  # includes core / non-core pairs (node 0): dropped next
@@ -445,7 +444,7 @@ def _borders(lab: np.ndarray, core: np.ndarray, adj: list, n: int) -> None:
     has = np.zeros(lab.size, dtype=bool)
     for _, _, k, nb in adj:
         has[:n] |= nb
-        has[k:k + n] |= nb
+        has[k : k + n] |= nb
     cand = np.flatnonzero(has & ~core)
     if cand.size == 0:
         return
@@ -501,8 +500,7 @@ class HandSegment(StageResult):
     box: tuple[int, int, int, int] | None = None
 
 
-def _join_parts(sub: np.ndarray, chosen: np.ndarray, pts: np.ndarray, sizes: np.ndarray, cfg: SegmentConfig,
-                fx: float) -> np.ndarray:
+def _join_parts(sub: np.ndarray, chosen: np.ndarray, pts: np.ndarray, sizes: np.ndarray, cfg: SegmentConfig, fx: float) -> np.ndarray:
     """The chosen segment plus the smaller segments of the box that come within cfg.join_gap (m, 3D) of it.
 
     A finger that points away from the camera leaves the fist with a depth step larger than
@@ -535,8 +533,16 @@ def _join_parts(sub: np.ndarray, chosen: np.ndarray, pts: np.ndarray, sizes: np.
     return out
 
 
-def _arm_segment(frame: RGBDFrame, labels: np.ndarray, ctx: tuple[int, int, int, int], box: tuple[int, int, int, int],
-                 best: int, hand: np.ndarray, arm: np.ndarray, cfg: SegmentConfig) -> np.ndarray:
+def _arm_segment(
+    frame: RGBDFrame,
+    labels: np.ndarray,
+    ctx: tuple[int, int, int, int],
+    box: tuple[int, int, int, int],
+    best: int,
+    hand: np.ndarray,
+    arm: np.ndarray,
+    cfg: SegmentConfig,
+) -> np.ndarray:
     """The forearm as the context-ring part of another segment that comes within arm_join_gap (m, 3D)
     of the hand (the nearest such segment with at least min_arm_points ring pixels); ``arm`` if none."""
     import scipy.spatial
@@ -544,7 +550,7 @@ def _arm_segment(frame: RGBDFrame, labels: np.ndarray, ctx: tuple[int, int, int,
     gx0, gy0, gx1, gy1 = ctx
     x0, y0, x1, y1 = box
     lab = labels[gy0:gy1, gx0:gx1].copy()
-    lab[y0 - gy0:y1 - gy0, x0 - gx0:x1 - gx0] = -1
+    lab[y0 - gy0 : y1 - gy0, x0 - gx0 : x1 - gx0] = -1
     lab[lab == best] = -1
     rv, ru = np.nonzero(lab >= 0)
     if rv.size < cfg.min_arm_points:
@@ -565,8 +571,15 @@ def _arm_segment(frame: RGBDFrame, labels: np.ndarray, ctx: tuple[int, int, int,
     return arm if best_id is None else ring[ids == best_id]
 
 
-def _not_through(ctx: np.ndarray, box: tuple[int, int, int, int], best: int, score: np.ndarray, sizes: np.ndarray,
-                 ctx_sizes: np.ndarray, cfg: SegmentConfig) -> int:
+def _not_through(
+    ctx: np.ndarray,
+    box: tuple[int, int, int, int],
+    best: int,
+    score: np.ndarray,
+    sizes: np.ndarray,
+    ctx_sizes: np.ndarray,
+    cfg: SegmentConfig,
+) -> int:
     """``best``, or the best-scoring segment that lies (nearly) all inside the box when ``best`` continues
     out of the box on every side (the mean unit vector from its in-box centroid to its context-ring
     pixels shorter than cfg.through_resultant): the other arm in front of the hand or the body behind it,
@@ -653,12 +666,11 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
         else:
             inside = np.clip(sizes / np.maximum(ctx_sizes, 1.0) / cfg.inside_share, 0.0, 1.0)
             near = (med[big].min() / med) ** cfg.ours_near_power
-            score = (cfg.size_weight * sizes / sizes[big].max() + cfg.near_weight * near) * inside ** cfg.inside_power
+            score = (cfg.size_weight * sizes / sizes[big].max() + cfg.near_weight * near) * inside**cfg.inside_power
     score[~big] = -np.inf
     best = int(np.argmax(score))
     if cfg.through_resultant > 0:
-        best = _not_through(labels[gy0:gy1, gx0:gx1], (x0 - gx0, y0 - gy0, x1 - gx0, y1 - gy0), best, score, sizes,
-                            ctx_sizes, cfg)
+        best = _not_through(labels[gy0:gy1, gx0:gx1], (x0 - gx0, y0 - gy0, x1 - gx0, y1 - gy0), best, score, sizes, ctx_sizes, cfg)
     chosen = sub == best
     if cfg.join_gap > 0 and n_seg > 1:
         chosen = _join_parts(sub, chosen, pts, sizes, cfg, frame.intrinsics.fx)
@@ -666,7 +678,7 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
     seg_pts = pts[vs, us].astype(np.float64)
     pix = np.stack([us + x0, vs + y0], axis=1).astype(np.int32)
     grown = labels[gy0:gy1, gx0:gx1] == best
-    grown[y0 - gy0:y1 - gy0, x0 - gx0:x1 - gx0] = False
+    grown[y0 - gy0 : y1 - gy0, x0 - gx0 : x1 - gx0] = False
     gv, gu = np.nonzero(grown)
     gz = frame.depth[gv + gy0, gu + gx0].astype(np.float64)
     cam = frame.intrinsics
@@ -677,7 +689,7 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
         # The forearm is often a segment of its own (sleeve edge, missing depth at the wrist): take the
         # context ring's valid pixels near the hand in depth and in 3D instead.
         ring = np.ones((gy1 - gy0, gx1 - gx0), dtype=bool)
-        ring[y0 - gy0:y1 - gy0, x0 - gx0:x1 - gx0] = False
+        ring[y0 - gy0 : y1 - gy0, x0 - gx0 : x1 - gx0] = False
         zr = frame.depth[gy0:gy1, gx0:gx1].astype(np.float64)
         zh = float(np.median(seg_pts[:, 2]))
         ok_r = ring & np.isfinite(zr) & (np.abs(zr - zh) < cfg.arm_fallback_depth)
@@ -689,7 +701,16 @@ def _run(frame: RGBDFrame, hand_box: Box | None, cfg: SegmentConfig) -> HandSegm
             arm = cand
     n_seg = len(present)
     return HandSegment(
-        found=True, points=seg_pts, pixels=pix, labels=labels, label=best,
-        box_3d=np.stack([seg_pts.min(axis=0), seg_pts.max(axis=0)]), n_segments=n_seg, arm_points=arm,
-        rgb=frame.rgb, depth=frame.depth, intrinsics=frame.intrinsics, box=(x0, y0, x1, y1),
+        found=True,
+        points=seg_pts,
+        pixels=pix,
+        labels=labels,
+        label=best,
+        box_3d=np.stack([seg_pts.min(axis=0), seg_pts.max(axis=0)]),
+        n_segments=n_seg,
+        arm_points=arm,
+        rgb=frame.rgb,
+        depth=frame.depth,
+        intrinsics=frame.intrinsics,
+        box=(x0, y0, x1, y1),
     )

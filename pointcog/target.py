@@ -171,8 +171,7 @@ def run(
     ray-likelihood, the likeliest too far off the ray: ``max_lateral_m``, or ``spot_lateral_m`` when ``floor``
     shows where the ray lands, or ``hidden_lateral_m`` when that spot is hidden behind the likeliest)."""
     with Stopwatch() as sw:
-        checks_spot = config.method == "ray-likelihood" and (config.spot_lateral_m is not None
-                                                             or config.hidden_lateral_m is not None)
+        checks_spot = config.method == "ray-likelihood" and (config.spot_lateral_m is not None or config.hidden_lateral_m is not None)
         land = landing(ray, floor) if floor is not None and checks_spot else None
         result = _run(ray, candidates, p1, p2, config, land)
     return replace(result, ms=sw.ms)
@@ -193,8 +192,7 @@ def _angle(v: np.ndarray, w: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(c, -1.0, 1.0))
 
 
-def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetConfig,
-         land: Landing | None = None) -> TargetSelection:
+def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetConfig, land: Landing | None = None) -> TargetSelection:
     method = cfg.method
     k = len(candidates)
     if k == 0:
@@ -246,9 +244,12 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
     dist[idx] = np.minimum.reduceat(seg_d, starts)
     # The per-candidate figures every answer carries; each return below is this with its outcome.
     figures = TargetSelection(
-        found=False, method=method,
-        min_angle_deg=tuple(np.degrees(min_ang).tolist()), theta1_deg=tuple(np.degrees(theta1).tolist()),
-        theta2_deg=tuple(np.degrees(theta2).tolist()), distance=tuple(dist.tolist()),
+        found=False,
+        method=method,
+        min_angle_deg=tuple(np.degrees(min_ang).tolist()),
+        theta1_deg=tuple(np.degrees(theta1).tolist()),
+        theta2_deg=tuple(np.degrees(theta2).tolist()),
+        distance=tuple(dist.tolist()),
     )
     scores = np.full(k, np.inf)
     cone: str | None = None
@@ -264,9 +265,9 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
             scores[sel] = dist[sel] * np.sin(np.abs(theta1[sel] - theta2[sel])) ** 3  # Eq. 3.2
         else:
             return replace(
-                figures, scores=tuple(scores.tolist()),
-                reason=f"no object within {cfg.alpha2_deg:g} deg of the pointing ray "
-                       f"(closest {np.nanmin(np.degrees(min_ang)):.1f} deg)",
+                figures,
+                scores=tuple(scores.tolist()),
+                reason=f"no object within {cfg.alpha2_deg:g} deg of the pointing ray (closest {np.nanmin(np.degrees(min_ang)):.1f} deg)",
             )
     elif method == "ray-likelihood":
         sigma = cfg.sigma0 + np.maximum(along, 0.0) * math.tan(math.radians(cfg.beta_deg))
@@ -280,9 +281,11 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
             likeliest = int(np.argmin(scores[idx]))
             near = float(best_point[likeliest])
             if cfg.max_lateral_m is not None and near > cfg.max_lateral_m:
-                return replace(figures, scores=tuple(scores.tolist()),
-                               reason=f"no object near the pointing ray: the likeliest is {near:.2f} m off it "
-                                      f"(more than {cfg.max_lateral_m:g} m)")
+                return replace(
+                    figures,
+                    scores=tuple(scores.tolist()),
+                    reason=f"no object near the pointing ray: the likeliest is {near:.2f} m off it (more than {cfg.max_lateral_m:g} m)",
+                )
             # The robot sees where the ray lands, and the ray passes its likeliest object by: what was pointed at
             # is not among the objects seen (a ball hidden behind the trash can that would otherwise be chosen).
             if land is not None:
@@ -295,8 +298,11 @@ def _run(ray: Ray, candidates: Sequence[HasPoints], p1_in, p2_in, cfg: TargetCon
         ang0[idx] = _angle(v, centroid[idx] - o)
         sel = nonempty & (ang0 < math.radians(cfg.baseline_max_deg))
         if not sel.any():
-            return replace(figures, scores=tuple(scores.tolist()),
-                           reason=f"no object centroid within {cfg.baseline_max_deg:g} deg of the ray (all behind the hand)")
+            return replace(
+                figures,
+                scores=tuple(scores.tolist()),
+                reason=f"no object centroid within {cfg.baseline_max_deg:g} deg of the ray (all behind the hand)",
+            )
         if method == "angle":
             scores[sel] = ang0[sel]
         else:
@@ -335,7 +341,7 @@ def _seen_depth(depth: np.ndarray, intrinsics: Intrinsics, point: np.ndarray, ha
     h, w = depth.shape[:2]
     if not (half <= u < w - half and half <= v < h - half):
         return None
-    z = np.asarray(depth[v - half:v + half + 1, u - half:u + half + 1], dtype=np.float64)
+    z = np.asarray(depth[v - half : v + half + 1, u - half : u + half + 1], dtype=np.float64)
     z = z[np.isfinite(z) & (z > 0)]
     return float(np.median(z)) if z.size else None
 
@@ -360,13 +366,16 @@ def _spot_problem(cfg: TargetConfig, land: Landing, near: float, far: float, spo
     Seen floor: the ray passes the object by to it (a ball hidden behind the trash can that would otherwise be
     chosen). A hidden spot: the ray passes over the object to floor behind it."""
     if cfg.spot_lateral_m is not None and near > cfg.spot_lateral_m:
-        return (f"the ray meets the floor in view {spot_m:.2f} m from the hand, and the likeliest object is "
-                f"{near:.2f} m off it (more than {cfg.spot_lateral_m:g} m): what was pointed at is not among the "
-                "objects seen (it may be hidden behind one)")
+        return (
+            f"the ray meets the floor in view {spot_m:.2f} m from the hand, and the likeliest object is "
+            f"{near:.2f} m off it (more than {cfg.spot_lateral_m:g} m): what was pointed at is not among the "
+            "objects seen (it may be hidden behind one)"
+        )
     depth = float(land.spot[2])
-    if (land.hidden and cfg.hidden_lateral_m is not None and near > cfg.hidden_lateral_m
-            and far < depth - SPOT_BEYOND_M):
-        return (f"the ray passes {near:.2f} m over the likeliest object (more than {cfg.hidden_lateral_m:g} m) and "
-                f"meets the floor {depth:.2f} m deep, behind it (its far side {far:.2f} m deep), where the camera "
-                f"sees {land.seen_depth:.2f} m: what was pointed at may be hidden behind it")
+    if land.hidden and cfg.hidden_lateral_m is not None and near > cfg.hidden_lateral_m and far < depth - SPOT_BEYOND_M:
+        return (
+            f"the ray passes {near:.2f} m over the likeliest object (more than {cfg.hidden_lateral_m:g} m) and "
+            f"meets the floor {depth:.2f} m deep, behind it (its far side {far:.2f} m deep), where the camera "
+            f"sees {land.seen_depth:.2f} m: what was pointed at may be hidden behind it"
+        )
     return ""

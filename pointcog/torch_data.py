@@ -68,8 +68,11 @@ def sample_arrays(sample: Sample, categories: dict[str, int]) -> dict[str, np.nd
     h, w = mask.shape
     counts = np.bincount(mask.ravel())
     objects = [(o.id, o.class_name, o.instance_id) for o in sample.truth.objects]
-    kept = [inst for inst in frame_instances(objects, sample.truth.target_id, _object_classes(categories))
-            if inst.category in categories and sum(int(counts[i]) for i in inst.instance_ids if i < len(counts)) > 0]
+    kept = [
+        inst
+        for inst in frame_instances(objects, sample.truth.target_id, _object_classes(categories))
+        if inst.category in categories and sum(int(counts[i]) for i in inst.instance_ids if i < len(counts)) > 0
+    ]
     masks = np.stack([np.isin(mask, inst.instance_ids) for inst in kept]) if kept else np.zeros((0, h, w), bool)
     boxes = np.array([_xyxy(m) for m in masks], dtype=np.float32).reshape(-1, 4)
     ray = sample.truth.ray_camera
@@ -83,8 +86,7 @@ def sample_arrays(sample: Sample, categories: dict[str, int]) -> dict[str, np.nd
         "labels": np.array([categories[inst.category] for inst in kept], dtype=np.int64),
         "masks": masks,
         "target": np.int64(next((k for k, inst in enumerate(kept) if inst.is_target), -1)),
-        "ray": (np.full(6, np.nan, np.float32) if ray is None
-                else np.concatenate([ray.origin, ray.direction]).astype(np.float32)),
+        "ray": (np.full(6, np.nan, np.float32) if ray is None else np.concatenate([ray.origin, ray.direction]).astype(np.float32)),
         "is_pointing": np.bool_(sample.truth.is_pointing),
         "camera_pose": np.full((4, 4), np.nan, np.float32) if pose is None else np.asarray(pose, np.float32),
     }

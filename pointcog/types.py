@@ -130,11 +130,14 @@ class RGBDFrame:
     def __post_init__(self) -> None:
         rgb, depth = self.rgb, self.depth
         if not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise ValueError(f"RGBDFrame.rgb must be an (H,W,3) uint8 array, "
-                             f"got {getattr(rgb, 'shape', None)} {getattr(rgb, 'dtype', type(rgb))}")
+            raise ValueError(
+                f"RGBDFrame.rgb must be an (H,W,3) uint8 array, got {getattr(rgb, 'shape', None)} {getattr(rgb, 'dtype', type(rgb))}"
+            )
         if not isinstance(depth, np.ndarray) or depth.ndim != 2 or depth.dtype != np.float32:
-            raise ValueError(f"RGBDFrame.depth must be an (H,W) float32 array in metres, "
-                             f"got {getattr(depth, 'shape', None)} {getattr(depth, 'dtype', type(depth))}")
+            raise ValueError(
+                f"RGBDFrame.depth must be an (H,W) float32 array in metres, "
+                f"got {getattr(depth, 'shape', None)} {getattr(depth, 'dtype', type(depth))}"
+            )
         if depth.shape != rgb.shape[:2]:
             raise ValueError(f"RGBDFrame.depth {depth.shape} is not registered to rgb {rgb.shape[:2]}")
         if (self.intrinsics.height, self.intrinsics.width) != depth.shape:

@@ -77,21 +77,24 @@ def _in_child(code: str, what: str) -> Any:
 def _dataset_runs_in_child(spec_kwargs: dict[str, Any], workers: int, repeats: int) -> dict[str, list[float]]:
     """:func:`_dataset_runs` in a fresh interpreter, as ``pointcog dataset`` runs: a process that has
     rendered nothing yet (so its workers can be forked) and whose core pinning is its own."""
-    code = ("import json, sys; from sim.bench import _dataset_runs; "
-            f"print('@@' + json.dumps(_dataset_runs({spec_kwargs!r}, {workers}, {repeats})))")
+    code = (
+        "import json, sys; from sim.bench import _dataset_runs; "
+        f"print('@@' + json.dumps(_dataset_runs({spec_kwargs!r}, {workers}, {repeats})))"
+    )
     return _in_child(code, "dataset bench")
 
 
 def _one_core_frame_fps(scene_path: Path, frames: int = 40) -> float:
     """The Kinect frame rate on one core (``render.fps`` of ``pointcog bench --only render``), measured in a
     fresh interpreter (the render bench pins its process to the core)."""
-    code = ("import json; from pathlib import Path; from sim.bench import _render_bench; "
-            f"print('@@' + json.dumps(_render_bench(Path({str(scene_path)!r}), {frames}, 1)['render']['fps']))")
+    code = (
+        "import json; from pathlib import Path; from sim.bench import _render_bench; "
+        f"print('@@' + json.dumps(_render_bench(Path({str(scene_path)!r}), {frames}, 1)['render']['fps']))"
+    )
     return float(_in_child(code, "render bench"))
 
 
-def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345,
-                  scene_path: Path | None = None) -> dict[str, Any]:
+def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345, scene_path: Path | None = None) -> dict[str, Any]:
     """Dataset throughput at 640x480 with 1 and 2 workers, PNG writing included (median of ``repeats`` runs).
 
     Each run is a whole ``generate`` (workers' start-up included) into a fresh temporary folder. Each
@@ -102,8 +105,14 @@ def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345,
     right after in the same conditions: the share of two cores' rendering rate that a data set gets.
     """
     spec = {"scenes": scenes, "seed": seed, "shard_scenes": 2}
-    out: dict[str, Any] = {"scenes": scenes, "views": 1, "repeats": repeats, "width": 640, "height": 480,
-                           "method": "each worker count in a fresh process, median of the repeats"}
+    out: dict[str, Any] = {
+        "scenes": scenes,
+        "views": 1,
+        "repeats": repeats,
+        "width": 640,
+        "height": 480,
+        "method": "each worker count in a fresh process, median of the repeats",
+    }
     sizes: list[float] = []
     for workers in (1, 2):
         r = _dataset_runs_in_child(spec, workers, repeats)
@@ -124,8 +133,7 @@ def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345,
     return out
 
 
-def run_bench(scene_path: Path, frames: int = 40, cores: int = 1, only: str | None = None,
-              dataset_scenes: int = 24) -> dict[str, Any]:
+def run_bench(scene_path: Path, frames: int = 40, cores: int = 1, only: str | None = None, dataset_scenes: int = 24) -> dict[str, Any]:
     results: dict[str, Any] = {}
     if only in (None, "dataset"):
         results["dataset"] = dataset_bench(dataset_scenes)
@@ -180,10 +188,16 @@ def _pipeline_bench(scenes_dir: Path, repeats: int = 7) -> dict[str, Any]:
     stage_ms = {k: round(statistics.median(v), 3) for k, v in stages.items()}
     geometry = round(sum(stage_ms.get(k, 0.0) for k in ("segment", "direction", "objects", "target")), 3)
     stock = statistics.median(stock_ms)
-    return {"frames": len(frames), "repeats": repeats, "stage_ms": stage_ms,
-            "total_ms": round(sum(stage_ms.values()), 3), "geometry_ms": geometry,
-            "stock_render_ms": round(stock, 3), "geometry_vs_stock_render": round(geometry / stock, 3),
-            "direction_ms": _direction_method_ms(frames, repeats)}
+    return {
+        "frames": len(frames),
+        "repeats": repeats,
+        "stage_ms": stage_ms,
+        "total_ms": round(sum(stage_ms.values()), 3),
+        "geometry_ms": geometry,
+        "stock_render_ms": round(stock, 3),
+        "geometry_vs_stock_render": round(geometry / stock, 3),
+        "direction_ms": _direction_method_ms(frames, repeats),
+    }
 
 
 def _stock_render_ms(sim: Any, repeats: int) -> list[float]:

@@ -68,8 +68,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
         frame = sim.render()
         paths = write_frame(args.out, frame)
     t = frame.truth
-    print(f"rendered {scene.source} (seed {scene.seed}, profile {t.sensor_profile}): gesture {t.gesture}, "
-          f"hand at {t.hand_distance:.2f} m ({t.band}), target {t.target_id}")
+    print(
+        f"rendered {scene.source} (seed {scene.seed}, profile {t.sensor_profile}): gesture {t.gesture}, "
+        f"hand at {t.hand_distance:.2f} m ({t.band}), target {t.target_id}"
+    )
     for name, path in paths.items():
         print(f"  {name:8s} {path}")
     return 0
@@ -114,10 +116,24 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
         return 2
     bands = tuple(b.strip() for b in (args.bands or "close,mid,far").split(",") if b.strip())
     try:
-        spec = DatasetSpec(scenes=args.scenes, seed=args.seed or 0, bands=bands, views=args.views, shard_scenes=args.shard_scenes,
-                           profile=args.profile or _preset_profile(args.sampler), sampler=args.sampler)
-        result = generate(spec, args.out, workers=args.workers, resume=args.resume, backend=args.backend,
-                          ray_address=args.ray_address, progress=not (args.quiet or args.json))
+        spec = DatasetSpec(
+            scenes=args.scenes,
+            seed=args.seed or 0,
+            bands=bands,
+            views=args.views,
+            shard_scenes=args.shard_scenes,
+            profile=args.profile or _preset_profile(args.sampler),
+            sampler=args.sampler,
+        )
+        result = generate(
+            spec,
+            args.out,
+            workers=args.workers,
+            resume=args.resume,
+            backend=args.backend,
+            ray_address=args.ray_address,
+            progress=not (args.quiet or args.json),
+        )
     except KeyboardInterrupt:
         raise KeyboardInterrupt(_DATASET_KEPT.format(out=args.out)) from None
     except DatasetSpecError as exc:
@@ -142,9 +158,16 @@ def _cmd_dataset_from_scenes(args: argparse.Namespace) -> int:
     from sim.data.dataset import DatasetSpecError
     from sim.scene.sets import SceneSetSpec, generate_scene_set, read_scene_files
 
-    given = [flag for flag, value, default in (("--scenes", args.scenes, None), ("--seed", args.seed, None),
-                                               ("--bands", args.bands, None), ("--sampler", args.sampler, "default"))
-             if value != default]
+    given = [
+        flag
+        for flag, value, default in (
+            ("--scenes", args.scenes, None),
+            ("--seed", args.seed, None),
+            ("--bands", args.bands, None),
+            ("--sampler", args.sampler, "default"),
+        )
+        if value != default
+    ]
     if given or args.out is None:
         why = f"{', '.join(given)} do(es) not apply (the scene files say it; use --seeds)" if given else "--out is required"
         print(f"pointcog dataset --from-scenes: {why}", file=sys.stderr)
@@ -155,10 +178,18 @@ def _cmd_dataset_from_scenes(args: argparse.Namespace) -> int:
         print(f"pointcog dataset --from-scenes: --seeds wants integers separated by commas, got {args.seeds!r}", file=sys.stderr)
         return 2
     try:
-        spec = SceneSetSpec(read_scene_files(args.from_scenes), seeds=seeds, views=args.views,
-                            shard_scenes=args.shard_scenes, profile=args.profile)
-        result = generate_scene_set(spec, args.out, workers=args.workers, resume=args.resume, backend=args.backend,
-                                    ray_address=args.ray_address, progress=not (args.quiet or args.json))
+        spec = SceneSetSpec(
+            read_scene_files(args.from_scenes), seeds=seeds, views=args.views, shard_scenes=args.shard_scenes, profile=args.profile
+        )
+        result = generate_scene_set(
+            spec,
+            args.out,
+            workers=args.workers,
+            resume=args.resume,
+            backend=args.backend,
+            ray_address=args.ray_address,
+            progress=not (args.quiet or args.json),
+        )
     except KeyboardInterrupt:
         raise KeyboardInterrupt(_DATASET_KEPT.format(out=args.out)) from None
     except DatasetSpecError as exc:
@@ -168,14 +199,22 @@ def _cmd_dataset_from_scenes(args: argparse.Namespace) -> int:
 
 
 def _print_dataset_result(args: argparse.Namespace, result: Any) -> int:
-    summary = {"out": str(args.out), "frames": result.frames, "rendered_frames": result.rendered_frames,
-               "kept_shards": result.kept_shards, "rendered_shards": result.rendered_shards,
-               "bytes_written": result.bytes_written, "seconds": round(result.seconds, 3)}
+    summary = {
+        "out": str(args.out),
+        "frames": result.frames,
+        "rendered_frames": result.rendered_frames,
+        "kept_shards": result.kept_shards,
+        "rendered_shards": result.rendered_shards,
+        "bytes_written": result.bytes_written,
+        "seconds": round(result.seconds, 3),
+    }
     if args.json:
         print(json.dumps(summary, indent=1, sort_keys=True))
     else:
-        print(f"wrote {args.out}: {result.frames} frames ({result.rendered_frames} rendered, {result.kept_shards} shard(s) kept) "
-              f"in {result.seconds:.1f} s")
+        print(
+            f"wrote {args.out}: {result.frames} frames ({result.rendered_frames} rendered, {result.kept_shards} shard(s) kept) "
+            f"in {result.seconds:.1f} s"
+        )
     return 0
 
 
@@ -188,12 +227,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if args.bag is not None or args.live:
             from sim.data.bag import ros_observer
 
-            observers.append(ros_observer(args.bag, args.live_port if args.live else None,
-                                          log=_log, live_wait_s=args.live_wait,
-                                          compress=args.bag_compress))
-        summary = run_session(args.scenes, args.out, RunConfig(boxes=args.boxes, seed=args.seed, n_views=args.views),
-                              episodes=args.episodes, record=args.record, memory=args.memory, observers=observers,
-                              progress=not args.json)
+            observers.append(
+                ros_observer(
+                    args.bag, args.live_port if args.live else None, log=_log, live_wait_s=args.live_wait, compress=args.bag_compress
+                )
+            )
+        summary = run_session(
+            args.scenes,
+            args.out,
+            RunConfig(boxes=args.boxes, seed=args.seed, n_views=args.views),
+            episodes=args.episodes,
+            record=args.record,
+            memory=args.memory,
+            observers=observers,
+            progress=not args.json,
+        )
     except RunError as exc:
         print(f"pointcog run: {exc}", file=sys.stderr)
         return 2
@@ -203,9 +251,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=1, sort_keys=True))
     ep = summary["decisions"]["episode"]
-    print(f"{summary['episodes']} episode(s), {ep['right']} right, {ep['wrong']} wrong, in {summary['timings']['total_s']:.0f} s; "
-          f"report: {summary['report']}" + (f"; Rerun recording: {args.record}" if args.record else "")
-          + (f"; ROS 2 bag: {args.bag}" if args.bag else ""), file=sys.stderr)
+    print(
+        f"{summary['episodes']} episode(s), {ep['right']} right, {ep['wrong']} wrong, in {summary['timings']['total_s']:.0f} s; "
+        f"report: {summary['report']}"
+        + (f"; Rerun recording: {args.record}" if args.record else "")
+        + (f"; ROS 2 bag: {args.bag}" if args.bag else ""),
+        file=sys.stderr,
+    )
     return 0
 
 
@@ -217,8 +269,7 @@ def _cmd_export_bag(args: argparse.Namespace) -> int:
 
     output_folder(Path(args.bag).parent, "the bag's folder")  # the bag itself must not exist yet (rosbag2)
     try:
-        result = export_dataset(args.dataset, args.bag, log=_log,
-                                compress=args.compress)
+        result = export_dataset(args.dataset, args.bag, log=_log, compress=args.compress)
     except RunError as exc:
         print(f"pointcog export-bag: {exc}", file=sys.stderr)
         return 2
@@ -233,17 +284,25 @@ def _cmd_perceive(args: argparse.Namespace) -> int:
 
     output_folder(args.out)  # before reading the bag: a file, a read-only or full folder is an OSError naming it (main)
     try:
-        config = PerceiveConfig(topics=BagTopics(args.color_topic, args.depth_topic, args.info_topic),
-                                fixed_frame=args.fixed_frame, max_dt_s=args.max_dt, limit=args.limit,
-                                gesture=not args.no_gesture, memory=args.memory)
+        config = PerceiveConfig(
+            topics=BagTopics(args.color_topic, args.depth_topic, args.info_topic),
+            fixed_frame=args.fixed_frame,
+            max_dt_s=args.max_dt,
+            limit=args.limit,
+            gesture=not args.no_gesture,
+            memory=args.memory,
+        )
         summary = perceive_bag(args.bag, args.out, config, log=_log)
     except BagError as exc:
         print(f"pointcog perceive: {exc}", file=sys.stderr)
         return 2
     if args.json:
         print(json.dumps(summary, indent=1, sort_keys=True))
-    print(f"{summary['frames']} frame(s) perceived, answers {summary['answers']}, in {summary['timings']['total_s']:.1f} s; "
-          f"records in {args.out}/frames, summary {args.out}/summary.json", file=sys.stderr)
+    print(
+        f"{summary['frames']} frame(s) perceived, answers {summary['answers']}, in {summary['timings']['total_s']:.1f} s; "
+        f"records in {args.out}/frames, summary {args.out}/summary.json",
+        file=sys.stderr,
+    )
     return 0
 
 
@@ -256,8 +315,13 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from sim.bench import run_bench
 
-    results = {} if args.only == "env" else run_bench(scene_path=Path(args.scene), frames=args.frames, cores=args.cores,
-                                                      only=args.only, dataset_scenes=args.dataset_scenes)
+    results = (
+        {}
+        if args.only == "env"
+        else run_bench(
+            scene_path=Path(args.scene), frames=args.frames, cores=args.cores, only=args.only, dataset_scenes=args.dataset_scenes
+        )
+    )
     if args.only in (None, "env"):
         from sim.bench import _pin, machine_info
         from sim.envs.bench_env import env_bench
@@ -270,31 +334,41 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         return 0
     if "dataset" in results:
         d = results["dataset"]
-        print(f"dataset ({d['width']}x{d['height']}, {d['scenes']} scenes, views {d['views']}, PNG writing included, "
-              f"median of {d['repeats']}): {d['fps_workers_1']:.1f} frames/s with 1 worker, "
-              f"{d['fps_workers_2']:.1f} with 2; {d['bytes_per_frame'] / 1e3:.0f} kB per frame")
+        print(
+            f"dataset ({d['width']}x{d['height']}, {d['scenes']} scenes, views {d['views']}, PNG writing included, "
+            f"median of {d['repeats']}): {d['fps_workers_1']:.1f} frames/s with 1 worker, "
+            f"{d['fps_workers_2']:.1f} with 2; {d['bytes_per_frame'] / 1e3:.0f} kB per frame"
+        )
     if "render" in results:
         r = results["render"]
         print(f"machine: {results['machine']['cpu']} ({results['machine']['cores_used']} of {results['machine']['cores']} cores)")
         print(f"scene {args.scene}: {r['triangles']} triangles, build {r['build_ms']:.0f} ms")
         print(f"kinect frame (render + sensor + truth): {r['frame_ms']:.1f} ms median -> {r['fps']:.1f} frames/s")
-        print(f"our render pass (colour, depth, ids):   {r['pass_ms']:.1f} ms median "
-              f"(sensor + truth add {100 * r['overhead_vs_pass']:.0f}%)")
+        print(
+            f"our render pass (colour, depth, ids):   {r['pass_ms']:.1f} ms median (sensor + truth add {100 * r['overhead_vs_pass']:.0f}%)"
+        )
         print(f"bare stock pyrender colour+depth:       {r['bare_ms']:.1f} ms median")
-        print(f"ratio frame / bare: {r['ratio']:.2f}   (stages: " +
-              ", ".join(f"{k} {v:.1f} ms" for k, v in r["stage_ms"].items()) + ")")
+        print(f"ratio frame / bare: {r['ratio']:.2f}   (stages: " + ", ".join(f"{k} {v:.1f} ms" for k, v in r["stage_ms"].items()) + ")")
     if "pipeline" in results:
         pl = results["pipeline"]
-        print(f"pipeline on {pl['frames']} scene frames (medians): " + ", ".join(f"{k} {v:.1f} ms" for k, v in pl["stage_ms"].items())
-              + f"; geometry chain {pl['geometry_ms']:.1f} ms, total {pl['total_ms']:.1f} ms; stock pyrender's render of the "
-              f"demo scene {pl['stock_render_ms']:.1f} ms (geometry chain / stock render {pl['geometry_vs_stock_render']:.2f})")
-        print("direction stage by method (ms, medians): " + ", ".join(f"{k} {v:.2f}" for k, v in pl["direction_ms"].items())
-              + " (net: the direction net's two views and its onnxruntime call, one thread)")
+        print(
+            f"pipeline on {pl['frames']} scene frames (medians): "
+            + ", ".join(f"{k} {v:.1f} ms" for k, v in pl["stage_ms"].items())
+            + f"; geometry chain {pl['geometry_ms']:.1f} ms, total {pl['total_ms']:.1f} ms; stock pyrender's render of the "
+            f"demo scene {pl['stock_render_ms']:.1f} ms (geometry chain / stock render {pl['geometry_vs_stock_render']:.2f})"
+        )
+        print(
+            "direction stage by method (ms, medians): "
+            + ", ".join(f"{k} {v:.2f}" for k, v in pl["direction_ms"].items())
+            + " (net: the direction net's two views and its onnxruntime call, one thread)"
+        )
     if "env" in results:
         e, m = results["env"], results["env"]["memory"]
-        print(f"env PointAndLearn-v0 (on {results['machine']['cores_used']} core(s)): {e['steps_per_s_320']:.1f} steps/s at 320x240, "
-              f"{e['steps_per_s_640']:.1f} at 640x480; {m['resets']} resets: resident memory +{m['reset_rss_growth_mb']:.1f} MB "
-              f"({m['reset_ms_median']:.0f} ms per reset)")
+        print(
+            f"env PointAndLearn-v0 (on {results['machine']['cores_used']} core(s)): {e['steps_per_s_320']:.1f} steps/s at 320x240, "
+            f"{e['steps_per_s_640']:.1f} at 640x480; {m['resets']} resets: resident memory +{m['reset_rss_growth_mb']:.1f} MB "
+            f"({m['reset_ms_median']:.0f} ms per reset)"
+        )
     return 0
 
 
@@ -364,16 +438,21 @@ def _cmd_eval_recognition(args: argparse.Namespace) -> int:
             print(f"pointcog eval recognition: {exc}", file=sys.stderr)
             return 2
     else:
-        print(f"pointcog eval recognition: --suite must be a number of scenes per class or a suite folder, got {spec!r}",
-              file=sys.stderr)
+        print(f"pointcog eval recognition: --suite must be a number of scenes per class or a suite folder, got {spec!r}", file=sys.stderr)
         return 2
     if args.write_suite:
         save_suite(suite, args.write_suite)
     collected = collect(suite, cache=args.cache or None, n_views=args.views, progress=not args.json)
     out = Path(args.out) if args.out else None
-    res = evaluate_suite(suite, collected, descriptors=tuple(args.descriptor or ("dsa", "d2", "dsa+d2")),
-                         modes=tuple(args.mode or ("one-leaf", "sub-class")), out=out,
-                         memories=tuple(args.memory or ("thesis", "ours")), open_ended_threshold=args.threshold)
+    res = evaluate_suite(
+        suite,
+        collected,
+        descriptors=tuple(args.descriptor or ("dsa", "d2", "dsa+d2")),
+        modes=tuple(args.mode or ("one-leaf", "sub-class")),
+        out=out,
+        memories=tuple(args.memory or ("thesis", "ours")),
+        open_ended_threshold=args.threshold,
+    )
     if out:
         from pointcog.files import atomic_write
 
@@ -383,9 +462,11 @@ def _cmd_eval_recognition(args: argparse.Namespace) -> int:
         _write_plots(args, lambda d: plots.recognition_figures(res, d))
         return 0
     m = res["suite"]
-    print(f"recognition suite: {len(m['learned_classes'])} classes learned by orbit ({args.views} views), "
-          f"unknown classes {', '.join(m['unknown_classes'])}; episodes {m['episodes']}; "
-          f"target found correctly {m['target_found_correct']}")
+    print(
+        f"recognition suite: {len(m['learned_classes'])} classes learned by orbit ({args.views} views), "
+        f"unknown classes {', '.join(m['unknown_classes'])}; episodes {m['episodes']}; "
+        f"target found correctly {m['target_found_correct']}"
+    )
     pct = lambda v: "-" if v is None else f"{100 * v:.1f}%"  # noqa: E731
     rows = []
     for mem_name, mres in res["memories"].items():
@@ -393,14 +474,20 @@ def _cmd_eval_recognition(args: argparse.Namespace) -> int:
             for method, r in by.items():
                 print(format_tables(r, f"== memory {mem_name}, {mode}, {method}"))
                 oe = r["open_ended"]
-                rows.append(f"{mem_name:7s} {mode:9s} {method:7s} {pct(r['validation_acc']):>7s} {pct(r['recognition_acc']):>7s} "
-                            f"{pct(r['recognition_found_acc']):>7s} {pct(r['cross_instance_acc']):>7s} "
-                            f"{pct(r['unknown_rejection']):>7s} {pct(r['cv3_acc']):>7s} {oe['classes_learned']:>3d}/"
-                            f"{pct(oe['global_acc']):<6s} {r['per_object_ms']:6.2f} {r['learn_ms_max']:6.0f}")
-    print("\nsummary (recognition: same instance in new scenes; found: the pointed object found correctly; "
-          "cross: new instances; open-ended: classes learned / global accuracy)")
-    print(f"{'memory':7s} {'mode':9s} {'desc':7s} {'valid':>7s} {'recog':>7s} {'found':>7s} {'cross':>7s} {'unknown':>7s} "
-          f"{'cv3':>7s} {'open-ended':>10s} {'ms/obj':>6s} {'learn':>6s}")
+                rows.append(
+                    f"{mem_name:7s} {mode:9s} {method:7s} {pct(r['validation_acc']):>7s} {pct(r['recognition_acc']):>7s} "
+                    f"{pct(r['recognition_found_acc']):>7s} {pct(r['cross_instance_acc']):>7s} "
+                    f"{pct(r['unknown_rejection']):>7s} {pct(r['cv3_acc']):>7s} {oe['classes_learned']:>3d}/"
+                    f"{pct(oe['global_acc']):<6s} {r['per_object_ms']:6.2f} {r['learn_ms_max']:6.0f}"
+                )
+    print(
+        "\nsummary (recognition: same instance in new scenes; found: the pointed object found correctly; "
+        "cross: new instances; open-ended: classes learned / global accuracy)"
+    )
+    print(
+        f"{'memory':7s} {'mode':9s} {'desc':7s} {'valid':>7s} {'recog':>7s} {'found':>7s} {'cross':>7s} {'unknown':>7s} "
+        f"{'cv3':>7s} {'open-ended':>10s} {'ms/obj':>6s} {'learn':>6s}"
+    )
     print("\n".join(rows))
     if out:
         print(f"memory trees and recognition.json in {out}")
@@ -453,14 +540,14 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         known = evaluation.direction_stage.METHODS + evaluation.direction_stage.EXTRA_METHODS
         unknown = [m for m in methods or () if m not in known]
         if unknown:
-            print(f"pointcog eval direction: unknown --method {', '.join(unknown)} (choose from {', '.join(known)})",
-                  file=sys.stderr)
+            print(f"pointcog eval direction: unknown --method {', '.join(unknown)} (choose from {', '.join(known)})", file=sys.stderr)
             return 2
         from pointcog.models import ModelError
 
         try:
-            summary, records = evaluation.eval_direction(_frames_bar(samples, args), methods or evaluation.direction_stage.METHODS,
-                                                         sweep=args.sweep, detector=detector)
+            summary, records = evaluation.eval_direction(
+                _frames_bar(samples, args), methods or evaluation.direction_stage.METHODS, sweep=args.sweep, detector=detector
+            )
         except ModelError as exc:
             print(f"pointcog eval direction: {exc} (or leave out --method learned/fused)", file=sys.stderr)
             return 2
@@ -475,18 +562,23 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         _write_plots(args, lambda d: plots.direction_figures(records, summary, d, evaluation.THRESHOLDS_DEG))
         return 0
     direction_method = args.method[0] if args.method else None
-    results = [evaluation.eval_target(_frames_bar(samples, args, f"eval target ({r} ray)"), ray=r, detector=detector,
-                                      direction_method=direction_method)
-               for r in (("estimated", "truth") if args.ray == "both" else (args.ray,))]
+    results = [
+        evaluation.eval_target(
+            _frames_bar(samples, args, f"eval target ({r} ray)"), ray=r, detector=detector, direction_method=direction_method
+        )
+        for r in (("estimated", "truth") if args.ray == "both" else (args.ray,))
+    ]
     if args.json:
         print(json.dumps(results[0] if len(results) == 1 else {"runs": results}, indent=1, sort_keys=True))
     else:
         for res in results:
             how = f" of {res['direction_method']}" if res["direction_method"] else ""
-            print(f"target selection with the {res['ray']} ray{how} ({res['boxes']} boxes) on {res['n']} pointing frames "
-                  "whose target is visible "
-                  f"({res['target_not_visible']} left out: target under {res['min_target_pixels']} px; "
-                  f"no ray: {res['no_ray']}, no candidates: {res['no_candidates']}); thesis Tables 3.1-3.2 layout")
+            print(
+                f"target selection with the {res['ray']} ray{how} ({res['boxes']} boxes) on {res['n']} pointing frames "
+                "whose target is visible "
+                f"({res['target_not_visible']} left out: target under {res['min_target_pixels']} px; "
+                f"no ray: {res['no_ray']}, no candidates: {res['no_candidates']}); thesis Tables 3.1-3.2 layout"
+            )
             for m, e in res["methods"].items():
                 print(f"  {m:10s} success {100 * (e['success'] or 0):.1f}%  (n = {e['n']})")
     _write_plots(args, lambda d: plots.target_figure(results, d))
@@ -534,14 +626,19 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
         print(f"detection on {res['n_frames']} frames of {args.data}: COCO AP at IoU 0.5 (pycocotools)")
         ignored = res["ap50_other_hand_ignored"]
         print(f"  {'band':6s} {'n':>5s} {'hand':>7s} {'human':>7s} {'hand*':>7s}")
-        print(f"  {'all':6s} {res['n_frames']:5d} {pct(res['ap50']['hand']):>7s} {pct(res['ap50']['human']):>7s} "
-              f"{pct(ignored['hand']):>7s}")
+        print(
+            f"  {'all':6s} {res['n_frames']:5d} {pct(res['ap50']['hand']):>7s} {pct(res['ap50']['human']):>7s} {pct(ignored['hand']):>7s}"
+        )
         for band, e in res["ap50_by_band"].items():
             print(f"  {band:6s} {e['n']:5d} {pct(e['hand']):>7s} {pct(e['human']):>7s} {pct(ignored.get(band)):>7s}")
-        print(f"  recall at IoU 0.5 (any box, the ceiling of AP50): hand {pct(res['recall50']['hand'])}, "
-              f"human {pct(res['recall50']['human'])}")
-        print(f"  hand*: the person's other hand (visible in {res['frames_with_other_hand']} frames) is an ignore region, "
-              "not a false positive")
+        print(
+            f"  recall at IoU 0.5 (any box, the ceiling of AP50): hand {pct(res['recall50']['hand'])}, "
+            f"human {pct(res['recall50']['human'])}"
+        )
+        print(
+            f"  hand*: the person's other hand (visible in {res['frames_with_other_hand']} frames) is an ignore region, "
+            "not a false positive"
+        )
         print(f"  {res['ms_per_frame']:.2f} ms per frame (median, p90 {res['ms_p90']:.2f}; {res['threads']} onnxruntime thread(s))")
         _write_plots(args, lambda d: plots.detection_figure(curves, d))
         return 0
@@ -554,8 +651,10 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
     names = {"train": "Training", "val": "Validation", "test": "Test"}
     f = lambda v: "-" if v is None else f"{100 * v:.1f}%"  # noqa: E731
     for split, e in res["splits"].items():
-        print(f"{names[split]:12s} {e['n_pointing']:11d} {f(e['pointing_acc']):>9s} {e['n_non_pointing']:15d} "
-              f"{f(e['non_pointing_acc']):>9s} {e['n']:8d} {f(e['total_acc']):>9s}")
+        print(
+            f"{names[split]:12s} {e['n_pointing']:11d} {f(e['pointing_acc']):>9s} {e['n_non_pointing']:15d} "
+            f"{f(e['non_pointing_acc']):>9s} {e['n']:8d} {f(e['total_acc']):>9s}"
+        )
     if res["ms_per_crop"] is not None:
         print(f"{res['ms_per_crop']:.3f} ms per crop (median, crop + onnxruntime, {args.threads} thread(s))")
     return 0
@@ -580,6 +679,7 @@ def _cmd_eval_realism(args: argparse.Namespace) -> int:
 
 def _at_least(minimum: int, noun: str) -> Callable[[str], int]:
     """An argparse type: ``noun`` (a whole number) no smaller than ``minimum``."""
+
     def parse(text: str) -> int:
         try:
             n = int(text)
@@ -612,25 +712,62 @@ def _train_models(args: argparse.Namespace, out: Path) -> dict[str, Any]:
     if args.what == "detector":
         from pointcog.train.detector import train
 
-        return train(args.data, str(out), epochs=args.epochs or 14, seed=args.seed, only=args.only, threads=args.threads,
-                     init=args.init, lr=args.lr or 4e-3, hand_input=args.hand_input, hand_window=args.hand_window,
-                     sat_max=args.sat_max, hue_deg=args.hue_deg, skin=args.skin_gain, hand_head=args.hand_head)
+        return train(
+            args.data,
+            str(out),
+            epochs=args.epochs or 14,
+            seed=args.seed,
+            only=args.only,
+            threads=args.threads,
+            init=args.init,
+            lr=args.lr or 4e-3,
+            hand_input=args.hand_input,
+            hand_window=args.hand_window,
+            sat_max=args.sat_max,
+            hue_deg=args.hue_deg,
+            skin=args.skin_gain,
+            hand_head=args.hand_head,
+        )
     if args.what == "refiner":
         from pointcog.train.refine import train as train_refiner
 
-        return {f"{args.kind}_refine": train_refiner(args.data, str(out), epochs=args.epochs or 12, seed=args.seed,
-                                                     threads=args.threads, lr=args.lr or 3e-3, models_dir=args.models,
-                                                     skin=args.skin_gain, kind=args.kind,
-                                                     side=args.refine_input, init=args.init)}
+        return {
+            f"{args.kind}_refine": train_refiner(
+                args.data,
+                str(out),
+                epochs=args.epochs or 12,
+                seed=args.seed,
+                threads=args.threads,
+                lr=args.lr or 3e-3,
+                models_dir=args.models,
+                skin=args.skin_gain,
+                kind=args.kind,
+                side=args.refine_input,
+                init=args.init,
+            )
+        }
     if args.what == "direction":
         from pointcog.train.direction import train as train_direction
 
-        return {"direction": train_direction(args.data, str(out), epochs=args.epochs or 30, seed=args.seed, threads=args.threads,
-                                             lr=args.lr or 3e-3, variants=args.variants, calibration=args.calibration)}
+        return {
+            "direction": train_direction(
+                args.data,
+                str(out),
+                epochs=args.epochs or 30,
+                seed=args.seed,
+                threads=args.threads,
+                lr=args.lr or 3e-3,
+                variants=args.variants,
+                calibration=args.calibration,
+            )
+        }
     from pointcog.train.gesture import train as train_gesture
 
-    return {"gesture": train_gesture(args.data, str(out), epochs=args.epochs or 40, seed=args.seed, threads=args.threads,
-                                     lr=args.lr or 3e-3, init=args.init)}
+    return {
+        "gesture": train_gesture(
+            args.data, str(out), epochs=args.epochs or 40, seed=args.seed, threads=args.threads, lr=args.lr or 3e-3, init=args.init
+        )
+    }
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
@@ -665,7 +802,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     cmd += f" --threads {args.threads}" if args.threads != 1 else ""
     if args.what == "direction":
         cmd += (f" --variants {args.variants}" if args.variants != 4 else "") + (
-            f" --calibration {args.calibration}" if args.calibration else "")
+            f" --calibration {args.calibration}" if args.calibration else ""
+        )
     if args.what == "detector" and args.only != "human":
         cmd += f" --hand-input {args.hand_input} --hand-window {args.hand_window}"
         cmd += f" --hand-head {args.hand_head}" if args.hand_head != "conv" else ""
@@ -682,8 +820,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
             e["calibration"] = calibration
         entries[name] = e
     models.update_manifest(out, {"models": entries})
-    print(f"trained {', '.join(info)} in {time.perf_counter() - t0:.0f} s; wrote {', '.join(e['file'] for e in entries.values())} "
-          f"and {out / models.MANIFEST}")
+    print(
+        f"trained {', '.join(info)} in {time.perf_counter() - t0:.0f} s; wrote {', '.join(e['file'] for e in entries.values())} "
+        f"and {out / models.MANIFEST}"
+    )
     return 0
 
 
@@ -699,16 +839,19 @@ def _cmd_export_body(args: argparse.Namespace) -> int:
         print(f"pointcog export-body: {exc}", file=sys.stderr)
         return 2
     manifest = export.write_manifest(Path(args.out), [entry])
-    print(f"wrote {Path(args.out) / entry['file']} ({entry['bytes'] / 1e6:.1f} MB, {entry['vertices']} vertices, "
-          f"shape rank {entry['shape_rank']}) and {manifest}")
+    print(
+        f"wrote {Path(args.out) / entry['file']} ({entry['bytes'] / 1e6:.1f} MB, {entry['vertices']} vertices, "
+        f"shape rank {entry['shape_rank']}) and {manifest}"
+    )
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pointcog", description="pointcog: a testbed for robots that learn objects from pointing")
     parser.add_argument("--version", action="version", version=f"pointcog {_version()}")
-    parser.add_argument("--debug", action="store_true",
-                        help="show the traceback of an error on bad input (default: one line naming what to change)")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of an error on bad input (default: one line naming what to change)"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     _add_render(sub)
     _add_check_scene(sub)
@@ -756,17 +899,29 @@ def _add_bench(sub: Any) -> None:
 
 def _add_dataset(sub: Any) -> None:
     """``pointcog dataset``: its arguments."""
-    p = sub.add_parser("dataset", help="write a labelled dataset (or: dataset verify DIR)",
-                       description="pointcog dataset --scenes N --seed S --out DIR [...]  |  pointcog dataset --from-scenes "
-                                   "DIR_OR_FILE... --seeds S1,S2 --views K --out DIR [...]  |  pointcog dataset verify DIR [--json]")
+    p = sub.add_parser(
+        "dataset",
+        help="write a labelled dataset (or: dataset verify DIR)",
+        description="pointcog dataset --scenes N --seed S --out DIR [...]  |  pointcog dataset --from-scenes "
+        "DIR_OR_FILE... --seeds S1,S2 --views K --out DIR [...]  |  pointcog dataset verify DIR [--json]",
+    )
     p.add_argument("action", nargs="*", metavar="verify DIR", help="verify an existing dataset")
     p.add_argument("--scenes", type=int, default=None, help="number of sampled scenes")
     p.add_argument("--seed", type=_seed, default=None, help="dataset seed (every random choice derives from it; default 0)")
-    p.add_argument("--from-scenes", nargs="+", default=None, metavar="DIR_OR_FILE",
-                   help="a curated set from scene files (a folder's *.yaml, sorted, or files) instead of the sampler "
-                        "(sim.scene.sets: view 0 the file's robot pose, further views jittered near it)")
-    p.add_argument("--seeds", default=None, help="--from-scenes: comma-separated seeds, each re-drawing what the files leave "
-                                                 "to their seed (person, clothes, object shapes, noise); default: the files' own")
+    p.add_argument(
+        "--from-scenes",
+        nargs="+",
+        default=None,
+        metavar="DIR_OR_FILE",
+        help="a curated set from scene files (a folder's *.yaml, sorted, or files) instead of the sampler "
+        "(sim.scene.sets: view 0 the file's robot pose, further views jittered near it)",
+    )
+    p.add_argument(
+        "--seeds",
+        default=None,
+        help="--from-scenes: comma-separated seeds, each re-drawing what the files leave "
+        "to their seed (person, clothes, object shapes, noise); default: the files' own",
+    )
     p.add_argument("--out", default=None, help="output folder")
     p.add_argument("--bands", default=None, help="comma-separated hand-distance bands, used in turn (default close,mid,far)")
     p.add_argument("--views", type=int, default=1, help="frames per scene, from different robot poses")
@@ -775,19 +930,37 @@ def _add_dataset(sub: Any) -> None:
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: start a local one)")
     p.add_argument("--shard-scenes", type=int, default=4, help="scenes per shard (part of the dataset's definition)")
-    p.add_argument("--profile", choices=("clean", "kinect", "kinect-8bit", "kinect-look"), default=None,
-                   help="sensor profile (default: the sampler preset's, kinect but for thesis's kinect-8bit; "
-                        "--from-scenes: each scene's own)")
-    p.add_argument("--sampler", choices=("default", "people", "people-train", "people-train-clutter", "people-train-shades",
-                                         "people-held-out", "mannequin", "realistic", "train", "train-clutter", "train-shades",
-                                         "held-out", "thesis"),
-                   default="default",
-                   help="randomisation preset (sim.scene.sampler.SAMPLER_PRESETS): default (alias people) draws the skinned Anny "
-                        "person in textured rooms with shadows, lamps and the camera's look; people-train narrows the ranges, "
-                        "people-train-clutter adds 1-4 tall distractors in view (sim.world.distractors), people-train-shades 1-3 "
-                        "floor lights, people-held-out covers the rest; mannequin, train, train-clutter, train-shades and "
-                        "held-out are the same with the rigid mannequin and no look (the first models' data), realistic "
-                        "the mannequin with the look")
+    p.add_argument(
+        "--profile",
+        choices=("clean", "kinect", "kinect-8bit", "kinect-look"),
+        default=None,
+        help="sensor profile (default: the sampler preset's, kinect but for thesis's kinect-8bit; --from-scenes: each scene's own)",
+    )
+    p.add_argument(
+        "--sampler",
+        choices=(
+            "default",
+            "people",
+            "people-train",
+            "people-train-clutter",
+            "people-train-shades",
+            "people-held-out",
+            "mannequin",
+            "realistic",
+            "train",
+            "train-clutter",
+            "train-shades",
+            "held-out",
+            "thesis",
+        ),
+        default="default",
+        help="randomisation preset (sim.scene.sampler.SAMPLER_PRESETS): default (alias people) draws the skinned Anny "
+        "person in textured rooms with shadows, lamps and the camera's look; people-train narrows the ranges, "
+        "people-train-clutter adds 1-4 tall distractors in view (sim.world.distractors), people-train-shades 1-3 "
+        "floor lights, people-held-out covers the rest; mannequin, train, train-clutter, train-shades and "
+        "held-out are the same with the rigid mannequin and no look (the first models' data), realistic "
+        "the mannequin with the look",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary (or the verify report) as JSON")
     p.set_defaults(func=_cmd_dataset)
@@ -806,22 +979,38 @@ def _add_eval(sub: Any) -> None:
     p.add_argument("--out", default=None, help="recognition: write recognition.json and the memory-tree SVGs here")
     p.add_argument("--mode", action="append", choices=("one-leaf", "sub-class"), help="recognition: memory mode(s)")
     p.add_argument("--descriptor", action="append", choices=("dsa", "d2", "dsa+d2"), help="recognition: descriptor(s)")
-    p.add_argument("--memory", action="append", choices=("thesis", "ours"),
-                   help="recognition: memory setting(s): the thesis's tree walk, or MemoryConfig.ours()")
+    p.add_argument(
+        "--memory",
+        action="append",
+        choices=("thesis", "ours"),
+        help="recognition: memory setting(s): the thesis's tree walk, or MemoryConfig.ours()",
+    )
     p.add_argument("--threshold", type=float, default=0.67, help="recognition: open-ended protocol threshold")
     p.add_argument("--split", default=None, choices=("train", "val", "test"), help="only this split (default: all)")
-    p.add_argument("--boxes", default="truth", choices=("truth", "detector"),
-                   help="direction, target: hand/human boxes from the ground truth (isolates the later stages) "
-                        "or from the shipped detector")
-    p.add_argument("--method", action="append", help="direction method(s) to compare, repeated or comma-separated "
-                   "(default: all but the optional 'landmarks', which needs the realism extra)")
+    p.add_argument(
+        "--boxes",
+        default="truth",
+        choices=("truth", "detector"),
+        help="direction, target: hand/human boxes from the ground truth (isolates the later stages) or from the shipped detector",
+    )
+    p.add_argument(
+        "--method",
+        action="append",
+        help="direction method(s) to compare, repeated or comma-separated "
+        "(default: all but the optional 'landmarks', which needs the realism extra)",
+    )
     p.add_argument("--sweep", action="store_true", help="direction: add the thesis parameter sweep (Table 2.8)")
     p.add_argument("--ray", default="both", choices=("estimated", "truth", "both"), help="target: which ray")
     p.add_argument("--failures", default=None, help="direction: write overlays of the worst frames here")
     p.add_argument("--limit", type=int, default=0, help="only the first N pointing frames")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--plots", default=None, metavar="DIR", help="direction, target, detect, recognition: also write "
-                   "PNG and SVG figures (error distributions, success, precision-recall, confusion) to DIR")
+    p.add_argument(
+        "--plots",
+        default=None,
+        metavar="DIR",
+        help="direction, target, detect, recognition: also write "
+        "PNG and SVG figures (error distributions, success, precision-recall, confusion) to DIR",
+    )
     p.set_defaults(func=_cmd_eval)
     p.add_argument("--threads", type=int, default=1, help="detect/gesture (and --boxes detector): onnxruntime intra-op threads")
     p.add_argument("--models", default=None, help="detect/gesture (and --boxes detector): model folder (default: assets/models)")
@@ -834,20 +1023,35 @@ def _add_run(sub: Any) -> None:
     p.add_argument("--episodes", type=int, default=None, help="number of episodes (default: 1 per scene file)")
     p.add_argument("--out", default="out/run", help="output folder (default out/run)")
     p.add_argument("--seed", type=_seed, default=None, help="replace every scene's seed")
-    p.add_argument("--boxes", choices=("detector", "truth"), default="detector",
-                   help="hand/human boxes: the shipped detector (default) or the ground truth")
+    p.add_argument(
+        "--boxes",
+        choices=("detector", "truth"),
+        default="detector",
+        help="hand/human boxes: the shipped detector (default) or the ground truth",
+    )
     p.add_argument("--views", type=int, default=20, help="N_s views collected by a learning orbit")
     p.add_argument("--record", default=None, metavar="FILE.rrd", help="also write a Rerun recording (pip install 'pointcog[rerun]')")
-    p.add_argument("--memory", default=None, metavar="MEMORY.json",
-                   help="start from the memory a previous run saved (its out/memory.json) instead of an empty one")
-    p.add_argument("--bag", default=None, metavar="DIR",
-                   help="also write a ROS 2 bag (rosbag2 folder, MCAP storage; pip install 'pointcog[ros]')")
+    p.add_argument(
+        "--memory",
+        default=None,
+        metavar="MEMORY.json",
+        help="start from the memory a previous run saved (its out/memory.json) instead of an empty one",
+    )
+    p.add_argument(
+        "--bag", default=None, metavar="DIR", help="also write a ROS 2 bag (rosbag2 folder, MCAP storage; pip install 'pointcog[ros]')"
+    )
     p.add_argument("--bag-compress", action="store_true", help="--bag: zstd-compressed MCAP chunks (0.4x the size)")
-    p.add_argument("--live", action="store_true", help="serve the bag's topics live over Foxglove's WebSocket "
-                   "(pip install 'pointcog[live]')")
+    p.add_argument(
+        "--live", action="store_true", help="serve the bag's topics live over Foxglove's WebSocket (pip install 'pointcog[live]')"
+    )
     p.add_argument("--live-port", type=int, default=8765, help="--live: the port (default 8765; 0: a free one)")
-    p.add_argument("--live-wait", type=float, default=0.0, metavar="S",
-                   help="--live: wait up to S seconds for Foxglove to connect before the run starts (default 0)")
+    p.add_argument(
+        "--live-wait",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="--live: wait up to S seconds for Foxglove to connect before the run starts (default 0)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=_cmd_run)
 
@@ -890,32 +1094,52 @@ def _add_train(sub: Any) -> None:
     """``pointcog train``: its arguments."""
     p = sub.add_parser("train", help="train the detector, its hand box refiner or the gesture classifier (needs the train extra: torch)")
     p.add_argument("what", choices=("detector", "refiner", "gesture", "direction"))
-    p.add_argument("--data", required=True, help="a dataset folder from `pointcog dataset` (its train split is used); "
-                   "direction: several, comma-separated")
-    p.add_argument("--calibration", default=None, help="direction: dataset folder(s) on which the net's and the geometry's "
-                   "concentrations and the fusion gate are fitted (default: the val split of --data)")
+    p.add_argument(
+        "--data",
+        required=True,
+        help="a dataset folder from `pointcog dataset` (its train split is used); direction: several, comma-separated",
+    )
+    p.add_argument(
+        "--calibration",
+        default=None,
+        help="direction: dataset folder(s) on which the net's and the geometry's "
+        "concentrations and the fusion gate are fitted (default: the val split of --data)",
+    )
     p.add_argument("--variants", type=int, default=4, help="direction: jittered views per training frame (default 4)")
     p.add_argument("--out", default=str(resource_path("models")), help="model folder (manifest.json is updated)")
     p.add_argument("--epochs", type=int, default=None, help="epochs (default: detector 14, refiner 12, gesture 40, direction 30)")
     p.add_argument("--seed", type=_seed, default=0, help="seed of weights, data order and augmentation")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--only", choices=("human", "hand"), default=None, help="detector: train one of its two nets")
-    p.add_argument("--init", default=None,
-                   help="warm start from this folder: its .pt weights (an earlier run) or, for the detector nets, its .onnx "
-                        "models (e.g. assets/models; BatchNorms then stay frozen)")
+    p.add_argument(
+        "--init",
+        default=None,
+        help="warm start from this folder: its .pt weights (an earlier run) or, for the detector nets, its .onnx "
+        "models (e.g. assets/models; BatchNorms then stay frozen)",
+    )
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: detector 4e-3, gesture 3e-3)")
     p.add_argument("--hand-input", type=int, default=192, help="detector: side of the hand net's crop in pixels (default 192)")
     p.add_argument("--hand-window", type=int, default=128, help="detector: side of the hand net's training windows (default 128)")
-    p.add_argument("--hand-head", choices=("conv", "dws"), default="conv",
-                   help="detector: the hand net's head, a full 3x3 conv (default) or depthwise-separable (faster)")
+    p.add_argument(
+        "--hand-head",
+        choices=("conv", "dws"),
+        default="conv",
+        help="detector: the hand net's head, a full 3x3 conv (default) or depthwise-separable (faster)",
+    )
     p.add_argument("--sat-max", type=float, default=None, help="detector: top of the saturation jitter (default 1 + 0.5 x 0.75)")
     p.add_argument("--hue-deg", type=float, default=0.0, help="detector: hue jitter, degrees either way (default 0: none)")
     p.add_argument("--models", default=None, help="refiner: the detector whose candidates it learns to correct (default: the shipped one)")
     p.add_argument("--kind", choices=("hand", "human"), default="hand", help="refiner: which boxes it refines (default: hand)")
-    p.add_argument("--refine-input", type=int, default=64,
-                   help="refiner: side of its square input in pixels, a multiple of 16 (default 64)")
-    p.add_argument("--skin-gain", type=_gain_range, default=None, metavar="LO,HI",
-                   help="detector, refiner: half the samples see the person's skin times a gain in [LO, HI] (reads the masks)")
+    p.add_argument(
+        "--refine-input", type=int, default=64, help="refiner: side of its square input in pixels, a multiple of 16 (default 64)"
+    )
+    p.add_argument(
+        "--skin-gain",
+        type=_gain_range,
+        default=None,
+        metavar="LO,HI",
+        help="detector, refiner: half the samples see the person's skin times a gain in [LO, HI] (reads the masks)",
+    )
     p.set_defaults(func=_cmd_train)
 
 

@@ -11,10 +11,16 @@ from typing import Any
 from hypothesis import strategies as st
 
 JSON_VALUES = st.recursive(
-    st.none() | st.booleans() | st.integers(-3, 40) | st.integers(-10**30, 10**30) | st.sampled_from([2**31, 2**63, -1])
-    | st.floats(allow_nan=True, allow_infinity=True) | st.text(max_size=12)
-    | st.sampled_from(["one-leaf", "sub-class", "knn", "tree", "none", "log", "point", "close", "far",
-                       "pointcog-objects-memory", "pointcog-dataset"]),
+    st.none()
+    | st.booleans()
+    | st.integers(-3, 40)
+    | st.integers(-(10**30), 10**30)
+    | st.sampled_from([2**31, 2**63, -1])
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.text(max_size=12)
+    | st.sampled_from(
+        ["one-leaf", "sub-class", "knn", "tree", "none", "log", "point", "close", "far", "pointcog-objects-memory", "pointcog-dataset"]
+    ),
     lambda inner: st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
     max_leaves=12,
 )

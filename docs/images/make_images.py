@@ -45,12 +45,23 @@ def report_picture(out: Path, work: Path) -> None:
         return
     subprocess.run(POINTCOG + ["run", "scenes/session", "--out", str(work)], cwd=REPO, check=True)
     shot = work / "report.png"
-    subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                    f"--screenshot={shot}", "--window-size=1280,2400", (work / "report.html").as_uri()],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [
+            browser,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            f"--screenshot={shot}",
+            "--window-size=1280,2400",
+            (work / "report.html").as_uri(),
+        ],
+        check=True,
+        capture_output=True,
+    )
     page = cv2.imread(str(shot))
     top = _episode_top(page)
-    crop = page[top: top + 565, 92:1075]
+    crop = page[top : top + 565, 92:1075]
     crop = cv2.resize(crop, (int(crop.shape[1] * 0.85), int(crop.shape[0] * 0.85)), interpolation=cv2.INTER_AREA)
     cv2.imwrite(str(out), crop, [cv2.IMWRITE_JPEG_QUALITY, 82])
 

@@ -92,13 +92,19 @@ def hue_rotation(deg: float) -> np.ndarray:
     c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
     k = 1.0 / 3.0
     r3 = math.sqrt(k)
-    return np.array([[c + (1 - c) * k, k * (1 - c) - r3 * s, k * (1 - c) + r3 * s],
-                     [k * (1 - c) + r3 * s, c + k * (1 - c), k * (1 - c) - r3 * s],
-                     [k * (1 - c) - r3 * s, k * (1 - c) + r3 * s, c + k * (1 - c)]], np.float32)
+    return np.array(
+        [
+            [c + (1 - c) * k, k * (1 - c) - r3 * s, k * (1 - c) + r3 * s],
+            [k * (1 - c) + r3 * s, c + k * (1 - c), k * (1 - c) - r3 * s],
+            [k * (1 - c) - r3 * s, k * (1 - c) + r3 * s, c + k * (1 - c)],
+        ],
+        np.float32,
+    )
 
 
-def colour_jitter(img: np.ndarray, rng: np.random.Generator, strength: float = 1.0, sat_max: float | None = None,
-                  hue_deg: float = 0.0) -> np.ndarray:
+def colour_jitter(
+    img: np.ndarray, rng: np.random.Generator, strength: float = 1.0, sat_max: float | None = None, hue_deg: float = 0.0
+) -> np.ndarray:
     """Heavy photometric jitter on a uint8 RGB image: gain, contrast, per-channel gain, saturation, gamma, blur, noise.
 
     ``sat_max`` replaces the top of the saturation factor's range (1 + 0.5 strength); ``hue_deg`` > 0 adds a hue
@@ -121,8 +127,9 @@ def colour_jitter(img: np.ndarray, rng: np.random.Generator, strength: float = 1
     return (np.clip(x, 0, 1) * 255).astype(np.uint8)
 
 
-def skin_gain(img: np.ndarray, hand_mask: np.ndarray | None, rng: np.random.Generator,
-              gain: tuple[float, float] | None, p: float = 0.5) -> np.ndarray:
+def skin_gain(
+    img: np.ndarray, hand_mask: np.ndarray | None, rng: np.random.Generator, gain: tuple[float, float] | None, p: float = 0.5
+) -> np.ndarray:
     """With probability ``p``, the skin pixels (``hand_mask``, :func:`skin_pixels`) times one gain drawn from ``gain``
     (and +-5 % per channel): skin tones beyond the training palette's, darker or lighter, on the same shapes.
     Draws nothing when ``gain`` is None."""
@@ -177,7 +184,7 @@ def centernet_loss(pred, heat, reg, mask):
     pos = heat.eq(1).float()
     neg = 1 - pos
     pos_loss = torch.log(p) * (1 - p) ** 2 * pos
-    neg_loss = torch.log(1 - p) * p ** 2 * (1 - heat) ** 4 * neg
+    neg_loss = torch.log(1 - p) * p**2 * (1 - heat) ** 4 * neg
     n = pos.sum().clamp(min=1.0)
     focal = -(pos_loss.sum() + neg_loss.sum()) / n
     l1 = (torch.abs(pred[:, 1:] - reg) * mask).sum() / n

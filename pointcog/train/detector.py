@@ -36,8 +36,15 @@ HAND_TRAIN = 128  # the hand net is fully convolutional: it trains on HAND_TRAIN
 logger = logging.getLogger(__name__)
 
 
-def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sat_max: float | None = None,
-                 hue_deg: float = 0.0, skin: tuple[float, float] | None = None):
+def human_sample(
+    fr: Frames,
+    i: int,
+    rng: np.random.Generator,
+    augment: bool,
+    sat_max: float | None = None,
+    hue_deg: float = 0.0,
+    skin: tuple[float, float] | None = None,
+):
     """One human-net sample: the frame scaled (and in training shifted, zoomed, mirrored) to the net's input."""
     img = fr.rgb[i]
     if augment and skin is not None:
@@ -61,9 +68,17 @@ def human_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sa
     return D.normalise(x), heat, reg, mask
 
 
-def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, side_in: int = D.HAND_INPUT,
-                window: int = HAND_TRAIN, sat_max: float | None = None, hue_deg: float = 0.0,
-                skin: tuple[float, float] | None = None):
+def hand_sample(
+    fr: Frames,
+    i: int,
+    rng: np.random.Generator,
+    augment: bool,
+    side_in: int = D.HAND_INPUT,
+    window: int = HAND_TRAIN,
+    sat_max: float | None = None,
+    hue_deg: float = 0.0,
+    skin: tuple[float, float] | None = None,
+):
     """One hand-net sample: the crop around the (jittered) human box at ``side_in`` pixels, in training a
     ``window``-square part of it holding the hand's centre; ``skin``: the hands' gain range (needs masks)."""
     img = fr.rgb[i]
@@ -111,10 +126,24 @@ def hand_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool, sid
     return D.normalise(x), heat, reg, mask
 
 
-def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, batch: int = 32, lr: float = 4e-3,
-              threads: int = 1, init: str | None = None, hand_input: int = D.HAND_INPUT, hand_window: int = HAND_TRAIN,
-              sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG, skin: tuple[float, float] | None = None,
-              hand_head: str = "conv", log: Callable[[str], None] = logger.info) -> dict:
+def train_net(
+    kind: str,
+    fr: Frames,
+    out_path: Path,
+    epochs: int,
+    seed: int,
+    batch: int = 32,
+    lr: float = 4e-3,
+    threads: int = 1,
+    init: str | None = None,
+    hand_input: int = D.HAND_INPUT,
+    hand_window: int = HAND_TRAIN,
+    sat_max: float | None = HAND_SAT_MAX,
+    hue_deg: float = HAND_HUE_DEG,
+    skin: tuple[float, float] | None = None,
+    hand_head: str = "conv",
+    log: Callable[[str], None] = logger.info,
+) -> dict:
     """``hand_input``: side of the hand net's crop (exported as its fixed input size, which the detector reads back);
     ``hand_head``: the hand net's head (:class:`~pointcog.train.nets.CenterNet`)."""
     import functools
@@ -131,8 +160,9 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
         shape = (1, 3, D.HUMAN_INPUT[1], D.HUMAN_INPUT[0])
     else:
         net = CenterNet(HAND_WIDTHS, size_prior=20.0, head=hand_head)
-        sample = functools.partial(hand_sample, side_in=hand_input, window=min(hand_window, hand_input), sat_max=sat_max,
-                                   hue_deg=hue_deg, skin=skin)
+        sample = functools.partial(
+            hand_sample, side_in=hand_input, window=min(hand_window, hand_input), sat_max=sat_max, hue_deg=hue_deg, skin=skin
+        )
         shape = (1, 3, hand_input, hand_input)
     frozen_bn = warm_start(net, init, kind, torch.zeros(shape), log) if init else False
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
@@ -149,7 +179,7 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
             order = rng.permutation(n)
             tot = foc = l1s = 0.0
             for b0 in range(0, n, batch):
-                items = [sample(fr, int(i), rng, True) for i in order[b0:b0 + batch]]
+                items = [sample(fr, int(i), rng, True) for i in order[b0 : b0 + batch]]
                 x, heat, reg, mask = (torch.from_numpy(np.stack(v)) for v in zip(*items))
                 loss, f, l1 = centernet_loss(net(x), heat, reg, mask)
                 opt.zero_grad()
@@ -161,8 +191,10 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
                 l1s += float(l1) * len(items)
                 bar.update(1)
             bar.set_postfix_str(f"epoch {ep + 1}/{epochs} loss {tot / n:.4f}", refresh=False)
-            log(f"[{kind}] epoch {ep + 1}/{epochs} loss {tot / n:.4f} (focal {foc / n:.4f}, l1 {l1s / n:.4f}) "
-                f"{time.perf_counter() - t0:.0f} s")
+            log(
+                f"[{kind}] epoch {ep + 1}/{epochs} loss {tot / n:.4f} (focal {foc / n:.4f}, l1 {l1s / n:.4f}) "
+                f"{time.perf_counter() - t0:.0f} s"
+            )
             if ep + 1 < epochs and ep + 1 >= epochs // 2:  # a usable checkpoint should the run be stopped
                 net.eval()
                 out_path.parent.mkdir(parents=True, exist_ok=True)
@@ -171,9 +203,16 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     out_path.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(net, torch.zeros(shape), str(out_path))
     torch.save(net.state_dict(), str(out_path.with_suffix(".pt")))
-    info: dict[str, Any] = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "frames": n, "init": init,
-                            "seconds": round(time.perf_counter() - t0, 1),
-            "params": int(sum(p.numel() for p in net.parameters()))}
+    info: dict[str, Any] = {
+        "epochs": epochs,
+        "seed": seed,
+        "batch": batch,
+        "lr": lr,
+        "frames": n,
+        "init": init,
+        "seconds": round(time.perf_counter() - t0, 1),
+        "params": int(sum(p.numel() for p in net.parameters())),
+    }
     info.update(sat_max=sat_max, hue_deg=hue_deg)
     if kind == "hand":
         info.update(input=hand_input, window=min(hand_window, hand_input))
@@ -184,11 +223,24 @@ def train_net(kind: str, fr: Frames, out_path: Path, epochs: int, seed: int, bat
     return info
 
 
-def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None = None, threads: int = 1,
-          limit: int = 0, init: str | None = None, lr: float = 4e-3, hand_input: int = D.HAND_INPUT,
-          hand_window: int = HAND_TRAIN, sat_max: float | None = HAND_SAT_MAX, hue_deg: float = HAND_HUE_DEG,
-          skin: tuple[float, float] | None = None, hand_head: str = "conv",
-          log: Callable[[str], None] = logger.info) -> dict:
+def train(
+    data: str,
+    out: str,
+    epochs: int = 30,
+    seed: int = 0,
+    only: str | None = None,
+    threads: int = 1,
+    limit: int = 0,
+    init: str | None = None,
+    lr: float = 4e-3,
+    hand_input: int = D.HAND_INPUT,
+    hand_window: int = HAND_TRAIN,
+    sat_max: float | None = HAND_SAT_MAX,
+    hue_deg: float = HAND_HUE_DEG,
+    skin: tuple[float, float] | None = None,
+    hand_head: str = "conv",
+    log: Callable[[str], None] = logger.info,
+) -> dict:
     """Train the human and hand nets on the train split of ``data`` (comma-separated folders are joined);
     write human.onnx and hand.onnx into ``out``. ``sat_max``, ``hue_deg``: wider photometric jitter; ``skin``:
     half the samples see the person's skin times a gain from this range (reads the instance masks)."""
@@ -199,8 +251,22 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, only: str | None
     for kind in ("human", "hand"):
         if only and kind != only:
             continue
-        info[kind] = train_net(kind, fr, outd / f"{kind}.onnx", epochs, seed + (0 if kind == "human" else 1), threads=threads,
-                               init=init, lr=lr, hand_input=hand_input, hand_window=hand_window,
-                               sat_max=sat_max, hue_deg=hue_deg, skin=skin, hand_head=hand_head, log=log)
+        info[kind] = train_net(
+            kind,
+            fr,
+            outd / f"{kind}.onnx",
+            epochs,
+            seed + (0 if kind == "human" else 1),
+            threads=threads,
+            init=init,
+            lr=lr,
+            hand_input=hand_input,
+            hand_window=hand_window,
+            sat_max=sat_max,
+            hue_deg=hue_deg,
+            skin=skin,
+            hand_head=hand_head,
+            log=log,
+        )
         (outd / f"{kind}.train.json").write_text(json.dumps({**info[kind], "data": str(data)}, indent=1))
     return info

@@ -75,8 +75,9 @@ def frame_views(s: Any, rng: np.random.Generator | None, variants: int) -> tuple
     return xs, ys, z
 
 
-def collect(dirs: list[str], seed: int, variants: int, splits: tuple[str, ...] | None = None,
-            log: Callable[[str], None] = logger.info) -> Views:
+def collect(
+    dirs: list[str], seed: int, variants: int, splits: tuple[str, ...] | None = None, log: Callable[[str], None] = logger.info
+) -> Views:
     """The views of every pointing frame of ``dirs`` (jittered with ``variants`` > 0, else one plain view)."""
     rng = np.random.default_rng(seed) if variants > 0 else None
     xs, ys, src, zs, sp = [], [], [], [], []
@@ -133,14 +134,23 @@ def _angles(net: Any, x: np.ndarray, y: np.ndarray, batch: int = 256) -> tuple[n
     outs = []
     with torch.no_grad():
         for b in range(0, len(x), batch):
-            outs.append(net(torch.from_numpy(x[b:b + batch].astype(np.float32))).numpy())
+            outs.append(net(torch.from_numpy(x[b : b + batch].astype(np.float32))).numpy())
     d, k = N.unit_and_kappa(np.concatenate(outs) if outs else np.zeros((0, 4)))
     cos = np.clip((d * y).sum(axis=1), -1, 1)
     return np.degrees(np.arccos(cos)), k
 
 
-def fit(views: Views, val: Views | None, epochs: int, seed: int, threads: int, batch: int, lr: float,
-        widths: tuple[int, ...], log: Callable[[str], None] = logger.info) -> tuple[Any, list[dict[str, float]]]:
+def fit(
+    views: Views,
+    val: Views | None,
+    epochs: int,
+    seed: int,
+    threads: int,
+    batch: int,
+    lr: float,
+    widths: tuple[int, ...],
+    log: Callable[[str], None] = logger.info,
+) -> tuple[Any, list[dict[str, float]]]:
     import torch
 
     from pointcog.train.nets import DirectionNet
@@ -161,7 +171,7 @@ def fit(views: Views, val: Views | None, epochs: int, seed: int, threads: int, b
             order = rng.permutation(len(views.x))
             tot = 0.0
             for b0 in range(0, len(order), batch):
-                idx = np.sort(order[b0:b0 + batch])
+                idx = np.sort(order[b0 : b0 + batch])
                 x, y = _augment(torch.from_numpy(views.x[idx].astype(np.float32)), torch.from_numpy(views.y[idx]), gen)
                 loss, _ = vmf_nll(net(x), y)
                 opt.zero_grad()
@@ -176,9 +186,11 @@ def fit(views: Views, val: Views | None, epochs: int, seed: int, threads: int, b
                 row.update(val_mean_deg=float(err.mean()), val_median_deg=float(np.median(err)))
             history.append(row)
             bar.set_postfix_str(f"epoch {ep + 1}/{epochs} loss {row['loss']:.3f}", refresh=False)
-            log(f"[direction] epoch {ep + 1}/{epochs} loss {row['loss']:.3f}"
+            log(
+                f"[direction] epoch {ep + 1}/{epochs} loss {row['loss']:.3f}"
                 + (f" val mean {row['val_mean_deg']:.2f} deg median {row['val_median_deg']:.2f}" if "val_mean_deg" in row else "")
-                + f" {row['seconds']:.0f} s")
+                + f" {row['seconds']:.0f} s"
+            )
     net.eval()
     return net, history
 
@@ -193,8 +205,7 @@ def _band_table(z: np.ndarray, one_minus_cos: np.ndarray) -> dict[str, Any]:
     return {"edges_m": list(BAND_EDGES_M), "kappa": kappa}
 
 
-def calibrate(net_dir: Path, dirs: list[str], split: str | None = None,
-              log: Callable[[str], None] = logger.info) -> dict[str, Any]:
+def calibrate(net_dir: Path, dirs: list[str], split: str | None = None, log: Callable[[str], None] = logger.info) -> dict[str, Any]:
     """Fit kappa_scale (the net's), the geometry's per-band kappa and the fusion gate on the pointing frames of
     ``dirs`` with true boxes, running the pipeline's own segmentation and direction code on them."""
     from pointcog import direction as D
@@ -240,16 +251,31 @@ def calibrate(net_dir: Path, dirs: list[str], split: str | None = None,
     cal["gate_deg"] = min(gates, key=lambda g: (gates[g], g))
     net_err = np.degrees(np.arccos(1 - net_omc))
     geo_err = np.degrees(np.arccos(1 - geo_omc[geo_ok]))
-    cal["fitted_on"] = {"data": dirs, "split": split, "frames": len(rows), "learned_mean_deg": round(float(net_err.mean()), 3),
-                        "finger+_mean_deg": round(float(geo_err.mean()), 3) if len(geo_err) else None,
-                        "fused_mean_deg_by_gate": {str(g): round(v, 3) for g, v in gates.items()}}
+    cal["fitted_on"] = {
+        "data": dirs,
+        "split": split,
+        "frames": len(rows),
+        "learned_mean_deg": round(float(net_err.mean()), 3),
+        "finger+_mean_deg": round(float(geo_err.mean()), 3) if len(geo_err) else None,
+        "fused_mean_deg_by_gate": {str(g): round(v, 3) for g, v in gates.items()},
+    }
     log(f"direction: calibrated on {len(rows)} frames: {json.dumps(cal)}")
     return cal
 
 
-def train(data: str, out: str, epochs: int = 30, seed: int = 0, threads: int = 1, batch: int = 64, lr: float = 3e-3,
-          variants: int = 4, calibration: str | None = None, widths: tuple[int, ...] = (16, 32, 64, 96),
-          log: Callable[[str], None] = logger.info) -> dict[str, Any]:
+def train(
+    data: str,
+    out: str,
+    epochs: int = 30,
+    seed: int = 0,
+    threads: int = 1,
+    batch: int = 64,
+    lr: float = 3e-3,
+    variants: int = 4,
+    calibration: str | None = None,
+    widths: tuple[int, ...] = (16, 32, 64, 96),
+    log: Callable[[str], None] = logger.info,
+) -> dict[str, Any]:
     """Train on the train and val splits of the comma-separated dataset folders ``data`` (the val split is
     watched), export ``out``/direction.onnx, calibrate on ``calibration`` (default: the val frames' datasets)."""
     import torch
@@ -271,12 +297,24 @@ def train(data: str, out: str, epochs: int = 30, seed: int = 0, threads: int = 1
     torch.save(net.state_dict(), str(outp.with_suffix(".pt")))
     entry = models.entry("direction", outp)
     models.update_manifest(out, {"models": {"direction": entry}})
-    cal = (calibrate(Path(out), [d for d in calibration.split(",") if d], None, log) if calibration
-           else calibrate(Path(out), dirs, "val", log))
-    info = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "variants": variants, "views": len(views.x),
-            "val_views": len(val.x), "seconds": round(time.perf_counter() - t0, 1), "widths": list(widths),
-            "params": int(sum(p.numel() for p in net.parameters())), "data": dirs, "calibration_data": calibration,
-            "history": [{k: round(v, 4) for k, v in r.items()} for r in history]}
+    cal = (
+        calibrate(Path(out), [d for d in calibration.split(",") if d], None, log) if calibration else calibrate(Path(out), dirs, "val", log)
+    )
+    info = {
+        "epochs": epochs,
+        "seed": seed,
+        "batch": batch,
+        "lr": lr,
+        "variants": variants,
+        "views": len(views.x),
+        "val_views": len(val.x),
+        "seconds": round(time.perf_counter() - t0, 1),
+        "widths": list(widths),
+        "params": int(sum(p.numel() for p in net.parameters())),
+        "data": dirs,
+        "calibration_data": calibration,
+        "history": [{k: round(v, 4) for k, v in r.items()} for r in history],
+    }
     models.update_manifest(out, {"models": {"direction": {**entry, "calibration": cal, "training": info}}})
     (Path(out) / "direction.train.json").write_text(json.dumps({**info, "calibration": cal}, indent=1))
     return {**info, "calibration": cal}

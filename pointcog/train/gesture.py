@@ -47,8 +47,17 @@ def crop_sample(fr: Frames, i: int, rng: np.random.Generator, augment: bool) -> 
     return normalise(x)
 
 
-def train(data: str, out: str, epochs: int = 25, seed: int = 0, threads: int = 1, batch: int = 64, lr: float = 3e-3,
-          init: str | None = None, log: Callable[[str], None] = logger.info) -> dict:
+def train(
+    data: str,
+    out: str,
+    epochs: int = 25,
+    seed: int = 0,
+    threads: int = 1,
+    batch: int = 64,
+    lr: float = 3e-3,
+    init: str | None = None,
+    log: Callable[[str], None] = logger.info,
+) -> dict:
     import torch
 
     from pointcog.train.nets import GestureNet, export_onnx, freeze_batchnorm, warm_start
@@ -86,7 +95,7 @@ def train(data: str, out: str, epochs: int = 25, seed: int = 0, threads: int = 1
             order = rng.permutation(np.array(tr + extra))
             tot = 0.0
             for b0 in range(0, len(order), batch):
-                idx = order[b0:b0 + batch]
+                idx = order[b0 : b0 + batch]
                 x = torch.from_numpy(np.stack([crop_sample(fr, int(i), rng, True) for i in idx]))
                 t = torch.from_numpy(y[idx])[:, None]
                 loss = lossf(net.logits(x), t)
@@ -109,7 +118,16 @@ def train(data: str, out: str, epochs: int = 25, seed: int = 0, threads: int = 1
     outp.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(net, torch.zeros(1, 3, G.INPUT, G.INPUT), str(outp))
     torch.save(net.state_dict(), str(outp.with_suffix(".pt")))
-    info = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "crops": len(tr), "seconds": round(time.perf_counter() - t0, 1),
-            "params": int(sum(p.numel() for p in net.parameters())), "data": str(data), "init": init}
+    info = {
+        "epochs": epochs,
+        "seed": seed,
+        "batch": batch,
+        "lr": lr,
+        "crops": len(tr),
+        "seconds": round(time.perf_counter() - t0, 1),
+        "params": int(sum(p.numel() for p in net.parameters())),
+        "data": str(data),
+        "init": init,
+    }
     (Path(out) / "gesture.train.json").write_text(json.dumps(info, indent=1))
     return info

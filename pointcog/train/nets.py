@@ -32,8 +32,14 @@ def conv_bn(cin: int, cout: int, stride: int = 1, k: int = 3) -> nn.Sequential:
 
 def dws(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
     """Depthwise-separable 3x3 conv: depthwise + BN + ReLU, pointwise + BN + ReLU."""
-    return nn.Sequential(nn.Conv2d(cin, cin, 3, stride, 1, groups=cin, bias=False), nn.BatchNorm2d(cin), nn.ReLU(inplace=True),
-                         nn.Conv2d(cin, cout, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+    return nn.Sequential(
+        nn.Conv2d(cin, cin, 3, stride, 1, groups=cin, bias=False),
+        nn.BatchNorm2d(cin),
+        nn.ReLU(inplace=True),
+        nn.Conv2d(cin, cout, 1, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.ReLU(inplace=True),
+    )
 
 
 class CenterNet(nn.Module):
@@ -42,8 +48,9 @@ class CenterNet(nn.Module):
     ``head``: "conv", a full 3x3 conv before the 1x1 output (at stride 4 on a 256 crop that conv is half the
     hand net's multiply-adds), or "dws", a depthwise 3x3 + pointwise 1x1 in its place (about a ninth of its cost)."""
 
-    def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96), deep: bool = False, size_prior: float = 30.0,
-                 head: str = "conv") -> None:
+    def __init__(
+        self, widths: tuple[int, ...] = (16, 32, 64, 96), deep: bool = False, size_prior: float = 30.0, head: str = "conv"
+    ) -> None:
         super().__init__()
         w1, w2, w3, w4 = widths
         self.widths = (w1, w2, w3, w4)
@@ -63,8 +70,13 @@ class CenterNet(nn.Module):
         if head == "conv":
             self.head = nn.Sequential(nn.Conv2d(w2, w2, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(w2, 5, 1))
         elif head == "dws":
-            self.head = nn.Sequential(nn.Conv2d(w2, w2, 3, 1, 1, groups=w2), nn.ReLU(inplace=True), nn.Conv2d(w2, w2, 1),
-                                      nn.ReLU(inplace=True), nn.Conv2d(w2, 5, 1))
+            self.head = nn.Sequential(
+                nn.Conv2d(w2, w2, 3, 1, 1, groups=w2),
+                nn.ReLU(inplace=True),
+                nn.Conv2d(w2, w2, 1),
+                nn.ReLU(inplace=True),
+                nn.Conv2d(w2, 5, 1),
+            )
         else:
             raise ValueError(f"CenterNet head must be 'conv' or 'dws', not {head!r}")
         self.head_kind = head
@@ -89,8 +101,7 @@ class CenterNet(nn.Module):
 def crop_trunk(widths: tuple[int, ...]) -> nn.Sequential:
     """The small-crop encoder of GestureNet and RefineNet: conv stem, four depthwise-separable stages, stride 16."""
     w1, w2, w3, w4 = widths
-    return nn.Sequential(conv_bn(3, w1, 2), dws(w1, w2, 2), dws(w2, w2), dws(w2, w3, 2), dws(w3, w3), dws(w3, w4, 2),
-                         dws(w4, w4))
+    return nn.Sequential(conv_bn(3, w1, 2), dws(w1, w2, 2), dws(w2, w2), dws(w2, w3, 2), dws(w3, w3), dws(w3, w4, 2), dws(w4, w4))
 
 
 class GestureNet(nn.Module):
@@ -128,8 +139,9 @@ def export_onnx(model: nn.Module, example: torch.Tensor, path: str, dynamic_batc
     """Export with the TorchScript exporter (one self-contained .onnx file, no external .onnx.data)."""
     model.eval()
     axes = {"input": {0: "batch"}, "output": {0: "batch"}} if dynamic_batch else None
-    torch.onnx.export(model, (example,), path, input_names=["input"], output_names=["output"], opset_version=17,
-                      dynamic_axes=axes, dynamo=False)
+    torch.onnx.export(
+        model, (example,), path, input_names=["input"], output_names=["output"], opset_version=17, dynamic_axes=axes, dynamo=False
+    )
 
 
 def load_onnx_weights(net: nn.Module, onnx_path: str, example: torch.Tensor, atol: float = 1e-4) -> nn.Module:
@@ -152,8 +164,10 @@ def load_onnx_weights(net: nn.Module, onnx_path: str, example: torch.Tensor, ato
     torch_convs = [m for m in mods if isinstance(m, nn.Conv2d)]
     torch_linears = [m for m in mods if isinstance(m, nn.Linear)]
     if len(convs) != len(torch_convs) or len(gemms) != len(torch_linears):
-        raise ValueError(f"{onnx_path}: {len(convs)} Conv / {len(gemms)} Gemm nodes, the net has "
-                         f"{len(torch_convs)} / {len(torch_linears)}: not an export of this architecture")
+        raise ValueError(
+            f"{onnx_path}: {len(convs)} Conv / {len(gemms)} Gemm nodes, the net has "
+            f"{len(torch_convs)} / {len(torch_linears)}: not an export of this architecture"
+        )
     following_bn: dict[int, nn.BatchNorm2d] = {}
     for a, b in zip(mods, mods[1:]):
         if isinstance(a, nn.Conv2d) and isinstance(b, nn.BatchNorm2d):
@@ -225,12 +239,10 @@ def _onnx_conv_count(path: str) -> int:
 def _folded(net: nn.Module) -> bool:
     """Whether every BatchNorm holds the identity statistics :func:`load_onnx_weights` gives them."""
     bns = [m for m in net.modules() if isinstance(m, nn.BatchNorm2d)]
-    return bool(bns) and all(bool((mean == 0).all()) and bool((var == 1.0 - m.eps).all())
-                             for m in bns for mean, var in [_running_stats(m)])
+    return bool(bns) and all(bool((mean == 0).all()) and bool((var == 1.0 - m.eps).all()) for m in bns for mean, var in [_running_stats(m)])
 
 
-def _grow_from_onnx(net: CenterNet, onnx_file: str, example: torch.Tensor, name: str,
-                    log: Callable[[str], None] = logger.info) -> None:
+def _grow_from_onnx(net: CenterNet, onnx_file: str, example: torch.Tensor, name: str, log: Callable[[str], None] = logger.info) -> None:
     """Warm start a CenterNet from the export of a smaller one: the same widths with a "conv" head and/or
     without the stride-32 context (``deep``). Everything the two share is imported; a new "dws" head keeps
     its fresh layers but the 1x1 output layer, which takes the old one's; a new stride-32 branch starts with
@@ -254,8 +266,10 @@ def _grow_from_onnx(net: CenterNet, onnx_file: str, example: torch.Tensor, name:
             if isinstance(m, nn.BatchNorm2d):
                 _running_stats(m)[1].fill_(1.0 - m.eps)
     grown = sorted({k.rsplit(".", 2)[0] if k.startswith("s32") else k.rsplit(".", 1)[0] for k in missing})
-    log(f"[{name}] warm start from {onnx_file} (head {old.head_kind}, deep {old.deep}) grown to head {net.head_kind}, "
-        f"deep {net.deep}: fresh {', '.join(grown)}; folded BatchNorms, kept frozen")
+    log(
+        f"[{name}] warm start from {onnx_file} (head {old.head_kind}, deep {old.deep}) grown to head {net.head_kind}, "
+        f"deep {net.deep}: fresh {', '.join(grown)}; folded BatchNorms, kept frozen"
+    )
     if old.head_kind == net.head_kind:
         check_against_onnx(net, onnx_file, example)
 
@@ -268,8 +282,7 @@ def warm_start(net: nn.Module, folder: str, name: str, example: torch.Tensor, lo
     from pathlib import Path
 
     pt, onnx_file = Path(folder) / f"{name}.pt", Path(folder) / f"{name}.onnx"
-    if not pt.exists() and onnx_file.exists() and isinstance(net, CenterNet) \
-            and _onnx_conv_count(str(onnx_file)) != _conv_count(net):
+    if not pt.exists() and onnx_file.exists() and isinstance(net, CenterNet) and _onnx_conv_count(str(onnx_file)) != _conv_count(net):
         _grow_from_onnx(net, str(onnx_file), example, name, log)
         return True
     if pt.exists():
@@ -287,8 +300,9 @@ def warm_start(net: nn.Module, folder: str, name: str, example: torch.Tensor, lo
 def view_trunk(cin: int, widths: tuple[int, ...]) -> nn.Sequential:
     """One view's encoder for DirectionNet: conv stem, depthwise-separable stages to stride 16 (4x4 from 64)."""
     w1, w2, w3, w4 = widths
-    return nn.Sequential(conv_bn(cin, w1, 2), dws(w1, w2, 2), dws(w2, w2), dws(w2, w3, 2), dws(w3, w3), dws(w3, w4, 2),
-                         dws(w4, w4), conv_bn(w4, 32, 1, 1))
+    return nn.Sequential(
+        conv_bn(cin, w1, 2), dws(w1, w2, 2), dws(w2, w2), dws(w2, w3, 2), dws(w3, w3), dws(w3, w4, 2), dws(w4, w4), conv_bn(w4, 32, 1, 1)
+    )
 
 
 class DirectionNet(nn.Module):
@@ -308,5 +322,5 @@ class DirectionNet(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         f = torch.flatten(self.fine(x[:, : self.cin]), 1)
-        c = torch.flatten(self.context(x[:, self.cin:]), 1)
+        c = torch.flatten(self.context(x[:, self.cin :]), 1)
         return self.head(torch.cat([f, c], dim=1))

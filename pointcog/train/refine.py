@@ -72,8 +72,7 @@ def truth_box(fr: Frames, i: int, kind: str) -> tuple[float, float, float, float
     return fr.hand[i] if kind == "hand" else fr.human[i]
 
 
-def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.Generator,
-               kind: str = "hand") -> list[np.ndarray]:
+def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.Generator, kind: str = "hand") -> list[np.ndarray]:
     """Candidate boxes of frame ``i``: the detector's (and jittered copies) plus jittered truth boxes."""
     from dataclasses import replace
 
@@ -95,8 +94,9 @@ def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.G
     return [b for b in out if b[2] - b[0] >= 2 and b[3] - b[1] >= 2]
 
 
-def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed: int,
-                  kind: str = "hand", side: int = D.REFINE_INPUT) -> dict[str, np.ndarray]:
+def build_samples(
+    fr: Frames, idx: list[int], detector: D.Detector | None, seed: int, kind: str = "hand", side: int = D.REFINE_INPUT
+) -> dict[str, np.ndarray]:
     """Crops (N,side,side,3) uint8, labels (N,), regression targets (N,4) and their mask (N,) for frames ``idx``
     (and the hands' pixels in each crop (N,side,side) when the frames carry hand masks)."""
     rng = np.random.default_rng(seed)
@@ -119,15 +119,15 @@ def build_samples(fr: Frames, idx: list[int], detector: D.Detector | None, seed:
             else:
                 targets.append(np.zeros(4))
                 reg.append(False)
-    out = {"x": np.stack(crops), "y": np.array(labels, np.float32), "t": np.array(targets, np.float32),
-           "m": np.array(reg, np.float32)}
+    out = {"x": np.stack(crops), "y": np.array(labels, np.float32), "t": np.array(targets, np.float32), "m": np.array(reg, np.float32)}
     if hands:
         out["hands"] = np.stack(hands)
     return out
 
 
-def _augment(x: np.ndarray, t: np.ndarray, rng: np.random.Generator, hands: np.ndarray | None = None,
-             skin: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _augment(
+    x: np.ndarray, t: np.ndarray, rng: np.random.Generator, hands: np.ndarray | None = None, skin: tuple[float, float] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     x = skin_gain(x, hands, rng, skin)
     if rng.uniform() < 0.5:
         x = x[:, ::-1]
@@ -135,9 +135,21 @@ def _augment(x: np.ndarray, t: np.ndarray, rng: np.random.Generator, hands: np.n
     return colour_jitter(np.ascontiguousarray(x), rng, **COLOUR), t
 
 
-def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1, batch: int = 128, lr: float = 3e-3,
-          models_dir: str | None = None, skin: tuple[float, float] | None = None, kind: str = "hand",
-          side: int = D.REFINE_INPUT, init: str | None = None, log: Callable[[str], None] = logger.info) -> dict:
+def train(
+    data: str,
+    out: str,
+    epochs: int = 12,
+    seed: int = 0,
+    threads: int = 1,
+    batch: int = 128,
+    lr: float = 3e-3,
+    models_dir: str | None = None,
+    skin: tuple[float, float] | None = None,
+    kind: str = "hand",
+    side: int = D.REFINE_INPUT,
+    init: str | None = None,
+    log: Callable[[str], None] = logger.info,
+) -> dict:
     """Train on the train split of ``data`` (comma-separated folders are joined) with candidates from the
     detector in ``models_dir`` (default: the shipped one); write {kind}_refine.onnx into ``out``. ``skin``: half
     the crops see the hands' pixels times a gain from this range (reads the instance masks). ``side``: the
@@ -147,8 +159,10 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     if side < 32 or side % 16:
         raise ValueError(f"refiner input side {side}: use a multiple of 16, at least 32 (default {D.REFINE_INPUT})")
     if init and not any((Path(init) / f"{kind}_refine.{ext}").exists() for ext in ("pt", "onnx")):
-        raise FileNotFoundError(f"--init {init}: no {kind}_refine.pt or {kind}_refine.onnx there "
-                                f"(a folder written by pointcog train refiner, or a model folder)")
+        raise FileNotFoundError(
+            f"--init {init}: no {kind}_refine.pt or {kind}_refine.onnx there "
+            f"(a folder written by pointcog train refiner, or a model folder)"
+        )
     import torch
 
     from pointcog import models
@@ -163,8 +177,10 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
     S = build_samples(fr, tr, det, seed, kind, side)
     V = build_samples(fr, va, det, seed + 1, kind, side)
     n = len(S["y"])
-    log(f"{kind} refiner: {len(tr)} training frames -> {n} candidates ({int(S['y'].sum())} positive), "
-        f"{len(V['y'])} validation candidates; {time.perf_counter() - t_all:.0f} s")
+    log(
+        f"{kind} refiner: {len(tr)} training frames -> {n} candidates ({int(S['y'].sum())} positive), "
+        f"{len(V['y'])} validation candidates; {time.perf_counter() - t_all:.0f} s"
+    )
     del fr
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
@@ -185,14 +201,13 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
             order = rng.permutation(n)
             tot = 0.0
             for b0 in range(0, n, batch):
-                idx = order[b0:b0 + batch]
+                idx = order[b0 : b0 + batch]
                 pairs = [_augment(S["x"][j], S["t"][j], rng, S["hands"][j] if skin else None, skin) for j in idx]
                 x = torch.from_numpy(np.stack([D.normalise(p[0]) for p in pairs]))
                 tt = torch.from_numpy(np.stack([p[1] for p in pairs]))
                 y, m = torch.from_numpy(S["y"][idx]), torch.from_numpy(S["m"][idx])
                 o = net(x)
-                reg = ((torch.nn.functional.smooth_l1_loss(o[:, 1:], tt, reduction="none", beta=0.1).sum(1) * m).sum()
-                       / m.sum().clamp(min=1))
+                reg = (torch.nn.functional.smooth_l1_loss(o[:, 1:], tt, reduction="none", beta=0.1).sum(1) * m).sum() / m.sum().clamp(min=1)
                 loss = bce(o[:, 0], y) + reg
                 opt.zero_grad()
                 loss.backward()
@@ -202,20 +217,36 @@ def train(data: str, out: str, epochs: int = 12, seed: int = 0, threads: int = 1
                 bar.update(1)
             net.eval()
             with torch.no_grad():
-                ov = torch.cat([net(xv[k:k + 512]) for k in range(0, len(xv), 512)]).numpy()
+                ov = torch.cat([net(xv[k : k + 512]) for k in range(0, len(xv), 512)]).numpy()
             acc = float(((ov[:, 0] > 0) == (V["y"] > 0.5)).mean())
             mv = V["m"] > 0
             err = float(np.abs(ov[mv, 1:] - V["t"][mv]).mean() / D.REFINE_GAIN) if mv.any() else float("nan")
             bar.set_postfix_str(f"epoch {ep + 1}/{epochs} loss {tot / n:.4f}", refresh=False)
-            log(f"[{kind} refiner] epoch {ep + 1}/{epochs} loss {tot / n:.4f} val acc {100 * acc:.1f}% val edge error {err:.4f} "
-                f"(crop units) {time.perf_counter() - t0:.0f} s")
+            log(
+                f"[{kind} refiner] epoch {ep + 1}/{epochs} loss {tot / n:.4f} val acc {100 * acc:.1f}% val edge error {err:.4f} "
+                f"(crop units) {time.perf_counter() - t0:.0f} s"
+            )
     outp = Path(out) / f"{kind}_refine.onnx"
     outp.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(net, torch.zeros(1, 3, side, side), str(outp))
     torch.save(net.state_dict(), str(outp.with_suffix(".pt")))
-    info = {"epochs": epochs, "seed": seed, "batch": batch, "lr": lr, "candidates": n, "frames": len(tr),
-            "positives": int(S["y"].sum()), "input": side, "init": init, "seconds": round(time.perf_counter() - t_all, 1),
-            "params": int(sum(p.numel() for p in net.parameters())), "data": str(data), "detector_sha256": det_sha,
-            "val_accuracy": round(acc, 4), "val_edge_error": round(err, 4), "skin_gain": None if skin is None else list(skin)}
+    info = {
+        "epochs": epochs,
+        "seed": seed,
+        "batch": batch,
+        "lr": lr,
+        "candidates": n,
+        "frames": len(tr),
+        "positives": int(S["y"].sum()),
+        "input": side,
+        "init": init,
+        "seconds": round(time.perf_counter() - t_all, 1),
+        "params": int(sum(p.numel() for p in net.parameters())),
+        "data": str(data),
+        "detector_sha256": det_sha,
+        "val_accuracy": round(acc, 4),
+        "val_edge_error": round(err, 4),
+        "skin_gain": None if skin is None else list(skin),
+    }
     (Path(out) / f"{kind}_refine.train.json").write_text(json.dumps(info, indent=1))
     return info

@@ -64,13 +64,19 @@ def main(argv: list[str] | None = None) -> int:
     metrics: dict[str, dict[str, Any]] = {}
     for key, root, split in (("in_distribution_test_split", args.train_data, "test"), ("held_out", args.held_out, None)):
         t0 = time.perf_counter()
-        metrics[key] = {"data": str(root), "split": split or "all",
-                        "detect": eval_detect(progress_bar(Dataset(root, split=split), desc=f"detect {key}", unit="frame",
-                                                           leave=False), det),
-                        "gesture": eval_gesture(progress_bar(Dataset(root), desc=f"gesture {key}", unit="frame", leave=False),
-                                                ges)}
-        logger.info("%s: %s gesture %s (%.0f s)", key, json.dumps(metrics[key]["detect"]["ap50"]),
-                    json.dumps(metrics[key]["gesture"]["splits"]), time.perf_counter() - t0)
+        metrics[key] = {
+            "data": str(root),
+            "split": split or "all",
+            "detect": eval_detect(progress_bar(Dataset(root, split=split), desc=f"detect {key}", unit="frame", leave=False), det),
+            "gesture": eval_gesture(progress_bar(Dataset(root), desc=f"gesture {key}", unit="frame", leave=False), ges),
+        }
+        logger.info(
+            "%s: %s gesture %s (%.0f s)",
+            key,
+            json.dumps(metrics[key]["detect"]["ap50"]),
+            json.dumps(metrics[key]["gesture"]["splits"]),
+            time.perf_counter() - t0,
+        )
     manifest["metrics"] = metrics
     manifest["total_bytes"] = sum(e["bytes"] for e in entries.values())
     (out / models.MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")

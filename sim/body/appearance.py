@@ -23,10 +23,20 @@ from sim.world.parts import hsv_to_rgb
 Color = tuple[float, float, float]
 
 #: Skin tones across the Fitzpatrick range, I to VI (sRGB); samples interpolate between neighbours.
-FITZPATRICK = np.array([[0.96, 0.83, 0.74], [0.90, 0.72, 0.60], [0.80, 0.60, 0.46],
-                        [0.66, 0.46, 0.32], [0.47, 0.31, 0.21], [0.29, 0.18, 0.12]])
-HAIR_COLORS = np.array([[0.04, 0.03, 0.03], [0.16, 0.10, 0.06], [0.34, 0.22, 0.12], [0.62, 0.48, 0.30],
-                        [0.80, 0.68, 0.45], [0.50, 0.22, 0.10], [0.60, 0.60, 0.58]])
+FITZPATRICK = np.array(
+    [[0.96, 0.83, 0.74], [0.90, 0.72, 0.60], [0.80, 0.60, 0.46], [0.66, 0.46, 0.32], [0.47, 0.31, 0.21], [0.29, 0.18, 0.12]]
+)
+HAIR_COLORS = np.array(
+    [
+        [0.04, 0.03, 0.03],
+        [0.16, 0.10, 0.06],
+        [0.34, 0.22, 0.12],
+        [0.62, 0.48, 0.30],
+        [0.80, 0.68, 0.45],
+        [0.50, 0.22, 0.10],
+        [0.60, 0.60, 0.58],
+    ]
+)
 EYE_COLORS = np.array([[0.25, 0.14, 0.07], [0.38, 0.25, 0.12], [0.30, 0.40, 0.22], [0.30, 0.42, 0.55]])
 HAIR_STYLES = ("bald", "buzz", "short", "medium", "long")
 TOPS = ("shirt", "jacket")
@@ -99,9 +109,10 @@ class Appearance:
         top_g = _garment(rng)
         bottom = BOTTOMS[int(rng.choice(3, p=[0.65, 0.17, 0.18]))]
         bottom_g = _garment(rng, dark=True)
-        shoes = tuple((np.array([[0.06, 0.06, 0.06], [0.85, 0.85, 0.83], [0.35, 0.22, 0.12], [0.20, 0.20, 0.25]])
-                       [rng.integers(4)]).tolist())
-        seed = int(rng.integers(2 ** 31))
+        shoes = tuple(
+            (np.array([[0.06, 0.06, 0.06], [0.85, 0.85, 0.83], [0.35, 0.22, 0.12], [0.20, 0.20, 0.25]])[rng.integers(4)]).tolist()
+        )
+        seed = int(rng.integers(2**31))
         a = cls(skin, style, hair, eye, top, long_sleeves, top_g, bottom, bottom_g, shoes, seed)
         return replace(a, **overrides) if overrides else a
 
@@ -149,8 +160,7 @@ def _labels(rig: BodyRig) -> _Labels:
     inner = is_label["mouth_cavity"] | is_label["tongue"] | is_label["eye_cavity.L"] | is_label["eye_cavity.R"]
     body = _frozen(~(is_label["head"] | hands | feet | eyes | inner))
     # the wrist bone too: a few body vertices at the wrist weigh most on it (left out, they took the shirt's colour)
-    arm_bones = {s: {idx[f"{b}.{s}"] for b in ("upperarm01", "upperarm02", "lowerarm01", "lowerarm02", "wrist")}
-                 for s in ("L", "R")}
+    arm_bones = {s: {idx[f"{b}.{s}"] for b in ("upperarm01", "upperarm02", "lowerarm01", "lowerarm02", "wrist")} for s in ("L", "R")}
     on_arm = {s: _frozen(body & np.isin(rig.dominant_bone, list(arm_bones[s]))) for s in ("L", "R")}
     return _Labels(is_label, body, on_arm, hand_map(rig, rig.rest(Phenotype()), hands))
 
@@ -241,8 +251,11 @@ def hand_map(rig: BodyRig, rest: RestBody, hands: np.ndarray) -> HandMap:
             name = rig.bone_labels[b].split(".")[0]
             if name in _DISTAL and on_side[m].all():
                 tip[m] = np.clip(t / max(float(t.max()), 1e-9), 0.0, 1.0)
-                nail[m] = _smoothstep(-palmar[m], -NAIL_PALMAR - 0.15, -NAIL_PALMAR + 0.1) \
-                    * _smoothstep(tip[m], NAIL_TIP - 0.1, NAIL_TIP + 0.05) * (1.0 - _smoothstep(tip[m], 0.93, 1.0))
+                nail[m] = (
+                    _smoothstep(-palmar[m], -NAIL_PALMAR - 0.15, -NAIL_PALMAR + 0.1)
+                    * _smoothstep(tip[m], NAIL_TIP - 0.1, NAIL_TIP + 0.05)
+                    * (1.0 - _smoothstep(tip[m], 0.93, 1.0))
+                )
         for joint in _CREASE_JOINTS:
             j = idx[f"{joint}.{side}"]
             axis = _bone_axis(rig, H, j, side)
@@ -322,6 +335,7 @@ def _pattern(g: Garment, points: np.ndarray, seed: int) -> np.ndarray:
     """(V,3) garment colour with its pattern, from rest positions (stripes run round the body)."""
     base = np.tile(np.asarray(g.color), (len(points), 1))
     other = np.asarray(g.pattern_color)
+
     def band(u: np.ndarray) -> np.ndarray:  # a square wave with soft edges: per-vertex colour cannot hold a hard one
         return np.clip(2.5 * np.sin(np.pi * u / g.pattern_scale), -1.0, 1.0) * 0.5 + 0.5
 
@@ -355,8 +369,14 @@ def dress(rig: BodyRig, rest: RestBody, look: Appearance) -> Dressed:
     ears = np.abs(P[:, 0]) > abs(eye_r[0]) + 0.035
     scalp = head & (forehead | back) & ~(ears & (P[:, 2] < eye_z + 0.02))
     region[scalp] = REGIONS.index("scalp")
-    brow = head & ~scalp & (P[:, 2] > eye_z + 0.012) & (P[:, 2] < eye_z + 0.028) & (P[:, 1] < eye_y + 0.02) \
+    brow = (
+        head
+        & ~scalp
+        & (P[:, 2] > eye_z + 0.012)
+        & (P[:, 2] < eye_z + 0.028)
+        & (P[:, 1] < eye_y + 0.02)
         & (np.abs(np.abs(P[:, 0]) - abs(eye_r[0])) < 0.022)
+    )
     region[brow] = REGIONS.index("brow")
     mouth = P[is_label["mouth_cavity"]].mean(axis=0) if is_label["mouth_cavity"].any() else head_c
     front = P[head][:, 1].min()

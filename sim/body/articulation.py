@@ -112,9 +112,13 @@ class Skeleton:
         u, f = unit(E - S), unit(Wr - E)
         n, r = self.palm_normal(side), self.radial(side)
         d = unit(self.head(f"finger3-1.{side}") - Wr)
-        return {"forearm": _frozen(f), "elbow": _frozen(unit(np.cross(u, f))),
-                "straight": math.acos(float(np.clip(u @ f, -1, 1))),
-                "deviation": _frozen(unit(np.cross(d, r))), "flexion": _frozen(unit(np.cross(d, n)))}
+        return {
+            "forearm": _frozen(f),
+            "elbow": _frozen(unit(np.cross(u, f))),
+            "straight": math.acos(float(np.clip(u @ f, -1, 1))),
+            "deviation": _frozen(unit(np.cross(d, r))),
+            "flexion": _frozen(unit(np.cross(d, n))),
+        }
 
     def _turn(self, side: str, axis: str, angle: float) -> np.ndarray:
         """``rotation`` about one of the arm's rest axes (:meth:`_arm_axes_of`), kept per (axis, angle) (read-only)."""
@@ -207,4 +211,3 @@ class Skeleton:
         R = align(unit(ankle - hip), unit(ankle_target - (hip + hip_shift)))
         L[self.idx[f"upperleg01.{side}"]] = R
         L[self.idx[f"foot.{side}"]] = R.T
-

@@ -44,7 +44,7 @@ def _sample_adults(n: int, seed: int) -> np.ndarray:
 
 def _corners() -> np.ndarray:
     k = len(PHENOTYPES)
-    bits = (np.arange(2 ** k)[:, None] >> np.arange(k)[None, :]) & 1
+    bits = (np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1
     lo = np.array([0.0, ADULT_AGE[0], 0, 0, 0, 0])
     hi = np.array([1.0, ADULT_AGE[1], 1, 1, 1, 1])
     return lo + bits * (hi - lo)
@@ -117,9 +117,12 @@ def export(out_dir: Path, topology: str = "anny", samples: int = 1500, seed: int
     if model.texture_coordinates is not None:
         root = get_anny_root_dir() / "data" / "segmentation"
         regions, names = _face_regions(model, root / "body_parts_segmentation.png", root / "body_parts_segmentation.yaml")
-        arrays.update(uv=model.texture_coordinates.numpy().astype(np.float32),
-                      face_uv=model.face_texture_coordinate_indices.numpy().astype(np.int32),
-                      face_region=regions, region_names=np.asarray(names))
+        arrays.update(
+            uv=model.texture_coordinates.numpy().astype(np.float32),
+            face_uv=model.face_texture_coordinate_indices.numpy().astype(np.int32),
+            face_region=regions,
+            region_names=np.asarray(names),
+        )
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / ASSET_NAME.format(topology=topology)
     _save_deterministic(path, arrays)

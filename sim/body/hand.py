@@ -23,8 +23,7 @@ FINGERS: tuple[str, ...] = ("index", "middle", "ring", "little")
 
 # Adult hand at scale 1 (metres): MCP joint (x, y), phalanx lengths, proximal radius.
 _MCP = {"index": (0.092, 0.030), "middle": (0.095, 0.010), "ring": (0.090, -0.010), "little": (0.081, -0.030)}
-_LEN = {"index": (0.037, 0.022, 0.0175), "middle": (0.042, 0.026, 0.019),
-        "ring": (0.039, 0.025, 0.018), "little": (0.031, 0.019, 0.016)}
+_LEN = {"index": (0.037, 0.022, 0.0175), "middle": (0.042, 0.026, 0.019), "ring": (0.039, 0.025, 0.018), "little": (0.031, 0.019, 0.016)}
 _RAD = {"index": 0.0090, "middle": 0.0092, "ring": 0.0085, "little": 0.0076}
 _THUMB_CMC = (0.022, 0.020, -0.008)
 _THUMB_LEN = (0.040, 0.032, 0.027)
@@ -65,9 +64,14 @@ def _loft_arrays(z, a, b, cx=None, cy=None, n: int = 16) -> tuple[np.ndarray, np
     cy = np.zeros_like(z) if cy is None else np.asarray(cy, dtype=np.float64)
     th = 2 * np.pi * np.arange(n) / n
     inner = slice(1, len(z) - 1)
-    rings = np.stack([cx[inner, None] + a[inner, None] * np.cos(th),
-                      cy[inner, None] + b[inner, None] * np.sin(th),
-                      np.broadcast_to(z[inner, None], (len(z) - 2, n))], axis=-1).reshape(-1, 3)
+    rings = np.stack(
+        [
+            cx[inner, None] + a[inner, None] * np.cos(th),
+            cy[inner, None] + b[inner, None] * np.sin(th),
+            np.broadcast_to(z[inner, None], (len(z) - 2, n)),
+        ],
+        axis=-1,
+    ).reshape(-1, 3)
     verts = np.vstack([[cx[0], cy[0], z[0]], rings, [cx[-1], cy[-1], z[-1]]])
     return verts, _loft_faces(len(z) - 2, n)
 
@@ -145,8 +149,15 @@ def _palm_hull_template(s: float) -> tuple[np.ndarray | None, np.ndarray | None]
     return idx, faces
 
 
-_PALM_EXTRA_CENTERS = [(0.008, 0.019, -0.001), (0.008, -0.019, -0.001), (0.032, 0.027, -0.005), (0.036, -0.025, -0.003),
-                       (0.058, 0.026, -0.002), (0.060, -0.026, -0.002), (0.050, 0.0, -0.004)]
+_PALM_EXTRA_CENTERS = [
+    (0.008, 0.019, -0.001),
+    (0.008, -0.019, -0.001),
+    (0.032, 0.027, -0.005),
+    (0.036, -0.025, -0.003),
+    (0.058, 0.026, -0.002),
+    (0.060, -0.026, -0.002),
+    (0.050, 0.0, -0.004),
+]
 _PALM_EXTRA_RADII = [0.0125, 0.0125, 0.0140, 0.0125, 0.0120, 0.0115, 0.0125]
 
 
@@ -183,11 +194,17 @@ def _segment_meshes(k: float) -> tuple[tuple[str, trimesh.Trimesh], ...]:
     out = []
     for f in FINGERS:
         L, r = tuple(v * k for v in _LEN[f]), tuple(_RAD[f] * k * t for t in _TAPER)
-        out += [(f"{f}_1", capsule(L[0], r[0], r[1])), (f"{f}_2", capsule(L[1], r[1], r[2])),
-                (f"{f}_3", capsule(L[2] - r[2], r[2], r[2] * 0.95))]
+        out += [
+            (f"{f}_1", capsule(L[0], r[0], r[1])),
+            (f"{f}_2", capsule(L[1], r[1], r[2])),
+            (f"{f}_3", capsule(L[2] - r[2], r[2], r[2] * 0.95)),
+        ]
     L, r = tuple(v * k for v in _THUMB_LEN), tuple(v * k for v in _THUMB_RAD)
-    out += [("thumb_1", capsule(L[0], r[0], r[1])), ("thumb_2", capsule(L[1], r[1], r[2])),
-            ("thumb_3", capsule(L[2] - r[2], r[2], r[2] * 0.95))]
+    out += [
+        ("thumb_1", capsule(L[0], r[0], r[1])),
+        ("thumb_2", capsule(L[1], r[1], r[2])),
+        ("thumb_3", capsule(L[2] - r[2], r[2], r[2] * 0.95)),
+    ]
     return tuple(out)
 
 
@@ -196,7 +213,8 @@ class Hand:
 
     JOINTS: tuple[str, ...] = tuple(
         [f"{f}_{j}" for f in FINGERS for j in ("mcp_flex", "mcp_spread", "pip", "dip")]
-        + ["thumb_cmc_abd", "thumb_cmc_flex", "thumb_mcp", "thumb_ip"])
+        + ["thumb_cmc_abd", "thumb_cmc_flex", "thumb_mcp", "thumb_ip"]
+    )
 
     def __init__(self, side: int, scale: float = 1.0, _solve_shapes: bool = True) -> None:
         self.s = 1.0 if side >= 0 else -1.0
@@ -266,8 +284,7 @@ class Hand:
         target = target_fn(pts, poses)
 
         def res(x):
-            return np.concatenate([(self.fk(HandShape(fingers, x))[1]["thumb_tip"] - target) / self.scale,
-                                   0.002 * np.radians(x - x0)])
+            return np.concatenate([(self.fk(HandShape(fingers, x))[1]["thumb_tip"] - target) / self.scale, 0.002 * np.radians(x - x0)])
 
         sol = least_squares(res, x0, bounds=([-25, -15, -15, -15], [70, 80, 80, 90]), xtol=1e-10)
         return HandShape(fingers, sol.x)
@@ -283,8 +300,9 @@ class Hand:
             for i in fingers:
                 f = FINGERS[i]
                 T = poses[f"{f}_2"]
-                out.append(T[:3, :3] @ [self.lengths[f][1] * 0.5, 0, 0] + T[:3, 3]
-                           + T[:3, 2] * (self.radii[f][1] + self.thumb_rad[2]) * 0.9)
+                out.append(
+                    T[:3, :3] @ [self.lengths[f][1] * 0.5, 0, 0] + T[:3, 3] + T[:3, 2] * (self.radii[f][1] + self.thumb_rad[2]) * 0.9
+                )
             return np.mean(out, axis=0)
 
         shapes["point"] = self._thumb_to(point_f, lambda p, q: on_middle(p, q, (mid,)), np.array([5.0, 40, 30, 20]))
@@ -296,8 +314,9 @@ class Hand:
         ok_f = _EXT.copy()
         ok_f[1:, 1] *= 1.5
         ok_f[0] = [38.0, 0.0, 52.0, 30.0]
-        shapes["ok"] = self._thumb_to(ok_f, lambda p, q: p["index_tip"] - 0.004 * self.scale * q["index_3"][:3, 0],
-                                      np.array([5.0, 40, 20, 20]))
+        shapes["ok"] = self._thumb_to(
+            ok_f, lambda p, q: p["index_tip"] - 0.004 * self.scale * q["index_3"][:3, 0], np.array([5.0, 40, 20, 20])
+        )
         shapes["relaxed"] = HandShape(_RELAX, [8.0, 15, 10, 12])
         return shapes
 

@@ -36,10 +36,18 @@ POINTING_GESTURES: tuple[str, ...] = ("point", "point-thumb-out")
 
 Color = tuple[float, float, float]
 # Skin tones from very light to very dark (sRGB); samples interpolate between neighbours.
-_SKIN = np.array([[0.96, 0.84, 0.75], [0.91, 0.74, 0.62], [0.84, 0.64, 0.50], [0.73, 0.52, 0.38],
-                  [0.58, 0.39, 0.27], [0.42, 0.27, 0.18], [0.29, 0.18, 0.12]])
-_HAIR = np.array([[0.05, 0.04, 0.04], [0.20, 0.13, 0.08], [0.42, 0.28, 0.16], [0.78, 0.64, 0.40],
-                  [0.55, 0.25, 0.12], [0.62, 0.62, 0.60]])
+_SKIN = np.array(
+    [
+        [0.96, 0.84, 0.75],
+        [0.91, 0.74, 0.62],
+        [0.84, 0.64, 0.50],
+        [0.73, 0.52, 0.38],
+        [0.58, 0.39, 0.27],
+        [0.42, 0.27, 0.18],
+        [0.29, 0.18, 0.12],
+    ]
+)
+_HAIR = np.array([[0.05, 0.04, 0.04], [0.20, 0.13, 0.08], [0.42, 0.28, 0.16], [0.78, 0.64, 0.40], [0.55, 0.25, 0.12], [0.62, 0.62, 0.60]])
 _TROUSERS = np.array([[0.16, 0.22, 0.36], [0.08, 0.08, 0.09], [0.58, 0.52, 0.40], [0.35, 0.36, 0.38], [0.25, 0.28, 0.20]])
 _SHOES = np.array([[0.06, 0.06, 0.06], [0.85, 0.85, 0.83], [0.35, 0.22, 0.12], [0.20, 0.20, 0.25]])
 
@@ -175,11 +183,11 @@ class Human:
         self.gesture_side = p.hand
         # Joint positions in the body frame.
         self.hip_z, self.knee_z, self.ankle_z = 0.505 * H, 0.285 * H, 0.039 * H
-        self.shoulder = {s: np.array([0.0, sy * 0.175 * k * g ** 0.5, 0.80 * H]) for s, sy in (("right", -1), ("left", 1))}
+        self.shoulder = {s: np.array([0.0, sy * 0.175 * k * g**0.5, 0.80 * H]) for s, sy in (("right", -1), ("left", 1))}
         self.upper_len, self.fore_len = 0.186 * H, 0.146 * H
         self.head_center = np.array([0.0, 0.0, H - 0.124 * k])
         self.neck_pivot = np.array([0.0, 0.0, 0.87 * H])
-        self.hands = {"right": Hand(+1, k ** 0.5), "left": Hand(-1, k ** 0.5)}
+        self.hands = {"right": Hand(+1, k**0.5), "left": Hand(-1, k**0.5)}
         self._static: dict[str, np.ndarray] = {}
         parts: list[HumanPart] = []
 
@@ -211,8 +219,7 @@ class Human:
             add(f"{side}_foot", self._foot_mesh(), p.shoe_color, side, "foot", T=tf(None, (0.0, ankle[1], 0.0)))
             inst = "hand" if side == p.hand else "other_hand"
             add(f"{side}_upper_arm", loft_along_x(*self._upper_arm_profile()), shirt, side, "upper_arm")
-            add(f"{side}_forearm", loft_along_x(*self._forearm_profile()), skin if p.short_sleeves else shirt,
-                side, "forearm")
+            add(f"{side}_forearm", loft_along_x(*self._forearm_profile()), skin if p.short_sleeves else shirt, side, "forearm")
             for hp in _HAND_PARTS:
                 add(f"{side}_{hp}", self.hands[side].meshes[hp], skin, side, "hand", inst)
         self.parts: tuple[HumanPart, ...] = tuple(parts)
@@ -237,7 +244,7 @@ class Human:
         return loft(z, a, b, cx=cx, n=28)
 
     def _neck_profile(self):
-        H, w = self.params.height, self.k * self.params.build ** 0.5
+        H, w = self.params.height, self.k * self.params.build**0.5
         z = np.array([0.80, 0.81, 0.85, 0.885, 0.89]) * H
         r = np.array([0, 0.064, 0.060, 0.057, 0]) * w
         return z, r, r, np.array([0, 0, 0.004, 0.01, 0.01]) * w, None, 14
@@ -275,7 +282,7 @@ class Human:
         return z, a, a * 1.04, None, None, 14
 
     def _forearm_profile(self):
-        L, w = self.fore_len, self.k * self.params.build ** 0.7
+        L, w = self.fore_len, self.k * self.params.build**0.7
         z = np.array([-0.035, -0.025, 0.0, 0.25, 0.6, 0.9, 1.0, 1.0]) * L
         z[0], z[1], z[-1] = -0.035 * self.k, -0.025 * self.k, L + 0.022 * self.k
         a = np.array([0, 0.033, 0.037, 0.038, 0.030, 0.020, 0.0165, 0]) * w  # thickness (palm normal)
@@ -287,15 +294,24 @@ class Human:
         """Total triangle count of all parts."""
         return int(sum(len(hp.part.mesh.faces) for hp in self.parts))
 
-    def _chain(self, side: str, elbow: float, pron: float, wrist: tuple[float, float], shape: HandShape,
-               fk: tuple[dict[str, np.ndarray], dict[str, np.ndarray]] | None = None, frames: bool = True):
+    def _chain(
+        self,
+        side: str,
+        elbow: float,
+        pron: float,
+        wrist: tuple[float, float],
+        shape: HandShape,
+        fk: tuple[dict[str, np.ndarray], dict[str, np.ndarray]] | None = None,
+        frames: bool = True,
+    ):
         """Arm chain with the shoulder rotation at identity: frames relative to the upper-arm frame.
 
         ``fk``: ``self.hands[side].fk(shape)`` where the caller has it already (it does not depend on
         the arm angles); ``frames=False`` skips the part frames (None is returned for them)."""
         s = 1.0 if side == "right" else -1.0
-        Tf = tf(rot_y(-elbow), (self.upper_len, 0, 0)) @ tf(np.array([[1.0, 0, 0], [0, math.cos(pron), -math.sin(pron)],
-                                                                        [0, math.sin(pron), math.cos(pron)]]))
+        Tf = tf(rot_y(-elbow), (self.upper_len, 0, 0)) @ tf(
+            np.array([[1.0, 0, 0], [0, math.cos(pron), -math.sin(pron)], [0, math.sin(pron), math.cos(pron)]])
+        )
         Th = Tf @ tf(rot_y(wrist[0]) @ rot_z(s * wrist[1]), (self.fore_len, 0, 0))
         poses, pts = self.hands[side].fk(shape) if fk is None else fk
         part_frames: dict[str, np.ndarray] | None = None
@@ -375,9 +391,17 @@ class Human:
         score = (palm_normal @ Rs.T) @ want
         return Rs, float(prons[int(np.argmax(score))]), elbow, wrist
 
-    def pose(self, x: float, y: float, yaw: float, gesture: str, target: np.ndarray | None = None,
-             wrist_deviation_deg: tuple[float, float] = (0.0, 0.0), elbow_flex_deg: float = 10.0,
-             rng: np.random.Generator | None = None) -> HumanPose:
+    def pose(
+        self,
+        x: float,
+        y: float,
+        yaw: float,
+        gesture: str,
+        target: np.ndarray | None = None,
+        wrist_deviation_deg: tuple[float, float] = (0.0, 0.0),
+        elbow_flex_deg: float = 10.0,
+        rng: np.random.Generator | None = None,
+    ) -> HumanPose:
         """Place the person at (x, y) facing ``yaw`` and make ``gesture`` with the gesturing hand."""
         if gesture not in GESTURES:
             raise ValueError(f"unknown gesture {gesture!r}; expected one of {GESTURES}")
@@ -397,9 +421,12 @@ class Human:
         Th = tf(None, self.neck_pivot) @ tf(Rh) @ tf(None, self.head_center - self.neck_pivot)
         for n in self._head_parts:
             out[n] = Wb @ Th
-        kp_b: dict[str, np.ndarray] = {"head": Th[:3, 3].copy(), "eye": (Th @ [0.085 * self.k, 0, 0.01 * self.k, 1])[:3],
-                                       "neck": np.array([0.0, 0, 0.83 * self.params.height]),
-                                       "pelvis": np.array([0.0, 0, self.hip_z])}
+        kp_b: dict[str, np.ndarray] = {
+            "head": Th[:3, 3].copy(),
+            "eye": (Th @ [0.085 * self.k, 0, 0.01 * self.k, 1])[:3],
+            "neck": np.array([0.0, 0, 0.83 * self.params.height]),
+            "pelvis": np.array([0.0, 0, self.hip_z]),
+        }
         ray = None
         for side in ("right", "left"):
             active = side == self.params.hand
@@ -420,8 +447,14 @@ class Human:
             pw = {n: Ts[:3, :3] @ v + Ts[:3, 3] for n, v in P.items()}
             if active:
                 idx_dir = Ts[:3, :3] @ P["index_dir"]
-                kp = {"shoulder": Ts[:3, 3].copy(), "elbow": pw["elbow"], "wrist": pw["wrist"],
-                      "index_tip": pw["index_tip"], "index_base": pw["index_base"], "palm_center": pw["palm_center"]}
+                kp = {
+                    "shoulder": Ts[:3, 3].copy(),
+                    "elbow": pw["elbow"],
+                    "wrist": pw["wrist"],
+                    "index_tip": pw["index_tip"],
+                    "index_base": pw["index_base"],
+                    "palm_center": pw["palm_center"],
+                }
                 if pointing:
                     ray = Ray(kp["index_tip"], idx_dir)
             else:
@@ -429,6 +462,9 @@ class Human:
         keypoints = {n: (Wb[:3, :3] @ v + Wb[:3, 3]) for n, v in kp_b.items()}
         keypoints.update(kp)
         keypoints["other_wrist"] = kp_other
-        hp = [self._mesh[f"{self.params.hand}_{n}"].vertices @ out[f"{self.params.hand}_{n}"][:3, :3].T
-              + out[f"{self.params.hand}_{n}"][:3, 3] for n in _HAND_PARTS]
+        hp = [
+            self._mesh[f"{self.params.hand}_{n}"].vertices @ out[f"{self.params.hand}_{n}"][:3, :3].T
+            + out[f"{self.params.hand}_{n}"][:3, 3]
+            for n in _HAND_PARTS
+        ]
         return HumanPose(out, keypoints, idx_dir / np.linalg.norm(idx_dir), ray, np.vstack(hp))

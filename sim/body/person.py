@@ -71,8 +71,13 @@ class BodyParams:
     def sample(cls, rng: np.random.Generator, **overrides) -> BodyParams:
         """A random adult; every field is drawn in a fixed order before ``overrides`` replace some."""
         gender = float(rng.uniform())
-        ph = Phenotype(gender=gender, age=float(rng.uniform(2 / 3, 0.95)), muscle=float(rng.beta(2, 2)),
-                       weight=float(rng.beta(2, 2.2)), proportions=float(rng.uniform(0.2, 0.8)))
+        ph = Phenotype(
+            gender=gender,
+            age=float(rng.uniform(2 / 3, 0.95)),
+            muscle=float(rng.beta(2, 2)),
+            weight=float(rng.beta(2, 2.2)),
+            proportions=float(rng.uniform(0.2, 0.8)),
+        )
         # stature from adult distributions (cm: men 176 +- 7.5, women 163 +- 7, mixed by the gender value)
         mean, sd = 1.76 + (1.63 - 1.76) * gender, 0.075 - 0.005 * gender
         metres = float(np.clip(rng.normal(mean, sd), 1.52, 1.98))
@@ -148,8 +153,10 @@ def _topology(rig: BodyRig) -> _Topology:
     assert face_region is not None  # the shipped rigs carry Anny's segmentation (region_names above)
     hand_faces = {s: _frozen(face_region == names.index(f"hand.{s}")) for s in ("R", "L")}
     hand_vertices = {s: _frozen(np.unique(rig.faces[hand_faces[s]])) for s in ("R", "L")}
-    arms = np.isin(rig.dominant_bone,
-                   [rig.bone_index[b] for b in rig.bone_labels if b.startswith(("upperarm", "lowerarm", "wrist", "finger", "metacarpal"))])
+    arms = np.isin(
+        rig.dominant_bone,
+        [rig.bone_index[b] for b in rig.bone_labels if b.startswith(("upperarm", "lowerarm", "wrist", "finger", "metacarpal"))],
+    )
     feet = np.isin(face_region, [names.index("foot.L"), names.index("foot.R")])
     groups = {}
     for side, other in (("R", "L"), ("L", "R")):
@@ -186,8 +193,7 @@ class AnnyHuman:
         self.k = params.height / 1.75
         self.dressed: Dressed = dress(rig, self.rest, params.appearance)
         normals = vertex_normals(self.rest.vertices, rig.faces)
-        self._clothed = RestBody(self.rest.vertices + normals * self.dressed.offsets[:, None], self.rest.heads,
-                                 self.rest.orientations)
+        self._clothed = RestBody(self.rest.vertices + normals * self.dressed.offsets[:, None], self.rest.heads, self.rest.orientations)
         self._side = {"right": "R", "left": "L"}
         self._topology = topo = _topology(rig)
         self._hand_faces = topo.hand_faces
@@ -205,12 +211,12 @@ class AnnyHuman:
         self._arm_poses: dict[tuple[str, str, bytes], tuple[tuple[int, np.ndarray], ...]] = {}
         self._shoulders: dict[tuple[str, bytes, bytes], np.ndarray] = {}
         self._chain_inputs = {s: self._bones_above(f"finger2-3.{s}", exclude=_ARM_JOINTS, side=s) for s in ("R", "L")}
-        self._shoulder_inputs = {s: self._bones_above(f"upperarm01.{s}", exclude=(), side=s, inclusive=False)
-                                 for s in ("R", "L")}
-        self._upper_inputs = {s: self._bones_above(f"lowerarm01.{s}", exclude=(), side=s, inclusive=False)
-                              for s in ("R", "L")}
-        self._forearm = {s: [int(b) for b in np.setdiff1d(self._bones_above(f"finger2-3.{s}", exclude=(), side=s),
-                                                          self._upper_inputs[s])] for s in ("R", "L")}
+        self._shoulder_inputs = {s: self._bones_above(f"upperarm01.{s}", exclude=(), side=s, inclusive=False) for s in ("R", "L")}
+        self._upper_inputs = {s: self._bones_above(f"lowerarm01.{s}", exclude=(), side=s, inclusive=False) for s in ("R", "L")}
+        self._forearm = {
+            s: [int(b) for b in np.setdiff1d(self._bones_above(f"finger2-3.{s}", exclude=(), side=s), self._upper_inputs[s])]
+            for s in ("R", "L")
+        }
         self._upper_arms: dict[tuple[str, bytes, bytes], tuple[np.ndarray, np.ndarray]] = {}
 
     def _bones_above(self, bone: str, exclude: tuple[str, ...], side: str, inclusive: bool = True) -> np.ndarray:
@@ -290,8 +296,9 @@ class AnnyHuman:
         b = i[f"finger2-3.{side}"]
         tip = heads[b] + G[b] @ (d_axis * extent)
         w = i[f"wrist.{side}"]
-        return _Chain(heads[i[f"lowerarm01.{side}"]] - S, heads[w] - S, tip - S, G[b] @ d_axis,
-                      G[w] @ sk.palm_normal(side), G[w] @ sk.radial(side))
+        return _Chain(
+            heads[i[f"lowerarm01.{side}"]] - S, heads[w] - S, tip - S, G[b] @ d_axis, G[w] @ sk.palm_normal(side), G[w] @ sk.radial(side)
+        )
 
     def _solve_point(self, L: np.ndarray, side: str, target: np.ndarray, elbow: float, wrist, shift) -> np.ndarray:
         """Shoulder rotation (Anny frame) putting ``target`` on the index's distal axis; sets the arm joints in L."""
@@ -390,9 +397,18 @@ class AnnyHuman:
         return self._chain(L2, side, np.zeros(3))
 
     # ----- the pose -----------------------------------------------------------------------------
-    def pose(self, x: float, y: float, yaw: float, gesture: str, target: np.ndarray | None = None,
-             wrist_deviation_deg: tuple[float, float] = (0.0, 0.0), elbow_flex_deg: float = 10.0,
-             rng: np.random.Generator | None = None, look_at: np.ndarray | None = None):
+    def pose(
+        self,
+        x: float,
+        y: float,
+        yaw: float,
+        gesture: str,
+        target: np.ndarray | None = None,
+        wrist_deviation_deg: tuple[float, float] = (0.0, 0.0),
+        elbow_flex_deg: float = 10.0,
+        rng: np.random.Generator | None = None,
+        look_at: np.ndarray | None = None,
+    ):
         """Place the person at (x, y) facing ``yaw`` and make ``gesture`` with the gesturing hand."""
         if gesture not in GESTURES:
             raise ValueError(f"unknown gesture {gesture!r}; expected one of {GESTURES}")
@@ -407,7 +423,7 @@ class AnnyHuman:
         Wb[:3, 3] = (x, y, 0.0)
         M = Wb @ A  # Anny frame -> world
         Minv = np.linalg.inv(M)
-        to_anny = (lambda p: Minv[:3, :3] @ np.asarray(p, float).reshape(3) + Minv[:3, 3])
+        to_anny = lambda p: Minv[:3, :3] @ np.asarray(p, float).reshape(3) + Minv[:3, 3]
         focus = target if target is not None else look_at
         if focus is not None:
             dv = to_anny(focus) - sk.head("head")
@@ -427,8 +443,9 @@ class AnnyHuman:
             self._arm_at_rest_like(L, side, gesture)
         return self._result(*rig.bones(self._clothed, L, shift), M, side, other, pointing)
 
-    def _result(self, G: np.ndarray, posed_heads: np.ndarray, T: np.ndarray, M: np.ndarray, side: str, other: str,
-                pointing: bool) -> HumanPose:
+    def _result(
+        self, G: np.ndarray, posed_heads: np.ndarray, T: np.ndarray, M: np.ndarray, side: str, other: str, pointing: bool
+    ) -> HumanPose:
         """The pose from the posed bones (:meth:`BodyRig.bones`); the skinned vertices (hand points, meshes)
         are computed on first use, which the sampler's visibility tests never need."""
         sk = self.skeleton
@@ -444,14 +461,27 @@ class AnnyHuman:
         mcp = heads[i[f"finger2-1.{side}"]]
         palm = (heads[i[f"wrist.{side}"]] + heads[i[f"finger3-1.{side}"]] + mcp + heads[i[f"finger5-1.{side}"]]) / 4
         keypoints = {
-            "head": heads[i["head"]] + R @ (G[i["head"]] @ _HEAD_CENTRE), "eye": eye,
-            "neck": heads[i["neck01"]], "pelvis": heads[i["root"]], "shoulder": S, "elbow": heads[i[f"lowerarm01.{side}"]],
-            "wrist": heads[i[f"wrist.{side}"]], "index_tip": tip, "index_base": mcp, "palm_center": palm,
+            "head": heads[i["head"]] + R @ (G[i["head"]] @ _HEAD_CENTRE),
+            "eye": eye,
+            "neck": heads[i["neck01"]],
+            "pelvis": heads[i["root"]],
+            "shoulder": S,
+            "elbow": heads[i[f"lowerarm01.{side}"]],
+            "wrist": heads[i[f"wrist.{side}"]],
+            "index_tip": tip,
+            "index_base": mcp,
+            "palm_center": palm,
             "other_wrist": heads[i[f"wrist.{other}"]],
         }
         ray = Ray(tip, direction) if pointing else None
-        return HumanPose({}, keypoints, direction / np.linalg.norm(direction), ray,
-                         lambda: world()[self._hand_vertex_index(side)], lambda: self._meshes(world()))
+        return HumanPose(
+            {},
+            keypoints,
+            direction / np.linalg.norm(direction),
+            ray,
+            lambda: world()[self._hand_vertex_index(side)],
+            lambda: self._meshes(world()),
+        )
 
     def _hand_vertex_index(self, side: str) -> np.ndarray:
         """The vertices of one hand's faces (read-only)."""
@@ -463,10 +493,10 @@ class AnnyHuman:
         normals = vertex_normals(world, rig.faces)
         out = []
         for instance, used, faces in self._topology.groups[self._side[self.params.hand]]:
-            mesh = trimesh.Trimesh(world[used], faces.copy(), vertex_normals=normals[used], process=False,
-                                   validate=False)
-            out.append(VisualPart(f"body/{instance}", mesh, (1.0, 1.0, 1.0), instance, roughness=0.75,
-                                  vertex_colors=self.dressed.colors[used]))
+            mesh = trimesh.Trimesh(world[used], faces.copy(), vertex_normals=normals[used], process=False, validate=False)
+            out.append(
+                VisualPart(f"body/{instance}", mesh, (1.0, 1.0, 1.0), instance, roughness=0.75, vertex_colors=self.dressed.colors[used])
+            )
         return tuple(out)
 
     def triangles(self) -> int:

@@ -50,10 +50,16 @@ def _body_params(seed: int, skin_color, shirt_color, trousers_color, build, heig
 def human_params(seed: int, hs: HumanSpec) -> HumanParams:
     """The person's body, skin and clothes: drawn from the seed, overridden by what the scene fixes."""
     overrides = {
-        k: v for k, v in {
-            "height": hs.height, "build": hs.build, "hand": hs.hand, "skin_color": hs.skin_color,
-            "shirt_color": hs.shirt_color, "trousers_color": hs.trousers_color,
-        }.items() if v is not None
+        k: v
+        for k, v in {
+            "height": hs.height,
+            "build": hs.build,
+            "hand": hs.hand,
+            "skin_color": hs.skin_color,
+            "shirt_color": hs.shirt_color,
+            "trousers_color": hs.trousers_color,
+        }.items()
+        if v is not None
     }
     return HumanParams.sample(stream(seed, "human"), **overrides)
 
@@ -67,8 +73,7 @@ def human_yaw(hs: HumanSpec, target_point: np.ndarray | None, robot_xy: tuple[fl
     return math.atan2(robot_xy[1] - hs.y, robot_xy[0] - hs.x)
 
 
-def pose_person(seed: int, hs: HumanSpec, target_point: np.ndarray | None,
-                robot_xy: tuple[float, float]) -> tuple[Human, HumanPose, float]:
+def pose_person(seed: int, hs: HumanSpec, target_point: np.ndarray | None, robot_xy: tuple[float, float]) -> tuple[Human, HumanPose, float]:
     """Build and pose the scene's person: (human, pose, yaw).
 
     The last few results are kept: the sampler poses a scene's person to check the
@@ -89,8 +94,9 @@ def _human(params: HumanParams) -> Human:
 
 
 @functools.lru_cache(maxsize=8)
-def _pose_person(seed: int, hs: HumanSpec, target: tuple[float, ...] | None,
-                 robot_xy: tuple[float, float]) -> tuple[Human, HumanPose, float]:
+def _pose_person(
+    seed: int, hs: HumanSpec, target: tuple[float, ...] | None, robot_xy: tuple[float, float]
+) -> tuple[Human, HumanPose, float]:
     target_point = None if target is None else np.array(target)
     if hs.body == "anny":
         return _pose_anny(seed, hs, target_point, robot_xy)
@@ -98,8 +104,13 @@ def _pose_person(seed: int, hs: HumanSpec, target: tuple[float, ...] | None,
     yaw = human_yaw(hs, target_point, robot_xy)
     deviation_x, deviation_y = hs.wrist_deviation_deg
     pose = human.pose(
-        hs.x, hs.y, yaw, hs.gesture, target=target_point,
-        wrist_deviation_deg=(deviation_x, deviation_y), elbow_flex_deg=hs.elbow_flex_deg,
+        hs.x,
+        hs.y,
+        yaw,
+        hs.gesture,
+        target=target_point,
+        wrist_deviation_deg=(deviation_x, deviation_y),
+        elbow_flex_deg=hs.elbow_flex_deg,
         rng=stream(seed, "human-pose"),
     )
     return human, pose, yaw
@@ -117,8 +128,14 @@ def _pose_anny(seed: int, hs: HumanSpec, target_point: np.ndarray | None, robot_
     yaw = human_yaw(hs, target_point, robot_xy)
     robot = np.array([robot_xy[0], robot_xy[1], 0.35])  # the Kinect's height: where a person looks without a target
     pose = human.pose(
-        hs.x, hs.y, yaw, hs.gesture, target=target_point,
-        wrist_deviation_deg=tuple(hs.wrist_deviation_deg), elbow_flex_deg=hs.elbow_flex_deg,
-        rng=stream(seed, "human-pose"), look_at=robot,
+        hs.x,
+        hs.y,
+        yaw,
+        hs.gesture,
+        target=target_point,
+        wrist_deviation_deg=tuple(hs.wrist_deviation_deg),
+        elbow_flex_deg=hs.elbow_flex_deg,
+        rng=stream(seed, "human-pose"),
+        look_at=robot,
     )
     return human, pose, yaw

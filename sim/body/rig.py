@@ -31,18 +31,40 @@ DEFAULT_TOPOLOGY = "anny"
 
 #: Anny's phenotype variations, in the order of its blend-weight table's columns.
 _VARIATIONS: tuple[tuple[str, int], ...] = (
-    ("race", 3), ("gender", 2), ("age", 5), ("muscle", 3), ("weight", 3), ("height", 2),
-    ("proportions", 2), ("cupsize", 3), ("firmness", 3),
+    ("race", 3),
+    ("gender", 2),
+    ("age", 5),
+    ("muscle", 3),
+    ("weight", 3),
+    ("height", 2),
+    ("proportions", 2),
+    ("cupsize", 3),
+    ("firmness", 3),
 )
 ADULT_AGE = (2.0 / 3.0, 1.0)
 #: Each variation's interpolation anchors (age from Anny's 'baby' -1/3); race is not interpolated.
 _ANCHORS: tuple[tuple[str, np.ndarray | None], ...] = tuple(
     (name, None if name == "race" else np.linspace(-1.0 / 3.0, 1.0, n) if name == "age" else np.linspace(0.0, 1.0, n))
-    for name, n in _VARIATIONS)
+    for name, n in _VARIATIONS
+)
 _RACE_MIX = np.full(3, 1.0 / 3.0)  # Anny's default: the three equally mixed
-_KEYS = ("vertices_base", "shape_map", "shape_offset", "shape_basis", "phen_mask", "phen_projection",
-         "heads_template", "heads_blend", "orient_template", "orient_blend", "bone_parents", "bone_labels",
-         "weights", "weight_bones", "faces")
+_KEYS = (
+    "vertices_base",
+    "shape_map",
+    "shape_offset",
+    "shape_basis",
+    "phen_mask",
+    "phen_projection",
+    "heads_template",
+    "heads_blend",
+    "orient_template",
+    "orient_blend",
+    "bone_parents",
+    "bone_labels",
+    "weights",
+    "weight_bones",
+    "faces",
+)
 
 
 class BodyAssetError(SimError, RuntimeError):
@@ -137,9 +159,18 @@ class BodyRig:
     def _check(self) -> None:
         a, V, B = self._a, self.n_vertices, len(self.bone_labels)
         K = a["phen_projection"].shape[1]
-        expected = {"shape_map": (K, None), "shape_basis": (None, V, 3), "heads_template": (B, 3), "heads_blend": (K, B, 3),
-                    "orient_template": (B, 3, 3), "orient_blend": (K, B, 3, 3), "weights": (V, None),
-                    "weight_bones": a["weights"].shape, "bone_parents": (B,), "phen_mask": (None, 26)}
+        expected = {
+            "shape_map": (K, None),
+            "shape_basis": (None, V, 3),
+            "heads_template": (B, 3),
+            "heads_blend": (K, B, 3),
+            "orient_template": (B, 3, 3),
+            "orient_blend": (K, B, 3, 3),
+            "weights": (V, None),
+            "weight_bones": a["weights"].shape,
+            "bone_parents": (B,),
+            "phen_mask": (None, 26),
+        }
         for key, shape in expected.items():
             got = a[key].shape
             if len(got) != len(shape) or any(s is not None and s != g for s, g in zip(shape, got)):
@@ -150,10 +181,17 @@ class BodyRig:
     # ----- rest shape ---------------------------------------------------------------------------
     def coefficients(self, ph: Phenotype) -> np.ndarray:
         """Anny's phenotype blendshape coefficients (its compact basis) for ``ph``."""
-        values = {"gender": ph.gender, "age": ph.age, "muscle": ph.muscle, "weight": ph.weight, "height": ph.height,
-                  "proportions": ph.proportions, "cupsize": 0.5, "firmness": 0.5}
-        phens = np.concatenate([_RACE_MIX if anchors is None else _interpolation(values[name], anchors)
-                                for name, anchors in _ANCHORS])
+        values = {
+            "gender": ph.gender,
+            "age": ph.age,
+            "muscle": ph.muscle,
+            "weight": ph.weight,
+            "height": ph.height,
+            "proportions": ph.proportions,
+            "cupsize": 0.5,
+            "firmness": 0.5,
+        }
+        phens = np.concatenate([_RACE_MIX if anchors is None else _interpolation(values[name], anchors) for name, anchors in _ANCHORS])
         mask, keep = self._mask
         weights = np.prod(phens[None, :] * mask + keep, axis=1)
         return weights @ self._a["phen_projection"]
@@ -217,8 +255,9 @@ class BodyRig:
         G, heads, T = self.bones(rest, local, root_translation)
         return PosedBody(self.skin(rest.vertices, T), heads, G, T)
 
-    def bones(self, rest: RestBody, local: np.ndarray | None = None,
-              root_translation=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def bones(
+        self, rest: RestBody, local: np.ndarray | None = None, root_translation=(0.0, 0.0, 0.0)
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`pose` without the skinning: (G, posed heads, skinning transforms T)."""
         B = len(self.bone_labels)
         L = np.broadcast_to(np.eye(3), (B, 3, 3)) if local is None else np.asarray(local, dtype=np.float64)

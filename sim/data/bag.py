@@ -34,8 +34,14 @@ EPISODE_GAP_S = 1.0
 EXPORT_PERIOD_S = 1.0  # export-bag: dataset frame k is stamped k seconds
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 RAY_LENGTH = 4.0  # metres drawn of a ray that does not reach the floor
-_GREEN, _RED, _YELLOW, _GREY, _CYAN, _ORANGE = ((0.2, 0.85, 0.3), (0.95, 0.2, 0.2), (1.0, 0.85, 0.0), (0.6, 0.6, 0.6),
-                                                 (0.0, 0.8, 0.9), (1.0, 0.55, 0.0))
+_GREEN, _RED, _YELLOW, _GREY, _CYAN, _ORANGE = (
+    (0.2, 0.85, 0.3),
+    (0.95, 0.2, 0.2),
+    (1.0, 0.85, 0.0),
+    (0.6, 0.6, 0.6),
+    (0.0, 0.8, 0.9),
+    (1.0, 0.55, 0.0),
+)
 
 
 class Sink(Protocol):
@@ -48,9 +54,19 @@ def _qos(transient_local: bool) -> list[Any]:
     from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
     zero = QosTime(0, 0)
-    return [Qos(QosHistory.KEEP_LAST, 1 if transient_local else 10, QosReliability.RELIABLE,
-                QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
-                zero, zero, QosLiveliness.AUTOMATIC, zero, False)]
+    return [
+        Qos(
+            QosHistory.KEEP_LAST,
+            1 if transient_local else 10,
+            QosReliability.RELIABLE,
+            QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+            zero,
+            zero,
+            QosLiveliness.AUTOMATIC,
+            zero,
+            False,
+        )
+    ]
 
 
 def _clear_bag_folder(path: Path) -> None:
@@ -59,8 +75,11 @@ def _clear_bag_folder(path: Path) -> None:
         return
     from sim.loop.episode import RunError
 
-    if path.is_dir() and (path / "metadata.yaml").is_file() and all(
-            f.name == "metadata.yaml" or f.suffix == ".mcap" for f in path.iterdir()):
+    if (
+        path.is_dir()
+        and (path / "metadata.yaml").is_file()
+        and all(f.name == "metadata.yaml" or f.suffix == ".mcap" for f in path.iterdir())
+    ):
         shutil.rmtree(path)
         return
     raise RunError(f"--bag {path}: exists and is not a bag folder an earlier run wrote; give a new path")
@@ -87,8 +106,9 @@ class BagSink:
         assert self.writer is not None  # not closed
         conn = self.connections.get(topic)
         if conn is None:
-            conn = self.writer.add_connection(topic, msgtype, typestore=rb.typestore(),
-                                              offered_qos_profiles=_qos(topic == rb.TF_STATIC_TOPIC))
+            conn = self.writer.add_connection(
+                topic, msgtype, typestore=rb.typestore(), offered_qos_profiles=_qos(topic == rb.TF_STATIC_TOPIC)
+            )
             self.connections[topic] = conn
         self.writer.write(conn, int(t_ns), data)
 
@@ -109,9 +129,18 @@ def _point(p: np.ndarray) -> Any:
 def _marker(ns: str, mid: int, kind: int, frame: str, t_ns: int, color: Any, **fields: Any) -> Any:
     pose = fields.pop("pose", rb.pose_message(np.eye(4)))
     scale = fields.pop("scale", (1.0, 1.0, 1.0))
-    return rb.msg("visualization_msgs/msg/Marker", header=rb.header(t_ns, frame), ns=ns, id=mid, type=kind, action=0,
-                  pose=pose, scale=rb.msg("geometry_msgs/msg/Vector3", x=float(scale[0]), y=float(scale[1]), z=float(scale[2])),
-                  color=color, **fields)
+    return rb.msg(
+        "visualization_msgs/msg/Marker",
+        header=rb.header(t_ns, frame),
+        ns=ns,
+        id=mid,
+        type=kind,
+        action=0,
+        pose=pose,
+        scale=rb.msg("geometry_msgs/msg/Vector3", x=float(scale[0]), y=float(scale[1]), z=float(scale[2])),
+        color=color,
+        **fields,
+    )
 
 
 def ray_points(origin: np.ndarray, direction: np.ndarray, length: float = RAY_LENGTH) -> np.ndarray:
@@ -152,20 +181,23 @@ def truth_markers(truth: Any, t_ns: int) -> Any:
     """The ground truth in the map frame: the true ray (green) and the objects' boxes (the target's yellow)."""
     ms = [_clear_all(rb.MAP, t_ns)]
     if truth.ray_world is not None:
-        ms += _ray_marker("true_ray", {"origin": truth.ray_world.origin, "direction": truth.ray_world.direction},
-                          rb.MAP, t_ns, _GREEN)
+        ms += _ray_marker("true_ray", {"origin": truth.ray_world.origin, "direction": truth.ray_world.direction}, rb.MAP, t_ns, _GREEN)
     for k, o in enumerate(truth.objects):
         target = o.id == truth.target_id
-        ms.append(_box_marker("objects", k, o.box_min_world, o.box_max_world, rb.MAP, t_ns, _YELLOW if target else _GREY,
-                              0.6 if target else 0.35))
+        ms.append(
+            _box_marker("objects", k, o.box_min_world, o.box_max_world, rb.MAP, t_ns, _YELLOW if target else _GREY, 0.6 if target else 0.35)
+        )
     return rb.msg(MARKER_ARRAY, markers=ms)
 
 
 def _images(rgb: np.ndarray, depth_mm: np.ndarray, intr: Any, t_ns: int) -> list[tuple[str, str, Any]]:
     info = rb.camera_info_message(intr, t_ns)
-    return [(rb.COLOR_TOPIC, rb.IMAGE, rb.image_message(rgb, "rgb8", t_ns)),
-            (rb.DEPTH_TOPIC, rb.IMAGE, rb.image_message(depth_mm, "16UC1", t_ns)),
-            (rb.INFO_TOPIC, rb.CAMERA_INFO, info), (rb.DEPTH_INFO_TOPIC, rb.CAMERA_INFO, info)]
+    return [
+        (rb.COLOR_TOPIC, rb.IMAGE, rb.image_message(rgb, "rgb8", t_ns)),
+        (rb.DEPTH_TOPIC, rb.IMAGE, rb.image_message(depth_mm, "16UC1", t_ns)),
+        (rb.INFO_TOPIC, rb.CAMERA_INFO, info),
+        (rb.DEPTH_INFO_TOPIC, rb.CAMERA_INFO, info),
+    ]
 
 
 class RosStream:
@@ -195,14 +227,30 @@ class RosStream:
         t = self.t_ns
         T_map_base, T_odom_base = self._base_poses()
         T_map_odom = T_map_base @ np.linalg.inv(T_odom_base)
-        self._send(rb.TF_TOPIC, rb.TF_MESSAGE, rb.msg(rb.TF_MESSAGE, transforms=[
-            rb.transform_message(rb.MAP, rb.ODOM, T_map_odom, t), rb.transform_message(rb.ODOM, rb.BASE_LINK, T_odom_base, t)]))
+        self._send(
+            rb.TF_TOPIC,
+            rb.TF_MESSAGE,
+            rb.msg(
+                rb.TF_MESSAGE,
+                transforms=[
+                    rb.transform_message(rb.MAP, rb.ODOM, T_map_odom, t),
+                    rb.transform_message(rb.ODOM, rb.BASE_LINK, T_odom_base, t),
+                ],
+            ),
+        )
         v, w = self.sim.robot.velocity
-        twist = rb.msg("geometry_msgs/msg/Twist", linear=rb.msg("geometry_msgs/msg/Vector3", x=float(v)),
-                       angular=rb.msg("geometry_msgs/msg/Vector3", z=float(w)))
-        odom = rb.msg("nav_msgs/msg/Odometry", header=rb.header(t, rb.ODOM), child_frame_id=rb.BASE_LINK,
-                      pose=rb.msg("geometry_msgs/msg/PoseWithCovariance", pose=rb.pose_message(T_odom_base)),
-                      twist=rb.msg("geometry_msgs/msg/TwistWithCovariance", twist=twist))
+        twist = rb.msg(
+            "geometry_msgs/msg/Twist",
+            linear=rb.msg("geometry_msgs/msg/Vector3", x=float(v)),
+            angular=rb.msg("geometry_msgs/msg/Vector3", z=float(w)),
+        )
+        odom = rb.msg(
+            "nav_msgs/msg/Odometry",
+            header=rb.header(t, rb.ODOM),
+            child_frame_id=rb.BASE_LINK,
+            pose=rb.msg("geometry_msgs/msg/PoseWithCovariance", pose=rb.pose_message(T_odom_base)),
+            twist=rb.msg("geometry_msgs/msg/TwistWithCovariance", twist=twist),
+        )
         self._send(rb.ODOM_TOPIC, "nav_msgs/msg/Odometry", odom)
 
     def _frame(self, sf: Any) -> None:
@@ -219,9 +267,17 @@ class RosStream:
         T_base_optical = sim.robot.T_base_camera
         T_base_link = T_base_optical @ np.linalg.inv(rb.T_LINK_OPTICAL)
         t = self.t_ns
-        self._send(rb.TF_STATIC_TOPIC, rb.TF_MESSAGE, rb.msg(rb.TF_MESSAGE, transforms=[
-            rb.transform_message(rb.BASE_LINK, rb.CAMERA_LINK, T_base_link, t),
-            rb.transform_message(rb.CAMERA_LINK, rb.OPTICAL_FRAME, rb.T_LINK_OPTICAL, t)]))
+        self._send(
+            rb.TF_STATIC_TOPIC,
+            rb.TF_MESSAGE,
+            rb.msg(
+                rb.TF_MESSAGE,
+                transforms=[
+                    rb.transform_message(rb.BASE_LINK, rb.CAMERA_LINK, T_base_link, t),
+                    rb.transform_message(rb.CAMERA_LINK, rb.OPTICAL_FRAME, rb.T_LINK_OPTICAL, t),
+                ],
+            ),
+        )
 
     def perceived(self, index: int, sf: Any, per: Any) -> None:
         """The first frame, with the ground truth and what the pipeline made of it (markers)."""
@@ -232,9 +288,15 @@ class RosStream:
 
     def command(self, index: int, v: float, omega: float, dt: float, ok: bool) -> None:
         """One control step of the orbit: the command, then the clock and the odometry after it."""
-        self._send(rb.CMD_VEL_TOPIC, "geometry_msgs/msg/Twist", rb.msg(
-            "geometry_msgs/msg/Twist", linear=rb.msg("geometry_msgs/msg/Vector3", x=float(v)),
-            angular=rb.msg("geometry_msgs/msg/Vector3", z=float(omega))))
+        self._send(
+            rb.CMD_VEL_TOPIC,
+            "geometry_msgs/msg/Twist",
+            rb.msg(
+                "geometry_msgs/msg/Twist",
+                linear=rb.msg("geometry_msgs/msg/Vector3", x=float(v)),
+                angular=rb.msg("geometry_msgs/msg/Vector3", z=float(omega)),
+            ),
+        )
         self.t_ns += int(round(dt * 1e9))
         self._odometry()
 
@@ -243,11 +305,15 @@ class RosStream:
 
     def episode(self, index: int, sf: Any, per: Any, record: dict[str, Any]) -> None:
         """The decision (JSON on /pointcog/decision); the clock moves on to the next episode."""
-        decision = {"episode": index, "frame_stamp_ns": self.first_stamp_ns, "scene": record["scene"],
-                    "decision": record["decision"], "checks": record["checks"],
-                    "truth_class": record["truth"]["target_class"]}
-        self._send(rb.DECISION_TOPIC, "std_msgs/msg/String",
-                   rb.msg("std_msgs/msg/String", data=json.dumps(decision, sort_keys=True)))
+        decision = {
+            "episode": index,
+            "frame_stamp_ns": self.first_stamp_ns,
+            "scene": record["scene"],
+            "decision": record["decision"],
+            "checks": record["checks"],
+            "truth_class": record["truth"]["target_class"],
+        }
+        self._send(rb.DECISION_TOPIC, "std_msgs/msg/String", rb.msg("std_msgs/msg/String", data=json.dumps(decision, sort_keys=True)))
         self.t_ns += int(EPISODE_GAP_S * 1e9)
 
     def close(self) -> None:
@@ -266,15 +332,15 @@ class RosStream:
             for i, c in enumerate(per.objects.candidates):
                 w = np.asarray(c.points, float) @ T[:3, :3].T + T[:3, 3]
                 lo, hi = w.min(axis=0), w.max(axis=0)
-                ms.append(_box_marker("candidates", i, lo, hi, rb.ODOM, t, _ORANGE if i == chosen else _CYAN,
-                                      0.7 if i == chosen else 0.35))
+                ms.append(_box_marker("candidates", i, lo, hi, rb.ODOM, t, _ORANGE if i == chosen else _CYAN, 0.7 if i == chosen else 0.35))
                 if i == chosen:
                     ms.append(_text_marker("chosen", f"target {i}", np.r_[(lo[:2] + hi[:2]) / 2, hi[2] + 0.2], rb.ODOM, t))
         self._send(rb.PERCEPTION_TOPIC, MARKER_ARRAY, rb.msg(MARKER_ARRAY, markers=ms))
 
 
-def ros_observer(bag: str | Path | None = None, live_port: int | None = None,
-                 log: Any = None, live_wait_s: float = 0.0, compress: bool = False) -> RosStream | None:
+def ros_observer(
+    bag: str | Path | None = None, live_port: int | None = None, log: Any = None, live_wait_s: float = 0.0, compress: bool = False
+) -> RosStream | None:
     """The run observer for ``--bag DIR`` and/or ``--live`` (a Foxglove server on ``live_port``, waiting up to
     ``live_wait_s`` for a client to subscribe before the run starts); None for neither.
     A missing extra is a :class:`sim.loop.episode.RunError` naming the pip command."""
@@ -326,8 +392,12 @@ def export_dataset(dataset: str | Path, bag: str | Path, log: Any = None, compre
         sink.write(topic, msgtype, bytes(ts.serialize_cdr(m, msgtype)), t)
 
     try:
-        send(rb.TF_STATIC_TOPIC, rb.TF_MESSAGE, rb.msg(rb.TF_MESSAGE, transforms=[
-            rb.transform_message(rb.CAMERA_LINK, rb.OPTICAL_FRAME, rb.T_LINK_OPTICAL, 0)]), 0)
+        send(
+            rb.TF_STATIC_TOPIC,
+            rb.TF_MESSAGE,
+            rb.msg(rb.TF_MESSAGE, transforms=[rb.transform_message(rb.CAMERA_LINK, rb.OPTICAL_FRAME, rb.T_LINK_OPTICAL, 0)]),
+            0,
+        )
         for k, sample in enumerate(ds):
             t = int(round(k * EXPORT_PERIOD_S * 1e9))
             f, truth = sample.frame, sample.truth
@@ -336,9 +406,19 @@ def export_dataset(dataset: str | Path, bag: str | Path, log: Any = None, compre
             T_odom_optical = truth.T_world_camera if f.T_world_camera is None else f.T_world_camera
             T_odom_base = T_odom_optical @ np.linalg.inv(T_base_optical)
             T_map_odom = truth.T_world_camera @ np.linalg.inv(T_odom_optical)
-            send(rb.TF_TOPIC, rb.TF_MESSAGE, rb.msg(rb.TF_MESSAGE, transforms=[
-                rb.transform_message(rb.MAP, rb.ODOM, T_map_odom, t), rb.transform_message(rb.ODOM, rb.BASE_LINK, T_odom_base, t),
-                rb.transform_message(rb.BASE_LINK, rb.CAMERA_LINK, T_base_optical @ np.linalg.inv(rb.T_LINK_OPTICAL), t)]), t)
+            send(
+                rb.TF_TOPIC,
+                rb.TF_MESSAGE,
+                rb.msg(
+                    rb.TF_MESSAGE,
+                    transforms=[
+                        rb.transform_message(rb.MAP, rb.ODOM, T_map_odom, t),
+                        rb.transform_message(rb.ODOM, rb.BASE_LINK, T_odom_base, t),
+                        rb.transform_message(rb.BASE_LINK, rb.CAMERA_LINK, T_base_optical @ np.linalg.inv(rb.T_LINK_OPTICAL), t),
+                    ],
+                ),
+                t,
+            )
             for topic, msgtype, m in _images(f.rgb, depth_to_mm(f.depth), f.intrinsics, t):
                 send(topic, msgtype, m, t)
             send(rb.TRUTH_TOPIC, MARKER_ARRAY, truth_markers(truth, t), t)
@@ -358,5 +438,13 @@ def frame_count_and_bytes(path: str | Path) -> tuple[int, int]:
     return n, size
 
 
-__all__ = ["BagSink", "RosStream", "ros_observer", "export_dataset", "truth_markers", "ray_points", "frame_count_and_bytes",
-           "EPISODE_GAP_S"]
+__all__ = [
+    "BagSink",
+    "RosStream",
+    "ros_observer",
+    "export_dataset",
+    "truth_markers",
+    "ray_points",
+    "frame_count_and_bytes",
+    "EPISODE_GAP_S",
+]

@@ -107,8 +107,9 @@ def run_extents(starts: np.ndarray, ends: np.ndarray, height: int) -> tuple[np.n
     return c0, np.where(wraps, 0, r0), c1, np.where(wraps, height - 1, r1)
 
 
-def frame_annotations(mask: np.ndarray, truth: dict[str, Any], image_id: int, first_id: int,
-                      category_ids: dict[str, int]) -> list[dict[str, Any]]:
+def frame_annotations(
+    mask: np.ndarray, truth: dict[str, Any], image_id: int, first_id: int, category_ids: dict[str, int]
+) -> list[dict[str, Any]]:
     """The COCO annotations of one frame (ids from ``first_id``): its visible person parts, then its
     visible objects in the truth's order."""
     from sim.world.objects import CLASSES
@@ -127,11 +128,19 @@ def frame_annotations(mask: np.ndarray, truth: dict[str, Any], image_id: int, fi
             continue
         bx0, by0 = int(x0[sel].min()), int(y0[sel].min())
         bbox = [float(bx0), float(by0), float(int(x1[sel].max()) + 1 - bx0), float(int(y1[sel].max()) + 1 - by0)]
-        out.append({
-            "id": first_id + len(out), "image_id": image_id, "category_id": category_ids[inst.category],
-            "bbox": bbox, "area": int(lengths[sel].sum()), "iscrowd": 0,
-            "segmentation": {"size": [height, int(mask.shape[1])],
-                             "counts": rle_string(rle_counts(labels, starts, ends, ids, size))},
-            "instance_ids": list(ids), "object_id": inst.object_id, "class": inst.class_name, "is_target": inst.is_target,
-        })
+        out.append(
+            {
+                "id": first_id + len(out),
+                "image_id": image_id,
+                "category_id": category_ids[inst.category],
+                "bbox": bbox,
+                "area": int(lengths[sel].sum()),
+                "iscrowd": 0,
+                "segmentation": {"size": [height, int(mask.shape[1])], "counts": rle_string(rle_counts(labels, starts, ends, ids, size))},
+                "instance_ids": list(ids),
+                "object_id": inst.object_id,
+                "class": inst.class_name,
+                "is_target": inst.is_target,
+            }
+        )
     return out

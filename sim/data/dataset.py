@@ -93,8 +93,9 @@ class ShardLayout:
         return range(shard * self.shard_scenes, min((shard + 1) * self.shard_scenes, self.scenes))
 
     def shard_paths(self, shard: int) -> list[str]:
-        return [frame_path(kind, i * self.views + v) for i in self.shard_scene_range(shard)
-                for v in range(self.views) for kind in FRAME_FILES]
+        return [
+            frame_path(kind, i * self.views + v) for i in self.shard_scene_range(shard) for v in range(self.views) for kind in FRAME_FILES
+        ]
 
     # what each spec defines (see the subclasses)
     def to_dict(self) -> dict[str, Any]:
@@ -166,8 +167,14 @@ class DatasetSpec(ShardLayout):
     def dataset_record(self, scene_index: int, view: int, robot: Any, retry: int = 0) -> dict[str, Any]:
         """A frame's ``truth["dataset"]`` (the driver adds ``areas``); a redrawn scene's names its ``scene_retry``
         (absent for retry 0, so those files keep their bytes)."""
-        record = {"seed": self.seed, "scene_index": scene_index, "view": view, "requested_band": self.band_of_scene(scene_index),
-                  "split": split_of(self.seed, scene_index), "robot": asdict(robot)}
+        record = {
+            "seed": self.seed,
+            "scene_index": scene_index,
+            "view": view,
+            "requested_band": self.band_of_scene(scene_index),
+            "split": split_of(self.seed, scene_index),
+            "robot": asdict(robot),
+        }
         if retry:
             record["scene_retry"] = retry
         return record
@@ -175,15 +182,17 @@ class DatasetSpec(ShardLayout):
     def root_meta(self, retries: dict[str, int]) -> dict[str, Any]:
         """dataset.json's spec-specific fields: seed, seeds, sampler_config, sensor."""
         return {
-            "seed": self.seed, "spec": self.to_dict(),
-            "seeds": {"scene": "sim.scene.sampler.sample_scene(seed, scene_index, SAMPLER_PRESETS[sampler] with bands and profile, "
-                               "band=bands[scene_index % len(bands)]"
-                               + (", retry=scene_retries.get(scene_index, 0))" if retries else ")"),
-                      "views": "sim.scene.sampler.sample_views(scene, views, sha256('pointcog-views:{seed}:{scene_index}')[:4], band)",
-                      "sensor": "sim.rng.stream(scene.seed, 'sensor', frame_index)",
-                      "split": "sha256('pointcog-split:{seed}:{scene_index}')[:8] / 2**64 against the split fractions",
-                      # only where a scene was redrawn, so datasets without redraws keep their bytes
-                      **({"scene_retries": retries} if retries else {})},
+            "seed": self.seed,
+            "spec": self.to_dict(),
+            "seeds": {
+                "scene": "sim.scene.sampler.sample_scene(seed, scene_index, SAMPLER_PRESETS[sampler] with bands and profile, "
+                "band=bands[scene_index % len(bands)]" + (", retry=scene_retries.get(scene_index, 0))" if retries else ")"),
+                "views": "sim.scene.sampler.sample_views(scene, views, sha256('pointcog-views:{seed}:{scene_index}')[:4], band)",
+                "sensor": "sim.rng.stream(scene.seed, 'sensor', frame_index)",
+                "split": "sha256('pointcog-split:{seed}:{scene_index}')[:8] / 2**64 against the split fractions",
+                # only where a scene was redrawn, so datasets without redraws keep their bytes
+                **({"scene_retries": retries} if retries else {}),
+            },
             "sampler_config": _sampler_record(sampler_config(self)),
             "sensor": {"profile": self.profile, "depth_unit": "mm", "depth_scale": DEPTH_SCALE, "depth_invalid": 0},
         }
@@ -248,9 +257,11 @@ def scene_and_views(spec: DatasetSpec, scene_index: int) -> tuple[Any, tuple[Any
             return scene, views_of(spec, scene, scene_index), retry
         except NoViewsError as err:
             last = err
-    raise RuntimeError(f"dataset seed={spec.seed}: scene {scene_index} has no {spec.views} views in band "
-                       f"{spec.band_of_scene(scene_index)!r} in {SCENE_RETRIES + 1} draws (retry 0..{SCENE_RETRIES}); "
-                       f"last: {last}") from last
+    raise RuntimeError(
+        f"dataset seed={spec.seed}: scene {scene_index} has no {spec.views} views in band "
+        f"{spec.band_of_scene(scene_index)!r} in {SCENE_RETRIES + 1} draws (retry 0..{SCENE_RETRIES}); "
+        f"last: {last}"
+    ) from last
 
 
 # --------------------------------------------------------------------------- rendering one shard (any process)
@@ -261,8 +272,9 @@ def _encode_png(image: np.ndarray, level: tuple[int, int, int]) -> bytes:
 
     if image.ndim == 3:
         image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    ok, buf = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, level[0], cv2.IMWRITE_PNG_STRATEGY, level[1],
-                                           cv2.IMWRITE_PNG_FILTER, level[2]])
+    ok, buf = cv2.imencode(
+        ".png", image, [cv2.IMWRITE_PNG_COMPRESSION, level[0], cv2.IMWRITE_PNG_STRATEGY, level[1], cv2.IMWRITE_PNG_FILTER, level[2]]
+    )
     if not ok:
         raise OSError("could not encode a PNG")
     return buf.tobytes()
@@ -272,8 +284,9 @@ def _json_bytes(data: Any) -> bytes:
     return (json.dumps(data, sort_keys=True, indent=1) + "\n").encode()
 
 
-def _frame_files(spec: ShardLayout, sim_frame: Any, index: int, scene_index: int, view: int, robot: Any,
-                 encoder: Any = None, retry: int = 0) -> dict[str, Any]:
+def _frame_files(
+    spec: ShardLayout, sim_frame: Any, index: int, scene_index: int, view: int, robot: Any, encoder: Any = None, retry: int = 0
+) -> dict[str, Any]:
     """A frame's files as {relative path: bytes}; with ``encoder`` (a thread pool) the PNGs are futures
     of their bytes, encoded while the caller goes on (OpenCV's encoder releases the GIL). The truth's
     ``dataset`` record comes from ``spec.dataset_record``, plus the instances' pixel areas."""
@@ -500,8 +513,9 @@ def _run_forked(spec: ShardLayout, shards: list[int], workers: int) -> Iterator[
     shard_of = {i: s for s in shards for i in spec.shard_scene_range(s)}
     workers = min(workers, len(shard_of))
     lp = max(1, (os.cpu_count() or 1) // workers)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),
-                             initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=multiprocessing.get_context("fork"), initializer=die_with_parent, initargs=(os.getpid(),)
+    ) as pool:
         pending = {pool.submit(_worker_render_scene, spec, i, lp) for i in sorted(shard_of)}
         try:
             while pending:
@@ -549,8 +563,9 @@ def _run_local(spec: ShardLayout, shards: list[int], workers: int) -> Iterator[t
     lp = max(1, (os.cpu_count() or 1) // workers)
     todo = deque(shards)
     # spawn: an EGL context does not survive fork; each worker makes its own, once, for all its shards.
-    with ProcessPoolExecutor(max_workers=workers - 1, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
+    with ProcessPoolExecutor(
+        max_workers=workers - 1, mp_context=multiprocessing.get_context("spawn"), initializer=die_with_parent, initargs=(os.getpid(),)
+    ) as pool:
         pending: dict[Any, int] = {}
 
         def top_up() -> None:
@@ -633,9 +648,17 @@ def _clean_temporaries(out: Path) -> None:
                 tmp.unlink(missing_ok=True)
 
 
-def generate(spec: ShardLayout, out: str | Path, *, workers: int = 1, resume: bool = False, backend: str = "local",
-             ray_address: str | None = None, progress: bool = True,
-             on_shard: Callable[[int], None] | None = None) -> RunResult:
+def generate(
+    spec: ShardLayout,
+    out: str | Path,
+    *,
+    workers: int = 1,
+    resume: bool = False,
+    backend: str = "local",
+    ray_address: str | None = None,
+    progress: bool = True,
+    on_shard: Callable[[int], None] | None = None,
+) -> RunResult:
     """Write (or finish, with ``resume``) the dataset of ``spec`` into ``out``."""
     out = Path(out)
     t0 = time.perf_counter()
@@ -650,8 +673,10 @@ def generate(spec: ShardLayout, out: str | Path, *, workers: int = 1, resume: bo
             previous = None
         if previous != spec.to_dict():
             diff = sorted(k for k in spec.to_dict() if not isinstance(previous, dict) or previous.get(k) != spec.to_dict()[k])
-            raise DatasetSpecError(f"{run_path}: the run being resumed was made with other settings ({', '.join(diff)}); "
-                                   "use the same arguments or another folder")
+            raise DatasetSpecError(
+                f"{run_path}: the run being resumed was made with other settings ({', '.join(diff)}); "
+                "use the same arguments or another folder"
+            )
     elif out.is_dir() and any(out.iterdir()) and not resume:
         raise DatasetSpecError(f"{out} is not empty; choose an empty or new folder")
     output_folder(out)  # a file there, a read-only or full folder: an OSError naming it, before any rendering
@@ -676,8 +701,9 @@ def _writer_lock(out: Path) -> Iterator[None]:
         except BlockingIOError:
             f.seek(0)
             holder = f.read().strip() or "another process"
-            raise DatasetSpecError(f"{out} is being written by another pointcog dataset ({holder}); wait for it to end "
-                                   "or choose another folder") from None
+            raise DatasetSpecError(
+                f"{out} is being written by another pointcog dataset ({holder}); wait for it to end or choose another folder"
+            ) from None
         f.seek(0)
         f.truncate()
         f.write(f"pid {os.getpid()}")
@@ -688,9 +714,18 @@ def _writer_lock(out: Path) -> Iterator[None]:
             path.unlink(missing_ok=True)
 
 
-def _generate_locked(spec: ShardLayout, out: Path, wanted: bytes, workers: int, resume: bool, backend: str,
-                     ray_address: str | None, progress: bool, on_shard: Callable[[int], None] | None,
-                     t0: float) -> RunResult:
+def _generate_locked(
+    spec: ShardLayout,
+    out: Path,
+    wanted: bytes,
+    workers: int,
+    resume: bool,
+    backend: str,
+    ray_address: str | None,
+    progress: bool,
+    on_shard: Callable[[int], None] | None,
+    t0: float,
+) -> RunResult:
     """generate()'s writing, under the folder's lock."""
     run_path = out / RUN_FILE
     _clean_temporaries(out)
@@ -743,42 +778,74 @@ def write_root_files(out: Path, spec: ShardLayout) -> int:
             ds = t["dataset"]
             if v == 0 and ds.get("scene_retry"):
                 retries[str(scene_index)] = ds["scene_retry"]
-            info = {"index": index, "scene_index": scene_index, "view": v, "band": t["band"], "requested_band": ds["requested_band"],
-                    "gesture": t["gesture"], "is_pointing": t["is_pointing"], "split": ds["split"]}
+            info = {
+                "index": index,
+                "scene_index": scene_index,
+                "view": v,
+                "band": t["band"],
+                "requested_band": ds["requested_band"],
+                "gesture": t["gesture"],
+                "is_pointing": t["is_pointing"],
+                "split": ds["split"],
+            }
             if "scene_file" in ds:  # scene-file sets (sim.scene.sets): the file each frame comes from
                 info["scene_file"] = ds["scene_file"]
                 counts.setdefault("scene_file", {})
             frames.append(info)
-            for key, value in (("band", str(t["band"])), ("requested_band", str(ds["requested_band"])), ("gesture", t["gesture"]),
-                               ("split", ds["split"]), ("pointing", "pointing" if t["is_pointing"] else "non-pointing"),
-                               *((("scene_file", ds["scene_file"]),) if "scene_file" in ds else ())):
+            for key, value in (
+                ("band", str(t["band"])),
+                ("requested_band", str(ds["requested_band"])),
+                ("gesture", t["gesture"]),
+                ("split", ds["split"]),
+                ("pointing", "pointing" if t["is_pointing"] else "non-pointing"),
+                *((("scene_file", ds["scene_file"]),) if "scene_file" in ds else ()),
+            ):
                 counts[key][value] = counts[key].get(value, 0) + 1
             intrinsics = intrinsics or t["intrinsics"]
             object_classes.update(o["class"] for o in t["objects"])
             image_id = index + 1
-            images.append({"id": image_id, "file_name": frame_path("rgb", index), "width": t["intrinsics"]["width"],
-                           "height": t["intrinsics"]["height"], "frame_index": index, "band": t["band"], "split": ds["split"],
-                           "gesture": t["gesture"], "is_pointing": t["is_pointing"], "target_id": t.get("target_id")})
+            images.append(
+                {
+                    "id": image_id,
+                    "file_name": frame_path("rgb", index),
+                    "width": t["intrinsics"]["width"],
+                    "height": t["intrinsics"]["height"],
+                    "frame_index": index,
+                    "band": t["band"],
+                    "split": ds["split"],
+                    "gesture": t["gesture"],
+                    "is_pointing": t["is_pointing"],
+                    "target_id": t.get("target_id"),
+                }
+            )
             mask = read_png(out / frame_path("mask", index), 1, np.uint16, (images[-1]["height"], images[-1]["width"]))
             annotations += coco.frame_annotations(mask, t, image_id, len(annotations) + 1, category_ids)
     from sim.body.mannequin import GESTURES
     from sim.world.objects import CLASSES
 
     meta = {
-        "format": FORMAT_NAME, "schema_version": SCHEMA_VERSION,
+        "format": FORMAT_NAME,
+        "schema_version": SCHEMA_VERSION,
         "generator": {"name": GENERATOR, "version": GENERATOR_VERSION},
         **spec.root_meta(retries),
         "intrinsics": intrinsics,
-        "classes": {"coco": [{"id": c["id"], "name": c["name"]} for c in categories], "objects": sorted(CLASSES),
-                    "objects_present": sorted(object_classes), "instance_ids": {**INSTANCE_IDS, "object_base": OBJECT_ID_BASE},
-                    "gestures": list(GESTURES)},
+        "classes": {
+            "coco": [{"id": c["id"], "name": c["name"]} for c in categories],
+            "objects": sorted(CLASSES),
+            "objects_present": sorted(object_classes),
+            "instance_ids": {**INSTANCE_IDS, "object_base": OBJECT_ID_BASE},
+            "gestures": list(GESTURES),
+        },
         "splits": {name: fraction for name, fraction in SPLITS},
         "counts": {"frames": len(frames), "scenes": spec.scenes, **counts},
         "frames": frames,
     }
-    coco_doc = {"info": {"description": spec.coco_description(), "version": str(SCHEMA_VERSION)},
-                "images": images, "annotations": annotations,
-                "categories": categories}
+    coco_doc = {
+        "info": {"description": spec.coco_description(), "version": str(SCHEMA_VERSION)},
+        "images": images,
+        "annotations": annotations,
+        "categories": categories,
+    }
     written = 0
     hashes: dict[str, str] = {}
     for s in range(spec.shards):

@@ -39,8 +39,7 @@ def register_envs() -> None:
     """Register every id of :data:`ENV_IDS` with gymnasium (idempotent)."""
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry_point, disable_env_checker=False,
-                         max_episode_steps=MAX_EPISODE_STEPS[env_id])
+            gym.register(id=env_id, entry_point=entry_point, disable_env_checker=False, max_episode_steps=MAX_EPISODE_STEPS[env_id])
 
 
 register_envs()

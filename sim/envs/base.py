@@ -127,8 +127,9 @@ def frame_from_observation(obs: dict[str, np.ndarray], intrinsics: Intrinsics) -
     depth = depth.reshape(depth.shape[:2])
     if depth.dtype == np.uint8:
         depth = depth.astype(np.float32) * np.float32(DEPTH_MAX / 255.0)
-    return RGBDFrame(rgb=obs["rgb"], depth=depth, intrinsics=intrinsics,
-                     T_world_camera=np.asarray(obs["camera_pose"], dtype=np.float64).reshape(4, 4))
+    return RGBDFrame(
+        rgb=obs["rgb"], depth=depth, intrinsics=intrinsics, T_world_camera=np.asarray(obs["camera_pose"], dtype=np.float64).reshape(4, 4)
+    )
 
 
 def check_resolution(width: int, height: int) -> tuple[int, int]:
@@ -160,8 +161,9 @@ def numeric_action(action: Any, n: int, names: tuple[str, ...], what: str) -> np
     shown = reprlib.repr(action)
     bad = next((x for x in _entries(action) if isinstance(x, _NOT_NUMBERS)), None)
     if bad is not None:
-        raise ValueError(f"action {shown}: entries must be {what}, got a {type(bad).__name__} "
-                         f"({reprlib.repr(bad)}); give {n}: {', '.join(names)}")
+        raise ValueError(
+            f"action {shown}: entries must be {what}, got a {type(bad).__name__} ({reprlib.repr(bad)}); give {n}: {', '.join(names)}"
+        )
     try:
         arr = np.asarray(action)
     except (TypeError, ValueError) as exc:
@@ -189,9 +191,17 @@ class SimulatedRobotEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2.0}  # an instance's: 1 / its control_period
 
-    def __init__(self, width: int = 640, height: int = 480, control_period: float = 0.5, v_max: float = 0.4,
-                 omega_max: float = 1.2, render_mode: str | None = None, profile: str = "kinect",
-                 depth_format: str = "metres") -> None:
+    def __init__(
+        self,
+        width: int = 640,
+        height: int = 480,
+        control_period: float = 0.5,
+        v_max: float = 0.4,
+        omega_max: float = 1.2,
+        render_mode: str | None = None,
+        profile: str = "kinect",
+        depth_format: str = "metres",
+    ) -> None:
         self.width, self.height = check_resolution(width, height)
         if depth_format not in DEPTH_FORMATS:
             raise ValueError(f"depth_format={depth_format!r}: use one of {', '.join(DEPTH_FORMATS)}")
@@ -208,15 +218,20 @@ class SimulatedRobotEnv(gym.Env):
         self.render_mode = render_mode
         self.profile = profile
         self.intrinsics = Intrinsics.kinect_v1(self.width, self.height)
-        self.observation_space = spaces.Dict({
-            "rgb": spaces.Box(0, 255, (self.height, self.width, 3), np.uint8),
-            "depth": (spaces.Box(0.0, DEPTH_MAX, (self.height, self.width, 1), np.float32) if depth_format == "metres"
-                      else spaces.Box(0, 255, (self.height, self.width, 1), np.uint8)),
-            # (x, y, yaw) the robot believes it is at (wheel odometry; metres, radians)
-            "odometry": spaces.Box(-POSE_MAX, POSE_MAX, (3,), np.float32),
-            # camera pose in the odometry frame (the 4x4 of pointcog.RGBDFrame.T_world_camera, row by row)
-            "camera_pose": spaces.Box(-POSE_MAX, POSE_MAX, (16,), np.float32),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "rgb": spaces.Box(0, 255, (self.height, self.width, 3), np.uint8),
+                "depth": (
+                    spaces.Box(0.0, DEPTH_MAX, (self.height, self.width, 1), np.float32)
+                    if depth_format == "metres"
+                    else spaces.Box(0, 255, (self.height, self.width, 1), np.uint8)
+                ),
+                # (x, y, yaw) the robot believes it is at (wheel odometry; metres, radians)
+                "odometry": spaces.Box(-POSE_MAX, POSE_MAX, (3,), np.float32),
+                # camera pose in the odometry frame (the 4x4 of pointcog.RGBDFrame.T_world_camera, row by row)
+                "camera_pose": spaces.Box(-POSE_MAX, POSE_MAX, (16,), np.float32),
+            }
+        )
         self._sim: Simulation | None = None
         self._frame: SimFrame | None = None
         self._frame_index = 0
@@ -280,8 +295,7 @@ class SimulatedRobotEnv(gym.Env):
         if self._frame is None:
             raise RuntimeError("call reset() before step()")
         if self._ended:
-            raise RuntimeError(f"{type(self).__name__}: the episode has ended (terminated or truncated); "
-                               "call reset() before step()")
+            raise RuntimeError(f"{type(self).__name__}: the episode has ended (terminated or truncated); call reset() before step()")
 
     # ------------------------------------------------------------------ gymnasium API
     def render(self) -> np.ndarray | None:

@@ -45,8 +45,11 @@ def steps_per_second(width: int, height: int, steps: int = 30, runs: int = 3, se
             rates.append(steps / (time.perf_counter() - t0))
     finally:
         env.close()
-    return {"steps_per_s": round(statistics.median(rates), 2), "runs": [round(x, 2) for x in rates],
-            "step_ms_median": round(statistics.median(step_ms), 2)}
+    return {
+        "steps_per_s": round(statistics.median(rates), 2),
+        "runs": [round(x, 2) for x in rates],
+        "step_ms_median": round(statistics.median(step_ms), 2),
+    }
 
 
 def reset_memory(resets: int = 1000, width: int = 64, height: int = 48) -> dict[str, Any]:
@@ -65,9 +68,15 @@ def reset_memory(resets: int = 1000, width: int = 64, height: int = 48) -> dict[
         rss1 = _rss_mb()
     finally:
         env.close()
-    return {"resets": resets, "width": width, "height": height, "rss_after_20_mb": round(rss0, 1),
-            "rss_after_all_mb": round(rss1, 1), "reset_rss_growth_mb": round(rss1 - rss0, 1),
-            "reset_ms_median": round(statistics.median(ms), 2)}
+    return {
+        "resets": resets,
+        "width": width,
+        "height": height,
+        "rss_after_20_mb": round(rss0, 1),
+        "rss_after_all_mb": round(rss1, 1),
+        "reset_rss_growth_mb": round(rss1 - rss0, 1),
+        "reset_ms_median": round(statistics.median(ms), 2),
+    }
 
 
 def env_bench(resets: int = 1000) -> dict[str, Any]:

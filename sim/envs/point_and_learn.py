@@ -64,8 +64,9 @@ def plan_rounds(seed: int, n_rounds: int, classes: tuple[str, ...], p_repeat: fl
     instances: dict[str, Instance] = {}
     rounds: list[Round] = []
     for r in range(n_rounds):
-        repeat = bool(shown) and (rng.random() < p_repeat or len(shown) == len(order)
-                                  or (r == n_rounds - 1 and not any(x.repeat for x in rounds)))
+        repeat = bool(shown) and (
+            rng.random() < p_repeat or len(shown) == len(order) or (r == n_rounds - 1 and not any(x.repeat for x in rounds))
+        )
         if repeat:
             cls = shown[int(rng.integers(len(shown)))]
         else:
@@ -79,28 +80,41 @@ def plan_rounds(seed: int, n_rounds: int, classes: tuple[str, ...], p_repeat: fl
 class PointAndLearnEnv(SimulatedRobotEnv):
     """Point, then recognise or learn: see the module docstring for actions and rewards."""
 
-    def __init__(self, n_rounds: int = 3, max_classes: int = 8, max_round_steps: int = 200, p_repeat: float = 0.5,
-                 classes: tuple[str, ...] = CLASSES, n_distractors: int = 2, width: int = 640, height: int = 480,
-                 control_period: float = 0.5, render_mode: str | None = None, profile: str = "kinect",
-                 odometry_noise: bool = True, depth_format: str = "metres") -> None:
-        super().__init__(width, height, control_period, render_mode=render_mode, profile=profile,
-                         depth_format=depth_format)
+    def __init__(
+        self,
+        n_rounds: int = 3,
+        max_classes: int = 8,
+        max_round_steps: int = 200,
+        p_repeat: float = 0.5,
+        classes: tuple[str, ...] = CLASSES,
+        n_distractors: int = 2,
+        width: int = 640,
+        height: int = 480,
+        control_period: float = 0.5,
+        render_mode: str | None = None,
+        profile: str = "kinect",
+        odometry_noise: bool = True,
+        depth_format: str = "metres",
+    ) -> None:
+        super().__init__(width, height, control_period, render_mode=render_mode, profile=profile, depth_format=depth_format)
         if not isinstance(n_rounds, int) or n_rounds < 1:
             raise ValueError(f"n_rounds={n_rounds!r}: give an integer >= 1")
         if not isinstance(max_classes, int) or max_classes < 1:
             raise ValueError(f"max_classes={max_classes!r}: give an integer >= 1")
         if not isinstance(max_round_steps, int) or max_round_steps < 1:
             raise ValueError(f"max_round_steps={max_round_steps!r}: give an integer >= 1")
-        if isinstance(n_distractors, bool) or not isinstance(n_distractors, (int, np.integer)) \
-                or not 0 <= n_distractors <= MAX_DISTRACTORS:
-            raise ValueError(f"n_distractors={n_distractors!r}: give an integer from 0 to {MAX_DISTRACTORS} "
-                             "(the objects placed 1-2.4 m from the target besides it)")
+        if isinstance(n_distractors, bool) or not isinstance(n_distractors, (int, np.integer)) or not 0 <= n_distractors <= MAX_DISTRACTORS:
+            raise ValueError(
+                f"n_distractors={n_distractors!r}: give an integer from 0 to {MAX_DISTRACTORS} "
+                "(the objects placed 1-2.4 m from the target besides it)"
+            )
         if not 0.0 <= p_repeat <= 1.0:
             raise ValueError(f"p_repeat={p_repeat!r}: give a probability in [0, 1]")
         unknown = [c for c in classes if c not in CLASSES]
         if unknown or len(set(classes)) < 2:
-            raise ValueError(f"classes={classes!r}: give at least two of {', '.join(CLASSES)}"
-                             + (f" (unknown: {', '.join(unknown)})" if unknown else ""))
+            raise ValueError(
+                f"classes={classes!r}: give at least two of {', '.join(CLASSES)}" + (f" (unknown: {', '.join(unknown)})" if unknown else "")
+            )
         self.n_rounds, self.max_classes, self.max_round_steps = n_rounds, max_classes, max_round_steps
         self.p_repeat, self.classes, self.n_distractors = float(p_repeat), tuple(classes), int(n_distractors)
         self.odometry_noise = bool(odometry_noise)
@@ -116,8 +130,14 @@ class PointAndLearnEnv(SimulatedRobotEnv):
     def round_scene(self, r: int) -> Scene:
         """The scene of round ``r`` of the current episode."""
         rd = self._rounds[r]
-        return make_scene(rd.instance, rd.layout_seed, n_distractors=self.n_distractors, profile=self.profile,
-                          odometry_noise=self.odometry_noise, name=f"round{r}-{rd.class_name}")
+        return make_scene(
+            rd.instance,
+            rd.layout_seed,
+            n_distractors=self.n_distractors,
+            profile=self.profile,
+            odometry_noise=self.odometry_noise,
+            name=f"round{r}-{rd.class_name}",
+        )
 
     def _start_round(self, r: int) -> dict[str, np.ndarray]:
         self._round, self._round_step = r, 0
@@ -192,8 +212,13 @@ class PointAndLearnEnv(SimulatedRobotEnv):
 
     def _judge(self, answer: int, rd: Round) -> tuple[dict[str, Any], float]:
         is_new = rd.class_name not in self._labels
-        d: dict[str, Any] = {"round": self._round, "answer": answer, "true_class": rd.class_name, "true_is_new": is_new,
-                             "steps": self._round_step}
+        d: dict[str, Any] = {
+            "round": self._round,
+            "answer": answer,
+            "true_class": rd.class_name,
+            "true_is_new": is_new,
+            "steps": self._round_step,
+        }
         if answer == NO_ANSWER:
             d.update(kind="timeout", correct=False)
             return d, -1.0

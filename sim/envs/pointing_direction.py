@@ -48,12 +48,22 @@ ACTION_NAMES = ("v", "omega", "dx", "dy", "dz")
 class PointingDirectionEnv(SimulatedRobotEnv):
     """Estimate the pointing ray from the robot's view: see the module docstring."""
 
-    def __init__(self, max_steps: int = 10, answer_norm: float = 0.5, sampler: str = "default", width: int = 640,
-                 height: int = 480, control_period: float = 0.5, render_mode: str | None = None,
-                 profile: str = "kinect", depth_format: str = "metres", levels: int | None = None,
-                 start_level: int = 0, level_cache_bytes: int | None = None) -> None:
-        super().__init__(width, height, control_period, render_mode=render_mode, profile=profile,
-                         depth_format=depth_format)
+    def __init__(
+        self,
+        max_steps: int = 10,
+        answer_norm: float = 0.5,
+        sampler: str = "default",
+        width: int = 640,
+        height: int = 480,
+        control_period: float = 0.5,
+        render_mode: str | None = None,
+        profile: str = "kinect",
+        depth_format: str = "metres",
+        levels: int | None = None,
+        start_level: int = 0,
+        level_cache_bytes: int | None = None,
+    ) -> None:
+        super().__init__(width, height, control_period, render_mode=render_mode, profile=profile, depth_format=depth_format)
         if not isinstance(max_steps, int) or max_steps < 1:
             raise ValueError(f"max_steps={max_steps!r}: give an integer >= 1")
         if not 0.0 < answer_norm <= 1.0:
@@ -88,8 +98,7 @@ class PointingDirectionEnv(SimulatedRobotEnv):
             self.scene, self._frame, self._last_obs = cached.scene, cached.frame, cached.obs
             self._frame_index = 1
             obs = cached.obs
-        return {k: v.copy() for k, v in obs.items()}, self._info(episode_seed=self.episode_seed,
-                                                                 level=self._level_of(self.episode_seed))
+        return {k: v.copy() for k, v in obs.items()}, self._info(episode_seed=self.episode_seed, level=self._level_of(self.episode_seed))
 
     def _draw_seed(self) -> int:
         """An unseeded reset's scene: any seed, or one of the training levels."""
@@ -116,8 +125,13 @@ class PointingDirectionEnv(SimulatedRobotEnv):
     def _info(self, **extra: Any) -> dict[str, Any]:
         assert self._frame is not None, "reset() first"
         t = self._frame.truth
-        info = {"step": self._steps, "band": t.band, "hand_distance": t.hand_distance, "target_id": t.target_id,
-                "true_direction_camera": None if t.ray_camera is None else tuple(float(x) for x in t.ray_camera.direction)}
+        info = {
+            "step": self._steps,
+            "band": t.band,
+            "hand_distance": t.hand_distance,
+            "target_id": t.target_id,
+            "true_direction_camera": None if t.ray_camera is None else tuple(float(x) for x in t.ray_camera.direction),
+        }
         info.update(extra)
         return info
 

@@ -117,10 +117,19 @@ class _Orbit:
 class PointAndLearnBaseline:
     """The pointcog pipeline as a policy for PointAndLearn-v0 (module docstring)."""
 
-    def __init__(self, intrinsics: Intrinsics, config: BaselineConfig = BaselineConfig(), detector: Any = None,
-                 pipeline: Pipeline | None = None, control_period: float = 0.5, v_max: float = 0.4,
-                 omega_max: float = 1.2, max_round_steps: int = 200, room: RoomBounds | None = None,
-                 use_env_room: bool = True) -> None:
+    def __init__(
+        self,
+        intrinsics: Intrinsics,
+        config: BaselineConfig = BaselineConfig(),
+        detector: Any = None,
+        pipeline: Pipeline | None = None,
+        control_period: float = 0.5,
+        v_max: float = 0.4,
+        omega_max: float = 1.2,
+        max_round_steps: int = 200,
+        room: RoomBounds | None = None,
+        use_env_room: bool = True,
+    ) -> None:
         """``room``: the walls in the odometry frame, when the robot has that map (None: no walls known);
         ``use_env_room``: take each round's walls from the env's ``info["room"]`` (the robot's map of the room)."""
         self.intrinsics, self.config, self.room = intrinsics, config, room
@@ -140,8 +149,9 @@ class PointAndLearnBaseline:
     @classmethod
     def for_env(cls, env: Any, **kw: Any) -> PointAndLearnBaseline:
         u = env.unwrapped
-        return cls(u.intrinsics, control_period=u.control_period, v_max=u.v_max, omega_max=u.omega_max,
-                   max_round_steps=u.max_round_steps, **kw)
+        return cls(
+            u.intrinsics, control_period=u.control_period, v_max=u.v_max, omega_max=u.omega_max, max_round_steps=u.max_round_steps, **kw
+        )
 
     def reset(self) -> None:
         """A new episode: the robot forgets everything."""
@@ -205,8 +215,15 @@ class PointAndLearnBaseline:
         # a round has a step budget: no way back for skipped viewpoints; the track follows the latest views
         follower = OrbitFollower(plan, cfg.learning, way_back=False, track_weight=cfg.track_weight)
         self._orbit = _Orbit(follower, [whole.astype(np.float32)], gate)
-        self.log.append({"decision": "learn", "why": (rec.reason if rec is not None else "memory is empty"),
-                         "orbit_radius": plan.radius, "arc_deg": plan.arc_deg, "viewpoints": len(plan.angles)})
+        self.log.append(
+            {
+                "decision": "learn",
+                "why": (rec.reason if rec is not None else "memory is empty"),
+                "orbit_radius": plan.radius,
+                "arc_deg": plan.arc_deg,
+                "viewpoints": len(plan.angles),
+            }
+        )
         return self._drive(obs, False)
 
     def _plan(self, frame: RGBDFrame, per: Any, robot_xy: np.ndarray) -> Any:
@@ -218,8 +235,18 @@ class PointAndLearnBaseline:
         hc = human_center(frame, per.human_box) if per.human_box is not None else None
         person = to_world(hc[None], T)[0, :2] if hc is not None else None
         layout = object_layout(to_world(cand.points, T), others, person, self.config.learning)
-        return plan_orbit(layout.track, robot_xy, layout.obstacles, layout.radius, layout.height, float(T[2, 3]),
-                          camera_pitch_deg(T), self.intrinsics.fov_deg[1], self.config.learning, self.room)
+        return plan_orbit(
+            layout.track,
+            robot_xy,
+            layout.obstacles,
+            layout.radius,
+            layout.height,
+            float(T[2, 3]),
+            camera_pitch_deg(T),
+            self.intrinsics.fov_deg[1],
+            self.config.learning,
+            self.room,
+        )
 
     def _look_again(self, frame: RGBDFrame, human_box) -> np.ndarray:
         """Nothing found: every other try, turn to the person (when detected) or step closer, for a bigger hand."""
@@ -464,8 +491,7 @@ def run_episode(env: Any, policy: Any, seed: int) -> EpisodeResult:
         if "decision" in info:
             decisions.append(info["decision"])
         if "angle_error_deg" in info:
-            decisions.append({"angle_error_deg": info["angle_error_deg"], "correct": info["angle_error_deg"] < 30.0,
-                              "band": info["band"]})
+            decisions.append({"angle_error_deg": info["angle_error_deg"], "correct": info["angle_error_deg"] < 30.0, "band": info["band"]})
         if term or trunc:
             break
     return EpisodeResult(seed, total, steps, decisions, time.perf_counter() - t0, list(getattr(policy, "log", [])))

@@ -44,8 +44,17 @@ def _key(e: Episode, extra: dict) -> str:
     from sim.loop.learning import LearningConfig
 
     settings = repr(PipelineConfig()) + (repr(LearningConfig()) if e.role == "learn" else "")
-    doc = json.dumps({"v": COLLECT_VERSION if e.role != "learn" else LEARN_VERSION, "role": e.role, "scene": e.scene.to_dict(),
-                      "settings": hashlib.sha1(settings.encode()).hexdigest(), **extra}, sort_keys=True, default=str)
+    doc = json.dumps(
+        {
+            "v": COLLECT_VERSION if e.role != "learn" else LEARN_VERSION,
+            "role": e.role,
+            "scene": e.scene.to_dict(),
+            "settings": hashlib.sha1(settings.encode()).hexdigest(),
+            **extra,
+        },
+        sort_keys=True,
+        default=str,
+    )
     return hashlib.sha1(doc.encode()).hexdigest()[:16]
 
 
@@ -56,14 +65,21 @@ def collect_episode(e: Episode, n_views: int = 20) -> Collected:
     with Simulation(e.scene) as sim:
         if e.role == "learn":
             r = learn_by_orbit(sim, None, name=e.class_name, config=LearningConfig(n_views=n_views), force=True)
-            info = {"views": len(r.views), "skipped": r.skipped, "blocked": r.blocked, "bumps": r.bumps, "coverage_deg": r.coverage_deg,
-                    "purity_min": min([v.purity for v in r.views], default=0.0),
-                    "radius": r.plan.radius if r.plan else None, "arc_deg": r.plan.arc_deg if r.plan else None,
-                    "drive_s": r.drive_s, "reason": r.reason}
+            info = {
+                "views": len(r.views),
+                "skipped": r.skipped,
+                "blocked": r.blocked,
+                "bumps": r.bumps,
+                "coverage_deg": r.coverage_deg,
+                "purity_min": min([v.purity for v in r.views], default=0.0),
+                "radius": r.plan.radius if r.plan else None,
+                "arc_deg": r.plan.arc_deg if r.plan else None,
+                "drive_s": r.drive_s,
+                "reason": r.reason,
+            }
             return Collected(e, r.clouds, r.target_found, r.target_correct, info)
         rr = recognition_episode(sim)
-        return Collected(e, [] if rr.points_world is None else [rr.points_world], rr.target_found, rr.target_correct,
-                         {"reason": rr.reason})
+        return Collected(e, [] if rr.points_world is None else [rr.points_world], rr.target_found, rr.target_correct, {"reason": rr.reason})
 
 
 def collect(suite: Suite, cache: str | Path | None = None, n_views: int = 20, progress: bool = True) -> list[Collected]:
@@ -105,10 +121,16 @@ def _collect_cached(e: Episode, cache: Path | None, n_views: int) -> Collected:
 
 
 # --------------------------------------------------------------------------- the evaluation
-def evaluate_suite(suite: Suite, collected: list[Collected], descriptors: tuple[str, ...] = ("dsa", "d2", "dsa+d2"),
-                   modes: tuple[str, ...] = ("one-leaf", "sub-class"), memories: tuple[str, ...] = ("thesis", "ours"),
-                   descriptor_configs: dict | None = None, out: str | Path | None = None,
-                   open_ended_threshold: float = 0.67) -> dict:
+def evaluate_suite(
+    suite: Suite,
+    collected: list[Collected],
+    descriptors: tuple[str, ...] = ("dsa", "d2", "dsa+d2"),
+    modes: tuple[str, ...] = ("one-leaf", "sub-class"),
+    memories: tuple[str, ...] = ("thesis", "ours"),
+    descriptor_configs: dict | None = None,
+    out: str | Path | None = None,
+    open_ended_threshold: float = 0.67,
+) -> dict:
     """Chapter 4's tables per memory, mode and descriptor; trees written to ``out``.
 
     ``modes.<mode>.<descriptor>.*``: the thesis's memory (``MemoryConfig()``: tree walk with tau_r,
@@ -120,8 +142,16 @@ def evaluate_suite(suite: Suite, collected: list[Collected], descriptors: tuple[
     configs = {"thesis": MemoryConfig(), "ours": MemoryConfig.ours()}
     results: dict = {}
     for name in memories:
-        r = _evaluate_memory(suite, collected, descriptors, modes, configs[name], descriptor_configs,
-                             out if name == memories[0] else None, open_ended_threshold)
+        r = _evaluate_memory(
+            suite,
+            collected,
+            descriptors,
+            modes,
+            configs[name],
+            descriptor_configs,
+            out if name == memories[0] else None,
+            open_ended_threshold,
+        )
         if not results:
             results = {"suite": r["suite"], "modes": {}, "memories": {}}
         results["memories"][name] = {"modes": r["modes"], "config": dataclasses.asdict(configs[name])}
@@ -137,14 +167,28 @@ def _evaluate_memory(suite, collected, descriptors, modes, base, descriptor_conf
     from pointcog.descriptor import DescriptorConfig
 
     learn_eps = [c for c in collected if c.episode.role == "learn"]
-    results: dict = {"modes": {}, "suite": {
-        "learned_classes": [c.episode.class_name for c in learn_eps], "unknown_classes": list(suite.unknown),
-        "episodes": {r: sum(1 for c in collected if c.episode.role == r) for r in ROLES},
-        "learning": {c.episode.class_name: {"views": len(c.clouds), "target_correct": c.target_correct,
-                                            **{k: v for k, v in c.info.items() if k != "reason"}} for c in learn_eps},
-        "target_found_correct": {r: float(np.mean([c.target_found and c.target_correct for c in collected
-                                                   if c.episode.role == r] or [np.nan])) for r in ROLES if r != "learn"},
-        **suite.meta}}
+    results: dict = {
+        "modes": {},
+        "suite": {
+            "learned_classes": [c.episode.class_name for c in learn_eps],
+            "unknown_classes": list(suite.unknown),
+            "episodes": {r: sum(1 for c in collected if c.episode.role == r) for r in ROLES},
+            "learning": {
+                c.episode.class_name: {
+                    "views": len(c.clouds),
+                    "target_correct": c.target_correct,
+                    **{k: v for k, v in c.info.items() if k != "reason"},
+                }
+                for c in learn_eps
+            },
+            "target_found_correct": {
+                r: float(np.mean([c.target_found and c.target_correct for c in collected if c.episode.role == r] or [np.nan]))
+                for r in ROLES
+                if r != "learn"
+            },
+            **suite.meta,
+        },
+    }
     out = Path(out) if out else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
@@ -168,8 +212,9 @@ def _evaluate_memory(suite, collected, descriptors, modes, base, descriptor_conf
                 desc_ms += ms
                 v = vv[0]
             kind = {"recognise": "same", "cross": "new", "unknown": "unknown"}[c.episode.role]
-            tests.append(rev.TestSample(None if kind == "unknown" else c.episode.class_name, v,
-                                        bool(c.target_found and c.target_correct), kind))
+            tests.append(
+                rev.TestSample(None if kind == "unknown" else c.episode.class_name, v, bool(c.target_found and c.target_correct), kind)
+            )
         for mode in modes:
             res = rev.evaluate(learn, tests, rev.with_mode(base, mode), open_ended_threshold=open_ended_threshold)
             res["descriptor_ms_median"] = float(np.median(desc_ms)) if desc_ms else None

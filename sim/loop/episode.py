@@ -98,8 +98,16 @@ class RunConfig:
             raise RunError(f"n_views must be in [2, 200], got {self.n_views}")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"boxes": self.boxes, "seed": self.seed, "n_views": self.n_views, "frame_stride": self.frame_stride,
-                "descriptor": self.descriptor, "gesture": self.gesture, "floor": self.floor, "memory": "ours"}
+        return {
+            "boxes": self.boxes,
+            "seed": self.seed,
+            "n_views": self.n_views,
+            "frame_stride": self.frame_stride,
+            "descriptor": self.descriptor,
+            "gesture": self.gesture,
+            "floor": self.floor,
+            "memory": "ours",
+        }
 
 
 @dataclass(frozen=True)
@@ -162,8 +170,14 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
 def _recognition(r: Recognition | None) -> dict[str, Any] | None:
     if r is None:
         return None
-    return {"found": r.found, "reason": r.reason, "class_id": r.class_id, "name": r.name,
-            "confidence": _r(r.confidence), "path": list(r.path)}
+    return {
+        "found": r.found,
+        "reason": r.reason,
+        "class_id": r.class_id,
+        "name": r.name,
+        "confidence": _r(r.confidence),
+        "path": list(r.path),
+    }
 
 
 def _stages(per: Perception, sf: SimFrame) -> dict[str, Any]:
@@ -178,34 +192,74 @@ def _truth(sf: SimFrame, scene: Scene) -> dict[str, Any]:
     for o in t.objects:
         lo, hi = np.asarray(o.box_min_world), np.asarray(o.box_max_world)
         c = (lo + hi) / 2
-        objs.append({"id": o.id, "class": o.class_name, "centre": _r(c, 3), "radius": _r(float(max(hi[:2] - lo[:2]) / 2), 3),
-                     "height": _r(float(hi[2]), 3), "visible_pixels": o.visible_pixels, "box_2d": _r(o.box_2d, 1)})
-    return {"gesture": t.gesture, "is_pointing": t.is_pointing, "target_id": t.target_id,
-            "target_class": None if target is None else target.class_name,
-            "ray_camera": _ray(t.ray_camera), "ray_world": _ray(t.ray_world), "hand_box": _r(t.hand_box, 1),
-            "human_box": _r(t.human_box, 1), "hand_distance": _r(t.hand_distance, 3), "band": t.band,
-            "objects": objs, "person": _r([scene.human.x, scene.human.y], 3),
-            "robot_start": _r([scene.robot.x, scene.robot.y, math.radians(scene.robot.yaw_deg)], 4),
-            "room": _r(scene.room.size, 3)}
+        objs.append(
+            {
+                "id": o.id,
+                "class": o.class_name,
+                "centre": _r(c, 3),
+                "radius": _r(float(max(hi[:2] - lo[:2]) / 2), 3),
+                "height": _r(float(hi[2]), 3),
+                "visible_pixels": o.visible_pixels,
+                "box_2d": _r(o.box_2d, 1),
+            }
+        )
+    return {
+        "gesture": t.gesture,
+        "is_pointing": t.is_pointing,
+        "target_id": t.target_id,
+        "target_class": None if target is None else target.class_name,
+        "ray_camera": _ray(t.ray_camera),
+        "ray_world": _ray(t.ray_world),
+        "hand_box": _r(t.hand_box, 1),
+        "human_box": _r(t.human_box, 1),
+        "hand_distance": _r(t.hand_distance, 3),
+        "band": t.band,
+        "objects": objs,
+        "person": _r([scene.human.x, scene.human.y], 3),
+        "robot_start": _r([scene.robot.x, scene.robot.y, math.radians(scene.robot.yaw_deg)], 4),
+        "room": _r(scene.room.size, 3),
+    }
 
 
 def _learning(rec: LearningRecord) -> dict[str, Any]:
     plan = None
     if rec.plan is not None:
         p = rec.plan
-        plan = {"centre": _r(p.centre, 3), "radius": _r(p.radius, 3), "arc_deg": _r(p.arc_deg, 1),
-                "n_viewpoints": len(p.angles), "viewpoints": [_r(p.waypoint(i), 3) for i in range(len(p.angles))],
-                "object_radius": _r(p.object_radius, 3), "object_height": _r(p.object_height, 3),
-                "obstacles": [{"x": _r(o.x, 3), "y": _r(o.y, 3), "radius": _r(o.radius, 3), "kind": o.kind} for o in p.obstacles]}
+        plan = {
+            "centre": _r(p.centre, 3),
+            "radius": _r(p.radius, 3),
+            "arc_deg": _r(p.arc_deg, 1),
+            "n_viewpoints": len(p.angles),
+            "viewpoints": [_r(p.waypoint(i), 3) for i in range(len(p.angles))],
+            "object_radius": _r(p.object_radius, 3),
+            "object_height": _r(p.object_height, 3),
+            "obstacles": [{"x": _r(o.x, 3), "y": _r(o.y, 3), "radius": _r(o.radius, 3), "kind": o.kind} for o in p.obstacles],
+        }
     pur = [v.purity for v in rec.views]
-    views = {"n": len(rec.views), "coverage_deg": _r(rec.coverage_deg, 1), "angles_deg": _r(rec.angles_deg, 1),
-             "odometry": [_r(v.odometry, 3) for v in rec.views], "n_points": [v.n_points for v in rec.views],
-             "purity_mean": _r(float(np.mean(pur)) if pur else None, 3), "purity_min": _r(min(pur) if pur else None, 3)}
-    return {"plan": plan, "views": views, "skipped": list(rec.skipped), "blocked": list(rec.blocked), "bumps": rec.bumps,
-            "bump_poses": [_r(q, 3) for q in rec.bump_poses],
-            "drive_s": _r(rec.drive_s, 2), "class_id": rec.class_id, "learned": rec.learned, "success": rec.success,
-            "reason": rec.reason, "path_truth": [_r(q, 3) for q in rec.path[::PATH_STRIDE]],
-            "path_odometry": [_r(q, 3) for q in rec.odometry_path[::PATH_STRIDE]]}
+    views = {
+        "n": len(rec.views),
+        "coverage_deg": _r(rec.coverage_deg, 1),
+        "angles_deg": _r(rec.angles_deg, 1),
+        "odometry": [_r(v.odometry, 3) for v in rec.views],
+        "n_points": [v.n_points for v in rec.views],
+        "purity_mean": _r(float(np.mean(pur)) if pur else None, 3),
+        "purity_min": _r(min(pur) if pur else None, 3),
+    }
+    return {
+        "plan": plan,
+        "views": views,
+        "skipped": list(rec.skipped),
+        "blocked": list(rec.blocked),
+        "bumps": rec.bumps,
+        "bump_poses": [_r(q, 3) for q in rec.bump_poses],
+        "drive_s": _r(rec.drive_s, 2),
+        "class_id": rec.class_id,
+        "learned": rec.learned,
+        "success": rec.success,
+        "reason": rec.reason,
+        "path_truth": [_r(q, 3) for q in rec.path[::PATH_STRIDE]],
+        "path_odometry": [_r(q, 3) for q in rec.odometry_path[::PATH_STRIDE]],
+    }
 
 
 # --------------------------------------------------------------------------- the session
@@ -227,6 +281,7 @@ class Observers:
         def fan_out(*args: Any) -> None:
             for call in calls:
                 call(*args)
+
         return fan_out
 
 
@@ -238,14 +293,16 @@ def _observe_steps(sim: Simulation, on_step: Callable[[float, float, float, bool
         ok = step(v, omega, dt)
         on_step(v, omega, dt, ok)
         return ok
+
     sim.step = observed  # type: ignore[method-assign]
 
 
 class Session:
     """Runs episodes one after the other with one memory (see the module docstring)."""
 
-    def __init__(self, config: RunConfig = RunConfig(), memory: ObjectsMemory | None = None,
-                 recorder: Any = None, overlays: bool = True) -> None:
+    def __init__(
+        self, config: RunConfig = RunConfig(), memory: ObjectsMemory | None = None, recorder: Any = None, overlays: bool = True
+    ) -> None:
         self.config = config
         self.memory = memory if memory is not None else ObjectsMemory(MemoryConfig.ours())
         self.recorder = recorder if recorder is None or isinstance(recorder, Observers) else Observers([recorder])
@@ -301,9 +358,13 @@ class Session:
                     answer = "new"
                     learning, views = self._learn_new(spec, sim, sf, per, first, truth["target_class"], record, timings)
             target_index = None if cand is None or not pointing or per.target is None else per.target.index
-            record["decision"] = {"pointing": pointing, "target_index": target_index,
-                                  "answer": answer, "class": name,
-                                  "learned_as": None if learning is None or not learning["learned"] else learning["label"]}
+            record["decision"] = {
+                "pointing": pointing,
+                "target_index": target_index,
+                "answer": answer,
+                "class": name,
+                "learned_as": None if learning is None or not learning["learned"] else learning["label"],
+            }
             record["truth"] = truth
             record["checks"] = _checks(record, truth, known_before, purity, per)
             record["memory"] = {"classes_before": known_before, "classes_after": [c.name for c in self.memory.classes]}
@@ -318,8 +379,9 @@ class Session:
             recorder.begin(spec.index, spec, sim)
             _observe_steps(sim, lambda v, w, dt, ok: recorder.command(spec.index, v, w, dt, ok))
 
-    def _observe(self, spec: EpisodeSpec, sim: Simulation, first: int,
-                 timings: dict[str, float]) -> tuple[SimFrame, Perception, dict[str, Any]]:
+    def _observe(
+        self, spec: EpisodeSpec, sim: Simulation, first: int, timings: dict[str, float]
+    ) -> tuple[SimFrame, Perception, dict[str, Any]]:
         """The first frame and what the pipeline makes of it; the episode's record begun."""
         t = time.perf_counter()
         sf = sim.render(first)
@@ -329,8 +391,13 @@ class Session:
             self.recorder.perceived(spec.index, sf, per)
         timings.update({k: float(v) for k, v in per.timings_ms.items()})
         record: dict[str, Any] = {
-            "episode": spec.index, "scene": {"file": spec.path, "name": spec.scene.name, "seed": spec.scene.seed},
-            "seed": spec.scene.seed, "first_frame": first, "config": self.config.to_dict(), "stages": _stages(per, sf)}
+            "episode": spec.index,
+            "scene": {"file": spec.path, "name": spec.scene.name, "seed": spec.scene.seed},
+            "seed": spec.scene.seed,
+            "first_frame": first,
+            "config": self.config.to_dict(),
+            "stages": _stages(per, sf),
+        }
         return sf, per, record
 
     def _is_pointing(self, sf: SimFrame, per: Perception, record: dict[str, Any], timings: dict[str, float]) -> bool:
@@ -339,8 +406,7 @@ class Session:
             return True
         g = self._gesture.run(sf.frame, per.hand_box)
         timings["gesture"] = g.ms
-        record["stages"]["gesture"] = {"found": g.found, "reason": g.reason, "p_pointing": _r(g.p_pointing),
-                                       "is_pointing": g.is_pointing}
+        record["stages"]["gesture"] = {"found": g.found, "reason": g.reason, "p_pointing": _r(g.p_pointing), "is_pointing": g.is_pointing}
         return g.is_pointing if g.found else per.hand_box is not None
 
     def _recognise(self, sf: SimFrame, per: Perception, record: dict[str, Any], timings: dict[str, float]) -> Recognition:
@@ -360,8 +426,17 @@ class Session:
         record["stages"]["recognition"] = _recognition(rec)
         return rec
 
-    def _learn_new(self, spec: EpisodeSpec, sim: Simulation, sf: SimFrame, per: Perception, first: int, label: str | None,
-                   record: dict[str, Any], timings: dict[str, float]) -> tuple[dict[str, Any], tuple[np.ndarray, ...]]:
+    def _learn_new(
+        self,
+        spec: EpisodeSpec,
+        sim: Simulation,
+        sf: SimFrame,
+        per: Perception,
+        first: int,
+        label: str | None,
+        record: dict[str, Any],
+        timings: dict[str, float],
+    ) -> tuple[dict[str, Any], tuple[np.ndarray, ...]]:
         """A new object: orbit it and learn its views under the name the person gives when asked (the true class);
         its learning record and the views' crops for the report."""
         crops: dict[int, np.ndarray] = {}
@@ -375,9 +450,18 @@ class Session:
                 self.recorder.view(spec.index, v)
 
         t = time.perf_counter()
-        lr = learn_by_orbit(sim, None, name=label, pipeline=self.pipeline, descriptor_config=self.descriptor_config,
-                            config=self.learning_config, first_frame=first, boxes=self.config.boxes,
-                            start=(sf, per), on_view=on_view)
+        lr = learn_by_orbit(
+            sim,
+            None,
+            name=label,
+            pipeline=self.pipeline,
+            descriptor_config=self.descriptor_config,
+            config=self.learning_config,
+            first_frame=first,
+            boxes=self.config.boxes,
+            start=(sf, per),
+            on_view=on_view,
+        )
         timings.update({f"learn_{k}": float(v) for k, v in lr.ms.items()})
         t_mem = time.perf_counter()
         merged = self._learn(lr, label)
@@ -402,8 +486,9 @@ class Session:
         return overlay
 
 
-def _checks(record: dict[str, Any], truth: dict[str, Any], known_before: list[str | None], purity: float,
-            per: Perception) -> dict[str, Any]:
+def _checks(
+    record: dict[str, Any], truth: dict[str, Any], known_before: list[str | None], purity: float, per: Perception
+) -> dict[str, Any]:
     """Whether each decision was right (None where the decision was not made)."""
     dec = record["decision"]
     answer = dec["answer"]
@@ -434,8 +519,14 @@ def _checks(record: dict[str, Any], truth: dict[str, Any], known_before: list[st
 
 
 # --------------------------------------------------------------------------- summary
-DECISIONS = (("pointing", "pointing_correct"), ("target", "target_correct"), ("new", "new_correct"),
-             ("class", "class_correct"), ("learned", "learned"), ("episode", "episode_correct"))
+DECISIONS = (
+    ("pointing", "pointing_correct"),
+    ("target", "target_correct"),
+    ("new", "new_correct"),
+    ("class", "class_correct"),
+    ("learned", "learned"),
+    ("episode", "episode_correct"),
+)
 
 
 def summarise(episodes: list[Episode], config: RunConfig, memory: ObjectsMemory, source: str) -> dict[str, Any]:
@@ -448,14 +539,30 @@ def summarise(episodes: list[Episode], config: RunConfig, memory: ObjectsMemory,
     for e in episodes:
         for k, v in e.timings_ms.items():
             stages.setdefault(k, []).append(v)
-    rows = [{"episode": e.index, "scene": e.record["scene"]["file"], "answer": e.record["decision"]["answer"],
-             "class": e.record["decision"]["class"], "learned_as": e.record["decision"]["learned_as"],
-             "truth_class": e.record["truth"]["target_class"], "correct": e.record["checks"]["episode_correct"]}
-            for e in episodes]
-    return {"source": source, "config": config.to_dict(), "episodes": len(episodes), "decisions": dec, "answers": rows,
-            "memory": {"classes": [{"id": c.id, "name": c.name, "n_views": c.n_views} for c in memory.classes]},
-            "timings": {"median_ms": {k: round(float(np.median(v)), 3) for k, v in sorted(stages.items())},
-                        "total_s": round(sum(e.timings_ms.get("episode", 0.0) for e in episodes) / 1e3, 3)}}
+    rows = [
+        {
+            "episode": e.index,
+            "scene": e.record["scene"]["file"],
+            "answer": e.record["decision"]["answer"],
+            "class": e.record["decision"]["class"],
+            "learned_as": e.record["decision"]["learned_as"],
+            "truth_class": e.record["truth"]["target_class"],
+            "correct": e.record["checks"]["episode_correct"],
+        }
+        for e in episodes
+    ]
+    return {
+        "source": source,
+        "config": config.to_dict(),
+        "episodes": len(episodes),
+        "decisions": dec,
+        "answers": rows,
+        "memory": {"classes": [{"id": c.id, "name": c.name, "n_views": c.n_views} for c in memory.classes]},
+        "timings": {
+            "median_ms": {k: round(float(np.median(v)), 3) for k, v in sorted(stages.items())},
+            "total_s": round(sum(e.timings_ms.get("episode", 0.0) for e in episodes) / 1e3, 3),
+        },
+    }
 
 
 #: What a run writes in its --out (besides memory.json/.npz, rewritten at its end): an earlier run's are removed first.
@@ -479,10 +586,17 @@ def clear_run_outputs(out: Path) -> list[str]:
     return removed
 
 
-def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig(), episodes: int | None = None,
-                record: str | Path | None = None, log: Callable[[str], None] | None = None,
-                memory: str | Path | None = None, observers: list[Any] | None = None,
-                progress: bool = True) -> dict[str, Any]:
+def run_session(
+    path: str | Path,
+    out: str | Path,
+    config: RunConfig = RunConfig(),
+    episodes: int | None = None,
+    record: str | Path | None = None,
+    log: Callable[[str], None] | None = None,
+    memory: str | Path | None = None,
+    observers: list[Any] | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
     """``pointcog run``: every episode, then ``out/episodes/NNN.json``, ``summary.json``, ``report.html``.
 
     ``memory``: start from a memory a run saved (``<out>/memory.json`` with its ``.npz``) instead of an
@@ -532,10 +646,14 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
             bar.update(1)
             atomic_write(out / "episodes" / f"{spec.index:03d}.json", (json.dumps(ep.to_json(), indent=1, sort_keys=True) + "\n").encode())
             d, c = ep.record["decision"], ep.record["checks"]
-            what = {"recognised": f"recognised {d['class']}", "new": f"new -> learned {d['learned_as']}" if d["learned_as"]
-                    else "new, learning failed"}.get(d["answer"], d["answer"])
-            log(f"      {what}; truth {ep.record['truth']['target_class']}; "
-                f"{'right' if c['episode_correct'] else 'WRONG'} ({ep.timings_ms['episode'] / 1e3:.1f} s)")
+            what = {
+                "recognised": f"recognised {d['class']}",
+                "new": f"new -> learned {d['learned_as']}" if d["learned_as"] else "new, learning failed",
+            }.get(d["answer"], d["answer"])
+            log(
+                f"      {what}; truth {ep.record['truth']['target_class']}; "
+                f"{'right' if c['episode_correct'] else 'WRONG'} ({ep.timings_ms['episode'] / 1e3:.1f} s)"
+            )
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -548,6 +666,8 @@ def run_session(path: str | Path, out: str | Path, config: RunConfig = RunConfig
     session.memory.save(out / "memory")
     summary["report"] = str(write_report(out, done, session.memory, summary))
     if interrupted:
-        raise KeyboardInterrupt(f"interrupted after {len(done)} of {len(specs)} episode(s); the partial summary "
-                                f"(\"partial\": true), the memory learned so far and the report are in {out}")
+        raise KeyboardInterrupt(
+            f"interrupted after {len(done)} of {len(specs)} episode(s); the partial summary "
+            f'("partial": true), the memory learned so far and the report are in {out}'
+        )
     return summary

@@ -69,9 +69,28 @@ from sim.loop.orbit import (
 )
 from sim.world.simulation import SimFrame, Simulation
 
-__all__ = ["BOXES", "UP", "LearningConfig", "LearningRecord", "Obstacle", "OrbitPlan", "OrbitView", "RecognitionRecord",
-           "angular_coverage_deg", "candidate_purity", "default_pipeline", "learn_by_orbit", "min_orbit_radius",
-           "perceive", "plan", "plan_orbit", "recognition_episode", "target_cloud", "to_world", "view_boxes"]
+__all__ = [
+    "BOXES",
+    "UP",
+    "LearningConfig",
+    "LearningRecord",
+    "Obstacle",
+    "OrbitPlan",
+    "OrbitView",
+    "RecognitionRecord",
+    "angular_coverage_deg",
+    "candidate_purity",
+    "default_pipeline",
+    "learn_by_orbit",
+    "min_orbit_radius",
+    "perceive",
+    "plan",
+    "plan_orbit",
+    "recognition_episode",
+    "target_cloud",
+    "to_world",
+    "view_boxes",
+]
 
 
 @dataclass(frozen=True)
@@ -294,8 +313,7 @@ def _describe(clouds: list[np.ndarray], dcfg: DescriptorConfig) -> tuple[np.ndar
     return (np.array(vs) if vs else np.zeros((0, dcfg.length))), ms
 
 
-def target_cloud(sf: SimFrame, perception: Perception, purity_min: float = 0.5,
-                 merge: bool = True) -> tuple[np.ndarray | None, bool]:
+def target_cloud(sf: SimFrame, perception: Perception, purity_min: float = 0.5, merge: bool = True) -> tuple[np.ndarray | None, bool]:
     """The selected target's points in the odometry frame (with its pieces, see
     :func:`pointcog.objects.object_cloud`) and whether it is the pointed object (ground truth)."""
     cand, objs, sel = perception.target_object, perception.objects, perception.target
@@ -308,9 +326,14 @@ def target_cloud(sf: SimFrame, perception: Perception, purity_min: float = 0.5,
 
 
 # --------------------------------------------------------------------------- episodes
-def recognition_episode(sim: Simulation, memory: ObjectsMemory | None = None, pipeline: Pipeline | None = None,
-                        descriptor_config: DescriptorConfig = DescriptorConfig(), frame_index: int = 0,
-                        boxes: str = "truth") -> RecognitionRecord:
+def recognition_episode(
+    sim: Simulation,
+    memory: ObjectsMemory | None = None,
+    pipeline: Pipeline | None = None,
+    descriptor_config: DescriptorConfig = DescriptorConfig(),
+    frame_index: int = 0,
+    boxes: str = "truth",
+) -> RecognitionRecord:
     """One frame: perceive, take the target's cloud, ask the memory (when given)."""
     pipeline = pipeline or default_pipeline(boxes)
     t0 = time.perf_counter()
@@ -332,8 +355,7 @@ def recognition_episode(sim: Simulation, memory: ObjectsMemory | None = None, pi
 
 
 # --------------------------------------------------------------------------- learning by orbit, step by step
-def first_look(sim: Simulation, pipeline: Pipeline, boxes: str, frame_index: int,
-               ms: dict[str, float]) -> tuple[SimFrame, Perception]:
+def first_look(sim: Simulation, pipeline: Pipeline, boxes: str, frame_index: int, ms: dict[str, float]) -> tuple[SimFrame, Perception]:
     """Render the first frame and perceive it."""
     t0 = time.perf_counter()
     sf = sim.render(frame_index)
@@ -342,8 +364,9 @@ def first_look(sim: Simulation, pipeline: Pipeline, boxes: str, frame_index: int
     return sf, per
 
 
-def recognise_first(memory: ObjectsMemory | None, sf: SimFrame, per: Perception, dcfg: DescriptorConfig,
-                    cfg: LearningConfig) -> Recognition | None:
+def recognise_first(
+    memory: ObjectsMemory | None, sf: SimFrame, per: Perception, dcfg: DescriptorConfig, cfg: LearningConfig
+) -> Recognition | None:
     """The memory's answer for the first frame's target (its pieces merged), None without one."""
     if memory is None or not memory.n_classes:
         return None
@@ -371,9 +394,18 @@ def plan(sim: Simulation, sf: SimFrame, per: Perception, cfg: LearningConfig, ta
     hc = human_center(sf.frame, per.human_box) if per.human_box is not None else None
     person = to_world(hc[None], T)[0, :2] if hc is not None else None
     layout = object_layout(to_world(cand.points, T), others, person, cfg)
-    return plan_orbit(layout.track, sim.robot.odometry[:2], layout.obstacles, layout.radius, layout.height,
-                      float(T[2, 3]), camera_pitch_deg(T), sim.intrinsics.fov_deg[1], cfg,
-                      RoomBounds.from_size(sim.scene.room.size))
+    return plan_orbit(
+        layout.track,
+        sim.robot.odometry[:2],
+        layout.obstacles,
+        layout.radius,
+        layout.height,
+        float(T[2, 3]),
+        camera_pitch_deg(T),
+        sim.intrinsics.fov_deg[1],
+        cfg,
+        RoomBounds.from_size(sim.scene.room.size),
+    )
 
 
 def drive_leg(drv: _Driver, leg: Leg, track: np.ndarray) -> bool:
@@ -388,8 +420,17 @@ def drive_leg(drv: _Driver, leg: Leg, track: np.ndarray) -> bool:
     return drv.drive_to(leg.goal) and drv.face(track)
 
 
-def capture_view(sim: Simulation, follower: OrbitFollower, leg: Leg, frame_index: int, pipeline: Pipeline, boxes: str,
-                 gate: float, cfg: LearningConfig, on_view: Callable[[SimFrame], None] | None) -> OrbitView | None:
+def capture_view(
+    sim: Simulation,
+    follower: OrbitFollower,
+    leg: Leg,
+    frame_index: int,
+    pipeline: Pipeline,
+    boxes: str,
+    gate: float,
+    cfg: LearningConfig,
+    on_view: Callable[[SimFrame], None] | None,
+) -> OrbitView | None:
     """Render and segment the view at the leg's viewpoint and pick the target (the candidate nearest the
     tracked position, within ``gate``); the other candidates become obstacles. None when none is in the gate."""
     view = sim.render(frame_index)
@@ -411,8 +452,16 @@ def capture_view(sim: Simulation, follower: OrbitFollower, leg: Leg, frame_index
     return _orbit_view(sim, view, leg.index, frame_index, objs.candidates[best], cloud, best_d, track)
 
 
-def _orbit_view(sim: Simulation, view: SimFrame, index: int, frame_index: int, cand: ObjectCandidate, cloud: np.ndarray,
-                distance: float, track: np.ndarray) -> OrbitView:
+def _orbit_view(
+    sim: Simulation,
+    view: SimFrame,
+    index: int,
+    frame_index: int,
+    cand: ObjectCandidate,
+    cloud: np.ndarray,
+    distance: float,
+    track: np.ndarray,
+) -> OrbitView:
     """The view's record: bearings around the tracked and the true centre, poses, the cloud, the checks."""
     target_id = view.truth.target_id
     pur, cov = candidate_purity(view, cand, target_id)
@@ -422,15 +471,30 @@ def _orbit_view(sim: Simulation, view: SimFrame, index: int, frame_index: int, c
     true_c = _object_centre(view, target_id) if target_id is not None else np.r_[track, 0.0]
     cam_true = view.truth.T_world_camera[:3, 3]
     return OrbitView(
-        index=index, frame_index=frame_index,
+        index=index,
+        frame_index=frame_index,
         angle_deg=math.degrees(math.atan2(cam[1] - track[1], cam[0] - track[0])),
         true_angle_deg=math.degrees(math.atan2(cam_true[1] - true_c[1], cam_true[0] - true_c[0])),
-        robot_pose=_floats(sim.robot.pose), odometry=_floats(sim.robot.odometry),
-        points_world=cloud.astype(np.float32), n_points=len(cloud), distance=distance, purity=pur, coverage=cov)
+        robot_pose=_floats(sim.robot.pose),
+        odometry=_floats(sim.robot.odometry),
+        points_world=cloud.astype(np.float32),
+        n_points=len(cloud),
+        distance=distance,
+        purity=pur,
+        coverage=cov,
+    )
 
 
-def orbit(sim: Simulation, follower: OrbitFollower, rec: LearningRecord, pipeline: Pipeline, boxes: str,
-          first_frame: int, cfg: LearningConfig, on_view: Callable[[SimFrame], None] | None) -> None:
+def orbit(
+    sim: Simulation,
+    follower: OrbitFollower,
+    rec: LearningRecord,
+    pipeline: Pipeline,
+    boxes: str,
+    first_frame: int,
+    cfg: LearningConfig,
+    on_view: Callable[[SimFrame], None] | None,
+) -> None:
     """Drive the follower's legs and collect a view at each viewpoint reached; fills ``rec``."""
     drv = _Driver(sim, cfg, rec)
     gate = max(cfg.gate, cfg.gate_factor * follower.plan.object_radius)
@@ -459,8 +523,7 @@ def orbit(sim: Simulation, follower: OrbitFollower, rec: LearningRecord, pipelin
     rec.ms.update(ms)
 
 
-def describe_and_learn(rec: LearningRecord, memory: ObjectsMemory | None, name: str | None,
-                       dcfg: DescriptorConfig) -> None:
+def describe_and_learn(rec: LearningRecord, memory: ObjectsMemory | None, name: str | None, dcfg: DescriptorConfig) -> None:
     """The views' descriptors and, with a memory and two of them at least, the class learned from them."""
     t = time.perf_counter()
     rec.descriptors, _ = _describe(rec.clouds, dcfg)
@@ -483,11 +546,19 @@ def check_views(rec: LearningRecord, cfg: LearningConfig) -> None:
         rec.reason = f"only {len(rec.views)} of {cfg.n_views} views collected"
 
 
-def learn_by_orbit(sim: Simulation, memory: ObjectsMemory | None = None, name: str | None = None,
-                   pipeline: Pipeline | None = None, descriptor_config: DescriptorConfig = DescriptorConfig(),
-                   config: LearningConfig = LearningConfig(), force: bool = False, first_frame: int = 0,
-                   boxes: str = "truth", start: tuple[SimFrame, Perception] | None = None,
-                   on_view: Callable[[SimFrame], None] | None = None) -> LearningRecord:
+def learn_by_orbit(
+    sim: Simulation,
+    memory: ObjectsMemory | None = None,
+    name: str | None = None,
+    pipeline: Pipeline | None = None,
+    descriptor_config: DescriptorConfig = DescriptorConfig(),
+    config: LearningConfig = LearningConfig(),
+    force: bool = False,
+    first_frame: int = 0,
+    boxes: str = "truth",
+    start: tuple[SimFrame, Perception] | None = None,
+    on_view: Callable[[SimFrame], None] | None = None,
+) -> LearningRecord:
     """The learning mode of the closed loop (module docstring); ``force`` learns even when recognised;
     ``start``: the first frame (rendered as ``first_frame``) and its perception, when already made;
     ``on_view``: called with every frame rendered at a viewpoint (a recorder, a viewer)."""

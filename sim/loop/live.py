@@ -49,8 +49,7 @@ class LiveSink:
         self.subscribed = threading.Event()
         listener = _Listener(self.subscribed)
         try:
-            self.server = self.fg.start_server(name=name, host=host, port=port, context=self.context,
-                                               server_listener=listener)
+            self.server = self.fg.start_server(name=name, host=host, port=port, context=self.context, server_listener=listener)
         except Exception as exc:  # the SDK raises its own error when the port is taken
             raise RunError(f"--live: cannot serve on {host}:{port}: {exc}") from None
         self.channels: dict[str, Any] = {}

@@ -109,8 +109,12 @@ class RoomBounds:
     def inside(self, xy: np.ndarray, margin: float) -> np.ndarray:
         """Which of the points (..., 2) lie at least ``margin`` from every wall."""
         p = np.asarray(xy, float)
-        return ((p[..., 0] >= self.x_min + margin) & (p[..., 0] <= self.x_max - margin)
-                & (p[..., 1] >= self.y_min + margin) & (p[..., 1] <= self.y_max - margin))
+        return (
+            (p[..., 0] >= self.x_min + margin)
+            & (p[..., 0] <= self.x_max - margin)
+            & (p[..., 1] >= self.y_min + margin)
+            & (p[..., 1] <= self.y_max - margin)
+        )
 
 
 @dataclass(frozen=True)
@@ -193,8 +197,7 @@ def wall_margin(cfg: LearningConfig) -> float:
 
 
 # --------------------------------------------------------------------------- the object and its surroundings
-def object_layout(target: np.ndarray, others: list[np.ndarray], person_xy: np.ndarray | None,
-                  cfg: LearningConfig) -> ObjectLayout:
+def object_layout(target: np.ndarray, others: list[np.ndarray], person_xy: np.ndarray | None, cfg: LearningConfig) -> ObjectLayout:
     """The target's disc and obstacles from the target candidate's cloud, the other candidates' clouds
     (odometry frame) and the person's floor position: a candidate whose disc overlaps the target's is
     a piece of it (an over-segmented object), which sizes the orbit and is no obstacle."""
@@ -211,8 +214,7 @@ def object_layout(target: np.ndarray, others: list[np.ndarray], person_xy: np.nd
     radius = max(0.12, 1.15 * float(np.percentile(np.linalg.norm(allp[:, :2] - track, axis=1), 95)))
     if person_xy is not None:
         obstacles.append(Obstacle(float(person_xy[0]), float(person_xy[1]), cfg.person_radius, "person"))
-    return ObjectLayout((float(track[0]), float(track[1])), radius, float(np.percentile(allp[:, 2], 99)),
-                        tuple(obstacles))
+    return ObjectLayout((float(track[0]), float(track[1])), radius, float(np.percentile(allp[:, 2], 99)), tuple(obstacles))
 
 
 def nearest_candidate(clouds: list[np.ndarray], track: np.ndarray) -> tuple[int | None, float]:
@@ -224,8 +226,9 @@ def nearest_candidate(clouds: list[np.ndarray], track: np.ndarray) -> tuple[int 
     return k, d[k]
 
 
-def seen_obstacles(clouds: list[np.ndarray], target: int | None, track: np.ndarray, object_radius: float,
-                   known: list[Obstacle], cfg: LearningConfig) -> list[Obstacle]:
+def seen_obstacles(
+    clouds: list[np.ndarray], target: int | None, track: np.ndarray, object_radius: float, known: list[Obstacle], cfg: LearningConfig
+) -> list[Obstacle]:
     """Obstacles seen in a view that are new: every cloud but the target's (``target``, None when the
     view missed it) and the object's pieces, farther than 0.3 m (or its radius) from a known obstacle."""
     new: list[Obstacle] = []
@@ -247,8 +250,15 @@ def bump_obstacle(x: float, y: float, yaw: float, ahead: float = 1.0) -> Obstacl
 
 
 # --------------------------------------------------------------------------- planning
-def free_mask(centre: np.ndarray, radius: float, angles: np.ndarray, obstacles: tuple[Obstacle, ...],
-              object_radius: float, cfg: LearningConfig, room: RoomBounds | None = None) -> np.ndarray:
+def free_mask(
+    centre: np.ndarray,
+    radius: float,
+    angles: np.ndarray,
+    obstacles: tuple[Obstacle, ...],
+    object_radius: float,
+    cfg: LearningConfig,
+    room: RoomBounds | None = None,
+) -> np.ndarray:
     """Which viewpoints (bearings ``angles`` on the circle) keep clear of the object, the obstacles and
     the walls, with an unblocked sightline to the centre."""
     a = np.asarray(angles, float)
@@ -290,8 +300,9 @@ def longest_run(ok: np.ndarray) -> tuple[int, int]:
     return best
 
 
-def min_orbit_radius(object_radius: float, object_height: float, camera_height: float, pitch_deg: float,
-                     vfov_deg: float, cfg: LearningConfig) -> float:
+def min_orbit_radius(
+    object_radius: float, object_height: float, camera_height: float, pitch_deg: float, vfov_deg: float, cfg: LearningConfig
+) -> float:
     """Smallest radius at which the object's near face fits the vertical field of view and the depth range."""
     half = math.radians(vfov_deg / 2.0) * 0.92
     pitch = math.radians(pitch_deg)
@@ -304,8 +315,15 @@ def min_orbit_radius(object_radius: float, object_height: float, camera_height: 
     return float(np.clip(max(need) + object_radius, cfg.min_radius, cfg.max_radius))
 
 
-def _choose_arc(c: np.ndarray, r0: float, obstacles: tuple[Obstacle, ...], object_radius: float,
-                cfg: LearningConfig, room: RoomBounds | None, samples: np.ndarray) -> tuple[float, int, int]:
+def _choose_arc(
+    c: np.ndarray,
+    r0: float,
+    obstacles: tuple[Obstacle, ...],
+    object_radius: float,
+    cfg: LearningConfig,
+    room: RoomBounds | None,
+    samples: np.ndarray,
+) -> tuple[float, int, int]:
     """(radius, first sample, number of samples) of the longest free arc over the radii tried."""
     best = None
     for dr in cfg.radius_steps:
@@ -319,9 +337,18 @@ def _choose_arc(c: np.ndarray, r0: float, obstacles: tuple[Obstacle, ...], objec
     return best
 
 
-def plan_orbit(centre_xy, robot_xy, obstacles: tuple[Obstacle, ...], object_radius: float, object_height: float,
-               camera_height: float, pitch_deg: float, vfov_deg: float, cfg: LearningConfig = LearningConfig(),
-               room: RoomBounds | None = None) -> OrbitPlan:
+def plan_orbit(
+    centre_xy,
+    robot_xy,
+    obstacles: tuple[Obstacle, ...],
+    object_radius: float,
+    object_height: float,
+    camera_height: float,
+    pitch_deg: float,
+    vfov_deg: float,
+    cfg: LearningConfig = LearningConfig(),
+    room: RoomBounds | None = None,
+) -> OrbitPlan:
     """Radius and viewpoint bearings of the orbit (module docstring); driving order starts near the robot.
     With ``room`` every viewpoint keeps the robot's radius plus ``cfg.clearance`` from the walls."""
     c = np.asarray(centre_xy, float)
@@ -351,15 +378,24 @@ def plan_orbit(centre_xy, robot_xy, obstacles: tuple[Obstacle, ...], object_radi
             s_first = span if (s0 - span) < (2 * math.pi - s0) else 0.0
         sign = 1.0 if s_first == 0.0 else -1.0
         angles = [a0 + s_first + sign * span * k / max(n - 1, 1) for k in range(n)]
-    return OrbitPlan(centre=(float(c[0]), float(c[1])), radius=float(R), angles=tuple(wrap(a) for a in angles),
-                     arc_deg=float(arc), obstacles=obstacles, object_radius=float(object_radius),
-                     object_height=float(object_height), arc_start=wrap(a0), approach=tuple(wrap(a) for a in approach),
-                     room=room)
+    return OrbitPlan(
+        centre=(float(c[0]), float(c[1])),
+        radius=float(R),
+        angles=tuple(wrap(a) for a in angles),
+        arc_deg=float(arc),
+        obstacles=obstacles,
+        object_radius=float(object_radius),
+        object_height=float(object_height),
+        arc_start=wrap(a0),
+        approach=tuple(wrap(a) for a in approach),
+        room=room,
+    )
 
 
 # --------------------------------------------------------------------------- following
-def clear_path(p, q, obstacles: tuple[Obstacle, ...], centre: np.ndarray, object_radius: float, cfg: LearningConfig,
-               room: RoomBounds | None = None) -> bool:
+def clear_path(
+    p, q, obstacles: tuple[Obstacle, ...], centre: np.ndarray, object_radius: float, cfg: LearningConfig, room: RoomBounds | None = None
+) -> bool:
     """The robot can drive straight from p to q: the segment keeps clear of the object, the obstacles and
     (its end inside the room) the walls."""
     p, q = np.asarray(p, float), np.asarray(q, float)
@@ -376,8 +412,9 @@ def clear_path(p, q, obstacles: tuple[Obstacle, ...], centre: np.ndarray, object
     return True
 
 
-def _around(start, a: float, R: float, plan: OrbitPlan, obstacles: tuple[Obstacle, ...], cfg: LearningConfig,
-            long_way: bool) -> list[tuple[float, float]] | None:
+def _around(
+    start, a: float, R: float, plan: OrbitPlan, obstacles: tuple[Obstacle, ...], cfg: LearningConfig, long_way: bool
+) -> list[tuple[float, float]] | None:
     """Straight to the viewpoint, else along a circle about the object (radius R, wider, narrower), the
     short way round (or with ``long_way`` the long way)."""
     centre = np.asarray(plan.centre, float)
@@ -389,18 +426,16 @@ def _around(start, a: float, R: float, plan: OrbitPlan, obstacles: tuple[Obstacl
     for rr in (R, R + 0.5, R + 0.9, R - 0.3):
         if rr - plan.object_radius < ROBOT_RADIUS + cfg.clearance:
             continue
-        for sweep in ((short - math.copysign(2 * math.pi, short),) if long_way else (short,)):
+        for sweep in (short - math.copysign(2 * math.pi, short),) if long_way else (short,):
             n = max(1, int(abs(sweep) / math.radians(15.0)))
             pts = [plan.point(b + sweep * k / n, rr) for k in range(n + 1)] + [goal]
             path = [tuple(start)] + pts
-            if all(clear_path(path[k], path[k + 1], obstacles, centre, plan.object_radius, cfg, plan.room)
-                   for k in range(len(path) - 1)):
+            if all(clear_path(path[k], path[k + 1], obstacles, centre, plan.object_radius, cfg, plan.room) for k in range(len(path) - 1)):
                 return pts
     return None
 
 
-def _first_in_way(start, goal, obstacles: tuple[Obstacle, ...], plan: OrbitPlan,
-                  cfg: LearningConfig) -> tuple[np.ndarray, float] | None:
+def _first_in_way(start, goal, obstacles: tuple[Obstacle, ...], plan: OrbitPlan, cfg: LearningConfig) -> tuple[np.ndarray, float] | None:
     """Centre and needed clearance of the first disc (an obstacle or the object) that the straight way
     from ``start`` to ``goal`` touches; None when nothing is in the way."""
     a, b = np.asarray(start, float), np.asarray(goal, float)
@@ -419,8 +454,7 @@ def _first_in_way(start, goal, obstacles: tuple[Obstacle, ...], plan: OrbitPlan,
     return c, need
 
 
-def sidesteps(start, goal, obstacles: tuple[Obstacle, ...], plan: OrbitPlan,
-              cfg: LearningConfig) -> list[list[tuple[float, float]]]:
+def sidesteps(start, goal, obstacles: tuple[Obstacle, ...], plan: OrbitPlan, cfg: LearningConfig) -> list[list[tuple[float, float]]]:
     """Ways round the first disc in the way from ``start`` to ``goal``, one per side (the side away from
     the disc's centre first): the tangent point of a circle 0.15 m outside the needed clearance, then
     points 30 degrees apart on it."""
@@ -435,13 +469,21 @@ def sidesteps(start, goal, obstacles: tuple[Obstacle, ...], plan: OrbitPlan,
     tangent = math.acos(min(1.0, r / max(d, r)))
     ab, ac = b - a, c - a
     first = -1.0 if ab[0] * ac[1] - ab[1] * ac[0] > 0 else 1.0  # the disc left of the way: pass it on the right
-    return [[(float(c[0] + r * math.cos(base + side * (tangent + k * math.radians(30.0)))),
-              float(c[1] + r * math.sin(base + side * (tangent + k * math.radians(30.0))))) for k in range(4)]
-            for side in (first, -first)]
+    return [
+        [
+            (
+                float(c[0] + r * math.cos(base + side * (tangent + k * math.radians(30.0)))),
+                float(c[1] + r * math.sin(base + side * (tangent + k * math.radians(30.0)))),
+            )
+            for k in range(4)
+        ]
+        for side in (first, -first)
+    ]
 
 
-def route(start, a: float, R: float, plan: OrbitPlan, obstacles: tuple[Obstacle, ...],
-          cfg: LearningConfig) -> list[tuple[float, float]] | None:
+def route(
+    start, a: float, R: float, plan: OrbitPlan, obstacles: tuple[Obstacle, ...], cfg: LearningConfig
+) -> list[tuple[float, float]] | None:
     """Waypoints from ``start`` to the viewpoint at bearing ``a``, radius ``R`` (the last one): straight when
     clear, else the short way along a circle about the object (radius R, then wider, then narrower) in
     15-degree steps, else first round the obstacle in the way (:func:`sidesteps`), else the long way
@@ -457,7 +499,7 @@ def route(start, a: float, R: float, plan: OrbitPlan, obstacles: tuple[Obstacle,
                 break
             rest = _around(p, a, R, plan, obstacles, cfg, long_way=False)
             if rest is not None:
-                return way[:k + 1] + rest
+                return way[: k + 1] + rest
             prev = p
     return _around(start, a, R, plan, obstacles, cfg, long_way=True)
 
@@ -468,8 +510,7 @@ def viewpoint_radius(plan: OrbitPlan, a: float, known: tuple[Obstacle, ...], cfg
     centre = np.asarray(plan.centre, float)
     for dr in cfg.step_out:
         R = plan.radius + dr
-        if R <= cfg.max_radius + 0.6 and free_mask(centre, R, np.array([a]), known, plan.object_radius, cfg,
-                                                   plan.room)[0]:
+        if R <= cfg.max_radius + 0.6 and free_mask(centre, R, np.array([a]), known, plan.object_radius, cfg, plan.room)[0]:
             return R
     return None
 

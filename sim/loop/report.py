@@ -84,8 +84,11 @@ def draw_overlay(sf: SimFrame, per: Perception, record: dict[str, Any]) -> np.nd
         if uv is not None:
             cv2.polylines(img, [uv], False, col, 2, cv2.LINE_AA)
     d, c = record["decision"], record["checks"]
-    text = f"ep {record['episode']}: {d['answer']}" + (f" {d['class']}" if d["class"] else "") + \
-        f" | truth {record['truth']['target_class']} | {'right' if c['episode_correct'] else 'WRONG'}"
+    text = (
+        f"ep {record['episode']}: {d['answer']}"
+        + (f" {d['class']}" if d["class"] else "")
+        + f" | truth {record['truth']['target_class']} | {'right' if c['episode_correct'] else 'WRONG'}"
+    )
     cv2.rectangle(img, (0, 0), (w, 22), (0, 0, 0), -1)
     cv2.putText(img, text, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     return img
@@ -108,7 +111,7 @@ def view_crop(sf: SimFrame, size: int = 96) -> np.ndarray:
         cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
         half = min(max(box[2] - box[0], box[3] - box[1]) * 0.65 + 8, min(h, w) / 2)
         x0, y0 = int(np.clip(cx - half, 0, w - 2 * half)), int(np.clip(cy - half, 0, h - 2 * half))
-        rgb = rgb[y0:y0 + int(2 * half), x0:x0 + int(2 * half)]
+        rgb = rgb[y0 : y0 + int(2 * half), x0 : x0 + int(2 * half)]
     return cv2.resize(rgb, (size, size), interpolation=cv2.INTER_AREA)
 
 
@@ -126,8 +129,10 @@ def jpeg_thumbnail(rgb: np.ndarray, width: int = 320, quality: int = 75) -> byte
 def _svg_open(width: float, height: float, label: str, max_px: int | None = None) -> str:
     """An SVG that scales to its container's width (never wider than the phone) and keeps its aspect."""
     style = f' style="max-width:{max_px}px"' if max_px else ""
-    return (f'<svg xmlns="http://www.w3.org/2000/svg" width="100%" viewBox="0 0 {width:.0f} {height:.0f}" '
-            f'role="img" aria-label="{html.escape(label)}"{style} font-family="system-ui,sans-serif">')
+    return (
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="100%" viewBox="0 0 {width:.0f} {height:.0f}" '
+        f'role="img" aria-label="{html.escape(label)}"{style} font-family="system-ui,sans-serif">'
+    )
 
 
 def _num(v: float) -> str:
@@ -135,8 +140,9 @@ def _num(v: float) -> str:
     return f"{v:.0f}" if abs(v) >= 100 else f"{v:.3g}"
 
 
-def bar_chart(rows: list[tuple[str, float | None, str]], unit: str, title: str, marks: tuple[float, ...] = (),
-              label_w: int = 124, width: int = 440) -> str:
+def bar_chart(
+    rows: list[tuple[str, float | None, str]], unit: str, title: str, marks: tuple[float, ...] = (), label_w: int = 124, width: int = 440
+) -> str:
     """Horizontal bars, one per ``(label, value, colour)`` row (``None``: no bar, written "-"),
     with dotted vertical lines at ``marks`` (e.g. the thesis's error thresholds); the title is the
     figure's caption (it wraps on a phone) and the SVG's label."""
@@ -152,13 +158,17 @@ def bar_chart(rows: list[tuple[str, float | None, str]], unit: str, title: str, 
         if v is None:
             el.append(f'<text x="{label_w + 4}" y="{y + 14}" font-size="12">-</text>')
             continue
-        el.append(f'<rect class="bar" data-label="{html.escape(name)}" x="{label_w}" y="{y + 3}" width="{max(x(v) - label_w, 1):.1f}" '
-                  f'height="{row_h - 6}" fill="{col}"/>')
+        el.append(
+            f'<rect class="bar" data-label="{html.escape(name)}" x="{label_w}" y="{y + 3}" width="{max(x(v) - label_w, 1):.1f}" '
+            f'height="{row_h - 6}" fill="{col}"/>'
+        )
         el.append(f'<text x="{x(v) + 4:.1f}" y="{y + 14}" font-size="11">{_num(v)} {html.escape(unit)}</text>')
     bottom = top + row_h * max(len(rows), 1)
     for m in marks:
-        el.append(f'<line x1="{x(m):.1f}" y1="{top}" x2="{x(m):.1f}" y2="{bottom}" stroke="#666" stroke-dasharray="2 3"/>'
-                  f'<text x="{x(m):.1f}" y="{bottom + 13}" font-size="10" text-anchor="middle">{m:g}</text>')
+        el.append(
+            f'<line x1="{x(m):.1f}" y1="{top}" x2="{x(m):.1f}" y2="{bottom}" stroke="#666" stroke-dasharray="2 3"/>'
+            f'<text x="{x(m):.1f}" y="{bottom + 13}" font-size="10" text-anchor="middle">{m:g}</text>'
+        )
     el.append(f'<line x1="{label_w}" y1="{top}" x2="{label_w}" y2="{bottom}" stroke="#333"/>')
     return "".join(el) + "</svg></figure>"
 
@@ -166,8 +176,9 @@ def bar_chart(rows: list[tuple[str, float | None, str]], unit: str, title: str, 
 def timing_chart(median_ms: dict[str, float], machine: str) -> str:
     """Median time of every stage (one bar each; the whole episode is the title's total)."""
     order = {k: i for i, k in enumerate(STAGE_ORDER)}
-    keys = sorted((k for k in median_ms if k != "episode"),
-                  key=lambda k: (order.get(k, len(order) if k.startswith("learn_") else len(order) + 1), k))
+    keys = sorted(
+        (k for k in median_ms if k != "episode"), key=lambda k: (order.get(k, len(order) if k.startswith("learn_") else len(order) + 1), k)
+    )
     rows: list[tuple[str, float | None, str]] = [(k, median_ms[k], "#b46ad1" if k.startswith("learn_") else "#4a7fc1") for k in keys]
     total = median_ms.get("episode")
     title = "median ms per stage" + (f" (episode {total / 1e3:.1f} s)" if total is not None else "") + f" on {machine}"
@@ -205,15 +216,26 @@ def ratio_bar(ratio: float, width: int = 220) -> str:
     scale = max(2.0, min(ratio * 1.1, 10.0))
     x = lambda v: 4 + (width - 8) * min(v, scale) / scale  # noqa: E731
     col = "#27ae60" if ratio <= 1 else "#c0392b"
-    return (_svg_open(width, 18, f"distance / threshold {ratio:.2f}", max_px=width) +
-            f'<rect x="4" y="4" width="{width - 8}" height="10" fill="#eee"/>'
-            f'<rect class="ratio" x="4" y="4" width="{x(ratio) - 4:.1f}" height="10" fill="{col}"/>'
-            f'<line x1="{x(1.0):.1f}" y1="0" x2="{x(1.0):.1f}" y2="18" stroke="#000" stroke-width="2"/></svg>')
+    return (
+        _svg_open(width, 18, f"distance / threshold {ratio:.2f}", max_px=width)
+        + f'<rect x="4" y="4" width="{width - 8}" height="10" fill="#eee"/>'
+        f'<rect class="ratio" x="4" y="4" width="{x(ratio) - 4:.1f}" height="10" fill="{col}"/>'
+        f'<line x1="{x(1.0):.1f}" y1="0" x2="{x(1.0):.1f}" y2="18" stroke="#000" stroke-width="2"/></svg>'
+    )
 
 
 # --------------------------------------------------------------------------- top-down map
-MAP_COLOURS = {"path_truth": "#9cc3f0", "path_odometry": "#6a1b9a", "plan": "#999", "skipped": "#f39c12",
-               "blocked": "#c0392b", "bump": "#c0392b", "view": "#1f5fbf", "start": "#222", "end": "#16a085"}
+MAP_COLOURS = {
+    "path_truth": "#9cc3f0",
+    "path_odometry": "#6a1b9a",
+    "plan": "#999",
+    "skipped": "#f39c12",
+    "blocked": "#c0392b",
+    "bump": "#c0392b",
+    "view": "#1f5fbf",
+    "start": "#222",
+    "end": "#16a085",
+}
 
 
 def _map_bounds(record: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -258,8 +280,10 @@ def map_svg(record: dict[str, Any], size: int = 420) -> str:
             return ""
         da = f' stroke-dasharray="{dash}"' if dash else ""
         d = " ".join(f"{a:.1f},{b:.1f}" for a, b in (xy(q) for q in path))
-        return (f'<polyline class="{cls}" points="{d}" fill="none" stroke="{col}" stroke-width="{width}" '
-                f'stroke-linejoin="round" stroke-linecap="round"{da}/>')
+        return (
+            f'<polyline class="{cls}" points="{d}" fill="none" stroke="{col}" stroke-width="{width}" '
+            f'stroke-linejoin="round" stroke-linecap="round"{da}/>'
+        )
 
     def circle(p, r, fill, stroke="#333", width=1.0, dash="", cls="") -> str:
         x, y = xy(p)
@@ -269,22 +293,34 @@ def map_svg(record: dict[str, Any], size: int = 420) -> str:
 
     def cross(p, col, r=5.0, width=2.5, cls="") -> str:
         x, y = xy(p)
-        return (f'<path class="{cls}" d="M{x - r:.1f},{y - r:.1f} L{x + r:.1f},{y + r:.1f} M{x - r:.1f},{y + r:.1f} '
-                f'L{x + r:.1f},{y - r:.1f}" stroke="{col}" stroke-width="{width}"/>')
+        return (
+            f'<path class="{cls}" d="M{x - r:.1f},{y - r:.1f} L{x + r:.1f},{y + r:.1f} M{x - r:.1f},{y + r:.1f} '
+            f'L{x + r:.1f},{y - r:.1f}" stroke="{col}" stroke-width="{width}"/>'
+        )
 
     def label(p, text, dy=-4.0) -> str:
         x, y = xy(p)
-        return (f'<text x="{x:.1f}" y="{y + dy:.1f}" font-size="11" text-anchor="middle" paint-order="stroke" '
-                f'stroke="#fafafa" stroke-width="3">{html.escape(text)}</text>')
+        return (
+            f'<text x="{x:.1f}" y="{y + dy:.1f}" font-size="11" text-anchor="middle" paint-order="stroke" '
+            f'stroke="#fafafa" stroke-width="3">{html.escape(text)}</text>'
+        )
 
     el = [f'<rect x="0" y="0" width="{W:.1f}" height="{H:.1f}" fill="#fafafa"/>']
     (rx0, ry0), (rx1, ry1) = xy((-half[0], half[1])), xy((half[0], -half[1]))
-    el.append(f'<rect x="{rx0:.1f}" y="{ry0:.1f}" width="{rx1 - rx0:.1f}" height="{ry1 - ry0:.1f}" fill="none" '
-              f'stroke="#888" stroke-width="4"/>')
+    el.append(
+        f'<rect x="{rx0:.1f}" y="{ry0:.1f}" width="{rx1 - rx0:.1f}" height="{ry1 - ry0:.1f}" fill="none" stroke="#888" stroke-width="4"/>'
+    )
     for o in t["objects"]:
         target = o["id"] == t["target_id"]
-        el.append(circle(o["centre"], o["radius"], "#cfe8ff" if not target else "#d9f7d9",
-                         stroke="#2a2" if target else "#557", width=2.5 if target else 1.0))
+        el.append(
+            circle(
+                o["centre"],
+                o["radius"],
+                "#cfe8ff" if not target else "#d9f7d9",
+                stroke="#2a2" if target else "#557",
+                width=2.5 if target else 1.0,
+            )
+        )
         name = o["id"] if o["id"] == o["class"] else f"{o['id']} ({o['class']})"
         el.append(label(o["centre"], name, dy=-o["radius"] * s - 3))
     if plan:
@@ -306,8 +342,10 @@ def map_svg(record: dict[str, Any], size: int = 420) -> str:
         el.append(circle(q, 0.04, MAP_COLOURS["view"], stroke="none", cls="view"))
     for q in lr.get("bump_poses", []):
         x, y = xy(q)
-        el.append(f'<path class="bump" d="M{x:.1f},{y - 7:.1f} L{x + 6:.1f},{y + 5:.1f} L{x - 6:.1f},{y + 5:.1f} Z" '
-                  f'fill="{MAP_COLOURS["bump"]}"/>')
+        el.append(
+            f'<path class="bump" d="M{x:.1f},{y - 7:.1f} L{x + 6:.1f},{y + 5:.1f} L{x - 6:.1f},{y + 5:.1f} Z" '
+            f'fill="{MAP_COLOURS["bump"]}"/>'
+        )
     el.append(circle(t["person"], 0.3, "#f0d0b0", stroke="#864"))
     el.append(label(t["person"], "person", dy=4))
     rs = t["robot_start"]
@@ -334,16 +372,26 @@ def map_svg(record: dict[str, Any], size: int = 420) -> str:
     if ti is not None and ti < len(cands):
         el.append(cross(cands[ti]["centroid_world"], "#e0c", 6.0, 3.0, cls="chosen"))
     bar = 1.0 * s
-    el.append(f'<line x1="10" y1="{H - 10:.1f}" x2="{10 + bar:.1f}" y2="{H - 10:.1f}" stroke="#000" stroke-width="2"/>'
-              f'<text x="12" y="{H - 14:.1f}" font-size="10">1 m</text>')
+    el.append(
+        f'<line x1="10" y1="{H - 10:.1f}" x2="{10 + bar:.1f}" y2="{H - 10:.1f}" stroke="#000" stroke-width="2"/>'
+        f'<text x="12" y="{H - 14:.1f}" font-size="10">1 m</text>'
+    )
     return _svg_open(W, H, f"map of episode {record['episode']}", max_px=size) + "".join(el) + "</svg>"
 
 
-MAP_LEGEND = [("#2a2", "true ray (dashes)"), ("#e22", "estimated ray"), ("#e0c", "chosen object (x)"),
-              (MAP_COLOURS["path_truth"], "true path (wide)"), (MAP_COLOURS["path_odometry"], "odometry path (dashes)"),
-              (MAP_COLOURS["plan"], "orbit plan and viewpoints"), (MAP_COLOURS["view"], "views taken"),
-              (MAP_COLOURS["skipped"], "skipped viewpoint (ring)"), (MAP_COLOURS["blocked"], "blocked viewpoint (x), bump (triangle)"),
-              (MAP_COLOURS["start"], "robot start"), (MAP_COLOURS["end"], "end of the orbit (square)")]
+MAP_LEGEND = [
+    ("#2a2", "true ray (dashes)"),
+    ("#e22", "estimated ray"),
+    ("#e0c", "chosen object (x)"),
+    (MAP_COLOURS["path_truth"], "true path (wide)"),
+    (MAP_COLOURS["path_odometry"], "odometry path (dashes)"),
+    (MAP_COLOURS["plan"], "orbit plan and viewpoints"),
+    (MAP_COLOURS["view"], "views taken"),
+    (MAP_COLOURS["skipped"], "skipped viewpoint (ring)"),
+    (MAP_COLOURS["blocked"], "blocked viewpoint (x), bump (triangle)"),
+    (MAP_COLOURS["start"], "robot start"),
+    (MAP_COLOURS["end"], "end of the orbit (square)"),
+]
 
 
 # --------------------------------------------------------------------------- the page
@@ -377,8 +425,7 @@ def _mark(v: Any) -> str:
 def _table(head: list[str], rows: list[list[Any]], cards: bool = False) -> str:
     """A table in a sideways-scrolling box; ``cards``: on a phone every row becomes a card of label: value lines."""
     h = "".join(f"<th>{html.escape(str(x))}</th>" for x in head)
-    b = "".join("<tr>" + "".join(f'<td data-label="{html.escape(str(k))}">{x}</td>' for k, x in zip(head, r)) + "</tr>"
-                for r in rows)
+    b = "".join("<tr>" + "".join(f'<td data-label="{html.escape(str(k))}">{x}</td>' for k, x in zip(head, r)) + "</tr>" for r in rows)
     cls = ' class="cards"' if cards else ""
     return f'<div class="scroll"><table{cls}><thead><tr>{h}</tr></thead><tbody>{b}</tbody></table></div>'
 
@@ -410,13 +457,15 @@ def confusion_table(episodes: list) -> str:
         row[r["decision"]["answer"]] += 1
         row["right" if r["checks"]["episode_correct"] else "wrong"] += 1
     order = ("new object", "known object", "target out of view", "not pointing")
+
     def counts(k: str) -> list[str]:
         wrong = rows[k]["wrong"]
         return [f'<span class="ok">{rows[k]["right"]}</span>', f'<span class="{"bad" if wrong else "ok"}">{wrong}</span>']
 
     body = [[f"<b>{k}</b>"] + [str(rows[k][c]) for c in cols] + counts(k) for k in order if k in rows]
-    return _table(["truth \\ answer", "said new", "said recognised", "said no target", "said not pointing", "right", "wrong"],
-                  body, cards=True)
+    return _table(
+        ["truth \\ answer", "said new", "said recognised", "said no target", "said not pointing", "right", "wrong"], body, cards=True
+    )
 
 
 _CLASS_REF = re.compile(r"class (\d+)")
@@ -434,8 +483,11 @@ def recognition_html(rec: dict[str, Any] | None, names: dict[int, str | None], d
         return "recognition: not asked"
     if rec["found"]:
         ratio = max(0.0, 1.0 - float(rec["confidence"] or 0.0))  # knn decision: confidence = 1 - distance / threshold
-        return (f"recognition: <b>{html.escape(str(rec['name']))}</b>, distance {ratio:.2f} of its threshold "
-                f"{ratio_bar(ratio)}" if decision == "knn" else f"recognition: <b>{html.escape(str(rec['name']))}</b>")
+        return (
+            f"recognition: <b>{html.escape(str(rec['name']))}</b>, distance {ratio:.2f} of its threshold {ratio_bar(ratio)}"
+            if decision == "knn"
+            else f"recognition: <b>{html.escape(str(rec['name']))}</b>"
+        )
     text = f"recognition: {html.escape(_names(rec['reason'] or 'not recognised', names))}"
     m = _NOVEL.search(rec["reason"] or "")
     if m and float(m.group(2)) > 0:
@@ -456,8 +508,15 @@ def candidates_html(r: dict[str, Any]) -> str:
         chosen = i == t.get("index")
         a = ang[i] if i < len(ang) and ang[i] is not None else None
         v = sc[i] if i < len(sc) and sc[i] is not None else None
-        rows.append([f"<b>{i} (chosen)</b>" if chosen else str(i), str(c["n_points"]), f"{c['height']:.2f}",
-                     "-" if a is None else f"{a:.1f}", "-" if v is None else f"{v:.2f}"])
+        rows.append(
+            [
+                f"<b>{i} (chosen)</b>" if chosen else str(i),
+                str(c["n_points"]),
+                f"{c['height']:.2f}",
+                "-" if a is None else f"{a:.1f}",
+                "-" if v is None else f"{v:.2f}",
+            ]
+        )
     return _table(["candidate", "points", "height (m)", "angle to ray (deg)", f"score ({t.get('method', '')})"], rows)
 
 
@@ -469,35 +528,46 @@ def _episode_html(e: Any, out: Path, names: dict[int, str | None], decision: str
     if e.overlay is not None:
         (out / f"{stem}_overlay.png").write_bytes(png_bytes(e.overlay))
         thumb = base64.b64encode(jpeg_thumbnail(e.overlay)).decode()
-        img = (f'<a class="thumb" href="{stem}_overlay.png"><img alt="overlay of episode {e.index}" width="320" '
-               f'src="data:image/jpeg;base64,{thumb}"/></a>')
+        img = (
+            f'<a class="thumb" href="{stem}_overlay.png"><img alt="overlay of episode {e.index}" width="320" '
+            f'src="data:image/jpeg;base64,{thumb}"/></a>'
+        )
         links.append(f'<a href="{stem}_overlay.png">overlay {stem}_overlay.png</a>')
     d, c = r["decision"], r["checks"]
     est = (r["stages"].get("direction") or {}).get("ray_world")
     tr = r["truth"]["ray_world"]
     fmt = lambda ray: "none" if not ray else "direction (" + ", ".join(f"{v:.2f}" for v in ray["direction"]) + ")"  # noqa: E731
     lr = r["stages"].get("learning")
-    info = [f"answer <b>{esc(d['answer'])}</b>" + (f" {esc(str(d['class']))}" if d["class"] else "") +
-            f"; truth {esc(str(r['truth']['target_class']))}: {_mark(c['episode_correct'])}",
-            f"estimated ray {fmt(est)}, true ray {fmt(tr)}: " +
-            ("no estimate" if c["ray_error_deg"] is None else f"<b>{c['ray_error_deg']:.1f} deg</b> apart"),
-            recognition_html(r["stages"].get("recognition"), names, decision),
-            f"stopped at: {esc(str(r['stages']['stopped_at']))} {esc(r['stages']['reason'])}" if r["stages"]["stopped_at"] else "",
-            "" if lr is None else f"orbit: radius {lr['plan']['radius'] if lr['plan'] else '-'} m, {lr['views']['n']} views, "
-            f"coverage {lr['views']['coverage_deg']} deg, {len(lr['skipped'])} skipped, {len(lr['blocked'])} blocked, "
-            f"{lr['bumps']} bumps, {lr['drive_s']} s driving; "
-            f"{'learned as ' + esc(str(lr['label'])) if lr['learned'] else 'not learned: ' + esc(lr['reason'])}",
-            " · ".join(links)]
+    info = [
+        f"answer <b>{esc(d['answer'])}</b>"
+        + (f" {esc(str(d['class']))}" if d["class"] else "")
+        + f"; truth {esc(str(r['truth']['target_class']))}: {_mark(c['episode_correct'])}",
+        f"estimated ray {fmt(est)}, true ray {fmt(tr)}: "
+        + ("no estimate" if c["ray_error_deg"] is None else f"<b>{c['ray_error_deg']:.1f} deg</b> apart"),
+        recognition_html(r["stages"].get("recognition"), names, decision),
+        f"stopped at: {esc(str(r['stages']['stopped_at']))} {esc(r['stages']['reason'])}" if r["stages"]["stopped_at"] else "",
+        ""
+        if lr is None
+        else f"orbit: radius {lr['plan']['radius'] if lr['plan'] else '-'} m, {lr['views']['n']} views, "
+        f"coverage {lr['views']['coverage_deg']} deg, {len(lr['skipped'])} skipped, {len(lr['blocked'])} blocked, "
+        f"{lr['bumps']} bumps, {lr['drive_s']} s driving; "
+        f"{'learned as ' + esc(str(lr['label'])) if lr['learned'] else 'not learned: ' + esc(lr['reason'])}",
+        " · ".join(links),
+    ]
     strip = ""
     if getattr(e, "views", ()):
-        imgs = "".join(f'<img class="view" alt="view {k + 1}" width="64" height="64" '
-                       f'src="data:image/jpeg;base64,{base64.b64encode(jpeg_thumbnail(v, 96, 70)).decode()}"/>'
-                       for k, v in enumerate(e.views))
+        imgs = "".join(
+            f'<img class="view" alt="view {k + 1}" width="64" height="64" '
+            f'src="data:image/jpeg;base64,{base64.b64encode(jpeg_thumbnail(v, 96, 70)).decode()}"/>'
+            for k, v in enumerate(e.views)
+        )
         learned = f"learned as {esc(str(lr['label']))}" if lr is not None and lr["learned"] else "not learned"
         strip = f'<p class="legend">the {len(e.views)} views of the orbit ({learned}):</p><div class="views">{imgs}</div>'
-    return (f'<section class="ep" id="ep{e.index}"><h3>Episode {e.index}: {esc(r["scene"]["file"])} (seed {r["seed"]})</h3>'
-            f'<p>{"<br>".join(x for x in info if x)}</p><div class="row"><div>{img}{candidates_html(r)}</div>'
-            f"<div>{map_svg(r)}</div></div>{strip}</section>")
+    return (
+        f'<section class="ep" id="ep{e.index}"><h3>Episode {e.index}: {esc(r["scene"]["file"])} (seed {r["seed"]})</h3>'
+        f'<p>{"<br>".join(x for x in info if x)}</p><div class="row"><div>{img}{candidates_html(r)}</div>'
+        f"<div>{map_svg(r)}</div></div>{strip}</section>"
+    )
 
 
 def _memory_html(memory: Any) -> str:
@@ -507,13 +577,18 @@ def _memory_html(memory: Any) -> str:
     for c in classes:
         name = html.escape(str(c.name if c.name is not None else f"class {c.id}"))
         tree = tree.replace(f">{name}</text>", f">{name} ({c.n_views} views)</text>", 1)
-    tree = re.sub(r'<svg xmlns="http://www.w3.org/2000/svg" width="(\d+)" height="(\d+)"',
-                  r'<svg xmlns="http://www.w3.org/2000/svg" width="100%" viewBox="0 0 \1 \2" role="img" aria-label="memory tree" '
-                  r'style="max-width:\1px"',
-                  tree, count=1)
-    return (_table(["class id", "class name", "views learned"], [[c.id, html.escape(str(c.name)), c.n_views] for c in classes]) +
-            '<p class="legend">The memory tree: grey circles are the tree\'s split nodes (each a classifier between its two '
-            'subtrees), blue squares its leaves, one per learned class, labelled with the class name and its views.</p>' + tree)
+    tree = re.sub(
+        r'<svg xmlns="http://www.w3.org/2000/svg" width="(\d+)" height="(\d+)"',
+        r'<svg xmlns="http://www.w3.org/2000/svg" width="100%" viewBox="0 0 \1 \2" role="img" aria-label="memory tree" '
+        r'style="max-width:\1px"',
+        tree,
+        count=1,
+    )
+    return (
+        _table(["class id", "class name", "views learned"], [[c.id, html.escape(str(c.name)), c.n_views] for c in classes])
+        + '<p class="legend">The memory tree: grey circles are the tree\'s split nodes (each a classifier between its two '
+        "subtrees), blue squares its leaves, one per learned class, labelled with the class name and its views.</p>" + tree
+    )
 
 
 def write_report(out: str | Path, episodes: list, memory: Any, summary: dict[str, Any]) -> Path:
@@ -523,40 +598,82 @@ def write_report(out: str | Path, episodes: list, memory: Any, summary: dict[str
     names = {c.id: c.name for c in memory.classes}
     decision = getattr(getattr(memory, "config", None), "decision", "knn")
     cfg = summary["config"]
-    parts = ["<!doctype html><html lang='en'><head><meta charset='utf-8'>"
-             "<meta name='viewport' content='width=device-width, initial-scale=1'>"
-             f"<title>pointcog run: {esc(summary['source'])}</title><style>{CSS}</style></head><body>",
-             f"<h1>pointcog run: {esc(summary['source'])}</h1>",
-             f"<p>{summary['episodes']} episode(s); boxes: {esc(cfg['boxes'])}; seed: "
-             f"{cfg['seed'] if cfg['seed'] is not None else 'from the scenes'}; memory: MemoryConfig.ours(), descriptor "
-             f"{esc(cfg['descriptor'])}; total {summary['timings']['total_s']:.1f} s"
-             + ("; <b>partial run (interrupted)</b>" if summary.get("partial") else "") + "</p>",
-             "<h2>Summary</h2>", confusion_table(episodes),
-             _table(["decision", "right", "wrong"], [[k, v["right"], v["wrong"]] for k, v in summary["decisions"].items()]),
-             '<div class="charts">', timing_chart(summary["timings"]["median_ms"], machine_name()),
-             ray_error_chart(episodes), target_angle_chart(episodes), "</div>"]
+    parts = [
+        "<!doctype html><html lang='en'><head><meta charset='utf-8'>"
+        "<meta name='viewport' content='width=device-width, initial-scale=1'>"
+        f"<title>pointcog run: {esc(summary['source'])}</title><style>{CSS}</style></head><body>",
+        f"<h1>pointcog run: {esc(summary['source'])}</h1>",
+        f"<p>{summary['episodes']} episode(s); boxes: {esc(cfg['boxes'])}; seed: "
+        f"{cfg['seed'] if cfg['seed'] is not None else 'from the scenes'}; memory: MemoryConfig.ours(), descriptor "
+        f"{esc(cfg['descriptor'])}; total {summary['timings']['total_s']:.1f} s"
+        + ("; <b>partial run (interrupted)</b>" if summary.get("partial") else "")
+        + "</p>",
+        "<h2>Summary</h2>",
+        confusion_table(episodes),
+        _table(["decision", "right", "wrong"], [[k, v["right"], v["wrong"]] for k, v in summary["decisions"].items()]),
+        '<div class="charts">',
+        timing_chart(summary["timings"]["median_ms"], machine_name()),
+        ray_error_chart(episodes),
+        target_angle_chart(episodes),
+        "</div>",
+    ]
     rows = []
     for e in episodes:
         r = e.record
         c, d = r["checks"], r["decision"]
         lr = r["stages"].get("learning")
-        rows.append([f'<a href="#ep{e.index}">{e.index}</a>', esc(r["scene"]["file"].rsplit("/", 1)[-1]), esc(d["answer"]),
-                     esc(str(d["class"] or "")), esc(str(d["learned_as"] or "")), esc(str(r["truth"]["target_class"])),
-                     _mark(c["pointing_correct"]), _mark(c["target_correct"]), _mark(c["new_correct"]), _mark(c["class_correct"]),
-                     "-" if lr is None else f"{lr['views']['n']} ({lr['views']['coverage_deg']:.0f} deg)",
-                     "-" if c["ray_error_deg"] is None else f"{c['ray_error_deg']:.1f}", _mark(c["episode_correct"]),
-                     f"{e.timings_ms.get('episode', 0) / 1e3:.1f}", f'<a href="episodes/{e.index:03d}.json">json</a>'])
-    parts += ["<h2>Episodes</h2>", _table(["#", "scene", "answer", "answered class", "learned as", "true class", "pointing ok",
-                                           "target ok", "new/known ok", "class ok", "orbit views", "ray error (deg)",
-                                           "episode", "time (s)", "record"], rows, cards=True)]
+        rows.append(
+            [
+                f'<a href="#ep{e.index}">{e.index}</a>',
+                esc(r["scene"]["file"].rsplit("/", 1)[-1]),
+                esc(d["answer"]),
+                esc(str(d["class"] or "")),
+                esc(str(d["learned_as"] or "")),
+                esc(str(r["truth"]["target_class"])),
+                _mark(c["pointing_correct"]),
+                _mark(c["target_correct"]),
+                _mark(c["new_correct"]),
+                _mark(c["class_correct"]),
+                "-" if lr is None else f"{lr['views']['n']} ({lr['views']['coverage_deg']:.0f} deg)",
+                "-" if c["ray_error_deg"] is None else f"{c['ray_error_deg']:.1f}",
+                _mark(c["episode_correct"]),
+                f"{e.timings_ms.get('episode', 0) / 1e3:.1f}",
+                f'<a href="episodes/{e.index:03d}.json">json</a>',
+            ]
+        )
+    parts += [
+        "<h2>Episodes</h2>",
+        _table(
+            [
+                "#",
+                "scene",
+                "answer",
+                "answered class",
+                "learned as",
+                "true class",
+                "pointing ok",
+                "target ok",
+                "new/known ok",
+                "class ok",
+                "orbit views",
+                "ray error (deg)",
+                "episode",
+                "time (s)",
+                "record",
+            ],
+            rows,
+            cards=True,
+        ),
+    ]
     parts += ["<h2>Learned memory</h2>", _memory_html(memory)]
     legend = "".join(f'<span class="sw" style="background:{c}"></span>{esc(t)}' for c, t in MAP_LEGEND)
-    parts.append('<p class="legend">Overlays (click for the full image): boxes used (yellow), floor-object candidates (cyan), '
-                 'the chosen object (magenta), the true target (green outline), estimated ray (red), true ray (green).</p>'
-                 f'<p class="legend">Maps: objects (the target in green), person, {legend}.</p>')
+    parts.append(
+        '<p class="legend">Overlays (click for the full image): boxes used (yellow), floor-object candidates (cyan), '
+        "the chosen object (magenta), the true target (green outline), estimated ray (red), true ray (green).</p>"
+        f'<p class="legend">Maps: objects (the target in green), person, {legend}.</p>'
+    )
     parts += [_episode_html(e, out, names, decision) for e in episodes]
-    parts.append('<p class="legend"><a href="summary.json">summary.json</a> · <a href="memory.json">memory.json</a></p>'
-                 "</body></html>")
+    parts.append('<p class="legend"><a href="summary.json">summary.json</a> · <a href="memory.json">memory.json</a></p></body></html>')
     path = out / "report.html"
     path.write_text("\n".join(parts))
     return path

@@ -30,11 +30,25 @@ from sim.world.simulation import SimFrame
 
 INSTALL = "pip install 'pointcog[rerun]'"
 # colours, RGB
-TRUE, EST, CAND, CHOSEN, TRUTH_BOX, HAND, HUMAN = ((40, 200, 60), (230, 40, 40), (0, 200, 230), (255, 150, 0),
-                                                  (60, 170, 255), (250, 230, 0), (250, 120, 0))
+TRUE, EST, CAND, CHOSEN, TRUTH_BOX, HAND, HUMAN = (
+    (40, 200, 60),
+    (230, 40, 40),
+    (0, 200, 230),
+    (255, 150, 0),
+    (60, 170, 255),
+    (250, 230, 0),
+    (250, 120, 0),
+)
 PLANNED, SKIPPED, BLOCKED = (150, 150, 150), (243, 156, 18), (192, 57, 43)
-RESERVED_COLOURS = {"none": (0, 0, 0), "floor": (90, 90, 90), "wall": (140, 140, 160), "robot": (60, 60, 60),
-                    "human": (240, 200, 160), "hand": (250, 230, 0), "other_hand": (200, 160, 40)}
+RESERVED_COLOURS = {
+    "none": (0, 0, 0),
+    "floor": (90, 90, 90),
+    "wall": (140, 140, 160),
+    "robot": (60, 60, 60),
+    "human": (240, 200, 160),
+    "hand": (250, 230, 0),
+    "other_hand": (200, 160, 40),
+}
 PERSON_HEIGHT = 1.75  # m, the drawn box of the person
 
 
@@ -124,10 +138,10 @@ class RerunRecorder:
     def _annotations(self, base: str, sf: SimFrame) -> None:
         """Class labels and colours of the instance ids in this frame's mask (static per episode)."""
         rr = self.rr
-        infos = [rr.AnnotationInfo(id=v, label=k, color=RESERVED_COLOURS.get(k, (128, 128, 128)))
-                 for k, v in INSTANCE_IDS.items()]
-        infos += [rr.AnnotationInfo(id=o.instance_id, label=_label(o),
-                                    color=_colour(o.instance_id - OBJECT_ID_BASE)) for o in sf.truth.objects]
+        infos = [rr.AnnotationInfo(id=v, label=k, color=RESERVED_COLOURS.get(k, (128, 128, 128))) for k, v in INSTANCE_IDS.items()]
+        infos += [
+            rr.AnnotationInfo(id=o.instance_id, label=_label(o), color=_colour(o.instance_id - OBJECT_ID_BASE)) for o in sf.truth.objects
+        ]
         self.rec.log(base, rr.AnnotationContext(infos), static=True)
 
     def _camera(self, base: str, sf: SimFrame) -> None:
@@ -166,13 +180,21 @@ class RerunRecorder:
                 labels.append(f"candidate {c['index']}" + (" (chosen)" if c["index"] == chosen else ""))
                 colours.append(CHOSEN if c["index"] == chosen else CAND)
         if boxes:
-            rec.log(f"{base}/camera/boxes", rr.Boxes2D(array=np.asarray(boxes, float), array_format=rr.Box2DFormat.XYXY,
-                                                       labels=labels, colors=colours))
+            rec.log(
+                f"{base}/camera/boxes",
+                rr.Boxes2D(array=np.asarray(boxes, float), array_format=rr.Box2DFormat.XYXY, labels=labels, colors=colours),
+            )
         truth = [(o.box_2d, _label(o)) for o in sf.truth.objects if o.box_2d is not None]
         if truth:
-            rec.log(f"{base}/camera/truth_boxes", rr.Boxes2D(array=np.asarray([b for b, _ in truth], float),
-                                                             array_format=rr.Box2DFormat.XYXY, labels=[t for _, t in truth],
-                                                             colors=TRUTH_BOX))
+            rec.log(
+                f"{base}/camera/truth_boxes",
+                rr.Boxes2D(
+                    array=np.asarray([b for b, _ in truth], float),
+                    array_format=rr.Box2DFormat.XYXY,
+                    labels=[t for _, t in truth],
+                    colors=TRUTH_BOX,
+                ),
+            )
 
     # ------------------------------------------------------------------ the world
     def _truth_3d(self, base: str, sf: SimFrame, record: dict[str, Any]) -> None:
@@ -182,12 +204,25 @@ class RerunRecorder:
         if objs:
             lo = np.asarray([o.box_min_world for o in objs], float)
             hi = np.asarray([o.box_max_world for o in objs], float)
-            rec.log(f"{base}/truth/objects", rr.Boxes3D(centers=(lo + hi) / 2, half_sizes=(hi - lo) / 2,
-                                                        labels=[_label(o) for o in objs],
-                                                        colors=[TRUE if o.id == sf.truth.target_id else TRUTH_BOX for o in objs]))
+            rec.log(
+                f"{base}/truth/objects",
+                rr.Boxes3D(
+                    centers=(lo + hi) / 2,
+                    half_sizes=(hi - lo) / 2,
+                    labels=[_label(o) for o in objs],
+                    colors=[TRUE if o.id == sf.truth.target_id else TRUTH_BOX for o in objs],
+                ),
+            )
         px, py = record["truth"]["person"]
-        rec.log(f"{base}/truth/person", rr.Boxes3D(centers=[[px, py, PERSON_HEIGHT / 2]], half_sizes=[[0.25, 0.25, PERSON_HEIGHT / 2]],
-                                                   labels=["person"], colors=RESERVED_COLOURS["human"]))
+        rec.log(
+            f"{base}/truth/person",
+            rr.Boxes3D(
+                centers=[[px, py, PERSON_HEIGHT / 2]],
+                half_sizes=[[0.25, 0.25, PERSON_HEIGHT / 2]],
+                labels=["person"],
+                colors=RESERVED_COLOURS["human"],
+            ),
+        )
 
     def _candidates(self, base: str, sf: SimFrame, per: Perception) -> None:
         rr, rec = self.rr, self.rec
@@ -218,26 +253,38 @@ class RerunRecorder:
             return
         (cx, cy), r = plan["centre"], plan["radius"]
         a = np.linspace(0.0, 2 * math.pi, 97)
-        rec.log(f"{base}/orbit_plan/circle", rr.LineStrips3D([np.c_[cx + r * np.cos(a), cy + r * np.sin(a), np.full(len(a), 0.02)]],
-                                                             colors=PLANNED, labels=["orbit plan"]))
+        rec.log(
+            f"{base}/orbit_plan/circle",
+            rr.LineStrips3D([np.c_[cx + r * np.cos(a), cy + r * np.sin(a), np.full(len(a), 0.02)]], colors=PLANNED, labels=["orbit plan"]),
+        )
         skipped, blocked = set(lr.get("skipped", [])), set(lr.get("blocked", []))
         state = ["blocked" if i in blocked else "skipped" if i in skipped else "planned" for i in range(len(plan["viewpoints"]))]
         colours = {"planned": PLANNED, "skipped": SKIPPED, "blocked": BLOCKED}
         if plan["viewpoints"]:
             vp = np.asarray(plan["viewpoints"], float)
-            rec.log(f"{base}/orbit_plan/viewpoints", rr.Points3D(np.c_[vp, np.full(len(vp), 0.02)], radii=0.05,
-                                                                 colors=[colours[s] for s in state],
-                                                                 labels=[f"viewpoint {i} ({s})" for i, s in enumerate(state)]))
+            rec.log(
+                f"{base}/orbit_plan/viewpoints",
+                rr.Points3D(
+                    np.c_[vp, np.full(len(vp), 0.02)],
+                    radii=0.05,
+                    colors=[colours[s] for s in state],
+                    labels=[f"viewpoint {i} ({s})" for i, s in enumerate(state)],
+                ),
+            )
         if lr.get("bump_poses"):
             b = np.asarray(lr["bump_poses"], float)
-            rec.log(f"{base}/orbit_plan/bumps", rr.Points3D(np.c_[b[:, :2], np.full(len(b), 0.05)], radii=0.08, colors=BLOCKED,
-                                                            labels=["bump"] * len(b)))
+            rec.log(
+                f"{base}/orbit_plan/bumps",
+                rr.Points3D(np.c_[b[:, :2], np.full(len(b), 0.05)], radii=0.08, colors=BLOCKED, labels=["bump"] * len(b)),
+            )
 
     def _rays(self, base: str, record: dict[str, Any]) -> None:
         rr, rec = self.rr, self.rec
         strips, cols, labels = [], [], []
-        for ray, col, name in ((record["truth"]["ray_world"], TRUE, "true ray"),
-                               ((record["stages"].get("direction") or {}).get("ray_world"), EST, "estimated ray")):
+        for ray, col, name in (
+            (record["truth"]["ray_world"], TRUE, "true ray"),
+            ((record["stages"].get("direction") or {}).get("ray_world"), EST, "estimated ray"),
+        ):
             if ray:
                 o, d = np.asarray(ray["origin"]), np.asarray(ray["direction"])
                 strips.append(np.stack([o, o + 4.0 * d]))
@@ -260,8 +307,9 @@ class RerunRecorder:
         self._candidates(base, sf, per)
         self._orbit_plan(base, record)
         d = record["decision"]
-        rec.log(f"{base}/answer", rr.TextLog(f"episode {index}: {d['answer']} {d['class'] or ''} "
-                                             f"(truth {record['truth']['target_class']})"))
+        rec.log(
+            f"{base}/answer", rr.TextLog(f"episode {index}: {d['answer']} {d['class'] or ''} (truth {record['truth']['target_class']})")
+        )
         rec.log(f"{base}/memory", rr.TextLog(memory_text(record)))
 
     def view(self, index: int, sf: SimFrame) -> None:

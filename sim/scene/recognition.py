@@ -74,8 +74,15 @@ def _seg_dist(p, a, b) -> float:
     return float(np.linalg.norm(p - (a + t * d)))
 
 
-def make_scene(inst: Instance, layout_seed: int, n_distractors: int = 2, distractor_classes: tuple[str, ...] = CLASSES,
-               profile: str = "kinect", odometry_noise: bool = True, name: str = "scene") -> Scene:
+def make_scene(
+    inst: Instance,
+    layout_seed: int,
+    n_distractors: int = 2,
+    distractor_classes: tuple[str, ...] = CLASSES,
+    profile: str = "kinect",
+    odometry_noise: bool = True,
+    name: str = "scene",
+) -> Scene:
     """A pointing scene showing ``inst`` as ``"target"`` (module docstring); deterministic in its arguments."""
     from sim.body.mannequin import HumanParams
     from sim.scene.sampler import _person_of, camera_pose, hand_in_view
@@ -97,32 +104,47 @@ def make_scene(inst: Instance, layout_seed: int, n_distractors: int = 2, distrac
         if max(abs(rx), abs(hx)) > half[0] or max(abs(ry), abs(hy)) > half[1]:
             continue
         hp = HumanParams.sample(stream(layout_seed, "recognition-human", attempt))
-        human = {"x": round(hx, 4), "y": round(hy, 4), "gesture": str(rng.choice(["point", "point-thumb-out"])),
-                 "target": "target", "hand": str(rng.choice(["right", "left"], p=[0.8, 0.2])),
-                 "wrist_deviation_deg": [round(float(v), 2) for v in rng.uniform(-8, 8, 2)],
-                 "elbow_flex_deg": round(float(rng.uniform(0, 25)), 2), "height": round(float(hp.height), 3),
-                 "build": round(float(hp.build), 3), "skin_color": [round(float(v), 4) for v in hp.skin_color],
-                 "shirt_color": [round(float(v), 4) for v in rng.uniform(0.1, 0.9, 3)],
-                 "trousers_color": [round(float(v), 4) for v in rng.uniform(0.05, 0.6, 3)]}
+        human = {
+            "x": round(hx, 4),
+            "y": round(hy, 4),
+            "gesture": str(rng.choice(["point", "point-thumb-out"])),
+            "target": "target",
+            "hand": str(rng.choice(["right", "left"], p=[0.8, 0.2])),
+            "wrist_deviation_deg": [round(float(v), 2) for v in rng.uniform(-8, 8, 2)],
+            "elbow_flex_deg": round(float(rng.uniform(0, 25)), 2),
+            "height": round(float(hp.height), 3),
+            "build": round(float(hp.build), 3),
+            "skin_color": [round(float(v), 4) for v in hp.skin_color],
+            "shirt_color": [round(float(v), 4) for v in rng.uniform(0.1, 0.9, 3)],
+            "trousers_color": [round(float(v), 4) for v in rng.uniform(0.05, 0.6, 3)],
+        }
         # aim between the target and the hand; pitch from a few options
         mid = np.array([0.6 * tx + 0.4 * hx, 0.6 * ty + 0.4 * hy])
         yaw_r = math.degrees(math.atan2(mid[1] - ry, mid[0] - rx)) + rng.uniform(-4, 4)
         objects = [{"id": "target", "class": inst.class_name, "x": tx, "y": ty, "yaw_deg": yaw_o, "scale": inst.scale}]
-        base = {"seed": int(inst.seed), "name": name,
-                "sensor": {"profile": profile, "odometry_noise": bool(odometry_noise)},
-                "lighting": {"ambient": round(float(rng.uniform(0.25, 0.55)), 3),
-                             "sun_intensity": round(float(rng.uniform(1.5, 4.5)), 3),
-                             "sun_azimuth_deg": round(float(rng.uniform(-180, 180)), 2),
-                             "sun_elevation_deg": round(float(rng.uniform(25, 80)), 2)},
-                "room": {"size": size, "floor_color": [round(float(v), 3) for v in rng.uniform(0.3, 0.7, 3)],
-                         "wall_color": [round(float(v), 3) for v in rng.uniform(0.7, 0.92, 3)]},
-                "human": human}
+        base = {
+            "seed": int(inst.seed),
+            "name": name,
+            "sensor": {"profile": profile, "odometry_noise": bool(odometry_noise)},
+            "lighting": {
+                "ambient": round(float(rng.uniform(0.25, 0.55)), 3),
+                "sun_intensity": round(float(rng.uniform(1.5, 4.5)), 3),
+                "sun_azimuth_deg": round(float(rng.uniform(-180, 180)), 2),
+                "sun_elevation_deg": round(float(rng.uniform(25, 80)), 2),
+            },
+            "room": {
+                "size": size,
+                "floor_color": [round(float(v), 3) for v in rng.uniform(0.3, 0.7, 3)],
+                "wall_color": [round(float(v), 3) for v in rng.uniform(0.7, 0.92, 3)],
+            },
+            "human": human,
+        }
         ok_scene = None
-        corners = np.array([[tx + sx * r_t * 0.8, ty + sy * r_t * 0.8, z] for sx in (-1, 1) for sy in (-1, 1)
-                            for z in (0.03, h_t)])
+        corners = np.array([[tx + sx * r_t * 0.8, ty + sy * r_t * 0.8, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.03, h_t)])
         for pitch in (0.0, -4.0, 4.0, -8.0):
-            d = dict(base, robot={"x": round(rx, 4), "y": round(ry, 4), "yaw_deg": round(yaw_r, 3), "camera_pitch_deg": pitch},
-                     objects=objects)
+            d = dict(
+                base, robot={"x": round(rx, 4), "y": round(ry, 4), "yaw_deg": round(yaw_r, 3), "camera_pitch_deg": pitch}, objects=objects
+            )
             try:
                 sc = parse_scene(d)
             except ValueError:
@@ -137,8 +159,11 @@ def make_scene(inst: Instance, layout_seed: int, n_distractors: int = 2, distrac
         if _seg_dist((hx, hy), (rx, ry), (tx, ty)) < HUMAN_RADIUS + r_t:
             continue
         palm = _person_of(parse_scene(ok_scene)).palm
-        discs = [(tx, ty, max(r_t, max_footprint_radius(inst.class_name, inst.scale))), (hx, hy, HUMAN_RADIUS),
-                 (rx, ry, ROBOT_RADIUS + 0.1)]
+        discs = [
+            (tx, ty, max(r_t, max_footprint_radius(inst.class_name, inst.scale))),
+            (hx, hy, HUMAN_RADIUS),
+            (rx, ry, ROBOT_RADIUS + 0.1),
+        ]
         objs = list(objects)
         for k in range(n_distractors):
             cls = str(rng.choice(distractor_classes))
@@ -153,8 +178,16 @@ def make_scene(inst: Instance, layout_seed: int, n_distractors: int = 2, distrac
                     continue
                 if _seg_dist((ox, oy), (rx, ry), (tx, ty)) < rad + r_t + 0.1 or _seg_dist((ox, oy), (rx, ry), palm[:2]) < rad + 0.15:
                     continue
-                objs.append({"id": f"d{layout_seed % 100000}_{k}", "class": cls, "x": round(ox, 4), "y": round(oy, 4),
-                             "yaw_deg": round(float(rng.uniform(-180, 180)), 2), "scale": sc_})
+                objs.append(
+                    {
+                        "id": f"d{layout_seed % 100000}_{k}",
+                        "class": cls,
+                        "x": round(ox, 4),
+                        "y": round(oy, 4),
+                        "yaw_deg": round(float(rng.uniform(-180, 180)), 2),
+                        "scale": sc_,
+                    }
+                )
                 discs.append((ox, oy, rad))
                 break
         ok_scene["objects"] = objs
@@ -186,28 +219,53 @@ def _seed(*parts) -> int:
     return int(stream(*parts).integers(0, 2**62))
 
 
-def build_suite(n: int = 4, seed: int = 0, known: tuple[str, ...] = KNOWN, unknown: tuple[str, ...] = UNKNOWN,
-                n_cross: int | None = None, profile: str = "kinect") -> Suite:
+def build_suite(
+    n: int = 4,
+    seed: int = 0,
+    known: tuple[str, ...] = KNOWN,
+    unknown: tuple[str, ...] = UNKNOWN,
+    n_cross: int | None = None,
+    profile: str = "kinect",
+) -> Suite:
     """Per learned class: 1 learning scene, ``n`` recognition scenes (same instance), ``n_cross`` (default n // 2)
     new-instance scenes; per never-learned class ``n`` scenes (two instances in turn)."""
     n_cross = max(1, n // 2) if n_cross is None else n_cross
     eps: list[Episode] = []
     for cls in known:
         inst = Instance(cls, _seed(seed, "instance", cls, 0), 1.0)
-        eps.append(Episode("learn", cls, inst.key, make_scene(inst, _seed(seed, "layout", cls, "learn"), profile=profile,
-                                                              name=f"learn-{cls}")))
+        eps.append(
+            Episode("learn", cls, inst.key, make_scene(inst, _seed(seed, "layout", cls, "learn"), profile=profile, name=f"learn-{cls}"))
+        )
         for j in range(n):
-            eps.append(Episode("recognise", cls, inst.key, make_scene(inst, _seed(seed, "layout", cls, "rec", j), profile=profile,
-                                                                      name=f"rec-{cls}-{j}")))
+            eps.append(
+                Episode(
+                    "recognise",
+                    cls,
+                    inst.key,
+                    make_scene(inst, _seed(seed, "layout", cls, "rec", j), profile=profile, name=f"rec-{cls}-{j}"),
+                )
+            )
         for j in range(n_cross):
             other = Instance(cls, _seed(seed, "instance", cls, 1 + j), round(float(0.9 + 0.2 * ((j * 0.618) % 1.0)), 3))
-            eps.append(Episode("cross", cls, other.key, make_scene(other, _seed(seed, "layout", cls, "cross", j), profile=profile,
-                                                                   name=f"cross-{cls}-{j}")))
+            eps.append(
+                Episode(
+                    "cross",
+                    cls,
+                    other.key,
+                    make_scene(other, _seed(seed, "layout", cls, "cross", j), profile=profile, name=f"cross-{cls}-{j}"),
+                )
+            )
     for cls in unknown:
         for j in range(n):
             inst = Instance(cls, _seed(seed, "instance", cls, j % 2), 1.0)
-            eps.append(Episode("unknown", cls, inst.key, make_scene(inst, _seed(seed, "layout", cls, "unknown", j), profile=profile,
-                                                                    name=f"unknown-{cls}-{j}")))
+            eps.append(
+                Episode(
+                    "unknown",
+                    cls,
+                    inst.key,
+                    make_scene(inst, _seed(seed, "layout", cls, "unknown", j), profile=profile, name=f"unknown-{cls}-{j}"),
+                )
+            )
     return Suite(eps, tuple(known), tuple(unknown), {"n": n, "seed": seed, "n_cross": n_cross, "profile": profile})
 
 
@@ -219,8 +277,9 @@ def save_suite(suite: Suite, out: str | Path) -> Path:
         f = f"scenes/{k:04d}-{e.scene.name}.yaml"
         save_scene(e.scene, out / f)
         rows.append({"role": e.role, "class": e.class_name, "instance": e.instance, "scene": f})
-    (out / "suite.json").write_text(json.dumps({"known": suite.known, "unknown": suite.unknown, "meta": suite.meta,
-                                                "episodes": rows}, indent=1))
+    (out / "suite.json").write_text(
+        json.dumps({"known": suite.known, "unknown": suite.unknown, "meta": suite.meta, "episodes": rows}, indent=1)
+    )
     return out
 
 
@@ -236,5 +295,9 @@ def load_suite(path: str | Path) -> Suite:
 
 
 def suite_dict(suite: Suite) -> dict:
-    return {"known": list(suite.known), "unknown": list(suite.unknown), "meta": suite.meta,
-            "episodes": [{**asdict(e), "scene": e.scene.name} for e in suite.episodes]}
+    return {
+        "known": list(suite.known),
+        "unknown": list(suite.unknown),
+        "meta": suite.meta,
+        "episodes": [{**asdict(e), "scene": e.scene.name} for e in suite.episodes],
+    }

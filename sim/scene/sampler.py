@@ -112,8 +112,10 @@ class SamplerConfig:
         if self.band_weights is not None:
             w = tuple(float(v) for v in self.band_weights)
             if len(w) != len(self.bands) or any(not math.isfinite(v) or v < 0 for v in w) or sum(w) <= 0:
-                raise ValueError(f"SamplerConfig.band_weights {self.band_weights!r} must be {len(self.bands)} "
-                                 f"non-negative weights with a positive sum, one per band {self.bands}")
+                raise ValueError(
+                    f"SamplerConfig.band_weights {self.band_weights!r} must be {len(self.bands)} "
+                    f"non-negative weights with a positive sum, one per band {self.bands}"
+                )
             object.__setattr__(self, "band_weights", w)
         for name in ("pointing_ratio", "facing_share"):
             v = getattr(self, name)
@@ -124,8 +126,10 @@ class SamplerConfig:
                 raise ValueError(f"SamplerConfig.pointing_gestures: {g!r} is not a pointing gesture ({', '.join(POINTING_GESTURES)})")
         for g in self.other_gestures:
             if g not in GESTURES or g in POINTING_GESTURES:
-                raise ValueError(f"SamplerConfig.other_gestures: unknown non-pointing gesture {g!r} "
-                                 f"(known: {', '.join(g for g in GESTURES if g not in POINTING_GESTURES)})")
+                raise ValueError(
+                    f"SamplerConfig.other_gestures: unknown non-pointing gesture {g!r} "
+                    f"(known: {', '.join(g for g in GESTURES if g not in POINTING_GESTURES)})"
+                )
         if self.pointing_ratio > 0 and not self.pointing_gestures:
             raise ValueError("SamplerConfig.pointing_gestures is empty but pointing_ratio > 0")
         if self.pointing_ratio < 1 and not self.other_gestures:
@@ -144,8 +148,9 @@ class SamplerConfig:
         object.__setattr__(self, "distractor_range", (int(dr[0]), int(dr[1])))
         if dr[1] > 0 and not self.distractors:
             raise ValueError("SamplerConfig.distractor_range asks for distractors but SamplerConfig.distractors is empty")
-        if not (isinstance(self.min_objects, int) and isinstance(self.max_objects, int)
-                and 0 <= self.min_objects <= self.max_objects <= 20):
+        if not (
+            isinstance(self.min_objects, int) and isinstance(self.max_objects, int) and 0 <= self.min_objects <= self.max_objects <= 20
+        ):
             raise ValueError(f"SamplerConfig needs 0 <= min_objects <= max_objects <= 20, got {self.min_objects}, {self.max_objects}")
         if self.pointing_ratio > 0 and self.max_objects < 1:
             raise ValueError("SamplerConfig.max_objects must be >= 1 when pointing gestures are drawn (they need a target)")
@@ -228,8 +233,7 @@ def _person(seed: int, hs: HumanSpec, target: ObjectSpec | None, robot_xy: tuple
     human, pose, yaw = pose_person(seed, hs, tp, robot_xy)
     T = np.linalg.inv(object_pose(hs.x, hs.y, yaw))
     head = pose.keypoints["head"]
-    return _Person(pose.keypoints["palm_center"].copy(), T, human.params.height, human.k * human.params.build, head,
-                   0.13 * human.k)
+    return _Person(pose.keypoints["palm_center"].copy(), T, human.params.height, human.k * human.params.build, head, 0.13 * human.k)
 
 
 def _person_of(scene: Scene) -> _Person:
@@ -257,8 +261,15 @@ _STEPS48 = np.arange(48, dtype=np.float64)[:, None]
 _STEPS48.setflags(write=False)
 
 
-def _visible(T_wc: np.ndarray, person: _Person, blockers: np.ndarray, intr: Intrinsics, margin_px: float,
-             point: np.ndarray | None = None, short: float = 0.09) -> bool:
+def _visible(
+    T_wc: np.ndarray,
+    person: _Person,
+    blockers: np.ndarray,
+    intr: Intrinsics,
+    margin_px: float,
+    point: np.ndarray | None = None,
+    short: float = 0.09,
+) -> bool:
     """A point (default: the palm) projects into the image (with a margin), lies within the Kinect range
     and is not hidden behind the person's torso/head or an object (sightline tested at 48 points,
     stopping ``short`` metres before the point itself)."""
@@ -349,10 +360,19 @@ def _mix(rng: np.random.Generator, palette: tuple[Color, ...]) -> Color:
     return tuple(np.clip(pal[i] + (t - i) * (pal[i + 1] - pal[i]), 0, 1))
 
 
-def _place_robot(rng: np.random.Generator, scene: Scene, person: _Person, band: str, facing: bool,
-                 discs: list[tuple[float, float, float]], blockers: np.ndarray, tries: int,
-                 margin_px: float = 8.0, also: Callable[[RobotSpec], bool] | None = None,
-                 facing_deg: float = FACING_DEG) -> RobotSpec | None:
+def _place_robot(
+    rng: np.random.Generator,
+    scene: Scene,
+    person: _Person,
+    band: str,
+    facing: bool,
+    discs: list[tuple[float, float, float]],
+    blockers: np.ndarray,
+    tries: int,
+    margin_px: float = 8.0,
+    also: Callable[[RobotSpec], bool] | None = None,
+    facing_deg: float = FACING_DEG,
+) -> RobotSpec | None:
     """A robot pose whose camera sees the palm at a distance in ``band``: draw the distance and the robot's
     bearing around the person (within ``facing_deg`` of their heading when ``facing``), solve for the camera
     position on that bearing, aim at the palm. ``also``: a further test the pose must pass (e.g. the target in view)."""
@@ -396,8 +416,12 @@ def _place_robot(rng: np.random.Generator, scene: Scene, person: _Person, band: 
         pitch = p_lo + (p_hi - p_lo) * (jitter_pitch + 1) / 2
         c, s = math.cos(yaw), math.sin(yaw)
         bx, by = C[0] - (c * cam_off[0] - s * cam_off[1]), C[1] - (s * cam_off[0] + c * cam_off[1])
-        robot = RobotSpec(x=round(float(bx), 4), y=round(float(by), 4), yaw_deg=round(math.degrees(math.atan2(s, c)), 3),
-                          camera_pitch_deg=round(float(pitch), 3))
+        robot = RobotSpec(
+            x=round(float(bx), 4),
+            y=round(float(by), 4),
+            yaw_deg=round(math.degrees(math.atan2(s, c)), 3),
+            camera_pitch_deg=round(float(pitch), 3),
+        )
         if not _free(robot.x, robot.y, ROBOT_RADIUS, discs, half):
             continue
         T = camera_pose(robot)
@@ -431,17 +455,27 @@ def _presets() -> dict[str, SamplerConfig]:
     shipped ones on the "people-" presets (assets/models/manifest.json). Keep these definitions, or those
     figures stop being reproducible."""
     mannequin = SamplerConfig(body="mannequin", look=False)  # the default until the Anny body landed
-    train = replace(mannequin,
-        skin_tones=SKIN_TONES[:6], height_range=(1.6, 1.95), build_range=(0.85, 1.15),
-        clothes_value_range=(0.1, 0.8), clothes_saturation_range=(0.05, 0.6),
-        ambient_range=(0.25, 0.6), sun_intensity_range=(1.5, 5.0),
+    train = replace(
+        mannequin,
+        skin_tones=SKIN_TONES[:6],
+        height_range=(1.6, 1.95),
+        build_range=(0.85, 1.15),
+        clothes_value_range=(0.1, 0.8),
+        clothes_saturation_range=(0.05, 0.6),
+        ambient_range=(0.25, 0.6),
+        sun_intensity_range=(1.5, 5.0),
         other_gestures=("open-palm", "fist", "thumbs-up", "wave", "relaxed"),
         classes=("chair", "office_chair", "trash_can", "pipe", "demijohn", "bucket", "box", "ball", "stool"),
     )
-    held_out = replace(mannequin,
-        skin_tones=HELD_OUT_SKIN, height_range=(1.45, 1.6), build_range=(1.15, 1.3),
-        clothes_value_range=(0.8, 0.98), clothes_saturation_range=(0.6, 0.95),
-        ambient_range=(0.1, 0.25), sun_intensity_range=(5.0, 8.0),
+    held_out = replace(
+        mannequin,
+        skin_tones=HELD_OUT_SKIN,
+        height_range=(1.45, 1.6),
+        build_range=(1.15, 1.3),
+        clothes_value_range=(0.8, 0.98),
+        clothes_saturation_range=(0.6, 0.95),
+        ambient_range=(0.1, 0.25),
+        sun_intensity_range=(5.0, 8.0),
         other_gestures=("open-palm", "fist", "thumbs-up", "ok", "wave", "relaxed"),
         classes=HELD_OUT_CLASSES + ("box", "ball"),
     )
@@ -455,6 +489,7 @@ def _presets() -> dict[str, SamplerConfig]:
     realistic = replace(mannequin, look=True)
     # the skinned, dressed Anny person in the realistic look: the default
     people = SamplerConfig()
+
     # the train/held-out split on the new people: the same ranges (stature, build, skin tone; the body's own
     # clothes) with the realistic look and the Anny body
     def dressed(c: SamplerConfig) -> SamplerConfig:
@@ -468,11 +503,21 @@ def _presets() -> dict[str, SamplerConfig]:
     # `pointcog dataset` takes the profile and the band order from its own --profile and --bands (README).
     thesis = SamplerConfig.thesis_mix(pointing_ratio=1.0, facing_share=1.0, facing_deg=60.0, profile="kinect-8bit")
 
-    return {"default": people, "thesis": thesis, "mannequin": mannequin, "train": train, "train-clutter": train_clutter,
-            "train-shades": train_shades,
-            "held-out": held_out, "realistic": realistic, "people": people, "people-train": dressed(train),
-            "people-train-clutter": dressed(train_clutter), "people-train-shades": dressed(train_shades),
-            "people-held-out": dressed(held_out)}
+    return {
+        "default": people,
+        "thesis": thesis,
+        "mannequin": mannequin,
+        "train": train,
+        "train-clutter": train_clutter,
+        "train-shades": train_shades,
+        "held-out": held_out,
+        "realistic": realistic,
+        "people": people,
+        "people-train": dressed(train),
+        "people-train-clutter": dressed(train_clutter),
+        "people-train-shades": dressed(train_shades),
+        "people-held-out": dressed(held_out),
+    }
 
 
 #: Named sampler settings for ``pointcog dataset --sampler NAME``. "train" narrows the
@@ -513,8 +558,7 @@ def draw_band(rng: np.random.Generator, cfg: SamplerConfig) -> str:
     return cfg.bands[int(rng.choice(len(cfg.bands), p=weights / weights.sum()))]
 
 
-def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(), band: str | None = None,
-                 retry: int = 0) -> Scene:
+def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(), band: str | None = None, retry: int = 0) -> Scene:
     """Scene ``index`` of data set ``seed``: valid, the hand in ``band`` (None: drawn from ``config``) and in view.
 
     ``retry`` > 0 draws a different scene for the same slot (its own streams and ``seed`` field), for
@@ -541,17 +585,26 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
         skin = _rgb(HumanParams.sample(stream(sseed, "human")).skin_color)
     else:
         skin = _rgb(_mix(rng, cfg.skin_tones))
-    shirt, trousers = (_rgb(hsv_to_rgb(rng.uniform(), rng.uniform(*cfg.clothes_saturation_range), rng.uniform(*cfg.clothes_value_range)))
-                       for _ in range(2))
-    lighting = Lighting(ambient=round(float(rng.uniform(*cfg.ambient_range)), 4),
-                        sun_intensity=round(float(rng.uniform(*cfg.sun_intensity_range)), 4),
-                        sun_azimuth_deg=round(float(rng.uniform(-180, 180)), 3),
-                        sun_elevation_deg=round(float(rng.uniform(20, 80)), 3))
+    shirt, trousers = (
+        _rgb(hsv_to_rgb(rng.uniform(), rng.uniform(*cfg.clothes_saturation_range), rng.uniform(*cfg.clothes_value_range))) for _ in range(2)
+    )
+    lighting = Lighting(
+        ambient=round(float(rng.uniform(*cfg.ambient_range)), 4),
+        sun_intensity=round(float(rng.uniform(*cfg.sun_intensity_range)), 4),
+        sun_azimuth_deg=round(float(rng.uniform(-180, 180)), 3),
+        sun_elevation_deg=round(float(rng.uniform(20, 80)), 3),
+    )
     size = _r(rng.uniform(*cfg.room_size_range, size=2), 3)
-    floor = _r(cfg.floor_colors[rng.integers(len(cfg.floor_colors))] if cfg.floor_colors
-               else hsv_to_rgb(rng.uniform(), rng.uniform(0.05, 0.4), rng.uniform(0.3, 0.75)))
-    wall = _r(cfg.wall_colors[rng.integers(len(cfg.wall_colors))] if cfg.wall_colors
-              else hsv_to_rgb(rng.uniform(), rng.uniform(0.0, 0.15), rng.uniform(0.65, 0.95)))
+    floor = _r(
+        cfg.floor_colors[rng.integers(len(cfg.floor_colors))]
+        if cfg.floor_colors
+        else hsv_to_rgb(rng.uniform(), rng.uniform(0.05, 0.4), rng.uniform(0.3, 0.75))
+    )
+    wall = _r(
+        cfg.wall_colors[rng.integers(len(cfg.wall_colors))]
+        if cfg.wall_colors
+        else hsv_to_rgb(rng.uniform(), rng.uniform(0.0, 0.15), rng.uniform(0.65, 0.95))
+    )
     room = RoomSpec(size=size, floor_color=floor, wall_color=wall)  # type: ignore[arg-type]
     sensor = SensorSpec(profile=cfg.profile)
     if cfg.look:
@@ -593,23 +646,47 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
             else:
                 continue
         human = HumanSpec(
-            x=discs[0][0], y=discs[0][1], gesture=gesture, target=target, yaw_deg=round(float(heading), 3), hand=hand,
+            x=discs[0][0],
+            y=discs[0][1],
+            gesture=gesture,
+            target=target,
+            yaw_deg=round(float(heading), 3),
+            hand=hand,
             wrist_deviation_deg=_r(lr.uniform(-cfg.wrist_deviation_max_deg, cfg.wrist_deviation_max_deg, size=2), 3),  # type: ignore[arg-type]
-            elbow_flex_deg=round(float(lr.uniform(*cfg.elbow_flex_range)), 3), height=height, build=build,
-            skin_color=skin, shirt_color=shirt, trousers_color=trousers, body=cfg.body)
+            elbow_flex_deg=round(float(lr.uniform(*cfg.elbow_flex_range)), 3),
+            height=height,
+            build=build,
+            skin_color=skin,
+            shirt_color=shirt,
+            trousers_color=trousers,
+            body=cfg.body,
+        )
         if cfg.body == "anny":  # the body's own sampler draws its clothes (patterns included), and its shape and skin too
             keep = cfg.body_ranges == "config"
-            human = replace(human, height=height if keep else None, build=build if keep else None,
-                            skin_color=skin if keep else None, shirt_color=None, trousers_color=None)
-        scene = Scene(seed=sseed, human=human, objects=tuple(objects), robot=RobotSpec(), sensor=sensor,
-                      lighting=lighting, room=room, name=f"scene-{index:06d}")
+            human = replace(
+                human,
+                height=height if keep else None,
+                build=build if keep else None,
+                skin_color=skin if keep else None,
+                shirt_color=None,
+                trousers_color=None,
+            )
+        scene = Scene(
+            seed=sseed,
+            human=human,
+            objects=tuple(objects),
+            robot=RobotSpec(),
+            sensor=sensor,
+            lighting=lighting,
+            room=room,
+            name=f"scene-{index:06d}",
+        )
         person = _person_of(scene)
         # The target in view too, where the geometry allows: a close-band hand is high in a view tilted
         # up, where the floor is mostly out of sight, so after half the tries the hand alone will do.
         need_target = target is not None and cfg.target_in_view and attempt < _LAYOUT_TRIES // 2
         also = _target_view_test(scene) if need_target else None
-        robot = _place_robot(lr, scene, person, band, facing, discs, _blockers(scene), _ROBOT_TRIES, also=also,
-                             facing_deg=cfg.facing_deg)
+        robot = _place_robot(lr, scene, person, band, facing, discs, _blockers(scene), _ROBOT_TRIES, also=also, facing_deg=cfg.facing_deg)
         if robot is None:
             continue
         # The other objects: near the target (or the person), clear of everyone and of the camera's sightline.
@@ -631,19 +708,32 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
             continue
         if cfg.distractor_range[1] > 0:
             objects += _place_distractors(stream(seed, *key, "distractors", attempt), cfg, robot, sightlines, discs, half)
-        return Scene(seed=sseed, human=human, objects=tuple(objects), robot=robot, sensor=sensor,
-                     lighting=lighting, room=room, name=f"scene-{index:06d}")
-    raise RuntimeError(f"sample_scene: no valid layout for seed={seed} index={index} band={band!r} retry={retry} "
-                       f"gesture={'pointing' if pointing else 'non-pointing'} after {_LAYOUT_TRIES} tries")
+        return Scene(
+            seed=sseed,
+            human=human,
+            objects=tuple(objects),
+            robot=robot,
+            sensor=sensor,
+            lighting=lighting,
+            room=room,
+            name=f"scene-{index:06d}",
+        )
+    raise RuntimeError(
+        f"sample_scene: no valid layout for seed={seed} index={index} band={band!r} retry={retry} "
+        f"gesture={'pointing' if pointing else 'non-pointing'} after {_LAYOUT_TRIES} tries"
+    )
 
 
 # HSV ranges (hue as a share of the circle, saturation, value) of a textured floor's base colour, per kind
-_FLOOR_HSV = {"wood": ((0.05, 0.11), (0.35, 0.65), (0.3, 0.75)), "carpet": ((0.0, 1.0), (0.1, 0.45), (0.25, 0.65)),
-              "tiles": ((0.0, 1.0), (0.0, 0.2), (0.55, 0.92)), "concrete": ((0.05, 0.15), (0.0, 0.08), (0.45, 0.72))}
+_FLOOR_HSV = {
+    "wood": ((0.05, 0.11), (0.35, 0.65), (0.3, 0.75)),
+    "carpet": ((0.0, 1.0), (0.1, 0.45), (0.25, 0.65)),
+    "tiles": ((0.0, 1.0), (0.0, 0.2), (0.55, 0.92)),
+    "concrete": ((0.05, 0.15), (0.0, 0.08), (0.45, 0.72)),
+}
 
 
-def _draw_look(rng: np.random.Generator, room: RoomSpec, lighting: Lighting,
-               sensor: SensorSpec) -> tuple[RoomSpec, Lighting, SensorSpec]:
+def _draw_look(rng: np.random.Generator, room: RoomSpec, lighting: Lighting, sensor: SensorSpec) -> tuple[RoomSpec, Lighting, SensorSpec]:
     """The realistic look from its own stream: a floor texture (its colour from the kind's palette) and
     a wall texture, the objects' material variation, sun shadows (85 % of scenes) and colour temperature,
     0-2 ceiling lamps (point or spot), a window where there is at most one lamp (half of those scenes)
@@ -657,21 +747,39 @@ def _draw_look(rng: np.random.Generator, room: RoomSpec, lighting: Lighting,
     kind = str(rng.choice(FLOOR_TEXTURES))
     hue, sat, val = _FLOOR_HSV[kind]
     floor = _rgb(hsv_to_rgb(rng.uniform(*hue), rng.uniform(*sat), rng.uniform(*val)))
-    room = replace(room, floor_color=floor, floor_texture=kind, wall_texture=str(rng.choice(WALL_TEXTURES)),
-                   object_variation=u(0.05, 0.25))
+    room = replace(room, floor_color=floor, floor_texture=kind, wall_texture=str(rng.choice(WALL_TEXTURES)), object_variation=u(0.05, 0.25))
     half = (room.size[0] / 2 - 0.5, room.size[1] / 2 - 0.5)
     lamps = []
     for _ in range(int(rng.integers(0, 3))):
         spot = bool(rng.uniform() < 0.5)
-        lamps.append(Lamp(x=u(-half[0], half[0]), y=u(-half[1], half[1]), intensity=u(0.3, 1.5), kelvin=u(2700, 4000, 1),
-                          cone_deg=u(40, 70) if spot else None, drop=u(0.0, 0.6)))
+        lamps.append(
+            Lamp(
+                x=u(-half[0], half[0]),
+                y=u(-half[1], half[1]),
+                intensity=u(0.3, 1.5),
+                kelvin=u(2700, 4000, 1),
+                cone_deg=u(40, 70) if spot else None,
+                drop=u(0.0, 0.6),
+            )
+        )
     window = len(lamps) <= 1 and bool(rng.uniform() < 0.5)
-    lighting = replace(lighting, shadows=bool(rng.uniform() < 0.85), sun_kelvin=u(4500, 6500, 1),
-                       window_intensity=u(0.3, 1.5) if window else 0.0,
-                       window_azimuth_deg=u(-180, 180) if window else 0.0,
-                       window_kelvin=u(6500, 9000, 1) if window else Lighting.window_kelvin, lamps=tuple(lamps))
-    sensor = replace(sensor, white_balance=_rgb(rng.uniform(0.88, 1.12, size=3)), exposure_ev=u(-0.5, 0.5),
-                     blur_sigma=u(0.3, 1.0), vignette=u(0.05, 0.35), rgb_noise_sigma=u(1.5, 4.0))
+    lighting = replace(
+        lighting,
+        shadows=bool(rng.uniform() < 0.85),
+        sun_kelvin=u(4500, 6500, 1),
+        window_intensity=u(0.3, 1.5) if window else 0.0,
+        window_azimuth_deg=u(-180, 180) if window else 0.0,
+        window_kelvin=u(6500, 9000, 1) if window else Lighting.window_kelvin,
+        lamps=tuple(lamps),
+    )
+    sensor = replace(
+        sensor,
+        white_balance=_rgb(rng.uniform(0.88, 1.12, size=3)),
+        exposure_ev=u(-0.5, 0.5),
+        blur_sigma=u(0.3, 1.0),
+        vignette=u(0.05, 0.35),
+        rgb_noise_sigma=u(1.5, 4.0),
+    )
     return room, lighting, sensor
 
 
@@ -679,8 +787,14 @@ _DISTRACTOR_FOV_DEG = 28.0  # half the Kinect's horizontal field of view, less a
 _DISTRACTOR_DISTANCE = (0.7, 4.5)  # m from the camera, along the floor
 
 
-def _place_distractors(rng: np.random.Generator, cfg: SamplerConfig, robot: RobotSpec, sightlines: list[np.ndarray],
-                       discs: list[tuple[float, float, float]], half: tuple[float, float]) -> list[ObjectSpec]:
+def _place_distractors(
+    rng: np.random.Generator,
+    cfg: SamplerConfig,
+    robot: RobotSpec,
+    sightlines: list[np.ndarray],
+    discs: list[tuple[float, float, float]],
+    half: tuple[float, float],
+) -> list[ObjectSpec]:
     """``cfg.distractor_range`` clutter objects on the floor in the robot's field of view, clear of
     everyone, of the other objects and of the sightlines to the palm (and the target); one may be
     left out where no free spot is found in 40 tries. ``discs`` is extended."""
@@ -697,8 +811,7 @@ def _place_distractors(rng: np.random.Generator, cfg: SamplerConfig, robot: Robo
             d = rng.uniform(*_DISTRACTOR_DISTANCE)
             a = heading + math.radians(rng.uniform(-_DISTRACTOR_FOV_DEG, _DISTRACTOR_FOV_DEG))
             ox, oy = round(float(C[0] + d * math.cos(a)), 4), round(float(C[1] + d * math.sin(a)), 4)
-            if (min(_sight_distance(C, Q, ox, oy) for Q in sightlines) > rad + 0.05
-                    and _free(ox, oy, rad, discs, half)):
+            if min(_sight_distance(C, Q, ox, oy) for Q in sightlines) > rad + 0.05 and _free(ox, oy, rad, discs, half):
                 out.append(ObjectSpec(f"clutter{j}", cls, ox, oy, round(float(rng.uniform(-180, 180)), 3), scale))
                 discs.append((ox, oy, rad))
                 break
@@ -731,8 +844,7 @@ def sample_views(scene: Scene, k: int, seed: int, band: str | None = None) -> tu
     for attempt in range(200 * k):
         if len(views) >= k:
             break
-        robot = _place_robot(rng, scene, person, band, False, discs, blockers, 1,
-                             also=also if attempt < 100 * k else None)
+        robot = _place_robot(rng, scene, person, band, False, discs, blockers, 1, also=also if attempt < 100 * k else None)
         if robot is not None:
             views.append(robot)
     if len(views) < k:

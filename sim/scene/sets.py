@@ -172,25 +172,40 @@ class SceneSetSpec(ShardLayout):
 
         scene_file, seed = self.slot(scene_index)
         scene = self.scene(scene_index)
-        return {"seed": seed, "scene_index": scene_index, "view": view, "split": SPLIT, "robot": asdict(robot),
-                "requested_band": band_of(predicted_hand_distance(scene)), "scene_file": scene_file.file,
-                "scene_sha256": scene_file.sha256, "scene_seed": scene.seed}
+        return {
+            "seed": seed,
+            "scene_index": scene_index,
+            "view": view,
+            "split": SPLIT,
+            "robot": asdict(robot),
+            "requested_band": band_of(predicted_hand_distance(scene)),
+            "scene_file": scene_file.file,
+            "scene_sha256": scene_file.sha256,
+            "scene_seed": scene.seed,
+        }
 
     def root_meta(self, retries: dict[str, int]) -> dict[str, Any]:
         """dataset.json's set-specific fields: the files and how the seeds and views were drawn."""
         del retries  # scene files are never redrawn
         profiles = sorted({self.scene(i).sensor.profile for i in range(len(self.files))})
         return {
-            "seed": None, "spec": self.to_dict(),
+            "seed": None,
+            "spec": self.to_dict(),
             "scene_files": [{"file": f.file, "sha256": f.sha256, "name": self.scene(i).name} for i, f in enumerate(self.files)],
-            "seeds": {"values": list(self.seeds) or None,
-                      "scene": "slot i: scene_files[i % F] with seed sha256('pointcog-scene-set:{seeds[i // F]}:{file seed}')[:8] >> 2 "
-                               "(no seeds: the file's own)",
-                      "views": "view 0 the file's robot pose; then sim.scene.sets.nearby_views(scene, views, scene.seed)",
-                      "sensor": "sim.rng.stream(scene.seed, 'sensor', frame_index)",
-                      "split": f"every frame is {SPLIT!r} (a curated evaluation set)"},
-            "sensor": {"profile": profiles[0] if len(profiles) == 1 else profiles, "depth_unit": "mm",
-                       "depth_scale": DEPTH_SCALE, "depth_invalid": 0},
+            "seeds": {
+                "values": list(self.seeds) or None,
+                "scene": "slot i: scene_files[i % F] with seed sha256('pointcog-scene-set:{seeds[i // F]}:{file seed}')[:8] >> 2 "
+                "(no seeds: the file's own)",
+                "views": "view 0 the file's robot pose; then sim.scene.sets.nearby_views(scene, views, scene.seed)",
+                "sensor": "sim.rng.stream(scene.seed, 'sensor', frame_index)",
+                "split": f"every frame is {SPLIT!r} (a curated evaluation set)",
+            },
+            "sensor": {
+                "profile": profiles[0] if len(profiles) == 1 else profiles,
+                "depth_unit": "mm",
+                "depth_scale": DEPTH_SCALE,
+                "depth_invalid": 0,
+            },
         }
 
     def coco_description(self) -> str:
@@ -198,10 +213,19 @@ class SceneSetSpec(ShardLayout):
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "source": "scene-files", "files": [{"file": f.file, "sha256": f.sha256} for f in self.files],
-            "seeds": list(self.seeds), "views": self.views, "shard_scenes": self.shard_scenes, "profile": self.profile,
-            "view_jitter": {"bearing_deg": VIEW_BEARING_DEG, "distance": VIEW_DISTANCE, "yaw_deg": VIEW_YAW_DEG,
-                            "pitch_deg": VIEW_PITCH_DEG, "tries": VIEW_TRIES},
+            "source": "scene-files",
+            "files": [{"file": f.file, "sha256": f.sha256} for f in self.files],
+            "seeds": list(self.seeds),
+            "views": self.views,
+            "shard_scenes": self.shard_scenes,
+            "profile": self.profile,
+            "view_jitter": {
+                "bearing_deg": VIEW_BEARING_DEG,
+                "distance": VIEW_DISTANCE,
+                "yaw_deg": VIEW_YAW_DEG,
+                "pitch_deg": VIEW_PITCH_DEG,
+                "tries": VIEW_TRIES,
+            },
             "generator": {"name": GENERATOR, "version": GENERATOR_VERSION},
             "png_compression": {k: {"level": v[0], "strategy": v[1], "filter": v[2]} for k, v in PNG_LEVELS.items()},
         }
@@ -279,9 +303,11 @@ def nearby_views(scene: Scene, k: int, seed: int) -> tuple[RobotSpec, ...]:
         if b == band and h >= hand and t >= target:
             views.append(robot)
     if len(views) < k:
-        raise RuntimeError(f"found only {len(views)} of {k} views near the scene's robot pose that see the hand "
-                           f"(band {band!r}{', hand in view' if hand else ''}{', target in view' if target else ''}) "
-                           f"in {VIEW_TRIES * (k - 1)} tries; move the robot where the hand is well inside the image, or ask fewer --views")
+        raise RuntimeError(
+            f"found only {len(views)} of {k} views near the scene's robot pose that see the hand "
+            f"(band {band!r}{', hand in view' if hand else ''}{', target in view' if target else ''}) "
+            f"in {VIEW_TRIES * (k - 1)} tries; move the robot where the hand is well inside the image, or ask fewer --views"
+        )
     return tuple(views)
 
 

@@ -43,7 +43,7 @@ SHOW_MAX = 120  # characters of a value shown in a message
 def _show(value: Any) -> str:
     """A value for an error message: its repr, cut short (a message never formats an unbounded value)."""
     text = _REPR.repr(value)
-    return text if len(text) <= SHOW_MAX else text[:SHOW_MAX - 3] + "..."
+    return text if len(text) <= SHOW_MAX else text[: SHOW_MAX - 3] + "..."
 
 
 @dataclass(frozen=True)
@@ -98,8 +98,14 @@ class RoomSpec:
 _ADDED_DEFAULTS: dict[str, dict[str, Any]] = {
     "sensor": {"white_balance": None, "exposure_ev": None, "blur_sigma": None, "vignette": None, "rgb_noise_sigma": None},
     "room": {"floor_texture": None, "wall_texture": None, "object_variation": 0.0},
-    "lighting": {"shadows": False, "sun_kelvin": None, "window_intensity": 0.0, "window_azimuth_deg": 0.0,
-                 "window_kelvin": 6500.0, "lamps": ()},
+    "lighting": {
+        "shadows": False,
+        "sun_kelvin": None,
+        "window_intensity": 0.0,
+        "window_azimuth_deg": 0.0,
+        "window_kelvin": 6500.0,
+        "lamps": (),
+    },
     "human": {"body": "anny"},
 }
 
@@ -170,8 +176,11 @@ class Scene:
 
         def clean(d: dict[str, Any], section: str = "") -> dict[str, Any]:
             defaults = _ADDED_DEFAULTS.get(section, {})
-            return {k: ([clean(x) if isinstance(x, dict) else x for x in v] if isinstance(v, tuple) else v)
-                    for k, v in d.items() if v is not None and not (k in defaults and v == defaults[k])}
+            return {
+                k: ([clean(x) if isinstance(x, dict) else x for x in v] if isinstance(v, tuple) else v)
+                for k, v in d.items()
+                if v is not None and not (k in defaults and v == defaults[k])
+            }
 
         objects = []
         for o in self.objects:
@@ -222,8 +231,10 @@ def _check_expansion(root: yaml.Node) -> None:
             on_path.discard(key)
             size[key] = min(MAX_YAML_NODES + 1, 1 + sum(size[id(c)] for c in _children(node)))
             if size[key] > MAX_YAML_NODES:
-                raise _TooLarge(f"the document expands to more than {MAX_YAML_NODES} values (anchors and aliases "
-                                "repeat what they name); write the scene out without nested aliases")
+                raise _TooLarge(
+                    f"the document expands to more than {MAX_YAML_NODES} values (anchors and aliases "
+                    "repeat what they name); write the scene out without nested aliases"
+                )
             continue
         if key in size:
             continue
@@ -239,8 +250,10 @@ def _check_expansion(root: yaml.Node) -> None:
 #: YAML 1.1's implicit int and float without base 60 ("1:30" would read as 90): such a value stays a string.
 _NO_BASE60 = {
     "tag:yaml.org,2002:int": re.compile(r"^(?:[-+]?0b[0-1_]+|[-+]?0[0-7_]+|[-+]?(?:0|[1-9][0-9_]*)|[-+]?0x[0-9a-fA-F_]+)$"),
-    "tag:yaml.org,2002:float": re.compile(r"^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+][0-9]+)?|\.[0-9_]+(?:[eE][-+][0-9]+)?"
-                                          r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
+    "tag:yaml.org,2002:float": re.compile(
+        r"^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+][0-9]+)?|\.[0-9_]+(?:[eE][-+][0-9]+)?"
+        r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"
+    ),
 }
 
 
@@ -248,8 +261,9 @@ class _UniqueKeyLoader(yaml.SafeLoader):
     """SafeLoader that refuses duplicate keys instead of silently keeping the last, bounds alias
     expansion and nesting (:func:`_check_expansion`) and reads no base-60 numbers."""
 
-    yaml_implicit_resolvers = {ch: [(tag, _NO_BASE60.get(tag, rx)) for tag, rx in lst]
-                               for ch, lst in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    yaml_implicit_resolvers = {
+        ch: [(tag, _NO_BASE60.get(tag, rx)) for tag, rx in lst] for ch, lst in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
 
     def get_single_node(self) -> yaml.Node | None:
         node = super().get_single_node()
@@ -267,8 +281,9 @@ def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bo
         try:
             hash(key)
         except TypeError:
-            raise yaml.constructor.ConstructorError(None, None, f"a mapping key must be a plain value (a name), got a "
-                                                    f"{type(key).__name__}", key_node.start_mark) from None
+            raise yaml.constructor.ConstructorError(
+                None, None, f"a mapping key must be a plain value (a name), got a {type(key).__name__}", key_node.start_mark
+            ) from None
         if key in seen:
             raise yaml.constructor.ConstructorError(None, None, f"duplicate key {_show(key)}", key_node.start_mark)
         seen.add(key)
@@ -464,8 +479,15 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     if r.problems:
         raise SceneError(r.problems)
     return Scene(
-        seed=seed, human=human, objects=tuple(objects), robot=robot, sensor=sensor,
-        lighting=lighting, room=room, name=name, source=source,
+        seed=seed,
+        human=human,
+        objects=tuple(objects),
+        robot=robot,
+        sensor=sensor,
+        lighting=lighting,
+        room=room,
+        name=name,
+        source=source,
     )
 
 
@@ -555,8 +577,9 @@ def _parse_robot(r: _Reader, raw: Any, half: tuple[float, float]) -> RobotSpec:
     )
 
 
-def _parse_objects(r: _Reader, raw_objects: Any, half: tuple[float, float], classes: tuple[str, ...],
-                   prefix: str) -> tuple[list[ObjectSpec], set[str]]:
+def _parse_objects(
+    r: _Reader, raw_objects: Any, half: tuple[float, float], classes: tuple[str, ...], prefix: str
+) -> tuple[list[ObjectSpec], set[str]]:
     """``objects``: each with a unique id and a known class, at most MAX_OBJECTS; with the ids given."""
     if raw_objects is None:
         raw_objects = []
@@ -576,18 +599,22 @@ def _parse_objects(r: _Reader, raw_objects: Any, half: tuple[float, float], clas
                 r.fail(f"{path}.id", f"duplicate object id {_show(oid)}")
             seen_ids.add(oid)
         cls = _object_class(r, r.choice(o, "class", path, None), path, classes, prefix)
-        objects.append(ObjectSpec(
-            id=oid if oid is not None else f"<objects[{i}]>",
-            class_name=cls if cls is not None else "",
-            x=r.number(o, "x", path, -half[0], half[0]),
-            y=r.number(o, "y", path, -half[1], half[1]),
-            yaw_deg=r.number(o, "yaw_deg", path, -360.0, 360.0, default=0.0),
-            scale=r.number(o, "scale", path, 0.3, 3.0, default=1.0),
-            color=r.vector(o, "color", path, 3, 0.0, 1.0),
-        ))
+        objects.append(
+            ObjectSpec(
+                id=oid if oid is not None else f"<objects[{i}]>",
+                class_name=cls if cls is not None else "",
+                x=r.number(o, "x", path, -half[0], half[0]),
+                y=r.number(o, "y", path, -half[1], half[1]),
+                yaw_deg=r.number(o, "yaw_deg", path, -360.0, 360.0, default=0.0),
+                scale=r.number(o, "scale", path, 0.3, 3.0, default=1.0),
+                color=r.vector(o, "color", path, 3, 0.0, 1.0),
+            )
+        )
     if len(objects) > MAX_OBJECTS:
-        r.fail("objects", f"{len(objects)} objects; at most {MAX_OBJECTS} fit the instance mask (object ids "
-                          f"{OBJECT_ID_BASE}-255 of its 8 bits)")
+        r.fail(
+            "objects",
+            f"{len(objects)} objects; at most {MAX_OBJECTS} fit the instance mask (object ids {OBJECT_ID_BASE}-255 of its 8 bits)",
+        )
     return objects, seen_ids
 
 
@@ -598,17 +625,19 @@ def _object_class(r: _Reader, cls: str | None, path: str, classes: tuple[str, ..
     if not cls.startswith(prefix):
         r.fail(f"{path}.class", f"unknown class {_show(cls)} (known: {', '.join(classes)}, or {prefix}<urdf in pybullet_data>)")
         return None
-    problem = "" if _pybullet_data_exists(cls[len(prefix):]) else \
-        f"no file {_show(cls[len(prefix):])} in pybullet_data (give a .urdf path inside it)"
-    problem = problem or _pybullet_object_problem(cls[len(prefix):])
+    problem = (
+        ""
+        if _pybullet_data_exists(cls[len(prefix) :])
+        else f"no file {_show(cls[len(prefix) :])} in pybullet_data (give a .urdf path inside it)"
+    )
+    problem = problem or _pybullet_object_problem(cls[len(prefix) :])
     if problem:
         r.fail(f"{path}.class", problem)
         return None
     return cls
 
 
-def _parse_human(r: _Reader, hm_raw: Any, half: tuple[float, float], objects: list[ObjectSpec],
-                 seen_ids: set[str]) -> HumanSpec:
+def _parse_human(r: _Reader, hm_raw: Any, half: tuple[float, float], objects: list[ObjectSpec], seen_ids: set[str]) -> HumanSpec:
     """``human``: required; a pointing gesture needs a target among the objects, never a distractor."""
     from sim.body.mannequin import GESTURES, POINTING_GESTURES
 
@@ -621,8 +650,11 @@ def _parse_human(r: _Reader, hm_raw: Any, half: tuple[float, float], objects: li
         r.fail("human.target", f"no object with id {_show(target)} (ids: {_show(sorted(seen_ids))[1:-1] or 'none'})")
     distractor = next((o.class_name for o in objects if o.id == target and o.class_name in _distractor_classes()), None)
     if target is not None and distractor is not None:
-        r.fail("human.target", f"{_show(target)} is a distractor ({distractor}): distractors are clutter that is never "
-                               "pointed at or learned; point at an object of a learnable class")
+        r.fail(
+            "human.target",
+            f"{_show(target)} is a distractor ({distractor}): distractors are clutter that is never "
+            "pointed at or learned; point at an object of a learnable class",
+        )
     if gesture in POINTING_GESTURES and target is None and hm_raw is not None:
         r.fail("human.target", f"is required for the pointing gesture {_show(gesture)}")
     return HumanSpec(
@@ -643,8 +675,9 @@ def _parse_human(r: _Reader, hm_raw: Any, half: tuple[float, float], objects: li
     )
 
 
-def _check_layout(r: _Reader, robot: RobotSpec, human: HumanSpec, objects: list[ObjectSpec],
-                  room: RoomSpec, max_radius: Any, classes: tuple[str, ...]) -> None:
+def _check_layout(
+    r: _Reader, robot: RobotSpec, human: HumanSpec, objects: list[ObjectSpec], room: RoomSpec, max_radius: Any, classes: tuple[str, ...]
+) -> None:
     """Footprints must not overlap each other or leave the room."""
     discs: list[tuple[str, str, float, float, float]] = []  # (field, label, x, y, radius)
     if robot.x is not None and robot.y is not None:
@@ -659,13 +692,17 @@ def _check_layout(r: _Reader, robot: RobotSpec, human: HumanSpec, objects: list[
     hx, hy = room.size[0] / 2.0, room.size[1] / 2.0
     for fld, label, x, y, rad in discs:
         if abs(x) + rad > hx or abs(y) + rad > hy:
-            r.fail(fld, f"{label} at ({x:.2f}, {y:.2f}) with radius {rad:.2f} m reaches outside the "
-                        f"{room.size[0]:g} x {room.size[1]:g} m room")
+            r.fail(
+                fld, f"{label} at ({x:.2f}, {y:.2f}) with radius {rad:.2f} m reaches outside the {room.size[0]:g} x {room.size[1]:g} m room"
+            )
     for a in range(len(discs)):
         for b in range(a + 1, len(discs)):
             fa, la, xa, ya, ra = discs[a]
             fb, lb, xb, yb, rb = discs[b]
             gap = math.hypot(xa - xb, ya - yb) - ra - rb
             if gap < CLEARANCE:
-                r.fail(fb, f"{lb} overlaps {la}: footprints {ra:.2f} m and {rb:.2f} m, centres "
-                           f"{math.hypot(xa - xb, ya - yb):.2f} m apart (need a {CLEARANCE:.2f} m gap)")
+                r.fail(
+                    fb,
+                    f"{lb} overlaps {la}: footprints {ra:.2f} m and {rb:.2f} m, centres "
+                    f"{math.hypot(xa - xb, ya - yb):.2f} m apart (need a {CLEARANCE:.2f} m gap)",
+                )

@@ -120,5 +120,15 @@ def write_frame(out_dir: str | Path, sim_frame: Any, with_overlay: bool = True) 
     return {name: paths[name] for name in ("rgb", "depth", "mask", "truth", "overlay") if name in paths}
 
 
-__all__ = ["INSTANCE_IDS", "atomic_write", "depth_from_mm", "depth_to_mm", "json_bytes", "overlay", "png_bytes", "write_frame",
-           "write_json", "write_png"]
+__all__ = [
+    "INSTANCE_IDS",
+    "atomic_write",
+    "depth_from_mm",
+    "depth_to_mm",
+    "json_bytes",
+    "overlay",
+    "png_bytes",
+    "write_frame",
+    "write_json",
+    "write_png",
+]

@@ -118,15 +118,22 @@ class SensorProfile:
 PROFILES: dict[str, SensorProfile] = {
     # Exact depth and colour: no noise, shadows, quantisation or range cut (0 stays 0).
     "clean": SensorProfile(
-        "clean", min_range=0.0, max_range=math.inf, shadows=False, subpixel=0.0,
-        axial_noise=False, lateral_noise=False, rgb_noise_sigma=0.0,
+        "clean",
+        min_range=0.0,
+        max_range=math.inf,
+        shadows=False,
+        subpixel=0.0,
+        axial_noise=False,
+        lateral_noise=False,
+        rgb_noise_sigma=0.0,
     ),
     "kinect": SensorProfile("kinect"),
     "kinect-8bit": SensorProfile("kinect-8bit", eight_bit=True),
     # The Kinect v1 colour camera's own look: its Bayer-demosaiced 640x480 is soft, a little dark in
     # the corners, warm under indoor light with its auto white balance, and noisier than "kinect".
-    "kinect-look": SensorProfile("kinect-look", rgb_noise_sigma=3.0, white_balance=(1.06, 1.0, 0.9),
-                                 exposure_ev=0.0, blur_sigma=0.7, vignette=0.25),
+    "kinect-look": SensorProfile(
+        "kinect-look", rgb_noise_sigma=3.0, white_balance=(1.06, 1.0, 0.9), exposure_ev=0.0, blur_sigma=0.7, vignette=0.25
+    ),
 }
 
 
@@ -369,9 +376,7 @@ def _store_8bit_jpeg(z: np.ndarray, max_range: float) -> np.ndarray:
     return out
 
 
-def apply_depth_model(
-    depth: np.ndarray, intrinsics: Intrinsics, profile: SensorProfile, rng: np.random.Generator
-) -> np.ndarray:
+def apply_depth_model(depth: np.ndarray, intrinsics: Intrinsics, profile: SensorProfile, rng: np.random.Generator) -> np.ndarray:
     """Kinect v1 depth (float32 metres, 0 = no reading) for a clean depth image.
 
     Axial noise: Nguyen's sigma_z(z) was measured on real Kinect output, so it
@@ -443,15 +448,14 @@ def apply_color_model(rgb: np.ndarray, profile: SensorProfile, rng: np.random.Ge
 
 def has_color_look(profile: SensorProfile) -> bool:
     """Whether the profile's colour look changes anything."""
-    return (profile.white_balance != (1.0, 1.0, 1.0) or profile.exposure_ev != 0 or profile.blur_sigma > 0
-            or profile.vignette > 0)
+    return profile.white_balance != (1.0, 1.0, 1.0) or profile.exposure_ev != 0 or profile.blur_sigma > 0 or profile.vignette > 0
 
 
 @lru_cache(maxsize=32)
 def _gain_lut(gains: tuple[float, float, float], exposure_ev: float) -> np.ndarray:
     """(1, 256, 3) uint8 LUT: sRGB level -> linear, times the channel's gain and 2^ev, back to sRGB."""
     x = (np.arange(256, dtype=np.float64) / 255.0) ** 2.2
-    g = np.asarray(gains, dtype=np.float64) * 2.0 ** exposure_ev
+    g = np.asarray(gains, dtype=np.float64) * 2.0**exposure_ev
     out = np.rint(255.0 * np.clip(x[:, None] * g[None, :], 0.0, 1.0) ** (1 / 2.2))
     lut = out.astype(np.uint8).reshape(1, 256, 3)
     lut.setflags(write=False)

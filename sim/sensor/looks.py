@@ -119,8 +119,12 @@ def add_lights(renderer: Renderer, lighting: Lighting, room_size: tuple[float, f
         x /= np.linalg.norm(x)
         pose = np.eye(4)
         pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = x, np.cross(z, x), z, pos
-        light = pyrender.SpotLight(color=kelvin_rgb(lighting.window_kelvin), intensity=float(lighting.window_intensity) * dist * dist,
-                                   innerConeAngle=math.radians(25.0), outerConeAngle=math.radians(70.0))
+        light = pyrender.SpotLight(
+            color=kelvin_rgb(lighting.window_kelvin),
+            intensity=float(lighting.window_intensity) * dist * dist,
+            innerConeAngle=math.radians(25.0),
+            outerConeAngle=math.radians(70.0),
+        )
         renderer.add_light("window", light, pose)
 
 

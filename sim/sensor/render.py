@@ -187,7 +187,8 @@ def _check_not_forked() -> None:
         raise RendererError(
             f"this process (pid {os.getpid()}) was forked from one that had already rendered (pid {_GL_PID}); an EGL "
             "context does not survive fork, so start worker processes with the 'spawn' or 'forkserver' method, e.g. "
-            "gymnasium.vector.AsyncVectorEnv(fns, context='spawn'), or make them before the parent renders")
+            "gymnasium.vector.AsyncVectorEnv(fns, context='spawn'), or make them before the parent renders"
+        )
     _GL_PID = os.getpid()
 
 
@@ -348,6 +349,8 @@ def _merged_arrays(members: list[tuple[trimesh.Trimesh, np.ndarray]]) -> tuple[n
             _MERGED.clear()
         _MERGED[key] = (tuple(m for m, _ in members), (vertices, faces, normals))
     return vertices, faces, normals
+
+
 _NODE_POSES: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
@@ -492,8 +495,7 @@ def _install_pose_cache(scene) -> None:  # noqa: ANN001  (a pyrender.Scene)
     """Keep ``scene.get_pose``'s answer for a node hung directly from the world until its matrix is
     replaced (``set_pose`` or a TRS setter gives the node a new matrix object): pyrender asks for the
     same poses ~80 times a frame (each a graph-path lookup and a matrix product). Returns copies."""
-    original_get, original_set, original_remove, original_clear = (scene.get_pose, scene.set_pose, scene.remove_node,
-                                                                   scene.clear)
+    original_get, original_set, original_remove, original_clear = (scene.get_pose, scene.set_pose, scene.remove_node, scene.clear)
     poses: dict[object, tuple[object, np.ndarray]] = {}
 
     def get_pose(node):  # noqa: ANN001, ANN202
@@ -657,8 +659,9 @@ def _install_shadow_cache(inner) -> None:  # noqa: ANN001  (a pyrender.Renderer)
                 program.set_uniform("V", V)
                 program.set_uniform("P", P)
                 program.set_uniform("cam_pos", scene.get_pose(scene.main_camera_node)[:3, 3])
-                inner._bind_and_draw_primitive(primitive=primitive, pose=scene.get_pose(node), program=program,
-                                               flags=prr.RenderFlags.DEPTH_ONLY)
+                inner._bind_and_draw_primitive(
+                    primitive=primitive, pose=scene.get_pose(node), program=program, flags=prr.RenderFlags.DEPTH_ONLY
+                )
                 inner._reset_active_textures()
         if program is not None:
             program._unbind()
@@ -688,10 +691,14 @@ def shadow_camera(light_pose: np.ndarray, lo: np.ndarray, hi: np.ndarray, margin
     pose[:3, 3] = centre + R[:, 2] * top
     V = np.linalg.inv(pose)
     n, f = 0.0, SHADOW_DEPTH_M
-    P = np.array([[2 / (x1 - x0), 0, 0, -(x1 + x0) / (x1 - x0)],
-                  [0, 2 / (y1 - y0), 0, -(y1 + y0) / (y1 - y0)],
-                  [0, 0, -2 / (f - n), -(f + n) / (f - n)],
-                  [0, 0, 0, 1.0]])
+    P = np.array(
+        [
+            [2 / (x1 - x0), 0, 0, -(x1 + x0) / (x1 - x0)],
+            [0, 2 / (y1 - y0), 0, -(y1 + y0) / (y1 - y0)],
+            [0, 0, -2 / (f - n), -(f + n) / (f - n)],
+            [0, 0, 0, 1.0],
+        ]
+    )
     return V, P
 
 
@@ -705,7 +712,7 @@ def kelvin_rgb(kelvin: float | None) -> np.ndarray:
     g = 99.4708025861 * math.log(t) - 161.1195681661 if t <= 66 else 288.1221695283 * (t - 60) ** -0.0755148492
     b = 255.0 if t >= 66 else (0.0 if t <= 19 else 138.5177312231 * math.log(t - 10) - 305.0447927307)
     srgb = np.clip(np.array([r, g, b]) / 255.0, 0.0, 1.0)
-    lin = srgb ** 2.2
+    lin = srgb**2.2
     return lin / float(lin @ np.array([0.2126, 0.7152, 0.0722]))
 
 
@@ -790,8 +797,12 @@ class Renderer:
         # pixel centres at i + 0.5 with rows upwards. These principal points make pixel (u, v)
         # see exactly the ray (u - cx) / fx, (v - cy) / fy of the OpenCV model.
         self._camera = pyrender.IntrinsicsCamera(
-            fx=intrinsics.fx, fy=intrinsics.fy, cx=intrinsics.cx + 0.5, cy=intrinsics.height - 0.5 - intrinsics.cy,
-            znear=znear, zfar=zfar,
+            fx=intrinsics.fx,
+            fy=intrinsics.fy,
+            cx=intrinsics.cx + 0.5,
+            cy=intrinsics.height - 0.5 - intrinsics.cy,
+            znear=znear,
+            zfar=zfar,
         )
         self._camera_node = self.scene.add(self._camera, pose=np.eye(4))
         sun = pyrender.DirectionalLight(color=kelvin_rgb(lighting.sun_kelvin), intensity=float(lighting.sun_intensity))
@@ -813,9 +824,17 @@ class Renderer:
         self.triangles = 0
         self._closed = False
 
-    def add_part(self, key: str, part: VisualPart, instance_id: int, pose: np.ndarray | None = None,
-                 normals: np.ndarray | None = None, uv: np.ndarray | None = None, texture: np.ndarray | None = None,
-                 variation: tuple[float, float] | None = None) -> None:
+    def add_part(
+        self,
+        key: str,
+        part: VisualPart,
+        instance_id: int,
+        pose: np.ndarray | None = None,
+        normals: np.ndarray | None = None,
+        uv: np.ndarray | None = None,
+        texture: np.ndarray | None = None,
+        variation: tuple[float, float] | None = None,
+    ) -> None:
         """Upload one part's mesh under a unique ``key`` with its instance-mask id.
 
         ``normals`` (per vertex) default to the mesh's own (trimesh's angle-weighted vertex normals).
@@ -826,13 +845,17 @@ class Renderer:
         if texture is not None:
             texture = np.asarray(texture)
             if uv is None or np.shape(uv) != (len(part.mesh.vertices), 2):
-                raise ValueError(f"part {key!r}: a texture needs uv of shape ({len(part.mesh.vertices)}, 2), got "
-                                 f"{None if uv is None else np.shape(uv)}")
+                raise ValueError(
+                    f"part {key!r}: a texture needs uv of shape ({len(part.mesh.vertices)}, 2), got {None if uv is None else np.shape(uv)}"
+                )
             if texture.dtype != np.uint8 or texture.ndim != 3 or texture.shape[2] != 3:
                 raise ValueError(f"part {key!r}: texture must be sRGB uint8 (H, W, 3), got {texture.dtype} {texture.shape}")
         if texture is not None or variation is not None:
-            self._looks[key] = (None if uv is None else np.asarray(uv, dtype=np.float32), texture,
-                                None if variation is None else (float(variation[0]), float(variation[1])))
+            self._looks[key] = (
+                None if uv is None else np.asarray(uv, dtype=np.float32),
+                texture,
+                None if variation is None else (float(variation[0]), float(variation[1])),
+            )
         if key in self._nodes:
             raise ValueError(f"a part with key {key!r} is already in the renderer")
         if not 0 < instance_id < 256:
@@ -857,8 +880,7 @@ class Renderer:
         spots = sum(isinstance(x, self._pyrender.SpotLight) for x, _ in self._lights.values())
         points = sum(isinstance(x, self._pyrender.PointLight) for x, _ in self._lights.values())
         suns = 1 + sum(isinstance(x, self._pyrender.DirectionalLight) for x, _ in self._lights.values())
-        self._defines = {"POINTCOG_SUNS": suns, "POINTCOG_LAMPS": 1, "POINTCOG_POINT_LIGHTS": points,
-                         "POINTCOG_SPOT_LIGHTS": spots}
+        self._defines = {"POINTCOG_SUNS": suns, "POINTCOG_LAMPS": 1, "POINTCOG_POINT_LIGHTS": points, "POINTCOG_SPOT_LIGHTS": spots}
 
     def add_merged(self, key: str, items: list[tuple[VisualPart, int, np.ndarray]], pose: np.ndarray | None = None) -> None:
         """Upload rigidly attached parts as few meshes: one per (instance id, material).
@@ -937,7 +959,7 @@ class Renderer:
         rgb = np.clip(np.asarray(part.color, dtype=np.float64), 0.0, 1.0)
         material = pr.MetallicRoughnessMaterial(
             # sRGB -> linear (the shader re-applies gamma); alpha carries the instance id
-            baseColorFactor=np.array([*(rgb ** 2.2), instance_id / 255.0]),
+            baseColorFactor=np.array([*(rgb**2.2), instance_id / 255.0]),
             metallicFactor=float(part.metallic),
             roughnessFactor=float(part.roughness),
             alphaMode="OPAQUE",

@@ -43,12 +43,12 @@ def _noise(rng: np.random.Generator, size: int, cells_u: int, cells_v: int | Non
     big = np.pad(grid, pad, mode="wrap")
     su, sv = min(size, cells_u * 8) // cells_u, min(size, cv * 8) // cv
     up = cv2.resize(big, (big.shape[1] * su, big.shape[0] * sv), interpolation=cv2.INTER_CUBIC)
-    out = up[pad * sv: pad * sv + cv * sv, pad * su: pad * su + cells_u * su]
+    out = up[pad * sv : pad * sv + cv * sv, pad * su : pad * su + cells_u * su]
     ku, kv = size // out.shape[1], size // out.shape[0]
     if ku > 1 or kv > 1:
         ring = np.pad(out, 1, mode="wrap")
         up = cv2.resize(ring, (ring.shape[1] * ku, ring.shape[0] * kv), interpolation=cv2.INTER_LINEAR)
-        out = up[kv: kv + size, ku: ku + size]
+        out = up[kv : kv + size, ku : ku + size]
     return np.clip(out, 0.0, 1.0)
 
 
@@ -57,8 +57,8 @@ def _fbm(rng: np.random.Generator, size: int, base_cells: int, octaves: int) -> 
     out = np.zeros((size, size), np.float32)
     total = 0.0
     for k in range(octaves):
-        w = 0.5 ** k
-        out += np.float32(w) * _noise(rng, size, min(size, base_cells * 2 ** k))
+        w = 0.5**k
+        out += np.float32(w) * _noise(rng, size, min(size, base_cells * 2**k))
         total += w
     return out / np.float32(total)
 
@@ -100,7 +100,7 @@ def _tiles(rng: np.random.Generator, s: int) -> np.ndarray:
     n = 5  # 40 cm tiles
     u = np.arange(s, dtype=np.float32)[None, :] * np.float32(n / s)
     v = np.arange(s, dtype=np.float32)[:, None] * np.float32(n / s)
-    tile = (np.floor(v).astype(np.int32) * n + np.floor(u).astype(np.int32))
+    tile = np.floor(v).astype(np.int32) * n + np.floor(u).astype(np.int32)
     tint = _tint(rng, n * n, 0.05)[tile]
     fine = _fbm(rng, s, 16, 3)
     shade = 0.97 + 0.08 * (fine - 0.5)
@@ -160,8 +160,15 @@ def _panels(rng: np.random.Generator, s: int) -> np.ndarray:
     return shade * tint
 
 
-_MAKERS = {"wood": _wood, "carpet": _carpet, "tiles": _tiles, "concrete": _concrete,
-           "paint": _paint, "wallpaper": _wallpaper, "panels": _panels}
+_MAKERS = {
+    "wood": _wood,
+    "carpet": _carpet,
+    "tiles": _tiles,
+    "concrete": _concrete,
+    "paint": _paint,
+    "wallpaper": _wallpaper,
+    "panels": _panels,
+}
 
 
 def make_texture(kind: str, color: Color, rng: np.random.Generator, size: int = TEXTURE_SIZE) -> np.ndarray:

@@ -82,8 +82,7 @@ def post(rng: np.random.Generator, k: float) -> list[Piece]:
     pole = _cyl(r, zb * 0.5, h, sections=12)
     top = _top(rng, h, k)
     m1, m2 = _material(rng), _material(rng)
-    return [Piece("pole", base + [pole], _any_color(rng), *m1, main=True)] + (
-        [Piece("top", top, _any_color(rng), *m2)] if top else [])
+    return [Piece("pole", base + [pole], _any_color(rng), *m1, main=True)] + ([Piece("top", top, _any_color(rng), *m2)] if top else [])
 
 
 def column(rng: np.random.Generator, k: float) -> list[Piece]:
@@ -136,18 +135,23 @@ def plant(rng: np.random.Generator, k: float) -> list[Piece]:
         a, d = float(rng.uniform(0, 2 * np.pi)), k * _u(rng, 0.0, 0.2)
         s.apply_translation([d * np.cos(a), d * np.sin(a), h - k * _u(rng, 0.0, 0.4)])
         blobs.append(s)
-    leaf = colorsys.hsv_to_rgb(float(rng.uniform(0.15, 0.45)) if rng.random() < 0.7 else float(rng.uniform()),
-                               float(rng.uniform(0.3, 0.9)), float(rng.uniform(0.15, 0.7)))
-    return [Piece("pot", [pot], _any_color(rng), *_material(rng), main=True),
-            Piece("stem", [stem], _any_color(rng), 0.8),
-            Piece("leaves", blobs, (float(leaf[0]), float(leaf[1]), float(leaf[2])), 0.85)]
+    leaf = colorsys.hsv_to_rgb(
+        float(rng.uniform(0.15, 0.45)) if rng.random() < 0.7 else float(rng.uniform()),
+        float(rng.uniform(0.3, 0.9)),
+        float(rng.uniform(0.15, 0.7)),
+    )
+    return [
+        Piece("pot", [pot], _any_color(rng), *_material(rng), main=True),
+        Piece("stem", [stem], _any_color(rng), 0.8),
+        Piece("leaves", blobs, (float(leaf[0]), float(leaf[1]), float(leaf[2])), 0.85),
+    ]
 
 
 def stack(rng: np.random.Generator, k: float) -> list[Piece]:
     """2-4 boxes or drums stacked, each in its own colour, up to about 1.9 m."""
     pieces, z = [], 0.0
     for i in range(int(rng.integers(2, 5))):
-        h, w = k * _u(rng, 0.15, 0.5), k * _u(rng, 0.15, 0.45) * (0.85 ** i)
+        h, w = k * _u(rng, 0.15, 0.5), k * _u(rng, 0.15, 0.45) * (0.85**i)
         m = _box((w, w * _u(rng, 0.6, 1.0), h), (0.0, 0.0, z + h / 2)) if rng.random() < 0.6 else _cyl(w / 2, z, z + h, sections=20)
         m.apply_transform(np.block([[rot_z(float(rng.uniform(0, np.pi))), np.zeros((3, 1))], [np.zeros((1, 3)), np.ones((1, 1))]]))
         pieces.append(Piece(f"layer{i}", [m], _any_color(rng), *_material(rng), main=(i == 0)))
@@ -180,19 +184,29 @@ def shade(rng: np.random.Generator, k: float) -> list[Piece]:
         rs = min(rs, 0.2 * k)
         m = trimesh.creation.icosphere(2, radius=rs).apply_translation([0.0, 0.0, h + 0.8 * rs])
     m1 = _material(rng)
-    return [Piece("pole", base + [pole], _any_color(rng), *m1, main=True),
-            Piece("shade", [m], _any_color(rng), _u(rng, 0.5, 0.95))]
+    return [Piece("pole", base + [pole], _any_color(rng), *m1, main=True), Piece("shade", [m], _any_color(rng), _u(rng, 0.5, 0.95))]
 
 
-BUILDERS = {PREFIX + "post": post, PREFIX + "column": column, PREFIX + "rack": rack,
-            PREFIX + "plant": plant, PREFIX + "stack": stack, PREFIX + "shade": shade}
+BUILDERS = {
+    PREFIX + "post": post,
+    PREFIX + "column": column,
+    PREFIX + "rack": rack,
+    PREFIX + "plant": plant,
+    PREFIX + "stack": stack,
+    PREFIX + "shade": shade,
+}
 
 #: Upper bounds on the footprint radius at k = 1. With R the largest xy distance of any vertex
 #: from the builder's axis (from the top of the ranges above), the re-centred bounding box fits in
 #: [-R, R]^2, so sqrt(2) R bounds every vertex's distance from its centre.
-_R = {"post": 0.28, "column": float(np.hypot(0.175, 0.175)), "rack": 0.15 + float(np.hypot(0.075, 0.2)),
-      "plant": 0.2 + 0.18, "stack": float(np.hypot(0.225, 0.225)),
-      "shade": 0.28}  # feet; box; hung block; blobs; turned box; feet (the shade's 0.27 is less)
+_R = {
+    "post": 0.28,
+    "column": float(np.hypot(0.175, 0.175)),
+    "rack": 0.15 + float(np.hypot(0.075, 0.2)),
+    "plant": 0.2 + 0.18,
+    "stack": float(np.hypot(0.225, 0.225)),
+    "shade": 0.28,
+}  # feet; box; hung block; blobs; turned box; feet (the shade's 0.27 is less)
 RADIUS_BOUND: dict[str, float] = {PREFIX + n: float(np.sqrt(2.0) * r) + 0.005 for n, r in _R.items()}
 
 #: The distractor kinds, as scene class names.

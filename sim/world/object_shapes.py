@@ -68,8 +68,7 @@ def fast_box(extents, transform: np.ndarray | None = None) -> trimesh.Trimesh:
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
-def fast_revolve(linestring, sections: int, transform: np.ndarray | None = None,
-                 metadata: dict | None = None) -> trimesh.Trimesh:
+def fast_revolve(linestring, sections: int, transform: np.ndarray | None = None, metadata: dict | None = None) -> trimesh.Trimesh:
     """``trimesh.creation.revolve(linestring, sections=sections, transform=transform, metadata=metadata)``
     (a full revolution, processed): the same vertices, faces and metadata, by the same arithmetic. trimesh's
     vertex merge of the processed mesh (``grouping.merge_vertices``) is done here on the plain arrays,
@@ -93,8 +92,8 @@ def fast_revolve(linestring, sections: int, transform: np.ndarray | None = None,
     radius = linestring[:, 0]
     height = linestring[:, 1]
     vertices = np.column_stack(
-        (np.tile(points, (1, per)).reshape((-1, 2)) * np.tile(radius, len(points)).reshape((-1, 1)),
-         np.tile(height, len(points))))
+        (np.tile(points, (1, per)).reshape((-1, 2)) * np.tile(radius, len(points)).reshape((-1, 1)), np.tile(height, len(points)))
+    )
     vertices = vertices[:-per]
     slices = len(theta) - 1
     quad = np.array([0, per, 1, 1, per, per + 1])
@@ -127,8 +126,13 @@ def fast_revolve(linestring, sections: int, transform: np.ndarray | None = None,
     return mesh
 
 
-def fast_cylinder(radius: float, height: float | None = None, sections: int | None = None,
-                  segment: np.ndarray | None = None, transform: np.ndarray | None = None) -> trimesh.Trimesh:
+def fast_cylinder(
+    radius: float,
+    height: float | None = None,
+    sections: int | None = None,
+    segment: np.ndarray | None = None,
+    transform: np.ndarray | None = None,
+) -> trimesh.Trimesh:
     """``trimesh.creation.cylinder(radius, height, sections, segment, transform)`` through :func:`fast_revolve`."""
     if segment is not None:
         transform, height = trimesh.creation._segment_to_cylinder(segment=segment)
@@ -214,13 +218,14 @@ def _tube(path: np.ndarray, r: float, ref: np.ndarray, sections: int = 8) -> tri
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     bin_ = np.cross(tang, nrm)
     a = np.linspace(0.0, 2 * np.pi, sections, endpoint=False)
-    ring = (path[:, None, :] + r * (np.cos(a)[None, :, None] * nrm[:, None, :] + np.sin(a)[None, :, None] * bin_[:, None, :]))
+    ring = path[:, None, :] + r * (np.cos(a)[None, :, None] * nrm[:, None, :] + np.sin(a)[None, :, None] * bin_[:, None, :])
     v = np.vstack([ring.reshape(-1, 3), path[[0, -1]]])
     i = np.arange(m - 1)[:, None] * sections
     k = np.arange(sections)[None, :]
     a0, a1 = i + k, i + (k + 1) % sections
-    quads = np.vstack([np.c_[a0.ravel(), a1.ravel(), (a1 + sections).ravel()],
-                       np.c_[a0.ravel(), (a1 + sections).ravel(), (a0 + sections).ravel()]])
+    quads = np.vstack(
+        [np.c_[a0.ravel(), a1.ravel(), (a1 + sections).ravel()], np.c_[a0.ravel(), (a1 + sections).ravel(), (a0 + sections).ravel()]]
+    )
     c0, c1 = m * sections, m * sections + 1
     kk = np.arange(sections)
     cap0 = np.c_[np.full(sections, c0), (kk + 1) % sections, kk]
@@ -277,8 +282,7 @@ def chair(rng: np.random.Generator, k: float) -> list[Piece]:
         for i in range(slats):
             z = hs + hb - 0.03 * k - sh / 2 - i * 1.8 * sh
             seat.append(_box((0.6 * t, w - 2 * t, sh), (bx, 0.0, z)))
-    return [Piece("frame", legs, frame_c, 0.5 if round_legs else 0.7, 0.8 if round_legs else 0.0),
-            Piece("seat", seat, seat_c, main=True)]
+    return [Piece("frame", legs, frame_c, 0.5 if round_legs else 0.7, 0.8 if round_legs else 0.0), Piece("seat", seat, seat_c, main=True)]
 
 
 def office_chair(rng: np.random.Generator, k: float) -> list[Piece]:
@@ -294,8 +298,9 @@ def office_chair(rng: np.random.Generator, k: float) -> list[Piece]:
         R = rot_z(2 * np.pi * i / 5)
         base.append(_box((L, 0.045 * k, 0.035 * k), R @ [L / 2, 0, 2 * cr + 0.03 * k], R))
         base.append(_box((0.02 * k, 0.02 * k, 0.035 * k), R @ [L - 0.01 * k, 0, 2 * cr + 0.005 * k], R))
-        wheels.append(fast_cylinder(cr, 0.022 * k, sections=12,
-                                     transform=tf(R @ rot_x(np.pi / 2) @ rot_z(np.pi / 12), R @ [L - 0.01 * k, 0, cr])))
+        wheels.append(
+            fast_cylinder(cr, 0.022 * k, sections=12, transform=tf(R @ rot_x(np.pi / 2) @ rot_z(np.pi / 12), R @ [L - 0.01 * k, 0, cr]))
+        )
     base.append(_cyl(0.045 * k, 2 * cr + 0.01 * k, 2 * cr + 0.07 * k))
     base.append(_cyl(0.03 * k, 2 * cr + 0.07 * k, hs - 0.08 * k, sections=16))
     base.append(_box((0.22 * k, 0.18 * k, 0.03 * k), (0.0, 0.0, hs - 0.085 * k)))
@@ -305,15 +310,17 @@ def office_chair(rng: np.random.Generator, k: float) -> list[Piece]:
     base.append(_box((0.03 * k, 0.06 * k, 0.03 * k), (-sd / 4 - 0.01 * k, 0.0, hs - 0.085 * k)))
     base.append(_box((0.03 * k, 0.06 * k, 0.25 * k), (bx, 0.0, hs - 0.085 * k + 0.11 * k)))
     Rb = rot_y(-tilt) @ np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # width->y, height->z
-    pad.append(_prism(_rounded_rect(bw, bh, 0.08 * k), -0.03 * k, 0.03 * k,
-                      tf(Rb, (bx, 0.0, hs + 0.05 * k + bh / 2))))
+    pad.append(_prism(_rounded_rect(bw, bh, 0.08 * k), -0.03 * k, 0.03 * k, tf(Rb, (bx, 0.0, hs + 0.05 * k + bh / 2))))
     if arms:
         for sy in (-1, 1):
             y = sy * (sw / 2 - 0.02 * k)
             base.append(_box((0.03 * k, 0.025 * k, 0.2 * k), (-0.05 * k, y, hs + 0.1 * k)))
             pad.append(_box((0.24 * k, 0.06 * k, 0.03 * k), (-0.02 * k, y, hs + 0.2 * k)))
-    return [Piece("base", base, base_c, 0.4, 0.7), Piece("casters", wheels, (0.08, 0.08, 0.08), 0.6),
-            Piece("padding", pad, pad_c, 0.9, main=True)]
+    return [
+        Piece("base", base, base_c, 0.4, 0.7),
+        Piece("casters", wheels, (0.08, 0.08, 0.08), 0.6),
+        Piece("padding", pad, pad_c, 0.9, main=True),
+    ]
 
 
 def trash_can(rng: np.random.Generator, k: float) -> list[Piece]:
@@ -351,8 +358,13 @@ def demijohn(rng: np.random.Generator, k: float) -> list[Piece]:
     body = np.c_[R * np.cos(a), zc + Hb * np.sin(a)]
     body[-1, 0] = rn  # shoulder ends at the neck radius
     top = body[-1, 1]
-    prof = np.vstack([[[0.0, 0.0]], body, [[rn, top + neck], [rn * 1.35, top + neck], [rn * 1.35, top + neck + 0.015 * k],
-                                             [0.0, top + neck + 0.015 * k]]])
+    prof = np.vstack(
+        [
+            [[0.0, 0.0]],
+            body,
+            [[rn, top + neck], [rn * 1.35, top + neck], [rn * 1.35, top + neck + 0.015 * k], [0.0, top + neck + 0.015 * k]],
+        ]
+    )
     parts = [Piece("glass", [_revolve(prof, 24)], glass_c, 0.1, main=True)]
     if wicker:
         sel = body[body[:, 1] <= zc + 0.3 * Hb]
@@ -386,14 +398,24 @@ def box(rng: np.random.Generator, k: float) -> list[Piece]:
     tape_c = _color(rng, [(0.8, 0.68, 0.45), (0.85, 0.85, 0.8)], 0.02)
     t = 0.006 * k
     if not is_open:
-        return [Piece("box", [_box((w, d, h), (0.0, 0.0, h / 2))], c, 0.9, main=True),
-                Piece("tape", [_box((w + 0.002 * k, 0.05 * k, 0.002 * k), (0.0, 0.0, h + 0.001 * k))], tape_c, 0.3)]
-    walls = [_box((w, d, t), (0.0, 0.0, t / 2)),
-             _box((w, t, h), (0.0, d / 2 - t / 2, h / 2)), _box((w, t, h), (0.0, -d / 2 + t / 2, h / 2)),
-             _box((t, d - 2 * t, h), (w / 2 - t / 2, 0.0, h / 2)), _box((t, d - 2 * t, h), (-w / 2 + t / 2, 0.0, h / 2))]
+        return [
+            Piece("box", [_box((w, d, h), (0.0, 0.0, h / 2))], c, 0.9, main=True),
+            Piece("tape", [_box((w + 0.002 * k, 0.05 * k, 0.002 * k), (0.0, 0.0, h + 0.001 * k))], tape_c, 0.3),
+        ]
+    walls = [
+        _box((w, d, t), (0.0, 0.0, t / 2)),
+        _box((w, t, h), (0.0, d / 2 - t / 2, h / 2)),
+        _box((w, t, h), (0.0, -d / 2 + t / 2, h / 2)),
+        _box((t, d - 2 * t, h), (w / 2 - t / 2, 0.0, h / 2)),
+        _box((t, d - 2 * t, h), (-w / 2 + t / 2, 0.0, h / 2)),
+    ]
     fl = d / 2  # regular slotted carton: every flap is half the depth
-    flaps = [((0.0, d / 2, h), rot_x(-flap_a[0]), (w, t, fl)), ((0.0, -d / 2, h), rot_x(flap_a[1]), (w, t, fl)),
-             ((w / 2, 0.0, h), rot_y(flap_a[2]), (t, d, fl)), ((-w / 2, 0.0, h), rot_y(-flap_a[3]), (t, d, fl))]
+    flaps = [
+        ((0.0, d / 2, h), rot_x(-flap_a[0]), (w, t, fl)),
+        ((0.0, -d / 2, h), rot_x(flap_a[1]), (w, t, fl)),
+        ((w / 2, 0.0, h), rot_y(flap_a[2]), (t, d, fl)),
+        ((-w / 2, 0.0, h), rot_y(-flap_a[3]), (t, d, fl)),
+    ]
     walls += [_box(ext, np.asarray(hinge) + Rf @ [0.0, 0.0, fl / 2], Rf) for hinge, Rf, ext in flaps]
     return [Piece("box", walls, c, 0.9, main=True)]
 
@@ -428,8 +450,7 @@ def stool(rng: np.random.Generator, k: float) -> list[Piece]:
         p0, p1 = R @ [rr, 0.0, zr], rot_z(2 * np.pi / n) @ R @ [rr, 0.0, zr]
         legs.append(_rod(p0, p1, 0.7 * lr, 8))
     seat = [_cyl(rs, hs - st, hs, sections=24)]
-    return [Piece("legs", legs, leg_c, 0.5 if metal else 0.7, 0.8 if metal else 0.0),
-            Piece("seat", seat, seat_c, main=True)]
+    return [Piece("legs", legs, leg_c, 0.5 if metal else 0.7, 0.8 if metal else 0.0), Piece("seat", seat, seat_c, main=True)]
 
 
 def traffic_cone(rng: np.random.Generator, k: float) -> list[Piece]:
@@ -442,10 +463,12 @@ def traffic_cone(rng: np.random.Generator, k: float) -> list[Piece]:
     base = _prism(_rounded_rect(side, side, 0.15 * side), 0.0, bt)
     zs = np.array([bt, 0.45, 0.57, 0.67, 0.77, 1.0]) * np.r_[1.0, np.full(5, h)]
     r = rb + (rtop - rb) * (zs - bt) / (h - bt)
-    bands = [_revolve(np.array([[0.0, zs[i]], [r[i], zs[i]], [r[i + 1], zs[i + 1]], [0.0, zs[i + 1]]]), 24)
-             for i in range(5)]
-    return [Piece("base", [base], base_c, 0.9), Piece("cone", bands[0::2], c, 0.6, main=True),
-            Piece("bands", bands[1::2], (0.95, 0.95, 0.95), 0.3)]
+    bands = [_revolve(np.array([[0.0, zs[i]], [r[i], zs[i]], [r[i + 1], zs[i + 1]], [0.0, zs[i + 1]]]), 24) for i in range(5)]
+    return [
+        Piece("base", [base], base_c, 0.9),
+        Piece("cone", bands[0::2], c, 0.6, main=True),
+        Piece("bands", bands[1::2], (0.95, 0.95, 0.95), 0.3),
+    ]
 
 
 def lamp(rng: np.random.Generator, k: float) -> list[Piece]:
@@ -461,8 +484,11 @@ def lamp(rng: np.random.Generator, k: float) -> list[Piece]:
     t = 0.004 * k
     shade = _revolve(np.array([[s_bot - t, z0], [s_bot, z0], [s_top, h], [s_top - t, h]]), 24)
     bulb = trimesh.creation.icosphere(1, radius=0.04 * k).apply_translation([0.0, 0.0, z0 + 0.35 * s_h + 0.04 * k])
-    return [Piece("metal", [base, pole], metal_c, 0.35, 0.9), Piece("shade", [shade], shade_c, 0.9, main=True),
-            Piece("bulb", [bulb], (1.0, 0.97, 0.85), 0.2)]
+    return [
+        Piece("metal", [base, pole], metal_c, 0.35, 0.9),
+        Piece("shade", [shade], shade_c, 0.9, main=True),
+        Piece("bulb", [bulb], (1.0, 0.97, 0.85), 0.2),
+    ]
 
 
 def bottle(rng: np.random.Generator, k: float) -> list[Piece]:
@@ -476,8 +502,9 @@ def bottle(rng: np.random.Generator, k: float) -> list[Piece]:
     a = np.linspace(0.0, np.pi / 2, 8)
     sh_z = hb + (0.72 * (hn - hb)) * np.sin(a)
     sh_r = rn + (rb - rn) * np.cos(a) ** 1.5
-    prof = np.vstack([[[0.0, 0.004 * k], [0.6 * rb, 0.0], [rb - 0.003 * k, 0.0], [rb, 0.004 * k]],
-                      np.c_[sh_r, sh_z], [[rn, hn], [0.0, hn]]])
+    prof = np.vstack(
+        [[[0.0, 0.004 * k], [0.6 * rb, 0.0], [rb - 0.003 * k, 0.0], [rb, 0.004 * k]], np.c_[sh_r, sh_z], [[rn, hn], [0.0, hn]]]
+    )
     glass = _revolve(prof, 20)
     cap = _cyl(rn * 1.15, hn, h, sections=16)
     return [Piece("bottle", [glass], c, 0.12, main=True), Piece("cap", [cap], cap_c, 0.5)]
@@ -493,9 +520,19 @@ def tire(rng: np.random.Generator, k: float) -> list[Piece]:
 
 
 BUILDERS: dict[str, Callable[[np.random.Generator, float], list[Piece]]] = {
-    "chair": chair, "office_chair": office_chair, "trash_can": trash_can, "pipe": pipe,
-    "demijohn": demijohn, "bucket": bucket, "box": box, "ball": ball, "stool": stool,
-    "traffic_cone": traffic_cone, "lamp": lamp, "bottle": bottle, "tire": tire,
+    "chair": chair,
+    "office_chair": office_chair,
+    "trash_can": trash_can,
+    "pipe": pipe,
+    "demijohn": demijohn,
+    "bucket": bucket,
+    "box": box,
+    "ball": ball,
+    "stool": stool,
+    "traffic_cone": traffic_cone,
+    "lamp": lamp,
+    "bottle": bottle,
+    "tire": tire,
 }
 
 # Upper bounds on the footprint radius at k = 1 (the re-centred xy extent),

@@ -90,43 +90,53 @@ def _finish(class_name: str, pieces: list[Piece], instance: str) -> FloorObject:
     groups: dict[tuple, list[Piece]] = {}
     for pc in pieces:
         groups.setdefault((pc.color, pc.roughness, pc.metallic), []).append(pc)
-    merged = [(g[0], "+".join(x.name for x in g), _concatenate([m for x in g for m in x.meshes]))
-              for g in groups.values()]
+    merged = [(g[0], "+".join(x.name for x in g), _concatenate([m for x in g for m in x.meshes])) for g in groups.values()]
     verts = np.vstack([m.vertices for _, _, m in merged])
     lo, hi = verts.min(axis=0), verts.max(axis=0)
     shift = -np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]])
     parts = []
     for pc, name, mesh in merged:
         mesh.apply_translation(shift)
-        parts.append(VisualPart(name=f"{instance}/{name}", mesh=mesh, color=pc.color, instance=instance,
-                                roughness=pc.roughness, metallic=pc.metallic))
+        parts.append(
+            VisualPart(
+                name=f"{instance}/{name}", mesh=mesh, color=pc.color, instance=instance, roughness=pc.roughness, metallic=pc.metallic
+            )
+        )
     verts = verts + shift
     verts[:, 2] = np.maximum(verts[:, 2], 0.0)  # exact zero floor despite rounding
     bounds = np.array([verts.min(axis=0), verts.max(axis=0)])
     bounds[0, 2] = 0.0
     for arr in (verts, bounds):
         arr.setflags(write=False)
-    return FloorObject(class_name=class_name, parts=tuple(parts), points=verts,
-                       footprint_radius=float(np.sqrt((verts[:, :2] ** 2).sum(axis=1)).max()),
-                       height=float(bounds[1, 2]), bounds=bounds,
-                       triangles=int(sum(len(pt.mesh.faces) for pt in parts)))
+    return FloorObject(
+        class_name=class_name,
+        parts=tuple(parts),
+        points=verts,
+        footprint_radius=float(np.sqrt((verts[:, :2] ** 2).sum(axis=1)).max()),
+        height=float(bounds[1, 2]),
+        bounds=bounds,
+        triangles=int(sum(len(pt.mesh.faces) for pt in parts)),
+    )
 
 
-def build_object(class_name: str, rng: np.random.Generator, scale: float = 1.0,
-                 color: tuple[float, float, float] | None = None, instance: str = "object") -> FloorObject:
+def build_object(
+    class_name: str, rng: np.random.Generator, scale: float = 1.0, color: tuple[float, float, float] | None = None, instance: str = "object"
+) -> FloorObject:
     """A new instance of ``class_name`` with shape, size and colour drawn from ``rng``.
 
     ``scale`` multiplies the sampled size; ``color`` (sRGB 0-1) replaces the main
     colour without changing the geometry. Same generator state, same meshes.
     """
     if class_name.startswith(PYBULLET_PREFIX):
-        obj = build_pybullet_data_object(class_name[len(PYBULLET_PREFIX):], scale, instance)
+        obj = build_pybullet_data_object(class_name[len(PYBULLET_PREFIX) :], scale, instance)
         if color is not None:
             obj = _recolor(obj, color)
         return obj
     if class_name not in _BUILDERS:
-        raise ValueError(f"unknown object class {class_name!r}; classes: {', '.join(CLASSES)} "
-                         f"(or a distractor: {', '.join(DISTRACTORS)}; or {PYBULLET_PREFIX}<urdf in pybullet_data>)")
+        raise ValueError(
+            f"unknown object class {class_name!r}; classes: {', '.join(CLASSES)} "
+            f"(or a distractor: {', '.join(DISTRACTORS)}; or {PYBULLET_PREFIX}<urdf in pybullet_data>)"
+        )
     if not scale > 0:
         raise ValueError(f"scale must be positive, got {scale!r}")
     pieces = _BUILDERS[class_name](rng, float(scale))
@@ -138,20 +148,25 @@ def build_object(class_name: str, rng: np.random.Generator, scale: float = 1.0,
     return _finish(class_name, pieces, instance)
 
 
-def scene_object(seed: int, object_id: str, class_name: str, scale: float = 1.0,
-                 color: tuple[float, float, float] | None = None) -> FloorObject:
+def scene_object(
+    seed: int, object_id: str, class_name: str, scale: float = 1.0, color: tuple[float, float, float] | None = None
+) -> FloorObject:
     """The object ``object_id`` of a scene with seed ``seed``: ``build_object`` with the scene's
     ``stream(seed, "object", object_id)``, as the simulator and the scene sampler both build it.
 
     The last results are kept (the sampler builds the target to check its visibility and the simulator
     then builds the same object; a multi-view dataset rebuilds nothing); callers must not modify them."""
-    return _scene_object(int(seed), str(object_id), str(class_name), float(scale),
-                         None if color is None else (float(color[0]), float(color[1]), float(color[2])))
+    return _scene_object(
+        int(seed),
+        str(object_id),
+        str(class_name),
+        float(scale),
+        None if color is None else (float(color[0]), float(color[1]), float(color[2])),
+    )
 
 
 @functools.lru_cache(maxsize=64)
-def _scene_object(seed: int, object_id: str, class_name: str, scale: float,
-                  color: tuple[float, float, float] | None) -> FloorObject:
+def _scene_object(seed: int, object_id: str, class_name: str, scale: float, color: tuple[float, float, float] | None) -> FloorObject:
     from sim.rng import stream
 
     return build_object(class_name, stream(seed, "object", object_id), scale, color, instance=object_id)
@@ -187,18 +202,16 @@ def pybullet_object_problem(urdf: str, scale: float = 1.0) -> str:
     except (ValueError, p.error) as exc:
         return str(exc)
     if min(sides) < MIN_SIDE_M:
-        return (f"{urdf!r} is flat ({sides[0]:.3f} x {sides[1]:.3f} x {sides[2]:.3f} m); a floor object needs "
-                f"every side >= {MIN_SIDE_M} m")
+        return f"{urdf!r} is flat ({sides[0]:.3f} x {sides[1]:.3f} x {sides[2]:.3f} m); a floor object needs every side >= {MIN_SIDE_M} m"
     return ""
 
 
 def max_footprint_radius(class_name: str, scale: float = 1.0) -> float:
     """Upper bound of ``footprint_radius`` over every variation of a class."""
     if class_name.startswith(PYBULLET_PREFIX):
-        return _pybullet_extent(class_name[len(PYBULLET_PREFIX):], float(scale))[0]
+        return _pybullet_extent(class_name[len(PYBULLET_PREFIX) :], float(scale))[0]
     if class_name not in _RADIUS_BOUND:
-        raise ValueError(f"unknown object class {class_name!r}; classes: {', '.join(CLASSES)} "
-                         f"(or a distractor: {', '.join(DISTRACTORS)})")
+        raise ValueError(f"unknown object class {class_name!r}; classes: {', '.join(CLASSES)} (or a distractor: {', '.join(DISTRACTORS)})")
     return _RADIUS_BOUND[class_name] * float(scale)
 
 
@@ -232,8 +245,7 @@ def hull_shape(client: int, vertices: np.ndarray, faces: np.ndarray) -> int:
         os.unlink(path)
 
 
-def add_to_world(world: World, name: str, obj: FloorObject, x: float, y: float, yaw: float,
-                 mass: float = 2.0) -> int:
+def add_to_world(world: World, name: str, obj: FloorObject, x: float, y: float, yaw: float, mass: float = 2.0) -> int:
     """Add ``obj`` as a convex PyBullet body resting on the floor; returns the body id.
 
     The inertial frame is the object frame, so ``world.pose(name)`` equals
@@ -242,11 +254,15 @@ def add_to_world(world: World, name: str, obj: FloorObject, x: float, y: float, 
     cid = world.client
     shape = hull_shape(cid, *obj.collision_hull)
     quat = p.getQuaternionFromEuler([0.0, 0.0, float(yaw)], physicsClientId=cid)
-    body = p.createMultiBody(baseMass=float(mass), baseCollisionShapeIndex=shape,
-                             basePosition=[float(x), float(y), 0.0], baseOrientation=quat, physicsClientId=cid)
+    body = p.createMultiBody(
+        baseMass=float(mass),
+        baseCollisionShapeIndex=shape,
+        basePosition=[float(x), float(y), 0.0],
+        baseOrientation=quat,
+        physicsClientId=cid,
+    )
     # zero margin: the default 1 mm margin would lift the hull off the floor by 1 mm
-    p.changeDynamics(body, -1, lateralFriction=0.8, rollingFriction=0.01, spinningFriction=0.01,
-                     collisionMargin=0.0, physicsClientId=cid)
+    p.changeDynamics(body, -1, lateralFriction=0.8, rollingFriction=0.01, spinningFriction=0.01, collisionMargin=0.0, physicsClientId=cid)
     return world.add_body(name, body)
 
 

@@ -144,11 +144,7 @@ def _joint_link(joint: ET.Element, end: str, path: str) -> str:
 def load_urdf_model(path: str = str(URDF_PATH)) -> UrdfModel:
     """Parse link offsets and visuals of a URDF whose joints are all fixed."""
     robot = ET.parse(path).getroot()
-    colors = {
-        m.get("name", ""): _rgba(c, path)
-        for m in robot.findall("material")
-        if (c := m.find("color")) is not None
-    }
+    colors = {m.get("name", ""): _rgba(c, path) for m in robot.findall("material") if (c := m.find("color")) is not None}
     links = [link.get("name", "") for link in robot.findall("link")]
     parent_of: dict[str, tuple[str, np.ndarray]] = {}
     for joint in robot.findall("joint"):
@@ -279,8 +275,7 @@ class Turtlebot:
         self._parts: tuple[tuple[VisualPart, str], ...] | None = None
         # Visual shapes are skipped: the renderer draws the robot from load_urdf_model (PyBullet's
         # copies would only cost 6 ms per robot); collision shapes and links are unchanged.
-        body = p.loadURDF(str(URDF_PATH), [0, 0, 0], useFixedBase=True, flags=p.URDF_IGNORE_VISUAL_SHAPES,
-                          physicsClientId=world.client)
+        body = p.loadURDF(str(URDF_PATH), [0, 0, 0], useFixedBase=True, flags=p.URDF_IGNORE_VISUAL_SHAPES, physicsClientId=world.client)
         world.add_body(name, body)
         self.reset(x, y, yaw)
 

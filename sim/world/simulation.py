@@ -47,10 +47,11 @@ def _label_boxes_and_counts(mask: np.ndarray, first: int) -> tuple[list, np.ndar
     if not hot.any():
         return [], np.zeros(first, dtype=np.intp)
     x, y, w, h = cv2.boundingRect(hot.view(np.uint8))
-    crop = mask[y:y + h, x:x + w]
-    slices = [None if s is None or i + 1 < first else
-              (slice(s[0].start + y, s[0].stop + y), slice(s[1].start + x, s[1].stop + x))
-              for i, s in enumerate(scipy.ndimage.find_objects(crop))]
+    crop = mask[y : y + h, x : x + w]
+    slices = [
+        None if s is None or i + 1 < first else (slice(s[0].start + y, s[0].stop + y), slice(s[1].start + x, s[1].stop + x))
+        for i, s in enumerate(scipy.ndimage.find_objects(crop))
+    ]
     counts = np.bincount(crop.ravel())
     counts[:first] = 0
     return slices, counts
@@ -108,15 +109,20 @@ class Simulation:
 
         noise = OdometryNoise.typical() if sc.sensor.odometry_noise else None
         self.robot = Turtlebot(
-            self.world, sc.robot.x, sc.robot.y, math.radians(sc.robot.yaw_deg),
-            rng=stream(self.seed, "odometry"), odometry_noise=noise, camera_pitch_deg=sc.robot.camera_pitch_deg,
+            self.world,
+            sc.robot.x,
+            sc.robot.y,
+            math.radians(sc.robot.yaw_deg),
+            rng=stream(self.seed, "odometry"),
+            odometry_noise=noise,
+            camera_pitch_deg=sc.robot.camera_pitch_deg,
         )
         # The robot's links are rigidly fixed to its base: one merged group moved by the base pose.
         T_base_world = np.linalg.inv(self.robot.T_world_base())
         links = self.robot.link_poses()
-        self.renderer.add_merged("robot", [
-            (part, INSTANCE_IDS["robot"], T_base_world @ links[link]) for part, link in self.robot.visual_parts()
-        ])
+        self.renderer.add_merged(
+            "robot", [(part, INSTANCE_IDS["robot"], T_base_world @ links[link]) for part, link in self.robot.visual_parts()]
+        )
 
         self.objects: dict[str, FloorObject] = {}
         self.object_instance: dict[str, int] = {}
@@ -149,10 +155,10 @@ class Simulation:
         if not self.collisions:
             return
         # The person is an obstacle for the robot: a static capsule on their footprint.
-        col = p.createCollisionShape(p.GEOM_CYLINDER, radius=self.human.footprint_radius,
-                                     height=self.human_params.height, physicsClientId=self.world.client)
-        body = p.createMultiBody(0, col, basePosition=[hs.x, hs.y, self.human_params.height / 2],
-                                 physicsClientId=self.world.client)
+        col = p.createCollisionShape(
+            p.GEOM_CYLINDER, radius=self.human.footprint_radius, height=self.human_params.height, physicsClientId=self.world.client
+        )
+        body = p.createMultiBody(0, col, basePosition=[hs.x, hs.y, self.human_params.height / 2], physicsClientId=self.world.client)
         self.world.add_body("human", body)
 
     def _show_human(self) -> None:
@@ -163,9 +169,9 @@ class Simulation:
         if self.human_pose.meshes:  # a skinned body: its posed meshes, one per instance group
             self.renderer.add_skinned("human", [(part, INSTANCE_IDS[part.instance]) for part in self.human_pose.meshes])
             return
-        self.renderer.add_merged("human", [
-            (hp.part, INSTANCE_IDS[hp.part.instance], self.human_pose.transforms[hp.part.name]) for hp in self.human.parts
-        ])
+        self.renderer.add_merged(
+            "human", [(hp.part, INSTANCE_IDS[hp.part.instance], self.human_pose.transforms[hp.part.name]) for hp in self.human.parts]
+        )
 
     def _add_room(self) -> None:
         assert self.renderer is not None
@@ -176,8 +182,12 @@ class Simulation:
         t, h = WALL_THICKNESS, WALL_HEIGHT
         ceiling = fast_box((sx + 2 * t, sy + 2 * t, t), _translation((0, 0, h + t / 2)))
         room.append((VisualPart("ceiling", ceiling, (0.93, 0.93, 0.92), "wall", roughness=0.95), INSTANCE_IDS["wall"], np.eye(4)))
-        walls = [((sx / 2 + t / 2, 0), (t, sy + 2 * t)), ((-sx / 2 - t / 2, 0), (t, sy + 2 * t)),
-                 ((0, sy / 2 + t / 2), (sx, t)), ((0, -sy / 2 - t / 2), (sx, t))]
+        walls = [
+            ((sx / 2 + t / 2, 0), (t, sy + 2 * t)),
+            ((-sx / 2 - t / 2, 0), (t, sy + 2 * t)),
+            ((0, sy / 2 + t / 2), (sx, t)),
+            ((0, -sy / 2 - t / 2), (sx, t)),
+        ]
         for i, ((x, y), (ex, ey)) in enumerate(walls):
             wall = fast_box((ex, ey, h), _translation((x, y, h / 2)))
             room.append((VisualPart(f"wall{i}", wall, sc.room.wall_color, "wall", roughness=0.95), INSTANCE_IDS["wall"], np.eye(4)))
@@ -210,9 +220,13 @@ class Simulation:
         truth = self.ground_truth(mask, T_true, frame_index)
         t3 = time.perf_counter()
         timings.update(render=(t1 - t0) * 1e3, sensor=(t2 - t1) * 1e3, truth=(t3 - t2) * 1e3)
-        frame = RGBDFrame(rgb=rgb, depth=depth, intrinsics=self.intrinsics,
-                          T_world_camera=self.robot.T_world_camera(odometry=True),
-                          stamp=float(frame_index) / 30.0 if stamp is None else stamp)
+        frame = RGBDFrame(
+            rgb=rgb,
+            depth=depth,
+            intrinsics=self.intrinsics,
+            T_world_camera=self.robot.T_world_camera(odometry=True),
+            stamp=float(frame_index) / 30.0 if stamp is None else stamp,
+        )
         return SimFrame(frame=frame, truth=truth, mask=mask, clean_depth=clean, timings_ms=timings)
 
     def ground_truth(self, mask: np.ndarray, T_world_camera: np.ndarray, frame_index: int) -> GroundTruth:
@@ -238,11 +252,18 @@ class Simulation:
         for spec in self.scene.objects:
             iid = self.object_instance[spec.id]
             lo, hi = self._object_boxes[spec.id]
-            objects.append(ObjectTruth(
-                id=spec.id, class_name=spec.class_name, instance_id=iid, pose_world=self.object_poses[spec.id],
-                box_min_world=lo, box_max_world=hi, box_2d=box(iid),
-                visible_pixels=int(counts[iid]) if iid < len(counts) else 0,
-            ))
+            objects.append(
+                ObjectTruth(
+                    id=spec.id,
+                    class_name=spec.class_name,
+                    instance_id=iid,
+                    pose_world=self.object_poses[spec.id],
+                    box_min_world=lo,
+                    box_max_world=hi,
+                    box_2d=box(iid),
+                    visible_pixels=int(counts[iid]) if iid < len(counts) else 0,
+                )
+            )
         camera_centre = T_world_camera[:3, 3]
         hand_distance = float(np.linalg.norm(kp["palm_center"] - camera_centre))
         return GroundTruth(
@@ -290,8 +311,9 @@ class Simulation:
     def step(self, v: float, omega: float, dt: float = 1.0 / 30.0) -> bool:
         """Drive the robot for one time step; False when it bumped into something."""
         if not self.collisions:
-            raise RuntimeError("this Simulation was built with collisions=False (for rendering only); build it with "
-                               "collisions=True to drive the robot")
+            raise RuntimeError(
+                "this Simulation was built with collisions=False (for rendering only); build it with collisions=True to drive the robot"
+            )
         return self.robot.step(v, omega, dt)
 
     @property

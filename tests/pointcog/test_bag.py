@@ -26,19 +26,39 @@ def _fields(typename: str) -> list[str]:
 
 def test_message_definitions_are_the_standard_ones():
     assert _fields("sensor_msgs/msg/Image") == ["header", "height", "width", "encoding", "is_bigendian", "step", "data"]
-    assert _fields("sensor_msgs/msg/CameraInfo") == ["header", "height", "width", "distortion_model", "d", "k", "r", "p",
-                                                     "binning_x", "binning_y", "roi"]
+    assert _fields("sensor_msgs/msg/CameraInfo") == [
+        "header",
+        "height",
+        "width",
+        "distortion_model",
+        "d",
+        "k",
+        "r",
+        "p",
+        "binning_x",
+        "binning_y",
+        "roi",
+    ]
     assert _fields("geometry_msgs/msg/TransformStamped") == ["header", "child_frame_id", "transform"]
     assert _fields("tf2_msgs/msg/TFMessage") == ["transforms"]
     assert _fields("nav_msgs/msg/Odometry") == ["header", "child_frame_id", "pose", "twist"]
     assert _fields("geometry_msgs/msg/Twist") == ["linear", "angular"]
     assert _fields("visualization_msgs/msg/MarkerArray") == ["markers"]
     assert _fields("std_msgs/msg/String") == ["data"]
-    assert _fields("visualization_msgs/msg/Marker")[:10] == ["header", "ns", "id", "type", "action", "pose", "scale",
-                                                            "color", "lifetime", "frame_locked"]
+    assert _fields("visualization_msgs/msg/Marker")[:10] == [
+        "header",
+        "ns",
+        "id",
+        "type",
+        "action",
+        "pose",
+        "scale",
+        "color",
+        "lifetime",
+        "frame_locked",
+    ]
     # the hash ROS 2 (Iron and later) checks a recorded type against
-    assert rb.typestore().hash_rihs01("sensor_msgs/msg/Image") == \
-        "RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47"
+    assert rb.typestore().hash_rihs01("sensor_msgs/msg/Image") == "RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47"
 
 
 def _cdr_roundtrip(m: object, typename: str) -> object:
@@ -126,8 +146,9 @@ def test_tf_tree_composes_the_chain_and_takes_the_latest_transform():
     tf.add(rb.transform_message("camera_link", rb.OPTICAL_FRAME, rb.T_LINK_OPTICAL, 0), static=True)
     want = Tmo @ _T(0.2, (1.0, 0.0, 0.0)) @ Tcl @ rb.T_LINK_OPTICAL
     np.testing.assert_allclose(tf.lookup("map", rb.OPTICAL_FRAME, int(1.5 * SEC)), want, atol=1e-12)
-    np.testing.assert_allclose(tf.lookup("map", rb.OPTICAL_FRAME, 5 * SEC)[:3, 3],
-                               (Tmo @ _T(0.4, (2.0, 0, 0)) @ Tcl @ rb.T_LINK_OPTICAL)[:3, 3], atol=1e-12)
+    np.testing.assert_allclose(
+        tf.lookup("map", rb.OPTICAL_FRAME, 5 * SEC)[:3, 3], (Tmo @ _T(0.4, (2.0, 0, 0)) @ Tcl @ rb.T_LINK_OPTICAL)[:3, 3], atol=1e-12
+    )
     # down the tree and across: base_link seen from the optical frame is the inverse
     np.testing.assert_allclose(tf.lookup(rb.OPTICAL_FRAME, "base_link", 0), np.linalg.inv(Tcl @ rb.T_LINK_OPTICAL), atol=1e-12)
     assert tf.lookup("map", "elsewhere", 0) is None
@@ -135,8 +156,13 @@ def test_tf_tree_composes_the_chain_and_takes_the_latest_transform():
 
 
 # ---------------------------------------------------------------------------- synthetic bags
-def _write_bag(path: Path, color: list[tuple[int, np.ndarray]], depth: list[tuple[int, object]], info: bool = True,
-               info_size: tuple[int, int] | None = None) -> Path:
+def _write_bag(
+    path: Path,
+    color: list[tuple[int, np.ndarray]],
+    depth: list[tuple[int, object]],
+    info: bool = True,
+    info_size: tuple[int, int] | None = None,
+) -> Path:
     """A rosbag2 (MCAP) folder: colour (stamp, rgb), depth (stamp, msg or uint16 array) in the order given."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -248,20 +274,24 @@ def test_a_bag_of_compressed_images_says_so(tmp_path):
     ts = rb.typestore()
     with Writer(tmp_path / "c", version=9, storage_plugin=StoragePlugin.MCAP) as w:
         conn = w.add_connection("/camera/rgb/image_raw/compressed", "sensor_msgs/msg/CompressedImage", typestore=ts)
-        m = rb.msg("sensor_msgs/msg/CompressedImage", header=rb.header(SEC, rb.OPTICAL_FRAME), format="jpeg",
-                   data=np.zeros(4, np.uint8))
+        m = rb.msg("sensor_msgs/msg/CompressedImage", header=rb.header(SEC, rb.OPTICAL_FRAME), format="jpeg", data=np.zeros(4, np.uint8))
         w.write(conn, SEC, ts.serialize_cdr(m, "sensor_msgs/msg/CompressedImage"))
-    with pytest.raises(rb.BagError, match=r"cannot tell the color topic \(no candidates among the image topics none\); "
-                                          r"give --color-topic; perceive reads raw sensor_msgs/Image, not the compressed "
-                                          r"topics /camera/rgb/image_raw/compressed"):
+    with pytest.raises(
+        rb.BagError,
+        match=r"cannot tell the color topic \(no candidates among the image topics none\); "
+        r"give --color-topic; perceive reads raw sensor_msgs/Image, not the compressed "
+        r"topics /camera/rgb/image_raw/compressed",
+    ):
         rb.scan_bag(tmp_path / "c")
     with pytest.raises(rb.BagError, match=r"/camera/rgb/image_raw/compressed is sensor_msgs/msg/CompressedImage"):
         rb.scan_bag(tmp_path / "c", rb.BagTopics(color="/camera/rgb/image_raw/compressed"))
 
 
 def test_without_rosbags_perceive_says_how_to_install_it(tmp_path):
-    code = ("import sys; sys.modules['rosbags'] = None\n"
-            "from pointcog.bag import BagError, perceive_bag\n"
-            "try:\n    perceive_bag('x', 'y')\nexcept BagError as e:\n    print(e)\n")
+    code = (
+        "import sys; sys.modules['rosbags'] = None\n"
+        "from pointcog.bag import BagError, perceive_bag\n"
+        "try:\n    perceive_bag('x', 'y')\nexcept BagError as e:\n    print(e)\n"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert out.stdout.strip() == "ROS 2 bags need rosbags, which is not installed: pip install 'pointcog[ros]'"

@@ -48,8 +48,10 @@ def test_filters(root: Path) -> None:
         Dataset(root, split="training")
 
 
-@pytest.mark.parametrize("field, bad, valid", [("band", "near", "close, mid, far"), ("gesture", "pointing", "point, "),
-                                              ("split", "training", "train, val, test")])
+@pytest.mark.parametrize(
+    "field, bad, valid",
+    [("band", "near", "close, mid, far"), ("gesture", "pointing", "point, "), ("split", "training", "train, val, test")],
+)
 def test_unknown_names_are_errors_listing_the_valid_ones(root: Path, field: str, bad: str, valid: str) -> None:
     with pytest.raises(ValueError, match=f"unknown {field} '{bad}' \\(choose from {valid}"):
         Dataset(root, **{field: bad})

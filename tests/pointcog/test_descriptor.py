@@ -80,8 +80,7 @@ def test_dsa_keeps_size_and_reconstructs():
 
 
 @pytest.mark.parametrize("method", DESCRIPTORS)
-@pytest.mark.parametrize("cloud", [np.zeros((0, 3)), np.ones((1, 3)), np.full((10, 3), np.nan),
-                                   np.ones((50, 3)), np.zeros((4, 2))])
+@pytest.mark.parametrize("cloud", [np.zeros((0, 3)), np.ones((1, 3)), np.full((10, 3), np.nan), np.ones((50, 3)), np.zeros((4, 2))])
 def test_degenerate_clouds_say_nothing_found(method, cloud):
     d = descriptor.run(cloud, DescriptorConfig(method=method), up=UP)
     assert not d.found and d.vector is None and d.reason
@@ -103,9 +102,11 @@ def test_hole_filling_makes_a_sparse_cloud_look_like_a_dense_one():
     from pointcog.descriptor import deformation_map
 
     rng = np.random.default_rng(3)
+
     def cyl(n):
         a, z = rng.uniform(-np.pi, np.pi, n), rng.uniform(0, 0.6, n)
         return np.c_[0.2 * np.cos(a), 0.2 * np.sin(a), z]
+
     dense, sparse = cyl(20000), cyl(600)
     base = DescriptorConfig()
     filled = DescriptorConfig(fill=2)

@@ -78,16 +78,19 @@ def test_empty_room_gives_no_hand(make_sim, scenes_dir, detector):
         assert det.best("hand") is None and not det.found, (name, det.boxes, det.scores)
 
 
-@pytest.mark.parametrize("image", [
-    np.zeros((480, 640, 3), np.uint8),
-    np.full((480, 640, 3), 255, np.uint8),
-    np.full((480, 640, 3), 128, np.uint8),
-    np.zeros((1, 1, 3), np.uint8),
-    np.zeros((0, 0, 3), np.uint8),
-    np.full((480, 640, 3), np.nan, np.float32),
-    np.zeros((480, 640), np.uint8),
-    None,
-])
+@pytest.mark.parametrize(
+    "image",
+    [
+        np.zeros((480, 640, 3), np.uint8),
+        np.full((480, 640, 3), 255, np.uint8),
+        np.full((480, 640, 3), 128, np.uint8),
+        np.zeros((1, 1, 3), np.uint8),
+        np.zeros((0, 0, 3), np.uint8),
+        np.full((480, 640, 3), np.nan, np.float32),
+        np.zeros((480, 640), np.uint8),
+        None,
+    ],
+)
 def test_degenerate_images_give_an_empty_result(detector, image):
     det = detector.run(image)
     assert isinstance(det, Detections)
@@ -95,8 +98,12 @@ def test_degenerate_images_give_an_empty_result(detector, image):
 
 
 def test_detections_best_and_crop_geometry():
-    d = Detections(found=True, boxes=np.array([[0, 0, 10, 10], [5, 5, 20, 20], [0, 0, 100, 200]], np.float32),
-                   scores=np.array([0.4, 0.9, 0.8], np.float32), classes=("hand", "hand", "human"))
+    d = Detections(
+        found=True,
+        boxes=np.array([[0, 0, 10, 10], [5, 5, 20, 20], [0, 0, 100, 200]], np.float32),
+        scores=np.array([0.4, 0.9, 0.8], np.float32),
+        classes=("hand", "hand", "human"),
+    )
     assert d.best("hand") == (5.0, 5.0, 20.0, 20.0) and d.best("human") == (0.0, 0.0, 100.0, 200.0)
     assert d.best_score("hand") == pytest.approx(0.9)
     x0, y0, side = crop_square((300, 200, 340, 300))
@@ -128,7 +135,7 @@ def test_evaluation_counts_the_other_hand_as_false_positive_or_ignores_it():
 
     H, O, H2, C, P = (100, 100, 120, 124), (300, 200, 318, 222), (50, 60, 62, 74), (500, 400, 520, 420), (40, 20, 340, 460)
     masks = [np.zeros((480, 640), np.uint16) for _ in range(2)]
-    masks[0][O[1]:O[3], O[0]:O[2]] = INSTANCE_IDS["other_hand"]
+    masks[0][O[1] : O[3], O[0] : O[2]] = INSTANCE_IDS["other_hand"]
     outputs = {0: [(O, 0.9, "hand"), (H, 0.8, "hand"), (P, 0.95, "human")], 1: [(H2, 0.7, "hand"), (C, 0.6, "hand")]}
 
     class FakeDetector:
@@ -136,8 +143,13 @@ def test_evaluation_counts_the_other_hand_as_false_positive_or_ignores_it():
 
         def run(self, rgb, cfg):
             rows = outputs[int(rgb[0, 0, 0])]
-            return Detections(found=True, boxes=np.array([r[0] for r in rows], np.float32), scores=np.array([r[1] for r in rows]),
-                              classes=tuple(r[2] for r in rows), ms=1.0)
+            return Detections(
+                found=True,
+                boxes=np.array([r[0] for r in rows], np.float32),
+                scores=np.array([r[1] for r in rows]),
+                classes=tuple(r[2] for r in rows),
+                ms=1.0,
+            )
 
     samples = []
     for i, (hand, human) in enumerate(((H, P), (H2, None))):
@@ -271,10 +283,12 @@ def test_light_head_starts_from_a_full_head_export_but_its_head(tmp_path):
     assert warm_start(dst, str(tmp_path), "hand", x, log=lambda _: None) is True
     dst.eval()
     with torch.no_grad():
+
         def feats(n):
             s4 = n.s4(n.stem(x))
             s8 = n.s8(s4)
             return n.fuse4(s4 + n.up(n.lat8(n.fuse8(s8 + n.up(n.lat16(n.s16(s8)))))))
+
         np.testing.assert_allclose(feats(dst).numpy(), feats(src).numpy(), atol=1e-4, rtol=0)
     np.testing.assert_array_equal(dst.head[4].weight.detach().numpy(), src.head[2].weight.detach().numpy())
     assert all(torch.equal(a, b) for a, b in zip(fresh, dst.head[0].parameters()))  # untouched by the import
@@ -364,13 +378,15 @@ def test_refiner_moves_boxes_in_crop_units_and_fuses_scores():
     det.refine = _FixedSession(rows[[0, 0, 1, 1]])
     boxes = np.array([box, (300.0, 200.0, 310.0, 212.0)], np.float32)
     # rows for crops [a, b, mirror a, mirror b]: both candidates get the same correction in crop units
-    moved, fused = det.refine_hands(np.zeros((480, 640, 3), np.uint8), boxes, np.array([0.64, 0.25], np.float32),
-                                    DetectorConfig(refine_weight=0.5, refine_passes=1))
+    moved, fused = det.refine_hands(
+        np.zeros((480, 640, 3), np.uint8), boxes, np.array([0.64, 0.25], np.float32), DetectorConfig(refine_weight=0.5, refine_passes=1)
+    )
     assert det.refine.seen == [(4, 3, 64, 64)]  # one batch: the crops and their mirror images
     np.testing.assert_allclose(moved[0], truth, atol=1e-4)
     assert fused[0] == pytest.approx(np.sqrt(0.64 * p[0]), rel=1e-5) and fused[1] == pytest.approx(np.sqrt(0.25 * p[0]), rel=1e-5)
-    same, kept = det.refine_hands(np.zeros((480, 640, 3), np.uint8), boxes, np.array([0.64, 0.25], np.float32),
-                                  DetectorConfig(refine_weight=0.0))
+    same, kept = det.refine_hands(
+        np.zeros((480, 640, 3), np.uint8), boxes, np.array([0.64, 0.25], np.float32), DetectorConfig(refine_weight=0.0)
+    )
     assert same is boxes and kept[0] == pytest.approx(0.64)
 
 
@@ -382,8 +398,7 @@ def test_refiner_crops_at_the_input_side_its_model_declares():
     for side in (64, 96):
         det = Detector.__new__(Detector)
         det.refine = _FixedSession(rows, side)
-        moved, _ = det.refine_hands(np.zeros((480, 640, 3), np.uint8), box, np.array([0.5], np.float32),
-                                    DetectorConfig(refine_passes=1))
+        moved, _ = det.refine_hands(np.zeros((480, 640, 3), np.uint8), box, np.array([0.5], np.float32), DetectorConfig(refine_passes=1))
         assert det.refine.seen == [(2, 3, side, side)] and input_side(det.refine, 64) == side
         np.testing.assert_allclose(moved, box)
     open_side = _FixedSession(rows, 64)
@@ -413,8 +428,12 @@ def test_a_second_refiner_pass_recrops_at_the_moved_box_and_takes_half_its_step(
     second[1, 1:] = [0.0, 0.0, -0.4, 0.0]  # mirrored: the right edge of the mirror image, 0.1 in
     det = Detector.__new__(Detector)
     det.refine = _PassSession([first, second])
-    moved, fused = det.refine_hands(np.zeros((480, 640, 3), np.uint8), box, np.array([0.64], np.float32),
-                                    DetectorConfig(refine_weight=0.5, refine_passes=2, refine_step=0.5))
+    moved, fused = det.refine_hands(
+        np.zeros((480, 640, 3), np.uint8),
+        box,
+        np.array([0.64], np.float32),
+        DetectorConfig(refine_weight=0.5, refine_passes=2, refine_step=0.5),
+    )
     assert det.refine.seen == [(2, 3, 64, 64), (2, 3, 64, 64)]
     after_one = np.array([96.0, 46.0, 124.0, 94.0])
     side_two = refine_square(tuple(after_one))[2]
@@ -453,13 +472,21 @@ def test_human_refiner_crops_the_body_and_moves_its_box():
     rows = np.array([[-1.0, *d], [-1.0, -d[2], d[1], -d[0], d[3]]])  # P = sigmoid(-1) from both crops
     det = Detector.__new__(Detector)
     det.human_refine = _FixedSession(rows)
-    moved, fused = det.refine_humans(np.zeros((480, 640, 3), np.uint8), box[None].astype(np.float32),
-                                     np.array([0.81], np.float32), DetectorConfig(human_refine_weight=0.5))
+    moved, fused = det.refine_humans(
+        np.zeros((480, 640, 3), np.uint8),
+        box[None].astype(np.float32),
+        np.array([0.81], np.float32),
+        DetectorConfig(human_refine_weight=0.5),
+    )
     assert det.human_refine.seen == [(2, 3, 64, 64)]
     np.testing.assert_allclose(moved[0], truth, atol=1e-3)
     assert fused[0] == pytest.approx(np.sqrt(0.81 / (1 + np.e)), rel=1e-5)  # a low P pulls the score down
-    same, kept = det.refine_humans(np.zeros((480, 640, 3), np.uint8), box[None].astype(np.float32),
-                                   np.array([0.81], np.float32), DetectorConfig(human_refine_weight=0.0))
+    same, kept = det.refine_humans(
+        np.zeros((480, 640, 3), np.uint8),
+        box[None].astype(np.float32),
+        np.array([0.81], np.float32),
+        DetectorConfig(human_refine_weight=0.0),
+    )
     assert kept[0] == pytest.approx(0.81) and np.array_equal(same[0], box)
 
 

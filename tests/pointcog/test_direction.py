@@ -41,8 +41,9 @@ def _synthetic_hand(rng, axis):
 
 
 def _seg(points, arm=None):
-    return HandSegment(found=True, points=points, pixels=np.zeros((len(points), 2), np.int32),
-                       arm_points=np.zeros((0, 3)) if arm is None else arm)
+    return HandSegment(
+        found=True, points=points, pixels=np.zeros((len(points), 2), np.int32), arm_points=np.zeros((0, 3)) if arm is None else arm
+    )
 
 
 @pytest.mark.parametrize("axis", [(1, 0.3, -0.5), (-0.4, 1, 0.6), (0.2, -0.3, -1)])
@@ -127,10 +128,14 @@ def test_deterministic(rng):
 @pytest.mark.parametrize("method", direction.METHODS)
 def test_degenerate_segments(method):
     cfg = DirectionConfig(method=method)
-    for pts in (np.zeros((0, 3)), np.array([[0, 0, 1.0]]), np.array([[0, 0, 1.0], [0.01, 0, 1]]),
-                np.tile([[0.0, 0.0, 1.0]], (20, 1)),
-                np.stack([np.linspace(0, 0.1, 30), np.zeros(30), np.ones(30)], 1),  # collinear
-                np.full((20, 3), np.nan)):
+    for pts in (
+        np.zeros((0, 3)),
+        np.array([[0, 0, 1.0]]),
+        np.array([[0, 0, 1.0], [0.01, 0, 1]]),
+        np.tile([[0.0, 0.0, 1.0]], (20, 1)),
+        np.stack([np.linspace(0, 0.1, 30), np.zeros(30), np.ones(30)], 1),  # collinear
+        np.full((20, 3), np.nan),
+    ):
         r = direction.run(_seg(pts), np.zeros(3), cfg)
         assert not r.found and r.reason and r.ray is None
     r = direction.run(HandSegment(found=False, reason="no valid depth"), None, cfg)
@@ -149,8 +154,10 @@ def test_human_centre_degenerate():
     assert np.allclose(c, [0, 0, 2.0], atol=1e-6)
 
 
-@pytest.mark.parametrize("name,method", [("close", "finger"), ("close", "finger+"), ("mid", "arm-axis"),
-                                         ("far", "arm-axis"), ("mid", "finger+"), ("far", "finger+")])
+@pytest.mark.parametrize(
+    "name,method",
+    [("close", "finger"), ("close", "finger+"), ("mid", "arm-axis"), ("far", "arm-axis"), ("mid", "finger+"), ("far", "finger+")],
+)
 def test_rendered_direction_error_under_12_deg(name, method):
     """The geometric methods on the shipped scenes. In the close scene the Anny person points across the
     body with a dark sleeve before dark trousers, and the forearm the arm axis needs is hardly in the hand
@@ -199,8 +206,16 @@ def _flat_segment(k, x, y, z: float, skin: np.ndarray, with_depth: np.ndarray, a
         pts[:, 2] += dz(pts)
     hv, hu = np.nonzero(skin)
     box = (int(hu.min()), int(hv.min()), int(hu.max()) + 1, int(hv.max()) + 1)
-    return HandSegment(found=True, points=pts, pixels=np.stack([pu, pv], axis=1).astype(np.int32), arm_points=arm,
-                       rgb=rgb, depth=depth, intrinsics=k, box=box)
+    return HandSegment(
+        found=True,
+        points=pts,
+        pixels=np.stack([pu, pv], axis=1).astype(np.int32),
+        arm_points=arm,
+        rgb=rgb,
+        depth=depth,
+        intrinsics=k,
+        box=box,
+    )
 
 
 def _image_hand(in_plane_deg: float):
@@ -294,9 +309,9 @@ def _foreshortened_hand(arm_turn_deg: float, z: float = 1.2):
     ``arm_turn_deg`` in the image from it (wrist deviation), with the finger's tilt. Finger along +x in
     the image; returns (segment, human centre, true direction)."""
     k, x, y = _image_grid(z)
-    palm = x * x + y * y <= 0.04 ** 2
-    stub = ((x > 0.0) & (x <= 0.08) & (np.abs(y) <= 0.015)) | ((x - 0.08) ** 2 + y * y <= 0.015 ** 2)
-    rounded = lambda p: 0.004 * (p[:, 0] ** 2 + p[:, 1] ** 2) / 0.04 ** 2  # noqa: E731  a rounded palm
+    palm = x * x + y * y <= 0.04**2
+    stub = ((x > 0.0) & (x <= 0.08) & (np.abs(y) <= 0.015)) | ((x - 0.08) ** 2 + y * y <= 0.015**2)
+    rounded = lambda p: 0.004 * (p[:, 0] ** 2 + p[:, 1] ** 2) / 0.04**2  # noqa: E731  a rounded palm
     t60 = math.radians(60.0)
     truth = np.array([math.cos(t60), 0.0, math.sin(t60)])
     turn = math.radians(arm_turn_deg)
@@ -338,8 +353,16 @@ def _noisy_depth_finger_hand(seed: int, z: float = 1.4, sigma: float = 0.006):
     pts = np.stack([(pu - k.cx) / k.fx * zz, (pv - k.cy) / k.fy * zz, zz], axis=1)
     arm = -np.linspace(0.06, 0.3, 200)[:, None] * np.array([1.0, 0.0, 0.0]) + np.array([0.0, 0.0, z])
     box = (int(pu.min()), int(pv.min()), int(pu.max()) + 1, int(pv.max()) + 1)
-    return HandSegment(found=True, points=pts, pixels=np.stack([pu, pv], axis=1).astype(np.int32), arm_points=arm,
-                       rgb=rgb, depth=depth, intrinsics=k, box=box)
+    return HandSegment(
+        found=True,
+        points=pts,
+        pixels=np.stack([pu, pv], axis=1).astype(np.int32),
+        arm_points=arm,
+        rgb=rgb,
+        depth=depth,
+        intrinsics=k,
+        box=box,
+    )
 
 
 def test_finger_plus_refines_the_depth_finger_with_the_colour_finger_line():

@@ -35,7 +35,7 @@ def _plane_frame(z: float, spot: np.ndarray | None = None) -> tuple[np.ndarray, 
     depth = np.full((K.height, K.width), z, np.float32)
     if spot is not None:
         u, v = K.fx * spot[0] / spot[2] + K.cx, K.fy * spot[1] / spot[2] + K.cy
-        rgb[int(round(v)) - 1:int(round(v)) + 2, int(round(u)) - 1:int(round(u)) + 2] = 255
+        rgb[int(round(v)) - 1 : int(round(v)) + 2, int(round(u)) - 1 : int(round(u)) + 2] = 255
     return rgb, depth
 
 

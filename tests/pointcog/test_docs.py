@@ -30,7 +30,7 @@ def _sections(text: str, level: str = "###") -> dict[str, str]:
     out: dict[str, str] = {}
     parts = re.split(rf"^({level} .*)$", text, flags=re.M)
     for heading, body in zip(parts[1::2], parts[2::2]):
-        out[heading[len(level) + 1:].strip()] = re.split(rf"^#{{1,{len(level)}}} ", body, flags=re.M)[0]
+        out[heading[len(level) + 1 :].strip()] = re.split(rf"^#{{1,{len(level)}}} ", body, flags=re.M)[0]
     return out
 
 
@@ -121,8 +121,17 @@ def test_eval_detect_json_keys_are_documented(dataset):
 def test_every_json_command_has_a_section():
     """Each ``--json`` of the command line (``sim/cli.py``) has its section in docs/design.md."""
     titles = set(_sections(DESIGN.read_text()))
-    for command in ("dataset", "dataset verify", "eval detect", "eval gesture", "eval direction", "eval target",
-                    "eval recognition", "eval realism", "bench"):
+    for command in (
+        "dataset",
+        "dataset verify",
+        "eval detect",
+        "eval gesture",
+        "eval direction",
+        "eval target",
+        "eval recognition",
+        "eval realism",
+        "bench",
+    ):
         assert f"`pointcog {command} --json`" in titles, command
     assert any(t.startswith("`pointcog run --json`") for t in titles)
 
@@ -142,8 +151,7 @@ def _tracked_text_files() -> list[Path]:
 
 def test_nothing_links_the_design_notes_outside_the_repository():
     outside = "/".join(("..", "shared", "DESIGN.md"))  # spelt in pieces, so that this file is no offender
-    offenders = [str(p.relative_to(REPO)) for p in _tracked_text_files()
-                 if p.is_file() and outside[3:] in p.read_text(errors="replace")]
+    offenders = [str(p.relative_to(REPO)) for p in _tracked_text_files() if p.is_file() and outside[3:] in p.read_text(errors="replace")]
     assert offenders == [], f"these files cite {outside}, which a clone lacks (use docs/design.md): {offenders}"
 
 

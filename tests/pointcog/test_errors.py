@@ -46,8 +46,15 @@ def test_every_sim_error_is_a_sim_error() -> None:
     assert issubclass(SimError, PointcogError)
 
 
-@pytest.mark.parametrize("cls, builtin", [("sim.scene.spec.SceneError", ValueError), ("pointcog.models.ModelError", RuntimeError),
-                                          ("pointcog.data.DatasetError", ValueError), ("sim.loop.episode.RunError", ValueError)])
+@pytest.mark.parametrize(
+    "cls, builtin",
+    [
+        ("sim.scene.spec.SceneError", ValueError),
+        ("pointcog.models.ModelError", RuntimeError),
+        ("pointcog.data.DatasetError", ValueError),
+        ("sim.loop.episode.RunError", ValueError),
+    ],
+)
 def test_the_specific_errors_keep_their_builtin_base(cls, builtin) -> None:
     mod, name = cls.rsplit(".", 1)
     assert issubclass(getattr(importlib.import_module(mod), name), builtin)

@@ -21,8 +21,9 @@ def test_shipped_gesture_model_matches_the_manifest():
     assert models.sha256_file(path) == models.load_manifest()["models"]["gesture"]["sha256"]
 
 
-@pytest.mark.parametrize("name,gesture", [("demo", None), ("mid", None), ("close", None), ("demo", "fist"), ("mid", "open-palm"),
-                                          ("close", "relaxed")])
+@pytest.mark.parametrize(
+    "name,gesture", [("demo", None), ("mid", None), ("close", None), ("demo", "fist"), ("mid", "open-palm"), ("close", "relaxed")]
+)
 def test_classifier_on_rendered_hands(make_sim, scenes_dir, classifier, name, gesture):
     from sim.scene.spec import load_scene
 

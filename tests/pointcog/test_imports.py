@@ -92,8 +92,11 @@ def test_no_import_cycles() -> None:
 
 def test_pointcog_never_imports_sim_at_module_level() -> None:
     graph = import_graph()
-    assert {m: sorted(d for d in deps if d.split(".")[0] == "sim") for m, deps in graph.items()
-            if m.split(".")[0] == "pointcog" and any(d.split(".")[0] == "sim" for d in deps)} == {}
+    assert {
+        m: sorted(d for d in deps if d.split(".")[0] == "sim")
+        for m, deps in graph.items()
+        if m.split(".")[0] == "pointcog" and any(d.split(".")[0] == "sim" for d in deps)
+    } == {}
 
 
 def test_the_command_line_starts_without_heavy_imports() -> None:
@@ -103,8 +106,10 @@ def test_the_command_line_starts_without_heavy_imports() -> None:
     import subprocess
     import sys
 
-    code = ("import sys, sim.cli; heavy = ('numpy', 'importlib.metadata', 'open3d', 'cv2', 'pybullet', 'onnxruntime'); "
-            "print(','.join(m for m in heavy if m in sys.modules))")
+    code = (
+        "import sys, sim.cli; heavy = ('numpy', 'importlib.metadata', 'open3d', 'cv2', 'pybullet', 'onnxruntime'); "
+        "print(','.join(m for m in heavy if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
     import pointcog

@@ -15,8 +15,9 @@ D = 16
 def _classes(seed=0, n=20):
     """Three well-separated synthetic classes of non-negative descriptors."""
     rng = np.random.default_rng(seed)
-    centres = np.array([np.full(D, 1.0), np.r_[np.full(D // 2, 4.0), np.full(D // 2, 0.5)],
-                        np.r_[np.full(D // 2, 0.5), np.full(D // 2, 4.0)]])
+    centres = np.array(
+        [np.full(D, 1.0), np.r_[np.full(D // 2, 4.0), np.full(D // 2, 0.5)], np.r_[np.full(D // 2, 0.5), np.full(D // 2, 4.0)]]
+    )
     return [np.abs(c + rng.normal(0, 0.1, (n, D))) for c in centres]
 
 
@@ -101,13 +102,16 @@ def _edit(tmp_path, mem, fn):
     (tmp_path / "m.json").write_text(json.dumps(doc))
 
 
-@pytest.mark.parametrize("edit, words", [
-    (lambda d: d["tree"]["leaves"][1].update(class_id=7), "missing class 7"),
-    (lambda d: d.update(version=99), "version"),
-    (lambda d: d.update(descriptor_length=D + 1), "descriptor length"),
-    (lambda d: d["tree"]["nodes"][0].update(children=[0, 0]), "tree"),
-    (lambda d: d["tree"].pop("root"), "malformed"),
-])
+@pytest.mark.parametrize(
+    "edit, words",
+    [
+        (lambda d: d["tree"]["leaves"][1].update(class_id=7), "missing class 7"),
+        (lambda d: d.update(version=99), "version"),
+        (lambda d: d.update(descriptor_length=D + 1), "descriptor length"),
+        (lambda d: d["tree"]["nodes"][0].update(children=[0, 0]), "tree"),
+        (lambda d: d["tree"].pop("root"), "malformed"),
+    ],
+)
 def test_hand_edited_file_raises_memory_file_error(learned, tmp_path, edit, words):
     mem = learned[0]
     _edit(tmp_path, mem, edit)

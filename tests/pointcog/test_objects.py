@@ -26,8 +26,9 @@ def camera_pose(height: float = 0.5, pitch_deg: float = 0.0) -> np.ndarray:
     return T
 
 
-def raycast(T: np.ndarray, boxes: list[tuple[np.ndarray, np.ndarray]], intr: Intrinsics,
-            floor: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def raycast(
+    T: np.ndarray, boxes: list[tuple[np.ndarray, np.ndarray]], intr: Intrinsics, floor: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Depth (H,W), rgb and per-pixel hit id (0 floor, k+1 box k, -1 nothing) of a world with
     the floor z = 0 and axis-aligned boxes (min, max) in world coordinates."""
     h, w = intr.height, intr.width
@@ -142,9 +143,12 @@ def test_walls_and_excluded_boxes_are_not_objects() -> None:
 
 def _frame(depth: np.ndarray, pose: bool = False) -> RGBDFrame:
     h, w = depth.shape
-    return RGBDFrame(rgb=np.zeros((h, w, 3), np.uint8), depth=depth.astype(np.float32),
-                     intrinsics=Intrinsics.kinect_v1(w, h) if w >= 1 else None,
-                     T_world_camera=camera_pose() if pose else None)
+    return RGBDFrame(
+        rgb=np.zeros((h, w, 3), np.uint8),
+        depth=depth.astype(np.float32),
+        intrinsics=Intrinsics.kinect_v1(w, h) if w >= 1 else None,
+        T_world_camera=camera_pose() if pose else None,
+    )
 
 
 @pytest.mark.parametrize("kind", ["zero", "nan", "inf", "tiny", "wall", "floor-only", "near"])
@@ -167,9 +171,13 @@ def test_degenerate_frames_never_raise(kind: str, pose: bool) -> None:
     else:
         frame, _, _ = synthetic(5.0, [])
         depth = frame.depth
-    frame = _frame(depth, pose) if kind != "floor-only" else RGBDFrame(
-        rgb=np.zeros(depth.shape + (3,), np.uint8), depth=depth, intrinsics=INTR,
-        T_world_camera=camera_pose(0.5, 5.0) if pose else None)
+    frame = (
+        _frame(depth, pose)
+        if kind != "floor-only"
+        else RGBDFrame(
+            rgb=np.zeros(depth.shape + (3,), np.uint8), depth=depth, intrinsics=INTR, T_world_camera=camera_pose(0.5, 5.0) if pose else None
+        )
+    )
     for method in objects.FLOOR_METHODS:
         res = objects.run(frame, ObjectsConfig(floor_method=method), exclude=((0, 0, 5, 5), (np.nan, 0, 1, 1)))
         assert res.found is False and res.reason

@@ -80,11 +80,13 @@ def test_eval_direction_and_target_on_rendered_frames(make_sim, scenes_dir):
 
 def test_each_direction_method_has_its_segmentation():
     from pointcog import segment
+
     assert evaluation.segment_config_for("thesis") is segment.THESIS
     assert evaluation.segment_config_for("pca") is segment.THESIS
     assert evaluation.segment_config_for("finger") is segment.OURS
     assert evaluation.segment_config_for("arm-axis") is segment.OURS
     from pointcog.pipeline import PipelineConfig
+
     assert PipelineConfig().segment is segment.OURS and PipelineConfig().direction.method == "fused"
     assert PipelineConfig.thesis().segment is segment.THESIS
 

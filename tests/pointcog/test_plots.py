@@ -22,7 +22,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 def _series(svg: Path) -> list[str]:
     """The gids of the figure's series, in drawing order (ET: the SVG is well-formed)."""
     root = ET.parse(svg).getroot()
-    return [e.get("id")[len("series-"):] for e in root.iter() if (e.get("id") or "").startswith("series-")]
+    return [e.get("id")[len("series-") :] for e in root.iter() if (e.get("id") or "").startswith("series-")]
 
 
 def _check(paths: list[Path], names: list[str]) -> None:
@@ -39,8 +39,17 @@ def _records() -> list[DirectionRecord]:
     recs = []
     for i in range(30):
         band = ("close", "mid", "far")[i % 3]
-        recs.append(DirectionRecord(i, band, {"thesis": float(rng.uniform(0, 40)), "finger+": float(rng.uniform(0, 12)),
-                                              "pca": None if i % 5 == 0 else float(rng.uniform(5, 60))}))
+        recs.append(
+            DirectionRecord(
+                i,
+                band,
+                {
+                    "thesis": float(rng.uniform(0, 40)),
+                    "finger+": float(rng.uniform(0, 12)),
+                    "pca": None if i % 5 == 0 else float(rng.uniform(5, 60)),
+                },
+            )
+        )
     return recs
 
 
@@ -75,13 +84,21 @@ def test_cumulative_curve_tops_out_at_the_share_that_answered(tmp_path):
 def test_sweep_and_target_figures(tmp_path):
     recs = _records()
     summary = summarize_directions(recs)
-    summary["sweep"] = {"thesis(N1=3,s1=2;N2=2,s2=2)": summary["methods"]["thesis"], "thesis(N1=4,s1=3;N2=2,s2=2)":
-                        summary["methods"]["pca"]}
+    summary["sweep"] = {
+        "thesis(N1=3,s1=2;N2=2,s2=2)": summary["methods"]["thesis"],
+        "thesis(N1=4,s1=3;N2=2,s2=2)": summary["methods"]["pca"],
+    }
     paths = plots.direction_figures(recs, summary, tmp_path)
     assert (tmp_path / "direction_sweep.svg") in paths
     assert _series(tmp_path / "direction_sweep.svg") == ["mean", "under_10", "under_20", "under_30"]
-    runs = [{"ray": ray, "n": 9, "methods": {"ray-likelihood": {"success": 0.9, "n": 9}, "cone": {"success": 0.5, "n": 9},
-                                             "nearest": {"success": None, "n": 9}}} for ray in ("estimated", "truth")]
+    runs = [
+        {
+            "ray": ray,
+            "n": 9,
+            "methods": {"ray-likelihood": {"success": 0.9, "n": 9}, "cone": {"success": 0.5, "n": 9}, "nearest": {"success": None, "n": 9}},
+        }
+        for ray in ("estimated", "truth")
+    ]
     _check(plots.target_figure(runs, tmp_path), ["target_success"])
     assert _series(tmp_path / "target_success.svg") == ["estimated", "truth"]
     root = ET.parse(tmp_path / "target_success.svg").getroot()
@@ -97,15 +114,22 @@ class _FakeDetector:
         from pointcog.detect import DetectorConfig
 
         self.config = DetectorConfig()
-        self.outputs = {0: [(self.O, 0.9, "hand"), (self.H, 0.8, "hand"), (self.P, 0.95, "human")],
-                        1: [(self.H2, 0.7, "hand"), (self.C, 0.6, "hand")]}
+        self.outputs = {
+            0: [(self.O, 0.9, "hand"), (self.H, 0.8, "hand"), (self.P, 0.95, "human")],
+            1: [(self.H2, 0.7, "hand"), (self.C, 0.6, "hand")],
+        }
 
     def run(self, rgb, cfg):
         from pointcog.detect import Detections
 
         rows = self.outputs[int(rgb[0, 0, 0])]
-        return Detections(found=True, boxes=np.array([r[0] for r in rows], np.float32), scores=np.array([r[1] for r in rows]),
-                          classes=tuple(r[2] for r in rows), ms=1.0)
+        return Detections(
+            found=True,
+            boxes=np.array([r[0] for r in rows], np.float32),
+            scores=np.array([r[1] for r in rows]),
+            classes=tuple(r[2] for r in rows),
+            ms=1.0,
+        )
 
 
 def test_detector_precision_recall_curves_per_class_and_band(tmp_path):
@@ -116,8 +140,11 @@ def test_detector_precision_recall_curves_per_class_and_band(tmp_path):
     samples = []
     for i, (hand, human) in enumerate(((det.H, det.P), (det.H2, None))):
         truth = SimpleNamespace(hand_box=hand, human_box=human, band="far" if i else "close")
-        samples.append(SimpleNamespace(index=i, frame=SimpleNamespace(rgb=np.full((480, 640, 3), i, np.uint8)), truth=truth,
-                                       mask=np.zeros((480, 640), np.uint16)))
+        samples.append(
+            SimpleNamespace(
+                index=i, frame=SimpleNamespace(rgb=np.full((480, 640, 3), i, np.uint8)), truth=truth, mask=np.zeros((480, 640), np.uint16)
+            )
+        )
     assert "pr50" not in evaluate(samples, det)
     res = evaluate(samples, det, curves=True)
     pr = res["pr50"]
@@ -141,9 +168,15 @@ def test_recognition_confusion_matrix_counts_and_figure(tmp_path):
     cls = lambda c, n: np.abs(c + rng.normal(0, 0.05, (n, d)))  # noqa: E731
     learn = {"A": cls(a_c, 8), "B": cls(b_c, 8)}
     a, b = cls(a_c, 3), cls(b_c, 1)
-    tests = [TestSample("A", a[0], True, "same"), TestSample("A", a[1], False, "same"), TestSample("B", None, False, "same"),
-             TestSample("B", b[0], True, "same"), TestSample(None, np.full(d, 30.0), True, "unknown"),
-             TestSample(None, a[2], True, "unknown"), TestSample("B", a[2], True, "new")]
+    tests = [
+        TestSample("A", a[0], True, "same"),
+        TestSample("A", a[1], False, "same"),
+        TestSample("B", None, False, "same"),
+        TestSample("B", b[0], True, "same"),
+        TestSample(None, np.full(d, 30.0), True, "unknown"),
+        TestSample(None, a[2], True, "unknown"),
+        TestSample("B", a[2], True, "new"),
+    ]
     r = evaluate(learn, tests, MemoryConfig())
     conf = r["confusion"]
     assert conf["truth"] == ["A", "B", "Unknown"] and conf["answers"] == ["A", "B", "Unknown", "no target"]

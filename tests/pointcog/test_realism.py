@@ -15,16 +15,37 @@ from pointcog.types import INSTANCE_IDS, GroundTruth, Intrinsics, Ray
 K = Intrinsics.kinect_v1()
 
 
-def _truth(*, eye=(0.0, 0.0, 2.0), hand_box=(300.0, 200.0, 340.0, 240.0), human_box=(250.0, 50.0, 400.0, 470.0),
-           ray: Ray | None = None, band: str | None = "mid", pointing: bool = True) -> GroundTruth:
+def _truth(
+    *,
+    eye=(0.0, 0.0, 2.0),
+    hand_box=(300.0, 200.0, 340.0, 240.0),
+    human_box=(250.0, 50.0, 400.0, 470.0),
+    ray: Ray | None = None,
+    band: str | None = "mid",
+    pointing: bool = True,
+) -> GroundTruth:
     """A camera at the world origin (world = camera frame) looking at an eye at ``eye``."""
     eye = np.asarray(eye, float)
     return GroundTruth(
-        seed=0, frame_index=0, gesture="point" if pointing else "fist", is_pointing=pointing, hand_side="right",
-        hand_box=hand_box, human_box=human_box, ray_camera=ray, ray_world=ray,
-        head_fingertip_world=Ray(eye, np.array([0.0, 0.3, -0.5])), elbow_wrist_world=None,
-        fingertip_world=np.zeros(3), target_id=None, objects=(), hand_distance=1.2, band=band,
-        T_world_camera=np.eye(4), sensor_profile="clean")
+        seed=0,
+        frame_index=0,
+        gesture="point" if pointing else "fist",
+        is_pointing=pointing,
+        hand_side="right",
+        hand_box=hand_box,
+        human_box=human_box,
+        ray_camera=ray,
+        ray_world=ray,
+        head_fingertip_world=Ray(eye, np.array([0.0, 0.3, -0.5])),
+        elbow_wrist_world=None,
+        fingertip_world=np.zeros(3),
+        target_id=None,
+        objects=(),
+        hand_distance=1.2,
+        band=band,
+        T_world_camera=np.eye(4),
+        sensor_profile="clean",
+    )
 
 
 def _pixel(p) -> tuple[float, float]:
@@ -62,8 +83,9 @@ def test_head_in_view_needs_the_person_at_the_eye_pixel():
 def test_head_in_view_goes_through_T_world_camera():
     T = np.eye(4)
     T[:3, 3] = (1.0, 2.0, 0.0)  # the camera sits at (1, 2, 0) in the world, axes aligned
-    truth = GroundTruth(**{**_truth().__dict__, "T_world_camera": T,
-                           "head_fingertip_world": Ray(np.array([1.0, 2.0, 2.0]), np.array([0.0, 0.0, 1.0]))})
+    truth = GroundTruth(
+        **{**_truth().__dict__, "T_world_camera": T, "head_fingertip_world": Ray(np.array([1.0, 2.0, 2.0]), np.array([0.0, 0.0, 1.0]))}
+    )
     assert R.head_pixel(truth, K) == (round(K.cx), round(K.cy))
 
 
@@ -132,35 +154,81 @@ def test_measure_frame_scores_hand_pose_and_direction():
     assert not no_truth_hand.has_hand and not no_truth_hand.hand_found
 
 
-def _frame(band, found, head=True, pose=True, err=None, reason="not pointing", pointing=False, has_hand=True,
-           side=50.0, holistic=False, shrunk=()):
-    return R.FrameRealism(index=0, band=band, has_hand=has_hand, hand_found=found, hand_iou=0.5 if found else 0.0,
-                          head_in_view=head, pose_any=pose, pose_found=pose, is_pointing=pointing,
-                          direction_error_deg=err, image_error_deg=err, direction_reason=reason, ms=10.0,
-                          hand_side_px=side if has_hand else 0.0, holistic_found=holistic, shrunk_found=shrunk)
+def _frame(
+    band, found, head=True, pose=True, err=None, reason="not pointing", pointing=False, has_hand=True, side=50.0, holistic=False, shrunk=()
+):
+    return R.FrameRealism(
+        index=0,
+        band=band,
+        has_hand=has_hand,
+        hand_found=found,
+        hand_iou=0.5 if found else 0.0,
+        head_in_view=head,
+        pose_any=pose,
+        pose_found=pose,
+        is_pointing=pointing,
+        direction_error_deg=err,
+        image_error_deg=err,
+        direction_reason=reason,
+        ms=10.0,
+        hand_side_px=side if has_hand else 0.0,
+        holistic_found=holistic,
+        shrunk_found=shrunk,
+    )
 
 
 def test_summary_shares_per_band_and_json_keys():
-    frames = [_frame("close", True, err=10.0, reason="", pointing=True, side=120.0, shrunk=(True, False)),
-              _frame("close", False, reason="no hand", pointing=True, side=100.0),
-              _frame("mid", True, pose=False, side=60.0, shrunk=(False, False)), _frame("far", False, head=False, side=20.0, holistic=True),
-              _frame("far", False, has_hand=False), _frame(None, True, err=30.0, reason="", pointing=True, side=33.0)]
+    frames = [
+        _frame("close", True, err=10.0, reason="", pointing=True, side=120.0, shrunk=(True, False)),
+        _frame("close", False, reason="no hand", pointing=True, side=100.0),
+        _frame("mid", True, pose=False, side=60.0, shrunk=(False, False)),
+        _frame("far", False, head=False, side=20.0, holistic=True),
+        _frame("far", False, has_hand=False),
+        _frame(None, True, err=30.0, reason="", pointing=True, side=33.0),
+    ]
     rep = R.summarise(frames, "0.10.14", {"hand_iou": R.HAND_IOU})
     assert rep.hands["all"].found == 3 and rep.hands["all"].n == 5
     assert rep.hands["close"].share == pytest.approx(0.5) and rep.hands["far"].n == 1 and rep.hands["far"].share == 0.0
     assert rep.pose.n == 5 and rep.pose.found == 4
     d = rep.to_dict()
-    assert set(d) == {"frames", "mediapipe", "config", "hands", "pose", "head_in_view", "direction", "ms_per_frame",
-                      "hands_by_size", "size_response", "holistic", "hands_or_holistic", "pose_whole_head", "zoomed"}
+    assert set(d) == {
+        "frames",
+        "mediapipe",
+        "config",
+        "hands",
+        "pose",
+        "head_in_view",
+        "direction",
+        "ms_per_frame",
+        "hands_by_size",
+        "size_response",
+        "holistic",
+        "hands_or_holistic",
+        "pose_whole_head",
+        "zoomed",
+    }
     assert list(d["hands_by_size"]) == ["0-32", "32-48", "48-64", "64-96", ">=96"]
     assert {k: (v["found"], v["n"]) for k, v in d["hands_by_size"].items()} == {
-        "0-32": (0, 1), "32-48": (1, 1), "48-64": (1, 1), "64-96": (0, 0), ">=96": (1, 2)}
+        "0-32": (0, 1),
+        "32-48": (1, 1),
+        "48-64": (1, 1),
+        "64-96": (0, 0),
+        ">=96": (1, 2),
+    }
     assert d["size_response"] == {"0.75": {"found": 1, "n": 2, "share": 0.5}, "0.5": {"found": 0, "n": 2, "share": 0.0}}
     assert d["holistic"]["far"] == {"found": 1, "n": 1, "share": 1.0} and d["holistic"]["all"]["found"] == 1
     assert d["hands_or_holistic"]["all"] == {"found": 4, "n": 5, "share": 0.8}
     assert set(d["hands"]) == {"all", "close", "mid", "far"}
-    assert d["direction"]["all"] == {"n": 3, "estimated": 2, "no_hand": 1, "no_depth": 0, "mean_deg": 20.0, "median_deg": 20.0,
-                                     "image_mean_deg": 20.0, "image_median_deg": 20.0}
+    assert d["direction"]["all"] == {
+        "n": 3,
+        "estimated": 2,
+        "no_hand": 1,
+        "no_depth": 0,
+        "mean_deg": 20.0,
+        "median_deg": 20.0,
+        "image_mean_deg": 20.0,
+        "image_median_deg": 20.0,
+    }
     assert d["direction"]["mid"]["mean_deg"] is None and d["pose"]["any"] == 4
     json.dumps(d)  # plain JSON
     text = R.format_report(rep, "somewhere")
@@ -237,8 +305,7 @@ def test_broken_mediapipe_is_reported_not_raised(monkeypatch):
 def test_module_does_not_import_mediapipe_or_sim():
     import subprocess
 
-    code = ("import sys, pointcog.realism; bad = [m for m in ('mediapipe', 'sim') if m in sys.modules]; "
-            "sys.exit(1 if bad else 0)")
+    code = "import sys, pointcog.realism; bad = [m for m in ('mediapipe', 'sim') if m in sys.modules]; sys.exit(1 if bad else 0)"
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 

@@ -36,14 +36,14 @@ def data():
     learn = {"A": _cls(A_C, 8, 0), "B": _cls(B_C, 8, 1)}
     a, b = _cls(A_C, 4, 2), _cls(B_C, 4, 3)
     tests = [
-        Sample("A", a[0], True, "same"),      # right
-        Sample("A", a[1], False, "same"),     # wrong object selected: counts as a failure, left out of 4.4
-        Sample("B", None, False, "same"),     # no target at all
-        Sample("B", b[0], True, "same"),      # right
-        Sample(None, FAR, True, "unknown"),   # rejected: right
+        Sample("A", a[0], True, "same"),  # right
+        Sample("A", a[1], False, "same"),  # wrong object selected: counts as a failure, left out of 4.4
+        Sample("B", None, False, "same"),  # no target at all
+        Sample("B", b[0], True, "same"),  # right
+        Sample(None, FAR, True, "unknown"),  # rejected: right
         Sample(None, a[2], True, "unknown"),  # looks like A: recognised, wrong
-        Sample("A", a[3], True, "new"),       # another instance, right
-        Sample("B", a[2], True, "new"),       # another instance that looks like A: wrong
+        Sample("A", a[3], True, "new"),  # another instance, right
+        Sample("B", a[2], True, "new"),  # another instance that looks like A: wrong
     ]
     return learn, tests
 

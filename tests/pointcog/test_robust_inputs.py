@@ -122,14 +122,17 @@ def test_an_npy_header_of_the_wrong_shape_is_refused_unread(mem5, tmp_path):
         ObjectsMemory.load(tmp_path / "m")
 
 
-@pytest.mark.parametrize("edit, match", [
-    (lambda d: d["tree"]["leaves"][0]["views"].__setitem__(0, 10**30), "malformed memory description"),
-    (lambda d: d["classes"][0].__setitem__("name", ["a", "b"]), "name must be a string or null"),
-    (lambda d: d["classes"][0].__setitem__("id", "0"), "class id must be an integer"),
-    (lambda d: d.__setitem__("descriptor_length", 2.5), "descriptor_length must be a positive integer"),
-    (lambda d: d.__setitem__("classes", {"0": 1}), "'classes' must be a list"),
-    (lambda d: d.__setitem__("config", [1]), "'config' must be a mapping"),
-])
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (lambda d: d["tree"]["leaves"][0]["views"].__setitem__(0, 10**30), "malformed memory description"),
+        (lambda d: d["classes"][0].__setitem__("name", ["a", "b"]), "name must be a string or null"),
+        (lambda d: d["classes"][0].__setitem__("id", "0"), "class id must be an integer"),
+        (lambda d: d.__setitem__("descriptor_length", 2.5), "descriptor_length must be a positive integer"),
+        (lambda d: d.__setitem__("classes", {"0": 1}), "'classes' must be a list"),
+        (lambda d: d.__setitem__("config", [1]), "'config' must be a mapping"),
+    ],
+)
 def test_malformed_descriptions_are_clean_errors(mem5, tmp_path, edit, match):
     mem5.save(tmp_path / "m")
     _edit_doc(tmp_path, edit)
@@ -144,12 +147,18 @@ def test_deeply_nested_memory_json_is_a_clean_error(tmp_path):
 
 
 # --------------------------------------------------------------------------- loose validation
-@pytest.mark.parametrize("kw, match", [
-    ({"novelty_factor": -1}, "novelty_factor must be > 0"), ({"novelty_factor": 0}, "novelty_factor must be > 0"),
-    ({"novelty_factor": float("nan")}, "novelty_factor must be a finite number"),
-    ({"novelty_k": 0}, "novelty_k must be an integer >= 1"), ({"novelty_k": 2.5}, "novelty_k must be an integer"),
-    ({"novelty_k": True}, "novelty_k must be an integer"), ({"novelty_quantile": 1.5}, r"novelty_quantile must be in \[0, 1\]"),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"novelty_factor": -1}, "novelty_factor must be > 0"),
+        ({"novelty_factor": 0}, "novelty_factor must be > 0"),
+        ({"novelty_factor": float("nan")}, "novelty_factor must be a finite number"),
+        ({"novelty_k": 0}, "novelty_k must be an integer >= 1"),
+        ({"novelty_k": 2.5}, "novelty_k must be an integer"),
+        ({"novelty_k": True}, "novelty_k must be an integer"),
+        ({"novelty_quantile": 1.5}, r"novelty_quantile must be in \[0, 1\]"),
+    ],
+)
 def test_memory_config_refuses_out_of_range_novelty_settings(kw, match):
     with pytest.raises(ValueError, match=match):
         MemoryConfig(**kw)
@@ -190,8 +199,12 @@ def test_a_png_declaring_a_huge_image_is_refused_before_decoding(tmp_path):
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
-    png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 100_000, 100_000, 8, 2, 0, 0, 0))
-           + chunk(b"IDAT", zlib.compress(bytes(1000))) + chunk(b"IEND", b""))
+    png = (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", 100_000, 100_000, 8, 2, 0, 0, 0))
+        + chunk(b"IDAT", zlib.compress(bytes(1000)))
+        + chunk(b"IEND", b"")
+    )
     (tmp_path / "a.png").write_bytes(png)
     with pytest.raises(DatasetError, match="expected 640x480 pixels, got 100000x100000"):
         read_png(tmp_path / "a.png", 3, np.uint8, (480, 640))
@@ -199,15 +212,23 @@ def test_a_png_declaring_a_huge_image_is_refused_before_decoding(tmp_path):
         read_png(tmp_path / "a.png", 3, np.uint8)
 
 
-@pytest.mark.parametrize("edit, match", [
-    (lambda d: d.__setitem__("intrinsics", {}), "field 'intrinsics' must hold"),
-    (lambda d: d["intrinsics"].__setitem__("width", 64.5), "width and height must be whole numbers"),
-    (lambda d: d.__setitem__("frames", 7), "field 'frames' must be a list"),
-    (lambda d: d.__setitem__("frames", [{"index": 10**30}]), "frame index"),
-])
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (lambda d: d.__setitem__("intrinsics", {}), "field 'intrinsics' must hold"),
+        (lambda d: d["intrinsics"].__setitem__("width", 64.5), "width and height must be whole numbers"),
+        (lambda d: d.__setitem__("frames", 7), "field 'frames' must be a list"),
+        (lambda d: d.__setitem__("frames", [{"index": 10**30}]), "frame index"),
+    ],
+)
 def test_a_malformed_dataset_json_is_a_dataset_error(tmp_path, edit, match):
-    meta = {"format": "pointcog-dataset", "schema_version": 1, "seed": 0, "frames": [],
-            "intrinsics": {"fx": 1.0, "fy": 1.0, "cx": 1.0, "cy": 1.0, "width": 64, "height": 48}}
+    meta = {
+        "format": "pointcog-dataset",
+        "schema_version": 1,
+        "seed": 0,
+        "frames": [],
+        "intrinsics": {"fx": 1.0, "fy": 1.0, "cx": 1.0, "cy": 1.0, "width": 64, "height": 48},
+    }
     edit(meta)
     (tmp_path / "dataset.json").write_text(json.dumps(meta))
     with pytest.raises(DatasetError, match=match):
@@ -219,8 +240,13 @@ def test_a_copied_dataset_with_a_fifo_frame_fails_verify_cleanly(tmp_path):
     pytest.importorskip("pyrender")
     from sim.data.dataset import verify
 
-    meta = {"format": "pointcog-dataset", "schema_version": 1, "seed": 0, "frames": [{"index": 0}],
-            "intrinsics": {"fx": 1.0, "fy": 1.0, "cx": 1.0, "cy": 1.0, "width": 64, "height": 48}}
+    meta = {
+        "format": "pointcog-dataset",
+        "schema_version": 1,
+        "seed": 0,
+        "frames": [{"index": 0}],
+        "intrinsics": {"fx": 1.0, "fy": 1.0, "cx": 1.0, "cy": 1.0, "width": 64, "height": 48},
+    }
     (tmp_path / "dataset.json").write_text(json.dumps(meta))
     for kind in ("rgb", "depth", "mask", "truth"):
         (tmp_path / kind).mkdir()

@@ -212,7 +212,7 @@ def _reference_segment(depth, rgb, kk: Intrinsics, cfg: SegmentConfig = SegmentC
         return False
 
     nbrs = {p: [] for p in zip(*np.nonzero(valid))}  # p -> [(offset rank, direction, q)]
-    for (v, u) in nbrs:
+    for v, u in nbrs:
         for rank, (du, dv) in enumerate(offs):
             q = (v + dv, u + du)
             if q in nbrs and neighbour((v, u), q, du, dv):
@@ -256,8 +256,8 @@ def _busy_crop(rng, h=36, w=44):
     """Three surfaces with depth steps around tau_p1/tau_p2, noise, holes, colour patches, speckle."""
     v, u = np.mgrid[0:h, 0:w]
     depth = (1.0 + 0.002 * u + rng.normal(0, 0.004, (h, w))).astype(np.float32)
-    depth[:, w // 2:] += 0.043  # joins only where the colours agree
-    depth[h // 2:, : w // 3] = 1.6 + rng.normal(0, 0.01, (h - h // 2, w // 3))
+    depth[:, w // 2 :] += 0.043  # joins only where the colours agree
+    depth[h // 2 :, : w // 3] = 1.6 + rng.normal(0, 0.01, (h - h // 2, w // 3))
     depth[rng.random((h, w)) < 0.08] = 0.0
     depth[2:6, 2:6] = np.nan
     rgb = np.full((h, w, 3), (200, 40, 40), np.uint8)
@@ -286,8 +286,9 @@ def test_segment_grid_matches_the_reference_on_a_rendered_crop(rendered):
     cx, cy = (x0 + x1) // 2, (y0 + y1) // 2
     win = (slice(cy - 24, cy + 24), slice(cx - 30, cx + 30))
     depth, rgb = f.depth[win], np.ascontiguousarray(f.rgb[win])
-    kk = Intrinsics(fx=f.intrinsics.fx, fy=f.intrinsics.fy, cx=f.intrinsics.cx - (cx - 30),
-                    cy=f.intrinsics.cy - (cy - 24), width=60, height=48)
+    kk = Intrinsics(
+        fx=f.intrinsics.fx, fy=f.intrinsics.fy, cx=f.intrinsics.cx - (cx - 30), cy=f.intrinsics.cy - (cy - 24), width=60, height=48
+    )
     ref = _reference_segment(depth, rgb, kk)
     got = segment_grid(depth, rgb, kk)
     assert (ref >= 0).sum() > 500

@@ -236,8 +236,7 @@ def test_a_choice_the_ray_passes_by_to_floor_in_view_is_no_answer() -> None:
     assert target.landing_spot(FLOOR_RAY, no_depth) is None
     assert target.run(FLOOR_RAY, [beside], config=RAY_LIKELIHOOD, floor=no_depth).found
     for loose in (0.6, None):
-        assert target.run(FLOOR_RAY, [beside], config=TargetConfig(method="ray-likelihood", spot_lateral_m=loose),
-                          floor=view).found
+        assert target.run(FLOOR_RAY, [beside], config=TargetConfig(method="ray-likelihood", spot_lateral_m=loose), floor=view).found
     sel = target.run(FLOOR_RAY, [beside], config=RAY_LIKELIHOOD)  # without the floor: no verdict on the spot
     assert sel.found
     thesis = TargetConfig(method="thesis")  # the thesis's method is left as the thesis had it
@@ -280,7 +279,7 @@ def test_a_ray_passing_over_an_object_to_a_hidden_spot_behind_it_is_no_answer() 
     depth = np.full((480, 640), 3.0, np.float32)
     k = _k()
     u, v = int(round(k.fx * SPOT[0] / SPOT[2] + k.cx)), int(round(k.fy * SPOT[1] / SPOT[2] + k.cy))
-    depth[v - 3:v + 4, u - 3:u + 4] = 2.5
+    depth[v - 3 : v + 4, u - 3 : u + 4] = 2.5
     view = target.FloorView(FLOOR, depth, k)
     land = target.landing(FLOOR_RAY, view)
     assert land is not None and land.hidden and land.seen_depth == pytest.approx(2.5)

@@ -32,8 +32,9 @@ def _local_hand(step: float = 0.004) -> tuple[np.ndarray, np.ndarray]:
     along +x from the middle of its width, a little above the middle of its thickness. (An index finger at the fist's
     edge tilts v0, and H2 with it, by ~10 deg: not a known answer, the ablation's matter.)"""
     palm = _grid(PALM_LO, PALM_HI, step)
-    box = _grid(np.array([0.0, FINGER_Y - FINGER_R, FINGER_Z - FINGER_R]),
-                np.array([FINGER_LEN, FINGER_Y + FINGER_R, FINGER_Z + FINGER_R]), step)
+    box = _grid(
+        np.array([0.0, FINGER_Y - FINGER_R, FINGER_Z - FINGER_R]), np.array([FINGER_LEN, FINGER_Y + FINGER_R, FINGER_Z + FINGER_R]), step
+    )
     finger = box[np.hypot(box[:, 1] - FINGER_Y, box[:, 2] - FINGER_Z) <= FINGER_R]
     return palm, finger
 
@@ -60,8 +61,7 @@ class Hand:
         return (cam - self.at) @ self.R
 
     def segment(self) -> HandSegment:
-        return HandSegment(found=True, points=self.points, pixels=np.zeros((len(self.points), 2), np.int32),
-                           arm_points=self.arm)
+        return HandSegment(found=True, points=self.points, pixels=np.zeros((len(self.points), 2), np.int32), arm_points=self.arm)
 
 
 def _deg(a: np.ndarray, b: np.ndarray) -> float:
@@ -144,7 +144,7 @@ def test_the_plane_searches_pick_the_finger(hand: Hand) -> None:
     m1 = direction._densest_plane(hand.points, vecs[:, 1], 3, 2.0)
     h1 = hand.local(hand.points[m1])
     assert np.abs(h1[:, 1]).max() < 0.0105  # the middle plane's slab |y| < delta / sigma = 0.01, the finger's
-    assert m1[hand.n_palm:].all() and m1[:hand.n_palm].mean() < 0.3
+    assert m1[hand.n_palm :].all() and m1[: hand.n_palm].mean() < 0.3
     _, part = direction._thesis(hand.points, hand.behind, DirectionConfig())
     loc = hand.local(part)
     assert (loc[:, 2] > -0.001).all()  # H2: the half of H1 at the finger's height (the finger sits above the middle)

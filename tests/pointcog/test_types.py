@@ -49,7 +49,16 @@ def test_ray_distance_and_transform():
 def test_bands_follow_table_2_6():
     assert BANDS == {"close": (0.5, 1.0), "mid": (1.0, 1.7), "far": (1.7, 4.5)}
     assert [band_of(x) for x in (0.4, 0.5, 0.99, 1.0, 1.69, 1.7, 4.49, 4.5, float("nan"))] == [
-        None, "close", "close", "mid", "mid", "far", "far", None, None]
+        None,
+        "close",
+        "close",
+        "mid",
+        "mid",
+        "far",
+        "far",
+        None,
+        None,
+    ]
 
 
 def test_rgbd_frame_rejects_bad_arrays():

@@ -77,12 +77,19 @@ def test_the_bag_has_the_topics_types_and_counts_in_both_readers(run):
     frames = 1 + N_VIEWS
     steps = int(round(learning["drive_s"] * 1e9 / DT_NS))
     assert steps > 100
-    want = {rb.COLOR_TOPIC: (rb.IMAGE, frames), rb.DEPTH_TOPIC: (rb.IMAGE, frames), rb.INFO_TOPIC: (rb.CAMERA_INFO, frames),
-            rb.DEPTH_INFO_TOPIC: (rb.CAMERA_INFO, frames), rb.TF_TOPIC: (rb.TF_MESSAGE, frames + steps),
-            rb.TF_STATIC_TOPIC: (rb.TF_MESSAGE, 1), rb.ODOM_TOPIC: ("nav_msgs/msg/Odometry", frames + steps),
-            rb.CMD_VEL_TOPIC: ("geometry_msgs/msg/Twist", steps),
-            rb.TRUTH_TOPIC: ("visualization_msgs/msg/MarkerArray", 1),
-            rb.PERCEPTION_TOPIC: ("visualization_msgs/msg/MarkerArray", 1), rb.DECISION_TOPIC: ("std_msgs/msg/String", 1)}
+    want = {
+        rb.COLOR_TOPIC: (rb.IMAGE, frames),
+        rb.DEPTH_TOPIC: (rb.IMAGE, frames),
+        rb.INFO_TOPIC: (rb.CAMERA_INFO, frames),
+        rb.DEPTH_INFO_TOPIC: (rb.CAMERA_INFO, frames),
+        rb.TF_TOPIC: (rb.TF_MESSAGE, frames + steps),
+        rb.TF_STATIC_TOPIC: (rb.TF_MESSAGE, 1),
+        rb.ODOM_TOPIC: ("nav_msgs/msg/Odometry", frames + steps),
+        rb.CMD_VEL_TOPIC: ("geometry_msgs/msg/Twist", steps),
+        rb.TRUTH_TOPIC: ("visualization_msgs/msg/MarkerArray", 1),
+        rb.PERCEPTION_TOPIC: ("visualization_msgs/msg/MarkerArray", 1),
+        rb.DECISION_TOPIC: ("std_msgs/msg/String", 1),
+    }
     with AnyReader([bag], default_typestore=rb.typestore()) as r:
         got = {c.topic: (c.msgtype, c.msgcount) for c in r.connections}
         # the definitions stored in the bag are the standard ones (rosbags' Humble typestore)
@@ -140,11 +147,11 @@ def test_tf_resolves_map_to_the_optical_frame(run):
 def test_markers_and_the_decision_say_what_the_record_says(run):
     _, bag, record, cap = run
     msgs = _read_all(bag)
-    (_, truth), = msgs[rb.TRUTH_TOPIC]
-    (_, perc), = msgs[rb.PERCEPTION_TOPIC]
-    (_, dec), = msgs[rb.DECISION_TOPIC]
+    ((_, truth),) = msgs[rb.TRUTH_TOPIC]
+    ((_, perc),) = msgs[rb.PERCEPTION_TOPIC]
+    ((_, dec),) = msgs[rb.DECISION_TOPIC]
     by_ns = lambda arr, ns: [m for m in arr.markers if m.ns == ns]  # noqa: E731
-    ray, = by_ns(truth, "true_ray")
+    (ray,) = by_ns(truth, "true_ray")
     assert ray.header.frame_id == rb.MAP and ray.type == 4
     np.testing.assert_allclose([ray.points[0].x, ray.points[0].y, ray.points[0].z], record["truth"]["ray_world"]["origin"], atol=1e-4)
     assert ray.points[1].z == pytest.approx(0.0, abs=1e-9)  # drawn down to the floor
@@ -152,10 +159,11 @@ def test_markers_and_the_decision_say_what_the_record_says(run):
     assert len(boxes) == len(record["truth"]["objects"])
     target = [b for b, o in zip(boxes, record["truth"]["objects"]) if o["id"] == record["truth"]["target_id"]]
     assert len(target) == 1 and (target[0].color.r, target[0].color.g, target[0].color.b) == pytest.approx((1.0, 0.85, 0.0))
-    est, = by_ns(perc, "estimated_ray")
+    (est,) = by_ns(perc, "estimated_ray")
     assert est.header.frame_id == rb.ODOM
-    np.testing.assert_allclose([est.points[0].x, est.points[0].y, est.points[0].z],
-                               record["stages"]["direction"]["ray_world"]["origin"], atol=1e-4)
+    np.testing.assert_allclose(
+        [est.points[0].x, est.points[0].y, est.points[0].z], record["stages"]["direction"]["ray_world"]["origin"], atol=1e-4
+    )
     cands = by_ns(perc, "candidates")
     assert len(cands) == len(record["stages"]["objects"]["candidates"])
     chosen = record["decision"]["target_index"]
@@ -187,8 +195,12 @@ def test_perceive_on_the_bag_gives_the_runs_decision(run, tmp_path):
     # the only difference is the depth's millimetre quantisation: the run's own frame in millimetres gives
     # perceive's record exactly
     sf, _ = cap.first
-    mm = RGBDFrame(rgb=sf.frame.rgb, depth=depth_from_mm(depth_to_mm(sf.frame.depth)), intrinsics=sf.frame.intrinsics,
-                   T_world_camera=sf.frame.T_world_camera)
+    mm = RGBDFrame(
+        rgb=sf.frame.rgb,
+        depth=depth_from_mm(depth_to_mm(sf.frame.depth)),
+        intrinsics=sf.frame.intrinsics,
+        T_world_camera=sf.frame.T_world_camera,
+    )
     per = Pipeline(detector=default_pipeline("detector").detector).perceive(mm)
     mine = perception_record(per, mm.T_world_camera)
     theirs = {k: v for k, v in first["stages"].items() if k != "gesture"}
@@ -209,9 +221,13 @@ class _WsClient:
     def __init__(self, port: int) -> None:
         self.s = socket.create_connection(("127.0.0.1", port), timeout=10)
         key = base64.b64encode(os.urandom(16)).decode()
-        self.s.sendall((f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-                        f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
-                        "Sec-WebSocket-Protocol: foxglove.sdk.v1, foxglove.websocket.v1\r\n\r\n").encode())
+        self.s.sendall(
+            (
+                f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+                "Sec-WebSocket-Protocol: foxglove.sdk.v1, foxglove.websocket.v1\r\n\r\n"
+            ).encode()
+        )
         self.buf = b""
         while b"\r\n\r\n" not in self.buf:
             self.buf += self.s.recv(4096)
@@ -231,8 +247,8 @@ class _WsClient:
             self._need(off)
             size = struct.unpack(">H" if off == 4 else ">Q", self.buf[2:off])[0]
         self._need(off + size)
-        op, data = self.buf[0] & 0x0F, self.buf[off:off + size]
-        self.buf = self.buf[off + size:]
+        op, data = self.buf[0] & 0x0F, self.buf[off : off + size]
+        self.buf = self.buf[off + size :]
         return op, data
 
     def send_json(self, obj: dict) -> None:
@@ -256,8 +272,9 @@ def test_the_live_view_advertises_the_bags_topics_and_sends_their_cdr_messages()
         assert server_info["op"] == "serverInfo" and server_info["name"] == "pointcog"
         assert advertise["op"] == "advertise"
         channels = {c["topic"]: c for c in advertise["channels"]}
-        assert {t: (c["encoding"], c["schemaName"], c["schemaEncoding"]) for t, c in channels.items()} == \
-            {t: ("cdr", ty, "ros2msg") for t, ty in rb.TOPIC_TYPES.items()}
+        assert {t: (c["encoding"], c["schemaName"], c["schemaEncoding"]) for t, c in channels.items()} == {
+            t: ("cdr", ty, "ros2msg") for t, ty in rb.TOPIC_TYPES.items()
+        }
         info = channels[rb.INFO_TOPIC]
         assert info["schema"] == rb.typestore().generate_msgdef(rb.CAMERA_INFO, ros_version=2)[0]
         assert not sink.wait_for_client(0.01)
@@ -309,8 +326,9 @@ def test_export_bag_writes_a_dataset_folders_frames_with_their_png_pixels_and_po
     size = sum(f.stat().st_size for f in (tmp_path / "bag").iterdir())
     assert main(["export-bag", str(tmp_path / "ds"), str(tmp_path / "bag"), "--compress"]) == 0
     again = _read_all(tmp_path / "bag")
-    assert [rb.decode_color(m).tobytes() for _, m in again[rb.COLOR_TOPIC]] == \
-        [rb.decode_color(m).tobytes() for _, m in msgs[rb.COLOR_TOPIC]]
+    assert [rb.decode_color(m).tobytes() for _, m in again[rb.COLOR_TOPIC]] == [
+        rb.decode_color(m).tobytes() for _, m in msgs[rb.COLOR_TOPIC]
+    ]
     assert sum(f.stat().st_size for f in (tmp_path / "bag").iterdir()) < 0.8 * size
     assert main(["export-bag", str(tmp_path / "ds"), str(tmp_path / "ds")]) == 2
     assert "exists and is not a bag folder" in capsys.readouterr().err
@@ -322,8 +340,7 @@ def test_perceive_command_line(run, tmp_path, capsys):
     _, bag, _, _ = run
     assert main(["perceive", "--bag", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
     assert "no such bag" in capsys.readouterr().err
-    assert main(["perceive", "--bag", str(bag), "--out", str(tmp_path / "o"), "--limit", "1", "--no-gesture",
-                 "--json"]) == 0
+    assert main(["perceive", "--bag", str(bag), "--out", str(tmp_path / "o"), "--limit", "1", "--no-gesture", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["frames"] == 1 and summary["pairs"] == 1 + N_VIEWS and summary["answers"] == {"target": 1}
     assert sorted(p.name for p in (tmp_path / "o" / "frames").iterdir()) == ["000000.json"]

@@ -8,8 +8,9 @@ import sys
 
 
 def test_bench_pipeline_json_keys(scenes_dir):
-    out = subprocess.run([sys.executable, "-m", "sim.cli", "bench", "--only", "pipeline", "--json"],
-                         capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "bench", "--only", "pipeline", "--json"], capture_output=True, text=True, check=True
+    )
     data = json.loads(out.stdout)
     stages = data["pipeline"]["stage_ms"]
     assert {"detect", "gesture", "segment", "direction", "objects", "target", "descriptor"} <= set(stages)
@@ -19,18 +20,37 @@ def test_bench_pipeline_json_keys(scenes_dir):
 
 
 def test_bench_render_json_keys():
-    out = subprocess.run([sys.executable, "-m", "sim.cli", "bench", "--only", "render", "--frames", "3", "--json"],
-                         capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "bench", "--only", "render", "--frames", "3", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     r = json.loads(out.stdout)["render"]
-    for key in ("frame_ms", "bare_ms", "pass_ms", "triangles", "build_ms", "ratio", "fps", "frame_cpu_ms", "bare_cpu_ms",
-                "ratio_cpu", "fps_cpu"):
+    for key in (
+        "frame_ms",
+        "bare_ms",
+        "pass_ms",
+        "triangles",
+        "build_ms",
+        "ratio",
+        "fps",
+        "frame_cpu_ms",
+        "bare_cpu_ms",
+        "ratio_cpu",
+        "fps_cpu",
+    ):
         assert r[key] > 0, key
     assert abs(r["ratio_cpu"] - r["frame_cpu_ms"] / r["bare_cpu_ms"]) < 1e-3
 
 
 def test_bench_env_json_keys():
-    out = subprocess.run([sys.executable, "-m", "sim.cli", "bench", "--only", "env", "--env-resets", "25", "--json"],
-                         capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "bench", "--only", "env", "--env-resets", "25", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     e = json.loads(out.stdout)["env"]
     assert e["steps_per_s_320"] > 0 and e["steps_per_s_640"] > 0
     assert e["memory"]["resets"] == 25 and e["memory"]["reset_ms_median"] > 0
@@ -42,8 +62,7 @@ def test_dataset_bench_reports_the_efficiency(monkeypatch, tmp_path):
     import sim.bench as bench
 
     fps = {1: [4.0, 5.0, 6.0], 2: [7.0, 8.0, 9.0]}
-    monkeypatch.setattr(bench, "_dataset_runs_in_child",
-                        lambda spec, workers, repeats: {"fps": fps[workers], "sizes": [500e3] * repeats})
+    monkeypatch.setattr(bench, "_dataset_runs_in_child", lambda spec, workers, repeats: {"fps": fps[workers], "sizes": [500e3] * repeats})
     monkeypatch.setattr(bench, "_one_core_frame_fps", lambda scene_path, frames=40: 20.0)
     d = bench.dataset_bench(scenes=4, repeats=3, scene_path=tmp_path / "unused.yaml")
     assert d["fps_workers_1"] == 5.0 and d["fps_workers_2"] == 8.0

@@ -118,8 +118,11 @@ def test_the_hands_look_fades_in_over_the_wrist_without_a_seam(rig, rest, hm):
     inside = hm.hand[e[:, 0]] & hm.hand[e[:, 1]]
     skin = (d.regions[e] == REGIONS.index("skin")).all(axis=1) & (hm.blend[e] == 0).all(axis=1)
     assert across.sum() >= 100 and (d.regions[e[across]] == REGIONS.index("skin")).all()
-    assert step[across].mean() < step[inside].mean() and step[across].mean() < 2.2 * step[skin].mean(), \
-        (step[across].mean(), step[inside].mean(), step[skin].mean())
+    assert step[across].mean() < step[inside].mean() and step[across].mean() < 2.2 * step[skin].mean(), (
+        step[across].mean(),
+        step[inside].mean(),
+        step[skin].mean(),
+    )
 
 
 def test_the_hand_look_is_a_function_of_the_look_alone(rig, rest):

@@ -149,8 +149,7 @@ def test_every_gesture_poses_and_keeps_the_feet_on_the_floor(adults):
 
 def _pose_bytes(pose) -> bytes:
     parts = [pose.keypoints[k].tobytes() for k in sorted(pose.keypoints)] + [pose.hand_points.tobytes()]
-    return b"".join(parts + [np.asarray(m.mesh.vertices).tobytes() + np.asarray(m.mesh.vertex_normals).tobytes()
-                             for m in pose.meshes])
+    return b"".join(parts + [np.asarray(m.mesh.vertices).tobytes() + np.asarray(m.mesh.vertex_normals).tobytes() for m in pose.meshes])
 
 
 def test_a_pose_has_the_same_bytes_from_a_fresh_person_and_after_other_poses():
@@ -159,8 +158,17 @@ def test_a_pose_has_the_same_bytes_from_a_fresh_person_and_after_other_poses():
     target = np.array([1.6, 0.5, 0.1])
 
     def pose(h: AnnyHuman, gesture: str, x: float, elbow: float):
-        return h.pose(x, 0.2, 0.3, gesture, target=target, wrist_deviation_deg=(4.0, -6.0), elbow_flex_deg=elbow,
-                      rng=np.random.default_rng(5), look_at=np.array([2.0, 1.0, 0.35]))
+        return h.pose(
+            x,
+            0.2,
+            0.3,
+            gesture,
+            target=target,
+            wrist_deviation_deg=(4.0, -6.0),
+            elbow_flex_deg=elbow,
+            rng=np.random.default_rng(5),
+            look_at=np.array([2.0, 1.0, 0.35]),
+        )
 
     warm = AnnyHuman(params)
     for gesture, x, elbow in (("point", 0.0, 20.0), ("fist", 0.4, 10.0), ("point-thumb-out", -0.3, 5.0), ("wave", 0.1, 10.0)):
@@ -212,10 +220,12 @@ def test_true_ray_passes_within_2cm_of_the_target_in_the_shipped_scenes(make_sim
 
 def test_same_seed_same_bytes_across_processes_and_no_torch(tmp_path):
     scene = _anny_scene("mid", tmp_path)
-    code = ("import sys, hashlib; from sim.scene.spec import load_scene; from sim.world.simulation import Simulation\n"
-            f"s = Simulation(load_scene({str(scene)!r}), collisions=False); f = s.render(); s.close()\n"
-            "print(hashlib.sha256(f.frame.rgb.tobytes() + f.frame.depth.tobytes() + f.mask.tobytes()).hexdigest())\n"
-            "print('torch' in sys.modules, 'anny' in sys.modules)\n")
+    code = (
+        "import sys, hashlib; from sim.scene.spec import load_scene; from sim.world.simulation import Simulation\n"
+        f"s = Simulation(load_scene({str(scene)!r}), collisions=False); f = s.render(); s.close()\n"
+        "print(hashlib.sha256(f.frame.rgb.tobytes() + f.frame.depth.tobytes() + f.mask.tobytes()).hexdigest())\n"
+        "print('torch' in sys.modules, 'anny' in sys.modules)\n"
+    )
     outs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300) for _ in range(2)]
     for o in outs:
         assert o.returncode == 0, o.stderr

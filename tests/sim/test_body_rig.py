@@ -21,8 +21,11 @@ def _random_pose(rig: BodyRig, seed: int, deg: float = 25.0) -> np.ndarray:
     return L
 
 
-PHENOTYPES = [Phenotype(), Phenotype(gender=0.0, age=1.0, muscle=1.0, weight=0.1, height=0.9, proportions=0.2),
-              Phenotype(gender=1.0, age=2 / 3, muscle=0.2, weight=0.9, height=0.1, proportions=0.8)]
+PHENOTYPES = [
+    Phenotype(),
+    Phenotype(gender=0.0, age=1.0, muscle=1.0, weight=0.1, height=0.9, proportions=0.2),
+    Phenotype(gender=1.0, age=2 / 3, muscle=0.2, weight=0.9, height=0.1, proportions=0.8),
+]
 
 
 def test_identity_pose_gives_the_rest_mesh():
@@ -114,14 +117,16 @@ def test_rest_shapes_do_not_depend_on_the_blas_thread_count():
     import subprocess
     import sys
 
-    code = ("import hashlib, numpy as np\n"
-            "from sim.body.rig import load_rig, Phenotype\n"
-            "rig = load_rig(); rng = np.random.default_rng(0); h = hashlib.sha256()\n"
-            "for _ in range(10):\n"
-            "    ph = Phenotype(gender=rng.uniform(), age=rng.uniform(0.67, 1), muscle=rng.uniform(), "
-            "weight=rng.uniform(), height=rng.uniform(), proportions=rng.uniform())\n"
-            "    r = rig._rest(ph); h.update(r.vertices.tobytes()); h.update(r.heads.tobytes())\n"
-            "print(h.hexdigest())\n")
+    code = (
+        "import hashlib, numpy as np\n"
+        "from sim.body.rig import load_rig, Phenotype\n"
+        "rig = load_rig(); rng = np.random.default_rng(0); h = hashlib.sha256()\n"
+        "for _ in range(10):\n"
+        "    ph = Phenotype(gender=rng.uniform(), age=rng.uniform(0.67, 1), muscle=rng.uniform(), "
+        "weight=rng.uniform(), height=rng.uniform(), proportions=rng.uniform())\n"
+        "    r = rig._rest(ph); h.update(r.vertices.tobytes()); h.update(r.heads.tobytes())\n"
+        "print(h.hexdigest())\n"
+    )
     digests = set()
     for threads in ("1", "2"):
         env = {**os.environ, "OPENBLAS_NUM_THREADS": threads, "OMP_NUM_THREADS": threads}

@@ -18,7 +18,7 @@ def test_rle_equals_pycocotools_bit_for_bit() -> None:
             b = rng.random((h, w)) < rng.uniform()
         elif kind == 1:  # blobs: long runs, large counts (several 5-bit groups)
             b = np.zeros((h, w), bool)
-            b[rng.integers(h):, rng.integers(w):] = True
+            b[rng.integers(h) :, rng.integers(w) :] = True
         else:
             b = np.full((h, w), kind == 2)
         ours = encode(b)
@@ -62,6 +62,9 @@ def test_boxes_and_areas_from_runs_that_wrap_columns() -> None:
     cats = {c["name"]: c["id"] for c in categories()}
     got = {a["object_id"]: a for a in frame_annotations(mask, truth, 7, 40, cats)}
     assert {k: (a["bbox"], a["area"]) for k, a in got.items()} == {
-        "hand": ([0.0, 0.0, 2.0, 5.0], 4), "human": ([0.0, 0.0, 4.0, 5.0], 5), "obj2": ([2.0, 2.0, 1.0, 1.0], 1)}
+        "hand": ([0.0, 0.0, 2.0, 5.0], 4),
+        "human": ([0.0, 0.0, 4.0, 5.0], 5),
+        "obj2": ([2.0, 2.0, 1.0, 1.0], 1),
+    }
     assert [a["id"] for a in got.values()] == [40, 41, 42] and got["obj2"]["is_target"] and not got["hand"]["is_target"]
     assert got["obj2"]["category_id"] == cats["ball"] and got["human"]["instance_ids"] == [4, 5, 6]

@@ -35,8 +35,18 @@ def reference(tmp_path_factory) -> Path:
 
 
 def _args(out: Path, *extra: str) -> list[str]:
-    return ["dataset", "--scenes", str(SPEC.scenes), "--seed", str(SPEC.seed), "--shard-scenes", str(SPEC.shard_scenes),
-            "--out", str(out), *extra]
+    return [
+        "dataset",
+        "--scenes",
+        str(SPEC.scenes),
+        "--seed",
+        str(SPEC.seed),
+        "--shard-scenes",
+        str(SPEC.shard_scenes),
+        "--out",
+        str(out),
+        *extra,
+    ]
 
 
 def test_layout_and_verify_ok(reference: Path) -> None:
@@ -70,8 +80,7 @@ def test_two_spawned_workers_same_bytes(reference: Path, tmp_path: Path) -> None
     assert (tmp_path / "spawned" / "manifest.sha256").read_bytes() == (reference / "manifest.sha256").read_bytes()
 
 
-@pytest.mark.skipif(importlib.util.find_spec("ray") is None,
-                    reason="ray is not installed (pip install 'pointcog[ray]')")
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed (pip install 'pointcog[ray]')")
 def test_ray_backend_same_bytes(reference: Path, tmp_path: Path) -> None:
     r = _cli(*_args(tmp_path / "ray", "--workers", "2", "--backend", "ray"))
     assert r.returncode == 0, r.stderr[-3000:]
@@ -241,8 +250,10 @@ def test_coco_loads_and_gt_as_detections_gives_ap_1(reference: Path, iou_type: s
     from pycocotools.cocoeval import COCOeval
 
     gt = _coco(reference)
-    dets = [{"image_id": a["image_id"], "category_id": a["category_id"], "bbox": a["bbox"],
-             "segmentation": a["segmentation"], "score": 1.0} for a in gt.loadAnns(gt.getAnnIds())]
+    dets = [
+        {"image_id": a["image_id"], "category_id": a["category_id"], "bbox": a["bbox"], "segmentation": a["segmentation"], "score": 1.0}
+        for a in gt.loadAnns(gt.getAnnIds())
+    ]
     assert dets
     if iou_type == "bbox":
         for d in dets:
@@ -307,8 +318,9 @@ def test_open3d_cloud_matches_backprojection(reference: Path) -> None:
     k = data.intrinsics
     color = o3d.io.read_image(str(reference / "rgb/000000.png"))
     depth = o3d.io.read_image(str(reference / "depth/000000.png"))
-    rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(color, depth, depth_scale=1000.0, depth_trunc=100.0,
-                                                              convert_rgb_to_intensity=False)
+    rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
+        color, depth, depth_scale=1000.0, depth_trunc=100.0, convert_rgb_to_intensity=False
+    )
     pin = o3d.camera.PinholeCameraIntrinsic(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
     cloud = np.asarray(o3d.geometry.PointCloud.create_from_rgbd_image(rgbd, pin).points)
     sample = data[0]

@@ -82,9 +82,11 @@ def test_a_truth_file_with_a_malformed_pose_or_stamp_is_a_dataset_error(dataset)
     """Found by the property test: the odometry pose and the stamp were converted outside the truth's checks."""
     root, originals = dataset
     truth = json.loads(originals["truth/000000.json"])
-    for edit, match in ((("T_world_camera_odometry", [[1, 2], [3]]), "finite 4x4 matrix"),
-                        (("T_world_camera_odometry", [[0.0] * 3] * 3), "finite 4x4 matrix"),
-                        (("stamp", {"a": 1}), "float")):
+    for edit, match in (
+        (("T_world_camera_odometry", [[1, 2], [3]]), "finite 4x4 matrix"),
+        (("T_world_camera_odometry", [[0.0] * 3] * 3), "finite 4x4 matrix"),
+        (("stamp", {"a": 1}), "float"),
+    ):
         try:
             (root / "truth/000000.json").write_text(json.dumps({**truth, edit[0]: edit[1]}))
             with pytest.raises(DatasetError, match=rf"truth/000000.json: malformed ground truth: .*{match}"):

@@ -21,20 +21,28 @@ NVEC = np.array([5, 5, 6])  # PointAndLearn-v0's MultiDiscrete with 4 classes
 NAMES = ("v level", "omega level", "answer")
 
 ENTRIES = st.one_of(
-    st.integers(-3, 8), st.integers(-10**20, 10**20), st.floats(allow_nan=True, allow_infinity=True), st.booleans(),
-    st.complex_numbers(max_magnitude=10), st.text(max_size=3), st.binary(max_size=3), st.none(),
-    st.sampled_from([np.int8(2), np.uint16(1), np.float16(0.5), np.float32(-0.25), np.bool_(True), np.str_("1"),
-                     np.complex64(1)]),
+    st.integers(-3, 8),
+    st.integers(-(10**20), 10**20),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.booleans(),
+    st.complex_numbers(max_magnitude=10),
+    st.text(max_size=3),
+    st.binary(max_size=3),
+    st.none(),
+    st.sampled_from([np.int8(2), np.uint16(1), np.float16(0.5), np.float32(-0.25), np.bool_(True), np.str_("1"), np.complex64(1)]),
 )
 ARRAYS = hnp.arrays(
-    dtype=st.sampled_from(["bool", "int8", "int64", "uint8", "uint64", "float16", "float32", "float64", "complex128",
-                           "U2", "S2", "O"]),
+    dtype=st.sampled_from(["bool", "int8", "int64", "uint8", "uint64", "float16", "float32", "float64", "complex128", "U2", "S2", "O"]),
     shape=hnp.array_shapes(min_dims=0, max_dims=3, min_side=0, max_side=6),
     elements=None,
 )
 ACTIONS = st.one_of(
-    st.lists(ENTRIES, max_size=7), st.tuples(ENTRIES, ENTRIES, ENTRIES), st.lists(st.lists(ENTRIES, max_size=4), max_size=3),
-    ARRAYS, ENTRIES, st.dictionaries(st.text(max_size=2), ENTRIES, max_size=3),
+    st.lists(ENTRIES, max_size=7),
+    st.tuples(ENTRIES, ENTRIES, ENTRIES),
+    st.lists(st.lists(ENTRIES, max_size=4), max_size=3),
+    ARRAYS,
+    ENTRIES,
+    st.dictionaries(st.text(max_size=2), ENTRIES, max_size=3),
 )
 REFUSED_TYPES = (str, bytes, bool, complex, np.bool_, np.complexfloating, np.str_, np.bytes_)
 

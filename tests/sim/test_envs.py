@@ -240,8 +240,10 @@ def test_stable_baselines3_ppo_trains_on_both_envs():
         env = gym.make(env_id, depth_format="uint8", **SMALL)
         try:
             model = sb3.PPO("MultiInputPolicy", env, n_steps=16, batch_size=8, n_epochs=1, seed=0, verbose=0)
-            assert {k for k, v in model.policy.features_extractor.extractors.items()
-                    if type(v).__name__ == "NatureCNN"} == {"rgb", "depth"}  # both images go to CNNs
+            assert {k for k, v in model.policy.features_extractor.extractors.items() if type(v).__name__ == "NatureCNN"} == {
+                "rgb",
+                "depth",
+            }  # both images go to CNNs
             model.learn(total_timesteps=32)
             obs, _ = env.reset(seed=0)
             action, _ = model.predict(obs, deterministic=True)
@@ -311,8 +313,12 @@ def test_levels_repeat_a_fixed_set_of_scenes_with_the_same_bytes(make_env):
 
 
 def test_level_settings_are_checked():
-    for kw, name in (({"levels": 0}, "levels"), ({"levels": 2.5}, "levels"), ({"levels": 3, "start_level": -1}, "start_level"),
-                     ({"levels": 3, "level_cache_bytes": -1}, "level_cache_bytes")):
+    for kw, name in (
+        ({"levels": 0}, "levels"),
+        ({"levels": 2.5}, "levels"),
+        ({"levels": 3, "start_level": -1}, "start_level"),
+        ({"levels": 3, "level_cache_bytes": -1}, "level_cache_bytes"),
+    ):
         with pytest.raises(ValueError, match=name):
             gym.make(PD, **kw, **SMALL)
 
@@ -349,8 +355,31 @@ def test_ppo_benchmark_writes_its_figures_seeds_and_curve(tmp_path, monkeypatch)
     bench = importlib.util.module_from_spec(spec)
     monkeypatch.setitem(sys.modules, "ppo_pointing", bench)  # dataclasses look their module up there
     spec.loader.exec_module(bench)
-    assert bench.main(["--out", str(tmp_path), "--steps", "32", "--levels", "2", "--eval", "1", "--eval-large", "0",
-                       "--const", "1", "--eval-every", "16", "--n-steps", "16", "--batch-size", "8"]) == 0
+    assert (
+        bench.main(
+            [
+                "--out",
+                str(tmp_path),
+                "--steps",
+                "32",
+                "--levels",
+                "2",
+                "--eval",
+                "1",
+                "--eval-large",
+                "0",
+                "--const",
+                "1",
+                "--eval-every",
+                "16",
+                "--n-steps",
+                "16",
+                "--batch-size",
+                "8",
+            ]
+        )
+        == 0
+    )
     out = json.loads((tmp_path / "result.json").read_text())
     assert out["seeds"]["train_levels"] == [0, 1] and out["seeds"]["heldout"] == [900000, 900000]
     assert out["steps"] == 32 and [p["steps"] for p in out["curve"]] == [1, 16, 32]

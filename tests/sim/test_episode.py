@@ -84,7 +84,10 @@ def test_session_folder_learns_recognises_and_learns_a_new_class(tmp_path):
     assert main(["run", str(SCENES / "session"), "--out", str(tmp_path)]) == 0
     s = _load(tmp_path, "summary.json")
     assert [(a["answer"], a["class"] or a["learned_as"]) for a in s["answers"]] == [
-        ("new", "trash_can"), ("recognised", "trash_can"), ("new", "bucket")]
+        ("new", "trash_can"),
+        ("recognised", "trash_can"),
+        ("new", "bucket"),
+    ]
     assert s["decisions"]["episode"] == {"right": 3, "wrong": 0}
 
 
@@ -135,8 +138,13 @@ def test_a_person_who_does_not_point_gets_no_answer(tmp_path):
     from sim.loop.episode import RunConfig, Session
 
     scene = tmp_path / "wave.yaml"
-    scene.write_text("\n".join(line.replace("gesture: point ", "gesture: wave ") for line in
-                               (SCENES / "demo.yaml").read_text().splitlines() if not line.strip().startswith("target:")))
+    scene.write_text(
+        "\n".join(
+            line.replace("gesture: point ", "gesture: wave ")
+            for line in (SCENES / "demo.yaml").read_text().splitlines()
+            if not line.strip().startswith("target:")
+        )
+    )
     ep = Session(RunConfig(), overlays=False).run(episodes_from(scene)[0])
     assert ep.record["stages"]["gesture"]["is_pointing"] is False
     assert ep.record["decision"]["answer"] == "not-pointing" and ep.record["decision"]["target_index"] is None
@@ -150,10 +158,14 @@ def test_a_class_learned_from_another_object_is_a_wrong_learn():
 
     from sim.loop.episode import _checks
 
-    truth = {"is_pointing": True, "ray_camera": None, "target_id": "obj1", "target_class": "ball",
-             "objects": [{"id": "obj1", "visible_pixels": 300}]}
-    record = {"decision": {"answer": "new", "pointing": True, "class": None},
-              "stages": {"learning": {"success": True}}}
+    truth = {
+        "is_pointing": True,
+        "ray_camera": None,
+        "target_id": "obj1",
+        "target_class": "ball",
+        "objects": [{"id": "obj1", "visible_pixels": 300}],
+    }
+    record = {"decision": {"answer": "new", "pointing": True, "class": None}, "stages": {"learning": {"success": True}}}
     per = SimpleNamespace(ray=None)
     wrong = _checks(record, truth, [], purity=0.03, per=per)
     assert wrong["target_correct"] is False and wrong["learned"] is False and not wrong["episode_correct"]

@@ -23,12 +23,15 @@ BENCH = REPO / "scenes" / "benchmarks"
 CLI = [sys.executable, "-c", "import sys; from sim.cli import main; sys.exit(main())"]
 SMALL = "sensor: {width: 160, height: 120}\n"
 POINTING = SMALL + (REPO / "scenes" / "far.yaml").read_text()
-WAVING = SMALL + """seed: 5
+WAVING = (
+    SMALL
+    + """seed: 5
 robot: {x: -0.6, y: 0.0, yaw_deg: 0.0, camera_pitch_deg: -10.0}
 human: {x: 2.2, y: 0.0, yaw_deg: 180, gesture: wave, hand: left}
 objects:
   - {id: can, class: trash_can, x: 1.4, y: -0.8}
 """
+)
 
 
 def _folder(root: Path, **files: str) -> Path:
@@ -77,12 +80,54 @@ def test_verify_ok_and_read_by_dataset(tiny: Path, scenes: Path) -> None:
 
 def test_same_seeds_same_bytes_in_another_process_with_two_workers(tiny: Path, scenes: Path, tmp_path: Path) -> None:
     out = tmp_path / "w2"
-    r = subprocess.run([*CLI, "dataset", "--from-scenes", str(scenes), "--seeds", "1,2", "--views", "2", "--shard-scenes", "2",
-                        "--workers", "2", "--out", str(out), "--quiet"], cwd=REPO, capture_output=True, text=True, timeout=240)
+    r = subprocess.run(
+        [
+            *CLI,
+            "dataset",
+            "--from-scenes",
+            str(scenes),
+            "--seeds",
+            "1,2",
+            "--views",
+            "2",
+            "--shard-scenes",
+            "2",
+            "--workers",
+            "2",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
     assert r.returncode == 0, r.stderr
     assert _manifest(out) == _manifest(tiny) and verify(out).ok
-    r = subprocess.run([*CLI, "dataset", "--from-scenes", str(scenes), "--seeds", "1,2", "--views", "2", "--shard-scenes", "2",
-                        "--out", str(out), "--resume", "--json", "--quiet"], cwd=REPO, capture_output=True, text=True, timeout=240)
+    r = subprocess.run(
+        [
+            *CLI,
+            "dataset",
+            "--from-scenes",
+            str(scenes),
+            "--seeds",
+            "1,2",
+            "--views",
+            "2",
+            "--shard-scenes",
+            "2",
+            "--out",
+            str(out),
+            "--resume",
+            "--json",
+            "--quiet",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
     assert r.returncode == 0 and json.loads(r.stdout)["rendered_shards"] == 0, r.stderr
 
 
@@ -92,8 +137,7 @@ def test_spawned_workers_same_bytes(tiny: Path, scenes: Path, tmp_path: Path) ->
 
     assert not _can_fork()
     out = tmp_path / "spawned"
-    generate_scene_set(SceneSetSpec(read_scene_files([scenes]), seeds=(1, 2), views=2, shard_scenes=2), out, workers=2,
-                       progress=False)
+    generate_scene_set(SceneSetSpec(read_scene_files([scenes]), seeds=(1, 2), views=2, shard_scenes=2), out, workers=2, progress=False)
     assert _manifest(out) == _manifest(tiny)
 
 
@@ -112,8 +156,10 @@ def test_other_seeds_other_frames(tiny: Path, scenes: Path, tmp_path: Path) -> N
 
 BAD_SCENES = {
     "yaml": ("seed: [1, 2\n", "bad.yaml: <yaml>: not valid YAML"),
-    "unknown_field": (POINTING.replace("camera_pitch_deg: -2.0}", "camera_pitch_deg: -2.0, wheels: 3}"),
-                      "bad.yaml: robot.wheels: unknown field"),
+    "unknown_field": (
+        POINTING.replace("camera_pitch_deg: -2.0}", "camera_pitch_deg: -2.0, wheels: 3}"),
+        "bad.yaml: robot.wheels: unknown field",
+    ),
     "bad_value": (POINTING.replace("x: 3.2,", "x: 99.0,"), "bad.yaml: human.x: 99.0 is out of range"),
 }
 
@@ -136,9 +182,11 @@ def test_missing_or_empty_scene_source_is_named(case: str, tmp_path: Path, capsy
     from sim.cli import main
 
     (tmp_path / "empty").mkdir()
-    args, message = {"missing_file": ([str(tmp_path / "nope.yaml")], "nope.yaml: no such scene file or folder"),
-                     "empty_folder": ([str(tmp_path / "empty")], "empty: no scene files (*.yaml) in this folder"),
-                     "scenes_flag": ([str(BENCH / "left_hand.yaml"), "--scenes", "4"], "--scenes do(es) not apply")}[case]
+    args, message = {
+        "missing_file": ([str(tmp_path / "nope.yaml")], "nope.yaml: no such scene file or folder"),
+        "empty_folder": ([str(tmp_path / "empty")], "empty: no scene files (*.yaml) in this folder"),
+        "scenes_flag": ([str(BENCH / "left_hand.yaml"), "--scenes", "4"], "--scenes do(es) not apply"),
+    }[case]
     out = tmp_path / "out"
     assert main(["dataset", "--from-scenes", *args, "--out", str(out)]) == 2
     assert message in capsys.readouterr().err
@@ -181,8 +229,7 @@ def test_eval_commands_run_on_a_scene_set(tiny: Path, capsys) -> None:
 
 # --------------------------------------------------------------------------- scenes/benchmarks
 
-CASES = ("toward_robot", "left_hand", "wrist_30deg", "eight_objects", "hand_4_4m", "profile_near_hand", "profile_far_hand",
-         "hidden_target")
+CASES = ("toward_robot", "left_hand", "wrist_30deg", "eight_objects", "hand_4_4m", "profile_near_hand", "profile_far_hand", "hidden_target")
 
 
 def _truth(scene):

@@ -19,8 +19,9 @@ def humans() -> dict[str, Human]:
 
 
 def _world_vertices(human: Human, pose) -> np.ndarray:
-    return np.vstack([hp.part.mesh.vertices @ pose.transforms[hp.part.name][:3, :3].T
-                      + pose.transforms[hp.part.name][:3, 3] for hp in human.parts])
+    return np.vstack(
+        [hp.part.mesh.vertices @ pose.transforms[hp.part.name][:3, :3].T + pose.transforms[hp.part.name][:3, 3] for hp in human.parts]
+    )
 
 
 def _floor_target(rng: np.random.Generator, x: float, y: float, yaw: float) -> np.ndarray:
@@ -128,8 +129,7 @@ def test_every_gesture_poses(humans, gesture):
         target = np.array([2.0, 0.3, 0.0])
         pose = h.pose(0.5, 0.5, 0.3, gesture, target=target, rng=stream(1, "jitter"))
         assert (pose.ray is not None) == (gesture in POINTING_GESTURES)
-        for k in ("head", "eye", "neck", "pelvis", "shoulder", "elbow", "wrist", "index_tip", "index_base",
-                  "palm_center", "other_wrist"):
+        for k in ("head", "eye", "neck", "pelvis", "shoulder", "elbow", "wrist", "index_tip", "index_base", "palm_center", "other_wrist"):
             assert pose.keypoints[k].shape == (3,) and np.all(np.isfinite(pose.keypoints[k]))
         assert set(pose.transforms) == {hp.part.name for hp in h.parts}
         assert pose.hand_points.shape[1] == 3 and len(pose.hand_points) > 500

@@ -95,8 +95,19 @@ def test_eval_recognition_on_a_tiny_saved_suite(tmp_path, capsys):
     save_suite(suite, tmp_path / "suite")
     back = load_suite(tmp_path / "suite")
     assert [e.scene.to_dict() for e in back.episodes] == [e.scene.to_dict() for e in suite.episodes]
-    args = ["eval", "recognition", "--suite", str(tmp_path / "suite"), "--views", "18", "--cache", str(tmp_path / "cache"),
-            "--out", str(tmp_path / "out"), "--json"]
+    args = [
+        "eval",
+        "recognition",
+        "--suite",
+        str(tmp_path / "suite"),
+        "--views",
+        "18",
+        "--cache",
+        str(tmp_path / "cache"),
+        "--out",
+        str(tmp_path / "out"),
+        "--json",
+    ]
     assert main(args) == 0
     res = json.loads(capsys.readouterr().out)
     assert set(res["suite"]["learning"]) == {"trash_can", "ball"}

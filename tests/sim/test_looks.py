@@ -43,10 +43,17 @@ def _digest(*arrays: np.ndarray) -> str:
     return h.hexdigest()
 
 
-ALL_ON = {"room": {"floor_texture": "tiles", "wall_texture": "panels", "object_variation": 0.2},
-          "lighting": {"shadows": True, "sun_kelvin": 5000, "window_intensity": 1.0, "window_azimuth_deg": 90,
-                       "lamps": [{"x": 2.5, "y": 0.0, "intensity": 1.0, "kelvin": 2800, "cone_deg": 50}]},
-          "sensor": {"profile": "kinect-look"}}
+ALL_ON = {
+    "room": {"floor_texture": "tiles", "wall_texture": "panels", "object_variation": 0.2},
+    "lighting": {
+        "shadows": True,
+        "sun_kelvin": 5000,
+        "window_intensity": 1.0,
+        "window_azimuth_deg": 90,
+        "lamps": [{"x": 2.5, "y": 0.0, "intensity": 1.0, "kelvin": 2800, "cone_deg": 50}],
+    },
+    "sensor": {"profile": "kinect-look"},
+}
 
 
 def test_default_fields_change_nothing():
@@ -67,9 +74,11 @@ def test_textured_scene_is_byte_identical_twice_and_in_a_subprocess():
     rgb2, mask2, depth2, _ = _render(d)
     here = _digest(rgb, mask, depth)
     assert here == _digest(rgb2, mask2, depth2)
-    code = (f"import sys, json, yaml, hashlib, numpy as np; sys.path.insert(0, {str(ROOT)!r})\n"
-            "from tests.sim.test_looks import _render, _digest\n"
-            "d = json.loads(sys.stdin.read()); rgb, mask, depth, _ = _render(d); print(_digest(rgb, mask, depth))")
+    code = (
+        f"import sys, json, yaml, hashlib, numpy as np; sys.path.insert(0, {str(ROOT)!r})\n"
+        "from tests.sim.test_looks import _render, _digest\n"
+        "d = json.loads(sys.stdin.read()); rgb, mask, depth, _ = _render(d); print(_digest(rgb, mask, depth))"
+    )
     import json
 
     out = subprocess.run([sys.executable, "-c", code], input=json.dumps(d), capture_output=True, text=True, cwd=ROOT, check=True)
@@ -87,8 +96,7 @@ def test_realistic_frame_with_camera_look_is_deterministic():
 
 def test_mask_and_depth_unchanged_by_textures_shadows_and_lamps():
     _, mask, depth, _ = _render(_demo())
-    for extra in (ALL_ON, {"room": {"floor_texture": "wood", "wall_texture": "wallpaper"}},
-                  {"lighting": {"shadows": True}}):
+    for extra in (ALL_ON, {"room": {"floor_texture": "wood", "wall_texture": "wallpaper"}}, {"lighting": {"shadows": True}}):
         rgb2, mask2, depth2, _ = _render(_demo(**{k: v for k, v in extra.items() if k != "sensor"}))
         assert np.array_equal(mask, mask2)  # bit for bit: textures and shadows never touch alpha
         assert np.array_equal(depth, depth2)
@@ -127,9 +135,10 @@ def test_each_texture_kind_differs_from_the_others_and_from_flat():
         seen[kind], _, _, _ = _render(_demo(room={"wall_texture": kind}))
     for group, region in ((("flat",) + FLOOR_TEXTURES, floor), (("flat",) + WALL_TEXTURES, wall)):
         for i, a in enumerate(group):
-            for b in group[i + 1:]:
+            for b in group[i + 1 :]:
                 diff = np.abs(seen[a][region].astype(int) - seen[b][region].astype(int)).mean()
                 assert diff > 0.5, (a, b, diff)  # mean sRGB levels over the region (paint is the subtlest)
+
     def grain(img: np.ndarray) -> float:  # mean step between horizontal floor neighbours: the pattern, not the light
         both = floor[:, 1:] & floor[:, :-1]
         return float(np.abs(np.diff(img.astype(float), axis=1))[both].mean())
@@ -167,18 +176,21 @@ def test_lamps_and_window_light_the_room():
     assert r > b + 10  # a warm sun tints the walls
 
 
-@pytest.mark.parametrize("section,field,value,message", [
-    ("room", "floor_texture", "marble", "unknown value 'marble'"),
-    ("room", "wall_texture", 3, "must be a string"),
-    ("room", "object_variation", 0.9, "out of range"),
-    ("lighting", "shadows", "yes", "must be true or false"),
-    ("lighting", "sun_kelvin", 500, "out of range"),
-    ("lighting", "window_intensity", -1, "out of range"),
-    ("sensor", "white_balance", [1.0, 1.0], "must be a list of 3 numbers"),
-    ("sensor", "blur_sigma", 9, "out of range"),
-    ("sensor", "vignette", float("nan"), "must be finite"),
-    ("sensor", "exposure_ev", "bright", "must be a number"),
-])
+@pytest.mark.parametrize(
+    "section,field,value,message",
+    [
+        ("room", "floor_texture", "marble", "unknown value 'marble'"),
+        ("room", "wall_texture", 3, "must be a string"),
+        ("room", "object_variation", 0.9, "out of range"),
+        ("lighting", "shadows", "yes", "must be true or false"),
+        ("lighting", "sun_kelvin", 500, "out of range"),
+        ("lighting", "window_intensity", -1, "out of range"),
+        ("sensor", "white_balance", [1.0, 1.0], "must be a list of 3 numbers"),
+        ("sensor", "blur_sigma", 9, "out of range"),
+        ("sensor", "vignette", float("nan"), "must be finite"),
+        ("sensor", "exposure_ev", "bright", "must be a number"),
+    ],
+)
 def test_bad_look_fields_are_named(section, field, value, message):
     with pytest.raises(SceneError) as info:
         parse_scene(_demo(**{section: {field: value}}))

@@ -17,8 +17,7 @@ from sim.world.objects import (
 )
 
 SEEDS = range(20)
-REQUIRED = ("chair", "office_chair", "trash_can", "pipe", "demijohn", "bucket", "box", "ball", "stool",
-            "traffic_cone", "lamp", "bottle")
+REQUIRED = ("chair", "office_chair", "trash_can", "pipe", "demijohn", "bucket", "box", "ball", "stool", "traffic_cone", "lamp", "bottle")
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +49,7 @@ def test_frame_bounds_and_footprint(built, cls):
         assert o.footprint_radius > 0.3 * bound  # the bound is not wildly loose
         assert 0 < o.triangles <= 2500
         assert o.triangles == sum(len(pt.mesh.faces) for pt in o.parts)
-        assert all(pt.instance == f"{cls}{o.parts[0].instance[len(cls):]}" for pt in o.parts)
+        assert all(pt.instance == f"{cls}{o.parts[0].instance[len(cls) :]}" for pt in o.parts)
         assert o.collision_vertices.shape[1] == 3 and abs(o.collision_vertices[:, 2].min()) < 1e-9
         colors = [pt.color for pt in o.parts]
         assert len(set(colors)) == len(colors), "parts of one colour should be merged"

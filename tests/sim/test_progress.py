@@ -114,8 +114,10 @@ def terminal_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[i
     if not sys.platform.startswith("linux"):
         pytest.skip("a pseudo-terminal for the child's stderr (pty)")
     root = tmp_path_factory.mktemp("progress")
-    return {name: (*_with_terminal_stderr([*TINY, "--out", str(root / name), *extra]), root / name)
-            for name, extra in (("j", ["--json"]), ("t", []))}
+    return {
+        name: (*_with_terminal_stderr([*TINY, "--out", str(root / name), *extra]), root / name)
+        for name, extra in (("j", ["--json"]), ("t", []))
+    }
 
 
 def test_json_stdout_stays_json_and_no_bar(terminal_runs: dict) -> None:
@@ -137,8 +139,9 @@ def test_bar_on_a_terminal_and_not_on_stdout(terminal_runs: dict) -> None:
     assert (folder / "manifest.sha256").read_bytes() == (terminal_runs["j"][3] / "manifest.sha256").read_bytes()
 
 
-def test_resume_logs_kept_shards_on_stderr_json_on_stdout(terminal_runs: dict, capsys: pytest.CaptureFixture[str],
-                                                          package_loggers: None) -> None:
+def test_resume_logs_kept_shards_on_stderr_json_on_stdout(
+    terminal_runs: dict, capsys: pytest.CaptureFixture[str], package_loggers: None
+) -> None:
     """A finished dataset resumed: nothing rendered, the log line says so on stderr, stdout parses as JSON."""
     from sim.cli import main
 
@@ -153,7 +156,9 @@ def test_resume_logs_kept_shards_on_stderr_json_on_stdout(terminal_runs: dict, c
 def test_logging_set_up_without_importing_tqdm() -> None:
     """A command's start-up (sim.cli, configure_logging, a log line) does not import tqdm: its import reads
     package metadata; the first bar imports it."""
-    code = ("import sys, logging, sim.cli; from pointcog.console import configure_logging; configure_logging(); "
-            "logging.getLogger('sim.x').info('a line'); print('tqdm' in sys.modules)")
+    code = (
+        "import sys, logging, sim.cli; from pointcog.console import configure_logging; configure_logging(); "
+        "logging.getLogger('sim.x').info('a line'); print('tqdm' in sys.modules)"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
     assert r.stdout.strip() == "False" and r.stderr.endswith("a line\n"), (r.stdout, r.stderr)

@@ -20,8 +20,7 @@ from tests.conftest import SCENES
 try:
     R.load_mediapipe()
 except R.RealismUnavailable as exc:  # not installed, or installed but broken (its protobuf < 5 pin)
-    pytest.skip(f"the realism extra is not usable here: {exc} (scripts/setup.sh installs it where it can)",
-                allow_module_level=True)
+    pytest.skip(f"the realism extra is not usable here: {exc} (scripts/setup.sh installs it where it can)", allow_module_level=True)
 
 SHIPPED = ("close", "mid", "far", "cluttered", "demo", "session/01_learn", "session/02_recognise", "session/03_new")
 
@@ -94,9 +93,12 @@ def test_the_anny_person_is_seen_by_mediapipe_in_the_shipped_scenes(measured):
     assert not unseen, f"MediaPipe Hands misses the hand even magnified x{R.ZOOM:g} in {unseen}"
 
 
-@pytest.mark.xfail(strict=False, reason="issue 20's figure for full frames: MediaPipe's palm detector sees the "
-                                        "640x480 frame at 192x144, where the close scene's 131 px hand is 39 px and "
-                                        "the mid scene's 55 px hand 17 px; both are found magnified x3")
+@pytest.mark.xfail(
+    strict=False,
+    reason="issue 20's figure for full frames: MediaPipe's palm detector sees the "
+    "640x480 frame at 192x144, where the close scene's 131 px hand is 39 px and "
+    "the mid scene's 55 px hand 17 px; both are found magnified x3",
+)
 def test_issue_20_thresholds_on_the_shipped_scenes(measured):
     _, records, truths = measured
     for name in ("close", "mid"):

@@ -25,8 +25,7 @@ PHONE_PX = 390
 def run(tmp_path_factory):
     """Two demo episodes with ground-truth boxes and a short orbit: the first learns, the second recognises."""
     out = tmp_path_factory.mktemp("report")
-    assert main(["run", str(SCENES / "demo.yaml"), "--out", str(out), "--boxes", "truth", "--views", "8",
-                 "--episodes", "2"]) == 0
+    assert main(["run", str(SCENES / "demo.yaml"), "--out", str(out), "--boxes", "truth", "--views", "8", "--episodes", "2"]) == 0
     return out
 
 
@@ -77,7 +76,7 @@ def test_summary_charts_one_bar_per_stage_and_episode(run):
     assert len(re.findall(r'class="bar"', rays)) == 2 and rays.count("stroke-dasharray") == 3  # 10/20/30 deg marks
     assert "<h2>Summary" in html and html.index("<h2>Summary") < html.index("<h2>Episodes")
     # the confusion of truth (new/known) and answer: episode 1 was new and said new, episode 2 known and recognised
-    conf = html[html.index("truth \\ answer"):]
+    conf = html[html.index("truth \\ answer") :]
     conf = conf[: conf.index("</table>")]
     assert re.search(r"<b>new object</b></td><td[^>]*>1</td><td[^>]*>0</td>", conf)
     assert re.search(r"<b>known object</b></td><td[^>]*>0</td><td[^>]*>1</td>", conf)
@@ -95,7 +94,7 @@ def test_page_fits_a_phone(run):
     assert "img,svg{max-width:100%" in CSS and ".scroll{max-width:100%;overflow-x:auto}" in CSS
     assert "@media (max-width:640px){table.cards" in CSS and "td::before{content:attr(data-label)" in CSS
     assert html.count("<table") == html.count('<div class="scroll"><table')  # no table can widen the page
-    heads = re.findall(r"<th>([^<]*)</th>", html[html.index("<h2>Episodes"):html.index("<h2>Learned memory")])
+    heads = re.findall(r"<th>([^<]*)</th>", html[html.index("<h2>Episodes") : html.index("<h2>Learned memory")])
     assert len(heads) == len(set(heads)) >= 10  # distinct column headers
 
 
@@ -103,7 +102,7 @@ def test_recognition_is_shown_by_class_name(run):
     rec = json.loads((run / "episodes" / "002.json").read_text())["stages"]["recognition"]
     assert rec["found"] and rec["name"] == "trash_can"
     html = (run / "report.html").read_text()
-    ep2 = html[html.index('id="ep2"'):]
+    ep2 = html[html.index('id="ep2"') :]
     assert "recognition: <b>trash_can</b>, distance" in ep2
     novel = {"found": False, "reason": "unrecognised: novel (nearest class 0, distance 760.65 > 37.69)", "confidence": 0.0}
     text = recognition_html(novel, {0: "trash_can"}, "knn")
@@ -112,7 +111,7 @@ def test_recognition_is_shown_by_class_name(run):
 
 def test_memory_tree_is_labelled(run):
     html = (run / "report.html").read_text()
-    mem = html[html.index("<h2>Learned memory"):html.index('id="ep1"')]
+    mem = html[html.index("<h2>Learned memory") : html.index('id="ep1"')]
     tree = _svgs(mem)[0]
     assert "trash_can (" in tree and " views)</text>" in tree
     assert "split nodes" in mem and "leaves" in mem
@@ -128,8 +127,7 @@ def test_map_is_drawn_from_the_json_record_alone(run):
     assert truth and odo and float(truth.group(1)) > 2 * float(odo.group(1))  # the odometry's dashes show on the true path
     assert svg.index("path-truth") < svg.index("path-odometry")  # drawn under it
     lr = rec["stages"]["learning"]
-    assert svg.count('class="viewpoint"') + svg.count('class="skipped"') + svg.count('class="blocked"') == \
-        len(lr["plan"]["viewpoints"])
+    assert svg.count('class="viewpoint"') + svg.count('class="skipped"') + svg.count('class="blocked"') == len(lr["plan"]["viewpoints"])
     assert svg.count('class="view"') == lr["views"]["n"] and 'class="start"' in svg and 'class="end"' in svg
     # the whole orbit circle is inside the drawing
     vb = [float(v) for v in re.search(r'viewBox="([^"]+)"', svg).group(1).split()]
@@ -153,12 +151,11 @@ def test_map_marks_skipped_blocked_viewpoints_and_bumps(run):
 def test_views_learned_are_a_strip_of_small_jpegs(run):
     html = (run / "report.html").read_text()
     rec = json.loads((run / "episodes" / "001.json").read_text())
-    ep1 = html[html.index('id="ep1"'):html.index('id="ep2"')]
+    ep1 = html[html.index('id="ep1"') : html.index('id="ep2"')]
     views = re.findall(r'<img class="view" [^>]*src="data:image/jpeg;base64,([A-Za-z0-9+/=]+)"', ep1)
     assert len(views) == rec["stages"]["learning"]["views"]["n"] == 8
     assert "the 8 views of the orbit (learned as trash_can)" in ep1
     for v in views:
         img = cv2.imdecode(np.frombuffer(base64.b64decode(v), np.uint8), cv2.IMREAD_COLOR)
         assert img.shape == (96, 96, 3) and len(base64.b64decode(v)) < 6000
-    assert '<img class="view"' not in html[html.index('id="ep2"'):]  # recognised: no orbit
-
+    assert '<img class="view"' not in html[html.index('id="ep2"') :]  # recognised: no orbit

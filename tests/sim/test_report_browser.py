@@ -19,8 +19,10 @@ BROWSER = next((b for b in ("chromium", "chromium-browser", "google-chrome") if 
 pytestmark = pytest.mark.skipif(BROWSER is None, reason="no headless Chromium (scripts/setup.sh installs Debian's chromium)")
 
 # Put in the page's <head>: records errors (scripts, and images or other resources that fail to load).
-CATCH = ("<script>window.__errors=[];addEventListener('error',e=>__errors.push(String(e.message||"
-         "(e.target&&(e.target.src||e.target.href))||'error')),true);</script>")
+CATCH = (
+    "<script>window.__errors=[];addEventListener('error',e=>__errors.push(String(e.message||"
+    "(e.target&&(e.target.src||e.target.href))||'error')),true);</script>"
+)
 # Put before </body>: once every image has decoded (or failed), writes what it measured into the DOM.
 PROBE = """<script>Promise.all([...document.images].map(i=>i.decode().then(()=>i.naturalWidth>0,()=>false))).then(ok=>{
 const p=document.createElement('pre');p.id='probe';p.textContent=JSON.stringify({errors:__errors,images:ok,
@@ -36,8 +38,7 @@ p.textContent=e.data;document.body.appendChild(p);}});</script></body></html>"""
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("browser")
-    assert main(["run", str(SCENES / "demo.yaml"), "--out", str(out), "--boxes", "truth", "--views", "8",
-                 "--episodes", "2"]) == 0
+    assert main(["run", str(SCENES / "demo.yaml"), "--out", str(out), "--boxes", "truth", "--views", "8", "--episodes", "2"]) == 0
     html = (out / "report.html").read_text()
     (out / "probe.html").write_text(html.replace("<head>", "<head>" + CATCH, 1).replace("</body>", PROBE + "</body>", 1))
     for w in (390, 1280):
@@ -47,9 +48,24 @@ def run(tmp_path_factory):
 
 def _load(out, width: int) -> tuple[dict, str]:
     """The probe's measurements of the page at ``width`` CSS pixels, and the browser's log."""
-    p = subprocess.run([BROWSER, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--enable-logging=stderr",
-                        "--v=0", f"--window-size={max(width, 500) + 40},900", "--virtual-time-budget=10000", "--dump-dom",
-                        (out / f"frame{width}.html").as_uri()], capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        [
+            BROWSER,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            "--enable-logging=stderr",
+            "--v=0",
+            f"--window-size={max(width, 500) + 40},900",
+            "--virtual-time-budget=10000",
+            "--dump-dom",
+            (out / f"frame{width}.html").as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     m = re.search(r'<pre id="probe">(.*?)</pre>', p.stdout.split("<iframe")[-1], re.S)
     assert m, p.stderr[-2000:]
     return json.loads(m.group(1).replace("&quot;", '"')), p.stderr

@@ -21,22 +21,38 @@ from tests.conftest import SCENES  # noqa: E402
 def recording(tmp_path_factory) -> tuple[Path, dict[str, list[tuple[int | None, dict]]]]:
     """Two demo episodes (learn with 4 views, then recognise), read back: entity -> [(frame, columns)]."""
     out = tmp_path_factory.mktemp("rerun")
-    assert main(["run", str(SCENES / "demo.yaml"), "--out", str(out), "--boxes", "truth", "--views", "4", "--episodes", "2",
-                 "--record", str(out / "run.rrd")]) == 0
+    assert (
+        main(
+            [
+                "run",
+                str(SCENES / "demo.yaml"),
+                "--out",
+                str(out),
+                "--boxes",
+                "truth",
+                "--views",
+                "4",
+                "--episodes",
+                "2",
+                "--record",
+                str(out / "run.rrd"),
+            ]
+        )
+        == 0
+    )
     entities: dict[str, list[tuple[int | None, dict]]] = {}
     for c in chunk.RrdReader(out / "run.rrd").stream().to_chunks():
         rb = c.to_record_batch()
         names = rb.schema.names
         frames = rb.column("frame").to_pylist() if "frame" in names else [None] * rb.num_rows
         for i, f in enumerate(frames):
-            row = {n.split(":")[-2].rsplit("/", 1)[-1] + ":" + n.split(":")[-1]: rb.column(n)[i].as_py()
-                   for n in names if ":" in n}
+            row = {n.split(":")[-2].rsplit("/", 1)[-1] + ":" + n.split(":")[-1]: rb.column(n)[i].as_py() for n in names if ":" in n}
             entities.setdefault(c.entity_path.lstrip("/"), []).append((f, row))
     return out, entities
 
 
 def _one(entities, path: str) -> dict:
-    (_, row), = entities[path]
+    ((_, row),) = entities[path]
     return row
 
 
@@ -66,7 +82,7 @@ def test_boxes_2d_and_3d_with_labels(recording):
 def test_masks_are_segmentation_images_with_class_labels(recording):
     _, ent = recording
     assert len(ent["world/ep001/camera/mask"]) == 1 and len(ent["world/ep001/orbit/camera/mask"]) == 4
-    (frame, ctx), = ent["world/ep001"]
+    ((frame, ctx),) = ent["world/ep001"]
     assert frame is None  # static: it labels the pointing frame's and the orbit's masks
     text = json.dumps(ctx)
     for label in ("human", "hand", "floor", "can (trash_can)"):

@@ -27,7 +27,10 @@ def test_the_resolver_finds_every_kind_of_shipped_file():
     assert resource_path("shaders", "mesh.frag").is_file()
     assert resource_path("scenes", "demo.yaml").is_file()
     assert sorted(p.name for p in resource_path("scenes", "session").glob("*.yaml")) == [
-        "01_learn.yaml", "02_recognise.yaml", "03_new.yaml"]
+        "01_learn.yaml",
+        "02_recognise.yaml",
+        "03_new.yaml",
+    ]
     with pytest.raises(ValueError, match="unknown resource kind"):
         resource_path("textures")
 
@@ -52,16 +55,21 @@ def test_pyproject_lists_every_package_and_ships_every_asset():
     conf = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]
     mapped = conf["package-dir"]
     assert mapped == {"pointcog._assets": "assets", "sim._scenes": "scenes"}
-    found = {".".join(p.parent.relative_to(REPO).parts) for top in ("pointcog", "sim") for p in (REPO / top).rglob("__init__.py")
-             if "__pycache__" not in p.parts}
+    found = {
+        ".".join(p.parent.relative_to(REPO).parts)
+        for top in ("pointcog", "sim")
+        for p in (REPO / top).rglob("__init__.py")
+        if "__pycache__" not in p.parts
+    }
     assert set(conf["packages"]) == found | set(mapped), "pyproject.toml [tool.setuptools] packages"
     for package, folder in mapped.items():
         globs = conf["package-data"][package]
         for f in sorted((REPO / folder).rglob("*")):
             rel = f.relative_to(REPO / folder).as_posix()
             if f.is_file() and f.name != "__init__.py" and "__pycache__" not in f.parts:
-                assert any(fnmatch.fnmatch(rel, g) and rel.count("/") == g.count("/") for g in globs), \
+                assert any(fnmatch.fnmatch(rel, g) and rel.count("/") == g.count("/") for g in globs), (
                     f"{folder}/{rel} is not package data of {package} (pyproject.toml [tool.setuptools.package-data])"
+                )
 
 
 def test_version_and_demo_commands(monkeypatch, capsys):

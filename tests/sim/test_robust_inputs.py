@@ -81,13 +81,16 @@ def test_seed_1_30_is_not_read_as_base_60():
     assert loads_scene(_with(GOOD, "seed", "0x1F")).seed == 31  # the other YAML 1.1 integers stay
 
 
-@pytest.mark.parametrize("text, match", [
-    ("? [1, 2]\n: 3\nseed: 1\n", "a mapping key must be a plain value"),
-    (_with(GOOD, "seed", "9" * 400), r"seed: 9999.*is out of range"),
-    (GOOD + 'name: "\\udc80"\n', "must be printable Unicode text"),
-    (GOOD.replace("class: ball", 'class: "pybullet:/etc/passwd"'), "give a .urdf path inside it"),
-    (GOOD.replace("class: ball", 'class: "pybullet:a\\0.urdf"'), "must be printable Unicode text"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("? [1, 2]\n: 3\nseed: 1\n", "a mapping key must be a plain value"),
+        (_with(GOOD, "seed", "9" * 400), r"seed: 9999.*is out of range"),
+        (GOOD + 'name: "\\udc80"\n', "must be printable Unicode text"),
+        (GOOD.replace("class: ball", 'class: "pybullet:/etc/passwd"'), "give a .urdf path inside it"),
+        (GOOD.replace("class: ball", 'class: "pybullet:a\\0.urdf"'), "must be printable Unicode text"),
+    ],
+)
 def test_odd_values_are_problems_not_tracebacks(text, match):
     with pytest.raises(SceneError, match=match):
         loads_scene(text)
@@ -114,18 +117,20 @@ def test_more_objects_than_instance_ids_is_a_scene_error():
     from sim.scene.spec import MAX_OBJECTS
 
     assert MAX_OBJECTS == 246  # object ids 10..255 of the 8-bit instance mask
-    rows = [f"  - {{id: o{i}, class: ball, x: {-19 + (i % 30) * 1.25:.2f}, y: {-19 + (i // 30) * 1.25:.2f}}}"
-            for i in range(MAX_OBJECTS + 1)]
-    text = ("seed: 1\nroom: {size: [40.0, 40.0]}\nrobot: {x: 0.0, y: 0.0}\n"
-            "human: {x: 0.6, y: 0.6, gesture: wave}\nobjects:\n" + "\n".join(rows) + "\n")
+    rows = [
+        f"  - {{id: o{i}, class: ball, x: {-19 + (i % 30) * 1.25:.2f}, y: {-19 + (i // 30) * 1.25:.2f}}}" for i in range(MAX_OBJECTS + 1)
+    ]
+    text = (
+        "seed: 1\nroom: {size: [40.0, 40.0]}\nrobot: {x: 0.0, y: 0.0}\n"
+        "human: {x: 0.6, y: 0.6, gesture: wave}\nobjects:\n" + "\n".join(rows) + "\n"
+    )
     with pytest.raises(SceneError, match=r"objects: 247 objects; at most 246 fit the instance mask"):
         loads_scene(text)
 
 
 def test_merge_keys_are_read():
     text = "base: &b {x: 3.0, y: 0.3}\n"
-    scene_text = GOOD.replace("human: {x: 3.0, y: 0.3, gesture: point, target: can}",
-                              "human: {<<: *b, gesture: point, target: can}")
+    scene_text = GOOD.replace("human: {x: 3.0, y: 0.3, gesture: point, target: can}", "human: {<<: *b, gesture: point, target: can}")
     with pytest.raises(SceneError, match=r"base: unknown field"):  # merged, and the anchor's own key is still a field
         loads_scene(text + scene_text)
     assert loads_scene(GOOD.replace("human: {x: 3.0, y: 0.3,", "human: {<<: {x: 3.0, y: 0.3},")).human.x == 3.0
@@ -140,10 +145,50 @@ def test_a_scene_that_is_a_fifo_or_dev_zero_does_not_block(tmp_path):
             load_scene(tmp_path / name)
 
 
-_YAML_BITS = st.sampled_from(["&a ", "*a", "<<: *a", ": ", "- ", "[", "]", "{", "}", ",", "\n", "  ", "!!str ", "!!float ",
-                              "!!binary ", "? ", "'", '"', "#", "1:30", "0x", "9" * 30, ".nan", "-.inf", "~", "null",
-                              "\\udc80", "\udc80", "\x00", "pybullet:", "class", "id", "ball", "target", "x", "seed",
-                              "%YAML 1.1\n---\n", "|", ">", "é"])
+_YAML_BITS = st.sampled_from(
+    [
+        "&a ",
+        "*a",
+        "<<: *a",
+        ": ",
+        "- ",
+        "[",
+        "]",
+        "{",
+        "}",
+        ",",
+        "\n",
+        "  ",
+        "!!str ",
+        "!!float ",
+        "!!binary ",
+        "? ",
+        "'",
+        '"',
+        "#",
+        "1:30",
+        "0x",
+        "9" * 30,
+        ".nan",
+        "-.inf",
+        "~",
+        "null",
+        "\\udc80",
+        "\udc80",
+        "\x00",
+        "pybullet:",
+        "class",
+        "id",
+        "ball",
+        "target",
+        "x",
+        "seed",
+        "%YAML 1.1\n---\n",
+        "|",
+        ">",
+        "é",
+    ]
+)
 
 
 @st.composite
@@ -185,18 +230,33 @@ def envs():
 
     import sim.envs  # noqa: F401
 
-    made = {"learn": gym.make("pointcog/PointAndLearn-v0", n_rounds=1, **SMALL).unwrapped,
-            "direction": gym.make("pointcog/PointingDirection-v0", max_steps=2, **SMALL).unwrapped}
+    made = {
+        "learn": gym.make("pointcog/PointAndLearn-v0", n_rounds=1, **SMALL).unwrapped,
+        "direction": gym.make("pointcog/PointingDirection-v0", max_steps=2, **SMALL).unwrapped,
+    }
     yield made
     for env in made.values():
         env.close()
 
 
 BAD_ACTIONS = {
-    "learn": [["2", "2", "0"], [True, True, False], np.array([True, False, True]), np.array([2 + 1j, 2, 0]), [2, 2j, 0],
-              "220", np.array(["2", "2", "0"])],
-    "direction": [["0", "0", "0", "0", "1"], [False, True, False, False, True], np.zeros(5, dtype=bool),
-                  np.array([0, 0, 0, 0, 1j]), "00001", [0, 0, 0, 0, np.bool_(True)]],
+    "learn": [
+        ["2", "2", "0"],
+        [True, True, False],
+        np.array([True, False, True]),
+        np.array([2 + 1j, 2, 0]),
+        [2, 2j, 0],
+        "220",
+        np.array(["2", "2", "0"]),
+    ],
+    "direction": [
+        ["0", "0", "0", "0", "1"],
+        [False, True, False, False, True],
+        np.zeros(5, dtype=bool),
+        np.array([0, 0, 0, 0, 1j]),
+        "00001",
+        [0, 0, 0, 0, np.bool_(True)],
+    ],
 }
 
 
@@ -248,9 +308,12 @@ class _FakeSession:
             raise KeyboardInterrupt
         if spec.index == 1:  # something learned before the interrupt
             self.memory.learn(np.random.default_rng(0).random((4, 108)), "ball")
-        record = {"decision": {"answer": "no-target", "class": None, "learned_as": None},
-                  "checks": {k: True for _, k in DECISIONS}, "truth": {"target_class": None},
-                  "scene": {"file": spec.path}}
+        record = {
+            "decision": {"answer": "no-target", "class": None, "learned_as": None},
+            "checks": {k: True for _, k in DECISIONS},
+            "truth": {"target_class": None},
+            "scene": {"file": spec.path},
+        }
         return Episode(spec.index, record, {"episode": 1.0})
 
 
@@ -347,8 +410,23 @@ def _alive(pid: int) -> bool:
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_dataset_workers_die_with_their_driver(tmp_path, sig):
     """kill -9 or SIGTERM of `pointcog dataset --workers 2` leaves no worker rendering on (issue 21, orphans)."""
-    cmd = [sys.executable, "-c", "import sys; from sim.cli import main; sys.exit(main())", "dataset", "--scenes", "60",
-           "--views", "1", "--workers", "2", "--seed", "3", "--quiet", "--out", str(tmp_path / "d")]
+    cmd = [
+        sys.executable,
+        "-c",
+        "import sys; from sim.cli import main; sys.exit(main())",
+        "dataset",
+        "--scenes",
+        "60",
+        "--views",
+        "1",
+        "--workers",
+        "2",
+        "--seed",
+        "3",
+        "--quiet",
+        "--out",
+        str(tmp_path / "d"),
+    ]
     driver = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.time() + 60
@@ -415,9 +493,14 @@ def test_a_dataset_folder_being_written_is_locked(tmp_path):
     assert not (out / "shards" / "writer.lock").exists() and verify(out).ok
 
 
-@pytest.mark.parametrize("argv", [["render", "scenes/far.yaml", "--out", "OUT", "--seed", "-1"],
-                                  ["run", "scenes/far.yaml", "--out", "OUT", "--seed", "-1"],
-                                  ["bench", "--frames", "0"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["render", "scenes/far.yaml", "--out", "OUT", "--seed", "-1"],
+        ["run", "scenes/far.yaml", "--out", "OUT", "--seed", "-1"],
+        ["bench", "--frames", "0"],
+    ],
+)
 def test_negative_seeds_and_zero_frames_are_argument_errors(argv, tmp_path, capsys):
     from sim.cli import main
 
@@ -440,8 +523,15 @@ def test_eval_direction_names_a_missing_truth_file(tmp_path, capsys):
     assert f"truth/{first['index']:06d}.json" in err and "missing" in err
 
 
-@pytest.mark.parametrize("text", ["seed: 3\nobjects:\n  - {id: can, class: trash_can,!!float : 2.0}\n", "seed: !!float seed\n",
-                                  "seed: !!int ''\n", "seed: !!timestamp x\n"])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "seed: 3\nobjects:\n  - {id: can, class: trash_can,!!float : 2.0}\n",
+        "seed: !!float seed\n",
+        "seed: !!int ''\n",
+        "seed: !!timestamp x\n",
+    ],
+)
 def test_a_tagged_value_yaml_cannot_build_is_a_scene_error(text):
     """Explicit YAML tags on values they cannot build (found by the property test) are scene errors."""
     with pytest.raises(SceneError, match="tagged value cannot be read"):

@@ -53,6 +53,7 @@ def test_output_folder_refuses_a_file_and_names_it(tmp_path):
 
 def test_output_folder_writes_a_probe_because_permission_bits_do_not_tell(tmp_path, monkeypatch):
     """As root a read-only folder passes os.access; only a write tells (here: the probe's write fails)."""
+
     def no_write(fd, data):
         raise OSError(errno.EROFS, os.strerror(errno.EROFS))
 
@@ -150,8 +151,9 @@ def tmpfs(tmp_path):
         folder = tmp_path / f"mnt{len(mounted)}"
         folder.mkdir()
         try:
-            done = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(folder)], check=False,
-                                  capture_output=True, text=True)
+            done = subprocess.run(
+                ["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(folder)], check=False, capture_output=True, text=True
+            )
         except FileNotFoundError:
             pytest.skip("no mount command here")
         if done.returncode != 0:
@@ -199,12 +201,15 @@ def test_a_run_on_a_full_disk_is_one_line_and_its_episode_is_not_half_written(tm
     assert not (tmp_path / "summary.json").exists()  # no summary that counts a run as done
 
 
-@pytest.mark.parametrize("argv, patch", [
-    (["check-scene", str(GOOD_SCENE)], "sim.scene.spec.load_scene"),
-    (["render", str(GOOD_SCENE), "--out", "OUT"], "sim.scene.spec.load_scene"),
-    (["eval", "direction", "--data", "OUT"], "pointcog.data.Dataset"),
-    (["bench", "--only", "render"], "sim.bench.run_bench"),
-])
+@pytest.mark.parametrize(
+    "argv, patch",
+    [
+        (["check-scene", str(GOOD_SCENE)], "sim.scene.spec.load_scene"),
+        (["render", str(GOOD_SCENE), "--out", "OUT"], "sim.scene.spec.load_scene"),
+        (["eval", "direction", "--data", "OUT"], "pointcog.data.Dataset"),
+        (["bench", "--only", "render"], "sim.bench.run_bench"),
+    ],
+)
 def test_ctrl_c_outside_run_is_one_line_and_exit_130(argv, patch, tmp_path, monkeypatch, capsys):
     import importlib
 
@@ -227,11 +232,28 @@ def test_ctrl_c_during_dataset_keeps_the_finished_shards_for_resume(tmp_path):
     out = tmp_path / "d"
     # a child of a background job (CI) inherits SIGINT ignored and Python leaves it so; a terminal's is not
     start = "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); from sim.cli import main; sys.exit(main())"
-    cmd = [sys.executable, "-c", start, "dataset", "--scenes", "8",
-           "--shard-scenes", "2", "--views", "1", "--workers", "2", "--seed", "3", "--sampler", "mannequin", "--quiet",
-           "--out", str(out)]
-    driver = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                              start_new_session=True)
+    cmd = [
+        sys.executable,
+        "-c",
+        start,
+        "dataset",
+        "--scenes",
+        "8",
+        "--shard-scenes",
+        "2",
+        "--views",
+        "1",
+        "--workers",
+        "2",
+        "--seed",
+        "3",
+        "--sampler",
+        "mannequin",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
+    driver = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         deadline = time.time() + 90
         while time.time() < deadline and driver.poll() is None and not (out / "shards" / "0000.sha256").exists():
@@ -267,4 +289,3 @@ def test_export_bag_into_a_folder_that_is_a_file_is_one_line_and_exit_2(tmp_path
     line = _one_line(capsys, "pointcog export-bag:")
     assert str(target) in line and "the bag's folder is a file, not a folder" in line
     assert target.read_text() == "mine"
-

@@ -94,9 +94,15 @@ def test_mix_pointing_facing_bands_hands(many):
 
 def test_thesis_mix_and_config_ranges():
     # the Anny body with the config's ranges; no look (the look's floor takes its colour from its texture)
-    cfg = SamplerConfig.thesis_mix(pointing_ratio=1.0, height_range=(1.6, 1.7), room_size_range=(9.0, 9.5),
-                                   skin_tones=((0.3, 0.2, 0.1),), floor_colors=((0.1, 0.2, 0.3),),
-                                   body_ranges="config", look=False)
+    cfg = SamplerConfig.thesis_mix(
+        pointing_ratio=1.0,
+        height_range=(1.6, 1.7),
+        room_size_range=(9.0, 9.5),
+        skin_tones=((0.3, 0.2, 0.1),),
+        floor_colors=((0.1, 0.2, 0.3),),
+        body_ranges="config",
+        look=False,
+    )
     assert cfg.band_weights == (41.0, 169.0, 77.0)
     scenes = [sample_scene(5, i, cfg) for i in range(40)]
     assert all(sc.human.gesture in POINTING_GESTURES for sc in scenes)
@@ -112,19 +118,22 @@ def test_thesis_mix_and_config_ranges():
         assert band_of(predicted_hand_distance(sc)) == "far"
 
 
-@pytest.mark.parametrize("kw, name", [
-    ({"bands": ("close", "near")}, "near"),
-    ({"pointing_gestures": ("point", "fist")}, "fist"),
-    ({"other_gestures": ("salute",)}, "salute"),
-    ({"classes": ("chair", "sofa")}, "sofa"),
-    ({"profile": "kinect2"}, "kinect2"),
-    ({"pointing_ratio": 1.5}, "pointing_ratio"),
-    ({"min_objects": 5, "max_objects": 2}, "min_objects"),
-    ({"height_range": (1.9, 1.6)}, "height_range"),
-    ({"ambient_range": (0.6, 0.2)}, "ambient_range"),
-    ({"band_weights": (1.0, 2.0)}, "band_weights"),
-    ({"wrist_deviation_max_deg": 90.0}, "wrist_deviation_max_deg"),
-])
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        ({"bands": ("close", "near")}, "near"),
+        ({"pointing_gestures": ("point", "fist")}, "fist"),
+        ({"other_gestures": ("salute",)}, "salute"),
+        ({"classes": ("chair", "sofa")}, "sofa"),
+        ({"profile": "kinect2"}, "kinect2"),
+        ({"pointing_ratio": 1.5}, "pointing_ratio"),
+        ({"min_objects": 5, "max_objects": 2}, "min_objects"),
+        ({"height_range": (1.9, 1.6)}, "height_range"),
+        ({"ambient_range": (0.6, 0.2)}, "ambient_range"),
+        ({"band_weights": (1.0, 2.0)}, "band_weights"),
+        ({"wrist_deviation_max_deg": 90.0}, "wrist_deviation_max_deg"),
+    ],
+)
 def test_config_validation_names_the_bad_value(kw, name):
     with pytest.raises(ValueError, match=name):
         SamplerConfig(**kw)

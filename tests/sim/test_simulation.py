@@ -69,7 +69,7 @@ def test_kinect_noise_on_a_flat_wall_matches_sigma(make_sim, distance):
     wall = f.mask == INSTANCE_IDS["wall"]
     h, w = wall.shape
     centre = np.zeros_like(wall)
-    centre[h // 2 - 60: h // 2 + 60, w // 2 - 80: w // 2 + 80] = True
+    centre[h // 2 - 60 : h // 2 + 60, w // 2 - 80 : w // 2 + 80] = True
     sel = wall & centre & (f.frame.depth > 0)
     assert sel.sum() > 15000
     clean = f.clean_depth[sel]
@@ -182,8 +182,9 @@ def test_render_command_in_another_process_gives_the_same_bytes(tmp_path, make_s
     import sys
 
     out = tmp_path / "cli"
-    subprocess.run([sys.executable, "-m", "sim.cli", "render", str(scenes_dir / "demo.yaml"), "--out", str(out)],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "sim.cli", "render", str(scenes_dir / "demo.yaml"), "--out", str(out)], check=True, capture_output=True
+    )
     assert {p.name for p in out.iterdir()} == {"rgb.png", "depth.png", "mask.png", "truth.json", "overlay.png"}
     sim = make_sim(scenes_dir / "demo.yaml")
     write_frame(tmp_path / "here", sim.render(), with_overlay=False)
@@ -220,8 +221,14 @@ def _frame_bytes(sim_frame) -> list[bytes]:
     import json
 
     f = sim_frame.frame
-    return [f.rgb.tobytes(), f.depth.tobytes(), sim_frame.mask.tobytes(), sim_frame.clean_depth.tobytes(),
-            np.asarray(f.T_world_camera).tobytes(), json.dumps(sim_frame.truth.to_dict(), sort_keys=True).encode()]
+    return [
+        f.rgb.tobytes(),
+        f.depth.tobytes(),
+        sim_frame.mask.tobytes(),
+        sim_frame.clean_depth.tobytes(),
+        np.asarray(f.T_world_camera).tobytes(),
+        json.dumps(sim_frame.truth.to_dict(), sort_keys=True).encode(),
+    ]
 
 
 @pytest.mark.parametrize("facing_robot", [False, True])
@@ -231,8 +238,10 @@ def test_moved_robot_renders_the_same_bytes_as_a_fresh_simulation(make_sim, scen
     if facing_robot:  # a person with no target and no heading turns to the robot: must follow the move
         scene = replace(scene, human=replace(scene.human, gesture="wave", target=None, yaw_deg=None))
     r = scene.robot
-    others = [RobotSpec(x=r.x + 0.4, y=r.y - 0.3, yaw_deg=r.yaw_deg + 8.0, camera_pitch_deg=r.camera_pitch_deg),
-              RobotSpec(x=r.x - 0.3, y=r.y + 0.2, yaw_deg=r.yaw_deg - 5.0, camera_pitch_deg=r.camera_pitch_deg + 7.0)]
+    others = [
+        RobotSpec(x=r.x + 0.4, y=r.y - 0.3, yaw_deg=r.yaw_deg + 8.0, camera_pitch_deg=r.camera_pitch_deg),
+        RobotSpec(x=r.x - 0.3, y=r.y + 0.2, yaw_deg=r.yaw_deg - 5.0, camera_pitch_deg=r.camera_pitch_deg + 7.0),
+    ]
     moved = make_sim(scene)
     moved.step(0.2, 0.3)  # odometry state that move_robot must reset
     for k, robot in enumerate(others):
@@ -275,11 +284,10 @@ def test_label_boxes_on_the_crop_equal_find_objects_and_bincount_for_the_person_
         for _ in range(int(rng.integers(0, 6))):
             label = int(rng.choice([3, 4, 5, 6, 10, 11, 40]))
             y, x = int(rng.integers(0, 48)), int(rng.integers(0, 64))
-            mask[y:y + int(rng.integers(1, 10)), x:x + int(rng.integers(1, 10))] = label
+            mask[y : y + int(rng.integers(1, 10)), x : x + int(rng.integers(1, 10))] = label
         want_slices, want_counts = scipy.ndimage.find_objects(mask), np.bincount(mask.ravel())
         slices, counts = _label_boxes_and_counts(mask, 4)
         for label in range(4, 48):
-            assert (slices[label - 1] if label <= len(slices) else None) == \
-                (want_slices[label - 1] if label <= len(want_slices) else None)
+            assert (slices[label - 1] if label <= len(slices) else None) == (want_slices[label - 1] if label <= len(want_slices) else None)
             assert (counts[label] if label < len(counts) else 0) == (want_counts[label] if label < len(want_counts) else 0)
     assert _label_boxes_and_counts(np.ones((4, 4), dtype=np.uint16), 4)[0] == []
