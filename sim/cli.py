@@ -95,7 +95,7 @@ def _cmd_check_scene(args: argparse.Namespace) -> int:
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
-    from sim.data.dataset import DatasetSpec, DatasetSpecError, generate, verify
+    from sim.data.dataset import DatasetSpec, generate, verify
 
     if args.action:
         if args.action[0] != "verify" or len(args.action) != 2:
@@ -115,8 +115,9 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
         print("pointcog dataset: --scenes and --out are required (or: --from-scenes, or: pointcog dataset verify DIR)", file=sys.stderr)
         return 2
     bands = tuple(b.strip() for b in (args.bands or "close,mid,far").split(",") if b.strip())
-    try:
-        spec = DatasetSpec(
+
+    def spec() -> DatasetSpec:
+        return DatasetSpec(
             scenes=args.scenes,
             seed=args.seed or 0,
             bands=bands,
@@ -125,8 +126,17 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
             profile=args.profile or _preset_profile(args.sampler),
             sampler=args.sampler,
         )
+
+    return _generate_and_report(args, "pointcog dataset", spec, generate)
+
+
+def _generate_and_report(args: argparse.Namespace, name: str, make_spec: Callable[[], Any], generate: Callable[..., Any]) -> int:
+    """Build the spec and write the dataset; a bad spec is one line and exit 2, Ctrl-C keeps the finished shards."""
+    from sim.data.dataset import DatasetSpecError
+
+    try:
         result = generate(
-            spec,
+            make_spec(),
             args.out,
             workers=args.workers,
             resume=args.resume,
@@ -137,7 +147,7 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         raise KeyboardInterrupt(_DATASET_KEPT.format(out=args.out)) from None
     except DatasetSpecError as exc:
-        print(f"pointcog dataset: {exc}", file=sys.stderr)
+        print(f"{name}: {exc}", file=sys.stderr)
         return 2
     return _print_dataset_result(args, result)
 
@@ -155,7 +165,6 @@ def _preset_profile(sampler: str) -> str:
 
 def _cmd_dataset_from_scenes(args: argparse.Namespace) -> int:
     """pointcog dataset --from-scenes: a curated set from scene files (sim.scene.sets), the same format."""
-    from sim.data.dataset import DatasetSpecError
     from sim.scene.sets import SceneSetSpec, generate_scene_set, read_scene_files
 
     given = [
@@ -177,25 +186,12 @@ def _cmd_dataset_from_scenes(args: argparse.Namespace) -> int:
     except ValueError:
         print(f"pointcog dataset --from-scenes: --seeds wants integers separated by commas, got {args.seeds!r}", file=sys.stderr)
         return 2
-    try:
-        spec = SceneSetSpec(
-            read_scene_files(args.from_scenes), seeds=seeds, views=args.views, shard_scenes=args.shard_scenes, profile=args.profile
-        )
-        result = generate_scene_set(
-            spec,
-            args.out,
-            workers=args.workers,
-            resume=args.resume,
-            backend=args.backend,
-            ray_address=args.ray_address,
-            progress=not (args.quiet or args.json),
-        )
-    except KeyboardInterrupt:
-        raise KeyboardInterrupt(_DATASET_KEPT.format(out=args.out)) from None
-    except DatasetSpecError as exc:
-        print(f"pointcog dataset --from-scenes: {exc}", file=sys.stderr)
-        return 2
-    return _print_dataset_result(args, result)
+
+    def spec() -> SceneSetSpec:
+        files = read_scene_files(args.from_scenes)
+        return SceneSetSpec(files, seeds=seeds, views=args.views, shard_scenes=args.shard_scenes, profile=args.profile)
+
+    return _generate_and_report(args, "pointcog dataset --from-scenes", spec, generate_scene_set)
 
 
 def _print_dataset_result(args: argparse.Namespace, result: Any) -> int:
