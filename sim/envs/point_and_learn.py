@@ -31,13 +31,14 @@ odometry frame, as x_min, y_min, x_max, y_max: the map a robot has of the room i
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
 from sim.envs.base import MOTION_LEVELS, STILL, SimulatedRobotEnv, validate_integer_action
+from sim.loop.orbit import RoomBounds
 from sim.rng import stream
 from sim.scene.recognition import Instance, make_scene
 from sim.scene.spec import Scene
@@ -166,8 +167,7 @@ class PointAndLearnEnv(SimulatedRobotEnv):
         frame, which starts as the world frame (the room is centred on the origin)."""
         if self._sim is None:
             return None
-        sx, sy = (float(v) for v in self._sim.scene.room.size)
-        return (-sx / 2, -sy / 2, sx / 2, sy / 2)
+        return astuple(RoomBounds.from_size(self._sim.scene.room.size))
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
