@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from sim.body.articulation import palm_normal_at
 from sim.body.rig import BodyRig, Phenotype, RestBody
 from sim.world.parts import hsv_to_rgb
 
@@ -206,14 +207,6 @@ def _smoothstep(x: np.ndarray, a: float, b: float) -> np.ndarray:
     return t * t * (3.0 - 2.0 * t)
 
 
-def _palm_normal(heads: np.ndarray, idx: dict[str, int], side: str) -> np.ndarray:
-    """Out of the palm at rest: -s (middle MCP - wrist) x (index MCP - little MCP), s = +1 right, -1 left."""
-    s = 1.0 if side == "R" else -1.0
-    w, m = heads[idx[f"wrist.{side}"]], heads[idx[f"finger3-1.{side}"]]
-    n = -s * np.cross(m - w, heads[idx[f"finger2-1.{side}"]] - heads[idx[f"finger5-1.{side}"]])
-    return n / np.linalg.norm(n)
-
-
 def _bone_axis(rig: BodyRig, heads: np.ndarray, b: int, side: str) -> np.ndarray:
     """Unit axis of bone ``b`` of a hand: to its child's head; a finger tip along its parent's direction; the
     wrist (and forearm end) towards the middle finger's MCP."""
@@ -234,7 +227,7 @@ def hand_map(rig: BodyRig, rest: RestBody, hands: np.ndarray) -> HandMap:
     palmar, crease, nail, tip, blend = (np.zeros(V) for _ in range(5))
     P, H, idx = rest.vertices, rest.heads, rig.bone_index
     for side in ("R", "L"):
-        n = _palm_normal(H, idx, side)
+        n = palm_normal_at(H, idx, side)
         on_side = hands & np.isin(rig.dominant_bone, [i for name, i in idx.items() if name.endswith(f".{side}")])
         wrist = H[idx[f"wrist.{side}"]]
         along = (P - wrist) @ _bone_axis(rig, H, idx[f"wrist.{side}"], side)

@@ -64,6 +64,15 @@ HAND_SHAPES: dict[str, HandShape] = {
 }
 
 
+def palm_normal_at(heads: np.ndarray, idx: dict[str, int], side: str) -> np.ndarray:
+    """Out of the palm of bone heads ``heads`` (``idx``: bone name -> row): -s (middle MCP - wrist) x
+    (index MCP - little MCP), s = +1 right, -1 left; unit length."""
+    s = 1.0 if side == "R" else -1.0
+    W, M = heads[idx[f"wrist.{side}"]], heads[idx[f"finger3-1.{side}"]]
+    radial = heads[idx[f"finger2-1.{side}"]] - heads[idx[f"finger5-1.{side}"]]
+    return unit(-s * np.cross(M - W, radial))
+
+
 class Skeleton:
     """Named joints of one rest body and the rotations that pose them."""
 
@@ -96,10 +105,7 @@ class Skeleton:
         return self._radial[side]
 
     def _palm_normal(self, side: str) -> np.ndarray:
-        s = 1.0 if side == "R" else -1.0
-        W, M = self.head(f"wrist.{side}"), self.head(f"finger3-1.{side}")
-        radial = self.head(f"finger2-1.{side}") - self.head(f"finger5-1.{side}")
-        return unit(-s * np.cross(M - W, radial))
+        return palm_normal_at(self.heads, self.idx, side)
 
     def _radial_of(self, side: str) -> np.ndarray:
         n = self._palm_normal(side)
