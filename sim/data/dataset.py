@@ -50,7 +50,9 @@ from sim.errors import SimError
 from sim.sensor.frame_io import atomic_write
 
 GENERATOR = "pointcog-sim-dataset"
-GENERATOR_VERSION = "3"  # 2: PNG filters fixed per file kind (PNG_LEVELS); 3: Anny rest shapes summed without BLAS
+#: 2: PNG filters fixed per file kind (PNG_LEVELS); 3: Anny rest shapes summed without BLAS;
+#: 4: the sampler's robot aims between the palm and the pointed object (sim.scene.sampler._aim)
+GENERATOR_VERSION = "4"
 RUN_FILE = f"{SHARD_DIR}/run.json"
 WRITER_LOCK = "writer.lock"  # in SHARD_DIR while a run writes the folder (removed when it ends)
 #: (zlib level, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_FILTER) per file kind, measured on noisy 640x480

@@ -372,10 +372,13 @@ def _place_robot(
     margin_px: float = 8.0,
     also: Callable[[RobotSpec], bool] | None = None,
     facing_deg: float = FACING_DEG,
+    second: np.ndarray | None = None,
 ) -> RobotSpec | None:
     """A robot pose whose camera sees the palm at a distance in ``band``: draw the distance and the robot's
     bearing around the person (within ``facing_deg`` of their heading when ``facing``), solve for the camera
-    position on that bearing, aim at the palm. ``also``: a further test the pose must pass (e.g. the target in view)."""
+    position on that bearing, aim at the palm. ``also``: a further test the pose must pass (e.g. the target in view).
+    ``second``: a point to frame with the palm (the target's centre): the camera aims between the two, with
+    the jitter the field of view leaves, and a position from which they cannot both fit is skipped untested."""
     lo, hi = BANDS[band]
     lo, hi = lo + _BAND_MARGIN, min(hi, KINECT_RANGE[1]) - _BAND_MARGIN
     P = person.palm
@@ -386,6 +389,7 @@ def _place_robot(
     heading = math.radians(scene.human.yaw_deg if scene.human.yaw_deg is not None else 0.0)
     half = (scene.room.size[0] / 2, scene.room.size[1] / 2)
     intr = Intrinsics.kinect_v1(scene.sensor.width, scene.sensor.height)
+    fov = _half_fov_deg(intr, 16.0)
     D = P[:2] - (hx, hy)
     DD, H0 = float(D @ D), np.array([hx, hy])  # the same for every try
     for _ in range(tries):
@@ -401,19 +405,10 @@ def _place_robot(
         if disc < 0:
             continue
         C = H0 + (bu + math.sqrt(disc)) * u
-        look = P[:2] - C
-        r = float(np.hypot(*look))
-        elev = math.degrees(math.atan2(dz, r))
-        # aim near the palm: up to 14 deg off in yaw, pitch within +-12 deg of the palm's elevation
-        # (+-19 deg where the pitch limits leave nothing closer: a high hand seen from close by)
-        yaw = math.atan2(look[1], look[0]) + math.radians(14.0 * jitter_yaw)
-        for window in (12.0, 19.0):
-            p_lo, p_hi = max(PITCH_RANGE[0], -elev - window), min(PITCH_RANGE[1], -elev + window)
-            if p_lo <= p_hi:
-                break
-        else:
+        aim = _aim(C, P, dz, cam_z, jitter_yaw, jitter_pitch, second, fov)
+        if aim is None:
             continue
-        pitch = p_lo + (p_hi - p_lo) * (jitter_pitch + 1) / 2
+        yaw, pitch = aim
         c, s = math.cos(yaw), math.sin(yaw)
         bx, by = C[0] - (c * cam_off[0] - s * cam_off[1]), C[1] - (s * cam_off[0] + c * cam_off[1])
         robot = RobotSpec(
@@ -430,6 +425,74 @@ def _place_robot(
         if _visible(T, person, blockers, intr, margin_px) and (also is None or also(robot)):
             return robot
     return None
+
+
+def _half_fov_deg(intr: Intrinsics, margin_px: float) -> tuple[float, float]:
+    """Half the field of view (horizontal, vertical) in degrees, less ``margin_px`` at each edge."""
+    return (
+        math.degrees(math.atan((intr.width / 2 - margin_px) / intr.fx)),
+        math.degrees(math.atan((intr.height / 2 - margin_px) / intr.fy)),
+    )
+
+
+def _pitch_window(centre_elev: float, windows: tuple[float, ...]) -> tuple[float, float] | None:
+    """The camera pitches (deg, positive down) within the first of ``windows`` of looking at elevation
+    ``centre_elev`` that the pitch limits allow, or None."""
+    for window in windows:
+        p_lo, p_hi = max(PITCH_RANGE[0], -centre_elev - window), min(PITCH_RANGE[1], -centre_elev + window)
+        if p_lo <= p_hi:
+            return p_lo, p_hi
+    return None
+
+
+def _offsets(other: float, half: float, limits: tuple[float, float], jitter_max: float) -> tuple[float, float] | None:
+    """Aim offsets (deg) from the palm's direction, within ``limits``, that keep the palm and a point ``other``
+    deg away within ``half`` of the aim: those within ``jitter_max`` of the palm, else the nearest one."""
+    lo, hi = max(-half, other - half, limits[0]), min(half, other + half, limits[1])
+    if lo > hi:
+        return None
+    a, b = max(lo, -jitter_max), min(hi, jitter_max)
+    if a > b:  # the point needs a larger offset than the jitter: the smallest that frames it
+        a = b = lo if lo > jitter_max else hi
+    return a, b
+
+
+def _aim(
+    C: np.ndarray,
+    P: np.ndarray,
+    dz: float,
+    cam_z: float,
+    jitter_yaw: float,
+    jitter_pitch: float,
+    second: np.ndarray | None,
+    half_fov: tuple[float, float],
+) -> tuple[float, float] | None:
+    """(yaw in radians, pitch in degrees) of a camera at floor position ``C`` looking at the palm ``P``
+    (``dz`` above the camera), jittered by ``jitter_*`` in [-1, 1]; None where no pitch is allowed.
+
+    Palm alone: up to 14 deg off in yaw, pitch within +-12 deg of the palm's elevation (+-19 deg where the
+    pitch limits leave nothing closer: a high hand seen from close by). With ``second``: the same jitter
+    where it keeps ``second`` inside ``half_fov`` too, else the smallest offset from the palm that does;
+    None where the two cannot share the view."""
+    look = P[:2] - C
+    yaw_p = math.atan2(look[1], look[0])
+    elev_p = math.degrees(math.atan2(dz, float(np.hypot(*look))))
+    if second is None:
+        window = _pitch_window(elev_p, (12.0, 19.0))
+        if window is None:
+            return None
+        return yaw_p + math.radians(14.0 * jitter_yaw), window[0] + (window[1] - window[0]) * (jitter_pitch + 1) / 2
+    q = second[:2] - C
+    d_yaw = math.degrees((math.atan2(q[1], q[0]) - yaw_p + math.pi) % (2 * math.pi) - math.pi)
+    d_elev = math.degrees(math.atan2(float(second[2]) - cam_z, float(np.hypot(*q)))) - elev_p
+    yaws = _offsets(d_yaw, half_fov[0], (-180.0, 180.0), 14.0)
+    # pitch = -(elev_p + offset) within PITCH_RANGE
+    elevs = _offsets(d_elev, half_fov[1], (-PITCH_RANGE[1] - elev_p, -PITCH_RANGE[0] - elev_p), 12.0)
+    if yaws is None or elevs is None:
+        return None
+    yaw = yaw_p + math.radians(yaws[0] + (yaws[1] - yaws[0]) * (jitter_yaw + 1) / 2)
+    p_lo, p_hi = -(elev_p + elevs[1]), -(elev_p + elevs[0])
+    return yaw, p_lo + (p_hi - p_lo) * (jitter_pitch + 1) / 2
 
 
 def _sight_distance(C: np.ndarray, Q: np.ndarray, x: float, y: float) -> float:
@@ -686,7 +749,10 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
         # up, where the floor is mostly out of sight, so after half the tries the hand alone will do.
         need_target = target is not None and cfg.target_in_view and attempt < _LAYOUT_TRIES // 2
         also = _target_view_test(scene) if need_target else None
-        robot = _place_robot(lr, scene, person, band, facing, discs, _blockers(scene), _ROBOT_TRIES, also=also, facing_deg=cfg.facing_deg)
+        second = _target_cylinder(sseed, objects[0])[0] if need_target else None
+        robot = _place_robot(
+            lr, scene, person, band, facing, discs, _blockers(scene), _ROBOT_TRIES, also=also, facing_deg=cfg.facing_deg, second=second
+        )
         if robot is None:
             continue
         # The other objects: near the target (or the person), clear of everyone and of the camera's sightline.
@@ -840,11 +906,16 @@ def sample_views(scene: Scene, k: int, seed: int, band: str | None = None) -> tu
     discs += [(o.x, o.y, max_footprint_radius(o.class_name, o.scale)) for o in scene.objects]
     rng = stream(seed, "views", scene.seed, band)
     # Poses that also see the pointed object first (half the tries), then any pose that sees the hand.
-    also = _target_view_test(scene) if scene.human.target is not None else None
+    target_id = scene.human.target
+    also = _target_view_test(scene) if target_id is not None else None
+    second = None if target_id is None else _target_cylinder(scene.seed, scene.object(target_id))[0]
     for attempt in range(200 * k):
         if len(views) >= k:
             break
-        robot = _place_robot(rng, scene, person, band, False, discs, blockers, 1, also=also if attempt < 100 * k else None)
+        framing = attempt < 100 * k
+        robot = _place_robot(
+            rng, scene, person, band, False, discs, blockers, 1, also=also if framing else None, second=second if framing else None
+        )
         if robot is not None:
             views.append(robot)
     if len(views) < k:

@@ -183,13 +183,13 @@ def make_texture(kind: str, color: Color, rng: np.random.Generator, size: int = 
         raise ValueError(f"texture size must be a power of two >= 256, got {size}")
     srgb = np.clip(np.asarray(color, dtype=np.float32), 0.0, 1.0)
     pattern = _MAKERS[kind](rng, size)
-    # (pattern * linear base) ** (1 / 2.2) = pattern ** (1 / 2.2) * sRGB base, the power by table
+    # (pattern * linear base) ** (1 / 2.2) = pattern ** (1 / 2.2) * sRGB base, the power by table: one
+    # uint8 table per channel (each level's power times the channel's base, rounded), looked up per texel
     q = np.clip(pattern * np.float32(_LEVELS), 0, 2 * _LEVELS - 1).astype(np.int32)
-    out = _root_table().take(q)
-    if out.ndim == 2:
-        out = out[:, :, None]
-    out = out * (np.float32(255.0) * srgb)
-    return np.ascontiguousarray(np.clip(np.rint(out), 0, 255).astype(np.uint8))
+    lut = np.clip(np.rint(_root_table()[:, None] * (np.float32(255.0) * srgb)), 0, 255).astype(np.uint8)  # (levels, 3)
+    if q.ndim == 2:
+        return lut[q]
+    return np.ascontiguousarray(np.stack([lut[q[..., c], c] for c in range(3)], axis=-1))
 
 
 _LEVELS = 1024

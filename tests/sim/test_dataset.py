@@ -280,7 +280,9 @@ def test_coco_masks_are_the_instance_masks_bit_for_bit(reference: Path) -> None:
         anns = gt.loadAnns(gt.getAnnIds(imgIds=[sample.index + 1]))
         ids = np.unique(sample.mask)
         visible = {o.id: o for o in sample.truth.objects if o.visible_pixels}
-        expected = {"hand", "human", "other_hand"} & {n for n, i in (("hand", 5), ("other_hand", 6), ("human", 4)) if i in ids}
+        expected = {n for n, i in (("hand", 5), ("other_hand", 6)) if i in ids}
+        if np.isin([4, 5, 6], ids).any():  # the human is the body with both hands: a hand alone in view is one too
+            expected.add("human")
         assert {a["object_id"] for a in anns} == expected | set(visible)
         for a in anns:
             m = np.isin(sample.mask, a["instance_ids"])

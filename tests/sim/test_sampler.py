@@ -213,3 +213,49 @@ def test_presets_keep_out_classes_gestures_and_ranges():
     scenes = [sample_scene(5, i, held) for i in range(12)]
     assert all(held.height_range[0] <= s.human.height <= held.height_range[1] for s in scenes)
     assert all(o.class_name in held.classes for s in scenes for o in s.objects)
+
+
+def _angles_from(C: np.ndarray, cam_z: float, point: np.ndarray) -> tuple[float, float]:
+    """(bearing, elevation) in degrees of ``point`` seen from floor position ``C`` at height ``cam_z``."""
+    d = point[:2] - C
+    return math.degrees(math.atan2(d[1], d[0])), math.degrees(math.atan2(point[2] - cam_z, float(np.hypot(*d))))
+
+
+@pytest.mark.parametrize("jitter", [(-1.0, -1.0), (0.0, 0.0), (1.0, 1.0), (0.3, -0.7)])
+def test_the_aim_frames_palm_and_target_together(jitter):
+    from sim.scene.sampler import PITCH_RANGE, _aim
+
+    half = (25.0, 19.0)
+    C, cam_z = np.array([0.0, 0.0]), 0.5
+    palm = np.array([2.0, 0.0, 1.2])  # 19.3 deg up, straight ahead
+    target = np.array([2.2, 1.2, 0.1])  # 28.6 deg to the left, 9.0 deg down: not in a palm-centred view
+    yaw, pitch = _aim(C, palm, palm[2] - cam_z, cam_z, *jitter, target, half)
+    for point in (palm, target):
+        bearing, elev = _angles_from(C, cam_z, point)
+        assert abs(bearing - math.degrees(yaw)) <= half[0] + 1e-9
+        assert abs(elev + pitch) <= half[1] + 1e-9  # pitch is positive looking down
+    assert PITCH_RANGE[0] <= pitch <= PITCH_RANGE[1]
+
+
+def test_the_aim_gives_up_where_palm_and_target_cannot_share_the_view():
+    from sim.scene.sampler import _aim
+
+    C, cam_z = np.array([0.0, 0.0]), 0.5
+    palm = np.array([2.0, 0.0, 1.2])
+    beside = np.array([0.0, 2.0, 0.1])  # 90 deg to the left
+    assert _aim(C, palm, palm[2] - cam_z, cam_z, 0.0, 0.0, beside, (25.0, 19.0)) is None
+    below = np.array([0.6, 0.0, 0.0])  # 39.8 deg down: 59 deg from the palm, more than the 38 deg of view
+    assert _aim(C, palm, palm[2] - cam_z, cam_z, 0.0, 0.0, below, (25.0, 19.0)) is None
+
+
+def test_the_aim_keeps_the_palm_jitter_where_the_target_is_in_view_anyway():
+    from sim.scene.sampler import _aim
+
+    C, cam_z = np.array([0.0, 0.0]), 0.5
+    palm = np.array([3.0, 0.0, 1.0])
+    target = np.array([3.0, 0.1, 1.0])  # beside the palm: any palm jitter frames it
+    alone = _aim(C, palm, palm[2] - cam_z, cam_z, 0.5, -0.5, None, (25.0, 19.0))
+    both = _aim(C, palm, palm[2] - cam_z, cam_z, 0.5, -0.5, target, (25.0, 19.0))
+    assert alone is not None and both is not None
+    assert math.degrees(both[0]) == pytest.approx(14.0 * 0.5)  # the palm's own +-14 deg yaw jitter
+    assert both[1] == pytest.approx(alone[1], abs=1e-9)
