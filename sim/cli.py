@@ -425,6 +425,9 @@ def _cmd_eval_recognition(args: argparse.Namespace) -> int:
     from sim.scene.recognition import build_suite, load_suite, save_suite
 
     spec = str(args.suite)
+    if spec.isdigit() and int(spec) < 1:
+        print(f"pointcog eval recognition: --suite {spec}: give at least 1 scene per class, or a suite folder", file=sys.stderr)
+        return 2
     if spec.isdigit():
         suite = build_suite(int(spec), seed=args.seed)
     elif Path(spec).is_dir():
@@ -673,16 +676,18 @@ def _cmd_eval_realism(args: argparse.Namespace) -> int:
     return 0
 
 
-def _at_least(minimum: int, noun: str) -> Callable[[str], int]:
-    """An argparse type: ``noun`` (a whole number) no smaller than ``minimum``."""
+def _at_least(minimum: int, noun: str, maximum: int | None = None) -> Callable[[str], int]:
+    """An argparse type: ``noun`` (a whole number) no smaller than ``minimum`` (and, given, no larger than
+    ``maximum``: counts that would otherwise exhaust memory or run for ever before any output)."""
+    bounds = f">= {minimum}" if maximum is None else f"from {minimum} to {maximum}"
 
     def parse(text: str) -> int:
         try:
             n = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"wants {noun} >= {minimum}, got {text!r}") from None
-        if n < minimum:
-            raise argparse.ArgumentTypeError(f"wants {noun} >= {minimum}, got {n}")
+            raise argparse.ArgumentTypeError(f"wants {noun} {bounds}, got {text[:40]!r}") from None
+        if n < minimum or (maximum is not None and n > maximum):
+            raise argparse.ArgumentTypeError(f"wants {noun} {bounds}, got {n}")
         return n
 
     return parse
@@ -691,6 +696,9 @@ def _at_least(minimum: int, noun: str) -> Callable[[str], int]:
 _workers = _at_least(1, "a whole number of worker processes")  # --workers
 _seed = _at_least(0, "a whole number")  # --seed: every random choice derives from it
 _positive = _at_least(1, "a whole number")  # counts such as bench --frames
+_scenes = _at_least(1, "a whole number of scenes", 1_000_000)  # dataset --scenes
+_views = _at_least(1, "a whole number of views", 1000)  # dataset --views: each scene's views are drawn up front
+_orbit_views = _at_least(2, "a whole number of views", 200)  # eval recognition --views (LearningConfig.n_views)
 
 
 def _gain_range(text: str) -> tuple[float, float]:
@@ -886,10 +894,15 @@ def _add_bench(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--scene", default=str(DEFAULT_SCENE))
     p.add_argument("--frames", type=_positive, default=40)
-    p.add_argument("--cores", type=int, default=1, help="pin the process (and llvmpipe) to this many cores (0 = all)")
+    p.add_argument(
+        "--cores",
+        type=_at_least(0, "a whole number of cores"),
+        default=1,
+        help="pin the process (and llvmpipe) to this many cores (0 = all)",
+    )
     p.add_argument("--only", choices=("render", "dataset", "pipeline", "env"), default=None, help="run one part of the bench")
-    p.add_argument("--env-resets", type=int, default=1000, help="resets in the env memory check")
-    p.add_argument("--dataset-scenes", type=int, default=24, help="scenes per dataset throughput run")
+    p.add_argument("--env-resets", type=_positive, default=1000, help="resets in the env memory check")
+    p.add_argument("--dataset-scenes", type=_positive, default=24, help="scenes per dataset throughput run")
     p.set_defaults(func=_cmd_bench)
 
 
@@ -902,7 +915,7 @@ def _add_dataset(sub: Any) -> None:
         "DIR_OR_FILE... --seeds S1,S2 --views K --out DIR [...]  |  pointcog dataset verify DIR [--json]",
     )
     p.add_argument("action", nargs="*", metavar="verify DIR", help="verify an existing dataset")
-    p.add_argument("--scenes", type=int, default=None, help="number of sampled scenes")
+    p.add_argument("--scenes", type=_scenes, default=None, help="number of sampled scenes")
     p.add_argument("--seed", type=_seed, default=None, help="dataset seed (every random choice derives from it; default 0)")
     p.add_argument(
         "--from-scenes",
@@ -920,7 +933,7 @@ def _add_dataset(sub: Any) -> None:
     )
     p.add_argument("--out", default=None, help="output folder")
     p.add_argument("--bands", default=None, help="comma-separated hand-distance bands, used in turn (default close,mid,far)")
-    p.add_argument("--views", type=int, default=1, help="frames per scene, from different robot poses")
+    p.add_argument("--views", type=_views, default=1, help="frames per scene, from different robot poses")
     p.add_argument("--workers", type=_workers, default=1, help="local worker processes (spawned), at least 1")
     p.add_argument("--resume", action="store_true", help="finish an interrupted run; shards failing their hashes are regenerated")
     p.add_argument("--backend", choices=("local", "ray"), default="local")
@@ -969,7 +982,7 @@ def _add_eval(sub: Any) -> None:
     p.add_argument("--data", default=None, help="a dataset folder from `pointcog dataset` (direction, target)")
     p.add_argument("--suite", default="6", help="recognition: scenes per class (a generated suite) or a suite folder")
     p.add_argument("--seed", type=_seed, default=0, help="recognition: seed of a generated suite")
-    p.add_argument("--views", type=int, default=20, help="recognition: N_s views collected by the orbit")
+    p.add_argument("--views", type=_orbit_views, default=20, help="recognition: N_s views collected by the orbit")
     p.add_argument("--cache", default="/tmp/pointcog-cache/recognition", help="recognition: per-episode cache ('' = none)")
     p.add_argument("--write-suite", default=None, help="recognition: also save the suite's scenes to this folder")
     p.add_argument("--out", default=None, help="recognition: write recognition.json and the memory-tree SVGs here")

@@ -562,3 +562,33 @@ def test_close_scene_with_its_target_out_of_view_answers_no_target(tmp_path):
     assert record["decision"]["answer"] == "no-target" and record["checks"]["episode_correct"] is True
     assert "no object near the pointing ray" in record["stages"]["reason"]
     assert summary["memory"]["classes"] == []
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["dataset", "--scenes", "1000000000000", "--out", "OUT"], "--scenes: wants a whole number of scenes from 1 to 1000000"),
+        (["dataset", "--scenes", "1", "--views", "1000000000", "--out", "OUT"], "--views: wants a whole number of views from 1 to 1000"),
+        (["bench", "--only", "render", "--cores", "-1"], "--cores: wants a whole number of cores >= 0"),
+        (["bench", "--only", "env", "--env-resets", "-1"], "--env-resets: wants a whole number >= 1"),
+        (["bench", "--only", "dataset", "--dataset-scenes", "0"], "--dataset-scenes: wants a whole number >= 1"),
+        (["eval", "recognition", "--suite", "1", "--views", "0"], "--views: wants a whole number of views from 2 to 200"),
+    ],
+)
+def test_counts_that_would_exhaust_memory_or_crash_later_are_argument_errors(argv, match, tmp_path, capsys):
+    """Found by benchmarks/faulty_inputs.py: --scenes 10**12 was a MemoryError, --views 10**9 drew views for ever,
+    bench --env-resets -1 and --dataset-scenes 0 and eval recognition --views 0 were tracebacks, --cores -1 passed."""
+    from sim.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main([str(tmp_path / "o") if a == "OUT" else a for a in argv])
+    assert exc.value.code == 2 and match in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_eval_recognition_refuses_a_suite_of_no_scenes(capsys):
+    """--suite 0 once evaluated an empty suite and printed figures of nothing."""
+    from sim.cli import main
+
+    assert main(["eval", "recognition", "--suite", "0", "--cache", ""]) == 2
+    assert "--suite 0: give at least 1 scene per class" in capsys.readouterr().err
