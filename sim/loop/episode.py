@@ -257,6 +257,7 @@ def _learning(rec: LearningRecord) -> dict[str, Any]:
         "learned": rec.learned,
         "success": rec.success,
         "reason": rec.reason,
+        "ray_conflicts": list(rec.ray_conflicts),
         "path_truth": [_r(q, 3) for q in rec.path[::PATH_STRIDE]],
         "path_odometry": [_r(q, 3) for q in rec.odometry_path[::PATH_STRIDE]],
     }
@@ -357,6 +358,8 @@ class Session:
                 else:
                     answer = "new"
                     learning, views = self._learn_new(spec, sim, sf, per, first, truth["target_class"], record, timings)
+                    if self._ray_disowns(learning):  # the orbit showed the ray points at another object
+                        answer = "no-target"
             target_index = None if cand is None or not pointing or per.target is None else per.target.index
             record["decision"] = {
                 "pointing": pointing,
@@ -425,6 +428,12 @@ class Session:
             rec = Recognition(found=False, reason="memory is empty")
         record["stages"]["recognition"] = _recognition(rec)
         return rec
+
+    def _ray_disowns(self, learning: dict[str, Any]) -> bool:
+        """The orbit's views said the pointing ray selects another object than the one orbited (often enough to
+        stop the learning): the robot cannot tell what was pointed at."""
+        need = self.learning_config.ray_check_views
+        return need is not None and len(learning["ray_conflicts"]) >= need
 
     def _learn_new(
         self,

@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -50,6 +50,7 @@ from pointcog.direction import human_center
 from pointcog.memory import ObjectsMemory, Recognition
 from pointcog.objects import ObjectCandidate, object_cloud
 from pointcog.pipeline import Perception, Pipeline
+from pointcog.types import Ray
 from sim.loop.orbit import (
     UP,
     LearningConfig,
@@ -64,6 +65,7 @@ from sim.loop.orbit import (
     nearest_candidate,
     object_layout,
     plan_orbit,
+    ray_prefers_other,
     to_world,
     wrap,
 )
@@ -106,6 +108,7 @@ class OrbitView:
     distance: float  # candidate centroid to the tracked position before this view (xy, m)
     purity: float  # share of the candidate's pixels that are the target's instance (ground truth)
     coverage: float  # share of the target's visible pixels inside the candidate (ground truth)
+    ray_prefers_other: bool = False  # the first frame's pointing ray selects another object from this view
 
 
 @dataclass
@@ -129,6 +132,7 @@ class LearningRecord:
     learned: bool = False
     success: bool = False
     reason: str = ""
+    ray_conflicts: list[int] = field(default_factory=list)  # viewpoints where the ray selects another object
     drive_s: float = 0.0  # simulated driving time
     ms: dict[str, float] = field(default_factory=dict)
 
@@ -430,9 +434,11 @@ def capture_view(
     gate: float,
     cfg: LearningConfig,
     on_view: Callable[[SimFrame], None] | None,
+    ray: Ray | None = None,
 ) -> OrbitView | None:
     """Render and segment the view at the leg's viewpoint and pick the target (the candidate nearest the
-    tracked position, within ``gate``); the other candidates become obstacles. None when none is in the gate."""
+    tracked position, within ``gate``); the other candidates become obstacles. None when none is in the gate.
+    With ``ray`` (the pointing ray, odometry frame) the view also records whether the ray selects another object."""
     view = sim.render(frame_index)
     if on_view is not None:
         on_view(view)
@@ -447,9 +453,12 @@ def capture_view(
     follower.saw(clouds, best)
     if best is None:
         return None
+    other = None if ray is None else ray_prefers_other(clouds, best, ray, track, gate)
     cloud = object_cloud(objs.candidates, best, Tv) if cfg.merge_pieces else clouds[best]
     follower.chose(cloud[:, :2].mean(axis=0))
-    return _orbit_view(sim, view, leg.index, frame_index, objs.candidates[best], cloud, best_d, track)
+    return replace(
+        _orbit_view(sim, view, leg.index, frame_index, objs.candidates[best], cloud, best_d, track), ray_prefers_other=other is not None
+    )
 
 
 def _orbit_view(
@@ -494,8 +503,10 @@ def orbit(
     first_frame: int,
     cfg: LearningConfig,
     on_view: Callable[[SimFrame], None] | None,
+    ray: Ray | None = None,
 ) -> None:
-    """Drive the follower's legs and collect a view at each viewpoint reached; fills ``rec``."""
+    """Drive the follower's legs and collect a view at each viewpoint reached; fills ``rec`` (with ``ray``,
+    the pointing ray in the odometry frame, the viewpoints where it selects another object)."""
     drv = _Driver(sim, cfg, rec)
     gate = max(cfg.gate, cfg.gate_factor * follower.plan.object_radius)
     ms = {"drive": 0.0, "segment": 0.0}
@@ -513,13 +524,14 @@ def orbit(
             drv.back_off()
             continue
         t = time.perf_counter()
-        view = capture_view(sim, follower, leg, first_frame + 1 + leg.index, pipeline, boxes, gate, cfg, on_view)
+        view = capture_view(sim, follower, leg, first_frame + 1 + leg.index, pipeline, boxes, gate, cfg, on_view, ray)
         ms["segment"] += (time.perf_counter() - t) * 1e3
         if view is None:
             follower.skip(leg)
         else:
             rec.views.append(view)
     rec.skipped, rec.blocked, rec.obstacles_seen = follower.skipped, follower.blocked, follower.known
+    rec.ray_conflicts = [v.index for v in rec.views if v.ray_prefers_other]
     rec.ms.update(ms)
 
 
@@ -578,7 +590,21 @@ def learn_by_orbit(
     if not rec.plan.angles:
         rec.reason = "no free orbit around the object"
         return rec
-    orbit(sim, OrbitFollower(rec.plan, config), rec, pipeline, boxes, first_frame, config, on_view)
+    orbit(sim, OrbitFollower(rec.plan, config), rec, pipeline, boxes, first_frame, config, on_view, _odometry_ray(sf, per))
+    if config.ray_check_views is not None and len(rec.ray_conflicts) >= config.ray_check_views:
+        rec.reason = (
+            f"the pointing ray selects another object from viewpoints {rec.ray_conflicts}: the pointed object was "
+            "hidden behind this one in the first view; not learned"
+        )
+        return rec
     describe_and_learn(rec, memory, name, descriptor_config)
     check_views(rec, config)
     return rec
+
+
+def _odometry_ray(sf: SimFrame, per: Perception) -> Ray | None:
+    """The first frame's pointing ray in the odometry frame (None without one)."""
+    ray, T = per.ray, sf.frame.T_world_camera
+    if ray is None or T is None:
+        return None
+    return Ray(T[:3, :3] @ ray.origin + T[:3, 3], T[:3, :3] @ ray.direction)

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pointcog.objects import ObjectsConfig
+from pointcog.types import Ray
 from sim.scene.spec import HUMAN_RADIUS, ROBOT_RADIUS
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -73,8 +74,11 @@ class LearningConfig:
     backoff_s: float = 0.6
     step_out: tuple[float, ...] = (0.0, 0.3, 0.6, -0.2)
     objects: ObjectsConfig = ObjectsConfig()
+    ray_check_views: int | None = 2  # views whose ray choice is another object that stop the learning (None: never)
 
     def __post_init__(self) -> None:
+        if self.ray_check_views is not None and self.ray_check_views < 1:
+            raise ValueError(f"LearningConfig.ray_check_views must be >= 1 or None, got {self.ray_check_views!r}")
         if not 2 <= self.n_views <= 200:
             raise ValueError(f"LearningConfig.n_views must be in [2, 200], got {self.n_views}")
         if not 0 < self.min_radius <= self.max_radius:
@@ -224,6 +228,26 @@ def nearest_candidate(clouds: list[np.ndarray], track: np.ndarray) -> tuple[int 
     d = [float(np.linalg.norm(w[:, :2].mean(axis=0) - track)) for w in clouds]
     k = int(np.argmin(d))
     return k, d[k]
+
+
+@dataclass(frozen=True)
+class _Cloud:
+    points: np.ndarray
+
+
+def ray_prefers_other(clouds: list[np.ndarray], best: int, ray: Ray, track: np.ndarray, gate: float) -> int | None:
+    """The cloud (odometry frame) that the first frame's pointing ray (``ray``, odometry frame) selects from
+    this view by ray likelihood, where that is not ``best`` and lies farther than ``gate`` from the tracked
+    position (another object, not a piece of this one), else None. An object the ray passed over to a spot
+    hidden behind it in the first view is seen for what it is from the side: the hidden one is on the ray."""
+    from pointcog import target as target_stage
+
+    sel = target_stage.run(ray, [_Cloud(c) for c in clouds], config=target_stage.TargetConfig(method="ray-likelihood"))
+    if not sel.found or sel.index is None or sel.index == best:
+        return None
+    if float(np.linalg.norm(clouds[sel.index][:, :2].mean(axis=0) - track)) <= gate:
+        return None
+    return sel.index
 
 
 def seen_obstacles(

@@ -189,3 +189,50 @@ def test_route_goes_round_the_person_between_the_robot_and_its_viewpoint():
         p, q = np.array(p), np.array(q)
         t = np.clip((np.array([0.9, 0.0]) - p) @ (q - p) / max((q - p) @ (q - p), 1e-12), 0.0, 1.0)
         assert np.linalg.norm(p + t * (q - p) - np.array([0.9, 0.0])) >= need - 1e-9
+
+
+def _disc_cloud(x: float, y: float, r: float, h: float) -> np.ndarray:
+    """Points on a vertical cylinder's surface (odometry frame, z up)."""
+    a, z = np.meshgrid(np.linspace(0, 2 * math.pi, 24, endpoint=False), np.linspace(0.02, h, 6))
+    return np.stack([x + r * np.cos(a).ravel(), y + r * np.sin(a).ravel(), z.ravel()], axis=1)
+
+
+def test_the_ray_prefers_the_object_it_reaches_over_the_one_it_passes():
+    from pointcog.types import Ray
+    from sim.loop.orbit import ray_prefers_other
+
+    # from a hand at (3, 1.5, 1.3) the ray passes 0.31 m beside a can at (2, 0) and hits a bottle at (2.5, 0.1)
+    hand = np.array([3.0, 1.5, 1.3])
+    ray = Ray(hand, np.array([2.5, 0.1, 0.1]) - hand)
+    can, bottle = _disc_cloud(2.0, 0.0, 0.18, 0.6), _disc_cloud(2.5, 0.1, 0.04, 0.25)
+    clouds = [can, bottle]
+    assert ray_prefers_other(clouds, 0, ray, np.array([2.0, 0.0]), gate=0.4) == 1
+    assert ray_prefers_other(clouds, 1, ray, np.array([2.5, 0.1]), gate=0.4) is None  # orbiting the right one
+    assert ray_prefers_other(clouds, 0, ray, np.array([2.0, 0.0]), gate=0.6) is None  # within the gate: a piece of it
+
+
+HIDDEN_BOTTLE = """seed: 1003
+robot: {x: 0.0, y: 0.0, yaw_deg: 8.9, camera_pitch_deg: -10.0}
+human: {x: 2.70, y: 1.32, gesture: point, target: t}
+objects:
+  - {id: occ, class: trash_can, x: 2.02, y: 0.32, yaw_deg: 158}
+  - {id: t, class: bottle, x: 2.39, y: 0.38, scale: 0.8}
+"""
+
+
+def test_a_hidden_target_is_not_learned_from_the_object_in_front_of_it():
+    """The bottle is wholly hidden behind the can in the first view, so the first frame selects the can; from the
+    orbit's side views the ray selects the bottle, so the can is not learned and the episode answers no-target."""
+    from sim.loop.episode import EpisodeSpec, RunConfig, Session
+    from sim.scene.spec import loads_scene
+
+    scene = loads_scene(HIDDEN_BOTTLE)
+    episode = Session(RunConfig(boxes="truth", gesture=False, n_views=10), overlays=False).run(EpisodeSpec(1, scene, "hidden.yaml"))
+    record = episode.record
+    learning = record["stages"]["learning"]
+    target = next(o for o in record["truth"]["objects"] if o["id"] == "t")
+    assert target["visible_pixels"] == 0
+    assert len(learning["ray_conflicts"]) >= 2 and not learning["learned"] and "hidden" in learning["reason"]
+    assert record["decision"]["answer"] == "no-target" and record["decision"]["learned_as"] is None
+    assert record["checks"]["episode_correct"] is True
+    assert record["memory"]["classes_after"] == []
