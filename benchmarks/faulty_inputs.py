@@ -1173,14 +1173,16 @@ import json, os, signal, subprocess, sys, time
 from pathlib import Path
 out = Path(WORK) / "o"
 cmd = [sys.executable, "-m", "sim.cli", "run", ROOT + "/scenes/far.yaml", "--episodes", "6", {args}, "--out", str(out)]
-p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+log = open(Path(WORK) / "driver.err", "w+")
+p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, text=True)
 deadline = time.time() + 40
 while time.time() < deadline and not (out / "episodes" / "001.json").exists() and p.poll() is None:
     time.sleep(0.1)
 time.sleep(0.3)
 p.send_signal(signal.{sig})
-so, se = p.communicate(timeout=40)
-sys.stderr.write(se)
+p.wait(timeout=40)
+log.seek(0)
+sys.stderr.write(log.read())
 print(json.dumps({{"rc": p.returncode}}))
 """
 
@@ -1354,7 +1356,8 @@ def alive(pid):
 out = Path(WORK) / "d"
 cmd = [sys.executable, "-m", "sim.cli", "dataset", "--scenes", "{scenes}", "--views", "1", "--workers", "2", "--seed", "3",
        "--sampler", "mannequin", "--shard-scenes", "2", "--quiet", "--out", str(out)]
-p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+log = open(Path(WORK) / "driver.err", "w+")
+p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, text=True)
 workers = []
 deadline = time.time() + 60
 while time.time() < deadline and len(workers) < 2 and p.poll() is None:
@@ -1362,14 +1365,15 @@ while time.time() < deadline and len(workers) < 2 and p.poll() is None:
     workers = [c for c in children(p.pid) if alive(c)]
 time.sleep({delay})
 p.send_signal(signal.{sig})
-so, se = p.communicate(timeout=60)
-sys.stderr.write(se)
+p.wait(timeout=60)
 deadline = time.time() + 15
 while time.time() < deadline and any(alive(w) for w in workers):
     time.sleep(0.2)
 orphans = [w for w in workers if alive(w)]
 for w in orphans:
     os.kill(w, signal.SIGKILL)
+log.seek(0)
+sys.stderr.write(log.read())
 facts = {{"rc": p.returncode, "workers": len(workers), "orphans": len(orphans)}}
 if {resume}:
     v = subprocess.run([sys.executable, "-m", "sim.cli", "dataset", "verify", str(out)], capture_output=True, text=True)
@@ -1405,13 +1409,16 @@ from pathlib import Path
 out = Path(WORK) / "d"
 cmd = [sys.executable, "-m", "sim.cli", "dataset", "--scenes", "8", "--views", "1", "--seed", "3", "--sampler", "mannequin",
        "--shard-scenes", "2", "--quiet", "--out", str(out)]
-first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+log = open(Path(WORK) / "first.err", "w+")
+first = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, text=True)
 deadline = time.time() + 60
 while time.time() < deadline and not (out / "shards").is_dir():
     time.sleep(0.05)
 second = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=120)
 sys.stderr.write(second.stderr)
-first.communicate(timeout=120)
+first.wait(timeout=120)
+log.seek(0)
+sys.stderr.write(log.read())
 v = subprocess.run([sys.executable, "-m", "sim.cli", "dataset", "verify", str(out)], capture_output=True, text=True)
 print(json.dumps({"second": second.returncode, "first": first.returncode, "verify": v.returncode}))
 """
@@ -1427,10 +1434,13 @@ def _second_refused(work: Path, out: str, err: str) -> str | None:
 SIGINT_CMD_CODE = """
 import json, signal, subprocess, sys, time
 cmd = [sys.executable, "-m", "sim.cli", {argv}]
-p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=WORK)
+log = open(WORK + "/command.err", "w+")
+p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, text=True, cwd=WORK)
 time.sleep({delay})
 p.send_signal(signal.SIGINT)
-so, se = p.communicate(timeout=60)
+p.wait(timeout=60)
+log.seek(0)
+se = log.read()
 sys.stderr.write(se)
 print(json.dumps({{"rc": p.returncode, "stderr": se[-300:]}}))
 """
@@ -1712,8 +1722,10 @@ def classify(case: Case, reply: Reply, work: Path) -> tuple[str, str]:
     if reply.timed_out:
         return "hang", f"no answer in {case.timeout:.0f} s"
     deliberate = reply.rc == 2 and err.rstrip().splitlines()[-1:] and err.rstrip().splitlines()[-1].startswith("error: ")
+    last = [line for line in err.strip().splitlines() if line.strip()][-1:]
+    if last and last[0].startswith("subprocess.TimeoutExpired"):
+        return "hang", "a command the case started did not end: " + last[0][:240]
     if "Traceback (most recent call last)" in err and not (case.worker_traceback_ok and deliberate):
-        last = [line for line in err.strip().splitlines() if line.strip()][-1:]
         return "traceback", (last[0] if last else "")[:300]
     if reply.signal is not None:
         return "traceback", f"killed by signal {reply.signal} ({signal.Signals(reply.signal).name})"

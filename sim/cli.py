@@ -24,7 +24,9 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -1168,11 +1170,48 @@ def _version() -> str:
     return __version__
 
 
+class _CtrlC:
+    """Notes every Ctrl-C while a command runs. Some libraries swallow the KeyboardInterrupt when it lands in
+    their import (networkx, scipy.ndimage) and fail later on the half-imported module with another error; after
+    a Ctrl-C, main answers that error as the interrupt it is. Python's own handler only, main thread only."""
+
+    def __init__(self) -> None:
+        self.seen = False
+        self._installed = threading.current_thread() is threading.main_thread() and (
+            signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        )
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        self.seen = True
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> _CtrlC:
+        if self._installed:
+            signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._installed:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command. Ctrl-C is one line and exit 130; a file that cannot be read or written (an --out that is a
     file, read-only or full) or any PointcogError is one line naming it and exit 2: a traceback only with --debug."""
     args = build_parser().parse_args(argv)
     name = f"pointcog {args.command}" if getattr(args, "command", None) else "pointcog"
+    with _CtrlC() as ctrl_c:
+        try:
+            return _run(args, name)
+        except Exception:
+            if not ctrl_c.seen or args.debug:
+                raise
+            print(f"{name}: interrupted", file=sys.stderr)
+            return 130
+
+
+def _run(args: argparse.Namespace, name: str) -> int:
+    """The command, with its errors as one line (see main)."""
     try:
         from pointcog.console import configure_logging
 

@@ -289,3 +289,32 @@ def test_export_bag_into_a_folder_that_is_a_file_is_one_line_and_exit_2(tmp_path
     line = _one_line(capsys, "pointcog export-bag:")
     assert str(target) in line and "the bag's folder is a file, not a folder" in line
     assert target.read_text() == "mine"
+
+
+def test_ctrl_c_a_library_swallowed_mid_import_is_still_exit_130(monkeypatch, capsys):
+    """Found by benchmarks/faulty_inputs.py: Ctrl-C during `pointcog render`'s imports was swallowed by the
+    library being imported (scipy.ndimage, networkx), whose half-made module then failed with a NameError
+    traceback. The command here swallows the interrupt the same way and fails after it."""
+    import sim.cli
+
+    def swallowing(args):  # noqa: ANN001, ANN202
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)  # the handler runs here
+        except BaseException:  # noqa: BLE001 - as the library did
+            pass
+        raise NameError("name '_ndimage_api' is not defined")
+
+    monkeypatch.setattr(sim.cli, "_cmd_render", swallowing)
+    assert sim.cli.main(["render", str(ROOT / "scenes" / "far.yaml"), "--out", "unused"]) == 130
+    err = capsys.readouterr().err
+    assert "pointcog render: interrupted" in err and "Traceback" not in err
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
+
+
+def test_other_errors_without_ctrl_c_still_raise(monkeypatch):
+    import sim.cli
+
+    monkeypatch.setattr(sim.cli, "_cmd_render", lambda args: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        sim.cli.main(["render", str(ROOT / "scenes" / "far.yaml"), "--out", "unused"])
