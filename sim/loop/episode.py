@@ -258,6 +258,8 @@ def _learning(rec: LearningRecord) -> dict[str, Any]:
         "success": rec.success,
         "reason": rec.reason,
         "ray_conflicts": list(rec.ray_conflicts),
+        "retargeted": rec.retargeted,
+        "first_orbit_conflicts": list(rec.first_orbit_conflicts),
         "path_truth": [_r(q, 3) for q in rec.path[::PATH_STRIDE]],
         "path_odometry": [_r(q, 3) for q in rec.odometry_path[::PATH_STRIDE]],
     }
@@ -512,12 +514,21 @@ def _checks(
     c["new_correct"] = (answer == "new") == (not known) if asked else None
     c["class_correct"] = (dec["class"] == truth["target_class"]) if answer == "recognised" else None
     lr = record["stages"].get("learning")
-    # a class learned from another object than the one pointed at poisons the memory: a wrong learn
-    c["learned"] = None if lr is None else bool(lr["success"]) and c["target_correct"] is True
+    # a class learned from another object than the one pointed at poisons the memory: a wrong learn (after a
+    # retarget the first frame's pick was the other object, so the orbit's views tell what was learned)
+    retargeted = lr is not None and bool(lr.get("retargeted"))
+    if lr is None:
+        c["learned"] = None
+    elif retargeted:
+        c["learned"] = bool(lr["success"]) and (lr["views"].get("purity_mean") or 0.0) >= 0.5
+    else:
+        c["learned"] = bool(lr["success"]) and c["target_correct"] is True
     target = next((o for o in truth["objects"] if o["id"] == truth["target_id"]), None)
     c["target_visible"] = target is not None and target["visible_pixels"] > 0
     if not truth["is_pointing"]:
         ok = answer == "not-pointing"
+    elif retargeted and answer == "new":  # found by driving round the object in front: right when it learned the target
+        ok = bool(c["pointing_correct"] and c["new_correct"] and c["learned"] is True)
     elif not c["target_visible"]:  # pointed at something out of view: nothing to select
         ok = answer == "no-target"
     else:

@@ -52,6 +52,7 @@ from pointcog.objects import ObjectCandidate, object_cloud
 from pointcog.pipeline import Perception, Pipeline
 from pointcog.types import Ray
 from sim.loop.orbit import (
+    PIECE_SLACK,
     UP,
     LearningConfig,
     Leg,
@@ -109,6 +110,7 @@ class OrbitView:
     purity: float  # share of the candidate's pixels that are the target's instance (ground truth)
     coverage: float  # share of the target's visible pixels inside the candidate (ground truth)
     ray_prefers_other: bool = False  # the first frame's pointing ray selects another object from this view
+    ray_choice: np.ndarray | None = None  # (M,3) float32 odometry-frame points of that object, where it does
 
 
 @dataclass
@@ -133,6 +135,8 @@ class LearningRecord:
     success: bool = False
     reason: str = ""
     ray_conflicts: list[int] = field(default_factory=list)  # viewpoints where the ray selects another object
+    retargeted: bool = False  # the orbit moved to the object the ray selected from the first orbit's views
+    first_orbit_conflicts: list[int] = field(default_factory=list)  # the first orbit's ray conflicts, when retargeted
     drive_s: float = 0.0  # simulated driving time
     ms: dict[str, float] = field(default_factory=dict)
 
@@ -395,9 +399,22 @@ def plan(sim: Simulation, sf: SimFrame, per: Perception, cfg: LearningConfig, ta
     cand = per.target_object if target is None else objs.candidates[target]
     assert cand is not None
     others = [to_world(c.points, T) for c in objs.candidates if c is not cand]
-    hc = human_center(sf.frame, per.human_box) if per.human_box is not None else None
-    person = to_world(hc[None], T)[0, :2] if hc is not None else None
-    layout = object_layout(to_world(cand.points, T), others, person, cfg)
+    return plan_around(sim, to_world(cand.points, T), others, _person_xy(sf, per), T, cfg)
+
+
+def _person_xy(sf: SimFrame, per: Perception) -> np.ndarray | None:
+    """The person's floor position (odometry frame) from the first frame's human box, or None."""
+    T = sf.frame.T_world_camera
+    hc = human_center(sf.frame, per.human_box) if per.human_box is not None and T is not None else None
+    return to_world(hc[None], T)[0, :2] if hc is not None and T is not None else None
+
+
+def plan_around(
+    sim: Simulation, target: np.ndarray, others: list[np.ndarray], person: np.ndarray | None, T: np.ndarray, cfg: LearningConfig
+) -> OrbitPlan:
+    """The orbit around the ``target`` cloud (odometry frame) among ``others`` and the person, for the camera
+    of pose ``T`` (its height and pitch), from where the robot is now, inside the room's walls."""
+    layout = object_layout(target, others, person, cfg)
     return plan_orbit(
         layout.track,
         sim.robot.odometry[:2],
@@ -456,9 +473,10 @@ def capture_view(
     other = None if ray is None else ray_prefers_other(clouds, best, ray, track, gate)
     cloud = object_cloud(objs.candidates, best, Tv) if cfg.merge_pieces else clouds[best]
     follower.chose(cloud[:, :2].mean(axis=0))
-    return replace(
-        _orbit_view(sim, view, leg.index, frame_index, objs.candidates[best], cloud, best_d, track), ray_prefers_other=other is not None
-    )
+    record = _orbit_view(sim, view, leg.index, frame_index, objs.candidates[best], cloud, best_d, track)
+    if other is None:
+        return record
+    return replace(record, ray_prefers_other=True, ray_choice=clouds[other].astype(np.float32))
 
 
 def _orbit_view(
@@ -590,8 +608,11 @@ def learn_by_orbit(
     if not rec.plan.angles:
         rec.reason = "no free orbit around the object"
         return rec
-    orbit(sim, OrbitFollower(rec.plan, config), rec, pipeline, boxes, first_frame, config, on_view, _odometry_ray(sf, per))
-    if config.ray_check_views is not None and len(rec.ray_conflicts) >= config.ray_check_views:
+    ray = _odometry_ray(sf, per)
+    orbit(sim, OrbitFollower(rec.plan, config), rec, pipeline, boxes, first_frame, config, on_view, ray)
+    if _disowned(rec, config) and config.retarget:
+        _retarget(sim, sf, per, rec, pipeline, boxes, first_frame, config, on_view, ray)
+    if _disowned(rec, config):
         rec.reason = (
             f"the pointing ray selects another object from viewpoints {rec.ray_conflicts}: the pointed object was "
             "hidden behind this one in the first view; not learned"
@@ -600,6 +621,44 @@ def learn_by_orbit(
     describe_and_learn(rec, memory, name, descriptor_config)
     check_views(rec, config)
     return rec
+
+
+def _disowned(rec: LearningRecord, cfg: LearningConfig) -> bool:
+    """The orbit's views say often enough that the pointing ray selects another object than the one orbited."""
+    return cfg.ray_check_views is not None and len(rec.ray_conflicts) >= cfg.ray_check_views
+
+
+def _retarget(
+    sim: Simulation,
+    sf: SimFrame,
+    per: Perception,
+    rec: LearningRecord,
+    pipeline: Pipeline,
+    boxes: str,
+    first_frame: int,
+    cfg: LearningConfig,
+    on_view: Callable[[SimFrame], None] | None,
+    ray: Ray | None,
+) -> None:
+    """Orbit, in place of the first orbit's views, the object the ray selected from them (the fullest of its
+    views' clouds), with the orbited object and the first frame's other candidates as obstacles."""
+    choices = [v.ray_choice for v in rec.views if v.ray_choice is not None]
+    T, objs = sf.frame.T_world_camera, per.objects
+    if not choices or T is None or objs is None or not rec.views:
+        return
+    target = max(choices, key=len)
+    centre = target[:, :2].mean(axis=0)
+    gate = max(cfg.gate, cfg.gate_factor * (rec.plan.object_radius if rec.plan is not None else 0.0))
+    others = [rec.views[0].points_world.astype(np.float64)]
+    others += [w for w in (to_world(c.points, T) for c in objs.candidates) if np.linalg.norm(w[:, :2].mean(axis=0) - centre) > gate]
+    # the object seen from the side is whole: the others (the one in front of it above all) are obstacles, not pieces
+    whole = replace(cfg, part_margin=PIECE_SLACK - 1.0)
+    new_plan = plan_around(sim, target.astype(np.float64), others, _person_xy(sf, per), T, whole)
+    if not new_plan.angles:
+        return
+    rec.first_orbit_conflicts, rec.retargeted = rec.ray_conflicts, True
+    rec.plan, rec.views, rec.ray_conflicts = new_plan, [], []
+    orbit(sim, OrbitFollower(new_plan, cfg), rec, pipeline, boxes, first_frame + cfg.n_views + 1, cfg, on_view, ray)
 
 
 def _odometry_ray(sf: SimFrame, per: Perception) -> Ray | None:

@@ -75,6 +75,7 @@ class LearningConfig:
     step_out: tuple[float, ...] = (0.0, 0.3, 0.6, -0.2)
     objects: ObjectsConfig = ObjectsConfig()
     ray_check_views: int | None = 2  # views whose ray choice is another object that stop the learning (None: never)
+    retarget: bool = True  # then orbit the object the ray chose instead (once), rather than learn nothing
 
     def __post_init__(self) -> None:
         if self.ray_check_views is not None and self.ray_check_views < 1:

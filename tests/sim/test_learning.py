@@ -15,7 +15,7 @@ from pointcog.pipeline import Pipeline
 from sim.loop.learning import LearningConfig, Obstacle, angular_coverage_deg, learn_by_orbit, plan_orbit, recognition_episode
 from sim.loop.orbit import RoomBounds, clear_path, route
 from sim.scene.recognition import Instance, make_scene
-from sim.scene.spec import ROBOT_RADIUS
+from sim.scene.spec import ROBOT_RADIUS, loads_scene
 from sim.world.simulation import Simulation
 
 CAN = Instance("trash_can", 123, 1.0)
@@ -220,9 +220,9 @@ objects:
 """
 
 
-def test_a_hidden_target_is_not_learned_from_the_object_in_front_of_it():
+def test_a_hidden_target_is_learned_after_driving_round_the_object_in_front_of_it():
     """The bottle is wholly hidden behind the can in the first view, so the first frame selects the can; from the
-    orbit's side views the ray selects the bottle, so the can is not learned and the episode answers no-target."""
+    orbit's side views the ray selects the bottle, so the robot orbits the bottle instead and learns that."""
     from sim.loop.episode import EpisodeSpec, RunConfig, Session
     from sim.scene.spec import loads_scene
 
@@ -231,8 +231,18 @@ def test_a_hidden_target_is_not_learned_from_the_object_in_front_of_it():
     record = episode.record
     learning = record["stages"]["learning"]
     target = next(o for o in record["truth"]["objects"] if o["id"] == "t")
-    assert target["visible_pixels"] == 0
-    assert len(learning["ray_conflicts"]) >= 2 and not learning["learned"] and "hidden" in learning["reason"]
-    assert record["decision"]["answer"] == "no-target" and record["decision"]["learned_as"] is None
-    assert record["checks"]["episode_correct"] is True
-    assert record["memory"]["classes_after"] == []
+    assert target["visible_pixels"] == 0 and record["checks"]["target_correct"] is False  # the first frame's pick: the can
+    assert len(learning["first_orbit_conflicts"]) >= 2 and learning["retargeted"] and len(learning["ray_conflicts"]) < 2
+    assert learning["views"]["purity_mean"] >= 0.8 and learning["learned"]  # the views are the bottle's
+    assert record["decision"]["answer"] == "new" and record["decision"]["learned_as"] == "bottle"
+    assert record["checks"]["learned"] is True and record["checks"]["episode_correct"] is True
+
+
+def test_without_retargeting_a_hidden_target_is_not_learned_from_the_object_in_front_of_it():
+    from sim.loop.learning import LearningConfig, learn_by_orbit
+
+    with Simulation(loads_scene(HIDDEN_BOTTLE)) as sim:
+        rec = learn_by_orbit(sim, config=LearningConfig(n_views=10, retarget=False))
+    assert rec.target_found and not rec.target_correct  # the can
+    assert len(rec.ray_conflicts) >= 2 and not rec.retargeted and not rec.learned and rec.descriptors is None
+    assert "hidden" in rec.reason
