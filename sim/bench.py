@@ -130,6 +130,10 @@ def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345, scene_p
     one_core = _one_core_frame_fps(scene_path or Path(__file__).resolve().parent.parent / "scenes" / "demo.yaml")
     out["one_core_frame_fps"] = round(one_core, 2)
     out["efficiency"] = round(out["fps_workers_2"] / (2.0 * one_core), 3)
+    # efficiency = one_worker_share * scaling / 2: what a frame costs beyond the Kinect frame, and how two
+    # workers share the machine (2.0 when they do not slow each other down)
+    out["one_worker_share"] = round(out["fps_workers_1"] / one_core, 3)
+    out["scaling"] = round(out["fps_workers_2"] / out["fps_workers_1"], 3) if out["fps_workers_1"] > 0 else None
     return out
 
 

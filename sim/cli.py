@@ -337,6 +337,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             f"median of {d['repeats']}): {d['fps_workers_1']:.1f} frames/s with 1 worker, "
             f"{d['fps_workers_2']:.1f} with 2; {d['bytes_per_frame'] / 1e3:.0f} kB per frame"
         )
+        print(
+            f"dataset efficiency {d['efficiency']:.3f} (2 workers over twice the one-core Kinect frame rate, "
+            f"{d['one_core_frame_fps']:.1f} frames/s) = one worker's share {d['one_worker_share']:.3f} x scaling {d['scaling']} / 2"
+        )
     if "render" in results:
         r = results["render"]
         print(f"machine: {results['machine']['cpu']} ({results['machine']['cores_used']} of {results['machine']['cores']} cores)")

@@ -67,3 +67,16 @@ def test_dataset_bench_reports_the_efficiency(monkeypatch, tmp_path):
     d = bench.dataset_bench(scenes=4, repeats=3, scene_path=tmp_path / "unused.yaml")
     assert d["fps_workers_1"] == 5.0 and d["fps_workers_2"] == 8.0
     assert d["one_core_frame_fps"] == 20.0 and d["efficiency"] == 0.2
+    assert d["one_worker_share"] == 0.25 and d["scaling"] == 1.6  # 0.25 x 1.6 / 2 = the efficiency
+
+
+def test_bench_prints_the_dataset_efficiency_and_its_two_factors(monkeypatch, tmp_path, capsys):
+    import sim.bench as bench
+    from sim import cli
+
+    fps = {1: [4.0, 5.0, 6.0], 2: [7.0, 8.0, 9.0]}
+    monkeypatch.setattr(bench, "_dataset_runs_in_child", lambda spec, workers, repeats: {"fps": fps[workers], "sizes": [500e3] * repeats})
+    monkeypatch.setattr(bench, "_one_core_frame_fps", lambda scene_path, frames=40: 20.0)
+    assert cli.main(["bench", "--only", "dataset", "--dataset-scenes", "4"]) == 0
+    out = capsys.readouterr().out
+    assert "dataset efficiency 0.200" in out and "share 0.250 x scaling 1.6 / 2" in out
