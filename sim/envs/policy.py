@@ -54,6 +54,7 @@ from sim.loop.orbit import (
     object_layout,
     plan_orbit,
     to_world,
+    tracking_gate,
     wrap,
 )
 
@@ -211,7 +212,7 @@ class PointAndLearnBaseline:
             assert rec.class_id is not None  # a found recognition names its class
             return self._answer_class(int(rec.class_id), f"recognised ({rec.confidence:.2f})")
         plan = self._plan(frame, per, obs["odometry"][:2])
-        gate = max(cfg.gate, cfg.learning.gate_factor * plan.object_radius)
+        gate = tracking_gate(plan, cfg.learning, gate=cfg.gate)
         # a round has a step budget: no way back for skipped viewpoints; the track follows the latest views
         follower = OrbitFollower(plan, cfg.learning, way_back=False, track_weight=cfg.track_weight)
         self._orbit = _Orbit(follower, [whole.astype(np.float32)], gate)

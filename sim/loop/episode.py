@@ -58,6 +58,7 @@ from sim.loop.learning import (
     default_pipeline,
     learn_by_orbit,
     perceive,
+    ray_disowns,
     target_cloud,
 )
 from sim.scene.spec import Scene, SceneError, load_scene
@@ -360,7 +361,7 @@ class Session:
                 else:
                     answer = "new"
                     learning, views = self._learn_new(spec, sim, sf, per, first, truth["target_class"], record, timings)
-                    if self._ray_disowns(learning):  # the orbit showed the ray points at another object
+                    if ray_disowns(learning["ray_conflicts"], self.learning_config):  # the ray points at another object
                         answer = "no-target"
             target_index = None if cand is None or not pointing or per.target is None else per.target.index
             record["decision"] = {
@@ -430,12 +431,6 @@ class Session:
             rec = Recognition(found=False, reason="memory is empty")
         record["stages"]["recognition"] = _recognition(rec)
         return rec
-
-    def _ray_disowns(self, learning: dict[str, Any]) -> bool:
-        """The orbit's views said the pointing ray selects another object than the one orbited (often enough to
-        stop the learning): the robot cannot tell what was pointed at."""
-        need = self.learning_config.ray_check_views
-        return need is not None and len(learning["ray_conflicts"]) >= need
 
     def _learn_new(
         self,

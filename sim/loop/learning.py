@@ -68,6 +68,7 @@ from sim.loop.orbit import (
     plan_orbit,
     ray_prefers_other,
     to_world,
+    tracking_gate,
     wrap,
 )
 from sim.world.simulation import SimFrame, Simulation
@@ -89,6 +90,7 @@ __all__ = [
     "perceive",
     "plan",
     "plan_orbit",
+    "ray_disowns",
     "recognition_episode",
     "target_cloud",
     "to_world",
@@ -109,8 +111,13 @@ class OrbitView:
     distance: float  # candidate centroid to the tracked position before this view (xy, m)
     purity: float  # share of the candidate's pixels that are the target's instance (ground truth)
     coverage: float  # share of the target's visible pixels inside the candidate (ground truth)
-    ray_prefers_other: bool = False  # the first frame's pointing ray selects another object from this view
-    ray_choice: np.ndarray | None = None  # (M,3) float32 odometry-frame points of that object, where it does
+    # (M,3) float32 odometry-frame points of the object the first frame's pointing ray selects from this view,
+    # where that is another object than the one orbited
+    ray_choice: np.ndarray | None = None
+
+    @property
+    def ray_prefers_other(self) -> bool:
+        return self.ray_choice is not None
 
 
 @dataclass
@@ -476,7 +483,7 @@ def capture_view(
     record = _orbit_view(sim, view, leg.index, frame_index, objs.candidates[best], cloud, best_d, track)
     if other is None:
         return record
-    return replace(record, ray_prefers_other=True, ray_choice=clouds[other].astype(np.float32))
+    return replace(record, ray_choice=clouds[other].astype(np.float32))
 
 
 def _orbit_view(
@@ -526,7 +533,7 @@ def orbit(
     """Drive the follower's legs and collect a view at each viewpoint reached; fills ``rec`` (with ``ray``,
     the pointing ray in the odometry frame, the viewpoints where it selects another object)."""
     drv = _Driver(sim, cfg, rec)
-    gate = max(cfg.gate, cfg.gate_factor * follower.plan.object_radius)
+    gate = tracking_gate(follower.plan, cfg)
     ms = {"drive": 0.0, "segment": 0.0}
     while (leg := follower.next_leg(sim.robot.odometry[:2], len(rec.views))) is not None:
         t = time.perf_counter()
@@ -610,9 +617,9 @@ def learn_by_orbit(
         return rec
     ray = _odometry_ray(sf, per)
     orbit(sim, OrbitFollower(rec.plan, config), rec, pipeline, boxes, first_frame, config, on_view, ray)
-    if _disowned(rec, config) and config.retarget:
+    if ray_disowns(rec.ray_conflicts, config) and config.retarget:
         _retarget(sim, sf, per, rec, pipeline, boxes, first_frame, config, on_view, ray)
-    if _disowned(rec, config):
+    if ray_disowns(rec.ray_conflicts, config):
         rec.reason = (
             f"the pointing ray selects another object from viewpoints {rec.ray_conflicts}: the pointed object was "
             "hidden behind this one in the first view; not learned"
@@ -623,9 +630,10 @@ def learn_by_orbit(
     return rec
 
 
-def _disowned(rec: LearningRecord, cfg: LearningConfig) -> bool:
-    """The orbit's views say often enough that the pointing ray selects another object than the one orbited."""
-    return cfg.ray_check_views is not None and len(rec.ray_conflicts) >= cfg.ray_check_views
+def ray_disowns(conflicts: list[int], cfg: LearningConfig) -> bool:
+    """The orbit's views (``conflicts``: those where the pointing ray selects another object than the one
+    orbited) are enough to say the orbited object is not the one pointed at."""
+    return cfg.ray_check_views is not None and len(conflicts) >= cfg.ray_check_views
 
 
 def _retarget(
@@ -644,11 +652,11 @@ def _retarget(
     views' clouds), with the orbited object and the first frame's other candidates as obstacles."""
     choices = [v.ray_choice for v in rec.views if v.ray_choice is not None]
     T, objs = sf.frame.T_world_camera, per.objects
-    if not choices or T is None or objs is None or not rec.views:
+    if not choices or T is None or objs is None or rec.plan is None:
         return
     target = max(choices, key=len)
     centre = target[:, :2].mean(axis=0)
-    gate = max(cfg.gate, cfg.gate_factor * (rec.plan.object_radius if rec.plan is not None else 0.0))
+    gate = tracking_gate(rec.plan, cfg)
     others = [rec.views[0].points_world.astype(np.float64)]
     others += [w for w in (to_world(c.points, T) for c in objs.candidates) if np.linalg.norm(w[:, :2].mean(axis=0) - centre) > gate]
     # the object seen from the side is whole: the others (the one in front of it above all) are obstacles, not pieces

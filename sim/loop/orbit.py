@@ -222,6 +222,12 @@ def object_layout(target: np.ndarray, others: list[np.ndarray], person_xy: np.nd
     return ObjectLayout((float(track[0]), float(track[1])), radius, float(np.percentile(allp[:, 2], 99)), tuple(obstacles))
 
 
+def tracking_gate(plan: OrbitPlan, cfg: LearningConfig, gate: float | None = None) -> float:
+    """Largest distance (xy) between a view's candidate and the tracked position that still counts as the
+    object: ``gate`` (default ``cfg.gate``), at least ``cfg.gate_factor`` x the planned object's radius."""
+    return max(cfg.gate if gate is None else gate, cfg.gate_factor * plan.object_radius)
+
+
 def nearest_candidate(clouds: list[np.ndarray], track: np.ndarray) -> tuple[int | None, float]:
     """Index of the cloud (odometry frame) whose floor centroid lies nearest ``track``, and that distance."""
     if not clouds:

@@ -189,7 +189,7 @@ def make_texture(kind: str, color: Color, rng: np.random.Generator, size: int = 
     lut = np.clip(np.rint(_root_table()[:, None] * (np.float32(255.0) * srgb)), 0, 255).astype(np.uint8)  # (levels, 3)
     if q.ndim == 2:
         return lut[q]
-    return np.ascontiguousarray(np.stack([lut[q[..., c], c] for c in range(3)], axis=-1))
+    return np.stack([lut[q[..., c], c] for c in range(3)], axis=-1)
 
 
 _LEVELS = 1024
