@@ -46,8 +46,19 @@ def run(tmp_path_factory):
     return out
 
 
-def _load(out, width: int) -> tuple[dict, str]:
-    """The probe's measurements of the page at ``width`` CSS pixels, and the browser's log."""
+def _load(out, width: int, tries: int = 2) -> tuple[dict, str]:
+    """The probe's measurements of the page at ``width`` CSS pixels, and the browser's log. A headless browser
+    that dumps no probe at all is run once more (seen once in CI on an idle machine, never twice running)."""
+    for _ in range(tries):
+        m, stderr = _dump_probe(out, width)
+        if m:
+            break
+    assert m, stderr[-2000:]
+    return json.loads(m.group(1).replace("&quot;", '"')), stderr
+
+
+def _dump_probe(out, width: int) -> tuple[re.Match | None, str]:
+    """One headless browser run of the page at ``width``: the probe's <pre> in the DOM it dumps (or None) and its log."""
     p = subprocess.run(
         [
             BROWSER,
@@ -66,9 +77,7 @@ def _load(out, width: int) -> tuple[dict, str]:
         text=True,
         timeout=120,
     )
-    m = re.search(r'<pre id="probe">(.*?)</pre>', p.stdout.split("<iframe")[-1], re.S)
-    assert m, p.stderr[-2000:]
-    return json.loads(m.group(1).replace("&quot;", '"')), p.stderr
+    return re.search(r'<pre id="probe">(.*?)</pre>', p.stdout.split("<iframe")[-1], re.S), p.stderr
 
 
 @pytest.mark.parametrize("width", [390, 1280])
