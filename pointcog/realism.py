@@ -23,6 +23,13 @@ What it measures, per frame (:class:`FrameRealism`) and summed up (:class:`Reali
 * zoomed: the share of true hands Hands finds when the frame is magnified :data:`ZOOM` times about the true
   hand (a window of 1/ZOOM of the frame, kept inside it, resampled to the full size): a diagnostic that takes
   the palm detector's resolution out, so what it still misses is down to the look and the pose.
+* tiled: what a user without the truth does at range, sliced inference (:func:`tiled_hands`): Hands on the
+  full frame and on :data:`TILE_GRID` overlapping tiles (neighbours share :data:`TILE_OVERLAP` of a side), each
+  resampled to the frame's size, the landmarks mapped back to frame pixels and one hand kept per place
+  (landmark boxes at IoU >= :data:`MERGE_IOU` merge, the higher handedness score kept); a true hand is found by
+  the same test as ``hands``. Its cost: false hands, the reported hands whose landmark box matches (IoU >=
+  :data:`HAND_IOU`) neither the true hand box nor the other hand's box (instance mask id 6), per frame, for the
+  full frame and the tiled run, and the milliseconds of each.
 * holistic: MediaPipe Holistic (its pose guides the hand crops, as MediaPipe does for whole bodies): the share
   of true hands that its left or right hand landmarks match at the same IoU, per band.
 * direction: on pointing frames whose hand was found, MediaPipe's own landmark pointing direction, the
@@ -34,17 +41,21 @@ What it measures, per frame (:class:`FrameRealism`) and summed up (:class:`Reali
 JSON (:meth:`RealismReport.to_dict`, ``--json``; also in docs/design.md), keys:
 
 ``frames`` frames measured; ``mediapipe`` its version; ``config`` the thresholds (``hand_iou``,
-``pose_iou``, ``lift_half``, ``hands_complexity``, ``pose_complexity``, ``min_detection_confidence``);
+``pose_iou``, ``lift_half``, ``hands_complexity``, ``pose_complexity``, ``min_detection_confidence``,
+``max_hands``, ``tile_grid`` [rows, columns], ``tile_overlap``, ``merge_iou``);
 ``hands`` {band: {``found``, ``n``, ``share``}} for ``all``, ``close``, ``mid``, ``far``; ``pose``
 {``found``, ``n``, ``share``, ``any``} over head-in-view frames (``any``: frames with any pose);
 ``head_in_view`` frames with the head in view; ``hands_by_size`` {bin: {``found``, ``n``, ``share``}};
 ``size_response`` {scale: {``found``, ``n``, ``share``}} (n: hands found at full size, off the edge);
-``zoomed``, ``holistic`` and ``hands_or_holistic`` {band: {``found``, ``n``, ``share``}}; ``pose_whole_head`` {``found``,
-``n``, ``share``} over the frames whose whole head is in view (:func:`whole_head_in_view`); ``direction`` {band: {``n``
-pointing frames with a true hand,
-``estimated``, ``mean_deg``, ``median_deg``, ``no_hand``, ``no_depth``, ``image_mean_deg``,
-``image_median_deg`` (the same angle in the image plane, without depth)}}; ``ms_per_frame`` median MediaPipe
-time (Hands + Pose + Holistic + the shrunk and zoomed frames). Shares and angles are null where their count is 0.
+``zoomed``, ``tiled``, ``holistic`` and ``hands_or_holistic`` {band: {``found``, ``n``, ``share``}};
+``false_hands_per_frame`` and ``tiled_false_hands_per_frame`` the mean false hands per frame (all frames) of
+full-frame Hands and of the tiled run; ``hands_ms_per_frame`` and ``tiled_ms_per_frame`` their median times;
+``pose_whole_head`` {``found``, ``n``, ``share``} over the frames whose whole head is in view
+(:func:`whole_head_in_view`); ``direction`` {band: {``n`` pointing frames with a true hand, ``estimated``,
+``mean_deg``, ``median_deg``, ``no_hand``, ``no_depth``, ``image_mean_deg``, ``image_median_deg`` (the same
+angle in the image plane, without depth)}}; ``ms_per_frame`` median MediaPipe
+time (Hands + Pose + Holistic + the shrunk, zoomed and tiled frames). Shares, angles, per-frame means and
+times are null where their count is 0.
 
 This module never imports ``sim``; mediapipe is imported only when models are made (:func:`load_mediapipe`).
 """
@@ -55,14 +66,14 @@ import math
 import os
 import time
 import warnings
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pointcog.detect import iou
+from pointcog.detect import iou, mask_box
 from pointcog.errors import PointcogError
 from pointcog.types import BANDS, INSTANCE_IDS, GroundTruth, Intrinsics
 
@@ -91,6 +102,14 @@ GREY = 128
 #: Magnification of the zoomed diagnostic.
 ZOOM = 3.0
 PERSON_ID = INSTANCE_IDS["human"]
+OTHER_HAND_ID = INSTANCE_IDS["other_hand"]
+#: The tiled measure's grid (rows, columns) of overlapping tiles and the share of a tile's side that its
+#: neighbour overlaps (chosen on a dev set, seed 21); each tile is resampled to the frame's size.
+TILE_GRID: tuple[int, int] = (3, 3)
+TILE_OVERLAP = 0.5
+#: Two hands (from different tiles, or a tile and the full frame) are one when their landmark boxes overlap
+#: at this IoU: the higher handedness score is kept.
+MERGE_IOU = 0.3
 #: Bundled model files the two solutions load at model_complexity 1 (checked before use, so that a
 #: broken install fails with a message instead of mediapipe fetching a file).
 BUNDLED_MODELS = (
@@ -263,6 +282,11 @@ class FrameRealism:
     holistic_found: bool = False  # MediaPipe Holistic's hand landmarks match the true hand
     shrunk_found: tuple[bool, ...] = ()  # per SHRINK_SCALES; empty unless found at full size, off the edge
     zoomed_found: bool = False  # Hands finds the true hand in the frame magnified ZOOM times about it
+    tiled_found: bool = False  # Hands on the full frame and its tiles (tiled_hands) finds the true hand
+    false_hands: int = 0  # full-frame Hands' hands that match neither of the person's hands (false_hands)
+    tiled_false_hands: int = 0  # the same for the tiled run's merged hands
+    hands_ms: float = 0.0  # full-frame Hands alone
+    tiled_ms: float = 0.0  # the tiled run: full-frame Hands, the tiles and the merge
 
 
 @dataclass(frozen=True)
@@ -326,6 +350,11 @@ class RealismReport:
     either: dict[str, Share] = field(default_factory=dict)  # Hands or Holistic
     pose_whole_head: Share = Share(0, 0)  # pose found, among the frames with the whole head in view
     zoomed: dict[str, Share] = field(default_factory=dict)
+    tiled: dict[str, Share] = field(default_factory=dict)
+    false_hands_per_frame: float | None = None  # full-frame Hands, mean over frames
+    tiled_false_hands_per_frame: float | None = None
+    hands_ms_per_frame: float | None = None  # median, full-frame Hands alone
+    tiled_ms_per_frame: float | None = None  # median, the tiled run
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -336,6 +365,11 @@ class RealismReport:
             "hands_by_size": {k: v.to_dict() for k, v in self.hands_by_size.items()},
             "size_response": {k: v.to_dict() for k, v in self.size_response.items()},
             "zoomed": {k: v.to_dict() for k, v in self.zoomed.items()},
+            "tiled": {k: v.to_dict() for k, v in self.tiled.items()},
+            "false_hands_per_frame": self.false_hands_per_frame,
+            "tiled_false_hands_per_frame": self.tiled_false_hands_per_frame,
+            "hands_ms_per_frame": self.hands_ms_per_frame,
+            "tiled_ms_per_frame": self.tiled_ms_per_frame,
             "holistic": {k: v.to_dict() for k, v in self.holistic.items()},
             "hands_or_holistic": {k: v.to_dict() for k, v in self.either.items()},
             "pose": {**self.pose.to_dict(), "any": self.pose_any},
@@ -374,6 +408,13 @@ def summarise(frames: Iterable[FrameRealism], mediapipe: str = "", config: dict[
             image_errors_deg=tuple(f.image_error_deg for f in rows if f.image_error_deg is not None),
         )
     ms = [f.ms for f in fr]
+
+    def mean(values: list[float]) -> float | None:
+        return float(np.mean(values)) if values else None
+
+    def median(values: list[float]) -> float | None:
+        return float(np.median(values)) if values else None
+
     by_size = {
         size_label(lo, hi): Share(
             sum(f.hand_found for f in with_hand if lo <= f.hand_side_px < hi), sum(lo <= f.hand_side_px < hi for f in with_hand)
@@ -388,7 +429,7 @@ def summarise(frames: Iterable[FrameRealism], mediapipe: str = "", config: dict[
         pose=Share(sum(f.pose_found for f in head), len(head)),
         pose_any=sum(f.pose_any for f in head),
         direction=direction,
-        ms_per_frame=float(np.median(ms)) if ms else None,
+        ms_per_frame=median(ms),
         mediapipe=mediapipe,
         config=dict(config or {}),
         hands_by_size=by_size,
@@ -396,6 +437,11 @@ def summarise(frames: Iterable[FrameRealism], mediapipe: str = "", config: dict[
         holistic=per_band(lambda f: f.holistic_found),
         either=per_band(lambda f: f.holistic_found or f.hand_found),
         zoomed=per_band(lambda f: f.zoomed_found),
+        tiled=per_band(lambda f: f.tiled_found),
+        false_hands_per_frame=mean([f.false_hands for f in fr]),
+        tiled_false_hands_per_frame=mean([f.tiled_false_hands for f in fr]),
+        hands_ms_per_frame=median([f.hands_ms for f in fr]),
+        tiled_ms_per_frame=median([f.tiled_ms for f in fr]),
         pose_whole_head=Share(sum(f.pose_found for f in head if f.whole_head), sum(f.whole_head for f in head)),
     )
 
@@ -440,6 +486,90 @@ def zoom_box(box: Box, origin: tuple[float, float], zoom: float = ZOOM) -> Box:
     return ((box[0] - origin[0]) * zoom, (box[1] - origin[1]) * zoom, (box[2] - origin[0]) * zoom, (box[3] - origin[1]) * zoom)
 
 
+# --------------------------------------------------------------------------- tiled inference (no truth used)
+
+
+@dataclass(frozen=True)
+class Tile:
+    """A window [x0, x1) x [y0, y1) of the frame, in pixels; MediaPipe sees it resampled to a (w, h) size."""
+
+    x0: int
+    y0: int
+    x1: int
+    y1: int
+
+    def cut(self, rgb: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+        """The window's pixels resampled (bilinear) to ``size`` (w, h)."""
+        import cv2
+
+        window = np.ascontiguousarray(rgb[self.y0 : self.y1, self.x0 : self.x1])
+        return cv2.resize(window, size, interpolation=cv2.INTER_LINEAR)
+
+    def to_frame(self, points_px: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+        """(N,2) pixels of the resampled tile (edge coordinates, as MediaPipe's normalised ones times the size)
+        as frame pixels: scaled by the window over the size, shifted by the window's origin."""
+        scale = np.array([(self.x1 - self.x0) / size[0], (self.y1 - self.y0) / size[1]])
+        return np.asarray(points_px, np.float64).reshape(-1, 2) * scale + (self.x0, self.y0)
+
+
+def tile_grid(width: int, height: int, grid: tuple[int, int] = TILE_GRID, overlap: float = TILE_OVERLAP) -> tuple[Tile, ...]:
+    """``grid`` (rows, columns) tiles covering a width x height frame, neighbours sharing ``overlap`` of a
+    tile's side (so each tile has the frame's aspect ratio), row by row; edges rounded to whole pixels."""
+    rows, cols = grid
+    if rows < 1 or cols < 1 or not 0.0 <= overlap < 1.0:
+        raise ValueError(f"tile grid {grid} with overlap {overlap}: rows and columns must be >= 1, overlap in [0, 1)")
+
+    def edges(n: int, side: int) -> list[tuple[int, int]]:
+        size = side / (n - (n - 1) * overlap)
+        step = size * (1.0 - overlap)
+        return [(round(i * step), min(side, round(i * step + size))) for i in range(n)]
+
+    return tuple(Tile(x0, y0, x1, y1) for y0, y1 in edges(rows, height) for x0, x1 in edges(cols, width))
+
+
+def merge_hands(
+    hands: Sequence[np.ndarray], scores: Sequence[float], width: int, height: int, merge_iou: float = MERGE_IOU
+) -> tuple[np.ndarray, ...]:
+    """One hand per place: greedy by descending score, a hand is dropped when its landmark box has IoU >=
+    ``merge_iou`` with one already kept (a hand seen in several tiles); hands without a box in the frame go."""
+    kept: list[tuple[np.ndarray, Box]] = []
+    for i in sorted(range(len(hands)), key=lambda k: -scores[k]):
+        box = landmark_box(hands[i], width, height)
+        if box is not None and all(box_iou(box, b) < merge_iou for _, b in kept):
+            kept.append((hands[i], box))
+    return tuple(h for h, _ in kept)
+
+
+ScoredHands = tuple[tuple[np.ndarray, ...], tuple[float, ...]]
+
+
+def tiled_hands(
+    detect: Callable[[np.ndarray], ScoredHands],
+    rgb: np.ndarray,
+    grid: tuple[int, int] = TILE_GRID,
+    overlap: float = TILE_OVERLAP,
+    full: ScoredHands | None = None,
+) -> tuple[np.ndarray, ...]:
+    """Sliced inference: ``detect`` (an image -> its hands' (21,2) pixel landmarks and scores) on the full
+    frame (or its result ``full``, already at hand) and on each tile of :func:`tile_grid`, resampled to the
+    frame's size; the landmarks mapped back to frame pixels and duplicates merged (:func:`merge_hands`)."""
+    h, w = rgb.shape[:2]
+    full_hands, full_scores = full if full is not None else detect(rgb)
+    hands, scores = list(full_hands), list(full_scores)
+    for tile in tile_grid(w, h, grid, overlap):
+        found, sc = detect(tile.cut(rgb, (w, h)))
+        hands += [tile.to_frame(lm, (w, h)) for lm in found]
+        scores += list(sc)
+    return merge_hands(hands, scores, w, h)
+
+
+def false_hands(hands: Iterable[np.ndarray], true_box: Box | None, other_box: Box | None, width: int, height: int) -> int:
+    """How many hands match neither of the person's hands: landmark box IoU < :data:`HAND_IOU` with both the
+    gesturing hand's truth box and the other hand's box (from the instance mask, :func:`pointcog.detect.mask_box`)."""
+    boxes = [landmark_box(lm, width, height) for lm in hands]
+    return sum(box_iou(b, true_box) < HAND_IOU and box_iou(b, other_box) < HAND_IOU for b in boxes)
+
+
 def _pixels(landmarks: Any, scale: np.ndarray) -> np.ndarray:
     """A MediaPipe landmark list (normalised x, y) as (N,2) pixels."""
     return np.array([(p.x, p.y) for p in landmarks.landmark]) * scale
@@ -463,6 +593,7 @@ class MediaPipeOutput:
     ms: float
     hand_scores: tuple[float, ...] = ()
     holistic_hands: tuple[np.ndarray, ...] = ()  # MediaPipe Holistic's left and right hands (those it found)
+    hands_ms: float = 0.0  # Hands alone (part of ms)
 
 
 class MediaPipeModels:
@@ -479,6 +610,9 @@ class MediaPipeModels:
             "pose_complexity": 1,
             "min_detection_confidence": min_detection_confidence,
             "max_hands": max_hands,
+            "tile_grid": list(TILE_GRID),
+            "tile_overlap": TILE_OVERLAP,
+            "merge_iou": MERGE_IOU,
         }
         self._hands = mp.solutions.hands.Hands(
             static_image_mode=True, max_num_hands=max_hands, model_complexity=1, min_detection_confidence=min_detection_confidence
@@ -496,6 +630,7 @@ class MediaPipeModels:
         scale = np.array([w, h], np.float64)
         t0 = time.perf_counter()
         hr = self._hands.process(rgb)
+        hands_ms = 1e3 * (time.perf_counter() - t0)
         pr = self._pose.process(rgb)
         hol = self._holistic.process(rgb)
         ms = 1e3 * (time.perf_counter() - t0)
@@ -503,13 +638,19 @@ class MediaPipeModels:
         pose = None if pr.pose_landmarks is None else _pixels(pr.pose_landmarks, scale)
         scores = tuple(float(h.classification[0].score) for h in (hr.multi_handedness or ()))
         holistic = tuple(_pixels(lm, scale) for lm in (hol.left_hand_landmarks, hol.right_hand_landmarks) if lm is not None)
-        return MediaPipeOutput(hands=hands, pose=pose, ms=ms, hand_scores=scores, holistic_hands=holistic)
+        return MediaPipeOutput(hands=hands, pose=pose, ms=ms, hand_scores=scores, holistic_hands=holistic, hands_ms=hands_ms)
 
     def hands_only(self, rgb: np.ndarray) -> tuple[np.ndarray, ...]:
         """MediaPipe Hands alone: the landmarks of the hands it finds, pixels."""
+        return self.hands_scored(rgb)[0]
+
+    def hands_scored(self, rgb: np.ndarray) -> ScoredHands:
+        """MediaPipe Hands alone: the landmarks (pixels) of the hands it finds and their handedness scores."""
         rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
         scale = np.array([rgb.shape[1], rgb.shape[0]], np.float64)
-        return tuple(_pixels(lm, scale) for lm in (self._hands.process(rgb).multi_hand_landmarks or ()))
+        r = self._hands.process(rgb)
+        hands = tuple(_pixels(lm, scale) for lm in (r.multi_hand_landmarks or ()))
+        return hands, tuple(float(c.classification[0].score) for c in (r.multi_handedness or ()))
 
     def close(self) -> None:
         self._hands.close()
@@ -576,7 +717,7 @@ def measure_frame(
     out: MediaPipeOutput, index: int, depth: np.ndarray, intrinsics: Intrinsics, truth: GroundTruth, mask: np.ndarray
 ) -> FrameRealism:
     """Score MediaPipe's landmarks on one frame against its truth (pure: no mediapipe call; the shrunk and
-    zoomed frames' fields are :func:`evaluate`'s)."""
+    zoomed frames' and the tiled run's fields are :func:`evaluate`'s)."""
     w, h = intrinsics.width, intrinsics.height
     true_hand = truth.hand_box
     ious = [box_iou(landmark_box(lm, w, h), true_hand) for lm in out.hands]
@@ -616,6 +757,8 @@ def measure_frame(
         hand_side_px=hand_side(true_hand),
         whole_head=in_view and whole_head_in_view(truth, intrinsics),
         holistic_found=true_hand is not None and best_hand_iou(out.holistic_hands, true_hand, w, h) >= HAND_IOU,
+        false_hands=false_hands(out.hands, true_hand, mask_box(mask, OTHER_HAND_ID), w, h),
+        hands_ms=out.hands_ms,
     )
 
 
@@ -644,6 +787,23 @@ def size_response(models: MediaPipeModels, rgb: np.ndarray, box: Box) -> tuple[b
     return tuple(out)
 
 
+def measure_tiled(models: MediaPipeModels, sample: Any, rec: FrameRealism, out: MediaPipeOutput) -> FrameRealism:
+    """``rec`` with the tiled run's fields: :func:`tiled_hands` on the sample's frame (reusing the full-frame
+    hands in ``out``), scored like the full frame's hands; its time is added to ``rec.ms``."""
+    rgb, truth = sample.frame.rgb, sample.truth
+    h, w = rgb.shape[:2]
+    t0 = time.perf_counter()
+    hands = tiled_hands(models.hands_scored, rgb, full=(out.hands, out.hand_scores))
+    ms = 1e3 * (time.perf_counter() - t0)
+    return replace(
+        rec,
+        tiled_found=truth.hand_box is not None and best_hand_iou(hands, truth.hand_box, w, h) >= HAND_IOU,
+        tiled_false_hands=false_hands(hands, truth.hand_box, mask_box(sample.mask, OTHER_HAND_ID), w, h),
+        tiled_ms=out.hands_ms + ms,
+        ms=rec.ms + ms,
+    )
+
+
 def evaluate(samples: Iterable[Any], models: MediaPipeModels | None = None) -> tuple[RealismReport, list[FrameRealism]]:
     """Run the benchmark on samples (``pointcog.data.Sample`` or anything with ``index``, ``frame`` (an
     RGBDFrame), ``truth`` and ``mask``); returns the report and the per-frame records."""
@@ -653,7 +813,7 @@ def evaluate(samples: Iterable[Any], models: MediaPipeModels | None = None) -> t
         records = []
         for s in samples:
             out = m(s.frame.rgb)
-            rec = measure_frame(out, int(s.index), s.frame.depth, s.frame.intrinsics, s.truth, s.mask)
+            rec = measure_tiled(m, s, measure_frame(out, int(s.index), s.frame.depth, s.frame.intrinsics, s.truth, s.mask), out)
             box, (h, w) = s.truth.hand_box, s.frame.rgb.shape[:2]
             if box is not None:
                 t0 = time.perf_counter()
@@ -706,6 +866,17 @@ def format_report(report: RealismReport, source: str = "") -> str:
     ):
         if shares:
             lines.append(f"  {label}: " + ", ".join(f"{b} {v.found}/{v.n} {pct(v.share)}" for b, v in shares.items()))
+    if report.tiled:
+        lines.append(
+            f"  tiled ({TILE_GRID[0]}x{TILE_GRID[1]} tiles, overlap {TILE_OVERLAP:g}, each at the frame's size, and the full frame; "
+            "Hands only, no truth): " + ", ".join(f"{b} {v.found}/{v.n} {pct(v.share)}" for b, v in report.tiled.items())
+        )
+    num = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
+    lines.append(
+        f"  false hands per frame (matching neither of the person's hands): full frame {num(report.false_hands_per_frame, '.3f')}, "
+        f"tiled {num(report.tiled_false_hands_per_frame, '.3f')}; Hands ms per frame (median): full frame "
+        f"{num(report.hands_ms_per_frame, '.1f')}, tiled {num(report.tiled_ms_per_frame, '.1f')}"
+    )
     p = report.pose
     lines.append(
         f"  pose: found the person in {p.found}/{p.n} ({pct(p.share)}) frames with the head in view "
@@ -717,7 +888,7 @@ def format_report(report: RealismReport, source: str = "") -> str:
         f"{POSE_IOU}; direction: index MCP -> tip lifted with depth, camera frame, degrees (image: mean angle in the image plane)"
     )
     if report.ms_per_frame is not None:
-        lines.append(f"  {report.ms_per_frame:.1f} ms per frame (median, Hands + Pose + Holistic + shrunk and zoomed frames)")
+        lines.append(f"  {report.ms_per_frame:.1f} ms per frame (median, Hands + Pose + Holistic + shrunk, zoomed and tiled frames)")
     return "\n".join(lines)
 
 
@@ -744,6 +915,15 @@ __all__ = [
     "size_response",
     "whole_head_in_view",
     "ZOOM",
+    "MERGE_IOU",
+    "TILE_GRID",
+    "TILE_OVERLAP",
+    "Tile",
+    "false_hands",
+    "merge_hands",
+    "tile_grid",
+    "measure_tiled",
+    "tiled_hands",
     "found_zoomed",
     "zoom_box",
     "zoom_frame",

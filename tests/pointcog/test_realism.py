@@ -155,7 +155,20 @@ def test_measure_frame_scores_hand_pose_and_direction():
 
 
 def _frame(
-    band, found, head=True, pose=True, err=None, reason="not pointing", pointing=False, has_hand=True, side=50.0, holistic=False, shrunk=()
+    band,
+    found,
+    head=True,
+    pose=True,
+    err=None,
+    reason="not pointing",
+    pointing=False,
+    has_hand=True,
+    side=50.0,
+    holistic=False,
+    shrunk=(),
+    tiled=False,
+    false=0,
+    tiled_false=0,
 ):
     return R.FrameRealism(
         index=0,
@@ -174,6 +187,11 @@ def _frame(
         hand_side_px=side if has_hand else 0.0,
         holistic_found=holistic,
         shrunk_found=shrunk,
+        tiled_found=tiled,
+        false_hands=false,
+        tiled_false_hands=tiled_false,
+        hands_ms=4.0,
+        tiled_ms=40.0 if has_hand else 30.0,
     )
 
 
@@ -181,9 +199,9 @@ def test_summary_shares_per_band_and_json_keys():
     frames = [
         _frame("close", True, err=10.0, reason="", pointing=True, side=120.0, shrunk=(True, False)),
         _frame("close", False, reason="no hand", pointing=True, side=100.0),
-        _frame("mid", True, pose=False, side=60.0, shrunk=(False, False)),
-        _frame("far", False, head=False, side=20.0, holistic=True),
-        _frame("far", False, has_hand=False),
+        _frame("mid", True, pose=False, side=60.0, shrunk=(False, False), tiled=True, tiled_false=2),
+        _frame("far", False, head=False, side=20.0, holistic=True, tiled=True, false=1, tiled_false=1),
+        _frame("far", False, has_hand=False, tiled=True),
         _frame(None, True, err=30.0, reason="", pointing=True, side=33.0),
     ]
     rep = R.summarise(frames, "0.10.14", {"hand_iou": R.HAND_IOU})
@@ -206,7 +224,16 @@ def test_summary_shares_per_band_and_json_keys():
         "hands_or_holistic",
         "pose_whole_head",
         "zoomed",
+        "tiled",
+        "false_hands_per_frame",
+        "tiled_false_hands_per_frame",
+        "hands_ms_per_frame",
+        "tiled_ms_per_frame",
     }
+    # tiled: only frames with a true hand count (the far frame without one is left out); false hands over all 6 frames
+    assert d["tiled"]["far"] == {"found": 1, "n": 1, "share": 1.0} and d["tiled"]["all"]["found"] == 2
+    assert d["false_hands_per_frame"] == pytest.approx(1 / 6) and d["tiled_false_hands_per_frame"] == pytest.approx(3 / 6)
+    assert d["hands_ms_per_frame"] == 4.0 and d["tiled_ms_per_frame"] == 40.0
     assert list(d["hands_by_size"]) == ["0-32", "32-48", "48-64", "64-96", ">=96"]
     assert {k: (v["found"], v["n"]) for k, v in d["hands_by_size"].items()} == {
         "0-32": (0, 1),
@@ -233,8 +260,11 @@ def test_summary_shares_per_band_and_json_keys():
     json.dumps(d)  # plain JSON
     text = R.format_report(rep, "somewhere")
     assert "close" in text and "4/5" in text
+    tiled_line = next(line for line in text.splitlines() if "tiled (3x3 tiles, overlap 0.5" in line)
+    assert "close 0/2 0.0%, mid 1/1 100.0%, far 1/1 100.0%" in tiled_line and "full frame 0.167, tiled 0.500" in text
     empty = R.summarise([]).to_dict()
     assert empty["frames"] == 0 and empty["hands"]["all"]["share"] is None and empty["ms_per_frame"] is None
+    assert empty["tiled_false_hands_per_frame"] is None and empty["tiled_ms_per_frame"] is None
 
 
 def test_whole_head_in_view_needs_the_head_ball_inside_the_image():
@@ -317,3 +347,108 @@ def test_eval_realism_command_names_the_extra_when_mediapipe_is_missing(monkeypa
     monkeypatch.setattr(pointcog.data, "Dataset", lambda *a, **k: [])
     assert main(["eval", "realism", "--data", "anywhere"]) == 2
     assert "pip install 'pointcog[realism]'" in capsys.readouterr().err
+
+
+def test_tile_grid_edges_are_the_analytic_ones():
+    """3 x 3 tiles overlapping 1/4 of a side on 640 x 480: a tile is 640 / 2.5 = 256 by 480 / 2.5 = 192 px,
+    a step 3/4 of that; 2 x 2 overlapping 1/2: 426.7 by 320, step 213.3 by 160 (rounded)."""
+    tiles = R.tile_grid(640, 480, (3, 3), 0.25)
+    xs = [(0, 256), (192, 448), (384, 640)]
+    ys = [(0, 192), (144, 336), (288, 480)]
+    assert tiles == tuple(R.Tile(x0, y0, x1, y1) for y0, y1 in ys for x0, x1 in xs)
+    assert R.tile_grid(640, 480, (2, 2), 0.5) == (
+        R.Tile(0, 0, 427, 320),
+        R.Tile(213, 0, 640, 320),
+        R.Tile(0, 160, 427, 480),
+        R.Tile(213, 160, 640, 480),
+    )
+    assert R.tile_grid(640, 480, (1, 1), 0.0) == (R.Tile(0, 0, 640, 480),)
+    for grid, overlap in (((0, 3), 0.25), ((3, 3), 1.0), ((3, 3), -0.1)):
+        with pytest.raises(ValueError, match="tile grid"):
+            R.tile_grid(640, 480, grid, overlap)
+
+
+def test_tile_to_frame_is_scale_then_shift():
+    tile = R.Tile(192, 144, 448, 336)  # 256 x 192, seen at 640 x 480: 2.5 times magnified
+    pts = np.array([[0.0, 0.0], [640.0, 480.0], [320.0, 240.0], [100.0, 50.0]])
+    assert np.allclose(tile.to_frame(pts, (640, 480)), [[192, 144], [448, 336], [320, 240], [192 + 40, 144 + 20]])
+
+
+def _square_frame(*boxes) -> np.ndarray:
+    rgb = np.zeros((480, 640, 3), np.uint8)
+    for x0, y0, x1, y1 in boxes:
+        rgb[y0:y1, x0:x1] = 255
+    return rgb
+
+
+def _blob_detector(min_side: float):
+    """A stand-in for MediaPipe Hands with a resolution limit: a 'hand' (21 landmarks over its box, score its
+    area) on every white blob whose sides are both >= ``min_side`` pixels of the image it is given."""
+    import cv2
+
+    def detect(img: np.ndarray):
+        n, _, stats, _ = cv2.connectedComponentsWithStats((img[..., 0] > 128).astype(np.uint8))
+        hands, scores = [], []
+        for x, y, w, h, area in stats[1:n]:
+            if min(w, h) >= min_side:
+                hands.append(_hand((float(x), float(y), float(x + w), float(y + h))))
+                scores.append(float(area))
+        return tuple(hands), tuple(scores)
+
+    return detect
+
+
+def test_a_hand_found_in_tiles_lands_on_its_frame_box():
+    """A 40 px square, too small for the stand-in detector on the full frame (it needs 60 px), is whole in
+    four 3 x 3 tiles, where it is 100 px: each finds it, and the four merge into one hand on the frame box."""
+    box = (200, 150, 240, 190)
+    rgb = _square_frame(box)
+    detect = _blob_detector(60.0)
+    assert detect(rgb) == ((), ())
+    tiles = R.tile_grid(640, 480)
+    holding = [t for t in tiles if t.x0 <= box[0] and box[2] <= t.x1 and t.y0 <= box[1] and box[3] <= t.y1]
+    assert len(holding) == 4
+    for t in holding:  # each tile's own find, mapped back, is the frame box
+        (lm,), _ = detect(t.cut(rgb, (640, 480)))
+        assert np.allclose(R.landmark_box(t.to_frame(lm, (640, 480)), 640, 480), box, atol=0.5)
+    hands = R.tiled_hands(detect, rgb)
+    assert len(hands) == 1
+    assert np.allclose(R.landmark_box(hands[0], 640, 480), box, atol=0.5)
+    assert R.best_hand_iou(hands, box, 640, 480) > 0.95
+    # a second, big square: found on the full frame too, kept once; it is a false hand unless it is the other hand
+    other = (500, 250, 590, 340)  # whole in every tile it meets (no tile edge cuts it)
+    hands = R.tiled_hands(detect, _square_frame(box, other))
+    assert sorted(R.landmark_box(h, 640, 480) for h in hands) == sorted([tuple(map(float, box)), tuple(map(float, other))])
+    assert R.false_hands(hands, box, other, 640, 480) == 0
+    assert R.false_hands(hands, box, None, 640, 480) == 1
+    assert R.false_hands(hands, None, None, 640, 480) == 2
+
+
+def test_merge_hands_keeps_the_higher_score_once_per_place():
+    a, a2, b = _hand((100.0, 100.0, 140.0, 140.0)), _hand((102.0, 101.0, 141.0, 142.0)), _hand((300.0, 100.0, 340.0, 140.0))
+    out = R.merge_hands([a, b, a2], [0.6, 0.7, 0.9], 640, 480)
+    assert len(out) == 2 and out[0] is a2 and out[1] is b
+    assert len(R.merge_hands([a, b], [0.5, 0.5], 640, 480)) == 2
+    assert R.merge_hands([_hand((700.0, 10.0, 720.0, 30.0))], [1.0], 640, 480) == ()  # outside the frame
+
+
+def test_measure_tiled_scores_the_tiled_run_against_both_hands():
+    """measure_tiled with the stand-in detector: the small true hand is found only in the tiles; a blob on the
+    other hand (instance mask id 6) is no false hand, a third blob is one; the full frame's false hands come
+    from measure_frame the same way."""
+    from types import SimpleNamespace
+
+    hand, other, stray = (200, 150, 240, 190), (500, 250, 590, 340), (40, 380, 120, 460)
+    rgb = _square_frame(hand, other, stray)
+    mask = np.zeros((480, 640), np.uint16)
+    mask[other[1] : other[3], other[0] : other[2]] = INSTANCE_IDS["other_hand"]
+    truth = _truth(hand_box=tuple(map(float, hand)))
+    detect = _blob_detector(60.0)
+    full_hands, full_scores = detect(rgb)
+    out = R.MediaPipeOutput(hands=full_hands, pose=None, ms=5.0, hand_scores=full_scores, hands_ms=2.0)
+    depth = np.ones((480, 640), np.float32)
+    rec = R.measure_frame(out, 0, depth, K, truth, mask)
+    assert not rec.hand_found and rec.false_hands == 1 and rec.hands_ms == 2.0
+    sample = SimpleNamespace(frame=SimpleNamespace(rgb=rgb), truth=truth, mask=mask)
+    t = R.measure_tiled(SimpleNamespace(hands_scored=detect), sample, rec, out)
+    assert t.tiled_found and t.tiled_false_hands == 1 and t.tiled_ms >= 2.0 and t.ms >= rec.ms

@@ -3,7 +3,7 @@
 Skipped only where mediapipe (the ``realism`` extra) cannot be installed. Pose finds the Anny person wherever
 the whole head is in view and Hands its hand in every shipped scene once magnified (asserted); issue 20's
 full-frame thresholds (Hands finds the pointing hand in the close and mid scenes) are expected to fail: see
-the xfail's reason.
+the xfail's reason. Sliced inference over tiles (the ``tiled`` measure) finds what the full frame finds and more.
 """
 
 from __future__ import annotations
@@ -91,6 +91,19 @@ def test_the_anny_person_is_seen_by_mediapipe_in_the_shipped_scenes(measured):
     assert sum(r.whole_head for r in records.values()) >= 4
     unseen = [n for n, r in records.items() if r.has_hand and not r.zoomed_found]
     assert not unseen, f"MediaPipe Hands misses the hand even magnified x{R.ZOOM:g} in {unseen}"
+
+
+def test_the_tiled_run_finds_the_hand_where_the_full_frame_does(measured):
+    """Sliced inference (3 x 3 overlapping tiles and the full frame, no truth used) keeps every hand that
+    full-frame Hands finds and adds the ones too small for its palm detector: the close scene's, which the full
+    frame misses, and most of the far ones (7 of the 8 shipped scenes here, 3 on the full frame), with no
+    false hand in these frames."""
+    _, records, _ = measured
+    lost = [n for n, r in records.items() if r.hand_found and not r.tiled_found]
+    assert not lost, f"the tiled run loses the hand the full frame finds in {lost}"
+    assert records["close"].tiled_found, "the tiled run misses the close scene's pointing hand"
+    assert sum(r.tiled_found for r in records.values()) >= 6
+    assert sum(r.tiled_false_hands for r in records.values()) <= 1
 
 
 @pytest.mark.xfail(
