@@ -32,7 +32,7 @@ def frames_and_boxes(data: str | None, n: int):
         out = []
         for i in range(min(n, len(ds))):
             s = ds[i]
-            out.append((s.frame.rgb, s.truth.hand_box))
+            out.append((s.frame, s.truth.hand_box))
         return out
     from sim.scene.spec import load_scene
     from sim.world.simulation import Simulation
@@ -41,7 +41,7 @@ def frames_and_boxes(data: str | None, n: int):
     for p in sorted((REPO / "scenes").glob("*.yaml")):
         with Simulation(load_scene(p)) as sim:
             f = sim.render()
-            out.append((f.frame.rgb, f.truth.hand_box))
+            out.append((f.frame, f.truth.hand_box))
     return out
 
 
@@ -65,8 +65,8 @@ def main() -> int:
     det = D.Detector.load(threads=args.threads)
     ges = GestureClassifier.load(threads=args.threads)
     items = frames_and_boxes(args.data, args.frames)
-    for rgb, _ in items[:3]:
-        det.run(rgb)
+    for frame, _ in items[:3]:
+        det.run(frame.rgb)
     frame_ms, one_stage_ms, human_ms, hand_ms, refine_ms, human_refine_ms, crop_ms = [], [], [], [], [], [], []
     hx = np.zeros((1, 3, det.hand_size, det.hand_size), np.float32)
     rs = D.input_side(det.refine, D.REFINE_INPUT) if det.refine is not None else D.REFINE_INPUT
@@ -77,7 +77,8 @@ def main() -> int:
 
     one_stage = replace(det.config, refine_weight=0.0, human_refine_weight=0.0)
     for _ in range(args.repeats):
-        for rgb, box in items:
+        for frame, box in items:
+            rgb = frame.rgb
             frame_ms.append(det.run(rgb).ms)
             one_stage_ms.append(det.run(rgb, one_stage).ms)
             if det.refine is not None:
@@ -97,7 +98,7 @@ def main() -> int:
             hand_ms.append((time.perf_counter() - t) * 1e3)
             if box is not None:
                 t = time.perf_counter()
-                ges.run(rgb, box)
+                ges.run(frame, box)  # the frame: an RGB-D model also reads its depth
                 crop_ms.append((time.perf_counter() - t) * 1e3)
     manifest = models.load_manifest()
     res = {

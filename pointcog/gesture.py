@@ -6,7 +6,11 @@ on the hand box (side 1.6x its longer edge, at least 16 pixels, so the wrist is 
 a 3x3 conv stem and four depthwise-separable stages with batch normalisation, global
 average pooling and one logistic output = P(pointing), averaged over the crop and its
 mirror image (trained with flips). About 60 k parameters,
-well under a millisecond per crop on one thread.
+about a millisecond per crop on one thread.
+
+A model with a 4-channel input (``pointcog train gesture --depth``; the shipped one) also takes the registered depth on the
+same square (:func:`depth_crop`): metres relative to the hand box's median depth, in units of
+:data:`DEPTH_UNIT`, so that a finger aimed at the camera stands out from the fist it resembles in colour.
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ Box = tuple[float, float, float, float]
 INPUT = 64
 CROP_SCALE = 1.6
 MIN_SIDE = 16.0
+DEPTH_UNIT = 0.1  # metres per unit of the depth channel
+DEPTH_CLIP = 3.0  # the channel is clipped to +-this; no reading counts as far (+DEPTH_CLIP)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -46,6 +52,36 @@ def hand_square(hand_box: Box) -> tuple[float, float, float]:
 def hand_crop(rgb: np.ndarray, hand_box: Box) -> np.ndarray:
     """The classifier's 64x64 RGB input for one hand box."""
     return warp_crop(rgb, *hand_square(hand_box), size=INPUT)
+
+
+def hand_depth(depth: np.ndarray, hand_box: Box) -> float:
+    """Median depth (metres) of the valid readings inside ``hand_box``; 0.0 when it has none."""
+    x0, y0, x1, y1 = (int(round(float(v))) for v in hand_box)
+    v = depth[max(0, y0) : max(0, y1 + 1), max(0, x0) : max(0, x1 + 1)]
+    v = v[v > 0]
+    return float(np.median(v)) if v.size else 0.0
+
+
+def depth_channel(depth_crop_m: np.ndarray, reference_m: float) -> np.ndarray:
+    """Depth crop (metres, 0 = no reading) -> the net's depth plane: (d - reference) / DEPTH_UNIT, clipped."""
+    d = np.asarray(depth_crop_m, np.float32)
+    out = np.clip((d - np.float32(reference_m)) / np.float32(DEPTH_UNIT), -DEPTH_CLIP, DEPTH_CLIP)
+    out[d <= 0] = DEPTH_CLIP
+    return out.astype(np.float32)
+
+
+def depth_crop(depth: np.ndarray, hand_box: Box) -> np.ndarray:
+    """The classifier's 64x64 depth plane for one hand box (nearest-neighbour, the square of :func:`hand_crop`)."""
+    d = warp_crop(np.asarray(depth, np.float32), *hand_square(hand_box), size=INPUT, nearest=True)
+    return depth_channel(d, hand_depth(depth, hand_box))
+
+
+def _depth_problem(depth: object, rgb: np.ndarray) -> str:
+    if depth is None:
+        return "no depth image: this gesture model takes RGB-D (pass an RGBDFrame, not a bare RGB array)"
+    if not isinstance(depth, np.ndarray) or depth.shape != rgb.shape[:2]:
+        return f"depth image of shape {getattr(depth, 'shape', None)} does not match the RGB image {rgb.shape[:2]}"
+    return ""
 
 
 def _box_problem(rgb: object, hand_box: object) -> str:
@@ -73,7 +109,13 @@ class GestureClassifier:
         self.session = session
         self.threshold = float(threshold)
         self.flip = bool(flip)  # average P(pointing) over the crop and its mirror image (training used both)
-        self._in = session.get_inputs()[0].name
+        inp = session.get_inputs()[0]
+        self._in = inp.name
+        shape = list(getattr(inp, "shape", []) or [])
+        #: input channels: 3 (RGB) or 4 (RGB plus the depth plane of :func:`depth_crop`)
+        self.channels = shape[1] if len(shape) == 4 and isinstance(shape[1], int) else 3
+        if self.channels not in (3, 4):
+            raise ValueError(f"gesture model input has {self.channels} channels; expected 3 (RGB) or 4 (RGB-D)")
 
     @classmethod
     def load(cls, models_dir: str | Path | None = None, threads: int = 1, threshold: float = 0.5, flip: bool = True) -> GestureClassifier:
@@ -81,11 +123,23 @@ class GestureClassifier:
 
         return cls(models.session("gesture", models_dir, threads=threads), threshold, flip)
 
-    def probabilities(self, rgb: np.ndarray, boxes: list[Box]) -> np.ndarray:
-        """P(pointing) for several hand boxes of one image, in one batch."""
+    @property
+    def needs_depth(self) -> bool:
+        """The model takes the depth plane as its fourth input channel."""
+        return self.channels == 4
+
+    def probabilities(self, rgb: np.ndarray, boxes: list[Box], depth: np.ndarray | None = None) -> np.ndarray:
+        """P(pointing) for several hand boxes of one image, in one batch (``depth``, metres: for an RGB-D model)."""
         if not boxes:
             return np.zeros((0,), np.float32)
         batch = mirrored_batch([hand_crop(rgb, b) for b in boxes], self.flip)
+        if self.needs_depth:
+            if depth is None:
+                raise ValueError("GestureClassifier.probabilities: this RGB-D gesture model needs the frame's depth image")
+            planes = np.stack([depth_crop(depth, b) for b in boxes])
+            if self.flip:
+                planes = np.concatenate([planes, planes[:, :, ::-1]])
+            batch = np.ascontiguousarray(np.concatenate([batch, planes[:, None]], axis=1))
         p = self.session.run(None, {self._in: batch})[0].reshape(-1)
         return (p[: len(boxes)] + p[len(boxes) :]) / 2 if self.flip else p
 
@@ -96,9 +150,13 @@ class GestureClassifier:
             # (an empty problem means an RGB array and a box: the last two tests only say so to the type checker)
             if problem or not isinstance(rgb, np.ndarray) or hand_box is None:
                 return GestureResult(found=False, reason=problem)
+            depth = getattr(frame, "depth", None) if self.needs_depth else None
+            problem = _depth_problem(depth, rgb) if self.needs_depth else ""
+            if problem:
+                return GestureResult(found=False, reason=problem)
             if rgb.dtype != np.uint8:
                 rgb = np.clip(rgb, 0, 255).astype(np.uint8)
-            p = float(self.probabilities(rgb, [hand_box])[0])
+            p = float(self.probabilities(rgb, [hand_box], depth)[0])
         return GestureResult(found=True, ms=sw.ms, p_pointing=p, is_pointing=p >= self.threshold)
 
 
@@ -106,7 +164,8 @@ _DEFAULT: GestureClassifier | None = None
 
 
 def run(frame: object, hand_box: Box | None, classifier: GestureClassifier | None = None) -> GestureResult:
-    """Classify the hand in ``hand_box`` of ``frame`` (an RGBDFrame or an RGB array); default: the shipped model."""
+    """Classify the hand in ``hand_box`` of ``frame`` (an RGBDFrame, or an RGB array for an RGB model); default: the
+    shipped model."""
     global _DEFAULT
     if classifier is None:
         if _DEFAULT is None:
@@ -115,7 +174,7 @@ def run(frame: object, hand_box: Box | None, classifier: GestureClassifier | Non
     return classifier.run(frame, hand_box)
 
 
-__all__ = ["GestureClassifier", "GestureResult", "hand_crop", "hand_square", "run"]
+__all__ = ["GestureClassifier", "GestureResult", "depth_crop", "hand_crop", "hand_square", "run"]
 
 
 def evaluate(samples, classifier: GestureClassifier) -> dict:

@@ -775,7 +775,14 @@ def _train_models(args: argparse.Namespace, out: Path) -> dict[str, Any]:
 
     return {
         "gesture": train_gesture(
-            args.data, str(out), epochs=args.epochs or 40, seed=args.seed, threads=args.threads, lr=args.lr or 3e-3, init=args.init
+            args.data,
+            str(out),
+            epochs=args.epochs or 40,
+            seed=args.seed,
+            threads=args.threads,
+            lr=args.lr or 3e-3,
+            init=args.init,
+            depth=args.depth,
         )
     }
 
@@ -821,6 +828,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         cmd += (f" --sat-max {args.sat_max}" if args.sat_max else "") + (f" --hue-deg {args.hue_deg}" if args.hue_deg else "")
     if args.what in ("detector", "refiner") and args.skin_gain:
         cmd += f" --skin-gain {args.skin_gain[0]:g},{args.skin_gain[1]:g}"
+    cmd += " --depth" if args.what == "gesture" and args.depth else ""
     entries = {}
     for name, meta in info.items():
         e = models.entry(name, out / models.MODELS[name][0])
@@ -1133,6 +1141,11 @@ def _add_train(sub: Any) -> None:
         "models (e.g. assets/models; BatchNorms then stay frozen)",
     )
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: detector 4e-3, gesture 3e-3)")
+    p.add_argument(
+        "--depth",
+        action="store_true",
+        help="gesture: RGB-D input (a fourth channel, the registered depth; from an RGB --init its weights start at zero)",
+    )
     p.add_argument("--hand-input", type=int, default=192, help="detector: side of the hand net's crop in pixels (default 192)")
     p.add_argument("--hand-window", type=int, default=128, help="detector: side of the hand net's training windows (default 128)")
     p.add_argument(

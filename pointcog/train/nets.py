@@ -98,18 +98,20 @@ class CenterNet(nn.Module):
         return torch.cat([torch.sigmoid(o[:, :1]), o[:, 1:]], dim=1)
 
 
-def crop_trunk(widths: tuple[int, ...]) -> nn.Sequential:
+def crop_trunk(widths: tuple[int, ...], cin: int = 3) -> nn.Sequential:
     """The small-crop encoder of GestureNet and RefineNet: conv stem, four depthwise-separable stages, stride 16."""
     w1, w2, w3, w4 = widths
-    return nn.Sequential(conv_bn(3, w1, 2), dws(w1, w2, 2), dws(w2, w2), dws(w2, w3, 2), dws(w3, w3), dws(w3, w4, 2), dws(w4, w4))
+    return nn.Sequential(conv_bn(cin, w1, 2), dws(w1, w2, 2), dws(w2, w2), dws(w2, w3, 2), dws(w3, w3), dws(w3, w4, 2), dws(w4, w4))
 
 
 class GestureNet(nn.Module):
-    """Hand crop (3x64x64) -> P(pointing): conv stem, four depthwise-separable stages with BN, global pooling."""
+    """Hand crop (cin x 64 x 64: RGB, or RGB plus a depth plane) -> P(pointing): conv stem, four depthwise-separable
+    stages with BN, global pooling."""
 
-    def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96)) -> None:
+    def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96), cin: int = 3) -> None:
         super().__init__()
-        self.features = crop_trunk(widths)
+        self.cin = cin
+        self.features = crop_trunk(widths, cin)
         self.pool = nn.AdaptiveAvgPool2d(1)
         self.drop = nn.Dropout(0.2)
         self.fc = nn.Linear(widths[-1], 1)
@@ -119,6 +121,20 @@ class GestureNet(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.sigmoid(self.logits(x))
+
+
+def widen_stem(net: GestureNet, cin: int) -> None:
+    """Give ``net``'s stem ``cin`` input channels; the new channels' weights start at zero, so the net computes
+    what it did before (an RGB net warm-starting an RGB-D one)."""
+    old = net.features[0][0]
+    if not isinstance(old, nn.Conv2d) or cin < old.in_channels:
+        raise ValueError(f"cannot widen a stem of {getattr(old, 'in_channels', None)} input channels to {cin}")
+    new = nn.Conv2d(cin, old.out_channels, old.kernel_size, old.stride, old.padding, bias=False)
+    with torch.no_grad():
+        new.weight.zero_()
+        new.weight[:, : old.in_channels] = old.weight
+    net.features[0][0] = new
+    net.cin = cin
 
 
 class RefineNet(nn.Module):

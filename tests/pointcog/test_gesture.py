@@ -68,3 +68,87 @@ def test_gesture_export_round_trip(tmp_path):
         want = net(x).numpy()
     got = ort.InferenceSession(str(tmp_path / "g.onnx"), providers=["CPUExecutionProvider"]).run(None, {"input": x.numpy()})[0]
     np.testing.assert_allclose(got, want, atol=1e-4, rtol=0)
+
+
+class _RecordingSession:
+    """An ONNX session stand-in of ``channels`` input channels that records its input and answers P = 0.25."""
+
+    def __init__(self, channels: int) -> None:
+        self.channels = channels
+        self.fed: list[np.ndarray] = []
+
+    def get_inputs(self) -> list:
+        from types import SimpleNamespace
+
+        return [SimpleNamespace(name="input", shape=["batch", self.channels, 64, 64])]
+
+    def run(self, output_names, input_feed: dict[str, np.ndarray]) -> list[np.ndarray]:
+        x = input_feed["input"]
+        self.fed.append(x)
+        return [np.full((x.shape[0], 1), 0.25, np.float32)]
+
+
+def _rgbd_frame():
+    from pointcog.types import Intrinsics, RGBDFrame
+
+    rng = np.random.default_rng(4)
+    rgb = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    depth = np.full((120, 160), 2.0, np.float32)  # a wall 2 m away
+    depth[40:80, 60:100] = 1.0  # the hand, 1 m away
+    depth[50:60, 80:100] = 0.8  # a finger aimed at the camera, 20 cm nearer, on the hand's right
+    depth[70:80, 60:70] = 0.0  # no reading
+    return RGBDFrame(rgb=rgb, depth=depth, intrinsics=Intrinsics(200.0, 200.0, 79.5, 59.5, 160, 120))
+
+
+def test_rgbd_model_needs_the_depth_image():
+    frame = _rgbd_frame()
+    box = (60.0, 40.0, 100.0, 80.0)
+    clf = GestureClassifier(_RecordingSession(4))
+    assert clf.channels == 4 and clf.needs_depth
+    r = clf.run(frame.rgb, box)  # a bare RGB array has no depth
+    assert not r.found and "depth" in r.reason and not r.is_pointing
+    with pytest.raises(ValueError, match="depth image"):
+        clf.probabilities(frame.rgb, [box])
+    r = clf.run(frame, box)
+    assert r.found and r.p_pointing == pytest.approx(0.25)
+    rgb_only = GestureClassifier(_RecordingSession(3))
+    assert not rgb_only.needs_depth and rgb_only.run(frame.rgb, box).found  # 3-channel models take bare arrays
+    assert rgb_only.session.fed[0].shape == (2, 3, 64, 64)
+
+
+def test_depth_crop_is_relative_to_the_hand_and_mirrored_with_the_rgb():
+    from pointcog.gesture import DEPTH_CLIP, depth_crop
+
+    frame = _rgbd_frame()
+    box = (60.0, 40.0, 100.0, 80.0)
+    plane = depth_crop(frame.depth, box)
+    assert plane.shape == (64, 64) and plane.dtype == np.float32
+    # the square is 64 px of frame (1.6 x 40): 1 frame pixel per crop pixel, frame x = crop x + 48, y = crop y + 28
+    assert plane[30, 30] == pytest.approx(0.0)  # the hand, at its own median depth
+    assert plane[27, 45] == pytest.approx(-2.0)  # the finger: 0.2 m nearer / 0.1 m
+    assert plane[5, 5] == DEPTH_CLIP and plane[47, 15] == DEPTH_CLIP  # the wall (+10, clipped) and no reading
+    session = _RecordingSession(4)
+    GestureClassifier(session).run(frame, box)
+    x = session.fed[0]
+    assert x.shape == (2, 4, 64, 64)
+    np.testing.assert_array_equal(x[0, 3], plane)
+    np.testing.assert_array_equal(x[1, 3], plane[:, ::-1])  # the mirror image's depth is mirrored too
+    np.testing.assert_array_equal(x[1, :3], x[0, :3, :, ::-1])
+    assert not np.array_equal(x[1, 3], x[0, 3])
+
+
+def test_widened_stem_starts_as_the_rgb_net():
+    torch = pytest.importorskip("torch")
+
+    from pointcog.train.gesture import WIDTHS
+    from pointcog.train.nets import GestureNet, widen_stem
+
+    torch.manual_seed(0)
+    net = GestureNet(WIDTHS).eval()
+    x = torch.from_numpy(np.random.default_rng(3).normal(size=(2, 4, 64, 64)).astype(np.float32))
+    with torch.no_grad():
+        want = net(x[:, :3]).numpy()
+        widen_stem(net, 4)
+        got = net(x).numpy()
+    assert net.cin == 4 and net.features[0][0].in_channels == 4
+    np.testing.assert_allclose(got, want, atol=1e-6, rtol=0)  # the depth weights start at zero
