@@ -151,8 +151,7 @@ class GestureClassifier:
             if problem or not isinstance(rgb, np.ndarray) or hand_box is None:
                 return GestureResult(found=False, reason=problem)
             depth = getattr(frame, "depth", None) if self.needs_depth else None
-            problem = _depth_problem(depth, rgb) if self.needs_depth else ""
-            if problem:
+            if self.needs_depth and (problem := _depth_problem(depth, rgb)):
                 return GestureResult(found=False, reason=problem)
             if rgb.dtype != np.uint8:
                 rgb = np.clip(rgb, 0, 255).astype(np.uint8)

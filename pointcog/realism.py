@@ -629,14 +629,12 @@ class MediaPipeModels:
         h, w = rgb.shape[:2]
         scale = np.array([w, h], np.float64)
         t0 = time.perf_counter()
-        hr = self._hands.process(rgb)
+        hands, scores = self.hands_scored(rgb)
         hands_ms = 1e3 * (time.perf_counter() - t0)
         pr = self._pose.process(rgb)
         hol = self._holistic.process(rgb)
         ms = 1e3 * (time.perf_counter() - t0)
-        hands = tuple(_pixels(lm, scale) for lm in (hr.multi_hand_landmarks or ()))
         pose = None if pr.pose_landmarks is None else _pixels(pr.pose_landmarks, scale)
-        scores = tuple(float(h.classification[0].score) for h in (hr.multi_handedness or ()))
         holistic = tuple(_pixels(lm, scale) for lm in (hol.left_hand_landmarks, hol.right_hand_landmarks) if lm is not None)
         return MediaPipeOutput(hands=hands, pose=pose, ms=ms, hand_scores=scores, holistic_hands=holistic, hands_ms=hands_ms)
 
