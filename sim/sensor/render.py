@@ -213,55 +213,56 @@ def reference_pyrender(width: int, height: int):  # -> pyrender.OffscreenRendere
     return renderer
 
 
-def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (n, 3) arrays (np.cross's arithmetic, without its axis handling)."""
-    out = np.empty_like(x)
-    out[:, 0] = x[:, 1] * y[:, 2] - x[:, 2] * y[:, 1]
-    out[:, 1] = x[:, 2] * y[:, 0] - x[:, 0] * y[:, 2]
-    out[:, 2] = x[:, 0] * y[:, 1] - x[:, 1] * y[:, 0]
-    return out
+def _unit_rows(x: np.ndarray) -> np.ndarray:
+    """(3, m) vectors (one per column) scaled to unit length, zero where not longer than ``_UNIT_EPS``."""
+    length = np.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+    long = length > _UNIT_EPS
+    if long.all():  # the usual case: no zero-length edge (the mask's multiply by 1.0 is exact)
+        return x / length
+    return x / np.where(long, length, 1.0) * long
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Angle-weighted vertex normals, as trimesh's ``Trimesh.vertex_normals`` computes them
     (degenerate faces skipped, zero-angle faces weighted 1 where a vertex has no other weight,
     unreferenced vertices zero), with ``np.bincount`` instead of a sparse matrix and
-    trimesh's cache checks: about 10x faster on the small meshes of a scene."""
+    trimesh's cache checks: about 10x faster on the small meshes of a scene. The per-face work runs on
+    (3, faces) coordinate rows (contiguous, a third of the temporaries' strides), each sum of three
+    products written out in trimesh's order, so the bytes are those of the (faces, 3) arithmetic."""
     v = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     n = len(v)
     if len(faces) == 0:
         return np.zeros((n, 3))
-    a, b, c = v[faces[:, 0]], v[faces[:, 1]], v[faces[:, 2]]
-    cross = _cross(b - a, c - a)
-    norm = np.sqrt((cross * cross).sum(axis=1))
+    corners = np.ascontiguousarray(v.T)[:, faces.T]  # (xyz, corner, face)
+    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+    e, g = b - a, c - a
+    cross = np.empty_like(e)
+    cross[0] = e[1] * g[2] - e[2] * g[1]
+    cross[1] = e[2] * g[0] - e[0] * g[2]
+    cross[2] = e[0] * g[1] - e[1] * g[0]
+    norm = np.sqrt(cross[0] * cross[0] + cross[1] * cross[1] + cross[2] * cross[2])
     ok = norm > _UNIT_EPS  # trimesh.util.unitize's validity threshold
-    fn = cross / np.where(ok, norm, 1.0)[:, None]
-
-    def unit(x):  # noqa: ANN001, ANN202
-        length = np.sqrt((x * x).sum(axis=1))
-        long = length > _UNIT_EPS
-        if long.all():  # the usual case: no zero-length edge (the mask's multiply by 1.0 is exact)
-            return x / length[:, None]
-        return x / np.where(long, length, 1.0)[:, None] * long[:, None]
-
-    u, w, t = unit(b - a), unit(c - a), unit(c - b)
-    ang = np.zeros((len(faces), 3))
-    ang[:, 0] = np.arccos(np.clip((u * w).sum(axis=1), -1, 1))
-    ang[:, 1] = np.arccos(np.clip((-u * t).sum(axis=1), -1, 1))
-    ang[:, 2] = np.pi - ang[:, 0] - ang[:, 1]
-    ang[(ang < _MERGE_TOL).any(axis=1), :] = 0.0
+    fn = cross / np.where(ok, norm, 1.0)
+    u, w, t = _unit_rows(e), _unit_rows(g), _unit_rows(c - b)
+    ang = np.empty((3, len(faces)))
+    ang[0] = np.arccos(np.clip(u[0] * w[0] + u[1] * w[1] + u[2] * w[2], -1, 1))
+    ang[1] = np.arccos(np.clip(-u[0] * t[0] + -u[1] * t[1] + -u[2] * t[2], -1, 1))
+    ang[2] = np.pi - ang[0] - ang[1]
+    ang[:, (ang < _MERGE_TOL).any(axis=0)] = 0.0
+    ang = np.ascontiguousarray(ang.T)  # (face, corner): the order of faces.ravel(), which the sums follow
     if not ok.all():
-        faces, fn, ang = faces[ok], fn[ok], ang[ok]
+        faces, fn, ang = faces[ok], fn[:, ok], ang[ok]
     flat = faces.ravel()
     if not ang.all():
         weight = np.bincount(flat, weights=ang.ravel(), minlength=n)
         ang = np.where(weight[faces] > 0.0, ang, 1.0)
-    weighted = (ang[:, :, None] * fn[:, None, :]).reshape(-1, 3)  # = ang.ravel() * np.repeat(fn, 3, axis=0)
-    summed = np.stack([np.bincount(flat, weights=weighted[:, k], minlength=n) for k in range(3)], axis=1)
-    length = np.sqrt((summed * summed).sum(axis=1))
+    summed = np.empty((3, n))
+    for k in range(3):
+        summed[k] = np.bincount(flat, weights=(ang * fn[k][:, None]).ravel(), minlength=n)
+    length = np.sqrt(summed[0] * summed[0] + summed[1] * summed[1] + summed[2] * summed[2])
     good = length > _UNIT_EPS
-    return np.where(good[:, None], summed / np.where(good, length, 1.0)[:, None], 0.0)
+    return np.ascontiguousarray(np.where(good, summed / np.where(good, length, 1.0), 0.0).T)
 
 
 def _holds_vertex_normals(mesh: trimesh.Trimesh) -> bool:

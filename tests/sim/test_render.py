@@ -173,3 +173,19 @@ def test_the_unrolled_sun_loop_gives_the_bytes_of_the_uniform_count_loop(scenes_
             sim.renderer._defines = defines
     for a, b in zip(unrolled, looped):
         assert np.array_equal(a, b)
+
+
+def test_vertex_normals_match_trimesh_on_regular_and_degenerate_meshes():
+    from sim.sensor.render import vertex_normals
+
+    rng = np.random.default_rng(5)
+    v = rng.normal(size=(40, 3))
+    f = rng.integers(0, 30, size=(60, 3))
+    f[:4, 1] = f[:4, 0]  # zero-area faces; vertices 30-39 unreferenced
+    v[20] = v[21]  # a zero-length edge
+    meshes = [trimesh.creation.icosphere(2), trimesh.creation.cylinder(0.1, 0.3, sections=12), trimesh.Trimesh(v, f, process=False)]
+    for mesh in meshes:
+        got = vertex_normals(mesh.vertices, mesh.faces)
+        assert got.shape == (len(mesh.vertices), 3) and got.flags.c_contiguous
+        assert np.allclose(got, mesh.vertex_normals, atol=1e-12)
+    assert not vertex_normals(v, f)[30:].any()
