@@ -111,7 +111,7 @@ def _reaches(rig: BodyRig, ph: Phenotype, metres: float) -> bool:
 
 
 def phenotype_for_stature(rig: BodyRig, ph: Phenotype, metres: float, free_gender: bool = False) -> Phenotype:
-    """``ph`` with its height parameter solved (bisection) so that the stature is ``metres``. With
+    """``ph`` with its height parameter solved (bisection, :func:`_bisect_height`) so that the stature is ``metres``. With
     ``free_gender`` (the gender was drawn, not fixed), a stature out of this body's reach moves the gender
     the least step (of 1/32) towards female for a short stature or male for a tall one that reaches it."""
     if not _reaches(rig, ph, metres) and free_gender:
@@ -123,14 +123,35 @@ def phenotype_for_stature(rig: BodyRig, ph: Phenotype, metres: float, free_gende
     if not _reaches(rig, ph, metres):
         lo, hi = stature(rig, replace(ph, height=0.0)), stature(rig, replace(ph, height=1.0))
         raise ValueError(f"height {metres} m is out of reach for this body: {lo:.3f}-{hi:.3f} m")
+    return replace(ph, height=round(_bisect_height(rig, ph, metres), 9))
+
+
+#: Half-width (in the height parameter) of the window around the predicted root where the bisection still
+#: evaluates the stature: far wider than the rounding of a stature (about 1e-15 m, 0.3 m per unit height).
+_SURE = 1e-11
+
+
+def _bisect_height(rig: BodyRig, ph: Phenotype, metres: float) -> float:
+    """The 40-step bisection of the height parameter for ``metres``, its midpoints' comparisons decided
+    without a stature where they lie more than :data:`_SURE` from the root predicted by a line through the
+    statures at heights 0 and 1 (the stature is affine in the height: Anny has two height anchors), once
+    the statures either side of that window confirm the prediction; the same steps, so the same result, as
+    evaluating every midpoint (which it falls back to where the check fails)."""
+    lo, hi = stature(rig, replace(ph, height=0.0)), stature(rig, replace(ph, height=1.0))
+    r = (metres - lo) / (hi - lo) if hi > lo else 0.5
+    confirmed = stature(rig, replace(ph, height=max(r - _SURE, 0.0))) < metres <= stature(rig, replace(ph, height=min(r + _SURE, 1.0)))
     a, b = 0.0, 1.0
     for _ in range(40):
         m = (a + b) / 2
-        if stature(rig, replace(ph, height=m)) < metres:
+        if confirmed and abs(m - r) > _SURE:
+            below = m < r
+        else:
+            below = stature(rig, replace(ph, height=m)) < metres
+        if below:
             a = m
         else:
             b = m
-    return replace(ph, height=round((a + b) / 2, 9))
+    return (a + b) / 2
 
 
 @dataclass(frozen=True)

@@ -65,6 +65,34 @@ def test_a_requested_stature_is_reached():
     assert phenotype_for_stature(rig, male, 1.80, free_gender=True).gender == 0.0  # reachable: gender kept
 
 
+def _every_midpoint_bisection(statures, metres: float) -> float:
+    a, b = 0.0, 1.0
+    for _ in range(40):
+        m = (a + b) / 2
+        a, b = (m, b) if statures(m) < metres else (a, m)
+    return (a + b) / 2
+
+
+def test_the_height_bisection_skips_sure_midpoints_and_gives_the_every_midpoint_result(monkeypatch):
+    from sim.body import person
+
+    rig, rng = load_rig(), np.random.default_rng(4)
+    for _ in range(12):
+        ph = Phenotype(gender=rng.uniform(), muscle=rng.uniform(), weight=rng.uniform(), proportions=rng.uniform())
+        lo, hi = stature(rig, replace(ph, height=0.0)), stature(rig, replace(ph, height=1.0))
+        for metres in (lo, hi, lo + (hi - lo) * rng.uniform()):
+            want = _every_midpoint_bisection(lambda m, ph=ph: stature(rig, replace(ph, height=m)), metres)
+            assert person._bisect_height(rig, ph, metres) == want
+    calls = []
+    monkeypatch.setattr(person, "stature", lambda r, p: calls.append(p.height) or stature(r, p))
+    person._bisect_height(rig, Phenotype(), 1.7)
+    assert len(calls) < 12  # 40 midpoints, most decided by the line through heights 0 and 1
+    # a stature that is not affine in the height: the prediction fails its check, every midpoint is evaluated
+    curved = lambda r, p: 1.5 + 0.4 * p.height**3  # noqa: E731
+    monkeypatch.setattr(person, "stature", curved)
+    assert person._bisect_height(rig, Phenotype(), 1.6) == _every_midpoint_bisection(lambda m: 1.5 + 0.4 * m**3, 1.6)
+
+
 def test_people_presets_keep_the_train_held_out_split_on_the_new_body():
     """people-train / people-held-out apply their stature, build and skin ranges to the Anny body (the
     'people' preset lets the body draw them): held-out people are shorter, heavier and darker."""
