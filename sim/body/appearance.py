@@ -324,6 +324,13 @@ def _smooth_noise(points: np.ndarray, seed: int, scale: float, n: int = 6) -> np
     return np.sin(points @ k.T + phase).sum(axis=1) / math.sqrt(n / 2)
 
 
+def _noise_at(points: np.ndarray, where: np.ndarray, seed: int, scale: float, n: int = 6) -> np.ndarray:
+    """(V,) :func:`_smooth_noise` of ``points`` at the vertices in the mask ``where``, zero elsewhere."""
+    out = np.zeros(len(points))
+    out[where] = _smooth_noise(points[where], seed, scale, n)
+    return out
+
+
 def _pattern(g: Garment, points: np.ndarray, seed: int) -> np.ndarray:
     """(V,3) garment colour with its pattern, from rest positions (stripes run round the body)."""
     base = np.tile(np.asarray(g.color), (len(points), 1))
@@ -427,19 +434,25 @@ def _colour(look: Appearance, region: np.ndarray, hip_z: float, knee_z: float, P
     V = len(P)
     seed = look.variation_seed
     skin = np.asarray(look.skin_color)
-    noise = _smooth_noise(P, seed, 0.09)
-    fine = _smooth_noise(P, seed + 1, 0.015, 8)
+    r = {name: region == i for i, name in enumerate(REGIONS)}
+    garment = r["top"] | r["sleeve"] | r["bottom"]
+    bare = ~(garment | r["brow"] | r["lips"] | r["sclera"] | r["iris"] | r["pupil"] | r["inner"] | r["shoe"])
+    if look.hair_style != "bald":
+        bare &= ~r["scalp"]
+    # the skin's noise only where some colour comes from it (the regions below replace the others'), the
+    # fine noise also on the garments; a vertex's noise does not depend on which others are computed
+    noise = _noise_at(P, bare, seed, 0.09)
+    fine = _noise_at(P, bare | garment, seed + 1, 0.015, 8)
     colors = skin[None, :] * (1.0 + 0.05 * noise + 0.025 * fine)[:, None]
-    redness = np.clip(_smooth_noise(P, seed + 2, 0.05), 0, None)[:, None] * np.array([0.03, -0.015, -0.02])
+    redness = np.clip(_noise_at(P, bare, seed + 2, 0.05), 0, None)[:, None] * np.array([0.03, -0.015, -0.02])
     colors = colors + redness * (skin.mean() + 0.2)
     colors = _hand_colours(look, hands, colors, P)
-    r = {name: region == i for i, name in enumerate(REGIONS)}
     hair = np.asarray(look.hair_color)
     if look.hair_style == "bald":
         colors[r["scalp"]] *= 0.97
     else:
-        strands = 1.0 + 0.10 * _smooth_noise(P * [1, 1, 0.25], seed + 3, 0.006, 10)
-        colors[r["scalp"]] = hair[None, :] * strands[r["scalp"], None]
+        strands = 1.0 + 0.10 * _smooth_noise(P[r["scalp"]] * [1, 1, 0.25], seed + 3, 0.006, 10)
+        colors[r["scalp"]] = hair[None, :] * strands[:, None]
     colors[r["brow"]] = 0.6 * hair + 0.4 * skin * 0.5
     colors[r["lips"]] = skin * np.array([0.92, 0.70, 0.70])
     colors[r["sclera"]] = (0.93, 0.92, 0.88)

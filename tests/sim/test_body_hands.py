@@ -164,3 +164,23 @@ def test_rendered_palm_is_lighter_than_the_rendered_back(rig, rest):
     finally:
         r.close()
     assert mean["palm"] > mean["back"] + 0.12, mean
+
+
+def test_skin_noise_on_a_subset_equals_the_full_body_noise_there(rest):
+    """dress computes its noise only where a colour comes from it: each vertex's value is the full body's."""
+    from sim.body.appearance import _noise_at, _smooth_noise
+
+    where = np.random.default_rng(2).uniform(size=len(rest.vertices)) < 0.3
+    full = _smooth_noise(rest.vertices, 11, 0.015, 8)
+    got = _noise_at(rest.vertices, where, 11, 0.015, 8)
+    assert np.array_equal(got[where], full[where]) and not got[~where].any()
+    assert np.abs(full).max() > 0.5  # a real noise, not zeros
+
+
+def test_a_bald_scalp_keeps_the_skin_noise_and_hair_replaces_it(rig, rest):
+    hair = dress(rig, rest, Appearance(hair_style="short", variation_seed=3))
+    bald = dress(rig, rest, Appearance(hair_style="bald", variation_seed=3))
+    scalp = bald.regions == REGIONS.index("scalp")
+    assert scalp.sum() > 100
+    assert np.ptp(bald.colors[scalp], axis=0).max() > 0.02  # the skin's variation, darkened
+    assert np.allclose(hair.colors[scalp].mean(axis=0), Appearance().hair_color, atol=0.02)
