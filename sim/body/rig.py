@@ -224,8 +224,9 @@ class BodyRig:
         return self._a["vertices_base"].astype(np.float64)
 
     def warm(self) -> None:
-        """Make the float64 copies :meth:`rest` uses now (before forking workers, so they share them)."""
-        _ = self._mask, self._shape_map, self._shape_basis, self._vertices_base
+        """Make the float64 copies :meth:`rest` uses and :meth:`skin`'s slots now (before forking workers,
+        so they share them)."""
+        _ = self._mask, self._shape_map, self._shape_basis, self._vertices_base, self._skin_slots
 
     def _points_of(self, index: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
         """(base positions as float64, shape basis rows) of a few vertices, kept per index tuple."""
@@ -284,9 +285,40 @@ class BodyRig:
         return G, heads
 
     def skin(self, vertices: np.ndarray, T: np.ndarray) -> np.ndarray:
-        """Linear blend skinning: each vertex by the weighted sum of its bones' 3x4 transforms."""
-        blended = np.einsum("vk,vkij->vij", self.weights, T[self.weight_bones, :3, :])
-        return np.einsum("vij,vj->vi", blended[:, :, :3], vertices) + blended[:, :, 3]
+        """Linear blend skinning: each vertex by the weighted sum of its bones' 3x4 transforms.
+
+        The sum runs over the weight slots in order, adding each slot's term only to the vertices whose
+        weight there is not zero (a zero weight adds nothing): with the vertices ordered by how many weights
+        they hold (:attr:`_skin_slots`) each slot's vertices are a prefix, and the sums match the dense
+        (vertices, slots) product's bit for bit. An asset with a zero weight before a non-zero one takes
+        the dense product."""
+        T34 = T[:, :3, :]
+        if self._skin_slots is None:
+            blended = np.einsum("vk,vkij->vij", self.weights, T34[self.weight_bones])
+            return np.einsum("vij,vj->vi", blended[:, :, :3], vertices) + blended[:, :, 3]
+        order, inverse, slots = self._skin_slots
+        blended = np.zeros((len(order), 3, 4))
+        for n, w, bones in slots:
+            blended[:n] += w * T34[bones]
+        out = np.einsum("vij,vj->vi", blended[:, :, :3], np.asarray(vertices)[order]) + blended[:, :, 3]
+        return out[inverse]
+
+    @functools.cached_property
+    def _skin_slots(self) -> tuple[np.ndarray, np.ndarray, tuple[tuple[int, np.ndarray, np.ndarray], ...]] | None:
+        """(vertex order, its inverse, per weight slot: (how many of the ordered vertices have a weight
+        there, their weights as (n,1,1), their bones)) for :meth:`skin`; None where a vertex has a zero
+        weight before a non-zero one (its slots are not a prefix)."""
+        held = self.weights != 0
+        if (held[:, 1:] & ~held[:, :-1]).any():
+            return None
+        count = held.sum(axis=1)
+        order = np.argsort(-count, kind="stable")
+        w, bones = self.weights[order], self.weight_bones[order]
+        slots = []
+        for k in range(w.shape[1]):
+            n = int((count > k).sum())
+            slots.append((n, np.ascontiguousarray(w[:n, k])[:, None, None], np.ascontiguousarray(bones[:n, k])))
+        return order, np.argsort(order), tuple(slots)
 
     def bone_frames(self, rest: RestBody, posed: PosedBody) -> np.ndarray:
         """(B,4,4) posed bone frames W = T P (Anny's 'world' pose parameterisation)."""

@@ -133,3 +133,22 @@ def test_rest_shapes_do_not_depend_on_the_blas_thread_count():
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
         digests.add(out.stdout.strip().splitlines()[-1])
     assert len(digests) == 1, digests
+
+
+def test_skinning_by_weight_slots_equals_the_dense_product_bit_for_bit():
+    import copy
+
+    rig = load_rig()
+    assert rig._skin_slots is not None  # the shipped asset's weights fill each vertex's first slots
+    rest = rig.rest(PHENOTYPES[1])
+    _, _, T = rig.bones(rest, _random_pose(rig, 3, deg=60.0), (0.1, -0.2, 0.3))
+    dense = np.einsum("vk,vkij->vij", rig.weights, T[rig.weight_bones, :3, :])
+    want = np.einsum("vij,vj->vi", dense[:, :, :3], rest.vertices) + dense[:, :, 3]
+    got = rig.skin(rest.vertices, T)
+    assert got.tobytes() == want.tobytes() and np.abs(got - rest.vertices).max() > 0.1
+    # a zero weight before a non-zero one: the dense product (the same sums, so the same vertices)
+    swapped = copy.copy(rig)
+    swapped.__dict__.pop("_skin_slots", None)
+    swapped.weights, swapped.weight_bones = rig.weights[:, ::-1].copy(), rig.weight_bones[:, ::-1].copy()
+    assert swapped._skin_slots is None
+    np.testing.assert_allclose(swapped.skin(rest.vertices, T), want, atol=1e-12, rtol=0)
