@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             t = s.truth
             if t.hand_box is None:
                 continue
-            boxes, scores = det.run(s.frame.rgb, cfg).of("hand")
+            boxes, scores = det.run(s.frame.rgb, cfg, depth=s.frame.depth).of("hand")
             o = top_box_outcome(boxes, scores, t.hand_box)
             for group in ("all", f"gesture={t.gesture}", f"band={t.band}", shirt_group(t.scene["human"])):
                 table[group][o] += 1

@@ -272,6 +272,29 @@ def input_side(session: OnnxSession, default: int) -> int:
     return int(side) if isinstance(side, int) and side > 0 else default
 
 
+def input_channels(session: OnnxSession) -> int:
+    """Channels of a net's input as its ONNX file declares them (3: RGB; 4: RGB plus a depth plane)."""
+    c = session.get_inputs()[0].shape[1]
+    return int(c) if isinstance(c, int) and c > 0 else 3
+
+
+def refine_depth_plane(depth: np.ndarray, box: Box | np.ndarray, square: tuple[float, float, float], size: int) -> np.ndarray:
+    """An RGB-D refiner's depth plane (size x size, float32) for one candidate: the registered depth (metres) on
+    the candidate's square, nearest-neighbour, relative to the median depth inside the box
+    (:func:`pointcog.gesture.depth_channel`: 0.1 m units, clipped, no reading counted as far)."""
+    from pointcog.gesture import depth_channel, hand_depth
+
+    d = warp_crop(np.asarray(depth, np.float32), *square, size=size, nearest=True)
+    x0, y0, x1, y1 = (float(v) for v in np.asarray(box).reshape(4))
+    return depth_channel(d, hand_depth(depth, (x0, y0, x1, y1)))
+
+
+def _with_depth(batch: np.ndarray, planes: np.ndarray) -> np.ndarray:
+    """A mirrored RGB batch (2n, 3, s, s) with the n depth planes and their mirror images as a fourth channel."""
+    both = np.concatenate([planes, planes[:, :, ::-1]])[:, None]
+    return np.ascontiguousarray(np.concatenate([batch, both.astype(np.float32)], axis=1))
+
+
 def refine_boxes(
     session: OnnxSession,
     rgb: np.ndarray,
@@ -283,21 +306,30 @@ def refine_boxes(
     min_side: float,
     passes: int = 1,
     step: float = 0.5,
+    depth: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """A refiner net on candidate boxes (n,4): each box's square (``scale`` x its longer side, at least
     ``min_side``, resampled to the net's input side) and its mirror image in one batch; boxes moved by
     ``box_gain`` x the regressed edge deltas, scores fused as score ** (1 - weight) * P ** weight.
+    A net of four input channels also gets each square's depth plane (:func:`refine_depth_plane`) from
+    ``depth`` (metres, registered to ``rgb``), which it then needs.
 
     ``passes`` > 1: the net runs again on squares re-cut around the moved boxes, and each later pass moves
     them ``step`` x its own deltas (iterative regression: a box that was far off is seen centred the second
     time); the score keeps the first pass's P, the one the weight was chosen for."""
     size = input_side(session, REFINE_INPUT)
     name = session.get_inputs()[0].name
+    rgbd = input_channels(session) == 4
+    if rgbd and depth is None:
+        raise ValueError("this refiner takes RGB-D: pass the frame's depth image")
 
     def look(b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """P and the edge deltas in frame pixels for boxes ``b``, from the squares cut around them."""
         sq = np.array([refine_square(tuple(x), scale, min_side) for x in b], np.float64).reshape(-1, 3)
         batch = mirrored_batch([warp_crop(rgb, x0, y0, side, size=size) for x0, y0, side in sq], True)
+        if rgbd:
+            assert depth is not None
+            batch = _with_depth(batch, np.stack([refine_depth_plane(depth, x, tuple(q), size) for x, q in zip(b, sq)]))
         p, d = refine_outputs(session.run(None, {name: batch})[0], len(b), True)
         return p, d * sq[:, 2:3]
 
@@ -410,6 +442,15 @@ def frame_problem(rgb: object) -> str:
     return ""
 
 
+def depth_problem(depth: object, rgb: np.ndarray) -> str:
+    """Why a depth image cannot go with ``rgb`` ('' when it can, or when there is none)."""
+    if depth is None:
+        return ""
+    if not isinstance(depth, np.ndarray) or depth.shape != rgb.shape[:2]:
+        return f"depth image of shape {getattr(depth, 'shape', None)} does not match the RGB image {rgb.shape[:2]}"
+    return ""
+
+
 class Detector:
     """The two ONNX nets with their sessions (created once). ``Detector.load()`` reads the shipped models."""
 
@@ -420,11 +461,14 @@ class Detector:
         config: DetectorConfig = DetectorConfig(),
         refine_session: OnnxSession | None = None,
         human_refine_session: OnnxSession | None = None,
+        refine_rgbd_session: OnnxSession | None = None,
     ) -> None:
         self.human = human_session
         self.hand = hand_session
         self.refine = refine_session
         self.human_refine = human_refine_session
+        #: the RGB-D hand refiner, used in place of ``refine`` when a frame comes with its depth
+        self.refine_rgbd = refine_rgbd_session
         self.config = config
         self._human_in = human_session.get_inputs()[0].name
         self._hand_in = hand_session.get_inputs()[0].name
@@ -441,7 +485,8 @@ class Detector:
 
             config = replace(config, threads=n)
         optional = {
-            k: models.session(k, models_dir, threads=n) if models.listed(k, models_dir) else None for k in ("hand_refine", "human_refine")
+            k: models.session(k, models_dir, threads=n) if models.listed(k, models_dir) else None
+            for k in ("hand_refine", "human_refine", "hand_refine_rgbd")
         }
         return cls(
             models.session("human", models_dir, threads=n),
@@ -449,14 +494,24 @@ class Detector:
             config,
             optional["hand_refine"],
             optional["human_refine"],
+            optional["hand_refine_rgbd"],
         )
 
-    def refine_hands(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
+    def hand_refiner(self, depth: np.ndarray | None) -> OnnxSession | None:
+        """The hand refiner for a frame: the RGB-D one where the frame has depth and the models have one."""
+        if depth is not None and self.refine_rgbd is not None:
+            return self.refine_rgbd
+        return self.refine
+
+    def refine_hands(
+        self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, cfg: DetectorConfig, depth: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The second stage on candidate hand boxes (n,4): regressed boxes and fused scores."""
-        if self.refine is None or cfg.refine_weight <= 0 or len(boxes) == 0:
+        session = self.hand_refiner(depth)
+        if session is None or cfg.refine_weight <= 0 or len(boxes) == 0:
             return boxes, scores
         return refine_boxes(
-            self.refine,
+            session,
             rgb,
             boxes,
             scores,
@@ -465,6 +520,7 @@ class Detector:
             *REFINE_SQUARES["hand"],
             passes=cfg.refine_passes,
             step=cfg.refine_step,
+            depth=depth if session is self.refine_rgbd else None,
         )
 
     def refine_humans(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -473,11 +529,13 @@ class Detector:
             return boxes, scores
         return refine_boxes(self.human_refine, rgb, boxes, scores, cfg.human_refine_weight, 1.0, *REFINE_SQUARES["human"])
 
-    def run(self, rgb: np.ndarray, config: DetectorConfig | None = None) -> Detections:
-        """Humans, then the gesturing hand inside each human's crop; never raises on a bad image."""
+    def run(self, rgb: np.ndarray, config: DetectorConfig | None = None, depth: np.ndarray | None = None) -> Detections:
+        """Humans, then the gesturing hand inside each human's crop; never raises on a bad image. ``depth``
+        (metres, registered to ``rgb``; optional) lets an RGB-D hand refiner, where the models have one,
+        look at the candidates."""
         cfg = config or self.config
         with Stopwatch() as sw:
-            problem = frame_problem(rgb)
+            problem = frame_problem(rgb) or depth_problem(depth, rgb)
             if problem:
                 return _empty(problem)
             if rgb.dtype != np.uint8:
@@ -512,8 +570,8 @@ class Detector:
             ab = np.concatenate(boxes) if boxes else np.zeros((0, 4), np.float32)
             asc = np.concatenate(scores) if scores else np.zeros((0,), np.float32)
             ab, asc = _clip_and_suppress(ab, asc, W, H, cfg.nms_iou)
-            if self.refine is not None and cfg.refine_weight > 0 and len(ab):
-                ab, asc = _clip_and_suppress(*self.refine_hands(rgb, ab, asc, cfg), W, H, cfg.nms_iou)
+            if self.hand_refiner(depth) is not None and cfg.refine_weight > 0 and len(ab):
+                ab, asc = _clip_and_suppress(*self.refine_hands(rgb, ab, asc, cfg, depth), W, H, cfg.nms_iou)
             ab, asc = ab[: cfg.max_hands], asc[: cfg.max_hands]
         boxes_all = np.concatenate([ab, hb]).astype(np.float32).reshape(-1, 4)
         scores_all = np.concatenate([asc, hs]).astype(np.float32)
@@ -528,11 +586,12 @@ def run(frame: RGBDFrame | np.ndarray, detector: Detector | None = None) -> Dete
     """Detect on an RGBDFrame (or an RGB array) with ``detector`` (default: the shipped models, loaded once)."""
     global _DEFAULT
     rgb = frame.rgb if isinstance(frame, RGBDFrame) else frame
+    depth = frame.depth if isinstance(frame, RGBDFrame) else None
     if detector is None:
         if _DEFAULT is None:
             _DEFAULT = Detector.load()
         detector = _DEFAULT
-    return detector.run(rgb)
+    return detector.run(rgb, depth=depth)
 
 
 _DEFAULT: Detector | None = None
@@ -547,8 +606,10 @@ __all__ = [
     "human_input",
     "iou",
     "normalise",
+    "input_channels",
     "input_side",
     "mirror_edges",
+    "refine_depth_plane",
     "refine_outputs",
     "refine_square",
     "run",
@@ -626,7 +687,7 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
         other = mask_box(getattr(s, "mask", None), INSTANCE_IDS["other_hand"])
         if other is not None:
             others.append(ann(image_id, cat["hand"], other, 1))
-        r = detector.run(s.frame.rgb, cfg)
+        r = detector.run(s.frame.rgb, cfg, depth=getattr(s.frame, "depth", None))
         ms.append(r.ms)
         for b, sc, c in zip(r.boxes, r.scores, r.classes):
             dets.append(

@@ -103,7 +103,7 @@ def sample_boxes(s: Any, detector: Any = None) -> tuple[Any, Any]:
     :class:`pointcog.detect.Detector`) the best detected boxes as the pipeline takes them (None: nothing found)."""
     if detector is None:
         return s.truth.hand_box, s.truth.human_box
-    det = detector.run(s.frame.rgb)
+    det = detector.run(s.frame.rgb, depth=s.frame.depth)
     return det.best("hand"), det.best("human")
 
 

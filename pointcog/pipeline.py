@@ -105,7 +105,7 @@ class Pipeline:
         cfg = self.config
         timings: dict[str, float] = {}
         if hand_box is None and self.detector is not None:
-            det = self.detector.run(frame.rgb)
+            det = self.detector.run(frame.rgb, depth=frame.depth)
             timings["detect"] = det.ms
             hand_box = det.best("hand")
             if human_box is None:

@@ -742,7 +742,7 @@ def _train_models(args: argparse.Namespace, out: Path) -> dict[str, Any]:
         from pointcog.train.refine import train as train_refiner
 
         return {
-            f"{args.kind}_refine": train_refiner(
+            f"{args.kind}_refine{'_rgbd' if args.depth else ''}": train_refiner(
                 args.data,
                 str(out),
                 epochs=args.epochs or 12,
@@ -754,6 +754,7 @@ def _train_models(args: argparse.Namespace, out: Path) -> dict[str, Any]:
                 kind=args.kind,
                 side=args.refine_input,
                 init=args.init,
+                depth=args.depth,
             )
         }
     if args.what == "direction":
@@ -828,7 +829,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         cmd += (f" --sat-max {args.sat_max}" if args.sat_max else "") + (f" --hue-deg {args.hue_deg}" if args.hue_deg else "")
     if args.what in ("detector", "refiner") and args.skin_gain:
         cmd += f" --skin-gain {args.skin_gain[0]:g},{args.skin_gain[1]:g}"
-    cmd += " --depth" if args.what == "gesture" and args.depth else ""
+    cmd += " --depth" if args.what in ("gesture", "refiner") and args.depth else ""
     entries = {}
     for name, meta in info.items():
         e = models.entry(name, out / models.MODELS[name][0])
@@ -1144,7 +1145,8 @@ def _add_train(sub: Any) -> None:
     p.add_argument(
         "--depth",
         action="store_true",
-        help="gesture: RGB-D input (a fourth channel, the registered depth; from an RGB --init its weights start at zero)",
+        help="gesture, refiner (hand): RGB-D input (a fourth channel, the registered depth; from an RGB --init its "
+        "weights start at zero); the refiner is written as hand_refine_rgbd.onnx, used on frames with depth",
     )
     p.add_argument("--hand-input", type=int, default=192, help="detector: side of the hand net's crop in pixels (default 192)")
     p.add_argument("--hand-window", type=int, default=128, help="detector: side of the hand net's training windows (default 128)")

@@ -125,7 +125,7 @@ def train(
     zero) and write ``out``/gesture.onnx, .pt and .train.json."""
     import torch
 
-    from pointcog.train.nets import GestureNet, export_onnx, freeze_batchnorm, warm_start, widen_stem
+    from pointcog.train.nets import GestureNet, export_onnx, freeze_batchnorm, init_channels, warm_start, widen_stem
 
     dcrops: list[np.ndarray | None] | None = None
     if depth:
@@ -140,7 +140,7 @@ def train(
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
     cin = 4 if depth else 3
-    start = _init_channels(init) if init else cin
+    start = init_channels(init, "gesture") if init else cin
     if start not in (cin, 3):
         raise ValueError(f"--init {init}: a {start}-channel gesture model cannot start a {cin}-channel one")
     net = GestureNet(WIDTHS, cin=start)
@@ -207,18 +207,3 @@ def train(
     }
     (Path(out) / "gesture.train.json").write_text(json.dumps(info, indent=1))
     return info
-
-
-def _init_channels(folder: str) -> int:
-    """Input channels of the gesture model in ``folder`` (its gesture.pt, else its gesture.onnx)."""
-    import torch
-
-    pt, onnx_file = Path(folder) / "gesture.pt", Path(folder) / "gesture.onnx"
-    if pt.exists():
-        return int(torch.load(str(pt), weights_only=True)["features.0.0.weight"].shape[1])
-    if onnx_file.exists():
-        import onnxruntime as ort
-
-        shape = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"]).get_inputs()[0].shape
-        return int(shape[1])
-    raise FileNotFoundError(f"--init {folder}: neither gesture.pt nor gesture.onnx is there")

@@ -123,7 +123,7 @@ class GestureNet(nn.Module):
         return torch.sigmoid(self.logits(x))
 
 
-def widen_stem(net: GestureNet, cin: int) -> None:
+def widen_stem(net: GestureNet | RefineNet, cin: int) -> None:
     """Give ``net``'s stem ``cin`` input channels; the new channels' weights start at zero, so the net computes
     what it did before (an RGB net warm-starting an RGB-D one)."""
     old = net.features[0][0]
@@ -138,13 +138,14 @@ def widen_stem(net: GestureNet, cin: int) -> None:
 
 
 class RefineNet(nn.Module):
-    """Candidate crop (3 x side x side, 64 by default) -> [logit P(hand), four edge corrections]: the GestureNet
-    trunk to stride 16, then the whole (side/16)^2 map (not pooled: where the hand's edges lie is the answer)
-    through two linear layers."""
+    """Candidate crop (cin x side x side: RGB, or RGB plus a depth plane; 64 by default) -> [logit P(hand), four
+    edge corrections]: the GestureNet trunk to stride 16, then the whole (side/16)^2 map (not pooled: where the
+    hand's edges lie is the answer) through two linear layers."""
 
-    def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96), side: int = 64) -> None:
+    def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 96), side: int = 64, cin: int = 3) -> None:
         super().__init__()
-        self.features = crop_trunk(widths)
+        self.cin = cin
+        self.features = crop_trunk(widths, cin)
         self.fc = nn.Sequential(nn.Linear(widths[-1] * (side // 16) ** 2, 64), nn.ReLU(inplace=True), nn.Linear(64, 5))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -340,3 +341,18 @@ class DirectionNet(nn.Module):
         f = torch.flatten(self.fine(x[:, : self.cin]), 1)
         c = torch.flatten(self.context(x[:, self.cin :]), 1)
         return self.head(torch.cat([f, c], dim=1))
+
+
+def init_channels(folder: str, name: str) -> int:
+    """Input channels of the model ``name`` in ``folder`` (its ``name``.pt, else its ``name``.onnx)."""
+    from pathlib import Path
+
+    pt, onnx_file = Path(folder) / f"{name}.pt", Path(folder) / f"{name}.onnx"
+    if pt.exists():
+        return int(torch.load(str(pt), weights_only=True)["features.0.0.weight"].shape[1])
+    if onnx_file.exists():
+        import onnxruntime as ort
+
+        shape = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"]).get_inputs()[0].shape
+        return int(shape[1])
+    raise FileNotFoundError(f"--init {folder}: neither {pt.name} nor {onnx_file.name} is there")

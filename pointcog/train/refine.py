@@ -21,6 +21,11 @@ The human refiner (``--kind human``) is the same net and recipe on the human net
 looks like a standing body and a person cut off by the image border gets a box of the wrong extent (most
 human misses are these). Label: IoU >= 0.4 with the human.
 
+RGB-D (``--depth``, the hand refiner only): a fourth input channel, the registered depth on the same square
+relative to the candidate box's median depth (:func:`pointcog.detect.refine_depth_plane`); the net is written as
+``hand_refine_rgbd.onnx`` and used in place of the RGB one on frames that come with depth. Its samples are built
+folder by folder (each frame's depth read as it is used), so the frames' depth is never held all at once.
+
 The figures of each refiner release are in docs/experiment-log.md.
 """
 
@@ -36,6 +41,7 @@ import numpy as np
 
 from pointcog import detect as D
 from pointcog.console import progress_bar
+from pointcog.data import frame_path, read_png
 from pointcog.train.common import Frames, colour_jitter, load_frames, skin_gain
 
 WIDTHS = (16, 32, 64, 96)
@@ -72,7 +78,9 @@ def truth_box(fr: Frames, i: int, kind: str) -> tuple[float, float, float, float
     return fr.hand[i] if kind == "hand" else fr.human[i]
 
 
-def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.Generator, kind: str = "hand") -> list[np.ndarray]:
+def candidates(
+    fr: Frames, i: int, detector: D.Detector | None, rng: np.random.Generator, kind: str = "hand", depth: np.ndarray | None = None
+) -> list[np.ndarray]:
     """Candidate boxes of frame ``i``: the detector's (and jittered copies) plus jittered truth boxes."""
     from dataclasses import replace
 
@@ -82,7 +90,7 @@ def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.G
             cfg = replace(detector.config, hand_threshold=0.05, max_hands=5, refine_weight=0.0)
         else:
             cfg = replace(detector.config, human_threshold=0.05, max_humans=6, human_refine_weight=0.0)
-        boxes, _ = detector.run(fr.rgb[i], cfg).of(kind)
+        boxes, _ = detector.run(fr.rgb[i], cfg, depth=depth).of(kind)
         for b in boxes:
             out.append(np.asarray(b, np.float64))
             out += [_jitter(np.asarray(b, np.float64), rng, 0.1, 0.15) for _ in range(PROPOSAL_JITTERS)]
@@ -95,19 +103,29 @@ def candidates(fr: Frames, i: int, detector: D.Detector | None, rng: np.random.G
 
 
 def build_samples(
-    fr: Frames, idx: list[int], detector: D.Detector | None, seed: int, kind: str = "hand", side: int = D.REFINE_INPUT
+    fr: Frames,
+    idx: list[int],
+    detector: D.Detector | None,
+    seed: int,
+    kind: str = "hand",
+    side: int = D.REFINE_INPUT,
+    depth_of: Callable[[int], np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
     """Crops (N,side,side,3) uint8, labels (N,), regression targets (N,4) and their mask (N,) for frames ``idx``
-    (and the hands' pixels in each crop (N,side,side) when the frames carry hand masks)."""
+    (and the hands' pixels in each crop (N,side,side) when the frames carry hand masks; with ``depth_of``, frame
+    i -> its depth in metres, each crop's depth plane (N,side,side) float16 as "d")."""
     rng = np.random.default_rng(seed)
-    crops, labels, targets, reg, hands = [], [], [], [], []
+    crops, labels, targets, reg, hands, planes = [], [], [], [], [], []
     positive = POSITIVE_IOU[kind]
     for i in progress_bar(idx, desc=f"{kind} candidates", unit="frame", leave=False):
         t = truth_box(fr, i, kind)
         truth = None if t is None else np.asarray(t, np.float64)
-        for b in candidates(fr, i, detector, rng, kind):
+        depth = None if depth_of is None else depth_of(i)
+        for b in candidates(fr, i, detector, rng, kind, depth):
             sq = D.refine_square(tuple(b), *D.REFINE_SQUARES[kind])
             crops.append(D.warp_crop(fr.rgb[i], *sq, size=side))
+            if depth is not None:
+                planes.append(D.refine_depth_plane(depth, b, sq, side).astype(np.float16))
             if fr.hand_mask:
                 hands.append(D.warp_crop(fr.hand_mask[i].astype(np.uint8), *sq, size=side, nearest=True) > 0)
             o = 0.0 if truth is None else float(D.iou(b, truth)[0, 0])
@@ -122,17 +140,61 @@ def build_samples(
     out = {"x": np.stack(crops), "y": np.array(labels, np.float32), "t": np.array(targets, np.float32), "m": np.array(reg, np.float32)}
     if hands:
         out["hands"] = np.stack(hands)
+    if depth_of is not None:
+        out["d"] = np.stack(planes) if planes else np.zeros((0, side, side), np.float16)
     return out
 
 
+def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def depth_samples(
+    data: str, detector: D.Detector, seed: int, kind: str, side: int
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], int, int]:
+    """RGB-D training and validation samples of ``data`` (comma-separated folders), one folder at a time: each
+    folder's frames are loaded, turned into candidates with their depth planes (each frame's depth read from its
+    PNG as it is used) and dropped. Returns (train, val, training frames, validation frames)."""
+    train_parts, val_parts, n_tr, n_va = [], [], 0, 0
+    for k, folder in enumerate(f for f in str(data).split(",") if f):
+        fr = load_frames(folder, ("train", "val"))
+
+        def depth_of(i: int, fr: Frames = fr, folder: str = folder) -> np.ndarray:
+            return read_png(Path(folder) / frame_path("depth", fr.index[i]), 1, np.uint16).astype(np.float32) / np.float32(1000.0)
+
+        tr = [i for i in range(len(fr.rgb)) if fr.split[i] == "train"]
+        va = [i for i in range(len(fr.rgb)) if fr.split[i] == "val"]
+        train_parts.append(build_samples(fr, tr, detector, seed + 10 * k, kind, side, depth_of))
+        val_parts.append(build_samples(fr, va, detector, seed + 10 * k + 1, kind, side, depth_of))
+        n_tr, n_va = n_tr + len(tr), n_va + len(va)
+    return _concat(train_parts), _concat(val_parts), n_tr, n_va
+
+
+def net_input(crop: np.ndarray, plane: np.ndarray | None) -> np.ndarray:
+    """(3 or 4, s, s) float32: the normalised crop, with its depth plane as a fourth channel when given."""
+    x = D.normalise(crop)
+    return x if plane is None else np.concatenate([x, np.asarray(plane, np.float32)[None]])
+
+
 def _augment(
-    x: np.ndarray, t: np.ndarray, rng: np.random.Generator, hands: np.ndarray | None = None, skin: tuple[float, float] | None = None
-) -> tuple[np.ndarray, np.ndarray]:
+    x: np.ndarray,
+    t: np.ndarray,
+    rng: np.random.Generator,
+    hands: np.ndarray | None = None,
+    skin: tuple[float, float] | None = None,
+    plane: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """A crop, its edge targets and its depth plane (if any), mirrored at random, the crop colour-jittered and
+    the plane given reading noise (the draws of an RGB sample are those it had before planes existed)."""
     x = skin_gain(x, hands, rng, skin)
     if rng.uniform() < 0.5:
         x = x[:, ::-1]
         t = D.mirror_edges(t).astype(np.float32)
-    return colour_jitter(np.ascontiguousarray(x), rng, **COLOUR), t
+        plane = None if plane is None else plane[:, ::-1]
+    x = colour_jitter(np.ascontiguousarray(x), rng, **COLOUR)
+    if plane is not None:
+        plane = np.asarray(plane, np.float32) + rng.normal(0, 0.05, plane.shape).astype(np.float32)
+    return x, t, plane
 
 
 def train(
@@ -149,49 +211,58 @@ def train(
     side: int = D.REFINE_INPUT,
     init: str | None = None,
     log: Callable[[str], None] = logger.info,
+    depth: bool = False,
 ) -> dict:
     """Train on the train split of ``data`` (comma-separated folders are joined) with candidates from the
     detector in ``models_dir`` (default: the shipped one); write {kind}_refine.onnx into ``out``. ``skin``: half
     the crops see the hands' pixels times a gain from this range (reads the instance masks). ``side``: the
     net's input, a multiple of 16 (the crop is resampled to side x side; run time reads it from the file).
     ``init``: a folder holding an earlier run's {kind}_refine.pt of the same side, or a model folder with its
-    {kind}_refine.onnx (e.g. assets/models; its BatchNorms then stay frozen), to start from."""
+    {kind}_refine.onnx (e.g. assets/models; its BatchNorms then stay frozen), to start from. ``depth``: the RGB-D
+    hand refiner (``hand_refine_rgbd``; from an RGB ``init`` the depth channel's stem weights start at zero)."""
     if side < 32 or side % 16:
         raise ValueError(f"refiner input side {side}: use a multiple of 16, at least 32 (default {D.REFINE_INPUT})")
-    if init and not any((Path(init) / f"{kind}_refine.{ext}").exists() for ext in ("pt", "onnx")):
-        raise FileNotFoundError(
-            f"--init {init}: no {kind}_refine.pt or {kind}_refine.onnx there "
-            f"(a folder written by pointcog train refiner, or a model folder)"
-        )
+    if depth and (kind != "hand" or skin is not None):
+        raise ValueError("--depth: only the hand refiner takes RGB-D, and without --skin-gain")
+    name = f"{kind}_refine_rgbd" if depth else f"{kind}_refine"
+    start_name = _init_name(init, kind, depth) if init else name
     import torch
 
     from pointcog import models
-    from pointcog.train.nets import RefineNet, export_onnx, freeze_batchnorm, warm_start
+    from pointcog.train.nets import RefineNet, export_onnx, freeze_batchnorm, init_channels, warm_start, widen_stem
 
     t_all = time.perf_counter()
-    fr = load_frames(data, ("train", "val"), masks=skin is not None)
     det = D.Detector.load(models_dir, threads=threads)
     det_sha = {k: models.load_manifest(models_dir)["models"][k]["sha256"] for k in ("human", "hand")}
-    tr = [i for i in range(len(fr.rgb)) if fr.split[i] == "train"]
-    va = [i for i in range(len(fr.rgb)) if fr.split[i] == "val"]
-    S = build_samples(fr, tr, det, seed, kind, side)
-    V = build_samples(fr, va, det, seed + 1, kind, side)
+    if depth:
+        S, V, n_tr, _ = depth_samples(data, det, seed, kind, side)
+    else:
+        fr = load_frames(data, ("train", "val"), masks=skin is not None)
+        tr = [i for i in range(len(fr.rgb)) if fr.split[i] == "train"]
+        va = [i for i in range(len(fr.rgb)) if fr.split[i] == "val"]
+        S = build_samples(fr, tr, det, seed, kind, side)
+        V = build_samples(fr, va, det, seed + 1, kind, side)
+        n_tr = len(tr)
+        del fr
     n = len(S["y"])
     log(
-        f"{kind} refiner: {len(tr)} training frames -> {n} candidates ({int(S['y'].sum())} positive), "
+        f"{name}: {n_tr} training frames -> {n} candidates ({int(S['y'].sum())} positive), "
         f"{len(V['y'])} validation candidates; {time.perf_counter() - t_all:.0f} s"
     )
-    del fr
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
-    net = RefineNet(WIDTHS, side=side)
-    frozen_bn = warm_start(net, init, f"{kind}_refine", torch.zeros(1, 3, side, side), log) if init else False
+    cin = 4 if depth else 3
+    start = init_channels(init, start_name) if init else cin
+    net = RefineNet(WIDTHS, side=side, cin=start)
+    frozen_bn = warm_start(net, init, start_name, torch.zeros(1, start, side, side), log) if init else False
+    if start != cin:
+        widen_stem(net, cin)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     steps = epochs * ((n + batch - 1) // batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
     rng = np.random.default_rng(seed + 2)
     bce = torch.nn.BCEWithLogitsLoss()
-    xv = torch.from_numpy(np.stack([D.normalise(c) for c in V["x"]]))
+    xv = torch.from_numpy(np.stack([net_input(c, V["d"][j] if depth else None) for j, c in enumerate(V["x"])]))
     t0 = time.perf_counter()
     with progress_bar(total=steps, desc=f"train {kind} refiner", unit="batch", leave=False) as bar:
         for ep in range(epochs):
@@ -202,8 +273,10 @@ def train(
             tot = 0.0
             for b0 in range(0, n, batch):
                 idx = order[b0 : b0 + batch]
-                pairs = [_augment(S["x"][j], S["t"][j], rng, S["hands"][j] if skin else None, skin) for j in idx]
-                x = torch.from_numpy(np.stack([D.normalise(p[0]) for p in pairs]))
+                pairs = [
+                    _augment(S["x"][j], S["t"][j], rng, S["hands"][j] if skin else None, skin, S["d"][j] if depth else None) for j in idx
+                ]
+                x = torch.from_numpy(np.stack([net_input(p[0], p[2]) for p in pairs]))
                 tt = torch.from_numpy(np.stack([p[1] for p in pairs]))
                 y, m = torch.from_numpy(S["y"][idx]), torch.from_numpy(S["m"][idx])
                 o = net(x)
@@ -226,9 +299,9 @@ def train(
                 f"[{kind} refiner] epoch {ep + 1}/{epochs} loss {tot / n:.4f} val acc {100 * acc:.1f}% val edge error {err:.4f} "
                 f"(crop units) {time.perf_counter() - t0:.0f} s"
             )
-    outp = Path(out) / f"{kind}_refine.onnx"
+    outp = Path(out) / f"{name}.onnx"
     outp.parent.mkdir(parents=True, exist_ok=True)
-    export_onnx(net, torch.zeros(1, 3, side, side), str(outp))
+    export_onnx(net, torch.zeros(1, cin, side, side), str(outp))
     torch.save(net.state_dict(), str(outp.with_suffix(".pt")))
     info = {
         "epochs": epochs,
@@ -236,7 +309,7 @@ def train(
         "batch": batch,
         "lr": lr,
         "candidates": n,
-        "frames": len(tr),
+        "frames": n_tr,
         "positives": int(S["y"].sum()),
         "input": side,
         "init": init,
@@ -247,6 +320,19 @@ def train(
         "val_accuracy": round(acc, 4),
         "val_edge_error": round(err, 4),
         "skin_gain": None if skin is None else list(skin),
+        "channels": cin,
     }
-    (Path(out) / f"{kind}_refine.train.json").write_text(json.dumps(info, indent=1))
+    (Path(out) / f"{name}.train.json").write_text(json.dumps(info, indent=1))
     return info
+
+
+def _init_name(init: str, kind: str, depth: bool) -> str:
+    """The model in ``init`` to start from: an RGB-D run's own net where there is one, else the RGB one."""
+    names = [f"{kind}_refine_rgbd", f"{kind}_refine"] if depth else [f"{kind}_refine"]
+    for name in names:
+        if any((Path(init) / f"{name}.{ext}").exists() for ext in ("pt", "onnx")):
+            return name
+    raise FileNotFoundError(
+        f"--init {init}: no {' or '.join(f'{n}.pt or {n}.onnx' for n in names)} there "
+        f"(a folder written by pointcog train refiner, or a model folder)"
+    )

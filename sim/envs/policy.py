@@ -430,7 +430,7 @@ class PointingDirectionBaseline:
         from pointcog import segment as segment_stage
 
         frame = replace(frame_from_observation(obs, self.intrinsics), T_world_camera=None)
-        det = self.detector.run(frame.rgb)
+        det = self.detector.run(frame.rgb, depth=frame.depth)
         hand, human = det.best("hand"), det.best("human")
         self._tries += 1
         if hand is not None:

@@ -298,7 +298,7 @@ def view_boxes(sf: SimFrame, pipeline: Pipeline, boxes: str = "truth") -> tuple:
     """Person and hand boxes to leave out of a view's floor-object segmentation."""
     if boxes == "truth" or pipeline.detector is None:
         return _boxes(sf)
-    det = pipeline.detector.run(sf.frame.rgb)
+    det = pipeline.detector.run(sf.frame.rgb, depth=sf.frame.depth)
     return tuple(tuple(float(v) for v in b) for b in det.boxes)
 
 

@@ -141,7 +141,7 @@ def test_evaluation_counts_the_other_hand_as_false_positive_or_ignores_it():
     class FakeDetector:
         config = DetectorConfig()
 
-        def run(self, rgb, cfg):
+        def run(self, rgb, cfg, depth=None):
             rows = outputs[int(rgb[0, 0, 0])]
             return Detections(
                 found=True,
@@ -375,6 +375,7 @@ def test_refiner_moves_boxes_in_crop_units_and_fuses_scores():
     assert p[0] == pytest.approx(1 / (1 + np.exp(-1.0)))  # logits averaged: (2 + 0) / 2
     np.testing.assert_allclose(np.array(box) + delta[0] * sq[2], truth, atol=1e-9)
     det = Detector.__new__(Detector)
+    det.refine_rgbd = None
     det.refine = _FixedSession(rows[[0, 0, 1, 1]])
     boxes = np.array([box, (300.0, 200.0, 310.0, 212.0)], np.float32)
     # rows for crops [a, b, mirror a, mirror b]: both candidates get the same correction in crop units
@@ -397,6 +398,7 @@ def test_refiner_crops_at_the_input_side_its_model_declares():
     rows = np.zeros((2, 5), np.float32)  # no correction, P = 0.5
     for side in (64, 96):
         det = Detector.__new__(Detector)
+        det.refine_rgbd = None
         det.refine = _FixedSession(rows, side)
         moved, _ = det.refine_hands(np.zeros((480, 640, 3), np.uint8), box, np.array([0.5], np.float32), DetectorConfig(refine_passes=1))
         assert det.refine.seen == [(2, 3, side, side)] and input_side(det.refine, 64) == side
@@ -427,6 +429,7 @@ def test_a_second_refiner_pass_recrops_at_the_moved_box_and_takes_half_its_step(
     second = np.array([[-3.0, 0.4, 0.0, 0.0, 0.0]] * 2)  # the re-cut crop says: left edge 0.1 crop units in
     second[1, 1:] = [0.0, 0.0, -0.4, 0.0]  # mirrored: the right edge of the mirror image, 0.1 in
     det = Detector.__new__(Detector)
+    det.refine_rgbd = None
     det.refine = _PassSession([first, second])
     moved, fused = det.refine_hands(
         np.zeros((480, 640, 3), np.uint8),
@@ -584,3 +587,90 @@ def test_deep_hand_net_grows_from_a_shallow_export_with_the_same_output(tmp_path
     assert warm_start(CenterNet(HAND_WIDTHS, deep=True, head="dws"), str(tmp_path), "grown", x, log=lambda _: None) is True
     with pytest.raises(ValueError, match="hand.onnx"):  # other widths cannot grow from it
         warm_start(CenterNet((8, 16, 32, 48), deep=True), str(tmp_path), "hand", torch.zeros(1, 3, 64, 64), log=lambda _: None)
+
+
+class _StubRefiner:
+    """An onnxruntime-like session of a 4-channel refiner that records its input and answers zero edits."""
+
+    def __init__(self, channels: int, side: int = 32) -> None:
+        self.shape = [None, channels, side, side]
+        self.batches: list[np.ndarray] = []
+
+    def get_inputs(self):  # noqa: ANN201
+        from types import SimpleNamespace
+
+        return [SimpleNamespace(name="input", shape=self.shape)]
+
+    def run(self, _outputs, feeds):  # noqa: ANN001, ANN201
+        x = feeds["input"]
+        self.batches.append(x)
+        return [np.zeros((len(x), 5), np.float32)]
+
+
+def _hand_depth_frame() -> np.ndarray:
+    depth = np.full((120, 160), 2.0, np.float32)  # a wall 2 m away
+    depth[40:80, 60:100] = 1.0  # the hand, 1 m away
+    depth[40:50, 90:100] = 0.8  # a finger 20 cm nearer, on the hand's right
+    depth[70:80, 60:70] = 0.0  # no reading
+    return depth
+
+
+def test_refine_depth_plane_is_relative_to_the_box_median():
+    from pointcog.detect import refine_depth_plane
+    from pointcog.gesture import DEPTH_CLIP
+
+    depth = _hand_depth_frame()
+    plane = refine_depth_plane(depth, (60, 40, 100, 80), (40.0, 20.0, 80.0), 80)  # 1 crop pixel a frame pixel
+    assert plane.shape == (80, 80) and plane.dtype == np.float32
+    assert plane[40, 30] == pytest.approx(0.0)  # the hand, at its own median
+    assert plane[25, 55] == pytest.approx(-2.0)  # the finger: 0.2 m nearer in 0.1 m units
+    assert plane[5, 5] == pytest.approx(DEPTH_CLIP)  # the wall, 1 m behind: clipped
+    assert plane[55, 25] == pytest.approx(DEPTH_CLIP)  # no reading counts as far
+
+
+def test_rgbd_refiner_gets_the_depth_planes_mirrored_with_the_rgb():
+    from pointcog.detect import refine_boxes, refine_depth_plane, refine_square
+
+    rng = np.random.default_rng(5)
+    rgb = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    depth = _hand_depth_frame()
+    boxes = np.array([[60, 40, 100, 80], [10, 10, 30, 40]], np.float32)
+    stub = _StubRefiner(4)
+    out, _ = refine_boxes(stub, rgb, boxes, np.ones(2, np.float32), 0.3, 1.0, 2.0, 24.0, depth=depth)  # type: ignore[arg-type]
+    x = stub.batches[0]
+    assert x.shape == (4, 4, 32, 32)  # two boxes and their mirror images, RGB + depth
+    want = refine_depth_plane(depth, boxes[0], refine_square(tuple(boxes[0])), 32)
+    np.testing.assert_array_equal(x[0, 3], want)
+    np.testing.assert_array_equal(x[2, 3], want[:, ::-1])  # the mirrored crop's depth is mirrored
+    np.testing.assert_array_equal(x[2, :3], x[0, :3, :, ::-1])
+    np.testing.assert_allclose(out, boxes)  # zero edits leave the boxes where they were
+    with pytest.raises(ValueError, match="RGB-D"):
+        refine_boxes(stub, rgb, boxes, np.ones(2, np.float32), 0.3, 1.0, 2.0, 24.0)  # type: ignore[arg-type]
+
+
+def test_detector_uses_the_rgbd_refiner_only_with_depth(detector):
+    stub = _StubRefiner(4, side=96)
+    det = Detector(detector.human, detector.hand, detector.config, detector.refine, detector.human_refine, stub)  # type: ignore[arg-type]
+    depth = _hand_depth_frame()
+    assert det.hand_refiner(None) is detector.refine and det.hand_refiner(depth) is stub
+    assert Detector(detector.human, detector.hand, detector.config, detector.refine).hand_refiner(depth) is detector.refine
+    rgb = np.random.default_rng(1).integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    r = det.run(rgb, depth=depth)  # depth of the wrong size
+    assert not r.found and "depth image of shape (120, 160)" in r.reason
+
+
+def test_widened_refiner_starts_as_the_rgb_refiner():
+    torch = pytest.importorskip("torch")
+
+    from pointcog.train.nets import RefineNet, widen_stem
+    from pointcog.train.refine import WIDTHS
+
+    torch.manual_seed(0)
+    net = RefineNet(WIDTHS, side=96).eval()
+    x = torch.from_numpy(np.random.default_rng(4).normal(size=(2, 4, 96, 96)).astype(np.float32))
+    with torch.no_grad():
+        want = net(x[:, :3]).numpy()
+        widen_stem(net, 4)
+        got = net(x).numpy()
+    assert net.cin == 4 and net.features[0][0].in_channels == 4
+    np.testing.assert_allclose(got, want, atol=1e-5, rtol=0)  # the depth channel's weights start at zero

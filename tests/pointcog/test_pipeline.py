@@ -102,7 +102,7 @@ def test_eval_with_detected_boxes(make_sim, scenes_dir):
     assert got["failures"] == 0 and got["mean_deg"] < 15 and got["under_30"] == 1.0
 
     class NoHands:
-        def run(self, rgb):
+        def run(self, rgb, depth=None):
             return Detections(found=False, reason="no human or hand found")
 
     blind, _ = evaluation.eval_direction(samples, methods=("finger+",), detector=NoHands())

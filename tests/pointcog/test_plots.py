@@ -119,7 +119,7 @@ class _FakeDetector:
             1: [(self.H2, 0.7, "hand"), (self.C, 0.6, "hand")],
         }
 
-    def run(self, rgb, cfg):
+    def run(self, rgb, cfg, depth=None):
         from pointcog.detect import Detections
 
         rows = self.outputs[int(rgb[0, 0, 0])]
