@@ -70,20 +70,22 @@ def _tint(rng: np.random.Generator, n: int, spread: float) -> np.ndarray:
 
 def _wood(rng: np.random.Generator, s: int) -> np.ndarray:
     rows = 14  # planks per repeat (about 14 cm wide)
-    u = np.arange(s, dtype=np.float32)[None, :]
     v = np.arange(s, dtype=np.float32)[:, None]
     row = np.minimum((v * rows / s).astype(np.int32), rows - 1)  # (s, 1)
     offsets = rng.integers(0, s, size=rows)
     half = s // 2  # two boards a row per repeat, joints staggered
-    shifted = (u + offsets[row]) % s  # (s, s)
-    board = row * 2 + (shifted // half).astype(np.int32)
-    tint = _tint(rng, rows * 2, 0.14)[board]  # (s, s, 3)
+    # the texel's column shifted by its row's offset, modulo s, in integers (exact: both terms are below s)
+    shifted = np.arange(s, dtype=np.int32)[None, :] + offsets.astype(np.int32)[row]  # (s, s)
+    shifted -= np.int32(s) * (shifted >= s)
+    second = shifted >= half  # the row's second board
+    board = row * 2 + second
+    tint = np.take(_tint(rng, rows * 2, 0.14), board)  # (s, s)
     warp = _noise(rng, s, 4, 32)
-    phase = rng.uniform(0, 1, size=rows * 2).astype(np.float32)[board]
+    phase = np.take(rng.uniform(0, 1, size=rows * 2).astype(np.float32), board)
     grain = 0.5 + 0.5 * np.sin(np.float32(2 * math.pi) * (v * np.float32(rows * 7.0 / s) + 2.5 * warp + phase))
     fine = _noise(rng, s, 64, 256)
     shade = 0.82 + 0.16 * grain + 0.08 * (fine - 0.5)
-    gap = ((v * rows / s) % 1.0 < 0.03) | (shifted % half < 2)
+    gap = ((v * rows / s) % 1.0 < 0.03) | (shifted - np.int32(half) * second < 2)
     shade = np.where(gap, np.float32(0.45), shade)
     return shade * tint
 
@@ -144,8 +146,12 @@ def _wallpaper(rng: np.random.Generator, s: int) -> np.ndarray:
         w = np.sin(np.float32(2 * math.pi * 4) * u) * np.sin(np.float32(2 * math.pi * 4) * v)
         mask = np.clip((np.abs(w) - 0.55) / 0.15, 0.0, 1.0)
     paper = 0.98 + 0.03 * (_noise(rng, s, 64) - 0.5)
-    out = paper[:, :, None] * (1.0 + mask[:, :, None] * (accent - 1.0))
-    return out
+    # paper * (1 + mask * (accent - 1)) per channel, on (3, s, s) planes (a trailing axis of 3 is slow to
+    # broadcast over), seen as (s, s, 3)
+    out = np.empty((3, s, s), np.float32)
+    for c, a in enumerate(accent - 1.0):
+        np.multiply(paper, 1.0 + mask * a, out=out[c])
+    return out.transpose(1, 2, 0)
 
 
 def _panels(rng: np.random.Generator, s: int) -> np.ndarray:
@@ -188,8 +194,11 @@ def make_texture(kind: str, color: Color, rng: np.random.Generator, size: int = 
     q = np.clip(pattern * np.float32(_LEVELS), 0, 2 * _LEVELS - 1).astype(np.int32)
     lut = np.clip(np.rint(_root_table()[:, None] * (np.float32(255.0) * srgb)), 0, 255).astype(np.uint8)  # (levels, 3)
     if q.ndim == 2:
-        return lut[q]
-    return np.stack([lut[q[..., c], c] for c in range(3)], axis=-1)
+        return np.take(lut, q, axis=0)  # the same as lut[q], several times faster
+    out = np.empty(q.shape, np.uint8)
+    for c in range(3):
+        out[..., c] = np.take(lut[:, c], q[..., c])
+    return out
 
 
 _LEVELS = 1024
