@@ -36,11 +36,19 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of two 3-vectors, in Python floats (the same IEEE products and differences, so the same
+    bits, without np.cross's axis handling: 25x faster on one pair)."""
+    a0, a1, a2 = np.asarray(a, dtype=np.float64).tolist()
+    b0, b1, b2 = np.asarray(b, dtype=np.float64).tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def signed_angle(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> float:
     """Angle from a to b about ``axis`` (radians, right-handed), after projecting both onto its plane."""
     a = a - (a @ axis) * axis
     b = b - (b @ axis) * axis
-    return math.atan2(float(np.cross(a, b) @ axis), float(a @ b))
+    return math.atan2(float(cross3(a, b) @ axis), float(a @ b))
 
 
 # Hand shapes use sim.body.hand.HandShape's angles (fingers: MCP flexion, MCP spread, PIP, DIP; thumb: CMC
@@ -70,7 +78,7 @@ def palm_normal_at(heads: np.ndarray, idx: dict[str, int], side: str) -> np.ndar
     s = 1.0 if side == "R" else -1.0
     W, M = heads[idx[f"wrist.{side}"]], heads[idx[f"finger3-1.{side}"]]
     radial = heads[idx[f"finger2-1.{side}"]] - heads[idx[f"finger5-1.{side}"]]
-    return unit(-s * np.cross(M - W, radial))
+    return unit(-s * cross3(M - W, radial))
 
 
 class Skeleton:
@@ -120,10 +128,10 @@ class Skeleton:
         d = unit(self.head(f"finger3-1.{side}") - Wr)
         return {
             "forearm": _frozen(f),
-            "elbow": _frozen(unit(np.cross(u, f))),
+            "elbow": _frozen(unit(cross3(u, f))),
             "straight": math.acos(float(np.clip(u @ f, -1, 1))),
-            "deviation": _frozen(unit(np.cross(d, r))),
-            "flexion": _frozen(unit(np.cross(d, n))),
+            "deviation": _frozen(unit(cross3(d, r))),
+            "flexion": _frozen(unit(cross3(d, n))),
         }
 
     def _turn(self, side: str, axis: str, angle: float) -> np.ndarray:
@@ -171,7 +179,7 @@ class Skeleton:
             segs = [unit(b - a) for a, b in zip(pts, pts[1:] + [tip])]  # metacarpal, proximal, middle, distal
             mcp_flex, spread, pip, dip = np.radians(shape.fingers[k])
             for j, (bone, target) in enumerate(zip(names[1:], (mcp_flex, pip, dip))):
-                axis = unit(np.cross(segs[j + 1], n))  # across the finger: flexion turns it towards the palm
+                axis = unit(cross3(segs[j + 1], n))  # across the finger: flexion turns it towards the palm
                 R = rotation(axis, target - signed_angle(segs[j], segs[j + 1], axis))
                 if j == 0:  # MCP spread about the palm normal, + towards the thumb
                     R = rotation(n, -s * spread) @ R
@@ -185,7 +193,7 @@ class Skeleton:
         for bone, nxt, angle in ((names[1], names[2], t_mcp), (names[2], None, t_ip)):
             a = self.head(bone)
             b = self.head(nxt) if nxt else a + (a - self.head(names[1]))
-            L[self.idx[bone]] = rotation(unit(np.cross(unit(b - a), n)), angle)
+            L[self.idx[bone]] = rotation(unit(cross3(unit(b - a), n)), angle)
             set_bones.append(self.idx[bone])
         return set_bones
 

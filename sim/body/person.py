@@ -24,7 +24,7 @@ import trimesh
 
 from pointcog.types import Ray
 from sim.body.appearance import Appearance, Dressed, dress
-from sim.body.articulation import HAND_SHAPES, UP, Skeleton, _frozen, rotation
+from sim.body.articulation import HAND_SHAPES, UP, Skeleton, _frozen, cross3, rotation
 from sim.body.mannequin import GESTURES, POINTING_GESTURES, HumanPose
 from sim.body.rig import BodyRig, Phenotype, RestBody, load_rig
 from sim.sensor.render import vertex_normals
@@ -408,7 +408,7 @@ class AnnyHuman:
         want = fwd + (UP if elbow > 60 else 0.0) * 0.3
         want = want - (want @ upper) * upper
         if np.linalg.norm(perp) > 1e-6 and np.linalg.norm(want) > 1e-6:
-            ang = math.atan2(float(np.cross(unit(perp), unit(want)) @ upper), float(unit(perp) @ unit(want)))
+            ang = math.atan2(float(cross3(unit(perp), unit(want)) @ upper), float(unit(perp) @ unit(want)))
             R = rotation(upper, ang) @ R
         L[sk.idx[f"upperarm01.{side}"]] = R
 

@@ -260,3 +260,13 @@ def test_same_seed_same_bytes_across_processes_and_no_torch(tmp_path):
     lines = [o.stdout.split() for o in outs]
     assert lines[0][0] == lines[1][0]
     assert lines[0][1:] == ["False", "False"]
+
+
+def test_cross3_has_np_cross_bits():
+    from sim.body.articulation import cross3
+
+    rng = np.random.default_rng(8)
+    for _ in range(2000):
+        a, b = rng.normal(size=(2, 3)) * 10.0 ** rng.uniform(-8, 8, size=(2, 1))
+        assert cross3(a, b).tobytes() == np.cross(a, b).tobytes()
+    assert cross3(np.array([1.0, 0, 0]), np.array([0, 1.0, 0])).tolist() == [0.0, 0.0, 1.0]
