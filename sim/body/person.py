@@ -213,8 +213,11 @@ class AnnyHuman:
         self.gesture_side = params.hand
         self.k = params.height / 1.75
         self.dressed: Dressed = dress(rig, self.rest, params.appearance)
-        normals = vertex_normals(self.rest.vertices, rig.faces)
-        self._clothed = RestBody(self.rest.vertices + normals * self.dressed.offsets[:, None], self.rest.heads, self.rest.orientations)
+        offsets = self.dressed.offsets
+        # the rest normals only where a garment or hair stands off the body (all those vertices' faces, in
+        # their order: the same normals there); elsewhere the offset is zero and any normal adds nothing
+        normals = vertex_normals(self.rest.vertices, rig.faces[(offsets != 0)[rig.faces].any(axis=1)])
+        self._clothed = RestBody(self.rest.vertices + normals * offsets[:, None], self.rest.heads, self.rest.orientations)
         self._side = {"right": "R", "left": "L"}
         self._topology = topo = _topology(rig)
         self._hand_faces = topo.hand_faces

@@ -270,3 +270,14 @@ def test_cross3_has_np_cross_bits():
         a, b = rng.normal(size=(2, 3)) * 10.0 ** rng.uniform(-8, 8, size=(2, 1))
         assert cross3(a, b).tobytes() == np.cross(a, b).tobytes()
     assert cross3(np.array([1.0, 0, 0]), np.array([0, 1.0, 0])).tolist() == [0.0, 0.0, 1.0]
+
+
+def test_the_clothed_rest_mesh_equals_the_one_from_every_vertex_normal():
+    from sim.sensor.render import vertex_normals
+
+    for seed in (0, 1, 5):
+        h = AnnyHuman(BodyParams.sample(np.random.default_rng(seed)))
+        offsets = h.dressed.offsets
+        assert 0.2 < (offsets != 0).mean() < 0.8
+        want = h.rest.vertices + vertex_normals(h.rest.vertices, h.rig.faces) * offsets[:, None]
+        assert h._clothed.vertices.tobytes() == want.tobytes()
