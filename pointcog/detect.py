@@ -462,13 +462,15 @@ class Detector:
         refine_session: OnnxSession | None = None,
         human_refine_session: OnnxSession | None = None,
         refine_rgbd_session: OnnxSession | None = None,
+        human_refine_rgbd_session: OnnxSession | None = None,
     ) -> None:
         self.human = human_session
         self.hand = hand_session
         self.refine = refine_session
         self.human_refine = human_refine_session
-        #: the RGB-D hand refiner, used in place of ``refine`` when a frame comes with its depth
+        #: the RGB-D refiners, used in place of ``refine`` / ``human_refine`` when a frame comes with its depth
         self.refine_rgbd = refine_rgbd_session
+        self.human_refine_rgbd = human_refine_rgbd_session
         self.config = config
         self._human_in = human_session.get_inputs()[0].name
         self._hand_in = hand_session.get_inputs()[0].name
@@ -486,7 +488,7 @@ class Detector:
             config = replace(config, threads=n)
         optional = {
             k: models.session(k, models_dir, threads=n) if models.listed(k, models_dir) else None
-            for k in ("hand_refine", "human_refine", "hand_refine_rgbd")
+            for k in ("hand_refine", "human_refine", "hand_refine_rgbd", "human_refine_rgbd")
         }
         return cls(
             models.session("human", models_dir, threads=n),
@@ -495,6 +497,7 @@ class Detector:
             optional["hand_refine"],
             optional["human_refine"],
             optional["hand_refine_rgbd"],
+            optional["human_refine_rgbd"],
         )
 
     def hand_refiner(self, depth: np.ndarray | None) -> OnnxSession | None:
@@ -502,6 +505,12 @@ class Detector:
         if depth is not None and self.refine_rgbd is not None:
             return self.refine_rgbd
         return self.refine
+
+    def human_refiner(self, depth: np.ndarray | None) -> OnnxSession | None:
+        """The human refiner for a frame: the RGB-D one where the frame has depth and the models have one."""
+        if depth is not None and self.human_refine_rgbd is not None:
+            return self.human_refine_rgbd
+        return self.human_refine
 
     def refine_hands(
         self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, cfg: DetectorConfig, depth: np.ndarray | None = None
@@ -523,11 +532,15 @@ class Detector:
             depth=depth if session is self.refine_rgbd else None,
         )
 
-    def refine_humans(self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
+    def refine_humans(
+        self, rgb: np.ndarray, boxes: np.ndarray, scores: np.ndarray, cfg: DetectorConfig, depth: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The second stage on candidate human boxes (n,4): regressed boxes and fused scores."""
-        if self.human_refine is None or cfg.human_refine_weight <= 0 or len(boxes) == 0:
+        session = self.human_refiner(depth)
+        if session is None or cfg.human_refine_weight <= 0 or len(boxes) == 0:
             return boxes, scores
-        return refine_boxes(self.human_refine, rgb, boxes, scores, cfg.human_refine_weight, 1.0, *REFINE_SQUARES["human"])
+        rgbd = depth if session is self.human_refine_rgbd else None
+        return refine_boxes(session, rgb, boxes, scores, cfg.human_refine_weight, 1.0, *REFINE_SQUARES["human"], depth=rgbd)
 
     def run(self, rgb: np.ndarray, config: DetectorConfig | None = None, depth: np.ndarray | None = None) -> Detections:
         """Humans, then the gesturing hand inside each human's crop; never raises on a bad image. ``depth``
@@ -546,12 +559,12 @@ class Detector:
             x = mirrored_batch([human_canvas(rgb)], cfg.flip_human)
             out = self.human.run(None, {self._human_in: x})[0]
             out = flip_average(out, 1)[0] if cfg.flip_human else out[0]
-            two_stage_humans = self.human_refine is not None and cfg.human_refine_weight > 0
+            two_stage_humans = self.human_refiner(depth) is not None and cfg.human_refine_weight > 0
             k = max(cfg.max_humans, cfg.human_candidates) if two_stage_humans else cfg.max_humans
             hb, hs = decode(out, cfg.human_threshold, k, cfg.box_window, cfg.box_power)
             hb, hs = _clip_and_suppress(hb * scale, hs, W, H, cfg.nms_iou)
             if two_stage_humans and len(hb):
-                hb, hs = _clip_and_suppress(*self.refine_humans(rgb, hb, hs, cfg), W, H, cfg.nms_iou)
+                hb, hs = _clip_and_suppress(*self.refine_humans(rgb, hb, hs, cfg, depth), W, H, cfg.nms_iou)
             hb, hs = hb[: cfg.max_humans], hs[: cfg.max_humans]
             squares = [crop_square(tuple(b), W, H) for b in hb] or [whole_frame_square(W, H)]
             batch = mirrored_batch([warp_crop(rgb, *sq, size=self.hand_size) for sq in squares], cfg.flip_hand)

@@ -32,6 +32,7 @@ MODELS: dict[str, tuple[str, str]] = {
     "hand_refine": ("hand_refine.onnx", "pointcog train refiner --data DIR --out assets/models"),
     "human_refine": ("human_refine.onnx", "pointcog train refiner --kind human --data DIR --out assets/models"),
     "hand_refine_rgbd": ("hand_refine_rgbd.onnx", "pointcog train refiner --depth --data DIR --out assets/models"),
+    "human_refine_rgbd": ("human_refine_rgbd.onnx", "pointcog train refiner --kind human --depth --data DIR --out assets/models"),
 }
 
 

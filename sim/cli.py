@@ -1145,8 +1145,8 @@ def _add_train(sub: Any) -> None:
     p.add_argument(
         "--depth",
         action="store_true",
-        help="gesture, refiner (hand): RGB-D input (a fourth channel, the registered depth; from an RGB --init its "
-        "weights start at zero); the refiner is written as hand_refine_rgbd.onnx, used on frames with depth",
+        help="gesture, refiner: RGB-D input (a fourth channel, the registered depth; from an RGB --init its "
+        "weights start at zero); a refiner is written as KIND_refine_rgbd.onnx, used on frames with depth",
     )
     p.add_argument("--hand-input", type=int, default=192, help="detector: side of the hand net's crop in pixels (default 192)")
     p.add_argument("--hand-window", type=int, default=128, help="detector: side of the hand net's training windows (default 128)")

@@ -21,9 +21,9 @@ The human refiner (``--kind human``) is the same net and recipe on the human net
 looks like a standing body and a person cut off by the image border gets a box of the wrong extent (most
 human misses are these). Label: IoU >= 0.4 with the human.
 
-RGB-D (``--depth``, the hand refiner only): a fourth input channel, the registered depth on the same square
-relative to the candidate box's median depth (:func:`pointcog.detect.refine_depth_plane`); the net is written as
-``hand_refine_rgbd.onnx`` and used in place of the RGB one on frames that come with depth. Its samples are built
+RGB-D (``--depth``): a fourth input channel, the registered depth on the same square relative to the candidate
+box's median depth (:func:`pointcog.detect.refine_depth_plane`); the net is written as ``{kind}_refine_rgbd.onnx``
+and used in place of the RGB one on frames that come with depth. Its samples are built
 folder by folder (each frame's depth read as it is used), so the frames' depth is never held all at once.
 
 The figures of each refiner release are in docs/experiment-log.md.
@@ -219,11 +219,11 @@ def train(
     net's input, a multiple of 16 (the crop is resampled to side x side; run time reads it from the file).
     ``init``: a folder holding an earlier run's {kind}_refine.pt of the same side, or a model folder with its
     {kind}_refine.onnx (e.g. assets/models; its BatchNorms then stay frozen), to start from. ``depth``: the RGB-D
-    hand refiner (``hand_refine_rgbd``; from an RGB ``init`` the depth channel's stem weights start at zero)."""
+    refiner (``{kind}_refine_rgbd``; from an RGB ``init`` the depth channel's stem weights start at zero)."""
     if side < 32 or side % 16:
         raise ValueError(f"refiner input side {side}: use a multiple of 16, at least 32 (default {D.REFINE_INPUT})")
-    if depth and (kind != "hand" or skin is not None):
-        raise ValueError("--depth: only the hand refiner takes RGB-D, and without --skin-gain")
+    if depth and skin is not None:
+        raise ValueError("--depth: an RGB-D refiner is trained without --skin-gain")
     name = f"{kind}_refine_rgbd" if depth else f"{kind}_refine"
     start_name = _init_name(init, kind, depth) if init else name
     import torch

@@ -474,6 +474,7 @@ def test_human_refiner_crops_the_body_and_moves_its_box():
     d = (to_crop(truth, sq) - to_crop(box, sq)) * REFINE_GAIN
     rows = np.array([[-1.0, *d], [-1.0, -d[2], d[1], -d[0], d[3]]])  # P = sigmoid(-1) from both crops
     det = Detector.__new__(Detector)
+    det.human_refine_rgbd = None
     det.human_refine = _FixedSession(rows)
     moved, fused = det.refine_humans(
         np.zeros((480, 640, 3), np.uint8),
@@ -648,12 +649,15 @@ def test_rgbd_refiner_gets_the_depth_planes_mirrored_with_the_rgb():
         refine_boxes(stub, rgb, boxes, np.ones(2, np.float32), 0.3, 1.0, 2.0, 24.0)  # type: ignore[arg-type]
 
 
-def test_detector_uses_the_rgbd_refiner_only_with_depth(detector):
+def test_detector_uses_the_rgbd_refiners_only_with_depth(detector):
     stub = _StubRefiner(4, side=96)
     det = Detector(detector.human, detector.hand, detector.config, detector.refine, detector.human_refine, stub)  # type: ignore[arg-type]
     depth = _hand_depth_frame()
     assert det.hand_refiner(None) is detector.refine and det.hand_refiner(depth) is stub
     assert Detector(detector.human, detector.hand, detector.config, detector.refine).hand_refiner(depth) is detector.refine
+    humans = Detector(detector.human, detector.hand, detector.config, None, detector.human_refine, None, stub)  # type: ignore[arg-type]
+    assert humans.human_refiner(None) is detector.human_refine and humans.human_refiner(depth) is stub
+    assert humans.hand_refiner(depth) is None
     rgb = np.random.default_rng(1).integers(0, 255, (480, 640, 3), dtype=np.uint8)
     r = det.run(rgb, depth=depth)  # depth of the wrong size
     assert not r.found and "depth image of shape (120, 160)" in r.reason
