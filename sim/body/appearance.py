@@ -388,10 +388,11 @@ def dress(rig: BodyRig, rest: RestBody, look: Appearance) -> Dressed:
         m = is_label[f"eye_front.{lab}"] | is_label[f"eye_back.{lab}"]
         if not m.any():
             continue
-        apex = P[m][np.argmin(P[m][:, 1])]
-        dist = np.linalg.norm(P - apex, axis=1)
-        region[m & (dist < 0.0058)] = REGIONS.index("iris")
-        region[m & (dist < 0.0022)] = REGIONS.index("pupil")
+        on_eye = np.flatnonzero(m)
+        apex = P[on_eye][np.argmin(P[on_eye][:, 1])]
+        dist = np.linalg.norm(P[on_eye] - apex, axis=1)  # the eye's vertices only: the others are not relabelled
+        region[on_eye[dist < 0.0058]] = REGIONS.index("iris")
+        region[on_eye[dist < 0.0022]] = REGIONS.index("pupil")
     inner = is_label["mouth_cavity"] | is_label["tongue"] | is_label["eye_cavity.L"] | is_label["eye_cavity.R"]
     region[inner] = REGIONS.index("inner")
     feet = is_label["foot.L"] | is_label["foot.R"]
@@ -407,12 +408,13 @@ def dress(rig: BodyRig, rest: RestBody, look: Appearance) -> Dressed:
         on_arm = labels.on_arm[s]
         arm |= on_arm
         S, E, W = H[idx[f"upperarm01.{s}"]], H[idx[f"lowerarm01.{s}"]], H[idx[f"wrist.{s}"]]
-        t_upper, t_fore = _along(P, S, E), _along(P, E, W)
+        points = np.flatnonzero(on_arm)  # positions along the arm only where a sleeve may be
+        t_upper = _along(P[points], S, E)
         if look.long_sleeves:
-            covered = (t_upper < 1.0) | (t_fore < 0.93)
+            covered = (t_upper < 1.0) | (_along(P[points], E, W) < 0.93)
         else:
             covered = t_upper < (0.55 if look.top == "shirt" else 0.7)
-        sleeve |= on_arm & covered
+        sleeve[points[covered]] = True
     torso = body & ~arm & (P[:, 2] >= waist) & (P[:, 2] < neck_z)
     legs = body & ~arm & (P[:, 2] < waist)
     knee = {s: H[idx[f"lowerleg01.{s}"]] for s in ("L", "R")}
