@@ -249,6 +249,8 @@ class Turtlebot:
 
     ``camera_pitch_deg`` tilts the optical frame nose-down (positive = looking
     down) about the camera's own x axis; the Kinect's meshes do not tilt.
+    ``physical=False`` adds no PyBullet body (nothing to collide with): for a robot that is only placed
+    (:meth:`reset`), never driven; its poses, links and camera are the same.
     """
 
     def __init__(
@@ -262,6 +264,7 @@ class Turtlebot:
         limits: DriveLimits = DriveLimits(),
         camera_pitch_deg: float = 0.0,
         name: str = "robot",
+        physical: bool = True,
     ) -> None:
         self.noise = odometry_noise if odometry_noise is not None else OdometryNoise()
         if self.noise.random and rng is None:
@@ -275,8 +278,10 @@ class Turtlebot:
         self._parts: tuple[tuple[VisualPart, str], ...] | None = None
         # Visual shapes are skipped: the renderer draws the robot from load_urdf_model (PyBullet's
         # copies would only cost 6 ms per robot); collision shapes and links are unchanged.
-        body = p.loadURDF(str(URDF_PATH), [0, 0, 0], useFixedBase=True, flags=p.URDF_IGNORE_VISUAL_SHAPES, physicsClientId=world.client)
-        world.add_body(name, body)
+        self.physical = physical
+        if physical:
+            body = p.loadURDF(str(URDF_PATH), [0, 0, 0], useFixedBase=True, flags=p.URDF_IGNORE_VISUAL_SHAPES, physicsClientId=world.client)
+            world.add_body(name, body)
         self.reset(x, y, yaw)
 
     # ---- state -------------------------------------------------------------------
@@ -293,7 +298,8 @@ class Turtlebot:
         self._pose = (x, y, yaw)
         self._odom = (x, y, yaw)
         self._vel = (0.0, 0.0)
-        self.world.set_pose(self.name, np.array([x, y, 0.0]), yaw)
+        if self.physical:
+            self.world.set_pose(self.name, np.array([x, y, 0.0]), yaw)
 
     @property
     def pose(self) -> tuple[float, float, float]:
@@ -313,6 +319,8 @@ class Turtlebot:
     # ---- motion ------------------------------------------------------------------
     def step(self, v: float, omega: float, dt: float) -> bool:
         """Drive (v, omega) for dt seconds; False (and stopped, not moved) if that would collide."""
+        if not self.physical:
+            raise RuntimeError(f"robot {self.name!r} was made with physical=False (placed only): it has no body to drive")
         v_cmd, w_cmd, dt = _real("v", v), _real("omega", omega), _real("dt", dt)
         if dt <= 0:
             raise ValueError(f"dt must be positive, got {dt!r}")

@@ -78,8 +78,8 @@ class Simulation:
     def __init__(self, scene: Scene, world: World | None = None, collisions: bool = True) -> None:
         """``world``: an open World to build in (reset first, and reset again by ``close``, which then
         leaves it connected for its owner to reuse); by default the simulation makes and owns its own.
-        ``collisions=False`` leaves out the collision bodies of the objects, the person and the walls
-        (the frames do not depend on them; only driving does): for renderers that never move the robot."""
+        ``collisions=False`` leaves out the collision bodies of the objects, the person, the walls and the
+        robot (the frames do not depend on them; only driving does): for renderers that never move the robot."""
         self.scene = scene
         self.collisions = collisions
         self.seed = scene.seed
@@ -116,6 +116,7 @@ class Simulation:
             rng=stream(self.seed, "odometry"),
             odometry_noise=noise,
             camera_pitch_deg=sc.robot.camera_pitch_deg,
+            physical=self.collisions,
         )
         # The robot's links are rigidly fixed to its base: one merged group moved by the base pose.
         T_base_world = np.linalg.inv(self.robot.T_world_base())

@@ -204,3 +204,15 @@ def test_reset_and_duplicate_name(world):
     np.testing.assert_allclose(world.pose("robot")[:3, 3], [3.0, 4.0, 0.0], atol=1e-6)
     with pytest.raises(ValueError, match="already exists"):
         Turtlebot(world, 5.0, 5.0, 0.0)
+
+
+def test_a_placed_only_robot_has_no_body_and_the_same_frames(world):
+    placed = Turtlebot(world, 1.0, -0.5, 0.4, camera_pitch_deg=10.0, name="placed", physical=False)
+    assert "placed" not in world.bodies
+    driven = Turtlebot(world, 1.0, -0.5, 0.4, camera_pitch_deg=10.0)
+    assert np.array_equal(placed.T_world_camera(), driven.T_world_camera())
+    placed.reset(2.0, 0.5, -1.0)
+    driven.reset(2.0, 0.5, -1.0)
+    assert all(np.array_equal(a, driven.link_poses()[k]) for k, a in placed.link_poses().items())
+    with pytest.raises(RuntimeError, match="physical=False"):
+        placed.step(0.1, 0.0, 0.1)
