@@ -265,6 +265,15 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.where(good, summed / np.where(good, length, 1.0), 0.0).T)
 
 
+def _rgbx(texture: np.ndarray) -> np.ndarray:
+    """An sRGB (H, W, 3) uint8 texture as (H, W, 4) with alpha 255: uploaded without the driver's RGB ->
+    RGBA repacking, sampled to the same rgb (mesh.frag reads only rgb; opaque, so never transparent)."""
+    out = np.empty((*texture.shape[:2], 4), np.uint8)
+    out[..., :3] = texture
+    out[..., 3] = 255
+    return out
+
+
 def _holds_vertex_normals(mesh: trimesh.Trimesh) -> bool:
     """``"vertex_normals" in mesh._cache``, without hashing the mesh's arrays (trimesh's cache check) when
     the cache has no normals at all (the usual case): its check can only drop entries, never add one."""
@@ -978,7 +987,8 @@ class Renderer:
             if texture is not None:
                 # the texture carries the colour: the factor keeps only the instance id (alpha)
                 material.baseColorFactor = np.array([1.0, 1.0, 1.0, instance_id / 255.0])
-                material.baseColorTexture = pr.Texture(source=texture, source_channels="RGB")
+                source = _rgbx(texture)
+                material.baseColorTexture = pr.Texture(source=source, source_channels="RGBA" if source.shape[2] == 4 else "RGB")
             elif variation is not None:
                 uv = None
                 uv1 = np.tile(np.array(variation, dtype=np.float32), (len(mesh.vertices), 1))

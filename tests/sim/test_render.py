@@ -189,3 +189,25 @@ def test_vertex_normals_match_trimesh_on_regular_and_degenerate_meshes():
         assert got.shape == (len(mesh.vertices), 3) and got.flags.c_contiguous
         assert np.allclose(got, mesh.vertex_normals, atol=1e-12)
     assert not vertex_normals(v, f)[30:].any()
+
+
+def test_a_texture_uploaded_with_alpha_renders_the_bytes_of_its_rgb_upload(monkeypatch):
+    import sim.sensor.render as render
+
+    texture = np.random.default_rng(1).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    uv = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 3.0], [0.0, 3.0]])  # repeated three times across the quad
+
+    def frame() -> tuple[np.ndarray, np.ndarray]:
+        r = Renderer(Intrinsics.kinect_v1(160, 120))
+        try:
+            r.add_part("quad", VisualPart("q", _quad(), (1.0, 1.0, 1.0), "floor"), 7, uv=uv, texture=texture)
+            rgb, _, ids = r.render(np.eye(4))
+        finally:
+            r.close()
+        return rgb, ids
+
+    rgba_rgb, rgba_ids = frame()
+    monkeypatch.setattr(render, "_rgbx", lambda t: t)  # the plain RGB upload
+    rgb, ids = frame()
+    assert rgba_rgb.tobytes() == rgb.tobytes() and np.array_equal(rgba_ids, ids) and (ids == 7).all()
+    assert rgb.std() > 20  # the texture's noise shows
