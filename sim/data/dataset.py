@@ -343,13 +343,12 @@ def _shard_files(spec: ShardLayout, shard: int, lp_threads: int | None = None, e
     """:func:`render_shard` whose PNGs are futures of ``encoder`` where one is given."""
     if lp_threads is not None:  # llvmpipe reads this when the first GL context is made in this process
         os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
-    from sim.world.physics import World
-
     files: dict[str, Any] = {}
-    # One PyBullet client for the shard, reset between scenes; a client costs 15-30 ms to connect and disconnect.
-    with World() as world:
-        for scene_index in spec.shard_scene_range(shard):
-            files.update(render_scene(spec, scene_index, world, encoder))
+    # This process's PyBullet client for every shard it renders (:func:`_process_world`): a client costs
+    # 15-30 ms to connect (with its floor) and disconnect, and a scene leaves it as it found it.
+    world = _process_world()
+    for scene_index in spec.shard_scene_range(shard):
+        files.update(render_scene(spec, scene_index, world, encoder))
     return files
 
 
@@ -369,7 +368,17 @@ def _png_encoder() -> Any:
     return _ENCODER[0][1]
 
 
-_WORKER_WORLD: list[Any] = []  # [(pid, World)]: a forked worker's PyBullet client, kept for all its scenes
+_WORKER_WORLD: list[Any] = []  # [(pid, World)]: this process's PyBullet client, kept for all its scenes
+
+
+def _process_world() -> Any:
+    """This process's World, made on first use (a forked child makes its own) and kept open for every
+    scene it renders: each Simulation resets it to the bare floor when it added anything."""
+    from sim.world.physics import World
+
+    if not _WORKER_WORLD or _WORKER_WORLD[0][0] != os.getpid() or _WORKER_WORLD[0][1].closed:
+        _WORKER_WORLD[:] = [(os.getpid(), World())]
+    return _WORKER_WORLD[0][1]
 
 
 def die_with_parent(parent_pid: int) -> None:
@@ -403,14 +412,11 @@ def _worker_render_scene(spec: ShardLayout, scene_index: int, lp_threads: int) -
     OpenCV get ``lp_threads`` threads each (the worker's share of the cores), so the workers' thread pools
     do not outnumber the cores; OpenCV's operations here split rows between threads, with the same results."""
     os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
-    from sim.world.physics import World
-
     if not _WORKER_WORLD or _WORKER_WORLD[0][0] != os.getpid() or _WORKER_WORLD[0][1].closed:
         import cv2
 
         cv2.setNumThreads(lp_threads)
-        _WORKER_WORLD[:] = [(os.getpid(), World())]
-    return scene_index, render_scene(spec, scene_index, _WORKER_WORLD[0][1])
+    return scene_index, render_scene(spec, scene_index, _process_world())
 
 
 def _ray_render_shard(spec: ShardLayout, shard: int) -> tuple[int, dict[str, bytes]]:

@@ -329,3 +329,15 @@ def test_open3d_cloud_matches_backprojection(reference: Path) -> None:
     ours = k.backproject(sample.frame.depth)[sample.frame.depth > 0]
     assert len(cloud) == len(ours) > 1000
     assert np.abs(cloud - ours).max() < 1e-3
+
+
+def test_one_process_world_serves_every_shard_and_keeps_only_its_floor(reference: Path, tmp_path: Path) -> None:
+    """The in-process run (the reference fixture) rendered its shards in this process's one World, which
+    its collision-free scenes leave holding the floor alone; a second run reuses it, with the same bytes."""
+    from sim.data import dataset
+
+    world = dataset._process_world()
+    assert not world.closed and set(world.bodies) == {"floor"}
+    generate(SPEC, tmp_path / "again", workers=1, progress=False)
+    assert dataset._process_world() is world and set(world.bodies) == {"floor"}
+    assert (tmp_path / "again" / "manifest.sha256").read_bytes() == (reference / "manifest.sha256").read_bytes()
