@@ -1,7 +1,8 @@
 """Latency of the shipped detector and gesture classifier on one onnxruntime thread (prints, asserts nothing).
 
-Per 640x480 frame: the whole ``Detector.run`` (resize, human net, crops, hand net, decoding, the box
-refiners when shipped), the same without the refiners (one stage), and each net alone; per hand crop:
+Per 640x480 frame: the whole ``Detector.run`` with the frame's depth, as the pipeline runs it (resize, human
+net, crops, hand net, decoding, the box refiners when shipped: the RGB-D hand refiner where there is one), the
+same on the bare RGB image (the RGB refiner), without the refiners (one stage), and each net alone; per hand crop:
 ``GestureClassifier.run``. Frames come from a dataset folder (``--data``) or are rendered from scenes/*.yaml.
 Medians over ``--repeats`` passes, pinned to one core where the OS allows.
 
@@ -66,7 +67,8 @@ def main() -> int:
     ges = GestureClassifier.load(threads=args.threads)
     items = frames_and_boxes(args.data, args.frames)
     for frame, _ in items[:3]:
-        det.run(frame.rgb)
+        det.run(frame.rgb, depth=frame.depth)
+    rgb_only_ms: list[float] = []
     frame_ms, one_stage_ms, human_ms, hand_ms, refine_ms, human_refine_ms, crop_ms = [], [], [], [], [], [], []
     hx = np.zeros((1, 3, det.hand_size, det.hand_size), np.float32)
     rs = D.input_side(det.refine, D.REFINE_INPUT) if det.refine is not None else D.REFINE_INPUT
@@ -79,7 +81,8 @@ def main() -> int:
     for _ in range(args.repeats):
         for frame, box in items:
             rgb = frame.rgb
-            frame_ms.append(det.run(rgb).ms)
+            frame_ms.append(det.run(rgb, depth=frame.depth).ms)  # as the pipeline runs it: the RGB-D refiner, if shipped
+            rgb_only_ms.append(det.run(rgb).ms)  # a bare RGB image: the RGB refiner
             one_stage_ms.append(det.run(rgb, one_stage).ms)
             if det.refine is not None:
                 t = time.perf_counter()
@@ -107,6 +110,8 @@ def main() -> int:
         "repeats": args.repeats,
         "detector_ms_per_frame": float(np.median(frame_ms)),
         "detector_ms_p90": float(np.percentile(frame_ms, 90)),
+        "detector_rgb_only_ms_per_frame": float(np.median(rgb_only_ms)),
+        "rgbd_hand_refiner": det.refine_rgbd is not None,
         "detector_one_stage_ms_per_frame": float(np.median(one_stage_ms)),
         "human_net_ms": float(np.median(human_ms)),
         "hand_net_ms_per_crop": float(np.median(hand_ms)),
@@ -130,7 +135,8 @@ def main() -> int:
             f"  = human net {res['human_net_ms']:.2f} ms + hand net {res['hand_net_ms_per_crop']:.2f} ms per crop + pre/post"
         )
         print(
-            f"  without the box refiners: {res['detector_one_stage_ms_per_frame']:.2f} ms"
+            f"  on the bare RGB image: {res['detector_rgb_only_ms_per_frame']:.2f} ms;"
+            f" without the box refiners: {res['detector_one_stage_ms_per_frame']:.2f} ms"
             + (
                 f"; hand refiner net {res['refine_net_ms_3_candidates']:.2f} ms for 3 candidates (x2 mirrored),"
                 f" {res['refine_passes']} pass(es) a frame"

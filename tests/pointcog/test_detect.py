@@ -20,7 +20,7 @@ def detector() -> Detector:
 
 def test_shipped_models_match_the_manifest():
     manifest = models.load_manifest()
-    for name in ("human", "hand", "hand_refine", "gesture"):
+    for name in ("human", "hand", "hand_refine", "hand_refine_rgbd", "gesture"):
         path = models.check(name)
         entry = manifest["models"][name]
         assert models.sha256_file(path) == entry["sha256"]
