@@ -271,6 +271,86 @@ def _rgbx(texture: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(np.ascontiguousarray(texture), cv2.COLOR_RGB2RGBA)  # alpha 255 (25x numpy's strided copy)
 
 
+_MIP_MASK = np.uint32(0xFEFEFEFE)
+
+
+def _average_texels(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Each byte of two arrays of packed RGBA texels (uint32) averaged, rounding half up: (p | q) minus
+    half of (p ^ q), its bits kept within their bytes by the mask (so no carry crosses a channel)."""
+    r = np.bitwise_xor(p, q)
+    r &= _MIP_MASK
+    r >>= 1
+    return np.subtract(p | q, r, out=r)
+
+
+def mipmap_chain(rgba: np.ndarray) -> list[np.ndarray]:
+    """Levels 1, 2, ... (down to 1x1) of an (H, W, 4) uint8 image whose sides are powers of two, as
+    llvmpipe's ``glGenerateMipmap`` makes them, bit for bit: each level from the one above, texel pairs
+    along rows averaged first, then pairs of rows (each rounding half up). About 0.5 ms for 512x512."""
+    h, w = rgba.shape[:2]
+    level = np.ascontiguousarray(rgba).view(np.uint32).reshape(h, w)
+    levels = []
+    while level.shape[0] > 1 or level.shape[1] > 1:
+        if level.shape[1] > 1:
+            level = _average_texels(level[:, 0::2], level[:, 1::2])
+        if level.shape[0] > 1:
+            level = _average_texels(level[0::2], level[1::2])
+        levels.append(level.view(np.uint8).reshape(*level.shape, 4))
+    return levels
+
+
+def _power_of_two(n: int) -> bool:
+    return n > 0 and n & (n - 1) == 0
+
+
+_LLVMPIPE: dict[int, bool] = {}  # {pid: whether this process's GL renderer is llvmpipe}
+
+
+def _cpu_mipmaps() -> bool:
+    """Whether textures get their mipmaps from :func:`mipmap_chain` (the current context is llvmpipe's,
+    whose ``glGenerateMipmap`` it reproduces; its first call compiles a blit shader, ~100 ms a process)."""
+    pid = os.getpid()
+    if pid not in _LLVMPIPE:
+        from OpenGL.GL import GL_RENDERER, glGetString
+
+        _LLVMPIPE[pid] = b"llvmpipe" in (glGetString(GL_RENDERER) or b"")
+    return _LLVMPIPE[pid]
+
+
+def _add_texture_to_context(self) -> None:  # noqa: ANN001  (a pyrender.Texture method)
+    """pyrender's ``Texture._add_to_context`` for an RGBA uint8 texture with power-of-two sides on
+    llvmpipe, with the mipmap levels from :func:`mipmap_chain` uploaded in place of ``glGenerateMipmap``
+    (the same texels, so the same frames); every other texture takes pyrender's own path."""
+    import pyrender.texture as prt
+
+    source = self.source
+    if (
+        source is None
+        or self.source_channels != "RGBA"
+        or source.dtype != np.uint8
+        or self.data_format != prt.GL_UNSIGNED_BYTE
+        or source.ndim != 3
+        or not (_power_of_two(source.shape[0]) and _power_of_two(source.shape[1]))
+        or self.sampler.minFilter is not None
+        or self.sampler.magFilter is not None
+        or not _cpu_mipmaps()
+    ):
+        return prt.Texture._add_to_context(self)
+    if self._texid is not None:
+        raise ValueError("Texture already loaded into OpenGL context")
+    self._texid = prt.glGenTextures(1)
+    prt.glBindTexture(self.tex_type, self._texid)
+    data = np.ascontiguousarray(source[::-1])  # rows flipped for OpenGL, as pyrender uploads them
+    for i, level in enumerate([data, *mipmap_chain(data)]):
+        prt.glTexImage2D(self.tex_type, i, prt.GL_RGBA, level.shape[1], level.shape[0], 0, prt.GL_RGBA, self.data_format, level)
+    prt.glTexParameteri(self.tex_type, prt.GL_TEXTURE_MAG_FILTER, prt.GL_LINEAR)
+    prt.glTexParameteri(self.tex_type, prt.GL_TEXTURE_MIN_FILTER, prt.GL_LINEAR_MIPMAP_LINEAR)
+    prt.glTexParameteri(self.tex_type, prt.GL_TEXTURE_WRAP_S, self.sampler.wrapS)
+    prt.glTexParameteri(self.tex_type, prt.GL_TEXTURE_WRAP_T, self.sampler.wrapT)
+    prt.glTexParameterfv(self.tex_type, prt.GL_TEXTURE_BORDER_COLOR, 255 * np.ones(4).astype(np.uint8))
+    prt.glBindTexture(self.tex_type, 0)
+
+
 def _holds_vertex_normals(mesh: trimesh.Trimesh) -> bool:
     """``"vertex_normals" in mesh._cache``, without hashing the mesh's arrays (trimesh's cache check) when
     the cache has no normals at all (the usual case): its check can only drop entries, never add one."""
@@ -985,7 +1065,9 @@ class Renderer:
                 # the texture carries the colour: the factor keeps only the instance id (alpha)
                 material.baseColorFactor = np.array([1.0, 1.0, 1.0, instance_id / 255.0])
                 source = _rgbx(texture)
-                material.baseColorTexture = pr.Texture(source=source, source_channels="RGBA" if source.shape[2] == 4 else "RGB")
+                tex = pr.Texture(source=source, source_channels="RGBA" if source.shape[2] == 4 else "RGB")
+                tex._add_to_context = types.MethodType(_add_texture_to_context, tex)
+                material.baseColorTexture = tex
             elif variation is not None:
                 uv = None
                 uv1 = np.tile(np.array(variation, dtype=np.float32), (len(mesh.vertices), 1))

@@ -211,3 +211,73 @@ def test_a_texture_uploaded_with_alpha_renders_the_bytes_of_its_rgb_upload(monke
     rgb, ids = frame()
     assert rgba_rgb.tobytes() == rgb.tobytes() and np.array_equal(rgba_ids, ids) and (ids == 7).all()
     assert rgb.std() > 20  # the texture's noise shows
+
+
+def _gl_mipmaps(image: np.ndarray) -> list[np.ndarray]:
+    """The mipmap levels 1.. that this process's GL driver makes of an RGBA uint8 ``image`` (glGenerateMipmap)."""
+    from OpenGL import GL
+
+    import sim.sensor.render as render
+
+    render._offscreen(160, 120)._platform.make_current()
+    tex = GL.glGenTextures(1)
+    try:
+        GL.glBindTexture(GL.GL_TEXTURE_2D, tex)
+        h, w = image.shape[:2]
+        GL.glTexImage2D(GL.GL_TEXTURE_2D, 0, GL.GL_RGBA, w, h, 0, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE, np.ascontiguousarray(image))
+        GL.glGenerateMipmap(GL.GL_TEXTURE_2D)
+        levels = []
+        while h > 1 or w > 1:
+            h, w = max(1, h // 2), max(1, w // 2)
+            raw = GL.glGetTexImage(GL.GL_TEXTURE_2D, len(levels) + 1, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
+            levels.append(np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 4))
+        return levels
+    finally:
+        GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
+        GL.glDeleteTextures([tex])
+
+
+def test_mipmap_chain_is_the_llvmpipe_mipmaps_bit_for_bit():
+    from sim.sensor.render import _cpu_mipmaps, _offscreen, mipmap_chain
+
+    _offscreen(160, 120)._platform.make_current()
+    if not _cpu_mipmaps():
+        pytest.skip("the GL renderer is not llvmpipe: mipmap_chain is used only there")
+    rng = np.random.default_rng(5)
+    for shape in [(512, 512), (64, 256), (256, 8), (1, 16), (16, 1), (2, 2)]:
+        image = rng.integers(0, 256, (*shape, 4), dtype=np.uint8)
+        ours, gl = mipmap_chain(image), _gl_mipmaps(image)
+        assert [m.shape for m in ours] == [m.shape for m in gl], shape
+        assert all(np.array_equal(a, b) for a, b in zip(ours, gl)), shape
+    flat = np.full((4, 4, 4), [10, 11, 250, 255], dtype=np.uint8)
+    flat[0, 0] = [11, 12, 251, 255]  # one texel a step above: its pairs average up, as rounding half up does
+    assert mipmap_chain(flat)[0][0, 0].tolist() == [11, 12, 251, 255] and mipmap_chain(flat)[0][1, 1].tolist() == [10, 11, 250, 255]
+
+
+def test_a_texture_with_cpu_mipmaps_renders_the_bytes_of_gl_mipmaps(monkeypatch):
+    import sim.sensor.render as render
+
+    texture = np.random.default_rng(2).integers(0, 256, (128, 128, 3), dtype=np.uint8)
+    uv = np.array([[0.0, 0.0], [9.0, 0.0], [9.0, 9.0], [0.0, 9.0]])  # minified: the frame samples the smaller levels
+
+    def frame() -> np.ndarray:
+        r = Renderer(Intrinsics.kinect_v1(160, 120))
+        try:
+            r.add_part("quad", VisualPart("q", _quad(), (1.0, 1.0, 1.0), "floor"), 7, uv=uv, texture=texture)
+            rgb, _, _ = r.render(np.eye(4))
+        finally:
+            r.close()
+        return rgb
+
+    uploads: list[int] = []
+    original = render.mipmap_chain
+    monkeypatch.setattr(render, "mipmap_chain", lambda image: uploads.append(1) or original(image))
+    ours = frame()
+    monkeypatch.setattr(render, "_cpu_mipmaps", lambda: False)  # pyrender's upload with glGenerateMipmap
+    gl = frame()
+    assert ours.tobytes() == gl.tobytes() and ours.std() > 5
+    if not uploads:
+        pytest.skip("the GL renderer is not llvmpipe: pyrender's own upload was used both times")
+    monkeypatch.setattr(render, "_cpu_mipmaps", lambda: True)
+    monkeypatch.setattr(render, "mipmap_chain", lambda image: [np.zeros_like(m) for m in original(image)])
+    assert frame().mean() < ours.mean() / 2  # the frame does sample the uploaded levels: black ones darken it
