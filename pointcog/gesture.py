@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pointcog.detect import mirrored_batch, warp_crop
+from pointcog.detect import depth_problem, mirrored_batch, warp_crop
 from pointcog.stage import StageResult, Stopwatch
 
 if TYPE_CHECKING:
@@ -79,9 +79,7 @@ def depth_crop(depth: np.ndarray, hand_box: Box) -> np.ndarray:
 def _depth_problem(depth: object, rgb: np.ndarray) -> str:
     if depth is None:
         return "no depth image: this gesture model takes RGB-D (pass an RGBDFrame, not a bare RGB array)"
-    if not isinstance(depth, np.ndarray) or depth.shape != rgb.shape[:2]:
-        return f"depth image of shape {getattr(depth, 'shape', None)} does not match the RGB image {rgb.shape[:2]}"
-    return ""
+    return depth_problem(depth, rgb)
 
 
 def _box_problem(rgb: object, hand_box: object) -> str:
