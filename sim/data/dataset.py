@@ -368,17 +368,19 @@ def _png_encoder() -> Any:
     return _ENCODER[0][1]
 
 
-_WORKER_WORLD: list[Any] = []  # [(pid, World)]: this process's PyBullet client, kept for all its scenes
+_WORKER_WORLD: list[Any] = []  # [World]: this process's PyBullet client, kept for all its scenes
 
 
 def _process_world() -> Any:
-    """This process's World, made on first use (a forked child makes its own) and kept open for every
-    scene it renders: each Simulation resets it to the bare floor when it added anything."""
+    """This process's World, made on first use and kept open for every scene it renders: each Simulation
+    resets it to the bare floor when it added anything. A forked worker inherits its parent's (made
+    before the fork, see :func:`_run_forked`): a DIRECT client is plain process memory, copied with it,
+    so the worker does not connect one (20-35 ms) of its own."""
     from sim.world.physics import World
 
-    if not _WORKER_WORLD or _WORKER_WORLD[0][0] != os.getpid() or _WORKER_WORLD[0][1].closed:
-        _WORKER_WORLD[:] = [(os.getpid(), World())]
-    return _WORKER_WORLD[0][1]
+    if not _WORKER_WORLD or _WORKER_WORLD[0].closed:
+        _WORKER_WORLD[:] = [World()]
+    return _WORKER_WORLD[0]
 
 
 def die_with_parent(parent_pid: int) -> None:
@@ -412,11 +414,15 @@ def _worker_render_scene(spec: ShardLayout, scene_index: int, lp_threads: int) -
     OpenCV get ``lp_threads`` threads each (the worker's share of the cores), so the workers' thread pools
     do not outnumber the cores; OpenCV's operations here split rows between threads, with the same results."""
     os.environ.setdefault("LP_NUM_THREADS", str(lp_threads))
-    if not _WORKER_WORLD or _WORKER_WORLD[0][0] != os.getpid() or _WORKER_WORLD[0][1].closed:
+    if _CV2_THREADS.get(os.getpid()) != lp_threads:
         import cv2
 
         cv2.setNumThreads(lp_threads)
+        _CV2_THREADS[os.getpid()] = lp_threads
     return scene_index, render_scene(spec, scene_index, _process_world())
+
+
+_CV2_THREADS: dict[int, int] = {}  # {pid: the OpenCV threads a forked worker set}
 
 
 def _ray_render_shard(spec: ShardLayout, shard: int) -> tuple[int, dict[str, bytes]]:
@@ -506,8 +512,8 @@ def _can_fork() -> bool:
 def _run_forked(spec: ShardLayout, shards: list[int], workers: int) -> Iterator[tuple[int, dict[str, bytes]]]:
     """Render ``shards`` in ``workers`` forked processes while this one writes.
 
-    A forked worker starts with this process's imports and caches (:func:`_preload`; a spawned worker
-    spends 1.4 s importing) and makes its own EGL context; this process makes none, so its next run can
+    A forked worker starts with this process's imports, caches (:func:`_preload`; a spawned worker
+    spends 1.4 s importing) and World (:func:`_process_world`), and makes its own EGL context; this process makes none, so its next run can
     fork again. Work is handed out one scene at a time, in order (a scene takes 50-400 ms, mostly
     the sampler's layout search, so whole shards would leave one worker finishing alone), and a
     shard is passed on as soon as all its scenes are in.
@@ -516,6 +522,7 @@ def _run_forked(spec: ShardLayout, shards: list[int], workers: int) -> Iterator[
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     _preload(spec)
+    _process_world()  # inherited by every worker
     missing = {s: len(spec.shard_scene_range(s)) for s in shards}
     got: dict[int, dict[str, bytes]] = {s: {} for s in shards}
     shard_of = {i: s for s in shards for i in spec.shard_scene_range(s)}

@@ -341,3 +341,29 @@ def test_one_process_world_serves_every_shard_and_keeps_only_its_floor(reference
     generate(SPEC, tmp_path / "again", workers=1, progress=False)
     assert dataset._process_world() is world and set(world.bodies) == {"floor"}
     assert (tmp_path / "again" / "manifest.sha256").read_bytes() == (reference / "manifest.sha256").read_bytes()
+
+
+def test_a_forked_worker_renders_in_the_world_it_inherits() -> None:
+    """A forked worker's World is its parent's (a copy of the DIRECT client): it adds and removes bodies
+    there without touching the parent's, which keeps its floor alone."""
+    import pybullet as p
+
+    from sim.data import dataset
+
+    world = dataset._process_world()
+    pid = os.fork()
+    if pid == 0:  # the child: report through its exit status only
+        ok = False
+        try:
+            inherited = dataset._process_world()
+            shape = p.createCollisionShape(p.GEOM_SPHERE, radius=0.1, physicsClientId=inherited.client)
+            inherited.add_body("ball", p.createMultiBody(1.0, shape, physicsClientId=inherited.client))
+            ok = inherited is world and p.getNumBodies(physicsClientId=inherited.client) == 2
+            inherited.reset()
+            ok = ok and set(inherited.bodies) == {"floor"} and p.getNumBodies(physicsClientId=inherited.client) == 1
+        finally:
+            os._exit(0 if ok else 1)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
+    assert dataset._process_world() is world and set(world.bodies) == {"floor"}
+    assert p.getNumBodies(physicsClientId=world.client) == 1
