@@ -474,9 +474,10 @@ def shard_is_complete(out: Path, spec: ShardLayout, shard: int) -> bool:
 
 def _preload(spec: ShardLayout | None = None) -> None:
     """Import what rendering a shard needs and fill the pure caches every scene uses (the hands' solved
-    gesture shapes; the Anny rig with its float64 shape basis and its topology's masks unless ``spec``
-    is a sampled set of mannequins), so forked workers start with them and share their memory. Makes
-    no GL context (pyrender and PyOpenGL are imported, EGL is not initialised)."""
+    gesture shapes; the robot's URDF and meshes; the Kinect model's noise tables; the Anny rig with its
+    float64 shape basis and its topology's masks unless ``spec`` is a sampled set of mannequins), so
+    forked workers start with them and share their memory. Makes no GL context (pyrender and PyOpenGL
+    are imported, EGL is not initialised)."""
     import cv2  # noqa: F401
 
     import sim.scene.sampler  # noqa: F401
@@ -487,10 +488,13 @@ def _preload(spec: ShardLayout | None = None) -> None:
     from sim.body.hand import _shapes_for_side
     from sim.body.person import _extreme_vertices, _topology
     from sim.body.rig import load_rig
+    from sim.sensor.kinect import _normal_table, _normal_table_8bit, _sigma_of_cos_table
+    from sim.world.robot import _cached_meshes
 
     sim.sensor.render.import_pyrender()
     for side in (1.0, -1.0):
         _shapes_for_side(side)
+    _cached_meshes(), _normal_table(), _normal_table_8bit(), _sigma_of_cos_table()
     if isinstance(spec, DatasetSpec) and sampler_config(spec).body != "anny":
         return
     rig = load_rig()

@@ -804,10 +804,28 @@ def kelvin_rgb(kelvin: float | None) -> np.ndarray:
 
 
 def import_pyrender() -> None:
-    """Import pyrender and PyOpenGL's GL (0.2 s) without initialising EGL: a process that will fork
-    renderers does it once, before forking."""
+    """Import pyrender and PyOpenGL's GL (0.2 s), its EGL bindings and the array handlers the first
+    render loads (7 ms), without initialising EGL: a process that will fork renderers does it once,
+    before forking. (pyrender's own EGL platform module is left for the first context: its presence
+    is what :func:`has_gl_context` looks for.)"""
+    import importlib
+
     import OpenGL.GL  # noqa: F401
     import pyrender  # noqa: F401
+
+    for name in _FIRST_RENDER_MODULES:  # after pyrender, as a first context imports them (EGL's extension
+        importlib.import_module(name)  # querier, registered earlier, would break pyrender's GL imports)
+
+
+_FIRST_RENDER_MODULES = (
+    "OpenGL.EGL",
+    "OpenGL.arrays.ctypesarrays",
+    "OpenGL.arrays.ctypesparameters",
+    "OpenGL.arrays.ctypespointers",
+    "OpenGL.arrays.lists",
+    "OpenGL.arrays.numpymodule",
+    "OpenGL.arrays.strings",
+)
 
 
 def has_gl_context() -> bool:

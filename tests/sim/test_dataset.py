@@ -367,3 +367,18 @@ def test_a_forked_worker_renders_in_the_world_it_inherits() -> None:
     assert os.waitstatus_to_exitcode(status) == 0
     assert dataset._process_world() is world and set(world.bodies) == {"floor"}
     assert p.getNumBodies(physicsClientId=world.client) == 1
+
+
+def test_preload_fills_the_first_scene_caches() -> None:
+    """What a forked worker would otherwise build at its first scene is there before the fork: the robot's
+    meshes, the Kinect tables, the EGL bindings (but not pyrender's EGL platform, whose import marks a
+    process that cannot fork; the forked CLI run above shows _preload leaves none)."""
+    from sim.data.dataset import _preload
+    from sim.sensor import kinect
+    from sim.world import robot
+
+    robot._cached_meshes.cache_clear()
+    kinect._normal_table.cache_clear()
+    _preload(DatasetSpec(scenes=1, seed=1, sampler="mannequin"))  # mannequins: no Anny rig to load
+    assert robot._cached_meshes.cache_info().currsize == 1 and kinect._normal_table.cache_info().currsize == 1
+    assert "OpenGL.EGL" in sys.modules and "OpenGL.arrays.numpymodule" in sys.modules
