@@ -58,15 +58,16 @@ def hand_depth(depth: np.ndarray, hand_box: Box) -> float:
     """Median depth (metres) of the valid readings inside ``hand_box``; 0.0 when it has none."""
     x0, y0, x1, y1 = (int(round(float(v))) for v in hand_box)
     v = depth[max(0, y0) : max(0, y1 + 1), max(0, x0) : max(0, x1 + 1)]
-    v = v[v > 0]
+    v = v[(v > 0) & np.isfinite(v)]
     return float(np.median(v)) if v.size else 0.0
 
 
 def depth_channel(depth_crop_m: np.ndarray, reference_m: float) -> np.ndarray:
     """Depth crop (metres, 0 = no reading) -> the net's depth plane: (d - reference) / DEPTH_UNIT, clipped."""
     d = np.asarray(depth_crop_m, np.float32)
-    out = np.clip((d - np.float32(reference_m)) / np.float32(DEPTH_UNIT), -DEPTH_CLIP, DEPTH_CLIP)
-    out[d <= 0] = DEPTH_CLIP
+    with np.errstate(invalid="ignore"):
+        out = np.clip((d - np.float32(reference_m)) / np.float32(DEPTH_UNIT), -DEPTH_CLIP, DEPTH_CLIP)
+        out[~((d > 0) & np.isfinite(d))] = DEPTH_CLIP  # no reading (0, NaN or infinite) counts as far
     return out.astype(np.float32)
 
 

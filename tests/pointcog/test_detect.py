@@ -627,6 +627,11 @@ def test_refine_depth_plane_is_relative_to_the_box_median():
     assert plane[25, 55] == pytest.approx(-2.0)  # the finger: 0.2 m nearer in 0.1 m units
     assert plane[5, 5] == pytest.approx(DEPTH_CLIP)  # the wall, 1 m behind: clipped
     assert plane[55, 25] == pytest.approx(DEPTH_CLIP)  # no reading counts as far
+    depth[70:80, 60:70] = np.nan  # a NaN or infinite reading is no reading too, and leaves the median alone
+    depth[40:45, 60:70] = np.inf
+    bad = refine_depth_plane(depth, (60, 40, 100, 80), (40.0, 20.0, 80.0), 80)
+    assert np.isfinite(bad).all() and bad[55, 25] == pytest.approx(DEPTH_CLIP) and bad[22, 25] == pytest.approx(DEPTH_CLIP)
+    assert bad[40, 30] == pytest.approx(0.0)
 
 
 def test_rgbd_refiner_gets_the_depth_planes_mirrored_with_the_rgb():
