@@ -191,24 +191,26 @@ def test_vertex_normals_match_trimesh_on_regular_and_degenerate_meshes():
     assert not vertex_normals(v, f)[30:].any()
 
 
+def _textured_quad_frame(uv: np.ndarray, texture: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The colour and id images of the view-filling quad (id 7) with ``texture`` mapped by ``uv``."""
+    r = Renderer(Intrinsics.kinect_v1(160, 120))
+    try:
+        r.add_part("quad", VisualPart("q", _quad(), (1.0, 1.0, 1.0), "floor"), 7, uv=uv, texture=texture)
+        rgb, _, ids = r.render(np.eye(4))
+    finally:
+        r.close()
+    return rgb, ids
+
+
 def test_a_texture_uploaded_with_alpha_renders_the_bytes_of_its_rgb_upload(monkeypatch):
     import sim.sensor.render as render
 
     texture = np.random.default_rng(1).integers(0, 256, (64, 64, 3), dtype=np.uint8)
     uv = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 3.0], [0.0, 3.0]])  # repeated three times across the quad
 
-    def frame() -> tuple[np.ndarray, np.ndarray]:
-        r = Renderer(Intrinsics.kinect_v1(160, 120))
-        try:
-            r.add_part("quad", VisualPart("q", _quad(), (1.0, 1.0, 1.0), "floor"), 7, uv=uv, texture=texture)
-            rgb, _, ids = r.render(np.eye(4))
-        finally:
-            r.close()
-        return rgb, ids
-
-    rgba_rgb, rgba_ids = frame()
+    rgba_rgb, rgba_ids = _textured_quad_frame(uv, texture)
     monkeypatch.setattr(render, "_rgbx", lambda t: t)  # the plain RGB upload
-    rgb, ids = frame()
+    rgb, ids = _textured_quad_frame(uv, texture)
     assert rgba_rgb.tobytes() == rgb.tobytes() and np.array_equal(rgba_ids, ids) and (ids == 7).all()
     assert rgb.std() > 20  # the texture's noise shows
 
@@ -261,13 +263,7 @@ def test_a_texture_with_cpu_mipmaps_renders_the_bytes_of_gl_mipmaps(monkeypatch)
     uv = np.array([[0.0, 0.0], [9.0, 0.0], [9.0, 9.0], [0.0, 9.0]])  # minified: the frame samples the smaller levels
 
     def frame() -> np.ndarray:
-        r = Renderer(Intrinsics.kinect_v1(160, 120))
-        try:
-            r.add_part("quad", VisualPart("q", _quad(), (1.0, 1.0, 1.0), "floor"), 7, uv=uv, texture=texture)
-            rgb, _, _ = r.render(np.eye(4))
-        finally:
-            r.close()
-        return rgb
+        return _textured_quad_frame(uv, texture)[0]
 
     uploads: list[int] = []
     original = render.mipmap_chain
