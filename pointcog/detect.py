@@ -89,11 +89,18 @@ STD = np.array([0.25, 0.25, 0.25], np.float32)
 
 @dataclass(frozen=True)
 class DetectorConfig:
-    """Thresholds and limits. ``score_threshold`` gates what :meth:`Detector.run` returns
-    (evaluations lower it to draw the whole precision-recall curve)."""
+    """Thresholds and limits. The thresholds gate what :meth:`Detector.run` returns (evaluations lower
+    them to draw the whole precision-recall curve)."""
 
     human_threshold: float = 0.25
+    #: A hand is returned when its final score (after the human weighting and the refiner) is at least this.
     hand_threshold: float = 0.3
+    #: Heatmap peaks at least this (or ``hand_threshold``, where lower) become the candidates the refiner
+    #: re-scores: a foreshortened hand the hand net scores 0.2-0.3 can pass once the refiner sees it. Chosen
+    #: on the dev sets (seeds 20 and 8808, frame by frame, the best box: right / wrong / none): 0.3 (the
+    #: candidate gate and the only one before) 285/14/1 and 360/29/9; 0.2 with the final 0.3 287/11/2 and
+    #: 362/24/13; 0.15 and 0.1 the same as 0.2.
+    hand_candidate_threshold: float = 0.2
     max_humans: int = 2
     max_hands: int = 3
     #: Boxes of a class overlapping a better one more than this are dropped. Chosen on the dev sets (2,400
@@ -574,7 +581,7 @@ class Detector:
             crop_human = hs.copy() if len(hb) else np.ones(1, np.float32)  # the human score behind each crop
             boxes, scores = [], []
             for sq, o, u in zip(squares, hand_out, crop_human):
-                b, s = decode(o, cfg.hand_threshold, cfg.max_hands, cfg.box_window, cfg.box_power)
+                b, s = decode(o, min(cfg.hand_candidate_threshold, cfg.hand_threshold), cfg.max_hands, cfg.box_window, cfg.box_power)
                 if cfg.hand_human_weight > 0:
                     s = (s * (1.0 - cfg.hand_human_weight + cfg.hand_human_weight * float(u))).astype(np.float32)
                 f = sq[2] / self.hand_size
@@ -585,7 +592,8 @@ class Detector:
             ab, asc = _clip_and_suppress(ab, asc, W, H, cfg.nms_iou)
             if self.hand_refiner(depth) is not None and cfg.refine_weight > 0 and len(ab):
                 ab, asc = _clip_and_suppress(*self.refine_hands(rgb, ab, asc, cfg, depth), W, H, cfg.nms_iou)
-            ab, asc = ab[: cfg.max_hands], asc[: cfg.max_hands]
+            keep = asc >= cfg.hand_threshold
+            ab, asc = ab[keep][: cfg.max_hands], asc[keep][: cfg.max_hands]
         boxes_all = np.concatenate([ab, hb]).astype(np.float32).reshape(-1, 4)
         scores_all = np.concatenate([asc, hs]).astype(np.float32)
         classes = ("hand",) * len(ab) + ("human",) * len(hb)

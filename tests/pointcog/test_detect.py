@@ -391,6 +391,44 @@ def test_refiner_moves_boxes_in_crop_units_and_fuses_scores():
     assert same is boxes and kept[0] == pytest.approx(0.64)
 
 
+class _MapSession:
+    """An onnxruntime-like CenterNet session that answers the same (5,H,W) map for every input."""
+
+    def __init__(self, out: np.ndarray, shape: list) -> None:
+        self.out, self.shape = out.astype(np.float32), shape
+
+    def get_inputs(self):  # noqa: ANN201
+        return [type("I", (), {"name": "input", "shape": self.shape})()]
+
+    def run(self, _names, feeds):  # noqa: ANN001, ANN201
+        return [np.repeat(self.out[None], len(feeds["input"]), axis=0)]
+
+
+def test_hand_candidates_below_the_final_threshold_pass_when_the_refiner_vouches_for_them():
+    from pointcog.detect import STRIDE, DetectorConfig, decode, whole_frame_square
+
+    side = 64
+    hand_map = np.zeros((5, side // STRIDE, side // STRIDE))
+    hand_map[0, 4, 4], hand_map[0, 11, 11] = 0.26, 0.25  # two candidates under the final threshold (0.3)
+    hand_map[3:] = np.log(8.0)
+    humans = _MapSession(np.zeros((5, 32, 40)), ["batch", 3, 128, 160])  # no human: the hand net sees the whole frame
+    # the refiner's logits for the crops [first, second, first mirrored, second mirrored]: sure of the first only
+    refiner = _FixedSession(np.array([[5.0, 0, 0, 0, 0], [-5.0, 0, 0, 0, 0], [5.0, 0, 0, 0, 0], [-5.0, 0, 0, 0, 0]]))
+    cfg = DetectorConfig(flip_human=False, flip_hand=False, refine_passes=1)
+    det = Detector(humans, _MapSession(hand_map, ["batch", 3, side, side]), cfg, refiner)  # type: ignore[arg-type]
+    rgb = np.random.default_rng(3).integers(0, 256, (480, 640, 3), dtype=np.uint8)  # any image with contrast
+    r = det.run(rgb)
+    boxes, scores = r.of("hand")
+    x0, y0, f = whole_frame_square(640, 480)
+    want = decode(hand_map, 0.2, 2)[0][0] * (f / side) + np.array([x0, y0, x0, y0])
+    assert r.found and len(boxes) == 1
+    np.testing.assert_allclose(boxes[0], want, atol=1e-3)  # the first candidate, its box unmoved (zero edits)
+    assert scores[0] == pytest.approx(0.26**0.7 * (1 / (1 + np.exp(-5.0))) ** 0.3, rel=1e-4)
+    assert not det.run(rgb, replace(cfg, hand_candidate_threshold=0.3)).found  # neither is a candidate at 0.3
+    low = det.run(rgb, replace(cfg, hand_threshold=0.02))  # the evaluation's threshold gates both stages
+    assert len(low.of("hand")[0]) == 2 and low.of("hand")[1][1] == pytest.approx(0.25**0.7 * (1 / (1 + np.exp(5.0))) ** 0.3, rel=1e-4)
+
+
 def test_refiner_crops_at_the_input_side_its_model_declares():
     from pointcog.detect import DetectorConfig, input_side
 
