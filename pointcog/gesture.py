@@ -101,6 +101,18 @@ def _box_problem(rgb: object, hand_box: object) -> str:
     return ""
 
 
+def manifest_threshold(models_dir: str | Path | None = None) -> float:
+    """The decision threshold on P(pointing) that the models folder's manifest lists with ``gesture`` (0.5 where
+    it lists none, as for a freshly trained model); a listed value outside (0, 1) is a ModelError."""
+    from pointcog import models
+
+    value = models.load_manifest(models_dir).get("models", {}).get("gesture", {}).get("threshold", 0.5)
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not 0.0 < float(value) < 1.0:
+        path = models.models_dir(models_dir) / models.MANIFEST
+        raise models.ModelError(path, f"models.gesture.threshold = {value!r}: use a number between 0 and 1")
+    return float(value)
+
+
 class GestureClassifier:
     """The ONNX classifier with its session (created once); ``GestureClassifier.load()`` reads the shipped model."""
 
@@ -117,10 +129,14 @@ class GestureClassifier:
             raise ValueError(f"gesture model input has {self.channels} channels; expected 3 (RGB) or 4 (RGB-D)")
 
     @classmethod
-    def load(cls, models_dir: str | Path | None = None, threads: int = 1, threshold: float = 0.5, flip: bool = True) -> GestureClassifier:
+    def load(
+        cls, models_dir: str | Path | None = None, threads: int = 1, threshold: float | None = None, flip: bool = True
+    ) -> GestureClassifier:
+        """``threshold`` None: the one the manifest lists with the model (chosen on dev sets), else 0.5."""
         from pointcog import models
 
-        return cls(models.session("gesture", models_dir, threads=threads), threshold, flip)
+        session = models.session("gesture", models_dir, threads=threads)
+        return cls(session, manifest_threshold(models_dir) if threshold is None else threshold, flip)
 
     @property
     def needs_depth(self) -> bool:

@@ -21,6 +21,32 @@ def test_shipped_gesture_model_matches_the_manifest():
     assert models.sha256_file(path) == models.load_manifest()["models"]["gesture"]["sha256"]
 
 
+def test_the_decision_threshold_comes_with_the_model_in_its_manifest(tmp_path, classifier):
+    import json
+    import shutil
+
+    from pointcog.gesture import manifest_threshold
+
+    shipped = models.load_manifest()["models"]["gesture"]
+    assert classifier.threshold == shipped["threshold"] == 0.3 and manifest_threshold() == 0.3
+    assert GestureClassifier.load(threshold=0.6).threshold == 0.6  # an explicit threshold wins
+    shutil.copy(models.check("gesture"), tmp_path / "gesture.onnx")
+    bare = {k: v for k, v in shipped.items() if k not in ("threshold", "threshold_selection")}  # as a fresh training writes it
+    (tmp_path / models.MANIFEST).write_text(json.dumps({"models": {"gesture": bare}}))
+    fresh = GestureClassifier.load(tmp_path)
+    assert fresh.threshold == 0.5
+    box = (300.0, 200.0, 340.0, 240.0)
+    rgb = np.random.default_rng(2).integers(0, 256, (480, 640, 3), dtype=np.uint8)
+    frame = type("F", (), {"rgb": rgb, "depth": np.full((480, 640), 1.5, np.float32)})()
+    p = fresh.run(frame, box).p_pointing
+    for t in (0.05, 0.95):  # the decision follows the threshold, the probability does not move
+        r = GestureClassifier.load(tmp_path, threshold=t).run(frame, box)
+        assert r.p_pointing == pytest.approx(p) and r.is_pointing == (p >= t)
+    (tmp_path / models.MANIFEST).write_text(json.dumps({"models": {"gesture": {**bare, "threshold": 1.5}}}))
+    with pytest.raises(models.ModelError, match=r"manifest.json: models.gesture.threshold = 1.5"):
+        GestureClassifier.load(tmp_path)
+
+
 @pytest.mark.parametrize(
     "name,gesture", [("demo", None), ("mid", None), ("close", None), ("demo", "fist"), ("mid", "open-palm"), ("close", "relaxed")]
 )
