@@ -95,8 +95,9 @@ class DetectorConfig:
     human_threshold: float = 0.25
     #: A hand is returned when its final score (after the human weighting and the refiner) is at least this.
     hand_threshold: float = 0.3
-    #: Heatmap peaks at least this (or ``hand_threshold``, where lower) become the candidates the refiner
-    #: re-scores: a foreshortened hand the hand net scores 0.2-0.3 can pass once the refiner sees it. Chosen
+    #: Heatmap peaks at least this become the candidates the refiner re-scores (a threshold of the first stage:
+    #: a lower ``hand_threshold`` alone returns no weaker peaks): a foreshortened hand the hand net scores
+    #: 0.2-0.3 can pass once the refiner sees it. Chosen
     #: on the dev sets (seeds 20 and 8808, frame by frame, the best box: right / wrong / none): 0.3 (the
     #: candidate gate and the only one before) 285/14/1 and 360/29/9; 0.2 with the final 0.3 287/11/2 and
     #: 362/24/13; 0.15 and 0.1 the same as 0.2.
@@ -581,7 +582,7 @@ class Detector:
             crop_human = hs.copy() if len(hb) else np.ones(1, np.float32)  # the human score behind each crop
             boxes, scores = [], []
             for sq, o, u in zip(squares, hand_out, crop_human):
-                b, s = decode(o, min(cfg.hand_candidate_threshold, cfg.hand_threshold), cfg.max_hands, cfg.box_window, cfg.box_power)
+                b, s = decode(o, cfg.hand_candidate_threshold, cfg.max_hands, cfg.box_window, cfg.box_power)
                 if cfg.hand_human_weight > 0:
                     s = (s * (1.0 - cfg.hand_human_weight + cfg.hand_human_weight * float(u))).astype(np.float32)
                 f = sq[2] / self.hand_size
@@ -664,7 +665,7 @@ def eval_config(config: DetectorConfig, max_hands: int = EVAL_MAX_HANDS) -> Dete
     """The evaluation's settings: thresholds low enough to draw the whole precision-recall curve, ``max_hands``."""
     from dataclasses import replace
 
-    return replace(config, human_threshold=0.05, hand_threshold=0.02, max_hands=max_hands)
+    return replace(config, human_threshold=0.05, hand_threshold=0.02, hand_candidate_threshold=0.02, max_hands=max_hands)
 
 
 def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HANDS, curves: bool = False) -> dict:

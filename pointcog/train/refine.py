@@ -87,7 +87,7 @@ def candidates(
     out: list[np.ndarray] = []
     if detector is not None:
         if kind == "hand":  # the hands as the deployed first stage finds them (humans refined, if it does that)
-            cfg = replace(detector.config, hand_threshold=0.05, max_hands=5, refine_weight=0.0)
+            cfg = replace(detector.config, hand_threshold=0.05, hand_candidate_threshold=0.05, max_hands=5, refine_weight=0.0)
         else:
             cfg = replace(detector.config, human_threshold=0.05, max_humans=6, human_refine_weight=0.0)
         boxes, _ = detector.run(fr.rgb[i], cfg, depth=depth).of(kind)

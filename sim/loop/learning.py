@@ -40,6 +40,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -72,6 +73,9 @@ from sim.loop.orbit import (
     wrap,
 )
 from sim.world.simulation import SimFrame, Simulation
+
+if TYPE_CHECKING:
+    from pointcog.detect import DetectorConfig
 
 __all__ = [
     "BOXES",
@@ -298,8 +302,15 @@ def view_boxes(sf: SimFrame, pipeline: Pipeline, boxes: str = "truth") -> tuple:
     """Person and hand boxes to leave out of a view's floor-object segmentation."""
     if boxes == "truth" or pipeline.detector is None:
         return _boxes(sf)
-    det = pipeline.detector.run(sf.frame.rgb, depth=sf.frame.depth)
+    det = pipeline.detector.run(sf.frame.rgb, exclusion_config(pipeline.detector.config), depth=sf.frame.depth)
     return tuple(tuple(float(v) for v in b) for b in det.boxes)
+
+
+def exclusion_config(config: DetectorConfig) -> DetectorConfig:
+    """The detector settings for what to leave out of a view's objects: every hand candidate of the first stage
+    at the run-time threshold, whatever the refiner makes of it (an arm left in becomes a false object in the
+    orbit's views, where a box too many costs a few floor pixels)."""
+    return replace(config, hand_candidate_threshold=config.hand_threshold, hand_threshold=0.0)
 
 
 def candidate_purity(sf: SimFrame, cand: ObjectCandidate, object_id: str | None) -> tuple[float, float]:

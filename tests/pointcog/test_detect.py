@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pointcog import models
-from pointcog.detect import Detections, Detector, crop_square, iou
+from pointcog.detect import Detections, Detector, crop_square, eval_config, iou
 from pointcog.models import ModelError
 
 
@@ -425,8 +425,28 @@ def test_hand_candidates_below_the_final_threshold_pass_when_the_refiner_vouches
     np.testing.assert_allclose(boxes[0], want, atol=1e-3)  # the first candidate, its box unmoved (zero edits)
     assert scores[0] == pytest.approx(0.26**0.7 * (1 / (1 + np.exp(-5.0))) ** 0.3, rel=1e-4)
     assert not det.run(rgb, replace(cfg, hand_candidate_threshold=0.3)).found  # neither is a candidate at 0.3
-    low = det.run(rgb, replace(cfg, hand_threshold=0.02))  # the evaluation's threshold gates both stages
+    low = det.run(rgb, replace(cfg, hand_threshold=0.02))  # a final threshold under both refined scores
     assert len(low.of("hand")[0]) == 2 and low.of("hand")[1][1] == pytest.approx(0.25**0.7 * (1 / (1 + np.exp(5.0))) ** 0.3, rel=1e-4)
+    assert len(det.run(rgb, eval_config(cfg)).of("hand")[0]) == 2
+
+
+def test_orbit_views_leave_out_every_first_stage_hand_candidate():
+    """What a view leaves out of its objects is every peak at the run-time threshold, whatever its refined score."""
+    from pointcog.detect import STRIDE, DetectorConfig
+    from sim.loop.learning import exclusion_config
+
+    hand_map = np.zeros((5, 16, 16))
+    hand_map[0, 4, 4], hand_map[0, 11, 11], hand_map[0, 8, 2] = 0.35, 0.32, 0.25  # the refiner disowns the second
+    hand_map[3:] = np.log(8.0)
+    humans = _MapSession(np.zeros((5, 32, 40)), ["batch", 3, 128, 160])
+    rows = np.array([[5.0, 0, 0, 0, 0], [-5.0, 0, 0, 0, 0], [-5.0, 0, 0, 0, 0]])
+    refiner = _FixedSession(np.concatenate([rows, rows]))  # the crops, then their mirror images
+    cfg = DetectorConfig(flip_human=False, flip_hand=False, refine_passes=1)
+    det = Detector(humans, _MapSession(hand_map, ["batch", 3, 16 * STRIDE, 16 * STRIDE]), cfg, refiner)  # type: ignore[arg-type]
+    rgb = np.random.default_rng(3).integers(0, 256, (480, 640, 3), dtype=np.uint8)
+    assert len(det.run(rgb).of("hand")[0]) == 1  # the run-time answer: the hand the refiner vouches for
+    left_out = det.run(rgb, exclusion_config(cfg)).of("hand")[0]
+    assert len(left_out) == 2  # both peaks at 0.3 or more, not the 0.25 one
 
 
 def test_refiner_crops_at_the_input_side_its_model_declares():
