@@ -222,4 +222,9 @@ def evaluate(samples, classifier: GestureClassifier) -> dict:
                 "n": len(d["p"]) + len(d["n"]),
             }
     allv = [v for d in acc.values() for v in d["p"] + d["n"]]
-    return {"splits": splits, "all": {"total_acc": frac(allv), "n": len(allv)}, "ms_per_crop": float(np.median(ms)) if ms else None}
+    return {
+        "splits": splits,
+        "all": {"total_acc": frac(allv), "n": len(allv)},
+        "threshold": classifier.threshold,  # the decision threshold these accuracies are at
+        "ms_per_crop": float(np.median(ms)) if ms else None,
+    }

@@ -660,6 +660,7 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
             f"{names[split]:12s} {e['n_pointing']:11d} {f(e['pointing_acc']):>9s} {e['n_non_pointing']:15d} "
             f"{f(e['non_pointing_acc']):>9s} {e['n']:8d} {f(e['total_acc']):>9s}"
         )
+    print(f"pointing when P(pointing) >= {res['threshold']:g}")
     if res["ms_per_crop"] is not None:
         print(f"{res['ms_per_crop']:.3f} ms per crop (median, crop + onnxruntime, {args.threads} thread(s))")
     return 0

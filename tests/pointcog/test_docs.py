@@ -100,7 +100,7 @@ def test_dataset_files_are_documented(dataset):
 def test_eval_json_keys_are_documented(dataset):
     root, _ = dataset
     gesture = _cli_json("eval", "gesture", "--data", str(root), "--json")
-    assert gesture["all"]["n"] == 2
+    assert gesture["all"]["n"] == 2 and gesture["threshold"] == 0.3  # the shipped manifest's
     assert _undocumented(_keys(gesture), _section("`pointcog eval gesture --json`")) == []
     direction = _cli_json("eval", "direction", "--data", str(root), "--method", "finger+", "--json")
     assert direction["n"] == 2 and set(direction["methods"]) == {"finger+"}
