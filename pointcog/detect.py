@@ -96,11 +96,8 @@ class DetectorConfig:
     #: A hand is returned when its final score (after the human weighting and the refiner) is at least this.
     hand_threshold: float = 0.3
     #: Heatmap peaks at least this become the candidates the refiner re-scores (a threshold of the first stage:
-    #: a lower ``hand_threshold`` alone returns no weaker peaks): a foreshortened hand the hand net scores
-    #: 0.2-0.3 can pass once the refiner sees it. Chosen
-    #: on the dev sets (seeds 20 and 8808, frame by frame, the best box: right / wrong / none): 0.3 (the
-    #: candidate gate and the only one before) 285/14/1 and 360/29/9; 0.2 with the final 0.3 287/11/2 and
-    #: 362/24/13; 0.15 and 0.1 the same as 0.2.
+    #: a lower ``hand_threshold`` alone returns no weaker peaks), so a foreshortened hand the hand net scores
+    #: 0.2-0.3 can pass once the refiner sees it (chosen on dev sets: docs/experiment-log.md, Detector).
     hand_candidate_threshold: float = 0.2
     max_humans: int = 2
     max_hands: int = 3
