@@ -278,8 +278,10 @@ def input_side(session: OnnxSession, default: int) -> int:
 
 
 def input_channels(session: OnnxSession) -> int:
-    """Channels of a net's input as its ONNX file declares them (3: RGB; 4: RGB plus a depth plane)."""
-    c = session.get_inputs()[0].shape[1]
+    """Channels of a net's (N, C, H, W) input as its ONNX file declares them (3: RGB; 4: RGB plus a depth
+    plane); 3 when the file leaves them open."""
+    shape = list(getattr(session.get_inputs()[0], "shape", []) or [])
+    c = shape[1] if len(shape) == 4 else None
     return int(c) if isinstance(c, int) and c > 0 else 3
 
 
@@ -294,10 +296,11 @@ def refine_depth_plane(depth: np.ndarray, box: Box | np.ndarray, square: tuple[f
     return depth_channel(d, hand_depth(depth, (x0, y0, x1, y1)))
 
 
-def _with_depth(batch: np.ndarray, planes: np.ndarray) -> np.ndarray:
-    """A mirrored RGB batch (2n, 3, s, s) with the n depth planes and their mirror images as a fourth channel."""
-    both = np.concatenate([planes, planes[:, :, ::-1]])[:, None]
-    return np.ascontiguousarray(np.concatenate([batch, both.astype(np.float32)], axis=1))
+def with_depth(batch: np.ndarray, planes: np.ndarray, mirrored: bool = True) -> np.ndarray:
+    """An RGB batch (n or, ``mirrored``, 2n of :func:`mirrored_batch`, 3, s, s) with the n depth planes (and
+    their mirror images) as a fourth channel."""
+    both = np.concatenate([planes, planes[:, :, ::-1]]) if mirrored else planes
+    return np.ascontiguousarray(np.concatenate([batch, both[:, None].astype(np.float32)], axis=1))
 
 
 def refine_boxes(
@@ -334,7 +337,7 @@ def refine_boxes(
         batch = mirrored_batch([warp_crop(rgb, x0, y0, side, size=size) for x0, y0, side in sq], True)
         if rgbd:
             assert depth is not None
-            batch = _with_depth(batch, np.stack([refine_depth_plane(depth, x, tuple(q), size) for x, q in zip(b, sq)]))
+            batch = with_depth(batch, np.stack([refine_depth_plane(depth, x, tuple(q), size) for x, q in zip(b, sq)]))
         p, d = refine_outputs(session.run(None, {name: batch})[0], len(b), True)
         return p, d * sq[:, 2:3]
 
@@ -635,6 +638,7 @@ __all__ = [
     "to_crop",
     "warp_crop",
     "whole_frame_square",
+    "with_depth",
 ]
 
 

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pointcog.detect import depth_problem, mirrored_batch, warp_crop
+from pointcog.detect import depth_problem, input_channels, mirrored_batch, refine_depth_plane, warp_crop, with_depth
 from pointcog.stage import StageResult, Stopwatch
 
 if TYPE_CHECKING:
@@ -73,8 +73,7 @@ def depth_channel(depth_crop_m: np.ndarray, reference_m: float) -> np.ndarray:
 
 def depth_crop(depth: np.ndarray, hand_box: Box) -> np.ndarray:
     """The classifier's 64x64 depth plane for one hand box (nearest-neighbour, the square of :func:`hand_crop`)."""
-    d = warp_crop(np.asarray(depth, np.float32), *hand_square(hand_box), size=INPUT, nearest=True)
-    return depth_channel(d, hand_depth(depth, hand_box))
+    return refine_depth_plane(depth, hand_box, hand_square(hand_box), INPUT)
 
 
 def _depth_problem(depth: object, rgb: np.ndarray) -> str:
@@ -120,11 +119,9 @@ class GestureClassifier:
         self.session = session
         self.threshold = float(threshold)
         self.flip = bool(flip)  # average P(pointing) over the crop and its mirror image (training used both)
-        inp = session.get_inputs()[0]
-        self._in = inp.name
-        shape = list(getattr(inp, "shape", []) or [])
+        self._in = session.get_inputs()[0].name
         #: input channels: 3 (RGB) or 4 (RGB plus the depth plane of :func:`depth_crop`)
-        self.channels = shape[1] if len(shape) == 4 and isinstance(shape[1], int) else 3
+        self.channels = input_channels(session)
         if self.channels not in (3, 4):
             raise ValueError(f"gesture model input has {self.channels} channels; expected 3 (RGB) or 4 (RGB-D)")
 
@@ -151,10 +148,7 @@ class GestureClassifier:
         if self.needs_depth:
             if depth is None:
                 raise ValueError("GestureClassifier.probabilities: this RGB-D gesture model needs the frame's depth image")
-            planes = np.stack([depth_crop(depth, b) for b in boxes])
-            if self.flip:
-                planes = np.concatenate([planes, planes[:, :, ::-1]])
-            batch = np.ascontiguousarray(np.concatenate([batch, planes[:, None]], axis=1))
+            batch = with_depth(batch, np.stack([depth_crop(depth, b) for b in boxes]), self.flip)
         p = self.session.run(None, {self._in: batch})[0].reshape(-1)
         return (p[: len(boxes)] + p[len(boxes) :]) / 2 if self.flip else p
 

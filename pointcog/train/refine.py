@@ -162,12 +162,22 @@ def depth_samples(
         def depth_of(i: int, fr: Frames = fr, folder: str = folder) -> np.ndarray:
             return read_png(Path(folder) / frame_path("depth", fr.index[i]), 1, np.uint16).astype(np.float32) / np.float32(1000.0)
 
-        tr = [i for i in range(len(fr.rgb)) if fr.split[i] == "train"]
-        va = [i for i in range(len(fr.rgb)) if fr.split[i] == "val"]
-        train_parts.append(build_samples(fr, tr, detector, seed + 10 * k, kind, side, depth_of))
-        val_parts.append(build_samples(fr, va, detector, seed + 10 * k + 1, kind, side, depth_of))
-        n_tr, n_va = n_tr + len(tr), n_va + len(va)
+        S, V, n, m = split_samples(fr, detector, seed + 10 * k, kind, side, depth_of)
+        train_parts.append(S)
+        val_parts.append(V)
+        n_tr, n_va = n_tr + n, n_va + m
     return _concat(train_parts), _concat(val_parts), n_tr, n_va
+
+
+def split_samples(
+    fr: Frames, detector: D.Detector, seed: int, kind: str, side: int, depth_of: Callable[[int], np.ndarray] | None = None
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], int, int]:
+    """(train samples, val samples, train frames, val frames) of the frames ``fr`` (seeds ``seed`` and ``seed + 1``)."""
+    tr = [i for i in range(len(fr.rgb)) if fr.split[i] == "train"]
+    va = [i for i in range(len(fr.rgb)) if fr.split[i] == "val"]
+    S = build_samples(fr, tr, detector, seed, kind, side, depth_of)
+    V = build_samples(fr, va, detector, seed + 1, kind, side, depth_of)
+    return S, V, len(tr), len(va)
 
 
 def net_input(crop: np.ndarray, plane: np.ndarray | None) -> np.ndarray:
@@ -238,11 +248,7 @@ def train(
         S, V, n_tr, _ = depth_samples(data, det, seed, kind, side)
     else:
         fr = load_frames(data, ("train", "val"), masks=skin is not None)
-        tr = [i for i in range(len(fr.rgb)) if fr.split[i] == "train"]
-        va = [i for i in range(len(fr.rgb)) if fr.split[i] == "val"]
-        S = build_samples(fr, tr, det, seed, kind, side)
-        V = build_samples(fr, va, det, seed + 1, kind, side)
-        n_tr = len(tr)
+        S, V, n_tr, _ = split_samples(fr, det, seed, kind, side)
         del fr
     n = len(S["y"])
     log(

@@ -724,20 +724,3 @@ def test_detector_uses_the_rgbd_refiners_only_with_depth(detector):
     rgb = np.random.default_rng(1).integers(0, 255, (480, 640, 3), dtype=np.uint8)
     r = det.run(rgb, depth=depth)  # depth of the wrong size
     assert not r.found and "depth image of shape (120, 160)" in r.reason
-
-
-def test_widened_refiner_starts_as_the_rgb_refiner():
-    torch = pytest.importorskip("torch")
-
-    from pointcog.train.nets import RefineNet, widen_stem
-    from pointcog.train.refine import WIDTHS
-
-    torch.manual_seed(0)
-    net = RefineNet(WIDTHS, side=96).eval()
-    x = torch.from_numpy(np.random.default_rng(4).normal(size=(2, 4, 96, 96)).astype(np.float32))
-    with torch.no_grad():
-        want = net(x[:, :3]).numpy()
-        widen_stem(net, 4)
-        got = net(x).numpy()
-    assert net.cin == 4 and net.features[0][0].in_channels == 4
-    np.testing.assert_allclose(got, want, atol=1e-5, rtol=0)  # the depth channel's weights start at zero

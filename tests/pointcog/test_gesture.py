@@ -163,18 +163,20 @@ def test_depth_crop_is_relative_to_the_hand_and_mirrored_with_the_rgb():
     assert not np.array_equal(x[1, 3], x[0, 3])
 
 
-def test_widened_stem_starts_as_the_rgb_net():
+@pytest.mark.parametrize("kind,side,seed,atol", [("gesture", 64, 3, 1e-6), ("refiner", 96, 4, 1e-5)])
+def test_widened_stem_starts_as_the_rgb_net(kind, side, seed, atol):
+    """widen_stem gives the gesture net and the box refiner a depth channel without changing what they compute."""
     torch = pytest.importorskip("torch")
 
-    from pointcog.train.gesture import WIDTHS
-    from pointcog.train.nets import GestureNet, widen_stem
+    from pointcog.train import gesture, refine
+    from pointcog.train.nets import GestureNet, RefineNet, widen_stem
 
     torch.manual_seed(0)
-    net = GestureNet(WIDTHS).eval()
-    x = torch.from_numpy(np.random.default_rng(3).normal(size=(2, 4, 64, 64)).astype(np.float32))
+    net = (GestureNet(gesture.WIDTHS) if kind == "gesture" else RefineNet(refine.WIDTHS, side=side)).eval()
+    x = torch.from_numpy(np.random.default_rng(seed).normal(size=(2, 4, side, side)).astype(np.float32))
     with torch.no_grad():
         want = net(x[:, :3]).numpy()
         widen_stem(net, 4)
         got = net(x).numpy()
     assert net.cin == 4 and net.features[0][0].in_channels == 4
-    np.testing.assert_allclose(got, want, atol=1e-6, rtol=0)  # the depth weights start at zero
+    np.testing.assert_allclose(got, want, atol=atol, rtol=0)  # the depth weights start at zero
