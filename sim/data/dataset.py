@@ -306,12 +306,37 @@ def _frame_files(
         "areas": {"hand": int(counts[INSTANCE_IDS["hand"]]), "human": int(sum(int(counts[i]) for i in human_ids))},
     }
     images = {"rgb": f.rgb, "depth": depth_to_mm(f.depth), "mask": mask}
+    annotations = _frame_coco(mask, truth, index)
     if encoder is None:
         files: dict[str, Any] = {frame_path(k, index): _encode_png(im, PNG_LEVELS[k]) for k, im in images.items()}
     else:
         files = {frame_path(k, index): encoder.submit(_encode_png, im, PNG_LEVELS[k]) for k, im in images.items()}
     files[frame_path("truth", index)] = _json_bytes(truth)
+    files[annotations_key(index)] = annotations
     return files
+
+
+#: A frame's COCO annotations ride with its files under this key (no file: :func:`take_annotations` removes
+#: them before the shard is written), so the root files need not decode the masks again.
+ANNOTATIONS_KEY = ":coco-annotations:"
+
+
+def annotations_key(index: int) -> str:
+    return f"{ANNOTATIONS_KEY}{index}"
+
+
+def _frame_coco(mask: np.ndarray, truth: dict[str, Any], index: int) -> list[dict[str, Any]]:
+    """Frame ``index``'s COCO annotations from its instance mask, ids from 1 (:func:`write_root_files` renumbers)."""
+    from sim.data import coco
+
+    category_ids = {c["name"]: c["id"] for c in coco.categories()}
+    return coco.frame_annotations(mask, truth, index + 1, 1, category_ids)
+
+
+def take_annotations(files: dict[str, Any]) -> dict[int, list[dict[str, Any]]]:
+    """Remove the annotation entries from a shard's ``files``: {frame index: its annotations}."""
+    keys = [k for k in files if k.startswith(ANNOTATIONS_KEY)]
+    return {int(k[len(ANNOTATIONS_KEY) :]): files.pop(k) for k in keys}
 
 
 def render_scene(spec: ShardLayout, scene_index: int, world: Any, encoder: Any = None) -> dict[str, Any]:
@@ -334,8 +359,9 @@ def render_scene(spec: ShardLayout, scene_index: int, world: Any, encoder: Any =
     return files
 
 
-def render_shard(spec: ShardLayout, shard: int, lp_threads: int | None = None) -> dict[str, bytes]:
-    """Every file of one shard as {relative path: bytes}: a pure function of (spec, shard)."""
+def render_shard(spec: ShardLayout, shard: int, lp_threads: int | None = None) -> dict[str, Any]:
+    """Every file of one shard as {relative path: bytes} (and its frames' annotations, :func:`take_annotations`):
+    a pure function of (spec, shard)."""
     return _resolved(_shard_files(spec, shard, lp_threads))
 
 
@@ -352,8 +378,10 @@ def _shard_files(spec: ShardLayout, shard: int, lp_threads: int | None = None, e
     return files
 
 
-def _resolved(files: dict[str, Any]) -> dict[str, bytes]:
-    return {k: v if isinstance(v, bytes) else v.result() for k, v in files.items()}
+def _resolved(files: dict[str, Any]) -> dict[str, Any]:
+    from concurrent.futures import Future
+
+    return {k: v.result() if isinstance(v, Future) else v for k, v in files.items()}
 
 
 _ENCODER: list[Any] = []  # [(pid, ThreadPoolExecutor)]
@@ -763,20 +791,23 @@ def _generate_locked(
         results = _run_ray(spec, todo, workers, ray_address)
     else:
         raise DatasetSpecError(f"unknown backend {backend!r} (choose local or ray)")
+    known: dict[int, list[dict[str, Any]]] = {}
     with frames_bar(rendered, enabled=progress and bool(todo)) as bar:
         for shard, files in results:
+            known.update(take_annotations(files))
             (out / shard_manifest_path(shard)).unlink(missing_ok=True)
             written += write_shard(out, shard, files)
             bar.update(len(spec.shard_scene_range(shard)) * spec.views)
             if on_shard is not None:
                 on_shard(shard)
-    written += write_root_files(out, spec)
+    written += write_root_files(out, spec, known)
     return RunResult(spec.frames, rendered, kept, len(todo), written, time.perf_counter() - t0)
 
 
-def write_root_files(out: Path, spec: ShardLayout) -> int:
+def write_root_files(out: Path, spec: ShardLayout, known: dict[int, list[dict[str, Any]]] | None = None) -> int:
     """dataset.json and annotations.coco.json (:mod:`sim.data.coco`: every visible instance with its RLE mask) from
-    the truth and mask files on disk, then manifest.sha256 (last)."""
+    the truth and mask files on disk, then manifest.sha256 (last). ``known``: the annotations of frames this run
+    rendered (:func:`take_annotations`, ids from 1), used instead of decoding their masks again."""
     from pointcog.data import read_json, read_manifest, read_png
     from sim.data import coco
 
@@ -837,8 +868,11 @@ def write_root_files(out: Path, spec: ShardLayout) -> int:
                     "target_id": t.get("target_id"),
                 }
             )
-            mask = read_png(out / frame_path("mask", index), 1, np.uint16, (images[-1]["height"], images[-1]["width"]))
-            annotations += coco.frame_annotations(mask, t, image_id, len(annotations) + 1, category_ids)
+            if known is not None and index in known:
+                annotations += [{**a, "id": a["id"] + len(annotations)} for a in known[index]]
+            else:
+                mask = read_png(out / frame_path("mask", index), 1, np.uint16, (images[-1]["height"], images[-1]["width"]))
+                annotations += coco.frame_annotations(mask, t, image_id, len(annotations) + 1, category_ids)
     from sim.body.mannequin import GESTURES
     from sim.world.objects import CLASSES
 

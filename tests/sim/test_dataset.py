@@ -63,6 +63,25 @@ def test_layout_and_verify_ok(reference: Path) -> None:
     assert report.ok and report.frames == 6, report.problems
 
 
+def test_root_files_use_the_rendered_frames_annotations(reference: Path, tmp_path: Path) -> None:
+    """The COCO file takes the annotations the render handed over (the same as decoding the masks again: the
+    runs above match byte for byte), and decodes the masks of frames it was not given (kept shards)."""
+    from pointcog.data import read_json, read_png
+    from sim.data.dataset import _frame_coco, write_root_files
+
+    out = _copy(reference, tmp_path / "c")
+    coco_file = out / "annotations.coco.json"
+    mask0 = read_png(out / "mask" / "000000.png", 1, np.uint16, (480, 640))
+    given = _frame_coco(mask0, read_json(out / "truth" / "000000.json"), 0)
+    assert given and given[0]["id"] == 1
+    write_root_files(out, SPEC, {0: given})
+    assert coco_file.read_bytes() == (reference / "annotations.coco.json").read_bytes()
+    doctored = [{**a, "area": a["area"] + 1} for a in given]
+    write_root_files(out, SPEC, {0: doctored})
+    areas = [a["area"] for a in json.loads(coco_file.read_text())["annotations"] if a["image_id"] == 1]
+    assert areas == [a["area"] + 1 for a in given]
+
+
 def test_two_workers_same_bytes(reference: Path, tmp_path: Path) -> None:
     r = _cli(*_args(tmp_path / "w2", "--workers", "2"))
     assert r.returncode == 0, r.stderr
