@@ -138,6 +138,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--write", type=Path, default=None, help="also save the scene files here")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    box_sources = [b.strip() for b in args.boxes.split(",") if b.strip()]
+    if args.scenes < 1:
+        ap.error(f"--scenes must be at least 1, got {args.scenes}")
+    if not box_sources or any(b not in ("truth", "detector") for b in box_sources):
+        ap.error(f"--boxes takes truth and/or detector, comma-separated; got {args.boxes!r}")
+    if not 2 <= args.views <= 200:
+        ap.error(f"--views must be in [2, 200] (an orbit's views), got {args.views}")
     scenes = [scene_dict(args.seed, i) for i in range(args.scenes)]
     if args.write is not None:
         import yaml
@@ -148,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
                 yaml.safe_dump({k: v for k, v in s.items() if not k.startswith("_")}, sort_keys=False)
             )
     summary: dict[str, Any] = {"scenes": args.scenes, "seed": args.seed, "views": args.views, "results": {}}
-    for boxes in [b.strip() for b in args.boxes.split(",") if b.strip()]:
+    for boxes in box_sources:
         rows = run(scenes, boxes, args.views)
         summary["results"][boxes] = {**tally(rows), "episodes": rows}
     if args.json:

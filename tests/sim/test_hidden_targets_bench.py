@@ -62,3 +62,12 @@ def test_episodes_end_as_the_checks_say(bench, capsys):
     assert rows[0]["target_visible_pixels"] == 0 and rows[0]["outcome"] == "no-target" and rows[0]["correct"]
     assert rows[1]["target_visible_pixels"] > 500 and rows[1]["outcome"] == "learned-right" and rows[1]["correct"]
     assert out["results"]["truth"]["hidden"]["n"] == 1 and out["results"]["truth"]["visible"]["right"] == 1
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"), [(["--scenes", "0"], "--scenes"), (["--boxes", "gt"], "--boxes"), (["--views", "1"], "--views")]
+)
+def test_bad_options_are_named(bench, capsys, argv, named):
+    with pytest.raises(SystemExit) as exc:
+        bench.main(argv)
+    assert exc.value.code == 2 and named in capsys.readouterr().err
