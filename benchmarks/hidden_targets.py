@@ -77,6 +77,11 @@ def scene_dict(seed: int, index: int) -> dict[str, Any]:
     }
 
 
+def scene_file(raw: dict[str, Any]) -> dict[str, Any]:
+    """A :func:`scene_dict` without its private keys (``_hidden``): what a scene file holds."""
+    return {k: v for k, v in raw.items() if not k.startswith("_")}
+
+
 def outcome(record: dict[str, Any]) -> str:
     """One episode's outcome: learned-right, learned-wrong (the orbit learned another object than the pointed
     one), or the answer given without learning (no-target, not-pointing, new when the orbit failed)."""
@@ -93,7 +98,7 @@ def run(scenes: list[dict[str, Any]], boxes: str, views: int) -> list[dict[str, 
     config = RunConfig(boxes=boxes, n_views=views)
     rows = []
     for i, raw in enumerate(scenes):
-        scene = parse_scene({k: v for k, v in raw.items() if not k.startswith("_")}, source=raw["name"])
+        scene = parse_scene(scene_file(raw), source=raw["name"])
         t = time.perf_counter()
         ep = Session(config, overlays=False).run(EpisodeSpec(1, scene, raw["name"]))  # a fresh memory each
         target = next(o for o in ep.record["truth"]["objects"] if o["id"] == "target")
@@ -151,9 +156,7 @@ def main(argv: list[str] | None = None) -> int:
 
         args.write.mkdir(parents=True, exist_ok=True)
         for i, s in enumerate(scenes):
-            (args.write / f"{i:02d}.yaml").write_text(
-                yaml.safe_dump({k: v for k, v in s.items() if not k.startswith("_")}, sort_keys=False)
-            )
+            (args.write / f"{i:02d}.yaml").write_text(yaml.safe_dump(scene_file(s), sort_keys=False))
     summary: dict[str, Any] = {"scenes": args.scenes, "seed": args.seed, "views": args.views, "results": {}}
     for boxes in box_sources:
         rows = run(scenes, boxes, args.views)

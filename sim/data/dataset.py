@@ -306,13 +306,12 @@ def _frame_files(
         "areas": {"hand": int(counts[INSTANCE_IDS["hand"]]), "human": int(sum(int(counts[i]) for i in human_ids))},
     }
     images = {"rgb": f.rgb, "depth": depth_to_mm(f.depth), "mask": mask}
-    annotations = _frame_coco(mask, truth, index)
     if encoder is None:
         files: dict[str, Any] = {frame_path(k, index): _encode_png(im, PNG_LEVELS[k]) for k, im in images.items()}
     else:
         files = {frame_path(k, index): encoder.submit(_encode_png, im, PNG_LEVELS[k]) for k, im in images.items()}
     files[frame_path("truth", index)] = _json_bytes(truth)
-    files[annotations_key(index)] = annotations
+    files[annotations_key(index)] = _frame_coco(mask, truth, index)
     return files
 
 
@@ -812,7 +811,7 @@ def write_root_files(out: Path, spec: ShardLayout, known: dict[int, list[dict[st
     from sim.data import coco
 
     categories = coco.categories()
-    category_ids = {c["name"]: c["id"] for c in categories}
+    known = known or {}
 
     frames: list[dict[str, Any]] = []
     images: list[dict[str, Any]] = []
@@ -868,11 +867,12 @@ def write_root_files(out: Path, spec: ShardLayout, known: dict[int, list[dict[st
                     "target_id": t.get("target_id"),
                 }
             )
-            if known is not None and index in known:
-                annotations += [{**a, "id": a["id"] + len(annotations)} for a in known[index]]
-            else:
+            if index in known:
+                frame_annotations = known[index]
+            else:  # a kept shard's frame: decode its mask
                 mask = read_png(out / frame_path("mask", index), 1, np.uint16, (images[-1]["height"], images[-1]["width"]))
-                annotations += coco.frame_annotations(mask, t, image_id, len(annotations) + 1, category_ids)
+                frame_annotations = _frame_coco(mask, t, index)
+            annotations += [{**a, "id": a["id"] + len(annotations)} for a in frame_annotations]
     from sim.body.mannequin import GESTURES
     from sim.world.objects import CLASSES
 

@@ -37,7 +37,7 @@ def test_scenes_are_valid_and_hidden_targets_stand_behind_the_occluder(bench, se
     for i in range(40):
         raw = bench.scene_dict(seed, i)
         assert raw == bench.scene_dict(seed, i)  # the seed and index alone decide the scene
-        scene = parse_scene({k: v for k, v in raw.items() if not k.startswith("_")}, source=raw["name"])
+        scene = parse_scene(bench.scene_file(raw), source=raw["name"])
         assert scene.human.target == "target"
         tx, ty, rt = _where(raw, "target")
         ox, oy, ro = _where(raw, "occluder")
