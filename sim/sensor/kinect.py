@@ -464,12 +464,20 @@ def _gain_lut(gains: tuple[float, float, float], exposure_ev: float) -> np.ndarr
 
 @lru_cache(maxsize=8)
 def _vignette_map(h: int, w: int, strength: float) -> np.ndarray:
-    """(H, W, 3) uint8 gains (255 = 1): 1 - strength * (r / r_corner)^2."""
-    v = (np.arange(h, dtype=np.float64) - (h - 1) / 2.0)[:, None]
-    u = (np.arange(w, dtype=np.float64) - (w - 1) / 2.0)[None, :]
+    """(H, W, 3) uint8 gains (255 = 1): 1 - strength * (r / r_corner)^2.
+
+    Worked out on the top-left quadrant and mirrored (a scene draws its own strength, so the map is made
+    once a scene): the offsets from the centre are exact half-integers, so mirrored texels get the very
+    same floats, and the map is that of the whole-frame arithmetic, a quarter of the work."""
+    hh, hw = (h + 1) // 2, (w + 1) // 2
+    v = (np.arange(hh, dtype=np.float64) - (h - 1) / 2.0)[:, None]
+    u = (np.arange(hw, dtype=np.float64) - (w - 1) / 2.0)[None, :]
     r2 = (u * u + v * v) / ((w - 1) ** 2 / 4.0 + (h - 1) ** 2 / 4.0)
-    g = np.rint(255.0 * (1.0 - strength * r2)).astype(np.uint8)
-    m = np.ascontiguousarray(np.repeat(g[:, :, None], 3, axis=2))
+    quadrant = np.rint(255.0 * (1.0 - strength * r2)).astype(np.uint8)
+    m = np.empty((h, w, 3), np.uint8)
+    m[:hh, :hw] = quadrant[:, :, None]
+    m[:hh, w - hw :] = quadrant[:, ::-1, None]
+    m[h - hh :] = m[:hh][::-1]
     m.setflags(write=False)
     return m
 

@@ -224,6 +224,21 @@ def test_colour_look_profile():
             SensorProfile("bad", **bad)
 
 
+@pytest.mark.parametrize("h, w", [(480, 640), (479, 641), (1, 2), (2, 3), (5, 4)])
+def test_vignette_map_equals_the_whole_frame_formula(h, w):
+    """The mirrored quadrant gives the bytes of 1 - strength (r / r_corner)^2 worked out at every texel."""
+    from sim.sensor.kinect import _vignette_map
+
+    v = (np.arange(h, dtype=np.float64) - (h - 1) / 2.0)[:, None]
+    u = (np.arange(w, dtype=np.float64) - (w - 1) / 2.0)[None, :]
+    corner = (w - 1) ** 2 / 4.0 + (h - 1) ** 2 / 4.0
+    for strength in (0.05, 0.23, 0.371):
+        expected = np.rint(255.0 * (1.0 - strength * (u * u + v * v) / corner)).astype(np.uint8)
+        got = _vignette_map(h, w, strength)
+        assert got.shape == (h, w, 3) and all(np.array_equal(got[..., c], expected) for c in range(3))
+    assert _vignette_map(480, 640, 0.3)[0, 0, 0] == round(255 * 0.7) and _vignette_map(480, 640, 0.3)[240, 320, 0] == 255
+
+
 def test_realistic_sampler_draws_the_look_from_its_seed():
     cfg = SAMPLER_PRESETS["realistic"]
     scenes = [sample_scene(8, i, cfg) for i in range(6)]
