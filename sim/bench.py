@@ -101,8 +101,10 @@ def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345, scene_p
     worker count runs in its own fresh interpreter (imports done, nothing rendered yet: as
     ``pointcog dataset`` starts), whose first run also pays the driver's EGL context; the median of the
     repeats is reported, every run listed. ``efficiency`` is the frame rate with 2 workers over twice the
-    one-core Kinect frame rate of ``scene_path`` (default: the bench's scene, scenes/demo.yaml), measured
-    right after in the same conditions: the share of two cores' rendering rate that a data set gets.
+    one-core Kinect frame rate of ``scene_path`` (default: the bench's scene, scenes/demo.yaml): the share
+    of two cores' rendering rate that a data set gets. The one-core rate is measured right before and right
+    after the worker runs and averaged, so a machine whose speed drifts during the bench (by 1.5x here)
+    shifts both sides of the ratio alike.
     """
     spec = {"scenes": scenes, "seed": seed, "shard_scenes": 2}
     out: dict[str, Any] = {
@@ -114,11 +116,14 @@ def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345, scene_p
         "method": "each worker count in a fresh process, median of the repeats",
     }
     sizes: list[float] = []
+    scene = scene_path or Path(__file__).resolve().parent.parent / "scenes" / "demo.yaml"
+    one_core_runs = [_one_core_frame_fps(scene)]
     for workers in (1, 2):
         r = _dataset_runs_in_child(spec, workers, repeats)
         out[f"fps_workers_{workers}"] = round(statistics.median(r["fps"]), 2)
         out[f"fps_workers_{workers}_runs"] = [round(f, 2) for f in r["fps"]]
         sizes += r["sizes"]
+    one_core_runs.append(_one_core_frame_fps(scene))
     out["bytes_per_frame"] = int(statistics.median(sizes))
     # The same number of frames as four views of a quarter of the scenes (one build per scene).
     spec4 = {"scenes": max(1, scenes // 4), "seed": seed, "shard_scenes": 1, "views": 4}
@@ -127,8 +132,9 @@ def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345, scene_p
         r = _dataset_runs_in_child(spec4, workers, repeats)
         out["views4"][f"fps_workers_{workers}"] = round(statistics.median(r["fps"]), 2)
         out["views4"][f"fps_workers_{workers}_runs"] = [round(f, 2) for f in r["fps"]]
-    one_core = _one_core_frame_fps(scene_path or Path(__file__).resolve().parent.parent / "scenes" / "demo.yaml")
+    one_core = statistics.mean(one_core_runs)
     out["one_core_frame_fps"] = round(one_core, 2)
+    out["one_core_frame_fps_runs"] = [round(f, 2) for f in one_core_runs]  # before and after the worker runs
     out["efficiency"] = round(out["fps_workers_2"] / (2.0 * one_core), 3)
     # efficiency = one_worker_share * scaling / 2: what a frame costs beyond the Kinect frame, and how two
     # workers share the machine (2.0 when they do not slow each other down)

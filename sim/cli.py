@@ -339,7 +339,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         )
         print(
             f"dataset efficiency {d['efficiency']:.3f} (2 workers over twice the one-core Kinect frame rate, "
-            f"{d['one_core_frame_fps']:.1f} frames/s) = one worker's share {d['one_worker_share']:.3f} x scaling {d['scaling']} / 2"
+            f"{d['one_core_frame_fps']:.1f} frames/s, the mean of {' and '.join(f'{f:.1f}' for f in d['one_core_frame_fps_runs'])} "
+            f"before and after the worker runs) = one worker's share {d['one_worker_share']:.3f} x scaling {d['scaling']} / 2"
         )
     if "render" in results:
         r = results["render"]

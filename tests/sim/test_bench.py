@@ -62,11 +62,23 @@ def test_dataset_bench_reports_the_efficiency(monkeypatch, tmp_path):
     import sim.bench as bench
 
     fps = {1: [4.0, 5.0, 6.0], 2: [7.0, 8.0, 9.0]}
-    monkeypatch.setattr(bench, "_dataset_runs_in_child", lambda spec, workers, repeats: {"fps": fps[workers], "sizes": [500e3] * repeats})
-    monkeypatch.setattr(bench, "_one_core_frame_fps", lambda scene_path, frames=40: 20.0)
+    calls: list[str] = []
+    one_core = iter([16.0, 24.0])  # the machine sped up during the bench: the ratio uses the mean of the two
+
+    def runs(spec, workers, repeats):
+        calls.append(f"{spec.get('views', 1)}x{workers}")
+        return {"fps": fps[workers], "sizes": [500e3] * repeats}
+
+    def frame_fps(scene_path, frames=40):
+        calls.append("one-core")
+        return next(one_core)
+
+    monkeypatch.setattr(bench, "_dataset_runs_in_child", runs)
+    monkeypatch.setattr(bench, "_one_core_frame_fps", frame_fps)
     d = bench.dataset_bench(scenes=4, repeats=3, scene_path=tmp_path / "unused.yaml")
+    assert calls == ["one-core", "1x1", "1x2", "one-core", "4x1", "4x2"]  # the two bracket the runs the ratio uses
     assert d["fps_workers_1"] == 5.0 and d["fps_workers_2"] == 8.0
-    assert d["one_core_frame_fps"] == 20.0 and d["efficiency"] == 0.2
+    assert d["one_core_frame_fps"] == 20.0 and d["one_core_frame_fps_runs"] == [16.0, 24.0] and d["efficiency"] == 0.2
     assert d["one_worker_share"] == 0.25 and d["scaling"] == 1.6  # 0.25 x 1.6 / 2 = the efficiency
 
 
@@ -79,4 +91,4 @@ def test_bench_prints_the_dataset_efficiency_and_its_two_factors(monkeypatch, tm
     monkeypatch.setattr(bench, "_one_core_frame_fps", lambda scene_path, frames=40: 20.0)
     assert cli.main(["bench", "--only", "dataset", "--dataset-scenes", "4"]) == 0
     out = capsys.readouterr().out
-    assert "dataset efficiency 0.200" in out and "share 0.250 x scaling 1.6 / 2" in out
+    assert "dataset efficiency 0.200" in out and "share 0.250 x scaling 1.6 / 2" in out and "mean of 20.0 and 20.0" in out
