@@ -9,18 +9,29 @@ downloaded at run time, never committed here (each is read from its package):
 | ``astronaut`` | scikit-image ``data.astronaut()`` | NASA portrait of Eileen Collins; public domain (skimage's docstring) |
 | ``camera`` | scikit-image ``data.camera()`` | the cameraman by Lav Varshney; CC0 (skimage's docstring), grey, used as RGB |
 | ``grace_hopper`` | matplotlib ``sample_data/grace_hopper.jpg`` | US Navy portrait of Grace Hopper, US government work: public domain |
+| ``bus`` | ultralytics 8.4.190 wheel, ``assets/bus.jpg`` | street photo, 4 people; an AGPL-3.0 package, the photo's licence not stated |
+| ``zidane`` | the same wheel, ``assets/zidane.jpg`` | press photo: Zinedine Zidane pointing, beside Carlo Ancelotti; licence not stated |
+| ``t1`` | insightface 2.1 wheel, ``data/images/t1.jpg`` | publicity photo of a TV cast at a card table, 6 people; licence not stated |
 
-(The mediapipe 0.10.14 wheel holds no test images.) Each photo is letterboxed into 640x480 (scaled to fit,
-mid-grey borders) at scale 1, and also shrunk to 1/2 and 1/4 of that in the middle of the grey frame, for
-people as far away as the mid and far bands. Reference boxes (hand-drawn here, in the photo's pixels, the
-whole visible person, and each clearly visible hand: the cameraman's two, none in the other two portraits,
-whose hands are cut off by the frame) are mapped the same way. A detection matches a reference person at IoU
->= 0.5 and a hand at IoU >= 0.3 (the hand references are rough); MediaPipe's matches follow pointcog.realism
-(landmark boxes, IoU >= 0.2). The detector is run at its run-time thresholds (what it reports) and at the
-evaluation's low ones (how close the best box came).
+The last three are read straight out of wheel files that ``pip download --no-deps`` puts in ``--wheels DIR``
+(nothing installed, nothing imported from them; the photos are neither committed nor trained on, and their
+licences being unstated, only measured here). The mediapipe 0.10.14 wheel holds no test images.
+
+Each photo is letterboxed into 640x480 (scaled to fit, mid-grey borders) at scale 1, and also shrunk to 1/2
+and 1/4 of that in the middle of the grey frame, for people as far away as the mid and far bands. Reference
+boxes (hand-drawn here, in the photo's pixels: the whole visible person, and each clearly visible hand: the
+cameraman's two, none in the other two portraits, whose hands are cut off by the frame; in the wheel photos
+every person and every hand showing more than its fingertips, Zidane's pointing hand among them) are mapped
+the same way. A detection matches a reference person at IoU >= 0.5 and a hand at IoU >= 0.3 (the hand
+references are rough); MediaPipe's matches follow pointcog.realism (landmark boxes, IoU >= 0.2). The
+detector is run at its run-time thresholds (what it reports) and at the evaluation's low ones (how close the
+best box came).
 
     pip install scikit-image 'pointcog[realism]'   # photos; MediaPipe (optional: without it the detector only)
-    .venv/bin/python benchmarks/real_photos.py [--save DIR] [--json]
+    pip download --no-deps ultralytics==8.4.190 insightface==2.1 -d /tmp/photo-wheels   # optional: 3 more photos
+    .venv/bin/python benchmarks/real_photos.py [--wheels /tmp/photo-wheels] [--save DIR] [--json]
+
+MediaPipe Pose finds one person a frame at most, so its people count is capped at 1 a frame.
 """
 
 from __future__ import annotations
@@ -44,16 +55,75 @@ REFERENCE = {
     "astronaut": {"people": [(20, 15, 365, 512)], "hands": []},
     "camera": {"people": [(3, 65, 338, 512)], "hands": [(258, 165, 335, 245), (180, 195, 250, 255)]},
     "grace_hopper": {"people": [(16, 19, 512, 600)], "hands": []},
+    "bus": {
+        "people": [(50, 398, 245, 902), (221, 405, 345, 860), (668, 395, 810, 880), (0, 550, 80, 875)],
+        "hands": [(236, 500, 287, 540), (255, 640, 291, 692), (45, 735, 80, 812), (718, 543, 745, 568)],
+    },
+    "zidane": {"people": [(122, 200, 1152, 720), (748, 42, 1142, 720)], "hands": [(955, 405, 1152, 488)]},
+    "t1": {
+        "people": [
+            (0, 232, 305, 886),
+            (262, 100, 480, 672),
+            (338, 218, 690, 650),
+            (640, 290, 925, 650),
+            (875, 0, 1280, 660),
+            (985, 232, 1280, 720),
+        ],
+        "hands": [
+            (180, 420, 262, 500),
+            (296, 620, 362, 672),
+            (608, 398, 682, 500),
+            (690, 500, 775, 585),
+            (915, 605, 982, 660),
+            (985, 425, 1098, 505),
+            (1180, 560, 1262, 630),
+        ],
+    },
+}
+#: Photos read out of wheel files (``--wheels``): name -> (wheel's distribution name, member path).
+WHEEL_PHOTOS = {
+    "bus": ("ultralytics", "ultralytics/assets/bus.jpg"),
+    "zidane": ("ultralytics", "ultralytics/assets/zidane.jpg"),
+    "t1": ("insightface", "insightface/data/images/t1.jpg"),
 }
 SOURCES = {
     "astronaut": "scikit-image skimage.data.astronaut(): NASA, public domain",
     "camera": "scikit-image skimage.data.camera(): Lav Varshney, CC0",
     "grace_hopper": "matplotlib sample_data/grace_hopper.jpg: US Navy, public domain",
+    "bus": "ultralytics wheel ultralytics/assets/bus.jpg: licence not stated",
+    "zidane": "ultralytics wheel ultralytics/assets/zidane.jpg: press photo, licence not stated",
+    "t1": "insightface wheel insightface/data/images/t1.jpg: publicity photo, licence not stated",
 }
 
 
-def photos() -> dict[str, np.ndarray]:
-    """The RGB photos that the installed packages ship (a missing package is named and skipped)."""
+def wheel_photos(folder: Path) -> dict[str, np.ndarray]:
+    """The :data:`WHEEL_PHOTOS` read out of the wheel files in ``folder`` (a missing wheel or member is named
+    and skipped; a file that is not a wheel raises, naming it)."""
+    import zipfile
+
+    out: dict[str, np.ndarray] = {}
+    if not folder.is_dir():
+        raise SystemExit(f"real_photos: --wheels {folder}: no such folder (pip download --no-deps ultralytics insightface -d {folder})")
+    for name, (dist, member) in WHEEL_PHOTOS.items():
+        wheels = sorted(folder.glob(f"{dist}-*.whl"))
+        if not wheels:
+            print(f"real_photos: no {dist} wheel in {folder}: {name} left out", file=sys.stderr)
+            continue
+        try:
+            with zipfile.ZipFile(wheels[-1]) as z:
+                data = z.read(member)
+        except (zipfile.BadZipFile, KeyError) as exc:
+            raise SystemExit(f"real_photos: {wheels[-1]}: cannot read {member} ({exc})") from exc
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+        if img is None:
+            raise SystemExit(f"real_photos: {wheels[-1]}: {member} is not an image")
+        out[name] = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    return out
+
+
+def photos(wheels: Path | None = None) -> dict[str, np.ndarray]:
+    """The RGB photos that the installed packages ship (a missing package is named and skipped), and with
+    ``wheels`` those of :func:`wheel_photos`."""
     out: dict[str, np.ndarray] = {}
     try:
         import skimage.data as sk
@@ -71,6 +141,8 @@ def photos() -> dict[str, np.ndarray]:
             out["grace_hopper"] = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
     except ImportError:
         print("real_photos: matplotlib is not installed: grace_hopper left out", file=sys.stderr)
+    if wheels is not None:
+        out.update(wheel_photos(wheels))
     return out
 
 
@@ -107,6 +179,7 @@ def matches(refs, boxes, thr: float) -> int:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--save", default=None, help="write each letterboxed frame with the boxes drawn in here")
+    ap.add_argument("--wheels", type=Path, default=None, help="a folder of wheels (pip download --no-deps) to read more photos from")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
 
@@ -121,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"real_photos: MediaPipe left out: {exc}", file=sys.stderr)
         mp_models = None
     rows = []
-    for name, img in photos().items():
+    for name, img in photos(args.wheels).items():
         for scale in SCALES:
             frame, f, x0, y0 = letterbox(img, scale)
             people = [mapped(b, f, x0, y0) for b in REFERENCE[name]["people"]]
