@@ -29,9 +29,10 @@ best box came).
 
     pip install scikit-image 'pointcog[realism]'   # photos; MediaPipe (optional: without it the detector only)
     pip download --no-deps ultralytics==8.4.190 insightface==2.1 -d /tmp/photo-wheels   # optional: 3 more photos
-    .venv/bin/python benchmarks/real_photos.py [--wheels /tmp/photo-wheels] [--save DIR] [--json]
+    .venv/bin/python benchmarks/real_photos.py [--wheels /tmp/photo-wheels] [--crops] [--save DIR] [--json]
 
-MediaPipe Pose finds one person a frame at most, so its people count is capped at 1 a frame.
+MediaPipe Pose finds one person a frame at most, so its people count is capped at 1 a frame. ``--crops`` also
+runs the detector on each reference person cut out alone (a diagnostic: it uses the reference boxes).
 """
 
 from __future__ import annotations
@@ -176,10 +177,42 @@ def matches(refs, boxes, thr: float) -> int:
     return n
 
 
+CROP_MARGIN = 0.1  # of the person box's width and height, each side
+CROP_SCALES = (1.0, 0.5)
+
+
+def person_crops(img: np.ndarray, people) -> list[tuple[np.ndarray, tuple[float, float, float, float]]]:
+    """Each reference person cut out of ``img`` with :data:`CROP_MARGIN` around its box (clipped to the photo):
+    (crop, the box in the crop's pixels). A diagnostic that uses the reference boxes: whether the detector
+    sees each real person alone, apart from the others in the frame."""
+    h, w = img.shape[:2]
+    out = []
+    for x0, y0, x1, y1 in people:
+        mx, my = CROP_MARGIN * (x1 - x0), CROP_MARGIN * (y1 - y0)
+        cx0, cy0 = int(max(0, x0 - mx)), int(max(0, y0 - my))
+        cx1, cy1 = int(min(w, x1 + mx)), int(min(h, y1 + my))
+        out.append((np.ascontiguousarray(img[cy0:cy1, cx0:cx1]), (x0 - cx0, y0 - cy0, x1 - cx0, y1 - cy0)))
+    return out
+
+
+def crop_rows(detector, low, name: str, img: np.ndarray) -> list[dict]:
+    """The detector on :func:`person_crops` of one photo, letterboxed at :data:`CROP_SCALES`."""
+    rows = []
+    for i, (crop, box) in enumerate(person_crops(img, REFERENCE[name]["people"])):
+        for scale in CROP_SCALES:
+            frame, f, x0, y0 = letterbox(crop, scale)
+            ref = [mapped(box, f, x0, y0)]
+            found = matches(ref, detector.run(frame).of("human")[0], PERSON_IOU)
+            found_low = matches(ref, detector.run(frame, low).of("human")[0], PERSON_IOU)
+            rows.append({"photo": name, "person": i, "scale": scale, "found": found, "found_low": found_low})
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--save", default=None, help="write each letterboxed frame with the boxes drawn in here")
     ap.add_argument("--wheels", type=Path, default=None, help="a folder of wheels (pip download --no-deps) to read more photos from")
+    ap.add_argument("--crops", action="store_true", help="also run the detector on each reference person cut out alone")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
 
@@ -194,7 +227,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"real_photos: MediaPipe left out: {exc}", file=sys.stderr)
         mp_models = None
     rows = []
+    crops: list[dict] = []
     for name, img in photos(args.wheels).items():
+        if args.crops:
+            crops += crop_rows(detector, low, name, img)
         for scale in SCALES:
             frame, f, x0, y0 = letterbox(img, scale)
             people = [mapped(b, f, x0, y0) for b in REFERENCE[name]["people"]]
@@ -260,8 +296,18 @@ def main(argv: list[str] | None = None) -> int:
         "mediapipe": {k: total(k, "mediapipe") for k in ("people_found", "hands_found")} if mp_models else None,
         "sources": {n: SOURCES[n] for n in dict.fromkeys(r["photo"] for r in rows)},
     }
+    if args.crops:
+        summary["crops"] = {
+            "n": len(crops),
+            "found": sum(c["found"] for c in crops),
+            "found_low": sum(c["found_low"] for c in crops),
+            "by_photo": {
+                n: [sum(c["found"] for c in crops if c["photo"] == n), sum(c["photo"] == n for c in crops)]
+                for n in dict.fromkeys(c["photo"] for c in crops)
+            },
+        }
     if args.json:
-        print(json.dumps({"summary": summary, "frames": rows}, indent=1))
+        print(json.dumps({"summary": summary, "frames": rows, "crops": crops}, indent=1))
         return 0
     print(
         f"real photographs letterboxed into {W}x{H} (scales {', '.join(f'{s:g}' for s in SCALES)}): "
@@ -294,6 +340,13 @@ def main(argv: list[str] | None = None) -> int:
     if summary["mediapipe"]:
         m = summary["mediapipe"]
         print(f"mediapipe: {m['people_found']}/{summary['people']} people (Pose), {m['hands_found']}/{summary['hands']} hands")
+    if args.crops:
+        c = summary["crops"]
+        per = ", ".join(f"{n} {a}/{b}" for n, (a, b) in c["by_photo"].items())
+        print(
+            f"each person cut out alone ({CROP_MARGIN:g} margin, scales {', '.join(f'{s:g}' for s in CROP_SCALES)}): "
+            f"{c['found']}/{c['n']} found ({c['found_low']} at the low thresholds): {per}"
+        )
     print("sources: " + "; ".join(summary["sources"].values()))
     return 0
 

@@ -71,3 +71,11 @@ def test_letterbox_maps_boxes_with_the_photo(bench):
         b = bench.mapped((50, 40, 70, 60), f, x0, y0)
         inside = frame[int(b[1]) + 1 : int(b[3]) - 1, int(b[0]) + 1 : int(b[2]) - 1]
         assert inside.size and inside.min() > 200  # the white square lands where its box is mapped
+
+
+def test_person_crops_keep_the_box_with_a_margin_clipped_to_the_photo(bench):
+    img = np.arange(100 * 200 * 3, dtype=np.uint32).reshape(100, 200, 3).astype(np.uint8)
+    (crop, box), (edge_crop, edge_box) = bench.person_crops(img, [(50, 20, 150, 70), (0, 0, 40, 100)])
+    assert crop.shape[:2] == (60, 120) and box == (10, 5, 110, 55)  # 10 % of 100 x 50 each side
+    assert np.array_equal(crop, img[15:75, 40:160])
+    assert edge_crop.shape[:2] == (100, 44) and edge_box == (0, 0, 40, 100)  # clipped at the photo's edges
