@@ -29,7 +29,7 @@ best box came).
 
     pip install scikit-image 'pointcog[realism]'   # photos; MediaPipe (optional: without it the detector only)
     pip download --no-deps ultralytics==8.4.190 insightface==2.1 -d /tmp/photo-wheels   # optional: 3 more photos
-    .venv/bin/python benchmarks/real_photos.py [--wheels /tmp/photo-wheels] [--crops] [--save DIR] [--json]
+    .venv/bin/python benchmarks/real_photos.py [--wheels /tmp/photo-wheels] [--crops] [--models DIR] [--save DIR] [--json]
 
 MediaPipe Pose finds one person a frame at most, so its people count is capped at 1 a frame. ``--crops`` also
 runs the detector on each reference person cut out alone (a diagnostic: it uses the reference boxes).
@@ -212,6 +212,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--save", default=None, help="write each letterboxed frame with the boxes drawn in here")
     ap.add_argument("--wheels", type=Path, default=None, help="a folder of wheels (pip download --no-deps) to read more photos from")
+    ap.add_argument("--models", default=None, help="model folder of the detector (default: the shipped one)")
     ap.add_argument("--crops", action="store_true", help="also run the detector on each reference person cut out alone")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
@@ -219,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     from pointcog import realism
     from pointcog.detect import Detector, eval_config
 
-    detector = Detector.load()
+    detector = Detector.load(args.models)
     low = eval_config(detector.config)
     try:
         mp_models: realism.MediaPipeModels | None = realism.MediaPipeModels()

@@ -709,6 +709,17 @@ _views = _at_least(1, "a whole number of views", 1000)  # dataset --views: each 
 _orbit_views = _at_least(2, "a whole number of views", 200)  # eval recognition --views (LearningConfig.n_views)
 
 
+def _share(text: str) -> float:
+    """A share in [0, 1] (argparse type)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"wants a number in [0, 1], got {text!r}") from None
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"wants a number in [0, 1], got {text!r}")
+    return v
+
+
 def _gain_range(text: str) -> tuple[float, float]:
     try:
         lo, hi = (float(v) for v in text.split(","))
@@ -739,6 +750,7 @@ def _train_models(args: argparse.Namespace, out: Path) -> dict[str, Any]:
             hue_deg=args.hue_deg,
             skin=args.skin_gain,
             hand_head=args.hand_head,
+            groups=args.human_groups,
         )
     if args.what == "refiner":
         from pointcog.train.refine import train as train_refiner
@@ -829,6 +841,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         cmd += f" --hand-head {args.hand_head}" if args.hand_head != "conv" else ""
     if args.what == "detector":
         cmd += (f" --sat-max {args.sat_max}" if args.sat_max else "") + (f" --hue-deg {args.hue_deg}" if args.hue_deg else "")
+        cmd += f" --human-groups {args.human_groups:g}" if args.human_groups and args.only != "hand" else ""
     if args.what in ("detector", "refiner") and args.skin_gain:
         cmd += f" --skin-gain {args.skin_gain[0]:g},{args.skin_gain[1]:g}"
     cmd += " --depth" if args.what in ("gesture", "refiner") and args.depth else ""
@@ -1160,6 +1173,12 @@ def _add_train(sub: Any) -> None:
     )
     p.add_argument("--sat-max", type=float, default=None, help="detector: top of the saturation jitter (default 1 + 0.5 x 0.75)")
     p.add_argument("--hue-deg", type=float, default=0.0, help="detector: hue jitter, degrees either way (default 0: none)")
+    p.add_argument(
+        "--human-groups",
+        type=_share,
+        default=0.0,
+        help="detector: share of the human net's samples that join 2-3 frames' people side by side, as in a photo of a group (default 0)",
+    )
     p.add_argument("--models", default=None, help="refiner: the detector whose candidates it learns to correct (default: the shipped one)")
     p.add_argument("--kind", choices=("hand", "human"), default="hand", help="refiner: which boxes it refines (default: hand)")
     p.add_argument(

@@ -36,6 +36,38 @@ HAND_TRAIN = 128  # the hand net is fully convolutional: it trains on HAND_TRAIN
 logger = logging.getLogger(__name__)
 
 
+#: Share of the human net's training samples that show a group (``--human-groups``; 0: one person a frame).
+HUMAN_GROUPS = 0.0
+GROUP_SIZES = (2, 3)  # people side by side in a group sample
+
+
+def group_image(
+    fr: Frames, i: int, rng: np.random.Generator, k: int, skin: tuple[float, float] | None = None
+) -> tuple[np.ndarray, list[tuple[float, float, float, float]]] | None:
+    """``k`` people side by side, as in a photo of a group: frame ``i`` and ``k - 1`` random others, each cut to
+    a full-height strip ``W // k`` wide that holds its whole person box, the strips joined left to right (the
+    last column repeated out to the frame's width); (image, the people's boxes), or None where a drawn frame
+    has no person or one too wide for its strip (the caller then shows frame ``i`` alone)."""
+    H, W = fr.rgb[i].shape[:2]
+    strip = W // k
+    picks = [i, *(int(j) for j in rng.integers(0, len(fr.rgb), size=k - 1))]
+    parts, boxes = [], []
+    for n, j in enumerate(picks):
+        b = fr.human[j]
+        if b is None or fr.rgb[j].shape[:2] != (H, W) or b[2] - b[0] > strip - 8:
+            return None
+        lo, hi = max(0.0, b[2] + 4 - strip), min(float(W - strip), b[0] - 4)
+        x0 = int(np.clip(round(rng.uniform(lo, hi)) if hi > lo else round((lo + hi) / 2), 0, W - strip))
+        img = fr.rgb[j] if skin is None else skin_gain(fr.rgb[j], fr.hand_mask[j], rng, skin)
+        parts.append(img[:, x0 : x0 + strip])
+        dx = n * strip - x0
+        boxes.append((b[0] + dx, b[1], b[2] + dx, b[3]))
+    canvas = np.concatenate(parts, axis=1)
+    if canvas.shape[1] < W:
+        canvas = np.pad(canvas, ((0, 0), (0, W - canvas.shape[1]), (0, 0)), mode="edge")
+    return canvas, boxes
+
+
 def human_sample(
     fr: Frames,
     i: int,
@@ -44,11 +76,21 @@ def human_sample(
     sat_max: float | None = None,
     hue_deg: float = 0.0,
     skin: tuple[float, float] | None = None,
+    groups: float = HUMAN_GROUPS,
 ):
-    """One human-net sample: the frame scaled (and in training shifted, zoomed, mirrored) to the net's input."""
-    img = fr.rgb[i]
-    if augment and skin is not None:
-        img = skin_gain(img, fr.hand_mask[i], rng, skin)
+    """One human-net sample: the frame scaled (and in training shifted, zoomed, mirrored) to the net's input;
+    in training, a ``groups`` share of the samples are :func:`group_image` composites."""
+    group = None
+    if augment and groups > 0 and rng.uniform() < groups:
+        group = group_image(fr, i, rng, int(rng.choice(GROUP_SIZES)), skin)
+    if group is not None:
+        img, people = group
+    else:
+        img = fr.rgb[i]
+        if augment and skin is not None:
+            img = skin_gain(img, fr.hand_mask[i], rng, skin)
+        person = fr.human[i]
+        people = [] if person is None else [person]
     H, W = img.shape[:2]
     z = rng.uniform(0.8, 1.3) if augment else 1.0
     s = sx = D.HUMAN_INPUT[0] / W * z
@@ -63,7 +105,7 @@ def human_sample(
     x[120:] = 0
     if augment:
         x = colour_jitter(x, rng, JITTER, sat_max=sat_max, hue_deg=hue_deg)
-    boxes = [] if fr.human[i] is None else [map_box(fr.human[i], M)]
+    boxes = [map_box(b, M) for b in people]
     heat, reg, mask = centernet_target(boxes, D.HUMAN_INPUT[0] // 4, D.HUMAN_INPUT[1] // 4, 4, D.HUMAN_INPUT[0], 120)
     return D.normalise(x), heat, reg, mask
 
@@ -142,10 +184,11 @@ def train_net(
     hue_deg: float = HAND_HUE_DEG,
     skin: tuple[float, float] | None = None,
     hand_head: str = "conv",
+    groups: float = HUMAN_GROUPS,
     log: Callable[[str], None] = logger.info,
 ) -> dict:
     """``hand_input``: side of the hand net's crop (exported as its fixed input size, which the detector reads back);
-    ``hand_head``: the hand net's head (:class:`~pointcog.train.nets.CenterNet`)."""
+    ``hand_head``: the hand net's head (:class:`~pointcog.train.nets.CenterNet`); ``groups``: :func:`human_sample`'s."""
     import functools
 
     import torch
@@ -156,7 +199,7 @@ def train_net(
     torch.set_num_threads(threads)
     if kind == "human":
         net = CenterNet(HUMAN_WIDTHS, deep=True, size_prior=60.0)
-        sample = functools.partial(human_sample, sat_max=sat_max, hue_deg=hue_deg, skin=skin)
+        sample = functools.partial(human_sample, sat_max=sat_max, hue_deg=hue_deg, skin=skin, groups=groups)
         shape = (1, 3, D.HUMAN_INPUT[1], D.HUMAN_INPUT[0])
     else:
         net = CenterNet(HAND_WIDTHS, size_prior=20.0, head=hand_head)
@@ -220,6 +263,8 @@ def train_net(
             info["head"] = hand_head
     if skin is not None:
         info["skin_gain"] = list(skin)
+    if kind == "human" and groups > 0:
+        info["groups"] = groups
     return info
 
 
@@ -239,6 +284,7 @@ def train(
     hue_deg: float = HAND_HUE_DEG,
     skin: tuple[float, float] | None = None,
     hand_head: str = "conv",
+    groups: float = HUMAN_GROUPS,
     log: Callable[[str], None] = logger.info,
 ) -> dict:
     """Train the human and hand nets on the train split of ``data`` (comma-separated folders are joined);
@@ -266,6 +312,7 @@ def train(
             hue_deg=hue_deg,
             skin=skin,
             hand_head=hand_head,
+            groups=groups,
             log=log,
         )
         (outd / f"{kind}.train.json").write_text(json.dumps({**info[kind], "data": str(data)}, indent=1))
