@@ -162,19 +162,37 @@ def mapped(box, f: float, x0: float, y0: float) -> tuple[float, float, float, fl
     return (box[0] * f + x0, box[1] * f + y0, box[2] * f + x0, box[3] * f + y0)
 
 
-def matches(refs, boxes, thr: float) -> int:
-    """How many reference boxes some box overlaps at IoU >= thr (each box used once, greedily)."""
+def matched(refs, boxes, thr: float) -> list[bool]:
+    """For each reference box, whether some box overlaps it at IoU >= thr (each box used once, greedily)."""
     from pointcog.realism import box_iou
 
     used: set[int] = set()
-    n = 0
+    out = []
     for r in refs:
         ious = [(box_iou(r, tuple(b)), j) for j, b in enumerate(boxes) if j not in used]
         best = max(ious, default=(0.0, -1))
-        if best[0] >= thr:
+        out.append(best[0] >= thr)
+        if out[-1]:
             used.add(best[1])
-            n += 1
-    return n
+    return out
+
+
+def matches(refs, boxes, thr: float) -> int:
+    """How many reference boxes :func:`matched` finds."""
+    return sum(matched(refs, boxes, thr))
+
+
+def by_size(rows: list[dict], sub: str) -> dict[str, list[int]]:
+    """{size bin: [hands found by ``sub`` (detector or mediapipe), hands]} over pointcog.realism's SIZE_BINS of a
+    hand box's longer side in the 640x480 frame: the real hands' counterpart of ``eval realism``'s hands_by_size."""
+    from pointcog.realism import SIZE_BINS, size_label
+
+    out = {}
+    for lo, hi in SIZE_BINS:
+        pairs = [(f, px) for r in rows if sub in r for f, px in zip(r[sub]["hands_matched"], r["hand_sides"])]
+        inside = [f for f, px in pairs if lo <= px < hi]
+        out[size_label(lo, hi)] = [sum(inside), len(inside)]
+    return out
 
 
 CROP_MARGIN = 0.1  # of the person box's width and height, each side
@@ -245,11 +263,13 @@ def main(argv: list[str] | None = None) -> int:
                 "scale": scale,
                 "people": len(people),
                 "hands": len(hands),
+                "hand_sides": [round(max(b[2] - b[0], b[3] - b[1]), 1) for b in hands],  # longer side, pixels
                 "detector": {
                     "humans": [[*map(lambda v: round(float(v), 1), b), round(float(s), 3)] for b, s in zip(hb, hs)],
                     "hands": [[*map(lambda v: round(float(v), 1), b), round(float(s), 3)] for b, s in zip(ab, asc)],
                     "people_found": matches(people, hb, PERSON_IOU),
                     "hands_found": matches(hands, ab, HAND_IOU),
+                    "hands_matched": matched(hands, ab, HAND_IOU),
                     "false_hands": len(ab) - matches(hands, ab, HAND_IOU),
                     "best_human_score": round(det_low.best_score("human"), 3),
                     "best_hand_score": round(det_low.best_score("hand"), 3),
@@ -267,6 +287,7 @@ def main(argv: list[str] | None = None) -> int:
                     "pose": None if pose is None else [round(v, 1) for v in pose],
                     "people_found": matches(people, [pose] if pose else [], realism.POSE_IOU),
                     "hands_found": matches(hands, mp_hands, realism.HAND_IOU),
+                    "hands_matched": matched(hands, mp_hands, realism.HAND_IOU),
                 }
             rows.append(row)
             if args.save:
@@ -295,6 +316,7 @@ def main(argv: list[str] | None = None) -> int:
             k: total(k, "detector") for k in ("people_found", "hands_found", "false_hands", "people_found_low", "hands_found_low")
         },
         "mediapipe": {k: total(k, "mediapipe") for k in ("people_found", "hands_found")} if mp_models else None,
+        "hands_by_size": {sub: by_size(rows, sub) for sub in ("detector", "mediapipe") if any(sub in r for r in rows)},
         "sources": {n: SOURCES[n] for n in dict.fromkeys(r["photo"] for r in rows)},
     }
     if args.crops:
@@ -341,6 +363,8 @@ def main(argv: list[str] | None = None) -> int:
     if summary["mediapipe"]:
         m = summary["mediapipe"]
         print(f"mediapipe: {m['people_found']}/{summary['people']} people (Pose), {m['hands_found']}/{summary['hands']} hands")
+    for sub, bins in summary["hands_by_size"].items():
+        print(f"{sub} hands by size (longer side): " + ", ".join(f"{k} {a}/{b}" for k, (a, b) in bins.items() if b))
     if args.crops:
         c = summary["crops"]
         per = ", ".join(f"{n} {a}/{b}" for n, (a, b) in c["by_photo"].items())

@@ -79,3 +79,16 @@ def test_person_crops_keep_the_box_with_a_margin_clipped_to_the_photo(bench):
     assert crop.shape[:2] == (60, 120) and box == (10, 5, 110, 55)  # 10 % of 100 x 50 each side
     assert np.array_equal(crop, img[15:75, 40:160])
     assert edge_crop.shape[:2] == (100, 44) and edge_box == (0, 0, 40, 100)  # clipped at the photo's edges
+
+
+def test_matches_use_each_box_once_and_sizes_bin_the_hands(bench):
+    refs = [(0, 0, 10, 10), (1, 1, 11, 11), (50, 50, 60, 60)]
+    assert bench.matched(refs, [(0, 0, 10, 10)], 0.5) == [True, False, False]  # one box matches one reference
+    assert bench.matches(refs, [(0, 0, 10, 10), (1, 1, 11, 11), (0, 0, 1, 1)], 0.5) == 2
+    rows = [
+        {"hand_sides": [20.0, 40.0], "detector": {"hands_matched": [True, False]}},
+        {"hand_sides": [100.0], "detector": {"hands_matched": [True]}, "mediapipe": {"hands_matched": [False]}},
+    ]
+    det = bench.by_size(rows, "detector")
+    assert det["0-32"] == [1, 1] and det["32-48"] == [0, 1] and det[">=96"] == [1, 1]
+    assert sum(n for _, n in bench.by_size(rows, "mediapipe").values()) == 1  # only the rows MediaPipe ran on
