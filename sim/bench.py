@@ -74,6 +74,22 @@ def _in_child(code: str, what: str) -> Any:
     return json.loads(lines[-1][2:])
 
 
+def _cpu_times() -> tuple[int, int] | None:
+    """(busy + idle + steal, steal) jiffies of all CPUs since boot from /proc/stat, or None where it is unreadable."""
+    try:
+        fields = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]]
+    except (OSError, ValueError, IndexError):
+        return None
+    return (sum(fields), fields[7]) if len(fields) == 8 else None
+
+
+def _steal_share(before: tuple[int, int] | None, after: tuple[int, int] | None) -> float | None:
+    """The share of the CPUs' time that the hypervisor took (steal) between two :func:`_cpu_times` readings."""
+    if before is None or after is None or after[0] <= before[0]:
+        return None
+    return round((after[1] - before[1]) / (after[0] - before[0]), 3)
+
+
 def _dataset_runs_in_child(spec_kwargs: dict[str, Any], workers: int, repeats: int) -> dict[str, list[float]]:
     """:func:`_dataset_runs` in a fresh interpreter, as ``pointcog dataset`` runs: a process that has
     rendered nothing yet (so its workers can be forked) and whose core pinning is its own."""
@@ -104,7 +120,8 @@ def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345, scene_p
     one-core Kinect frame rate of ``scene_path`` (default: the bench's scene, scenes/demo.yaml): the share
     of two cores' rendering rate that a data set gets. The one-core rate is measured right before and right
     after the worker runs and averaged, so a machine whose speed drifts during the bench (by 1.5x here)
-    shifts both sides of the ratio alike.
+    shifts both sides of the ratio alike. ``cpu_steal_workers_N`` is the share of all CPUs' time that a
+    virtual machine's hypervisor took during the N-worker runs (/proc/stat; None elsewhere): time no worker got.
     """
     spec = {"scenes": scenes, "seed": seed, "shard_scenes": 2}
     out: dict[str, Any] = {
@@ -119,7 +136,9 @@ def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345, scene_p
     scene = scene_path or Path(__file__).resolve().parent.parent / "scenes" / "demo.yaml"
     one_core_runs = [_one_core_frame_fps(scene)]
     for workers in (1, 2):
+        before = _cpu_times()
         r = _dataset_runs_in_child(spec, workers, repeats)
+        out[f"cpu_steal_workers_{workers}"] = _steal_share(before, _cpu_times())
         out[f"fps_workers_{workers}"] = round(statistics.median(r["fps"]), 2)
         out[f"fps_workers_{workers}_runs"] = [round(f, 2) for f in r["fps"]]
         sizes += r["sizes"]

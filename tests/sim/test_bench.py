@@ -77,6 +77,7 @@ def test_dataset_bench_reports_the_efficiency(monkeypatch, tmp_path):
     monkeypatch.setattr(bench, "_one_core_frame_fps", frame_fps)
     d = bench.dataset_bench(scenes=4, repeats=3, scene_path=tmp_path / "unused.yaml")
     assert calls == ["one-core", "1x1", "1x2", "one-core", "4x1", "4x2"]  # the two bracket the runs the ratio uses
+    assert all(d[f"cpu_steal_workers_{w}"] is None or 0.0 <= d[f"cpu_steal_workers_{w}"] <= 1.0 for w in (1, 2))
     assert d["fps_workers_1"] == 5.0 and d["fps_workers_2"] == 8.0
     assert d["one_core_frame_fps"] == 20.0 and d["one_core_frame_fps_runs"] == [16.0, 24.0] and d["efficiency"] == 0.2
     assert d["one_worker_share"] == 0.25 and d["scaling"] == 1.6  # 0.25 x 1.6 / 2 = the efficiency
@@ -92,3 +93,12 @@ def test_bench_prints_the_dataset_efficiency_and_its_two_factors(monkeypatch, tm
     assert cli.main(["bench", "--only", "dataset", "--dataset-scenes", "4"]) == 0
     out = capsys.readouterr().out
     assert "dataset efficiency 0.200" in out and "share 0.250 x scaling 1.6 / 2" in out and "mean of 20.0 and 20.0" in out
+
+
+def test_steal_share_from_two_proc_stat_readings():
+    from sim.bench import _cpu_times, _steal_share
+
+    assert _steal_share((1000, 100), (2000, 350)) == 0.25
+    assert _steal_share(None, (2000, 350)) is None and _steal_share((2000, 350), (2000, 350)) is None
+    now = _cpu_times()
+    assert now is None or (now[0] >= now[1] >= 0)
