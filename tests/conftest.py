@@ -13,6 +13,20 @@ import pytest  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 SCENES = REPO / "scenes"
+
+
+def load_benchmark(name: str):  # -> the module benchmarks/<name>.py
+    """A script of ``benchmarks/`` imported as a module (the folder is not a package), registered under ``name``."""
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location(name, REPO / "benchmarks" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 
 

@@ -3,8 +3,6 @@ the reference boxes inside their photos' frames (the photos themselves are not i
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import zipfile
 from pathlib import Path
 
@@ -12,16 +10,12 @@ import cv2
 import numpy as np
 import pytest
 
-PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "real_photos.py"
+from tests.conftest import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("real_photos", PATH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["real_photos"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("real_photos")
 
 
 def _wheel(folder: Path, dist: str, members: dict[str, bytes]) -> Path:

@@ -3,27 +3,19 @@ the episode checks say (a target out of view: no-target; one beside the occluder
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-import sys
-from pathlib import Path
 
 import pytest
 
 from sim.scene.spec import parse_scene
 from sim.world.objects import max_footprint_radius
-
-PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "hidden_targets.py"
+from tests.conftest import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("hidden_targets", PATH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["hidden_targets"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("hidden_targets")
 
 
 def _where(raw, object_id):
