@@ -31,7 +31,8 @@ best box came).
     pip download --no-deps ultralytics==8.4.190 insightface==2.1 -d /tmp/photo-wheels   # optional: 3 more photos
     .venv/bin/python benchmarks/real_photos.py [--wheels /tmp/photo-wheels] [--crops] [--models DIR] [--save DIR] [--json]
 
-MediaPipe Pose finds one person a frame at most, so its people count is capped at 1 a frame. ``--crops`` also
+MediaPipe Pose finds one person a frame at most, so its people count is capped at 1 a frame. MediaPipe Hands
+also runs sliced over tiles (``mediapipe_tiled``, pointcog.realism's ``tiled_hands``, as ``eval realism``'s ``tiled``). ``--crops`` also
 runs the detector on each reference person cut out alone (a diagnostic: it uses the reference boxes).
 """
 
@@ -289,6 +290,17 @@ def main(argv: list[str] | None = None) -> int:
                     "hands_found": matches(hands, mp_hands, realism.HAND_IOU),
                     "hands_matched": matched(hands, mp_hands, realism.HAND_IOU),
                 }
+                tiled = [
+                    realism.landmark_box(lm, W, H)
+                    for lm in realism.tiled_hands(mp_models.hands_scored, frame, full=(out.hands, out.hand_scores))
+                ]
+                tiled = [b for b in tiled if b is not None]
+                row["mediapipe_tiled"] = {  # sliced inference, as eval realism's ``tiled``
+                    "hands": [[round(v, 1) for v in b] for b in tiled],
+                    "hands_found": matches(hands, tiled, realism.HAND_IOU),
+                    "hands_matched": matched(hands, tiled, realism.HAND_IOU),
+                    "false_hands": len(tiled) - matches(hands, tiled, realism.HAND_IOU),
+                }
             rows.append(row)
             if args.save:
                 vis = cv2.cvtColor(frame, cv2.COLOR_RGB2BGR)
@@ -316,7 +328,8 @@ def main(argv: list[str] | None = None) -> int:
             k: total(k, "detector") for k in ("people_found", "hands_found", "false_hands", "people_found_low", "hands_found_low")
         },
         "mediapipe": {k: total(k, "mediapipe") for k in ("people_found", "hands_found")} if mp_models else None,
-        "hands_by_size": {sub: by_size(rows, sub) for sub in ("detector", "mediapipe") if any(sub in r for r in rows)},
+        "mediapipe_tiled": {k: total(k, "mediapipe_tiled") for k in ("hands_found", "false_hands")} if mp_models else None,
+        "hands_by_size": {sub: by_size(rows, sub) for sub in ("detector", "mediapipe", "mediapipe_tiled") if any(sub in r for r in rows)},
         "sources": {n: SOURCES[n] for n in dict.fromkeys(r["photo"] for r in rows)},
     }
     if args.crops:
@@ -363,6 +376,8 @@ def main(argv: list[str] | None = None) -> int:
     if summary["mediapipe"]:
         m = summary["mediapipe"]
         print(f"mediapipe: {m['people_found']}/{summary['people']} people (Pose), {m['hands_found']}/{summary['hands']} hands")
+        t = summary["mediapipe_tiled"]
+        print(f"mediapipe tiled (3x3 tiles and the full frame): {t['hands_found']}/{summary['hands']} hands, {t['false_hands']} on no hand")
     for sub, bins in summary["hands_by_size"].items():
         print(f"{sub} hands by size (longer side): " + ", ".join(f"{k} {a}/{b}" for k, (a, b) in bins.items() if b))
     if args.crops:
