@@ -200,30 +200,49 @@ CROP_MARGIN = 0.1  # of the person box's width and height, each side
 CROP_SCALES = (1.0, 0.5)
 
 
-def person_crops(img: np.ndarray, people) -> list[tuple[np.ndarray, tuple[float, float, float, float]]]:
+def person_crops(img: np.ndarray, people) -> list[tuple[np.ndarray, tuple[float, float, float, float], tuple[int, int]]]:
     """Each reference person cut out of ``img`` with :data:`CROP_MARGIN` around its box (clipped to the photo):
-    (crop, the box in the crop's pixels). A diagnostic that uses the reference boxes: whether the detector
-    sees each real person alone, apart from the others in the frame."""
+    (crop, the box in the crop's pixels, the crop's top-left corner in the photo). A diagnostic that uses the
+    reference boxes: whether the detector sees each real person alone, apart from the others in the frame."""
     h, w = img.shape[:2]
     out = []
     for x0, y0, x1, y1 in people:
         mx, my = CROP_MARGIN * (x1 - x0), CROP_MARGIN * (y1 - y0)
         cx0, cy0 = int(max(0, x0 - mx)), int(max(0, y0 - my))
         cx1, cy1 = int(min(w, x1 + mx)), int(min(h, y1 + my))
-        out.append((np.ascontiguousarray(img[cy0:cy1, cx0:cx1]), (x0 - cx0, y0 - cy0, x1 - cx0, y1 - cy0)))
+        out.append((np.ascontiguousarray(img[cy0:cy1, cx0:cx1]), (x0 - cx0, y0 - cy0, x1 - cx0, y1 - cy0), (cx0, cy0)))
     return out
 
 
+def hands_inside(hands, crop: np.ndarray, corner: tuple[int, int]) -> list[tuple[float, float, float, float]]:
+    """The reference hands wholly inside a crop whose top-left corner is ``corner``, in the crop's pixels."""
+    h, w = crop.shape[:2]
+    moved = [(x0 - corner[0], y0 - corner[1], x1 - corner[0], y1 - corner[1]) for x0, y0, x1, y1 in hands]
+    return [b for b in moved if b[0] >= 0 and b[1] >= 0 and b[2] <= w and b[3] <= h]
+
+
 def crop_rows(detector, low, name: str, img: np.ndarray) -> list[dict]:
-    """The detector on :func:`person_crops` of one photo, letterboxed at :data:`CROP_SCALES`."""
+    """The detector on :func:`person_crops` of one photo, letterboxed at :data:`CROP_SCALES`: the person, and
+    the reference hands inside the crop."""
     rows = []
-    for i, (crop, box) in enumerate(person_crops(img, REFERENCE[name]["people"])):
+    for i, (crop, box, corner) in enumerate(person_crops(img, REFERENCE[name]["people"])):
+        hands = hands_inside(REFERENCE[name]["hands"], crop, corner)
         for scale in CROP_SCALES:
             frame, f, x0, y0 = letterbox(crop, scale)
             ref = [mapped(box, f, x0, y0)]
-            found = matches(ref, detector.run(frame).of("human")[0], PERSON_IOU)
-            found_low = matches(ref, detector.run(frame, low).of("human")[0], PERSON_IOU)
-            rows.append({"photo": name, "person": i, "scale": scale, "found": found, "found_low": found_low})
+            ref_hands = [mapped(b, f, x0, y0) for b in hands]
+            det = detector.run(frame)
+            rows.append(
+                {
+                    "photo": name,
+                    "person": i,
+                    "scale": scale,
+                    "found": matches(ref, det.of("human")[0], PERSON_IOU),
+                    "found_low": matches(ref, detector.run(frame, low).of("human")[0], PERSON_IOU),
+                    "hands": len(ref_hands),
+                    "hands_found": matches(ref_hands, det.of("hand")[0], HAND_IOU),
+                }
+            )
     return rows
 
 
@@ -337,6 +356,8 @@ def main(argv: list[str] | None = None) -> int:
             "n": len(crops),
             "found": sum(c["found"] for c in crops),
             "found_low": sum(c["found_low"] for c in crops),
+            "hands": sum(c["hands"] for c in crops),
+            "hands_found": sum(c["hands_found"] for c in crops),
             "by_photo": {
                 n: [sum(c["found"] for c in crops if c["photo"] == n), sum(c["photo"] == n for c in crops)]
                 for n in dict.fromkeys(c["photo"] for c in crops)
@@ -385,7 +406,8 @@ def main(argv: list[str] | None = None) -> int:
         per = ", ".join(f"{n} {a}/{b}" for n, (a, b) in c["by_photo"].items())
         print(
             f"each person cut out alone ({CROP_MARGIN:g} margin, scales {', '.join(f'{s:g}' for s in CROP_SCALES)}): "
-            f"{c['found']}/{c['n']} found ({c['found_low']} at the low thresholds): {per}"
+            f"{c['found']}/{c['n']} found ({c['found_low']} at the low thresholds): {per}; the hands inside them "
+            f"{c['hands_found']}/{c['hands']}"
         )
     print("sources: " + "; ".join(summary["sources"].values()))
     return 0

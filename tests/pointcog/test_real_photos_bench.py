@@ -69,10 +69,12 @@ def test_letterbox_maps_boxes_with_the_photo(bench):
 
 def test_person_crops_keep_the_box_with_a_margin_clipped_to_the_photo(bench):
     img = np.arange(100 * 200 * 3, dtype=np.uint32).reshape(100, 200, 3).astype(np.uint8)
-    (crop, box), (edge_crop, edge_box) = bench.person_crops(img, [(50, 20, 150, 70), (0, 0, 40, 100)])
-    assert crop.shape[:2] == (60, 120) and box == (10, 5, 110, 55)  # 10 % of 100 x 50 each side
+    (crop, box, corner), (edge_crop, edge_box, _) = bench.person_crops(img, [(50, 20, 150, 70), (0, 0, 40, 100)])
+    assert crop.shape[:2] == (60, 120) and box == (10, 5, 110, 55) and corner == (40, 15)  # 10 % of 100 x 50 each side
     assert np.array_equal(crop, img[15:75, 40:160])
     assert edge_crop.shape[:2] == (100, 44) and edge_box == (0, 0, 40, 100)  # clipped at the photo's edges
+    inside = bench.hands_inside([(60, 30, 70, 40), (150, 60, 170, 80)], crop, corner)
+    assert inside == [(20, 15, 30, 25)]  # the second hand sticks out of the crop
 
 
 def test_matches_use_each_box_once_and_sizes_bin_the_hands(bench):
