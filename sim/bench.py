@@ -155,6 +155,7 @@ def dataset_bench(scenes: int = 24, repeats: int = 3, seed: int = 12345, scene_p
     out["one_core_frame_fps"] = round(one_core, 2)
     out["one_core_frame_fps_runs"] = [round(f, 2) for f in one_core_runs]  # before and after the worker runs
     out["efficiency"] = round(out["fps_workers_2"] / (2.0 * one_core), 3)
+    out["views4"]["efficiency"] = round(out["views4"]["fps_workers_2"] / (2.0 * one_core), 3)  # one build per 4 frames
     # efficiency = one_worker_share * scaling / 2: what a frame costs beyond the Kinect frame, and how two
     # workers share the machine (2.0 when they do not slow each other down)
     out["one_worker_share"] = round(out["fps_workers_1"] / one_core, 3)

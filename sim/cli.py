@@ -342,6 +342,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             f"{d['one_core_frame_fps']:.1f} frames/s, the mean of {' and '.join(f'{f:.1f}' for f in d['one_core_frame_fps_runs'])} "
             f"before and after the worker runs) = one worker's share {d['one_worker_share']:.3f} x scaling {d['scaling']} / 2"
         )
+        v4 = d["views4"]
+        print(
+            f"  with 4 views a scene ({v4['scenes']} scenes): {v4['fps_workers_1']:.1f} frames/s with 1 worker, "
+            f"{v4['fps_workers_2']:.1f} with 2, efficiency {v4['efficiency']:.3f}"
+        )
         if d.get("cpu_steal_workers_2") is not None:
             print(
                 f"hypervisor steal during the runs: {100 * d['cpu_steal_workers_1']:.0f} % of the CPUs' time with 1 worker, "

@@ -80,6 +80,7 @@ def test_dataset_bench_reports_the_efficiency(monkeypatch, tmp_path):
     assert all(d[f"cpu_steal_workers_{w}"] is None or 0.0 <= d[f"cpu_steal_workers_{w}"] <= 1.0 for w in (1, 2))
     assert d["fps_workers_1"] == 5.0 and d["fps_workers_2"] == 8.0
     assert d["one_core_frame_fps"] == 20.0 and d["one_core_frame_fps_runs"] == [16.0, 24.0] and d["efficiency"] == 0.2
+    assert d["views4"]["efficiency"] == 0.2  # the fake's 4-view runs have the same rates
     assert d["one_worker_share"] == 0.25 and d["scaling"] == 1.6  # 0.25 x 1.6 / 2 = the efficiency
 
 
