@@ -297,10 +297,14 @@ def test_ctrl_c_a_library_swallowed_mid_import_is_still_exit_130(monkeypatch, ca
     traceback. The command here swallows the interrupt the same way and fails after it."""
     import sim.cli
 
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # what main's Ctrl-C watch expects to find
+
     def swallowing(args):  # noqa: ANN001, ANN202
         try:
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(1.0)  # the handler runs here
+            # to this thread (os.kill may land on another thread of the test process, the handler then running
+            # only after the try has been left)
+            signal.raise_signal(signal.SIGINT)
+            time.sleep(1.0)  # the handler runs by here
         except BaseException:  # noqa: BLE001 - as the library did
             pass
         raise NameError("name '_ndimage_api' is not defined")
