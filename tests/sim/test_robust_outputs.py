@@ -297,23 +297,26 @@ def test_ctrl_c_a_library_swallowed_mid_import_is_still_exit_130(monkeypatch, ca
     traceback. The command here swallows the interrupt the same way and fails after it."""
     import sim.cli
 
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # what main's Ctrl-C watch expects to find
+    # main watches Ctrl-C only where Python's own handler is in place; a shell that starts the suite in the
+    # background without job control leaves SIGINT ignored (SIG_IGN) instead, so the test puts the handler there
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def swallowing(args):  # noqa: ANN001, ANN202
         try:
-            # to this thread (os.kill may land on another thread of the test process, the handler then running
-            # only after the try has been left)
-            signal.raise_signal(signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)  # delivered to this thread, as a terminal's Ctrl-C reaches the main one
             time.sleep(1.0)  # the handler runs by here
         except BaseException:  # noqa: BLE001 - as the library did
             pass
         raise NameError("name '_ndimage_api' is not defined")
 
     monkeypatch.setattr(sim.cli, "_cmd_render", swallowing)
-    assert sim.cli.main(["render", str(ROOT / "scenes" / "far.yaml"), "--out", "unused"]) == 130
+    try:
+        assert sim.cli.main(["render", str(ROOT / "scenes" / "far.yaml"), "--out", "unused"]) == 130
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # main put Python's handler back
+    finally:
+        signal.signal(signal.SIGINT, previous)
     err = capsys.readouterr().err
     assert "pointcog render: interrupted" in err and "Traceback" not in err
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
 
 
 def test_other_errors_without_ctrl_c_still_raise(monkeypatch):
