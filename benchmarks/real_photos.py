@@ -42,6 +42,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -183,14 +184,24 @@ def matches(refs, boxes, thr: float) -> int:
     return sum(matched(refs, boxes, thr))
 
 
+def hand_matches(hands, boxes, thr: float, false_hands: bool = True) -> dict[str, Any]:
+    """A frame's hand record from one :func:`matched` pass: ``hands_found``, ``hands_matched`` and (with
+    ``false_hands``) how many boxes are on no reference hand."""
+    found = matched(hands, boxes, thr)
+    out: dict[str, Any] = {"hands_found": sum(found), "hands_matched": found}
+    if false_hands:
+        out["false_hands"] = len(boxes) - sum(found)
+    return out
+
+
 def by_size(rows: list[dict], sub: str) -> dict[str, list[int]]:
     """{size bin: [hands found by ``sub`` (detector or mediapipe), hands]} over pointcog.realism's SIZE_BINS of a
     hand box's longer side in the 640x480 frame: the real hands' counterpart of ``eval realism``'s hands_by_size."""
     from pointcog.realism import SIZE_BINS, size_label
 
+    pairs = [(f, px) for r in rows if sub in r for f, px in zip(r[sub]["hands_matched"], r["hand_sides"])]
     out = {}
     for lo, hi in SIZE_BINS:
-        pairs = [(f, px) for r in rows if sub in r for f, px in zip(r[sub]["hands_matched"], r["hand_sides"])]
         inside = [f for f, px in pairs if lo <= px < hi]
         out[size_label(lo, hi)] = [sum(inside), len(inside)]
     return out
@@ -288,9 +299,7 @@ def main(argv: list[str] | None = None) -> int:
                     "humans": [[*map(lambda v: round(float(v), 1), b), round(float(s), 3)] for b, s in zip(hb, hs)],
                     "hands": [[*map(lambda v: round(float(v), 1), b), round(float(s), 3)] for b, s in zip(ab, asc)],
                     "people_found": matches(people, hb, PERSON_IOU),
-                    "hands_found": matches(hands, ab, HAND_IOU),
-                    "hands_matched": matched(hands, ab, HAND_IOU),
-                    "false_hands": len(ab) - matches(hands, ab, HAND_IOU),
+                    **hand_matches(hands, ab, HAND_IOU),
                     "best_human_score": round(det_low.best_score("human"), 3),
                     "best_hand_score": round(det_low.best_score("hand"), 3),
                     "people_found_low": matches(people, det_low.of("human")[0], PERSON_IOU),
@@ -306,8 +315,7 @@ def main(argv: list[str] | None = None) -> int:
                     "hands": [[*map(lambda v: round(v, 1), b), round(s, 3)] for b, s in zip(mp_hands, out.hand_scores)],
                     "pose": None if pose is None else [round(v, 1) for v in pose],
                     "people_found": matches(people, [pose] if pose else [], realism.POSE_IOU),
-                    "hands_found": matches(hands, mp_hands, realism.HAND_IOU),
-                    "hands_matched": matched(hands, mp_hands, realism.HAND_IOU),
+                    **hand_matches(hands, mp_hands, realism.HAND_IOU, false_hands=False),
                 }
                 tiled = [
                     realism.landmark_box(lm, W, H)
@@ -316,9 +324,7 @@ def main(argv: list[str] | None = None) -> int:
                 tiled = [b for b in tiled if b is not None]
                 row["mediapipe_tiled"] = {  # sliced inference, as eval realism's ``tiled``
                     "hands": [[round(v, 1) for v in b] for b in tiled],
-                    "hands_found": matches(hands, tiled, realism.HAND_IOU),
-                    "hands_matched": matched(hands, tiled, realism.HAND_IOU),
-                    "false_hands": len(tiled) - matches(hands, tiled, realism.HAND_IOU),
+                    **hand_matches(hands, tiled, realism.HAND_IOU),
                 }
             rows.append(row)
             if args.save:
