@@ -234,10 +234,17 @@ class Instance:
     is_target: bool
 
 
-def frame_instances(objects: Any, target_id: str | None, object_classes: Any) -> list[Instance]:
-    """The person's parts, then ``objects`` (``(id, class, instance id)`` each) in order: every instance a
-    frame can have, visible or not (COCO annotations and :mod:`pointcog.torch_data` keep the visible ones)."""
+def frame_instances(objects: Any, target_id: str | None, object_classes: Any, bystanders: Any = ()) -> list[Instance]:
+    """The person's parts, then each bystander's (``(index, (body, hand, other hand) ids)`` each: a ``human``
+    and two ``other_hand``s, as only the person's gesture is for the robot), then ``objects`` (``(id, class,
+    instance id)`` each) in order: every instance a frame can have, visible or not (COCO annotations and
+    :mod:`pointcog.torch_data` keep the visible ones)."""
     out = [Instance(name, ids, name, name, False) for name, ids in PART_IDS.items()]
+    for k, (body, hand, other) in bystanders:
+        who = f"bystander{int(k)}"
+        out.append(Instance("human", (int(body), int(hand), int(other)), who, "human", False))
+        out.append(Instance("other_hand", (int(hand),), f"{who}/hand", "other_hand", False))
+        out.append(Instance("other_hand", (int(other),), f"{who}/other_hand", "other_hand", False))
     out += [Instance(coco_category(cls, object_classes), (int(iid),), oid, cls, oid == target_id) for oid, cls, iid in objects]
     return out
 

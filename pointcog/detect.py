@@ -676,16 +676,20 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
     low thresholds and up to ``max_hands`` hand boxes per frame so that the whole precision-recall curve is
     measured (the time per frame is therefore that of the evaluation settings, above the run-time default's).
 
-    ``ap50`` is strict: only the gesturing hand is a hand, so a box on the person's other hand counts as a false
-    positive. ``ap50_other_hand_ignored`` also reads the other hand's visible pixels from the instance mask and
-    makes them a COCO ignore region (``iscrowd``): a box on it counts neither for nor against. That is how COCO
+    Every visible person is a human, bystanders included (``people`` counts them).
+
+    ``ap50`` is strict: only the gesturing hand is a hand, so a box on the person's other hand (or a bystander's)
+    counts as a false positive. ``ap50_other_hand_ignored`` also reads the other hand's visible pixels from the
+    instance mask and makes them (and the bystanders' hands) COCO ignore regions (``iscrowd``): a box on one
+    counts neither for nor against. That is how COCO
     treats a real object left unlabelled, and it matters most where the "gesturing" hand is a label coin toss
     (the relaxed gesture: both arms hang alike). Both are reported; the issue's targets are read on ``ap50``.
     ``curves``: also ``pr50``, the strict precision at COCO's 101 recall points per class, overall and per band
     (for ``pointcog eval detect --plots``).
     """
     cfg = eval_config(detector.config, max_hands)
-    images, anns, others, dets, ms = [], [], [], [], []
+    images, anns, others, crowd, dets, ms = [], [], [], [], [], []
+    people = 0
     bands: dict[str, list[int]] = {}  # distance band -> its image ids
     cat = {"hand": 1, "human": 2}
 
@@ -704,12 +708,15 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
         image_id = int(s.index)
         images.append({"id": image_id, "width": int(w), "height": int(h)})
         bands.setdefault(str(s.truth.band), []).append(image_id)
-        for name, box in (("hand", s.truth.hand_box), ("human", s.truth.human_box)):
-            if box is not None:
-                anns.append(ann(image_id, cat[name], box, 0))
+        if s.truth.hand_box is not None:
+            anns.append(ann(image_id, cat["hand"], s.truth.hand_box, 0))
+        anns += [ann(image_id, cat["human"], box, 0) for box in s.truth.human_boxes]  # the bystanders are people too
+        people += len(s.truth.human_boxes)
         other = mask_box(getattr(s, "mask", None), INSTANCE_IDS["other_hand"])
         if other is not None:
             others.append(ann(image_id, cat["hand"], other, 1))
+        for b in s.truth.bystanders:  # their hands: not the gesturing hand, so as the other hand's
+            crowd += [ann(image_id, cat["hand"], box, 1) for box in (b.hand_box, b.other_hand_box) if box is not None]
         r = detector.run(s.frame.rgb, cfg, depth=getattr(s.frame, "depth", None))
         ms.append(r.ms)
         for b, sc, c in zip(r.boxes, r.scores, r.classes):
@@ -724,7 +731,7 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
         if log is not None and (n + 1) % 100 == 0:
             log(f"  {n + 1} frames")
     strict = _Coco50(images, anns, dets)
-    ignored = _Coco50(images, anns + others, dets)
+    ignored = _Coco50(images, anns + others + crowd, dets)
     all_ids = [im["id"] for im in images]
     (hand_ap, hand_recall), (human_ap, human_recall) = strict.ap_recall50(1, all_ids), strict.ap_recall50(2, all_ids)
     extra = {}
@@ -744,6 +751,7 @@ def evaluate(samples, detector: Detector, log=None, max_hands: int = EVAL_MAX_HA
             **{b: ignored.ap_recall50(1, ids)[0] for b, ids in sorted(bands.items())},
         },
         "frames_with_other_hand": len(others),
+        "people": people,
         "ms_per_frame": float(np.median(ms)) if ms else None,
         "ms_p90": float(np.percentile(ms, 90)) if ms else None,
         "n_frames": len(images),

@@ -68,9 +68,10 @@ def sample_arrays(sample: Sample, categories: dict[str, int]) -> dict[str, np.nd
     h, w = mask.shape
     counts = np.bincount(mask.ravel())
     objects = [(o.id, o.class_name, o.instance_id) for o in sample.truth.objects]
+    bystanders = [(b.index, b.instance_ids) for b in sample.truth.bystanders]
     kept = [
         inst
-        for inst in frame_instances(objects, sample.truth.target_id, _object_classes(categories))
+        for inst in frame_instances(objects, sample.truth.target_id, _object_classes(categories), bystanders)
         if inst.category in categories and sum(int(counts[i]) for i in inst.instance_ids if i < len(counts)) > 0
     ]
     masks = np.stack([np.isin(mask, inst.instance_ids) for inst in kept]) if kept else np.zeros((0, h, w), bool)

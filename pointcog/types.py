@@ -31,6 +31,18 @@ INSTANCE_IDS: dict[str, int] = {
     "other_hand": 6,
 }
 OBJECT_ID_BASE = 10
+#: People besides the one who gestures to the robot (a scene's ``bystanders``) at most, and where their ids
+#: start: bystander k's body and hands take the three ids :func:`bystander_instance_ids` gives, from the top
+#: of the mask's 8 bits down, so objects keep OBJECT_ID_BASE + k.
+MAX_BYSTANDERS = 6
+
+
+def bystander_instance_ids(k: int) -> tuple[int, int, int]:
+    """(body, gesturing hand, other hand) instance ids of bystander ``k`` (0-based): 253-255 for the first."""
+    if not 0 <= k < MAX_BYSTANDERS:
+        raise ValueError(f"bystander index {k} must be in 0..{MAX_BYSTANDERS - 1}")
+    top = 255 - 3 * k
+    return (top - 2, top - 1, top)
 
 
 def band_of(distance: float) -> str | None:
@@ -235,12 +247,62 @@ class ObjectTruth:
 
 
 @dataclass(frozen=True)
+class PersonTruth:
+    """Ground truth of a bystander: someone in the scene who is not gesturing to the robot.
+
+    Boxes are pixels, xyxy, of the visible pixels (None when not visible): ``human_box`` the body with both
+    hands, as the gesturing person's; ``instance_ids`` (body, gesturing hand, other hand) in the mask."""
+
+    index: int
+    gesture: str
+    instance_ids: tuple[int, int, int]
+    human_box: tuple[float, float, float, float] | None
+    hand_box: tuple[float, float, float, float] | None
+    other_hand_box: tuple[float, float, float, float] | None
+    visible_pixels: int
+    position_world: np.ndarray  # (x, y) of the footprint's centre on the floor
+
+    def to_dict(self) -> dict[str, Any]:
+        def box(b: Any) -> Any:
+            return None if b is None else _round(b)
+
+        return {
+            "index": self.index,
+            "gesture": self.gesture,
+            "instance_ids": list(self.instance_ids),
+            "human_box": box(self.human_box),
+            "hand_box": box(self.hand_box),
+            "other_hand_box": box(self.other_hand_box),
+            "visible_pixels": self.visible_pixels,
+            "position_world": _round(self.position_world),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PersonTruth:
+        def box(b: Any) -> Any:
+            return None if b is None else tuple(float(v) for v in b)
+
+        body, hand, other = (int(v) for v in d["instance_ids"])
+        return cls(
+            index=int(d["index"]),
+            gesture=d["gesture"],
+            instance_ids=(body, hand, other),
+            human_box=box(d["human_box"]),
+            hand_box=box(d["hand_box"]),
+            other_hand_box=box(d["other_hand_box"]),
+            visible_pixels=int(d["visible_pixels"]),
+            position_world=np.array(d["position_world"], dtype=np.float64),
+        )
+
+
+@dataclass(frozen=True)
 class GroundTruth:
     """Everything the simulator knows about one frame (docs/design.md, "Frames and conventions").
 
     Boxes are pixels, xyxy, of the visible pixels; None when not visible. Rays
     are None for non-pointing gestures. ``scene`` holds the scene parameters
-    that made the frame, so the frame can be re-rendered from its truth alone.
+    that made the frame, so the frame can be re-rendered from its truth alone. ``bystanders``: the other
+    people in view or not (written only when a scene has some, so one-person frames keep their bytes).
     """
 
     seed: int
@@ -262,6 +324,13 @@ class GroundTruth:
     T_world_camera: np.ndarray  # true pose (odometry may differ)
     sensor_profile: str
     scene: dict[str, Any] = field(default_factory=dict)
+    bystanders: tuple[PersonTruth, ...] = ()
+
+    @property
+    def human_boxes(self) -> list[tuple[float, float, float, float]]:
+        """Every visible person's box: the gesturing person's first, then the bystanders' in order."""
+        boxes = [self.human_box] + [b.human_box for b in self.bystanders]
+        return [b for b in boxes if b is not None]
 
     def object(self, object_id: str) -> ObjectTruth:
         for o in self.objects:
@@ -273,7 +342,7 @@ class GroundTruth:
         def ray(r: Ray | None) -> Any:
             return None if r is None else r.to_dict()
 
-        return {
+        out = {
             "seed": self.seed,
             "frame_index": self.frame_index,
             "gesture": self.gesture,
@@ -295,6 +364,9 @@ class GroundTruth:
             "instance_ids": {**INSTANCE_IDS, "object_base": OBJECT_ID_BASE},
             "scene": self.scene,
         }
+        if self.bystanders:
+            out["bystanders"] = [b.to_dict() for b in self.bystanders]
+        return out
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> GroundTruth:
@@ -318,6 +390,7 @@ class GroundTruth:
             T_world_camera=np.array(d["T_world_camera"], dtype=np.float64),
             sensor_profile=d["sensor_profile"],
             scene=d.get("scene", {}),
+            bystanders=tuple(PersonTruth.from_dict(b) for b in d.get("bystanders", ())),
         )
 
 

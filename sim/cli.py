@@ -994,6 +994,8 @@ def _add_dataset(sub: Any) -> None:
             "people-train-clutter",
             "people-train-shades",
             "people-held-out",
+            "people-train-groups",
+            "people-held-out-groups",
             "mannequin",
             "realistic",
             "train",
@@ -1006,7 +1008,8 @@ def _add_dataset(sub: Any) -> None:
         help="randomisation preset (sim.scene.sampler.SAMPLER_PRESETS): default (alias people) draws the skinned Anny "
         "person in textured rooms with shadows, lamps and the camera's look; people-train narrows the ranges, "
         "people-train-clutter adds 1-4 tall distractors in view (sim.world.distractors), people-train-shades 1-3 "
-        "floor lights, people-held-out covers the rest; mannequin, train, train-clutter, train-shades and "
+        "floor lights, people-held-out covers the rest, people-train-groups and people-held-out-groups add 1-3 "
+        "bystanders (other people in view, never pointing); mannequin, train, train-clutter, train-shades and "
         "held-out are the same with the rigid mannequin and no look (the first models' data), realistic "
         "the mannequin with the look",
     )

@@ -25,6 +25,8 @@ class Frames:
     index: list[int]
     #: (H,W) bool masks of the person's skin (see :func:`skin_pixels`), when loaded with ``masks=True``
     hand_mask: list[np.ndarray] = field(default_factory=list)
+    #: the bystanders' visible person boxes of each frame (other people, who do not gesture; empty in one-person sets)
+    others: list[list[tuple[float, float, float, float]]] = field(default_factory=list)
 
 
 HAND_IDS = (5, 6)  # the gesturing and the other hand in the instance masks (sim.world.simulation.INSTANCE_IDS)
@@ -74,6 +76,7 @@ def load_frames(root: str | Path, splits: tuple[str, ...] | None = None, limit: 
         out.rgb.append(read_png(root / frame_path("rgb", f["index"]), 3, np.uint8))
         out.hand.append(None if t["hand_box"] is None else tuple(t["hand_box"]))
         out.human.append(None if t["human_box"] is None else tuple(t["human_box"]))
+        out.others.append([tuple(b["human_box"]) for b in t.get("bystanders", ()) if b["human_box"] is not None])
         out.pointing.append(bool(t["is_pointing"]))
         out.gesture.append(t["gesture"])
         out.band.append(t["band"])

@@ -54,7 +54,7 @@ def group_image(
     parts, boxes = [], []
     for n, j in enumerate(picks):
         b = fr.human[j]
-        if b is None or fr.rgb[j].shape[:2] != (H, W) or b[2] - b[0] > strip - 8:
+        if b is None or fr.rgb[j].shape[:2] != (H, W) or b[2] - b[0] > strip - 8 or _others(fr, j):
             return None
         lo, hi = max(0.0, b[2] + 4 - strip), min(float(W - strip), b[0] - 4)
         x0 = int(np.clip(round(rng.uniform(lo, hi)) if hi > lo else round((lo + hi) / 2), 0, W - strip))
@@ -68,6 +68,11 @@ def group_image(
     return canvas, boxes
 
 
+def _others(fr: Frames, i: int) -> list[tuple[float, float, float, float]]:
+    """Frame ``i``'s bystanders' person boxes (none where the frames were built without them)."""
+    return list(fr.others[i]) if i < len(fr.others) else []
+
+
 def human_sample(
     fr: Frames,
     i: int,
@@ -78,8 +83,9 @@ def human_sample(
     skin: tuple[float, float] | None = None,
     groups: float = HUMAN_GROUPS,
 ):
-    """One human-net sample: the frame scaled (and in training shifted, zoomed, mirrored) to the net's input;
-    in training, a ``groups`` share of the samples are :func:`group_image` composites."""
+    """One human-net sample: the frame scaled (and in training shifted, zoomed, mirrored) to the net's input, every
+    visible person (the bystanders too) a target; in training, a ``groups`` share of the samples are
+    :func:`group_image` composites (of one-person frames: a strip would cut a bystander without its box)."""
     group = None
     if augment and groups > 0 and rng.uniform() < groups:
         group = group_image(fr, i, rng, int(rng.choice(GROUP_SIZES)), skin)
@@ -90,7 +96,7 @@ def human_sample(
         if augment and skin is not None:
             img = skin_gain(img, fr.hand_mask[i], rng, skin)
         person = fr.human[i]
-        people = [] if person is None else [person]
+        people = ([] if person is None else [person]) + _others(fr, i)
     H, W = img.shape[:2]
     z = rng.uniform(0.8, 1.3) if augment else 1.0
     s = sx = D.HUMAN_INPUT[0] / W * z

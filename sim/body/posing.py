@@ -64,6 +64,12 @@ def human_params(seed: int, hs: HumanSpec) -> HumanParams:
     return HumanParams.sample(stream(seed, "human"), **overrides)
 
 
+def bystander_seed(scene_seed: int, k: int) -> int:
+    """Bystander ``k``'s own seed: :func:`pose_person` draws its body, looks and pose from it as it does the
+    scene's person from the scene seed, so adding a bystander changes nothing else."""
+    return int(stream(scene_seed, "bystander", k).integers(2**62))
+
+
 def human_yaw(hs: HumanSpec, target_point: np.ndarray | None, robot_xy: tuple[float, float]) -> float:
     """Heading (radians): the scene's, else towards the target, else towards the robot."""
     if hs.yaw_deg is not None:

@@ -110,8 +110,8 @@ def run_extents(starts: np.ndarray, ends: np.ndarray, height: int) -> tuple[np.n
 def frame_annotations(
     mask: np.ndarray, truth: dict[str, Any], image_id: int, first_id: int, category_ids: dict[str, int]
 ) -> list[dict[str, Any]]:
-    """The COCO annotations of one frame (ids from ``first_id``): its visible person parts, then its
-    visible objects in the truth's order."""
+    """The COCO annotations of one frame (ids from ``first_id``): its visible person parts, its bystanders'
+    (:func:`pointcog.data.frame_instances`), then its visible objects in the truth's order."""
     from sim.world.objects import CLASSES
 
     mask = np.asarray(mask)
@@ -121,7 +121,8 @@ def frame_annotations(
     lengths = ends - starts
     objects = [(o["id"], o["class"], o["instance_id"]) for o in truth["objects"]]
     out: list[dict[str, Any]] = []
-    for inst in frame_instances(objects, truth.get("target_id"), CLASSES):
+    bystanders = [(b["index"], b["instance_ids"]) for b in truth.get("bystanders", ())]
+    for inst in frame_instances(objects, truth.get("target_id"), CLASSES, bystanders):
         ids = inst.instance_ids
         sel = np.isin(labels, ids)
         if not sel.any():

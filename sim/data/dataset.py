@@ -216,6 +216,8 @@ def _sampler_record(config: Any) -> dict[str, Any]:
         out.pop("distractor_range", None)
     if config.body_ranges == "body":
         out.pop("body_ranges", None)
+    if not config.bystander_range[1]:
+        out.pop("bystander_range", None)
     from sim.scene.sampler import FACING_DEG
 
     if config.facing_deg == FACING_DEG:
@@ -1005,11 +1007,17 @@ def verify(root: str | Path) -> VerifyReport:
         if mask is not None:
             counts = np.bincount(mask.ravel())
             objects = {o.instance_id: o for o in truth.objects}
-            unknown = sorted(int(i) for i in np.flatnonzero(counts) if int(i) not in reserved and int(i) not in objects)
+            people = {i for b in truth.bystanders for i in b.instance_ids}
+            unknown = sorted(int(i) for i in np.flatnonzero(counts) if int(i) not in reserved | people and int(i) not in objects)
             if unknown:
-                problem(paths["mask"], f"instance ids {unknown} are neither reserved nor objects of {paths['truth']}")
+                problem(paths["mask"], f"instance ids {unknown} are neither reserved nor objects or bystanders of {paths['truth']}")
             for iid, o in objects.items():
                 n = int(counts[iid]) if iid < len(counts) else 0
                 if n != o.visible_pixels:
                     problem(paths["mask"], f"object {o.id!r} (id {iid}) has {n} pixels, {paths['truth']} says {o.visible_pixels}")
+            for b in truth.bystanders:
+                n = sum(int(counts[i]) for i in b.instance_ids if i < len(counts))
+                if n != b.visible_pixels:
+                    said = f"{paths['truth']} says {b.visible_pixels}"
+                    problem(paths["mask"], f"bystander {b.index} (ids {list(b.instance_ids)}) has {n} pixels, {said}")
     return VerifyReport(not problems, len(frames), tuple(problems))

@@ -20,7 +20,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from pointcog.types import BANDS, Intrinsics, band_of
+from pointcog.types import BANDS, MAX_BYSTANDERS, Intrinsics, band_of
 from sim.body.mannequin import _SKIN as _HUMAN_SKIN
 from sim.body.mannequin import GESTURES, POINTING_GESTURES, HumanParams
 from sim.body.posing import pose_person
@@ -93,6 +93,8 @@ class SamplerConfig:
     target_in_view: bool = True  # pointing scenes: the robot also sees the pointed object (where it can)
     distractors: tuple[str, ...] = ()  # clutter kinds (sim.world.objects.DISTRACTORS) to place in the robot's view
     distractor_range: tuple[int, int] = (0, 0)  # how many per scene (never targets; drawn from their own stream)
+    # other people in the robot's view (never pointing; their own streams), how many per scene: see _place_bystanders
+    bystander_range: tuple[int, int] = (0, 0)
     look: bool = True  # the realistic look (textures, shadows, lamps, window, camera look): see _draw_look
     body: str = "anny"  # the skinned Anny person, whose shape, skin and clothes its own stream draws; or "mannequin"
     # with body "anny": "body" lets the body's own sampler draw stature, build and skin tone; "config" applies
@@ -148,6 +150,10 @@ class SamplerConfig:
         object.__setattr__(self, "distractor_range", (int(dr[0]), int(dr[1])))
         if dr[1] > 0 and not self.distractors:
             raise ValueError("SamplerConfig.distractor_range asks for distractors but SamplerConfig.distractors is empty")
+        br = self.bystander_range
+        if not (len(br) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in br) and 0 <= br[0] <= br[1] <= MAX_BYSTANDERS):
+            raise ValueError(f"SamplerConfig.bystander_range must be two integers 0 <= lo <= hi <= {MAX_BYSTANDERS}, got {br!r}")
+        object.__setattr__(self, "bystander_range", (int(br[0]), int(br[1])))
         if not (
             isinstance(self.min_objects, int) and isinstance(self.max_objects, int) and 0 <= self.min_objects <= self.max_objects <= 20
         ):
@@ -246,7 +252,7 @@ def _person_of(scene: Scene) -> _Person:
 
 def _blockers(scene: Scene) -> np.ndarray:
     """(N, 4) vertical cylinders (x, y, radius, height) that may hide the hand: the target as built, the
-    other objects conservatively (their class's largest footprint, unbounded height)."""
+    other objects conservatively (their class's largest footprint, unbounded height), the bystanders' footprints."""
     rows = []
     for o in scene.objects:
         if o.id == scene.human.target:
@@ -254,6 +260,7 @@ def _blockers(scene: Scene) -> np.ndarray:
             rows.append((o.x, o.y, r, h))
         else:
             rows.append((o.x, o.y, max_footprint_radius(o.class_name, o.scale) + 0.02, np.inf))
+    rows += [(b.x, b.y, HUMAN_RADIUS, np.inf) for b in scene.bystanders]
     return np.array(rows, dtype=float).reshape(-1, 4)
 
 
@@ -580,6 +587,10 @@ def _presets() -> dict[str, SamplerConfig]:
         "people-train-clutter": dressed(train_clutter),
         "people-train-shades": dressed(train_shades),
         "people-held-out": dressed(held_out),
+        # 1-3 bystanders (other people in view, standing, talking or gesturing but not pointing) on the train and
+        # held-out people: real scenes hold groups, and a net trained on one person a frame misses people in them
+        "people-train-groups": replace(dressed(train), bystander_range=(1, 3)),
+        "people-held-out-groups": replace(dressed(held_out), bystander_range=(1, 3)),
     }
 
 
@@ -774,6 +785,9 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
             continue
         if cfg.distractor_range[1] > 0:
             objects += _place_distractors(stream(seed, *key, "distractors", attempt), cfg, robot, sightlines, discs, half)
+        bystanders: tuple[HumanSpec, ...] = ()
+        if cfg.bystander_range[1] > 0:
+            bystanders = _place_bystanders(stream(seed, *key, "bystanders", attempt), cfg, robot, human, sightlines, discs, half, band)
         return Scene(
             seed=sseed,
             human=human,
@@ -783,6 +797,7 @@ def sample_scene(seed: int, index: int, config: SamplerConfig = SamplerConfig(),
             lighting=lighting,
             room=room,
             name=f"scene-{index:06d}",
+            bystanders=bystanders,
         )
     raise RuntimeError(
         f"sample_scene: no valid layout for seed={seed} index={index} band={band!r} retry={retry} "
@@ -884,6 +899,74 @@ def _place_distractors(
     return out
 
 
+_BYSTANDER_DISTANCE = (1.2, 4.5)  # m from the camera, along the floor
+_BYSTANDER_FACING = (("person", 0.5), ("robot", 0.25), ("any", 0.25))  # whom a bystander faces, and how often
+
+
+def _place_bystanders(
+    rng: np.random.Generator,
+    cfg: SamplerConfig,
+    robot: RobotSpec,
+    human: HumanSpec,
+    sightlines: list[np.ndarray],
+    discs: list[tuple[float, float, float]],
+    half: tuple[float, float],
+    band: str,
+) -> tuple[HumanSpec, ...]:
+    """``cfg.bystander_range`` other people standing in the robot's field of view, clear of everyone and of
+    the sightlines to the palm, the target and the person (by a body's width from the person's, so the
+    gesturing person stays in full view), each facing the person, the robot or anywhere (_BYSTANDER_FACING), with
+    a non-pointing gesture of the config (the close band's, as the person's), the config's body and, with
+    ``body_ranges`` "config", its stature, build and skin ranges. One may be left out where no free spot is
+    found in 40 tries. ``discs`` is extended."""
+    T = camera_pose(robot)
+    C = T[:3, 3]
+    heading = math.atan2(T[1, 2], T[0, 2])
+    person = np.array([human.x, human.y])
+    gestures = cfg.other_gestures
+    if band == "close":
+        gestures = tuple(g for g in gestures if g not in _HIGH_HAND) or gestures
+    keep = cfg.body_ranges == "config" or cfg.body != "anny"
+    out: list[HumanSpec] = []
+    n = int(rng.integers(cfg.bystander_range[0], cfg.bystander_range[1] + 1))
+    for _ in range(n):
+        gesture = str(rng.choice(gestures))
+        facing = _BYSTANDER_FACING[int(rng.choice(len(_BYSTANDER_FACING), p=[w for _, w in _BYSTANDER_FACING]))][0]
+        height = round(float(rng.uniform(*cfg.height_range)), 4)
+        build = round(float(rng.uniform(*cfg.build_range)), 4)
+        skin = _rgb(_mix(rng, cfg.skin_tones)) if cfg.skin_tones is not None else None
+        turn = rng.uniform(-25.0, 25.0)
+        for _ in range(40):
+            d = rng.uniform(*_BYSTANDER_DISTANCE)
+            a = heading + math.radians(rng.uniform(-_DISTRACTOR_FOV_DEG, _DISTRACTOR_FOV_DEG))
+            bx, by = round(float(C[0] + d * math.cos(a)), 4), round(float(C[1] + d * math.sin(a)), 4)
+            clear = min(_sight_distance(C, Q, bx, by) for Q in sightlines) > HUMAN_RADIUS + 0.1
+            if clear and _sight_distance(C, person, bx, by) > 2 * HUMAN_RADIUS + 0.1 and _free(bx, by, HUMAN_RADIUS, discs, half):
+                break
+        else:
+            continue
+        if facing == "person":
+            yaw = math.degrees(math.atan2(person[1] - by, person[0] - bx)) + turn
+        elif facing == "robot":
+            yaw = math.degrees(math.atan2(C[1] - by, C[0] - bx)) + turn
+        else:
+            yaw = rng.uniform(-180.0, 180.0)
+        out.append(
+            HumanSpec(
+                x=bx,
+                y=by,
+                gesture=gesture,
+                yaw_deg=round(float((yaw + 180.0) % 360.0 - 180.0), 3),
+                height=height if keep else None,
+                build=build if keep else None,
+                skin_color=skin if keep else None,
+                body=cfg.body,
+            )
+        )
+        discs.append((bx, by, HUMAN_RADIUS))
+    return tuple(out)
+
+
 def sample_views(scene: Scene, k: int, seed: int, band: str | None = None) -> tuple[RobotSpec, ...]:
     """``k`` robot poses from which the hand is in ``band`` (None: the scene's own band) and in view.
 
@@ -904,6 +987,7 @@ def sample_views(scene: Scene, k: int, seed: int, band: str | None = None) -> tu
         views.append(scene.robot)
     discs = [(scene.human.x, scene.human.y, HUMAN_RADIUS)]
     discs += [(o.x, o.y, max_footprint_radius(o.class_name, o.scale)) for o in scene.objects]
+    discs += [(b.x, b.y, HUMAN_RADIUS) for b in scene.bystanders]
     rng = stream(seed, "views", scene.seed, band)
     # Poses that also see the pointed object first (half the tries), then any pose that sees the hand.
     target_id = scene.human.target

@@ -19,7 +19,7 @@ from typing import Any
 import yaml
 
 from pointcog.files import MiB, read_limited
-from pointcog.types import OBJECT_ID_BASE
+from pointcog.types import MAX_BYSTANDERS, OBJECT_ID_BASE
 from sim.errors import SimError
 from sim.sensor.render import Lamp, Lighting
 
@@ -163,6 +163,9 @@ class Scene:
     room: RoomSpec = RoomSpec()
     name: str = "scene"
     source: str = "<dict>"  # where it was read from (not written out)
+    # other people, who do not gesture to the robot (never pointing, no target); each draws its body and
+    # looks from its own seed (sim.body.posing.bystander_seed)
+    bystanders: tuple[HumanSpec, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
 
     def object(self, object_id: str) -> ObjectSpec:
@@ -187,7 +190,7 @@ class Scene:
             d = clean(asdict(o))
             d["class"] = d.pop("class_name")
             objects.append(d)
-        return {
+        out = {
             "version": SCHEMA_VERSION,
             "name": self.name,
             "seed": self.seed,
@@ -198,6 +201,9 @@ class Scene:
             "human": clean(asdict(self.human), "human"),
             "objects": objects,
         }
+        if self.bystanders:  # written only where there are some: one-person scenes keep their dicts
+            out["bystanders"] = [clean(asdict(b), "human") for b in self.bystanders]
+        return out
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.to_dict(), sort_keys=False)
@@ -461,7 +467,7 @@ def _pybullet_data_exists(urdf: str) -> bool:
 def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     """Validate a scene given as a dict (as YAML loads it); raises SceneError naming every problem found."""
     r = _Reader(source)
-    top = r.mapping(data, "", ("version", "name", "seed", "sensor", "lighting", "room", "robot", "human", "objects"))
+    top = r.mapping(data, "", ("version", "name", "seed", "sensor", "lighting", "room", "robot", "human", "objects", "bystanders"))
     if data is not None and not isinstance(data, dict):
         raise SceneError(r.problems)
     r.number(top, "version", "", 1, SCHEMA_VERSION, default=SCHEMA_VERSION, integer=True)
@@ -475,7 +481,8 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
     classes, max_radius, prefix = _known_classes()
     objects, ids = _parse_objects(r, top.get("objects", []), half, classes, prefix)
     human = _parse_human(r, top.get("human"), half, objects, ids)
-    _check_layout(r, robot, human, objects, room, max_radius, classes)
+    bystanders = _parse_bystanders(r, top.get("bystanders"), half, len(objects))
+    _check_layout(r, robot, human, objects, room, max_radius, classes, bystanders)
     if r.problems:
         raise SceneError(r.problems)
     return Scene(
@@ -488,6 +495,7 @@ def parse_scene(data: Any, source: str = "<dict>") -> Scene:
         room=room,
         name=name,
         source=source,
+        bystanders=tuple(bystanders),
     )
 
 
@@ -675,8 +683,68 @@ def _parse_human(r: _Reader, hm_raw: Any, half: tuple[float, float], objects: li
     )
 
 
+def _parse_bystanders(r: _Reader, raw: Any, half: tuple[float, float], n_objects: int) -> list[HumanSpec]:
+    """``bystanders``: at most MAX_BYSTANDERS people (fewer with many objects: they share the mask's ids),
+    each like ``human`` but never pointing and without a target; ``gesture`` defaults to "relaxed"."""
+    from sim.body.mannequin import GESTURES, POINTING_GESTURES
+
+    if raw is None:
+        return []
+    if not isinstance(raw, list):
+        r.fail("bystanders", f"must be a list of people, got {type(raw).__name__}")
+        return []
+    room_for = min(MAX_BYSTANDERS, (256 - OBJECT_ID_BASE - n_objects) // 3)
+    if len(raw) > room_for:
+        r.fail(
+            "bystanders",
+            f"{len(raw)} bystanders; at most {room_for} fit beside {n_objects} objects (each takes 3 of the instance mask's 8-bit ids, "
+            f"at most {MAX_BYSTANDERS})",
+        )
+    fields = tuple(f for f in HumanSpec.__dataclass_fields__ if f != "target")
+    out: list[HumanSpec] = []
+    for i, item in enumerate(raw):
+        path = f"bystanders[{i}]"
+        if isinstance(item, dict) and "target" in item:
+            r.fail(f"{path}.target", "bystanders do not point and have no target (the scene's human is the one who points)")
+            item = {k: v for k, v in item.items() if k != "target"}
+        b = r.mapping(item, path, fields)
+        if not isinstance(item, dict):
+            if item is None:
+                r.fail(path, "must be a mapping, got None")
+            continue
+        gesture = r.choice(b, "gesture", path, GESTURES, default="relaxed") or "relaxed"
+        if gesture in POINTING_GESTURES:
+            others = ", ".join(g for g in GESTURES if g not in POINTING_GESTURES)
+            r.fail(f"{path}.gesture", f"bystanders do not point: {_show(gesture)}; choose one of {others}")
+        out.append(
+            HumanSpec(
+                x=r.number(b, "x", path, -half[0], half[0]),
+                y=r.number(b, "y", path, -half[1], half[1]),
+                gesture=gesture,
+                yaw_deg=r.number(b, "yaw_deg", path, -360.0, 360.0, default=None),
+                hand=r.choice(b, "hand", path, ("right", "left"), default=None),
+                wrist_deviation_deg=r.vector(b, "wrist_deviation_deg", path, 2, -45.0, 45.0, default=(0.0, 0.0)),
+                elbow_flex_deg=r.number(b, "elbow_flex_deg", path, 0.0, 120.0, default=10.0),
+                height=r.number(b, "height", path, 1.4, 2.1, default=None),
+                build=r.number(b, "build", path, 0.75, 1.35, default=None),
+                skin_color=r.vector(b, "skin_color", path, 3, 0.0, 1.0),
+                shirt_color=r.vector(b, "shirt_color", path, 3, 0.0, 1.0),
+                trousers_color=r.vector(b, "trousers_color", path, 3, 0.0, 1.0),
+                body=r.choice(b, "body", path, BODIES, default="anny"),
+            )
+        )
+    return out
+
+
 def _check_layout(
-    r: _Reader, robot: RobotSpec, human: HumanSpec, objects: list[ObjectSpec], room: RoomSpec, max_radius: Any, classes: tuple[str, ...]
+    r: _Reader,
+    robot: RobotSpec,
+    human: HumanSpec,
+    objects: list[ObjectSpec],
+    room: RoomSpec,
+    max_radius: Any,
+    classes: tuple[str, ...],
+    bystanders: list[HumanSpec] | tuple[HumanSpec, ...] = (),
 ) -> None:
     """Footprints must not overlap each other or leave the room."""
     discs: list[tuple[str, str, float, float, float]] = []  # (field, label, x, y, radius)
@@ -684,6 +752,9 @@ def _check_layout(
         discs.append(("robot", "the robot", robot.x, robot.y, ROBOT_RADIUS))
     if human.x is not None and human.y is not None:
         discs.append(("human", "the human", human.x, human.y, HUMAN_RADIUS))
+    for i, person in enumerate(bystanders):
+        if person.x is not None and person.y is not None:
+            discs.append((f"bystanders[{i}]", f"bystander {i}", person.x, person.y, HUMAN_RADIUS))
     for i, o in enumerate(objects):
         if o.x is None or o.y is None or not o.class_name:
             continue

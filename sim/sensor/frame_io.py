@@ -65,7 +65,9 @@ def overlay(rgb: np.ndarray, truth: GroundTruth, mask: np.ndarray, intrinsics: I
         target = truth.object(truth.target_id)
         contours, _ = cv2.findContours((mask == target.instance_id).astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         cv2.drawContours(img, contours, -1, (255, 220, 0), 2)
-    for box, color, label in ((truth.human_box, (60, 120, 255), "human"), (truth.hand_box, (0, 230, 0), "hand")):
+    boxes = [(truth.human_box, (60, 120, 255), "human"), (truth.hand_box, (0, 230, 0), "hand")]
+    boxes += [(b.human_box, (150, 150, 210), f"bystander {b.index}") for b in truth.bystanders]
+    for box, color, label in boxes:
         if box is not None:
             x0, y0, x1, y1 = (int(round(v)) for v in box)
             cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), color, 2)

@@ -12,17 +12,29 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, replace
+from typing import Any
 
 import cv2
 import numpy as np
 import pybullet as p
 import scipy.ndimage
 
-from pointcog.types import INSTANCE_IDS, OBJECT_ID_BASE, GroundTruth, Intrinsics, ObjectTruth, Ray, RGBDFrame, band_of
+from pointcog.types import (
+    INSTANCE_IDS,
+    OBJECT_ID_BASE,
+    GroundTruth,
+    Intrinsics,
+    ObjectTruth,
+    PersonTruth,
+    Ray,
+    RGBDFrame,
+    band_of,
+    bystander_instance_ids,
+)
 from sim.body.mannequin import POINTING_GESTURES
-from sim.body.posing import pose_person
+from sim.body.posing import bystander_seed, pose_person
 from sim.rng import stream
-from sim.scene.spec import RobotSpec, Scene
+from sim.scene.spec import HumanSpec, RobotSpec, Scene
 from sim.sensor.kinect import apply_color_model, apply_depth_model, get_profile
 from sim.sensor.looks import add_lights, object_variation, scene_profile, textured_room
 from sim.sensor.render import Renderer
@@ -153,14 +165,37 @@ class Simulation:
         self.human, self.human_pose, self.human_yaw = pose_person(self.seed, hs, self.target_point, (sc.robot.x, sc.robot.y))
         self.human_params = self.human.params
         self._show_human()
+        self.bystanders = [self._pose_bystander(k) for k in range(len(sc.bystanders))]
+        for k in range(len(self.bystanders)):
+            self._show_bystander(k)
         if not self.collisions:
             return
-        # The person is an obstacle for the robot: a static capsule on their footprint.
-        col = p.createCollisionShape(
-            p.GEOM_CYLINDER, radius=self.human.footprint_radius, height=self.human_params.height, physicsClientId=self.world.client
-        )
-        body = p.createMultiBody(0, col, basePosition=[hs.x, hs.y, self.human_params.height / 2], physicsClientId=self.world.client)
-        self.world.add_body("human", body)
+        # The people are obstacles for the robot: static capsules on their footprints.
+        self._add_capsule("human", hs, self.human)
+        for k, (human, _, _) in enumerate(self.bystanders):
+            self._add_capsule(f"bystander{k}", sc.bystanders[k], human)
+
+    def _add_capsule(self, name: str, hs: HumanSpec, human: Any) -> None:
+        height = human.params.height
+        col = p.createCollisionShape(p.GEOM_CYLINDER, radius=human.footprint_radius, height=height, physicsClientId=self.world.client)
+        body = p.createMultiBody(0, col, basePosition=[hs.x, hs.y, height / 2], physicsClientId=self.world.client)
+        self.world.add_body(name, body)
+
+    def _pose_bystander(self, k: int) -> tuple[Any, Any, float]:
+        """Bystander ``k`` posed from its own seed (:func:`bystander_seed`), facing the robot unless its yaw is set."""
+        sc = self.scene
+        return pose_person(bystander_seed(self.seed, k), sc.bystanders[k], None, (sc.robot.x, sc.robot.y))
+
+    def _show_bystander(self, k: int) -> None:
+        assert self.renderer is not None
+        key, (human, pose, _) = f"bystander{k}", self.bystanders[k]
+        ids = dict(zip(("human", "hand", "other_hand"), bystander_instance_ids(k), strict=True))
+        if self.renderer.has_group(key):
+            self.renderer.remove_group(key)
+        if pose.meshes:
+            self.renderer.add_skinned(key, [(part, ids[part.instance]) for part in pose.meshes])
+        else:
+            self.renderer.add_merged(key, [(hp.part, ids[hp.part.instance], pose.transforms[hp.part.name]) for hp in human.parts])
 
     def _show_human(self) -> None:
         """(Re)upload the person in its current pose, merged by material (the pose is static between calls)."""
@@ -265,6 +300,7 @@ class Simulation:
                     visible_pixels=int(counts[iid]) if iid < len(counts) else 0,
                 )
             )
+        bystanders = tuple(self._bystander_truth(k, box, counts) for k in range(len(self.bystanders)))
         camera_centre = T_world_camera[:3, 3]
         hand_distance = float(np.linalg.norm(kp["palm_center"] - camera_centre))
         return GroundTruth(
@@ -287,6 +323,21 @@ class Simulation:
             T_world_camera=T_world_camera,
             sensor_profile=self.profile.name,
             scene=self._scene_dict,
+            bystanders=bystanders,
+        )
+
+    def _bystander_truth(self, k: int, box: Any, counts: np.ndarray) -> PersonTruth:
+        ids = bystander_instance_ids(k)
+        spec = self.scene.bystanders[k]
+        return PersonTruth(
+            index=k,
+            gesture=spec.gesture,
+            instance_ids=ids,
+            human_box=box(*ids),
+            hand_box=box(ids[1]),
+            other_hand_box=box(ids[2]),
+            visible_pixels=int(sum(int(counts[i]) for i in ids if i < len(counts))),
+            position_world=np.array([spec.x, spec.y], dtype=np.float64),
         )
 
     # ------------------------------------------------------------------ motion and life cycle
@@ -308,6 +359,10 @@ class Simulation:
         if hs.yaw_deg is None and hs.target is None:  # the heading follows the robot
             self.human, self.human_pose, self.human_yaw = pose_person(self.seed, hs, None, (robot.x, robot.y))
             self._show_human()
+        for k, b in enumerate(self.scene.bystanders):
+            if b.yaw_deg is None:  # so do the bystanders' who have none set
+                self.bystanders[k] = self._pose_bystander(k)
+                self._show_bystander(k)
 
     def step(self, v: float, omega: float, dt: float = 1.0 / 30.0) -> bool:
         """Drive the robot for one time step; False when it bumped into something."""

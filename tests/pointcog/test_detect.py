@@ -154,7 +154,9 @@ def test_evaluation_counts_the_other_hand_as_false_positive_or_ignores_it():
     samples = []
     for i, (hand, human) in enumerate(((H, P), (H2, None))):
         rgb = np.full((480, 640, 3), i, np.uint8)
-        truth = SimpleNamespace(hand_box=hand, human_box=human, band="far" if i else "close")
+        truth = SimpleNamespace(
+            hand_box=hand, human_box=human, human_boxes=[human] if human else [], bystanders=(), band="far" if i else "close"
+        )
         samples.append(SimpleNamespace(index=i, frame=SimpleNamespace(rgb=rgb), truth=truth, mask=masks[i]))
     res = evaluate(samples, FakeDetector())
     assert res["ap50"]["hand"] == pytest.approx(2 / 3, abs=1e-6)
@@ -170,6 +172,42 @@ def test_evaluation_counts_the_other_hand_as_false_positive_or_ignores_it():
     assert res["recall50"]["hand"] == pytest.approx(0.5)
     assert res["ap50"]["hand"] == pytest.approx(51 / 101 * 0.5, abs=1e-6)
     assert res["ap50_other_hand_ignored"]["hand"] == pytest.approx(51 / 101, abs=1e-6)
+
+
+def test_evaluation_counts_bystanders_as_people_and_their_hands_as_not_the_gesturing_one():
+    """Analytic AP: the person P with hand H and a bystander B with hand BH; the detector's best human box is on B
+    and its best hand box on BH. Humans: B (0.97) and P (0.95) both true: AP 1 (were B not a person: FP first, 0.5).
+    Hands: BH (0.85) then H (0.8): strict FP, TP: AP 0.5; with the bystander's hand an ignore region: AP 1."""
+    pytest.importorskip("pycocotools", reason="pycocotools is in the dev extra")
+    from types import SimpleNamespace
+
+    from pointcog.detect import DetectorConfig, evaluate
+
+    H, P, B, BH = (100, 100, 120, 124), (40, 20, 340, 460), (400, 30, 560, 450), (420, 200, 440, 226)
+    rows = [(BH, 0.85, "hand"), (H, 0.8, "hand"), (B, 0.97, "human"), (P, 0.95, "human")]
+
+    class FakeDetector:
+        config = DetectorConfig()
+
+        def run(self, rgb, cfg, depth=None):
+            return Detections(
+                found=True,
+                boxes=np.array([r[0] for r in rows], np.float32),
+                scores=np.array([r[1] for r in rows]),
+                classes=tuple(r[2] for r in rows),
+                ms=1.0,
+            )
+
+    bystander = SimpleNamespace(human_box=B, hand_box=BH, other_hand_box=None)
+    truth = SimpleNamespace(hand_box=H, human_box=P, human_boxes=[P, B], bystanders=(bystander,), band="mid")
+    sample = SimpleNamespace(index=0, frame=SimpleNamespace(rgb=np.zeros((480, 640, 3), np.uint8)), truth=truth, mask=None)
+    res = evaluate([sample], FakeDetector())
+    assert res["ap50"]["human"] == pytest.approx(1.0) and res["people"] == 2
+    assert res["ap50"]["hand"] == pytest.approx(0.5, abs=0.01)
+    assert res["ap50_other_hand_ignored"]["hand"] == pytest.approx(1.0)
+    truth.human_boxes, truth.bystanders = [P], ()  # the same detections on a one-person truth
+    res = evaluate([sample], FakeDetector())
+    assert res["ap50"]["human"] == pytest.approx(0.5, abs=0.01) and res["people"] == 1
 
 
 def test_pipeline_takes_the_boxes_from_the_detector(make_sim, scenes_dir, detector):

@@ -51,3 +51,14 @@ def test_share_zero_draws_as_before_and_groups_add_people():
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
     centres = [int(human_sample(fr, 1, np.random.default_rng(s), True, groups=1.0)[3].sum()) for s in range(12)]
     assert max(centres) >= 2 and min(centres) >= 1  # group samples hold two or three people's centres
+
+
+def test_bystanders_are_targets_of_the_human_net_and_keep_their_frames_out_of_group_strips():
+    pytest.importorskip("cv2")
+    fr = _frames([(5, 10, 15, 40), (40, 5, 52, 45)])
+    alone = human_sample(fr, 0, np.random.default_rng(3), False)
+    fr.others.extend([[(40.0, 5.0, 52.0, 45.0)], []])  # frame 0 also shows a bystander
+    with_bystander = human_sample(fr, 0, np.random.default_rng(3), False)
+    assert int(alone[3].sum()) == 1 and int(with_bystander[3].sum()) == 2  # one centre per person
+    assert np.array_equal(alone[0], with_bystander[0])  # the same image
+    assert all(group_image(fr, 0, np.random.default_rng(s), 2) is None for s in range(5))  # frame 0 has a bystander
