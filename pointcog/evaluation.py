@@ -99,12 +99,13 @@ def _pointing(samples: Iterable[Any]) -> Iterable[Any]:
 
 
 def sample_boxes(s: Any, detector: Any = None) -> tuple[Any, Any]:
-    """(hand box, human box) of a sample: its ground truth, or with ``detector`` (a
-    :class:`pointcog.detect.Detector`) the best detected boxes as the pipeline takes them (None: nothing found)."""
+    """(hand box, human box) of a sample: its ground truth, or with ``detector`` (a :class:`pointcog.detect.Detector`)
+    the best detected hand and its person's box (:meth:`Detections.hand_and_person`), as the pipeline takes them
+    (None: nothing found)."""
     if detector is None:
         return s.truth.hand_box, s.truth.human_box
     det = detector.run(s.frame.rgb, depth=s.frame.depth)
-    return det.best("hand"), det.best("human")
+    return det.hand_and_person()
 
 
 def _segment_with_boxes(s: Any, segment_config: SegmentConfig, boxes: tuple[Any, Any]) -> tuple[Any, np.ndarray | None]:

@@ -107,9 +107,9 @@ class Pipeline:
         if hand_box is None and self.detector is not None:
             det = self.detector.run(frame.rgb, depth=frame.depth)
             timings["detect"] = det.ms
-            hand_box = det.best("hand")
+            hand_box, person = det.hand_and_person()
             if human_box is None:
-                human_box = det.best("human")
+                human_box = person
         if not _valid_box(hand_box):
             return Perception(
                 hand_box,

@@ -547,7 +547,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         from pointcog.models import ModelError
 
         try:
-            detector = Detector.load(args.models, threads=args.threads)
+            detector = Detector.load(args.models, config=_detector_config(args), threads=args.threads)
         except ModelError as exc:
             print(f"pointcog eval: {exc}", file=sys.stderr)
             return 2
@@ -619,7 +619,7 @@ def _cmd_eval_models(args: argparse.Namespace) -> int:
         if args.what == "detect":
             from pointcog.detect import Detector, evaluate
 
-            detector = Detector.load(args.models, threads=args.threads)
+            detector = Detector.load(args.models, config=_detector_config(args), threads=args.threads)
         else:
             from pointcog.gesture import GestureClassifier
             from pointcog.gesture import evaluate as evaluate_gesture
@@ -1066,6 +1066,19 @@ def _add_eval(sub: Any) -> None:
     p.set_defaults(func=_cmd_eval)
     p.add_argument("--threads", type=int, default=1, help="detect/gesture (and --boxes detector): onnxruntime intra-op threads")
     p.add_argument("--models", default=None, help="detect/gesture (and --boxes detector): model folder (default: assets/models)")
+    p.add_argument(
+        "--max-humans",
+        type=_positive,
+        default=None,
+        help="detect (and --boxes detector): people the detector keeps a frame (default: DetectorConfig's, 2); groups need more",
+    )
+
+
+def _detector_config(args: argparse.Namespace) -> Any:
+    """The detector's settings of an eval: the defaults, with ``--max-humans`` where given."""
+    from pointcog.detect import DetectorConfig
+
+    return DetectorConfig() if args.max_humans is None else DetectorConfig(max_humans=args.max_humans)
 
 
 def _add_run(sub: Any) -> None:

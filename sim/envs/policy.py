@@ -431,7 +431,7 @@ class PointingDirectionBaseline:
 
         frame = replace(frame_from_observation(obs, self.intrinsics), T_world_camera=None)
         det = self.detector.run(frame.rgb, depth=frame.depth)
-        hand, human = det.best("hand"), det.best("human")
+        hand, human = det.hand_and_person()
         self._tries += 1
         if hand is not None:
             cfg = self.pipeline.config

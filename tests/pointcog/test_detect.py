@@ -762,3 +762,19 @@ def test_detector_uses_the_rgbd_refiners_only_with_depth(detector):
     rgb = np.random.default_rng(1).integers(0, 255, (480, 640, 3), dtype=np.uint8)
     r = det.run(rgb, depth=depth)  # depth of the wrong size
     assert not r.found and "depth image of shape (120, 160)" in r.reason
+
+
+def test_the_hand_goes_with_the_person_whose_box_holds_it():
+    """A bystander's box scores best; the pipeline's person is the one around the hand (else the best one)."""
+    hand, person, bystander = (100, 100, 120, 124), (40, 20, 340, 460), (400, 30, 560, 450)
+    det = Detections(
+        found=True,
+        boxes=np.array([hand, bystander, person], np.float32),
+        scores=np.array([0.8, 0.97, 0.9], np.float32),
+        classes=("hand", "human", "human"),
+    )
+    assert det.best("human") == bystander and det.hand_and_person() == (hand, person)
+    far = Detections(found=True, boxes=np.array([(600, 5, 610, 15), *det.boxes[1:]]), scores=det.scores, classes=det.classes)
+    assert far.hand_and_person() == ((600, 5, 610, 15), bystander)  # no box holds it: the best one
+    alone = Detections(found=False, boxes=det.boxes[1:], scores=det.scores[1:], classes=det.classes[1:])
+    assert alone.hand_and_person() == (None, bystander)
