@@ -168,3 +168,23 @@ def test_spec_accepts_a_bystander_as_the_person_spec_less_target():
         }
     )
     assert scene.bystanders == (HumanSpec(x=2.5, y=1.5, gesture="relaxed", height=1.62, shirt_color=(0.2, 0.3, 0.9), body="mannequin"),)
+
+
+def test_bystanders_share_the_mask_ids_with_the_objects():
+    rows = [f"  - {{id: o{i}, class: ball, x: {-19 + (i % 30) * 1.25:.2f}, y: {-19 + (i // 30) * 1.25:.2f}}}" for i in range(240)]
+    people = "bystanders:\n" + "".join(f"  - {{x: {x}, y: 19.0}}\n" for x in (-10.0, -5.0, 0.0))
+    text = "seed: 1\nroom: {size: [40.0, 40.0]}\nrobot: {x: 0.0, y: 0.0}\nhuman: {x: 0.6, y: 0.6, gesture: wave}\nobjects:\n"
+    from sim.scene.spec import loads_scene
+
+    with pytest.raises(SceneError, match=r"bystanders: 3 bystanders; at most 2 fit beside 240 objects"):
+        loads_scene(text + "\n".join(rows) + "\n" + people)
+
+
+def test_eval_max_humans_must_be_positive(tmp_path):
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "eval", "detect", "--data", str(tmp_path), "--max-humans", "0"], capture_output=True, text=True
+    )
+    assert done.returncode == 2 and "--max-humans" in done.stderr
