@@ -73,9 +73,20 @@ def _forearm_box(box: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return b
 
 
-def truth_box(fr: Frames, i: int, kind: str) -> tuple[float, float, float, float] | None:
-    """Frame ``i``'s truth box of the refiner's ``kind`` (the gesturing hand's or the person's)."""
-    return fr.hand[i] if kind == "hand" else fr.human[i]
+def truth_boxes(fr: Frames, i: int, kind: str) -> list[np.ndarray]:
+    """Frame ``i``'s truth boxes of the refiner's ``kind``: the gesturing hand's, or every person's (the one who
+    gestures first, then the bystanders)."""
+    boxes = [fr.hand[i]] if kind == "hand" else [fr.human[i], *(fr.others[i] if i < len(fr.others) else ())]
+    return [np.asarray(b, np.float64) for b in boxes if b is not None]
+
+
+def best_truth(box: np.ndarray, truths: list[np.ndarray]) -> tuple[np.ndarray | None, float]:
+    """(the truth box ``box`` overlaps most, that IoU); (None, 0) without truth boxes."""
+    if not truths:
+        return None, 0.0
+    overlaps = D.iou(box, np.stack(truths))[0]
+    k = int(np.argmax(overlaps))
+    return truths[k], float(overlaps[k])
 
 
 def candidates(
@@ -94,9 +105,7 @@ def candidates(
         for b in boxes:
             out.append(np.asarray(b, np.float64))
             out += [_jitter(np.asarray(b, np.float64), rng, 0.1, 0.15) for _ in range(PROPOSAL_JITTERS)]
-    truth = truth_box(fr, i, kind)
-    if truth is not None:
-        t = np.asarray(truth, np.float64)
+    for t in truth_boxes(fr, i, kind):
         out += [_jitter(t, rng, shift, scale) for shift, scale in GT_JITTERS]
         out.append(_forearm_box(t, rng))  # hand: the forearm taken in; human: a neighbouring object taken in
     return [b for b in out if b[2] - b[0] >= 2 and b[3] - b[1] >= 2]
@@ -118,8 +127,7 @@ def build_samples(
     crops, labels, targets, reg, hands, planes = [], [], [], [], [], []
     positive = POSITIVE_IOU[kind]
     for i in progress_bar(idx, desc=f"{kind} candidates", unit="frame", leave=False):
-        t = truth_box(fr, i, kind)
-        truth = None if t is None else np.asarray(t, np.float64)
+        truths = truth_boxes(fr, i, kind)
         depth = None if depth_of is None else depth_of(i)
         for b in candidates(fr, i, detector, rng, kind, depth):
             sq = D.refine_square(tuple(b), *D.REFINE_SQUARES[kind])
@@ -128,7 +136,7 @@ def build_samples(
                 planes.append(D.refine_depth_plane(depth, b, sq, side).astype(np.float16))
             if fr.hand_mask:
                 hands.append(D.warp_crop(fr.hand_mask[i].astype(np.uint8), *sq, size=side, nearest=True) > 0)
-            o = 0.0 if truth is None else float(D.iou(b, truth)[0, 0])
+            truth, o = best_truth(b, truths)  # one-person frames: the person's box, as before bystanders
             labels.append(o >= positive)
             if truth is not None:
                 tc, bc = D.to_crop(truth, sq), D.to_crop(b, sq)

@@ -62,3 +62,21 @@ def test_bystanders_are_targets_of_the_human_net_and_keep_their_frames_out_of_gr
     assert int(alone[3].sum()) == 1 and int(with_bystander[3].sum()) == 2  # one centre per person
     assert np.array_equal(alone[0], with_bystander[0])  # the same image
     assert all(group_image(fr, 0, np.random.default_rng(s), 2) is None for s in range(5))  # frame 0 has a bystander
+
+
+def test_human_refiner_labels_a_candidate_on_a_bystander_as_a_person():
+    pytest.importorskip("cv2")
+    from pointcog.train.refine import best_truth, build_samples, truth_boxes
+
+    fr = _frames([(5, 10, 15, 40)])
+    fr.others.append([(40.0, 5.0, 52.0, 45.0)])
+    truths = truth_boxes(fr, 0, "human")
+    assert [t.tolist() for t in truths] == [[5, 10, 15, 40], [40, 5, 52, 45]]
+    assert truth_boxes(fr, 0, "hand") == []  # the frames have no hand box
+    t, o = best_truth(np.array([41.0, 6.0, 52.0, 44.0]), truths)
+    assert t.tolist() == [40, 5, 52, 45] and o == pytest.approx(11 * 38 / (12 * 40))
+    assert best_truth(np.array([0.0, 0, 1, 1]), []) == (None, 0.0)
+    two = build_samples(fr, [0], None, 0, kind="human", side=32)  # no detector: jittered truth boxes, around both people
+    fr.others[0] = []
+    one = build_samples(fr, [0], None, 0, kind="human", side=32)
+    assert len(two["y"]) == 2 * len(one["y"]) and two["y"].sum() > one["y"].sum() > 0
