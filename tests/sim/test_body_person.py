@@ -217,7 +217,7 @@ def test_the_arm_chain_from_the_kept_upper_arm_equals_the_full_forward_kinematic
                 assert getattr(full, field).tobytes() == getattr(part, field).tobytes()
 
 
-SCENES = ["close", "mid", "far", "cluttered"]
+SCENES = ["close", "mid", "far", "cluttered", "group"]
 
 
 def _anny_scene(name: str, tmp_path: Path) -> Path:

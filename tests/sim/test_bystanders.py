@@ -188,3 +188,20 @@ def test_eval_max_humans_must_be_positive(tmp_path):
         [sys.executable, "-m", "sim.cli", "eval", "detect", "--data", str(tmp_path), "--max-humans", "0"], capture_output=True, text=True
     )
     assert done.returncode == 2 and "--max-humans" in done.stderr
+
+
+def test_group_frames_are_the_same_bytes_in_another_process(make_sim, scenes_dir):
+    import hashlib
+    import subprocess
+    import sys
+
+    f = make_sim(_group(scenes_dir)).render()
+    here = hashlib.sha256(f.frame.rgb.tobytes() + f.frame.depth.tobytes() + f.mask.tobytes()).hexdigest()
+    code = (
+        "import hashlib; from sim.scene.spec import load_scene; from sim.world.simulation import Simulation\n"
+        f"s = Simulation(load_scene({str(scenes_dir / 'group.yaml')!r})); f = s.render(); s.close()\n"
+        "print(hashlib.sha256(f.frame.rgb.tobytes() + f.frame.depth.tobytes() + f.mask.tobytes()).hexdigest())\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split()[-1] == here
