@@ -139,7 +139,9 @@ def test_detector_precision_recall_curves_per_class_and_band(tmp_path):
     det = _FakeDetector()
     samples = []
     for i, (hand, human) in enumerate(((det.H, det.P), (det.H2, None))):
-        truth = SimpleNamespace(hand_box=hand, human_box=human, band="far" if i else "close")
+        truth = SimpleNamespace(
+            hand_box=hand, human_box=human, human_boxes=[human] if human else [], bystanders=(), band="far" if i else "close"
+        )
         samples.append(
             SimpleNamespace(
                 index=i, frame=SimpleNamespace(rgb=np.full((480, 640, 3), i, np.uint8)), truth=truth, mask=np.zeros((480, 640), np.uint16)
