@@ -101,3 +101,18 @@ def demo_frame():
     with Simulation(load_scene(SCENES / "demo.yaml")) as sim:
         frame = sim.render()
         yield sim, frame
+
+
+def detections_of(rows):
+    """A ``pointcog.detect.Detections`` of (box, score, class) rows, as a fake detector returns them."""
+    import numpy as np
+
+    from pointcog.detect import Detections
+
+    return Detections(
+        found=True,
+        boxes=np.array([r[0] for r in rows], np.float32),
+        scores=np.array([r[1] for r in rows]),
+        classes=tuple(r[2] for r in rows),
+        ms=1.0,
+    )

@@ -11,6 +11,7 @@ import pytest
 from pointcog import models
 from pointcog.detect import Detections, Detector, crop_square, eval_config, iou
 from pointcog.models import ModelError
+from tests.conftest import detections_of
 
 
 @pytest.fixture(scope="module")
@@ -142,14 +143,7 @@ def test_evaluation_counts_the_other_hand_as_false_positive_or_ignores_it():
         config = DetectorConfig()
 
         def run(self, rgb, cfg, depth=None):
-            rows = outputs[int(rgb[0, 0, 0])]
-            return Detections(
-                found=True,
-                boxes=np.array([r[0] for r in rows], np.float32),
-                scores=np.array([r[1] for r in rows]),
-                classes=tuple(r[2] for r in rows),
-                ms=1.0,
-            )
+            return detections_of(outputs[int(rgb[0, 0, 0])])
 
     samples = []
     for i, (hand, human) in enumerate(((H, P), (H2, None))):
@@ -190,13 +184,7 @@ def test_evaluation_counts_bystanders_as_people_and_their_hands_as_not_the_gestu
         config = DetectorConfig()
 
         def run(self, rgb, cfg, depth=None):
-            return Detections(
-                found=True,
-                boxes=np.array([r[0] for r in rows], np.float32),
-                scores=np.array([r[1] for r in rows]),
-                classes=tuple(r[2] for r in rows),
-                ms=1.0,
-            )
+            return detections_of(rows)
 
     bystander = SimpleNamespace(human_box=B, hand_box=BH, other_hand_box=None)
     truth = SimpleNamespace(hand_box=H, human_box=P, human_boxes=[P, B], bystanders=(bystander,), band="mid")

@@ -14,6 +14,7 @@ pytest.importorskip("matplotlib", reason="matplotlib is a core dependency (pypro
 
 from pointcog import plots  # noqa: E402
 from pointcog.evaluation import DirectionRecord, summarize_directions  # noqa: E402
+from tests.conftest import detections_of
 
 REPO = Path(__file__).resolve().parents[2]
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -120,16 +121,7 @@ class _FakeDetector:
         }
 
     def run(self, rgb, cfg, depth=None):
-        from pointcog.detect import Detections
-
-        rows = self.outputs[int(rgb[0, 0, 0])]
-        return Detections(
-            found=True,
-            boxes=np.array([r[0] for r in rows], np.float32),
-            scores=np.array([r[1] for r in rows]),
-            classes=tuple(r[2] for r in rows),
-            ms=1.0,
-        )
+        return detections_of(self.outputs[int(rgb[0, 0, 0])])
 
 
 def test_detector_precision_recall_curves_per_class_and_band(tmp_path):
