@@ -7,7 +7,9 @@ the right label for one learned earlier in the episode). Prints the episode succ
 the share of right answers per kind of round, the median episode time and, with
 ``--json``, every decision. Runs on the cores it is given (pin with ``taskset``).
 
-    .venv/bin/python benchmarks/baseline_policy.py [--episodes 30] [--first 5000] [--width 640] [--json]
+    .venv/bin/python benchmarks/baseline_policy.py [--episodes 30] [--first 5000] [--width 640] [--bystanders N] [--json]
+
+``--bystanders N`` puts N other people in the robot's view in every round (``n_bystanders``; they never point).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ def main() -> int:
     ap.add_argument("--first", type=int, default=5000)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--width", type=int, default=640)
+    ap.add_argument("--bystanders", type=int, default=0, help="other people in the robot's view in every round (0-6)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -37,7 +40,9 @@ def main() -> int:
     import sim.envs  # noqa: F401
     from sim.envs.policy import run_baseline
 
-    env = gym.make("pointcog/PointAndLearn-v0", n_rounds=args.rounds, width=args.width, height=args.width * 3 // 4)
+    env = gym.make(
+        "pointcog/PointAndLearn-v0", n_rounds=args.rounds, width=args.width, height=args.width * 3 // 4, n_bystanders=args.bystanders
+    )
     try:
         res = run_baseline(env, list(range(args.first, args.first + args.episodes)), progress=True)
     finally:
@@ -50,6 +55,7 @@ def main() -> int:
         "episodes": len(res),
         "seeds": [args.first, args.first + args.episodes - 1],
         "rounds": args.rounds,
+        "bystanders": args.bystanders,
         "resolution": [args.width, args.width * 3 // 4],
         "episode_success": round(sum(r.success for r in res) / len(res), 4),
         "round_accuracy": round(sum(d["correct"] for d in decisions) / len(decisions), 4),

@@ -166,15 +166,19 @@ class Detections(StageResult):
         _, scores = self.of(cls)
         return 0.0 if len(scores) == 0 else float(scores[0])
 
-    def hand_and_person(self) -> tuple[Box | None, Box | None]:
-        """(the best hand, the person it belongs to): the best-scoring human box that holds the hand box's centre,
-        else the best human box. With several people in view the best human may be someone else, whose box
+    def hand_and_person(self, k: int = 0) -> tuple[Box | None, Box | None]:
+        """(the ``k``-th best hand, the person it belongs to): the best-scoring human box that holds the hand box's
+        centre, else the best human box. With several people in view the best human may be someone else, whose box
         would put the pointing person's centre (the direction stage's) in the wrong place."""
-        hand = self.best("hand")
+        hands, _ = self.of("hand")
         humans, _ = self.of("human")
-        if hand is None or len(humans) == 0:
-            return hand, self.best("human")
-        cx, cy = (hand[0] + hand[2]) / 2.0, (hand[1] + hand[3]) / 2.0
+        if k >= len(hands):
+            return None, self.best("human")
+        hx0, hy0, hx1, hy1 = (float(v) for v in hands[k])
+        hand = (hx0, hy0, hx1, hy1)
+        if len(humans) == 0:
+            return hand, None
+        cx, cy = (hx0 + hx1) / 2.0, (hy0 + hy1) / 2.0
         holds = (humans[:, 0] <= cx) & (cx <= humans[:, 2]) & (humans[:, 1] <= cy) & (cy <= humans[:, 3])
         x0, y0, x1, y1 = (float(v) for v in humans[int(np.argmax(holds)) if holds.any() else 0])
         return hand, (x0, y0, x1, y1)

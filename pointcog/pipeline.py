@@ -15,6 +15,7 @@ nothing here imports ``sim``.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Any, TypeGuard
 
@@ -47,6 +48,10 @@ class PipelineConfig:
     direction: DirectionConfig = DirectionConfig(method=DEFAULT_DIRECTION)
     objects: ObjectsConfig = ObjectsConfig()
     target: TargetConfig = TargetConfig(method="ray-likelihood")
+    #: With a gesture classifier (``Pipeline(gesture=...)``) and several hands found: when the best hand is not
+    #: classified as pointing, the found hand with the highest P(pointing) replaces it where that is at least this
+    #: (someone else may be the one who points; chosen on the dev sets: docs/experiment-log.md, Detector).
+    switch_hand_p: float = 0.9
 
     @classmethod
     def thesis(cls) -> PipelineConfig:
@@ -95,10 +100,25 @@ def _valid_box(box: Box | None) -> TypeGuard[Box]:
 class Pipeline:
     """Runs the stages of :data:`STAGES` with one :class:`PipelineConfig`."""
 
-    def __init__(self, config: PipelineConfig = PipelineConfig(), detector: Any = None) -> None:
+    def __init__(self, config: PipelineConfig = PipelineConfig(), detector: Any = None, gesture: Any = None) -> None:
         self.config = config
         #: Optional hand/human detector (``pointcog.detect.Detector``), used when perceive() gets no hand box.
         self.detector = detector
+        #: Optional gesture classifier (``pointcog.gesture.GestureClassifier``): picks the pointing hand among the
+        #: detector's (``PipelineConfig.switch_hand_p``).
+        self.gesture = gesture
+
+    def pointing_hand(self, frame: RGBDFrame, det: Any) -> tuple[Box | None, Box | None]:
+        """(hand, its person) from the detections ``det``: the best hand, or with a gesture classifier another found
+        hand that points where the best one does not (``PipelineConfig.switch_hand_p``)."""
+        hand, person = det.hand_and_person()
+        hands, _ = det.of("hand")
+        if self.gesture is None or len(hands) < 2 or self.gesture.run(frame, hand).is_pointing:
+            return hand, person
+        results = [self.gesture.run(frame, tuple(float(v) for v in b)) for b in hands[1:]]
+        p = [r.p_pointing if r.found else 0.0 for r in results]
+        k = int(np.argmax(p))
+        return det.hand_and_person(k + 1) if p[k] >= self.config.switch_hand_p else (hand, person)
 
     def perceive(self, frame: RGBDFrame, hand_box: Box | None = None, human_box: Box | None = None) -> Perception:
         """All stages on one frame; never raises on an empty, blank, NaN or tiny frame."""
@@ -107,7 +127,10 @@ class Pipeline:
         if hand_box is None and self.detector is not None:
             det = self.detector.run(frame.rgb, depth=frame.depth)
             timings["detect"] = det.ms
-            hand_box, person = det.hand_and_person()
+            t0 = time.perf_counter()
+            hand_box, person = self.pointing_hand(frame, det)
+            if self.gesture is not None:
+                timings["hand_choice"] = (time.perf_counter() - t0) * 1e3
             if human_box is None:
                 human_box = person
         if not _valid_box(hand_box):

@@ -27,6 +27,8 @@ class and target id, the labels so far, whether the answer was right) for evalua
 policies that want to be fair use only the observation, ``info["new_round"]`` (which a
 robot would hear as the person's "look at this") and ``info["room"]`` (the round's walls in the
 odometry frame, as x_min, y_min, x_max, y_max: the map a robot has of the room it works in).
+``n_bystanders`` (default 0) puts that many other people in the robot's view in every round, who never point
+(the rest of each round's scene is the one without them).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from pointcog.types import MAX_BYSTANDERS
 from sim.envs.base import MOTION_LEVELS, STILL, SimulatedRobotEnv, validate_integer_action
 from sim.loop.orbit import RoomBounds
 from sim.rng import stream
@@ -96,6 +99,7 @@ class PointAndLearnEnv(SimulatedRobotEnv):
         profile: str = "kinect",
         odometry_noise: bool = True,
         depth_format: str = "metres",
+        n_bystanders: int = 0,
     ) -> None:
         super().__init__(width, height, control_period, render_mode=render_mode, profile=profile, depth_format=depth_format)
         if not isinstance(n_rounds, int) or n_rounds < 1:
@@ -109,6 +113,8 @@ class PointAndLearnEnv(SimulatedRobotEnv):
                 f"n_distractors={n_distractors!r}: give an integer from 0 to {MAX_DISTRACTORS} "
                 "(the objects placed 1-2.4 m from the target besides it)"
             )
+        if isinstance(n_bystanders, bool) or not isinstance(n_bystanders, (int, np.integer)) or not 0 <= n_bystanders <= MAX_BYSTANDERS:
+            raise ValueError(f"n_bystanders={n_bystanders!r}: give an integer from 0 to {MAX_BYSTANDERS} (other people in view)")
         if not 0.0 <= p_repeat <= 1.0:
             raise ValueError(f"p_repeat={p_repeat!r}: give a probability in [0, 1]")
         unknown = [c for c in classes if c not in CLASSES]
@@ -119,6 +125,7 @@ class PointAndLearnEnv(SimulatedRobotEnv):
         self.n_rounds, self.max_classes, self.max_round_steps = n_rounds, max_classes, max_round_steps
         self.p_repeat, self.classes, self.n_distractors = float(p_repeat), tuple(classes), int(n_distractors)
         self.odometry_noise = bool(odometry_noise)
+        self.n_bystanders = int(n_bystanders)
         self.action_space: spaces.MultiDiscrete = spaces.MultiDiscrete([len(MOTION_LEVELS), len(MOTION_LEVELS), 2 + max_classes])
         self._rounds: tuple[Round, ...] = ()
         self._labels: list[str] = []
@@ -138,6 +145,7 @@ class PointAndLearnEnv(SimulatedRobotEnv):
             profile=self.profile,
             odometry_noise=self.odometry_noise,
             name=f"round{r}-{rd.class_name}",
+            n_bystanders=self.n_bystanders,
         )
 
     def _start_round(self, r: int) -> dict[str, np.ndarray]:

@@ -137,11 +137,14 @@ class PointAndLearnBaseline:
         self.use_env_room = use_env_room
         pipeline = pipeline or Pipeline()
         if pipeline.detector is None:  # the pipeline's own detector path gives the hand and human boxes
+            from pointcog.gesture import GestureClassifier
+
             if detector is None:
                 from pointcog.detect import Detector
 
                 detector = Detector.load(threads=1)
-            pipeline = Pipeline(pipeline.config, detector)
+            # the gesture classifier picks the pointing hand where several people are in view (Pipeline.pointing_hand)
+            pipeline = Pipeline(pipeline.config, detector, gesture=GestureClassifier.load(threads=1))
         self.pipeline = pipeline
         self.period, self.v_max, self.omega_max = control_period, v_max, omega_max
         self.max_round_steps = max_round_steps

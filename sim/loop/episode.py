@@ -311,16 +311,18 @@ class Session:
         self.memory = memory if memory is not None else ObjectsMemory(MemoryConfig.ours())
         self.recorder = recorder if recorder is None or isinstance(recorder, Observers) else Observers([recorder])
         self.overlays = overlays
-        base = default_pipeline(config.boxes)
-        objects = replace(base.config.objects, floor_method=config.floor)
-        self.pipeline = Pipeline(replace(base.config, objects=objects), detector=base.detector)
-        self.descriptor_config = DescriptorConfig(method=config.descriptor)
-        self.learning_config = LearningConfig(n_views=config.n_views, objects=objects)
         self._gesture = None
         if config.gesture:
             from pointcog.gesture import GestureClassifier
 
             self._gesture = GestureClassifier.load(threads=1)
+        base = default_pipeline(config.boxes)
+        objects = replace(base.config.objects, floor_method=config.floor)
+        # with the detector's boxes, the gesture classifier also picks the pointing hand among the found ones
+        gesture = self._gesture if base.detector is not None else None
+        self.pipeline = Pipeline(replace(base.config, objects=objects), detector=base.detector, gesture=gesture)
+        self.descriptor_config = DescriptorConfig(method=config.descriptor)
+        self.learning_config = LearningConfig(n_views=config.n_views, objects=objects)
 
     def _learn(self, lr: LearningRecord, label: str | None) -> bool:
         """Put the orbit's views in memory: a new class, or (when the person names a class the memory

@@ -74,6 +74,19 @@ def _seg_dist(p, a, b) -> float:
     return float(np.linalg.norm(p - (a + t * d)))
 
 
+def _with_bystanders(scene: Scene, n: int, layout_seed: int, sightlines: list[np.ndarray], discs: list) -> Scene:
+    """``scene`` with ``n`` bystanders placed as the sampler places them (clear of ``discs`` and the sightlines)."""
+    from dataclasses import replace
+
+    from sim.scene.sampler import SamplerConfig, _place_bystanders
+
+    half = (scene.room.size[0] / 2.0, scene.room.size[1] / 2.0)
+    cfg = SamplerConfig(bystander_range=(n, n))
+    rng = stream(layout_seed, "recognition-bystanders")
+    people = _place_bystanders(rng, cfg, scene.robot, scene.human, sightlines, list(discs), half, "mid")
+    return parse_scene(replace(scene, bystanders=people).to_dict())
+
+
 def make_scene(
     inst: Instance,
     layout_seed: int,
@@ -82,8 +95,11 @@ def make_scene(
     profile: str = "kinect",
     odometry_noise: bool = True,
     name: str = "scene",
+    n_bystanders: int = 0,
 ) -> Scene:
-    """A pointing scene showing ``inst`` as ``"target"`` (module docstring); deterministic in its arguments."""
+    """A pointing scene showing ``inst`` as ``"target"`` (module docstring); deterministic in its arguments.
+    ``n_bystanders`` other people stand in the robot's view (:func:`sim.scene.sampler._place_bystanders`, from
+    their own stream: the rest of the scene is the one without them; one may be left out where there is no room)."""
     from sim.body.mannequin import HumanParams
     from sim.scene.sampler import _person_of, camera_pose, hand_in_view
 
@@ -192,9 +208,10 @@ def make_scene(
                 break
         ok_scene["objects"] = objs
         try:
-            return parse_scene(ok_scene)
+            scene = parse_scene(ok_scene)
         except ValueError:
             continue
+        return _with_bystanders(scene, n_bystanders, layout_seed, [palm, np.array([tx, ty])], discs) if n_bystanders else scene
     raise RuntimeError(f"make_scene: no layout for {inst.key} with layout seed {layout_seed}")
 
 

@@ -109,3 +109,33 @@ def test_eval_with_detected_boxes(make_sim, scenes_dir):
     assert blind["methods"]["finger+"]["failures"] == 2 and blind["methods"]["finger+"]["under_30"] == 0.0
     res = evaluation.eval_target(samples, ray="estimated", detector=NoHands())
     assert res["boxes"] == "detector" and res["no_ray"] == res["n"] and res["methods"]["ray-likelihood"]["success"] in (0.0, None)
+
+
+def test_the_pointing_hand_is_chosen_among_several_people():
+    """The best hand is kept where it points; else a found hand whose P(pointing) reaches switch_hand_p replaces it,
+    with the person whose box holds it."""
+    from pointcog.gesture import GestureResult
+    from pointcog.pipeline import Pipeline, PipelineConfig
+    from tests.conftest import detections_of
+
+    waving, pointing, person, bystander = (420, 200, 440, 226), (100, 100, 120, 124), (40, 20, 340, 460), (400, 30, 560, 450)
+    det = detections_of([(waving, 0.9, "hand"), (pointing, 0.8, "hand"), (bystander, 0.97, "human"), (person, 0.95, "human")])
+
+    class FakeGesture:
+        def __init__(self, p):
+            self.p = p
+
+        def run(self, frame, box):
+            p = self.p[tuple(int(v) for v in box)]
+            return GestureResult(found=True, p_pointing=p, is_pointing=p >= 0.3)
+
+    frame = None  # the fake classifier does not look at it
+    assert Pipeline().pointing_hand(frame, det) == (waving, bystander)  # no classifier: the best hand
+    chooser = Pipeline(gesture=FakeGesture({waving: 0.05, pointing: 0.95}))
+    assert chooser.pointing_hand(frame, det) == (pointing, person)
+    unsure = Pipeline(gesture=FakeGesture({waving: 0.05, pointing: 0.8}))
+    assert unsure.pointing_hand(frame, det) == (waving, bystander)  # below switch_hand_p: the best hand stays
+    lenient = Pipeline(PipelineConfig(switch_hand_p=0.5), gesture=FakeGesture({waving: 0.05, pointing: 0.8}))
+    assert lenient.pointing_hand(frame, det) == (pointing, person)
+    both = Pipeline(gesture=FakeGesture({waving: 0.6, pointing: 0.95}))
+    assert both.pointing_hand(frame, det) == (waving, bystander)  # the best hand points: kept

@@ -205,3 +205,21 @@ def test_group_frames_are_the_same_bytes_in_another_process(make_sim, scenes_dir
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split()[-1] == here
+
+
+def test_point_and_learn_rounds_can_have_bystanders_and_keep_their_scene_otherwise(make_env):
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    with pytest.raises(ValueError, match="n_bystanders"):
+        gym.make("pointcog/PointAndLearn-v0", n_bystanders=MAX_BYSTANDERS + 1, width=160, height=120)
+    env = make_env("pointcog/PointAndLearn-v0", n_bystanders=2, width=160, height=120)
+    plain = make_env("pointcog/PointAndLearn-v0", width=160, height=120)
+    env.reset(seed=9)
+    plain.reset(seed=9)
+    for r in range(2):
+        crowded, alone = env.unwrapped.round_scene(r), plain.unwrapped.round_scene(r)
+        assert len(crowded.bystanders) == 2 and alone.bystanders == ()
+        assert replace(crowded, bystanders=()) == alone  # the rest of the round is the scene without them
+        assert all(b.gesture != "point" and b.target is None for b in crowded.bystanders)
+    check_env(env.unwrapped, skip_render_check=True)
