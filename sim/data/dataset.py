@@ -1007,8 +1007,8 @@ def verify(root: str | Path) -> VerifyReport:
         if mask is not None:
             counts = np.bincount(mask.ravel())
             objects = {o.instance_id: o for o in truth.objects}
-            people = {i for b in truth.bystanders for i in b.instance_ids}
-            unknown = sorted(int(i) for i in np.flatnonzero(counts) if int(i) not in reserved | people and int(i) not in objects)
+            known = reserved | set(objects) | {i for b in truth.bystanders for i in b.instance_ids}
+            unknown = sorted(int(i) for i in np.flatnonzero(counts) if int(i) not in known)
             if unknown:
                 problem(paths["mask"], f"instance ids {unknown} are neither reserved nor objects or bystanders of {paths['truth']}")
             for iid, o in objects.items():

@@ -665,22 +665,25 @@ def _parse_human(r: _Reader, hm_raw: Any, half: tuple[float, float], objects: li
         )
     if gesture in POINTING_GESTURES and target is None and hm_raw is not None:
         r.fail("human.target", f"is required for the pointing gesture {_show(gesture)}")
-    return HumanSpec(
-        x=r.number(hm, "x", "human", -half[0], half[0], default=0.0 if hm_raw is None else ...),
-        y=r.number(hm, "y", "human", -half[1], half[1], default=0.0 if hm_raw is None else ...),
-        gesture=gesture,
-        target=target,
-        yaw_deg=r.number(hm, "yaw_deg", "human", -360.0, 360.0, default=None),
-        hand=r.choice(hm, "hand", "human", ("right", "left"), default=None),
-        wrist_deviation_deg=r.vector(hm, "wrist_deviation_deg", "human", 2, -45.0, 45.0, default=(0.0, 0.0)),
-        elbow_flex_deg=r.number(hm, "elbow_flex_deg", "human", 0.0, 120.0, default=10.0),
-        height=r.number(hm, "height", "human", 1.4, 2.1, default=None),
-        build=r.number(hm, "build", "human", 0.75, 1.35, default=None),
-        skin_color=r.vector(hm, "skin_color", "human", 3, 0.0, 1.0),
-        shirt_color=r.vector(hm, "shirt_color", "human", 3, 0.0, 1.0),
-        trousers_color=r.vector(hm, "trousers_color", "human", 3, 0.0, 1.0),
-        body=r.choice(hm, "body", "human", BODIES, default="anny"),
-    )
+    return HumanSpec(gesture=gesture, target=target, **_person_fields(r, hm, "human", half, 0.0 if hm_raw is None else ...))
+
+
+def _person_fields(r: _Reader, d: dict, path: str, half: tuple[float, float], xy_default: Any) -> dict[str, Any]:
+    """A person's fields but the gesture and the target (``human``'s and each bystander's), read in this order."""
+    return {
+        "x": r.number(d, "x", path, -half[0], half[0], default=xy_default),
+        "y": r.number(d, "y", path, -half[1], half[1], default=xy_default),
+        "yaw_deg": r.number(d, "yaw_deg", path, -360.0, 360.0, default=None),
+        "hand": r.choice(d, "hand", path, ("right", "left"), default=None),
+        "wrist_deviation_deg": r.vector(d, "wrist_deviation_deg", path, 2, -45.0, 45.0, default=(0.0, 0.0)),
+        "elbow_flex_deg": r.number(d, "elbow_flex_deg", path, 0.0, 120.0, default=10.0),
+        "height": r.number(d, "height", path, 1.4, 2.1, default=None),
+        "build": r.number(d, "build", path, 0.75, 1.35, default=None),
+        "skin_color": r.vector(d, "skin_color", path, 3, 0.0, 1.0),
+        "shirt_color": r.vector(d, "shirt_color", path, 3, 0.0, 1.0),
+        "trousers_color": r.vector(d, "trousers_color", path, 3, 0.0, 1.0),
+        "body": r.choice(d, "body", path, BODIES, default="anny"),
+    }
 
 
 def _parse_bystanders(r: _Reader, raw: Any, half: tuple[float, float], n_objects: int) -> list[HumanSpec]:
@@ -716,23 +719,7 @@ def _parse_bystanders(r: _Reader, raw: Any, half: tuple[float, float], n_objects
         if gesture in POINTING_GESTURES:
             others = ", ".join(g for g in GESTURES if g not in POINTING_GESTURES)
             r.fail(f"{path}.gesture", f"bystanders do not point: {_show(gesture)}; choose one of {others}")
-        out.append(
-            HumanSpec(
-                x=r.number(b, "x", path, -half[0], half[0]),
-                y=r.number(b, "y", path, -half[1], half[1]),
-                gesture=gesture,
-                yaw_deg=r.number(b, "yaw_deg", path, -360.0, 360.0, default=None),
-                hand=r.choice(b, "hand", path, ("right", "left"), default=None),
-                wrist_deviation_deg=r.vector(b, "wrist_deviation_deg", path, 2, -45.0, 45.0, default=(0.0, 0.0)),
-                elbow_flex_deg=r.number(b, "elbow_flex_deg", path, 0.0, 120.0, default=10.0),
-                height=r.number(b, "height", path, 1.4, 2.1, default=None),
-                build=r.number(b, "build", path, 0.75, 1.35, default=None),
-                skin_color=r.vector(b, "skin_color", path, 3, 0.0, 1.0),
-                shirt_color=r.vector(b, "shirt_color", path, 3, 0.0, 1.0),
-                trousers_color=r.vector(b, "trousers_color", path, 3, 0.0, 1.0),
-                body=r.choice(b, "body", path, BODIES, default="anny"),
-            )
-        )
+        out.append(HumanSpec(gesture=gesture, **_person_fields(r, b, path, half, ...)))
     return out
 
 

@@ -187,27 +187,22 @@ class Simulation:
         return pose_person(bystander_seed(self.seed, k), sc.bystanders[k], None, (sc.robot.x, sc.robot.y))
 
     def _show_bystander(self, k: int) -> None:
-        assert self.renderer is not None
-        key, (human, pose, _) = f"bystander{k}", self.bystanders[k]
-        ids = dict(zip(("human", "hand", "other_hand"), bystander_instance_ids(k), strict=True))
-        if self.renderer.has_group(key):
-            self.renderer.remove_group(key)
-        if pose.meshes:
-            self.renderer.add_skinned(key, [(part, ids[part.instance]) for part in pose.meshes])
-        else:
-            self.renderer.add_merged(key, [(hp.part, ids[hp.part.instance], pose.transforms[hp.part.name]) for hp in human.parts])
+        human, pose, _ = self.bystanders[k]
+        self._show_person(f"bystander{k}", human, pose, dict(zip(("human", "hand", "other_hand"), bystander_instance_ids(k), strict=True)))
 
     def _show_human(self) -> None:
-        """(Re)upload the person in its current pose, merged by material (the pose is static between calls)."""
+        self._show_person("human", self.human, self.human_pose, INSTANCE_IDS)
+
+    def _show_person(self, key: str, human: Any, pose: Any, ids: dict[str, int]) -> None:
+        """(Re)upload a person in its current pose as the group ``key``, merged by material (the pose is static between
+        calls); ``ids``: the mask id of each of its parts' instances (body, gesturing hand, other hand)."""
         assert self.renderer is not None
-        if self.renderer.has_group("human"):
-            self.renderer.remove_group("human")
-        if self.human_pose.meshes:  # a skinned body: its posed meshes, one per instance group
-            self.renderer.add_skinned("human", [(part, INSTANCE_IDS[part.instance]) for part in self.human_pose.meshes])
+        if self.renderer.has_group(key):
+            self.renderer.remove_group(key)
+        if pose.meshes:  # a skinned body: its posed meshes, one per instance group
+            self.renderer.add_skinned(key, [(part, ids[part.instance]) for part in pose.meshes])
             return
-        self.renderer.add_merged(
-            "human", [(hp.part, INSTANCE_IDS[hp.part.instance], self.human_pose.transforms[hp.part.name]) for hp in self.human.parts]
-        )
+        self.renderer.add_merged(key, [(hp.part, ids[hp.part.instance], pose.transforms[hp.part.name]) for hp in human.parts])
 
     def _add_room(self) -> None:
         assert self.renderer is not None
